@@ -1,0 +1,329 @@
+"""The render engine "GISTYLE": export the depsgraph, call native.render, show the passes.
+
+The engine only delegates (BlendLuxCore's split): export/ builds the plain-data scene,
+properties.settings_from_scene the settings, native.render does the work. What lives here is the
+Blender side of a render: the result buffer, progress and stats, the stop request, error
+reports, the render passes, and the cache of the last FTV render for "Re-apply ramps".
+"""
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass
+
+import bpy
+import numpy as np
+
+import native
+
+log = logging.getLogger("gistyle")
+
+ENGINE_ID = "GISTYLE"
+
+# Per-object passes an FTV render produces (paper §5: the radiance gathered at the remapping
+# vertices of each remapping object, and the light that reached the camera without one).
+PASS_NON_TARGET = "NonTarget"
+PASS_REMAP_PREFIX = "Remap "
+PASS_METHODS = {"FTV"}
+
+
+# ---- Panels of Blender's own UI shown for this engine -------------------------------------------
+# Third-party engines add their idname to COMPAT_ENGINES of the built-in panels they support.
+# From these modules we take the engine-independent panels (those declared for the default
+# 'BLENDER_RENDER' engine), plus a few EEVEE panels that draw plain Blender data we export.
+_COMPAT_MODULES = (
+    "bl_ui.properties_output",        # format/resolution (dimensions), frame range, output, ...
+    "bl_ui.properties_data_camera",   # lens, sensor, shift, clipping
+    "bl_ui.properties_data_light",    # light context
+    "bl_ui.properties_world",         # world context
+    "bl_ui.properties_material",      # custom properties
+)
+_COMPAT_EXTRA = (
+    "RENDER_PT_color_management",                    # properties_render: colour management
+    "RENDER_PT_color_management_display_settings",
+    "RENDER_PT_color_management_curves",
+    "RENDER_PT_color_management_white_balance",
+    "DATA_PT_EEVEE_light",            # colour, power, radius, soft falloff, angle, shape, size
+    "DATA_PT_spot",                   # spot size and blend
+    "EEVEE_WORLD_PT_surface",         # the world's Background node
+    "EEVEE_MATERIAL_PT_context_material",  # material slots
+    "EEVEE_MATERIAL_PT_surface",      # the material's surface node tree
+)
+# Never for this engine: a second "Light" panel (duplicates DATA_PT_EEVEE_light), a light
+# preview (needs bl_use_preview), depth of field (not rendered).
+_COMPAT_EXCLUDE = {"DATA_PT_light", "NODE_DATA_PT_light", "DATA_PT_preview", "MATERIAL_PT_preview",
+                   "DATA_PT_camera_dof", "DATA_PT_camera_dof_aperture"}
+
+_compat_added: list = []  # panels we added ENGINE_ID to (and only those are cleaned up)
+
+
+def compat_panels() -> list:
+    """The built-in Panel classes this engine shows, in a stable order."""
+    import importlib
+    out = []
+    for modname in _COMPAT_MODULES:
+        mod = importlib.import_module(modname)
+        for name in sorted(vars(mod)):
+            cls = vars(mod)[name]
+            if (isinstance(cls, type) and issubclass(cls, bpy.types.Panel)
+                    and "BLENDER_RENDER" in getattr(cls, "COMPAT_ENGINES", ())
+                    and name not in _COMPAT_EXCLUDE):
+                out.append(cls)
+    for name in _COMPAT_EXTRA:
+        cls = getattr(bpy.types, name, None)
+        if cls is not None and hasattr(cls, "COMPAT_ENGINES") and cls not in out:
+            out.append(cls)
+    return out
+
+
+def _add_compat():
+    for cls in compat_panels():
+        if ENGINE_ID not in cls.COMPAT_ENGINES:
+            cls.COMPAT_ENGINES.add(ENGINE_ID)
+            _compat_added.append(cls)
+
+
+def _remove_compat():
+    while _compat_added:
+        _compat_added.pop().COMPAT_ENGINES.discard(ENGINE_ID)
+
+
+# ---- Passes ------------------------------------------------------------------------------------
+def remap_objects(scene) -> list:
+    """Objects of `scene` tagged as remapping objects (obj.gistyle.remap), sorted by name."""
+    out = []
+    for obj in scene.objects:
+        props = getattr(obj, "gistyle", None)
+        if props is not None and getattr(props, "remap", False) and not obj.hide_render:
+            out.append(obj)
+    return sorted(out, key=lambda o: o.name)
+
+
+def expected_passes(scene) -> list:
+    """Names of the extra passes (besides Combined) a render of `scene` will produce.
+
+    Known before rendering (Blender fixes the pass list when the render result is created):
+    FTV gives "NonTarget" and one "Remap <object name>" per remapping object.
+    """
+    props = getattr(scene, "gistyle", None)
+    method = getattr(props, "method", "PT")
+    if method not in PASS_METHODS:
+        return []
+    return [PASS_NON_TARGET] + [PASS_REMAP_PREFIX + o.name for o in remap_objects(scene)]
+
+
+# ---- Last render cache (for "Re-apply ramps") ---------------------------------------------------
+@dataclass
+class LastRender:
+    """What is kept of the last render of a scene: the method's state and its object names."""
+    method: str
+    state: object
+    object_names: list
+    width: int
+    height: int
+
+
+LAST_RENDER: dict = {}        # scene name -> LastRender (only renders whose Result.state is set)
+REAPPLY_REQUESTS: set = set()  # scene names whose next render re-applies ramps instead of tracing
+
+
+def clear_cache():
+    LAST_RENDER.clear()
+    REAPPLY_REQUESTS.clear()
+
+
+# ---- Stop requests -------------------------------------------------------------------------------
+def _test_break(engine) -> bool:
+    """Esc / cancel. A module function so tests can replace it (RNA methods cannot be patched)."""
+    return bool(engine.test_break())
+
+
+# ---- Result buffer -------------------------------------------------------------------------------
+class _ResultWriter:
+    """One RenderResult for the whole frame, refreshed after every pass."""
+
+    def __init__(self, engine, width: int, height: int, layer: str):
+        self.engine = engine
+        self.width, self.height = width, height
+        self.result = engine.begin_result(0, 0, width, height, layer=layer)
+        self.unknown_logged = set()
+
+    def write(self, res: native.Result) -> None:
+        layer = self.result.layers[0]
+        h, w = self.height, self.width
+        img = np.asarray(res.image)
+        if img.shape != (h, w, 4):
+            raise RuntimeError(f"the core returned an image of shape {img.shape}, expected {(h, w, 4)}")
+        # Result.image row 0 is the top; Blender's buffers run bottom to top.
+        buf = np.ascontiguousarray(img[::-1], dtype=np.float32)  # (H, W, 4) float32
+        layer.passes["Combined"].rect.foreach_set(buf.ravel())
+        for name, arr in (res.passes or {}).items():
+            bpass = layer.passes.get(name)
+            if bpass is None:
+                if name not in self.unknown_logged:
+                    log.info("GI Stylise: pass %r was produced but not registered; skipped", name)
+                    self.unknown_logged.add(name)
+                continue
+            arr = np.asarray(arr, np.float32)  # (H, W, C) float32
+            c = bpass.channels
+            if arr.shape[:2] != (h, w):
+                raise RuntimeError(f"pass {name!r} has shape {arr.shape}, expected {(h, w)}")
+            if arr.shape[2] != c:
+                fixed = np.ones((h, w, c), np.float32)
+                k = min(c, arr.shape[2])
+                fixed[..., :k] = arr[..., :k]
+                arr = fixed
+            bpass.rect.foreach_set(np.ascontiguousarray(arr[::-1]).ravel())
+        self.engine.update_result(self.result)
+
+    def end(self) -> None:
+        if self.result is not None:
+            self.engine.end_result(self.result)
+            self.result = None
+
+
+def _expected_errors():
+    errors = [native.SceneError, native.SettingsError]
+    try:
+        from .export import ExportError
+        errors.insert(0, ExportError)
+    except ImportError:  # pragma: no cover - export/ not present
+        pass
+    return tuple(errors)
+
+
+class GISTYLE_RenderEngine(bpy.types.RenderEngine):
+    bl_idname = ENGINE_ID
+    bl_label = "GI Stylise"
+    bl_use_preview = False
+    # Show Blender's own shader nodes (we read Cycles/EEVEE node materials) and let the
+    # Material Preview viewport use EEVEE.
+    bl_use_shading_nodes_custom = False
+    bl_use_eevee_viewport = True
+
+    def __init__(self, *args, **kwargs):
+        # bpy passes arguments through; a bare __init__(self) makes the render silently not run.
+        super().__init__(*args, **kwargs)
+
+    # Called by Blender when it builds the render result and the compositor's pass list.
+    def update_render_passes(self, scene=None, renderlayer=None):
+        self.register_pass(scene, renderlayer, "Combined", 4, "RGBA", "COLOR")
+        for name in expected_passes(scene):
+            self.register_pass(scene, renderlayer, name, 3, "RGB", "COLOR")
+
+    def should_stop(self) -> bool:
+        return _test_break(self)
+
+    def render(self, depsgraph):
+        t0 = time.perf_counter()
+        self._writer = None
+        scene = depsgraph.scene
+        try:
+            if scene.name in REAPPLY_REQUESTS:
+                REAPPLY_REQUESTS.discard(scene.name)
+                self._reapply(depsgraph)
+            else:
+                self._render(depsgraph, t0)
+        except _expected_errors() as e:
+            self.report({"ERROR"}, f"GI Stylise: {e}")
+        except Exception as e:  # a bug: one line for the user, the traceback in the log
+            log.exception("GI Stylise: unexpected error while rendering")
+            self.report({"ERROR"}, f"GI Stylise: unexpected error: {type(e).__name__}: {e} "
+                                   "(details in the console)")
+        finally:
+            # End the result even after an error or a stop: the partial image stays visible.
+            if self._writer is not None:
+                self._writer.end()
+            self._writer = None
+
+    # -- the ordinary render ------------------------------------------------------------------------
+    def _render(self, depsgraph, t0):
+        from .export import export_scene
+        from .properties import settings_from_scene
+
+        scene = depsgraph.scene
+        self.update_stats("Exporting", "")
+        self.update_progress(0.0)
+        nscene, warnings = export_scene(depsgraph)
+        for w in warnings:
+            self.report({"WARNING"}, f"GI Stylise: {w}")
+        settings = settings_from_scene(scene)
+        t_export = time.perf_counter() - t0
+        if self.should_stop():
+            return
+
+        self._writer = _ResultWriter(self, nscene.width, nscene.height, depsgraph.view_layer.name)
+        stats = {"write": 0.0, "calls": 0}
+
+        def on_progress(p: native.Progress) -> bool:
+            self.update_progress(p.fraction)
+            info = f"pass {p.step}/{p.steps} | {p.elapsed:.1f} s" if p.steps else f"{p.elapsed:.1f} s"
+            self.update_stats(p.phase, info)
+            if p.result is not None:
+                t = time.perf_counter()
+                self._writer.write(p.result)
+                stats["write"] += time.perf_counter() - t
+                stats["calls"] += 1
+            return self.should_stop()
+
+        result = native.render(nscene, settings, progress=on_progress)
+        self._writer.write(result)
+        for w in result.warnings:
+            self.report({"WARNING"}, f"GI Stylise: {w}")
+        if result.nan_count:
+            self.report({"WARNING"}, f"GI Stylise: {result.nan_count} non-finite samples were discarded")
+        if result.state is not None:
+            LAST_RENDER[scene.name] = LastRender(settings.method, result.state,
+                                                 [o.name for o in nscene.objects],
+                                                 nscene.width, nscene.height)
+        else:
+            LAST_RENDER.pop(scene.name, None)
+        total = time.perf_counter() - t0
+        status = "Stopped" if result.stopped else "Done"
+        self.update_stats(status, f"{settings.method} | {result.samples} spp | {total:.1f} s")
+        self.update_progress(1.0)
+        log.info("GI Stylise: %s %s in %.2f s (export %.2f s, result updates %.3f s in %d calls)",
+                 settings.method, status.lower(), total, t_export, stats["write"], stats["calls"])
+        self.last_timings = {"total": total, "export": t_export, "write": stats["write"],
+                             "updates": stats["calls"], **result.timings}
+
+    # -- "Re-apply ramps": new ramps on the kept FTV state, no tracing ---------------------------------
+    def _reapply(self, depsgraph):
+        from .properties import remap_record
+
+        scene = depsgraph.scene
+        last = LAST_RENDER.get(scene.name)
+        if last is None:
+            raise native.SceneError("there is no FTV render of this scene to re-apply ramps to")
+        if (self.resolution_x, self.resolution_y) != (last.width, last.height):
+            raise native.SceneError("the resolution changed since the last render: render again")
+        from native.integrators import ftv
+        self.update_stats("Re-applying ramps", "")
+        objects = []
+        for name in last.object_names:
+            obj = scene.objects.get(name)
+            remap = remap_record(obj) if obj is not None else native.Remap()
+            objects.append(native.Object(name, remap))
+        result = ftv.reapply(last.state, objects)
+        self._writer = _ResultWriter(self, last.width, last.height, depsgraph.view_layer.name)
+        self._writer.write(result)
+        for w in result.warnings:
+            self.report({"WARNING"}, f"GI Stylise: {w}")
+        self.update_stats("Done", "ramps re-applied")
+
+
+classes = (GISTYLE_RenderEngine,)
+
+
+def register():
+    for cls in classes:
+        bpy.utils.register_class(cls)
+    _add_compat()
+
+
+def unregister():
+    _remove_compat()
+    clear_cache()
+    for cls in reversed(classes):
+        if getattr(cls, "is_registered", False):
+            bpy.utils.unregister_class(cls)
