@@ -1,0 +1,35 @@
+"""ACP (paper §4, Method 1): colour remapping that affects the colour on a path trace.
+
+At every path vertex on a remapping object, the one-sample estimate of the rendering equation
+there (Eq. 4: emission + f·Li·|cos|/p, Li being everything the rest of the path returns,
+next-event estimation with its MIS weight included) is replaced by w · t(u) (Eq. 1, 2, 5). The
+converted value is what the previous vertex receives, so converted colours bleed into the
+surroundings, and a path crossing several remapping objects is converted at each (§6).
+"""
+from __future__ import annotations
+
+from . import path, progressive
+from .registry import register
+
+
+def estimate(ctx, pixel, index):
+    """ACP estimates (N, 3): the backward sweep of path.trace with Eq. 5 at remap vertices."""
+    remap = ctx.remap
+
+    def convert(k, L, obj):
+        m = remap.is_remap(obj)
+        if m.any():
+            L = L.copy()
+            L[m] = remap.convert(L[m], obj[m])                        # Eq. 1, 2, 5
+        return L
+
+    return path.trace(ctx, pixel, index).sweep(convert if remap.any else None), {}
+
+
+@register("ACP")
+def render_acp(scene, settings, reporter):
+    ctx = path.Context(scene, settings)
+    try:
+        return progressive.run(ctx, estimate, reporter, phase="ACP path tracing")
+    finally:
+        ctx.close()

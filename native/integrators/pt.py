@@ -1,0 +1,22 @@
+"""PT: the photorealistic path tracer (NEE + BSDF sampling with MIS, Russian roulette).
+
+Converges to the image Cycles renders of the same scene (tests/test_cycles_match.py).
+"""
+from __future__ import annotations
+
+from . import path, progressive
+from .registry import register
+
+
+def estimate(ctx, pixel, index):
+    """One-sample radiance estimates (N, 3) of camera paths, summed back to the eye."""
+    return path.trace(ctx, pixel, index).sweep(), {}
+
+
+@register("PT")
+def render_pt(scene, settings, reporter):
+    ctx = path.Context(scene, settings)
+    try:
+        return progressive.run(ctx, estimate, reporter, phase="Path tracing")
+    finally:
+        ctx.close()
