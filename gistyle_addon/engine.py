@@ -226,6 +226,8 @@ class GISTYLE_RenderEngine(bpy.types.RenderEngine):
                 self._render(depsgraph, t0)
         except _expected_errors() as e:
             self.report({"ERROR"}, f"GI Stylise: {e}")
+        except KeyboardInterrupt:  # Ctrl-C in a headless render
+            self.report({"ERROR"}, "GI Stylise: interrupted")
         except Exception as e:  # a bug: one line for the user, the traceback in the log
             log.exception("GI Stylise: unexpected error while rendering")
             self.report({"ERROR"}, f"GI Stylise: unexpected error: {type(e).__name__}: {e} "
