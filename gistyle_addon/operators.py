@@ -1,0 +1,168 @@
+"""Operators: colour-ramp presets for a remapping object, and "Re-apply ramps" after an FTV render."""
+from __future__ import annotations
+
+import colorsys
+
+import bpy
+
+# Preset colours, scene-linear RGBA (ColorRamp colours are scene-linear).
+TWO_TONE_DARK = (0.06, 0.07, 0.16, 1.0)
+TWO_TONE_LIGHT = (0.93, 0.80, 0.62, 1.0)
+WHITE = (1.0, 1.0, 1.0, 1.0)
+HUE_STOPS = 7
+
+
+def _srgb_to_linear(c: float) -> float:
+    """IEC 61966-2-1 sRGB decoding."""
+    return c / 12.92 if c <= 0.04045 else ((c + 0.055) / 1.055) ** 2.4
+
+
+def preset_stops(preset: str, current=None):
+    """(interpolation, [(position, (r, g, b, a)), ...]) for a preset.
+
+    TWO_TONE: quantised two-colour toon ramp (CONSTANT: dark below u = 0.5, light above).
+    HUE:      a hue sweep from blue (u = 0) to red (u = 1), linear interpolation.
+    WHITE:    constant white (the remapping object shows w·1: the weight alone).
+    INVERT:   `current` (interpolation, stops) mirrored, t'(u) = t(1 - u); for CONSTANT ramps the
+              steps are rebuilt so each colour keeps its interval.
+    """
+    if preset == "TWO_TONE":
+        return "CONSTANT", [(0.0, TWO_TONE_DARK), (0.5, TWO_TONE_LIGHT)]
+    if preset == "HUE":
+        stops = []
+        for k in range(HUE_STOPS):
+            u = k / (HUE_STOPS - 1)
+            r, g, b = colorsys.hsv_to_rgb((1.0 - u) * 2.0 / 3.0, 1.0, 1.0)  # hue 240° -> 0°
+            stops.append((u, (_srgb_to_linear(r), _srgb_to_linear(g), _srgb_to_linear(b), 1.0)))
+        return "LINEAR", stops
+    if preset == "WHITE":
+        return "LINEAR", [(0.0, WHITE), (1.0, WHITE)]
+    if preset == "INVERT":
+        if current is None:
+            raise ValueError("INVERT needs the current ramp")
+        interp, stops = current
+        stops = sorted(stops, key=lambda s: s[0])
+        if interp == "CONSTANT":
+            # Colour c_i holds on [p_i, p_{i+1}) (c_0 also below p_0): mirrored, c_last starts at
+            # 0 and c_{i-1} starts at 1 - p_i.
+            out = [(0.0, stops[-1][1])]
+            out += [(1.0 - stops[i][0], stops[i - 1][1]) for i in range(len(stops) - 1, 0, -1)]
+            return interp, out
+        return interp, [(1.0 - p, c) for p, c in reversed(stops)]
+    raise ValueError(f"unknown ramp preset {preset!r}")
+
+
+def _as_color_ramp(owner):
+    """A bpy ColorRamp from what properties.ensure_ramp returns (the ramp or its owner)."""
+    if hasattr(owner, "elements"):
+        return owner
+    return owner.color_ramp
+
+
+def read_ramp(ramp):
+    """(interpolation, [(position, rgba), ...]) of a bpy ColorRamp."""
+    return ramp.interpolation, [(e.position, tuple(e.color)) for e in ramp.elements]
+
+
+def write_ramp(ramp, interpolation: str, stops) -> None:
+    """Replace a bpy ColorRamp's stops (a ramp always keeps at least one element)."""
+    ramp.interpolation = interpolation
+    ramp.color_mode = "RGB"
+    els = ramp.elements
+    while len(els) > 1:
+        els.remove(els[len(els) - 1])
+    els[0].position = stops[0][0]
+    els[0].color = stops[0][1]
+    for pos, color in stops[1:]:
+        e = els.new(pos)
+        e.color = color
+
+
+class GISTYLE_OT_ramp_preset(bpy.types.Operator):
+    """Set the remapping colour ramp t(u) of the active object to a preset"""
+    bl_idname = "gistyle.ramp_preset"
+    bl_label = "Ramp Preset"
+    bl_options = {"REGISTER", "UNDO"}
+
+    preset: bpy.props.EnumProperty(
+        name="Preset",
+        items=(
+            ("TWO_TONE", "Two-tone", "Quantised two-colour toon ramp: dark below u = 0.5, light above"),
+            ("HUE", "Hue sweep", "Hues from blue (u = 0) to red (u = 1)"),
+            ("INVERT", "Invert", "Mirror the current ramp: t(u) becomes t(1 - u)"),
+            ("WHITE", "White", "Constant white: shows the weight w alone"),
+        ),
+        default="TWO_TONE",
+    )
+
+    @classmethod
+    def poll(cls, context):
+        obj = context.object
+        return obj is not None and getattr(obj, "gistyle", None) is not None
+
+    def execute(self, context):
+        from . import properties
+        obj = context.object
+        ramp = _as_color_ramp(properties.ensure_ramp(obj))
+        try:
+            interp, stops = preset_stops(self.preset, read_ramp(ramp))
+        except ValueError as e:
+            self.report({"ERROR"}, str(e))
+            return {"CANCELLED"}
+        write_ramp(ramp, interp, stops)
+        obj.update_tag()
+        return {"FINISHED"}
+
+
+def _ftv_reapply_available() -> bool:
+    try:
+        from native.integrators import ftv
+    except ImportError:
+        return False
+    return callable(getattr(ftv, "reapply", None))
+
+
+class GISTYLE_OT_reapply_ramps(bpy.types.Operator):
+    """Apply the current colour ramps, y min, y max and w min to the last FTV render without tracing again"""
+    bl_idname = "gistyle.reapply_ramps"
+    bl_label = "Re-apply ramps"
+    bl_options = {"REGISTER"}
+
+    @classmethod
+    def poll(cls, context):
+        from . import engine
+        scene = context.scene
+        last = engine.LAST_RENDER.get(scene.name) if scene is not None else None
+        if last is None or last.method != "FTV" or not _ftv_reapply_available():
+            cls.poll_message_set("Needs a finished FTV render of this scene")
+            return False
+        return True
+
+    def execute(self, context):
+        from . import engine
+        scene = context.scene
+        # The next render of this scene re-applies instead of tracing, through the normal render
+        # pipeline, so the image lands in Render Result with its passes.
+        engine.REAPPLY_REQUESTS.add(scene.name)
+        try:
+            mode = "EXEC_DEFAULT" if bpy.app.background else "INVOKE_DEFAULT"
+            bpy.ops.render.render(mode, scene=scene.name)
+        except RuntimeError as e:
+            engine.REAPPLY_REQUESTS.discard(scene.name)
+            self.report({"ERROR"}, str(e).strip().removeprefix("Error: "))
+            return {"CANCELLED"}
+        return {"FINISHED"}
+
+
+classes = (GISTYLE_OT_ramp_preset, GISTYLE_OT_reapply_ramps)
+
+
+def register():
+    for cls in classes:
+        bpy.utils.register_class(cls)
+
+
+def unregister():
+    for cls in reversed(classes):
+        if getattr(cls, "is_registered", False):
+            bpy.utils.unregister_class(cls)

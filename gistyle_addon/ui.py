@@ -1,0 +1,178 @@
+"""Panels: Render Properties for scene.gistyle, Object Properties for obj.gistyle (the remap record).
+
+The render panels are generated from the settings table (native.settings.SPECS): one panel per
+group, in table order, so a setting added to the table appears here without UI code.
+"""
+from __future__ import annotations
+
+import bpy
+
+from native.settings import METHODS, SPECS
+
+ENGINE_ID = "GISTYLE"
+METHOD_INFO = {m[0]: m for m in METHODS}
+# Objects that have surfaces the core renders (and so can be remapping objects).
+REMAP_OBJECT_TYPES = {"MESH", "CURVE", "SURFACE", "META", "FONT"}
+
+
+def _groups() -> list:
+    """[(group name, [spec, ...])] in first-appearance order of the table."""
+    out = {}
+    for spec in SPECS:
+        out.setdefault(spec.group, []).append(spec)
+    return list(out.items())
+
+
+def _slug(group: str) -> str:
+    return "".join(c if c.isalnum() else "_" for c in group.lower()).strip("_")
+
+
+class GistyleRenderPanel:
+    bl_space_type = "PROPERTIES"
+    bl_region_type = "WINDOW"
+    bl_context = "render"
+    COMPAT_ENGINES = {ENGINE_ID}
+    group = ""
+    specs = ()
+
+    @classmethod
+    def poll(cls, context):
+        return context.engine in cls.COMPAT_ENGINES and getattr(context.scene, "gistyle", None) is not None
+
+    def draw_specs(self, context, props):
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        col = layout.column()
+        for spec in self.specs:
+            if hasattr(props, spec.name):
+                col.prop(props, spec.name)
+
+    def draw(self, context):
+        self.draw_specs(context, context.scene.gistyle)
+
+
+class _MethodPanelMixin:
+    def draw(self, context):
+        props = context.scene.gistyle
+        self.draw_specs(context, props)
+        info = METHOD_INFO.get(getattr(props, "method", ""))
+        if info:
+            box = self.layout.box()
+            box.label(text=info[2], icon="INFO")
+        if getattr(props, "method", "") in ("FTV",):
+            from . import engine
+            n = len(engine.remap_objects(context.scene))
+            if n == 0:
+                self.layout.label(text="No remapping object: tag one in Object Properties", icon="ERROR")
+        row = self.layout.row()
+        row.operator("gistyle.reapply_ramps", icon="FILE_REFRESH")
+
+
+class _FTVPanelMixin:
+    @classmethod
+    def poll(cls, context):
+        return GistyleRenderPanel.poll.__func__(cls, context) and context.scene.gistyle.method == "FTV"
+
+
+def _make_render_panels() -> tuple:
+    classes = []
+    for group, specs in _groups():
+        mixins = []
+        if group == "Method":
+            mixins.append(_MethodPanelMixin)
+        elif group == "FTV":
+            mixins.append(_FTVPanelMixin)
+        name = f"GISTYLE_RENDER_PT_{_slug(group)}"
+        attrs = {"bl_label": group, "bl_idname": name, "group": group, "specs": tuple(specs)}
+        if group != "Method":
+            attrs["bl_options"] = {"DEFAULT_CLOSED"} if group in ("Performance",) else set()
+        classes.append(type(name, (*mixins, GistyleRenderPanel, bpy.types.Panel), attrs))
+    return tuple(classes)
+
+
+RENDER_PANELS = _make_render_panels()
+
+
+def ramp_owner(obj):
+    """The datablock whose `color_ramp` holds obj's ramp, or None (never creates data: draw-safe)."""
+    from . import properties
+    getter = getattr(properties, "get_ramp_owner", None) or getattr(properties, "ramp_owner", None)
+    if getter is not None:
+        return getter(obj)
+    props = getattr(obj, "gistyle", None)
+    for attr in ("ramp_texture", "texture", "ramp", "ramp_node_group"):
+        owner = getattr(props, attr, None)
+        if owner is None:
+            continue
+        if hasattr(owner, "color_ramp"):
+            return owner
+        nodes = getattr(owner, "nodes", None)  # a node group holding a ColorRamp node
+        if nodes is not None:
+            for node in nodes:
+                if hasattr(node, "color_ramp"):
+                    return node
+    return None
+
+
+class GISTYLE_OBJECT_PT_remap(bpy.types.Panel):
+    bl_label = "GI Stylise Remap"
+    bl_space_type = "PROPERTIES"
+    bl_region_type = "WINDOW"
+    bl_context = "object"
+    COMPAT_ENGINES = {ENGINE_ID}
+
+    @classmethod
+    def poll(cls, context):
+        obj = context.object
+        return (context.engine in cls.COMPAT_ENGINES and obj is not None
+                and obj.type in REMAP_OBJECT_TYPES and getattr(obj, "gistyle", None) is not None)
+
+    def draw_header(self, context):
+        self.layout.prop(context.object.gistyle, "remap", text="")
+
+    def draw(self, context):
+        layout = self.layout
+        obj = context.object
+        props = obj.gistyle
+        layout.active = bool(props.remap)
+
+        owner = ramp_owner(obj)
+        col = layout.column()
+        col.label(text="Colour ramp t(u)")
+        if owner is not None:
+            col.template_color_ramp(owner, "color_ramp", expand=True)
+        else:
+            col.label(text="No ramp yet: pick a preset", icon="INFO")
+
+        row = layout.row(align=True)
+        for preset, label in (("TWO_TONE", "Two-tone"), ("HUE", "Hue"), ("WHITE", "White")):
+            op = row.operator("gistyle.ramp_preset", text=label)
+            op.preset = preset
+        op = row.operator("gistyle.ramp_preset", text="", icon="ARROW_LEFTRIGHT")
+        op.preset = "INVERT"
+
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        col = layout.column(align=True)
+        for name in ("y_min", "y_max"):
+            if hasattr(props, name):
+                col.prop(props, name)
+        if hasattr(props, "w_min"):
+            layout.prop(props, "w_min")
+        if getattr(props, "y_min", 0.0) >= getattr(props, "y_max", 1.0):
+            layout.label(text="y max must exceed y min", icon="ERROR")
+
+
+classes = (*RENDER_PANELS, GISTYLE_OBJECT_PT_remap)
+
+
+def register():
+    for cls in classes:
+        bpy.utils.register_class(cls)
+
+
+def unregister():
+    for cls in reversed(classes):
+        if getattr(cls, "is_registered", False):
+            bpy.utils.unregister_class(cls)
