@@ -124,11 +124,13 @@ class LastRender:
 
 
 LAST_RENDER: dict = {}        # scene name -> LastRender (only renders whose Result.state is set)
+LAST_INFO: dict = {}          # scene name -> {"method", "samples", "stopped", "timings"} of the last render
 REAPPLY_REQUESTS: set = set()  # scene names whose next render re-applies ramps instead of tracing
 
 
 def clear_cache():
     LAST_RENDER.clear()
+    LAST_INFO.clear()
     REAPPLY_REQUESTS.clear()
 
 
@@ -286,8 +288,10 @@ class GISTYLE_RenderEngine(bpy.types.RenderEngine):
         self.update_progress(1.0)
         log.info("GI Stylise: %s %s in %.2f s (export %.2f s, result updates %.3f s in %d calls)",
                  settings.method, status.lower(), total, t_export, stats["write"], stats["calls"])
-        self.last_timings = {"total": total, "export": t_export, "write": stats["write"],
-                             "updates": stats["calls"], **result.timings}
+        LAST_INFO[scene.name] = {
+            "method": settings.method, "samples": result.samples, "stopped": result.stopped,
+            "timings": {"total": total, "export": t_export, "result_updates": stats["write"],
+                        "update_calls": stats["calls"], **result.timings}}
 
     # -- "Re-apply ramps": new ramps on the kept FTV state, no tracing ---------------------------------
     def _reapply(self, depsgraph):

@@ -1,0 +1,440 @@
+"""The GISTYLE render engine inside bpy: registration, F12 == native.render, clean errors, stop.
+
+Every test renders a tiny scene (at most 24×16 pixels, 2–4 spp) so the module runs in seconds.
+The add-on is registered once for the module and unregistered at teardown (a class left
+registered makes bpy hang at exit).
+"""
+from __future__ import annotations
+
+import math
+import os
+import time
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+
+import native  # noqa: E402
+
+W, H = 24, 16
+
+
+def _available(method: str) -> bool:
+    from native.integrators import registry
+    return method in registry.INTEGRATORS
+
+
+# ---- Scene building (bpy.data only, no operators, so it works headless) ---------------------------
+def clear_scene(scene=None):
+    """Remove every object and orphan datablock the builders make."""
+    for obj in list(bpy.data.objects):
+        bpy.data.objects.remove(obj)
+    for coll in (bpy.data.meshes, bpy.data.materials, bpy.data.cameras, bpy.data.lights,
+                 bpy.data.textures, bpy.data.node_groups, bpy.data.worlds):
+        for block in list(coll):
+            if block.users == 0 or coll is not bpy.data.node_groups:
+                try:
+                    coll.remove(block)
+                except (RuntimeError, ReferenceError):
+                    pass
+
+
+def _mesh_object(scene, name, verts, faces, material=None):
+    mesh = bpy.data.meshes.new(name)
+    mesh.from_pydata(verts, [], faces)
+    mesh.update()
+    obj = bpy.data.objects.new(name, mesh)
+    scene.collection.objects.link(obj)
+    if material is not None:
+        mesh.materials.append(material)
+    return obj
+
+
+def diffuse_material(name="Grey", color=(0.8, 0.8, 0.8, 1.0)):
+    mat = bpy.data.materials.new(name)
+    mat.use_nodes = True
+    nt = mat.node_tree
+    for n in list(nt.nodes):
+        nt.nodes.remove(n)
+    out = nt.nodes.new("ShaderNodeOutputMaterial")
+    bsdf = nt.nodes.new("ShaderNodeBsdfDiffuse")
+    bsdf.inputs["Color"].default_value = color
+    nt.links.new(bsdf.outputs["BSDF"], out.inputs["Surface"])
+    return mat
+
+
+def cube(scene, name="Cube", center=(0.0, 0.0, 1.0), half=0.7, material=None):
+    cx, cy, cz = center
+    v = [(cx + sx * half, cy + sy * half, cz + sz * half)
+         for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]
+    f = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    return _mesh_object(scene, name, v, f, material)
+
+
+def build_tiny_scene(scene=None, camera=True, light=True, width=W, height=H, samples=4, seed=7):
+    """A floor, a cube, a point light and a camera: the smallest scene with shadows and bounces."""
+    import mathutils
+    scene = scene or bpy.context.scene
+    clear_scene(scene)
+    grey = diffuse_material()
+    _mesh_object(scene, "Floor", [(-4, -4, 0), (4, -4, 0), (4, 4, 0), (-4, 4, 0)], [(0, 1, 2, 3)], grey)
+    cube(scene, material=diffuse_material("Red", (0.8, 0.2, 0.1, 1.0)))
+    if camera:
+        cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+        scene.collection.objects.link(cam)
+        loc = mathutils.Vector((0.0, -6.0, 3.0))
+        direction = mathutils.Vector((0.0, 0.0, 0.8)) - loc
+        cam.matrix_world = mathutils.Matrix.LocRotScale(loc, direction.to_track_quat("-Z", "Y"), None)
+        scene.camera = cam
+    else:
+        scene.camera = None
+    if light:
+        ld = bpy.data.lights.new("Lamp", "POINT")
+        ld.energy = 800.0
+        ld.shadow_soft_size = 0.2
+        lamp = bpy.data.objects.new("Lamp", ld)
+        lamp.location = (2.0, -2.0, 4.0)
+        scene.collection.objects.link(lamp)
+    scene.render.engine = "GISTYLE"
+    scene.render.resolution_x, scene.render.resolution_y = width, height
+    scene.render.resolution_percentage = 100
+    scene.gistyle.method = "PT"
+    scene.gistyle.samples = samples
+    scene.gistyle.seed = seed
+    return scene
+
+
+def exr_settings(scene, path):
+    im = scene.render.image_settings
+    im.file_format = "OPEN_EXR"
+    im.color_depth = "32"
+    im.exr_codec = "ZIP"
+    im.color_mode = "RGBA"
+    scene.render.filepath = path
+    scene.render.use_file_extension = False
+
+
+def read_exr(path):
+    import OpenImageIO as oiio
+    inp = oiio.ImageInput.open(path)
+    assert inp is not None, oiio.geterror()
+    try:
+        spec = inp.spec()
+        px = inp.read_image(0, 0, 0, spec.nchannels, "float")
+        return np.asarray(px, np.float32).reshape(spec.height, spec.width, spec.nchannels), list(spec.channelnames)
+    finally:
+        inp.close()
+
+
+def f12(scene, path):
+    """Render like F12 + save: returns (image (H, W, C) float32 from the file, error message or None)."""
+    exr_settings(scene, path)
+    if os.path.exists(path):
+        os.remove(path)
+    try:
+        bpy.ops.render.render(write_still=True, scene=scene.name)
+    except RuntimeError as e:
+        return None, str(e).strip()
+    return read_exr(path)[0], None
+
+
+# ---- Fixtures -------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def addon():
+    import gistyle_addon
+    gistyle_addon.register()
+    try:
+        yield gistyle_addon
+    finally:
+        clear_scene()
+        gistyle_addon.unregister()
+
+
+@pytest.fixture
+def scene(addon):
+    s = build_tiny_scene()
+    yield s
+    from gistyle_addon import engine
+    engine.clear_cache()
+    clear_scene(s)
+
+
+# ---- Registration ---------------------------------------------------------------------------------
+def test_engine_registered_and_panels(addon, scene):
+    from gistyle_addon import engine, ui
+    assert "GISTYLE" in [e.bl_idname for e in bpy.types.RenderEngine.__subclasses__()]
+    assert engine.GISTYLE_RenderEngine.bl_label == "GI Stylise"
+    assert scene.render.engine == "GISTYLE"
+    # Blender's own panels shown for our engine: output, dimensions (format), colour
+    # management, camera, light and world.
+    for name in ("RENDER_PT_format", "RENDER_PT_output", "RENDER_PT_frame_range", "RENDER_PT_color_management",
+                 "DATA_PT_lens", "DATA_PT_camera", "DATA_PT_EEVEE_light", "WORLD_PT_context_world",
+                 "EEVEE_MATERIAL_PT_surface"):
+        assert "GISTYLE" in getattr(bpy.types, name).COMPAT_ENGINES, name
+    # Our panels: one per settings-table group, plus the object remap panel.
+    groups = {s.group for s in native.SPECS}
+    names = {c.__name__ for c in ui.classes}
+    assert len([n for n in names if n.startswith("GISTYLE_RENDER_PT_")]) == len(groups)
+    assert "GISTYLE_OBJECT_PT_remap" in names
+    for cls in ui.classes:
+        assert cls.COMPAT_ENGINES == {"GISTYLE"}
+        assert hasattr(bpy.types, cls.__name__), cls.__name__
+    drawn = {spec.name for c in ui.RENDER_PANELS for spec in c.specs}
+    assert drawn == {s.name for s in native.SPECS}, "every setting is on a panel"
+
+
+def test_unregister_leaves_nothing(addon):
+    from gistyle_addon import engine, ui
+    panels = engine.compat_panels()
+    addon.unregister()
+    try:
+        assert not any("GISTYLE" in p.COMPAT_ENGINES for p in panels)
+        assert "GISTYLE" not in [e.bl_idname for e in bpy.types.RenderEngine.__subclasses__()
+                                 if getattr(e, "is_registered", False)]
+        for cls in ui.classes:
+            assert not hasattr(bpy.types, cls.__name__), cls.__name__
+        assert not hasattr(bpy.types, "GISTYLE_OT_ramp_preset")
+        assert not hasattr(bpy.types.Scene, "gistyle")
+    finally:
+        addon.register()
+
+
+# ---- F12 equals the library call ------------------------------------------------------------------
+def test_f12_equals_native_render(scene, tmp_path):
+    if not _available("PT"):
+        pytest.skip("PT integrator not available yet")
+    from gistyle_addon.export import export_scene
+    from gistyle_addon.properties import settings_from_scene
+
+    img, err = f12(scene, str(tmp_path / "f12.exr"))
+    assert err is None, err
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    nscene, _ = export_scene(depsgraph)
+    ref = native.render(nscene, settings_from_scene(scene))
+    assert img.shape == (H, W, 4)
+    assert np.isfinite(img).all()
+    assert img[..., :3].max() > 0, "the scene is lit"
+    # Same scene, settings and seed: bit-identical pixels (the file holds 32-bit floats).
+    np.testing.assert_array_equal(img, ref.image)
+    # Row 0 of the file is the top of the image, like Result.image: the floor (bottom) is lit,
+    # the sky above it is black.
+    assert img[-1, :, :3].mean() > img[0, :, :3].mean()
+
+
+def test_render_passes_reach_the_compositor(scene, tmp_path):
+    """FTV registers NonTarget and one 'Remap <object>' pass per remapping object, before rendering."""
+    from gistyle_addon import engine
+    scene.objects["Cube"].gistyle.remap = True
+    scene.gistyle.method = "FTV"
+    assert engine.expected_passes(scene) == ["NonTarget", "Remap Cube"]
+    scene.use_nodes = True
+    tree = scene.node_tree
+    node = tree.nodes.get("Render Layers") or tree.nodes.new("CompositorNodeRLayers")
+    bpy.context.view_layer.update_render_passes()
+    outputs = {o.name for o in node.outputs if o.enabled}
+    assert {"Image", "NonTarget", "Remap Cube"} <= outputs
+    scene.gistyle.method = "PT"
+    bpy.context.view_layer.update_render_passes()
+    assert "NonTarget" not in {o.name for o in node.outputs if o.enabled}
+    scene.use_nodes = False
+
+
+# ---- Bad scenes: a clear message, no traceback, no hang -------------------------------------------
+def _render_messages(scene, tmp_path, capfd):
+    img, err = f12(scene, str(tmp_path / "bad.exr"))
+    out, errout = capfd.readouterr()
+    return img, err, out + errout
+
+
+def test_no_camera(addon, tmp_path, capfd):
+    s = build_tiny_scene(camera=False)
+    try:
+        img, err, log = _render_messages(s, tmp_path, capfd)
+        assert img is None and err is not None
+        assert "camera" in err.lower()
+        assert err.count("\n") == 0, "one line"
+        assert "Traceback" not in log
+    finally:
+        clear_scene(s)
+
+
+def test_no_lights_is_reported(addon, tmp_path, capfd):
+    s = build_tiny_scene(light=False)
+    try:
+        img, err, log = _render_messages(s, tmp_path, capfd)
+        assert "Traceback" not in log
+        text = (err or "") + log
+        assert "light" in text.lower(), "an unlit scene is an error or a warning, never silent"
+        if img is not None:
+            assert np.isfinite(img).all()
+    finally:
+        clear_scene(s)
+
+
+def test_unsupported_node_is_named(scene, tmp_path, capfd):
+    mat = scene.objects["Cube"].data.materials[0]
+    nt = mat.node_tree
+    out = next(n for n in nt.nodes if n.bl_idname == "ShaderNodeOutputMaterial")
+    toon = nt.nodes.new("ShaderNodeBsdfToon")   # no Cycles-compatible lobe in our core
+    nt.links.new(toon.outputs["BSDF"], out.inputs["Surface"])
+    img, err, log = _render_messages(scene, tmp_path, capfd)
+    assert "Traceback" not in log
+    text = (err or "") + log
+    assert "toon" in text.lower(), "the unsupported node is named in the error or warning"
+
+
+def test_empty_mesh(scene, tmp_path, capfd):
+    _mesh_object(scene, "Empty", [], [], None)
+    img, err, log = _render_messages(scene, tmp_path, capfd)
+    assert "Traceback" not in log
+    if err is None:  # an empty mesh is skipped; the rest renders
+        assert img is not None and np.isfinite(img).all()
+
+
+def test_remap_degenerate_interval(scene, tmp_path, capfd):
+    obj = scene.objects["Cube"]
+    obj.gistyle.remap = True
+    obj.gistyle.y_min = obj.gistyle.y_max = 0.5
+    scene.gistyle.method = "ACP" if _available("ACP") else "PT"
+    img, err, log = _render_messages(scene, tmp_path, capfd)
+    assert "Traceback" not in log
+    text = (err or "") + log
+    assert "y_min" in text or "y min" in text.lower(), text
+    assert "Cube" in text
+
+
+def test_remap_ramp_with_one_stop(scene, tmp_path, capfd):
+    from gistyle_addon import operators, properties
+    obj = scene.objects["Cube"]
+    obj.gistyle.remap = True
+    ramp = operators._as_color_ramp(properties.ensure_ramp(obj))
+    operators.write_ramp(ramp, "LINEAR", [(0.3, (0.2, 0.4, 0.9, 1.0))])
+    assert len(ramp.elements) == 1
+    scene.gistyle.method = "ACP" if _available("ACP") else "PT"
+    img, err, log = _render_messages(scene, tmp_path, capfd)
+    assert "Traceback" not in log
+    if err is None:  # a one-stop ramp is a constant colour: it renders
+        assert img is not None and np.isfinite(img).all()
+    else:
+        assert "Cube" in err and "ramp" in err.lower()
+
+
+def test_unavailable_method_is_a_clear_error(scene, tmp_path, capfd):
+    from native.integrators import registry
+    missing = [m for m in native.METHODS if m[0] not in registry.INTEGRATORS]
+    if not missing:
+        pytest.skip("every method is implemented")
+    scene.gistyle.method = missing[0][0]
+    img, err, log = _render_messages(scene, tmp_path, capfd)
+    assert img is None and missing[0][0] in err and "not available" in err
+    assert "Traceback" not in log
+
+
+def test_unexpected_error_is_one_line(scene, tmp_path, capfd, monkeypatch):
+    """A bug in the core: one-line report for the user, the traceback only in the log."""
+    def boom(*a, **k):
+        raise ZeroDivisionError("synthetic failure")
+    monkeypatch.setattr(native, "render", boom)
+    img, err, log = _render_messages(scene, tmp_path, capfd)
+    assert img is None
+    assert "unexpected error" in err and "ZeroDivisionError" in err and "\n" not in err
+
+
+# ---- Stop (Esc) -----------------------------------------------------------------------------------
+def test_stop_after_first_pass(scene, tmp_path, monkeypatch):
+    if not _available("PT"):
+        pytest.skip("PT integrator not available yet")
+    from gistyle_addon import engine
+    scene.gistyle.samples = 64
+    writes = []
+    real_write = engine._ResultWriter.write
+
+    def counting_write(self, res):
+        writes.append(res.samples)
+        return real_write(self, res)
+
+    monkeypatch.setattr(engine._ResultWriter, "write", counting_write)
+    # Esc pressed once the first pass is on screen.
+    monkeypatch.setattr(engine, "_test_break", lambda eng: len(writes) >= 1)
+    img, err = f12(scene, str(tmp_path / "stopped.exr"))
+    assert err is None, err
+    info = engine.LAST_INFO[scene.name]
+    assert info["stopped"] and info["samples"] < 64
+    assert writes[0] >= 1, "the first pass reached the screen"
+    assert np.isfinite(img).all()
+
+
+def test_esc_latency(scene, tmp_path, monkeypatch):
+    """From the moment test_break turns True to the render's return: well under a second."""
+    if not _available("PT"):
+        pytest.skip("PT integrator not available yet")
+    from gistyle_addon import engine
+    scene.render.resolution_x, scene.render.resolution_y = 160, 120
+    scene.gistyle.samples = 1 << 12
+    t_press, start = [], []
+
+    def esc(eng):
+        now = time.perf_counter()
+        if not start:
+            start.append(now)
+        if not t_press and now - start[0] > 0.5:
+            t_press.append(now)
+        return bool(t_press)
+
+    monkeypatch.setattr(engine, "_test_break", esc)
+    img, err = f12(scene, str(tmp_path / "esc.exr"))
+    t_end = time.perf_counter()
+    assert err is None, err
+    assert t_press, "the render was still running when Esc was pressed"
+    latency = t_end - t_press[0]   # includes writing the 160×120 EXR
+    print(f"Esc latency {latency * 1000:.0f} ms")
+    assert latency < 1.0
+    assert engine.LAST_INFO[scene.name]["stopped"]
+
+
+# ---- Operators ------------------------------------------------------------------------------------
+def test_ramp_presets(scene):
+    from gistyle_addon import operators, properties
+    obj = scene.objects["Cube"]
+    with bpy.context.temp_override(object=obj, active_object=obj, scene=scene):
+        assert bpy.ops.gistyle.ramp_preset(preset="TWO_TONE") == {"FINISHED"}
+        ramp = operators._as_color_ramp(properties.ensure_ramp(obj))
+        assert ramp.interpolation == "CONSTANT" and len(ramp.elements) == 2
+        before = operators.read_ramp(ramp)
+        bpy.ops.gistyle.ramp_preset(preset="INVERT")
+        bpy.ops.gistyle.ramp_preset(preset="INVERT")
+        after = operators.read_ramp(ramp)
+        assert after[0] == before[0]
+        for (p0, c0), (p1, c1) in zip(before[1], after[1]):
+            assert p0 == pytest.approx(p1, abs=1e-6) and c0 == pytest.approx(c1, abs=1e-6)
+        bpy.ops.gistyle.ramp_preset(preset="WHITE")
+        table = np.asarray(properties.ramp_table(obj))
+        assert table.shape[-1] == 3 and np.allclose(table, 1.0)
+        bpy.ops.gistyle.ramp_preset(preset="HUE")
+        table = np.asarray(properties.ramp_table(obj))
+        assert table[0, 2] > table[0, 0] and table[-1, 0] > table[-1, 2], "blue at u = 0, red at u = 1"
+
+
+def test_invert_constant_ramp_keeps_intervals():
+    from gistyle_addon.operators import preset_stops
+    c = [(1, 0, 0, 1), (0, 1, 0, 1), (0, 0, 1, 1)]
+    interp, stops = preset_stops("INVERT", ("CONSTANT", [(0.0, c[0]), (0.25, c[1]), (0.75, c[2])]))
+
+    def lookup(stops, u):  # Blender's CONSTANT ramp: the last stop at or below u
+        col = stops[0][1]
+        for p, cc in stops:
+            if p <= u:
+                col = cc
+        return col
+    orig = [(0.0, c[0]), (0.25, c[1]), (0.75, c[2])]
+    for u in np.linspace(0.01, 0.99, 50):
+        if abs(u - 0.25) > 0.02 and abs(u - 0.75) > 0.02:
+            assert lookup(stops, u) == lookup(orig, 1 - u)
+
+
+def test_reapply_polls_false_without_ftv_state(scene):
+    from gistyle_addon import engine
+    engine.clear_cache()
+    with bpy.context.temp_override(scene=scene):
+        assert not bpy.ops.gistyle.reapply_ramps.poll()

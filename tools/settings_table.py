@@ -1,0 +1,38 @@
+"""Print the settings table (native.settings.SPECS) as Markdown, for the README / docs/addon.md.
+
+    .venv/bin/python tools/settings_table.py
+
+One row per setting: the Render Properties panel it is in, the name shown there, the command-line
+flag of `python -m gistyle_addon.render`, the default, the range or choices, and the meaning.
+"""
+import os
+import sys
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+from native.settings import SPECS  # noqa: E402
+
+
+def _fmt(v):
+    if isinstance(v, float):
+        return f"{v:g}"
+    return str(v)
+
+
+def markdown() -> str:
+    rows = ["| Panel | Setting | Flag | Default | Range | Meaning |", "|---|---|---|---|---|---|"]
+    for s in SPECS:
+        if s.choices:
+            rng = ", ".join(f"`{c}`" for c in s.choices)
+        elif s.min is not None or s.max is not None:
+            rng = f"{_fmt(s.min)} – {_fmt(s.max)}"
+        else:
+            rng = ""
+        label = s.name.replace("_", " ").capitalize()
+        rows.append(f"| {s.group} | {label} | `--{s.name.replace('_', '-')}` | `{_fmt(s.default)}` | {rng} "
+                    f"| {s.description.replace('|', '/')} |")
+    return "\n".join(rows)
+
+
+if __name__ == "__main__":
+    print(markdown())
