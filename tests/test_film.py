@@ -1,0 +1,197 @@
+"""Tests of native/film.py: Cycles' filter table, the distribution of filter offsets, and the
+film's accumulation (mean, NaN guard, layout).
+
+Uniform inputs come from numpy's default_rng with the seeds stated; χ² thresholds are the
+1 - 1e-4 quantiles, so a correct implementation fails each with probability ~1e-4.
+"""
+import numpy as np
+import pytest
+from scipy import stats
+
+from native.film import (FILTER_TABLE_SIZE, Film, filter_density, filter_function, filter_offsets,
+                         filter_table)
+
+P_FAIL = 1e-4
+FILTERS = [("BOX", 1.0), ("BLACKMAN_HARRIS", 1.5), ("BLACKMAN_HARRIS", 1.0), ("GAUSSIAN", 1.5)]
+
+
+def chi2_test(counts, probs):
+    counts = np.asarray(counts, float)
+    n = counts.sum()
+    expected = n * np.asarray(probs, float)
+    chi2 = float(((counts - expected) ** 2 / expected).sum())
+    return chi2, float(stats.chi2.ppf(1 - P_FAIL, len(counts) - 1))
+
+
+def table_bin_probabilities(table, edges):
+    """Exact bin probabilities of lookup(table, u) - 0.5 for u ~ U[0, 1]: u is uniform over the
+    1023 segments, and within segment k the value runs linearly from table[k] to table[k+1]."""
+    a, b = table[:-1, None] - 0.5, table[1:, None] - 0.5
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    e = np.asarray(edges)[None, :]
+    span = np.where(hi > lo, hi - lo, 1.0)
+    below = np.where(hi > lo, np.clip((e - lo) / span, 0, 1), (e >= lo).astype(float))
+    return np.diff(below.mean(axis=0))
+
+
+def filter_bin_probabilities(filter_type, width, edges):
+    """Bin probabilities of the normalised analytic filter (fine trapezoid integration)."""
+    half = filter_function(filter_type, width)[1] / 2
+    xs = np.linspace(-half, half, 400001)
+    d = filter_density(filter_type, width, xs)
+    cdf = np.concatenate([[0], np.cumsum((d[1:] + d[:-1]) / 2 * np.diff(xs))])
+    return np.diff(np.interp(edges, xs, cdf))
+
+
+# ---- the table ---------------------------------------------------------------------------------
+
+def test_table_has_cycles_layout():
+    for ft, w in FILTERS:
+        t = filter_table(ft, w)
+        half = filter_function(ft, w)[1] / 2       # BOX 0.5, BH ±filter_width, Gaussian ±1.5·width
+        assert t.shape == (FILTER_TABLE_SIZE,)
+        assert t[511] == pytest.approx(0.5, abs=1e-7)              # centre entry: the pixel centre
+        assert t[0] == pytest.approx(0.5 - half) and t[1022] == pytest.approx(0.5 + half)
+        assert t[1023] == 0.0                                      # Cycles never fills the last entry
+        assert np.all(np.diff(t[:1023]) > 0)
+        assert np.allclose(t[511 - np.arange(512)] - 0.5, -(t[511 + np.arange(512)] - 0.5), atol=1e-6)
+    assert filter_function("BLACKMAN_HARRIS", 1.5)[1] == 3.0       # Cycles: width *= 2
+    assert filter_function("GAUSSIAN", 1.5)[1] == 4.5              # Cycles: width *= 3
+    # Blackman–Harris as in film.cpp: ~0 at the table ends, 1 at the centre (0.35875+0.48829+0.14128+0.01168)
+    f, w = filter_function("BLACKMAN_HARRIS", 1.5)
+    assert f(np.array([0.0]))[0] == pytest.approx(1.0, abs=1e-12)
+    assert f(np.array([w / 2]))[0] == pytest.approx(0.35875 - 0.48829 + 0.14128 - 0.01168)
+    with pytest.raises(ValueError):
+        filter_table("MITCHELL", 1.0)
+    with pytest.raises(ValueError):
+        filter_table("BOX", 0.0)
+
+
+@pytest.mark.parametrize("filter_type,width", FILTERS)
+def test_offsets_follow_the_cycles_table(filter_type, width):
+    """2^20 offsets from white-noise u (seed 30): per-axis 64-bin χ² against the exact
+    distribution of Cycles' table, and a 12×12 χ² of (x, y) against the product of marginals."""
+    u = np.random.default_rng(30).random((1 << 20, 2))
+    off = filter_offsets(filter_type, width, u)
+    assert off.shape == u.shape and off.dtype == np.float64
+    table = filter_table(filter_type, width)
+    half = filter_function(filter_type, width)[1] / 2
+    edges = np.linspace(-max(half, 0.5), max(half, 0.5), 65)
+    probs = table_bin_probabilities(table, edges)
+    for axis in (0, 1):
+        counts = np.histogram(off[:, axis], edges)[0]
+        keep = probs * len(u) >= 5
+        chi2, thr = chi2_test(counts[keep], probs[keep] / probs[keep].sum())
+        assert chi2 < thr, (axis, chi2, thr)
+    e2 = np.linspace(-max(half, 0.5), max(half, 0.5), 13)
+    p1 = table_bin_probabilities(table, e2)
+    h = np.histogram2d(off[:, 0], off[:, 1], [e2, e2])[0]
+    p2 = np.outer(p1, p1)
+    keep = p2 * len(u) >= 5
+    chi2, thr = chi2_test(h[keep], p2[keep] / p2[keep].sum())
+    assert chi2 < thr
+
+
+@pytest.mark.parametrize("filter_type,width", [("BLACKMAN_HARRIS", 1.5), ("GAUSSIAN", 1.5)])
+def test_offsets_follow_the_filter(filter_type, width):
+    """χ² of 2^20 offsets (seed 31) against the normalised filter f itself, in 40 bins over the
+    region where f > 2% of its peak (|v| < 1.06 px for BH 1.5, < 1.05 px for Gaussian 1.5).
+    There Cycles' piecewise-linear inverse CDF matches f to ~0.1% (noncentrality ~1, invisible);
+    in the tails it does not (one table cell holds 1/1023 of the mass where f is ~0: the outer
+    bins get up to ~12× their share, 0.1% of all samples), so over the whole support we bound
+    the total variation distance instead, measured 0.11% (BH 1.5) and 0.18% (Gaussian 1.5).
+    The same χ² rejects a filter 5% too wide."""
+    f, table_width = filter_function(filter_type, width)
+    half = table_width / 2
+    v = np.linspace(0, half, 100001)
+    c = v[np.argmax(f(v) < 0.02 * f(np.zeros(1))[0])]
+    u = np.random.default_rng(31).random((1 << 20, 2))
+    inner = np.linspace(-c, c, 41)
+    for w_check, should_pass in ((width, True), (width * 1.05, False)):
+        off = filter_offsets(filter_type, w_check, u)[:, 0]
+        counts = np.histogram(off, inner)[0]
+        probs = filter_bin_probabilities(filter_type, width, inner)
+        chi2, thr = chi2_test(counts, probs / probs.sum())
+        assert (chi2 < thr) == should_pass, (w_check, chi2, thr)
+    edges = np.linspace(-half, half, 61)
+    tv = 0.5 * np.abs(table_bin_probabilities(filter_table(filter_type, width), edges)
+                      - filter_bin_probabilities(filter_type, width, edges)).sum()
+    assert tv < 2.5e-3, tv
+
+
+def test_box_offsets_are_uniform():
+    """BOX: offsets stay in the pixel ([-0.5, 0.5]) and are uniform (the unfilled last table entry
+    interpolates from +0.5 back to -0.5 and exactly supplies the missing mass). Seed 32."""
+    u = np.random.default_rng(32).random((1 << 20, 2))
+    off = filter_offsets("BOX", 1.0, u)
+    assert off.min() >= -0.5 and off.max() <= 0.5
+    for axis in (0, 1):
+        counts = np.histogram(off[:, axis], 100, (-0.5, 0.5))[0]
+        chi2, thr = chi2_test(counts, np.full(100, 0.01))
+        assert chi2 < thr
+    # the edges of u map to the pixel edges and the centre to the centre
+    edge = filter_offsets("BOX", 1.0, np.array([[0.0, 511 / 1023], [1022 / 1023, 1.0]]))
+    assert np.allclose(edge, [[-0.5, 0.0], [0.5, -0.5]], atol=1e-9)
+
+
+# ---- the film ----------------------------------------------------------------------------------
+
+def test_image_is_the_mean():
+    rng = np.random.default_rng(33)
+    w, h = 7, 5
+    film = Film(w, h, passes=("Combined", "Extra"))
+    pixel = rng.integers(0, w * h - 3, 2000)          # the last 3 pixels never get samples
+    rgb = rng.random((2000, 3)).astype(np.float32)
+    film.add_count(pixel)
+    assert film.add(pixel[:1000], rgb[:1000]) == 0
+    assert film.add(pixel[1000:], rgb[1000:]) == 0
+    film.add(pixel, 2 * rgb, "Extra")
+    img = film.image()
+    assert img.shape == (h, w, 3) and img.dtype == np.float32
+    counts = np.bincount(pixel, minlength=w * h)
+    for p in range(w * h):
+        row, col = divmod(p, w)                       # flat index = row * W + col, row 0 at the top
+        expect = rgb[pixel == p].astype(np.float64).mean(0) if counts[p] else np.zeros(3)
+        assert np.allclose(img[row, col], expect, rtol=1e-6, atol=1e-7)
+    assert np.allclose(film.image("Extra"), 2 * img, rtol=1e-6)
+    assert (img[-1, -3:] == 0).all()
+    rgba = film.rgba()
+    assert rgba.shape == (h, w, 4) and rgba.dtype == np.float32
+    assert (rgba[..., 3] == 1).all() and np.array_equal(rgba[..., :3], img)
+
+
+def test_several_contributions_per_sample():
+    """Two contributions (e.g. emission and a light sample) to one camera sample: their sum, not
+    their mean, is the sample's value."""
+    film = Film(2, 1)
+    film.add_count(np.array([0, 0, 1]))
+    film.add(np.array([0, 0, 1]), np.array([[1, 1, 1], [3, 3, 3], [2, 2, 2]], np.float32))
+    film.add(np.array([0, 1]), np.array([[2, 2, 2], [1, 1, 1]], np.float32))
+    assert np.allclose(film.image()[0, :, 0], [(1 + 3 + 2) / 2, 3])
+
+
+def test_nan_guard():
+    film = Film(4, 4)
+    pixel = np.array([0, 1, 2, 3, 0])
+    rgb = np.array([[1, 1, 1], [np.nan, 0, 0], [0, np.inf, 0], [0, 0, -np.inf], [3, 3, 3]], np.float32)
+    film.add_count(np.array([0, 0, 1, 2, 3]))
+    assert film.add(pixel, rgb) == 3
+    assert film.add(np.array([5]), np.array([[np.nan] * 3], np.float32)) == 1
+    assert film.nan_count == 4
+    img = film.image()
+    assert np.isfinite(img).all()
+    assert np.allclose(img[0, 0], 2) and (img[0, 1:] == 0).all()
+
+
+def test_bad_input():
+    film = Film(3, 3)
+    with pytest.raises(KeyError):
+        film.add(np.array([0]), np.ones((1, 3), np.float32), "Nope")
+    with pytest.raises(ValueError):
+        film.add(np.array([0, 1]), np.ones((1, 3), np.float32))
+    with pytest.raises(IndexError):
+        film.add(np.array([9]), np.ones((1, 3), np.float32))
+    with pytest.raises(ValueError):
+        Film(0, 3)
+    with pytest.raises(ValueError):
+        filter_offsets("BOX", 1.0, np.zeros(4))
