@@ -1,0 +1,196 @@
+"""The extension zip: vendoring rules, build + validate, and install + render in a fresh bpy.
+
+The install test runs in a subprocess with BLENDER_USER_RESOURCES pointing at a temporary folder
+(nothing touches the user's Blender), installs the zip with
+bpy.ops.extensions.package_install_files, renders a tiny scene with every available method and
+checks the images. Building needs the embreex wheel: cached under .cache/wheels (downloaded
+once with pip from the package index).
+"""
+from __future__ import annotations
+
+import ast
+import inspect
+import json
+import os
+import subprocess
+import sys
+import textwrap
+import zipfile
+
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, os.path.join(ROOT, "tools"))
+
+import build_extension as bx  # noqa: E402
+
+
+# ---- Import rewriting and the dependency check (no bpy) --------------------------------------------
+@pytest.mark.parametrize("src, depth, expected", [
+    ("import native\n", 0, "from . import native\n"),
+    ("import native as n\n", 1, "from .. import native as n\n"),
+    ("from native import Scene, render\n", 0, "from .native import Scene, render\n"),
+    ("from native.integrators import ftv\n", 1, "from ..native.integrators import ftv\n"),
+    ("import native.integrators.ftv as ftv\n", 0, "from .native.integrators import ftv as ftv\n"),
+    ("from gistyle_addon.export import export_scene\n", 0, "from .export import export_scene\n"),
+    ("from gistyle_addon import properties\n", 1, "from .. import properties\n"),
+    ("import os, native\n", 0, "import os; from . import native\n"),
+    ("def f():\n    from native.settings import (SPECS,\n        METHODS)\n", 0,
+     "def f():\n    from .native.settings import SPECS, METHODS\n"),
+    ("import numpy as np\nx = 'import native'\n", 0, "import numpy as np\nx = 'import native'\n"),
+])
+def test_rewrite_imports(src, depth, expected):
+    assert bx.rewrite_imports(src, depth) == expected
+
+
+def test_rewrite_rejects_dynamic_imports():
+    with pytest.raises(bx.BuildError):
+        bx.rewrite_imports("import importlib\nimportlib.import_module('native.scene')\n", 0)
+
+
+def test_dependency_check(tmp_path):
+    good = tmp_path / "good.py"
+    good.write_text("import numpy\nimport bpy\nimport embreex\nimport os\nfrom . import x\n")
+    bad = tmp_path / "bad.py"
+    bad.write_text("import somethingunbundled\n")
+    opt = tmp_path / "opt.py"
+    opt.write_text("try:\n    import numba\nexcept ImportError:\n    numba = None\n")
+    wheels = [bx.parse_wheel_name("embreex-4.4.0.post1-cp311-cp311-win_amd64.whl")]
+    assert bx.check_dependencies([str(good)], wheels) == []
+    with pytest.raises(bx.BuildError, match="somethingunbundled"):
+        bx.check_dependencies([str(bad)], wheels)
+    assert len(bx.check_dependencies([str(opt)], wheels)) == 1  # optional: a warning only
+
+
+def test_manifest_wheels_cover_every_platform():
+    import tomllib
+    with open(bx.MANIFEST, "rb") as f:
+        m = tomllib.load(f)
+    assert m["schema_version"] == "1.0.0" and m["id"] == "gistyle" and m["type"] == "add-on"
+    assert m["blender_version_min"] == "4.2.0"
+    assert all(lic.startswith("SPDX:") for lic in m["license"])
+    infos = [bx.parse_wheel_name(w) for w in m["wheels"]]
+    for platform in m["platforms"]:
+        assert any(platform in bx.wheel_platforms(w) for w in infos), platform
+    # Blender 4.2 to 5.0 run Python 3.11.
+    assert all(w["python"] in ("cp311", "py3") for w in infos)
+
+
+# ---- Build, validate, install, render ------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def zip_path(tmp_path_factory):
+    out = tmp_path_factory.mktemp("dist")
+    try:
+        zips = bx.build(["linux-x64"], str(out))
+    except bx.BuildError as e:
+        if "pip could not fetch" in str(e):
+            pytest.skip(f"wheel not cached and the package index is unreachable: {e}")
+        raise
+    assert len(zips) == 1
+    return zips[0]
+
+
+def test_zip_contents(zip_path):
+    with zipfile.ZipFile(zip_path) as z:
+        names = z.namelist()
+        assert "blender_manifest.toml" in names and "__init__.py" in names
+        assert "native/__init__.py" in names and "native/render.py" in names
+        assert "engine.py" in names and "ui.py" in names
+        assert "render.py" not in names and "_repo_path.py" not in names, "repository-only files"
+        wheels = [n for n in names if n.startswith("wheels/")]
+        assert len(wheels) == 1 and "manylinux" in wheels[0]
+        manifest = z.read("blender_manifest.toml").decode()
+        assert 'platforms = [\n  "linux-x64",\n]' in manifest
+        # Vendored: no absolute import of the project's packages is left anywhere.
+        for n in names:
+            if n.endswith(".py"):
+                tree = ast.parse(z.read(n).decode(), n)
+                for node in ast.walk(tree):
+                    if isinstance(node, ast.Import):
+                        assert not any(a.name.split(".")[0] in bx.PROJECT_PACKAGES for a in node.names), n
+                    elif isinstance(node, ast.ImportFrom) and node.level == 0:
+                        assert (node.module or "").split(".")[0] not in bx.PROJECT_PACKAGES, n
+    assert os.path.getsize(zip_path) < 50e6
+
+
+def _scene_source() -> str:
+    import test_addon_engine as t
+    parts = [f"W, H = {t.W}, {t.H}"]
+    for fn in (t.clear_scene, t._mesh_object, t.diffuse_material, t.cube, t.build_tiny_scene,
+               t.exr_settings):
+        parts.append(inspect.getsource(fn))
+    return "\n\n".join(parts)
+
+
+INSTALL_SCRIPT = """
+import json, os, sys, importlib, math
+import bpy, addon_utils
+import numpy as np
+
+ZIP, OUT = sys.argv[-2], sys.argv[-1]
+report = {"methods": {}}
+bpy.ops.extensions.package_install_files(filepath=ZIP, repo="user_default", enable_on_install=True)
+mod_name = "bl_ext.user_default.gistyle"
+report["enabled"] = mod_name in {m.__name__ for m in addon_utils.modules()} and \\
+    addon_utils.check(mod_name)[1]
+report["engine"] = "GISTYLE" in [e.bl_idname for e in bpy.types.RenderEngine.__subclasses__()]
+ext = importlib.import_module(mod_name)
+report["native_file"] = ext.native.__file__
+registry = importlib.import_module(mod_name + ".native.integrators.registry")
+import embreex
+report["embreex_file"] = embreex.__file__
+
+%(scene_source)s
+
+try:
+    scene = build_tiny_scene(width=32, height=32, samples=4, seed=1)
+    scene.objects["Cube"].gistyle.remap = True
+    for method in sorted(registry.INTEGRATORS):
+        scene.gistyle.method = method
+        path = os.path.join(OUT, method + ".exr")
+        exr_settings(scene, path)
+        entry = {}
+        try:
+            bpy.ops.render.render(write_still=True, scene=scene.name)
+        except RuntimeError as e:
+            entry["error"] = str(e).strip()
+        if os.path.exists(path):
+            import OpenImageIO as oiio
+            inp = oiio.ImageInput.open(path)
+            px = np.asarray(inp.read_image("float"))
+            inp.close()
+            entry.update(shape=list(px.shape), finite=bool(np.isfinite(px).all()), mean=float(px[..., :3].mean()))
+        report["methods"][method] = entry
+    report["top_level_native_imported"] = "native" in sys.modules
+finally:
+    addon_utils.disable(mod_name, default_set=True)
+    report["unregistered"] = "GISTYLE" not in [e.bl_idname for e in bpy.types.RenderEngine.__subclasses__()
+                                               if getattr(e, "is_registered", False)]
+    with open(os.path.join(OUT, "report.json"), "w") as f:
+        json.dump(report, f)
+"""
+
+
+def test_install_and_render_every_method(zip_path, tmp_path):
+    pytest.importorskip("bpy")
+    user = tmp_path / "blender_user"
+    user.mkdir()
+    out = tmp_path / "out"
+    out.mkdir()
+    script = tmp_path / "install_and_render.py"
+    script.write_text(INSTALL_SCRIPT % {"scene_source": textwrap.dedent(_scene_source())})
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    env["BLENDER_USER_RESOURCES"] = str(user)
+    # cwd outside the repository: the extension must not find the repository's `native`.
+    proc = subprocess.run([sys.executable, str(script), zip_path, str(out)], cwd=str(tmp_path),
+                          capture_output=True, text=True, timeout=600, env=env)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    report = json.loads((out / "report.json").read_text())
+    assert report["enabled"] and report["engine"] and report["unregistered"]
+    assert report["native_file"].startswith(str(user)), "the extension's own copy of the core"
+    assert not report["top_level_native_imported"]
+    assert report["methods"], "no method available"
+    for method, entry in report["methods"].items():
+        assert "error" not in entry, f"{method}: {entry.get('error')}"
+        assert entry["shape"] == [32, 32, 4] and entry["finite"], (method, entry)
+        assert entry["mean"] > 0, f"{method}: black image"
