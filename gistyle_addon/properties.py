@@ -26,6 +26,7 @@ So editing the copy's ramp never changes the original's. Linked duplicates (Alt+
 ramp too: the ramp belongs to the object, not to its mesh.
 
 Scripting API (plain functions, no operators):
+    ramp_owner(obj) -> the ramp texture or None (never creates data: safe in draw())
     ensure_ramp(obj) -> bpy.types.ColorRamp
     set_ramp(obj, stops, interpolation="LINEAR", color_mode="RGB", hue_interpolation="NEAR")
     ramp_table(obj, samples=256) -> (table (K, 3) float32, lookup "LINEAR" | "CONSTANT")
@@ -40,12 +41,9 @@ import bpy
 import numpy as np
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, PointerProperty, StringProperty
 
-try:  # repository layout: native/ next to gistyle_addon/
-    from native import scene as native_scene
-    from native import settings as native_settings
-except ImportError:  # an extension build that bundles native/ inside the add-on
-    from .native import scene as native_scene  # type: ignore[no-redef]
-    from .native import settings as native_settings  # type: ignore[no-redef]
+# Absolute imports of native/ (the extension build rewrites them to relative ones).
+from native import scene as native_scene
+from native import settings as native_settings
 
 RAMP_OWNER_KEY = "gistyle_owner"
 RAMP_TEXTURE_PREFIX = ".GIStyle ramp "  # the leading dot hides it from ID selectors
@@ -154,6 +152,13 @@ def _give_own_copy(obj, tex):
     copy[RAMP_OWNER_KEY] = obj.name
     obj.gistyle.ramp = copy
     return copy
+
+
+def ramp_owner(obj):
+    """The texture whose `color_ramp` is obj's ramp, or None. Never creates data (draw-safe)."""
+    props = getattr(obj, "gistyle", None)
+    tex = props.ramp if props is not None else None
+    return tex if tex is not None and tex.use_color_ramp else None
 
 
 def ensure_ramp(obj) -> "bpy.types.ColorRamp":
