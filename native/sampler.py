@@ -6,13 +6,14 @@ sample number within that pixel), `dim` a Python int (the integrator's dimension
 never exactly 1.0. Every value is a pure function of (seed, pixel, index, dim): no state, so
 chunks of rays can be generated in any order, by any process, and give the same image.
 
-Method (Burley 2020, "Practical Hash-based Owen Scrambling", JCGT 9(4), §3-§5):
+Method (Burley 2020, "Practical Hash-based Owen Scrambling", JCGT 9(4)):
   * A 2D point is taken from Sobol dimensions 0 and 1 (a (0,2)-sequence in base 2).
   * Its sample index is first Owen-shuffled: i' = nested_uniform_scramble(i, h_shuffle) with a
-    seed hashed from (seed, pixel, dim) (Burley §4, "shuffling"). Different dims of the same
-    pixel therefore walk the same (0,2)-sequence in independent random orders: this is the
-    "padding" of §5, and it decorrelates dimensions while each 2D pair keeps its stratification.
-  * Each coordinate is then Owen-scrambled with its own hashed seed (Burley §3):
+    seed hashed from (seed, pixel, dim) (Burley's shuffling: a nested uniform scramble of the
+    index). Different dims of the same pixel therefore walk the same (0,2)-sequence in
+    independent random orders: this is the padding (one independent shuffle per dimension
+    pair); it decorrelates dimensions while each 2D pair keeps its stratification.
+  * Each coordinate is then Owen-scrambled with its own hashed seed (hash-based Owen scrambling):
     x = nested_uniform_scramble(sobol_d(i'), h_d), d = 0, 1.
   Because the Owen permutation of the index maps every aligned block {k·2^m, ..., k·2^m + 2^m - 1}
   onto an aligned block, samples 0..2^m-1 of one pixel are an aligned block of the Sobol
@@ -23,9 +24,10 @@ Method (Burley 2020, "Practical Hash-based Owen Scrambling", JCGT 9(4), §3-§5)
 
 The Owen permutation is the "reversed_bit_owen" hash of Vegdahl (2021, "Building a better LK
 hash", psychopath.io), the one Cycles uses in intern/cycles/kernel/sample/util.h; it replaces
-Burley's Laine–Karras hash, which has visible quality problems. Seeds are mixed with the
+Burley's Laine–Karras-style hash, which Vegdahl found to scramble poorly. Seeds are mixed with the
 "lowbias32" finaliser (Wellons, hash-prospector). All arithmetic is numpy uint32, which wraps
-modulo 2^32 exactly as the C code does.
+modulo 2^32 exactly as the C code does. Cost measured here: get2 ≈ 20-27 ms and get1 ≈ 14 ms
+per 2^18 values (the machine's speed drifts ~30%); a quarter of it is the seed hashing.
 
 `random_uniform(seed, pixel, index, dim)` is a white-noise fallback (independent uniform values
 from a hash of all four arguments), for tests and for estimators that must not be stratified.
@@ -125,7 +127,7 @@ def _owen_reversed(n: np.ndarray, seed: np.ndarray) -> np.ndarray:
 
     n, seed: (N,) uint32; returns a new array. Each output bit depends only on the same and lower
     input bits, which in the reversed representation means: on the same and *more significant*
-    digits of the value — a nested uniform scramble (Burley §3).
+    digits of the value — a nested uniform scramble (Burley 2020).
     """
     n = n ^ (n * U32(0x3D20ADEA))
     n += seed
@@ -221,7 +223,7 @@ class Sampler:
         """
         shuffle, (s0,) = self._seeds(pixel, dim, _TAG_SHUFFLE_1D, 1)
         with np.errstate(over="ignore"):
-            # Shuffled index i' in reversed-bit form (Burley §4): rev(i') = owen_rev(rev(i)).
+            # Shuffled index i' in reversed-bit form (Burley's index shuffle): rev(i') = owen_rev(rev(i)).
             rev_i = _owen_reversed(reverse_bits(index), shuffle)
             # Sobol dim 0 of i' is rev(i'), whose reversed-bit form is i' = rev(rev_i).
             return _reversed_to_float(_owen_reversed(reverse_bits(rev_i), s0))

@@ -95,7 +95,7 @@ def test_offsets_follow_the_cycles_table(filter_type, width):
 @pytest.mark.parametrize("filter_type,width", [("BLACKMAN_HARRIS", 1.5), ("GAUSSIAN", 1.5)])
 def test_offsets_follow_the_filter(filter_type, width):
     """χ² of 2^20 offsets (seed 31) against the normalised filter f itself, in 40 bins over the
-    region where f > 2% of its peak (|v| < 1.06 px for BH 1.5, < 1.05 px for Gaussian 1.5).
+    region where f > 2% of its peak (|v| < 1.13 px for BH 1.5, < 1.05 px for Gaussian 1.5).
     There Cycles' piecewise-linear inverse CDF matches f to ~0.1% (noncentrality ~1, invisible);
     in the tails it does not (one table cell holds 1/1023 of the mass where f is ~0: the outer
     bins get up to ~12× their share, 0.1% of all samples), so over the whole support we bound
