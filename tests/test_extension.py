@@ -98,7 +98,8 @@ def test_zip_contents(zip_path):
         assert "engine.py" in names and "ui.py" in names
         assert "render.py" not in names and "_repo_path.py" not in names, "repository-only files"
         wheels = [n for n in names if n.startswith("wheels/")]
-        assert len(wheels) == 1 and "manylinux" in wheels[0]
+        binary = [w for w in wheels if not w.endswith("-none-any.whl")]
+        assert binary and all("manylinux" in w for w in binary), "linux wheels only"
         manifest = z.read("blender_manifest.toml").decode()
         assert 'platforms = [\n  "linux-x64",\n]' in manifest
         # Vendored: no absolute import of the project's packages is left anywhere.
@@ -110,7 +111,8 @@ def test_zip_contents(zip_path):
                         assert not any(a.name.split(".")[0] in bx.PROJECT_PACKAGES for a in node.names), n
                     elif isinstance(node, ast.ImportFrom) and node.level == 0:
                         assert (node.module or "").split(".")[0] not in bx.PROJECT_PACKAGES, n
-    assert os.path.getsize(zip_path) < 50e6
+    # One platform: embreex 15 MB + colour-science and its scipy/pillow 45 MB (see the manifest).
+    assert os.path.getsize(zip_path) < 80e6
 
 
 def _scene_source() -> str:
@@ -133,7 +135,7 @@ bpy.ops.extensions.package_install_files(filepath=ZIP, repo="user_default", enab
 mod_name = "bl_ext.user_default.gistyle"
 report["enabled"] = mod_name in {m.__name__ for m in addon_utils.modules()} and \\
     addon_utils.check(mod_name)[1]
-report["engine"] = "GISTYLE" in [e.bl_idname for e in bpy.types.RenderEngine.__subclasses__()]
+report["engine"] = "GISTYLE" in [getattr(e, "bl_idname", "") for e in bpy.types.RenderEngine.__subclasses__()]
 ext = importlib.import_module(mod_name)
 report["native_file"] = ext.native.__file__
 registry = importlib.import_module(mod_name + ".native.integrators.registry")
@@ -164,7 +166,8 @@ try:
     report["top_level_native_imported"] = "native" in sys.modules
 finally:
     addon_utils.disable(mod_name, default_set=True)
-    report["unregistered"] = "GISTYLE" not in [e.bl_idname for e in bpy.types.RenderEngine.__subclasses__()
+    report["unregistered"] = "GISTYLE" not in [getattr(e, "bl_idname", "") for e in
+                                               bpy.types.RenderEngine.__subclasses__()
                                                if getattr(e, "is_registered", False)]
     with open(os.path.join(OUT, "report.json"), "w") as f:
         json.dump(report, f)

@@ -52,11 +52,12 @@ BLENDER_PROVIDED = {
 # Importable module -> wheel distribution names (normalised) that provide it.
 MODULE_WHEELS = {
     "embreex": ("embreex",),
-    "colour": ("colour_science",),
+    "colour": ("colour_science", "scipy", "imageio", "pillow", "typing_extensions"),
     "numba": ("numba", "llvmlite"),
     "llvmlite": ("llvmlite",),
     "scipy": ("scipy",),
-    "imageio": ("imageio",),
+    "imageio": ("imageio", "pillow"),
+    "PIL": ("pillow",),
 }
 # Blender platform name -> test on a wheel platform tag.
 PLATFORM_TAGS = {
