@@ -163,7 +163,7 @@ def scene(addon):
 # ---- Registration ---------------------------------------------------------------------------------
 def test_engine_registered_and_panels(addon, scene):
     from gistyle_addon import engine, ui
-    assert "GISTYLE" in [e.bl_idname for e in bpy.types.RenderEngine.__subclasses__()]
+    assert "GISTYLE" in [getattr(e, "bl_idname", "") for e in bpy.types.RenderEngine.__subclasses__()]
     assert engine.GISTYLE_RenderEngine.bl_label == "GI Stylise"
     assert scene.render.engine == "GISTYLE"
     # Blender's own panels shown for our engine: output, dimensions (format), colour
@@ -190,7 +190,7 @@ def test_unregister_leaves_nothing(addon):
     addon.unregister()
     try:
         assert not any("GISTYLE" in p.COMPAT_ENGINES for p in panels)
-        assert "GISTYLE" not in [e.bl_idname for e in bpy.types.RenderEngine.__subclasses__()
+        assert "GISTYLE" not in [getattr(e, "bl_idname", "") for e in bpy.types.RenderEngine.__subclasses__()
                                  if getattr(e, "is_registered", False)]
         for cls in ui.classes:
             assert not hasattr(bpy.types, cls.__name__), cls.__name__
