@@ -1,0 +1,116 @@
+"""ACP (paper §4) and its comparison methods A1, A2, A3, B (§4.2)."""
+import dataclasses
+
+import numpy as np
+import pytest
+
+from native import Remap, Settings, render
+from native.image_io import luminance
+from native.remap import RemapTable, ramp_lookup
+from native.scene import Object
+from tests.scenes import sphere_on_floor
+
+HUE = [[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]]          # blue → green → red, as Fig. 3
+
+
+def test_acp_with_white_ramp_equals_pt_luminance():
+    """All-grey scene, white ramp, w_min = 0: w·t(u) = y at every remap vertex, so ACP = PT (same seed)."""
+    s = sphere_on_floor(remap=True, ramp=[[1, 1, 1], [1, 1, 1]], res=24, floor_glossy=0.3)
+    s.objects[0].remap = Remap(enabled=True, ramp=np.ones((2, 3), np.float32))      # the floor too
+    st = Settings(samples=4, seed=3, max_bounces=6)
+    pt = render(s, dataclasses.replace(st, method="PT")).rgb
+    acp = render(s, dataclasses.replace(st, method="ACP")).rgb
+    y = luminance(pt)
+    assert np.abs(pt - y[..., None]).max() < 1e-5                  # grey scene: PT is grey
+    np.testing.assert_allclose(acp, np.repeat(y[..., None], 3, axis=2), rtol=1e-5, atol=1e-6)
+
+
+def _floor_chroma(img, scene):
+    """Mean chroma (max − min channel) / mean over the floor pixels right around the sphere's base."""
+    H, W = img.shape[:2]
+    yy, xx = np.mgrid[0:H, 0:W]
+    band = (yy > 0.70 * H) & (yy < 0.9 * H) & (np.abs(xx - W / 2) < 0.3 * W)
+    px = img[band].astype(np.float64)
+    mean = px.mean(axis=1)
+    ok = mean > 1e-3
+    return float(((px.max(axis=1) - px.min(axis=1))[ok] / mean[ok]).mean())
+
+
+def test_converted_colours_bleed_into_the_floor():
+    """The floor under the remapped sphere picks up the ramp's hues in ACP, not in PT, A1 or A2 (Fig. 3)."""
+    s = sphere_on_floor(remap=True, ramp=HUE, res=32, floor_glossy=0.3)
+    st = Settings(samples=16, seed=5, max_bounces=4)
+    chroma = {m: _floor_chroma(render(s, dataclasses.replace(st, method=m)).rgb, s)
+              for m in ("PT", "A1", "A2", "ACP", "A3")}
+    # PT, A1 and A2 convert nothing that reaches the floor: the grey floor stays exactly grey.
+    for m in ("PT", "A1", "A2"):
+        assert chroma[m] < 1e-5, chroma
+    assert chroma["ACP"] > 0.05, chroma
+    assert chroma["A3"] > 0.05, chroma
+
+
+def test_every_comparison_method_renders_finite():
+    s = sphere_on_floor(remap=True, ramp=HUE, res=16)
+    for m in ("A1", "A2", "A3", "B", "ACP"):
+        r = render(s, Settings(method=m, samples=2, seed=1))
+        assert np.isfinite(r.image).all() and r.image.shape == (16, 16, 4), m
+        assert r.rgb.max() > 0, m
+    r = render(s, Settings(method="B", samples=2))
+    assert "Weight Sphere" in r.passes
+
+
+def test_a1_shows_only_ramp_colours_on_the_sphere():
+    """A1 replaces the visible sphere by t(n·ωl): with a 2-entry constant ramp every sample is a ramp colour,
+    so a pixel fully on the sphere is a mixture of the two colours only (no third hue)."""
+    ramp = [[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]
+    s = sphere_on_floor(remap=True, ramp=ramp, res=24)
+    s.objects[1].remap.lookup = "CONSTANT"
+    img = render(s, Settings(method="A1", samples=8, seed=2, filter_type="BOX")).rgb
+    c = img[8, 12]                                                  # a pixel on the sphere
+    assert abs(c[1]) < 1e-6 and abs(c[0] + c[2] - 1.0) < 1e-5
+
+
+# -- Eq. 1, 2 and 5, and the edges ---------------------------------------------------------------
+
+def _table(**kw):
+    r = Remap(enabled=True, ramp=np.array([[0, 0, 0], [1, 0.5, 0.25]], np.float32), **kw)
+    return RemapTable([Object("o", r)])
+
+
+def test_eq2_u_and_eq1_w():
+    t = _table(y_min=0.2, y_max=0.6, w_min=0.1)
+    y = np.array([-1.0, 0.0, 0.2, 0.4, 0.6, 5.0])
+    np.testing.assert_allclose(t.u_of_y(y, np.zeros(6, int)), [0, 0, 0, 0.5, 1, 1])
+    L = np.stack([y, y, y], axis=1)
+    out = t.convert(L, np.zeros(6, int))
+    w = np.maximum(np.maximum(y, 0), 0.1)
+    u = np.clip((np.maximum(y, 0) - 0.2) / 0.4, 0, 1)
+    np.testing.assert_allclose(out, w[:, None] * (u[:, None] * [1, 0.5, 0.25]), rtol=1e-12)
+
+
+def test_degenerate_interval_nan_and_negative_estimates_stay_finite():
+    t = _table(y_min=0.5, y_max=0.5, w_min=0.0)
+    y = np.array([0.4, 0.5, 0.6, np.nan, -np.inf, np.inf, -3.0])
+    L = np.stack([y, y, y], axis=1)
+    out = t.convert(L, np.zeros(len(y), int))
+    assert np.isfinite(out).all()
+    np.testing.assert_allclose(t.u_of_y(np.array([0.4, 0.5, 0.6]), np.zeros(3, int)), [0, 1, 1])
+    assert np.all(out[3:5] == 0) and np.all(out[6] == 0)
+
+
+def test_constant_lookup_returns_exact_table_entries():
+    table = np.array([[1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 1]], np.float64)
+    u = np.linspace(0, 1, 1001)
+    out = ramp_lookup(table, "CONSTANT", u)
+    assert all(any(np.array_equal(o, t) for t in table) for o in out)
+    lin = ramp_lookup(table, "LINEAR", np.array([0.5 / 3]))
+    np.testing.assert_allclose(lin[0], [0.5, 0.5, 0])
+
+
+@pytest.mark.parametrize("method", ["ACP", "A2"])
+def test_y_min_equals_y_max_renders(method):
+    s = sphere_on_floor(remap=True, ramp=HUE, res=12)
+    s.objects[1].remap.y_min = s.objects[1].remap.y_max = 0.3
+    r = render(s, Settings(method=method, samples=2))
+    assert np.isfinite(r.image).all()
+    assert any("y_min equals y_max" in w for w in r.warnings)
