@@ -310,9 +310,12 @@ class GISTYLE_RenderEngine(bpy.types.RenderEngine):
             obj = scene.objects.get(name)
             remap = remap_record(obj) if obj is not None else native.Remap()
             objects.append(native.Object(name, remap))
+        t0 = time.perf_counter()
         result = ftv.reapply(last.state, objects)
         self._writer = _ResultWriter(self, last.width, last.height, depsgraph.view_layer.name)
         self._writer.write(result)
+        LAST_INFO[scene.name] = {"method": last.method, "reapplied": True, "samples": result.samples,
+                                 "stopped": False, "timings": {"total": time.perf_counter() - t0}}
         for w in result.warnings:
             self.report({"WARNING"}, f"GI Stylise: {w}")
         self.update_stats("Done", "ramps re-applied")

@@ -52,30 +52,9 @@ def preset_stops(preset: str, current=None):
     raise ValueError(f"unknown ramp preset {preset!r}")
 
 
-def _as_color_ramp(owner):
-    """A bpy ColorRamp from what properties.ensure_ramp returns (the ramp or its owner)."""
-    if hasattr(owner, "elements"):
-        return owner
-    return owner.color_ramp
-
-
 def read_ramp(ramp):
     """(interpolation, [(position, rgba), ...]) of a bpy ColorRamp."""
     return ramp.interpolation, [(e.position, tuple(e.color)) for e in ramp.elements]
-
-
-def write_ramp(ramp, interpolation: str, stops) -> None:
-    """Replace a bpy ColorRamp's stops (a ramp always keeps at least one element)."""
-    ramp.interpolation = interpolation
-    ramp.color_mode = "RGB"
-    els = ramp.elements
-    while len(els) > 1:
-        els.remove(els[len(els) - 1])
-    els[0].position = stops[0][0]
-    els[0].color = stops[0][1]
-    for pos, color in stops[1:]:
-        e = els.new(pos)
-        e.color = color
 
 
 class GISTYLE_OT_ramp_preset(bpy.types.Operator):
@@ -103,13 +82,15 @@ class GISTYLE_OT_ramp_preset(bpy.types.Operator):
     def execute(self, context):
         from . import properties
         obj = context.object
-        ramp = _as_color_ramp(properties.ensure_ramp(obj))
+        ramp = properties.ensure_ramp(obj)
         try:
             interp, stops = preset_stops(self.preset, read_ramp(ramp))
+            # Positions of mirrored stops can round just outside [0, 1].
+            stops = [(min(max(p, 0.0), 1.0), c) for p, c in stops]
+            properties.set_ramp(obj, stops, interpolation=interp, color_mode="RGB")
         except ValueError as e:
             self.report({"ERROR"}, str(e))
             return {"CANCELLED"}
-        write_ramp(ramp, interp, stops)
         obj.update_tag()
         return {"FINISHED"}
 

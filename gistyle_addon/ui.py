@@ -95,24 +95,9 @@ RENDER_PANELS = _make_render_panels()
 
 
 def ramp_owner(obj):
-    """The datablock whose `color_ramp` holds obj's ramp, or None (never creates data: draw-safe)."""
+    """The texture whose `color_ramp` is obj's ramp, or None (never creates data: draw-safe)."""
     from . import properties
-    getter = getattr(properties, "get_ramp_owner", None) or getattr(properties, "ramp_owner", None)
-    if getter is not None:
-        return getter(obj)
-    props = getattr(obj, "gistyle", None)
-    for attr in ("ramp_texture", "texture", "ramp", "ramp_node_group"):
-        owner = getattr(props, attr, None)
-        if owner is None:
-            continue
-        if hasattr(owner, "color_ramp"):
-            return owner
-        nodes = getattr(owner, "nodes", None)  # a node group holding a ColorRamp node
-        if nodes is not None:
-            for node in nodes:
-                if hasattr(node, "color_ramp"):
-                    return node
-    return None
+    return properties.ramp_owner(obj)
 
 
 class GISTYLE_OBJECT_PT_remap(bpy.types.Panel):
@@ -155,13 +140,13 @@ class GISTYLE_OBJECT_PT_remap(bpy.types.Panel):
         layout.use_property_split = True
         layout.use_property_decorate = False
         col = layout.column(align=True)
-        for name in ("y_min", "y_max"):
-            if hasattr(props, name):
-                col.prop(props, name)
-        if hasattr(props, "w_min"):
-            layout.prop(props, "w_min")
-        if getattr(props, "y_min", 0.0) >= getattr(props, "y_max", 1.0):
-            layout.label(text="y max must exceed y min", icon="ERROR")
+        col.prop(props, "y_min")
+        col.prop(props, "y_max")
+        layout.prop(props, "w_min")
+        if props.y_max < props.y_min:
+            layout.label(text="Y Max is below Y Min: the render will stop with an error", icon="ERROR")
+        elif props.y_max == props.y_min:
+            layout.label(text="Y Min equals Y Max: the ramp becomes a step", icon="INFO")
 
 
 classes = (*RENDER_PANELS, GISTYLE_OBJECT_PT_remap)

@@ -305,11 +305,10 @@ def test_remap_degenerate_interval(scene, tmp_path, capfd):
 
 
 def test_remap_ramp_with_one_stop(scene, tmp_path, capfd):
-    from gistyle_addon import operators, properties
+    from gistyle_addon import properties
     obj = scene.objects["Cube"]
     obj.gistyle.remap = True
-    ramp = operators._as_color_ramp(properties.ensure_ramp(obj))
-    operators.write_ramp(ramp, "LINEAR", [(0.3, (0.2, 0.4, 0.9, 1.0))])
+    ramp = properties.set_ramp(obj, [(0.3, (0.2, 0.4, 0.9))])
     assert len(ramp.elements) == 1
     scene.gistyle.method = "ACP" if _available("ACP") else "PT"
     img, err, log = _render_messages(scene, tmp_path, capfd)
@@ -399,7 +398,7 @@ def test_ramp_presets(scene):
     obj = scene.objects["Cube"]
     with bpy.context.temp_override(object=obj, active_object=obj, scene=scene):
         assert bpy.ops.gistyle.ramp_preset(preset="TWO_TONE") == {"FINISHED"}
-        ramp = operators._as_color_ramp(properties.ensure_ramp(obj))
+        ramp = properties.ensure_ramp(obj)
         assert ramp.interpolation == "CONSTANT" and len(ramp.elements) == 2
         before = operators.read_ramp(ramp)
         bpy.ops.gistyle.ramp_preset(preset="INVERT")
@@ -409,10 +408,11 @@ def test_ramp_presets(scene):
         for (p0, c0), (p1, c1) in zip(before[1], after[1]):
             assert p0 == pytest.approx(p1, abs=1e-6) and c0 == pytest.approx(c1, abs=1e-6)
         bpy.ops.gistyle.ramp_preset(preset="WHITE")
-        table = np.asarray(properties.ramp_table(obj))
+        table, _ = properties.ramp_table(obj)
         assert table.shape[-1] == 3 and np.allclose(table, 1.0)
         bpy.ops.gistyle.ramp_preset(preset="HUE")
-        table = np.asarray(properties.ramp_table(obj))
+        table, lookup = properties.ramp_table(obj)
+        assert lookup == "LINEAR"
         assert table[0, 2] > table[0, 0] and table[-1, 0] > table[-1, 2], "blue at u = 0, red at u = 1"
 
 
@@ -438,3 +438,54 @@ def test_reapply_polls_false_without_ftv_state(scene):
     engine.clear_cache()
     with bpy.context.temp_override(scene=scene):
         assert not bpy.ops.gistyle.reapply_ramps.poll()
+
+
+def test_reapply_ramps_plumbing(scene, tmp_path, monkeypatch):
+    """Re-apply: the operator re-renders through the engine, which hands the kept state and the
+    objects' current remap records to ftv.reapply and shows its Result.
+
+    Uses a stand-in for ftv.reapply when FTV is not implemented yet (the plumbing is the add-on's).
+    """
+    import sys
+    import types
+    import native.integrators as integ
+    from gistyle_addon import engine
+    calls = []
+
+    def fake_reapply(state, objects):
+        calls.append((state, objects))
+        img = np.zeros((H, W, 4), np.float32)
+        img[..., :3] = [0.25, 0.5, 0.75]
+        img[..., 3] = 1.0
+        return native.Result(image=img, passes={"Remap Cube": np.full((H, W, 3), 0.5, np.float32)})
+
+    try:
+        from native.integrators import ftv as real_ftv
+        has_real = callable(getattr(real_ftv, "reapply", None))
+    except ImportError:
+        has_real = False
+    if has_real:
+        pytest.skip("covered by the FTV tests with the real reapply")
+    fake = types.ModuleType("native.integrators.ftv")
+    fake.reapply = fake_reapply
+    monkeypatch.setitem(sys.modules, "native.integrators.ftv", fake)
+    monkeypatch.setattr(integ, "ftv", fake, raising=False)
+
+    cube = scene.objects["Cube"]
+    cube.gistyle.remap = True
+    cube.gistyle.y_max = 0.6
+    scene.gistyle.method = "FTV"
+    engine.LAST_RENDER[scene.name] = engine.LastRender("FTV", "STATE", ["Floor", "Cube"], W, H)
+    exr_settings(scene, str(tmp_path / "unused.exr"))
+    with bpy.context.temp_override(scene=scene):
+        assert bpy.ops.gistyle.reapply_ramps.poll()
+        assert bpy.ops.gistyle.reapply_ramps() == {"FINISHED"}
+    assert len(calls) == 1
+    state, objects = calls[0]
+    assert state == "STATE" and [o.name for o in objects] == ["Floor", "Cube"]
+    assert objects[1].remap.enabled and objects[1].remap.y_max == pytest.approx(0.6)
+    assert not objects[0].remap.enabled
+    assert engine.LAST_INFO[scene.name]["reapplied"]
+    assert scene.name not in engine.REAPPLY_REQUESTS
+    # A normal render afterwards traces again (the request was consumed).
+    scene.gistyle.method = "PT"
