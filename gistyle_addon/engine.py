@@ -184,6 +184,18 @@ class _ResultWriter:
             self.result = None
 
 
+def scene_warnings(nscene) -> list:
+    """Problems the user should hear about that still render (an unlit scene renders black)."""
+    out = []
+    emissive = any(max(m.emission) > 0 for m in nscene.materials)
+    if not nscene.lights and not emissive and max(nscene.world) <= 0:
+        out.append("the scene has no light source (no lights, no emissive material, a black world): "
+                   "the image will be black")
+    if nscene.triangle_count == 0:
+        out.append("the scene has no visible geometry")
+    return out
+
+
 def _expected_errors():
     errors = [native.SceneError, native.SettingsError]
     try:
@@ -249,6 +261,7 @@ class GISTYLE_RenderEngine(bpy.types.RenderEngine):
         self.update_stats("Exporting", "")
         self.update_progress(0.0)
         nscene, warnings = export_scene(depsgraph)
+        warnings = list(warnings) + scene_warnings(nscene)
         for w in warnings:
             self.report({"WARNING"}, f"GI Stylise: {w}")
         settings = settings_from_scene(scene)

@@ -242,15 +242,18 @@ def test_render_passes_reach_the_compositor(scene, tmp_path):
 
 # ---- Bad scenes: a clear message, no traceback, no hang -------------------------------------------
 def _render_messages(scene, tmp_path, capfd):
+    """(image or None, error or None, console text, the engine's reports as one string)."""
     img, err = f12(scene, str(tmp_path / "bad.exr"))
     out, errout = capfd.readouterr()
-    return img, err, out + errout
+    log = out + errout
+    reports = [ln for ln in log.splitlines() if ln.startswith(("Warning:", "Error:"))]
+    return img, err, log, "\n".join(reports + [err or ""])
 
 
 def test_no_camera(addon, tmp_path, capfd):
     s = build_tiny_scene(camera=False)
     try:
-        img, err, log = _render_messages(s, tmp_path, capfd)
+        img, err, log, reports = _render_messages(s, tmp_path, capfd)
         assert img is None and err is not None
         assert "camera" in err.lower()
         assert err.count("\n") == 0, "one line"
@@ -262,10 +265,9 @@ def test_no_camera(addon, tmp_path, capfd):
 def test_no_lights_is_reported(addon, tmp_path, capfd):
     s = build_tiny_scene(light=False)
     try:
-        img, err, log = _render_messages(s, tmp_path, capfd)
+        img, err, log, reports = _render_messages(s, tmp_path, capfd)
         assert "Traceback" not in log
-        text = (err or "") + log
-        assert "light" in text.lower(), "an unlit scene is an error or a warning, never silent"
+        assert "light" in reports.lower(), "an unlit scene is an error or a warning, never silent"
         if img is not None:
             assert np.isfinite(img).all()
     finally:
@@ -278,15 +280,14 @@ def test_unsupported_node_is_named(scene, tmp_path, capfd):
     out = next(n for n in nt.nodes if n.bl_idname == "ShaderNodeOutputMaterial")
     toon = nt.nodes.new("ShaderNodeBsdfToon")   # no Cycles-compatible lobe in our core
     nt.links.new(toon.outputs["BSDF"], out.inputs["Surface"])
-    img, err, log = _render_messages(scene, tmp_path, capfd)
+    img, err, log, reports = _render_messages(scene, tmp_path, capfd)
     assert "Traceback" not in log
-    text = (err or "") + log
-    assert "toon" in text.lower(), "the unsupported node is named in the error or warning"
+    assert "toon" in reports.lower(), "the unsupported node is named in the error or warning"
 
 
 def test_empty_mesh(scene, tmp_path, capfd):
     _mesh_object(scene, "Empty", [], [], None)
-    img, err, log = _render_messages(scene, tmp_path, capfd)
+    img, err, log, reports = _render_messages(scene, tmp_path, capfd)
     assert "Traceback" not in log
     if err is None:  # an empty mesh is skipped; the rest renders
         assert img is not None and np.isfinite(img).all()
@@ -297,11 +298,20 @@ def test_remap_degenerate_interval(scene, tmp_path, capfd):
     obj.gistyle.remap = True
     obj.gistyle.y_min = obj.gistyle.y_max = 0.5
     scene.gistyle.method = "ACP" if _available("ACP") else "PT"
-    img, err, log = _render_messages(scene, tmp_path, capfd)
+    img, err, log, reports = _render_messages(scene, tmp_path, capfd)
     assert "Traceback" not in log
-    text = (err or "") + log
-    assert "y_min" in text or "y min" in text.lower(), text
-    assert "Cube" in text
+    assert "y_min" in reports or "y min" in reports.lower(), reports
+    assert "Cube" in reports
+
+
+def test_remap_inverted_interval_is_an_error(scene, tmp_path, capfd):
+    obj = scene.objects["Cube"]
+    obj.gistyle.remap = True
+    obj.gistyle.y_min, obj.gistyle.y_max = 0.7, 0.5
+    scene.gistyle.method = "ACP" if _available("ACP") else "PT"
+    img, err, log, reports = _render_messages(scene, tmp_path, capfd)
+    assert img is None and "Cube" in err and "y_max" in err and "\n" not in err
+    assert "Traceback" not in log
 
 
 def test_remap_ramp_with_one_stop(scene, tmp_path, capfd):
@@ -311,7 +321,7 @@ def test_remap_ramp_with_one_stop(scene, tmp_path, capfd):
     ramp = properties.set_ramp(obj, [(0.3, (0.2, 0.4, 0.9))])
     assert len(ramp.elements) == 1
     scene.gistyle.method = "ACP" if _available("ACP") else "PT"
-    img, err, log = _render_messages(scene, tmp_path, capfd)
+    img, err, log, reports = _render_messages(scene, tmp_path, capfd)
     assert "Traceback" not in log
     if err is None:  # a one-stop ramp is a constant colour: it renders
         assert img is not None and np.isfinite(img).all()
@@ -325,7 +335,7 @@ def test_unavailable_method_is_a_clear_error(scene, tmp_path, capfd):
     if not missing:
         pytest.skip("every method is implemented")
     scene.gistyle.method = missing[0][0]
-    img, err, log = _render_messages(scene, tmp_path, capfd)
+    img, err, log, reports = _render_messages(scene, tmp_path, capfd)
     assert img is None and missing[0][0] in err and "not available" in err
     assert "Traceback" not in log
 
@@ -335,7 +345,7 @@ def test_unexpected_error_is_one_line(scene, tmp_path, capfd, monkeypatch):
     def boom(*a, **k):
         raise ZeroDivisionError("synthetic failure")
     monkeypatch.setattr(native, "render", boom)
-    img, err, log = _render_messages(scene, tmp_path, capfd)
+    img, err, log, reports = _render_messages(scene, tmp_path, capfd)
     assert img is None
     assert "unexpected error" in err and "ZeroDivisionError" in err and "\n" not in err
 
