@@ -1,0 +1,344 @@
+"""Blender node materials -> native.scene.Material (a fixed set of weighted lobes).
+
+The node tree is walked from the Cycles material output's Surface input. Understood shader nodes
+and how each maps onto the lobe slots of native.scene.Material:
+
+    Diffuse BSDF     diffuse = Color.  (Roughness > 0, Oren–Nayar in Cycles, is ignored: warning.)
+    Glossy BSDF      glossy = Color, glossy_alpha = Roughness², glossy_fresnel "NONE". Every
+                     distribution (Beckmann, Ashikhmin–Shirley, Multiscatter GGX) is treated as
+                     plain single-scatter GGX; sample scenes set GGX. Anisotropy is ignored
+                     (warning if non-zero).
+    Glass BSDF       glass = Color, glass_alpha = Roughness², ior = IOR (distribution as above).
+    Emission         emission = Color × Strength.
+    Principled BSDF  (Cycles' v2 layering, top to bottom; m = Metallic, t = Transmission Weight)
+                     metallic:     glossy = Base Color, fresnel "CONDUCTOR" (Schlick, F0 = base:
+                                   exact for Specular Tint white, whose F82 term then vanishes)
+                     transmission: glass = sqrt(Base Color) × t (Cycles tints refraction by
+                                   sqrt(base) per interface and leaves reflection white; one
+                                   tint on both is our approximation), glass_alpha = α, ior = IOR
+                     dielectric:   diffuse = Base Color × (1 − t), glossy = Specular Tint × (1 − t)
+                                   with fresnel "DIELECTRIC" at the IOR adjusted by Specular IOR
+                                   Level (F0 = F0(IOR) · 2 · level, Cycles' rule), α = Roughness²
+                     emission:     Emission Color × Emission Strength
+                     A fractional Metallic is rounded to 0 or 1 (one glossy lobe per material):
+                     warning. Coat, Sheen, Subsurface (treated as diffuse), Thin Film, Alpha < 1,
+                     Anisotropic and Diffuse Roughness are ignored with a warning when active.
+    Mix Shader       (1 − Fac) · Shader 1 + Fac · Shader 2: every lobe weight scaled and summed.
+    Add Shader       Shader 1 + Shader 2.
+
+Lobes are summed slot by slot. Where two components disagree on a scalar of the one lobe a slot
+has (glossy α, glossy Fresnel mode, glass α, IOR) the value is a weighted mean (α, IOR; weights =
+luminance of the lobe weights) or the dominant component's (Fresnel mode), with a warning.
+
+Constant inputs only. An input linked to an RGB, Value or Reroute node is followed (their outputs
+are constants). Any other link (a texture, a maths node, a node group, ...) gives a warning naming
+the material and the node, and the socket's own default value is used instead. A shader node we
+do not understand gives a warning and a grey diffuse (0.8) in its place. A material without a
+node tree uses its viewport colour as a diffuse colour (as Cycles does); a missing material is
+the default grey diffuse.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from native import scene as native_scene
+
+GREY = (0.8, 0.8, 0.8)
+REC709_Y = np.array([0.2126, 0.7152, 0.0722])  # luminance weights of linear Rec. 709
+
+
+def default_material(name: str = "Default") -> "native_scene.Material":
+    """Cycles' surface for objects without a material: a grey (0.8) diffuse."""
+    return native_scene.Material(name=name, diffuse=GREY)
+
+
+def _lum(rgb) -> float:
+    return float(np.dot(np.asarray(rgb, np.float64), REC709_Y))
+
+
+def alpha_from_roughness(roughness: float) -> float:
+    """GGX α = roughness², roughness clamped to [0, 1] (Cycles)."""
+    r = min(max(float(roughness), 0.0), 1.0)
+    return r * r
+
+
+def f0_from_ior(ior: float) -> float:
+    return ((ior - 1.0) / (ior + 1.0)) ** 2
+
+
+def ior_from_f0(f0: float) -> float:
+    s = math.sqrt(min(max(f0, 0.0), 0.99))
+    return (1.0 + s) / (1.0 - s)
+
+
+@dataclass
+class Lobes:
+    """A linear combination of lobes before it is reduced to one native Material.
+
+    diffuse, emission: (3,) float64 weights. glossy: list of (weight (3,), alpha, fresnel, ior or
+    None); glass: list of (weight (3,), alpha, ior).
+    """
+    diffuse: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    emission: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    glossy: list = field(default_factory=list)
+    glass: list = field(default_factory=list)
+
+    def scaled(self, s: float) -> "Lobes":
+        return Lobes(self.diffuse * s, self.emission * s,
+                     [(w * s, a, f, i) for w, a, f, i in self.glossy],
+                     [(w * s, a, i) for w, a, i in self.glass])
+
+    def __add__(self, other: "Lobes") -> "Lobes":
+        return Lobes(self.diffuse + other.diffuse, self.emission + other.emission,
+                     self.glossy + other.glossy, self.glass + other.glass)
+
+
+def _rgb(value) -> np.ndarray:
+    v = np.asarray(tuple(value), np.float64).ravel()
+    return v[:3] if len(v) >= 3 else np.full(3, float(v[0]) if len(v) else 0.0)
+
+
+class _Converter:
+    def __init__(self, material, warnings: list):
+        self.mat = material
+        self.warnings = warnings
+        self.stack = set()
+
+    def warn(self, node, text: str) -> None:
+        self.warnings.append(f"material '{self.mat.name}', node '{node.name}': {text}")
+
+    # -- constant inputs ------------------------------------------------------------------------
+    def value(self, node, name: str):
+        """The constant value of input `name` of `node` (float or (3,) array)."""
+        sock = node.inputs.get(name)
+        if sock is None:
+            raise KeyError(name)
+        return self._socket_value(node, sock)
+
+    def _socket_value(self, node, sock):
+        default = sock.default_value
+        default = _rgb(default) if hasattr(default, "__len__") else float(default)
+        link = _active_link(sock)
+        if link is None:
+            return default
+        src = link.from_node
+        seen = 0
+        while src.type == "REROUTE" and seen < 64:
+            inner = _active_link(src.inputs[0]) if src.inputs else None
+            if inner is None:  # an unconnected reroute: Cycles reads the socket's default value
+                return default
+            src, seen = inner.from_node, seen + 1
+        if src.type in ("RGB", "VALUE") and not src.mute:
+            out = src.outputs[0].default_value
+            out = _rgb(out) if hasattr(out, "__len__") else float(out)
+            if isinstance(default, float) and not isinstance(out, float):  # colour into a value
+                out = float(np.dot(out, REC709_Y))
+            elif not isinstance(default, float) and isinstance(out, float):  # value into a colour
+                out = np.full(3, out)
+            return out
+        self.warn(node, f"input '{sock.name}' is linked to '{src.name}' ({src.bl_idname}), which is "
+                        f"not a constant: using the socket's own value {_fmt(default)}")
+        return default
+
+    # -- shader graph ---------------------------------------------------------------------------
+    def shader_socket(self, node, sock) -> Lobes:
+        """The lobes of whatever is connected to shader input `sock` of `node` (none: nothing)."""
+        link = _active_link(sock)
+        if link is None:
+            return Lobes()
+        src = link.from_node
+        seen = 0
+        while src.type == "REROUTE" and seen < 64:
+            inner = _active_link(src.inputs[0]) if src.inputs else None
+            if inner is None:
+                return Lobes()
+            src, seen = inner.from_node, seen + 1
+        if link.from_socket.type != "SHADER" and src.type != "REROUTE":
+            self.warn(src, f"output '{link.from_socket.name}' is not a shader but is connected to "
+                           f"'{sock.name}' of '{node.name}': using a grey diffuse")
+            return Lobes(diffuse=np.array(GREY))
+        return self.shader(src)
+
+    def shader(self, node) -> Lobes:
+        if node.as_pointer() in self.stack:  # cycles are impossible in valid trees; be safe
+            self.warn(node, "the node tree has a cycle: using a grey diffuse")
+            return Lobes(diffuse=np.array(GREY))
+        self.stack.add(node.as_pointer())
+        try:
+            handler = _HANDLERS.get(node.type)
+            if node.mute or handler is None:
+                what = "is muted" if node.mute else f"({node.bl_idname}) is not supported"
+                self.warn(node, f"shader node {what}: using a grey diffuse in its place")
+                return Lobes(diffuse=np.array(GREY))
+            return handler(self, node)
+        finally:
+            self.stack.discard(node.as_pointer())
+
+    # -- node kinds -----------------------------------------------------------------------------
+    def diffuse(self, node) -> Lobes:
+        if self.value(node, "Roughness") > 0.0:
+            self.warn(node, "Oren–Nayar roughness is not supported: rendered as Lambert (roughness 0)")
+        return Lobes(diffuse=_clamp0(self.value(node, "Color")))
+
+    def glossy(self, node) -> Lobes:
+        if "Anisotropy" in node.inputs and abs(self.value(node, "Anisotropy")) > 0.0:
+            self.warn(node, "anisotropy is not supported: rendered isotropic")
+        a = alpha_from_roughness(self.value(node, "Roughness"))
+        return Lobes(glossy=[(_clamp0(self.value(node, "Color")), a, "NONE", None)])
+
+    def glass(self, node) -> Lobes:
+        a = alpha_from_roughness(self.value(node, "Roughness"))
+        return Lobes(glass=[(_clamp0(self.value(node, "Color")), a, max(self.value(node, "IOR"), 1e-3))])
+
+    def emission(self, node) -> Lobes:
+        return Lobes(emission=_clamp0(self.value(node, "Color") * max(self.value(node, "Strength"), 0.0)))
+
+    def mix(self, node) -> Lobes:
+        fac = min(max(self.value(node, "Fac"), 0.0), 1.0)
+        s1, s2 = node.inputs[1], node.inputs[2]
+        out = Lobes()
+        if fac < 1.0:
+            out = out + self.shader_socket(node, s1).scaled(1.0 - fac)
+        if fac > 0.0:
+            out = out + self.shader_socket(node, s2).scaled(fac)
+        return out
+
+    def add(self, node) -> Lobes:
+        return self.shader_socket(node, node.inputs[0]) + self.shader_socket(node, node.inputs[1])
+
+    def principled(self, node) -> Lobes:
+        v = lambda name: self.value(node, name)  # noqa: E731
+        base = _clamp0(v("Base Color"))
+        metallic = min(max(v("Metallic"), 0.0), 1.0)
+        t = min(max(v("Transmission Weight"), 0.0), 1.0)
+        alpha = alpha_from_roughness(v("Roughness"))
+        ior = max(v("IOR"), 1e-3)
+        for name, what in (("Coat Weight", "coat"), ("Sheen Weight", "sheen"),
+                           ("Subsurface Weight", "subsurface (rendered as diffuse)"),
+                           ("Thin Film Thickness", "thin film"), ("Anisotropic", "anisotropy"),
+                           ("Diffuse Roughness", "diffuse roughness")):
+            if name in node.inputs and v(name) > 0.0:
+                self.warn(node, f"{what} is not supported and ignored")
+        if v("Alpha") < 1.0:
+            self.warn(node, "Alpha < 1 (transparency) is not supported: rendered opaque")
+        out = Lobes(emission=_clamp0(v("Emission Color") * max(v("Emission Strength"), 0.0)))
+        if 0.0 < metallic < 1.0:
+            rounded = 1.0 if metallic >= 0.5 else 0.0
+            self.warn(node, f"Metallic {metallic:.3g} is rounded to {rounded:.0f} "
+                            "(only metallic 0 or 1 is exact)")
+            metallic = rounded
+        if metallic == 1.0:  # metallic layer: Schlick with F0 = base colour
+            out.glossy.append((base, alpha, "CONDUCTOR", None))
+            return out
+        if t > 0.0:  # transmission layer
+            out.glass.append((np.sqrt(base) * t, alpha, ior))
+        if t < 1.0:  # dielectric specular over diffuse
+            level = max(v("Specular IOR Level"), 0.0)
+            eta = ior
+            if level != 0.5:  # Cycles: F0 scaled by 2·level, IOR recomputed from it
+                eta = ior_from_f0(f0_from_ior(ior) * 2.0 * level)
+                if ior < 1.0:
+                    eta = 1.0 / eta
+            tint = _clamp0(v("Specular Tint"))
+            out.diffuse = out.diffuse + base * (1.0 - t)
+            out.glossy.append((tint * (1.0 - t), alpha, "DIELECTRIC", eta))
+        return out
+
+    # -- reduction to one native Material -------------------------------------------------------
+    def reduce(self, lobes: Lobes, anchor) -> "native_scene.Material":
+        m = native_scene.Material(name=self.mat.name, diffuse=tuple(map(float, lobes.diffuse)),
+                                  emission=tuple(map(float, lobes.emission)))
+        iors = []  # (ior, weight) of every lobe that uses `ior`
+        if lobes.glossy:
+            w = [_lum(g[0]) for g in lobes.glossy]
+            m.glossy = tuple(map(float, sum(g[0] for g in lobes.glossy)))
+            m.glossy_alpha = _weighted(self, anchor, [g[1] for g in lobes.glossy], w, "glossy roughness")
+            modes = {}
+            for g, wi in zip(lobes.glossy, w):
+                modes[g[2]] = modes.get(g[2], 0.0) + wi
+            m.glossy_fresnel = max(modes, key=modes.get)
+            if len(modes) > 1:
+                self.warn(anchor, f"glossy lobes with different Fresnel modes ({', '.join(sorted(modes))}) "
+                                  f"are merged into one with '{m.glossy_fresnel}'")
+            iors += [(g[3], wi) for g, wi in zip(lobes.glossy, w) if g[3] is not None]
+        if lobes.glass:
+            w = [_lum(g[0]) for g in lobes.glass]
+            m.glass = tuple(map(float, sum(g[0] for g in lobes.glass)))
+            m.glass_alpha = _weighted(self, anchor, [g[1] for g in lobes.glass], w, "glass roughness")
+            iors = [(g[2], wi) for g, wi in zip(lobes.glass, w)] + iors
+        if iors:
+            m.ior = _weighted(self, anchor, [i for i, _ in iors], [wi for _, wi in iors], "IOR")
+        return m
+
+
+def _weighted(conv, anchor, values, weights, what: str) -> float:
+    values = [float(x) for x in values]
+    if max(values) - min(values) <= 1e-6 * max(1.0, abs(max(values))):
+        return values[0]
+    ws = np.asarray(weights, np.float64)
+    ws = ws if ws.sum() > 0 else np.ones(len(values))
+    mean = float(np.dot(ws, values) / ws.sum())
+    conv.warn(anchor, f"lobes with different {what} ({', '.join(f'{x:.3g}' for x in values)}) "
+                      f"share one slot: using their weighted mean {mean:.3g}")
+    return mean
+
+
+def _clamp0(rgb) -> np.ndarray:
+    return np.maximum(_rgb(rgb) if not isinstance(rgb, np.ndarray) else rgb, 0.0)
+
+
+def _fmt(v) -> str:
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    return "(" + ", ".join(f"{x:.4g}" for x in v) + ")"
+
+
+def _active_link(sock):
+    """The enabled link into an input socket, or None."""
+    if not sock.is_linked:
+        return None
+    for link in sock.links:
+        if not link.is_muted and link.is_valid:
+            return link
+    return None
+
+
+_HANDLERS = {
+    "BSDF_DIFFUSE": _Converter.diffuse,
+    "BSDF_GLOSSY": _Converter.glossy,
+    "BSDF_ANISOTROPIC": _Converter.glossy,
+    "BSDF_GLASS": _Converter.glass,
+    "EMISSION": _Converter.emission,
+    "MIX_SHADER": _Converter.mix,
+    "ADD_SHADER": _Converter.add,
+    "BSDF_PRINCIPLED": _Converter.principled,
+}
+
+
+def convert_material(material, warnings: list) -> "native_scene.Material":
+    """One Blender material as a native Material; problems are appended to `warnings`.
+
+    material None -> the default grey diffuse. See the module docstring for the mapping.
+    """
+    if material is None:
+        return default_material()
+    conv = _Converter(material, warnings)
+    tree = material.node_tree if material.use_nodes else None
+    if tree is None:
+        return native_scene.Material(name=material.name, diffuse=tuple(float(c) for c in material.diffuse_color[:3]))
+    out = tree.get_output_node("CYCLES")
+    if out is None:
+        warnings.append(f"material '{material.name}': no material output node: rendered black")
+        return native_scene.Material(name=material.name, diffuse=(0.0, 0.0, 0.0))
+    surface = out.inputs.get("Surface")
+    if surface is None or _active_link(surface) is None:  # Cycles: no surface shader is black
+        return native_scene.Material(name=material.name, diffuse=(0.0, 0.0, 0.0))
+    lobes = conv.shader_socket(out, surface)
+    for name in ("Volume", "Displacement"):
+        sock = out.inputs.get(name)
+        if sock is not None and _active_link(sock) is not None:
+            conv.warn(out, f"the {name.lower()} input is not supported and ignored")
+    return conv.reduce(lobes, out)
