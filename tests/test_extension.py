@@ -139,8 +139,10 @@ report["engine"] = "GISTYLE" in [getattr(e, "bl_idname", "") for e in bpy.types.
 ext = importlib.import_module(mod_name)
 report["native_file"] = ext.native.__file__
 registry = importlib.import_module(mod_name + ".native.integrators.registry")
-import embreex
-report["embreex_file"] = embreex.__file__
+import glob
+sites = glob.glob(os.path.join(os.environ["BLENDER_USER_RESOURCES"], "extensions", ".local", "lib",
+                               "python*", "site-packages"))
+report["wheel_site"] = sorted(os.listdir(sites[0])) if sites else []
 
 %(scene_source)s
 
@@ -192,6 +194,9 @@ def test_install_and_render_every_method(zip_path, tmp_path):
     assert report["enabled"] and report["engine"] and report["unregistered"]
     assert report["native_file"].startswith(str(user)), "the extension's own copy of the core"
     assert not report["top_level_native_imported"]
+    # Blender unpacked the bundled wheels into the extensions' site-packages.
+    for module in ("embreex", "colour", "scipy"):
+        assert module in report["wheel_site"], report["wheel_site"]
     assert report["methods"], "no method available"
     for method, entry in report["methods"].items():
         assert "error" not in entry, f"{method}: {entry.get('error')}"
