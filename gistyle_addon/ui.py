@@ -92,6 +92,7 @@ def _make_render_panels() -> tuple:
 
 
 RENDER_PANELS = _make_render_panels()
+globals().update({cls.__name__: cls for cls in RENDER_PANELS})  # ui.GISTYLE_RENDER_PT_ftv, ...
 
 
 def ramp_owner(obj):

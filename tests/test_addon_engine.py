@@ -499,3 +499,85 @@ def test_reapply_ramps_plumbing(scene, tmp_path, monkeypatch):
     assert scene.name not in engine.REAPPLY_REQUESTS
     # A normal render afterwards traces again (the request was consumed).
     scene.gistyle.method = "PT"
+
+
+# ---- Panels draw (headless bpy has no UI: a recording layout stands in for UILayout) ---------------
+class RecordingLayout:
+    """Records what a panel draws and checks every prop() names a real RNA property."""
+
+    def __init__(self, log):
+        self.log = log
+        self.use_property_split = self.use_property_decorate = False
+        self.active = self.enabled = True
+
+    def _sub(self, *a, **k):
+        return RecordingLayout(self.log)
+
+    column = row = box = split = _sub
+
+    def prop(self, data, name, **kw):
+        assert name in data.bl_rna.properties, f"{type(data).__name__} has no property {name!r}"
+        self.log.append(("prop", name))
+
+    def label(self, text="", **kw):
+        self.log.append(("label", text))
+
+    def operator(self, idname, **kw):
+        mod, _, op = idname.partition(".")
+        assert hasattr(getattr(bpy.ops, mod), op), idname
+        self.log.append(("operator", idname))
+        return type("OpProps", (), {})()
+
+    def template_color_ramp(self, owner, name, **kw):
+        assert name == "color_ramp" and owner.color_ramp is not None
+        self.log.append(("ramp", owner.name))
+
+
+class FakeContext:
+    def __init__(self, scene, obj=None):
+        self.scene, self.object, self.engine = scene, obj, scene.render.engine
+
+
+def _draw(panel_cls, context, header=False):
+    """Run a panel's draw()/draw_header() with a recording layout; returns what was drawn."""
+    log = []
+    # bpy Panel instances only exist inside Blender's UI: call the function on a stand-in.
+    attrs = {"layout": RecordingLayout(log), "specs": getattr(panel_cls, "specs", ())}
+    if hasattr(panel_cls, "draw_specs"):
+        attrs["draw_specs"] = panel_cls.draw_specs
+    stand_in = type("PanelStandIn", (), attrs)()
+    (panel_cls.draw_header if header else panel_cls.draw)(stand_in, context)
+    return log
+
+
+def test_panels_draw(scene):
+    from gistyle_addon import properties, ui
+    ctx = FakeContext(scene)
+    for cls in ui.RENDER_PANELS:
+        scene.gistyle.method = "FTV" if cls.group == "FTV" else "PT"
+        assert cls.poll(ctx), cls.__name__
+        log = _draw(cls, ctx)
+        drawn = [name for kind, name in log if kind == "prop"]
+        assert drawn == [s.name for s in cls.specs], cls.__name__
+    scene.gistyle.method = "PT"
+    assert not ui.GISTYLE_RENDER_PT_ftv.poll(ctx), "the FTV panel only shows for FTV"
+    method_log = _draw(ui.GISTYLE_RENDER_PT_method, ctx)
+    assert ("operator", "gistyle.reapply_ramps") in method_log
+
+    cube = scene.objects["Cube"]
+    octx = FakeContext(scene, cube)
+    assert ui.GISTYLE_OBJECT_PT_remap.poll(octx)
+    assert _draw(ui.GISTYLE_OBJECT_PT_remap, octx, header=True) == [("prop", "remap")]
+    log = _draw(ui.GISTYLE_OBJECT_PT_remap, octx)
+    assert not any(k == "ramp" for k, _ in log), "no ramp yet: draw() must not create one"
+    assert properties.ramp_owner(cube) is None
+    properties.ensure_ramp(cube)
+    cube.gistyle.y_min = cube.gistyle.y_max = 0.3
+    log = _draw(ui.GISTYLE_OBJECT_PT_remap, octx)
+    assert any(k == "ramp" for k, _ in log)
+    assert {("prop", "y_min"), ("prop", "y_max"), ("prop", "w_min")} <= set(log)
+    assert sum(1 for k, n in log if k == "operator" and n == "gistyle.ramp_preset") == 4
+    assert any(k == "label" and "step" in n for k, n in log)
+    scene.render.engine = "CYCLES"
+    assert not ui.GISTYLE_OBJECT_PT_remap.poll(FakeContext(scene, cube))
+    scene.render.engine = "GISTYLE"

@@ -202,3 +202,18 @@ def test_install_and_render_every_method(zip_path, tmp_path):
         assert "error" not in entry, f"{method}: {entry.get('error')}"
         assert entry["shape"] == [32, 32, 4] and entry["finite"], (method, entry)
         assert entry["mean"] > 0, f"{method}: black image"
+
+
+def test_legacy_addon_finds_the_core(tmp_path):
+    """gistyle_addon/ linked into a scripts/addons folder finds native/ in its checkout."""
+    addons = tmp_path / "addons"
+    addons.mkdir()
+    (addons / "gistyle_addon").symlink_to(os.path.join(ROOT, "gistyle_addon"))
+    code = (f"import sys; sys.path.insert(0, {str(addons)!r}); import gistyle_addon, native; "
+            "print(native.__file__); print(gistyle_addon.bl_info['name'])")
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    proc = subprocess.run([sys.executable, "-c", code], cwd=str(tmp_path), capture_output=True, text=True,
+                          timeout=120, env=env)
+    assert proc.returncode == 0, proc.stderr
+    native_file, name = proc.stdout.split()[:2]
+    assert native_file == os.path.join(ROOT, "native", "__init__.py") and name == "GI"
