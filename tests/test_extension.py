@@ -81,7 +81,7 @@ def test_manifest_wheels_cover_every_platform():
 def zip_path(tmp_path_factory):
     out = tmp_path_factory.mktemp("dist")
     try:
-        zips = bx.build(["linux-x64"], str(out))
+        zips = bx.build(["linux-x64"], str(out), stage_dir=str(out / "stage"))
     except bx.BuildError as e:
         if "pip could not fetch" in str(e):
             pytest.skip(f"wheel not cached and the package index is unreachable: {e}")

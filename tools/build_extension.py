@@ -383,12 +383,12 @@ def _run(cmd) -> str:
     return proc.stdout
 
 
-def build(platforms=None, output_dir=DIST, split=True, offline=False) -> list:
-    """Stage, build and validate; returns the zip paths."""
+def build(platforms=None, output_dir=DIST, split=True, offline=False, stage_dir=STAGE) -> list:
+    """Stage (in stage_dir), build and validate; returns the zip paths."""
     with open(MANIFEST, "rb") as f:
         manifest = tomllib.load(f)
     platforms = list(platforms or manifest.get("platforms", []))
-    stage_dir = stage(platforms, offline)
+    stage_dir = stage(platforms, offline, stage_dir=stage_dir)
     os.makedirs(output_dir, exist_ok=True)
     script = blender_ext_script()
     stem = f"{manifest['id']}-{manifest['version']}"
