@@ -20,11 +20,18 @@ log = logging.getLogger("gistyle")
 
 ENGINE_ID = "GISTYLE"
 
-# Per-object passes an FTV render produces (paper §5: the radiance gathered at the remapping
-# vertices of each remapping object, and the light that reached the camera without one).
+# Extra passes per method, as the core names them: fixed passes, then one pass per remapping
+# object named prefix + object name.
+#   FTV (paper §5): "NonTarget" (light reaching the camera with no remapping vertex) and
+#                   "Remap <object>" (the radiance converted at that object's remapping vertices).
+#   B (paper §4.2): "PT" (the photorealistic image) and "Weight <object>" (the weight image f of
+#                   the texture-converted copy).
+PASSES_BY_METHOD = {
+    "FTV": (("NonTarget",), "Remap "),
+    "B": (("PT",), "Weight "),
+}
 PASS_NON_TARGET = "NonTarget"
 PASS_REMAP_PREFIX = "Remap "
-PASS_METHODS = {"FTV"}
 
 
 # ---- Panels of Blender's own UI shown for this engine -------------------------------------------
@@ -103,13 +110,14 @@ def expected_passes(scene) -> list:
     """Names of the extra passes (besides Combined) a render of `scene` will produce.
 
     Known before rendering (Blender fixes the pass list when the render result is created):
-    FTV gives "NonTarget" and one "Remap <object name>" per remapping object.
+    e.g. FTV gives "NonTarget" and one "Remap <object name>" per remapping object.
     """
     props = getattr(scene, "gistyle", None)
-    method = getattr(props, "method", "PT")
-    if method not in PASS_METHODS:
+    rule = PASSES_BY_METHOD.get(getattr(props, "method", "PT"))
+    if rule is None:
         return []
-    return [PASS_NON_TARGET] + [PASS_REMAP_PREFIX + o.name for o in remap_objects(scene)]
+    fixed, prefix = rule
+    return list(fixed) + [prefix + o.name for o in remap_objects(scene)]
 
 
 # ---- Last render cache (for "Re-apply ramps") ---------------------------------------------------

@@ -240,6 +240,26 @@ def test_render_passes_reach_the_compositor(scene, tmp_path):
     scene.use_nodes = False
 
 
+def test_method_b_fills_its_passes(scene, tmp_path):
+    """B's passes (PT, Weight <object>) are registered, filled from Result.passes and saved."""
+    if not _available("B"):
+        pytest.skip("B not available yet")
+    from gistyle_addon import engine
+    scene.objects["Cube"].gistyle.remap = True
+    scene.gistyle.method = "B"
+    assert engine.expected_passes(scene) == ["PT", "Weight Cube"]
+    path = str(tmp_path / "b.exr")
+    exr_settings(scene, path)
+    scene.render.image_settings.file_format = "OPEN_EXR_MULTILAYER"
+    bpy.ops.render.render(write_still=True, scene=scene.name)
+    img, channels = read_exr(path)
+    names = {c.rsplit(".", 1)[0] for c in channels}
+    assert {"ViewLayer.Combined", "ViewLayer.PT", "ViewLayer.Weight Cube"} <= names, channels
+    weight = img[..., [channels.index(f"ViewLayer.Weight Cube.{c}") for c in "RGB"]]
+    assert np.isfinite(weight).all() and weight.max() > 0, "the pass was filled"
+    assert 0.0 <= weight.min() and weight.max() <= 1.0 + 1e-6, "B's weights f are in [0, 1]"
+
+
 # ---- Bad scenes: a clear message, no traceback, no hang -------------------------------------------
 def _render_messages(scene, tmp_path, capfd):
     """(image or None, error or None, console text, the engine's reports as one string)."""
