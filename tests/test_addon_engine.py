@@ -400,7 +400,7 @@ def test_esc_latency(scene, tmp_path, monkeypatch):
         pytest.skip("PT integrator not available yet")
     from gistyle_addon import engine
     scene.render.resolution_x, scene.render.resolution_y = 160, 120
-    scene.gistyle.samples = 1 << 12
+    scene.gistyle.samples = 256   # ~15 s if the stop were ignored; the stop comes at 0.5 s
     t_press, start = [], []
 
     def esc(eng):
