@@ -142,6 +142,12 @@ def clear_cache():
     REAPPLY_REQUESTS.clear()
 
 
+@bpy.app.handlers.persistent
+def _clear_cache_on_load(*_args):
+    """Opening a file drops the kept FTV state: its scene names would match the new file's."""
+    clear_cache()
+
+
 # ---- Stop requests -------------------------------------------------------------------------------
 def _test_break(engine) -> bool:
     """Esc / cancel. A module function so tests can replace it (RNA methods cannot be patched)."""
@@ -349,9 +355,13 @@ def register():
     for cls in classes:
         bpy.utils.register_class(cls)
     _add_compat()
+    if _clear_cache_on_load not in bpy.app.handlers.load_pre:
+        bpy.app.handlers.load_pre.append(_clear_cache_on_load)
 
 
 def unregister():
+    while _clear_cache_on_load in bpy.app.handlers.load_pre:
+        bpy.app.handlers.load_pre.remove(_clear_cache_on_load)
     _remove_compat()
     clear_cache()
     for cls in reversed(classes):

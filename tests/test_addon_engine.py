@@ -196,6 +196,7 @@ def test_unregister_leaves_nothing(addon):
             assert not hasattr(bpy.types, cls.__name__), cls.__name__
         assert not hasattr(bpy.types, "GISTYLE_OT_ramp_preset")
         assert not hasattr(bpy.types.Scene, "gistyle")
+        assert engine._clear_cache_on_load not in bpy.app.handlers.load_pre
     finally:
         addon.register()
 
@@ -461,6 +462,15 @@ def test_invert_constant_ramp_keeps_intervals():
     for u in np.linspace(0.01, 0.99, 50):
         if abs(u - 0.25) > 0.02 and abs(u - 0.75) > 0.02:
             assert lookup(stops, u) == lookup(orig, 1 - u)
+
+
+def test_opening_a_file_drops_the_kept_state(scene, tmp_path):
+    from gistyle_addon import engine
+    path = str(tmp_path / "kept.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=path, copy=True)
+    engine.LAST_RENDER[scene.name] = engine.LastRender("FTV", object(), ["Cube"], W, H)
+    bpy.ops.wm.open_mainfile(filepath=path)
+    assert engine.LAST_RENDER == {}
 
 
 def test_reapply_polls_false_without_ftv_state(scene):
