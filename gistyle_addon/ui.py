@@ -45,8 +45,7 @@ class GistyleRenderPanel:
         layout.use_property_decorate = False
         col = layout.column()
         for spec in self.specs:
-            if hasattr(props, spec.name):
-                col.prop(props, spec.name)
+            col.prop(props, spec.name)
 
     def draw(self, context):
         self.draw_specs(context, context.scene.gistyle)
@@ -56,14 +55,13 @@ class _MethodPanelMixin:
     def draw(self, context):
         props = context.scene.gistyle
         self.draw_specs(context, props)
-        info = METHOD_INFO.get(getattr(props, "method", ""))
+        info = METHOD_INFO.get(props.method)
         if info:
             box = self.layout.box()
             box.label(text=info[2], icon="INFO")
-        if getattr(props, "method", "") in ("FTV",):
+        if props.method != "PT":  # every stylised method needs a remapping object
             from . import engine
-            n = len(engine.remap_objects(context.scene))
-            if n == 0:
+            if not engine.remap_objects(context.scene):
                 self.layout.label(text="No remapping object: tag one in Object Properties", icon="ERROR")
         row = self.layout.row()
         row.operator("gistyle.reapply_ramps", icon="FILE_REFRESH")

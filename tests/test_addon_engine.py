@@ -593,6 +593,12 @@ def test_panels_draw(scene):
     assert not ui.GISTYLE_RENDER_PT_ftv.poll(ctx), "the FTV panel only shows for FTV"
     method_log = _draw(ui.GISTYLE_RENDER_PT_method, ctx)
     assert ("operator", "gistyle.reapply_ramps") in method_log
+    scene.gistyle.method = "ACP"
+    assert any(k == "label" and "No remapping object" in n for k, n in _draw(ui.GISTYLE_RENDER_PT_method, ctx))
+    scene.objects["Cube"].gistyle.remap = True
+    assert not any("No remapping object" in n for k, n in _draw(ui.GISTYLE_RENDER_PT_method, ctx))
+    scene.objects["Cube"].gistyle.remap = False
+    scene.gistyle.method = "PT"
 
     cube = scene.objects["Cube"]
     octx = FakeContext(scene, cube)
