@@ -1,0 +1,901 @@
+"""FTV (paper §5, Method 2): fidelity for texture values.
+
+The image is split into the non-target part — paths with no vertex on a remapping object — and,
+per remapping object, the target paths classified to it (§5.1, Fig. 7). Each target path keeps
+exactly one remapping vertex x; the pixel receives attenuation × w · t(u(y(L(x)))) (Eq. 1, 2, 5)
+with L(x) a converged radiance estimate, so a remapping object shows only its ramp's colours.
+
+Phase 1 — ray tracing (§5.2 step 1, §5.3). ftv_rays_per_pixel eye paths per pixel (Sobol
+sampler, the same dimensions and estimator as the path tracer). A path scatters on non-target
+objects exactly as PT does (NEE + BSDF sampling with MIS, Russian roulette, Cycles' bounce
+limits) and its non-target contribution is PT's estimate restricted to paths that contain no
+remapping vertex: it ends where it meets a remapping object (NEE toward an emissive triangle of
+a remapping object is discarded, that light belongs to the object's own radiance). At the first
+remapping object x the path picks one lobe group by the sampler's lobe number:
+  case 1  with probability p_d (the closure's diffuse-lobe probability): x is stored as a
+          photon-mapping vertex, attenuation β / p_d, radiance Le + L_diffuse(x).
+  case 3  otherwise (glossy / glass lobes, renormalised): the specular lobes are sampled, the ray
+          continues with β / (1 − p_d) · f cos / pdf, and at the next hit x':
+     3a   x' on a remapping object: x' is classified the same way (case 1 stores x' — a mirror
+          shows the ramp colours of the remapping object it reflects; case 3 continues = 3b);
+     3c   x' on a non-target object (or a light, or the world): the LAST specular remapping vertex
+          of the chain is stored as a path-tracing vertex (§5.6).
+  A pure diffuse object always takes case 1, a pure mirror always case 3: the paper's cases.
+  In 3b/3c the paper's text stores the first specular vertex; we store the last one, following
+  §5.1 ("store the points on the object in the reflection"): a mirror reflecting a mirror that
+  reflects a wall shows the second mirror's ramp (mapped from the wall), as seen in the first.
+  A path whose ray is past a bounce limit when it reaches a remapping object keeps only that
+  object's emission (an emission-only vertex), as PT does; a chain past the glossy limit stops.
+
+Phase 2 — radiance at the remapping vertices.
+  Photon-mapping vertices: progressive photon mapping (native/ppm.py, Hachisuka 2008) with
+  photons from every emitter ∝ power (native/photons.py), deposited on the diffuse surfaces of
+  the remapping objects, all bounces included (direct light from photons too). Radiance =
+  Le + ρ_d/π · E, ρ_d the vertex's diffuse weight (including the Principled layer's 1 − F(ωo)).
+  Initial radius: ftv_radius in scene units, or ftv_radius_relative × the bounding-box diagonal
+  of the vertex's object.
+  Path-tracing vertices (3c, glossy or mirror remapping surfaces, where photon density
+  estimation cannot work): M sub-paths of BSDF-sampled path tracing with NEE/MIS through the
+  specular lobes, M = max(4, ⌈64 / rays per pixel⌉). A sub-path whose first hit is a remapping
+  object belongs to case 3a, not to this vertex, so the vertex's radiance is the conditional
+  mean R = (Σ_j c_j + M · Le) / Σ_j [sub-path j leaves toward a non-target], with c_j the
+  sub-path's one-sample estimate (0 beyond a remapping first hit); sub-path 0 re-uses the eye
+  path's own direction (so the denominator is ≥ 1). Then E[contribution] = P(3c) · R = the
+  specular radiance from non-target directions: the sum over all cases is PT's estimate. For a
+  mirror R is exact per sub-path; for rough glossy R is a ratio estimator (bias O(1/M)).
+  Le is carried by case 1 when p_d > 0, else by the 3c vertex.
+
+Phase 3 — accumulation (Eq. 1, 2, 5): per pixel, the non-target sum plus, per remapping object,
+Σ attenuation · w · t(u) over its vertices, divided by the pixel's ray count. Passes
+"NonTarget" and "Remap <object name>". `Result.state` (an FTVState) keeps every vertex's pixel,
+object, attenuation and converged radiance, so `reapply(state, objects)` re-textures with new
+ramps / y_min / y_max / w_min without tracing.
+
+Consistency: in a grey scene with a white ramp (t ≡ 1) and w_min = 0, w · t(u) = y = L, so FTV
+converges to PT (up to PPM's vanishing bias). Photon paths have their own bounce limit
+(max_bounces scatterings), so scenes where PT's bounce limits cut a visible share of light differ.
+Documented limits: remapping vertices are assumed in air (IOR 1); spot/soft-falloff photon
+emission and the Principled layer's non-reciprocity are approximated as photons.py describes.
+"""
+from __future__ import annotations
+
+import copy
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .. import bsdfs, ppm
+from .. import photons as photon_mod
+from ..bsdfs import KIND_DIFFUSE, KIND_GLOSSY, KIND_NONE, KIND_TRANSMISSION
+from ..geometry import dot, normalize
+from ..image_io import luminance
+from ..remap import RemapTable, ramp_lookup
+from ..render import Result
+from ..tracer import offset_origin
+from . import path
+from .path import SurfaceHit, mis_power
+from .registry import register
+
+CHUNK = 1 << 16
+DIMS_PER_BOUNCE = path.DIMS_PER_BOUNCE
+_D_LIGHT_SEL, _D_LIGHT_POS, _D_LOBE, _D_BSDF, _D_RR = 0, 1, 3, 4, 6   # as in path.py
+SUB_DIM_BASE = 1 << 12                # sampler dimensions of the 3c sub-paths
+GLOSSY_PT_SAMPLES_PER_PIXEL = 64
+PHOTON_BATCH = 1 << 16                # photons traced together (several passes when passes are small)
+# Vertex kinds.
+V_PPM, V_PT, V_EMIT = 0, 1, 2
+
+
+# ------------------------------------------------------------------------------------------------
+# Shared path-tracing pieces (the same estimator as native/integrators/path.py)
+# ------------------------------------------------------------------------------------------------
+
+def _remap_emitters(ctx) -> bool:
+    """Does any remapping object carry emissive triangles (NEE must then skip them)?"""
+    if not ctx.remap.any or not len(ctx.emissive_mat):
+        return False
+    em = ctx.emissive_mat[ctx.tri_mat]
+    return bool((em & ctx.remap.is_remap(ctx.tri_obj)).any())
+
+
+def _nee(ctx, cl, p, P, I, dim, block_remap_emitters=False) -> np.ndarray:
+    """Next-event estimate (A, 3) at points p through closure cl: one light sample, one shadow
+    ray, MIS against the BSDF. block_remap_emitters: emissive triangles of remapping objects
+    count as blocked (their light is part of the object's own radiance)."""
+    lights, tracer = ctx.lights, ctx.tracer
+    A = len(p)
+    D = np.zeros((A, 3))
+    if not lights.has_lights or A == 0:
+        return D
+    u_sel = ctx.sampler.get1(P, I, dim + _D_LIGHT_SEL).astype(np.float64)
+    u_pos = ctx.sampler.get2(P, I, dim + _D_LIGHT_POS).astype(np.float64)
+    ls = lights.sample(p, u_sel, u_pos)
+    f, pdf_b = cl.eval(ls.wi)
+    cos = np.abs(dot(ls.wi, cl.n))
+    ok = (ls.pdf > 0) & (luminance(f) > 0)
+    if not ok.any():
+        return D
+    m = np.nonzero(ok)[0]
+    org = offset_origin(p[m], cl.ng[m], ls.wi[m])
+    tmax = np.where(np.isfinite(ls.dist[m]), ls.dist[m] * (1 - 1e-4) - 1e-4, 1e30)
+    vis = ~tracer.occluded(org, ls.wi[m].astype(np.float32), tmax.astype(np.float32))
+    if block_remap_emitters:
+        mesh = np.nonzero(vis & (lights.select(u_sel[m]) == lights.count))[0]
+        if len(mesh):
+            # The first surface a little beyond the sampled point: is it a remapping object?
+            far = (ls.dist[m][mesh] * (1 + 1e-3) + 1e-4).astype(np.float32)
+            h = tracer.intersect(org[mesh], ls.wi[m][mesh].astype(np.float32), far)
+            hit_rm = h.hit & ctx.remap.is_remap(np.where(h.hit, ctx.tri_obj[np.maximum(h.prim, 0)], -1))
+            vis[mesh[hit_rm]] = False
+    w = np.where(ls.delta[m], 1.0, mis_power(ls.pdf[m], pdf_b[m]))
+    D[m] = f[m] * ls.Li[m] * (cos[m] * w * vis / ls.pdf[m])[:, None]
+    return D
+
+
+def _limits(st, k, kind, nd, ngl, ntr):
+    """Cycles' bounce limits after sampling `kind` at vertex k: new counters and `terminal`."""
+    nd = nd + (kind == KIND_DIFFUSE)
+    ngl = ngl + (kind == KIND_GLOSSY)
+    ntr = ntr + (kind == KIND_TRANSMISSION)
+    term = (k + 1 > st.max_bounces) | (nd > st.diffuse_bounces) | (ngl > st.glossy_bounces) | \
+           (ntr > st.transmission_bounces)
+    return nd, ngl, ntr, term
+
+
+def _scatter(ctx, cl, P, I, dim, k, beta):
+    """BSDF sample with Russian roulette (as path.trace). Returns bs, weight (A, 3), alive (A,)."""
+    st = ctx.settings
+    bs = cl.sample(ctx.sampler.get1(P, I, dim + _D_LOBE).astype(np.float64),
+                   ctx.sampler.get2(P, I, dim + _D_BSDF).astype(np.float64))
+    weight = bs.weight
+    if k >= st.rr_depth:
+        q = np.minimum(np.max(beta * weight, axis=1), 1.0)
+        u_rr = ctx.sampler.get1(P, I, dim + _D_RR).astype(np.float64)
+        survive = u_rr < q
+        weight = np.where(survive[:, None], weight / np.maximum(q, 1e-30)[:, None], 0.0)
+    alive = (bs.kind != KIND_NONE) & (np.max(weight, axis=1) > 0) & np.isfinite(weight).all(axis=1)
+    return bs, weight, alive
+
+
+def _specular_part(cl):
+    """The closure with its diffuse lobe removed and the other lobes renormalised (case 3)."""
+    s = copy.copy(cl)
+    tot = cl.p_g + cl.p_s
+    inv = np.divide(1.0, tot, out=np.zeros_like(tot), where=tot > 0)
+    s.p_d = np.zeros_like(cl.p_d)
+    s.p_g = cl.p_g * inv
+    s.p_s = cl.p_s * inv
+    return s
+
+
+def _emission_hits(ctx, sh, prev_pdf, prev_p):
+    """Mesh emission (K, 3) found by rays at surface hits sh, MIS-weighted against NEE."""
+    K = len(sh.mat)
+    out = np.zeros((K, 3))
+    if not len(ctx.emissive_mat):
+        return out
+    e = np.nonzero(ctx.emissive_mat[sh.mat])[0]
+    if len(e):
+        Le = ctx.materials.emission[sh.mat[e]]
+        pdf_e = ctx.lights.pdf_mesh(sh.prim[e], prev_p[e], sh.p[e], sh.ng[e])
+        w = np.where(prev_pdf[e] > 0, mis_power(prev_pdf[e], pdf_e), 1.0)
+        out[e] = Le * w[:, None]
+    return out
+
+
+def pt_rays(ctx, o, d, prev_pdf, prev_p, pix, idx, k0, nd, ngl, ntr, terminal, dim_base,
+            stop_first_remap=False, cel=None):
+    """Path-trace N rays (o, d) leaving vertex k0 − 1: radiance (N, 3) they bring back.
+
+    prev_pdf (N,): BSDF pdf of each ray (0: camera or delta); prev_p (N, 3): its origin; pix, idx:
+    sampler pixel and index; nd/ngl/ntr (N,) bounce counters and terminal (N,) bool as after the
+    sample that made the ray; dim_base: sampler dimension of vertex 0.
+    stop_first_remap: a ray whose first hit is a remapping object returns 0; the second return
+    value first_nt (N,) tells which rays' first hit was not a remapping object.
+    cel(p, n, ng, wo, obj) -> (K, 3): CEL hook (K hits: position, shading and geometric normal
+    as stored, direction to the viewer, object); a path still made only of delta bounces (or
+    the camera ray) that reaches a remapping object ends there with β · cel(...).
+    """
+    st = ctx.settings
+    tracer, lights, remap = ctx.tracer, ctx.lights, ctx.remap
+    N = len(o)
+    L = np.zeros((N, 3))
+    first_nt = np.ones(N, bool)
+    act = np.arange(N)
+    beta = np.ones((N, 3))
+    chain = np.ones(N, bool)                  # CEL: only delta bounces so far
+    for k in range(k0, st.max_bounces + 2):
+        if len(act) == 0:
+            break
+        hits = tracer.intersect(o.astype(np.float32), d.astype(np.float32))
+        t_surf = np.where(hits.hit, hits.t, np.inf).astype(np.float64)
+        t_light, Le_light, pdf_light = lights.intersect(o, d, t_surf)
+        light_first = np.isfinite(t_light)
+        surf = hits.hit & ~light_first
+        escaped = ~hits.hit & ~light_first
+        bsdf_ray = prev_pdf > 0
+        if light_first.any():
+            w = np.where(bsdf_ray, mis_power(prev_pdf, pdf_light), 1.0)
+            m = np.nonzero(light_first)[0]
+            L[act[m]] += beta[m] * Le_light[m] * w[m, None]
+        if escaped.any():
+            rows = np.nonzero(escaped)[0]
+            for Le, pdf_e in lights.escape(d[rows]):
+                w = np.where(bsdf_ray[rows], mis_power(prev_pdf[rows], pdf_e), 1.0)
+                L[act[rows]] += beta[rows] * Le * w[:, None]
+        rows = np.nonzero(surf)[0]
+        if len(rows) == 0:
+            break
+        sh = SurfaceHit(ctx, hits, rows, o[rows], d[rows])
+        is_rm = remap.is_remap(sh.obj)
+        stop = np.zeros(len(rows), bool)
+        if stop_first_remap and k == k0:
+            first_nt[act[rows[is_rm]]] = False
+            stop |= is_rm
+        if cel is not None:
+            c = is_rm & chain[rows]
+            if c.any():
+                ci = np.nonzero(c)[0]
+                L[act[rows[ci]]] += beta[rows[ci]] * cel(sh.p[ci], sh.n[ci], sh.ng[ci], -d[rows[ci]], sh.obj[ci])
+                stop |= c
+        Em = _emission_hits(ctx, sh, prev_pdf[rows], prev_p[rows])
+        ok = ~stop
+        L[act[rows[ok]]] += beta[rows[ok]] * Em[ok]
+        live = ok & ~terminal[rows]
+        keep_sh = np.nonzero(live)[0]
+        rows = rows[keep_sh]
+        if len(rows) == 0:
+            break
+        p, n, ng, mat = sh.p[keep_sh], sh.n[keep_sh], sh.ng[keep_sh], sh.mat[keep_sh]
+        wo = -d[rows]
+        cl = bsdfs.Closure(ctx.materials, mat, n, ng, wo)
+        P, I = pix[rows], idx[rows]
+        dim = dim_base + DIMS_PER_BOUNCE * k
+        b = beta[rows]
+        L[act[rows]] += b * _nee(ctx, cl, p, P, I, dim)
+        bs, weight, alive = _scatter(ctx, cl, P, I, dim, k, b)
+        nd2, ngl2, ntr2, term = _limits(st, k, bs.kind, nd[rows], ngl[rows], ntr[rows])
+        keep = np.nonzero(alive)[0]
+        act = act[rows[keep]]
+        beta = b[keep] * weight[keep]
+        chain = chain[rows[keep]] & bs.delta[keep]
+        wi = bs.wi[keep]
+        o = offset_origin(p[keep], cl.ng[keep], wi).astype(np.float64)
+        d = wi
+        prev_pdf = np.where(bs.delta[keep], 0.0, bs.pdf[keep])
+        prev_p = p[keep]
+        nd, ngl, ntr, terminal = nd2[keep], ngl2[keep], ntr2[keep], term[keep]
+        pix, idx = P[keep], I[keep]
+    return L, first_nt
+
+
+# ------------------------------------------------------------------------------------------------
+# Phase 1: eye paths with the §5.3 classification
+# ------------------------------------------------------------------------------------------------
+
+# Chain (case 3) vertex columns: floats and ints, one row per path in a chain.
+_CF = {"p": slice(0, 3), "n": slice(3, 6), "ng": slice(6, 9), "wo": slice(9, 12), "atten": slice(12, 15),
+       "wi0": slice(15, 18), "w0": slice(18, 21), "Le": slice(21, 24), "pdf0": 24, "delta0": 25}
+_NCF = 26
+_CI = {"mat": 0, "obj": 1, "k": 2, "nd": 3, "ngl": 4, "ntr": 5, "kind0": 6}
+_NCI = 7
+
+
+class _EyeOut:
+    """Vertices found by one chunk of eye paths (lists of arrays, concatenated at the end)."""
+
+    def __init__(self):
+        self.ppm = []      # tuples (pix, idx, obj, p, ngs, rho, Le, atten)
+        self.pt = []       # tuples (pix, idx, cf (K, _NCF), ci (K, _NCI))
+        self.emit = []     # tuples (pix, obj, atten, Le)
+
+
+def _classify(ctx, out, k, sh, wo, beta, P, I, terminal):
+    """§5.3 at K hits sh on remapping objects reached with throughput beta (K, 3).
+
+    Returns (rows, cf, ci, bs, weight) of the hits that continue as a specular chain (case 3):
+    the chain vertex data and the specular sample taken there.
+    """
+    st = ctx.settings
+    K = len(sh.mat)
+    mt = ctx.materials
+    Le = mt.emission[sh.mat] if len(mt.emission) else np.zeros((K, 3))
+    # Rays past a bounce limit only collect emission (as in PT).
+    t = np.nonzero(terminal)[0]
+    if len(t):
+        e = t[luminance(Le[t]) > 0]
+        if len(e):
+            out.emit.append((P[e], sh.obj[e], beta[e], Le[e]))
+    live = np.nonzero(~terminal)[0]
+    empty = (np.zeros(0, np.int64), None, None, None, None)
+    if len(live) == 0:
+        return empty
+    cl = bsdfs.Closure(mt, sh.mat[live], sh.n[live], sh.ng[live], wo[live])
+    dim = 2 + DIMS_PER_BOUNCE * k
+    Pl, Il = P[live], I[live]
+    u_lobe = ctx.sampler.get1(Pl, Il, dim + _D_LOBE).astype(np.float64)
+    u_dir = ctx.sampler.get2(Pl, Il, dim + _D_BSDF).astype(np.float64)
+    p_d = cl.p_d
+    p_sp = cl.p_g + cl.p_s
+    case1 = (u_lobe < p_d) | (p_sp <= 0)
+    b = beta[live]
+    # Case 1: a photon-mapping vertex (or emission-only if it has no diffuse lobe).
+    c1 = np.nonzero(case1)[0]
+    if len(c1):
+        atten = b[c1] / np.where(p_sp[c1] > 0, p_d[c1], 1.0)[:, None]
+        rho = cl.diffuse[c1]
+        has_d = luminance(rho) > 0
+        r = live[c1]
+        if has_d.any():
+            h = np.nonzero(has_d)[0]
+            out.ppm.append((Pl[c1[h]], Il[c1[h]], sh.obj[r[h]], sh.p[r[h]],
+                            cl.ng[c1[h]], rho[h], Le[r[h]], atten[h]))
+        nh = np.nonzero(~has_d & (luminance(Le[r]) > 0))[0]
+        if len(nh):
+            out.emit.append((Pl[c1[nh]], sh.obj[r[nh]], atten[nh], Le[r[nh]]))
+    # Case 3: sample the specular lobes; the path continues as a chain.
+    c3 = np.nonzero(~case1)[0]
+    if len(c3) == 0:
+        return empty
+    r = live[c3]
+    spec = _specular_part(cl)
+    sub = _subset_closure(spec, c3)
+    u2 = np.clip((u_lobe[c3] - p_d[c3]) / np.maximum(p_sp[c3], 1e-30), 0.0, 1.0 - 1e-12)
+    bs = sub.sample(u2, u_dir[c3])
+    atten = b[c3] / p_sp[c3][:, None]
+    cf = np.zeros((len(c3), _NCF))
+    cf[:, _CF["p"]] = sh.p[r]
+    cf[:, _CF["n"]] = sh.n[r]
+    cf[:, _CF["ng"]] = sh.ng[r]
+    cf[:, _CF["wo"]] = wo[r]
+    cf[:, _CF["atten"]] = atten
+    cf[:, _CF["wi0"]] = bs.wi
+    cf[:, _CF["w0"]] = bs.weight
+    cf[:, _CF["Le"]] = np.where((p_d[c3] > 0)[:, None], 0.0, Le[r])       # Le of case 1 if it has one
+    cf[:, _CF["pdf0"]] = bs.pdf
+    cf[:, _CF["delta0"]] = bs.delta
+    ci = np.zeros((len(c3), _NCI), np.int64)
+    ci[:, _CI["mat"]] = sh.mat[r]
+    ci[:, _CI["obj"]] = sh.obj[r]
+    ci[:, _CI["k"]] = k
+    ci[:, _CI["kind0"]] = bs.kind
+    return r, cf, ci, bs, sub
+
+
+def _subset_closure(cl, rows):
+    """A closure restricted to rows (copies the per-point arrays)."""
+    s = copy.copy(cl)
+    for name, v in vars(cl).items():
+        if isinstance(v, np.ndarray) and v.shape[:1] == (cl.N,):
+            setattr(s, name, v[rows])
+    s.N = len(rows)
+    return s
+
+
+def trace_eye(ctx, pixel, index, block_emit):
+    """Phase 1 for N eye paths (pixel, index (N,)): non-target radiance (N, 3) and the vertices."""
+    st = ctx.settings
+    tracer, lights, remap = ctx.tracer, ctx.lights, ctx.remap
+    N = len(pixel)
+    L = np.zeros((N, 3))
+    out = _EyeOut()
+    o, d = path.camera_rays(ctx, pixel, index)
+    act = np.arange(N)
+    beta = np.ones((N, 3))
+    prev_pdf = np.zeros(N)
+    prev_p = o.copy()
+    nd = np.zeros(N, np.int64)
+    ngl = np.zeros(N, np.int64)
+    ntr = np.zeros(N, np.int64)
+    terminal = np.zeros(N, bool)
+    pix, idx = pixel, index
+    chain = np.zeros(N, bool)
+    cf = np.zeros((N, _NCF))
+    ci = np.zeros((N, _NCI), np.int64)
+
+    def store_pt(rows):
+        """3c: the chain's last specular vertex becomes a path-tracing vertex."""
+        if len(rows):
+            c = ci[rows].copy()
+            out.pt.append((pix[rows], idx[rows], cf[rows].copy(), c))
+
+    for k in range(st.max_bounces + 2):
+        if len(act) == 0:
+            break
+        hits = tracer.intersect(o.astype(np.float32), d.astype(np.float32))
+        t_surf = np.where(hits.hit, hits.t, np.inf).astype(np.float64)
+        t_light, Le_light, pdf_light = lights.intersect(o, d, t_surf)
+        light_first = np.isfinite(t_light)
+        surf = hits.hit & ~light_first
+        escaped = ~hits.hit & ~light_first
+        bsdf_ray = prev_pdf > 0
+        nt = ~chain
+        # Non-target paths: emission of lights and the world (MIS as in PT).
+        m = np.nonzero(light_first & nt)[0]
+        if len(m):
+            w = np.where(bsdf_ray[m], mis_power(prev_pdf[m], pdf_light[m]), 1.0)
+            L[act[m]] += beta[m] * Le_light[m] * w[:, None]
+        m = np.nonzero(escaped & nt)[0]
+        if len(m):
+            for Le, pdf_e in lights.escape(d[m]):
+                w = np.where(bsdf_ray[m], mis_power(prev_pdf[m], pdf_e), 1.0)
+                L[act[m]] += beta[m] * Le * w[:, None]
+        # Chains that leave toward a light or the world: case 3c.
+        store_pt(np.nonzero(chain & ~surf)[0])
+        rows = np.nonzero(surf)[0]
+        if len(rows) == 0:
+            break
+        sh = SurfaceHit(ctx, hits, rows, o[rows], d[rows])
+        is_rm = remap.is_remap(sh.obj)
+        ch = chain[rows]
+        # Chains that reach a non-target surface: case 3c.
+        store_pt(rows[ch & ~is_rm])
+        # A chain past its glossy limit that reaches a remapping object stops there as 3c too.
+        over = ch & is_rm & terminal[rows]
+        store_pt(rows[over])
+        # Remapping hits: classify (cases 1, 3, 3a, 3b).
+        g_rm = np.nonzero(is_rm & ~over)[0]
+        next_parts = []
+        if len(g_rm):
+            r = rows[g_rm]
+            shr = _subset_hit(sh, g_rm)
+            res = _classify(ctx, out, k, shr, -d[r], beta[r], pix[r], idx[r], terminal[r] & ~chain[r])
+            r3, cf3, ci3, bs3, _ = res
+            if len(r3):
+                rr = r[r3]
+                # Counters: inherited, plus the specular sample.
+                ci3[:, _CI["nd"]] = nd[rr]
+                ci3[:, _CI["ngl"]] = ngl[rr]
+                ci3[:, _CI["ntr"]] = ntr[rr]
+                nd3, ngl3, ntr3, term3 = _limits(st, k, bs3.kind, nd[rr], ngl[rr], ntr[rr])
+                alive = (bs3.kind != KIND_NONE) & np.isfinite(bs3.weight).all(axis=1) & \
+                        (np.max(bs3.weight, axis=1) > 0)
+                kk = np.nonzero(alive)[0]
+                if len(kk):
+                    p0 = cf3[kk, _CF["p"]]
+                    ng0 = shr.ng[r3[kk]]
+                    wi = bs3.wi[kk]
+                    next_parts.append(dict(
+                        act=act[rr[kk]], beta=cf3[kk, _CF["atten"]] * bs3.weight[kk],
+                        o=offset_origin(p0, ng0, wi).astype(np.float64), d=wi,
+                        prev_pdf=np.where(bs3.delta[kk], 0.0, bs3.pdf[kk]), prev_p=p0,
+                        nd=nd3[kk], ngl=ngl3[kk], ntr=ntr3[kk], terminal=term3[kk],
+                        pix=pix[rr[kk]], idx=idx[rr[kk]], chain=np.ones(len(kk), bool),
+                        cf=cf3[kk], ci=ci3[kk]))
+        # Non-target surfaces on non-target paths: emission, NEE, continuation (as PT).
+        g_nt = np.nonzero(~is_rm & ~ch)[0]
+        if len(g_nt):
+            r = rows[g_nt]
+            shn = _subset_hit(sh, g_nt)
+            Em = _emission_hits(ctx, shn, prev_pdf[r], prev_p[r])
+            L[act[r]] += beta[r] * Em
+            lv = np.nonzero(~terminal[r])[0]
+            r, shn = r[lv], _subset_hit(shn, lv)
+            if len(r):
+                wo = -d[r]
+                cl = bsdfs.Closure(ctx.materials, shn.mat, shn.n, shn.ng, wo)
+                P, I = pix[r], idx[r]
+                dim = 2 + DIMS_PER_BOUNCE * k
+                b = beta[r]
+                L[act[r]] += b * _nee(ctx, cl, shn.p, P, I, dim, block_emit)
+                bs, weight, alive = _scatter(ctx, cl, P, I, dim, k, b)
+                nd2, ngl2, ntr2, term = _limits(st, k, bs.kind, nd[r], ngl[r], ntr[r])
+                kk = np.nonzero(alive)[0]
+                if len(kk):
+                    wi = bs.wi[kk]
+                    next_parts.append(dict(
+                        act=act[r[kk]], beta=b[kk] * weight[kk],
+                        o=offset_origin(shn.p[kk], cl.ng[kk], wi).astype(np.float64), d=wi,
+                        prev_pdf=np.where(bs.delta[kk], 0.0, bs.pdf[kk]), prev_p=shn.p[kk],
+                        nd=nd2[kk], ngl=ngl2[kk], ntr=ntr2[kk], terminal=term[kk],
+                        pix=P[kk], idx=I[kk], chain=np.zeros(len(kk), bool),
+                        cf=np.zeros((len(kk), _NCF)), ci=np.zeros((len(kk), _NCI), np.int64)))
+        if not next_parts:
+            break
+        cat = {key: np.concatenate([q[key] for q in next_parts]) for key in next_parts[0]}
+        act, beta, o, d = cat["act"], cat["beta"], cat["o"], cat["d"]
+        prev_pdf, prev_p = cat["prev_pdf"], cat["prev_p"]
+        nd, ngl, ntr, terminal = cat["nd"], cat["ngl"], cat["ntr"], cat["terminal"]
+        pix, idx, chain, cf, ci = cat["pix"], cat["idx"], cat["chain"], cat["cf"], cat["ci"]
+    else:
+        # Loop ran to the bounce limit with chains still open: they end as 3c.
+        store_pt(np.nonzero(chain)[0])
+    return L, out
+
+
+def _subset_hit(sh, rows):
+    s = SurfaceHit.__new__(SurfaceHit)
+    for name in SurfaceHit.__slots__:
+        setattr(s, name, getattr(sh, name)[rows])
+    return s
+
+
+# ------------------------------------------------------------------------------------------------
+# Phase 2b: path-tracing vertices (3c)
+# ------------------------------------------------------------------------------------------------
+
+def subpath_round(ctx, V, j, M, block_emit):
+    """Sub-path j of every path-tracing vertex. V: dict of vertex arrays (see FTV._pt_vertices).
+
+    Returns c (K, 3), the one-sample estimate of the specular radiance from non-target
+    directions, and nt (K,) bool, whether the sub-path left toward a non-target.
+    """
+    st = ctx.settings
+    K = len(V["pix"])
+    if K == 0:
+        return np.zeros((0, 3)), np.zeros(0, bool)
+    cl = _specular_part(bsdfs.Closure(ctx.materials, V["mat"], V["n"], V["ng"], V["wo"]))
+    P = V["pix"]
+    I = (V["idx"].astype(np.int64) * M + j).astype(np.uint32)
+    k = V["k"]
+    # All vertices of one round share the sampler dimension of their own bounce index.
+    c = np.zeros((K, 3))
+    nt = np.zeros(K, bool)
+    for kv in np.unique(k):
+        m = np.nonzero(k == kv)[0]
+        clm = _subset_closure(cl, m)
+        dim = SUB_DIM_BASE + DIMS_PER_BOUNCE * int(kv)
+        p = V["p"][m]
+        c[m] = _nee(ctx, clm, p, P[m], I[m], dim, block_emit)
+        if j == 0:
+            wi, w = V["wi0"][m], V["w0"][m]
+            pdf, delta, kind = V["pdf0"][m], V["delta0"][m] > 0.5, V["kind0"][m]
+        else:
+            bs = clm.sample(ctx.sampler.get1(P[m], I[m], dim + _D_LOBE).astype(np.float64),
+                            ctx.sampler.get2(P[m], I[m], dim + _D_BSDF).astype(np.float64))
+            wi, w, pdf, delta, kind = bs.wi, bs.weight, bs.pdf, bs.delta, bs.kind
+        alive = (kind != KIND_NONE) & np.isfinite(w).all(axis=1) & (np.max(w, axis=1) > 0)
+        a = np.nonzero(alive)[0]
+        if len(a):
+            nd, ngl, ntr, term = _limits(st, int(kv), kind[a], V["nd"][m[a]], V["ngl"][m[a]], V["ntr"][m[a]])
+            o = offset_origin(p[a], clm.ng[a], wi[a]).astype(np.float64)
+            Lr, first_nt = pt_rays(ctx, o, wi[a], np.where(delta[a], 0.0, pdf[a]), p[a], P[m[a]], I[m[a]],
+                                   int(kv) + 1, nd, ngl, ntr, term, SUB_DIM_BASE, stop_first_remap=True)
+            c[m[a]] += w[a] * Lr
+            nt[m[a]] = first_nt
+    if j == 0:
+        nt[:] = True                     # the eye path's own direction left toward a non-target
+    return c, nt
+
+
+# ------------------------------------------------------------------------------------------------
+# State, accumulation, re-texturing
+# ------------------------------------------------------------------------------------------------
+
+@dataclass
+class FTVState:
+    """What `reapply` needs: every remapping vertex and the non-target image.
+
+    width, height; counts (H·W,) int64 eye paths per pixel; nontarget (H·W, 3) float64 sums;
+    pixel (V,) int32, obj (V,) int32, kind (V,) int8 (V_PPM, V_PT, V_EMIT), atten (V, 3) float32,
+    radiance (V, 3) float32 (converged estimate), y (V,) float32 its luminance; names: object
+    names; order (V,) int64 sorting vertices by object and obj_start (O + 1,) the slices;
+    info: counts of vertices, photons, passes.
+    """
+    width: int
+    height: int
+    counts: np.ndarray
+    nontarget: np.ndarray
+    pixel: np.ndarray
+    obj: np.ndarray
+    kind: np.ndarray
+    atten: np.ndarray
+    radiance: np.ndarray
+    y: np.ndarray
+    names: list
+    order: np.ndarray = None
+    obj_start: np.ndarray = None
+    info: dict = field(default_factory=dict)
+
+    def sort(self):
+        self.order = np.argsort(self.obj, kind="stable")
+        self.obj_start = np.searchsorted(self.obj[self.order], np.arange(len(self.names) + 1))
+
+
+def accumulate(state: FTVState, remap: RemapTable, timings=None, stopped=False, warnings=None,
+               nan_count=0) -> Result:
+    """Phase 3: pixel = non-target + Σ attenuation · w · t(u) over the pixel's vertices / rays."""
+    W, H = state.width, state.height
+    n = W * H
+    cnt = np.maximum(state.counts, 1).astype(np.float64)[:, None]
+    total = state.nontarget.copy()
+    passes = {"NonTarget": (state.nontarget / cnt).reshape(H, W, 3).astype(np.float32)}
+    if state.order is None:
+        state.sort()
+    for o, name in enumerate(state.names):
+        a, b = state.obj_start[o], state.obj_start[o + 1]
+        if b <= a:
+            continue
+        rows = state.order[a:b]
+        y = state.y[rows].astype(np.float64)
+        if remap.enabled[o]:
+            w = np.maximum(y, remap.w_min[o])                                  # Eq. 1
+            u = remap.u_of_y(y, np.full(1, o))                                 # Eq. 2
+            t = ramp_lookup(remap.ramps[o], remap.lookup[o], u)                # t(u)
+            val = state.atten[rows] * (w[:, None] * t).astype(np.float32)      # Eq. 5
+        else:
+            # The object is no longer remapped: its vertices show their radiance unconverted.
+            val = state.atten[rows] * state.radiance[rows]
+        pix = state.pixel[rows]
+        s = np.zeros((n, 3))
+        for ch in range(3):
+            s[:, ch] = np.bincount(pix, weights=val[:, ch], minlength=n)
+        total += s
+        passes[f"Remap {name}"] = (s / cnt).reshape(H, W, 3).astype(np.float32)
+    img = (total / cnt).reshape(H, W, 3)
+    bad = ~np.isfinite(img)
+    if bad.any():
+        nan_count += int(bad.any(axis=2).sum())
+        img[bad] = 0.0
+    rgba = np.ones((H, W, 4), np.float32)
+    rgba[..., :3] = img
+    return Result(image=rgba, passes=passes, samples=int(state.counts.min()) if n else 0, stopped=stopped,
+                  nan_count=nan_count, timings=dict(timings or {}), warnings=list(warnings or []), state=state)
+
+
+def reapply(state: FTVState, objects) -> Result:
+    """Re-texture an FTV render with changed ramps / y_min / y_max / w_min, without tracing.
+
+    objects: list of native.scene.Object in the scene's order (the remapping set itself cannot
+    change, §5.6: vertices keep the object they were classified to; an object whose remap is
+    now disabled shows its vertices' radiance unconverted).
+    """
+    from ..scene import Scene
+    t0 = time.perf_counter()
+    objs = copy.deepcopy(list(objects))
+    if len(objs) != len(state.names):
+        raise ValueError(f"reapply needs {len(state.names)} objects (got {len(objs)})")
+    warnings = Scene(objects=objs).validate()
+    res = accumulate(state, RemapTable(objs), warnings=warnings)
+    res.timings["Re-texturing"] = time.perf_counter() - t0
+    return res
+
+
+# ------------------------------------------------------------------------------------------------
+# The renderer
+# ------------------------------------------------------------------------------------------------
+
+def _object_diagonals(ctx) -> np.ndarray:
+    """(O,) bounding-box diagonal of each object's triangles."""
+    O = len(ctx.scene.objects)
+    out = np.zeros(O)
+    p = ctx.tri_p
+    for o in range(O):
+        m = ctx.tri_obj == o
+        if m.any():
+            q = p[m].reshape(-1, 3)
+            out[o] = float(np.linalg.norm(q.max(axis=0) - q.min(axis=0)))
+    return out
+
+
+class _FTV:
+    # Share of the progress bar per phase.
+    F_EYE, F_PT, F_PHOTON = 0.15, 0.10, 0.72
+
+    def __init__(self, ctx, reporter):
+        self.ctx = ctx
+        self.reporter = reporter
+        self.st = ctx.settings
+        self.timings = {}
+        self.stopped = False
+        self.nan_count = 0
+        self.warnings = []
+
+    def report(self, frac, phase, step=0, steps=0, result=None) -> bool:
+        if self.reporter(frac, phase, step, steps, result=result):
+            self.stopped = True
+        return self.stopped
+
+    # -- phase 1 ---------------------------------------------------------------------------------
+    def eye_phase(self):
+        ctx, st = self.ctx, self.st
+        s = ctx.scene
+        n_pix = s.width * s.height
+        rpp = st.ftv_rays_per_pixel
+        total = n_pix * rpp
+        self.counts = np.zeros(n_pix, np.int64)
+        self.nontarget = np.zeros((n_pix, 3))
+        block = _remap_emitters(ctx)
+        ppm_parts, pt_parts, emit_parts = [], [], []
+        t0 = time.perf_counter()
+        n_chunks = (total + CHUNK - 1) // CHUNK
+        for c_i, c0 in enumerate(range(0, total, CHUNK)):
+            c1 = min(total, c0 + CHUNK)
+            j = np.arange(c0, c1, dtype=np.int64)
+            pixel = j % n_pix                                     # (N,) flat pixel, row 0 top
+            index = (j // n_pix).astype(np.uint32)                # (N,) ray number in the pixel
+            L, out = trace_eye(ctx, pixel, index, block)
+            fin = np.isfinite(L).all(axis=1)
+            if not fin.all():
+                self.nan_count += int((~fin).sum())
+                L[~fin] = 0.0
+            for ch in range(3):
+                self.nontarget[:, ch] += np.bincount(pixel, weights=L[:, ch], minlength=n_pix)
+            self.counts += np.bincount(pixel, minlength=n_pix)
+            ppm_parts += out.ppm
+            pt_parts += out.pt
+            emit_parts += out.emit
+            if self.report(self.F_EYE * (c_i + 1) / n_chunks, "FTV ray tracing", c_i + 1, n_chunks):
+                break
+        self.timings["Ray tracing"] = time.perf_counter() - t0
+        self._build_vertices(ppm_parts, pt_parts, emit_parts)
+
+    def _build_vertices(self, ppm_parts, pt_parts, emit_parts):
+        def cat(parts, i, shape_tail, dtype):
+            if not parts:
+                return np.zeros((0,) + shape_tail, dtype)
+            return np.concatenate([q[i] for q in parts]).astype(dtype)
+        # Photon-mapping vertices.
+        self.ppm_v = {name: cat(ppm_parts, i, tail, dt) for i, (name, tail, dt) in enumerate((
+            ("pix", (), np.int64), ("idx", (), np.int64), ("obj", (), np.int32), ("p", (3,), np.float64),
+            ("ngs", (3,), np.float64), ("rho", (3,), np.float64), ("Le", (3,), np.float64),
+            ("atten", (3,), np.float64)))}
+        # Path-tracing vertices.
+        cf = cat(pt_parts, 2, (_NCF,), np.float64)
+        ci = cat(pt_parts, 3, (_NCI,), np.int64)
+        V = {"pix": cat(pt_parts, 0, (), np.int64), "idx": cat(pt_parts, 1, (), np.int64)}
+        for key, sl in _CF.items():
+            V[key] = cf[:, sl]
+        for key, c in _CI.items():
+            V[key] = ci[:, c]
+        self.pt_v = V
+        self.emit_v = {name: cat(emit_parts, i, tail, dt) for i, (name, tail, dt) in enumerate((
+            ("pix", (), np.int64), ("obj", (), np.int32), ("atten", (3,), np.float64), ("Le", (3,), np.float64)))}
+        n1, n2, n3 = len(self.ppm_v["pix"]), len(self.pt_v["pix"]), len(self.emit_v["pix"])
+        self.pt_num = np.zeros((n2, 3))
+        self.pt_den = np.zeros(n2)
+        self.pt_rounds = 0
+        # The state's vertex table: PPM rows, then PT rows, then emission-only rows.
+        atten = np.concatenate([self.ppm_v["atten"], self.pt_v["atten"], self.emit_v["atten"]]).astype(np.float32)
+        bad = ~np.isfinite(atten).all(axis=1)
+        if bad.any():
+            self.nan_count += int(bad.sum())
+            atten[bad] = 0.0
+        V_all = n1 + n2 + n3
+        self.state = FTVState(
+            width=self.ctx.scene.width, height=self.ctx.scene.height, counts=self.counts,
+            nontarget=self.nontarget,
+            pixel=np.concatenate([self.ppm_v["pix"], self.pt_v["pix"], self.emit_v["pix"]]).astype(np.int32),
+            obj=np.concatenate([self.ppm_v["obj"], self.pt_v["obj"].astype(np.int32), self.emit_v["obj"]]).astype(np.int32),
+            kind=np.concatenate([np.full(n1, V_PPM, np.int8), np.full(n2, V_PT, np.int8), np.full(n3, V_EMIT, np.int8)]),
+            atten=atten, radiance=np.zeros((V_all, 3), np.float32), y=np.zeros(V_all, np.float32),
+            names=list(self.ctx.remap.names))
+        self.state.sort()
+        self.state.info.update(ppm_vertices=n1, pt_vertices=n2, emission_vertices=n3)
+
+    # -- phase 2b: path-tracing vertices -----------------------------------------------------------
+    def pt_phase(self):
+        V = self.pt_v
+        if len(V["pix"]) == 0 or self.stopped:
+            return
+        rpp = self.st.ftv_rays_per_pixel
+        M = max(4, int(math.ceil(GLOSSY_PT_SAMPLES_PER_PIXEL / rpp)))
+        self.pt_M = M
+        block = _remap_emitters(self.ctx)
+        t0 = time.perf_counter()
+        K = len(V["pix"])
+        for j in range(M):
+            for a in range(0, K, CHUNK):
+                b = min(K, a + CHUNK)
+                sub = {key: v[a:b] for key, v in V.items()}
+                c, nt = subpath_round(self.ctx, sub, j, M, block)
+                fin = np.isfinite(c).all(axis=1)
+                if not fin.all():
+                    self.nan_count += int((~fin).sum())
+                    c[~fin] = 0.0
+                self.pt_num[a:b] += c
+                self.pt_den[a:b] += nt
+            self.pt_rounds = j + 1
+            if self.report(self.F_EYE + self.F_PT * (j + 1) / M, "FTV glossy vertices", j + 1, M):
+                break
+        self.timings["Glossy vertices (PT)"] = time.perf_counter() - t0
+        self.state.info["pt_samples_per_vertex"] = self.pt_rounds
+
+    # -- phase 2a: photons -------------------------------------------------------------------------
+    def photon_phase(self):
+        ctx, st = self.ctx, self.st
+        Vp = self.ppm_v
+        self.hp = None
+        if len(Vp["pix"]) == 0 or self.stopped:
+            return
+        base = self.F_EYE + self.F_PT
+        t0 = time.perf_counter()
+        self.report(base, "Compiling")
+        ppm.set_threads(st.threads)
+        ppm.compile()
+        self.timings["Compiling"] = time.perf_counter() - t0
+        if self.stopped:
+            return
+        diag = _object_diagonals(ctx)
+        rel = st.ftv_radius_relative if st.ftv_radius_relative > 0 else 0.02
+        r0 = np.full(len(Vp["obj"]), st.ftv_radius) if st.ftv_radius > 0 else rel * diag[Vp["obj"]]
+        r0 = np.maximum(r0, 1e-9)
+        self.hp = ppm.HitPoints(Vp["p"], Vp["ngs"], Vp["obj"], r0, st.ftv_alpha)
+        self.state.info["initial_radius"] = float(np.median(r0))
+        if not ctx.lights.has_lights:
+            self.warnings.append("FTV: the scene has no lights, remapping objects receive no photons")
+            return
+        deposit = np.zeros(len(ctx.scene.objects), bool)
+        deposit[np.unique(Vp["obj"])] = True
+        n_ph, n_pass = st.ftv_photons, st.ftv_iterations
+        per_batch = max(1, PHOTON_BATCH // n_ph)
+        t_trace = t_gather = 0.0
+        last_preview = time.perf_counter()
+        done = 0
+        while done < n_pass and not self.stopped:
+            passes = np.arange(done, min(n_pass, done + per_batch))
+            ta = time.perf_counter()
+            pass_ids = np.repeat(passes, n_ph)
+            photon_ids = np.tile(np.arange(n_ph, dtype=np.int64), len(passes))
+            dep = photon_mod.trace(ctx, pass_ids, photon_ids, deposit, st.max_bounces)
+            tb = time.perf_counter()
+            t_trace += tb - ta
+            order = np.argsort(dep.pass_id, kind="stable")
+            dep = dep.select(order)
+            edges = np.searchsorted(dep.pass_id, np.append(passes, passes[-1] + 1))
+            for q, pid in enumerate(passes):
+                a, b = edges[q], edges[q + 1]
+                tg = time.perf_counter()
+                self.hp.add_pass(dep.pos[a:b], dep.ngs[a:b], dep.power[a:b], dep.obj[a:b], n_ph)
+                t_gather += time.perf_counter() - tg
+                done = int(pid) + 1
+                frac = base + self.F_PHOTON * done / n_pass
+                preview = None
+                if time.perf_counter() - last_preview > 2.0 and done < n_pass:
+                    preview = self.result()
+                    last_preview = time.perf_counter()
+                if self.report(frac, "Photon pass", done, n_pass, result=preview):
+                    break
+        self.timings["Photon tracing"] = t_trace
+        self.timings["Photon gather"] = t_gather
+        self.state.info.update(photon_passes=done, photons_emitted=self.hp.emitted)
+
+    # -- phase 3 -----------------------------------------------------------------------------------
+    def radiance(self):
+        """Fill state.radiance / state.y from the current estimates."""
+        s = self.state
+        n1 = len(self.ppm_v["pix"])
+        n2 = len(self.pt_v["pix"])
+        rad = np.zeros((len(s.kind), 3))
+        if n1:
+            E = self.hp.flux_density() if self.hp is not None else np.zeros((n1, 3))
+            rad[:n1] = self.ppm_v["Le"] + self.ppm_v["rho"] / np.pi * E
+        if n2:
+            Le = self.pt_v["Le"]
+            den = self.pt_den
+            num = self.pt_num + self.pt_rounds * Le
+            rad[n1:n1 + n2] = np.divide(num, den[:, None], out=Le.copy(), where=den[:, None] > 0)
+        rad[n1 + n2:] = self.emit_v["Le"]
+        bad = ~np.isfinite(rad).all(axis=1)
+        if bad.any():
+            self.nan_count += int(bad.sum())
+            rad[bad] = 0.0
+        s.radiance = rad.astype(np.float32)
+        s.y = np.maximum(luminance(rad), 0.0).astype(np.float32)
+
+    def result(self) -> Result:
+        self.radiance()
+        return accumulate(self.state, self.ctx.remap, self.timings, self.stopped, self.warnings, self.nan_count)
+
+    def run(self) -> Result:
+        self.eye_phase()
+        self.pt_phase()
+        self.photon_phase()
+        t0 = time.perf_counter()
+        self.report(0.98, "Accumulation")
+        res = self.result()
+        res.timings["Accumulation"] = time.perf_counter() - t0
+        self.report(1.0, "Accumulation", 1, 1, result=res)
+        res.stopped = self.stopped
+        return res
+
+
+@register("FTV")
+def render_ftv(scene, settings, reporter):
+    ctx = path.Context(scene, settings)
+    try:
+        return _FTV(ctx, reporter).run()
+    finally:
+        ctx.close()

@@ -1,0 +1,319 @@
+"""Photon emission from every emitter of a LightSet, and photon tracing through the scene.
+
+Used by FTV (paper §5.2 phase 2) to estimate the radiance at remapping vertices by progressive
+photon mapping (native/ppm.py). Everything is vectorised over photons.
+
+Emission (`emit`): an emitter is chosen ∝ its power (LightSet.pmf, the same table NEE uses), then
+a position and a direction; the photon's power is β = Le |cos θ| / (p_sel · pdf_pos · pdf_dir)
+(../shared/notes/ppm-and-tests.md), so that Σ β / N_emitted is an unbiased estimate of the flux:
+
+  point, r = 0    origin the centre, direction uniform on the sphere: β = 4π I / p_sel (I = P/4π).
+  point, r > 0    uniform point on the sphere, cosine direction about its normal:
+                  β = L · 4π r² · π / p_sel (= P / p_sel). Soft falloff (Cycles: a disk facing the
+                  shading point) is emitted as the sphere: same far field; near the light the
+                  irradiance differs by d² / (d² + r²) (an approximation, documented).
+  spot            as the point light, times Cycles' cone factor smoothstep(...) evaluated for the
+                  direction from the light centre to the photon's FIRST surface hit (that is the
+                  direction NEE evaluates it for, so it is exact for r > 0 too); r = 0 samples
+                  directions uniformly inside the cone cos θ ≥ cos(size/2) only.
+  sun             a disk perpendicular to the sun direction, of the scene's bounding radius R
+                  (widened for an angular sun so tilted rays still cover the scene), just outside
+                  the bounding sphere; delta: β = S π R² / p_sel; angle > 0: direction uniform in
+                  the cone, β = L cos · π R_d² · 2π (1 − cos θmax) / p_sel.
+  area rect/disk  uniform point, cosine direction about local −Z (one-sided): β = L π A / p_sel.
+  emissive tris   a triangle ∝ area × luminance, uniform point, a side with probability ½,
+                  cosine direction: β = Le · 2π / (p_sel · p_tri / A_tri) (two-sided).
+  world           direction ω uniform on the sphere, origin on the disk of radius R facing ω
+                  outside the bounding sphere: β = L · 4π · π R² / p_sel.
+
+Tracing (`trace`): photons travel through the whole scene. Analytic emitters (area lights,
+sphere lights) absorb a photon that hits them, as they end a camera path in the path tracer. At
+every surface hit on a deposit object with a diffuse lobe the photon is recorded (position,
+oriented geometric normal, power, object); then the BSDF is sampled with ωo = the direction the
+photon came from.
+
+The adjoint. Our BSDFs follow Cycles: refraction has no 1/η² radiance scaling, i.e. f(ωo, ωi) is
+the BSDF of *basic* radiance L/η² (f_basic = f_phys · η_i² / η_o²). Evaluated with ωo toward the
+light side and ωi the new direction, that same function is the physical flux-transport kernel:
+f_basic(ωo = prev, ωi = new) = f_phys(prev → new). So photons use the closure as it is, with no η
+factor, and carry physical flux; a deposit in air (η = 1) then estimates exactly the radiance
+our path tracer computes (remapping vertices are assumed to sit in air). Shading normals make
+the adjoint differ by Veach's factor |ωo·ns| |ωi·ng| / (|ωo·ng| |ωi·ns|), applied at every
+scatter (clamped to MAX_SHADING_FACTOR), and a deposit is weighted by max(ωi·ns, 0) / |ωi·ng|
+so that the gathered density estimates ∫ f Li |ωi·ns| dωi as the path tracer does.
+Approximation: the Principled dielectric layer's diffuse weight (1 − F(ωo)) is not reciprocal;
+photons apply it at their arrival direction instead of their departure direction (a few percent
+at most, away from grazing angles).
+
+Russian roulette at every scatter keeps photon powers near constant: survival
+q = min(1, max(β_new) / max(β_old)), survivors divided by q (as pbrt's SPPM does).
+Paths are cut after `max_bounces` scatterings.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from . import bsdfs
+from .bsdfs import KIND_NONE
+from .geometry import concentric_disk, cosine_hemisphere, dot, frame, normalize, uniform_cone, uniform_sphere, \
+    uniform_triangle
+from .image_io import luminance
+from .lights import AREA_DISK, AREA_RECT, POINT, SPOT, SUN
+from .tracer import offset_origin
+
+MAX_SHADING_FACTOR = 10.0
+# Sampler dimensions of a photon: emission uses 0..5, bounce b uses EMIT_DIMS + DIMS_PER_BOUNCE·b.
+EMIT_DIMS = 8
+DIMS_PER_BOUNCE = 4
+_D_SEL, _D_POS, _D_DIR, _D_EXTRA, _D_TRI = 0, 1, 3, 5, 6
+_D_LOBE, _D_BSDF, _D_RR = 0, 1, 3
+# The sampler's "pixel" of photon pass k (far from any image pixel index).
+PASS_PIXEL_BASE = 1 << 30
+
+
+class PhotonBatch:
+    """Emitted photons. o, d: (N, 3) float64 origin and unit direction; power: (N, 3) float64;
+    spot: (N,) int64, the spot light whose cone factor applies at the first hit (−1: none)."""
+    __slots__ = ("o", "d", "power", "spot")
+
+    def __init__(self, o, d, power, spot):
+        self.o, self.d, self.power, self.spot = o, d, power, spot
+
+
+class Deposits:
+    """Photons recorded on deposit surfaces. pos, ngs: (K, 3) float32 (ngs: geometric normal
+    turned toward the side the photon arrived from); power: (K, 3) float32; obj: (K,) int32
+    object id; pass_id: (K,) int32 the photon pass of each record."""
+    __slots__ = ("pos", "ngs", "power", "obj", "pass_id")
+
+    def __init__(self, pos, ngs, power, obj, pass_id):
+        self.pos, self.ngs, self.power, self.obj, self.pass_id = pos, ngs, power, obj, pass_id
+
+    @classmethod
+    def empty(cls):
+        z3 = np.zeros((0, 3), np.float32)
+        return cls(z3, z3.copy(), z3.copy(), np.zeros(0, np.int32), np.zeros(0, np.int32))
+
+    def select(self, mask):
+        return Deposits(self.pos[mask], self.ngs[mask], self.power[mask], self.obj[mask], self.pass_id[mask])
+
+    def __len__(self):
+        return len(self.obj)
+
+
+def _cosine_about(nrm: np.ndarray, u: np.ndarray) -> tuple:
+    """Cosine-weighted directions (N, 3) about unit normals nrm (N, 3); returns (d, cos)."""
+    t, b = frame(nrm)
+    loc = cosine_hemisphere(u)
+    d = loc[:, :1] * t + loc[:, 1:2] * b + loc[:, 2:3] * nrm
+    return normalize(d), loc[:, 2]
+
+
+def emit(lights, u_sel: np.ndarray, u_pos: np.ndarray, u_dir: np.ndarray, u_extra: np.ndarray,
+         u_tri: np.ndarray) -> PhotonBatch:
+    """Emit N photons from `lights` (a LightSet). u_sel, u_extra, u_tri: (N,); u_pos, u_dir: (N, 2)."""
+    N = len(u_sel)
+    o = np.zeros((N, 3))
+    d = np.zeros((N, 3))
+    d[:, 2] = 1.0
+    power = np.zeros((N, 3))
+    spot = np.full(N, -1, np.int64)
+    if not lights.has_lights or N == 0:
+        return PhotonBatch(o, d, power, spot)
+    idx = lights.select(u_sel.astype(np.float64))                      # (N,) emitter index
+    psel = lights.pmf[idx]                                               # (N,)
+    n = lights.count
+    c, R = lights.bounds_centre, lights.bounds_radius
+    u_pos = u_pos.astype(np.float64)
+    u_dir = u_dir.astype(np.float64)
+
+    for i in range(n):
+        m = np.nonzero(idx == i)[0]
+        if len(m) == 0:
+            continue
+        kind = lights.kind[i]
+        L = lights.L[i]
+        if kind in (POINT, SPOT):
+            r = lights.radius[i]
+            if r <= 0:
+                o[m] = lights.pos[i]
+                if kind == SPOT and lights.cos_half[i] > -1.0:
+                    # Uniform in the cone where the smoothstep factor can be non-zero.
+                    axis = np.broadcast_to(lights.normal[i], (len(m), 3))
+                    t, b = frame(np.ascontiguousarray(axis))
+                    loc = uniform_cone(u_dir[m], np.full(len(m), lights.cos_half[i]))
+                    d[m] = normalize(loc[:, :1] * t + loc[:, 1:2] * b + loc[:, 2:3] * axis)
+                    pdf_dir = 1.0 / (2 * np.pi * (1.0 - lights.cos_half[i]))
+                    f = lights._spot_factor(np.full(len(m), i), d[m])
+                    power[m] = L[None, :] * (f / (pdf_dir * psel[m]))[:, None]    # intensity / pdf
+                else:
+                    d[m] = uniform_sphere(u_dir[m])
+                    power[m] = L[None, :] * (4 * np.pi / psel[m])[:, None]
+            else:
+                nq = uniform_sphere(u_pos[m])                            # (M, 3) outward normal
+                dd, _ = _cosine_about(nq, u_dir[m])
+                o[m] = lights.pos[i] + nq * (r * (1 + 1e-6))
+                d[m] = dd
+                power[m] = L[None, :] * (4 * np.pi * r * r * np.pi / psel[m])[:, None]
+                if kind == SPOT:
+                    spot[m] = i
+        elif kind == SUN:
+            axis = np.ascontiguousarray(np.broadcast_to(lights.normal[i], (len(m), 3)))  # travel direction
+            t, b = frame(axis)
+            cos_max = lights.cos_half[i]
+            if cos_max >= 1.0:
+                Rd = R
+                d[m] = axis
+                cosw = np.ones(len(m))
+                pdf_dir = 1.0
+            else:
+                half = np.arccos(cos_max)
+                Rd = R * (1.0 + 2.02 * np.tan(min(half, 1.2)))
+                loc = uniform_cone(u_dir[m], np.full(len(m), cos_max))
+                d[m] = normalize(loc[:, :1] * t + loc[:, 1:2] * b + loc[:, 2:3] * axis)
+                cosw = loc[:, 2]
+                pdf_dir = 1.0 / (2 * np.pi * (1.0 - cos_max))
+            q = concentric_disk(u_pos[m]) * Rd
+            o[m] = c - axis * (1.01 * R) + q[:, :1] * t + q[:, 1:2] * b
+            power[m] = L[None, :] * (cosw * np.pi * Rd * Rd / (pdf_dir * psel[m]))[:, None]
+        elif kind in (AREA_RECT, AREA_DISK):
+            if kind == AREA_DISK:
+                s = concentric_disk(u_pos[m])
+            else:
+                s = 2.0 * u_pos[m] - 1.0
+            pl = lights.pos[i] + s[:, :1] * lights.axis_x[i] + s[:, 1:2] * lights.axis_y[i]
+            nrm = np.ascontiguousarray(np.broadcast_to(lights.normal[i], (len(m), 3)))
+            dd, _ = _cosine_about(nrm, u_dir[m])
+            o[m] = pl + nrm * 1e-7
+            d[m] = dd
+            power[m] = L[None, :] * (np.pi * lights.area[i] / psel[m])[:, None]
+
+    # Emissive triangles (one emitter entry): triangle ∝ area × luminance, then point and side.
+    m = np.nonzero(idx == n)[0]
+    if len(m) and len(lights.emit_tri):
+        k = np.minimum(np.searchsorted(lights.tri_cdf, u_tri[m].astype(np.float64), side="right"),
+                       len(lights.tri_cdf) - 1)
+        b0, b1, b2 = uniform_triangle(u_pos[m])
+        tp = lights.tri_p[k]
+        pl = b0[:, None] * tp[:, 0] + b1[:, None] * tp[:, 1] + b2[:, None] * tp[:, 2]
+        ng = normalize(np.cross(tp[:, 1] - tp[:, 0], tp[:, 2] - tp[:, 0]))
+        side = np.where(u_extra[m] < 0.5, 1.0, -1.0)
+        nrm = ng * side[:, None]
+        dd, _ = _cosine_about(nrm, u_dir[m])
+        o[m] = offset_origin(pl, nrm, dd).astype(np.float64)
+        d[m] = dd
+        pdf_area = lights.tri_pmf_area[lights.emit_tri[k]]
+        power[m] = lights.tri_Le[k] * (2 * np.pi / (psel[m] * np.maximum(pdf_area, 1e-30)))[:, None]
+
+    # The world: a uniform direction, a disk of the bounding radius facing it.
+    m = np.nonzero(idx == n + 1)[0]
+    if len(m):
+        w = uniform_sphere(u_dir[m])
+        t, b = frame(w)
+        q = concentric_disk(u_pos[m]) * R
+        o[m] = c - w * (1.01 * R) + q[:, :1] * t + q[:, 1:2] * b
+        d[m] = w
+        power[m] = lights.world[None, :] * (4 * np.pi * np.pi * R * R / psel[m])[:, None]
+
+    bad = ~np.isfinite(power).all(axis=1) | ~np.isfinite(o).all(axis=1)
+    power[bad] = 0.0
+    return PhotonBatch(o, d, power, spot)
+
+
+def emit_pass(ctx, pass_ids: np.ndarray, photon_ids: np.ndarray) -> PhotonBatch:
+    """Emit photons numbered photon_ids (N,) of passes pass_ids (N,) with ctx's sampler."""
+    P = PASS_PIXEL_BASE + pass_ids.astype(np.int64)
+    I = photon_ids.astype(np.uint32)
+    s = ctx.sampler
+    return emit(ctx.lights, s.get1(P, I, _D_SEL), s.get2(P, I, _D_POS), s.get2(P, I, _D_DIR),
+                s.get1(P, I, _D_EXTRA), s.get1(P, I, _D_TRI))
+
+
+def trace(ctx, pass_ids: np.ndarray, photon_ids: np.ndarray, deposit_obj: np.ndarray,
+          max_bounces: int) -> Deposits:
+    """Emit and trace photons (pass_ids, photon_ids: (N,) int); record them on objects where
+    deposit_obj (O,) bool is set and the material has a diffuse lobe.
+
+    ctx: a native.integrators.path.Context (tracer, materials, lights, sampler, triangle arrays).
+    """
+    batch = emit_pass(ctx, pass_ids, photon_ids)
+    live = np.nonzero(luminance(batch.power) > 0)[0]
+    o, d, beta = batch.o[live], batch.d[live], batch.power[live]
+    spot = batch.spot[live]
+    P = PASS_PIXEL_BASE + pass_ids[live].astype(np.int64)
+    I = photon_ids[live].astype(np.uint32)
+    pid = pass_ids[live].astype(np.int32)
+    out = []
+    has_diffuse = ctx.materials.has_diffuse
+    deposit_obj = np.asarray(deposit_obj, bool)
+    for bounce in range(max_bounces + 1):
+        if len(o) == 0:
+            break
+        hits = ctx.tracer.intersect(o.astype(np.float32), d.astype(np.float32))
+        t_surf = np.where(hits.hit, hits.t, np.inf).astype(np.float64)
+        t_light, _, _ = ctx.lights.intersect(o, d, t_surf)
+        surf = hits.hit & ~np.isfinite(t_light)                       # light hit first: absorbed
+        rows = np.nonzero(surf)[0]
+        if len(rows) == 0:
+            break
+        prim = hits.prim[rows]
+        b1 = hits.b1[rows].astype(np.float64)[:, None]
+        b2 = hits.b2[rows].astype(np.float64)[:, None]
+        tp = ctx.tri_p[prim]
+        p = (1.0 - b1 - b2) * tp[:, 0] + b1 * tp[:, 1] + b2 * tp[:, 2]
+        tn = ctx.tri_n[prim]
+        ns = normalize((1.0 - b1 - b2) * tn[:, 0] + b1 * tn[:, 1] + b2 * tn[:, 2])
+        ng = ctx.tri_ng[prim]
+        mat = ctx.tri_mat[prim]
+        obj = ctx.tri_obj[prim]
+        wo = -d[rows]                                                    # toward where it came from
+        b = beta[rows]
+        if bounce == 0 and (spot[rows] >= 0).any():
+            sm = np.nonzero(spot[rows] >= 0)[0]
+            i = spot[rows][sm]
+            f = ctx.lights._spot_factor(i, normalize(p[sm] - ctx.lights.pos[i]))
+            b = b.copy()
+            b[sm] *= f[:, None]
+
+        # Deposit (position, arrival side, power × shading-normal factor).
+        gn = dot(wo, ng)
+        ngs = ng * np.where(gn >= 0, 1.0, -1.0)[:, None]
+        dep = deposit_obj[obj] & has_diffuse[mat] if len(deposit_obj) else np.zeros(len(rows), bool)
+        if dep.any():
+            m = np.nonzero(dep)[0]
+            nso = ns[m] * np.where(dot(ns[m], ngs[m]) >= 0, 1.0, -1.0)[:, None]
+            fac = np.minimum(np.maximum(dot(wo[m], nso), 0.0) / np.maximum(np.abs(gn[m]), 1e-12),
+                             MAX_SHADING_FACTOR)
+            out.append(Deposits(p[m].astype(np.float32), ngs[m].astype(np.float32),
+                                (b[m] * fac[:, None]).astype(np.float32), obj[m].astype(np.int32),
+                                pid[rows[m]]))
+        if bounce == max_bounces:
+            break
+
+        # Scatter: sample the closure seen from where the photon came (see the module docstring).
+        cl = bsdfs.Closure(ctx.materials, mat, ns, ng, wo)
+        dim = EMIT_DIMS + DIMS_PER_BOUNCE * bounce
+        Pr, Ir = P[rows], I[rows]
+        bs = cl.sample(ctx.sampler.get1(Pr, Ir, dim + _D_LOBE).astype(np.float64),
+                       ctx.sampler.get2(Pr, Ir, dim + _D_BSDF).astype(np.float64))
+        # Veach's shading-normal correction for the adjoint: |ωo·ns| |ωi·ng| / (|ωo·ng| |ωi·ns|);
+        # bs.weight already holds f |ωi·ns| / pdf.
+        wi = bs.wi
+        num = np.abs(dot(wo, cl.n)) * np.abs(dot(wi, cl.ng))
+        den = np.abs(dot(wo, cl.ng)) * np.abs(dot(wi, cl.n))
+        corr = np.minimum(np.divide(num, den, out=np.ones_like(num), where=den > 1e-12), MAX_SHADING_FACTOR)
+        bnew = b * bs.weight * corr[:, None]
+        # Russian roulette on the power ratio.
+        mb = np.max(b, axis=1)
+        q = np.minimum(1.0, np.divide(np.max(bnew, axis=1), mb, out=np.zeros_like(mb), where=mb > 0))
+        u_rr = ctx.sampler.get1(Pr, Ir, dim + _D_RR).astype(np.float64)
+        alive = (bs.kind != KIND_NONE) & (u_rr < q) & np.isfinite(bnew).all(axis=1) & (q > 0)
+        keep = np.nonzero(alive)[0]
+        beta = bnew[keep] / q[keep, None]
+        o = offset_origin(p[keep], cl.ng[keep], wi[keep]).astype(np.float64)
+        d = wi[keep]
+        P, I, pid = Pr[keep], Ir[keep], pid[rows[keep]]
+        spot = np.full(len(keep), -1, np.int64)
+    if not out:
+        return Deposits.empty()
+    return Deposits(*(np.concatenate([getattr(x, f) for x in out]) for f in Deposits.__slots__))

@@ -1,0 +1,190 @@
+"""Progressive photon mapping (Hachisuka, Ogaki, Jensen 2008) at fixed hit points.
+
+Each hit point i keeps a radius R_i, an accumulated photon count N_i and an accumulated flux τ_i
+(RGB). After a photon pass in which M photons land within R_i with summed flux Φ (notes file):
+
+    N' = N + α M,   R'² = R² (N + α M) / (N + M),   τ' = (τ + Φ) R'² / R²
+
+and the flux density (irradiance) is E = τ / (π R² N_emitted); a Lambert hit point of albedo ρ
+then has radiance ρ E / π. Photons count for a hit point only if they lie on the same object,
+within R, with oriented geometric normals that agree (dot > COS_MIN, which rejects photons on the
+other side of a thin surface or on a face meeting at an edge).
+
+Gather: a hash grid of the pass's photons (cell size h = the largest current radius, so a hit
+point visits at most 2×2×2 cells; photons sorted by cell hash, each photon's own cell checked so
+hash collisions never double-count), then one numba `parallel=True` kernel over hit points that
+sums its photons and applies the update in place (no write conflicts: one thread per hit point).
+Kernels are compiled with cache=True; `compile()` triggers compilation (callers report it as the
+progress phase "Compiling").
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+try:
+    import numba
+    from numba import njit, prange
+    HAVE_NUMBA = True
+except ImportError:                                  # pragma: no cover - numba is a requirement
+    HAVE_NUMBA = False
+
+COS_MIN = 0.5
+_H1, _H2, _H3 = 73856093, 19349663, 83492791
+
+if HAVE_NUMBA:
+    @njit(cache=True, nogil=True)
+    def _hash(cx, cy, cz, mask):
+        return ((cx * _H1) ^ (cy * _H2) ^ (cz * _H3)) & mask
+
+    @njit(cache=True, nogil=True)
+    def _build(ppos, inv_h, mask):
+        """Photon cells (K, 3) int64, order (K,) by hash, start/count (mask + 1,) per bucket."""
+        K = ppos.shape[0]
+        cells = np.empty((K, 3), np.int64)
+        hs = np.empty(K, np.int64)
+        count = np.zeros(mask + 1, np.int64)
+        for j in range(K):
+            cx = np.int64(math.floor(ppos[j, 0] * inv_h))
+            cy = np.int64(math.floor(ppos[j, 1] * inv_h))
+            cz = np.int64(math.floor(ppos[j, 2] * inv_h))
+            cells[j, 0] = cx
+            cells[j, 1] = cy
+            cells[j, 2] = cz
+            h = _hash(cx, cy, cz, mask)
+            hs[j] = h
+            count[h] += 1
+        start = np.zeros(mask + 1, np.int64)
+        acc = 0
+        for h in range(mask + 1):
+            start[h] = acc
+            acc += count[h]
+        fill = start.copy()
+        order = np.empty(K, np.int64)
+        for j in range(K):
+            h = hs[j]
+            order[fill[h]] = j
+            fill[h] += 1
+        return cells, order, start, count
+
+    @njit(parallel=True, cache=True, nogil=True)
+    def _gather_update(vpos, vngs, vobj, R2, N, tau, ppos, pngs, ppow, pobj, cells, start, count,
+                       mask, inv_h, alpha, cos_min, found):
+        """One PPM pass over all hit points (in place). found: (V,) int64 out, photons found."""
+        V = vpos.shape[0]
+        for i in prange(V):
+            r2 = R2[i]
+            r = math.sqrt(r2)
+            x = vpos[i, 0]
+            y = vpos[i, 1]
+            z = vpos[i, 2]
+            ix0 = np.int64(math.floor((x - r) * inv_h))
+            ix1 = np.int64(math.floor((x + r) * inv_h))
+            iy0 = np.int64(math.floor((y - r) * inv_h))
+            iy1 = np.int64(math.floor((y + r) * inv_h))
+            iz0 = np.int64(math.floor((z - r) * inv_h))
+            iz1 = np.int64(math.floor((z + r) * inv_h))
+            M = 0
+            f0 = 0.0
+            f1 = 0.0
+            f2 = 0.0
+            o = vobj[i]
+            nx = vngs[i, 0]
+            ny = vngs[i, 1]
+            nz = vngs[i, 2]
+            for cx in range(ix0, ix1 + 1):
+                for cy in range(iy0, iy1 + 1):
+                    for cz in range(iz0, iz1 + 1):
+                        h = _hash(cx, cy, cz, mask)
+                        s = start[h]
+                        for jj in range(s, s + count[h]):
+                            if cells[jj, 0] != cx or cells[jj, 1] != cy or cells[jj, 2] != cz:
+                                continue
+                            if pobj[jj] != o:
+                                continue
+                            dx = ppos[jj, 0] - x
+                            dy = ppos[jj, 1] - y
+                            dz = ppos[jj, 2] - z
+                            if dx * dx + dy * dy + dz * dz > r2:
+                                continue
+                            if pngs[jj, 0] * nx + pngs[jj, 1] * ny + pngs[jj, 2] * nz < cos_min:
+                                continue
+                            M += 1
+                            f0 += ppow[jj, 0]
+                            f1 += ppow[jj, 1]
+                            f2 += ppow[jj, 2]
+            found[i] = M
+            if M > 0:
+                n_new = N[i] + alpha * M
+                ratio = n_new / (N[i] + M)
+                R2[i] = r2 * ratio
+                tau[i, 0] = (tau[i, 0] + f0) * ratio
+                tau[i, 1] = (tau[i, 1] + f1) * ratio
+                tau[i, 2] = (tau[i, 2] + f2) * ratio
+                N[i] = n_new
+
+
+def compile() -> None:
+    """JIT-compile (or load from numba's cache) the kernels with tiny inputs."""
+    hp = HitPoints(np.zeros((1, 3), np.float32), np.array([[0, 0, 1]], np.float32), np.zeros(1, np.int32),
+                   np.ones(1), 0.6)
+    hp.add_pass(np.zeros((1, 3), np.float32), np.array([[0, 0, 1]], np.float32), np.ones((1, 3), np.float32),
+                np.zeros(1, np.int32))
+
+
+def set_threads(threads: int) -> None:
+    """Use `threads` numba threads (0: all)."""
+    if HAVE_NUMBA:
+        n = numba.config.NUMBA_NUM_THREADS
+        numba.set_num_threads(n if threads <= 0 else max(1, min(threads, n)))
+
+
+class HitPoints:
+    """PPM state of V hit points.
+
+    pos: (V, 3) float32; ngs: (V, 3) float32 geometric normals turned toward the viewer;
+    obj: (V,) int32; r0: (V,) float64 initial radii; alpha: the fraction of new photons kept.
+    R2 (V,) float64, N (V,) float64 and tau (V, 3) float64 are updated by `add_pass`.
+    """
+
+    def __init__(self, pos, ngs, obj, r0, alpha):
+        self.pos = np.ascontiguousarray(pos, np.float32)
+        self.ngs = np.ascontiguousarray(ngs, np.float32)
+        self.obj = np.ascontiguousarray(obj, np.int32)
+        self.R2 = np.ascontiguousarray(np.asarray(r0, np.float64) ** 2)
+        self.N = np.zeros(len(self.obj))
+        self.tau = np.zeros((len(self.obj), 3))
+        self.alpha = float(alpha)
+        self.found = np.zeros(len(self.obj), np.int64)
+        self.emitted = 0
+
+    def __len__(self):
+        return len(self.obj)
+
+    def add_pass(self, ppos, pngs, ppow, pobj, n_emitted: int = 0) -> None:
+        """Gather one pass's photons (K of them: pos, ngs, power (K, 3) float32, obj (K,) int32)
+        and update R, N, τ; n_emitted photons were emitted in that pass."""
+        self.emitted += int(n_emitted)
+        K = len(pobj)
+        if K == 0 or len(self) == 0:
+            self.found[:] = 0
+            return
+        h = float(np.sqrt(self.R2.max()))
+        if not (h > 0 and np.isfinite(h)):
+            self.found[:] = 0
+            return
+        size = 1 << max(4, int(np.ceil(np.log2(2 * K))))
+        mask = size - 1
+        ppos = np.ascontiguousarray(ppos, np.float32)
+        cells, order, start, count = _build(ppos, 1.0 / h, mask)
+        _gather_update(self.pos, self.ngs, self.obj, self.R2, self.N, self.tau,
+                       ppos[order], np.ascontiguousarray(pngs, np.float32)[order],
+                       np.ascontiguousarray(ppow, np.float32)[order], np.ascontiguousarray(pobj, np.int32)[order],
+                       cells[order], start, count, mask, 1.0 / h, self.alpha, COS_MIN, self.found)
+
+    def flux_density(self) -> np.ndarray:
+        """(V, 3) float64 irradiance estimate E = τ / (π R² N_emitted) (0 before any pass)."""
+        if self.emitted == 0:
+            return np.zeros_like(self.tau)
+        return self.tau / (np.pi * self.R2 * self.emitted)[:, None]
