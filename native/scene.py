@@ -94,6 +94,8 @@ class Light:
     spot_size, spot_blend: spot cone angle (radians) and blend.
     angle:     sun angular diameter (radians); 0 makes a delta light.
     shape, size_x, size_y: area light shape and size (object scale included).
+    visible_camera: the light's shape is seen by camera rays (Blender's Object > Visibility >
+               Camera, off by default for lights); reflections and refractions always see it.
     """
     type: str = "POINT"
     color: tuple = (10.0, 10.0, 10.0)
@@ -107,6 +109,7 @@ class Light:
     size_x: float = 1.0
     size_y: float = 1.0
     name: str = "Light"
+    visible_camera: bool = False
 
 
 @dataclass
