@@ -1,0 +1,172 @@
+"""Reference renders with Blender Cycles (CPU), set up for a fair comparison with our tracer.
+
+    img = render_cycles("sample_blends/fig02.blend", 64, 64, samples=256)      # (H, W, 3) float32
+    img, info = render_cycles(..., return_info=True)   # info: render_seconds, cached, path, key
+
+Each render runs in a fresh `python` subprocess (bpy loaded there), so the caller's bpy session
+is untouched and nothing stays registered. Cycles is configured as
+../shared/notes/cycles-conventions.md asks: box pixel filter (1 px), Filter Glossy 0, clamps 0,
+adaptive sampling and denoising off, reflective and refractive caustics on, the given bounce
+limits (transparent bounces 8, volume 0), fixed seed (not animated), 2 threads, no compositor or
+sequencer. The image is written as a 32-bit linear EXR (the view transform does not apply to it)
+and read back with OpenImageIO: row 0 is the top of the image.
+
+Results are cached on disk keyed by a SHA-256 of (the .blend file's bytes, every parameter, the
+bpy version, CACHE_VERSION), under cache_dir (default: <repo>/.cache/cycles, gitignored). Each
+cached image has a JSON sidecar with the parameters and the measured render time (seconds of
+`bpy.ops.render.render`, without start-up and file loading).
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+DEFAULT_CACHE = os.path.join(REPO, ".cache", "cycles")
+CACHE_VERSION = 1  # bump when the Cycles set-up below changes
+THREADS = 2
+
+last_info: dict = {}  # the info of the most recent render_cycles call
+
+
+def _bpy_version() -> str:
+    try:
+        from importlib.metadata import version
+        return version("bpy")
+    except Exception:  # pragma: no cover
+        return "unknown"
+
+
+def render_cycles(blend_path, width, height, samples, seed=0, max_bounces=8, diffuse=4, glossy=4,
+                  transmission=8, cache_dir=None, return_info=False, timeout=3600):
+    """Render `blend_path`'s active scene with Cycles CPU; returns (H, W, 3) float32 linear RGB.
+
+    With return_info=True returns (image, info) where info holds render_seconds (the render
+    itself, as measured when the image was made, even if it now comes from the cache), cached
+    (bool), path (the EXR) and key. The same info is kept in the module attribute `last_info`.
+    """
+    blend_path = os.path.abspath(os.fspath(blend_path))
+    params = {"width": int(width), "height": int(height), "samples": int(samples), "seed": int(seed),
+              "max_bounces": int(max_bounces), "diffuse": int(diffuse), "glossy": int(glossy),
+              "transmission": int(transmission), "threads": THREADS}
+    with open(blend_path, "rb") as f:
+        blend_bytes = f.read()
+    h = hashlib.sha256(blend_bytes)
+    h.update(json.dumps({"params": params, "bpy": _bpy_version(), "v": CACHE_VERSION}, sort_keys=True).encode())
+    key = h.hexdigest()[:32]
+    cache_dir = os.fspath(cache_dir) if cache_dir is not None else DEFAULT_CACHE
+    os.makedirs(cache_dir, exist_ok=True)
+    exr = os.path.join(cache_dir, key + ".exr")
+    meta = os.path.join(cache_dir, key + ".json")
+    cached = os.path.exists(exr) and os.path.exists(meta)
+    if not cached:
+        tmp_exr = os.path.join(cache_dir, f"{key}.{os.getpid()}.tmp.exr")
+        job = dict(params, blend=blend_path, out=tmp_exr)
+        proc = subprocess.run([sys.executable, os.path.abspath(__file__), json.dumps(job)],
+                              capture_output=True, text=True, timeout=timeout)
+        lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("CYCLES_REF ")]
+        if proc.returncode != 0 or not lines or not os.path.exists(tmp_exr):
+            raise RuntimeError(f"Cycles render of {blend_path} failed (exit {proc.returncode}):\n"
+                               f"{proc.stdout[-2000:]}\n{proc.stderr[-4000:]}")
+        result = json.loads(lines[-1][len("CYCLES_REF "):])
+        record = {"blend": blend_path, "params": params, "render_seconds": result["render_seconds"],
+                  "bpy": _bpy_version(), "made": time.strftime("%Y-%m-%d %H:%M:%S")}
+        os.replace(tmp_exr, exr)
+        with open(meta, "w") as f:
+            json.dump(record, f, indent=1)
+    else:
+        with open(meta) as f:
+            record = json.load(f)
+    image = _read_exr(exr)
+    if image.shape[:2] != (params["height"], params["width"]):
+        raise RuntimeError(f"{exr}: expected {params['width']}×{params['height']}, got {image.shape[1]}×{image.shape[0]}")
+    info = {"render_seconds": float(record["render_seconds"]), "cached": cached, "path": exr, "key": key}
+    last_info.clear()
+    last_info.update(info)
+    return (image, info) if return_info else image
+
+
+def _read_exr(path) -> np.ndarray:
+    import OpenImageIO as oiio
+    inp = oiio.ImageInput.open(path)
+    if inp is None:
+        raise RuntimeError(f"cannot open {path}: {oiio.geterror()}")
+    try:
+        spec = inp.spec()
+        pixels = inp.read_image(0, 0, 0, min(3, spec.nchannels), "float")  # (H, W, C), row 0 = top
+    finally:
+        inp.close()
+    return np.ascontiguousarray(np.asarray(pixels, np.float32).reshape(spec.height, spec.width, -1)[..., :3])
+
+
+# ---- the subprocess -----------------------------------------------------------------------------
+def _configure(scene, job) -> None:
+    """Cycles set-up for a fair, deterministic reference (see the module docstring)."""
+    r = scene.render
+    r.engine = "CYCLES"
+    r.resolution_x, r.resolution_y, r.resolution_percentage = job["width"], job["height"], 100
+    r.use_border = False
+    r.film_transparent = False
+    r.threads_mode, r.threads = "FIXED", job["threads"]
+    r.use_compositing = False
+    r.use_sequencer = False
+    r.use_persistent_data = False
+    c = scene.cycles
+    c.device = "CPU"
+    c.samples = job["samples"]
+    c.seed, c.use_animated_seed = job["seed"], False
+    c.use_adaptive_sampling = False
+    c.use_denoising = False
+    c.time_limit = 0.0
+    c.pixel_filter_type = "BOX"
+    c.blur_glossy = 0.0  # "Filter Glossy"
+    c.sample_clamp_direct = 0.0
+    c.sample_clamp_indirect = 0.0
+    c.caustics_reflective = True
+    c.caustics_refractive = True
+    c.max_bounces = job["max_bounces"]
+    c.diffuse_bounces = job["diffuse"]
+    c.glossy_bounces = job["glossy"]
+    c.transmission_bounces = job["transmission"]
+    c.transparent_max_bounces = 8
+    c.volume_bounces = 0
+    img = r.image_settings
+    img.file_format = "OPEN_EXR"
+    img.color_depth = "32"
+    img.exr_codec = "ZIP"
+    img.color_mode = "RGBA"
+    r.use_file_extension = False
+    r.filepath = job["out"]
+
+
+def _worker(job) -> None:
+    import bpy
+    bpy.ops.wm.open_mainfile(filepath=job["blend"], load_ui=False)
+    scene = bpy.context.scene
+    if scene.camera is None:
+        raise SystemExit(f"{job['blend']}: the scene has no camera")
+    _configure(scene, job)
+    t0 = time.perf_counter()
+    bpy.ops.render.render(write_still=True, scene=scene.name)
+    dt = time.perf_counter() - t0
+    print("CYCLES_REF " + json.dumps({"render_seconds": dt}), flush=True)
+
+
+if __name__ == "__main__":
+    _job = json.loads(sys.argv[1])
+    _code = 0
+    try:
+        _worker(_job)
+    except BaseException as e:  # report, then leave without running bpy's exit handlers
+        import traceback
+        traceback.print_exc()
+        _code = e.code if isinstance(e, SystemExit) and isinstance(e.code, int) else 1
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(_code)
