@@ -405,6 +405,12 @@ def test_each_light_type(scene):
     assert ar.color == pytest.approx((40, 40, 40))  # × 2^exposure
     assert np.allclose(np.linalg.norm(ar.matrix[:3, :3], axis=0), 1.0)  # scale removed
     assert s.validate() == []
+    assert not any(lt.visible_camera for lt in s.lights)  # Blender's default for light objects
+    a.visible_camera = True
+    a.visible_glossy = False
+    s, warnings = export()
+    assert {lt.name: lt.visible_camera for lt in s.lights}["A"] is True
+    assert len(warnings) == 1 and "'A'" in warnings[0] and "glossy" in warnings[0]
 
 
 def test_area_light_square_and_unnormalized(scene):

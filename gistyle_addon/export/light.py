@@ -9,6 +9,8 @@
     soft_falloff point/spot use_soft_falloff.
     spot_size, spot_blend, angle (sun), shape, size_x = size × scale.x, size_y = (size_y for
     RECTANGLE/ELLIPSE, else size) × scale.y.
+    visible_camera  the object's Visibility > Camera (off by default for lights). Other ray
+                 visibility switches are not supported (warning when one is off).
 
 Mesh lights need nothing here: they are triangles with an emissive material.
 """
@@ -76,6 +78,13 @@ def convert_light(obj, matrix, warnings: list):
         return None
     out = native_scene.Light(type=light.type, color=tuple(float(c) for c in strength),
                              matrix=_normalized(matrix), name=obj.name)
+    if hasattr(out, "visible_camera"):
+        out.visible_camera = bool(getattr(obj, "visible_camera", False))
+    hidden = [kind for kind in ("diffuse", "glossy", "transmission", "shadow")
+              if not getattr(obj, f"visible_{kind}", True)]
+    if hidden:
+        warnings.append(f"light '{obj.name}': ray visibility ({', '.join(hidden)} off) is not supported: "
+                        "the light is seen by every ray and casts shadows")
     if light.type in ("POINT", "SPOT"):
         out.radius = float(light.shadow_soft_size)
         out.soft_falloff = bool(getattr(light, "use_soft_falloff", True))
