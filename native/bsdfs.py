@@ -161,7 +161,10 @@ class Closure:
         self.ior = ior
         self.eta = np.where(self.entering, ior, 1.0 / ior)        # η_t / η_i for glass
         self.g_mirror = self.g_a2 < ALPHA2_MIRROR
-        self.s_smooth = self.s_a2 < ALPHA2_MIRROR
+        # Fix (tests/test_bsdfs.py): at an IOR of ~1 the refraction half vector degenerates (wi = −wo
+        # for every microfacet), so rough glass rendered black; like Cycles (bsdf_microfacet.h: "If the
+        # IOR is close enough to 1.0, just treat the interaction as specular") it becomes smooth there.
+        self.s_smooth = (self.s_a2 < ALPHA2_MIRROR) | (np.abs(ior - 1.0) < 1e-4)
         # Principled dielectric layer: the diffuse beneath is weighted by 1 − F(n·ωo).
         diel = self.g_fres == FRESNEL_DIELECTRIC
         self.F_layer = np.where(diel, fresnel_dielectric(cos_o, ior), 0.0)
@@ -262,6 +265,8 @@ class Closure:
         # Light leaking through the geometric surface: reflection must stay on ng's side.
         g = dot(wi, self.ng)
         bad = (wi_l[:, 2] > 0) != (g > 0)
+        # Fix (tests/test_bsdfs.py, hostile input): non-finite normals or directions give 0, not NaN.
+        bad |= ~(np.isfinite(f).all(axis=1) & np.isfinite(pdf))
         f[bad] = 0
         pdf[bad] = 0
         return f, pdf
@@ -340,9 +345,18 @@ class Closure:
         # Samples below the geometric surface for reflection (or above it for refraction) die.
         g = dot(wi, self.ng)
         wrong = np.where(kind == KIND_TRANSMISSION, g >= 0, g <= 0) & (kind != KIND_NONE)
+        # Fix (tests/test_bsdfs.py): the same for the shading normal. A rough-glass reflection that
+        # lands below n (or a refraction above it) was weighted with eval_local's density of the
+        # *other* event, which eval() then set to 0 for that direction: with shading normals ≠ ng the
+        # sample weight disagreed with eval and added up to ~4% energy. Such samples now die, so the
+        # surviving density is exactly eval()'s pdf.
+        wrong |= np.where(kind == KIND_TRANSMISSION, wi_l[:, 2] >= 0, wi_l[:, 2] <= 0) & (kind != KIND_NONE)
+        # Hostile input (NaN normals or wo): no non-finite direction, weight or pdf leaves here.
+        wrong |= ~(np.isfinite(wi).all(axis=1) & np.isfinite(weight).all(axis=1) & np.isfinite(pdf))
         kind[wrong] = KIND_NONE
         dead = kind == KIND_NONE
         weight[dead] = 0
         pdf[dead] = 0
         delta[dead] = False
+        wi[~np.isfinite(wi).all(axis=1)] = 0.0
         return BSDFSample(wi, weight, pdf, kind, delta)

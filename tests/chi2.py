@@ -8,7 +8,9 @@ The method of pbrt-v4 (src/pbrt/bsdfs_test.cpp) and Mitsuba 3 (mitsuba.chi2):
    refined adaptively (k → 2k, up to `k_max`) until the k and 2k results differ by less than
    `int_tol` standard deviations of that bin's count (σ = √expected), so quadrature error
    cannot move χ² by more than ~int_tol² per bin; pdfs with edges (area lights, the horizon)
-   are thereby integrated to the statistical resolution of the test.
+   are thereby integrated to the statistical resolution of the test. The last two levels are
+   Richardson-extrapolated (midpoint error ∝ k⁻²), so that a small error of the same sign in
+   thousands of smooth bins does not add up in ∫ pdf dω (which step 3 tests to ~1e-5).
 3. One more cell holds the samples that found no direction (absorbed, delta, below the
    horizon, ...): observed N − Σ binned, expected N (1 − ∫ pdf dω). So the test also checks that
    ∫ pdf dω over the sphere equals 1 minus the fraction of samples without a density.
@@ -127,7 +129,10 @@ def integrate_bins(pdf, frame, cos_edges, n_phi, n_samples, k0=4, k_max=128, int
         k *= 2
         a[todo] = b[todo]
         b[todo] = _bin_integrals(pdf, frame, c_lo[todo], c_hi[todo], p_lo[todo], p_hi[todo], k)
-    return b.reshape(len(ce) - 1, n_phi), worst
+    # Richardson extrapolation of the midpoint rule (error ∝ 1/k² on smooth bins): removes the
+    # error that is systematic over many bins (same sign everywhere), which the per-bin criterion
+    # alone would let add up in ∫ pdf dω. On bins with edges the correction is below int_tol σ.
+    return (b + (b - a) / 3.0).reshape(len(ce) - 1, n_phi), worst
 
 
 def histogram(dirs, frame, cos_edges, n_phi):
