@@ -100,6 +100,9 @@ def settings_from_scene(scene) -> "native_settings.Settings":
     """
     props = scene.gistyle
     values = {spec.name: getattr(props, spec.name) for spec in native_settings.SPECS}
+    for spec in native_settings.SPECS:
+        if spec.type is float:  # Blender stores float32: give back the shortest decimal (0.6, not 0.6000000238)
+            values[spec.name] = float(np.format_float_positional(np.float32(values[spec.name]), unique=True))
     return native_settings.Settings(**values).validated()
 
 

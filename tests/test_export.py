@@ -454,3 +454,88 @@ def test_export_speed(scene):
     dt = time.perf_counter() - t0
     assert s.triangle_count == 2 * 256 * 2 * 127
     assert dt < 1.5, f"exporting {s.triangle_count} triangles took {dt:.2f} s"
+
+
+# ---- properties (scene.gistyle, obj.gistyle, the ramp API) ---------------------------------------
+def test_scene_props_follow_the_settings_table(gistyle_props):
+    from native import settings as ns
+    props = bpy.context.scene.gistyle
+    for spec in ns.SPECS:
+        assert getattr(props, spec.name) == pytest.approx(spec.default), spec.name
+        rna = props.bl_rna.properties[spec.name]
+        assert rna.description == spec.description
+        if spec.choices:
+            assert tuple(rna.enum_items.keys()) == spec.choices
+        elif spec.min is not None:
+            assert rna.hard_min == pytest.approx(spec.min) and rna.hard_max == pytest.approx(spec.max)
+    assert [i.name for i in props.bl_rna.properties["method"].enum_items] == [m[1] for m in ns.METHODS]
+    assert gistyle_props.settings_from_scene(bpy.context.scene) == ns.Settings().validated()
+    props.method, props.samples, props.ftv_alpha = "FTV", 0, 0.5  # samples clamps to its minimum 1
+    got = gistyle_props.settings_from_scene(bpy.context.scene)
+    assert (got.method, got.samples, got.ftv_alpha) == ("FTV", 1, 0.5)
+
+
+def test_object_props_defaults(gistyle_props, scene):
+    g = add_cube(scene).gistyle
+    assert (g.remap, g.y_min, g.y_max, g.w_min, g.ramp) == (False, 0.0, 1.0, 0.0, None)
+    rna = g.bl_rna.properties
+    assert "Eq. 2" in rna["y_min"].description and "Eq. 2" in rna["y_max"].description
+    assert "Eq. 1" in rna["w_min"].description
+
+
+def test_ramp_api(gistyle_props, scene):
+    obj = add_cube(scene)
+    table, lookup = gistyle_props.ramp_table(obj, 5)  # no ramp yet: black -> white, nothing created
+    assert obj.gistyle.ramp is None and lookup == "LINEAR"
+    assert np.allclose(table, np.linspace(0, 1, 5)[:, None] * np.ones(3))
+    ramp = gistyle_props.ensure_ramp(obj)
+    assert [tuple(e.color)[:3] for e in ramp.elements] == [(0, 0, 0), (1, 1, 1)]
+    gistyle_props.set_ramp(obj, [(1.0, (1, 0, 0)), (0.0, (0, 0, 1, 1)), (0.5, (0, 1, 0))])
+    table, lookup = gistyle_props.ramp_table(obj, 5)  # u = 0, .25, .5, .75, 1
+    assert lookup == "LINEAR" and table.dtype == np.float32 and table.shape == (5, 3)
+    assert np.allclose(table, [[0, 0, 1], [0, .5, .5], [0, 1, 0], [.5, .5, 0], [1, 0, 0]], atol=1e-6)
+    gistyle_props.set_ramp(obj, [(0.0, (0.2, 0.2, 0.2)), (0.5, (0.9, 0.8, 0.7))], interpolation="CONSTANT")
+    table, lookup = gistyle_props.ramp_table(obj, 256)
+    assert lookup == "CONSTANT" and len(obj.gistyle.ramp.color_ramp.elements) == 2
+    assert np.allclose(table[:127], 0.2) and np.allclose(table[129:], (0.9, 0.8, 0.7))
+    for bad in ([], [(1.5, (1, 1, 1))], [(0.5, (1, 1))]):
+        with pytest.raises(ValueError):
+            gistyle_props.set_ramp(obj, bad)
+    with pytest.raises(ValueError):
+        gistyle_props.set_ramp(obj, [(0, (1, 1, 1))], interpolation="SMOOTH")
+
+
+def test_ramp_survives_duplicate_copy_and_reload(gistyle_props, scene, tmp_path):
+    obj = add_cube(scene)
+    obj.gistyle.remap = True
+    gistyle_props.set_ramp(obj, [(0.0, (0, 0, 1)), (1.0, (1, 0, 0))])
+    bpy.context.view_layer.objects.active = obj
+    obj.select_set(True)
+    bpy.ops.object.duplicate()
+    dup = bpy.context.view_layer.objects.active
+    assert dup is not obj and dup.gistyle.remap
+    assert dup.gistyle.ramp is not None and dup.gistyle.ramp != obj.gistyle.ramp  # its own ramp
+    assert np.allclose(gistyle_props.ramp_table(dup, 8)[0], gistyle_props.ramp_table(obj, 8)[0])
+    gistyle_props.set_ramp(dup, [(0.0, (0, 1, 0))])
+    assert np.allclose(gistyle_props.ramp_table(obj, 3)[0][0], (0, 0, 1))  # original unchanged
+    copy = obj.copy()  # a script copy shares the texture until it is edited through the API
+    scene.collection.objects.link(copy)
+    gistyle_props.set_ramp(copy, [(0.0, (1, 1, 0))])
+    assert copy.gistyle.ramp != obj.gistyle.ramp
+    assert np.allclose(gistyle_props.ramp_table(obj, 3)[0][0], (0, 0, 1))
+    path = str(tmp_path / "ramps.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    bpy.ops.wm.open_mainfile(filepath=path)
+    got = {o.name: gistyle_props.ramp_table(o, 3)[0][0] for o in bpy.data.objects if o.type == "MESH"}
+    assert np.allclose(got["Cube"], (0, 0, 1)) and np.allclose(got["Cube.001"], (0, 1, 0))
+    assert bpy.data.objects["Cube"].gistyle.remap
+
+
+def test_unregister_removes_everything(gistyle_props):
+    gistyle_props.unregister()
+    assert not hasattr(bpy.types.Scene, "gistyle") and not hasattr(bpy.types.Object, "gistyle")
+    assert not gistyle_props.GISTYLE_ObjectProps.is_registered
+    assert gistyle_props._unshare_after_duplicate not in bpy.app.handlers.depsgraph_update_post
+    gistyle_props.register()  # registering again works (the fixture unregisters at teardown)
+    assert hasattr(bpy.types.Object, "gistyle")

@@ -97,3 +97,18 @@ def test_blend_exports_cleanly(gistyle_props, name):
     assert 0 < scene.triangle_count < 300_000
     assert {o.name for o in scene.objects if o.remap.enabled} == set(EXPECTED[name][1])
     assert len(scene.lights) == len(EXPECTED[name][3])
+
+
+def test_cycles_reference_render_and_cache(tmp_path):
+    """cycles_ref: a tiny render (24×24, 4 spp), row 0 at the top, cached by content and parameters."""
+    from tests.cycles_ref import render_cycles
+    blend = os.path.join(BLENDS, "fig10.blend")
+    img, info = render_cycles(blend, 24, 20, 4, cache_dir=tmp_path, return_info=True)
+    assert img.shape == (20, 24, 3) and img.dtype == np.float32 and np.isfinite(img).all()
+    assert not info["cached"] and info["render_seconds"] > 0 and os.path.exists(info["path"])
+    # fig10: black world above the horizon, a lit floor at the bottom of the frame.
+    assert img[0].max() == 0.0 and img[-1].mean() > 0.05
+    again, info2 = render_cycles(blend, 24, 20, 4, cache_dir=tmp_path, return_info=True)
+    assert info2["cached"] and info2["key"] == info["key"] and np.array_equal(again, img)
+    other = render_cycles(blend, 24, 20, 4, seed=1, cache_dir=tmp_path, return_info=True)[1]
+    assert other["key"] != info["key"] and not other["cached"]
