@@ -56,7 +56,8 @@ def filter_function(filter_type: str, width: float):
     table width w it is tabulated over ([0, w/2] per half)."""
     ft = filter_type.upper()
     if ft == "BOX":
-        return (lambda v: np.ones_like(v)), float(width)
+        # Blender hands Cycles width 1 for BOX whatever the UI value (blender/sync.cpp).
+        return (lambda v: np.ones_like(v)), 1.0
     if ft == "GAUSSIAN":
         w = 3.0 * width
         return (lambda v: np.exp(-2.0 * (v * 6.0 / w) ** 2)), w

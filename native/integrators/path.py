@@ -50,6 +50,8 @@ class Context:
         self.tri_n = scene.normals.astype(np.float64)
         self.tri_mat = scene.material_id.astype(np.int64)
         self.tri_obj = scene.object_id.astype(np.int64)
+        # Camera rays see a light's shape only where Blender's Visibility > Camera is on.
+        self.camera_sees_lights = any(lt.visible_camera for lt in scene.lights)
         self.emissive_mat = luminance(self.materials.emission) > 0 if len(self.materials.emission) \
             else np.zeros(0, bool)
 
@@ -168,7 +170,11 @@ def trace(ctx: Context, pixel: np.ndarray, index: np.ndarray, want=()) -> PathRe
         # Find the closest surface and the closest analytic emitter along each ray.
         hits = tracer.intersect(o.astype(np.float32), d.astype(np.float32))
         t_surf = np.where(hits.hit, hits.t, np.inf).astype(np.float64)
-        t_light, Le_light, pdf_light = lights.intersect(o, d, t_surf)
+        if k == 0 and not ctx.camera_sees_lights:
+            t_light = np.full(A, np.inf)
+            Le_light, pdf_light = np.zeros((A, 3)), np.zeros(A)
+        else:
+            t_light, Le_light, pdf_light = lights.intersect(o, d, t_surf)
         light_first = np.isfinite(t_light)
         surf = hits.hit & ~light_first
         escaped = ~hits.hit & ~light_first
@@ -180,7 +186,10 @@ def trace(ctx: Context, pixel: np.ndarray, index: np.ndarray, want=()) -> PathRe
             Ek[act[light_first]] += (Le_light * w[:, None])[light_first]
         if escaped.any():
             rows = np.nonzero(escaped)[0]
-            for Le, pdf_e in lights.escape(d[rows]):
+            for i_term, (Le, pdf_e) in enumerate(lights.escape(d[rows])):
+                # The world is term 0 when present; suns are lights (hidden from the camera).
+                if k == 0 and not ctx.camera_sees_lights and not (i_term == 0 and np.max(lights.world) > 0):
+                    continue
                 w = np.where(bsdf_ray[rows], mis_power(prev_pdf[rows], pdf_e), 1.0)
                 Ek[act[rows]] += Le * w[:, None]
         rows = np.nonzero(surf)[0]

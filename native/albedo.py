@@ -1,0 +1,49 @@
+"""Directional albedo of a GGX dielectric specular layer, for the Principled diffuse beneath it.
+
+Cycles' Principled BSDF (v2) weights its diffuse base by 1 − E(μo), where E is the directional
+albedo of the dielectric specular layer above it:
+
+    E(μo) = ∫ F(ωo·h) D(h) G2(ωo, ωi) / (4 μo μi) μi dωi = E_{h ~ VNDF(ωo)} [ F(ωo·h) G2 / G1(ωo) ]
+
+(the VNDF form follows from pdf(ωi) = G1 D (ωo·h) / (4 μo (ωo·h))). Cycles reads E from a
+precomputed table; we integrate it per material with a fixed stratified rule, so it is
+deterministic and accurate to ~1e-3, and look it up by linear interpolation in μo.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+MU_STEPS = 33            # table resolution in μo
+STRATA = 48              # STRATA² visible-normal samples per μo
+
+
+def dielectric_albedo_table(alpha: float, ior: float) -> np.ndarray:
+    """(MU_STEPS,) E(μo) at μo = linspace(0, 1) for GGX α and relative IOR `ior` (outside → inside)."""
+    from .bsdfs import fresnel_dielectric, ggx_lambda, reflect, sample_vndf
+
+    mu = np.linspace(0.0, 1.0, MU_STEPS)
+    mu_eval = np.maximum(mu, 1e-3)
+    if alpha * alpha < 5e-7:
+        # A perfect mirror: E = F(μo).
+        return fresnel_dielectric(mu_eval, np.full(MU_STEPS, ior))
+    g = (np.arange(STRATA) + 0.5) / STRATA
+    u = np.stack(np.meshgrid(g, g, indexing="ij"), axis=-1).reshape(-1, 2)       # (S², 2)
+    S = len(u)
+    out = np.zeros(MU_STEPS)
+    a2 = alpha * alpha
+    for i, m in enumerate(mu_eval):
+        wo = np.tile([np.sqrt(max(0.0, 1 - m * m)), 0.0, m], (S, 1))
+        h = sample_vndf(wo, np.full(S, alpha), u)
+        wi = reflect(wo, h)
+        above = wi[:, 2] > 0
+        F = fresnel_dielectric(np.einsum("ij,ij->i", wo, h), np.full(S, ior))
+        lo = ggx_lambda(np.full(S, m), np.full(S, a2))
+        li = ggx_lambda(wi[:, 2], np.full(S, a2))
+        w = F * (1.0 + lo) / (1.0 + lo + li)                          # F · G2 / G1(ωo)
+        out[i] = np.where(above, w, 0.0).mean()
+    return out
+
+
+def lookup(table: np.ndarray, mu: np.ndarray) -> np.ndarray:
+    """E at μ (N,) in [0, 1] by linear interpolation in a (MU_STEPS,) table."""
+    return np.interp(np.clip(mu, 0.0, 1.0), np.linspace(0.0, 1.0, len(table)), table)
