@@ -71,7 +71,7 @@ from .. import photons as photon_mod
 from ..bsdfs import KIND_DIFFUSE, KIND_GLOSSY, KIND_NONE, KIND_TRANSMISSION
 from ..geometry import dot, normalize
 from ..image_io import luminance
-from ..remap import RemapTable, ramp_lookup
+from ..remap import RemapTable
 from ..render import Result
 from ..tracer import offset_origin
 from . import path
@@ -569,10 +569,11 @@ class FTVState:
     """What `reapply` needs: every remapping vertex and the non-target image.
 
     width, height; counts (H·W,) int64 eye paths per pixel; nontarget (H·W, 3) float64 sums;
-    pixel (V,) int32, obj (V,) int32, kind (V,) int8 (V_PPM, V_PT, V_EMIT), atten (V, 3) float32,
-    radiance (V, 3) float32 (converged estimate), y (V,) float32 its luminance; names: object
-    names; order (V,) int64 sorting vertices by object and obj_start (O + 1,) the slices;
-    info: counts of vertices, photons, passes.
+    per vertex, sorted by object (object o owns rows obj_start[o]:obj_start[o + 1]):
+    pixel (V,) int32, obj (V,) int32, kind (V,) int8 (V_PPM, V_PT, V_EMIT), atten (V, 3)
+    float32, radiance (V, 3) float32 (the converged estimate), y (V,) float64 its luminance;
+    order (V,) int64: row r of the sorted table is row order[r] of the order vertices were found
+    in; names: object names; info: counts of vertices, photons, passes.
     """
     width: int
     height: int
@@ -590,38 +591,51 @@ class FTVState:
     info: dict = field(default_factory=dict)
 
     def sort(self):
-        self.order = np.argsort(self.obj, kind="stable")
-        self.obj_start = np.searchsorted(self.obj[self.order], np.arange(len(self.names) + 1))
+        """Permute the vertex arrays so that each object's vertices are one slice."""
+        order = np.argsort(self.obj, kind="stable")
+        for name in ("pixel", "obj", "kind", "atten", "radiance", "y"):
+            setattr(self, name, np.ascontiguousarray(getattr(self, name)[order]))
+        self.order = order if self.order is None else self.order[order]
+        self.obj_start = np.searchsorted(self.obj, np.arange(len(self.names) + 1))
+
+    def set_radiance(self, rad_found_order: np.ndarray):
+        """Set the radiance (V, 3), given in the order vertices were found in."""
+        rad = rad_found_order[self.order]
+        self.radiance = np.ascontiguousarray(rad, np.float32)
+        self.y = np.maximum(luminance(rad.astype(np.float64)), 0.0)
+
+    @property
+    def nbytes(self) -> int:
+        return int(sum(getattr(self, n).nbytes for n in ("counts", "nontarget", "pixel", "obj", "kind", "atten",
+                                                           "radiance", "y", "order")))
 
 
 def accumulate(state: FTVState, remap: RemapTable, timings=None, stopped=False, warnings=None,
                nan_count=0) -> Result:
-    """Phase 3: pixel = non-target + Σ attenuation · w · t(u) over the pixel's vertices / rays."""
+    """Phase 3: pixel = non-target + Σ attenuation · w · t(u) over the pixel's vertices / rays.
+
+    The conversion is RemapTable's (Eq. 1, 2, 5: u_of_y, ramp_lookup, w = max(y, w_min)), fused
+    into one numba kernel per object (native.ppm.retexture; tests check it against
+    RemapTable.convert).
+    """
     W, H = state.width, state.height
     n = W * H
     cnt = np.maximum(state.counts, 1).astype(np.float64)[:, None]
     total = state.nontarget.copy()
     passes = {"NonTarget": (state.nontarget / cnt).reshape(H, W, 3).astype(np.float32)}
-    if state.order is None:
+    if state.obj_start is None:
         state.sort()
     for o, name in enumerate(state.names):
-        a, b = state.obj_start[o], state.obj_start[o + 1]
+        a, b = int(state.obj_start[o]), int(state.obj_start[o + 1])
         if b <= a:
             continue
-        rows = state.order[a:b]
-        y = state.y[rows].astype(np.float64)
         if remap.enabled[o]:
-            w = np.maximum(y, remap.w_min[o])                                  # Eq. 1
-            u = remap.u_of_y(y, np.full(1, o))                                 # Eq. 2
-            t = ramp_lookup(remap.ramps[o], remap.lookup[o], u)                # t(u)
-            val = state.atten[rows] * (w[:, None] * t).astype(np.float32)      # Eq. 5
+            s = ppm.retexture(state.pixel[a:b], state.y[a:b], state.atten[a:b], remap.ramps[o], remap.lookup[o],
+                              remap.y_min[o], remap.y_max[o], remap.w_min[o], n)
         else:
             # The object is no longer remapped: its vertices show their radiance unconverted.
-            val = state.atten[rows] * state.radiance[rows]
-        pix = state.pixel[rows]
-        s = np.zeros((n, 3))
-        for ch in range(3):
-            s[:, ch] = np.bincount(pix, weights=val[:, ch], minlength=n)
+            val = state.atten[a:b].astype(np.float64) * state.radiance[a:b]
+            s = np.stack([np.bincount(state.pixel[a:b], weights=val[:, ch], minlength=n) for ch in range(3)], axis=1)
         total += s
         passes[f"Remap {name}"] = (s / cnt).reshape(H, W, 3).astype(np.float32)
     img = (total / cnt).reshape(H, W, 3)
@@ -760,7 +774,7 @@ class _FTV:
             pixel=np.concatenate([self.ppm_v["pix"], self.pt_v["pix"], self.emit_v["pix"]]).astype(np.int32),
             obj=np.concatenate([self.ppm_v["obj"], self.pt_v["obj"].astype(np.int32), self.emit_v["obj"]]).astype(np.int32),
             kind=np.concatenate([np.full(n1, V_PPM, np.int8), np.full(n2, V_PT, np.int8), np.full(n3, V_EMIT, np.int8)]),
-            atten=atten, radiance=np.zeros((V_all, 3), np.float32), y=np.zeros(V_all, np.float32),
+            atten=atten, radiance=np.zeros((V_all, 3), np.float32), y=np.zeros(V_all),
             names=list(self.ctx.remap.names))
         self.state.sort()
         self.state.info.update(ppm_vertices=n1, pt_vertices=n2, emission_vertices=n3)
@@ -872,8 +886,7 @@ class _FTV:
         if bad.any():
             self.nan_count += int(bad.sum())
             rad[bad] = 0.0
-        s.radiance = rad.astype(np.float32)
-        s.y = np.maximum(luminance(rad), 0.0).astype(np.float32)
+        s.set_radiance(rad)
 
     def result(self) -> Result:
         self.radiance()

@@ -14,7 +14,7 @@ def register(name):
 def _load():
     # Importing the modules registers them.
     from . import pt, acp, comparisons_acp  # noqa: F401
-    from . import ftv  # noqa: F401
+    from . import ftv, comparisons_ftv  # noqa: F401
 
 
 _load()

@@ -1,0 +1,192 @@
+"""The comparison methods of paper §5.4: cel shading [LMHB00] ("CEL") and image processing ("IMAGE").
+
+CEL — cel shading [LMHB00]. The remapping object shows t(u) with u = max(n · l, 0), n its
+shading normal (turned toward the viewer) and l the unit direction from the shading point to
+"the light": the analytic light of largest power, a sphere (point/spot) or area light taken as
+a point at its centre, a sun as its direction (§5.4: "we treat it as a point light at its
+centre"); a scene lit only by emissive meshes uses their power-weighted centroid, one lit only
+by the world uses u = 1. No shadows, no w (cel shading outputs the texture colour). Where the
+cel colour shows: wherever the camera sees the remapping object directly or through delta
+(mirror / smooth glass) bounces only — what a rasteriser with ray-traced reflections of a toon
+material shows. Everything else is lit and rendered by PT (settings.samples), with the
+remapping object's physical material (so diffuse inter-reflections and shadows of it are
+photorealistic).
+
+IMAGE — the image-processing method of §5.4 / Fig. 9, generalised to N remapping objects.
+From one PT render (settings.samples) with per-object weight passes accumulated in the backward
+sweep (method B's approach, native/integrators/comparisons_acp.py: the part of L_0 carried by
+paths through object o, assigned at the path's first vertex on o):
+  f_o   weight image (Fig. 9 fr, fl): lum(part of C through o) / lum(C), clamped to [0, 1] —
+        the sum of o's direct reflection and inter-reflection components in the pixel;
+  c_o   converted image (Fig. 9 cr, cl): f_o · T_o(C) + (1 − f_o) · C, with T_o(C) = w · t_o(u(y(C)))
+        applied to the pixel value (Eq. 1, 2, 5);
+  fd    mixing weights (Fig. 9 fd): the paper picks, where remapping objects reflect each
+        other, the pixels "that have the higher reflection count", so that each sphere shows
+        the other's conversion in its reflection. We record per object the luminance-weighted
+        mean bounce index d_o of the first vertex on o; each pixel shows c_{o*} with
+        o* = argmax_o d_o among objects with f_o > F_MIN (ties: the larger f_o); pixels no
+        remapping object contributes to show C. With two objects this is the paper's
+        output = cl · fd + cr · (1 − fd) with a binary fd = [o* = second object].
+Passes: "PT", "Weight <o>" (f_o, grey), "Converted <o>" (c_o), "Select" (index of o* + 1 as
+grey, 0 where none; for two objects its value 2 is the paper's fd = 1).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..image_io import luminance
+from ..lights import SUN
+from . import path, progressive
+from . import ftv as _ftv          # module import: registry._load may import us while ftv loads
+from .registry import register
+
+F_MIN = 1e-3
+
+
+# -- CEL ------------------------------------------------------------------------------------------
+
+class _CelLight:
+    """Where cel shading's single light is: a point (pos) or a direction (toward)."""
+
+    def __init__(self, ctx):
+        lights = ctx.lights
+        self.pos = None
+        self.toward = None
+        n = lights.count
+        if n:
+            i = int(np.argmax(lights.power[:n]))
+            if lights.kind[i] == SUN:
+                self.toward = -lights.normal[i]
+            else:
+                self.pos = lights.pos[i].copy()
+        elif len(lights.emit_tri):
+            w = lights.tri_area * luminance(lights.tri_Le)
+            self.pos = (lights.tri_p.mean(axis=1) * w[:, None]).sum(axis=0) / max(w.sum(), 1e-30)
+
+    def u(self, p, n):
+        if self.toward is not None:
+            return np.maximum(n @ self.toward, 0.0)
+        if self.pos is None:
+            return np.ones(len(p))
+        v = self.pos - p
+        lv = np.maximum(np.linalg.norm(v, axis=1), 1e-30)
+        return np.maximum(np.einsum("ij,ij->i", n, v) / lv, 0.0)
+
+
+def _cel_hook(ctx):
+    light = _CelLight(ctx)
+
+    def hook(p, n, ng, wo, obj):
+        # Turn the shading normal to the viewer's side (as a closure does).
+        side = np.where(np.einsum("ij,ij->i", ng, wo) >= 0, 1.0, -1.0)[:, None]
+        u = light.u(p, n * side)
+        return ctx.remap.texture(u, obj)
+    return hook
+
+
+def estimate_cel(ctx, pixel, index):
+    if not hasattr(ctx, "_cel_hook"):
+        ctx._cel_hook = _cel_hook(ctx)
+    o, d = path.camera_rays(ctx, pixel, index)
+    N = len(pixel)
+    z = np.zeros(N, np.int64)
+    L, _ = _ftv.pt_rays(ctx, o, d, np.zeros(N), o.copy(), pixel, index, 0, z, z.copy(), z.copy(),
+                   np.zeros(N, bool), 2, cel=ctx._cel_hook)
+    return L, {}
+
+
+@register("CEL")
+def render_cel(scene, settings, reporter):
+    ctx = path.Context(scene, settings)
+    try:
+        return progressive.run(ctx, estimate_cel, reporter, phase="CEL path tracing")
+    finally:
+        ctx.close()
+
+
+# -- IMAGE ----------------------------------------------------------------------------------------
+
+def _weight_pass(ctx, o):
+    return f"Weight {ctx.remap.names[o]}"
+
+
+def _depth_pass(ctx, o):
+    return f"Depth {ctx.remap.names[o]}"
+
+
+def estimate_image(ctx, pixel, index):
+    """PT plus, per remapping object o, the part of L_0 through o and its first-vertex depth."""
+    rec = path.trace(ctx, pixel, index)
+    N = len(pixel)
+    L = np.zeros((N, 3))
+    ids = np.nonzero(ctx.remap.enabled)[0]
+    Lr = {o: np.zeros((N, 3)) for o in ids}
+    Kr = {o: np.zeros(N) for o in ids}
+    for k in range(len(rec.E) - 1, -1, -1):          # backward sweep (method B), first vertex wins
+        L = rec.E[k] + rec.D[k] + rec.W[k] * L
+        for o in ids:
+            on = rec.obj[k] == o
+            Lr[o] = np.where(on[:, None], L, rec.W[k] * Lr[o])
+            Kr[o] = np.where(on, float(k), Kr[o])
+    extra = {}
+    for o in ids:
+        extra[_weight_pass(ctx, o)] = Lr[o]
+        dep = np.zeros((N, 3))
+        dep[:, 0] = np.maximum(luminance(Lr[o]), 0.0) * Kr[o]
+        extra[_depth_pass(ctx, o)] = dep
+    return L, extra
+
+
+def finish_image(ctx):
+    ids = np.nonzero(ctx.remap.enabled)[0]
+
+    def finish(film):
+        C = film.image("Combined").astype(np.float64)
+        H, W, _ = C.shape
+        flat = C.reshape(-1, 3)
+        yC = np.maximum(luminance(flat), 1e-12)
+        passes = {"PT": C.astype(np.float32)}
+        f = np.zeros((len(ids), len(flat)))
+        depth = np.full((len(ids), len(flat)), -1.0)
+        conv = []
+        for j, o in enumerate(ids):
+            Lo = film.image(_weight_pass(ctx, o)).reshape(-1, 3).astype(np.float64)
+            yo = np.maximum(luminance(Lo), 0.0)
+            f[j] = np.clip(yo / yC, 0.0, 1.0)                                   # Fig. 9 fr, fl
+            d = film.image(_depth_pass(ctx, o)).reshape(-1, 3)[:, 0].astype(np.float64)
+            depth[j] = np.where(yo > 0, d / np.maximum(yo, 1e-30), -1.0)
+            To = ctx.remap.convert(flat, np.full(len(flat), o))                  # Eq. 1, 2, 5 on pixels
+            co = f[j][:, None] * To + (1.0 - f[j])[:, None] * flat               # Fig. 9 cr, cl
+            conv.append(co)
+            name = ctx.remap.names[o]
+            passes[f"Weight {name}"] = np.repeat(f[j].reshape(H, W, 1), 3, axis=2).astype(np.float32)
+            passes[f"Converted {name}"] = co.reshape(H, W, 3).astype(np.float32)
+        out = flat.copy()
+        sel = np.full(len(flat), -1)
+        if len(ids):
+            score = np.where(f > F_MIN, depth, -np.inf)
+            best = score.max(axis=0)
+            # Among objects at the best depth, the larger weight wins.
+            tie = np.where(score == best[None, :], f, -1.0)
+            pick = np.argmax(tie, axis=0)
+            has = np.isfinite(best)
+            sel = np.where(has, pick, -1)
+            stack = np.stack(conv)                                               # (n, P, 3)
+            rows = np.nonzero(has)[0]
+            out[rows] = stack[pick[rows], rows]                                  # Fig. 9 output
+        passes["Select"] = np.repeat((sel + 1).reshape(H, W, 1), 3, axis=2).astype(np.float32)
+        out = np.where(np.isfinite(out), out, 0.0)
+        return out.reshape(H, W, 3).astype(np.float32), passes
+    return finish
+
+
+@register("IMAGE")
+def render_image(scene, settings, reporter):
+    ctx = path.Context(scene, settings)
+    try:
+        ids = np.nonzero(ctx.remap.enabled)[0]
+        names = tuple(n for o in ids for n in (_weight_pass(ctx, o), _depth_pass(ctx, o)))
+        return progressive.run(ctx, estimate_image, reporter, phase="IMAGE path tracing", pass_names=names,
+                               finish=finish_image(ctx))
+    finally:
+        ctx.close()

@@ -1,0 +1,244 @@
+"""Photon emission and tracing (native/photons.py) against closed forms.
+
+Irradiance tests: photons of one emitter land on a large diffuse plane z = 0; the flux they
+deposit in a disk of radius r around a point, divided by π r² and the number emitted, estimates
+the disk average of the irradiance E, which is computed from the closed form
+(../shared/notes/ppm-and-tests.md) by quadrature over the disk. Every test emits P_PASSES
+photon passes of equal size (seed 11; each pass is an independently scrambled Sobol set), and
+the spread of the per-pass estimates gives the standard error: |mean − exact| < t·SE
+(99.9% two-sided Student t, 15 dof) + 0.2% for the quadrature.
+"""
+import numpy as np
+import pytest
+
+from native import Light, Material, Scene, Settings, shapes
+from native.image_io import luminance
+from native.integrators import path
+from native import photons
+from tests.scenes import T_15_9995, ortho_camera_at
+
+P_PASSES = 16
+PER_PASS = 1 << 13
+
+
+def light_matrix(pos, rot=None):
+    m = np.eye(4)
+    if rot is not None:
+        m[:3, :3] = rot
+    m[:3, 3] = pos
+    return m
+
+
+def plane(extra=None, world=(0.0, 0.0, 0.0)):
+    s = Scene(width=4, height=4, world=world)
+    obj = s.add_object("Plane")
+    mat = s.add_material(Material("White", diffuse=(1.0, 1.0, 1.0)))
+    s.add_mesh(*shapes.quad((0, 0, 0), (50, 0, 0), (0, 50, 0)), mat, obj)
+    if extra:
+        extra(s)
+    s.camera = ortho_camera_at((0, 0, 0))
+    s.validate()
+    return s
+
+
+def disk_irradiance(scene, centre, r, per_pass=PER_PASS, passes=P_PASSES, bounces=0):
+    """Per-pass estimates (passes, 3) of the disk-average irradiance around centre (z = 0)."""
+    ctx = path.Context(scene, Settings(seed=11))
+    try:
+        pass_ids = np.repeat(np.arange(passes), per_pass)
+        photon_ids = np.tile(np.arange(per_pass), passes)
+        dep = photons.trace(ctx, pass_ids, photon_ids, np.array([True] + [False] * (len(scene.objects) - 1)), bounces)
+    finally:
+        ctx.close()
+    c = np.asarray(centre, float)
+    inside = (np.hypot(dep.pos[:, 0] - c[0], dep.pos[:, 1] - c[1]) < r) & (dep.ngs[:, 2] > 0)
+    est = np.zeros((passes, 3))
+    for q in range(passes):
+        m = inside & (dep.pass_id == q)
+        est[q] = dep.power[m].astype(np.float64).sum(axis=0) / (np.pi * r * r * per_pass)
+    return est
+
+
+def disk_average(E, centre, r, n=48):
+    """Area average of E(points (K, 3)) over the disk of radius r at centre in the plane z = 0."""
+    rr = r * np.sqrt((np.arange(n) + 0.5) / n)                    # equal-area rings
+    ph = 2 * np.pi * (np.arange(2 * n) + 0.5) / (2 * n)
+    R, PH = np.meshgrid(rr, ph, indexing="ij")
+    pts = np.stack([centre[0] + R * np.cos(PH), centre[1] + R * np.sin(PH), np.zeros_like(R)], -1).reshape(-1, 3)
+    return float(np.mean(E(pts)))
+
+
+def polygon_E(verts, L):
+    """Irradiance at points p (K, 3) on z = 0 (normal +z) from a polygon of radiance L fully
+    above their horizon (Lambert's formula)."""
+    verts = np.asarray(verts, float)
+
+    def E(p):
+        tot = np.zeros(len(p))
+        for i in range(len(verts)):
+            a = verts[i] - p
+            b = verts[(i + 1) % len(verts)] - p
+            a /= np.linalg.norm(a, axis=1, keepdims=True)
+            b /= np.linalg.norm(b, axis=1, keepdims=True)
+            th = np.arccos(np.clip(np.einsum("ij,ij->i", a, b), -1, 1))
+            g = np.cross(a, b)
+            g /= np.linalg.norm(g, axis=1, keepdims=True)
+            tot += th * g[:, 2]
+        return np.abs(tot) * L / 2
+    return E
+
+
+def check(est, exact):
+    mean = est.mean(axis=0)
+    se = est.std(axis=0, ddof=1) / np.sqrt(len(est))
+    tol = T_15_9995 * se + 2e-3 * abs(exact) + 1e-9
+    assert np.all(np.abs(mean - exact) < tol), (mean, exact, tol)
+    assert np.all(se < 0.05 * abs(exact)), ("too few photons in the disk for a meaningful test", se, exact)
+
+
+def test_delta_point_light():
+    P, h = 100.0, 1.0
+    s = plane()
+    s.lights = [Light(type="POINT", radius=0.0, color=(P,) * 3, matrix=light_matrix((0.3, 0, h)))]
+    I = P / (4 * np.pi)
+    for c, r in (((0, 0), 0.25), ((0.9, 0.4), 0.25)):
+        exact = disk_average(lambda p: I * h / np.sum((p - [0.3, 0, h]) ** 2, axis=1) ** 1.5, c, r)
+        check(disk_irradiance(s, c, r), exact)
+
+
+def test_sphere_light():
+    P, rad, h = 80.0, 0.2, 1.2
+    s = plane()
+    s.lights = [Light(type="POINT", radius=rad, soft_falloff=False, color=(P,) * 3, matrix=light_matrix((0, 0, h)))]
+    L = P / (4 * np.pi ** 2 * rad * rad)
+
+    def E(p):
+        v = np.array([0, 0, h]) - p
+        d = np.linalg.norm(v, axis=1)
+        return np.pi * L * (rad / d) ** 2 * (v[:, 2] / d)          # sphere fully above the horizon
+    for c in ((0, 0), (0.7, 0.0)):
+        check(disk_irradiance(s, c, 0.25), disk_average(E, c, 0.25))
+
+
+def test_spot_light_cone_and_blend():
+    P, h = 100.0, 1.0
+    size, blend = np.radians(70), 0.3
+    s = plane()
+    s.lights = [Light(type="SPOT", radius=0.0, color=(P,) * 3, spot_size=size, spot_blend=blend,
+                      matrix=light_matrix((0, 0, h)))]
+    I = P / (4 * np.pi)
+    ch = np.cos(size / 2)
+
+    def E(p):
+        v = p - [0, 0, h]
+        d = np.linalg.norm(v, axis=1)
+        cos_t = -v[:, 2] / d
+        x = np.clip((cos_t - ch) / ((1 - ch) * blend), 0, 1)
+        return I * x * x * (3 - 2 * x) * cos_t / d ** 2
+    # The centre (full intensity) and a point in the smoothstep band.
+    for c in ((0, 0), (0.62, 0.0)):
+        check(disk_irradiance(s, c, 0.12 if c[0] else 0.25), disk_average(E, c, 0.12 if c[0] else 0.25))
+
+
+@pytest.mark.parametrize("angle", [0.0, np.radians(10)])
+def test_sun(angle):
+    S = 3.0
+    tilt = np.radians(30)
+    rot = np.array([[1, 0, 0], [0, np.cos(tilt), -np.sin(tilt)], [0, np.sin(tilt), np.cos(tilt)]])
+    s = plane()
+    s.lights = [Light(type="SUN", angle=angle, color=(S,) * 3, matrix=light_matrix((0, 0, 5), rot))]
+    # The bounding disk is large (the plane is 100 m wide): a 4 m disk gets enough photons.
+    check(disk_irradiance(s, (0, 0), 4.0, per_pass=1 << 14), S * np.cos(tilt))
+
+
+@pytest.mark.parametrize("shape", ["RECTANGLE", "DISK"])
+def test_area_light(shape):
+    P, h, a, b = 50.0, 1.0, 1.0, 0.6
+    s = plane()
+    s.lights = [Light(type="AREA", shape=shape, size_x=a, size_y=b, color=(P,) * 3, matrix=light_matrix((0.2, 0, h)))]
+    if shape == "RECTANGLE":
+        L = P / (np.pi * a * b)
+        verts = [(0.2 - a / 2, -b / 2, h), (0.2 + a / 2, -b / 2, h), (0.2 + a / 2, b / 2, h), (0.2 - a / 2, b / 2, h)]
+    else:
+        L = P / (np.pi * a * a * np.pi / 4)                           # DISK: size_y ignored
+        ph = np.linspace(0, 2 * np.pi, 513)[:-1]
+        verts = np.stack([0.2 + a / 2 * np.cos(ph), a / 2 * np.sin(ph), np.full_like(ph, h)], 1)
+    for c in ((0.2, 0), (-0.5, 0.3)):
+        check(disk_irradiance(s, c, 0.25), disk_average(polygon_E(verts, L), c, 0.25))
+
+
+def test_emissive_triangle_two_sided():
+    Le, h = 4.0, 0.8
+    tri = np.array([[[-0.5, -0.4, h], [0.6, -0.3, h], [0.0, 0.5, h]]], np.float32)
+    nrm = np.repeat(np.array([[[0, 0, 1]]], np.float32), 3, axis=1)
+
+    def add(s):
+        o = s.add_object("Emitter")
+        m = s.add_material(Material("Emit", diffuse=(0, 0, 0), emission=(Le,) * 3))
+        s.add_mesh(tri, nrm, m, o)
+    s = plane(add)
+    # The triangle's normal faces up (away from the plane): two-sided emission still lights it.
+    for c in ((0, 0), (0.6, 0.3)):
+        check(disk_irradiance(s, c, 0.2), disk_average(polygon_E(tri[0], Le), c, 0.2))
+
+
+def test_world():
+    L = 0.7
+    s = plane(world=(L, L, L))
+    check(disk_irradiance(s, (0, 0), 6.0, per_pass=1 << 14), np.pi * L)
+
+
+def test_emitted_power_of_a_mixed_set():
+    """Σ β / N over all photons is the total power, per channel, of coloured lights of every kind."""
+    def add(s):
+        o = s.add_object("Emitter")
+        m = s.add_material(Material("Emit", diffuse=(0, 0, 0), emission=(0.5, 1.0, 2.0)))
+        s.add_mesh(*shapes.quad((0, 0, 3), (0.5, 0, 0), (0, 0.5, 0)), m, o)
+    s = plane(add, world=(0.01, 0.02, 0.03))
+    s.lights = [Light(type="POINT", radius=0.1, color=(30.0, 10.0, 5.0), matrix=light_matrix((1, 1, 2))),
+                Light(type="AREA", shape="SQUARE", size_x=0.5, color=(5.0, 20.0, 5.0), matrix=light_matrix((0, 0, 2))),
+                Light(type="SUN", color=(0.1, 0.1, 0.3), matrix=light_matrix((0, 0, 5)))]
+    ctx = path.Context(s, Settings(seed=3))
+    try:
+        R = ctx.lights.bounds_radius
+        exact = (np.array([30.0, 10.0, 5.0]) + np.array([5.0, 20.0, 5.0]) + np.array([0.1, 0.1, 0.3]) * np.pi * R * R
+                 + 2 * np.pi * 1.0 * np.array([0.5, 1.0, 2.0]) + np.array([0.01, 0.02, 0.03]) * 4 * np.pi ** 2 * R * R)
+        est = []
+        for q in range(P_PASSES):
+            b = photons.emit_pass(ctx, np.full(PER_PASS, q), np.arange(PER_PASS))
+            assert np.isfinite(b.power).all() and (b.power >= 0).all()
+            est.append(b.power.mean(axis=0))
+        check(np.array(est), exact)
+    finally:
+        ctx.close()
+
+
+@pytest.mark.parametrize("glass_alpha", [0.0, 0.09])
+def test_photons_through_glass_match_the_path_tracer(glass_alpha):
+    """The adjoint: photons refracted through a glass slab (smooth and rough) deposit the
+    irradiance whose radiance ρE/π the path tracer computes under the same slab."""
+    h = 1.5
+
+    def add(s):
+        o = s.add_object("Slab")
+        m = s.add_material(Material("Glass", diffuse=(0, 0, 0), glass=(1, 1, 1), glass_alpha=glass_alpha, ior=1.5))
+        s.add_mesh(*shapes.box((0, 0, 0.6), (3, 3, 0.2)), m, o)
+    s = plane(add)
+    s.lights = [Light(type="AREA", shape="SQUARE", size_x=1.0, color=(40.0,) * 3, matrix=light_matrix((0, 0, h)))]
+    r = 0.15
+    est = disk_irradiance(s, (0, 0), r, bounces=12)
+    # PT: the radiance of the white plane (ρ = 1) seen straight down through the slab, π L = E.
+    from tests.scenes import mean_and_tolerance
+    pt = Settings(seed=5, filter_type="BOX", max_bounces=12, transmission_bounces=12, rr_depth=12)
+    mean_pt, tol_pt = mean_and_tolerance(s, pt, [0], 256)
+    E_pt = np.pi * mean_pt                      # the camera pixel is tiny: a point, not a disk
+    m = est.mean(axis=0)
+    se = est.std(axis=0, ddof=1) / np.sqrt(len(est))
+    # The disk average differs from the point value by the irradiance's curvature: < 1% here
+    # (the unobstructed E of this light varies by 1.3% over the disk; the slab blurs it less).
+    tol = T_15_9995 * se + np.pi * tol_pt + 0.01 * E_pt
+    assert np.all(np.abs(m - E_pt) < tol), (m, E_pt, tol)
+    # The slab really changes the light: Fresnel losses, inter-reflections, and the light seen
+    # closer through the slab (apparent depth), which here raises E by ~18%.
+    E_free = polygon_E([(-0.5, -0.5, h), (0.5, -0.5, h), (0.5, 0.5, h), (-0.5, 0.5, h)], 40.0 / np.pi)(np.zeros((1, 3)))
+    assert np.all(np.abs(m / E_free - 1) > 0.05), (m, E_free)
