@@ -111,8 +111,8 @@ def test_zip_contents(zip_path):
                         assert not any(a.name.split(".")[0] in bx.PROJECT_PACKAGES for a in node.names), n
                     elif isinstance(node, ast.ImportFrom) and node.level == 0:
                         assert (node.module or "").split(".")[0] not in bx.PROJECT_PACKAGES, n
-    # One platform: embreex 15 MB + colour-science and its scipy/pillow 45 MB (see the manifest).
-    assert os.path.getsize(zip_path) < 80e6
+    # One platform: embreex 15 MB, colour-science with scipy/pillow 45 MB, numba/llvmlite 60 MB.
+    assert os.path.getsize(zip_path) < 130e6
 
 
 def _scene_source() -> str:
@@ -166,6 +166,8 @@ try:
             entry.update(shape=list(px.shape), finite=bool(np.isfinite(px).all()), mean=float(px[..., :3].mean()))
         report["methods"][method] = entry
     report["top_level_native_imported"] = "native" in sys.modules
+    report["third_party"] = {m: getattr(sys.modules.get(m), "__file__", "") or "" for m in
+                             ("embreex", "colour", "scipy", "numba") if m in sys.modules}
 finally:
     addon_utils.disable(mod_name, default_set=True)
     report["unregistered"] = "GISTYLE" not in [getattr(e, "bl_idname", "") for e in
@@ -174,6 +176,33 @@ finally:
     with open(os.path.join(OUT, "report.json"), "w") as f:
         json.dump(report, f)
 """
+
+
+# What a Blender binary's own Python has besides the standard library (its site-packages).
+BLENDER_BUNDLED = ("numpy", "numpy.libs", "requests", "certifi", "charset_normalizer", "idna", "urllib3",
+                   "zstandard")
+
+
+def blender_like_path(tmp_path) -> str:
+    """A PYTHONPATH with only bpy and what Blender bundles, for `python -S`.
+
+    The venv holds embreex, colour-science, scipy, numba...: visible to the extension, they would
+    hide a wheel missing from the zip. With -S and this path the extension has to bring its own.
+    """
+    import importlib.util
+    bpy_spec = importlib.util.find_spec("bpy")
+    site = os.path.dirname(os.path.dirname(bpy_spec.origin))
+    d = tmp_path / "blender_site"
+    d.mkdir()
+    for name in ("bpy",) + BLENDER_BUNDLED:
+        src = os.path.join(site, name)
+        if os.path.exists(src):
+            (d / name).symlink_to(src)
+    # Blender's Python also ships OpenImageIO, MaterialX, PyOpenColorIO: the bpy module keeps
+    # them in its own python/lib/python3.X/site-packages.
+    bundled = [os.path.join(os.path.dirname(bpy_spec.origin), v, "python", "lib", f"python3.{sys.version_info[1]}",
+                            "site-packages") for v in os.listdir(os.path.dirname(bpy_spec.origin))]
+    return os.pathsep.join([str(d)] + [b for b in bundled if os.path.isdir(b)])
 
 
 def test_install_and_render_every_method(zip_path, tmp_path):
@@ -186,16 +215,20 @@ def test_install_and_render_every_method(zip_path, tmp_path):
     script.write_text(INSTALL_SCRIPT % {"scene_source": textwrap.dedent(_scene_source())})
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     env["BLENDER_USER_RESOURCES"] = str(user)
-    # cwd outside the repository: the extension must not find the repository's `native`.
-    proc = subprocess.run([sys.executable, str(script), zip_path, str(out)], cwd=str(tmp_path),
+    env["PYTHONPATH"] = blender_like_path(tmp_path)
+    # cwd outside the repository: the extension must not find the repository's `native`; -S: no
+    # venv site-packages, the extension's wheels must provide every third-party module.
+    proc = subprocess.run([sys.executable, "-S", str(script), zip_path, str(out)], cwd=str(tmp_path),
                           capture_output=True, text=True, timeout=600, env=env)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     report = json.loads((out / "report.json").read_text())
     assert report["enabled"] and report["engine"] and report["unregistered"]
     assert report["native_file"].startswith(str(user)), "the extension's own copy of the core"
+    for module, where in report["third_party"].items():
+        assert where.startswith(str(user)), f"{module} came from {where}, not from the extension's wheels"
     assert not report["top_level_native_imported"]
     # Blender unpacked the bundled wheels into the extensions' site-packages.
-    for module in ("embreex", "colour", "scipy"):
+    for module in ("embreex", "colour", "scipy", "numba", "llvmlite"):
         assert module in report["wheel_site"], report["wheel_site"]
     assert report["methods"], "no method available"
     for method, entry in report["methods"].items():
