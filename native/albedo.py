@@ -1,13 +1,18 @@
 """Directional albedo of a GGX dielectric specular layer, for the Principled diffuse beneath it.
 
-Cycles' Principled BSDF (v2) weights its diffuse base by 1 − E(μo), where E is the directional
-albedo of the dielectric specular layer above it:
+Cycles' Principled BSDF (v2) weights its diffuse base by 1 − A(μo), A the albedo estimate of
+the dielectric specular layer above it. The layer's true directional albedo is
 
-    E(μo) = ∫ F(ωo·h) D(h) G2(ωo, ωi) / (4 μo μi) μi dωi = E_{h ~ VNDF(ωo)} [ F(ωo·h) G2 / G1(ωo) ]
+    E_F(μo) = ∫ F(ωo·h) D(h) G2(ωo, ωi) / (4 μo μi) μi dωi = E_{h ~ VNDF(ωo)} [ F(ωo·h) G2 / G1(ωo) ]
 
-(the VNDF form follows from pdf(ωi) = G1 D (ωo·h) / (4 μo (ωo·h))). Cycles reads E from a
-precomputed table; we integrate it per material with a fixed stratified rule, so it is
-deterministic and accurate to ~1e-3, and look it up by linear interpolation in μo.
+(the VNDF form follows from pdf(ωi) = G1 D (ωo·h) / (4 μo (ωo·h))). Cycles' estimate is not E_F
+but the lobe-averaged Fresnel A = E_F / E_1, E_1 the same lobe's albedo with F = 1 (the energy a
+single-scattering GGX lobe loses is not handed to the diffuse layer). Measured with Cycles 4.5
+(roughness 0.3, IOR 1.5, white world, max bounces 0): at μo = 0.15, 0.3, 0.5, 0.8 Cycles' lobe
+albedo is 0.2884, 0.1759, 0.0868, 0.0443 (our E_F: 0.2887, 0.1764, 0.0870, 0.0444) and its diffuse
+loses 0.324, 0.186, 0.0892, 0.0448 (our A: see tests/test_albedo.py). Cycles reads A from a
+precomputed table; we integrate it per material with a fixed stratified rule (deterministic,
+accurate to ~1e-3) and look it up by linear interpolation in μo.
 """
 from __future__ import annotations
 
@@ -39,8 +44,9 @@ def dielectric_albedo_table(alpha: float, ior: float) -> np.ndarray:
         F = fresnel_dielectric(np.einsum("ij,ij->i", wo, h), np.full(S, ior))
         lo = ggx_lambda(np.full(S, m), np.full(S, a2))
         li = ggx_lambda(wi[:, 2], np.full(S, a2))
-        w = F * (1.0 + lo) / (1.0 + lo + li)                          # F · G2 / G1(ωo)
-        out[i] = np.where(above, w, 0.0).mean()
+        g = np.where(above, (1.0 + lo) / (1.0 + lo + li), 0.0)          # G2 / G1(ωo)
+        # The lobe-averaged Fresnel: E_F / E_1, E_1 the albedo of the same lobe with F = 1.
+        out[i] = (F * g).mean() / max(g.mean(), 1e-12)
     return out
 
 

@@ -46,6 +46,13 @@ class MaterialTable:
         for a in (self.diffuse, self.glossy, self.glass, self.emission):
             np.nan_to_num(a, copy=False, nan=0.0, posinf=0.0, neginf=0.0)
             np.maximum(a, 0.0, out=a)
+        # Principled dielectric layer: directional albedo E(μo) of the specular layer per material,
+        # (M, albedo.MU_STEPS); the diffuse beneath it is weighted by 1 − E(μo), as in Cycles.
+        from .albedo import MU_STEPS, dielectric_albedo_table
+        self.layer_albedo = np.zeros((len(m), MU_STEPS))
+        for i, x in enumerate(m):
+            if x.glossy_fresnel == "DIELECTRIC":
+                self.layer_albedo[i] = dielectric_albedo_table(float(x.glossy_alpha), float(self.ior[i]))
         # Per material: does it have a non-specular (photon-gatherable) part, a specular part?
         self.has_diffuse = luminance(self.diffuse) > 0 if len(m) else np.zeros(0, bool)
 
@@ -125,6 +132,16 @@ def refract(wo: np.ndarray, h: np.ndarray, eta: np.ndarray):
     return wi, valid
 
 
+def _albedo_lookup(tables: np.ndarray, mu: np.ndarray) -> np.ndarray:
+    """Row-wise linear interpolation of (K, S) albedo tables at μ (K,) in [0, 1]."""
+    S = tables.shape[1]
+    x = np.clip(mu, 0.0, 1.0) * (S - 1)
+    i = np.minimum(x.astype(np.int64), S - 2)
+    f = x - i
+    r = np.arange(len(mu))
+    return tables[r, i] * (1 - f) + tables[r, i + 1] * f
+
+
 # -- the closure ---------------------------------------------------------------------------------
 
 class Closure:
@@ -165,9 +182,12 @@ class Closure:
         # for every microfacet), so rough glass rendered black; like Cycles (bsdf_microfacet.h: "If the
         # IOR is close enough to 1.0, just treat the interaction as specular") it becomes smooth there.
         self.s_smooth = (self.s_a2 < ALPHA2_MIRROR) | (np.abs(ior - 1.0) < 1e-4)
-        # Principled dielectric layer: the diffuse beneath is weighted by 1 − F(n·ωo).
+        # Principled dielectric layer: the diffuse beneath is weighted by 1 − E(n·ωo), E the
+        # layer's directional albedo (native/albedo.py), which is also its selection weight.
         diel = self.g_fres == FRESNEL_DIELECTRIC
-        self.F_layer = np.where(diel, fresnel_dielectric(cos_o, ior), 0.0)
+        self.F_layer = np.zeros(len(mat))
+        if diel.any():
+            self.F_layer[diel] = _albedo_lookup(mt.layer_albedo[mat[diel]], cos_o[diel])
         self.diffuse = self.diffuse * (1.0 - self.F_layer)[:, None]
 
         # Lobe selection probabilities ∝ luminance of each lobe's weight at wo.
