@@ -1,0 +1,124 @@
+"""Progressive photon mapping (native/ppm.py): the gather against brute force, the radius/flux
+update of Hachisuka et al. 2008, convergence on a known density, and the fused re-texturing
+kernel against RemapTable.convert. Seeds are fixed (numpy default_rng(seed) as stated)."""
+import numpy as np
+import pytest
+
+from native import Object, Remap
+from native import ppm
+from native.remap import RemapTable
+from tests.scenes import T_15_9995
+
+
+def brute_force(vpos, vngs, vobj, R2, ppos, pngs, ppow, pobj):
+    """Photons found (V,) and their summed power (V, 3), by testing every pair."""
+    d2 = ((vpos[:, None, :].astype(np.float64) - ppos[None, :, :]) ** 2).sum(-1)
+    ok = (d2 <= R2[:, None]) & (vobj[:, None] == pobj[None, :]) & \
+         (np.einsum("vk,pk->vp", vngs.astype(np.float64), pngs.astype(np.float64)) >= ppm.COS_MIN)
+    return ok.sum(1), ok.astype(np.float64) @ ppow.astype(np.float64)
+
+
+def random_points(rng, n, objects=3):
+    pos = rng.random((n, 3)).astype(np.float32)
+    ngs = rng.normal(size=(n, 3))
+    ngs = (ngs / np.linalg.norm(ngs, axis=1, keepdims=True)).astype(np.float32)
+    return pos, ngs, rng.integers(0, objects, n).astype(np.int32)
+
+
+def test_gather_and_update_match_brute_force():
+    rng = np.random.default_rng(1)
+    V, K = 400, 3000
+    vpos, vngs, vobj = random_points(rng, V)
+    r0 = rng.uniform(0.02, 0.15, V)                       # radii that differ per hit point
+    hp = ppm.HitPoints(vpos, vngs, vobj, r0, alpha=0.6)
+    R2, N, tau = r0 ** 2, np.zeros(V), np.zeros((V, 3))
+    for k in range(3):
+        ppos, pngs, pobj = random_points(rng, K)
+        ppow = rng.random((K, 3)).astype(np.float32)
+        M, Phi = brute_force(vpos, vngs, vobj, R2, ppos, pngs, ppow, pobj)
+        hp.add_pass(ppos, pngs, ppow, pobj, K)
+        assert np.array_equal(hp.found, M)
+        # Hachisuka 2008: N' = N + αM, R'² = R² (N + αM)/(N + M), τ' = (τ + Φ) R'²/R².
+        hit = M > 0
+        Nn = N + 0.6 * M
+        ratio = np.where(hit, Nn / np.maximum(N + M, 1e-30), 1.0)
+        R2, tau, N = R2 * ratio, np.where(hit[:, None], (tau + Phi) * ratio[:, None], tau), np.where(hit, Nn, N)
+        np.testing.assert_allclose(hp.R2, R2, rtol=1e-12)
+        np.testing.assert_allclose(hp.N, N, rtol=1e-12)
+        np.testing.assert_allclose(hp.tau, tau, rtol=1e-5, atol=1e-6)
+    assert (hp.found > 0).mean() > 0.2                    # the test exercised real gathers
+    np.testing.assert_allclose(hp.flux_density(), tau / (np.pi * R2 * 3 * K)[:, None], rtol=1e-12)
+
+
+def test_hash_collisions_do_not_double_count():
+    """Photons in far-apart cells that share a hash bucket are each counted once at most."""
+    rng = np.random.default_rng(2)
+    vpos = np.zeros((1, 3), np.float32)
+    vngs = np.array([[0, 0, 1]], np.float32)
+    hp = ppm.HitPoints(vpos, vngs, np.zeros(1, np.int32), np.array([0.5]), 1.0)
+    # 8 photons around the hit point plus a crowd far away (many cells, one small table).
+    near = (rng.random((8, 3)) * 0.3 - 0.15).astype(np.float32)
+    far = (rng.random((4000, 3)) * 200 + 50).astype(np.float32)
+    ppos = np.concatenate([near, far])
+    K = len(ppos)
+    hp.add_pass(ppos, np.repeat(vngs, K, 0), np.ones((K, 3), np.float32), np.zeros(K, np.int32), K)
+    assert hp.found[0] == 8
+
+
+def test_filters_object_and_side():
+    vpos = np.zeros((1, 3), np.float32)
+    vngs = np.array([[0, 0, 1]], np.float32)
+    hp = ppm.HitPoints(vpos, vngs, np.array([2], np.int32), np.array([0.1]), 1.0)
+    ppos = np.zeros((4, 3), np.float32)
+    pngs = np.array([[0, 0, 1], [0, 0, -1], [0, 0, 1], [1, 0, 0]], np.float32)   # same, back side, -, edge
+    pobj = np.array([2, 2, 1, 2], np.int32)
+    hp.add_pass(ppos, pngs, np.ones((4, 3), np.float32), pobj, 4)
+    assert hp.found[0] == 1
+
+
+def test_density_converges_and_radius_shrinks():
+    """Uniform photons of total flux 1 on the unit square: E → 1; R² follows the PPM schedule.
+
+    Each pass's photons are independent (seed 3); 16 independent hit-point sets of 64 points
+    away from the borders give replicate means; |mean − 1| < t·SE.
+    """
+    rng = np.random.default_rng(3)
+    V = 1024
+    vpos = np.zeros((V, 3), np.float32)
+    vpos[:, :2] = rng.uniform(0.2, 0.8, (V, 2))
+    vngs = np.tile(np.array([0, 0, 1], np.float32), (V, 1))
+    hp = ppm.HitPoints(vpos, vngs, np.zeros(V, np.int32), np.full(V, 0.05), alpha=0.7)
+    K, passes = 4000, 12
+    for _ in range(passes):
+        ppos = np.zeros((K, 3), np.float32)
+        ppos[:, :2] = rng.random((K, 2))
+        hp.add_pass(ppos, np.tile(vngs[:1], (K, 1)), np.ones((K, 3), np.float32), np.zeros(K, np.int32), K)
+    E = hp.flux_density()[:, 0]
+    reps = E.reshape(16, -1).mean(axis=1)
+    se = reps.std(ddof=1) / 4
+    assert abs(reps.mean() - 1.0) < T_15_9995 * se, (reps.mean(), se)
+    # The radius shrinks (α < 1) but never grows, and more for points with more photons.
+    assert np.all(hp.R2 <= 0.05 ** 2 + 1e-15)
+    assert np.median(hp.R2) < 0.5 * 0.05 ** 2
+
+
+@pytest.mark.parametrize("lookup", ["LINEAR", "CONSTANT"])
+def test_retexture_kernel_equals_remap_convert(lookup):
+    """The fused kernel gives RemapTable.convert's w · t(u) (Eq. 1, 2, 5), including edges:
+    y below y_min, above y_max, exactly on table entries, w_min, and y_min == y_max."""
+    rng = np.random.default_rng(4)
+    ramp = rng.random((5, 3)).astype(np.float32)
+    for y_min, y_max, w_min in ((0.1, 0.9, 0.0), (0.2, 0.6, 0.5), (0.4, 0.4, 0.1)):
+        objs = [Object("A", Remap(enabled=True, ramp=ramp, lookup=lookup, y_min=y_min, y_max=y_max, w_min=w_min))]
+        table = RemapTable(objs)
+        V, n = 5000, 97
+        L = rng.random((V, 3)) * 1.2
+        L[:50] = (y_min + (y_max - y_min) * np.arange(50)[:, None] / 49.0 * np.ones(3))   # on/near steps
+        from native.image_io import luminance
+        y = np.maximum(luminance(L), 0.0)
+        pix = rng.integers(0, n, V).astype(np.int32)
+        atten = rng.random((V, 3)).astype(np.float32)
+        ref_v = atten.astype(np.float64) * table.convert(L, np.zeros(V, np.int64))
+        ref = np.stack([np.bincount(pix, weights=ref_v[:, c], minlength=n) for c in range(3)], 1)
+        got = ppm.retexture(pix, y, atten, table.ramps[0], lookup, y_min, y_max, w_min, n)
+        np.testing.assert_allclose(got, ref, rtol=1e-6, atol=1e-9)
