@@ -20,18 +20,18 @@ log = logging.getLogger("gistyle")
 
 ENGINE_ID = "GISTYLE"
 
-# Extra passes per method, as the core names them: fixed passes, then one pass per remapping
-# object named prefix + object name.
-#   FTV (paper §5): "NonTarget" (light reaching the camera with no remapping vertex) and
-#                   "Remap <object>" (the radiance converted at that object's remapping vertices).
-#   B (paper §4.2): "PT" (the photorealistic image) and "Weight <object>" (the weight image f of
-#                   the texture-converted copy).
+# Extra passes per method, as the core names them: fixed passes, then for each prefix one pass
+# per remapping object named prefix + object name.
+#   FTV (paper §5):     "NonTarget" (light reaching the camera with no remapping vertex) and
+#                       "Remap <object>" (radiance converted at that object's remapping vertices).
+#   B (paper §4.2):     "PT" (the photorealistic image), "Weight <object>" (the weight image f).
+#   IMAGE (paper §5.4): "PT", "Select" (1 + the object chosen per pixel, 0: none),
+#                       "Weight <object>" (fr, fl of Fig. 9), "Converted <object>" (cr, cl).
 PASSES_BY_METHOD = {
-    "FTV": (("NonTarget",), "Remap "),
-    "B": (("PT",), "Weight "),
+    "FTV": (("NonTarget",), ("Remap ",)),
+    "B": (("PT",), ("Weight ",)),
+    "IMAGE": (("PT", "Select"), ("Weight ", "Converted ")),
 }
-PASS_NON_TARGET = "NonTarget"
-PASS_REMAP_PREFIX = "Remap "
 
 
 # ---- Panels of Blender's own UI shown for this engine -------------------------------------------
@@ -116,8 +116,9 @@ def expected_passes(scene) -> list:
     rule = PASSES_BY_METHOD.get(getattr(props, "method", "PT"))
     if rule is None:
         return []
-    fixed, prefix = rule
-    return list(fixed) + [prefix + o.name for o in remap_objects(scene)]
+    fixed, prefixes = rule
+    objs = remap_objects(scene)
+    return list(fixed) + [prefix + o.name for o in objs for prefix in prefixes]
 
 
 # ---- Last render cache (for "Re-apply ramps") ---------------------------------------------------

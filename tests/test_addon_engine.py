@@ -241,6 +241,74 @@ def test_render_passes_reach_the_compositor(scene, tmp_path):
     scene.use_nodes = False
 
 
+def _small_ftv(scene):
+    g = scene.gistyle
+    g.ftv_rays_per_pixel, g.ftv_photons, g.ftv_iterations = 2, 2000, 3
+
+
+def test_registered_passes_match_what_each_method_produces(scene):
+    """For every method, expected_passes (known before rendering) == Result.passes' names."""
+    from native.integrators import registry
+    from gistyle_addon import engine
+    from gistyle_addon.export import export_scene
+    from gistyle_addon.properties import settings_from_scene
+    scene.objects["Cube"].gistyle.remap = True
+    scene.gistyle.samples = 1
+    _small_ftv(scene)
+    checked = []
+    for method in sorted(registry.INTEGRATORS):
+        scene.gistyle.method = method
+        nscene, _ = export_scene(bpy.context.evaluated_depsgraph_get())
+        res = native.render(nscene, settings_from_scene(scene))
+        assert sorted(res.passes) == sorted(engine.expected_passes(scene)), method
+        checked.append(method)
+    assert "PT" in checked
+
+
+def test_ftv_passes_and_reapply(scene, tmp_path):
+    """FTV through F12: its passes are filled; Re-apply ramps re-textures the kept state and
+    gives exactly what ftv.reapply gives, without tracing."""
+    if not _available("FTV"):
+        pytest.skip("FTV not available yet")
+    from native.integrators import ftv
+    from gistyle_addon import engine, properties
+    cube = scene.objects["Cube"]
+    cube.gistyle.remap = True
+    properties.set_ramp(cube, [(0.0, (0.0, 0.0, 1.0)), (1.0, (1.0, 1.0, 0.0))])
+    scene.gistyle.method = "FTV"
+    _small_ftv(scene)
+    path = str(tmp_path / "ftv.exr")
+    exr_settings(scene, path)
+    scene.render.image_settings.file_format = "OPEN_EXR_MULTILAYER"
+    bpy.ops.render.render(write_still=True, scene=scene.name)
+    img, channels = read_exr(path)
+    for name in ("NonTarget", "Remap Cube"):
+        idx = [channels.index(f"ViewLayer.{name}.{c}") for c in "RGB"]
+        assert np.isfinite(img[..., idx]).all() and img[..., idx].max() > 0, name
+    last = engine.LAST_RENDER[scene.name]
+    assert last.method == "FTV" and last.state is not None
+    combined = img[..., [channels.index(f"ViewLayer.Combined.{c}") for c in "RGBA"]]
+
+    properties.set_ramp(cube, [(0.0, (1.0, 0.0, 0.0)), (1.0, (0.0, 1.0, 0.0))])
+    t0 = time.perf_counter()
+    with bpy.context.temp_override(scene=scene):
+        assert bpy.ops.gistyle.reapply_ramps() == {"FINISHED"}
+    t_reapply = time.perf_counter() - t0
+    assert engine.LAST_INFO[scene.name]["reapplied"]
+    # The operator's render did not save a file; render the re-applied result again to read it.
+    from gistyle_addon.properties import remap_record
+    expected = ftv.reapply(last.state, [native.Object(n, remap_record(scene.objects[n])) for n in last.object_names])
+    assert not np.array_equal(expected.image, combined), "a new ramp changes the image"
+    engine.REAPPLY_REQUESTS.add(scene.name)
+    path2 = str(tmp_path / "reapplied.exr")
+    exr_settings(scene, path2)
+    scene.render.image_settings.file_format = "OPEN_EXR_MULTILAYER"
+    bpy.ops.render.render(write_still=True, scene=scene.name)
+    img2, ch2 = read_exr(path2)
+    np.testing.assert_array_equal(img2[..., [ch2.index(f"ViewLayer.Combined.{c}") for c in "RGBA"]], expected.image)
+    print(f"re-apply through the operator: {t_reapply * 1000:.0f} ms")
+
+
 def test_method_b_fills_its_passes(scene, tmp_path):
     """B's passes (PT, Weight <object>) are registered, filled from Result.passes and saved."""
     if not _available("B"):
