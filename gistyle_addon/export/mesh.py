@@ -4,11 +4,12 @@ Everything goes through `foreach_get` into preallocated numpy arrays; there is n
 over vertices, corners or triangles. Per mesh:
 
     tri_loops  (T·3,) int32   corners of mesh.loop_triangles (the evaluated triangulation)
-    corner_v   (L,)   int32   vertex of each corner
-    co         (V·3,) float32 vertex positions (object space)
+    corner_v   (L,)   int32   vertex of each corner (attribute ".corner_vert")
+    co         (V·3,) float32 vertex positions (object space, attribute "position")
     cn         (L·3,) float32 mesh.corner_normals (Blender 4.1+): smooth, flat, sharp edges,
                               auto smooth and custom normals all resolved by Blender
-    mat_index  (T,)   int32   material slot index of each triangle
+    mat_index  (T,)   int32   material slot index of each triangle (face attribute
+                              "material_index" through mesh.loop_triangle_polygons)
 
 An instance places the mesh with its matrix_world M: positions p·M₃ᵀ + t, normals n·M₃⁻¹
 (the inverse transpose, renormalised when M is not a rotation). A mirroring matrix (det < 0)
@@ -33,6 +34,16 @@ class LocalMesh:
         return len(self.mat_index)
 
 
+def _attribute(mesh, name, domain, dtype, width, count):
+    """A built-in attribute as a flat numpy array via foreach_get, or None if absent."""
+    attr = mesh.attributes.get(name)
+    if attr is None or attr.domain != domain:
+        return None
+    out = np.empty(count * width, dtype)
+    attr.data.foreach_get("vector" if width == 3 else "value", out)
+    return out
+
+
 def read_mesh(mesh) -> LocalMesh:
     """The triangles of a bpy Mesh (already evaluated: modifiers applied) in object space."""
     tris = mesh.loop_triangles
@@ -42,16 +53,26 @@ def read_mesh(mesh) -> LocalMesh:
         return LocalMesh(z, z.copy(), np.zeros(0, np.int32))
     tri_loops = np.empty(T * 3, np.int32)
     tris.foreach_get("loops", tri_loops)
-    corner_v = np.empty(L, np.int32)
-    mesh.loops.foreach_get("vertex_index", corner_v)
-    co = np.empty(V * 3, np.float32)
-    mesh.vertices.foreach_get("co", co)
+    # Built-in attributes are read directly (10-100x faster than the per-item RNA properties).
+    corner_v = _attribute(mesh, ".corner_vert", "CORNER", np.int32, 1, L)
+    if corner_v is None:
+        corner_v = np.empty(L, np.int32)
+        mesh.loops.foreach_get("vertex_index", corner_v)
+    co = _attribute(mesh, "position", "POINT", np.float32, 3, V)
+    if co is None:
+        co = np.empty(V * 3, np.float32)
+        mesh.vertices.foreach_get("co", co)
     cn = np.empty(L * 3, np.float32)
     mesh.corner_normals.foreach_get("vector", cn)
-    mat_index = np.empty(T, np.int32)
-    tris.foreach_get("material_index", mat_index)
-    positions = co.reshape(V, 3)[corner_v[tri_loops]].reshape(T, 3, 3)  # (T, 3, 3) float32
-    normals = cn.reshape(L, 3)[tri_loops].reshape(T, 3, 3)  # (T, 3, 3) float32
+    face_mat = _attribute(mesh, "material_index", "FACE", np.int32, 1, len(mesh.polygons))
+    if face_mat is None:  # absent: every face uses slot 0
+        mat_index = np.zeros(T, np.int32)
+    else:
+        tri_face = np.empty(T, np.int32)
+        mesh.loop_triangle_polygons.foreach_get("value", tri_face)
+        mat_index = np.take(face_mat, tri_face)
+    positions = np.take(co.reshape(V, 3), np.take(corner_v, tri_loops), axis=0).reshape(T, 3, 3)  # (T, 3, 3)
+    normals = np.take(cn.reshape(L, 3), tri_loops, axis=0).reshape(T, 3, 3)  # (T, 3, 3) float32
     return LocalMesh(positions, normals, mat_index)
 
 
