@@ -418,14 +418,13 @@ def test_remap_ramp_with_one_stop(scene, tmp_path, capfd):
         assert "Cube" in err and "ramp" in err.lower()
 
 
-def test_unavailable_method_is_a_clear_error(scene, tmp_path, capfd):
+def test_unavailable_method_is_a_clear_error(scene, tmp_path, capfd, monkeypatch):
+    """A method listed in the settings table but not in the integrator registry."""
     from native.integrators import registry
-    missing = [m for m in native.METHODS if m[0] not in registry.INTEGRATORS]
-    if not missing:
-        pytest.skip("every method is implemented")
-    scene.gistyle.method = missing[0][0]
+    monkeypatch.delitem(registry.INTEGRATORS, "CEL", raising=False)
+    scene.gistyle.method = "CEL"
     img, err, log, reports = _render_messages(scene, tmp_path, capfd)
-    assert img is None and missing[0][0] in err and "not available" in err
+    assert img is None and "CEL" in err and "not available" in err and "\n" not in err
     assert "Traceback" not in log
 
 
