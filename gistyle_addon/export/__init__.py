@@ -5,9 +5,12 @@
 One pass over `depsgraph.object_instances` (modifiers applied, instances — Array modifiers,
 collection instances, geometry-node instances — each with its matrix_world):
 
-    geometry   mesh.py      one native Object per geometry instance (name = object name,
-                            remap record from obj.gistyle if the add-on's properties are
-                            registered, else a disabled Remap); its triangles with corner normals
+    geometry   mesh.py      one native Object per geometry instance (name = object name, so
+                            instances of one object share a name; an empty mesh gives an
+                            Object with no triangles; remap record from obj.gistyle if the
+                            add-on's properties are registered, else a disabled Remap); its
+                            triangles with corner normals. Geometry is read once per mesh and
+                            placed per instance.
     materials  material.py  each material used, converted once (warnings name material and node)
     lights     light.py     POINT / SPOT / SUN / AREA with Cycles' radiometry
     world      world.py     a constant background (Background Color × Strength)
@@ -40,8 +43,12 @@ class ExportError(ValueError):
 def _remap_for(obj):
     """obj's remap record (disabled when the properties are not registered)."""
     src = obj.original if obj.is_evaluated else obj
-    if getattr(src, "gistyle", None) is None:
+    props = getattr(src, "gistyle", None)
+    if props is None:
         return native_scene.Remap()
+    if not props.remap:  # not a remapping object: its ramp is never read, skip sampling it
+        return native_scene.Remap(enabled=False, y_min=float(props.y_min), y_max=float(props.y_max),
+                                  w_min=float(props.w_min))
     try:
         from ..properties import remap_record
     except ImportError:  # pragma: no cover - properties.py is part of the add-on
