@@ -273,7 +273,7 @@ class GISTYLE_RenderEngine(bpy.types.RenderEngine):
         from .properties import settings_from_scene
 
         scene = depsgraph.scene
-        self.update_stats("Exporting", "")
+        self.update_stats("", "Exporting")
         self.update_progress(0.0)
         nscene, warnings = export_scene(depsgraph)
         warnings = list(warnings) + scene_warnings(nscene)
@@ -289,8 +289,9 @@ class GISTYLE_RenderEngine(bpy.types.RenderEngine):
 
         def on_progress(p: native.Progress) -> bool:
             self.update_progress(p.fraction)
-            info = f"pass {p.step}/{p.steps} | {p.elapsed:.1f} s" if p.steps else f"{p.elapsed:.1f} s"
-            self.update_stats(p.phase, info)
+            # Like Cycles: the status goes in `info` (the only part a headless render prints).
+            info = f"{p.phase} | pass {p.step}/{p.steps}" if p.steps else p.phase
+            self.update_stats("", f"{info} | {p.elapsed:.1f} s")
             if p.result is not None:
                 t = time.perf_counter()
                 self._writer.write(p.result)
@@ -312,7 +313,7 @@ class GISTYLE_RenderEngine(bpy.types.RenderEngine):
             LAST_RENDER.pop(scene.name, None)
         total = time.perf_counter() - t0
         status = "Stopped" if result.stopped else "Done"
-        self.update_stats(status, f"{settings.method} | {result.samples} spp | {total:.1f} s")
+        self.update_stats("", f"{status} | {settings.method} | {result.samples} spp | {total:.1f} s")
         self.update_progress(1.0)
         log.info("GI Stylise: %s %s in %.2f s (export %.2f s, result updates %.3f s in %d calls)",
                  settings.method, status.lower(), total, t_export, stats["write"], stats["calls"])
@@ -332,7 +333,7 @@ class GISTYLE_RenderEngine(bpy.types.RenderEngine):
         if (self.resolution_x, self.resolution_y) != (last.width, last.height):
             raise native.SceneError("the resolution changed since the last render: render again")
         from native.integrators import ftv
-        self.update_stats("Re-applying ramps", "")
+        self.update_stats("", "Re-applying ramps")
         objects = []
         for name in last.object_names:
             obj = scene.objects.get(name)
@@ -346,7 +347,7 @@ class GISTYLE_RenderEngine(bpy.types.RenderEngine):
                                  "stopped": False, "timings": {"total": time.perf_counter() - t0}}
         for w in result.warnings:
             self.report({"WARNING"}, f"GI Stylise: {w}")
-        self.update_stats("Done", "ramps re-applied")
+        self.update_stats("", f"Done | ramps re-applied | {time.perf_counter() - t0:.2f} s")
 
 
 classes = (GISTYLE_RenderEngine,)
