@@ -23,11 +23,11 @@ STRATA = 48              # STRATA² visible-normal samples per μo
 
 
 def dielectric_albedo_table(alpha: float, ior: float) -> np.ndarray:
-    """(MU_STEPS,) E(μo) at μo = linspace(0, 1) for GGX α and relative IOR `ior` (outside → inside)."""
+    """(MU_STEPS,) A(μo) at μo = linspace(0, 1)² for GGX α and relative IOR `ior` (outside → inside)."""
     from .bsdfs import fresnel_dielectric, ggx_lambda, reflect, sample_vndf
 
-    mu = np.linspace(0.0, 1.0, MU_STEPS)
-    mu_eval = np.maximum(mu, 1e-3)
+    mu = np.linspace(0.0, 1.0, MU_STEPS) ** 2                       # dense near grazing
+    mu_eval = np.maximum(mu, 1e-4)
     if alpha * alpha < 5e-7:
         # A perfect mirror: E = F(μo).
         return fresnel_dielectric(mu_eval, np.full(MU_STEPS, ior))
@@ -51,5 +51,5 @@ def dielectric_albedo_table(alpha: float, ior: float) -> np.ndarray:
 
 
 def lookup(table: np.ndarray, mu: np.ndarray) -> np.ndarray:
-    """E at μ (N,) in [0, 1] by linear interpolation in a (MU_STEPS,) table."""
-    return np.interp(np.clip(mu, 0.0, 1.0), np.linspace(0.0, 1.0, len(table)), table)
+    """A at μ (N,) in [0, 1] by linear interpolation in a (MU_STEPS,) table (nodes at μ = (k/(K−1))²)."""
+    return np.interp(np.sqrt(np.clip(mu, 0.0, 1.0)), np.linspace(0.0, 1.0, len(table)), table)

@@ -133,9 +133,9 @@ def refract(wo: np.ndarray, h: np.ndarray, eta: np.ndarray):
 
 
 def _albedo_lookup(tables: np.ndarray, mu: np.ndarray) -> np.ndarray:
-    """Row-wise linear interpolation of (K, S) albedo tables at μ (K,) in [0, 1]."""
+    """Row-wise linear interpolation of (K, S) albedo tables at μ (K,) in [0, 1] (nodes at (s/(S−1))²)."""
     S = tables.shape[1]
-    x = np.clip(mu, 0.0, 1.0) * (S - 1)
+    x = np.sqrt(np.clip(mu, 0.0, 1.0)) * (S - 1)
     i = np.minimum(x.astype(np.int64), S - 2)
     f = x - i
     r = np.arange(len(mu))

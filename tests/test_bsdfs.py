@@ -143,7 +143,7 @@ def test_sampling_chi2_weights_and_energy(case):
     # χ² of the directions against eval's pdf.
     edges, n_phi = _edges(bins)
     res = chi2_directions(s.wi[dens], N_CHI2, chunked(lambda d: ev.eval(d)[1], N_EVAL), FRAME, edges, n_phi)
-    assert res.quadrature_error == 0.0, res.describe()
+    assert res.quadrature_ok(), res.describe()
     assert res.pvalue >= ALPHA_CHI2, f"{name}: {res.describe()}"
 
     # ∫ pdf dω = 1 − (delta part) − (absorbed part). Known exactly for Lambert and the delta mix;
@@ -231,20 +231,18 @@ PRINCIPLED = [(f"principled-ior{ior}", r, ggx(r, fresnel="DIELECTRIC", diffuse=W
 
 
 def test_white_furnace_principled_layer_within_documented_approximation():
-    """The Principled layer (diffuse × (1 − F(n·ωo)) under GGX × F(ωo·h), native/scene.py) is not
-    energy-exact: it may gain slightly where the microfacet Fresnel exceeds F(n·ωo). Measured
-    here (seed 1, 1e5 samples): at most +3.4e-4 (roughness 0.2, θo = 45°, ior 1.5), and it loses
-    up to 80% at grazing incidence (Cycles scales the diffuse by the layer's albedo table
-    instead). This guard keeps the gain below 1e-3; the exact bound is the xfail test below."""
+    """The Principled layer (diffuse × (1 − A(n·ωo)) under GGX × F(ωo·h), native/albedo.py) loses
+    energy where the single-scattering lobe does (as in Cycles) and must never gain more than the
+    table's interpolation error (1e-3) plus the estimator's noise."""
     labels, mean, se = _furnace(PRINCIPLED, 20_000, 40, thetas=(0.0, 20.0, 45.0, 60.0, 75.0, 89.0))
     z = stats.norm.isf(sidak(3 * len(labels)))
     over = mean > 1.0 + 1e-3 + z * se
     assert not over.any(), [(labels[i], mean[i], se[i]) for i in np.nonzero(over.any(axis=1))[0]]
 
 
-@pytest.mark.xfail(strict=True, reason="Principled layer 1 − F(n·ωo) gains ~3e-4 energy at roughness 0.2, "
-                   "45° (an approximation fixed by native/scene.py's documented contract)")
 def test_white_furnace_principled_layer_exact_bound():
+    """With the diffuse weighted by 1 − A(μo), A the lobe-averaged Fresnel ≥ the lobe's albedo
+    (native/albedo.py, as Cycles), the layer never gains energy."""
     labels, mean, se = _furnace([PRINCIPLED[2]], 200_000, 41, thetas=(45.0,))
     assert PRINCIPLED[2][1] == 0.2
     z = stats.norm.isf(ALPHA_CHI2)
@@ -423,7 +421,7 @@ def test_ggx_visible_normals_normalised_with_smith_G1(alpha, theta):
     def dens(h):
         return G1 * np.maximum(h @ wo, 0.0) * ggx_D(h[:, 2], np.full(len(h), a2))
     # Integrate to 1e-4 relative: use the χ² helper's adaptive bin quadrature, as if for 1e8 samples.
-    p, worst = integrate_bins(dens, fr, cos_edges_theta(120, np.pi / 2), 120, 1e7, k0=4, k_max=32)
+    p, unresolved = integrate_bins(dens, fr, cos_edges_theta(120, np.pi / 2), 120, 1e7, k0=4, k_max=32)
     assert abs(p.sum() - wo[2]) < 2e-4 * max(wo[2], 0.05), (p.sum(), wo[2])
 
 
