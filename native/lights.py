@@ -46,7 +46,10 @@ class LightSet:
     """
 
     def __init__(self, scene, emission: np.ndarray):
-        lights = [lt for lt in scene.lights if np.max(lt.color) > 0]
+        # Fix (tests/test_lights.py): area lights of zero (or non-finite) size are skipped like
+        # zero-strength ones. They used to stay in the set as unselectable rows whose intersect()
+        # divided 0/0 (q·ax / ax·ax), so nothing in LightSet ever sees a zero-size area light now.
+        lights = [lt for lt in scene.lights if np.max(lt.color) > 0 and _has_area(lt)]
         n = len(lights)
         # -- analytic lights: one row each -----------------------------------------------------
         self.kind = np.zeros(n, np.int32)
@@ -388,6 +391,16 @@ class LightSet:
             hit_any |= ok
         t_out = np.where(hit_any, t_best, np.inf)
         return t_out, Le, pdf
+
+
+def _has_area(lt) -> bool:
+    """False for an area light whose shape has zero or non-finite area (other types: True)."""
+    if lt.type != "AREA":
+        return True
+    sx = float(lt.size_x)
+    sy = sx if lt.shape in ("SQUARE", "DISK") else float(lt.size_y)
+    a = sx * sy
+    return bool(np.isfinite(a) and a > 0)
 
 
 def _scene_bounds(scene):

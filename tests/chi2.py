@@ -8,7 +8,8 @@ The method of pbrt-v4 (src/pbrt/bsdfs_test.cpp) and Mitsuba 3 (mitsuba.chi2):
    refined adaptively (k → 2k, up to `k_max`) until the k and 2k results differ by less than
    `int_tol` standard deviations of that bin's count (σ = √expected), so quadrature error
    cannot move χ² by more than ~int_tol² per bin; pdfs with edges (area lights, the horizon)
-   are thereby integrated to the statistical resolution of the test. The last two levels are
+   are thereby integrated to the statistical resolution of the test; bins an edge of the
+   support runs through (or may run through) start finer (`k_edge`). The last two levels are
    Richardson-extrapolated (midpoint error ∝ k⁻²), so that a small error of the same sign in
    thousands of smooth bins does not add up in ∫ pdf dω (which step 3 tests to ~1e-5).
 3. One more cell holds the samples that found no direction (absorbed, delta, below the
@@ -87,9 +88,12 @@ def _directions(frame, cos_t, phi):
 
 
 def _bin_integrals(pdf, frame, c_lo, c_hi, p_lo, p_hi, k, max_points=1 << 20):
-    """∫ pdf dω over the bins [c_lo, c_hi] × [p_lo, p_hi] (each (B,)), midpoint rule, k × k."""
+    """∫ pdf dω over the bins [c_lo, c_hi] × [p_lo, p_hi] (each (B,)), midpoint rule, k × k.
+    Returns the integrals (B,) and whether each bin's sub-samples vary by more than half their
+    largest value (B,) bool: an edge of the pdf (or a steep peak) may run through it."""
     B = len(c_lo)
     out = np.zeros(B)
+    mixed = np.zeros(B, bool)
     g = (np.arange(k) + 0.5) / k                                      # (k,) sub-cell centres
     per = max(1, max_points // (k * k))
     for s in range(0, B, per):
@@ -98,41 +102,72 @@ def _bin_integrals(pdf, frame, c_lo, c_hi, p_lo, p_hi, k, max_points=1 << 20):
         ct = (cl[:, None, None] + (ch - cl)[:, None, None] * g[None, :, None]) * np.ones((1, 1, k))
         ph_ = (pl[:, None, None] + (ph - pl)[:, None, None] * g[None, None, :]) * np.ones((1, k, 1))
         v = pdf(_directions(frame, ct.ravel(), ph_.ravel()))
-        v = np.where(np.isfinite(v), v, np.nan)                       # a non-finite pdf poisons its bin
-        out[s:e] = v.reshape(e - s, k * k).mean(axis=1) * (ch - cl) * (ph - pl)
-    return out
+        v = np.where(np.isfinite(v), v, np.nan).reshape(e - s, k * k)   # a non-finite pdf poisons its bin
+        out[s:e] = v.mean(axis=1) * (ch - cl) * (ph - pl)
+        # A jump (≥ half the bin's largest value) between sub-samples: an edge of the support or of
+        # one emitter over a background, or a steep peak.
+        vmax, vmin = np.nanmax(np.abs(v), axis=1), np.nanmin(np.abs(v), axis=1)
+        mixed[s:e] = vmax - vmin > 0.5 * vmax
+    return out, mixed
 
 
-def integrate_bins(pdf, frame, cos_edges, n_phi, n_samples, k0=4, k_max=128, int_tol=0.1):
+def integrate_bins(pdf, frame, cos_edges, n_phi, n_samples, k0=4, k_max=256, int_tol=0.1, k_edge=32):
     """Expected probability (n_theta, n_phi) of every bin, and the worst remaining quadrature
-    error in units of σ (see the module docstring, step 2)."""
+    error in units of σ (see the module docstring, step 2).
+
+    Bins are refined (k → 2k) while the k and 2k estimates differ by more than int_tol σ. Bins
+    with a jump between sub-samples (an edge of the support, or of one emitter over another's
+    density) and their 8 neighbours (a thin sliver of support can fall between all sub-samples
+    of both coarse grids), start at k_edge instead: the coarse estimates cannot see their error.
+    Returns p (n_theta, n_phi), and the unresolved errors q (in σ of their bins) of the bins
+    still not converged at k_max."""
     ce = np.asarray(cos_edges, np.float64)
+    nt = len(ce) - 1
     pe = np.linspace(0.0, 2 * np.pi, n_phi + 1)
-    I, J = np.meshgrid(np.arange(len(ce) - 1), np.arange(n_phi), indexing="ij")
+    I, J = np.meshgrid(np.arange(nt), np.arange(n_phi), indexing="ij")
     I, J = I.ravel(), J.ravel()
     c_lo, c_hi, p_lo, p_hi = ce[I], ce[I + 1], pe[J], pe[J + 1]
-    a = _bin_integrals(pdf, frame, c_lo, c_hi, p_lo, p_hi, k0)
-    b = _bin_integrals(pdf, frame, c_lo, c_hi, p_lo, p_hi, 2 * k0)
-    todo = np.arange(len(I))
-    k = 2 * k0
-    worst = 0.0
+    a, mixed_a = _bin_integrals(pdf, frame, c_lo, c_hi, p_lo, p_hi, k0)
+    b, mixed_b = _bin_integrals(pdf, frame, c_lo, c_hi, p_lo, p_hi, 2 * k0)
+    k = np.full(len(I), 2 * k0)
+    # Edge bins and the empty neighbours (8-neighbourhood, φ wraps around) of non-empty bins.
+    nonempty = ((a != 0) | (b != 0)).reshape(nt, n_phi)
+    jump = (mixed_a | mixed_b).reshape(nt, n_phi)
+    def dilate(m):
+        """Bins with m true in their 8-neighbourhood (φ wraps around, θ does not)."""
+        out = np.zeros_like(m)
+        for di in (-1, 0, 1):
+            for dj in (-1, 0, 1):
+                sh = np.roll(m, dj, axis=1)
+                if di > 0:
+                    sh = np.vstack([np.zeros((1, n_phi), bool), sh[:-1]])
+                elif di < 0:
+                    sh = np.vstack([sh[1:], np.zeros((1, n_phi), bool)])
+                out |= sh
+        return out
+    # Jump bins, their neighbours, and empty bins next to non-empty ones.
+    edge = np.nonzero((dilate(jump) | (dilate(nonempty) & ~nonempty)).ravel())[0]
+    if len(edge) and k_edge > 2 * k0:
+        a[edge], _ = _bin_integrals(pdf, frame, c_lo[edge], c_hi[edge], p_lo[edge], p_hi[edge], k_edge // 2)
+        b[edge], _ = _bin_integrals(pdf, frame, c_lo[edge], c_hi[edge], p_lo[edge], p_hi[edge], k_edge)
+        k[edge] = k_edge
     while True:
-        sigma = np.sqrt(np.maximum(n_samples * b[todo], 1.0))
-        err = np.abs(b[todo] - a[todo]) * n_samples / sigma
+        sigma = np.sqrt(np.maximum(n_samples * b, 1.0))
+        err = np.abs(b - a) * n_samples / sigma
         bad = err > int_tol
-        if not bad.any():
+        stuck = bad & (2 * k > k_max)
+        todo = np.nonzero(bad & ~stuck)[0]
+        if len(todo) == 0:
             break
-        if 2 * k > k_max:
-            worst = float(err[bad].max())
-            break
-        todo = todo[bad]
-        k *= 2
-        a[todo] = b[todo]
-        b[todo] = _bin_integrals(pdf, frame, c_lo[todo], c_hi[todo], p_lo[todo], p_hi[todo], k)
+        for kk in np.unique(k[todo]):
+            t = todo[k[todo] == kk]
+            a[t] = b[t]
+            b[t], _ = _bin_integrals(pdf, frame, c_lo[t], c_hi[t], p_lo[t], p_hi[t], 2 * kk)
+            k[t] = 2 * kk
     # Richardson extrapolation of the midpoint rule (error ∝ 1/k² on smooth bins): removes the
     # error that is systematic over many bins (same sign everywhere), which the per-bin criterion
     # alone would let add up in ∫ pdf dω. On bins with edges the correction is below int_tol σ.
-    return (b + (b - a) / 3.0).reshape(len(ce) - 1, n_phi), worst
+    return (b + (b - a) / 3.0).reshape(nt, n_phi), err[stuck]
 
 
 def histogram(dirs, frame, cos_edges, n_phi):
@@ -186,16 +221,23 @@ class Chi2Result:
     integral: float          # ∫ pdf dω over the sphere (from the bins)
     binned_fraction: float   # fraction of the N samples that gave a binned direction
     n_samples: int
-    quadrature_error: float  # worst unresolved quadrature error, in σ of its bin (0: all resolved)
+    quadrature_error: float  # Σ q² of the unresolved quadrature errors q (in σ of their bins; 0: none)
     observed: np.ndarray     # (n_theta, n_phi)
     expected: np.ndarray     # (n_theta, n_phi)
+
+    def quadrature_ok(self) -> bool:
+        """Unresolved quadrature errors q_i (σ units) move χ² by about Σq² ± 2√Σq² (the cross term
+        with the cells' N(0, 1) deviations): require that to stay below a tenth of χ²'s own
+        standard deviation √(2 dof)."""
+        q2 = self.quadrature_error
+        return q2 + 2 * np.sqrt(q2) <= 0.1 * np.sqrt(2 * max(self.dof, 1))
 
     def describe(self) -> str:
         o, e = self.observed, self.expected
         z = (o - e) / np.sqrt(np.maximum(e, 1.0))
         i, j = np.unravel_index(np.argmax(np.abs(z)), z.shape)
         return (f"p={self.pvalue:.3g} chi2={self.chi2:.1f} dof={self.dof} ∫pdf={self.integral:.5f} "
-                f"binned={self.binned_fraction:.5f} quad_err={self.quadrature_error:.2f}σ "
+                f"binned={self.binned_fraction:.5f} unresolved Σq²={self.quadrature_error:.3g} "
                 f"worst cell ({i},{j}): obs {o[i, j]:.0f} exp {e[i, j]:.1f}")
 
 
@@ -205,7 +247,8 @@ def chi2_directions(dirs, n_samples, pdf, frame, cos_edges, n_phi, **integrate_k
     normalised to the n_samples draws). See the module docstring."""
     dirs = np.asarray(dirs, np.float64)
     cos_edges = np.asarray(cos_edges, np.float64)
-    expected_p, quad = integrate_bins(pdf, frame, cos_edges, n_phi, n_samples, **integrate_kw)
+    expected_p, q = integrate_bins(pdf, frame, cos_edges, n_phi, n_samples, **integrate_kw)
+    quad = float(np.sum(q * q))
     observed = histogram(dirs, frame, cos_edges, n_phi)
     expected = expected_p * n_samples
     integral = float(expected_p.sum())
