@@ -135,7 +135,9 @@ def refract(wo: np.ndarray, h: np.ndarray, eta: np.ndarray):
 def _albedo_lookup(tables: np.ndarray, mu: np.ndarray) -> np.ndarray:
     """Row-wise linear interpolation of (K, S) albedo tables at μ (K,) in [0, 1] (nodes at (s/(S−1))²)."""
     S = tables.shape[1]
-    x = np.sqrt(np.clip(mu, 0.0, 1.0)) * (S - 1)
+    # Fix (tests/test_bsdfs.py, hostile input): a NaN μ (NaN normals or wo) cast to int64 gave an
+    # out-of-bounds index (IndexError); it reads the μ = 1 entry instead (those rows die anyway).
+    x = np.sqrt(np.clip(np.nan_to_num(mu, nan=1.0), 0.0, 1.0)) * (S - 1)
     i = np.minimum(x.astype(np.int64), S - 2)
     f = x - i
     r = np.arange(len(mu))

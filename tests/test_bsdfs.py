@@ -20,6 +20,7 @@ from scipy import integrate, stats
 
 from native.bsdfs import (ALPHA2_MIRROR, KIND_DIFFUSE, KIND_GLOSSY, KIND_NONE, KIND_TRANSMISSION, Closure,
                           MaterialTable, fresnel_dielectric, ggx_D, ggx_lambda)
+from native.albedo import dielectric_albedo_table
 from native.image_io import luminance
 from native.scene import Material
 from tests.chi2 import (chi2_directions, chunked, cos_edges_theta, cos_edges_uniform, integrate_bins, make_frame,
@@ -476,17 +477,20 @@ def test_eval_matches_closed_forms_and_reciprocity(roughness):
     co = wo @ NG
     oh = np.sum(wo * h, axis=1)
     Fd = np.array([fresnel_ref(c, 1.5) for c in oh])
-    Fo = np.array([fresnel_ref(c, 1.5) for c in co])
+    # The diffuse under the Principled layer is weighted by 1 − A(n·ωo), A the layer's lobe-averaged
+    # Fresnel table (native/albedo.py, tested in tests/test_albedo.py), linear in √μ between nodes.
+    table = dielectric_albedo_table(roughness ** 2, 1.5)
+    A = np.interp(np.sqrt(co), np.linspace(0.0, 1.0, len(table)), table)
     wants = [np.tile(dcol / np.pi, (K, 1)),
              base[:, None] * g,
              base[:, None] * (F0 + (1 - F0) * (1 - oh[:, None]) ** 5),
-             base[:, None] * g * Fd[:, None] + dcol * (1 - Fo)[:, None] / np.pi]
+             base[:, None] * g * Fd[:, None] + dcol * (1 - A)[:, None] / np.pi]
     for mi, want in enumerate(wants):
         f, pdf = closure(mats, np.full(K, mi), wo).eval(wi)
         assert np.allclose(f, want, rtol=1e-9, atol=1e-14), (mi, np.abs(f - want).max())
         assert (pdf > 0).all()
         # Reciprocity f(ωo, ωi) = f(ωi, ωo) — not for the Principled layer, whose diffuse part is
-        # weighted by 1 − F(n·ωo) (documented in native/scene.py; Cycles' is not reciprocal either).
+        # weighted by 1 − A(n·ωo) (native/albedo.py; Cycles' is not reciprocal either).
         if mi < 3:
             f2, _ = closure(mats, np.full(K, mi), wi).eval(wo)
             assert np.allclose(f, f2, rtol=1e-9, atol=1e-14), mi
