@@ -144,6 +144,38 @@ def _albedo_lookup(tables: np.ndarray, mu: np.ndarray) -> np.ndarray:
     return tables[r, i] * (1 - f) + tables[r, i + 1] * f
 
 
+def valid_specular_normal(ng: np.ndarray, wo: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """Shading normals (N, 3) bent toward ng so that the mirror direction of wo stays above the
+    geometric surface: reflect(wo, n')·ng ≥ t = min(0.9 (wo·ng), 0.01).
+
+    n' = sin φ x + cos φ ng, x the unit tangent toward n; φ is the largest angle in [0, φ_n] that
+    satisfies the bound (φ = 0, n' = ng, always does since reflect(wo, ng)·ng = wo·ng), found by
+    bisection where the original n fails. Rows that pass keep n unchanged.
+    """
+    wz = dot(wo, ng)
+    t = np.minimum(0.9 * wz, 0.01)
+    r_n = 2.0 * dot(n, wo) * dot(n, ng) - wz                       # reflect(wo, n)·ng
+    bad = np.nonzero(r_n < t)[0]
+    if len(bad) == 0:
+        return n
+    g, w, nb, tb = ng[bad], wo[bad], n[bad], t[bad]
+    x = nb - dot(nb, g)[:, None] * g
+    xl = np.sqrt(dot(x, x))
+    x = np.where(xl[:, None] > 1e-12, x / np.maximum(xl, 1e-12)[:, None], 0.0)
+    phi_n = np.arctan2(xl, dot(nb, g))
+    wx, wzb = dot(w, x), dot(w, g)
+    lo, hi = np.zeros(len(bad)), phi_n
+    for _ in range(40):                                            # bisection to ~1e-12 rad
+        mid = 0.5 * (lo + hi)
+        c, s = np.cos(mid), np.sin(mid)
+        ok = 2.0 * (wx * s + wzb * c) * c - wzb >= tb
+        lo = np.where(ok, mid, lo)
+        hi = np.where(ok, hi, mid)
+    out = n.copy()
+    out[bad] = np.sin(lo)[:, None] * x + np.cos(lo)[:, None] * g
+    return out
+
+
 # -- the closure ---------------------------------------------------------------------------------
 
 class Closure:
@@ -159,7 +191,15 @@ class Closure:
         self.entering = side > 0                                     # wo on the front of the surface
         ng = ng * side[:, None]
         n = n * side[:, None]
-        # A shading normal facing away from wo would give a black rim: fall back to ng there.
+        # A shading normal whose mirror direction of wo falls below the geometric surface would
+        # give black rims at grazing angles (smooth-shaded water, low-poly spheres): bend it toward
+        # ng just enough, as Cycles does for its specular closures (for a material with a glossy or
+        # glass lobe, every lobe of it uses the bent normal).
+        spec = (luminance(mt.glossy[mat]) > 0) | (luminance(mt.glass[mat]) > 0) if len(mat) else np.zeros(0, bool)
+        if spec.any():
+            n = n.copy()
+            n[spec] = valid_specular_normal(ng[spec], wo[spec], n[spec])
+        # Diffuse-only materials keep n; a shading normal facing away from wo falls back to ng.
         bad = dot(n, wo) < 1e-4
         n = np.where(bad[:, None], ng, n)
         self.n, self.ng, self.wo = n, ng, wo
