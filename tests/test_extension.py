@@ -68,6 +68,7 @@ def test_manifest_wheels_cover_every_platform():
         m = tomllib.load(f)
     assert m["schema_version"] == "1.0.0" and m["id"] == "gistyle" and m["type"] == "add-on"
     assert m["blender_version_min"] == "4.2.0"
+    assert m["blender_version_max"] == "5.1.0", "cp311 wheels: Blender 5.1 runs Python 3.13"
     assert all(lic.startswith("SPDX:") for lic in m["license"])
     infos = [bx.parse_wheel_name(w) for w in m["wheels"]]
     for platform in m["platforms"]:

@@ -5,7 +5,8 @@
 
 Steps:
 1. Wheels. blender_manifest.toml lists the exact wheel files (the file names pin name, version
-   and platform). Missing ones are fetched into .cache/wheels with
+   and platform). Each is taken from ./wheels/ if put there by hand (offline builds), else from
+   .cache/wheels, else fetched into .cache/wheels with
    `pip download NAME==VERSION --no-deps --only-binary=:all: --python-version 3.11 --platform TAG`
    (wheels are not committed: ~14 MB per platform). Blender bundles numpy and OpenImageIO.
 2. Dependency check. Every third-party module imported by the add-on or the core must be
@@ -98,7 +99,10 @@ def wheel_platforms(info: dict) -> set:
 
 
 def fetch_wheel(info: dict, cache: str, offline: bool = False) -> str:
-    """Return the cached path of the wheel, downloading it with pip if needed."""
+    """Return the path of the wheel: ./wheels/ (dropped in by hand), else the cache, else pip."""
+    by_hand = os.path.join(ROOT, "wheels", info["file"])
+    if os.path.isfile(by_hand):
+        return by_hand
     path = os.path.join(cache, info["file"])
     if os.path.isfile(path):
         return path
