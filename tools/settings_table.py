@@ -28,7 +28,7 @@ def markdown() -> str:
             rng = f"{_fmt(s.min)} – {_fmt(s.max)}"
         else:
             rng = ""
-        label = s.name.replace("_", " ").capitalize()
+        label = s.name.replace("_", " ").title()  # as gistyle_addon.properties names it in the UI
         rows.append(f"| {s.group} | {label} | `--{s.name.replace('_', '-')}` | `{_fmt(s.default)}` | {rng} "
                     f"| {s.description.replace('|', '/')} |")
     return "\n".join(rows)
