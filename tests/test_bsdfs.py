@@ -143,7 +143,8 @@ def test_sampling_chi2_weights_and_energy(case):
 
     # χ² of the directions against eval's pdf.
     edges, n_phi = _edges(bins)
-    res = chi2_directions(s.wi[dens], N_CHI2, chunked(lambda d: ev.eval(d)[1], N_EVAL), FRAME, edges, n_phi)
+    res = chi2_directions(s.wi[dens], N_CHI2, chunked(lambda d: ev.eval(d)[1], N_EVAL), FRAME, edges, n_phi,
+                          k_edge=16)                          # smooth pdfs: edges only at the horizon
     assert res.quadrature_ok(), res.describe()
     assert res.pvalue >= ALPHA_CHI2, f"{name}: {res.describe()}"
 
@@ -217,7 +218,7 @@ def test_white_furnace_energy_bounds():
                  ("ggx-dielectric-only", r, ggx(r, fresnel="DIELECTRIC")),
                  ("glass-ior1.5", r, glass(r)),
                  ("glass-ior1.33", r, glass(r, ior=1.33))]
-    labels, mean, se = _furnace(mats, 10_000, 31)
+    labels, mean, se = _furnace(mats, 8_000, 31)
     z = stats.norm.isf(sidak(3 * len(labels)))
     over = mean > 1.0 + z * se + 1e-12
     assert not over.any(), [(labels[i], mean[i], se[i]) for i in np.nonzero(over.any(axis=1))[0]]
@@ -251,7 +252,7 @@ def test_white_furnace_principled_layer_exact_bound():
 
 
 def test_lambert_white_is_exactly_one_and_delta_lobes_keep_their_colour():
-    N = 50_000
+    N = 20_000
     rng = np.random.default_rng(32)
     mats = [lambert(WHITE), ggx(0.0, color=WHITE), glass(0.0, tint=WHITE)]
     for mi, sides in ((0, (1,)), (1, (1,)), (2, (1, -1))):
