@@ -1,0 +1,116 @@
+"""PT against Cycles: time to equal error, side by side on this machine (2 threads each).
+
+    .venv/bin/python bench/bench_cycles.py [--scenes fig12,fig10] [--size 256] [--ref-spp 1024]
+                                           [--ladder 4,8,16,32,64] [--reps 1]
+
+Both render each scene at increasing sample counts, interleaved (ours, then Cycles, per step);
+error = RMSE against one shared high-sample reference (Cycles at --ref-spp, cached in
+.cache/cycles). For a target error (the RMSE Cycles reaches at the middle of the ladder) the time
+each needs is interpolated on the log–log error/time curve; the table reports our time / Cycles'
+time. Target: ≤ 1.5. Charts: docs/pt_vs_cycles_<scene>.png. Cycles' time is its render call alone
+(no start-up, no file load); ours is native.render alone (no export).
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from common import ROOT, load, machine, timed  # noqa: E402
+
+sys.path.insert(0, ROOT)
+from native import Settings, render  # noqa: E402
+from native.metrics import rmse  # noqa: E402
+from tests.cycles_ref import render_cycles  # noqa: E402
+
+BOUNCES = dict(max_bounces=8, diffuse_bounces=4, glossy_bounces=4, transmission_bounces=8)
+
+
+def time_at(errors, times, target):
+    """Time at which the log–log error/time curve crosses `target` (None outside the range)."""
+    e, t = np.log(np.asarray(errors)), np.log(np.asarray(times))
+    order = np.argsort(t)
+    e, t = e[order], t[order]
+    lt = np.log(target)
+    for i in range(len(e) - 1):
+        if (e[i] - lt) * (e[i + 1] - lt) <= 0 and e[i] != e[i + 1]:
+            f = (lt - e[i]) / (e[i + 1] - e[i])
+            return float(np.exp(t[i] + f * (t[i + 1] - t[i])))
+    # Extrapolate with the fitted slope (Monte Carlo: error ∝ time^-1/2) from the nearest point.
+    slope = np.polyfit(t, e, 1)[0] if len(t) > 1 else -0.5
+    j = int(np.argmin(np.abs(e - lt)))
+    return float(np.exp(t[j] + (lt - e[j]) / slope))
+
+
+def bench_scene(name, size, ref_spp, ladder, reps):
+    scene = load(name, size, size)
+    blend = os.path.join(ROOT, "sample_blends", f"{name}.blend")
+    ref = render_cycles(blend, scene.width, scene.height, ref_spp, seed=1000, max_bounces=8, diffuse=4,
+                        glossy=4, transmission=8)
+    render(scene, Settings(samples=1, filter_type="BOX", **BOUNCES))          # warm-up: imports, JIT, BVH
+    ours, cyc = {"t": [], "e": []}, {"t": [], "e": []}
+    for spp in ladder:
+        for rep in range(reps):
+            r, dt = timed(render, scene, Settings(samples=spp, seed=rep, filter_type="BOX", **BOUNCES))
+            ours["t"].append(dt)
+            ours["e"].append(rmse(r.rgb, ref))
+            with tempfile.TemporaryDirectory() as d:           # a fresh Cycles render, not the cache
+                img, info = render_cycles(blend, scene.width, scene.height, spp, seed=rep, max_bounces=8,
+                                          diffuse=4, glossy=4, transmission=8, cache_dir=d, return_info=True)
+            cyc["t"].append(info["render_seconds"])
+            cyc["e"].append(rmse(img, ref))
+            print(f"  {name} {spp:5d} spp: ours {dt:7.2f} s rmse {ours['e'][-1]:.5f} | "
+                  f"Cycles {info['render_seconds']:7.2f} s rmse {cyc['e'][-1]:.5f}", flush=True)
+    target = float(np.median([cyc["e"][i] for i in range(len(cyc["e"])) if ladder[i // reps] == ladder[len(ladder) // 2]]))
+    t_o, t_c = time_at(ours["e"], ours["t"], target), time_at(cyc["e"], cyc["t"], target)
+    _chart(name, size, ours, cyc, target)
+    return {"scene": name, "target": target, "ours": t_o, "cycles": t_c, "ratio": t_o / t_c,
+            "ours_rate": sum(ladder) * reps * size * size / sum(ours["t"]),
+            "cycles_rate": sum(ladder) * reps * size * size / sum(cyc["t"])}
+
+
+def _chart(name, size, ours, cyc, target):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(5, 3.4))
+    ax.loglog(ours["t"], ours["e"], "o-", label="GI Stylise PT")
+    ax.loglog(cyc["t"], cyc["e"], "s-", label="Cycles (CPU)")
+    ax.axhline(target, color="grey", lw=0.8, ls="--")
+    ax.set_xlabel("render time (s), 2 threads")
+    ax.set_ylabel("RMSE vs reference")
+    ax.set_title(f"{name}, {size}²: error against time")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    out = os.path.join(ROOT, "docs", f"pt_vs_cycles_{name}.png")
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+    print(f"  chart: {os.path.relpath(out, ROOT)}")
+
+
+def main():
+    p = argparse.ArgumentParser()
+    p.add_argument("--scenes", default="fig12,fig10")
+    p.add_argument("--size", type=int, default=256)
+    p.add_argument("--ref-spp", type=int, default=1024)
+    p.add_argument("--ladder", default="4,8,16,32,64")
+    p.add_argument("--reps", type=int, default=1)
+    a = p.parse_args()
+    ladder = [int(x) for x in a.ladder.split(",")]
+    print(f"machine: {machine()}")
+    rows = [bench_scene(s.strip(), a.size, a.ref_spp, ladder, a.reps) for s in a.scenes.split(",")]
+    print(f"\n## PT vs Cycles, time to equal RMSE ({a.size}², reference Cycles {a.ref_spp} spp)\n")
+    print("| scene | target RMSE | ours (s) | Cycles (s) | ours / Cycles | ours paths/s | Cycles paths/s |")
+    print("|---|---|---|---|---|---|---|")
+    for r in rows:
+        print(f"| {r['scene']} | {r['target']:.4f} | {r['ours']:.2f} | {r['cycles']:.2f} | {r['ratio']:.2f} | "
+              f"{r['ours_rate']:.3g} | {r['cycles_rate']:.3g} |")
+
+
+if __name__ == "__main__":
+    main()
