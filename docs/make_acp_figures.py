@@ -57,7 +57,7 @@ def main():
     scene.objects[sphere].remap = Remap(enabled=True, ramp=np.array([BLUE] * 8 + [RED] * 8, np.float32),
                                         lookup="CONSTANT", y_min=old.y_min, y_max=old.y_max, w_min=old.w_min)
     r = render(scene, Settings(method="ACP", samples=a.samples, seed=1))
-    tiles.append(label(encode_png(r.rgb), "ACP, two colours (Fig. 5)"))
+    tiles.append(label(encode_png(r.rgb), "ACP 2-colour (Fig. 5)"))
     r = render(scene, Settings(method="PT", samples=1, seed=1))
     grid_w = 4
     blank = np.zeros_like(tiles[0])
