@@ -25,9 +25,13 @@ Method (Burley 2020, "Practical Hash-based Owen Scrambling", JCGT 9(4)):
 The Owen permutation is the "reversed_bit_owen" hash of Vegdahl (2021, "Building a better LK
 hash", psychopath.io), the one Cycles uses in intern/cycles/kernel/sample/util.h; it replaces
 Burley's Laine–Karras-style hash, which Vegdahl found to scramble poorly. Seeds are mixed with the
-"lowbias32" finaliser (Wellons, hash-prospector). All arithmetic is numpy uint32, which wraps
-modulo 2^32 exactly as the C code does. Cost measured here: get2 ≈ 20-27 ms and get1 ≈ 14 ms
-per 2^18 values (the machine's speed drifts ~30%); a quarter of it is the seed hashing.
+"lowbias32" finaliser (Wellons, hash-prospector).
+
+Implementation: `Sampler.get1` / `get2` run the numba scalar form of this construction
+(native/kernels/sampler.py, the same functions the path kernel calls per ray), in uint64 with the
+low 32 bits kept, which wraps modulo 2^32 exactly as the C code does. The numpy building blocks
+below (uint32 arithmetic) are the readable reference: `Sampler.get1_reference` / `get2_reference`
+compose them and tests/test_kernels.py checks that both give bit-identical values.
 
 `random_uniform(seed, pixel, index, dim)` is a white-noise fallback (independent uniform values
 from a hash of all four arguments), for tests and for estimators that must not be stratified.
@@ -36,8 +40,19 @@ from __future__ import annotations
 
 import numpy as np
 
+from .kernels import sampler as _K
+
 U32 = np.uint32
 _MASK32 = 0xFFFFFFFF
+
+
+def _ints(x) -> np.ndarray:
+    """(N,) int64 C-contiguous copy of an integer array (the kernels keep its low 32 bits)."""
+    x = np.asarray(x)
+    if x.dtype.kind not in "iub":
+        raise TypeError(f"integer array expected, got {x.dtype}")
+    return np.ascontiguousarray(x.reshape(-1), np.int64) if x.dtype != np.uint64 else \
+        np.ascontiguousarray((x.reshape(-1) & np.uint64(_MASK32)).astype(np.int64))
 
 
 # ---- bit tricks -------------------------------------------------------------------------------
@@ -221,12 +236,10 @@ class Sampler:
         pixel: (N,) integer flat pixel index; index: (N,) integer sample number; dim: int.
         Samples 0..2^m-1 of one pixel and dim fall one in each [k/2^m, (k+1)/2^m).
         """
-        shuffle, (s0,) = self._seeds(pixel, dim, _TAG_SHUFFLE_1D, 1)
-        with np.errstate(over="ignore"):
-            # Shuffled index i' in reversed-bit form (Burley's index shuffle): rev(i') = owen_rev(rev(i)).
-            rev_i = _owen_reversed(reverse_bits(index), shuffle)
-            # Sobol dim 0 of i' is rev(i'), whose reversed-bit form is i' = rev(rev_i).
-            return _reversed_to_float(_owen_reversed(reverse_bits(rev_i), s0))
+        pixel, index = _ints(pixel), _ints(index)
+        out = np.empty(pixel.shape[0], np.float32)
+        _K.fill1(self.seed, pixel, index, int(dim), out)
+        return out
 
     def get2(self, pixel, index, dim: int) -> np.ndarray:
         """(N, 2) float32 in [0, 1): a point of the shuffled, scrambled Sobol (0,2)-sequence.
@@ -234,6 +247,22 @@ class Sampler:
         pixel: (N,) integer flat pixel index; index: (N,) integer sample number; dim: int.
         Samples 0..2^m-1 of one pixel and dim form a (0, m, 2)-net.
         """
+        pixel, index = _ints(pixel), _ints(index)
+        out = np.empty((pixel.shape[0], 2), np.float32)
+        _K.fill2(self.seed, pixel, index, int(dim), out)
+        return out
+
+    def get1_reference(self, pixel, index, dim: int) -> np.ndarray:
+        """`get1` composed from the numpy building blocks (the reference for the kernel)."""
+        shuffle, (s0,) = self._seeds(pixel, dim, _TAG_SHUFFLE_1D, 1)
+        with np.errstate(over="ignore"):
+            # Shuffled index i' in reversed-bit form (Burley's index shuffle): rev(i') = owen_rev(rev(i)).
+            rev_i = _owen_reversed(reverse_bits(index), shuffle)
+            # Sobol dim 0 of i' is rev(i'), whose reversed-bit form is i' = rev(rev_i).
+            return _reversed_to_float(_owen_reversed(reverse_bits(rev_i), s0))
+
+    def get2_reference(self, pixel, index, dim: int) -> np.ndarray:
+        """`get2` composed from the numpy building blocks (the reference for the kernel)."""
         shuffle, (s0, s1) = self._seeds(pixel, dim, _TAG_SHUFFLE_2D, 2)
         with np.errstate(over="ignore"):
             i_shuf = reverse_bits(_owen_reversed(reverse_bits(index), shuffle))   # (N,) uint32 i'

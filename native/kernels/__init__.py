@@ -1,0 +1,91 @@
+"""numba kernels of the renderer: the one implementation of the sampler, BSDFs, lights and the
+fused path-tracing bounce (sampler.py, geom.py, bsdf.py, lights.py, path.py).
+
+Every kernel is compiled with cache=True (numba's on-disk cache, __pycache__ next to these files or
+numba's user-wide cache). numba only checks the file that holds a cached function, not the files of
+the functions it inlines, so a hash of all the kernel sources is kept next to the cache and a
+change of any kernel file drops the whole cache (`_check_cache`).
+
+    set_threads(n)        numba's thread count (0: all cores)
+    warmup(reporter)      compile (or load from the cache) every kernel once, reporting the phase
+                          "Compiling" first; later calls in the same process return at once
+    compile_seconds       how long the last warmup took (None before one ran)
+"""
+from __future__ import annotations
+
+import glob
+import hashlib
+import os
+import time
+
+import numba
+
+_DIR = os.path.dirname(os.path.abspath(__file__))
+_SOURCES = ("geom.py", "sampler.py", "bsdf.py", "lights.py", "path.py")
+
+
+def _check_cache() -> None:
+    """Drop the in-tree numba cache of these modules when any kernel source changed."""
+    try:
+        h = hashlib.sha256(numba.__version__.encode())
+        for name in _SOURCES:
+            with open(os.path.join(_DIR, name), "rb") as f:
+                h.update(f.read())
+        digest = h.hexdigest()
+        cache = os.path.join(_DIR, "__pycache__")
+        stamp = os.path.join(cache, "kernels.sha256")
+        old = open(stamp).read().strip() if os.path.exists(stamp) else None
+        if old != digest:
+            for mod in _SOURCES:
+                stem = mod[:-3]
+                for p in glob.glob(os.path.join(cache, f"{stem}.*.nb[ic]")):
+                    try:
+                        os.remove(p)
+                    except OSError:
+                        pass
+            os.makedirs(cache, exist_ok=True)
+            with open(stamp, "w") as f:
+                f.write(digest + "\n")
+    except OSError:                                   # read-only install: numba's own checks only
+        pass
+
+
+_check_cache()
+
+compile_seconds = None
+_warm = False
+_running = False
+
+
+def set_threads(threads: int) -> None:
+    """Use `threads` numba threads (0: all cores numba was started with)."""
+    n = numba.config.NUMBA_NUM_THREADS
+    numba.set_num_threads(n if threads <= 0 else max(1, min(int(threads), n)))
+
+
+def is_warm() -> bool:
+    return _warm
+
+
+def warmup(reporter=None) -> float:
+    """Compile or load every kernel once per process (a tiny scene through every public entry
+    point with the argument types the renderer uses). Reports ("Compiling") through
+    reporter(fraction, phase, step, steps) before anything is compiled. Returns the seconds taken
+    (0 when already warm)."""
+    global _warm, _running, compile_seconds
+    if _warm or _running:                             # (the warm-up's own Context lands here)
+        return 0.0
+    if reporter is not None:
+        reporter(0.0, "Compiling", 0, 1)
+    t0 = time.perf_counter()
+    _running = True
+    try:
+        from ._warmup import run
+        run()
+    finally:
+        _running = False
+    compile_seconds = time.perf_counter() - t0
+    _warm = True
+    if reporter is not None:
+        reporter(0.0, "Compiling", 1, 1)
+    return compile_seconds

@@ -1,0 +1,83 @@
+"""Compile (or load from numba's cache) every kernel with the argument types the renderer uses.
+
+A tiny scene with one material of each lobe kind, every light type and an emissive triangle goes
+through the public entry points: path.trace (with and without the extras), Closure, LightSet,
+Sampler, SurfaceHit and the vectorised BSDF helpers. numba compiles per argument-type signature,
+so the calls mirror the wrappers exactly (C-contiguous float64/int64 arrays, tuples of arrays).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+
+def run() -> None:
+    from .. import bsdfs, shapes
+    from ..integrators import path
+    from ..scene import Camera, Light, Material, Scene
+    from ..settings import Settings
+
+    s = Scene(world=(0.05, 0.05, 0.05), width=4, height=4)
+    o = s.add_object("warmup")
+    mats = [Material("d", diffuse=(0.5, 0.5, 0.5)),
+            Material("g", diffuse=(0.2, 0.2, 0.2), glossy=(0.8, 0.8, 0.8), glossy_alpha=0.1,
+                     glossy_fresnel="DIELECTRIC"),
+            Material("m", diffuse=(0.0, 0.0, 0.0), glossy=(0.9, 0.6, 0.3), glossy_fresnel="CONDUCTOR"),
+            Material("s", diffuse=(0.0, 0.0, 0.0), glass=(1.0, 1.0, 1.0), glass_alpha=0.2),
+            Material("e", diffuse=(0.0, 0.0, 0.0), emission=(2.0, 2.0, 2.0))]
+    ids = [s.add_material(m) for m in mats]
+    for j, mid in enumerate(ids):
+        pos, nrm = shapes.quad((0.0, 0.0, -0.2 * j), (1.0, 0.0, 0.0), (0.0, 1.0, 0.0))
+        s.add_mesh(pos, nrm, mid, o)
+    m = np.eye(4)
+    m[:3, 3] = (0.0, 0.0, 2.0)
+    s.lights = [Light("POINT", (1.0, 1.0, 1.0), m.copy(), radius=0.1, visible_camera=True),
+                Light("SPOT", (1.0, 1.0, 1.0), m.copy(), radius=0.1, soft_falloff=True),
+                Light("SUN", (1.0, 1.0, 1.0), m.copy(), angle=0.1),
+                Light("AREA", (1.0, 1.0, 1.0), m.copy(), shape="DISK", size_x=0.5)]
+    cm = np.eye(4)
+    cm[:3, 3] = (0.0, 0.0, 5.0)
+    s.camera = Camera(matrix=cm)
+    s.validate()
+    st = Settings(samples=1, threads=0, rr_depth=0)
+    ctx = path.Context(s, st)
+    try:
+        pixel = np.arange(16, dtype=np.int64)
+        index = np.zeros(16, np.uint32)
+        path.trace(ctx, pixel, index).sweep()
+        rec = path.trace(ctx, pixel, index, want=("n", "wi", "light_wi", "light_vis", "direct", "kind"))
+        rec.sweep(lambda k, L, obj: L)
+        # The vectorised APIs (Closure, LightSet, Sampler, SurfaceHit, BSDF helpers).
+        N = 8
+        rng = np.random.default_rng(0)
+        mat = np.arange(N) % len(ids)
+        nrm = np.tile([0.0, 0.0, 1.0], (N, 1))
+        wo = np.tile([0.0, 0.6, 0.8], (N, 1))
+        cl = bsdfs.Closure(ctx.materials, mat, nrm, nrm, wo)
+        cl.eval(wo)
+        cl.eval_local(wo)
+        cl.sample(rng.random(N), rng.random((N, 2)))
+        a = rng.random(N)
+        bsdfs.fresnel_dielectric(a, a + 1)
+        bsdfs.ggx_D(a, a)
+        bsdfs.ggx_lambda(a, a)
+        bsdfs.sample_vndf(wo, a, rng.random((N, 2)))
+        bsdfs.reflect(wo, nrm)
+        bsdfs.refract(wo, nrm, a + 1)
+        bsdfs.valid_specular_normal(nrm, wo, nrm)
+        lights = ctx.lights
+        p = rng.random((N, 3))
+        ls = lights.sample(p, rng.random(N), rng.random((N, 2)))
+        lights.intersect(p, ls.wi, np.full(N, np.inf))
+        lights.intersect(p, ls.wi, np.full(N, np.inf), camera=True)
+        lights.escape(ls.wi)
+        lights.pdf_mesh(np.zeros(N, np.int64), p, p, nrm)
+        lights.select(a)
+        lights._spot_factor(np.ones(N, np.int64), wo)
+        lights._area_point(np.full(N, 3), rng.random((N, 2)))
+        ctx.sampler.get1(pixel, index, 3)
+        ctx.sampler.get2(pixel, index, 3)
+        o_, d_ = path.camera_rays(ctx, pixel, index)
+        hits = ctx.tracer.intersect(o_.astype(np.float32), d_.astype(np.float32))
+        path.SurfaceHit(ctx, hits, np.flatnonzero(hits.hit), o_, d_)
+    finally:
+        ctx.close()

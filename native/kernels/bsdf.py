@@ -1,0 +1,541 @@
+"""numba scalar BSDFs: the one implementation behind native/bsdfs.py's Closure and the path kernel.
+
+The formulas and conventions are native/bsdfs.py's module docstring (Cycles' Lambert, GGX with
+height-correlated Smith G2 and visible-normal sampling (Heitz 2018), exact dielectric Fresnel,
+rough glass after Walter et al. 2007 without 1/η² scaling, lobe selection ∝ luminance at ωo).
+Everything is per shading point, in float64:
+
+    setup(...)           -> Lobes (the closure of one point) and its frame
+    eval_local(lb, wo_l, wi_l)          -> f (3-tuple), pdf     (non-delta lobes; no cosine)
+    eval_world(lb, frame, ng, wi)       -> f, pdf   (+ the geometric-side and finiteness checks)
+    sample(lb, frame, ng, u_lobe, u0, u1) -> wi, weight, pdf, kind, delta
+
+Local coordinates: +z is the shading normal flipped to ωo's side (as in bsdfs.Closure).
+"""
+from __future__ import annotations
+
+import math
+from collections import namedtuple
+
+from numba import njit, prange
+
+from .geom import (PI, cosine_hemisphere, cross, dot, finite3, frame, luminance, normalize, to_local,
+                   to_world)
+
+ALPHA2_MIRROR = 5e-7
+KIND_NONE, KIND_DIFFUSE, KIND_GLOSSY, KIND_TRANSMISSION = 0, 1, 2, 3
+FRESNEL_NONE, FRESNEL_DIELECTRIC, FRESNEL_CONDUCTOR = 0, 1, 2
+_MAXF = 1.7976931348623157e308
+
+_J = dict(cache=True, nogil=True, error_model="numpy", inline="always")
+_F = dict(cache=True, nogil=True, error_model="numpy")
+
+# The lobes of one shading point (bsdfs.Closure's per-row fields).
+Lobes = namedtuple("Lobes", ["diffuse", "glossy", "g_a2", "g_fres", "glass", "s_a2", "ior", "eta", "g_mirror",
+                             "s_smooth", "p_d", "p_g", "p_s"])
+
+
+# -- Fresnel and GGX ---------------------------------------------------------------------------
+
+@njit(**_J)
+def fresnel_dielectric(cos_i, eta):
+    """Unpolarised Fresnel reflectance, relative IOR eta = η_t / η_i; 1 under total reflection."""
+    c = abs(cos_i)
+    g2 = eta * eta - 1.0 + c * c
+    if not g2 > 0:
+        return 1.0
+    g = math.sqrt(g2)
+    den_a = g + c
+    den_b = c * (g - c) + 1.0
+    if den_a == 0.0 or den_b == 0.0:
+        # numpy: x / 0 -> ±inf or NaN; f is then NaN (-> 1) or +inf (-> the largest float).
+        a = (g - c) / den_a if den_a != 0.0 else (math.nan if g - c == 0.0 else math.copysign(math.inf, g - c))
+        b = (c * (g + c) - 1.0) / den_b if den_b != 0.0 else \
+            (math.nan if c * (g + c) - 1.0 == 0.0 else math.copysign(math.inf, c * (g + c) - 1.0))
+    else:
+        a = (g - c) / den_a
+        b = (c * (g + c) - 1.0) / den_b
+    f = 0.5 * a * a * (1.0 + b * b)
+    if f != f:
+        return 1.0
+    if f == math.inf:
+        return _MAXF
+    return f
+
+
+@njit(**_J)
+def schlick(f0, cos):
+    """Schlick's Fresnel (3-tuple) for conductors, F0 = base colour."""
+    m = min(max(1.0 - abs(cos), 0.0), 1.0)
+    m5 = m ** 5
+    return (f0[0] + (1.0 - f0[0]) * m5, f0[1] + (1.0 - f0[1]) * m5, f0[2] + (1.0 - f0[2]) * m5)
+
+
+@njit(**_J)
+def ggx_D(hz, a2):
+    """GGX normal distribution of a local half vector with cosine hz."""
+    if not hz > 0:
+        return 0.0
+    d = 1.0 + (a2 - 1.0) * hz * hz
+    return a2 / (PI * d * d)
+
+
+@njit(**_J)
+def ggx_lambda(wz, a2):
+    """Smith Λ of a direction with local cosine wz."""
+    c2 = max(wz * wz, 1e-12)
+    tan2 = max(1.0 - c2, 0.0) / c2
+    return 0.5 * (math.sqrt(1.0 + a2 * tan2) - 1.0)
+
+
+@njit(**_J)
+def sample_vndf(wo, alpha, u0, u1):
+    """Visible-normal sample of isotropic GGX for local wo with wo.z > 0 (Heitz 2018)."""
+    vh = normalize((alpha * wo[0], alpha * wo[1], wo[2]))
+    lensq = vh[0] * vh[0] + vh[1] * vh[1]
+    if lensq > 1e-14:
+        inv = 1.0 / math.sqrt(max(lensq, 1e-30))
+        t1 = (-vh[1] * inv, vh[0] * inv, 0.0)
+    else:
+        t1 = (1.0, 0.0, 0.0)
+    t2 = cross(vh, t1)
+    r = math.sqrt(u0)
+    phi = 2.0 * PI * u1
+    p1 = r * math.cos(phi)
+    p2 = r * math.sin(phi)
+    s = 0.5 * (1.0 + vh[2])
+    p2 = (1.0 - s) * math.sqrt(max(0.0, 1.0 - p1 * p1)) + s * p2
+    p3 = math.sqrt(max(0.0, 1.0 - p1 * p1 - p2 * p2))
+    nh = (p1 * t1[0] + p2 * t2[0] + p3 * vh[0], p1 * t1[1] + p2 * t2[1] + p3 * vh[1],
+          p1 * t1[2] + p2 * t2[2] + p3 * vh[2])
+    return normalize((alpha * nh[0], alpha * nh[1], max(nh[2], 1e-7)))
+
+
+@njit(**_J)
+def reflect(wo, h):
+    c = 2.0 * dot(wo, h)
+    return (c * h[0] - wo[0], c * h[1] - wo[1], c * h[2] - wo[2])
+
+
+@njit(**_J)
+def refract(wo, h, eta):
+    """Refract wo about h (wo·h > 0), eta = η_t / η_i. Returns (wi, valid)."""
+    c = dot(wo, h)
+    sin2_t = max(0.0, 1.0 - c * c) / (eta * eta)
+    valid = sin2_t < 1.0
+    cos_t = math.sqrt(max(0.0, 1.0 - sin2_t))
+    k = c / eta - cos_t
+    return (-wo[0] / eta + k * h[0], -wo[1] / eta + k * h[1], -wo[2] / eta + k * h[2]), valid
+
+
+@njit(**_J)
+def albedo_lookup(table, m, mu):
+    """Linear interpolation of the albedo table row m (nodes at μ = (s/(S−1))²) at μ; NaN reads μ = 1."""
+    S = table.shape[1]
+    if mu != mu:
+        mu = 1.0
+    x = math.sqrt(min(max(mu, 0.0), 1.0)) * (S - 1)
+    i = min(int(x), S - 2)
+    f = x - i
+    return table[m, i] * (1 - f) + table[m, i + 1] * f
+
+
+@njit(**_J)
+def valid_specular_normal(ng, wo, n):
+    """bsdfs.valid_specular_normal for one point: n bent toward ng until reflect(wo, n')·ng ≥
+    min(0.9 (wo·ng), 0.01), by 40 bisection steps on the angle from ng."""
+    wz = dot(wo, ng)
+    t = min(0.9 * wz, 0.01)
+    r_n = 2.0 * dot(n, wo) * dot(n, ng) - wz
+    if not r_n < t:
+        return n
+    dn = dot(n, ng)
+    x = (n[0] - dn * ng[0], n[1] - dn * ng[1], n[2] - dn * ng[2])
+    xl = math.sqrt(dot(x, x))
+    if xl > 1e-12:
+        x = (x[0] / max(xl, 1e-12), x[1] / max(xl, 1e-12), x[2] / max(xl, 1e-12))
+    else:
+        x = (0.0, 0.0, 0.0)
+    phi_n = math.atan2(xl, dn)
+    wx = dot(wo, x)
+    lo = 0.0
+    hi = phi_n
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        c = math.cos(mid)
+        s = math.sin(mid)
+        if 2.0 * (wx * s + wz * c) * c - wz >= t:
+            lo = mid
+        else:
+            hi = mid
+    s = math.sin(lo)
+    c = math.cos(lo)
+    return (s * x[0] + c * ng[0], s * x[1] + c * ng[1], s * x[2] + c * ng[2])
+
+
+# -- the closure of one point ------------------------------------------------------------------
+
+@njit(**_F)
+def setup(m, n, ng, wo, mt_diffuse, mt_glossy, mt_galpha, mt_gfres, mt_glass, mt_salpha, mt_ior, mt_layer, Y):
+    """bsdfs.Closure.__init__ for one point of material m with normals n, ng and viewer wo.
+
+    Returns (lobes, n', ng', t, b, wo_l, entering, F_layer): normals flipped to wo's side
+    (n' possibly bent: bsdfs.valid_specular_normal), the frame and wo in it."""
+    side = 1.0 if dot(ng, wo) >= 0 else -1.0
+    entering = side > 0
+    ng = (ng[0] * side, ng[1] * side, ng[2] * side)
+    n = (n[0] * side, n[1] * side, n[2] * side)
+    diffuse = (mt_diffuse[m, 0], mt_diffuse[m, 1], mt_diffuse[m, 2])
+    glossy = (mt_glossy[m, 0], mt_glossy[m, 1], mt_glossy[m, 2])
+    glass = (mt_glass[m, 0], mt_glass[m, 1], mt_glass[m, 2])
+    # Materials with a glossy or glass lobe: the specular-valid normal (bsdfs.Closure).
+    if luminance(glossy, Y) > 0 or luminance(glass, Y) > 0:
+        n = valid_specular_normal(ng, wo, n)
+    # A shading normal facing away from wo falls back to ng.
+    if dot(n, wo) < 1e-4:
+        n = ng
+    t, b = frame(n)
+    wo_l = to_local(wo, t, b, n)
+    wo_l = (wo_l[0], wo_l[1], max(wo_l[2], 1e-7))
+    cos_o = wo_l[2]
+    g_a2 = mt_galpha[m] ** 2
+    g_fres = mt_gfres[m]
+    s_a2 = mt_salpha[m] ** 2
+    ior = mt_ior[m]
+    eta = ior if entering else 1.0 / ior
+    g_mirror = g_a2 < ALPHA2_MIRROR
+    s_smooth = (s_a2 < ALPHA2_MIRROR) or (abs(ior - 1.0) < 1e-4)
+    # Principled dielectric layer: diffuse × (1 − E(μo)), E the layer's lobe-averaged albedo.
+    F_layer = 0.0
+    if g_fres == FRESNEL_DIELECTRIC:
+        F_layer = albedo_lookup(mt_layer, m, cos_o)
+    k = 1.0 - F_layer
+    diffuse = (diffuse[0] * k, diffuse[1] * k, diffuse[2] * k)
+    # Lobe selection ∝ luminance of each lobe's weight at wo.
+    w_d = luminance(diffuse, Y)
+    if g_fres == FRESNEL_DIELECTRIC:
+        w_g = luminance((glossy[0] * F_layer, glossy[1] * F_layer, glossy[2] * F_layer), Y)
+    elif g_fres == FRESNEL_CONDUCTOR:
+        w_g = luminance(schlick(glossy, cos_o), Y)
+    else:
+        w_g = luminance(glossy, Y)
+    w_s = luminance(glass, Y)
+    tot = w_d + w_g + w_s
+    inv = 1.0 / tot if tot > 0 else 0.0
+    lb = Lobes(diffuse, glossy, g_a2, g_fres, glass, s_a2, ior, eta, g_mirror, s_smooth,
+               w_d * inv, w_g * inv, w_s * inv)
+    return lb, n, ng, t, b, wo_l, entering, F_layer
+
+
+@njit(**_J)
+def glossy_F(lb, cos_h):
+    """Glossy lobe colour × Fresnel at a microfacet cosine cos_h."""
+    if lb.g_fres == FRESNEL_CONDUCTOR:
+        return schlick(lb.glossy, cos_h)
+    if lb.g_fres == FRESNEL_DIELECTRIC:
+        F = fresnel_dielectric(cos_h, lb.ior)
+        return (lb.glossy[0] * F, lb.glossy[1] * F, lb.glossy[2] * F)
+    return lb.glossy
+
+
+@njit(**_J)
+def eval_rough_glass(wi, wo, a2, eta):
+    """Microfacet dielectric (Walter et al. 2007, pbrt-v4 form without 1/η² scaling): (f, pdf)
+    before the tint and the lobe probability."""
+    ci = wi[2]
+    co = wo[2]
+    refl = ci > 0
+    etap = 1.0 if refl else eta
+    h = normalize((wi[0] * etap + wo[0], wi[1] * etap + wo[1], wi[2] * etap + wo[2]))
+    if h[2] < 0:
+        h = (-h[0], -h[1], -h[2])
+    doh = dot(wo, h)
+    dih = dot(wi, h)
+    if not ((doh > 0) and (dih * ci > 0) and (h[2] > 0)):
+        return 0.0, 0.0
+    F = fresnel_dielectric(doh, eta)
+    D = ggx_D(h[2], a2)
+    lo = ggx_lambda(co, a2)
+    li = ggx_lambda(ci, a2)
+    G2 = 1.0 / (1.0 + lo + li)
+    G1o = 1.0 / (1.0 + lo)
+    dvis = G1o * max(doh, 0.0) * D / co
+    if refl:
+        f = F * D * G2 / max(4.0 * abs(ci) * co, 1e-30)
+        p = F * dvis / max(4.0 * doh, 1e-30)
+    else:
+        denom = (dih + doh / eta) ** 2
+        f = (1.0 - F) * D * G2 * abs(dih * doh) / max(abs(ci) * co * denom, 1e-30)
+        p = (1.0 - F) * dvis * abs(dih) / max(denom, 1e-30)
+    return f, p
+
+
+@njit(**_F)
+def eval_local(lb, wo_l, wi_l):
+    """f (3-tuple, no cosine) and pdf of the non-delta lobes for local wi (bsdfs.Closure.eval_local)."""
+    ci = wi_l[2]
+    co = wo_l[2]
+    refl = ci > 0
+    f0 = 0.0
+    f1 = 0.0
+    f2 = 0.0
+    pdf = 0.0
+    # Lambert: f = ρ/π, pdf = cos/π.
+    if refl and lb.p_d > 0:
+        f0 += lb.diffuse[0] / PI
+        f1 += lb.diffuse[1] / PI
+        f2 += lb.diffuse[2] / PI
+        pdf += lb.p_d * ci / PI
+    # GGX reflection.
+    if refl and lb.p_g > 0 and not lb.g_mirror:
+        a2 = lb.g_a2
+        h = normalize((wi_l[0] + wo_l[0], wi_l[1] + wo_l[1], wi_l[2] + wo_l[2]))
+        D = ggx_D(h[2], a2)
+        lo = ggx_lambda(co, a2)
+        li = ggx_lambda(ci, a2)
+        G2 = 1.0 / (1.0 + lo + li)
+        G1o = 1.0 / (1.0 + lo)
+        F = glossy_F(lb, dot(wo_l, h))
+        s = D * G2 / (4.0 * ci * co)
+        f0 += F[0] * s
+        f1 += F[1] * s
+        f2 += F[2] * s
+        pdf += lb.p_g * G1o * D / (4.0 * co)
+    # Rough glass: reflection and refraction.
+    if lb.p_s > 0 and not lb.s_smooth and ci != 0:
+        fs, ps = eval_rough_glass(wi_l, wo_l, lb.s_a2, lb.eta)
+        f0 += lb.glass[0] * fs
+        f1 += lb.glass[1] * fs
+        f2 += lb.glass[2] * fs
+        pdf += lb.p_s * ps
+    return (f0, f1, f2), pdf
+
+
+@njit(**_F)
+def eval_world(lb, n, t, b, ng, wo_l, wi):
+    """bsdfs.Closure.eval for one world direction wi: f, pdf (0 for leaks through ng, non-finite)."""
+    wi_l = to_local(wi, t, b, n)
+    f, pdf = eval_local(lb, wo_l, wi_l)
+    g = dot(wi, ng)
+    bad = (wi_l[2] > 0) != (g > 0)
+    if bad or not (finite3(f) and math.isfinite(pdf)):
+        return (0.0, 0.0, 0.0), 0.0
+    return f, pdf
+
+
+@njit(**_F)
+def sample(lb, n, t, b, ng, wo_l, u_lobe, u0, u1):
+    """bsdfs.Closure.sample for one point: choose a lobe by u_lobe, a direction by (u0, u1).
+
+    Returns wi (world, unit), weight = f |cos| / pdf (delta: weight / lobe probability), pdf
+    (0 for delta), kind (KIND_*), delta."""
+    p_d, p_g, p_s = lb.p_d, lb.p_g, lb.p_s
+    lobe_d = u_lobe < p_d
+    lobe_g = (not lobe_d) and (u_lobe < p_d + p_g)
+    lobe_s = (not lobe_d) and (not lobe_g) and (u_lobe < p_d + p_g + p_s)
+    wi_l = (0.0, 0.0, 0.0)
+    kind = KIND_NONE
+    delta = False
+    dweight = (0.0, 0.0, 0.0)
+    if lobe_d:
+        # Diffuse: cosine-weighted hemisphere.
+        wi_l = cosine_hemisphere(u0, u1)
+        kind = KIND_DIFFUSE
+    elif lobe_g:
+        kind = KIND_GLOSSY
+        if lb.g_mirror:
+            wi_l = (-wo_l[0], -wo_l[1], wo_l[2])
+            delta = True
+            F = glossy_F(lb, wo_l[2])
+            dweight = (F[0] / p_g, F[1] / p_g, F[2] / p_g)
+        else:
+            h = sample_vndf(wo_l, math.sqrt(lb.g_a2), u0, u1)
+            wi_l = reflect(wo_l, h)
+    elif lobe_s:
+        # Glass: reflect or refract ∝ Fresnel (smooth: about n; rough: about a sampled h).
+        if lb.s_smooth:
+            h = (0.0, 0.0, 1.0)
+        else:
+            h = sample_vndf(wo_l, math.sqrt(lb.s_a2), u0, u1)
+        eta = lb.eta
+        F = fresnel_dielectric(dot(wo_l, h), eta)
+        # The lobe number's remaining digits choose reflection or refraction.
+        u_r = min(max((u_lobe - (p_d + p_g)) / max(p_s, 1e-30), 0.0), 1.0)
+        do_refl = u_r < F
+        if do_refl:
+            wi_l = reflect(wo_l, h)
+            kind = KIND_GLOSSY
+        else:
+            wt, valid = refract(wo_l, h, eta)
+            wi_l = wt if valid else (0.0, 0.0, 0.0)
+            kind = KIND_TRANSMISSION
+        if lb.s_smooth:
+            delta = True
+            dweight = (lb.glass[0] / p_s, lb.glass[1] / p_s, lb.glass[2] / p_s)
+    absorbed = not (lobe_d or lobe_g or lobe_s)
+    wi = normalize(to_world(wi_l, t, b, n))
+
+    # Non-delta samples: weight = (Σ f) |cos| / (Σ p · pdf) over all non-delta lobes.
+    weight = dweight
+    pdf = 0.0
+    if not delta and not absorbed:
+        f, p = eval_local(lb, wo_l, wi_l)
+        if p > 0:
+            c = abs(wi_l[2]) / p
+            weight = (f[0] * c, f[1] * c, f[2] * c)
+            pdf = p
+        else:
+            kind = KIND_NONE
+    # Samples on the wrong side of ng or of n for their event die (bsdfs.Closure.sample).
+    if kind != KIND_NONE:
+        g = dot(wi, ng)
+        if kind == KIND_TRANSMISSION:
+            wrong = g >= 0 or wi_l[2] >= 0
+        else:
+            wrong = g <= 0 or wi_l[2] <= 0
+        if wrong or not (finite3(wi) and finite3(weight) and math.isfinite(pdf)):
+            kind = KIND_NONE
+    if kind == KIND_NONE:
+        weight = (0.0, 0.0, 0.0)
+        pdf = 0.0
+        delta = False
+    if not finite3(wi):
+        wi = (0.0, 0.0, 0.0)
+    return wi, weight, pdf, kind, delta
+
+
+# -- parallel loops behind bsdfs.Closure (one row per shading point) ----------------------------
+# `cs` is the closure's state tuple (bsdfs.Closure._state()): n, ng, t, b, wo_l (N, 3) float64;
+# diffuse, glossy (N, 3); g_a2 (N,); g_fres (N,) int8; glass (N, 3); s_a2, ior, eta (N,) float64;
+# g_mirror, s_smooth (N,) bool; p_d, p_g, p_s (N,) float64. All C-contiguous.
+
+@njit(**_J)
+def _row(a, i):
+    return (a[i, 0], a[i, 1], a[i, 2])
+
+
+@njit(**_J)
+def lobes_at(cs, i):
+    """Lobes of row i of a closure state tuple."""
+    return Lobes(_row(cs[5], i), _row(cs[6], i), cs[7][i], cs[8][i], _row(cs[9], i), cs[10][i], cs[11][i],
+                 cs[12][i], cs[13][i], cs[14][i], cs[15][i], cs[16][i], cs[17][i])
+
+
+@njit(cache=True, nogil=True, error_model="numpy", parallel=True)
+def closure_setup(mat, n_in, ng_in, wo, mt, Y, cs, entering, F_layer):
+    """bsdfs.Closure.__init__: fill the state tuple cs (and entering, F_layer (N,)) for N points.
+    mat (N,) int64; n_in, ng_in, wo (N, 3) float64; mt: MaterialTable arrays (see bsdfs)."""
+    # (numba 0.62: unpacking a tuple of arrays before a prange loop loses the writes; index cs inside.)
+    for i in prange(len(mat)):
+        m = mat[i]
+        lb, n, ng, t, b, wo_l, ent, FL = setup(m, _row(n_in, i), _row(ng_in, i), _row(wo, i), mt[0], mt[1], mt[2],
+                                               mt[3], mt[4], mt[5], mt[6], mt[7], Y)
+        for c in range(3):
+            cs[0][i, c] = n[c]
+            cs[1][i, c] = ng[c]
+            cs[2][i, c] = t[c]
+            cs[3][i, c] = b[c]
+            cs[4][i, c] = wo_l[c]
+            cs[5][i, c] = lb.diffuse[c]
+            cs[6][i, c] = lb.glossy[c]
+            cs[9][i, c] = lb.glass[c]
+        cs[7][i] = lb.g_a2
+        cs[8][i] = lb.g_fres
+        cs[10][i] = lb.s_a2
+        cs[11][i] = lb.ior
+        cs[12][i] = lb.eta
+        cs[13][i] = lb.g_mirror
+        cs[14][i] = lb.s_smooth
+        cs[15][i] = lb.p_d
+        cs[16][i] = lb.p_g
+        cs[17][i] = lb.p_s
+        entering[i] = ent
+        F_layer[i] = FL
+
+
+@njit(cache=True, nogil=True, error_model="numpy", parallel=True)
+def closure_eval(cs, wi, world, f_out, pdf_out):
+    """f (N, 3), pdf (N,) for directions wi (N, 3): world (eval) or local (eval_local)."""
+    for i in prange(wi.shape[0]):
+        lb = lobes_at(cs, i)
+        w = _row(wi, i)
+        if world:
+            f, p = eval_world(lb, _row(cs[0], i), _row(cs[2], i), _row(cs[3], i), _row(cs[1], i), _row(cs[4], i), w)
+        else:
+            f, p = eval_local(lb, _row(cs[4], i), w)
+        f_out[i, 0] = f[0]
+        f_out[i, 1] = f[1]
+        f_out[i, 2] = f[2]
+        pdf_out[i] = p
+
+
+@njit(cache=True, nogil=True, error_model="numpy", parallel=True)
+def closure_sample(cs, u_lobe, u2, wi_out, weight_out, pdf_out, kind_out, delta_out):
+    """bsdfs.Closure.sample for N points: u_lobe (N,), u2 (N, 2) float64."""
+    for i in prange(len(u_lobe)):
+        lb = lobes_at(cs, i)
+        wi, w, p, k, dl = sample(lb, _row(cs[0], i), _row(cs[2], i), _row(cs[3], i), _row(cs[1], i),
+                                 _row(cs[4], i), u_lobe[i], u2[i, 0], u2[i, 1])
+        for c in range(3):
+            wi_out[i, c] = wi[c]
+            weight_out[i, c] = w[c]
+        pdf_out[i] = p
+        kind_out[i] = k
+        delta_out[i] = dl
+
+
+# -- elementwise loops behind bsdfs' vectorised helpers -----------------------------------------
+
+@njit(cache=True, nogil=True, error_model="numpy", parallel=True)
+def fresnel_dielectric_n(c, eta, out):
+    for i in prange(len(c)):
+        out[i] = fresnel_dielectric(c[i], eta[i])
+
+
+@njit(cache=True, nogil=True, error_model="numpy", parallel=True)
+def ggx_D_n(hz, a2, out):
+    for i in prange(len(hz)):
+        out[i] = ggx_D(hz[i], a2[i])
+
+
+@njit(cache=True, nogil=True, error_model="numpy", parallel=True)
+def ggx_lambda_n(wz, a2, out):
+    for i in prange(len(wz)):
+        out[i] = ggx_lambda(wz[i], a2[i])
+
+
+@njit(cache=True, nogil=True, error_model="numpy", parallel=True)
+def sample_vndf_n(wo, alpha, u, out):
+    for i in prange(len(alpha)):
+        h = sample_vndf(_row(wo, i), alpha[i], u[i, 0], u[i, 1])
+        out[i, 0] = h[0]
+        out[i, 1] = h[1]
+        out[i, 2] = h[2]
+
+
+@njit(cache=True, nogil=True, error_model="numpy", parallel=True)
+def reflect_n(wo, h, out):
+    for i in prange(wo.shape[0]):
+        r = reflect(_row(wo, i), _row(h, i))
+        out[i, 0] = r[0]
+        out[i, 1] = r[1]
+        out[i, 2] = r[2]
+
+
+@njit(cache=True, nogil=True, error_model="numpy", parallel=True)
+def refract_n(wo, h, eta, out, valid):
+    for i in prange(wo.shape[0]):
+        r, v = refract(_row(wo, i), _row(h, i), eta[i])
+        out[i, 0] = r[0]
+        out[i, 1] = r[1]
+        out[i, 2] = r[2]
+        valid[i] = v
+
+
+@njit(cache=True, nogil=True, error_model="numpy", parallel=True)
+def valid_specular_normal_n(ng, wo, n, out):
+    for i in prange(ng.shape[0]):
+        r = valid_specular_normal(_row(ng, i), _row(wo, i), _row(n, i))
+        out[i, 0] = r[0]
+        out[i, 1] = r[1]
+        out[i, 2] = r[2]

@@ -1,0 +1,304 @@
+"""The fused per-bounce kernel of native/integrators/path.py (and camera rays, hit attributes).
+
+One `shade` call does, for every active ray of bounce k, everything between two embree queries
+(paper Eq. 4 terms, as path.py's docstring defines them):
+
+  1. the closest analytic emitter before the surface (lights.intersect; camera rays skip lights
+     hidden from the camera), emission found by the ray with its MIS weight against NEE from the
+     previous vertex (E_k), or the world and angular suns for rays that escape;
+  2. at surface hits: position, shading normal (barycentric interpolation), geometric normal,
+     material and object; mesh emission with MIS (E_k); the object id;
+  3. for rays that may scatter: the closure (bsdfs.Closure), one light sample (lights.sample) and
+     its unoccluded MIS-weighted contribution with a shadow ray (D_k before visibility), one BSDF
+     sample, Russian roulette, Cycles' bounce limits, W_k, and the continuation ray.
+
+Each ray writes only its own record row and its own output slot, so the result does not depend
+on the number of threads. Sampler dimensions: 2 + DIMS_PER_BOUNCE·k + (0 light selection, 1-2
+light position, 3 lobe, 4-5 direction, 6 roulette), as path.py.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from . import bsdf as B
+from . import lights as LK
+from . import sampler as S
+from .geom import dot, finite3, luminance, mis_power, normalize, offset_origin
+
+DIMS_PER_BOUNCE = 8
+D_LIGHT_SEL, D_LIGHT_POS, D_LOBE, D_BSDF, D_RR = 0, 1, 3, 4, 6
+INF = math.inf
+
+_J = dict(cache=True, nogil=True, error_model="numpy", inline="always")
+_P = dict(cache=True, nogil=True, error_model="numpy", parallel=True)
+
+
+@njit(**_J)
+def _r3(a, i):
+    return (a[i, 0], a[i, 1], a[i, 2])
+
+
+@njit(**_J)
+def _put3(a, i, v):
+    a[i, 0] = v[0]
+    a[i, 1] = v[1]
+    a[i, 2] = v[2]
+
+
+@njit(**_J)
+def hit_attributes(tri_p, tri_n, tri_ng, prim, b1, b2):
+    """Position, interpolated shading normal and geometric normal of a hit (path.SurfaceHit).
+    b1, b2: float32 barycentrics of corners 1 and 2 (taken as float64)."""
+    u = float(b1)
+    v = float(b2)
+    w = 1.0 - u - v
+    p = (w * tri_p[prim, 0, 0] + u * tri_p[prim, 1, 0] + v * tri_p[prim, 2, 0],
+         w * tri_p[prim, 0, 1] + u * tri_p[prim, 1, 1] + v * tri_p[prim, 2, 1],
+         w * tri_p[prim, 0, 2] + u * tri_p[prim, 1, 2] + v * tri_p[prim, 2, 2])
+    n = normalize((w * tri_n[prim, 0, 0] + u * tri_n[prim, 1, 0] + v * tri_n[prim, 2, 0],
+                   w * tri_n[prim, 0, 1] + u * tri_n[prim, 1, 1] + v * tri_n[prim, 2, 1],
+                   w * tri_n[prim, 0, 2] + u * tri_n[prim, 1, 2] + v * tri_n[prim, 2, 2]))
+    return p, n, (tri_ng[prim, 0], tri_ng[prim, 1], tri_ng[prim, 2])
+
+
+@njit(**_P)
+def surface_hits(rows, prim, b1, b2, tri_p, tri_n, tri_ng, p_out, n_out, ng_out):
+    """path.SurfaceHit: attributes of the hits rows (K,) of a Hits record."""
+    for j in prange(len(rows)):
+        r = rows[j]
+        p, n, ng = hit_attributes(tri_p, tri_n, tri_ng, prim[r], b1[r], b2[r])
+        _put3(p_out, j, p)
+        _put3(n_out, j, n)
+        _put3(ng_out, j, ng)
+
+
+@njit(**_P)
+def camera_rays(seed, pixel, index, width, height, table, frame3, rot, pos, persp, clip_start, o_out, d_out):
+    """path.camera_rays. pixel (N,) int64 flat ids (row 0 = top), index (N,) int64.
+
+    Position in the pixel: film.filter_offsets (Cycles' inverse-CDF table `table` at the sampler's
+    dimensions 0-1); ray: camera.generate_rays (frame3 = top-left corner, right and down edges of
+    the view frame in camera space; rot (3, 3), pos (3,) camera to world). Outputs (N, 3) float64
+    holding float32-rounded values, as camera.generate_rays returns float32."""
+    size = len(table)
+    for i in prange(len(pixel)):
+        ux, uy = S.get2(seed, pixel[i], index[i], 0)
+        off = [0.0, 0.0]
+        for a in range(2):
+            uu = float(ux) if a == 0 else float(uy)
+            s = min(max(uu, 0.0), 1.0) * (size - 1)
+            j0 = min(int(s), size - 1)
+            j1 = min(j0 + 1, size - 1)
+            t = s - j0
+            off[a] = (1.0 - t) * table[j0] + t * table[j1] - 0.5
+        px = (pixel[i] % width) + 0.5 + off[0]
+        py = (pixel[i] // width) + 0.5 + off[1]
+        u = px / width
+        v = py / height
+        p = (frame3[0, 0] + u * frame3[1, 0] + v * frame3[2, 0],
+             frame3[0, 1] + u * frame3[1, 1] + v * frame3[2, 1],
+             frame3[0, 2] + u * frame3[1, 2] + v * frame3[2, 2])
+        if persp:
+            ln = math.sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2])
+            d = (p[0] / ln, p[1] / ln, p[2] / ln)
+            k = clip_start / -d[2]
+            o = (d[0] * k, d[1] * k, d[2] * k)
+        else:
+            o = (p[0], p[1], -clip_start)
+            d = (0.0, 0.0, -1.0)
+        for c in range(3):
+            oc = o[0] * rot[c, 0] + o[1] * rot[c, 1] + o[2] * rot[c, 2] + pos[c]
+            o_out[i, c] = float(np.float32(oc))
+        dw = (d[0] * rot[0, 0] + d[1] * rot[0, 1] + d[2] * rot[0, 2],
+              d[0] * rot[1, 0] + d[1] * rot[1, 1] + d[2] * rot[1, 2],
+              d[0] * rot[2, 0] + d[1] * rot[2, 1] + d[2] * rot[2, 2])
+        ln = math.sqrt(dw[0] * dw[0] + dw[1] * dw[1] + dw[2] * dw[2])
+        for c in range(3):
+            d_out[i, c] = float(np.float32(dw[c] / ln))
+
+
+@njit(**_P)
+def shade(k, seed, lim, o, d, act, beta, prev_pdf, prev_p, cnt, terminal, pix, idx,
+          hit, t_hit, prim, b1, b2,
+          tri_p, tri_n, tri_ng, tri_mat, tri_obj, emissive, emission, mt, Y, lt,
+          Ek, Wk, objk, want, ex_n, ex_wi, ex_lwi, ex_kind,
+          sh_on, sh_o, sh_d, sh_t, sh_c,
+          alive, nx_o, nx_d, nx_beta, nx_pdf, nx_p, nx_cnt, nx_term):
+    """Bounce k of path.trace for A active rays (see the module docstring).
+
+    k: bounce; seed: sampler seed; lim (5,) int64: max_bounces, diffuse, glossy, transmission
+    bounce limits, rr_depth. Ray state (A rows): o, d (A, 3) float64; act (A,) record rows;
+    beta (A, 3) throughput; prev_pdf (A,) BSDF pdf of the ray (0: camera / delta); prev_p (A, 3)
+    its origin; cnt (A, 3) int32 diffuse/glossy/transmission bounce counters; terminal (A,) bool;
+    pix, idx (A,) int64 sampler pixel and index. Hits (A): hit bool, t_hit float32, prim int64,
+    b1, b2 float32. Scene: triangle arrays (T, ...), emissive (M,) bool, emission (M, 3),
+    mt = MaterialTable.packed(), Y (3,) luminance, lt = LightSet.packed().
+    Record rows (N): Ek, Wk (N, 3) (zeros on entry), objk (N,) (−1 on entry); want (4,) bool for
+    the extras n, wi, light_wi, kind (arrays (N, ...) when wanted, else empty).
+    Outputs per ray (A): shadow ray sh_on, sh_o / sh_d (A, 3) float32, sh_t (A,) float32 and the
+    unoccluded NEE contribution sh_c (A, 3); alive (A,) and the continuation nx_* (A, ...).
+    Returns the number of rays that reached a surface and may scatter."""
+    A = len(act)
+    camera = k == 0
+    has_lights = lt[LK.SCALARS][3] != 0.0
+    dim = 2 + DIMS_PER_BOUNCE * k
+    live = np.zeros(A, np.int64)
+    for i in prange(A):
+        sh_on[i] = False
+        alive[i] = False
+        R = act[i]
+        oi = _r3(o, i)
+        di = _r3(d, i)
+        t_surf = float(t_hit[i]) if hit[i] else INF
+        t_l, Le_l, pdf_l = LK.intersect(lt, oi, di, t_surf, camera)
+        light_first = math.isfinite(t_l)
+        bsdf_ray = prev_pdf[i] > 0
+        e0 = 0.0
+        e1 = 0.0
+        e2 = 0.0
+        if light_first:
+            # An analytic emitter in front of the surface (Eq. 4: E_k, MIS against NEE).
+            w = mis_power(prev_pdf[i], pdf_l) if bsdf_ray else 1.0
+            e0 += Le_l[0] * w
+            e1 += Le_l[1] * w
+            e2 += Le_l[2] * w
+        elif not hit[i]:
+            # Escaped: the world and suns with an angle.
+            for j in range(len(lt[LK.ESC])):
+                Le, pe = LK.escape_term(lt, j, di, camera)
+                w = mis_power(prev_pdf[i], pe) if bsdf_ray else 1.0
+                e0 += Le[0] * w
+                e1 += Le[1] * w
+                e2 += Le[2] * w
+        if light_first or not hit[i]:
+            Ek[R, 0] += e0
+            Ek[R, 1] += e1
+            Ek[R, 2] += e2
+            continue
+        # A surface: hit attributes, mesh emission with MIS.
+        pr = prim[i]
+        p, n, ng = hit_attributes(tri_p, tri_n, tri_ng, pr, b1[i], b2[i])
+        m = tri_mat[pr]
+        if emissive[m]:
+            pe = LK.pdf_mesh(lt, pr, _r3(prev_p, i), p, ng)
+            w = mis_power(prev_pdf[i], pe) if bsdf_ray else 1.0
+            e0 += emission[m, 0] * w
+            e1 += emission[m, 1] * w
+            e2 += emission[m, 2] * w
+        Ek[R, 0] += e0
+        Ek[R, 1] += e1
+        Ek[R, 2] += e2
+        objk[R] = tri_obj[pr]
+        # A ray past a bounce limit only collects emission: the path ends here.
+        if terminal[i]:
+            continue
+        live[i] = 1
+        wo = (-di[0], -di[1], -di[2])
+        lb, cn, cng, ct, cb, wo_l, _ent, _FL = B.setup(m, n, ng, wo, mt[0], mt[1], mt[2], mt[3], mt[4], mt[5],
+                                                       mt[6], mt[7], Y)
+        if want[0]:
+            _put3(ex_n, R, cn)
+        P = pix[i]
+        I = idx[i]
+        # Next-event estimation: one light sample, one shadow ray, MIS against the BSDF.
+        if has_lights:
+            u_sel = float(S.get1(seed, P, I, dim + D_LIGHT_SEL))
+            ua, ub = S.get2(seed, P, I, dim + D_LIGHT_POS)
+            lwi, ldist, Li, lpdf, ldelta = LK.sample(lt, p, u_sel, float(ua), float(ub))
+            f, pdf_b = B.eval_world(lb, cn, ct, cb, cng, wo_l, lwi)
+            if want[2]:
+                _put3(ex_lwi, R, lwi)
+            if lpdf > 0 and luminance(f, Y) > 0:
+                cos = abs(dot(lwi, cn))
+                w = 1.0 if ldelta else mis_power(lpdf, pdf_b)
+                s = cos * w / lpdf
+                sh_c[i, 0] = f[0] * Li[0] * s
+                sh_c[i, 1] = f[1] * Li[1] * s
+                sh_c[i, 2] = f[2] * Li[2] * s
+                org = offset_origin(p, cng, lwi)
+                tmax = ldist * (1 - 1e-4) - 1e-4 if math.isfinite(ldist) else 1e30
+                for c in range(3):
+                    sh_o[i, c] = org[c]
+                    sh_d[i, c] = lwi[c]
+                sh_t[i] = tmax
+                sh_on[i] = True
+        # Sample the BSDF for the continuation.
+        u_lobe = float(S.get1(seed, P, I, dim + D_LOBE))
+        ua, ub = S.get2(seed, P, I, dim + D_BSDF)
+        wi, weight, bpdf, kind, delta = B.sample(lb, cn, ct, cb, cng, wo_l, u_lobe, float(ua), float(ub))
+        if want[1]:
+            _put3(ex_wi, R, wi)
+        if want[3]:
+            ex_kind[R] = kind
+        # Bounce limits (Cycles): past a limit the next ray only collects emission.
+        nd = cnt[i, 0] + (1 if kind == B.KIND_DIFFUSE else 0)
+        ngl = cnt[i, 1] + (1 if kind == B.KIND_GLOSSY else 0)
+        ntr = cnt[i, 2] + (1 if kind == B.KIND_TRANSMISSION else 0)
+        term = (k + 1 > lim[0]) or (nd > lim[1]) or (ngl > lim[2]) or (ntr > lim[3])
+        # Russian roulette after rr_depth bounces, on the throughput.
+        bt = _r3(beta, i)
+        if k >= lim[4]:
+            q = min(max(bt[0] * weight[0], max(bt[1] * weight[1], bt[2] * weight[2])), 1.0)
+            u_rr = float(S.get1(seed, P, I, dim + D_RR))
+            if u_rr < q:
+                qq = max(q, 1e-30)
+                weight = (weight[0] / qq, weight[1] / qq, weight[2] / qq)
+            else:
+                weight = (0.0, 0.0, 0.0)
+        ok = kind != B.KIND_NONE and max(weight[0], max(weight[1], weight[2])) > 0 and finite3(weight)
+        if not ok:
+            continue
+        _put3(Wk, R, weight)
+        alive[i] = True
+        _put3(nx_beta, i, (bt[0] * weight[0], bt[1] * weight[1], bt[2] * weight[2]))
+        _put3(nx_o, i, offset_origin(p, cng, wi))
+        _put3(nx_d, i, wi)
+        nx_pdf[i] = 0.0 if delta else bpdf
+        _put3(nx_p, i, p)
+        nx_cnt[i, 0] = nd
+        nx_cnt[i, 1] = ngl
+        nx_cnt[i, 2] = ntr
+        nx_term[i] = term
+    return live.sum()
+
+
+@njit(**_P)
+def apply_visibility(rows, occluded, act, sh_c, Dk, want_vis, ex_vis, want_direct, ex_direct):
+    """D_k = unoccluded contribution × visibility for the shadow rays of rays `rows`."""
+    for j in prange(len(rows)):
+        i = rows[j]
+        R = act[i]
+        if not occluded[j]:
+            Dk[R, 0] = sh_c[i, 0]
+            Dk[R, 1] = sh_c[i, 1]
+            Dk[R, 2] = sh_c[i, 2]
+            if want_vis:
+                ex_vis[R] = True
+        if want_direct:
+            ex_direct[R, 0] = Dk[R, 0]
+            ex_direct[R, 1] = Dk[R, 1]
+            ex_direct[R, 2] = Dk[R, 2]
+
+
+@njit(**_P)
+def gather(keep, act, pix, idx, nx_o, nx_d, nx_beta, nx_pdf, nx_p, nx_cnt, nx_term,
+           act2, pix2, idx2, o2, d2, o32, d32, beta2, pdf2, p2, cnt2, term2):
+    """Compact the continuation state to the surviving rays keep (K,)."""
+    for j in prange(len(keep)):
+        i = keep[j]
+        act2[j] = act[i]
+        pix2[j] = pix[i]
+        idx2[j] = idx[i]
+        for c in range(3):
+            o2[j, c] = nx_o[i, c]
+            d2[j, c] = nx_d[i, c]
+            o32[j, c] = nx_o[i, c]
+            d32[j, c] = nx_d[i, c]
+            beta2[j, c] = nx_beta[i, c]
+            p2[j, c] = nx_p[i, c]
+            cnt2[j, c] = nx_cnt[i, c]
+        pdf2[j] = nx_pdf[i]
+        term2[j] = nx_term[i]
