@@ -14,13 +14,22 @@ Radiance conventions (../shared/notes/cycles-conventions.md): point/spot of powe
 emit L = P / (4π² r²) (r = 0: intensity P / 4π); spot × smoothstep cone factor; sun of strength S
 and angle a: L = S / (π sin²(a/2)) in a cone (a = 0: irradiance S); area of power P and area A:
 L = P / (π A), one-sided toward local −Z; emissive meshes: L = emission, two-sided; world: L.
+
+Camera visibility: every light keeps Blender's Visibility > Camera (`visible_camera`, off by
+default); `intersect` and `escape` called with camera=True (camera rays) skip the lights that have
+it off. Reflected and refracted rays (camera=False) always see every light; the world is always
+seen.
+
+Implementation: the formulas live once, as numba scalar functions in native/kernels/lights.py;
+the methods here are thin wrappers over parallel loops of them, and the path kernel calls the same
+scalar functions per ray with `packed()`.
 """
 from __future__ import annotations
 
 import numpy as np
 
-from .geometry import concentric_disk, dot, frame, normalize, uniform_cone, uniform_sphere, uniform_triangle
 from .image_io import luminance
+from .kernels import lights as _K
 
 POINT, SPOT, SUN, AREA_RECT, AREA_DISK = 0, 1, 2, 3, 4
 
@@ -63,6 +72,7 @@ class LightSet:
         self.L = np.zeros((n, 3))            # (n, 3) radiance (intensity for r = 0, irradiance for a delta sun)
         self.cos_half = np.ones(n)           # sun: cos(angle/2); spot: cos(size/2)
         self.spot_smooth = np.zeros(n)       # spot: (1 − cos(size/2)) · blend
+        self.visible_camera = np.zeros(n, bool)   # (n,) Blender's Visibility > Camera
         self.names = []
         power = np.zeros(n)
         bounds_c, bounds_r = _scene_bounds(scene)
@@ -76,6 +86,7 @@ class LightSet:
             self.pos[i] = c
             self.normal[i] = -axes[:, 2]
             self.names.append(lt.name)
+            self.visible_camera[i] = bool(getattr(lt, "visible_camera", False))
             if lt.type in ("POINT", "SPOT"):
                 self.kind[i] = POINT if lt.type == "POINT" else SPOT
                 r = max(float(lt.radius), 0.0)
@@ -138,259 +149,126 @@ class LightSet:
         self.p_world = float(self.pmf[n + 1])
         self.has_lights = total > 0
         self.hittable = np.isin(self.kind, (AREA_RECT, AREA_DISK)) | (self.radius > 0)
+        if not len(self.emit_tri):
+            self.tri_p = np.zeros((0, 3, 3))
+            self.tri_area = np.zeros(0)
+            self.tri_Le = np.zeros((0, 3))
+        # Escape terms: the world (−1) when it emits, then every sun with an angle.
+        esc = ([-1] if np.max(self.world) > 0 else []) + \
+            [int(i) for i in np.nonzero((self.kind == SUN) & (self.cos_half < 1.0))[0]]
+        self.escape_lights = np.array(esc, np.int64)
 
     # ------------------------------------------------------------------------------------------
+    def packed(self) -> tuple:
+        """The arrays the numba kernels read (native/kernels/lights.py: KIND ... ESC), C-contiguous.
+
+        Rebuilt when called after a field was replaced (tests edit lights in place)."""
+        c = np.ascontiguousarray
+        f = lambda a: c(a, np.float64)                                  # noqa: E731
+        scal = np.array([self.count, self.p_mesh, self.p_world, float(self.has_lights),
+                         float(np.max(self.world) > 0)], np.float64)
+        return (c(self.kind, np.int32), f(self.pos).reshape(-1, 3), f(self.axis_x).reshape(-1, 3),
+                f(self.axis_y).reshape(-1, 3), f(self.normal).reshape(-1, 3), f(self.radius), c(self.soft, np.bool_),
+                f(self.area), f(self.L).reshape(-1, 3), f(self.cos_half), f(self.spot_smooth), f(self.pmf), f(self.cdf),
+                c(self.visible_camera, np.bool_), c(self.hittable, np.bool_), f(self.tri_cdf),
+                f(self.tri_p).reshape(-1, 3, 3), f(self.tri_Le).reshape(-1, 3), f(self.tri_pmf_area),
+                c(self.emit_tri, np.int64), f(self.world).reshape(3), scal, c(self.escape_lights, np.int64))
+
     def emitted_power(self) -> np.ndarray:
         """(n + 2,) luminance power of each analytic light, the mesh group and the world."""
         return self.power
 
     def select(self, u: np.ndarray) -> np.ndarray:
         """(N,) emitter index ∝ power from u (N,) (n = mesh group, n + 1 = world)."""
-        return np.minimum(np.searchsorted(self.cdf, u, side="right"), len(self.cdf) - 1)
+        u = _f64(u)
+        out = np.empty(len(u), np.int64)
+        _K.select_n(self.packed(), u, out)
+        return out
 
     # -- next-event estimation ------------------------------------------------------------------
     def sample(self, p: np.ndarray, u_sel: np.ndarray, u2: np.ndarray) -> LightSample:
-        """Sample one emitter and a direction toward it for each point p (N, 3)."""
+        """Sample one emitter (∝ power, by u_sel (N,)) and a direction toward it (by u2 (N, 2)) for
+        each point p (N, 3).
+
+        Point/spot: delta (r = 0; Li = I/d²), a uniform cone toward the sphere (soft falloff off),
+        or a uniform point on a disk of radius r facing p (soft falloff on); sun: delta or a uniform
+        cone; area: a uniform point on the shape (one-sided); emissive triangles: one ∝ area ×
+        luminance (u_sel's remaining digits), a uniform point on it; world: uniform directions."""
+        p = _f64(p).reshape(-1, 3)
         N = len(p)
-        wi = np.zeros((N, 3))
-        dist = np.full(N, np.inf)
-        Li = np.zeros((N, 3))
-        pdf = np.zeros(N)
-        delta = np.zeros(N, bool)
-        if not self.has_lights or N == 0:
-            return LightSample(wi, dist, Li, pdf, delta)
-        idx = self.select(u_sel)
-        psel = self.pmf[idx]
-        n = self.count
-
-        # Analytic lights, one type at a time.
-        for kind, fn in ((POINT, self._sample_point), (SPOT, self._sample_point), (SUN, self._sample_sun),
-                         (AREA_RECT, self._sample_area), (AREA_DISK, self._sample_area)):
-            m = np.nonzero((idx < n) & (self.kind[np.minimum(idx, max(n - 1, 0))] == kind))[0] if n else []
-            if len(m):
-                w, d, L, pd, dl = fn(idx[m], p[m], u2[m])
-                wi[m], dist[m], Li[m], pdf[m], delta[m] = w, d, L, pd, dl
-
-        # Emissive triangles: a triangle ∝ area × luminance, then a uniform point on it.
-        m = np.nonzero(idx == n)[0]
-        if len(m):
-            w, d, L, pd = self._sample_mesh(p[m], u2[m], u_sel[m])
-            wi[m], dist[m], Li[m], pdf[m] = w, d, L, pd
-
-        # The world: uniform directions on the sphere.
-        m = np.nonzero(idx == n + 1)[0]
-        if len(m):
-            wi[m] = uniform_sphere(u2[m])
-            Li[m] = self.world
-            pdf[m] = 1.0 / (4 * np.pi)
-
-        pdf *= psel
-        ok = (pdf > 0) & np.isfinite(pdf)
-        Li[~ok] = 0
-        pdf[~ok] = 0
+        wi = np.empty((N, 3))
+        dist = np.empty(N)
+        Li = np.empty((N, 3))
+        pdf = np.empty(N)
+        delta = np.empty(N, bool)
+        if N:
+            _K.sample_n(self.packed(), p, _f64(u_sel).reshape(N), _f64(u2).reshape(N, 2), wi, dist, Li, pdf, delta)
         return LightSample(wi, dist, Li, pdf, delta)
 
     def _spot_factor(self, i, d_from_light):
-        """Cycles' spot cone: smoothstep((cos θ − cos(size/2)) / ((1 − cos(size/2))·blend))."""
-        cos_t = dot(d_from_light, self.normal[i])
-        x = (cos_t - self.cos_half[i]) / np.maximum(self.spot_smooth[i], 1e-12)
-        x = np.clip(x, 0.0, 1.0)
-        f = x * x * (3 - 2 * x)
-        # Blend 0: a hard edge.
-        return np.where(self.spot_smooth[i] > 0, f, (cos_t > self.cos_half[i]).astype(float))
-
-    def _sample_point(self, i, p, u2):
-        """Point and spot lights: delta (r = 0), a sphere (soft falloff off: uniform cone of the
-        sphere seen from p), or a disk facing p (soft falloff on)."""
-        c = self.pos[i]
-        r = self.radius[i]
-        to_c = c - p
-        d2 = dot(to_c, to_c)
-        d = np.sqrt(d2)
-        axis = to_c / np.maximum(d, 1e-30)[:, None]
-        wi = axis.copy()
-        dist = d.copy()
-        L = self.L[i].copy()
-        pdf = np.ones(len(p))
-        delta = r <= 0
-        # Delta point: irradiance-equivalent I / d².
-        L[delta] = L[delta] / np.maximum(d2[delta], 1e-30)[:, None]
-        # Sphere: uniform cone; the sampled ray hits the sphere at the near root.
-        sph = (~delta) & (~self.soft[i])
-        if sph.any():
-            inside = d[sph] <= r[sph]
-            sin2 = np.minimum((r[sph] / np.maximum(d[sph], 1e-30)) ** 2, 1.0)
-            cos_max = np.sqrt(np.maximum(0.0, 1.0 - sin2))
-            t, b = frame(axis[sph])
-            loc = uniform_cone(u2[sph], cos_max)
-            w = loc[:, :1] * t + loc[:, 1:2] * b + loc[:, 2:3] * axis[sph]
-            # Distance to the sphere along w.
-            bq = dot(w, to_c[sph])
-            disc = np.maximum(bq * bq - (d2[sph] - r[sph] ** 2), 0.0)
-            wi[sph] = w
-            dist[sph] = np.maximum(bq - np.sqrt(disc), 0.0)
-            pdf[sph] = np.where(inside, 0.0, 1.0 / (2 * np.pi * np.maximum(1.0 - cos_max, 1e-12)))
-        # Soft falloff: a disk of radius r at c facing p, uniform in area.
-        soft = (~delta) & self.soft[i]
-        if soft.any():
-            ax = -axis[soft]                                         # disk normal, toward p
-            t, b = frame(ax)
-            q = concentric_disk(u2[soft]) * r[soft][:, None]
-            pl = c[soft] + q[:, :1] * t + q[:, 1:2] * b
-            v = pl - p[soft]
-            dd2 = dot(v, v)
-            dd = np.sqrt(dd2)
-            w = v / np.maximum(dd, 1e-30)[:, None]
-            cos_l = np.abs(dot(w, ax))
-            wi[soft] = w
-            dist[soft] = dd
-            pdf[soft] = dd2 / np.maximum(np.pi * r[soft] ** 2 * cos_l, 1e-30)
-        # Spot cone factor, evaluated from the light centre toward p.
-        spot = self.kind[i] == SPOT
-        if spot.any():
-            L[spot] *= self._spot_factor(i[spot], -axis[spot])[:, None]
-        return wi, dist, L, pdf, delta
-
-    def _sample_sun(self, i, p, u2):
-        """Sun: a delta direction (angle 0) or a uniform cone of half-angle angle/2."""
-        toward = -self.normal[i]
-        cos_max = self.cos_half[i]
-        delta = cos_max >= 1.0
-        t, b = frame(toward)
-        loc = uniform_cone(u2, cos_max)
-        w = loc[:, :1] * t + loc[:, 1:2] * b + loc[:, 2:3] * toward
-        w[delta] = toward[delta]
-        pdf = np.where(delta, 1.0, 1.0 / (2 * np.pi * np.maximum(1.0 - cos_max, 1e-12)))
-        return w, np.full(len(p), np.inf), self.L[i].copy(), pdf, delta
+        """(N,) Cycles' spot cone of lights i (N,) toward directions d (N, 3) from their centres:
+        smoothstep((cos θ − cos(size/2)) / ((1 − cos(size/2))·blend))."""
+        d = _f64(d_from_light).reshape(-1, 3)
+        idx = np.ascontiguousarray(np.broadcast_to(i, (len(d),)), np.int64)
+        out = np.empty(len(d))
+        _K.spot_factor_n(self.packed(), idx, d, out)
+        return out
 
     def _area_point(self, i, u2):
-        """Uniform points (N, 3) on area light i (rectangle or ellipse)."""
-        disk = self.kind[i] == AREA_DISK
-        s = np.where(disk[:, None], concentric_disk(u2), 2.0 * u2 - 1.0)
-        return self.pos[i] + s[:, :1] * self.axis_x[i] + s[:, 1:2] * self.axis_y[i]
-
-    def _sample_area(self, i, p, u2):
-        """Area lights: a uniform point on the shape; one-sided toward local −Z."""
-        pl = self._area_point(i, u2)
-        v = pl - p
-        d2 = dot(v, v)
-        d = np.sqrt(d2)
-        w = v / np.maximum(d, 1e-30)[:, None]
-        cos_l = -dot(w, self.normal[i])                              # > 0: p is in front
-        front = cos_l > 0
-        pdf = np.where(front, d2 / np.maximum(self.area[i] * cos_l, 1e-30), 0.0)
-        L = self.L[i] * front[:, None]
-        return w, d, L, pdf, np.zeros(len(p), bool)
-
-    def _sample_mesh(self, p, u2, u_sel):
-        """Emissive triangles: pick one ∝ area × luminance (reusing u_sel's remaining digits)."""
-        lo = self.cdf[self.count - 1] if self.count else 0.0
-        u_tri = np.clip((u_sel - lo) / max(self.p_mesh, 1e-30), 0.0, 1.0 - 1e-7)
-        k = np.minimum(np.searchsorted(self.tri_cdf, u_tri, side="right"), len(self.tri_cdf) - 1)
-        b0, b1, b2 = uniform_triangle(u2)
-        tp = self.tri_p[k]
-        pl = b0[:, None] * tp[:, 0] + b1[:, None] * tp[:, 1] + b2[:, None] * tp[:, 2]
-        ng = normalize(np.cross(tp[:, 1] - tp[:, 0], tp[:, 2] - tp[:, 0]))
-        v = pl - p
-        d2 = dot(v, v)
-        d = np.sqrt(d2)
-        w = v / np.maximum(d, 1e-30)[:, None]
-        cos_l = np.abs(dot(w, ng))
-        pdf_area = self.tri_pmf_area[self.emit_tri[k]]
-        pdf = pdf_area * d2 / np.maximum(cos_l, 1e-30)
-        return w, d, self.tri_Le[k], pdf
+        """Uniform points (N, 3) on area lights i (N,) (rectangle or ellipse) from u2 (N, 2)."""
+        u2 = _f64(u2).reshape(-1, 2)
+        idx = np.ascontiguousarray(np.broadcast_to(i, (len(u2),)), np.int64)
+        out = np.empty((len(u2), 3))
+        _K.area_point_n(self.packed(), idx, u2, out)
+        return out
 
     # -- pdfs of directions found by BSDF sampling (for MIS) -------------------------------------
     def pdf_mesh(self, prim: np.ndarray, o: np.ndarray, x: np.ndarray, ng: np.ndarray) -> np.ndarray:
         """(N,) pdf that NEE from o would pick point x on emissive triangle prim (geometric normal ng)."""
-        v = x - o
-        d2 = dot(v, v)
-        cos_l = np.abs(dot(v, ng)) / np.maximum(np.sqrt(d2), 1e-30)
-        return self.p_mesh * self.tri_pmf_area[prim] * d2 / np.maximum(cos_l, 1e-30)
+        prim = np.ascontiguousarray(prim, np.int64).reshape(-1)
+        out = np.empty(len(prim))
+        if len(prim):
+            _K.pdf_mesh_n(self.packed(), prim, _f64(o).reshape(-1, 3), _f64(x).reshape(-1, 3),
+                          _f64(ng).reshape(-1, 3), out)
+        return out
 
     def pdf_world(self) -> float:
         return self.p_world / (4 * np.pi)
 
-    def escape(self, d: np.ndarray):
+    def escape(self, d: np.ndarray, camera: bool = False):
         """Radiance of rays d (N, 3) that leave the scene: world plus suns with an angle.
 
-        Returns a list of (Le (N, 3), pdf (N,)) terms, one per emitter seen, for MIS weighting.
-        """
-        terms = []
-        if np.max(self.world) > 0:
-            terms.append((np.broadcast_to(self.world, d.shape), np.full(len(d), self.pdf_world())))
-        for i in np.nonzero((self.kind == SUN) & (self.cos_half < 1.0))[0]:
-            inside = dot(d, np.broadcast_to(-self.normal[i], d.shape)) >= self.cos_half[i]
-            pd = self.pmf[i] / (2 * np.pi * (1.0 - self.cos_half[i]))
-            terms.append((self.L[i] * inside[:, None], np.where(inside, pd, 0.0)))
-        return terms
+        Returns a list of (Le (N, 3), pdf (N,)) terms, one per emitter seen (the world first when it
+        emits), for MIS weighting. camera=True: camera rays, which do not see suns hidden from the
+        camera (their terms are 0)."""
+        d = _f64(d).reshape(-1, 3)
+        T = len(self.escape_lights)
+        Le = np.zeros((T, len(d), 3))
+        pdf = np.zeros((T, len(d)))
+        if T and len(d):
+            _K.escape_n(self.packed(), d, bool(camera), Le, pdf)
+        return [(Le[j], pdf[j]) for j in range(T)]
 
     # -- rays against the analytic emitters ------------------------------------------------------
-    def intersect(self, o: np.ndarray, d: np.ndarray, tmax: np.ndarray):
+    def intersect(self, o: np.ndarray, d: np.ndarray, tmax: np.ndarray, camera: bool = False):
         """Closest analytic emitter hit by rays o + t d (d unit), t < tmax.
 
         Returns t (N,) (inf where none), Le (N, 3) radiance toward o, pdf (N,) NEE pdf of that
-        direction from o (× selection probability).
-        """
+        direction from o (× selection probability). camera=True: camera rays, which do not see
+        lights with visible_camera off."""
+        o = _f64(o).reshape(-1, 3)
         N = len(o)
-        t_best = np.asarray(tmax, np.float64).copy()
-        Le = np.zeros((N, 3))
-        pdf = np.zeros(N)
-        hit_any = np.zeros(N, bool)
-        for i in np.nonzero(self.hittable)[0]:
-            k = self.kind[i]
-            if k in (AREA_RECT, AREA_DISK):
-                nrm = self.normal[i]
-                denom = d @ nrm
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    t = ((self.pos[i] - o) @ nrm) / denom
-                q = o + t[:, None] * d - self.pos[i]
-                ax, ay = self.axis_x[i], self.axis_y[i]
-                s = q @ ax / (ax @ ax)
-                r = q @ ay / (ay @ ay)
-                inside = (s * s + r * r <= 1) if k == AREA_DISK else ((np.abs(s) <= 1) & (np.abs(r) <= 1))
-                ok = (denom < 0) & (t > 0) & (t < t_best) & inside     # front face only
-                cos_l = -denom
-                pd = t * t / np.maximum(self.area[i] * cos_l, 1e-30)
-                L = self.L[i]
-            elif self.soft[i]:
-                # A disk facing the ray origin.
-                to_c = self.pos[i] - o
-                dc = np.sqrt(dot(to_c, to_c))
-                nrm = -to_c / np.maximum(dc, 1e-30)[:, None]
-                denom = dot(d, nrm)
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    t = dc / -denom
-                q = o + t[:, None] * d - self.pos[i]
-                inside = dot(q, q) <= self.radius[i] ** 2
-                ok = (denom < 0) & (t > 0) & (t < t_best) & inside
-                pd = t * t / np.maximum(np.pi * self.radius[i] ** 2 * (-denom), 1e-30)
-                L = self.L[i]
-            else:
-                # A sphere.
-                oc = o - self.pos[i]
-                bq = dot(oc, d)
-                cq = dot(oc, oc) - self.radius[i] ** 2
-                disc = bq * bq - cq
-                with np.errstate(invalid="ignore"):
-                    t = -bq - np.sqrt(disc)
-                ok = (disc > 0) & (cq > 0) & (t > 0) & (t < t_best)
-                sin2 = np.minimum(self.radius[i] ** 2 / np.maximum(dot(oc, oc), 1e-30), 1.0)
-                cos_max = np.sqrt(1 - sin2)
-                pd = 1.0 / (2 * np.pi * np.maximum(1 - cos_max, 1e-12))
-                L = self.L[i]
-            if k == SPOT:
-                f = self._spot_factor(np.full(N, i), -normalize(self.pos[i] - o))
-                Lrow = L[None, :] * f[:, None]
-            else:
-                Lrow = np.broadcast_to(L, (N, 3))
-            ok &= np.isfinite(t)
-            t_best = np.where(ok, t, t_best)
-            Le = np.where(ok[:, None], Lrow, Le)
-            pdf = np.where(ok, pd * self.pmf[i], pdf)
-            hit_any |= ok
-        t_out = np.where(hit_any, t_best, np.inf)
-        return t_out, Le, pdf
+        tm = np.ascontiguousarray(np.broadcast_to(np.asarray(tmax, np.float64), (N,)))
+        t = np.empty(N)
+        Le = np.empty((N, 3))
+        pdf = np.empty(N)
+        if N:
+            _K.intersect_n(self.packed(), o, _f64(d).reshape(N, 3), tm, bool(camera), t, Le, pdf)
+        return t, Le, pdf
+
+
+def _f64(a) -> np.ndarray:
+    return np.ascontiguousarray(a, np.float64)
 
 
 def _has_area(lt) -> bool:

@@ -170,11 +170,8 @@ def trace(ctx: Context, pixel: np.ndarray, index: np.ndarray, want=()) -> PathRe
         # Find the closest surface and the closest analytic emitter along each ray.
         hits = tracer.intersect(o.astype(np.float32), d.astype(np.float32))
         t_surf = np.where(hits.hit, hits.t, np.inf).astype(np.float64)
-        if k == 0 and not ctx.camera_sees_lights:
-            t_light = np.full(A, np.inf)
-            Le_light, pdf_light = np.zeros((A, 3)), np.zeros(A)
-        else:
-            t_light, Le_light, pdf_light = lights.intersect(o, d, t_surf)
+        # Camera rays (k = 0) do not see lights hidden from the camera (per light).
+        t_light, Le_light, pdf_light = lights.intersect(o, d, t_surf, camera=(k == 0))
         light_first = np.isfinite(t_light)
         surf = hits.hit & ~light_first
         escaped = ~hits.hit & ~light_first
@@ -186,10 +183,7 @@ def trace(ctx: Context, pixel: np.ndarray, index: np.ndarray, want=()) -> PathRe
             Ek[act[light_first]] += (Le_light * w[:, None])[light_first]
         if escaped.any():
             rows = np.nonzero(escaped)[0]
-            for i_term, (Le, pdf_e) in enumerate(lights.escape(d[rows])):
-                # The world is term 0 when present; suns are lights (hidden from the camera).
-                if k == 0 and not ctx.camera_sees_lights and not (i_term == 0 and np.max(lights.world) > 0):
-                    continue
+            for Le, pdf_e in lights.escape(d[rows], camera=(k == 0)):
                 w = np.where(bsdf_ray[rows], mis_power(prev_pdf[rows], pdf_e), 1.0)
                 Ek[act[rows]] += Le * w[:, None]
         rows = np.nonzero(surf)[0]
