@@ -1,0 +1,162 @@
+"""The evaluation's charts (matplotlib, Agg backend). Each function writes one PNG and returns
+its path. `agg` rows: dicts with scene, method, budget_index, seconds (median over seeds) and
+mean metrics (see evaluate.aggregate)."""
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+MARKERS = {"PT": "o", "ACP": "s", "A1": "v", "A2": "^", "A3": "<", "B": ">", "FTV": "D", "CEL": "P",
+           "IMAGE": "X"}
+COLOURS = {m: plt.get_cmap("tab10")(i) for i, m in enumerate(MARKERS)}
+
+
+def _grid(n):
+    cols = min(3, n)
+    rows = int(np.ceil(n / cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(4.3 * cols, 3.4 * rows), squeeze=False)
+    for ax in axes.flat[n:]:
+        ax.set_visible(False)
+    return fig, list(axes.flat[:n])
+
+
+def _save(fig, path):
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _curves(agg, scene, key):
+    out = {}
+    for r in agg:
+        if r["scene"] != scene or not np.isfinite(r.get(key, np.nan)) or r[key] <= 0:
+            continue
+        out.setdefault(r["method"], []).append((r["seconds"], r[key]))
+    return {m: sorted(v) for m, v in out.items()}
+
+
+def error_vs_time(agg, scenes, key, ylabel, path, title, methods=None, floors=None):
+    """Log–log error against render time, one line per method, one panel per scene.
+    floors: {(scene, method): value} drawn as short dashed marks (the reference's own noise)."""
+    fig, axes = _grid(len(scenes))
+    for ax, sc in zip(axes, scenes):
+        for m, pts in _curves(agg, sc, key).items():
+            if methods and m not in methods:
+                continue
+            t, e = zip(*pts)
+            ax.loglog(t, e, marker=MARKERS.get(m, "o"), color=COLOURS.get(m), ms=4, lw=1.2, label=m)
+            if floors and np.isfinite(floors.get((sc, m), np.nan)) and floors[(sc, m)] > 0:
+                ax.plot([t[-1] * 0.8, t[-1] * 1.25], [floors[(sc, m)]] * 2, ls=":", color=COLOURS.get(m), lw=1.5)
+        ax.set_title(f"{sc}")
+        ax.set_xlabel("render time (s)")
+        ax.set_ylabel(ylabel)
+        ax.grid(True, which="both", alpha=0.3)
+    handles, labels = [], []
+    for ax in axes:
+        for h, lab in zip(*ax.get_legend_handles_labels()):
+            if lab not in labels:
+                handles.append(h)
+                labels.append(lab)
+    if handles:
+        fig.legend(handles, labels, loc="lower center", ncol=min(9, len(labels)), fontsize=8,
+                   bbox_to_anchor=(0.5, -0.01))
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout(rect=(0, 0.05, 1, 0.96))
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def fidelity_vs_time(agg, scenes, path, methods=("ACP", "FTV"), refs=None):
+    """Texture fidelity (share of remapping-object pixels on the ramp) against time.
+    refs: {(scene, method): fidelity of the converged reference}, drawn as a dotted level."""
+    fig, axes = _grid(len(scenes))
+    for ax, sc in zip(axes, scenes):
+        for m, pts in _curves(agg, sc, "fidelity").items():
+            if m not in methods:
+                continue
+            t, f = zip(*pts)
+            ax.semilogx(t, f, marker=MARKERS.get(m, "o"), color=COLOURS.get(m), ms=4, label=m)
+            if refs and np.isfinite(refs.get((sc, m), np.nan)):
+                ax.axhline(refs[(sc, m)], ls=":", color=COLOURS.get(m), lw=1)
+        ax.set_ylim(-0.02, 1.02)
+        ax.set_title(sc)
+        ax.set_xlabel("render time (s)")
+        ax.set_ylabel("fidelity (share on ramp)")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle("Texture fidelity against time (dotted: the method's converged reference)", fontsize=10)
+    return _save(fig, path)
+
+
+def blur_vs_budget(rows, path, title):
+    """rows: dicts method, seconds (median), blur_mean, blur_sd, label."""
+    fig, ax = plt.subplots(figsize=(5.2, 3.6))
+    for m in sorted({r["method"] for r in rows}):
+        rr = sorted([r for r in rows if r["method"] == m], key=lambda r: r["seconds"])
+        t = [r["seconds"] for r in rr]
+        ax.errorbar(t, [r["blur_mean"] for r in rr], yerr=[r["blur_sd"] for r in rr], marker=MARKERS.get(m, "o"),
+                    color=COLOURS.get(m), capsize=3, ms=4, label=m)
+    ax.set_xscale("log")
+    ax.set_xlabel("render time (s)")
+    ax.set_ylabel("10–90 % boundary width (px)")
+    ax.set_title(title, fontsize=9)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    return _save(fig, path)
+
+
+def cost_growth(rows, xkey, xlabel, path, title):
+    """Two panels: seconds and peak RSS (MB) against xkey, log–log, one line per method."""
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(9, 3.5))
+    for m in sorted({r["method"] for r in rows}):
+        rr = sorted([r for r in rows if r["method"] == m and "seconds" in r], key=lambda r: r[xkey])
+        if not rr:
+            continue
+        x = [r[xkey] for r in rr]
+        a1.loglog(x, [r["seconds"] for r in rr], marker=MARKERS.get(m, "o"), color=COLOURS.get(m), label=m)
+        a2.loglog(x, [r["peak_rss_mb"] for r in rr], marker=MARKERS.get(m, "o"), color=COLOURS.get(m), label=m)
+        a2.loglog(x, [r["pre_rss_mb"] for r in rr], ls=":", color=COLOURS.get(m), lw=1)
+    a1.set_ylabel("render time (s)")
+    a2.set_ylabel("peak RSS (MB); dotted: before render")
+    for a in (a1, a2):
+        a.set_xlabel(xlabel)
+        a.grid(True, which="both", alpha=0.3)
+        a.legend(fontsize=8)
+    fig.suptitle(title, fontsize=10)
+    return _save(fig, path)
+
+
+def pt_vs_cycles(agg, cycles, scenes, path):
+    """PT's RMSE against the Cycles reference over time; dashed: the PT–Cycles floor set by the
+    two references' own noise."""
+    sc = [s for s in scenes if s in cycles]
+    if not sc:
+        return None
+    fig, axes = _grid(len(sc))
+    for ax, s in zip(axes, sc):
+        pts = _curves(agg, s, "rmse_cycles").get("PT", [])
+        if pts:
+            t, e = zip(*pts)
+            ax.loglog(t, e, marker="o", label="PT vs Cycles ref")
+        pts = _curves(agg, s, "rmse").get("PT", [])
+        if pts:
+            t, e = zip(*pts)
+            ax.loglog(t, e, marker="o", ls="--", alpha=0.6, label="PT vs own ref")
+        c = cycles[s]
+        ax.axhline(c["ref_vs_cycles"], color="k", lw=0.8, label="PT ref vs Cycles ref")
+        ax.axhline(c["floor"], color="grey", lw=0.8, ls=":", label="noise floor of the two refs")
+        ax.set_title(s)
+        ax.set_xlabel("render time (s)")
+        ax.set_ylabel("RMSE")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.suptitle("PT against Cycles", fontsize=10)
+    return _save(fig, path)

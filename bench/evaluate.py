@@ -1,0 +1,507 @@
+"""Speed against accuracy for every method (issue 6), as one reproducible harness.
+
+    .venv/bin/python bench/evaluate.py              # quick: 32² images, 3 budgets, 2 scenes (minutes)
+    .venv/bin/python bench/evaluate.py --medium     # what docs/results.md shows (64², 6 scenes)
+    .venv/bin/python bench/evaluate.py --full       # 128², longer ladders (many hours on 2 cores)
+    options: --out DIR (charts, results.md, eval_results.json; default: docs/ for --medium/--full,
+             .cache/eval/out_quick for quick), --cache DIR (references; default .cache/eval),
+             --scenes fig02,fig10  --methods PT,ACP,FTV  --parts convergence,stability,cost
+             --no-cycles
+
+Parts (levels and budgets: bench/eval_lib/levels.py; measures: bench/eval_lib/measures.py):
+1. convergence — for each sample scene (sample_blends/*.blend via bench/common.load, at the
+   level's width and the scene's own aspect) and each method in
+   native.integrators.registry.INTEGRATORS (a missing or failing method is skipped with a note),
+   renders at a ladder of budgets (spp; FTV: rays per pixel × photons × iterations), interleaved
+   over methods, `reps` seeds per point, each render timed (native.render alone, after a warm-up
+   render per method). Errors against the method's own converged reference
+   (eval_lib/refcache.py, cached on disk with the exact settings and scene hash): RMSE and
+   relative MSE on the whole image and on the remapping objects' pixels (object-id mask from
+   path.trace). Texture fidelity, two-colour boundary width (§4.3), and for PT the RMSE to a
+   Cycles reference (tests/cycles_ref.py, two seeds). Time to a target error per method.
+2. stability — eval_lib/variants.py: the paper's failure cases and extreme inputs, each method
+   run with `stab_seeds` seeds; finite output checked, metrics reported as mean, s.d., range.
+   Plus the quantised-ramp boundary width against budget for ACP and FTV.
+3. cost — eval_lib/cost.py: time and peak RSS against resolution and triangle count for PT, ACP
+   and FTV, one fresh subprocess per point.
+
+Writes <out>/eval_*.png, <out>/eval_results.json and the generated part of <out>/results.md
+(between the GENERATED markers; text outside them is kept). `run(argv)` returns the results
+dict (tests/test_evaluate.py).
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import sys
+import time
+
+import numpy as np
+
+_BENCH = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, _BENCH)
+from common import ROOT, load, machine, scene_file  # noqa: E402
+
+sys.path.insert(0, ROOT)
+from eval_lib import measures, variants  # noqa: E402
+from eval_lib.levels import LEVELS, budget_label  # noqa: E402
+from eval_lib.refcache import RefCache, git_commit, make_settings  # noqa: E402
+
+from native import render  # noqa: E402
+from native.image_io import luminance  # noqa: E402
+from native.metrics import rmse  # noqa: E402
+
+CYCLES_SEEDS = (1000, 1001)
+
+
+def log(*a):
+    print(*a, flush=True)
+
+
+# ---- helpers -------------------------------------------------------------------------------------
+
+def available_methods(wanted, notes):
+    from native.integrators.registry import INTEGRATORS
+    out = []
+    for m in wanted:
+        if m in INTEGRATORS:
+            out.append(m)
+        else:
+            notes.append(f"method {m} is not in native.integrators.registry.INTEGRATORS: skipped")
+    return out
+
+
+_ASPECT = {}
+
+
+def scene_size(name, width):
+    """(width, height) keeping the scene's own aspect ratio (read from its native-size export)."""
+    if name not in _ASPECT:
+        s = load(name)
+        _ASPECT[name] = s.height / s.width
+    return width, max(1, int(round(width * _ASPECT[name])))
+
+
+def ladder(level, method):
+    return list(level.ftv) if method == "FTV" else [{"samples": n} for n in level.spp]
+
+
+def ref_budget(level, method):
+    return dict(level.ref_ftv) if method == "FTV" else {"samples": level.ref_spp}
+
+
+def stab_budget(level, method):
+    return dict(level.stab_ftv) if method == "FTV" else {"samples": level.stab_spp}
+
+
+def timed_render(scene, settings):
+    t0 = time.perf_counter()
+    r = render(scene, settings)
+    return r, time.perf_counter() - t0
+
+
+def warm_up(scene, method, budget):
+    """One tiny render so imports, numba compilation and first-use costs stay out of the timings."""
+    small = dataclasses.replace(scene, width=min(8, scene.width), height=min(8, scene.height))
+    render(small, make_settings(method, budget, seed=0))
+
+
+def measure(img, ref, mask, scene, ids, w_ref):
+    out = measures.errors(img, ref.image, mask)
+    if w_ref is not None and measures.remap_ids(scene):
+        f = measures.fidelity(img, w_ref, scene, ids)
+        out["fidelity"], out["fidelity_n"], out["fidelity_median_d"] = f["share"], f["n"], f["median_d"]
+    else:
+        out["fidelity"] = float("nan")
+    out["blur_px"] = measures.boundary_width(img, scene, ids)
+    out["finite"] = bool(np.isfinite(img).all())
+    return out
+
+
+def median_y(img, mask) -> float:
+    """Median luminance on the mask, rounded to 2 significant digits."""
+    y = luminance(np.asarray(img, np.float64))[mask]
+    v = float(np.median(y)) if y.size else 0.5
+    return float(f"{max(v, 1e-3):.2g}")
+
+
+# ---- 1. convergence ------------------------------------------------------------------------------
+
+def convergence(level, scenes, methods, cache, args, notes):
+    records, refs_out, cycles_out = [], [], {}
+    warmed = set()
+    for name in scenes:
+        w, h = scene_size(name, level.width)
+        scene = load(name, w, h)
+        log(f"\n[{name}] {w}×{h}, {scene.triangle_count} triangles")
+        ids = measures.object_ids(scene)
+        mask = measures.remap_mask(scene, ids)
+        refs = {}
+        for m in (["PT"] if "PT" not in methods else []) + methods:
+            try:
+                refs[m] = cache.get(scene, m, ref_budget(level, m), tag=f"{name}/base", log=log)
+            except Exception as e:                                       # a method being finished
+                notes.append(f"{name}: reference of {m} failed ({type(e).__name__}: {e}); method skipped")
+                continue
+        pt_ref = refs.get("PT")
+        for m, ref in refs.items():
+            if m not in methods:
+                continue
+            row = {"scene": name, "method": m, "cached": ref.cached, "seconds": ref.seconds,
+                   "load_seconds": ref.load_seconds, "noise_rmse": ref.noise_rmse,
+                   "noise_rmse_mask": ref.noise_rmse_on(mask), "stale_code": ref.info.get("stale_code", False),
+                   "budget": ref_budget(level, m)}
+            if pt_ref is not None and measures.remap_ids(scene):
+                row["fidelity"] = measures.fidelity(ref.image, pt_ref.image, scene, ids)["share"]
+            row["blur_px"] = measures.boundary_width(ref.image, scene, ids)
+            refs_out.append(row)
+        # Cycles: two seeds; their mean is the reference, their half difference its noise.
+        cyc = None
+        if level.cycles_spp and "PT" in refs and not args.no_cycles:
+            try:
+                from tests.cycles_ref import render_cycles
+                blend = os.path.join(ROOT, "sample_blends", f"{name}.blend")
+                imgs, secs, cached = [], 0.0, []
+                for sd in CYCLES_SEEDS:
+                    im, info = render_cycles(blend, w, h, level.cycles_spp // 2, seed=sd, max_bounces=8, diffuse=4,
+                                             glossy=4, transmission=8, return_info=True)
+                    imgs.append(im.astype(np.float64))
+                    secs += info["render_seconds"]
+                    cached.append(info["cached"])
+                cyc = ((imgs[0] + imgs[1]) / 2).astype(np.float32)
+                c_noise = float(np.sqrt(np.mean(((imgs[0] - imgs[1]) / 2) ** 2)))
+                pt_noise = refs["PT"].noise_rmse
+                rv = rmse(refs["PT"].image, cyc)
+                cycles_out[name] = {"spp": level.cycles_spp, "seconds": secs, "cached": all(cached),
+                                    "ref_vs_cycles": rv, "cycles_noise": c_noise, "pt_noise": pt_noise,
+                                    "floor": float(np.hypot(c_noise, pt_noise)),
+                                    "bias_rmse": float(np.sqrt(max(rv ** 2 - c_noise ** 2 - pt_noise ** 2, 0.0)))}
+                log(f"    Cycles {level.cycles_spp} spp: PT ref vs Cycles ref RMSE {rv:.4g} "
+                    f"(noise floor {cycles_out[name]['floor']:.4g})")
+            except Exception as e:
+                notes.append(f"{name}: Cycles reference failed ({type(e).__name__}: {e})")
+        active = [m for m in methods if m in refs]
+        for m in active:
+            if m not in warmed:
+                try:
+                    warm_up(scene, m, ladder(level, m)[0])
+                    warmed.add(m)
+                except Exception as e:
+                    notes.append(f"{name}: warm-up of {m} failed ({type(e).__name__}: {e})")
+        n_steps = max(len(ladder(level, m)) for m in active) if active else 0
+        for rep in range(level.reps):
+            seed = 1 + rep
+            for i in range(n_steps):
+                for m in active:
+                    lad = ladder(level, m)
+                    if i >= len(lad):
+                        continue
+                    b = lad[i]
+                    try:
+                        r, dt = timed_render(scene, make_settings(m, b, seed))
+                    except Exception as e:
+                        notes.append(f"{name}: {m} at {budget_label(b)} failed ({type(e).__name__}: {e})")
+                        continue
+                    img = r.rgb
+                    rec = {"scene": name, "method": m, "budget": b, "label": budget_label(b), "index": i,
+                           "seed": seed, "seconds": dt, "nan_count": int(r.nan_count)}
+                    rec.update(measure(img, refs[m], mask, scene, ids, pt_ref.image if pt_ref else None))
+                    if m == "PT" and cyc is not None:
+                        rec["rmse_cycles"] = rmse(img, cyc)
+                    records.append(rec)
+                    log(f"    {m:5s} {budget_label(b):28s} seed {seed}: {dt:6.2f} s  rmse {rec['rmse']:.4g}  "
+                        f"mask {rec['rmse_mask']:.4g}  fid {rec['fidelity']:.3f}")
+    return {"records": records, "refs": refs_out, "cycles": cycles_out}
+
+
+def aggregate(records, keys=("rmse", "rel_mse", "rmse_mask", "rel_mse_mask", "fidelity", "blur_px",
+                              "rmse_cycles")):
+    """Per (scene, method, ladder index): median seconds and the mean of each metric over seeds."""
+    groups = {}
+    for r in records:
+        groups.setdefault((r["scene"], r["method"], r["index"]), []).append(r)
+    out = []
+    for (sc, m, i), rr in sorted(groups.items()):
+        row = {"scene": sc, "method": m, "index": i, "label": rr[0]["label"], "budget": rr[0]["budget"],
+               "seconds": float(np.median([r["seconds"] for r in rr])), "n": len(rr)}
+        for k in keys:
+            v = [r[k] for r in rr if k in r and np.isfinite(r[k])]
+            row[k] = float(np.mean(v)) if v else float("nan")
+        out.append(row)
+    return out
+
+
+def falls(agg, scene, method, key="rmse") -> bool:
+    e = [r[key] for r in sorted(agg, key=lambda r: r["index"]) if r["scene"] == scene and r["method"] == method]
+    return len(e) >= 2 and all(b < a for a, b in zip(e, e[1:]))
+
+
+def time_to_target(agg, scenes, methods, key="rmse"):
+    """Per scene, target = PT's mean `key` at the middle of its ladder; for each method the time
+    at which its log–log error/time curve reaches it (bench_cycles.time_at: interpolated, or
+    extrapolated with the fitted slope — flagged)."""
+    from bench_cycles import time_at
+    rows = []
+    for sc in scenes:
+        pt = sorted([r for r in agg if r["scene"] == sc and r["method"] == "PT"], key=lambda r: r["index"])
+        if not pt:
+            continue
+        target = pt[len(pt) // 2][key]
+        if not np.isfinite(target) or target <= 0:
+            continue
+        for m in methods:
+            rr = sorted([r for r in agg if r["scene"] == sc and r["method"] == m], key=lambda r: r["index"])
+            e = [r[key] for r in rr]
+            t = [r["seconds"] for r in rr]
+            ok = [i for i in range(len(e)) if np.isfinite(e[i]) and e[i] > 0]
+            if len(ok) < 2:
+                continue
+            e, t = [e[i] for i in ok], [t[i] for i in ok]
+            tt = time_at(e, t, target)
+            rows.append({"scene": sc, "method": m, "target": target, "key": key, "seconds": tt,
+                         "extrapolated": not (min(e) <= target <= max(e))})
+    return rows
+
+
+# ---- 2. stability --------------------------------------------------------------------------------
+
+def stability(level, methods, cache, notes, case_names=None):
+    cases = [c for c in variants.CASES if not case_names or c.name in case_names]
+    records, blur_rows = [], []
+    bases = {}
+    for case in cases:
+        if case.scene not in bases:
+            w, h = scene_size(case.scene, level.stab_width)
+            base = load(case.scene, w, h)
+            ids = measures.object_ids(base)
+            mask = measures.remap_mask(base, ids)
+            pt = cache.get(base, "PT", ref_budget(level, "PT"), tag=f"{case.scene}/stability-base", log=log)
+            bases[case.scene] = (base, {"median_y": median_y(pt.image, mask)})
+        base, info = bases[case.scene]
+        scene = case.edit(base, info)
+        log(f"\n[stability: {case.name}] {case.what} ({scene.width}×{scene.height})")
+        ids = measures.object_ids(scene)
+        mask = measures.remap_mask(scene, ids)
+        try:
+            pt_ref = cache.get(scene, "PT", ref_budget(level, "PT"), tag=f"{case.scene}/{case.name}", log=log)
+        except Exception as e:
+            notes.append(f"stability {case.name}: PT reference failed ({e})")
+            pt_ref = None
+        expect = variants.expected_unlit(scene) if case.name == "unlit" else None
+        for m in case.methods:
+            if m not in methods:
+                continue
+            try:
+                ref = cache.get(scene, m, ref_budget(level, m), tag=f"{case.scene}/{case.name}", log=log)
+            except Exception as e:
+                notes.append(f"stability {case.name}: reference of {m} failed ({type(e).__name__}: {e})")
+                continue
+            b = stab_budget(level, m)
+            for seed in range(1, level.stab_seeds + 1):
+                try:
+                    r, dt = timed_render(scene, make_settings(m, b, seed))
+                except Exception as e:
+                    records.append({"case": case.name, "method": m, "seed": seed, "error": f"{type(e).__name__}: {e}",
+                                    "finite": False})
+                    continue
+                rec = {"case": case.name, "method": m, "seed": seed, "seconds": dt, "label": budget_label(b),
+                       "nan_count": int(r.nan_count), "warnings": list(r.warnings)}
+                rec.update(measure(r.rgb, ref, mask, scene, ids, pt_ref.image if pt_ref else None))
+                if expect:
+                    dev = [np.abs(r.rgb[ids == o] - c[None]).max() for o, c in expect.items() if (ids == o).any()]
+                    rec["unlit_max_dev"] = float(max(dev)) if dev else float("nan")
+                records.append(rec)
+            ok = all(x.get("finite") for x in records if x["case"] == case.name and x["method"] == m)
+            log(f"    {m:5s} {budget_label(b)} × {level.stab_seeds} seeds: finite {ok}")
+    # Boundary width of the quantised ramp against budget (ACP and FTV), at the main width.
+    if not case_names or "quantised" in case_names:
+        w, h = scene_size("fig02", level.width)
+        base = load("fig02", w, h)
+        ids = measures.object_ids(base)
+        mask = measures.remap_mask(base, ids)
+        pt = cache.get(base, "PT", ref_budget(level, "PT"), tag="fig02/base", log=log)
+        scene = variants.quantised(base, {"median_y": median_y(pt.image, mask)})
+        log(f"\n[stability: quantised-ramp boundary width against budget] fig02 {w}×{h}")
+        for m in ("ACP", "FTV"):
+            if m not in methods:
+                continue
+            for i, b in enumerate(ladder(level, m)):
+                ws, ts = [], []
+                for seed in range(1, level.stab_seeds + 1):
+                    r, dt = timed_render(scene, make_settings(m, b, seed))
+                    ws.append(measures.boundary_width(r.rgb, scene, ids))
+                    ts.append(dt)
+                ws = np.asarray(ws, float)
+                fin = ws[np.isfinite(ws)]
+                blur_rows.append({"method": m, "index": i, "label": budget_label(b), "seconds": float(np.median(ts)),
+                                  "blur_mean": float(fin.mean()) if fin.size else float("nan"),
+                                  "blur_sd": float(fin.std(ddof=1)) if fin.size > 1 else float("nan"),
+                                  "blur_min": float(fin.min()) if fin.size else float("nan"),
+                                  "blur_max": float(fin.max()) if fin.size else float("nan"), "n": int(fin.size)})
+                log(f"    {m:5s} {budget_label(b):28s}: width {blur_rows[-1]['blur_mean']:.2f} ± "
+                    f"{blur_rows[-1]['blur_sd']:.2f} px")
+    return {"records": records, "blur": blur_rows, "summary": summarise_stability(records)}
+
+
+def summarise_stability(records, keys=("rmse", "rel_mse_mask", "fidelity", "blur_px", "unlit_max_dev")):
+    groups = {}
+    for r in records:
+        groups.setdefault((r["case"], r["method"]), []).append(r)
+    out = []
+    for (case, m), rr in groups.items():
+        row = {"case": case, "method": m, "seeds": len(rr), "all_finite": all(r.get("finite") for r in rr),
+               "errors": [r["error"] for r in rr if "error" in r], "nan_count": sum(r.get("nan_count", 0) for r in rr),
+               "label": rr[0].get("label", ""), "warnings": sorted({w for r in rr for w in r.get("warnings", [])})}
+        for k in keys:
+            v = np.asarray([r[k] for r in rr if k in r and np.isfinite(r[k])], float)
+            if v.size:
+                row[k] = {"mean": float(v.mean()), "sd": float(v.std(ddof=1)) if v.size > 1 else 0.0,
+                          "min": float(v.min()), "max": float(v.max())}
+        out.append(row)
+    return out
+
+
+# ---- 3. cost -------------------------------------------------------------------------------------
+
+def cost(level, methods, cache_root, notes):
+    from eval_lib import cost as cost_mod
+    rows = {"resolution": [], "triangles": []}
+    meths = [m for m in level.cost_methods if m in methods]
+    w0, h0 = scene_size("fig02", level.cost_widths[0])
+    base_file = scene_file("fig02", w0, h0)
+    aspect = h0 / w0
+    log("\n[cost: resolution] fig02")
+    for w in level.cost_widths:
+        for m in meths:
+            b = dict(level.cost_ftv) if m == "FTV" else {"samples": level.cost_spp}
+            job = {"kind": "resolution", "scene_file": base_file, "width": w, "height": max(1, round(w * aspect)),
+                   "method": m, "budget": b, "label": budget_label(b)}
+            rec = cost_mod.run_point(job)
+            rows["resolution"].append(rec)
+            _log_cost(rec, notes)
+    log("\n[cost: triangles] sphere on a floor, 64×64")
+    os.makedirs(os.path.join(cache_root, "cost"), exist_ok=True)
+    for seg in level.cost_segments:
+        f = os.path.join(cache_root, "cost", f"sphere_{seg}.npz")
+        if not os.path.exists(f):
+            cost_mod.sphere_scene(seg).save(f)
+        for m in meths:
+            b = dict(level.cost_ftv) if m == "FTV" else {"samples": level.cost_spp}
+            rec = cost_mod.run_point({"kind": "triangles", "scene_file": f, "segments": seg, "method": m,
+                                      "budget": b, "label": budget_label(b)})
+            rows["triangles"].append(rec)
+            _log_cost(rec, notes)
+    rows["slopes"] = {kind: cost_slopes(rows[kind], "pixels" if kind == "resolution" else "triangles")
+                      for kind in ("resolution", "triangles")}
+    return rows
+
+
+def _log_cost(rec, notes):
+    if "error" in rec:
+        notes.append(f"cost point {rec['kind']} {rec['method']} failed: {rec['error'][:300]}")
+        log(f"    {rec['method']:5s} FAILED")
+        return
+    log(f"    {rec['method']:5s} {rec['pixels']:8d} px {rec['triangles']:8d} tris: {rec['seconds']:7.2f} s, "
+        f"peak RSS {rec['peak_rss_mb']:.0f} MB (before render {rec['pre_rss_mb']:.0f} MB)")
+
+
+def cost_slopes(rows, xkey):
+    """Log–log slope of time and of (peak − pre-render) RSS against xkey, per method, fitted
+    over the upper half of the points (the small ones are dominated by fixed costs)."""
+    out = {}
+    for m in sorted({r["method"] for r in rows if "seconds" in r}):
+        rr = sorted([r for r in rows if r["method"] == m and "seconds" in r], key=lambda r: r[xkey])
+        rr = rr[len(rr) // 2 - (1 if len(rr) % 2 == 0 and len(rr) > 2 else 0):] if len(rr) > 2 else rr
+        if len(rr) < 2:
+            continue
+        x = np.log([r[xkey] for r in rr])
+        t = np.log([r["seconds"] for r in rr])
+        mem = np.log([max(r["peak_rss_mb"] - r["pre_rss_mb"], 1.0) for r in rr])
+        out[m] = {"time": float(np.polyfit(x, t, 1)[0]), "memory": float(np.polyfit(x, mem, 1)[0]),
+                  "points": len(rr)}
+    return out
+
+
+# ---- main ----------------------------------------------------------------------------------------
+
+def parse(argv):
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--quick", action="store_true", help="the default")
+    g.add_argument("--medium", action="store_true")
+    g.add_argument("--full", action="store_true")
+    p.add_argument("--out")
+    p.add_argument("--cache", default=os.path.join(ROOT, ".cache", "eval"))
+    p.add_argument("--scenes")
+    p.add_argument("--methods")
+    p.add_argument("--parts", default="convergence,stability,cost")
+    p.add_argument("--stability-cases", help="comma-separated names from eval_lib/variants.CASES")
+    p.add_argument("--no-cycles", action="store_true")
+    p.add_argument("--no-report", action="store_true", help="skip charts and results.md")
+    return p.parse_args(argv)
+
+
+def run(argv=None) -> dict:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = parse(argv)
+    level = LEVELS["full" if args.full else "medium" if args.medium else "quick"]
+    out = args.out or (os.path.join(ROOT, "docs") if level.name != "quick"
+                       else os.path.join(args.cache, "out_quick"))
+    os.makedirs(out, exist_ok=True)
+    parts = [p.strip() for p in args.parts.split(",") if p.strip()]
+    notes = []
+    scenes = [s.strip() for s in args.scenes.split(",")] if args.scenes else list(level.scenes)
+    methods = available_methods([m.strip() for m in args.methods.split(",")] if args.methods else level.methods, notes)
+    cache = RefCache(args.cache)
+    t0 = time.perf_counter()
+    res = {"level": level.name, "level_params": dataclasses.asdict(level),
+           "command": " ".join([".venv/bin/python bench/evaluate.py"] + argv), "machine": machine(),
+           "git": git_commit(), "started": time.strftime("%Y-%m-%d %H:%M"), "scenes": scenes, "methods": methods,
+           "notes": notes}
+    log(f"GI Stylise evaluation, level {level.name}: {res['machine']}, commit {res['git']}")
+    if "convergence" in parts:
+        conv = convergence(level, scenes, methods, cache, args, notes)
+        agg = aggregate(conv["records"])
+        conv["agg"] = agg
+        conv["falls"] = {f"{sc}/{m}": falls(agg, sc, m) for sc in scenes for m in methods
+                         if any(r["scene"] == sc and r["method"] == m for r in agg)}
+        conv["targets"] = time_to_target(agg, scenes, methods, "rmse") + \
+            time_to_target(agg, scenes, methods, "rmse_mask")
+        for k, v in conv["falls"].items():
+            if not v:
+                notes.append(f"error does not fall monotonically along the ladder: {k}")
+        res["convergence"] = conv
+    if "stability" in parts:
+        cases = [c.strip() for c in args.stability_cases.split(",")] if args.stability_cases else \
+            list(level.stab_cases)
+        res["stability"] = stability(level, methods, cache, notes, cases or None)
+    if "cost" in parts:
+        res["cost"] = cost(level, methods, args.cache, notes)
+    res["seconds"] = time.perf_counter() - t0
+    res["ref_cache"] = {"hits": cache.hits, "misses": cache.misses}
+    res["out"] = out
+    if not args.no_report:
+        from eval_lib import report
+        res["charts"] = report.charts(res, out)
+        report.write_markdown(res, out)
+    with open(os.path.join(out, "eval_results.json"), "w") as f:
+        json.dump(res, f, indent=1, default=_json_default)
+    log(f"\ndone in {res['seconds'] / 60:.1f} min; reference cache: {cache.hits} hits, {cache.misses} rendered; "
+        f"outputs in {os.path.relpath(out, ROOT)}")
+    for n in notes:
+        log(f"note: {n}")
+    return res
+
+
+def _json_default(v):
+    if isinstance(v, (np.floating, np.integer, np.bool_)):
+        return v.item()
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    return str(v)
+
+
+if __name__ == "__main__":
+    run()
