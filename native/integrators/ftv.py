@@ -100,6 +100,25 @@ def _remap_emitters(ctx) -> bool:
     return bool((em & ctx.remap.is_remap(ctx.tri_obj)).any())
 
 
+def _light_hits(ctx, o, d, t_surf, camera: bool):
+    """lights.intersect, except that camera rays do not see lights hidden from the camera
+    (Blender's Visibility > Camera, as path.trace does)."""
+    if camera and not getattr(ctx, "camera_sees_lights", True):
+        A = len(o)
+        return np.full(A, np.inf), np.zeros((A, 3)), np.zeros(A)
+    return ctx.lights.intersect(o, d, t_surf)
+
+
+def _escape_terms(ctx, d, camera: bool):
+    """lights.escape terms for rays leaving the scene; camera rays see the world but not suns
+    hidden from the camera (path.trace's rule: the world is term 0 when present)."""
+    terms = ctx.lights.escape(d)
+    if camera and not getattr(ctx, "camera_sees_lights", True):
+        has_world = np.max(ctx.lights.world) > 0
+        terms = terms[:1] if has_world else []
+    return terms
+
+
 def _nee(ctx, cl, p, P, I, dim, block_remap_emitters=False) -> np.ndarray:
     """Next-event estimate (A, 3) at points p through closure cl: one light sample, one shadow
     ray, MIS against the BSDF. block_remap_emitters: emissive triangles of remapping objects
@@ -211,7 +230,8 @@ def pt_rays(ctx, o, d, prev_pdf, prev_p, pix, idx, k0, nd, ngl, ntr, terminal, d
             break
         hits = tracer.intersect(o.astype(np.float32), d.astype(np.float32))
         t_surf = np.where(hits.hit, hits.t, np.inf).astype(np.float64)
-        t_light, Le_light, pdf_light = lights.intersect(o, d, t_surf)
+        camera = k == 0
+        t_light, Le_light, pdf_light = _light_hits(ctx, o, d, t_surf, camera)
         light_first = np.isfinite(t_light)
         surf = hits.hit & ~light_first
         escaped = ~hits.hit & ~light_first
@@ -222,7 +242,7 @@ def pt_rays(ctx, o, d, prev_pdf, prev_p, pix, idx, k0, nd, ngl, ntr, terminal, d
             L[act[m]] += beta[m] * Le_light[m] * w[m, None]
         if escaped.any():
             rows = np.nonzero(escaped)[0]
-            for Le, pdf_e in lights.escape(d[rows]):
+            for Le, pdf_e in _escape_terms(ctx, d[rows], camera):
                 w = np.where(bsdf_ray[rows], mis_power(prev_pdf[rows], pdf_e), 1.0)
                 L[act[rows]] += beta[rows] * Le * w[:, None]
         rows = np.nonzero(surf)[0]
@@ -406,7 +426,7 @@ def trace_eye(ctx, pixel, index, block_emit):
             break
         hits = tracer.intersect(o.astype(np.float32), d.astype(np.float32))
         t_surf = np.where(hits.hit, hits.t, np.inf).astype(np.float64)
-        t_light, Le_light, pdf_light = lights.intersect(o, d, t_surf)
+        t_light, Le_light, pdf_light = _light_hits(ctx, o, d, t_surf, k == 0)
         light_first = np.isfinite(t_light)
         surf = hits.hit & ~light_first
         escaped = ~hits.hit & ~light_first
@@ -419,7 +439,7 @@ def trace_eye(ctx, pixel, index, block_emit):
             L[act[m]] += beta[m] * Le_light[m] * w[:, None]
         m = np.nonzero(escaped & nt)[0]
         if len(m):
-            for Le, pdf_e in lights.escape(d[m]):
+            for Le, pdf_e in _escape_terms(ctx, d[m], k == 0):
                 w = np.where(bsdf_ray[m], mis_power(prev_pdf[m], pdf_e), 1.0)
                 L[act[m]] += beta[m] * Le * w[:, None]
         # Chains that leave toward a light or the world: case 3c.
