@@ -101,22 +101,14 @@ def _remap_emitters(ctx) -> bool:
 
 
 def _light_hits(ctx, o, d, t_surf, camera: bool):
-    """lights.intersect, except that camera rays do not see lights hidden from the camera
-    (Blender's Visibility > Camera, as path.trace does)."""
-    if camera and not getattr(ctx, "camera_sees_lights", True):
-        A = len(o)
-        return np.full(A, np.inf), np.zeros((A, 3)), np.zeros(A)
-    return ctx.lights.intersect(o, d, t_surf)
+    """lights.intersect; camera rays do not see lights hidden from the camera (Blender's
+    Visibility > Camera), as in path.trace."""
+    return ctx.lights.intersect(o, d, t_surf, camera=camera)
 
 
 def _escape_terms(ctx, d, camera: bool):
-    """lights.escape terms for rays leaving the scene; camera rays see the world but not suns
-    hidden from the camera (path.trace's rule: the world is term 0 when present)."""
-    terms = ctx.lights.escape(d)
-    if camera and not getattr(ctx, "camera_sees_lights", True):
-        has_world = np.max(ctx.lights.world) > 0
-        terms = terms[:1] if has_world else []
-    return terms
+    """lights.escape terms for rays leaving the scene (camera rays: hidden suns give 0)."""
+    return ctx.lights.escape(d, camera=camera)
 
 
 def _nee(ctx, cl, p, P, I, dim, block_remap_emitters=False) -> np.ndarray:

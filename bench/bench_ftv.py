@@ -1,0 +1,137 @@
+"""FTV benchmark: the paper's Table 1 settings on hand-built analogues of Fig. 10, 11 and 12.
+
+    .venv/bin/python bench/bench_ftv.py                 # all three at 512², Table 1 settings
+    .venv/bin/python bench/bench_ftv.py --scale 0.25    # 128², same rays per pixel / photons
+    .venv/bin/python bench/bench_ftv.py --scenes fig10 --npz fig10=path/to/scene.npz
+
+Each scene runs in its own process (so peak memory is that render's); prints a markdown table
+with our phase times beside the paper's (Table 1, Intel Core i7-8700, 6 cores; this machine has 2),
+the re-texturing time of `reapply` (median of 5, a new ramp), peak resident memory, the size of
+the kept state and the vertex counts. A scene .npz exported from Blender (native.scene.Scene.save)
+replaces the hand-built analogue with --npz name=path.
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import resource
+import subprocess
+import sys
+import time
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+if REPO not in sys.path:
+    sys.path.insert(0, REPO)
+
+# Table 1 of the paper: settings and measured seconds (ray tracing, photon tracing, accumulation).
+TABLE1 = {
+    "fig10": dict(res=(512, 512), rpp=4, photons=20000, iterations=100, paper=(0.10, 15.64, 1.35)),
+    "fig11": dict(res=(512, 512), rpp=16, photons=20000, iterations=100, paper=(1.12, 11.46, 1.12)),
+    "fig12": dict(res=(512, 512), rpp=16, photons=1000, iterations=200, paper=(1.79, 103.82, 4.19)),
+}
+
+
+def build(name, res, npz=None):
+    from native import Scene
+    from tests import test_ftv as T
+    if npz:
+        s = Scene.load(npz)
+    else:
+        s = {"fig10": T.fig10_scene, "fig11": T.fig11_scene, "fig12": T.fig12_scene}[name](res[0])
+    s.width, s.height = res
+    return s
+
+
+def run_one(name, scale, npz, seed):
+    import numpy as np
+    from native import Settings, render
+    from native.integrators import ftv
+    cfg = TABLE1[name]
+    res = (max(8, int(cfg["res"][0] * scale)), max(8, int(cfg["res"][1] * scale)))
+    scene = build(name, res, npz)
+    st = Settings(method="FTV", ftv_rays_per_pixel=cfg["rpp"], ftv_photons=cfg["photons"],
+                  ftv_iterations=cfg["iterations"], ftv_alpha=0.6, seed=seed)
+    t0 = time.perf_counter()
+    result = render(scene, st)
+    total = time.perf_counter() - t0
+    assert np.isfinite(result.image).all()
+    # Re-texturing: every remapping object gets a reversed ramp.
+    objs = [dataclasses.replace(o, remap=dataclasses.replace(o.remap)) for o in scene.objects]
+    for o in objs:
+        if o.remap.enabled:
+            o.remap.ramp = np.ascontiguousarray(np.asarray(o.remap.ramp)[::-1])
+    times = []
+    for _ in range(5):
+        t = time.perf_counter()
+        ftv.reapply(result.state, objs)
+        times.append(time.perf_counter() - t)
+    out = dict(name=name, res=res, timings=result.timings, total=total, retexture=float(np.median(times)),
+               peak_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+               state_mb=result.state.nbytes / 2 ** 20, info=result.state.info, cfg=cfg)
+    if os.environ.get("BENCH_FTV_SAVE"):
+        from native.image_io import write_image
+        write_image(os.path.join(os.environ["BENCH_FTV_SAVE"], f"{name}_ftv.png"), result.image)
+    return out
+
+
+def table(rows):
+    def g(r, k):
+        return r["timings"].get(k, 0.0)
+    lines = ["| scene | size | rays/px | photons × passes | phase | ours (s) | paper (s) |",
+             "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        c = r["cfg"]
+        p = c["paper"]
+        head = f"| {r['name']} | {r['res'][0]}×{r['res'][1]} | {c['rpp']} | {c['photons']} × {c['iterations']} "
+        ours = [("Ray tracing (eye paths, non-target PT)", g(r, "Ray tracing"), f"{p[0]:.2f}"),
+                ("Glossy vertices (PT, §5.6)", g(r, "Glossy vertices (PT)"), "—"),
+                ("Compiling (numba, cached)", g(r, "Compiling"), "—"),
+                ("Photon tracing", g(r, "Photon tracing"), f"{p[1]:.2f} (tracing + gather)"),
+                ("Photon gather (PPM)", g(r, "Photon gather"), ""),
+                ("Accumulation", g(r, "Accumulation"), f"{p[2]:.2f}"),
+                ("**Total**", r["total"], f"{sum(p):.2f}"),
+                ("Re-texturing (`reapply`)", r["retexture"], "—")]
+        for i, (ph, v, pp) in enumerate(ours):
+            lines.append((head if i == 0 else "| | | | ") + f"| {ph} | {v:.2f} | {pp} |")
+    lines.append("")
+    lines.append("| scene | PPM vertices | PT vertices (3c) | PT samples/vertex | photons emitted | state (MB) | peak RSS (MB) |")
+    lines.append("|---|---|---|---|---|---|---|")
+    for r in rows:
+        i = r["info"]
+        lines.append(f"| {r['name']} | {i.get('ppm_vertices', 0)} | {i.get('pt_vertices', 0)} | "
+                     f"{i.get('pt_samples_per_vertex', 0)} | {i.get('photons_emitted', 0)} | {r['state_mb']:.0f} | "
+                     f"{r['peak_mb']:.0f} |")
+    return "\n".join(lines)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--scenes", default="fig10,fig11,fig12")
+    ap.add_argument("--scale", type=float, default=1.0, help="resolution scale (Table 1 is 512²)")
+    ap.add_argument("--npz", action="append", default=[], help="name=path of a scene .npz to use instead")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--one", help=argparse.SUPPRESS)
+    a = ap.parse_args()
+    npz = dict(x.split("=", 1) for x in a.npz)
+    if a.one:
+        print("JSON " + json.dumps(run_one(a.one, a.scale, npz.get(a.one), a.seed)))
+        return
+    rows = []
+    for name in a.scenes.split(","):
+        cmd = [sys.executable, os.path.abspath(__file__), "--one", name, "--scale", str(a.scale), "--seed", str(a.seed)]
+        cmd += [f"--npz={k}={v}" for k, v in npz.items()]
+        out = subprocess.run(cmd, capture_output=True, text=True, cwd=REPO)
+        js = [ln for ln in out.stdout.splitlines() if ln.startswith("JSON ")]
+        if out.returncode or not js:
+            print(out.stdout, out.stderr, file=sys.stderr)
+            raise SystemExit(f"{name} failed")
+        rows.append(json.loads(js[-1][5:]))
+        print(f"{name}: {rows[-1]['total']:.1f} s", file=sys.stderr)
+    print(f"FTV on this machine ({os.cpu_count()} cores); paper: Intel Core i7-8700 (6 cores), Table 1.\n")
+    print(table(rows))
+
+
+if __name__ == "__main__":
+    main()
