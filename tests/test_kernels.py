@@ -26,3 +26,77 @@ def test_sampler_kernel_is_bit_identical_to_numpy_reference(seed):
     assert np.array_equal(s.get2(p32, i32, 2), s.get2_reference(p32, i32, 2))
     with pytest.raises(TypeError):
         s.get1(np.zeros(3), idx[:3], 0)
+
+
+def _camera_light_scene():
+    """A perfect mirror floor seen from above (orthographic, 4 m wide); three 0.5 m area lights at
+    z = 1: A facing up, visible to the camera; B facing up, hidden from the camera; C facing down
+    (toward the mirror), hidden from the camera."""
+    from native import Light, Material, Scene, shapes
+    from tests.scenes import ortho_camera_at
+    s = Scene(world=(0.0, 0.0, 0.0), width=32, height=32)
+    o = s.add_object("Floor")
+    m = s.add_material(Material("mirror", diffuse=(0.0, 0.0, 0.0), glossy=(1.0, 1.0, 1.0), glossy_alpha=0.0))
+    s.add_mesh(*shapes.quad((0, 0, 0), (4, 0, 0), (0, 4, 0)), m, o)
+    s.camera = ortho_camera_at((0, 0, 5), scale=4.0)
+    up = np.diag([1.0, -1.0, -1.0, 1.0])                 # local −Z (the emitting side) → world +Z
+    for name, pos, mat, vis in (("A", (-1.0, 0.0, 1.0), up, True), ("B", (1.0, 0.0, 1.0), up, False),
+                                ("C", (0.0, 1.0, 1.0), np.eye(4), False)):
+        mm = mat.copy()
+        mm[:3, 3] = pos
+        s.lights.append(Light("AREA", (5.0, 5.0, 5.0), mm, shape="SQUARE", size_x=0.5, name=name,
+                              visible_camera=vis))
+    return s
+
+
+def test_camera_visibility_is_per_light():
+    """Camera rays see light A (visible_camera on) but pass through B (off) to the mirror and the
+    black sky; C (off) is seen in the mirror, since reflected rays see every light. Exact values:
+    L = P / (π A) (cycles-conventions.md), the mirror's weight is 1, no MIS after a delta bounce."""
+    from native import Settings, render
+    s = _camera_light_scene()
+    img = render(s, Settings(samples=4, seed=1, filter_type="BOX", max_bounces=0)).rgb
+    L = 5.0 / (np.pi * 0.25)
+    # Pixel (row, col) of world (x, y): col = (x + 2) / 4 · 32, row = (2 − y) / 4 · 32.
+    assert np.allclose(img[15:17, 7:9], L, rtol=1e-5)          # A, directly
+    assert np.allclose(img[15:17, 23:25], 0.0)                 # B hidden: mirror → black sky
+    assert np.allclose(img[7:9, 15:17], L, rtol=1e-5)          # C, in the mirror
+
+
+def test_same_seed_same_image_for_any_thread_count():
+    """Every ray writes only its own record row: 1 and 2 threads (numba and embree) give
+    bit-identical images (sphere_on_floor, seed 3)."""
+    import dataclasses
+
+    from native import Settings, render
+    from tests.scenes import sphere_on_floor
+    s = sphere_on_floor()
+    st = Settings(samples=8, seed=3, filter_type="BOX")
+    a = render(s, dataclasses.replace(st, threads=1)).image
+    b = render(s, dataclasses.replace(st, threads=2)).image
+    assert np.array_equal(a, b)
+
+
+def test_first_render_in_a_fresh_process_reports_compiling_first():
+    """A new process reports the phase "Compiling" before anything else (the numba kernels are
+    compiled or loaded from the cache then), and not again for a second render."""
+    import subprocess
+    import sys
+    code = (
+        "from native import Settings, render\n"
+        "from tests.scenes import sphere_on_floor\n"
+        "phases = []\n"
+        "cb = lambda p: phases.append(p.phase) and False\n"
+        "render(sphere_on_floor(), Settings(samples=1), cb)\n"
+        "n = len(phases)\n"
+        "render(sphere_on_floor(), Settings(samples=1), cb)\n"
+        "print('PHASES', phases[0], phases[n - 1], 'Compiling' in phases[n:], sep='|')\n")
+    import os
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    out = subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True, text=True, timeout=600)
+    line = [ln for ln in out.stdout.splitlines() if ln.startswith("PHASES")]
+    assert line, out.stderr[-2000:]
+    first, last, again = line[0].split("|")[1:]
+    assert first == "Compiling"
+    assert last == "Path tracing"
+    assert again == "False"

@@ -28,7 +28,7 @@ def estimate(ctx, pixel, index):
 
 @register("ACP")
 def render_acp(scene, settings, reporter):
-    ctx = path.Context(scene, settings)
+    ctx = path.Context(scene, settings, reporter=reporter)
     try:
         return progressive.run(ctx, estimate, reporter, phase="ACP path tracing")
     finally:

@@ -134,7 +134,7 @@ def finish_b(ctx):
 
 def _runner(estimator, phase, finish=None, pass_names=None):
     def run(scene, settings, reporter):
-        ctx = path.Context(scene, settings)
+        ctx = path.Context(scene, settings, reporter=reporter)
         try:
             names = pass_names(ctx) if pass_names else ()
             return progressive.run(ctx, estimator, reporter, phase=phase, pass_names=names,

@@ -12,29 +12,47 @@ remapping objects (§4) with no change to the tracing: PT is the same sweep with
 
 Conventions: vertex 0 is the camera ray's first hit; E_0 is what the camera ray sees directly.
 Bounce limits follow Cycles: a vertex reached after the limit only collects emission.
+Camera rays do not see lights whose Visibility > Camera is off (per light, Light.visible_camera);
+reflected and refracted rays see every light.
+
+Implementation: each bounce is one fused numba kernel (native/kernels/path.py: emission + MIS,
+hit attributes, light selection and sampling, BSDF evaluation for NEE, BSDF sampling, Russian
+roulette, bounce limits, shadow and continuation rays) between the embree queries
+(tracer.intersect / occluded, which release the GIL); the kernel calls the same scalar BSDF, light
+and sampler functions as bsdfs.Closure, lights.LightSet and sampler.Sampler.
 """
 from __future__ import annotations
 
 import numpy as np
 
-from .. import bsdfs, camera as cameras, film as films
-from ..bsdfs import KIND_DIFFUSE, KIND_GLOSSY, KIND_NONE, KIND_TRANSMISSION
-from ..geometry import dot, normalize
-from ..image_io import luminance
+from .. import bsdfs, camera as cameras, film as films, kernels
+from ..bsdfs import KIND_DIFFUSE, KIND_GLOSSY, KIND_NONE, KIND_TRANSMISSION  # noqa: F401 (re-exported)
+from ..geometry import normalize
+from ..image_io import LUMINANCE_COEFFICIENTS, luminance
+from ..kernels import path as _K
 from ..lights import LightSet
 from ..remap import RemapTable
 from ..sampler import Sampler
-from ..tracer import Tracer, offset_origin
+from ..tracer import Tracer
 
 # Sampler dimensions: 0-1 pixel filter; then DIMS_PER_BOUNCE per vertex.
-DIMS_PER_BOUNCE = 8
-_D_LIGHT_SEL, _D_LIGHT_POS, _D_LOBE, _D_BSDF, _D_RR = 0, 1, 3, 4, 6
+DIMS_PER_BOUNCE = _K.DIMS_PER_BOUNCE
+_D_LIGHT_SEL, _D_LIGHT_POS, _D_LOBE, _D_BSDF, _D_RR = (_K.D_LIGHT_SEL, _K.D_LIGHT_POS, _K.D_LOBE, _K.D_BSDF,
+                                                        _K.D_RR)
+_Y = np.ascontiguousarray(LUMINANCE_COEFFICIENTS, np.float64)
+_EXTRAS = ("n", "wi", "light_wi", "kind", "light_vis", "direct")
 
 
 class Context:
-    """Everything the kernel needs that does not change during a render."""
+    """Everything the kernel needs that does not change during a render.
 
-    def __init__(self, scene, settings, tracer: Tracer | None = None):
+    reporter: the render's progress reporter; the first Context of a process compiles (or loads)
+    the numba kernels and reports that as the phase "Compiling" first (kernels.warmup).
+    """
+
+    def __init__(self, scene, settings, tracer: Tracer | None = None, reporter=None):
+        self.compile_seconds = kernels.warmup(reporter)
+        kernels.set_threads(settings.threads)
         self.scene = scene
         self.settings = settings
         self.tracer = tracer or Tracer(scene.positions, settings.threads)
@@ -42,18 +60,41 @@ class Context:
         self.lights = LightSet(scene, self.materials.emission)
         self.remap = RemapTable(scene.objects)
         self.sampler = Sampler(settings.seed)
-        p = scene.positions.astype(np.float64)
+        p = np.ascontiguousarray(scene.positions, np.float64).reshape(-1, 3, 3)
         # Per triangle (T, 3) geometric normals; (T, 3, 3) corners for interpolation.
         self.tri_p = p
         e1, e2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
-        self.tri_ng = normalize(np.cross(e1, e2)) if len(p) else np.zeros((0, 3))
-        self.tri_n = scene.normals.astype(np.float64)
-        self.tri_mat = scene.material_id.astype(np.int64)
-        self.tri_obj = scene.object_id.astype(np.int64)
-        # Camera rays see a light's shape only where Blender's Visibility > Camera is on.
+        self.tri_ng = np.ascontiguousarray(normalize(np.cross(e1, e2))) if len(p) else np.zeros((0, 3))
+        self.tri_n = np.ascontiguousarray(scene.normals, np.float64).reshape(-1, 3, 3)
+        self.tri_mat = np.ascontiguousarray(scene.material_id, np.int64)
+        self.tri_obj = np.ascontiguousarray(scene.object_id, np.int64)
+        # Does any light show its shape to camera rays (Blender's Visibility > Camera)? The kernels
+        # decide per light (LightSet.visible_camera); this summary is kept for other integrators.
         self.camera_sees_lights = any(lt.visible_camera for lt in scene.lights)
         self.emissive_mat = luminance(self.materials.emission) > 0 if len(self.materials.emission) \
             else np.zeros(0, bool)
+        self._emissive = np.ascontiguousarray(self.emissive_mat, np.bool_)
+        self._emission = np.ascontiguousarray(self.materials.emission, np.float64).reshape(-1, 3)
+        self._mt = self.materials.packed()
+        self._lt = self.lights.packed()
+        st = settings
+        self._limits = np.array([st.max_bounces, st.diffuse_bounces, st.glossy_bounces, st.transmission_bounces,
+                                 st.rr_depth], np.int64)
+        self._camera = None
+
+    def camera_setup(self):
+        """(frame3 (3, 3): top-left corner, right and down edges of the view frame; rot (3, 3);
+        pos (3,); perspective; clip_start; filter table (1024,)), computed on first use
+        (camera.frame / camera_to_world, film.filter_table)."""
+        if self._camera is None:
+            s, st = self.scene, self.settings
+            f = cameras.frame(s.camera, s.width, s.height, s.pixel_aspect)
+            rot, pos = cameras.camera_to_world(s.camera)
+            frame3 = np.ascontiguousarray(np.stack([f[3], f[0] - f[3], f[2] - f[3]]), np.float64)
+            table = np.ascontiguousarray(films.filter_table(st.filter_type, st.filter_width), np.float64)
+            self._camera = (frame3, np.ascontiguousarray(rot, np.float64), np.ascontiguousarray(pos, np.float64),
+                            s.camera.type == "PERSP", float(s.camera.clip_start), table)
+        return self._camera
 
     def close(self):
         self.tracer.close()
@@ -64,15 +105,16 @@ class SurfaceHit:
     __slots__ = ("p", "n", "ng", "mat", "obj", "prim")
 
     def __init__(self, ctx: Context, hits, rows, o, d):
+        rows = np.ascontiguousarray(rows, np.int64).reshape(-1)
         prim = hits.prim[rows]
-        b1 = hits.b1[rows].astype(np.float64)[:, None]
-        b2 = hits.b2[rows].astype(np.float64)[:, None]
-        b0 = 1.0 - b1 - b2
-        tp = ctx.tri_p[prim]
-        self.p = b0 * tp[:, 0] + b1 * tp[:, 1] + b2 * tp[:, 2]
-        tn = ctx.tri_n[prim]
-        self.n = normalize(b0 * tn[:, 0] + b1 * tn[:, 1] + b2 * tn[:, 2])
-        self.ng = ctx.tri_ng[prim]
+        K = len(rows)
+        self.p = np.empty((K, 3))
+        self.n = np.empty((K, 3))
+        self.ng = np.empty((K, 3))
+        if K:
+            _K.surface_hits(rows, np.ascontiguousarray(hits.prim, np.int64), np.ascontiguousarray(hits.b1, np.float32),
+                            np.ascontiguousarray(hits.b2, np.float32), ctx.tri_p, ctx.tri_n, ctx.tri_ng,
+                            self.p, self.n, self.ng)
         self.mat = ctx.tri_mat[prim]
         self.obj = ctx.tri_obj[prim]
         self.prim = prim
@@ -111,14 +153,26 @@ def mis_power(a, b):
 
 
 def camera_rays(ctx: Context, pixel: np.ndarray, index: np.ndarray):
-    """Camera rays for flat pixel ids (N,) (row 0 = top) and sample indices (N,)."""
+    """Camera rays for flat pixel ids (N,) (row 0 = top) and sample indices (N,).
+
+    Returns o, d (N, 3) float64 (float32-rounded values, as camera.generate_rays gives): the pixel
+    position from film.filter_offsets of the sampler's dimensions 0-1, the ray from
+    camera.generate_rays (both in one kernel, native/kernels/path.py)."""
     s = ctx.scene
-    u = ctx.sampler.get2(pixel, index, 0)
-    off = films.filter_offsets(ctx.settings.filter_type, ctx.settings.filter_width, u)
-    px = (pixel % s.width) + 0.5 + off[:, 0]
-    py = (pixel // s.width) + 0.5 + off[:, 1]
-    o, d = cameras.generate_rays(s.camera, s.width, s.height, s.pixel_aspect, px, py)
-    return o.astype(np.float64), d.astype(np.float64)
+    frame3, rot, pos, persp, clip, table = ctx.camera_setup()
+    pixel = np.ascontiguousarray(pixel, np.int64).reshape(-1)
+    index = np.ascontiguousarray(index).reshape(-1).astype(np.int64)
+    N = len(pixel)
+    o = np.empty((N, 3))
+    d = np.empty((N, 3))
+    if N:
+        _K.camera_rays(ctx.sampler.seed, pixel, index, s.width, s.height, table, frame3, rot, pos, persp, clip, o, d)
+    return o, d
+
+
+_E3 = np.zeros((0, 3))
+_E1B = np.zeros(0, bool)
+_E1K = np.zeros(0, np.int8)
 
 
 def trace(ctx: Context, pixel: np.ndarray, index: np.ndarray, want=()) -> PathRecord:
@@ -132,21 +186,26 @@ def trace(ctx: Context, pixel: np.ndarray, index: np.ndarray, want=()) -> PathRe
       "kind"   — (N,) int8 lobe kind sampled at k.
     """
     st = ctx.settings
+    pixel = np.ascontiguousarray(pixel, np.int64).reshape(-1)
+    index = np.ascontiguousarray(index).reshape(-1).astype(np.int64)
     N = len(pixel)
     rec = PathRecord(N)
+    want = tuple(want)
     for w in want:
+        if w not in _EXTRAS:
+            raise ValueError(f"unknown extra '{w}' (expected some of {_EXTRAS})")
         rec.extras[w] = []
-    tracer, lights = ctx.tracer, ctx.lights
+    tracer, lt, seed = ctx.tracer, ctx._lt, ctx.sampler.seed
+    want_flags = np.array([w in want for w in ("n", "wi", "light_wi", "kind")], np.bool_)
 
     # Path state of the active paths (compacted each bounce): `act` maps to record rows.
-    o, d = camera_rays(ctx, pixel, index)
-    act = np.arange(N)
+    o, d = camera_rays(ctx, pixel, index)                    # (A, 3) float64
+    o32, d32 = o.astype(np.float32), d.astype(np.float32)    # (A, 3) what embree gets
+    act = np.arange(N, dtype=np.int64)
     beta = np.ones((N, 3))                   # (A, 3) throughput up to the current vertex
     prev_pdf = np.zeros(N)                   # (A,) BSDF pdf of the ray that reached here (0: delta/camera)
     prev_p = o.copy()                        # (A, 3) where that ray started
-    n_diffuse = np.zeros(N, np.int32)
-    n_glossy = np.zeros(N, np.int32)
-    n_trans = np.zeros(N, np.int32)
+    cnt = np.zeros((N, 3), np.int32)         # (A, 3) diffuse / glossy / transmission bounces so far
     terminal = np.zeros(N, bool)             # this ray only collects emission, then the path ends
     pix, idx = pixel, index
 
@@ -167,111 +226,48 @@ def trace(ctx: Context, pixel: np.ndarray, index: np.ndarray, want=()) -> PathRe
         if A == 0:
             break
 
-        # Find the closest surface and the closest analytic emitter along each ray.
-        hits = tracer.intersect(o.astype(np.float32), d.astype(np.float32))
-        t_surf = np.where(hits.hit, hits.t, np.inf).astype(np.float64)
-        # Camera rays (k = 0) do not see lights hidden from the camera (per light).
-        t_light, Le_light, pdf_light = lights.intersect(o, d, t_surf, camera=(k == 0))
-        light_first = np.isfinite(t_light)
-        surf = hits.hit & ~light_first
-        escaped = ~hits.hit & ~light_first
-
-        # Emission found by this ray, MIS-weighted against NEE from the previous vertex.
-        bsdf_ray = prev_pdf > 0
-        if light_first.any():
-            w = np.where(bsdf_ray, mis_power(prev_pdf, pdf_light), 1.0)
-            Ek[act[light_first]] += (Le_light * w[:, None])[light_first]
-        if escaped.any():
-            rows = np.nonzero(escaped)[0]
-            for Le, pdf_e in lights.escape(d[rows], camera=(k == 0)):
-                w = np.where(bsdf_ray[rows], mis_power(prev_pdf[rows], pdf_e), 1.0)
-                Ek[act[rows]] += Le * w[:, None]
-        rows = np.nonzero(surf)[0]
-        if len(rows) == 0:
+        # The closest surface (embree), then everything up to the next rays in one kernel.
+        hits = tracer.intersect(o32, d32)
+        sh_on = np.empty(A, np.bool_)
+        sh_o = np.empty((A, 3), np.float32)
+        sh_d = np.empty((A, 3), np.float32)
+        sh_t = np.empty(A, np.float32)
+        sh_c = np.empty((A, 3))
+        alive = np.empty(A, np.bool_)
+        nx_o, nx_d, nx_beta, nx_p = (np.empty((A, 3)) for _ in range(4))
+        nx_pdf = np.empty(A)
+        nx_cnt = np.empty((A, 3), np.int32)
+        nx_term = np.empty(A, np.bool_)
+        n_live = _K.shade(k, seed, ctx._limits, o, d, act, beta, prev_pdf, prev_p, cnt, terminal, pix, idx,
+                          np.ascontiguousarray(hits.hit, np.bool_), np.ascontiguousarray(hits.t, np.float32),
+                          np.ascontiguousarray(hits.prim, np.int64), np.ascontiguousarray(hits.b1, np.float32),
+                          np.ascontiguousarray(hits.b2, np.float32),
+                          ctx.tri_p, ctx.tri_n, ctx.tri_ng, ctx.tri_mat, ctx.tri_obj, ctx._emissive, ctx._emission,
+                          ctx._mt, _Y, lt, Ek, Wk, objk, want_flags,
+                          extras_k.get("n", _E3), extras_k.get("wi", _E3), extras_k.get("light_wi", _E3),
+                          extras_k.get("kind", _E1K),
+                          sh_on, sh_o, sh_d, sh_t, sh_c, alive, nx_o, nx_d, nx_beta, nx_pdf, nx_p, nx_cnt, nx_term)
+        if n_live == 0:
             break
-        sh = SurfaceHit(ctx, hits, rows, o[rows], d[rows])
-        emis = ctx.emissive_mat[sh.mat] if len(ctx.emissive_mat) else np.zeros(len(rows), bool)
-        if emis.any():
-            e = np.nonzero(emis)[0]
-            Le = ctx.materials.emission[sh.mat[e]]
-            pdf_e = lights.pdf_mesh(sh.prim[e], prev_p[rows[e]], sh.p[e], sh.ng[e])
-            w = np.where(bsdf_ray[rows[e]], mis_power(prev_pdf[rows[e]], pdf_e), 1.0)
-            Ek[act[rows[e]]] += Le * w[:, None]
-        objk[act[rows]] = sh.obj
 
-        # Paths whose ray was terminal end here (their emission is counted).
-        live = ~terminal[rows]
-        rows, sh_keep = rows[live], np.nonzero(live)[0]
-        if len(rows) == 0:
-            break
-        p, n, ng, mat = sh.p[sh_keep], sh.n[sh_keep], sh.ng[sh_keep], sh.mat[sh_keep]
-        wo = -d[rows]
-        cl = bsdfs.Closure(ctx.materials, mat, n, ng, wo)
-        R = act[rows]                                               # record rows of these vertices
-        P, I = pix[rows], idx[rows]
-        dim = 2 + DIMS_PER_BOUNCE * k
-        if "n" in want:
-            extras_k["n"][R] = cl.n
+        # Shadow rays of the next-event estimates (D_k = contribution × visibility).
+        m = np.flatnonzero(sh_on)
+        if len(m):
+            occ = tracer.occluded(sh_o[m], sh_d[m], sh_t[m])
+            # Rows without a counted light sample keep D_k = 0 (and "direct" = 0, "light_vis" False).
+            _K.apply_visibility(m, np.ascontiguousarray(occ, np.bool_), act, sh_c, Dk, "light_vis" in want,
+                                extras_k.get("light_vis", _E1B), "direct" in want, extras_k.get("direct", _E3))
 
-        # Next-event estimation: one light sample, one shadow ray, MIS against the BSDF.
-        if lights.has_lights:
-            u_sel = ctx.sampler.get1(P, I, dim + _D_LIGHT_SEL).astype(np.float64)
-            u_pos = ctx.sampler.get2(P, I, dim + _D_LIGHT_POS).astype(np.float64)
-            ls = lights.sample(p, u_sel, u_pos)
-            f, pdf_b = cl.eval(ls.wi)
-            cos = np.abs(dot(ls.wi, cl.n))
-            ok = (ls.pdf > 0) & (luminance(f) > 0)
-            if ok.any():
-                m = np.nonzero(ok)[0]
-                org = offset_origin(p[m], cl.ng[m], ls.wi[m])
-                tmax = np.where(np.isfinite(ls.dist[m]), ls.dist[m] * (1 - 1e-4) - 1e-4, 1e30)
-                vis = ~tracer.occluded(org, ls.wi[m].astype(np.float32), tmax.astype(np.float32))
-                w = np.where(ls.delta[m], 1.0, mis_power(ls.pdf[m], pdf_b[m]))
-                contrib = f[m] * ls.Li[m] * (cos[m] * w * vis / ls.pdf[m])[:, None]
-                Dk[R[m]] = contrib
-                if "light_vis" in want:
-                    extras_k["light_vis"][R[m]] = vis
-            if "light_wi" in want:
-                extras_k["light_wi"][R] = ls.wi
-            if "direct" in want:
-                extras_k["direct"][R] = Dk[R]
-
-        # Sample the BSDF for the continuation.
-        u_lobe = ctx.sampler.get1(P, I, dim + _D_LOBE).astype(np.float64)
-        u_dir = ctx.sampler.get2(P, I, dim + _D_BSDF).astype(np.float64)
-        bs = cl.sample(u_lobe, u_dir)
-        if "wi" in want:
-            extras_k["wi"][R] = bs.wi
-        if "kind" in want:
-            extras_k["kind"][R] = bs.kind
-
-        # Bounce limits (Cycles): past a limit the next ray only collects emission.
-        nd = n_diffuse[rows] + (bs.kind == KIND_DIFFUSE)
-        ng_ = n_glossy[rows] + (bs.kind == KIND_GLOSSY)
-        nt = n_trans[rows] + (bs.kind == KIND_TRANSMISSION)
-        term = (k + 1 > st.max_bounces) | (nd > st.diffuse_bounces) | (ng_ > st.glossy_bounces) | \
-               (nt > st.transmission_bounces)
-
-        # Russian roulette after rr_depth bounces, on the throughput.
-        weight = bs.weight
-        if k >= st.rr_depth:
-            q = np.minimum(np.max(beta[rows] * weight, axis=1), 1.0)
-            u_rr = ctx.sampler.get1(P, I, dim + _D_RR).astype(np.float64)
-            survive = u_rr < q
-            weight = np.where(survive[:, None], weight / np.maximum(q, 1e-30)[:, None], 0.0)
-        alive = (bs.kind != KIND_NONE) & (np.max(weight, axis=1) > 0) & np.isfinite(weight).all(axis=1)
-        Wk[R] = np.where(alive[:, None], weight, 0.0)
-
-        # Compact to the surviving paths and spawn their rays.
-        keep = np.nonzero(alive)[0]
-        act = R[keep]
-        beta = beta[rows[keep]] * weight[keep]
-        wi = bs.wi[keep]
-        o = offset_origin(p[keep], cl.ng[keep], wi).astype(np.float64)
-        d = wi
-        prev_pdf = np.where(bs.delta[keep], 0.0, bs.pdf[keep])
-        prev_p = p[keep]
-        n_diffuse, n_glossy, n_trans = nd[keep], ng_[keep], nt[keep]
-        terminal = term[keep]
-        pix, idx = P[keep], I[keep]
+        # Compact to the surviving paths and their continuation rays.
+        keep = np.flatnonzero(alive)
+        K = len(keep)
+        act2, pix2, idx2 = np.empty(K, np.int64), np.empty(K, np.int64), np.empty(K, np.int64)
+        o, d, beta, prev_p = (np.empty((K, 3)) for _ in range(4))
+        o32, d32 = np.empty((K, 3), np.float32), np.empty((K, 3), np.float32)
+        prev_pdf = np.empty(K)
+        cnt2 = np.empty((K, 3), np.int32)
+        term2 = np.empty(K, np.bool_)
+        _K.gather(keep, act, pix, idx, nx_o, nx_d, nx_beta, nx_pdf, nx_p, nx_cnt, nx_term,
+                  act2, pix2, idx2, o, d, o32, d32, beta, prev_pdf, prev_p, cnt2, term2)
+        act, pix, idx, cnt, terminal = act2, pix2, idx2, cnt2, term2
     return rec

@@ -15,7 +15,7 @@ def estimate(ctx, pixel, index):
 
 @register("PT")
 def render_pt(scene, settings, reporter):
-    ctx = path.Context(scene, settings)
+    ctx = path.Context(scene, settings, reporter=reporter)
     try:
         return progressive.run(ctx, estimate, reporter, phase="Path tracing")
     finally:

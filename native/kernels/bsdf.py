@@ -27,7 +27,7 @@ KIND_NONE, KIND_DIFFUSE, KIND_GLOSSY, KIND_TRANSMISSION = 0, 1, 2, 3
 FRESNEL_NONE, FRESNEL_DIELECTRIC, FRESNEL_CONDUCTOR = 0, 1, 2
 _MAXF = 1.7976931348623157e308
 
-_J = dict(cache=True, nogil=True, error_model="numpy", inline="always")
+_J = dict(cache=True, nogil=True, error_model="numpy")
 _F = dict(cache=True, nogil=True, error_model="numpy")
 
 # The lobes of one shading point (bsdfs.Closure's per-row fields).

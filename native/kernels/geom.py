@@ -15,7 +15,7 @@ PI = math.pi
 EPS_REL = 1e-5
 EPS_ABS = 1e-5
 
-_J = dict(cache=True, nogil=True, error_model="numpy", inline="always")
+_J = dict(cache=True, nogil=True, error_model="numpy")
 
 
 @njit(**_J)
@@ -162,8 +162,8 @@ def offset_origin(p, ng, d):
         side = s
     eps = EPS_ABS + EPS_REL * max(abs(p[0]), max(abs(p[1]), abs(p[2])))
     e = side * eps
-    return (float(np.float32(p[0] + ng[0] * e)), float(np.float32(p[1] + ng[1] * e)),
-            float(np.float32(p[2] + ng[2] * e)))
+    return (np.float64(np.float32(p[0] + ng[0] * e)), np.float64(np.float32(p[1] + ng[1] * e)),
+            np.float64(np.float32(p[2] + ng[2] * e)))
 
 
 @njit(**_J)

@@ -29,7 +29,7 @@ KIND, POS, AXIS_X, AXIS_Y, NORMAL, RADIUS, SOFT, AREA, LRAD, COS_HALF, SPOT_SMOO
 # SCALARS: [count (analytic lights), p_mesh, p_world, has_lights, world_on]
 INF = math.inf
 
-_J = dict(cache=True, nogil=True, error_model="numpy", inline="always")
+_J = dict(cache=True, nogil=True, error_model="numpy")
 _F = dict(cache=True, nogil=True, error_model="numpy")
 
 

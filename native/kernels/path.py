@@ -32,7 +32,7 @@ DIMS_PER_BOUNCE = 8
 D_LIGHT_SEL, D_LIGHT_POS, D_LOBE, D_BSDF, D_RR = 0, 1, 3, 4, 6
 INF = math.inf
 
-_J = dict(cache=True, nogil=True, error_model="numpy", inline="always")
+_J = dict(cache=True, nogil=True, error_model="numpy")
 _P = dict(cache=True, nogil=True, error_model="numpy", parallel=True)
 
 
@@ -52,8 +52,8 @@ def _put3(a, i, v):
 def hit_attributes(tri_p, tri_n, tri_ng, prim, b1, b2):
     """Position, interpolated shading normal and geometric normal of a hit (path.SurfaceHit).
     b1, b2: float32 barycentrics of corners 1 and 2 (taken as float64)."""
-    u = float(b1)
-    v = float(b2)
+    u = np.float64(b1)
+    v = np.float64(b2)
     w = 1.0 - u - v
     p = (w * tri_p[prim, 0, 0] + u * tri_p[prim, 1, 0] + v * tri_p[prim, 2, 0],
          w * tri_p[prim, 0, 1] + u * tri_p[prim, 1, 1] + v * tri_p[prim, 2, 1],
@@ -88,7 +88,7 @@ def camera_rays(seed, pixel, index, width, height, table, frame3, rot, pos, pers
         ux, uy = S.get2(seed, pixel[i], index[i], 0)
         off = [0.0, 0.0]
         for a in range(2):
-            uu = float(ux) if a == 0 else float(uy)
+            uu = np.float64(ux) if a == 0 else np.float64(uy)
             s = min(max(uu, 0.0), 1.0) * (size - 1)
             j0 = min(int(s), size - 1)
             j1 = min(j0 + 1, size - 1)
@@ -111,13 +111,13 @@ def camera_rays(seed, pixel, index, width, height, table, frame3, rot, pos, pers
             d = (0.0, 0.0, -1.0)
         for c in range(3):
             oc = o[0] * rot[c, 0] + o[1] * rot[c, 1] + o[2] * rot[c, 2] + pos[c]
-            o_out[i, c] = float(np.float32(oc))
+            o_out[i, c] = np.float64(np.float32(oc))
         dw = (d[0] * rot[0, 0] + d[1] * rot[0, 1] + d[2] * rot[0, 2],
               d[0] * rot[1, 0] + d[1] * rot[1, 1] + d[2] * rot[1, 2],
               d[0] * rot[2, 0] + d[1] * rot[2, 1] + d[2] * rot[2, 2])
         ln = math.sqrt(dw[0] * dw[0] + dw[1] * dw[1] + dw[2] * dw[2])
         for c in range(3):
-            d_out[i, c] = float(np.float32(dw[c] / ln))
+            d_out[i, c] = np.float64(np.float32(dw[c] / ln))
 
 
 @njit(**_P)
@@ -152,7 +152,7 @@ def shade(k, seed, lim, o, d, act, beta, prev_pdf, prev_p, cnt, terminal, pix, i
         R = act[i]
         oi = _r3(o, i)
         di = _r3(d, i)
-        t_surf = float(t_hit[i]) if hit[i] else INF
+        t_surf = np.float64(t_hit[i]) if hit[i] else INF
         t_l, Le_l, pdf_l = LK.intersect(lt, oi, di, t_surf, camera)
         light_first = math.isfinite(t_l)
         bsdf_ray = prev_pdf[i] > 0
@@ -205,9 +205,9 @@ def shade(k, seed, lim, o, d, act, beta, prev_pdf, prev_p, cnt, terminal, pix, i
         I = idx[i]
         # Next-event estimation: one light sample, one shadow ray, MIS against the BSDF.
         if has_lights:
-            u_sel = float(S.get1(seed, P, I, dim + D_LIGHT_SEL))
+            u_sel = np.float64(S.get1(seed, P, I, dim + D_LIGHT_SEL))
             ua, ub = S.get2(seed, P, I, dim + D_LIGHT_POS)
-            lwi, ldist, Li, lpdf, ldelta = LK.sample(lt, p, u_sel, float(ua), float(ub))
+            lwi, ldist, Li, lpdf, ldelta = LK.sample(lt, p, u_sel, np.float64(ua), np.float64(ub))
             f, pdf_b = B.eval_world(lb, cn, ct, cb, cng, wo_l, lwi)
             if want[2]:
                 _put3(ex_lwi, R, lwi)
@@ -226,9 +226,9 @@ def shade(k, seed, lim, o, d, act, beta, prev_pdf, prev_p, cnt, terminal, pix, i
                 sh_t[i] = tmax
                 sh_on[i] = True
         # Sample the BSDF for the continuation.
-        u_lobe = float(S.get1(seed, P, I, dim + D_LOBE))
+        u_lobe = np.float64(S.get1(seed, P, I, dim + D_LOBE))
         ua, ub = S.get2(seed, P, I, dim + D_BSDF)
-        wi, weight, bpdf, kind, delta = B.sample(lb, cn, ct, cb, cng, wo_l, u_lobe, float(ua), float(ub))
+        wi, weight, bpdf, kind, delta = B.sample(lb, cn, ct, cb, cng, wo_l, u_lobe, np.float64(ua), np.float64(ub))
         if want[1]:
             _put3(ex_wi, R, wi)
         if want[3]:
@@ -242,7 +242,7 @@ def shade(k, seed, lim, o, d, act, beta, prev_pdf, prev_p, cnt, terminal, pix, i
         bt = _r3(beta, i)
         if k >= lim[4]:
             q = min(max(bt[0] * weight[0], max(bt[1] * weight[1], bt[2] * weight[2])), 1.0)
-            u_rr = float(S.get1(seed, P, I, dim + D_RR))
+            u_rr = np.float64(S.get1(seed, P, I, dim + D_RR))
             if u_rr < q:
                 qq = max(q, 1e-30)
                 weight = (weight[0] / qq, weight[1] / qq, weight[2] / qq)

@@ -51,7 +51,7 @@ _K_C0_SH2 = U(_key_py(0x68E31DA4, 0x0BFF95BF))
 _K_C1_SH2 = U(_key_py(0xB5297A4D, 0x0BFF95BF))
 
 
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+@njit(cache=True, nogil=True, error_model="numpy")
 def mix(h):
     """lowbias32 (Wellons) on a uint64 holding 32 bits."""
     h ^= h >> _S16
@@ -62,14 +62,14 @@ def mix(h):
     return h
 
 
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+@njit(cache=True, nogil=True, error_model="numpy")
 def key2(w0, w1):
     """sampler._key(w0, w1)."""
     h = mix(_KEY0 ^ mix(((w0 & M32) + _GOLD) & M32))
     return mix(h ^ mix(((w1 & M32) + _GOLD) & M32))
 
 
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+@njit(cache=True, nogil=True, error_model="numpy")
 def reverse_bits(x):
     """32-bit reversal of x (uint64 holding 32 bits)."""
     x = ((x >> _S1) & _B1) | ((x & _B1) << _S1)
@@ -79,7 +79,7 @@ def reverse_bits(x):
     return ((x >> _S16) | (x << _S16)) & M32
 
 
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+@njit(cache=True, nogil=True, error_model="numpy")
 def owen_reversed(n, seed):
     """Vegdahl's reversed-bit Owen hash (sampler._owen_reversed)."""
     n ^= (n * _K_O1) & M32
@@ -90,7 +90,7 @@ def owen_reversed(n, seed):
     return n
 
 
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+@njit(cache=True, nogil=True, error_model="numpy")
 def sobol1_reversed(i):
     """Reversed-bit Sobol dimension-1 coordinate of index i (v_0 = 2^31, v_k = v_{k-1} ^ v_{k-1} >> 1)."""
     r = _ZERO
@@ -102,13 +102,13 @@ def sobol1_reversed(i):
     return reverse_bits(r)
 
 
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+@njit(cache=True, nogil=True, error_model="numpy")
 def reversed_to_float(y):
     """float32 reverse_bits(y) / 2^32 truncated to 24 bits (exact; never 1.0)."""
     return np.float32(reverse_bits(y) >> _S8) * _INV24
 
 
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+@njit(cache=True, nogil=True, error_model="numpy")
 def pixel_hash(seed, pixel, dim):
     """h = mix(u32(pixel) ^ key(seed, dim)) of sampler.Sampler._seeds."""
     return mix((U(pixel) & M32) ^ key2(U(seed), U(dim)))
