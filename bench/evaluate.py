@@ -104,14 +104,14 @@ def timed_render(scene, settings):
 
 def warm_up(scene, method, budget):
     """One tiny render so imports, numba compilation and first-use costs stay out of the timings."""
-    small = dataclasses.replace(scene, width=min(8, scene.width), height=min(8, scene.height))
+    small = dataclasses.replace(scene, width=min(16, scene.width), height=min(16, scene.height))
     render(small, make_settings(method, budget, seed=0))
 
 
-def measure(img, ref, mask, scene, ids, w_ref):
+def measure(img, ref, mask, scene, ids):
     out = measures.errors(img, ref.image, mask)
-    if w_ref is not None and measures.remap_ids(scene):
-        f = measures.fidelity(img, w_ref, scene, ids)
+    if measures.remap_ids(scene):
+        f = measures.fidelity(img, scene, ids)
         out["fidelity"], out["fidelity_n"], out["fidelity_median_d"] = f["share"], f["n"], f["median_d"]
     else:
         out["fidelity"] = float("nan")
@@ -139,23 +139,23 @@ def convergence(level, scenes, methods, cache, args, notes):
         ids = measures.object_ids(scene)
         mask = measures.remap_mask(scene, ids)
         refs = {}
-        for m in (["PT"] if "PT" not in methods else []) + methods:
+        for m in methods:
             try:
                 refs[m] = cache.get(scene, m, ref_budget(level, m), tag=f"{name}/base", log=log)
             except Exception as e:                                       # a method being finished
                 notes.append(f"{name}: reference of {m} failed ({type(e).__name__}: {e}); method skipped")
                 continue
-        pt_ref = refs.get("PT")
         for m, ref in refs.items():
-            if m not in methods:
-                continue
             row = {"scene": name, "method": m, "cached": ref.cached, "seconds": ref.seconds,
                    "load_seconds": ref.load_seconds, "noise_rmse": ref.noise_rmse,
                    "noise_rmse_mask": ref.noise_rmse_on(mask), "stale_code": ref.info.get("stale_code", False),
                    "budget": ref_budget(level, m)}
-            if pt_ref is not None and measures.remap_ids(scene):
-                row["fidelity"] = measures.fidelity(ref.image, pt_ref.image, scene, ids)["share"]
-            row["blur_px"] = measures.boundary_width(ref.image, scene, ids)
+            # Stylisation of ONE render at the reference budget (h1 = mean + half difference): the
+            # mean of two FTV renders would soften boundaries that each render has sharp.
+            h1 = ref.image + ref.half_diff
+            if measures.remap_ids(scene):
+                row["fidelity"] = measures.fidelity(h1, scene, ids)["share"]
+            row["blur_px"] = measures.boundary_width(h1, scene, ids)
             refs_out.append(row)
         # Cycles: two seeds; their mean is the reference, their half difference its noise.
         cyc = None
@@ -207,7 +207,7 @@ def convergence(level, scenes, methods, cache, args, notes):
                     img = r.rgb
                     rec = {"scene": name, "method": m, "budget": b, "label": budget_label(b), "index": i,
                            "seed": seed, "seconds": dt, "nan_count": int(r.nan_count)}
-                    rec.update(measure(img, refs[m], mask, scene, ids, pt_ref.image if pt_ref else None))
+                    rec.update(measure(img, refs[m], mask, scene, ids))
                     if m == "PT" and cyc is not None:
                         rec["rmse_cycles"] = rmse(img, cyc)
                     records.append(rec)
@@ -233,9 +233,16 @@ def aggregate(records, keys=("rmse", "rel_mse", "rmse_mask", "rel_mse_mask", "fi
     return out
 
 
-def falls(agg, scene, method, key="rmse") -> bool:
+def falls(agg, refs, scene, method, key="rmse"):
+    """The harness's invariant: the error falls as the budget grows. Checked on consecutive
+    ladder points whose error is above twice the reference's own noise (below that the
+    reference, not the render, sets the error). Returns (ok, informative pairs)."""
     e = [r[key] for r in sorted(agg, key=lambda r: r["index"]) if r["scene"] == scene and r["method"] == method]
-    return len(e) >= 2 and all(b < a for a, b in zip(e, e[1:]))
+    ref = next((r for r in refs if r["scene"] == scene and r["method"] == method), {})
+    floor = ref.get("noise_rmse_mask" if key == "rmse_mask" else "noise_rmse", 0.0)
+    floor = floor if np.isfinite(floor) else 0.0
+    pairs = [(a, b) for a, b in zip(e, e[1:]) if np.isfinite(a) and np.isfinite(b) and a > 2 * floor]
+    return all(b < a for a, b in pairs), len(pairs)
 
 
 def time_to_target(agg, scenes, methods, key="rmse"):
@@ -284,11 +291,6 @@ def stability(level, methods, cache, notes, case_names=None):
         log(f"\n[stability: {case.name}] {case.what} ({scene.width}×{scene.height})")
         ids = measures.object_ids(scene)
         mask = measures.remap_mask(scene, ids)
-        try:
-            pt_ref = cache.get(scene, "PT", ref_budget(level, "PT"), tag=f"{case.scene}/{case.name}", log=log)
-        except Exception as e:
-            notes.append(f"stability {case.name}: PT reference failed ({e})")
-            pt_ref = None
         expect = variants.expected_unlit(scene) if case.name == "unlit" else None
         for m in case.methods:
             if m not in methods:
@@ -308,9 +310,11 @@ def stability(level, methods, cache, notes, case_names=None):
                     continue
                 rec = {"case": case.name, "method": m, "seed": seed, "seconds": dt, "label": budget_label(b),
                        "nan_count": int(r.nan_count), "warnings": list(r.warnings)}
-                rec.update(measure(r.rgb, ref, mask, scene, ids, pt_ref.image if pt_ref else None))
+                rec.update(measure(r.rgb, ref, mask, scene, ids))
                 if expect:
-                    dev = [np.abs(r.rgb[ids == o] - c[None]).max() for o, c in expect.items() if (ids == o).any()]
+                    # Interior pixels only: an edge pixel's render samples may miss the object.
+                    dev = [np.abs(r.rgb[measures.interior(ids == o)] - c[None]).max() for o, c in expect.items()
+                           if measures.interior(ids == o).any()]
                     rec["unlit_max_dev"] = float(max(dev)) if dev else float("nan")
                 records.append(rec)
             ok = all(x.get("finite") for x in records if x["case"] == case.name and x["method"] == m)
@@ -329,7 +333,7 @@ def stability(level, methods, cache, notes, case_names=None):
                 continue
             for i, b in enumerate(ladder(level, m)):
                 ws, ts = [], []
-                for seed in range(1, level.stab_seeds + 1):
+                for seed in range(1, level.blur_seeds + 1):
                     r, dt = timed_render(scene, make_settings(m, b, seed))
                     ws.append(measures.boundary_width(r.rgb, scene, ids))
                     ts.append(dt)
@@ -365,10 +369,10 @@ def summarise_stability(records, keys=("rmse", "rel_mse_mask", "fidelity", "blur
 
 # ---- 3. cost -------------------------------------------------------------------------------------
 
-def cost(level, methods, cache_root, notes):
+def cost(level, methods, cache_root, notes, only=None):
     from eval_lib import cost as cost_mod
     rows = {"resolution": [], "triangles": []}
-    meths = [m for m in level.cost_methods if m in methods]
+    meths = [m for m in level.cost_methods if m in methods and (not only or m in only)]
     w0, h0 = scene_size("fig02", level.cost_widths[0])
     base_file = scene_file("fig02", w0, h0)
     aspect = h0 / w0
@@ -438,6 +442,7 @@ def parse(argv):
     p.add_argument("--methods")
     p.add_argument("--parts", default="convergence,stability,cost")
     p.add_argument("--stability-cases", help="comma-separated names from eval_lib/variants.CASES")
+    p.add_argument("--cost-methods", help="subset of PT,ACP,FTV for the cost part")
     p.add_argument("--no-cycles", action="store_true")
     p.add_argument("--no-report", action="store_true", help="skip charts and results.md")
     return p.parse_args(argv)
@@ -461,24 +466,37 @@ def run(argv=None) -> dict:
            "git": git_commit(), "started": time.strftime("%Y-%m-%d %H:%M"), "scenes": scenes, "methods": methods,
            "notes": notes}
     log(f"GI Stylise evaluation, level {level.name}: {res['machine']}, commit {res['git']}")
+    part_t = res["part_seconds"] = {}
     if "convergence" in parts:
+        tp = time.perf_counter()
         conv = convergence(level, scenes, methods, cache, args, notes)
         agg = aggregate(conv["records"])
         conv["agg"] = agg
-        conv["falls"] = {f"{sc}/{m}": falls(agg, sc, m) for sc in scenes for m in methods
-                         if any(r["scene"] == sc and r["method"] == m for r in agg)}
+        conv["falls"] = {}
+        for sc in scenes:
+            for m in methods:
+                if any(r["scene"] == sc and r["method"] == m for r in agg):
+                    (ok_w, n_w), (ok_m, n_m) = (falls(agg, conv["refs"], sc, m, k) for k in ("rmse", "rmse_mask"))
+                    conv["falls"][f"{sc}/{m}"] = {"ok": ok_w and ok_m, "whole": ok_w, "pairs_whole": n_w,
+                                                  "mask": ok_m, "pairs_mask": n_m}
         conv["targets"] = time_to_target(agg, scenes, methods, "rmse") + \
             time_to_target(agg, scenes, methods, "rmse_mask")
         for k, v in conv["falls"].items():
-            if not v:
+            if not v["ok"]:
                 notes.append(f"error does not fall monotonically along the ladder: {k}")
         res["convergence"] = conv
+        part_t["convergence"] = time.perf_counter() - tp
     if "stability" in parts:
         cases = [c.strip() for c in args.stability_cases.split(",")] if args.stability_cases else \
             list(level.stab_cases)
+        tp = time.perf_counter()
         res["stability"] = stability(level, methods, cache, notes, cases or None)
+        part_t["stability"] = time.perf_counter() - tp
     if "cost" in parts:
-        res["cost"] = cost(level, methods, args.cache, notes)
+        only = [m.strip() for m in args.cost_methods.split(",")] if args.cost_methods else None
+        tp = time.perf_counter()
+        res["cost"] = cost(level, methods, args.cache, notes, only)
+        part_t["cost"] = time.perf_counter() - tp
     res["seconds"] = time.perf_counter() - t0
     res["ref_cache"] = {"hits": cache.hits, "misses": cache.misses}
     res["out"] = out
@@ -488,8 +506,9 @@ def run(argv=None) -> dict:
         report.write_markdown(res, out)
     with open(os.path.join(out, "eval_results.json"), "w") as f:
         json.dump(res, f, indent=1, default=_json_default)
-    log(f"\ndone in {res['seconds'] / 60:.1f} min; reference cache: {cache.hits} hits, {cache.misses} rendered; "
-        f"outputs in {os.path.relpath(out, ROOT)}")
+    parts_s = ", ".join(f"{k} {v:.0f} s" for k, v in part_t.items())
+    log(f"\ndone in {res['seconds'] / 60:.1f} min ({parts_s}); reference cache: {cache.hits} hits, "
+        f"{cache.misses} rendered; outputs in {os.path.relpath(out, ROOT)}")
     for n in notes:
         log(f"note: {n}")
     return res

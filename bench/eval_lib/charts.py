@@ -76,7 +76,7 @@ def error_vs_time(agg, scenes, key, ylabel, path, title, methods=None, floors=No
 
 def fidelity_vs_time(agg, scenes, path, methods=("ACP", "FTV"), refs=None):
     """Texture fidelity (share of remapping-object pixels on the ramp) against time.
-    refs: {(scene, method): fidelity of the converged reference}, drawn as a dotted level."""
+    refs: {(scene, method): fidelity of one render at the reference budget}, a dotted level."""
     fig, axes = _grid(len(scenes))
     for ax, sc in zip(axes, scenes):
         for m, pts in _curves(agg, sc, "fidelity").items():
@@ -92,7 +92,7 @@ def fidelity_vs_time(agg, scenes, path, methods=("ACP", "FTV"), refs=None):
         ax.set_ylabel("fidelity (share on ramp)")
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=8)
-    fig.suptitle("Texture fidelity against time (dotted: the method's converged reference)", fontsize=10)
+    fig.suptitle("Texture fidelity against time (dotted: one render at the reference budget)", fontsize=10)
     return _save(fig, path)
 
 

@@ -3,8 +3,10 @@
 Every point runs in a fresh `python bench/eval_lib/cost.py '<json job>'` subprocess, so its peak
 resident set size is its own: resource.getrusage(RUSAGE_SELF).ru_maxrss (kB on Linux) after the
 render, which counts numpy's buffers (tracemalloc does not). The child loads the scene (.npz),
-renders it once at 4×4 pixels with the same settings (imports, numba JIT, first-use costs), then
-reads its current RSS (VmRSS) and times one render at the requested size. It prints one line
+renders it once at 16×16 pixels with the same settings (imports, numba JIT, first-use costs), then
+reads its current RSS (VmRSS), resets the peak-RSS mark (/proc/self/clear_refs, so the
+warm-up's compilation peak does not hide the render's) and times one render at the requested
+size. It prints one line
 "COST {json}": seconds, peak_rss_mb, pre_rss_mb (RSS before the timed render: interpreter,
 libraries, scene), triangles, pixels.
 
@@ -83,8 +85,17 @@ def _child(job: dict) -> None:
     if job.get("width"):
         scene.width, scene.height = int(job["width"]), int(job["height"])
     st = make_settings(job["method"], job["budget"], seed=1)
-    render(dataclasses.replace(scene, width=4, height=4), st)            # warm-up: imports, JIT
+    # Warm-up: imports, numba JIT, FTV's photon kernels (16×16 so the remapping object is seen).
+    render(dataclasses.replace(scene, width=min(16, scene.width), height=min(16, scene.height)), st)
     pre = _vmrss_mb()
+    # Reset the kernel's peak-RSS mark (Linux ≥ 4.0: "5" > clear_refs) so ru_maxrss below is the
+    # timed render's own peak, not numba's compilation peak during the warm-up.
+    try:
+        with open("/proc/self/clear_refs", "w") as f:
+            f.write("5")
+        reset = True
+    except OSError:
+        reset = False
     t0 = time.perf_counter()
     r = render(scene, st)
     dt = time.perf_counter() - t0
@@ -92,7 +103,7 @@ def _child(job: dict) -> None:
     import numpy as np
     print("COST " + json.dumps({"seconds": dt, "peak_rss_mb": peak, "pre_rss_mb": pre,
                                 "triangles": scene.triangle_count, "pixels": scene.width * scene.height,
-                                "finite": bool(np.isfinite(r.rgb).all())}), flush=True)
+                                "finite": bool(np.isfinite(r.rgb).all()), "peak_reset": reset}), flush=True)
 
 
 if __name__ == "__main__":

@@ -30,6 +30,7 @@ class Level:
     cycles_spp: int            # Cycles reference (two seeds, for the PT agreement), 0: skip
     stab_width: int            # stability suite image width
     stab_seeds: int
+    blur_seeds: int            # seeds per point of the quantised-ramp boundary-width ladder
     stab_spp: int              # the budget the suite's seeds run at
     stab_ftv: dict
     stab_cases: tuple          # names in variants.CASES (empty: all)
@@ -45,9 +46,9 @@ LEVELS = {
     "quick": Level(
         name="quick", width=32, scenes=("fig02", "fig10"), methods=ALL_METHODS,
         spp=(1, 4, 16), ref_spp=256,
-        ftv=(ftv(1, 500, 2), ftv(4, 1000, 8), ftv(16, 2000, 16)), ref_ftv=ftv(32, 4000, 48),
+        ftv=(ftv(1, 500, 2), ftv(4, 1000, 8), ftv(16, 2000, 16)), ref_ftv=ftv(32, 4000, 32),
         reps=1, cycles_spp=128,
-        stab_width=16, stab_seeds=5, stab_spp=8, stab_ftv=ftv(4, 1000, 8),
+        stab_width=16, stab_seeds=5, blur_seeds=2, stab_spp=8, stab_ftv=ftv(4, 1000, 8),
         stab_cases=("quantised", "inverted", "unlit", "ymin_eq_ymax", "one_pixel_wide"),
         cost_widths=(16, 32), cost_segments=(16, 64), cost_ftv=ftv(2, 1000, 2)),
     # What docs/results.md shows (about an hour on 2 cores).
@@ -57,7 +58,7 @@ LEVELS = {
         ftv=(ftv(1, 1000, 4), ftv(4, 2000, 8), ftv(8, 5000, 16), ftv(16, 10000, 32)),
         ref_ftv=ftv(64, 20000, 128),
         reps=2, cycles_spp=1024,
-        stab_width=48, stab_seeds=5, stab_spp=16, stab_ftv=ftv(8, 5000, 16), stab_cases=(),
+        stab_width=48, stab_seeds=5, blur_seeds=5, stab_spp=16, stab_ftv=ftv(8, 5000, 16), stab_cases=(),
         cost_widths=(32, 64, 128, 256), cost_segments=(16, 64, 256, 512), cost_ftv=ftv(4, 5000, 4)),
     # The committed-charts level of the brief: larger images, longer ladders (many hours here).
     "full": Level(
@@ -66,7 +67,7 @@ LEVELS = {
         ftv=(ftv(1, 1000, 4), ftv(4, 2000, 8), ftv(8, 5000, 16), ftv(16, 10000, 32), ftv(32, 20000, 64)),
         ref_ftv=ftv(128, 20000, 512),
         reps=3, cycles_spp=4096,
-        stab_width=96, stab_seeds=8, stab_spp=64, stab_ftv=ftv(16, 10000, 32), stab_cases=(),
+        stab_width=96, stab_seeds=8, blur_seeds=8, stab_spp=64, stab_ftv=ftv(16, 10000, 32), stab_cases=(),
         cost_widths=(64, 128, 256, 512), cost_segments=(16, 64, 256, 512, 1024), cost_ftv=ftv(4, 10000, 4)),
 }
 

@@ -8,22 +8,27 @@
 
 Images are (H, W, 3) float arrays, row 0 = top (native.render.Result.rgb).
 
-Texture fidelity (ours; the paper states FTV "provides the remapping result with only the
-colours of the specified input texture", §6). For a remapping object o with ramp table T_o
-(K, 3), lookup mode and w_min:
+Texture fidelity (ours; the paper: FTV "provides the remapping result with only the colours of
+the specified input texture", §6, while ACP mixes them, §4.3). The output of Eq. 5 is w · t(u):
+a ramp colour times a non-negative luminance weight w (Eq. 1). For a remapping object o with
+ramp table T_o (K, 3) and its lookup mode:
   * S_o, the colours t(u) can take: for LINEAR, the polyline T_0 → T_1 → … → T_{K−1}; for
     CONSTANT (quantised ramps), only the table's distinct entries (a mix of two stops is not a
     ramp colour); a one-entry ramp is a single point.
-  * For each pixel p fully on o (`object_ids`), the luminance weight of Eq. 1 is estimated from
-    a converged PT image L_ref of the same scene: ŵ_p = max(Y(L_ref,p), w_min,o), Y = CIE Y
-    (native.image_io.luminance). Pixels with ŵ_p < W_FLOOR carry no colour and are not counted.
-  * d_p = min_{s ∈ S_o} ‖c_p / ŵ_p − s‖₂ (linear RGB, in ramp units), s*_p the minimiser.
-  * p is on the ramp when d_p ≤ TOL · max(‖s*_p‖₂, 0.1): within 10 % of the nearest ramp
-    colour's magnitude. fidelity = share of counted pixels on the ramp.
-The PT weight is the radiance of the pixel, the w an ideal FTV uses for a directly seen diffuse
-remapping object; ACP's w is per sample, so its pixel c = mean(w_i t(u_i)) is off the ramp
-where u varies between samples (§4.3). Reflections on glossy remapping objects add colour
-that is not w · t(u), which lowers every method's fidelity there (fig12).
+  * A pixel colour c_p (a pixel fully on o, `object_ids`) explained by the ramp colour s has the
+    weight w_p(s) = Y(c_p) / Y(s) (Y = CIE Y, native.image_io.luminance), and its distance to s
+    is ‖c_p / w_p(s) − s‖₂. Relative to ‖s‖ this is ‖ĉ − ŝ‖ / ‖ŝ‖ with x̂ = x / Y(x): the colours
+    normalised to unit luminance. A segment of S_o normalises to a segment (central projection
+    keeps lines), so S̃_o = {ŝ} is again a polyline / point set; ramp entries with Y < 1e−6
+    (black) carry no hue: segments touching them reduce to their other end point.
+  * d_p = min_{ŝ ∈ S̃_o} ‖ĉ_p − ŝ‖ / ‖ŝ*‖ (ŝ* the nearest point), and p is on the ramp when
+    d_p ≤ TOL = 0.1 (within 10 %). Pixels with Y(c_p) < W_FLOOR carry no colour and are not
+    counted. fidelity = share of counted pixels on the ramp.
+So fidelity asks whether every pixel shows one ramp colour at some brightness; whether it is
+the right colour for the pixel's luminance (u from Eq. 2) is what the error against the method's
+reference measures. A ramp whose colours are all grey (fig04's white ramp) makes every grey
+pixel faithful, PT's included. Reflections of other objects on glossy remapping objects add
+colour that is not w · t(u) and lower every method's fidelity there (fig12).
 
 Boundary sharpness (paper §4.3, Fig. 5) reuses bench/bench_acp.py `blur_width` (10–90 % band
 area / boundary length, in pixels, on the share f = R / (R + B) of a red/blue ramp). For any
@@ -141,30 +146,62 @@ def distance_to_set(c: np.ndarray, kind: str, pts: np.ndarray):
     return best_d, best_q
 
 
-def fidelity(img, w_ref_img, scene, ids, tol: float = TOL) -> dict:
-    """Texture fidelity (module docstring). w_ref_img: a converged PT image (H, W, 3).
+def normalised_colour_set(ramp, lookup: str):
+    """S̃: the ramp's colour set with every colour divided by its luminance Y.
 
-    Returns share (nan when no pixel counts), n (counted pixels), median_d (median d_p / ‖s*‖)."""
+    Returns (points (P, 3), segments (S, 2, 3)); either may be empty."""
+    kind, pts = ramp_colour_set(ramp, lookup)
+    y = luminance(pts)
+    lit = y >= 1e-6
+    hat = np.where(lit[:, None], pts / np.where(lit, y, 1.0)[:, None], 0.0)
+    if kind == "points":
+        return hat[lit], np.zeros((0, 2, 3))
+    seg = lit[:-1] & lit[1:]
+    segments = np.stack([hat[:-1][seg], hat[1:][seg]], axis=1)
+    in_seg = np.zeros(len(pts), bool)
+    in_seg[:-1] |= seg
+    in_seg[1:] |= seg
+    return hat[lit & ~in_seg], segments
+
+
+def _nearest(c, points, segments):
+    d = np.full(len(c), np.inf)
+    q = np.zeros((len(c), 3))
+    if len(points):
+        dp, qp = distance_to_set(c, "points", points)
+        d, q = dp, qp
+    for a, b in segments:
+        ds, qs = distance_to_set(c, "polyline", np.stack([a, b]))
+        better = ds < d
+        d[better], q[better] = ds[better], qs[better]
+    return d, q
+
+
+def fidelity(img, scene, ids, tol: float = TOL) -> dict:
+    """Texture fidelity (module docstring) of image (H, W, 3) on the remapping objects.
+
+    Returns share (nan when no pixel counts), n (counted pixels), median_d (median d_p)."""
     img = np.asarray(img, np.float64)[..., :3]
-    y_ref = luminance(np.asarray(w_ref_img, np.float64)[..., :3])                # (H, W)
     on, total, rel = 0, 0, []
     for o in remap_ids(scene):
         r = scene.objects[o].remap
         m = ids == o
         if not m.any():
             continue
-        w = np.maximum(y_ref[m], r.w_min)                                       # Eq. 1, ŵ_p
-        ok = w >= W_FLOOR
+        c = img[m]                                                              # (n, 3)
+        y = luminance(c)
+        ok = np.isfinite(y) & (y >= W_FLOOR)
         if not ok.any():
             continue
-        c = img[m][ok] / w[ok, None]
-        kind, pts = ramp_colour_set(r.ramp, r.lookup)
-        d, q = distance_to_set(c, kind, pts)
-        scale = np.maximum(np.linalg.norm(q, axis=1), 0.1)
-        good = np.isfinite(d) & (d <= tol * scale)
-        on += int(good.sum())
+        points, segments = normalised_colour_set(r.ramp, r.lookup)
+        if not len(points) and not len(segments):
+            continue                                                            # an all-black ramp
+        chat = c[ok] / y[ok, None]
+        d, q = _nearest(chat, points, segments)
+        d = d / np.maximum(np.linalg.norm(q, axis=1), 1e-12)
+        on += int((d <= tol).sum())
         total += int(ok.sum())
-        rel.append(d / scale)
+        rel.append(d)
     if total == 0:
         return {"share": float("nan"), "n": 0, "median_d": float("nan")}
     return {"share": on / total, "n": total, "median_d": float(np.median(np.concatenate(rel)))}
@@ -200,7 +237,7 @@ def two_colour_shares(img, c0, c1) -> np.ndarray:
     return out.reshape(np.asarray(img).shape[:2] + (3,))
 
 
-def _interior(m: np.ndarray) -> np.ndarray:
+def interior(m: np.ndarray) -> np.ndarray:
     """Pixels of m whose four neighbours are in m too (as bench_acp.blur uses)."""
     inner = np.zeros_like(m)
     inner[1:-1, 1:-1] = m[1:-1, 1:-1] & m[:-2, 1:-1] & m[2:, 1:-1] & m[1:-1, :-2] & m[1:-1, 2:]
@@ -215,7 +252,7 @@ def boundary_width(img, scene, ids) -> float:
         cc = two_colours(scene.objects[o].remap.ramp)
         if cc is None:
             continue
-        inner = _interior(ids == o)
+        inner = interior(ids == o)
         if inner.sum() < 4:
             continue
         shares = two_colour_shares(img, cc[0], cc[1])

@@ -68,6 +68,14 @@ def _table(head, rows):
     return "\n".join(out)
 
 
+def _falls_cell(f):
+    if not f:
+        return "–"
+    if not (f["pairs_whole"] or f["pairs_mask"]):
+        return "(at ref. noise)"
+    return "yes" if f["ok"] else "**no**"
+
+
 def generated(res) -> str:
     L = []
     lp = res["level_params"]
@@ -88,7 +96,9 @@ def generated(res) -> str:
             if k in res.get("charts", {}):
                 L.append(f"![{k}]({os.path.basename(res['charts'][k])})\n")
         L.append("Error at the top of each ladder (mean over seeds; time = median), and the reference's own "
-                 "noise (RMSE between the reference and its method's expectation, from its two halves):\n")
+                 "noise (RMSE between the reference and its method's expectation, from its two halves). "
+                 "'error falls': each step of the ladder lowers the RMSE, whole image and remapping pixels, "
+                 "wherever the error is above twice the reference noise.\n")
         rows = []
         for sc in res["scenes"]:
             for m in res["methods"]:
@@ -100,9 +110,9 @@ def generated(res) -> str:
                 rows.append([sc, m, top["label"], _f(top["seconds"], "{:.2f}"), _f(top["rmse"], "{:.4f}"),
                              _f(top["rmse_mask"], "{:.4f}"), _f(top["rel_mse"], "{:.2e}"),
                              _f(ref.get("noise_rmse"), "{:.4f}"), _f(ref.get("seconds"), "{:.1f}"),
-                             "yes" if conv["falls"].get(f"{sc}/{m}") else "**no**"])
+                             _falls_cell(conv["falls"].get(f"{sc}/{m}"))])
         L.append(_table(["scene", "method", "top budget", "s", "RMSE", "RMSE remap px", "rel. MSE",
-                         "ref noise RMSE", "ref render s", "falls along ladder"], rows) + "\n")
+                         "ref noise RMSE", "ref render s", "error falls"], rows) + "\n")
         tt = conv["targets"]
         if tt:
             L.append("### Time to a target error\n")
@@ -129,9 +139,9 @@ def generated(res) -> str:
         L.append("### Texture fidelity\n")
         if "fidelity" in res.get("charts", {}):
             L.append(f"![fidelity]({os.path.basename(res['charts']['fidelity'])})\n")
-        L.append("Share of remapping-object pixels whose colour, divided by the Eq. 1 weight estimated from PT, "
-                 "lies within 10 % of the ramp's colour set (definition in bench/eval_lib/measures.py). First "
-                 "number: top of the ladder; in brackets: the method's converged reference.\n")
+        L.append("Share of remapping-object pixels whose colour is one of the ramp's colours times a weight "
+                 "(Eq. 5), within 10 % (definition in bench/eval_lib/measures.py). First number: top of the "
+                 "ladder; in brackets: one render at the reference budget.\n")
         rows = []
         for sc in res["scenes"]:
             row = [sc]
@@ -159,7 +169,8 @@ def generated(res) -> str:
             if any_val:
                 rows.append(row)
         if rows:
-            L.append("Boundary width (px, 10–90 %) of the two-colour ramps, top of the ladder (reference):\n")
+            L.append("Boundary width (px, 10–90 %) of the two-colour ramps, top of the ladder (one render at the "
+                     "reference budget):\n")
             L.append(_table(["scene"] + list(res["methods"]), rows) + "\n")
         if conv["cycles"]:
             L.append("### PT against Cycles\n")
@@ -205,7 +216,7 @@ def generated(res) -> str:
     if cost:
         L.append("### Cost growth\n")
         L.append("One fresh subprocess per point (bench/eval_lib/cost.py): peak RSS = ru_maxrss after the render; "
-                 "'before' = RSS after imports, scene load and a 4×4 warm-up render.\n")
+                 "'before' = RSS after imports, scene load and a 16×16 warm-up render.\n")
         for kind, key, chart in (("resolution", "pixels", "cost_res"), ("triangles", "triangles", "cost_tri")):
             if chart in res.get("charts", {}):
                 L.append(f"![{kind}]({os.path.basename(res['charts'][chart])})\n")
