@@ -464,7 +464,7 @@ def run(argv=None) -> dict:
     res = {"level": level.name, "level_params": dataclasses.asdict(level),
            "command": " ".join([".venv/bin/python bench/evaluate.py"] + argv), "machine": machine(),
            "git": git_commit(), "started": time.strftime("%Y-%m-%d %H:%M"), "scenes": scenes, "methods": methods,
-           "notes": notes}
+           "notes": notes, "loadavg_start": list(os.getloadavg())}
     log(f"GI Stylise evaluation, level {level.name}: {res['machine']}, commit {res['git']}")
     part_t = res["part_seconds"] = {}
     if "convergence" in parts:
@@ -498,6 +498,7 @@ def run(argv=None) -> dict:
         res["cost"] = cost(level, methods, args.cache, notes, only)
         part_t["cost"] = time.perf_counter() - tp
     res["seconds"] = time.perf_counter() - t0
+    res["loadavg_end"] = list(os.getloadavg())
     res["ref_cache"] = {"hits": cache.hits, "misses": cache.misses}
     res["out"] = out
     if not args.no_report:

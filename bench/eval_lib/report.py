@@ -81,7 +81,10 @@ def generated(res) -> str:
     lp = res["level_params"]
     L.append(f"Produced by `{res['command']}` on {res['machine']}, commit {res['git']}, started "
              f"{res['started']}, {res['seconds'] / 60:.1f} min; reference cache: {res['ref_cache']['hits']} reused, "
-             f"{res['ref_cache']['misses']} rendered in this run.\n")
+             f"{res['ref_cache']['misses']} rendered in this run. Load average (1/5/15 min) at the start "
+             + "/".join(f"{x:.1f}" for x in res.get("loadavg_start", [])) + ", at the end "
+             + "/".join(f"{x:.1f}" for x in res.get("loadavg_end", []))
+             + f" on {os.cpu_count()} cores: other jobs shared the machine, so times carry their noise.\n")
     L.append(f"Level **{res['level']}**: image width {lp['width']} px (scene aspect kept), ladder "
              f"{', '.join(map(str, lp['spp']))} spp (reference {lp['ref_spp']} spp, two seeds), FTV ladder "
              + ", ".join(f"{b['ftv_rays_per_pixel']}/{b['ftv_photons']}/{b['ftv_iterations']}" for b in lp["ftv"])
