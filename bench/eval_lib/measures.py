@@ -15,8 +15,7 @@ ramp table T_o (K, 3) and its lookup mode:
   * S_o, the colours t(u) can take: for LINEAR, the polyline T_0 → T_1 → … → T_{K−1}; for
     CONSTANT (quantised ramps), only the table's distinct entries (a mix of two stops is not a
     ramp colour); a one-entry ramp is a single point.
-  * A pixel colour c_p (an interior pixel of o: fully on o by `object_ids`, and so are its four
-    neighbours, since an edge pixel's render samples may land off the object) explained by the ramp colour s has the
+  * A pixel colour c_p (a pixel fully on o, `object_ids`) explained by the ramp colour s has the
     weight w_p(s) = Y(c_p) / Y(s) (Y = CIE Y, native.image_io.luminance), and its distance to s
     is ‖c_p / w_p(s) − s‖₂. Relative to ‖s‖ this is ‖ĉ − ŝ‖ / ‖ŝ‖ with x̂ = x / Y(x): the colours
     normalised to unit luminance. A segment of S_o normalises to a segment (central projection
@@ -186,7 +185,7 @@ def fidelity(img, scene, ids, tol: float = TOL) -> dict:
     on, total, rel = 0, 0, []
     for o in remap_ids(scene):
         r = scene.objects[o].remap
-        m = interior(ids == o)             # not the edge: a render sample there may miss the object
+        m = ids == o
         if not m.any():
             continue
         c = img[m]                                                              # (n, 3)
