@@ -22,6 +22,7 @@ Parts (levels and budgets: bench/eval_lib/levels.py; measures: bench/eval_lib/me
 2. stability — eval_lib/variants.py: the paper's failure cases and extreme inputs, each method
    run with `stab_seeds` seeds; finite output checked, metrics reported as mean, s.d., range.
    Plus the quantised-ramp boundary width against budget for ACP and FTV.
+1b. ftv_split — FTV's rays per pixel and photon passes swept one at a time (two scenes).
 3. cost — eval_lib/cost.py: time and peak RSS against resolution and triangle count for PT, ACP
    and FTV, one fresh subprocess per point.
 
@@ -245,30 +246,72 @@ def falls(agg, refs, scene, method, key="rmse"):
     return all(b < a for a, b in pairs), len(pairs)
 
 
-def time_to_target(agg, scenes, methods, key="rmse"):
-    """Per scene, target = PT's mean `key` at the middle of its ladder; for each method the time
-    at which its log–log error/time curve reaches it (bench_cycles.time_at: interpolated, or
-    extrapolated with the fitted slope — flagged)."""
+def add_corrected(agg, refs):
+    """rmse_c / rmse_mask_c: the error with the reference's own noise taken out,
+    sqrt(RMSE² − noise²), an estimate of the render's RMSE to its method's expectation; nan
+    where RMSE ≤ 2 · noise (there the reference's noise decides the number)."""
+    noise = {(r["scene"], r["method"]): r for r in refs}
+    for row in agg:
+        ref = noise.get((row["scene"], row["method"]), {})
+        for key, nk in (("rmse", "noise_rmse"), ("rmse_mask", "noise_rmse_mask")):
+            e, n = row.get(key, np.nan), ref.get(nk, np.nan)
+            ok = np.isfinite(e) and np.isfinite(n) and e > 2 * n
+            row[key + "_c"] = float(np.sqrt(e * e - n * n)) if ok else float("nan")
+    return agg
+
+
+def time_to_target(agg, scenes, methods, key="rmse_c"):
+    """Per scene, target = PT's mean `key` (noise-corrected RMSE) at the middle of its ladder (or
+    the nearest usable point below the middle); for each method the time at which its log–log
+    error/time curve reaches it (bench_cycles.time_at: interpolated, or extrapolated with the
+    fitted slope — flagged)."""
     from bench_cycles import time_at
     rows = []
     for sc in scenes:
         pt = sorted([r for r in agg if r["scene"] == sc and r["method"] == "PT"], key=lambda r: r["index"])
-        if not pt:
+        usable = [r for r in pt[:len(pt) // 2 + 1] if np.isfinite(r[key]) and r[key] > 0]
+        if not usable:
             continue
-        target = pt[len(pt) // 2][key]
-        if not np.isfinite(target) or target <= 0:
-            continue
+        target = usable[-1][key]
         for m in methods:
             rr = sorted([r for r in agg if r["scene"] == sc and r["method"] == m], key=lambda r: r["index"])
-            e = [r[key] for r in rr]
-            t = [r["seconds"] for r in rr]
-            ok = [i for i in range(len(e)) if np.isfinite(e[i]) and e[i] > 0]
+            ok = [r for r in rr if np.isfinite(r[key]) and r[key] > 0]
             if len(ok) < 2:
                 continue
-            e, t = [e[i] for i in ok], [t[i] for i in ok]
+            e, t = [r[key] for r in ok], [r["seconds"] for r in ok]
             tt = time_at(e, t, target)
             rows.append({"scene": sc, "method": m, "target": target, "key": key, "seconds": tt,
                          "extrapolated": not (min(e) <= target <= max(e))})
+    return rows
+
+
+# ---- 1b. FTV: which budget matters --------------------------------------------------------------
+
+def ftv_split(level, scenes, cache, notes):
+    """FTV's two budgets apart (Table 1: rays per pixel; photons × iterations): on each scene,
+    rays per pixel swept at the ladder's top photon budget, and photon passes swept at its top
+    rays per pixel; errors against the same FTV reference as the convergence part."""
+    top = dict(level.ftv[-1])
+    rpps = sorted({b["ftv_rays_per_pixel"] for b in level.ftv})
+    iters = sorted({b["ftv_iterations"] for b in level.ftv})
+    rows = []
+    for name in scenes:
+        w, h = scene_size(name, level.width)
+        scene = load(name, w, h)
+        ids = measures.object_ids(scene)
+        mask = measures.remap_mask(scene, ids)
+        ref = cache.get(scene, "FTV", ref_budget(level, "FTV"), tag=f"{name}/base", log=log)
+        log(f"\n[FTV budget split] {name} {w}×{h}")
+        sweeps = [("rays per pixel", dict(top, ftv_rays_per_pixel=r)) for r in rpps] + \
+                 [("photon passes", dict(top, ftv_iterations=i)) for i in iters]
+        for sweep, b in sweeps:
+            for rep in range(level.reps):
+                r, dt = timed_render(scene, make_settings("FTV", b, 1 + rep))
+                rec = {"scene": name, "sweep": sweep, "budget": b, "label": budget_label(b), "seed": 1 + rep,
+                       "seconds": dt}
+                rec.update(measure(r.rgb, ref, mask, scene, ids))
+                rows.append(rec)
+                log(f"    {sweep:15s} {budget_label(b):28s}: {dt:6.2f} s rmse {rec['rmse']:.4g} mask {rec['rmse_mask']:.4g}")
     return rows
 
 
@@ -440,7 +483,7 @@ def parse(argv):
     p.add_argument("--cache", default=os.path.join(ROOT, ".cache", "eval"))
     p.add_argument("--scenes")
     p.add_argument("--methods")
-    p.add_argument("--parts", default="convergence,stability,cost")
+    p.add_argument("--parts", default="convergence,ftv_split,stability,cost")
     p.add_argument("--stability-cases", help="comma-separated names from eval_lib/variants.CASES")
     p.add_argument("--cost-methods", help="subset of PT,ACP,FTV for the cost part")
     p.add_argument("--no-cycles", action="store_true")
@@ -479,13 +522,19 @@ def run(argv=None) -> dict:
                     (ok_w, n_w), (ok_m, n_m) = (falls(agg, conv["refs"], sc, m, k) for k in ("rmse", "rmse_mask"))
                     conv["falls"][f"{sc}/{m}"] = {"ok": ok_w and ok_m, "whole": ok_w, "pairs_whole": n_w,
                                                   "mask": ok_m, "pairs_mask": n_m}
-        conv["targets"] = time_to_target(agg, scenes, methods, "rmse") + \
-            time_to_target(agg, scenes, methods, "rmse_mask")
+        add_corrected(agg, conv["refs"])
+        conv["targets"] = time_to_target(agg, scenes, methods, "rmse_c") + \
+            time_to_target(agg, scenes, methods, "rmse_mask_c")
         for k, v in conv["falls"].items():
             if not v["ok"]:
                 notes.append(f"error does not fall monotonically along the ladder: {k}")
         res["convergence"] = conv
         part_t["convergence"] = time.perf_counter() - tp
+    if "ftv_split" in parts and "FTV" in methods:
+        tp = time.perf_counter()
+        res["ftv_split"] = ftv_split(level, [s for s in level.ftv_split_scenes if s in scenes] or scenes[:1], cache,
+                                     notes)
+        part_t["ftv_split"] = time.perf_counter() - tp
     if "stability" in parts:
         cases = [c.strip() for c in args.stability_cases.split(",")] if args.stability_cases else \
             list(level.stab_cases)

@@ -114,7 +114,8 @@ def blur_vs_budget(rows, path, title):
 
 
 def cost_growth(rows, xkey, xlabel, path, title):
-    """Two panels: seconds and peak RSS (MB) against xkey, log–log, one line per method."""
+    """Two panels: seconds and the render's peak RSS above the RSS before it (interpreter,
+    libraries, scene: ~280 MB here), against xkey, log–log, one line per method."""
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(9, 3.5))
     for m in sorted({r["method"] for r in rows}):
         rr = sorted([r for r in rows if r["method"] == m and "seconds" in r], key=lambda r: r[xkey])
@@ -122,10 +123,10 @@ def cost_growth(rows, xkey, xlabel, path, title):
             continue
         x = [r[xkey] for r in rr]
         a1.loglog(x, [r["seconds"] for r in rr], marker=MARKERS.get(m, "o"), color=COLOURS.get(m), label=m)
-        a2.loglog(x, [r["peak_rss_mb"] for r in rr], marker=MARKERS.get(m, "o"), color=COLOURS.get(m), label=m)
-        a2.loglog(x, [r["pre_rss_mb"] for r in rr], ls=":", color=COLOURS.get(m), lw=1)
+        a2.loglog(x, [max(r["peak_rss_mb"] - r["pre_rss_mb"], 0.1) for r in rr], marker=MARKERS.get(m, "o"),
+                  color=COLOURS.get(m), label=m)
     a1.set_ylabel("render time (s)")
-    a2.set_ylabel("peak RSS (MB); dotted: before render")
+    a2.set_ylabel("peak RSS above pre-render RSS (MB)")
     for a in (a1, a2):
         a.set_xlabel(xlabel)
         a.grid(True, which="both", alpha=0.3)
@@ -159,4 +160,28 @@ def pt_vs_cycles(agg, cycles, scenes, path):
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=7)
     fig.suptitle("PT against Cycles", fontsize=10)
+    return _save(fig, path)
+
+
+def ftv_split(rows, path):
+    """FTV error against time with one budget swept at a time, one panel per scene."""
+    scenes = sorted({r["scene"] for r in rows})
+    fig, axes = _grid(len(scenes))
+    for ax, sc in zip(axes, scenes):
+        for sweep, mk in (("rays per pixel", "o"), ("photon passes", "s")):
+            groups = {}
+            for r in rows:
+                if r["scene"] == sc and r["sweep"] == sweep:
+                    groups.setdefault(r["label"], []).append(r)
+            pts = sorted((float(np.median([g["seconds"] for g in v])), float(np.mean([g["rmse"] for g in v])))
+                         for v in groups.values())
+            if pts:
+                t, e = zip(*pts)
+                ax.loglog(t, e, marker=mk, label=f"{sweep} swept")
+        ax.set_title(sc)
+        ax.set_xlabel("render time (s)")
+        ax.set_ylabel("RMSE vs FTV reference")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle("FTV: rays per pixel against photon passes (the other budget at the ladder's top)", fontsize=10)
     return _save(fig, path)

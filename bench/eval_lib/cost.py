@@ -1,8 +1,10 @@
 """Cost growth: render time and peak memory against resolution and against triangle count.
 
 Every point runs in a fresh `python bench/eval_lib/cost.py '<json job>'` subprocess, so its peak
-resident set size is its own: resource.getrusage(RUSAGE_SELF).ru_maxrss (kB on Linux) after the
-render, which counts numpy's buffers (tracemalloc does not). The child loads the scene (.npz),
+resident set size is its own and counts numpy's buffers (tracemalloc does not). The peak is the
+kernel's high-water mark: VmHWM after a reset (below), equal to getrusage's ru_maxrss for a
+process started from a small parent; ru_maxrss itself is also reported but is not used, because
+it keeps the RSS of the parent at fork time (the harness, hundreds of MB) across exec. The child loads the scene (.npz),
 renders it once at 16×16 pixels with the same settings (imports, numba JIT, first-use costs), then
 reads its current RSS (VmRSS), resets the peak-RSS mark (/proc/self/clear_refs, so the
 warm-up's compilation peak does not hide the render's) and times one render at the requested
@@ -66,12 +68,16 @@ def run_point(job: dict, timeout: float = 3600) -> dict:
     return rec
 
 
-def _vmrss_mb() -> float:
+def _status_mb(field: str = "VmRSS") -> float:
     with open("/proc/self/status") as f:
         for ln in f:
-            if ln.startswith("VmRSS:"):
+            if ln.startswith(field + ":"):
                 return int(ln.split()[1]) / 1024.0
     return float("nan")
+
+
+def _vmrss_mb() -> float:
+    return _status_mb("VmRSS")
 
 
 def _child(job: dict) -> None:
@@ -99,9 +105,13 @@ def _child(job: dict) -> None:
     t0 = time.perf_counter()
     r = render(scene, st)
     dt = time.perf_counter() - t0
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0   # kB → MB (Linux)
+    maxrss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # kB → MB (Linux)
+    # ru_maxrss also holds the RSS the process had when it was forked from the (large) parent
+    # (kept across exec in signal->maxrss), so after a successful reset the peak is VmHWM, the
+    # address space's own high-water mark since the reset.
+    peak = _status_mb("VmHWM") if reset else maxrss
     import numpy as np
-    print("COST " + json.dumps({"seconds": dt, "peak_rss_mb": peak, "pre_rss_mb": pre,
+    print("COST " + json.dumps({"seconds": dt, "peak_rss_mb": peak, "pre_rss_mb": pre, "ru_maxrss_mb": maxrss,
                                 "triangles": scene.triangle_count, "pixels": scene.width * scene.height,
                                 "finite": bool(np.isfinite(r.rgb).all()), "peak_reset": reset}), flush=True)
 

@@ -36,6 +36,7 @@ class Level:
     stab_cases: tuple          # names in variants.CASES (empty: all)
     cost_widths: tuple         # resolution ladder (fig02 at width × width)
     cost_segments: tuple       # sphere segments (≈ segments² triangles)
+    ftv_split_scenes: tuple = ("fig02", "fig12")
     cost_methods: tuple = ("PT", "ACP", "FTV")
     cost_spp: int = 4
     cost_ftv: dict = None

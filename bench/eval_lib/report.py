@@ -38,6 +38,8 @@ def charts(res, out) -> dict:
         p = ch.pt_vs_cycles(agg, conv["cycles"], scenes, os.path.join(out, "eval_pt_cycles.png"))
         if p:
             paths["cycles"] = p
+    if res.get("ftv_split"):
+        paths["ftv_split"] = ch.ftv_split(res["ftv_split"], os.path.join(out, "eval_ftv_split.png"))
     st = res.get("stability")
     if st and st["blur"]:
         paths["blur"] = ch.blur_vs_budget(st["blur"], os.path.join(out, "eval_blur.png"),
@@ -119,11 +121,13 @@ def generated(res) -> str:
         tt = conv["targets"]
         if tt:
             L.append("### Time to a target error\n")
-            L.append("Target per scene: the RMSE PT reaches at the middle of its ladder, measured by each method "
-                     "against its **own** reference (so it is time to the same self-convergence, not to the same "
-                     "image). Seconds, interpolated on the log–log curve; `~` marks a value extrapolated with the "
-                     "fitted slope outside the measured range.\n")
-            for key, name in (("rmse", "whole image"), ("rmse_mask", "remapping objects' pixels")):
+            L.append("Error here is the RMSE with the reference's own noise taken out, √(RMSE² − noise²) (points "
+                     "with RMSE ≤ 2 × noise are dropped: there the reference decides the number). Target per "
+                     "scene: that error for PT at the middle of its ladder; each method is measured against its "
+                     "**own** reference, so this is time to the same self-convergence, not to the same image. "
+                     "Seconds, interpolated on the log–log curve; `~` marks a value extrapolated with the fitted "
+                     "slope outside the measured range; – : fewer than two usable points.\n")
+            for key, name in (("rmse_c", "whole image"), ("rmse_mask_c", "remapping objects' pixels")):
                 sub = [r for r in tt if r["key"] == key]
                 if not sub:
                     continue
@@ -185,6 +189,20 @@ def generated(res) -> str:
             rows = [[sc, c["spp"], _f(c["ref_vs_cycles"], "{:.4f}"), _f(c["floor"], "{:.4f}"),
                      _f(c["bias_rmse"], "{:.4f}")] for sc, c in conv["cycles"].items()]
             L.append(_table(["scene", "Cycles spp", "RMSE PT ref vs Cycles", "noise floor", "bias RMSE"], rows) + "\n")
+    fs = res.get("ftv_split")
+    if fs:
+        L.append("### FTV: which budget matters\n")
+        L.append("Rays per pixel swept with photons × passes at the ladder's top, and photon passes swept with "
+                 "rays per pixel at the top; RMSE against the FTV reference (mean over seeds).\n")
+        if "ftv_split" in res.get("charts", {}):
+            L.append(f"![ftv split]({os.path.basename(res['charts']['ftv_split'])})\n")
+        groups = {}
+        for r in fs:
+            groups.setdefault((r["scene"], r["sweep"], r["label"]), []).append(r)
+        rows = [[sc, sw, lab, _f(float(np.median([g["seconds"] for g in v])), "{:.2f}"),
+                 _f(float(np.mean([g["rmse"] for g in v])), "{:.4f}"), _f(float(np.mean([g["rmse_mask"] for g in v])), "{:.4f}"),
+                 _f(float(np.mean([g["fidelity"] for g in v])), "{:.2f}")] for (sc, sw, lab), v in groups.items()]
+        L.append(_table(["scene", "swept", "budget", "s", "RMSE", "RMSE remap px", "fidelity"], rows) + "\n")
     st = res.get("stability")
     if st:
         L.append("### Stability suite\n")
@@ -218,7 +236,8 @@ def generated(res) -> str:
     cost = res.get("cost")
     if cost:
         L.append("### Cost growth\n")
-        L.append("One fresh subprocess per point (bench/eval_lib/cost.py): peak RSS = ru_maxrss after the render; "
+        L.append("One fresh subprocess per point (bench/eval_lib/cost.py): peak RSS = the render's own high-water "
+                 "mark (VmHWM after a reset; ru_maxrss would include the harness's RSS at fork); "
                  "'before' = RSS after imports, scene load and a 16×16 warm-up render.\n")
         for kind, key, chart in (("resolution", "pixels", "cost_res"), ("triangles", "triangles", "cost_tri")):
             if chart in res.get("charts", {}):
