@@ -488,6 +488,9 @@ def parse(argv):
     p.add_argument("--cost-methods", help="subset of PT,ACP,FTV for the cost part")
     p.add_argument("--no-cycles", action="store_true")
     p.add_argument("--no-report", action="store_true", help="skip charts and results.md")
+    p.add_argument("--merge", action="store_true",
+                   help="keep the parts of <out>/eval_results.json this run does not redo (same level); "
+                        "results.md then names the command of each part")
     return p.parse_args(argv)
 
 
@@ -548,6 +551,10 @@ def run(argv=None) -> dict:
         part_t["cost"] = time.perf_counter() - tp
     res["seconds"] = time.perf_counter() - t0
     res["loadavg_end"] = list(os.getloadavg())
+    run_info = {k: res[k] for k in ("command", "machine", "git", "started", "seconds", "loadavg_start", "loadavg_end")}
+    res["part_runs"] = {p: run_info for p in PARTS if p in res}
+    if args.merge:
+        merge_previous(res, os.path.join(out, "eval_results.json"), notes)
     res["ref_cache"] = {"hits": cache.hits, "misses": cache.misses}
     res["out"] = out
     if not args.no_report:
@@ -562,6 +569,28 @@ def run(argv=None) -> dict:
     for n in notes:
         log(f"note: {n}")
     return res
+
+
+PARTS = ("convergence", "ftv_split", "stability", "cost")
+
+
+def merge_previous(res, path, notes):
+    """Take the parts this run did not produce from an earlier results file of the same level."""
+    if not os.path.exists(path):
+        return
+    with open(path) as f:
+        old = json.load(f)
+    if old.get("level") != res["level"]:
+        notes.append(f"--merge: {path} is level {old.get('level')}, not {res['level']}: nothing merged")
+        return
+    for p in PARTS:
+        if p not in res and p in old:
+            res[p] = old[p]
+            res["part_runs"][p] = old.get("part_runs", {}).get(p) or {
+                k: old.get(k) for k in ("command", "machine", "git", "started", "seconds")}
+            if p == "convergence":
+                res["scenes"], res["methods"] = old["scenes"], old["methods"]
+    res["notes"] = notes + [n for n in old.get("notes", []) if n not in notes]
 
 
 def _json_default(v):

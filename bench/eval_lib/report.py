@@ -58,6 +58,11 @@ def charts(res, out) -> dict:
     return paths
 
 
+def json_key(v) -> str:
+    import json
+    return json.dumps(v, sort_keys=True, default=str)
+
+
 def _f(v, fmt="{:.3g}"):
     if v is None or (isinstance(v, float) and not np.isfinite(v)):
         return "–"
@@ -81,12 +86,22 @@ def _falls_cell(f):
 def generated(res) -> str:
     L = []
     lp = res["level_params"]
-    L.append(f"Produced by `{res['command']}` on {res['machine']}, commit {res['git']}, started "
+    runs = res.get("part_runs", {})
+    if len({json_key(v) for v in runs.values()}) > 1:
+        L.append("This page merges runs (`--merge`); each part below was produced by:\n")
+        for p, v in runs.items():
+            la = "/".join(f"{x:.1f}" for x in v.get("loadavg_start") or [])
+            L.append(f"- {p}: `{v['command']}` on {v['machine']}, commit {v['git']}, started {v['started']}, "
+                     f"{(v.get('seconds') or 0) / 60:.1f} min" + (f", load average at start {la}" if la else ""))
+        L.append("")
+    merged = len({json_key(v) for v in runs.values()}) > 1
+    L.append(("Latest run: " if merged else "Produced by ") + f"`{res['command']}` on {res['machine']}, commit {res['git']}, started "
              f"{res['started']}, {res['seconds'] / 60:.1f} min; reference cache: {res['ref_cache']['hits']} reused, "
              f"{res['ref_cache']['misses']} rendered in this run. Load average (1/5/15 min) at the start "
              + "/".join(f"{x:.1f}" for x in res.get("loadavg_start", [])) + ", at the end "
              + "/".join(f"{x:.1f}" for x in res.get("loadavg_end", []))
-             + f" on {os.cpu_count()} cores: other jobs shared the machine, so times carry their noise.\n")
+             + f" on {os.cpu_count()} cores: other jobs shared the machine, so times carry their noise."
+             + "\n")
     L.append(f"Level **{res['level']}**: image width {lp['width']} px (scene aspect kept), ladder "
              f"{', '.join(map(str, lp['spp']))} spp (reference {lp['ref_spp']} spp, two seeds), FTV ladder "
              + ", ".join(f"{b['ftv_rays_per_pixel']}/{b['ftv_photons']}/{b['ftv_iterations']}" for b in lp["ftv"])
