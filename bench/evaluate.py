@@ -48,13 +48,25 @@ from common import ROOT, load, machine, scene_file  # noqa: E402
 sys.path.insert(0, ROOT)
 from eval_lib import measures, variants  # noqa: E402
 from eval_lib.levels import LEVELS, budget_label  # noqa: E402
-from eval_lib.refcache import RefCache, git_commit, make_settings  # noqa: E402
+from eval_lib.refcache import RefCache, git_commit, make_settings, native_source_hash  # noqa: E402
 
 from native import render  # noqa: E402
 from native.image_io import luminance  # noqa: E402
 from native.metrics import rmse  # noqa: E402
 
 CYCLES_SEEDS = (1000, 1001)
+
+
+def code_state() -> str:
+    """The commit, and whether native/ differs from it (others edit the tree while we run)."""
+    import subprocess
+    c = git_commit()
+    try:
+        dirty = subprocess.run(["git", "status", "--porcelain", "--", "native"], cwd=ROOT, capture_output=True,
+                               text=True, timeout=10).stdout.strip()
+    except Exception:
+        dirty = ""
+    return c + (f" + uncommitted changes in native/ (source hash {native_source_hash()})" if dirty else "")
 
 
 def log(*a):
@@ -509,7 +521,7 @@ def run(argv=None) -> dict:
     t0 = time.perf_counter()
     res = {"level": level.name, "level_params": dataclasses.asdict(level),
            "command": " ".join([".venv/bin/python bench/evaluate.py"] + argv), "machine": machine(),
-           "git": git_commit(), "started": time.strftime("%Y-%m-%d %H:%M"), "scenes": scenes, "methods": methods,
+           "git": code_state(), "started": time.strftime("%Y-%m-%d %H:%M"), "scenes": scenes, "methods": methods,
            "notes": notes, "loadavg_start": list(os.getloadavg())}
     log(f"GI Stylise evaluation, level {level.name}: {res['machine']}, commit {res['git']}")
     part_t = res["part_seconds"] = {}
