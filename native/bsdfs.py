@@ -17,7 +17,7 @@ Conventions follow Cycles (../shared/notes/cycles-conventions.md):
 Normals: n (shading) and ng (geometric) are flipped to the side of ωo, so local +z faces ωo.
 
 Implementation: every formula lives once, as a numba scalar function in native/kernels/bsdf.py;
-the vectorised functions and `Closure` methods here are thin wrappers over parallel loops of those
+the vectorised functions and `Closure` methods here are thin wrappers over loops of those
 functions (so the tests of this module exercise exactly the code the path kernel runs).
 """
 from __future__ import annotations
@@ -26,6 +26,7 @@ import numpy as np
 
 from .image_io import LUMINANCE_COEFFICIENTS, luminance
 from .kernels import bsdf as _K
+from .kernels.sched import run as _run
 
 ALPHA2_MIRROR = 5e-7
 # Sampled lobe kinds (for bounce limits): none (absorbed), diffuse, glossy reflection, transmission.
@@ -61,13 +62,12 @@ class MaterialTable:
         self.has_diffuse = luminance(self.diffuse) > 0 if len(m) else np.zeros(0, bool)
 
     def packed(self) -> tuple:
-        """The arrays the numba kernels read: (diffuse (M, 3), glossy (M, 3), glossy_alpha (M,),
-        glossy_fresnel (M,) int8, glass (M, 3), glass_alpha (M,), ior (M,), layer_albedo (M, S)),
-        C-contiguous float64 (int8 for the Fresnel mode)."""
-        c = np.ascontiguousarray
-        return (c(self.diffuse, np.float64), c(self.glossy, np.float64), c(self.glossy_alpha, np.float64),
-                c(self.glossy_fresnel, np.int8), c(self.glass, np.float64), c(self.glass_alpha, np.float64),
-                c(self.ior, np.float64), c(self.layer_albedo, np.float64))
+        """What the numba kernels read: flat C-contiguous float64 arrays diffuse (3M), glossy (3M),
+        glossy_alpha (M), glossy_fresnel (M, the FRESNEL_* code), glass (3M), glass_alpha (M),
+        ior (M), layer_albedo (M·S) (one array type: see native/kernels/lights.py)."""
+        fields = (self.diffuse, self.glossy, self.glossy_alpha, self.glossy_fresnel, self.glass, self.glass_alpha,
+                  self.ior, self.layer_albedo)
+        return tuple(np.ascontiguousarray(np.asarray(f, np.float64).reshape(-1)) for f in fields)
 
 
 class BSDFSample:
@@ -99,7 +99,7 @@ def fresnel_dielectric(cos_i: np.ndarray, eta: np.ndarray) -> np.ndarray:
     """Unpolarised Fresnel reflectance for relative IOR eta = η_t / η_i; 1 under total reflection."""
     (c, e), shape = _bcast(cos_i, eta)
     out = np.empty(len(c))
-    _K.fresnel_dielectric_n(c, e, out)
+    _run(_K.fresnel_dielectric_n, len(c), c, e, out)
     return out.reshape(shape)
 
 
@@ -113,7 +113,7 @@ def ggx_D(hz: np.ndarray, a2: np.ndarray) -> np.ndarray:
     """GGX normal distribution of local half vectors with cosine hz."""
     (h, a), shape = _bcast(hz, a2)
     out = np.empty(len(h))
-    _K.ggx_D_n(h, a, out)
+    _run(_K.ggx_D_n, len(h), h, a, out)
     return out.reshape(shape)
 
 
@@ -121,7 +121,7 @@ def ggx_lambda(wz: np.ndarray, a2: np.ndarray) -> np.ndarray:
     """Smith Λ of a direction with local cosine wz."""
     (w, a), shape = _bcast(wz, a2)
     out = np.empty(len(w))
-    _K.ggx_lambda_n(w, a, out)
+    _run(_K.ggx_lambda_n, len(w), w, a, out)
     return out.reshape(shape)
 
 
@@ -130,7 +130,7 @@ def sample_vndf(wo: np.ndarray, alpha: np.ndarray, u: np.ndarray) -> np.ndarray:
     alpha (N,), u (N, 2)."""
     wo = _f64(wo)
     out = np.empty((len(wo), 3))
-    _K.sample_vndf_n(wo, _f64(np.broadcast_to(alpha, (len(wo),))), _f64(u), out)
+    _run(_K.sample_vndf_n, len(wo), wo, _f64(np.broadcast_to(alpha, (len(wo),))), _f64(u), out)
     return out
 
 
@@ -138,7 +138,7 @@ def reflect(wo: np.ndarray, h: np.ndarray) -> np.ndarray:
     """2 (wo·h) h − wo, rows of (N, 3)."""
     wo = _f64(wo)
     out = np.empty((len(wo), 3))
-    _K.reflect_n(wo, _f64(h), out)
+    _run(_K.reflect_n, len(wo), wo, _f64(h), out)
     return out
 
 
@@ -147,7 +147,7 @@ def refract(wo: np.ndarray, h: np.ndarray, eta: np.ndarray):
     wo = _f64(wo)
     out = np.empty((len(wo), 3))
     valid = np.empty(len(wo), bool)
-    _K.refract_n(wo, _f64(h), _f64(np.broadcast_to(eta, (len(wo),))), out, valid)
+    _run(_K.refract_n, len(wo), wo, _f64(h), _f64(np.broadcast_to(eta, (len(wo),))), out, valid)
     return out, valid
 
 
@@ -161,7 +161,7 @@ def valid_specular_normal(ng: np.ndarray, wo: np.ndarray, n: np.ndarray) -> np.n
     """
     ng = _f64(ng)
     out = np.empty((len(ng), 3))
-    _K.valid_specular_normal_n(ng, _f64(wo), _f64(n), out)
+    _run(_K.valid_specular_normal_n, len(ng), ng, _f64(wo), _f64(n), out)
     return out
 
 
@@ -199,23 +199,21 @@ class Closure:
         mat[mat < 0] += M                                             # numpy's negative indexing
         self.N = N
         self.wo = wo
-        for name, w, dt in _STATE:
-            setattr(self, name, np.empty((N, w) if w else N, dt))
+        # The kernel fills float64 state (one array type); the flag and code fields get their dtypes after.
+        state = [np.empty((N, w) if w else N) for _, w, _ in _STATE]
         self.entering = np.empty(N, bool)                             # wo on the front of the surface
         self.F_layer = np.empty(N)
         if N:
-            _K.closure_setup(mat, _f64(n), _f64(ng), _f64(wo), mt.packed(), _Y, self._state(), self.entering,
-                             self.F_layer)
+            _run(_K.closure_setup, N, mat, _f64(n), _f64(ng), _f64(wo), mt.packed(), _Y,
+                 tuple(a.reshape(-1) for a in state), self.entering, self.F_layer)
+        for (name, _, dt), a in zip(_STATE, state):
+            setattr(self, name, a if dt == np.float64 else a.astype(dt))
 
     def _state(self) -> tuple:
-        """The per-point fields as the kernels' state tuple (C-contiguous, the dtypes of _STATE)."""
-        out = []
-        for name, w, dt in _STATE:
-            a = getattr(self, name)
-            if not (isinstance(a, np.ndarray) and a.dtype == dt and a.flags.c_contiguous):
-                a = np.ascontiguousarray(a, dt)
-            out.append(a)
-        return tuple(out)
+        """The per-point fields as the kernels' state tuple: 18 flat C-contiguous float64 arrays in
+        the order of _STATE (views where a field already is C-contiguous float64)."""
+        return tuple(np.ascontiguousarray(np.asarray(getattr(self, name), np.float64).reshape(-1))
+                     for name, _, _ in _STATE)
 
     # -- evaluation ----------------------------------------------------------------------------
     def eval_local(self, wi_l: np.ndarray):
@@ -223,7 +221,7 @@ class Closure:
         f = np.empty((self.N, 3))
         pdf = np.empty(self.N)
         if self.N:
-            _K.closure_eval(self._state(), _f64(wi_l), False, f, pdf)
+            _run(_K.closure_eval, self.N, self._state(), _f64(wi_l), False, f, pdf)
         return f, pdf
 
     def eval(self, wi: np.ndarray):
@@ -234,7 +232,7 @@ class Closure:
         f = np.empty((self.N, 3))
         pdf = np.empty(self.N)
         if self.N:
-            _K.closure_eval(self._state(), _f64(wi), True, f, pdf)
+            _run(_K.closure_eval, self.N, self._state(), _f64(wi), True, f, pdf)
         return f, pdf
 
     # -- sampling ------------------------------------------------------------------------------
@@ -251,6 +249,6 @@ class Closure:
         kind = np.empty(N, np.int8)
         delta = np.empty(N, bool)
         if N:
-            _K.closure_sample(self._state(), _f64(u_lobe).reshape(-1), _f64(u2).reshape(N, 2), wi, weight, pdf,
+            _run(_K.closure_sample, N, self._state(), _f64(u_lobe).reshape(-1), _f64(u2).reshape(N, 2), wi, weight, pdf,
                               kind, delta)
         return BSDFSample(wi, weight, pdf, kind, delta)

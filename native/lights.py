@@ -21,7 +21,7 @@ it off. Reflected and refracted rays (camera=False) always see every light; the 
 seen.
 
 Implementation: the formulas live once, as numba scalar functions in native/kernels/lights.py;
-the methods here are thin wrappers over parallel loops of them, and the path kernel calls the same
+the methods here are thin wrappers over loops of them (run over threads by kernels/sched.py), and the path kernel calls the same
 scalar functions per ray with `packed()`.
 """
 from __future__ import annotations
@@ -30,6 +30,7 @@ import numpy as np
 
 from .image_io import luminance
 from .kernels import lights as _K
+from .kernels.sched import run as _run
 
 POINT, SPOT, SUN, AREA_RECT, AREA_DISK = 0, 1, 2, 3, 4
 
@@ -159,20 +160,22 @@ class LightSet:
         self.escape_lights = np.array(esc, np.int64)
 
     # ------------------------------------------------------------------------------------------
-    def packed(self) -> tuple:
-        """The arrays the numba kernels read (native/kernels/lights.py: KIND ... ESC), C-contiguous.
+    def packed(self) -> np.ndarray:
+        """The fields the numba kernels read, as one flat float64 array (native/kernels/lights.py:
+        a header of NF + 1 offsets, then KIND ... ESC; (n, 3) fields row-major; kinds, flags and
+        indices as floats).
 
-        Rebuilt when called after a field was replaced (tests edit lights in place)."""
-        c = np.ascontiguousarray
-        f = lambda a: c(a, np.float64)                                  # noqa: E731
-        scal = np.array([self.count, self.p_mesh, self.p_world, float(self.has_lights),
-                         float(np.max(self.world) > 0)], np.float64)
-        return (c(self.kind, np.int32), f(self.pos).reshape(-1, 3), f(self.axis_x).reshape(-1, 3),
-                f(self.axis_y).reshape(-1, 3), f(self.normal).reshape(-1, 3), f(self.radius), c(self.soft, np.bool_),
-                f(self.area), f(self.L).reshape(-1, 3), f(self.cos_half), f(self.spot_smooth), f(self.pmf), f(self.cdf),
-                c(self.visible_camera, np.bool_), c(self.hittable, np.bool_), f(self.tri_cdf),
-                f(self.tri_p).reshape(-1, 3, 3), f(self.tri_Le).reshape(-1, 3), f(self.tri_pmf_area),
-                c(self.emit_tri, np.int64), f(self.world).reshape(3), scal, c(self.escape_lights, np.int64))
+        Rebuilt on every call, so edits of the fields are always seen (tests edit lights in place)."""
+        scal = [self.count, self.p_mesh, self.p_world, float(self.has_lights), float(np.max(self.world) > 0)]
+        fields = [np.asarray(f, np.float64).reshape(-1) for f in (
+            self.kind, self.pos, self.axis_x, self.axis_y, self.normal, self.radius, self.soft, self.area, self.L,
+            self.cos_half, self.spot_smooth, self.pmf, self.cdf, self.visible_camera, self.hittable,
+            self.tri_cdf, self.tri_p, self.tri_Le, self.tri_pmf_area, self.emit_tri, self.world, scal,
+            self.escape_lights)]
+        assert len(fields) == _K.NF
+        head = _K.NF + 1
+        offsets = head + np.concatenate([[0], np.cumsum([len(f) for f in fields])])
+        return np.concatenate([offsets.astype(np.float64)] + fields)
 
     def emitted_power(self) -> np.ndarray:
         """(n + 2,) luminance power of each analytic light, the mesh group and the world."""
@@ -182,7 +185,7 @@ class LightSet:
         """(N,) emitter index ∝ power from u (N,) (n = mesh group, n + 1 = world)."""
         u = _f64(u)
         out = np.empty(len(u), np.int64)
-        _K.select_n(self.packed(), u, out)
+        _run(_K.select_n, len(u), self.packed(), u, out)
         return out
 
     # -- next-event estimation ------------------------------------------------------------------
@@ -202,7 +205,8 @@ class LightSet:
         pdf = np.empty(N)
         delta = np.empty(N, bool)
         if N:
-            _K.sample_n(self.packed(), p, _f64(u_sel).reshape(N), _f64(u2).reshape(N, 2), wi, dist, Li, pdf, delta)
+            _run(_K.sample_n, N, self.packed(), p, _f64(u_sel).reshape(N), _f64(u2).reshape(N, 2), wi, dist, Li,
+                 pdf, delta)
         return LightSample(wi, dist, Li, pdf, delta)
 
     def _spot_factor(self, i, d_from_light):
@@ -211,7 +215,7 @@ class LightSet:
         d = _f64(d_from_light).reshape(-1, 3)
         idx = np.ascontiguousarray(np.broadcast_to(i, (len(d),)), np.int64)
         out = np.empty(len(d))
-        _K.spot_factor_n(self.packed(), idx, d, out)
+        _run(_K.spot_factor_n, len(d), self.packed(), idx, d, out)
         return out
 
     def _area_point(self, i, u2):
@@ -219,7 +223,7 @@ class LightSet:
         u2 = _f64(u2).reshape(-1, 2)
         idx = np.ascontiguousarray(np.broadcast_to(i, (len(u2),)), np.int64)
         out = np.empty((len(u2), 3))
-        _K.area_point_n(self.packed(), idx, u2, out)
+        _run(_K.area_point_n, len(u2), self.packed(), idx, u2, out)
         return out
 
     # -- pdfs of directions found by BSDF sampling (for MIS) -------------------------------------
@@ -228,7 +232,7 @@ class LightSet:
         prim = np.ascontiguousarray(prim, np.int64).reshape(-1)
         out = np.empty(len(prim))
         if len(prim):
-            _K.pdf_mesh_n(self.packed(), prim, _f64(o).reshape(-1, 3), _f64(x).reshape(-1, 3),
+            _run(_K.pdf_mesh_n, len(prim), self.packed(), prim, _f64(o).reshape(-1, 3), _f64(x).reshape(-1, 3),
                           _f64(ng).reshape(-1, 3), out)
         return out
 
@@ -246,7 +250,7 @@ class LightSet:
         Le = np.zeros((T, len(d), 3))
         pdf = np.zeros((T, len(d)))
         if T and len(d):
-            _K.escape_n(self.packed(), d, bool(camera), Le, pdf)
+            _run(_K.escape_n, len(d), self.packed(), d, bool(camera), Le, pdf)
         return [(Le[j], pdf[j]) for j in range(T)]
 
     # -- rays against the analytic emitters ------------------------------------------------------
@@ -263,7 +267,7 @@ class LightSet:
         Le = np.empty((N, 3))
         pdf = np.empty(N)
         if N:
-            _K.intersect_n(self.packed(), o, _f64(d).reshape(N, 3), tm, bool(camera), t, Le, pdf)
+            _run(_K.intersect_n, N, self.packed(), o, _f64(d).reshape(N, 3), tm, bool(camera), t, Le, pdf)
         return t, Le, pdf
 
 

@@ -41,6 +41,7 @@ from __future__ import annotations
 import numpy as np
 
 from .kernels import sampler as _K
+from .kernels.sched import run as _run
 
 U32 = np.uint32
 _MASK32 = 0xFFFFFFFF
@@ -238,7 +239,7 @@ class Sampler:
         """
         pixel, index = _ints(pixel), _ints(index)
         out = np.empty(pixel.shape[0], np.float32)
-        _K.fill1(self.seed, pixel, index, int(dim), out)
+        _run(_K.fill1, pixel.shape[0], self.seed, pixel, index, int(dim), out)
         return out
 
     def get2(self, pixel, index, dim: int) -> np.ndarray:
@@ -249,7 +250,7 @@ class Sampler:
         """
         pixel, index = _ints(pixel), _ints(index)
         out = np.empty((pixel.shape[0], 2), np.float32)
-        _K.fill2(self.seed, pixel, index, int(dim), out)
+        _run(_K.fill2, pixel.shape[0], self.seed, pixel, index, int(dim), out)
         return out
 
     def get1_reference(self, pixel, index, dim: int) -> np.ndarray:

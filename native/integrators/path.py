@@ -30,6 +30,7 @@ from ..bsdfs import KIND_DIFFUSE, KIND_GLOSSY, KIND_NONE, KIND_TRANSMISSION  # n
 from ..geometry import normalize
 from ..image_io import LUMINANCE_COEFFICIENTS, luminance
 from ..kernels import path as _K
+from ..kernels.sched import run as _run
 from ..lights import LightSet
 from ..remap import RemapTable
 from ..sampler import Sampler
@@ -41,6 +42,7 @@ _D_LIGHT_SEL, _D_LIGHT_POS, _D_LOBE, _D_BSDF, _D_RR = (_K.D_LIGHT_SEL, _K.D_LIGH
                                                         _K.D_RR)
 _Y = np.ascontiguousarray(LUMINANCE_COEFFICIENTS, np.float64)
 _EXTRAS = ("n", "wi", "light_wi", "kind", "light_vis", "direct")
+_RECORD_CAPACITY = 64                    # vertices kept in PathRecord's buffer (the rest: own arrays)
 
 
 class Context:
@@ -112,9 +114,9 @@ class SurfaceHit:
         self.n = np.empty((K, 3))
         self.ng = np.empty((K, 3))
         if K:
-            _K.surface_hits(rows, np.ascontiguousarray(hits.prim, np.int64), np.ascontiguousarray(hits.b1, np.float32),
-                            np.ascontiguousarray(hits.b2, np.float32), ctx.tri_p, ctx.tri_n, ctx.tri_ng,
-                            self.p, self.n, self.ng)
+            _run(_K.surface_hits, K, rows, np.ascontiguousarray(hits.prim, np.int64),
+                 np.ascontiguousarray(hits.b1, np.float32), np.ascontiguousarray(hits.b2, np.float32), ctx.tri_p,
+                 ctx.tri_n, ctx.tri_ng, self.p, self.n, self.ng)
         self.mat = ctx.tri_mat[prim]
         self.obj = ctx.tri_obj[prim]
         self.prim = prim
@@ -125,12 +127,43 @@ class PathRecord:
 
     E, D, W: lists of (N, 3) float64; obj: list of (N,) int64 object id of vertex k (−1: none);
     extras: dict of per-vertex lists that methods asked for (see `trace`).
+
+    `trace` keeps E, D, W of the first vertices as views of one (K, 3, N, 3) buffer, so that
+    `sweep()` without conversion is one kernel over it (as long as the lists still hold those
+    views; in-place edits of them are fine).
     """
 
-    def __init__(self, N):
+    def __init__(self, N, capacity=0):
         self.N = N
         self.E, self.D, self.W, self.obj = [], [], [], []
         self.extras = {}
+        # (K, 3, N, 3) float64: E, D, W of vertex k are _buf[k, 0..2], zeroed when the vertex is
+        # added (np.zeros would clear all K vertices of a reused heap block on every trace).
+        self._buf = np.empty((capacity, 3, N, 3)) if capacity else None
+
+    def add_vertex(self):
+        """Append zero E, D, W (N, 3) and obj (N,) = −1 for the next vertex; returns them."""
+        k = len(self.E)
+        if self._buf is not None and k < len(self._buf):
+            self._buf[k] = 0.0
+            Ek, Dk, Wk = self._buf[k]
+        else:
+            Ek, Dk, Wk = np.zeros((3, self.N, 3))
+        objk = np.full(self.N, -1, np.int64)
+        self.E.append(Ek)
+        self.D.append(Dk)
+        self.W.append(Wk)
+        self.obj.append(objk)
+        return Ek, Dk, Wk, objk
+
+    def _buffered(self) -> bool:
+        K = len(self.E)
+        if self._buf is None or K > len(self._buf) or not (len(self.D) == len(self.W) == K):
+            return False
+        b = self._buf
+        return all(self.E[k] is not None and self.E[k].base is b and self.D[k].base is b and self.W[k].base is b
+                   and self.E[k].ctypes.data == b[k, 0].ctypes.data and self.D[k].ctypes.data == b[k, 1].ctypes.data
+                   and self.W[k].ctypes.data == b[k, 2].ctypes.data for k in range(K))
 
     def sweep(self, convert=None) -> np.ndarray:
         """Sum the terms from the far end back to the eye: L_k = E_k + D_k + W_k L_{k+1}.
@@ -138,8 +171,13 @@ class PathRecord:
         convert(k, L_k, obj_k) -> L_k', applied at each vertex after its sum (ACP, §4).
         Returns L_0 (N, 3). (E of the vertex after the last is folded into the last E.)
         """
+        K = len(self.E)
+        if convert is None and K and self._buffered():
+            L = np.empty((self.N, 3))
+            _run(_K.sweep, self.N, self._buf, K, L)               # the same sums, one kernel
+            return L
         L = np.zeros((self.N, 3))
-        for k in range(len(self.E) - 1, -1, -1):
+        for k in range(K - 1, -1, -1):
             L = self.E[k] + self.D[k] + self.W[k] * L
             if convert is not None:
                 L = convert(k, L, self.obj[k])
@@ -166,7 +204,8 @@ def camera_rays(ctx: Context, pixel: np.ndarray, index: np.ndarray):
     o = np.empty((N, 3))
     d = np.empty((N, 3))
     if N:
-        _K.camera_rays(ctx.sampler.seed, pixel, index, s.width, s.height, table, frame3, rot, pos, persp, clip, o, d)
+        _run(_K.camera_rays, N, ctx.sampler.seed, pixel, index, s.width, s.height, table, frame3, rot, pos, persp,
+             clip, o, d)
     return o, d
 
 
@@ -185,11 +224,15 @@ def trace(ctx: Context, pixel: np.ndarray, index: np.ndarray, want=()) -> PathRe
       "direct" — (N, 3) the NEE estimate D_k alone (direct light at k),
       "kind"   — (N,) int8 lobe kind sampled at k.
     """
+    return _trace(ctx, pixel, index, want)
+
+
+def _trace(ctx: Context, pixel, index, want) -> PathRecord:
     st = ctx.settings
     pixel = np.ascontiguousarray(pixel, np.int64).reshape(-1)
     index = np.ascontiguousarray(index).reshape(-1).astype(np.int64)
     N = len(pixel)
-    rec = PathRecord(N)
+    rec = PathRecord(N, capacity=min(st.max_bounces + 2, _RECORD_CAPACITY))
     want = tuple(want)
     for w in want:
         if w not in _EXTRAS:
@@ -211,16 +254,9 @@ def trace(ctx: Context, pixel: np.ndarray, index: np.ndarray, want=()) -> PathRe
 
     for k in range(st.max_bounces + 2):
         A = len(act)
-        Ek = np.zeros((N, 3))
-        Dk = np.zeros((N, 3))
-        Wk = np.zeros((N, 3))
-        objk = np.full(N, -1, np.int64)
+        Ek, Dk, Wk, objk = rec.add_vertex()                  # (N, 3) float64 zeros; (N,) −1
         extras_k = {w: (np.zeros((N, 3)) if w in ("n", "wi", "light_wi", "direct") else np.zeros(N, np.int8)
                         if w == "kind" else np.zeros(N, bool)) for w in want}
-        rec.E.append(Ek)
-        rec.D.append(Dk)
-        rec.W.append(Wk)
-        rec.obj.append(objk)
         for w in want:
             rec.extras[w].append(extras_k[w])
         if A == 0:
@@ -234,20 +270,21 @@ def trace(ctx: Context, pixel: np.ndarray, index: np.ndarray, want=()) -> PathRe
         sh_t = np.empty(A, np.float32)
         sh_c = np.empty((A, 3))
         alive = np.empty(A, np.bool_)
+        live = np.empty(A, np.bool_)
         nx_o, nx_d, nx_beta, nx_p = (np.empty((A, 3)) for _ in range(4))
         nx_pdf = np.empty(A)
         nx_cnt = np.empty((A, 3), np.int32)
         nx_term = np.empty(A, np.bool_)
-        n_live = _K.shade(k, seed, ctx._limits, o, d, act, beta, prev_pdf, prev_p, cnt, terminal, pix, idx,
-                          np.ascontiguousarray(hits.hit, np.bool_), np.ascontiguousarray(hits.t, np.float32),
-                          np.ascontiguousarray(hits.prim, np.int64), np.ascontiguousarray(hits.b1, np.float32),
-                          np.ascontiguousarray(hits.b2, np.float32),
-                          ctx.tri_p, ctx.tri_n, ctx.tri_ng, ctx.tri_mat, ctx.tri_obj, ctx._emissive, ctx._emission,
-                          ctx._mt, _Y, lt, Ek, Wk, objk, want_flags,
-                          extras_k.get("n", _E3), extras_k.get("wi", _E3), extras_k.get("light_wi", _E3),
-                          extras_k.get("kind", _E1K),
-                          sh_on, sh_o, sh_d, sh_t, sh_c, alive, nx_o, nx_d, nx_beta, nx_pdf, nx_p, nx_cnt, nx_term)
-        if n_live == 0:
+        _run(_K.shade, A, k, seed, ctx._limits, o, d, act, beta, prev_pdf, prev_p, cnt, terminal, pix, idx,
+             np.ascontiguousarray(hits.hit, np.bool_), np.ascontiguousarray(hits.t, np.float32),
+             np.ascontiguousarray(hits.prim, np.int64), np.ascontiguousarray(hits.b1, np.float32),
+             np.ascontiguousarray(hits.b2, np.float32),
+             ctx.tri_p, ctx.tri_n, ctx.tri_ng, ctx.tri_mat, ctx.tri_obj, ctx._emissive, ctx._emission,
+             ctx._mt, _Y, lt, Ek, Wk, objk, want_flags,
+             extras_k.get("n", _E3), extras_k.get("wi", _E3), extras_k.get("light_wi", _E3),
+             extras_k.get("kind", _E1K),
+             sh_on, sh_o, sh_d, sh_t, sh_c, alive, live, nx_o, nx_d, nx_beta, nx_pdf, nx_p, nx_cnt, nx_term)
+        if not live.any():
             break
 
         # Shadow rays of the next-event estimates (D_k = contribution × visibility).

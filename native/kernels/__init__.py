@@ -1,12 +1,13 @@
 """numba kernels of the renderer: the one implementation of the sampler, BSDFs, lights and the
-fused path-tracing bounce (sampler.py, geom.py, bsdf.py, lights.py, path.py).
+fused path-tracing bounce (sampler.py, geom.py, bsdf.py, lights.py, path.py), run over threads by
+sched.py (serial nogil loops over chunks claimed from an atomic counter).
 
 Every kernel is compiled with cache=True (numba's on-disk cache, __pycache__ next to these files or
 numba's user-wide cache). numba only checks the file that holds a cached function, not the files of
 the functions it inlines, so a hash of all the kernel sources is kept next to the cache and a
 change of any kernel file drops the whole cache (`_check_cache`).
 
-    set_threads(n)        numba's thread count (0: all cores)
+    set_threads(n)        threads that run the kernels (0: one per core; sched.py)
     warmup(reporter)      compile (or load from the cache) every kernel once, reporting the phase
                           "Compiling" first; later calls in the same process return at once
     compile_seconds       how long the last warmup took (None before one ran)
@@ -21,7 +22,7 @@ import time
 import numba
 
 _DIR = os.path.dirname(os.path.abspath(__file__))
-_SOURCES = ("geom.py", "sampler.py", "bsdf.py", "lights.py", "path.py")
+_SOURCES = ("sched.py", "geom.py", "sampler.py", "bsdf.py", "lights.py", "path.py")
 
 
 def _check_cache() -> None:
@@ -58,9 +59,9 @@ _running = False
 
 
 def set_threads(threads: int) -> None:
-    """Use `threads` numba threads (0: all cores numba was started with)."""
-    n = numba.config.NUMBA_NUM_THREADS
-    numba.set_num_threads(n if threads <= 0 else max(1, min(int(threads), n)))
+    """Run the kernels on `threads` threads (0: one per core); see sched.py."""
+    from . import sched
+    sched.set_threads(threads)
 
 
 def is_warm() -> bool:

@@ -17,10 +17,11 @@ from __future__ import annotations
 import math
 from collections import namedtuple
 
-from numba import njit, prange
+from numba import njit
 
 from .geom import (PI, cosine_hemisphere, cross, dot, finite3, frame, luminance, normalize, to_local,
                    to_world)
+from .sched import claim, done
 
 ALPHA2_MIRROR = 5e-7
 KIND_NONE, KIND_DIFFUSE, KIND_GLOSSY, KIND_TRANSMISSION = 0, 1, 2, 3
@@ -29,6 +30,8 @@ _MAXF = 1.7976931348623157e308
 
 _J = dict(cache=True, nogil=True, error_model="numpy")
 _F = dict(cache=True, nogil=True, error_model="numpy")
+# setup reads the material arrays: inlined at numba-IR level (see kernels/lights.py, _I).
+_I = dict(cache=True, nogil=True, error_model="numpy", inline="always")
 
 # The lobes of one shading point (bsdfs.Closure's per-row fields).
 Lobes = namedtuple("Lobes", ["diffuse", "glossy", "g_a2", "g_fres", "glass", "s_a2", "ior", "eta", "g_mirror",
@@ -128,16 +131,16 @@ def refract(wo, h, eta):
     return (-wo[0] / eta + k * h[0], -wo[1] / eta + k * h[1], -wo[2] / eta + k * h[2]), valid
 
 
-@njit(**_J)
-def albedo_lookup(table, m, mu):
-    """Linear interpolation of the albedo table row m (nodes at μ = (s/(S−1))²) at μ; NaN reads μ = 1."""
-    S = table.shape[1]
+@njit(**_I)
+def albedo_lookup(table, S, m, mu):
+    """Linear interpolation of row m of the flattened (M, S) albedo tables (nodes at μ = (s/(S−1))²)
+    at μ; NaN reads μ = 1."""
     if mu != mu:
         mu = 1.0
     x = math.sqrt(min(max(mu, 0.0), 1.0)) * (S - 1)
     i = min(int(x), S - 2)
     f = x - i
-    return table[m, i] * (1 - f) + table[m, i + 1] * f
+    return table[m * S + i] * (1 - f) + table[m * S + i + 1] * f
 
 
 @njit(**_J)
@@ -175,9 +178,11 @@ def valid_specular_normal(ng, wo, n):
 
 # -- the closure of one point ------------------------------------------------------------------
 
-@njit(**_F)
-def setup(m, n, ng, wo, mt_diffuse, mt_glossy, mt_galpha, mt_gfres, mt_glass, mt_salpha, mt_ior, mt_layer, Y):
+@njit(**_I)
+def setup(m, n, ng, wo, mt, Y):
     """bsdfs.Closure.__init__ for one point of material m with normals n, ng and viewer wo.
+    mt = MaterialTable.packed(): flat float64 diffuse (3M), glossy (3M), glossy_alpha, glossy_fresnel,
+    glass (3M), glass_alpha, ior (M each), layer_albedo (M·S).
 
     Returns (lobes, n', ng', t, b, wo_l, entering, F_layer): normals flipped to wo's side
     (n' possibly bent: bsdfs.valid_specular_normal), the frame and wo in it."""
@@ -185,9 +190,9 @@ def setup(m, n, ng, wo, mt_diffuse, mt_glossy, mt_galpha, mt_gfres, mt_glass, mt
     entering = side > 0
     ng = (ng[0] * side, ng[1] * side, ng[2] * side)
     n = (n[0] * side, n[1] * side, n[2] * side)
-    diffuse = (mt_diffuse[m, 0], mt_diffuse[m, 1], mt_diffuse[m, 2])
-    glossy = (mt_glossy[m, 0], mt_glossy[m, 1], mt_glossy[m, 2])
-    glass = (mt_glass[m, 0], mt_glass[m, 1], mt_glass[m, 2])
+    diffuse = (mt[0][3 * m], mt[0][3 * m + 1], mt[0][3 * m + 2])
+    glossy = (mt[1][3 * m], mt[1][3 * m + 1], mt[1][3 * m + 2])
+    glass = (mt[4][3 * m], mt[4][3 * m + 1], mt[4][3 * m + 2])
     # Materials with a glossy or glass lobe: the specular-valid normal (bsdfs.Closure).
     if luminance(glossy, Y) > 0 or luminance(glass, Y) > 0:
         n = valid_specular_normal(ng, wo, n)
@@ -198,17 +203,17 @@ def setup(m, n, ng, wo, mt_diffuse, mt_glossy, mt_galpha, mt_gfres, mt_glass, mt
     wo_l = to_local(wo, t, b, n)
     wo_l = (wo_l[0], wo_l[1], max(wo_l[2], 1e-7))
     cos_o = wo_l[2]
-    g_a2 = mt_galpha[m] ** 2
-    g_fres = mt_gfres[m]
-    s_a2 = mt_salpha[m] ** 2
-    ior = mt_ior[m]
+    g_a2 = mt[2][m] ** 2
+    g_fres = int(mt[3][m])
+    s_a2 = mt[5][m] ** 2
+    ior = mt[6][m]
     eta = ior if entering else 1.0 / ior
     g_mirror = g_a2 < ALPHA2_MIRROR
     s_smooth = (s_a2 < ALPHA2_MIRROR) or (abs(ior - 1.0) < 1e-4)
     # Principled dielectric layer: diffuse × (1 − E(μo)), E the layer's lobe-averaged albedo.
     F_layer = 0.0
     if g_fres == FRESNEL_DIELECTRIC:
-        F_layer = albedo_lookup(mt_layer, m, cos_o)
+        F_layer = albedo_lookup(mt[7], len(mt[7]) // len(mt[6]), m, cos_o)
     k = 1.0 - F_layer
     diffuse = (diffuse[0] * k, diffuse[1] * k, diffuse[2] * k)
     # Lobe selection ∝ luminance of each lobe's weight at wo.
@@ -404,138 +409,205 @@ def sample(lb, n, t, b, ng, wo_l, u_lobe, u0, u1):
     return wi, weight, pdf, kind, delta
 
 
-# -- parallel loops behind bsdfs.Closure (one row per shading point) ----------------------------
-# `cs` is the closure's state tuple (bsdfs.Closure._state()): n, ng, t, b, wo_l (N, 3) float64;
-# diffuse, glossy (N, 3); g_a2 (N,); g_fres (N,) int8; glass (N, 3); s_a2, ior, eta (N,) float64;
-# g_mirror, s_smooth (N,) bool; p_d, p_g, p_s (N,) float64. All C-contiguous.
+# -- loops behind bsdfs.Closure (sched.run kernels, one row per shading point) --------------------
+# `cs` is the closure's state (bsdfs.Closure._state()), 18 flat C-contiguous float64 arrays (one type,
+# see lights.py on mixed-type tuples): n, ng, t, b, wo_l (3N each); diffuse, glossy (3N); g_a2 (N);
+# g_fres (N, the FRESNEL_* code); glass (3N); s_a2, ior, eta (N); g_mirror, s_smooth (N, 0/1);
+# p_d, p_g, p_s (N).
 
 @njit(**_J)
 def _row(a, i):
+    """Row i of an (N, 3) array."""
     return (a[i, 0], a[i, 1], a[i, 2])
+
+
+@njit(**_J)
+def _f3(a, i):
+    """Row i of a flattened (N, 3) field."""
+    return (a[3 * i], a[3 * i + 1], a[3 * i + 2])
 
 
 @njit(**_J)
 def lobes_at(cs, i):
     """Lobes of row i of a closure state tuple."""
-    return Lobes(_row(cs[5], i), _row(cs[6], i), cs[7][i], cs[8][i], _row(cs[9], i), cs[10][i], cs[11][i],
-                 cs[12][i], cs[13][i], cs[14][i], cs[15][i], cs[16][i], cs[17][i])
+    return Lobes(_f3(cs[5], i), _f3(cs[6], i), cs[7][i], int(cs[8][i]), _f3(cs[9], i), cs[10][i], cs[11][i],
+                 cs[12][i], cs[13][i] != 0.0, cs[14][i] != 0.0, cs[15][i], cs[16][i], cs[17][i])
 
 
-@njit(cache=True, nogil=True, error_model="numpy", parallel=True)
-def closure_setup(mat, n_in, ng_in, wo, mt, Y, cs, entering, F_layer):
+@njit(**_F)
+def closure_setup(ctr, chunk, nrows, mat, n_in, ng_in, wo, mt, Y, cs, entering, F_layer):
     """bsdfs.Closure.__init__: fill the state tuple cs (and entering, F_layer (N,)) for N points.
     mat (N,) int64; n_in, ng_in, wo (N, 3) float64; mt: MaterialTable arrays (see bsdfs)."""
-    # (numba 0.62: unpacking a tuple of arrays before a prange loop loses the writes; index cs inside.)
-    for i in prange(len(mat)):
-        m = mat[i]
-        lb, n, ng, t, b, wo_l, ent, FL = setup(m, _row(n_in, i), _row(ng_in, i), _row(wo, i), mt[0], mt[1], mt[2],
-                                               mt[3], mt[4], mt[5], mt[6], mt[7], Y)
-        for c in range(3):
-            cs[0][i, c] = n[c]
-            cs[1][i, c] = ng[c]
-            cs[2][i, c] = t[c]
-            cs[3][i, c] = b[c]
-            cs[4][i, c] = wo_l[c]
-            cs[5][i, c] = lb.diffuse[c]
-            cs[6][i, c] = lb.glossy[c]
-            cs[9][i, c] = lb.glass[c]
-        cs[7][i] = lb.g_a2
-        cs[8][i] = lb.g_fres
-        cs[10][i] = lb.s_a2
-        cs[11][i] = lb.ior
-        cs[12][i] = lb.eta
-        cs[13][i] = lb.g_mirror
-        cs[14][i] = lb.s_smooth
-        cs[15][i] = lb.p_d
-        cs[16][i] = lb.p_g
-        cs[17][i] = lb.p_s
-        entering[i] = ent
-        F_layer[i] = FL
+    while True:
+        a_ = claim(ctr, chunk, nrows)
+        if a_ < 0:
+            break
+        b_ = min(nrows, a_ + chunk)
+        for i in range(a_, b_):
+            m = mat[i]
+            lb, n, ng, t, b, wo_l, ent, FL = setup(m, _row(n_in, i), _row(ng_in, i), _row(wo, i), mt, Y)
+            for c in range(3):
+                cs[0][3 * i + c] = n[c]
+                cs[1][3 * i + c] = ng[c]
+                cs[2][3 * i + c] = t[c]
+                cs[3][3 * i + c] = b[c]
+                cs[4][3 * i + c] = wo_l[c]
+                cs[5][3 * i + c] = lb.diffuse[c]
+                cs[6][3 * i + c] = lb.glossy[c]
+                cs[9][3 * i + c] = lb.glass[c]
+            cs[7][i] = lb.g_a2
+            cs[8][i] = lb.g_fres
+            cs[10][i] = lb.s_a2
+            cs[11][i] = lb.ior
+            cs[12][i] = lb.eta
+            cs[13][i] = 1.0 if lb.g_mirror else 0.0
+            cs[14][i] = 1.0 if lb.s_smooth else 0.0
+            cs[15][i] = lb.p_d
+            cs[16][i] = lb.p_g
+            cs[17][i] = lb.p_s
+            entering[i] = ent
+            F_layer[i] = FL
+        done(ctr, b_ - a_)
 
 
-@njit(cache=True, nogil=True, error_model="numpy", parallel=True)
-def closure_eval(cs, wi, world, f_out, pdf_out):
+@njit(**_F)
+def closure_eval(ctr, chunk, nrows, cs, wi, world, f_out, pdf_out):
     """f (N, 3), pdf (N,) for directions wi (N, 3): world (eval) or local (eval_local)."""
-    for i in prange(wi.shape[0]):
-        lb = lobes_at(cs, i)
-        w = _row(wi, i)
-        if world:
-            f, p = eval_world(lb, _row(cs[0], i), _row(cs[2], i), _row(cs[3], i), _row(cs[1], i), _row(cs[4], i), w)
-        else:
-            f, p = eval_local(lb, _row(cs[4], i), w)
-        f_out[i, 0] = f[0]
-        f_out[i, 1] = f[1]
-        f_out[i, 2] = f[2]
-        pdf_out[i] = p
+    while True:
+        a_ = claim(ctr, chunk, nrows)
+        if a_ < 0:
+            break
+        b_ = min(nrows, a_ + chunk)
+        for i in range(a_, b_):
+            lb = lobes_at(cs, i)
+            w = _row(wi, i)
+            if world:
+                f, p = eval_world(lb, _f3(cs[0], i), _f3(cs[2], i), _f3(cs[3], i), _f3(cs[1], i), _f3(cs[4], i),
+                                  w)
+            else:
+                f, p = eval_local(lb, _f3(cs[4], i), w)
+            f_out[i, 0] = f[0]
+            f_out[i, 1] = f[1]
+            f_out[i, 2] = f[2]
+            pdf_out[i] = p
+        done(ctr, b_ - a_)
 
 
-@njit(cache=True, nogil=True, error_model="numpy", parallel=True)
-def closure_sample(cs, u_lobe, u2, wi_out, weight_out, pdf_out, kind_out, delta_out):
+@njit(**_F)
+def closure_sample(ctr, chunk, nrows, cs, u_lobe, u2, wi_out, weight_out, pdf_out, kind_out, delta_out):
     """bsdfs.Closure.sample for N points: u_lobe (N,), u2 (N, 2) float64."""
-    for i in prange(len(u_lobe)):
-        lb = lobes_at(cs, i)
-        wi, w, p, k, dl = sample(lb, _row(cs[0], i), _row(cs[2], i), _row(cs[3], i), _row(cs[1], i),
-                                 _row(cs[4], i), u_lobe[i], u2[i, 0], u2[i, 1])
-        for c in range(3):
-            wi_out[i, c] = wi[c]
-            weight_out[i, c] = w[c]
-        pdf_out[i] = p
-        kind_out[i] = k
-        delta_out[i] = dl
+    while True:
+        a_ = claim(ctr, chunk, nrows)
+        if a_ < 0:
+            break
+        b_ = min(nrows, a_ + chunk)
+        for i in range(a_, b_):
+            lb = lobes_at(cs, i)
+            wi, w, p, k, dl = sample(lb, _f3(cs[0], i), _f3(cs[2], i), _f3(cs[3], i), _f3(cs[1], i),
+                                     _f3(cs[4], i), u_lobe[i], u2[i, 0], u2[i, 1])
+            for c in range(3):
+                wi_out[i, c] = wi[c]
+                weight_out[i, c] = w[c]
+            pdf_out[i] = p
+            kind_out[i] = k
+            delta_out[i] = dl
+        done(ctr, b_ - a_)
 
 
 # -- elementwise loops behind bsdfs' vectorised helpers -----------------------------------------
 
-@njit(cache=True, nogil=True, error_model="numpy", parallel=True)
-def fresnel_dielectric_n(c, eta, out):
-    for i in prange(len(c)):
-        out[i] = fresnel_dielectric(c[i], eta[i])
+@njit(**_F)
+def fresnel_dielectric_n(ctr, chunk, nrows, c, eta, out):
+    while True:
+        a_ = claim(ctr, chunk, nrows)
+        if a_ < 0:
+            break
+        b_ = min(nrows, a_ + chunk)
+        for i in range(a_, b_):
+            out[i] = fresnel_dielectric(c[i], eta[i])
+        done(ctr, b_ - a_)
 
 
-@njit(cache=True, nogil=True, error_model="numpy", parallel=True)
-def ggx_D_n(hz, a2, out):
-    for i in prange(len(hz)):
-        out[i] = ggx_D(hz[i], a2[i])
+@njit(**_F)
+def ggx_D_n(ctr, chunk, nrows, hz, a2, out):
+    while True:
+        a_ = claim(ctr, chunk, nrows)
+        if a_ < 0:
+            break
+        b_ = min(nrows, a_ + chunk)
+        for i in range(a_, b_):
+            out[i] = ggx_D(hz[i], a2[i])
+        done(ctr, b_ - a_)
 
 
-@njit(cache=True, nogil=True, error_model="numpy", parallel=True)
-def ggx_lambda_n(wz, a2, out):
-    for i in prange(len(wz)):
-        out[i] = ggx_lambda(wz[i], a2[i])
+@njit(**_F)
+def ggx_lambda_n(ctr, chunk, nrows, wz, a2, out):
+    while True:
+        a_ = claim(ctr, chunk, nrows)
+        if a_ < 0:
+            break
+        b_ = min(nrows, a_ + chunk)
+        for i in range(a_, b_):
+            out[i] = ggx_lambda(wz[i], a2[i])
+        done(ctr, b_ - a_)
 
 
-@njit(cache=True, nogil=True, error_model="numpy", parallel=True)
-def sample_vndf_n(wo, alpha, u, out):
-    for i in prange(len(alpha)):
-        h = sample_vndf(_row(wo, i), alpha[i], u[i, 0], u[i, 1])
-        out[i, 0] = h[0]
-        out[i, 1] = h[1]
-        out[i, 2] = h[2]
+@njit(**_F)
+def sample_vndf_n(ctr, chunk, nrows, wo, alpha, u, out):
+    while True:
+        a_ = claim(ctr, chunk, nrows)
+        if a_ < 0:
+            break
+        b_ = min(nrows, a_ + chunk)
+        for i in range(a_, b_):
+            h = sample_vndf(_row(wo, i), alpha[i], u[i, 0], u[i, 1])
+            out[i, 0] = h[0]
+            out[i, 1] = h[1]
+            out[i, 2] = h[2]
+        done(ctr, b_ - a_)
 
 
-@njit(cache=True, nogil=True, error_model="numpy", parallel=True)
-def reflect_n(wo, h, out):
-    for i in prange(wo.shape[0]):
-        r = reflect(_row(wo, i), _row(h, i))
-        out[i, 0] = r[0]
-        out[i, 1] = r[1]
-        out[i, 2] = r[2]
+@njit(**_F)
+def reflect_n(ctr, chunk, nrows, wo, h, out):
+    while True:
+        a_ = claim(ctr, chunk, nrows)
+        if a_ < 0:
+            break
+        b_ = min(nrows, a_ + chunk)
+        for i in range(a_, b_):
+            r = reflect(_row(wo, i), _row(h, i))
+            out[i, 0] = r[0]
+            out[i, 1] = r[1]
+            out[i, 2] = r[2]
+        done(ctr, b_ - a_)
 
 
-@njit(cache=True, nogil=True, error_model="numpy", parallel=True)
-def refract_n(wo, h, eta, out, valid):
-    for i in prange(wo.shape[0]):
-        r, v = refract(_row(wo, i), _row(h, i), eta[i])
-        out[i, 0] = r[0]
-        out[i, 1] = r[1]
-        out[i, 2] = r[2]
-        valid[i] = v
+@njit(**_F)
+def refract_n(ctr, chunk, nrows, wo, h, eta, out, valid):
+    while True:
+        a_ = claim(ctr, chunk, nrows)
+        if a_ < 0:
+            break
+        b_ = min(nrows, a_ + chunk)
+        for i in range(a_, b_):
+            r, v = refract(_row(wo, i), _row(h, i), eta[i])
+            out[i, 0] = r[0]
+            out[i, 1] = r[1]
+            out[i, 2] = r[2]
+            valid[i] = v
+        done(ctr, b_ - a_)
 
 
-@njit(cache=True, nogil=True, error_model="numpy", parallel=True)
-def valid_specular_normal_n(ng, wo, n, out):
-    for i in prange(ng.shape[0]):
-        r = valid_specular_normal(_row(ng, i), _row(wo, i), _row(n, i))
-        out[i, 0] = r[0]
-        out[i, 1] = r[1]
-        out[i, 2] = r[2]
+@njit(**_F)
+def valid_specular_normal_n(ctr, chunk, nrows, ng, wo, n, out):
+    while True:
+        a_ = claim(ctr, chunk, nrows)
+        if a_ < 0:
+            break
+        b_ = min(nrows, a_ + chunk)
+        for i in range(a_, b_):
+            r = valid_specular_normal(_row(ng, i), _row(wo, i), _row(n, i))
+            out[i, 0] = r[0]
+            out[i, 1] = r[1]
+            out[i, 2] = r[2]
+        done(ctr, b_ - a_)

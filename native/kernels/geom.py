@@ -194,3 +194,17 @@ def upper_bound(cdf, u):
 def row3(a, i):
     """Row i of an (N, 3) array as a tuple."""
     return (a[i, 0], a[i, 1], a[i, 2])
+
+
+@njit(**_J)
+def upper_bound_at(a, lo, n, u):
+    """upper_bound of the sorted slice a[lo:lo + n]: count of its entries <= u."""
+    left = 0
+    right = n
+    while left < right:
+        mid = (left + right) >> 1
+        if a[lo + mid] <= u:
+            left = mid + 1
+        else:
+            right = mid
+    return left

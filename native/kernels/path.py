@@ -21,19 +21,20 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from . import bsdf as B
 from . import lights as LK
 from . import sampler as S
 from .geom import dot, finite3, luminance, mis_power, normalize, offset_origin
+from .sched import claim, done
 
 DIMS_PER_BOUNCE = 8
 D_LIGHT_SEL, D_LIGHT_POS, D_LOBE, D_BSDF, D_RR = 0, 1, 3, 4, 6
 INF = math.inf
 
 _J = dict(cache=True, nogil=True, error_model="numpy")
-_P = dict(cache=True, nogil=True, error_model="numpy", parallel=True)
+_S = dict(cache=True, nogil=True, error_model="numpy")
 
 
 @njit(**_J)
@@ -64,19 +65,38 @@ def hit_attributes(tri_p, tri_n, tri_ng, prim, b1, b2):
     return p, n, (tri_ng[prim, 0], tri_ng[prim, 1], tri_ng[prim, 2])
 
 
-@njit(**_P)
-def surface_hits(rows, prim, b1, b2, tri_p, tri_n, tri_ng, p_out, n_out, ng_out):
+@njit(**_S)
+def surface_hits(ctr, chunk, nrows, rows, prim, b1, b2, tri_p, tri_n, tri_ng, p_out, n_out, ng_out):
     """path.SurfaceHit: attributes of the hits rows (K,) of a Hits record."""
-    for j in prange(len(rows)):
-        r = rows[j]
-        p, n, ng = hit_attributes(tri_p, tri_n, tri_ng, prim[r], b1[r], b2[r])
-        _put3(p_out, j, p)
-        _put3(n_out, j, n)
-        _put3(ng_out, j, ng)
+    while True:
+        a_ = claim(ctr, chunk, nrows)
+        if a_ < 0:
+            break
+        b_ = min(nrows, a_ + chunk)
+        for j in range(a_, b_):
+            r = rows[j]
+            p, n, ng = hit_attributes(tri_p, tri_n, tri_ng, prim[r], b1[r], b2[r])
+            _put3(p_out, j, p)
+            _put3(n_out, j, n)
+            _put3(ng_out, j, ng)
+        done(ctr, b_ - a_)
 
 
-@njit(**_P)
-def camera_rays(seed, pixel, index, width, height, table, frame3, rot, pos, persp, clip_start, o_out, d_out):
+
+@njit(**_J)
+def _filter_offset(table, u):
+    """film.filter_offsets for one coordinate: Cycles' lookup_table_read of the inverse-CDF table
+    at clamp(u, 0, 1)·(size − 1), minus the pixel centre."""
+    size = len(table)
+    s = min(max(u, 0.0), 1.0) * (size - 1)
+    j0 = min(int(s), size - 1)
+    j1 = min(j0 + 1, size - 1)
+    t = s - j0
+    return (1.0 - t) * table[j0] + t * table[j1] - 0.5
+
+@njit(**_S)
+def camera_rays(ctr, chunk, nrows, seed, pixel, index, width, height, table, frame3, rot, pos, persp, clip_start,
+                o_out, d_out):
     """path.camera_rays. pixel (N,) int64 flat ids (row 0 = top), index (N,) int64.
 
     Position in the pixel: film.filter_offsets (Cycles' inverse-CDF table `table` at the sampler's
@@ -84,50 +104,49 @@ def camera_rays(seed, pixel, index, width, height, table, frame3, rot, pos, pers
     the view frame in camera space; rot (3, 3), pos (3,) camera to world). Outputs (N, 3) float64
     holding float32-rounded values, as camera.generate_rays returns float32."""
     size = len(table)
-    for i in prange(len(pixel)):
-        ux, uy = S.get2(seed, pixel[i], index[i], 0)
-        off = [0.0, 0.0]
-        for a in range(2):
-            uu = np.float64(ux) if a == 0 else np.float64(uy)
-            s = min(max(uu, 0.0), 1.0) * (size - 1)
-            j0 = min(int(s), size - 1)
-            j1 = min(j0 + 1, size - 1)
-            t = s - j0
-            off[a] = (1.0 - t) * table[j0] + t * table[j1] - 0.5
-        px = (pixel[i] % width) + 0.5 + off[0]
-        py = (pixel[i] // width) + 0.5 + off[1]
-        u = px / width
-        v = py / height
-        p = (frame3[0, 0] + u * frame3[1, 0] + v * frame3[2, 0],
-             frame3[0, 1] + u * frame3[1, 1] + v * frame3[2, 1],
-             frame3[0, 2] + u * frame3[1, 2] + v * frame3[2, 2])
-        if persp:
-            ln = math.sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2])
-            d = (p[0] / ln, p[1] / ln, p[2] / ln)
-            k = clip_start / -d[2]
-            o = (d[0] * k, d[1] * k, d[2] * k)
-        else:
-            o = (p[0], p[1], -clip_start)
-            d = (0.0, 0.0, -1.0)
-        for c in range(3):
-            oc = o[0] * rot[c, 0] + o[1] * rot[c, 1] + o[2] * rot[c, 2] + pos[c]
-            o_out[i, c] = np.float64(np.float32(oc))
-        dw = (d[0] * rot[0, 0] + d[1] * rot[0, 1] + d[2] * rot[0, 2],
-              d[0] * rot[1, 0] + d[1] * rot[1, 1] + d[2] * rot[1, 2],
-              d[0] * rot[2, 0] + d[1] * rot[2, 1] + d[2] * rot[2, 2])
-        ln = math.sqrt(dw[0] * dw[0] + dw[1] * dw[1] + dw[2] * dw[2])
-        for c in range(3):
-            d_out[i, c] = np.float64(np.float32(dw[c] / ln))
+    key = S.dim_key(seed, 0)
+    while True:
+        a_ = claim(ctr, chunk, nrows)
+        if a_ < 0:
+            break
+        b_ = min(nrows, a_ + chunk)
+        for i in range(a_, b_):
+            ux, uy = S.get2k(key, pixel[i], index[i])
+            px = (pixel[i] % width) + 0.5 + _filter_offset(table, np.float64(ux))
+            py = (pixel[i] // width) + 0.5 + _filter_offset(table, np.float64(uy))
+            u = px / width
+            v = py / height
+            p = (frame3[0, 0] + u * frame3[1, 0] + v * frame3[2, 0],
+                 frame3[0, 1] + u * frame3[1, 1] + v * frame3[2, 1],
+                 frame3[0, 2] + u * frame3[1, 2] + v * frame3[2, 2])
+            if persp:
+                ln = math.sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2])
+                d = (p[0] / ln, p[1] / ln, p[2] / ln)
+                k = clip_start / -d[2]
+                o = (d[0] * k, d[1] * k, d[2] * k)
+            else:
+                o = (p[0], p[1], -clip_start)
+                d = (0.0, 0.0, -1.0)
+            for c in range(3):
+                oc = o[0] * rot[c, 0] + o[1] * rot[c, 1] + o[2] * rot[c, 2] + pos[c]
+                o_out[i, c] = np.float64(np.float32(oc))
+            dw = (d[0] * rot[0, 0] + d[1] * rot[0, 1] + d[2] * rot[0, 2],
+                  d[0] * rot[1, 0] + d[1] * rot[1, 1] + d[2] * rot[1, 2],
+                  d[0] * rot[2, 0] + d[1] * rot[2, 1] + d[2] * rot[2, 2])
+            ln = math.sqrt(dw[0] * dw[0] + dw[1] * dw[1] + dw[2] * dw[2])
+            for c in range(3):
+                d_out[i, c] = np.float64(np.float32(dw[c] / ln))
+        done(ctr, b_ - a_)
 
 
-@njit(**_P)
-def shade(k, seed, lim, o, d, act, beta, prev_pdf, prev_p, cnt, terminal, pix, idx,
+@njit(**_S)
+def shade(ctr, chunk, nrows, k, seed, lim, o, d, act, beta, prev_pdf, prev_p, cnt, terminal, pix, idx,
           hit, t_hit, prim, b1, b2,
           tri_p, tri_n, tri_ng, tri_mat, tri_obj, emissive, emission, mt, Y, lt,
           Ek, Wk, objk, want, ex_n, ex_wi, ex_lwi, ex_kind,
           sh_on, sh_o, sh_d, sh_t, sh_c,
-          alive, nx_o, nx_d, nx_beta, nx_pdf, nx_p, nx_cnt, nx_term):
-    """Bounce k of path.trace for A active rays (see the module docstring).
+          alive, live, nx_o, nx_d, nx_beta, nx_pdf, nx_p, nx_cnt, nx_term):
+    """Bounce k of path.trace for A active rays (see the module docstring); a sched.run kernel.
 
     k: bounce; seed: sampler seed; lim (5,) int64: max_bounces, diffuse, glossy, transmission
     bounce limits, rr_depth. Ray state (A rows): o, d (A, 3) float64; act (A,) record rows;
@@ -139,136 +158,145 @@ def shade(k, seed, lim, o, d, act, beta, prev_pdf, prev_p, cnt, terminal, pix, i
     Record rows (N): Ek, Wk (N, 3) (zeros on entry), objk (N,) (−1 on entry); want (4,) bool for
     the extras n, wi, light_wi, kind (arrays (N, ...) when wanted, else empty).
     Outputs per ray (A): shadow ray sh_on, sh_o / sh_d (A, 3) float32, sh_t (A,) float32 and the
-    unoccluded NEE contribution sh_c (A, 3); alive (A,) and the continuation nx_* (A, ...).
-    Returns the number of rays that reached a surface and may scatter."""
-    A = len(act)
+    unoccluded NEE contribution sh_c (A, 3); alive (A,) and the continuation nx_* (A, ...);
+    live (A,) bool: the ray reached a surface and may scatter."""
     camera = k == 0
-    has_lights = lt[LK.SCALARS][3] != 0.0
+    has_lights = LK._g(lt, LK.SCALARS, 3) != 0.0
     dim = 2 + DIMS_PER_BOUNCE * k
-    live = np.zeros(A, np.int64)
-    for i in prange(A):
-        sh_on[i] = False
-        alive[i] = False
-        R = act[i]
-        oi = _r3(o, i)
-        di = _r3(d, i)
-        t_surf = np.float64(t_hit[i]) if hit[i] else INF
-        t_l, Le_l, pdf_l = LK.intersect(lt, oi, di, t_surf, camera)
-        light_first = math.isfinite(t_l)
-        bsdf_ray = prev_pdf[i] > 0
-        e0 = 0.0
-        e1 = 0.0
-        e2 = 0.0
-        if light_first:
-            # An analytic emitter in front of the surface (Eq. 4: E_k, MIS against NEE).
-            w = mis_power(prev_pdf[i], pdf_l) if bsdf_ray else 1.0
-            e0 += Le_l[0] * w
-            e1 += Le_l[1] * w
-            e2 += Le_l[2] * w
-        elif not hit[i]:
-            # Escaped: the world and suns with an angle.
-            for j in range(len(lt[LK.ESC])):
-                Le, pe = LK.escape_term(lt, j, di, camera)
+    # Sampler keys of this bounce's dimensions (constant over the wavefront).
+    key_sel = S.dim_key(seed, dim + D_LIGHT_SEL)
+    key_pos = S.dim_key(seed, dim + D_LIGHT_POS)
+    key_lobe = S.dim_key(seed, dim + D_LOBE)
+    key_bsdf = S.dim_key(seed, dim + D_BSDF)
+    key_rr = S.dim_key(seed, dim + D_RR)
+    while True:
+        a_ = claim(ctr, chunk, nrows)
+        if a_ < 0:
+            break
+        b_ = min(nrows, a_ + chunk)
+        for i in range(a_, b_):
+            sh_on[i] = False
+            alive[i] = False
+            live[i] = False
+            R = act[i]
+            oi = _r3(o, i)
+            di = _r3(d, i)
+            t_surf = np.float64(t_hit[i]) if hit[i] else INF
+            t_l, Le_l, pdf_l = LK.intersect(lt, oi, di, t_surf, camera)
+            light_first = math.isfinite(t_l)
+            bsdf_ray = prev_pdf[i] > 0
+            e0 = 0.0
+            e1 = 0.0
+            e2 = 0.0
+            if light_first:
+                # An analytic emitter in front of the surface (Eq. 4: E_k, MIS against NEE).
+                w = mis_power(prev_pdf[i], pdf_l) if bsdf_ray else 1.0
+                e0 += Le_l[0] * w
+                e1 += Le_l[1] * w
+                e2 += Le_l[2] * w
+            elif not hit[i]:
+                # Escaped: the world and suns with an angle.
+                for j in range(LK._n(lt, LK.ESC)):
+                    Le, pe = LK.escape_term(lt, j, di, camera)
+                    w = mis_power(prev_pdf[i], pe) if bsdf_ray else 1.0
+                    e0 += Le[0] * w
+                    e1 += Le[1] * w
+                    e2 += Le[2] * w
+            if light_first or not hit[i]:
+                Ek[R, 0] += e0
+                Ek[R, 1] += e1
+                Ek[R, 2] += e2
+                continue
+            # A surface: hit attributes, mesh emission with MIS.
+            pr = prim[i]
+            p, n, ng = hit_attributes(tri_p, tri_n, tri_ng, pr, b1[i], b2[i])
+            m = tri_mat[pr]
+            if emissive[m]:
+                pe = LK.pdf_mesh(lt, pr, _r3(prev_p, i), p, ng)
                 w = mis_power(prev_pdf[i], pe) if bsdf_ray else 1.0
-                e0 += Le[0] * w
-                e1 += Le[1] * w
-                e2 += Le[2] * w
-        if light_first or not hit[i]:
+                e0 += emission[m, 0] * w
+                e1 += emission[m, 1] * w
+                e2 += emission[m, 2] * w
             Ek[R, 0] += e0
             Ek[R, 1] += e1
             Ek[R, 2] += e2
-            continue
-        # A surface: hit attributes, mesh emission with MIS.
-        pr = prim[i]
-        p, n, ng = hit_attributes(tri_p, tri_n, tri_ng, pr, b1[i], b2[i])
-        m = tri_mat[pr]
-        if emissive[m]:
-            pe = LK.pdf_mesh(lt, pr, _r3(prev_p, i), p, ng)
-            w = mis_power(prev_pdf[i], pe) if bsdf_ray else 1.0
-            e0 += emission[m, 0] * w
-            e1 += emission[m, 1] * w
-            e2 += emission[m, 2] * w
-        Ek[R, 0] += e0
-        Ek[R, 1] += e1
-        Ek[R, 2] += e2
-        objk[R] = tri_obj[pr]
-        # A ray past a bounce limit only collects emission: the path ends here.
-        if terminal[i]:
-            continue
-        live[i] = 1
-        wo = (-di[0], -di[1], -di[2])
-        lb, cn, cng, ct, cb, wo_l, _ent, _FL = B.setup(m, n, ng, wo, mt[0], mt[1], mt[2], mt[3], mt[4], mt[5],
-                                                       mt[6], mt[7], Y)
-        if want[0]:
-            _put3(ex_n, R, cn)
-        P = pix[i]
-        I = idx[i]
-        # Next-event estimation: one light sample, one shadow ray, MIS against the BSDF.
-        if has_lights:
-            u_sel = np.float64(S.get1(seed, P, I, dim + D_LIGHT_SEL))
-            ua, ub = S.get2(seed, P, I, dim + D_LIGHT_POS)
-            lwi, ldist, Li, lpdf, ldelta = LK.sample(lt, p, u_sel, np.float64(ua), np.float64(ub))
-            f, pdf_b = B.eval_world(lb, cn, ct, cb, cng, wo_l, lwi)
-            if want[2]:
-                _put3(ex_lwi, R, lwi)
-            if lpdf > 0 and luminance(f, Y) > 0:
-                cos = abs(dot(lwi, cn))
-                w = 1.0 if ldelta else mis_power(lpdf, pdf_b)
-                s = cos * w / lpdf
-                sh_c[i, 0] = f[0] * Li[0] * s
-                sh_c[i, 1] = f[1] * Li[1] * s
-                sh_c[i, 2] = f[2] * Li[2] * s
-                org = offset_origin(p, cng, lwi)
-                tmax = ldist * (1 - 1e-4) - 1e-4 if math.isfinite(ldist) else 1e30
-                for c in range(3):
-                    sh_o[i, c] = org[c]
-                    sh_d[i, c] = lwi[c]
-                sh_t[i] = tmax
-                sh_on[i] = True
-        # Sample the BSDF for the continuation.
-        u_lobe = np.float64(S.get1(seed, P, I, dim + D_LOBE))
-        ua, ub = S.get2(seed, P, I, dim + D_BSDF)
-        wi, weight, bpdf, kind, delta = B.sample(lb, cn, ct, cb, cng, wo_l, u_lobe, np.float64(ua), np.float64(ub))
-        if want[1]:
-            _put3(ex_wi, R, wi)
-        if want[3]:
-            ex_kind[R] = kind
-        # Bounce limits (Cycles): past a limit the next ray only collects emission.
-        nd = cnt[i, 0] + (1 if kind == B.KIND_DIFFUSE else 0)
-        ngl = cnt[i, 1] + (1 if kind == B.KIND_GLOSSY else 0)
-        ntr = cnt[i, 2] + (1 if kind == B.KIND_TRANSMISSION else 0)
-        term = (k + 1 > lim[0]) or (nd > lim[1]) or (ngl > lim[2]) or (ntr > lim[3])
-        # Russian roulette after rr_depth bounces, on the throughput.
-        bt = _r3(beta, i)
-        if k >= lim[4]:
-            q = min(max(bt[0] * weight[0], max(bt[1] * weight[1], bt[2] * weight[2])), 1.0)
-            u_rr = np.float64(S.get1(seed, P, I, dim + D_RR))
-            if u_rr < q:
-                qq = max(q, 1e-30)
-                weight = (weight[0] / qq, weight[1] / qq, weight[2] / qq)
-            else:
-                weight = (0.0, 0.0, 0.0)
-        ok = kind != B.KIND_NONE and max(weight[0], max(weight[1], weight[2])) > 0 and finite3(weight)
-        if not ok:
-            continue
-        _put3(Wk, R, weight)
-        alive[i] = True
-        _put3(nx_beta, i, (bt[0] * weight[0], bt[1] * weight[1], bt[2] * weight[2]))
-        _put3(nx_o, i, offset_origin(p, cng, wi))
-        _put3(nx_d, i, wi)
-        nx_pdf[i] = 0.0 if delta else bpdf
-        _put3(nx_p, i, p)
-        nx_cnt[i, 0] = nd
-        nx_cnt[i, 1] = ngl
-        nx_cnt[i, 2] = ntr
-        nx_term[i] = term
-    return live.sum()
+            objk[R] = tri_obj[pr]
+            # A ray past a bounce limit only collects emission: the path ends here.
+            if terminal[i]:
+                continue
+            live[i] = True
+            wo = (-di[0], -di[1], -di[2])
+            lb, cn, cng, ct, cb, wo_l, _ent, _FL = B.setup(m, n, ng, wo, mt, Y)
+            if want[0]:
+                _put3(ex_n, R, cn)
+            P = pix[i]
+            I = idx[i]
+            # Next-event estimation: one light sample, one shadow ray, MIS against the BSDF.
+            if has_lights:
+                u_sel = np.float64(S.get1k(key_sel, P, I))
+                ua, ub = S.get2k(key_pos, P, I)
+                lwi, ldist, Li, lpdf, ldelta = LK.sample(lt, p, u_sel, np.float64(ua), np.float64(ub))
+                f, pdf_b = B.eval_world(lb, cn, ct, cb, cng, wo_l, lwi)
+                if want[2]:
+                    _put3(ex_lwi, R, lwi)
+                if lpdf > 0 and luminance(f, Y) > 0:
+                    cos = abs(dot(lwi, cn))
+                    w = 1.0 if ldelta else mis_power(lpdf, pdf_b)
+                    s = cos * w / lpdf
+                    sh_c[i, 0] = f[0] * Li[0] * s
+                    sh_c[i, 1] = f[1] * Li[1] * s
+                    sh_c[i, 2] = f[2] * Li[2] * s
+                    org = offset_origin(p, cng, lwi)
+                    tmax = ldist * (1 - 1e-4) - 1e-4 if math.isfinite(ldist) else 1e30
+                    for c in range(3):
+                        sh_o[i, c] = org[c]
+                        sh_d[i, c] = lwi[c]
+                    sh_t[i] = tmax
+                    sh_on[i] = True
+            # Sample the BSDF for the continuation.
+            u_lobe = np.float64(S.get1k(key_lobe, P, I))
+            ua, ub = S.get2k(key_bsdf, P, I)
+            wi, weight, bpdf, kind, delta = B.sample(lb, cn, ct, cb, cng, wo_l, u_lobe, np.float64(ua), np.float64(ub))
+            if want[1]:
+                _put3(ex_wi, R, wi)
+            if want[3]:
+                ex_kind[R] = kind
+            # Bounce limits (Cycles): past a limit the next ray only collects emission.
+            nd = cnt[i, 0] + (1 if kind == B.KIND_DIFFUSE else 0)
+            ngl = cnt[i, 1] + (1 if kind == B.KIND_GLOSSY else 0)
+            ntr = cnt[i, 2] + (1 if kind == B.KIND_TRANSMISSION else 0)
+            term = (k + 1 > lim[0]) or (nd > lim[1]) or (ngl > lim[2]) or (ntr > lim[3])
+            # Russian roulette after rr_depth bounces, on the throughput.
+            bt = _r3(beta, i)
+            if k >= lim[4]:
+                q = min(max(bt[0] * weight[0], max(bt[1] * weight[1], bt[2] * weight[2])), 1.0)
+                u_rr = np.float64(S.get1k(key_rr, P, I))
+                if u_rr < q:
+                    qq = max(q, 1e-30)
+                    weight = (weight[0] / qq, weight[1] / qq, weight[2] / qq)
+                else:
+                    weight = (0.0, 0.0, 0.0)
+            ok = kind != B.KIND_NONE and max(weight[0], max(weight[1], weight[2])) > 0 and finite3(weight)
+            if not ok:
+                continue
+            _put3(Wk, R, weight)
+            alive[i] = True
+            _put3(nx_beta, i, (bt[0] * weight[0], bt[1] * weight[1], bt[2] * weight[2]))
+            _put3(nx_o, i, offset_origin(p, cng, wi))
+            _put3(nx_d, i, wi)
+            nx_pdf[i] = 0.0 if delta else bpdf
+            _put3(nx_p, i, p)
+            nx_cnt[i, 0] = nd
+            nx_cnt[i, 1] = ngl
+            nx_cnt[i, 2] = ntr
+            nx_term[i] = term
+        done(ctr, b_ - a_)
 
 
-@njit(**_P)
+@njit(**_S)
 def apply_visibility(rows, occluded, act, sh_c, Dk, want_vis, ex_vis, want_direct, ex_direct):
     """D_k = unoccluded contribution × visibility for the shadow rays of rays `rows`."""
-    for j in prange(len(rows)):
+    for j in range(len(rows)):
         i = rows[j]
         R = act[i]
         if not occluded[j]:
@@ -283,11 +311,11 @@ def apply_visibility(rows, occluded, act, sh_c, Dk, want_vis, ex_vis, want_direc
             ex_direct[R, 2] = Dk[R, 2]
 
 
-@njit(**_P)
+@njit(**_S)
 def gather(keep, act, pix, idx, nx_o, nx_d, nx_beta, nx_pdf, nx_p, nx_cnt, nx_term,
            act2, pix2, idx2, o2, d2, o32, d32, beta2, pdf2, p2, cnt2, term2):
     """Compact the continuation state to the surviving rays keep (K,)."""
-    for j in prange(len(keep)):
+    for j in range(len(keep)):
         i = keep[j]
         act2[j] = act[i]
         pix2[j] = pix[i]
@@ -302,3 +330,23 @@ def gather(keep, act, pix, idx, nx_o, nx_d, nx_beta, nx_pdf, nx_p, nx_cnt, nx_te
             cnt2[j, c] = nx_cnt[i, c]
         pdf2[j] = nx_pdf[i]
         term2[j] = nx_term[i]
+
+
+@njit(**_S)
+def sweep(ctr, chunk, nrows, buf, K, out):
+    """PathRecord.sweep without conversion: L_k = E_k + D_k + W_k L_{k+1} for vertices k < K of
+    buf (K', 3, N, 3) = (E, D, W) per vertex, the same operation order as the numpy form;
+    L_0 into out (N, 3). A sched.run kernel over rows (vertex-major inside each chunk)."""
+    while True:
+        a_ = claim(ctr, chunk, nrows)
+        if a_ < 0:
+            break
+        b_ = min(nrows, a_ + chunk)
+        for i in range(a_, b_):
+            for c in range(3):
+                out[i, c] = 0.0
+        for k in range(K - 1, -1, -1):
+            for i in range(a_, b_):
+                for c in range(3):
+                    out[i, c] = buf[k, 0, i, c] + buf[k, 1, i, c] + buf[k, 2, i, c] * out[i, c]
+        done(ctr, b_ - a_)
