@@ -457,7 +457,10 @@ def test_progress_phases_stop_and_determinism():
         return p.phase == "Photon pass" and p.step == 2
     res = render(s, st, progress=cb)
     names = [ph for ph, _, _ in phases]
-    assert names.index("FTV ray tracing") < names.index("Compiling") < names.index("Photon pass")
+    # "Compiling" (the PPM kernels; the path kernels too on a process's first render) comes
+    # before the first photon pass, after the eye paths.
+    assert "FTV ray tracing" in names
+    assert names.index("FTV ray tracing") < len(names) - 1 - names[::-1].index("Compiling") < names.index("Photon pass")
     assert res.stopped and res.state.info["photon_passes"] == 2
     assert np.isfinite(res.image).all()
     full = render(s, st)
@@ -468,6 +471,28 @@ def test_progress_phases_stop_and_determinism():
     # Passes add up to the image.
     tot = sum(v for v in full.passes.values())
     np.testing.assert_allclose(tot, full.image[..., :3], rtol=1e-5, atol=1e-6)
+
+
+def test_fused_kernel_drivers_equal_the_reference_loops():
+    """The eye phase, the 3c sub-paths and CEL on path.py's fused kernel give the same image as the
+    numpy reference loops (same estimator, same sampler dimensions), on a scene with a glossy-over-
+    diffuse remapping object, a mirror-like chain and glass."""
+    s = mirror_pair_scene(16, ramp_a=BANDS, ramp_b=BANDS_G, lookup="CONSTANT", w_min=1.0, alpha=0.05, pd=0.3)
+    g = s.add_object("Glass")
+    mg = s.add_material(Material("Glass", diffuse=(0, 0, 0), glass=(1, 1, 1), ior=1.5))
+    s.add_mesh(*shapes.uv_sphere((0.0, -1.5, 0.6), 0.5, 24, 12), mg, g)
+    st = ftv_settings(ftv_photons=1000, ftv_iterations=1)
+    out = []
+    try:
+        for fast in (True, False):
+            ftv.FAST = fast
+            out.append((render(s, st), render(s, dataclasses.replace(st, method="CEL", samples=2))))
+    finally:
+        ftv.FAST = True
+    (a, ca), (b, cb) = out
+    assert a.state.info["pt_vertices"] > 0 and a.state.info["ppm_vertices"] > 0
+    np.testing.assert_allclose(a.image, b.image, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(ca.image, cb.image, rtol=1e-9, atol=1e-9)
 
 
 # -- comparison methods ---------------------------------------------------------------------------

@@ -90,14 +90,14 @@ def estimate_cel(ctx, pixel, index):
     o, d = path.camera_rays(ctx, pixel, index)
     N = len(pixel)
     z = np.zeros(N, np.int64)
-    L, _ = _ftv.pt_rays(ctx, o, d, np.zeros(N), o.copy(), pixel, index, 0, z, z.copy(), z.copy(),
-                   np.zeros(N, bool), 2, cel=ctx._cel_hook)
+    L, _ = _ftv.trace_rays(ctx, o, d, np.zeros(N), o.copy(), pixel, index, 0, z, z.copy(), z.copy(),
+                           np.zeros(N, bool), cel=ctx._cel_hook)
     return L, {}
 
 
 @register("CEL")
 def render_cel(scene, settings, reporter):
-    ctx = path.Context(scene, settings)
+    ctx = path.Context(scene, settings, reporter=reporter)
     try:
         return progressive.run(ctx, estimate_cel, reporter, phase="CEL path tracing")
     finally:
@@ -182,7 +182,7 @@ def finish_image(ctx):
 
 @register("IMAGE")
 def render_image(scene, settings, reporter):
-    ctx = path.Context(scene, settings)
+    ctx = path.Context(scene, settings, reporter=reporter)
     try:
         ids = np.nonzero(ctx.remap.enabled)[0]
         names = tuple(n for o in ids for n in (_weight_pass(ctx, o), _depth_pass(ctx, o)))

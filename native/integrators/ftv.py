@@ -56,6 +56,12 @@ converges to PT (up to PPM's vanishing bias). Photon paths have their own bounce
 (max_bounces scatterings), so scenes where PT's bounce limits cut a visible share of light differ.
 Documented limits: remapping vertices are assumed in air (IOR 1); spot/soft-falloff photon
 emission and the Principled layer's non-reciprocity are approximated as photons.py describes.
+
+Implementation: the eye phase, the 3c sub-paths and CEL run PT bounces through path.py's fused
+numba kernel (kernels.path.shade, driven here bounce by bounce with the §5.3 classification in
+between); trace_eye / pt_rays are the numpy reference loops of the same estimator (same sampler
+dimensions; a test checks both give the same image), used when the scene has emissive remapping
+objects (NEE must skip their triangles) or when the kernel cannot be called.
 """
 from __future__ import annotations
 
@@ -81,7 +87,6 @@ from .registry import register
 CHUNK = 1 << 16
 DIMS_PER_BOUNCE = path.DIMS_PER_BOUNCE
 _D_LIGHT_SEL, _D_LIGHT_POS, _D_LOBE, _D_BSDF, _D_RR = 0, 1, 3, 4, 6   # as in path.py
-SUB_DIM_BASE = 1 << 12                # sampler dimensions of the 3c sub-paths
 GLOSSY_PT_SAMPLES_PER_PIXEL = 64
 PHOTON_BATCH = 1 << 16                # photons traced together (several passes when passes are small)
 # Vertex kinds.
@@ -528,9 +533,11 @@ def _subset_hit(sh, rows):
 # Phase 2b: path-tracing vertices (3c)
 # ------------------------------------------------------------------------------------------------
 
-def subpath_round(ctx, V, j, M, block_emit):
-    """Sub-path j of every path-tracing vertex. V: dict of vertex arrays (see FTV._pt_vertices).
+def subpath_round(ctx, V, j, M, block_emit, index_base):
+    """Sub-path j of every path-tracing vertex. V: dict of vertex arrays (see _FTV._build_vertices).
 
+    Sampler: the vertex's pixel, index index_base + eye index · M + j (never an eye path's index:
+    index_base = rays per pixel), dimensions 2 + 8k from the vertex's bounce k on (as PT).
     Returns c (K, 3), the one-sample estimate of the specular radiance from non-target
     directions, and nt (K,) bool, whether the sub-path left toward a non-target.
     """
@@ -539,16 +546,15 @@ def subpath_round(ctx, V, j, M, block_emit):
     if K == 0:
         return np.zeros((0, 3)), np.zeros(0, bool)
     cl = _specular_part(bsdfs.Closure(ctx.materials, V["mat"], V["n"], V["ng"], V["wo"]))
-    P = V["pix"]
-    I = (V["idx"].astype(np.int64) * M + j).astype(np.uint32)
+    P = V["pix"].astype(np.int64)
+    I = index_base + V["idx"].astype(np.int64) * M + j
     k = V["k"]
-    # All vertices of one round share the sampler dimension of their own bounce index.
     c = np.zeros((K, 3))
     nt = np.zeros(K, bool)
     for kv in np.unique(k):
         m = np.nonzero(k == kv)[0]
         clm = _subset_closure(cl, m)
-        dim = SUB_DIM_BASE + DIMS_PER_BOUNCE * int(kv)
+        dim = 2 + DIMS_PER_BOUNCE * int(kv)
         p = V["p"][m]
         c[m] = _nee(ctx, clm, p, P[m], I[m], dim, block_emit)
         if j == 0:
@@ -563,13 +569,230 @@ def subpath_round(ctx, V, j, M, block_emit):
         if len(a):
             nd, ngl, ntr, term = _limits(st, int(kv), kind[a], V["nd"][m[a]], V["ngl"][m[a]], V["ntr"][m[a]])
             o = offset_origin(p[a], clm.ng[a], wi[a]).astype(np.float64)
-            Lr, first_nt = pt_rays(ctx, o, wi[a], np.where(delta[a], 0.0, pdf[a]), p[a], P[m[a]], I[m[a]],
-                                   int(kv) + 1, nd, ngl, ntr, term, SUB_DIM_BASE, stop_first_remap=True)
+            Lr, first_nt = trace_rays(ctx, o, wi[a], np.where(delta[a], 0.0, pdf[a]), p[a], P[m[a]], I[m[a]],
+                                      int(kv) + 1, nd, ngl, ntr, term, stop_first_remap=True)
             c[m[a]] += w[a] * Lr
             nt[m[a]] = first_nt
     if j == 0:
         nt[:] = True                     # the eye path's own direction left toward a non-target
     return c, nt
+
+
+# ------------------------------------------------------------------------------------------------
+# Fast drivers: the same estimators on path.py's fused numba bounce kernel (kernels.path.shade)
+# ------------------------------------------------------------------------------------------------
+
+FAST = True                              # tests switch it off to compare with the reference loops
+_FAST_BROKEN = []                        # the message, once a call into the kernel failed
+_E3 = np.zeros((0, 3))
+_E1K = np.zeros(0, np.int8)
+
+
+class _FastUnavailable(Exception):
+    """path.py's fused kernel could not be called (its interface changed): use the reference loops."""
+
+
+def fast_available(ctx) -> bool:
+    """Can this context drive path.py's fused kernel? (The kernel is path.py's private
+    kernels.path.shade; if a call into it fails, FTV falls back to its numpy reference loops for
+    the rest of the process and says so in Result.warnings.)"""
+    return FAST and not _FAST_BROKEN and hasattr(path, "_K") and hasattr(path._K, "shade") and \
+        hasattr(path, "_Y") and all(hasattr(ctx, a) for a in ("_limits", "_emissive", "_emission", "_mt", "_lt"))
+
+
+def _shade(ctx, k, S, hits, sel):
+    """Bounce k of PT (kernels.path.shade, then the shadow rays) for the rays sel of state S.
+
+    S: dict of (A, ...) arrays o, d, beta, prev_pdf, prev_p, cnt (A, 3) int32, terminal, pix, idx,
+    rows. Returns the radiance gathered at this bounce (K, 3) (β · (E_k + D_k)), the hit objects
+    (K,), the continuation state of the surviving rays (dict) and their indices in sel.
+    """
+    K = len(sel)
+    g = lambda name, dt: np.ascontiguousarray(S[name][sel], dt)
+    o, d, beta = g("o", np.float64), g("d", np.float64), g("beta", np.float64)
+    prev_pdf, prev_p = g("prev_pdf", np.float64), g("prev_p", np.float64)
+    cnt, terminal = g("cnt", np.int32), g("terminal", np.bool_)
+    pix, idx = g("pix", np.int64), g("idx", np.int64)
+    hit = np.ascontiguousarray(hits.hit[sel], np.bool_)
+    t = np.ascontiguousarray(hits.t[sel], np.float32)
+    prim = np.ascontiguousarray(hits.prim[sel], np.int64)
+    b1 = np.ascontiguousarray(hits.b1[sel], np.float32)
+    b2 = np.ascontiguousarray(hits.b2[sel], np.float32)
+    Ek = np.zeros((K, 3))
+    Wk = np.zeros((K, 3))
+    objk = np.full(K, -1, np.int64)
+    want = np.zeros(4, np.bool_)
+    sh_on = np.empty(K, np.bool_)
+    sh_o = np.empty((K, 3), np.float32)
+    sh_d = np.empty((K, 3), np.float32)
+    sh_t = np.empty(K, np.float32)
+    sh_c = np.empty((K, 3))
+    alive = np.empty(K, np.bool_)
+    nx_o, nx_d, nx_beta, nx_p = (np.empty((K, 3)) for _ in range(4))
+    nx_pdf = np.empty(K)
+    nx_cnt = np.empty((K, 3), np.int32)
+    nx_term = np.empty(K, np.bool_)
+    try:
+        path._K.shade(k, ctx.sampler.seed, ctx._limits, o, d, np.arange(K, dtype=np.int64), beta, prev_pdf,
+                      prev_p, cnt, terminal, pix, idx, hit, t, prim, b1, b2, ctx.tri_p, ctx.tri_n, ctx.tri_ng,
+                      ctx.tri_mat, ctx.tri_obj, ctx._emissive, ctx._emission, ctx._mt, path._Y, ctx._lt, Ek, Wk,
+                      objk, want, _E3, _E3, _E3, _E1K, sh_on, sh_o, sh_d, sh_t, sh_c, alive, nx_o, nx_d, nx_beta,
+                      nx_pdf, nx_p, nx_cnt, nx_term)
+    except Exception as e:                    # an interface change in path.py's private kernel
+        _FAST_BROKEN.append(f"FTV: path.py's fused kernel could not be used ({type(e).__name__}: {e}); "
+                            "the numpy reference loops were used instead (slower, same estimator)")
+        raise _FastUnavailable() from e
+    m = np.flatnonzero(sh_on)
+    if len(m):
+        vis = ~ctx.tracer.occluded(sh_o[m], sh_d[m], sh_t[m])
+        Ek[m[vis]] += sh_c[m[vis]]                              # D_k = contribution × visibility
+    Lk = beta * Ek
+    keep = np.flatnonzero(alive)
+    nxt = dict(o=nx_o[keep], d=nx_d[keep], beta=nx_beta[keep], prev_pdf=nx_pdf[keep], prev_p=nx_p[keep],
+               cnt=nx_cnt[keep], terminal=nx_term[keep], pix=pix[keep], idx=idx[keep], rows=S["rows"][sel][keep])
+    return Lk, objk, nxt, keep
+
+
+def _lights_in_front(ctx, S, hits, rows, camera):
+    """(A,) bool: for the rays `rows`, an analytic emitter lies before the surface hit."""
+    lf = np.zeros(len(S["rows"]), bool)
+    if len(rows):
+        t_surf = np.where(hits.hit[rows], hits.t[rows], np.inf).astype(np.float64)
+        t_l, _, _ = ctx.lights.intersect(S["o"][rows], S["d"][rows], t_surf, camera=camera)
+        lf[rows] = np.isfinite(t_l)
+    return lf
+
+
+def _cat(parts):
+    keys = parts[0].keys()
+    return {key: np.concatenate([q[key] for q in parts]) for key in keys}
+
+
+def pt_rays_fast(ctx, o, d, prev_pdf, prev_p, pix, idx, k0, cnt, terminal, stop_first_remap=False, cel=None):
+    """pt_rays on the fused kernel (same estimator and sampler dimensions 2 + 8k)."""
+    st = ctx.settings
+    N = len(o)
+    L = np.zeros((N, 3))
+    first_nt = np.ones(N, bool)
+    S = dict(o=np.asarray(o, np.float64), d=np.asarray(d, np.float64), beta=np.ones((N, 3)),
+             prev_pdf=np.asarray(prev_pdf, np.float64), prev_p=np.asarray(prev_p, np.float64),
+             cnt=np.asarray(cnt, np.int32), terminal=np.asarray(terminal, bool), pix=np.asarray(pix, np.int64),
+             idx=np.asarray(idx, np.int64), rows=np.arange(N), chain=np.ones(N, bool))
+    remap = ctx.remap
+    for k in range(k0, st.max_bounces + 2):
+        A = len(S["rows"])
+        if A == 0:
+            break
+        hits = ctx.tracer.intersect(S["o"].astype(np.float32), S["d"].astype(np.float32))
+        stop = np.zeros(A, bool)
+        first = stop_first_remap and k == k0
+        if first or cel is not None:
+            obj_hit = np.where(hits.hit, ctx.tri_obj[np.maximum(hits.prim, 0)], -1)
+            rm = hits.hit & remap.is_remap(obj_hit)
+            cand = rm & (True if first else S["chain"])
+            lf = _lights_in_front(ctx, S, hits, np.flatnonzero(cand), k == 0)
+            hit_rm = cand & ~lf
+            if first:
+                first_nt[S["rows"][hit_rm]] = False
+                stop |= hit_rm
+            if cel is not None:
+                c = np.flatnonzero(hit_rm & S["chain"])
+                if len(c):
+                    sh = SurfaceHit(ctx, hits, c, S["o"][c], S["d"][c])
+                    L[S["rows"][c]] += S["beta"][c] * cel(sh.p, sh.n, sh.ng, -S["d"][c], sh.obj)
+                    stop[c] = True
+        sel = np.flatnonzero(~stop)
+        if len(sel) == 0:
+            break
+        Lk, _, nxt, keep = _shade(ctx, k, S, hits, sel)
+        L[S["rows"][sel]] += Lk
+        nxt["chain"] = S["chain"][sel][keep] & (nxt["prev_pdf"] == 0)
+        S = nxt
+    return L, first_nt
+
+
+def trace_rays(ctx, o, d, prev_pdf, prev_p, pix, idx, k0, nd, ngl, ntr, terminal, stop_first_remap=False,
+               cel=None):
+    """PT from rays (o, d) leaving vertex k0 − 1 (see pt_rays), on the fused kernel when it can."""
+    if fast_available(ctx):
+        cnt = np.stack([nd, ngl, ntr], axis=1).astype(np.int32)
+        try:
+            return pt_rays_fast(ctx, o, d, prev_pdf, prev_p, pix, idx, k0, cnt, terminal, stop_first_remap, cel)
+        except _FastUnavailable:
+            pass
+    return pt_rays(ctx, o, d, prev_pdf, prev_p, pix, idx, k0, nd, ngl, ntr, terminal, 2, stop_first_remap, cel)
+
+
+def trace_eye_fast(ctx, pixel, index):
+    """trace_eye on the fused kernel: non-target radiance (N, 3) and the vertices (no NEE skip of
+    remapping emitters: callers use trace_eye when the scene has them)."""
+    st = ctx.settings
+    remap = ctx.remap
+    N = len(pixel)
+    L = np.zeros((N, 3))
+    out = _EyeOut()
+    o, d = path.camera_rays(ctx, pixel, index)
+    S = dict(o=o, d=d, beta=np.ones((N, 3)), prev_pdf=np.zeros(N), prev_p=o.copy(), cnt=np.zeros((N, 3), np.int32),
+             terminal=np.zeros(N, bool), pix=np.asarray(pixel, np.int64), idx=np.asarray(index, np.int64),
+             rows=np.arange(N), chain=np.zeros(N, bool), cf=np.zeros((N, _NCF)), ci=np.zeros((N, _NCI), np.int64))
+
+    def store_pt(r):
+        if len(r):
+            out.pt.append((S["pix"][r], S["idx"][r], S["cf"][r].copy(), S["ci"][r].copy()))
+
+    for k in range(st.max_bounces + 2):
+        A = len(S["rows"])
+        if A == 0:
+            break
+        hits = ctx.tracer.intersect(S["o"].astype(np.float32), S["d"].astype(np.float32))
+        obj_hit = np.where(hits.hit, ctx.tri_obj[np.maximum(hits.prim, 0)], -1)
+        rm_surf = hits.hit & remap.is_remap(obj_hit)
+        chain = S["chain"]
+        lf = _lights_in_front(ctx, S, hits, np.flatnonzero(rm_surf | chain), k == 0)
+        g_rm = rm_surf & ~lf                                       # reaches a remapping surface
+        store_pt(np.flatnonzero(chain & ~g_rm))                    # 3c: a chain leaves toward a non-target
+        parts = []
+        sel = np.flatnonzero(~chain & ~g_rm)                       # non-target paths: one PT bounce
+        if len(sel):
+            Lk, _, nxt, _ = _shade(ctx, k, S, hits, sel)
+            L[S["rows"][sel]] += Lk
+            K = len(nxt["rows"])
+            nxt.update(chain=np.zeros(K, bool), cf=np.zeros((K, _NCF)), ci=np.zeros((K, _NCI), np.int64))
+            parts.append(nxt)
+        sel = np.flatnonzero(g_rm)
+        over = chain[sel] & S["terminal"][sel]                     # a chain past its glossy limit
+        store_pt(sel[over])
+        sel = sel[~over]
+        if len(sel):
+            sh = SurfaceHit(ctx, hits, sel, S["o"][sel], S["d"][sel])
+            cnt = S["cnt"][sel]
+            r3, cf3, ci3, bs3, _ = _classify(ctx, out, k, sh, -S["d"][sel], S["beta"][sel], S["pix"][sel],
+                                             S["idx"][sel], S["terminal"][sel])
+            if len(r3):
+                ci3[:, _CI["nd"]] = cnt[r3, 0]
+                ci3[:, _CI["ngl"]] = cnt[r3, 1]
+                ci3[:, _CI["ntr"]] = cnt[r3, 2]
+                nd3, ngl3, ntr3, term3 = _limits(st, k, bs3.kind, cnt[r3, 0], cnt[r3, 1], cnt[r3, 2])
+                alive = (bs3.kind != KIND_NONE) & np.isfinite(bs3.weight).all(axis=1) & \
+                    (np.max(bs3.weight, axis=1) > 0)
+                kk = np.flatnonzero(alive)
+                if len(kk):
+                    p0 = cf3[kk, _CF["p"]]
+                    wi = bs3.wi[kk]
+                    rr = sel[r3[kk]]
+                    parts.append(dict(
+                        o=offset_origin(p0, sh.ng[r3[kk]], wi).astype(np.float64), d=wi,
+                        beta=cf3[kk, _CF["atten"]] * bs3.weight[kk],
+                        prev_pdf=np.where(bs3.delta[kk], 0.0, bs3.pdf[kk]), prev_p=p0,
+                        cnt=np.stack([nd3[kk], ngl3[kk], ntr3[kk]], axis=1).astype(np.int32), terminal=term3[kk],
+                        pix=S["pix"][rr], idx=S["idx"][rr], rows=S["rows"][rr], chain=np.ones(len(kk), bool),
+                        cf=cf3[kk], ci=ci3[kk]))
+        if not parts:
+            break
+        S = _cat(parts)
+    else:
+        store_pt(np.flatnonzero(S["chain"]))
+    return L, out
 
 
 # ------------------------------------------------------------------------------------------------
@@ -732,7 +955,14 @@ class _FTV:
             j = np.arange(c0, c1, dtype=np.int64)
             pixel = j % n_pix                                     # (N,) flat pixel, row 0 top
             index = (j // n_pix).astype(np.uint32)                # (N,) ray number in the pixel
-            L, out = trace_eye(ctx, pixel, index, block)
+            L = None
+            if fast_available(ctx) and not block:
+                try:
+                    L, out = trace_eye_fast(ctx, pixel, index)
+                except _FastUnavailable:
+                    L = None
+            if L is None:
+                L, out = trace_eye(ctx, pixel, index, block)
             fin = np.isfinite(L).all(axis=1)
             if not fin.all():
                 self.nan_count += int((~fin).sum())
@@ -806,7 +1036,7 @@ class _FTV:
             for a in range(0, K, CHUNK):
                 b = min(K, a + CHUNK)
                 sub = {key: v[a:b] for key, v in V.items()}
-                c, nt = subpath_round(self.ctx, sub, j, M, block)
+                c, nt = subpath_round(self.ctx, sub, j, M, block, rpp)
                 fin = np.isfinite(c).all(axis=1)
                 if not fin.all():
                     self.nan_count += int((~fin).sum())
@@ -902,6 +1132,9 @@ class _FTV:
 
     def result(self) -> Result:
         self.radiance()
+        for w in _FAST_BROKEN[:1]:
+            if w not in self.warnings:
+                self.warnings.append(w)
         return accumulate(self.state, self.ctx.remap, self.timings, self.stopped, self.warnings, self.nan_count)
 
     def run(self) -> Result:
@@ -919,7 +1152,7 @@ class _FTV:
 
 @register("FTV")
 def render_ftv(scene, settings, reporter):
-    ctx = path.Context(scene, settings)
+    ctx = path.Context(scene, settings, reporter=reporter)
     try:
         return _FTV(ctx, reporter).run()
     finally:
