@@ -76,6 +76,33 @@ def run_one(name, scale, npz, seed):
     return out
 
 
+def reapply_worst_case(W=512, H=512, rpp=16, objects=2, ramp_size=256):
+    """Seconds (median of 5) to re-texture a synthetic state in which every one of the W·H·rpp
+    eye paths left a remapping vertex (the worst case of Table 1's Fig. 11/12 settings)."""
+    import numpy as np
+    from native import Object, Remap
+    from native.integrators import ftv
+    rng = np.random.default_rng(0)
+    V = W * H * rpp
+    names = ["Floor"] + [f"R{i}" for i in range(objects)]
+    objs = [Object("Floor")] + [Object(n, Remap(enabled=True, ramp=rng.random((ramp_size, 3)).astype(np.float32),
+                                                 lookup="CONSTANT" if i % 2 else "LINEAR"))
+                                for i, n in enumerate(names[1:])]
+    pix = np.tile(np.arange(W * H, dtype=np.int32), rpp)                     # sample-major, as FTV finds them
+    st = ftv.FTVState(W, H, np.full(W * H, rpp), np.zeros((W * H, 3)), pixel=pix,
+                      obj=rng.integers(1, objects + 1, V).astype(np.int32), kind=np.zeros(V, np.int8),
+                      atten=rng.random((V, 3)).astype(np.float32), radiance=rng.random((V, 3)).astype(np.float32),
+                      y=rng.random(V), names=names)
+    st.sort()
+    ftv.reapply(st, objs)                                                     # compile / load kernels
+    times = []
+    for _ in range(5):
+        t = time.perf_counter()
+        ftv.reapply(st, objs)
+        times.append(time.perf_counter() - t)
+    return float(np.median(times)), V
+
+
 def table(rows):
     def g(r, k):
         return r["timings"].get(k, 0.0)
@@ -87,9 +114,10 @@ def table(rows):
         head = f"| {r['name']} | {r['res'][0]}×{r['res'][1]} | {c['rpp']} | {c['photons']} × {c['iterations']} "
         ours = [("Ray tracing (eye paths, non-target PT)", g(r, "Ray tracing"), f"{p[0]:.2f}"),
                 ("Glossy vertices (PT, §5.6)", g(r, "Glossy vertices (PT)"), "—"),
-                ("Compiling (numba, cached)", g(r, "Compiling"), "—"),
+                ("Compiling (numba; cached after the first run)", g(r, "Compiling"), "—"),
                 ("Photon tracing", g(r, "Photon tracing"), f"{p[1]:.2f} (tracing + gather)"),
                 ("Photon gather (PPM)", g(r, "Photon gather"), ""),
+                ("Progress previews (every 2 s)", g(r, "Previews"), "—"),
                 ("Accumulation", g(r, "Accumulation"), f"{p[2]:.2f}"),
                 ("**Total**", r["total"], f"{sum(p):.2f}"),
                 ("Re-texturing (`reapply`)", r["retexture"], "—")]
@@ -129,8 +157,11 @@ def main():
             raise SystemExit(f"{name} failed")
         rows.append(json.loads(js[-1][5:]))
         print(f"{name}: {rows[-1]['total']:.1f} s", file=sys.stderr)
+    worst, V = reapply_worst_case()
     print(f"FTV on this machine ({os.cpu_count()} cores); paper: Intel Core i7-8700 (6 cores), Table 1.\n")
     print(table(rows))
+    print(f"\nRe-texturing worst case (512² × 16 rays per pixel, every path a remapping vertex: {V} vertices, "
+          f"2 objects, 256-entry ramps): {worst:.3f} s (target ≤ 0.25 s).")
 
 
 if __name__ == "__main__":

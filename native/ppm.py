@@ -10,10 +10,16 @@ then has radiance ρ E / π. Photons count for a hit point only if they lie on t
 within R, with oriented geometric normals that agree (dot > COS_MIN, which rejects photons on the
 other side of a thin surface or on a face meeting at an edge).
 
-Gather: a hash grid of the pass's photons (cell size h = the largest current radius, so a hit
-point visits at most 2×2×2 cells; photons sorted by cell hash, each photon's own cell checked so
-hash collisions never double-count), then one numba `parallel=True` kernel over hit points that
-sums its photons and applies the update in place (no write conflicts: one thread per hit point).
+Gather, two strategies with identical results (up to summation order), chosen per pass by the
+number of grid entries each would visit:
+  per hit point: a hash grid of the pass's photons (cell size h = the largest current radius, so
+    a hit point visits at most 2×2×2 cells; photons sorted by cell hash, each photon's own cell
+    checked so hash collisions never double-count), then one numba `parallel=True` kernel over
+    hit points that sums its photons and applies the update in place (one thread per hit point);
+  per photon (few photons over many hit points, e.g. Table 1's Fig. 12 with 1000 per pass): a
+    hash grid of the hit points built once (cell = the largest initial radius, radii only
+    shrink), a serial kernel that visits the 27 cells around each photon, then the update of the
+    hit points it touched.
 Kernels are compiled with cache=True; `compile()` triggers compilation (callers report it as the
 progress phase "Compiling").
 """
@@ -125,12 +131,79 @@ if HAVE_NUMBA:
                 N[i] = n_new
 
 
+if HAVE_NUMBA:
+    @njit(cache=True, nogil=True)
+    def _gather_photons(vpos, vngs, vobj, R2, vorder, vcells, vstart, vcount, vmask, inv_h, ppos, pngs, ppow,
+                        pobj, cos_min, M, Phi, touched):
+        """Photon-centric gather (serial): for each photon, the hit points of the 27 cells around it
+        (hit-point grid of cell size h ≥ every radius: vorder (V,) hit points by cell hash, vcells
+        (V, 3) their cells in that order, vstart/vcount per bucket). Adds to M (V,) and Phi (V, 3)
+        (zero on entry); touched (V,) receives the hit points found, in order of first hit.
+        Returns how many."""
+        n_t = 0
+        for j in range(ppos.shape[0]):
+            x = ppos[j, 0]
+            y = ppos[j, 1]
+            z = ppos[j, 2]
+            cx0 = np.int64(math.floor(x * inv_h))
+            cy0 = np.int64(math.floor(y * inv_h))
+            cz0 = np.int64(math.floor(z * inv_h))
+            o = pobj[j]
+            for cx in range(cx0 - 1, cx0 + 2):
+                for cy in range(cy0 - 1, cy0 + 2):
+                    for cz in range(cz0 - 1, cz0 + 2):
+                        hh = _hash(cx, cy, cz, vmask)
+                        s = vstart[hh]
+                        for si in range(s, s + vcount[hh]):
+                            if vcells[si, 0] != cx or vcells[si, 1] != cy or vcells[si, 2] != cz:
+                                continue
+                            i = vorder[si]
+                            if vobj[i] != o:
+                                continue
+                            dx = x - vpos[i, 0]
+                            dy = y - vpos[i, 1]
+                            dz = z - vpos[i, 2]
+                            if dx * dx + dy * dy + dz * dz > R2[i]:
+                                continue
+                            if pngs[j, 0] * vngs[i, 0] + pngs[j, 1] * vngs[i, 1] + pngs[j, 2] * vngs[i, 2] < cos_min:
+                                continue
+                            if M[i] == 0:
+                                touched[n_t] = i
+                                n_t += 1
+                            M[i] += 1
+                            Phi[i, 0] += ppow[j, 0]
+                            Phi[i, 1] += ppow[j, 1]
+                            Phi[i, 2] += ppow[j, 2]
+        return n_t
+
+    @njit(cache=True, nogil=True)
+    def _update_touched(touched, n_t, M, Phi, R2, N, tau, alpha, found):
+        """The PPM update of the hit points touched[:n_t]; resets their M, Phi; fills found."""
+        for q in range(n_t):
+            i = touched[q]
+            m = M[i]
+            found[i] = m
+            n_new = N[i] + alpha * m
+            ratio = n_new / (N[i] + m)
+            R2[i] = R2[i] * ratio
+            tau[i, 0] = (tau[i, 0] + Phi[i, 0]) * ratio
+            tau[i, 1] = (tau[i, 1] + Phi[i, 1]) * ratio
+            tau[i, 2] = (tau[i, 2] + Phi[i, 2]) * ratio
+            N[i] = n_new
+            M[i] = 0
+            Phi[i, 0] = 0.0
+            Phi[i, 1] = 0.0
+            Phi[i, 2] = 0.0
+
+
 def compile() -> None:
     """JIT-compile (or load from numba's cache) the kernels with tiny inputs."""
     hp = HitPoints(np.zeros((1, 3), np.float32), np.array([[0, 0, 1]], np.float32), np.zeros(1, np.int32),
                    np.ones(1), 0.6)
-    hp.add_pass(np.zeros((1, 3), np.float32), np.array([[0, 0, 1]], np.float32), np.ones((1, 3), np.float32),
-                np.zeros(1, np.int32))
+    for strategy in ("hit points", "photons"):
+        hp.strategy = strategy
+        hp.add_pass(np.zeros((1, 3), np.float32), np.array([[0, 0, 1]], np.float32), np.ones((1, 3), np.float32),
+                    np.zeros(1, np.int32))
     for lookup in ("LINEAR", "CONSTANT"):
         retexture(np.zeros(1, np.int32), np.zeros(1), np.ones((1, 3), np.float32), np.eye(3), lookup, 0.0, 1.0, 0.0, 1)
 
@@ -160,6 +233,8 @@ class HitPoints:
         self.alpha = float(alpha)
         self.found = np.zeros(len(self.obj), np.int64)
         self.emitted = 0
+        self.strategy = "auto"               # "hit points" (parallel), "photons" (serial), or auto
+        self._vgrid = None
 
     def __len__(self):
         return len(self.obj)
@@ -176,14 +251,43 @@ class HitPoints:
         if not (h > 0 and np.isfinite(h)):
             self.found[:] = 0
             return
+        ppos = np.ascontiguousarray(ppos, np.float32)
+        if self._photon_centric(K):
+            g = self._vgrid
+            self.found[:] = 0
+            n_t = _gather_photons(self.pos, self.ngs, self.obj, self.R2, g["order"], g["cells"], g["start"], g["count"],
+                                  g["mask"], g["inv_h"], ppos, np.ascontiguousarray(pngs, np.float32),
+                                  np.ascontiguousarray(ppow, np.float32), np.ascontiguousarray(pobj, np.int32),
+                                  COS_MIN, g["M"], g["Phi"], g["touched"])
+            _update_touched(g["touched"], n_t, g["M"], g["Phi"], self.R2, self.N, self.tau, self.alpha, self.found)
+            return
         size = 1 << max(4, int(np.ceil(np.log2(2 * K))))
         mask = size - 1
-        ppos = np.ascontiguousarray(ppos, np.float32)
         cells, order, start, count = _build(ppos, 1.0 / h, mask)
         _gather_update(self.pos, self.ngs, self.obj, self.R2, self.N, self.tau,
                        ppos[order], np.ascontiguousarray(pngs, np.float32)[order],
                        np.ascontiguousarray(ppow, np.float32)[order], np.ascontiguousarray(pobj, np.int32)[order],
                        cells[order], start, count, mask, 1.0 / h, self.alpha, COS_MIN, self.found)
+
+    def _photon_centric(self, K) -> bool:
+        """Choose the gather: per hit point (parallel; visits ~8 cells per hit point) or per
+        photon (serial; visits 27 cells of hit points per photon), whichever touches fewer
+        entries — few photons per pass over many hit points favour the second (Table 1's Fig. 12).
+        The hit-point grid (cell = the largest radius, which never grows) is built on first use,
+        so hit-point order inside the grid is fixed and results are deterministic."""
+        if self.strategy == "hit points":
+            return False
+        if self._vgrid is None:
+            h0 = float(np.sqrt(self.R2.max()))
+            V = len(self)
+            mask = (1 << max(4, int(np.ceil(np.log2(max(V // 4, 1)))))) - 1    # many hit points per cell
+            cells, order, start, count = _build(self.pos, 1.0 / h0, mask)
+            self._vgrid = dict(order=order, cells=np.ascontiguousarray(cells[order]), start=start, count=count, mask=mask,
+                               inv_h=1.0 / h0, occupied=int((count > 0).sum()), M=np.zeros(V, np.int64),
+                               Phi=np.zeros((V, 3)), touched=np.zeros(V, np.int64))
+        if self.strategy == "photons":
+            return True
+        return 27 * K < 8 * self._vgrid["occupied"]
 
     def flux_density(self) -> np.ndarray:
         """(V, 3) float64 irradiance estimate E = τ / (π R² N_emitted) (0 before any pass)."""

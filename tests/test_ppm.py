@@ -25,12 +25,14 @@ def random_points(rng, n, objects=3):
     return pos, ngs, rng.integers(0, objects, n).astype(np.int32)
 
 
-def test_gather_and_update_match_brute_force():
+@pytest.mark.parametrize("strategy", ["hit points", "photons"])
+def test_gather_and_update_match_brute_force(strategy):
     rng = np.random.default_rng(1)
     V, K = 400, 3000
     vpos, vngs, vobj = random_points(rng, V)
     r0 = rng.uniform(0.02, 0.15, V)                       # radii that differ per hit point
     hp = ppm.HitPoints(vpos, vngs, vobj, r0, alpha=0.6)
+    hp.strategy = strategy
     R2, N, tau = r0 ** 2, np.zeros(V), np.zeros((V, 3))
     for k in range(3):
         ppos, pngs, pobj = random_points(rng, K)
@@ -50,12 +52,14 @@ def test_gather_and_update_match_brute_force():
     np.testing.assert_allclose(hp.flux_density(), tau / (np.pi * R2 * 3 * K)[:, None], rtol=1e-12)
 
 
-def test_hash_collisions_do_not_double_count():
+@pytest.mark.parametrize("strategy", ["hit points", "photons"])
+def test_hash_collisions_do_not_double_count(strategy):
     """Photons in far-apart cells that share a hash bucket are each counted once at most."""
     rng = np.random.default_rng(2)
     vpos = np.zeros((1, 3), np.float32)
     vngs = np.array([[0, 0, 1]], np.float32)
     hp = ppm.HitPoints(vpos, vngs, np.zeros(1, np.int32), np.array([0.5]), 1.0)
+    hp.strategy = strategy
     # 8 photons around the hit point plus a crowd far away (many cells, one small table).
     near = (rng.random((8, 3)) * 0.3 - 0.15).astype(np.float32)
     far = (rng.random((4000, 3)) * 200 + 50).astype(np.float32)
@@ -69,6 +73,7 @@ def test_filters_object_and_side():
     vpos = np.zeros((1, 3), np.float32)
     vngs = np.array([[0, 0, 1]], np.float32)
     hp = ppm.HitPoints(vpos, vngs, np.array([2], np.int32), np.array([0.1]), 1.0)
+    hp.strategy = "photons"
     ppos = np.zeros((4, 3), np.float32)
     pngs = np.array([[0, 0, 1], [0, 0, -1], [0, 0, 1], [1, 0, 0]], np.float32)   # same, back side, -, edge
     pobj = np.array([2, 2, 1, 2], np.int32)

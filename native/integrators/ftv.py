@@ -927,7 +927,8 @@ class _FTV:
         self.ctx = ctx
         self.reporter = reporter
         self.st = ctx.settings
-        self.timings = {}
+        # The path kernels' first compilation in this process happened in path.Context.
+        self.timings = {"Compiling": float(getattr(ctx, "compile_seconds", 0.0) or 0.0)}
         self.stopped = False
         self.nan_count = 0
         self.warnings = []
@@ -975,8 +976,8 @@ class _FTV:
             emit_parts += out.emit
             if self.report(self.F_EYE * (c_i + 1) / n_chunks, "FTV ray tracing", c_i + 1, n_chunks):
                 break
-        self.timings["Ray tracing"] = time.perf_counter() - t0
         self._build_vertices(ppm_parts, pt_parts, emit_parts)
+        self.timings["Ray tracing"] = time.perf_counter() - t0
 
     def _build_vertices(self, ppm_parts, pt_parts, emit_parts):
         def cat(parts, i, shape_tail, dtype):
@@ -1061,7 +1062,7 @@ class _FTV:
         self.report(base, "Compiling")
         ppm.set_threads(st.threads)
         ppm.compile()
-        self.timings["Compiling"] = time.perf_counter() - t0
+        self.timings["Compiling"] = self.timings.get("Compiling", 0.0) + time.perf_counter() - t0
         if self.stopped:
             return
         diag = _object_diagonals(ctx)
@@ -1077,7 +1078,7 @@ class _FTV:
         deposit[np.unique(Vp["obj"])] = True
         n_ph, n_pass = st.ftv_photons, st.ftv_iterations
         per_batch = max(1, PHOTON_BATCH // n_ph)
-        t_trace = t_gather = 0.0
+        t_trace = t_gather = t_preview = 0.0
         last_preview = time.perf_counter()
         done = 0
         while done < n_pass and not self.stopped:
@@ -1100,12 +1101,15 @@ class _FTV:
                 frac = base + self.F_PHOTON * done / n_pass
                 preview = None
                 if time.perf_counter() - last_preview > 2.0 and done < n_pass:
+                    tp = time.perf_counter()
                     preview = self.result()
                     last_preview = time.perf_counter()
+                    t_preview += last_preview - tp
                 if self.report(frac, "Photon pass", done, n_pass, result=preview):
                     break
         self.timings["Photon tracing"] = t_trace
         self.timings["Photon gather"] = t_gather
+        self.timings["Previews"] = t_preview
         self.state.info.update(photon_passes=done, photons_emitted=self.hp.emitted)
 
     # -- phase 3 -----------------------------------------------------------------------------------
