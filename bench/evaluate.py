@@ -291,9 +291,23 @@ def time_to_target(agg, scenes, methods, key="rmse_c"):
             if len(ok) < 2:
                 continue
             e, t = [r[key] for r in ok], [r["seconds"] for r in ok]
-            tt = time_at(e, t, target)
-            rows.append({"scene": sc, "method": m, "target": target, "key": key, "seconds": tt,
-                         "extrapolated": not (min(e) <= target <= max(e))})
+            row = {"scene": sc, "method": m, "target": target, "key": key, "extrapolated": False,
+                   "bound": None, "seconds": float("nan")}
+            if min(e) <= target <= max(e):
+                row["seconds"] = time_at(e, t, target)
+            else:
+                # Outside the measured errors: extrapolate along the fitted log–log slope only
+                # when the error does fall (slope < −0.1) and not beyond 4× the measured times;
+                # otherwise report a bound ("< first time" / "> last time").
+                slope = float(np.polyfit(np.log(t), np.log(e), 1)[0])
+                tt = time_at(e, t, target) if slope < -0.1 else float("nan")
+                if np.isfinite(tt) and min(t) / 4 <= tt <= 4 * max(t):
+                    row["seconds"], row["extrapolated"] = tt, True
+                elif target > max(e):
+                    row["bound"], row["seconds"] = "<", min(t)
+                else:
+                    row["bound"], row["seconds"] = ">", max(t)
+            rows.append(row)
     return rows
 
 
@@ -347,6 +361,11 @@ def stability(level, methods, cache, notes, case_names=None):
         ids = measures.object_ids(scene)
         mask = measures.remap_mask(scene, ids)
         expect = variants.expected_unlit(scene) if case.name == "unlit" else None
+        # The dark half of the remapping pixels (PT luminance below their median): where PPM has
+        # the fewest photons (§5.6). PT ignores remap records, so its reference is shared.
+        pt_ref = cache.get(scene, "PT", ref_budget(level, "PT"), tag=f"{case.scene}/{case.name}", log=log)
+        y_pt = luminance(pt_ref.image.astype(np.float64))
+        dark = mask & (y_pt < np.median(y_pt[mask])) if mask.any() else mask
         for m in case.methods:
             if m not in methods:
                 continue
@@ -366,6 +385,9 @@ def stability(level, methods, cache, notes, case_names=None):
                 rec = {"case": case.name, "method": m, "seed": seed, "seconds": dt, "label": budget_label(b),
                        "nan_count": int(r.nan_count), "warnings": list(r.warnings)}
                 rec.update(measure(r.rgb, ref, mask, scene, ids))
+                if dark.any():
+                    rec["rmse_dark"] = rmse(r.rgb, ref.image, dark)
+                    rec["rel_mse_dark"] = measures.errors(r.rgb, ref.image, dark)["rel_mse_mask"]
                 if expect:
                     # Interior pixels only: an edge pixel's render samples may miss the object.
                     dev = [np.abs(r.rgb[measures.interior(ids == o)] - c[None]).max() for o, c in expect.items()
@@ -404,7 +426,8 @@ def stability(level, methods, cache, notes, case_names=None):
     return {"records": records, "blur": blur_rows, "summary": summarise_stability(records)}
 
 
-def summarise_stability(records, keys=("rmse", "rel_mse_mask", "fidelity", "blur_px", "unlit_max_dev")):
+def summarise_stability(records, keys=("rmse", "rel_mse_mask", "rmse_dark", "rel_mse_dark", "fidelity", "blur_px",
+                                       "unlit_max_dev")):
     groups = {}
     for r in records:
         groups.setdefault((r["case"], r["method"]), []).append(r)
@@ -500,6 +523,8 @@ def parse(argv):
     p.add_argument("--cost-methods", help="subset of PT,ACP,FTV for the cost part")
     p.add_argument("--no-cycles", action="store_true")
     p.add_argument("--no-report", action="store_true", help="skip charts and results.md")
+    p.add_argument("--report-only", action="store_true",
+                   help="redraw the charts and results.md from <out>/eval_results.json, render nothing")
     p.add_argument("--merge", action="store_true",
                    help="keep the parts of <out>/eval_results.json this run does not redo (same level); "
                         "results.md then names the command of each part")
@@ -514,6 +539,16 @@ def run(argv=None) -> dict:
                        else os.path.join(args.cache, "out_quick"))
     os.makedirs(out, exist_ok=True)
     parts = [p.strip() for p in args.parts.split(",") if p.strip()]
+    if args.report_only:
+        from eval_lib import report
+        with open(os.path.join(out, "eval_results.json")) as f:
+            res = json.load(f)
+        res["charts"] = report.charts(res, out)
+        report.write_markdown(res, out)
+        with open(os.path.join(out, "eval_results.json"), "w") as f:
+            json.dump(res, f, indent=1, default=_json_default)
+        log(f"charts and results.md redrawn from {os.path.relpath(out, ROOT)}/eval_results.json")
+        return res
     notes = []
     scenes = [s.strip() for s in args.scenes.split(",")] if args.scenes else list(level.scenes)
     methods = available_methods([m.strip() for m in args.methods.split(",")] if args.methods else level.methods, notes)

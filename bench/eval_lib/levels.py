@@ -45,7 +45,7 @@ class Level:
 LEVELS = {
     # Minutes on 2 cores: the smoke test runs this (tests/test_evaluate.py).
     "quick": Level(
-        name="quick", width=32, scenes=("fig02", "fig10"), methods=ALL_METHODS,
+        name="quick", width=32, scenes=("fig02", "fig12"), methods=ALL_METHODS,
         spp=(1, 4, 16), ref_spp=256,
         ftv=(ftv(1, 500, 2), ftv(4, 1000, 8), ftv(16, 2000, 16)), ref_ftv=ftv(32, 4000, 32),
         reps=1, cycles_spp=128,

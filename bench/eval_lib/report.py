@@ -75,6 +75,12 @@ def _table(head, rows):
     return "\n".join(out)
 
 
+def _tt_cell(r):
+    if r.get("bound"):
+        return f"{r['bound']} {r['seconds']:.2f}"
+    return ("~" if r["extrapolated"] else "") + _f(r["seconds"], "{:.2f}")
+
+
 def _falls_cell(f):
     if not f:
         return "–"
@@ -140,8 +146,10 @@ def generated(res) -> str:
                      "with RMSE ≤ 2 × noise are dropped: there the reference decides the number). Target per "
                      "scene: that error for PT at the middle of its ladder; each method is measured against its "
                      "**own** reference, so this is time to the same self-convergence, not to the same image. "
-                     "Seconds, interpolated on the log–log curve; `~` marks a value extrapolated with the fitted "
-                     "slope outside the measured range; – : fewer than two usable points.\n")
+                     "Seconds, interpolated on the log–log curve; `~`: extrapolated along the fitted slope (only "
+                     "when the error falls, and within 4× the measured times); `< t`: already below the target "
+                     "at the first point; `> t`: not reached by the last point (time t); – : fewer than two "
+                     "usable points.\n")
             for key, name in (("rmse_c", "whole image"), ("rmse_mask_c", "remapping objects' pixels")):
                 sub = [r for r in tt if r["key"] == key]
                 if not sub:
@@ -153,9 +161,7 @@ def generated(res) -> str:
                     if not s_rows:
                         continue
                     tgt = next(iter(s_rows.values()))["target"]
-                    rows.append([sc, _f(tgt, "{:.4f}")] + [
-                        ("~" if s_rows[m]["extrapolated"] else "") + _f(s_rows[m]["seconds"], "{:.2f}")
-                        if m in s_rows else "–" for m in ms])
+                    rows.append([sc, _f(tgt, "{:.4f}")] + [_tt_cell(s_rows[m]) if m in s_rows else "–" for m in ms])
                 L.append(f"RMSE, {name}:\n")
                 L.append(_table(["scene", "target"] + ms, rows) + "\n")
         L.append("### Texture fidelity\n")
@@ -223,7 +229,8 @@ def generated(res) -> str:
         L.append("### Stability suite\n")
         L.append(f"Each case on a {lp['stab_width']}-px-wide image, {lp['stab_seeds']} seeds at the budget shown; "
                  "metrics as mean ± s.d. [min, max] over seeds. RMSE is against the method's own reference of "
-                 "the same variant. Case definitions: bench/eval_lib/variants.py.\n")
+                 "the same variant; 'dark half' = remapping pixels whose PT luminance is below their median. "
+                 "Case definitions: bench/eval_lib/variants.py.\n")
         from .variants import CASE_BY_NAME
 
         def ms(d, k, fmt="{:.3g}"):
@@ -237,9 +244,10 @@ def generated(res) -> str:
             extra = ms(s, "unlit_max_dev", "{:.2g}") if "unlit_max_dev" in s else ms(s, "blur_px", "{:.2f}")
             rows.append([s["case"], what, s["method"], s["label"], s["seeds"],
                          "yes" if s["all_finite"] and not s["errors"] else f"**no** {'; '.join(s['errors'])[:80]}",
-                         ms(s, "rmse", "{:.3g}"), ms(s, "rel_mse_mask", "{:.2g}"), ms(s, "fidelity", "{:.2f}"), extra])
+                         ms(s, "rmse", "{:.3g}"), ms(s, "rel_mse_mask", "{:.2g}"), ms(s, "rmse_dark", "{:.3g}"),
+                         ms(s, "fidelity", "{:.2f}"), extra])
         L.append(_table(["case", "what", "method", "budget", "seeds", "finite", "RMSE", "rel. MSE remap px",
-                         "fidelity", "boundary px / unlit max dev"], rows) + "\n")
+                         "RMSE dark half of remap px", "fidelity", "boundary px / unlit max dev"], rows) + "\n")
         if st["blur"]:
             L.append("Quantised ramp (fig02, red/blue constant ramp, step at the median luminance): boundary width "
                      "against budget.\n")

@@ -72,19 +72,23 @@ def glossy(scene, info):
     return s
 
 
-def ramp_wmin(scene, info):
-    """Baseline of `inverted`: the scene's own ramp with w_min = 0.1."""
-    return _set_remap(scene, w_min=0.1)
+def _grey(lo, hi, n=64):
+    return np.repeat(np.linspace(lo, hi, n, dtype=np.float32)[:, None], 3, axis=1)
+
+
+def grey_ramp(scene, info):
+    """Baseline of `inverted`: a grey ramp from dark (0.1) to white over y in [0, 2 · median],
+    w_min = 0.2."""
+    return _set_remap(scene, ramp=_grey(0.1, 1.0), lookup="LINEAR", y_min=0.0,
+                      y_max=2 * info["median_y"], w_min=0.2)
 
 
 def inverted(scene, info):
-    """§5.6: a texture that inverts the colour: the ramp reversed, w_min = 0.1, so the darkest
-    regions (few photons) take the brightest colours."""
-    s = _copy(scene)
-    for i in _remap_objects(s):
-        r = s.objects[i].remap
-        s.objects[i].remap = dataclasses.replace(r, ramp=np.asarray(r.ramp)[::-1].copy(), w_min=0.1)
-    return s
+    """§5.6: a texture that inverts the colour: `grey_ramp` reversed (white at u = 0), so the
+    darkest regions, where PPM has the fewest photons, take the brightest colour. The same
+    |dt/du| as the baseline: only which end of y is bright changes."""
+    return _set_remap(scene, ramp=_grey(1.0, 0.1), lookup="LINEAR", y_min=0.0,
+                      y_max=2 * info["median_y"], w_min=0.2)
 
 
 def enclose(scene, info):
@@ -148,8 +152,8 @@ def one_pixel_wide(scene, info):
 CASES = (
     Case("quantised", "fig02", "ACP with a quantised ramp: two-colour constant ramp (§4.3, Fig. 5)", ("ACP", "FTV"), quantised),
     Case("glossy", "fig02", "FTV with a glossy remapping object (§5.6)", ("FTV", "ACP"), glossy),
-    Case("ramp_wmin", "fig02", "baseline for the next case: the scene's ramp, w_min = 0.1", ("FTV", "ACP"), ramp_wmin),
-    Case("inverted", "fig02", "FTV with an inverting ramp in dark regions: ramp reversed, w_min = 0.1 (§5.6)", ("FTV", "ACP"), inverted),
+    Case("grey_ramp", "fig02", "baseline for the next case: grey ramp dark → white, y in [0, 2·median], w_min = 0.2", ("FTV", "ACP"), grey_ramp),
+    Case("inverted", "fig02", "FTV with an inverting ramp in dark regions: the same ramp white → dark (§5.6)", ("FTV", "ACP"), inverted),
     Case("multi_remap", "fig12", "paths over several remapping objects: two glossy spheres reflecting each other (§5.6, §6)", ("FTV", "ACP"), identity),
     Case("unreachable", "fig02", "unreachable remapping object: enclosed in a closed box", ("FTV", "ACP"), enclose),
     Case("unlit", "fig02", "no light reaches the remapping object (all lights off), w_min = 0.1", ("FTV", "ACP"), unlit),
