@@ -44,6 +44,18 @@ def build(name, res, npz=None):
     return s
 
 
+def _peak_rss_mb() -> float:
+    """This process's peak resident set (VmHWM; ru_maxrss would keep the forking parent's)."""
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return float(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
 def run_one(name, scale, npz, seed):
     import numpy as np
     from native import Settings, render
@@ -68,7 +80,7 @@ def run_one(name, scale, npz, seed):
         ftv.reapply(result.state, objs)
         times.append(time.perf_counter() - t)
     out = dict(name=name, res=res, timings=result.timings, total=total, retexture=float(np.median(times)),
-               peak_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+               peak_mb=_peak_rss_mb(),
                state_mb=result.state.nbytes / 2 ** 20, info=result.state.info, cfg=cfg)
     if os.environ.get("BENCH_FTV_SAVE"):
         from native.image_io import write_image
