@@ -258,6 +258,28 @@ def falls(agg, refs, scene, method, key="rmse"):
     return all(b < a for a, b in pairs), len(pairs)
 
 
+def derive_convergence(conv, scenes, methods, notes):
+    """Aggregates, the falls-check and the time-to-target table, from the records and refs
+    (recomputed by --merge and --report-only, so a changed rule applies to stored runs)."""
+    agg = aggregate(conv["records"])
+    conv["agg"] = agg
+    conv["falls"] = {}
+    for sc in scenes:
+        for m in methods:
+            if any(r["scene"] == sc and r["method"] == m for r in agg):
+                (ok_w, n_w), (ok_m, n_m) = (falls(agg, conv["refs"], sc, m, k) for k in ("rmse", "rmse_mask"))
+                conv["falls"][f"{sc}/{m}"] = {"ok": ok_w and ok_m, "whole": ok_w, "pairs_whole": n_w,
+                                              "mask": ok_m, "pairs_mask": n_m}
+    add_corrected(agg, conv["refs"])
+    conv["targets"] = time_to_target(agg, scenes, methods, "rmse_c", conv["falls"]) + \
+        time_to_target(agg, scenes, methods, "rmse_mask_c", conv["falls"])
+    for k, v in conv["falls"].items():
+        msg = f"error does not fall monotonically along the ladder: {k}"
+        if not v["ok"] and msg not in notes:
+            notes.append(msg)
+    return conv
+
+
 def add_corrected(agg, refs):
     """rmse_c / rmse_mask_c: the error with the reference's own noise taken out,
     sqrt(RMSE² − noise²), an estimate of the render's RMSE to its method's expectation; nan
@@ -272,14 +294,18 @@ def add_corrected(agg, refs):
     return agg
 
 
-def time_to_target(agg, scenes, methods, key="rmse_c"):
+def time_to_target(agg, scenes, methods, key="rmse_c", falls_by=None):
     """Per scene, target = PT's mean `key` (noise-corrected RMSE) at the middle of its ladder (or
     the nearest usable point below the middle); for each method the time at which its log–log
     error/time curve reaches it (bench_cycles.time_at: interpolated, or extrapolated with the
-    fitted slope — flagged)."""
+    fitted slope — flagged). Scenes where PT's own error does not fall are left out (a heavy-
+    tailed PT error is no target)."""
     from bench_cycles import time_at
     rows = []
     for sc in scenes:
+        f = (falls_by or {}).get(f"{sc}/PT")
+        if f and not f["whole" if key == "rmse_c" else "mask"]:
+            continue
         pt = sorted([r for r in agg if r["scene"] == sc and r["method"] == "PT"], key=lambda r: r["index"])
         usable = [r for r in pt[:len(pt) // 2 + 1] if np.isfinite(r[key]) and r[key] > 0]
         if not usable:
@@ -387,7 +413,7 @@ def stability(level, methods, cache, notes, case_names=None):
                 rec.update(measure(r.rgb, ref, mask, scene, ids))
                 if dark.any():
                     rec["rmse_dark"] = rmse(r.rgb, ref.image, dark)
-                    rec["rel_mse_dark"] = measures.errors(r.rgb, ref.image, dark)["rel_mse_mask"]
+                    rec["rmse_bright"] = rmse(r.rgb, ref.image, mask & ~dark)
                 if expect:
                     # Interior pixels only: an edge pixel's render samples may miss the object.
                     dev = [np.abs(r.rgb[measures.interior(ids == o)] - c[None]).max() for o, c in expect.items()
@@ -426,7 +452,7 @@ def stability(level, methods, cache, notes, case_names=None):
     return {"records": records, "blur": blur_rows, "summary": summarise_stability(records)}
 
 
-def summarise_stability(records, keys=("rmse", "rel_mse_mask", "rmse_dark", "rel_mse_dark", "fidelity", "blur_px",
+def summarise_stability(records, keys=("rmse", "rel_mse_mask", "rmse_dark", "rmse_bright", "fidelity", "blur_px",
                                        "unlit_max_dev")):
     groups = {}
     for r in records:
@@ -522,6 +548,8 @@ def parse(argv):
     p.add_argument("--stability-cases", help="comma-separated names from eval_lib/variants.CASES")
     p.add_argument("--cost-methods", help="subset of PT,ACP,FTV for the cost part")
     p.add_argument("--no-cycles", action="store_true")
+    p.add_argument("--refresh-stale", action="store_true",
+                   help="render again the cached references that other native/ code made")
     p.add_argument("--no-report", action="store_true", help="skip charts and results.md")
     p.add_argument("--report-only", action="store_true",
                    help="redraw the charts and results.md from <out>/eval_results.json, render nothing")
@@ -543,6 +571,10 @@ def run(argv=None) -> dict:
         from eval_lib import report
         with open(os.path.join(out, "eval_results.json")) as f:
             res = json.load(f)
+        if "convergence" in res:
+            derive_convergence(res["convergence"], res["scenes"], res["methods"], res["notes"])
+        res["redrawn"] = {"command": " ".join([".venv/bin/python bench/evaluate.py"] + argv),
+                          "git": code_state(), "when": time.strftime("%Y-%m-%d %H:%M")}
         res["charts"] = report.charts(res, out)
         report.write_markdown(res, out)
         with open(os.path.join(out, "eval_results.json"), "w") as f:
@@ -552,7 +584,7 @@ def run(argv=None) -> dict:
     notes = []
     scenes = [s.strip() for s in args.scenes.split(",")] if args.scenes else list(level.scenes)
     methods = available_methods([m.strip() for m in args.methods.split(",")] if args.methods else level.methods, notes)
-    cache = RefCache(args.cache)
+    cache = RefCache(args.cache, refresh_stale=args.refresh_stale)
     t0 = time.perf_counter()
     res = {"level": level.name, "level_params": dataclasses.asdict(level),
            "command": " ".join([".venv/bin/python bench/evaluate.py"] + argv), "machine": machine(),
@@ -563,21 +595,7 @@ def run(argv=None) -> dict:
     if "convergence" in parts:
         tp = time.perf_counter()
         conv = convergence(level, scenes, methods, cache, args, notes)
-        agg = aggregate(conv["records"])
-        conv["agg"] = agg
-        conv["falls"] = {}
-        for sc in scenes:
-            for m in methods:
-                if any(r["scene"] == sc and r["method"] == m for r in agg):
-                    (ok_w, n_w), (ok_m, n_m) = (falls(agg, conv["refs"], sc, m, k) for k in ("rmse", "rmse_mask"))
-                    conv["falls"][f"{sc}/{m}"] = {"ok": ok_w and ok_m, "whole": ok_w, "pairs_whole": n_w,
-                                                  "mask": ok_m, "pairs_mask": n_m}
-        add_corrected(agg, conv["refs"])
-        conv["targets"] = time_to_target(agg, scenes, methods, "rmse_c") + \
-            time_to_target(agg, scenes, methods, "rmse_mask_c")
-        for k, v in conv["falls"].items():
-            if not v["ok"]:
-                notes.append(f"error does not fall monotonically along the ladder: {k}")
+        derive_convergence(conv, scenes, methods, notes)
         res["convergence"] = conv
         part_t["convergence"] = time.perf_counter() - tp
     if "ftv_split" in parts and "FTV" in methods:
@@ -637,6 +655,7 @@ def merge_previous(res, path, notes):
                 k: old.get(k) for k in ("command", "machine", "git", "started", "seconds")}
             if p == "convergence":
                 res["scenes"], res["methods"] = old["scenes"], old["methods"]
+                derive_convergence(res["convergence"], res["scenes"], res["methods"], notes)
     res["notes"] = notes + [n for n in old.get("notes", []) if n not in notes]
 
 

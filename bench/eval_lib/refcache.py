@@ -19,7 +19,8 @@ content hash (scene_hash), tag, render seconds, the git commit and a hash of nat
 was made. key = SHA-256 of (method, settings, scene hash, CACHE_VERSION). A reference is reused
 when a file with that key exists and its JSON repeats the same settings and scene hash; a
 reference made by other core code (native/ source hash differs) is still reused — the core is
-meant to give the same images faster — and `info["stale_code"]` says so.
+meant to give the same images faster — and `info["stale_code"]` says so; with
+RefCache(refresh_stale=True) (evaluate.py --refresh-stale) it is rendered again instead.
 """
 from __future__ import annotations
 
@@ -132,7 +133,8 @@ class Reference:
 
 
 class RefCache:
-    def __init__(self, root: str):
+    def __init__(self, root: str, refresh_stale: bool = False):
+        self.refresh_stale = refresh_stale
         self.root = os.path.join(root, "refs")
         os.makedirs(self.root, exist_ok=True)
         self._src = native_source_hash()
@@ -162,7 +164,9 @@ class RefCache:
         if os.path.exists(exr) and os.path.exists(half) and os.path.exists(meta):
             with open(meta) as f:
                 info = json.load(f)
-            if info.get("settings") == want and info.get("scene_hash") == shash:
+            stale = info.get("native_source") != self._src
+            if info.get("settings") == want and info.get("scene_hash") == shash and \
+                    not (stale and self.refresh_stale):
                 img = read_image(exr)[..., :3]
                 hd = read_image(half)[..., :3]
                 info["stale_code"] = info.get("native_source") != self._src

@@ -101,6 +101,11 @@ def generated(res) -> str:
                      f"{(v.get('seconds') or 0) / 60:.1f} min" + (f", load average at start {la}" if la else ""))
         L.append("")
     merged = len({json_key(v) for v in runs.values()}) > 1
+    if res.get("redrawn"):
+        rd = res["redrawn"]
+        L.append(f"Charts and tables redrawn from the stored records by `{rd['command']}` ({rd['when']}, commit "
+                 f"{rd['git']}): aggregates, the falls-check and the time-to-target table are recomputed from "
+                 "the same measurements; nothing was rendered.\n")
     L.append(("Latest run: " if merged else "Produced by ") + f"`{res['command']}` on {res['machine']}, commit {res['git']}, started "
              f"{res['started']}, {res['seconds'] / 60:.1f} min; reference cache: {res['ref_cache']['hits']} reused, "
              f"{res['ref_cache']['misses']} rendered in this run. Load average (1/5/15 min) at the start "
@@ -149,7 +154,7 @@ def generated(res) -> str:
                      "Seconds, interpolated on the log–log curve; `~`: extrapolated along the fitted slope (only "
                      "when the error falls, and within 4× the measured times); `< t`: already below the target "
                      "at the first point; `> t`: not reached by the last point (time t); – : fewer than two "
-                     "usable points.\n")
+                     "usable points. Scenes where PT's own error does not fall along its ladder are left out.\n")
             for key, name in (("rmse_c", "whole image"), ("rmse_mask_c", "remapping objects' pixels")):
                 sub = [r for r in tt if r["key"] == key]
                 if not sub:
@@ -229,7 +234,8 @@ def generated(res) -> str:
         L.append("### Stability suite\n")
         L.append(f"Each case on a {lp['stab_width']}-px-wide image, {lp['stab_seeds']} seeds at the budget shown; "
                  "metrics as mean ± s.d. [min, max] over seeds. RMSE is against the method's own reference of "
-                 "the same variant; 'dark half' = remapping pixels whose PT luminance is below their median. "
+                 "the same variant; dark / bright half = remapping pixels whose PT luminance is below / above "
+                 "their median. "
                  "Case definitions: bench/eval_lib/variants.py.\n")
         from .variants import CASE_BY_NAME
 
@@ -245,9 +251,9 @@ def generated(res) -> str:
             rows.append([s["case"], what, s["method"], s["label"], s["seeds"],
                          "yes" if s["all_finite"] and not s["errors"] else f"**no** {'; '.join(s['errors'])[:80]}",
                          ms(s, "rmse", "{:.3g}"), ms(s, "rel_mse_mask", "{:.2g}"), ms(s, "rmse_dark", "{:.3g}"),
-                         ms(s, "fidelity", "{:.2f}"), extra])
+                         ms(s, "rmse_bright", "{:.3g}"), ms(s, "fidelity", "{:.2f}"), extra])
         L.append(_table(["case", "what", "method", "budget", "seeds", "finite", "RMSE", "rel. MSE remap px",
-                         "RMSE dark half of remap px", "fidelity", "boundary px / unlit max dev"], rows) + "\n")
+                         "RMSE dark half", "RMSE bright half", "fidelity", "boundary px / unlit max dev"], rows) + "\n")
         if st["blur"]:
             L.append("Quantised ramp (fig02, red/blue constant ramp, step at the median luminance): boundary width "
                      "against budget.\n")

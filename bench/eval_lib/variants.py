@@ -76,19 +76,29 @@ def _grey(lo, hi, n=64):
     return np.repeat(np.linspace(lo, hi, n, dtype=np.float32)[:, None], 3, axis=1)
 
 
+def _key_light_only(scene):
+    """Keep only the most powerful light: the side of the object away from it is lit by
+    inter-reflection alone, a genuinely dark region with few photons."""
+    s = _copy(scene)
+    if s.lights:
+        power = [float(np.dot(lt.color, (0.2126, 0.7152, 0.0722))) for lt in s.lights]
+        s.lights = [s.lights[int(np.argmax(power))]]
+    return s
+
+
 def grey_ramp(scene, info):
-    """Baseline of `inverted`: a grey ramp from dark (0.1) to white over y in [0, 2 · median],
-    w_min = 0.2."""
-    return _set_remap(scene, ramp=_grey(0.1, 1.0), lookup="LINEAR", y_min=0.0,
-                      y_max=2 * info["median_y"], w_min=0.2)
+    """Baseline of `inverted`: the key light only; a grey LINEAR ramp dark (0.1) → white over
+    y in [0, 2 · median], w_min = the median, so the dark half has the constant weight w_min and
+    the output's sensitivity to y there, w_min · |dt/du| / y_max, is the same for both ramps."""
+    return _set_remap(_key_light_only(scene), ramp=_grey(0.1, 1.0), lookup="LINEAR", y_min=0.0,
+                      y_max=2 * info["median_y"], w_min=info["median_y"])
 
 
 def inverted(scene, info):
     """§5.6: a texture that inverts the colour: `grey_ramp` reversed (white at u = 0), so the
-    darkest regions, where PPM has the fewest photons, take the brightest colour. The same
-    |dt/du| as the baseline: only which end of y is bright changes."""
-    return _set_remap(scene, ramp=_grey(1.0, 0.1), lookup="LINEAR", y_min=0.0,
-                      y_max=2 * info["median_y"], w_min=0.2)
+    darkest regions, where PPM has the fewest photons, take the brightest colour."""
+    return _set_remap(_key_light_only(scene), ramp=_grey(1.0, 0.1), lookup="LINEAR", y_min=0.0,
+                      y_max=2 * info["median_y"], w_min=info["median_y"])
 
 
 def enclose(scene, info):
@@ -152,7 +162,7 @@ def one_pixel_wide(scene, info):
 CASES = (
     Case("quantised", "fig02", "ACP with a quantised ramp: two-colour constant ramp (§4.3, Fig. 5)", ("ACP", "FTV"), quantised),
     Case("glossy", "fig02", "FTV with a glossy remapping object (§5.6)", ("FTV", "ACP"), glossy),
-    Case("grey_ramp", "fig02", "baseline for the next case: grey ramp dark → white, y in [0, 2·median], w_min = 0.2", ("FTV", "ACP"), grey_ramp),
+    Case("grey_ramp", "fig02", "baseline for the next case: key light only, grey ramp dark → white, w_min = median y", ("FTV", "ACP"), grey_ramp),
     Case("inverted", "fig02", "FTV with an inverting ramp in dark regions: the same ramp white → dark (§5.6)", ("FTV", "ACP"), inverted),
     Case("multi_remap", "fig12", "paths over several remapping objects: two glossy spheres reflecting each other (§5.6, §6)", ("FTV", "ACP"), identity),
     Case("unreachable", "fig02", "unreachable remapping object: enclosed in a closed box", ("FTV", "ACP"), enclose),
