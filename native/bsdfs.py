@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .image_io import LUMINANCE_COEFFICIENTS, luminance
+from .image_io import luminance
 from .kernels import bsdf as _K
 from .kernels.sched import run as _run
 
@@ -61,13 +61,17 @@ class MaterialTable:
         # Per material: does it have a non-specular (photon-gatherable) part, a specular part?
         self.has_diffuse = luminance(self.diffuse) > 0 if len(m) else np.zeros(0, bool)
 
-    def packed(self) -> tuple:
-        """What the numba kernels read: flat C-contiguous float64 arrays diffuse (3M), glossy (3M),
-        glossy_alpha (M), glossy_fresnel (M, the FRESNEL_* code), glass (3M), glass_alpha (M),
-        ior (M), layer_albedo (M·S) (one array type: see native/kernels/lights.py)."""
-        fields = (self.diffuse, self.glossy, self.glossy_alpha, self.glossy_fresnel, self.glass, self.glass_alpha,
-                  self.ior, self.layer_albedo)
-        return tuple(np.ascontiguousarray(np.asarray(f, np.float64).reshape(-1)) for f in fields)
+    def packed(self) -> np.ndarray:
+        """What the numba kernels read, as one flat float64 array (native/kernels/bsdf.py, M_*): a
+        header of M_NF + 1 offsets, then diffuse (3M), glossy (3M), glossy_alpha (M), glossy_fresnel
+        (M, the FRESNEL_* code), glass (3M), glass_alpha (M), ior (M), layer_albedo (M·S). One array,
+        as for the lights (native/kernels/lights.py explains why)."""
+        fields = [np.asarray(f, np.float64).reshape(-1) for f in (
+            self.diffuse, self.glossy, self.glossy_alpha, self.glossy_fresnel, self.glass, self.glass_alpha,
+            self.ior, self.layer_albedo)]
+        head = _K.M_NF + 1
+        offsets = head + np.concatenate([[0], np.cumsum([len(f) for f in fields])])
+        return np.concatenate([offsets.astype(np.float64)] + fields)
 
 
 class BSDFSample:
@@ -77,9 +81,6 @@ class BSDFSample:
 
     def __init__(self, wi, weight, pdf, kind, delta):
         self.wi, self.weight, self.pdf, self.kind, self.delta = wi, weight, pdf, kind, delta
-
-
-_Y = np.ascontiguousarray(LUMINANCE_COEFFICIENTS, np.float64)      # (3,) Rec.709 → Y
 
 
 def _f64(a, shape_tail=()) -> np.ndarray:
@@ -204,8 +205,8 @@ class Closure:
         self.entering = np.empty(N, bool)                             # wo on the front of the surface
         self.F_layer = np.empty(N)
         if N:
-            _run(_K.closure_setup, N, mat, _f64(n), _f64(ng), _f64(wo), mt.packed(), _Y,
-                 tuple(a.reshape(-1) for a in state), self.entering, self.F_layer)
+            _run(_K.closure_setup, N, mat, _f64(n), _f64(ng), _f64(wo), mt.packed(),
+                 *(a.reshape(-1) for a in state), self.entering, self.F_layer)
         for (name, _, dt), a in zip(_STATE, state):
             setattr(self, name, a if dt == np.float64 else a.astype(dt))
 
@@ -221,7 +222,7 @@ class Closure:
         f = np.empty((self.N, 3))
         pdf = np.empty(self.N)
         if self.N:
-            _run(_K.closure_eval, self.N, self._state(), _f64(wi_l), False, f, pdf)
+            _run(_K.closure_eval, self.N, *self._state(), _f64(wi_l), False, f, pdf)
         return f, pdf
 
     def eval(self, wi: np.ndarray):
@@ -232,7 +233,7 @@ class Closure:
         f = np.empty((self.N, 3))
         pdf = np.empty(self.N)
         if self.N:
-            _run(_K.closure_eval, self.N, self._state(), _f64(wi), True, f, pdf)
+            _run(_K.closure_eval, self.N, *self._state(), _f64(wi), True, f, pdf)
         return f, pdf
 
     # -- sampling ------------------------------------------------------------------------------
@@ -249,6 +250,6 @@ class Closure:
         kind = np.empty(N, np.int8)
         delta = np.empty(N, bool)
         if N:
-            _run(_K.closure_sample, N, self._state(), _f64(u_lobe).reshape(-1), _f64(u2).reshape(N, 2), wi, weight, pdf,
-                              kind, delta)
+            _run(_K.closure_sample, N, *self._state(), _f64(u_lobe).reshape(-1), _f64(u2).reshape(N, 2), wi, weight,
+                 pdf, kind, delta)
         return BSDFSample(wi, weight, pdf, kind, delta)

@@ -21,8 +21,8 @@ it off. Reflected and refracted rays (camera=False) always see every light; the 
 seen.
 
 Implementation: the formulas live once, as numba scalar functions in native/kernels/lights.py;
-the methods here are thin wrappers over loops of them (run over threads by kernels/sched.py), and the path kernel calls the same
-scalar functions per ray with `packed()`.
+the methods here are thin wrappers over loops of them (run over threads by kernels/sched.py), and
+the path kernel calls the same scalar functions per ray with `packed()`.
 """
 from __future__ import annotations
 

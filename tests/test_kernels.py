@@ -100,3 +100,25 @@ def test_first_render_in_a_fresh_process_reports_compiling_first():
     assert first == "Compiling"
     assert last == "Path tracing"
     assert again == "False"
+
+
+def test_radiance_equals_the_record_sweep():
+    """path.radiance (β-weighted terms accumulated in the kernel, what PT uses) equals
+    path.trace(...).sweep() (the per-vertex record ACP converts) up to float rounding, on a glossy
+    floor with every path length (seed 4, 2^13 paths, roulette from bounce 1)."""
+    from native import Settings
+    from native.integrators import path
+    from tests.scenes import sphere_on_floor
+    s = sphere_on_floor(floor_glossy=0.3)
+    s.validate()
+    ctx = path.Context(s, Settings(samples=1, seed=4, rr_depth=1))
+    try:
+        rng = np.random.default_rng(4)
+        pixel = rng.integers(0, s.width * s.height, 1 << 13)
+        index = rng.integers(0, 256, 1 << 13)
+        a = path.trace(ctx, pixel, index).sweep()
+        b = path.radiance(ctx, pixel, index)
+    finally:
+        ctx.close()
+    assert a.any()
+    assert np.allclose(a, b, rtol=1e-12, atol=0.0)

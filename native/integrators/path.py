@@ -28,7 +28,7 @@ import numpy as np
 from .. import bsdfs, camera as cameras, film as films, kernels
 from ..bsdfs import KIND_DIFFUSE, KIND_GLOSSY, KIND_NONE, KIND_TRANSMISSION  # noqa: F401 (re-exported)
 from ..geometry import normalize
-from ..image_io import LUMINANCE_COEFFICIENTS, luminance
+from ..image_io import luminance
 from ..kernels import path as _K
 from ..kernels.sched import run as _run
 from ..lights import LightSet
@@ -40,7 +40,6 @@ from ..tracer import Tracer
 DIMS_PER_BOUNCE = _K.DIMS_PER_BOUNCE
 _D_LIGHT_SEL, _D_LIGHT_POS, _D_LOBE, _D_BSDF, _D_RR = (_K.D_LIGHT_SEL, _K.D_LIGHT_POS, _K.D_LOBE, _K.D_BSDF,
                                                         _K.D_RR)
-_Y = np.ascontiguousarray(LUMINANCE_COEFFICIENTS, np.float64)
 _EXTRAS = ("n", "wi", "light_wi", "kind", "light_vis", "direct")
 _RECORD_CAPACITY = 64                    # vertices kept in PathRecord's buffer (the rest: own arrays)
 
@@ -212,6 +211,7 @@ def camera_rays(ctx: Context, pixel: np.ndarray, index: np.ndarray):
 _E3 = np.zeros((0, 3))
 _E1B = np.zeros(0, bool)
 _E1K = np.zeros(0, np.int8)
+_E1I = np.zeros(0, np.int64)
 
 
 def trace(ctx: Context, pixel: np.ndarray, index: np.ndarray, want=()) -> PathRecord:
@@ -224,22 +224,41 @@ def trace(ctx: Context, pixel: np.ndarray, index: np.ndarray, want=()) -> PathRe
       "direct" — (N, 3) the NEE estimate D_k alone (direct light at k),
       "kind"   — (N,) int8 lobe kind sampled at k.
     """
-    return _trace(ctx, pixel, index, want)
-
-
-def _trace(ctx: Context, pixel, index, want) -> PathRecord:
-    st = ctx.settings
-    pixel = np.ascontiguousarray(pixel, np.int64).reshape(-1)
-    index = np.ascontiguousarray(index).reshape(-1).astype(np.int64)
-    N = len(pixel)
-    rec = PathRecord(N, capacity=min(st.max_bounces + 2, _RECORD_CAPACITY))
     want = tuple(want)
     for w in want:
         if w not in _EXTRAS:
             raise ValueError(f"unknown extra '{w}' (expected some of {_EXTRAS})")
-        rec.extras[w] = []
+    return _trace(ctx, pixel, index, want, accumulate=False)
+
+
+def radiance(ctx: Context, pixel: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """L_0 (N, 3) of N camera paths: trace(...).sweep() without the record.
+
+    The same paths, samples and terms; the kernel adds β_k ⊙ (E_k + D_k) as it goes (β_k = Π_{j<k}
+    W_j, the throughput the path carries to vertex k), which is the sweep's sum
+    E_0 + D_0 + W_0 (E_1 + D_1 + W_1 (...)) expanded: equal up to float rounding (~1e-16 relative),
+    with no per-vertex (N, 3) arrays to clear, fill and read back.
+    """
+    return _trace(ctx, pixel, index, (), accumulate=True)
+
+
+def _trace(ctx: Context, pixel, index, want, accumulate):
+    """trace (accumulate False: returns the PathRecord) or radiance (True: returns L (N, 3))."""
+    st = ctx.settings
+    pixel = np.ascontiguousarray(pixel, np.int64).reshape(-1)
+    index = np.ascontiguousarray(index).reshape(-1).astype(np.int64)
+    N = len(pixel)
+    if accumulate:
+        rec = None
+        L = np.zeros((N, 3))                                 # (N, 3) float64 radiance so far
+        Ek = Dk = L
+        Wk, objk = _E3, _E1I
+    else:
+        rec = PathRecord(N, capacity=min(st.max_bounces + 2, _RECORD_CAPACITY))
+        for w in want:
+            rec.extras[w] = []
     tracer, lt, seed = ctx.tracer, ctx._lt, ctx.sampler.seed
-    want_flags = np.array([w in want for w in ("n", "wi", "light_wi", "kind")], np.bool_)
+    want_flags = np.array([w in want for w in ("n", "wi", "light_wi", "kind")] + [accumulate], np.bool_)
 
     # Path state of the active paths (compacted each bounce): `act` maps to record rows.
     o, d = camera_rays(ctx, pixel, index)                    # (A, 3) float64
@@ -254,11 +273,13 @@ def _trace(ctx: Context, pixel, index, want) -> PathRecord:
 
     for k in range(st.max_bounces + 2):
         A = len(act)
-        Ek, Dk, Wk, objk = rec.add_vertex()                  # (N, 3) float64 zeros; (N,) −1
-        extras_k = {w: (np.zeros((N, 3)) if w in ("n", "wi", "light_wi", "direct") else np.zeros(N, np.int8)
-                        if w == "kind" else np.zeros(N, bool)) for w in want}
-        for w in want:
-            rec.extras[w].append(extras_k[w])
+        extras_k = {}
+        if not accumulate:
+            Ek, Dk, Wk, objk = rec.add_vertex()              # (N, 3) float64 zeros; (N,) −1
+            extras_k = {w: (np.zeros((N, 3)) if w in ("n", "wi", "light_wi", "direct") else np.zeros(N, np.int8)
+                            if w == "kind" else np.zeros(N, bool)) for w in want}
+            for w in want:
+                rec.extras[w].append(extras_k[w])
         if A == 0:
             break
 
@@ -280,7 +301,7 @@ def _trace(ctx: Context, pixel, index, want) -> PathRecord:
              np.ascontiguousarray(hits.prim, np.int64), np.ascontiguousarray(hits.b1, np.float32),
              np.ascontiguousarray(hits.b2, np.float32),
              ctx.tri_p, ctx.tri_n, ctx.tri_ng, ctx.tri_mat, ctx.tri_obj, ctx._emissive, ctx._emission,
-             ctx._mt, _Y, lt, Ek, Wk, objk, want_flags,
+             ctx._mt, lt, Ek, Wk, objk, want_flags,
              extras_k.get("n", _E3), extras_k.get("wi", _E3), extras_k.get("light_wi", _E3),
              extras_k.get("kind", _E1K),
              sh_on, sh_o, sh_d, sh_t, sh_c, alive, live, nx_o, nx_d, nx_beta, nx_pdf, nx_p, nx_cnt, nx_term)
@@ -293,7 +314,8 @@ def _trace(ctx: Context, pixel, index, want) -> PathRecord:
             occ = tracer.occluded(sh_o[m], sh_d[m], sh_t[m])
             # Rows without a counted light sample keep D_k = 0 (and "direct" = 0, "light_vis" False).
             _K.apply_visibility(m, np.ascontiguousarray(occ, np.bool_), act, sh_c, Dk, "light_vis" in want,
-                                extras_k.get("light_vis", _E1B), "direct" in want, extras_k.get("direct", _E3))
+                                extras_k.get("light_vis", _E1B), "direct" in want, extras_k.get("direct", _E3),
+                                accumulate, beta)
 
         # Compact to the surviving paths and their continuation rays.
         keep = np.flatnonzero(alive)
@@ -307,4 +329,4 @@ def _trace(ctx: Context, pixel, index, want) -> PathRecord:
         _K.gather(keep, act, pix, idx, nx_o, nx_d, nx_beta, nx_pdf, nx_p, nx_cnt, nx_term,
                   act2, pix2, idx2, o, d, o32, d32, beta, prev_pdf, prev_p, cnt2, term2)
         act, pix, idx, cnt, terminal = act2, pix2, idx2, cnt2, term2
-    return rec
+    return L if accumulate else rec

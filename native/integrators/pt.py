@@ -9,8 +9,9 @@ from .registry import register
 
 
 def estimate(ctx, pixel, index):
-    """One-sample radiance estimates (N, 3) of camera paths, summed back to the eye."""
-    return path.trace(ctx, pixel, index).sweep(), {}
+    """One-sample radiance estimates (N, 3) of camera paths (path.trace(...).sweep(), accumulated
+    in the kernel without the per-vertex record: path.radiance)."""
+    return path.radiance(ctx, pixel, index), {}
 
 
 @register("PT")

@@ -44,6 +44,7 @@ def run() -> None:
         pixel = np.arange(16, dtype=np.int64)
         index = np.zeros(16, np.uint32)
         path.trace(ctx, pixel, index).sweep()
+        path.radiance(ctx, pixel, index)
         rec = path.trace(ctx, pixel, index, want=("n", "wi", "light_wi", "light_vis", "direct", "kind"))
         rec.sweep(lambda k, L, obj: L)
         # The vectorised APIs (Closure, LightSet, Sampler, SurfaceHit, BSDF helpers).

@@ -26,6 +26,9 @@ from .sched import claim, done
 ALPHA2_MIRROR = 5e-7
 KIND_NONE, KIND_DIFFUSE, KIND_GLOSSY, KIND_TRANSMISSION = 0, 1, 2, 3
 FRESNEL_NONE, FRESNEL_DIELECTRIC, FRESNEL_CONDUCTOR = 0, 1, 2
+# Fields of the packed material array (bsdfs.MaterialTable.packed()); M_NF + 1 header offsets.
+M_DIFFUSE, M_GLOSSY, M_GALPHA, M_GFRES, M_GLASS, M_SALPHA, M_IOR, M_LAYER = range(8)
+M_NF = 8
 _MAXF = 1.7976931348623157e308
 
 _J = dict(cache=True, nogil=True, error_model="numpy")
@@ -70,7 +73,8 @@ def fresnel_dielectric(cos_i, eta):
 def schlick(f0, cos):
     """Schlick's Fresnel (3-tuple) for conductors, F0 = base colour."""
     m = min(max(1.0 - abs(cos), 0.0), 1.0)
-    m5 = m ** 5
+    m2 = m * m
+    m5 = m2 * m2 * m                                    # (x ** k calls libm pow: ~40 ns)
     return (f0[0] + (1.0 - f0[0]) * m5, f0[1] + (1.0 - f0[1]) * m5, f0[2] + (1.0 - f0[2]) * m5)
 
 
@@ -131,16 +135,32 @@ def refract(wo, h, eta):
     return (-wo[0] / eta + k * h[0], -wo[1] / eta + k * h[1], -wo[2] / eta + k * h[2]), valid
 
 
+@njit(**_J)
+def _mg(mt, f, j):
+    """Element j of field f of the packed material array."""
+    return mt[int(mt[f]) + j]
+
+
+@njit(**_J)
+def _m3(mt, f, m):
+    """Row m of the (M, 3) field f of the packed material array."""
+    o = int(mt[f]) + 3 * m
+    return (mt[o], mt[o + 1], mt[o + 2])
+
+
 @njit(**_I)
-def albedo_lookup(table, S, m, mu):
-    """Linear interpolation of row m of the flattened (M, S) albedo tables (nodes at μ = (s/(S−1))²)
+def albedo_lookup(mt, m, mu):
+    """Linear interpolation of material m's row of the (M, S) albedo tables (nodes at μ = (s/(S−1))²)
     at μ; NaN reads μ = 1."""
+    M = int(mt[M_IOR + 1]) - int(mt[M_IOR])
+    S = (int(mt[M_LAYER + 1]) - int(mt[M_LAYER])) // M
+    o = int(mt[M_LAYER]) + m * S
     if mu != mu:
         mu = 1.0
     x = math.sqrt(min(max(mu, 0.0), 1.0)) * (S - 1)
     i = min(int(x), S - 2)
     f = x - i
-    return table[m * S + i] * (1 - f) + table[m * S + i + 1] * f
+    return mt[o + i] * (1 - f) + mt[o + i + 1] * f
 
 
 @njit(**_J)
@@ -179,10 +199,11 @@ def valid_specular_normal(ng, wo, n):
 # -- the closure of one point ------------------------------------------------------------------
 
 @njit(**_I)
-def setup(m, n, ng, wo, mt, Y):
+def setup(m, n, ng, wo, mt):
     """bsdfs.Closure.__init__ for one point of material m with normals n, ng and viewer wo.
-    mt = MaterialTable.packed(): flat float64 diffuse (3M), glossy (3M), glossy_alpha, glossy_fresnel,
-    glass (3M), glass_alpha, ior (M each), layer_albedo (M·S).
+    mt = MaterialTable.packed(): one flat float64 array, a header of M_NF + 1 offsets, then the
+    fields diffuse (3M), glossy (3M), glossy_alpha, glossy_fresnel, glass (3M), glass_alpha, ior
+    (M each), layer_albedo (M·S); field f is mt[mt[f]:mt[f + 1]].
 
     Returns (lobes, n', ng', t, b, wo_l, entering, F_layer): normals flipped to wo's side
     (n' possibly bent: bsdfs.valid_specular_normal), the frame and wo in it."""
@@ -190,11 +211,11 @@ def setup(m, n, ng, wo, mt, Y):
     entering = side > 0
     ng = (ng[0] * side, ng[1] * side, ng[2] * side)
     n = (n[0] * side, n[1] * side, n[2] * side)
-    diffuse = (mt[0][3 * m], mt[0][3 * m + 1], mt[0][3 * m + 2])
-    glossy = (mt[1][3 * m], mt[1][3 * m + 1], mt[1][3 * m + 2])
-    glass = (mt[4][3 * m], mt[4][3 * m + 1], mt[4][3 * m + 2])
+    diffuse = _m3(mt, M_DIFFUSE, m)
+    glossy = _m3(mt, M_GLOSSY, m)
+    glass = _m3(mt, M_GLASS, m)
     # Materials with a glossy or glass lobe: the specular-valid normal (bsdfs.Closure).
-    if luminance(glossy, Y) > 0 or luminance(glass, Y) > 0:
+    if luminance(glossy) > 0 or luminance(glass) > 0:
         n = valid_specular_normal(ng, wo, n)
     # A shading normal facing away from wo falls back to ng.
     if dot(n, wo) < 1e-4:
@@ -203,28 +224,30 @@ def setup(m, n, ng, wo, mt, Y):
     wo_l = to_local(wo, t, b, n)
     wo_l = (wo_l[0], wo_l[1], max(wo_l[2], 1e-7))
     cos_o = wo_l[2]
-    g_a2 = mt[2][m] ** 2
-    g_fres = int(mt[3][m])
-    s_a2 = mt[5][m] ** 2
-    ior = mt[6][m]
+    ga = _mg(mt, M_GALPHA, m)
+    g_a2 = ga * ga
+    g_fres = int(_mg(mt, M_GFRES, m))
+    sa = _mg(mt, M_SALPHA, m)
+    s_a2 = sa * sa
+    ior = _mg(mt, M_IOR, m)
     eta = ior if entering else 1.0 / ior
     g_mirror = g_a2 < ALPHA2_MIRROR
     s_smooth = (s_a2 < ALPHA2_MIRROR) or (abs(ior - 1.0) < 1e-4)
     # Principled dielectric layer: diffuse × (1 − E(μo)), E the layer's lobe-averaged albedo.
     F_layer = 0.0
     if g_fres == FRESNEL_DIELECTRIC:
-        F_layer = albedo_lookup(mt[7], len(mt[7]) // len(mt[6]), m, cos_o)
+        F_layer = albedo_lookup(mt, m, cos_o)
     k = 1.0 - F_layer
     diffuse = (diffuse[0] * k, diffuse[1] * k, diffuse[2] * k)
     # Lobe selection ∝ luminance of each lobe's weight at wo.
-    w_d = luminance(diffuse, Y)
+    w_d = luminance(diffuse)
     if g_fres == FRESNEL_DIELECTRIC:
-        w_g = luminance((glossy[0] * F_layer, glossy[1] * F_layer, glossy[2] * F_layer), Y)
+        w_g = luminance((glossy[0] * F_layer, glossy[1] * F_layer, glossy[2] * F_layer))
     elif g_fres == FRESNEL_CONDUCTOR:
-        w_g = luminance(schlick(glossy, cos_o), Y)
+        w_g = luminance(schlick(glossy, cos_o))
     else:
-        w_g = luminance(glossy, Y)
-    w_s = luminance(glass, Y)
+        w_g = luminance(glossy)
+    w_s = luminance(glass)
     tot = w_d + w_g + w_s
     inv = 1.0 / tot if tot > 0 else 0.0
     lb = Lobes(diffuse, glossy, g_a2, g_fres, glass, s_a2, ior, eta, g_mirror, s_smooth,
@@ -269,7 +292,8 @@ def eval_rough_glass(wi, wo, a2, eta):
         f = F * D * G2 / max(4.0 * abs(ci) * co, 1e-30)
         p = F * dvis / max(4.0 * doh, 1e-30)
     else:
-        denom = (dih + doh / eta) ** 2
+        dd = dih + doh / eta
+        denom = dd * dd
         f = (1.0 - F) * D * G2 * abs(dih * doh) / max(abs(ci) * co * denom, 1e-30)
         p = (1.0 - F) * dvis * abs(dih) / max(denom, 1e-30)
     return f, p
@@ -410,10 +434,10 @@ def sample(lb, n, t, b, ng, wo_l, u_lobe, u0, u1):
 
 
 # -- loops behind bsdfs.Closure (sched.run kernels, one row per shading point) --------------------
-# `cs` is the closure's state (bsdfs.Closure._state()), 18 flat C-contiguous float64 arrays (one type,
-# see lights.py on mixed-type tuples): n, ng, t, b, wo_l (3N each); diffuse, glossy (3N); g_a2 (N);
-# g_fres (N, the FRESNEL_* code); glass (3N); s_a2, ior, eta (N); g_mirror, s_smooth (N, 0/1);
-# p_d, p_g, p_s (N).
+# The closure's state (bsdfs.Closure._state()) comes as 18 flat C-contiguous float64 arguments (not a
+# tuple: reading arrays out of a tuple costs atomic reference counts per row): n_, ng_, t_, bt_, wol_
+# (3N each); dif_, glo_ (3N); ga2_ (N); gf_ (N, the FRESNEL_* code); gla_ (3N); sa2_, ior_, eta_ (N);
+# gm_, ss_ (N, 0/1); pd_, pg_, ps_ (N).
 
 @njit(**_J)
 def _row(a, i):
@@ -428,16 +452,17 @@ def _f3(a, i):
 
 
 @njit(**_J)
-def lobes_at(cs, i):
-    """Lobes of row i of a closure state tuple."""
-    return Lobes(_f3(cs[5], i), _f3(cs[6], i), cs[7][i], int(cs[8][i]), _f3(cs[9], i), cs[10][i], cs[11][i],
-                 cs[12][i], cs[13][i] != 0.0, cs[14][i] != 0.0, cs[15][i], cs[16][i], cs[17][i])
+def lobes_at(dif_, glo_, ga2_, gf_, gla_, sa2_, ior_, eta_, gm_, ss_, pd_, pg_, ps_, i):
+    """Lobes of row i of the closure state."""
+    return Lobes(_f3(dif_, i), _f3(glo_, i), ga2_[i], int(gf_[i]), _f3(gla_, i), sa2_[i], ior_[i], eta_[i],
+                 gm_[i] != 0.0, ss_[i] != 0.0, pd_[i], pg_[i], ps_[i])
 
 
 @njit(**_F)
-def closure_setup(ctr, chunk, nrows, mat, n_in, ng_in, wo, mt, Y, cs, entering, F_layer):
-    """bsdfs.Closure.__init__: fill the state tuple cs (and entering, F_layer (N,)) for N points.
-    mat (N,) int64; n_in, ng_in, wo (N, 3) float64; mt: MaterialTable arrays (see bsdfs)."""
+def closure_setup(ctr, chunk, nrows, mat, n_in, ng_in, wo, mt, n_, ng_, t_, bt_, wol_, dif_, glo_, ga2_, gf_, gla_,
+                  sa2_, ior_, eta_, gm_, ss_, pd_, pg_, ps_, entering, F_layer):
+    """bsdfs.Closure.__init__: fill the state arrays (and entering, F_layer (N,)) for N points.
+    mat (N,) int64; n_in, ng_in, wo (N, 3) float64; mt = MaterialTable.packed()."""
     while True:
         a_ = claim(ctr, chunk, nrows)
         if a_ < 0:
@@ -445,33 +470,35 @@ def closure_setup(ctr, chunk, nrows, mat, n_in, ng_in, wo, mt, Y, cs, entering, 
         b_ = min(nrows, a_ + chunk)
         for i in range(a_, b_):
             m = mat[i]
-            lb, n, ng, t, b, wo_l, ent, FL = setup(m, _row(n_in, i), _row(ng_in, i), _row(wo, i), mt, Y)
+            lb, n, ng, t, b, wo_l, ent, FL = setup(m, _row(n_in, i), _row(ng_in, i), _row(wo, i), mt)
             for c in range(3):
-                cs[0][3 * i + c] = n[c]
-                cs[1][3 * i + c] = ng[c]
-                cs[2][3 * i + c] = t[c]
-                cs[3][3 * i + c] = b[c]
-                cs[4][3 * i + c] = wo_l[c]
-                cs[5][3 * i + c] = lb.diffuse[c]
-                cs[6][3 * i + c] = lb.glossy[c]
-                cs[9][3 * i + c] = lb.glass[c]
-            cs[7][i] = lb.g_a2
-            cs[8][i] = lb.g_fres
-            cs[10][i] = lb.s_a2
-            cs[11][i] = lb.ior
-            cs[12][i] = lb.eta
-            cs[13][i] = 1.0 if lb.g_mirror else 0.0
-            cs[14][i] = 1.0 if lb.s_smooth else 0.0
-            cs[15][i] = lb.p_d
-            cs[16][i] = lb.p_g
-            cs[17][i] = lb.p_s
+                n_[3 * i + c] = n[c]
+                ng_[3 * i + c] = ng[c]
+                t_[3 * i + c] = t[c]
+                bt_[3 * i + c] = b[c]
+                wol_[3 * i + c] = wo_l[c]
+                dif_[3 * i + c] = lb.diffuse[c]
+                glo_[3 * i + c] = lb.glossy[c]
+                gla_[3 * i + c] = lb.glass[c]
+            ga2_[i] = lb.g_a2
+            gf_[i] = lb.g_fres
+            sa2_[i] = lb.s_a2
+            ior_[i] = lb.ior
+            eta_[i] = lb.eta
+            gm_[i] = 1.0 if lb.g_mirror else 0.0
+            ss_[i] = 1.0 if lb.s_smooth else 0.0
+            pd_[i] = lb.p_d
+            pg_[i] = lb.p_g
+            ps_[i] = lb.p_s
             entering[i] = ent
             F_layer[i] = FL
         done(ctr, b_ - a_)
 
 
 @njit(**_F)
-def closure_eval(ctr, chunk, nrows, cs, wi, world, f_out, pdf_out):
+def closure_eval(ctr, chunk, nrows, n_, ng_, t_, bt_, wol_, dif_, glo_, ga2_, gf_, gla_, sa2_, ior_, eta_, gm_, ss_,
+                 pd_, pg_, ps_,
+                 wi, world, f_out, pdf_out):
     """f (N, 3), pdf (N,) for directions wi (N, 3): world (eval) or local (eval_local)."""
     while True:
         a_ = claim(ctr, chunk, nrows)
@@ -479,13 +506,13 @@ def closure_eval(ctr, chunk, nrows, cs, wi, world, f_out, pdf_out):
             break
         b_ = min(nrows, a_ + chunk)
         for i in range(a_, b_):
-            lb = lobes_at(cs, i)
+            lb = lobes_at(dif_, glo_, ga2_, gf_, gla_, sa2_, ior_, eta_, gm_, ss_, pd_, pg_, ps_, i)
             w = _row(wi, i)
             if world:
-                f, p = eval_world(lb, _f3(cs[0], i), _f3(cs[2], i), _f3(cs[3], i), _f3(cs[1], i), _f3(cs[4], i),
+                f, p = eval_world(lb, _f3(n_, i), _f3(t_, i), _f3(bt_, i), _f3(ng_, i), _f3(wol_, i),
                                   w)
             else:
-                f, p = eval_local(lb, _f3(cs[4], i), w)
+                f, p = eval_local(lb, _f3(wol_, i), w)
             f_out[i, 0] = f[0]
             f_out[i, 1] = f[1]
             f_out[i, 2] = f[2]
@@ -494,7 +521,9 @@ def closure_eval(ctr, chunk, nrows, cs, wi, world, f_out, pdf_out):
 
 
 @njit(**_F)
-def closure_sample(ctr, chunk, nrows, cs, u_lobe, u2, wi_out, weight_out, pdf_out, kind_out, delta_out):
+def closure_sample(ctr, chunk, nrows, n_, ng_, t_, bt_, wol_, dif_, glo_, ga2_, gf_, gla_, sa2_, ior_, eta_, gm_, ss_,
+                   pd_, pg_, ps_,
+                   u_lobe, u2, wi_out, weight_out, pdf_out, kind_out, delta_out):
     """bsdfs.Closure.sample for N points: u_lobe (N,), u2 (N, 2) float64."""
     while True:
         a_ = claim(ctr, chunk, nrows)
@@ -502,9 +531,9 @@ def closure_sample(ctr, chunk, nrows, cs, u_lobe, u2, wi_out, weight_out, pdf_ou
             break
         b_ = min(nrows, a_ + chunk)
         for i in range(a_, b_):
-            lb = lobes_at(cs, i)
-            wi, w, p, k, dl = sample(lb, _f3(cs[0], i), _f3(cs[2], i), _f3(cs[3], i), _f3(cs[1], i),
-                                     _f3(cs[4], i), u_lobe[i], u2[i, 0], u2[i, 1])
+            lb = lobes_at(dif_, glo_, ga2_, gf_, gla_, sa2_, ior_, eta_, gm_, ss_, pd_, pg_, ps_, i)
+            wi, w, p, k, dl = sample(lb, _f3(n_, i), _f3(t_, i), _f3(bt_, i), _f3(ng_, i),
+                                     _f3(wol_, i), u_lobe[i], u2[i, 0], u2[i, 1])
             for c in range(3):
                 wi_out[i, c] = wi[c]
                 weight_out[i, c] = w[c]

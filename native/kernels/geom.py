@@ -10,7 +10,10 @@ import math
 import numpy as np
 from numba import njit
 
+from ..image_io import LUMINANCE_COEFFICIENTS
+
 PI = math.pi
+_Y0, _Y1, _Y2 = (float(v) for v in LUMINANCE_COEFFICIENTS)
 # tracer.offset_origin: relative and absolute parts of the origin offset along ±ng.
 EPS_REL = 1e-5
 EPS_ABS = 1e-5
@@ -73,9 +76,10 @@ def max3(v):
 
 
 @njit(**_J)
-def luminance(c, y):
-    """CIE Y of linear Rec.709 c with the coefficients y (image_io.LUMINANCE_COEFFICIENTS)."""
-    return c[0] * y[0] + c[1] * y[1] + c[2] * y[2]
+def luminance(c):
+    """CIE Y of linear Rec.709 c (image_io.LUMINANCE_COEFFICIENTS, compiled in as constants: an
+    array argument would cost two atomic reference-count updates per use)."""
+    return c[0] * _Y0 + c[1] * _Y1 + c[2] * _Y2
 
 
 @njit(**_J)

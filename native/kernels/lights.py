@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 from numba import njit
 
 from .geom import (PI, concentric_disk, cross, dot, frame, normalize, uniform_cone, uniform_sphere,
@@ -115,7 +114,8 @@ def _sample_point(lt, i, p, u0, u1):
     elif _g(lt, SOFT, i) == 0.0:
         # Sphere: uniform cone; the sampled ray hits the sphere at the near root.
         inside = d <= r
-        sin2 = min((r / max(d, 1e-30)) ** 2, 1.0)
+        rd = r / max(d, 1e-30)
+        sin2 = min(rd * rd, 1.0)
         cos_max = math.sqrt(max(0.0, 1.0 - sin2))
         t, b = frame(axis)
         loc = uniform_cone(u0, u1, cos_max)

@@ -12,9 +12,11 @@ One `shade` call does, for every active ray of bounce k, everything between two 
      its unoccluded MIS-weighted contribution with a shadow ray (D_k before visibility), one BSDF
      sample, Russian roulette, Cycles' bounce limits, W_k, and the continuation ray.
 
-Each ray writes only its own record row and its own output slot, so the result does not depend
-on the number of threads. Sampler dimensions: 2 + DIMS_PER_BOUNCE·k + (0 light selection, 1-2
-light position, 3 lobe, 4-5 direction, 6 roulette), as path.py.
+The kernels are serial loops over chunks of rays claimed from an atomic counter (kernels/sched.py
+runs them on the calling thread and the pool threads). Each ray writes only its own record row
+and its own output slot, so the result does not depend on the number of threads.
+Sampler dimensions: 2 + DIMS_PER_BOUNCE·k + (0 light selection, 1-2 light position, 3 lobe,
+4-5 direction, 6 roulette), as path.py.
 """
 from __future__ import annotations
 
@@ -47,6 +49,20 @@ def _put3(a, i, v):
     a[i, 0] = v[0]
     a[i, 1] = v[1]
     a[i, 2] = v[2]
+
+
+@njit(**_J)
+def _add_E(Ek, R, beta, i, acc, e0, e1, e2):
+    """E_k of record row R; acc: Ek is the radiance accumulator, which gets β ⊙ E_k (β = the
+    throughput Π W_j up to this vertex, so Σ_k β_k (E_k + D_k) = the backward sweep's L_0)."""
+    if acc:
+        Ek[R, 0] += beta[i, 0] * e0
+        Ek[R, 1] += beta[i, 1] * e1
+        Ek[R, 2] += beta[i, 2] * e2
+    else:
+        Ek[R, 0] += e0
+        Ek[R, 1] += e1
+        Ek[R, 2] += e2
 
 
 @njit(**_J)
@@ -142,7 +158,7 @@ def camera_rays(ctr, chunk, nrows, seed, pixel, index, width, height, table, fra
 @njit(**_S)
 def shade(ctr, chunk, nrows, k, seed, lim, o, d, act, beta, prev_pdf, prev_p, cnt, terminal, pix, idx,
           hit, t_hit, prim, b1, b2,
-          tri_p, tri_n, tri_ng, tri_mat, tri_obj, emissive, emission, mt, Y, lt,
+          tri_p, tri_n, tri_ng, tri_mat, tri_obj, emissive, emission, mt, lt,
           Ek, Wk, objk, want, ex_n, ex_wi, ex_lwi, ex_kind,
           sh_on, sh_o, sh_d, sh_t, sh_c,
           alive, live, nx_o, nx_d, nx_beta, nx_pdf, nx_p, nx_cnt, nx_term):
@@ -154,9 +170,10 @@ def shade(ctr, chunk, nrows, k, seed, lim, o, d, act, beta, prev_pdf, prev_p, cn
     its origin; cnt (A, 3) int32 diffuse/glossy/transmission bounce counters; terminal (A,) bool;
     pix, idx (A,) int64 sampler pixel and index. Hits (A): hit bool, t_hit float32, prim int64,
     b1, b2 float32. Scene: triangle arrays (T, ...), emissive (M,) bool, emission (M, 3),
-    mt = MaterialTable.packed(), Y (3,) luminance, lt = LightSet.packed().
-    Record rows (N): Ek, Wk (N, 3) (zeros on entry), objk (N,) (−1 on entry); want (4,) bool for
-    the extras n, wi, light_wi, kind (arrays (N, ...) when wanted, else empty).
+    mt = MaterialTable.packed(), lt = LightSet.packed() (one flat array each).
+    Record rows (N): Ek, Wk (N, 3) (zeros on entry), objk (N,) (−1 on entry); want (5,) bool: the
+    extras n, wi, light_wi, kind (arrays (N, ...) when wanted, else empty), and `accumulate`: then
+    Ek is the radiance L (N, 3) += β ⊙ (E_k + D_k) and Wk, objk are not written (path.radiance).
     Outputs per ray (A): shadow ray sh_on, sh_o / sh_d (A, 3) float32, sh_t (A,) float32 and the
     unoccluded NEE contribution sh_c (A, 3); alive (A,) and the continuation nx_* (A, ...);
     live (A,) bool: the ray reached a surface and may scatter."""
@@ -203,9 +220,7 @@ def shade(ctr, chunk, nrows, k, seed, lim, o, d, act, beta, prev_pdf, prev_p, cn
                     e1 += Le[1] * w
                     e2 += Le[2] * w
             if light_first or not hit[i]:
-                Ek[R, 0] += e0
-                Ek[R, 1] += e1
-                Ek[R, 2] += e2
+                _add_E(Ek, R, beta, i, want[4], e0, e1, e2)
                 continue
             # A surface: hit attributes, mesh emission with MIS.
             pr = prim[i]
@@ -217,16 +232,15 @@ def shade(ctr, chunk, nrows, k, seed, lim, o, d, act, beta, prev_pdf, prev_p, cn
                 e0 += emission[m, 0] * w
                 e1 += emission[m, 1] * w
                 e2 += emission[m, 2] * w
-            Ek[R, 0] += e0
-            Ek[R, 1] += e1
-            Ek[R, 2] += e2
-            objk[R] = tri_obj[pr]
+            _add_E(Ek, R, beta, i, want[4], e0, e1, e2)
+            if not want[4]:
+                objk[R] = tri_obj[pr]
             # A ray past a bounce limit only collects emission: the path ends here.
             if terminal[i]:
                 continue
             live[i] = True
             wo = (-di[0], -di[1], -di[2])
-            lb, cn, cng, ct, cb, wo_l, _ent, _FL = B.setup(m, n, ng, wo, mt, Y)
+            lb, cn, cng, ct, cb, wo_l, _ent, _FL = B.setup(m, n, ng, wo, mt)
             if want[0]:
                 _put3(ex_n, R, cn)
             P = pix[i]
@@ -239,7 +253,7 @@ def shade(ctr, chunk, nrows, k, seed, lim, o, d, act, beta, prev_pdf, prev_p, cn
                 f, pdf_b = B.eval_world(lb, cn, ct, cb, cng, wo_l, lwi)
                 if want[2]:
                     _put3(ex_lwi, R, lwi)
-                if lpdf > 0 and luminance(f, Y) > 0:
+                if lpdf > 0 and luminance(f) > 0:
                     cos = abs(dot(lwi, cn))
                     w = 1.0 if ldelta else mis_power(lpdf, pdf_b)
                     s = cos * w / lpdf
@@ -279,7 +293,8 @@ def shade(ctr, chunk, nrows, k, seed, lim, o, d, act, beta, prev_pdf, prev_p, cn
             ok = kind != B.KIND_NONE and max(weight[0], max(weight[1], weight[2])) > 0 and finite3(weight)
             if not ok:
                 continue
-            _put3(Wk, R, weight)
+            if not want[4]:
+                _put3(Wk, R, weight)
             alive[i] = True
             _put3(nx_beta, i, (bt[0] * weight[0], bt[1] * weight[1], bt[2] * weight[2]))
             _put3(nx_o, i, offset_origin(p, cng, wi))
@@ -294,15 +309,21 @@ def shade(ctr, chunk, nrows, k, seed, lim, o, d, act, beta, prev_pdf, prev_p, cn
 
 
 @njit(**_S)
-def apply_visibility(rows, occluded, act, sh_c, Dk, want_vis, ex_vis, want_direct, ex_direct):
-    """D_k = unoccluded contribution × visibility for the shadow rays of rays `rows`."""
+def apply_visibility(rows, occluded, act, sh_c, Dk, want_vis, ex_vis, want_direct, ex_direct, acc, beta):
+    """D_k = unoccluded contribution × visibility for the shadow rays of rays `rows`; acc: Dk is
+    the radiance accumulator, which gets β ⊙ D_k."""
     for j in range(len(rows)):
         i = rows[j]
         R = act[i]
         if not occluded[j]:
-            Dk[R, 0] = sh_c[i, 0]
-            Dk[R, 1] = sh_c[i, 1]
-            Dk[R, 2] = sh_c[i, 2]
+            if acc:
+                Dk[R, 0] += beta[i, 0] * sh_c[i, 0]
+                Dk[R, 1] += beta[i, 1] * sh_c[i, 1]
+                Dk[R, 2] += beta[i, 2] * sh_c[i, 2]
+            else:
+                Dk[R, 0] = sh_c[i, 0]
+                Dk[R, 1] = sh_c[i, 1]
+                Dk[R, 2] = sh_c[i, 2]
             if want_vis:
                 ex_vis[R] = True
         if want_direct:
