@@ -164,22 +164,21 @@ def pt_vs_cycles(agg, cycles, scenes, path):
 
 
 def ftv_split(rows, path):
-    """FTV error against time with one budget swept at a time, one panel per scene."""
+    """FTV error against the swept budget (rays per pixel, or photon passes), the other held at
+    the ladder's top; one panel per scene. Times are in the results table."""
     scenes = sorted({r["scene"] for r in rows})
     fig, axes = _grid(len(scenes))
     for ax, sc in zip(axes, scenes):
-        for sweep, mk in (("rays per pixel", "o"), ("photon passes", "s")):
+        for sweep, key, mk in (("rays per pixel", "ftv_rays_per_pixel", "o"), ("photon passes", "ftv_iterations", "s")):
             groups = {}
             for r in rows:
                 if r["scene"] == sc and r["sweep"] == sweep:
-                    groups.setdefault(r["label"], []).append(r)
-            pts = sorted((float(np.median([g["seconds"] for g in v])), float(np.mean([g["rmse"] for g in v])))
-                         for v in groups.values())
-            if pts:
-                t, e = zip(*pts)
-                ax.loglog(t, e, marker=mk, label=f"{sweep} swept")
+                    groups.setdefault(r["budget"][key], []).append(r["rmse"])
+            if groups:
+                x = sorted(groups)
+                ax.loglog(x, [float(np.mean(groups[v])) for v in x], marker=mk, label=f"{sweep} swept")
         ax.set_title(sc)
-        ax.set_xlabel("render time (s)")
+        ax.set_xlabel("value of the swept budget")
         ax.set_ylabel("RMSE vs FTV reference")
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=8)
