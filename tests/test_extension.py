@@ -3,8 +3,10 @@
 The install test runs in a subprocess with BLENDER_USER_RESOURCES pointing at a temporary folder
 (nothing touches the user's Blender), installs the zip with
 bpy.ops.extensions.package_install_files, renders a tiny scene with every available method and
-checks the images. Building needs the embreex wheel: cached under .cache/wheels (downloaded
-once with pip from the package index).
+checks the images. Building needs the bundled wheels: cached under .cache/wheels (downloaded
+once with pip from the package index). The same install test then runs on a second Blender
+release, bpy 5.0.1 (GISTYLE_OTHER_BPY), in its own venv under .cache/bpy-venvs/ (made once with
+pip; it fails, not skips, when the index is unreachable and the venv is not cached yet).
 """
 from __future__ import annotations
 
@@ -144,6 +146,9 @@ import glob
 sites = glob.glob(os.path.join(os.environ["BLENDER_USER_RESOURCES"], "extensions", ".local", "lib",
                                "python*", "site-packages"))
 report["wheel_site"] = sorted(os.listdir(sites[0])) if sites else []
+report["blender"] = bpy.app.version_string
+report["numpy"] = np.__version__
+report["numpy_file"] = np.__file__
 
 %(scene_source)s
 
@@ -184,15 +189,17 @@ BLENDER_BUNDLED = ("numpy", "numpy.libs", "requests", "certifi", "charset_normal
                    "zstandard")
 
 
-def blender_like_path(tmp_path) -> str:
+def blender_like_path(tmp_path, site=None) -> str:
     """A PYTHONPATH with only bpy and what Blender bundles, for `python -S`.
 
     The venv holds embreex, colour-science, scipy, numba...: visible to the extension, they would
     hide a wheel missing from the zip. With -S and this path the extension has to bring its own.
+    site: the site-packages holding bpy (default: this interpreter's).
     """
     import importlib.util
-    bpy_spec = importlib.util.find_spec("bpy")
-    site = os.path.dirname(os.path.dirname(bpy_spec.origin))
+    if site is None:
+        site = os.path.dirname(os.path.dirname(importlib.util.find_spec("bpy").origin))
+    bpy_dir = os.path.join(site, "bpy")
     d = tmp_path / "blender_site"
     d.mkdir()
     for name in ("bpy",) + BLENDER_BUNDLED:
@@ -201,13 +208,16 @@ def blender_like_path(tmp_path) -> str:
             (d / name).symlink_to(src)
     # Blender's Python also ships OpenImageIO, MaterialX, PyOpenColorIO: the bpy module keeps
     # them in its own python/lib/python3.X/site-packages.
-    bundled = [os.path.join(os.path.dirname(bpy_spec.origin), v, "python", "lib", f"python3.{sys.version_info[1]}",
-                            "site-packages") for v in os.listdir(os.path.dirname(bpy_spec.origin))]
+    bundled = [os.path.join(bpy_dir, v, "python", "lib", f"python3.{sys.version_info[1]}", "site-packages")
+               for v in os.listdir(bpy_dir)]
     return os.pathsep.join([str(d)] + [b for b in bundled if os.path.isdir(b)])
 
 
-def test_install_and_render_every_method(zip_path, tmp_path):
-    pytest.importorskip("bpy")
+def install_and_render(zip_path, tmp_path, python=sys.executable, site=None) -> dict:
+    """Install the zip into a fresh user folder of the bpy in `site`, render every method; the report.
+
+    Checks what holds for every Blender version and returns the report for the rest.
+    """
     user = tmp_path / "blender_user"
     user.mkdir()
     out = tmp_path / "out"
@@ -216,10 +226,10 @@ def test_install_and_render_every_method(zip_path, tmp_path):
     script.write_text(INSTALL_SCRIPT % {"scene_source": textwrap.dedent(_scene_source())})
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     env["BLENDER_USER_RESOURCES"] = str(user)
-    env["PYTHONPATH"] = blender_like_path(tmp_path)
+    env["PYTHONPATH"] = blender_like_path(tmp_path, site)
     # cwd outside the repository: the extension must not find the repository's `native`; -S: no
     # venv site-packages, the extension's wheels must provide every third-party module.
-    proc = subprocess.run([sys.executable, "-S", str(script), zip_path, str(out)], cwd=str(tmp_path),
+    proc = subprocess.run([python, "-S", str(script), zip_path, str(out)], cwd=str(tmp_path),
                           capture_output=True, text=True, timeout=600, env=env)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     report = json.loads((out / "report.json").read_text())
@@ -236,6 +246,72 @@ def test_install_and_render_every_method(zip_path, tmp_path):
         assert "error" not in entry, f"{method}: {entry.get('error')}"
         assert entry["shape"] == [32, 32, 4] and entry["finite"], (method, entry)
         assert entry["mean"] > 0, f"{method}: black image"
+    return report
+
+
+def test_install_and_render_every_method(zip_path, tmp_path):
+    pytest.importorskip("bpy")
+    report = install_and_render(zip_path, tmp_path)
+    import bpy
+    assert report["blender"] == bpy.app.version_string
+
+
+# ---- A second Blender version ------------------------------------------------------------------------
+# The issue asks for CI on bpy 4.5 (the venv) and one other release. Blender 5.0 is the other one:
+# the newest Python 3.11 release, with the most API change against 4.5 (4.2 LTS is closer).
+# GISTYLE_OTHER_BPY overrides the version (e.g. 4.2.23). Its bpy comes from the package index into
+# a venv of its own under .cache/bpy-venvs/ (gitignored; made once, ~380 MB download, then reused).
+OTHER_BPY = os.environ.get("GISTYLE_OTHER_BPY", "5.0.1")
+BPY_VENVS = os.path.join(ROOT, ".cache", "bpy-venvs")
+
+
+def bpy_venv(version: str):
+    """(python, site-packages) of .cache/bpy-venvs/bpy-<version>: a venv with only bpy==version and what
+    bpy itself requires (pip resolves that: numpy, cython, requests, zstandard). Made on first use,
+    under a lock, and marked complete only once pip succeeded; an unfinished one is remade.
+
+    Fails (never skips) when the package index cannot deliver: CI must not pass untested.
+    """
+    import fcntl
+    import shutil
+    import time
+    os.makedirs(BPY_VENVS, exist_ok=True)
+    venv = os.path.join(BPY_VENVS, f"bpy-{version}")
+    marker = os.path.join(venv, "gistyle-complete")
+    site = os.path.join(venv, "lib", f"python3.{sys.version_info[1]}", "site-packages")
+    python = os.path.join(venv, "bin", "python")
+    with open(os.path.join(BPY_VENVS, f"bpy-{version}.lock"), "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if os.path.isfile(marker):
+            return python, site
+        shutil.rmtree(venv, ignore_errors=True)
+        t0 = time.perf_counter()
+        steps = [
+            [getattr(sys, "_base_executable", sys.executable), "-m", "venv", venv],
+            [python, "-m", "pip", "install", "--disable-pip-version-check",
+             "--only-binary=:all:", f"bpy=={version}"],
+        ]
+        for cmd in steps:
+            proc = subprocess.run(cmd, capture_output=True, text=True, timeout=1800)
+            if proc.returncode != 0:
+                pytest.fail(f"could not make the bpy {version} venv in {venv} ({' '.join(cmd[2:])}): "
+                            f"{proc.stdout[-2000:]}{proc.stderr[-2000:]}\n"
+                            "This test needs the package index once (then .cache/bpy-venvs is reused).",
+                            pytrace=False)
+        with open(marker, "w") as f:
+            f.write(f"made in {time.perf_counter() - t0:.0f} s\n")
+    return python, site
+
+
+def test_install_and_render_other_blender(request, tmp_path):
+    """The same install + render-every-method check on a second Blender (bpy 5.0.1 by default),
+    with that release's own numpy: the bundled wheels (scipy, numba, embreex) must load on it."""
+    python, site = bpy_venv(OTHER_BPY)  # first: an unreachable index fails here, before zip_path skips
+    zip_path = request.getfixturevalue("zip_path")
+    report = install_and_render(zip_path, tmp_path, python=python, site=site)
+    assert report["blender"].split()[0] == OTHER_BPY, report["blender"]
+    # Blender's own numpy (the venv's, as pip resolved bpy's requirement), not one from a wheel.
+    assert os.path.realpath(report["numpy_file"]).startswith(site), report["numpy_file"]
 
 
 def test_legacy_addon_finds_the_core(tmp_path):
