@@ -1,14 +1,16 @@
-"""FTV benchmark: the paper's Table 1 settings on hand-built analogues of Fig. 10, 11 and 12.
+"""FTV benchmark: the paper's Table 1 settings on the sample scenes of Fig. 10, 11 and 12.
 
-    .venv/bin/python bench/bench_ftv.py                 # all three at 512², Table 1 settings
+    .venv/bin/python bench/bench_ftv.py                 # sample_blends/fig1{0,1,2}.blend at 512², Table 1
     .venv/bin/python bench/bench_ftv.py --scale 0.25    # 128², same rays per pixel / photons
+    .venv/bin/python bench/bench_ftv.py --analogue      # the hand-built scenes of tests/test_ftv.py instead
     .venv/bin/python bench/bench_ftv.py --scenes fig10 --npz fig10=path/to/scene.npz
 
 Each scene runs in its own process (so peak memory is that render's); prints a markdown table
 with our phase times beside the paper's (Table 1, Intel Core i7-8700, 6 cores; this machine has 2),
 the re-texturing time of `reapply` (median of 5, a new ramp), peak resident memory, the size of
 the kept state and the vertex counts. A scene .npz exported from Blender (native.scene.Scene.save)
-replaces the hand-built analogue with --npz name=path.
+replaces the sample scene with --npz name=path. The .blend scenes are exported once through the
+add-on's exporter (bench/common.py, cached in .cache/scenes).
 """
 from __future__ import annotations
 
@@ -33,11 +35,15 @@ TABLE1 = {
 }
 
 
-def build(name, res, npz=None):
+def build(name, res, npz=None, analogue=False):
     from native import Scene
     from tests import test_ftv as T
     if npz:
         s = Scene.load(npz)
+    elif not analogue:
+        sys.path.insert(0, os.path.join(REPO, "bench"))
+        from common import load
+        return load(name, res[0], res[1])
     else:
         s = {"fig10": T.fig10_scene, "fig11": T.fig11_scene, "fig12": T.fig12_scene}[name](res[0])
     s.width, s.height = res
@@ -56,13 +62,13 @@ def _peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def run_one(name, scale, npz, seed):
+def run_one(name, scale, npz, seed, analogue=False):
     import numpy as np
     from native import Settings, render
     from native.integrators import ftv
     cfg = TABLE1[name]
     res = (max(8, int(cfg["res"][0] * scale)), max(8, int(cfg["res"][1] * scale)))
-    scene = build(name, res, npz)
+    scene = build(name, res, npz, analogue)
     st = Settings(method="FTV", ftv_rays_per_pixel=cfg["rpp"], ftv_photons=cfg["photons"],
                   ftv_iterations=cfg["iterations"], ftv_alpha=0.6, seed=seed)
     t0 = time.perf_counter()
@@ -152,15 +158,17 @@ def main():
     ap.add_argument("--scale", type=float, default=1.0, help="resolution scale (Table 1 is 512²)")
     ap.add_argument("--npz", action="append", default=[], help="name=path of a scene .npz to use instead")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--analogue", action="store_true", help="hand-built scenes of tests/test_ftv.py")
     ap.add_argument("--one", help=argparse.SUPPRESS)
     a = ap.parse_args()
     npz = dict(x.split("=", 1) for x in a.npz)
     if a.one:
-        print("JSON " + json.dumps(run_one(a.one, a.scale, npz.get(a.one), a.seed)))
+        print("JSON " + json.dumps(run_one(a.one, a.scale, npz.get(a.one), a.seed, a.analogue)))
         return
     rows = []
     for name in a.scenes.split(","):
         cmd = [sys.executable, os.path.abspath(__file__), "--one", name, "--scale", str(a.scale), "--seed", str(a.seed)]
+        cmd += ["--analogue"] if a.analogue else []
         cmd += [f"--npz={k}={v}" for k, v in npz.items()]
         out = subprocess.run(cmd, capture_output=True, text=True, cwd=REPO)
         js = [ln for ln in out.stdout.splitlines() if ln.startswith("JSON ")]

@@ -1,8 +1,8 @@
 """Speed against accuracy for every method (issue 6), as one reproducible harness.
 
     .venv/bin/python bench/evaluate.py              # quick: 32² images, 3 budgets, 2 scenes (minutes)
-    .venv/bin/python bench/evaluate.py --medium     # what docs/results.md shows (64², 6 scenes)
-    .venv/bin/python bench/evaluate.py --full       # 128², longer ladders (many hours on 2 cores)
+    .venv/bin/python bench/evaluate.py --medium     # 64², 6 scenes, ladders to 64 spp (about 20 min)
+    .venv/bin/python bench/evaluate.py --full       # what docs/results.md shows: 128², ladders to 256 spp
     options: --out DIR (charts, results.md, eval_results.json; default: docs/ for --medium/--full,
              .cache/eval/out_quick for quick), --cache DIR (references; default .cache/eval),
              --scenes fig02,fig10  --methods PT,ACP,FTV  --parts convergence,stability,cost

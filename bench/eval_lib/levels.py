@@ -61,14 +61,15 @@ LEVELS = {
         reps=2, cycles_spp=1024,
         stab_width=48, stab_seeds=5, blur_seeds=5, stab_spp=16, stab_ftv=ftv(8, 5000, 16), stab_cases=(),
         cost_widths=(32, 64, 128, 256), cost_segments=(16, 64, 256, 512), cost_ftv=ftv(4, 5000, 4)),
-    # The committed-charts level of the brief: larger images, longer ladders (many hours here).
+    # The committed-charts level (docs/results.md): 128² images, ladders to 256 spp, 2048-spp
+    # references (about an hour and a half on this 2-core machine with the numba kernels).
     "full": Level(
         name="full", width=128, scenes=ALL_SCENES, methods=ALL_METHODS,
-        spp=(1, 4, 16, 64, 256), ref_spp=4096,
+        spp=(1, 4, 16, 64, 256), ref_spp=2048,
         ftv=(ftv(1, 1000, 4), ftv(4, 2000, 8), ftv(8, 5000, 16), ftv(16, 10000, 32), ftv(32, 20000, 64)),
-        ref_ftv=ftv(128, 20000, 512),
-        reps=3, cycles_spp=4096,
-        stab_width=96, stab_seeds=8, blur_seeds=8, stab_spp=64, stab_ftv=ftv(16, 10000, 32), stab_cases=(),
+        ref_ftv=ftv(64, 20000, 256),
+        reps=2, cycles_spp=2048,
+        stab_width=64, stab_seeds=5, blur_seeds=5, stab_spp=32, stab_ftv=ftv(8, 10000, 16), stab_cases=(),
         cost_widths=(64, 128, 256, 512), cost_segments=(16, 64, 256, 512, 1024), cost_ftv=ftv(4, 10000, 4)),
 }
 

@@ -85,18 +85,28 @@ def _object_diffuse(ctx):
     return out
 
 
+def object_sweep(rec, ids, N):
+    """Backward sweep of a PathRecord that also splits off, per object o in `ids`, the part of L_0
+    carried by paths through o (the first vertex on o wins), and that vertex's index; N paths.
+
+    Returns L (N, 3) float64, {o: L_o (N, 3)}, {o: k_o (N,) float64; 0 where no vertex is on o}."""
+    L = np.zeros((N, 3))
+    Lr = {o: np.zeros((N, 3)) for o in ids}
+    Kr = {o: np.zeros(N) for o in ids}
+    for k in range(len(rec.E) - 1, -1, -1):
+        L = rec.E[k] + rec.D[k] + rec.W[k] * L
+        for o in ids:
+            on = rec.obj[k] == o
+            Lr[o] = np.where(on[:, None], L, rec.W[k] * Lr[o])
+            Kr[o] = np.where(on, float(k), Kr[o])
+    return L, Lr, Kr
+
+
 def estimate_b(ctx, pixel, index):
     """PT plus, per remapping object o, the part of L_0 carried by paths through o."""
     rec = path.trace(ctx, pixel, index)
-    N = len(pixel)
-    L = np.zeros((N, 3))
     remap_ids = np.nonzero(ctx.remap.enabled)[0]
-    Lr = {o: np.zeros((N, 3)) for o in remap_ids}
-    for k in range(len(rec.E) - 1, -1, -1):
-        L = rec.E[k] + rec.D[k] + rec.W[k] * L
-        for o in remap_ids:
-            on = rec.obj[k] == o
-            Lr[o] = np.where(on[:, None], L, rec.W[k] * Lr[o])
+    L, Lr, _ = object_sweep(rec, remap_ids, len(pixel))
     return L, {_weight_pass(ctx, o): Lr[o] for o in remap_ids}
 
 

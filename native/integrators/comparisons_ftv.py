@@ -37,6 +37,7 @@ import numpy as np
 from ..image_io import luminance
 from ..lights import SUN
 from . import path, progressive
+from .comparisons_acp import object_sweep
 from . import ftv as _ftv          # module import: registry._load may import us while ftv loads
 from .registry import register
 
@@ -118,16 +119,8 @@ def estimate_image(ctx, pixel, index):
     """PT plus, per remapping object o, the part of L_0 through o and its first-vertex depth."""
     rec = path.trace(ctx, pixel, index)
     N = len(pixel)
-    L = np.zeros((N, 3))
     ids = np.nonzero(ctx.remap.enabled)[0]
-    Lr = {o: np.zeros((N, 3)) for o in ids}
-    Kr = {o: np.zeros(N) for o in ids}
-    for k in range(len(rec.E) - 1, -1, -1):          # backward sweep (method B), first vertex wins
-        L = rec.E[k] + rec.D[k] + rec.W[k] * L
-        for o in ids:
-            on = rec.obj[k] == o
-            Lr[o] = np.where(on[:, None], L, rec.W[k] * Lr[o])
-            Kr[o] = np.where(on, float(k), Kr[o])
+    L, Lr, Kr = object_sweep(rec, ids, N)             # method B's sweep, first vertex wins
     extra = {}
     for o in ids:
         extra[_weight_pass(ctx, o)] = Lr[o]
