@@ -1,13 +1,16 @@
 """PT against Cycles: time to equal error, side by side on this machine (2 threads each).
 
     .venv/bin/python bench/bench_cycles.py [--scenes fig12,fig10] [--size 256] [--ref-spp 1024]
-                                           [--ladder 4,8,16,32,64] [--reps 1]
+                                           [--ladder 8,16,32,64,128] [--reps 3]
 
-Both render each scene at increasing sample counts, interleaved (ours, then Cycles, per step);
+Both render each scene at increasing sample counts, interleaved (ours, then Cycles, per run);
 error = RMSE against one shared high-sample reference (Cycles at --ref-spp, cached in
-.cache/cycles). For a target error (the RMSE Cycles reaches at the middle of the ladder) the time
-each needs is interpolated on the log–log error/time curve; the table reports our time / Cycles'
-time. Target: ≤ 1.5. Charts: docs/pt_vs_cycles_<scene>.png. Cycles' time is its render call alone
+.cache/cycles). Two estimates of our time / Cycles' time at equal error:
+- interpolated: for a target error (Cycles' mean RMSE at the middle of the ladder), the time each
+  needs on its log–log curve of mean error against median time per step;
+- per step: (t_ours / t_Cycles) · (e_ours / e_Cycles)² at each spp (the time ratio at equal error
+  when error ∝ time^-1/2), median over the ladder — robust to one slow run.
+Target: ≤ 1.5. Charts: docs/pt_vs_cycles_<scene>.png. Cycles' time is its render call alone
 (no start-up, no file load); ours is native.render alone (no export).
 """
 from __future__ import annotations
@@ -65,12 +68,24 @@ def bench_scene(name, size, ref_spp, ladder, reps):
             cyc["e"].append(rmse(img, ref))
             print(f"  {name} {spp:5d} spp: ours {dt:7.2f} s rmse {ours['e'][-1]:.5f} | "
                   f"Cycles {info['render_seconds']:7.2f} s rmse {cyc['e'][-1]:.5f}", flush=True)
-    target = float(np.median([cyc["e"][i] for i in range(len(cyc["e"])) if ladder[i // reps] == ladder[len(ladder) // 2]]))
+    ours, cyc = _per_step(ours, ladder, reps), _per_step(cyc, ladder, reps)
+    target = cyc["e"][len(ladder) // 2]                       # Cycles' error at the middle of the ladder
     t_o, t_c = time_at(ours["e"], ours["t"], target), time_at(cyc["e"], cyc["t"], target)
     _chart(name, size, ours, cyc, target)
+    # Per step, the time ours needs for Cycles' error at the same spp (error ∝ time^-1/2):
+    # (t_ours / t_Cycles) · (e_ours / e_Cycles)²; the median over the ladder is robust to one slow run.
+    step = np.asarray(ours["t"]) / np.asarray(cyc["t"]) * (np.asarray(ours["e"]) / np.asarray(cyc["e"])) ** 2
     return {"scene": name, "target": target, "ours": t_o, "cycles": t_c, "ratio": t_o / t_c,
-            "ours_rate": sum(ladder) * reps * size * size / sum(ours["t"]),
-            "cycles_rate": sum(ladder) * reps * size * size / sum(cyc["t"])}
+            "step_ratio": float(np.median(step)),
+            "ours_rate": sum(ladder) * reps * size * size / sum(ours["all_t"]),
+            "cycles_rate": sum(ladder) * reps * size * size / sum(cyc["all_t"])}
+
+
+def _per_step(runs, ladder, reps):
+    """Per ladder step: median time and mean RMSE over the reps (the runs are step-major)."""
+    t = np.asarray(runs["t"]).reshape(len(ladder), reps)
+    e = np.asarray(runs["e"]).reshape(len(ladder), reps)
+    return {"t": list(np.median(t, axis=1)), "e": list(e.mean(axis=1)), "all_t": runs["t"], "all_e": runs["e"]}
 
 
 def _chart(name, size, ours, cyc, target):
@@ -78,14 +93,15 @@ def _chart(name, size, ours, cyc, target):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     fig, ax = plt.subplots(figsize=(5, 3.4))
-    ax.loglog(ours["t"], ours["e"], "o-", label="GI Stylise PT")
-    ax.loglog(cyc["t"], cyc["e"], "s-", label="Cycles (CPU)")
+    for runs, mk, col, lab in ((ours, "o", "C0", "GI Stylise PT"), (cyc, "s", "C1", "Cycles (CPU)")):
+        ax.loglog(runs["all_t"], runs["all_e"], mk, color=col, alpha=0.3, ms=4)
+        ax.loglog(runs["t"], runs["e"], mk + "-", color=col, label=f"{lab} (median time, mean error)")
     ax.axhline(target, color="grey", lw=0.8, ls="--")
     ax.set_xlabel("render time (s), 2 threads")
     ax.set_ylabel("RMSE vs reference")
     ax.set_title(f"{name}, {size}²: error against time")
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend()
+    ax.legend(fontsize=8)
     fig.tight_layout()
     out = os.path.join(ROOT, "docs", f"pt_vs_cycles_{name}.png")
     fig.savefig(out, dpi=120)
@@ -98,17 +114,18 @@ def main():
     p.add_argument("--scenes", default="fig12,fig10")
     p.add_argument("--size", type=int, default=256)
     p.add_argument("--ref-spp", type=int, default=1024)
-    p.add_argument("--ladder", default="4,8,16,32,64")
-    p.add_argument("--reps", type=int, default=1)
+    p.add_argument("--ladder", default="8,16,32,64,128")
+    p.add_argument("--reps", type=int, default=3)
     a = p.parse_args()
     ladder = [int(x) for x in a.ladder.split(",")]
     print(f"machine: {machine()}")
     rows = [bench_scene(s.strip(), a.size, a.ref_spp, ladder, a.reps) for s in a.scenes.split(",")]
     print(f"\n## PT vs Cycles, time to equal RMSE ({a.size}², reference Cycles {a.ref_spp} spp)\n")
-    print("| scene | target RMSE | ours (s) | Cycles (s) | ours / Cycles | ours paths/s | Cycles paths/s |")
-    print("|---|---|---|---|---|---|---|")
+    print("| scene | target RMSE | ours (s) | Cycles (s) | ours / Cycles | per-step median | ours paths/s | Cycles paths/s |")
+    print("|---|---|---|---|---|---|---|---|")
     for r in rows:
         print(f"| {r['scene']} | {r['target']:.4f} | {r['ours']:.2f} | {r['cycles']:.2f} | {r['ratio']:.2f} | "
+              f"{r['step_ratio']:.2f} | "
               f"{r['ours_rate']:.3g} | {r['cycles_rate']:.3g} |")
 
 
