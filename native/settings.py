@@ -56,7 +56,7 @@ SPECS = (
     Spec("ftv_alpha", float, 0.6, "FTV: PPM radius reduction ratio α", 0.01, 1.0, group="FTV"),
     Spec("ftv_radius", float, 0.0, "FTV: initial gather radius in scene units (0: use the relative radius)",
          0.0, 1e6, group="FTV"),
-    Spec("ftv_radius_relative", float, 0.02,
+    Spec("ftv_radius_relative", float, 0.05,
          "FTV: initial radius as a fraction of the remapping object's bounding-box diagonal", 0.0, 1.0,
          group="FTV"),
 )
@@ -83,7 +83,7 @@ class Settings:
     ftv_iterations: int = 100
     ftv_alpha: float = 0.6
     ftv_radius: float = 0.0
-    ftv_radius_relative: float = 0.02
+    ftv_radius_relative: float = 0.05
 
     def validated(self) -> "Settings":
         """Return a copy with types coerced; raise SettingsError naming a bad setting."""

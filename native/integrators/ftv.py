@@ -835,9 +835,9 @@ class FTVState:
 
     def set_radiance(self, rad_found_order: np.ndarray):
         """Set the radiance (V, 3), given in the order vertices were found in."""
-        rad = rad_found_order[self.order]
-        self.radiance = np.ascontiguousarray(rad, np.float32)
-        self.y = np.maximum(luminance(rad.astype(np.float64)), 0.0)
+        rad = np.take(np.asarray(rad_found_order, np.float64), self.order, axis=0)
+        self.radiance = rad.astype(np.float32)
+        self.y = np.maximum(luminance(rad), 0.0)
 
     @property
     def nbytes(self) -> int:
@@ -983,7 +983,8 @@ class _FTV:
         def cat(parts, i, shape_tail, dtype):
             if not parts:
                 return np.zeros((0,) + shape_tail, dtype)
-            return np.concatenate([q[i] for q in parts]).astype(dtype)
+            # Straight into the dtype: a second copy costs as much again (fresh pages are slow).
+            return np.concatenate([q[i] for q in parts], dtype=dtype, casting="unsafe")
         # Photon-mapping vertices.
         self.ppm_v = {name: cat(ppm_parts, i, tail, dt) for i, (name, tail, dt) in enumerate((
             ("pix", (), np.int64), ("idx", (), np.int64), ("obj", (), np.int32), ("p", (3,), np.float64),
@@ -1003,9 +1004,12 @@ class _FTV:
         n1, n2, n3 = len(self.ppm_v["pix"]), len(self.pt_v["pix"]), len(self.emit_v["pix"])
         self.pt_num = np.zeros((n2, 3))
         self.pt_den = np.zeros(n2)
-        self.pt_rounds = 0
+        self.pt_rounds = 0                      # rounds every PT vertex has had
+        self.pt_rounds_v = np.zeros(n2, np.int64)  # per vertex (a stop can end a round part-way)
+        self._rad = None                        # radiance buffer, reused by previews
         # The state's vertex table: PPM rows, then PT rows, then emission-only rows.
-        atten = np.concatenate([self.ppm_v["atten"], self.pt_v["atten"], self.emit_v["atten"]]).astype(np.float32)
+        atten = np.concatenate([self.ppm_v["atten"], self.pt_v["atten"], self.emit_v["atten"]], dtype=np.float32,
+                               casting="unsafe")
         bad = ~np.isfinite(atten).all(axis=1)
         if bad.any():
             self.nan_count += int(bad.sum())
@@ -1014,8 +1018,10 @@ class _FTV:
         self.state = FTVState(
             width=self.ctx.scene.width, height=self.ctx.scene.height, counts=self.counts,
             nontarget=self.nontarget,
-            pixel=np.concatenate([self.ppm_v["pix"], self.pt_v["pix"], self.emit_v["pix"]]).astype(np.int32),
-            obj=np.concatenate([self.ppm_v["obj"], self.pt_v["obj"].astype(np.int32), self.emit_v["obj"]]).astype(np.int32),
+            pixel=np.concatenate([self.ppm_v["pix"], self.pt_v["pix"], self.emit_v["pix"]], dtype=np.int32,
+                                 casting="unsafe"),
+            obj=np.concatenate([self.ppm_v["obj"], self.pt_v["obj"], self.emit_v["obj"]], dtype=np.int32,
+                               casting="unsafe"),
             kind=np.concatenate([np.full(n1, V_PPM, np.int8), np.full(n2, V_PT, np.int8), np.full(n3, V_EMIT, np.int8)]),
             atten=atten, radiance=np.zeros((V_all, 3), np.float32), y=np.zeros(V_all),
             names=list(self.ctx.remap.names))
@@ -1044,6 +1050,13 @@ class _FTV:
                     c[~fin] = 0.0
                 self.pt_num[a:b] += c
                 self.pt_den[a:b] += nt
+                self.pt_rounds_v[a:b] += 1
+                # A stop check per chunk (a round over every vertex can take seconds); a round
+                # stopped part-way counts for the vertices it reached (pt_rounds_v).
+                if b < K and self.report(self.F_EYE + self.F_PT * (j + b / K) / M, "FTV glossy vertices", j, M):
+                    break
+            if self.stopped:
+                break
             self.pt_rounds = j + 1
             if self.report(self.F_EYE + self.F_PT * (j + 1) / M, "FTV glossy vertices", j + 1, M):
                 break
@@ -1066,7 +1079,7 @@ class _FTV:
         if self.stopped:
             return
         diag = _object_diagonals(ctx)
-        rel = st.ftv_radius_relative if st.ftv_radius_relative > 0 else 0.02
+        rel = st.ftv_radius_relative if st.ftv_radius_relative > 0 else 0.05
         r0 = np.full(len(Vp["obj"]), st.ftv_radius) if st.ftv_radius > 0 else rel * diag[Vp["obj"]]
         r0 = np.maximum(r0, 1e-9)
         self.hp = ppm.HitPoints(Vp["p"], Vp["ngs"], Vp["obj"], r0, st.ftv_alpha)
@@ -1089,18 +1102,29 @@ class _FTV:
             dep = photon_mod.trace(ctx, pass_ids, photon_ids, deposit, st.max_bounces)
             tb = time.perf_counter()
             t_trace += tb - ta
+            # Stop checks: after tracing a batch (a stopped batch is dropped, never gathered),
+            # between slices of a long gather (add_pass), and before a preview.
+            if self.report(base + self.F_PHOTON * done / n_pass, "Photon pass", done, n_pass):
+                break
             order = np.argsort(dep.pass_id, kind="stable")
             dep = dep.select(order)
             edges = np.searchsorted(dep.pass_id, np.append(passes, passes[-1] + 1))
             for q, pid in enumerate(passes):
                 a, b = edges[q], edges[q + 1]
                 tg = time.perf_counter()
-                self.hp.add_pass(dep.pos[a:b], dep.ngs[a:b], dep.power[a:b], dep.obj[a:b], n_ph)
+                frac = base + self.F_PHOTON * done / n_pass
+                whole = self.hp.add_pass(dep.pos[a:b], dep.ngs[a:b], dep.power[a:b], dep.obj[a:b], n_ph,
+                                         should_stop=lambda: self.report(frac, "Photon pass", done, n_pass))
                 t_gather += time.perf_counter() - tg
+                if not whole:
+                    self.state.info["photon_pass_partial"] = True
+                    break
                 done = int(pid) + 1
                 frac = base + self.F_PHOTON * done / n_pass
                 preview = None
                 if time.perf_counter() - last_preview > 2.0 and done < n_pass:
+                    if self.report(frac, "Photon pass", done, n_pass):
+                        break
                     tp = time.perf_counter()
                     preview = self.result()
                     last_preview = time.perf_counter()
@@ -1118,15 +1142,28 @@ class _FTV:
         s = self.state
         n1 = len(self.ppm_v["pix"])
         n2 = len(self.pt_v["pix"])
-        rad = np.zeros((len(s.kind), 3))
+        # In place, into a buffer kept between calls (the final result after a stop and the
+        # previews pay for this; fresh pages are slow here). Same arithmetic as
+        # Le + rho / pi * E and (num + rounds * Le) / den.
+        if self._rad is None or len(self._rad) != len(s.kind):
+            self._rad = np.empty((len(s.kind), 3))
+        rad = self._rad
         if n1:
-            E = self.hp.flux_density() if self.hp is not None else np.zeros((n1, 3))
-            rad[:n1] = self.ppm_v["Le"] + self.ppm_v["rho"] / np.pi * E
+            E = rad[:n1]
+            if self.hp is not None:
+                self.hp.flux_density(out=E)
+            else:
+                E[:] = 0.0
+            E *= self.ppm_v["rho"] / np.pi
+            E += self.ppm_v["Le"]
         if n2:
             Le = self.pt_v["Le"]
             den = self.pt_den
-            num = self.pt_num + self.pt_rounds * Le
-            rad[n1:n1 + n2] = np.divide(num, den[:, None], out=Le.copy(), where=den[:, None] > 0)
+            num = self.pt_rounds_v[:, None] * Le
+            num += self.pt_num
+            out = rad[n1:n1 + n2]
+            out[:] = Le
+            np.divide(num, den[:, None], out=out, where=den[:, None] > 0)
         rad[n1 + n2:] = self.emit_v["Le"]
         bad = ~np.isfinite(rad).all(axis=1)
         if bad.any():
