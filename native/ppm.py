@@ -26,6 +26,7 @@ progress phase "Compiling").
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 
@@ -37,6 +38,10 @@ except ImportError:                                  # pragma: no cover - numba 
     HAVE_NUMBA = False
 
 COS_MIN = 0.5
+# Sliced gathers (add_pass with should_stop): target seconds per slice, first and smallest slice.
+GATHER_SLICE_SECONDS = 0.15
+GATHER_FIRST_SLICE = 1 << 16
+GATHER_MIN_SLICE = 1 << 14
 _H1, _H2, _H3 = 73856093, 19349663, 83492791
 
 if HAVE_NUMBA:
@@ -235,24 +240,36 @@ class HitPoints:
         self.emitted = 0
         self.strategy = "auto"               # "hit points" (parallel), "photons" (serial), or auto
         self._vgrid = None
+        self.missed = None                   # (V,) int64 photons of stopped passes a hit point missed
+        self._rate = None                    # hit points gathered per second (sliced gathers)
 
     def __len__(self):
         return len(self.obj)
 
-    def add_pass(self, ppos, pngs, ppow, pobj, n_emitted: int = 0) -> None:
+    def add_pass(self, ppos, pngs, ppow, pobj, n_emitted: int = 0, should_stop=None) -> bool:
         """Gather one pass's photons (K of them: pos, ngs, power (K, 3) float32, obj (K,) int32)
-        and update R, N, τ; n_emitted photons were emitted in that pass."""
-        self.emitted += int(n_emitted)
+        and update R, N, τ; n_emitted photons were emitted in that pass.
+
+        should_stop: optional callable() -> bool, polled about every GATHER_SLICE_SECONDS while
+        a long per-hit-point gather runs (it then runs over slices of the hit points: the same
+        results, as every hit point's update is independent and the photon grid is built once
+        per pass). When it returns True the pass ends early and add_pass returns False: the hit
+        points it reached keep the pass, the others do not count its photons as emitted
+        (flux_density stays an estimate for every hit point). Returns True for a whole pass.
+        """
         K = len(pobj)
         if K == 0 or len(self) == 0:
+            self.emitted += int(n_emitted)
             self.found[:] = 0
-            return
+            return True
         h = float(np.sqrt(self.R2.max()))
         if not (h > 0 and np.isfinite(h)):
+            self.emitted += int(n_emitted)
             self.found[:] = 0
-            return
+            return True
         ppos = np.ascontiguousarray(ppos, np.float32)
         if self._photon_centric(K):
+            self.emitted += int(n_emitted)
             g = self._vgrid
             self.found[:] = 0
             n_t = _gather_photons(self.pos, self.ngs, self.obj, self.R2, g["order"], g["cells"], g["start"], g["count"],
@@ -260,14 +277,44 @@ class HitPoints:
                                   np.ascontiguousarray(ppow, np.float32), np.ascontiguousarray(pobj, np.int32),
                                   COS_MIN, g["M"], g["Phi"], g["touched"])
             _update_touched(g["touched"], n_t, g["M"], g["Phi"], self.R2, self.N, self.tau, self.alpha, self.found)
-            return
+            return True
         size = 1 << max(4, int(np.ceil(np.log2(2 * K))))
         mask = size - 1
         cells, order, start, count = _build(ppos, 1.0 / h, mask)
-        _gather_update(self.pos, self.ngs, self.obj, self.R2, self.N, self.tau,
-                       ppos[order], np.ascontiguousarray(pngs, np.float32)[order],
-                       np.ascontiguousarray(ppow, np.float32)[order], np.ascontiguousarray(pobj, np.int32)[order],
-                       cells[order], start, count, mask, 1.0 / h, self.alpha, COS_MIN, self.found)
+        args = (np.ascontiguousarray(ppos[order]), np.ascontiguousarray(np.asarray(pngs, np.float32)[order]),
+                np.ascontiguousarray(np.asarray(ppow, np.float32)[order]),
+                np.ascontiguousarray(np.asarray(pobj, np.int32)[order]), np.ascontiguousarray(cells[order]),
+                start, count, mask, 1.0 / h, self.alpha, COS_MIN)
+        V = len(self)
+        if should_stop is None:
+            _gather_update(self.pos, self.ngs, self.obj, self.R2, self.N, self.tau, *args, self.found)
+            self.emitted += int(n_emitted)
+            return True
+        # Slices sized from the measured rate (hit points per second) so that each takes about
+        # GATHER_SLICE_SECONDS; a first slice of GATHER_FIRST_SLICE when no rate is known yet.
+        a = 0
+        while a < V:
+            n = GATHER_FIRST_SLICE if self._rate is None else int(self._rate * GATHER_SLICE_SECONDS)
+            b = min(V, a + max(n, GATHER_MIN_SLICE))
+            if V - b < GATHER_MIN_SLICE // 2:
+                b = V
+            t0 = time.perf_counter()
+            _gather_update(self.pos[a:b], self.ngs[a:b], self.obj[a:b], self.R2[a:b], self.N[a:b], self.tau[a:b],
+                           *args, self.found[a:b])
+            dt = time.perf_counter() - t0
+            if dt > 0:
+                self._rate = (b - a) / dt
+            a = b
+            if a < V and should_stop():
+                # Hit points a: did not see this pass: their own emitted count leaves it out.
+                if self.missed is None:
+                    self.missed = np.zeros(V, np.int64)
+                self.missed[a:] += int(n_emitted)
+                self.found[a:] = 0
+                self.emitted += int(n_emitted)
+                return False
+        self.emitted += int(n_emitted)
+        return True
 
     def _photon_centric(self, K) -> bool:
         """Choose the gather: per hit point (parallel; visits ~8 cells per hit point) or per
@@ -289,11 +336,21 @@ class HitPoints:
             return True
         return 27 * K < 8 * self._vgrid["occupied"]
 
-    def flux_density(self) -> np.ndarray:
-        """(V, 3) float64 irradiance estimate E = τ / (π R² N_emitted) (0 before any pass)."""
+    def flux_density(self, out=None) -> np.ndarray:
+        """(V, 3) float64 irradiance estimate E = τ / (π R² N_emitted) (0 before any pass).
+
+        N_emitted is per hit point when a stopped pass reached only some (see add_pass).
+        out: optional (V, 3) float64 array to write into."""
+        if out is None:
+            out = np.empty_like(self.tau)
         if self.emitted == 0:
-            return np.zeros_like(self.tau)
-        return self.tau / (np.pi * self.R2 * self.emitted)[:, None]
+            out[:] = 0.0
+            return out
+        if self.missed is None:
+            return np.divide(self.tau, (np.pi * self.R2 * self.emitted)[:, None], out=out)
+        emitted = self.emitted - self.missed
+        out[:] = 0.0
+        return np.divide(self.tau, (np.pi * self.R2 * emitted)[:, None], out=out, where=(emitted > 0)[:, None])
 
 
 # -- FTV re-texturing (phase 3), here so that every numba kernel compiles in one "Compiling" phase --
