@@ -985,11 +985,13 @@ class _FTV:
                 return np.zeros((0,) + shape_tail, dtype)
             # Straight into the dtype: a second copy costs as much again (fresh pages are slow).
             return np.concatenate([q[i] for q in parts], dtype=dtype, casting="unsafe")
-        # Photon-mapping vertices.
+        # Photon-mapping vertices, in the dtypes they are used in (HitPoints keeps float32
+        # positions and normals, the state int32 pixels and float32 attenuations); the eye
+        # index is not needed.
         self.ppm_v = {name: cat(ppm_parts, i, tail, dt) for i, (name, tail, dt) in enumerate((
-            ("pix", (), np.int64), ("idx", (), np.int64), ("obj", (), np.int32), ("p", (3,), np.float64),
-            ("ngs", (3,), np.float64), ("rho", (3,), np.float64), ("Le", (3,), np.float64),
-            ("atten", (3,), np.float64)))}
+            ("pix", (), np.int32), ("idx", None, None), ("obj", (), np.int32), ("p", (3,), np.float32),
+            ("ngs", (3,), np.float32), ("rho", (3,), np.float64), ("Le", (3,), np.float64),
+            ("atten", (3,), np.float32))) if tail is not None}
         # Path-tracing vertices.
         cf = cat(pt_parts, 2, (_NCF,), np.float64)
         ci = cat(pt_parts, 3, (_NCI,), np.int64)
@@ -1035,6 +1037,9 @@ class _FTV:
             return
         rpp = self.st.ftv_rays_per_pixel
         M = max(4, int(math.ceil(GLOSSY_PT_SAMPLES_PER_PIXEL / rpp)))
+        # A stop check after building the vertex tables (up to ~1 s at 512²).
+        if self.report(self.F_EYE, "FTV glossy vertices", 0, M):
+            return
         self.pt_M = M
         block = _remap_emitters(self.ctx)
         t0 = time.perf_counter()
