@@ -47,13 +47,12 @@ def main(argv=None) -> int:
     for m in methods:
         base = os.path.join(args.out, f"{args.scene}_{m}")
         t0 = time.perf_counter()
-        for ext in (".exr", ".png"):
-            cmd = [sys.executable, "-m", "gistyle_addon.render", blend, "-o", base + ext, "--method", m,
-                   "--samples", str(args.samples), "--percentage", str(args.percentage)]
-            r = subprocess.run(cmd, cwd=ROOT)
-            if r.returncode != 0:
-                print(f"render_samples: {m} failed (exit {r.returncode})", file=sys.stderr)
-                return 1
+        cmd = [sys.executable, "-m", "gistyle_addon.render", blend, "-o", base + ".exr", "--also", base + ".png",
+               "--method", m, "--samples", str(args.samples), "--percentage", str(args.percentage)]
+        r = subprocess.run(cmd, cwd=ROOT)
+        if r.returncode != 0:
+            print(f"render_samples: {m} failed (exit {r.returncode})", file=sys.stderr)
+            return 1
         print(f"{m}: {base}.exr, {base}.png ({time.perf_counter() - t0:.1f} s)", flush=True)
         pngs.append(base + ".png")
     _grid(pngs, os.path.join(args.out, f"{args.scene}_grid.png"))

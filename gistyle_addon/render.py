@@ -41,6 +41,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--width", type=int, help="output width in pixels (sets the percentage to 100)")
     p.add_argument("--height", type=int, help="output height in pixels (sets the percentage to 100)")
     p.add_argument("--percentage", type=int, help="resolution percentage")
+    p.add_argument("--also", action="append", default=[], metavar="PATH",
+                   help="also write the same render to PATH (repeatable; format from the extension, "
+                        "e.g. a PNG preview beside the EXR)")
     p.add_argument("--multilayer", action="store_true",
                    help="EXR only: write every pass (Combined, NonTarget, Remap <object>) as a multilayer EXR")
     method_help = "; ".join(f"{m[0]}: {m[1]}" for m in METHODS)
@@ -74,9 +77,11 @@ def _runtime_message(e: BaseException) -> str:
 def _check_args(args) -> str | None:
     if not os.path.isfile(args.file):
         return f"no such file: {args.file}"
+    for path in [args.output] + args.also:
+        ext = os.path.splitext(path)[1].lower()
+        if ext not in FORMATS:
+            return f"unknown output extension {ext!r} of {path} (use one of {', '.join(FORMATS)})"
     ext = os.path.splitext(args.output)[1].lower()
-    if ext not in FORMATS:
-        return f"unknown output extension {ext!r} (use one of {', '.join(FORMATS)})"
     if args.multilayer and ext != ".exr":
         return "--multilayer needs an .exr output"
     for name in ("width", "height", "percentage"):
@@ -111,18 +116,21 @@ def configure(scene, args, output: str) -> None:
         r.resolution_percentage = args.percentage
     if args.frame is not None:
         scene.frame_set(args.frame)
-    ext = os.path.splitext(output)[1].lower()
-    fmt = FORMATS[ext]
-    im = r.image_settings
+    set_format(r.image_settings, output, args.multilayer)
+    r.filepath = output
+    r.use_file_extension = False  # write exactly the path given
+
+
+def set_format(im, path: str, multilayer: bool = False) -> None:
+    """Image settings for writing `path` (format from its extension)."""
+    fmt = FORMATS[os.path.splitext(path)[1].lower()]
     if fmt == "OPEN_EXR":
-        im.file_format = "OPEN_EXR_MULTILAYER" if args.multilayer else "OPEN_EXR"
+        im.file_format = "OPEN_EXR_MULTILAYER" if multilayer else "OPEN_EXR"
         im.color_depth = "32"   # full float: the file holds exactly the engine's pixels
         im.exr_codec = "ZIP"    # lossless
         im.color_mode = "RGBA"
     else:
         im.file_format = fmt
-    r.filepath = output
-    r.use_file_extension = False  # write exactly the path given
 
 
 def main(argv=None) -> int:
@@ -150,8 +158,9 @@ def main(argv=None) -> int:
             configure(scene, args, output)
         except (TypeError, ValueError, AttributeError) as e:
             return _fail(f"bad setting: {e}", 2)
-        if os.path.exists(output):
-            os.remove(output)  # so a failed render cannot leave an old file looking new
+        for path in [output] + [os.path.abspath(a) for a in args.also]:
+            if os.path.exists(path):
+                os.remove(path)  # so a failed render cannot leave an old file looking new
         t0 = time.perf_counter()
         print(f"gistyle: rendering {args.file} scene {scene.name!r} frame {scene.frame_current} "
               f"with {scene.gistyle.method}", flush=True)
@@ -161,6 +170,12 @@ def main(argv=None) -> int:
             return _fail(_runtime_message(e), 1)
         if not os.path.isfile(output):
             return _fail(f"the render finished but {output} was not written", 1)
+        for extra in args.also:
+            path = os.path.abspath(extra)
+            os.makedirs(os.path.dirname(path), exist_ok=True)
+            set_format(scene.render.image_settings, path)
+            bpy.data.images["Render Result"].save_render(path, scene=scene)
+            print(f"gistyle: wrote {path}", flush=True)
         pct = scene.render.resolution_percentage / 100
         w, h = int(scene.render.resolution_x * pct), int(scene.render.resolution_y * pct)
         print(f"gistyle: wrote {output} ({w}x{h}, {scene.gistyle.method}, "

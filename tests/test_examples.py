@@ -1,0 +1,37 @@
+"""The README's first command: examples/render_samples.py renders a sample scene with every method.
+
+Run as the README runs it (its own process, the headless command per method), at a tiny size and
+1 spp: every method's EXR must be finite and not black, its PNG readable, the grid written.
+"""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+
+
+def test_render_samples_every_method(tmp_path):
+    from native.image_io import read_image
+    from native.integrators.registry import INTEGRATORS
+    from native.settings import METHODS
+    out = tmp_path / "renders"
+    r = subprocess.run([sys.executable, os.path.join(ROOT, "examples", "render_samples.py"), "--out", str(out),
+                        "--percentage", "5", "--samples", "1"], cwd=ROOT, capture_output=True, text=True,
+                       timeout=900)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+    methods = [m[0] for m in METHODS if m[0] in INTEGRATORS]
+    assert len(methods) == 9, methods
+    for m in methods:
+        img = read_image(str(out / f"fig02_{m}.exr"))
+        assert img.shape[:2] == (25, 25), (m, img.shape)       # 5 % of the file's 512²
+        assert np.isfinite(img).all(), m
+        assert img[..., :3].mean() > 1e-3, m
+        png = read_image(str(out / f"fig02_{m}.png"))
+        assert png.shape[:2] == (25, 25), m
+    grid = read_image(str(out / "fig02_grid.png"))
+    assert grid.shape[1] == 25 * len(methods)
