@@ -1,0 +1,209 @@
+"""Esc in FTV: a stop request ends the render after at most one unit of work.
+
+The add-on's test_break() is polled in the progress callback (engine.on_progress), so how soon a
+stop request takes effect is set by how much work runs between two callbacks, plus what runs
+after the callback that returned True. These tests count that work instead of timing it (the
+machine is shared, timings are not reproducible): the units are an eye-path chunk, a chunk of
+glossy-vertex sub-paths, a batch of traced photons and a slice of a photon gather. Each unit is
+bounded in size (ftv.CHUNK paths, ftv.PHOTON_BATCH photons, ~ppm.GATHER_SLICE_SECONDS per
+slice), so its time is bounded too: at 512² with the default settings the largest gap between two
+callbacks measured 0.5-0.8 s and the time from a request to render()'s return 0.15-0.5 s
+(bench/ftv_stop_latency.py). Here the chunk sizes are made small so that a 32² scene has many
+units in every phase.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+from native import ppm, render
+from native.integrators import ftv
+from tests.test_ftv import fig12_scene, ftv_settings
+
+HEAVY = ("eye", "pt", "photons", "gather")
+
+
+@pytest.fixture
+def events(monkeypatch):
+    """Record every unit of work and every progress callback, in order."""
+    log = []
+    quiet = [False]
+
+    def wrap(owner, name, kind, size=lambda a: 0):
+        orig = getattr(owner, name)
+
+        def f(*a, **kw):
+            if not quiet[0]:
+                log.append((kind, size(a)))
+            return orig(*a, **kw)
+        monkeypatch.setattr(owner, name, f)
+
+    wrap(ftv, "trace_eye_fast", "eye", lambda a: len(a[1]))
+    wrap(ftv, "trace_eye", "eye", lambda a: len(a[1]))
+    wrap(ftv, "subpath_round", "pt", lambda a: len(a[1]["pix"]))
+    wrap(ftv.photon_mod, "trace", "photons", lambda a: len(a[1]))
+    wrap(ppm, "_gather_update", "gather", lambda a: len(a[0]))
+    wrap(ppm, "_gather_photons", "gather", lambda a: len(a[10]))
+    wrap(ftv._FTV, "result", "result")
+    orig_compile = ppm.compile
+
+    def compile_quietly():  # its tiny warm-up gathers are not work
+        quiet[0] = True
+        try:
+            orig_compile()
+        finally:
+            quiet[0] = False
+    monkeypatch.setattr(ppm, "compile", compile_quietly)
+    # Many small units at 32²: 32 eye chunks, several glossy-vertex chunks per round, one photon
+    # pass per batch, gather slices of 64 hit points.
+    monkeypatch.setattr(ftv, "CHUNK", 128)
+    monkeypatch.setattr(ftv, "PHOTON_BATCH", 1000)
+    monkeypatch.setattr(ppm, "GATHER_FIRST_SLICE", 64)
+    monkeypatch.setattr(ppm, "GATHER_MIN_SLICE", 64)
+    monkeypatch.setattr(ppm, "GATHER_SLICE_SECONDS", 0.0)
+    return log
+
+
+def scene_and_settings():
+    return fig12_scene(32), ftv_settings(ftv_photons=1000, ftv_iterations=4)
+
+
+def run(events, stop_when=None):
+    """Render; stop_when(progress, events so far) -> bool decides the stop request."""
+    def cb(p):
+        events.append(("cb", p.phase, p.step))
+        return bool(stop_when and stop_when(p, events))
+    s, st = scene_and_settings()
+    return render(s, st, progress=cb)
+
+
+def last_work(events):
+    return next((e[0] for e in reversed(events) if e[0] != "cb"), None)
+
+
+def test_at_most_one_unit_of_work_between_callbacks(events):
+    res = run(events)
+    assert not res.stopped
+    kinds = {e[0] for e in events}
+    assert set(HEAVY) <= kinds, kinds        # every phase ran, in several units
+    assert sum(e[0] == "eye" for e in events) == 32
+    assert sum(e[0] == "photons" for e in events) == 4
+    n_slices = sum(e[0] == "gather" for e in events)
+    assert n_slices > 4 * 4, "gathers were not sliced"
+    between = 0
+    for e in events:
+        if e[0] == "cb":
+            between = 0
+        elif e[0] in HEAVY or e[0] == "result":
+            between += 1
+            assert between <= 1, f"two units of work without a stop check: {events}"
+
+
+@pytest.mark.parametrize("where", ["eye", "pt", "photons", "gather"])
+def test_stop_ends_after_the_callback_that_asked(events, where):
+    """Stop right after the 2nd unit of `where`: nothing but the final accumulation runs after."""
+    state = {"seen": 0, "at": None}
+
+    def stop_when(p, ev):
+        if last_work(ev[:-1]) == where:
+            state["seen"] += 1
+            if state["seen"] == 2:
+                state["at"] = len(ev)
+                return True
+        return False
+    res = run(events, stop_when)
+    assert state["at"] is not None, f"no callback after a unit of {where}"
+    after = events[state["at"]:]
+    assert [e[0] for e in after] == ["result"], after     # the final accumulation, once
+    assert res.stopped
+    img = res.image[..., :3]
+    assert np.isfinite(img).all() and img.mean() > 0
+    info = res.state.info
+    if where == "eye":
+        assert res.samples == 0 and res.state.counts.max() == 1   # 2 of 32 chunks of 128 paths
+    elif where == "pt":
+        assert info["pt_samples_per_vertex"] <= 1 and "photon_passes" not in info
+    elif where == "photons":
+        assert info["photon_passes"] == 1           # the 2nd batch was traced, never gathered
+    else:
+        # Stopped inside the first pass's gather: the hit points it did not reach leave that
+        # pass's photons out of their estimate, the others keep it.
+        assert info["photon_passes"] == 0 and info.get("photon_pass_partial")
+
+
+def test_stop_mid_gather_keeps_estimates_consistent(monkeypatch):
+    """A pass ended part-way: reached hit points count its photons, the rest do not."""
+    rng = np.random.default_rng(3)
+    V = 4000
+    pos = rng.uniform(-1, 1, (V, 3)).astype(np.float32)
+    ngs = np.tile(np.float32([0, 0, 1]), (V, 1))
+    obj = np.zeros(V, np.int32)
+    K = 3000
+    ppos = rng.uniform(-1, 1, (K, 3)).astype(np.float32)
+    pngs = np.tile(np.float32([0, 0, 1]), (K, 1))
+    ppow = np.ones((K, 3), np.float32)
+    pobj = np.zeros(K, np.int32)
+    full = ppm.HitPoints(pos, ngs, obj, np.full(V, 0.2), 0.7)
+    full.strategy = "hit points"
+    full.add_pass(ppos, pngs, ppow, pobj, K)
+    cut = ppm.HitPoints(pos, ngs, obj, np.full(V, 0.2), 0.7)
+    cut.strategy = "hit points"
+    monkeypatch.setattr(ppm, "GATHER_SLICE_SECONDS", 0.0)     # slices of GATHER_MIN_SLICE
+    monkeypatch.setattr(ppm, "GATHER_FIRST_SLICE", 1000)
+    monkeypatch.setattr(ppm, "GATHER_MIN_SLICE", 1000)
+    polls = []
+    whole = cut.add_pass(ppos, pngs, ppow, pobj, K, should_stop=lambda: polls.append(1) or len(polls) == 2)
+    assert not whole and len(polls) == 2
+    reached = np.arange(V) < 2 * 1000
+    E_full, E_cut = full.flux_density(), cut.flux_density()
+    np.testing.assert_array_equal(E_cut[reached], E_full[reached])
+    assert (E_cut[~reached] == 0).all() and (cut.N[~reached] == 0).all()
+    # A later whole pass is then one pass for the unreached hit points, two for the others.
+    cut.add_pass(ppos, pngs, ppow, pobj, K)
+    full.add_pass(ppos, pngs, ppow, pobj, K)
+    np.testing.assert_array_equal(cut.flux_density()[reached], full.flux_density()[reached])
+    once = ppm.HitPoints(pos, ngs, obj, np.full(V, 0.2), 0.7)
+    once.add_pass(ppos, pngs, ppow, pobj, K)
+    np.testing.assert_array_equal(cut.flux_density()[~reached], once.flux_density()[~reached])
+    # Sliced without a stop: the same as one call.
+    sliced = ppm.HitPoints(pos, ngs, obj, np.full(V, 0.2), 0.7)
+    sliced.strategy = "hit points"
+    monkeypatch.setattr(ppm, "GATHER_FIRST_SLICE", 700)
+    monkeypatch.setattr(ppm, "GATHER_MIN_SLICE", 700)
+    polls.clear()
+    assert sliced.add_pass(ppos, pngs, ppow, pobj, K, should_stop=lambda: polls.append(1) or False)
+    assert len(polls) == 5                                      # 700 x 5 + the last 500
+    one = ppm.HitPoints(pos, ngs, obj, np.full(V, 0.2), 0.7)
+    one.strategy = "hit points"
+    one.add_pass(ppos, pngs, ppow, pobj, K)
+    for a in ("R2", "N", "tau", "found"):
+        np.testing.assert_array_equal(getattr(sliced, a), getattr(one, a))
+
+
+def test_stop_mid_ftv_returns_within_a_second():
+    """Timing, with a wide margin. A request made 0.2 s into the photon passes (between two
+    callbacks, as Esc would be) at 128² with the default chunk sizes and Table-1-like settings:
+    the next callback comes within one unit of work (a photon batch of ~60k photons or a gather
+    slice, 0.1-0.3 s here) and the final accumulation takes ~0.02 s, so 1 s leaves a margin of
+    3x or more on a loaded 2-core machine (the best of two tries guards against a stall)."""
+    s = fig12_scene(128)
+    st = ftv_settings(ftv_rays_per_pixel=16, ftv_photons=20000, ftv_iterations=100)
+    render(fig12_scene(16), ftv_settings(ftv_photons=500, ftv_iterations=1))   # kernels compiled
+    best = np.inf
+    for _ in range(2):
+        t = {}
+
+        def cb(p):
+            now = time.perf_counter()
+            if p.phase == "Photon pass" and "req" not in t:
+                t["req"] = now + 0.2
+            return "req" in t and now >= t["req"]
+        res = render(s, st, progress=cb)
+        assert res.stopped and res.state.info["photon_passes"] < 100
+        best = min(best, time.perf_counter() - t["req"])
+        if best < 1.0:
+            break
+    print(f"stop request to return: {best:.3f} s")
+    assert best < 1.0, f"a stop request took {best:.2f} s to end the render"
