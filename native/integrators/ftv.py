@@ -301,12 +301,69 @@ _NCI = 7
 
 
 class _EyeOut:
-    """Vertices found by one chunk of eye paths (lists of arrays, concatenated at the end)."""
+    """Vertices found by one chunk of eye paths (lists of arrays, appended to _Columns)."""
 
     def __init__(self):
         self.ppm = []      # tuples (pix, idx, obj, p, ngs, rho, Le, atten)
         self.pt = []       # tuples (pix, idx, cf (K, _NCF), ci (K, _NCI))
         self.emit = []     # tuples (pix, obj, atten, Le)
+
+
+class _Columns:
+    """Rows of fixed columns, appended chunk by chunk into buffers sized ahead.
+
+    columns: per tuple position, (shape tail, dtype), or None for a column that is not kept.
+    The buffers are np.empty, so a page is touched only when rows reach it: the cost of fresh
+    memory (high here: ~0.5 s for the ~250 MB of vertex columns of a 512² FTV render) is paid
+    chunk by chunk in the eye phase, between stop checks, not in one step after it. The rows and
+    their order are those of concatenating the tuples.
+    """
+
+    def __init__(self, columns):
+        self.columns = columns
+        self.bufs = None
+        self.n = 0
+
+    def add(self, parts, expect: int) -> None:
+        """Append the tuples of `parts`; expect: how many rows the buffers should end up holding."""
+        k = sum(len(p[0]) for p in parts)
+        if k == 0:
+            return
+        need = self.n + k
+        cap = 0 if self.bufs is None else len(next(b for b in self.bufs if b is not None))
+        if need > cap:
+            cap = max(2 * need, int(expect))      # doubling: each row is copied at most once more
+            new = [None if c is None else np.empty((cap,) + c[0], c[1]) for c in self.columns]
+            if self.bufs is not None:
+                for nb, ob in zip(new, self.bufs):
+                    if nb is not None:
+                        nb[:self.n] = ob[:self.n]
+            self.bufs = new
+        for p in parts:
+            m = len(p[0])
+            for i, c in enumerate(self.columns):
+                if c is not None:
+                    self.bufs[i][self.n:self.n + m] = p[i]     # casts to the column's dtype
+            self.n += m
+
+    def column(self, i) -> np.ndarray:
+        c = self.columns[i]
+        if self.bufs is None:
+            return np.zeros((0,) + c[0], c[1])
+        return self.bufs[i][:self.n]
+
+
+# Photon-mapping vertex columns, in the dtypes they are used in (HitPoints keeps float32 positions
+# and normals, the state int32 pixels and float32 attenuations); the eye index is not kept.
+_PPM_COLUMNS = (("pix", (), np.int32), ("idx", None, None), ("obj", (), np.int32), ("p", (3,), np.float32),
+                ("ngs", (3,), np.float32), ("rho", (3,), np.float64), ("Le", (3,), np.float64),
+                ("atten", (3,), np.float32))
+_PT_COLUMNS = (("pix", (), np.int64), ("idx", (), np.int64), ("cf", (_NCF,), np.float64), ("ci", (_NCI,), np.int64))
+_EMIT_COLUMNS = (("pix", (), np.int64), ("obj", (), np.int32), ("atten", (3,), np.float64), ("Le", (3,), np.float64))
+
+
+def _columns(spec) -> _Columns:
+    return _Columns([None if tail is None else (tail, dt) for _name, tail, dt in spec])
 
 
 def _classify(ctx, out, k, sh, wo, beta, P, I, terminal):
@@ -829,7 +886,8 @@ class FTVState:
         """Permute the vertex arrays so that each object's vertices are one slice."""
         order = np.argsort(self.obj, kind="stable")
         for name in ("pixel", "obj", "kind", "atten", "radiance", "y"):
-            setattr(self, name, np.ascontiguousarray(getattr(self, name)[order]))
+            if getattr(self, name) is not None:
+                setattr(self, name, np.ascontiguousarray(getattr(self, name)[order]))
         self.order = order if self.order is None else self.order[order]
         self.obj_start = np.searchsorted(self.obj, np.arange(len(self.names) + 1))
 
@@ -948,7 +1006,7 @@ class _FTV:
         self.counts = np.zeros(n_pix, np.int64)
         self.nontarget = np.zeros((n_pix, 3))
         block = _remap_emitters(ctx)
-        ppm_parts, pt_parts, emit_parts = [], [], []
+        cols = _columns(_PPM_COLUMNS), _columns(_PT_COLUMNS), _columns(_EMIT_COLUMNS)
         t0 = time.perf_counter()
         n_chunks = (total + CHUNK - 1) // CHUNK
         for c_i, c0 in enumerate(range(0, total, CHUNK)):
@@ -971,44 +1029,35 @@ class _FTV:
             for ch in range(3):
                 self.nontarget[:, ch] += np.bincount(pixel, weights=L[:, ch], minlength=n_pix)
             self.counts += np.bincount(pixel, minlength=n_pix)
-            ppm_parts += out.ppm
-            pt_parts += out.pt
-            emit_parts += out.emit
+            # Rows so far scaled to the whole render (+ a chunk), to size the buffers once.
+            for col, parts in zip(cols, (out.ppm, out.pt, out.emit)):
+                col.add(parts, expect=(col.n + sum(len(q[0]) for q in parts)) * total // c1 + CHUNK)
             if self.report(self.F_EYE * (c_i + 1) / n_chunks, "FTV ray tracing", c_i + 1, n_chunks):
                 break
-        self._build_vertices(ppm_parts, pt_parts, emit_parts)
+        self._build_vertices(*cols)
         self.timings["Ray tracing"] = time.perf_counter() - t0
 
-    def _build_vertices(self, ppm_parts, pt_parts, emit_parts):
-        def cat(parts, i, shape_tail, dtype):
-            if not parts:
-                return np.zeros((0,) + shape_tail, dtype)
-            # Straight into the dtype: a second copy costs as much again (fresh pages are slow).
-            return np.concatenate([q[i] for q in parts], dtype=dtype, casting="unsafe")
-        # Photon-mapping vertices, in the dtypes they are used in (HitPoints keeps float32
-        # positions and normals, the state int32 pixels and float32 attenuations); the eye
-        # index is not needed.
-        self.ppm_v = {name: cat(ppm_parts, i, tail, dt) for i, (name, tail, dt) in enumerate((
-            ("pix", (), np.int32), ("idx", None, None), ("obj", (), np.int32), ("p", (3,), np.float32),
-            ("ngs", (3,), np.float32), ("rho", (3,), np.float64), ("Le", (3,), np.float64),
-            ("atten", (3,), np.float32))) if tail is not None}
+    def _build_vertices(self, ppm_cols, pt_cols, emit_cols):
+        # Photon-mapping vertices.
+        self.ppm_v = {name: ppm_cols.column(i) for i, (name, tail, _dt) in enumerate(_PPM_COLUMNS)
+                      if tail is not None}
         # Path-tracing vertices.
-        cf = cat(pt_parts, 2, (_NCF,), np.float64)
-        ci = cat(pt_parts, 3, (_NCI,), np.int64)
-        V = {"pix": cat(pt_parts, 0, (), np.int64), "idx": cat(pt_parts, 1, (), np.int64)}
+        cf = pt_cols.column(2)
+        ci = pt_cols.column(3)
+        V = {"pix": pt_cols.column(0), "idx": pt_cols.column(1)}
         for key, sl in _CF.items():
             V[key] = cf[:, sl]
         for key, c in _CI.items():
             V[key] = ci[:, c]
         self.pt_v = V
-        self.emit_v = {name: cat(emit_parts, i, tail, dt) for i, (name, tail, dt) in enumerate((
-            ("pix", (), np.int64), ("obj", (), np.int32), ("atten", (3,), np.float64), ("Le", (3,), np.float64)))}
+        self.emit_v = {name: emit_cols.column(i) for i, (name, _tail, _dt) in enumerate(_EMIT_COLUMNS)}
         n1, n2, n3 = len(self.ppm_v["pix"]), len(self.pt_v["pix"]), len(self.emit_v["pix"])
         self.pt_num = np.zeros((n2, 3))
         self.pt_den = np.zeros(n2)
         self.pt_rounds = 0                      # rounds every PT vertex has had
         self.pt_rounds_v = np.zeros(n2, np.int64)  # per vertex (a stop can end a round part-way)
         self._rad = None                        # radiance buffer, reused by previews
+        self._rho_pi = None                     # rho / pi of the PPM vertices, for the same
         # The state's vertex table: PPM rows, then PT rows, then emission-only rows.
         atten = np.concatenate([self.ppm_v["atten"], self.pt_v["atten"], self.emit_v["atten"]], dtype=np.float32,
                                casting="unsafe")
@@ -1025,9 +1074,10 @@ class _FTV:
             obj=np.concatenate([self.ppm_v["obj"], self.pt_v["obj"], self.emit_v["obj"]], dtype=np.int32,
                                casting="unsafe"),
             kind=np.concatenate([np.full(n1, V_PPM, np.int8), np.full(n2, V_PT, np.int8), np.full(n3, V_EMIT, np.int8)]),
-            atten=atten, radiance=np.zeros((V_all, 3), np.float32), y=np.zeros(V_all),
-            names=list(self.ctx.remap.names))
+            atten=atten, radiance=None, y=None, names=list(self.ctx.remap.names))
         self.state.sort()
+        self.state.radiance = np.zeros((V_all, 3), np.float32)
+        self.state.y = np.zeros(V_all)
         self.state.info.update(ppm_vertices=n1, pt_vertices=n2, emission_vertices=n3)
 
     # -- phase 2b: path-tracing vertices -----------------------------------------------------------
@@ -1159,7 +1209,9 @@ class _FTV:
                 self.hp.flux_density(out=E)
             else:
                 E[:] = 0.0
-            E *= self.ppm_v["rho"] / np.pi
+            if self._rho_pi is None:
+                self._rho_pi = self.ppm_v["rho"] / np.pi
+            E *= self._rho_pi
             E += self.ppm_v["Le"]
         if n2:
             Le = self.pt_v["Le"]
