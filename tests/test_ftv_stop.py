@@ -5,7 +5,7 @@ stop request takes effect is set by how much work runs between two callbacks, pl
 after the callback that returned True. These tests count that work instead of timing it (the
 machine is shared, timings are not reproducible): the units are an eye-path chunk, a chunk of
 glossy-vertex sub-paths, a batch of traced photons and a slice of a photon gather. Each unit is
-bounded in size (ftv.CHUNK paths, ftv.PHOTON_BATCH photons, ~ppm.GATHER_SLICE_SECONDS per
+bounded in size (ftv.EYE_CHUNK eye paths, ftv.CHUNK sub-paths, ftv.PHOTON_BATCH photons, ~ppm.GATHER_SLICE_SECONDS per
 slice), so its time is bounded too: at 512² with the default settings the largest gap between two
 callbacks measured 0.5-0.8 s and the time from a request to render()'s return 0.15-0.5 s
 (bench/ftv_stop_latency.py). Here the chunk sizes are made small so that a 32² scene has many
@@ -59,6 +59,7 @@ def events(monkeypatch):
     # Many small units at 32²: 32 eye chunks, several glossy-vertex chunks per round, one photon
     # pass per batch, gather slices of 64 hit points.
     monkeypatch.setattr(ftv, "CHUNK", 128)
+    monkeypatch.setattr(ftv, "EYE_CHUNK", 128)
     monkeypatch.setattr(ftv, "PHOTON_BATCH", 1000)
     monkeypatch.setattr(ppm, "GATHER_FIRST_SLICE", 64)
     monkeypatch.setattr(ppm, "GATHER_MIN_SLICE", 64)

@@ -84,7 +84,10 @@ from . import path
 from .path import SurfaceHit, mis_power
 from .registry import register
 
-CHUNK = 1 << 16
+CHUNK = 1 << 16                       # glossy-vertex sub-paths per stop check
+# Eye paths per stop check: ~0.13 s at 512² here (0.25 s for 1 << 16; the image does not depend
+# on it; the cost of the smaller chunk is within the machine's noise, < 3%).
+EYE_CHUNK = 1 << 15
 DIMS_PER_BOUNCE = path.DIMS_PER_BOUNCE
 _D_LIGHT_SEL, _D_LIGHT_POS, _D_LOBE, _D_BSDF, _D_RR = 0, 1, 3, 4, 6   # as in path.py
 GLOSSY_PT_SAMPLES_PER_PIXEL = 64
@@ -1008,9 +1011,9 @@ class _FTV:
         block = _remap_emitters(ctx)
         cols = _columns(_PPM_COLUMNS), _columns(_PT_COLUMNS), _columns(_EMIT_COLUMNS)
         t0 = time.perf_counter()
-        n_chunks = (total + CHUNK - 1) // CHUNK
-        for c_i, c0 in enumerate(range(0, total, CHUNK)):
-            c1 = min(total, c0 + CHUNK)
+        n_chunks = (total + EYE_CHUNK - 1) // EYE_CHUNK
+        for c_i, c0 in enumerate(range(0, total, EYE_CHUNK)):
+            c1 = min(total, c0 + EYE_CHUNK)
             j = np.arange(c0, c1, dtype=np.int64)
             pixel = j % n_pix                                     # (N,) flat pixel, row 0 top
             index = (j // n_pix).astype(np.uint32)                # (N,) ray number in the pixel
@@ -1031,7 +1034,7 @@ class _FTV:
             self.counts += np.bincount(pixel, minlength=n_pix)
             # Rows so far scaled to the whole render (+ a chunk), to size the buffers once.
             for col, parts in zip(cols, (out.ppm, out.pt, out.emit)):
-                col.add(parts, expect=(col.n + sum(len(q[0]) for q in parts)) * total // c1 + CHUNK)
+                col.add(parts, expect=(col.n + sum(len(q[0]) for q in parts)) * total // c1 + EYE_CHUNK)
             if self.report(self.F_EYE * (c_i + 1) / n_chunks, "FTV ray tracing", c_i + 1, n_chunks):
                 break
         self._build_vertices(*cols)
