@@ -7,22 +7,21 @@ Both renderers render R = 8 independent replicates (seeds 0..7) of each scene at
   quantile (|t| < 4.14, about 14 degrees of freedom) for at least 99% of the pixels.
 Cycles' renders are cached on disk (.cache/cycles) keyed by the .blend's bytes and the settings.
 
-fig11 is a known, understood mismatch (a strict xfail), from its geometry, not from PT: the glass
-slab stands exactly on the floor, the slab's bottom face and the floor coplanar at z = 0. Cycles
-avoids self-intersection by skipping only the primitive a ray starts on (intersection_skip_self,
+Coplanar surfaces are where the two renderers differ by design (README, "PT"): Cycles avoids
+self-intersection by skipping only the primitive a ray starts on (intersection_skip_self,
 kernel/bvh/util.h; no origin offset but in rare cases, integrate_surface_ray_offset), so a ray
-leaving the floor under the slab can hit the bottom face at t = 0 and a ray leaving that face the
-floor; we offset origins by ~1e-5 along the normal (kernels/geom.offset_origin), which skips both.
-Which of the two a ray coming down inside the slab meets is a float tie. Measured on copies of
-fig11 seen from above through the slab's top (256 spp): with an emitting floor Cycles gives exactly
-0.960 = 1 - F(0) (it returns the floor), ours 0.49 (embree returns the bottom face for about half
-the rays); with a mirror floor (albedo 0.5, white world) Cycles gives 0.04 (only the top face's
-reflection: light reaching the floor under the slab is lost, as if bouncing between the two planes
-until a bounce limit), ours 0.78. Deleting the bottom face raises Cycles' fig11 mean by 1.5 % and
-ours by 0.3 %, and they agree (-0.19 %, z = -0.9). `fig11_gap`, the slab raised by 1 mm, matches.
+leaving one of two coplanar faces can hit the other at t = 0; we offset origins by ~1e-5 along the
+normal (kernels/geom.offset_origin), which skips both. fig11's glass slab first stood exactly on the
+floor (bottom face and floor coplanar at z = 0) and our mean was +1.09 % above Cycles' (z = 5.9, 16
+replicates), all of it in the strip of floor seen through the slab's base. Measured on copies of
+that scene seen from above through the slab's top (256 spp): with an emitting floor Cycles gave
+exactly 0.960 = 1 - F(0) (it returns the floor), ours 0.49 (embree returns the bottom face for about
+half the rays); with a mirror floor (albedo 0.5, white world) Cycles gave 0.04 (light reaching the
+floor under the slab is lost), ours 0.78. Ruled out on the way: bounce limits (64/4/64/64: +1.33 %),
+the slab's rotation and scale (normals, Fresnel). Raising the slab by 1 cm or 1 mm: -0.17 % (z = -0.8
+/ -1.1); deleting its bottom face: -0.19 % (z = -0.9). The sample scene now has the slab 1 mm up.
 """
 import dataclasses
-import hashlib
 import os
 import subprocess
 import sys
@@ -37,40 +36,14 @@ REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 REPS, SPP, RES = 8, 32, 48
 T_CRIT = 4.14
 BOUNCES = dict(max_bounces=8, diffuse_bounces=4, glossy_bounces=4, transmission_bounces=8)
-# fig11 (module docstring), 48², 32 spp: ours +1.09 % (z = 5.9, 16 replicates), all of it in the
-# strip of floor seen through the slab's base. Ruled out: bounce limits (64/4/64/64: +1.33 %; glass
-# reflection as glossy, termination past a limit), the slab's rotation and scale (normals, Fresnel:
-# fig11_gap has both and matches). Diffuse bounces 0: 0.00 %. Slab raised 1 cm / 1 mm: -0.17 %
-# (z = -0.8 / -1.1). Slab not rotated: -0.12 % (the same loss under it in Cycles, little of it in view).
-SCENES = ["fig02", "fig04", "fig10", pytest.param("fig11", marks=pytest.mark.xfail(
-    strict=True, reason="the glass slab's bottom face lies on the floor (coplanar, z = 0): Cycles' "
-    "rays from one plane hit the other at t = 0 (self-intersection skips only the origin's primitive), "
-    "ours skip both (origin offset); see the module docstring. fig11_gap (slab raised 1 mm) matches")),
-          "fig11_gap", "fig12", "fig13"]
-GAP = 1e-3  # fig11_gap: the slab raised by 1 mm (its height is 3.2)
+SCENES = ["fig02", "fig04", "fig10", "fig11", "fig12", "fig13"]
 
 
 def blend_path(name):
-    """sample_blends/<name>.blend; fig11_gap: a copy of fig11.blend with GlassSlab raised by GAP, made
-    once with bpy under .cache/variants and keyed by fig11.blend's bytes (a fresh save's bytes
-    differ each time, which would defeat Cycles' cache)."""
-    src = os.path.join(REPO, "sample_blends", f"{name.removesuffix('_gap')}.blend")
+    src = os.path.join(REPO, "sample_blends", f"{name}.blend")
     if not os.path.isfile(src):
         pytest.skip(f"{os.path.basename(src)} not made yet")
-    if not name.endswith("_gap"):
-        return src
-    with open(src, "rb") as f:
-        key = hashlib.sha256(f.read() + f"GlassSlab z + {GAP!r}".encode()).hexdigest()[:16]
-    out = os.path.join(REPO, ".cache", "variants", f"{name}_{key}.blend")
-    if not os.path.isfile(out):
-        os.makedirs(os.path.dirname(out), exist_ok=True)
-        tmp = f"{out[:-6]}.{os.getpid()}.tmp.blend"
-        code = ("import sys, bpy; bpy.ops.wm.open_mainfile(filepath=sys.argv[1], load_ui=False); "
-                "bpy.data.objects['GlassSlab'].location.z += float(sys.argv[3]); "
-                "bpy.ops.wm.save_as_mainfile(filepath=sys.argv[2], copy=True)")
-        subprocess.run([sys.executable, "-c", code, src, tmp, repr(GAP)], check=True, capture_output=True)
-        os.replace(tmp, out)
-    return out
+    return src
 
 
 def export(name, tmp_path_factory):
