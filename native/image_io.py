@@ -27,7 +27,18 @@ import os
 
 import colour
 import numpy as np
-import OpenImageIO as oiio
+
+try:  # Only files need it: the add-on hands images to Blender, and the bpy 4.2 module lacks it.
+    import OpenImageIO as oiio
+except ImportError:  # pragma: no cover - OpenImageIO is a requirement of the repository
+    oiio = None
+
+
+def _oiio():
+    if oiio is None:
+        raise ImportError("reading and writing image files needs the OpenImageIO module "
+                          "(pip install OpenImageIO; Blender 4.5+ bundles it)")
+    return oiio
 
 VIEWS = ("Standard",)
 EXTENSIONS = (".exr", ".png")
@@ -78,6 +89,7 @@ def write_image(path, image, view: str = "Standard") -> None:
     if image.ndim != 3 or image.shape[2] not in (3, 4) or image.shape[0] < 1 or image.shape[1] < 1:
         raise ValueError(f"image must be (H, W, 3) or (H, W, 4), got {image.shape}")
     h, w, c = image.shape
+    oiio = _oiio()
     if ext == ".exr":
         pixels = np.ascontiguousarray(image, np.float32)
         spec = oiio.ImageSpec(w, h, c, oiio.FLOAT)
@@ -109,6 +121,7 @@ def read_image(path) -> np.ndarray:
     if not os.path.exists(path):
         raise FileNotFoundError(path)
     # Return the stored values: no premultiplication of PNG colour by alpha on reading.
+    oiio = _oiio()
     config = oiio.ImageSpec()
     config.attribute("oiio:UnassociatedAlpha", 1)
     inp = oiio.ImageInput.open(path, config)

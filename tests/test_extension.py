@@ -165,10 +165,18 @@ try:
         except RuntimeError as e:
             entry["error"] = str(e).strip()
         if os.path.exists(path):
-            import OpenImageIO as oiio
-            inp = oiio.ImageInput.open(path)
-            px = np.asarray(inp.read_image("float"))
-            inp.close()
+            try:
+                import OpenImageIO as oiio
+            except ImportError:  # the bpy 4.2 module has no OpenImageIO: Blender reads it
+                img = bpy.data.images.load(path)
+                px = np.empty(img.size[0] * img.size[1] * img.channels, np.float32)
+                img.pixels.foreach_get(px)
+                px = px.reshape(img.size[1], img.size[0], img.channels)
+                bpy.data.images.remove(img)
+            else:
+                inp = oiio.ImageInput.open(path)
+                px = np.asarray(inp.read_image("float"))
+                inp.close()
             entry.update(shape=list(px.shape), finite=bool(np.isfinite(px).all()), mean=float(px[..., :3].mean()))
         report["methods"][method] = entry
     report["top_level_native_imported"] = "native" in sys.modules
@@ -267,8 +275,10 @@ BPY_VENVS = os.path.join(ROOT, ".cache", "bpy-venvs")
 
 def bpy_venv(version: str):
     """(python, site-packages) of .cache/bpy-venvs/bpy-<version>: a venv with only bpy==version and what
-    bpy itself requires (pip resolves that: numpy, cython, requests, zstandard). Made on first use,
-    under a lock, and marked complete only once pip succeeded; an unfinished one is remade.
+    bpy itself requires (pip resolves that: numpy, cython, requests, zstandard), with numpy < 2 as
+    every Python 3.11 Blender (4.2-5.0) ships (bpy 4.4+ say so; bpy 4.2's wheel does not, and pip
+    would take numpy 2.x). Made on first use, under a lock, and marked complete only once pip
+    succeeded; an unfinished one is remade.
 
     Fails (never skips) when the package index cannot deliver: CI must not pass untested.
     """
@@ -289,7 +299,7 @@ def bpy_venv(version: str):
         steps = [
             [getattr(sys, "_base_executable", sys.executable), "-m", "venv", venv],
             [python, "-m", "pip", "install", "--disable-pip-version-check",
-             "--only-binary=:all:", f"bpy=={version}"],
+             "--only-binary=:all:", f"bpy=={version}", "numpy<2"],
         ]
         for cmd in steps:
             proc = subprocess.run(cmd, capture_output=True, text=True, timeout=1800)
