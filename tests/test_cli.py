@@ -100,12 +100,3 @@ def test_cli_flags_cover_the_settings_table():
     assert proc.returncode == 0
     for spec in SPECS:
         assert "--" + spec.name.replace("_", "-") in proc.stdout, spec.name
-
-
-def test_docs_settings_table_is_current():
-    """docs/addon.md's settings table is tools/settings_table.py's output for the current SPECS."""
-    sys.path.insert(0, os.path.join(ROOT, "tools"))
-    import settings_table
-    with open(os.path.join(ROOT, "docs", "addon.md"), encoding="utf-8") as f:
-        doc = f.read()
-    assert settings_table.markdown() in doc, "run tools/settings_table.py and paste its table"

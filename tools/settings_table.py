@@ -1,4 +1,4 @@
-"""Print the settings table (native.settings.SPECS) as Markdown, for the README / docs/addon.md.
+"""Print the settings table (native.settings.SPECS) as Markdown, for the README.
 
     .venv/bin/python tools/settings_table.py
 
