@@ -114,3 +114,28 @@ def test_y_min_equals_y_max_renders(method):
     r = render(s, Settings(method=method, samples=2))
     assert np.isfinite(r.image).all()
     assert any("y_min equals y_max" in w for w in r.warnings)
+
+
+@pytest.mark.parametrize("remap", [
+    Remap(enabled=True, ramp=np.array(HUE, np.float32), y_min=0.0, y_max=0.6),
+    Remap(enabled=True, ramp=np.array(HUE, np.float32), lookup="CONSTANT", y_min=0.05, y_max=0.5, w_min=0.2),
+    Remap(enabled=True, ramp=np.array([[0.3, 0.6, 0.9]], np.float32)),                        # one stop
+    Remap(enabled=True, ramp=np.array(HUE, np.float32), lookup="CONSTANT", y_min=0.2, y_max=0.2),  # a step
+], ids=["linear", "constant", "one_stop", "ymin_eq_ymax"])
+def test_numba_sweep_equals_the_numpy_conversion(remap):
+    """ACP's sweep with Eq. 1, 2, 5 in the numba kernel equals RemapTable.convert applied vertex by
+    vertex in numpy, on the same recorded paths (sphere and glossy floor both remapping)."""
+    from native.integrators import path
+    s = sphere_on_floor(remap=True, ramp=HUE, res=16, floor_glossy=0.3)
+    s.objects[1].remap = remap
+    s.objects[0].remap = dataclasses.replace(remap, ramp=np.array(remap.ramp[::-1]))
+    ctx = path.Context(s, Settings(samples=1, max_bounces=6).validated())
+    try:
+        n = s.width * s.height
+        for k in range(3):
+            rec = path.trace(ctx, np.arange(n), np.full(n, k, np.uint32))
+            fast = rec.sweep(ctx.remap)
+            ref = rec.sweep(lambda kk, L, obj: path._convert_remap(ctx.remap, L, obj))
+            np.testing.assert_allclose(fast, ref, rtol=1e-12, atol=1e-12)
+    finally:
+        ctx.close()

@@ -14,16 +14,8 @@ from .registry import register
 
 def estimate(ctx, pixel, index):
     """ACP estimates (N, 3): the backward sweep of path.trace with Eq. 5 at remap vertices."""
-    remap = ctx.remap
-
-    def convert(k, L, obj):
-        m = remap.is_remap(obj)
-        if m.any():
-            L = L.copy()
-            L[m] = remap.convert(L[m], obj[m])                        # Eq. 1, 2, 5
-        return L
-
-    return path.trace(ctx, pixel, index).sweep(convert if remap.any else None), {}
+    rec = path.trace(ctx, pixel, index, scratch=True)
+    return rec.sweep(ctx.remap if ctx.remap.any else None), {}
 
 
 @register("ACP")

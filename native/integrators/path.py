@@ -132,13 +132,17 @@ class PathRecord:
     views; in-place edits of them are fine).
     """
 
-    def __init__(self, N, capacity=0):
+    def __init__(self, N, capacity=0, buf=None):
         self.N = N
         self.E, self.D, self.W, self.obj = [], [], [], []
         self.extras = {}
         # (K, 3, N, 3) float64: E, D, W of vertex k are _buf[k, 0..2], zeroed when the vertex is
         # added (np.zeros would clear all K vertices of a reused heap block on every trace).
-        self._buf = np.empty((capacity, 3, N, 3)) if capacity else None
+        # `buf`: a caller's reusable block of at least that shape (trace(..., scratch=True)).
+        if buf is not None:
+            self._buf = buf[:capacity, :, :N]
+        else:
+            self._buf = np.empty((capacity, 3, N, 3)) if capacity else None
 
     def add_vertex(self):
         """Append zero E, D, W (N, 3) and obj (N,) = −1 for the next vertex; returns them."""
@@ -167,7 +171,8 @@ class PathRecord:
     def sweep(self, convert=None) -> np.ndarray:
         """Sum the terms from the far end back to the eye: L_k = E_k + D_k + W_k L_{k+1}.
 
-        convert(k, L_k, obj_k) -> L_k', applied at each vertex after its sum (ACP, §4).
+        convert(k, L_k, obj_k) -> L_k', applied at each vertex after its sum; or a RemapTable: ACP's
+        Eq. 1, 2, 5 at the vertices on its remapping objects (§4), in one numba kernel.
         Returns L_0 (N, 3). (E of the vertex after the last is folded into the last E.)
         """
         K = len(self.E)
@@ -175,12 +180,31 @@ class PathRecord:
             L = np.empty((self.N, 3))
             _run(_K.sweep, self.N, self._buf, K, L)               # the same sums, one kernel
             return L
+        if isinstance(convert, RemapTable) and K and self._buffered():
+            # ACP's Eq. 1, 2, 5 at every remapping vertex, in the same kernel as the sums.
+            r = convert
+            L = np.empty((self.N, 3))
+            objs = np.ascontiguousarray(np.stack(self.obj[:K]), np.int64)           # (K, N)
+            _run(_K.sweep_convert, self.N, self._buf, K, objs, r.enabled, r.y_min, r.y_max, r.w_min,
+                 r.ramp_flat, r.ramp_off, r.ramp_len, r.constant, L)
+            return L
+        if isinstance(convert, RemapTable):
+            table = convert
+            convert = lambda k, L, obj: _convert_remap(table, L, obj)  # noqa: E731
         L = np.zeros((self.N, 3))
         for k in range(K - 1, -1, -1):
             L = self.E[k] + self.D[k] + self.W[k] * L
             if convert is not None:
                 L = convert(k, L, self.obj[k])
         return L
+
+
+def _convert_remap(table, L, obj):
+    m = table.is_remap(obj)
+    if m.any():
+        L = L.copy()
+        L[m] = table.convert(L[m], obj[m])                            # Eq. 1, 2, 5
+    return L
 
 
 def mis_power(a, b):
@@ -214,8 +238,12 @@ _E1K = np.zeros(0, np.int8)
 _E1I = np.zeros(0, np.int64)
 
 
-def trace(ctx: Context, pixel: np.ndarray, index: np.ndarray, want=()) -> PathRecord:
+def trace(ctx: Context, pixel: np.ndarray, index: np.ndarray, want=(), scratch=False) -> PathRecord:
     """Trace N camera paths; return their per-vertex terms.
+
+    scratch: keep E, D, W in the Context's reusable buffer instead of a fresh one (a fresh 47 MB
+    block per 65 536-path chunk costs its page faults every time): the record is then valid only
+    until the next scratch trace on this Context (ACP sweeps it at once).
 
     want: extra per-vertex quantities to record, for the comparison methods:
       "n"      — (N, 3) shading normal at vertex k,
@@ -228,7 +256,7 @@ def trace(ctx: Context, pixel: np.ndarray, index: np.ndarray, want=()) -> PathRe
     for w in want:
         if w not in _EXTRAS:
             raise ValueError(f"unknown extra '{w}' (expected some of {_EXTRAS})")
-    return _trace(ctx, pixel, index, want, accumulate=False)
+    return _trace(ctx, pixel, index, want, accumulate=False, scratch=scratch)
 
 
 def radiance(ctx: Context, pixel: np.ndarray, index: np.ndarray) -> np.ndarray:
@@ -242,7 +270,7 @@ def radiance(ctx: Context, pixel: np.ndarray, index: np.ndarray) -> np.ndarray:
     return _trace(ctx, pixel, index, (), accumulate=True)
 
 
-def _trace(ctx: Context, pixel, index, want, accumulate):
+def _trace(ctx: Context, pixel, index, want, accumulate, scratch=False):
     """trace (accumulate False: returns the PathRecord) or radiance (True: returns L (N, 3))."""
     st = ctx.settings
     pixel = np.ascontiguousarray(pixel, np.int64).reshape(-1)
@@ -254,7 +282,13 @@ def _trace(ctx: Context, pixel, index, want, accumulate):
         Ek = Dk = L
         Wk, objk = _E3, _E1I
     else:
-        rec = PathRecord(N, capacity=min(st.max_bounces + 2, _RECORD_CAPACITY))
+        cap = min(st.max_bounces + 2, _RECORD_CAPACITY)
+        buf = None
+        if scratch:
+            buf = getattr(ctx, "_scratch", None)
+            if buf is None or buf.shape[0] < cap or buf.shape[2] < N:
+                buf = ctx._scratch = np.empty((cap, 3, N, 3))               # (K, 3, N, 3) float64
+        rec = PathRecord(N, capacity=cap, buf=buf)
         for w in want:
             rec.extras[w] = []
     tracer, lt, seed = ctx.tracer, ctx._lt, ctx.sampler.seed

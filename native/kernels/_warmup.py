@@ -47,6 +47,9 @@ def run() -> None:
         path.radiance(ctx, pixel, index)
         rec = path.trace(ctx, pixel, index, want=("n", "wi", "light_wi", "light_vis", "direct", "kind"))
         rec.sweep(lambda k, L, obj: L)
+        from ..remap import RemapTable
+        from ..scene import Object, Remap
+        path.trace(ctx, pixel, index).sweep(RemapTable([Object("warmup", Remap(enabled=True))]))
         # The vectorised APIs (Closure, LightSet, Sampler, SurfaceHit, BSDF helpers).
         N = 8
         rng = np.random.default_rng(0)

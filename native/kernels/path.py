@@ -354,6 +354,60 @@ def gather(keep, act, pix, idx, nx_o, nx_d, nx_beta, nx_pdf, nx_p, nx_cnt, nx_te
 
 
 @njit(**_S)
+def sweep_convert(ctr, chunk, nrows, buf, K, objs, enabled, y_min, y_max, w_min, ramps, ramp_off, ramp_len,
+                  constant, out):
+    """PathRecord.sweep with ACP's conversion (§4): L_k = E_k + D_k + W_k L_{k+1}, then at a vertex
+    on a remapping object L_k -> w · t(u) (Eq. 1, 2, 5, as remap.RemapTable.convert: non-finite ->
+    0, y = max(Y, 0), w = max(y, w_min), u = clamp((y - y_min) / (y_max - y_min), 0, 1), a step at
+    y_min when y_min == y_max; t from the object's table, LINEAR or CONSTANT as remap.ramp_lookup).
+    buf (K', 3, N, 3) = (E, D, W) per vertex; objs (K', N) int64 object of vertex k (-1: none);
+    per object o: enabled (O,), y_min, y_max, w_min (O,), its table ramps[ramp_off[o]:+ramp_len[o]]
+    (sum K_o, 3), constant (O,) bool. L_0 into out (N, 3)."""
+    while True:
+        a_ = claim(ctr, chunk, nrows)
+        if a_ < 0:
+            break
+        b_ = min(nrows, a_ + chunk)
+        for i in range(a_, b_):
+            for c in range(3):
+                out[i, c] = 0.0
+        for k in range(K - 1, -1, -1):
+            for i in range(a_, b_):
+                for c in range(3):
+                    out[i, c] = buf[k, 0, i, c] + buf[k, 1, i, c] + buf[k, 2, i, c] * out[i, c]
+                o = objs[k, i]
+                if o < 0 or not enabled[o]:
+                    continue
+                # Eq. 1, 2, 5 on this vertex's one-sample estimate.
+                r, g, b = out[i, 0], out[i, 1], out[i, 2]
+                if not (math.isfinite(r) and math.isfinite(g) and math.isfinite(b)):
+                    r = g = b = 0.0
+                y = max(luminance((r, g, b)), 0.0)
+                w = max(y, w_min[o])                                        # Eq. 1
+                span = y_max[o] - y_min[o]
+                if span > 0:
+                    u = min(max((y - y_min[o]) / span, 0.0), 1.0)           # Eq. 2
+                else:
+                    u = 1.0 if y >= y_min[o] else 0.0
+                n = ramp_len[o]
+                base = ramp_off[o]
+                x = u * (n - 1)
+                if constant[o]:
+                    j = min(int(math.floor(x + 1e-9)), n - 1)
+                    for c in range(3):
+                        out[i, c] = w * ramps[base + j, c]                  # Eq. 5
+                elif n == 1:
+                    for c in range(3):
+                        out[i, c] = w * ramps[base, c]
+                else:
+                    j = min(int(math.floor(x)), n - 2)
+                    f = x - j
+                    for c in range(3):
+                        out[i, c] = w * (ramps[base + j, c] * (1.0 - f) + ramps[base + j + 1, c] * f)
+        done(ctr, b_ - a_)
+
+
+@njit(**_S)
 def sweep(ctr, chunk, nrows, buf, K, out):
     """PathRecord.sweep without conversion: L_k = E_k + D_k + W_k L_{k+1} for vertices k < K of
     buf (K', 3, N, 3) = (E, D, W) per vertex, the same operation order as the numpy form;
