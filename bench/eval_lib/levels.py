@@ -62,7 +62,7 @@ LEVELS = {
         stab_width=48, stab_seeds=5, blur_seeds=5, stab_spp=16, stab_ftv=ftv(8, 5000, 16), stab_cases=(),
         cost_widths=(32, 64, 128, 256), cost_segments=(16, 64, 256, 512), cost_ftv=ftv(4, 5000, 4)),
     # The committed-charts level (docs/results.md): 128² images, ladders to 256 spp, 2048-spp
-    # references (about an hour and a half on this 2-core machine with the numba kernels).
+    # references (57 min on this 2-core machine with the numba kernels, shared with other jobs).
     "full": Level(
         name="full", width=128, scenes=ALL_SCENES, methods=ALL_METHODS,
         spp=(1, 4, 16, 64, 256), ref_spp=2048,
