@@ -640,7 +640,8 @@ PARTS = ("convergence", "ftv_split", "stability", "cost")
 
 
 def merge_previous(res, path, notes):
-    """Take the parts this run did not produce from an earlier results file of the same level."""
+    """Take the parts this run did not produce from an earlier results file of the same level; a
+    convergence run of some of its methods (--methods) replaces just their rows."""
     if not os.path.exists(path):
         return
     with open(path) as f:
@@ -648,6 +649,21 @@ def merge_previous(res, path, notes):
     if old.get("level") != res["level"]:
         notes.append(f"--merge: {path} is level {old.get('level')}, not {res['level']}: nothing merged")
         return
+    if ("convergence" in res and "convergence" in old and set(res["methods"]) < set(old["methods"])
+            and set(res["scenes"]) <= set(old["scenes"])):
+        # Some methods re-run (--methods): their rows replace the stored ones, the rest is kept.
+        new, prev = res["convergence"], old["convergence"]
+        redo = {(r["scene"], r["method"]) for r in new["refs"] + new["records"]}
+        res["convergence"] = {k: [r for r in prev[k] if (r["scene"], r["method"]) not in redo] + new[k]
+                              for k in ("records", "refs")}
+        res["convergence"]["cycles"] = {**prev.get("cycles", {}), **new.get("cycles", {})}
+        rerun = ", ".join(res["methods"])
+        notes.append(f"--merge: convergence of {rerun} re-run by `{res['command']}` ({res['git']}, "
+                     f"{res['started']}); the other methods' rows are from the earlier run")
+        res["part_runs"]["convergence"] = old.get("part_runs", {}).get("convergence") or {
+            k: old.get(k) for k in ("command", "machine", "git", "started", "seconds")}
+        res["scenes"], res["methods"] = old["scenes"], old["methods"]
+        derive_convergence(res["convergence"], res["scenes"], res["methods"], notes)
     for p in PARTS:
         if p not in res and p in old:
             res[p] = old[p]

@@ -24,8 +24,13 @@ paths through object o, assigned at the path's first vertex on o):
         other, the pixels "that have the higher reflection count", so that each sphere shows
         the other's conversion in its reflection. We record per object the luminance-weighted
         mean bounce index d_o of the first vertex on o; each pixel shows c_{o*} with
-        o* = argmax_o d_o among objects with f_o > F_MIN (ties: the larger f_o); pixels no
-        remapping object contributes to show C. With two objects this is the paper's
+        o* = argmax_o d_o among objects with f_o > F_MIN (ties: the larger f_o); pixels where
+        no remapping object carries that share show C. F_MIN = 0.25: an object is a candidate
+        where it carries at least a quarter of the pixel's light (its reflection is visible).
+        A threshold near 0 (1e-3, measured on fig12 at 128², 64 spp) let faint indirect light
+        through the other sphere win nearly every pixel — floor and walls included — so the
+        spheres showed the other's barely converted image: 0.22 of the remapping pixels on the
+        ramp, against 0.64 / 0.79 / 0.93 at 0.05 / 0.1 / 0.25. With two objects this is the paper's
         output = cl · fd + cr · (1 − fd) with a binary fd = [o* = second object].
 Passes: "PT", "Weight <o>" (f_o, grey), "Converted <o>" (c_o), "Select" (index of o* + 1 as
 grey, 0 where none; for two objects its value 2 is the paper's fd = 1).
@@ -41,7 +46,7 @@ from .comparisons_acp import object_sweep
 from . import ftv as _ftv          # module import: registry._load may import us while ftv loads
 from .registry import register
 
-F_MIN = 1e-3
+F_MIN = 0.25        # share of the pixel's light an object needs to be chosen by fd (see above)
 
 
 # -- CEL ------------------------------------------------------------------------------------------
