@@ -242,6 +242,8 @@ def aggregate(records, keys=("rmse", "rel_mse", "rmse_mask", "rel_mse_mask", "fi
         for k in keys:
             v = [r[k] for r in rr if k in r and np.isfinite(r[k])]
             row[k] = float(np.mean(v)) if v else float("nan")
+            if k in ("rmse", "rmse_mask"):
+                row[k + "_median"] = float(np.median(v)) if v else float("nan")
         out.append(row)
     return out
 
@@ -249,8 +251,11 @@ def aggregate(records, keys=("rmse", "rel_mse", "rmse_mask", "rel_mse_mask", "fi
 def falls(agg, refs, scene, method, key="rmse"):
     """The harness's invariant: the error falls as the budget grows. Checked on consecutive
     ladder points whose error is above twice the reference's own noise (below that the
-    reference, not the render, sets the error). Returns (ok, informative pairs)."""
-    e = [r[key] for r in sorted(agg, key=lambda r: r["index"]) if r["scene"] == scene and r["method"] == method]
+    reference, not the render, sets the error). The error of a point is the median over its seeds:
+    caustics and small bright reflections make one render's RMSE heavy-tailed (one 32² seed of
+    fig12 can have 3× another's), and one such seed must not decide. Returns (ok, informative pairs)."""
+    e = [r.get(key + "_median", r[key]) for r in sorted(agg, key=lambda r: r["index"])
+         if r["scene"] == scene and r["method"] == method]
     ref = next((r for r in refs if r["scene"] == scene and r["method"] == method), {})
     floor = ref.get("noise_rmse_mask" if key == "rmse_mask" else "noise_rmse", 0.0)
     floor = floor if np.isfinite(floor) else 0.0

@@ -128,8 +128,8 @@ def generated(res) -> str:
                 L.append(f"![{k}]({os.path.basename(res['charts'][k])})\n")
         L.append("Error at the top of each ladder (mean over seeds; time = median), and the reference's own "
                  "noise (RMSE between the reference and its method's expectation, from its two halves). "
-                 "'error falls': each step of the ladder lowers the RMSE, whole image and remapping pixels, "
-                 "wherever the error is above twice the reference noise.\n")
+                 "'error falls': each step of the ladder lowers the median RMSE over seeds, whole image and "
+                 "remapping pixels, wherever the error is above twice the reference noise.\n")
         rows = []
         for sc in res["scenes"]:
             for m in res["methods"]:
