@@ -547,58 +547,6 @@ def test_reapply_polls_false_without_ftv_state(scene):
         assert not bpy.ops.gistyle.reapply_ramps.poll()
 
 
-def test_reapply_ramps_plumbing(scene, tmp_path, monkeypatch):
-    """Re-apply: the operator re-renders through the engine, which hands the kept state and the
-    objects' current remap records to ftv.reapply and shows its Result.
-
-    Uses a stand-in for ftv.reapply when FTV is not implemented yet (the plumbing is the add-on's).
-    """
-    import sys
-    import types
-    import native.integrators as integ
-    from gistyle_addon import engine
-    calls = []
-
-    def fake_reapply(state, objects):
-        calls.append((state, objects))
-        img = np.zeros((H, W, 4), np.float32)
-        img[..., :3] = [0.25, 0.5, 0.75]
-        img[..., 3] = 1.0
-        return native.Result(image=img, passes={"Remap Cube": np.full((H, W, 3), 0.5, np.float32)})
-
-    try:
-        from native.integrators import ftv as real_ftv
-        has_real = callable(getattr(real_ftv, "reapply", None))
-    except ImportError:
-        has_real = False
-    if has_real:
-        pytest.skip("covered by the FTV tests with the real reapply")
-    fake = types.ModuleType("native.integrators.ftv")
-    fake.reapply = fake_reapply
-    monkeypatch.setitem(sys.modules, "native.integrators.ftv", fake)
-    monkeypatch.setattr(integ, "ftv", fake, raising=False)
-
-    cube = scene.objects["Cube"]
-    cube.gistyle.remap = True
-    cube.gistyle.y_max = 0.6
-    scene.gistyle.method = "FTV"
-    engine.LAST_RENDER[scene.name] = engine.LastRender("FTV", "STATE", ["Floor", "Cube"], W, H)
-    exr_settings(scene, str(tmp_path / "unused.exr"))
-    with bpy.context.temp_override(scene=scene):
-        assert bpy.ops.gistyle.reapply_ramps.poll()
-        assert bpy.ops.gistyle.reapply_ramps() == {"FINISHED"}
-    assert len(calls) == 1
-    state, objects = calls[0]
-    assert state == "STATE" and [o.name for o in objects] == ["Floor", "Cube"]
-    assert objects[1].remap.enabled and objects[1].remap.y_max == pytest.approx(0.6)
-    assert not objects[0].remap.enabled
-    assert engine.LAST_INFO[scene.name]["reapplied"]
-    assert scene.name not in engine.REAPPLY_REQUESTS
-    # A normal render afterwards traces again (the request was consumed).
-    scene.gistyle.method = "PT"
-
-
-# ---- Panels draw (headless bpy has no UI: a recording layout stands in for UILayout) ---------------
 class RecordingLayout:
     """Records what a panel draws and checks every prop() names a real RNA property."""
 
