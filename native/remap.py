@@ -29,7 +29,7 @@ class RemapTable:
         self.ramps = [np.asarray(o.remap.ramp, np.float64).reshape(-1, 3) for o in objects]
         self.lookup = [o.remap.lookup for o in objects]
         self.names = [o.name for o in objects]
-        # The same records packed for the numba sweep (kernels/path.sweep_convert).
+        # The same records packed for the numba sweep (kernels/path.sweep).
         lens = np.array([len(r) for r in self.ramps], np.int64)                      # (O,)
         self.ramp_len = lens
         self.ramp_off = np.concatenate([[0], np.cumsum(lens)[:-1]]).astype(np.int64) if len(lens) else lens
@@ -62,6 +62,14 @@ class RemapTable:
             m = obj == o
             out[m] = ramp_lookup(self.ramps[o], self.lookup[o], u[m])
         return out
+
+    def convert_where(self, L: np.ndarray, obj: np.ndarray) -> np.ndarray:
+        """L (N, 3) with the rows on remapping objects (obj (N,), −1 = none) converted (Eq. 1, 2, 5)."""
+        m = self.is_remap(obj)
+        if m.any():
+            L = L.copy()
+            L[m] = self.convert(L[m], obj[m])
+        return L
 
     def convert(self, L: np.ndarray, obj: np.ndarray) -> np.ndarray:
         """Eq. 1, 2, 5: radiance estimates L (N, 3) on objects obj (N,) → w · t(u) (N, 3)."""

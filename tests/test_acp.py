@@ -135,7 +135,7 @@ def test_numba_sweep_equals_the_numpy_conversion(remap):
         for k in range(3):
             rec = path.trace(ctx, np.arange(n), np.full(n, k, np.uint32))
             fast = rec.sweep(ctx.remap)
-            ref = rec.sweep(lambda kk, L, obj: path._convert_remap(ctx.remap, L, obj))
+            ref = rec.sweep(lambda kk, L, obj: ctx.remap.convert_where(L, obj))
             np.testing.assert_allclose(fast, ref, rtol=1e-12, atol=1e-12)
     finally:
         ctx.close()

@@ -79,6 +79,7 @@ from ..geometry import dot, normalize
 from ..image_io import luminance
 from ..remap import RemapTable
 from ..render import Result
+from ..settings import SPEC_BY_NAME
 from ..tracer import offset_origin
 from . import path
 from .path import SurfaceHit, mis_power
@@ -1137,7 +1138,7 @@ class _FTV:
         if self.stopped:
             return
         diag = _object_diagonals(ctx)
-        rel = st.ftv_radius_relative if st.ftv_radius_relative > 0 else 0.05
+        rel = st.ftv_radius_relative if st.ftv_radius_relative > 0 else SPEC_BY_NAME["ftv_radius_relative"].default
         r0 = np.full(len(Vp["obj"]), st.ftv_radius) if st.ftv_radius > 0 else rel * diag[Vp["obj"]]
         r0 = np.maximum(r0, 1e-9)
         self.hp = ppm.HitPoints(Vp["p"], Vp["ngs"], Vp["obj"], r0, st.ftv_alpha)

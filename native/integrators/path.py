@@ -121,6 +121,10 @@ class SurfaceHit:
         self.prim = prim
 
 
+_NO_REMAP = RemapTable([])              # the sweep kernel's remap arguments when nothing converts
+_NO_OBJS = np.zeros((0, 0), np.int64)
+
+
 class PathRecord:
     """Per-vertex terms of N paths, depth-major lists (one entry per vertex k).
 
@@ -176,35 +180,23 @@ class PathRecord:
         Returns L_0 (N, 3). (E of the vertex after the last is folded into the last E.)
         """
         K = len(self.E)
-        if convert is None and K and self._buffered():
+        table = convert if isinstance(convert, RemapTable) else None
+        if (convert is None or table is not None) and K and self._buffered():
+            # The same sums in one kernel; with a RemapTable, ACP's Eq. 1, 2, 5 in it too.
             L = np.empty((self.N, 3))
-            _run(_K.sweep, self.N, self._buf, K, L)               # the same sums, one kernel
-            return L
-        if isinstance(convert, RemapTable) and K and self._buffered():
-            # ACP's Eq. 1, 2, 5 at every remapping vertex, in the same kernel as the sums.
-            r = convert
-            L = np.empty((self.N, 3))
-            objs = np.ascontiguousarray(np.stack(self.obj[:K]), np.int64)           # (K, N)
-            _run(_K.sweep_convert, self.N, self._buf, K, objs, r.enabled, r.y_min, r.y_max, r.w_min,
+            r = table if table is not None else _NO_REMAP
+            objs = np.ascontiguousarray(np.stack(self.obj[:K]), np.int64) if table is not None else _NO_OBJS
+            _run(_K.sweep, self.N, self._buf, K, table is not None, objs, r.enabled, r.y_min, r.y_max, r.w_min,
                  r.ramp_flat, r.ramp_off, r.ramp_len, r.constant, L)
             return L
-        if isinstance(convert, RemapTable):
-            table = convert
-            convert = lambda k, L, obj: _convert_remap(table, L, obj)  # noqa: E731
+        if table is not None:
+            convert = lambda k, L, obj: table.convert_where(L, obj)  # noqa: E731
         L = np.zeros((self.N, 3))
         for k in range(K - 1, -1, -1):
             L = self.E[k] + self.D[k] + self.W[k] * L
             if convert is not None:
                 L = convert(k, L, self.obj[k])
         return L
-
-
-def _convert_remap(table, L, obj):
-    m = table.is_remap(obj)
-    if m.any():
-        L = L.copy()
-        L[m] = table.convert(L[m], obj[m])                            # Eq. 1, 2, 5
-    return L
 
 
 def mis_power(a, b):

@@ -354,15 +354,17 @@ def gather(keep, act, pix, idx, nx_o, nx_d, nx_beta, nx_pdf, nx_p, nx_cnt, nx_te
 
 
 @njit(**_S)
-def sweep_convert(ctr, chunk, nrows, buf, K, objs, enabled, y_min, y_max, w_min, ramps, ramp_off, ramp_len,
-                  constant, out):
-    """PathRecord.sweep with ACP's conversion (§4): L_k = E_k + D_k + W_k L_{k+1}, then at a vertex
-    on a remapping object L_k -> w · t(u) (Eq. 1, 2, 5, as remap.RemapTable.convert: non-finite ->
-    0, y = max(Y, 0), w = max(y, w_min), u = clamp((y - y_min) / (y_max - y_min), 0, 1), a step at
-    y_min when y_min == y_max; t from the object's table, LINEAR or CONSTANT as remap.ramp_lookup).
-    buf (K', 3, N, 3) = (E, D, W) per vertex; objs (K', N) int64 object of vertex k (-1: none);
-    per object o: enabled (O,), y_min, y_max, w_min (O,), its table ramps[ramp_off[o]:+ramp_len[o]]
-    (sum K_o, 3), constant (O,) bool. L_0 into out (N, 3)."""
+def sweep(ctr, chunk, nrows, buf, K, convert, objs, enabled, y_min, y_max, w_min, ramps, ramp_off, ramp_len,
+          constant, out):
+    """PathRecord.sweep: L_k = E_k + D_k + W_k L_{k+1} for vertices k < K of buf (K', 3, N, 3) =
+    (E, D, W) per vertex, the same operation order as the numpy form; L_0 into out (N, 3). A
+    sched.run kernel over rows (vertex-major inside each chunk).
+    convert: ACP's conversion (§4) after each sum at a vertex on a remapping object, L_k -> w · t(u)
+    (Eq. 1, 2, 5, as remap.RemapTable.convert: non-finite -> 0, y = max(Y, 0), w = max(y, w_min),
+    u = clamp((y - y_min) / (y_max - y_min), 0, 1), a step at y_min when y_min == y_max; t from the
+    object's table, LINEAR or CONSTANT as remap.ramp_lookup). Then objs (K', N) int64 is the object
+    of vertex k (-1: none) and per object o: enabled (O,), y_min, y_max, w_min (O,), its table
+    ramps[ramp_off[o]:+ramp_len[o]] (sum K_o, 3), constant (O,) bool; unread without convert."""
     while True:
         a_ = claim(ctr, chunk, nrows)
         if a_ < 0:
@@ -375,6 +377,8 @@ def sweep_convert(ctr, chunk, nrows, buf, K, objs, enabled, y_min, y_max, w_min,
             for i in range(a_, b_):
                 for c in range(3):
                     out[i, c] = buf[k, 0, i, c] + buf[k, 1, i, c] + buf[k, 2, i, c] * out[i, c]
+                if not convert:
+                    continue
                 o = objs[k, i]
                 if o < 0 or not enabled[o]:
                     continue
@@ -407,21 +411,3 @@ def sweep_convert(ctr, chunk, nrows, buf, K, objs, enabled, y_min, y_max, w_min,
         done(ctr, b_ - a_)
 
 
-@njit(**_S)
-def sweep(ctr, chunk, nrows, buf, K, out):
-    """PathRecord.sweep without conversion: L_k = E_k + D_k + W_k L_{k+1} for vertices k < K of
-    buf (K', 3, N, 3) = (E, D, W) per vertex, the same operation order as the numpy form;
-    L_0 into out (N, 3). A sched.run kernel over rows (vertex-major inside each chunk)."""
-    while True:
-        a_ = claim(ctr, chunk, nrows)
-        if a_ < 0:
-            break
-        b_ = min(nrows, a_ + chunk)
-        for i in range(a_, b_):
-            for c in range(3):
-                out[i, c] = 0.0
-        for k in range(K - 1, -1, -1):
-            for i in range(a_, b_):
-                for c in range(3):
-                    out[i, c] = buf[k, 0, i, c] + buf[k, 1, i, c] + buf[k, 2, i, c] * out[i, c]
-        done(ctr, b_ - a_)
