@@ -39,15 +39,10 @@ BOUNCES = dict(max_bounces=8, diffuse_bounces=4, glossy_bounces=4, transmission_
 SCENES = ["fig02", "fig04", "fig10", "fig11", "fig12", "fig13"]
 
 
-def blend_path(name):
-    src = os.path.join(REPO, "sample_blends", f"{name}.blend")
-    if not os.path.isfile(src):
-        pytest.skip(f"{os.path.basename(src)} not made yet")
-    return src
-
-
 def export(name, tmp_path_factory):
-    blend = blend_path(name)
+    blend = os.path.join(REPO, "sample_blends", f"{name}.blend")
+    if not os.path.isfile(blend):
+        pytest.skip(f"{name}.blend not made yet")
     out = str(tmp_path_factory.mktemp("scenes") / f"{name}.npz")
     subprocess.run([sys.executable, "-m", "gistyle_addon.export.to_file", blend, out, "--width", str(RES),
                     "--height", str(RES)], check=True, cwd=REPO, capture_output=True)
