@@ -7,7 +7,7 @@ add-on, at Table 1's size × --scale) FTV runs with Table 1's rays per pixel, ph
 passes (α = 0.6) at each relative initial radius (fraction of the remapping object's bounding-box
 diagonal, `ftv_radius_relative`), --seeds seeds each. Error: RMSE on the remapping objects' pixels
 against a reference FTV render of the same scene with 8× the passes at the smallest radius of the
-list (its radius shrinks to about half the smallest candidate's final radius: PPM's bias falls with
+list (8× the passes shrink its radius to about two thirds of the smallest candidate's final one: PPM's bias falls with
 the radius, Hachisuka et al. 2008), averaged over two reference seeds; the two reference halves give
 the reference's own noise, printed beside. Prints a markdown table (mean RMSE ± s.d. over seeds).
 """
@@ -21,6 +21,7 @@ import time
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from bench_ftv import TABLE1  # noqa: E402
 from common import ROOT, load, machine  # noqa: E402
 
 sys.path.insert(0, ROOT)
@@ -29,9 +30,6 @@ from eval_lib import measures  # noqa: E402
 from native import Settings, render  # noqa: E402
 from native.metrics import rmse  # noqa: E402
 
-# Paper Table 1: image size, rays per pixel, photons per pass, passes.
-TABLE1 = {"fig10": (512, 512, 4, 20000, 100), "fig11": (512, 512, 16, 20000, 100),
-          "fig12": (512, 512, 16, 1000, 200)}
 
 
 def ftv(scene, rpp, photons, iters, rel, seed):
@@ -54,7 +52,8 @@ def main():
     print(f"machine: {machine()}", flush=True)
     rows = []
     for name in a.scenes.split(","):
-        w, h, rpp, photons, iters = TABLE1[name]
+        cfg = TABLE1[name]
+        (w, h), rpp, photons, iters = cfg["res"], cfg["rpp"], cfg["photons"], cfg["iterations"]
         scene = load(name, max(8, int(w * a.scale)), max(8, int(h * a.scale)))
         mask = measures.remap_mask(scene, measures.object_ids(scene))
         halves = [ftv(scene, rpp, photons, iters * a.ref_factor, min(radii), 100 + s)[0] for s in range(2)]
