@@ -644,6 +644,12 @@ def run(argv=None) -> dict:
 PARTS = ("convergence", "ftv_split", "stability", "cost")
 
 
+def _part_run(old, part) -> dict:
+    """How the stored `part` of an earlier results file was produced."""
+    return old.get("part_runs", {}).get(part) or {k: old.get(k) for k in ("command", "machine", "git", "started",
+                                                                           "seconds")}
+
+
 def merge_previous(res, path, notes):
     """Take the parts this run did not produce from an earlier results file of the same level; a
     convergence run of some of its methods (--methods) replaces just their rows."""
@@ -665,15 +671,13 @@ def merge_previous(res, path, notes):
         rerun = ", ".join(res["methods"])
         notes.append(f"--merge: convergence of {rerun} re-run by `{res['command']}` ({res['git']}, "
                      f"{res['started']}); the other methods' rows are from the earlier run")
-        res["part_runs"]["convergence"] = old.get("part_runs", {}).get("convergence") or {
-            k: old.get(k) for k in ("command", "machine", "git", "started", "seconds")}
+        res["part_runs"]["convergence"] = _part_run(old, "convergence")
         res["scenes"], res["methods"] = old["scenes"], old["methods"]
         derive_convergence(res["convergence"], res["scenes"], res["methods"], notes)
     for p in PARTS:
         if p not in res and p in old:
             res[p] = old[p]
-            res["part_runs"][p] = old.get("part_runs", {}).get(p) or {
-                k: old.get(k) for k in ("command", "machine", "git", "started", "seconds")}
+            res["part_runs"][p] = _part_run(old, p)
             if p == "convergence":
                 res["scenes"], res["methods"] = old["scenes"], old["methods"]
                 derive_convergence(res["convergence"], res["scenes"], res["methods"], notes)
