@@ -46,10 +46,9 @@ def find_references(cache: str, level) -> dict:
             continue
         scene, method = tag.split("/")[0], info.get("method")
         exr = js[:-5] + ".exr"
-        if _matches(info["settings"][0], method, level) and os.path.isfile(exr):
-            img = read_image(exr)
-            if img.shape[1] == level.width:
-                out[(scene, method)] = exr
+        if _matches(info["settings"][0], method, level) and info.get("width") == level.width \
+                and os.path.isfile(exr):
+            out[(scene, method)] = exr
     return out
 
 
@@ -69,14 +68,14 @@ def main(argv=None) -> int:
         return 2
     rows = []
     for scene in level.scenes:
+        imgs = {m: read_image(refs[(scene, m)])[..., :3] for m in ALL_METHODS if (scene, m) in refs}
+        h = next(iter(imgs.values())).shape[0] if imgs else level.width
         tiles = []
         for method in ALL_METHODS:
-            path = refs.get((scene, method))
-            if path is None:
-                h = next((read_image(v).shape[0] for (s, _m), v in refs.items() if s == scene), level.width)
-                tile = np.full((h, level.width, 3), 128, np.uint8)                    # (H, W, 3) uint8
+            if method in imgs:
+                tile = encode_png(imgs[method])[..., :3]
             else:
-                tile = encode_png(read_image(path)[..., :3])[..., :3]
+                tile = np.full((h, level.width, 3), 128, np.uint8)                    # (H, W, 3) uint8
             tile = np.repeat(np.repeat(tile, a.scale, axis=0), a.scale, axis=1)
             tiles.append(label(np.ascontiguousarray(tile), f"{scene} {method}"))
         rows.append(np.concatenate(tiles, axis=1))
