@@ -76,7 +76,9 @@ def bench_scene(name, size, ref_spp, ladder, reps):
     # (t_ours / t_Cycles) · (e_ours / e_Cycles)²; the median over the ladder is robust to one slow run.
     step = np.asarray(ours["t"]) / np.asarray(cyc["t"]) * (np.asarray(ours["e"]) / np.asarray(cyc["e"])) ** 2
     return {"scene": name, "target": target, "ours": t_o, "cycles": t_c, "ratio": t_o / t_c,
-            "step_ratio": float(np.median(step)),
+            "step_ratio": float(np.median(step)), "spp": list(ladder),
+            "t_ratio": list(np.asarray(ours["t"]) / np.asarray(cyc["t"])),
+            "e_ratio": list(np.asarray(ours["e"]) / np.asarray(cyc["e"])),
             "ours_rate": sum(ladder) * reps * size * size / sum(ours["all_t"]),
             "cycles_rate": sum(ladder) * reps * size * size / sum(cyc["all_t"])}
 
@@ -127,6 +129,12 @@ def main():
         print(f"| {r['scene']} | {r['target']:.4f} | {r['ours']:.2f} | {r['cycles']:.2f} | {r['ratio']:.2f} | "
               f"{r['step_ratio']:.2f} | "
               f"{r['ours_rate']:.3g} | {r['cycles_rate']:.3g} |")
+    print("\nPer step (median time, mean RMSE over the runs), ours / Cycles:\n")
+    print("| scene | spp | time ratio | error ratio |")
+    print("|---|---|---|---|")
+    for r in rows:
+        for spp, tr, er in zip(r["spp"], r["t_ratio"], r["e_ratio"]):
+            print(f"| {r['scene']} | {spp} | {tr:.2f} | {er:.3f} |")
 
 
 if __name__ == "__main__":

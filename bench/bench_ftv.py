@@ -4,6 +4,7 @@
     .venv/bin/python bench/bench_ftv.py --scale 0.25    # 128², same rays per pixel / photons
     .venv/bin/python bench/bench_ftv.py --analogue      # the hand-built scenes of tests/test_ftv.py instead
     .venv/bin/python bench/bench_ftv.py --scenes fig10 --npz fig10=path/to/scene.npz
+    .venv/bin/python bench/bench_ftv.py --scenes fig12 --radius-relative 0.02   # another initial radius
 
 Each scene runs in its own process (so peak memory is that render's); prints a markdown table
 with our phase times beside the paper's (Table 1, Intel Core i7-8700, 6 cores; this machine has 2),
@@ -62,7 +63,7 @@ def _peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def run_one(name, scale, npz, seed, analogue=False):
+def run_one(name, scale, npz, seed, analogue=False, radius_relative=None):
     import numpy as np
     from native import Settings, render
     from native.integrators import ftv
@@ -71,6 +72,8 @@ def run_one(name, scale, npz, seed, analogue=False):
     scene = build(name, res, npz, analogue)
     st = Settings(method="FTV", ftv_rays_per_pixel=cfg["rpp"], ftv_photons=cfg["photons"],
                   ftv_iterations=cfg["iterations"], ftv_alpha=0.6, seed=seed)
+    if radius_relative is not None:
+        st = dataclasses.replace(st, ftv_radius_relative=radius_relative)
     t0 = time.perf_counter()
     result = render(scene, st)
     total = time.perf_counter() - t0
@@ -159,16 +162,18 @@ def main():
     ap.add_argument("--npz", action="append", default=[], help="name=path of a scene .npz to use instead")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--analogue", action="store_true", help="hand-built scenes of tests/test_ftv.py")
+    ap.add_argument("--radius-relative", type=float, help="ftv_radius_relative (default: the setting's default)")
     ap.add_argument("--one", help=argparse.SUPPRESS)
     a = ap.parse_args()
     npz = dict(x.split("=", 1) for x in a.npz)
     if a.one:
-        print("JSON " + json.dumps(run_one(a.one, a.scale, npz.get(a.one), a.seed, a.analogue)))
+        print("JSON " + json.dumps(run_one(a.one, a.scale, npz.get(a.one), a.seed, a.analogue, a.radius_relative)))
         return
     rows = []
     for name in a.scenes.split(","):
         cmd = [sys.executable, os.path.abspath(__file__), "--one", name, "--scale", str(a.scale), "--seed", str(a.seed)]
         cmd += ["--analogue"] if a.analogue else []
+        cmd += ["--radius-relative", str(a.radius_relative)] if a.radius_relative is not None else []
         cmd += [f"--npz={k}={v}" for k, v in npz.items()]
         out = subprocess.run(cmd, capture_output=True, text=True, cwd=REPO)
         js = [ln for ln in out.stdout.splitlines() if ln.startswith("JSON ")]

@@ -253,7 +253,7 @@ def falls(agg, refs, scene, method, key="rmse"):
     ladder points whose error is above twice the reference's own noise (below that the
     reference, not the render, sets the error). The error of a point is the median over its seeds:
     caustics and small bright reflections make one render's RMSE heavy-tailed (one 32² seed of
-    fig12 can have 3× another's), and one such seed must not decide. Returns (ok, informative pairs)."""
+    fig12 can be several times another's), and one such seed must not decide. Returns (ok, informative pairs)."""
     e = [r.get(key + "_median", r[key]) for r in sorted(agg, key=lambda r: r["index"])
          if r["scene"] == scene and r["method"] == method]
     ref = next((r for r in refs if r["scene"] == scene and r["method"] == method), {})

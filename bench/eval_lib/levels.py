@@ -48,8 +48,8 @@ LEVELS = {
         name="quick", width=32, scenes=("fig02", "fig12"), methods=ALL_METHODS,
         spp=(1, 4, 16), ref_spp=256,
         ftv=(ftv(1, 500, 2), ftv(4, 1000, 8), ftv(16, 2000, 16)), ref_ftv=ftv(32, 4000, 32),
-        # 3 seeds: on fig12's glossy spheres one 32² FTV render's remap-pixel RMSE spreads 0.06-0.39
-        # over seeds (heavy-tailed 3c sub-paths), so "error falls" is judged on a mean of three.
+        # 3 seeds: on fig12's glossy spheres one 32² render's remap-pixel RMSE can be several times
+        # another seed's (heavy-tailed), so "error falls" is judged on the median of three.
         reps=3, cycles_spp=128,
         stab_width=16, stab_seeds=5, blur_seeds=2, stab_spp=8, stab_ftv=ftv(4, 1000, 8),
         stab_cases=("quantised", "inverted", "unlit", "ymin_eq_ymax", "one_pixel_wide"),

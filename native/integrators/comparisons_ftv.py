@@ -27,10 +27,10 @@ paths through object o, assigned at the path's first vertex on o):
         o* = argmax_o d_o among objects with f_o > F_MIN (ties: the larger f_o); pixels where
         no remapping object carries that share show C. F_MIN = 0.25: an object is a candidate
         where it carries at least a quarter of the pixel's light (its reflection is visible).
-        A threshold near 0 (1e-3, measured on fig12 at 128², 64 spp) let faint indirect light
-        through the other sphere win nearly every pixel — floor and walls included — so the
-        spheres showed the other's barely converted image: 0.22 of the remapping pixels on the
-        ramp, against 0.64 / 0.79 / 0.93 at 0.05 / 0.1 / 0.25. With two objects this is the paper's
+        A threshold near 0 (it was 1e-3) let faint indirect light through the other sphere win
+        nearly every pixel — floor and walls included — so the spheres showed the other's barely
+        converted image: on fig12 (bench/evaluate.py --full, docs/results.md) 0.09 of the
+        remapping pixels were ramp colours, 0.92 with 0.25. With two objects this is the paper's
         output = cl · fd + cr · (1 − fd) with a binary fd = [o* = second object].
 Passes: "PT", "Weight <o>" (f_o, grey), "Converted <o>" (c_o), "Select" (index of o* + 1 as
 grey, 0 where none; for two objects its value 2 is the paper's fd = 1).
