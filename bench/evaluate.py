@@ -376,7 +376,7 @@ def ftv_split(level, scenes, cache, notes):
 
 def stability(level, methods, cache, notes, case_names=None):
     cases = [c for c in variants.CASES if not case_names or c.name in case_names]
-    records, blur_rows = [], []
+    records, blur_rows, ladder_rows = [], [], []
     bases = {}
     for case in cases:
         if case.scene not in bases:
@@ -427,6 +427,8 @@ def stability(level, methods, cache, notes, case_names=None):
                 records.append(rec)
             ok = all(x.get("finite") for x in records if x["case"] == case.name and x["method"] == m)
             log(f"    {m:5s} {budget_label(b)} × {level.stab_seeds} seeds: finite {ok}")
+            if case.name in level.stab_ladder_cases:
+                ladder_rows += stab_ladder(level, case, m, scene, ref, mask, dark)
     # Boundary width of the quantised ramp against budget (ACP and FTV), at the main width.
     if not case_names or "quantised" in case_names:
         w, h = scene_size("fig02", level.width)
@@ -454,7 +456,73 @@ def stability(level, methods, cache, notes, case_names=None):
                                   "blur_max": float(fin.max()) if fin.size else float("nan"), "n": int(fin.size)})
                 log(f"    {m:5s} {budget_label(b):28s}: width {blur_rows[-1]['blur_mean']:.2f} ± "
                     f"{blur_rows[-1]['blur_sd']:.2f} px")
-    return {"records": records, "blur": blur_rows, "summary": summarise_stability(records)}
+    return {"records": records, "blur": blur_rows, "ladder": ladder_rows,
+            "ladder_summary": summarise_ladder(ladder_rows), "summary": summarise_stability(records)}
+
+
+def stab_ladder(level, case, method, scene, ref, mask, dark):
+    """Error against budget for one §5.6 case: the method's whole ladder (FTV: rays × photons ×
+    passes; the others: spp) at the suite's width, `stab_ladder_seeds` seeds per point, against
+    the same reference as the suite's rows. The error that matters is on the remapping pixels
+    (the whole image where none is visible, as for the enclosed object), and on their dark half."""
+    rows = []
+    floor_key = ref.noise_rmse_on(mask) if mask.any() else ref.noise_rmse
+    floor_dark = ref.noise_rmse_on(dark) if dark.any() else float("nan")
+    for i, b in enumerate(ladder(level, method)):
+        for seed in range(1, level.stab_ladder_seeds + 1):
+            rec = {"case": case.name, "method": method, "index": i, "label": budget_label(b), "budget": b,
+                   "seed": seed, "key": "rmse_mask" if mask.any() else "rmse", "floor": floor_key,
+                   "floor_dark": floor_dark}
+            try:
+                r, dt = timed_render(scene, make_settings(method, b, seed))
+            except Exception as e:
+                rec.update(error=f"{type(e).__name__}: {e}", finite=False)
+                rows.append(rec)
+                continue
+            rec.update(seconds=dt, finite=bool(np.isfinite(r.rgb).all()), nan_count=int(r.nan_count),
+                       rmse=rmse(r.rgb, ref.image))
+            rec["rmse_mask"] = rmse(r.rgb, ref.image, mask) if mask.any() else float("nan")
+            if dark.any():
+                rec["rmse_dark"] = rmse(r.rgb, ref.image, dark)
+                rec["rmse_bright"] = rmse(r.rgb, ref.image, mask & ~dark)
+            rows.append(rec)
+        done = [x for x in rows if x["index"] == i and "seconds" in x]
+        if done:
+            e = np.median([x[x["key"]] for x in done])
+            log(f"    {method:5s} ladder {budget_label(b):28s}: {np.median([x['seconds'] for x in done]):6.2f} s, "
+                f"{done[0]['key']} {e:.4g} (median of {len(done)})")
+    return rows
+
+
+def summarise_ladder(rows):
+    """Per (case, method, ladder index): median seconds, median and mean of each error over seeds;
+    per (case, method): whether the median error falls from the first budget to the last."""
+    groups = {}
+    for r in rows:
+        groups.setdefault((r["case"], r["method"], r["index"]), []).append(r)
+    points = []
+    for (case, m, i), rr in sorted(groups.items()):
+        ok = [r for r in rr if "seconds" in r]
+        row = {"case": case, "method": m, "index": i, "label": rr[0]["label"], "key": rr[0]["key"],
+               "floor": rr[0]["floor"], "floor_dark": rr[0]["floor_dark"], "n": len(ok),
+               "all_finite": all(r.get("finite") for r in rr), "errors": [r["error"] for r in rr if "error" in r],
+               "seconds": float(np.median([r["seconds"] for r in ok])) if ok else float("nan")}
+        for k in ("rmse", "rmse_mask", "rmse_dark", "rmse_bright"):
+            v = np.asarray([r[k] for r in ok if k in r and np.isfinite(r[k])], float)
+            row[k] = float(np.median(v)) if v.size else float("nan")
+            row[k + "_mean"] = float(v.mean()) if v.size else float("nan")
+        points.append(row)
+    trend = []
+    for case, m in dict.fromkeys((p["case"], p["method"]) for p in points):
+        pp = sorted([p for p in points if p["case"] == case and p["method"] == m], key=lambda p: p["index"])
+        k = pp[0]["key"]
+        first, last = pp[0][k], pp[-1][k]
+        trend.append({"case": case, "method": m, "key": k, "first": first, "last": last,
+                      "ratio": last / first if first > 0 else float("nan"), "floor": pp[0]["floor"],
+                      "dark_ratio": pp[-1]["rmse_dark"] / pp[0]["rmse_dark"] if pp[0]["rmse_dark"] > 0 else float("nan"),
+                      "falls": bool(last < first), "time_ratio": pp[-1]["seconds"] / pp[0]["seconds"]
+                      if pp[0]["seconds"] > 0 else float("nan")})
+    return {"points": points, "trend": trend}
 
 
 def summarise_stability(records, keys=("rmse", "rel_mse_mask", "rmse_dark", "rmse_bright", "fidelity", "blur_px",

@@ -139,3 +139,37 @@ def test_numba_sweep_equals_the_numpy_conversion(remap):
             np.testing.assert_allclose(fast, ref, rtol=1e-12, atol=1e-12)
     finally:
         ctx.close()
+
+
+@pytest.mark.parametrize("remap", [
+    Remap(enabled=True, ramp=np.array(HUE, np.float32), y_min=0.0, y_max=0.6),
+    Remap(enabled=True, ramp=np.array(HUE, np.float32), lookup="CONSTANT", y_min=0.05, y_max=0.5, w_min=0.2),
+    Remap(enabled=True, ramp=np.array(HUE, np.float32), lookup="CONSTANT", y_min=0.2, y_max=0.2),  # a step
+], ids=["linear", "constant", "ymin_eq_ymax"])
+@pytest.mark.parametrize("limits", [dict(max_bounces=6), dict(max_bounces=3, diffuse_bounces=1, rr_depth=0)],
+                         ids=["deep", "limited_rr"])
+def test_stack_form_equals_the_record_sweep(remap, limits):
+    """ACP's fused form (path.radiance_acp: per-path stacks of partial sums, unwound with Eq. 1,
+    2, 5 at each level) equals the backward sweep of the full record, on paths that cross two
+    remapping objects many times (sphere and glossy floor both remapping, the sphere also
+    emitting), with bounce limits and Russian roulette from the first bounce."""
+    from native.integrators import path
+    s = sphere_on_floor(remap=True, ramp=HUE, res=16, floor_glossy=0.3)
+    s.objects[1].remap = remap
+    s.objects[0].remap = dataclasses.replace(remap, ramp=np.array(remap.ramp[::-1]))
+    sph = s.material_id[s.object_id == 1][0]
+    s.materials[sph] = dataclasses.replace(s.materials[sph], emission=(0.3, 0.2, 0.1))
+    ctx = path.Context(s, Settings(samples=1, **limits).validated())
+    try:
+        n = s.width * s.height
+        levels = 0
+        for k in range(3):
+            idx = np.full(n, k, np.uint32)
+            rec = path.trace(ctx, np.arange(n), idx)
+            ref = rec.sweep(ctx.remap)
+            fused = path.radiance_acp(ctx, np.arange(n), idx)
+            levels = max(levels, int(ctx._stack[3][:n].max()))
+            np.testing.assert_allclose(fused, ref, rtol=1e-10, atol=1e-12)
+        assert levels >= 2                      # some path converted at two or more vertices
+    finally:
+        ctx.close()

@@ -37,7 +37,7 @@ def quick(tmp_path_factory):
     cache = tmp_path_factory.mktemp("eval_cache")
     out = tmp_path_factory.mktemp("eval_out")
     argv = ["--quick", "--cache", str(cache), "--out", str(out), "--methods", METHODS,
-            "--stability-cases", "quantised,unlit", "--cost-methods", "FTV"]
+            "--stability-cases", "quantised,unlit,inverted", "--cost-methods", "FTV"]
     return evaluate.run(argv), cache, out
 
 
@@ -96,6 +96,23 @@ def test_stability_runs_finite(quick):
         assert s["seeds"] == seeds and s["all_finite"] and not s["errors"], s
         assert np.isfinite(s["rmse"]["mean"]), s
     assert st["blur"] and all(np.isfinite(b["blur_mean"]) for b in st["blur"])
+
+
+def test_stability_ladder(quick):
+    """A §5.6 case (the inverting ramp) over each method's whole ladder: every point of every seed
+    is finite, measured on the remapping pixels and their dark half, and drawn."""
+    res, _, out = quick
+    lad = res["stability"]["ladder_summary"]
+    lp = res["level_params"]
+    assert "inverted" in lp["stab_ladder_cases"]
+    for m, n in (("FTV", len(lp["ftv"])), ("ACP", len(lp["spp"]))):
+        pts = [p for p in lad["points"] if p["case"] == "inverted" and p["method"] == m]
+        assert [p["index"] for p in pts] == list(range(n)), (m, pts)
+        for p in pts:
+            assert p["all_finite"] and not p["errors"] and p["n"] == lp["stab_ladder_seeds"], p
+            assert p["key"] == "rmse_mask" and np.isfinite(p["rmse_mask"]) and np.isfinite(p["rmse_dark"]), p
+    assert {(t["case"], t["method"]) for t in lad["trend"]} >= {("inverted", "FTV"), ("inverted", "ACP")}
+    assert (out / "eval_stability_ladder.png").stat().st_size > 5000
 
 
 def evaluate_report():

@@ -482,14 +482,19 @@ def test_fused_kernel_drivers_equal_the_reference_loops():
     mg = s.add_material(Material("Glass", diffuse=(0, 0, 0), glass=(1, 1, 1), ior=1.5))
     s.add_mesh(*shapes.uv_sphere((0.0, -1.5, 0.6), 0.5, 24, 12), mg, g)
     st = ftv_settings(ftv_photons=1000, ftv_iterations=1)
-    out = []
+    out, calls = [], []
     try:
         for fast in (True, False):
             ftv.FAST = fast
+            c0 = ftv.FAST_CALLS[0]
             out.append((render(s, st), render(s, dataclasses.replace(st, method="CEL", samples=2))))
+            calls.append(ftv.FAST_CALLS[0] - c0)
     finally:
         ftv.FAST = True
     (a, ca), (b, cb) = out
+    # The fused kernel ran for the first pair and not for the second (else the test compares nothing).
+    assert calls[0] > 0 and calls[1] == 0, calls
+    assert not any("fused kernel" in w for w in a.warnings + ca.warnings), a.warnings
     assert a.state.info["pt_vertices"] > 0 and a.state.info["ppm_vertices"] > 0
     np.testing.assert_allclose(a.image, b.image, rtol=1e-9, atol=1e-9)
     np.testing.assert_allclose(ca.image, cb.image, rtol=1e-9, atol=1e-9)

@@ -113,6 +113,38 @@ def blur_vs_budget(rows, path, title):
     return _save(fig, path)
 
 
+def stability_ladder(points, path, what):
+    """The §5.6 cases' error against render time, one panel per case: solid = RMSE on the
+    remapping pixels (the whole image where none is visible), dashed = their dark half, dotted
+    marks = the reference's own noise on the same pixels. points: summarise_ladder's points;
+    what: {case: title}."""
+    cases = list(dict.fromkeys(p["case"] for p in points))
+    fig, axes = _grid(len(cases))
+    for ax, case in zip(axes, cases):
+        for m in dict.fromkeys(p["method"] for p in points if p["case"] == case):
+            pp = sorted([p for p in points if p["case"] == case and p["method"] == m and np.isfinite(p["seconds"])],
+                        key=lambda p: p["index"])
+            if not pp:
+                continue
+            k = pp[0]["key"]
+            t = [p["seconds"] for p in pp]
+            ax.loglog(t, [p[k] for p in pp], marker=MARKERS.get(m, "o"), color=COLOURS.get(m), ms=4,
+                      label=f"{m} ({'remap px' if k == 'rmse_mask' else 'whole image'})")
+            if all(np.isfinite(p["rmse_dark"]) for p in pp):
+                ax.loglog(t, [p["rmse_dark"] for p in pp], ls="--", marker=MARKERS.get(m, "o"), mfc="none",
+                          color=COLOURS.get(m), ms=4, lw=1, label=f"{m} dark half")
+            for fl, ls in ((pp[0]["floor"], ":"), (pp[0]["floor_dark"], "-.")):
+                if np.isfinite(fl) and fl > 0:
+                    ax.plot([t[-1] * 0.8, t[-1] * 1.25], [fl] * 2, ls=ls, color=COLOURS.get(m), lw=1.5)
+        ax.set_title(f"{case}: {what.get(case, '')}"[:60], fontsize=8)
+        ax.set_xlabel("render time (s)")
+        ax.set_ylabel("RMSE vs own reference (median of seeds)")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=6)
+    fig.suptitle("§5.6 stability cases: error against budget (dotted: the reference's own noise)", fontsize=10)
+    return _save(fig, path)
+
+
 def cost_growth(rows, xkey, xlabel, path, title):
     """Two panels: seconds and the render's peak RSS above the RSS before it (interpreter,
     libraries, scene: ~280 MB here), against xkey, log–log, one line per method."""

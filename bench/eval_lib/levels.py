@@ -34,12 +34,15 @@ class Level:
     stab_spp: int              # the budget the suite's seeds run at
     stab_ftv: dict
     stab_cases: tuple          # names in variants.CASES (empty: all)
+    stab_ladder_seeds: int     # seeds per point of the §5.6 cases' error-against-budget ladders
     cost_widths: tuple         # resolution ladder (fig02 at width × width)
     cost_segments: tuple       # sphere segments (≈ segments² triangles)
     ftv_split_scenes: tuple = ("fig02", "fig12")
     cost_methods: tuple = ("PT", "ACP", "FTV")
     cost_spp: int = 4
     cost_ftv: dict = None
+    # The §5.6 cases (variants.CASES) also run over the method's whole ladder (error against budget).
+    stab_ladder_cases: tuple = ("glossy", "grey_ramp", "inverted", "multi_remap", "unreachable")
 
 
 LEVELS = {
@@ -52,7 +55,7 @@ LEVELS = {
         # another seed's (heavy-tailed), so "error falls" is judged on the median of three.
         reps=3, cycles_spp=128,
         stab_width=16, stab_seeds=5, blur_seeds=2, stab_spp=8, stab_ftv=ftv(4, 1000, 8),
-        stab_cases=("quantised", "inverted", "unlit", "ymin_eq_ymax", "one_pixel_wide"),
+        stab_cases=("quantised", "inverted", "unlit", "ymin_eq_ymax", "one_pixel_wide"), stab_ladder_seeds=2,
         cost_widths=(16, 32), cost_segments=(16, 64), cost_ftv=ftv(2, 1000, 2)),
     # What docs/results.md shows (about an hour on 2 cores).
     "medium": Level(
@@ -62,6 +65,7 @@ LEVELS = {
         ref_ftv=ftv(64, 20000, 128),
         reps=2, cycles_spp=1024,
         stab_width=48, stab_seeds=5, blur_seeds=5, stab_spp=16, stab_ftv=ftv(8, 5000, 16), stab_cases=(),
+        stab_ladder_seeds=3,
         cost_widths=(32, 64, 128, 256), cost_segments=(16, 64, 256, 512), cost_ftv=ftv(4, 5000, 4)),
     # The committed-charts level (docs/results.md): 128² images, ladders to 256 spp, 2048-spp
     # references (57 min on this 2-core machine with the numba kernels, shared with other jobs).
@@ -72,6 +76,7 @@ LEVELS = {
         ref_ftv=ftv(64, 20000, 256),
         reps=2, cycles_spp=2048,
         stab_width=64, stab_seeds=5, blur_seeds=5, stab_spp=32, stab_ftv=ftv(8, 10000, 16), stab_cases=(),
+        stab_ladder_seeds=3,
         cost_widths=(64, 128, 256, 512), cost_segments=(16, 64, 256, 512, 1024), cost_ftv=ftv(4, 10000, 4)),
 }
 

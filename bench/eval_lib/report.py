@@ -45,6 +45,11 @@ def charts(res, out) -> dict:
         paths["blur"] = ch.blur_vs_budget(st["blur"], os.path.join(out, "eval_blur.png"),
                                           "fig02, two-colour constant ramp (Fig. 5): boundary width\n"
                                           "mean ± s.d. over seeds")
+    if st and st.get("ladder_summary", {}).get("points"):
+        from .variants import CASE_BY_NAME
+        what = {c: CASE_BY_NAME[c].scene for c in CASE_BY_NAME}
+        paths["stab_ladder"] = ch.stability_ladder(st["ladder_summary"]["points"],
+                                                   os.path.join(out, "eval_stability_ladder.png"), what)
     cost = res.get("cost")
     if cost:
         if any("seconds" in r for r in cost["resolution"]):
@@ -254,6 +259,29 @@ def generated(res) -> str:
                          ms(s, "rmse_bright", "{:.3g}"), ms(s, "fidelity", "{:.2f}"), extra])
         L.append(_table(["case", "what", "method", "budget", "seeds", "finite", "RMSE", "rel. MSE remap px",
                          "RMSE dark half", "RMSE bright half", "fidelity", "boundary px / unlit max dev"], rows) + "\n")
+        lad = st.get("ladder_summary")
+        if lad and lad["points"]:
+            L.append("#### §5.6 cases: error against budget\n")
+            L.append(f"Each §5.6 case over its method's whole ladder ({lp.get('stab_ladder_seeds', '?')} seeds per point, "
+                     f"{lp['stab_width']}-px-wide image), against the same reference as the row above. Error = "
+                     "median over seeds of the RMSE on the remapping objects' pixels (on the whole image where "
+                     "none is visible: the enclosed object); dark half as above; floor = the reference's own "
+                     "noise on the same pixels (an error near it is the reference's, not the render's).\n")
+            if "stab_ladder" in res.get("charts", {}):
+                L.append(f"![stability ladder]({os.path.basename(res['charts']['stab_ladder'])})\n")
+            rows = [[p["case"], p["method"], p["label"], _f(p["seconds"], "{:.2f}"),
+                     "yes" if p["all_finite"] and not p["errors"] else "**no**",
+                     _f(p[p["key"]], "{:.4f}") + ("" if p["key"] == "rmse_mask" else " (whole)"),
+                     _f(p["rmse_dark"], "{:.4f}"), _f(p["rmse_bright"], "{:.4f}"), _f(p["floor"], "{:.4f}"), p["n"]]
+                    for p in lad["points"]]
+            L.append(_table(["case", "method", "budget", "s (median)", "finite", "RMSE", "RMSE dark half",
+                             "RMSE bright half", "ref. noise", "seeds"], rows) + "\n")
+            rows = [[t["case"], t["method"], _f(t["first"], "{:.4f}"), _f(t["last"], "{:.4f}"),
+                     _f(t["ratio"], "{:.2f}"), _f(t["dark_ratio"], "{:.2f}"), _f(t["time_ratio"], "{:.0f}"),
+                     _f(t["floor"], "{:.4f}"), "yes" if t["falls"] else "**no**"] for t in lad["trend"]]
+            L.append("First against last budget of each ladder:\n")
+            L.append(_table(["case", "method", "error, first budget", "error, last budget", "last / first",
+                             "dark half last / first", "time last / first", "ref. noise", "falls"], rows) + "\n")
         if st["blur"]:
             L.append("Quantised ramp (fig02, red/blue constant ramp, step at the median luminance): boundary width "
                      "against budget.\n")

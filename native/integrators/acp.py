@@ -13,9 +13,15 @@ from .registry import register
 
 
 def estimate(ctx, pixel, index):
-    """ACP estimates (N, 3): the backward sweep of path.trace with Eq. 5 at remap vertices."""
+    """ACP estimates (N, 3): Eq. 5 at every remapping vertex of each path, with the converted value
+    fed to the vertex before (path.radiance_acp's per-path stacks; beyond its bounce limit, the
+    backward sweep of a full path.trace record, the same estimator). No remapping object: PT."""
+    if not ctx.remap.any:
+        return path.radiance(ctx, pixel, index), {}
+    if ctx.settings.max_bounces <= path.STACK_MAX_BOUNCES:
+        return path.radiance_acp(ctx, pixel, index), {}
     rec = path.trace(ctx, pixel, index, scratch=True)
-    return rec.sweep(ctx.remap if ctx.remap.any else None), {}
+    return rec.sweep(ctx.remap), {}
 
 
 @register("ACP")

@@ -77,6 +77,7 @@ from .. import photons as photon_mod
 from ..bsdfs import KIND_DIFFUSE, KIND_GLOSSY, KIND_NONE, KIND_TRANSMISSION
 from ..geometry import dot, normalize
 from ..image_io import luminance
+from ..kernels.sched import run as _run
 from ..remap import RemapTable
 from ..render import Result
 from ..settings import SPEC_BY_NAME
@@ -645,8 +646,11 @@ def subpath_round(ctx, V, j, M, block_emit, index_base):
 
 FAST = True                              # tests switch it off to compare with the reference loops
 _FAST_BROKEN = []                        # the message, once a call into the kernel failed
+FAST_CALLS = [0]                         # bounces run on the fused kernel (tests check it is used)
 _E3 = np.zeros((0, 3))
 _E1K = np.zeros(0, np.int8)
+_E1I = np.zeros(0, np.int64)
+_E1B = np.zeros(0, np.bool_)
 
 
 class _FastUnavailable(Exception):
@@ -658,7 +662,7 @@ def fast_available(ctx) -> bool:
     kernels.path.shade; if a call into it fails, FTV falls back to its numpy reference loops for
     the rest of the process and says so in Result.warnings.)"""
     return FAST and not _FAST_BROKEN and hasattr(path, "_K") and hasattr(path._K, "shade") and \
-        hasattr(path, "_Y") and all(hasattr(ctx, a) for a in ("_limits", "_emissive", "_emission", "_mt", "_lt"))
+        all(hasattr(ctx, a) for a in ("_limits", "_emissive", "_emission", "_mt", "_lt"))
 
 
 def _shade(ctx, k, S, hits, sel):
@@ -682,23 +686,25 @@ def _shade(ctx, k, S, hits, sel):
     Ek = np.zeros((K, 3))
     Wk = np.zeros((K, 3))
     objk = np.full(K, -1, np.int64)
-    want = np.zeros(4, np.bool_)
+    want = np.zeros(6, np.bool_)             # no extras, no accumulation, no stack: E_k, W_k, obj_k per row
     sh_on = np.empty(K, np.bool_)
     sh_o = np.empty((K, 3), np.float32)
     sh_d = np.empty((K, 3), np.float32)
     sh_t = np.empty(K, np.float32)
     sh_c = np.empty((K, 3))
     alive = np.empty(K, np.bool_)
+    live = np.empty(K, np.bool_)
     nx_o, nx_d, nx_beta, nx_p = (np.empty((K, 3)) for _ in range(4))
     nx_pdf = np.empty(K)
     nx_cnt = np.empty((K, 3), np.int32)
     nx_term = np.empty(K, np.bool_)
     try:
-        path._K.shade(k, ctx.sampler.seed, ctx._limits, o, d, np.arange(K, dtype=np.int64), beta, prev_pdf,
-                      prev_p, cnt, terminal, pix, idx, hit, t, prim, b1, b2, ctx.tri_p, ctx.tri_n, ctx.tri_ng,
-                      ctx.tri_mat, ctx.tri_obj, ctx._emissive, ctx._emission, ctx._mt, path._Y, ctx._lt, Ek, Wk,
-                      objk, want, _E3, _E3, _E3, _E1K, sh_on, sh_o, sh_d, sh_t, sh_c, alive, nx_o, nx_d, nx_beta,
-                      nx_pdf, nx_p, nx_cnt, nx_term)
+        _run(path._K.shade, K, k, ctx.sampler.seed, ctx._limits, o, d, np.arange(K, dtype=np.int64), beta,
+             prev_pdf, prev_p, cnt, terminal, pix, idx, hit, t, prim, b1, b2, ctx.tri_p, ctx.tri_n, ctx.tri_ng,
+             ctx.tri_mat, ctx.tri_obj, ctx._emissive, ctx._emission, ctx._mt, ctx._lt, Ek, Wk, objk, want,
+             _E3, _E3, _E3, _E1K, _E1I, 0, _E1B, sh_on, sh_o, sh_d, sh_t, sh_c, alive, live, nx_o, nx_d,
+             nx_beta, nx_pdf, nx_p, nx_cnt, nx_term)
+        FAST_CALLS[0] += 1
     except Exception as e:                    # an interface change in path.py's private kernel
         _FAST_BROKEN.append(f"FTV: path.py's fused kernel could not be used ({type(e).__name__}: {e}); "
                             "the numpy reference loops were used instead (slower, same estimator)")

@@ -262,13 +262,46 @@ def radiance(ctx: Context, pixel: np.ndarray, index: np.ndarray) -> np.ndarray:
     return _trace(ctx, pixel, index, (), accumulate=True)
 
 
-def _trace(ctx: Context, pixel, index, want, accumulate, scratch=False):
-    """trace (accumulate False: returns the PathRecord) or radiance (True: returns L (N, 3))."""
+STACK_MAX_BOUNCES = _RECORD_CAPACITY    # radiance_acp's stacks up to here; beyond, ACP sweeps a PathRecord
+
+
+def radiance_acp(ctx: Context, pixel: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """ACP's estimates L_0 (N, 3) of N camera paths: trace(...).sweep(ctx.remap) without the record.
+
+    The same paths, samples and terms (the same Russian roulette on the path's whole throughput);
+    instead of E_k, D_k, W_k of every vertex, each path keeps a stack of levels, the eye and one
+    per remapping vertex it reached: the level's partial sum Σ T_k ⊙ (E_k + D_k) of the vertices
+    from its own up to the next remapping vertex, T_k the throughput from the level's vertex. When
+    the paths end, kernels.path.unwind folds the levels back, innermost first, L = P + T ⊙ L and
+    Eq. 1, 2, 5 at each level's vertex: PathRecord.sweep's conversion at every remapping vertex,
+    equal up to float rounding, with PT's memory traffic (path.radiance) instead of the record's.
+    Needs max_bounces ≤ STACK_MAX_BOUNCES (acp.estimate falls back to the record beyond)."""
+    return _trace(ctx, pixel, index, (), accumulate=False, scratch=True, stack=True)
+
+
+def _trace(ctx: Context, pixel, index, want, accumulate, scratch=False, stack=False):
+    """trace (accumulate False: returns the PathRecord), radiance (True: returns L (N, 3)) or
+    radiance_acp (stack True: returns ACP's L (N, 3))."""
     st = ctx.settings
     pixel = np.ascontiguousarray(pixel, np.int64).reshape(-1)
     index = np.ascontiguousarray(index).reshape(-1).astype(np.int64)
     N = len(pixel)
-    if accumulate:
+    depth, stride, remap_on = _E1I, 0, _E1B
+    if stack:
+        # Level l of path R at row l·N + R (level-major: level 0 of all paths is one block, as PT's
+        # L); l = 0 the eye, then one per remapping vertex, and a path has at most max_bounces + 2
+        # vertices. Reused between calls: every row read is written first.
+        rec = None
+        n_lv = st.max_bounces + 3
+        stride = N                                             # the kernels' row stride per level
+        buf = getattr(ctx, "_stack", None)
+        if buf is None or buf[0].shape[0] < N * n_lv:
+            buf = ctx._stack = (np.empty((N * n_lv, 3)), np.empty((N * n_lv, 3)),  # P, T (L·N, 3) float64
+                                np.empty(N * n_lv, np.int64), np.empty(N, np.int64))  # objects (L·N,), depth (N,)
+        Ek, Wk, objk, depth = buf[0][:N * n_lv], buf[1][:N * n_lv], buf[2][:N * n_lv], buf[3][:N]
+        remap_on = np.ascontiguousarray(ctx.remap.enabled, np.bool_)
+        Dk = Ek
+    elif accumulate:
         rec = None
         L = np.zeros((N, 3))                                 # (N, 3) float64 radiance so far
         Ek = Dk = L
@@ -284,7 +317,7 @@ def _trace(ctx: Context, pixel, index, want, accumulate, scratch=False):
         for w in want:
             rec.extras[w] = []
     tracer, lt, seed = ctx.tracer, ctx._lt, ctx.sampler.seed
-    want_flags = np.array([w in want for w in ("n", "wi", "light_wi", "kind")] + [accumulate], np.bool_)
+    want_flags = np.array([w in want for w in ("n", "wi", "light_wi", "kind")] + [accumulate, stack], np.bool_)
 
     # Path state of the active paths (compacted each bounce): `act` maps to record rows.
     o, d = camera_rays(ctx, pixel, index)                    # (A, 3) float64
@@ -300,7 +333,7 @@ def _trace(ctx: Context, pixel, index, want, accumulate, scratch=False):
     for k in range(st.max_bounces + 2):
         A = len(act)
         extras_k = {}
-        if not accumulate:
+        if rec is not None:
             Ek, Dk, Wk, objk = rec.add_vertex()              # (N, 3) float64 zeros; (N,) −1
             extras_k = {w: (np.zeros((N, 3)) if w in ("n", "wi", "light_wi", "direct") else np.zeros(N, np.int8)
                             if w == "kind" else np.zeros(N, bool)) for w in want}
@@ -329,7 +362,7 @@ def _trace(ctx: Context, pixel, index, want, accumulate, scratch=False):
              ctx.tri_p, ctx.tri_n, ctx.tri_ng, ctx.tri_mat, ctx.tri_obj, ctx._emissive, ctx._emission,
              ctx._mt, lt, Ek, Wk, objk, want_flags,
              extras_k.get("n", _E3), extras_k.get("wi", _E3), extras_k.get("light_wi", _E3),
-             extras_k.get("kind", _E1K),
+             extras_k.get("kind", _E1K), depth, stride, remap_on,
              sh_on, sh_o, sh_d, sh_t, sh_c, alive, live, nx_o, nx_d, nx_beta, nx_pdf, nx_p, nx_cnt, nx_term)
         if not live.any():
             break
@@ -338,10 +371,13 @@ def _trace(ctx: Context, pixel, index, want, accumulate, scratch=False):
         m = np.flatnonzero(sh_on)
         if len(m):
             occ = tracer.occluded(sh_o[m], sh_d[m], sh_t[m])
-            # Rows without a counted light sample keep D_k = 0 (and "direct" = 0, "light_vis" False).
-            _K.apply_visibility(m, np.ascontiguousarray(occ, np.bool_), act, sh_c, Dk, "light_vis" in want,
-                                extras_k.get("light_vis", _E1B), "direct" in want, extras_k.get("direct", _E3),
-                                accumulate, beta)
+            if stack:
+                _K.apply_visibility_stack(m, np.ascontiguousarray(occ, np.bool_), act, sh_c, Dk, depth, stride)
+            else:
+                # Rows without a counted light sample keep D_k = 0 (and "direct" = 0, "light_vis" False).
+                _K.apply_visibility(m, np.ascontiguousarray(occ, np.bool_), act, sh_c, Dk, "light_vis" in want,
+                                    extras_k.get("light_vis", _E1B), "direct" in want, extras_k.get("direct", _E3),
+                                    accumulate, beta)
 
         # Compact to the surviving paths and their continuation rays.
         keep = np.flatnonzero(alive)
@@ -355,4 +391,11 @@ def _trace(ctx: Context, pixel, index, want, accumulate, scratch=False):
         _K.gather(keep, act, pix, idx, nx_o, nx_d, nx_beta, nx_pdf, nx_p, nx_cnt, nx_term,
                   act2, pix2, idx2, o, d, o32, d32, beta, prev_pdf, prev_p, cnt2, term2)
         act, pix, idx, cnt, terminal = act2, pix2, idx2, cnt2, term2
+    if stack:
+        L = np.empty((N, 3))
+        r = ctx.remap
+        if N:
+            _run(_K.unwind, N, Ek, Wk, objk, depth, stride, r.y_min, r.y_max, r.w_min, r.ramp_flat, r.ramp_off,
+                 r.ramp_len, r.constant, L)
+        return L
     return L if accumulate else rec

@@ -50,6 +50,8 @@ def run() -> None:
         from ..remap import RemapTable
         from ..scene import Object, Remap
         path.trace(ctx, pixel, index).sweep(RemapTable([Object("warmup", Remap(enabled=True))]))
+        ctx.remap = RemapTable([Object("warmup", Remap(enabled=True))])
+        path.radiance_acp(ctx, pixel, index)
         # The vectorised APIs (Closure, LightSet, Sampler, SurfaceHit, BSDF helpers).
         N = 8
         rng = np.random.default_rng(0)

@@ -66,6 +66,48 @@ def _add_E(Ek, R, beta, i, acc, e0, e1, e2):
 
 
 @njit(**_J)
+def _stack_add(P, T, depth, stride, R, e0, e1, e2):
+    """ACP's fused form: add T ⊙ e to the innermost open level of path R (row level·stride + R of
+    P, T: the level's partial sum and its throughput from the level's remapping vertex; stride = the
+    number of paths, so each level of all paths is contiguous)."""
+    top = depth[R] * stride + R
+    P[top, 0] += T[top, 0] * e0
+    P[top, 1] += T[top, 1] * e1
+    P[top, 2] += T[top, 2] * e2
+
+
+@njit(**_J)
+def convert(r, g, b, o, y_min, y_max, w_min, ramps, ramp_off, ramp_len, constant):
+    """ACP's conversion (§4) of one one-sample estimate (r, g, b) at a vertex on remapping object
+    o: w · t(u) (Eq. 1, 2, 5, as remap.RemapTable.convert: non-finite -> 0, y = max(Y, 0),
+    w = max(y, w_min), u = clamp((y - y_min) / (y_max - y_min), 0, 1), a step at y_min when
+    y_min == y_max; t from the object's table ramps[ramp_off[o]:+ramp_len[o]], LINEAR or
+    CONSTANT as remap.ramp_lookup)."""
+    if not (math.isfinite(r) and math.isfinite(g) and math.isfinite(b)):
+        r = g = b = 0.0
+    y = max(luminance((r, g, b)), 0.0)
+    w = max(y, w_min[o])                                                # Eq. 1
+    span = y_max[o] - y_min[o]
+    if span > 0:
+        u = min(max((y - y_min[o]) / span, 0.0), 1.0)                   # Eq. 2
+    else:
+        u = 1.0 if y >= y_min[o] else 0.0
+    n = ramp_len[o]
+    base = ramp_off[o]
+    x = u * (n - 1)
+    if constant[o]:
+        j = min(int(math.floor(x + 1e-9)), n - 1)
+        return (w * ramps[base + j, 0], w * ramps[base + j, 1], w * ramps[base + j, 2])     # Eq. 5
+    if n == 1:
+        return (w * ramps[base, 0], w * ramps[base, 1], w * ramps[base, 2])
+    j = min(int(math.floor(x)), n - 2)
+    f = x - j
+    return (w * (ramps[base + j, 0] * (1.0 - f) + ramps[base + j + 1, 0] * f),
+            w * (ramps[base + j, 1] * (1.0 - f) + ramps[base + j + 1, 1] * f),
+            w * (ramps[base + j, 2] * (1.0 - f) + ramps[base + j + 1, 2] * f))
+
+
+@njit(**_J)
 def hit_attributes(tri_p, tri_n, tri_ng, prim, b1, b2):
     """Position, interpolated shading normal and geometric normal of a hit (path.SurfaceHit).
     b1, b2: float32 barycentrics of corners 1 and 2 (taken as float64)."""
@@ -160,6 +202,7 @@ def shade(ctr, chunk, nrows, k, seed, lim, o, d, act, beta, prev_pdf, prev_p, cn
           hit, t_hit, prim, b1, b2,
           tri_p, tri_n, tri_ng, tri_mat, tri_obj, emissive, emission, mt, lt,
           Ek, Wk, objk, want, ex_n, ex_wi, ex_lwi, ex_kind,
+          depth, stride, remap_on,
           sh_on, sh_o, sh_d, sh_t, sh_c,
           alive, live, nx_o, nx_d, nx_beta, nx_pdf, nx_p, nx_cnt, nx_term):
     """Bounce k of path.trace for A active rays (see the module docstring); a sched.run kernel.
@@ -171,13 +214,22 @@ def shade(ctr, chunk, nrows, k, seed, lim, o, d, act, beta, prev_pdf, prev_p, cn
     pix, idx (A,) int64 sampler pixel and index. Hits (A): hit bool, t_hit float32, prim int64,
     b1, b2 float32. Scene: triangle arrays (T, ...), emissive (M,) bool, emission (M, 3),
     mt = MaterialTable.packed(), lt = LightSet.packed() (one flat array each).
-    Record rows (N): Ek, Wk (N, 3) (zeros on entry), objk (N,) (−1 on entry); want (5,) bool: the
-    extras n, wi, light_wi, kind (arrays (N, ...) when wanted, else empty), and `accumulate`: then
-    Ek is the radiance L (N, 3) += β ⊙ (E_k + D_k) and Wk, objk are not written (path.radiance).
+    Record rows (N): Ek, Wk (N, 3) (zeros on entry), objk (N,) (−1 on entry); want (6,) bool: the
+    extras n, wi, light_wi, kind (arrays (N, ...) when wanted, else empty), `accumulate`: then
+    Ek is the radiance L (N, 3) += β ⊙ (E_k + D_k) and Wk, objk are not written (path.radiance),
+    and `stack` (ACP fused, path.radiance_acp): per path R a stack of open levels, level 0 the eye
+    and one more per remapping vertex reached (remap_on (O,) bool per object), rows level·stride + R
+    (stride = N: level-major) of Ek = P (L·N, 3) the level's partial sum, Wk = T (L·N, 3) its
+    throughput from its vertex, objk (L·N,) its object; depth (N,) int64 the innermost level. A vertex on a
+    remapping object opens a level; E_k, D_k go to the innermost level times its T, and W_k
+    multiplies that T; `unwind` then sums and converts the levels (Eq. 5 at each).
     Outputs per ray (A): shadow ray sh_on, sh_o / sh_d (A, 3) float32, sh_t (A,) float32 and the
     unoccluded NEE contribution sh_c (A, 3); alive (A,) and the continuation nx_* (A, ...);
     live (A,) bool: the ray reached a surface and may scatter."""
     camera = k == 0
+    stack = want[5]
+    write_rec = not want[4] and not stack          # E_k, W_k, obj_k rows of a PathRecord
+    n_obj = len(remap_on)
     has_lights = LK._g(lt, LK.SCALARS, 3) != 0.0
     dim = 2 + DIMS_PER_BOUNCE * k
     # Sampler keys of this bounce's dimensions (constant over the wavefront).
@@ -196,6 +248,12 @@ def shade(ctr, chunk, nrows, k, seed, lim, o, d, act, beta, prev_pdf, prev_p, cn
             alive[i] = False
             live[i] = False
             R = act[i]
+            if stack and camera:
+                # Level 0 of the stack: the eye, throughput 1.
+                depth[R] = 0
+                _put3(Ek, R, (0.0, 0.0, 0.0))
+                _put3(Wk, R, (1.0, 1.0, 1.0))
+                objk[R] = -1
             oi = _r3(o, i)
             di = _r3(d, i)
             t_surf = np.float64(t_hit[i]) if hit[i] else INF
@@ -220,7 +278,10 @@ def shade(ctr, chunk, nrows, k, seed, lim, o, d, act, beta, prev_pdf, prev_p, cn
                     e1 += Le[1] * w
                     e2 += Le[2] * w
             if light_first or not hit[i]:
-                _add_E(Ek, R, beta, i, want[4], e0, e1, e2)
+                if stack:
+                    _stack_add(Ek, Wk, depth, stride, R, e0, e1, e2)
+                else:
+                    _add_E(Ek, R, beta, i, want[4], e0, e1, e2)
                 continue
             # A surface: hit attributes, mesh emission with MIS.
             pr = prim[i]
@@ -232,8 +293,19 @@ def shade(ctr, chunk, nrows, k, seed, lim, o, d, act, beta, prev_pdf, prev_p, cn
                 e0 += emission[m, 0] * w
                 e1 += emission[m, 1] * w
                 e2 += emission[m, 2] * w
-            _add_E(Ek, R, beta, i, want[4], e0, e1, e2)
-            if not want[4]:
+            if stack:
+                ob = tri_obj[pr]
+                if ob >= 0 and ob < n_obj and remap_on[ob]:
+                    # A remapping vertex (§4): a new level; everything after it is converted with it.
+                    dp = depth[R] + 1
+                    depth[R] = dp
+                    _put3(Ek, dp * stride + R, (0.0, 0.0, 0.0))
+                    _put3(Wk, dp * stride + R, (1.0, 1.0, 1.0))
+                    objk[dp * stride + R] = ob
+                _stack_add(Ek, Wk, depth, stride, R, e0, e1, e2)
+            else:
+                _add_E(Ek, R, beta, i, want[4], e0, e1, e2)
+            if write_rec:
                 objk[R] = tri_obj[pr]
             # A ray past a bounce limit only collects emission: the path ends here.
             if terminal[i]:
@@ -257,9 +329,16 @@ def shade(ctr, chunk, nrows, k, seed, lim, o, d, act, beta, prev_pdf, prev_p, cn
                     cos = abs(dot(lwi, cn))
                     w = 1.0 if ldelta else mis_power(lpdf, pdf_b)
                     s = cos * w / lpdf
-                    sh_c[i, 0] = f[0] * Li[0] * s
-                    sh_c[i, 1] = f[1] * Li[1] * s
-                    sh_c[i, 2] = f[2] * Li[2] * s
+                    if stack:
+                        # D_k enters the innermost level times its throughput (apply_visibility_stack).
+                        top = depth[R] * stride + R
+                        sh_c[i, 0] = f[0] * Li[0] * s * Wk[top, 0]
+                        sh_c[i, 1] = f[1] * Li[1] * s * Wk[top, 1]
+                        sh_c[i, 2] = f[2] * Li[2] * s * Wk[top, 2]
+                    else:
+                        sh_c[i, 0] = f[0] * Li[0] * s
+                        sh_c[i, 1] = f[1] * Li[1] * s
+                        sh_c[i, 2] = f[2] * Li[2] * s
                     org = offset_origin(p, cng, lwi)
                     tmax = ldist * (1 - 1e-4) - 1e-4 if math.isfinite(ldist) else 1e30
                     for c in range(3):
@@ -293,8 +372,13 @@ def shade(ctr, chunk, nrows, k, seed, lim, o, d, act, beta, prev_pdf, prev_p, cn
             ok = kind != B.KIND_NONE and max(weight[0], max(weight[1], weight[2])) > 0 and finite3(weight)
             if not ok:
                 continue
-            if not want[4]:
+            if write_rec:
                 _put3(Wk, R, weight)
+            elif stack:
+                top = depth[R] * stride + R
+                Wk[top, 0] *= weight[0]
+                Wk[top, 1] *= weight[1]
+                Wk[top, 2] *= weight[2]
             alive[i] = True
             _put3(nx_beta, i, (bt[0] * weight[0], bt[1] * weight[1], bt[2] * weight[2]))
             _put3(nx_o, i, offset_origin(p, cng, wi))
@@ -333,6 +417,46 @@ def apply_visibility(rows, occluded, act, sh_c, Dk, want_vis, ex_vis, want_direc
 
 
 @njit(**_S)
+def apply_visibility_stack(rows, occluded, act, sh_c, P, depth, stride):
+    """The stack form of apply_visibility: the visible NEE contributions of rays `rows` (already
+    times the innermost level's throughput, in shade) into that level's partial sum."""
+    for j in range(len(rows)):
+        if not occluded[j]:
+            i = rows[j]
+            R = act[i]
+            top = depth[R] * stride + R
+            P[top, 0] += sh_c[i, 0]
+            P[top, 1] += sh_c[i, 1]
+            P[top, 2] += sh_c[i, 2]
+
+
+@njit(**_S)
+def unwind(ctr, chunk, nrows, P, T, objs, depth, stride, y_min, y_max, w_min, ramps, ramp_off, ramp_len, constant,
+           out):
+    """ACP's estimate L_0 (N, 3) from the stacks of shade's `stack` mode, innermost level first:
+    L = P_l + T_l ⊙ L, converted (Eq. 1, 2, 5) at every level but the eye's (the one-sample
+    estimate at level l's remapping vertex is everything after it: PathRecord.sweep's L_k)."""
+    while True:
+        a_ = claim(ctr, chunk, nrows)
+        if a_ < 0:
+            break
+        b_ = min(nrows, a_ + chunk)
+        for R in range(a_, b_):
+            r = g = b = 0.0
+            for lv in range(depth[R], -1, -1):
+                q = lv * stride + R
+                r = P[q, 0] + T[q, 0] * r
+                g = P[q, 1] + T[q, 1] * g
+                b = P[q, 2] + T[q, 2] * b
+                if lv > 0:
+                    r, g, b = convert(r, g, b, objs[q], y_min, y_max, w_min, ramps, ramp_off, ramp_len, constant)
+            out[R, 0] = r
+            out[R, 1] = g
+            out[R, 2] = b
+        done(ctr, b_ - a_)
+
+
+@njit(**_S)
 def gather(keep, act, pix, idx, nx_o, nx_d, nx_beta, nx_pdf, nx_p, nx_cnt, nx_term,
            act2, pix2, idx2, o2, d2, o32, d32, beta2, pdf2, p2, cnt2, term2):
     """Compact the continuation state to the surviving rays keep (K,)."""
@@ -354,17 +478,15 @@ def gather(keep, act, pix, idx, nx_o, nx_d, nx_beta, nx_pdf, nx_p, nx_cnt, nx_te
 
 
 @njit(**_S)
-def sweep(ctr, chunk, nrows, buf, K, convert, objs, enabled, y_min, y_max, w_min, ramps, ramp_off, ramp_len,
+def sweep(ctr, chunk, nrows, buf, K, do_convert, objs, enabled, y_min, y_max, w_min, ramps, ramp_off, ramp_len,
           constant, out):
     """PathRecord.sweep: L_k = E_k + D_k + W_k L_{k+1} for vertices k < K of buf (K', 3, N, 3) =
     (E, D, W) per vertex, the same operation order as the numpy form; L_0 into out (N, 3). A
     sched.run kernel over rows (vertex-major inside each chunk).
-    convert: ACP's conversion (§4) after each sum at a vertex on a remapping object, L_k -> w · t(u)
-    (Eq. 1, 2, 5, as remap.RemapTable.convert: non-finite -> 0, y = max(Y, 0), w = max(y, w_min),
-    u = clamp((y - y_min) / (y_max - y_min), 0, 1), a step at y_min when y_min == y_max; t from the
-    object's table, LINEAR or CONSTANT as remap.ramp_lookup). Then objs (K', N) int64 is the object
-    of vertex k (-1: none) and per object o: enabled (O,), y_min, y_max, w_min (O,), its table
-    ramps[ramp_off[o]:+ramp_len[o]] (sum K_o, 3), constant (O,) bool; unread without convert."""
+    do_convert: ACP's conversion (§4, the function `convert`) after each sum at a vertex on a
+    remapping object, L_k -> w · t(u). Then objs (K', N) int64 is the object of vertex k (-1: none)
+    and per object o: enabled (O,), y_min, y_max, w_min (O,), its table
+    ramps[ramp_off[o]:+ramp_len[o]] (sum K_o, 3), constant (O,) bool; unread without do_convert."""
     while True:
         a_ = claim(ctr, chunk, nrows)
         if a_ < 0:
@@ -377,37 +499,17 @@ def sweep(ctr, chunk, nrows, buf, K, convert, objs, enabled, y_min, y_max, w_min
             for i in range(a_, b_):
                 for c in range(3):
                     out[i, c] = buf[k, 0, i, c] + buf[k, 1, i, c] + buf[k, 2, i, c] * out[i, c]
-                if not convert:
+                if not do_convert:
                     continue
                 o = objs[k, i]
                 if o < 0 or not enabled[o]:
                     continue
                 # Eq. 1, 2, 5 on this vertex's one-sample estimate.
-                r, g, b = out[i, 0], out[i, 1], out[i, 2]
-                if not (math.isfinite(r) and math.isfinite(g) and math.isfinite(b)):
-                    r = g = b = 0.0
-                y = max(luminance((r, g, b)), 0.0)
-                w = max(y, w_min[o])                                        # Eq. 1
-                span = y_max[o] - y_min[o]
-                if span > 0:
-                    u = min(max((y - y_min[o]) / span, 0.0), 1.0)           # Eq. 2
-                else:
-                    u = 1.0 if y >= y_min[o] else 0.0
-                n = ramp_len[o]
-                base = ramp_off[o]
-                x = u * (n - 1)
-                if constant[o]:
-                    j = min(int(math.floor(x + 1e-9)), n - 1)
-                    for c in range(3):
-                        out[i, c] = w * ramps[base + j, c]                  # Eq. 5
-                elif n == 1:
-                    for c in range(3):
-                        out[i, c] = w * ramps[base, c]
-                else:
-                    j = min(int(math.floor(x)), n - 2)
-                    f = x - j
-                    for c in range(3):
-                        out[i, c] = w * (ramps[base + j, c] * (1.0 - f) + ramps[base + j + 1, c] * f)
+                r, g, b = convert(out[i, 0], out[i, 1], out[i, 2], o, y_min, y_max, w_min, ramps, ramp_off,
+                                  ramp_len, constant)
+                out[i, 0] = r
+                out[i, 1] = g
+                out[i, 2] = b
         done(ctr, b_ - a_)
 
 
