@@ -5,6 +5,7 @@
     .venv/bin/python bench/bench_ftv.py --analogue      # the hand-built scenes of tests/test_ftv.py instead
     .venv/bin/python bench/bench_ftv.py --scenes fig10 --npz fig10=path/to/scene.npz
     .venv/bin/python bench/bench_ftv.py --scenes fig12 --radius-relative 0.02   # another initial radius
+    .venv/bin/python bench/bench_ftv.py --direct-samples 0    # the paper's method: all light from photons
 
 Each scene runs in its own process (so peak memory is that render's); prints a markdown table
 with our phase times beside the paper's (Table 1, Intel Core i7-8700, 6 cores; this machine has 2),
@@ -63,7 +64,7 @@ def _peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def run_one(name, scale, npz, seed, analogue=False, radius_relative=None):
+def run_one(name, scale, npz, seed, analogue=False, radius_relative=None, direct_samples=None):
     import numpy as np
     from native import Settings, render
     from native.integrators import ftv
@@ -74,6 +75,8 @@ def run_one(name, scale, npz, seed, analogue=False, radius_relative=None):
                   ftv_iterations=cfg["iterations"], ftv_alpha=0.6, seed=seed)
     if radius_relative is not None:
         st = dataclasses.replace(st, ftv_radius_relative=radius_relative)
+    if direct_samples is not None:
+        st = dataclasses.replace(st, ftv_direct_samples=direct_samples)
     t0 = time.perf_counter()
     result = render(scene, st)
     total = time.perf_counter() - t0
@@ -89,6 +92,7 @@ def run_one(name, scale, npz, seed, analogue=False, radius_relative=None):
         ftv.reapply(result.state, objs)
         times.append(time.perf_counter() - t)
     out = dict(name=name, res=res, timings=result.timings, total=total, retexture=float(np.median(times)),
+               direct_samples=st.ftv_direct_samples,
                peak_mb=_peak_rss_mb(),
                state_mb=result.state.nbytes / 2 ** 20, info=result.state.info, cfg=cfg)
     if os.environ.get("BENCH_FTV_SAVE"):
@@ -135,6 +139,7 @@ def table(rows):
         head = f"| {r['name']} | {r['res'][0]}×{r['res'][1]} | {c['rpp']} | {c['photons']} × {c['iterations']} "
         ours = [("Ray tracing (eye paths, non-target PT)", g(r, "Ray tracing"), f"{p[0]:.2f}"),
                 ("Glossy vertices (PT, §5.6)", g(r, "Glossy vertices (PT)"), "—"),
+                (f"Direct light (NEE, {r.get('direct_samples', 0)} samples / vertex)", g(r, "Direct light (NEE)"), "—"),
                 ("Compiling (numba; cached after the first run)", g(r, "Compiling"), "—"),
                 ("Photon tracing", g(r, "Photon tracing"), f"{p[1]:.2f} (tracing + gather)"),
                 ("Photon gather (PPM)", g(r, "Photon gather"), ""),
@@ -163,17 +168,21 @@ def main():
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--analogue", action="store_true", help="hand-built scenes of tests/test_ftv.py")
     ap.add_argument("--radius-relative", type=float, help="ftv_radius_relative (default: the setting's default)")
+    ap.add_argument("--direct-samples", type=int,
+                    help="ftv_direct_samples (default: the setting's default; 0: the paper's photons-only)")
     ap.add_argument("--one", help=argparse.SUPPRESS)
     a = ap.parse_args()
     npz = dict(x.split("=", 1) for x in a.npz)
     if a.one:
-        print("JSON " + json.dumps(run_one(a.one, a.scale, npz.get(a.one), a.seed, a.analogue, a.radius_relative)))
+        print("JSON " + json.dumps(run_one(a.one, a.scale, npz.get(a.one), a.seed, a.analogue, a.radius_relative,
+                                              a.direct_samples)))
         return
     rows = []
     for name in a.scenes.split(","):
         cmd = [sys.executable, os.path.abspath(__file__), "--one", name, "--scale", str(a.scale), "--seed", str(a.seed)]
         cmd += ["--analogue"] if a.analogue else []
         cmd += ["--radius-relative", str(a.radius_relative)] if a.radius_relative is not None else []
+        cmd += ["--direct-samples", str(a.direct_samples)] if a.direct_samples is not None else []
         cmd += [f"--npz={k}={v}" for k, v in npz.items()]
         out = subprocess.run(cmd, capture_output=True, text=True, cwd=REPO)
         js = [ln for ln in out.stdout.splitlines() if ln.startswith("JSON ")]

@@ -1,6 +1,8 @@
-"""FTV's initial gather radius: which default converges the Table 1 scenes in the paper's budgets.
+"""FTV's initial gather radius and direct-light samples: which defaults converge the Table 1
+scenes in the paper's budgets.
 
     .venv/bin/python bench/bench_ftv_radius.py [--scale 0.25] [--radii 0.01,0.02,0.05,0.1] [--seeds 2]
+    .venv/bin/python bench/bench_ftv_radius.py --radii 0.05 --direct-samples 0,4,16,64   # NEE or photons
 
 For each of the sample scenes fig10, fig11, fig12 (sample_blends/*.blend, exported through the
 add-on, at Table 1's size × --scale) FTV runs with Table 1's rays per pixel, photons per pass and
@@ -10,6 +12,12 @@ against a reference FTV render of the same scene with 8× the passes at the smal
 list (8× the passes shrink its radius to about two thirds of the smallest candidate's final one: PPM's bias falls with
 the radius, Hachisuka et al. 2008), averaged over two reference seeds; the two reference halves give
 the reference's own noise, printed beside. Prints a markdown table (mean RMSE ± s.d. over seeds).
+
+--direct-samples: each radius also runs with those `ftv_direct_samples` (0: all light from
+photons, the paper's method; M > 0: the direct light by M light samples per vertex, photons for
+the indirect light). The reference then takes --ref-direct-samples (default 4 × the largest M):
+both forms converge to the same radiance, and next-event estimation has no radius bias in the
+direct part, so the NEE reference is the closer of the two to the limit.
 """
 from __future__ import annotations
 
@@ -32,9 +40,9 @@ from native.metrics import rmse  # noqa: E402
 
 
 
-def ftv(scene, rpp, photons, iters, rel, seed):
+def ftv(scene, rpp, photons, iters, rel, seed, direct=0):
     st = Settings(method="FTV", ftv_rays_per_pixel=rpp, ftv_photons=photons, ftv_iterations=iters,
-                  ftv_alpha=0.6, ftv_radius_relative=rel, seed=seed)
+                  ftv_alpha=0.6, ftv_radius_relative=rel, seed=seed, ftv_direct_samples=direct)
     t0 = time.perf_counter()
     r = render(scene, st)
     return r.rgb.astype(np.float64), time.perf_counter() - t0
@@ -47,8 +55,12 @@ def main():
     p.add_argument("--radii", default="0.01,0.02,0.05,0.1")
     p.add_argument("--seeds", type=int, default=2)
     p.add_argument("--ref-factor", type=int, default=8, help="reference passes = Table 1's × this")
+    p.add_argument("--direct-samples", default="0", help="ftv_direct_samples values to compare")
+    p.add_argument("--ref-direct-samples", type=int, help="the reference's (default: 4 × the largest)")
     a = p.parse_args()
     radii = [float(x) for x in a.radii.split(",")]
+    directs = [int(x) for x in a.direct_samples.split(",")]
+    ref_direct = a.ref_direct_samples if a.ref_direct_samples is not None else 4 * max(directs)
     print(f"machine: {machine()}", flush=True)
     rows = []
     for name in a.scenes.split(","):
@@ -56,24 +68,31 @@ def main():
         (w, h), rpp, photons, iters = cfg["res"], cfg["rpp"], cfg["photons"], cfg["iterations"]
         scene = load(name, max(8, int(w * a.scale)), max(8, int(h * a.scale)))
         mask = measures.remap_mask(scene, measures.object_ids(scene))
-        halves = [ftv(scene, rpp, photons, iters * a.ref_factor, min(radii), 100 + s)[0] for s in range(2)]
+        halves = [ftv(scene, rpp, photons, iters * a.ref_factor, min(radii), 100 + s, ref_direct)[0]
+                  for s in range(2)]
         ref = 0.5 * (halves[0] + halves[1])
         ref_noise = 0.5 * rmse(halves[0], halves[1], mask)
         print(f"{name}: reference done, noise {ref_noise:.4f}", flush=True)
-        for rel in radii:
-            errs, times = [], []
-            for s in range(a.seeds):
-                img, dt = ftv(scene, rpp, photons, iters, rel, s)
-                errs.append(rmse(img, ref, mask))
-                times.append(dt)
-            rows.append((name, rel, float(np.mean(errs)), float(np.std(errs)), float(np.median(times)), ref_noise))
-            print(f"  r_rel {rel:5.3f}: RMSE remap px {rows[-1][2]:.4f} ± {rows[-1][3]:.4f}, "
-                  f"{rows[-1][4]:.1f} s", flush=True)
-    print(f"\n## FTV initial radius at Table 1 budgets ({a.scale:g} × Table 1 size, {a.seeds} seeds)\n")
-    print("| scene | ftv_radius_relative | RMSE remap px (mean ± s.d.) | s (median) | reference noise |")
-    print("|---|---|---|---|---|")
-    for name, rel, m, sd, t, rn in rows:
-        print(f"| {name} | {rel:g} | {m:.4f} ± {sd:.4f} | {t:.1f} | {rn:.4f} |")
+        # Interleaved over the candidates, seed by seed (the machine drifts).
+        errs = {(rel, dm): [] for rel in radii for dm in directs}
+        times = {k: [] for k in errs}
+        for s in range(a.seeds):
+            for key in errs:
+                img, dt = ftv(scene, rpp, photons, iters, key[0], s, key[1])
+                errs[key].append(rmse(img, ref, mask))
+                times[key].append(dt)
+        for (rel, dm), e in errs.items():
+            rows.append((name, rel, dm, float(np.mean(e)), float(np.std(e)), float(np.median(times[(rel, dm)])),
+                         ref_noise))
+            print(f"  r_rel {rel:5.3f} direct {dm:3d}: RMSE remap px {rows[-1][3]:.4f} ± {rows[-1][4]:.4f}, "
+                  f"{rows[-1][5]:.1f} s", flush=True)
+    print(f"\n## FTV initial radius and direct samples at Table 1 budgets ({a.scale:g} × Table 1 size, "
+          f"{a.seeds} seeds; reference: {a.ref_factor}× passes, radius {min(radii):g}, direct samples {ref_direct})\n")
+    print("| scene | ftv_radius_relative | ftv_direct_samples | RMSE remap px (mean ± s.d.) | s (median) | "
+          "reference noise |")
+    print("|---|---|---|---|---|---|")
+    for name, rel, dm, m, sd, t, rn in rows:
+        print(f"| {name} | {rel:g} | {dm} | {m:.4f} ± {sd:.4f} | {t:.1f} | {rn:.4f} |")
 
 
 if __name__ == "__main__":

@@ -248,19 +248,39 @@ def aggregate(records, keys=("rmse", "rel_mse", "rmse_mask", "rel_mse_mask", "fi
     return out
 
 
-def falls(agg, refs, scene, method, key="rmse"):
-    """The harness's invariant: the error falls as the budget grows. Checked on consecutive
-    ladder points whose error is above twice the reference's own noise (below that the
-    reference, not the render, sets the error). The error of a point is the median over its seeds:
-    caustics and small bright reflections make one render's RMSE heavy-tailed (one 32² seed of
-    fig12 can be several times another's), and one such seed must not decide. Returns (ok, informative pairs)."""
-    e = [r.get(key + "_median", r[key]) for r in sorted(agg, key=lambda r: r["index"])
-         if r["scene"] == scene and r["method"] == method]
+def falls(records, refs, scene, method, key="rmse"):
+    """The harness's invariant: the error falls as the budget grows, tested on the mean squared
+    error over the seeds (E[MSE] = bias² + variance falls with the budget for every consistent
+    estimator). Consecutive ladder points are compared seed by seed (the same seeds at every
+    point): the pair fails only if the MSE rises by more than t standard errors of the mean
+    per-seed difference (one-sided 99.5 % Student t with seeds − 1 degrees of freedom), because
+    caustics and small bright reflections make one render's MSE heavy-tailed (one 32² seed of
+    fig12 can be several times another's) and a few seeds cannot order two close points. Pairs
+    whose first point is within twice the reference's own noise are not informative (there the
+    reference, not the render, sets the error). And the last point's mean MSE must be below the
+    first's. Returns (ok, informative pairs)."""
+    from scipy.stats import t as student_t
+    by = {}
+    for r in records:
+        if r["scene"] == scene and r["method"] == method and np.isfinite(r.get(key, np.nan)):
+            by.setdefault(r["index"], {})[r["seed"]] = r[key] ** 2
+    idx = sorted(by)
     ref = next((r for r in refs if r["scene"] == scene and r["method"] == method), {})
     floor = ref.get("noise_rmse_mask" if key == "rmse_mask" else "noise_rmse", 0.0)
     floor = floor if np.isfinite(floor) else 0.0
-    pairs = [(a, b) for a, b in zip(e, e[1:]) if np.isfinite(a) and np.isfinite(b) and a > 2 * floor]
-    return all(b < a for a, b in pairs), len(pairs)
+    ok, pairs = True, 0
+    for a, b in zip(idx, idx[1:]):
+        seeds = sorted(set(by[a]) & set(by[b]))
+        if len(seeds) < 2 or np.sqrt(np.mean([by[a][s] for s in seeds])) <= 2 * floor:
+            continue
+        pairs += 1
+        d = np.array([by[b][s] - by[a][s] for s in seeds])
+        se = d.std(ddof=1) / np.sqrt(len(d))
+        if d.mean() > student_t.ppf(0.995, len(d) - 1) * se:
+            ok = False
+    if len(idx) >= 2 and pairs:
+        ok = ok and bool(np.mean(list(by[idx[-1]].values())) < np.mean(list(by[idx[0]].values())))
+    return ok, pairs
 
 
 def derive_convergence(conv, scenes, methods, notes):
@@ -272,7 +292,8 @@ def derive_convergence(conv, scenes, methods, notes):
     for sc in scenes:
         for m in methods:
             if any(r["scene"] == sc and r["method"] == m for r in agg):
-                (ok_w, n_w), (ok_m, n_m) = (falls(agg, conv["refs"], sc, m, k) for k in ("rmse", "rmse_mask"))
+                (ok_w, n_w), (ok_m, n_m) = (falls(conv["records"], conv["refs"], sc, m, k)
+                                            for k in ("rmse", "rmse_mask"))
                 conv["falls"][f"{sc}/{m}"] = {"ok": ok_w and ok_m, "whole": ok_w, "pairs_whole": n_w,
                                               "mask": ok_m, "pairs_mask": n_m}
     add_corrected(agg, conv["refs"])

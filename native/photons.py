@@ -230,9 +230,10 @@ def emit_pass(ctx, pass_ids: np.ndarray, photon_ids: np.ndarray) -> PhotonBatch:
 
 
 def trace(ctx, pass_ids: np.ndarray, photon_ids: np.ndarray, deposit_obj: np.ndarray,
-          max_bounces: int) -> Deposits:
+          max_bounces: int, skip_direct: bool = False) -> Deposits:
     """Emit and trace photons (pass_ids, photon_ids: (N,) int); record them on objects where
-    deposit_obj (O,) bool is set and the material has a diffuse lobe.
+    deposit_obj (O,) bool is set and the material has a diffuse lobe. skip_direct: no records at
+    a photon's first hit (the direct light, which the caller estimates by next-event estimation).
 
     ctx: a native.integrators.path.Context (tracer, materials, lights, sampler, triangle arrays).
     """
@@ -279,7 +280,7 @@ def trace(ctx, pass_ids: np.ndarray, photon_ids: np.ndarray, deposit_obj: np.nda
         gn = dot(wo, ng)
         ngs = ng * np.where(gn >= 0, 1.0, -1.0)[:, None]
         dep = deposit_obj[obj] & has_diffuse[mat] if len(deposit_obj) else np.zeros(len(rows), bool)
-        if dep.any():
+        if dep.any() and not (skip_direct and bounce == 0):
             m = np.nonzero(dep)[0]
             nso = ns[m] * np.where(dot(ns[m], ngs[m]) >= 0, 1.0, -1.0)[:, None]
             fac = np.minimum(np.maximum(dot(wo[m], nso), 0.0) / np.maximum(np.abs(gn[m]), 1e-12),

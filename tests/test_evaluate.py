@@ -52,6 +52,26 @@ def test_errors_fall_with_budget(quick):
                                         if r["scene"] == sc and r["method"] == m])
 
 
+def test_falls_is_a_paired_test_on_the_mse():
+    """evaluate.falls on synthetic records (no rendering): a heavy-tailed seed does not fail a
+    falling ladder; a clear rise of the MSE fails; so does a ladder that ends above its start;
+    pairs at the reference's noise are not counted."""
+    def recs(errs):                      # errs[index][seed] = RMSE
+        return [{"scene": "s", "method": "M", "index": i, "seed": sd + 1, "rmse": e}
+                for i, row in enumerate(errs) for sd, e in enumerate(row)]
+    refs = [{"scene": "s", "method": "M", "noise_rmse": 0.001}]
+    # Seed 3 of the middle point is an outlier (the fig12 pattern): not a significant rise.
+    assert evaluate.falls(recs([[0.20, 0.21, 0.19], [0.09, 0.10, 0.40], [0.11, 0.12, 0.12]]), refs, "s", "M") == \
+        (True, 2)
+    # Every seed rises from the second point to the third.
+    assert evaluate.falls(recs([[0.20, 0.21, 0.19], [0.10, 0.11, 0.10], [0.15, 0.16, 0.155]]), refs, "s", "M")[0] \
+        is False
+    # Noisy all along, but it ends above where it started.
+    assert evaluate.falls(recs([[0.10, 0.30, 0.10], [0.05, 0.05, 0.90]]), refs, "s", "M")[0] is False
+    # At the reference's noise: nothing informative.
+    assert evaluate.falls(recs([[0.001, 0.0015], [0.002, 0.001]]), refs, "s", "M") == (True, 0)
+
+
 def test_references_reused_from_cache(quick):
     res, cache, out = quick
     first = {(r["scene"], r["method"]): r for r in res["convergence"]["refs"]}

@@ -292,7 +292,7 @@ def _replicates(scene, settings, mask, reps=8, seed0=100):
     return vals.mean(), vals.std(ddof=1) / np.sqrt(reps)
 
 
-@pytest.mark.parametrize("case", ["caustic", "mirror_pair"])
+@pytest.mark.parametrize("case", ["caustic", "mirror_pair", "caustic_nee"])
 def test_white_ramp_converges_to_pt(case):
     """Grey scene, white ramp t ≡ 1, w_min = 0: w · t(u) = y = L, so FTV estimates PT's image.
 
@@ -301,11 +301,13 @@ def test_white_ramp_converges_to_pt(case):
     neither dark (its terminator, where photon blur adds a bias that shrinks with the radius) nor
     a highlight (reflections of the light, where 16 pixel samples are too few). Its mean from 8
     FTV replicates (seeds 100 + 17 r) matches 8 PT replicates (seeds 500 + 17 r, 128 spp)
-    within t·√(SE_FTV² + SE_PT²) (99.9%, 7 dof)."""
-    if case == "caustic":
+    within t·√(SE_FTV² + SE_PT²) (99.9%, 7 dof). caustic_nee: the direct light by next-event
+    estimation (ftv_direct_samples), photons for the rest (the caustic through the glass)."""
+    if case.startswith("caustic"):
         s = caustic_scene(16)                  # photons through glass (case 1)
         target = "Target"
-        st = ftv_settings(ftv_rays_per_pixel=8, ftv_photons=8000, ftv_iterations=8)
+        st = ftv_settings(ftv_rays_per_pixel=8, ftv_photons=8000, ftv_iterations=8,
+                          ftv_direct_samples=8 if case == "caustic_nee" else 0)
     else:
         s = mirror_pair_scene(32)              # a mirror reflecting a remapping sphere and the floor (3a, 3c)
         target = "B"
@@ -323,6 +325,32 @@ def test_white_ramp_converges_to_pt(case):
           f"tolerance {tol:.4f} ({tol / m_p:.1%})")
     assert abs(m_f - m_p) < tol
     assert tol < 0.2 * m_p                     # the test is sharp enough to mean something
+
+
+def test_direct_light_by_nee_is_exact_under_a_sun():
+    """ftv_direct_samples: a remapping quad alone under a tilted delta sun, black world: its
+    radiance is ρ/π · S cos θ everywhere and has no indirect part. With next-event estimation the
+    photons skip their first hit (none is recorded: there is nothing else to bounce off) and one
+    light sample per vertex is exact, so every pixel on the quad equals PT's (also exact here: NEE
+    of a delta sun, BSDF rays escape to black) to float32 rounding; photons alone only
+    approach it."""
+    s = Scene(width=8, height=8)
+    q = s.add_object("Quad", _remap(WHITE, "LINEAR", 0.0, 1.0, 0.0))
+    m = s.add_material(Material("Grey", diffuse=(0.6,) * 3))
+    s.add_mesh(*shapes.quad((0, 0, 0), (4, 0, 0), (0, 4, 0)), m, q)
+    sun = np.eye(4)
+    th = np.radians(30.0)
+    sun[:3, :3] = [[1, 0, 0], [0, np.cos(th), -np.sin(th)], [0, np.sin(th), np.cos(th)]]
+    s.lights.append(Light(type="SUN", color=(2.0, 2.0, 2.0), matrix=sun, name="Sun"))
+    s.camera = Camera(matrix=shapes.look_at((0, 0, 3), (0, 0, 0), up=(0, 1, 0)), lens=50.0)
+    pt = render(s, Settings(method="PT", samples=4, filter_type="BOX")).image[..., :3]
+    expect = 0.6 / np.pi * 2.0 * np.cos(th)
+    np.testing.assert_allclose(pt, expect, rtol=1e-5)
+    nee = render(s, ftv_settings(ftv_direct_samples=1, ftv_photons=2000, ftv_iterations=2))
+    np.testing.assert_allclose(nee.image[..., :3], expect, rtol=1e-5)
+    assert nee.state.info["direct_samples_per_vertex"] == 1
+    ph = render(s, ftv_settings(ftv_photons=2000, ftv_iterations=2, ftv_direct_samples=0)).image[..., :3]
+    assert np.isfinite(ph).all() and np.abs(ph - expect).max() > 1e-3      # photons: noisy / blurred
 
 
 def test_error_falls_as_photons_grow():
@@ -368,7 +396,7 @@ def test_glossy_and_mirror_remapping_objects(alpha, pd):
     res = render(s, ftv_settings(ftv_photons=2000, ftv_iterations=3))
     assert np.isfinite(res.image).all()
     assert res.state.info["pt_vertices"] > 0
-    assert res.state.info["pt_samples_per_vertex"] == 16           # max(4, ⌈64 / 4⌉)
+    assert res.state.info["pt_samples_per_vertex"] == 8            # ftv_glossy_samples
     if pd > 0:
         assert res.state.info["ppm_vertices"] > 0
 

@@ -2,7 +2,9 @@
 
 A budget is a dict of Settings fields: {"samples": n} for the per-sample methods (PT, ACP, A1–A3,
 B, CEL, IMAGE), {"ftv_rays_per_pixel", "ftv_photons", "ftv_iterations"} for FTV (paper
-Table 1's "ray per pixel", "photon emission per photon tracing phase", "number of iterations").
+Table 1's "ray per pixel", "photon emission per photon tracing phase", "number of iterations"),
+plus on the ladders "ftv_glossy_samples" (the path-traced sub-paths per glossy remapping
+vertex, §5.6: its radiance is converted once, so its bias falls only as they grow).
 """
 from __future__ import annotations
 
@@ -12,8 +14,11 @@ ALL_SCENES = ("fig02", "fig04", "fig10", "fig11", "fig12", "fig13")
 ALL_METHODS = ("PT", "ACP", "A1", "A2", "A3", "B", "FTV", "CEL", "IMAGE")
 
 
-def ftv(rpp, photons, iterations) -> dict:
-    return {"ftv_rays_per_pixel": rpp, "ftv_photons": photons, "ftv_iterations": iterations}
+def ftv(rpp, photons, iterations, glossy=None) -> dict:
+    b = {"ftv_rays_per_pixel": rpp, "ftv_photons": photons, "ftv_iterations": iterations}
+    if glossy is not None:
+        b["ftv_glossy_samples"] = glossy
+    return b
 
 
 @dataclass(frozen=True)
@@ -50,7 +55,7 @@ LEVELS = {
     "quick": Level(
         name="quick", width=32, scenes=("fig02", "fig12"), methods=ALL_METHODS,
         spp=(1, 4, 16), ref_spp=256,
-        ftv=(ftv(1, 500, 2), ftv(4, 1000, 8), ftv(16, 2000, 16)), ref_ftv=ftv(32, 4000, 32),
+        ftv=(ftv(1, 500, 2, 4), ftv(4, 1000, 8, 8), ftv(16, 2000, 16, 16)), ref_ftv=ftv(32, 4000, 32, 64),
         # 3 seeds: on fig12's glossy spheres one 32² render's remap-pixel RMSE can be several times
         # another seed's (heavy-tailed), so "error falls" is judged on the median of three.
         reps=3, cycles_spp=128,
@@ -61,8 +66,8 @@ LEVELS = {
     "medium": Level(
         name="medium", width=64, scenes=ALL_SCENES, methods=ALL_METHODS,
         spp=(1, 4, 16, 64), ref_spp=1024,
-        ftv=(ftv(1, 1000, 4), ftv(4, 2000, 8), ftv(8, 5000, 16), ftv(16, 10000, 32)),
-        ref_ftv=ftv(64, 20000, 128),
+        ftv=(ftv(1, 1000, 4, 4), ftv(4, 2000, 8, 8), ftv(8, 5000, 16, 16), ftv(16, 10000, 32, 32)),
+        ref_ftv=ftv(64, 20000, 128, 128),
         reps=2, cycles_spp=1024,
         stab_width=48, stab_seeds=5, blur_seeds=5, stab_spp=16, stab_ftv=ftv(8, 5000, 16), stab_cases=(),
         stab_ladder_seeds=3,
@@ -72,8 +77,9 @@ LEVELS = {
     "full": Level(
         name="full", width=128, scenes=ALL_SCENES, methods=ALL_METHODS,
         spp=(1, 4, 16, 64, 256), ref_spp=2048,
-        ftv=(ftv(1, 1000, 4), ftv(4, 2000, 8), ftv(8, 5000, 16), ftv(16, 10000, 32), ftv(32, 20000, 64)),
-        ref_ftv=ftv(64, 20000, 256),
+        ftv=(ftv(1, 1000, 4, 4), ftv(4, 2000, 8, 8), ftv(8, 5000, 16, 16), ftv(16, 10000, 32, 32),
+             ftv(32, 20000, 64, 64)),
+        ref_ftv=ftv(64, 20000, 256, 256),
         reps=2, cycles_spp=2048,
         stab_width=64, stab_seeds=5, blur_seeds=5, stab_spp=32, stab_ftv=ftv(8, 10000, 16), stab_cases=(),
         stab_ladder_seeds=3,
@@ -84,4 +90,5 @@ LEVELS = {
 def budget_label(b: dict) -> str:
     if "samples" in b:
         return f"{b['samples']} spp"
-    return f"{b['ftv_rays_per_pixel']} rpp × {b['ftv_photons']} ph × {b['ftv_iterations']} it"
+    g = f" × {b['ftv_glossy_samples']} gl" if "ftv_glossy_samples" in b else ""
+    return f"{b['ftv_rays_per_pixel']} rpp × {b['ftv_photons']} ph × {b['ftv_iterations']} it{g}"

@@ -40,7 +40,7 @@ from native.image_io import read_image, write_image
 CACHE_VERSION = 1
 REF_SEEDS = (100_001, 100_002)
 BOUNCES = dict(max_bounces=8, diffuse_bounces=4, glossy_bounces=4, transmission_bounces=8)
-FTV_KEYS = ("ftv_rays_per_pixel", "ftv_photons", "ftv_iterations")
+FTV_KEYS = ("ftv_rays_per_pixel", "ftv_photons", "ftv_iterations", "ftv_glossy_samples")
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 

@@ -120,9 +120,12 @@ def generated(res) -> str:
              + "\n")
     L.append(f"Level **{res['level']}**: image width {lp['width']} px (scene aspect kept), ladder "
              f"{', '.join(map(str, lp['spp']))} spp (reference {lp['ref_spp']} spp, two seeds), FTV ladder "
-             + ", ".join(f"{b['ftv_rays_per_pixel']}/{b['ftv_photons']}/{b['ftv_iterations']}" for b in lp["ftv"])
-             + f" (rays per pixel / photons per pass / passes; reference {lp['ref_ftv']['ftv_rays_per_pixel']}/"
-             f"{lp['ref_ftv']['ftv_photons']}/{lp['ref_ftv']['ftv_iterations']} ×2 seeds), {lp['reps']} seed(s) per "
+             + ", ".join(f"{b['ftv_rays_per_pixel']}/{b['ftv_photons']}/{b['ftv_iterations']}"
+                         + (f"/{b['ftv_glossy_samples']}" if "ftv_glossy_samples" in b else "") for b in lp["ftv"])
+             + f" (rays per pixel / photons per pass / passes / glossy sub-paths per vertex; reference "
+             f"{lp['ref_ftv']['ftv_rays_per_pixel']}/{lp['ref_ftv']['ftv_photons']}/{lp['ref_ftv']['ftv_iterations']}"
+             + (f"/{lp['ref_ftv']['ftv_glossy_samples']}" if "ftv_glossy_samples" in lp["ref_ftv"] else "")
+             + f" ×2 seeds), {lp['reps']} seed(s) per "
              f"point, box filter, bounces 8/4/4/8, threads = cores. Methods: {', '.join(res['methods'])}.\n")
     conv = res.get("convergence")
     if conv:
@@ -133,8 +136,10 @@ def generated(res) -> str:
                 L.append(f"![{k}]({os.path.basename(res['charts'][k])})\n")
         L.append("Error at the top of each ladder (mean over seeds; time = median), and the reference's own "
                  "noise (RMSE between the reference and its method's expectation, from its two halves). "
-                 "'error falls': each step of the ladder lowers the median RMSE over seeds, whole image and "
-                 "remapping pixels, wherever the error is above twice the reference noise.\n")
+                 "'error falls': on the whole image and on the remapping pixels, no step of the ladder raises "
+                 "the MSE significantly (paired over seeds, one-sided 99.5 % t) wherever the error is above "
+                 "twice the reference noise, and the last step's mean MSE is below the first's "
+                 "(bench/evaluate.py `falls`).\n")
         rows = []
         for sc in res["scenes"]:
             for m in res["methods"]:

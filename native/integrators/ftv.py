@@ -30,13 +30,16 @@ remapping object x the path picks one lobe group by the sampler's lobe number:
 Phase 2 — radiance at the remapping vertices.
   Photon-mapping vertices: progressive photon mapping (native/ppm.py, Hachisuka 2008) with
   photons from every emitter ∝ power (native/photons.py), deposited on the diffuse surfaces of
-  the remapping objects, all bounces included (direct light from photons too). Radiance =
-  Le + ρ_d/π · E, ρ_d the vertex's diffuse weight (including the Principled layer's 1 − F(ωo)).
+  the remapping objects. Radiance = Le + ρ_d/π · E, ρ_d the vertex's diffuse weight (including
+  the Principled layer's 1 − F(ωo)). E's direct part: with ftv_direct_samples = M > 0 (default
+  4) by next-event estimation, M light samples per vertex with shadow rays, and the photons skip
+  their first hit (they carry the indirect light only); with M = 0 from photons too, as the
+  paper (direct_phase; bench/bench_ftv_radius.py --direct-samples measured the default).
   Initial radius: ftv_radius in scene units, or ftv_radius_relative × the bounding-box diagonal
   of the vertex's object.
   Path-tracing vertices (3c, glossy or mirror remapping surfaces, where photon density
   estimation cannot work): M sub-paths of BSDF-sampled path tracing with NEE/MIS through the
-  specular lobes, M = max(4, ⌈64 / rays per pixel⌉). A sub-path whose first hit is a remapping
+  specular lobes, M = ftv_glossy_samples (default 8). A sub-path whose first hit is a remapping
   object belongs to case 3a, not to this vertex, so the vertex's radiance is the conditional
   mean R = (Σ_j c_j + M · Le) / Σ_j [sub-path j leaves toward a non-target], with c_j the
   sub-path's one-sample estimate (0 beyond a remapping first hit); sub-path 0 re-uses the eye
@@ -92,7 +95,9 @@ CHUNK = 1 << 16                       # glossy-vertex sub-paths per stop check
 EYE_CHUNK = 1 << 15
 DIMS_PER_BOUNCE = path.DIMS_PER_BOUNCE
 _D_LIGHT_SEL, _D_LIGHT_POS, _D_LOBE, _D_BSDF, _D_RR = 0, 1, 3, 4, 6   # as in path.py
-GLOSSY_PT_SAMPLES_PER_PIXEL = 64
+# The sampler's "pixel" of photon-mapping vertex v's light samples (ftv_direct_samples): above the
+# image pixels and photon passes (photons.PASS_PIXEL_BASE = 2^30); the sampler keeps 32 bits.
+DIRECT_PIXEL_BASE = 1 << 31
 PHOTON_BATCH = 1 << 16                # photons traced together (several passes when passes are small)
 # Vertex kinds.
 V_PPM, V_PT, V_EMIT = 0, 1, 2
@@ -309,7 +314,7 @@ class _EyeOut:
     """Vertices found by one chunk of eye paths (lists of arrays, appended to _Columns)."""
 
     def __init__(self):
-        self.ppm = []      # tuples (pix, idx, obj, p, ngs, rho, Le, atten)
+        self.ppm = []      # tuples (pix, idx, obj, p, ngs, ns, rho, Le, atten)
         self.pt = []       # tuples (pix, idx, cf (K, _NCF), ci (K, _NCI))
         self.emit = []     # tuples (pix, obj, atten, Le)
 
@@ -359,10 +364,11 @@ class _Columns:
 
 
 # Photon-mapping vertex columns, in the dtypes they are used in (HitPoints keeps float32 positions
-# and normals, the state int32 pixels and float32 attenuations); the eye index is not kept.
-_PPM_COLUMNS = (("pix", (), np.int32), ("idx", None, None), ("obj", (), np.int32), ("p", (3,), np.float32),
-                ("ngs", (3,), np.float32), ("rho", (3,), np.float64), ("Le", (3,), np.float64),
-                ("atten", (3,), np.float32))
+# and normals, the state int32 pixels and float32 attenuations); the eye index keys the vertex's
+# light samples (direct_phase).
+_PPM_COLUMNS = (("pix", (), np.int32), ("idx", (), np.int32), ("obj", (), np.int32), ("p", (3,), np.float32),
+                ("ngs", (3,), np.float32), ("ns", (3,), np.float32), ("rho", (3,), np.float64),
+                ("Le", (3,), np.float64), ("atten", (3,), np.float32))
 _PT_COLUMNS = (("pix", (), np.int64), ("idx", (), np.int64), ("cf", (_NCF,), np.float64), ("ci", (_NCI,), np.int64))
 _EMIT_COLUMNS = (("pix", (), np.int64), ("obj", (), np.int32), ("atten", (3,), np.float64), ("Le", (3,), np.float64))
 
@@ -410,7 +416,7 @@ def _classify(ctx, out, k, sh, wo, beta, P, I, terminal):
         if has_d.any():
             h = np.nonzero(has_d)[0]
             out.ppm.append((Pl[c1[h]], Il[c1[h]], sh.obj[r[h]], sh.p[r[h]],
-                            cl.ng[c1[h]], rho[h], Le[r[h]], atten[h]))
+                            cl.ng[c1[h]], cl.n[c1[h]], rho[h], Le[r[h]], atten[h]))
         nh = np.nonzero(~has_d & (luminance(Le[r]) > 0))[0]
         if len(nh):
             out.emit.append((Pl[c1[nh]], sh.obj[r[nh]], atten[nh], Le[r[nh]]))
@@ -987,9 +993,36 @@ def _object_diagonals(ctx) -> np.ndarray:
     return out
 
 
+def _direct_light(ctx, p, ngs, ns, pixel, j):
+    """One light sample per point (K,): Li max(ω·ns', 0) V / pdf, ω toward the light, zero unless
+    ω is on the side of the oriented geometric normal ngs; ns' = ns turned to that side.
+    p, ngs, ns: (K, 3) float32; pixel (K,) int64 the sampler's pixel, j the sample number.
+    Returns (K, 3) float64."""
+    K = len(p)
+    p = np.asarray(p, np.float64)
+    ngs = np.asarray(ngs, np.float64)
+    ns = np.asarray(ns, np.float64)
+    ns = ns * np.where(dot(ns, ngs) >= 0, 1.0, -1.0)[:, None]
+    index = np.full(K, j, np.int64)
+    u_sel = ctx.sampler.get1(pixel, index, 0).astype(np.float64)
+    u2 = ctx.sampler.get2(pixel, index, 1).astype(np.float64)
+    ls = ctx.lights.sample(p, u_sel, u2)
+    cos_s = np.maximum(dot(ls.wi, ns), 0.0)
+    ok = (ls.pdf > 0) & (dot(ls.wi, ngs) > 0) & (cos_s > 0) & (luminance(ls.Li) > 0)
+    out = np.zeros((K, 3))
+    m = np.flatnonzero(ok)
+    if len(m):
+        org = offset_origin(p[m], ngs[m], ls.wi[m])
+        tmax = np.where(np.isfinite(ls.dist[m]), ls.dist[m] * (1 - 1e-4) - 1e-4, 1e30)
+        occ = ctx.tracer.occluded(org.astype(np.float32), ls.wi[m].astype(np.float32), tmax.astype(np.float32))
+        v = m[~np.asarray(occ, bool)]
+        out[v] = ls.Li[v] * (cos_s[v] / ls.pdf[v])[:, None]
+    return out
+
+
 class _FTV:
     # Share of the progress bar per phase.
-    F_EYE, F_PT, F_PHOTON = 0.15, 0.10, 0.72
+    F_EYE, F_PT, F_DIRECT, F_PHOTON = 0.15, 0.10, 0.05, 0.67
 
     def __init__(self, ctx, reporter):
         self.ctx = ctx
@@ -1000,6 +1033,7 @@ class _FTV:
         self.stopped = False
         self.nan_count = 0
         self.warnings = []
+        self.direct_n = None                    # samples per vertex of the NEE direct light, or None
 
     def report(self, frac, phase, step=0, steps=0, result=None) -> bool:
         if self.reporter(frac, phase, step, steps, result=result):
@@ -1096,7 +1130,7 @@ class _FTV:
         if len(V["pix"]) == 0 or self.stopped:
             return
         rpp = self.st.ftv_rays_per_pixel
-        M = max(4, int(math.ceil(GLOSSY_PT_SAMPLES_PER_PIXEL / rpp)))
+        M = max(1, int(self.st.ftv_glossy_samples))
         # A stop check after building the vertex tables (up to ~1 s at 512²).
         if self.report(self.F_EYE, "FTV glossy vertices", 0, M):
             return
@@ -1128,6 +1162,46 @@ class _FTV:
         self.timings["Glossy vertices (PT)"] = time.perf_counter() - t0
         self.state.info["pt_samples_per_vertex"] = self.pt_rounds
 
+    # -- phase 2a': direct light by next-event estimation (optional) ----------------------------
+    def direct_phase(self):
+        """ftv_direct_samples > 0: the direct part of each photon-mapping vertex's irradiance by
+        light sampling, E_d = mean_j Li max(ωj·ns, 0) V / pdf over ωj on the side of the vertex's
+        oriented geometric normal (the quantity the photon deposits estimate, photons.py); the
+        photons then skip their first hit (photons.trace skip_direct), so E = E_d + E_photons.
+        Samples: the sampler's 'pixel' DIRECT_PIXEL_BASE + (pixel · rays per pixel + eye index) of
+        the vertex's eye path, index = sample number: a stratified set per vertex that does not
+        depend on the order the vertices were found in."""
+        self.direct_n = None
+        M = self.st.ftv_direct_samples
+        Vp = self.ppm_v
+        n1 = len(Vp["pix"])
+        if M <= 0 or n1 == 0 or self.stopped:
+            return
+        ctx = self.ctx
+        base = self.F_EYE + self.F_PT
+        self.direct_sum = np.zeros((n1, 3))                      # (V, 3) float64 Σ_j Li cos V / pdf
+        self.direct_n = np.zeros(n1, np.int64)                   # (V,) samples taken per vertex
+        t0 = time.perf_counter()
+        if not ctx.lights.has_lights:
+            self.direct_n[:] = M
+            return
+        steps = M * ((n1 + CHUNK - 1) // CHUNK)
+        step = 0
+        for j in range(M):
+            for a in range(0, n1, CHUNK):
+                b = min(n1, a + CHUNK)
+                key = Vp["pix"][a:b].astype(np.int64) * self.st.ftv_rays_per_pixel + Vp["idx"][a:b]
+                self.direct_sum[a:b] += _direct_light(ctx, Vp["p"][a:b], Vp["ngs"][a:b], Vp["ns"][a:b],
+                                                      key + DIRECT_PIXEL_BASE, j)
+                self.direct_n[a:b] += 1
+                step += 1
+                if self.report(base + self.F_DIRECT * step / steps, "FTV direct light", j + 1, M):
+                    break
+            if self.stopped:
+                break
+        self.timings["Direct light (NEE)"] = time.perf_counter() - t0
+        self.state.info["direct_samples_per_vertex"] = int(self.direct_n.min())
+
     # -- phase 2a: photons -------------------------------------------------------------------------
     def photon_phase(self):
         ctx, st = self.ctx, self.st
@@ -1135,7 +1209,7 @@ class _FTV:
         self.hp = None
         if len(Vp["pix"]) == 0 or self.stopped:
             return
-        base = self.F_EYE + self.F_PT
+        base = self.F_EYE + self.F_PT + self.F_DIRECT
         t0 = time.perf_counter()
         self.report(base, "Compiling")
         ppm.set_threads(st.threads)
@@ -1164,7 +1238,8 @@ class _FTV:
             ta = time.perf_counter()
             pass_ids = np.repeat(passes, n_ph)
             photon_ids = np.tile(np.arange(n_ph, dtype=np.int64), len(passes))
-            dep = photon_mod.trace(ctx, pass_ids, photon_ids, deposit, st.max_bounces)
+            dep = photon_mod.trace(ctx, pass_ids, photon_ids, deposit, st.max_bounces,
+                                   skip_direct=self.direct_n is not None)
             tb = time.perf_counter()
             t_trace += tb - ta
             # Stop checks: after tracing a batch (a stopped batch is dropped, never gathered),
@@ -1219,6 +1294,9 @@ class _FTV:
                 self.hp.flux_density(out=E)
             else:
                 E[:] = 0.0
+            if self.direct_n is not None:
+                # E_d (next-event estimation) + the indirect irradiance from photons.
+                E += self.direct_sum / np.maximum(self.direct_n, 1)[:, None]
             if self._rho_pi is None:
                 self._rho_pi = self.ppm_v["rho"] / np.pi
             E *= self._rho_pi
@@ -1248,6 +1326,7 @@ class _FTV:
     def run(self) -> Result:
         self.eye_phase()
         self.pt_phase()
+        self.direct_phase()
         self.photon_phase()
         t0 = time.perf_counter()
         self.report(0.98, "Accumulation")
