@@ -33,6 +33,16 @@ def _save(fig, path):
     return path
 
 
+def _decorate(ax, title, ylabel, legend=8, title_size=None, xlabel="render time (s)"):
+    """Title, axis labels, grid and legend of one panel."""
+    ax.set_title(title, fontsize=title_size)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.grid(True, which="both", alpha=0.3)
+    if legend:
+        ax.legend(fontsize=legend)
+
+
 def _curves(agg, scene, key):
     out = {}
     for r in agg:
@@ -87,11 +97,7 @@ def fidelity_vs_time(agg, scenes, path, methods=("ACP", "FTV"), refs=None):
             if refs and np.isfinite(refs.get((sc, m), np.nan)):
                 ax.axhline(refs[(sc, m)], ls=":", color=COLOURS.get(m), lw=1)
         ax.set_ylim(-0.02, 1.02)
-        ax.set_title(sc)
-        ax.set_xlabel("render time (s)")
-        ax.set_ylabel("fidelity (share on ramp)")
-        ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=8)
+        _decorate(ax, sc, "fidelity (share on ramp)")
     fig.suptitle("Texture fidelity against time (dotted: one render at the reference budget)", fontsize=10)
     return _save(fig, path)
 
@@ -136,11 +142,8 @@ def stability_ladder(points, path, what):
             for fl, ls in ((pp[0]["floor"], ":"), (pp[0]["floor_dark"], "-.")):
                 if np.isfinite(fl) and fl > 0:
                     ax.plot([t[-1] * 0.8, t[-1] * 1.25], [fl] * 2, ls=ls, color=COLOURS.get(m), lw=1.5)
-        ax.set_title(f"{case}: {what.get(case, '')}"[:60], fontsize=8)
-        ax.set_xlabel("render time (s)")
-        ax.set_ylabel("RMSE vs own reference (median of seeds)")
-        ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=6)
+        _decorate(ax, f"{case}: {what.get(case, '')}"[:60], "RMSE vs own reference (median of seeds)", legend=6,
+                  title_size=8)
     fig.suptitle("§5.6 stability cases: error against budget (dotted: the reference's own noise)", fontsize=10)
     return _save(fig, path)
 
