@@ -32,7 +32,7 @@ Phase 2 — radiance at the remapping vertices.
   photons from every emitter ∝ power (native/photons.py), deposited on the diffuse surfaces of
   the remapping objects. Radiance = Le + ρ_d/π · E, ρ_d the vertex's diffuse weight (including
   the Principled layer's 1 − F(ωo)). E's direct part: with ftv_direct_samples = M > 0 (default
-  4) by next-event estimation, M light samples per vertex with shadow rays, and the photons skip
+  16) by next-event estimation, M light samples per vertex with shadow rays, and the photons skip
   their first hit (they carry the indirect light only); with M = 0 from photons too, as the
   paper (direct_phase; bench/bench_ftv_radius.py --direct-samples measured the default).
   Initial radius: ftv_radius in scene units, or ftv_radius_relative × the bounding-box diagonal
