@@ -63,7 +63,7 @@ SPECS = (
          "FTV: path-traced sub-paths per remapping vertex on a glossy or mirror surface (§5.6); its "
          "radiance is their mean, converted once, so more sub-paths lower both noise and bias", 1, 1 << 16,
          group="FTV"),
-    Spec("ftv_direct_samples", int, 16,
+    Spec("ftv_direct_samples", int, 0,
          "FTV: light samples per photon-mapping vertex for its direct light (next-event estimation; "
          "photons then carry the indirect light only). 0: all light from photons, as the paper", 0, 4096,
          group="FTV"),
@@ -93,7 +93,7 @@ class Settings:
     ftv_radius: float = 0.0
     ftv_radius_relative: float = 0.05
     ftv_glossy_samples: int = 8
-    ftv_direct_samples: int = 16
+    ftv_direct_samples: int = 0
 
     def validated(self) -> "Settings":
         """Return a copy with types coerced; raise SettingsError naming a bad setting."""

@@ -31,10 +31,12 @@ Phase 2 — radiance at the remapping vertices.
   Photon-mapping vertices: progressive photon mapping (native/ppm.py, Hachisuka 2008) with
   photons from every emitter ∝ power (native/photons.py), deposited on the diffuse surfaces of
   the remapping objects. Radiance = Le + ρ_d/π · E, ρ_d the vertex's diffuse weight (including
-  the Principled layer's 1 − F(ωo)). E's direct part: with ftv_direct_samples = M > 0 (default
-  16) by next-event estimation, M light samples per vertex with shadow rays, and the photons skip
-  their first hit (they carry the indirect light only); with M = 0 from photons too, as the
-  paper (direct_phase; bench/bench_ftv_radius.py --direct-samples measured the default).
+  the Principled layer's 1 − F(ωo)). E's direct part: with ftv_direct_samples = M = 0 (the
+  default) from photons too, as the paper; with M > 0 by next-event estimation, M light samples
+  per vertex with shadow rays, and the photons skip their first hit (they carry the indirect
+  light only). NEE lowers the RMSE but leaves per-vertex noise that dithers the ramp's steps,
+  where the photon estimate, shared by neighbouring vertices, keeps them sharp (direct_phase;
+  measured by bench/bench_ftv_radius.py --direct-samples and bench/evaluate.py, README).
   Initial radius: ftv_radius in scene units, or ftv_radius_relative × the bounding-box diagonal
   of the vertex's object.
   Path-tracing vertices (3c, glossy or mirror remapping surfaces, where photon density
