@@ -242,8 +242,6 @@ def aggregate(records, keys=("rmse", "rel_mse", "rmse_mask", "rel_mse_mask", "fi
         for k in keys:
             v = [r[k] for r in rr if k in r and np.isfinite(r[k])]
             row[k] = float(np.mean(v)) if v else float("nan")
-            if k in ("rmse", "rmse_mask"):
-                row[k + "_median"] = float(np.median(v)) if v else float("nan")
         out.append(row)
     return out
 
@@ -516,7 +514,7 @@ def stab_ladder(level, case, method, scene, ref, mask, dark):
 
 
 def summarise_ladder(rows):
-    """Per (case, method, ladder index): median seconds, median and mean of each error over seeds;
+    """Per (case, method, ladder index): median seconds and median of each error over seeds;
     per (case, method): whether the median error falls from the first budget to the last."""
     groups = {}
     for r in rows:
@@ -531,7 +529,6 @@ def summarise_ladder(rows):
         for k in ("rmse", "rmse_mask", "rmse_dark", "rmse_bright"):
             v = np.asarray([r[k] for r in ok if k in r and np.isfinite(r[k])], float)
             row[k] = float(np.median(v)) if v.size else float("nan")
-            row[k + "_mean"] = float(v.mean()) if v.size else float("nan")
         points.append(row)
     trend = []
     for case, m in dict.fromkeys((p["case"], p["method"]) for p in points):

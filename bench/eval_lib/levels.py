@@ -57,7 +57,7 @@ LEVELS = {
         spp=(1, 4, 16), ref_spp=256,
         ftv=(ftv(1, 500, 2, 4), ftv(4, 1000, 8, 8), ftv(16, 2000, 16, 16)), ref_ftv=ftv(32, 4000, 32, 64),
         # 3 seeds: on fig12's glossy spheres one 32² render's remap-pixel RMSE can be several times
-        # another seed's (heavy-tailed), so "error falls" is judged on the median of three.
+        # another seed's (heavy-tailed); "error falls" is a paired test over them (evaluate.falls).
         reps=3, cycles_spp=128,
         stab_width=16, stab_seeds=5, blur_seeds=2, stab_spp=8, stab_ftv=ftv(4, 1000, 8),
         stab_cases=("quantised", "inverted", "unlit", "ymin_eq_ymax", "one_pixel_wide"), stab_ladder_seeds=2,

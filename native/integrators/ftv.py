@@ -128,6 +128,14 @@ def _escape_terms(ctx, d, camera: bool):
     return ctx.lights.escape(d, camera=camera)
 
 
+def _shadow_test(ctx, p, ng, ls, m):
+    """Shadow rays from points p[m] (offset off their surface along ng[m]) toward the light
+    samples ls[m]: (origins (K, 3) float32, visible (K,) bool)."""
+    org = offset_origin(p[m], ng[m], ls.wi[m])
+    tmax = np.where(np.isfinite(ls.dist[m]), ls.dist[m] * (1 - 1e-4) - 1e-4, 1e30)
+    return org, ~ctx.tracer.occluded(org, ls.wi[m].astype(np.float32), tmax.astype(np.float32))
+
+
 def _nee(ctx, cl, p, P, I, dim, block_remap_emitters=False) -> np.ndarray:
     """Next-event estimate (A, 3) at points p through closure cl: one light sample, one shadow
     ray, MIS against the BSDF. block_remap_emitters: emissive triangles of remapping objects
@@ -146,9 +154,7 @@ def _nee(ctx, cl, p, P, I, dim, block_remap_emitters=False) -> np.ndarray:
     if not ok.any():
         return D
     m = np.nonzero(ok)[0]
-    org = offset_origin(p[m], cl.ng[m], ls.wi[m])
-    tmax = np.where(np.isfinite(ls.dist[m]), ls.dist[m] * (1 - 1e-4) - 1e-4, 1e30)
-    vis = ~tracer.occluded(org, ls.wi[m].astype(np.float32), tmax.astype(np.float32))
+    org, vis = _shadow_test(ctx, p, cl.ng, ls, m)
     if block_remap_emitters:
         mesh = np.nonzero(vis & (lights.select(u_sel[m]) == lights.count))[0]
         if len(mesh):
@@ -1014,10 +1020,7 @@ def _direct_light(ctx, p, ngs, ns, pixel, j):
     out = np.zeros((K, 3))
     m = np.flatnonzero(ok)
     if len(m):
-        org = offset_origin(p[m], ngs[m], ls.wi[m])
-        tmax = np.where(np.isfinite(ls.dist[m]), ls.dist[m] * (1 - 1e-4) - 1e-4, 1e30)
-        occ = ctx.tracer.occluded(org.astype(np.float32), ls.wi[m].astype(np.float32), tmax.astype(np.float32))
-        v = m[~np.asarray(occ, bool)]
+        v = m[_shadow_test(ctx, p, ngs, ls, m)[1]]
         out[v] = ls.Li[v] * (cos_s[v] / ls.pdf[v])[:, None]
     return out
 
@@ -1173,7 +1176,6 @@ class _FTV:
         Samples: the sampler's 'pixel' DIRECT_PIXEL_BASE + (pixel · rays per pixel + eye index) of
         the vertex's eye path, index = sample number: a stratified set per vertex that does not
         depend on the order the vertices were found in."""
-        self.direct_n = None
         M = self.st.ftv_direct_samples
         Vp = self.ppm_v
         n1 = len(Vp["pix"])

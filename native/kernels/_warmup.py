@@ -49,8 +49,8 @@ def run() -> None:
         rec.sweep(lambda k, L, obj: L)
         from ..remap import RemapTable
         from ..scene import Object, Remap
-        path.trace(ctx, pixel, index).sweep(RemapTable([Object("warmup", Remap(enabled=True))]))
         ctx.remap = RemapTable([Object("warmup", Remap(enabled=True))])
+        path.trace(ctx, pixel, index).sweep(ctx.remap)
         path.radiance_acp(ctx, pixel, index)
         # The vectorised APIs (Closure, LightSet, Sampler, SurfaceHit, BSDF helpers).
         N = 8

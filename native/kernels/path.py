@@ -77,6 +77,14 @@ def _stack_add(P, T, depth, stride, R, e0, e1, e2):
 
 
 @njit(**_J)
+def _open_level(P, T, objs, q, ob):
+    """ACP's fused form: row q starts a level of object ob (−1: the eye's) with sum 0, throughput 1."""
+    _put3(P, q, (0.0, 0.0, 0.0))
+    _put3(T, q, (1.0, 1.0, 1.0))
+    objs[q] = ob
+
+
+@njit(**_J)
 def convert(r, g, b, o, y_min, y_max, w_min, ramps, ramp_off, ramp_len, constant):
     """ACP's conversion (§4) of one one-sample estimate (r, g, b) at a vertex on remapping object
     o: w · t(u) (Eq. 1, 2, 5, as remap.RemapTable.convert: non-finite -> 0, y = max(Y, 0),
@@ -251,9 +259,7 @@ def shade(ctr, chunk, nrows, k, seed, lim, o, d, act, beta, prev_pdf, prev_p, cn
             if stack and camera:
                 # Level 0 of the stack: the eye, throughput 1.
                 depth[R] = 0
-                _put3(Ek, R, (0.0, 0.0, 0.0))
-                _put3(Wk, R, (1.0, 1.0, 1.0))
-                objk[R] = -1
+                _open_level(Ek, Wk, objk, R, -1)
             oi = _r3(o, i)
             di = _r3(d, i)
             t_surf = np.float64(t_hit[i]) if hit[i] else INF
@@ -297,11 +303,8 @@ def shade(ctr, chunk, nrows, k, seed, lim, o, d, act, beta, prev_pdf, prev_p, cn
                 ob = tri_obj[pr]
                 if ob >= 0 and ob < n_obj and remap_on[ob]:
                     # A remapping vertex (§4): a new level; everything after it is converted with it.
-                    dp = depth[R] + 1
-                    depth[R] = dp
-                    _put3(Ek, dp * stride + R, (0.0, 0.0, 0.0))
-                    _put3(Wk, dp * stride + R, (1.0, 1.0, 1.0))
-                    objk[dp * stride + R] = ob
+                    depth[R] += 1
+                    _open_level(Ek, Wk, objk, depth[R] * stride + R, ob)
                 _stack_add(Ek, Wk, depth, stride, R, e0, e1, e2)
             else:
                 _add_E(Ek, R, beta, i, want[4], e0, e1, e2)
