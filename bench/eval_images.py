@@ -22,7 +22,6 @@ sys.path.insert(0, _BENCH)
 from common import ROOT  # noqa: E402
 
 sys.path.insert(0, ROOT)
-sys.path.insert(0, os.path.join(ROOT, "docs"))
 from eval_lib.levels import ALL_METHODS, LEVELS  # noqa: E402
 
 from native.image_io import encode_png, read_image  # noqa: E402
@@ -53,7 +52,7 @@ def find_references(cache: str, level) -> dict:
 
 
 def main(argv=None) -> int:
-    from make_acp_figures import label
+    from tools.image_label import label
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--level", default="full", choices=sorted(LEVELS))
     p.add_argument("--cache", default=os.path.join(ROOT, ".cache", "eval"))

@@ -18,26 +18,9 @@ from common import load  # noqa: E402
 
 from native import Remap, Settings, render  # noqa: E402
 from native.image_io import encode_png  # noqa: E402
+from tools.image_label import label  # noqa: E402
 
 RED, BLUE = (1.0, 0.05, 0.05), (0.05, 0.05, 1.0)
-
-
-def label(img: np.ndarray, text: str) -> np.ndarray:
-    """Draw `text` on an 8-bit image with matplotlib's Agg canvas (no window)."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    h, w = img.shape[:2]
-    fig = plt.figure(figsize=(w / 100, h / 100), dpi=100)
-    ax = fig.add_axes([0, 0, 1, 1])
-    ax.imshow(img)
-    ax.axis("off")
-    ax.text(6, 18, text, color="white", fontsize=11, weight="bold",
-            bbox=dict(facecolor="black", alpha=0.6, pad=2, edgecolor="none"))
-    fig.canvas.draw()
-    out = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
-    plt.close(fig)
-    return out
 
 
 def main():

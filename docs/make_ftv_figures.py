@@ -30,7 +30,7 @@ TABLE1 = {"fig10": (512, 512, 4, 20000, 100), "fig11": (512, 512, 16, 20000, 100
 
 
 def main():
-    from make_acp_figures import label
+    from tools.image_label import label
     p = argparse.ArgumentParser()
     p.add_argument("--scale", type=float, default=0.5)
     p.add_argument("--budget", type=float, default=0.25)

@@ -5,7 +5,7 @@
 
 Each method runs `python -m gistyle_addon.render` in its own process (exactly what a farm runs)
 and writes OUT/<scene>_<method>.exr (linear) and .png (sRGB view), then a side-by-side grid
-OUT/<scene>_grid.png.
+OUT/<scene>_grid.png, each image captioned with its method and the time its command took.
 """
 from __future__ import annotations
 
@@ -19,12 +19,13 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 sys.path.insert(0, ROOT)
 
+GRID_TILE_WIDTH = 160     # px: small renders are enlarged in the grid so their captions fit
+
 
 def main(argv=None) -> int:
-    from native.integrators.registry import INTEGRATORS
     from native.settings import METHODS
 
-    available = [m[0] for m in METHODS if m[0] in INTEGRATORS]
+    available = [m[0] for m in METHODS]
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--scene", default="fig02", help="sample scene name under sample_blends/ (default fig02)")
     p.add_argument("--out", default="renders", help="output folder (default renders/)")
@@ -41,9 +42,9 @@ def main(argv=None) -> int:
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
     unknown = [m for m in methods if m not in available]
     if unknown:
-        print(f"render_samples: unknown or unavailable methods {unknown}; available: {available}", file=sys.stderr)
+        print(f"render_samples: unknown methods {unknown}; methods: {available}", file=sys.stderr)
         return 2
-    pngs = []
+    tiles = []                                   # (png path, caption)
     for m in methods:
         base = os.path.join(args.out, f"{args.scene}_{m}")
         t0 = time.perf_counter()
@@ -53,22 +54,28 @@ def main(argv=None) -> int:
         if r.returncode != 0:
             print(f"render_samples: {m} failed (exit {r.returncode})", file=sys.stderr)
             return 1
-        print(f"{m}: {base}.exr, {base}.png ({time.perf_counter() - t0:.1f} s)", flush=True)
-        pngs.append(base + ".png")
-    _grid(pngs, os.path.join(args.out, f"{args.scene}_grid.png"))
+        seconds = time.perf_counter() - t0
+        print(f"{m}: {base}.exr, {base}.png ({seconds:.1f} s)", flush=True)
+        tiles.append((base + ".png", f"{m} {seconds:.1f} s"))
+    _grid(tiles, os.path.join(args.out, f"{args.scene}_grid.png"))
     print(f"grid: {os.path.join(args.out, args.scene + '_grid.png')}")
     return 0
 
 
-def _grid(pngs, out):
+def _grid(tiles, out):
+    """One row of the methods' PNGs, each enlarged to a readable width and captioned with its
+    method and the wall time of its command (export, compile, render and write)."""
     import numpy as np
     import OpenImageIO as oiio
-    ims = [oiio.ImageBuf(p).get_pixels(oiio.UINT8) for p in pngs]
+    from tools.image_label import enlarge, label
+    ims = [oiio.ImageBuf(p).get_pixels(oiio.UINT8)[..., :3] for p, _ in tiles]     # (H, W, 3) uint8
     h = min(i.shape[0] for i in ims)
-    row = np.concatenate([i[:h, :, :3] for i in ims], axis=1)
+    row = np.concatenate([label(enlarge(i[:h], GRID_TILE_WIDTH), caption)
+                          for i, (_, caption) in zip(ims, tiles)], axis=1)
     buf = oiio.ImageBuf(oiio.ImageSpec(row.shape[1], row.shape[0], 3, oiio.UINT8))
     buf.set_pixels(oiio.ROI(), row)
-    buf.write(out)
+    if not buf.write(out):
+        raise OSError(f"cannot write {out}: {buf.geterror()}")
 
 
 if __name__ == "__main__":

@@ -13,16 +13,11 @@ import time
 import numpy as np
 import pytest
 
-bpy = pytest.importorskip("bpy")
+import bpy  # noqa: E402
 
 import native  # noqa: E402
 
 W, H = 24, 16
-
-
-def _available(method: str) -> bool:
-    from native.integrators import registry
-    return method in registry.INTEGRATORS
 
 
 # ---- Scene building (bpy.data only, no operators, so it works headless) ---------------------------
@@ -203,8 +198,6 @@ def test_unregister_leaves_nothing(addon):
 
 # ---- F12 equals the library call ------------------------------------------------------------------
 def test_f12_equals_native_render(scene, tmp_path):
-    if not _available("PT"):
-        pytest.skip("PT integrator not available yet")
     from gistyle_addon.export import export_scene
     from gistyle_addon.properties import settings_from_scene
 
@@ -268,8 +261,6 @@ def test_registered_passes_match_what_each_method_produces(scene):
 def test_ftv_passes_and_reapply(scene, tmp_path):
     """FTV through F12: its passes are filled; Re-apply ramps re-textures the kept state and
     gives exactly what ftv.reapply gives, without tracing."""
-    if not _available("FTV"):
-        pytest.skip("FTV not available yet")
     from native.integrators import ftv
     from gistyle_addon import engine, properties
     cube = scene.objects["Cube"]
@@ -311,8 +302,6 @@ def test_ftv_passes_and_reapply(scene, tmp_path):
 
 def test_method_b_fills_its_passes(scene, tmp_path):
     """B's passes (PT, Weight <object>) are registered, filled from Result.passes and saved."""
-    if not _available("B"):
-        pytest.skip("B not available yet")
     from gistyle_addon import engine
     scene.objects["Cube"].gistyle.remap = True
     scene.gistyle.method = "B"
@@ -386,7 +375,7 @@ def test_remap_degenerate_interval(scene, tmp_path, capfd):
     obj = scene.objects["Cube"]
     obj.gistyle.remap = True
     obj.gistyle.y_min = obj.gistyle.y_max = 0.5
-    scene.gistyle.method = "ACP" if _available("ACP") else "PT"
+    scene.gistyle.method = "ACP"
     img, err, log, reports = _render_messages(scene, tmp_path, capfd)
     assert "Traceback" not in log
     assert "y_min" in reports or "y min" in reports.lower(), reports
@@ -397,7 +386,7 @@ def test_remap_inverted_interval_is_an_error(scene, tmp_path, capfd):
     obj = scene.objects["Cube"]
     obj.gistyle.remap = True
     obj.gistyle.y_min, obj.gistyle.y_max = 0.7, 0.5
-    scene.gistyle.method = "ACP" if _available("ACP") else "PT"
+    scene.gistyle.method = "ACP"
     img, err, log, reports = _render_messages(scene, tmp_path, capfd)
     assert img is None and "Cube" in err and "y_max" in err and "\n" not in err
     assert "Traceback" not in log
@@ -409,7 +398,7 @@ def test_remap_ramp_with_one_stop(scene, tmp_path, capfd):
     obj.gistyle.remap = True
     ramp = properties.set_ramp(obj, [(0.3, (0.2, 0.4, 0.9))])
     assert len(ramp.elements) == 1
-    scene.gistyle.method = "ACP" if _available("ACP") else "PT"
+    scene.gistyle.method = "ACP"
     img, err, log, reports = _render_messages(scene, tmp_path, capfd)
     assert "Traceback" not in log
     if err is None:  # a one-stop ramp is a constant colour: it renders
@@ -440,8 +429,6 @@ def test_unexpected_error_is_one_line(scene, tmp_path, capfd, monkeypatch):
 
 # ---- Stop (Esc) -----------------------------------------------------------------------------------
 def test_stop_after_first_pass(scene, tmp_path, monkeypatch):
-    if not _available("PT"):
-        pytest.skip("PT integrator not available yet")
     from gistyle_addon import engine
     scene.gistyle.samples = 64
     writes = []
@@ -464,8 +451,6 @@ def test_stop_after_first_pass(scene, tmp_path, monkeypatch):
 
 def test_esc_latency(scene, tmp_path, monkeypatch):
     """From the moment test_break turns True to the render's return: well under a second."""
-    if not _available("PT"):
-        pytest.skip("PT integrator not available yet")
     from gistyle_addon import engine
     scene.render.resolution_x, scene.render.resolution_y = 160, 120
     scene.gistyle.samples = 256   # ~15 s if the stop were ignored; the stop comes at 0.5 s

@@ -70,7 +70,7 @@ def test_bad_input_is_reported():
 
 @pytest.fixture(scope="module")
 def bpy_scene():
-    bpy = pytest.importorskip("bpy")
+    import bpy
     bpy.ops.wm.read_factory_settings(use_empty=True)
     scene = bpy.context.scene
     data = bpy.data.cameras.new("TestCamera")

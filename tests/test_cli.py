@@ -8,7 +8,7 @@ import sys
 import numpy as np
 import pytest
 
-bpy = pytest.importorskip("bpy")
+import bpy  # noqa: E402
 
 from native.settings import SPECS  # noqa: E402
 from test_addon_engine import addon, build_tiny_scene, clear_scene, f12, read_exr  # noqa: E402,F401
@@ -23,20 +23,13 @@ def run_cli(*args, timeout=300):
                           timeout=timeout, env=env)
 
 
-def _pt_available():
-    from native.integrators import registry
-    return "PT" in registry.INTEGRATORS
-
-
 @pytest.fixture(scope="module")
 def blends(addon, tmp_path_factory):
     """tiny.blend (16×12, 2 spp, seed 3) with its in-process F12 render, and nocam.blend."""
     d = tmp_path_factory.mktemp("cli")
     scene = build_tiny_scene(width=16, height=12, samples=2, seed=3)
-    ref = None
-    if _pt_available():
-        ref, err = f12(scene, str(d / "ref.exr"))
-        assert err is None, err
+    ref, err = f12(scene, str(d / "ref.exr"))
+    assert err is None, err
     tiny = d / "tiny.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(tiny), copy=True)
     build_tiny_scene(camera=False, width=16, height=12, samples=2)
@@ -47,8 +40,6 @@ def blends(addon, tmp_path_factory):
 
 
 def test_cli_renders_exr_equal_to_f12(blends):
-    if blends["ref"] is None:
-        pytest.skip("PT integrator not available yet")
     out = blends["dir"] / "out" / "tiny.exr"
     proc = run_cli(blends["tiny"], "-o", out)
     assert proc.returncode == 0, proc.stderr
@@ -61,8 +52,6 @@ def test_cli_renders_exr_equal_to_f12(blends):
 
 
 def test_cli_flags_override_the_file(blends):
-    if blends["ref"] is None:
-        pytest.skip("PT integrator not available yet")
     out = blends["dir"] / "small.exr"
     proc = run_cli(blends["tiny"], "-o", out, "--width", 8, "--height", 6, "--samples", 1, "--seed", 9,
                    "--method", "PT", "--frame", 1)

@@ -41,8 +41,7 @@ SCENES = ["fig02", "fig04", "fig10", "fig11", "fig12", "fig13"]
 
 def export(name, tmp_path_factory):
     blend = os.path.join(REPO, "sample_blends", f"{name}.blend")
-    if not os.path.isfile(blend):
-        pytest.skip(f"{name}.blend not made yet")
+    assert os.path.isfile(blend), f"the committed sample scene {blend} is missing"
     out = str(tmp_path_factory.mktemp("scenes") / f"{name}.npz")
     subprocess.run([sys.executable, "-m", "gistyle_addon.export.to_file", blend, out, "--width", str(RES),
                     "--height", str(RES)], check=True, cwd=REPO, capture_output=True)

@@ -7,7 +7,7 @@ import time
 import numpy as np
 import pytest
 
-bpy = pytest.importorskip("bpy")
+import bpy  # noqa: E402
 
 from gistyle_addon.export import ExportError, export_scene  # noqa: E402
 from gistyle_addon.export.material import convert_material  # noqa: E402

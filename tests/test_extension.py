@@ -83,12 +83,7 @@ def test_manifest_wheels_cover_every_platform():
 @pytest.fixture(scope="module")
 def zip_path(tmp_path_factory):
     out = tmp_path_factory.mktemp("dist")
-    try:
-        zips = bx.build(["linux-x64"], str(out), stage_dir=str(out / "stage"))
-    except bx.BuildError as e:
-        if "pip could not fetch" in str(e):
-            pytest.skip(f"wheel not cached and the package index is unreachable: {e}")
-        raise
+    zips = bx.build(["linux-x64"], str(out), stage_dir=str(out / "stage"))
     assert len(zips) == 1
     return zips[0]
 
@@ -258,7 +253,6 @@ def install_and_render(zip_path, tmp_path, python=sys.executable, site=None) -> 
 
 
 def test_install_and_render_every_method(zip_path, tmp_path):
-    pytest.importorskip("bpy")
     report = install_and_render(zip_path, tmp_path)
     import bpy
     assert report["blender"] == bpy.app.version_string
