@@ -17,9 +17,13 @@ number of grid entries each would visit:
     checked so hash collisions never double-count), then one numba `parallel=True` kernel over
     hit points that sums its photons and applies the update in place (one thread per hit point);
   per photon (few photons over many hit points, e.g. Table 1's Fig. 12 with 1000 per pass): a
-    hash grid of the hit points built once (cell = the largest initial radius, radii only
-    shrink), a serial kernel that visits the 27 cells around each photon, then the update of the
-    hit points it touched.
+    hash grid of the hit points in radius classes (class k holds the hit points with
+    R ≤ h_k = h_max / 2^k and has cells of size h_k, so a photon visits the 27 cells around it in
+    each class and never more than 27 h_k³ of space for a hit point of that class), a serial kernel
+    over photons, then the update of the hit points it touched. Radii only shrink, so a grid stays
+    valid; it is rebuilt after passes 1, 2, 4, 8, … so that its classes follow the shrinking radii
+    (a hit point no photon reaches keeps its initial radius and only its own class stays coarse).
+    Per hit point, photons are summed in photon order whatever the grid: rebuilds change no result.
 Kernels are compiled with cache=True; `compile()` triggers compilation (callers report it as the
 progress phase "Compiling").
 """
@@ -38,16 +42,65 @@ except ImportError:                                  # pragma: no cover - numba 
     HAVE_NUMBA = False
 
 COS_MIN = 0.5
+GRID_CLASSES = 8            # radius classes of the per-photon gather's hit-point grid (h_max / 2^7 the finest)
+PERCENTILE_CELL = 0.9       # per-hit-point gather: photon cells sized to this quantile of the radii
 # Sliced gathers (add_pass with should_stop): target seconds per slice, first and smallest slice.
 GATHER_SLICE_SECONDS = 0.15
 GATHER_FIRST_SLICE = 1 << 16
 GATHER_MIN_SLICE = 1 << 14
-_H1, _H2, _H3 = 73856093, 19349663, 83492791
+_H1, _H2, _H3, _H4 = 73856093, 19349663, 83492791, 50331653
 
 if HAVE_NUMBA:
     @njit(cache=True, nogil=True)
     def _hash(cx, cy, cz, mask):
         return ((cx * _H1) ^ (cy * _H2) ^ (cz * _H3)) & mask
+
+    @njit(cache=True, nogil=True)
+    def _hash_class(cx, cy, cz, k, mask):
+        return ((cx * _H1) ^ (cy * _H2) ^ (cz * _H3) ^ (k * _H4)) & mask
+
+    @njit(cache=True, nogil=True)
+    def _build_classes(vpos, R2, inv_h0, n_classes, mask):
+        """Hit-point grid by radius class: class k = floor(log2(h0 / R)) clipped to
+        [0, n_classes), cells of size h0 / 2^k. Returns cells (V, 3) int64 and klass (V,) int64 in
+        bucket order, order (V,) hit points in bucket order, start/count (mask + 1,) per bucket,
+        and per_class (n_classes,) hit points in each class."""
+        V = vpos.shape[0]
+        cells = np.empty((V, 3), np.int64)
+        klass = np.empty(V, np.int64)
+        hs = np.empty(V, np.int64)
+        count = np.zeros(mask + 1, np.int64)
+        per_class = np.zeros(n_classes, np.int64)
+        for i in range(V):
+            r = math.sqrt(R2[i])
+            k = n_classes - 1
+            if r * inv_h0 > 0.0:
+                k = np.int64(math.floor(-math.log2(r * inv_h0)))
+                k = min(max(k, 0), n_classes - 1)
+            inv_h = inv_h0 * (1 << k)
+            cx = np.int64(math.floor(vpos[i, 0] * inv_h))
+            cy = np.int64(math.floor(vpos[i, 1] * inv_h))
+            cz = np.int64(math.floor(vpos[i, 2] * inv_h))
+            h = _hash_class(cx, cy, cz, k, mask)
+            cells[i, 0] = cx
+            cells[i, 1] = cy
+            cells[i, 2] = cz
+            klass[i] = k
+            hs[i] = h
+            count[h] += 1
+            per_class[k] += 1
+        start = np.zeros(mask + 1, np.int64)
+        acc = 0
+        for h in range(mask + 1):
+            start[h] = acc
+            acc += count[h]
+        fill = start.copy()
+        order = np.empty(V, np.int64)
+        for i in range(V):
+            h = hs[i]
+            order[fill[h]] = i
+            fill[h] += 1
+        return cells[order], klass[order], order, start, count, per_class
 
     @njit(cache=True, nogil=True)
     def _build(ppos, inv_h, mask):
@@ -137,68 +190,83 @@ if HAVE_NUMBA:
 
 
 if HAVE_NUMBA:
-    @njit(cache=True, nogil=True)
-    def _gather_photons(vpos, vngs, vobj, R2, vorder, vcells, vstart, vcount, vmask, inv_h, ppos, pngs, ppow,
-                        pobj, cos_min, M, Phi, touched):
-        """Photon-centric gather (serial): for each photon, the hit points of the 27 cells around it
-        (hit-point grid of cell size h ≥ every radius: vorder (V,) hit points by cell hash, vcells
-        (V, 3) their cells in that order, vstart/vcount per bucket). Adds to M (V,) and Phi (V, 3)
-        (zero on entry); touched (V,) receives the hit points found, in order of first hit.
-        Returns how many."""
-        n_t = 0
-        for j in range(ppos.shape[0]):
-            x = ppos[j, 0]
-            y = ppos[j, 1]
-            z = ppos[j, 2]
-            cx0 = np.int64(math.floor(x * inv_h))
-            cy0 = np.int64(math.floor(y * inv_h))
-            cz0 = np.int64(math.floor(z * inv_h))
-            o = pobj[j]
-            for cx in range(cx0 - 1, cx0 + 2):
-                for cy in range(cy0 - 1, cy0 + 2):
-                    for cz in range(cz0 - 1, cz0 + 2):
-                        hh = _hash(cx, cy, cz, vmask)
-                        s = vstart[hh]
-                        for si in range(s, s + vcount[hh]):
-                            if vcells[si, 0] != cx or vcells[si, 1] != cy or vcells[si, 2] != cz:
-                                continue
-                            i = vorder[si]
-                            if vobj[i] != o:
-                                continue
-                            dx = x - vpos[i, 0]
-                            dy = y - vpos[i, 1]
-                            dz = z - vpos[i, 2]
-                            if dx * dx + dy * dy + dz * dz > R2[i]:
-                                continue
-                            if pngs[j, 0] * vngs[i, 0] + pngs[j, 1] * vngs[i, 1] + pngs[j, 2] * vngs[i, 2] < cos_min:
-                                continue
-                            if M[i] == 0:
-                                touched[n_t] = i
-                                n_t += 1
-                            M[i] += 1
-                            Phi[i, 0] += ppow[j, 0]
-                            Phi[i, 1] += ppow[j, 1]
-                            Phi[i, 2] += ppow[j, 2]
-        return n_t
+    @njit(parallel=True, cache=True, nogil=True)
+    def _gather_photons(gpos, gngs, gobj, gR2, gcells, gclass, vstart, vcount, vmask, inv_h0, per_class,
+                        ppos, pngs, ppow, pobj, cos_min, bounds, M, Phi, touched, n_touched):
+        """Photon-centric gather over the hit points in grid order (g*: position, normal, object,
+        R², cell and class of each, sorted by bucket, so a cell's hit points are adjacent in
+        memory): for each photon, in each radius class k, the hit points of the 27 cells around it
+        (every hit point of class k has R ≤ h0 / 2^k, its cell size).
+
+        Thread block t owns the grid slots bounds[t]:bounds[t + 1] and visits every photon but
+        only its own slots, so each hit point sums its photons in photon order whatever the number
+        of blocks. Adds to M (V,) and Phi (V, 3) in grid order (zero on entry); the slots block t
+        found go to touched[bounds[t]:], in order of first hit, and their count to n_touched[t]."""
+        for t in prange(bounds.shape[0] - 1):
+            a = bounds[t]
+            b = bounds[t + 1]
+            n_t = 0
+            for j in range(ppos.shape[0]):
+                x = ppos[j, 0]
+                y = ppos[j, 1]
+                z = ppos[j, 2]
+                o = pobj[j]
+                for k in range(per_class.shape[0]):
+                    if per_class[k] == 0:
+                        continue
+                    inv_h = inv_h0 * (1 << k)
+                    cx0 = np.int64(math.floor(x * inv_h))
+                    cy0 = np.int64(math.floor(y * inv_h))
+                    cz0 = np.int64(math.floor(z * inv_h))
+                    for cx in range(cx0 - 1, cx0 + 2):
+                        for cy in range(cy0 - 1, cy0 + 2):
+                            for cz in range(cz0 - 1, cz0 + 2):
+                                hh = _hash_class(cx, cy, cz, k, vmask)
+                                s0 = max(vstart[hh], a)
+                                s1 = min(vstart[hh] + vcount[hh], b)
+                                for si in range(s0, s1):
+                                    if gcells[si, 0] != cx or gcells[si, 1] != cy or gcells[si, 2] != cz \
+                                            or gclass[si] != k or gobj[si] != o:
+                                        continue
+                                    dx = x - gpos[si, 0]
+                                    dy = y - gpos[si, 1]
+                                    dz = z - gpos[si, 2]
+                                    if dx * dx + dy * dy + dz * dz > gR2[si]:
+                                        continue
+                                    if pngs[j, 0] * gngs[si, 0] + pngs[j, 1] * gngs[si, 1] \
+                                            + pngs[j, 2] * gngs[si, 2] < cos_min:
+                                        continue
+                                    if M[si] == 0:
+                                        touched[a + n_t] = si
+                                        n_t += 1
+                                    M[si] += 1
+                                    Phi[si, 0] += ppow[j, 0]
+                                    Phi[si, 1] += ppow[j, 1]
+                                    Phi[si, 2] += ppow[j, 2]
+            n_touched[t] = n_t
 
     @njit(cache=True, nogil=True)
-    def _update_touched(touched, n_t, M, Phi, R2, N, tau, alpha, found):
-        """The PPM update of the hit points touched[:n_t]; resets their M, Phi; fills found."""
-        for q in range(n_t):
-            i = touched[q]
-            m = M[i]
-            found[i] = m
-            n_new = N[i] + alpha * m
-            ratio = n_new / (N[i] + m)
-            R2[i] = R2[i] * ratio
-            tau[i, 0] = (tau[i, 0] + Phi[i, 0]) * ratio
-            tau[i, 1] = (tau[i, 1] + Phi[i, 1]) * ratio
-            tau[i, 2] = (tau[i, 2] + Phi[i, 2]) * ratio
-            N[i] = n_new
-            M[i] = 0
-            Phi[i, 0] = 0.0
-            Phi[i, 1] = 0.0
-            Phi[i, 2] = 0.0
+    def _update_touched(touched, bounds, n_touched, order, M, Phi, gR2, R2, N, tau, alpha, found):
+        """The PPM update of the grid slots each block touched (hit point order[slot]); keeps the
+        grid's copy gR2 equal to R2; resets their M, Phi; fills found."""
+        for t in range(bounds.shape[0] - 1):
+            for q in range(bounds[t], bounds[t] + n_touched[t]):
+                si = touched[q]
+                i = order[si]
+                m = M[si]
+                found[i] = m
+                n_new = N[i] + alpha * m
+                ratio = n_new / (N[i] + m)
+                R2[i] = R2[i] * ratio
+                gR2[si] = R2[i]
+                tau[i, 0] = (tau[i, 0] + Phi[si, 0]) * ratio
+                tau[i, 1] = (tau[i, 1] + Phi[si, 1]) * ratio
+                tau[i, 2] = (tau[i, 2] + Phi[si, 2]) * ratio
+                N[i] = n_new
+                M[si] = 0
+                Phi[si, 0] = 0.0
+                Phi[si, 1] = 0.0
+                Phi[si, 2] = 0.0
 
 
 def compile() -> None:
@@ -239,7 +307,9 @@ class HitPoints:
         self.found = np.zeros(len(self.obj), np.int64)
         self.emitted = 0
         self.strategy = "auto"               # "hit points" (parallel), "photons" (serial), or auto
-        self._vgrid = None
+        self._vgrid = None                   # per-photon gather's hit-point grid (_build_vgrid)
+        self._occupied = None                # buckets of the first such grid (strategy choice)
+        self._passes = 0
         self.missed = None                   # (V,) int64 photons of stopped passes a hit point missed
         self._rate = None                    # hit points gathered per second (sliced gathers)
 
@@ -270,14 +340,24 @@ class HitPoints:
         ppos = np.ascontiguousarray(ppos, np.float32)
         if self._photon_centric(K):
             self.emitted += int(n_emitted)
+            self._passes += 1
+            if self._passes >= 2 * self._vgrid["built_after"]:
+                self._build_vgrid()
             g = self._vgrid
             self.found[:] = 0
-            n_t = _gather_photons(self.pos, self.ngs, self.obj, self.R2, g["order"], g["cells"], g["start"], g["count"],
-                                  g["mask"], g["inv_h"], ppos, np.ascontiguousarray(pngs, np.float32),
+            _gather_photons(g["pos"], g["ngs"], g["obj"], g["R2"], g["cells"], g["klass"], g["start"], g["count"],
+                                  g["mask"], g["inv_h0"], g["per_class"], ppos, np.ascontiguousarray(pngs, np.float32),
                                   np.ascontiguousarray(ppow, np.float32), np.ascontiguousarray(pobj, np.int32),
-                                  COS_MIN, g["M"], g["Phi"], g["touched"])
-            _update_touched(g["touched"], n_t, g["M"], g["Phi"], self.R2, self.N, self.tau, self.alpha, self.found)
+                                  COS_MIN, g["bounds"], self._M, self._Phi, self._touched, g["n_touched"])
+            _update_touched(self._touched, g["bounds"], g["n_touched"], g["order"], self._M, self._Phi, g["R2"], self.R2,
+                            self.N, self.tau, self.alpha, self.found)
             return True
+        self._passes += 1
+        # Photon cells of a high quantile of the radii (every 16th hit point, a fixed subset): most
+        # hit points visit ≤ 2×2×2 cells; the few larger ones (never reached, so never shrunk) visit more.
+        sub = self.R2[::16]
+        q = float(np.sqrt(np.partition(sub, int(PERCENTILE_CELL * (len(sub) - 1)))[int(PERCENTILE_CELL * (len(sub) - 1))]))
+        h = q if q > 0 else h
         size = 1 << max(4, int(np.ceil(np.log2(2 * K))))
         mask = size - 1
         cells, order, start, count = _build(ppos, 1.0 / h, mask)
@@ -318,23 +398,35 @@ class HitPoints:
 
     def _photon_centric(self, K) -> bool:
         """Choose the gather: per hit point (parallel; visits ~8 cells per hit point) or per
-        photon (serial; visits 27 cells of hit points per photon), whichever touches fewer
-        entries — few photons per pass over many hit points favour the second (Table 1's Fig. 12).
-        The hit-point grid (cell = the largest radius, which never grows) is built on first use,
-        so hit-point order inside the grid is fixed and results are deterministic."""
+        photon (serial; visits 27 cells of hit points per photon and radius class), whichever
+        touches fewer entries — few photons per pass over many hit points favour the second
+        (Table 1's Fig. 12). The choice is made against the first grid's occupancy, so it does
+        not change from pass to pass."""
         if self.strategy == "hit points":
             return False
         if self._vgrid is None:
-            h0 = float(np.sqrt(self.R2.max()))
             V = len(self)
-            mask = (1 << max(4, int(np.ceil(np.log2(max(V // 4, 1)))))) - 1    # many hit points per cell
-            cells, order, start, count = _build(self.pos, 1.0 / h0, mask)
-            self._vgrid = dict(order=order, cells=np.ascontiguousarray(cells[order]), start=start, count=count, mask=mask,
-                               inv_h=1.0 / h0, occupied=int((count > 0).sum()), M=np.zeros(V, np.int64),
-                               Phi=np.zeros((V, 3)), touched=np.zeros(V, np.int64))
+            self._M, self._Phi, self._touched = np.zeros(V, np.int64), np.zeros((V, 3)), np.zeros(V, np.int64)
+            self._build_vgrid()
+            self._occupied = int((self._vgrid["count"] > 0).sum())
         if self.strategy == "photons":
             return True
-        return 27 * K < 8 * self._vgrid["occupied"]
+        return 27 * K < 8 * self._occupied
+
+    def _build_vgrid(self) -> None:
+        """The hit-point grid by radius class at the current radii (h0 = the largest radius), with
+        the hit points' data copied into grid order."""
+        V = len(self)
+        h0 = float(np.sqrt(self.R2.max()))
+        mask = (1 << max(4, int(np.ceil(np.log2(max(V // 4, 1)))))) - 1    # many hit points per cell
+        cells, klass, order, start, count, per_class = _build_classes(self.pos, self.R2, 1.0 / h0, GRID_CLASSES, mask)
+        T = numba.get_num_threads() if HAVE_NUMBA else 1
+        bounds = (np.arange(T + 1, dtype=np.int64) * V) // T                  # (T + 1,) slots per thread block
+        self._vgrid = dict(order=order, cells=cells, klass=klass, start=start, count=count, mask=mask,
+                           inv_h0=1.0 / h0, per_class=per_class, built_after=max(self._passes, 1),
+                           pos=np.ascontiguousarray(self.pos[order]), ngs=np.ascontiguousarray(self.ngs[order]),
+                           obj=np.ascontiguousarray(self.obj[order]), R2=np.ascontiguousarray(self.R2[order]),
+                           bounds=bounds, n_touched=np.zeros(len(bounds) - 1, np.int64))
 
     def flux_density(self, out=None) -> np.ndarray:
         """(V, 3) float64 irradiance estimate E = τ / (π R² N_emitted) (0 before any pass).

@@ -69,6 +69,45 @@ def test_hash_collisions_do_not_double_count(strategy):
     assert hp.found[0] == 8
 
 
+def test_photon_gather_over_radius_classes_and_rebuilds():
+    """The per-photon gather's grid sorts hit points into radius classes and is rebuilt as the
+    radii shrink (after passes 1, 2, 4, 8): against brute force over 9 passes with radii spread
+    over a factor 300 (most classes occupied), and independent of the number of thread blocks,
+    and equal to the per-hit-point gather (counts exactly, flux to summation order). Seed 5."""
+    rng = np.random.default_rng(5)
+    V, K = 600, 2500
+    vpos, vngs, vobj = random_points(rng, V, objects=2)
+    r0 = 0.3 * 2.0 ** -rng.uniform(0, 8.2, V)                  # 0.3 down to ~0.001
+    runs = {}
+    for name, strategy, threads in (("photons", "photons", None), ("photons, 1 block", "photons", 1),
+                                    ("hit points", "hit points", None)):
+        hp = ppm.HitPoints(vpos, vngs, vobj, r0, alpha=0.5)
+        hp.strategy = strategy
+        if threads:
+            ppm.set_threads(threads)
+        R2, found, classes = r0 ** 2, [], []
+        prng = np.random.default_rng(6)
+        try:
+            for k in range(9):
+                ppos, pngs, pobj = random_points(prng, K, objects=2)
+                ppow = prng.random((K, 3)).astype(np.float32)
+                M, _ = brute_force(vpos, vngs, vobj, hp.R2.copy(), ppos, pngs, ppow, pobj)
+                hp.add_pass(ppos, pngs, ppow, pobj, K)
+                assert np.array_equal(hp.found, M), (name, k)
+                found.append(hp.found.copy())
+                if strategy == "photons":
+                    classes.append(int((hp._vgrid["per_class"] > 0).sum()))
+        finally:
+            ppm.set_threads(0)
+        runs[name] = (hp, classes)
+    assert min(runs["photons"][1]) >= 5, runs["photons"][1]                   # several classes in use
+    assert runs["photons"][0]._vgrid["built_after"] == 8                     # rebuilt after 1, 2, 4, 8
+    a, b, c = runs["photons"][0], runs["photons, 1 block"][0], runs["hit points"][0]
+    assert np.array_equal(a.R2, b.R2) and np.array_equal(a.tau, b.tau) and np.array_equal(a.N, b.N)
+    np.testing.assert_array_equal(a.N, c.N)
+    np.testing.assert_allclose(a.tau, c.tau, rtol=1e-12, atol=1e-15)
+
+
 def test_filters_object_and_side():
     vpos = np.zeros((1, 3), np.float32)
     vngs = np.array([[0, 0, 1]], np.float32)
