@@ -43,7 +43,6 @@ except ImportError:                                  # pragma: no cover - numba 
 
 COS_MIN = 0.5
 GRID_CLASSES = 8            # radius classes of the per-photon gather's hit-point grid (h_max / 2^7 the finest)
-PERCENTILE_CELL = 0.9       # per-hit-point gather: photon cells sized to this quantile of the radii
 # Sliced gathers (add_pass with should_stop): target seconds per slice, first and smallest slice.
 GATHER_SLICE_SECONDS = 0.15
 GATHER_FIRST_SLICE = 1 << 16
@@ -353,11 +352,6 @@ class HitPoints:
                             self.N, self.tau, self.alpha, self.found)
             return True
         self._passes += 1
-        # Photon cells of a high quantile of the radii (every 16th hit point, a fixed subset): most
-        # hit points visit ≤ 2×2×2 cells; the few larger ones (never reached, so never shrunk) visit more.
-        sub = self.R2[::16]
-        q = float(np.sqrt(np.partition(sub, int(PERCENTILE_CELL * (len(sub) - 1)))[int(PERCENTILE_CELL * (len(sub) - 1))]))
-        h = q if q > 0 else h
         size = 1 << max(4, int(np.ceil(np.log2(2 * K))))
         mask = size - 1
         cells, order, start, count = _build(ppos, 1.0 / h, mask)
