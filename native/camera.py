@@ -36,7 +36,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .scene import Camera
+from .scene import Camera, SceneError
 
 SENSOR_FITS = ("AUTO", "HORIZONTAL", "VERTICAL")
 CAMERA_TYPES = ("PERSP", "ORTHO")
@@ -45,9 +45,9 @@ CAMERA_TYPES = ("PERSP", "ORTHO")
 def _fit(camera: Camera, width: int, height: int, pixel_aspect: float):
     """The fitted axis and the aspect factors (asp_x, asp_y) of Blender's view frame."""
     if camera.sensor_fit not in SENSOR_FITS:
-        raise ValueError(f"unknown sensor fit '{camera.sensor_fit}' (expected one of {SENSOR_FITS})")
+        raise SceneError(f"unknown sensor fit '{camera.sensor_fit}' (expected one of {SENSOR_FITS})")
     if width < 1 or height < 1 or not pixel_aspect > 0:
-        raise ValueError(f"invalid resolution {width}×{height} or pixel aspect {pixel_aspect}")
+        raise SceneError(f"invalid resolution {width}×{height} or pixel aspect {pixel_aspect}")
     aspx = float(width) * float(pixel_aspect)
     aspy = float(height)
     fit = camera.sensor_fit
@@ -75,14 +75,14 @@ def frame(camera: Camera, width: int, height: int, pixel_aspect: float = 1.0) ->
         # The sensor is sensor_height only for an explicit VERTICAL fit (AUTO keeps sensor_width).
         sensor = camera.sensor_height if camera.sensor_fit == "VERTICAL" else camera.sensor_width
         if not (camera.lens > 0 and sensor > 0):
-            raise ValueError(f"invalid lens {camera.lens} mm or sensor {sensor} mm")
+            raise SceneError(f"invalid lens {camera.lens} mm or sensor {sensor} mm")
         half = 0.5
         depth = half * camera.lens / (-0.5 * sensor)
         fac_x, fac_y = half * asp_x, half * asp_y
         shift_x = camera.shift_x * half * 2.0
         shift_y = camera.shift_y * half * 2.0
     else:
-        raise ValueError(f"unknown camera type '{camera.type}' (expected one of {CAMERA_TYPES})")
+        raise SceneError(f"unknown camera type '{camera.type}' (expected one of {CAMERA_TYPES})")
     return np.array([
         [shift_x + fac_x, shift_y + fac_y, depth],
         [shift_x + fac_x, shift_y - fac_y, depth],
@@ -97,7 +97,7 @@ def camera_to_world(camera: Camera) -> tuple:
     r = m[:3, :3]
     norms = np.linalg.norm(r, axis=0)
     if not (np.isfinite(m).all() and (norms > 1e-12).all()):
-        raise ValueError("the camera matrix is degenerate or not finite")
+        raise SceneError("the camera matrix is degenerate or not finite")
     return r / norms, m[:3, 3].copy()
 
 

@@ -182,80 +182,14 @@ class Scene:
 
     # -- validation ----------------------------------------------------------------------------
     def validate(self) -> list:
-        """Check the scene and repair what can be repaired. Returns a list of warnings.
+        """Check every input and repair what can be repaired. Returns a list of warnings.
 
-        Raises SceneError for what cannot be rendered at all. Never modifies the caller's
-        arrays in place: repaired arrays are new arrays.
+        Raises SceneError, naming the offending object, material, light or field, for what cannot
+        be rendered (native/validation.py lists every check). Never modifies the caller's data in
+        place: repaired arrays, lists and records are new objects assigned to this Scene.
         """
-        warnings = []
-        if self.width < 1 or self.height < 1:
-            raise SceneError(f"resolution {self.width}×{self.height} is empty")
-        if self.positions.shape[1:] != (3, 3) or self.normals.shape != self.positions.shape:
-            raise SceneError("positions and normals must both be (T, 3, 3)")
-        if len(self.material_id) != len(self.positions) or len(self.object_id) != len(self.positions):
-            raise SceneError("material_id and object_id must have one entry per triangle")
-        if len(self.positions):
-            if self.material_id.min() < 0 or self.material_id.max() >= max(len(self.materials), 1) \
-                    or not self.materials:
-                raise SceneError("a triangle refers to a material that does not exist")
-            if self.object_id.min() < 0 or self.object_id.max() >= max(len(self.objects), 1) \
-                    or not self.objects:
-                raise SceneError("a triangle refers to an object that does not exist")
-        # Drop triangles with non-finite corners or zero area.
-        if len(self.positions):
-            p = self.positions.astype(np.float64)
-            finite = np.isfinite(p).all(axis=(1, 2))
-            area2 = np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
-            keep = finite & (area2 > 1e-14)
-            bad = int((~keep).sum())
-            if bad:
-                warnings.append(f"{bad} degenerate or non-finite triangles were skipped")
-                self.positions = self.positions[keep]
-                self.normals = self.normals[keep]
-                self.material_id = self.material_id[keep]
-                self.object_id = self.object_id[keep]
-            # Replace missing or non-finite shading normals by the geometric normal.
-            n = self.normals.astype(np.float64)
-            ln = np.linalg.norm(n, axis=2)
-            badn = ~np.isfinite(ln) | (ln < 1e-8)
-            if badn.any():
-                p = self.positions.astype(np.float64)
-                ng = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
-                ng /= np.linalg.norm(ng, axis=1, keepdims=True)
-                n = np.where(badn[..., None], ng[:, None, :], n)
-                ln = np.linalg.norm(n, axis=2)
-                warnings.append(f"{int(badn.sum())} missing shading normals replaced")
-            self.normals = (n / ln[..., None]).astype(np.float32)
-        for obj in self.objects:
-            r = obj.remap
-            if r.enabled:
-                ramp = np.asarray(r.ramp, np.float32).reshape(-1, 3)
-                if len(ramp) == 0:
-                    raise SceneError(f"object '{obj.name}': its colour ramp is empty")
-                if not np.isfinite(ramp).all():
-                    raise SceneError(f"object '{obj.name}': its colour ramp has non-finite colours")
-                if len(ramp) == 1:
-                    ramp = np.repeat(ramp, 2, axis=0)
-                r.ramp = ramp
-                if r.lookup not in RAMP_LOOKUPS:
-                    raise SceneError(f"object '{obj.name}': unknown ramp lookup '{r.lookup}'")
-                if not (np.isfinite(r.y_min) and np.isfinite(r.y_max) and np.isfinite(r.w_min)):
-                    raise SceneError(f"object '{obj.name}': y_min, y_max and w_min must be finite")
-                if r.y_max < r.y_min:
-                    raise SceneError(f"object '{obj.name}': y_max ({r.y_max}) is below y_min ({r.y_min})")
-                if r.y_max == r.y_min:
-                    warnings.append(f"object '{obj.name}': y_min equals y_max, the ramp becomes a step at y_min")
-        for light in self.lights:
-            if light.type not in LIGHT_TYPES:
-                raise SceneError(f"light '{light.name}': unknown type '{light.type}'")
-            if light.type == "AREA" and light.shape not in AREA_SHAPES:
-                raise SceneError(f"light '{light.name}': unknown area shape '{light.shape}'")
-            if not np.isfinite(np.asarray(light.color, float)).all() or np.min(light.color) < 0:
-                raise SceneError(f"light '{light.name}': its strength must be finite and non-negative")
-        for m in self.materials:
-            if m.glossy_fresnel not in GLOSSY_FRESNEL:
-                raise SceneError(f"material '{m.name}': unknown glossy_fresnel '{m.glossy_fresnel}'")
-        return warnings
+        from .validation import validate_scene
+        return validate_scene(self)
 
     # -- persistence -----------------------------------------------------------------------------
     def save(self, path) -> None:
@@ -264,7 +198,7 @@ class Scene:
                   "material_id": self.material_id, "object_id": self.object_id,
                   "camera_matrix": np.asarray(self.camera.matrix, np.float64)}
         header = {
-            "version": 1, "world": list(map(float, self.world)), "width": self.width,
+            "version": FILE_VERSION, "world": list(map(float, self.world)), "width": self.width,
             "height": self.height, "pixel_aspect": self.pixel_aspect,
             "materials": [dataclasses.asdict(m) for m in self.materials],
             "objects": [], "lights": [],
@@ -282,21 +216,18 @@ class Scene:
 
     @classmethod
     def load(cls, path) -> "Scene":
-        with np.load(path, allow_pickle=False) as z:
-            header = json.loads(bytes(z["header"]).decode())
-            scene = cls(positions=z["positions"].astype(np.float32), normals=z["normals"].astype(np.float32),
-                        material_id=z["material_id"].astype(np.int32), object_id=z["object_id"].astype(np.int32),
-                        world=tuple(header["world"]), width=int(header["width"]),
-                        height=int(header["height"]), pixel_aspect=float(header["pixel_aspect"]))
-            scene.materials = [Material(**{k: tuple(v) if isinstance(v, list) else v for k, v in m.items()})
-                               for m in header["materials"]]
-            scene.objects = [Object(o["name"], Remap(ramp=z[f"ramp_{i}"], **o["remap"]))
-                             for i, o in enumerate(header["objects"])]
-            scene.lights = [Light(matrix=z[f"light_matrix_{i}"], **{k: tuple(v) if isinstance(v, list) else v
-                                                                     for k, v in lt.items()})
-                            for i, lt in enumerate(header["lights"])]
-            scene.camera = Camera(matrix=z["camera_matrix"], **header["camera"])
-        return scene
+        """Read a scene file written by `save`.
+
+        Raises SceneError (naming the file and what is wrong) for anything else: a missing or
+        unreadable file, a truncated or corrupt archive, pickled data (never unpickled), missing
+        entries, arrays of the wrong dtype or shape, a bad JSON header. The values themselves are
+        checked by `validate` (render() calls it).
+        """
+        from .validation import read_scene_file
+        return read_scene_file(cls, path)
+
+
+FILE_VERSION = 1
 
 
 class SceneError(ValueError):

@@ -161,7 +161,7 @@ def _nee(ctx, cl, p, P, I, dim, block_remap_emitters=False) -> np.ndarray:
             # The first surface a little beyond the sampled point: is it a remapping object?
             far = (ls.dist[m][mesh] * (1 + 1e-3) + 1e-4).astype(np.float32)
             h = tracer.intersect(org[mesh], ls.wi[m][mesh].astype(np.float32), far)
-            hit_rm = h.hit & ctx.remap.is_remap(np.where(h.hit, ctx.tri_obj[np.maximum(h.prim, 0)], -1))
+            hit_rm = h.hit & ctx.remap.is_remap(ctx.hit_objects(h))
             vis[mesh[hit_rm]] = False
     w = np.where(ls.delta[m], 1.0, mis_power(ls.pdf[m], pdf_b[m]))
     D[m] = f[m] * ls.Li[m] * (cos[m] * w * vis / ls.pdf[m])[:, None]
@@ -768,7 +768,7 @@ def pt_rays_fast(ctx, o, d, prev_pdf, prev_p, pix, idx, k0, cnt, terminal, stop_
         stop = np.zeros(A, bool)
         first = stop_first_remap and k == k0
         if first or cel is not None:
-            obj_hit = np.where(hits.hit, ctx.tri_obj[np.maximum(hits.prim, 0)], -1)
+            obj_hit = ctx.hit_objects(hits)
             rm = hits.hit & remap.is_remap(obj_hit)
             cand = rm & (True if first else S["chain"])
             lf = _lights_in_front(ctx, S, hits, np.flatnonzero(cand), k == 0)
@@ -826,7 +826,7 @@ def trace_eye_fast(ctx, pixel, index):
         if A == 0:
             break
         hits = ctx.tracer.intersect(S["o"].astype(np.float32), S["d"].astype(np.float32))
-        obj_hit = np.where(hits.hit, ctx.tri_obj[np.maximum(hits.prim, 0)], -1)
+        obj_hit = ctx.hit_objects(hits)
         rm_surf = hits.hit & remap.is_remap(obj_hit)
         chain = S["chain"]
         lf = _lights_in_front(ctx, S, hits, np.flatnonzero(rm_surf | chain), k == 0)

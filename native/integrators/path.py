@@ -97,6 +97,12 @@ class Context:
                             s.camera.type == "PERSP", float(s.camera.clip_start), table)
         return self._camera
 
+    def hit_objects(self, hits) -> np.ndarray:
+        """(N,) int64 object id of each ray's hit, −1 where it missed (a scene may have no triangle)."""
+        if len(self.tri_obj) == 0:
+            return np.full(len(hits.hit), -1, np.int64)
+        return np.where(hits.hit, self.tri_obj[np.maximum(hits.prim, 0)], -1)
+
     def close(self):
         self.tracer.close()
 

@@ -1,0 +1,456 @@
+"""Scene checks: every input of a Scene (native/scene.py), and reading a scene file.
+
+    validate_scene(scene) -> warnings      what Scene.validate runs (render() calls it on a copy)
+    read_scene_file(Scene, path) -> Scene  what Scene.load runs
+
+One error family: whatever cannot be rendered raises SceneError with a message that names the
+object, material, light or field and says what is wrong; what can be repaired is repaired on
+new arrays / records (never in place) and reported as a warning. Nothing non-finite gets
+through silently:
+
+    resolution      width, height integers in [1, MAX_RESOLUTION]; pixel_aspect finite > 0
+    camera          type, sensor fit; matrix (4, 4) finite with no zero-length axis (a zero
+                    scale has no view direction); lens, sensor sizes, ortho scale finite > 0;
+                    shift finite; clip start finite >= 0; clip end not NaN
+    world           RGB finite >= 0
+    triangles       positions, normals (T, 3, 3) real numbers; material_id, object_id (T,)
+                    integers indexing existing materials / objects (checked before any cast, so
+                    an int64 id cannot wrap to a valid int32 one). Repaired: triangles with a
+                    non-finite corner or zero area are dropped, missing or non-finite shading
+                    normals become the geometric normal (warnings name the objects)
+    materials       RGB weights (diffuse, glossy, glass, emission) finite >= 0; glossy and glass
+                    alpha finite >= 0; ior finite > 0; glossy_fresnel one of GLOSSY_FRESNEL
+    remap records   enabled: ramp (K, 3) finite, K >= 1 (one stop is repeated), lookup one of
+                    RAMP_LOOKUPS, y_min <= y_max and w_min finite. Disabled: never read, so a
+                    broken one is replaced by the default record (warning)
+    lights          type, area shape; strength RGB finite >= 0; matrix (4, 4) finite; radius,
+                    angle, size finite >= 0; spot size, blend finite. Repaired: a spot, sun or
+                    area light whose matrix has a zero-length axis (no direction) is skipped
+
+The file reader accepts only what Scene.save writes: a zip of .npy arrays (pickles are never
+loaded), a UTF-8 JSON header with known fields of the right types, arrays of the right dtype
+kind and shape.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import numbers
+import zipfile
+import zlib
+
+import numpy as np
+
+from .scene import (AREA_SHAPES, GLOSSY_FRESNEL, LIGHT_TYPES, RAMP_LOOKUPS, Camera, Light, Material, Object,
+                    Remap, SceneError)
+
+MAX_RESOLUTION = 65536          # Blender's largest resolution_x / resolution_y
+CAMERA_TYPES = ("PERSP", "ORTHO")
+SENSOR_FITS = ("AUTO", "HORIZONTAL", "VERTICAL")
+_AXIS_MIN = 1e-12               # shorter matrix axes count as a zero scale
+
+
+# -- scalar and array checks ---------------------------------------------------------------------
+
+def _number(value, what: str, lo=None, lo_open=False, hi=None) -> float:
+    """value as a float, finite and within [lo, hi] (lo excluded if lo_open); else SceneError."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError, OverflowError):
+        raise SceneError(f"{what} must be a number, got {value!r}") from None
+    bad = not math.isfinite(v) or (lo is not None and (v <= lo if lo_open else v < lo)) \
+        or (hi is not None and v > hi)
+    if bad:
+        rng = ""
+        if lo is not None:
+            rng = f" above {lo}" if lo_open else f" of at least {lo}"
+        if hi is not None:
+            rng += f" and at most {hi}" if rng else f" of at most {hi}"
+        raise SceneError(f"{what} must be a finite number{rng}, got {value!r}")
+    return v
+
+
+def _rgb(value, what: str) -> tuple:
+    """Three finite non-negative numbers; else SceneError naming `what`."""
+    try:
+        a = np.asarray(value, np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        raise SceneError(f"{what} must be three numbers, got {value!r}") from None
+    if a.shape != (3,):
+        raise SceneError(f"{what} must be three numbers (RGB), got {value!r}")
+    if not np.isfinite(a).all() or (a < 0).any():
+        raise SceneError(f"{what} must be finite and non-negative, got {tuple(a.tolist())}")
+    return tuple(a.tolist())
+
+
+def _matrix(value, what: str) -> np.ndarray:
+    """(4, 4) float64 with finite entries; else SceneError."""
+    try:
+        m = np.asarray(value, np.float64)
+    except (TypeError, ValueError):
+        raise SceneError(f"{what} must be a 4×4 matrix of numbers") from None
+    if m.shape != (4, 4):
+        raise SceneError(f"{what} must be a 4×4 matrix, got shape {m.shape}")
+    if not np.isfinite(m).all():
+        raise SceneError(f"{what} has non-finite entries")
+    return m
+
+
+def _zero_axis(m: np.ndarray) -> bool:
+    return bool((np.linalg.norm(m[:3, :3], axis=0) < _AXIS_MIN).any())
+
+
+def _array(value, what: str, kinds: str, tail: tuple, kind_text: str) -> np.ndarray:
+    """An array of dtype kind in `kinds` and shape (N,) + tail; else SceneError."""
+    try:
+        a = np.asarray(value)
+    except (TypeError, ValueError):
+        raise SceneError(f"{what} is not an array") from None
+    if a.dtype.kind not in kinds:
+        raise SceneError(f"{what} must hold {kind_text}, got dtype {a.dtype}")
+    if a.ndim != 1 + len(tail) or a.shape[1:] != tail:
+        want = "(N" + "".join(f", {t}" for t in tail) + ")"
+        raise SceneError(f"{what} must have shape {want}, got {a.shape}")
+    return a
+
+
+def _int(value, what: str, lo: int, hi: int) -> int:
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (numbers.Integral, np.integer)):
+        raise SceneError(f"{what} must be an integer, got {value!r}")
+    v = int(value)
+    if not lo <= v <= hi:
+        raise SceneError(f"{what} must be between {lo} and {hi}, got {v}")
+    return v
+
+
+def _names(objects, ids) -> str:
+    """'A', 'B' for the object ids in `ids` (at most 5 named)."""
+    names = sorted({objects[int(i)].name for i in np.unique(ids)})
+    more = f" and {len(names) - 5} more" if len(names) > 5 else ""
+    return ", ".join(f"'{n}'" for n in names[:5]) + more
+
+
+# -- the scene -------------------------------------------------------------------------------------
+
+def validate_scene(s) -> list:
+    """Check and repair Scene `s` (see the module docstring). Returns warnings; raises SceneError."""
+    warnings = []
+    s.width = _int(s.width, "the resolution width", 1, MAX_RESOLUTION)
+    s.height = _int(s.height, "the resolution height", 1, MAX_RESOLUTION)
+    s.pixel_aspect = _number(s.pixel_aspect, "the pixel aspect", lo=0.0, lo_open=True)
+    _check_camera(s.camera)
+    s.world = _rgb(s.world, "the world colour")
+    _check_materials(s.materials)
+    s.objects = _checked_objects(s.objects, warnings)
+    _check_triangles(s, warnings)
+    s.lights = _checked_lights(s.lights, warnings)
+    return warnings
+
+
+def _check_camera(cam) -> None:
+    if not isinstance(cam, Camera):
+        raise SceneError(f"the camera must be a native.Camera, got {type(cam).__name__}")
+    m = _matrix(cam.matrix, "the camera matrix")
+    if _zero_axis(m):
+        raise SceneError("the camera has a zero scale (an axis of its matrix has length 0), so it has no "
+                         "view direction: give the camera object a non-zero scale")
+    if cam.type not in CAMERA_TYPES:
+        raise SceneError(f"camera type '{cam.type}' is not supported (use one of {', '.join(CAMERA_TYPES)})")
+    if cam.sensor_fit not in SENSOR_FITS:
+        raise SceneError(f"camera sensor fit '{cam.sensor_fit}' is unknown (use one of {', '.join(SENSOR_FITS)})")
+    _number(cam.lens, "the camera focal length (mm)", lo=0.0, lo_open=True)
+    _number(cam.sensor_width, "the camera sensor width (mm)", lo=0.0, lo_open=True)
+    _number(cam.sensor_height, "the camera sensor height (mm)", lo=0.0, lo_open=True)
+    _number(cam.ortho_scale, "the camera orthographic scale", lo=0.0, lo_open=True)
+    _number(cam.shift_x, "the camera shift x")
+    _number(cam.shift_y, "the camera shift y")
+    _number(cam.clip_start, "the camera clip start", lo=0.0)
+    try:
+        if math.isnan(float(cam.clip_end)):
+            raise SceneError("the camera clip end is NaN")
+    except (TypeError, ValueError):
+        raise SceneError(f"the camera clip end must be a number, got {cam.clip_end!r}") from None
+
+
+def _check_materials(materials) -> None:
+    for i, m in enumerate(materials):
+        if not isinstance(m, Material):
+            raise SceneError(f"material {i} must be a native.Material, got {type(m).__name__}")
+        what = f"material '{m.name}'"
+        for name in ("diffuse", "glossy", "glass", "emission"):
+            _rgb(getattr(m, name), f"{what}: {name}")
+        _number(m.glossy_alpha, f"{what}: glossy roughness α", lo=0.0)
+        _number(m.glass_alpha, f"{what}: glass roughness α", lo=0.0)
+        _number(m.ior, f"{what}: IOR", lo=0.0, lo_open=True)
+        if m.glossy_fresnel not in GLOSSY_FRESNEL:
+            raise SceneError(f"{what}: unknown glossy_fresnel '{m.glossy_fresnel}'")
+
+
+def _checked_remap(obj) -> Remap:
+    """obj's remap record checked (raises SceneError), one-stop ramps doubled: a new Remap if changed."""
+    r = obj.remap
+    what = f"object '{obj.name}'"
+    try:
+        ramp = np.asarray(r.ramp, np.float32)
+    except (TypeError, ValueError):
+        raise SceneError(f"{what}: its colour ramp is not an array of numbers") from None
+    if ramp.size == 0:
+        raise SceneError(f"{what}: its colour ramp is empty")
+    if ramp.ndim != 2 or ramp.shape[1] != 3:
+        if ramp.size % 3:
+            raise SceneError(f"{what}: its colour ramp must be (K, 3) RGB, got shape {ramp.shape}")
+        ramp = ramp.reshape(-1, 3)
+    if not np.isfinite(ramp).all():
+        raise SceneError(f"{what}: its colour ramp has non-finite colours")
+    if len(ramp) == 1:
+        ramp = np.repeat(ramp, 2, axis=0)
+    if r.lookup not in RAMP_LOOKUPS:
+        raise SceneError(f"{what}: unknown ramp lookup '{r.lookup}'")
+    y_min = _number(r.y_min, f"{what}: y_min")
+    y_max = _number(r.y_max, f"{what}: y_max")
+    w_min = _number(r.w_min, f"{what}: w_min")
+    if y_max < y_min:
+        raise SceneError(f"{what}: y_max ({y_max}) is below y_min ({y_min})")
+    return dataclasses.replace(r, enabled=bool(r.enabled), ramp=ramp, y_min=y_min, y_max=y_max, w_min=w_min)
+
+
+def _checked_objects(objects, warnings) -> list:
+    out = []
+    for i, obj in enumerate(objects):
+        if not isinstance(obj, Object) or not isinstance(obj.remap, Remap):
+            raise SceneError(f"object {i} must be a native.Object with a native.Remap record")
+        if obj.remap.enabled:
+            remap = _checked_remap(obj)
+            if remap.y_max == remap.y_min:
+                warnings.append(f"object '{obj.name}': y_min equals y_max, the ramp becomes a step at y_min")
+        else:
+            try:
+                remap = _checked_remap(obj)
+            except SceneError as e:  # never read: the default record, and say so
+                warnings.append(f"{e} (remapping is off for it: its record was reset)")
+                remap = Remap(enabled=False)
+        out.append(dataclasses.replace(obj, remap=remap))
+    return out
+
+
+def _check_triangles(s, warnings) -> None:
+    positions = _array(s.positions, "positions", "fiu", (3, 3), "real numbers")
+    normals = _array(s.normals, "normals", "fiu", (3, 3), "real numbers")
+    material_id = _array(s.material_id, "material_id", "iu", (), "integers")
+    object_id = _array(s.object_id, "object_id", "iu", (), "integers")
+    T = len(positions)
+    if len(normals) != T or len(material_id) != T or len(object_id) != T:
+        raise SceneError(f"positions ({T}), normals ({len(normals)}), material_id ({len(material_id)}) and "
+                         f"object_id ({len(object_id)}) must have one entry per triangle")
+    if T:
+        # Range checks on the values as given: a cast to int32 first could wrap 2^32 to 0.
+        if not s.materials or material_id.min() < 0 or material_id.max() >= len(s.materials):
+            raise SceneError(f"a triangle refers to a material that does not exist (material_id from "
+                             f"{material_id.min()} to {material_id.max()}, {len(s.materials)} materials)")
+        if not s.objects or object_id.min() < 0 or object_id.max() >= len(s.objects):
+            raise SceneError(f"a triangle refers to an object that does not exist (object_id from "
+                             f"{object_id.min()} to {object_id.max()}, {len(s.objects)} objects)")
+    material_id = material_id.astype(np.int32)
+    object_id = object_id.astype(np.int32)
+    p = positions.astype(np.float64)                                   # (T, 3, 3)
+    with np.errstate(invalid="ignore", over="ignore"):
+        finite = np.isfinite(p).all(axis=(1, 2))
+        area2 = np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
+        keep = finite & (area2 > 1e-14) & np.isfinite(area2)
+    bad = int(T - keep.sum())
+    if bad:
+        who = _names(s.objects, object_id[~keep])
+        if bad == T:
+            warnings.append(f"all {T} triangles are degenerate or non-finite and were skipped (objects {who}): "
+                            "only the background is rendered")
+        else:
+            warnings.append(f"{bad} degenerate or non-finite triangles were skipped (objects {who})")
+        p, normals = p[keep], normals[keep]
+        material_id, object_id = material_id[keep], object_id[keep]
+    # Missing or non-finite shading normals become the geometric normal.
+    n = normals.astype(np.float64)                                     # (T', 3, 3)
+    with np.errstate(invalid="ignore", over="ignore"):
+        ln = np.linalg.norm(n, axis=2)
+        badn = ~np.isfinite(ln) | (ln < 1e-8)
+    if badn.any():
+        ng = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+        ng /= np.linalg.norm(ng, axis=1, keepdims=True)
+        n = np.where(badn[..., None], ng[:, None, :], n)
+        ln = np.linalg.norm(n, axis=2)
+        who = _names(s.objects, object_id[badn.any(axis=1)])
+        warnings.append(f"{int(badn.sum())} missing shading normals replaced (objects {who})")
+    s.positions = p.astype(np.float32) if bad or positions.dtype != np.float32 else positions
+    s.normals = (n / ln[..., None]).astype(np.float32)
+    s.material_id, s.object_id = material_id, object_id
+
+
+def _checked_lights(lights, warnings) -> list:
+    out = []
+    for i, lt in enumerate(lights):
+        if not isinstance(lt, Light):
+            raise SceneError(f"light {i} must be a native.Light, got {type(lt).__name__}")
+        what = f"light '{lt.name}'"
+        if lt.type not in LIGHT_TYPES:
+            raise SceneError(f"{what}: unknown type '{lt.type}'")
+        if lt.type == "AREA" and lt.shape not in AREA_SHAPES:
+            raise SceneError(f"{what}: unknown area shape '{lt.shape}'")
+        try:
+            _rgb(lt.color, f"{what}: its strength")
+        except SceneError as e:
+            raise SceneError(f"{e} (colour × power must be finite and non-negative)") from None
+        m = _matrix(lt.matrix, f"{what}: its matrix")
+        _number(lt.radius, f"{what}: its radius", lo=0.0)
+        _number(lt.spot_size, f"{what}: its spot size", lo=0.0)
+        _number(lt.spot_blend, f"{what}: its spot blend", lo=0.0)
+        _number(lt.angle, f"{what}: its angle", lo=0.0)
+        _number(lt.size_x, f"{what}: its size x", lo=0.0)
+        _number(lt.size_y, f"{what}: its size y", lo=0.0)
+        if lt.type != "POINT" and _zero_axis(m):
+            warnings.append(f"{what} has a zero scale (an axis of its matrix has length 0), so it has no "
+                            "direction: skipped")
+            continue
+        out.append(lt)
+    return out
+
+
+# -- the scene file ----------------------------------------------------------------------------------
+
+def _record(cls, data, what: str, skip=()) -> dict:
+    """Keyword arguments for dataclass `cls` from a JSON object: known fields, checked types."""
+    if not isinstance(data, dict):
+        raise SceneError(f"{what} is not a JSON object")
+    fields = {f.name: f for f in dataclasses.fields(cls) if f.name not in skip}
+    defaults = cls()
+    out = {}
+    for key, v in data.items():
+        if key not in fields:
+            raise SceneError(f"{what}: unknown field '{key}'")
+        ref = getattr(defaults, key)
+        if isinstance(ref, bool):
+            ok = isinstance(v, bool)
+        elif isinstance(ref, (int, float)):
+            ok = isinstance(v, (int, float)) and not isinstance(v, bool)
+            v = float(v) if ok and isinstance(ref, float) else v
+        elif isinstance(ref, str):
+            ok = isinstance(v, str)
+        elif isinstance(ref, tuple):
+            ok = isinstance(v, list) and len(v) == len(ref) and all(
+                isinstance(c, (int, float)) and not isinstance(c, bool) for c in v)
+            v = tuple(float(c) for c in v) if ok else v
+        else:  # pragma: no cover - every header field is one of the above
+            ok = False
+        if not ok:
+            raise SceneError(f"{what}: field '{key}' has the wrong type ({type(v).__name__})")
+        out[key] = v
+    return out
+
+
+def _entry(z, name: str, kinds: str, shape_tail, kind_text: str) -> np.ndarray:
+    if name not in z.files:
+        raise SceneError(f"the array '{name}' is missing")
+    a = z[name]
+    if a.dtype.kind not in kinds:
+        raise SceneError(f"the array '{name}' must hold {kind_text}, got dtype {a.dtype}")
+    if shape_tail is not None and (a.ndim != len(shape_tail) or any(
+            t is not None and t != d for t, d in zip(shape_tail, a.shape))):
+        want = "(" + ", ".join("N" if t is None else str(t) for t in shape_tail) + ")"
+        raise SceneError(f"the array '{name}' must have shape {want}, got {a.shape}")
+    return a
+
+
+def _ids(z, name: str, T: int) -> np.ndarray:
+    a = _entry(z, name, "iu", (T,), "integers")
+    if len(a) and (a.min() < 0 or a.max() > np.iinfo(np.int32).max):
+        raise SceneError(f"the array '{name}' has values outside 0 .. 2^31 - 1 (from {a.min()} to {a.max()})")
+    return a.astype(np.int32)
+
+
+def _parse(cls, z):
+    hdr = _entry(z, "header", "u", (None,), "bytes (uint8)")
+    if hdr.dtype != np.uint8:
+        raise SceneError(f"the header must be uint8 bytes, got dtype {hdr.dtype}")
+    try:
+        header = json.loads(hdr.tobytes().decode("utf-8"))
+    except (UnicodeDecodeError, ValueError) as e:
+        raise SceneError(f"its header is not valid JSON ({e})") from None
+    if not isinstance(header, dict):
+        raise SceneError("its header is not a JSON object")
+    version = header.get("version")
+    if version != 1:
+        raise SceneError(f"unknown scene file version {version!r} (this GI Stylise reads version 1)")
+    for key in ("world", "width", "height", "pixel_aspect", "materials", "objects", "lights", "camera"):
+        if key not in header:
+            raise SceneError(f"its header has no '{key}'")
+    for key in ("materials", "objects", "lights"):
+        if not isinstance(header[key], list):
+            raise SceneError(f"its header's '{key}' is not a list")
+    positions = _entry(z, "positions", "fiu", (None, 3, 3), "real numbers")
+    T = len(positions)
+    normals = _entry(z, "normals", "fiu", (T, 3, 3), "real numbers")
+    world = header["world"]
+    if not (isinstance(world, list) and len(world) == 3 and all(isinstance(c, (int, float)) for c in world)):
+        raise SceneError("its header's 'world' must be three numbers")
+    for key in ("width", "height"):
+        if not isinstance(header[key], int) or isinstance(header[key], bool):
+            raise SceneError(f"its header's '{key}' must be an integer")
+    if not isinstance(header["pixel_aspect"], (int, float)) or isinstance(header["pixel_aspect"], bool):
+        raise SceneError("its header's 'pixel_aspect' must be a number")
+    scene = cls(positions=positions.astype(np.float32), normals=normals.astype(np.float32),
+                material_id=_ids(z, "material_id", T), object_id=_ids(z, "object_id", T),
+                world=tuple(float(c) for c in world), width=header["width"], height=header["height"],
+                pixel_aspect=float(header["pixel_aspect"]))
+    scene.materials = [Material(**_record(Material, m, f"material {i}")) for i, m in enumerate(header["materials"])]
+    for i, o in enumerate(header["objects"]):
+        if not isinstance(o, dict) or not isinstance(o.get("name"), str) or set(o) != {"name", "remap"}:
+            raise SceneError(f"object {i} must be a JSON object with a 'name' and a 'remap'")
+        ramp = _entry(z, f"ramp_{i}", "fiu", (None, 3), "real numbers")
+        rec = _record(Remap, o["remap"], f"object '{o['name']}': remap", skip=("ramp",))
+        scene.objects.append(Object(o["name"], Remap(ramp=ramp.astype(np.float32), **rec)))
+    for i, lt in enumerate(header["lights"]):
+        m = _entry(z, f"light_matrix_{i}", "fiu", (4, 4), "real numbers")
+        scene.lights.append(Light(matrix=m.astype(np.float64), **_record(Light, lt, f"light {i}", skip=("matrix",))))
+    cm = _entry(z, "camera_matrix", "fiu", (4, 4), "real numbers")
+    scene.camera = Camera(matrix=cm.astype(np.float64), **_record(Camera, header["camera"], "the camera",
+                                                                  skip=("matrix",)))
+    return scene
+
+
+# Everything numpy, zipfile and zlib raise for a damaged archive or entry.
+_FILE_ERRORS = (zipfile.BadZipFile, zlib.error, EOFError, KeyError, ValueError, TypeError, IndexError,
+                OverflowError, NotImplementedError, MemoryError, UnicodeDecodeError, AttributeError)
+
+
+def read_scene_file(cls, path):
+    """Scene.load: see its docstring."""
+    name = str(path)
+    try:
+        z = np.load(path, allow_pickle=False)
+    except FileNotFoundError:
+        raise SceneError(f"scene file {name}: no such file") from None
+    except IsADirectoryError:
+        raise SceneError(f"scene file {name} is a directory") from None
+    except OSError as e:
+        raise SceneError(f"cannot read scene file {name}: {e.strerror or e}") from None
+    except ValueError as e:
+        if "pickle" in str(e):
+            raise SceneError(f"scene file {name} holds pickled data, which is never loaded (it could run "
+                             "code): not a GI Stylise scene file") from None
+        raise SceneError(f"scene file {name} is not a GI Stylise scene file ({e})") from None
+    except _FILE_ERRORS as e:
+        raise SceneError(f"scene file {name} is damaged or not a GI Stylise scene file "
+                         f"({type(e).__name__}: {e})") from None
+    if not isinstance(z, np.lib.npyio.NpzFile):
+        raise SceneError(f"scene file {name} is a single array (.npy), not a GI Stylise scene file (.npz)")
+    try:
+        with z:
+            return _parse(cls, z)
+    except SceneError as e:
+        raise SceneError(f"scene file {name}: {e}") from None
+    except OSError as e:
+        raise SceneError(f"cannot read scene file {name}: {e.strerror or e}") from None
+    except _FILE_ERRORS as e:
+        if isinstance(e, ValueError) and "pickle" in str(e):
+            raise SceneError(f"scene file {name} holds pickled data, which is never loaded (it could run "
+                             "code): not a GI Stylise scene file") from None
+        raise SceneError(f"scene file {name} is damaged or truncated ({type(e).__name__}: {e})") from None
