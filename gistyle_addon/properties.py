@@ -50,6 +50,7 @@ RAMP_TEXTURE_PREFIX = ".GIStyle ramp "  # the leading dot hides it from ID selec
 RAMP_INTERPOLATIONS = ("EASE", "CARDINAL", "LINEAR", "B_SPLINE", "CONSTANT")
 RAMP_COLOR_MODES = ("RGB", "HSV", "HSL")
 RAMP_HUE_INTERPOLATIONS = ("NEAR", "FAR", "CW", "CCW")
+MAX_RAMP_STOPS = 32  # Blender's ColorRamp limit (MAXCOLORBAND)
 
 
 # -- scene settings, generated from native.settings.SPECS ---------------------------------------
@@ -232,26 +233,42 @@ def _unshare_after_duplicate(scene, depsgraph=None):
         _last_object_count[0] = -1
 
 
-def set_ramp(obj, stops, interpolation="LINEAR", color_mode="RGB", hue_interpolation="NEAR"):
-    """Replace obj's ramp by `stops`.
-
-    stops: [(position, (r, g, b) or (r, g, b, a)), ...], positions in [0, 1], colours linear
-    RGB (alpha defaults to 1; the renderer ignores it). interpolation: one of
-    RAMP_INTERPOLATIONS; color_mode: "RGB", "HSV" or "HSL"; hue_interpolation (HSV/HSL only):
-    "NEAR", "FAR", "CW" or "CCW". Returns the ColorRamp.
-    """
-    stops = sorted(((float(p), tuple(float(c) for c in col)) for p, col in stops), key=lambda s: s[0])
-    if not stops:
+def _parsed_stops(stops) -> list:
+    """[(position, (r, g, b[, a])), ...] sorted by position, every value checked; else ValueError."""
+    try:
+        parsed = [(float(p), tuple(float(c) for c in col)) for p, col in stops]
+    except (TypeError, ValueError):
+        raise ValueError("set_ramp: stops must be (position, (r, g, b)) pairs of numbers") from None
+    if not parsed:
         raise ValueError("set_ramp: at least one stop is needed")
-    for p, col in stops:
+    if len(parsed) > MAX_RAMP_STOPS:
+        raise ValueError(f"set_ramp: a colour ramp holds at most {MAX_RAMP_STOPS} stops, got {len(parsed)}")
+    for p, col in parsed:
         if not 0.0 <= p <= 1.0:
             raise ValueError(f"set_ramp: stop position {p} is outside [0, 1]")
         if len(col) not in (3, 4):
             raise ValueError(f"set_ramp: a colour needs 3 or 4 components, got {col}")
+        if not all(np.isfinite(col)):
+            raise ValueError(f"set_ramp: the colour at {p} is not finite: {col}")
+    return sorted(parsed, key=lambda s: s[0])
+
+
+def set_ramp(obj, stops, interpolation="LINEAR", color_mode="RGB", hue_interpolation="NEAR"):
+    """Replace obj's ramp by `stops`.
+
+    stops: [(position, (r, g, b) or (r, g, b, a)), ...], 1 to MAX_RAMP_STOPS of them, positions
+    in [0, 1], colours finite linear RGB (alpha defaults to 1; the renderer ignores it).
+    interpolation: one of RAMP_INTERPOLATIONS; color_mode: "RGB", "HSV" or "HSL";
+    hue_interpolation (HSV/HSL only): "NEAR", "FAR", "CW" or "CCW". Returns the ColorRamp.
+    Everything is checked before the ramp is touched: a ValueError leaves it as it was.
+    """
+    stops = _parsed_stops(stops)
     if interpolation not in RAMP_INTERPOLATIONS:
         raise ValueError(f"set_ramp: interpolation must be one of {RAMP_INTERPOLATIONS}")
     if color_mode not in RAMP_COLOR_MODES:
         raise ValueError(f"set_ramp: color_mode must be one of {RAMP_COLOR_MODES}")
+    if hue_interpolation not in RAMP_HUE_INTERPOLATIONS:
+        raise ValueError(f"set_ramp: hue_interpolation must be one of {RAMP_HUE_INTERPOLATIONS}")
     ramp = ensure_ramp(obj)
     ramp.color_mode = color_mode
     ramp.interpolation = interpolation

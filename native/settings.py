@@ -101,9 +101,11 @@ class Settings:
         for f in dataclasses.fields(self):
             spec = SPEC_BY_NAME[f.name]
             v = getattr(self, f.name)
+            if spec.type is int and isinstance(v, float) and not v.is_integer():
+                raise SettingsError(f"setting '{f.name}' must be a whole number, got {v!r}")
             try:
                 v = spec.type(v)
-            except (TypeError, ValueError):
+            except (TypeError, ValueError, OverflowError):  # OverflowError: int(inf)
                 raise SettingsError(f"setting '{f.name}' must be {spec.type.__name__}, got {v!r}") from None
             if spec.choices and v not in spec.choices:
                 raise SettingsError(f"setting '{f.name}' must be one of {', '.join(spec.choices)}, got {v!r}")

@@ -16,6 +16,9 @@ collection instances, geometry-node instances — each with its matrix_world):
     world      world.py     a constant background (Background Color × Strength)
     camera     camera.py    scene.camera (none: ExportError); resolution × percentage / 100
 
+A mesh whose topology is damaged (indices past the end of its arrays, mesh.check_topology) is
+skipped with a warning naming it, before Blender's triangulation could read out of bounds.
+
 Problems that still leave a renderable scene become messages in `warnings` (for the user);
 those that do not (no camera, a panoramic camera) raise ExportError.
 """
@@ -28,7 +31,7 @@ from native import scene as native_scene
 from .camera import convert_camera, render_resolution
 from .light import convert_light
 from .material import convert_material, default_material
-from .mesh import GEOMETRY_TYPES, place, read_mesh
+from .mesh import GEOMETRY_TYPES, BadMesh, place, read_mesh
 from .world import convert_world
 
 __all__ = ["ExportError", "export_scene"]
@@ -79,18 +82,27 @@ class _Materials:
         return np.array(ids or [self.id_of(None)], np.int32)
 
 
+def _checked_read(obj, mesh, warnings: list):
+    """read_mesh(mesh), or None with a warning naming the object when its mesh is damaged."""
+    try:
+        return read_mesh(mesh)
+    except BadMesh as e:
+        warnings.append(f"object '{obj.name}': its mesh '{mesh.name}' is damaged ({e}): skipped")
+        return None
+
+
 def _local_mesh(obj, cache: dict, warnings: list):
-    """The object-space triangles of an evaluated geometry object (cached per geometry)."""
+    """The object-space triangles of an evaluated geometry object (cached per geometry; None: skip)."""
     if obj.type == "MESH":
         key = ("MESH", obj.data.as_pointer())
         if key not in cache:
-            cache[key] = read_mesh(obj.data)
+            cache[key] = _checked_read(obj, obj.data, warnings)
         return cache[key]
     key = (obj.type, obj.as_pointer(), obj.data.as_pointer() if obj.data is not None else 0)
     if key not in cache:
         mesh = obj.to_mesh()
         try:
-            cache[key] = read_mesh(mesh) if mesh is not None else None
+            cache[key] = _checked_read(obj, mesh, warnings) if mesh is not None else None
         finally:
             obj.to_mesh_clear()
     return cache[key]

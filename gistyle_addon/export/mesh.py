@@ -11,6 +11,12 @@ over vertices, corners or triangles. Per mesh:
     mat_index  (T,)   int32   material slot index of each triangle (face attribute
                               "material_index" through mesh.loop_triangle_polygons)
 
+Before any of Blender's lazily built caches (loop_triangles, corner_normals) is touched, the
+topology is range-checked (`check_topology`): a damaged file can hold face offsets or corner
+indices past the end of their arrays, and Blender's triangulation would then read or allocate
+out of bounds and take the whole process down. Such a mesh raises BadMesh (the exporter skips it
+with a warning naming it).
+
 An instance places the mesh with its matrix_world M: positions p·M₃ᵀ + t, normals n·M₃⁻¹
 (the inverse transpose, renormalised when M is not a rotation). A mirroring matrix (det < 0)
 swaps two corners so the winding (geometric normal) stays on the side of the shading normals.
@@ -44,8 +50,67 @@ def _attribute(mesh, name, domain, dtype, width, count):
     return out
 
 
+class BadMesh(ValueError):
+    """A mesh whose topology refers past the end of its own arrays; the message says where."""
+
+
+def _ints(mesh, attr_name, domain, width, count, collection, prop):
+    """A built-in int attribute (count·width,) int32, or the RNA property when it is absent."""
+    out = _attribute(mesh, attr_name, domain, np.int32, width, count)
+    if out is None:
+        out = np.empty(count * width, np.int32)
+        collection.foreach_get(prop, out)
+    return out
+
+
+def _out_of_range(values, n: int, what: str, target: str, per: int = 1):
+    """A message for the first entry of `values` outside [0, n) (`per` entries per item), or None."""
+    bad = np.flatnonzero((values < 0) | (values >= n))
+    if len(bad):
+        return f"{what} {bad[0] // per} refers to {target} {values[bad[0]]}, but it has {n}"
+    return None
+
+
+def check_topology(mesh):
+    """Range-check what Blender's triangulation and normals read; returns corner_v (L,) int32.
+
+    Face offsets: face f has corners [start_f, start_f + total_f) with start_0 = 0, at least 3
+    corners, each face beginning where the one before ends and the last ending at L. Corner
+    vertices in [0, V), corner edges in [0, E), edge vertices in [0, V). Raises BadMesh. Reads
+    only flat arrays with foreach_get: nothing Blender computes lazily.
+    """
+    V, E, L, P = len(mesh.vertices), len(mesh.edges), len(mesh.loops), len(mesh.polygons)
+    if P:
+        start = np.empty(P, np.int32)
+        total = np.empty(P, np.int32)
+        mesh.polygons.foreach_get("loop_start", start)
+        mesh.polygons.foreach_get("loop_total", total)
+        start, total = start.astype(np.int64), total.astype(np.int64)    # no int32 overflow in the sum
+        end = start + total
+        prev_end = np.concatenate([[0], end[:-1]])
+        bad = np.flatnonzero((start != prev_end) | (total < 3) | (end > L))
+        if len(bad) or end[-1] != L:
+            f = int(bad[0]) if len(bad) else P - 1
+            raise BadMesh(f"face {f} has corners {start[f]} to {end[f] - 1}, but it has {L} corners")
+    corner_v = _ints(mesh, ".corner_vert", "CORNER", 1, L, mesh.loops, "vertex_index")
+    problem = _out_of_range(corner_v, V, "corner", "vertex")
+    if problem is None and L:
+        corner_e = _ints(mesh, ".corner_edge", "CORNER", 1, L, mesh.loops, "edge_index")
+        problem = _out_of_range(corner_e, E, "corner", "edge")
+    if problem is None and E:
+        edge_v = _ints(mesh, ".edge_verts", "EDGE", 2, E, mesh.edges, "vertices")
+        problem = _out_of_range(edge_v, V, "edge", "vertex", per=2)
+    if problem is not None:
+        raise BadMesh(problem)
+    return corner_v
+
+
 def read_mesh(mesh) -> LocalMesh:
-    """The triangles of a bpy Mesh (already evaluated: modifiers applied) in object space."""
+    """The triangles of a bpy Mesh (already evaluated: modifiers applied) in object space.
+
+    Raises BadMesh (check_topology) before touching loop_triangles when the topology is damaged.
+    """
+    corner_v = check_topology(mesh)
     tris = mesh.loop_triangles
     T, L, V = len(tris), len(mesh.loops), len(mesh.vertices)
     if T == 0:
@@ -53,11 +118,8 @@ def read_mesh(mesh) -> LocalMesh:
         return LocalMesh(z, z.copy(), np.zeros(0, np.int32))
     tri_loops = np.empty(T * 3, np.int32)
     tris.foreach_get("loops", tri_loops)
-    # Built-in attributes are read directly (10-100x faster than the per-item RNA properties).
-    corner_v = _attribute(mesh, ".corner_vert", "CORNER", np.int32, 1, L)
-    if corner_v is None:
-        corner_v = np.empty(L, np.int32)
-        mesh.loops.foreach_get("vertex_index", corner_v)
+    if len(tri_loops) and (tri_loops.min() < 0 or tri_loops.max() >= L):  # cheap, and guards the take() below
+        raise BadMesh(f"its triangulation refers to corner {tri_loops.max()} of {L}")
     co = _attribute(mesh, "position", "POINT", np.float32, 3, V)
     if co is None:
         co = np.empty(V * 3, np.float32)
@@ -70,7 +132,7 @@ def read_mesh(mesh) -> LocalMesh:
     else:
         tri_face = np.empty(T, np.int32)
         mesh.loop_triangle_polygons.foreach_get("value", tri_face)
-        mat_index = np.take(face_mat, tri_face)
+        mat_index = np.take(face_mat, tri_face)  # material slots out of range: clamped by the exporter
     positions = np.take(co.reshape(V, 3), np.take(corner_v, tri_loops), axis=0).reshape(T, 3, 3)  # (T, 3, 3)
     normals = np.take(cn.reshape(L, 3), tri_loops, axis=0).reshape(T, 3, 3)  # (T, 3, 3) float32
     return LocalMesh(positions, normals, mat_index)
