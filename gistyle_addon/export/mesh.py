@@ -91,6 +91,8 @@ def check_topology(mesh):
         bad = np.flatnonzero((start != prev_end) | (total < 3) | (end > L))
         if len(bad) or end[-1] != L:
             f = int(bad[0]) if len(bad) else P - 1
+            if total[f] < 3:
+                raise BadMesh(f"face {f} has {total[f]} corners (a face needs at least 3)")
             raise BadMesh(f"face {f} has corners {start[f]} to {end[f] - 1}, but it has {L} corners")
     corner_v = _ints(mesh, ".corner_vert", "CORNER", 1, L, mesh.loops, "vertex_index")
     problem = _out_of_range(corner_v, V, "corner", "vertex")
