@@ -37,6 +37,8 @@ import dataclasses
 import json
 import math
 import numbers
+import struct
+import tokenize
 import zipfile
 import zlib
 
@@ -416,9 +418,11 @@ def _parse(cls, z):
     return scene
 
 
-# Everything numpy, zipfile and zlib raise for a damaged archive or entry.
-_FILE_ERRORS = (zipfile.BadZipFile, zlib.error, EOFError, KeyError, ValueError, TypeError, IndexError,
-                OverflowError, NotImplementedError, MemoryError, UnicodeDecodeError, AttributeError)
+# Everything numpy, zipfile and zlib raise for a damaged archive or entry (a damaged .npy header
+# reaches numpy's literal parser: SyntaxError, tokenize.TokenError, RecursionError).
+_FILE_ERRORS = (zipfile.BadZipFile, zipfile.LargeZipFile, zlib.error, struct.error, EOFError, KeyError, ValueError,
+                TypeError, IndexError, OverflowError, NotImplementedError, MemoryError, UnicodeDecodeError,
+                AttributeError, SyntaxError, tokenize.TokenError, RecursionError)
 
 
 def read_scene_file(cls, path):

@@ -207,6 +207,18 @@ def test_wrong_dtype_or_shape(good_file, tmp_path, member, value, match):
     load_fails(_write(tmp_path / "bad.npz", members), match)
 
 
+@pytest.mark.parametrize("edit", [
+    lambda b: b.replace(b"}", b" ", 1),              # unbalanced: numpy's literal parser (TokenError)
+    lambda b: b.replace(b"'descr'", b"'desc:'", 1),  # a bad key
+    lambda b: b.replace(b"(", b"[(", 1),             # a bad shape literal (SyntaxError)
+    lambda b: b[:9],                                 # header length past the end
+], ids=["unbalanced", "key", "syntax", "short"])
+def test_damaged_npy_header(good_file, tmp_path, edit):
+    members = _members(good_file)
+    members["positions.npy"] = edit(members["positions.npy"])
+    load_fails(_write(tmp_path / "npy.npz", members), "damaged|truncated|not a GI Stylise")
+
+
 @pytest.mark.parametrize("raw,match", [
     (b"{not json", "JSON"),
     (b"\xff\xfe\x00{", "JSON"),
