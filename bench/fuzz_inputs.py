@@ -53,58 +53,112 @@ FAST = dict(samples=1, ftv_rays_per_pixel=1, ftv_photons=500, ftv_iterations=2, 
 OUTCOMES = ("ok", "clean", "traceback", "hang", "crash")
 
 
-# -- the npz worker (a child process) ----------------------------------------------------------------
+# -- the workers (child processes) --------------------------------------------------------------------
 
-def worker() -> int:
-    """Read 'PATH METHOD' lines; answer one JSON line each: {"outcome", "message"}."""
+def _stage(name):
+    """Say on stderr what the worker is about to do: a crash is placed by the last stage said."""
+    print(f"STAGE {name}", file=sys.stderr, flush=True)
+
+
+def _load_blend(path):
+    import bpy
+    bpy.ops.wm.open_mainfile(filepath=path, load_ui=False)
+    r = bpy.context.scene.render
+    r.resolution_x = r.resolution_y = 16
+    r.resolution_percentage = 100
+    _stage("Blender's depsgraph evaluation (evaluated_depsgraph_get)")
+    return bpy.context.evaluated_depsgraph_get()
+
+
+def worker(kind: str) -> int:
+    """Read 'PATH METHOD' lines; answer one JSON line each: {"outcome", "message"}.
+
+    npz: Scene.load + render. blend: open the file in bpy, export_scene + render (the engine's
+    path without the engine class).
+    """
     import faulthandler
     faulthandler.enable()
     import native
+    clean = (native.SceneError, native.SettingsError)
+    if kind == "blend":
+        from gistyle_addon import properties
+        from gistyle_addon.export import ExportError, export_scene
+        properties.register()
+        clean += (ExportError,)
     for line in sys.stdin:
         path, method = line.split()
         try:
-            scene = native.Scene.load(path)
+            if kind == "npz":
+                _stage("core: Scene.load")
+                scene = native.Scene.load(path)
+            else:
+                _stage("Blender's .blend loader (wm.open_mainfile)")
+                try:
+                    depsgraph = _load_blend(path)
+                except RuntimeError as e:      # Blender's own "cannot read" report
+                    raise native.SceneError(str(e).strip().splitlines()[-1]) from None
+                _stage("exporter: export_scene")
+                scene, _ = export_scene(depsgraph)
+            _stage(f"core: render {method}")
             r = native.render(scene, native.Settings(method=method, **FAST))
             bad = not np.isfinite(r.image).all()
             out = {"outcome": "traceback" if bad else "ok", "message": "non-finite image" if bad else ""}
-        except (native.SceneError, native.SettingsError) as e:
+        except clean as e:
             out = {"outcome": "clean", "message": str(e)}
         except Exception:  # what the fuzz looks for
             out = {"outcome": "traceback", "message": traceback.format_exc()}
-        print(json.dumps(out), flush=True)
-    return 0
+        print("RESULT " + json.dumps(out), flush=True)   # bpy prints to stdout too
+    sys.stdout.flush()
+    os._exit(0)  # bpy: skip its exit handlers (a registered class would hang the exit)
 
 
 class Worker:
-    def __init__(self, log_path):
+    """A worker process fed one case at a time; its stderr goes to a log file (stages, faulthandler)."""
+
+    def __init__(self, kind, log_path):
         self.log_path = log_path
         self.log = open(log_path, "w")
         env = dict(os.environ, PYTHONFAULTHANDLER="1")
-        self.p = subprocess.Popen([sys.executable, os.path.abspath(__file__), "--worker"], cwd=ROOT, env=env,
-                                  stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=self.log, text=True,
-                                  bufsize=1)
+        self.p = subprocess.Popen([sys.executable, os.path.abspath(__file__), "--worker", kind], cwd=ROOT, env=env,
+                                  stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=self.log, bufsize=0)
         self.sel = selectors.DefaultSelector()
         self.sel.register(self.p.stdout, selectors.EVENT_READ)
+        self.buf = b""
 
     def ask(self, path, method, timeout):
         """(outcome, message): crash / hang when the worker dies or does not answer in time."""
         self.log.flush()
         start = os.path.getsize(self.log_path)
-        self.p.stdin.write(f"{path} {method}\n")
-        self.p.stdin.flush()
-        if not self.sel.select(timeout):
-            self.close(kill=True)
-            return "hang", ""
-        line = self.p.stdout.readline()
-        if not line:
-            rc = self.p.wait()
-            with open(self.log_path) as f:
-                f.seek(start)
-                err = f.read()
-            self.close()
-            return ("crash" if rc < 0 else "traceback"), f"rc={rc} " + where(err)
-        r = json.loads(line)
-        return r["outcome"], r["message"]
+        self.p.stdin.write(f"{path} {method}\n".encode())
+        deadline = time.perf_counter() + timeout
+        while True:
+            while b"\n" in self.buf:
+                line, self.buf = self.buf.split(b"\n", 1)
+                if line.startswith(b"RESULT "):
+                    r = json.loads(line[len(b"RESULT "):])
+                    return r["outcome"], r["message"]
+            left = deadline - time.perf_counter()
+            if left <= 0 or not self.sel.select(left):
+                stage = self._stage(start)
+                self.close(kill=True)
+                return "hang", "in " + stage
+            chunk = os.read(self.p.stdout.fileno(), 65536)
+            if not chunk:  # the worker died
+                rc = self.p.wait()
+                stage = self._stage(start)
+                with open(self.log_path) as f:
+                    f.seek(start)
+                    frame = where(f.read())
+                self.close()
+                return ("crash" if rc < 0 else "traceback"), f"exit {rc} in {stage} {frame[frame.find('['):]}"
+            self.buf += chunk
+
+    def _stage(self, start):
+        self.log.flush()
+        with open(self.log_path) as f:
+            f.seek(start)
+            stages = [ln[6:].strip() for ln in f if ln.startswith("STAGE ")]
+        return stages[-1] if stages else "start-up"
 
     def close(self, kill=False):
         if kill and self.p.poll() is None:
@@ -178,60 +232,79 @@ def blend_area(stderr: str, stdout: str) -> str:
 
 # -- the runs -----------------------------------------------------------------------------------------------
 
-def run_npz(seconds, seed, work, keep):
+def _keep(notes, keep, path, tag, k, label, outcome, msg):
+    kept = os.path.join(keep, f"{tag}_case{k}{os.path.splitext(path)[1]}")
+    shutil.copy(path, kept)
+    last = msg.strip().splitlines()[-1] if msg.strip() else ""
+    notes.append(f"case {k} ({label}): {outcome}: {last} -> {os.path.relpath(kept, ROOT)}")
+
+
+def _npz_seeds(work):
     from common import scene_file
+    return [(n, open(scene_file(n, 16, 16), "rb").read()) for n in ("fig02", "fig10")]
+
+
+def _blend_seeds(work):
+    """(name, bytes) of every sample .blend: first as saved (zstd), then re-saved uncompressed."""
+    names = sorted(f for f in os.listdir(os.path.join(ROOT, "sample_blends")) if f.endswith(".blend"))
+    raw = [os.path.join(work, n.replace(".blend", "_raw.blend")) for n in names]
+    if not all(os.path.exists(r) for r in raw):
+        script = ("import bpy, sys\n"
+                  "for src, dst in zip(sys.argv[1::2], sys.argv[2::2]):\n"
+                  "    bpy.ops.wm.open_mainfile(filepath=src, load_ui=False)\n"
+                  "    bpy.ops.wm.save_as_mainfile(filepath=dst, compress=False, copy=True)\n"
+                  "import os; os._exit(0)\n")
+        pairs = [x for n, r in zip(names, raw) for x in (os.path.join(ROOT, "sample_blends", n), r)]
+        subprocess.run([sys.executable, "-c", script, *pairs], cwd=ROOT, capture_output=True, timeout=300,
+                       check=True)
+    out = [(n + " (zstd)", open(os.path.join(ROOT, "sample_blends", n), "rb").read()) for n in names]
+    return out + [(n + " (uncompressed)", open(r, "rb").read()) for n, r in zip(names, raw)]
+
+
+def _pick_blend(seeds, rng):
+    """Uncompressed seeds two times in three: their flips reach Blender's data, not only the zstd frame."""
+    half = len(seeds) // 2
+    return seeds[int(rng.integers(half)) + (half if rng.random() < 2 / 3 else 0)]
+
+
+def run_worker(kind, seconds, seed, work, keep):
+    """npz or blend cases through a worker process (restarted after a crash or hang)."""
     from native.settings import METHODS
-    seeds = [open(scene_file(n, 16, 16), "rb").read() for n in ("fig02", "fig10")]
+    seeds = _npz_seeds(work) if kind == "npz" else _blend_seeds(work)
     counts = {k: 0 for k in OUTCOMES}
     notes = []
-    w = Worker(os.path.join(work, "npz_worker.log"))
+    log = os.path.join(work, f"{kind}_worker.log")
+    w = Worker(kind, log)
     t_end = time.perf_counter() + seconds
     k = 0
     while time.perf_counter() < t_end:
         rng = np.random.default_rng([seed, k])
-        mode, data = mutate_npz(seeds[k % len(seeds)], rng)
-        path = os.path.join(work, f"case{k}.npz")
+        if kind == "npz":
+            name, base = seeds[k % len(seeds)]
+            mode, data = mutate_npz(base, rng)
+        else:
+            name, base = _pick_blend(seeds, rng)
+            mode, data = "raw", flip(base, rng, 1, 6)
+        path = os.path.join(work, f"case{k}.{kind}")
         with open(path, "wb") as f:
             f.write(data)
         method = METHODS[k % len(METHODS)][0]
         if w.p.poll() is not None:
-            w = Worker(os.path.join(work, "npz_worker.log"))
-        outcome, msg = w.ask(path, method, NPZ_TIMEOUT)
+            w = Worker(kind, log)
+        outcome, msg = w.ask(path, method, NPZ_TIMEOUT if kind == "npz" else BLEND_TIMEOUT)
         counts[outcome] += 1
         if outcome in ("traceback", "hang", "crash"):
-            kept = os.path.join(keep, f"npz_seed{seed}_case{k}.npz")
-            shutil.copy(path, kept)
-            notes.append(f"case {k} ({mode}, {method}): {outcome}: {msg.strip().splitlines()[-1] if msg else ''} "
-                         f"-> {kept}")
+            _keep(notes, keep, path, f"{kind}_seed{seed}", k, f"{name}, {mode}, {method}", outcome, msg)
             if w.p.poll() is not None or outcome == "hang":
-                w = Worker(os.path.join(work, "npz_worker.log"))
+                w = Worker(kind, log)
         os.remove(path)
         k += 1
     w.close(kill=True)
     return {"cases": k, "counts": counts, "notes": notes}
 
 
-def _blend_seeds(work):
-    """(name, bytes) of every sample .blend, as saved (zstd) and re-saved uncompressed."""
-    out = []
-    names = sorted(f for f in os.listdir(os.path.join(ROOT, "sample_blends")) if f.endswith(".blend"))
-    script = ("import bpy, sys\n"
-              "for src, dst in zip(sys.argv[1::2], sys.argv[2::2]):\n"
-              "    bpy.ops.wm.open_mainfile(filepath=src, load_ui=False)\n"
-              "    bpy.ops.wm.save_as_mainfile(filepath=dst, compress=False, copy=True)\n"
-              "import os; os._exit(0)\n")
-    pairs = []
-    for n in names:
-        src = os.path.join(ROOT, "sample_blends", n)
-        out.append((n + " (zstd)", open(src, "rb").read()))
-        pairs += [src, os.path.join(work, n.replace(".blend", "_raw.blend"))]
-    subprocess.run([sys.executable, "-c", script, *pairs], cwd=ROOT, capture_output=True, timeout=300, check=True)
-    for n in names:
-        out.append((n + " (uncompressed)", open(os.path.join(work, n.replace(".blend", "_raw.blend")), "rb").read()))
-    return out
-
-
-def run_blend(seconds, seed, work, keep):
+def run_cli(seconds, seed, work, keep):
+    """.blend cases through the headless command, one process each."""
     seeds = _blend_seeds(work)
     counts = {k: 0 for k in OUTCOMES}
     notes = []
@@ -239,14 +312,12 @@ def run_blend(seconds, seed, work, keep):
     t_end = time.perf_counter() + seconds
     k = 0
     while time.perf_counter() < t_end:
-        rng = np.random.default_rng([seed, k])
-        # Uncompressed seeds twice as often: their flips reach Blender's data, not only the zstd frame.
-        i = int(rng.integers(len(seeds) // 2)) + (len(seeds) // 2 if rng.random() < 2 / 3 else 0)
-        name, base = seeds[i]
-        path = os.path.join(work, f"case{k}.blend")
+        rng = np.random.default_rng([seed, 10 ** 6 + k])
+        name, base = _pick_blend(seeds, rng)
+        path = os.path.join(work, f"cli{k}.blend")
         with open(path, "wb") as f:
             f.write(flip(base, rng, 1, 6))
-        png = os.path.join(work, f"case{k}.png")
+        png = os.path.join(work, f"cli{k}.png")
         cmd = [sys.executable, "-m", "gistyle_addon.render", path, "-o", png, "--width", "16", "--height", "16",
                "--samples", "1"]
         try:
@@ -261,7 +332,7 @@ def run_blend(seconds, seed, work, keep):
                 outcome, msg = "crash", f"signal {-p.returncode}: " + blend_area(p.stderr, p.stdout)
             elif "Traceback" in p.stderr or "Traceback" in p.stdout:
                 outcome = "traceback"
-                frames = _FRAME.findall(p.stderr) or re.findall(r'File "([^"]+)", line (\d+), in (\S+)', p.stderr)
+                frames = re.findall(r'File "([^"]+)", line (\d+), in (\S+)', p.stderr)
                 msg = (p.stderr.strip().splitlines() or [""])[-1]
                 if frames:
                     msg += f" [{os.path.relpath(frames[-1][0], ROOT)}:{frames[-1][1]}]"
@@ -271,9 +342,7 @@ def run_blend(seconds, seed, work, keep):
                 outcome = "clean"
         counts[outcome] += 1
         if outcome in ("traceback", "hang", "crash"):
-            kept = os.path.join(keep, f"blend_seed{seed}_case{k}.blend")
-            shutil.copy(path, kept)
-            notes.append(f"case {k} ({name}): {outcome}: {msg} -> {kept}")
+            _keep(notes, keep, path, f"cli_seed{seed}", k, name, outcome, msg)
         for f in (path, png):
             if os.path.exists(f):
                 os.remove(f)
@@ -281,26 +350,35 @@ def run_blend(seconds, seed, work, keep):
     return {"cases": k, "counts": counts, "notes": notes}
 
 
+SHARES = {"npz": 0.3, "blend": 0.45, "cli": 0.25}   # of --seconds when --kind all
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--seconds", type=float, default=120.0, help="fuzzing time in all (split between kinds)")
+    ap.add_argument("--seconds", type=float, default=120.0,
+                    help="fuzzing time in all (with --kind all: 30%% npz, 45%% blend, 25%% cli)")
     ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--kind", choices=("npz", "blend", "all"), default="all")
+    ap.add_argument("--kind", choices=("npz", "blend", "cli", "all"), default="all")
     ap.add_argument("--keep", default=os.path.join(ROOT, ".cache", "fuzz"), help="where failing inputs are kept")
     ap.add_argument("--json", help="also write the summary here")
-    ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--worker", choices=("npz", "blend"), help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
     if a.worker:
-        return worker()
+        return worker(a.worker)
     os.makedirs(a.keep, exist_ok=True)
-    kinds = ("npz", "blend") if a.kind == "all" else (a.kind,)
-    summary = {"seed": a.seed, "seconds": a.seconds, "command": " ".join([".venv/bin/python bench/fuzz_inputs.py"]
-                                                                           + (argv or sys.argv[1:]))}
+    kinds = tuple(SHARES) if a.kind == "all" else (a.kind,)
+    summary = {"seed": a.seed, "seconds": a.seconds,
+               "command": " ".join([".venv/bin/python bench/fuzz_inputs.py"] + (argv or sys.argv[1:]))}
     with tempfile.TemporaryDirectory(prefix="gistyle_fuzz_") as work:
+        if "blend" in kinds or "cli" in kinds:
+            _blend_seeds(work)                   # preparation, not counted in the fuzzing time
+        if "npz" in kinds:
+            _npz_seeds(work)
         for kind in kinds:
             t0 = time.perf_counter()
-            run = run_npz if kind == "npz" else run_blend
-            res = run(a.seconds / len(kinds), a.seed, work, a.keep)
+            share = a.seconds * (SHARES[kind] if len(kinds) > 1 else 1.0)
+            res = run_cli(share, a.seed, work, a.keep) if kind == "cli" else run_worker(kind, share, a.seed, work,
+                                                                                        a.keep)
             res["wall_seconds"] = round(time.perf_counter() - t0, 1)
             summary[kind] = res
             c = res["counts"]
