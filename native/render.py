@@ -94,10 +94,17 @@ def render(scene: Scene, settings: Settings | None = None, progress=None) -> Res
 
     progress: optional callable(Progress) -> bool; returning True asks the render to stop, and
     the render then returns what it has (Result.stopped = True) within one pass.
-    Raises SceneError / SettingsError with a user-readable message for input that cannot render.
+    Raises SceneError / SettingsError with a user-readable message for input that cannot render
+    (native/validation.py lists the checks); nothing else for bad input.
     """
     from .integrators import get_integrator
+    from .scene import SceneError
+    from .settings import SettingsError
 
+    if not isinstance(scene, Scene):
+        raise SceneError(f"render() needs a native.Scene, got {type(scene).__name__}")
+    if settings is not None and not isinstance(settings, Settings):
+        raise SettingsError(f"render() needs native.Settings, got {type(settings).__name__}")
     settings = (settings or Settings()).validated()
     # Validate a copy: repairs (skipped triangles, a one-stop ramp) never touch the caller's scene.
     scene = dataclasses.replace(scene, objects=copy.deepcopy(scene.objects))

@@ -508,3 +508,27 @@ def test_progress_callback_that_raises_is_not_swallowed():
         raise KeyError("from the callback")
     with pytest.raises(KeyError, match="from the callback"):
         render(small_scene(res=4), Settings(**FAST), progress=bad)
+
+
+def test_wrong_argument_types():
+    with pytest.raises(SceneError, match="native.Scene"):
+        render({"positions": []})
+    with pytest.raises(SettingsError, match="native.Settings"):
+        render(small_scene(res=4), {"samples": 1})
+
+
+def test_ftv_reapply_checks_the_new_records():
+    from native.integrators import ftv
+    s = small_scene(res=4)
+    res = render(s, Settings(method="FTV", **FAST))
+    one_stop = [dataclasses.replace(o, remap=dataclasses.replace(o.remap, ramp=np.array([[0.2, 0.4, 0.8]], np.float32)))
+                for o in s.objects]
+    before = copy.deepcopy(one_stop)
+    again = ftv.reapply(res.state, one_stop)
+    assert np.isfinite(again.image).all()
+    assert np.array_equal(one_stop[1].remap.ramp, before[1].remap.ramp)        # the caller's records as given
+    nan = [dataclasses.replace(o, remap=dataclasses.replace(o.remap, y_max=NAN)) for o in s.objects]
+    with pytest.raises(SceneError, match="object 'Sphere'.*y_max"):
+        ftv.reapply(res.state, nan)
+    with pytest.raises(SceneError, match="objects"):
+        ftv.reapply(res.state, s.objects[:1])

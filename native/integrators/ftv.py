@@ -973,13 +973,14 @@ def reapply(state: FTVState, objects) -> Result:
     change, §5.6: vertices keep the object they were classified to; an object whose remap is
     now disabled shows its vertices' radiance unconverted).
     """
-    from ..scene import Scene
+    from ..scene import Scene, SceneError
     t0 = time.perf_counter()
-    objs = copy.deepcopy(list(objects))
+    objs = list(objects)
     if len(objs) != len(state.names):
-        raise ValueError(f"reapply needs {len(state.names)} objects (got {len(objs)})")
-    warnings = Scene(objects=objs).validate()
-    res = accumulate(state, RemapTable(objs), warnings=warnings)
+        raise SceneError(f"re-applying ramps needs {len(state.names)} objects (got {len(objs)})")
+    checked = Scene(objects=objs)
+    warnings = checked.validate()                  # repaired records (one-stop ramps) are new objects
+    res = accumulate(state, RemapTable(checked.objects), warnings=warnings)
     res.timings["Re-texturing"] = time.perf_counter() - t0
     return res
 
