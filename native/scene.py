@@ -162,6 +162,9 @@ class Scene:
         """Append triangles. positions, normals: (T, 3, 3); material/obj: indices."""
         positions = np.asarray(positions, np.float32).reshape(-1, 3, 3)
         normals = np.asarray(normals, np.float32).reshape(-1, 3, 3)
+        for what, index in (("material", material), ("object", obj)):
+            if not 0 <= int(index) <= np.iinfo(np.int32).max:   # np.full would wrap it silently
+                raise SceneError(f"add_mesh: {what} index {index} is out of range")
         t = len(positions)
         self.positions = np.concatenate([self.positions, positions])
         self.normals = np.concatenate([self.normals, normals])

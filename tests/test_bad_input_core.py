@@ -532,3 +532,12 @@ def test_ftv_reapply_checks_the_new_records():
         ftv.reapply(res.state, nan)
     with pytest.raises(SceneError, match="objects"):
         ftv.reapply(res.state, s.objects[:1])
+
+
+@pytest.mark.parametrize("material,obj", [(2 ** 32, 0), (0, -1)])
+def test_add_mesh_refuses_indices_that_would_wrap(material, obj):
+    s = small_scene(res=4)
+    before = snapshot(s)
+    with pytest.raises(SceneError, match="out of range"):
+        s.add_mesh(s.positions[:1], s.normals[:1], material, obj)
+    assert_same(s, before)

@@ -7,7 +7,6 @@ in this process on factory-fresh scenes (8×8 pixels, 1 sample).
 from __future__ import annotations
 
 import json
-import math
 import os
 import subprocess
 import sys
@@ -19,6 +18,7 @@ bpy = pytest.importorskip("bpy")
 
 import native  # noqa: E402
 from gistyle_addon.export import export_scene  # noqa: E402
+from tests.bpy_scripts.bad_meshes import camera_and_lamp  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 NAN = float("nan")
@@ -76,14 +76,7 @@ def test_engine_reports_a_damaged_mesh_and_renders_the_rest(mesh_results):
 def _scene():
     """A camera, a point light, a Principled cube and a floor; 8×8."""
     sc = bpy.context.scene
-    cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
-    cam.location, cam.rotation_euler = (0.0, -8.0, 1.0), (math.pi / 2, 0.0, 0.0)
-    sc.collection.objects.link(cam)
-    sc.camera = cam
-    lamp = bpy.data.objects.new("Lamp", bpy.data.lights.new("Lamp", "SPOT"))
-    lamp.data.energy = 500.0
-    lamp.location = (0.0, -3.0, 4.0)
-    sc.collection.objects.link(lamp)
+    camera_and_lamp(sc, "SPOT", height=1.0)
     bpy.ops.mesh.primitive_cube_add(location=(0.0, 0.0, 1.0))
     cube = bpy.context.active_object
     mat = bpy.data.materials.new("Paint")

@@ -82,17 +82,22 @@ def topology(mesh) -> dict:
             "edge_verts": _ints(mesh, ".edge_verts").tolist(), "starts": _starts(mesh).tolist()}
 
 
+def camera_and_lamp(sc, lamp_type="POINT", height=0.0):
+    """A camera at (0, -8, height) looking along +Y (the scene camera) and a 500 W lamp "Lamp"."""
+    cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+    cam.location, cam.rotation_euler = (0.0, -8.0, height), (1.5708, 0.0, 0.0)
+    sc.collection.objects.link(cam)
+    sc.camera = cam
+    lamp = bpy.data.objects.new("Lamp", bpy.data.lights.new("Lamp", lamp_type))
+    lamp.data.energy = 500.0
+    lamp.location = (0.0, -3.0, 3.0 + height)
+    sc.collection.objects.link(lamp)
+
+
 def build():
     bpy.ops.wm.read_factory_settings(use_empty=True)
     sc = bpy.context.scene
-    cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
-    cam.location, cam.rotation_euler = (0.0, -8.0, 0.0), (1.5708, 0.0, 0.0)
-    sc.collection.objects.link(cam)
-    sc.camera = cam
-    lamp = bpy.data.objects.new("Lamp", bpy.data.lights.new("Lamp", "POINT"))
-    lamp.data.energy = 500.0
-    lamp.location = (0.0, -3.0, 3.0)
-    sc.collection.objects.link(lamp)
+    camera_and_lamp(sc)
     bpy.ops.mesh.primitive_uv_sphere_add(location=(-1.5, 0.0, 0.0))
     bad = bpy.context.active_object
     bad.name = "Bad"
