@@ -7,18 +7,32 @@ Opens FILE.blend, registers the add-on, sets the render engine to GI Stylise and
 the engine exactly as F12 does (bpy.ops.render.render(write_still=True)), so the written file
 equals a GUI render of the same file and settings (compositor and colour management included).
 Every setting of the settings table (native.settings.SPECS) is a flag; flags not given keep
-the value saved in the file. Exit status: 0 written, 1 render error, 2 bad arguments or file.
+the value saved in the file. A value Blender would clamp (resolution 4..65536, percentage
+1..32767, frame ±1048574) is refused, not changed; the final resolution is printed.
+
+Files (gistyle_addon.outputs): `-o` and `--also` paths starting with `//` are relative to the
+.blend's folder, as in Blender; missing folders are made. Every output is rendered into a hidden
+temporary file beside it, re-read with OpenImageIO (header, size, every pixel), and only then
+renamed over the target, all outputs together: a failed, full-disk or interrupted render leaves
+the old files as they were and no partial file. The input (compared by device and inode, so
+hard links and other spellings count) and its .blend1 backups are never an output.
+
+Errors, exit status and the exit itself: gistyle_addon.command (0 written, 1 render or write
+error, 2 bad arguments or file, 130 Ctrl-C, 143 SIGTERM; the process always ends).
 
 Once the extension is installed in Blender the same render is `blender -b FILE.blend -E GISTYLE -f 1`.
 """
 from __future__ import annotations
 
-import argparse
 import os
-import sys
 import time
 
 from native.settings import METHODS, SPECS
+
+from . import command
+from .command import FAILED, CommandError, Parser, block_signals, boolean, check_interrupted, \
+    finite_float, interruptible, run
+from .outputs import Outputs, blend_relative
 
 # Output file extension -> Blender image format.
 FORMATS = {".exr": "OPEN_EXR", ".png": "PNG", ".tif": "TIFF", ".tiff": "TIFF", ".jpg": "JPEG",
@@ -29,13 +43,19 @@ def _flag(name: str) -> str:
     return "--" + name.replace("_", "-")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+# Command-line flag -> the RenderSettings property it sets (Blender's range is checked, not clamped).
+RESOLUTION = (("width", "resolution_x"), ("height", "resolution_y"),
+              ("percentage", "resolution_percentage"))
+
+
+def build_parser() -> Parser:
+    p = Parser(
         prog="python -m gistyle_addon.render",
         description="Render a .blend file with the GI Stylise engine, headless.")
     p.add_argument("file", help="the .blend file to render")
     p.add_argument("-o", "--output", required=True,
-                   help="output image; the extension picks the format (" + ", ".join(FORMATS) + ")")
+                   help="output image; the extension picks the format (" + ", ".join(FORMATS) + "); "
+                        "a leading // is the .blend's folder")
     p.add_argument("--scene", help="scene to render (default: the file's active scene)")
     p.add_argument("--frame", type=int, help="frame to render (default: the file's current frame)")
     p.add_argument("--width", type=int, help="output width in pixels (sets the percentage to 100)")
@@ -54,68 +74,83 @@ def build_parser() -> argparse.ArgumentParser:
             help_text += f". {method_help}"
         if spec.choices:
             kw["choices"] = spec.choices
-        if spec.type is bool:
-            kw["type"] = lambda s: s.lower() in ("1", "true", "yes", "on")
-        else:
-            kw["type"] = spec.type
+        kw["type"] = {bool: boolean, float: finite_float}.get(spec.type, spec.type)
         p.add_argument(_flag(spec.name), help=help_text.replace("%", "%%"), **kw)
     return p
 
 
-def _fail(message: str, code: int) -> int:
-    print(f"gistyle: error: {message}", file=sys.stderr, flush=True)
-    return code
-
-
-def _runtime_message(e: BaseException) -> str:
-    """bpy operator errors read 'Error: <report>\\n': keep the report, on one line."""
-    lines = [ln.strip() for ln in str(e).strip().splitlines() if ln.strip()]
-    lines = [ln[len("Error: "):] if ln.startswith("Error: ") else ln for ln in lines]
-    return " ".join(lines) or type(e).__name__
-
-
-def _check_args(args) -> str | None:
-    if not os.path.isfile(args.file):
-        return f"no such file: {args.file}"
+def _check_args(args) -> None:
     for path in [args.output] + args.also:
         ext = os.path.splitext(path)[1].lower()
         if ext not in FORMATS:
-            return f"unknown output extension {ext!r} of {path} (use one of {', '.join(FORMATS)})"
+            raise CommandError(f"unknown output extension {ext!r} of {path} (use one of {', '.join(FORMATS)})")
     ext = os.path.splitext(args.output)[1].lower()
     if args.multilayer and ext != ".exr":
-        return "--multilayer needs an .exr output"
-    for name in ("width", "height", "percentage"):
-        v = getattr(args, name)
-        if v is not None and v < 1:
-            return f"--{name} must be at least 1"
+        raise CommandError("--multilayer needs an .exr output")
     for spec in SPECS:
         v = getattr(args, "setting_" + spec.name)
         if v is None or spec.type not in (int, float):
             continue
         if (spec.min is not None and v < spec.min) or (spec.max is not None and v > spec.max):
-            return f"{_flag(spec.name)} = {v} is outside [{spec.min}, {spec.max}]"
-    return None
+            raise CommandError(f"{_flag(spec.name)} = {v} is outside [{spec.min}, {spec.max}]")
+
+
+def _check_input(path: str) -> None:
+    if not os.path.exists(path):
+        raise CommandError(f"no such file: {path}")
+    if os.path.isdir(path):
+        raise CommandError(f"{path} is a folder, not a .blend file")
+    try:
+        with open(path, "rb") as f:
+            f.read(1)
+    except OSError as e:
+        raise CommandError(f"cannot read {path}: {e.strerror}") from None
+
+
+def _check_ranges(args, bpy) -> None:
+    """Blender clamps resolution and frame silently: refuse what it would change."""
+    checks = [(name, bpy.types.RenderSettings, prop) for name, prop in RESOLUTION]
+    checks.append(("frame", bpy.types.Scene, "frame_current"))
+    for name, struct, prop in checks:
+        v = getattr(args, name)
+        rna = struct.bl_rna.properties[prop]
+        if v is not None and not rna.hard_min <= v <= rna.hard_max:
+            raise CommandError(f"--{name} {v} is outside Blender's range [{rna.hard_min}, {rna.hard_max}]")
+
+
+def _same(a, b) -> bool:
+    if isinstance(a, float) or isinstance(b, float):  # float properties are stored as float32
+        import numpy as np
+        return np.float32(a) == np.float32(b)
+    return a == b
+
+
+def _set(owner, prop: str, value, flag: str) -> None:
+    setattr(owner, prop, value)
+    got = getattr(owner, prop)
+    if not _same(got, value):
+        raise CommandError(f"{flag} {value} was not accepted (Blender holds {got})")
 
 
 def configure(scene, args, output: str) -> None:
-    """Apply the command line to `scene`: engine, settings, resolution, frame, output file."""
+    """Apply the command line to `scene`: engine, settings, resolution, frame, output file.
+    A value Blender does not hold as given is a CommandError (nothing is clamped unseen)."""
     scene.render.engine = "GISTYLE"
     props = scene.gistyle
     for spec in SPECS:
         v = getattr(args, "setting_" + spec.name)
         if v is not None:
-            setattr(props, spec.name, v)
+            _set(props, spec.name, v, _flag(spec.name))
     r = scene.render
     if args.width is not None or args.height is not None:
         r.resolution_percentage = 100
-    if args.width is not None:
-        r.resolution_x = args.width
-    if args.height is not None:
-        r.resolution_y = args.height
-    if args.percentage is not None:
-        r.resolution_percentage = args.percentage
+    for name, prop in RESOLUTION:
+        if getattr(args, name) is not None:
+            _set(r, prop, getattr(args, name), "--" + name)
     if args.frame is not None:
         scene.frame_set(args.frame)
+        if scene.frame_current != args.frame:
+            raise CommandError(f"--frame {args.frame} was not accepted (Blender holds {scene.frame_current})")
     set_format(r.image_settings, output, args.multilayer)
     r.filepath = output
     r.use_file_extension = False  # write exactly the path given
@@ -133,60 +168,112 @@ def set_format(im, path: str, multilayer: bool = False) -> None:
         im.file_format = fmt
 
 
+def final_size(scene):
+    """(width, height) Blender renders, or None where it is not simply resolution × percentage
+    (a border cropped to, stereo views side by side)."""
+    r = scene.render
+    if (r.use_border and r.use_crop_to_border) or r.use_multiview:
+        return None
+    return (r.resolution_x * r.resolution_percentage // 100, r.resolution_y * r.resolution_percentage // 100)
+
+
+def _check_written(temp: str, shown: str, expect) -> tuple:
+    """(width, height) of the file Blender wrote at `temp`, re-read whole, or CommandError."""
+    from native.image_io import check_image
+
+    try:
+        w, h, _c = check_image(temp)
+    except OSError as e:
+        reason = str(e).split(f"'{temp}': ", 1)[-1]
+        raise CommandError(f"writing {shown} failed, the file came out incomplete or unreadable "
+                           f"(disk full?): {reason}; {shown} was not changed", FAILED) from None
+    if expect is not None and (w, h) != tuple(expect):
+        raise CommandError(f"writing {shown} failed, the file holds {w}x{h}, the render "
+                           f"{expect[0]}x{expect[1]}; {shown} was not changed", FAILED)
+    return w, h
+
+
+def _runtime_message(e: BaseException) -> str:
+    """bpy operator errors read 'Error: <report>\\n': keep the report, on one line."""
+    lines = [ln.strip() for ln in str(e).strip().splitlines() if ln.strip()]
+    lines = [ln[len("Error: "):] if ln.startswith("Error: ") else ln for ln in lines]
+    return " ".join(lines) or type(e).__name__
+
+
 def main(argv=None) -> int:
+    """The command; returns the exit status or raises CommandError (see gistyle_addon.command)."""
     args = build_parser().parse_args(argv)
-    problem = _check_args(args)
-    if problem:
-        return _fail(problem, 2)
-    output = os.path.abspath(args.output)
-    os.makedirs(os.path.dirname(output), exist_ok=True)
-
-    import bpy
+    _check_args(args)
+    _check_input(args.file)
+    outputs = Outputs(protect=[os.path.abspath(args.file)])
     try:
-        bpy.ops.wm.open_mainfile(filepath=os.path.abspath(args.file))
-    except RuntimeError as e:
-        return _fail(f"cannot open {args.file}: {_runtime_message(e)}", 2)
-
-    import gistyle_addon
-    gistyle_addon.register()
-    try:
-        scene = bpy.data.scenes.get(args.scene) if args.scene else bpy.context.scene
-        if scene is None:
-            names = ", ".join(s.name for s in bpy.data.scenes)
-            return _fail(f"no scene named {args.scene!r} (scenes: {names})", 2)
+        paths = [(p, blend_relative(p, args.file)) for p in [args.output] + args.also]
+        temps = [outputs.add(path, shown) for shown, path in paths]
+        import bpy
+        check_interrupted()
+        _check_ranges(args, bpy)
         try:
-            configure(scene, args, output)
-        except (TypeError, ValueError, AttributeError) as e:
-            return _fail(f"bad setting: {e}", 2)
-        for path in [output] + [os.path.abspath(a) for a in args.also]:
-            if os.path.exists(path):
-                os.remove(path)  # so a failed render cannot leave an old file looking new
-        t0 = time.perf_counter()
-        print(f"gistyle: rendering {args.file} scene {scene.name!r} frame {scene.frame_current} "
-              f"with {scene.gistyle.method}", flush=True)
-        try:
-            bpy.ops.render.render(write_still=True, scene=scene.name)
+            bpy.ops.wm.open_mainfile(filepath=os.path.abspath(args.file))
         except RuntimeError as e:
-            return _fail(_runtime_message(e), 1)
-        if not os.path.isfile(output):
-            return _fail(f"the render finished but {output} was not written", 1)
-        for extra in args.also:
-            path = os.path.abspath(extra)
-            os.makedirs(os.path.dirname(path), exist_ok=True)
-            set_format(scene.render.image_settings, path)
-            bpy.data.images["Render Result"].save_render(path, scene=scene)
-            print(f"gistyle: wrote {path}", flush=True)
-        pct = scene.render.resolution_percentage / 100
-        w, h = int(scene.render.resolution_x * pct), int(scene.render.resolution_y * pct)
-        print(f"gistyle: wrote {output} ({w}x{h}, {scene.gistyle.method}, "
-              f"{time.perf_counter() - t0:.2f} s)", flush=True)
-        return 0
-    except KeyboardInterrupt:
-        return _fail("interrupted", 130)
+            check_interrupted()
+            raise CommandError(f"cannot open {args.file}: {_runtime_message(e)}") from None
+        check_interrupted()
+        import gistyle_addon
+        gistyle_addon.register()
+        try:
+            return _render(bpy, args, outputs, paths, temps)
+        finally:
+            # A class left registered makes the bpy module hang at interpreter exit.
+            gistyle_addon.unregister()
     finally:
-        # A class left registered makes the bpy module hang at interpreter exit.
-        gistyle_addon.unregister()
+        outputs.discard()
+
+
+def _render(bpy, args, outputs, paths, temps) -> int:
+    scene = bpy.data.scenes.get(args.scene) if args.scene else bpy.context.scene
+    if scene is None:
+        names = ", ".join(s.name for s in bpy.data.scenes)
+        raise CommandError(f"no scene named {args.scene!r} (scenes: {names})")
+    try:
+        configure(scene, args, temps[0])
+    except (TypeError, ValueError, AttributeError) as e:
+        raise CommandError(f"bad setting: {e}") from None
+    expect = final_size(scene)
+    size = f" at {expect[0]}x{expect[1]}" if expect else ""
+    t0 = time.perf_counter()
+    print(f"gistyle: rendering {args.file} scene {scene.name!r} frame {scene.frame_current}{size} "
+          f"with {scene.gistyle.method}", flush=True)
+    from . import engine
+    test_break = engine._test_break
+    # A signal that lands in C code or in Blender's own Python is seen at the engine's next
+    # stop check, like Esc.
+    engine._test_break = lambda e: bool(command.received) or test_break(e)
+    try:
+        with interruptible():
+            bpy.ops.render.render(write_still=True, scene=scene.name)
+    except RuntimeError as e:
+        check_interrupted()
+        raise CommandError(_runtime_message(e), FAILED) from None
+    finally:
+        engine._test_break = test_break
+    check_interrupted()
+    t_render = time.perf_counter() - t0
+    w, h = expect = _check_written(temps[0], paths[0][0], expect)
+    for (shown, _path), temp in zip(paths[1:], temps[1:]):
+        set_format(scene.render.image_settings, temp)
+        try:
+            bpy.data.images["Render Result"].save_render(temp, scene=scene)
+        except RuntimeError as e:
+            raise CommandError(f"writing {shown} failed: {_runtime_message(e)}", FAILED) from None
+        check_interrupted()
+        _check_written(temp, shown, expect)
+    block_signals()
+    outputs.commit()
+    for shown, path in paths[1:]:
+        print(f"gistyle: wrote {path}", flush=True)
+    print(f"gistyle: wrote {paths[0][1]} ({w}x{h}, {scene.gistyle.method}, {t_render:.2f} s)", flush=True)
+    return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    run(main)

@@ -2,6 +2,7 @@
 
     write_image(path, image: (H, W, 3|4) float32 linear Rec.709, view="Standard") -> None
     read_image(path) -> (H, W, C) float32
+    check_image(path) -> (W, H, C)  every subimage's header and pixels read, or OSError
     luminance(rgb: (..., 3)) -> (...) CIE Y
 
 Row 0 of every array is the TOP of the image (OpenImageIO's and the renderer's convention).
@@ -135,3 +136,31 @@ def read_image(path) -> np.ndarray:
     finally:
         inp.close()
     return np.asarray(pixels, np.float32).reshape(spec.height, spec.width, spec.nchannels)
+
+
+def check_image(path) -> tuple:
+    """(width, height, channels) of the first subimage of the image file at `path`, after reading
+    the header and every pixel of every subimage (EXR parts, multilayer channels). A truncated or
+    otherwise unreadable file raises OSError: this is how a written file is known to be complete."""
+    path = os.fspath(path)
+    oiio = _oiio()
+    oiio.geterror()  # clear an earlier, unrelated message
+    inp = oiio.ImageInput.open(path)
+    if inp is None:
+        raise OSError(f"cannot read '{path}': {' '.join(oiio.geterror().split())}")
+    try:
+        first = None
+        sub = 0
+        while inp.seek_subimage(sub, 0):
+            spec = inp.spec()
+            if spec.width < 1 or spec.height < 1 or spec.nchannels < 1:
+                raise OSError(f"cannot read '{path}': an empty image ({spec.width}x{spec.height})")
+            if inp.read_image(sub, 0, 0, spec.nchannels, oiio.FLOAT) is None:
+                raise OSError(f"cannot read '{path}': {' '.join(inp.geterror().split())}")
+            first = first or (spec.width, spec.height, spec.nchannels)
+            sub += 1
+    finally:
+        inp.close()
+    if first is None:
+        raise OSError(f"cannot read '{path}': no image in the file")
+    return first
