@@ -22,6 +22,7 @@ import contextlib
 import math
 import os
 import signal
+import struct
 import sys
 
 USAGE, FAILED = 2, 1
@@ -64,6 +65,35 @@ def boolean(text: str) -> bool:
     if t in _FALSE:
         return False
     raise argparse.ArgumentTypeError(f"invalid boolean {text!r} (use one of {', '.join(_TRUE + _FALSE)})")
+
+
+def bpy_message(e: BaseException) -> str:
+    """bpy operator errors read 'Error: <report>\\n': keep the report, on one line."""
+    lines = [ln.strip() for ln in str(e).strip().splitlines() if ln.strip()]
+    lines = [ln[len("Error: "):] if ln.startswith("Error: ") else ln for ln in lines]
+    return " ".join(lines) or type(e).__name__
+
+
+# -- Blender properties: refuse what Blender would clamp -------------------------------------------
+def check_range(rna_type, prop: str, value, flag: str) -> None:
+    """CommandError if `value` is outside the hard range of property `prop` of `rna_type`
+    (a bpy.types class); Blender would clamp it without a word."""
+    rna = rna_type.bl_rna.properties[prop]
+    if value is not None and not rna.hard_min <= value <= rna.hard_max:
+        raise CommandError(f"{flag} {value} is outside Blender's range [{rna.hard_min}, {rna.hard_max}]")
+
+
+def set_checked(owner, prop: str, value, flag: str) -> None:
+    """owner.prop = value, then CommandError if Blender holds something else (float properties
+    are float32: compared at that precision)."""
+    setattr(owner, prop, value)
+    got = getattr(owner, prop)
+    if isinstance(value, float) or isinstance(got, float):
+        same = struct.pack("<f", float(got)) == struct.pack("<f", float(value))
+    else:
+        same = got == value
+    if not same:
+        raise CommandError(f"{flag} {value} was not accepted (Blender holds {got})")
 
 
 # -- signals -------------------------------------------------------------------------------------

@@ -31,7 +31,7 @@ from native.settings import METHODS, SPECS
 
 from . import command
 from .command import FAILED, CommandError, Parser, block_signals, boolean, check_interrupted, \
-    finite_float, interruptible, run
+    bpy_message, check_range, finite_float, interruptible, run, set_checked
 from .outputs import Outputs, blend_relative
 
 # Output file extension -> Blender image format.
@@ -109,27 +109,9 @@ def _check_input(path: str) -> None:
 
 def _check_ranges(args, bpy) -> None:
     """Blender clamps resolution and frame silently: refuse what it would change."""
-    checks = [(name, bpy.types.RenderSettings, prop) for name, prop in RESOLUTION]
-    checks.append(("frame", bpy.types.Scene, "frame_current"))
-    for name, struct, prop in checks:
-        v = getattr(args, name)
-        rna = struct.bl_rna.properties[prop]
-        if v is not None and not rna.hard_min <= v <= rna.hard_max:
-            raise CommandError(f"--{name} {v} is outside Blender's range [{rna.hard_min}, {rna.hard_max}]")
-
-
-def _same(a, b) -> bool:
-    if isinstance(a, float) or isinstance(b, float):  # float properties are stored as float32
-        import numpy as np
-        return np.float32(a) == np.float32(b)
-    return a == b
-
-
-def _set(owner, prop: str, value, flag: str) -> None:
-    setattr(owner, prop, value)
-    got = getattr(owner, prop)
-    if not _same(got, value):
-        raise CommandError(f"{flag} {value} was not accepted (Blender holds {got})")
+    for name, prop in RESOLUTION:
+        check_range(bpy.types.RenderSettings, prop, getattr(args, name), "--" + name)
+    check_range(bpy.types.Scene, "frame_current", args.frame, "--frame")
 
 
 def configure(scene, args, output: str) -> None:
@@ -140,13 +122,13 @@ def configure(scene, args, output: str) -> None:
     for spec in SPECS:
         v = getattr(args, "setting_" + spec.name)
         if v is not None:
-            _set(props, spec.name, v, _flag(spec.name))
+            set_checked(props, spec.name, v, _flag(spec.name))
     r = scene.render
     if args.width is not None or args.height is not None:
         r.resolution_percentage = 100
     for name, prop in RESOLUTION:
         if getattr(args, name) is not None:
-            _set(r, prop, getattr(args, name), "--" + name)
+            set_checked(r, prop, getattr(args, name), "--" + name)
     if args.frame is not None:
         scene.frame_set(args.frame)
         if scene.frame_current != args.frame:
@@ -193,13 +175,6 @@ def _check_written(temp: str, shown: str, expect) -> tuple:
     return w, h
 
 
-def _runtime_message(e: BaseException) -> str:
-    """bpy operator errors read 'Error: <report>\\n': keep the report, on one line."""
-    lines = [ln.strip() for ln in str(e).strip().splitlines() if ln.strip()]
-    lines = [ln[len("Error: "):] if ln.startswith("Error: ") else ln for ln in lines]
-    return " ".join(lines) or type(e).__name__
-
-
 def main(argv=None) -> int:
     """The command; returns the exit status or raises CommandError (see gistyle_addon.command)."""
     args = build_parser().parse_args(argv)
@@ -216,7 +191,7 @@ def main(argv=None) -> int:
             bpy.ops.wm.open_mainfile(filepath=os.path.abspath(args.file))
         except RuntimeError as e:
             check_interrupted()
-            raise CommandError(f"cannot open {args.file}: {_runtime_message(e)}") from None
+            raise CommandError(f"cannot open {args.file}: {bpy_message(e)}") from None
         check_interrupted()
         import gistyle_addon
         gistyle_addon.register()
@@ -253,7 +228,7 @@ def _render(bpy, args, outputs, paths, temps) -> int:
             bpy.ops.render.render(write_still=True, scene=scene.name)
     except RuntimeError as e:
         check_interrupted()
-        raise CommandError(_runtime_message(e), FAILED) from None
+        raise CommandError(bpy_message(e), FAILED) from None
     finally:
         engine._test_break = test_break
     check_interrupted()
@@ -264,7 +239,7 @@ def _render(bpy, args, outputs, paths, temps) -> int:
         try:
             bpy.data.images["Render Result"].save_render(temp, scene=scene)
         except RuntimeError as e:
-            raise CommandError(f"writing {shown} failed: {_runtime_message(e)}", FAILED) from None
+            raise CommandError(f"writing {shown} failed: {bpy_message(e)}", FAILED) from None
         check_interrupted()
         _check_written(temp, shown, expect)
     block_signals()
