@@ -65,8 +65,9 @@ class Outputs:
         self._made_dirs: list[str] = []
 
     # -- before writing --------------------------------------------------------------------------
-    def add(self, path: str, shown: str | None = None) -> str:
-        """Check `path` (absolute, `//` already resolved) and reserve its temporary file."""
+    def add(self, path: str, shown: str | None = None, suffix: str | None = None) -> str:
+        """Check `path` (absolute, `//` already resolved) and reserve its temporary file, which
+        ends in `suffix` (default: the target's extension; writers pick formats by it)."""
         shown = shown or path
         target = os.path.realpath(path)
         for s in self._staged:
@@ -92,7 +93,8 @@ class Outputs:
             mode = stat.S_IMODE(st.st_mode)
         name, ext = os.path.splitext(os.path.basename(target))
         try:
-            fd, temp = tempfile.mkstemp(prefix=f".{name}{ext}.", suffix=f".part{ext}", dir=folder)
+            fd, temp = tempfile.mkstemp(prefix=f".{name}{ext}.", suffix=f".part{suffix or ext}",
+                                        dir=folder)
             os.close(fd)
         except OSError as e:
             raise CommandError(f"cannot write {shown}: {e.strerror} ({folder})") from None

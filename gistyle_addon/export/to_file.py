@@ -26,7 +26,8 @@ def export_file(blend: str, out: str, width: int | None = None, height: int | No
     `out` is replaced only by a complete file (CommandError otherwise, `out` unchanged)."""
     outputs = Outputs(protect=[os.path.abspath(blend)])
     try:
-        temp = outputs.add(blend_relative(out, blend), out)
+        # The temporary ends in .npz, or np.savez would write beside it.
+        temp = outputs.add(blend_relative(out, blend), out, suffix=".npz")
         warnings = _export(blend, temp, width, height, scene_name)
         _check_written(temp, out)
         check_interrupted()
