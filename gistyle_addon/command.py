@@ -132,8 +132,8 @@ def check_interrupted() -> None:
 def block_signals() -> None:
     """From here to the exit SIGINT/SIGTERM stay pending: the files are renamed into place and
     reported to the end (call it once the work is done and only the commit is left)."""
-    check_interrupted()
     signal.pthread_sigmask(signal.SIG_BLOCK, _SIGNALS)
+    check_interrupted()  # anything that arrived before the block still counts
 
 
 def error(message: str) -> None:
