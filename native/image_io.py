@@ -138,10 +138,16 @@ def read_image(path) -> np.ndarray:
     return np.asarray(pixels, np.float32).reshape(spec.height, spec.width, spec.nchannels)
 
 
+# Bytes a complete file of the format ends with: the PNG IEND chunk (PNG spec 11.2.5), the JPEG
+# EOI marker. The decoders accept a file cut inside them, its pixels being complete.
+_TRAILERS = {"png": b"\x00\x00\x00\x00IEND\xaeB`\x82", "jpeg": b"\xff\xd9"}
+
+
 def check_image(path) -> tuple:
     """(width, height, channels) of the first subimage of the image file at `path`, after reading
-    the header and every pixel of every subimage (EXR parts, multilayer channels). A truncated or
-    otherwise unreadable file raises OSError: this is how a written file is known to be complete."""
+    the header and every pixel of every subimage (EXR parts, multilayer channels) and, for PNG
+    and JPEG, finding the end marker. A truncated or otherwise unreadable file raises OSError:
+    this is how a written file is known to be complete."""
     path = os.fspath(path)
     oiio = _oiio()
     oiio.geterror()  # clear an earlier, unrelated message
@@ -159,8 +165,14 @@ def check_image(path) -> tuple:
                 raise OSError(f"cannot read '{path}': {' '.join(inp.geterror().split())}")
             first = first or (spec.width, spec.height, spec.nchannels)
             sub += 1
+        trailer = _TRAILERS.get(inp.format_name(), b"")
     finally:
         inp.close()
+    if trailer:
+        with open(path, "rb") as f:
+            f.seek(max(0, os.path.getsize(path) - len(trailer)))
+            if f.read() != trailer:
+                raise OSError(f"cannot read '{path}': the file ends early (no end marker)")
     if first is None:
         raise OSError(f"cannot read '{path}': no image in the file")
     return first

@@ -3,7 +3,7 @@ import colour
 import numpy as np
 import pytest
 
-from native.image_io import encode_png, luminance, read_image, write_image
+from native.image_io import check_image, encode_png, luminance, read_image, write_image
 from native.metrics import rel_mse, rmse
 
 
@@ -92,3 +92,22 @@ def test_metrics_match_numpy():
     assert np.isfinite(rmse(a, b, ok))
     with pytest.raises(ValueError):
         rmse(a, b[:10])
+
+
+def test_check_image_reads_every_pixel_and_refuses_truncated_files(tmp_path):
+    rng = np.random.default_rng(42)
+    img = rng.uniform(0, 1, (24, 20, 4)).astype(np.float32)   # noise: the files do not compress away
+    import OpenImageIO as oiio
+    for ext in (".exr", ".png", ".jpg"):
+        p = tmp_path / f"x{ext}"
+        if ext == ".jpg":   # the headless command writes JPEG too (through Blender)
+            assert oiio.ImageBuf(np.ascontiguousarray(img[..., :3])).write(str(p))
+        else:
+            write_image(p, img)
+        assert check_image(p) == (20, 24, 3 if ext == ".jpg" else 4)
+        data = p.read_bytes()
+        for keep in (len(data) - 1, len(data) * 2 // 3, 8, 0):   # a write cut short at any point
+            cut = tmp_path / f"cut{keep}{ext}"
+            cut.write_bytes(data[:keep])
+            with pytest.raises(OSError, match="cannot read"):
+                check_image(cut)
