@@ -2,18 +2,19 @@
 
 Every refusal is one line on stderr, `gistyle: error: <message>`, and an exit status:
 
-    0    done                       2    bad arguments, unreadable input, unwritable output
-    1    the render (or export) failed   130 / 143  interrupted by SIGINT (Ctrl-C) / SIGTERM
+    0    done                            2    bad arguments, unreadable input, unwritable output
+    1    the render (or export) failed   128 + N  interrupted by signal N: 130 SIGINT (Ctrl-C),
+                                              143 SIGTERM, 129 SIGHUP
 
 `run(body, argv)` calls `body(argv) -> status`, turns a `CommandError` (or anything else that
 escapes) into that one line, flushes stdout and stderr and leaves through `os._exit`: the bpy
 module's exit handlers can deadlock (a .blend with a Python driver does it), and a farm job must
-end. SIGINT and SIGTERM are recorded (`received`); inside `interruptible()` (the render: the
-engine stops on KeyboardInterrupt) the first one also raises KeyboardInterrupt. Elsewhere
-raising is left out on purpose: a KeyboardInterrupt inside Blender's own Python (loading a file,
-registering add-ons) leaves Blender half set up (it crashed here), so the command looks at
-`received` at its next step instead (`check_interrupted`). `block_signals()` holds them off from
-the moment the outputs are renamed into place.
+end. SIGINT, SIGTERM and SIGHUP are recorded (`received`); inside `interruptible()` (the render,
+whose engine stops on KeyboardInterrupt) the first one also raises KeyboardInterrupt. Elsewhere
+it does not: a KeyboardInterrupt inside Blender's own Python (loading a file, registering its
+add-ons) leaves Blender half set up, which can crash it, so the command looks at `received` at
+its next step instead (`check_interrupted`). `block_signals()` holds them off once the outputs
+are being renamed into place.
 """
 from __future__ import annotations
 
@@ -97,7 +98,7 @@ def set_checked(owner, prop: str, value, flag: str) -> None:
 
 
 # -- signals -------------------------------------------------------------------------------------
-_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 received: list = []  # signal numbers seen, in order
 _raising = [False]
 
@@ -110,7 +111,7 @@ def _on_signal(signum, _frame):
 
 @contextlib.contextmanager
 def interruptible():
-    """The first SIGINT/SIGTERM raises KeyboardInterrupt within this block."""
+    """The first SIGINT/SIGTERM/SIGHUP raises KeyboardInterrupt within this block."""
     check_interrupted()
     _raising[0] = True
     try:
@@ -130,7 +131,7 @@ def check_interrupted() -> None:
 
 
 def block_signals() -> None:
-    """From here to the exit SIGINT/SIGTERM stay pending: the files are renamed into place and
+    """From here to the exit the signals stay pending: the files are renamed into place and
     reported to the end (call it once the work is done and only the commit is left)."""
     signal.pthread_sigmask(signal.SIG_BLOCK, _SIGNALS)
     check_interrupted()  # anything that arrived before the block still counts

@@ -371,7 +371,7 @@ def test_full_disk_also_output(rendered, tmp_path):
 
 
 # ---- Ctrl-C and SIGTERM during a render --------------------------------------------------------------
-@pytest.mark.parametrize("sig,code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+@pytest.mark.parametrize("sig,code", [(signal.SIGINT, 130), (signal.SIGTERM, 143), (signal.SIGHUP, 129)])
 def test_signal_during_render(tmp_path, sig, code):
     old = tmp_path / "x.exr"
     old.write_bytes(b"old")
