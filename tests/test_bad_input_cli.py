@@ -279,14 +279,15 @@ def rendered(tmp_path_factory):
     keep.write_bytes(b"old")
     os.chmod(keep, 0o640)
     os.symlink(keep, d / "link.png")
+    folder = f"renders-{os.getpid()}-{time.time_ns()}"   # a name nothing else uses, at / too
     old_umask = os.umask(0o022)
     try:
-        proc = render(blend, "-o", "//renders/new/x.exr", "--also", d / "link.png", *TINY,
+        proc = render(blend, "-o", f"//{folder}/new/x.exr", "--also", d / "link.png", *TINY,
                       cwd=tmp_path_factory.mktemp("cwd"))
     finally:
         os.umask(old_umask)
-    return {"dir": d, "blend": blend, "keep": keep, "proc": proc,
-            "exr": blend.parent / "renders" / "new" / "x.exr"}
+    return {"dir": d, "blend": blend, "keep": keep, "proc": proc, "folder": folder,
+            "exr": blend.parent / folder / "new" / "x.exr"}
 
 
 def test_render_writes_relative_to_the_blend_folder(rendered):
@@ -312,7 +313,7 @@ def test_render_follows_a_symlinked_output_and_keeps_its_mode(rendered):
 def test_double_slash_never_touches_the_filesystem_root(rendered, tmp_path):
     # Before: os.path.abspath('//x.exr') is '//x.exr', which POSIX reads as '/x.exr' (removed).
     assert rendered["proc"].returncode == 0
-    assert not os.path.exists("/renders")
+    assert not os.path.exists("/" + rendered["folder"])
 
 
 # ---- 3. a Python driver: the command still exits; the reported size is the final one ---------------
