@@ -92,8 +92,8 @@ class Outputs:
                 raise CommandError(f"refusing to write {shown}: it is {what} (the same file on disk)")
             mode = stat.S_IMODE(st.st_mode)
         name, ext = os.path.splitext(os.path.basename(target))
-        try:
-            fd, temp = tempfile.mkstemp(prefix=f".{name}{ext}.", suffix=f".part{suffix or ext}",
+        try:  # the name shortened: a target name near the 255-byte limit still gets a temporary
+            fd, temp = tempfile.mkstemp(prefix=f".{name[:64]}{ext}.", suffix=f".part{suffix or ext}",
                                         dir=folder)
             os.close(fd)
         except OSError as e:

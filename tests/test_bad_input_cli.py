@@ -282,7 +282,8 @@ def rendered(tmp_path_factory):
     folder = f"renders-{os.getpid()}-{time.time_ns()}"   # a name nothing else uses, at / too
     old_umask = os.umask(0o022)
     try:
-        proc = render(blend, "-o", f"//{folder}/new/x.exr", "--also", d / "link.png", *TINY,
+        proc = render(blend, "-o", f"//{folder}/new/x.exr", "--also", d / "link.png",
+                      "--also", d / ("n" * 240 + ".tif"), *TINY,
                       cwd=tmp_path_factory.mktemp("cwd"))
     finally:
         os.umask(old_umask)
@@ -308,6 +309,12 @@ def test_render_follows_a_symlinked_output_and_keeps_its_mode(rendered):
     assert os.path.islink(d / "link.png") and os.readlink(d / "link.png") == str(keep)
     assert check_image(keep)[:2] == (16, 16)          # the file the link names was replaced
     assert os.stat(keep).st_mode & 0o777 == 0o640     # with the mode it had
+
+
+def test_long_output_name(rendered):
+    """A name near the 255-byte limit: its temporary file's name must still fit."""
+    assert rendered["proc"].returncode == 0, rendered["proc"].stderr[-3000:]
+    assert check_image(rendered["dir"] / ("n" * 240 + ".tif"))[:2] == (16, 16)
 
 
 def test_double_slash_never_touches_the_filesystem_root(rendered, tmp_path):
