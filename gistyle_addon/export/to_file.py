@@ -16,7 +16,8 @@ from __future__ import annotations
 
 import os
 
-from ..command import FAILED, CommandError, Parser, bpy_message, check_interrupted, check_range, run, set_checked
+from ..command import (FAILED, CommandError, Parser, bpy_message, check_interrupted, check_range, run,
+                       set_checked)
 from ..outputs import Outputs, blend_relative
 
 
