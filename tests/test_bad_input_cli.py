@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import glob
 import hashlib
-import importlib.util
 import os
 import queue
 import resource
@@ -24,9 +23,6 @@ import threading
 import time
 
 import pytest
-
-if importlib.util.find_spec("bpy") is None:
-    pytest.skip("needs the bpy module", allow_module_level=True)
 
 from native.image_io import check_image  # noqa: E402
 
@@ -368,8 +364,7 @@ def test_full_disk_main_output(rendered, tmp_path):
 def test_full_disk_also_output(rendered, tmp_path):
     """The PNG fits under the limit, the EXR does not: neither is written (all or nothing)."""
     png, exr = os.path.getsize(rendered["keep"]), os.path.getsize(rendered["exr"])
-    if not png < exr:
-        pytest.skip(f"needs the PNG smaller than the EXR ({png} vs {exr} bytes)")
+    assert png < exr, f"the test needs the PNG smaller than the EXR ({png} vs {exr} bytes)"
     limit = (png + exr) // 2
     proc = render(FIG02, "-o", tmp_path / "a.png", "--also", tmp_path / "b.exr", *TINY,
                   preexec_fn=_file_size_limit(limit))

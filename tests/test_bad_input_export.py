@@ -14,7 +14,7 @@ import sys
 import numpy as np
 import pytest
 
-bpy = pytest.importorskip("bpy")
+import bpy  # noqa: E402
 
 import native  # noqa: E402
 from gistyle_addon.export import export_scene  # noqa: E402
