@@ -9,7 +9,6 @@ surroundings, and a path crossing several remapping objects is converted at each
 from __future__ import annotations
 
 from . import path, progressive
-from .registry import register
 
 
 def estimate(ctx, pixel, index):
@@ -24,10 +23,4 @@ def estimate(ctx, pixel, index):
     return rec.sweep(ctx.remap), {}
 
 
-@register("ACP")
-def render_acp(scene, settings, reporter):
-    ctx = path.Context(scene, settings, reporter=reporter)
-    try:
-        return progressive.run(ctx, estimate, reporter, phase="ACP path tracing")
-    finally:
-        ctx.close()
+render_acp = progressive.register("ACP", estimate, "ACP path tracing")

@@ -23,7 +23,6 @@ import numpy as np
 
 from ..image_io import luminance
 from . import path, progressive
-from .registry import register
 
 
 def _remap_first(ctx, rec):
@@ -142,20 +141,12 @@ def finish_b(ctx):
     return finish
 
 
-def _runner(estimator, phase, finish=None, pass_names=None):
-    def run(scene, settings, reporter):
-        ctx = path.Context(scene, settings, reporter=reporter)
-        try:
-            names = pass_names(ctx) if pass_names else ()
-            return progressive.run(ctx, estimator, reporter, phase=phase, pass_names=names,
-                                   finish=finish(ctx) if finish else None)
-        finally:
-            ctx.close()
-    return run
+def _weight_passes(ctx):
+    return tuple(_weight_pass(ctx, o) for o in np.nonzero(ctx.remap.enabled)[0])
 
 
-register("A1")(_runner(estimate_a1, "A1 path tracing"))
-register("A2")(_runner(estimate_a2, "A2 path tracing"))
-register("A3")(_runner(estimate_a3, "A3 path tracing"))
-register("B")(_runner(estimate_b, "B path tracing", finish=finish_b,
-                      pass_names=lambda ctx: tuple(_weight_pass(ctx, o) for o in np.nonzero(ctx.remap.enabled)[0])))
+progressive.register("A1", estimate_a1, "A1 path tracing")
+progressive.register("A2", estimate_a2, "A2 path tracing")
+progressive.register("A3", estimate_a3, "A3 path tracing")
+progressive.register("B", estimate_b, "B path tracing", pass_names=_weight_passes,
+                     finish=finish_b)

@@ -44,7 +44,6 @@ from ..lights import SUN
 from . import path, progressive
 from .comparisons_acp import object_sweep
 from . import ftv as _ftv          # module import: registry._load may import us while ftv loads
-from .registry import register
 
 F_MIN = 0.25        # share of the pixel's light an object needs to be chosen by fd (see above)
 
@@ -101,13 +100,7 @@ def estimate_cel(ctx, pixel, index):
     return L, {}
 
 
-@register("CEL")
-def render_cel(scene, settings, reporter):
-    ctx = path.Context(scene, settings, reporter=reporter)
-    try:
-        return progressive.run(ctx, estimate_cel, reporter, phase="CEL path tracing")
-    finally:
-        ctx.close()
+render_cel = progressive.register("CEL", estimate_cel, "CEL path tracing")
 
 
 # -- IMAGE ----------------------------------------------------------------------------------------
@@ -178,13 +171,9 @@ def finish_image(ctx):
     return finish
 
 
-@register("IMAGE")
-def render_image(scene, settings, reporter):
-    ctx = path.Context(scene, settings, reporter=reporter)
-    try:
-        ids = np.nonzero(ctx.remap.enabled)[0]
-        names = tuple(n for o in ids for n in (_weight_pass(ctx, o), _depth_pass(ctx, o)))
-        return progressive.run(ctx, estimate_image, reporter, phase="IMAGE path tracing", pass_names=names,
-                               finish=finish_image(ctx))
-    finally:
-        ctx.close()
+def _image_passes(ctx):
+    return tuple(n for o in np.nonzero(ctx.remap.enabled)[0] for n in (_weight_pass(ctx, o), _depth_pass(ctx, o)))
+
+
+render_image = progressive.register("IMAGE", estimate_image, "IMAGE path tracing", pass_names=_image_passes,
+                                    finish=finish_image)

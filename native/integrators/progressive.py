@@ -4,15 +4,24 @@ A render is a list of passes; each pass takes the next block of sample indices f
 in chunks of about CHUNK paths. Between chunks the stop request is checked (a stopped render keeps
 the samples already added: the film divides by each pixel's own count); after each pass the image
 so far is reported.
+
+Every sample value is a pure function of (seed, pixel, sample index) (native/sampler.py), so any
+block of sample indices over any block of pixels can be rendered apart (`accumulate`) and the
+films' sums added: native/distributed.py renders one frame over a cluster that way. A method is
+registered once (`register`) with its estimator, its extra passes and its finishing step, and
+both the one-process render and the cluster render are built from that.
 """
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
 from .. import film as films
+from ..remap import RemapTable
 from ..render import Result
+from . import path, registry
 
 CHUNK = 1 << 16
 
@@ -35,6 +44,93 @@ def pass_schedule(spp: int, passes: int) -> list:
     return list(zip(edges[:-1], edges[1:]))
 
 
+@dataclass(frozen=True)
+class FilmContext:
+    """What a method's pass_names and finish see: no tracer, so a cluster's client can finish a
+    film without building one (path.Context has the same attributes)."""
+    scene: object
+    settings: object
+    remap: RemapTable
+
+    @classmethod
+    def of(cls, scene, settings) -> "FilmContext":
+        return cls(scene, settings, RemapTable(scene.objects))
+
+
+@dataclass(frozen=True)
+class Method:
+    """A per-sample method: estimate(ctx, pixel, index) -> (L (N, 3), {pass: (N, 3)});
+    pass_names(FilmContext) -> names of its extra passes; finish(FilmContext) -> finish(film) ->
+    (image (H, W, 3), passes) post-processing the accumulated film (None: the plain mean)."""
+    name: str
+    estimate: object
+    phase: str
+    pass_names: object = None
+    finish: object = None
+
+    def passes(self, fctx) -> tuple:
+        return tuple(self.pass_names(fctx)) if self.pass_names else ()
+
+    def finisher(self, fctx):
+        return self.finish(fctx) if self.finish else None
+
+
+METHODS: dict = {}                      # method name -> Method (the methods `accumulate` can split)
+
+
+def register(name, estimate, phase, pass_names=None, finish=None):
+    """Register a per-sample method under `name` (as an integrator too); returns its integrator."""
+    method = Method(name, estimate, phase, pass_names, finish)
+    METHODS[name] = method
+
+    def render(scene, settings, reporter):
+        ctx = path.Context(scene, settings, reporter=reporter)
+        try:
+            fctx = FilmContext.of(scene, settings)
+            return run(ctx, estimate, reporter, phase=phase, pass_names=method.passes(fctx),
+                       finish=method.finisher(fctx))
+        finally:
+            ctx.close()
+    registry.register(name)(render)
+    return render
+
+
+def accumulate(ctx, estimate, film, a, b, p0=0, on_chunk=None) -> tuple:
+    """Add sample indices [a, b) of pixels [p0, p0 + film.n) (flat, row 0 at the top) to `film`,
+    whose pixel 0 is image pixel p0, in chunks of about CHUNK paths (sample-major).
+
+    on_chunk(fraction of [a, b) done) -> True stops after that chunk. Returns (nan_count, stopped).
+    """
+    n_pix = film.n
+    total = n_pix * (b - a)
+    nan_count = 0
+    for c0 in range(0, total, CHUNK):
+        c1 = min(total, c0 + CHUNK)
+        j = np.arange(c0, c1, dtype=np.int64)
+        local = j % n_pix                                             # (N,) film pixel
+        pixel = local + p0                                            # (N,) image pixel
+        index = (a + j // n_pix).astype(np.uint32)                    # (N,) sample index
+        L, extra = estimate(ctx, pixel, index)
+        nan_count += film.add(local, L.astype(np.float32))
+        film.add_count(local)
+        for name, v in extra.items():
+            film.add(local, v.astype(np.float32), name)
+        if on_chunk is not None and on_chunk(c1 / total):
+            return nan_count, True
+    return nan_count, False
+
+
+def film_image(film, pass_names=(), finish=None) -> tuple:
+    """(rgba (H, W, 4) float32, passes) of an accumulated film."""
+    if finish is not None:
+        img, passes = finish(film)
+    else:
+        img = film.image("Combined")
+        passes = {name: film.image(name) for name in pass_names}
+    rgba = np.concatenate([img, np.ones(img.shape[:2] + (1,), np.float32)], axis=2).astype(np.float32)
+    return rgba, passes
+
+
 def run(ctx, estimate, reporter, phase="Path tracing", pass_names=(), finish=None) -> Result:
     """Render ctx.scene with `estimate(ctx, pixel, index) -> (L (N, 3), {pass: (N, 3)})`.
 
@@ -45,38 +141,21 @@ def run(ctx, estimate, reporter, phase="Path tracing", pass_names=(), finish=Non
     W, H = s.width, s.height
     film = films.Film(W, H, passes=("Combined",) + tuple(pass_names))
     schedule = pass_schedule(st.samples, st.passes)
-    n_pix = W * H
     nan_count = 0
     done = 0
     stopped = False
     t0 = time.perf_counter()
 
     def result():
-        if finish is not None:
-            img, passes = finish(film)
-        else:
-            img = film.image("Combined")
-            passes = {name: film.image(name) for name in pass_names}
-        rgba = np.concatenate([img, np.ones(img.shape[:2] + (1,), np.float32)], axis=2).astype(np.float32)
+        rgba, passes = film_image(film, pass_names, finish)
         return Result(image=rgba, passes=passes, samples=done, stopped=stopped, nan_count=nan_count,
                       timings={phase: time.perf_counter() - t0})
 
     for p_i, (a, b) in enumerate(schedule):
-        total = n_pix * (b - a)
-        for c0 in range(0, total, CHUNK):
-            c1 = min(total, c0 + CHUNK)
-            j = np.arange(c0, c1, dtype=np.int64)
-            pixel = j % n_pix                                         # (N,) flat pixel, row 0 top
-            index = (a + j // n_pix).astype(np.uint32)                # (N,) sample index
-            L, extra = estimate(ctx, pixel, index)
-            nan_count += film.add(pixel, L.astype(np.float32))
-            film.add_count(pixel)
-            for name, v in extra.items():
-                film.add(pixel, v.astype(np.float32), name)
-            frac = (p_i + (c1 / total)) / len(schedule)
-            if reporter(frac, phase, p_i + 1, len(schedule)):
-                stopped = True
-                break
+        def on_chunk(f, p_i=p_i):
+            return reporter((p_i + f) / len(schedule), phase, p_i + 1, len(schedule))
+        bad, stopped = accumulate(ctx, estimate, film, a, b, on_chunk=on_chunk)
+        nan_count += bad
         if stopped:
             break
         done = b

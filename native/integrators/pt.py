@@ -5,7 +5,6 @@ Converges to the image Cycles renders of the same scene (tests/test_cycles_match
 from __future__ import annotations
 
 from . import path, progressive
-from .registry import register
 
 
 def estimate(ctx, pixel, index):
@@ -14,10 +13,4 @@ def estimate(ctx, pixel, index):
     return path.radiance(ctx, pixel, index), {}
 
 
-@register("PT")
-def render_pt(scene, settings, reporter):
-    ctx = path.Context(scene, settings, reporter=reporter)
-    try:
-        return progressive.run(ctx, estimate, reporter, phase="Path tracing")
-    finally:
-        ctx.close()
+render_pt = progressive.register("PT", estimate, "Path tracing")
