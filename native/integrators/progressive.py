@@ -21,7 +21,7 @@ import numpy as np
 from .. import film as films
 from ..remap import RemapTable
 from ..render import Result
-from . import path, registry
+from . import path
 
 CHUNK = 1 << 16
 
@@ -78,8 +78,17 @@ class Method:
 METHODS: dict = {}                      # method name -> Method (the methods `accumulate` can split)
 
 
+def method(name) -> Method | None:
+    """The per-sample method called `name`, None for one that is not (FTV) or unknown."""
+    from . import registry                 # loads every integrator module, so METHODS is complete
+    assert registry.INTEGRATORS
+    return METHODS.get(name)
+
+
 def register(name, estimate, phase, pass_names=None, finish=None):
     """Register a per-sample method under `name` (as an integrator too); returns its integrator."""
+    from . import registry                 # not at the top: registry imports the modules that call this
+
     method = Method(name, estimate, phase, pass_names, finish)
     METHODS[name] = method
 

@@ -1,0 +1,415 @@
+"""One frame over many machines: `render(scene, settings, scheduler_address, progress) -> Result`.
+
+The cluster is a dask.distributed one that the user starts with the existing programs:
+`dask scheduler` on one machine, `dask worker tcp://SCHEDULER:8786 --nthreads 1` on each machine
+(one task at a time per machine: the core uses all of a machine's cores itself), every worker
+with the core importable (the repository on PYTHONPATH and requirements.txt installed).
+
+Per-sample methods (PT, ACP, A1–A3, B, CEL, IMAGE: native.integrators.progressive.METHODS) are
+split into tiles, each a block of sample indices [a, b) over a block of image rows. Every sample
+value is a pure function of (seed, pixel, sample index) (native/sampler.py), so a tile rendered
+on any worker holds exactly the sample values a one-machine render computes for it; a worker
+returns its film's float64 sums and counts (native/film.py) and the client adds them. The merged
+image equals a one-machine render with the same samples and seed up to the order of the float64
+additions: sums of n terms differ by at most about n·2^-53 of the sum of their magnitudes, far
+under the float32 rounding of the image, so the two images differ by at most one float32 ulp
+(tests/test_distributed.py measures it).
+
+Determinism: the tiling depends on the image size, the samples and `tasks` only (never on how
+many workers there are), and the client adds tiles in tile order whatever order they finish in,
+so the same scene, settings, seed and `tasks` give the same image on any cluster.
+
+What goes over the network: the scene once per worker (Client.scatter with broadcast: a worker
+that joins later, e.g. to replace one that died, copies it from a peer), the settings and the
+tile bounds per task, and per finished tile 24 bytes per pixel and pass (float64 RGB sums) plus
+8 bytes per pixel (the count). A worker builds its tracer (BVH) once per render and keeps it for
+the render's other tiles (`_worker_context`). A worker that dies mid-render is replaced by the
+scheduler, which gives its tiles to other workers (a tile lost three times fails the render:
+distributed.scheduler.allowed-failures); the image is unchanged since a tile's samples do not
+depend on where it ran.
+"""
+from __future__ import annotations
+
+import copy
+import dataclasses
+import functools
+import hashlib
+import math
+import operator
+import os
+import pickle
+import threading
+import time
+import uuid
+from collections import OrderedDict
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import film as films
+from .render import Reporter, Result
+from .settings import Settings, SettingsError
+
+TILE_PATHS = 1 << 20            # camera paths per tile when `tasks` is 0 (about 1 s of PT here)
+MAX_TASKS = 4096
+CONNECT_TIMEOUT = 5.0           # s to reach the scheduler
+WORKER_TIMEOUT = 30.0           # s to wait for a first worker
+POLL = 0.2                      # s between two looks at the stop request while tiles render
+
+
+class ClusterError(SettingsError):
+    """The cluster named by the scheduler address cannot render; the message is meant for the user."""
+
+
+@dataclass(frozen=True)
+class Tile:
+    """Sample indices [a, b) of image rows [row0, row1)."""
+    a: int
+    b: int
+    row0: int
+    row1: int
+
+
+def plan(width: int, height: int, samples: int, tasks: int = 0) -> list:
+    """Tiles covering samples 0..samples of every pixel, sample-major.
+
+    tasks: how many tiles (0: about one per TILE_PATHS camera paths). Samples are split first
+    (a tile over all rows ships the fewest bytes per path); when there are more tiles than
+    samples, rows are split too.
+    """
+    if tasks <= 0:
+        tasks = math.ceil(width * height * samples / TILE_PATHS)
+    tasks = max(1, min(int(tasks), MAX_TASKS, samples * height))
+    n_s = min(samples, tasks)
+    n_r = min(height, math.ceil(tasks / n_s))
+    s_edges = np.linspace(0, samples, n_s + 1).round().astype(int)
+    r_edges = np.linspace(0, height, n_r + 1).round().astype(int)
+    return [Tile(int(a), int(b), int(r0), int(r1)) for a, b in zip(s_edges[:-1], s_edges[1:])
+            for r0, r1 in zip(r_edges[:-1], r_edges[1:])]
+
+
+# -- the core's identity, checked on every worker -------------------------------------------------
+
+_FINGERPRINT = None
+
+
+def fingerprint() -> str:
+    """SHA-1 (12 hex digits) of the core's Python sources: workers must run the same core."""
+    global _FINGERPRINT
+    if _FINGERPRINT is None:
+        root = os.path.dirname(os.path.abspath(__file__))
+        h = hashlib.sha1()
+        for d, dirs, files in sorted(os.walk(root)):
+            dirs.sort()
+            for name in sorted(files):
+                if name.endswith(".py"):
+                    p = os.path.join(d, name)
+                    h.update(os.path.relpath(p, root).encode())
+                    with open(p, "rb") as f:
+                        h.update(f.read())
+        _FINGERPRINT = h.hexdigest()[:12]
+    return _FINGERPRINT
+
+
+def identity() -> dict:
+    """What a worker answers before a render (client.run): its core and library versions."""
+    return {"fingerprint": fingerprint(), "versions": library_versions()}
+
+
+def library_versions() -> dict:
+    """Versions of what the image depends on besides the core's own sources."""
+    import sys
+    import numba
+    import embreex
+    return {"python": sys.version.split()[0], "numpy": np.__version__, "numba": numba.__version__,
+            "embreex": getattr(embreex, "__version__", "?")}
+
+
+# -- worker side ----------------------------------------------------------------------------------
+
+TILES_RENDERED = 0                             # by this process (worker_stats)
+_CONTEXTS: OrderedDict = OrderedDict()        # render key -> (path.Context, lock); the last two renders
+_CONTEXTS_LOCK = threading.Lock()
+
+
+def _worker_context(key, scene, settings):
+    """The tracer and tables of render `key` on this worker process, built on its first tile."""
+    from .integrators import path
+    with _CONTEXTS_LOCK:
+        entry = _CONTEXTS.get(key)
+        built = 0.0
+        if entry is None:
+            t0 = time.perf_counter()
+            entry = (path.Context(scene, settings), threading.Lock())
+            built = time.perf_counter() - t0
+            _CONTEXTS[key] = entry
+            while len(_CONTEXTS) > 2:
+                _, (old, old_lock) = _CONTEXTS.popitem(last=False)
+                with old_lock:
+                    old.close()
+        return entry[0], entry[1], built
+
+
+def worker_stats() -> dict:
+    """{"tiles": tiles this worker process rendered, "pid": its process id} (client.run)."""
+    return {"tiles": TILES_RENDERED, "pid": os.getpid()}
+
+
+def release(key) -> None:
+    """Free render `key`'s tracer on this worker (run on every worker when the render ends)."""
+    with _CONTEXTS_LOCK:
+        entry = _CONTEXTS.pop(key, None)
+    if entry is not None:
+        with entry[1]:
+            entry[0].close()
+
+
+def render_tile(settings: Settings, key: str, tile: Tile, scene) -> dict:
+    """Render one tile on a worker: {"sums": {pass: (P, 3) float64}, "counts": (P,) int64,
+    "nan_count", "seconds" (tracing), "setup" (tracer built for this tile, s)}; P = the tile's
+    pixels (rows row0..row1, all columns)."""
+    global TILES_RENDERED
+    from .integrators import progressive
+    method = progressive.method(settings.method)
+    ctx, lock, setup = _worker_context(key, scene, settings)
+    W = scene.width
+    fctx = progressive.FilmContext.of(scene, settings)
+    film = films.Film(W, tile.row1 - tile.row0, passes=("Combined",) + method.passes(fctx))
+    t0 = time.perf_counter()
+    with lock:
+        nan_count, _ = progressive.accumulate(ctx, method.estimate, film, tile.a, tile.b, p0=tile.row0 * W)
+        TILES_RENDERED += 1
+    return {"sums": film.sums, "counts": film.counts, "nan_count": nan_count,
+            "seconds": time.perf_counter() - t0, "setup": setup}
+
+
+# -- client side ----------------------------------------------------------------------------------
+
+def _address(scheduler_address) -> str:
+    a = str(scheduler_address or "").strip()
+    if not a:
+        raise ClusterError("no scheduler address given (expected e.g. tcp://render-01:8786)")
+    if "://" not in a:
+        a = "tcp://" + a
+    proto, rest = a.split("://", 1)
+    host, _, port = rest.rpartition(":")
+    if proto not in ("tcp", "tls") or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise ClusterError(f"scheduler address {scheduler_address!r} is not of the form tcp://HOST:PORT "
+                           "(the address `dask scheduler` prints, e.g. tcp://render-01:8786)")
+    return a
+
+
+def _connect(address, connect_timeout, worker_timeout):
+    try:
+        from distributed import Client
+    except ImportError as e:
+        raise ClusterError(f"rendering over a cluster needs dask.distributed on this machine ({e}); "
+                           "pip install -r requirements.txt") from None
+    try:
+        client = Client(address, timeout=connect_timeout, set_as_default=False)
+    except (OSError, TimeoutError) as e:
+        raise ClusterError(f"cannot reach the Dask scheduler at {address} within {connect_timeout:g} s "
+                           f"({type(e).__name__}: {e}); is `dask scheduler` running there and the port "
+                           "open?") from None
+    try:
+        client.wait_for_workers(1, timeout=worker_timeout)
+    except (TimeoutError, OSError):
+        client.close()
+        raise ClusterError(f"the Dask scheduler at {address} has no worker after {worker_timeout:g} s: start "
+                           f"`dask worker {address} --nthreads 1` on each machine") from None
+    return client
+
+
+def check_workers(client) -> list:
+    """Ask every worker for its `identity`; raise ClusterError naming the ones that cannot import
+    the core (their answer is the import error) or run another core. Returns warnings (library
+    versions that differ from this machine's: images may then differ by more than rounding)."""
+    answers = client.run(identity, on_error="return")
+    mine, versions = fingerprint(), library_versions()
+    missing, other, warnings = [], [], []
+    for worker, a in sorted(answers.items()):
+        if isinstance(a, BaseException):
+            e = a.args[0] if a.args and isinstance(a.args[0], BaseException) else a    # run() wraps it
+            missing.append(f"{worker} ({type(e).__name__}: {e})")
+        elif a["fingerprint"] != mine:
+            other.append(f"{worker} (core {a['fingerprint']}, this machine {mine})")
+        else:
+            diff = {k: v for k, v in a["versions"].items() if versions.get(k) != v}
+            if diff:
+                warnings.append(f"worker {worker} runs {', '.join(f'{k} {v}' for k, v in diff.items())} "
+                                f"(this machine: {', '.join(f'{k} {versions[k]}' for k in diff)}): the image may "
+                                "differ from a one-machine render by more than rounding")
+    if missing:
+        raise ClusterError(f"{len(missing)} of {len(answers)} Dask workers cannot load this GI Stylise core: "
+                           f"{'; '.join(missing)}. Start each worker with the core on its path, e.g. "
+                           "`PYTHONPATH=/path/to/gi-stylise dask worker ADDRESS --nthreads 1`, in a Python "
+                           "with requirements.txt installed")
+    if other:
+        raise ClusterError(f"{len(other)} Dask workers run another version of the GI Stylise core: "
+                           f"{'; '.join(other)}. Install the same version on every machine")
+    return warnings
+
+
+def _task(fn, *args):
+    """A task that runs fn(*args, *deps) on a worker but that the scheduler can unpickle without
+    the core (it unpickles every task it is sent): only operator.call, pickle.loads and bytes,
+    the core function being pickled inside the bytes, so a plain `dask scheduler` will do."""
+    return operator.call, (pickle.loads, pickle.dumps(functools.partial(fn, *args), pickle.HIGHEST_PROTOCOL))
+
+
+def _tile_error(e: BaseException) -> BaseException:
+    """A tile's exception as the user should see it."""
+    from distributed.scheduler import KilledWorker
+    from .scene import SceneError
+    if isinstance(e, (SceneError, SettingsError)):
+        return e
+    if isinstance(e, ImportError):
+        return ClusterError(f"a Dask worker cannot import the GI Stylise core ({type(e).__name__}: {e}); start "
+                            "each worker with the core on its path (PYTHONPATH=/path/to/gi-stylise)")
+    if isinstance(e, KilledWorker):
+        return ClusterError(f"a tile was lost with every worker that ran it ({e}): the workers may be "
+                            "running out of memory; see the `dask worker` logs")
+    return e
+
+
+def render(scene, settings: Settings | None, scheduler_address: str, progress=None, *, tasks: int = 0,
+           connect_timeout: float = CONNECT_TIMEOUT, worker_timeout: float = WORKER_TIMEOUT) -> Result:
+    """Render `scene` over the Dask cluster whose scheduler is at `scheduler_address`.
+
+    The same contract as native.render.render (progress(Progress) -> True stops; the image so far
+    is in Progress.result each time a tile is merged in order), plus: tasks = tiles to split the
+    frame into (0: automatic, see `plan`). Result.timings has "Connecting", "Shipping scene"
+    (scatter to every worker), "Worker setup" (tracers built, summed over workers), "Worker
+    tracing" (summed over tiles), "Merging" (client) and the method's phase (wall time of the
+    tiles). Raises SceneError / SettingsError for bad input and ClusterError (a SettingsError)
+    when the cluster cannot render it.
+    """
+    from .integrators import progressive
+
+    settings = (settings or Settings()).validated()
+    scene = dataclasses.replace(scene, objects=copy.deepcopy(scene.objects))
+    warnings = scene.validate()
+    method = progressive.method(settings.method)
+    if method is None:
+        raise SettingsError(f"method '{settings.method}' cannot render over a cluster yet (can: "
+                            f"{', '.join(sorted(progressive.METHODS))})")
+    address = _address(scheduler_address)
+    reporter = Reporter(progress)
+    timings = {}
+    t0 = time.perf_counter()
+    reporter(0.0, "Connecting")
+    client = _connect(address, connect_timeout, worker_timeout)
+    key = uuid.uuid4().hex
+    futures = []
+    try:
+        warnings += check_workers(client)
+        timings["Connecting"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        reporter(0.0, "Shipping scene")
+        scene_f = client.scatter(scene, broadcast=True, hash=False)
+        timings["Shipping scene"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        tiles = plan(scene.width, scene.height, settings.samples, tasks)
+        futures = [client.get({f"gistyle-{key}-{i}": _task(render_tile, settings, key, t) + (scene_f,)},
+                              f"gistyle-{key}-{i}", sync=False, priority=-i) for i, t in enumerate(tiles)]
+        fctx = progressive.FilmContext.of(scene, settings)
+        pass_names = method.passes(fctx)
+        finish = method.finisher(fctx)
+        merged = _Merge(scene.width, scene.height, pass_names, tiles)
+        stopped = _gather(futures, merged, reporter, method.phase, lambda: merged.result(pass_names, finish))
+        timings[method.phase] = time.perf_counter() - t0
+        timings.update(merged.timings())
+        if stopped:
+            merged.merge_all()
+        result = merged.result(pass_names, finish)
+        result.timings = timings
+        result.stopped = stopped
+        result.warnings = warnings + result.warnings
+        return result
+    finally:
+        if futures:
+            client.cancel(futures)
+        try:
+            client.run(release, key, on_error="ignore")
+        except Exception:
+            pass
+        client.close()
+
+
+class _Merge:
+    """The client's film: tiles added in tile order (deterministic float64 sums)."""
+
+    def __init__(self, W, H, pass_names, tiles):
+        self.film = films.Film(W, H, passes=("Combined",) + tuple(pass_names))
+        self.tiles = tiles
+        self.pending = {}                  # tile index -> its result, waiting for earlier tiles
+        self.next = 0
+        self.nan_count = 0
+        self.merge_seconds = 0.0
+        self.worker_seconds = 0.0
+        self.setup_seconds = 0.0
+
+    def add(self, i, r) -> bool:
+        """Keep tile i's result and merge every tile now in order; True when the film changed."""
+        self.worker_seconds += r["seconds"]
+        self.setup_seconds += r["setup"]
+        self.pending[i] = r
+        before = self.next
+        while self.next in self.pending:
+            self._merge(self.next, self.pending.pop(self.next))
+            self.next += 1
+        return self.next > before
+
+    def merge_all(self):
+        """Merge what finished out of order too (a stopped render shows every finished sample)."""
+        for i in sorted(self.pending):
+            self._merge(i, self.pending.pop(i))
+
+    def _merge(self, i, r):
+        t0 = time.perf_counter()
+        W = self.film.width
+        p0, p1 = self.tiles[i].row0 * W, self.tiles[i].row1 * W
+        for name, s in r["sums"].items():
+            self.film.sums[name][p0:p1] += s
+        self.film.counts[p0:p1] += r["counts"]
+        self.nan_count += r["nan_count"]
+        self.merge_seconds += time.perf_counter() - t0
+
+    def timings(self) -> dict:
+        return {"Worker setup": self.setup_seconds, "Worker tracing": self.worker_seconds,
+                "Merging": self.merge_seconds}
+
+    def result(self, pass_names, finish) -> Result:
+        from .integrators import progressive
+        t0 = time.perf_counter()
+        rgba, passes = progressive.film_image(self.film, pass_names, finish)
+        self.merge_seconds += time.perf_counter() - t0
+        return Result(image=rgba, passes=passes, samples=int(self.film.counts.min()), nan_count=self.nan_count)
+
+
+def _gather(futures, merged, reporter, phase, preview) -> bool:
+    """Wait for the tiles, merging each as it lands; returns True when the user stopped."""
+    todo = dict(enumerate(futures))
+    n = len(futures)
+    last = 0.0
+    while todo:
+        done = [i for i, f in todo.items() if f.done()]
+        if not done:
+            if time.perf_counter() - last >= POLL:          # the stop request is checked meanwhile
+                last = time.perf_counter()
+                if reporter((n - len(todo)) / n, phase, n - len(todo), n):
+                    return True
+            time.sleep(0.02)
+            continue
+        changed = False
+        for i in sorted(done):
+            f = todo.pop(i)
+            if f.status != "finished":
+                e = f.exception() if f.status == "error" else ClusterError(
+                    f"a tile was {f.status} by the cluster (did the scheduler stop?)")
+                raise _tile_error(e)
+            changed |= merged.add(i, f.result())
+        finished = n - len(todo)
+        if reporter(finished / n, phase, finished, n, result=preview() if changed and todo else None):
+            return True
+    return False
