@@ -229,8 +229,8 @@ def check_workers(client) -> list:
     missing, other, warnings = [], [], []
     for worker, a in sorted(answers.items()):
         if isinstance(a, BaseException):
-            e = a.args[0] if a.args and isinstance(a.args[0], BaseException) else a    # run() wraps it
-            missing.append(f"{worker} ({type(e).__name__}: {e})")
+            e = a.args[0] if len(a.args) == 1 else a          # run() returns the worker's error's repr
+            missing.append(f"{worker} ({e if isinstance(e, str) else f'{type(e).__name__}: {e}'})")
         elif a["fingerprint"] != mine:
             other.append(f"{worker} (core {a['fingerprint']}, this machine {mine})")
         else:
@@ -403,7 +403,10 @@ def _gather(futures, merged, reporter, phase, preview) -> bool:
             continue
         changed = False
         for i in sorted(done):
-            f = todo.pop(i)
+            f = todo[i]
+            if f.status in ("lost", "pending"):             # its worker died: it is being redone
+                continue
+            del todo[i]
             if f.status != "finished":
                 e = f.exception() if f.status == "error" else ClusterError(
                     f"a tile was {f.status} by the cluster (did the scheduler stop?)")
