@@ -106,11 +106,14 @@ def main():
     print("paper estimate, T(N) = c + N*s + u + t/N + m + tiles*r  (tiles = max(--tasks, 4N))")
     print(f"  c={c:.2f} s, s={s_loop:.3f} s (loopback) / {scene_bytes / GBIT:.3f} s (1 Gbit/s), u={u:.2f} s, "
           f"t={t:.2f} s, m={m:.3f} s, r={tile_bytes / GBIT * 1e3:.2f} ms (1 Gbit/s)")
-    T1 = c + s_loop + u + t + m
-    for N in (1, 2, 4, 8, 16, 32, 64):
-        tiles = max(a.tasks, 4 * N)
-        TN = c + N * max(s_loop, scene_bytes / GBIT) + u + t / N + m * tiles / a.tasks + tiles * tile_bytes / GBIT
-        print(f"  N={N:3d}: T={TN:6.2f} s  speed-up {T1 / TN:5.2f}x")
+    for k in (1, 100):
+        print(f"  this frame with {k}x the samples (t x {k}):")
+        T1 = c + s_loop + u + k * t + m
+        for N in (1, 2, 4, 8, 16, 32, 64):
+            tiles = max(a.tasks, 4 * N)
+            TN = (c + N * max(s_loop, scene_bytes / GBIT) + u + k * t / N + m * tiles / a.tasks
+                  + tiles * tile_bytes / GBIT)
+            print(f"    N={N:3d}: T={TN:8.2f} s  speed-up {T1 / TN:6.2f}x")
 
 
 if __name__ == "__main__":

@@ -6,7 +6,17 @@ Each hit point i keeps a radius R_i, an accumulated photon count N_i and an accu
     N' = N + α M,   R'² = R² (N + α M) / (N + M),   τ' = (τ + Φ) R'² / R²
 
 and the flux density (irradiance) is E = τ / (π R² N_emitted); a Lambert hit point of albedo ρ
-then has radiance ρ E / π. Photons count for a hit point only if they lie on the same object,
+then has radiance ρ E / π.
+
+schedule="PROBABILISTIC" (Knaus & Zwicker 2011, "Progressive photon mapping: a probabilistic
+approach", Eq. 15): pass i (0-based) gathers within a radius that depends on i alone,
+
+    r_i² = r_0² Π_{k=1..i} (k + α) / (k + 1),
+
+and gives its own estimate E_i = Φ_i / (π r_i² n_i) (Φ_i: the flux found within r_i, n_i photons
+emitted); E is the mean of the E_i. Passes are independent, so any set of them can be gathered
+apart (another process, another machine: `add_pass(..., pass_index=i)`) and the sums
+Σ Φ_i / r_i² added (`independent_sum`). Its variance and bias vanish at the rates of PPM's. Photons count for a hit point only if they lie on the same object,
 within R, with oriented geometric normals that agree (dot > COS_MIN, which rejects photons on the
 other side of a thin surface or on a face meeting at an edge).
 
@@ -38,6 +48,7 @@ except ImportError:                                  # pragma: no cover - numba 
     HAVE_NUMBA = False
 
 COS_MIN = 0.5
+SCHEDULES = ("PROGRESSIVE", "PROBABILISTIC")
 # Sliced gathers (add_pass with should_stop): target seconds per slice, first and smallest slice.
 GATHER_SLICE_SECONDS = 0.15
 GATHER_FIRST_SLICE = 1 << 16
@@ -201,6 +212,12 @@ if HAVE_NUMBA:
             Phi[i, 2] = 0.0
 
 
+def radius_scale(i: int, alpha: float) -> float:
+    """r_i² / r_0² of the probabilistic schedule: Π_{k=1..i} (k + α) / (k + 1)
+    = Γ(i + 1 + α) / (Γ(1 + α) Γ(i + 2)) (Knaus & Zwicker 2011, Eq. 15)."""
+    return math.exp(math.lgamma(i + 1 + alpha) - math.lgamma(1 + alpha) - math.lgamma(i + 2))
+
+
 def compile() -> None:
     """JIT-compile (or load from numba's cache) the kernels with tiny inputs."""
     hp = HitPoints(np.zeros((1, 3), np.float32), np.array([[0, 0, 1]], np.float32), np.zeros(1, np.int32),
@@ -228,7 +245,10 @@ class HitPoints:
     R2 (V,) float64, N (V,) float64 and tau (V, 3) float64 are updated by `add_pass`.
     """
 
-    def __init__(self, pos, ngs, obj, r0, alpha):
+    def __init__(self, pos, ngs, obj, r0, alpha, schedule="PROGRESSIVE"):
+        if schedule not in SCHEDULES:
+            raise ValueError(f"unknown radius schedule {schedule!r} (expected one of {SCHEDULES})")
+        self.schedule = schedule
         self.pos = np.ascontiguousarray(pos, np.float32)
         self.ngs = np.ascontiguousarray(ngs, np.float32)
         self.obj = np.ascontiguousarray(obj, np.int32)
@@ -242,11 +262,35 @@ class HitPoints:
         self._vgrid = None
         self.missed = None                   # (V,) int64 photons of stopped passes a hit point missed
         self._rate = None                    # hit points gathered per second (sliced gathers)
+        # PROBABILISTIC: first radii² (V,), Σ_i Φ_i / r_i² (V, 3), passes gathered.
+        self.R2_first = self.R2.copy()
+        self.independent_sum = np.zeros((len(self.obj), 3))
+        self.passes = 0
 
     def __len__(self):
         return len(self.obj)
 
-    def add_pass(self, ppos, pngs, ppow, pobj, n_emitted: int = 0, should_stop=None) -> bool:
+    def add_pass(self, ppos, pngs, ppow, pobj, n_emitted: int = 0, should_stop=None, pass_index=None) -> bool:
+        """One photon pass (see _progressive_pass for the arguments). PROBABILISTIC: the pass is
+        pass number pass_index (default: the count of passes added so far), gathered within its
+        own radius and added to independent_sum."""
+        if self.schedule == "PROGRESSIVE":
+            return self._progressive_pass(ppos, pngs, ppow, pobj, n_emitted, should_stop)
+        i = self.passes if pass_index is None else int(pass_index)
+        R2 = self.R2_first * radius_scale(i, self.alpha)
+        # A PPM pass with α = 1 from N = τ = 0 keeps R² (ratio (N + M)/(N + M) = 1, exactly) and
+        # leaves τ = Φ: the same kernels gather within the fixed radius r_i.
+        self.R2, self.N, self.tau, alpha = R2, np.zeros(len(self)), np.zeros((len(self), 3)), self.alpha
+        self.alpha = 1.0
+        try:
+            whole = self._progressive_pass(ppos, pngs, ppow, pobj, n_emitted, should_stop)
+        finally:
+            self.alpha = alpha
+        self.independent_sum += self.tau / R2[:, None]
+        self.passes += 1
+        return whole
+
+    def _progressive_pass(self, ppos, pngs, ppow, pobj, n_emitted: int = 0, should_stop=None) -> bool:
         """Gather one pass's photons (K of them: pos, ngs, power (K, 3) float32, obj (K,) int32)
         and update R, N, τ; n_emitted photons were emitted in that pass.
 
@@ -325,7 +369,7 @@ class HitPoints:
         if self.strategy == "hit points":
             return False
         if self._vgrid is None:
-            h0 = float(np.sqrt(self.R2.max()))
+            h0 = float(np.sqrt(self.R2_first.max()))
             V = len(self)
             mask = (1 << max(4, int(np.ceil(np.log2(max(V // 4, 1)))))) - 1    # many hit points per cell
             cells, order, start, count = _build(self.pos, 1.0 / h0, mask)
@@ -346,11 +390,14 @@ class HitPoints:
         if self.emitted == 0:
             out[:] = 0.0
             return out
+        # PROGRESSIVE: τ / (π R² N_emitted); PROBABILISTIC: mean_i Φ_i / (π r_i² n) = Σ_i Φ_i / r_i² / (π N_emitted).
+        num, r2 = (self.tau, self.R2) if self.schedule == "PROGRESSIVE" else (self.independent_sum, 1.0)
         if self.missed is None:
-            return np.divide(self.tau, (np.pi * self.R2 * self.emitted)[:, None], out=out)
+            return np.divide(num, (np.pi * r2 * self.emitted)[:, None] if self.schedule == "PROGRESSIVE"
+                             else np.pi * self.emitted, out=out)
         emitted = self.emitted - self.missed
         out[:] = 0.0
-        return np.divide(self.tau, (np.pi * self.R2 * emitted)[:, None], out=out, where=(emitted > 0)[:, None])
+        return np.divide(num, (np.pi * r2 * emitted)[:, None], out=out, where=(emitted > 0)[:, None])
 
 
 # -- FTV re-texturing (phase 3), here so that every numba kernel compiles in one "Compiling" phase --

@@ -67,6 +67,10 @@ SPECS = (
          "FTV: light samples per photon-mapping vertex for its direct light (next-event estimation; "
          "photons then carry the indirect light only). 0: all light from photons, as the paper", 0, 4096,
          group="FTV"),
+    Spec("ftv_radius_schedule", str, "PROGRESSIVE",
+         "FTV: photon gather radius per pass. PROGRESSIVE: the paper's PPM, each pass shrinks a vertex's "
+         "radius by the photons it found; PROBABILISTIC: Knaus & Zwicker 2011, pass i's radius depends "
+         "on i and α only, so passes are independent", choices=("PROGRESSIVE", "PROBABILISTIC"), group="FTV"),
 )
 
 SPEC_BY_NAME = {s.name: s for s in SPECS}
@@ -94,6 +98,7 @@ class Settings:
     ftv_radius_relative: float = 0.05
     ftv_glossy_samples: int = 8
     ftv_direct_samples: int = 0
+    ftv_radius_schedule: str = "PROGRESSIVE"
 
     def validated(self) -> "Settings":
         """Return a copy with types coerced; raise SettingsError naming a bad setting."""

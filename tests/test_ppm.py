@@ -127,3 +127,71 @@ def test_retexture_kernel_equals_remap_convert(lookup):
         ref = np.stack([np.bincount(pix, weights=ref_v[:, c], minlength=n) for c in range(3)], 1)
         got = ppm.retexture(pix, y, atten, table.ramps[0], lookup, y_min, y_max, w_min, n)
         np.testing.assert_allclose(got, ref, rtol=1e-6, atol=1e-9)
+
+
+def test_probabilistic_radius_schedule_is_knaus_zwicker():
+    """r_i² / r_0² = Π_{k=1..i} (k + α)/(k + 1) (Knaus & Zwicker 2011, Eq. 15)."""
+    for alpha in (0.3, 0.6, 1.0):
+        prod = 1.0
+        for i in range(40):
+            assert ppm.radius_scale(i, alpha) == pytest.approx(prod, rel=1e-12)
+            prod *= (i + 1 + alpha) / (i + 2)
+
+
+def _uniform_passes(rng, V, K, passes):
+    vpos = np.zeros((V, 3), np.float32)
+    vpos[:, :2] = rng.uniform(0.2, 0.8, (V, 2))
+    vngs = np.tile(np.array([0, 0, 1], np.float32), (V, 1))
+    photons = []
+    for _ in range(passes):
+        ppos = np.zeros((K, 3), np.float32)
+        ppos[:, :2] = rng.random((K, 2))
+        photons.append((ppos, np.tile(vngs[:1], (K, 1)), np.ones((K, 3), np.float32), np.zeros(K, np.int32), K))
+    return vpos, vngs, photons
+
+
+def test_probabilistic_density_converges():
+    """Uniform photons of total flux 1 on the unit square with the probabilistic schedule: E → 1.
+    16 independent replicates (their own 64 hit points and photons, seed 3), |mean − 1| < t·SE."""
+    rng = np.random.default_rng(3)
+    V = 64
+    reps = []
+    for _ in range(16):
+        vpos, vngs, photons = _uniform_passes(rng, V, 4000, 12)
+        hp = ppm.HitPoints(vpos, vngs, np.zeros(V, np.int32), np.full(V, 0.05), alpha=0.7, schedule="PROBABILISTIC")
+        for ph in photons:
+            hp.add_pass(*ph)
+        reps.append(hp.flux_density()[:, 0].mean())
+    reps = np.asarray(reps)
+    se = reps.std(ddof=1) / 4
+    assert abs(reps.mean() - 1.0) < T_15_9995 * se, (reps.mean(), se)
+    # Pass 11 gathered within r_11, the same for every hit point.
+    assert np.allclose(hp.R2, 0.05 ** 2 * ppm.radius_scale(11, 0.7))
+
+
+@pytest.mark.parametrize("strategy", ["hit points", "photons"])
+def test_probabilistic_passes_gathered_apart_add_up_to_the_sequential_estimate(strategy):
+    """Passes 0–5 in one HitPoints and 6–11 in another (pass_index), sums added: the estimate of
+    all twelve in one (to float64 rounding of the two partial sums; seed 4)."""
+    rng = np.random.default_rng(4)
+    V = 256
+    vpos, vngs, photons = _uniform_passes(rng, V, 2000, 12)
+
+    def hit_points():
+        hp = ppm.HitPoints(vpos, vngs, np.zeros(V, np.int32), np.full(V, 0.08), alpha=0.6, schedule="PROBABILISTIC")
+        hp.strategy = strategy
+        return hp
+    one = hit_points()
+    for ph in photons:
+        one.add_pass(*ph)
+    a, b = hit_points(), hit_points()
+    for i, ph in enumerate(photons):
+        (a if i < 6 else b).add_pass(*ph, pass_index=i)
+    assert np.allclose(a.independent_sum + b.independent_sum, one.independent_sum, rtol=1e-12, atol=0)
+    assert a.emitted + b.emitted == one.emitted
+    assert (one.independent_sum > 0).all()
+    # Not the progressive schedule's numbers: its radii depend on the photons found.
+    prog = ppm.HitPoints(vpos, vngs, np.zeros(V, np.int32), np.full(V, 0.08), alpha=0.6)
+    for ph in photons:
+        prog.add_pass(*ph)
+    assert not np.allclose(prog.flux_density(), one.flux_density())

@@ -38,7 +38,9 @@ Phase 2 — radiance at the remapping vertices.
   where the photon estimate, shared by neighbouring vertices, keeps them sharp (direct_phase;
   measured by bench/bench_ftv_radius.py --direct-samples and bench/evaluate.py, README).
   Initial radius: ftv_radius in scene units, or ftv_radius_relative × the bounding-box diagonal
-  of the vertex's object.
+  of the vertex's object. Radius schedule (ftv_radius_schedule): PROGRESSIVE, the paper's PPM
+  update; PROBABILISTIC, Knaus & Zwicker 2011 (pass i gathers within r_i, a function of i and α
+  alone, and the image averages the passes' estimates: independent passes; native/ppm.py).
   Path-tracing vertices (3c, glossy or mirror remapping surfaces, where photon density
   estimation cannot work): M sub-paths of BSDF-sampled path tracing with NEE/MIS through the
   specular lobes, M = ftv_glossy_samples (default 8). A sub-path whose first hit is a remapping
@@ -1225,7 +1227,7 @@ class _FTV:
         rel = st.ftv_radius_relative if st.ftv_radius_relative > 0 else SPEC_BY_NAME["ftv_radius_relative"].default
         r0 = np.full(len(Vp["obj"]), st.ftv_radius) if st.ftv_radius > 0 else rel * diag[Vp["obj"]]
         r0 = np.maximum(r0, 1e-9)
-        self.hp = ppm.HitPoints(Vp["p"], Vp["ngs"], Vp["obj"], r0, st.ftv_alpha)
+        self.hp = ppm.HitPoints(Vp["p"], Vp["ngs"], Vp["obj"], r0, st.ftv_alpha, st.ftv_radius_schedule)
         self.state.info["initial_radius"] = float(np.median(r0))
         if not ctx.lights.has_lights:
             self.warnings.append("FTV: the scene has no lights, remapping objects receive no photons")
