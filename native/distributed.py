@@ -183,6 +183,38 @@ def render_tile(settings: Settings, key: str, tile: Tile, scene) -> dict:
             "seconds": time.perf_counter() - t0, "setup": setup}
 
 
+def ftv_eye_tile(settings: Settings, key: str, tile: Tile, scene) -> dict:
+    """FTV's eye paths of image rows [row0, row1) on a worker: {"ppm", "pt", "emit": the
+    remapping vertices found (dicts of column arrays, native.integrators.ftv), "counts" (P,),
+    "nontarget" (P, 3) of the block's pixels, "nan_count", "seconds", "setup"}."""
+    from .integrators import ftv
+    ctx, lock, setup = _worker_context(key, scene, settings)
+    p0, p1 = tile.row0 * scene.width, tile.row1 * scene.width
+    t0 = time.perf_counter()
+    with lock:
+        f = ftv._FTV(ctx, Reporter(None))
+        f.eye_phase(p0, p1)
+    return {"ppm": f.ppm_v, "pt": f.pt_v, "emit": f.emit_v, "counts": f.counts[p0:p1],
+            "nontarget": f.nontarget[p0:p1], "nan_count": f.nan_count, "seconds": time.perf_counter() - t0,
+            "setup": setup}
+
+
+def ftv_photon_tile(settings: Settings, key: str, a: int, b: int, skip_direct: bool, scene, verts) -> dict:
+    """FTV's photon passes [a, b) on a worker, gathered with the probabilistic schedule into the
+    photon-mapping vertices `verts` ({"p", "ngs", "obj", "r0", "deposit"}): {"sum": Σ_i Φ_i / r_i²
+    (V, 3), "emitted", "seconds", "setup"}."""
+    from . import ppm
+    from .integrators import ftv
+    ctx, lock, setup = _worker_context(key, scene, settings)
+    t0 = time.perf_counter()
+    with lock:
+        ppm.set_threads(settings.threads)
+        hp = ppm.HitPoints(verts["p"], verts["ngs"], verts["obj"], verts["r0"], settings.ftv_alpha, "PROBABILISTIC")
+        ftv.independent_photon_passes(ctx, hp, verts["deposit"], range(a, b), settings.ftv_photons, skip_direct)
+    return {"sum": hp.independent_sum, "emitted": hp.emitted, "seconds": time.perf_counter() - t0,
+            "setup": setup}
+
+
 # -- client side ----------------------------------------------------------------------------------
 
 def _address(scheduler_address) -> str:
@@ -290,9 +322,13 @@ def render(scene, settings: Settings | None, scheduler_address: str, progress=No
     scene = dataclasses.replace(scene, objects=copy.deepcopy(scene.objects))
     warnings = scene.validate()
     method = progressive.method(settings.method)
-    if method is None:
-        raise SettingsError(f"method '{settings.method}' cannot render over a cluster yet (can: "
-                            f"{', '.join(sorted(progressive.METHODS))})")
+    if settings.method == "FTV":
+        if settings.ftv_radius_schedule != "PROBABILISTIC":
+            raise SettingsError("FTV over a cluster needs ftv_radius_schedule = PROBABILISTIC: with the paper's "
+                                "PROGRESSIVE schedule every photon pass depends on the passes before it")
+    elif method is None:
+        raise SettingsError(f"method '{settings.method}' cannot render over a cluster (can: "
+                            f"{', '.join(sorted(progressive.METHODS))}, FTV)")
     address = _address(scheduler_address)
     reporter = Reporter(progress)
     timings = {}
@@ -308,10 +344,13 @@ def render(scene, settings: Settings | None, scheduler_address: str, progress=No
         reporter(0.0, "Shipping scene")
         scene_f = client.scatter(scene, broadcast=True, hash=False)
         timings["Shipping scene"] = time.perf_counter() - t0
+        if method is None:
+            result = _render_ftv(client, scene, scene_f, settings, key, reporter, tasks, timings)
+            result.warnings = warnings + result.warnings
+            return result
         t0 = time.perf_counter()
         tiles = plan(scene.width, scene.height, settings.samples, tasks)
-        futures = [client.get({f"gistyle-{key}-{i}": _task(render_tile, settings, key, t) + (scene_f,)},
-                              f"gistyle-{key}-{i}", sync=False, priority=-i) for i, t in enumerate(tiles)]
+        futures = _submit(client, key, "tile", [(_task(render_tile, settings, key, t), scene_f) for t in tiles])
         fctx = progressive.FilmContext.of(scene, settings)
         pass_names = method.passes(fctx)
         finish = method.finisher(fctx)
@@ -328,12 +367,110 @@ def render(scene, settings: Settings | None, scheduler_address: str, progress=No
         return result
     finally:
         if futures:
-            client.cancel(futures)
+            client.cancel(futures)              # FTV's tiles end with the client (close releases them)
         try:
             client.run(release, key, on_error="ignore")
         except Exception:
             pass
         client.close()
+
+
+def _submit(client, key, kind, tasks) -> list:
+    """Submit tasks [(task, *dependencies)] as gistyle-KEY-KIND-i, earlier ones first."""
+    futures = []
+    for i, (task, *deps) in enumerate(tasks):
+        k = f"gistyle-{key}-{kind}-{i}"
+        futures.append(client.get({k: task + tuple(deps)}, k, sync=False, priority=-i))
+    return futures
+
+
+class _Collect:
+    """Tile results kept in tile order (FTV's blocks are concatenated, its pass sums added)."""
+
+    def __init__(self, n):
+        self.results = [None] * n
+        self.worker_seconds = 0.0
+        self.setup_seconds = 0.0
+
+    def add(self, i, r) -> bool:
+        self.results[i] = r
+        self.worker_seconds += r["seconds"]
+        self.setup_seconds += r["setup"]
+        return False
+
+    def done(self) -> list:
+        return [r for r in self.results if r is not None]
+
+
+def _render_ftv(client, scene, scene_f, settings, key, reporter, tasks, timings) -> Result:
+    """FTV over the cluster: eye paths by blocks of rows, then the glossy (path-traced) and
+    direct-light vertex phases here, then the photon passes in blocks of pass numbers with the
+    probabilistic schedule (independent passes); the kept state re-textures as a one-machine
+    render's does (ftv.reapply)."""
+    from .integrators import ftv, path
+    st = settings
+    t0 = time.perf_counter()
+    n_eye = tasks if tasks > 0 else math.ceil(scene.width * scene.height * st.ftv_rays_per_pixel / TILE_PATHS)
+    rows = plan(scene.width, scene.height, 1, max(1, min(n_eye, scene.height)))
+    eye = _Collect(len(rows))
+    stopped = _gather(_submit(client, key, "eye", [(_task(ftv_eye_tile, st, key, t), scene_f) for t in rows]),
+                      eye, reporter, "FTV ray tracing", lambda: None)
+    timings["FTV ray tracing"] = time.perf_counter() - t0
+    t_eye_workers, t_eye_setup = eye.worker_seconds, eye.setup_seconds
+    t1 = time.perf_counter()
+    blocks = eye.done()
+    ctx = path.Context(scene, st)
+    try:
+        f = ftv._FTV(ctx, reporter)
+        f.counts = np.zeros(scene.width * scene.height, np.int64)
+        f.nontarget = np.zeros((scene.width * scene.height, 3))
+        for t, r in zip(rows, eye.results):
+            if r is not None:
+                p0, p1 = t.row0 * scene.width, t.row1 * scene.width
+                f.counts[p0:p1] = r["counts"]
+                f.nontarget[p0:p1] = r["nontarget"]
+                f.nan_count += r["nan_count"]
+        f.set_vertices(*({k: np.concatenate([b[part][k] for b in blocks]) for k in blocks[0][part]}
+                         for part in ("ppm", "pt", "emit")))
+        f.stopped = stopped
+        timings["Merging"] = time.perf_counter() - t1
+        f.pt_phase()
+        f.direct_phase()
+        Vp = f.ppm_v
+        if len(Vp["pix"]) and not f.stopped:
+            f.hp = f.hit_points()
+            if ctx.lights.has_lights:
+                t2 = time.perf_counter()
+                verts = client.scatter({"p": Vp["p"], "ngs": Vp["ngs"], "obj": Vp["obj"], "r0": f.r0,
+                                        "deposit": f.deposit()}, broadcast=True, hash=False)
+                timings["Shipping vertices"] = time.perf_counter() - t2
+                t2 = time.perf_counter()
+                n_pass = st.ftv_iterations
+                edges = np.linspace(0, n_pass, min(n_pass, tasks if tasks > 0 else 32) + 1).round().astype(int)
+                skip = f.direct_n is not None
+                ph = _Collect(len(edges) - 1)
+                stopped = _gather(_submit(client, key, "photons",
+                                          [(_task(ftv_photon_tile, st, key, int(a), int(b), skip), scene_f, verts)
+                                           for a, b in zip(edges[:-1], edges[1:])]),
+                                  ph, reporter, "Photon pass", lambda: None)
+                f.stopped |= stopped
+                for r in ph.done():                               # in pass order
+                    f.hp.independent_sum += r["sum"]
+                    f.hp.emitted += r["emitted"]
+                f.hp.passes = sum(b - a for (a, b), r in zip(zip(edges[:-1], edges[1:]), ph.results) if r is not None)
+                f.state.info.update(photon_passes=f.hp.passes, photons_emitted=f.hp.emitted)
+                timings["Photon passes"] = time.perf_counter() - t2
+                t_eye_workers += ph.worker_seconds
+                t_eye_setup += ph.setup_seconds
+        t3 = time.perf_counter()
+        result = f.result()
+        timings["Merging"] += time.perf_counter() - t3
+        timings.update({"Worker setup": t_eye_setup, "Worker tracing": t_eye_workers})
+        result.timings = {**f.timings, **timings}
+        result.stopped = f.stopped
+        return result
+    finally:
+        ctx.close()
 
 
 class _Merge:

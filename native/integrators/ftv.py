@@ -1048,14 +1048,18 @@ class _FTV:
         return self.stopped
 
     # -- phase 1 ---------------------------------------------------------------------------------
-    def eye_phase(self):
+    def eye_phase(self, p0=0, p1=None):
+        """The eye paths of pixels [p0, p1) (flat; default all): a cluster traces blocks apart,
+        every path depending only on its pixel and number."""
         ctx, st = self.ctx, self.st
         s = ctx.scene
-        n_pix = s.width * s.height
+        n_img = s.width * s.height
+        p1 = n_img if p1 is None else p1
+        n_pix = p1 - p0
         rpp = st.ftv_rays_per_pixel
         total = n_pix * rpp
-        self.counts = np.zeros(n_pix, np.int64)
-        self.nontarget = np.zeros((n_pix, 3))
+        self.counts = np.zeros(n_img, np.int64)
+        self.nontarget = np.zeros((n_img, 3))
         block = _remap_emitters(ctx)
         cols = _columns(_PPM_COLUMNS), _columns(_PT_COLUMNS), _columns(_EMIT_COLUMNS)
         t0 = time.perf_counter()
@@ -1063,7 +1067,7 @@ class _FTV:
         for c_i, c0 in enumerate(range(0, total, EYE_CHUNK)):
             c1 = min(total, c0 + EYE_CHUNK)
             j = np.arange(c0, c1, dtype=np.int64)
-            pixel = j % n_pix                                     # (N,) flat pixel, row 0 top
+            pixel = p0 + j % n_pix                                # (N,) flat pixel, row 0 top
             index = (j // n_pix).astype(np.uint32)                # (N,) ray number in the pixel
             L = None
             if fast_available(ctx) and not block:
@@ -1078,8 +1082,8 @@ class _FTV:
                 self.nan_count += int((~fin).sum())
                 L[~fin] = 0.0
             for ch in range(3):
-                self.nontarget[:, ch] += np.bincount(pixel, weights=L[:, ch], minlength=n_pix)
-            self.counts += np.bincount(pixel, minlength=n_pix)
+                self.nontarget[:, ch] += np.bincount(pixel, weights=L[:, ch], minlength=n_img)
+            self.counts += np.bincount(pixel, minlength=n_img)
             # Rows so far scaled to the whole render (+ a chunk), to size the buffers once.
             for col, parts in zip(cols, (out.ppm, out.pt, out.emit)):
                 col.add(parts, expect=(col.n + sum(len(q[0]) for q in parts)) * total // c1 + EYE_CHUNK)
@@ -1102,6 +1106,13 @@ class _FTV:
             V[key] = ci[:, c]
         self.pt_v = V
         self.emit_v = {name: emit_cols.column(i) for i, (name, _tail, _dt) in enumerate(_EMIT_COLUMNS)}
+        self.set_vertices(self.ppm_v, self.pt_v, self.emit_v)
+
+    def set_vertices(self, ppm_v, pt_v, emit_v):
+        """Take the remapping vertices (dicts of column arrays: photon-mapping, path-tracing,
+        emission-only) and make the state's vertex table (a cluster client passes the blocks'
+        vertices concatenated)."""
+        self.ppm_v, self.pt_v, self.emit_v = ppm_v, pt_v, emit_v
         n1, n2, n3 = len(self.ppm_v["pix"]), len(self.pt_v["pix"]), len(self.emit_v["pix"])
         self.pt_num = np.zeros((n2, 3))
         self.pt_den = np.zeros(n2)
@@ -1223,17 +1234,10 @@ class _FTV:
         self.timings["Compiling"] = self.timings.get("Compiling", 0.0) + time.perf_counter() - t0
         if self.stopped:
             return
-        diag = _object_diagonals(ctx)
-        rel = st.ftv_radius_relative if st.ftv_radius_relative > 0 else SPEC_BY_NAME["ftv_radius_relative"].default
-        r0 = np.full(len(Vp["obj"]), st.ftv_radius) if st.ftv_radius > 0 else rel * diag[Vp["obj"]]
-        r0 = np.maximum(r0, 1e-9)
-        self.hp = ppm.HitPoints(Vp["p"], Vp["ngs"], Vp["obj"], r0, st.ftv_alpha, st.ftv_radius_schedule)
-        self.state.info["initial_radius"] = float(np.median(r0))
+        self.hp = self.hit_points()
         if not ctx.lights.has_lights:
-            self.warnings.append("FTV: the scene has no lights, remapping objects receive no photons")
             return
-        deposit = np.zeros(len(ctx.scene.objects), bool)
-        deposit[np.unique(Vp["obj"])] = True
+        deposit = self.deposit()
         n_ph, n_pass = st.ftv_photons, st.ftv_iterations
         per_batch = max(1, PHOTON_BATCH // n_ph)
         t_trace = t_gather = t_preview = 0.0
@@ -1281,6 +1285,25 @@ class _FTV:
         self.timings["Photon gather"] = t_gather
         self.timings["Previews"] = t_preview
         self.state.info.update(photon_passes=done, photons_emitted=self.hp.emitted)
+
+    def hit_points(self) -> ppm.HitPoints:
+        """The photon-mapping vertices as PPM hit points with their initial radii."""
+        ctx, st, Vp = self.ctx, self.st, self.ppm_v
+        diag = _object_diagonals(ctx)
+        rel = st.ftv_radius_relative if st.ftv_radius_relative > 0 else SPEC_BY_NAME["ftv_radius_relative"].default
+        r0 = np.full(len(Vp["obj"]), st.ftv_radius) if st.ftv_radius > 0 else rel * diag[Vp["obj"]]
+        r0 = np.maximum(r0, 1e-9)
+        self.r0 = r0                                              # (V,) float64, for a cluster's workers
+        self.state.info["initial_radius"] = float(np.median(r0))
+        if not ctx.lights.has_lights:
+            self.warnings.append("FTV: the scene has no lights, remapping objects receive no photons")
+        return ppm.HitPoints(Vp["p"], Vp["ngs"], Vp["obj"], r0, st.ftv_alpha, st.ftv_radius_schedule)
+
+    def deposit(self) -> np.ndarray:
+        """(O,) bool: the objects photons are deposited on (those with photon-mapping vertices)."""
+        deposit = np.zeros(len(self.ctx.scene.objects), bool)
+        deposit[np.unique(self.ppm_v["obj"])] = True
+        return deposit
 
     # -- phase 3 -----------------------------------------------------------------------------------
     def radiance(self):
@@ -1350,3 +1373,20 @@ def render_ftv(scene, settings, reporter):
         return _FTV(ctx, reporter).run()
     finally:
         ctx.close()
+
+
+def independent_photon_passes(ctx, hp: ppm.HitPoints, deposit, passes, n_photons: int, skip_direct: bool) -> None:
+    """Photon passes `passes` (ascending pass numbers) gathered into PROBABILISTIC hit points as
+    pass_index (independent passes: what a cluster worker runs for a block of passes; the same
+    photons and gather as _FTV.photon_phase, without its stop checks and previews)."""
+    passes = np.asarray(passes, np.int64)
+    per_batch = max(1, PHOTON_BATCH // n_photons)
+    for c in range(0, len(passes), per_batch):
+        batch = passes[c:c + per_batch]
+        dep = photon_mod.trace(ctx, np.repeat(batch, n_photons), np.tile(np.arange(n_photons, dtype=np.int64),
+                               len(batch)), deposit, ctx.settings.max_bounces, skip_direct=skip_direct)
+        dep = dep.select(np.argsort(dep.pass_id, kind="stable"))
+        edges = np.searchsorted(dep.pass_id, np.append(batch, batch[-1] + 1))
+        for q, pid in enumerate(batch):
+            a, b = edges[q], edges[q + 1]
+            hp.add_pass(dep.pos[a:b], dep.ngs[a:b], dep.power[a:b], dep.obj[a:b], n_photons, pass_index=int(pid))
