@@ -11,7 +11,9 @@ most about n·2^-53·Σ|x| (Higham, "Accuracy and Stability of Numerical Algorit
 these images (n ≤ 64 samples) under 1e-14 relative, far below half a float32 ulp (3e-8), so each
 pixel of the float32 mean image may differ by at most one float32 ulp, and only where the float64
 mean lies within 1e-14 of a float32 rounding boundary. The tests assert ≤ 1 ulp; measured here:
-every pixel bit-identical (0 ulp) for PT, ACP, A1–A3, B, CEL and IMAGE at 24×24 and 32×32.
+every pixel bit-identical (0 ulp) for PT, ACP, A1–A3, B, CEL and IMAGE at 24×24 and 32×32,
+and for FTV with the probabilistic schedule (its photon passes' sums Σ Φ_i / r_i² added in
+blocks, the same bound).
 """
 from __future__ import annotations
 
@@ -97,7 +99,7 @@ def test_bad_address_and_unsplittable_method_are_rejected_before_connecting():
     for bad in ("", "render-01", "http://render-01:8786", "tcp://render-01:port", "tcp://:8786"):
         with pytest.raises(nd.ClusterError, match="scheduler address|no scheduler address"):
             nd.render(s, Settings(samples=1), bad)
-    with pytest.raises(SettingsError, match="cannot render over a cluster"):
+    with pytest.raises(SettingsError, match="FTV over a cluster needs ftv_radius_schedule = PROBABILISTIC"):
         nd.render(s, Settings(method="FTV"), "tcp://127.0.0.1:1")
     with pytest.raises(SettingsError, match="samples"):
         nd.render(s, Settings(samples=0), "tcp://127.0.0.1:1")
@@ -174,6 +176,28 @@ def test_cluster_b_equals_the_one_process_image_and_passes(cluster):
     assert ulps(r.image, one.image) <= 1
     for name in one.passes:
         assert ulps(r.passes[name], one.passes[name]) <= 1, name
+
+
+def test_cluster_ftv_equals_the_one_process_image_and_its_state_retextures(cluster):
+    """FTV with the probabilistic schedule: eye paths in 3 blocks of rows, photon passes in 3
+    blocks; image, passes and re-textured image equal the one-process render's (≤ 1 ulp)."""
+    import dataclasses
+    from native.integrators import ftv
+    s = sphere_on_floor(remap=True, ramp=[[0, 0, 1], [1, 0, 0]], res=24, floor_glossy=0.3)
+    st = Settings(method="FTV", ftv_rays_per_pixel=4, ftv_photons=4000, ftv_iterations=9, seed=2,
+                  ftv_radius_schedule="PROBABILISTIC")
+    one = render(s, st)
+    r = nd.render(s, st, cluster.address, _limit(), tasks=3)
+    assert not r.stopped and r.state.info["photon_passes"] == 9 and r.state.info["photons_emitted"] == 36000
+    assert r.state.info["ppm_vertices"] == one.state.info["ppm_vertices"] > 0
+    assert ulps(r.image, one.image) <= 1
+    for name in one.passes:
+        assert ulps(r.passes[name], one.passes[name]) <= 1, name
+    green = [dataclasses.replace(o, remap=dataclasses.replace(o.remap, ramp=np.array([[0, 1, 0], [1, 1, 1]],
+             np.float32))) if o.name == "Sphere" else o for o in s.objects]
+    a, b = ftv.reapply(one.state, green), ftv.reapply(r.state, green)
+    assert ulps(a.image, b.image) <= 1
+    assert not np.array_equal(a.image, one.image)
 
 
 def test_a_stop_returns_the_merged_samples_within_a_second(cluster):
