@@ -384,6 +384,11 @@ def _submit(client, key, kind, tasks) -> list:
     return futures
 
 
+def _span(reporter, lo, hi):
+    """The reporter with fractions 0..1 mapped to lo..hi of the whole render."""
+    return lambda f, *a, **k: reporter(lo + (hi - lo) * f, *a, **k)
+
+
 class _Collect:
     """Tile results kept in tile order (FTV's blocks are concatenated, its pass sums added)."""
 
@@ -414,11 +419,15 @@ def _render_ftv(client, scene, scene_f, settings, key, reporter, tasks, timings)
     rows = plan(scene.width, scene.height, 1, max(1, min(n_eye, scene.height)))
     eye = _Collect(len(rows))
     stopped = _gather(_submit(client, key, "eye", [(_task(ftv_eye_tile, st, key, t), scene_f) for t in rows]),
-                      eye, reporter, "FTV ray tracing", lambda: None)
+                      eye, _span(reporter, 0.0, ftv._FTV.F_EYE), "FTV ray tracing", lambda: None)
     timings["FTV ray tracing"] = time.perf_counter() - t0
     t_eye_workers, t_eye_setup = eye.worker_seconds, eye.setup_seconds
     t1 = time.perf_counter()
     blocks = eye.done()
+    if not blocks:                                        # stopped before any block of eye paths
+        img = np.zeros((scene.height, scene.width, 4), np.float32)
+        img[..., 3] = 1.0
+        return Result(image=img, stopped=True, timings=timings)
     ctx = path.Context(scene, st)
     try:
         f = ftv._FTV(ctx, reporter)
@@ -452,7 +461,8 @@ def _render_ftv(client, scene, scene_f, settings, key, reporter, tasks, timings)
                 stopped = _gather(_submit(client, key, "photons",
                                           [(_task(ftv_photon_tile, st, key, int(a), int(b), skip), scene_f, verts)
                                            for a, b in zip(edges[:-1], edges[1:])]),
-                                  ph, reporter, "Photon pass", lambda: None)
+                                  ph, _span(reporter, 1.0 - ftv._FTV.F_PHOTON - 0.03, 0.97), "Photon pass",
+                                  lambda: None)
                 f.stopped |= stopped
                 for r in ph.done():                               # in pass order
                     f.hp.independent_sum += r["sum"]

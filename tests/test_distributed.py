@@ -215,6 +215,23 @@ def test_a_stop_returns_the_merged_samples_within_a_second(cluster):
     assert np.isfinite(r.image).all()
 
 
+def test_ftv_stops_within_a_second_and_its_progress_only_grows(cluster):
+    s = scene(24)
+    st = Settings(method="FTV", ftv_rays_per_pixel=4, ftv_photons=4000, ftv_iterations=40, seed=1,
+                  ftv_radius_schedule="PROBABILISTIC")
+    seen, asked = [], []
+
+    def stop(p):
+        seen.append(p.fraction)
+        if p.phase == "Photon pass" and p.step >= 1 and not asked:
+            asked.append(time.monotonic())
+        return bool(asked)
+    r = nd.render(s, st, cluster.address, stop, tasks=20)
+    assert asked and time.monotonic() - asked[0] < 1.0
+    assert r.stopped and 1 <= r.state.info["photon_passes"] < 40 and np.isfinite(r.image).all()
+    assert all(b >= a for a, b in zip(seen, seen[1:])), seen
+
+
 def test_threads_of_the_client_are_left_clean(cluster):
     """A cluster render leaves no Dask client thread or connection behind in the caller."""
     before = {t.name for t in threading.enumerate()}
