@@ -132,6 +132,29 @@ _CONTEXTS: OrderedDict = OrderedDict()        # render key -> (path.Context, loc
 _CONTEXTS_LOCK = threading.Lock()
 
 
+_ALLOCATOR_TUNED = False
+
+
+def _tune_allocator() -> None:
+    """Let this worker process keep freed memory for reuse (glibc mallopt: mmap threshold 32 MiB,
+    trim threshold 128 MiB). Dask's nanny starts workers with MALLOC_TRIM_THRESHOLD_=65536
+    (distributed.nanny.pre-spawn-environ), which also turns off glibc's adaptive mmap threshold, so
+    every numpy temporary above 128 KiB is a fresh mapping, and fresh pages are slow here: 3 of
+    FTV's photon passes (fig10, 128×96) traced in 0.15–0.24 s in a worker, 0.07–0.11 s after this
+    (docs/distributed.md). Elsewhere than glibc: nothing."""
+    global _ALLOCATOR_TUNED
+    if _ALLOCATOR_TUNED:
+        return
+    _ALLOCATOR_TUNED = True
+    try:
+        import ctypes
+        libc = ctypes.CDLL("libc.so.6")
+        libc.mallopt(-3, 32 << 20)                # M_MMAP_THRESHOLD
+        libc.mallopt(-1, 128 << 20)               # M_TRIM_THRESHOLD
+    except (OSError, AttributeError):
+        pass
+
+
 def _worker_context(key, scene, settings):
     """The tracer and tables of render `key` on this worker process, built on its first tile."""
     from .integrators import path
@@ -139,6 +162,7 @@ def _worker_context(key, scene, settings):
         entry = _CONTEXTS.get(key)
         built = 0.0
         if entry is None:
+            _tune_allocator()
             t0 = time.perf_counter()
             entry = (path.Context(scene, settings), threading.Lock())
             built = time.perf_counter() - t0
