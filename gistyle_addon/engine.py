@@ -299,7 +299,12 @@ class GISTYLE_RenderEngine(bpy.types.RenderEngine):
                 stats["calls"] += 1
             return self.should_stop()
 
-        result = native.render(nscene, settings, progress=on_progress)
+        if scene.gistyle.cluster:
+            from native import distributed
+            self.update_stats("", f"Connecting to {scene.gistyle.cluster}")
+            result = distributed.render(nscene, settings, scene.gistyle.cluster, progress=on_progress)
+        else:
+            result = native.render(nscene, settings, progress=on_progress)
         self._writer.write(result)
         for w in result.warnings:
             self.report({"WARNING"}, f"GI Stylise: {w}")

@@ -88,7 +88,14 @@ GISTYLE_SceneProps = type(
     (bpy.types.PropertyGroup,),
     {
         "__doc__": "GI Stylise render settings (generated from native.settings.SPECS)",
-        "__annotations__": {spec.name: _property_for(spec) for spec in native_settings.SPECS},
+        "__annotations__": {
+            **{spec.name: _property_for(spec) for spec in native_settings.SPECS},
+            # Where the frame renders, not how: not a setting of the core (native.distributed.render).
+            "cluster": StringProperty(
+                name="Cluster", default="",
+                description="Address of a Dask scheduler (tcp://HOST:8786) whose workers render this frame "
+                            "together; empty: this machine"),
+        },
     },
 )
 

@@ -64,6 +64,9 @@ def build_parser() -> Parser:
     p.add_argument("--also", action="append", default=[], metavar="PATH",
                    help="also write the same render to PATH (repeatable; format from the extension, "
                         "e.g. a PNG preview beside the EXR)")
+    p.add_argument("--cluster", metavar="ADDRESS",
+                   help="render the frame over the Dask cluster whose scheduler is at ADDRESS "
+                        "(tcp://HOST:8786; workers started with `dask worker ADDRESS`)")
     p.add_argument("--multilayer", action="store_true",
                    help="EXR only: write every pass (Combined, NonTarget, Remap <object>) as a multilayer EXR")
     method_help = "; ".join(f"{m[0]}: {m[1]}" for m in METHODS)
@@ -123,6 +126,8 @@ def configure(scene, args, output: str) -> None:
         v = getattr(args, "setting_" + spec.name)
         if v is not None:
             set_checked(props, spec.name, v, _flag(spec.name))
+    if args.cluster is not None:
+        props.cluster = args.cluster
     r = scene.render
     if args.width is not None or args.height is not None:
         r.resolution_percentage = 100

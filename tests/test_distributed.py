@@ -287,3 +287,31 @@ def test_a_worker_killed_mid_render_is_replaced_and_the_image_is_unchanged(clust
     with cluster.client() as client:
         now = client.run(nd.worker_stats)
     assert len(now) == 2 and victim not in now                 # a new worker took its place
+
+
+def test_headless_command_renders_over_the_cluster(cluster, tmp_path):
+    """`--cluster ADDRESS` on the headless command: the same EXR as without it (≤ 1 ulp, the
+    bound above); an unreachable scheduler is one `gistyle: error:` line and exit 1."""
+    import subprocess
+    import sys
+    from native.image_io import read_image
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    blend = os.path.join(root, "sample_blends", "fig02.blend")
+    base = [sys.executable, "-m", "gistyle_addon.render", blend, "--width", "16", "--height", "16",
+            "--samples", "4", "--method", "PT"]
+    out = {}
+    for name, extra in (("local", []), ("cluster", ["--cluster", cluster.address])):
+        out[name] = tmp_path / f"{name}.exr"
+        r = subprocess.run(base + ["-o", str(out[name])] + extra, cwd=root, capture_output=True, text=True,
+                           timeout=300)
+        assert r.returncode == 0, r.stderr[-2000:]
+    assert ulps(read_image(str(out["cluster"])), read_image(str(out["local"]))) <= 1
+    with socket.socket() as s:                      # a port nothing listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    r = subprocess.run(base + ["-o", str(tmp_path / "never.exr"), "--cluster", f"tcp://127.0.0.1:{port}"],
+                       cwd=root, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 1, r.stderr[-2000:]
+    last = r.stderr.strip().splitlines()[-1]
+    assert last.startswith("gistyle: error:") and "cannot reach the Dask scheduler" in last, r.stderr[-2000:]
+    assert not (tmp_path / "never.exr").exists() and "Traceback" not in r.stderr
