@@ -65,15 +65,24 @@ class Result:
         return self.image[..., :3]
 
 
+PREVIEW_SECONDS = 2.0
+
+
 class StopRender(Exception):
     """Raised inside an integrator when the progress callback asks to stop."""
 
 
 class Reporter:
-    """Wraps the user's progress callback: timing, phases, and the stop request."""
+    """Wraps the user's progress callback: timing, phases, and the stop request.
+
+    preview_seconds: least time between two preview images of a method whose previews cost
+    (FTV's photon passes); a callback object may ask for another with an attribute of that
+    name (the viewport's session asks for a preview after every pass: 0).
+    """
 
     def __init__(self, callback=None):
         self.callback = callback
+        self.preview_seconds = float(getattr(callback, "preview_seconds", PREVIEW_SECONDS))
         self.t0 = time.perf_counter()
         self.stop_requested = False
 

@@ -16,6 +16,10 @@ collection instances, geometry-node instances — each with its matrix_world):
     world      world.py     a constant background (Background Color × Strength)
     camera     camera.py    scene.camera (none: ExportError); resolution × percentage / 100
 
+`SceneSync` is the same export with a per-object cache for the viewport: `sync.export(depsgraph,
+depsgraph.updates)` re-reads only the objects whose geometry changed; `export_scene` is one
+export with an empty cache.
+
 Problems that still leave a renderable scene become messages in `warnings` (for the user);
 those that do not (no camera, a panoramic camera) raise ExportError.
 """
@@ -31,7 +35,7 @@ from .material import convert_material, default_material
 from .mesh import GEOMETRY_TYPES, place, read_mesh
 from .world import convert_world
 
-__all__ = ["ExportError", "export_scene"]
+__all__ = ["ExportError", "SceneSync", "export_scene"]
 
 UNSUPPORTED_GEOMETRY = ("CURVES", "POINTCLOUD", "VOLUME", "GREASEPENCIL", "GPENCIL")
 
@@ -79,21 +83,111 @@ class _Materials:
         return np.array(ids or [self.id_of(None)], np.int32)
 
 
-def _local_mesh(obj, cache: dict, warnings: list):
-    """The object-space triangles of an evaluated geometry object (cached per geometry)."""
+def _read_local(obj):
+    """The object-space triangles of an evaluated geometry object (None: it has no mesh)."""
     if obj.type == "MESH":
-        key = ("MESH", obj.data.as_pointer())
-        if key not in cache:
-            cache[key] = read_mesh(obj.data)
-        return cache[key]
-    key = (obj.type, obj.as_pointer(), obj.data.as_pointer() if obj.data is not None else 0)
-    if key not in cache:
-        mesh = obj.to_mesh()
-        try:
-            cache[key] = read_mesh(mesh) if mesh is not None else None
-        finally:
-            obj.to_mesh_clear()
-    return cache[key]
+        return read_mesh(obj.data)
+    mesh = obj.to_mesh()
+    try:
+        return read_mesh(mesh) if mesh is not None else None
+    finally:
+        obj.to_mesh_clear()
+
+
+def _data_name(obj) -> str:
+    data = obj.original.data if obj.is_evaluated else obj.data
+    return data.name_full if data is not None else ""
+
+
+class SceneSync:
+    """The export with a per-object cache, for the viewport (Cycles' and BlendLuxCore's sync
+    layers keep one too): `export(depsgraph, updates)` re-reads only what `updates` say changed.
+
+    Cached per object name (objects that are not instances): its object-space triangles
+    (LocalMesh) and its triangles placed in world space with the matrix they were placed with.
+    A geometry update (`DepsgraphUpdate.is_updated_geometry` of the object, or an update of its
+    mesh / curve datablock) drops the object's triangles; a transform update only re-places them
+    (the matrix is compared, the mesh is not read); an object no longer in the depsgraph is
+    dropped. Instances (collection, geometry-node, Array instances) are read once per export
+    and placed per instance. Materials, lights, world, camera and remap records are small and
+    converted on every export.
+
+    reads / placements: Counter of object name -> times its mesh was read / placed (tests and
+    the bench count re-exports with them).
+    """
+
+    def __init__(self):
+        from collections import Counter
+        self.meshes: dict = {}   # object name -> (data name, LocalMesh or None)
+        self.placed: dict = {}   # object name -> (matrix bytes, LocalMesh, positions, normals)
+        self.reads = Counter()
+        self.placements = Counter()
+
+    def clear(self) -> None:
+        self.meshes.clear()
+        self.placed.clear()
+
+    def tag(self, updates) -> None:
+        """Drop the cached triangles of the objects whose geometry `updates` report changed."""
+        by_data = {}
+        for name, (data_name, _local) in self.meshes.items():
+            by_data.setdefault(data_name, []).append(name)
+        for u in updates:
+            if not u.is_updated_geometry:
+                continue
+            idb = u.id
+            orig = getattr(idb, "original", None) or idb
+            if orig.bl_rna.identifier == "Object":
+                self.meshes.pop(orig.name, None)
+                self.placed.pop(orig.name, None)
+            else:  # a mesh / curve datablock: every object using it
+                for name in by_data.get(orig.name_full, ()):
+                    self.meshes.pop(name, None)
+                    self.placed.pop(name, None)
+
+    def _local(self, obj, frame_cache: dict, persistent: bool):
+        name = obj.name
+        if persistent:
+            hit = self.meshes.get(name)
+            if hit is not None and hit[0] == _data_name(obj):
+                return hit[1]
+        # Within one export, by pointer: objects and instances sharing a mesh read it once (the
+        # evaluated data of an instance may be temporary, so pointers never outlive the export).
+        if obj.type == "MESH":
+            key = ("MESH", obj.data.as_pointer())
+        else:
+            key = (obj.type, obj.as_pointer(), obj.data.as_pointer() if obj.data is not None else 0)
+        if key not in frame_cache:
+            frame_cache[key] = _read_local(obj)
+            self.reads[name] += 1
+        if persistent:
+            self.meshes[name] = (_data_name(obj), frame_cache[key])
+        return frame_cache[key]
+
+    def _place(self, name, local, matrix, persistent: bool):
+        """(positions, normals) (T, 3, 3) float32 of `local` placed with `matrix`."""
+        key = matrix.tobytes()
+        if persistent:
+            hit = self.placed.get(name)
+            if hit is not None and hit[0] == key and hit[1] is local:
+                return hit[2], hit[3]
+        t = local.triangle_count
+        pos = np.empty((t, 3, 3), np.float32)  # (T, 3, 3) world space
+        nrm = np.empty((t, 3, 3), np.float32)  # (T, 3, 3) unit corner normals, world space
+        place(local, matrix, pos, nrm)
+        self.placements[name] += 1
+        if persistent:
+            self.placed[name] = (key, local, pos, nrm)
+        return pos, nrm
+
+    def export(self, depsgraph, updates=None):
+        """Export an evaluated depsgraph; see export_scene. updates: the depsgraph's updates
+        since the last export (`depsgraph.updates`), or None to read everything again."""
+        if updates is None:
+            self.clear()
+        else:
+            self.tag(updates)
+        return _export(depsgraph, self)
 
 
 def export_scene(depsgraph):
@@ -101,6 +195,10 @@ def export_scene(depsgraph):
 
     Raises ExportError if the scene has no camera or a camera type we cannot render.
     """
+    return SceneSync().export(depsgraph)
+
+
+def _export(depsgraph, sync: SceneSync):
     warnings: list = []
     scene = depsgraph.scene_eval
     cam_obj = scene.camera
@@ -112,12 +210,13 @@ def export_scene(depsgraph):
     pixel_aspect = float(scene.render.pixel_aspect_x) / float(scene.render.pixel_aspect_y)
 
     materials = _Materials(warnings)
-    mesh_cache: dict = {}
+    frame_cache: dict = {}
     remap_cache: dict = {}
     lut_cache: dict = {}
-    items = []  # (LocalMesh, (4, 4) float64 matrix, (S,) int32 slot -> material, object index)
+    items = []  # (positions (T, 3, 3), normals (T, 3, 3), (T,) slot index, (S,) int32 slot -> material, object)
     objects = []
     lights = []
+    seen = set()
     skipped_types = set()
     for inst in depsgraph.object_instances:
         obj = inst.object
@@ -133,7 +232,10 @@ def export_scene(depsgraph):
             continue
         if not inst.show_self:
             continue
-        local = _local_mesh(obj, mesh_cache, warnings)
+        persistent = not inst.is_instance
+        if persistent:
+            seen.add(obj.name)
+        local = sync._local(obj, frame_cache, persistent)
         if local is None:
             continue
         obj_key = obj.original.as_pointer() if obj.is_evaluated else obj.as_pointer()
@@ -142,28 +244,31 @@ def export_scene(depsgraph):
         lut_key = (obj.as_pointer(), tuple(s.material.name_full if s.material else "" for s in obj.material_slots))
         if lut_key not in lut_cache:
             lut_cache[lut_key] = materials.lut(obj)
-        remap = remap_cache[obj_key]
-        objects.append(native_scene.Object(obj.name, remap))
-        items.append((local, np.array(inst.matrix_world, np.float64), lut_cache[lut_key], len(objects) - 1))
+        objects.append(native_scene.Object(obj.name, remap_cache[obj_key]))
+        if local.triangle_count == 0:
+            continue
+        pos, nrm = sync._place(obj.name, local, np.array(inst.matrix_world, np.float64), persistent)
+        items.append((pos, nrm, local.mat_index, lut_cache[lut_key], len(objects) - 1))
+    for gone in set(sync.meshes) - seen:
+        sync.meshes.pop(gone, None)
+        sync.placed.pop(gone, None)
     for kind in sorted(skipped_types):
         warnings.append(f"objects of type {kind} are not supported and were skipped")
 
-    # Place every instance into one set of preallocated scene arrays.
-    total = sum(item[0].triangle_count for item in items)
+    # Gather every instance into one set of scene arrays.
+    total = sum(len(item[0]) for item in items)
     positions = np.empty((total, 3, 3), np.float32)  # (T, 3, 3) world space
     normals = np.empty((total, 3, 3), np.float32)  # (T, 3, 3) unit corner normals, world space
     material_id = np.empty(total, np.int32)  # (T,)
     object_id = np.empty(total, np.int32)  # (T,)
     start = 0
-    for local, matrix, lut, oi in items:
-        t = local.triangle_count
-        if t == 0:
-            continue
-        sl = slice(start, start + t)
-        place(local, matrix, positions[sl], normals[sl])
-        material_id[sl] = lut[np.clip(local.mat_index, 0, len(lut) - 1)]  # Cycles clamps the index
+    for pos, nrm, mat_index, lut, oi in items:
+        sl = slice(start, start + len(pos))
+        positions[sl] = pos
+        normals[sl] = nrm
+        material_id[sl] = lut[np.clip(mat_index, 0, len(lut) - 1)]  # Cycles clamps the index
         object_id[sl] = oi
-        start += t
+        start += len(pos)
 
     if not materials.list:
         materials.id_of(None)

@@ -1266,7 +1266,7 @@ class _FTV:
                 done = int(pid) + 1
                 frac = base + self.F_PHOTON * done / n_pass
                 preview = None
-                if time.perf_counter() - last_preview > 2.0 and done < n_pass:
+                if time.perf_counter() - last_preview >= self.reporter.preview_seconds and done < n_pass:
                     if self.report(frac, "Photon pass", done, n_pass):
                         break
                     tp = time.perf_counter()
