@@ -6,7 +6,9 @@ The add-on is a thin client of the bpy-free render core `native/`:
     export      depsgraph -> native.Scene
     operators   ramp presets, "Re-apply ramps"
     ui          Render and Object Properties panels
-    engine      the RenderEngine "GISTYLE"
+    engine      the RenderEngine "GISTYLE" (F12; view_update / view_draw over viewport)
+    viewport    Rendered shading: depsgraph sync -> native.session, image -> screen
+    live        live ramps: a remap edit re-textures the last FTV render by itself
 
 Layouts. In the repository, `native` is a top-level package beside this one and the repository
 root is on sys.path (tests, `python -m gistyle_addon.render`). In the extension zip built by
@@ -35,7 +37,7 @@ bl_info = {
 
 # Registration order matters: the panels and operators refer to the property groups, the
 # engine's update_render_passes reads obj.gistyle.
-_MODULE_NAMES = ("properties", "operators", "ui", "engine")
+_MODULE_NAMES = ("properties", "operators", "ui", "engine", "live")
 
 
 def _modules():

@@ -141,6 +141,8 @@ def clear_cache():
     LAST_RENDER.clear()
     LAST_INFO.clear()
     REAPPLY_REQUESTS.clear()
+    from . import live
+    live.forget()
 
 
 @bpy.app.handlers.persistent
@@ -243,6 +245,57 @@ class GISTYLE_RenderEngine(bpy.types.RenderEngine):
     def should_stop(self) -> bool:
         return _test_break(self)
 
+    # -- the viewport (Rendered shading): a thin layer over viewport.Viewport ------------------------
+    def _viewport(self, create: bool = False):
+        vp = getattr(self, "_vp", None)
+        if vp is None and create:
+            from .viewport import Viewport
+            vp = self._vp = Viewport()
+        return vp
+
+    def view_update(self, context, depsgraph):
+        vp = self._viewport()
+        first = vp is None
+        if first:
+            vp = self._viewport(create=True)
+        self.update_stats("", "Exporting")
+        vp.sync(depsgraph, first=first)
+        if vp.error:
+            self.report({"ERROR"}, f"GI Stylise: {vp.error}")
+        self.tag_redraw()
+
+    def view_draw(self, context, depsgraph):
+        vp = self._viewport()
+        if vp is None:  # view_draw before view_update: Blender calls view_update next
+            self.tag_redraw()
+            return
+        region, rv3d = context.region, context.region_data
+        vp.set_view(region.width, region.height, rv3d.view_matrix, rv3d.window_matrix)
+        frame = vp.session.frame()
+        if frame is not None:
+            import gpu
+            if getattr(self, "_tex", None) is None:
+                from .viewport import _Texture
+                self._tex = _Texture()
+            image = vp.image(frame.image.shape[1], frame.image.shape[0])
+            gpu.state.blend_set("ALPHA_PREMULT")
+            self.bind_display_space_shader(depsgraph.scene)
+            self._tex.draw(image, (frame.generation, id(frame)), region.width, region.height)
+            self.unbind_display_space_shader()
+            gpu.state.blend_set("NONE")
+        self.update_stats("", f"GI Stylise | {vp.status()}")
+        if vp.busy:
+            self.tag_redraw()  # poll for the next pass (the worker thread never touches bpy)
+
+    def __del__(self):
+        # The viewport closed or the engine changed: stop its render and end the worker thread.
+        vp = getattr(self, "_vp", None)
+        if vp is not None:
+            vp.close()
+        free = getattr(super(), "__del__", None)
+        if free is not None:
+            free()
+
     def render(self, depsgraph):
         t0 = time.perf_counter()
         self._writer = None
@@ -309,6 +362,8 @@ class GISTYLE_RenderEngine(bpy.types.RenderEngine):
             LAST_RENDER[scene.name] = LastRender(settings.method, result.state,
                                                  [o.name for o in nscene.objects],
                                                  nscene.width, nscene.height)
+            from . import live
+            live.shown(scene.name, nscene.objects)
         else:
             LAST_RENDER.pop(scene.name, None)
         total = time.perf_counter() - t0
@@ -341,6 +396,8 @@ class GISTYLE_RenderEngine(bpy.types.RenderEngine):
             objects.append(native.Object(name, remap))
         t0 = time.perf_counter()
         result = ftv.reapply(last.state, objects)
+        from . import live
+        live.shown(scene.name, objects)
         self._writer = _ResultWriter(self, last.width, last.height, depsgraph.view_layer.name)
         self._writer.write(result)
         LAST_INFO[scene.name] = {"method": last.method, "reapplied": True, "samples": result.samples,
@@ -362,6 +419,8 @@ def register():
 
 
 def unregister():
+    from .viewport import close_all
+    close_all()
     while _clear_cache_on_load in bpy.app.handlers.load_pre:
         bpy.app.handlers.load_pre.remove(_clear_cache_on_load)
     _remove_compat()

@@ -6,12 +6,15 @@ a `native.Settings`.
 
 `obj.gistyle` (GISTYLE_ObjectProps) holds an object's remap record (paper §3, §4.1):
 
-    remap          the object is a remapping object
+    remap          the object is a remapping object (ticking it creates the ramp, black → white)
     y_min, y_max   the interval of Eq. 2 (u = (y - y_min) / (y_max - y_min), clamped to [0, 1])
     w_min          the minimum weight of Eq. 1 (w = max(y, w_min))
     ramp           the 1D texture t: a `bpy.types.Texture` whose `color_ramp` is the ramp.
                    Draw it with `layout.template_color_ramp(obj.gistyle.ramp, "color_ramp",
                    expand=True)` (after `ensure_ramp(obj)`; a UI draw() may not create it).
+
+Editing remap, y_min, y_max or w_min calls every function in REMAP_LISTENERS with the object
+(the engine's live ramps and viewport listen).
 
 Why a Texture: a ColorRamp only exists inside an ID (a texture or a node), and a texture ID
 survives save/reload and is drawn by `template_color_ramp`.
@@ -108,6 +111,25 @@ def settings_from_scene(scene) -> "native_settings.Settings":
 
 # -- per-object remap record ----------------------------------------------------------------------
 
+# Called with the object after any of its remap settings changed (live ramps, the viewport).
+REMAP_LISTENERS: list = []
+
+
+def _remap_edited(props, context):
+    """Update callback of y_min, y_max, w_min: tell the listeners."""
+    obj = props.id_data
+    for fn in list(REMAP_LISTENERS):
+        fn(obj)
+
+
+def _remap_toggled(props, context):
+    """Update callback of the checkbox: a new remapping object gets its ramp at once."""
+    obj = props.id_data
+    if props.remap and getattr(obj, "library", None) is None:
+        ensure_ramp(obj)
+    _remap_edited(props, context)
+
+
 class GISTYLE_ObjectProps(bpy.types.PropertyGroup):
     """The remap record of one object (paper §3; Eq. 1 and 2)."""
 
@@ -115,21 +137,21 @@ class GISTYLE_ObjectProps(bpy.types.PropertyGroup):
         name="Remapping Object",
         description="Stylise this object: its estimated radiance is converted to the colour ramp "
                     "(paper §3, the 'remapping object')",
-        default=False)
+        default=False, update=_remap_toggled)
     y_min: FloatProperty(
         name="Y Min",
         description="Eq. 2: luminance Y at or below which the ramp is read at u = 0 "
                     "(u = (Y - Y min) / (Y max - Y min), clamped to [0, 1])",
-        default=0.0, soft_min=0.0, soft_max=10.0, precision=4)
+        default=0.0, soft_min=0.0, soft_max=10.0, precision=4, update=_remap_edited)
     y_max: FloatProperty(
         name="Y Max",
         description="Eq. 2: luminance Y at or above which the ramp is read at u = 1",
-        default=1.0, soft_min=0.0, soft_max=10.0, precision=4)
+        default=1.0, soft_min=0.0, soft_max=10.0, precision=4, update=_remap_edited)
     w_min: FloatProperty(
         name="W Min",
         description="Eq. 1: minimum weight, w = max(Y, W min); the remapped radiance is w·t(u), "
                     "so a positive W min keeps dark parts from turning black",
-        default=0.0, min=0.0, soft_max=1.0, precision=4)
+        default=0.0, min=0.0, soft_max=1.0, precision=4, update=_remap_edited)
     ramp: PointerProperty(
         name="Ramp",
         description="The 1D texture t (a texture whose colour ramp is the ramp); "

@@ -127,7 +127,7 @@ class GISTYLE_OBJECT_PT_remap(bpy.types.Panel):
         if owner is not None:
             col.template_color_ramp(owner, "color_ramp", expand=True)
         else:
-            col.label(text="No ramp yet: pick a preset", icon="INFO")
+            col.label(text="No ramp yet: tick the checkbox or pick a preset", icon="INFO")
 
         row = layout.row(align=True)
         for preset, label in (("TWO_TONE", "Two-tone"), ("HUE", "Hue"), ("WHITE", "White")):

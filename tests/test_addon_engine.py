@@ -600,7 +600,7 @@ def test_panels_draw(scene):
     scene.objects["Cube"].gistyle.remap = False
     scene.gistyle.method = "PT"
 
-    cube = scene.objects["Cube"]
+    cube = scene.objects["Floor"]  # never ticked (ticking the checkbox makes the ramp)
     octx = FakeContext(scene, cube)
     assert ui.GISTYLE_OBJECT_PT_remap.poll(octx)
     assert _draw(ui.GISTYLE_OBJECT_PT_remap, octx, header=True) == [("prop", "remap")]

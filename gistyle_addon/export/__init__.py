@@ -127,8 +127,12 @@ class SceneSync:
         self.meshes.clear()
         self.placed.clear()
 
-    def tag(self, updates) -> None:
-        """Drop the cached triangles of the objects whose geometry `updates` report changed."""
+    def tag(self, updates, keep=()) -> None:
+        """Drop the cached triangles of the objects whose geometry `updates` report changed.
+
+        keep: names of objects whose geometry flags (their own and their mesh datablock's) are
+        to be ignored: the depsgraph flags an object and its mesh as changed when only its
+        remap settings or its ramp texture did (the viewport knows those edits)."""
         by_data = {}
         for name, (data_name, _local) in self.meshes.items():
             by_data.setdefault(data_name, []).append(name)
@@ -138,10 +142,14 @@ class SceneSync:
             idb = u.id
             orig = getattr(idb, "original", None) or idb
             if orig.bl_rna.identifier == "Object":
+                if orig.name in keep:
+                    continue
                 self.meshes.pop(orig.name, None)
                 self.placed.pop(orig.name, None)
             else:  # a mesh / curve datablock: every object using it
                 for name in by_data.get(orig.name_full, ()):
+                    if name in keep:
+                        continue
                     self.meshes.pop(name, None)
                     self.placed.pop(name, None)
 
@@ -180,14 +188,16 @@ class SceneSync:
             self.placed[name] = (key, local, pos, nrm)
         return pos, nrm
 
-    def export(self, depsgraph, updates=None):
+    def export(self, depsgraph, updates=None, need_camera: bool = True, keep=()):
         """Export an evaluated depsgraph; see export_scene. updates: the depsgraph's updates
-        since the last export (`depsgraph.updates`), or None to read everything again."""
+        since the last export (`depsgraph.updates`), or None to read everything again.
+        need_camera=False (the viewport brings its own camera): a scene without a camera
+        exports with a default one instead of raising ExportError. keep: see tag."""
         if updates is None:
             self.clear()
         else:
-            self.tag(updates)
-        return _export(depsgraph, self)
+            self.tag(updates, keep)
+        return _export(depsgraph, self, need_camera)
 
 
 def export_scene(depsgraph):
@@ -198,14 +208,17 @@ def export_scene(depsgraph):
     return SceneSync().export(depsgraph)
 
 
-def _export(depsgraph, sync: SceneSync):
+def _export(depsgraph, sync: SceneSync, need_camera: bool = True):
     warnings: list = []
     scene = depsgraph.scene_eval
     cam_obj = scene.camera
-    if cam_obj is None:
+    if cam_obj is None and need_camera:
         raise ExportError(f"scene '{scene.name}' has no active camera: add a camera and make it the "
                           "scene camera (Scene Properties > Camera)")
-    camera = convert_camera(cam_obj, warnings, ExportError)
+    if need_camera:
+        camera = convert_camera(cam_obj, warnings, ExportError)
+    else:  # replaced by the viewport's camera
+        camera = native_scene.Camera()
     width, height = render_resolution(scene.render)
     pixel_aspect = float(scene.render.pixel_aspect_x) / float(scene.render.pixel_aspect_y)
 

@@ -28,3 +28,38 @@ def convert_camera(cam_obj, warnings: list, error_type=ValueError) -> "native_sc
         sensor_width=float(cam.sensor_width), sensor_height=float(cam.sensor_height),
         sensor_fit=cam.sensor_fit, shift_x=float(cam.shift_x), shift_y=float(cam.shift_y),
         ortho_scale=float(cam.ortho_scale), clip_start=float(cam.clip_start), clip_end=float(cam.clip_end))
+
+
+def view_camera(view_matrix, window_matrix, clip_end_fallback: float = 1000.0) -> "native_scene.Camera":
+    """The camera of a 3D viewport (RegionView3D.view_matrix, .window_matrix) as a native Camera.
+
+    view_matrix: (4, 4) world -> view; window_matrix P: (4, 4) the OpenGL projection of the
+    region (any region: free view, camera view with its zoom and offset, orthographic).
+    The camera fits its frame horizontally (sensor_fit HORIZONTAL, sensor 36 mm), so the frame
+    spans x ∈ [-1/2, 1/2] + shift_x in units of its width:
+      perspective  P00 = 2 lens / sensor, shift_x = P02 / 2, shift_y = P12 P00 / (2 P11),
+                   clip_start = P23 / (P22 - 1), clip_end = P23 / (P22 + 1);
+      orthographic ortho_scale = 2 / P00, shift_x = -P03 / 2, shift_y = -P13 P00 / (2 P11),
+                   clip_start = (P23 + 1) / P22, clip_end = (P23 - 1) / P22.
+    The image's aspect comes from the render size (width / height = P11 / P00 for a viewport).
+    """
+    import numpy as np
+    P = np.asarray(window_matrix, np.float64)
+    V = np.asarray(view_matrix, np.float64)
+    matrix = _normalized(np.linalg.inv(V))
+    sensor = 36.0
+    if abs(P[3, 3]) < 1e-12:  # perspective
+        lens = P[0, 0] * sensor / 2.0
+        shift_x, shift_y = P[0, 2] / 2.0, P[1, 2] * P[0, 0] / (2.0 * P[1, 1])
+        clip_start = P[2, 3] / (P[2, 2] - 1.0)
+        clip_end = P[2, 3] / (P[2, 2] + 1.0) if abs(P[2, 2] + 1.0) > 1e-12 else clip_end_fallback
+        return native_scene.Camera(matrix=matrix, type="PERSP", lens=float(lens), sensor_width=sensor,
+                                   sensor_height=sensor, sensor_fit="HORIZONTAL", shift_x=float(shift_x),
+                                   shift_y=float(shift_y), clip_start=float(clip_start), clip_end=float(clip_end))
+    ortho_scale = 2.0 / P[0, 0]
+    shift_x, shift_y = -P[0, 3] / 2.0, -P[1, 3] * P[0, 0] / (2.0 * P[1, 1])
+    clip_start = (P[2, 3] + 1.0) / P[2, 2]
+    clip_end = (P[2, 3] - 1.0) / P[2, 2]
+    return native_scene.Camera(matrix=matrix, type="ORTHO", ortho_scale=float(ortho_scale), sensor_width=sensor,
+                               sensor_height=sensor, sensor_fit="HORIZONTAL", shift_x=float(shift_x),
+                               shift_y=float(shift_y), clip_start=float(clip_start), clip_end=float(clip_end))

@@ -1,0 +1,259 @@
+"""The interactive side of the add-on, headless: the viewport's sync and session (everything but
+the GPU drawing, which Blender refuses in background mode), live ramps through Blender's own
+property-update and depsgraph handlers, auto range, the ramp made by the remap checkbox.
+
+Tiny scenes (24 × 16 pixels, 1–4 spp, FTV with a few thousand photons).
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import bpy  # noqa: E402
+
+import native  # noqa: E402
+from test_addon_engine import W, H, build_tiny_scene, clear_scene, read_exr  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def addon():
+    import gistyle_addon
+    gistyle_addon.register()
+    try:
+        yield gistyle_addon
+    finally:
+        clear_scene()
+        gistyle_addon.unregister()
+
+
+@pytest.fixture
+def scene(addon):
+    s = build_tiny_scene()
+    yield s
+    from gistyle_addon import engine
+    engine.clear_cache()
+    clear_scene(s)
+
+
+@pytest.fixture
+def viewport(addon):
+    from gistyle_addon.viewport import Viewport
+    vp = Viewport()
+    yield vp
+    vp.close()
+
+
+class DepsgraphHook:
+    """Runs fn(depsgraph) from Blender's own depsgraph_update_post (depsgraph.updates is only
+    valid there), then removes itself."""
+
+    def __init__(self, fn):
+        self.fn, self.results = fn, []
+
+    def __call__(self, scene, depsgraph):
+        self.results.append(self.fn(depsgraph))
+
+    def __enter__(self):
+        bpy.app.handlers.depsgraph_update_post.append(self)
+        return self
+
+    def __exit__(self, *exc):
+        bpy.app.handlers.depsgraph_update_post.remove(self)
+
+
+def camera_view(scene):
+    """(view_matrix, window_matrix) of the scene camera, as a viewport in camera view has them."""
+    dg = bpy.context.evaluated_depsgraph_get()
+    cam = scene.camera.evaluated_get(dg)
+    return (np.array(cam.matrix_world.inverted()),
+            np.array(cam.calc_matrix_camera(dg, x=W, y=H)))
+
+
+def _small_ftv(scene):
+    g = scene.gistyle
+    g.method = "FTV"
+    g.ftv_rays_per_pixel, g.ftv_photons, g.ftv_iterations = 2, 2000, 3
+
+
+# ---- the viewport ---------------------------------------------------------------------------------
+def test_view_camera_matches_the_scene_camera(scene):
+    """A viewport in camera view renders the camera's rays (perspective with shift, orthographic)."""
+    from native import camera as cameras
+    from gistyle_addon.export.camera import convert_camera, view_camera
+    cam = scene.camera
+    cam.data.shift_x, cam.data.shift_y, cam.data.clip_start = 0.1, -0.05, 0.3
+    px, py = np.array([0.5, 11.0, 23.5]), np.array([0.5, 8.0, 15.5])
+    for kind in ("PERSP", "ORTHO"):
+        cam.data.type = kind
+        V, P = camera_view(scene)
+        a = convert_camera(cam.evaluated_get(bpy.context.evaluated_depsgraph_get()), [])
+        b = view_camera(V, P)
+        oa, da = cameras.generate_rays(a, W, H, 1.0, px, py)
+        ob, db = cameras.generate_rays(b, W, H, 1.0, px, py)
+        np.testing.assert_allclose(db, da, atol=1e-5)
+        np.testing.assert_allclose(ob, oa, atol=1e-4)
+        # P is float32: clip_start comes back to ~eps32 · clip_end / clip_start ≈ 4e-5 relative.
+        assert b.clip_start == pytest.approx(0.3, rel=1e-3)
+
+
+def test_viewport_renders_the_view_and_reexports_only_what_changed(scene, viewport):
+    from gistyle_addon.export import export_scene
+    from gistyle_addon.properties import settings_from_scene
+    scene.gistyle.samples = 2
+    assert viewport.sync(bpy.context.evaluated_depsgraph_get(), first=True) == "restart"
+    assert dict(viewport.sync_cache.reads) == {"Floor": 1, "Cube": 1}
+    V, P = camera_view(scene)
+    assert viewport.set_view(W, H, V, P)
+    assert not viewport.set_view(W, H, V, P), "the same view does not restart"
+    assert viewport.session.wait(timeout=300)
+    # Determinism: the image is native.render of the exported scene seen by the view's camera;
+    # in camera view that is the F12 image up to float32 rounding of the camera's rays.
+    img = viewport.image(W, H)
+    assert img.shape == (H, W, 4)
+    full = export_scene(bpy.context.evaluated_depsgraph_get())[0]
+    st = settings_from_scene(scene)
+    view = native.render(dataclasses.replace(full, camera=viewport.camera), st).image
+    np.testing.assert_array_equal(img[::-1], view)
+    np.testing.assert_allclose(img[::-1], native.render(full, st).image, atol=1e-5)
+
+    cube = scene.objects["Cube"]
+    with DepsgraphHook(viewport.sync) as hook:
+        cube.location.x += 0.25
+        bpy.context.view_layer.update()
+    assert hook.results == ["restart"]
+    assert dict(viewport.sync_cache.reads) == {"Floor": 1, "Cube": 1}, "a move must not re-read a mesh"
+    assert viewport.sync_cache.placements["Cube"] == 2 and viewport.sync_cache.placements["Floor"] == 1
+    full, _ = export_scene(bpy.context.evaluated_depsgraph_get())
+    np.testing.assert_array_equal(viewport.scene.positions, full.positions)
+
+    floor = scene.objects["Floor"]
+    with DepsgraphHook(viewport.sync) as hook:
+        floor.data.vertices[0].co.z = 0.1
+        floor.data.update()
+        bpy.context.view_layer.update()
+    assert hook.results == ["restart"]
+    assert dict(viewport.sync_cache.reads) == {"Floor": 2, "Cube": 1}
+    full, _ = export_scene(bpy.context.evaluated_depsgraph_get())
+    np.testing.assert_array_equal(viewport.scene.positions, full.positions)
+    assert viewport.session.wait(timeout=60)
+    assert viewport.status().startswith("Done")
+
+
+def test_viewport_without_scene_camera_and_with_an_error(scene, viewport):
+    scene.camera = None
+    scene.gistyle.samples = 1
+    assert viewport.sync(bpy.context.evaluated_depsgraph_get(), first=True) == "restart"
+    assert viewport.status() == "Waiting for the view"
+    V = np.eye(4)
+    V[:3, 3] = (0.0, 0.0, -12.0)  # looking down at the scene from 12 m
+    P = np.array([[2.0, 0, 0, 0], [0, 2.0 * W / H, 0, 0], [0, 0, -1.0002, -0.2], [0, 0, -1.0, 0]])
+    viewport.set_view(W, H, V, P)
+    assert viewport.session.wait(timeout=300)
+    assert viewport.image(W, H).max() > 0
+    cube = scene.objects["Cube"]
+    cube.gistyle.remap = True
+    cube.gistyle.y_min, cube.gistyle.y_max = 1.0, 0.5  # the core refuses this: a message, no traceback
+    viewport.sync(bpy.context.evaluated_depsgraph_get(), first=True)
+    assert viewport.session.wait(lambda f: bool(viewport.session.error), timeout=60)
+    assert "y_max" in viewport.status()
+
+
+def test_viewport_ftv_ramp_edit_reapplies_without_tracing(scene, viewport):
+    cube = scene.objects["Cube"]
+    cube.gistyle.remap = True
+    _small_ftv(scene)
+    viewport.sync(bpy.context.evaluated_depsgraph_get(), first=True)
+    viewport.set_view(W, H, *camera_view(scene))
+    assert viewport.session.wait(timeout=300)
+    before = viewport.image(W, H)
+    renders = viewport.session.renders
+    with DepsgraphHook(viewport.sync) as hook:
+        cube.gistyle.y_max = 0.05  # the update callback tags the ramp texture (no geometry)
+        bpy.context.view_layer.update()
+    assert hook.results and hook.results[-1] == "remaps"
+    assert viewport.session.reapplied == 1 and viewport.session.renders == renders
+    assert not np.array_equal(viewport.image(W, H), before)
+
+
+# ---- live ramps -----------------------------------------------------------------------------------
+def _render_result(tmp_path, name):
+    path = str(tmp_path / f"{name}.exr")
+    scene = bpy.context.scene
+    im = scene.render.image_settings
+    im.file_format, im.color_depth, im.color_mode = "OPEN_EXR", "32", "RGBA"
+    bpy.data.images["Render Result"].save_render(path, scene=scene)
+    return read_exr(path)[0]
+
+
+def _user_data(scene):
+    out = {}
+    for obj in scene.objects:
+        g = obj.gistyle
+        ramp = g.ramp.color_ramp if g.ramp is not None else None
+        out[obj.name] = (g.remap, g.y_min, g.y_max, g.w_min, None if ramp is None else
+                         (ramp.interpolation, [(e.position, tuple(e.color)) for e in ramp.elements]))
+    return out, len(bpy.data.textures), len(bpy.data.images)
+
+
+def test_live_ramps_update_the_render_result(scene, tmp_path):
+    from native.integrators import ftv
+    from gistyle_addon import engine, live, properties
+    cube = scene.objects["Cube"]
+    cube.gistyle.remap = True
+    properties.set_ramp(cube, [(0.0, (0.0, 0.0, 1.0)), (1.0, (1.0, 1.0, 0.0))])
+    _small_ftv(scene)
+    bpy.ops.render.render(scene=scene.name)
+    last = engine.LAST_RENDER[scene.name]
+    first = _render_result(tmp_path, "f12")
+    live.APPLIED.clear()
+
+    def expected():
+        objs = [native.Object(n, properties.remap_record(scene.objects[n])) for n in last.object_names]
+        return ftv.reapply(last.state, objs).image
+
+    cube.gistyle.y_max = 0.3  # Blender calls the property's update callback: no operator, no extra call
+    assert len(live.APPLIED) == 1
+    img = _render_result(tmp_path, "ymax")
+    np.testing.assert_array_equal(img, expected())
+    assert not np.array_equal(img, first)
+
+    # A colour-ramp edit: the UI tags the ramp texture; Blender's depsgraph handler sees it.
+    data_before = _user_data(scene)
+    cube.gistyle.ramp.color_ramp.elements[0].color = (1.0, 0.0, 0.0, 1.0)
+    data_before = _user_data(scene)
+    cube.gistyle.ramp.update_tag()
+    bpy.context.view_layer.update()
+    assert len(live.APPLIED) == 2
+    np.testing.assert_array_equal(_render_result(tmp_path, "ramp"), expected())
+    assert _user_data(scene) == data_before, "re-applying changes nothing of the user's data"
+
+    bpy.context.view_layer.update()  # nothing changed since: nothing re-applied
+    cube.gistyle.y_max = 0.3         # the same value again: the picture is already right
+    assert len(live.APPLIED) == 2
+
+
+def test_live_ramps_need_an_ftv_render(scene):
+    from gistyle_addon import live
+    cube = scene.objects["Cube"]
+    cube.gistyle.remap = True
+    scene.gistyle.samples = 1
+    bpy.ops.render.render(scene=scene.name)  # PT: no state to re-texture
+    live.APPLIED.clear()
+    cube.gistyle.y_max = 0.4
+    assert live.APPLIED == []
+
+
+# ---- the remap checkbox ---------------------------------------------------------------------------
+def test_ticking_remap_creates_the_ramp(scene):
+    from gistyle_addon import properties
+    cube = scene.objects["Cube"]
+    assert properties.ramp_owner(cube) is None
+    cube.gistyle.remap = True
+    tex = properties.ramp_owner(cube)
+    assert tex is not None and tex[properties.RAMP_OWNER_KEY] == "Cube"
+    assert [tuple(e.color)[:3] for e in tex.color_ramp.elements] == [(0.0, 0.0, 0.0), (1.0, 1.0, 1.0)]
+    cube.gistyle.remap = False
+    cube.gistyle.remap = True  # ticking again keeps the ramp the user made
+    assert properties.ramp_owner(cube) == tex and len(bpy.data.textures) == 1
