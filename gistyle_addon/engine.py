@@ -135,12 +135,23 @@ class LastRender:
 LAST_RENDER: dict = {}        # scene name -> LastRender (only renders whose Result.state is set)
 LAST_INFO: dict = {}          # scene name -> {"method", "samples", "stopped", "timings"} of the last render
 REAPPLY_REQUESTS: set = set()  # scene names whose next render re-applies ramps instead of tracing
+LUMINANCE: dict = {}          # scene name -> {object name: native.autorange.summary} of the last FTV pass
+
+
+def remember_luminance(scene_name: str, state, names) -> None:
+    """Keep what the remap panel shows: the luminance each remapping object received."""
+    from native import autorange
+    out = LUMINANCE.setdefault(scene_name, {})
+    for name in names:
+        if name in state.names:
+            out[name] = autorange.summary(autorange.object_luminance(state, name))
 
 
 def clear_cache():
     LAST_RENDER.clear()
     LAST_INFO.clear()
     REAPPLY_REQUESTS.clear()
+    LUMINANCE.clear()
     from . import live
     live.forget()
 
@@ -364,6 +375,7 @@ class GISTYLE_RenderEngine(bpy.types.RenderEngine):
                                                  nscene.width, nscene.height)
             from . import live
             live.shown(scene.name, nscene.objects)
+            remember_luminance(scene.name, result.state, [o.name for o in nscene.objects if o.remap.enabled])
         else:
             LAST_RENDER.pop(scene.name, None)
         total = time.perf_counter() - t0

@@ -1,4 +1,5 @@
-"""Operators: colour-ramp presets for a remapping object, and "Re-apply ramps" after an FTV render."""
+"""Operators: colour-ramp presets for a remapping object, "Re-apply ramps" after an FTV render, and
+"Auto Range" (y_min / y_max from the luminance the object receives)."""
 from __future__ import annotations
 
 import colorsys
@@ -135,7 +136,58 @@ class GISTYLE_OT_reapply_ramps(bpy.types.Operator):
         return {"FINISHED"}
 
 
-classes = (GISTYLE_OT_ramp_preset, GISTYLE_OT_reapply_ramps)
+class GISTYLE_OT_auto_range(bpy.types.Operator):
+    """Set Y Min and Y Max of the active remapping object from the luminance it receives (percentiles of its remapping vertices: from the last FTV render, else from a quick low-sample pass)"""
+    bl_idname = "gistyle.auto_range"
+    bl_label = "Auto Range"
+    bl_options = {"REGISTER", "UNDO"}
+
+    low: bpy.props.FloatProperty(name="Low Percentile", description="Y Min: this percentile of the luminance",
+                                 default=5.0, min=0.0, max=100.0)
+    high: bpy.props.FloatProperty(name="High Percentile", description="Y Max: this percentile of the luminance",
+                                  default=95.0, min=0.0, max=100.0)
+
+    @classmethod
+    def poll(cls, context):
+        obj = context.object
+        if obj is None or getattr(obj, "gistyle", None) is None or not obj.gistyle.remap:
+            cls.poll_message_set("Needs an active remapping object")
+            return False
+        return True
+
+    def execute(self, context):
+        import native
+        from native import autorange
+        from . import engine
+        from .export import ExportError, export_scene
+        from .properties import settings_from_scene
+        scene, obj = context.scene, context.object
+        last = engine.LAST_RENDER.get(scene.name)
+        try:
+            if last is not None and last.method == "FTV" and obj.name in last.state.names:
+                state, source = last.state, "the last FTV render"
+            else:
+                nscene, _ = export_scene(context.evaluated_depsgraph_get())
+                state = autorange.quick_state(nscene, settings_from_scene(scene))
+                source = "a quick low-sample pass"
+            y = autorange.object_luminance(state, obj.name)
+            y_min, y_max = autorange.fit_range(y, self.low, self.high)
+        except (ExportError, native.SceneError, native.SettingsError, ValueError) as e:
+            self.report({"ERROR"}, f"Auto range: {e}")
+            return {"CANCELLED"}
+        engine.LUMINANCE.setdefault(scene.name, {})[obj.name] = autorange.summary(y)
+        props = obj.gistyle
+        # y_max first when it rises, so that y_max >= y_min holds at every step (each set re-textures).
+        if y_max >= props.y_max:
+            props.y_max, props.y_min = y_max, y_min
+        else:
+            props.y_min, props.y_max = y_min, y_max
+        self.report({"INFO"}, f"Y Min {y_min:.4g}, Y Max {y_max:.4g}: the {self.low:g}th and {self.high:g}th "
+                              f"percentiles of {len(y)} vertices from {source}")
+        return {"FINISHED"}
+
+
+classes = (GISTYLE_OT_ramp_preset, GISTYLE_OT_reapply_ramps, GISTYLE_OT_auto_range)
 
 
 def register():

@@ -141,11 +141,37 @@ class GISTYLE_OBJECT_PT_remap(bpy.types.Panel):
         col = layout.column(align=True)
         col.prop(props, "y_min")
         col.prop(props, "y_max")
+        col.operator("gistyle.auto_range", icon="AUTO")
         layout.prop(props, "w_min")
         if props.y_max < props.y_min:
             layout.label(text="Y Max is below Y Min: the render will stop with an error", icon="ERROR")
         elif props.y_max == props.y_min:
             layout.label(text="Y Min equals Y Max: the ramp becomes a step", icon="INFO")
+        self.draw_luminance(context, obj, owner)
+
+    @staticmethod
+    def luminance_lines(summ: dict, y_min: float, y_max: float, stops) -> list:
+        """The lines of the luminance box: the range received, then where each ramp stop falls."""
+        from native.autorange import fraction_below
+        lines = [f"Y received: {summ['min']:.3g} – {summ['max']:.3g} (5%: {summ['p5']:.3g}, "
+                 f"median {summ['median']:.3g}, 95%: {summ['p95']:.3g})"]
+        for k, p in enumerate(stops):
+            y = y_min + p * (y_max - y_min)
+            lines.append(f"Stop {k + 1} (u {p:.2f}) at Y {y:.3g}: {100 * fraction_below(summ, y):.0f}% of the "
+                         "object below")
+        return lines
+
+    def draw_luminance(self, context, obj, owner):
+        from . import engine
+        summ = engine.LUMINANCE.get(context.scene.name, {}).get(obj.name)
+        box = self.layout.box()
+        if not summ:
+            box.label(text="Luminance: render with FTV or use Auto Range to see it", icon="INFO")
+            return
+        props = obj.gistyle
+        stops = [e.position for e in owner.color_ramp.elements] if owner is not None else [0.0, 1.0]
+        for line in self.luminance_lines(summ, props.y_min, props.y_max, stops):
+            box.label(text=line)
 
 
 classes = (*RENDER_PANELS, GISTYLE_OBJECT_PT_remap)

@@ -573,8 +573,11 @@ def _draw(panel_cls, context, header=False):
     log = []
     # bpy Panel instances only exist inside Blender's UI: call the function on a stand-in.
     attrs = {"layout": RecordingLayout(log), "specs": getattr(panel_cls, "specs", ())}
-    if hasattr(panel_cls, "draw_specs"):
-        attrs["draw_specs"] = panel_cls.draw_specs
+    for name in ("draw_specs", "draw_luminance", "luminance_lines"):  # helpers draw() calls
+        for klass in panel_cls.__mro__:
+            if name in vars(klass):
+                attrs[name] = vars(klass)[name]
+                break
     stand_in = type("PanelStandIn", (), attrs)()
     (panel_cls.draw_header if header else panel_cls.draw)(stand_in, context)
     return log

@@ -14,6 +14,7 @@ import pytest
 import bpy  # noqa: E402
 
 import native  # noqa: E402
+from native.integrators import ftv  # noqa: E402
 from test_addon_engine import W, H, build_tiny_scene, clear_scene, read_exr  # noqa: E402
 
 
@@ -257,3 +258,75 @@ def test_ticking_remap_creates_the_ramp(scene):
     cube.gistyle.remap = False
     cube.gistyle.remap = True  # ticking again keeps the ramp the user made
     assert properties.ramp_owner(cube) == tex and len(bpy.data.textures) == 1
+
+
+# ---- auto range -----------------------------------------------------------------------------------
+def _remap_pass_colours(state, objs, name):
+    """Distinct colours of the pixels the object covers in its Remap pass (per unit weight)."""
+    from native.integrators import ftv
+    res = ftv.reapply(state, objs)
+    return res.passes[f"Remap {name}"]
+
+
+def _two_tone_counts(img, cube_mask, dark, light):
+    """Pixels of the cube nearer the dark tone's hue vs the light tone's (w = y scales both)."""
+    rgb = img[cube_mask]
+    rgb = rgb / np.maximum(rgb.sum(axis=1, keepdims=True), 1e-12)  # chromaticity: w cancels
+    d = np.asarray(dark[:3]) / sum(dark[:3])
+    li = np.asarray(light[:3]) / sum(light[:3])
+    near_dark = np.linalg.norm(rgb - d, axis=1) < np.linalg.norm(rgb - li, axis=1)
+    return int(near_dark.sum()), int((~near_dark).sum())
+
+
+@pytest.mark.parametrize("kept_state", [True, False])
+def test_auto_range_puts_both_ramp_colours_on_the_object(scene, kept_state):
+    """A dim scene: with y_max = 1 the two-tone ramp shows only its dark tone; Auto Range (from
+    the kept FTV state, or from a quick pass) brings the light tone onto the object too."""
+    from gistyle_addon import engine, operators, properties
+    scene.objects["Lamp"].data.energy = 60.0  # the cube's luminance stays well below 0.5
+    cube = scene.objects["Cube"]
+    cube.gistyle.remap = True
+    interp, stops = operators.preset_stops("TWO_TONE")
+    properties.set_ramp(cube, stops, interpolation=interp)
+    dark, light = operators.TWO_TONE_DARK, operators.TWO_TONE_LIGHT
+    _small_ftv(scene)
+    if kept_state:
+        bpy.ops.render.render(scene=scene.name)
+    else:
+        engine.clear_cache()
+    with bpy.context.temp_override(object=cube, active_object=cube, scene=scene):
+        if kept_state:
+            last = engine.LAST_RENDER[scene.name]
+            y = engine.LUMINANCE[scene.name]["Cube"]
+            assert y["p95"] < 0.5 * cube.gistyle.y_max, "the test scene must be dim"
+            objs = [native.Object(n, properties.remap_record(scene.objects[n])) for n in last.object_names]
+            img = ftv.reapply(last.state, objs).passes["Remap Cube"]
+            mask = img.sum(axis=2) > 0
+            n_dark, n_light = _two_tone_counts(img, mask, dark, light)
+            assert n_dark > 0 and n_light == 0, "before: only the dark tone"
+        assert bpy.ops.gistyle.auto_range(low=5.0, high=95.0) == {"FINISHED"}
+    g = cube.gistyle
+    assert 0.0 <= g.y_min < g.y_max < 0.5
+    summ = engine.LUMINANCE[scene.name]["Cube"]
+    assert summ["p5"] == pytest.approx(g.y_min, rel=1e-6) and summ["p95"] == pytest.approx(g.y_max, rel=1e-6)
+    bpy.ops.render.render(scene=scene.name)  # FTV with the fitted range
+    last = engine.LAST_RENDER[scene.name]
+    objs = [native.Object(n, properties.remap_record(scene.objects[n])) for n in last.object_names]
+    img = ftv.reapply(last.state, objs).passes["Remap Cube"]
+    n_dark, n_light = _two_tone_counts(img, img.sum(axis=2) > 0, dark, light)
+    assert n_dark > 0 and n_light > 0, f"after: both tones ({n_dark} dark, {n_light} light pixels)"
+
+
+def test_auto_range_needs_a_remapping_object(scene):
+    cube = scene.objects["Cube"]
+    with bpy.context.temp_override(object=cube, active_object=cube, scene=scene):
+        assert not bpy.ops.gistyle.auto_range.poll()
+
+
+def test_remap_panel_shows_where_the_stops_fall(scene):
+    from native import autorange
+    from gistyle_addon import ui
+    summ = autorange.summary(np.linspace(0.0, 0.4, 1001))
+    lines = ui.GISTYLE_OBJECT_PT_remap.luminance_lines(summ, 0.0, 0.4, [0.0, 0.5])
+    assert lines[0].startswith("Y received: 0 – 0.4")
+    assert "Stop 2 (u 0.50) at Y 0.2: 50% of the object below" == lines[2]
