@@ -175,13 +175,17 @@ class SceneSync:
     def _place(self, name, local, matrix, persistent: bool):
         """(positions, normals) (T, 3, 3) float32 of `local` placed with `matrix`."""
         key = matrix.tobytes()
-        if persistent:
-            hit = self.placed.get(name)
-            if hit is not None and hit[0] == key and hit[1] is local:
-                return hit[2], hit[3]
         t = local.triangle_count
-        pos = np.empty((t, 3, 3), np.float32)  # (T, 3, 3) world space
-        nrm = np.empty((t, 3, 3), np.float32)  # (T, 3, 3) unit corner normals, world space
+        hit = self.placed.get(name) if persistent else None
+        if hit is not None and hit[1] is local:
+            if hit[0] == key:
+                return hit[2], hit[3]
+            # Moved: re-place into the same buffers (only this cache holds them; the scene
+            # arrays are copies), fresh pages are slow.
+            pos, nrm = hit[2], hit[3]
+        else:
+            pos = np.empty((t, 3, 3), np.float32)  # (T, 3, 3) world space
+            nrm = np.empty((t, 3, 3), np.float32)  # (T, 3, 3) unit corner normals, world space
         place(local, matrix, pos, nrm)
         self.placements[name] += 1
         if persistent:
