@@ -16,6 +16,8 @@ accurate to ~1e-3) and look it up by linear interpolation in μo.
 """
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 MU_STEPS = 33            # table resolution in μo
@@ -23,7 +25,15 @@ STRATA = 48              # STRATA² visible-normal samples per μo
 
 
 def dielectric_albedo_table(alpha: float, ior: float) -> np.ndarray:
-    """(MU_STEPS,) A(μo) at μo = linspace(0, 1)² for GGX α and relative IOR `ior` (outside → inside)."""
+    """(MU_STEPS,) A(μo) at μo = linspace(0, 1)² for GGX α and relative IOR `ior` (outside → inside).
+
+    A pure function of (α, ior), kept per pair: every render (and every viewport restart) builds
+    its material table, and one table costs ~0.1 s."""
+    return _table(float(alpha), float(ior)).copy()
+
+
+@functools.lru_cache(maxsize=1024)
+def _table(alpha: float, ior: float) -> np.ndarray:
     from .bsdfs import fresnel_dielectric, ggx_lambda, reflect, sample_vndf
 
     mu = np.linspace(0.0, 1.0, MU_STEPS) ** 2                       # dense near grazing
