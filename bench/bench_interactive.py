@@ -56,7 +56,9 @@ class Hook:
 def open_sample(name):
     import bpy
     bpy.ops.wm.open_mainfile(filepath=os.path.join(ROOT, "sample_blends", f"{name}.blend"), load_ui=False)
-    return bpy.context.scene
+    scene = bpy.context.scene
+    scene.render.engine = "GISTYLE"
+    return scene
 
 
 def camera_view(scene, w, h):

@@ -286,12 +286,11 @@ class GISTYLE_RenderEngine(bpy.types.RenderEngine):
         if frame is not None:
             import gpu
             if getattr(self, "_tex", None) is None:
-                from .viewport import _Texture
-                self._tex = _Texture()
-            image = vp.image(frame.image.shape[1], frame.image.shape[0])
+                from .viewport import GPUImage
+                self._tex = GPUImage()
             gpu.state.blend_set("ALPHA_PREMULT")
             self.bind_display_space_shader(depsgraph.scene)
-            self._tex.draw(image, (frame.generation, id(frame)), region.width, region.height)
+            self._tex.draw(frame, region.width, region.height)  # stretched over the region
             self.unbind_display_space_shader()
             gpu.state.blend_set("NONE")
         self.update_stats("", f"GI Stylise | {vp.status()}")

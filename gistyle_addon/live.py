@@ -112,7 +112,7 @@ def apply_pending() -> int:
         _pending.pop(name, None)
         scene = bpy.data.scenes.get(name)
         last = engine.LAST_RENDER.get(name)
-        if scene is None or last is None or last.method != "FTV":
+        if scene is None or last is None or last.method != "FTV" or scene.render.engine != engine.ENGINE_ID:
             continue
         objects = _current(scene, last.object_names)
         keys = [remap_key(o.remap) for o in objects]

@@ -1,7 +1,7 @@
 """The viewport's Rendered shading: depsgraph -> native.session, view -> camera, image -> screen.
 
 `Viewport` is what the engine's view_update / view_draw delegate to; everything in it but
-`draw_texture` runs headless (Blender refuses GPU drawing in background mode, so that one
+`GPUImage` runs headless (Blender refuses GPU drawing in background mode, so that one
 function is the only part tests cannot call):
 
     vp = Viewport()
@@ -178,19 +178,21 @@ def close_all() -> None:
         vp.close()
 
 
-class _Texture:
-    """The GPU texture of the newest image (only created in view_draw: needs a GPU context)."""
+class GPUImage:
+    """The GPU texture of the newest frame, made again only when the frame changes (view_draw
+    only: it needs a GPU context, which background mode does not have)."""
 
     def __init__(self):
         self.texture = None
-        self.key = None
+        self.frame = None
 
-    def draw(self, image: np.ndarray, key, width: int, height: int) -> None:
+    def draw(self, frame, width: int, height: int) -> None:
         import gpu
         from gpu_extras.presets import draw_texture_2d
-        if key != self.key or self.texture is None:
+        if frame is not self.frame or self.texture is None:
+            image = np.ascontiguousarray(frame.image[::-1], np.float32)  # GPU rows run bottom to top
             h, w = image.shape[:2]
             buf = gpu.types.Buffer("FLOAT", w * h * 4, image.ravel())
             self.texture = gpu.types.GPUTexture((w, h), format="RGBA16F", data=buf)
-            self.key = key
+            self.frame = frame
         draw_texture_2d(self.texture, (0, 0), width, height)

@@ -330,3 +330,18 @@ def test_remap_panel_shows_where_the_stops_fall(scene):
     lines = ui.GISTYLE_OBJECT_PT_remap.luminance_lines(summ, 0.0, 0.4, [0.0, 0.5])
     assert lines[0].startswith("Y received: 0 – 0.4")
     assert "Stop 2 (u 0.50) at Y 0.2: 50% of the object below" == lines[2]
+
+
+def test_live_ramps_only_while_gi_stylise_is_the_engine(scene):
+    from gistyle_addon import live
+    cube = scene.objects["Cube"]
+    cube.gistyle.remap = True
+    _small_ftv(scene)
+    bpy.ops.render.render(scene=scene.name)
+    live.APPLIED.clear()
+    scene.render.engine = "BLENDER_WORKBENCH"
+    try:
+        cube.gistyle.y_max = 0.4  # another engine renders this scene now: no re-render behind its back
+        assert live.APPLIED == []
+    finally:
+        scene.render.engine = "GISTYLE"
