@@ -905,9 +905,13 @@ class FTVState:
     order: np.ndarray = None
     obj_start: np.ndarray = None
     info: dict = field(default_factory=dict)
+    # accumulate's per-object sums (n, 3) float64 by remap record, for the radiance they were
+    # made from: re-texturing after one object's ramp changed recomputes that object alone.
+    contributions: dict = field(default_factory=dict, repr=False, compare=False)
 
     def sort(self):
         """Permute the vertex arrays so that each object's vertices are one slice."""
+        self.contributions.clear()
         order = np.argsort(self.obj, kind="stable")
         for name in ("pixel", "obj", "kind", "atten", "radiance", "y"):
             if getattr(self, name) is not None:
@@ -920,6 +924,7 @@ class FTVState:
         rad = np.take(np.asarray(rad_found_order, np.float64), self.order, axis=0)
         self.radiance = rad.astype(np.float32)
         self.y = np.maximum(luminance(rad), 0.0)
+        self.contributions.clear()
 
     @property
     def nbytes(self) -> int:
@@ -946,13 +951,20 @@ def accumulate(state: FTVState, remap: RemapTable, timings=None, stopped=False, 
         a, b = int(state.obj_start[o]), int(state.obj_start[o + 1])
         if b <= a:
             continue
-        if remap.enabled[o]:
-            s = ppm.retexture(state.pixel[a:b], state.y[a:b], state.atten[a:b], remap.ramps[o], remap.lookup[o],
-                              remap.y_min[o], remap.y_max[o], remap.w_min[o], n)
-        else:
-            # The object is no longer remapped: its vertices show their radiance unconverted.
-            val = state.atten[a:b].astype(np.float64) * state.radiance[a:b]
-            s = np.stack([np.bincount(state.pixel[a:b], weights=val[:, ch], minlength=n) for ch in range(3)], axis=1)
+        key = (o, id(state.y), bool(remap.enabled[o]), np.asarray(remap.ramps[o]).tobytes(), remap.lookup[o],
+               float(remap.y_min[o]), float(remap.y_max[o]), float(remap.w_min[o]))
+        s = state.contributions.get(o)
+        if s is None or s[0] != key:
+            if remap.enabled[o]:
+                v = ppm.retexture(state.pixel[a:b], state.y[a:b], state.atten[a:b], remap.ramps[o], remap.lookup[o],
+                                  remap.y_min[o], remap.y_max[o], remap.w_min[o], n)
+            else:
+                # The object is no longer remapped: its vertices show their radiance unconverted.
+                val = state.atten[a:b].astype(np.float64) * state.radiance[a:b]
+                v = np.stack([np.bincount(state.pixel[a:b], weights=val[:, ch], minlength=n) for ch in range(3)],
+                             axis=1)
+            s = state.contributions[o] = (key, v)
+        s = s[1]
         total += s
         passes[f"Remap {name}"] = (s / cnt).reshape(H, W, 3).astype(np.float32)
     img = (total / cnt).reshape(H, W, 3)
