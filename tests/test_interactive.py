@@ -345,3 +345,20 @@ def test_live_ramps_only_while_gi_stylise_is_the_engine(scene):
         assert live.APPLIED == []
     finally:
         scene.render.engine = "GISTYLE"
+
+
+def test_closing_the_viewport_stops_its_render_at_once(scene, viewport):
+    """What the engine's __del__ (viewport closed, engine changed) and unregister() do."""
+    import time
+    from gistyle_addon import viewport as vpmod
+    scene.gistyle.samples = 1 << 20
+    viewport.sync(bpy.context.evaluated_depsgraph_get(), first=True)
+    viewport.set_view(W, H, *camera_view(scene))
+    assert viewport.session.wait(lambda f: f is not None and f.scale == 1, timeout=300)
+    assert "Path tracing | pass" in viewport.status()
+    thread = viewport.session._thread
+    assert viewport in vpmod._OPEN
+    t0 = time.perf_counter()
+    vpmod.close_all()
+    assert not thread.is_alive() and time.perf_counter() - t0 < 0.2
+    assert viewport not in vpmod._OPEN
