@@ -3,7 +3,9 @@
 The engine only delegates (BlendLuxCore's split): export/ builds the plain-data scene,
 properties.settings_from_scene the settings, native.render does the work. What lives here is the
 Blender side of a render: the result buffer, progress and stats, the stop request, error
-reports, the render passes, and the cache of the last FTV render for "Re-apply ramps".
+reports, the render passes, and the cache of the last FTV render for "Re-apply ramps" and live
+ramps (live.py). The viewport's view_update / view_draw are a thin layer over viewport.Viewport
+(the depsgraph sync and a native.session); view_draw only adds the GPU texture and the status text.
 """
 from __future__ import annotations
 
