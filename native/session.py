@@ -151,13 +151,16 @@ class Session:
         scene: re-applied at once, no tracing; otherwise a restart. Returns the generation."""
         from .integrators import ftv
         with self._cond:
-            scene, frame, settings = self._scene, self._frame, self._settings
+            scene, frame, settings, gen = self._scene, self._frame, self._settings, self._generation
         if scene is None:
             raise ValueError("update_remaps needs a scene (call update first)")
         objects = list(objects)
         new_scene = dataclasses.replace(scene, objects=objects)
         state = getattr(frame.result, "state", None) if frame is not None else None
+        # Only the finished image of the current generation (a newer view or scene is rendering
+        # otherwise, and its render must go on).
         if (settings.method in PREVIEW_METHODS_FTV and frame is not None and frame.final and frame.scale == 1
+                and frame.generation == gen
                 and isinstance(state, ftv.FTVState) and len(state.names) == len(objects)
                 and (state.width, state.height) == (scene.width, scene.height)):
             t0 = time.perf_counter()
@@ -168,6 +171,11 @@ class Session:
                     self.error = str(e)
                 return self._generation
             with self._cond:
+                if self._generation != gen:  # an update came in meanwhile: render, do not re-apply
+                    self._scene = new_scene
+                    self._generation += 1
+                    self._cond.notify_all()
+                    return self._generation
                 self._scene = new_scene
                 self._generation += 1
                 self._done = self._generation   # nothing to trace for this generation

@@ -151,3 +151,19 @@ def test_bad_scene_is_a_message_not_a_dead_thread(session):
     assert "y_max" in session.status()
     session.update(sc)  # the worker still serves the next update
     assert session.wait(timeout=60) and session.frame().final
+
+
+def test_remap_update_never_cancels_a_newer_render(session):
+    """A kept FTV state of an older view is not re-applied over a render of a newer one."""
+    sc = _scene()
+    session.update(sc, Settings(**FTV_SMALL))
+    assert session.wait(timeout=300)
+    moved = dataclasses.replace(sc, positions=sc.positions + np.float32(0.2))
+    g = session.update(moved)  # a new view/scene: renders
+    objs = [dataclasses.replace(o, remap=dataclasses.replace(o.remap, y_max=0.5)) for o in sc.objects]
+    g2 = session.update_remaps(objs)
+    assert session.reapplied == 0 and g2 == g + 1
+    assert session.wait(timeout=120)
+    f = session.frame()
+    assert f.generation == g2 and f.final and f.result.state is not None
+    assert np.array_equal(f.image, render(dataclasses.replace(moved, objects=objs), Settings(**FTV_SMALL)).image)
