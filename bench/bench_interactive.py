@@ -4,6 +4,7 @@
     .venv/bin/python bench/bench_interactive.py --part first --repeat 5
     .venv/bin/python bench/bench_interactive.py --part ramp --ftv-iterations 2
     .venv/bin/python bench/bench_interactive.py --part sync --triangles 1000000
+    .venv/bin/python bench/bench_interactive.py --part stop --repeat 8
 
 first  fig12 at its 512² resolution in a Viewport (the add-on's view_update / view_draw layer
        without the GPU): kernels warmed by one render first, then per repeat an object is moved
@@ -15,6 +16,8 @@ ramp   fig12 rendered with FTV at 512² by F12 (Table 1's rays per pixel, --ftv-
        remapping object is set --repeat times (the property's update callback re-textures the
        Render Result through the render pipeline): the time of the assignment, and of
        ftv.reapply alone. Target: <= 0.1 s.
+stop   Session.stop() on fig12 at full resolution with the default settings, requested 0-1 s into
+       the full-resolution rung (PT's path tracing, FTV's photon passes). Target: < 0.2 s.
 sync   a scene of --triangles triangles in --objects grids: a full export (export_scene) against
        the incremental sync after moving one object (SceneSync.export with the depsgraph's
        updates), with the meshes each one read.
@@ -112,6 +115,43 @@ def part_first(args):
         print(f"| {method} | {med:.3f} | {mn:.3f} | {sync:.3f} | 1/{scales[0]} |")
 
 
+def part_stop(args):
+    """Session.stop() latency on fig12 at full resolution, default settings, requests at spread times."""
+    import random
+    import native
+    from common import load
+    from native.session import Session
+    scene = load("fig12")
+    rows = []
+    for method in args.methods.split(","):
+        st = native.Settings(method=method, samples=1 << 16, ftv_iterations=1 << 16)
+        phase = "Photon pass" if method == "FTV" else "Path tracing"
+        session = Session(scales=(4, 1))
+        rng = random.Random(0)
+        lat = []
+        try:
+            for k in range(args.repeat):
+                session.update(scene, st)
+                t_end = time.perf_counter() + 600
+                while not (session.phase == phase and session.scale == 1 and session.step >= 1):
+                    if time.perf_counter() > t_end:
+                        raise RuntimeError(f"{method}: never reached {phase}")
+                    time.sleep(0.005)
+                time.sleep(rng.uniform(0.0, 1.0))
+                t0 = time.perf_counter()
+                session.stop(timeout=30)
+                lat.append(time.perf_counter() - t0)
+        finally:
+            session.close()
+        rows.append((method, statistics.median(lat), max(lat)))
+    print(f"\n## Session.stop() latency (fig12 {scene.width}x{scene.height}, default settings, "
+          f"{args.repeat} requests 0-1 s into the full-resolution {'/'.join(r[0] for r in rows)} render)")
+    print("| method | median (s) | max (s) |")
+    print("|---|---|---|")
+    for method, med, mx in rows:
+        print(f"| {method} | {med:.3f} | {mx:.3f} |")
+
+
 def part_ramp(args):
     import bpy
     import native
@@ -136,6 +176,7 @@ def part_ramp(args):
         obj.gistyle.y_max = y0 * (0.6 + 0.05 * (k % 2))   # the update callback re-textures Render Result
         edits.append(time.perf_counter() - t0)
         objs = [native.Object(n, properties.remap_record(scene.objects[n])) for n in last.object_names]
+        last.state.contributions.pop(last.state.names.index(obj.name), None)  # as after an edit of obj
         t0 = time.perf_counter()
         ftv.reapply(last.state, objs)
         cores.append(time.perf_counter() - t0)
@@ -149,7 +190,16 @@ def part_ramp(args):
     print("|---|---|---|")
     print(f"| y_max set -> Render Result updated (live path, render pipeline) | {statistics.median(edits):.3f} | "
           f"{min(edits):.3f} |")
-    print(f"| ftv.reapply alone | {statistics.median(cores):.3f} | {min(cores):.3f} |")
+    print(f"| ftv.reapply alone (the edited object re-textured) | {statistics.median(cores):.3f} | "
+          f"{min(cores):.3f} |")
+    if args.profile:
+        import cProfile
+        import pstats
+        pr = cProfile.Profile()
+        pr.enable()
+        obj.gistyle.y_max = y0 * 0.7
+        pr.disable()
+        pstats.Stats(pr).sort_stats("cumtime").print_stats(15)
 
 
 def part_sync(args):
@@ -200,21 +250,22 @@ def _timed_export(sync, depsgraph):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--part", choices=("first", "ramp", "sync", "all"), default="all")
+    ap.add_argument("--part", choices=("first", "stop", "ramp", "sync", "all"), default="all")
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--methods", default="PT,FTV")
     ap.add_argument("--size", type=int, default=512)
     ap.add_argument("--ftv-iterations", type=int, default=2)
     ap.add_argument("--triangles", type=int, default=1_000_000)
     ap.add_argument("--objects", type=int, default=4)
+    ap.add_argument("--profile", action="store_true", help="ramp: profile one live edit")
     args = ap.parse_args(argv)
     import gistyle_addon
     from common import machine
     print(f"machine: {machine()}")
     gistyle_addon.register()
     try:
-        for part in (("first", "ramp", "sync") if args.part == "all" else (args.part,)):
-            {"first": part_first, "ramp": part_ramp, "sync": part_sync}[part](args)
+        for part in (("first", "stop", "ramp", "sync") if args.part == "all" else (args.part,)):
+            {"first": part_first, "stop": part_stop, "ramp": part_ramp, "sync": part_sync}[part](args)
     finally:
         gistyle_addon.unregister()
     sys.stdout.flush()

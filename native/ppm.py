@@ -246,7 +246,8 @@ class HitPoints:
     def __len__(self):
         return len(self.obj)
 
-    def add_pass(self, ppos, pngs, ppow, pobj, n_emitted: int = 0, should_stop=None) -> bool:
+    def add_pass(self, ppos, pngs, ppow, pobj, n_emitted: int = 0, should_stop=None,
+                 slice_seconds: float | None = None) -> bool:
         """Gather one pass's photons (K of them: pos, ngs, power (K, 3) float32, obj (K,) int32)
         and update R, N, τ; n_emitted photons were emitted in that pass.
 
@@ -256,6 +257,7 @@ class HitPoints:
         per pass). When it returns True the pass ends early and add_pass returns False: the hit
         points it reached keep the pass, the others do not count its photons as emitted
         (flux_density stays an estimate for every hit point). Returns True for a whole pass.
+        slice_seconds: the slices' target time (default GATHER_SLICE_SECONDS).
         """
         K = len(pobj)
         if K == 0 or len(self) == 0:
@@ -294,7 +296,8 @@ class HitPoints:
         # GATHER_SLICE_SECONDS; a first slice of GATHER_FIRST_SLICE when no rate is known yet.
         a = 0
         while a < V:
-            n = GATHER_FIRST_SLICE if self._rate is None else int(self._rate * GATHER_SLICE_SECONDS)
+            target = GATHER_SLICE_SECONDS if slice_seconds is None else slice_seconds
+            n = GATHER_FIRST_SLICE if self._rate is None else int(self._rate * target)
             b = min(V, a + max(n, GATHER_MIN_SLICE))
             if V - b < GATHER_MIN_SLICE // 2:
                 b = V

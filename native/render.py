@@ -75,14 +75,18 @@ class StopRender(Exception):
 class Reporter:
     """Wraps the user's progress callback: timing, phases, and the stop request.
 
+    A callback object may set two attributes of the same names (the viewport's session does):
     preview_seconds: least time between two preview images of a method whose previews cost
-    (FTV's photon passes); a callback object may ask for another with an attribute of that
-    name (the viewport's session asks for a preview after every pass: 0).
+    (FTV's photon passes; default PREVIEW_SECONDS);
+    interactive: finer units of work between two stop checks, for a stop within ~0.1 s rather
+    than within a second (per-sample methods: chunks of CHUNK / 4 paths; FTV: one photon pass per
+    trace, gather slices of ~0.05 s). The image is the same.
     """
 
     def __init__(self, callback=None):
         self.callback = callback
         self.preview_seconds = float(getattr(callback, "preview_seconds", PREVIEW_SECONDS))
+        self.interactive = bool(getattr(callback, "interactive", False))
         self.t0 = time.perf_counter()
         self.stop_requested = False
 

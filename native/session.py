@@ -11,7 +11,8 @@ render in progress sees the change at its next stop check (native.render's progr
 which returns True) and the worker starts again. A generation renders a ladder of resolutions
 (`scales`, e.g. 1/4 then full): every rung but the last is a quick preview (one sample per pixel;
 FTV with one eye ray per pixel and one photon pass), the last rung is the scene's own settings,
-shown pass by pass (FTV: after every photon pass, see Reporter.preview_seconds).
+shown pass by pass (FTV: its photon passes, once a second; see Reporter.preview_seconds and
+Reporter.interactive, which also makes the units of work between two stop checks finer).
 
 `update_remaps(objects)` changes only the objects' remap records: for FTV with a kept state of
 the current geometry the ramps are re-applied to it (native.integrators.ftv.reapply, no tracing);
@@ -85,10 +86,11 @@ def scaled_scene(scene, scale: int):
 
 class _Watch:
     """The progress callback of one rung: publishes pass images, asks to stop on any change."""
-    preview_seconds = 0.0  # FTV: a preview after every photon pass
+    interactive = True     # finer units of work between stop checks (Reporter)
 
     def __init__(self, session, generation: int, scale: int, last_rung: bool, t0: float):
         self.session, self.generation, self.scale, self.last_rung, self.t0 = session, generation, scale, last_rung, t0
+        self.preview_seconds = session.preview_seconds  # FTV's previews (Reporter)
 
     def __call__(self, p) -> bool:
         s = self.session
@@ -108,14 +110,17 @@ class Session:
     scales: resolution divisors of the rungs, last = 1 (full resolution); a rung whose image
     would be no smaller than the next one's is skipped. on_frame: optional callable(Frame),
     called from the worker thread after each new image (e.g. to ask a viewport to redraw).
+    preview_seconds: least time between two FTV previews of its photon passes (0: every pass;
+    a preview at 512² costs about as much as a pass's gather).
     """
 
-    def __init__(self, scales=(4, 1), on_frame=None):
+    def __init__(self, scales=(4, 1), on_frame=None, preview_seconds: float = 1.0):
         scales = tuple(int(s) for s in scales)
         if not scales or scales[-1] != 1 or any(s < 1 for s in scales):
             raise ValueError(f"scales must be >= 1 and end with 1, got {scales}")
         self.scales = scales
         self.on_frame = on_frame
+        self.preview_seconds = float(preview_seconds)
         self._cond = threading.Condition()
         self._scene = None
         self._settings = Settings()

@@ -87,8 +87,10 @@ def test_restarts_on_a_change(session):
 
 @pytest.mark.parametrize("method", ["PT", "FTV"])
 def test_stops_within_0_2_s(session, method):
+    # The latency is one unit of the integrator's work (tests/test_ftv_stop.py bounds those) plus
+    # the session's own; the units are kept small here (fig12's at the defaults: docs/interactive.md).
     if method == "FTV":
-        st = Settings(**{**FTV_SMALL, "ftv_iterations": 1 << 20, "ftv_photons": 20000})
+        st = Settings(**{**FTV_SMALL, "ftv_iterations": 1 << 20, "ftv_photons": 5000})
         phase = "Photon pass"
     else:
         st = Settings(samples=1 << 20)
@@ -111,6 +113,7 @@ def test_ftv_shows_photon_passes_and_reapplies_ramps(session):
     sc = _scene()
     frames = []
     session.on_frame = frames.append
+    session.preview_seconds = 0.0  # every photon pass
     st = Settings(**FTV_SMALL)
     session.update(sc, st)
     assert session.wait(timeout=300)

@@ -100,6 +100,7 @@ _D_LIGHT_SEL, _D_LIGHT_POS, _D_LOBE, _D_BSDF, _D_RR = 0, 1, 3, 4, 6   # as in pa
 # The sampler's "pixel" of photon-mapping vertex v's light samples (ftv_direct_samples): above the
 # image pixels and photon passes (photons.PASS_PIXEL_BASE = 2^30); the sampler keeps 32 bits.
 DIRECT_PIXEL_BASE = 1 << 31
+INTERACTIVE_SLICE_SECONDS = 0.05      # gather slices between stop checks for an interactive caller
 PHOTON_BATCH = 1 << 16                # photons traced together (several passes when passes are small)
 # Vertex kinds.
 V_PPM, V_PT, V_EMIT = 0, 1, 2
@@ -905,8 +906,8 @@ class FTVState:
     order: np.ndarray = None
     obj_start: np.ndarray = None
     info: dict = field(default_factory=dict)
-    # accumulate's per-object sums (n, 3) float64 by remap record, for the radiance they were
-    # made from: re-texturing after one object's ramp changed recomputes that object alone.
+    # accumulate's per-object sums (n, 3) float64 and passes by remap record, for the radiance
+    # they were made from: re-texturing after one object's ramp changed recomputes that object alone.
     contributions: dict = field(default_factory=dict, repr=False, compare=False)
 
     def sort(self):
@@ -932,29 +933,42 @@ class FTVState:
                                                            "radiance", "y", "order")))
 
 
+def _frozen(a: np.ndarray) -> np.ndarray:
+    """a, read-only: kept in FTVState.contributions and shared by the Results made from it."""
+    a.flags.writeable = False
+    return a
+
+
 def accumulate(state: FTVState, remap: RemapTable, timings=None, stopped=False, warnings=None,
                nan_count=0) -> Result:
     """Phase 3: pixel = non-target + Σ attenuation · w · t(u) over the pixel's vertices / rays.
 
     The conversion is RemapTable's (Eq. 1, 2, 5: u_of_y, ramp_lookup, w = max(y, w_min)), fused
     into one numba kernel per object (native.ppm.retexture; tests check it against
-    RemapTable.convert).
+    RemapTable.convert). Each object's sum and pass are kept in state.contributions by its remap
+    record, so only objects whose record changed are re-textured; the passes are read-only
+    arrays shared with earlier Results of the same state.
     """
     W, H = state.width, state.height
     n = W * H
-    cnt = np.maximum(state.counts, 1).astype(np.float64)[:, None]
-    total = state.nontarget.copy()
-    passes = {"NonTarget": (state.nontarget / cnt).reshape(H, W, 3).astype(np.float32)}
     if state.obj_start is None:
         state.sort()
+    cache = state.contributions
+    nt_key = (id(state.nontarget), id(state.counts))
+    if cache.get("NonTarget", (None,))[0] != nt_key:
+        cnt = np.maximum(state.counts, 1).astype(np.float64)[:, None]
+        cache["NonTarget"] = (nt_key, cnt, _frozen((state.nontarget / cnt).reshape(H, W, 3).astype(np.float32)))
+    _, cnt, nt_pass = cache["NonTarget"]
+    total = state.nontarget.copy()
+    passes = {"NonTarget": nt_pass}
     for o, name in enumerate(state.names):
         a, b = int(state.obj_start[o]), int(state.obj_start[o + 1])
         if b <= a:
             continue
-        key = (o, id(state.y), bool(remap.enabled[o]), np.asarray(remap.ramps[o]).tobytes(), remap.lookup[o],
+        key = (id(state.y), bool(remap.enabled[o]), np.asarray(remap.ramps[o]).tobytes(), remap.lookup[o],
                float(remap.y_min[o]), float(remap.y_max[o]), float(remap.w_min[o]))
-        s = state.contributions.get(o)
-        if s is None or s[0] != key:
+        hit = cache.get(o)
+        if hit is None or hit[0] != key:
             if remap.enabled[o]:
                 v = ppm.retexture(state.pixel[a:b], state.y[a:b], state.atten[a:b], remap.ramps[o], remap.lookup[o],
                                   remap.y_min[o], remap.y_max[o], remap.w_min[o], n)
@@ -963,10 +977,9 @@ def accumulate(state: FTVState, remap: RemapTable, timings=None, stopped=False, 
                 val = state.atten[a:b].astype(np.float64) * state.radiance[a:b]
                 v = np.stack([np.bincount(state.pixel[a:b], weights=val[:, ch], minlength=n) for ch in range(3)],
                              axis=1)
-            s = state.contributions[o] = (key, v)
-        s = s[1]
-        total += s
-        passes[f"Remap {name}"] = (s / cnt).reshape(H, W, 3).astype(np.float32)
+            hit = cache[o] = (key, _frozen(v), _frozen((v / cnt).reshape(H, W, 3).astype(np.float32)))
+        total += hit[1]
+        passes[f"Remap {name}"] = hit[2]
     img = (total / cnt).reshape(H, W, 3)
     bad = ~np.isfinite(img)
     if bad.any():
@@ -1245,7 +1258,10 @@ class _FTV:
         deposit = np.zeros(len(ctx.scene.objects), bool)
         deposit[np.unique(Vp["obj"])] = True
         n_ph, n_pass = st.ftv_photons, st.ftv_iterations
-        per_batch = max(1, PHOTON_BATCH // n_ph)
+        # Small passes are traced several at a time (throughput); an interactive caller gets one
+        # pass between stop checks (Reporter.interactive).
+        interactive = getattr(self.reporter, "interactive", False)
+        per_batch = 1 if interactive else max(1, PHOTON_BATCH // n_ph)
         t_trace = t_gather = t_preview = 0.0
         last_preview = time.perf_counter()
         done = 0
@@ -1270,7 +1286,8 @@ class _FTV:
                 tg = time.perf_counter()
                 frac = base + self.F_PHOTON * done / n_pass
                 whole = self.hp.add_pass(dep.pos[a:b], dep.ngs[a:b], dep.power[a:b], dep.obj[a:b], n_ph,
-                                         should_stop=lambda: self.report(frac, "Photon pass", done, n_pass))
+                                         should_stop=lambda: self.report(frac, "Photon pass", done, n_pass),
+                                         slice_seconds=INTERACTIVE_SLICE_SECONDS if interactive else None)
                 t_gather += time.perf_counter() - tg
                 if not whole:
                     self.state.info["photon_pass_partial"] = True
@@ -1278,7 +1295,7 @@ class _FTV:
                 done = int(pid) + 1
                 frac = base + self.F_PHOTON * done / n_pass
                 preview = None
-                if time.perf_counter() - last_preview >= self.reporter.preview_seconds and done < n_pass:
+                if time.perf_counter() - last_preview >= getattr(self.reporter, "preview_seconds", 2.0) and done < n_pass:
                     if self.report(frac, "Photon pass", done, n_pass):
                         break
                     tp = time.perf_counter()

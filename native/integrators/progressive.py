@@ -61,10 +61,13 @@ def run(ctx, estimate, reporter, phase="Path tracing", pass_names=(), finish=Non
         return Result(image=rgba, passes=passes, samples=done, stopped=stopped, nan_count=nan_count,
                       timings={phase: time.perf_counter() - t0})
 
+    # An interactive caller (the viewport) checks for a stop four times as often; a chunk of at
+    # most one sample per pixel sums the same way whatever its size.
+    chunk = CHUNK // 4 if getattr(reporter, "interactive", False) else CHUNK
     for p_i, (a, b) in enumerate(schedule):
         total = n_pix * (b - a)
-        for c0 in range(0, total, CHUNK):
-            c1 = min(total, c0 + CHUNK)
+        for c0 in range(0, total, chunk):
+            c1 = min(total, c0 + chunk)
             j = np.arange(c0, c1, dtype=np.int64)
             pixel = j % n_pix                                         # (N,) flat pixel, row 0 top
             index = (a + j // n_pix).astype(np.uint32)                # (N,) sample index
