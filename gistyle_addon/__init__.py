@@ -4,7 +4,7 @@ The add-on is a thin client of the bpy-free render core `native/`:
 
     properties  scene.gistyle (the settings table) and obj.gistyle (the remap record)
     export      depsgraph -> native.Scene
-    operators   ramp presets, "Re-apply ramps"
+    operators   ramp presets, "Re-apply ramps", "Auto Range"
     ui          Render and Object Properties panels
     engine      the RenderEngine "GISTYLE" (F12; view_update / view_draw over viewport)
     viewport    Rendered shading: depsgraph sync -> native.session, image -> screen

@@ -170,3 +170,20 @@ def test_remap_update_never_cancels_a_newer_render(session):
     f = session.frame()
     assert f.generation == g2 and f.final and f.result.state is not None
     assert np.array_equal(f.image, render(dataclasses.replace(moved, objects=objs), Settings(**FTV_SMALL)).image)
+
+
+class _Interactive:
+    """A progress callback that asks for the interactive units of work (as the session does)."""
+    interactive = True
+    preview_seconds = 0.0
+
+    def __call__(self, p):
+        return False
+
+
+@pytest.mark.parametrize("st", [Settings(samples=16, passes=1, seed=2),     # 16 samples per pixel in one chunk
+                                Settings(**FTV_SMALL, seed=2)],             # one photon pass per trace
+                         ids=["PT", "FTV"])
+def test_interactive_units_give_the_same_image(st):
+    sc = dataclasses.replace(_scene(), width=64, height=64)
+    assert np.array_equal(render(sc, st, progress=_Interactive()).image, render(sc, st).image)

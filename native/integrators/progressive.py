@@ -61,21 +61,35 @@ def run(ctx, estimate, reporter, phase="Path tracing", pass_names=(), finish=Non
         return Result(image=rgba, passes=passes, samples=done, stopped=stopped, nan_count=nan_count,
                       timings={phase: time.perf_counter() - t0})
 
-    # An interactive caller (the viewport) checks for a stop four times as often; a chunk of at
-    # most one sample per pixel sums the same way whatever its size.
-    chunk = CHUNK // 4 if getattr(reporter, "interactive", False) else CHUNK
+    # An interactive caller (the viewport) checks for a stop four times as often: a chunk's paths
+    # are then estimated in four parts, and the film still takes the chunk at once (the same sums).
+    sub = CHUNK // 4 if getattr(reporter, "interactive", False) else CHUNK
     for p_i, (a, b) in enumerate(schedule):
         total = n_pix * (b - a)
-        for c0 in range(0, total, chunk):
-            c1 = min(total, c0 + chunk)
-            j = np.arange(c0, c1, dtype=np.int64)
-            pixel = j % n_pix                                         # (N,) flat pixel, row 0 top
-            index = (a + j // n_pix).astype(np.uint32)                # (N,) sample index
-            L, extra = estimate(ctx, pixel, index)
+        for c0 in range(0, total, CHUNK):
+            c1 = min(total, c0 + CHUNK)
+            parts = []
+            for s0 in range(c0, c1, sub):
+                s1 = min(c1, s0 + sub)
+                j = np.arange(s0, s1, dtype=np.int64)
+                pixel = j % n_pix                                     # (N,) flat pixel, row 0 top
+                index = (a + j // n_pix).astype(np.uint32)            # (N,) sample index
+                parts.append((pixel,) + tuple(estimate(ctx, pixel, index)))
+                if s1 < c1 and reporter((p_i + (s1 / total)) / len(schedule), phase, p_i + 1, len(schedule)):
+                    stopped = True
+                    break
+            if len(parts) == 1:
+                pixel, L, extra = parts[0]
+            else:
+                pixel = np.concatenate([q[0] for q in parts])
+                L = np.concatenate([q[1] for q in parts])
+                extra = {name: np.concatenate([q[2][name] for q in parts]) for name in parts[0][2]}
             nan_count += film.add(pixel, L.astype(np.float32))
             film.add_count(pixel)
             for name, v in extra.items():
                 film.add(pixel, v.astype(np.float32), name)
+            if stopped:
+                break
             frac = (p_i + (c1 / total)) / len(schedule)
             if reporter(frac, phase, p_i + 1, len(schedule)):
                 stopped = True
