@@ -1299,9 +1299,11 @@ class _FTV:
                     if self.report(frac, "Photon pass", done, n_pass):
                         break
                     tp = time.perf_counter()
-                    preview = self.result()
+                    preview = self.result(check=lambda: self.report(frac, "Photon pass", done, n_pass))
                     last_preview = time.perf_counter()
                     t_preview += last_preview - tp
+                    if preview is None:  # stopped between the radiance and the accumulation
+                        break
                 if self.report(frac, "Photon pass", done, n_pass, result=preview):
                     break
         self.timings["Photon tracing"] = t_trace
@@ -1349,8 +1351,12 @@ class _FTV:
             rad[bad] = 0.0
         s.set_radiance(rad)
 
-    def result(self) -> Result:
+    def result(self, check=None) -> Result:
+        """The image of the current estimates; None if check() (a stop check between the
+        radiance and the accumulation, for previews) returns True."""
         self.radiance()
+        if check is not None and check():
+            return None
         for w in _FAST_BROKEN[:1]:
             if w not in self.warnings:
                 self.warnings.append(w)
