@@ -3,7 +3,9 @@
 The engine only delegates (BlendLuxCore's split): export/ builds the plain-data scene,
 properties.settings_from_scene the settings, native.render does the work. What lives here is the
 Blender side of a render: the result buffer, progress and stats, the stop request, error
-reports, the render passes, and the cache of the last FTV render for "Re-apply ramps".
+reports, the render passes, and the cache of the last FTV render for "Re-apply ramps" and live
+ramps (live.py). The viewport's view_update / view_draw are a thin layer over viewport.Viewport
+(the depsgraph sync and a native.session); view_draw only adds the GPU texture and the status text.
 """
 from __future__ import annotations
 
@@ -135,12 +137,25 @@ class LastRender:
 LAST_RENDER: dict = {}        # scene name -> LastRender (only renders whose Result.state is set)
 LAST_INFO: dict = {}          # scene name -> {"method", "samples", "stopped", "timings"} of the last render
 REAPPLY_REQUESTS: set = set()  # scene names whose next render re-applies ramps instead of tracing
+LUMINANCE: dict = {}          # scene name -> {object name: native.autorange.summary} of the last FTV pass
+
+
+def remember_luminance(scene_name: str, state, names) -> None:
+    """Keep what the remap panel shows: the luminance each remapping object received."""
+    from native import autorange
+    out = LUMINANCE.setdefault(scene_name, {})
+    for name in names:
+        if name in state.names:
+            out[name] = autorange.summary(autorange.object_luminance(state, name))
 
 
 def clear_cache():
     LAST_RENDER.clear()
     LAST_INFO.clear()
     REAPPLY_REQUESTS.clear()
+    LUMINANCE.clear()
+    from . import live
+    live.forget()
 
 
 @bpy.app.handlers.persistent
@@ -243,6 +258,56 @@ class GISTYLE_RenderEngine(bpy.types.RenderEngine):
     def should_stop(self) -> bool:
         return _test_break(self)
 
+    # -- the viewport (Rendered shading): a thin layer over viewport.Viewport ------------------------
+    def _viewport(self, create: bool = False):
+        vp = getattr(self, "_vp", None)
+        if vp is None and create:
+            from .viewport import Viewport
+            vp = self._vp = Viewport()
+        return vp
+
+    def view_update(self, context, depsgraph):
+        vp = self._viewport()
+        first = vp is None
+        if first:
+            vp = self._viewport(create=True)
+        self.update_stats("", "Exporting")
+        vp.sync(depsgraph, first=first)
+        if vp.error:
+            self.report({"ERROR"}, f"GI Stylise: {vp.error}")
+        self.tag_redraw()
+
+    def view_draw(self, context, depsgraph):
+        vp = self._viewport()
+        if vp is None:  # view_draw before view_update: Blender calls view_update next
+            self.tag_redraw()
+            return
+        region, rv3d = context.region, context.region_data
+        vp.set_view(region.width, region.height, rv3d.view_matrix, rv3d.window_matrix)
+        frame = vp.session.frame()
+        if frame is not None:
+            import gpu
+            if getattr(self, "_tex", None) is None:
+                from .viewport import GPUImage
+                self._tex = GPUImage()
+            gpu.state.blend_set("ALPHA_PREMULT")
+            self.bind_display_space_shader(depsgraph.scene)
+            self._tex.draw(frame, region.width, region.height)  # stretched over the region
+            self.unbind_display_space_shader()
+            gpu.state.blend_set("NONE")
+        self.update_stats("", f"GI Stylise | {vp.status()}")
+        if vp.busy:
+            self.tag_redraw()  # poll for the next pass (the worker thread never touches bpy)
+
+    def __del__(self):
+        # The viewport closed or the engine changed: stop its render and end the worker thread.
+        vp = getattr(self, "_vp", None)
+        if vp is not None:
+            vp.close()
+        free = getattr(super(), "__del__", None)
+        if free is not None:
+            free()
+
     def render(self, depsgraph):
         t0 = time.perf_counter()
         self._writer = None
@@ -314,6 +379,9 @@ class GISTYLE_RenderEngine(bpy.types.RenderEngine):
             LAST_RENDER[scene.name] = LastRender(settings.method, result.state,
                                                  [o.name for o in nscene.objects],
                                                  nscene.width, nscene.height)
+            from . import live
+            live.shown(scene.name, nscene.objects)
+            remember_luminance(scene.name, result.state, [o.name for o in nscene.objects if o.remap.enabled])
         else:
             LAST_RENDER.pop(scene.name, None)
         total = time.perf_counter() - t0
@@ -346,6 +414,8 @@ class GISTYLE_RenderEngine(bpy.types.RenderEngine):
             objects.append(native.Object(name, remap))
         t0 = time.perf_counter()
         result = ftv.reapply(last.state, objects)
+        from . import live
+        live.shown(scene.name, objects)
         self._writer = _ResultWriter(self, last.width, last.height, depsgraph.view_layer.name)
         self._writer.write(result)
         LAST_INFO[scene.name] = {"method": last.method, "reapplied": True, "samples": result.samples,
@@ -367,6 +437,8 @@ def register():
 
 
 def unregister():
+    from .viewport import close_all
+    close_all()
     while _clear_cache_on_load in bpy.app.handlers.load_pre:
         bpy.app.handlers.load_pre.remove(_clear_cache_on_load)
     _remove_compat()

@@ -340,12 +340,13 @@ class HitPoints:
     def __len__(self):
         return len(self.obj)
 
-    def add_pass(self, ppos, pngs, ppow, pobj, n_emitted: int = 0, should_stop=None, pass_index=None) -> bool:
+    def add_pass(self, ppos, pngs, ppow, pobj, n_emitted: int = 0, should_stop=None, pass_index=None,
+                 slice_seconds: float | None = None) -> bool:
         """One photon pass (see _progressive_pass for the arguments). PROBABILISTIC: the pass is
         pass number pass_index (default: the count of passes added so far), gathered within its
         own radius and added to independent_sum."""
         if self.schedule == "PROGRESSIVE":
-            return self._progressive_pass(ppos, pngs, ppow, pobj, n_emitted, should_stop)
+            return self._progressive_pass(ppos, pngs, ppow, pobj, n_emitted, should_stop, slice_seconds)
         i = self.passes if pass_index is None else int(pass_index)
         R2 = self.R2_first * radius_scale(i, self.alpha)
         # A PPM pass with α = 1 from N = τ = 0 keeps R² (ratio (N + M)/(N + M) = 1, exactly) and
@@ -354,14 +355,15 @@ class HitPoints:
         self._radii_replaced(radius_scale(i, self.alpha))
         self.alpha = 1.0
         try:
-            whole = self._progressive_pass(ppos, pngs, ppow, pobj, n_emitted, should_stop)
+            whole = self._progressive_pass(ppos, pngs, ppow, pobj, n_emitted, should_stop, slice_seconds)
         finally:
             self.alpha = alpha
         self.independent_sum += self.tau / R2[:, None]
         self.passes += 1
         return whole
 
-    def _progressive_pass(self, ppos, pngs, ppow, pobj, n_emitted: int = 0, should_stop=None) -> bool:
+    def _progressive_pass(self, ppos, pngs, ppow, pobj, n_emitted: int = 0, should_stop=None,
+                          slice_seconds: float | None = None) -> bool:
         """Gather one pass's photons (K of them: pos, ngs, power (K, 3) float32, obj (K,) int32)
         and update R, N, τ; n_emitted photons were emitted in that pass.
 
@@ -371,6 +373,7 @@ class HitPoints:
         per pass). When it returns True the pass ends early and add_pass returns False: the hit
         points it reached keep the pass, the others do not count its photons as emitted
         (flux_density stays an estimate for every hit point). Returns True for a whole pass.
+        slice_seconds: the slices' target time (default GATHER_SLICE_SECONDS).
         """
         K = len(pobj)
         if K == 0 or len(self) == 0:
@@ -414,7 +417,8 @@ class HitPoints:
         # GATHER_SLICE_SECONDS; a first slice of GATHER_FIRST_SLICE when no rate is known yet.
         a = 0
         while a < V:
-            n = GATHER_FIRST_SLICE if self._rate is None else int(self._rate * GATHER_SLICE_SECONDS)
+            target = GATHER_SLICE_SECONDS if slice_seconds is None else slice_seconds
+            n = GATHER_FIRST_SLICE if self._rate is None else int(self._rate * target)
             b = min(V, a + max(n, GATHER_MIN_SLICE))
             if V - b < GATHER_MIN_SLICE // 2:
                 b = V

@@ -102,6 +102,7 @@ _D_LIGHT_SEL, _D_LIGHT_POS, _D_LOBE, _D_BSDF, _D_RR = 0, 1, 3, 4, 6   # as in pa
 # The sampler's "pixel" of photon-mapping vertex v's light samples (ftv_direct_samples): above the
 # image pixels and photon passes (photons.PASS_PIXEL_BASE = 2^30); the sampler keeps 32 bits.
 DIRECT_PIXEL_BASE = 1 << 31
+INTERACTIVE_SLICE_SECONDS = 0.05      # gather slices between stop checks for an interactive caller
 PHOTON_BATCH = 1 << 16                # photons traced together (several passes when passes are small)
 # Vertex kinds.
 V_PPM, V_PT, V_EMIT = 0, 1, 2
@@ -907,9 +908,13 @@ class FTVState:
     order: np.ndarray = None
     obj_start: np.ndarray = None
     info: dict = field(default_factory=dict)
+    # accumulate's per-object sums (n, 3) float64 and passes by remap record, for the radiance
+    # they were made from: re-texturing after one object's ramp changed recomputes that object alone.
+    contributions: dict = field(default_factory=dict, repr=False, compare=False)
 
     def sort(self):
         """Permute the vertex arrays so that each object's vertices are one slice."""
+        self.contributions.clear()
         order = np.argsort(self.obj, kind="stable")
         for name in ("pixel", "obj", "kind", "atten", "radiance", "y"):
             if getattr(self, name) is not None:
@@ -922,11 +927,18 @@ class FTVState:
         rad = np.take(np.asarray(rad_found_order, np.float64), self.order, axis=0)
         self.radiance = rad.astype(np.float32)
         self.y = np.maximum(luminance(rad), 0.0)
+        self.contributions.clear()
 
     @property
     def nbytes(self) -> int:
         return int(sum(getattr(self, n).nbytes for n in ("counts", "nontarget", "pixel", "obj", "kind", "atten",
                                                            "radiance", "y", "order")))
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
+    """a, read-only: kept in FTVState.contributions and shared by the Results made from it."""
+    a.flags.writeable = False
+    return a
 
 
 def accumulate(state: FTVState, remap: RemapTable, timings=None, stopped=False, warnings=None,
@@ -935,28 +947,41 @@ def accumulate(state: FTVState, remap: RemapTable, timings=None, stopped=False, 
 
     The conversion is RemapTable's (Eq. 1, 2, 5: u_of_y, ramp_lookup, w = max(y, w_min)), fused
     into one numba kernel per object (native.ppm.retexture; tests check it against
-    RemapTable.convert).
+    RemapTable.convert). Each object's sum and pass are kept in state.contributions by its remap
+    record, so only objects whose record changed are re-textured; the passes are read-only
+    arrays shared with earlier Results of the same state.
     """
     W, H = state.width, state.height
     n = W * H
-    cnt = np.maximum(state.counts, 1).astype(np.float64)[:, None]
-    total = state.nontarget.copy()
-    passes = {"NonTarget": (state.nontarget / cnt).reshape(H, W, 3).astype(np.float32)}
     if state.obj_start is None:
         state.sort()
+    cache = state.contributions
+    nt_key = (id(state.nontarget), id(state.counts))
+    if cache.get("NonTarget", (None,))[0] != nt_key:
+        cnt = np.maximum(state.counts, 1).astype(np.float64)[:, None]
+        cache["NonTarget"] = (nt_key, cnt, _frozen((state.nontarget / cnt).reshape(H, W, 3).astype(np.float32)))
+    _, cnt, nt_pass = cache["NonTarget"]
+    total = state.nontarget.copy()
+    passes = {"NonTarget": nt_pass}
     for o, name in enumerate(state.names):
         a, b = int(state.obj_start[o]), int(state.obj_start[o + 1])
         if b <= a:
             continue
-        if remap.enabled[o]:
-            s = ppm.retexture(state.pixel[a:b], state.y[a:b], state.atten[a:b], remap.ramps[o], remap.lookup[o],
-                              remap.y_min[o], remap.y_max[o], remap.w_min[o], n)
-        else:
-            # The object is no longer remapped: its vertices show their radiance unconverted.
-            val = state.atten[a:b].astype(np.float64) * state.radiance[a:b]
-            s = np.stack([np.bincount(state.pixel[a:b], weights=val[:, ch], minlength=n) for ch in range(3)], axis=1)
-        total += s
-        passes[f"Remap {name}"] = (s / cnt).reshape(H, W, 3).astype(np.float32)
+        key = (id(state.y), bool(remap.enabled[o]), np.asarray(remap.ramps[o]).tobytes(), remap.lookup[o],
+               float(remap.y_min[o]), float(remap.y_max[o]), float(remap.w_min[o]))
+        hit = cache.get(o)
+        if hit is None or hit[0] != key:
+            if remap.enabled[o]:
+                v = ppm.retexture(state.pixel[a:b], state.y[a:b], state.atten[a:b], remap.ramps[o], remap.lookup[o],
+                                  remap.y_min[o], remap.y_max[o], remap.w_min[o], n)
+            else:
+                # The object is no longer remapped: its vertices show their radiance unconverted.
+                val = state.atten[a:b].astype(np.float64) * state.radiance[a:b]
+                v = np.stack([np.bincount(state.pixel[a:b], weights=val[:, ch], minlength=n) for ch in range(3)],
+                             axis=1)
+            hit = cache[o] = (key, _frozen(v), _frozen((v / cnt).reshape(H, W, 3).astype(np.float32)))
+        total += hit[1]
+        passes[f"Remap {name}"] = hit[2]
     img = (total / cnt).reshape(H, W, 3)
     bad = ~np.isfinite(img)
     if bad.any():
@@ -1240,7 +1265,10 @@ class _FTV:
             return
         deposit = self.deposit()
         n_ph, n_pass = st.ftv_photons, st.ftv_iterations
-        per_batch = max(1, PHOTON_BATCH // n_ph)
+        # Small passes are traced several at a time (throughput); an interactive caller gets one
+        # pass between stop checks (Reporter.interactive).
+        interactive = getattr(self.reporter, "interactive", False)
+        per_batch = 1 if interactive else max(1, PHOTON_BATCH // n_ph)
         t_trace = t_gather = t_preview = 0.0
         last_preview = time.perf_counter()
         done = 0
@@ -1265,7 +1293,8 @@ class _FTV:
                 tg = time.perf_counter()
                 frac = base + self.F_PHOTON * done / n_pass
                 whole = self.hp.add_pass(dep.pos[a:b], dep.ngs[a:b], dep.power[a:b], dep.obj[a:b], n_ph,
-                                         should_stop=lambda: self.report(frac, "Photon pass", done, n_pass))
+                                         should_stop=lambda: self.report(frac, "Photon pass", done, n_pass),
+                                         slice_seconds=INTERACTIVE_SLICE_SECONDS if interactive else None)
                 t_gather += time.perf_counter() - tg
                 if not whole:
                     self.state.info["photon_pass_partial"] = True
@@ -1273,13 +1302,15 @@ class _FTV:
                 done = int(pid) + 1
                 frac = base + self.F_PHOTON * done / n_pass
                 preview = None
-                if time.perf_counter() - last_preview > 2.0 and done < n_pass:
+                if time.perf_counter() - last_preview >= getattr(self.reporter, "preview_seconds", 2.0) and done < n_pass:
                     if self.report(frac, "Photon pass", done, n_pass):
                         break
                     tp = time.perf_counter()
-                    preview = self.result()
+                    preview = self.result(check=lambda: self.report(frac, "Photon pass", done, n_pass))
                     last_preview = time.perf_counter()
                     t_preview += last_preview - tp
+                    if preview is None:  # stopped between the radiance and the accumulation
+                        break
                 if self.report(frac, "Photon pass", done, n_pass, result=preview):
                     break
         self.timings["Photon tracing"] = t_trace
@@ -1346,8 +1377,12 @@ class _FTV:
             rad[bad] = 0.0
         s.set_radiance(rad)
 
-    def result(self) -> Result:
+    def result(self, check=None) -> Result:
+        """The image of the current estimates; None if check() (a stop check between the
+        radiance and the accumulation, for previews) returns True."""
         self.radiance()
+        if check is not None and check():
+            return None
         for w in _FAST_BROKEN[:1]:
             if w not in self.warnings:
                 self.warnings.append(w)

@@ -104,27 +104,41 @@ def register(name, estimate, phase, pass_names=None, finish=None):
     return render
 
 
-def accumulate(ctx, estimate, film, a, b, p0=0, on_chunk=None) -> tuple:
+def accumulate(ctx, estimate, film, a, b, p0=0, on_chunk=None, parts=1) -> tuple:
     """Add sample indices [a, b) of pixels [p0, p0 + film.n) (flat, row 0 at the top) to `film`,
     whose pixel 0 is image pixel p0, in chunks of about CHUNK paths (sample-major).
 
-    on_chunk(fraction of [a, b) done) -> True stops after that chunk. Returns (nan_count, stopped).
+    on_chunk(fraction of [a, b) done) -> True stops after that chunk. parts > 1 estimates each
+    chunk in that many parts with a stop check between them (the film still takes the chunk at
+    once: the same sums). Returns (nan_count, stopped).
     """
     n_pix = film.n
     total = n_pix * (b - a)
+    sub = max(1, CHUNK // parts)
     nan_count = 0
     for c0 in range(0, total, CHUNK):
         c1 = min(total, c0 + CHUNK)
-        j = np.arange(c0, c1, dtype=np.int64)
-        local = j % n_pix                                             # (N,) film pixel
-        pixel = local + p0                                            # (N,) image pixel
-        index = (a + j // n_pix).astype(np.uint32)                    # (N,) sample index
-        L, extra = estimate(ctx, pixel, index)
+        pieces, stopped = [], False
+        for s0 in range(c0, c1, sub):
+            s1 = min(c1, s0 + sub)
+            j = np.arange(s0, s1, dtype=np.int64)
+            local = j % n_pix                                         # (N,) film pixel
+            index = (a + j // n_pix).astype(np.uint32)                # (N,) sample index
+            pieces.append((local,) + tuple(estimate(ctx, local + p0, index)))
+            if s1 < c1 and on_chunk is not None and on_chunk(s1 / total):
+                stopped = True
+                break
+        if len(pieces) == 1:
+            local, L, extra = pieces[0]
+        else:
+            local = np.concatenate([q[0] for q in pieces])
+            L = np.concatenate([q[1] for q in pieces])
+            extra = {name: np.concatenate([q[2][name] for q in pieces]) for name in pieces[0][2]}
         nan_count += film.add(local, L.astype(np.float32))
         film.add_count(local)
         for name, v in extra.items():
             film.add(local, v.astype(np.float32), name)
-        if on_chunk is not None and on_chunk(c1 / total):
+        if stopped or (on_chunk is not None and on_chunk(c1 / total)):
             return nan_count, True
     return nan_count, False
 
@@ -160,10 +174,13 @@ def run(ctx, estimate, reporter, phase="Path tracing", pass_names=(), finish=Non
         return Result(image=rgba, passes=passes, samples=done, stopped=stopped, nan_count=nan_count,
                       timings={phase: time.perf_counter() - t0})
 
+    # An interactive caller (the viewport) checks for a stop four times as often: a chunk's paths
+    # are then estimated in four parts, and the film still takes the chunk at once (the same sums).
+    parts = 4 if getattr(reporter, "interactive", False) else 1
     for p_i, (a, b) in enumerate(schedule):
         def on_chunk(f, p_i=p_i):
             return reporter((p_i + f) / len(schedule), phase, p_i + 1, len(schedule))
-        bad, stopped = accumulate(ctx, estimate, film, a, b, on_chunk=on_chunk)
+        bad, stopped = accumulate(ctx, estimate, film, a, b, on_chunk=on_chunk, parts=parts)
         nan_count += bad
         if stopped:
             break
