@@ -73,6 +73,13 @@ class _FTVPanelMixin:
         return GistyleRenderPanel.poll.__func__(cls, context) and context.scene.gistyle.method == "FTV"
 
 
+class _PerformancePanelMixin:
+    def draw(self, context):
+        props = context.scene.gistyle
+        self.draw_specs(context, props)
+        self.layout.prop(props, "cluster")      # where the frame renders (native.distributed)
+
+
 def _make_render_panels() -> tuple:
     classes = []
     for group, specs in _groups():
@@ -81,6 +88,8 @@ def _make_render_panels() -> tuple:
             mixins.append(_MethodPanelMixin)
         elif group == "FTV":
             mixins.append(_FTVPanelMixin)
+        elif group == "Performance":
+            mixins.append(_PerformancePanelMixin)
         name = f"GISTYLE_RENDER_PT_{_slug(group)}"
         attrs = {"bl_label": group, "bl_idname": name, "group": group, "specs": tuple(specs)}
         if group != "Method":

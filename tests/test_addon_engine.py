@@ -591,7 +591,8 @@ def test_panels_draw(scene):
         assert cls.poll(ctx), cls.__name__
         log = _draw(cls, ctx)
         drawn = [name for kind, name in log if kind == "prop"]
-        assert drawn == [s.name for s in cls.specs], cls.__name__
+        extra = ["cluster"] if cls.group == "Performance" else []    # not a core setting
+        assert drawn == [s.name for s in cls.specs] + extra, cls.__name__
     scene.gistyle.method = "PT"
     assert not ui.GISTYLE_RENDER_PT_ftv.poll(ctx), "the FTV panel only shows for FTV"
     method_log = _draw(ui.GISTYLE_RENDER_PT_method, ctx)
