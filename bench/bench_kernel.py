@@ -93,7 +93,7 @@ def ray_stats(scene, spp):
     from embreex.mesh_construction import TriangleMesh
 
     from native.integrators import path, progressive, pt
-    from native.render import Reporter
+    from native.result import Reporter
     st = settings(spp, 0).validated()
     s = scene
     s.validate()

@@ -5,7 +5,7 @@ The cluster is a dask.distributed one that the user starts with the existing pro
 (one task at a time per machine: the core uses all of a machine's cores itself), every worker
 with the core importable (the repository on PYTHONPATH and requirements.txt installed).
 
-Per-sample methods (PT, ACP, A1–A3, B, CEL, IMAGE: native.integrators.progressive.METHODS) are
+Per-sample methods (PT, ACP, A1–A3, B, CEL, IMAGE: native.integrators.registry.PER_SAMPLE) are
 split into tiles, each a block of sample indices [a, b) over a block of image rows. Every sample
 value is a pure function of (seed, pixel, sample index) (native/sampler.py), so a tile rendered
 on any worker holds exactly the sample values a one-machine render computes for it; a worker
@@ -47,7 +47,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import film as films
-from .render import Reporter, Result
+from .result import Reporter, Result
 from .settings import Settings, SettingsError
 
 TILE_PATHS = 1 << 20            # camera paths per tile when `tasks` is 0 (about 1 s of PT here)
@@ -193,8 +193,8 @@ def render_tile(settings: Settings, key: str, tile: Tile, scene) -> dict:
     "nan_count", "seconds" (tracing), "setup" (tracer built for this tile, s)}; P = the tile's
     pixels (rows row0..row1, all columns)."""
     global TILES_RENDERED
-    from .integrators import progressive
-    method = progressive.method(settings.method)
+    from .integrators import progressive, registry
+    method = registry.per_sample(settings.method)
     ctx, lock, setup = _worker_context(key, scene, settings)
     W = scene.width
     fctx = progressive.FilmContext.of(scene, settings)
@@ -340,19 +340,19 @@ def render(scene, settings: Settings | None, scheduler_address: str, progress=No
     tiles). Raises SceneError / SettingsError for bad input and ClusterError (a SettingsError)
     when the cluster cannot render it.
     """
-    from .integrators import progressive
+    from .integrators import progressive, registry
 
     settings = (settings or Settings()).validated()
     scene = dataclasses.replace(scene, objects=copy.deepcopy(scene.objects))
     warnings = scene.validate()
-    method = progressive.method(settings.method)
+    method = registry.per_sample(settings.method)
     if settings.method == "FTV":
         if settings.ftv_radius_schedule != "PROBABILISTIC":
             raise SettingsError("FTV over a cluster needs ftv_radius_schedule = PROBABILISTIC: with the paper's "
                                 "PROGRESSIVE schedule every photon pass depends on the passes before it")
     elif method is None:
         raise SettingsError(f"method '{settings.method}' cannot render over a cluster (can: "
-                            f"{', '.join(sorted(progressive.METHODS))}, FTV)")
+                            f"{', '.join(sorted(registry.PER_SAMPLE))}, FTV)")
     address = _address(scheduler_address)
     reporter = Reporter(progress)
     timings = {}

@@ -28,7 +28,7 @@ import pytest
 
 from native import SettingsError, Settings, render
 from native import distributed as nd
-from native.integrators import progressive
+from native.integrators import progressive, registry
 from tests.dask_cluster import START_TIMEOUT, Cluster
 from tests.scenes import sphere_on_floor
 
@@ -67,7 +67,7 @@ def test_plan_covers_every_sample_of_every_pixel_once(w, h, spp, tasks):
 
 def _merge_in_process(s, st, tasks):
     """What a cluster render computes, with the tiles rendered in this process."""
-    method = progressive.method(st.method)
+    method = registry.per_sample(st.method)
     fctx = progressive.FilmContext.of(s, st)
     tiles = nd.plan(s.width, s.height, st.samples, tasks)
     merged = nd._Merge(s.width, s.height, method.passes(fctx), tiles)

@@ -23,4 +23,4 @@ def estimate(ctx, pixel, index):
     return rec.sweep(ctx.remap), {}
 
 
-render_acp = progressive.register("ACP", estimate, "ACP path tracing")
+ACP = progressive.method("ACP", estimate, "ACP path tracing")

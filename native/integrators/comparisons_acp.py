@@ -145,8 +145,8 @@ def _weight_passes(ctx):
     return tuple(_weight_pass(ctx, o) for o in np.nonzero(ctx.remap.enabled)[0])
 
 
-progressive.register("A1", estimate_a1, "A1 path tracing")
-progressive.register("A2", estimate_a2, "A2 path tracing")
-progressive.register("A3", estimate_a3, "A3 path tracing")
-progressive.register("B", estimate_b, "B path tracing", pass_names=_weight_passes,
+A1 = progressive.method("A1", estimate_a1, "A1 path tracing")
+A2 = progressive.method("A2", estimate_a2, "A2 path tracing")
+A3 = progressive.method("A3", estimate_a3, "A3 path tracing")
+B = progressive.method("B", estimate_b, "B path tracing", pass_names=_weight_passes,
                      finish=finish_b)

@@ -43,7 +43,7 @@ from ..image_io import luminance
 from ..lights import SUN
 from . import path, progressive
 from .comparisons_acp import object_sweep
-from . import ftv as _ftv          # module import: registry._load may import us while ftv loads
+from . import ftv as _ftv
 
 F_MIN = 0.25        # share of the pixel's light an object needs to be chosen by fd (see above)
 
@@ -100,7 +100,7 @@ def estimate_cel(ctx, pixel, index):
     return L, {}
 
 
-render_cel = progressive.register("CEL", estimate_cel, "CEL path tracing")
+CEL = progressive.method("CEL", estimate_cel, "CEL path tracing")
 
 
 # -- IMAGE ----------------------------------------------------------------------------------------
@@ -175,5 +175,5 @@ def _image_passes(ctx):
     return tuple(n for o in np.nonzero(ctx.remap.enabled)[0] for n in (_weight_pass(ctx, o), _depth_pass(ctx, o)))
 
 
-render_image = progressive.register("IMAGE", estimate_image, "IMAGE path tracing", pass_names=_image_passes,
+IMAGE = progressive.method("IMAGE", estimate_image, "IMAGE path tracing", pass_names=_image_passes,
                                     finish=finish_image)

@@ -86,12 +86,11 @@ from ..geometry import dot, normalize
 from ..image_io import luminance
 from ..kernels.sched import run as _run
 from ..remap import RemapTable
-from ..render import Result
+from ..result import Result
 from ..settings import SPEC_BY_NAME
 from ..tracer import offset_origin
 from . import path
 from .path import SurfaceHit, mis_power
-from .registry import register
 
 CHUNK = 1 << 16                       # glossy-vertex sub-paths per stop check
 # Eye paths per stop check: ~0.13 s at 512² here (0.25 s for 1 << 16; the image does not depend
@@ -1402,7 +1401,6 @@ class _FTV:
         return res
 
 
-@register("FTV")
 def render_ftv(scene, settings, reporter):
     ctx = path.Context(scene, settings, reporter=reporter)
     try:

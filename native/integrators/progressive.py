@@ -8,8 +8,8 @@ so far is reported.
 Every sample value is a pure function of (seed, pixel, sample index) (native/sampler.py), so any
 block of sample indices over any block of pixels can be rendered apart (`accumulate`) and the
 films' sums added: native/distributed.py renders one frame over a cluster that way. A method is
-registered once (`register`) with its estimator, its extra passes and its finishing step, and
-both the one-process render and the cluster render are built from that.
+described once (`Method`: its estimator, its extra passes and its finishing step), and both the
+one-process render (Method.render) and the cluster render are built from that.
 """
 from __future__ import annotations
 
@@ -20,7 +20,7 @@ import numpy as np
 
 from .. import film as films
 from ..remap import RemapTable
-from ..render import Result
+from ..result import Result
 from . import path
 
 CHUNK = 1 << 16
@@ -74,34 +74,20 @@ class Method:
     def finisher(self, fctx):
         return self.finish(fctx) if self.finish else None
 
-
-METHODS: dict = {}                      # method name -> Method (the methods `accumulate` can split)
-
-
-def method(name) -> Method | None:
-    """The per-sample method called `name`, None for one that is not (FTV) or unknown."""
-    from . import registry                 # loads every integrator module, so METHODS is complete
-    assert registry.INTEGRATORS
-    return METHODS.get(name)
-
-
-def register(name, estimate, phase, pass_names=None, finish=None):
-    """Register a per-sample method under `name` (as an integrator too); returns its integrator."""
-    from . import registry                 # not at the top: registry imports the modules that call this
-
-    method = Method(name, estimate, phase, pass_names, finish)
-    METHODS[name] = method
-
-    def render(scene, settings, reporter):
+    def render(self, scene, settings, reporter) -> Result:
+        """The integrator: every sample of every pixel, pass by pass (`run`)."""
         ctx = path.Context(scene, settings, reporter=reporter)
         try:
             fctx = FilmContext.of(scene, settings)
-            return run(ctx, estimate, reporter, phase=phase, pass_names=method.passes(fctx),
-                       finish=method.finisher(fctx))
+            return run(ctx, self.estimate, reporter, phase=self.phase, pass_names=self.passes(fctx),
+                       finish=self.finisher(fctx))
         finally:
             ctx.close()
-    registry.register(name)(render)
-    return render
+
+
+def method(name, estimate, phase, pass_names=None, finish=None) -> Method:
+    """A per-sample method (its integrator is Method.render; native/integrators/registry.py lists it)."""
+    return Method(name, estimate, phase, pass_names, finish)
 
 
 def accumulate(ctx, estimate, film, a, b, p0=0, on_chunk=None, parts=1) -> tuple:

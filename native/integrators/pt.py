@@ -13,4 +13,4 @@ def estimate(ctx, pixel, index):
     return path.radiance(ctx, pixel, index), {}
 
 
-render_pt = progressive.register("PT", estimate, "Path tracing")
+PT = progressive.method("PT", estimate, "Path tracing")

@@ -1,20 +1,14 @@
-"""The table of available integrators. A method appears here only once it is implemented."""
+"""The integrators by method name: every method of native.settings.METHODS, and the per-sample
+ones (all but FTV) also as progressive.Method records, which a cluster render splits."""
 from __future__ import annotations
 
-INTEGRATORS = {}
+from . import acp, comparisons_acp, comparisons_ftv, ftv, pt
+
+PER_SAMPLE = {m.name: m for m in (pt.PT, acp.ACP, comparisons_acp.A1, comparisons_acp.A2, comparisons_acp.A3,
+                                  comparisons_acp.B, comparisons_ftv.CEL, comparisons_ftv.IMAGE)}
+INTEGRATORS = {**{name: m.render for name, m in PER_SAMPLE.items()}, "FTV": ftv.render_ftv}
 
 
-def register(name):
-    def deco(fn):
-        INTEGRATORS[name] = fn
-        return fn
-    return deco
-
-
-def _load():
-    # Importing the modules registers them.
-    from . import pt, acp, comparisons_acp  # noqa: F401
-    from . import ftv, comparisons_ftv  # noqa: F401
-
-
-_load()
+def per_sample(name):
+    """The per-sample method called `name` (a progressive.Method), None for FTV or an unknown name."""
+    return PER_SAMPLE.get(name)
