@@ -8,6 +8,9 @@ lobes of N hit points; all lobes share the same interface:
 
 Conventions follow Cycles (../shared/notes/cycles-conventions.md):
 - Diffuse: f = ρ / π.
+- Multiscatter GGX: the GGX and glass lobes × 1 + F_ms (1 − E(μo))/E(μo) per channel (Cycles'
+  energy compensation, native/albedo.py); sampling and pdf unchanged.
+- Conductor Fresnel: F82-tint (Schlick − b μ (1 − μ)⁶), F0 = the glossy colour.
 - GGX: α = roughness², D = α² / (π (1 + (α² − 1) cos²θh)²), height-correlated Smith
   G2 = 1 / (1 + Λ(ωi) + Λ(ωo)), Λ = (√(1 + α² tan²θ) − 1) / 2, f = F·D·G2 / (4 cosθi cosθo);
   below α² = ALPHA2_MIRROR a perfect mirror. Sampling: visible normals (Heitz 2018).
@@ -24,6 +27,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import albedo
 from .image_io import luminance
 from .kernels import bsdf as _K
 from .kernels.sched import run as _run
@@ -32,6 +36,12 @@ ALPHA2_MIRROR = 5e-7
 # Sampled lobe kinds (for bounce limits): none (absorbed), diffuse, glossy reflection, transmission.
 KIND_NONE, KIND_DIFFUSE, KIND_GLOSSY, KIND_TRANSMISSION = 0, 1, 2, 3
 FRESNEL_NONE, FRESNEL_DIELECTRIC, FRESNEL_CONDUCTOR = 0, 1, 2
+
+
+def _ms_color(color, weight) -> np.ndarray:
+    """F_ss (3,) of a Glossy or Glass lobe: its Multiscatter colour, else its weight, in [0, 1]."""
+    c = weight if color is None else np.asarray(color, np.float64).reshape(3)
+    return np.clip(np.nan_to_num(c, nan=0.0), 0.0, 1.0)
 
 
 class MaterialTable:
@@ -51,24 +61,55 @@ class MaterialTable:
         for a in (self.diffuse, self.glossy, self.glass, self.emission):
             np.nan_to_num(a, copy=False, nan=0.0, posinf=0.0, neginf=0.0)
             np.maximum(a, 0.0, out=a)
+        # F82-tint conductor Fresnel: F = Schlick(F0, μ) − b μ (1 − μ)⁶ with b set so that
+        # F(1/7) = tint · Schlick(F0, 1/7) (Kutz et al. 2021, "Novel aspects of the Adobe Standard
+        # Material"; Cycles' Principled metal): b = Schlick(F0, 1/7) (1 − tint) / ((1/7)(6/7)⁶).
+        f0 = np.clip(self.glossy, 0.0, 1.0)
+        tint = np.array([x.glossy_f82_tint for x in m], np.float64).reshape(-1, 3)
+        tint = np.clip(np.nan_to_num(tint, nan=1.0), 0.0, 1.0)
+        s82 = (6.0 / 7.0) ** 5
+        self.f82_b = (f0 + (1.0 - f0) * s82) * (1.0 - tint) / ((1.0 / 7.0) * (6.0 / 7.0) ** 6)
+        self.f82_b[self.glossy_fresnel != FRESNEL_CONDUCTOR] = 0.0
+        # Multiscatter GGX (native/albedo.py): per material the compensation's E at the tables' μ
+        # nodes for the glossy lobe (M, GGX_N) and the glass lobe entering and leaving
+        # (M, 2, GLASS_N), and F_ms of each ((M, 3), (M, 2, 3)); single scattering has E = 1 (factor 1).
+        self.glossy_E = np.ones((len(m), albedo.GGX_N))
+        self.glossy_fms = np.ones((len(m), 3))
+        self.glass_E = np.ones((len(m), 2, albedo.GLASS_N))
+        self.glass_fms = np.ones((len(m), 2, 3))
         # Principled dielectric layer: directional albedo E(μo) of the specular layer per material,
         # (M, albedo.MU_STEPS); the diffuse beneath it is weighted by 1 − E(μo), as in Cycles.
-        from .albedo import MU_STEPS, dielectric_albedo_table
-        self.layer_albedo = np.zeros((len(m), MU_STEPS))
+        self.layer_albedo = np.zeros((len(m), albedo.MU_STEPS))
         for i, x in enumerate(m):
+            g_ms = x.glossy_distribution == "MULTI_GGX" and luminance(self.glossy[i]) > 0
             if x.glossy_fresnel == "DIELECTRIC":
-                self.layer_albedo[i] = dielectric_albedo_table(float(x.glossy_alpha), float(self.ior[i]))
+                self.layer_albedo[i] = albedo.layer_albedo_table(float(x.glossy_alpha), float(self.ior[i]), g_ms)
+            if g_ms:
+                self.glossy_E[i], e_avg = albedo.ggx_E_row(float(x.glossy_alpha))
+                if x.glossy_fresnel == "DIELECTRIC":
+                    fss = np.full(3, albedo.fresnel_average(float(self.ior[i])))
+                elif x.glossy_fresnel == "CONDUCTOR":
+                    fss = f0[i] + (1.0 - f0[i]) / 21.0 - self.f82_b[i] / 126.0     # ∫ 2μ F(μ) dμ
+                else:
+                    fss = _ms_color(x.glossy_ms_color, self.glossy[i])
+                self.glossy_fms[i] = albedo.multiscatter_fms(fss, e_avg)
+            if x.glass_distribution == "MULTI_GGX" and luminance(self.glass[i]) > 0:
+                fss = _ms_color(x.glass_ms_color, self.glass[i])
+                for k, eta in enumerate((self.ior[i], 1.0 / self.ior[i])):    # entering, leaving
+                    self.glass_E[i, k], e_avg = albedo.glass_E_row(float(x.glass_alpha), float(eta))
+                    self.glass_fms[i, k] = albedo.multiscatter_fms(fss, e_avg)
         # Per material: does it have a non-specular (photon-gatherable) part, a specular part?
         self.has_diffuse = luminance(self.diffuse) > 0 if len(m) else np.zeros(0, bool)
 
     def packed(self) -> np.ndarray:
         """What the numba kernels read, as one flat float64 array (native/kernels/bsdf.py, M_*): a
         header of M_NF + 1 offsets, then diffuse (3M), glossy (3M), glossy_alpha (M), glossy_fresnel
-        (M, the FRESNEL_* code), glass (3M), glass_alpha (M), ior (M), layer_albedo (M·S). One array,
-        as for the lights (native/kernels/lights.py explains why)."""
+        (M, the FRESNEL_* code), glass (3M), glass_alpha (M), ior (M), layer_albedo (M·S), f82_b
+        (3M), glossy_E (M·GGX_N), glossy_fms (3M), glass_E (M·2·GLASS_N), glass_fms (M·2·3). One
+        array, as for the lights (native/kernels/lights.py explains why)."""
         fields = [np.asarray(f, np.float64).reshape(-1) for f in (
             self.diffuse, self.glossy, self.glossy_alpha, self.glossy_fresnel, self.glass, self.glass_alpha,
-            self.ior, self.layer_albedo)]
+            self.ior, self.layer_albedo, self.f82_b, self.glossy_E, self.glossy_fms, self.glass_E, self.glass_fms)]
         head = _K.M_NF + 1
         offsets = head + np.concatenate([[0], np.cumsum([len(f) for f in fields])])
         return np.concatenate([offsets.astype(np.float64)] + fields)
@@ -173,7 +214,8 @@ _STATE = (("n", 3, np.float64), ("ng", 3, np.float64), ("t", 3, np.float64), ("b
           ("wo_l", 3, np.float64), ("diffuse", 3, np.float64), ("glossy", 3, np.float64),
           ("g_a2", 0, np.float64), ("g_fres", 0, np.int8), ("glass", 3, np.float64), ("s_a2", 0, np.float64),
           ("ior", 0, np.float64), ("eta", 0, np.float64), ("g_mirror", 0, np.bool_), ("s_smooth", 0, np.bool_),
-          ("p_d", 0, np.float64), ("p_g", 0, np.float64), ("p_s", 0, np.float64))
+          ("p_d", 0, np.float64), ("p_g", 0, np.float64), ("p_s", 0, np.float64), ("g_b", 3, np.float64),
+          ("g_ms", 3, np.float64), ("s_ms", 3, np.float64))
 
 
 class Closure:
@@ -187,7 +229,8 @@ class Closure:
     wo (the input), wo_l (N, 3) in the frame; entering (N,) bool; diffuse (N, 3) (× (1 − F_layer)),
     glossy, glass (N, 3); g_a2, s_a2 (N,) GGX α²; g_fres (N,) int8 FRESNEL_*; ior, eta (N,);
     g_mirror, s_smooth (N,) bool; F_layer (N,) the Principled layer's albedo at wo; p_d, p_g, p_s
-    (N,) lobe selection probabilities. eval/sample read these fields, so a caller may change the
+    (N,) lobe selection probabilities; g_b (N, 3) the F82-tint b; g_ms, s_ms (N, 3) the glossy and
+    glass lobes' Multiscatter GGX factors at wo (1: single scattering). eval/sample read these fields, so a caller may change the
     selection probabilities (FTV's specular part) or take a subset of rows.
     """
 
@@ -211,7 +254,7 @@ class Closure:
             setattr(self, name, a if dt == np.float64 else a.astype(dt))
 
     def _state(self) -> tuple:
-        """The per-point fields as the kernels' state tuple: 18 flat C-contiguous float64 arrays in
+        """The per-point fields as the kernels' state tuple: 21 flat C-contiguous float64 arrays in
         the order of _STATE (views where a field already is C-contiguous float64)."""
         return tuple(np.ascontiguousarray(np.asarray(getattr(self, name), np.float64).reshape(-1))
                      for name, _, _ in _STATE)

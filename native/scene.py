@@ -61,7 +61,14 @@ class Material:
     glossy_alpha:   GGX α = roughness² (below ALPHA_MIRROR it is a perfect mirror).
     glossy_fresnel: "NONE" (Glossy BSDF: weight as given), "DIELECTRIC" (Principled specular
                     layer: weighted by dielectric Fresnel at `ior`, and the diffuse lobe beneath
-                    it by 1 - F), or "CONDUCTOR" (metallic: Schlick with F0 = `glossy`).
+                    it by 1 - F), or "CONDUCTOR" (metallic: F82-tint Fresnel with F0 = `glossy`).
+    glossy_f82_tint: RGB F82 tint of the "CONDUCTOR" Fresnel (Principled Specular Tint; white:
+                    Schlick's Fresnel).
+    glossy_distribution, glass_distribution: "GGX" (single scattering) or "MULTI_GGX" (Blender's
+                    Multiscatter GGX: Cycles' energy compensation, native/albedo.py).
+    glossy_ms_color, glass_ms_color: RGB colour whose inter-reflections Multiscatter GGX darkens
+                    (Cycles' F_ss: the Glossy or Glass BSDF's Color, the Principled transmission
+                    tint), without the lobe's mix weight; None: the lobe's weight (clamped to 1).
     glass:          RGB tint of a dielectric lobe (reflection + refraction by exact Fresnel).
     glass_alpha:    its GGX α (below ALPHA_MIRROR: smooth glass).
     ior:            index of refraction for glass and the dielectric specular layer.
@@ -72,13 +79,19 @@ class Material:
     glossy: tuple = (0.0, 0.0, 0.0)
     glossy_alpha: float = 0.0
     glossy_fresnel: str = "NONE"
+    glossy_f82_tint: tuple = (1.0, 1.0, 1.0)
+    glossy_distribution: str = "GGX"
+    glossy_ms_color: tuple = None
     glass: tuple = (0.0, 0.0, 0.0)
     glass_alpha: float = 0.0
+    glass_distribution: str = "GGX"
+    glass_ms_color: tuple = None
     ior: float = 1.45
     emission: tuple = (0.0, 0.0, 0.0)
 
 
 GLOSSY_FRESNEL = ("NONE", "DIELECTRIC", "CONDUCTOR")
+DISTRIBUTIONS = ("GGX", "MULTI_GGX")
 
 
 @dataclass
@@ -255,6 +268,9 @@ class Scene:
         for m in self.materials:
             if m.glossy_fresnel not in GLOSSY_FRESNEL:
                 raise SceneError(f"material '{m.name}': unknown glossy_fresnel '{m.glossy_fresnel}'")
+            for d in (m.glossy_distribution, m.glass_distribution):
+                if d not in DISTRIBUTIONS:
+                    raise SceneError(f"material '{m.name}': unknown microfacet distribution '{d}'")
         return warnings
 
     # -- persistence -----------------------------------------------------------------------------

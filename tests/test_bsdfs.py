@@ -20,7 +20,7 @@ from scipy import integrate, stats
 
 from native.bsdfs import (ALPHA2_MIRROR, KIND_DIFFUSE, KIND_GLOSSY, KIND_NONE, KIND_TRANSMISSION, Closure,
                           MaterialTable, fresnel_dielectric, ggx_D, ggx_lambda)
-from native.albedo import dielectric_albedo_table
+from native.albedo import dielectric_albedo_table, lookup
 from native.image_io import luminance
 from native.scene import Material
 from tests.chi2 import (chi2_directions, chunked, cos_edges_theta, cos_edges_uniform, integrate_bins, make_frame,
@@ -58,16 +58,17 @@ def closure(materials, mat, wo, n=None, ng=None):
     return Closure(MaterialTable(materials), mat, n.copy(), ng.copy(), wo.copy())
 
 
-def lambert(c=(0.8, 0.8, 0.8)):
-    return Material(diffuse=c)
+def lambert(c=(0.8, 0.8, 0.8), sigma=0.0):
+    return Material(diffuse=c, diffuse_roughness=sigma)
 
 
-def ggx(roughness, color=WHITE, fresnel="NONE", ior=1.5, diffuse=BLACK):
-    return Material(diffuse=diffuse, glossy=color, glossy_alpha=roughness ** 2, glossy_fresnel=fresnel, ior=ior)
+def ggx(roughness, color=WHITE, fresnel="NONE", ior=1.5, diffuse=BLACK, dist="GGX", tint=WHITE):
+    return Material(diffuse=diffuse, glossy=color, glossy_alpha=roughness ** 2, glossy_fresnel=fresnel, ior=ior,
+                    glossy_distribution=dist, glossy_f82_tint=tint)
 
 
-def glass(roughness, tint=WHITE, ior=1.5, diffuse=BLACK):
-    return Material(diffuse=diffuse, glass=tint, glass_alpha=roughness ** 2, ior=ior)
+def glass(roughness, tint=WHITE, ior=1.5, diffuse=BLACK, dist="GGX"):
+    return Material(diffuse=diffuse, glass=tint, glass_alpha=roughness ** 2, ior=ior, glass_distribution=dist)
 
 
 # -- χ² of the sampled directions against eval's pdf -------------------------------------------------
@@ -94,6 +95,15 @@ CHI2_CASES = [
     ("principled-shading-normal-40", ggx(0.3, fresnel="DIELECTRIC", diffuse=(0.8, 0.8, 0.8)), 40, 1, 0.3,
      "theta", None, 25),
     ("glass-exit-shading-normal-60", glass(0.7), 60, -1, 0.3, "theta", None, 26),
+    # Multiscatter GGX and F82 tint change weights, not sampling: the pdf must still be eval's.
+    ("ms-f82-metal-r0.7-50", ggx(0.7, color=(0.95, 0.7, 0.3), fresnel="CONDUCTOR", dist="MULTI_GGX",
+                                 tint=(0.5, 0.8, 1.0)), 50, 1, 0.0, "cos", None, 27),
+    ("ms-glass-exit-r0.6-40", glass(0.6, tint=(0.9, 0.9, 0.9), dist="MULTI_GGX"), 40, -1, 0.0, "theta", None, 28),
+    ("ms-principled-r0.8-70", ggx(0.8, fresnel="DIELECTRIC", diffuse=(0.8, 0.8, 0.8), dist="MULTI_GGX"), 70, 1, 0.0,
+     "cos", None, 29),
+    # Oren–Nayar: cosine-weighted sampling, so ∫ pdf = 1.
+    ("oren-nayar-s1-60", lambert(sigma=1.0), 60, 1, 0.0, "cos", 1.0, 30),
+    ("oren-nayar-s0.4-grazing85", lambert(c=(0.9, 0.5, 0.2), sigma=0.4), 85, 1, 0.2, "cos", 1.0, 31),
 ]
 ALPHA_CHI2 = sidak(len(CHI2_CASES))
 
@@ -479,9 +489,8 @@ def test_eval_matches_closed_forms_and_reciprocity(roughness):
     oh = np.sum(wo * h, axis=1)
     Fd = np.array([fresnel_ref(c, 1.5) for c in oh])
     # The diffuse under the Principled layer is weighted by 1 − A(n·ωo), A the layer's lobe-averaged
-    # Fresnel table (native/albedo.py, tested in tests/test_albedo.py), linear in √μ between nodes.
-    table = dielectric_albedo_table(roughness ** 2, 1.5)
-    A = np.interp(np.sqrt(co), np.linspace(0.0, 1.0, len(table)), table)
+    # Fresnel table (native/albedo.py, tested in tests/test_albedo.py), linear in μ between nodes.
+    A = lookup(dielectric_albedo_table(roughness ** 2, 1.5), co)
     wants = [np.tile(dcol / np.pi, (K, 1)),
              base[:, None] * g,
              base[:, None] * (F0 + (1 - F0) * (1 - oh[:, None]) ** 5),

@@ -4,15 +4,16 @@ The node tree is walked from the Cycles material output's Surface input. Underst
 and how each maps onto the lobe slots of native.scene.Material:
 
     Diffuse BSDF     diffuse = Color.  (Roughness > 0, Oren–Nayar in Cycles, is ignored: warning.)
-    Glossy BSDF      glossy = Color, glossy_alpha = Roughness², glossy_fresnel "NONE". Every
-                     distribution (Beckmann, Ashikhmin–Shirley, Multiscatter GGX) is treated as
-                     plain single-scatter GGX; sample scenes set GGX. Anisotropy is ignored
-                     (warning if non-zero).
-    Glass BSDF       glass = Color, glass_alpha = Roughness², ior = IOR (distribution as above).
+    Glossy BSDF      glossy = Color, glossy_alpha = Roughness², glossy_fresnel "NONE",
+                     glossy_distribution = the node's distribution: "MULTI_GGX" (Blender's
+                     default, Cycles' energy compensation) or "GGX"; Beckmann and Ashikhmin–Shirley
+                     are rendered as GGX (warning). Anisotropy is ignored (warning if non-zero).
+    Glass BSDF       glass = Color, glass_alpha = Roughness², ior = IOR, glass_distribution as
+                     above (Beckmann: GGX, warning).
     Emission         emission = Color × Strength.
     Principled BSDF  (Cycles' v2 layering, top to bottom; m = Metallic, t = Transmission Weight)
-                     metallic:     glossy = Base Color, fresnel "CONDUCTOR" (Schlick, F0 = base:
-                                   exact for Specular Tint white, whose F82 term then vanishes)
+                     metallic:     glossy = Base Color (clamped to 1), fresnel "CONDUCTOR" (F82-tint,
+                                   F0 = base, tint = Specular Tint clamped to 1, as Cycles)
                      transmission: glass = sqrt(Base Color) × t (Cycles tints refraction by
                                    sqrt(base) per interface and leaves reflection white; one
                                    tint on both is our approximation), glass_alpha = α, ior = IOR
@@ -20,6 +21,7 @@ and how each maps onto the lobe slots of native.scene.Material:
                                    with fresnel "DIELECTRIC" at the IOR adjusted by Specular IOR
                                    Level (F0 = F0(IOR) · 2 · level, Cycles' rule), α = Roughness²
                      emission:     Emission Color × Emission Strength
+                     Every lobe takes the node's distribution (Multiscatter GGX or GGX).
                      A fractional Metallic is rounded to 0 or 1 (one glossy lobe per material):
                      warning. Coat, Sheen, Subsurface (treated as diffuse), Thin Film, Alpha < 1,
                      Anisotropic and Diffuse Roughness are ignored with a warning when active.
@@ -79,7 +81,9 @@ class Lobes:
     """A linear combination of lobes before it is reduced to one native Material.
 
     diffuse, emission: (3,) float64 weights. glossy: list of (weight (3,), alpha, fresnel, ior or
-    None); glass: list of (weight (3,), alpha, ior).
+    None, distribution, Multiscatter colour (3,) or None, F82 tint (3,)); glass: list of (weight
+    (3,), alpha, ior, distribution, Multiscatter colour (3,)). A weight scales with Mix Shaders;
+    the colours do not (Cycles' F_ss is the closure's colour, not its mix weight).
     """
     diffuse: np.ndarray = field(default_factory=lambda: np.zeros(3))
     emission: np.ndarray = field(default_factory=lambda: np.zeros(3))
@@ -88,8 +92,8 @@ class Lobes:
 
     def scaled(self, s: float) -> "Lobes":
         return Lobes(self.diffuse * s, self.emission * s,
-                     [(w * s, a, f, i) for w, a, f, i in self.glossy],
-                     [(w * s, a, i) for w, a, i in self.glass])
+                     [(g[0] * s,) + tuple(g[1:]) for g in self.glossy],
+                     [(g[0] * s,) + tuple(g[1:]) for g in self.glass])
 
     def __add__(self, other: "Lobes") -> "Lobes":
         return Lobes(self.diffuse + other.diffuse, self.emission + other.emission,
@@ -183,15 +187,26 @@ class _Converter:
             self.warn(node, "Oren–Nayar roughness is not supported: rendered as Lambert (roughness 0)")
         return Lobes(diffuse=_clamp0(self.value(node, "Color")))
 
+    def distribution(self, node) -> str:
+        """The node's microfacet distribution as native.scene.DISTRIBUTIONS: Multiscatter GGX or
+        GGX; the others are rendered as GGX (warning)."""
+        d = getattr(node, "distribution", "MULTI_GGX")
+        if d in native_scene.DISTRIBUTIONS:
+            return d
+        self.warn(node, f"the {d.replace('_', ' ').title()} distribution is not supported: rendered as GGX")
+        return "GGX"
+
     def glossy(self, node) -> Lobes:
         if "Anisotropy" in node.inputs and abs(self.value(node, "Anisotropy")) > 0.0:
             self.warn(node, "anisotropy is not supported: rendered isotropic")
         a = alpha_from_roughness(self.value(node, "Roughness"))
-        return Lobes(glossy=[(_clamp0(self.value(node, "Color")), a, "NONE", None)])
+        c = _clamp0(self.value(node, "Color"))
+        return Lobes(glossy=[(c, a, "NONE", None, self.distribution(node), c, np.ones(3))])
 
     def glass(self, node) -> Lobes:
         a = alpha_from_roughness(self.value(node, "Roughness"))
-        return Lobes(glass=[(_clamp0(self.value(node, "Color")), a, max(self.value(node, "IOR"), 1e-3))])
+        c = _clamp0(self.value(node, "Color"))
+        return Lobes(glass=[(c, a, max(self.value(node, "IOR"), 1e-3), self.distribution(node), c)])
 
     def emission(self, node) -> Lobes:
         return Lobes(emission=_clamp0(self.value(node, "Color") * max(self.value(node, "Strength"), 0.0)))
@@ -230,11 +245,14 @@ class _Converter:
             self.warn(node, f"Metallic {metallic:.3g} is rounded to {rounded:.0f} "
                             "(only metallic 0 or 1 is exact)")
             metallic = rounded
-        if metallic == 1.0:  # metallic layer: Schlick with F0 = base colour
-            out.glossy.append((base, alpha, "CONDUCTOR", None))
+        dist = self.distribution(node)
+        if metallic == 1.0:  # metallic layer: F82-tint with F0 = base colour, tint = Specular Tint
+            tint = np.minimum(_clamp0(v("Specular Tint")), 1.0)
+            out.glossy.append((np.minimum(base, 1.0), alpha, "CONDUCTOR", None, dist, None, tint))
             return out
         if t > 0.0:  # transmission layer
-            out.glass.append((np.sqrt(base) * t, alpha, ior))
+            tr = np.sqrt(np.minimum(base, 1.0))
+            out.glass.append((tr * t, alpha, ior, dist, tr))
         if t < 1.0:  # dielectric specular over diffuse
             level = max(v("Specular IOR Level"), 0.0)
             eta = ior
@@ -244,7 +262,7 @@ class _Converter:
                     eta = 1.0 / eta
             tint = _clamp0(v("Specular Tint"))
             out.diffuse = out.diffuse + base * (1.0 - t)
-            out.glossy.append((tint * (1.0 - t), alpha, "DIELECTRIC", eta))
+            out.glossy.append((tint * (1.0 - t), alpha, "DIELECTRIC", eta, dist, None, np.ones(3)))
         return out
 
     # -- reduction to one native Material -------------------------------------------------------
@@ -264,11 +282,18 @@ class _Converter:
                 self.warn(anchor, f"glossy lobes with different Fresnel modes ({', '.join(sorted(modes))}) "
                                   f"are merged into one with '{m.glossy_fresnel}'")
             iors += [(g[3], wi) for g, wi in zip(lobes.glossy, w) if g[3] is not None]
+            m.glossy_distribution = _dominant(self, anchor, [g[4] for g in lobes.glossy], w, "glossy distribution")
+            m.glossy_f82_tint = _mean_rgb([g[6] for g in lobes.glossy], w)
+            plain = [(g[5], wi) for g, wi in zip(lobes.glossy, w) if g[5] is not None]
+            if m.glossy_fresnel == "NONE" and plain:  # (the Fresnel modes derive theirs)
+                m.glossy_ms_color = _mean_rgb([c for c, _ in plain], [wi for _, wi in plain])
         if lobes.glass:
             w = [_lum(g[0]) for g in lobes.glass]
             m.glass = tuple(map(float, sum(g[0] for g in lobes.glass)))
             m.glass_alpha = _weighted(self, anchor, [g[1] for g in lobes.glass], w, "glass roughness")
             iors = [(g[2], wi) for g, wi in zip(lobes.glass, w)] + iors
+            m.glass_distribution = _dominant(self, anchor, [g[3] for g in lobes.glass], w, "glass distribution")
+            m.glass_ms_color = _mean_rgb([g[4] for g in lobes.glass], w)
         if iors:
             m.ior = _weighted(self, anchor, [i for i, _ in iors], [wi for _, wi in iors], "IOR")
         return m
@@ -284,6 +309,24 @@ def _weighted(conv, anchor, values, weights, what: str) -> float:
     conv.warn(anchor, f"lobes with different {what} ({', '.join(f'{x:.3g}' for x in values)}) "
                       f"share one slot: using their weighted mean {mean:.3g}")
     return mean
+
+
+def _dominant(conv, anchor, values, weights, what: str) -> str:
+    """The value with the largest summed weight; a warning when the lobes disagree."""
+    tot = {}
+    for x, wi in zip(values, weights):
+        tot[x] = tot.get(x, 0.0) + wi
+    best = max(tot, key=tot.get)
+    if len(tot) > 1:
+        conv.warn(anchor, f"lobes with different {what} ({', '.join(sorted(tot))}) share one slot: using '{best}'")
+    return best
+
+
+def _mean_rgb(colours, weights) -> tuple:
+    """Weighted mean (weights: lobe luminances; all zero: plain mean) of (3,) colours, as a tuple."""
+    ws = np.asarray(weights, np.float64)
+    ws = ws if ws.sum() > 0 else np.ones(len(colours))
+    return tuple(map(float, np.tensordot(ws / ws.sum(), np.asarray(colours, np.float64), axes=1)))
 
 
 def _clamp0(rgb) -> np.ndarray:

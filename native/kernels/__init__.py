@@ -22,7 +22,7 @@ import time
 import numba
 
 _DIR = os.path.dirname(os.path.abspath(__file__))
-_SOURCES = ("sched.py", "geom.py", "sampler.py", "bsdf.py", "lights.py", "path.py")
+_SOURCES = ("sched.py", "geom.py", "sampler.py", "bsdf.py", "lights.py", "path.py", "albedo.py")
 
 
 def _check_cache() -> None:

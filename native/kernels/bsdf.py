@@ -27,8 +27,9 @@ ALPHA2_MIRROR = 5e-7
 KIND_NONE, KIND_DIFFUSE, KIND_GLOSSY, KIND_TRANSMISSION = 0, 1, 2, 3
 FRESNEL_NONE, FRESNEL_DIELECTRIC, FRESNEL_CONDUCTOR = 0, 1, 2
 # Fields of the packed material array (bsdfs.MaterialTable.packed()); M_NF + 1 header offsets.
-M_DIFFUSE, M_GLOSSY, M_GALPHA, M_GFRES, M_GLASS, M_SALPHA, M_IOR, M_LAYER = range(8)
-M_NF = 8
+M_DIFFUSE, M_GLOSSY, M_GALPHA, M_GFRES, M_GLASS, M_SALPHA, M_IOR, M_LAYER, M_GB, M_GE, M_GFMS, M_SE, M_SFMS = \
+    range(13)
+M_NF = 13
 _MAXF = 1.7976931348623157e308
 
 _J = dict(cache=True, nogil=True, error_model="numpy")
@@ -37,8 +38,10 @@ _F = dict(cache=True, nogil=True, error_model="numpy")
 _I = dict(cache=True, nogil=True, error_model="numpy", inline="always")
 
 # The lobes of one shading point (bsdfs.Closure's per-row fields).
+# g_b: the F82-tint b (conductors); g_ms, s_ms: the Multiscatter GGX factors (per channel, at ωo;
+# 1 for single scattering) of the glossy and glass lobes (native/albedo.py).
 Lobes = namedtuple("Lobes", ["diffuse", "glossy", "g_a2", "g_fres", "glass", "s_a2", "ior", "eta", "g_mirror",
-                             "s_smooth", "p_d", "p_g", "p_s"])
+                             "s_smooth", "p_d", "p_g", "p_s", "g_b", "g_ms", "s_ms"])
 
 
 # -- Fresnel and GGX ---------------------------------------------------------------------------
@@ -76,6 +79,19 @@ def schlick(f0, cos):
     m2 = m * m
     m5 = m2 * m2 * m                                    # (x ** k calls libm pow: ~40 ns)
     return (f0[0] + (1.0 - f0[0]) * m5, f0[1] + (1.0 - f0[1]) * m5, f0[2] + (1.0 - f0[2]) * m5)
+
+
+@njit(**_J)
+def f82(f0, b, cos):
+    """F82-tint conductor Fresnel (3-tuple): Schlick(F0, μ) − b μ (1 − μ)⁶, clamped to [0, 1]
+    (Kutz et al. 2021; b = 0 is Schlick's)."""
+    m = min(max(1.0 - abs(cos), 0.0), 1.0)
+    m2 = m * m
+    m5 = m2 * m2 * m
+    c = abs(cos) * m5 * m
+    return (min(max(f0[0] + (1.0 - f0[0]) * m5 - b[0] * c, 0.0), 1.0),
+            min(max(f0[1] + (1.0 - f0[1]) * m5 - b[1] * c, 0.0), 1.0),
+            min(max(f0[2] + (1.0 - f0[2]) * m5 - b[2] * c, 0.0), 1.0))
 
 
 @njit(**_J)
@@ -149,18 +165,26 @@ def _m3(mt, f, m):
 
 
 @njit(**_I)
-def albedo_lookup(mt, m, mu):
-    """Linear interpolation of material m's row of the (M, S) albedo tables (nodes at μ = (s/(S−1))²)
-    at μ; NaN reads μ = 1."""
+def node_lookup(mt, f, m, rows, row, mu):
+    """Linear interpolation at μ ∈ [0, 1] of row `row` (of `rows` per material) of material m's
+    part of field f, its S entries at nodes μ = s/(S − 1) (the layer albedo, the Multiscatter E
+    rows); NaN reads μ = 1."""
     M = int(mt[M_IOR + 1]) - int(mt[M_IOR])
-    S = (int(mt[M_LAYER + 1]) - int(mt[M_LAYER])) // M
-    o = int(mt[M_LAYER]) + m * S
+    S = (int(mt[f + 1]) - int(mt[f])) // (M * rows)
+    o = int(mt[f]) + (m * rows + row) * S
     if mu != mu:
         mu = 1.0
-    x = math.sqrt(min(max(mu, 0.0), 1.0)) * (S - 1)
+    x = min(max(mu, 0.0), 1.0) * (S - 1)
     i = min(int(x), S - 2)
-    f = x - i
-    return mt[o + i] * (1 - f) + mt[o + i + 1] * f
+    t = x - i
+    return mt[o + i] * (1 - t) + mt[o + i + 1] * t
+
+
+@njit(**_J)
+def ms_factor(E, fms):
+    """Multiscatter GGX factor (3-tuple) 1 + F_ms (1 − E)/E of a lobe of albedo E at ωo."""
+    k = (1.0 - E) / max(E, 1e-3)
+    return (1.0 + fms[0] * k, 1.0 + fms[1] * k, 1.0 + fms[2] * k)
 
 
 @njit(**_J)
@@ -233,37 +257,47 @@ def setup(m, n, ng, wo, mt):
     eta = ior if entering else 1.0 / ior
     g_mirror = g_a2 < ALPHA2_MIRROR
     s_smooth = (s_a2 < ALPHA2_MIRROR) or (abs(ior - 1.0) < 1e-4)
-    # Principled dielectric layer: diffuse × (1 − E(μo)), E the layer's lobe-averaged albedo.
+    # Multiscatter GGX: the glossy and glass lobes' factors at wo (E = 1 rows: single scattering).
+    E_g = node_lookup(mt, M_GE, m, 1, 0, cos_o)
+    g_ms = ms_factor(E_g, _m3(mt, M_GFMS, m))
+    side = 0 if entering else 1
+    E_s = node_lookup(mt, M_SE, m, 2, side, cos_o)
+    s_ms = ms_factor(E_s, _m3(mt, M_SFMS, 2 * m + side))
+    g_b = _m3(mt, M_GB, m)
+    # Principled dielectric layer: diffuse × (1 − E(μo)), E the layer's lobe-averaged albedo
+    # (with Multiscatter GGX times its compensation: native/albedo.layer_albedo_table).
     F_layer = 0.0
     if g_fres == FRESNEL_DIELECTRIC:
-        F_layer = albedo_lookup(mt, m, cos_o)
+        F_layer = node_lookup(mt, M_LAYER, m, 1, 0, cos_o)
     k = 1.0 - F_layer
     diffuse = (diffuse[0] * k, diffuse[1] * k, diffuse[2] * k)
-    # Lobe selection ∝ luminance of each lobe's weight at wo.
+    # Lobe selection ∝ luminance of each lobe's weight at wo (with Multiscatter GGX, times its
+    # albedo E · factor, which is 1 for a white lobe).
     w_d = luminance(diffuse)
     if g_fres == FRESNEL_DIELECTRIC:
         w_g = luminance((glossy[0] * F_layer, glossy[1] * F_layer, glossy[2] * F_layer))
-    elif g_fres == FRESNEL_CONDUCTOR:
-        w_g = luminance(schlick(glossy, cos_o))
     else:
-        w_g = luminance(glossy)
-    w_s = luminance(glass)
+        Fo = f82(glossy, g_b, cos_o) if g_fres == FRESNEL_CONDUCTOR else glossy
+        w_g = luminance((Fo[0] * g_ms[0] * E_g, Fo[1] * g_ms[1] * E_g, Fo[2] * g_ms[2] * E_g))
+    w_s = luminance((glass[0] * s_ms[0] * E_s, glass[1] * s_ms[1] * E_s, glass[2] * s_ms[2] * E_s))
     tot = w_d + w_g + w_s
     inv = 1.0 / tot if tot > 0 else 0.0
     lb = Lobes(diffuse, glossy, g_a2, g_fres, glass, s_a2, ior, eta, g_mirror, s_smooth,
-               w_d * inv, w_g * inv, w_s * inv)
+               w_d * inv, w_g * inv, w_s * inv, g_b, g_ms, s_ms)
     return lb, n, ng, t, b, wo_l, entering, F_layer
 
 
 @njit(**_J)
 def glossy_F(lb, cos_h):
-    """Glossy lobe colour × Fresnel at a microfacet cosine cos_h."""
+    """Glossy lobe colour × Fresnel at a microfacet cosine cos_h, × the Multiscatter factor."""
     if lb.g_fres == FRESNEL_CONDUCTOR:
-        return schlick(lb.glossy, cos_h)
-    if lb.g_fres == FRESNEL_DIELECTRIC:
-        F = fresnel_dielectric(cos_h, lb.ior)
-        return (lb.glossy[0] * F, lb.glossy[1] * F, lb.glossy[2] * F)
-    return lb.glossy
+        F = f82(lb.glossy, lb.g_b, cos_h)
+    elif lb.g_fres == FRESNEL_DIELECTRIC:
+        Fd = fresnel_dielectric(cos_h, lb.ior)
+        F = (lb.glossy[0] * Fd, lb.glossy[1] * Fd, lb.glossy[2] * Fd)
+    else:
+        F = lb.glossy
+    return (F[0] * lb.g_ms[0], F[1] * lb.g_ms[1], F[2] * lb.g_ms[2])
 
 
 @njit(**_J)
@@ -333,9 +367,9 @@ def eval_local(lb, wo_l, wi_l):
     # Rough glass: reflection and refraction.
     if lb.p_s > 0 and not lb.s_smooth and ci != 0:
         fs, ps = eval_rough_glass(wi_l, wo_l, lb.s_a2, lb.eta)
-        f0 += lb.glass[0] * fs
-        f1 += lb.glass[1] * fs
-        f2 += lb.glass[2] * fs
+        f0 += lb.glass[0] * lb.s_ms[0] * fs
+        f1 += lb.glass[1] * lb.s_ms[1] * fs
+        f2 += lb.glass[2] * lb.s_ms[2] * fs
         pdf += lb.p_s * ps
     return (f0, f1, f2), pdf
 
@@ -400,7 +434,8 @@ def sample(lb, n, t, b, ng, wo_l, u_lobe, u0, u1):
             kind = KIND_TRANSMISSION
         if lb.s_smooth:
             delta = True
-            dweight = (lb.glass[0] / p_s, lb.glass[1] / p_s, lb.glass[2] / p_s)
+            dweight = (lb.glass[0] * lb.s_ms[0] / p_s, lb.glass[1] * lb.s_ms[1] / p_s,
+                       lb.glass[2] * lb.s_ms[2] / p_s)
     absorbed = not (lobe_d or lobe_g or lobe_s)
     wi = normalize(to_world(wi_l, t, b, n))
 
@@ -434,10 +469,10 @@ def sample(lb, n, t, b, ng, wo_l, u_lobe, u0, u1):
 
 
 # -- loops behind bsdfs.Closure (sched.run kernels, one row per shading point) --------------------
-# The closure's state (bsdfs.Closure._state()) comes as 18 flat C-contiguous float64 arguments (not a
+# The closure's state (bsdfs.Closure._state()) comes as 21 flat C-contiguous float64 arguments (not a
 # tuple: reading arrays out of a tuple costs atomic reference counts per row): n_, ng_, t_, bt_, wol_
 # (3N each); dif_, glo_ (3N); ga2_ (N); gf_ (N, the FRESNEL_* code); gla_ (3N); sa2_, ior_, eta_ (N);
-# gm_, ss_ (N, 0/1); pd_, pg_, ps_ (N).
+# gm_, ss_ (N, 0/1); pd_, pg_, ps_ (N); gb_, gms_, sms_ (3N).
 
 @njit(**_J)
 def _row(a, i):
@@ -452,15 +487,15 @@ def _f3(a, i):
 
 
 @njit(**_J)
-def lobes_at(dif_, glo_, ga2_, gf_, gla_, sa2_, ior_, eta_, gm_, ss_, pd_, pg_, ps_, i):
+def lobes_at(dif_, glo_, ga2_, gf_, gla_, sa2_, ior_, eta_, gm_, ss_, pd_, pg_, ps_, gb_, gms_, sms_, i):
     """Lobes of row i of the closure state."""
     return Lobes(_f3(dif_, i), _f3(glo_, i), ga2_[i], int(gf_[i]), _f3(gla_, i), sa2_[i], ior_[i], eta_[i],
-                 gm_[i] != 0.0, ss_[i] != 0.0, pd_[i], pg_[i], ps_[i])
+                 gm_[i] != 0.0, ss_[i] != 0.0, pd_[i], pg_[i], ps_[i], _f3(gb_, i), _f3(gms_, i), _f3(sms_, i))
 
 
 @njit(**_F)
 def closure_setup(ctr, chunk, nrows, mat, n_in, ng_in, wo, mt, n_, ng_, t_, bt_, wol_, dif_, glo_, ga2_, gf_, gla_,
-                  sa2_, ior_, eta_, gm_, ss_, pd_, pg_, ps_, entering, F_layer):
+                  sa2_, ior_, eta_, gm_, ss_, pd_, pg_, ps_, gb_, gms_, sms_, entering, F_layer):
     """bsdfs.Closure.__init__: fill the state arrays (and entering, F_layer (N,)) for N points.
     mat (N,) int64; n_in, ng_in, wo (N, 3) float64; mt = MaterialTable.packed()."""
     while True:
@@ -480,6 +515,9 @@ def closure_setup(ctr, chunk, nrows, mat, n_in, ng_in, wo, mt, n_, ng_, t_, bt_,
                 dif_[3 * i + c] = lb.diffuse[c]
                 glo_[3 * i + c] = lb.glossy[c]
                 gla_[3 * i + c] = lb.glass[c]
+                gb_[3 * i + c] = lb.g_b[c]
+                gms_[3 * i + c] = lb.g_ms[c]
+                sms_[3 * i + c] = lb.s_ms[c]
             ga2_[i] = lb.g_a2
             gf_[i] = lb.g_fres
             sa2_[i] = lb.s_a2
@@ -497,7 +535,7 @@ def closure_setup(ctr, chunk, nrows, mat, n_in, ng_in, wo, mt, n_, ng_, t_, bt_,
 
 @njit(**_F)
 def closure_eval(ctr, chunk, nrows, n_, ng_, t_, bt_, wol_, dif_, glo_, ga2_, gf_, gla_, sa2_, ior_, eta_, gm_, ss_,
-                 pd_, pg_, ps_,
+                 pd_, pg_, ps_, gb_, gms_, sms_,
                  wi, world, f_out, pdf_out):
     """f (N, 3), pdf (N,) for directions wi (N, 3): world (eval) or local (eval_local)."""
     while True:
@@ -506,7 +544,7 @@ def closure_eval(ctr, chunk, nrows, n_, ng_, t_, bt_, wol_, dif_, glo_, ga2_, gf
             break
         b_ = min(nrows, a_ + chunk)
         for i in range(a_, b_):
-            lb = lobes_at(dif_, glo_, ga2_, gf_, gla_, sa2_, ior_, eta_, gm_, ss_, pd_, pg_, ps_, i)
+            lb = lobes_at(dif_, glo_, ga2_, gf_, gla_, sa2_, ior_, eta_, gm_, ss_, pd_, pg_, ps_, gb_, gms_, sms_, i)
             w = _row(wi, i)
             if world:
                 f, p = eval_world(lb, _f3(n_, i), _f3(t_, i), _f3(bt_, i), _f3(ng_, i), _f3(wol_, i),
@@ -522,7 +560,7 @@ def closure_eval(ctr, chunk, nrows, n_, ng_, t_, bt_, wol_, dif_, glo_, ga2_, gf
 
 @njit(**_F)
 def closure_sample(ctr, chunk, nrows, n_, ng_, t_, bt_, wol_, dif_, glo_, ga2_, gf_, gla_, sa2_, ior_, eta_, gm_, ss_,
-                   pd_, pg_, ps_,
+                   pd_, pg_, ps_, gb_, gms_, sms_,
                    u_lobe, u2, wi_out, weight_out, pdf_out, kind_out, delta_out):
     """bsdfs.Closure.sample for N points: u_lobe (N,), u2 (N, 2) float64."""
     while True:
@@ -531,7 +569,7 @@ def closure_sample(ctr, chunk, nrows, n_, ng_, t_, bt_, wol_, dif_, glo_, ga2_, 
             break
         b_ = min(nrows, a_ + chunk)
         for i in range(a_, b_):
-            lb = lobes_at(dif_, glo_, ga2_, gf_, gla_, sa2_, ior_, eta_, gm_, ss_, pd_, pg_, ps_, i)
+            lb = lobes_at(dif_, glo_, ga2_, gf_, gla_, sa2_, ior_, eta_, gm_, ss_, pd_, pg_, ps_, gb_, gms_, sms_, i)
             wi, w, p, k, dl = sample(lb, _f3(n_, i), _f3(t_, i), _f3(bt_, i), _f3(ng_, i),
                                      _f3(wol_, i), u_lobe[i], u2[i, 0], u2[i, 1])
             for c in range(3):

@@ -1,9 +1,10 @@
 """Measure Cycles' Principled layering with bpy: prints one JSON line {mu: [spec_albedo, diffuse_loss]}.
 
-A Principled plane (roughness R, IOR 1.5, plain GGX) under a white world, seen by an
+A Principled plane (roughness R, IOR 1.5, plain GGX or, with --multiscatter, Multiscatter GGX) under a white world, seen by an
 orthographic camera at cos θ = μ, max bounces 0: the pixel value is the BSDF's directional albedo.
 Base colour 0 gives the specular lobe's albedo S(μ); base colour 1 gives S(μ) + 1 − A(μ), so the
-diffuse layer's loss is A(μ) = 1 + S(μ) − value. Usage: python principled_albedo.py R MU1 MU2 ...
+diffuse layer's loss is A(μ) = 1 + S(μ) − value.
+Usage: python principled_albedo.py [--multiscatter] R MU1 MU2 ...
 """
 import json
 import os
@@ -14,7 +15,7 @@ import mathutils
 import numpy as np
 
 
-def measure(base, mu, rough, spp=4096):
+def measure(base, mu, rough, spp=4096, distribution="GGX"):
     bpy.ops.wm.read_factory_settings(use_empty=True)
     sc = bpy.context.scene
     w = bpy.data.worlds.new("W")
@@ -26,7 +27,7 @@ def measure(base, mu, rough, spp=4096):
     m = bpy.data.materials.new("M")
     m.use_nodes = True
     b = m.node_tree.nodes["Principled BSDF"]
-    b.distribution = "GGX"
+    b.distribution = distribution
     b.inputs["Base Color"].default_value = (base, base, base, 1)
     b.inputs["Roughness"].default_value = rough
     b.inputs["IOR"].default_value = 1.5
@@ -57,10 +58,14 @@ def measure(base, mu, rough, spp=4096):
     return v
 
 
-rough = float(sys.argv[1])
+args = sys.argv[1:]
+dist = "GGX"
+if args and args[0] == "--multiscatter":
+    dist, args = "MULTI_GGX", args[1:]
+rough = float(args[0])
 res = {}
-for mu in map(float, sys.argv[2:]):
-    s = measure(0.0, mu, rough)
-    res[mu] = [s, 1.0 + s - measure(1.0, mu, rough)]
+for mu in map(float, args[1:]):
+    s = measure(0.0, mu, rough, distribution=dist)
+    res[mu] = [s, 1.0 + s - measure(1.0, mu, rough, distribution=dist)]
 print("ALBEDO " + json.dumps(res), flush=True)
 os._exit(0)

@@ -1,0 +1,74 @@
+"""Write a .blend of a row of smooth spheres, one material each, under a uniform world (no lights).
+
+    python sphere_row.py OUT.blend SPEC_JSON
+
+SPEC_JSON: {"world": [r, g, b], "spheres": [material, ...]}, a material being
+{"node": "GLOSSY" | "GLASS" | "PRINCIPLED", "distribution": "MULTI_GGX" | "GGX", "color": [r, g, b],
+"roughness": x, "ior": x, "metallic": x, "specular_tint": [r, g, b]} (absent keys: Blender's
+defaults; for PRINCIPLED "color" is the Base Color). Sphere k (radius 1, 64 × 32 segments) sits at
+x = 3 (k − (K − 1)/2); an orthographic camera looks down −y with ortho scale 3 K, so sphere k
+covers the k-th square of a K : 1 image. Rendering settings are left to the caller
+(tests/cycles_ref.py, gistyle_addon.export.to_file).
+"""
+import json
+import os
+import sys
+
+import bpy
+
+
+def material(spec, i):
+    m = bpy.data.materials.new(f"M{i}")
+    m.use_nodes = True
+    nt = m.node_tree
+    out = nt.nodes["Material Output"]
+    for n in list(nt.nodes):
+        if n != out:
+            nt.nodes.remove(n)
+    kind = spec["node"]
+    node = nt.nodes.new({"GLOSSY": "ShaderNodeBsdfGlossy", "GLASS": "ShaderNodeBsdfGlass",
+                         "PRINCIPLED": "ShaderNodeBsdfPrincipled"}[kind])
+    if "distribution" in spec:
+        node.distribution = spec["distribution"]
+    col = "Base Color" if kind == "PRINCIPLED" else "Color"
+    if "color" in spec:
+        node.inputs[col].default_value = (*spec["color"], 1.0)
+    for key, name in (("roughness", "Roughness"), ("ior", "IOR"), ("metallic", "Metallic"),
+                      ("diffuse_roughness", "Diffuse Roughness")):
+        if key in spec:
+            node.inputs[name].default_value = spec[key]
+    if "specular_tint" in spec:
+        node.inputs["Specular Tint"].default_value = (*spec["specular_tint"], 1.0)
+    nt.links.new(node.outputs[0], out.inputs["Surface"])
+    return m
+
+
+def main(out, spec):
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    sc = bpy.context.scene
+    w = bpy.data.worlds.new("World")
+    sc.world = w
+    w.use_nodes = True
+    w.node_tree.nodes["Background"].inputs["Color"].default_value = (*spec.get("world", (1, 1, 1)), 1.0)
+    w.node_tree.nodes["Background"].inputs["Strength"].default_value = 1.0
+    K = len(spec["spheres"])
+    for i, s in enumerate(spec["spheres"]):
+        bpy.ops.mesh.primitive_uv_sphere_add(segments=64, ring_count=32, radius=1.0,
+                                             location=(3.0 * (i - (K - 1) / 2), 0.0, 0.0))
+        ob = bpy.context.object
+        bpy.ops.object.shade_smooth()
+        ob.data.materials.append(material(s, i))
+    cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+    sc.collection.objects.link(cam)
+    sc.camera = cam
+    cam.data.type = "ORTHO"
+    cam.data.ortho_scale = 3.0 * K
+    cam.location = (0.0, -10.0, 0.0)
+    cam.rotation_euler = (1.5707963267948966, 0.0, 0.0)
+    sc.render.resolution_x, sc.render.resolution_y = 32 * K, 32
+    bpy.ops.wm.save_as_mainfile(filepath=os.path.abspath(out))
+
+
+main(sys.argv[1], json.loads(sys.argv[2]))
+sys.stdout.flush()
+os._exit(0)

@@ -1,0 +1,160 @@
+"""Multiscatter GGX and the F82-tint metal against Cycles, and the albedo tables behind them.
+
+Cycles' tests: rows of spheres under a uniform white world and no lights (a white furnace),
+written by tests/bpy_scripts/sphere_row.py, rendered by Cycles (tests/cycles_ref.py) and by PT
+after gistyle_addon.export.to_file, REPS replicates each (seeds 0..REPS−1), box filter. A white
+lobe that keeps its energy renders 1; single-scattering GGX loses up to half of it at roughness 1.
+The mean over the inner 90 % (by radius) of each sphere must agree within 1 % per channel (for
+rough glass only up to roughness 0.5: test_furnace_dielectric_matches_cycles says why); the
+standard error of the difference, from the replicates, must be below 0.3 % so that the 1 % bound
+is decided by the renderers and not the noise.
+"""
+import dataclasses
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from native import Scene, Settings, albedo, render
+from native.bsdfs import Closure, MaterialTable
+from native.scene import Material
+from tests.cycles_ref import render_cycles
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+REPO = os.path.dirname(HERE)
+ROUGH = (0.1, 0.3, 0.5, 0.75, 1.0)
+REPS, SPP, PX = 4, 32, 32
+BOUNCES = dict(max_bounces=16, diffuse=4, glossy=16, transmission=16)
+
+
+def sphere_row(tmp_path, spec):
+    """(blend path, exported native Scene) of tests/bpy_scripts/sphere_row.py with `spec`."""
+    blend = str(tmp_path / "row.blend")
+    subprocess.run([sys.executable, os.path.join(HERE, "bpy_scripts", "sphere_row.py"), blend, json.dumps(spec)],
+                   check=True, capture_output=True, timeout=600)
+    out = str(tmp_path / "row.npz")
+    subprocess.run([sys.executable, "-m", "gistyle_addon.export.to_file", blend, out], check=True, cwd=REPO,
+                   capture_output=True, timeout=600)
+    return blend, Scene.load(out)
+
+
+def sphere_means(img, K):
+    """(K, 3) mean over the inner 90 % of each sphere of a (PX, PX K, 3) image."""
+    y, x = np.mgrid[0:PX, 0:PX] + 0.5
+    inner = (x - PX / 2) ** 2 + (y - PX / 2) ** 2 < (0.9 * PX / 3) ** 2
+    return np.stack([img[:, k * PX:(k + 1) * PX][inner].mean(axis=0) for k in range(K)])
+
+
+def compare(tmp_path, spheres, what, spp=SPP, check=slice(None)):
+    blend, scene = sphere_row(tmp_path, {"world": [1, 1, 1], "spheres": spheres})
+    K = len(spheres)
+    st = Settings(method="PT", samples=spp, filter_type="BOX", max_bounces=BOUNCES["max_bounces"],
+                  diffuse_bounces=BOUNCES["diffuse"], glossy_bounces=BOUNCES["glossy"],
+                  transmission_bounces=BOUNCES["transmission"])
+    ours = np.stack([sphere_means(render(scene, dataclasses.replace(st, seed=r)).rgb.astype(np.float64), K)
+                     for r in range(REPS)])
+    cyc = np.stack([sphere_means(render_cycles(blend, PX * K, PX, spp, seed=r, **BOUNCES).astype(np.float64), K)
+                    for r in range(REPS)])
+    mo, mc = ours.mean(axis=0), cyc.mean(axis=0)
+    se = np.sqrt(ours.var(axis=0, ddof=1) / REPS + cyc.var(axis=0, ddof=1) / REPS)
+    rel = np.abs(mo - mc) / mc
+    report = f"{what}: ours {np.round(mo, 4).tolist()} Cycles {np.round(mc, 4).tolist()}"
+    assert np.all(se < 0.003 * mc), "too noisy to decide: " + report
+    assert np.all(rel[check] < 0.01), report
+    return mo, mc
+
+
+def test_furnace_conductor_matches_cycles(tmp_path):
+    """White Glossy BSDF (Multiscatter GGX) at five roughnesses: ≈ 1 in both."""
+    spheres = [{"node": "GLOSSY", "distribution": "MULTI_GGX", "color": [1, 1, 1], "roughness": r} for r in ROUGH]
+    mo, _ = compare(tmp_path, spheres, "conductor furnace")
+    assert np.all(np.abs(mo - 1) < 0.02)
+
+
+def test_furnace_dielectric_matches_cycles(tmp_path):
+    """White Glass BSDF (Multiscatter GGX, IOR 1.5) at five roughnesses: ours ≈ 1 at all five,
+    Cycles' within 1 % of ours up to roughness 0.5.
+
+    At roughness 0.75 and 1 Cycles renders 1.0–1.3 % darker (0.982 and 0.985 against our 0.995 at
+    256 spp × 4 seeds, docs/results.md). The compensation itself agrees: a rough glass plane under
+    a white world (max bounces 0) gives Cycles' table E as (its GGX render) / (its Multiscatter
+    render), and that E matches ours to 1e-4 at roughness 0.75 (μ = 0.1, 0.3, 0.6, 0.9). What
+    differs is Cycles' single-scattering rough glass render near normal incidence: 0.912 at μ = 0.9
+    where the integral of the same BSDF (and our render, and Cycles' own table) is 0.949, so
+    Cycles' white Multiscatter glass plane renders 0.962, not 1. This test keeps the roughnesses
+    where both renderers agree, and checks that ours keeps the energy at all five."""
+    spheres = [{"node": "GLASS", "distribution": "MULTI_GGX", "color": [1, 1, 1], "roughness": r, "ior": 1.5}
+               for r in ROUGH]
+    mo, mc = compare(tmp_path, spheres, "dielectric furnace", spp=256, check=slice(0, 3))
+    # Below 1 only by the paths the bounce limit (16) cuts: rays trapped by total internal
+    # reflection (most at roughness 0.3: 0.988, and 0.986 in Cycles).
+    assert np.all(np.abs(mo - 1) < 0.015), mo
+
+
+def test_single_scatter_ggx_still_loses_energy(tmp_path):
+    """Plain GGX stays single-scattering (as Cycles'): a white rough conductor renders below 1."""
+    spheres = [{"node": "GLOSSY", "distribution": "GGX", "color": [1, 1, 1], "roughness": r} for r in (0.5, 1.0)]
+    mo, _ = compare(tmp_path, spheres, "single-scatter furnace")
+    assert np.all(mo[1] < 0.85)
+
+
+def test_colored_metals_match_cycles(tmp_path):
+    """Default Principled metals (Multiscatter GGX, F82 tint): gold at roughness 0.5 and 1, a
+    Specular Tint that bends the edge colour, and white at roughness 1 (the issue's 0.41)."""
+    gold = [1.0, 0.766, 0.336]
+    spheres = [{"node": "PRINCIPLED", "metallic": 1.0, "color": gold, "roughness": 0.5},
+               {"node": "PRINCIPLED", "metallic": 1.0, "color": gold, "roughness": 1.0},
+               {"node": "PRINCIPLED", "metallic": 1.0, "color": [0.9, 0.5, 0.4], "roughness": 0.4,
+                "specular_tint": [0.3, 0.6, 1.0]},
+               {"node": "PRINCIPLED", "metallic": 1.0, "color": [1, 1, 1], "roughness": 1.0}]
+    compare(tmp_path, spheres, "metals")
+
+
+def test_white_multiscatter_lobes_keep_energy():
+    """Closure-level furnace (no Cycles): the sampled weight's mean is the lobe's albedo; white
+    Multiscatter conductor and glass (both sides) keep 1 within the tables' interpolation error
+    (1 %), single-scattering GGX loses > 20 % at roughness 1. Seed 7, 2^17 samples per case:
+    the weights' standard error is < 2e-3."""
+    rng = np.random.default_rng(7)
+    N = 1 << 17
+    for r in (0.3, 0.6, 1.0):
+        mats = [Material(diffuse=(0, 0, 0), glossy=(1, 1, 1), glossy_alpha=r * r, glossy_fresnel="CONDUCTOR",
+                         glossy_distribution=d) for d in ("MULTI_GGX", "GGX")]
+        mats.append(Material(diffuse=(0, 0, 0), glass=(1, 1, 1), glass_alpha=r * r, ior=1.5,
+                             glass_distribution="MULTI_GGX"))
+        mt = MaterialTable(mats)
+        for mu in (0.15, 0.5, 0.9):
+            for mi, side in ((0, 1), (1, 1), (2, 1), (2, -1)):
+                wo = np.tile([np.sqrt(1 - mu * mu), 0.0, side * mu], (N, 1))
+                n = np.tile([0.0, 0.0, 1.0], (N, 1))
+                s = Closure(mt, np.full(N, mi), n, n.copy(), wo).sample(rng.random(N), rng.random((N, 2)))
+                e = s.weight[:, 1].mean()
+                if mi == 1:
+                    if r == 1.0:
+                        assert e < 0.8, (r, mu, e)
+                else:
+                    assert abs(e - 1) < 0.01, (r, mu, mi, side, e)
+
+
+def test_tables_match_a_finer_integration():
+    """The committed tables against fresh integrals with 2.6× the visible normals (a Fibonacci
+    lattice of 28657 points) at a sample of entries: the lattice rule's error is ~1e-4."""
+    t = albedo.ggx_tables()
+    assert t["ggx_E"].shape == (32, 32) and t["glass_E"].shape == (2, 16, 16, 16)
+    from native.kernels import albedo as K
+    for y, x in ((0, 31), (5, 8), (16, 16), (31, 3), (10, 31)):
+        r = max(x / 31, 1e-4)
+        e = K.ggx_reflection_albedo(r * r, max(y / 31, 1e-4), -1.0, 28657)[0]
+        assert abs(t["ggx_E"][y, x] - e) < 5e-4, (y, x)
+    for k, z, y, x in ((0, 5, 3, 10), (1, 5, 3, 10), (0, 12, 8, 15), (1, 3, 1, 6)):
+        eta = float(albedo.ior_from_z(min(max(z / 15, 1e-4), 0.99)))
+        eta = eta if k == 0 else 1 / eta
+        r = max(x / 15, 1e-4)
+        e = K.ggx_glass_albedo(r * r, max(y / 15, 1e-4), eta, 28657)
+        assert abs(t["glass_E"][k, z, y, x] - e) < 5e-4, (k, z, y, x)
+    # E_avg = ∫ 2μ E dμ: the table's rows integrated by the trapezoid rule agree to 1e-2.
+    mu = np.linspace(0, 1, 32)
+    assert np.allclose(np.trapz(2 * mu[:, None] * t["ggx_E"], mu, axis=0), t["ggx_Eavg"], atol=1e-2)
