@@ -7,7 +7,9 @@ lobes of N hit points; all lobes share the same interface:
     closure.sample(u_lobe, u2)  -> BSDFSample: wi, weight = f |cos| / pdf, pdf, kind, delta
 
 Conventions follow Cycles (../shared/notes/cycles-conventions.md):
-- Diffuse: f = ρ / π.
+- Diffuse: f = ρ / π; with roughness σ > 0 Cycles' energy-preserving Oren–Nayar (Fujii's
+  improved model plus OpenPBR's multiple-scattering term, native/kernels/bsdf.py), sampled
+  cosine-weighted as Lambert.
 - Multiscatter GGX: the GGX and glass lobes × 1 + F_ms (1 − E(μo))/E(μo) per channel (Cycles'
   energy compensation, native/albedo.py); sampling and pdf unchanged.
 - Conductor Fresnel: F82-tint (Schlick − b μ (1 − μ)⁶), F0 = the glossy colour.
@@ -33,6 +35,7 @@ from .kernels import bsdf as _K
 from .kernels.sched import run as _run
 
 ALPHA2_MIRROR = 5e-7
+ON_MIN_ROUGHNESS = _K.ON_MIN_ROUGHNESS
 # Sampled lobe kinds (for bounce limits): none (absorbed), diffuse, glossy reflection, transmission.
 KIND_NONE, KIND_DIFFUSE, KIND_GLOSSY, KIND_TRANSMISSION = 0, 1, 2, 3
 FRESNEL_NONE, FRESNEL_DIELECTRIC, FRESNEL_CONDUCTOR = 0, 1, 2
@@ -61,6 +64,17 @@ class MaterialTable:
         for a in (self.diffuse, self.glossy, self.glass, self.emission):
             np.nan_to_num(a, copy=False, nan=0.0, posinf=0.0, neginf=0.0)
             np.maximum(a, 0.0, out=a)
+        # Oren–Nayar diffuse (native/kernels/bsdf.py, oren_nayar): roughness σ (M,) and the
+        # multiple-scattering colour E_ms (M, 3) of albedo ρ = the diffuse colour clamped to 1.
+        self.diffuse_roughness = np.clip(np.nan_to_num(np.array([float(x.diffuse_roughness) for x in m],
+                                                                np.float64)), 0.0, 1.0)
+        self.on_ms = np.zeros((len(m), 3))
+        for i, sig in enumerate(self.diffuse_roughness):
+            if sig >= ON_MIN_ROUGHNESS:
+                a = 1.0 / (np.pi + sig * (np.pi / 2 - 2.0 / 3.0))
+                e_avg = a * np.pi + (2.0 * np.pi - 5.6) / 3.0 * sig * a
+                rho = np.clip(self.diffuse[i], 0.0, 1.0)
+                self.on_ms[i] = rho * rho * (e_avg / (1.0 - e_avg)) / (np.pi * (1.0 - rho * (1.0 - e_avg)))
         # F82-tint conductor Fresnel: F = Schlick(F0, μ) − b μ (1 − μ)⁶ with b set so that
         # F(1/7) = tint · Schlick(F0, 1/7) (Kutz et al. 2021, "Novel aspects of the Adobe Standard
         # Material"; Cycles' Principled metal): b = Schlick(F0, 1/7) (1 − tint) / ((1/7)(6/7)⁶).
@@ -105,11 +119,13 @@ class MaterialTable:
         """What the numba kernels read, as one flat float64 array (native/kernels/bsdf.py, M_*): a
         header of M_NF + 1 offsets, then diffuse (3M), glossy (3M), glossy_alpha (M), glossy_fresnel
         (M, the FRESNEL_* code), glass (3M), glass_alpha (M), ior (M), layer_albedo (M·S), f82_b
-        (3M), glossy_E (M·GGX_N), glossy_fms (3M), glass_E (M·2·GLASS_N), glass_fms (M·2·3). One
+        (3M), glossy_E (M·GGX_N), glossy_fms (3M), glass_E (M·2·GLASS_N), glass_fms (M·2·3), diffuse_roughness
+        (M), on_ms (3M). One
         array, as for the lights (native/kernels/lights.py explains why)."""
         fields = [np.asarray(f, np.float64).reshape(-1) for f in (
             self.diffuse, self.glossy, self.glossy_alpha, self.glossy_fresnel, self.glass, self.glass_alpha,
-            self.ior, self.layer_albedo, self.f82_b, self.glossy_E, self.glossy_fms, self.glass_E, self.glass_fms)]
+            self.ior, self.layer_albedo, self.f82_b, self.glossy_E, self.glossy_fms, self.glass_E, self.glass_fms,
+            self.diffuse_roughness, self.on_ms)]
         head = _K.M_NF + 1
         offsets = head + np.concatenate([[0], np.cumsum([len(f) for f in fields])])
         return np.concatenate([offsets.astype(np.float64)] + fields)
@@ -215,7 +231,8 @@ _STATE = (("n", 3, np.float64), ("ng", 3, np.float64), ("t", 3, np.float64), ("b
           ("g_a2", 0, np.float64), ("g_fres", 0, np.int8), ("glass", 3, np.float64), ("s_a2", 0, np.float64),
           ("ior", 0, np.float64), ("eta", 0, np.float64), ("g_mirror", 0, np.bool_), ("s_smooth", 0, np.bool_),
           ("p_d", 0, np.float64), ("p_g", 0, np.float64), ("p_s", 0, np.float64), ("g_b", 3, np.float64),
-          ("g_ms", 3, np.float64), ("s_ms", 3, np.float64))
+          ("g_ms", 3, np.float64), ("s_ms", 3, np.float64), ("d_a", 0, np.float64), ("d_b", 0, np.float64),
+          ("d_ms", 3, np.float64))
 
 
 class Closure:
@@ -230,7 +247,8 @@ class Closure:
     glossy, glass (N, 3); g_a2, s_a2 (N,) GGX α²; g_fres (N,) int8 FRESNEL_*; ior, eta (N,);
     g_mirror, s_smooth (N,) bool; F_layer (N,) the Principled layer's albedo at wo; p_d, p_g, p_s
     (N,) lobe selection probabilities; g_b (N, 3) the F82-tint b; g_ms, s_ms (N, 3) the glossy and
-    glass lobes' Multiscatter GGX factors at wo (1: single scattering). eval/sample read these fields, so a caller may change the
+    glass lobes' Multiscatter GGX factors at wo (1: single scattering); d_a, d_b (N,), d_ms (N, 3)
+    the Oren–Nayar terms (Lambert: 1/π, 0, 0). eval/sample read these fields, so a caller may change the
     selection probabilities (FTV's specular part) or take a subset of rows.
     """
 
@@ -254,7 +272,7 @@ class Closure:
             setattr(self, name, a if dt == np.float64 else a.astype(dt))
 
     def _state(self) -> tuple:
-        """The per-point fields as the kernels' state tuple: 21 flat C-contiguous float64 arrays in
+        """The per-point fields as the kernels' state tuple: 24 flat C-contiguous float64 arrays in
         the order of _STATE (views where a field already is C-contiguous float64)."""
         return tuple(np.ascontiguousarray(np.asarray(getattr(self, name), np.float64).reshape(-1))
                      for name, _, _ in _STATE)

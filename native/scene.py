@@ -57,6 +57,8 @@ class Material:
     evaluates them all vectorised (see native/bsdfs.py for the exact formulas).
 
     diffuse:        RGB weight of a Lambert lobe (f = diffuse / π).
+    diffuse_roughness: Oren–Nayar roughness σ ∈ [0, 1] of the diffuse lobe (Cycles' energy-
+                    preserving Oren–Nayar, native/kernels/bsdf.py; 0: Lambert).
     glossy:         RGB weight of a GGX reflection lobe.
     glossy_alpha:   GGX α = roughness² (below ALPHA_MIRROR it is a perfect mirror).
     glossy_fresnel: "NONE" (Glossy BSDF: weight as given), "DIELECTRIC" (Principled specular
@@ -76,6 +78,7 @@ class Material:
     """
     name: str = "Material"
     diffuse: tuple = (0.8, 0.8, 0.8)
+    diffuse_roughness: float = 0.0
     glossy: tuple = (0.0, 0.0, 0.0)
     glossy_alpha: float = 0.0
     glossy_fresnel: str = "NONE"

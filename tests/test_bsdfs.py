@@ -101,9 +101,9 @@ CHI2_CASES = [
     ("ms-glass-exit-r0.6-40", glass(0.6, tint=(0.9, 0.9, 0.9), dist="MULTI_GGX"), 40, -1, 0.0, "theta", None, 28),
     ("ms-principled-r0.8-70", ggx(0.8, fresnel="DIELECTRIC", diffuse=(0.8, 0.8, 0.8), dist="MULTI_GGX"), 70, 1, 0.0,
      "cos", None, 29),
-    # Oren–Nayar: cosine-weighted sampling, so ∫ pdf = 1.
+    # Oren–Nayar: cosine-weighted sampling, so ∫ pdf = 1 (but for what a tilted shading normal loses).
     ("oren-nayar-s1-60", lambert(sigma=1.0), 60, 1, 0.0, "cos", 1.0, 30),
-    ("oren-nayar-s0.4-grazing85", lambert(c=(0.9, 0.5, 0.2), sigma=0.4), 85, 1, 0.2, "cos", 1.0, 31),
+    ("oren-nayar-s0.4-grazing85-shading-normal", lambert(c=(0.9, 0.5, 0.2), sigma=0.4), 85, 1, 0.2, "cos", None, 31),
 ]
 ALPHA_CHI2 = sidak(len(CHI2_CASES))
 
@@ -594,3 +594,38 @@ def test_hostile_input_gives_finite_or_zero_output():
             f, pdf = cl.eval(np.tile(np.array(wi, float), (M, 1)))
             assert np.isfinite(f).all() and np.isfinite(pdf).all(), wi
             assert (f >= 0).all() and (pdf >= 0).all()
+
+
+def test_oren_nayar_closed_form_reciprocity_and_white_furnace():
+    """Oren–Nayar (Cycles 4.3+: Fujii's improved model plus OpenPBR's multiple scattering) against
+    its closed form written out here, f(ωo, ωi) = f(ωi, ωo), and a white lobe's albedo is 1 at
+    every angle (seed 51, 2^17 samples per angle: standard error < 1e-3, bound 4.5 SE)."""
+    rng = np.random.default_rng(50)
+    K = 64
+    wo = np.array([direction(t, phi=p) for t, p in zip(rng.uniform(0, 85, K), rng.uniform(0, 6.28, K))])
+    wi = np.array([direction(t, phi=p) for t, p in zip(rng.uniform(0, 85, K), rng.uniform(0, 6.28, K))])
+    rho, sig = np.array([0.9, 0.5, 0.2]), 0.7
+    mats = [lambert(tuple(rho), sigma=sig), lambert(WHITE, sigma=1.0)]
+    a = 1 / (np.pi + sig * (np.pi / 2 - 2 / 3))
+    b = sig * a
+
+    def G(c):
+        s, th = np.sqrt(1 - c * c), np.arccos(c)
+        return s * (th - 2 / 3 - s * c) + 2 / 3 * (s / c) * (1 - s ** 3)
+    co, ci = wo @ NG, wi @ NG
+    s = np.sum(wo * wi, axis=1) - co * ci
+    s = np.where(s > 0, s / np.maximum(co, ci), s)
+    e_avg = a * np.pi + (2 * np.pi - 5.6) / 3 * b
+    ems = rho ** 2 * (e_avg / (1 - e_avg)) / (np.pi * (1 - rho * (1 - e_avg)))
+    want = rho * ((a + b * s)[:, None] + ems * ((1 - (a * np.pi + b * G(co))) * (1 - (a * np.pi + b * G(ci))))[:, None])
+    f, pdf = closure(mats, np.zeros(K), wo).eval(wi)
+    assert np.allclose(f, want, rtol=1e-9, atol=1e-14)
+    assert np.allclose(pdf, ci / np.pi, rtol=1e-12)
+    f2, _ = closure(mats, np.zeros(K), wi).eval(wo)
+    assert np.allclose(f, f2, rtol=1e-9, atol=1e-14)
+    rng = np.random.default_rng(51)
+    N = 1 << 17
+    for th in (0.0, 45.0, 80.0, 89.0):
+        smp = closure(mats, np.ones(N), direction(th)).sample(rng.random(N), rng.random((N, 2)))
+        mean, se = smp.weight.mean(axis=0), smp.weight.std(axis=0) / np.sqrt(N)
+        assert (np.abs(mean - 1) < 4.5 * se + 1e-9).all(), (th, mean, se)

@@ -279,6 +279,32 @@ def test_principled_metallic_and_transmission(bpy_factory):
     assert m.glossy_fresnel == "DIELECTRIC" and any("Metallic 0.3" in x and "HalfMetal" in x for x in w)
 
 
+def test_distribution_f82_tint_and_diffuse_roughness(bpy_factory):
+    """Blender's default distribution (Multiscatter GGX) reaches the core; plain GGX stays GGX;
+    Beckmann is rendered as GGX with a warning; Specular Tint is the metal's F82 tint; the Diffuse
+    BSDF's Roughness and the Principled Diffuse Roughness are the Oren–Nayar roughness."""
+    def with_dist(idname, dist, **inputs):
+        def build(n, l):
+            node = shader(n, idname, **inputs)
+            if dist:
+                node.distribution = dist
+            return node.outputs[0]
+        return build
+    m, w = _convert(node_material("Def", with_dist("ShaderNodeBsdfPrincipled", None, **{"Diffuse Roughness": 0.4})))
+    assert w == [] and m.glossy_distribution == "MULTI_GGX" and m.diffuse_roughness == pytest.approx(0.4)
+    m, w = _convert(node_material("Plain", with_dist("ShaderNodeBsdfGlossy", "GGX")))
+    assert w == [] and m.glossy_distribution == "GGX"
+    m, w = _convert(node_material("Beck", with_dist("ShaderNodeBsdfGlass", "BECKMANN")))
+    assert m.glass_distribution == "GGX" and any("Beckmann" in x and "Beck" in x for x in w)
+    m, w = _convert(node_material("Ms", with_dist("ShaderNodeBsdfGlass", None, Color=(0.5, 0.6, 0.7, 1))))
+    assert m.glass_distribution == "MULTI_GGX" and m.glass_ms_color == pytest.approx((0.5, 0.6, 0.7))
+    m, w = _convert(node_material("Tint", with_dist("ShaderNodeBsdfPrincipled", None, **{
+        "Metallic": 1.0, "Base Color": (0.9, 0.5, 0.3, 1), "Specular Tint": (0.5, 0.7, 1.5, 1)})))
+    assert w == [] and m.glossy_fresnel == "CONDUCTOR" and m.glossy_f82_tint == pytest.approx((0.5, 0.7, 1.0))
+    m, w = _convert(node_material("Rough", with_dist("ShaderNodeBsdfDiffuse", None, Roughness=0.6)))
+    assert w == [] and m.diffuse_roughness == pytest.approx(0.6)
+
+
 def test_basic_bsdfs(bpy_factory):
     m, w = _convert(node_material("D", lambda n, l: shader(
         n, "ShaderNodeBsdfDiffuse", Color=(0.5, 0.25, 0.1, 1)).outputs[0]))

@@ -3,7 +3,7 @@
 The node tree is walked from the Cycles material output's Surface input. Understood shader nodes
 and how each maps onto the lobe slots of native.scene.Material:
 
-    Diffuse BSDF     diffuse = Color.  (Roughness > 0, Oren–Nayar in Cycles, is ignored: warning.)
+    Diffuse BSDF     diffuse = Color, diffuse_roughness = Roughness (Cycles' Oren–Nayar; 0: Lambert).
     Glossy BSDF      glossy = Color, glossy_alpha = Roughness², glossy_fresnel "NONE",
                      glossy_distribution = the node's distribution: "MULTI_GGX" (Blender's
                      default, Cycles' energy compensation) or "GGX"; Beckmann and Ashikhmin–Shirley
@@ -17,14 +17,15 @@ and how each maps onto the lobe slots of native.scene.Material:
                      transmission: glass = sqrt(Base Color) × t (Cycles tints refraction by
                                    sqrt(base) per interface and leaves reflection white; one
                                    tint on both is our approximation), glass_alpha = α, ior = IOR
-                     dielectric:   diffuse = Base Color × (1 − t), glossy = Specular Tint × (1 − t)
+                     dielectric:   diffuse = Base Color × (1 − t), diffuse_roughness = Diffuse
+                                   Roughness (Blender 4.3+), glossy = Specular Tint × (1 − t)
                                    with fresnel "DIELECTRIC" at the IOR adjusted by Specular IOR
                                    Level (F0 = F0(IOR) · 2 · level, Cycles' rule), α = Roughness²
                      emission:     Emission Color × Emission Strength
                      Every lobe takes the node's distribution (Multiscatter GGX or GGX).
                      A fractional Metallic is rounded to 0 or 1 (one glossy lobe per material):
-                     warning. Coat, Sheen, Subsurface (treated as diffuse), Thin Film, Alpha < 1,
-                     Anisotropic and Diffuse Roughness are ignored with a warning when active.
+                     warning. Coat, Sheen, Subsurface (treated as diffuse), Thin Film, Alpha < 1
+                     and Anisotropic are ignored with a warning when active.
     Mix Shader       (1 − Fac) · Shader 1 + Fac · Shader 2: every lobe weight scaled and summed.
     Add Shader       Shader 1 + Shader 2.
 
@@ -82,22 +83,26 @@ class Lobes:
 
     diffuse, emission: (3,) float64 weights. glossy: list of (weight (3,), alpha, fresnel, ior or
     None, distribution, Multiscatter colour (3,) or None, F82 tint (3,)); glass: list of (weight
-    (3,), alpha, ior, distribution, Multiscatter colour (3,)). A weight scales with Mix Shaders;
+    (3,), alpha, ior, distribution, Multiscatter colour (3,)); diffuse_sigma: list of (weight (3,),
+    Oren–Nayar roughness) of the diffuse components. A weight scales with Mix Shaders;
     the colours do not (Cycles' F_ss is the closure's colour, not its mix weight).
     """
     diffuse: np.ndarray = field(default_factory=lambda: np.zeros(3))
     emission: np.ndarray = field(default_factory=lambda: np.zeros(3))
     glossy: list = field(default_factory=list)
     glass: list = field(default_factory=list)
+    diffuse_sigma: list = field(default_factory=list)
 
     def scaled(self, s: float) -> "Lobes":
         return Lobes(self.diffuse * s, self.emission * s,
                      [(g[0] * s,) + tuple(g[1:]) for g in self.glossy],
-                     [(g[0] * s,) + tuple(g[1:]) for g in self.glass])
+                     [(g[0] * s,) + tuple(g[1:]) for g in self.glass],
+                     [(w * s, r) for w, r in self.diffuse_sigma])
 
     def __add__(self, other: "Lobes") -> "Lobes":
         return Lobes(self.diffuse + other.diffuse, self.emission + other.emission,
-                     self.glossy + other.glossy, self.glass + other.glass)
+                     self.glossy + other.glossy, self.glass + other.glass,
+                     self.diffuse_sigma + other.diffuse_sigma)
 
 
 def _rgb(value) -> np.ndarray:
@@ -183,9 +188,8 @@ class _Converter:
 
     # -- node kinds -----------------------------------------------------------------------------
     def diffuse(self, node) -> Lobes:
-        if self.value(node, "Roughness") > 0.0:
-            self.warn(node, "Oren–Nayar roughness is not supported: rendered as Lambert (roughness 0)")
-        return Lobes(diffuse=_clamp0(self.value(node, "Color")))
+        c = _clamp0(self.value(node, "Color"))
+        return Lobes(diffuse=c, diffuse_sigma=[(c, min(max(self.value(node, "Roughness"), 0.0), 1.0))])
 
     def distribution(self, node) -> str:
         """The node's microfacet distribution as native.scene.DISTRIBUTIONS: Multiscatter GGX or
@@ -233,8 +237,7 @@ class _Converter:
         ior = max(v("IOR"), 1e-3)
         for name, what in (("Coat Weight", "coat"), ("Sheen Weight", "sheen"),
                            ("Subsurface Weight", "subsurface (rendered as diffuse)"),
-                           ("Thin Film Thickness", "thin film"), ("Anisotropic", "anisotropy"),
-                           ("Diffuse Roughness", "diffuse roughness")):
+                           ("Thin Film Thickness", "thin film"), ("Anisotropic", "anisotropy")):
             if name in node.inputs and v(name) > 0.0:
                 self.warn(node, f"{what} is not supported and ignored")
         if v("Alpha") < 1.0:
@@ -262,6 +265,9 @@ class _Converter:
                     eta = 1.0 / eta
             tint = _clamp0(v("Specular Tint"))
             out.diffuse = out.diffuse + base * (1.0 - t)
+            if "Diffuse Roughness" in node.inputs:
+                sigma = min(max(v("Diffuse Roughness"), 0.0), 1.0)
+                out.diffuse_sigma.append((base * (1.0 - t), sigma))
             out.glossy.append((tint * (1.0 - t), alpha, "DIELECTRIC", eta, dist, None, np.ones(3)))
         return out
 
@@ -270,6 +276,9 @@ class _Converter:
         m = native_scene.Material(name=self.mat.name, diffuse=tuple(map(float, lobes.diffuse)),
                                   emission=tuple(map(float, lobes.emission)))
         iors = []  # (ior, weight) of every lobe that uses `ior`
+        if lobes.diffuse_sigma:
+            m.diffuse_roughness = _weighted(self, anchor, [r for _, r in lobes.diffuse_sigma],
+                                            [_lum(w) for w, _ in lobes.diffuse_sigma], "diffuse roughness")
         if lobes.glossy:
             w = [_lum(g[0]) for g in lobes.glossy]
             m.glossy = tuple(map(float, sum(g[0] for g in lobes.glossy)))

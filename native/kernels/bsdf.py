@@ -27,9 +27,10 @@ ALPHA2_MIRROR = 5e-7
 KIND_NONE, KIND_DIFFUSE, KIND_GLOSSY, KIND_TRANSMISSION = 0, 1, 2, 3
 FRESNEL_NONE, FRESNEL_DIELECTRIC, FRESNEL_CONDUCTOR = 0, 1, 2
 # Fields of the packed material array (bsdfs.MaterialTable.packed()); M_NF + 1 header offsets.
-M_DIFFUSE, M_GLOSSY, M_GALPHA, M_GFRES, M_GLASS, M_SALPHA, M_IOR, M_LAYER, M_GB, M_GE, M_GFMS, M_SE, M_SFMS = \
-    range(13)
-M_NF = 13
+M_DIFFUSE, M_GLOSSY, M_GALPHA, M_GFRES, M_GLASS, M_SALPHA, M_IOR, M_LAYER, M_GB, M_GE, M_GFMS, M_SE, M_SFMS, \
+    M_DROUGH, M_DMS = range(15)
+M_NF = 15
+ON_MIN_ROUGHNESS = 1e-5           # below: Lambert (as Cycles)
 _MAXF = 1.7976931348623157e308
 
 _J = dict(cache=True, nogil=True, error_model="numpy")
@@ -39,9 +40,10 @@ _I = dict(cache=True, nogil=True, error_model="numpy", inline="always")
 
 # The lobes of one shading point (bsdfs.Closure's per-row fields).
 # g_b: the F82-tint b (conductors); g_ms, s_ms: the Multiscatter GGX factors (per channel, at ωo;
-# 1 for single scattering) of the glossy and glass lobes (native/albedo.py).
+# 1 for single scattering) of the glossy and glass lobes (native/albedo.py); d_a, d_b, d_ms: the
+# Oren–Nayar A, B and E_ms (1 − E(μo)) (oren_nayar; Lambert: 1/π, 0, 0).
 Lobes = namedtuple("Lobes", ["diffuse", "glossy", "g_a2", "g_fres", "glass", "s_a2", "ior", "eta", "g_mirror",
-                             "s_smooth", "p_d", "p_g", "p_s", "g_b", "g_ms", "s_ms"])
+                             "s_smooth", "p_d", "p_g", "p_s", "g_b", "g_ms", "s_ms", "d_a", "d_b", "d_ms"])
 
 
 # -- Fresnel and GGX ---------------------------------------------------------------------------
@@ -92,6 +94,30 @@ def f82(f0, b, cos):
     return (min(max(f0[0] + (1.0 - f0[0]) * m5 - b[0] * c, 0.0), 1.0),
             min(max(f0[1] + (1.0 - f0[1]) * m5 - b[1] * c, 0.0), 1.0),
             min(max(f0[2] + (1.0 - f0[2]) * m5 - b[2] * c, 0.0), 1.0))
+
+
+@njit(**_J)
+def oren_nayar_G(c):
+    """G(μ) of the Oren–Nayar directional albedo E(μ) = A π + B G(μ) (Fujii's improved model):
+    sinθ (θ − 2/3 − sinθ cosθ) + (2/3) tanθ (1 − sin³θ); its expansion below μ = 1e-6."""
+    if c < 1e-6:
+        return (0.5 * PI - 2.0 / 3.0) - c
+    s = math.sqrt(max(0.0, 1.0 - c * c))
+    th = math.acos(min(c, 1.0))
+    return s * (th - 2.0 / 3.0 - s * c) + 2.0 / 3.0 * (s / c) * (1.0 - s * s * s)
+
+
+@njit(**_J)
+def oren_nayar(sigma):
+    """(A, B) of Fujii's improved Oren–Nayar f_ss = ρ (A + B s), s = ωi·ωo − μi μo, divided by
+    max(μi, μo) where positive: A = 1 / (π + σ (π/2 − 2/3)), B = σ A. Cycles (4.3+) adds OpenPBR's
+    multiple scattering, ρ E_ms (1 − E(μi)) (1 − E(μo)) with E(μ) = A π + B G(μ) and
+    E_ms = ρ² Ē/(1 − Ē) / (π (1 − ρ (1 − Ē))), Ē = A π + (2π − 5.6)/3 B (bsdfs.MaterialTable): the
+    white lobe's albedo is then 1 at every angle. σ < ON_MIN_ROUGHNESS: Lambert (1/π, 0)."""
+    if sigma < ON_MIN_ROUGHNESS:
+        return 1.0 / PI, 0.0
+    a = 1.0 / (PI + sigma * (0.5 * PI - 2.0 / 3.0))
+    return a, sigma * a
 
 
 @njit(**_J)
@@ -257,6 +283,11 @@ def setup(m, n, ng, wo, mt):
     eta = ior if entering else 1.0 / ior
     g_mirror = g_a2 < ALPHA2_MIRROR
     s_smooth = (s_a2 < ALPHA2_MIRROR) or (abs(ior - 1.0) < 1e-4)
+    # Oren–Nayar diffuse: A, B and the multiple-scattering colour × (1 − E(μo)).
+    d_a, d_b = oren_nayar(_mg(mt, M_DROUGH, m))
+    ems = _m3(mt, M_DMS, m)
+    kv = 1.0 - (d_a * PI + d_b * oren_nayar_G(cos_o)) if d_b > 0 else 0.0
+    d_ms = (ems[0] * kv, ems[1] * kv, ems[2] * kv)
     # Multiscatter GGX: the glossy and glass lobes' factors at wo (E = 1 rows: single scattering).
     E_g = node_lookup(mt, M_GE, m, 1, 0, cos_o)
     g_ms = ms_factor(E_g, _m3(mt, M_GFMS, m))
@@ -283,7 +314,7 @@ def setup(m, n, ng, wo, mt):
     tot = w_d + w_g + w_s
     inv = 1.0 / tot if tot > 0 else 0.0
     lb = Lobes(diffuse, glossy, g_a2, g_fres, glass, s_a2, ior, eta, g_mirror, s_smooth,
-               w_d * inv, w_g * inv, w_s * inv, g_b, g_ms, s_ms)
+               w_d * inv, w_g * inv, w_s * inv, g_b, g_ms, s_ms, d_a, d_b, d_ms)
     return lb, n, ng, t, b, wo_l, entering, F_layer
 
 
@@ -343,11 +374,21 @@ def eval_local(lb, wo_l, wi_l):
     f1 = 0.0
     f2 = 0.0
     pdf = 0.0
-    # Lambert: f = ρ/π, pdf = cos/π.
+    # Lambert (f = ρ/π) or Oren–Nayar (oren_nayar); pdf = cos/π.
     if refl and lb.p_d > 0:
-        f0 += lb.diffuse[0] / PI
-        f1 += lb.diffuse[1] / PI
-        f2 += lb.diffuse[2] / PI
+        if lb.d_b > 0:
+            s = dot(wi_l, wo_l) - ci * co
+            if s > 0:
+                s /= max(ci, co)
+            k = lb.d_a + lb.d_b * s
+            km = 1.0 - (lb.d_a * PI + lb.d_b * oren_nayar_G(ci))
+            f0 += lb.diffuse[0] * (k + lb.d_ms[0] * km)
+            f1 += lb.diffuse[1] * (k + lb.d_ms[1] * km)
+            f2 += lb.diffuse[2] * (k + lb.d_ms[2] * km)
+        else:
+            f0 += lb.diffuse[0] / PI
+            f1 += lb.diffuse[1] / PI
+            f2 += lb.diffuse[2] / PI
         pdf += lb.p_d * ci / PI
     # GGX reflection.
     if refl and lb.p_g > 0 and not lb.g_mirror:
@@ -469,10 +510,10 @@ def sample(lb, n, t, b, ng, wo_l, u_lobe, u0, u1):
 
 
 # -- loops behind bsdfs.Closure (sched.run kernels, one row per shading point) --------------------
-# The closure's state (bsdfs.Closure._state()) comes as 21 flat C-contiguous float64 arguments (not a
+# The closure's state (bsdfs.Closure._state()) comes as 24 flat C-contiguous float64 arguments (not a
 # tuple: reading arrays out of a tuple costs atomic reference counts per row): n_, ng_, t_, bt_, wol_
 # (3N each); dif_, glo_ (3N); ga2_ (N); gf_ (N, the FRESNEL_* code); gla_ (3N); sa2_, ior_, eta_ (N);
-# gm_, ss_ (N, 0/1); pd_, pg_, ps_ (N); gb_, gms_, sms_ (3N).
+# gm_, ss_ (N, 0/1); pd_, pg_, ps_ (N); gb_, gms_, sms_ (3N); da_, db_ (N), dms_ (3N).
 
 @njit(**_J)
 def _row(a, i):
@@ -487,15 +528,17 @@ def _f3(a, i):
 
 
 @njit(**_J)
-def lobes_at(dif_, glo_, ga2_, gf_, gla_, sa2_, ior_, eta_, gm_, ss_, pd_, pg_, ps_, gb_, gms_, sms_, i):
+def lobes_at(dif_, glo_, ga2_, gf_, gla_, sa2_, ior_, eta_, gm_, ss_, pd_, pg_, ps_, gb_, gms_, sms_, da_, db_, dms_,
+             i):
     """Lobes of row i of the closure state."""
     return Lobes(_f3(dif_, i), _f3(glo_, i), ga2_[i], int(gf_[i]), _f3(gla_, i), sa2_[i], ior_[i], eta_[i],
-                 gm_[i] != 0.0, ss_[i] != 0.0, pd_[i], pg_[i], ps_[i], _f3(gb_, i), _f3(gms_, i), _f3(sms_, i))
+                 gm_[i] != 0.0, ss_[i] != 0.0, pd_[i], pg_[i], ps_[i], _f3(gb_, i), _f3(gms_, i), _f3(sms_, i),
+                 da_[i], db_[i], _f3(dms_, i))
 
 
 @njit(**_F)
 def closure_setup(ctr, chunk, nrows, mat, n_in, ng_in, wo, mt, n_, ng_, t_, bt_, wol_, dif_, glo_, ga2_, gf_, gla_,
-                  sa2_, ior_, eta_, gm_, ss_, pd_, pg_, ps_, gb_, gms_, sms_, entering, F_layer):
+                  sa2_, ior_, eta_, gm_, ss_, pd_, pg_, ps_, gb_, gms_, sms_, da_, db_, dms_, entering, F_layer):
     """bsdfs.Closure.__init__: fill the state arrays (and entering, F_layer (N,)) for N points.
     mat (N,) int64; n_in, ng_in, wo (N, 3) float64; mt = MaterialTable.packed()."""
     while True:
@@ -518,6 +561,9 @@ def closure_setup(ctr, chunk, nrows, mat, n_in, ng_in, wo, mt, n_, ng_, t_, bt_,
                 gb_[3 * i + c] = lb.g_b[c]
                 gms_[3 * i + c] = lb.g_ms[c]
                 sms_[3 * i + c] = lb.s_ms[c]
+                dms_[3 * i + c] = lb.d_ms[c]
+            da_[i] = lb.d_a
+            db_[i] = lb.d_b
             ga2_[i] = lb.g_a2
             gf_[i] = lb.g_fres
             sa2_[i] = lb.s_a2
@@ -535,7 +581,7 @@ def closure_setup(ctr, chunk, nrows, mat, n_in, ng_in, wo, mt, n_, ng_, t_, bt_,
 
 @njit(**_F)
 def closure_eval(ctr, chunk, nrows, n_, ng_, t_, bt_, wol_, dif_, glo_, ga2_, gf_, gla_, sa2_, ior_, eta_, gm_, ss_,
-                 pd_, pg_, ps_, gb_, gms_, sms_,
+                 pd_, pg_, ps_, gb_, gms_, sms_, da_, db_, dms_,
                  wi, world, f_out, pdf_out):
     """f (N, 3), pdf (N,) for directions wi (N, 3): world (eval) or local (eval_local)."""
     while True:
@@ -544,7 +590,8 @@ def closure_eval(ctr, chunk, nrows, n_, ng_, t_, bt_, wol_, dif_, glo_, ga2_, gf
             break
         b_ = min(nrows, a_ + chunk)
         for i in range(a_, b_):
-            lb = lobes_at(dif_, glo_, ga2_, gf_, gla_, sa2_, ior_, eta_, gm_, ss_, pd_, pg_, ps_, gb_, gms_, sms_, i)
+            lb = lobes_at(dif_, glo_, ga2_, gf_, gla_, sa2_, ior_, eta_, gm_, ss_, pd_, pg_, ps_, gb_, gms_, sms_, da_,
+                          db_, dms_, i)
             w = _row(wi, i)
             if world:
                 f, p = eval_world(lb, _f3(n_, i), _f3(t_, i), _f3(bt_, i), _f3(ng_, i), _f3(wol_, i),
@@ -560,7 +607,7 @@ def closure_eval(ctr, chunk, nrows, n_, ng_, t_, bt_, wol_, dif_, glo_, ga2_, gf
 
 @njit(**_F)
 def closure_sample(ctr, chunk, nrows, n_, ng_, t_, bt_, wol_, dif_, glo_, ga2_, gf_, gla_, sa2_, ior_, eta_, gm_, ss_,
-                   pd_, pg_, ps_, gb_, gms_, sms_,
+                   pd_, pg_, ps_, gb_, gms_, sms_, da_, db_, dms_,
                    u_lobe, u2, wi_out, weight_out, pdf_out, kind_out, delta_out):
     """bsdfs.Closure.sample for N points: u_lobe (N,), u2 (N, 2) float64."""
     while True:
@@ -569,7 +616,8 @@ def closure_sample(ctr, chunk, nrows, n_, ng_, t_, bt_, wol_, dif_, glo_, ga2_, 
             break
         b_ = min(nrows, a_ + chunk)
         for i in range(a_, b_):
-            lb = lobes_at(dif_, glo_, ga2_, gf_, gla_, sa2_, ior_, eta_, gm_, ss_, pd_, pg_, ps_, gb_, gms_, sms_, i)
+            lb = lobes_at(dif_, glo_, ga2_, gf_, gla_, sa2_, ior_, eta_, gm_, ss_, pd_, pg_, ps_, gb_, gms_, sms_, da_,
+                          db_, dms_, i)
             wi, w, p, k, dl = sample(lb, _f3(n_, i), _f3(t_, i), _f3(bt_, i), _f3(ng_, i),
                                      _f3(wol_, i), u_lobe[i], u2[i, 0], u2[i, 1])
             for c in range(3):

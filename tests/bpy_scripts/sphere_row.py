@@ -2,9 +2,11 @@
 
     python sphere_row.py OUT.blend SPEC_JSON
 
-SPEC_JSON: {"world": [r, g, b], "spheres": [material, ...]}, a material being
-{"node": "GLOSSY" | "GLASS" | "PRINCIPLED", "distribution": "MULTI_GGX" | "GGX", "color": [r, g, b],
-"roughness": x, "ior": x, "metallic": x, "specular_tint": [r, g, b]} (absent keys: Blender's
+SPEC_JSON: {"world": [r, g, b], "sun": [strength, angle about x, angle about y] (optional, radians,
+Blender's sun angle 0), "spheres": [material, ...]}, a material being
+{"node": "GLOSSY" | "GLASS" | "PRINCIPLED" | "DIFFUSE", "distribution": "MULTI_GGX" | "GGX", "color": [r, g, b],
+"roughness": x, "ior": x, "metallic": x, "specular_tint": [r, g, b], "diffuse_roughness": x}
+(absent keys: Blender's
 defaults; for PRINCIPLED "color" is the Base Color). Sphere k (radius 1, 64 × 32 segments) sits at
 x = 3 (k − (K − 1)/2); an orthographic camera looks down −y with ortho scale 3 K, so sphere k
 covers the k-th square of a K : 1 image. Rendering settings are left to the caller
@@ -27,7 +29,7 @@ def material(spec, i):
             nt.nodes.remove(n)
     kind = spec["node"]
     node = nt.nodes.new({"GLOSSY": "ShaderNodeBsdfGlossy", "GLASS": "ShaderNodeBsdfGlass",
-                         "PRINCIPLED": "ShaderNodeBsdfPrincipled"}[kind])
+                         "PRINCIPLED": "ShaderNodeBsdfPrincipled", "DIFFUSE": "ShaderNodeBsdfDiffuse"}[kind])
     if "distribution" in spec:
         node.distribution = spec["distribution"]
     col = "Base Color" if kind == "PRINCIPLED" else "Color"
@@ -51,6 +53,13 @@ def main(out, spec):
     w.use_nodes = True
     w.node_tree.nodes["Background"].inputs["Color"].default_value = (*spec.get("world", (1, 1, 1)), 1.0)
     w.node_tree.nodes["Background"].inputs["Strength"].default_value = 1.0
+    if "sun" in spec:
+        strength, ax, ay = spec["sun"]
+        sun = bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", "SUN"))
+        sun.data.energy = strength
+        sun.data.angle = 0.0
+        sun.rotation_euler = (ax, ay, 0.0)
+        sc.collection.objects.link(sun)
     K = len(spec["spheres"])
     for i, s in enumerate(spec["spheres"]):
         bpy.ops.mesh.primitive_uv_sphere_add(segments=64, ring_count=32, radius=1.0,

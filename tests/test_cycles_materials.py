@@ -1,4 +1,5 @@
-"""Multiscatter GGX and the F82-tint metal against Cycles, and the albedo tables behind them.
+"""Blender's default materials against Cycles: Multiscatter GGX, the F82-tint metal, Oren–Nayar
+diffuse, and the albedo tables behind them.
 
 Cycles' tests: rows of spheres under a uniform white world and no lights (a white furnace),
 written by tests/bpy_scripts/sphere_row.py, rendered by Cycles (tests/cycles_ref.py) and by PT
@@ -48,8 +49,11 @@ def sphere_means(img, K):
     return np.stack([img[:, k * PX:(k + 1) * PX][inner].mean(axis=0) for k in range(K)])
 
 
-def compare(tmp_path, spheres, what, spp=SPP, check=slice(None)):
-    blend, scene = sphere_row(tmp_path, {"world": [1, 1, 1], "spheres": spheres})
+def compare(tmp_path, spheres, what, spp=SPP, check=slice(None), world=(1, 1, 1), sun=None):
+    spec = {"world": list(world), "spheres": spheres}
+    if sun is not None:
+        spec["sun"] = list(sun)
+    blend, scene = sphere_row(tmp_path, spec)
     K = len(spheres)
     st = Settings(method="PT", samples=spp, filter_type="BOX", max_bounces=BOUNCES["max_bounces"],
                   diffuse_bounces=BOUNCES["diffuse"], glossy_bounces=BOUNCES["glossy"],
@@ -158,3 +162,18 @@ def test_tables_match_a_finer_integration():
     # E_avg = ∫ 2μ E dμ: the table's rows integrated by the trapezoid rule agree to 1e-2.
     mu = np.linspace(0, 1, 32)
     assert np.allclose(np.trapz(2 * mu[:, None] * t["ggx_E"], mu, axis=0), t["ggx_Eavg"], atol=1e-2)
+
+
+def test_oren_nayar_matches_cycles(tmp_path):
+    """Diffuse Roughness (Principled, Blender 4.3+) and the Diffuse BSDF's Roughness: Cycles'
+    energy-preserving Oren–Nayar, lit by a sun from near the view direction and a dim world: the
+    back-scattering of rough diffuse and its multiple-scattering colour."""
+    spheres = [{"node": "PRINCIPLED", "color": [0.8, 0.8, 0.8], "roughness": 0.5, "diffuse_roughness": 0.0},
+               {"node": "PRINCIPLED", "color": [0.8, 0.8, 0.8], "roughness": 0.5, "diffuse_roughness": 0.5},
+               {"node": "PRINCIPLED", "color": [0.8, 0.4, 0.2], "roughness": 0.5, "diffuse_roughness": 1.0},
+               {"node": "DIFFUSE", "color": [0.5, 0.5, 0.5], "roughness": 1.0},
+               {"node": "DIFFUSE", "color": [0.9, 0.6, 0.3], "roughness": 0.3}]
+    mo, _ = compare(tmp_path, spheres, "Oren-Nayar", world=(0.05, 0.05, 0.05), sun=(3.0, 1.0, -0.5))
+    # Lit from near the view direction, rough diffuse back-scatters: 7 % brighter than Lambert here
+    # (so a Lambert stand-in would fail the 1 % comparison).
+    assert mo[1, 0] > mo[0, 0] * 1.03
