@@ -18,6 +18,8 @@ Conventions follow Cycles (../shared/notes/cycles-conventions.md):
   below α² = ALPHA2_MIRROR a perfect mirror. Sampling: visible normals (Heitz 2018).
 - Glass: exact unpolarised Fresnel, IOR inverted on back faces, the tint on both reflection and
   refraction, reflection vs refraction chosen ∝ Fresnel, no 1/η² radiance scaling.
+- Clear coat: a GGX dielectric reflection over the other lobes, which lose its albedo and take
+  its tint along the refracted path (Cycles' Principled layering).
 - Lobe selection ∝ the luminance of each lobe's weight at ωo.
 Normals: n (shading) and ng (geometric) are flipped to the side of ωo, so local +z faces ωo.
 
@@ -112,6 +114,20 @@ class MaterialTable:
                 for k, eta in enumerate((self.ior[i], 1.0 / self.ior[i])):    # entering, leaving
                     self.glass_E[i, k], e_avg = albedo.glass_E_row(float(x.glass_alpha), float(eta))
                     self.glass_fms[i, k] = albedo.multiscatter_fms(fss, e_avg)
+        # Clear coat: weight (M,), α (M,), IOR (M,), tint (M, 3), its albedo A (E + F_ms (1 − E))
+        # at MU_STEPS μ nodes (M, S) (what the lobes beneath lose), its E row (M, GGX_N) and F_ms (M,).
+        self.coat = np.clip(np.nan_to_num(np.array([float(x.coat) for x in m], np.float64)), 0.0, 1.0)
+        self.coat_alpha = np.clip(np.nan_to_num(np.array([float(x.coat_alpha) for x in m], np.float64)), 0.0, 1.0)
+        self.coat_ior = np.maximum(np.nan_to_num(np.array([float(x.coat_ior) for x in m], np.float64), nan=1.5), 1.0)
+        self.coat_tint = np.maximum(np.nan_to_num(np.array([x.coat_tint for x in m], np.float64).reshape(-1, 3)), 0.0)
+        self.coat_layer = np.zeros((len(m), albedo.MU_STEPS))
+        self.coat_E = np.ones((len(m), albedo.GGX_N))
+        self.coat_fms = np.ones(len(m))
+        for i in np.nonzero(self.coat > 0)[0]:
+            a, ior = float(self.coat_alpha[i]), float(self.coat_ior[i])
+            self.coat_layer[i] = albedo.layer_albedo_table(a, ior, True)
+            self.coat_E[i], e_avg = albedo.ggx_E_row(a)
+            self.coat_fms[i] = albedo.multiscatter_fms(np.full(3, albedo.fresnel_average(ior)), e_avg)[0]
         # Per material: does it have a non-specular (photon-gatherable) part, a specular part?
         self.has_diffuse = luminance(self.diffuse) > 0 if len(m) else np.zeros(0, bool)
 
@@ -120,12 +136,14 @@ class MaterialTable:
         header of M_NF + 1 offsets, then diffuse (3M), glossy (3M), glossy_alpha (M), glossy_fresnel
         (M, the FRESNEL_* code), glass (3M), glass_alpha (M), ior (M), layer_albedo (M·S), f82_b
         (3M), glossy_E (M·GGX_N), glossy_fms (3M), glass_E (M·2·GLASS_N), glass_fms (M·2·3), diffuse_roughness
-        (M), on_ms (3M). One
+        (M), on_ms (3M), coat (M), coat_alpha (M), coat_ior (M), coat_tint (3M), coat_layer (M·S),
+        coat_E (M·GGX_N), coat_fms (M). One
         array, as for the lights (native/kernels/lights.py explains why)."""
         fields = [np.asarray(f, np.float64).reshape(-1) for f in (
             self.diffuse, self.glossy, self.glossy_alpha, self.glossy_fresnel, self.glass, self.glass_alpha,
             self.ior, self.layer_albedo, self.f82_b, self.glossy_E, self.glossy_fms, self.glass_E, self.glass_fms,
-            self.diffuse_roughness, self.on_ms)]
+            self.diffuse_roughness, self.on_ms, self.coat, self.coat_alpha, self.coat_ior, self.coat_tint,
+            self.coat_layer, self.coat_E, self.coat_fms)]
         head = _K.M_NF + 1
         offsets = head + np.concatenate([[0], np.cumsum([len(f) for f in fields])])
         return np.concatenate([offsets.astype(np.float64)] + fields)
@@ -232,7 +250,8 @@ _STATE = (("n", 3, np.float64), ("ng", 3, np.float64), ("t", 3, np.float64), ("b
           ("ior", 0, np.float64), ("eta", 0, np.float64), ("g_mirror", 0, np.bool_), ("s_smooth", 0, np.bool_),
           ("p_d", 0, np.float64), ("p_g", 0, np.float64), ("p_s", 0, np.float64), ("g_b", 3, np.float64),
           ("g_ms", 3, np.float64), ("s_ms", 3, np.float64), ("d_a", 0, np.float64), ("d_b", 0, np.float64),
-          ("d_ms", 3, np.float64))
+          ("d_ms", 3, np.float64), ("c_w", 0, np.float64), ("c_a2", 0, np.float64), ("c_ior", 0, np.float64),
+          ("c_mirror", 0, np.bool_), ("p_c", 0, np.float64), ("base_w", 3, np.float64))
 
 
 class Closure:
@@ -248,7 +267,9 @@ class Closure:
     g_mirror, s_smooth (N,) bool; F_layer (N,) the Principled layer's albedo at wo; p_d, p_g, p_s
     (N,) lobe selection probabilities; g_b (N, 3) the F82-tint b; g_ms, s_ms (N, 3) the glossy and
     glass lobes' Multiscatter GGX factors at wo (1: single scattering); d_a, d_b (N,), d_ms (N, 3)
-    the Oren–Nayar terms (Lambert: 1/π, 0, 0). eval/sample read these fields, so a caller may change the
+    the Oren–Nayar terms (Lambert: 1/π, 0, 0); c_w, c_a2, c_ior, c_mirror, p_c (N,) the clear coat
+    (its weight × Multiscatter factor, α², IOR, perfect mirror, selection probability); base_w
+    (N, 3) what the coat leaves of the lobes beneath it at wo (1 without a coat). eval/sample read these fields, so a caller may change the
     selection probabilities (FTV's specular part) or take a subset of rows.
     """
 
@@ -272,7 +293,7 @@ class Closure:
             setattr(self, name, a if dt == np.float64 else a.astype(dt))
 
     def _state(self) -> tuple:
-        """The per-point fields as the kernels' state tuple: 24 flat C-contiguous float64 arrays in
+        """The per-point fields as the kernels' state tuple: 30 flat C-contiguous float64 arrays in
         the order of _STATE (views where a field already is C-contiguous float64)."""
         return tuple(np.ascontiguousarray(np.asarray(getattr(self, name), np.float64).reshape(-1))
                      for name, _, _ in _STATE)

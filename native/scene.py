@@ -75,6 +75,10 @@ class Material:
     glass_alpha:    its GGX α (below ALPHA_MIRROR: smooth glass).
     ior:            index of refraction for glass and the dielectric specular layer.
     emission:       emitted radiance, RGB (colour × strength); two-sided.
+    coat:           weight of a clear coat over every other lobe (Principled Coat: a GGX
+                    dielectric reflection of α coat_alpha and IOR coat_ior, Multiscatter-compensated;
+                    the lobes beneath lose its albedo and are tinted by coat_tint along the
+                    refracted path, as Cycles layers them).
     """
     name: str = "Material"
     diffuse: tuple = (0.8, 0.8, 0.8)
@@ -91,6 +95,10 @@ class Material:
     glass_ms_color: tuple = None
     ior: float = 1.45
     emission: tuple = (0.0, 0.0, 0.0)
+    coat: float = 0.0
+    coat_alpha: float = 0.0
+    coat_ior: float = 1.5
+    coat_tint: tuple = (1.0, 1.0, 1.0)
 
 
 GLOSSY_FRESNEL = ("NONE", "DIELECTRIC", "CONDUCTOR")

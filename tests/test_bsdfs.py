@@ -101,6 +101,12 @@ CHI2_CASES = [
     ("ms-glass-exit-r0.6-40", glass(0.6, tint=(0.9, 0.9, 0.9), dist="MULTI_GGX"), 40, -1, 0.0, "theta", None, 28),
     ("ms-principled-r0.8-70", ggx(0.8, fresnel="DIELECTRIC", diffuse=(0.8, 0.8, 0.8), dist="MULTI_GGX"), 70, 1, 0.0,
      "cos", None, 29),
+    # Clear coat over the base lobes (a fourth lobe).
+    ("coat-over-metal-r0.3-55", Material(diffuse=BLACK, glossy=(0.9, 0.6, 0.3), glossy_alpha=0.25,
+                                         glossy_fresnel="CONDUCTOR", coat=0.8, coat_alpha=0.09, coat_ior=1.6,
+                                         coat_tint=(0.6, 0.8, 1.0)), 55, 1, 0.0, "theta", None, 32),
+    ("coat-smooth-over-diffuse-40", Material(diffuse=(0.8, 0.8, 0.8), coat=1.0, coat_alpha=0.0), 40, 1, 0.0,
+     "cos", None, 33),
     # Oren–Nayar: cosine-weighted sampling, so ∫ pdf = 1 (but for what a tilted shading normal loses).
     ("oren-nayar-s1-60", lambert(sigma=1.0), 60, 1, 0.0, "cos", 1.0, 30),
     ("oren-nayar-s0.4-grazing85-shading-normal", lambert(c=(0.9, 0.5, 0.2), sigma=0.4), 85, 1, 0.2, "cos", None, 31),
@@ -124,6 +130,8 @@ def albedo_bound(mat):
     if mat.glossy_fresnel == "CONDUCTOR":
         g = np.where(g > 0, 1.0, 0.0)                 # Schlick runs from F0 up to 1 at grazing
     lay = np.maximum(d, g) if mat.glossy_fresnel == "DIELECTRIC" else d + g
+    if mat.coat > 0:      # base × (1 − w A) + the coat's albedo (≤ w A): at most max(base, 1)
+        return np.maximum(lay + s, 1.0)
     return lay + s
 
 

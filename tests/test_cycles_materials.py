@@ -1,5 +1,5 @@
 """Blender's default materials against Cycles: Multiscatter GGX, the F82-tint metal, Oren–Nayar
-diffuse, and the albedo tables behind them.
+diffuse, the clear coat, and the albedo tables behind them.
 
 Cycles' tests: rows of spheres under a uniform white world and no lights (a white furnace),
 written by tests/bpy_scripts/sphere_row.py, rendered by Cycles (tests/cycles_ref.py) and by PT
@@ -177,3 +177,21 @@ def test_oren_nayar_matches_cycles(tmp_path):
     # Lit from near the view direction, rough diffuse back-scatters: 7 % brighter than Lambert here
     # (so a Lambert stand-in would fail the 1 % comparison).
     assert mo[1, 0] > mo[0, 0] * 1.03
+
+
+def test_coat_matches_cycles(tmp_path):
+    """Principled Coat (weight, roughness, IOR, tint) over a dielectric, a metal and a rough
+    diffuse, white world and a sun: the coat's own reflection, what the base loses beneath it and
+    the tint's absorption along the refracted path."""
+    red = [0.8, 0.5, 0.3]
+    spheres = [{"node": "PRINCIPLED", "color": red, "roughness": 0.6},
+               {"node": "PRINCIPLED", "color": red, "roughness": 0.6, "coat": [1.0, 0.15, 1.5, [1, 1, 1]]},
+               {"node": "PRINCIPLED", "color": red, "roughness": 0.6, "coat": [0.7, 0.4, 1.8, [0.5, 0.8, 1.0]]},
+               {"node": "PRINCIPLED", "color": [0.9, 0.6, 0.3], "metallic": 1.0, "roughness": 0.5,
+                "coat": [1.0, 0.2, 1.5, [1, 1, 1]]},
+               {"node": "PRINCIPLED", "color": [0.3, 0.5, 0.8], "roughness": 0.4, "diffuse_roughness": 1.0,
+                "coat": [0.5, 0.0, 1.4, [0.9, 0.7, 0.4]]}]
+    mo, _ = compare(tmp_path, spheres, "coat", spp=256, world=(0.3, 0.3, 0.3), sun=(2.0, 0.8, -0.6))
+    # The coat is seen: its white reflection lifts the orange base's blue by 5 %, the blue tint
+    # takes a third of its red (so ignoring the coat would fail the 1 % comparison).
+    assert mo[1, 2] > 1.03 * mo[0, 2] and mo[2, 0] < 0.8 * mo[0, 0]

@@ -303,6 +303,10 @@ def test_distribution_f82_tint_and_diffuse_roughness(bpy_factory):
     assert w == [] and m.glossy_fresnel == "CONDUCTOR" and m.glossy_f82_tint == pytest.approx((0.5, 0.7, 1.0))
     m, w = _convert(node_material("Rough", with_dist("ShaderNodeBsdfDiffuse", None, Roughness=0.6)))
     assert w == [] and m.diffuse_roughness == pytest.approx(0.6)
+    m, w = _convert(node_material("Coat", with_dist("ShaderNodeBsdfPrincipled", None, **{
+        "Coat Weight": 0.5, "Coat Roughness": 0.2, "Coat IOR": 1.6, "Coat Tint": (0.9, 0.8, 0.7, 1)})))
+    assert w == [] and m.coat == pytest.approx(0.5) and m.coat_alpha == pytest.approx(0.04)
+    assert m.coat_ior == pytest.approx(1.6) and m.coat_tint == pytest.approx((0.9, 0.8, 0.7))
 
 
 def test_basic_bsdfs(bpy_factory):

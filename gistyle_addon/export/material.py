@@ -22,10 +22,13 @@ and how each maps onto the lobe slots of native.scene.Material:
                                    with fresnel "DIELECTRIC" at the IOR adjusted by Specular IOR
                                    Level (F0 = F0(IOR) · 2 · level, Cycles' rule), α = Roughness²
                      emission:     Emission Color × Emission Strength
+                     coat:         coat = Coat Weight, coat_alpha = Coat Roughness², coat_ior,
+                                   coat_tint (over every other lobe; Coat Normal is not read)
                      Every lobe takes the node's distribution (Multiscatter GGX or GGX).
                      A fractional Metallic is rounded to 0 or 1 (one glossy lobe per material):
-                     warning. Coat, Sheen, Subsurface (treated as diffuse), Thin Film, Alpha < 1
-                     and Anisotropic are ignored with a warning when active.
+                     warning. Sheen, Subsurface (treated as diffuse), Thin Film, Alpha < 1 and
+                     Anisotropic are ignored with a warning when active. A coat also covers
+                     what a Mix Shader adds to its Principled (one closure per material).
     Mix Shader       (1 − Fac) · Shader 1 + Fac · Shader 2: every lobe weight scaled and summed.
     Add Shader       Shader 1 + Shader 2.
 
@@ -92,17 +95,19 @@ class Lobes:
     glossy: list = field(default_factory=list)
     glass: list = field(default_factory=list)
     diffuse_sigma: list = field(default_factory=list)
+    coat: list = field(default_factory=list)
 
     def scaled(self, s: float) -> "Lobes":
         return Lobes(self.diffuse * s, self.emission * s,
                      [(g[0] * s,) + tuple(g[1:]) for g in self.glossy],
                      [(g[0] * s,) + tuple(g[1:]) for g in self.glass],
-                     [(w * s, r) for w, r in self.diffuse_sigma])
+                     [(w * s, r) for w, r in self.diffuse_sigma],
+                     [(c[0] * s,) + tuple(c[1:]) for c in self.coat])
 
     def __add__(self, other: "Lobes") -> "Lobes":
         return Lobes(self.diffuse + other.diffuse, self.emission + other.emission,
                      self.glossy + other.glossy, self.glass + other.glass,
-                     self.diffuse_sigma + other.diffuse_sigma)
+                     self.diffuse_sigma + other.diffuse_sigma, self.coat + other.coat)
 
 
 def _rgb(value) -> np.ndarray:
@@ -235,7 +240,7 @@ class _Converter:
         t = min(max(v("Transmission Weight"), 0.0), 1.0)
         alpha = alpha_from_roughness(v("Roughness"))
         ior = max(v("IOR"), 1e-3)
-        for name, what in (("Coat Weight", "coat"), ("Sheen Weight", "sheen"),
+        for name, what in (("Sheen Weight", "sheen"),
                            ("Subsurface Weight", "subsurface (rendered as diffuse)"),
                            ("Thin Film Thickness", "thin film"), ("Anisotropic", "anisotropy")):
             if name in node.inputs and v(name) > 0.0:
@@ -243,6 +248,9 @@ class _Converter:
         if v("Alpha") < 1.0:
             self.warn(node, "Alpha < 1 (transparency) is not supported: rendered opaque")
         out = Lobes(emission=_clamp0(v("Emission Color") * max(v("Emission Strength"), 0.0)))
+        if "Coat Weight" in node.inputs and v("Coat Weight") > 0.0:
+            out.coat.append((min(v("Coat Weight"), 1.0), alpha_from_roughness(v("Coat Roughness")),
+                             max(v("Coat IOR"), 1.0), _clamp0(v("Coat Tint"))))
         if 0.0 < metallic < 1.0:
             rounded = 1.0 if metallic >= 0.5 else 0.0
             self.warn(node, f"Metallic {metallic:.3g} is rounded to {rounded:.0f} "
@@ -276,6 +284,12 @@ class _Converter:
         m = native_scene.Material(name=self.mat.name, diffuse=tuple(map(float, lobes.diffuse)),
                                   emission=tuple(map(float, lobes.emission)))
         iors = []  # (ior, weight) of every lobe that uses `ior`
+        if lobes.coat:
+            w = [c[0] for c in lobes.coat]
+            m.coat = float(min(sum(w), 1.0))
+            m.coat_alpha = _weighted(self, anchor, [c[1] for c in lobes.coat], w, "coat roughness")
+            m.coat_ior = _weighted(self, anchor, [c[2] for c in lobes.coat], w, "coat IOR")
+            m.coat_tint = _mean_rgb([c[3] for c in lobes.coat], w)
         if lobes.diffuse_sigma:
             m.diffuse_roughness = _weighted(self, anchor, [r for _, r in lobes.diffuse_sigma],
                                             [_lum(w) for w, _ in lobes.diffuse_sigma], "diffuse roughness")

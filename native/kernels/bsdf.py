@@ -28,8 +28,8 @@ KIND_NONE, KIND_DIFFUSE, KIND_GLOSSY, KIND_TRANSMISSION = 0, 1, 2, 3
 FRESNEL_NONE, FRESNEL_DIELECTRIC, FRESNEL_CONDUCTOR = 0, 1, 2
 # Fields of the packed material array (bsdfs.MaterialTable.packed()); M_NF + 1 header offsets.
 M_DIFFUSE, M_GLOSSY, M_GALPHA, M_GFRES, M_GLASS, M_SALPHA, M_IOR, M_LAYER, M_GB, M_GE, M_GFMS, M_SE, M_SFMS, \
-    M_DROUGH, M_DMS = range(15)
-M_NF = 15
+    M_DROUGH, M_DMS, M_CW, M_CA, M_CIOR, M_CTINT, M_CLAYER, M_CE, M_CFMS = range(22)
+M_NF = 22
 ON_MIN_ROUGHNESS = 1e-5           # below: Lambert (as Cycles)
 _MAXF = 1.7976931348623157e308
 
@@ -41,9 +41,12 @@ _I = dict(cache=True, nogil=True, error_model="numpy", inline="always")
 # The lobes of one shading point (bsdfs.Closure's per-row fields).
 # g_b: the F82-tint b (conductors); g_ms, s_ms: the Multiscatter GGX factors (per channel, at ωo;
 # 1 for single scattering) of the glossy and glass lobes (native/albedo.py); d_a, d_b, d_ms: the
-# Oren–Nayar A, B and E_ms (1 − E(μo)) (oren_nayar; Lambert: 1/π, 0, 0).
+# Oren–Nayar A, B and E_ms (1 − E(μo)) (oren_nayar; Lambert: 1/π, 0, 0); c_*: the clear coat (its
+# weight × Multiscatter factor, α², IOR, mirror flag), p_c its selection probability, base_w (3)
+# what it leaves of the lobes beneath at ωo.
 Lobes = namedtuple("Lobes", ["diffuse", "glossy", "g_a2", "g_fres", "glass", "s_a2", "ior", "eta", "g_mirror",
-                             "s_smooth", "p_d", "p_g", "p_s", "g_b", "g_ms", "s_ms", "d_a", "d_b", "d_ms"])
+                             "s_smooth", "p_d", "p_g", "p_s", "g_b", "g_ms", "s_ms", "d_a", "d_b", "d_ms",
+                             "c_w", "c_a2", "c_ior", "c_mirror", "p_c", "base_w"])
 
 
 # -- Fresnel and GGX ---------------------------------------------------------------------------
@@ -302,19 +305,47 @@ def setup(m, n, ng, wo, mt):
         F_layer = node_lookup(mt, M_LAYER, m, 1, 0, cos_o)
     k = 1.0 - F_layer
     diffuse = (diffuse[0] * k, diffuse[1] * k, diffuse[2] * k)
+    # Clear coat (Cycles' Principled): the lobes beneath lose its albedo A_c (E + F_ms (1 − E)) and
+    # are tinted by tint^(1/cos θt) (Beer's law along the refracted view ray), blended by its weight.
+    cw = _mg(mt, M_CW, m)
+    ca = _mg(mt, M_CA, m)
+    c_a2 = ca * ca
+    c_ior = _mg(mt, M_CIOR, m)
+    c_mirror = c_a2 < ALPHA2_MIRROR
+    base_w = (1.0, 1.0, 1.0)
+    c_w = 0.0
+    w_c = 0.0
+    if cw > 0:
+        A_c = node_lookup(mt, M_CLAYER, m, 1, 0, cos_o)
+        lay = min(max(1.0 - cw * A_c, 0.0), 1.0)
+        tint = _m3(mt, M_CTINT, m)
+        cos_t = math.sqrt(max(1.0 - (1.0 - cos_o * cos_o) / (c_ior * c_ior), 1e-12))
+        tt = (1.0, 1.0, 1.0)
+        if not (tint[0] == 1.0 and tint[1] == 1.0 and tint[2] == 1.0):
+            tt = (math.pow(tint[0], 1.0 / cos_t), math.pow(tint[1], 1.0 / cos_t), math.pow(tint[2], 1.0 / cos_t))
+        base_w = (lay * (1.0 - cw + cw * tt[0]), lay * (1.0 - cw + cw * tt[1]), lay * (1.0 - cw + cw * tt[2]))
+        E_c = node_lookup(mt, M_CE, m, 1, 0, cos_o)
+        fc = _mg(mt, M_CFMS, m)
+        c_w = cw * ms_factor(E_c, (fc, fc, fc))[0]
+        w_c = cw * A_c
+    diffuse = (diffuse[0] * base_w[0], diffuse[1] * base_w[1], diffuse[2] * base_w[2])
+    glass = (glass[0] * base_w[0], glass[1] * base_w[1], glass[2] * base_w[2])
     # Lobe selection ∝ luminance of each lobe's weight at wo (with Multiscatter GGX, times its
     # albedo E · factor, which is 1 for a white lobe).
     w_d = luminance(diffuse)
     if g_fres == FRESNEL_DIELECTRIC:
-        w_g = luminance((glossy[0] * F_layer, glossy[1] * F_layer, glossy[2] * F_layer))
+        w_g = luminance((glossy[0] * F_layer * base_w[0], glossy[1] * F_layer * base_w[1],
+                         glossy[2] * F_layer * base_w[2]))
     else:
         Fo = f82(glossy, g_b, cos_o) if g_fres == FRESNEL_CONDUCTOR else glossy
-        w_g = luminance((Fo[0] * g_ms[0] * E_g, Fo[1] * g_ms[1] * E_g, Fo[2] * g_ms[2] * E_g))
+        w_g = luminance((Fo[0] * g_ms[0] * E_g * base_w[0], Fo[1] * g_ms[1] * E_g * base_w[1],
+                         Fo[2] * g_ms[2] * E_g * base_w[2]))
     w_s = luminance((glass[0] * s_ms[0] * E_s, glass[1] * s_ms[1] * E_s, glass[2] * s_ms[2] * E_s))
-    tot = w_d + w_g + w_s
+    tot = w_d + w_g + w_s + w_c
     inv = 1.0 / tot if tot > 0 else 0.0
     lb = Lobes(diffuse, glossy, g_a2, g_fres, glass, s_a2, ior, eta, g_mirror, s_smooth,
-               w_d * inv, w_g * inv, w_s * inv, g_b, g_ms, s_ms, d_a, d_b, d_ms)
+               w_d * inv, w_g * inv, w_s * inv, g_b, g_ms, s_ms, d_a, d_b, d_ms, c_w, c_a2, c_ior, c_mirror,
+               w_c * inv, base_w)
     return lb, n, ng, t, b, wo_l, entering, F_layer
 
 
@@ -328,7 +359,7 @@ def glossy_F(lb, cos_h):
         F = (lb.glossy[0] * Fd, lb.glossy[1] * Fd, lb.glossy[2] * Fd)
     else:
         F = lb.glossy
-    return (F[0] * lb.g_ms[0], F[1] * lb.g_ms[1], F[2] * lb.g_ms[2])
+    return (F[0] * lb.g_ms[0] * lb.base_w[0], F[1] * lb.g_ms[1] * lb.base_w[1], F[2] * lb.g_ms[2] * lb.base_w[2])
 
 
 @njit(**_J)
@@ -405,6 +436,17 @@ def eval_local(lb, wo_l, wi_l):
         f1 += F[1] * s
         f2 += F[2] * s
         pdf += lb.p_g * G1o * D / (4.0 * co)
+    # Clear coat: GGX reflection × dielectric Fresnel at its IOR.
+    if refl and lb.p_c > 0 and not lb.c_mirror:
+        a2 = lb.c_a2
+        h = normalize((wi_l[0] + wo_l[0], wi_l[1] + wo_l[1], wi_l[2] + wo_l[2]))
+        D = ggx_D(h[2], a2)
+        lo = ggx_lambda(co, a2)
+        s = lb.c_w * fresnel_dielectric(dot(wo_l, h), lb.c_ior) * D / (4.0 * ci * co * (1.0 + lo + ggx_lambda(ci, a2)))
+        f0 += s
+        f1 += s
+        f2 += s
+        pdf += lb.p_c * D / (4.0 * co * (1.0 + lo))
     # Rough glass: reflection and refraction.
     if lb.p_s > 0 and not lb.s_smooth and ci != 0:
         fs, ps = eval_rough_glass(wi_l, wo_l, lb.s_a2, lb.eta)
@@ -433,10 +475,11 @@ def sample(lb, n, t, b, ng, wo_l, u_lobe, u0, u1):
 
     Returns wi (world, unit), weight = f |cos| / pdf (delta: weight / lobe probability), pdf
     (0 for delta), kind (KIND_*), delta."""
-    p_d, p_g, p_s = lb.p_d, lb.p_g, lb.p_s
+    p_d, p_g, p_s, p_c = lb.p_d, lb.p_g, lb.p_s, lb.p_c
     lobe_d = u_lobe < p_d
     lobe_g = (not lobe_d) and (u_lobe < p_d + p_g)
     lobe_s = (not lobe_d) and (not lobe_g) and (u_lobe < p_d + p_g + p_s)
+    lobe_c = (not lobe_d) and (not lobe_g) and (not lobe_s) and (u_lobe < p_d + p_g + p_s + p_c)
     wi_l = (0.0, 0.0, 0.0)
     kind = KIND_NONE
     delta = False
@@ -477,7 +520,17 @@ def sample(lb, n, t, b, ng, wo_l, u_lobe, u0, u1):
             delta = True
             dweight = (lb.glass[0] * lb.s_ms[0] / p_s, lb.glass[1] * lb.s_ms[1] / p_s,
                        lb.glass[2] * lb.s_ms[2] / p_s)
-    absorbed = not (lobe_d or lobe_g or lobe_s)
+    elif lobe_c:
+        kind = KIND_GLOSSY
+        if lb.c_mirror:
+            wi_l = (-wo_l[0], -wo_l[1], wo_l[2])
+            delta = True
+            c = lb.c_w * fresnel_dielectric(wo_l[2], lb.c_ior) / p_c
+            dweight = (c, c, c)
+        else:
+            h = sample_vndf(wo_l, math.sqrt(lb.c_a2), u0, u1)
+            wi_l = reflect(wo_l, h)
+    absorbed = not (lobe_d or lobe_g or lobe_s or lobe_c)
     wi = normalize(to_world(wi_l, t, b, n))
 
     # Non-delta samples: weight = (Σ f) |cos| / (Σ p · pdf) over all non-delta lobes.
@@ -510,10 +563,11 @@ def sample(lb, n, t, b, ng, wo_l, u_lobe, u0, u1):
 
 
 # -- loops behind bsdfs.Closure (sched.run kernels, one row per shading point) --------------------
-# The closure's state (bsdfs.Closure._state()) comes as 24 flat C-contiguous float64 arguments (not a
+# The closure's state (bsdfs.Closure._state()) comes as 30 flat C-contiguous float64 arguments (not a
 # tuple: reading arrays out of a tuple costs atomic reference counts per row): n_, ng_, t_, bt_, wol_
 # (3N each); dif_, glo_ (3N); ga2_ (N); gf_ (N, the FRESNEL_* code); gla_ (3N); sa2_, ior_, eta_ (N);
-# gm_, ss_ (N, 0/1); pd_, pg_, ps_ (N); gb_, gms_, sms_ (3N); da_, db_ (N), dms_ (3N).
+# gm_, ss_ (N, 0/1); pd_, pg_, ps_ (N); gb_, gms_, sms_ (3N); da_, db_ (N), dms_ (3N); cw_, ca2_, cior_,
+# cm_ (0/1), pc_ (N), bw_ (3N).
 
 @njit(**_J)
 def _row(a, i):
@@ -529,16 +583,17 @@ def _f3(a, i):
 
 @njit(**_J)
 def lobes_at(dif_, glo_, ga2_, gf_, gla_, sa2_, ior_, eta_, gm_, ss_, pd_, pg_, ps_, gb_, gms_, sms_, da_, db_, dms_,
-             i):
+             cw_, ca2_, cior_, cm_, pc_, bw_, i):
     """Lobes of row i of the closure state."""
     return Lobes(_f3(dif_, i), _f3(glo_, i), ga2_[i], int(gf_[i]), _f3(gla_, i), sa2_[i], ior_[i], eta_[i],
                  gm_[i] != 0.0, ss_[i] != 0.0, pd_[i], pg_[i], ps_[i], _f3(gb_, i), _f3(gms_, i), _f3(sms_, i),
-                 da_[i], db_[i], _f3(dms_, i))
+                 da_[i], db_[i], _f3(dms_, i), cw_[i], ca2_[i], cior_[i], cm_[i] != 0.0, pc_[i], _f3(bw_, i))
 
 
 @njit(**_F)
 def closure_setup(ctr, chunk, nrows, mat, n_in, ng_in, wo, mt, n_, ng_, t_, bt_, wol_, dif_, glo_, ga2_, gf_, gla_,
-                  sa2_, ior_, eta_, gm_, ss_, pd_, pg_, ps_, gb_, gms_, sms_, da_, db_, dms_, entering, F_layer):
+                  sa2_, ior_, eta_, gm_, ss_, pd_, pg_, ps_, gb_, gms_, sms_, da_, db_, dms_,
+                  cw_, ca2_, cior_, cm_, pc_, bw_, entering, F_layer):
     """bsdfs.Closure.__init__: fill the state arrays (and entering, F_layer (N,)) for N points.
     mat (N,) int64; n_in, ng_in, wo (N, 3) float64; mt = MaterialTable.packed()."""
     while True:
@@ -562,6 +617,12 @@ def closure_setup(ctr, chunk, nrows, mat, n_in, ng_in, wo, mt, n_, ng_, t_, bt_,
                 gms_[3 * i + c] = lb.g_ms[c]
                 sms_[3 * i + c] = lb.s_ms[c]
                 dms_[3 * i + c] = lb.d_ms[c]
+                bw_[3 * i + c] = lb.base_w[c]
+            cw_[i] = lb.c_w
+            ca2_[i] = lb.c_a2
+            cior_[i] = lb.c_ior
+            cm_[i] = 1.0 if lb.c_mirror else 0.0
+            pc_[i] = lb.p_c
             da_[i] = lb.d_a
             db_[i] = lb.d_b
             ga2_[i] = lb.g_a2
@@ -581,7 +642,7 @@ def closure_setup(ctr, chunk, nrows, mat, n_in, ng_in, wo, mt, n_, ng_, t_, bt_,
 
 @njit(**_F)
 def closure_eval(ctr, chunk, nrows, n_, ng_, t_, bt_, wol_, dif_, glo_, ga2_, gf_, gla_, sa2_, ior_, eta_, gm_, ss_,
-                 pd_, pg_, ps_, gb_, gms_, sms_, da_, db_, dms_,
+                 pd_, pg_, ps_, gb_, gms_, sms_, da_, db_, dms_, cw_, ca2_, cior_, cm_, pc_, bw_,
                  wi, world, f_out, pdf_out):
     """f (N, 3), pdf (N,) for directions wi (N, 3): world (eval) or local (eval_local)."""
     while True:
@@ -591,7 +652,7 @@ def closure_eval(ctr, chunk, nrows, n_, ng_, t_, bt_, wol_, dif_, glo_, ga2_, gf
         b_ = min(nrows, a_ + chunk)
         for i in range(a_, b_):
             lb = lobes_at(dif_, glo_, ga2_, gf_, gla_, sa2_, ior_, eta_, gm_, ss_, pd_, pg_, ps_, gb_, gms_, sms_, da_,
-                          db_, dms_, i)
+                          db_, dms_, cw_, ca2_, cior_, cm_, pc_, bw_, i)
             w = _row(wi, i)
             if world:
                 f, p = eval_world(lb, _f3(n_, i), _f3(t_, i), _f3(bt_, i), _f3(ng_, i), _f3(wol_, i),
@@ -607,7 +668,7 @@ def closure_eval(ctr, chunk, nrows, n_, ng_, t_, bt_, wol_, dif_, glo_, ga2_, gf
 
 @njit(**_F)
 def closure_sample(ctr, chunk, nrows, n_, ng_, t_, bt_, wol_, dif_, glo_, ga2_, gf_, gla_, sa2_, ior_, eta_, gm_, ss_,
-                   pd_, pg_, ps_, gb_, gms_, sms_, da_, db_, dms_,
+                   pd_, pg_, ps_, gb_, gms_, sms_, da_, db_, dms_, cw_, ca2_, cior_, cm_, pc_, bw_,
                    u_lobe, u2, wi_out, weight_out, pdf_out, kind_out, delta_out):
     """bsdfs.Closure.sample for N points: u_lobe (N,), u2 (N, 2) float64."""
     while True:
@@ -617,7 +678,7 @@ def closure_sample(ctr, chunk, nrows, n_, ng_, t_, bt_, wol_, dif_, glo_, ga2_, 
         b_ = min(nrows, a_ + chunk)
         for i in range(a_, b_):
             lb = lobes_at(dif_, glo_, ga2_, gf_, gla_, sa2_, ior_, eta_, gm_, ss_, pd_, pg_, ps_, gb_, gms_, sms_, da_,
-                          db_, dms_, i)
+                          db_, dms_, cw_, ca2_, cior_, cm_, pc_, bw_, i)
             wi, w, p, k, dl = sample(lb, _f3(n_, i), _f3(t_, i), _f3(bt_, i), _f3(ng_, i),
                                      _f3(wol_, i), u_lobe[i], u2[i, 0], u2[i, 1])
             for c in range(3):

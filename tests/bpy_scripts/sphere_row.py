@@ -5,7 +5,8 @@
 SPEC_JSON: {"world": [r, g, b], "sun": [strength, angle about x, angle about y] (optional, radians,
 Blender's sun angle 0), "spheres": [material, ...]}, a material being
 {"node": "GLOSSY" | "GLASS" | "PRINCIPLED" | "DIFFUSE", "distribution": "MULTI_GGX" | "GGX", "color": [r, g, b],
-"roughness": x, "ior": x, "metallic": x, "specular_tint": [r, g, b], "diffuse_roughness": x}
+"roughness": x, "ior": x, "metallic": x, "specular_tint": [r, g, b], "diffuse_roughness": x,
+"coat": [weight, roughness, IOR, [r, g, b] tint]}
 (absent keys: Blender's
 defaults; for PRINCIPLED "color" is the Base Color). Sphere k (radius 1, 64 × 32 segments) sits at
 x = 3 (k − (K − 1)/2); an orthographic camera looks down −y with ortho scale 3 K, so sphere k
@@ -39,6 +40,12 @@ def material(spec, i):
                       ("diffuse_roughness", "Diffuse Roughness")):
         if key in spec:
             node.inputs[name].default_value = spec[key]
+    if "coat" in spec:
+        w, r, ior, tint = spec["coat"]
+        node.inputs["Coat Weight"].default_value = w
+        node.inputs["Coat Roughness"].default_value = r
+        node.inputs["Coat IOR"].default_value = ior
+        node.inputs["Coat Tint"].default_value = (*tint, 1.0)
     if "specular_tint" in spec:
         node.inputs["Specular Tint"].default_value = (*spec["specular_tint"], 1.0)
     nt.links.new(node.outputs[0], out.inputs["Surface"])
