@@ -73,8 +73,8 @@ class MaterialTable:
         self.on_ms = np.zeros((len(m), 3))
         for i, sig in enumerate(self.diffuse_roughness):
             if sig >= ON_MIN_ROUGHNESS:
-                a = 1.0 / (np.pi + sig * (np.pi / 2 - 2.0 / 3.0))
-                e_avg = a * np.pi + (2.0 * np.pi - 5.6) / 3.0 * sig * a
+                a, b = _K.oren_nayar(float(sig))
+                e_avg = a * np.pi + (2.0 * np.pi - 5.6) / 3.0 * b          # ∫ 2μ E(μ) dμ
                 rho = np.clip(self.diffuse[i], 0.0, 1.0)
                 self.on_ms[i] = rho * rho * (e_avg / (1.0 - e_avg)) / (np.pi * (1.0 - rho * (1.0 - e_avg)))
         # F82-tint conductor Fresnel: F = Schlick(F0, μ) − b μ (1 − μ)⁶ with b set so that
