@@ -249,6 +249,9 @@ class _Converter:
             self.warn(node, "Alpha < 1 (transparency) is not supported: rendered opaque")
         out = Lobes(emission=_clamp0(v("Emission Color") * max(v("Emission Strength"), 0.0)))
         if "Coat Weight" in node.inputs and v("Coat Weight") > 0.0:
+            cn = node.inputs.get("Coat Normal")
+            if cn is not None and _active_link(cn) is not None:
+                self.warn(node, "Coat Normal is not supported: the coat uses the surface's normal")
             out.coat.append((min(v("Coat Weight"), 1.0), alpha_from_roughness(v("Coat Roughness")),
                              max(v("Coat IOR"), 1.0), _clamp0(v("Coat Tint"))))
         if 0.0 < metallic < 1.0:
