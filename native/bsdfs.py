@@ -7,12 +7,19 @@ lobes of N hit points; all lobes share the same interface:
     closure.sample(u_lobe, u2)  -> BSDFSample: wi, weight = f |cos| / pdf, pdf, kind, delta
 
 Conventions follow Cycles (../shared/notes/cycles-conventions.md):
-- Diffuse: f = ρ / π.
+- Diffuse: f = ρ / π; with roughness σ > 0 Cycles' energy-preserving Oren–Nayar (Fujii's
+  improved model plus OpenPBR's multiple-scattering term, native/kernels/bsdf.py), sampled
+  cosine-weighted as Lambert.
+- Multiscatter GGX: the GGX and glass lobes × 1 + F_ms (1 − E(μo))/E(μo) per channel (Cycles'
+  energy compensation, native/albedo.py); sampling and pdf unchanged.
+- Conductor Fresnel: F82-tint (Schlick − b μ (1 − μ)⁶), F0 = the glossy colour.
 - GGX: α = roughness², D = α² / (π (1 + (α² − 1) cos²θh)²), height-correlated Smith
   G2 = 1 / (1 + Λ(ωi) + Λ(ωo)), Λ = (√(1 + α² tan²θ) − 1) / 2, f = F·D·G2 / (4 cosθi cosθo);
   below α² = ALPHA2_MIRROR a perfect mirror. Sampling: visible normals (Heitz 2018).
 - Glass: exact unpolarised Fresnel, IOR inverted on back faces, the tint on both reflection and
   refraction, reflection vs refraction chosen ∝ Fresnel, no 1/η² radiance scaling.
+- Clear coat: a GGX dielectric reflection over the other lobes, which lose its albedo and take
+  its tint along the refracted path (Cycles' Principled layering).
 - Lobe selection ∝ the luminance of each lobe's weight at ωo.
 Normals: n (shading) and ng (geometric) are flipped to the side of ωo, so local +z faces ωo.
 
@@ -24,14 +31,22 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import albedo
 from .image_io import luminance
 from .kernels import bsdf as _K
 from .kernels.sched import run as _run
 
 ALPHA2_MIRROR = 5e-7
+ON_MIN_ROUGHNESS = _K.ON_MIN_ROUGHNESS
 # Sampled lobe kinds (for bounce limits): none (absorbed), diffuse, glossy reflection, transmission.
 KIND_NONE, KIND_DIFFUSE, KIND_GLOSSY, KIND_TRANSMISSION = 0, 1, 2, 3
 FRESNEL_NONE, FRESNEL_DIELECTRIC, FRESNEL_CONDUCTOR = 0, 1, 2
+
+
+def _ms_color(color, weight) -> np.ndarray:
+    """F_ss (3,) of a Glossy or Glass lobe: its Multiscatter colour, else its weight, in [0, 1]."""
+    c = weight if color is None else np.asarray(color, np.float64).reshape(3)
+    return np.clip(np.nan_to_num(c, nan=0.0), 0.0, 1.0)
 
 
 class MaterialTable:
@@ -51,24 +66,84 @@ class MaterialTable:
         for a in (self.diffuse, self.glossy, self.glass, self.emission):
             np.nan_to_num(a, copy=False, nan=0.0, posinf=0.0, neginf=0.0)
             np.maximum(a, 0.0, out=a)
+        # Oren–Nayar diffuse (native/kernels/bsdf.py, oren_nayar): roughness σ (M,) and the
+        # multiple-scattering colour E_ms (M, 3) of albedo ρ = the diffuse colour clamped to 1.
+        self.diffuse_roughness = np.clip(np.nan_to_num(np.array([float(x.diffuse_roughness) for x in m],
+                                                                np.float64)), 0.0, 1.0)
+        self.on_ms = np.zeros((len(m), 3))
+        for i, sig in enumerate(self.diffuse_roughness):
+            if sig >= ON_MIN_ROUGHNESS:
+                a, b = _K.oren_nayar(float(sig))
+                e_avg = a * np.pi + (2.0 * np.pi - 5.6) / 3.0 * b          # ∫ 2μ E(μ) dμ
+                rho = np.clip(self.diffuse[i], 0.0, 1.0)
+                self.on_ms[i] = rho * rho * (e_avg / (1.0 - e_avg)) / (np.pi * (1.0 - rho * (1.0 - e_avg)))
+        # F82-tint conductor Fresnel: F = Schlick(F0, μ) − b μ (1 − μ)⁶ with b set so that
+        # F(1/7) = tint · Schlick(F0, 1/7) (Kutz et al. 2021, "Novel aspects of the Adobe Standard
+        # Material"; Cycles' Principled metal): b = Schlick(F0, 1/7) (1 − tint) / ((1/7)(6/7)⁶).
+        f0 = np.clip(self.glossy, 0.0, 1.0)
+        tint = np.array([x.glossy_f82_tint for x in m], np.float64).reshape(-1, 3)
+        tint = np.clip(np.nan_to_num(tint, nan=1.0), 0.0, 1.0)
+        s82 = (6.0 / 7.0) ** 5
+        self.f82_b = (f0 + (1.0 - f0) * s82) * (1.0 - tint) / ((1.0 / 7.0) * (6.0 / 7.0) ** 6)
+        self.f82_b[self.glossy_fresnel != FRESNEL_CONDUCTOR] = 0.0
+        # Multiscatter GGX (native/albedo.py): per material the compensation's E at the tables' μ
+        # nodes for the glossy lobe (M, GGX_N) and the glass lobe entering and leaving
+        # (M, 2, GLASS_N), and F_ms of each ((M, 3), (M, 2, 3)); single scattering has E = 1 (factor 1).
+        self.glossy_E = np.ones((len(m), albedo.GGX_N))
+        self.glossy_fms = np.ones((len(m), 3))
+        self.glass_E = np.ones((len(m), 2, albedo.GLASS_N))
+        self.glass_fms = np.ones((len(m), 2, 3))
         # Principled dielectric layer: directional albedo E(μo) of the specular layer per material,
         # (M, albedo.MU_STEPS); the diffuse beneath it is weighted by 1 − E(μo), as in Cycles.
-        from .albedo import MU_STEPS, dielectric_albedo_table
-        self.layer_albedo = np.zeros((len(m), MU_STEPS))
+        self.layer_albedo = np.zeros((len(m), albedo.MU_STEPS))
         for i, x in enumerate(m):
+            g_ms = x.glossy_distribution == "MULTI_GGX" and luminance(self.glossy[i]) > 0
             if x.glossy_fresnel == "DIELECTRIC":
-                self.layer_albedo[i] = dielectric_albedo_table(float(x.glossy_alpha), float(self.ior[i]))
+                self.layer_albedo[i] = albedo.layer_albedo_table(float(x.glossy_alpha), float(self.ior[i]), g_ms)
+            if g_ms:
+                self.glossy_E[i], e_avg = albedo.ggx_E_row(float(x.glossy_alpha))
+                if x.glossy_fresnel == "DIELECTRIC":
+                    fss = np.full(3, albedo.fresnel_average(float(self.ior[i])))
+                elif x.glossy_fresnel == "CONDUCTOR":
+                    fss = f0[i] + (1.0 - f0[i]) / 21.0 - self.f82_b[i] / 126.0     # ∫ 2μ F(μ) dμ
+                else:
+                    fss = _ms_color(x.glossy_ms_color, self.glossy[i])
+                self.glossy_fms[i] = albedo.multiscatter_fms(fss, e_avg)
+            if x.glass_distribution == "MULTI_GGX" and luminance(self.glass[i]) > 0:
+                fss = _ms_color(x.glass_ms_color, self.glass[i])
+                for k, eta in enumerate((self.ior[i], 1.0 / self.ior[i])):    # entering, leaving
+                    self.glass_E[i, k], e_avg = albedo.glass_E_row(float(x.glass_alpha), float(eta))
+                    self.glass_fms[i, k] = albedo.multiscatter_fms(fss, e_avg)
+        # Clear coat: weight (M,), α (M,), IOR (M,), tint (M, 3), its albedo A (E + F_ms (1 − E))
+        # at MU_STEPS μ nodes (M, S) (what the lobes beneath lose), its E row (M, GGX_N) and F_ms (M,).
+        self.coat = np.clip(np.nan_to_num(np.array([float(x.coat) for x in m], np.float64)), 0.0, 1.0)
+        self.coat_alpha = np.clip(np.nan_to_num(np.array([float(x.coat_alpha) for x in m], np.float64)), 0.0, 1.0)
+        self.coat_ior = np.maximum(np.nan_to_num(np.array([float(x.coat_ior) for x in m], np.float64), nan=1.5), 1.0)
+        self.coat_tint = np.maximum(np.nan_to_num(np.array([x.coat_tint for x in m], np.float64).reshape(-1, 3)), 0.0)
+        self.coat_layer = np.zeros((len(m), albedo.MU_STEPS))
+        self.coat_E = np.ones((len(m), albedo.GGX_N))
+        self.coat_fms = np.ones(len(m))
+        for i in np.nonzero(self.coat > 0)[0]:
+            a, ior = float(self.coat_alpha[i]), float(self.coat_ior[i])
+            self.coat_layer[i] = albedo.layer_albedo_table(a, ior, True)
+            self.coat_E[i], e_avg = albedo.ggx_E_row(a)
+            self.coat_fms[i] = albedo.multiscatter_fms(np.full(3, albedo.fresnel_average(ior)), e_avg)[0]
         # Per material: does it have a non-specular (photon-gatherable) part, a specular part?
         self.has_diffuse = luminance(self.diffuse) > 0 if len(m) else np.zeros(0, bool)
 
     def packed(self) -> np.ndarray:
         """What the numba kernels read, as one flat float64 array (native/kernels/bsdf.py, M_*): a
         header of M_NF + 1 offsets, then diffuse (3M), glossy (3M), glossy_alpha (M), glossy_fresnel
-        (M, the FRESNEL_* code), glass (3M), glass_alpha (M), ior (M), layer_albedo (M·S). One array,
-        as for the lights (native/kernels/lights.py explains why)."""
+        (M, the FRESNEL_* code), glass (3M), glass_alpha (M), ior (M), layer_albedo (M·S), f82_b
+        (3M), glossy_E (M·GGX_N), glossy_fms (3M), glass_E (M·2·GLASS_N), glass_fms (M·2·3), diffuse_roughness
+        (M), on_ms (3M), coat (M), coat_alpha (M), coat_ior (M), coat_tint (3M), coat_layer (M·S),
+        coat_E (M·GGX_N), coat_fms (M). One
+        array, as for the lights (native/kernels/lights.py explains why)."""
         fields = [np.asarray(f, np.float64).reshape(-1) for f in (
             self.diffuse, self.glossy, self.glossy_alpha, self.glossy_fresnel, self.glass, self.glass_alpha,
-            self.ior, self.layer_albedo)]
+            self.ior, self.layer_albedo, self.f82_b, self.glossy_E, self.glossy_fms, self.glass_E, self.glass_fms,
+            self.diffuse_roughness, self.on_ms, self.coat, self.coat_alpha, self.coat_ior, self.coat_tint,
+            self.coat_layer, self.coat_E, self.coat_fms)]
         head = _K.M_NF + 1
         offsets = head + np.concatenate([[0], np.cumsum([len(f) for f in fields])])
         return np.concatenate([offsets.astype(np.float64)] + fields)
@@ -173,7 +248,10 @@ _STATE = (("n", 3, np.float64), ("ng", 3, np.float64), ("t", 3, np.float64), ("b
           ("wo_l", 3, np.float64), ("diffuse", 3, np.float64), ("glossy", 3, np.float64),
           ("g_a2", 0, np.float64), ("g_fres", 0, np.int8), ("glass", 3, np.float64), ("s_a2", 0, np.float64),
           ("ior", 0, np.float64), ("eta", 0, np.float64), ("g_mirror", 0, np.bool_), ("s_smooth", 0, np.bool_),
-          ("p_d", 0, np.float64), ("p_g", 0, np.float64), ("p_s", 0, np.float64))
+          ("p_d", 0, np.float64), ("p_g", 0, np.float64), ("p_s", 0, np.float64), ("g_b", 3, np.float64),
+          ("g_ms", 3, np.float64), ("s_ms", 3, np.float64), ("d_a", 0, np.float64), ("d_b", 0, np.float64),
+          ("d_ms", 3, np.float64), ("c_w", 0, np.float64), ("c_a2", 0, np.float64), ("c_ior", 0, np.float64),
+          ("c_mirror", 0, np.bool_), ("p_c", 0, np.float64), ("base_w", 3, np.float64))
 
 
 class Closure:
@@ -187,7 +265,11 @@ class Closure:
     wo (the input), wo_l (N, 3) in the frame; entering (N,) bool; diffuse (N, 3) (× (1 − F_layer)),
     glossy, glass (N, 3); g_a2, s_a2 (N,) GGX α²; g_fres (N,) int8 FRESNEL_*; ior, eta (N,);
     g_mirror, s_smooth (N,) bool; F_layer (N,) the Principled layer's albedo at wo; p_d, p_g, p_s
-    (N,) lobe selection probabilities. eval/sample read these fields, so a caller may change the
+    (N,) lobe selection probabilities; g_b (N, 3) the F82-tint b; g_ms, s_ms (N, 3) the glossy and
+    glass lobes' Multiscatter GGX factors at wo (1: single scattering); d_a, d_b (N,), d_ms (N, 3)
+    the Oren–Nayar terms (Lambert: 1/π, 0, 0); c_w, c_a2, c_ior, c_mirror, p_c (N,) the clear coat
+    (its weight × Multiscatter factor, α², IOR, perfect mirror, selection probability); base_w
+    (N, 3) what the coat leaves of the lobes beneath it at wo (1 without a coat). eval/sample read these fields, so a caller may change the
     selection probabilities (FTV's specular part) or take a subset of rows.
     """
 
@@ -211,7 +293,7 @@ class Closure:
             setattr(self, name, a if dt == np.float64 else a.astype(dt))
 
     def _state(self) -> tuple:
-        """The per-point fields as the kernels' state tuple: 18 flat C-contiguous float64 arrays in
+        """The per-point fields as the kernels' state tuple: 30 flat C-contiguous float64 arrays in
         the order of _STATE (views where a field already is C-contiguous float64)."""
         return tuple(np.ascontiguousarray(np.asarray(getattr(self, name), np.float64).reshape(-1))
                      for name, _, _ in _STATE)

@@ -57,28 +57,52 @@ class Material:
     evaluates them all vectorised (see native/bsdfs.py for the exact formulas).
 
     diffuse:        RGB weight of a Lambert lobe (f = diffuse / π).
+    diffuse_roughness: Oren–Nayar roughness σ ∈ [0, 1] of the diffuse lobe (Cycles' energy-
+                    preserving Oren–Nayar, native/kernels/bsdf.py; 0: Lambert).
     glossy:         RGB weight of a GGX reflection lobe.
     glossy_alpha:   GGX α = roughness² (below ALPHA_MIRROR it is a perfect mirror).
     glossy_fresnel: "NONE" (Glossy BSDF: weight as given), "DIELECTRIC" (Principled specular
                     layer: weighted by dielectric Fresnel at `ior`, and the diffuse lobe beneath
-                    it by 1 - F), or "CONDUCTOR" (metallic: Schlick with F0 = `glossy`).
+                    it by 1 - F), or "CONDUCTOR" (metallic: F82-tint Fresnel with F0 = `glossy`).
+    glossy_f82_tint: RGB F82 tint of the "CONDUCTOR" Fresnel (Principled Specular Tint; white:
+                    Schlick's Fresnel).
+    glossy_distribution, glass_distribution: "GGX" (single scattering) or "MULTI_GGX" (Blender's
+                    Multiscatter GGX: Cycles' energy compensation, native/albedo.py).
+    glossy_ms_color, glass_ms_color: RGB colour whose inter-reflections Multiscatter GGX darkens
+                    (Cycles' F_ss: the Glossy or Glass BSDF's Color, the Principled transmission
+                    tint), without the lobe's mix weight; None: the lobe's weight (clamped to 1).
     glass:          RGB tint of a dielectric lobe (reflection + refraction by exact Fresnel).
     glass_alpha:    its GGX α (below ALPHA_MIRROR: smooth glass).
     ior:            index of refraction for glass and the dielectric specular layer.
     emission:       emitted radiance, RGB (colour × strength); two-sided.
+    coat:           weight of a clear coat over every other lobe (Principled Coat: a GGX
+                    dielectric reflection of α coat_alpha and IOR coat_ior, Multiscatter-compensated;
+                    the lobes beneath lose its albedo and are tinted by coat_tint along the
+                    refracted path, as Cycles layers them).
     """
     name: str = "Material"
     diffuse: tuple = (0.8, 0.8, 0.8)
+    diffuse_roughness: float = 0.0
     glossy: tuple = (0.0, 0.0, 0.0)
     glossy_alpha: float = 0.0
     glossy_fresnel: str = "NONE"
+    glossy_f82_tint: tuple = (1.0, 1.0, 1.0)
+    glossy_distribution: str = "GGX"
+    glossy_ms_color: tuple = None
     glass: tuple = (0.0, 0.0, 0.0)
     glass_alpha: float = 0.0
+    glass_distribution: str = "GGX"
+    glass_ms_color: tuple = None
     ior: float = 1.45
     emission: tuple = (0.0, 0.0, 0.0)
+    coat: float = 0.0
+    coat_alpha: float = 0.0
+    coat_ior: float = 1.5
+    coat_tint: tuple = (1.0, 1.0, 1.0)
 
 
 GLOSSY_FRESNEL = ("NONE", "DIELECTRIC", "CONDUCTOR")
+DISTRIBUTIONS = ("GGX", "MULTI_GGX")
 
 
 @dataclass

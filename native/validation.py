@@ -44,7 +44,8 @@ import zlib
 
 import numpy as np
 
-from .scene import (AREA_SHAPES, GLOSSY_FRESNEL, LIGHT_TYPES, RAMP_LOOKUPS, Camera, Light, Material, Object,
+from .scene import (AREA_SHAPES, DISTRIBUTIONS, GLOSSY_FRESNEL, LIGHT_TYPES, RAMP_LOOKUPS, Camera, Light,
+                    Material, Object,
                     Remap, SceneError)
 
 MAX_RESOLUTION = 65536          # Blender's largest resolution_x / resolution_y
@@ -187,6 +188,16 @@ def _check_materials(materials) -> None:
         _number(m.ior, f"{what}: IOR", lo=0.0, lo_open=True)
         if m.glossy_fresnel not in GLOSSY_FRESNEL:
             raise SceneError(f"{what}: unknown glossy_fresnel '{m.glossy_fresnel}'")
+        for d in (m.glossy_distribution, m.glass_distribution):
+            if d not in DISTRIBUTIONS:
+                raise SceneError(f"{what}: unknown microfacet distribution '{d}'")
+        _number(m.diffuse_roughness, f"{what}: diffuse roughness", lo=0.0)
+        _number(m.coat, f"{what}: coat weight", lo=0.0)
+        _number(m.coat_alpha, f"{what}: coat roughness α", lo=0.0)
+        _number(m.coat_ior, f"{what}: coat IOR", lo=0.0, lo_open=True)
+        for name in ("glossy_f82_tint", "coat_tint") + tuple(
+                n for n in ("glossy_ms_color", "glass_ms_color") if getattr(m, n) is not None):
+            _rgb(getattr(m, name), f"{what}: {name}")
 
 
 def _checked_remap(obj) -> Remap:
@@ -340,6 +351,10 @@ def _record(cls, data, what: str, skip=()) -> dict:
             ok = isinstance(v, list) and len(v) == len(ref) and all(
                 isinstance(c, (int, float)) and not isinstance(c, bool) for c in v)
             v = tuple(float(c) for c in v) if ok else v
+        elif ref is None:  # an optional RGB (Material.glossy_ms_color, glass_ms_color)
+            ok = v is None or (isinstance(v, list) and len(v) == 3 and all(
+                isinstance(c, (int, float)) and not isinstance(c, bool) for c in v))
+            v = tuple(float(c) for c in v) if ok and v is not None else v
         else:  # pragma: no cover - every header field is one of the above
             ok = False
         if not ok:

@@ -20,7 +20,7 @@ from scipy import integrate, stats
 
 from native.bsdfs import (ALPHA2_MIRROR, KIND_DIFFUSE, KIND_GLOSSY, KIND_NONE, KIND_TRANSMISSION, Closure,
                           MaterialTable, fresnel_dielectric, ggx_D, ggx_lambda)
-from native.albedo import dielectric_albedo_table
+from native.albedo import dielectric_albedo_table, lookup
 from native.image_io import luminance
 from native.scene import Material
 from tests.chi2 import (chi2_directions, chunked, cos_edges_theta, cos_edges_uniform, integrate_bins, make_frame,
@@ -58,16 +58,17 @@ def closure(materials, mat, wo, n=None, ng=None):
     return Closure(MaterialTable(materials), mat, n.copy(), ng.copy(), wo.copy())
 
 
-def lambert(c=(0.8, 0.8, 0.8)):
-    return Material(diffuse=c)
+def lambert(c=(0.8, 0.8, 0.8), sigma=0.0):
+    return Material(diffuse=c, diffuse_roughness=sigma)
 
 
-def ggx(roughness, color=WHITE, fresnel="NONE", ior=1.5, diffuse=BLACK):
-    return Material(diffuse=diffuse, glossy=color, glossy_alpha=roughness ** 2, glossy_fresnel=fresnel, ior=ior)
+def ggx(roughness, color=WHITE, fresnel="NONE", ior=1.5, diffuse=BLACK, dist="GGX", tint=WHITE):
+    return Material(diffuse=diffuse, glossy=color, glossy_alpha=roughness ** 2, glossy_fresnel=fresnel, ior=ior,
+                    glossy_distribution=dist, glossy_f82_tint=tint)
 
 
-def glass(roughness, tint=WHITE, ior=1.5, diffuse=BLACK):
-    return Material(diffuse=diffuse, glass=tint, glass_alpha=roughness ** 2, ior=ior)
+def glass(roughness, tint=WHITE, ior=1.5, diffuse=BLACK, dist="GGX"):
+    return Material(diffuse=diffuse, glass=tint, glass_alpha=roughness ** 2, ior=ior, glass_distribution=dist)
 
 
 # -- χ² of the sampled directions against eval's pdf -------------------------------------------------
@@ -94,6 +95,21 @@ CHI2_CASES = [
     ("principled-shading-normal-40", ggx(0.3, fresnel="DIELECTRIC", diffuse=(0.8, 0.8, 0.8)), 40, 1, 0.3,
      "theta", None, 25),
     ("glass-exit-shading-normal-60", glass(0.7), 60, -1, 0.3, "theta", None, 26),
+    # Multiscatter GGX and F82 tint change weights, not sampling: the pdf must still be eval's.
+    ("ms-f82-metal-r0.7-50", ggx(0.7, color=(0.95, 0.7, 0.3), fresnel="CONDUCTOR", dist="MULTI_GGX",
+                                 tint=(0.5, 0.8, 1.0)), 50, 1, 0.0, "cos", None, 27),
+    ("ms-glass-exit-r0.6-40", glass(0.6, tint=(0.9, 0.9, 0.9), dist="MULTI_GGX"), 40, -1, 0.0, "theta", None, 28),
+    ("ms-principled-r0.8-70", ggx(0.8, fresnel="DIELECTRIC", diffuse=(0.8, 0.8, 0.8), dist="MULTI_GGX"), 70, 1, 0.0,
+     "cos", None, 29),
+    # Clear coat over the base lobes (a fourth lobe).
+    ("coat-over-metal-r0.3-55", Material(diffuse=BLACK, glossy=(0.9, 0.6, 0.3), glossy_alpha=0.25,
+                                         glossy_fresnel="CONDUCTOR", coat=0.8, coat_alpha=0.09, coat_ior=1.6,
+                                         coat_tint=(0.6, 0.8, 1.0)), 55, 1, 0.0, "theta", None, 32),
+    ("coat-smooth-over-diffuse-40", Material(diffuse=(0.8, 0.8, 0.8), coat=1.0, coat_alpha=0.0), 40, 1, 0.0,
+     "cos", None, 33),
+    # Oren–Nayar: cosine-weighted sampling, so ∫ pdf = 1 (but for what a tilted shading normal loses).
+    ("oren-nayar-s1-60", lambert(sigma=1.0), 60, 1, 0.0, "cos", 1.0, 30),
+    ("oren-nayar-s0.4-grazing85-shading-normal", lambert(c=(0.9, 0.5, 0.2), sigma=0.4), 85, 1, 0.2, "cos", None, 31),
 ]
 ALPHA_CHI2 = sidak(len(CHI2_CASES))
 
@@ -114,6 +130,8 @@ def albedo_bound(mat):
     if mat.glossy_fresnel == "CONDUCTOR":
         g = np.where(g > 0, 1.0, 0.0)                 # Schlick runs from F0 up to 1 at grazing
     lay = np.maximum(d, g) if mat.glossy_fresnel == "DIELECTRIC" else d + g
+    if mat.coat > 0:      # base × (1 − w A) + the coat's albedo (≤ w A): at most max(base, 1)
+        return np.maximum(lay + s, 1.0)
     return lay + s
 
 
@@ -479,9 +497,8 @@ def test_eval_matches_closed_forms_and_reciprocity(roughness):
     oh = np.sum(wo * h, axis=1)
     Fd = np.array([fresnel_ref(c, 1.5) for c in oh])
     # The diffuse under the Principled layer is weighted by 1 − A(n·ωo), A the layer's lobe-averaged
-    # Fresnel table (native/albedo.py, tested in tests/test_albedo.py), linear in √μ between nodes.
-    table = dielectric_albedo_table(roughness ** 2, 1.5)
-    A = np.interp(np.sqrt(co), np.linspace(0.0, 1.0, len(table)), table)
+    # Fresnel table (native/albedo.py, tested in tests/test_albedo.py), linear in μ between nodes.
+    A = lookup(dielectric_albedo_table(roughness ** 2, 1.5), co)
     wants = [np.tile(dcol / np.pi, (K, 1)),
              base[:, None] * g,
              base[:, None] * (F0 + (1 - F0) * (1 - oh[:, None]) ** 5),
@@ -585,3 +602,38 @@ def test_hostile_input_gives_finite_or_zero_output():
             f, pdf = cl.eval(np.tile(np.array(wi, float), (M, 1)))
             assert np.isfinite(f).all() and np.isfinite(pdf).all(), wi
             assert (f >= 0).all() and (pdf >= 0).all()
+
+
+def test_oren_nayar_closed_form_reciprocity_and_white_furnace():
+    """Oren–Nayar (Cycles 4.3+: Fujii's improved model plus OpenPBR's multiple scattering) against
+    its closed form written out here, f(ωo, ωi) = f(ωi, ωo), and a white lobe's albedo is 1 at
+    every angle (seed 51, 2^17 samples per angle: standard error < 1e-3, bound 4.5 SE)."""
+    rng = np.random.default_rng(50)
+    K = 64
+    wo = np.array([direction(t, phi=p) for t, p in zip(rng.uniform(0, 85, K), rng.uniform(0, 6.28, K))])
+    wi = np.array([direction(t, phi=p) for t, p in zip(rng.uniform(0, 85, K), rng.uniform(0, 6.28, K))])
+    rho, sig = np.array([0.9, 0.5, 0.2]), 0.7
+    mats = [lambert(tuple(rho), sigma=sig), lambert(WHITE, sigma=1.0)]
+    a = 1 / (np.pi + sig * (np.pi / 2 - 2 / 3))
+    b = sig * a
+
+    def G(c):
+        s, th = np.sqrt(1 - c * c), np.arccos(c)
+        return s * (th - 2 / 3 - s * c) + 2 / 3 * (s / c) * (1 - s ** 3)
+    co, ci = wo @ NG, wi @ NG
+    s = np.sum(wo * wi, axis=1) - co * ci
+    s = np.where(s > 0, s / np.maximum(co, ci), s)
+    e_avg = a * np.pi + (2 * np.pi - 5.6) / 3 * b
+    ems = rho ** 2 * (e_avg / (1 - e_avg)) / (np.pi * (1 - rho * (1 - e_avg)))
+    want = rho * ((a + b * s)[:, None] + ems * ((1 - (a * np.pi + b * G(co))) * (1 - (a * np.pi + b * G(ci))))[:, None])
+    f, pdf = closure(mats, np.zeros(K), wo).eval(wi)
+    assert np.allclose(f, want, rtol=1e-9, atol=1e-14)
+    assert np.allclose(pdf, ci / np.pi, rtol=1e-12)
+    f2, _ = closure(mats, np.zeros(K), wi).eval(wo)
+    assert np.allclose(f, f2, rtol=1e-9, atol=1e-14)
+    rng = np.random.default_rng(51)
+    N = 1 << 17
+    for th in (0.0, 45.0, 80.0, 89.0):
+        smp = closure(mats, np.ones(N), direction(th)).sample(rng.random(N), rng.random((N, 2)))
+        mean, se = smp.weight.mean(axis=0), smp.weight.std(axis=0) / np.sqrt(N)
+        assert (np.abs(mean - 1) < 4.5 * se + 1e-9).all(), (th, mean, se)

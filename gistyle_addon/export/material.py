@@ -3,26 +3,32 @@
 The node tree is walked from the Cycles material output's Surface input. Understood shader nodes
 and how each maps onto the lobe slots of native.scene.Material:
 
-    Diffuse BSDF     diffuse = Color.  (Roughness > 0, Oren–Nayar in Cycles, is ignored: warning.)
-    Glossy BSDF      glossy = Color, glossy_alpha = Roughness², glossy_fresnel "NONE". Every
-                     distribution (Beckmann, Ashikhmin–Shirley, Multiscatter GGX) is treated as
-                     plain single-scatter GGX; sample scenes set GGX. Anisotropy is ignored
-                     (warning if non-zero).
-    Glass BSDF       glass = Color, glass_alpha = Roughness², ior = IOR (distribution as above).
+    Diffuse BSDF     diffuse = Color, diffuse_roughness = Roughness (Cycles' Oren–Nayar; 0: Lambert).
+    Glossy BSDF      glossy = Color, glossy_alpha = Roughness², glossy_fresnel "NONE",
+                     glossy_distribution = the node's distribution: "MULTI_GGX" (Blender's
+                     default, Cycles' energy compensation) or "GGX"; Beckmann and Ashikhmin–Shirley
+                     are rendered as GGX (warning). Anisotropy is ignored (warning if non-zero).
+    Glass BSDF       glass = Color, glass_alpha = Roughness², ior = IOR, glass_distribution as
+                     above (Beckmann: GGX, warning).
     Emission         emission = Color × Strength.
     Principled BSDF  (Cycles' v2 layering, top to bottom; m = Metallic, t = Transmission Weight)
-                     metallic:     glossy = Base Color, fresnel "CONDUCTOR" (Schlick, F0 = base:
-                                   exact for Specular Tint white, whose F82 term then vanishes)
+                     metallic:     glossy = Base Color (clamped to 1), fresnel "CONDUCTOR" (F82-tint,
+                                   F0 = base, tint = Specular Tint clamped to 1, as Cycles)
                      transmission: glass = sqrt(Base Color) × t (Cycles tints refraction by
                                    sqrt(base) per interface and leaves reflection white; one
                                    tint on both is our approximation), glass_alpha = α, ior = IOR
-                     dielectric:   diffuse = Base Color × (1 − t), glossy = Specular Tint × (1 − t)
+                     dielectric:   diffuse = Base Color × (1 − t), diffuse_roughness = Diffuse
+                                   Roughness (Blender 4.3+), glossy = Specular Tint × (1 − t)
                                    with fresnel "DIELECTRIC" at the IOR adjusted by Specular IOR
                                    Level (F0 = F0(IOR) · 2 · level, Cycles' rule), α = Roughness²
                      emission:     Emission Color × Emission Strength
+                     coat:         coat = Coat Weight, coat_alpha = Coat Roughness², coat_ior,
+                                   coat_tint (over every other lobe; Coat Normal is not read)
+                     Every lobe takes the node's distribution (Multiscatter GGX or GGX).
                      A fractional Metallic is rounded to 0 or 1 (one glossy lobe per material):
-                     warning. Coat, Sheen, Subsurface (treated as diffuse), Thin Film, Alpha < 1,
-                     Anisotropic and Diffuse Roughness are ignored with a warning when active.
+                     warning. Sheen, Subsurface (treated as diffuse), Thin Film, Alpha < 1 and
+                     Anisotropic are ignored with a warning when active. A coat also covers
+                     what a Mix Shader adds to its Principled (one closure per material).
     Mix Shader       (1 − Fac) · Shader 1 + Fac · Shader 2: every lobe weight scaled and summed.
     Add Shader       Shader 1 + Shader 2.
 
@@ -79,21 +85,29 @@ class Lobes:
     """A linear combination of lobes before it is reduced to one native Material.
 
     diffuse, emission: (3,) float64 weights. glossy: list of (weight (3,), alpha, fresnel, ior or
-    None); glass: list of (weight (3,), alpha, ior).
+    None, distribution, Multiscatter colour (3,) or None, F82 tint (3,)); glass: list of (weight
+    (3,), alpha, ior, distribution, Multiscatter colour (3,)); diffuse_sigma: list of (weight (3,),
+    Oren–Nayar roughness) of the diffuse components. A weight scales with Mix Shaders;
+    the colours do not (Cycles' F_ss is the closure's colour, not its mix weight).
     """
     diffuse: np.ndarray = field(default_factory=lambda: np.zeros(3))
     emission: np.ndarray = field(default_factory=lambda: np.zeros(3))
     glossy: list = field(default_factory=list)
     glass: list = field(default_factory=list)
+    diffuse_sigma: list = field(default_factory=list)
+    coat: list = field(default_factory=list)
 
     def scaled(self, s: float) -> "Lobes":
         return Lobes(self.diffuse * s, self.emission * s,
-                     [(w * s, a, f, i) for w, a, f, i in self.glossy],
-                     [(w * s, a, i) for w, a, i in self.glass])
+                     [(g[0] * s,) + tuple(g[1:]) for g in self.glossy],
+                     [(g[0] * s,) + tuple(g[1:]) for g in self.glass],
+                     [(w * s, r) for w, r in self.diffuse_sigma],
+                     [(c[0] * s,) + tuple(c[1:]) for c in self.coat])
 
     def __add__(self, other: "Lobes") -> "Lobes":
         return Lobes(self.diffuse + other.diffuse, self.emission + other.emission,
-                     self.glossy + other.glossy, self.glass + other.glass)
+                     self.glossy + other.glossy, self.glass + other.glass,
+                     self.diffuse_sigma + other.diffuse_sigma, self.coat + other.coat)
 
 
 def _rgb(value) -> np.ndarray:
@@ -179,19 +193,29 @@ class _Converter:
 
     # -- node kinds -----------------------------------------------------------------------------
     def diffuse(self, node) -> Lobes:
-        if self.value(node, "Roughness") > 0.0:
-            self.warn(node, "Oren–Nayar roughness is not supported: rendered as Lambert (roughness 0)")
-        return Lobes(diffuse=_clamp0(self.value(node, "Color")))
+        c = _clamp0(self.value(node, "Color"))
+        return Lobes(diffuse=c, diffuse_sigma=[(c, min(max(self.value(node, "Roughness"), 0.0), 1.0))])
+
+    def distribution(self, node) -> str:
+        """The node's microfacet distribution as native.scene.DISTRIBUTIONS: Multiscatter GGX or
+        GGX; the others are rendered as GGX (warning)."""
+        d = getattr(node, "distribution", "MULTI_GGX")
+        if d in native_scene.DISTRIBUTIONS:
+            return d
+        self.warn(node, f"the {d.replace('_', ' ').title()} distribution is not supported: rendered as GGX")
+        return "GGX"
 
     def glossy(self, node) -> Lobes:
         if "Anisotropy" in node.inputs and abs(self.value(node, "Anisotropy")) > 0.0:
             self.warn(node, "anisotropy is not supported: rendered isotropic")
         a = alpha_from_roughness(self.value(node, "Roughness"))
-        return Lobes(glossy=[(_clamp0(self.value(node, "Color")), a, "NONE", None)])
+        c = _clamp0(self.value(node, "Color"))
+        return Lobes(glossy=[(c, a, "NONE", None, self.distribution(node), c, np.ones(3))])
 
     def glass(self, node) -> Lobes:
         a = alpha_from_roughness(self.value(node, "Roughness"))
-        return Lobes(glass=[(_clamp0(self.value(node, "Color")), a, max(self.value(node, "IOR"), 1e-3))])
+        c = _clamp0(self.value(node, "Color"))
+        return Lobes(glass=[(c, a, max(self.value(node, "IOR"), 1e-3), self.distribution(node), c)])
 
     def emission(self, node) -> Lobes:
         return Lobes(emission=_clamp0(self.value(node, "Color") * max(self.value(node, "Strength"), 0.0)))
@@ -216,25 +240,33 @@ class _Converter:
         t = min(max(v("Transmission Weight"), 0.0), 1.0)
         alpha = alpha_from_roughness(v("Roughness"))
         ior = max(v("IOR"), 1e-3)
-        for name, what in (("Coat Weight", "coat"), ("Sheen Weight", "sheen"),
+        for name, what in (("Sheen Weight", "sheen"),
                            ("Subsurface Weight", "subsurface (rendered as diffuse)"),
-                           ("Thin Film Thickness", "thin film"), ("Anisotropic", "anisotropy"),
-                           ("Diffuse Roughness", "diffuse roughness")):
+                           ("Thin Film Thickness", "thin film"), ("Anisotropic", "anisotropy")):
             if name in node.inputs and v(name) > 0.0:
                 self.warn(node, f"{what} is not supported and ignored")
         if v("Alpha") < 1.0:
             self.warn(node, "Alpha < 1 (transparency) is not supported: rendered opaque")
         out = Lobes(emission=_clamp0(v("Emission Color") * max(v("Emission Strength"), 0.0)))
+        if "Coat Weight" in node.inputs and v("Coat Weight") > 0.0:
+            cn = node.inputs.get("Coat Normal")
+            if cn is not None and _active_link(cn) is not None:
+                self.warn(node, "Coat Normal is not supported: the coat uses the surface's normal")
+            out.coat.append((min(v("Coat Weight"), 1.0), alpha_from_roughness(v("Coat Roughness")),
+                             max(v("Coat IOR"), 1.0), _clamp0(v("Coat Tint"))))
         if 0.0 < metallic < 1.0:
             rounded = 1.0 if metallic >= 0.5 else 0.0
             self.warn(node, f"Metallic {metallic:.3g} is rounded to {rounded:.0f} "
                             "(only metallic 0 or 1 is exact)")
             metallic = rounded
-        if metallic == 1.0:  # metallic layer: Schlick with F0 = base colour
-            out.glossy.append((base, alpha, "CONDUCTOR", None))
+        dist = self.distribution(node)
+        if metallic == 1.0:  # metallic layer: F82-tint with F0 = base colour, tint = Specular Tint
+            tint = np.minimum(_clamp0(v("Specular Tint")), 1.0)
+            out.glossy.append((np.minimum(base, 1.0), alpha, "CONDUCTOR", None, dist, None, tint))
             return out
         if t > 0.0:  # transmission layer
-            out.glass.append((np.sqrt(base) * t, alpha, ior))
+            tr = np.sqrt(np.minimum(base, 1.0))
+            out.glass.append((tr * t, alpha, ior, dist, tr))
         if t < 1.0:  # dielectric specular over diffuse
             level = max(v("Specular IOR Level"), 0.0)
             eta = ior
@@ -244,7 +276,10 @@ class _Converter:
                     eta = 1.0 / eta
             tint = _clamp0(v("Specular Tint"))
             out.diffuse = out.diffuse + base * (1.0 - t)
-            out.glossy.append((tint * (1.0 - t), alpha, "DIELECTRIC", eta))
+            if "Diffuse Roughness" in node.inputs:
+                sigma = min(max(v("Diffuse Roughness"), 0.0), 1.0)
+                out.diffuse_sigma.append((base * (1.0 - t), sigma))
+            out.glossy.append((tint * (1.0 - t), alpha, "DIELECTRIC", eta, dist, None, np.ones(3)))
         return out
 
     # -- reduction to one native Material -------------------------------------------------------
@@ -252,6 +287,15 @@ class _Converter:
         m = native_scene.Material(name=self.mat.name, diffuse=tuple(map(float, lobes.diffuse)),
                                   emission=tuple(map(float, lobes.emission)))
         iors = []  # (ior, weight) of every lobe that uses `ior`
+        if lobes.coat:
+            w = [c[0] for c in lobes.coat]
+            m.coat = float(min(sum(w), 1.0))
+            m.coat_alpha = _weighted(self, anchor, [c[1] for c in lobes.coat], w, "coat roughness")
+            m.coat_ior = _weighted(self, anchor, [c[2] for c in lobes.coat], w, "coat IOR")
+            m.coat_tint = _mean_rgb([c[3] for c in lobes.coat], w)
+        if lobes.diffuse_sigma:
+            m.diffuse_roughness = _weighted(self, anchor, [r for _, r in lobes.diffuse_sigma],
+                                            [_lum(w) for w, _ in lobes.diffuse_sigma], "diffuse roughness")
         if lobes.glossy:
             w = [_lum(g[0]) for g in lobes.glossy]
             m.glossy = tuple(map(float, sum(g[0] for g in lobes.glossy)))
@@ -264,11 +308,18 @@ class _Converter:
                 self.warn(anchor, f"glossy lobes with different Fresnel modes ({', '.join(sorted(modes))}) "
                                   f"are merged into one with '{m.glossy_fresnel}'")
             iors += [(g[3], wi) for g, wi in zip(lobes.glossy, w) if g[3] is not None]
+            m.glossy_distribution = _dominant(self, anchor, [g[4] for g in lobes.glossy], w, "glossy distribution")
+            m.glossy_f82_tint = _mean_rgb([g[6] for g in lobes.glossy], w)
+            plain = [(g[5], wi) for g, wi in zip(lobes.glossy, w) if g[5] is not None]
+            if m.glossy_fresnel == "NONE" and plain:  # (the Fresnel modes derive theirs)
+                m.glossy_ms_color = _mean_rgb([c for c, _ in plain], [wi for _, wi in plain])
         if lobes.glass:
             w = [_lum(g[0]) for g in lobes.glass]
             m.glass = tuple(map(float, sum(g[0] for g in lobes.glass)))
             m.glass_alpha = _weighted(self, anchor, [g[1] for g in lobes.glass], w, "glass roughness")
             iors = [(g[2], wi) for g, wi in zip(lobes.glass, w)] + iors
+            m.glass_distribution = _dominant(self, anchor, [g[3] for g in lobes.glass], w, "glass distribution")
+            m.glass_ms_color = _mean_rgb([g[4] for g in lobes.glass], w)
         if iors:
             m.ior = _weighted(self, anchor, [i for i, _ in iors], [wi for _, wi in iors], "IOR")
         return m
@@ -284,6 +335,24 @@ def _weighted(conv, anchor, values, weights, what: str) -> float:
     conv.warn(anchor, f"lobes with different {what} ({', '.join(f'{x:.3g}' for x in values)}) "
                       f"share one slot: using their weighted mean {mean:.3g}")
     return mean
+
+
+def _dominant(conv, anchor, values, weights, what: str) -> str:
+    """The value with the largest summed weight; a warning when the lobes disagree."""
+    tot = {}
+    for x, wi in zip(values, weights):
+        tot[x] = tot.get(x, 0.0) + wi
+    best = max(tot, key=tot.get)
+    if len(tot) > 1:
+        conv.warn(anchor, f"lobes with different {what} ({', '.join(sorted(tot))}) share one slot: using '{best}'")
+    return best
+
+
+def _mean_rgb(colours, weights) -> tuple:
+    """Weighted mean (weights: lobe luminances; all zero: plain mean) of (3,) colours, as a tuple."""
+    ws = np.asarray(weights, np.float64)
+    ws = ws if ws.sum() > 0 else np.ones(len(colours))
+    return tuple(map(float, np.tensordot(ws / ws.sum(), np.asarray(colours, np.float64), axes=1)))
 
 
 def _clamp0(rgb) -> np.ndarray:

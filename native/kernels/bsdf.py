@@ -27,8 +27,10 @@ ALPHA2_MIRROR = 5e-7
 KIND_NONE, KIND_DIFFUSE, KIND_GLOSSY, KIND_TRANSMISSION = 0, 1, 2, 3
 FRESNEL_NONE, FRESNEL_DIELECTRIC, FRESNEL_CONDUCTOR = 0, 1, 2
 # Fields of the packed material array (bsdfs.MaterialTable.packed()); M_NF + 1 header offsets.
-M_DIFFUSE, M_GLOSSY, M_GALPHA, M_GFRES, M_GLASS, M_SALPHA, M_IOR, M_LAYER = range(8)
-M_NF = 8
+M_DIFFUSE, M_GLOSSY, M_GALPHA, M_GFRES, M_GLASS, M_SALPHA, M_IOR, M_LAYER, M_GB, M_GE, M_GFMS, M_SE, M_SFMS, \
+    M_DROUGH, M_DMS, M_CW, M_CA, M_CIOR, M_CTINT, M_CLAYER, M_CE, M_CFMS = range(22)
+M_NF = 22
+ON_MIN_ROUGHNESS = 1e-5           # below: Lambert (as Cycles)
 _MAXF = 1.7976931348623157e308
 
 _J = dict(cache=True, nogil=True, error_model="numpy")
@@ -37,8 +39,14 @@ _F = dict(cache=True, nogil=True, error_model="numpy")
 _I = dict(cache=True, nogil=True, error_model="numpy", inline="always")
 
 # The lobes of one shading point (bsdfs.Closure's per-row fields).
+# g_b: the F82-tint b (conductors); g_ms, s_ms: the Multiscatter GGX factors (per channel, at ωo;
+# 1 for single scattering) of the glossy and glass lobes (native/albedo.py); d_a, d_b, d_ms: the
+# Oren–Nayar A, B and E_ms (1 − E(μo)) (oren_nayar; Lambert: 1/π, 0, 0); c_*: the clear coat (its
+# weight × Multiscatter factor, α², IOR, mirror flag), p_c its selection probability, base_w (3)
+# what it leaves of the lobes beneath at ωo.
 Lobes = namedtuple("Lobes", ["diffuse", "glossy", "g_a2", "g_fres", "glass", "s_a2", "ior", "eta", "g_mirror",
-                             "s_smooth", "p_d", "p_g", "p_s"])
+                             "s_smooth", "p_d", "p_g", "p_s", "g_b", "g_ms", "s_ms", "d_a", "d_b", "d_ms",
+                             "c_w", "c_a2", "c_ior", "c_mirror", "p_c", "base_w"])
 
 
 # -- Fresnel and GGX ---------------------------------------------------------------------------
@@ -76,6 +84,43 @@ def schlick(f0, cos):
     m2 = m * m
     m5 = m2 * m2 * m                                    # (x ** k calls libm pow: ~40 ns)
     return (f0[0] + (1.0 - f0[0]) * m5, f0[1] + (1.0 - f0[1]) * m5, f0[2] + (1.0 - f0[2]) * m5)
+
+
+@njit(**_J)
+def f82(f0, b, cos):
+    """F82-tint conductor Fresnel (3-tuple): Schlick(F0, μ) − b μ (1 − μ)⁶, clamped to [0, 1]
+    (Kutz et al. 2021; b = 0 is Schlick's)."""
+    m = min(max(1.0 - abs(cos), 0.0), 1.0)
+    m2 = m * m
+    m5 = m2 * m2 * m
+    c = abs(cos) * m5 * m
+    return (min(max(f0[0] + (1.0 - f0[0]) * m5 - b[0] * c, 0.0), 1.0),
+            min(max(f0[1] + (1.0 - f0[1]) * m5 - b[1] * c, 0.0), 1.0),
+            min(max(f0[2] + (1.0 - f0[2]) * m5 - b[2] * c, 0.0), 1.0))
+
+
+@njit(**_J)
+def oren_nayar_G(c):
+    """G(μ) of the Oren–Nayar directional albedo E(μ) = A π + B G(μ) (Fujii's improved model):
+    sinθ (θ − 2/3 − sinθ cosθ) + (2/3) tanθ (1 − sin³θ); its expansion below μ = 1e-6."""
+    if c < 1e-6:
+        return (0.5 * PI - 2.0 / 3.0) - c
+    s = math.sqrt(max(0.0, 1.0 - c * c))
+    th = math.acos(min(c, 1.0))
+    return s * (th - 2.0 / 3.0 - s * c) + 2.0 / 3.0 * (s / c) * (1.0 - s * s * s)
+
+
+@njit(**_J)
+def oren_nayar(sigma):
+    """(A, B) of Fujii's improved Oren–Nayar f_ss = ρ (A + B s), s = ωi·ωo − μi μo, divided by
+    max(μi, μo) where positive: A = 1 / (π + σ (π/2 − 2/3)), B = σ A. Cycles (4.3+) adds OpenPBR's
+    multiple scattering, ρ E_ms (1 − E(μi)) (1 − E(μo)) with E(μ) = A π + B G(μ) and
+    E_ms = ρ² Ē/(1 − Ē) / (π (1 − ρ (1 − Ē))), Ē = A π + (2π − 5.6)/3 B (bsdfs.MaterialTable): the
+    white lobe's albedo is then 1 at every angle. σ < ON_MIN_ROUGHNESS: Lambert (1/π, 0)."""
+    if sigma < ON_MIN_ROUGHNESS:
+        return 1.0 / PI, 0.0
+    a = 1.0 / (PI + sigma * (0.5 * PI - 2.0 / 3.0))
+    return a, sigma * a
 
 
 @njit(**_J)
@@ -149,18 +194,26 @@ def _m3(mt, f, m):
 
 
 @njit(**_I)
-def albedo_lookup(mt, m, mu):
-    """Linear interpolation of material m's row of the (M, S) albedo tables (nodes at μ = (s/(S−1))²)
-    at μ; NaN reads μ = 1."""
+def node_lookup(mt, f, m, rows, row, mu):
+    """Linear interpolation at μ ∈ [0, 1] of row `row` (of `rows` per material) of material m's
+    part of field f, its S entries at nodes μ = s/(S − 1) (the layer albedo, the Multiscatter E
+    rows); NaN reads μ = 1."""
     M = int(mt[M_IOR + 1]) - int(mt[M_IOR])
-    S = (int(mt[M_LAYER + 1]) - int(mt[M_LAYER])) // M
-    o = int(mt[M_LAYER]) + m * S
+    S = (int(mt[f + 1]) - int(mt[f])) // (M * rows)
+    o = int(mt[f]) + (m * rows + row) * S
     if mu != mu:
         mu = 1.0
-    x = math.sqrt(min(max(mu, 0.0), 1.0)) * (S - 1)
+    x = min(max(mu, 0.0), 1.0) * (S - 1)
     i = min(int(x), S - 2)
-    f = x - i
-    return mt[o + i] * (1 - f) + mt[o + i + 1] * f
+    t = x - i
+    return mt[o + i] * (1 - t) + mt[o + i + 1] * t
+
+
+@njit(**_J)
+def ms_factor(E, fms):
+    """Multiscatter GGX factor (3-tuple) 1 + F_ms (1 − E)/E of a lobe of albedo E at ωo."""
+    k = (1.0 - E) / max(E, 1e-3)
+    return (1.0 + fms[0] * k, 1.0 + fms[1] * k, 1.0 + fms[2] * k)
 
 
 @njit(**_J)
@@ -233,37 +286,80 @@ def setup(m, n, ng, wo, mt):
     eta = ior if entering else 1.0 / ior
     g_mirror = g_a2 < ALPHA2_MIRROR
     s_smooth = (s_a2 < ALPHA2_MIRROR) or (abs(ior - 1.0) < 1e-4)
-    # Principled dielectric layer: diffuse × (1 − E(μo)), E the layer's lobe-averaged albedo.
+    # Oren–Nayar diffuse: A, B and the multiple-scattering colour × (1 − E(μo)).
+    d_a, d_b = oren_nayar(_mg(mt, M_DROUGH, m))
+    ems = _m3(mt, M_DMS, m)
+    kv = 1.0 - (d_a * PI + d_b * oren_nayar_G(cos_o)) if d_b > 0 else 0.0
+    d_ms = (ems[0] * kv, ems[1] * kv, ems[2] * kv)
+    # Multiscatter GGX: the glossy and glass lobes' factors at wo (E = 1 rows: single scattering).
+    E_g = node_lookup(mt, M_GE, m, 1, 0, cos_o)
+    g_ms = ms_factor(E_g, _m3(mt, M_GFMS, m))
+    side = 0 if entering else 1
+    E_s = node_lookup(mt, M_SE, m, 2, side, cos_o)
+    s_ms = ms_factor(E_s, _m3(mt, M_SFMS, 2 * m + side))
+    g_b = _m3(mt, M_GB, m)
+    # Principled dielectric layer: diffuse × (1 − E(μo)), E the layer's lobe-averaged albedo
+    # (with Multiscatter GGX times its compensation: native/albedo.layer_albedo_table).
     F_layer = 0.0
     if g_fres == FRESNEL_DIELECTRIC:
-        F_layer = albedo_lookup(mt, m, cos_o)
+        F_layer = node_lookup(mt, M_LAYER, m, 1, 0, cos_o)
     k = 1.0 - F_layer
     diffuse = (diffuse[0] * k, diffuse[1] * k, diffuse[2] * k)
-    # Lobe selection ∝ luminance of each lobe's weight at wo.
+    # Clear coat (Cycles' Principled): the lobes beneath lose its albedo A_c (E + F_ms (1 − E)) and
+    # are tinted by tint^(1/cos θt) (Beer's law along the refracted view ray), blended by its weight.
+    cw = _mg(mt, M_CW, m)
+    ca = _mg(mt, M_CA, m)
+    c_a2 = ca * ca
+    c_ior = _mg(mt, M_CIOR, m)
+    c_mirror = c_a2 < ALPHA2_MIRROR
+    base_w = (1.0, 1.0, 1.0)
+    c_w = 0.0
+    w_c = 0.0
+    if cw > 0:
+        A_c = node_lookup(mt, M_CLAYER, m, 1, 0, cos_o)
+        lay = min(max(1.0 - cw * A_c, 0.0), 1.0)
+        tint = _m3(mt, M_CTINT, m)
+        cos_t = math.sqrt(max(1.0 - (1.0 - cos_o * cos_o) / (c_ior * c_ior), 1e-12))
+        tt = (1.0, 1.0, 1.0)
+        if not (tint[0] == 1.0 and tint[1] == 1.0 and tint[2] == 1.0):
+            tt = (math.pow(tint[0], 1.0 / cos_t), math.pow(tint[1], 1.0 / cos_t), math.pow(tint[2], 1.0 / cos_t))
+        base_w = (lay * (1.0 - cw + cw * tt[0]), lay * (1.0 - cw + cw * tt[1]), lay * (1.0 - cw + cw * tt[2]))
+        E_c = node_lookup(mt, M_CE, m, 1, 0, cos_o)
+        fc = _mg(mt, M_CFMS, m)
+        c_w = cw * ms_factor(E_c, (fc, fc, fc))[0]
+        w_c = cw * A_c
+    diffuse = (diffuse[0] * base_w[0], diffuse[1] * base_w[1], diffuse[2] * base_w[2])
+    glass = (glass[0] * base_w[0], glass[1] * base_w[1], glass[2] * base_w[2])
+    # Lobe selection ∝ luminance of each lobe's weight at wo (with Multiscatter GGX, times its
+    # albedo E · factor, which is 1 for a white lobe).
     w_d = luminance(diffuse)
     if g_fres == FRESNEL_DIELECTRIC:
-        w_g = luminance((glossy[0] * F_layer, glossy[1] * F_layer, glossy[2] * F_layer))
-    elif g_fres == FRESNEL_CONDUCTOR:
-        w_g = luminance(schlick(glossy, cos_o))
+        w_g = luminance((glossy[0] * F_layer * base_w[0], glossy[1] * F_layer * base_w[1],
+                         glossy[2] * F_layer * base_w[2]))
     else:
-        w_g = luminance(glossy)
-    w_s = luminance(glass)
-    tot = w_d + w_g + w_s
+        Fo = f82(glossy, g_b, cos_o) if g_fres == FRESNEL_CONDUCTOR else glossy
+        w_g = luminance((Fo[0] * g_ms[0] * E_g * base_w[0], Fo[1] * g_ms[1] * E_g * base_w[1],
+                         Fo[2] * g_ms[2] * E_g * base_w[2]))
+    w_s = luminance((glass[0] * s_ms[0] * E_s, glass[1] * s_ms[1] * E_s, glass[2] * s_ms[2] * E_s))
+    tot = w_d + w_g + w_s + w_c
     inv = 1.0 / tot if tot > 0 else 0.0
     lb = Lobes(diffuse, glossy, g_a2, g_fres, glass, s_a2, ior, eta, g_mirror, s_smooth,
-               w_d * inv, w_g * inv, w_s * inv)
+               w_d * inv, w_g * inv, w_s * inv, g_b, g_ms, s_ms, d_a, d_b, d_ms, c_w, c_a2, c_ior, c_mirror,
+               w_c * inv, base_w)
     return lb, n, ng, t, b, wo_l, entering, F_layer
 
 
 @njit(**_J)
 def glossy_F(lb, cos_h):
-    """Glossy lobe colour × Fresnel at a microfacet cosine cos_h."""
+    """Glossy lobe colour × Fresnel at a microfacet cosine cos_h, × the Multiscatter factor."""
     if lb.g_fres == FRESNEL_CONDUCTOR:
-        return schlick(lb.glossy, cos_h)
-    if lb.g_fres == FRESNEL_DIELECTRIC:
-        F = fresnel_dielectric(cos_h, lb.ior)
-        return (lb.glossy[0] * F, lb.glossy[1] * F, lb.glossy[2] * F)
-    return lb.glossy
+        F = f82(lb.glossy, lb.g_b, cos_h)
+    elif lb.g_fres == FRESNEL_DIELECTRIC:
+        Fd = fresnel_dielectric(cos_h, lb.ior)
+        F = (lb.glossy[0] * Fd, lb.glossy[1] * Fd, lb.glossy[2] * Fd)
+    else:
+        F = lb.glossy
+    return (F[0] * lb.g_ms[0] * lb.base_w[0], F[1] * lb.g_ms[1] * lb.base_w[1], F[2] * lb.g_ms[2] * lb.base_w[2])
 
 
 @njit(**_J)
@@ -309,11 +405,21 @@ def eval_local(lb, wo_l, wi_l):
     f1 = 0.0
     f2 = 0.0
     pdf = 0.0
-    # Lambert: f = ρ/π, pdf = cos/π.
+    # Lambert (f = ρ/π) or Oren–Nayar (oren_nayar); pdf = cos/π.
     if refl and lb.p_d > 0:
-        f0 += lb.diffuse[0] / PI
-        f1 += lb.diffuse[1] / PI
-        f2 += lb.diffuse[2] / PI
+        if lb.d_b > 0:
+            s = dot(wi_l, wo_l) - ci * co
+            if s > 0:
+                s /= max(ci, co)
+            k = lb.d_a + lb.d_b * s
+            km = 1.0 - (lb.d_a * PI + lb.d_b * oren_nayar_G(ci))
+            f0 += lb.diffuse[0] * (k + lb.d_ms[0] * km)
+            f1 += lb.diffuse[1] * (k + lb.d_ms[1] * km)
+            f2 += lb.diffuse[2] * (k + lb.d_ms[2] * km)
+        else:
+            f0 += lb.diffuse[0] / PI
+            f1 += lb.diffuse[1] / PI
+            f2 += lb.diffuse[2] / PI
         pdf += lb.p_d * ci / PI
     # GGX reflection.
     if refl and lb.p_g > 0 and not lb.g_mirror:
@@ -330,12 +436,23 @@ def eval_local(lb, wo_l, wi_l):
         f1 += F[1] * s
         f2 += F[2] * s
         pdf += lb.p_g * G1o * D / (4.0 * co)
+    # Clear coat: GGX reflection × dielectric Fresnel at its IOR.
+    if refl and lb.p_c > 0 and not lb.c_mirror:
+        a2 = lb.c_a2
+        h = normalize((wi_l[0] + wo_l[0], wi_l[1] + wo_l[1], wi_l[2] + wo_l[2]))
+        D = ggx_D(h[2], a2)
+        lo = ggx_lambda(co, a2)
+        s = lb.c_w * fresnel_dielectric(dot(wo_l, h), lb.c_ior) * D / (4.0 * ci * co * (1.0 + lo + ggx_lambda(ci, a2)))
+        f0 += s
+        f1 += s
+        f2 += s
+        pdf += lb.p_c * D / (4.0 * co * (1.0 + lo))
     # Rough glass: reflection and refraction.
     if lb.p_s > 0 and not lb.s_smooth and ci != 0:
         fs, ps = eval_rough_glass(wi_l, wo_l, lb.s_a2, lb.eta)
-        f0 += lb.glass[0] * fs
-        f1 += lb.glass[1] * fs
-        f2 += lb.glass[2] * fs
+        f0 += lb.glass[0] * lb.s_ms[0] * fs
+        f1 += lb.glass[1] * lb.s_ms[1] * fs
+        f2 += lb.glass[2] * lb.s_ms[2] * fs
         pdf += lb.p_s * ps
     return (f0, f1, f2), pdf
 
@@ -358,10 +475,11 @@ def sample(lb, n, t, b, ng, wo_l, u_lobe, u0, u1):
 
     Returns wi (world, unit), weight = f |cos| / pdf (delta: weight / lobe probability), pdf
     (0 for delta), kind (KIND_*), delta."""
-    p_d, p_g, p_s = lb.p_d, lb.p_g, lb.p_s
+    p_d, p_g, p_s, p_c = lb.p_d, lb.p_g, lb.p_s, lb.p_c
     lobe_d = u_lobe < p_d
     lobe_g = (not lobe_d) and (u_lobe < p_d + p_g)
     lobe_s = (not lobe_d) and (not lobe_g) and (u_lobe < p_d + p_g + p_s)
+    lobe_c = (not lobe_d) and (not lobe_g) and (not lobe_s) and (u_lobe < p_d + p_g + p_s + p_c)
     wi_l = (0.0, 0.0, 0.0)
     kind = KIND_NONE
     delta = False
@@ -400,8 +518,19 @@ def sample(lb, n, t, b, ng, wo_l, u_lobe, u0, u1):
             kind = KIND_TRANSMISSION
         if lb.s_smooth:
             delta = True
-            dweight = (lb.glass[0] / p_s, lb.glass[1] / p_s, lb.glass[2] / p_s)
-    absorbed = not (lobe_d or lobe_g or lobe_s)
+            dweight = (lb.glass[0] * lb.s_ms[0] / p_s, lb.glass[1] * lb.s_ms[1] / p_s,
+                       lb.glass[2] * lb.s_ms[2] / p_s)
+    elif lobe_c:
+        kind = KIND_GLOSSY
+        if lb.c_mirror:
+            wi_l = (-wo_l[0], -wo_l[1], wo_l[2])
+            delta = True
+            c = lb.c_w * fresnel_dielectric(wo_l[2], lb.c_ior) / p_c
+            dweight = (c, c, c)
+        else:
+            h = sample_vndf(wo_l, math.sqrt(lb.c_a2), u0, u1)
+            wi_l = reflect(wo_l, h)
+    absorbed = not (lobe_d or lobe_g or lobe_s or lobe_c)
     wi = normalize(to_world(wi_l, t, b, n))
 
     # Non-delta samples: weight = (Σ f) |cos| / (Σ p · pdf) over all non-delta lobes.
@@ -434,10 +563,11 @@ def sample(lb, n, t, b, ng, wo_l, u_lobe, u0, u1):
 
 
 # -- loops behind bsdfs.Closure (sched.run kernels, one row per shading point) --------------------
-# The closure's state (bsdfs.Closure._state()) comes as 18 flat C-contiguous float64 arguments (not a
+# The closure's state (bsdfs.Closure._state()) comes as 30 flat C-contiguous float64 arguments (not a
 # tuple: reading arrays out of a tuple costs atomic reference counts per row): n_, ng_, t_, bt_, wol_
 # (3N each); dif_, glo_ (3N); ga2_ (N); gf_ (N, the FRESNEL_* code); gla_ (3N); sa2_, ior_, eta_ (N);
-# gm_, ss_ (N, 0/1); pd_, pg_, ps_ (N).
+# gm_, ss_ (N, 0/1); pd_, pg_, ps_ (N); gb_, gms_, sms_ (3N); da_, db_ (N), dms_ (3N); cw_, ca2_, cior_,
+# cm_ (0/1), pc_ (N), bw_ (3N).
 
 @njit(**_J)
 def _row(a, i):
@@ -452,15 +582,18 @@ def _f3(a, i):
 
 
 @njit(**_J)
-def lobes_at(dif_, glo_, ga2_, gf_, gla_, sa2_, ior_, eta_, gm_, ss_, pd_, pg_, ps_, i):
+def lobes_at(dif_, glo_, ga2_, gf_, gla_, sa2_, ior_, eta_, gm_, ss_, pd_, pg_, ps_, gb_, gms_, sms_, da_, db_, dms_,
+             cw_, ca2_, cior_, cm_, pc_, bw_, i):
     """Lobes of row i of the closure state."""
     return Lobes(_f3(dif_, i), _f3(glo_, i), ga2_[i], int(gf_[i]), _f3(gla_, i), sa2_[i], ior_[i], eta_[i],
-                 gm_[i] != 0.0, ss_[i] != 0.0, pd_[i], pg_[i], ps_[i])
+                 gm_[i] != 0.0, ss_[i] != 0.0, pd_[i], pg_[i], ps_[i], _f3(gb_, i), _f3(gms_, i), _f3(sms_, i),
+                 da_[i], db_[i], _f3(dms_, i), cw_[i], ca2_[i], cior_[i], cm_[i] != 0.0, pc_[i], _f3(bw_, i))
 
 
 @njit(**_F)
 def closure_setup(ctr, chunk, nrows, mat, n_in, ng_in, wo, mt, n_, ng_, t_, bt_, wol_, dif_, glo_, ga2_, gf_, gla_,
-                  sa2_, ior_, eta_, gm_, ss_, pd_, pg_, ps_, entering, F_layer):
+                  sa2_, ior_, eta_, gm_, ss_, pd_, pg_, ps_, gb_, gms_, sms_, da_, db_, dms_,
+                  cw_, ca2_, cior_, cm_, pc_, bw_, entering, F_layer):
     """bsdfs.Closure.__init__: fill the state arrays (and entering, F_layer (N,)) for N points.
     mat (N,) int64; n_in, ng_in, wo (N, 3) float64; mt = MaterialTable.packed()."""
     while True:
@@ -480,6 +613,18 @@ def closure_setup(ctr, chunk, nrows, mat, n_in, ng_in, wo, mt, n_, ng_, t_, bt_,
                 dif_[3 * i + c] = lb.diffuse[c]
                 glo_[3 * i + c] = lb.glossy[c]
                 gla_[3 * i + c] = lb.glass[c]
+                gb_[3 * i + c] = lb.g_b[c]
+                gms_[3 * i + c] = lb.g_ms[c]
+                sms_[3 * i + c] = lb.s_ms[c]
+                dms_[3 * i + c] = lb.d_ms[c]
+                bw_[3 * i + c] = lb.base_w[c]
+            cw_[i] = lb.c_w
+            ca2_[i] = lb.c_a2
+            cior_[i] = lb.c_ior
+            cm_[i] = 1.0 if lb.c_mirror else 0.0
+            pc_[i] = lb.p_c
+            da_[i] = lb.d_a
+            db_[i] = lb.d_b
             ga2_[i] = lb.g_a2
             gf_[i] = lb.g_fres
             sa2_[i] = lb.s_a2
@@ -497,7 +642,7 @@ def closure_setup(ctr, chunk, nrows, mat, n_in, ng_in, wo, mt, n_, ng_, t_, bt_,
 
 @njit(**_F)
 def closure_eval(ctr, chunk, nrows, n_, ng_, t_, bt_, wol_, dif_, glo_, ga2_, gf_, gla_, sa2_, ior_, eta_, gm_, ss_,
-                 pd_, pg_, ps_,
+                 pd_, pg_, ps_, gb_, gms_, sms_, da_, db_, dms_, cw_, ca2_, cior_, cm_, pc_, bw_,
                  wi, world, f_out, pdf_out):
     """f (N, 3), pdf (N,) for directions wi (N, 3): world (eval) or local (eval_local)."""
     while True:
@@ -506,7 +651,8 @@ def closure_eval(ctr, chunk, nrows, n_, ng_, t_, bt_, wol_, dif_, glo_, ga2_, gf
             break
         b_ = min(nrows, a_ + chunk)
         for i in range(a_, b_):
-            lb = lobes_at(dif_, glo_, ga2_, gf_, gla_, sa2_, ior_, eta_, gm_, ss_, pd_, pg_, ps_, i)
+            lb = lobes_at(dif_, glo_, ga2_, gf_, gla_, sa2_, ior_, eta_, gm_, ss_, pd_, pg_, ps_, gb_, gms_, sms_, da_,
+                          db_, dms_, cw_, ca2_, cior_, cm_, pc_, bw_, i)
             w = _row(wi, i)
             if world:
                 f, p = eval_world(lb, _f3(n_, i), _f3(t_, i), _f3(bt_, i), _f3(ng_, i), _f3(wol_, i),
@@ -522,7 +668,7 @@ def closure_eval(ctr, chunk, nrows, n_, ng_, t_, bt_, wol_, dif_, glo_, ga2_, gf
 
 @njit(**_F)
 def closure_sample(ctr, chunk, nrows, n_, ng_, t_, bt_, wol_, dif_, glo_, ga2_, gf_, gla_, sa2_, ior_, eta_, gm_, ss_,
-                   pd_, pg_, ps_,
+                   pd_, pg_, ps_, gb_, gms_, sms_, da_, db_, dms_, cw_, ca2_, cior_, cm_, pc_, bw_,
                    u_lobe, u2, wi_out, weight_out, pdf_out, kind_out, delta_out):
     """bsdfs.Closure.sample for N points: u_lobe (N,), u2 (N, 2) float64."""
     while True:
@@ -531,7 +677,8 @@ def closure_sample(ctr, chunk, nrows, n_, ng_, t_, bt_, wol_, dif_, glo_, ga2_, 
             break
         b_ = min(nrows, a_ + chunk)
         for i in range(a_, b_):
-            lb = lobes_at(dif_, glo_, ga2_, gf_, gla_, sa2_, ior_, eta_, gm_, ss_, pd_, pg_, ps_, i)
+            lb = lobes_at(dif_, glo_, ga2_, gf_, gla_, sa2_, ior_, eta_, gm_, ss_, pd_, pg_, ps_, gb_, gms_, sms_, da_,
+                          db_, dms_, cw_, ca2_, cior_, cm_, pc_, bw_, i)
             wi, w, p, k, dl = sample(lb, _f3(n_, i), _f3(t_, i), _f3(bt_, i), _f3(ng_, i),
                                      _f3(wol_, i), u_lobe[i], u2[i, 0], u2[i, 1])
             for c in range(3):
