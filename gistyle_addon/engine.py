@@ -301,7 +301,10 @@ class GISTYLE_RenderEngine(bpy.types.RenderEngine):
 
     def __del__(self):
         # The viewport closed or the engine changed: stop its render and end the worker thread.
-        vp = getattr(self, "_vp", None)
+        try:
+            vp = getattr(self, "_vp", None)
+        except ReferenceError:                # the RNA struct is gone: nothing was attached to it
+            vp = None
         if vp is not None:
             vp.close()
         free = getattr(super(), "__del__", None)

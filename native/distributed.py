@@ -315,7 +315,10 @@ def _task(fn, *args):
 
 def _tile_error(e: BaseException) -> BaseException:
     """A tile's exception as the user should see it."""
-    from distributed.scheduler import KilledWorker
+    try:
+        from distributed.scheduler import KilledWorker
+    except ImportError:                       # only reached after a connection, so never here
+        KilledWorker = ()
     from .scene import SceneError
     if isinstance(e, (SceneError, SettingsError)):
         return e
