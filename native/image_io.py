@@ -28,17 +28,17 @@ import os
 import colour
 import numpy as np
 
-try:  # Only files need it: the add-on hands images to Blender, and the bpy 4.2 module lacks it.
-    import OpenImageIO as oiio
-except ImportError:  # pragma: no cover - OpenImageIO is a requirement of the repository
-    oiio = None
-
 
 def _oiio():
-    if oiio is None:
+    """OpenImageIO, imported on first use: only files need it. The add-on hands images to Blender
+    and never loads it (the bpy 4.2 module has none; Blender 4.5+ bundle their own)."""
+    try:
+        import OpenImageIO as oiio
+    except ImportError:
         raise ImportError("reading and writing image files needs the OpenImageIO module "
-                          "(pip install OpenImageIO; Blender 4.5+ bundles it)")
+                          "(pip install OpenImageIO; Blender 4.5+ bundles it)") from None
     return oiio
+
 
 VIEWS = ("Standard",)
 EXTENSIONS = (".exr", ".png")

@@ -251,7 +251,7 @@ def trace(ctx, pass_ids: np.ndarray, photon_ids: np.ndarray, deposit_obj: np.nda
         if len(o) == 0:
             break
         hits = ctx.tracer.intersect(o.astype(np.float32), d.astype(np.float32))
-        t_surf = np.where(hits.hit, hits.t, np.inf).astype(np.float64)
+        t_surf = np.where(hits.hit, hits.t.astype(np.float64), np.inf)                 # (N,) float64
         t_light, _, _ = ctx.lights.intersect(o, d, t_surf)
         surf = hits.hit & ~np.isfinite(t_light)                       # light hit first: absorbed
         rows = np.nonzero(surf)[0]

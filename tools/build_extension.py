@@ -4,13 +4,15 @@
                                               [--no-split] [--offline]
 
 Steps:
-1. Wheels. blender_manifest.toml lists the exact wheel files (the file names pin name, version
-   and platform). Each is taken from ./wheels/ if put there by hand (offline builds), else from
-   .cache/wheels, else fetched into .cache/wheels with
-   `pip download NAME==VERSION --no-deps --only-binary=:all: --python-version 3.11 --platform TAG`
-   (wheels are not committed: ~14 MB per platform). Blender bundles numpy and OpenImageIO.
+1. Wheels. blender_manifest.toml lists the exact wheel files (the file names pin name, version,
+   Python and platform). Each is taken from ./wheels/ if put there by hand (offline builds), else
+   from .cache/wheels, else fetched into .cache/wheels with
+   `pip download NAME==VERSION --no-deps --only-binary=:all: --python-version 3.X --platform TAG`
+   (wheels are not committed). Blender bundles numpy and OpenImageIO.
 2. Dependency check. Every third-party module imported by the add-on or the core must be
-   bundled by Blender or come from a listed wheel; the build stops otherwise.
+   bundled by Blender or come from listed wheels that serve every selected platform under every
+   Python in PYTHONS (matched as Blender's installer matches them, see wheel_serves); the build
+   stops otherwise.
 3. Staging (build/extension/stage). gistyle_addon/* becomes the extension's top level and the
    core `native/` is copied in as the subpackage `native`; every absolute import of `native` or
    `gistyle_addon` is rewritten to a relative one ("vendorizing", as Blender's manual calls
@@ -60,6 +62,8 @@ MODULE_WHEELS = {
     "imageio": ("imageio", "pillow"),
     "PIL": ("pillow",),
 }
+# The Pythons of the Blender releases the zip supports: 3.11 is Blender 4.2-5.0, 3.13 Blender 5.1+.
+PYTHONS = ((3, 11), (3, 13))
 # Blender platform name -> test on a wheel platform tag.
 PLATFORM_TAGS = {
     "linux-x64": lambda t: t.endswith("linux_x86_64") or (t.startswith("manylinux") and t.endswith("x86_64")),
@@ -96,6 +100,40 @@ def wheel_platforms(info: dict) -> set:
     if info["platforms"] == ("any",):
         return set(PLATFORM_TAGS)
     return {p for p, test in PLATFORM_TAGS.items() if any(test(t) for t in info["platforms"])}
+
+
+def wheel_pythons(info: dict) -> set:
+    """The Python versions a wheel's tags name: {(3, 11)} for cp311, {(3,)} for py3.
+
+    A stable-ABI wheel (abi3) is read as (3, minimum minor) with abi3 set: see wheel_serves.
+    """
+    out = set()
+    for tag in info["python"].split("."):
+        m = re.fullmatch(r"(cp|py)(\d)(\d*)", tag)
+        if m is None:
+            raise BuildError(f"{info['file']}: cannot read the Python tag {tag!r}")
+        out.add((int(m.group(2)),) + ((int(m.group(3)),) if m.group(3) else ()))
+    return out
+
+
+def wheel_serves(info: dict, platform: str, python: tuple) -> bool:
+    """Would Blender on `platform` with Python `python` (major, minor) install this wheel?
+
+    The rule of Blender's installer (bl_pkg/bl_extension_ops.py, _extensions_wheel_filter_for_this_system,
+    the same in 4.2-5.2): the platform tag must match the system (any; manylinux* of the same
+    architecture, any glibc; macosx_* of the same architecture or universal2, any macOS version),
+    and one of the Python tags must be the running Python: `cpXY` exactly X.Y, `py3` any 3.x, and a
+    stable-ABI (abi3) `cpXY` wheel any 3.Z with Z >= Y.
+    """
+    if platform not in wheel_platforms(info):
+        return False
+    abi3 = "abi3" in info["abi"].split(".")
+    for v in wheel_pythons(info):
+        if len(v) == 1 and v[0] == python[0]:
+            return True
+        if v == tuple(python[:2]) or (abi3 and v[0] == python[0] and tuple(python[:2]) >= v):
+            return True
+    return False
 
 
 def fetch_wheel(info: dict, cache: str, offline: bool = False) -> str:
@@ -178,21 +216,31 @@ def third_party_imports(paths) -> dict:
     return found
 
 
-def check_dependencies(paths, wheel_infos) -> list:
-    """Raise BuildError for a required import neither Blender nor a listed wheel provides.
+def _dist(name: str) -> str:
+    return re.sub(r"[-_.]+", "_", name).lower()
 
-    Returns warnings for optional imports (inside try/except ImportError) that are not bundled.
+
+def check_dependencies(paths, wheel_infos, platforms=tuple(PLATFORM_TAGS), pythons=PYTHONS) -> list:
+    """Raise BuildError for a required import that Blender does not provide and that the listed
+    wheels do not cover on one of `platforms` under one of `pythons` (as Blender would pick them).
+
+    Returns warnings for optional imports (inside try/except ImportError) that are not covered.
     """
-    bundled = {re.sub(r"[-_.]+", "_", w["name"]).lower() for w in wheel_infos}
     missing, warnings = [], []
     for mod, (required, files) in sorted(third_party_imports(paths).items()):
         if mod in BLENDER_PROVIDED:
             continue
-        dists = MODULE_WHEELS.get(mod, (re.sub(r"[-_.]+", "_", mod).lower(),))
-        if all(d in bundled for d in dists):
-            continue
-        msg = f"'{mod}' (imported by {', '.join(sorted(set(files)))}) needs wheels for {', '.join(dists)}"
-        (missing if required else warnings).append(msg)
+        dists = MODULE_WHEELS.get(mod, (_dist(mod),))
+        gaps = []
+        for platform in platforms:
+            for py in pythons:
+                served = {_dist(w["name"]) for w in wheel_infos if wheel_serves(w, platform, py)}
+                lacking = [d for d in dists if d not in served]
+                if lacking:
+                    gaps.append(f"{', '.join(lacking)} for {platform} Python {py[0]}.{py[1]}")
+        if gaps:
+            msg = f"'{mod}' (imported by {', '.join(sorted(set(files)))}) has no wheel: {'; '.join(gaps)}"
+            (missing if required else warnings).append(msg)
     if missing:
         raise BuildError("third-party modules not bundled; add their wheels to blender_manifest.toml:\n  "
                          + "\n  ".join(missing))
@@ -338,7 +386,7 @@ def stage(platforms, offline=False, stage_dir=STAGE, cache=CACHE) -> str:
     py_files += _copy_tree(os.path.join(ROOT, "native"), os.path.join(stage_dir, "native"))
 
     # Every third-party import must be provided (checked on the staged sources).
-    for w in check_dependencies(py_files, selected):
+    for w in check_dependencies(py_files, selected, platforms):
         print("warning: optional dependency not bundled:", w, flush=True)
 
     for path in py_files:

@@ -244,7 +244,7 @@ def pt_rays(ctx, o, d, prev_pdf, prev_p, pix, idx, k0, nd, ngl, ntr, terminal, d
         if len(act) == 0:
             break
         hits = tracer.intersect(o.astype(np.float32), d.astype(np.float32))
-        t_surf = np.where(hits.hit, hits.t, np.inf).astype(np.float64)
+        t_surf = np.where(hits.hit, hits.t.astype(np.float64), np.inf)                 # (N,) float64
         camera = k == 0
         t_light, Le_light, pdf_light = _light_hits(ctx, o, d, t_surf, camera)
         light_first = np.isfinite(t_light)
@@ -498,7 +498,7 @@ def trace_eye(ctx, pixel, index, block_emit):
         if len(act) == 0:
             break
         hits = tracer.intersect(o.astype(np.float32), d.astype(np.float32))
-        t_surf = np.where(hits.hit, hits.t, np.inf).astype(np.float64)
+        t_surf = np.where(hits.hit, hits.t.astype(np.float64), np.inf)                 # (N,) float64
         t_light, Le_light, pdf_light = _light_hits(ctx, o, d, t_surf, k == 0)
         light_first = np.isfinite(t_light)
         surf = hits.hit & ~light_first
@@ -738,7 +738,7 @@ def _lights_in_front(ctx, S, hits, rows, camera):
     """(A,) bool: for the rays `rows`, an analytic emitter lies before the surface hit."""
     lf = np.zeros(len(S["rows"]), bool)
     if len(rows):
-        t_surf = np.where(hits.hit[rows], hits.t[rows], np.inf).astype(np.float64)
+        t_surf = np.where(hits.hit[rows], hits.t[rows].astype(np.float64), np.inf)   # (A,) float64
         t_l, _, _ = ctx.lights.intersect(S["o"][rows], S["d"][rows], t_surf, camera=camera)
         lf[rows] = np.isfinite(t_l)
     return lf

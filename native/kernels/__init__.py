@@ -17,6 +17,7 @@ from __future__ import annotations
 import glob
 import hashlib
 import os
+import sys
 import time
 
 import numba
@@ -26,20 +27,28 @@ _SOURCES = ("sched.py", "geom.py", "sampler.py", "bsdf.py", "lights.py", "path.p
 
 
 def _check_cache() -> None:
-    """Drop the in-tree numba cache of these modules when any kernel source changed."""
+    """Drop this Python's in-tree numba cache of these modules when any kernel source (or numba)
+    changed. numba names its cache files per Python (`name-line.py311.nbi`, `.py313.1.nbc`): each
+    Python keeps its own stamp and its own files, so two interpreters sharing the checkout (the
+    bpy 4.5 and 5.2 venvs) do not drop each other's cache."""
     try:
+        tag = f"py{sys.version_info[0]}{sys.version_info[1]}"
         h = hashlib.sha256(numba.__version__.encode())
         for name in _SOURCES:
             with open(os.path.join(_DIR, name), "rb") as f:
                 h.update(f.read())
         digest = h.hexdigest()
         cache = os.path.join(_DIR, "__pycache__")
-        stamp = os.path.join(cache, "kernels.sha256")
-        old = open(stamp).read().strip() if os.path.exists(stamp) else None
+        stamp = os.path.join(cache, f"kernels.{tag}.sha256")
+        old = None
+        if os.path.exists(stamp):
+            with open(stamp) as f:
+                old = f.read().strip()
         if old != digest:
             for mod in _SOURCES:
                 stem = mod[:-3]
-                for p in glob.glob(os.path.join(cache, f"{stem}.*.nb[ic]")):
+                for p in glob.glob(os.path.join(cache, f"{stem}.*.{tag}.nbi")) + \
+                        glob.glob(os.path.join(cache, f"{stem}.*.{tag}.*.nbc")):
                     try:
                         os.remove(p)
                     except OSError:
