@@ -2,9 +2,11 @@
 
     img = render_cycles("sample_blends/fig02.blend", 64, 64, samples=256)      # (H, W, 3) float32
     img, info = render_cycles(..., return_info=True)   # info: render_seconds, cached, path, key
+    [(img, info), ...] = render_cycles_seeds(blend, 64, 64, 256, seeds=range(8), python=other_bpy_python)
 
-Each render runs in a fresh `python` subprocess (bpy loaded there), so the caller's bpy session
-is untouched and nothing stays registered. Cycles is configured as
+Each call renders in a fresh `python` subprocess (bpy loaded there; `python=` picks another venv's
+bpy; render_cycles_seeds renders all its seeds in one), so the caller's bpy session is untouched
+and nothing stays registered. Cycles is configured as
 ../shared/notes/cycles-conventions.md asks: box pixel filter (1 px), Filter Glossy 0, clamps 0,
 adaptive sampling and denoising off, reflective and refractive caustics on, the given bounce
 limits (transparent bounces 8, volume 0), fixed seed (not animated), 2 threads, no compositor or
@@ -18,6 +20,7 @@ cached image has a JSON sidecar with the parameters and the measured render time
 """
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import os
@@ -35,61 +38,84 @@ THREADS = 2
 last_info: dict = {}  # the info of the most recent render_cycles call
 
 
-def _bpy_version() -> str:
+@functools.lru_cache(maxsize=None)
+def _bpy_version(python=None) -> str:
+    """The bpy version of `python` (default: this interpreter)."""
     try:
-        from importlib.metadata import version
-        return version("bpy")
+        if python is None:
+            from importlib.metadata import version
+            return version("bpy")
+        proc = subprocess.run([python, "-c", "from importlib.metadata import version; print(version('bpy'))"],
+                              capture_output=True, text=True, timeout=120)
+        return proc.stdout.strip() if proc.returncode == 0 else "unknown"
     except Exception:  # pragma: no cover
         return "unknown"
 
 
 def render_cycles(blend_path, width, height, samples, seed=0, max_bounces=8, diffuse=4, glossy=4,
-                  transmission=8, cache_dir=None, return_info=False, timeout=3600):
+                  transmission=8, cache_dir=None, return_info=False, timeout=3600, python=None):
     """Render `blend_path`'s active scene with Cycles CPU; returns (H, W, 3) float32 linear RGB.
 
     With return_info=True returns (image, info) where info holds render_seconds (the render
     itself, as measured when the image was made, even if it now comes from the cache), cached
     (bool), path (the EXR) and key. The same info is kept in the module attribute `last_info`.
+    python: the interpreter whose bpy renders (default: this one); its bpy version is in the key.
     """
-    blend_path = os.path.abspath(os.fspath(blend_path))
-    params = {"width": int(width), "height": int(height), "samples": int(samples), "seed": int(seed),
-              "max_bounces": int(max_bounces), "diffuse": int(diffuse), "glossy": int(glossy),
-              "transmission": int(transmission), "threads": THREADS}
-    with open(blend_path, "rb") as f:
-        blend_bytes = f.read()
-    h = hashlib.sha256(blend_bytes)
-    h.update(json.dumps({"params": params, "bpy": _bpy_version(), "v": CACHE_VERSION}, sort_keys=True).encode())
-    key = h.hexdigest()[:32]
-    cache_dir = os.fspath(cache_dir) if cache_dir is not None else DEFAULT_CACHE
-    os.makedirs(cache_dir, exist_ok=True)
-    exr = os.path.join(cache_dir, key + ".exr")
-    meta = os.path.join(cache_dir, key + ".json")
-    cached = os.path.exists(exr) and os.path.exists(meta)
-    if not cached:
-        tmp_exr = os.path.join(cache_dir, f"{key}.{os.getpid()}.tmp.exr")
-        job = dict(params, blend=blend_path, out=tmp_exr)
-        proc = subprocess.run([sys.executable, os.path.abspath(__file__), json.dumps(job)],
-                              capture_output=True, text=True, timeout=timeout)
-        lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("CYCLES_REF ")]
-        if proc.returncode != 0 or not lines or not os.path.exists(tmp_exr):
-            raise RuntimeError(f"Cycles render of {blend_path} failed (exit {proc.returncode}):\n"
-                               f"{proc.stdout[-2000:]}\n{proc.stderr[-4000:]}")
-        result = json.loads(lines[-1][len("CYCLES_REF "):])
-        record = {"blend": blend_path, "params": params, "render_seconds": result["render_seconds"],
-                  "bpy": _bpy_version(), "made": time.strftime("%Y-%m-%d %H:%M:%S")}
-        os.replace(tmp_exr, exr)
-        with open(meta, "w") as f:
-            json.dump(record, f, indent=1)
-    else:
-        with open(meta) as f:
-            record = json.load(f)
-    image = _read_exr(exr)
-    if image.shape[:2] != (params["height"], params["width"]):
-        raise RuntimeError(f"{exr}: expected {params['width']}×{params['height']}, got {image.shape[1]}×{image.shape[0]}")
-    info = {"render_seconds": float(record["render_seconds"]), "cached": cached, "path": exr, "key": key}
+    (image, info), = render_cycles_seeds(blend_path, width, height, samples, [seed], max_bounces, diffuse,
+                                         glossy, transmission, cache_dir, timeout, python)
     last_info.clear()
     last_info.update(info)
     return (image, info) if return_info else image
+
+
+def render_cycles_seeds(blend_path, width, height, samples, seeds, max_bounces=8, diffuse=4, glossy=4,
+                        transmission=8, cache_dir=None, timeout=3600, python=None) -> list:
+    """render_cycles for each seed: [(image, info)], the renders not in the cache made in one process."""
+    blend_path = os.path.abspath(os.fspath(blend_path))
+    with open(blend_path, "rb") as f:
+        blend_bytes = f.read()
+    cache_dir = os.fspath(cache_dir) if cache_dir is not None else DEFAULT_CACHE
+    os.makedirs(cache_dir, exist_ok=True)
+    bpy_version = _bpy_version(python)
+    items = []
+    for seed in seeds:
+        params = {"width": int(width), "height": int(height), "samples": int(samples), "seed": int(seed),
+                  "max_bounces": int(max_bounces), "diffuse": int(diffuse), "glossy": int(glossy),
+                  "transmission": int(transmission), "threads": THREADS}
+        h = hashlib.sha256(blend_bytes)
+        h.update(json.dumps({"params": params, "bpy": bpy_version, "v": CACHE_VERSION}, sort_keys=True).encode())
+        key = h.hexdigest()[:32]
+        exr, meta = os.path.join(cache_dir, key + ".exr"), os.path.join(cache_dir, key + ".json")
+        items.append({"params": params, "key": key, "exr": exr, "meta": meta,
+                      "cached": os.path.exists(exr) and os.path.exists(meta),
+                      "tmp": os.path.join(cache_dir, f"{key}.{os.getpid()}.tmp.exr")})
+    todo = [it for it in items if not it["cached"]]
+    if todo:
+        job = dict(todo[0]["params"], blend=blend_path,
+                   renders=[{"seed": it["params"]["seed"], "out": it["tmp"]} for it in todo])
+        proc = subprocess.run([python or sys.executable, os.path.abspath(__file__), json.dumps(job)],
+                              capture_output=True, text=True, timeout=timeout)
+        lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("CYCLES_REF ")]
+        if proc.returncode != 0 or len(lines) != len(todo) or not all(os.path.exists(it["tmp"]) for it in todo):
+            raise RuntimeError(f"Cycles render of {blend_path} failed (exit {proc.returncode}):\n"
+                               f"{proc.stdout[-2000:]}\n{proc.stderr[-4000:]}")
+        for it, line in zip(todo, lines):
+            result = json.loads(line[len("CYCLES_REF "):])
+            record = {"blend": blend_path, "params": it["params"], "render_seconds": result["render_seconds"],
+                      "bpy": bpy_version, "made": time.strftime("%Y-%m-%d %H:%M:%S")}
+            os.replace(it["tmp"], it["exr"])
+            with open(it["meta"], "w") as f:
+                json.dump(record, f, indent=1)
+    out = []
+    for it in items:
+        with open(it["meta"]) as f:
+            record = json.load(f)
+        image = _read_exr(it["exr"])
+        if image.shape[:2] != (int(height), int(width)):
+            raise RuntimeError(f"{it['exr']}: expected {width}×{height}, got {image.shape[1]}×{image.shape[0]}")
+        out.append((image, {"render_seconds": float(record["render_seconds"]), "cached": it["cached"],
+                            "path": it["exr"], "key": it["key"]}))
+    return out
 
 
 def _read_exr(path) -> np.ndarray:
@@ -151,11 +177,12 @@ def _worker(job) -> None:
     scene = bpy.context.scene
     if scene.camera is None:
         raise SystemExit(f"{job['blend']}: the scene has no camera")
-    _configure(scene, job)
-    t0 = time.perf_counter()
-    bpy.ops.render.render(write_still=True, scene=scene.name)
-    dt = time.perf_counter() - t0
-    print("CYCLES_REF " + json.dumps({"render_seconds": dt}), flush=True)
+    for item in job["renders"]:
+        _configure(scene, dict(job, **item))
+        t0 = time.perf_counter()
+        bpy.ops.render.render(write_still=True, scene=scene.name)
+        dt = time.perf_counter() - t0
+        print("CYCLES_REF " + json.dumps({"seed": item["seed"], "render_seconds": dt}), flush=True)
 
 
 if __name__ == "__main__":

@@ -10,16 +10,18 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
+import blenders  # noqa: E402
 from native.settings import SPECS  # noqa: E402
 from test_addon_engine import addon, build_tiny_scene, clear_scene, f12, read_exr  # noqa: E402,F401
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-CLI = [sys.executable, "-m", "gistyle_addon.render"]
+CLI = ["-m", "gistyle_addon.render"]
 
 
-def run_cli(*args, timeout=300):
+def run_cli(*args, timeout=300, python=sys.executable):
+    """The command run by `python` (default: this venv's) from the repository root."""
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
-    return subprocess.run(CLI + [str(a) for a in args], cwd=ROOT, capture_output=True, text=True,
+    return subprocess.run([python] + CLI + [str(a) for a in args], cwd=ROOT, capture_output=True, text=True,
                           timeout=timeout, env=env)
 
 
@@ -46,11 +48,14 @@ def blends(addon, tmp_path_factory):
     return {"dir": d, "tiny": tiny, "nocam": nocam, "ref": ref}
 
 
-def test_cli_renders_exr_equal_to_f12(blends):
+@pytest.mark.parametrize("blender_name", blenders.NAMES)
+def test_cli_renders_exr_equal_to_f12(blends, blender_name):
+    """Under bpy 4.5 and bpy 5.2.3 (Python 3.13, numpy 2) the command writes the very image this
+    process's F12 (bpy 4.5) rendered: the same arithmetic on both numpy lines (test_numpy2.py)."""
     if blends["ref"] is None:
         pytest.skip("PT integrator not available yet")
-    out = blends["dir"] / "out" / "tiny.exr"
-    proc = run_cli(blends["tiny"], "-o", out)
+    out = blends["dir"] / "out" / blender_name / "tiny.exr"
+    proc = run_cli(blends["tiny"], "-o", out, python=blenders.get(blender_name).python, timeout=900)
     assert proc.returncode == 0, proc.stderr
     assert "wrote" in proc.stdout and "Traceback" not in proc.stderr
     img, channels = read_exr(str(out))

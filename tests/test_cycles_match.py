@@ -30,7 +30,7 @@ import numpy as np
 import pytest
 
 from native import Scene, Settings, render
-from tests.cycles_ref import render_cycles
+from tests.cycles_ref import render_cycles_seeds
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 REPS, SPP, RES = 8, 32, 48
@@ -59,8 +59,9 @@ def test_pt_matches_cycles(name, tmp_path_factory):
     blend, scene = export(name, tmp_path_factory)
     st = Settings(method="PT", samples=SPP, filter_type="BOX", **BOUNCES)
     m_o, v_o = replicates(lambda r: render(scene, dataclasses.replace(st, seed=r)).rgb)
-    m_c, v_c = replicates(lambda r: render_cycles(blend, scene.width, scene.height, SPP, seed=r,
-                                                  max_bounces=8, diffuse=4, glossy=4, transmission=8))
+    cycles = render_cycles_seeds(blend, scene.width, scene.height, SPP, range(REPS), max_bounces=8, diffuse=4,
+                                 glossy=4, transmission=8)
+    m_c, v_c = replicates(lambda r: cycles[r][0])
     # The image mean per channel: within 1%, and within 4 standard errors of the difference.
     n_pix = m_o.shape[0] * m_o.shape[1]
     mo, mc = m_o.reshape(-1, 3).mean(axis=0), m_c.reshape(-1, 3).mean(axis=0)

@@ -1,16 +1,19 @@
-"""The extension zip: vendoring rules, build + validate, and install + render in a fresh bpy.
+"""The extension zip: vendoring rules, build + validate, and install + render in fresh Blenders.
 
 The install test runs in a subprocess with BLENDER_USER_RESOURCES pointing at a temporary folder
 (nothing touches the user's Blender), installs the zip with
 bpy.ops.extensions.package_install_files, renders a tiny scene with every available method and
-checks the images. Building needs the bundled wheels: cached under .cache/wheels (downloaded
-once with pip from the package index). The same install test then runs on a second Blender
-release, bpy 5.0.1 (GISTYLE_OTHER_BPY), in its own venv under .cache/bpy-venvs/ (made once with
-pip; it fails, not skips, when the index is unreachable and the venv is not cached yet).
+checks the images, then renders a sample scene with PT through the engine and compares its mean
+with that Blender's own Cycles. It runs on both Python lines the zip supports (tests/blenders.py):
+bpy 4.5 (this venv: Python 3.11, numpy 1.26) and bpy 5.2.3 LTS (Python 3.13, numpy 2, a venv of
+its own under .cache/bpy-venvs/, made once with pip; it fails, not skips, when Python 3.13 or the
+package index is missing). Building needs the bundled wheels: cached under .cache/wheels
+(downloaded once with pip from the package index; it fails, not skips, without them).
 """
 from __future__ import annotations
 
 import ast
+import glob
 import inspect
 import json
 import os
@@ -19,12 +22,16 @@ import sys
 import textwrap
 import zipfile
 
+import numpy as np
 import pytest
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(ROOT, "tools"))
+sys.path.insert(0, os.path.join(ROOT, "tests"))
 
 import build_extension as bx  # noqa: E402
+import blenders  # noqa: E402
+from cycles_ref import _configure as configure_like_cycles_ref, _read_exr, render_cycles_seeds  # noqa: E402,F401
 
 
 # ---- Import rewriting and the dependency check (no bpy) --------------------------------------------
@@ -58,37 +65,79 @@ def test_dependency_check(tmp_path):
     opt = tmp_path / "opt.py"
     opt.write_text("try:\n    import numba\nexcept ImportError:\n    numba = None\n")
     wheels = [bx.parse_wheel_name("embreex-4.4.0.post1-cp311-cp311-win_amd64.whl")]
-    assert bx.check_dependencies([str(good)], wheels) == []
+    win311 = dict(platforms=("windows-x64",), pythons=((3, 11),))
+    assert bx.check_dependencies([str(good)], wheels, **win311) == []
     with pytest.raises(bx.BuildError, match="somethingunbundled"):
-        bx.check_dependencies([str(bad)], wheels)
-    assert len(bx.check_dependencies([str(opt)], wheels)) == 1  # optional: a warning only
+        bx.check_dependencies([str(bad)], wheels, **win311)
+    assert len(bx.check_dependencies([str(opt)], wheels, **win311)) == 1  # optional: a warning only
+    # A wheel for one Python does not serve the other.
+    with pytest.raises(bx.BuildError, match=r"embreex for windows-x64 Python 3\.13"):
+        bx.check_dependencies([str(good)], wheels, platforms=("windows-x64",), pythons=((3, 11), (3, 13)))
 
 
-def test_manifest_wheels_cover_every_platform():
+@pytest.mark.parametrize("name, platform, python, served", [
+    ("embreex-4.4.0.post1-cp313-cp313-manylinux_2_27_x86_64.manylinux_2_28_x86_64.whl", "linux-x64", (3, 13), True),
+    ("embreex-4.4.0.post1-cp313-cp313-manylinux_2_27_x86_64.manylinux_2_28_x86_64.whl", "linux-x64", (3, 11), False),
+    ("embreex-4.4.0.post1-cp313-cp313-manylinux_2_27_x86_64.manylinux_2_28_x86_64.whl", "windows-x64", (3, 13), False),
+    ("numba-0.62.1-cp311-cp311-macosx_10_15_x86_64.whl", "macos-x64", (3, 11), True),
+    ("numba-0.62.1-cp311-cp311-macosx_10_15_x86_64.whl", "macos-arm64", (3, 11), False),
+    ("pillow-13.0.0-cp311-cp311-macosx_11_0_universal2.whl", "macos-arm64", (3, 11), True),
+    ("colour_science-0.4.6-py3-none-any.whl", "windows-x64", (3, 13), True),
+    ("x-1.0-cp311-abi3-win_amd64.whl", "windows-x64", (3, 13), True),     # stable ABI: 3.11 and newer
+    ("x-1.0-cp311-abi3-win_amd64.whl", "windows-x64", (3, 10), False),
+])
+def test_wheel_serves_as_blender_picks(name, platform, python, served):
+    assert bx.wheel_serves(bx.parse_wheel_name(name), platform, python) is served
+
+
+def _manifest() -> dict:
     import tomllib
     with open(bx.MANIFEST, "rb") as f:
-        m = tomllib.load(f)
+        return tomllib.load(f)
+
+
+def _sources() -> list:
+    return [os.path.join(d, f) for top in ("gistyle_addon", "native") for d, _, fs in os.walk(os.path.join(ROOT, top))
+            for f in fs if f.endswith(".py")]
+
+
+def test_manifest_covers_every_platform_and_python():
+    m = _manifest()
     assert m["schema_version"] == "1.0.0" and m["id"] == "gistyle" and m["type"] == "add-on"
     assert m["blender_version_min"] == "4.2.0"
-    assert m["blender_version_max"] == "5.1.0", "cp311 wheels: Blender 5.1 runs Python 3.13"
+    assert "blender_version_max" not in m, "no Blender release is known to break"
     assert all(lic.startswith("SPDX:") for lic in m["license"])
+    assert m["platforms"] == ["linux-x64", "windows-x64", "macos-arm64", "macos-x64"]
     infos = [bx.parse_wheel_name(w) for w in m["wheels"]]
+    assert {p for w in infos for p in bx.wheel_pythons(w)} == {(3,), (3, 11), (3, 13)}
+    # Every required import of the add-on and the core, on every platform, under both Pythons.
+    assert bx.check_dependencies(_sources(), infos, m["platforms"], bx.PYTHONS) == []
+    # Per platform and Python exactly one wheel of each distribution: Blender would install it.
     for platform in m["platforms"]:
-        assert any(platform in bx.wheel_platforms(w) for w in infos), platform
-    # Blender 4.2 to 5.0 run Python 3.11.
-    assert all(w["python"] in ("cp311", "py3") for w in infos)
+        for py in bx.PYTHONS:
+            names = [bx._dist(w["name"]) for w in infos if bx.wheel_serves(w, platform, py)]
+            assert sorted(names) == sorted(set(names)), (platform, py, names)
+
+
+def test_build_refuses_a_missing_python():
+    """Without one cp313 wheel (scipy for Windows) the build stops before staging anything."""
+    infos = [bx.parse_wheel_name(w) for w in _manifest()["wheels"]]
+    gap = [w for w in infos if not (w["name"] == "scipy" and w["python"] == "cp313" and "win_amd64" in w["platforms"])]
+    assert len(gap) == len(infos) - 1
+    with pytest.raises(bx.BuildError, match=r"'colour'.*scipy for windows-x64 Python 3\.13"):
+        bx.check_dependencies(_sources(), gap, ["linux-x64", "windows-x64"], bx.PYTHONS)
 
 
 # ---- Build, validate, install, render ------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def zip_path(tmp_path_factory):
+    """The linux-x64 zip. Fails (never skips) when a wheel is neither cached nor downloadable."""
     out = tmp_path_factory.mktemp("dist")
     try:
         zips = bx.build(["linux-x64"], str(out), stage_dir=str(out / "stage"))
     except bx.BuildError as e:
-        if "pip could not fetch" in str(e):
-            pytest.skip(f"wheel not cached and the package index is unreachable: {e}")
-        raise
+        pytest.fail(f"the extension did not build (the wheels are fetched once into .cache/wheels): {e}",
+                    pytrace=False)
     assert len(zips) == 1
     return zips[0]
 
@@ -103,6 +152,7 @@ def test_zip_contents(zip_path):
         wheels = [n for n in names if n.startswith("wheels/")]
         binary = [w for w in wheels if not w.endswith("-none-any.whl")]
         assert binary and all("manylinux" in w for w in binary), "linux wheels only"
+        assert {w.split("-")[2] for w in binary} == {"cp311", "cp313"}, "both Pythons"
         manifest = z.read("blender_manifest.toml").decode()
         assert 'platforms = [\n  "linux-x64",\n]' in manifest
         # Vendored: no absolute import of the project's packages is left anywhere.
@@ -128,12 +178,13 @@ def _scene_source() -> str:
 
 
 INSTALL_SCRIPT = """
-import json, os, sys, importlib, math
+import json, os, sys, importlib, glob
 import bpy, addon_utils
 import numpy as np
 
-ZIP, OUT = sys.argv[-2], sys.argv[-1]
-report = {"methods": {}}
+JOB = json.loads(sys.argv[-1])
+ZIP, OUT = JOB["zip"], JOB["out"]
+report = {"methods": {}, "pt_sample": []}
 bpy.ops.extensions.package_install_files(filepath=ZIP, repo="user_default", enable_on_install=True)
 mod_name = "bl_ext.user_default.gistyle"
 report["enabled"] = mod_name in {m.__name__ for m in addon_utils.modules()} and \\
@@ -142,15 +193,30 @@ report["engine"] = "GISTYLE" in [getattr(e, "bl_idname", "") for e in bpy.types.
 ext = importlib.import_module(mod_name)
 report["native_file"] = ext.native.__file__
 registry = importlib.import_module(mod_name + ".native.integrators.registry")
-import glob
 sites = glob.glob(os.path.join(os.environ["BLENDER_USER_RESOURCES"], "extensions", ".local", "lib",
                                "python*", "site-packages"))
 report["wheel_site"] = sorted(os.listdir(sites[0])) if sites else []
 report["blender"] = bpy.app.version_string
+report["python"] = list(sys.version_info[:2])
 report["numpy"] = np.__version__
 report["numpy_file"] = np.__file__
 
 %(scene_source)s
+
+def read(path):
+    try:
+        import OpenImageIO as oiio
+    except ImportError:  # the bpy 4.2 module has no OpenImageIO: Blender reads it
+        img = bpy.data.images.load(path)
+        px = np.empty(img.size[0] * img.size[1] * img.channels, np.float32)
+        img.pixels.foreach_get(px)
+        px = px.reshape(img.size[1], img.size[0], img.channels)
+        bpy.data.images.remove(img)
+        return px
+    inp = oiio.ImageInput.open(path)
+    px = np.asarray(inp.read_image("float"))
+    inp.close()
+    return px
 
 try:
     scene = build_tiny_scene(width=32, height=32, samples=4, seed=1)
@@ -159,26 +225,31 @@ try:
         scene.gistyle.method = method
         path = os.path.join(OUT, method + ".exr")
         exr_settings(scene, path)
-        entry = {}
+        entry = report["methods"][method] = {}
         try:
             bpy.ops.render.render(write_still=True, scene=scene.name)
         except RuntimeError as e:
             entry["error"] = str(e).strip()
-        if os.path.exists(path):
-            try:
-                import OpenImageIO as oiio
-            except ImportError:  # the bpy 4.2 module has no OpenImageIO: Blender reads it
-                img = bpy.data.images.load(path)
-                px = np.empty(img.size[0] * img.size[1] * img.channels, np.float32)
-                img.pixels.foreach_get(px)
-                px = px.reshape(img.size[1], img.size[0], img.channels)
-                bpy.data.images.remove(img)
-            else:
-                inp = oiio.ImageInput.open(path)
-                px = np.asarray(inp.read_image("float"))
-                inp.close()
+        entry["written"] = os.path.exists(path)
+    # The engine and the core never load OpenImageIO (Blender writes the render).
+    report["oiio_loaded_by_render"] = "OpenImageIO" in sys.modules
+    for method, entry in report["methods"].items():
+        if entry.pop("written"):
+            px = read(os.path.join(OUT, method + ".exr"))
             entry.update(shape=list(px.shape), finite=bool(np.isfinite(px).all()), mean=float(px[..., :3].mean()))
-        report["methods"][method] = entry
+    # PT through the engine on a sample scene, set up as tests/cycles_ref.py sets up Cycles.
+    sys.path.insert(0, JOB["tests"])
+    from cycles_ref import _configure
+    for seed in JOB["pt_seeds"]:
+        bpy.ops.wm.open_mainfile(filepath=JOB["blend"], load_ui=False)
+        scene = bpy.context.scene
+        path = os.path.join(OUT, f"pt_{seed}.exr")
+        _configure(scene, dict(JOB["pt"], seed=seed, out=path))
+        scene.render.engine = "GISTYLE"
+        for key, value in dict(JOB["gistyle"], seed=seed).items():
+            setattr(scene.gistyle, key, value)
+        bpy.ops.render.render(write_still=True, scene=scene.name)
+        report["pt_sample"].append(path)
     report["top_level_native_imported"] = "native" in sys.modules
     report["third_party"] = {m: getattr(sys.modules.get(m), "__file__", "") or "" for m in
                              ("embreex", "colour", "scipy", "numba") if m in sys.modules}
@@ -197,58 +268,69 @@ BLENDER_BUNDLED = ("numpy", "numpy.libs", "requests", "certifi", "charset_normal
                    "zstandard")
 
 
-def blender_like_path(tmp_path, site=None) -> str:
+def blender_like_path(tmp_path, blender) -> str:
     """A PYTHONPATH with only bpy and what Blender bundles, for `python -S`.
 
-    The venv holds embreex, colour-science, scipy, numba...: visible to the extension, they would
+    The venvs hold embreex, colour-science, scipy, numba...: visible to the extension, they would
     hide a wheel missing from the zip. With -S and this path the extension has to bring its own.
-    site: the site-packages holding bpy (default: this interpreter's).
     """
-    import importlib.util
-    if site is None:
-        site = os.path.dirname(os.path.dirname(importlib.util.find_spec("bpy").origin))
-    bpy_dir = os.path.join(site, "bpy")
+    bpy_dir = os.path.join(blender.site, "bpy")
     d = tmp_path / "blender_site"
     d.mkdir()
     for name in ("bpy",) + BLENDER_BUNDLED:
-        src = os.path.join(site, name)
+        src = os.path.join(blender.site, name)
         if os.path.exists(src):
             (d / name).symlink_to(src)
     # Blender's Python also ships OpenImageIO, MaterialX, PyOpenColorIO: the bpy module keeps
     # them in its own python/lib/python3.X/site-packages.
-    bundled = [os.path.join(bpy_dir, v, "python", "lib", f"python3.{sys.version_info[1]}", "site-packages")
-               for v in os.listdir(bpy_dir)]
-    return os.pathsep.join([str(d)] + [b for b in bundled if os.path.isdir(b)])
+    bundled = glob.glob(os.path.join(bpy_dir, "*", "python", "lib", "python3.*", "site-packages"))
+    return os.pathsep.join([str(d)] + sorted(b for b in bundled if os.path.isdir(b)))
 
 
-def install_and_render(zip_path, tmp_path, python=sys.executable, site=None) -> dict:
-    """Install the zip into a fresh user folder of the bpy in `site`, render every method; the report.
+# PT against Cycles on one sample scene: test_cycles_match's set-up (48², 32 spp, 8 replicates with
+# seeds 0..7, box filter, bounces 8/4/4/8), so the 4.5 side reuses its cached Cycles renders.
+PT_BLEND = os.path.join(ROOT, "sample_blends", "fig02.blend")
+PT_REPS, PT_SPP, PT_RES = 8, 32, 48
+PT_CYCLES = dict(width=PT_RES, height=PT_RES, samples=PT_SPP, max_bounces=8, diffuse=4, glossy=4, transmission=8,
+                 threads=2)
+PT_GISTYLE = dict(method="PT", samples=PT_SPP, filter_type="BOX", max_bounces=8, diffuse_bounces=4,
+                  glossy_bounces=4, transmission_bounces=8)
 
-    Checks what holds for every Blender version and returns the report for the rest.
-    """
+
+def install_and_render(zip_path, tmp_path, blender) -> dict:
+    """Install the zip into a fresh user folder of `blender`, render every method and PT on the
+    sample scene; checks what holds for every Blender version and returns the report."""
     user = tmp_path / "blender_user"
     user.mkdir()
     out = tmp_path / "out"
     out.mkdir()
     script = tmp_path / "install_and_render.py"
     script.write_text(INSTALL_SCRIPT % {"scene_source": textwrap.dedent(_scene_source())})
-    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
-    env["BLENDER_USER_RESOURCES"] = str(user)
-    env["PYTHONPATH"] = blender_like_path(tmp_path, site)
+    job = {"zip": zip_path, "out": str(out), "tests": os.path.join(ROOT, "tests"), "blend": PT_BLEND,
+           "pt_seeds": list(range(PT_REPS)), "pt": PT_CYCLES, "gistyle": PT_GISTYLE}
+    env = blenders.clean_env(BLENDER_USER_RESOURCES=str(user), PYTHONPATH=blender_like_path(tmp_path, blender))
     # cwd outside the repository: the extension must not find the repository's `native`; -S: no
     # venv site-packages, the extension's wheels must provide every third-party module.
-    proc = subprocess.run([python, "-S", str(script), zip_path, str(out)], cwd=str(tmp_path),
-                          capture_output=True, text=True, timeout=600, env=env)
+    proc = subprocess.run([blender.python, "-S", str(script), json.dumps(job)], cwd=str(tmp_path),
+                          capture_output=True, text=True, timeout=1200, env=env)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     report = json.loads((out / "report.json").read_text())
-    assert report["enabled"] and report["engine"] and report["unregistered"]
+    assert report["enabled"] and report["engine"] and report["unregistered"], (report, proc.stderr[-3000:])
+    assert report["blender"].split()[0] == blender.bpy_version, report["blender"]
     assert report["native_file"].startswith(str(user)), "the extension's own copy of the core"
     for module, where in report["third_party"].items():
         assert where.startswith(str(user)), f"{module} came from {where}, not from the extension's wheels"
     assert not report["top_level_native_imported"]
-    # Blender unpacked the bundled wheels into the extensions' site-packages.
-    for module in ("embreex", "colour", "scipy", "numba", "llvmlite"):
-        assert module in report["wheel_site"], report["wheel_site"]
+    assert not report["oiio_loaded_by_render"], "the core imports OpenImageIO only for files"
+    # Blender's own numpy (the venv's, as pip resolved bpy's requirement), not one from a wheel.
+    assert os.path.realpath(report["numpy_file"]).startswith(os.path.realpath(blender.site)), report["numpy_file"]
+    # Blender unpacked exactly the wheels for its Python (README, "How Blender picks the wheels").
+    python = tuple(report["python"])
+    m = _manifest()
+    want = {f"{w['name']}-{w['version']}.dist-info" for w in map(bx.parse_wheel_name, m["wheels"])
+            if bx.wheel_serves(w, "linux-x64", python)}
+    got = {n for n in report["wheel_site"] if n.endswith(".dist-info")}
+    assert got == want, (python, sorted(got ^ want))
     assert report["methods"], "no method available"
     for method, entry in report["methods"].items():
         assert "error" not in entry, f"{method}: {entry.get('error')}"
@@ -257,71 +339,30 @@ def install_and_render(zip_path, tmp_path, python=sys.executable, site=None) -> 
     return report
 
 
-def test_install_and_render_every_method(zip_path, tmp_path):
-    pytest.importorskip("bpy")
-    report = install_and_render(zip_path, tmp_path)
-    import bpy
-    assert report["blender"] == bpy.app.version_string
+@pytest.fixture(scope="module", params=blenders.NAMES)
+def blender(request):
+    return blenders.get(request.param)
 
 
-# ---- A second Blender version ------------------------------------------------------------------------
-# The issue asks for CI on bpy 4.5 (the venv) and one other release. Blender 5.0 is the other one:
-# the newest Python 3.11 release, with the most API change against 4.5 (4.2 LTS is closer).
-# GISTYLE_OTHER_BPY overrides the version (e.g. 4.2.23). Its bpy comes from the package index into
-# a venv of its own under .cache/bpy-venvs/ (gitignored; made once, ~380 MB download, then reused).
-OTHER_BPY = os.environ.get("GISTYLE_OTHER_BPY", "5.0.1")
-BPY_VENVS = os.path.join(ROOT, ".cache", "bpy-venvs")
-
-
-def bpy_venv(version: str):
-    """(python, site-packages) of .cache/bpy-venvs/bpy-<version>: a venv with only bpy==version and what
-    bpy itself requires (pip resolves that: numpy, cython, requests, zstandard), with numpy < 2 as
-    every Python 3.11 Blender (4.2-5.0) ships (bpy 4.4+ say so; bpy 4.2's wheel does not, and pip
-    would take numpy 2.x). Made on first use, under a lock, and marked complete only once pip
-    succeeded; an unfinished one is remade.
-
-    Fails (never skips) when the package index cannot deliver: CI must not pass untested.
-    """
-    import fcntl
-    import shutil
-    import time
-    os.makedirs(BPY_VENVS, exist_ok=True)
-    venv = os.path.join(BPY_VENVS, f"bpy-{version}")
-    marker = os.path.join(venv, "gistyle-complete")
-    site = os.path.join(venv, "lib", f"python3.{sys.version_info[1]}", "site-packages")
-    python = os.path.join(venv, "bin", "python")
-    with open(os.path.join(BPY_VENVS, f"bpy-{version}.lock"), "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
-        if os.path.isfile(marker):
-            return python, site
-        shutil.rmtree(venv, ignore_errors=True)
-        t0 = time.perf_counter()
-        steps = [
-            [getattr(sys, "_base_executable", sys.executable), "-m", "venv", venv],
-            [python, "-m", "pip", "install", "--disable-pip-version-check",
-             "--only-binary=:all:", f"bpy=={version}", "numpy<2"],
-        ]
-        for cmd in steps:
-            proc = subprocess.run(cmd, capture_output=True, text=True, timeout=1800)
-            if proc.returncode != 0:
-                pytest.fail(f"could not make the bpy {version} venv in {venv} ({' '.join(cmd[2:])}): "
-                            f"{proc.stdout[-2000:]}{proc.stderr[-2000:]}\n"
-                            "This test needs the package index once (then .cache/bpy-venvs is reused).",
-                            pytrace=False)
-        with open(marker, "w") as f:
-            f.write(f"made in {time.perf_counter() - t0:.0f} s\n")
-    return python, site
-
-
-def test_install_and_render_other_blender(request, tmp_path):
-    """The same install + render-every-method check on a second Blender (bpy 5.0.1 by default),
-    with that release's own numpy: the bundled wheels (scipy, numba, embreex) must load on it."""
-    python, site = bpy_venv(OTHER_BPY)  # first: an unreachable index fails here, before zip_path skips
-    zip_path = request.getfixturevalue("zip_path")
-    report = install_and_render(zip_path, tmp_path, python=python, site=site)
-    assert report["blender"].split()[0] == OTHER_BPY, report["blender"]
-    # Blender's own numpy (the venv's, as pip resolved bpy's requirement), not one from a wheel.
-    assert os.path.realpath(report["numpy_file"]).startswith(site), report["numpy_file"]
+def test_install_and_render_every_method(blender, zip_path, tmp_path):
+    """The zip in bpy 4.5 (Python 3.11, numpy 1.26) and bpy 5.2.3 (Python 3.13, numpy 2): every
+    method renders through the engine, finite and lit; PT's image mean on fig02 is within 1 % of
+    that Blender's own Cycles (8 replicates, seeds 0..7, each side; the same set-up as
+    test_cycles_match, which bounds the per-pixel differences too)."""
+    report = install_and_render(zip_path, tmp_path, blender)
+    assert set(report["methods"]) >= {"PT", "ACP", "FTV", "CEL", "IMAGE", "B"}, sorted(report["methods"])
+    ours = np.stack([_read_exr(p) for p in report["pt_sample"]]).astype(np.float64)          # (R, H, W, 3)
+    cycles = np.stack([img for img, _ in render_cycles_seeds(
+        PT_BLEND, PT_RES, PT_RES, PT_SPP, range(PT_REPS), max_bounces=8, diffuse=4, glossy=4, transmission=8,
+        python=blender.python)]).astype(np.float64)
+    assert ours.shape == cycles.shape == (PT_REPS, PT_RES, PT_RES, 3) and np.isfinite(ours).all()
+    m_o, m_c = ours.mean(axis=(1, 2)), cycles.mean(axis=(1, 2))                               # (R, 3)
+    mo, mc = m_o.mean(axis=0), m_c.mean(axis=0)
+    # Standard error of the difference from the replicates' spread (independent seeds).
+    se = np.sqrt(m_o.var(axis=0, ddof=1) / PT_REPS + m_c.var(axis=0, ddof=1) / PT_REPS)
+    assert np.all(4 * se < 0.01 * mc), f"too noisy to resolve 1 %: s.e. {se}, mean {mc}"
+    rel = np.abs(mo - mc) / mc
+    assert np.all(rel < 0.01), f"Blender {blender.bpy_version}: PT {mo}, Cycles {mc} (rel {rel}, s.e. {se})"
 
 
 def test_legacy_addon_finds_the_core(tmp_path):
