@@ -164,8 +164,9 @@ def test_zip_contents(zip_path):
                         assert not any(a.name.split(".")[0] in bx.PROJECT_PACKAGES for a in node.names), n
                     elif isinstance(node, ast.ImportFrom) and node.level == 0:
                         assert (node.module or "").split(".")[0] not in bx.PROJECT_PACKAGES, n
-    # One platform: embreex 15 MB, colour-science with scipy/pillow 45 MB, numba/llvmlite 60 MB.
-    assert os.path.getsize(zip_path) < 130e6
+    # One platform, per Python: embreex 15 MB, scipy/pillow 42 MB, numba/llvmlite 60-64 MB; colour-science,
+    # imageio and typing-extensions 3 MB once (240.5 MB in all).
+    assert os.path.getsize(zip_path) < 260e6
 
 
 def _scene_source() -> str:
@@ -178,13 +179,14 @@ def _scene_source() -> str:
 
 
 INSTALL_SCRIPT = """
-import json, os, sys, importlib, glob
+import json, os, sys, importlib, glob, time
 import bpy, addon_utils
 import numpy as np
 
 JOB = json.loads(sys.argv[-1])
 ZIP, OUT = JOB["zip"], JOB["out"]
-report = {"methods": {}, "pt_sample": []}
+report = {"methods": {}, "pt_sample": [], "seconds": {}}
+t0 = time.perf_counter()
 bpy.ops.extensions.package_install_files(filepath=ZIP, repo="user_default", enable_on_install=True)
 mod_name = "bl_ext.user_default.gistyle"
 report["enabled"] = mod_name in {m.__name__ for m in addon_utils.modules()} and \\
@@ -218,7 +220,9 @@ def read(path):
     inp.close()
     return px
 
+report["seconds"]["install"] = time.perf_counter() - t0
 try:
+    t0 = time.perf_counter()
     scene = build_tiny_scene(width=32, height=32, samples=4, seed=1)
     scene.objects["Cube"].gistyle.remap = True
     for method in sorted(registry.INTEGRATORS):
@@ -231,13 +235,13 @@ try:
         except RuntimeError as e:
             entry["error"] = str(e).strip()
         entry["written"] = os.path.exists(path)
-    # The engine and the core never load OpenImageIO (Blender writes the render).
-    report["oiio_loaded_by_render"] = "OpenImageIO" in sys.modules
     for method, entry in report["methods"].items():
         if entry.pop("written"):
             px = read(os.path.join(OUT, method + ".exr"))
             entry.update(shape=list(px.shape), finite=bool(np.isfinite(px).all()), mean=float(px[..., :3].mean()))
+    report["seconds"]["methods"] = time.perf_counter() - t0
     # PT through the engine on a sample scene, set up as tests/cycles_ref.py sets up Cycles.
+    t0 = time.perf_counter()
     sys.path.insert(0, JOB["tests"])
     from cycles_ref import _configure
     for seed in JOB["pt_seeds"]:
@@ -250,6 +254,7 @@ try:
             setattr(scene.gistyle, key, value)
         bpy.ops.render.render(write_still=True, scene=scene.name)
         report["pt_sample"].append(path)
+    report["seconds"]["pt_sample"] = time.perf_counter() - t0
     report["top_level_native_imported"] = "native" in sys.modules
     report["third_party"] = {m: getattr(sys.modules.get(m), "__file__", "") or "" for m in
                              ("embreex", "colour", "scipy", "numba") if m in sys.modules}
@@ -263,9 +268,10 @@ finally:
 """
 
 
-# What a Blender binary's own Python has besides the standard library (its site-packages).
+# What a Blender binary's own Python has besides the standard library (its site-packages): what
+# the bpy module requires (5.2 adds attrs and cattrs, for remote asset libraries).
 BLENDER_BUNDLED = ("numpy", "numpy.libs", "requests", "certifi", "charset_normalizer", "idna", "urllib3",
-                   "zstandard")
+                   "zstandard", "attrs", "cattrs")
 
 
 def blender_like_path(tmp_path, blender) -> str:
@@ -321,7 +327,6 @@ def install_and_render(zip_path, tmp_path, blender) -> dict:
     for module, where in report["third_party"].items():
         assert where.startswith(str(user)), f"{module} came from {where}, not from the extension's wheels"
     assert not report["top_level_native_imported"]
-    assert not report["oiio_loaded_by_render"], "the core imports OpenImageIO only for files"
     # Blender's own numpy (the venv's, as pip resolved bpy's requirement), not one from a wheel.
     assert os.path.realpath(report["numpy_file"]).startswith(os.path.realpath(blender.site)), report["numpy_file"]
     # Blender unpacked exactly the wheels for its Python (README, "How Blender picks the wheels").
@@ -350,6 +355,7 @@ def test_install_and_render_every_method(blender, zip_path, tmp_path):
     that Blender's own Cycles (8 replicates, seeds 0..7, each side; the same set-up as
     test_cycles_match, which bounds the per-pixel differences too)."""
     report = install_and_render(zip_path, tmp_path, blender)
+    print(f"bpy {blender.bpy_version}: seconds {report['seconds']}")
     assert set(report["methods"]) >= {"PT", "ACP", "FTV", "CEL", "IMAGE", "B"}, sorted(report["methods"])
     ours = np.stack([_read_exr(p) for p in report["pt_sample"]]).astype(np.float64)          # (R, H, W, 3)
     cycles = np.stack([img for img, _ in render_cycles_seeds(

@@ -1,4 +1,6 @@
 """Tests of native/image_io.py (OpenImageIO files, colour-science luminance) and native/metrics.py."""
+import os
+
 import colour
 import numpy as np
 import pytest
@@ -92,3 +94,30 @@ def test_metrics_match_numpy():
     assert np.isfinite(rmse(a, b, ok))
     with pytest.raises(ValueError):
         rmse(a, b[:10])
+
+
+def test_core_renders_without_openimageio(tmp_path):
+    """A Blender whose Python lacks OpenImageIO (the bpy 4.2 module) still renders: the core
+    imports it only to read or write a file, and says so clearly when it is missing there."""
+    import subprocess
+    import sys
+    code = """
+import sys
+sys.modules["OpenImageIO"] = None          # `import OpenImageIO` now raises ImportError
+import numpy as np
+sys.path.insert(0, "tests")
+from native import Settings, render, image_io
+from scenes import sphere_on_floor
+img = render(sphere_on_floor(res=8), Settings(method="PT", samples=2, seed=1)).image
+assert img.shape == (8, 8, 4) and np.isfinite(img).all() and img[..., :3].mean() > 0
+try:
+    image_io.write_image(sys.argv[1], img)
+except ImportError as e:
+    print("ImportError:", e)
+"""
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    proc = subprocess.run([sys.executable, "-c", code, str(tmp_path / "x.exr")], cwd=root, capture_output=True,
+                          text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "ImportError: reading and writing image files needs the OpenImageIO module" in proc.stdout
+    assert not (tmp_path / "x.exr").exists()
