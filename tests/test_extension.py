@@ -355,7 +355,6 @@ def test_install_and_render_every_method(blender, zip_path, tmp_path):
     that Blender's own Cycles (8 replicates, seeds 0..7, each side; the same set-up as
     test_cycles_match, which bounds the per-pixel differences too)."""
     report = install_and_render(zip_path, tmp_path, blender)
-    print(f"bpy {blender.bpy_version}: seconds {report['seconds']}")
     assert set(report["methods"]) >= {"PT", "ACP", "FTV", "CEL", "IMAGE", "B"}, sorted(report["methods"])
     ours = np.stack([_read_exr(p) for p in report["pt_sample"]]).astype(np.float64)          # (R, H, W, 3)
     cycles = np.stack([img for img, _ in render_cycles_seeds(
@@ -368,6 +367,7 @@ def test_install_and_render_every_method(blender, zip_path, tmp_path):
     se = np.sqrt(m_o.var(axis=0, ddof=1) / PT_REPS + m_c.var(axis=0, ddof=1) / PT_REPS)
     assert np.all(4 * se < 0.01 * mc), f"too noisy to resolve 1 %: s.e. {se}, mean {mc}"
     rel = np.abs(mo - mc) / mc
+    print(f"bpy {blender.bpy_version}: seconds {report['seconds']}; PT {mo} Cycles {mc} rel {rel} s.e. {se}")
     assert np.all(rel < 0.01), f"Blender {blender.bpy_version}: PT {mo}, Cycles {mc} (rel {rel}, s.e. {se})"
 
 
