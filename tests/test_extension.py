@@ -297,8 +297,8 @@ def blender_like_path(tmp_path, blender) -> str:
 # seeds 0..7, box filter, bounces 8/4/4/8), so the 4.5 side reuses its cached Cycles renders.
 PT_BLEND = os.path.join(ROOT, "sample_blends", "fig02.blend")
 PT_REPS, PT_SPP, PT_RES = 8, 32, 48
-PT_CYCLES = dict(width=PT_RES, height=PT_RES, samples=PT_SPP, max_bounces=8, diffuse=4, glossy=4, transmission=8,
-                 threads=2)
+PT_BOUNCES = dict(max_bounces=8, diffuse=4, glossy=4, transmission=8)
+PT_CYCLES = dict(width=PT_RES, height=PT_RES, samples=PT_SPP, threads=2, **PT_BOUNCES)
 PT_GISTYLE = dict(method="PT", samples=PT_SPP, filter_type="BOX", max_bounces=8, diffuse_bounces=4,
                   glossy_bounces=4, transmission_bounces=8)
 
@@ -358,8 +358,7 @@ def test_install_and_render_every_method(blender, zip_path, tmp_path):
     assert set(report["methods"]) >= {"PT", "ACP", "FTV", "CEL", "IMAGE", "B"}, sorted(report["methods"])
     ours = np.stack([_read_exr(p) for p in report["pt_sample"]]).astype(np.float64)          # (R, H, W, 3)
     cycles = np.stack([img for img, _ in render_cycles_seeds(
-        PT_BLEND, PT_RES, PT_RES, PT_SPP, range(PT_REPS), max_bounces=8, diffuse=4, glossy=4, transmission=8,
-        python=blender.python)]).astype(np.float64)
+        PT_BLEND, PT_RES, PT_RES, PT_SPP, range(PT_REPS), **PT_BOUNCES, python=blender.python)]).astype(np.float64)
     assert ours.shape == cycles.shape == (PT_REPS, PT_RES, PT_RES, 3) and np.isfinite(ours).all()
     m_o, m_c = ours.mean(axis=(1, 2)), cycles.mean(axis=(1, 2))                               # (R, 3)
     mo, mc = m_o.mean(axis=0), m_c.mean(axis=0)

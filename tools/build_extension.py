@@ -103,10 +103,8 @@ def wheel_platforms(info: dict) -> set:
 
 
 def wheel_pythons(info: dict) -> set:
-    """The Python versions a wheel's tags name: {(3, 11)} for cp311, {(3,)} for py3.
-
-    A stable-ABI wheel (abi3) is read as (3, minimum minor) with abi3 set: see wheel_serves.
-    """
+    """The Python versions a wheel's tags name: {(3, 11)} for cp311, {(3,)} for py3 (for a
+    stable-ABI cp311-abi3 wheel (3, 11) is the oldest it serves: see wheel_serves)."""
     out = set()
     for tag in info["python"].split("."):
         m = re.fullmatch(r"(cp|py)(\d)(\d*)", tag)
