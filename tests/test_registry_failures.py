@@ -19,7 +19,7 @@ TESTS = [
     "tests/test_addon_engine.py::test_ftv_passes_and_reapply",
     "tests/test_addon_engine.py::test_method_b_fills_its_passes",
     "tests/test_addon_engine.py::test_stop_after_first_pass",
-    "tests/test_cli.py::test_cli_renders_exr_equal_to_f12",
+    "tests/test_cli.py::test_cli_renders_exr_equal_to_f12[4.5]",
     "tests/test_cli.py::test_cli_flags_override_the_file",
     "tests/test_cycles_match.py::test_pt_matches_cycles[fig02]",
 ]
