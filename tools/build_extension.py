@@ -52,6 +52,12 @@ BLENDER_PROVIDED = {
     "bl_operators", "bl_math", "blf", "bgl", "aud", "idprop", "imbuf", "freestyle", "addon_utils",
     "rna_prop_ui", "bl_app_override", "_bpy", "numpy", "OpenImageIO", "PyOpenColorIO", "MaterialX",
 }
+# Optional imports deliberately left out of the zip, with the reason (an optional import is one
+# inside try/except ImportError; the code says what is missing when it is reached).
+NOT_BUNDLED = {
+    "distributed": "cluster renders (native/distributed.py) run from a Python with requirements.txt "
+                   "installed (the headless command, the Dask workers), not from Blender's own",
+}
 # Importable module -> wheel distribution names (normalised) that provide it.
 MODULE_WHEELS = {
     "embreex": ("embreex",),
@@ -222,11 +228,12 @@ def check_dependencies(paths, wheel_infos, platforms=tuple(PLATFORM_TAGS), pytho
     """Raise BuildError for a required import that Blender does not provide and that the listed
     wheels do not cover on one of `platforms` under one of `pythons` (as Blender would pick them).
 
-    Returns warnings for optional imports (inside try/except ImportError) that are not covered.
+    Returns warnings for optional imports (inside try/except ImportError) that are not covered,
+    but for those NOT_BUNDLED on purpose.
     """
     missing, warnings = [], []
     for mod, (required, files) in sorted(third_party_imports(paths).items()):
-        if mod in BLENDER_PROVIDED:
+        if mod in BLENDER_PROVIDED or (mod in NOT_BUNDLED and not required):
             continue
         dists = MODULE_WHEELS.get(mod, (_dist(mod),))
         gaps = []
