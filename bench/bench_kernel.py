@@ -126,7 +126,7 @@ def ray_stats(scene, spp):
 
 def compile_times():
     """Cold (empty numba cache) and warm (cache filled) kernel warm-up, each in a fresh process."""
-    code = ("import time; t = time.perf_counter(); import native.kernels as k; k.warmup(); "
+    code = ("import time; t = time.perf_counter(); from native.integrators import warmup as k; k.ensure(); "
             "print('T', time.perf_counter() - t, k.compile_seconds)")
     out = {}
     with tempfile.TemporaryDirectory() as d:

@@ -455,8 +455,8 @@ def test_remapping_object_with_no_triangle_left(method):
 
 def _phases(method):
     """The phases a render of `method` reports (the kernels warm first: "Compiling" is tested apart)."""
-    from native import kernels
-    kernels.warmup()
+    from native.integrators import warmup
+    warmup.ensure()
     seen = []
 
     def record(p):
@@ -489,9 +489,9 @@ def test_stop_at_every_phase(method):
 
 def test_stop_while_compiling(monkeypatch):
     """A stop asked during the once-per-process kernel warm-up ends the render at its first check."""
-    from native import kernels
-    kernels.warmup()
-    monkeypatch.setattr(kernels, "_warm", False)        # this render warms up again (from the cache)
+    from native.integrators import warmup
+    warmup.ensure()
+    monkeypatch.setattr(warmup, "_warm", False)         # this render warms up again (from the cache)
     calls = []
 
     def stop(p):

@@ -89,7 +89,7 @@ from ..remap import RemapTable
 from ..result import Result
 from ..settings import SPEC_BY_NAME
 from ..tracer import offset_origin
-from . import path
+from . import path, warmup
 from .path import SurfaceHit, mis_power
 
 CHUNK = 1 << 16                       # glossy-vertex sub-paths per stop check
@@ -1057,12 +1057,12 @@ class _FTV:
     # Share of the progress bar per phase.
     F_EYE, F_PT, F_DIRECT, F_PHOTON = 0.15, 0.10, 0.05, 0.67
 
-    def __init__(self, ctx, reporter):
+    def __init__(self, ctx, reporter, compile_seconds=0.0):
         self.ctx = ctx
         self.reporter = reporter
         self.st = ctx.settings
-        # The path kernels' first compilation in this process happened in path.Context.
-        self.timings = {"Compiling": float(getattr(ctx, "compile_seconds", 0.0) or 0.0)}
+        # The path kernels' first compilation in this process (warmup.ensure, before the Context).
+        self.timings = {"Compiling": float(compile_seconds)}
         self.stopped = False
         self.nan_count = 0
         self.warnings = []
@@ -1403,9 +1403,10 @@ class _FTV:
 
 
 def render_ftv(scene, settings, reporter):
+    seconds = warmup.ensure(reporter)
     ctx = path.Context(scene, settings, reporter=reporter)
     try:
-        return _FTV(ctx, reporter).run()
+        return _FTV(ctx, reporter, seconds).run()
     finally:
         ctx.close()
 

@@ -47,12 +47,11 @@ _RECORD_CAPACITY = 64                    # vertices kept in PathRecord's buffer 
 class Context:
     """Everything the kernel needs that does not change during a render.
 
-    reporter: the render's progress reporter; the first Context of a process compiles (or loads)
-    the numba kernels and reports that as the phase "Compiling" first (kernels.warmup).
+    reporter: the render's progress reporter (the integrators run warmup.ensure(reporter) first,
+    so a process's first render reports "Compiling" before anything else).
     """
 
     def __init__(self, scene, settings, tracer: Tracer | None = None, reporter=None):
-        self.compile_seconds = kernels.warmup(reporter)
         kernels.set_threads(settings.threads)
         self.scene = scene
         self.settings = settings

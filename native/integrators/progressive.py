@@ -21,7 +21,7 @@ import numpy as np
 from .. import film as films
 from ..remap import RemapTable
 from ..result import Result
-from . import path
+from . import path, warmup
 
 CHUNK = 1 << 16
 
@@ -76,6 +76,7 @@ class Method:
 
     def render(self, scene, settings, reporter) -> Result:
         """The integrator: every sample of every pixel, pass by pass (`run`)."""
+        warmup.ensure(reporter)
         ctx = path.Context(scene, settings, reporter=reporter)
         try:
             fctx = FilmContext.of(scene, settings)

@@ -8,9 +8,9 @@ the functions it inlines, so a hash of all the kernel sources is kept next to th
 change of any kernel file drops the whole cache (`_check_cache`).
 
     set_threads(n)        threads that run the kernels (0: one per core; sched.py)
-    warmup(reporter)      compile (or load from the cache) every kernel once, reporting the phase
-                          "Compiling" first; later calls in the same process return at once
-    compile_seconds       how long the last warmup took (None before one ran)
+
+The warm-up that compiles them all once per process is native/integrators/warmup.py (it runs the
+integrators' own entry points, which live above these kernels).
 """
 from __future__ import annotations
 
@@ -18,7 +18,6 @@ import glob
 import hashlib
 import os
 import sys
-import time
 
 import numba
 
@@ -62,40 +61,7 @@ def _check_cache() -> None:
 
 _check_cache()
 
-compile_seconds = None
-_warm = False
-_running = False
-
-
 def set_threads(threads: int) -> None:
     """Run the kernels on `threads` threads (0: one per core); see sched.py."""
     from . import sched
     sched.set_threads(threads)
-
-
-def is_warm() -> bool:
-    return _warm
-
-
-def warmup(reporter=None) -> float:
-    """Compile or load every kernel once per process (a tiny scene through every public entry
-    point with the argument types the renderer uses). Reports ("Compiling") through
-    reporter(fraction, phase, step, steps) before anything is compiled. Returns the seconds taken
-    (0 when already warm)."""
-    global _warm, _running, compile_seconds
-    if _warm or _running:                             # (the warm-up's own Context lands here)
-        return 0.0
-    if reporter is not None:
-        reporter(0.0, "Compiling", 0, 1)
-    t0 = time.perf_counter()
-    _running = True
-    try:
-        from ._warmup import run
-        run()
-    finally:
-        _running = False
-    compile_seconds = time.perf_counter() - t0
-    _warm = True
-    if reporter is not None:
-        reporter(0.0, "Compiling", 1, 1)
-    return compile_seconds

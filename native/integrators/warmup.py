@@ -1,4 +1,5 @@
-"""Compile (or load from numba's cache) every kernel with the argument types the renderer uses.
+"""Compile (or load from numba's cache) every kernel once per process, with the argument types
+the renderer uses: `ensure(reporter)`, which the integrators call before their first trace.
 
 A tiny scene with one material of each lobe kind, every light type and an emissive triangle goes
 through the public entry points: path.trace (with and without the extras), Closure, LightSet,
@@ -7,12 +8,35 @@ so the calls mirror the wrappers exactly (C-contiguous float64/int64 arrays, tup
 """
 from __future__ import annotations
 
+import time
+
 import numpy as np
+
+compile_seconds = None                  # how long this process's warm-up took (None before it ran)
+_warm = False
+
+
+def ensure(reporter=None) -> float:
+    """Compile or load every kernel once per process (`run`: a tiny scene through every public
+    entry point). Reports ("Compiling") through reporter(fraction, phase, step, steps) before
+    anything is compiled. Returns the seconds taken (0 when already warm)."""
+    global _warm, compile_seconds
+    if _warm:
+        return 0.0
+    if reporter is not None:
+        reporter(0.0, "Compiling", 0, 1)
+    t0 = time.perf_counter()
+    run()
+    compile_seconds = time.perf_counter() - t0
+    _warm = True
+    if reporter is not None:
+        reporter(0.0, "Compiling", 1, 1)
+    return compile_seconds
 
 
 def run() -> None:
     from .. import bsdfs, shapes
-    from ..integrators import path
+    from . import path
     from ..scene import Camera, Light, Material, Scene
     from ..settings import Settings
 
