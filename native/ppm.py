@@ -66,6 +66,23 @@ if HAVE_NUMBA:
         return ((cx * _H1) ^ (cy * _H2) ^ (cz * _H3)) & mask
 
     @njit(cache=True, nogil=True)
+    def _bucket_order(hs, count):
+        """Counting sort by bucket: order (N,) int64 of the items by hs (N,) (stable), and
+        start (B,) int64, each bucket's first slot, from count (B,) items per bucket."""
+        start = np.zeros(count.shape[0], np.int64)
+        acc = 0
+        for h in range(count.shape[0]):
+            start[h] = acc
+            acc += count[h]
+        fill = start.copy()
+        order = np.empty(hs.shape[0], np.int64)
+        for i in range(hs.shape[0]):
+            h = hs[i]
+            order[fill[h]] = i
+            fill[h] += 1
+        return order, start
+
+    @njit(cache=True, nogil=True)
     def _hash_class(cx, cy, cz, k, mask):
         return ((cx * _H1) ^ (cy * _H2) ^ (cz * _H3) ^ (k * _H4)) & mask
 
@@ -99,17 +116,7 @@ if HAVE_NUMBA:
             hs[i] = h
             count[h] += 1
             per_class[k] += 1
-        start = np.zeros(mask + 1, np.int64)
-        acc = 0
-        for h in range(mask + 1):
-            start[h] = acc
-            acc += count[h]
-        fill = start.copy()
-        order = np.empty(V, np.int64)
-        for i in range(V):
-            h = hs[i]
-            order[fill[h]] = i
-            fill[h] += 1
+        order, start = _bucket_order(hs, count)
         return cells[order], klass[order], order, start, count, per_class
 
     @njit(cache=True, nogil=True)
@@ -129,17 +136,7 @@ if HAVE_NUMBA:
             h = _hash(cx, cy, cz, mask)
             hs[j] = h
             count[h] += 1
-        start = np.zeros(mask + 1, np.int64)
-        acc = 0
-        for h in range(mask + 1):
-            start[h] = acc
-            acc += count[h]
-        fill = start.copy()
-        order = np.empty(K, np.int64)
-        for j in range(K):
-            h = hs[j]
-            order[fill[h]] = j
-            fill[h] += 1
+        order, start = _bucket_order(hs, count)
         return cells, order, start, count
 
     @njit(parallel=True, cache=True, nogil=True)

@@ -15,27 +15,7 @@ import bpy  # noqa: E402
 
 import native  # noqa: E402
 from native.integrators import ftv  # noqa: E402
-from test_addon_engine import W, H, build_tiny_scene, clear_scene, read_exr  # noqa: E402
-
-
-@pytest.fixture(scope="module")
-def addon():
-    import gistyle_addon
-    gistyle_addon.register()
-    try:
-        yield gistyle_addon
-    finally:
-        clear_scene()
-        gistyle_addon.unregister()
-
-
-@pytest.fixture
-def scene(addon):
-    s = build_tiny_scene()
-    yield s
-    from gistyle_addon import engine
-    engine.clear_cache()
-    clear_scene(s)
+from test_addon_engine import W, H, addon, build_tiny_scene, clear_scene, read_exr, scene  # noqa: E402,F401
 
 
 @pytest.fixture
