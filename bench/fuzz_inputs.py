@@ -11,7 +11,7 @@ npz   Seeds: sample_blends/fig02 and fig10 exported at 16×16 (bench/common.scen
       the CRC check) or flips 1–4 bytes inside one uncompressed member and writes a valid zip
       again ("member": reaches the .npy headers, dtypes, shapes, the JSON header and the values).
       Each case goes to a long-lived worker process (restarted after a crash or a hang) that runs
-      Scene.load and a 1-sample render with the next method of native.settings.METHODS (FTV with
+      Scene.load and a 1-sample render with the next method of native.methods (FTV with
       2 photon passes), 30 s timeout.
 blend Seeds: the sample .blend files, saved once uncompressed (a flip then reaches Blender's
       data blocks, not only the zstd frame) and as they are (zstd). A case flips 1–6 bytes and
@@ -269,7 +269,7 @@ def _pick_blend(seeds, rng):
 
 def run_worker(kind, seconds, seed, work, keep):
     """npz or blend cases through a worker process (restarted after a crash or hang)."""
-    from native.settings import METHODS
+    from native.methods import names as method_names
     seeds = _npz_seeds(work) if kind == "npz" else _blend_seeds(work)
     counts = {k: 0 for k in OUTCOMES}
     notes = []
@@ -288,7 +288,7 @@ def run_worker(kind, seconds, seed, work, keep):
         path = os.path.join(work, f"case{k}.{kind}")
         with open(path, "wb") as f:
             f.write(data)
-        method = METHODS[k % len(METHODS)][0]
+        method = method_names()[k % len(method_names())]
         if w.p.poll() is not None:
             w = Worker(kind, log)
         outcome, msg = w.ask(path, method, NPZ_TIMEOUT if kind == "npz" else BLEND_TIMEOUT)

@@ -23,9 +23,9 @@ GRID_TILE_WIDTH = 160     # px: small renders are enlarged in the grid so their 
 
 
 def main(argv=None) -> int:
-    from native.settings import METHODS
+    from native import methods
 
-    available = [m[0] for m in METHODS]
+    available = list(methods.names())
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--scene", default="fig02", help="sample scene name under sample_blends/ (default fig02)")
     p.add_argument("--out", default="renders", help="output folder (default renders/)")

@@ -3,15 +3,16 @@
 The engine only delegates (BlendLuxCore's split): export/ builds the plain-data scene,
 properties.settings_from_scene the settings, native.render does the work. What lives here is the
 Blender side of a render: the result buffer, progress and stats, the stop request, error
-reports, the render passes, and the cache of the last FTV render for "Re-apply ramps" and live
-ramps (live.py). The viewport's view_update / view_draw are a thin layer over viewport.Viewport
+reports, the render passes (the core's list: native.methods, as Cycles' sync_film takes the film's
+passes from the core), and the last render of each scene (LastRender), which "Re-apply ramps" and
+live ramps (live.py) re-texture through `reapply_ramps`. The viewport's view_update / view_draw are a thin layer over viewport.Viewport
 (the depsgraph sync and a native.session); view_draw only adds the GPU texture and the status text.
 """
 from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import bpy
 import numpy as np
@@ -21,19 +22,6 @@ import native
 log = logging.getLogger("gistyle")
 
 ENGINE_ID = "GISTYLE"
-
-# Extra passes per method, as the core names them: fixed passes, then for each prefix one pass
-# per remapping object named prefix + object name.
-#   FTV (paper §5):     "NonTarget" (light reaching the camera with no remapping vertex) and
-#                       "Remap <object>" (radiance converted at that object's remapping vertices).
-#   B (paper §4.2):     "PT" (the photorealistic image), "Weight <object>" (the weight image f).
-#   IMAGE (paper §5.4): "PT", "Select" (1 + the object chosen per pixel, 0: none),
-#                       "Weight <object>" (fr, fl of Fig. 9), "Converted <object>" (cr, cl).
-PASSES_BY_METHOD = {
-    "FTV": (("NonTarget",), ("Remap ",)),
-    "B": (("PT",), ("Weight ",)),
-    "IMAGE": (("PT", "Select"), ("Weight ", "Converted ")),
-}
 
 
 # ---- Panels of Blender's own UI shown for this engine -------------------------------------------
@@ -111,33 +99,85 @@ def remap_objects(scene) -> list:
 def expected_passes(scene) -> list:
     """Names of the extra passes (besides Combined) a render of `scene` will produce.
 
-    Known before rendering (Blender fixes the pass list when the render result is created):
-    e.g. FTV gives "NonTarget" and one "Remap <object name>" per remapping object.
+    Known before rendering (Blender fixes the pass list when the render result is created); the
+    core says which (native.methods: e.g. FTV gives "NonTarget" and one "Remap <object name>"
+    per remapping object).
     """
     props = getattr(scene, "gistyle", None)
-    rule = PASSES_BY_METHOD.get(getattr(props, "method", "PT"))
-    if rule is None:
+    method = native.methods.get(getattr(props, "method", ""))
+    if method is None:
         return []
-    fixed, prefixes = rule
-    objs = remap_objects(scene)
-    return list(fixed) + [prefix + o.name for o in objs for prefix in prefixes]
+    return method.pass_names(o.name for o in remap_objects(scene))
 
 
-# ---- Last render cache (for "Re-apply ramps") ---------------------------------------------------
+# ---- The last render of each scene ----------------------------------------------------------------
 @dataclass
 class LastRender:
-    """What is kept of the last render of a scene: the method's state and its object names."""
+    """What the engine keeps of the last render of a scene.
+
+    state: Result.state (what a method that can re-apply ramps keeps; None otherwise);
+    object_names: the exported objects, in the order `state` indexes them; width, height: the
+    image size; info: method, samples, stopped, timings (and reapplied) for scripts and tests;
+    to_show: a Result made without tracing that the next render job of the scene writes
+    instead of rendering (how `reapply_ramps` puts its image in Render Result).
+    """
     method: str
     state: object
     object_names: list
     width: int
     height: int
+    info: dict = field(default_factory=dict)
+    to_show: object = None
+
+    @property
+    def can_reapply(self) -> bool:
+        method = native.methods.get(self.method)
+        return self.state is not None and method is not None and method.can_reapply
+
+    def objects(self, scene) -> list:
+        """The scene's current remap records for the rendered objects (native.Object, in order)."""
+        from .properties import remap_record
+        out = []
+        for name in self.object_names:
+            obj = scene.objects.get(name)
+            out.append(native.Object(name, remap_record(obj) if obj is not None else native.Remap()))
+        return out
 
 
-LAST_RENDER: dict = {}        # scene name -> LastRender (only renders whose Result.state is set)
-LAST_INFO: dict = {}          # scene name -> {"method", "samples", "stopped", "timings"} of the last render
-REAPPLY_REQUESTS: set = set()  # scene names whose next render re-applies ramps instead of tracing
-LUMINANCE: dict = {}          # scene name -> {object name: native.autorange.summary} of the last FTV pass
+LAST_RENDER: dict = {}        # scene name -> LastRender of its last finished render
+LUMINANCE: dict = {}          # scene name -> {object name: native.autorange.summary} (remap panel)
+
+
+def reapply_ramps(scene, invoke: bool = False) -> native.Result:
+    """Re-texture the last render of `scene` with its objects' current ramps, y_min, y_max and
+    w_min (native.reapply: no tracing) and show the image in Render Result with its passes.
+
+    The Render Result can only be written by a render job (Blender has no other writer of it), so
+    the finished Result rides on LastRender.to_show into one bpy.ops.render.render, whose
+    render() writes it. invoke: run that job as the UI's F12 does (opens the render view).
+    Raises native.SceneError when the scene has no render to re-apply to; RuntimeError with
+    the engine's report when the job failed (e.g. the resolution changed).
+    """
+    last = LAST_RENDER.get(scene.name)
+    if last is None or not last.can_reapply:
+        raise native.SceneError("there is no render of this scene whose ramps can be re-applied "
+                                "(render it with a method that keeps its state, e.g. FTV)")
+    t0 = time.perf_counter()
+    objects = last.objects(scene)
+    result = native.reapply(last.state, objects)
+    last.info = {"method": last.method, "reapplied": True, "samples": result.samples, "stopped": False,
+                 "timings": {"total": time.perf_counter() - t0}}
+    last.to_show = result
+    try:
+        status = bpy.ops.render.render("INVOKE_DEFAULT" if invoke else "EXEC_DEFAULT", scene=scene.name)
+    except RuntimeError:
+        last.to_show = None
+        raise
+    if "RUNNING_MODAL" not in status:   # an invoked job writes it later; otherwise it is written or dropped
+        last.to_show = None
+    from . import live
+    live.shown(scene.name, objects)
+    return result
 
 
 def remember_luminance(scene_name: str, state, names) -> None:
@@ -151,8 +191,6 @@ def remember_luminance(scene_name: str, state, names) -> None:
 
 def clear_cache():
     LAST_RENDER.clear()
-    LAST_INFO.clear()
-    REAPPLY_REQUESTS.clear()
     LUMINANCE.clear()
     from . import live
     live.forget()
@@ -316,9 +354,11 @@ class GISTYLE_RenderEngine(bpy.types.RenderEngine):
         self._writer = None
         scene = depsgraph.scene
         try:
-            if scene.name in REAPPLY_REQUESTS:
-                REAPPLY_REQUESTS.discard(scene.name)
-                self._reapply(depsgraph)
+            last = LAST_RENDER.get(scene.name)
+            shown = last.to_show if last is not None else None
+            if shown is not None:
+                last.to_show = None          # shown once: the next F12 renders
+                self._show(depsgraph, last, shown)
             else:
                 self._render(depsgraph, t0)
         except _expected_errors() as e:
@@ -378,54 +418,32 @@ class GISTYLE_RenderEngine(bpy.types.RenderEngine):
             self.report({"WARNING"}, f"GI Stylise: {w}")
         if result.nan_count:
             self.report({"WARNING"}, f"GI Stylise: {result.nan_count} non-finite samples were discarded")
-        if result.state is not None:
-            LAST_RENDER[scene.name] = LastRender(settings.method, result.state,
-                                                 [o.name for o in nscene.objects],
-                                                 nscene.width, nscene.height)
+        last = LAST_RENDER[scene.name] = LastRender(settings.method, result.state, [o.name for o in nscene.objects],
+                                                     nscene.width, nscene.height)
+        if last.can_reapply:
             from . import live
             live.shown(scene.name, nscene.objects)
             remember_luminance(scene.name, result.state, [o.name for o in nscene.objects if o.remap.enabled])
-        else:
-            LAST_RENDER.pop(scene.name, None)
         total = time.perf_counter() - t0
         status = "Stopped" if result.stopped else "Done"
         self.update_stats("", f"{status} | {settings.method} | {result.samples} spp | {total:.1f} s")
         self.update_progress(1.0)
         log.info("GI Stylise: %s %s in %.2f s (export %.2f s, result updates %.3f s in %d calls)",
                  settings.method, status.lower(), total, t_export, stats["write"], stats["calls"])
-        LAST_INFO[scene.name] = {
+        last.info = {
             "method": settings.method, "samples": result.samples, "stopped": result.stopped,
             "timings": {"total": total, "export": t_export, "result_updates": stats["write"],
                         "update_calls": stats["calls"], **result.timings}}
 
-    # -- "Re-apply ramps": new ramps on the kept FTV state, no tracing ---------------------------------
-    def _reapply(self, depsgraph):
-        from .properties import remap_record
-
-        scene = depsgraph.scene
-        last = LAST_RENDER.get(scene.name)
-        if last is None:
-            raise native.SceneError("there is no FTV render of this scene to re-apply ramps to")
+    # -- a Result made without tracing (reapply_ramps) --------------------------------------------------
+    def _show(self, depsgraph, last, result):
         if (self.resolution_x, self.resolution_y) != (last.width, last.height):
             raise native.SceneError("the resolution changed since the last render: render again")
-        from native.integrators import ftv
-        self.update_stats("", "Re-applying ramps")
-        objects = []
-        for name in last.object_names:
-            obj = scene.objects.get(name)
-            remap = remap_record(obj) if obj is not None else native.Remap()
-            objects.append(native.Object(name, remap))
-        t0 = time.perf_counter()
-        result = ftv.reapply(last.state, objects)
-        from . import live
-        live.shown(scene.name, objects)
         self._writer = _ResultWriter(self, last.width, last.height, depsgraph.view_layer.name)
         self._writer.write(result)
-        LAST_INFO[scene.name] = {"method": last.method, "reapplied": True, "samples": result.samples,
-                                 "stopped": False, "timings": {"total": time.perf_counter() - t0}}
         for w in result.warnings:
             self.report({"WARNING"}, f"GI Stylise: {w}")
-        self.update_stats("", f"Done | ramps re-applied | {time.perf_counter() - t0:.2f} s")
+        self.update_stats("", f"Done | ramps re-applied | {result.timings.get('Re-texturing', 0.0):.2f} s")
 
 
 classes = (GISTYLE_RenderEngine,)

@@ -9,9 +9,8 @@ An edit marks its scene; the re-application is coalesced: in the UI a timer fire
 seconds after the first edit of a burst and applies the values current then (a drag re-textures
 at most every DEBOUNCE seconds); in background mode (scripts: no event loop runs timers) the edit
 applies at once. The re-application compares each object's remap record with
-the one last shown and does nothing when they are equal; it goes through the ordinary render
-pipeline (engine.REAPPLY_REQUESTS + render.render), so the image lands in Render Result with its
-passes. Nothing of the user's data is written.
+the one last shown and does nothing when they are equal; it calls engine.reapply_ramps (the same
+path as the Re-apply ramps button), so the image lands in Render Result with its passes. Nothing of the user's data is written.
 
 The listener also tags the edited object's ramp texture so a viewport in Rendered shading syncs
 and re-applies the ramps to its own FTV state (viewport.Viewport.sync) without re-reading a mesh.
@@ -68,7 +67,7 @@ def _note(scene_name: str) -> None:
     if _applying[0]:
         return
     last = engine.LAST_RENDER.get(scene_name)
-    if last is None or last.method != "FTV":
+    if last is None or not last.can_reapply:
         return
     _pending.setdefault(scene_name, time.perf_counter())
     if bpy.app.background:  # no event loop runs timers: apply now
@@ -112,20 +111,18 @@ def apply_pending() -> int:
         _pending.pop(name, None)
         scene = bpy.data.scenes.get(name)
         last = engine.LAST_RENDER.get(name)
-        if scene is None or last is None or last.method != "FTV" or scene.render.engine != engine.ENGINE_ID:
+        if scene is None or last is None or not last.can_reapply or scene.render.engine != engine.ENGINE_ID:
             continue
         objects = _current(scene, last.object_names)
         keys = [remap_key(o.remap) for o in objects]
         if keys == _shown.get(name):
             continue
         t0 = time.perf_counter()
-        engine.REAPPLY_REQUESTS.add(name)
         _applying[0] = True
         try:
-            bpy.ops.render.render("EXEC_DEFAULT", scene=name)
+            engine.reapply_ramps(scene)
         except RuntimeError as e:  # e.g. the resolution changed: the engine reported it
             log.info("GI Stylise: live ramps: %s", str(e).strip())
-            engine.REAPPLY_REQUESTS.discard(name)
             _shown[name] = keys  # do not retry the same values on every update
             continue
         finally:
@@ -140,7 +137,7 @@ def _depsgraph_post(scene, depsgraph=None):
     from . import engine
     from .properties import RAMP_OWNER_KEY
     last = engine.LAST_RENDER.get(scene.name)
-    if last is not None and last.method == "FTV" and depsgraph is not None:
+    if last is not None and last.can_reapply and depsgraph is not None:
         names = set(last.object_names)
         for u in depsgraph.updates:
             idb = getattr(u.id, "original", None) or u.id

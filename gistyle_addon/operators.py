@@ -1,5 +1,6 @@
-"""Operators: colour-ramp presets for a remapping object, "Re-apply ramps" after an FTV render, and
-"Auto Range" (y_min / y_max from the luminance the object receives)."""
+"""Operators: colour-ramp presets for a remapping object, "Re-apply ramps" after a render whose
+method keeps its state (native.methods: can_reapply; FTV), and "Auto Range" (y_min / y_max from the
+luminance the object receives)."""
 from __future__ import annotations
 
 import colorsys
@@ -96,16 +97,8 @@ class GISTYLE_OT_ramp_preset(bpy.types.Operator):
         return {"FINISHED"}
 
 
-def _ftv_reapply_available() -> bool:
-    try:
-        from native.integrators import ftv
-    except ImportError:
-        return False
-    return callable(getattr(ftv, "reapply", None))
-
-
 class GISTYLE_OT_reapply_ramps(bpy.types.Operator):
-    """Apply the current colour ramps, y min, y max and w min to the last FTV render without tracing again"""
+    """Apply the current colour ramps, y min, y max and w min to the last render without tracing again"""
     bl_idname = "gistyle.reapply_ramps"
     bl_label = "Re-apply ramps"
     bl_options = {"REGISTER"}
@@ -115,22 +108,17 @@ class GISTYLE_OT_reapply_ramps(bpy.types.Operator):
         from . import engine
         scene = context.scene
         last = engine.LAST_RENDER.get(scene.name) if scene is not None else None
-        if last is None or last.method != "FTV" or not _ftv_reapply_available():
-            cls.poll_message_set("Needs a finished FTV render of this scene")
+        if last is None or not last.can_reapply:
+            cls.poll_message_set("Needs a finished render of this scene with a method that keeps its state (FTV)")
             return False
         return True
 
     def execute(self, context):
+        import native
         from . import engine
-        scene = context.scene
-        # The next render of this scene re-applies instead of tracing, through the normal render
-        # pipeline, so the image lands in Render Result with its passes.
-        engine.REAPPLY_REQUESTS.add(scene.name)
         try:
-            mode = "EXEC_DEFAULT" if bpy.app.background else "INVOKE_DEFAULT"
-            bpy.ops.render.render(mode, scene=scene.name)
-        except RuntimeError as e:
-            engine.REAPPLY_REQUESTS.discard(scene.name)
+            engine.reapply_ramps(context.scene, invoke=not bpy.app.background)
+        except (native.SceneError, RuntimeError) as e:
             self.report({"ERROR"}, str(e).strip().removeprefix("Error: "))
             return {"CANCELLED"}
         return {"FINISHED"}
@@ -164,8 +152,8 @@ class GISTYLE_OT_auto_range(bpy.types.Operator):
         scene, obj = context.scene, context.object
         last = engine.LAST_RENDER.get(scene.name)
         try:
-            if last is not None and last.method == "FTV" and obj.name in last.state.names:
-                state, source = last.state, "the last FTV render"
+            if last is not None and last.can_reapply and obj.name in last.state.names:
+                state, source = last.state, f"the last {last.method} render"
             else:
                 nscene, _ = export_scene(context.evaluated_depsgraph_get())
                 state = autorange.quick_state(nscene, settings_from_scene(scene))

@@ -45,6 +45,7 @@ import numpy as np
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, PointerProperty, StringProperty
 
 # Absolute imports of native/ (the extension build rewrites them to relative ones).
+from native import methods as native_methods
 from native import scene as native_scene
 from native import settings as native_settings
 
@@ -59,16 +60,16 @@ MAX_RAMP_STOPS = 32  # Blender's ColorRamp limit (MAXCOLORBAND)
 # -- scene settings, generated from native.settings.SPECS ---------------------------------------
 
 def _enum_items(spec):
-    """EnumProperty items for a Spec with choices (the method enum uses METHODS' labels)."""
+    """EnumProperty items for a Spec with choices (the method enum: the core's methods and labels)."""
     if spec.name == "method":
-        return [(ident, label, desc) for ident, label, desc in native_settings.METHODS]
-    return [(c, c.replace("_", " ").title(), "") for c in spec.choices]
+        return [(m.name, m.label, m.description) for m in native_methods.all_methods()]
+    return [(c, c.replace("_", " ").title(), "") for c in spec.options()]
 
 
 def _property_for(spec):
     """The bpy.props definition of one setting."""
     kw = {"name": spec.name.replace("_", " ").title(), "description": spec.description}
-    if spec.choices:
+    if spec.options():
         return EnumProperty(items=_enum_items(spec), default=spec.default, **kw)
     bounds = {}
     if spec.min is not None:
@@ -86,21 +87,27 @@ def _property_for(spec):
     raise TypeError(f"setting '{spec.name}': no Blender property for type {spec.type.__name__}")
 
 
-GISTYLE_SceneProps = type(
-    "GISTYLE_SceneProps",
-    (bpy.types.PropertyGroup,),
-    {
-        "__doc__": "GI Stylise render settings (generated from native.settings.SPECS)",
-        "__annotations__": {
-            **{spec.name: _property_for(spec) for spec in native_settings.SPECS},
-            # Where the frame renders, not how: not a setting of the core (native.distributed.render).
-            "cluster": StringProperty(
-                name="Cluster", default="",
-                description="Address of a Dask scheduler (tcp://HOST:8786) whose workers render this frame "
-                            "together; empty: this machine"),
+def _scene_props_class():
+    """The scene settings PropertyGroup, built from the table when the add-on registers (so the
+    method menu lists the methods the core has then)."""
+    return type(
+        "GISTYLE_SceneProps",
+        (bpy.types.PropertyGroup,),
+        {
+            "__doc__": "GI Stylise render settings (generated from native.settings.SPECS)",
+            "__annotations__": {
+                **{spec.name: _property_for(spec) for spec in native_settings.SPECS},
+                # Where the frame renders, not how: not a setting of the core (native.distributed.render).
+                "cluster": StringProperty(
+                    name="Cluster", default="",
+                    description="Address of a Dask scheduler (tcp://HOST:8786) whose workers render this frame "
+                                "together; empty: this machine"),
+            },
         },
-    },
-)
+    )
+
+
+GISTYLE_SceneProps = _scene_props_class()
 
 
 def settings_from_scene(scene) -> "native_settings.Settings":
@@ -359,6 +366,10 @@ classes = (GISTYLE_SceneProps, GISTYLE_ObjectProps)
 
 
 def register():
+    global GISTYLE_SceneProps, classes
+    if not getattr(GISTYLE_SceneProps, "is_registered", False):
+        GISTYLE_SceneProps = _scene_props_class()
+        classes = (GISTYLE_SceneProps, GISTYLE_ObjectProps)
     for cls in classes:
         if not getattr(cls, "is_registered", False):
             bpy.utils.register_class(cls)

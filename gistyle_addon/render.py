@@ -27,7 +27,8 @@ from __future__ import annotations
 import os
 import time
 
-from native.settings import METHODS, SPECS
+from native import methods
+from native.settings import SPECS
 
 from . import command
 from .command import FAILED, CommandError, Parser, block_signals, boolean, check_interrupted, \
@@ -69,14 +70,14 @@ def build_parser() -> Parser:
                         "(tcp://HOST:8786; workers started with `dask worker ADDRESS`)")
     p.add_argument("--multilayer", action="store_true",
                    help="EXR only: write every pass (Combined, NonTarget, Remap <object>) as a multilayer EXR")
-    method_help = "; ".join(f"{m[0]}: {m[1]}" for m in METHODS)
+    method_help = "; ".join(f"{m.name}: {m.label}" for m in methods.all_methods())
     for spec in SPECS:
         kw = {"dest": "setting_" + spec.name, "default": None}
         help_text = f"{spec.description} (default {spec.default!r})"
         if spec.name == "method":
             help_text += f". {method_help}"
-        if spec.choices:
-            kw["choices"] = spec.choices
+        if spec.options():
+            kw["choices"] = spec.options()
         kw["type"] = {bool: boolean, float: finite_float}.get(spec.type, spec.type)
         p.add_argument(_flag(spec.name), help=help_text.replace("%", "%%"), **kw)
     return p

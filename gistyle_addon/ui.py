@@ -1,16 +1,18 @@
 """Panels: Render Properties for scene.gistyle, Object Properties for obj.gistyle (the remap record).
 
 The render panels are generated from the settings table (native.settings.SPECS): one panel per
-group, in table order, so a setting added to the table appears here without UI code.
+group, in table order, so a setting added to the table appears here without UI code. What a panel
+shows for the chosen method comes from the core's description of it (native.methods: the settings
+it reads, whether it needs a remapping object, whether it can re-apply ramps); no method is named here.
 """
 from __future__ import annotations
 
 import bpy
 
-from native.settings import METHODS, SPECS
+from native import methods
+from native.settings import SPECS
 
 ENGINE_ID = "GISTYLE"
-METHOD_INFO = {m[0]: m for m in METHODS}
 # Objects that have surfaces the core renders (and so can be remapping objects).
 REMAP_OBJECT_TYPES = {"MESH", "CURVE", "SURFACE", "META", "FONT"}
 
@@ -21,6 +23,12 @@ def _groups() -> list:
     for spec in SPECS:
         out.setdefault(spec.group, []).append(spec)
     return list(out.items())
+
+
+def _used(method_name: str, spec) -> bool:
+    """Whether the method reads the setting (a method the core does not describe: show everything)."""
+    method = methods.get(method_name)
+    return method is None or method.uses(spec.name)
 
 
 def _slug(group: str) -> str:
@@ -37,7 +45,9 @@ class GistyleRenderPanel:
 
     @classmethod
     def poll(cls, context):
-        return context.engine in cls.COMPAT_ENGINES and getattr(context.scene, "gistyle", None) is not None
+        props = getattr(context.scene, "gistyle", None)
+        return (context.engine in cls.COMPAT_ENGINES and props is not None
+                and any(_used(props.method, spec) for spec in cls.specs))
 
     def draw_specs(self, context, props):
         layout = self.layout
@@ -45,7 +55,8 @@ class GistyleRenderPanel:
         layout.use_property_decorate = False
         col = layout.column()
         for spec in self.specs:
-            col.prop(props, spec.name)
+            if _used(props.method, spec):
+                col.prop(props, spec.name)
 
     def draw(self, context):
         self.draw_specs(context, context.scene.gistyle)
@@ -55,22 +66,18 @@ class _MethodPanelMixin:
     def draw(self, context):
         props = context.scene.gistyle
         self.draw_specs(context, props)
-        info = METHOD_INFO.get(props.method)
-        if info:
-            box = self.layout.box()
-            box.label(text=info[2], icon="INFO")
-        if props.method != "PT":  # every stylised method needs a remapping object
+        method = methods.get(props.method)
+        if method is None:
+            return
+        box = self.layout.box()
+        box.label(text=method.description, icon="INFO")
+        if method.needs_remap:
             from . import engine
             if not engine.remap_objects(context.scene):
                 self.layout.label(text="No remapping object: tag one in Object Properties", icon="ERROR")
-        row = self.layout.row()
-        row.operator("gistyle.reapply_ramps", icon="FILE_REFRESH")
-
-
-class _FTVPanelMixin:
-    @classmethod
-    def poll(cls, context):
-        return GistyleRenderPanel.poll.__func__(cls, context) and context.scene.gistyle.method == "FTV"
+        if method.can_reapply:
+            row = self.layout.row()
+            row.operator("gistyle.reapply_ramps", icon="FILE_REFRESH")
 
 
 class _PerformancePanelMixin:
@@ -86,8 +93,6 @@ def _make_render_panels() -> tuple:
         mixins = []
         if group == "Method":
             mixins.append(_MethodPanelMixin)
-        elif group == "FTV":
-            mixins.append(_FTVPanelMixin)
         elif group == "Performance":
             mixins.append(_PerformancePanelMixin)
         name = f"GISTYLE_RENDER_PT_{_slug(group)}"

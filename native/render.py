@@ -37,3 +37,18 @@ def render(scene: Scene, settings: Settings | None = None, progress=None) -> Res
     result = integrator(scene, settings, reporter)
     result.warnings = warnings + result.warnings
     return result
+
+
+def reapply(state, objects) -> Result:
+    """The kept render `state` (Result.state of a method whose native.methods entry can_reapply)
+    with new remap records `objects` (one native.Object per object of the rendered scene, in its
+    order): the image and passes a render with those records gives, without tracing.
+
+    Raises SceneError for a state no method kept or records that do not match it.
+    """
+    from .integrators.ftv import reapply as reapply_ftv
+    from .scene import SceneError
+
+    if state is None:
+        raise SceneError("this render kept no state to re-apply ramps to (only FTV does)")
+    return reapply_ftv(state, objects)

@@ -8,6 +8,8 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
+from . import methods
+
 
 @dataclass(frozen=True)
 class Spec:
@@ -17,25 +19,16 @@ class Spec:
     description: str
     min: float | None = None
     max: float | None = None
-    choices: tuple = ()
+    choices: object = ()      # the allowed values: a tuple, or a function returning one (the method table)
     group: str = "Sampling"
 
+    def options(self) -> tuple:
+        """The allowed values now (the method table can grow at run time: native.methods.register)."""
+        return tuple(self.choices()) if callable(self.choices) else tuple(self.choices)
 
-# Method names: the paper's two methods and its comparisons (registry in native/integrators).
-METHODS = (
-    ("PT", "Path tracing", "Photorealistic path tracer: the image Cycles would render"),
-    ("ACP", "ACP", "Paper §4: every one-sample estimate on a remapping object becomes w·t(u)"),
-    ("A1", "A1 (light angle)", "Paper §4.2: u = max(n·ωi, 0), ωi sampled toward the lights"),
-    ("A2", "A2 (direct light)", "Paper §4.2: u from the direct illumination through Eq. 2"),
-    ("A3", "A3 (path angle)", "Paper §4.2: u = max(n·ωi, 0), ωi sampled by the path tracer"),
-    ("B", "B (image blend)", "Paper §4.2: PT blended with its texture-converted copy"),
-    ("FTV", "FTV", "Paper §5: one remapping vertex per path, radiance by progressive photon mapping"),
-    ("CEL", "Cel shading", "Paper §5.4 [LMHB00]: u from the normal and the direction to the light"),
-    ("IMAGE", "Image processing", "Paper §5.4: PT recoloured with the weight images fr, fl, fd"),
-)
 
 SPECS = (
-    Spec("method", str, "PT", "Rendering method", choices=tuple(m[0] for m in METHODS), group="Method"),
+    Spec("method", str, "PT", "Rendering method", choices=methods.names, group="Method"),
     Spec("samples", int, 64, "Samples per pixel (PT, ACP and the §4.2 comparisons)", 1, 1 << 20),
     Spec("seed", int, 0, "Random seed: the same scene, settings and seed give the same image", 0, 2**31 - 1),
     Spec("max_bounces", int, 8, "Total bounce limit", 0, 1024, group="Light Paths"),
@@ -76,55 +69,34 @@ SPECS = (
 SPEC_BY_NAME = {s.name: s for s in SPECS}
 
 
-@dataclass
-class Settings:
-    method: str = "PT"
-    samples: int = 64
-    seed: int = 0
-    max_bounces: int = 8
-    diffuse_bounces: int = 4
-    glossy_bounces: int = 4
-    transmission_bounces: int = 8
-    rr_depth: int = 3
-    filter_type: str = "BLACKMAN_HARRIS"
-    filter_width: float = 1.5
-    threads: int = 0
-    passes: int = 0
-    ftv_rays_per_pixel: int = 16
-    ftv_photons: int = 20000
-    ftv_iterations: int = 100
-    ftv_alpha: float = 0.6
-    ftv_radius: float = 0.0
-    ftv_radius_relative: float = 0.05
-    ftv_glossy_samples: int = 8
-    ftv_direct_samples: int = 0
-    ftv_radius_schedule: str = "PROGRESSIVE"
-
-    def validated(self) -> "Settings":
-        """Return a copy with types coerced; raise SettingsError naming a bad setting."""
-        out = {}
-        for f in dataclasses.fields(self):
-            spec = SPEC_BY_NAME[f.name]
-            v = getattr(self, f.name)
-            if spec.type is int and isinstance(v, float) and not v.is_integer():
-                raise SettingsError(f"setting '{f.name}' must be a whole number, got {v!r}")
-            try:
-                v = spec.type(v)
-            except (TypeError, ValueError, OverflowError):  # OverflowError: int(inf)
-                raise SettingsError(f"setting '{f.name}' must be {spec.type.__name__}, got {v!r}") from None
-            if spec.choices and v not in spec.choices:
-                raise SettingsError(f"setting '{f.name}' must be one of {', '.join(spec.choices)}, got {v!r}")
-            if spec.type in (int, float):
-                if v != v:
-                    raise SettingsError(f"setting '{f.name}' is NaN")
-                if spec.min is not None and v < spec.min or spec.max is not None and v > spec.max:
-                    raise SettingsError(f"setting '{f.name}' = {v} is outside [{spec.min}, {spec.max}]")
-            out[f.name] = v
-        return Settings(**out)
+def _validated(self) -> "Settings":
+    """Return a copy with types coerced; raise SettingsError naming a bad setting."""
+    out = {}
+    for spec in SPECS:
+        v = getattr(self, spec.name)
+        if spec.type is int and isinstance(v, float) and not v.is_integer():
+            raise SettingsError(f"setting '{spec.name}' must be a whole number, got {v!r}")
+        try:
+            v = spec.type(v)
+        except (TypeError, ValueError, OverflowError):  # OverflowError: int(inf)
+            raise SettingsError(f"setting '{spec.name}' must be {spec.type.__name__}, got {v!r}") from None
+        options = spec.options()
+        if options and v not in options:
+            raise SettingsError(f"setting '{spec.name}' must be one of {', '.join(options)}, got {v!r}")
+        if spec.type in (int, float):
+            if v != v:
+                raise SettingsError(f"setting '{spec.name}' is NaN")
+            if spec.min is not None and v < spec.min or spec.max is not None and v > spec.max:
+                raise SettingsError(f"setting '{spec.name}' = {v} is outside [{spec.min}, {spec.max}]")
+        out[spec.name] = v
+    return Settings(**out)
 
 
-assert [f.name for f in dataclasses.fields(Settings)] == [s.name for s in SPECS]
-assert all(getattr(Settings(), s.name) == s.default for s in SPECS)
+# One field per row of the table, in table order, with its default.
+Settings = dataclasses.make_dataclass(
+    "Settings", [(s.name, s.type, dataclasses.field(default=s.default)) for s in SPECS],
+    namespace={"validated": _validated, "__doc__": "Render settings: one field per row of SPECS (native.settings)."})
+Settings.__module__ = __name__       # pickles (a cluster render sends it) as native.settings.Settings
 
 
 class SettingsError(ValueError):

@@ -258,10 +258,48 @@ def test_registered_passes_match_what_each_method_produces(scene):
     assert "PT" in checked
 
 
+def test_a_method_added_to_the_core_reaches_the_menu_panels_and_passes(addon, scene):
+    """The add-on names no method: one registered in native.methods (before the add-on registers,
+    as an extension's would be) is in the method menu, its description and settings on the
+    panels, its passes in the compositor's list, and Settings accepts it."""
+    from native import methods
+    from gistyle_addon import engine, ui
+    from gistyle_addon.properties import settings_from_scene
+    toon = methods.Method("TOON", "Toon (test)", "A method only this test knows",
+                          settings=("method", "seed", "ftv_alpha"), passes=("Ink",),
+                          object_passes=("Toon ", "Edge "))
+    scene_name = scene.name
+    addon.unregister()
+    methods.register(toon)
+    try:
+        addon.register()
+        scene = bpy.data.scenes[scene_name]
+        items = bpy.types.Scene.bl_rna.properties["gistyle"].fixed_type.bl_rna.properties["method"].enum_items
+        assert ("TOON", "Toon (test)") in [(i.identifier, i.name) for i in items]
+        scene.gistyle.method = "TOON"
+        scene.objects["Cube"].gistyle.remap = True
+        assert engine.expected_passes(scene) == ["Ink", "Toon Cube", "Edge Cube"]
+        assert settings_from_scene(scene).method == "TOON"
+        ctx = FakeContext(scene)
+        assert ("label", "A method only this test knows") in _draw(ui.GISTYLE_RENDER_PT_method, ctx)
+        assert ui.GISTYLE_RENDER_PT_ftv.poll(ctx), "its settings' panels show"
+        assert [n for k, n in _draw(ui.GISTYLE_RENDER_PT_ftv, ctx) if k == "prop"] == ["ftv_alpha"]
+        assert not ui.GISTYLE_RENDER_PT_light_paths.poll(ctx), "a panel of settings it does not read hides"
+        with pytest.raises(RuntimeError, match="not available"):   # no integrator: a clear error
+            bpy.ops.render.render(scene=scene.name)
+        scene.gistyle.method = "PT"
+        scene.objects["Cube"].gistyle.remap = False
+    finally:
+        addon.unregister()
+        methods.unregister("TOON")
+        addon.register()
+    items = bpy.types.Scene.bl_rna.properties["gistyle"].fixed_type.bl_rna.properties["method"].enum_items
+    assert "TOON" not in items.keys()
+
+
 def test_ftv_passes_and_reapply(scene, tmp_path):
-    """FTV through F12: its passes are filled; Re-apply ramps re-textures the kept state and
-    gives exactly what ftv.reapply gives, without tracing."""
-    from native.integrators import ftv
+    """FTV through F12: its passes are filled; Re-apply ramps re-textures the kept state and puts
+    exactly what native.reapply gives in Render Result, without tracing."""
     from gistyle_addon import engine, properties
     cube = scene.objects["Cube"]
     cube.gistyle.remap = True
@@ -277,7 +315,7 @@ def test_ftv_passes_and_reapply(scene, tmp_path):
         idx = [channels.index(f"ViewLayer.{name}.{c}") for c in "RGB"]
         assert np.isfinite(img[..., idx]).all() and img[..., idx].max() > 0, name
     last = engine.LAST_RENDER[scene.name]
-    assert last.method == "FTV" and last.state is not None
+    assert last.method == "FTV" and last.state is not None and last.can_reapply
     combined = img[..., [channels.index(f"ViewLayer.Combined.{c}") for c in "RGBA"]]
 
     properties.set_ramp(cube, [(0.0, (1.0, 0.0, 0.0)), (1.0, (0.0, 1.0, 0.0))])
@@ -285,18 +323,20 @@ def test_ftv_passes_and_reapply(scene, tmp_path):
     with bpy.context.temp_override(scene=scene):
         assert bpy.ops.gistyle.reapply_ramps() == {"FINISHED"}
     t_reapply = time.perf_counter() - t0
-    assert engine.LAST_INFO[scene.name]["reapplied"]
-    # The operator's render did not save a file; render the re-applied result again to read it.
+    assert engine.LAST_RENDER[scene.name] is last and last.info["reapplied"]
+    assert last.to_show is None, "the re-applied image was shown once; the next F12 renders"
     from gistyle_addon.properties import remap_record
-    expected = ftv.reapply(last.state, [native.Object(n, remap_record(scene.objects[n])) for n in last.object_names])
+    expected = native.reapply(last.state, [native.Object(n, remap_record(scene.objects[n]))
+                                           for n in last.object_names])
     assert not np.array_equal(expected.image, combined), "a new ramp changes the image"
-    engine.REAPPLY_REQUESTS.add(scene.name)
+    # What the operator put in Render Result, every pass.
     path2 = str(tmp_path / "reapplied.exr")
-    exr_settings(scene, path2)
-    scene.render.image_settings.file_format = "OPEN_EXR_MULTILAYER"
-    bpy.ops.render.render(write_still=True, scene=scene.name)
+    bpy.data.images["Render Result"].save_render(path2, scene=scene)
     img2, ch2 = read_exr(path2)
     np.testing.assert_array_equal(img2[..., [ch2.index(f"ViewLayer.Combined.{c}") for c in "RGBA"]], expected.image)
+    for name in ("NonTarget", "Remap Cube"):
+        np.testing.assert_array_equal(img2[..., [ch2.index(f"ViewLayer.{name}.{c}") for c in "RGB"]],
+                                      expected.passes[name])
     print(f"re-apply through the operator: {t_reapply * 1000:.0f} ms")
 
 
@@ -443,7 +483,7 @@ def test_stop_after_first_pass(scene, tmp_path, monkeypatch):
     monkeypatch.setattr(engine, "_test_break", lambda eng: len(writes) >= 1)
     img, err = f12(scene, str(tmp_path / "stopped.exr"))
     assert err is None, err
-    info = engine.LAST_INFO[scene.name]
+    info = engine.LAST_RENDER[scene.name].info
     assert info["stopped"] and info["samples"] < 64
     assert writes[0] >= 1, "the first pass reached the screen"
     assert np.isfinite(img).all()
@@ -472,7 +512,7 @@ def test_esc_latency(scene, tmp_path, monkeypatch):
     latency = t_end - t_press[0]   # includes writing the 160×120 EXR
     print(f"Esc latency {latency * 1000:.0f} ms")
     assert latency < 1.0
-    assert engine.LAST_INFO[scene.name]["stopped"]
+    assert engine.LAST_RENDER[scene.name].info["stopped"]
 
 
 # ---- Operators ------------------------------------------------------------------------------------
@@ -595,8 +635,12 @@ def test_panels_draw(scene):
         assert drawn == [s.name for s in cls.specs] + extra, cls.__name__
     scene.gistyle.method = "PT"
     assert not ui.GISTYLE_RENDER_PT_ftv.poll(ctx), "the FTV panel only shows for FTV"
-    method_log = _draw(ui.GISTYLE_RENDER_PT_method, ctx)
-    assert ("operator", "gistyle.reapply_ramps") in method_log
+    assert ("operator", "gistyle.reapply_ramps") not in _draw(ui.GISTYLE_RENDER_PT_method, ctx)
+    scene.gistyle.method = "FTV"
+    assert ("operator", "gistyle.reapply_ramps") in _draw(ui.GISTYLE_RENDER_PT_method, ctx)
+    # A panel shows the settings the method reads (native.methods): FTV has no samples or passes.
+    drawn = [n for k, n in _draw(ui.GISTYLE_RENDER_PT_sampling, ctx) if k == "prop"]
+    assert drawn == ["seed"]
     scene.gistyle.method = "ACP"
     assert any(k == "label" and "No remapping object" in n for k, n in _draw(ui.GISTYLE_RENDER_PT_method, ctx))
     scene.objects["Cube"].gistyle.remap = True

@@ -18,11 +18,12 @@ import numpy as np
 import pytest
 
 from native import Light, Remap, Scene, SceneError, Settings, SettingsError, render
-from native.settings import METHODS, SPECS
+from native.methods import names as method_names
+from native.settings import SPECS
 from tests.scenes import sphere_on_floor
 
 NAN, INF = float("nan"), float("inf")
-ALL_METHODS = [m[0] for m in METHODS]
+ALL_METHODS = list(method_names())
 # The cheapest settings that still run every phase of every method.
 FAST = dict(samples=1, ftv_rays_per_pixel=1, ftv_photons=200, ftv_iterations=2, ftv_glossy_samples=1)
 

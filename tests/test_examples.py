@@ -17,14 +17,14 @@ sys.path.insert(0, ROOT)
 
 def test_render_samples_every_method(tmp_path):
     from native.image_io import read_image
-    from native.settings import METHODS
+    from native import methods as core_methods
     from tools.image_label import enlarge
     out = tmp_path / "renders"
     r = subprocess.run([sys.executable, os.path.join(ROOT, "examples", "render_samples.py"), "--out", str(out),
                         "--percentage", "5", "--samples", "1"], cwd=ROOT, capture_output=True, text=True,
                        timeout=900)
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
-    methods = [m[0] for m in METHODS]
+    methods = list(core_methods.names())
     assert len(methods) == 9, methods
     for m in methods:
         img = read_image(str(out / f"fig02_{m}.exr"))

@@ -494,11 +494,11 @@ def test_scene_props_follow_the_settings_table(gistyle_props):
         assert getattr(props, spec.name) == pytest.approx(spec.default), spec.name
         rna = props.bl_rna.properties[spec.name]
         assert rna.description == spec.description
-        if spec.choices:
-            assert tuple(rna.enum_items.keys()) == spec.choices
+        if spec.options():
+            assert tuple(rna.enum_items.keys()) == spec.options()
         elif spec.min is not None:
             assert rna.hard_min == pytest.approx(spec.min) and rna.hard_max == pytest.approx(spec.max)
-    assert [i.name for i in props.bl_rna.properties["method"].enum_items] == [m[1] for m in ns.METHODS]
+    assert [i.name for i in props.bl_rna.properties["method"].enum_items] == [m.label for m in ns.methods.all_methods()]
     assert gistyle_props.settings_from_scene(bpy.context.scene) == ns.Settings().validated()
     props.method, props.samples, props.ftv_alpha = "FTV", 0, 0.5  # samples clamps to its minimum 1
     got = gistyle_props.settings_from_scene(bpy.context.scene)

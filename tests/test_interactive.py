@@ -14,7 +14,6 @@ import pytest
 import bpy  # noqa: E402
 
 import native  # noqa: E402
-from native.integrators import ftv  # noqa: E402
 from test_addon_engine import W, H, addon, build_tiny_scene, clear_scene, read_exr, scene  # noqa: E402,F401
 
 
@@ -179,7 +178,6 @@ def _user_data(scene):
 
 
 def test_live_ramps_update_the_render_result(scene, tmp_path):
-    from native.integrators import ftv
     from gistyle_addon import engine, live, properties
     cube = scene.objects["Cube"]
     cube.gistyle.remap = True
@@ -192,7 +190,7 @@ def test_live_ramps_update_the_render_result(scene, tmp_path):
 
     def expected():
         objs = [native.Object(n, properties.remap_record(scene.objects[n])) for n in last.object_names]
-        return ftv.reapply(last.state, objs).image
+        return native.reapply(last.state, objs).image
 
     cube.gistyle.y_max = 0.3  # Blender calls the property's update callback: no operator, no extra call
     assert len(live.APPLIED) == 1
@@ -243,8 +241,7 @@ def test_ticking_remap_creates_the_ramp(scene):
 # ---- auto range -----------------------------------------------------------------------------------
 def _remap_pass_colours(state, objs, name):
     """Distinct colours of the pixels the object covers in its Remap pass (per unit weight)."""
-    from native.integrators import ftv
-    res = ftv.reapply(state, objs)
+    res = native.reapply(state, objs)
     return res.passes[f"Remap {name}"]
 
 
@@ -280,7 +277,7 @@ def test_auto_range_puts_both_ramp_colours_on_the_object(scene, kept_state):
             y = engine.LUMINANCE[scene.name]["Cube"]
             assert y["p95"] < 0.5 * cube.gistyle.y_max, "the test scene must be dim"
             objs = [native.Object(n, properties.remap_record(scene.objects[n])) for n in last.object_names]
-            img = ftv.reapply(last.state, objs).passes["Remap Cube"]
+            img = native.reapply(last.state, objs).passes["Remap Cube"]
             mask = img.sum(axis=2) > 0
             n_dark, n_light = _two_tone_counts(img, mask, dark, light)
             assert n_dark > 0 and n_light == 0, "before: only the dark tone"
@@ -292,7 +289,7 @@ def test_auto_range_puts_both_ramp_colours_on_the_object(scene, kept_state):
     bpy.ops.render.render(scene=scene.name)  # FTV with the fitted range
     last = engine.LAST_RENDER[scene.name]
     objs = [native.Object(n, properties.remap_record(scene.objects[n])) for n in last.object_names]
-    img = ftv.reapply(last.state, objs).passes["Remap Cube"]
+    img = native.reapply(last.state, objs).passes["Remap Cube"]
     n_dark, n_light = _two_tone_counts(img, img.sum(axis=2) > 0, dark, light)
     assert n_dark > 0 and n_light > 0, f"after: both tones ({n_dark} dark, {n_light} light pixels)"
 

@@ -22,8 +22,8 @@ def _fmt(v):
 def markdown() -> str:
     rows = ["| Panel | Setting | Flag | Default | Range | Meaning |", "|---|---|---|---|---|---|"]
     for s in SPECS:
-        if s.choices:
-            rng = ", ".join(f"`{c}`" for c in s.choices)
+        if s.options():
+            rng = ", ".join(f"`{c}`" for c in s.options())
         elif s.min is not None or s.max is not None:
             rng = f"{_fmt(s.min)} – {_fmt(s.max)}"
         else:

@@ -1,12 +1,15 @@
-"""The integrators by method name: every method of native.settings.METHODS, and the per-sample
+"""The integrators by method name: one for every method of native.methods, and the per-sample
 ones (all but FTV) also as progressive.Method records, which a cluster render splits."""
 from __future__ import annotations
 
+from .. import methods
 from . import acp, comparisons_acp, comparisons_ftv, ftv, pt
 
 PER_SAMPLE = {m.name: m for m in (pt.PT, acp.ACP, comparisons_acp.A1, comparisons_acp.A2, comparisons_acp.A3,
                                   comparisons_acp.B, comparisons_ftv.CEL, comparisons_ftv.IMAGE)}
 INTEGRATORS = {**{name: m.render for name, m in PER_SAMPLE.items()}, "FTV": ftv.render_ftv}
+
+assert set(INTEGRATORS) == set(methods.names()), "every described method has one integrator"
 
 
 def per_sample(name):
