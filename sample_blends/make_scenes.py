@@ -315,7 +315,7 @@ def fig11():
     assign(plane("Floor", 30.0), diffuse("FloorDiffuse", (0.7, 0.7, 0.7)))
     sphere = assign(uv_sphere("RemapSphere", 0.7, (0.0, 0.8, 0.7)), diffuse("SphereDiffuse", (0.8, 0.8, 0.8)))
     # The slab stands 1 mm above the floor: a bottom face coplanar with the floor is a float tie that
-    # Cycles and GI Stylise resolve differently (tests/test_cycles_match.py, README "PT").
+    # Cycles and GI Stylise resolve differently (tests/test_cycles_match.py, docs/methods.md "PT").
     assign(cube("GlassSlab", 1.0, (0.5, -0.7, 0.801), rotation=(0, 0, math.radians(35)), scale=(1.0, 0.45, 1.6)),
            glass("Glass", ior=1.5))
     area_light(scene, "Light", (-2.5, -2.5, 4.0), (0.0, 0.5, 0.5), power=300.0, size=2.0)

@@ -7,7 +7,7 @@ Both renderers render R = 8 independent replicates (seeds 0..7) of each scene at
   quantile (|t| < 4.14, about 14 degrees of freedom) for at least 99% of the pixels.
 Cycles' renders are cached on disk (.cache/cycles) keyed by the .blend's bytes and the settings.
 
-Coplanar surfaces are where the two renderers differ by design (README, "PT"): Cycles avoids
+Coplanar surfaces are where the two renderers differ by design (docs/methods.md, "PT"): Cycles avoids
 self-intersection by skipping only the primitive a ray starts on (intersection_skip_self,
 kernel/bvh/util.h; no origin offset but in rare cases, integrate_surface_ray_offset), so a ray
 leaving one of two coplanar faces can hit the other at t = 0; we offset origins by ~1e-5 along the

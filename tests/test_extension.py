@@ -329,7 +329,7 @@ def install_and_render(zip_path, tmp_path, blender) -> dict:
     assert not report["top_level_native_imported"]
     # Blender's own numpy (the venv's, as pip resolved bpy's requirement), not one from a wheel.
     assert os.path.realpath(report["numpy_file"]).startswith(os.path.realpath(blender.site)), report["numpy_file"]
-    # Blender unpacked exactly the wheels for its Python (README, "How Blender picks the wheels").
+    # Blender unpacked exactly the wheels for its Python (docs/blender-versions.md, "How Blender picks the wheels").
     python = tuple(report["python"])
     m = _manifest()
     want = {f"{w['name']}-{w['version']}.dist-info" for w in map(bx.parse_wheel_name, m["wheels"])

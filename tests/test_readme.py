@@ -1,4 +1,5 @@
-"""The README stays true to the code: its settings table and its two commands."""
+"""The README stays true to the code (its settings table, its two commands, its skips) and short
+enough to read: the user's manual, with measurements in docs/."""
 import glob
 import os
 import re
@@ -43,3 +44,29 @@ def test_every_skip_is_a_machine_condition_listed_in_the_readme():
                 if reason is None or reason.group(2) not in tests_section:
                     unlisted.append(f"{os.path.relpath(path, ROOT)}:{n}: {line.strip()}")
     assert not unlisted, "skips not listed in the README's test section:\n" + "\n".join(unlisted)
+
+
+README_MAX_CHARS = 20_000
+
+
+def test_readme_is_a_manual_not_a_notebook():
+    """Under 20,000 characters, and every section a user needs is there."""
+    with open(os.path.join(ROOT, "README.md")) as f:
+        readme = f.read()
+    assert len(readme) < README_MAX_CHARS, (f"README.md has {len(readme)} characters (< {README_MAX_CHARS}): "
+                                            "move detail and measurements to docs/")
+    headings = {ln[3:].strip() for ln in readme.splitlines() if ln.startswith("## ")}
+    for needed in ("The two commands", "Install in Blender", "Walkthrough: a stylised sphere", "Settings",
+                   "Scripting", "Headless rendering", "One frame over a cluster",
+                   "What the methods compute, and what is approximated", "Limits", "Supported Blender versions",
+                   "Tests"):
+        assert needed in headings, needed
+
+
+def test_readme_links_resolve():
+    """Every relative link of the README names a file of the repository."""
+    with open(os.path.join(ROOT, "README.md")) as f:
+        readme = f.read()
+    missing = [t for t in re.findall(r"\]\(([^)#]+)(?:#[^)]*)?\)", readme)
+               if "://" not in t and not os.path.exists(os.path.join(ROOT, t))]
+    assert not missing, missing

@@ -2,8 +2,9 @@
 
     .venv/bin/python tools/settings_table.py
 
-One row per setting: the Render Properties panel it is in, the name shown there, the command-line
-flag of `python -m gistyle_addon.render`, the default, the range or choices, and the meaning.
+One row per setting: the Render Properties panel it is in, the command-line flag of
+`python -m gistyle_addon.render` (the setting's name with dashes; the panel shows the name
+title-cased), the default, the range or choices, and the meaning.
 """
 import os
 import sys
@@ -20,7 +21,7 @@ def _fmt(v):
 
 
 def markdown() -> str:
-    rows = ["| Panel | Setting | Flag | Default | Range | Meaning |", "|---|---|---|---|---|---|"]
+    rows = ["| Panel | Flag | Default | Range | Meaning |", "|---|---|---|---|---|"]
     for s in SPECS:
         if s.options():
             rng = ", ".join(f"`{c}`" for c in s.options())
@@ -28,8 +29,7 @@ def markdown() -> str:
             rng = f"{_fmt(s.min)} – {_fmt(s.max)}"
         else:
             rng = ""
-        label = s.name.replace("_", " ").title()  # as gistyle_addon.properties names it in the UI
-        rows.append(f"| {s.group} | {label} | `--{s.name.replace('_', '-')}` | `{_fmt(s.default)}` | {rng} "
+        rows.append(f"| {s.group} | `--{s.name.replace('_', '-')}` | `{_fmt(s.default)}` | {rng} "
                     f"| {s.description.replace('|', '/')} |")
     return "\n".join(rows)
 
