@@ -156,3 +156,48 @@ def test_resolution_one_pixel_and_behind_camera():
     s = sphere_on_floor(res=8)
     s.camera.matrix = shapes.look_at((0, -6, 2.5), (0, -12, 2.5))  # looking away from everything
     assert render(s, Settings(samples=2)).rgb.max() == 0
+
+
+# ---- the methods as the core describes them (native.methods) ---------------------------------------
+def test_every_method_is_described_once_with_an_integrator_and_real_settings():
+    import dataclasses
+    from native import methods
+    from native.integrators import registry
+    from native.settings import SPECS
+    names = methods.names()
+    assert len(set(names)) == len(names) and set(names) == set(registry.INTEGRATORS)
+    spec_names = {s.name for s in SPECS}
+    read = set()
+    for m in methods.all_methods():
+        assert set(m.settings) <= spec_names, m.name
+        assert m.uses("method") and m.uses("seed"), m.name
+        read |= set(m.settings)
+    assert read == spec_names, "every setting is read by some method"
+    # Settings is generated from the table: its fields are the table's rows with their defaults.
+    assert [(f.name, f.default) for f in dataclasses.fields(Settings)] == [(s.name, s.default) for s in SPECS]
+    assert [m.name for m in methods.all_methods() if m.can_reapply] == ["FTV"]
+
+
+def test_a_registered_method_is_a_valid_setting_until_unregistered():
+    from native import methods
+    toon = methods.Method("TOON", "Toon", "test only")
+    with pytest.raises(SettingsError, match="TOON"):
+        Settings(method="TOON").validated()
+    methods.register(toon)
+    try:
+        assert Settings(method="TOON").validated().method == "TOON"
+        assert methods.get("TOON").pass_names(["b", "a"]) == []
+        with pytest.raises(ValueError, match="already"):
+            methods.register(toon)
+        with pytest.raises(SettingsError, match="not available"):       # described, no integrator
+            render(sphere_on_floor(), Settings(method="TOON", samples=1))
+    finally:
+        methods.unregister("TOON")
+    with pytest.raises(SettingsError):
+        Settings(method="TOON").validated()
+
+
+def test_reapply_needs_a_kept_state():
+    import native
+    with pytest.raises(SceneError, match="no state"):
+        native.reapply(None, [])
