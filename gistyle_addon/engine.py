@@ -5,8 +5,9 @@ properties.settings_from_scene the settings, native.render does the work. What l
 Blender side of a render: the result buffer, progress and stats, the stop request, error
 reports, the render passes (the core's list: native.methods, as Cycles' sync_film takes the film's
 passes from the core), and the last render of each scene (LastRender), which "Re-apply ramps" and
-live ramps (live.py) re-texture through `reapply_ramps`. The viewport's view_update / view_draw are a thin layer over viewport.Viewport
-(the depsgraph sync and a native.session); view_draw only adds the GPU texture and the status text.
+live ramps (live.py) re-texture through `reapply_ramps`. The viewport's view_update / view_draw
+are a thin layer over viewport.Viewport (the depsgraph sync and a native.session); view_draw only
+adds the GPU texture and the status text.
 """
 from __future__ import annotations
 

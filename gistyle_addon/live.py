@@ -10,7 +10,8 @@ seconds after the first edit of a burst and applies the values current then (a d
 at most every DEBOUNCE seconds); in background mode (scripts: no event loop runs timers) the edit
 applies at once. The re-application compares each object's remap record with
 the one last shown and does nothing when they are equal; it calls engine.reapply_ramps (the same
-path as the Re-apply ramps button), so the image lands in Render Result with its passes. Nothing of the user's data is written.
+path as the Re-apply ramps button), so the image lands in Render Result with its passes. Nothing
+of the user's data is written.
 
 The listener also tags the edited object's ramp texture so a viewport in Rendered shading syncs
 and re-applies the ramps to its own FTV state (viewport.Viewport.sync) without re-reading a mesh.

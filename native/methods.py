@@ -20,7 +20,7 @@ FTV_SETTINGS = COMMON_SETTINGS + ("ftv_rays_per_pixel", "ftv_photons", "ftv_iter
                                   "ftv_radius_schedule")
 
 
-class Method(NamedTuple):
+class MethodInfo(NamedTuple):
     """One rendering method.
 
     name: the identifier (Settings.method); label, description: for menus and help.
@@ -47,23 +47,23 @@ class Method(NamedTuple):
 
 
 _TABLE = [
-    Method("PT", "Path tracing", "Photorealistic path tracer: the image Cycles would render", needs_remap=False),
-    Method("ACP", "ACP", "Paper §4: every one-sample estimate on a remapping object becomes w·t(u)"),
-    Method("A1", "A1 (light angle)", "Paper §4.2: u = max(n·ωi, 0), ωi sampled toward the lights"),
-    Method("A2", "A2 (direct light)", "Paper §4.2: u from the direct illumination through Eq. 2"),
-    Method("A3", "A3 (path angle)", "Paper §4.2: u = max(n·ωi, 0), ωi sampled by the path tracer"),
+    MethodInfo("PT", "Path tracing", "Photorealistic path tracer: the image Cycles would render", needs_remap=False),
+    MethodInfo("ACP", "ACP", "Paper §4: every one-sample estimate on a remapping object becomes w·t(u)"),
+    MethodInfo("A1", "A1 (light angle)", "Paper §4.2: u = max(n·ωi, 0), ωi sampled toward the lights"),
+    MethodInfo("A2", "A2 (direct light)", "Paper §4.2: u from the direct illumination through Eq. 2"),
+    MethodInfo("A3", "A3 (path angle)", "Paper §4.2: u = max(n·ωi, 0), ωi sampled by the path tracer"),
     # "PT": the photorealistic image; "Weight <object>": the weight image f.
-    Method("B", "B (image blend)", "Paper §4.2: PT blended with its texture-converted copy",
-           passes=("PT",), object_passes=("Weight ",)),
+    MethodInfo("B", "B (image blend)", "Paper §4.2: PT blended with its texture-converted copy",
+               passes=("PT",), object_passes=("Weight ",)),
     # "NonTarget": light reaching the camera with no remapping vertex; "Remap <object>": radiance
     # converted at that object's remapping vertices.
-    Method("FTV", "FTV", "Paper §5: one remapping vertex per path, radiance by progressive photon mapping",
-           settings=FTV_SETTINGS, passes=("NonTarget",), object_passes=("Remap ",), can_reapply=True),
-    Method("CEL", "Cel shading", "Paper §5.4 [LMHB00]: u from the normal and the direction to the light"),
+    MethodInfo("FTV", "FTV", "Paper §5: one remapping vertex per path, radiance by progressive photon mapping",
+               settings=FTV_SETTINGS, passes=("NonTarget",), object_passes=("Remap ",), can_reapply=True),
+    MethodInfo("CEL", "Cel shading", "Paper §5.4 [LMHB00]: u from the normal and the direction to the light"),
     # "Select": 1 + the object chosen per pixel (0: none); "Weight <object>", "Converted <object>":
     # fr, fl and cr, cl of Fig. 9.
-    Method("IMAGE", "Image processing", "Paper §5.4: PT recoloured with the weight images fr, fl, fd",
-           passes=("PT", "Select"), object_passes=("Weight ", "Converted ")),
+    MethodInfo("IMAGE", "Image processing", "Paper §5.4: PT recoloured with the weight images fr, fl, fd",
+               passes=("PT", "Select"), object_passes=("Weight ", "Converted ")),
 ]
 
 
@@ -76,12 +76,12 @@ def names() -> tuple:
     return tuple(m.name for m in _TABLE)
 
 
-def get(name: str) -> Method | None:
+def get(name: str) -> MethodInfo | None:
     """The method called `name`, None for an unknown name."""
     return next((m for m in _TABLE if m.name == name), None)
 
 
-def register(method: Method) -> None:
+def register(method: MethodInfo) -> None:
     """Add a method (an integrator for it goes in native.integrators.registry.INTEGRATORS)."""
     if get(method.name) is not None:
         raise ValueError(f"method '{method.name}' is already registered")

@@ -265,7 +265,7 @@ def test_a_method_added_to_the_core_reaches_the_menu_panels_and_passes(addon, sc
     from native import methods
     from gistyle_addon import engine, ui
     from gistyle_addon.properties import settings_from_scene
-    toon = methods.Method("TOON", "Toon (test)", "A method only this test knows",
+    toon = methods.MethodInfo("TOON", "Toon (test)", "A method only this test knows",
                           settings=("method", "seed", "ftv_alpha"), passes=("Ink",),
                           object_passes=("Toon ", "Edge "))
     scene_name = scene.name

@@ -180,7 +180,7 @@ def test_every_method_is_described_once_with_an_integrator_and_real_settings():
 
 def test_a_registered_method_is_a_valid_setting_until_unregistered():
     from native import methods
-    toon = methods.Method("TOON", "Toon", "test only")
+    toon = methods.MethodInfo("TOON", "Toon", "test only")
     with pytest.raises(SettingsError, match="TOON"):
         Settings(method="TOON").validated()
     methods.register(toon)
