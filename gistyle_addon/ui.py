@@ -28,7 +28,7 @@ def _groups() -> list:
 def _used(method_name: str, spec) -> bool:
     """Whether the method reads the setting (a method the core does not describe: show everything)."""
     method = methods.get(method_name)
-    return method is None or method.uses(spec.name)
+    return method is None or method.uses(spec)
 
 
 def _slug(group: str) -> str:

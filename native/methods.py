@@ -11,20 +11,18 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-# Settings of native.settings.SPECS by who reads them.
-COMMON_SETTINGS = ("method", "seed", "max_bounces", "diffuse_bounces", "glossy_bounces", "transmission_bounces",
-                   "rr_depth", "filter_type", "filter_width", "threads")
-PER_SAMPLE_SETTINGS = COMMON_SETTINGS + ("samples", "passes")
-FTV_SETTINGS = COMMON_SETTINGS + ("ftv_rays_per_pixel", "ftv_photons", "ftv_iterations", "ftv_alpha", "ftv_radius",
-                                  "ftv_radius_relative", "ftv_glossy_samples", "ftv_direct_samples",
-                                  "ftv_radius_schedule")
+# The groups of native.settings.SPECS a method reads (a setting added to a group reaches every
+# method that reads the group, and its panel, without an edit here).
+PER_SAMPLE_GROUPS = ("Method", "Sampling", "Light Paths", "Film", "Performance")
+FTV_GROUPS = PER_SAMPLE_GROUPS + ("FTV",)
 
 
 class MethodInfo(NamedTuple):
     """One rendering method.
 
     name: the identifier (Settings.method); label, description: for menus and help.
-    settings: names of the settings it reads. passes: its extra passes besides Combined, in order;
+    groups: the settings groups it reads; ignores: settings of those groups it does not read.
+    passes: its extra passes besides Combined, in order;
     object_passes: for each remapping object, sorted by name, one pass per prefix, named prefix +
     object name. can_reapply: its Result.state takes new remap records without tracing
     (native.reapply). needs_remap: it stylises remapping objects (without one it renders PT's image).
@@ -32,7 +30,8 @@ class MethodInfo(NamedTuple):
     name: str
     label: str
     description: str
-    settings: tuple = PER_SAMPLE_SETTINGS
+    groups: tuple = PER_SAMPLE_GROUPS
+    ignores: tuple = ()
     passes: tuple = ()
     object_passes: tuple = ()
     can_reapply: bool = False
@@ -42,8 +41,9 @@ class MethodInfo(NamedTuple):
         """The extra passes a render of a scene with these remapping objects produces, in order."""
         return list(self.passes) + [p + name for name in sorted(remap_object_names) for p in self.object_passes]
 
-    def uses(self, setting: str) -> bool:
-        return setting in self.settings
+    def uses(self, spec) -> bool:
+        """Whether this method reads the setting `spec` (a native.settings.Spec)."""
+        return spec.group in self.groups and spec.name not in self.ignores
 
 
 _TABLE = [
@@ -58,7 +58,8 @@ _TABLE = [
     # "NonTarget": light reaching the camera with no remapping vertex; "Remap <object>": radiance
     # converted at that object's remapping vertices.
     MethodInfo("FTV", "FTV", "Paper §5: one remapping vertex per path, radiance by progressive photon mapping",
-               settings=FTV_SETTINGS, passes=("NonTarget",), object_passes=("Remap ",), can_reapply=True),
+               groups=FTV_GROUPS, ignores=("samples", "passes"),
+               passes=("NonTarget",), object_passes=("Remap ",), can_reapply=True),
     MethodInfo("CEL", "Cel shading", "Paper §5.4 [LMHB00]: u from the normal and the direction to the light"),
     # "Select": 1 + the object chosen per pixel (0: none); "Weight <object>", "Converted <object>":
     # fr, fl and cr, cl of Fig. 9.

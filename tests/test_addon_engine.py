@@ -266,7 +266,7 @@ def test_a_method_added_to_the_core_reaches_the_menu_panels_and_passes(addon, sc
     from gistyle_addon import engine, ui
     from gistyle_addon.properties import settings_from_scene
     toon = methods.MethodInfo("TOON", "Toon (test)", "A method only this test knows",
-                          settings=("method", "seed", "ftv_alpha"), passes=("Ink",),
+                          groups=("Method", "Sampling", "FTV"), ignores=("samples", "ftv_photons"), passes=("Ink",),
                           object_passes=("Toon ", "Edge "))
     scene_name = scene.name
     addon.unregister()
@@ -283,7 +283,9 @@ def test_a_method_added_to_the_core_reaches_the_menu_panels_and_passes(addon, sc
         ctx = FakeContext(scene)
         assert ("label", "A method only this test knows") in _draw(ui.GISTYLE_RENDER_PT_method, ctx)
         assert ui.GISTYLE_RENDER_PT_ftv.poll(ctx), "its settings' panels show"
-        assert [n for k, n in _draw(ui.GISTYLE_RENDER_PT_ftv, ctx) if k == "prop"] == ["ftv_alpha"]
+        drawn = [n for k, n in _draw(ui.GISTYLE_RENDER_PT_ftv, ctx) if k == "prop"]
+        assert "ftv_alpha" in drawn and "ftv_photons" not in drawn
+        assert [n for k, n in _draw(ui.GISTYLE_RENDER_PT_sampling, ctx) if k == "prop"] == ["seed"]
         assert not ui.GISTYLE_RENDER_PT_light_paths.poll(ctx), "a panel of settings it does not read hides"
         with pytest.raises(RuntimeError, match="not available"):   # no integrator: a clear error
             bpy.ops.render.render(scene=scene.name)

@@ -166,13 +166,16 @@ def test_every_method_is_described_once_with_an_integrator_and_real_settings():
     from native.settings import SPECS
     names = methods.names()
     assert len(set(names)) == len(names) and set(names) == set(registry.INTEGRATORS)
-    spec_names = {s.name for s in SPECS}
+    groups = {s.group for s in SPECS}
     read = set()
     for m in methods.all_methods():
-        assert set(m.settings) <= spec_names, m.name
-        assert m.uses("method") and m.uses("seed"), m.name
-        read |= set(m.settings)
-    assert read == spec_names, "every setting is read by some method"
+        assert set(m.groups) <= groups and set(m.ignores) <= {s.name for s in SPECS}, m.name
+        read |= {s.name for s in SPECS if m.uses(s)}
+        assert {"method", "seed", "max_bounces", "threads"} <= read, m.name
+    assert read == {s.name for s in SPECS}, "every setting is read by some method"
+    ftv, pt = methods.get("FTV"), methods.get("PT")
+    assert {s.name for s in SPECS if ftv.uses(s) and not pt.uses(s)} == {s.name for s in SPECS if s.group == "FTV"}
+    assert {s.name for s in SPECS if pt.uses(s) and not ftv.uses(s)} == {"samples", "passes"}
     # Settings is generated from the table: its fields are the table's rows with their defaults.
     assert [(f.name, f.default) for f in dataclasses.fields(Settings)] == [(s.name, s.default) for s in SPECS]
     assert [m.name for m in methods.all_methods() if m.can_reapply] == ["FTV"]
