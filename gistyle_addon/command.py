@@ -13,8 +13,8 @@ end. SIGINT, SIGTERM and SIGHUP are recorded (`received`); inside `interruptible
 whose engine stops on KeyboardInterrupt) the first one also raises KeyboardInterrupt. Elsewhere
 it does not: a KeyboardInterrupt inside Blender's own Python (loading a file, registering its
 add-ons) leaves Blender half set up, which can crash it, so the command looks at `received` at
-its next step instead (`check_interrupted`). `block_signals()` holds them off once the outputs
-are being renamed into place.
+its next step instead (`check_interrupted`). `signals_held()` holds them off while a frame's
+outputs are renamed into place and reported.
 """
 from __future__ import annotations
 
@@ -130,11 +130,17 @@ def check_interrupted() -> None:
         raise KeyboardInterrupt
 
 
-def block_signals() -> None:
-    """From here to the exit the signals stay pending: the files are renamed into place and
-    reported to the end (call it once the work is done and only the commit is left)."""
+@contextlib.contextmanager
+def signals_held():
+    """SIGINT/SIGTERM/SIGHUP stay pending inside this block (a frame's files are renamed into
+    place and reported whole); one that arrived meanwhile is handled on leaving it, and one that
+    arrived before the block still counts."""
+    check_interrupted()
     signal.pthread_sigmask(signal.SIG_BLOCK, _SIGNALS)
-    check_interrupted()  # anything that arrived before the block still counts
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, _SIGNALS)
 
 
 def error(message: str) -> None:

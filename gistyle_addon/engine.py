@@ -154,8 +154,9 @@ def clear_cache():
     LAST_INFO.clear()
     REAPPLY_REQUESTS.clear()
     LUMINANCE.clear()
-    from . import live
+    from . import animation, live
     live.forget()
+    animation.forget()
 
 
 @bpy.app.handlers.persistent
@@ -337,13 +338,13 @@ class GISTYLE_RenderEngine(bpy.types.RenderEngine):
 
     # -- the ordinary render ------------------------------------------------------------------------
     def _render(self, depsgraph, t0):
-        from .export import export_scene
+        from . import animation
         from .properties import settings_from_scene
 
         scene = depsgraph.scene
         self.update_stats("", "Exporting")
         self.update_progress(0.0)
-        nscene, warnings = export_scene(depsgraph)
+        nscene, warnings = animation.export(depsgraph)   # only what changed, with Persistent Data
         warnings = list(warnings) + scene_warnings(nscene)
         for w in warnings:
             self.report({"WARNING"}, f"GI Stylise: {w}")
@@ -354,12 +355,13 @@ class GISTYLE_RenderEngine(bpy.types.RenderEngine):
 
         self._writer = _ResultWriter(self, nscene.width, nscene.height, depsgraph.view_layer.name)
         stats = {"write": 0.0, "calls": 0}
+        from .stats import done_info, progress_info
+        where = f"{scene.name}, {depsgraph.view_layer.name}"
 
         def on_progress(p: native.Progress) -> bool:
             self.update_progress(p.fraction)
             # Like Cycles: the status goes in `info` (the only part a headless render prints).
-            info = f"{p.phase} | pass {p.step}/{p.steps}" if p.steps else p.phase
-            self.update_stats("", f"{info} | {p.elapsed:.1f} s")
+            self.update_stats("", progress_info(p, settings, where, cluster=bool(scene.gistyle.cluster)))
             if p.result is not None:
                 t = time.perf_counter()
                 self._writer.write(p.result)
@@ -389,7 +391,7 @@ class GISTYLE_RenderEngine(bpy.types.RenderEngine):
             LAST_RENDER.pop(scene.name, None)
         total = time.perf_counter() - t0
         status = "Stopped" if result.stopped else "Done"
-        self.update_stats("", f"{status} | {settings.method} | {result.samples} spp | {total:.1f} s")
+        self.update_stats("", done_info(settings.method, result.samples, total, result.stopped, where))
         self.update_progress(1.0)
         log.info("GI Stylise: %s %s in %.2f s (export %.2f s, result updates %.3f s in %d calls)",
                  settings.method, status.lower(), total, t_export, stats["write"], stats["calls"])

@@ -98,9 +98,34 @@ GISTYLE_SceneProps = type(
                 name="Cluster", default="",
                 description="Address of a Dask scheduler (tcp://HOST:8786) whose workers render this frame "
                             "together; empty: this machine"),
+            # How the seed is chosen per frame, not a setting of the core (animated_seed).
+            "use_animated_seed": BoolProperty(
+                name="Animated Seed", default=False,
+                description="Use a different seed for each frame (Cycles' Use Animated Seed): the noise "
+                            "changes from frame to frame instead of staying in place"),
         },
     },
 )
+
+
+def animated_seed(seed: int, frame: int) -> int:
+    """The seed of `frame` when the seed follows the frame: Cycles' hash_uint2(frame, seed)
+    (Bob Jenkins' lookup3 final mix, intern/cycles/util/hash.h), kept to the seed's range
+    [0, 2^31 - 1]."""
+    m = 0xFFFFFFFF
+
+    def rot(x, k):
+        return ((x << k) | (x >> (32 - k))) & m
+    a = b = c = (0xDEADBEEF + (2 << 2) + 13) & m
+    a, b = (a + (frame & m)) & m, (b + (seed & m)) & m
+    c ^= b; c = (c - rot(b, 14)) & m      # noqa: E702  lookup3 final(a, b, c)
+    a ^= c; a = (a - rot(c, 11)) & m      # noqa: E702
+    b ^= a; b = (b - rot(a, 25)) & m      # noqa: E702
+    c ^= b; c = (c - rot(b, 16)) & m      # noqa: E702
+    a ^= c; a = (a - rot(c, 4)) & m       # noqa: E702
+    b ^= a; b = (b - rot(a, 14)) & m      # noqa: E702
+    c ^= b; c = (c - rot(b, 24)) & m      # noqa: E702
+    return c & 0x7FFFFFFF
 
 
 def settings_from_scene(scene) -> "native_settings.Settings":
@@ -114,6 +139,8 @@ def settings_from_scene(scene) -> "native_settings.Settings":
     for spec in native_settings.SPECS:
         if spec.type is float:  # Blender stores float32: give back the shortest decimal (0.6, not 0.6000000238)
             values[spec.name] = float(np.format_float_positional(np.float32(values[spec.name]), unique=True))
+    if props.use_animated_seed:
+        values["seed"] = animated_seed(values["seed"], scene.frame_current)
     return native_settings.Settings(**values).validated()
 
 

@@ -45,6 +45,11 @@ class GistyleRenderPanel:
         layout.use_property_decorate = False
         col = layout.column()
         for spec in self.specs:
+            if spec.name == "seed":     # Cycles' seed row: the value and the animated-seed toggle
+                row = col.row(align=True)
+                row.prop(props, "seed")
+                row.prop(props, "use_animated_seed", text="", icon="TIME")
+                continue
             col.prop(props, spec.name)
 
     def draw(self, context):
