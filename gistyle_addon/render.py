@@ -66,13 +66,23 @@ def build_parser() -> Parser:
         prog="python -m gistyle_addon.render",
         description="Render a .blend file with the GI Stylise engine, headless.")
     p.add_argument("file", help="the .blend file to render")
-    p.add_argument("-o", "--output", required=True,
+    p.add_argument("-o", "--output", "--render-output", dest="output", required=True,
                    help="output image; the extension picks the format (" + ", ".join(FORMATS) + "), a name "
                         "without one gets the format's (-F, else the file's); the last run of # is the frame "
                         "number (//render_####); a leading // is the .blend's folder")
     p.add_argument("-F", "--render-format", choices=tuple(EXTENSIONS), metavar="FORMAT",
                    help="image format of an output named without an extension (Blender's names: "
                         + ", ".join(EXTENSIONS) + "; default: the file's Output format)")
+    p.add_argument("-b", "--background", action="store_true",
+                   help="Blender's flag, accepted so that Blender's command lines run: the command always "
+                        "renders in the background")
+    p.add_argument("-y", "--enable-autoexec", action="store_true",
+                   help="let the file's Python scripts and drivers run (Blender's -y)")
+    p.add_argument("-E", "--engine", choices=("GISTYLE",),
+                   help="render engine (Blender's -E): the command renders with GI Stylise, GISTYLE")
+    p.add_argument("-x", "--use-extension", type=boolean, default=True, metavar="1|0",
+                   help="Blender's -x: 1 (default) adds the format's extension to an output named without "
+                        "one, 0 writes the name as given")
     p.add_argument("--scene", help="scene to render (default: the file's active scene)")
     p.add_argument("--frame", type=int, help="frame to render (default: the file's current frame)")
     p.add_argument("--frames", "-f", "--render-frame", dest="frames", metavar="LIST",
@@ -114,7 +124,8 @@ def build_parser() -> Parser:
         if spec.choices:
             kw["choices"] = spec.choices
         kw["type"] = {bool: boolean, float: finite_float}.get(spec.type, spec.type)
-        p.add_argument(_flag(spec.name), help=help_text.replace("%", "%%"), **kw)
+        names = [_flag(spec.name)] + (["-t"] if spec.name == "threads" else [])   # Blender's -t
+        p.add_argument(*names, help=help_text.replace("%", "%%"), **kw)
     return p
 
 
@@ -239,7 +250,7 @@ def frame_outputs(args, fmt: str, frame: int, animation: bool) -> list:
     out = []
     for i, pattern in enumerate([args.output] + args.also):
         shown = frames.frame_path(pattern, frame, animation)
-        if i == 0:
+        if i == 0 and args.use_extension:
             shown = frames.with_extension(shown, fmt)
         out.append((shown, blend_relative(shown, args.file)))
     return out
@@ -313,6 +324,8 @@ def main(argv=None) -> int:
     import bpy
     check_interrupted()
     _check_ranges(args, bpy)
+    if args.enable_autoexec:
+        bpy.context.preferences.filepaths.use_scripts_auto_execute = True
     try:
         bpy.ops.wm.open_mainfile(filepath=os.path.abspath(args.file))
     except RuntimeError as e:
@@ -396,7 +409,8 @@ def _render_frame(bpy, scene, args, protect, fmt, frame, animation, expect) -> b
     outputs = Outputs(protect=protect)
     claimed = None
     try:
-        temps = [outputs.add(path, shown) for shown, path in paths]
+        temps = [outputs.add(path, shown, suffix=EXTENSIONS[fmt] if i == 0 else None)
+                 for i, (shown, path) in enumerate(paths)]
         if r.use_placeholder:
             claimed = frames.claim(main)
             if claimed is None and not r.use_overwrite:      # another machine took it meanwhile

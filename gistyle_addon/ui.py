@@ -83,6 +83,7 @@ class _PerformancePanelMixin:
         props = context.scene.gistyle
         self.draw_specs(context, props)
         self.layout.prop(props, "cluster")      # where the frame renders (native.distributed)
+        self.layout.prop(context.scene.render, "use_persistent_data")   # keep the export between frames
 
 
 def _make_render_panels() -> tuple:

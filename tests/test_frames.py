@@ -194,3 +194,12 @@ def test_bad_frame_arguments_are_refused(tmp_path):
         last = proc.stderr.strip().splitlines()[-1]
         assert last.startswith("gistyle: error:") and word in last, last
     assert not os.listdir(tmp_path)
+
+
+def test_ftv_stats_show_its_phase_and_photon_pass(tmp_path):
+    proc = ok(render(FIG02, "-o", tmp_path / "ftv.exr", "--width", 16, "--height", 16, "--method", "FTV",
+                     "--ftv-rays-per-pixel", 1, "--ftv-photons", 500, "--ftv-iterations", 3))
+    lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("Fra:1 ")]
+    assert any(ln.endswith("| FTV | Photon pass 3/3") for ln in lines), lines
+    assert any("| FTV | FTV ray tracing " in ln for ln in lines), lines
+    assert saved(proc) == [str(tmp_path / "ftv.exr")]
