@@ -591,8 +591,10 @@ def test_panels_draw(scene):
         assert cls.poll(ctx), cls.__name__
         log = _draw(cls, ctx)
         drawn = [name for kind, name in log if kind == "prop"]
-        extra = ["cluster"] if cls.group == "Performance" else []    # not a core setting
-        assert drawn == [s.name for s in cls.specs] + extra, cls.__name__
+        # Not core settings: where and how frames render, how the seed follows the frame.
+        extra = ["cluster", "use_persistent_data"] if cls.group == "Performance" else []
+        names = [n for s in cls.specs for n in ((s.name, "use_animated_seed") if s.name == "seed" else (s.name,))]
+        assert drawn == names + extra, cls.__name__
     scene.gistyle.method = "PT"
     assert not ui.GISTYLE_RENDER_PT_ftv.poll(ctx), "the FTV panel only shows for FTV"
     method_log = _draw(ui.GISTYLE_RENDER_PT_method, ctx)

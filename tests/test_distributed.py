@@ -1,4 +1,4 @@
-"""One frame over a Dask cluster (native/distributed.py).
+"""One frame over a Dask cluster (native/distributed/).
 
 The in-process tests render the tiles of a cluster render one by one (render_tile, the function a
 worker runs) and merge them as the client does, for every per-sample method. The cluster tests
@@ -18,6 +18,7 @@ blocks, the same bound).
 from __future__ import annotations
 
 import os
+import re
 import signal
 import socket
 import threading
@@ -305,6 +306,8 @@ def test_headless_command_renders_over_the_cluster(cluster, tmp_path):
         r = subprocess.run(base + ["-o", str(out[name])] + extra, cwd=root, capture_output=True, text=True,
                            timeout=300)
         assert r.returncode == 0, r.stderr[-2000:]
+        if extra:      # the stats count merged tiles in the form Deadline reads (docs/farms.md)
+            assert re.search(r"^Fra:1 .*Tile ([0-9]+)/\1$", r.stdout, re.M), r.stdout[-2000:]
     assert ulps(read_image(str(out["cluster"])), read_image(str(out["local"]))) <= 1
     with socket.socket() as s:                      # a port nothing listens on
         s.bind(("127.0.0.1", 0))

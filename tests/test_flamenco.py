@@ -43,8 +43,8 @@ sys.stdout.flush()
 os._exit(0)
 """
 
-pytestmark = pytest.mark.skipif(shutil.which("node") is None,
-                                reason="node (standing for the Flamenco Manager's JavaScript) is not installed")
+NO_NODE = shutil.which("node") is None
+pytestmark = pytest.mark.skipif(NO_NODE, reason="node is not installed (it stands for the Flamenco Manager)")
 
 
 def _env():

@@ -55,7 +55,7 @@ BLENDER_PROVIDED = {
 # Optional imports deliberately left out of the zip, with the reason (an optional import is one
 # inside try/except ImportError; the code says what is missing when it is reached).
 NOT_BUNDLED = {
-    "distributed": "cluster renders (native/distributed.py) run from a Python with requirements.txt "
+    "distributed": "cluster renders (native/distributed/) run from a Python with requirements.txt "
                    "installed (the headless command, the Dask workers), not from Blender's own",
 }
 # Importable module -> wheel distribution names (normalised) that provide it.
