@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import os
 import re
-from dataclasses import dataclass
 
 # Blender's image formats the headless command writes -> the file extension Blender gives them.
 EXTENSIONS = {"OPEN_EXR": ".exr", "OPEN_EXR_MULTILAYER": ".exr", "PNG": ".png", "TIFF": ".tif", "JPEG": ".jpg"}
@@ -49,32 +48,29 @@ def parse_frames(text: str) -> list:
         a = int(m.group(1))
         b = int(m.group(2)) if m.group(2) is not None else a
         step = int(m.group(3)) if m.group(3) is not None else 1
-        if step < 1:
-            raise FrameError(f"bad frame list {text!r}: the step of {item!r} must be at least 1")
-        if b < a:
-            raise FrameError(f"bad frame list {text!r}: {item!r} ends before it starts")
-        for f in (a, b):
-            if abs(f) > FRAME_LIMIT:
-                raise FrameError(f"frame {f} is outside Blender's range [-{FRAME_LIMIT}, {FRAME_LIMIT}]")
-        if (b - a) // step + 1 + len(out) > MAX_FRAMES:
+        if step >= 1 and b >= a and (b - a) // step + 1 + len(out) > MAX_FRAMES:
             raise FrameError(f"bad frame list {text!r}: more than {MAX_FRAMES} frames")
-        for f in range(a, b + 1, step):
+        try:
+            fs = frame_range(a, b, step)
+        except FrameError as e:
+            raise FrameError(f"bad frame list {text!r}: {e}") from None
+        for f in fs:
             if f not in seen:
                 seen.add(f)
                 out.append(f)
     return out
 
 
-def frame_range(start: int, end: int, jump: int) -> list:
-    """Blender's animation frames: start, start + jump, ... up to end (inclusive)."""
-    if jump < 1:
-        raise FrameError(f"the frame step (-j) must be at least 1, not {jump}")
+def frame_range(start: int, end: int, step: int) -> list:
+    """Blender's animation frames: start, start + step, ... up to end (inclusive)."""
+    if step < 1:
+        raise FrameError(f"the frame step must be at least 1, not {step}")
     if end < start:
-        raise FrameError(f"the frame range ends (-e {end}) before it starts (-s {start}): no frame to render")
+        raise FrameError(f"the range {start}..{end} ends before it starts: no frame to render")
     for f in (start, end):
         if abs(f) > FRAME_LIMIT:
             raise FrameError(f"frame {f} is outside Blender's range [-{FRAME_LIMIT}, {FRAME_LIMIT}]")
-    return list(range(start, end + 1, jump))
+    return list(range(start, end + 1, step))
 
 
 _HASHES = re.compile(r"#+")
@@ -146,11 +142,3 @@ def release(path: str, ident) -> None:
             os.remove(path)
         except OSError:
             pass
-
-
-@dataclass(frozen=True)
-class Plan:
-    """What the command renders: `frames` in order; `animation` if more than a single frame was
-    asked (paths without # then get the frame number)."""
-    frames: tuple
-    animation: bool

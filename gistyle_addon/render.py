@@ -226,7 +226,7 @@ def frames_to_render(scene, args) -> tuple:
         try:
             return frames.frame_range(start, end, jump), True
         except FrameError as e:
-            raise CommandError(str(e)) from None
+            raise CommandError(f"the animation's frames (-a, -s {start}, -e {end}, -j {jump}): {e}") from None
     return [scene.frame_current if args.frame is None else args.frame], False
 
 
