@@ -203,3 +203,35 @@ def test_ftv_stats_show_its_phase_and_photon_pass(tmp_path):
     assert any(ln.endswith("| FTV | Photon pass 3/3") for ln in lines), lines
     assert any("| FTV | FTV ray tracing " in ln for ln in lines), lines
     assert saved(proc) == [str(tmp_path / "ftv.exr")]
+
+
+def test_ctrl_c_in_a_sequence_keeps_the_frames_done_and_frees_the_one_under_way(tmp_path):
+    """SIGINT during frame 2 of 1-3 (Placeholders on): exit 130, one `gistyle: error:` line naming
+    what was written; frame 1 stays, frame 2's placeholder is removed, no temporary file is left."""
+    import queue
+    import signal
+    import threading
+    out = tmp_path / "out"
+    p = subprocess.Popen(RENDER + [FIG02, "-o", str(out / "f_#.png"), "--frames", "1-3", "--placeholders", "on",
+                                   "--width", "48", "--height", "48", "--samples", "512", "--method", "PT"],
+                         cwd=ROOT, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    lines: queue.Queue = queue.Queue()
+    threading.Thread(target=lambda: [lines.put(ln) for ln in p.stdout], daemon=True).start()
+    seen = []
+    try:
+        while True:
+            seen.append(lines.get(timeout=240))
+            if seen[-1].startswith("Fra:2 ") and "Sample" in seen[-1]:     # frame 2 is rendering
+                break
+        p.send_signal(signal.SIGINT)
+        p.wait(timeout=30)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+    err = p.stderr.read()
+    assert p.returncode == 130, err[-2000:]
+    assert err.strip().splitlines()[-1] == "gistyle: error: interrupted at frame 2: frame 1 written, frame 2 not"
+    assert [ln.strip() for ln in seen if FLAMENCO_SAVED.match(ln)] == [f"Saved: '{out / 'f_1.png'}'"]
+    assert sorted(os.listdir(out)) == ["f_1.png"]             # no placeholder, no temporary
+    assert check_image(out / "f_1.png")[:2] == (48, 48)
