@@ -55,8 +55,14 @@ class GistyleRenderPanel:
         layout.use_property_decorate = False
         col = layout.column()
         for spec in self.specs:
-            if _used(props.method, spec):
-                col.prop(props, spec.name)
+            if not _used(props.method, spec):
+                continue
+            if spec.name == "seed":     # Cycles' seed row: the value and the animated-seed toggle
+                row = col.row(align=True)
+                row.prop(props, "seed")
+                row.prop(props, "use_animated_seed", text="", icon="TIME")
+                continue
+            col.prop(props, spec.name)
 
     def draw(self, context):
         self.draw_specs(context, context.scene.gistyle)
@@ -85,6 +91,7 @@ class _PerformancePanelMixin:
         props = context.scene.gistyle
         self.draw_specs(context, props)
         self.layout.prop(props, "cluster")      # where the frame renders (native.distributed)
+        self.layout.prop(context.scene.render, "use_persistent_data")   # keep the export between frames
 
 
 def _make_render_panels() -> tuple:
