@@ -285,7 +285,7 @@ def test_a_method_added_to_the_core_reaches_the_menu_panels_and_passes(addon, sc
         assert ui.GISTYLE_RENDER_PT_ftv.poll(ctx), "its settings' panels show"
         drawn = [n for k, n in _draw(ui.GISTYLE_RENDER_PT_ftv, ctx) if k == "prop"]
         assert "ftv_alpha" in drawn and "ftv_photons" not in drawn
-        assert [n for k, n in _draw(ui.GISTYLE_RENDER_PT_sampling, ctx) if k == "prop"] == ["seed"]
+        assert [n for k, n in _draw(ui.GISTYLE_RENDER_PT_sampling, ctx) if k == "prop"] == ["seed", "use_animated_seed"]   # Cycles' seed row
         assert not ui.GISTYLE_RENDER_PT_light_paths.poll(ctx), "a panel of settings it does not read hides"
         with pytest.raises(RuntimeError, match="not available"):   # no integrator: a clear error
             bpy.ops.render.render(scene=scene.name)
@@ -644,7 +644,7 @@ def test_panels_draw(scene):
     assert ("operator", "gistyle.reapply_ramps") in _draw(ui.GISTYLE_RENDER_PT_method, ctx)
     # A panel shows the settings the method reads (native.methods): FTV has no samples or passes.
     drawn = [n for k, n in _draw(ui.GISTYLE_RENDER_PT_sampling, ctx) if k == "prop"]
-    assert drawn == ["seed"]
+    assert drawn == ["seed", "use_animated_seed"]
     scene.gistyle.method = "ACP"
     assert any(k == "label" and "No remapping object" in n for k, n in _draw(ui.GISTYLE_RENDER_PT_method, ctx))
     scene.objects["Cube"].gistyle.remap = True
