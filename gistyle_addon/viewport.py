@@ -1,8 +1,8 @@
 """The viewport's Rendered shading: depsgraph -> native.session, view -> camera, image -> screen.
 
 `Viewport` is what the engine's view_update / view_draw delegate to; everything in it but
-`GPUImage` runs headless (Blender refuses GPU drawing in background mode, so that one
-function is the only part tests cannot call):
+`GPUImage` runs without a GPU (GPUImage needs Blender's GPU context, which background mode starts
+only when something renders with it; tests/test_interactive.py starts it to draw offscreen):
 
     vp = Viewport()
     vp.sync(depsgraph, first=True)        # view_update: export what changed, restart if needed
@@ -178,19 +178,26 @@ def close_all() -> None:
         vp.close()
 
 
+HALF_MAX = 65504.0  # the largest finite RGBA16F value
+
+
 class GPUImage:
     """The GPU texture of the newest frame, made again only when the frame changes (view_draw
-    only: it needs a GPU context, which background mode does not have)."""
+    only: it needs a GPU context). The texture holds linear RGBA (half floats, clipped to their
+    range): the viewport's render framebuffer is scene-linear, Blender's GPUViewport applies the
+    view transform when it shows it."""
 
     def __init__(self):
         self.texture = None
         self.frame = None
 
     def draw(self, frame, width: int, height: int) -> None:
+        """Draw the frame stretched over (0, 0)-(width, height) in region pixel space."""
         import gpu
         from gpu_extras.presets import draw_texture_2d
         if frame is not self.frame or self.texture is None:
-            image = np.ascontiguousarray(frame.image[::-1], np.float32)  # GPU rows run bottom to top
+            # GPU rows run bottom to top.
+            image = np.clip(frame.image[::-1], -HALF_MAX, HALF_MAX).astype(np.float32)  # (h, w, 4)
             h, w = image.shape[:2]
             buf = gpu.types.Buffer("FLOAT", w * h * 4, image.ravel())
             self.texture = gpu.types.GPUTexture((w, h), format="RGBA16F", data=buf)

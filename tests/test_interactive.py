@@ -122,6 +122,82 @@ def test_viewport_renders_the_view_and_reexports_only_what_changed(scene, viewpo
     assert viewport.status().startswith("Done")
 
 
+def _instancing_scene(scene):
+    """Two collection instances of 'Thing' and a geometry-node instancer 'Scatter' that puts an
+    instance of 'Thing' (Object Info) and of an Ico Sphere it makes on each of its 4 points."""
+    coll = bpy.data.collections.new("Source")
+    thing = bpy.data.objects.new("Thing", bpy.data.meshes.new("ThingMesh"))
+    thing.data.from_pydata([(-0.3, -0.3, 0.0), (0.3, -0.3, 0.0), (0.0, 0.3, 0.5)], [], [(0, 1, 2)])
+    coll.objects.link(thing)
+    for i, x in enumerate((-1.5, 1.5)):
+        empty = bpy.data.objects.new(f"Instancer{i}", None)
+        empty.instance_type, empty.instance_collection = "COLLECTION", coll
+        empty.location = (x, 0.0, 0.5)
+        scene.collection.objects.link(empty)
+    plane = bpy.data.objects.new("Scatter", bpy.data.meshes.new("ScatterMesh"))
+    plane.data.from_pydata([(-2, 2, 0.2), (2, 2, 0.2), (2, 3, 0.2), (-2, 3, 0.2)], [], [(0, 1, 2, 3)])
+    scene.collection.objects.link(plane)
+    tree = bpy.data.node_groups.new("Scatter", "GeometryNodeTree")
+    tree.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+    tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    n = tree.nodes
+    gin, gout, join = n.new("NodeGroupInput"), n.new("NodeGroupOutput"), n.new("GeometryNodeJoinGeometry")
+    ico = n.new("GeometryNodeMeshIcoSphere")
+    ico.inputs["Radius"].default_value = 0.2
+    info = n.new("GeometryNodeObjectInfo")
+    info.inputs["Object"].default_value = thing
+    info.inputs["As Instance"].default_value = True
+    for source in (ico.outputs["Mesh"], info.outputs["Geometry"]):
+        on_points = n.new("GeometryNodeInstanceOnPoints")
+        tree.links.new(gin.outputs[0], on_points.inputs["Points"])
+        tree.links.new(source, on_points.inputs["Instance"])
+        tree.links.new(on_points.outputs[0], join.inputs[0])
+    tree.links.new(join.outputs[0], gout.inputs[0])
+    plane.modifiers.new("Scatter", "NODES").node_group = tree
+    return thing, plane, ico
+
+
+def test_instances_are_read_once_per_source_and_placed_once_per_move(scene):
+    """The per-object cache also holds instances: collection instances and geometry-node
+    instances of an object share its one read; geometry a node tree makes is read once until
+    that tree changes; moving one instancer re-places its instances alone."""
+    from gistyle_addon.export import SceneSync, export_scene
+    thing, plane, ico = _instancing_scene(scene)
+    sync = SceneSync()
+    dg = bpy.context.evaluated_depsgraph_get()
+    first, _ = sync.export(dg)
+    assert first.triangle_count == export_scene(dg)[0].triangle_count == 12 + 1 * 2 + 1 * 4 + 20 * 4 + 2
+    assert dict(sync.reads) == {"Floor": 1, "Cube": 1, "Scatter": 2, "Thing": 1}  # Scatter: plane + ico
+
+    def step(change, reads, placements):
+        before_r, before_p = dict(sync.reads), dict(sync.placements)
+        with DepsgraphHook(lambda d: sync.export(d, d.updates)) as hook:
+            change()
+            bpy.context.view_layer.update()
+        assert len(hook.results) == 1
+        got_r = {k: v - before_r.get(k, 0) for k, v in sync.reads.items() if v != before_r.get(k, 0)}
+        got_p = {k: v - before_p.get(k, 0) for k, v in sync.placements.items() if v != before_p.get(k, 0)}
+        assert (got_r, got_p) == (reads, placements)
+        full, _ = export_scene(bpy.context.evaluated_depsgraph_get())
+        np.testing.assert_array_equal(hook.results[0][0].positions, full.positions)
+        np.testing.assert_array_equal(hook.results[0][0].object_id, full.object_id)
+
+    # One collection instancer moved: its one instance re-placed, nothing read.
+    step(lambda: setattr(bpy.data.objects["Instancer0"].location, "x", -2.0), {}, {"Thing": 1})
+    # The node-tree instancer moved: its 8 instances re-placed (its own mesh, the points, has no
+    # face), nothing read.
+    step(lambda: setattr(plane.location, "z", 0.3), {}, {"Scatter": 4, "Thing": 4})
+    # Thing's mesh edited: read once for its 6 instances, all of them re-placed (Scatter's tree
+    # reads Thing, so Blender evaluates it again and flags its geometry: its ico sphere too).
+    def edit_thing():
+        thing.data.vertices[2].co.z = 0.7
+        thing.data.update()
+    step(edit_thing, {"Thing": 1, "Scatter": 2}, {"Thing": 6, "Scatter": 4})
+    # The tree's own geometry changed: the instancer's geometry re-read, Thing's is kept.
+    step(lambda: setattr(ico.inputs["Subdivisions"], "default_value", 2), {"Scatter": 2}, {"Scatter": 4})
+    assert len(sync.generated["Scatter"]) == 1  # the old ico sphere's entry went with its tree's update
+
+
 def test_viewport_without_scene_camera_and_with_an_error(scene, viewport):
     scene.camera = None
     scene.gistyle.samples = 1
@@ -342,3 +418,100 @@ def test_closing_the_viewport_stops_its_render_at_once(scene, viewport):
     vpmod.close_all()
     assert not thread.is_alive() and time.perf_counter() - t0 < 0.2
     assert viewport not in vpmod._OPEN
+
+
+# ---- view_draw on the GPU -------------------------------------------------------------------------
+def _gpu_or_skip():
+    """Blender's GPU module refuses to draw in background mode until Blender has started its GPU
+    context, which it does for the first render that needs one: a Workbench render of a 4 × 4
+    scratch scene (EGL; Mesa's llvmpipe on the test machine, ~1-3 s). Skips without a GPU."""
+    import gpu
+    try:
+        gpu.platform.backend_type_get()
+        return
+    except Exception:  # noqa: BLE001 - "GPU functions for drawing are not available in background mode"
+        pass
+    sc = bpy.data.scenes.new("gistyle-gpu-start")
+    cam = bpy.data.objects.new("gistyle-gpu-start", bpy.data.cameras.new("gistyle-gpu-start"))
+    try:
+        sc.collection.objects.link(cam)
+        sc.camera = cam
+        sc.render.engine = "BLENDER_WORKBENCH"
+        sc.render.resolution_x = sc.render.resolution_y = 4
+        bpy.ops.render.render(scene=sc.name)
+    finally:
+        bpy.data.scenes.remove(sc)
+        bpy.data.objects.remove(cam)
+    try:
+        gpu.platform.backend_type_get()
+    except Exception as e:  # noqa: BLE001
+        pytest.skip(f"Blender has no GPU context here: {e}")
+
+
+def test_view_draw_draws_the_session_image_on_the_gpu(scene, viewport):
+    """The engine's own view_draw, run by a real RenderEngine instance (Blender's
+    bind_display_space_shader, update_stats, tag_redraw) into an offscreen framebuffer set up as
+    a 3D view's region pixel space: the pixels read back are the session's image. Only the
+    region itself (a window) is missing in background mode."""
+    import threading
+    import gpu
+    from types import SimpleNamespace
+    from mathutils import Matrix
+    from gistyle_addon.engine import GISTYLE_RenderEngine
+    _gpu_or_skip()
+    scene.gistyle.samples = 2
+    dg = bpy.context.evaluated_depsgraph_get()
+    viewport.sync(dg, first=True)
+    V, P = camera_view(scene)
+    region = SimpleNamespace(width=W, height=H)
+    ctx = SimpleNamespace(region=region, region_data=SimpleNamespace(view_matrix=Matrix(V), window_matrix=Matrix(P)))
+    out = {}
+
+    def draw(engine):
+        off = gpu.types.GPUOffScreen(W, H, format="RGBA32F")
+        with off.bind():
+            fb = gpu.state.active_framebuffer_get()
+            fb.clear(color=(0.0, 0.0, 0.0, 0.0))
+            with gpu.matrix.push_pop(), gpu.matrix.push_pop_projection():
+                gpu.matrix.load_identity()  # region pixel space: (0, 0)-(W, H)
+                gpu.matrix.load_projection_matrix(Matrix(((2 / W, 0, 0, -1), (0, 2 / H, 0, -1), (0, 0, -1, 0),
+                                                          (0, 0, 0, 1))))
+                GISTYLE_RenderEngine.view_draw(engine, ctx, dg)
+            px = np.array(fb.read_color(0, 0, W, H, 4, 0, "FLOAT").to_list(), np.float32).reshape(H, W, 4)
+        off.free()
+        return px  # row 0 at the bottom, as Viewport.image
+
+    def fake_render(engine, depsgraph):  # the F12 engine instance draws the viewport's frames
+        engine._vp = viewport
+        draw(engine)  # set_view starts the session on this view
+        out["started"] = viewport.session.generation
+        assert viewport.session.wait(timeout=300)
+        out["final"] = draw(engine)
+        out["image"] = viewport.image(W, H)
+        out["status"] = viewport.status()
+        engine._vp = None  # the viewport's owner is the test
+
+    orig = GISTYLE_RenderEngine.render
+    GISTYLE_RenderEngine.render = fake_render
+    try:
+        assert threading.current_thread() is threading.main_thread()
+        bpy.ops.render.render(scene=scene.name)
+    finally:
+        GISTYLE_RenderEngine.render = orig
+    assert out["started"] >= 1 and out["status"].startswith("Done")
+    img = out["image"]
+    assert img.max() > 0
+    # What the GPU may change: the half-float texture (RGBA16F: 11 significant bits, below one
+    # unit in the last place, 2^-10 relative) and the bilinear sampler's sub-texel position
+    # (8 bits on Mesa's llvmpipe: a weight off by <= 2^-8 on a neighbouring texel).
+    assert _drawn_matches(out["final"], img)
+    assert not _drawn_matches(out["final"], img[::-1]), "the test must tell a flipped image apart"
+
+
+def _drawn_matches(px, img) -> bool:
+    px, img = px.astype(np.float64), img.astype(np.float64)
+    pad = np.pad(img, ((1, 1), (1, 1), (0, 0)), mode="edge")
+    h, w = img.shape[:2]
+    contrast = np.max([np.abs(pad[1 + dy:1 + dy + h, 1 + dx:1 + dx + w] - img)
+                       for dy in (-1, 0, 1) for dx in (-1, 0, 1)], axis=0)  # (h, w, 4)
+    return bool((np.abs(px - img) <= 2.0 ** -10 * np.abs(img) + 2.0 ** -8 * contrast + 2.0 ** -24).all())

@@ -20,8 +20,8 @@ A mesh whose topology is damaged (indices past the end of its arrays, mesh.check
 skipped with a warning naming it, before Blender's triangulation could read out of bounds.
 
 `SceneSync` is the same export with a per-object cache for the viewport: `sync.export(depsgraph,
-depsgraph.updates)` re-reads only the objects whose geometry changed; `export_scene` is one
-export with an empty cache.
+depsgraph.updates)` re-reads only the objects whose geometry changed (instances share their source
+object's read) and re-places only what moved; `export_scene` is one export with an empty cache.
 
 Problems that still leave a renderable scene become messages in `warnings` (for the user);
 those that do not (no camera, a panoramic camera) raise ExportError.
@@ -116,14 +116,21 @@ class SceneSync:
     """The export with a per-object cache, for the viewport (Cycles' and BlendLuxCore's sync
     layers keep one too): `export(depsgraph, updates)` re-reads only what `updates` say changed.
 
-    Cached per object name (objects that are not instances): its object-space triangles
-    (LocalMesh) and its triangles placed in world space with the matrix they were placed with.
+    Cached, for every object and instance the depsgraph lists:
+      meshes     a real object's object-space triangles (LocalMesh), by object name: the object
+                 itself and every instance of it (collection instances, geometry-node Object /
+                 Collection Info instances, particle instances) share one read;
+      generated  geometry a geometry-node tree makes and instances (e.g. Instance on Points of a
+                 Mesh primitive), by the instancer's name and the evaluated data's address (the
+                 depsgraph keeps an unchanged instancer's evaluated data; its geometry update
+                 drops them all);
+      placed     the triangles placed in world space with the matrix they were placed with, by
+                 object name, or for an instance by (instancer name, persistent_id, object name).
     A geometry update (`DepsgraphUpdate.is_updated_geometry` of the object, or an update of its
-    mesh / curve datablock) drops the object's triangles; a transform update only re-places them
-    (the matrix is compared, the mesh is not read); an object no longer in the depsgraph is
-    dropped. Instances (collection, geometry-node, Array instances) are read once per export
-    and placed per instance. Materials, lights, world, camera and remap records are small and
-    converted on every export.
+    mesh / curve datablock) drops the object's triangles; a transform update only re-places what
+    moved (the matrix is compared, the mesh is not read); what is no longer in the depsgraph is
+    dropped. Materials, lights, world, camera and remap records are small and converted on every
+    export.
 
     reads / placements: Counter of object name -> times its mesh was read / placed (tests and
     the bench count re-exports with them).
@@ -131,13 +138,15 @@ class SceneSync:
 
     def __init__(self):
         from collections import Counter
-        self.meshes: dict = {}   # object name -> (data name, LocalMesh or None)
-        self.placed: dict = {}   # object name -> (matrix bytes, LocalMesh, positions, normals)
+        self.meshes: dict = {}     # object name -> (data name, LocalMesh or None)
+        self.generated: dict = {}  # instancer name -> {data address: (vertices, polygons, LocalMesh or None)}
+        self.placed: dict = {}     # object name or instance key -> (matrix bytes, LocalMesh, positions, normals)
         self.reads = Counter()
         self.placements = Counter()
 
     def clear(self) -> None:
         self.meshes.clear()
+        self.generated.clear()
         self.placed.clear()
 
     def tag(self, updates, keep=()) -> None:
@@ -155,43 +164,50 @@ class SceneSync:
             idb = u.id
             orig = getattr(idb, "original", None) or idb
             if orig.bl_rna.identifier == "Object":
-                if orig.name in keep:
-                    continue
-                self.meshes.pop(orig.name, None)
-                self.placed.pop(orig.name, None)
+                names = (orig.name,)
             else:  # a mesh / curve datablock: every object using it
-                for name in by_data.get(orig.name_full, ()):
-                    if name in keep:
-                        continue
-                    self.meshes.pop(name, None)
-                    self.placed.pop(name, None)
+                names = by_data.get(orig.name_full, ())
+            for name in names:
+                if name in keep:
+                    continue
+                self.meshes.pop(name, None)
+                self.generated.pop(name, None)
+                # Placed triangles stay: they are re-placed when their LocalMesh is new.
 
-    def _local(self, obj, frame_cache: dict, persistent: bool, warnings: list):
+    def _local(self, obj, owner, frame_cache: dict, warnings: list):
+        """obj's LocalMesh (None: no mesh, or a damaged one). owner: the instancer's name when the
+        instancer's node tree made obj's geometry, else None (a real object)."""
         name = obj.name
-        if persistent:
+        data_ptr = obj.data.as_pointer() if obj.data is not None else 0
+        if owner is None:
             hit = self.meshes.get(name)
             if hit is not None and hit[0] == _data_name(obj):
                 return hit[1]
-        # Within one export, by pointer: objects and instances sharing a mesh read it once (the
-        # evaluated data of an instance may be temporary, so pointers never outlive the export).
-        if obj.type == "MESH":
-            key = ("MESH", obj.data.as_pointer())
         else:
-            key = (obj.type, obj.as_pointer(), obj.data.as_pointer() if obj.data is not None else 0)
+            data = obj.data
+            shape = (len(data.vertices), len(data.polygons)) if obj.type == "MESH" else (-1, -1)
+            hit = self.generated.get(owner, {}).get(data_ptr)
+            if hit is not None and hit[:2] == shape:
+                return hit[2]
+        # Within one export, by address: objects and instances sharing a mesh read it once.
+        key = ("MESH", data_ptr) if obj.type == "MESH" else (obj.type, obj.as_pointer(), data_ptr)
         if key not in frame_cache:
             frame_cache[key] = _read_local(obj, warnings)
             self.reads[name] += 1
-        if persistent:
+        if owner is None:
             self.meshes[name] = (_data_name(obj), frame_cache[key])
+        else:
+            self.generated.setdefault(owner, {})[data_ptr] = shape + (frame_cache[key],)
         return frame_cache[key]
 
-    def _place(self, name, local, matrix, persistent: bool):
-        """(positions, normals) (T, 3, 3) float32 of `local` placed with `matrix`."""
-        key = matrix.tobytes()
+    def _place(self, key, name, local, matrix):
+        """(positions, normals) (T, 3, 3) float32 of `local` placed with `matrix`; key: the
+        placement's cache key (object name, or an instance's key)."""
+        mkey = matrix.tobytes()
         t = local.triangle_count
-        hit = self.placed.get(name) if persistent else None
+        hit = self.placed.get(key)
         if hit is not None and hit[1] is local:
-            if hit[0] == key:
+            if hit[0] == mkey:
                 return hit[2], hit[3]
             # Moved: re-place into the same buffers (only this cache holds them; the scene
             # arrays are copies), fresh pages are slow.
@@ -201,9 +217,16 @@ class SceneSync:
             nrm = np.empty((t, 3, 3), np.float32)  # (T, 3, 3) unit corner normals, world space
         place(local, matrix, pos, nrm)
         self.placements[name] += 1
-        if persistent:
-            self.placed[name] = (key, local, pos, nrm)
+        self.placed[key] = (mkey, local, pos, nrm)
         return pos, nrm
+
+    def _forget_unseen(self, names: set, owners: set, placed: set) -> None:
+        for gone in set(self.meshes) - names:
+            del self.meshes[gone]
+        for gone in set(self.generated) - owners:
+            del self.generated[gone]
+        for gone in set(self.placed) - placed:
+            del self.placed[gone]
 
     def export(self, depsgraph, updates=None, need_camera: bool = True, keep=()):
         """Export an evaluated depsgraph; see export_scene. updates: the depsgraph's updates
@@ -246,7 +269,7 @@ def _export(depsgraph, sync: SceneSync, need_camera: bool = True):
     items = []  # (positions (T, 3, 3), normals (T, 3, 3), (T,) slot index, (S,) int32 slot -> material, object)
     objects = []
     lights = []
-    seen = set()
+    seen, owners, placed = set(), set(), set()  # what this export used of the cache
     skipped_types = set()
     for inst in depsgraph.object_instances:
         obj = inst.object
@@ -262,10 +285,17 @@ def _export(depsgraph, sync: SceneSync, need_camera: bool = True):
             continue
         if not inst.show_self:
             continue
-        persistent = not inst.is_instance
-        if persistent:
+        owner, place_key = None, obj.name
+        if inst.is_instance:
+            parent = inst.parent
+            pname = parent.original.name if parent is not None else ""
+            if parent is not None and obj.original == parent.original:
+                owner = pname  # geometry the instancer's node tree made
+                owners.add(pname)
+            place_key = (pname, tuple(inst.persistent_id), obj.name)
+        if owner is None:
             seen.add(obj.name)
-        local = sync._local(obj, frame_cache, persistent, warnings)
+        local = sync._local(obj, owner, frame_cache, warnings)
         if local is None:
             continue
         obj_key = obj.original.as_pointer() if obj.is_evaluated else obj.as_pointer()
@@ -277,11 +307,10 @@ def _export(depsgraph, sync: SceneSync, need_camera: bool = True):
         objects.append(native_scene.Object(obj.name, remap_cache[obj_key]))
         if local.triangle_count == 0:
             continue
-        pos, nrm = sync._place(obj.name, local, np.array(inst.matrix_world, np.float64), persistent)
+        placed.add(place_key)
+        pos, nrm = sync._place(place_key, obj.name, local, np.array(inst.matrix_world, np.float64))
         items.append((pos, nrm, local.mat_index, lut_cache[lut_key], len(objects) - 1))
-    for gone in set(sync.meshes) - seen:
-        sync.meshes.pop(gone, None)
-        sync.placed.pop(gone, None)
+    sync._forget_unseen(seen, owners, placed)
     for kind in sorted(skipped_types):
         warnings.append(f"objects of type {kind} are not supported and were skipped")
 
