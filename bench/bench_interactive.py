@@ -18,9 +18,10 @@ ramp   fig12 rendered with FTV at 512² by F12 (Table 1's rays per pixel, --ftv-
        ftv.reapply alone. Target: <= 0.1 s.
 stop   Session.stop() on fig12 at full resolution with the default settings, requested 0-1 s into
        the full-resolution rung (PT's path tracing, FTV's photon passes). Target: < 0.2 s.
-sync   a scene of --triangles triangles in --objects grids: a full export (export_scene) against
-       the incremental sync after moving one object (SceneSync.export with the depsgraph's
-       updates), with the meshes each one read.
+sync   a scene of --triangles triangles in --objects grids (each its own mesh; then again as
+       --objects collection instances of one grid): a full export (export_scene) against the
+       incremental sync after moving one object / instancer (SceneSync.export with the
+       depsgraph's updates), with the meshes each one read.
 
 Times are medians over --repeat runs; the machine's speed drifts, compare within one run.
 """
@@ -205,41 +206,61 @@ def part_ramp(args):
 def part_sync(args):
     import bpy
     from gistyle_addon.export import SceneSync, export_scene
-    bpy.ops.wm.read_homefile(use_empty=True)
-    scene = bpy.context.scene
-    per = args.triangles // args.objects
-    n = max(2, int(round((per / 2) ** 0.5)))  # an n × n quad grid has 2 n² triangles
-    objs = []
-    for i in range(args.objects):
-        bpy.ops.mesh.primitive_grid_add(x_subdivisions=n + 1, y_subdivisions=n + 1, size=2.0,
-                                        location=(3.0 * i, 0.0, 0.0))
-        objs.append(bpy.context.object)
-    cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
-    scene.collection.objects.link(cam)
-    cam.location = (0.0, -10.0, 5.0)
-    scene.camera = cam
-    dg = bpy.context.evaluated_depsgraph_get()
-    fulls = []
-    for _ in range(args.repeat):
-        t0 = time.perf_counter()
-        nscene, _ = export_scene(dg)
-        fulls.append(time.perf_counter() - t0)
-    T = nscene.triangle_count
-    sync = SceneSync()
-    sync.export(dg)
-    reads0 = sum(sync.reads.values())
-    incs = []
-    with Hook(lambda d: incs.append(_timed_export(sync, d))):
-        for k in range(args.repeat):
-            objs[0].location.z += 0.1 if k % 2 == 0 else -0.1
-            bpy.context.view_layer.update()
-    reads = sum(sync.reads.values()) - reads0
-    print(f"\n## incremental sync after moving one object ({T} triangles in {args.objects} objects)")
-    print("| export | median (s) | min (s) | meshes read |")
-    print("|---|---|---|---|")
-    print(f"| full (export_scene) | {statistics.median(fulls):.3f} | {min(fulls):.3f} | {args.objects} |")
-    print(f"| incremental (SceneSync, one object moved) | {statistics.median(incs):.3f} | {min(incs):.3f} | "
-          f"{reads} in {len(incs)} syncs |")
+    rows = []
+    for layout in ("objects", "instances"):
+        bpy.ops.wm.read_homefile(use_empty=True)
+        scene = bpy.context.scene
+        per = args.triangles // args.objects
+        n = max(2, int(round((per / 2) ** 0.5)))  # an n × n quad grid has 2 n² triangles
+        movers = []
+        if layout == "objects":  # --objects grids, each its own mesh
+            for i in range(args.objects):
+                bpy.ops.mesh.primitive_grid_add(x_subdivisions=n + 1, y_subdivisions=n + 1, size=2.0,
+                                                location=(3.0 * i, 0.0, 0.0))
+                movers.append(bpy.context.object)
+        else:  # one grid in a hidden collection, --objects collection instances of it
+            bpy.ops.mesh.primitive_grid_add(x_subdivisions=n + 1, y_subdivisions=n + 1, size=2.0)
+            grid = bpy.context.object
+            coll = bpy.data.collections.new("Source")
+            scene.collection.objects.unlink(grid)
+            coll.objects.link(grid)
+            for i in range(args.objects):
+                empty = bpy.data.objects.new(f"Instancer{i}", None)
+                empty.instance_type, empty.instance_collection = "COLLECTION", coll
+                empty.location = (3.0 * i, 0.0, 0.0)
+                scene.collection.objects.link(empty)
+                movers.append(empty)
+        cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+        scene.collection.objects.link(cam)
+        cam.location = (0.0, -10.0, 5.0)
+        scene.camera = cam
+        dg = bpy.context.evaluated_depsgraph_get()
+        fulls = []
+        for _ in range(args.repeat):
+            t0 = time.perf_counter()
+            nscene, _ = export_scene(dg)
+            fulls.append(time.perf_counter() - t0)
+        T = nscene.triangle_count
+        sync = SceneSync()
+        sync.export(dg)
+        full_reads = sum(sync.reads.values())
+        reads0 = sum(sync.reads.values())
+        incs = []
+        with Hook(lambda d: incs.append(_timed_export(sync, d))):
+            for k in range(args.repeat):
+                movers[0].location.z += 0.1 if k % 2 == 0 else -0.1
+                bpy.context.view_layer.update()
+        reads = sum(sync.reads.values()) - reads0
+        rows.append((layout, T, fulls, full_reads, incs, reads))
+    for layout, T, fulls, full_reads, incs, reads in rows:
+        what = (f"{args.objects} objects" if layout == "objects" else
+                f"{args.objects} collection instances of one mesh")
+        print(f"\n## incremental sync after moving one object ({T} triangles in {what})")
+        print("| export | median (s) | min (s) | meshes read |")
+        print("|---|---|---|---|")
+        print(f"| full (export_scene) | {statistics.median(fulls):.3f} | {min(fulls):.3f} | {full_reads} |")
+        print(f"| incremental (SceneSync, one {'object' if layout == 'objects' else 'instancer'} moved) | "
+              f"{statistics.median(incs):.3f} | {min(incs):.3f} | {reads} in {len(incs)} syncs |")
 
 
 def _timed_export(sync, depsgraph):

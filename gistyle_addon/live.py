@@ -71,10 +71,15 @@ def _note(scene_name: str) -> None:
     if last is None or last.method != "FTV":
         return
     _pending.setdefault(scene_name, time.perf_counter())
-    if bpy.app.background:  # no event loop runs timers: apply now
+    if not has_event_loop():  # nothing would run a timer: apply now
         apply_pending()
     elif not bpy.app.timers.is_registered(_timer):
         bpy.app.timers.register(_timer, first_interval=DEBOUNCE)
+
+
+def has_event_loop() -> bool:
+    """True when Blender runs its UI's event loop (and so its timers): not in background mode."""
+    return not bpy.app.background
 
 
 def remap_edits_since(t: float) -> set:

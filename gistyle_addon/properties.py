@@ -65,9 +65,16 @@ def _enum_items(spec):
     return [(c, c.replace("_", " ").title(), "") for c in spec.choices]
 
 
+def _setting_edited(props, context):
+    """Update callback of every setting: tag the scene, so that the change reaches the depsgraph
+    (and a viewport in Rendered shading restarts) from a script as from the UI; Blender tags
+    nothing for an add-on property without one."""
+    props.id_data.update_tag()
+
+
 def _property_for(spec):
     """The bpy.props definition of one setting."""
-    kw = {"name": spec.name.replace("_", " ").title(), "description": spec.description}
+    kw = {"name": spec.name.replace("_", " ").title(), "description": spec.description, "update": _setting_edited}
     if spec.choices:
         return EnumProperty(items=_enum_items(spec), default=spec.default, **kw)
     bounds = {}

@@ -255,7 +255,7 @@ class Session:
                     return "Done"
                 return "Stopped" if self._halted == self._generation else "Idle"
             s = self.phase
-            if self.steps:
+            if self.steps > 1:
                 s += f" | pass {self.step}/{self.steps}"
             if self.scale > 1:
                 s += f" | 1/{self.scale} resolution"

@@ -198,6 +198,68 @@ def test_instances_are_read_once_per_source_and_placed_once_per_move(scene):
     assert len(sync.generated["Scatter"]) == 1  # the old ico sphere's entry went with its tree's update
 
 
+def test_viewport_restarts_on_any_change_of_scene_view_or_settings(scene, viewport):
+    """Each change starts a new generation (a render in progress stops at its next check) and
+    reads no mesh unless one changed; the same view or no change starts nothing."""
+    scene.gistyle.samples = 1 << 20  # renders until stopped
+    viewport.sync(bpy.context.evaluated_depsgraph_get(), first=True)
+    V, P = camera_view(scene)
+    viewport.set_view(W, H, V, P)
+    reads = dict(viewport.sync_cache.reads)
+
+    def synced(change):
+        g = viewport.session.generation
+        with DepsgraphHook(viewport.sync) as hook:
+            change()
+            bpy.context.view_layer.update()
+        return hook.results, viewport.session.generation - g
+
+    assert synced(lambda: setattr(scene.gistyle, "samples", (1 << 20) - 1)) == (["restart"], 1)
+    assert viewport.session._settings.samples == (1 << 20) - 1
+    assert synced(lambda: setattr(scene.objects["Lamp"].data, "energy", 500.0)) == (["restart"], 1)
+    assert viewport.session._scene.lights[0].color[0] == pytest.approx(500.0)  # colour × energy, white
+    assert synced(lambda: scene.objects["Lamp"].location.__setitem__(2, 3.5)) == (["restart"], 1)
+    assert viewport.session._scene.lights[0].matrix[2, 3] == pytest.approx(3.5)
+    assert dict(viewport.sync_cache.reads) == reads, "scene and settings changes read no mesh"
+    g = viewport.session.generation
+    V2 = V.copy()
+    V2[0, 3] += 0.1  # the view moved
+    assert viewport.set_view(W, H, V2, P) and viewport.session.generation == g + 1
+    assert viewport.set_view(2 * W, 2 * H, V2, P) and viewport.session.generation == g + 2  # region resized
+    assert not viewport.set_view(2 * W, 2 * H, V2, P) and viewport.session.generation == g + 2
+    assert viewport.session.wait(lambda f: f is not None and f.generation == g + 2 and f.scale == 1, timeout=300)
+    assert viewport.session.frame().image.shape == (2 * H, 2 * W, 4)
+    assert viewport.image(2 * W, 2 * H).shape == (2 * H, 2 * W, 4)
+
+
+def test_viewport_status_says_exporting_compiling_and_the_pass(scene, viewport, monkeypatch):
+    """The status-bar text at each stage (view_draw shows it with update_stats)."""
+    from native.integrators import warmup
+    seen = {}
+    export = viewport.sync_cache.export
+
+    def export_and_look(*a, **kw):
+        seen["export"] = viewport.status()
+        return export(*a, **kw)
+
+    def compile_and_look():
+        seen["compile"] = viewport.status()
+
+    monkeypatch.setattr(viewport.sync_cache, "export", export_and_look)
+    monkeypatch.setattr(warmup, "_warm", False)   # as in a fresh Blender: the kernels compile first
+    monkeypatch.setattr(warmup, "run", compile_and_look)
+    scene.gistyle.samples, scene.gistyle.passes = 8, 4
+    viewport.sync(bpy.context.evaluated_depsgraph_get(), first=True)
+    assert seen["export"] == "Exporting"
+    steps = []
+    viewport.session.on_frame = lambda f: steps.append(viewport.status())
+    viewport.set_view(W, H, *camera_view(scene))
+    assert viewport.session.wait(timeout=300)
+    assert seen["compile"] == "Compiling | 1/4 resolution"
+    assert "Path tracing | pass 1/4" in steps and "Path tracing | pass 3/4" in steps
+    assert viewport.status().startswith("Done | ")
+
+
 def test_viewport_without_scene_camera_and_with_an_error(scene, viewport):
     scene.camera = None
     scene.gistyle.samples = 1
@@ -232,6 +294,18 @@ def test_viewport_ftv_ramp_edit_reapplies_without_tracing(scene, viewport):
     assert hook.results and hook.results[-1] == "remaps"
     assert viewport.session.reapplied == 1 and viewport.session.renders == renders
     assert not np.array_equal(viewport.image(W, H), before)
+    # A colour-ramp edit: Blender's RNA update tags the ramp texture, the viewport's sync sees it.
+    before, reads = viewport.image(W, H), dict(viewport.sync_cache.reads)
+    with DepsgraphHook(viewport.sync) as hook:
+        cube.gistyle.ramp.color_ramp.elements[1].color = (0.0, 1.0, 0.0, 1.0)
+        bpy.context.view_layer.update()
+    assert hook.results == ["remaps"]
+    assert viewport.session.reapplied == 2 and viewport.session.renders == renders
+    assert dict(viewport.sync_cache.reads) == reads
+    img = viewport.image(W, H)
+    assert not np.array_equal(img, before)
+    state = viewport.session.frame().result.state
+    np.testing.assert_array_equal(img[::-1], ftv.reapply(state, viewport.session._scene.objects).image)
 
 
 # ---- live ramps -----------------------------------------------------------------------------------
@@ -276,19 +350,49 @@ def test_live_ramps_update_the_render_result(scene, tmp_path):
     np.testing.assert_array_equal(img, expected())
     assert not np.array_equal(img, first)
 
-    # A colour-ramp edit: the UI tags the ramp texture; Blender's depsgraph handler sees it.
-    data_before = _user_data(scene)
-    cube.gistyle.ramp.color_ramp.elements[0].color = (1.0, 0.0, 0.0, 1.0)
-    data_before = _user_data(scene)
-    cube.gistyle.ramp.update_tag()
-    bpy.context.view_layer.update()
-    assert len(live.APPLIED) == 2
-    np.testing.assert_array_equal(_render_result(tmp_path, "ramp"), expected())
-    assert _user_data(scene) == data_before, "re-applying changes nothing of the user's data"
+    # Colour-ramp edits: Blender's RNA update of the colour ramp tags the ramp texture, the
+    # depsgraph update (evaluated as a redraw would) reaches the handler. Nothing else is called.
+    ramp = cube.gistyle.ramp.color_ramp
+    edits = [lambda: setattr(ramp.elements[0], "color", (1.0, 0.0, 0.0, 1.0)),
+             lambda: setattr(ramp.elements[1], "position", 0.6),
+             lambda: setattr(ramp, "interpolation", "CONSTANT")]
+    for k, edit in enumerate(edits):
+        edit()
+        data_before = _user_data(scene)
+        bpy.context.view_layer.update()
+        assert len(live.APPLIED) == 2 + k
+        np.testing.assert_array_equal(_render_result(tmp_path, f"ramp{k}"), expected())
+        assert _user_data(scene) == data_before, "re-applying changes nothing of the user's data"
 
     bpy.context.view_layer.update()  # nothing changed since: nothing re-applied
     cube.gistyle.y_max = 0.3         # the same value again: the picture is already right
-    assert len(live.APPLIED) == 2
+    assert len(live.APPLIED) == 4
+
+
+def test_live_ramps_debounce_a_drag_with_the_ui_timer(scene, monkeypatch, tmp_path):
+    """With Blender's UI running, the edits of a drag re-texture once, when the timer fires
+    DEBOUNCE s after the first edit, with the values current then (the timer is Blender's own
+    bpy.app.timers registration; background mode never runs timers, the test fires it)."""
+    from gistyle_addon import engine, live, properties
+    cube = scene.objects["Cube"]
+    cube.gistyle.remap = True
+    _small_ftv(scene)
+    bpy.ops.render.render(scene=scene.name)
+    last = engine.LAST_RENDER[scene.name]
+    live.APPLIED.clear()
+    monkeypatch.setattr(live, "has_event_loop", lambda: True)
+    try:
+        for y in (0.5, 0.4, 0.3, 0.2):  # a drag: four updates of y_max
+            cube.gistyle.y_max = y
+        assert live.APPLIED == [] and bpy.app.timers.is_registered(live._timer)
+        assert live._timer() is None  # what Blender runs DEBOUNCE s after the first edit
+        assert len(live.APPLIED) == 1
+    finally:
+        if bpy.app.timers.is_registered(live._timer):
+            bpy.app.timers.unregister(live._timer)
+    objs = [native.Object(n, properties.remap_record(scene.objects[n])) for n in last.object_names]
+    np.testing.assert_array_equal(_render_result(tmp_path, "drag"), ftv.reapply(last.state, objs).image)
+    assert objs[last.object_names.index("Cube")].remap.y_max == pytest.approx(0.2)
 
 
 def test_live_ramps_need_an_ftv_render(scene):
@@ -419,6 +523,30 @@ def test_closing_the_viewport_stops_its_render_at_once(scene, viewport):
     assert not thread.is_alive() and time.perf_counter() - t0 < 0.2
     assert viewport not in vpmod._OPEN
 
+
+
+def test_freeing_the_engine_stops_its_viewport_render(scene, viewport):
+    """Blender frees a viewport's RenderEngine when the viewport closes or the engine changes;
+    the engine's __del__ ends the render at once. A real RenderEngine instance (an F12's) holds
+    a rendering viewport here and is freed by Blender when its render returns."""
+    from gistyle_addon.engine import GISTYLE_RenderEngine
+    scene.gistyle.samples = 1 << 20
+    viewport.sync(bpy.context.evaluated_depsgraph_get(), first=True)
+    viewport.set_view(W, H, *camera_view(scene))
+    assert viewport.session.wait(lambda f: f is not None and f.scale == 1, timeout=300)
+    thread = viewport.session._thread
+
+    def hold(engine, depsgraph):
+        engine._vp = viewport
+
+    orig = GISTYLE_RenderEngine.render
+    GISTYLE_RenderEngine.render = hold
+    try:
+        bpy.ops.render.render(scene=scene.name)
+    finally:
+        GISTYLE_RenderEngine.render = orig
+    assert not thread.is_alive(), "the worker thread outlived its engine"
+    assert not viewport.busy
 
 # ---- view_draw on the GPU -------------------------------------------------------------------------
 def _gpu_or_skip():

@@ -187,3 +187,18 @@ class _Interactive:
 def test_interactive_units_give_the_same_image(st):
     sc = dataclasses.replace(_scene(), width=64, height=64)
     assert np.array_equal(render(sc, st, progress=_Interactive()).image, render(sc, st).image)
+
+
+@pytest.mark.parametrize("method", ["ACP", "A1", "A2", "A3", "B", "CEL", "IMAGE"])
+def test_every_other_method_refines_from_a_preview_to_its_render(session, method):
+    """The viewport renders ACP and the §4.2 / §5.4 comparisons too: a 1/4-resolution preview
+    first, then the method's own render (PT and FTV: the tests above)."""
+    sc = _scene()
+    st = Settings(**{**FTV_SMALL, "method": method, "samples": 2, "seed": 5})
+    frames = []
+    session.on_frame = frames.append
+    session.update(sc, st)
+    assert session.wait(timeout=300), session.status()
+    assert frames[0].scale == 4 and frames[0].image.shape == (RES // 4, RES // 4, 4)
+    assert frames[-1].final and frames[-1].scale == 1
+    assert np.array_equal(frames[-1].image, render(sc, st).image)

@@ -41,6 +41,7 @@ from .world import convert_world
 __all__ = ["ExportError", "SceneSync", "export_scene"]
 
 UNSUPPORTED_GEOMETRY = ("CURVES", "POINTCLOUD", "VOLUME", "GREASEPENCIL", "GPENCIL")
+GEOMETRY_DATA = ("Mesh", "Curve", "SurfaceCurve", "TextCurve", "MetaBall")  # datablocks of GEOMETRY_TYPES
 
 
 class ExportError(ValueError):
@@ -163,10 +164,13 @@ class SceneSync:
                 continue
             idb = u.id
             orig = getattr(idb, "original", None) or idb
-            if orig.bl_rna.identifier == "Object":
+            kind = orig.bl_rna.identifier
+            if kind == "Object":
                 names = (orig.name,)
-            else:  # a mesh / curve datablock: every object using it
+            elif kind in GEOMETRY_DATA:  # a mesh / curve datablock: every object using it
                 names = by_data.get(orig.name_full, ())
+            else:  # a scene, collection, node tree...: its objects report their own updates
+                continue
             for name in names:
                 if name in keep:
                     continue
