@@ -37,6 +37,18 @@ CUBE_V = [(x, y, z) for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]
 CUBE_F = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
 
 
+def instance_collection(scene, coll, locations):
+    """Empties 'Instancer0', 'Instancer1', ... instancing collection `coll` at `locations`."""
+    out = []
+    for i, loc in enumerate(locations):
+        empty = bpy.data.objects.new(f"Instancer{i}", None)
+        empty.instance_type, empty.instance_collection = "COLLECTION", coll
+        empty.location = loc
+        scene.collection.objects.link(empty)
+        out.append(empty)
+    return out
+
+
 def add_cube(scene, name="Cube", **kw):
     return add_mesh(scene, name, CUBE_V, CUBE_F, **kw)
 
@@ -166,11 +178,7 @@ def test_collection_instances(scene):
     cube = bpy.data.objects.new("Thing", bpy.data.meshes.new("Thing"))
     cube.data.from_pydata(CUBE_V, [], CUBE_F)
     coll.objects.link(cube)
-    for i, x in enumerate((-4.0, 4.0)):
-        empty = bpy.data.objects.new(f"Instancer{i}", None)
-        empty.instance_type, empty.instance_collection = "COLLECTION", coll
-        empty.location = (x, 0.0, 1.0)
-        scene.collection.objects.link(empty)
+    instance_collection(scene, coll, [(-4.0, 0.0, 1.0), (4.0, 0.0, 1.0)])
     s, _ = export()
     assert s.triangle_count == 24 and [o.name for o in s.objects] == ["Thing", "Thing"]
     centres = sorted(float(s.positions[s.object_id == k].reshape(-1, 3).mean(axis=0)[0]) for k in (0, 1))

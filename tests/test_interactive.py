@@ -125,15 +125,12 @@ def test_viewport_renders_the_view_and_reexports_only_what_changed(scene, viewpo
 def _instancing_scene(scene):
     """Two collection instances of 'Thing' and a geometry-node instancer 'Scatter' that puts an
     instance of 'Thing' (Object Info) and of an Ico Sphere it makes on each of its 4 points."""
+    from test_export import instance_collection
     coll = bpy.data.collections.new("Source")
     thing = bpy.data.objects.new("Thing", bpy.data.meshes.new("ThingMesh"))
     thing.data.from_pydata([(-0.3, -0.3, 0.0), (0.3, -0.3, 0.0), (0.0, 0.3, 0.5)], [], [(0, 1, 2)])
     coll.objects.link(thing)
-    for i, x in enumerate((-1.5, 1.5)):
-        empty = bpy.data.objects.new(f"Instancer{i}", None)
-        empty.instance_type, empty.instance_collection = "COLLECTION", coll
-        empty.location = (x, 0.0, 0.5)
-        scene.collection.objects.link(empty)
+    instance_collection(scene, coll, [(-1.5, 0.0, 0.5), (1.5, 0.0, 0.5)])
     plane = bpy.data.objects.new("Scatter", bpy.data.meshes.new("ScatterMesh"))
     plane.data.from_pydata([(-2, 2, 0.2), (2, 2, 0.2), (2, 3, 0.2), (-2, 3, 0.2)], [], [(0, 1, 2, 3)])
     scene.collection.objects.link(plane)
@@ -220,6 +217,14 @@ def test_viewport_restarts_on_any_change_of_scene_view_or_settings(scene, viewpo
     assert viewport.session._scene.lights[0].color[0] == pytest.approx(500.0)  # colour × energy, white
     assert synced(lambda: scene.objects["Lamp"].location.__setitem__(2, 3.5)) == (["restart"], 1)
     assert viewport.session._scene.lights[0].matrix[2, 3] == pytest.approx(3.5)
+    red = bpy.data.materials["Red"].node_tree.nodes["Diffuse BSDF"].inputs["Color"]
+    assert synced(lambda: setattr(red, "default_value", (0.1, 0.8, 0.1, 1.0))) == (["restart"], 1)
+    assert [m.diffuse for m in viewport.session._scene.materials if m.name == "Red"][0][1] == pytest.approx(0.8)
+    if scene.world is None:
+        scene.world = bpy.data.worlds.new("World")
+    scene.world.use_nodes = False
+    assert synced(lambda: setattr(scene.world, "color", (0.2, 0.3, 0.4))) == (["restart"], 1)
+    assert tuple(viewport.session._scene.world) == pytest.approx((0.2, 0.3, 0.4))
     assert dict(viewport.sync_cache.reads) == reads, "scene and settings changes read no mesh"
     g = viewport.session.generation
     V2 = V.copy()
