@@ -564,6 +564,9 @@ def _gpu_or_skip():
         return
     except Exception:  # noqa: BLE001 - "GPU functions for drawing are not available in background mode"
         pass
+    import ctypes.util
+    if ctypes.util.find_library("EGL") is None:  # Blender's headless GPU context is EGL's
+        pytest.skip("no libEGL: Blender cannot start a GPU context in background mode")
     sc = bpy.data.scenes.new("gistyle-gpu-start")
     cam = bpy.data.objects.new("gistyle-gpu-start", bpy.data.cameras.new("gistyle-gpu-start"))
     try:
@@ -578,7 +581,7 @@ def _gpu_or_skip():
     try:
         gpu.platform.backend_type_get()
     except Exception as e:  # noqa: BLE001
-        pytest.skip(f"Blender has no GPU context here: {e}")
+        pytest.skip("Blender started no GPU context: " + str(e))
 
 
 def test_view_draw_draws_the_session_image_on_the_gpu(scene, viewport):
