@@ -220,11 +220,15 @@ def test_viewport_restarts_on_any_change_of_scene_view_or_settings(scene, viewpo
     red = bpy.data.materials["Red"].node_tree.nodes["Diffuse BSDF"].inputs["Color"]
     assert synced(lambda: setattr(red, "default_value", (0.1, 0.8, 0.1, 1.0))) == (["restart"], 1)
     assert [m.diffuse for m in viewport.session._scene.materials if m.name == "Red"][0][1] == pytest.approx(0.8)
-    if scene.world is None:
-        scene.world = bpy.data.worlds.new("World")
-    scene.world.use_nodes = False
-    assert synced(lambda: setattr(scene.world, "color", (0.2, 0.3, 0.4))) == (["restart"], 1)
-    assert tuple(viewport.session._scene.world) == pytest.approx((0.2, 0.3, 0.4))
+    world = scene.world
+    scene.world = bpy.data.worlds.new("Plain")  # the fixture's Scene keeps its world: a new one
+    try:
+        scene.world.use_nodes = False
+        assert synced(lambda: setattr(scene.world, "color", (0.2, 0.3, 0.4))) == (["restart"], 1)
+        assert tuple(viewport.session._scene.world) == pytest.approx((0.2, 0.3, 0.4))
+    finally:
+        plain, scene.world = scene.world, world
+        bpy.data.worlds.remove(plain)
     assert dict(viewport.sync_cache.reads) == reads, "scene and settings changes read no mesh"
     g = viewport.session.generation
     V2 = V.copy()
@@ -253,13 +257,17 @@ def test_viewport_status_says_exporting_compiling_and_the_pass(scene, viewport, 
     monkeypatch.setattr(viewport.sync_cache, "export", export_and_look)
     monkeypatch.setattr(warmup, "_warm", False)   # as in a fresh Blender: the kernels compile first
     monkeypatch.setattr(warmup, "run", compile_and_look)
-    scene.gistyle.samples, scene.gistyle.passes = 8, 4
-    viewport.sync(bpy.context.evaluated_depsgraph_get(), first=True)
-    assert seen["export"] == "Exporting"
-    steps = []
-    viewport.session.on_frame = lambda f: steps.append(viewport.status())
-    viewport.set_view(W, H, *camera_view(scene))
-    assert viewport.session.wait(timeout=300)
+    scene.gistyle.samples = 8
+    scene.gistyle.passes = 4
+    try:
+        viewport.sync(bpy.context.evaluated_depsgraph_get(), first=True)
+        assert seen["export"] == "Exporting"
+        steps = []
+        viewport.session.on_frame = lambda f: steps.append(viewport.status())
+        viewport.set_view(W, H, *camera_view(scene))
+        assert viewport.session.wait(timeout=300)
+    finally:
+        scene.gistyle.passes = 0  # the scene fixture keeps the Scene's settings
     assert seen["compile"] == "Compiling | 1/4 resolution"
     assert "Path tracing | pass 1/4" in steps and "Path tracing | pass 3/4" in steps
     assert viewport.status().startswith("Done | ")
@@ -530,6 +538,19 @@ def test_closing_the_viewport_stops_its_render_at_once(scene, viewport):
 
 
 
+def _diagnosis(viewport) -> str:
+    """What a viewport that produced no image was doing (for a failed wait)."""
+    import sys
+    import traceback
+    se = viewport.session
+    t = se._thread
+    stack = "".join(traceback.format_stack(sys._current_frames()[t.ident])) if t is not None and t.is_alive() else ""
+    return (f"viewport: {viewport.status()!r} error={viewport.error!r} scene={viewport.scene is not None} "
+            f"settings={viewport.settings is not None} camera={viewport.camera is not None}; session: "
+            f"gen={se._generation} done={se._done} halted={se._halted} running={se._running} "
+            f"closed={se._closed} thread alive={t is not None and t.is_alive()}\n{stack}")
+
+
 def test_freeing_the_engine_stops_its_viewport_render(scene, viewport):
     """Blender frees a viewport's RenderEngine when the viewport closes or the engine changes;
     the engine's __del__ ends the render at once. A real RenderEngine instance (an F12's) holds
@@ -538,7 +559,7 @@ def test_freeing_the_engine_stops_its_viewport_render(scene, viewport):
     scene.gistyle.samples = 1 << 20
     viewport.sync(bpy.context.evaluated_depsgraph_get(), first=True)
     viewport.set_view(W, H, *camera_view(scene))
-    assert viewport.session.wait(lambda f: f is not None and f.scale == 1, timeout=300)
+    assert viewport.session.wait(lambda f: f is not None and f.scale == 1, timeout=300), _diagnosis(viewport)
     thread = viewport.session._thread
 
     def hold(engine, depsgraph):
@@ -552,6 +573,7 @@ def test_freeing_the_engine_stops_its_viewport_render(scene, viewport):
         GISTYLE_RenderEngine.render = orig
     assert not thread.is_alive(), "the worker thread outlived its engine"
     assert not viewport.busy
+
 
 # ---- view_draw on the GPU -------------------------------------------------------------------------
 def _gpu_or_skip():
