@@ -317,7 +317,7 @@ def test_viewport_ftv_ramp_edit_reapplies_without_tracing(scene, viewport):
     img = viewport.image(W, H)
     assert not np.array_equal(img, before)
     state = viewport.session.frame().result.state
-    np.testing.assert_array_equal(img[::-1], ftv.reapply(state, viewport.session._scene.objects).image)
+    np.testing.assert_array_equal(img[::-1], native.reapply(state, viewport.session._scene.objects).image)
 
 
 # ---- live ramps -----------------------------------------------------------------------------------
@@ -402,7 +402,7 @@ def test_live_ramps_debounce_a_drag_with_the_ui_timer(scene, monkeypatch, tmp_pa
         if bpy.app.timers.is_registered(live._timer):
             bpy.app.timers.unregister(live._timer)
     objs = [native.Object(n, properties.remap_record(scene.objects[n])) for n in last.object_names]
-    np.testing.assert_array_equal(_render_result(tmp_path, "drag"), ftv.reapply(last.state, objs).image)
+    np.testing.assert_array_equal(_render_result(tmp_path, "drag"), native.reapply(last.state, objs).image)
     assert objs[last.object_names.index("Cube")].remap.y_max == pytest.approx(0.2)
 
 
