@@ -173,7 +173,7 @@ def glass_E_row(alpha: float, eta: float):
 
 def fresnel_average(ior: float, n: int = 64) -> float:
     """F_ss = ∫₀¹ 2 μ F(μ) dμ of the dielectric Fresnel at relative IOR `ior` (Gauss–Legendre)."""
-    from .kernels.bsdf import fresnel_dielectric
+    from .kernels.fresnel import fresnel_dielectric
     return float(_average(lambda m: np.array(fresnel_dielectric(m, ior)), n))
 
 

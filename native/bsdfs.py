@@ -8,7 +8,7 @@ lobes of N hit points; all lobes share the same interface:
 
 Conventions follow Cycles (../shared/notes/cycles-conventions.md):
 - Diffuse: f = ρ / π; with roughness σ > 0 Cycles' energy-preserving Oren–Nayar (Fujii's
-  improved model plus OpenPBR's multiple-scattering term, native/kernels/bsdf.py), sampled
+  improved model plus OpenPBR's multiple-scattering term, native/kernels/diffuse.py), sampled
   cosine-weighted as Lambert.
 - Multiscatter GGX: the GGX and glass lobes × 1 + F_ms (1 − E(μo))/E(μo) per channel (Cycles'
   energy compensation, native/albedo.py); sampling and pdf unchanged.
@@ -23,7 +23,8 @@ Conventions follow Cycles (../shared/notes/cycles-conventions.md):
 - Lobe selection ∝ the luminance of each lobe's weight at ωo.
 Normals: n (shading) and ng (geometric) are flipped to the side of ωo, so local +z faces ωo.
 
-Implementation: every formula lives once, as a numba scalar function in native/kernels/bsdf.py;
+Implementation: every formula lives once, as a numba scalar function in native/kernels/ (bsdf.py
+layers the lobes of fresnel.py, microfacet.py, diffuse.py; closure.py loops over them);
 the vectorised functions and `Closure` methods here are thin wrappers over loops of those
 functions (so the tests of this module exercise exactly the code the path kernel runs).
 """
@@ -33,11 +34,13 @@ import numpy as np
 
 from . import albedo
 from .image_io import luminance
-from .kernels import bsdf as _K
+from .kernels import closure as _KC
+from .kernels import diffuse as _KD
+from .kernels import materials as _KM
 from .kernels.sched import run as _run
 
 ALPHA2_MIRROR = 5e-7
-ON_MIN_ROUGHNESS = _K.ON_MIN_ROUGHNESS
+ON_MIN_ROUGHNESS = _KD.ON_MIN_ROUGHNESS
 # Sampled lobe kinds (for bounce limits): none (absorbed), diffuse, glossy reflection, transmission.
 KIND_NONE, KIND_DIFFUSE, KIND_GLOSSY, KIND_TRANSMISSION = 0, 1, 2, 3
 FRESNEL_NONE, FRESNEL_DIELECTRIC, FRESNEL_CONDUCTOR = 0, 1, 2
@@ -66,14 +69,14 @@ class MaterialTable:
         for a in (self.diffuse, self.glossy, self.glass, self.emission):
             np.nan_to_num(a, copy=False, nan=0.0, posinf=0.0, neginf=0.0)
             np.maximum(a, 0.0, out=a)
-        # Oren–Nayar diffuse (native/kernels/bsdf.py, oren_nayar): roughness σ (M,) and the
+        # Oren–Nayar diffuse (native/kernels/diffuse.py, oren_nayar): roughness σ (M,) and the
         # multiple-scattering colour E_ms (M, 3) of albedo ρ = the diffuse colour clamped to 1.
         self.diffuse_roughness = np.clip(np.nan_to_num(np.array([float(x.diffuse_roughness) for x in m],
                                                                 np.float64)), 0.0, 1.0)
         self.on_ms = np.zeros((len(m), 3))
         for i, sig in enumerate(self.diffuse_roughness):
             if sig >= ON_MIN_ROUGHNESS:
-                a, b = _K.oren_nayar(float(sig))
+                a, b = _KD.oren_nayar(float(sig))
                 e_avg = a * np.pi + (2.0 * np.pi - 5.6) / 3.0 * b          # ∫ 2μ E(μ) dμ
                 rho = np.clip(self.diffuse[i], 0.0, 1.0)
                 self.on_ms[i] = rho * rho * (e_avg / (1.0 - e_avg)) / (np.pi * (1.0 - rho * (1.0 - e_avg)))
@@ -132,19 +135,11 @@ class MaterialTable:
         self.has_diffuse = luminance(self.diffuse) > 0 if len(m) else np.zeros(0, bool)
 
     def packed(self) -> np.ndarray:
-        """What the numba kernels read, as one flat float64 array (native/kernels/bsdf.py, M_*): a
-        header of M_NF + 1 offsets, then diffuse (3M), glossy (3M), glossy_alpha (M), glossy_fresnel
-        (M, the FRESNEL_* code), glass (3M), glass_alpha (M), ior (M), layer_albedo (M·S), f82_b
-        (3M), glossy_E (M·GGX_N), glossy_fms (3M), glass_E (M·2·GLASS_N), glass_fms (M·2·3), diffuse_roughness
-        (M), on_ms (3M), coat (M), coat_alpha (M), coat_ior (M), coat_tint (3M), coat_layer (M·S),
-        coat_E (M·GGX_N), coat_fms (M). One
-        array, as for the lights (native/kernels/lights.py explains why)."""
-        fields = [np.asarray(f, np.float64).reshape(-1) for f in (
-            self.diffuse, self.glossy, self.glossy_alpha, self.glossy_fresnel, self.glass, self.glass_alpha,
-            self.ior, self.layer_albedo, self.f82_b, self.glossy_E, self.glossy_fms, self.glass_E, self.glass_fms,
-            self.diffuse_roughness, self.on_ms, self.coat, self.coat_alpha, self.coat_ior, self.coat_tint,
-            self.coat_layer, self.coat_E, self.coat_fms)]
-        head = _K.M_NF + 1
+        """What the numba kernels read, as one flat float64 array: a header of M_NF + 1 offsets,
+        then the columns of native/kernels/materials.COLUMNS (this table's attributes of those
+        names, flattened). One array, as for the lights (native/kernels/lights.py explains why)."""
+        fields = [np.asarray(getattr(self, name), np.float64).reshape(-1) for name, _, _ in _KM.COLUMNS]
+        head = _KM.M_NF + 1
         offsets = head + np.concatenate([[0], np.cumsum([len(f) for f in fields])])
         return np.concatenate([offsets.astype(np.float64)] + fields)
 
@@ -169,13 +164,13 @@ def _bcast(*arrays):
 
 
 # -- microfacet and Fresnel helpers (local coordinates: +z is the normal) --------------------------
-# Thin wrappers over native/kernels/bsdf.py (same names there, one value at a time).
+# Thin wrappers over native/kernels/closure.py's loops (same names in microfacet.py, fresnel.py, one value at a time).
 
 def fresnel_dielectric(cos_i: np.ndarray, eta: np.ndarray) -> np.ndarray:
     """Unpolarised Fresnel reflectance for relative IOR eta = η_t / η_i; 1 under total reflection."""
     (c, e), shape = _bcast(cos_i, eta)
     out = np.empty(len(c))
-    _run(_K.fresnel_dielectric_n, len(c), c, e, out)
+    _run(_KC.fresnel_dielectric_n, len(c), c, e, out)
     return out.reshape(shape)
 
 
@@ -189,7 +184,7 @@ def ggx_D(hz: np.ndarray, a2: np.ndarray) -> np.ndarray:
     """GGX normal distribution of local half vectors with cosine hz."""
     (h, a), shape = _bcast(hz, a2)
     out = np.empty(len(h))
-    _run(_K.ggx_D_n, len(h), h, a, out)
+    _run(_KC.ggx_D_n, len(h), h, a, out)
     return out.reshape(shape)
 
 
@@ -197,7 +192,7 @@ def ggx_lambda(wz: np.ndarray, a2: np.ndarray) -> np.ndarray:
     """Smith Λ of a direction with local cosine wz."""
     (w, a), shape = _bcast(wz, a2)
     out = np.empty(len(w))
-    _run(_K.ggx_lambda_n, len(w), w, a, out)
+    _run(_KC.ggx_lambda_n, len(w), w, a, out)
     return out.reshape(shape)
 
 
@@ -206,7 +201,7 @@ def sample_vndf(wo: np.ndarray, alpha: np.ndarray, u: np.ndarray) -> np.ndarray:
     alpha (N,), u (N, 2)."""
     wo = _f64(wo)
     out = np.empty((len(wo), 3))
-    _run(_K.sample_vndf_n, len(wo), wo, _f64(np.broadcast_to(alpha, (len(wo),))), _f64(u), out)
+    _run(_KC.sample_vndf_n, len(wo), wo, _f64(np.broadcast_to(alpha, (len(wo),))), _f64(u), out)
     return out
 
 
@@ -214,7 +209,7 @@ def reflect(wo: np.ndarray, h: np.ndarray) -> np.ndarray:
     """2 (wo·h) h − wo, rows of (N, 3)."""
     wo = _f64(wo)
     out = np.empty((len(wo), 3))
-    _run(_K.reflect_n, len(wo), wo, _f64(h), out)
+    _run(_KC.reflect_n, len(wo), wo, _f64(h), out)
     return out
 
 
@@ -223,7 +218,7 @@ def refract(wo: np.ndarray, h: np.ndarray, eta: np.ndarray):
     wo = _f64(wo)
     out = np.empty((len(wo), 3))
     valid = np.empty(len(wo), bool)
-    _run(_K.refract_n, len(wo), wo, _f64(h), _f64(np.broadcast_to(eta, (len(wo),))), out, valid)
+    _run(_KC.refract_n, len(wo), wo, _f64(h), _f64(np.broadcast_to(eta, (len(wo),))), out, valid)
     return out, valid
 
 
@@ -237,13 +232,13 @@ def valid_specular_normal(ng: np.ndarray, wo: np.ndarray, n: np.ndarray) -> np.n
     """
     ng = _f64(ng)
     out = np.empty((len(ng), 3))
-    _run(_K.valid_specular_normal_n, len(ng), ng, _f64(wo), _f64(n), out)
+    _run(_KC.valid_specular_normal_n, len(ng), ng, _f64(wo), _f64(n), out)
     return out
 
 
 # -- the closure ---------------------------------------------------------------------------------
 
-# Per-point fields of a Closure, in the order of the kernels' state tuple (native/kernels/bsdf.py).
+# Per-point fields of a Closure, in the order of the kernels' state tuple (native/kernels/closure.py).
 _STATE = (("n", 3, np.float64), ("ng", 3, np.float64), ("t", 3, np.float64), ("b", 3, np.float64),
           ("wo_l", 3, np.float64), ("diffuse", 3, np.float64), ("glossy", 3, np.float64),
           ("g_a2", 0, np.float64), ("g_fres", 0, np.int8), ("glass", 3, np.float64), ("s_a2", 0, np.float64),
@@ -287,7 +282,7 @@ class Closure:
         self.entering = np.empty(N, bool)                             # wo on the front of the surface
         self.F_layer = np.empty(N)
         if N:
-            _run(_K.closure_setup, N, mat, _f64(n), _f64(ng), _f64(wo), mt.packed(),
+            _run(_KC.closure_setup, N, mat, _f64(n), _f64(ng), _f64(wo), mt.packed(),
                  *(a.reshape(-1) for a in state), self.entering, self.F_layer)
         for (name, _, dt), a in zip(_STATE, state):
             setattr(self, name, a if dt == np.float64 else a.astype(dt))
@@ -304,7 +299,7 @@ class Closure:
         f = np.empty((self.N, 3))
         pdf = np.empty(self.N)
         if self.N:
-            _run(_K.closure_eval, self.N, *self._state(), _f64(wi_l), False, f, pdf)
+            _run(_KC.closure_eval, self.N, *self._state(), _f64(wi_l), False, f, pdf)
         return f, pdf
 
     def eval(self, wi: np.ndarray):
@@ -315,7 +310,7 @@ class Closure:
         f = np.empty((self.N, 3))
         pdf = np.empty(self.N)
         if self.N:
-            _run(_K.closure_eval, self.N, *self._state(), _f64(wi), True, f, pdf)
+            _run(_KC.closure_eval, self.N, *self._state(), _f64(wi), True, f, pdf)
         return f, pdf
 
     # -- sampling ------------------------------------------------------------------------------
@@ -332,6 +327,6 @@ class Closure:
         kind = np.empty(N, np.int8)
         delta = np.empty(N, bool)
         if N:
-            _run(_K.closure_sample, N, *self._state(), _f64(u_lobe).reshape(-1), _f64(u2).reshape(N, 2), wi, weight,
+            _run(_KC.closure_sample, N, *self._state(), _f64(u_lobe).reshape(-1), _f64(u2).reshape(N, 2), wi, weight,
                  pdf, kind, delta)
         return BSDFSample(wi, weight, pdf, kind, delta)

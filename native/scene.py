@@ -58,7 +58,7 @@ class Material:
 
     diffuse:        RGB weight of a Lambert lobe (f = diffuse / π).
     diffuse_roughness: Oren–Nayar roughness σ ∈ [0, 1] of the diffuse lobe (Cycles' energy-
-                    preserving Oren–Nayar, native/kernels/bsdf.py; 0: Lambert).
+                    preserving Oren–Nayar, native/kernels/diffuse.py; 0: Lambert).
     glossy:         RGB weight of a GGX reflection lobe.
     glossy_alpha:   GGX α = roughness² (below ALPHA_MIRROR it is a perfect mirror).
     glossy_fresnel: "NONE" (Glossy BSDF: weight as given), "DIELECTRIC" (Principled specular

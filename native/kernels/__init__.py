@@ -1,5 +1,6 @@
 """numba kernels of the renderer: the one implementation of the sampler, BSDFs, lights and the
-fused path-tracing bounce (sampler.py, geom.py, bsdf.py, lights.py, path.py), run over threads by
+fused path-tracing bounce (sampler.py, geom.py, the BSDF files (bsdf.py and the lobes it layers), lights.py,
+path.py), run over threads by
 sched.py (serial nogil loops over chunks claimed from an atomic counter).
 
 Every kernel is compiled with cache=True (numba's on-disk cache, __pycache__ next to these files or
@@ -22,7 +23,8 @@ import sys
 import numba
 
 _DIR = os.path.dirname(os.path.abspath(__file__))
-_SOURCES = ("sched.py", "geom.py", "sampler.py", "bsdf.py", "lights.py", "path.py", "albedo.py")
+# Every kernel source in this directory (a function inlines from any of them).
+_SOURCES = tuple(sorted(os.path.basename(p) for p in glob.glob(os.path.join(_DIR, "*.py"))))
 
 
 def _check_cache() -> None:

@@ -20,7 +20,8 @@ import math
 
 from numba import njit
 
-from .bsdf import ALPHA2_MIRROR, eval_rough_glass, fresnel_dielectric, ggx_lambda, reflect, refract, sample_vndf
+from .fresnel import fresnel_dielectric
+from .microfacet import ALPHA2_MIRROR, eval_rough_glass, ggx_lambda, reflect, refract, sample_vndf
 from .geom import dot
 
 _J = dict(cache=True, nogil=True, error_model="numpy")
