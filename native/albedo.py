@@ -195,3 +195,27 @@ def layer_albedo_table(alpha: float, ior: float, multiscatter: bool) -> np.ndarr
     e = np.interp(np.linspace(0.0, 1.0, MU_STEPS), np.linspace(0.0, 1.0, len(row)), row)
     fms = float(multiscatter_fms(np.full(3, fresnel_average(ior)), e_avg)[0])
     return a * (e + fms * (1.0 - e))
+
+
+# -- sheen ----------------------------------------------------------------------------------------
+# Cycles' sheen (native/kernels/sheen.py): A (albedo), a, b of its linearly transformed cosine on a
+# SHEEN_N × SHEEN_N grid of (roughness, μo) nodes k/(SHEEN_N − 1), read bilinearly, roughness
+# clamped to [1e-3, 1] (as Cycles). Measured from Cycles' renders by tools/measure_sheen_ltc.py.
+SHEEN_N = 32
+SHEEN_PATH = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data", "sheen_ltc.npz")
+_sheen = None
+
+
+def sheen_table() -> np.ndarray:
+    """(3, SHEEN_N, SHEEN_N) float64: (A, a, b) × roughness node × μo node."""
+    global _sheen
+    if _sheen is None:
+        with np.load(SHEEN_PATH) as z:
+            _sheen = np.asarray(z["sheen_ltc"], np.float64)
+    return _sheen
+
+
+def sheen_rows(roughness: float) -> np.ndarray:
+    """(3, SHEEN_N): (A, a, b) at the μo nodes for one roughness (linear in roughness, as Cycles)."""
+    r = min(max(float(roughness), 1e-3), 1.0) if roughness == roughness else 1e-3
+    return _lerp_axis(sheen_table(), r, 1)

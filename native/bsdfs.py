@@ -131,6 +131,14 @@ class MaterialTable:
             self.coat_layer[i] = albedo.layer_albedo_table(a, ior, True)
             self.coat_E[i], e_avg = albedo.ggx_E_row(a)
             self.coat_fms[i] = albedo.multiscatter_fms(np.full(3, albedo.fresnel_average(ior)), e_avg)[0]
+        # Sheen: colour (M, 3) and its (A, a, b) rows at the μ nodes for its roughness (M, 3, SHEEN_N).
+        self.sheen = np.clip(np.nan_to_num(np.array([x.sheen for x in m], np.float64).reshape(-1, 3)), 0.0, None)
+        self.sheen_roughness = np.clip(np.nan_to_num(np.array([float(x.sheen_roughness) for x in m], np.float64),
+                                                     nan=0.5), 0.0, 1.0)
+        self.sheen_layer = np.array([1.0 if x.sheen_layered else 0.0 for x in m], np.float64)
+        self.sheen_ltc = np.zeros((len(m), 3, albedo.SHEEN_N))
+        for i in np.nonzero(self.sheen.max(axis=1, initial=0.0) > 0)[0]:
+            self.sheen_ltc[i] = albedo.sheen_rows(float(self.sheen_roughness[i]))
         # Per material: does it have a non-specular (photon-gatherable) part, a specular part?
         self.has_diffuse = luminance(self.diffuse) > 0 if len(m) else np.zeros(0, bool)
 
@@ -238,15 +246,10 @@ def valid_specular_normal(ng: np.ndarray, wo: np.ndarray, n: np.ndarray) -> np.n
 
 # -- the closure ---------------------------------------------------------------------------------
 
-# Per-point fields of a Closure, in the order of the kernels' state tuple (native/kernels/closure.py).
-_STATE = (("n", 3, np.float64), ("ng", 3, np.float64), ("t", 3, np.float64), ("b", 3, np.float64),
-          ("wo_l", 3, np.float64), ("diffuse", 3, np.float64), ("glossy", 3, np.float64),
-          ("g_a2", 0, np.float64), ("g_fres", 0, np.int8), ("glass", 3, np.float64), ("s_a2", 0, np.float64),
-          ("ior", 0, np.float64), ("eta", 0, np.float64), ("g_mirror", 0, np.bool_), ("s_smooth", 0, np.bool_),
-          ("p_d", 0, np.float64), ("p_g", 0, np.float64), ("p_s", 0, np.float64), ("g_b", 3, np.float64),
-          ("g_ms", 3, np.float64), ("s_ms", 3, np.float64), ("d_a", 0, np.float64), ("d_b", 0, np.float64),
-          ("d_ms", 3, np.float64), ("c_w", 0, np.float64), ("c_a2", 0, np.float64), ("c_ior", 0, np.float64),
-          ("c_mirror", 0, np.bool_), ("p_c", 0, np.float64), ("base_w", 3, np.float64))
+# Per-point fields of a Closure: native/kernels/closure.STATE (name, width), the dtype of the flags
+# and codes among them here (the kernels keep every column as float64).
+_DTYPES = {"g_fres": np.int8, "g_mirror": np.bool_, "s_smooth": np.bool_, "c_mirror": np.bool_}
+_STATE = tuple((name, w if w > 1 else 0, _DTYPES.get(name, np.float64)) for name, w in _KC.STATE)
 
 
 class Closure:
@@ -264,7 +267,9 @@ class Closure:
     glass lobes' Multiscatter GGX factors at wo (1: single scattering); d_a, d_b (N,), d_ms (N, 3)
     the Oren–Nayar terms (Lambert: 1/π, 0, 0); c_w, c_a2, c_ior, c_mirror, p_c (N,) the clear coat
     (its weight × Multiscatter factor, α², IOR, perfect mirror, selection probability); base_w
-    (N, 3) what the coat leaves of the lobes beneath it at wo (1 without a coat). eval/sample read these fields, so a caller may change the
+    (N, 3) what the coat and the sheen leave of the lobes beneath them at wo (1 without);
+    sh_w (N, 3), sh_a, sh_b, sh_cx, sh_cy, p_sh (N,) the sheen (its colour × albedo at wo, its
+    LTC, its frame's x axis, selection probability). eval/sample read these fields, so a caller may change the
     selection probabilities (FTV's specular part) or take a subset of rows.
     """
 
@@ -277,21 +282,32 @@ class Closure:
         mat[mat < 0] += M                                             # numpy's negative indexing
         self.N = N
         self.wo = wo
-        # The kernel fills float64 state (one array type); the flag and code fields get their dtypes after.
-        state = [np.empty((N, w) if w else N) for _, w, _ in _STATE]
+        # The kernel fills one (N, STATE_WIDTH) float64 state; the fields are its columns (the flag
+        # and code fields converted to their dtypes).
+        S = np.empty((N, _KC.STATE_WIDTH))
         self.entering = np.empty(N, bool)                             # wo on the front of the surface
         self.F_layer = np.empty(N)
         if N:
-            _run(_KC.closure_setup, N, mat, _f64(n), _f64(ng), _f64(wo), mt.packed(),
-                 *(a.reshape(-1) for a in state), self.entering, self.F_layer)
-        for (name, _, dt), a in zip(_STATE, state):
+            _run(_KC.closure_setup, N, mat, _f64(n), _f64(ng), _f64(wo), mt.packed(), S, self.entering,
+                 self.F_layer)
+        o = 0
+        for name, w, dt in _STATE:
+            a = S[:, o:o + w] if w else S[:, o]
             setattr(self, name, a if dt == np.float64 else a.astype(dt))
+            o += max(w, 1)
 
-    def _state(self) -> tuple:
-        """The per-point fields as the kernels' state tuple: 30 flat C-contiguous float64 arrays in
-        the order of _STATE (views where a field already is C-contiguous float64)."""
-        return tuple(np.ascontiguousarray(np.asarray(getattr(self, name), np.float64).reshape(-1))
-                     for name, _, _ in _STATE)
+    def _state(self) -> np.ndarray:
+        """The per-point fields as the kernels' state: one C-contiguous (N, STATE_WIDTH) float64
+        array, columns in the order of _STATE (built from the fields, which a caller may replace)."""
+        S = np.empty((self.N, _KC.STATE_WIDTH))
+        o = 0
+        for name, w, _ in _STATE:
+            if w:
+                S[:, o:o + w] = getattr(self, name)
+            else:
+                S[:, o] = getattr(self, name)
+            o += max(w, 1)
+        return S
 
     # -- evaluation ----------------------------------------------------------------------------
     def eval_local(self, wi_l: np.ndarray):
@@ -299,7 +315,7 @@ class Closure:
         f = np.empty((self.N, 3))
         pdf = np.empty(self.N)
         if self.N:
-            _run(_KC.closure_eval, self.N, *self._state(), _f64(wi_l), False, f, pdf)
+            _run(_KC.closure_eval, self.N, self._state(), _f64(wi_l), False, f, pdf)
         return f, pdf
 
     def eval(self, wi: np.ndarray):
@@ -310,7 +326,7 @@ class Closure:
         f = np.empty((self.N, 3))
         pdf = np.empty(self.N)
         if self.N:
-            _run(_KC.closure_eval, self.N, *self._state(), _f64(wi), True, f, pdf)
+            _run(_KC.closure_eval, self.N, self._state(), _f64(wi), True, f, pdf)
         return f, pdf
 
     # -- sampling ------------------------------------------------------------------------------
@@ -327,6 +343,6 @@ class Closure:
         kind = np.empty(N, np.int8)
         delta = np.empty(N, bool)
         if N:
-            _run(_KC.closure_sample, N, *self._state(), _f64(u_lobe).reshape(-1), _f64(u2).reshape(N, 2), wi, weight,
+            _run(_KC.closure_sample, N, self._state(), _f64(u_lobe).reshape(-1), _f64(u2).reshape(N, 2), wi, weight,
                  pdf, kind, delta)
         return BSDFSample(wi, weight, pdf, kind, delta)

@@ -79,6 +79,12 @@ class Material:
                     dielectric reflection of α coat_alpha and IOR coat_ior, Multiscatter-compensated;
                     the lobes beneath lose its albedo and are tinted by coat_tint along the
                     refracted path, as Cycles layers them).
+    sheen:          RGB colour of a sheen over every other lobe, the coat included (Principled Sheen
+                    Weight × Sheen Tint, Cycles' microfiber sheen, native/kernels/sheen.py); the
+                    lobes beneath lose the largest channel of its albedo.
+    sheen_roughness: its roughness ∈ [0, 1].
+    sheen_layered:  True: the Principled's layer (what is beneath loses the sheen's albedo); False:
+                    a Sheen BSDF node's lobe, added to the others.
     """
     name: str = "Material"
     diffuse: tuple = (0.8, 0.8, 0.8)
@@ -99,6 +105,9 @@ class Material:
     coat_alpha: float = 0.0
     coat_ior: float = 1.5
     coat_tint: tuple = (1.0, 1.0, 1.0)
+    sheen: tuple = (0.0, 0.0, 0.0)
+    sheen_roughness: float = 0.5
+    sheen_layered: bool = True
 
 
 GLOSSY_FRESNEL = ("NONE", "DIELECTRIC", "CONDUCTOR")

@@ -195,7 +195,8 @@ def _check_materials(materials) -> None:
         _number(m.coat, f"{what}: coat weight", lo=0.0)
         _number(m.coat_alpha, f"{what}: coat roughness α", lo=0.0)
         _number(m.coat_ior, f"{what}: coat IOR", lo=0.0, lo_open=True)
-        for name in ("glossy_f82_tint", "coat_tint") + tuple(
+        _number(m.sheen_roughness, f"{what}: sheen roughness", lo=0.0)
+        for name in ("glossy_f82_tint", "coat_tint", "sheen") + tuple(
                 n for n in ("glossy_ms_color", "glass_ms_color") if getattr(m, n) is not None):
             _rgb(getattr(m, name), f"{what}: {name}")
 

@@ -20,6 +20,7 @@ from scipy import integrate, stats
 
 from native.bsdfs import (ALPHA2_MIRROR, KIND_DIFFUSE, KIND_GLOSSY, KIND_NONE, KIND_TRANSMISSION, Closure,
                           MaterialTable, fresnel_dielectric, ggx_D, ggx_lambda)
+from native import albedo
 from native.albedo import dielectric_albedo_table, lookup
 from native.image_io import luminance
 from native.scene import Material
@@ -110,6 +111,20 @@ CHI2_CASES = [
     # Oren–Nayar: cosine-weighted sampling, so ∫ pdf = 1 (but for what a tilted shading normal loses).
     ("oren-nayar-s1-60", lambert(sigma=1.0), 60, 1, 0.0, "cos", 1.0, 30),
     ("oren-nayar-s0.4-grazing85-shading-normal", lambert(c=(0.9, 0.5, 0.2), sigma=0.4), 85, 1, 0.2, "cos", None, 31),
+    # Sheen (an LTC above the shading normal: ∫ pdf = 1 where n = ng), alone, over a diffuse base and
+    # a coated metal, and a Sheen BSDF node's (added) lobe with a tilted shading normal.
+    ("sheen-r0.3-60", Material(diffuse=BLACK, sheen=WHITE, sheen_roughness=0.3), 60, 1, 0.0, "cos", 1.0, 34),
+    ("sheen-r0.05-grazing80", Material(diffuse=BLACK, sheen=WHITE, sheen_roughness=0.05), 80, 1, 0.0, "theta", 1.0,
+     35),
+    ("sheen-r1-over-diffuse-20", Material(diffuse=(0.5, 0.5, 0.5), sheen=(0.9, 0.6, 0.3), sheen_roughness=1.0), 20,
+     1, 0.0, "cos", 1.0, 36),
+    ("sheen-over-coated-metal-70", Material(diffuse=BLACK, glossy=(0.9, 0.6, 0.3), glossy_alpha=0.16,
+                                            glossy_fresnel="CONDUCTOR", coat=0.7, coat_alpha=0.04,
+                                            sheen=(0.8, 0.8, 0.8), sheen_roughness=0.5), 70, 1, 0.0, "theta",
+     None, 37),
+    ("sheen-node-r0.6-45-shading-normal", Material(diffuse=(0.3, 0.3, 0.3), sheen=(0.7, 0.7, 0.7),
+                                                   sheen_roughness=0.6, sheen_layered=False), 45, 1, 0.25,
+     "cos", None, 38),
 ]
 ALPHA_CHI2 = sidak(len(CHI2_CASES))
 
@@ -130,7 +145,7 @@ def albedo_bound(mat):
     if mat.glossy_fresnel == "CONDUCTOR":
         g = np.where(g > 0, 1.0, 0.0)                 # Schlick runs from F0 up to 1 at grazing
     lay = np.maximum(d, g) if mat.glossy_fresnel == "DIELECTRIC" else d + g
-    if mat.coat > 0:      # base × (1 − w A) + the coat's albedo (≤ w A): at most max(base, 1)
+    if mat.coat > 0 or max(mat.sheen) > 0:   # base × (1 − w A) + the layer's albedo (≤ w A): ≤ max(base, 1)
         return np.maximum(lay + s, 1.0)
     return lay + s
 
@@ -637,3 +652,63 @@ def test_oren_nayar_closed_form_reciprocity_and_white_furnace():
         smp = closure(mats, np.ones(N), direction(th)).sample(rng.random(N), rng.random((N, 2)))
         mean, se = smp.weight.mean(axis=0), smp.weight.std(axis=0) / np.sqrt(N)
         assert (np.abs(mean - 1) < 4.5 * se + 1e-9).all(), (th, mean, se)
+
+
+def test_sheen_closed_form_table_and_layering():
+    """Sheen (Cycles' microfiber LTC, native/kernels/sheen.py) against its closed form written out
+    here with (A, a, b) read bilinearly from the table at (μo, roughness): f cos θi = A D(ωi),
+    pdf = D; D integrates to 1 over the hemisphere (so every sample of a lone sheen lobe weighs
+    exactly A); a Principled sheen takes 1 − max(colour × A) from the lobes beneath, a Sheen BSDF
+    node's lobe takes nothing. Seed 52."""
+    tab = albedo.sheen_table()
+    Nn = tab.shape[-1]
+
+    def bilinear(r, mu):
+        y, x = np.clip(r, 1e-3, 1) * (Nn - 1), np.clip(mu, 0, 1) * (Nn - 1)
+        iy, ix = min(int(y), Nn - 2), min(int(x), Nn - 2)
+        ty, tx = y - iy, x - ix
+        t = tab[:, iy:iy + 2, ix:ix + 2]
+        return ((1 - ty) * ((1 - tx) * t[:, 0, 0] + tx * t[:, 0, 1]) + ty * ((1 - tx) * t[:, 1, 0] + tx * t[:, 1, 1]))
+
+    rng = np.random.default_rng(52)
+    col = np.array([0.9, 0.6, 0.3])
+    for r in (0.05, 0.37, 1.0):
+        for th in (10.0, 55.0, 84.0):
+            wo = direction(th)
+            A, a, b = bilinear(r, np.cos(np.radians(th)))
+            K = 4096
+            wi = rng.normal(size=(K, 3))
+            wi /= np.linalg.norm(wi, axis=1)[:, None]
+            t, bt, n = FRAME
+            # The sheen frame's x axis: ωo's projection on the tangent plane.
+            xo = wo - n * (wo @ n)
+            xo /= np.linalg.norm(xo)
+            yo = np.cross(n, xo)
+            x, y, z = wi @ xo, wi @ yo, wi @ n
+            L = (a * x + b * z) ** 2 + (a * y) ** 2 + z ** 2
+            D = np.where(z > 0, z / np.pi * (a / L) ** 2, 0.0)
+            cl = closure([Material(diffuse=BLACK, sheen=tuple(col), sheen_roughness=r)], np.zeros(K), wo)
+            f, pdf = cl.eval(wi)
+            if A < 1e-5:                       # no lobe where the table's albedo vanishes (as Cycles)
+                assert (f == 0).all() and (pdf == 0).all() and cl.p_sh[0] == 0, (r, th, A)
+                continue
+            up = z > 0
+            assert np.allclose(f[up] * z[up, None], A * col * D[up, None], rtol=1e-9, atol=1e-14), (r, th)
+            assert np.allclose(pdf, D, rtol=1e-9, atol=1e-14)
+            # ∫ D dω over the hemisphere = 1 (midpoint rule in (cos θ, φ), 400 × 400).
+            cg, pg = np.meshgrid((np.arange(400) + 0.5) / 400, (np.arange(400) + 0.5) / 400 * 2 * np.pi)
+            sg = np.sqrt(1 - cg * cg)
+            xg, yg = sg * np.cos(pg), sg * np.sin(pg)
+            Lg = (a * xg + b * cg) ** 2 + (a * yg) ** 2 + cg ** 2
+            integral = np.sum(cg / np.pi * (a / Lg) ** 2) * (1 / 400) * (2 * np.pi / 400)
+            assert abs(integral - 1) < 2e-3, (r, th, integral)
+            s = cl.sample(rng.random(K), rng.random((K, 2)))
+            assert (s.kind == KIND_DIFFUSE).all()
+            assert np.allclose(s.weight, A * col, rtol=1e-9), (r, th)
+            # Layering: a Principled sheen over a diffuse takes 1 − max(colour A); a node's adds.
+            base = (0.5, 0.4, 0.3)
+            cl2 = closure([Material(diffuse=base, sheen=tuple(col), sheen_roughness=r),
+                           Material(diffuse=base, sheen=tuple(col), sheen_roughness=r, sheen_layered=False)],
+                          [0, 1], wo)
+            assert np.allclose(cl2.diffuse[0], np.array(base) * (1 - col.max() * A), rtol=1e-12)
+            assert np.allclose(cl2.diffuse[1], base, rtol=1e-12)

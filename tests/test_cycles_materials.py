@@ -195,3 +195,42 @@ def test_coat_matches_cycles(tmp_path):
     # The coat is seen: its white reflection lifts the orange base's blue by 5 %, the blue tint
     # takes a third of its red (so ignoring the coat would fail the 1 % comparison).
     assert mo[1, 2] > 1.03 * mo[0, 2] and mo[2, 0] < 0.8 * mo[0, 0]
+
+
+def test_sheen_matches_cycles(tmp_path):
+    """Principled Sheen (weight, roughness, tint: Cycles' microfiber sheen, its table measured from
+    Cycles' renders by tools/measure_sheen_ltc.py) over a dielectric, over a coated metal, and a
+    Sheen BSDF alone; dim world and a sun from the side, where the sheen (a grazing lobe) shows."""
+    base = [0.2, 0.3, 0.6]
+    spheres = [{"node": "PRINCIPLED", "color": base, "roughness": 0.5},
+               {"node": "PRINCIPLED", "color": base, "roughness": 0.5, "sheen": [1.0, 0.3, [1, 1, 1]]},
+               {"node": "PRINCIPLED", "color": base, "roughness": 0.5, "sheen": [0.8, 1.0, [1.0, 0.7, 0.3]]},
+               {"node": "PRINCIPLED", "color": [0.9, 0.6, 0.3], "metallic": 1.0, "roughness": 0.4,
+                "sheen": [1.0, 0.5, [1, 1, 1]], "coat": [0.6, 0.2, 1.5, [1, 1, 1]]},
+               {"node": "SHEEN", "color": [0.8, 0.8, 0.8], "roughness": 0.8}]
+    mo, _ = compare(tmp_path, spheres, "sheen", spp=256, world=(0.3, 0.3, 0.3), sun=(2.0, 0.8, -0.6))
+    # The sheen is seen: a white sheen lifts the blue base's red by more than 5 % (so ignoring it
+    # would fail the 1 % comparison).
+    assert mo[1, 0] > 1.05 * mo[0, 0], mo
+
+
+def test_default_principled_grid_matches_cycles(tmp_path):
+    """The issue's grid: default Principled BSDFs (Blender's Multiscatter GGX, every input as Blender
+    makes it but Base Color, Roughness and Metallic) at roughness 0, 0.25, 0.5, 0.75, 1 × metallic
+    0 and 1, under a white world and a sun."""
+    spheres = [{"node": "PRINCIPLED", "color": c, "roughness": r, "metallic": m}
+               for m, c in ((0.0, [0.8, 0.3, 0.2]), (1.0, [1.0, 0.766, 0.336])) for r in (0.0, 0.25, 0.5, 0.75, 1.0)]
+    compare(tmp_path, spheres, "default Principled grid", spp=256, sun=(3.0, 0.9, -0.5))
+
+
+def test_default_principled_coat_and_sheen_variants_match_cycles(tmp_path):
+    """The grid's coat and sheen variants: Blender's default Coat (IOR 1.5, roughness 0.03, white
+    tint) and Sheen (roughness 0.5, white tint) at weight 1 over a dielectric and a metal; a dimmer
+    sun than the grid's, whose highlight in the near-mirror coat is a firefly source in both."""
+    spheres = [{"node": "PRINCIPLED", "color": [0.8, 0.3, 0.2], "roughness": 0.5, "coat": [1.0, 0.03, 1.5, [1, 1, 1]]},
+               {"node": "PRINCIPLED", "color": [1.0, 0.766, 0.336], "metallic": 1.0, "roughness": 0.5,
+                "coat": [1.0, 0.03, 1.5, [1, 1, 1]]},
+               {"node": "PRINCIPLED", "color": [0.8, 0.3, 0.2], "roughness": 0.5, "sheen": [1.0, 0.5, [1, 1, 1]]},
+               {"node": "PRINCIPLED", "color": [1.0, 0.766, 0.336], "metallic": 1.0, "roughness": 1.0,
+                "sheen": [1.0, 0.5, [1, 1, 1]]}]
+    compare(tmp_path, spheres, "default Principled coat and sheen", spp=256, sun=(1.0, 0.9, -0.5))

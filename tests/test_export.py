@@ -307,6 +307,15 @@ def test_distribution_f82_tint_and_diffuse_roughness(bpy_factory):
         "Coat Weight": 0.5, "Coat Roughness": 0.2, "Coat IOR": 1.6, "Coat Tint": (0.9, 0.8, 0.7, 1)})))
     assert w == [] and m.coat == pytest.approx(0.5) and m.coat_alpha == pytest.approx(0.04)
     assert m.coat_ior == pytest.approx(1.6) and m.coat_tint == pytest.approx((0.9, 0.8, 0.7))
+    # Sheen: the Principled's layer (Weight × Tint, Roughness) and the Sheen BSDF node's added lobe.
+    m, w = _convert(node_material("Sheen", with_dist("ShaderNodeBsdfPrincipled", None, **{
+        "Sheen Weight": 0.5, "Sheen Roughness": 0.3, "Sheen Tint": (1.0, 0.6, 0.2, 1)})))
+    assert w == [] and m.sheen == pytest.approx((0.5, 0.3, 0.1)) and m.sheen_roughness == pytest.approx(0.3)
+    assert m.sheen_layered
+    m, w = _convert(node_material("SheenNode", with_dist("ShaderNodeBsdfSheen", None, Color=(0.7, 0.6, 0.5, 1),
+                                                         Roughness=0.8)))
+    assert w == [] and m.sheen == pytest.approx((0.7, 0.6, 0.5)) and m.sheen_roughness == pytest.approx(0.8)
+    assert not m.sheen_layered and m.diffuse == (0, 0, 0)
 
 
 def test_basic_bsdfs(bpy_factory):

@@ -10,6 +10,8 @@ and how each maps onto the lobe slots of native.scene.Material:
                      are rendered as GGX (warning). Anisotropy is ignored (warning if non-zero).
     Glass BSDF       glass = Color, glass_alpha = Roughness², ior = IOR, glass_distribution as
                      above (Beckmann: GGX, warning).
+    Sheen BSDF       sheen = Color, sheen_roughness = Roughness, added to the other lobes (Cycles'
+                     microfiber sheen; the Ashikhmin velvet is rendered as it, warning).
     Emission         emission = Color × Strength.
     Principled BSDF  (Cycles' v2 layering, top to bottom; m = Metallic, t = Transmission Weight)
                      metallic:     glossy = Base Color (clamped to 1), fresnel "CONDUCTOR" (F82-tint,
@@ -24,9 +26,11 @@ and how each maps onto the lobe slots of native.scene.Material:
                      emission:     Emission Color × Emission Strength
                      coat:         coat = Coat Weight, coat_alpha = Coat Roughness², coat_ior,
                                    coat_tint (over every other lobe; Coat Normal is not read)
+                     sheen:        sheen = Sheen Weight × Sheen Tint, sheen_roughness = Sheen
+                                   Roughness, the top layer (over the coat)
                      Every lobe takes the node's distribution (Multiscatter GGX or GGX).
                      A fractional Metallic is rounded to 0 or 1 (one glossy lobe per material):
-                     warning. Sheen, Subsurface (treated as diffuse), Thin Film, Alpha < 1 and
+                     warning. Subsurface (treated as diffuse), Thin Film, Alpha < 1 and
                      Anisotropic are ignored with a warning when active. A coat also covers
                      what a Mix Shader adds to its Principled (one closure per material).
     Mix Shader       (1 − Fac) · Shader 1 + Fac · Shader 2: every lobe weight scaled and summed.
@@ -87,7 +91,8 @@ class Lobes:
     diffuse, emission: (3,) float64 weights. glossy: list of (weight (3,), alpha, fresnel, ior or
     None, distribution, Multiscatter colour (3,) or None, F82 tint (3,)); glass: list of (weight
     (3,), alpha, ior, distribution, Multiscatter colour (3,)); diffuse_sigma: list of (weight (3,),
-    Oren–Nayar roughness) of the diffuse components. A weight scales with Mix Shaders;
+    Oren–Nayar roughness) of the diffuse components; coat: list of (weight, alpha, IOR, tint (3,));
+    sheen: list of (colour (3,), roughness, "LAYER" (Principled) or "ADDED"). A weight scales with Mix Shaders;
     the colours do not (Cycles' F_ss is the closure's colour, not its mix weight).
     """
     diffuse: np.ndarray = field(default_factory=lambda: np.zeros(3))
@@ -96,18 +101,21 @@ class Lobes:
     glass: list = field(default_factory=list)
     diffuse_sigma: list = field(default_factory=list)
     coat: list = field(default_factory=list)
+    sheen: list = field(default_factory=list)
 
     def scaled(self, s: float) -> "Lobes":
         return Lobes(self.diffuse * s, self.emission * s,
                      [(g[0] * s,) + tuple(g[1:]) for g in self.glossy],
                      [(g[0] * s,) + tuple(g[1:]) for g in self.glass],
                      [(w * s, r) for w, r in self.diffuse_sigma],
-                     [(c[0] * s,) + tuple(c[1:]) for c in self.coat])
+                     [(c[0] * s,) + tuple(c[1:]) for c in self.coat],
+                     [(c[0] * s,) + tuple(c[1:]) for c in self.sheen])
 
     def __add__(self, other: "Lobes") -> "Lobes":
         return Lobes(self.diffuse + other.diffuse, self.emission + other.emission,
                      self.glossy + other.glossy, self.glass + other.glass,
-                     self.diffuse_sigma + other.diffuse_sigma, self.coat + other.coat)
+                     self.diffuse_sigma + other.diffuse_sigma, self.coat + other.coat,
+                     self.sheen + other.sheen)
 
 
 def _rgb(value) -> np.ndarray:
@@ -217,6 +225,12 @@ class _Converter:
         c = _clamp0(self.value(node, "Color"))
         return Lobes(glass=[(c, a, max(self.value(node, "IOR"), 1e-3), self.distribution(node), c)])
 
+    def sheen(self, node) -> Lobes:
+        if getattr(node, "distribution", "MICROFIBER") != "MICROFIBER":
+            self.warn(node, "the Ashikhmin velvet distribution is not supported: rendered as Microfiber")
+        r = min(max(self.value(node, "Roughness"), 0.0), 1.0)
+        return Lobes(sheen=[(_clamp0(self.value(node, "Color")), r, "ADDED")])
+
     def emission(self, node) -> Lobes:
         return Lobes(emission=_clamp0(self.value(node, "Color") * max(self.value(node, "Strength"), 0.0)))
 
@@ -240,8 +254,7 @@ class _Converter:
         t = min(max(v("Transmission Weight"), 0.0), 1.0)
         alpha = alpha_from_roughness(v("Roughness"))
         ior = max(v("IOR"), 1e-3)
-        for name, what in (("Sheen Weight", "sheen"),
-                           ("Subsurface Weight", "subsurface (rendered as diffuse)"),
+        for name, what in (("Subsurface Weight", "subsurface (rendered as diffuse)"),
                            ("Thin Film Thickness", "thin film"), ("Anisotropic", "anisotropy")):
             if name in node.inputs and v(name) > 0.0:
                 self.warn(node, f"{what} is not supported and ignored")
@@ -254,6 +267,9 @@ class _Converter:
                 self.warn(node, "Coat Normal is not supported: the coat uses the surface's normal")
             out.coat.append((min(v("Coat Weight"), 1.0), alpha_from_roughness(v("Coat Roughness")),
                              max(v("Coat IOR"), 1.0), _clamp0(v("Coat Tint"))))
+        if "Sheen Weight" in node.inputs and v("Sheen Weight") > 0.0:
+            out.sheen.append((v("Sheen Weight") * _clamp0(v("Sheen Tint")),
+                              min(max(v("Sheen Roughness"), 0.0), 1.0), "LAYER"))
         if 0.0 < metallic < 1.0:
             rounded = 1.0 if metallic >= 0.5 else 0.0
             self.warn(node, f"Metallic {metallic:.3g} is rounded to {rounded:.0f} "
@@ -293,6 +309,11 @@ class _Converter:
             m.coat_alpha = _weighted(self, anchor, [c[1] for c in lobes.coat], w, "coat roughness")
             m.coat_ior = _weighted(self, anchor, [c[2] for c in lobes.coat], w, "coat IOR")
             m.coat_tint = _mean_rgb([c[3] for c in lobes.coat], w)
+        if lobes.sheen:
+            w = [_lum(c[0]) for c in lobes.sheen]
+            m.sheen = tuple(map(float, sum(c[0] for c in lobes.sheen)))
+            m.sheen_roughness = _weighted(self, anchor, [c[1] for c in lobes.sheen], w, "sheen roughness")
+            m.sheen_layered = _dominant(self, anchor, [c[2] for c in lobes.sheen], w, "sheen layering") == "LAYER"
         if lobes.diffuse_sigma:
             m.diffuse_roughness = _weighted(self, anchor, [r for _, r in lobes.diffuse_sigma],
                                             [_lum(w) for w, _ in lobes.diffuse_sigma], "diffuse roughness")
@@ -381,6 +402,7 @@ _HANDLERS = {
     "BSDF_ANISOTROPIC": _Converter.glossy,
     "BSDF_GLASS": _Converter.glass,
     "EMISSION": _Converter.emission,
+    "BSDF_SHEEN": _Converter.sheen,
     "MIX_SHADER": _Converter.mix,
     "ADD_SHADER": _Converter.add,
     "BSDF_PRINCIPLED": _Converter.principled,

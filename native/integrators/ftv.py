@@ -198,12 +198,13 @@ def _scatter(ctx, cl, P, I, dim, k, beta):
 def _specular_part(cl):
     """The closure with its diffuse lobe removed and the other lobes renormalised (case 3)."""
     s = copy.copy(cl)
-    tot = cl.p_g + cl.p_s + cl.p_c
+    tot = cl.p_g + cl.p_s + cl.p_c + cl.p_sh
     inv = np.divide(1.0, tot, out=np.zeros_like(tot), where=tot > 0)
     s.p_d = np.zeros_like(cl.p_d)
     s.p_g = cl.p_g * inv
     s.p_s = cl.p_s * inv
     s.p_c = cl.p_c * inv
+    s.p_sh = cl.p_sh * inv
     return s
 
 
@@ -414,7 +415,7 @@ def _classify(ctx, out, k, sh, wo, beta, P, I, terminal):
     u_lobe = ctx.sampler.get1(Pl, Il, dim + _D_LOBE).astype(np.float64)
     u_dir = ctx.sampler.get2(Pl, Il, dim + _D_BSDF).astype(np.float64)
     p_d = cl.p_d
-    p_sp = cl.p_g + cl.p_s + cl.p_c
+    p_sp = cl.p_g + cl.p_s + cl.p_c + cl.p_sh
     case1 = (u_lobe < p_d) | (p_sp <= 0)
     b = beta[live]
     # Case 1: a photon-mapping vertex (or emission-only if it has no diffuse lobe).

@@ -22,12 +22,13 @@ from numba import njit
 
 from .diffuse import oren_nayar, oren_nayar_G
 from .fresnel import f82, fresnel_dielectric
-from .geom import PI, cosine_hemisphere, dot, finite3, frame, luminance, normalize, to_local, to_world
+from .geom import PI, cosine_hemisphere, dot, finite3, frame, luminance, max3, normalize, to_local, to_world
 from .materials import (M_CA, M_CE, M_CFMS, M_CIOR, M_CLAYER, M_CTINT, M_CW, M_DIFFUSE, M_DMS, M_DROUGH, M_GALPHA,
-                        M_GB, M_GE, M_GFMS, M_GFRES, M_GLASS, M_GLOSSY, M_IOR, M_LAYER, M_SALPHA, M_SE, M_SFMS, _m3,
-                        _mg, node_lookup)
+                        M_GB, M_GE, M_GFMS, M_GFRES, M_GLASS, M_GLOSSY, M_IOR, M_LAYER, M_SALPHA, M_SE, M_SFMS, M_SHEEN,
+                        M_SHLAYER, M_SHLTC, _m3, _mg, node_lookup)
 from .microfacet import ALPHA2_MIRROR, eval_rough_glass, ggx_D, ggx_lambda, ms_factor, reflect, refract, sample_vndf
 from .shading_normal import valid_specular_normal
+from .sheen import SHEEN_MIN, sheen_D, sheen_frame, sheen_sample
 
 KIND_NONE, KIND_DIFFUSE, KIND_GLOSSY, KIND_TRANSMISSION = 0, 1, 2, 3
 FRESNEL_NONE, FRESNEL_DIELECTRIC, FRESNEL_CONDUCTOR = 0, 1, 2
@@ -42,10 +43,12 @@ _I = dict(cache=True, nogil=True, error_model="numpy", inline="always")
 # 1 for single scattering) of the glossy and glass lobes (native/albedo.py); d_a, d_b, d_ms: the
 # Oren–Nayar A, B and E_ms (1 − E(μo)) (oren_nayar; Lambert: 1/π, 0, 0); c_*: the clear coat (its
 # weight × Multiscatter factor, α², IOR, mirror flag), p_c its selection probability, base_w (3)
-# what it leaves of the lobes beneath at ωo.
+# what it and the sheen leave of the lobes beneath at ωo; sh_w (3) the sheen's colour × its albedo
+# A(μo), sh_a, sh_b its LTC (sheen.py), (sh_cx, sh_cy) its frame's x axis, p_sh its probability.
 Lobes = namedtuple("Lobes", ["diffuse", "glossy", "g_a2", "g_fres", "glass", "s_a2", "ior", "eta", "g_mirror",
                              "s_smooth", "p_d", "p_g", "p_s", "g_b", "g_ms", "s_ms", "d_a", "d_b", "d_ms",
-                             "c_w", "c_a2", "c_ior", "c_mirror", "p_c", "base_w"])
+                             "c_w", "c_a2", "c_ior", "c_mirror", "p_c", "base_w", "sh_w", "sh_a", "sh_b", "sh_cx",
+                             "sh_cy", "p_sh"])
 
 
 # -- the closure of one point ------------------------------------------------------------------
@@ -127,6 +130,26 @@ def setup(m, n, ng, wo, mt):
         fc = _mg(mt, M_CFMS, m)
         c_w = cw * ms_factor(E_c, (fc, fc, fc))[0]
         w_c = cw * A_c
+    # Sheen (sheen.py): its colour × A(μo); as the Principled's top layer everything beneath
+    # keeps 1 − max over channels of that (Cycles), as a Sheen BSDF node it is added.
+    sh = _m3(mt, M_SHEEN, m)
+    sh_w = (0.0, 0.0, 0.0)
+    sh_a = 1.0
+    sh_b = 0.0
+    w_sh = 0.0
+    if sh[0] > 0 or sh[1] > 0 or sh[2] > 0:
+        A = node_lookup(mt, M_SHLTC, m, 3, 0, cos_o)
+        sh_a = node_lookup(mt, M_SHLTC, m, 3, 1, cos_o)
+        sh_b = node_lookup(mt, M_SHLTC, m, 3, 2, cos_o)
+        if A >= SHEEN_MIN and abs(sh_a) >= SHEEN_MIN:
+            sh_w = (sh[0] * A, sh[1] * A, sh[2] * A)
+            if _mg(mt, M_SHLAYER, m) != 0.0:
+                k = 1.0 - min(max(max3(sh_w), 0.0), 1.0)
+                base_w = (base_w[0] * k, base_w[1] * k, base_w[2] * k)
+                c_w *= k
+                w_c *= k
+            w_sh = luminance(sh_w)
+    sh_cx, sh_cy = sheen_frame(wo_l)
     diffuse = (diffuse[0] * base_w[0], diffuse[1] * base_w[1], diffuse[2] * base_w[2])
     glass = (glass[0] * base_w[0], glass[1] * base_w[1], glass[2] * base_w[2])
     # Lobe selection ∝ luminance of each lobe's weight at wo (with Multiscatter GGX, times its
@@ -140,11 +163,11 @@ def setup(m, n, ng, wo, mt):
         w_g = luminance((Fo[0] * g_ms[0] * E_g * base_w[0], Fo[1] * g_ms[1] * E_g * base_w[1],
                          Fo[2] * g_ms[2] * E_g * base_w[2]))
     w_s = luminance((glass[0] * s_ms[0] * E_s, glass[1] * s_ms[1] * E_s, glass[2] * s_ms[2] * E_s))
-    tot = w_d + w_g + w_s + w_c
+    tot = w_d + w_g + w_s + w_c + w_sh
     inv = 1.0 / tot if tot > 0 else 0.0
     lb = Lobes(diffuse, glossy, g_a2, g_fres, glass, s_a2, ior, eta, g_mirror, s_smooth,
                w_d * inv, w_g * inv, w_s * inv, g_b, g_ms, s_ms, d_a, d_b, d_ms, c_w, c_a2, c_ior, c_mirror,
-               w_c * inv, base_w)
+               w_c * inv, base_w, sh_w, sh_a, sh_b, sh_cx, sh_cy, w_sh * inv)
     return lb, n, ng, t, b, wo_l, entering, F_layer
 
 
@@ -215,6 +238,14 @@ def eval_local(lb, wo_l, wi_l):
         f1 += s
         f2 += s
         pdf += lb.p_c * D / (4.0 * co * (1.0 + lo))
+    # Sheen: f = A D(ωi) / cos θi, pdf D(ωi).
+    if refl and lb.p_sh > 0:
+        D = sheen_D(lb.sh_a, lb.sh_b, lb.sh_cx, lb.sh_cy, wi_l)
+        k = D / ci
+        f0 += lb.sh_w[0] * k
+        f1 += lb.sh_w[1] * k
+        f2 += lb.sh_w[2] * k
+        pdf += lb.p_sh * D
     # Rough glass: reflection and refraction.
     if lb.p_s > 0 and not lb.s_smooth and ci != 0:
         fs, ps = eval_rough_glass(wi_l, wo_l, lb.s_a2, lb.eta)
@@ -243,11 +274,13 @@ def sample(lb, n, t, b, ng, wo_l, u_lobe, u0, u1):
 
     Returns wi (world, unit), weight = f |cos| / pdf (delta: weight / lobe probability), pdf
     (0 for delta), kind (KIND_*), delta."""
-    p_d, p_g, p_s, p_c = lb.p_d, lb.p_g, lb.p_s, lb.p_c
+    p_d, p_g, p_s, p_c, p_sh = lb.p_d, lb.p_g, lb.p_s, lb.p_c, lb.p_sh
     lobe_d = u_lobe < p_d
     lobe_g = (not lobe_d) and (u_lobe < p_d + p_g)
     lobe_s = (not lobe_d) and (not lobe_g) and (u_lobe < p_d + p_g + p_s)
     lobe_c = (not lobe_d) and (not lobe_g) and (not lobe_s) and (u_lobe < p_d + p_g + p_s + p_c)
+    lobe_sh = (not lobe_d) and (not lobe_g) and (not lobe_s) and (not lobe_c) and \
+        (u_lobe < p_d + p_g + p_s + p_c + p_sh)
     wi_l = (0.0, 0.0, 0.0)
     kind = KIND_NONE
     delta = False
@@ -298,7 +331,11 @@ def sample(lb, n, t, b, ng, wo_l, u_lobe, u0, u1):
         else:
             h = sample_vndf(wo_l, math.sqrt(lb.c_a2), u0, u1)
             wi_l = reflect(wo_l, h)
-    absorbed = not (lobe_d or lobe_g or lobe_s or lobe_c)
+    elif lobe_sh:
+        # Sheen: its LTC (a diffuse event, as Cycles labels it).
+        wi_l = sheen_sample(lb.sh_a, lb.sh_b, lb.sh_cx, lb.sh_cy, u0, u1)
+        kind = KIND_DIFFUSE
+    absorbed = not (lobe_d or lobe_g or lobe_s or lobe_c or lobe_sh)
     wi = normalize(to_world(wi_l, t, b, n))
 
     # Non-delta samples: weight = (Σ f) |cos| / (Σ p · pdf) over all non-delta lobes.

@@ -14,11 +14,18 @@ _J = dict(cache=True, nogil=True, error_model="numpy")
 _F = dict(cache=True, nogil=True, error_model="numpy")
 
 # -- loops behind bsdfs.Closure (sched.run kernels, one row per shading point) --------------------
-# The closure's state (bsdfs.Closure._state()) comes as 30 flat C-contiguous float64 arguments (not a
-# tuple: reading arrays out of a tuple costs atomic reference counts per row): n_, ng_, t_, bt_, wol_
-# (3N each); dif_, glo_ (3N); ga2_ (N); gf_ (N, the FRESNEL_* code); gla_ (3N); sa2_, ior_, eta_ (N);
-# gm_, ss_ (N, 0/1); pd_, pg_, ps_ (N); gb_, gms_, sms_ (3N); da_, db_ (N), dms_ (3N); cw_, ca2_, cior_,
-# cm_ (0/1), pc_ (N), bw_ (3N).
+# The closure's state is one C-contiguous (N, STATE_WIDTH) float64 array S, a row per point: the
+# frame (n, ng, t, b, wo_l) then the fields of bsdf.Lobes in their order (flags and codes as floats),
+# the columns STATE lists (name, width).
+STATE = (("n", 3), ("ng", 3), ("t", 3), ("b", 3), ("wo_l", 3),
+         ("diffuse", 3), ("glossy", 3), ("g_a2", 1), ("g_fres", 1), ("glass", 3), ("s_a2", 1), ("ior", 1), ("eta", 1),
+         ("g_mirror", 1), ("s_smooth", 1), ("p_d", 1), ("p_g", 1), ("p_s", 1), ("g_b", 3), ("g_ms", 3), ("s_ms", 3),
+         ("d_a", 1), ("d_b", 1), ("d_ms", 3), ("c_w", 1), ("c_a2", 1), ("c_ior", 1), ("c_mirror", 1), ("p_c", 1),
+         ("base_w", 3), ("sh_w", 3), ("sh_a", 1), ("sh_b", 1), ("sh_cx", 1), ("sh_cy", 1), ("p_sh", 1))
+STATE_WIDTH = 64
+# lobes_at and put_lobes spell these columns out: the two lists must stay one.
+assert tuple(name for name, _ in STATE[5:]) == Lobes._fields and sum(w for _, w in STATE) == STATE_WIDTH
+
 
 @njit(**_J)
 def _row(a, i):
@@ -27,74 +34,72 @@ def _row(a, i):
 
 
 @njit(**_J)
-def _f3(a, i):
-    """Row i of a flattened (N, 3) field."""
-    return (a[3 * i], a[3 * i + 1], a[3 * i + 2])
+def _g3(S, i, o):
+    """Columns o, o + 1, o + 2 of row i."""
+    return (S[i, o], S[i, o + 1], S[i, o + 2])
 
 
 @njit(**_J)
-def lobes_at(dif_, glo_, ga2_, gf_, gla_, sa2_, ior_, eta_, gm_, ss_, pd_, pg_, ps_, gb_, gms_, sms_, da_, db_, dms_,
-             cw_, ca2_, cior_, cm_, pc_, bw_, i):
-    """Lobes of row i of the closure state."""
-    return Lobes(_f3(dif_, i), _f3(glo_, i), ga2_[i], int(gf_[i]), _f3(gla_, i), sa2_[i], ior_[i], eta_[i],
-                 gm_[i] != 0.0, ss_[i] != 0.0, pd_[i], pg_[i], ps_[i], _f3(gb_, i), _f3(gms_, i), _f3(sms_, i),
-                 da_[i], db_[i], _f3(dms_, i), cw_[i], ca2_[i], cior_[i], cm_[i] != 0.0, pc_[i], _f3(bw_, i))
+def _p3(S, i, o, v):
+    S[i, o] = v[0]
+    S[i, o + 1] = v[1]
+    S[i, o + 2] = v[2]
+
+
+@njit(**_J)
+def lobes_at(S, i):
+    """Lobes of row i of the closure state S (columns as STATE lists them)."""
+    return Lobes(_g3(S, i, 15), _g3(S, i, 18), S[i, 21], int(S[i, 22]), _g3(S, i, 23), S[i, 26], S[i, 27], S[i, 28],
+                 S[i, 29] != 0.0, S[i, 30] != 0.0, S[i, 31], S[i, 32], S[i, 33], _g3(S, i, 34), _g3(S, i, 37),
+                 _g3(S, i, 40), S[i, 43], S[i, 44], _g3(S, i, 45), S[i, 48], S[i, 49], S[i, 50], S[i, 51] != 0.0,
+                 S[i, 52], _g3(S, i, 53), _g3(S, i, 56), S[i, 59], S[i, 60], S[i, 61], S[i, 62], S[i, 63])
+
+
+@njit(**_J)
+def put_lobes(S, i, lb, n, ng, t, b, wo_l):
+    """Write the frame and the Lobes of one point into row i of the closure state S."""
+    _p3(S, i, 0, n)
+    _p3(S, i, 3, ng)
+    _p3(S, i, 6, t)
+    _p3(S, i, 9, b)
+    _p3(S, i, 12, wo_l)
+    _p3(S, i, 15, lb.diffuse)
+    _p3(S, i, 18, lb.glossy)
+    S[i, 21], S[i, 22] = lb.g_a2, lb.g_fres
+    _p3(S, i, 23, lb.glass)
+    S[i, 26], S[i, 27], S[i, 28] = lb.s_a2, lb.ior, lb.eta
+    S[i, 29], S[i, 30] = 1.0 if lb.g_mirror else 0.0, 1.0 if lb.s_smooth else 0.0
+    S[i, 31], S[i, 32], S[i, 33] = lb.p_d, lb.p_g, lb.p_s
+    _p3(S, i, 34, lb.g_b)
+    _p3(S, i, 37, lb.g_ms)
+    _p3(S, i, 40, lb.s_ms)
+    S[i, 43], S[i, 44] = lb.d_a, lb.d_b
+    _p3(S, i, 45, lb.d_ms)
+    S[i, 48], S[i, 49], S[i, 50], S[i, 51], S[i, 52] = lb.c_w, lb.c_a2, lb.c_ior, 1.0 if lb.c_mirror else 0.0, lb.p_c
+    _p3(S, i, 53, lb.base_w)
+    _p3(S, i, 56, lb.sh_w)
+    S[i, 59], S[i, 60], S[i, 61], S[i, 62], S[i, 63] = lb.sh_a, lb.sh_b, lb.sh_cx, lb.sh_cy, lb.p_sh
 
 
 @njit(**_F)
-def closure_setup(ctr, chunk, nrows, mat, n_in, ng_in, wo, mt, n_, ng_, t_, bt_, wol_, dif_, glo_, ga2_, gf_, gla_,
-                  sa2_, ior_, eta_, gm_, ss_, pd_, pg_, ps_, gb_, gms_, sms_, da_, db_, dms_,
-                  cw_, ca2_, cior_, cm_, pc_, bw_, entering, F_layer):
-    """bsdfs.Closure.__init__: fill the state arrays (and entering, F_layer (N,)) for N points.
-    mat (N,) int64; n_in, ng_in, wo (N, 3) float64; mt = MaterialTable.packed()."""
+def closure_setup(ctr, chunk, nrows, mat, n_in, ng_in, wo, mt, S, entering, F_layer):
+    """bsdfs.Closure.__init__: fill the state S (N, STATE_WIDTH) (and entering, F_layer (N,)) for N
+    points. mat (N,) int64; n_in, ng_in, wo (N, 3) float64; mt = MaterialTable.packed()."""
     while True:
         a_ = claim(ctr, chunk, nrows)
         if a_ < 0:
             break
         b_ = min(nrows, a_ + chunk)
         for i in range(a_, b_):
-            m = mat[i]
-            lb, n, ng, t, b, wo_l, ent, FL = setup(m, _row(n_in, i), _row(ng_in, i), _row(wo, i), mt)
-            for c in range(3):
-                n_[3 * i + c] = n[c]
-                ng_[3 * i + c] = ng[c]
-                t_[3 * i + c] = t[c]
-                bt_[3 * i + c] = b[c]
-                wol_[3 * i + c] = wo_l[c]
-                dif_[3 * i + c] = lb.diffuse[c]
-                glo_[3 * i + c] = lb.glossy[c]
-                gla_[3 * i + c] = lb.glass[c]
-                gb_[3 * i + c] = lb.g_b[c]
-                gms_[3 * i + c] = lb.g_ms[c]
-                sms_[3 * i + c] = lb.s_ms[c]
-                dms_[3 * i + c] = lb.d_ms[c]
-                bw_[3 * i + c] = lb.base_w[c]
-            cw_[i] = lb.c_w
-            ca2_[i] = lb.c_a2
-            cior_[i] = lb.c_ior
-            cm_[i] = 1.0 if lb.c_mirror else 0.0
-            pc_[i] = lb.p_c
-            da_[i] = lb.d_a
-            db_[i] = lb.d_b
-            ga2_[i] = lb.g_a2
-            gf_[i] = lb.g_fres
-            sa2_[i] = lb.s_a2
-            ior_[i] = lb.ior
-            eta_[i] = lb.eta
-            gm_[i] = 1.0 if lb.g_mirror else 0.0
-            ss_[i] = 1.0 if lb.s_smooth else 0.0
-            pd_[i] = lb.p_d
-            pg_[i] = lb.p_g
-            ps_[i] = lb.p_s
+            lb, n, ng, t, b, wo_l, ent, FL = setup(mat[i], _row(n_in, i), _row(ng_in, i), _row(wo, i), mt)
+            put_lobes(S, i, lb, n, ng, t, b, wo_l)
             entering[i] = ent
             F_layer[i] = FL
         done(ctr, b_ - a_)
 
 
 @njit(**_F)
-def closure_eval(ctr, chunk, nrows, n_, ng_, t_, bt_, wol_, dif_, glo_, ga2_, gf_, gla_, sa2_, ior_, eta_, gm_, ss_,
-                 pd_, pg_, ps_, gb_, gms_, sms_, da_, db_, dms_, cw_, ca2_, cior_, cm_, pc_, bw_,
-                 wi, world, f_out, pdf_out):
+def closure_eval(ctr, chunk, nrows, S, wi, world, f_out, pdf_out):
     """f (N, 3), pdf (N,) for directions wi (N, 3): world (eval) or local (eval_local)."""
     while True:
         a_ = claim(ctr, chunk, nrows)
@@ -102,14 +107,14 @@ def closure_eval(ctr, chunk, nrows, n_, ng_, t_, bt_, wol_, dif_, glo_, ga2_, gf
             break
         b_ = min(nrows, a_ + chunk)
         for i in range(a_, b_):
-            lb = lobes_at(dif_, glo_, ga2_, gf_, gla_, sa2_, ior_, eta_, gm_, ss_, pd_, pg_, ps_, gb_, gms_, sms_, da_,
-                          db_, dms_, cw_, ca2_, cior_, cm_, pc_, bw_, i)
+            lb = lobes_at(S, i)
             w = _row(wi, i)
+            wo_l = (S[i, 12], S[i, 13], S[i, 14])
             if world:
-                f, p = eval_world(lb, _f3(n_, i), _f3(t_, i), _f3(bt_, i), _f3(ng_, i), _f3(wol_, i),
-                                  w)
+                f, p = eval_world(lb, (S[i, 0], S[i, 1], S[i, 2]), (S[i, 6], S[i, 7], S[i, 8]),
+                                  (S[i, 9], S[i, 10], S[i, 11]), (S[i, 3], S[i, 4], S[i, 5]), wo_l, w)
             else:
-                f, p = eval_local(lb, _f3(wol_, i), w)
+                f, p = eval_local(lb, wo_l, w)
             f_out[i, 0] = f[0]
             f_out[i, 1] = f[1]
             f_out[i, 2] = f[2]
@@ -118,9 +123,7 @@ def closure_eval(ctr, chunk, nrows, n_, ng_, t_, bt_, wol_, dif_, glo_, ga2_, gf
 
 
 @njit(**_F)
-def closure_sample(ctr, chunk, nrows, n_, ng_, t_, bt_, wol_, dif_, glo_, ga2_, gf_, gla_, sa2_, ior_, eta_, gm_, ss_,
-                   pd_, pg_, ps_, gb_, gms_, sms_, da_, db_, dms_, cw_, ca2_, cior_, cm_, pc_, bw_,
-                   u_lobe, u2, wi_out, weight_out, pdf_out, kind_out, delta_out):
+def closure_sample(ctr, chunk, nrows, S, u_lobe, u2, wi_out, weight_out, pdf_out, kind_out, delta_out):
     """bsdfs.Closure.sample for N points: u_lobe (N,), u2 (N, 2) float64."""
     while True:
         a_ = claim(ctr, chunk, nrows)
@@ -128,10 +131,10 @@ def closure_sample(ctr, chunk, nrows, n_, ng_, t_, bt_, wol_, dif_, glo_, ga2_, 
             break
         b_ = min(nrows, a_ + chunk)
         for i in range(a_, b_):
-            lb = lobes_at(dif_, glo_, ga2_, gf_, gla_, sa2_, ior_, eta_, gm_, ss_, pd_, pg_, ps_, gb_, gms_, sms_, da_,
-                          db_, dms_, cw_, ca2_, cior_, cm_, pc_, bw_, i)
-            wi, w, p, k, dl = sample(lb, _f3(n_, i), _f3(t_, i), _f3(bt_, i), _f3(ng_, i),
-                                     _f3(wol_, i), u_lobe[i], u2[i, 0], u2[i, 1])
+            lb = lobes_at(S, i)
+            wi, w, p, k, dl = sample(lb, (S[i, 0], S[i, 1], S[i, 2]), (S[i, 6], S[i, 7], S[i, 8]),
+                                     (S[i, 9], S[i, 10], S[i, 11]), (S[i, 3], S[i, 4], S[i, 5]),
+                                     (S[i, 12], S[i, 13], S[i, 14]), u_lobe[i], u2[i, 0], u2[i, 1])
             for c in range(3):
                 wi_out[i, c] = wi[c]
                 weight_out[i, c] = w[c]

@@ -4,9 +4,9 @@
 
 SPEC_JSON: {"world": [r, g, b], "sun": [strength, angle about x, angle about y] (optional, radians,
 Blender's sun angle 0), "spheres": [material, ...]}, a material being
-{"node": "GLOSSY" | "GLASS" | "PRINCIPLED" | "DIFFUSE", "distribution": "MULTI_GGX" | "GGX", "color": [r, g, b],
+{"node": "GLOSSY" | "GLASS" | "PRINCIPLED" | "DIFFUSE" | "SHEEN", "distribution": "MULTI_GGX" | "GGX", "color": [r, g, b],
 "roughness": x, "ior": x, "metallic": x, "specular_tint": [r, g, b], "diffuse_roughness": x,
-"coat": [weight, roughness, IOR, [r, g, b] tint]}
+"coat": [weight, roughness, IOR, [r, g, b] tint], "sheen": [weight, roughness, [r, g, b] tint]}
 (absent keys: Blender's
 defaults; for PRINCIPLED "color" is the Base Color). Sphere k (radius 1, 64 × 32 segments) sits at
 x = 3 (k − (K − 1)/2); an orthographic camera looks down −y with ortho scale 3 K, so sphere k
@@ -30,7 +30,8 @@ def material(spec, i):
             nt.nodes.remove(n)
     kind = spec["node"]
     node = nt.nodes.new({"GLOSSY": "ShaderNodeBsdfGlossy", "GLASS": "ShaderNodeBsdfGlass",
-                         "PRINCIPLED": "ShaderNodeBsdfPrincipled", "DIFFUSE": "ShaderNodeBsdfDiffuse"}[kind])
+                         "PRINCIPLED": "ShaderNodeBsdfPrincipled", "DIFFUSE": "ShaderNodeBsdfDiffuse",
+                         "SHEEN": "ShaderNodeBsdfSheen"}[kind])
     if "distribution" in spec:
         node.distribution = spec["distribution"]
     col = "Base Color" if kind == "PRINCIPLED" else "Color"
@@ -46,6 +47,11 @@ def material(spec, i):
         node.inputs["Coat Roughness"].default_value = r
         node.inputs["Coat IOR"].default_value = ior
         node.inputs["Coat Tint"].default_value = (*tint, 1.0)
+    if "sheen" in spec:
+        w, r, tint = spec["sheen"]
+        node.inputs["Sheen Weight"].default_value = w
+        node.inputs["Sheen Roughness"].default_value = r
+        node.inputs["Sheen Tint"].default_value = (*tint, 1.0)
     if "specular_tint" in spec:
         node.inputs["Specular Tint"].default_value = (*spec["specular_tint"], 1.0)
     nt.links.new(node.outputs[0], out.inputs["Surface"])
