@@ -49,7 +49,7 @@ def sphere_means(img, K):
     return np.stack([img[:, k * PX:(k + 1) * PX][inner].mean(axis=0) for k in range(K)])
 
 
-def compare(tmp_path, spheres, what, spp=SPP, check=slice(None), world=(1, 1, 1), sun=None):
+def compare(tmp_path, spheres, what, spp=SPP, check=slice(None), world=(1, 1, 1), sun=None, reps=REPS):
     spec = {"world": list(world), "spheres": spheres}
     if sun is not None:
         spec["sun"] = list(sun)
@@ -59,14 +59,15 @@ def compare(tmp_path, spheres, what, spp=SPP, check=slice(None), world=(1, 1, 1)
                   diffuse_bounces=BOUNCES["diffuse"], glossy_bounces=BOUNCES["glossy"],
                   transmission_bounces=BOUNCES["transmission"])
     ours = np.stack([sphere_means(render(scene, dataclasses.replace(st, seed=r)).rgb.astype(np.float64), K)
-                     for r in range(REPS)])
+                     for r in range(reps)])
     cyc = np.stack([sphere_means(render_cycles(blend, PX * K, PX, spp, seed=r, **BOUNCES).astype(np.float64), K)
-                    for r in range(REPS)])
+                    for r in range(reps)])
     mo, mc = ours.mean(axis=0), cyc.mean(axis=0)
-    se = np.sqrt(ours.var(axis=0, ddof=1) / REPS + cyc.var(axis=0, ddof=1) / REPS)
+    se = np.sqrt(ours.var(axis=0, ddof=1) / reps + cyc.var(axis=0, ddof=1) / reps)
     rel = np.abs(mo - mc) / mc
     report = f"{what}: ours {np.round(mo, 4).tolist()} Cycles {np.round(mc, 4).tolist()}"
-    assert np.all(se < 0.003 * mc), "too noisy to decide: " + report
+    print(report)                                    # (pytest -s shows it; docs/materials.md quotes it)
+    assert np.all(se < 0.003 * mc), f"too noisy to decide (largest SE {np.max(se / mc):.2%} of the mean): " + report
     assert np.all(rel[check] < 0.01), report
     return mo, mc
 
@@ -209,18 +210,19 @@ def test_sheen_matches_cycles(tmp_path):
                 "sheen": [1.0, 0.5, [1, 1, 1]], "coat": [0.6, 0.2, 1.5, [1, 1, 1]]},
                {"node": "SHEEN", "color": [0.8, 0.8, 0.8], "roughness": 0.8}]
     mo, _ = compare(tmp_path, spheres, "sheen", spp=256, world=(0.3, 0.3, 0.3), sun=(2.0, 0.8, -0.6))
-    # The sheen is seen: a white sheen lifts the blue base's red by more than 5 % (so ignoring it
-    # would fail the 1 % comparison).
-    assert mo[1, 0] > 1.05 * mo[0, 0], mo
+    # The sheen is seen: the rough orange sheen doubles the blue base's red (so ignoring it would
+    # fail the 1 % comparison).
+    assert mo[2, 0] > 1.5 * mo[0, 0], mo
 
 
 def test_default_principled_grid_matches_cycles(tmp_path):
     """The issue's grid: default Principled BSDFs (Blender's Multiscatter GGX, every input as Blender
     makes it but Base Color, Roughness and Metallic) at roughness 0, 0.25, 0.5, 0.75, 1 × metallic
-    0 and 1, under a white world and a sun."""
+    0 and 1, under a white world and a sun; 8 seeds (4 leave one sphere's standard error above the
+    0.3 % that lets the 1 % bound decide)."""
     spheres = [{"node": "PRINCIPLED", "color": c, "roughness": r, "metallic": m}
                for m, c in ((0.0, [0.8, 0.3, 0.2]), (1.0, [1.0, 0.766, 0.336])) for r in (0.0, 0.25, 0.5, 0.75, 1.0)]
-    compare(tmp_path, spheres, "default Principled grid", spp=256, sun=(3.0, 0.9, -0.5))
+    compare(tmp_path, spheres, "default Principled grid", spp=256, sun=(1.0, 0.9, -0.5), reps=8)
 
 
 def test_default_principled_coat_and_sheen_variants_match_cycles(tmp_path):
