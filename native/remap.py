@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from .image_io import luminance
+from .kernels.state import Ramps
 
 
 class RemapTable:
@@ -29,13 +30,15 @@ class RemapTable:
         self.ramps = [np.asarray(o.remap.ramp, np.float64).reshape(-1, 3) for o in objects]
         self.lookup = [o.remap.lookup for o in objects]
         self.names = [o.name for o in objects]
-        # The same records packed for the numba sweep (kernels/path.sweep).
+        # The same records for the kernels (kernels/remap.py; a kernels.state.Ramps record).
         lens = np.array([len(r) for r in self.ramps], np.int64)                      # (O,)
         self.ramp_len = lens
         self.ramp_off = np.concatenate([[0], np.cumsum(lens)[:-1]]).astype(np.int64) if len(lens) else lens
         self.ramp_flat = (np.ascontiguousarray(np.concatenate(self.ramps), np.float64) if self.ramps
                           else np.zeros((0, 3)))                                    # (ΣK_o, 3)
         self.constant = np.array([lk == "CONSTANT" for lk in self.lookup], np.bool_)  # (O,)
+        self.record = Ramps(self.enabled, self.y_min, self.y_max, self.w_min, self.ramp_flat, self.ramp_off,
+                            self.ramp_len, self.constant)
 
     @property
     def any(self) -> bool:

@@ -220,7 +220,7 @@ def test_fidelity_fig10_constant_ramp_gives_exact_ramp_colours():
     rpp = st.ftv_rays_per_pixel
     cnt = np.bincount(pix, minlength=n)
     band = band_index(y, 0.0, 0.4, len(BANDS))
-    direct = (kind == ftv.V_PPM) & np.all(at == 1.0, axis=1) & (y <= 1.0)
+    direct = (kind == ftv.PHOTON_VERTEX) & np.all(at == 1.0, axis=1) & (y <= 1.0)
     all_direct = np.bincount(pix, weights=direct, minlength=n) == rpp
     bmin = np.full(n, 99)
     bmax = np.full(n, -1)
@@ -425,7 +425,7 @@ def test_path_crossing_two_remapping_objects():
     rows_a = in_b & (S.obj == 1)
     rows_b = in_b & (S.obj == 2)
     assert rows_a.sum() + rows_b.sum() == in_b.sum()
-    assert np.all(S.kind[rows_a] == ftv.V_PPM) and np.all(S.kind[rows_b] == ftv.V_PT)
+    assert np.all(S.kind[rows_a] == ftv.PHOTON_VERTEX) and np.all(S.kind[rows_b] == ftv.GLOSSY_VERTEX)
     np.testing.assert_allclose(S.atten[rows_a], 0.8, rtol=1e-6)
     np.testing.assert_allclose(S.atten[rows_b], 1.0, rtol=1e-6)
 
@@ -501,31 +501,43 @@ def test_progress_phases_stop_and_determinism():
     np.testing.assert_allclose(tot, full.image[..., :3], rtol=1e-5, atol=1e-6)
 
 
-def test_fused_kernel_drivers_equal_the_reference_loops():
-    """The eye phase, the 3c sub-paths and CEL on path.py's fused kernel give the same image as the
-    numpy reference loops (same estimator, same sampler dimensions), on a scene with a glossy-over-
-    diffuse remapping object, a mirror-like chain and glass."""
+def _reference_scene(emitting=False):
+    """A glossy-over-diffuse remapping object, a mirror-like chain and glass; emitting: the
+    mirror-like remapping sphere also emits (NEE then skips its triangles)."""
     s = mirror_pair_scene(16, ramp_a=BANDS, ramp_b=BANDS_G, lookup="CONSTANT", w_min=1.0, alpha=0.05, pd=0.3)
     g = s.add_object("Glass")
     mg = s.add_material(Material("Glass", diffuse=(0, 0, 0), glass=(1, 1, 1), ior=1.5))
     s.add_mesh(*shapes.uv_sphere((0.0, -1.5, 0.6), 0.5, 24, 12), mg, g)
+    if emitting:
+        s.materials = [dataclasses.replace(m, emission=(0.5, 0.5, 0.5)) if m.name == "B" else m for m in s.materials]
+    return s
+
+
+@pytest.mark.parametrize("emitting", [False, True])
+def test_kernel_drivers_equal_the_reference_loops(monkeypatch, emitting):
+    """The eye phase, the 3c sub-paths and CEL on path.drive and the FTV kernels give the same
+    images as the numpy reference loops of tests/ftv_reference.py (same estimator, same sampler
+    dimensions), with and without an emissive remapping object."""
+    from native.integrators import comparisons_ftv, path
+    from native.integrators.ftv import glossy, vertices
+    from tests import ftv_reference as ref
+    s = _reference_scene(emitting)
+    assert emitting == vertices.remap_emitters(path.Context(s, Settings()))
     st = ftv_settings(ftv_photons=1000, ftv_iterations=1)
-    out, calls = [], []
-    try:
-        for fast in (True, False):
-            ftv.FAST = fast
-            c0 = ftv.FAST_CALLS[0]
-            out.append((render(s, st), render(s, dataclasses.replace(st, method="CEL", samples=2))))
-            calls.append(ftv.FAST_CALLS[0] - c0)
-    finally:
-        ftv.FAST = True
-    (a, ca), (b, cb) = out
-    # The fused kernel ran for the first pair and not for the second (else the test compares nothing).
-    assert calls[0] > 0 and calls[1] == 0, calls
-    assert not any("fused kernel" in w for w in a.warnings + ca.warnings), a.warnings
+    a = render(s, st)
+    with monkeypatch.context() as mp:
+        mp.setattr(vertices, "eye_paths", ref.eye_paths)
+        mp.setattr(glossy, "subpath_round", ref.glossy_round)
+        b = render(s, st)
     assert a.state.info["pt_vertices"] > 0 and a.state.info["ppm_vertices"] > 0
+    assert a.state.info == b.state.info
     np.testing.assert_allclose(a.image, b.image, rtol=1e-9, atol=1e-9)
-    np.testing.assert_allclose(ca.image, cb.image, rtol=1e-9, atol=1e-9)
+    ctx = path.Context(s, Settings(samples=2, seed=3))
+    pixel = np.repeat(np.arange(16 * 16), 2)
+    index = np.tile(np.arange(2), 16 * 16).astype(np.uint32)
+    ca, _ = comparisons_ftv.estimate_cel(ctx, pixel, index)
+    cb, _ = ref.estimate_cel(ctx, pixel, index)
+    np.testing.assert_allclose(ca, cb, rtol=1e-9, atol=1e-12)
 
 
 # -- comparison methods ---------------------------------------------------------------------------

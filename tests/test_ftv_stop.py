@@ -5,7 +5,7 @@ stop request takes effect is set by how much work runs between two callbacks, pl
 after the callback that returned True. These tests count that work instead of timing it (the
 machine is shared, timings are not reproducible): the units are an eye-path chunk, a chunk of
 glossy-vertex sub-paths, a batch of traced photons and a slice of a photon gather. Each unit is
-bounded in size (ftv.EYE_CHUNK eye paths, ftv.CHUNK sub-paths, ftv.PHOTON_BATCH photons, ~ppm.GATHER_SLICE_SECONDS per
+bounded in size (ftv.render.EYE_CHUNK eye paths, CHUNK sub-paths, PHOTON_BATCH photons, ~ppm.GATHER_SLICE_SECONDS per
 slice), so its time is bounded too: at 512² with the default settings the largest gap between two
 callbacks measured 0.5-0.8 s and the time from a request to render()'s return 0.15-0.5 s
 (bench/ftv_stop_latency.py). Here the chunk sizes are made small so that a 32² scene has many
@@ -40,10 +40,9 @@ def events(monkeypatch):
             return orig(*a, **kw)
         monkeypatch.setattr(owner, name, f)
 
-    wrap(ftv, "trace_eye_fast", "eye", lambda a: len(a[1]))
-    wrap(ftv, "trace_eye", "eye", lambda a: len(a[1]))
-    wrap(ftv, "subpath_round", "pt", lambda a: len(a[1]["pix"]))
-    wrap(ftv.photon_mod, "trace", "photons", lambda a: len(a[1]))
+    wrap(ftv.vertices, "eye_paths", "eye", lambda a: len(a[1]))
+    wrap(ftv.glossy, "subpath_round", "pt", lambda a: len(a[1]["pix"]))
+    wrap(ftv.render.photon_mod, "trace", "photons", lambda a: len(a[1]))
     wrap(ppm, "_gather_update", "gather", lambda a: len(a[0]))
     wrap(ppm, "_gather_photons", "gather", lambda a: len(a[10]))
     wrap(ftv._FTV, "result", "result")
@@ -58,9 +57,9 @@ def events(monkeypatch):
     monkeypatch.setattr(ppm, "compile", compile_quietly)
     # Many small units at 32²: 32 eye chunks, several glossy-vertex chunks per round, one photon
     # pass per batch, gather slices of 64 hit points.
-    monkeypatch.setattr(ftv, "CHUNK", 128)
-    monkeypatch.setattr(ftv, "EYE_CHUNK", 128)
-    monkeypatch.setattr(ftv, "PHOTON_BATCH", 1000)
+    monkeypatch.setattr(ftv.render, "CHUNK", 128)
+    monkeypatch.setattr(ftv.render, "EYE_CHUNK", 128)
+    monkeypatch.setattr(ftv.render, "PHOTON_BATCH", 1000)
     monkeypatch.setattr(ppm, "GATHER_FIRST_SLICE", 64)
     monkeypatch.setattr(ppm, "GATHER_MIN_SLICE", 64)
     monkeypatch.setattr(ppm, "GATHER_SLICE_SECONDS", 0.0)

@@ -40,10 +40,10 @@ from __future__ import annotations
 import numpy as np
 
 from ..image_io import luminance
+from ..kernels import state
 from ..lights import SUN
 from . import path, progressive
 from .comparisons_acp import object_sweep
-from . import ftv as _ftv
 
 F_MIN = 0.25        # share of the pixel's light an object needs to be chosen by fd (see above)
 
@@ -90,14 +90,25 @@ def _cel_hook(ctx):
 
 
 def estimate_cel(ctx, pixel, index):
+    """PT whose paths end, while every bounce so far is delta (the camera ray included), at the
+    first remapping surface they reach, with β · t(u) there (path.drive with STOP_AT_REMAP kept
+    on delta continuations only)."""
     if not hasattr(ctx, "_cel_hook"):
         ctx._cel_hook = _cel_hook(ctx)
-    o, d = path.camera_rays(ctx, pixel, index)
-    N = len(pixel)
-    z = np.zeros(N, np.int64)
-    L, _ = _ftv.trace_rays(ctx, o, d, np.zeros(N), o.copy(), pixel, index, 0, z, z.copy(), z.copy(),
-                           np.zeros(N, bool), cel=ctx._cel_hook)
-    return L, {}
+    sink = path.ForwardSink(len(pixel))
+
+    def on_bounce(k, rays, hits, out):
+        c = np.flatnonzero(out.event == state.REMAPPING)
+        if len(c):
+            sh = path.SurfaceHit(ctx, hits, c)
+            sink.L[rays.row[c]] += rays.beta[c] * ctx._cel_hook(sh.p, sh.n, sh.ng, -rays.d[c], sh.obj)
+
+    def on_next(k, rays):
+        rays.flags[rays.prev_pdf != 0] = 0
+
+    path.drive(ctx, path.camera_wavefront(ctx, pixel, index, flags=state.STOP_AT_REMAP), sink, on_bounce=on_bounce,
+               on_next=on_next)
+    return sink.L, {}
 
 
 CEL = progressive.method("CEL", estimate_cel, "CEL path tracing")

@@ -15,11 +15,15 @@ Bounce limits follow Cycles: a vertex reached after the limit only collects emis
 Camera rays do not see lights whose Visibility > Camera is off (per light, Light.visible_camera);
 reflected and refracted rays see every light.
 
-Implementation: each bounce is one fused numba kernel (native/kernels/path.py: emission + MIS,
-hit attributes, light selection and sampling, BSDF evaluation for NEE, BSDF sampling, Russian
-roulette, bounce limits, shadow and continuation rays) between the embree queries
-(tracer.intersect / occluded, which release the GIL); the kernel calls the same scalar BSDF, light
-and sampler functions as bsdfs.Closure, lights.LightSet and sampler.Sampler.
+Implementation: `drive` is the one path tracer (Mitsuba 3's path.cpp loop, as a wavefront): per
+bounce an embree query (tracer.intersect, which releases the GIL), one fused numba kernel
+(kernels/path.py: emission + MIS, hit attributes, light sampling, BSDF evaluation for NEE, BSDF
+sampling, Russian roulette, bounce limits, shadow and continuation rays), the shadow rays, and
+the compaction to the surviving rays. Its loop state is the kernels' named records
+(kernels/state.py: Rays, Hits, Bounce, Terms, Scene), allocated here. Where the terms go is a
+sink (PathRecord vertices, PT's sum, ACP's stacks, or a forward sum per path for FTV); a caller's
+`on_bounce` hook sees rays that ended at a remapping surface (ray flags) and may add rays: FTV's
+classification, CEL, and sub-paths that stop at their first remapping hit are such hooks.
 """
 from __future__ import annotations
 
@@ -29,19 +33,17 @@ from .. import bsdfs, camera as cameras, film as films, kernels
 from ..bsdfs import KIND_DIFFUSE, KIND_GLOSSY, KIND_NONE, KIND_TRANSMISSION  # noqa: F401 (re-exported)
 from ..geometry import normalize
 from ..image_io import luminance
-from ..kernels import path as _K
+from ..kernels import path as path_kernels
+from ..kernels import remap as remap_kernels
+from ..kernels import state
 from ..kernels.sched import run as _run
 from ..lights import LightSet
 from ..remap import RemapTable
 from ..sampler import Sampler
 from ..tracer import Tracer
 
-# Sampler dimensions: 0-1 pixel filter; then DIMS_PER_BOUNCE per vertex.
-DIMS_PER_BOUNCE = _K.DIMS_PER_BOUNCE
-_D_LIGHT_SEL, _D_LIGHT_POS, _D_LOBE, _D_BSDF, _D_RR = (_K.D_LIGHT_SEL, _K.D_LIGHT_POS, _K.D_LOBE, _K.D_BSDF,
-                                                        _K.D_RR)
-_EXTRAS = ("n", "wi", "light_wi", "kind", "light_vis", "direct")
-_RECORD_CAPACITY = 64                    # vertices kept in PathRecord's buffer (the rest: own arrays)
+EXTRAS = ("n", "wi", "light_wi", "kind", "light_vis", "direct")
+RECORD_CAPACITY = 64                     # vertices kept in PathRecord's buffer (the rest: own arrays)
 
 
 class Context:
@@ -73,27 +75,36 @@ class Context:
         self.camera_sees_lights = any(lt.visible_camera for lt in scene.lights)
         self.emissive_mat = luminance(self.materials.emission) > 0 if len(self.materials.emission) \
             else np.zeros(0, bool)
-        self._emissive = np.ascontiguousarray(self.emissive_mat, np.bool_)
-        self._emission = np.ascontiguousarray(self.materials.emission, np.float64).reshape(-1, 3)
-        self._mt = self.materials.packed()
-        self._lt = self.lights.packed()
         st = settings
-        self._limits = np.array([st.max_bounces, st.diffuse_bounces, st.glossy_bounces, st.transmission_bounces,
-                                 st.rr_depth], np.int64)
+        self.limits = np.array([st.max_bounces, st.diffuse_bounces, st.glossy_bounces, st.transmission_bounces,
+                                st.rr_depth], np.int64)
+        self._packed = (np.ascontiguousarray(self.emissive_mat, np.bool_),
+                        np.ascontiguousarray(self.materials.emission, np.float64).reshape(-1, 3),
+                        self.materials.packed(), self.lights.packed())
         self._camera = None
 
+    def arrays(self, skip_remap_emitters: bool = False) -> state.Scene:
+        """The kernels' Scene record (kernels/state.py) with the current remapping objects."""
+        emissive, emission, mt, lt = self._packed
+        return state.Scene(self.tri_p, self.tri_n, self.tri_ng, self.tri_mat, self.tri_obj, emissive, emission, mt,
+                           lt, np.ascontiguousarray(self.remap.enabled, np.bool_), bool(skip_remap_emitters),
+                           self.limits)
+
     def camera_setup(self):
-        """(frame3 (3, 3): top-left corner, right and down edges of the view frame; rot (3, 3);
-        pos (3,); perspective; clip_start; filter table (1024,)), computed on first use
-        (camera.frame / camera_to_world, film.filter_table)."""
+        """(view (8, 3) float64: the view frame's top-left corner, right and down edges, the
+        camera-to-world rotation (3 rows), position, (perspective, clip start, 0); the filter
+        table (1024,)), computed on first use (camera.frame / camera_to_world, film.filter_table)."""
         if self._camera is None:
             s, st = self.scene, self.settings
             f = cameras.frame(s.camera, s.width, s.height, s.pixel_aspect)
             rot, pos = cameras.camera_to_world(s.camera)
-            frame3 = np.ascontiguousarray(np.stack([f[3], f[0] - f[3], f[2] - f[3]]), np.float64)
+            view = np.zeros((8, 3))
+            view[0], view[1], view[2] = f[3], f[0] - f[3], f[2] - f[3]
+            view[3:6] = rot
+            view[6] = pos
+            view[7, :2] = (1.0 if s.camera.type == "PERSP" else 0.0, float(s.camera.clip_start))
             table = np.ascontiguousarray(films.filter_table(st.filter_type, st.filter_width), np.float64)
-            self._camera = (frame3, np.ascontiguousarray(rot, np.float64), np.ascontiguousarray(pos, np.float64),
-                            s.camera.type == "PERSP", float(s.camera.clip_start), table)
+            self._camera = (view, table)
         return self._camera
 
     def hit_objects(self, hits) -> np.ndarray:
@@ -107,10 +118,11 @@ class Context:
 
 
 class SurfaceHit:
-    """Hit records of K rays. p, n, ng: (K, 3) float64; mat, obj, prim: (K,) int64."""
+    """Hit records of K rays. p, n, ng: (K, 3) float64; mat, obj, prim: (K,) int64.
+    hits: a tracer.Hits or a state.Hits record; rows (K,) the rays among them."""
     __slots__ = ("p", "n", "ng", "mat", "obj", "prim")
 
-    def __init__(self, ctx: Context, hits, rows, o, d):
+    def __init__(self, ctx: Context, hits, rows, o=None, d=None):
         rows = np.ascontiguousarray(rows, np.int64).reshape(-1)
         prim = hits.prim[rows]
         K = len(rows)
@@ -118,9 +130,7 @@ class SurfaceHit:
         self.n = np.empty((K, 3))
         self.ng = np.empty((K, 3))
         if K:
-            _run(_K.surface_hits, K, rows, np.ascontiguousarray(hits.prim, np.int64),
-                 np.ascontiguousarray(hits.b1, np.float32), np.ascontiguousarray(hits.b2, np.float32), ctx.tri_p,
-                 ctx.tri_n, ctx.tri_ng, self.p, self.n, self.ng)
+            _run(path_kernels.surface_hits, K, rows, hits_record(hits), ctx.arrays(), self.p, self.n, self.ng)
         self.mat = ctx.tri_mat[prim]
         self.obj = ctx.tri_obj[prim]
         self.prim = prim
@@ -191,8 +201,7 @@ class PathRecord:
             L = np.empty((self.N, 3))
             r = table if table is not None else _NO_REMAP
             objs = np.ascontiguousarray(np.stack(self.obj[:K]), np.int64) if table is not None else _NO_OBJS
-            _run(_K.sweep, self.N, self._buf, K, table is not None, objs, r.enabled, r.y_min, r.y_max, r.w_min,
-                 r.ramp_flat, r.ramp_off, r.ramp_len, r.constant, L)
+            _run(remap_kernels.sweep, self.N, self._buf, K, table is not None, objs, r.record, L)
             return L
         if table is not None:
             convert = lambda k, L, obj: table.convert_where(L, obj)  # noqa: E731
@@ -210,6 +219,234 @@ def mis_power(a, b):
     return np.divide(a2, a2 + b2, out=np.ones_like(a), where=(a2 + b2) > 0)
 
 
+# -- the records (kernels/state.py), allocated here -----------------------------------------------
+
+def new_rays(n: int) -> state.Rays:
+    """An uninitialised wavefront of n rays (dtypes as state.Rays states)."""
+    return state.Rays(np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3), np.float32), np.empty((n, 3), np.float32),
+                      np.empty((n, 3)), np.empty(n), np.empty((n, 3)), np.empty((n, 3), np.int32),
+                      np.empty(n, np.bool_), np.empty(n, np.int64), np.empty(n, np.int64), np.empty(n, np.int64),
+                      np.empty(n, np.int8))
+
+
+def start_rays(o, d, pix, idx, prev_pdf=None, prev_p=None, cnt=None, terminal=None, flags=0) -> state.Rays:
+    """A wavefront of paths 0..N−1 starting with rays (o, d) (N, 3): throughput 1; prev_pdf (N,)
+    the rays' BSDF pdf (default 0: camera or delta), prev_p (N, 3) their origin (default o),
+    cnt (N, 3) bounce counters (default 0), terminal (N,) (default False), flags (int8)."""
+    N = len(o)
+    r = new_rays(N)
+    r.o[:] = o
+    r.d[:] = d
+    r.o32[:] = o
+    r.d32[:] = d
+    r.beta[:] = 1.0
+    r.prev_pdf[:] = 0.0 if prev_pdf is None else prev_pdf
+    r.prev_p[:] = o if prev_p is None else prev_p
+    r.cnt[:] = 0 if cnt is None else cnt
+    r.terminal[:] = False if terminal is None else terminal
+    r.pix[:] = pix
+    r.idx[:] = idx
+    r.row[:] = np.arange(N)
+    r.flags[:] = flags
+    return r
+
+
+def camera_wavefront(ctx, pixel, index, flags=0) -> state.Rays:
+    """The camera rays of paths (pixel, index) as a wavefront."""
+    o, d = camera_rays(ctx, pixel, index)
+    return start_rays(o, d, pixel, index, flags=flags)
+
+
+def select_rays(rays: state.Rays, rows) -> state.Rays:
+    """The rays `rows` of a wavefront (copies)."""
+    return state.Rays(*(np.ascontiguousarray(f[rows]) for f in rays))
+
+
+def concat_rays(parts) -> state.Rays:
+    parts = [p for p in parts if p is not None]
+    if len(parts) == 1:
+        return parts[0]
+    return state.Rays(*(np.concatenate(f) for f in zip(*parts)))
+
+
+def bounce_outputs(n: int) -> state.Bounce:
+    """Uninitialised outputs of one bounce for n rays (dtypes as state.Bounce states)."""
+    return state.Bounce(np.empty(n, np.bool_), np.empty((n, 3), np.float32), np.empty((n, 3), np.float32),
+                        np.empty(n, np.float32), np.empty((n, 3)), np.empty(n, np.bool_), np.empty((n, 3)),
+                        np.empty((n, 3)), np.empty((n, 3)), np.empty(n), np.empty((n, 3)), np.empty((n, 3), np.int32),
+                        np.empty(n, np.bool_), np.empty(n, np.bool_), np.empty(n, np.int8))
+
+
+def continuation(rays: state.Rays, out: state.Bounce, keep, flags=None) -> state.Rays:
+    """The next wavefront: the continuation rays `out` of rays[keep] (K,) (flags: theirs, or this int8)."""
+    nxt = new_rays(len(keep))
+    path_kernels.gather(np.ascontiguousarray(keep, np.int64), rays, out, nxt, 0)
+    if flags is not None:
+        nxt.flags[:] = flags
+    return nxt
+
+
+def hits_record(h) -> state.Hits:
+    """A tracer.Hits as the kernels' state.Hits (the dtypes it states)."""
+    if isinstance(h, state.Hits):
+        return h
+    return state.Hits(np.ascontiguousarray(h.hit, np.bool_), np.ascontiguousarray(h.t, np.float32),
+                      np.ascontiguousarray(h.prim, np.int64), np.ascontiguousarray(h.b1, np.float32),
+                      np.ascontiguousarray(h.b2, np.float32))
+
+
+_NONE3 = np.zeros((0, 3))
+_NONE_KIND = np.zeros(0, np.int8)
+_NONE_INT = np.zeros(0, np.int64)
+_NONE_BOOL = np.zeros(0, np.bool_)
+
+
+def terms_record(E, W=_NONE3, obj=_NONE_INT, depth=_NONE_INT, stride=0, extras=None, accumulate=False,
+                 stack=False) -> state.Terms:
+    ex = extras or {}
+    want = np.array([w in ex for w in ("n", "wi", "light_wi", "kind")] + [accumulate, stack], np.bool_)
+    return state.Terms(E, W, obj, depth, int(stride), ex.get("n", _NONE3), ex.get("wi", _NONE3),
+                       ex.get("light_wi", _NONE3), ex.get("kind", _NONE_KIND), want)
+
+
+# -- where a bounce's terms go --------------------------------------------------------------------
+
+class RecordSink:
+    """trace(): E_k, D_k, W_k, obj_k and the extras of every vertex into a PathRecord."""
+
+    def __init__(self, rec, want):
+        self.rec, self.want = rec, want
+
+    def vertex(self, k):
+        rec, N = self.rec, self.rec.N
+        E, self.D, W, obj = rec.add_vertex()                 # (N, 3) float64 zeros; (N,) −1
+        self.ex = {w: (np.zeros((N, 3)) if w in ("n", "wi", "light_wi", "direct") else np.zeros(N, np.int8)
+                       if w == "kind" else np.zeros(N, bool)) for w in self.want}
+        for w in self.want:
+            rec.extras[w].append(self.ex[w])
+        self.terms = terms_record(E, W, obj, extras=self.ex)
+        return self.terms
+
+    def visibility(self, rows, occluded, rays, out):
+        # Rows without a counted light sample keep D_k = 0 (and "direct" = 0, "light_vis" False).
+        ex = self.ex
+        path_kernels.apply_visibility(rows, occluded, rays, out.sh_c, self.terms, self.D, "light_vis" in ex,
+                                      ex.get("light_vis", _NONE_BOOL), "direct" in ex, ex.get("direct", _NONE3))
+
+    def bounce_done(self, k, rays, out):
+        pass
+
+
+class SumSink(RecordSink):
+    """radiance(): L (N, 3) += β_k ⊙ (E_k + D_k), in the kernels."""
+
+    def __init__(self, N):
+        self.L = np.zeros((N, 3))                             # (N, 3) float64 radiance so far
+        self.D, self.ex = self.L, {}
+        self.terms = terms_record(self.L, accumulate=True)
+
+    def vertex(self, k):
+        return self.terms
+
+
+class StackSink:
+    """radiance_acp(): ACP's per-path stacks of levels (see radiance_acp), folded by `result`."""
+
+    def __init__(self, ctx, N):
+        # Level l of path R at row l·N + R (level-major: level 0 of all paths is one block, as PT's
+        # L); l = 0 the eye, then one per remapping vertex, and a path has at most max_bounces + 2
+        # vertices. Reused between calls: every row read is written first.
+        n_lv = ctx.settings.max_bounces + 3
+        buf = getattr(ctx, "_stack", None)
+        if buf is None or buf[0].shape[0] < N * n_lv:
+            buf = ctx._stack = (np.empty((N * n_lv, 3)), np.empty((N * n_lv, 3)),  # P, T (L·N, 3) float64
+                                np.empty(N * n_lv, np.int64), np.empty(N, np.int64))  # objects (L·N,), depth (N,)
+        self.terms = terms_record(buf[0][:N * n_lv], buf[1][:N * n_lv], buf[2][:N * n_lv], buf[3][:N], stride=N,
+                                  stack=True)
+        self.ctx, self.N = ctx, N
+
+    def vertex(self, k):
+        return self.terms
+
+    def visibility(self, rows, occluded, rays, out):
+        path_kernels.apply_visibility_stack(rows, occluded, rays, out.sh_c, self.terms)
+
+    def bounce_done(self, k, rays, out):
+        pass
+
+    def result(self):
+        L = np.empty((self.N, 3))
+        if self.N:
+            _run(remap_kernels.unwind, self.N, self.terms, self.ctx.remap.record, L)
+        return L
+
+
+class ForwardSink(RecordSink):
+    """For a caller's own path loop (FTV, CEL, sub-paths): per bounce E_k + D_k of each path,
+    added to L (N, 3) with the path's throughput β: L += β ⊙ (E_k + D_k) for the rays the kernel
+    traced (state.TRACED); rays that ended at an event add nothing."""
+
+    def __init__(self, N):
+        self.N = N
+        self.L = np.zeros((N, 3))
+        self.E, self.D, self.W = np.zeros((3, N, 3))
+        self.obj = np.full(N, -1, np.int64)
+        self.ex = {}
+        self.terms = terms_record(self.E, self.W, self.obj)
+
+    def vertex(self, k):
+        self.E[:] = 0.0
+        self.D[:] = 0.0
+        return self.terms
+
+    def bounce_done(self, k, rays, out):
+        m = np.flatnonzero(out.event == state.TRACED)
+        rows = rays.row[m]
+        self.L[rows] += rays.beta[m] * (self.E[rows] + self.D[rows])
+
+
+# -- the driver -----------------------------------------------------------------------------------
+
+def drive(ctx: Context, rays: state.Rays, sink, k0: int = 0, scene: state.Scene | None = None, on_bounce=None,
+          on_next=None):
+    """The path tracer: bounces k0, k0 + 1, ... of the wavefront `rays` until no ray is left or
+    the bounce limit (max_bounces + 2 vertices) is reached.
+
+    sink: where the terms go (RecordSink, SumSink, StackSink, ForwardSink). scene: the kernels'
+    Scene record (default ctx.arrays()). on_bounce(k, rays, hits, out) -> state.Rays or None: after
+    the kernel and the shadow rays of bounce k, sees the rays that ended at an event
+    (out.event) and may add rays to the next wavefront. on_next(k, rays): may change the next
+    wavefront's flags. Returns the wavefront left when the bounce limit was reached (None when
+    every path ended before)."""
+    scene = scene or ctx.arrays()
+    tracer, seed = ctx.tracer, ctx.sampler.seed
+    for k in range(k0, ctx.settings.max_bounces + 2):
+        terms = sink.vertex(k)
+        A = len(rays.row)
+        if A == 0:
+            return None
+        # The closest surface (embree), then everything up to the next rays in one kernel.
+        hits = hits_record(tracer.intersect(rays.o32, rays.d32))
+        out = bounce_outputs(A)
+        _run(path_kernels.shade, A, k, seed, scene, rays, hits, terms, out)
+        # Shadow rays of the next-event estimates (D_k = contribution × visibility).
+        m = np.flatnonzero(out.sh_on)
+        if len(m):
+            sink.visibility(m, np.ascontiguousarray(tracer.occluded(out.sh_o[m], out.sh_d[m], out.sh_t[m]), np.bool_),
+                            rays, out)
+        sink.bounce_done(k, rays, out)
+        extra = on_bounce(k, rays, hits, out) if on_bounce is not None else None
+        if extra is not None and len(extra.row) == 0:
+            extra = None
+        if extra is None and not out.live.any():
+            return None
+        # Compact to the surviving paths and their continuation rays.
+        rays = concat_rays([continuation(rays, out, np.flatnonzero(out.alive)), extra])
+        if on_next is not None:
+            on_next(k, rays)
+    return rays
+
+
 def camera_rays(ctx: Context, pixel: np.ndarray, index: np.ndarray):
     """Camera rays for flat pixel ids (N,) (row 0 = top) and sample indices (N,).
 
@@ -217,22 +454,16 @@ def camera_rays(ctx: Context, pixel: np.ndarray, index: np.ndarray):
     position from film.filter_offsets of the sampler's dimensions 0-1, the ray from
     camera.generate_rays (both in one kernel, native/kernels/path.py)."""
     s = ctx.scene
-    frame3, rot, pos, persp, clip, table = ctx.camera_setup()
+    view, table = ctx.camera_setup()
     pixel = np.ascontiguousarray(pixel, np.int64).reshape(-1)
     index = np.ascontiguousarray(index).reshape(-1).astype(np.int64)
     N = len(pixel)
     o = np.empty((N, 3))
     d = np.empty((N, 3))
     if N:
-        _run(_K.camera_rays, N, ctx.sampler.seed, pixel, index, s.width, s.height, table, frame3, rot, pos, persp,
-             clip, o, d)
+        _run(path_kernels.camera_rays, N, ctx.sampler.seed, pixel, index, np.array([s.width, s.height], np.int64),
+             table, view, o, d)
     return o, d
-
-
-_E3 = np.zeros((0, 3))
-_E1B = np.zeros(0, bool)
-_E1K = np.zeros(0, np.int8)
-_E1I = np.zeros(0, np.int64)
 
 
 def trace(ctx: Context, pixel: np.ndarray, index: np.ndarray, want=(), scratch=False) -> PathRecord:
@@ -251,9 +482,21 @@ def trace(ctx: Context, pixel: np.ndarray, index: np.ndarray, want=(), scratch=F
     """
     want = tuple(want)
     for w in want:
-        if w not in _EXTRAS:
-            raise ValueError(f"unknown extra '{w}' (expected some of {_EXTRAS})")
-    return _trace(ctx, pixel, index, want, accumulate=False, scratch=scratch)
+        if w not in EXTRAS:
+            raise ValueError(f"unknown extra '{w}' (expected some of {EXTRAS})")
+    pixel, index = _paths(pixel, index)
+    N = len(pixel)
+    cap = min(ctx.settings.max_bounces + 2, RECORD_CAPACITY)
+    buf = None
+    if scratch:
+        buf = getattr(ctx, "_scratch", None)
+        if buf is None or buf.shape[0] < cap or buf.shape[2] < N:
+            buf = ctx._scratch = np.empty((cap, 3, N, 3))               # (K, 3, N, 3) float64
+    rec = PathRecord(N, capacity=cap, buf=buf)
+    for w in want:
+        rec.extras[w] = []
+    drive(ctx, camera_wavefront(ctx, pixel, index), RecordSink(rec, want))
+    return rec
 
 
 def radiance(ctx: Context, pixel: np.ndarray, index: np.ndarray) -> np.ndarray:
@@ -264,10 +507,13 @@ def radiance(ctx: Context, pixel: np.ndarray, index: np.ndarray) -> np.ndarray:
     E_0 + D_0 + W_0 (E_1 + D_1 + W_1 (...)) expanded: equal up to float rounding (~1e-16 relative),
     with no per-vertex (N, 3) arrays to clear, fill and read back.
     """
-    return _trace(ctx, pixel, index, (), accumulate=True)
+    pixel, index = _paths(pixel, index)
+    sink = SumSink(len(pixel))
+    drive(ctx, camera_wavefront(ctx, pixel, index), sink)
+    return sink.L
 
 
-STACK_MAX_BOUNCES = _RECORD_CAPACITY    # radiance_acp's stacks up to here; beyond, ACP sweeps a PathRecord
+STACK_MAX_BOUNCES = RECORD_CAPACITY     # radiance_acp's stacks up to here; beyond, ACP sweeps a PathRecord
 
 
 def radiance_acp(ctx: Context, pixel: np.ndarray, index: np.ndarray) -> np.ndarray:
@@ -277,130 +523,16 @@ def radiance_acp(ctx: Context, pixel: np.ndarray, index: np.ndarray) -> np.ndarr
     instead of E_k, D_k, W_k of every vertex, each path keeps a stack of levels, the eye and one
     per remapping vertex it reached: the level's partial sum Σ T_k ⊙ (E_k + D_k) of the vertices
     from its own up to the next remapping vertex, T_k the throughput from the level's vertex. When
-    the paths end, kernels.path.unwind folds the levels back, innermost first, L = P + T ⊙ L and
+    the paths end, kernels.remap.unwind folds the levels back, innermost first, L = P + T ⊙ L and
     Eq. 1, 2, 5 at each level's vertex: PathRecord.sweep's conversion at every remapping vertex,
     equal up to float rounding, with PT's memory traffic (path.radiance) instead of the record's.
     Needs max_bounces ≤ STACK_MAX_BOUNCES (acp.estimate falls back to the record beyond)."""
-    return _trace(ctx, pixel, index, (), accumulate=False, scratch=True, stack=True)
+    pixel, index = _paths(pixel, index)
+    sink = StackSink(ctx, len(pixel))
+    drive(ctx, camera_wavefront(ctx, pixel, index), sink)
+    return sink.result()
 
 
-def _trace(ctx: Context, pixel, index, want, accumulate, scratch=False, stack=False):
-    """trace (accumulate False: returns the PathRecord), radiance (True: returns L (N, 3)) or
-    radiance_acp (stack True: returns ACP's L (N, 3))."""
-    st = ctx.settings
-    pixel = np.ascontiguousarray(pixel, np.int64).reshape(-1)
-    index = np.ascontiguousarray(index).reshape(-1).astype(np.int64)
-    N = len(pixel)
-    depth, stride, remap_on = _E1I, 0, _E1B
-    if stack:
-        # Level l of path R at row l·N + R (level-major: level 0 of all paths is one block, as PT's
-        # L); l = 0 the eye, then one per remapping vertex, and a path has at most max_bounces + 2
-        # vertices. Reused between calls: every row read is written first.
-        rec = None
-        n_lv = st.max_bounces + 3
-        stride = N                                             # the kernels' row stride per level
-        buf = getattr(ctx, "_stack", None)
-        if buf is None or buf[0].shape[0] < N * n_lv:
-            buf = ctx._stack = (np.empty((N * n_lv, 3)), np.empty((N * n_lv, 3)),  # P, T (L·N, 3) float64
-                                np.empty(N * n_lv, np.int64), np.empty(N, np.int64))  # objects (L·N,), depth (N,)
-        Ek, Wk, objk, depth = buf[0][:N * n_lv], buf[1][:N * n_lv], buf[2][:N * n_lv], buf[3][:N]
-        remap_on = np.ascontiguousarray(ctx.remap.enabled, np.bool_)
-        Dk = Ek
-    elif accumulate:
-        rec = None
-        L = np.zeros((N, 3))                                 # (N, 3) float64 radiance so far
-        Ek = Dk = L
-        Wk, objk = _E3, _E1I
-    else:
-        cap = min(st.max_bounces + 2, _RECORD_CAPACITY)
-        buf = None
-        if scratch:
-            buf = getattr(ctx, "_scratch", None)
-            if buf is None or buf.shape[0] < cap or buf.shape[2] < N:
-                buf = ctx._scratch = np.empty((cap, 3, N, 3))               # (K, 3, N, 3) float64
-        rec = PathRecord(N, capacity=cap, buf=buf)
-        for w in want:
-            rec.extras[w] = []
-    tracer, lt, seed = ctx.tracer, ctx._lt, ctx.sampler.seed
-    want_flags = np.array([w in want for w in ("n", "wi", "light_wi", "kind")] + [accumulate, stack], np.bool_)
-
-    # Path state of the active paths (compacted each bounce): `act` maps to record rows.
-    o, d = camera_rays(ctx, pixel, index)                    # (A, 3) float64
-    o32, d32 = o.astype(np.float32), d.astype(np.float32)    # (A, 3) what embree gets
-    act = np.arange(N, dtype=np.int64)
-    beta = np.ones((N, 3))                   # (A, 3) throughput up to the current vertex
-    prev_pdf = np.zeros(N)                   # (A,) BSDF pdf of the ray that reached here (0: delta/camera)
-    prev_p = o.copy()                        # (A, 3) where that ray started
-    cnt = np.zeros((N, 3), np.int32)         # (A, 3) diffuse / glossy / transmission bounces so far
-    terminal = np.zeros(N, bool)             # this ray only collects emission, then the path ends
-    pix, idx = pixel, index
-
-    for k in range(st.max_bounces + 2):
-        A = len(act)
-        extras_k = {}
-        if rec is not None:
-            Ek, Dk, Wk, objk = rec.add_vertex()              # (N, 3) float64 zeros; (N,) −1
-            extras_k = {w: (np.zeros((N, 3)) if w in ("n", "wi", "light_wi", "direct") else np.zeros(N, np.int8)
-                            if w == "kind" else np.zeros(N, bool)) for w in want}
-            for w in want:
-                rec.extras[w].append(extras_k[w])
-        if A == 0:
-            break
-
-        # The closest surface (embree), then everything up to the next rays in one kernel.
-        hits = tracer.intersect(o32, d32)
-        sh_on = np.empty(A, np.bool_)
-        sh_o = np.empty((A, 3), np.float32)
-        sh_d = np.empty((A, 3), np.float32)
-        sh_t = np.empty(A, np.float32)
-        sh_c = np.empty((A, 3))
-        alive = np.empty(A, np.bool_)
-        live = np.empty(A, np.bool_)
-        nx_o, nx_d, nx_beta, nx_p = (np.empty((A, 3)) for _ in range(4))
-        nx_pdf = np.empty(A)
-        nx_cnt = np.empty((A, 3), np.int32)
-        nx_term = np.empty(A, np.bool_)
-        _run(_K.shade, A, k, seed, ctx._limits, o, d, act, beta, prev_pdf, prev_p, cnt, terminal, pix, idx,
-             np.ascontiguousarray(hits.hit, np.bool_), np.ascontiguousarray(hits.t, np.float32),
-             np.ascontiguousarray(hits.prim, np.int64), np.ascontiguousarray(hits.b1, np.float32),
-             np.ascontiguousarray(hits.b2, np.float32),
-             ctx.tri_p, ctx.tri_n, ctx.tri_ng, ctx.tri_mat, ctx.tri_obj, ctx._emissive, ctx._emission,
-             ctx._mt, lt, Ek, Wk, objk, want_flags,
-             extras_k.get("n", _E3), extras_k.get("wi", _E3), extras_k.get("light_wi", _E3),
-             extras_k.get("kind", _E1K), depth, stride, remap_on,
-             sh_on, sh_o, sh_d, sh_t, sh_c, alive, live, nx_o, nx_d, nx_beta, nx_pdf, nx_p, nx_cnt, nx_term)
-        if not live.any():
-            break
-
-        # Shadow rays of the next-event estimates (D_k = contribution × visibility).
-        m = np.flatnonzero(sh_on)
-        if len(m):
-            occ = tracer.occluded(sh_o[m], sh_d[m], sh_t[m])
-            if stack:
-                _K.apply_visibility_stack(m, np.ascontiguousarray(occ, np.bool_), act, sh_c, Dk, depth, stride)
-            else:
-                # Rows without a counted light sample keep D_k = 0 (and "direct" = 0, "light_vis" False).
-                _K.apply_visibility(m, np.ascontiguousarray(occ, np.bool_), act, sh_c, Dk, "light_vis" in want,
-                                    extras_k.get("light_vis", _E1B), "direct" in want, extras_k.get("direct", _E3),
-                                    accumulate, beta)
-
-        # Compact to the surviving paths and their continuation rays.
-        keep = np.flatnonzero(alive)
-        K = len(keep)
-        act2, pix2, idx2 = np.empty(K, np.int64), np.empty(K, np.int64), np.empty(K, np.int64)
-        o, d, beta, prev_p = (np.empty((K, 3)) for _ in range(4))
-        o32, d32 = np.empty((K, 3), np.float32), np.empty((K, 3), np.float32)
-        prev_pdf = np.empty(K)
-        cnt2 = np.empty((K, 3), np.int32)
-        term2 = np.empty(K, np.bool_)
-        _K.gather(keep, act, pix, idx, nx_o, nx_d, nx_beta, nx_pdf, nx_p, nx_cnt, nx_term,
-                  act2, pix2, idx2, o, d, o32, d32, beta, prev_pdf, prev_p, cnt2, term2)
-        act, pix, idx, cnt, terminal = act2, pix2, idx2, cnt2, term2
-    if stack:
-        L = np.empty((N, 3))
-        r = ctx.remap
-        if N:
-            _run(_K.unwind, N, Ek, Wk, objk, depth, stride, r.y_min, r.y_max, r.w_min, r.ramp_flat, r.ramp_off,
-                 r.ramp_len, r.constant, L)
-        return L
-    return L if accumulate else rec
+def _paths(pixel, index):
+    return (np.ascontiguousarray(pixel, np.int64).reshape(-1),
+            np.ascontiguousarray(index).reshape(-1).astype(np.int64))

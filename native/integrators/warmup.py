@@ -2,8 +2,8 @@
 the renderer uses: `ensure(reporter)`, which the integrators call before their first trace.
 
 A tiny scene with one material of each lobe kind, every light type and an emissive triangle goes
-through the public entry points: path.trace (with and without the extras), Closure, LightSet,
-Sampler, SurfaceHit and the vectorised BSDF helpers. numba compiles per argument-type signature,
+through the public entry points: path.trace (with and without the extras), ACP's stacks, FTV's
+eye paths and sub-paths, Closure, LightSet, Sampler, SurfaceHit and the vectorised BSDF helpers. numba compiles per argument-type signature,
 so the calls mirror the wrappers exactly (C-contiguous float64/int64 arrays, tuples of arrays).
 """
 from __future__ import annotations
@@ -76,6 +76,19 @@ def run() -> None:
         ctx.remap = RemapTable([Object("warmup", Remap(enabled=True))])
         path.trace(ctx, pixel, index).sweep(ctx.remap)
         path.radiance_acp(ctx, pixel, index)
+        # FTV's kernels: the classification at remapping hits and the sub-paths' first bounce.
+        from .ftv import glossy, render as ftv_render, vertices
+        scene = ctx.arrays(skip_remap_emitters=True)
+        _L, found = vertices.eye_paths(ctx, pixel, index, scene)
+        f = ftv_render._FTV(ctx, lambda *a, **k: False)
+        cols = [vertices.Columns(spec) for spec in (vertices.PHOTON_COLUMNS, vertices.GLOSSY_COLUMNS,
+                                                     vertices.EMISSION_COLUMNS)]
+        for col, parts in zip(cols, (found.photon, found.glossy, found.emission)):
+            col.add(parts, 0)
+        f.counts, f.nontarget = np.zeros(16, np.int64), np.zeros((16, 3))
+        f._build_vertices(*cols)
+        for j in (0, 1):
+            glossy.subpath_round(ctx, f.pt_v, j, 2, scene, 1)
         # The vectorised APIs (Closure, LightSet, Sampler, SurfaceHit, BSDF helpers).
         N = 8
         rng = np.random.default_rng(0)

@@ -181,16 +181,31 @@ def _sample_area(lt, i, p, u0, u1):
 
 
 @njit(**_F)
-def _sample_mesh(lt, p, u_sel, u0, u1):
-    """Emissive triangles: one ∝ area × luminance (reusing u_sel's remaining digits), a uniform point."""
+def _mesh_row(lt, u_sel, n_tri):
+    """Row of the emissive triangle u_sel picks in the mesh group, ∝ area × luminance (reusing
+    u_sel's remaining digits)."""
     n = int(_g(lt, SCALARS, 0))
-    p_mesh = _g(lt, SCALARS, 1)
+    lo = _g(lt, CDF, n - 1) if n > 0 else 0.0
+    u_tri = min(max((u_sel - lo) / max(_g(lt, SCALARS, 1), 1e-30), 0.0), 1.0 - 1e-7)
+    return min(upper_bound_at(lt, _o(lt, TRI_CDF), n_tri, u_tri), n_tri - 1)
+
+
+@njit(**_J)
+def sampled_triangle(lt, u_sel):
+    """The scene triangle `sample` picks for u_sel, −1 when it picks another emitter."""
+    n_tri = _n(lt, TRI_CDF)
+    if _g(lt, SCALARS, 3) == 0.0 or n_tri == 0 or select(lt, u_sel) != int(_g(lt, SCALARS, 0)):
+        return -1
+    return int(_g(lt, EMIT_TRI, _mesh_row(lt, u_sel, n_tri)))
+
+
+@njit(**_J)
+def _sample_mesh(lt, p, u_sel, u0, u1):
+    """Emissive triangles: one ∝ area × luminance (_mesh_row), a uniform point on it."""
     n_tri = _n(lt, TRI_CDF)
     if n_tri == 0:
         return (0.0, 0.0, 0.0), INF, (0.0, 0.0, 0.0), 0.0
-    lo = _g(lt, CDF, n - 1) if n > 0 else 0.0
-    u_tri = min(max((u_sel - lo) / max(p_mesh, 1e-30), 0.0), 1.0 - 1e-7)
-    k = min(upper_bound_at(lt, _o(lt, TRI_CDF), n_tri, u_tri), n_tri - 1)
+    k = _mesh_row(lt, u_sel, n_tri)
     b0, b1, b2 = uniform_triangle(u0, u1)
     t0 = _o(lt, TRI_P) + 9 * k
     a = (lt[t0], lt[t0 + 1], lt[t0 + 2])

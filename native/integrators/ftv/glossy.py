@@ -1,0 +1,76 @@
+"""FTV phase 2b (paper §5.6): the radiance of path-tracing vertices (3c) by sub-paths.
+
+Each round j takes one sub-path from every vertex: next-event estimation through the vertex's
+specular lobes and a specular sample (the eye path's own sample for j = 0), kernels/ftv.py's
+vertex_scatter; then path.drive from the continuation, which stops a sub-path whose first hit is
+a remapping object (that direction belongs to case 3a, not to this vertex).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ...kernels import ftv as ftv_kernels
+from ...kernels import state
+from ...kernels.sched import run as _run
+from .. import path
+
+
+def trace_stopping_at_remap(ctx, rays, k0):
+    """path.drive from rays leaving vertex k0 − 1: radiance (N, 3) they bring back, and (N,) bool
+    whether the first hit was not a remapping object (those rays return 0)."""
+    N = len(rays.row)
+    first_nt = np.ones(N, bool)
+    sink = path.ForwardSink(N)
+
+    def on_bounce(k, rays, hits, out):
+        if k == k0:
+            first_nt[rays.row[out.event == state.REMAPPING]] = False
+
+    def on_next(k, rays):
+        rays.flags[:] = 0
+
+    path.drive(ctx, rays, sink, k0=k0, on_bounce=on_bounce, on_next=on_next)
+    return sink.L, first_nt
+
+
+def subpath_round(ctx, verts, j, M, scene, index_base):
+    """Sub-path j of every path-tracing vertex. verts: dict of vertex columns (render._FTV.pt_v).
+
+    Sampler: the vertex's pixel, index index_base + eye index · M + j (never an eye path's index:
+    index_base = rays per pixel), dimensions state.bounce_dim(k) from the vertex's bounce k on.
+    scene: the kernels' Scene record of the eye phase (its NEE skip of remapping emitters).
+    Returns c (K, 3), the one-sample estimate of the specular radiance from non-target
+    directions, and nt (K,) bool, whether the sub-path left toward a non-target.
+    """
+    K = len(verts["pix"])
+    if K == 0:
+        return np.zeros((0, 3)), np.zeros(0, bool)
+    P = verts["pix"].astype(np.int64)
+    I = index_base + verts["idx"].astype(np.int64) * M + j
+    k = verts["k"]
+    cnt = np.stack([verts["nd"], verts["ngl"], verts["ntr"]], axis=1).astype(np.int32)
+    c = np.zeros((K, 3))
+    nt = np.zeros(K, bool)
+    f64 = lambda a: np.ascontiguousarray(a, np.float64)  # noqa: E731
+    for kv in np.unique(k):
+        m = np.flatnonzero(k == kv)
+        v = ftv_kernels.Vertices(f64(verts["p"][m]), f64(verts["n"][m]), f64(verts["ng"][m]), f64(verts["wo"][m]),
+                                 np.ascontiguousarray(verts["mat"][m], np.int64), cnt[m], P[m], I[m],
+                                 f64(verts["wi0"][m]), f64(verts["w0"][m]), f64(verts["pdf0"][m]),
+                                 verts["delta0"][m] > 0.5, np.ascontiguousarray(verts["kind0"][m], np.int64))
+        out = path.bounce_outputs(len(m))
+        _run(ftv_kernels.vertex_scatter, len(m), int(kv), ctx.sampler.seed, j == 0, scene, v, out)
+        s = np.flatnonzero(out.sh_on)
+        if len(s):
+            vis = s[~ctx.tracer.occluded(out.sh_o[s], out.sh_d[s], out.sh_t[s])]
+            c[m[vis]] = out.sh_c[vis]
+        a = np.flatnonzero(out.alive)
+        if len(a):
+            rays = path.start_rays(out.o[a], out.d[a], P[m[a]], I[m[a]], prev_pdf=out.pdf[a], prev_p=out.p[a],
+                                   cnt=out.cnt[a], terminal=out.terminal[a], flags=state.STOP_AT_REMAP)
+            L, first_nt = trace_stopping_at_remap(ctx, rays, int(kv) + 1)
+            c[m[a]] += out.beta[a] * L
+            nt[m[a]] = first_nt
+    if j == 0:
+        nt[:] = True                     # the eye path's own direction left toward a non-target
+    return c, nt

@@ -1,0 +1,409 @@
+"""FTV's renderer (paper §5, Method 2): the phases in order, pbrt-v4's SPPMIntegrator::Render style.
+
+    eye_phase      §5.3: eye paths, classification, the vertex tables (vertices.py)
+    pt_phase       §5.6: sub-paths from the path-tracing vertices (glossy.py)
+    direct_phase   optional next-event estimation at the photon-mapping vertices (direct.py)
+    photon_phase   progressive photon mapping at the photon-mapping vertices (native/ppm.py)
+    result         the radiance of every vertex, then the accumulation (state.py)
+
+Every phase reports progress between bounded units of work and stops when the reporter asks.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ... import photons as photon_mod
+from ... import ppm
+from ...settings import SPEC_BY_NAME
+from .. import path, warmup
+from . import direct, glossy, vertices
+from .state import EMISSION_VERTEX, GLOSSY_VERTEX, PHOTON_VERTEX, FTVState, accumulate
+
+CHUNK = 1 << 16                       # glossy-vertex sub-paths per stop check
+# Eye paths per stop check: ~0.13 s at 512² on the shared machine (the image does not depend on it).
+EYE_CHUNK = 1 << 15
+INTERACTIVE_SLICE_SECONDS = 0.05      # gather slices between stop checks for an interactive caller
+PHOTON_BATCH = 1 << 16                # photons traced together (several passes when passes are small)
+
+
+def _object_diagonals(ctx) -> np.ndarray:
+    """(O,) bounding-box diagonal of each object's triangles."""
+    O = len(ctx.scene.objects)
+    out = np.zeros(O)
+    p = ctx.tri_p
+    for o in range(O):
+        m = ctx.tri_obj == o
+        if m.any():
+            q = p[m].reshape(-1, 3)
+            out[o] = float(np.linalg.norm(q.max(axis=0) - q.min(axis=0)))
+    return out
+
+
+class _FTV:
+    # Share of the progress bar per phase.
+    F_EYE, F_PT, F_DIRECT, F_PHOTON = 0.15, 0.10, 0.05, 0.67
+
+    def __init__(self, ctx, reporter, compile_seconds=0.0):
+        self.ctx = ctx
+        self.reporter = reporter
+        self.st = ctx.settings
+        # The path kernels' first compilation in this process (warmup.ensure, before the Context).
+        self.timings = {"Compiling": float(compile_seconds)}
+        self.stopped = False
+        self.nan_count = 0
+        self.warnings = []
+        self.direct_n = None                    # samples per vertex of the NEE direct light, or None
+
+    def report(self, frac, phase, step=0, steps=0, result=None) -> bool:
+        if self.reporter(frac, phase, step, steps, result=result):
+            self.stopped = True
+        return self.stopped
+
+    # -- phase 1 ---------------------------------------------------------------------------------
+    def eye_phase(self, p0=0, p1=None):
+        """The eye paths of pixels [p0, p1) (flat; default all): a cluster traces blocks apart,
+        every path depending only on its pixel and number."""
+        ctx, st = self.ctx, self.st
+        s = ctx.scene
+        n_img = s.width * s.height
+        p1 = n_img if p1 is None else p1
+        n_pix = p1 - p0
+        rpp = st.ftv_rays_per_pixel
+        total = n_pix * rpp
+        self.counts = np.zeros(n_img, np.int64)
+        self.nontarget = np.zeros((n_img, 3))
+        scene = self.scene_arrays()
+        cols = (vertices.Columns(vertices.PHOTON_COLUMNS), vertices.Columns(vertices.GLOSSY_COLUMNS),
+                vertices.Columns(vertices.EMISSION_COLUMNS))
+        t0 = time.perf_counter()
+        n_chunks = (total + EYE_CHUNK - 1) // EYE_CHUNK
+        for c_i, c0 in enumerate(range(0, total, EYE_CHUNK)):
+            c1 = min(total, c0 + EYE_CHUNK)
+            j = np.arange(c0, c1, dtype=np.int64)
+            pixel = p0 + j % n_pix                                # (N,) flat pixel, row 0 top
+            index = (j // n_pix).astype(np.uint32)                # (N,) ray number in the pixel
+            L, out = vertices.eye_paths(ctx, pixel, index, scene)
+            fin = np.isfinite(L).all(axis=1)
+            if not fin.all():
+                self.nan_count += int((~fin).sum())
+                L[~fin] = 0.0
+            for ch in range(3):
+                self.nontarget[:, ch] += np.bincount(pixel, weights=L[:, ch], minlength=n_img)
+            self.counts += np.bincount(pixel, minlength=n_img)
+            # Rows so far scaled to the whole render (+ a chunk), to size the buffers once.
+            for col, parts in zip(cols, (out.photon, out.glossy, out.emission)):
+                col.add(parts, expect=(col.n + sum(len(q[0]) for q in parts)) * total // c1 + EYE_CHUNK)
+            if self.report(self.F_EYE * (c_i + 1) / n_chunks, "FTV ray tracing", c_i + 1, n_chunks):
+                break
+        self._build_vertices(*cols)
+        self.timings["Ray tracing"] = time.perf_counter() - t0
+
+    def scene_arrays(self):
+        """The kernels' Scene record of the eye paths and the sub-paths' first bounce: next-event
+        estimation skips emissive triangles of remapping objects."""
+        return self.ctx.arrays(skip_remap_emitters=vertices.remap_emitters(self.ctx))
+
+    def _build_vertices(self, photon_cols, glossy_cols, emission_cols):
+        self.ppm_v = {name: photon_cols.column(i) for i, (name, _tail, _dt) in enumerate(vertices.PHOTON_COLUMNS)}
+        cf, ci = glossy_cols.column(2), glossy_cols.column(3)
+        verts = {"pix": glossy_cols.column(0), "idx": glossy_cols.column(1)}
+        for key, sl in vertices.CHAIN_FLOATS.items():
+            verts[key] = cf[:, sl]
+        for key, c in vertices.CHAIN_INTS.items():
+            verts[key] = ci[:, c]
+        self.pt_v = verts
+        self.emit_v = {name: emission_cols.column(i) for i, (name, _tail, _dt) in enumerate(vertices.EMISSION_COLUMNS)}
+        self.set_vertices(self.ppm_v, self.pt_v, self.emit_v)
+
+    def set_vertices(self, ppm_v, pt_v, emit_v):
+        """Take the remapping vertices (dicts of column arrays: photon-mapping, path-tracing,
+        emission-only) and make the state's vertex table (a cluster client passes the blocks'
+        vertices concatenated)."""
+        self.ppm_v, self.pt_v, self.emit_v = ppm_v, pt_v, emit_v
+        n1, n2, n3 = len(self.ppm_v["pix"]), len(self.pt_v["pix"]), len(self.emit_v["pix"])
+        self.pt_num = np.zeros((n2, 3))
+        self.pt_den = np.zeros(n2)
+        self.pt_rounds = 0                      # rounds every PT vertex has had
+        self.pt_rounds_v = np.zeros(n2, np.int64)  # per vertex (a stop can end a round part-way)
+        self._rad = None                        # radiance buffer, reused by previews
+        self._rho_pi = None                     # rho / pi of the PPM vertices, for the same
+        # The state's vertex table: PPM rows, then PT rows, then emission-only rows.
+        atten = np.concatenate([self.ppm_v["atten"], self.pt_v["atten"], self.emit_v["atten"]], dtype=np.float32,
+                               casting="unsafe")
+        bad = ~np.isfinite(atten).all(axis=1)
+        if bad.any():
+            self.nan_count += int(bad.sum())
+            atten[bad] = 0.0
+        V_all = n1 + n2 + n3
+        self.state = FTVState(
+            width=self.ctx.scene.width, height=self.ctx.scene.height, counts=self.counts,
+            nontarget=self.nontarget,
+            pixel=np.concatenate([self.ppm_v["pix"], self.pt_v["pix"], self.emit_v["pix"]], dtype=np.int32,
+                                 casting="unsafe"),
+            obj=np.concatenate([self.ppm_v["obj"], self.pt_v["obj"], self.emit_v["obj"]], dtype=np.int32,
+                               casting="unsafe"),
+            kind=np.concatenate([np.full(n1, PHOTON_VERTEX, np.int8), np.full(n2, GLOSSY_VERTEX, np.int8),
+                                 np.full(n3, EMISSION_VERTEX, np.int8)]),
+            atten=atten, radiance=None, y=None, names=list(self.ctx.remap.names))
+        self.state.sort()
+        self.state.radiance = np.zeros((V_all, 3), np.float32)
+        self.state.y = np.zeros(V_all)
+        self.state.info.update(ppm_vertices=n1, pt_vertices=n2, emission_vertices=n3)
+
+    # -- phase 2b: path-tracing vertices -----------------------------------------------------------
+    def pt_phase(self):
+        V = self.pt_v
+        if len(V["pix"]) == 0 or self.stopped:
+            return
+        rpp = self.st.ftv_rays_per_pixel
+        M = max(1, int(self.st.ftv_glossy_samples))
+        # A stop check after building the vertex tables (up to ~1 s at 512²).
+        if self.report(self.F_EYE, "FTV glossy vertices", 0, M):
+            return
+        self.pt_M = M
+        scene = self.scene_arrays()
+        t0 = time.perf_counter()
+        K = len(V["pix"])
+        for j in range(M):
+            for a in range(0, K, CHUNK):
+                b = min(K, a + CHUNK)
+                sub = {key: v[a:b] for key, v in V.items()}
+                c, nt = glossy.subpath_round(self.ctx, sub, j, M, scene, rpp)
+                fin = np.isfinite(c).all(axis=1)
+                if not fin.all():
+                    self.nan_count += int((~fin).sum())
+                    c[~fin] = 0.0
+                self.pt_num[a:b] += c
+                self.pt_den[a:b] += nt
+                self.pt_rounds_v[a:b] += 1
+                # A stop check per chunk (a round over every vertex can take seconds); a round
+                # stopped part-way counts for the vertices it reached (pt_rounds_v).
+                if b < K and self.report(self.F_EYE + self.F_PT * (j + b / K) / M, "FTV glossy vertices", j, M):
+                    break
+            if self.stopped:
+                break
+            self.pt_rounds = j + 1
+            if self.report(self.F_EYE + self.F_PT * (j + 1) / M, "FTV glossy vertices", j + 1, M):
+                break
+        self.timings["Glossy vertices (PT)"] = time.perf_counter() - t0
+        self.state.info["pt_samples_per_vertex"] = self.pt_rounds
+
+    # -- phase 2a': direct light by next-event estimation (optional) ----------------------------
+    def direct_phase(self):
+        """ftv_direct_samples > 0: the direct part of each photon-mapping vertex's irradiance by
+        light sampling, E_d = mean_j Li max(ωj·ns, 0) V / pdf over ωj on the side of the vertex's
+        oriented geometric normal (the quantity the photon deposits estimate, photons.py); the
+        photons then skip their first hit (photons.trace skip_direct), so E = E_d + E_photons.
+        Samples: the sampler's 'pixel' DIRECT_PIXEL_BASE + (pixel · rays per pixel + eye index) of
+        the vertex's eye path, index = sample number: a stratified set per vertex that does not
+        depend on the order the vertices were found in."""
+        M = self.st.ftv_direct_samples
+        Vp = self.ppm_v
+        n1 = len(Vp["pix"])
+        if M <= 0 or n1 == 0 or self.stopped:
+            return
+        ctx = self.ctx
+        base = self.F_EYE + self.F_PT
+        self.direct_sum = np.zeros((n1, 3))                      # (V, 3) float64 Σ_j Li cos V / pdf
+        self.direct_n = np.zeros(n1, np.int64)                   # (V,) samples taken per vertex
+        t0 = time.perf_counter()
+        if not ctx.lights.has_lights:
+            self.direct_n[:] = M
+            return
+        steps = M * ((n1 + CHUNK - 1) // CHUNK)
+        step = 0
+        for j in range(M):
+            for a in range(0, n1, CHUNK):
+                b = min(n1, a + CHUNK)
+                key = Vp["pix"][a:b].astype(np.int64) * self.st.ftv_rays_per_pixel + Vp["idx"][a:b]
+                self.direct_sum[a:b] += direct.direct_light(ctx, Vp["p"][a:b], Vp["ngs"][a:b], Vp["ns"][a:b],
+                                                            key + direct.DIRECT_PIXEL_BASE, j)
+                self.direct_n[a:b] += 1
+                step += 1
+                if self.report(base + self.F_DIRECT * step / steps, "FTV direct light", j + 1, M):
+                    break
+            if self.stopped:
+                break
+        self.timings["Direct light (NEE)"] = time.perf_counter() - t0
+        self.state.info["direct_samples_per_vertex"] = int(self.direct_n.min())
+
+    # -- phase 2a: photons -------------------------------------------------------------------------
+    def photon_phase(self):
+        ctx, st = self.ctx, self.st
+        Vp = self.ppm_v
+        self.hp = None
+        if len(Vp["pix"]) == 0 or self.stopped:
+            return
+        base = self.F_EYE + self.F_PT + self.F_DIRECT
+        t0 = time.perf_counter()
+        self.report(base, "Compiling")
+        ppm.set_threads(st.threads)
+        ppm.compile()
+        self.timings["Compiling"] = self.timings.get("Compiling", 0.0) + time.perf_counter() - t0
+        if self.stopped:
+            return
+        self.hp = self.hit_points()
+        if not ctx.lights.has_lights:
+            return
+        deposit = self.deposit()
+        n_ph, n_pass = st.ftv_photons, st.ftv_iterations
+        # Small passes are traced several at a time (throughput); an interactive caller gets one
+        # pass between stop checks (Reporter.interactive).
+        interactive = getattr(self.reporter, "interactive", False)
+        per_batch = 1 if interactive else max(1, PHOTON_BATCH // n_ph)
+        t_trace = t_gather = t_preview = 0.0
+        last_preview = time.perf_counter()
+        done = 0
+        while done < n_pass and not self.stopped:
+            passes = np.arange(done, min(n_pass, done + per_batch))
+            ta = time.perf_counter()
+            pass_ids = np.repeat(passes, n_ph)
+            photon_ids = np.tile(np.arange(n_ph, dtype=np.int64), len(passes))
+            dep = photon_mod.trace(ctx, pass_ids, photon_ids, deposit, st.max_bounces,
+                                   skip_direct=self.direct_n is not None)
+            tb = time.perf_counter()
+            t_trace += tb - ta
+            # Stop checks: after tracing a batch (a stopped batch is dropped, never gathered),
+            # between slices of a long gather (add_pass), and before a preview.
+            if self.report(base + self.F_PHOTON * done / n_pass, "Photon pass", done, n_pass):
+                break
+            order = np.argsort(dep.pass_id, kind="stable")
+            dep = dep.select(order)
+            edges = np.searchsorted(dep.pass_id, np.append(passes, passes[-1] + 1))
+            for q, pid in enumerate(passes):
+                a, b = edges[q], edges[q + 1]
+                tg = time.perf_counter()
+                frac = base + self.F_PHOTON * done / n_pass
+                whole = self.hp.add_pass(dep.pos[a:b], dep.ngs[a:b], dep.power[a:b], dep.obj[a:b], n_ph,
+                                         should_stop=lambda: self.report(frac, "Photon pass", done, n_pass),
+                                         slice_seconds=INTERACTIVE_SLICE_SECONDS if interactive else None)
+                t_gather += time.perf_counter() - tg
+                if not whole:
+                    self.state.info["photon_pass_partial"] = True
+                    break
+                done = int(pid) + 1
+                frac = base + self.F_PHOTON * done / n_pass
+                preview = None
+                if time.perf_counter() - last_preview >= getattr(self.reporter, "preview_seconds", 2.0) and done < n_pass:
+                    if self.report(frac, "Photon pass", done, n_pass):
+                        break
+                    tp = time.perf_counter()
+                    preview = self.result(check=lambda: self.report(frac, "Photon pass", done, n_pass))
+                    last_preview = time.perf_counter()
+                    t_preview += last_preview - tp
+                    if preview is None:  # stopped between the radiance and the accumulation
+                        break
+                if self.report(frac, "Photon pass", done, n_pass, result=preview):
+                    break
+        self.timings["Photon tracing"] = t_trace
+        self.timings["Photon gather"] = t_gather
+        self.timings["Previews"] = t_preview
+        self.state.info.update(photon_passes=done, photons_emitted=self.hp.emitted)
+
+    def hit_points(self) -> ppm.HitPoints:
+        """The photon-mapping vertices as PPM hit points with their initial radii."""
+        ctx, st, Vp = self.ctx, self.st, self.ppm_v
+        diag = _object_diagonals(ctx)
+        rel = st.ftv_radius_relative if st.ftv_radius_relative > 0 else SPEC_BY_NAME["ftv_radius_relative"].default
+        r0 = np.full(len(Vp["obj"]), st.ftv_radius) if st.ftv_radius > 0 else rel * diag[Vp["obj"]]
+        r0 = np.maximum(r0, 1e-9)
+        self.r0 = r0                                              # (V,) float64, for a cluster's workers
+        self.state.info["initial_radius"] = float(np.median(r0))
+        if not ctx.lights.has_lights:
+            self.warnings.append("FTV: the scene has no lights, remapping objects receive no photons")
+        return ppm.HitPoints(Vp["p"], Vp["ngs"], Vp["obj"], r0, st.ftv_alpha, st.ftv_radius_schedule)
+
+    def deposit(self) -> np.ndarray:
+        """(O,) bool: the objects photons are deposited on (those with photon-mapping vertices)."""
+        deposit = np.zeros(len(self.ctx.scene.objects), bool)
+        deposit[np.unique(self.ppm_v["obj"])] = True
+        return deposit
+
+    # -- phase 3 -----------------------------------------------------------------------------------
+    def radiance(self):
+        """Fill state.radiance / state.y from the current estimates."""
+        s = self.state
+        n1 = len(self.ppm_v["pix"])
+        n2 = len(self.pt_v["pix"])
+        # In place, into a buffer kept between calls (the final result after a stop and the
+        # previews pay for this; fresh pages are slow here). Same arithmetic as
+        # Le + rho / pi * E and (num + rounds * Le) / den.
+        if self._rad is None or len(self._rad) != len(s.kind):
+            self._rad = np.empty((len(s.kind), 3))
+        rad = self._rad
+        if n1:
+            E = rad[:n1]
+            if self.hp is not None:
+                self.hp.flux_density(out=E)
+            else:
+                E[:] = 0.0
+            if self.direct_n is not None:
+                # E_d (next-event estimation) + the indirect irradiance from photons.
+                E += self.direct_sum / np.maximum(self.direct_n, 1)[:, None]
+            if self._rho_pi is None:
+                self._rho_pi = self.ppm_v["rho"] / np.pi
+            E *= self._rho_pi
+            E += self.ppm_v["Le"]
+        if n2:
+            Le = self.pt_v["Le"]
+            den = self.pt_den
+            num = self.pt_rounds_v[:, None] * Le
+            num += self.pt_num
+            out = rad[n1:n1 + n2]
+            out[:] = Le
+            np.divide(num, den[:, None], out=out, where=den[:, None] > 0)
+        rad[n1 + n2:] = self.emit_v["Le"]
+        bad = ~np.isfinite(rad).all(axis=1)
+        if bad.any():
+            self.nan_count += int(bad.sum())
+            rad[bad] = 0.0
+        s.set_radiance(rad)
+
+    def result(self, check=None) -> Result:
+        """The image of the current estimates; None if check() (a stop check between the
+        radiance and the accumulation, for previews) returns True."""
+        self.radiance()
+        if check is not None and check():
+            return None
+        return accumulate(self.state, self.ctx.remap, self.timings, self.stopped, self.warnings, self.nan_count)
+
+    def run(self) -> Result:
+        self.eye_phase()
+        self.pt_phase()
+        self.direct_phase()
+        self.photon_phase()
+        t0 = time.perf_counter()
+        self.report(0.98, "Accumulation")
+        res = self.result()
+        res.timings["Accumulation"] = time.perf_counter() - t0
+        self.report(1.0, "Accumulation", 1, 1, result=res)
+        res.stopped = self.stopped
+        return res
+
+
+def render_ftv(scene, settings, reporter):
+    seconds = warmup.ensure(reporter)
+    ctx = path.Context(scene, settings, reporter=reporter)
+    try:
+        return _FTV(ctx, reporter, seconds).run()
+    finally:
+        ctx.close()
+
+
+def independent_photon_passes(ctx, hp: ppm.HitPoints, deposit, passes, n_photons: int, skip_direct: bool) -> None:
+    """Photon passes `passes` (ascending pass numbers) gathered into PROBABILISTIC hit points as
+    pass_index (independent passes: what a cluster worker runs for a block of passes; the same
+    photons and gather as _FTV.photon_phase, without its stop checks and previews)."""
+    passes = np.asarray(passes, np.int64)
+    per_batch = max(1, PHOTON_BATCH // n_photons)
+    for c in range(0, len(passes), per_batch):
+        batch = passes[c:c + per_batch]
+        dep = photon_mod.trace(ctx, np.repeat(batch, n_photons), np.tile(np.arange(n_photons, dtype=np.int64),
+                               len(batch)), deposit, ctx.settings.max_bounces, skip_direct=skip_direct)
+        dep = dep.select(np.argsort(dep.pass_id, kind="stable"))
+        edges = np.searchsorted(dep.pass_id, np.append(batch, batch[-1] + 1))
+        for q, pid in enumerate(batch):
+            a, b = edges[q], edges[q + 1]
+            hp.add_pass(dep.pos[a:b], dep.ngs[a:b], dep.power[a:b], dep.obj[a:b], n_photons, pass_index=int(pid))

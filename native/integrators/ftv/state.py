@@ -1,0 +1,150 @@
+"""FTV phase 3 (paper §5, Eq. 1, 2, 5): the kept state, the accumulation, and re-texturing.
+
+`Result.state` (an FTVState) keeps every remapping vertex's pixel, object, attenuation and
+converged radiance, so `reapply(state, objects)` re-textures with new ramps / y_min / y_max /
+w_min without tracing.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ... import ppm
+from ...image_io import luminance
+from ...remap import RemapTable
+from ...result import Result
+
+# Vertex kinds.
+PHOTON_VERTEX, GLOSSY_VERTEX, EMISSION_VERTEX = 0, 1, 2
+
+
+@dataclass
+class FTVState:
+    """What `reapply` needs: every remapping vertex and the non-target image.
+
+    width, height; counts (H·W,) int64 eye paths per pixel; nontarget (H·W, 3) float64 sums;
+    per vertex, sorted by object (object o owns rows obj_start[o]:obj_start[o + 1]):
+    pixel (V,) int32, obj (V,) int32, kind (V,) int8 (PHOTON_VERTEX, GLOSSY_VERTEX, EMISSION_VERTEX), atten (V, 3)
+    float32, radiance (V, 3) float32 (the converged estimate), y (V,) float64 its luminance;
+    order (V,) int64: row r of the sorted table is row order[r] of the order vertices were found
+    in; names: object names; info: counts of vertices, photons, passes.
+    """
+    width: int
+    height: int
+    counts: np.ndarray
+    nontarget: np.ndarray
+    pixel: np.ndarray
+    obj: np.ndarray
+    kind: np.ndarray
+    atten: np.ndarray
+    radiance: np.ndarray
+    y: np.ndarray
+    names: list
+    order: np.ndarray = None
+    obj_start: np.ndarray = None
+    info: dict = field(default_factory=dict)
+    # accumulate's per-object sums (n, 3) float64 and passes by remap record, for the radiance
+    # they were made from: re-texturing after one object's ramp changed recomputes that object alone.
+    contributions: dict = field(default_factory=dict, repr=False, compare=False)
+
+    def sort(self):
+        """Permute the vertex arrays so that each object's vertices are one slice."""
+        self.contributions.clear()
+        order = np.argsort(self.obj, kind="stable")
+        for name in ("pixel", "obj", "kind", "atten", "radiance", "y"):
+            if getattr(self, name) is not None:
+                setattr(self, name, np.ascontiguousarray(getattr(self, name)[order]))
+        self.order = order if self.order is None else self.order[order]
+        self.obj_start = np.searchsorted(self.obj, np.arange(len(self.names) + 1))
+
+    def set_radiance(self, rad_found_order: np.ndarray):
+        """Set the radiance (V, 3), given in the order vertices were found in."""
+        rad = np.take(np.asarray(rad_found_order, np.float64), self.order, axis=0)
+        self.radiance = rad.astype(np.float32)
+        self.y = np.maximum(luminance(rad), 0.0)
+        self.contributions.clear()
+
+    @property
+    def nbytes(self) -> int:
+        return int(sum(getattr(self, n).nbytes for n in ("counts", "nontarget", "pixel", "obj", "kind", "atten",
+                                                           "radiance", "y", "order")))
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
+    """a, read-only: kept in FTVState.contributions and shared by the Results made from it."""
+    a.flags.writeable = False
+    return a
+
+
+def accumulate(state: FTVState, remap: RemapTable, timings=None, stopped=False, warnings=None,
+               nan_count=0) -> Result:
+    """Phase 3: pixel = non-target + Σ attenuation · w · t(u) over the pixel's vertices / rays.
+
+    The conversion is RemapTable's (Eq. 1, 2, 5: u_of_y, ramp_lookup, w = max(y, w_min)), fused
+    into one numba kernel per object (native.ppm.retexture; tests check it against
+    RemapTable.convert). Each object's sum and pass are kept in state.contributions by its remap
+    record, so only objects whose record changed are re-textured; the passes are read-only
+    arrays shared with earlier Results of the same state.
+    """
+    W, H = state.width, state.height
+    n = W * H
+    if state.obj_start is None:
+        state.sort()
+    cache = state.contributions
+    nt_key = (id(state.nontarget), id(state.counts))
+    if cache.get("NonTarget", (None,))[0] != nt_key:
+        cnt = np.maximum(state.counts, 1).astype(np.float64)[:, None]
+        cache["NonTarget"] = (nt_key, cnt, _frozen((state.nontarget / cnt).reshape(H, W, 3).astype(np.float32)))
+    _, cnt, nt_pass = cache["NonTarget"]
+    total = state.nontarget.copy()
+    passes = {"NonTarget": nt_pass}
+    for o, name in enumerate(state.names):
+        a, b = int(state.obj_start[o]), int(state.obj_start[o + 1])
+        if b <= a:
+            continue
+        key = (id(state.y), bool(remap.enabled[o]), np.asarray(remap.ramps[o]).tobytes(), remap.lookup[o],
+               float(remap.y_min[o]), float(remap.y_max[o]), float(remap.w_min[o]))
+        hit = cache.get(o)
+        if hit is None or hit[0] != key:
+            if remap.enabled[o]:
+                v = ppm.retexture(state.pixel[a:b], state.y[a:b], state.atten[a:b], remap.ramps[o], remap.lookup[o],
+                                  remap.y_min[o], remap.y_max[o], remap.w_min[o], n)
+            else:
+                # The object is no longer remapped: its vertices show their radiance unconverted.
+                val = state.atten[a:b].astype(np.float64) * state.radiance[a:b]
+                v = np.stack([np.bincount(state.pixel[a:b], weights=val[:, ch], minlength=n) for ch in range(3)],
+                             axis=1)
+            hit = cache[o] = (key, _frozen(v), _frozen((v / cnt).reshape(H, W, 3).astype(np.float32)))
+        total += hit[1]
+        passes[f"Remap {name}"] = hit[2]
+    img = (total / cnt).reshape(H, W, 3)
+    bad = ~np.isfinite(img)
+    if bad.any():
+        nan_count += int(bad.any(axis=2).sum())
+        img[bad] = 0.0
+    rgba = np.ones((H, W, 4), np.float32)
+    rgba[..., :3] = img
+    return Result(image=rgba, passes=passes, samples=int(state.counts.min()) if n else 0, stopped=stopped,
+                  nan_count=nan_count, timings=dict(timings or {}), warnings=list(warnings or []), state=state)
+
+
+def reapply(state: FTVState, objects) -> Result:
+    """Re-texture an FTV render with changed ramps / y_min / y_max / w_min, without tracing.
+
+    objects: list of native.scene.Object in the scene's order (the remapping set itself cannot
+    change, §5.6: vertices keep the object they were classified to; an object whose remap is
+    now disabled shows its vertices' radiance unconverted).
+    """
+    from ...scene import Scene, SceneError
+    t0 = time.perf_counter()
+    objs = list(objects)
+    if len(objs) != len(state.names):
+        raise SceneError(f"re-applying ramps needs {len(state.names)} objects (got {len(objs)})")
+    checked = Scene(objects=objs)
+    warnings = checked.validate()                  # repaired records (one-stop ramps) are new objects
+    res = accumulate(state, RemapTable(checked.objects), warnings=warnings)
+    res.timings["Re-texturing"] = time.perf_counter() - t0
+    return res
+

@@ -1,0 +1,175 @@
+"""FTV phase 1 (paper §5.2 step 1, §5.3): eye paths with the classification, and the vertex tables.
+
+The eye paths are path.drive's: every ray carries state.STOP_AT_REMAP, so a path ends where it
+first reaches a remapping object and the `on_bounce` hook classifies it there (kernels/ftv.py,
+classify): a photon-mapping vertex (case 1), an emission-only vertex, or a chain (case 3) whose
+continuation carries ONLY_REMAP as well. A chain ray that reaches a non-target (event LEFT),
+that reaches a remapping object past its bounce limit, or that is still open at the bounce
+limit stores the chain's last specular vertex as a path-tracing vertex (3c). Next-event
+estimation skips emissive triangles of remapping objects (their light is the object's own).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ...kernels import ftv as ftv_kernels
+from ...kernels import state
+from ...kernels.sched import run as _run
+from .. import path
+
+# A chain's vertex (case 3), one row per path: float columns and integer columns.
+CHAIN_FLOATS = {"p": slice(0, 3), "n": slice(3, 6), "ng": slice(6, 9), "wo": slice(9, 12), "atten": slice(12, 15),
+                "wi0": slice(15, 18), "w0": slice(18, 21), "Le": slice(21, 24), "pdf0": 24, "delta0": 25}
+N_CHAIN_FLOATS = 26
+CHAIN_INTS = {"mat": 0, "obj": 1, "k": 2, "nd": 3, "ngl": 4, "ntr": 5, "kind0": 6}
+N_CHAIN_INTS = 7
+
+# Photon-mapping vertex columns, in the dtypes they are used in (HitPoints keeps float32 positions
+# and normals, the state int32 pixels and float32 attenuations); the eye index keys the vertex's
+# light samples (direct.py).
+PHOTON_COLUMNS = (("pix", (), np.int32), ("idx", (), np.int32), ("obj", (), np.int32), ("p", (3,), np.float32),
+                  ("ngs", (3,), np.float32), ("ns", (3,), np.float32), ("rho", (3,), np.float64),
+                  ("Le", (3,), np.float64), ("atten", (3,), np.float32))
+GLOSSY_COLUMNS = (("pix", (), np.int64), ("idx", (), np.int64), ("cf", (N_CHAIN_FLOATS,), np.float64),
+                  ("ci", (N_CHAIN_INTS,), np.int64))
+EMISSION_COLUMNS = (("pix", (), np.int64), ("obj", (), np.int32), ("atten", (3,), np.float64),
+                    ("Le", (3,), np.float64))
+
+
+class EyeVertices:
+    """Vertices found by one chunk of eye paths (lists of tuples in the column orders above)."""
+
+    def __init__(self):
+        self.photon = []
+        self.glossy = []
+        self.emission = []
+
+
+class Columns:
+    """Rows of fixed columns, appended chunk by chunk into buffers sized ahead.
+
+    columns: per tuple position, (shape tail, dtype). The buffers are np.empty, so a page is
+    touched only when rows reach it: the cost of fresh memory (~0.5 s for the ~250 MB of vertex
+    columns of a 512² render on the shared machine) is paid chunk by chunk in the eye phase,
+    between stop checks, not in one step after it. The rows and their order are those of
+    concatenating the tuples.
+    """
+
+    def __init__(self, spec):
+        self.columns = [(tail, dt) for _name, tail, dt in spec]
+        self.bufs = None
+        self.n = 0
+
+    def add(self, parts, expect: int) -> None:
+        """Append the tuples of `parts`; expect: how many rows the buffers should end up holding."""
+        k = sum(len(p[0]) for p in parts)
+        if k == 0:
+            return
+        need = self.n + k
+        cap = 0 if self.bufs is None else len(self.bufs[0])
+        if need > cap:
+            cap = max(2 * need, int(expect))      # doubling: each row is copied at most once more
+            new = [np.empty((cap,) + tail, dt) for tail, dt in self.columns]
+            if self.bufs is not None:
+                for nb, ob in zip(new, self.bufs):
+                    nb[:self.n] = ob[:self.n]
+            self.bufs = new
+        for p in parts:
+            m = len(p[0])
+            for i in range(len(self.columns)):
+                self.bufs[i][self.n:self.n + m] = p[i]     # casts to the column's dtype
+            self.n += m
+
+    def column(self, i) -> np.ndarray:
+        tail, dt = self.columns[i]
+        if self.bufs is None:
+            return np.zeros((0,) + tail, dt)
+        return self.bufs[i][:self.n]
+
+
+def remap_emitters(ctx) -> bool:
+    """Does any remapping object carry emissive triangles (NEE must then skip them)?"""
+    if not ctx.remap.any or not len(ctx.emissive_mat):
+        return False
+    em = ctx.emissive_mat[ctx.tri_mat]
+    return bool((em & ctx.remap.is_remap(ctx.tri_obj)).any())
+
+
+def _classified(K):
+    f3 = lambda: np.empty((K, 3))  # noqa: E731
+    return ftv_kernels.Classified(np.empty(K, np.int8), f3(), f3(), f3(), f3(), f3(), f3(), f3(), f3(), f3(), f3(),
+                                  f3(), np.empty(K), np.empty(K, np.bool_), np.empty(K, np.int64))
+
+
+def classify(ctx, scene, k, rays, hits, sel, out: EyeVertices, chain_f, chain_i):
+    """§5.3 at the rays sel of `rays` that reached a remapping object at bounce k: vertices into
+    `out`, chains' vertex data into chain_f, chain_i (rows = paths); returns the chains'
+    continuation rays (or None)."""
+    K = len(sel)
+    res = _classified(K)
+    nxt = path.bounce_outputs(K)
+    _run(ftv_kernels.classify, K, k, ctx.sampler.seed, np.ascontiguousarray(sel, np.int64), scene, rays, hits, res,
+         nxt)
+    P, I = rays.pix[sel], rays.idx[sel]
+    obj = ctx.tri_obj[hits.prim[sel]]
+    case = res.case
+    e = np.flatnonzero(case == ftv_kernels.CASE_EMIT_TERMINAL)
+    if len(e):
+        out.emission.append((P[e], obj[e], res.atten[e], res.Le[e]))
+    c1 = np.flatnonzero(case == ftv_kernels.CASE_PHOTON)
+    if len(c1):
+        out.photon.append((P[c1], I[c1], obj[c1], res.p[c1], res.ngs[c1], res.ns[c1], res.rho[c1], res.Le[c1],
+                           res.atten[c1]))
+    e = np.flatnonzero(case == ftv_kernels.CASE_EMIT)
+    if len(e):
+        out.emission.append((P[e], obj[e], res.atten[e], res.Le[e]))
+    c3 = np.flatnonzero(case == ftv_kernels.CASE_CHAIN)
+    if len(c3) == 0:
+        return None
+    rows = rays.row[sel[c3]]
+    F = CHAIN_FLOATS
+    for name in ("p", "n", "ng", "wo", "atten", "wi0", "w0", "Le"):
+        chain_f[rows, F[name]] = getattr(res, name)[c3]
+    chain_f[rows, F["pdf0"]] = res.pdf0[c3]
+    chain_f[rows, F["delta0"]] = res.delta0[c3]
+    C = CHAIN_INTS
+    chain_i[rows, C["mat"]] = ctx.tri_mat[hits.prim[sel[c3]]]
+    chain_i[rows, C["obj"]] = obj[c3]
+    chain_i[rows, C["k"]] = k
+    chain_i[rows, C["kind0"]] = res.kind0[c3]
+    cnt = rays.cnt[sel[c3]]
+    chain_i[rows, C["nd"]], chain_i[rows, C["ngl"]], chain_i[rows, C["ntr"]] = cnt[:, 0], cnt[:, 1], cnt[:, 2]
+    keep = c3[nxt.alive[c3]]
+    return path.continuation(path.select_rays(rays, sel), nxt, keep, flags=state.STOP_AT_REMAP | state.ONLY_REMAP)
+
+
+def eye_paths(ctx, pixel, index, scene):
+    """Phase 1 for N eye paths (pixel, index (N,)): non-target radiance (N, 3) and the vertices.
+    scene: the kernels' Scene record (ctx.arrays(skip_remap_emitters=remap_emitters(ctx)))."""
+    N = len(pixel)
+    out = EyeVertices()
+    chain_f = np.zeros((N, N_CHAIN_FLOATS))
+    chain_i = np.zeros((N, N_CHAIN_INTS), np.int64)
+    sink = path.ForwardSink(N)
+
+    def store_glossy(rays, sel):
+        """3c: the chain's last specular vertex becomes a path-tracing vertex."""
+        if len(sel):
+            r = rays.row[sel]
+            out.glossy.append((rays.pix[sel], rays.idx[sel], chain_f[r], chain_i[r]))
+
+    def on_bounce(k, rays, hits, res):
+        store_glossy(rays, np.flatnonzero(res.event == state.LEFT))
+        sel = np.flatnonzero(res.event == state.REMAPPING)
+        # A chain past its glossy limit that reaches a remapping object stops there as 3c too.
+        over = ((rays.flags[sel] & state.ONLY_REMAP) != 0) & rays.terminal[sel]
+        store_glossy(rays, sel[over])
+        sel = sel[~over]
+        return classify(ctx, scene, k, rays, hits, sel, out, chain_f, chain_i) if len(sel) else None
+
+    left = path.drive(ctx, path.camera_wavefront(ctx, pixel, index, flags=state.STOP_AT_REMAP), sink, scene=scene,
+                      on_bounce=on_bounce)
+    if left is not None:
+        # Chains still open at the bounce limit end as 3c.
+        store_glossy(left, np.flatnonzero((left.flags & state.ONLY_REMAP) != 0))
+    return sink.L, out

@@ -1,0 +1,180 @@
+"""FTV's two kernels at remapping vertices (paper §5.3, §5.6), on the path kernel's pieces.
+
+    classify        §5.3 at the hits where eye paths reach a remapping object: a photon-mapping
+                    vertex (case 1), an emission-only vertex, or a specular sample that continues
+                    the path as a chain (case 3)
+    vertex_scatter  the first bounce of a sub-path from a path-tracing vertex (3c): next-event
+                    estimation and a sample of the vertex's specular lobes
+
+Both write the continuation rays in a state.Bounce record, which path.gather turns into rays of
+the path driver (native/integrators/path.py). Cases: see CASE_* below.
+"""
+from __future__ import annotations
+
+from collections import namedtuple
+
+import numpy as np
+from numba import njit
+
+from . import bsdf as B
+from . import lights as LK
+from . import sampler as S
+from .geom import luminance
+from .path import (_put3, _r3, bounce_limits, hit_attributes, light_sample, put_continuation, put_shadow,
+                   specular_part, surface_closure, surface_emission, valid_weight)
+from .sched import claim, done
+from .state import DIRECTION, LIGHT_POSITION, LIGHT_SELECT, LOBE, bounce_dim
+
+CASE_NONE, CASE_PHOTON, CASE_EMIT_TERMINAL, CASE_EMIT, CASE_CHAIN = 0, 1, 2, 3, 4
+
+# Per classified hit (K rows): case int8; Le, atten, rho (K, 3) float64: emission, attenuation
+# (β / the case's probability), diffuse weight; p, n, ng, wo (K, 3) the hit point, its shading
+# and geometric normals as interpolated and the direction to the viewer; ns, ngs (K, 3) the
+# normals turned to the viewer's side (the closure's); for a chain: wi0, w0 (K, 3) the specular
+# sample and its weight f cos / pdf, pdf0 (K,), delta0 (K,) bool, kind0 (K,) int64.
+Classified = namedtuple("Classified", ["case", "Le", "atten", "rho", "p", "n", "ng", "wo", "ns", "ngs", "wi0", "w0",
+                                       "pdf0", "delta0", "kind0"])
+
+# Path-tracing vertices (K rows): p, n, ng, wo (K, 3) float64 as Classified; mat (K,) int64;
+# cnt (K, 3) int32 bounce counters before the vertex's sample; pix, index (K,) int64 the sub-path's
+# sampler pixel and index; wi0, w0, pdf0, delta0, kind0: the eye path's own specular sample.
+Vertices = namedtuple("Vertices", ["p", "n", "ng", "wo", "mat", "cnt", "pix", "index", "wi0", "w0", "pdf0", "delta0",
+                                   "kind0"])
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def classify(ctr, chunk, nrows, k, seed, rows, scene, ray, hits, res, out):
+    """§5.3 for the rays rows (K,) of `ray` (state.Rays) at bounce k, whose hits (state.Hits)
+    are on remapping objects: res (Classified) per row, and in out (state.Bounce) rows the chain's
+    continuation (alive, o, d, beta, pdf, p, cnt, terminal)."""
+    tri_p, tri_n, tri_ng, tri_mat = scene.tri_p, scene.tri_n, scene.tri_ng, scene.tri_mat
+    emissive, emission, mt, lim = scene.emissive, scene.emission, scene.materials, scene.limits
+    prim, b1, b2 = hits.prim, hits.b1, hits.b2
+    d, beta, cnt, terminal, pix, idx = ray.d, ray.beta, ray.cnt, ray.terminal, ray.pix, ray.idx
+    case, Le_o, atten, rho, p_o, n_o, ng_o, wo_o = res.case, res.Le, res.atten, res.rho, res.p, res.n, res.ng, res.wo
+    ns_o, ngs_o, wi0, w0, pdf0, delta0, kind0 = res.ns, res.ngs, res.wi0, res.w0, res.pdf0, res.delta0, res.kind0
+    alive, nx_o, nx_d, nx_beta, nx_pdf, nx_p = out.alive, out.o, out.d, out.beta, out.pdf, out.p
+    nx_cnt, nx_term = out.cnt, out.terminal
+    dim = bounce_dim(k)
+    key_lobe = S.dim_key(seed, dim + LOBE)
+    key_dir = S.dim_key(seed, dim + DIRECTION)
+    while True:
+        a_ = claim(ctr, chunk, nrows)
+        if a_ < 0:
+            break
+        b_ = min(nrows, a_ + chunk)
+        for j in range(a_, b_):
+            i = rows[j]
+            alive[j] = False
+            case[j] = CASE_NONE
+            pr = prim[i]
+            p, n, ng = hit_attributes(tri_p, tri_n, tri_ng, pr, b1[i], b2[i])
+            wo = (-d[i, 0], -d[i, 1], -d[i, 2])
+            _e, Le = surface_emission(tri_mat, emissive, emission, pr)
+            _put3(Le_o, j, Le)
+            _put3(p_o, j, p)
+            _put3(n_o, j, n)
+            _put3(ng_o, j, ng)
+            _put3(wo_o, j, wo)
+            b = _r3(beta, i)
+            if terminal[i]:
+                # Past a bounce limit: only the object's emission (as in PT).
+                if luminance(Le) > 0:
+                    case[j] = CASE_EMIT_TERMINAL
+                    _put3(atten, j, b)
+                continue
+            lb, cn, cng, ct, cb, wo_l, _ent, _fl = surface_closure(tri_mat, mt, pr, n, ng, wo)
+            _put3(ns_o, j, cn)
+            _put3(ngs_o, j, cng)
+            _put3(rho, j, lb.diffuse)
+            u_lobe = np.float64(S.get1k(key_lobe, pix[i], idx[i]))
+            ua, ub = S.get2k(key_dir, pix[i], idx[i])
+            p_d = lb.p_d
+            p_sp = lb.p_g + lb.p_s + lb.p_c
+            if u_lobe < p_d or p_sp <= 0:
+                # Case 1: a photon-mapping vertex (emission-only without a diffuse lobe).
+                s = p_d if p_sp > 0 else 1.0
+                _put3(atten, j, (b[0] / s, b[1] / s, b[2] / s))
+                if luminance(lb.diffuse) > 0:
+                    case[j] = CASE_PHOTON
+                elif luminance(Le) > 0:
+                    case[j] = CASE_EMIT
+                continue
+            # Case 3: sample the specular lobes; the path continues as a chain.
+            case[j] = CASE_CHAIN
+            u2 = min(max((u_lobe - p_d) / max(p_sp, 1e-30), 0.0), 1.0 - 1e-12)
+            wi, weight, bpdf, kind, delta = B.sample(specular_part(lb), cn, ct, cb, cng, wo_l, u2, np.float64(ua),
+                                                     np.float64(ub))
+            at = (b[0] / p_sp, b[1] / p_sp, b[2] / p_sp)
+            _put3(atten, j, at)
+            _put3(wi0, j, wi)
+            _put3(w0, j, weight)
+            pdf0[j] = bpdf
+            delta0[j] = delta
+            kind0[j] = kind
+            if p_d > 0:
+                _put3(Le_o, j, (0.0, 0.0, 0.0))          # the emission goes with case 1
+            nd, ngl, ntr, term = bounce_limits(lim, k, kind, cnt, i)
+            if valid_weight(kind, weight):
+                alive[j] = True
+                _put3(nx_beta, j, (at[0] * weight[0], at[1] * weight[1], at[2] * weight[2]))
+                put_continuation(nx_o, nx_d, nx_pdf, nx_p, nx_cnt, nx_term, j, p, ng, wi, bpdf, delta, nd, ngl, ntr,
+                                 term)
+        done(ctr, b_ - a_)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def vertex_scatter(ctr, chunk, nrows, k, seed, first, scene, verts, out):
+    """The first bounce of one sub-path from each path-tracing vertex of bounce k (Vertices):
+    next-event estimation through the vertex's specular lobes (shadow ray into out.sh_*) and the
+    continuation (out.alive, o, d, pdf, p, cnt, terminal; out.beta = its weight f cos / pdf):
+    first: the eye path's own sample (wi0 ...), else a fresh sample of the specular lobes."""
+    tri_obj, mt, lt, remap = scene.tri_obj, scene.materials, scene.lights, scene.remap
+    skip_remap, lim = scene.skip_remap_emitters, scene.limits
+    vp, vn, vng, vwo, mat, cnt, pix, index = verts.p, verts.n, verts.ng, verts.wo, verts.mat, verts.cnt, verts.pix, \
+        verts.index
+    wi0, w0, pdf0, delta0, kind0 = verts.wi0, verts.w0, verts.pdf0, verts.delta0, verts.kind0
+    sh_on, sh_o, sh_d, sh_t, sh_c = out.sh_on, out.sh_o, out.sh_d, out.sh_t, out.sh_c
+    alive, nx_o, nx_d, nx_beta, nx_pdf, nx_p = out.alive, out.o, out.d, out.beta, out.pdf, out.p
+    nx_cnt, nx_term = out.cnt, out.terminal
+    has_lights = LK._g(lt, LK.SCALARS, 3) != 0.0
+    dim = bounce_dim(k)
+    key_sel = S.dim_key(seed, dim + LIGHT_SELECT)
+    key_pos = S.dim_key(seed, dim + LIGHT_POSITION)
+    key_lobe = S.dim_key(seed, dim + LOBE)
+    key_dir = S.dim_key(seed, dim + DIRECTION)
+    while True:
+        a_ = claim(ctr, chunk, nrows)
+        if a_ < 0:
+            break
+        b_ = min(nrows, a_ + chunk)
+        for i in range(a_, b_):
+            alive[i] = False
+            sh_on[i] = False
+            p = _r3(vp, i)
+            lb0, cn, cng, ct, cb, wo_l, _ent, _fl = B.setup(mat[i], _r3(vn, i), _r3(vng, i), _r3(vwo, i), mt)
+            lb = specular_part(lb0)
+            P = pix[i]
+            I = index[i]
+            if has_lights:
+                on, c, org, tmax, lwi = light_sample(lt, tri_obj, remap, skip_remap, key_sel, key_pos, P, I, p, lb,
+                                                     cn, ct, cb, cng, wo_l)
+                put_shadow(sh_on, sh_o, sh_d, sh_t, sh_c, i, on, c, org, lwi, tmax)
+            if first:
+                wi = _r3(wi0, i)
+                weight = _r3(w0, i)
+                bpdf = pdf0[i]
+                delta = delta0[i]
+                kind = kind0[i]
+            else:
+                u_lobe = np.float64(S.get1k(key_lobe, P, I))
+                ua, ub = S.get2k(key_dir, P, I)
+                wi, weight, bpdf, kind, delta = B.sample(lb, cn, ct, cb, cng, wo_l, u_lobe, np.float64(ua),
+                                                         np.float64(ub))
+            if not valid_weight(kind, weight):
+                continue
+            nd, ngl, ntr, term = bounce_limits(lim, k, kind, cnt, i)
+            alive[i] = True
+            _put3(nx_beta, i, weight)
+            put_continuation(nx_o, nx_d, nx_pdf, nx_p, nx_cnt, nx_term, i, p, cng, wi, bpdf, delta, nd, ngl, ntr, term)
+        done(ctr, b_ - a_)
