@@ -87,7 +87,7 @@ def main():
     groups = a.only.split(",")
     names = [n for n in ("acp_pt", "acp_acp", "ftv_fig10", "ftv_fig11", "ftv_fig12", "cycles_fig12", "cycles_fig10",
                          "kernel_fig02", "kernel_fig10", "kernel_fig12") if n.split("_")[0] in groups]
-    py = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), ".venv", "bin", "python")
+    py = sys.executable
     workers = {side: subprocess.Popen([py, "-c", WORKER, str(a.ftv_scale)], cwd=os.path.abspath(d), text=True,
                                       stdin=subprocess.PIPE, stdout=subprocess.PIPE)
                for side, d in (("before", a.before), ("after", a.after))}

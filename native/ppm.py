@@ -290,8 +290,6 @@ def compile() -> None:
         hp.strategy = strategy
         hp.add_pass(np.zeros((1, 3), np.float32), np.array([[0, 0, 1]], np.float32), np.ones((1, 3), np.float32),
                     np.zeros(1, np.int32))
-    for lookup in ("LINEAR", "CONSTANT"):
-        retexture(np.zeros(1, np.int32), np.zeros(1), np.ones((1, 3), np.float32), np.eye(3), lookup, 0.0, 1.0, 0.0, 1)
 
 
 def set_threads(threads: int) -> None:
@@ -500,69 +498,3 @@ class HitPoints:
         emitted = self.emitted - self.missed
         out[:] = 0.0
         return np.divide(num, (np.pi * r2 * emitted)[:, None], out=out, where=(emitted > 0)[:, None])
-
-
-# -- FTV re-texturing (phase 3), here so that every numba kernel compiles in one "Compiling" phase --
-
-if HAVE_NUMBA:
-    @njit(parallel=True, cache=True, nogil=True)
-    def _retexture(pixel, y, atten, table, constant, lo, hi, wmin, out):
-        """out[t, pixel] += atten · w · t(u(y)) for the vertices of one object (Eq. 1, 2, 5).
-
-        The same arithmetic as native.remap (RemapTable.u_of_y, ramp_lookup, convert), fused;
-        out: (T, n, 3) float64, one private buffer per thread block (no write conflicts).
-        """
-        V = pixel.shape[0]
-        T = out.shape[0]
-        K = table.shape[0]
-        span = hi - lo
-        for tb in prange(T):
-            a = V * tb // T
-            b = V * (tb + 1) // T
-            for i in range(a, b):
-                yi = y[i]
-                w = yi if yi > wmin else wmin                                  # Eq. 1
-                if span > 0:
-                    u = (yi - lo) / span                                       # Eq. 2
-                else:
-                    u = 1.0 if yi >= lo else 0.0
-                if u < 0.0:
-                    u = 0.0
-                elif u > 1.0:
-                    u = 1.0
-                x = u * (K - 1)
-                if constant:
-                    k = np.int64(math.floor(x + 1e-9))
-                    if k > K - 1:
-                        k = K - 1
-                    c0 = table[k, 0]
-                    c1 = table[k, 1]
-                    c2 = table[k, 2]
-                else:
-                    i0 = np.int64(math.floor(x))
-                    if i0 > K - 2:
-                        i0 = K - 2
-                    f = x - i0
-                    c0 = table[i0, 0] * (1.0 - f) + table[i0 + 1, 0] * f
-                    c1 = table[i0, 1] * (1.0 - f) + table[i0 + 1, 1] * f
-                    c2 = table[i0, 2] * (1.0 - f) + table[i0 + 1, 2] * f
-                p = pixel[i]
-                out[tb, p, 0] += atten[i, 0] * (w * c0)                       # Eq. 5
-                out[tb, p, 1] += atten[i, 1] * (w * c1)
-                out[tb, p, 2] += atten[i, 2] * (w * c2)
-
-
-def retexture(pixel, y, atten, table, lookup, y_min, y_max, w_min, n_pixels, threads=None) -> np.ndarray:
-    """(n_pixels, 3) float64: Σ atten · w · t(u(y)) per pixel over V vertices of one object.
-
-    pixel (V,) int32, y (V,) float64 luminance, atten (V, 3) float32, table (K ≥ 2, 3) float64,
-    lookup "LINEAR" / "CONSTANT", y_min, y_max, w_min floats.
-    """
-    T = threads or (numba.get_num_threads() if HAVE_NUMBA else 1)
-    T = max(1, min(T, max(1, len(pixel) // 65536)))
-    out = np.zeros((T, n_pixels, 3))
-    table = np.ascontiguousarray(table, np.float64)
-    if len(table) == 1:
-        table = np.repeat(table, 2, axis=0)
-    _retexture(pixel, y, atten, table, lookup == "CONSTANT", float(y_min), float(y_max), float(w_min), out)
-    return out.sum(axis=0) if T > 1 else out[0]

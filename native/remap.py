@@ -1,4 +1,6 @@
-"""Colour remapping: radiance → w · t(u) (paper §4, Eq. 1, 2, 5), shared by ACP and FTV.
+"""Colour remapping: radiance → w · t(u) (paper §4, Eq. 1, 2, 5), shared by ACP, FTV and the comparisons.
+
+The arithmetic is kernels/remap.py's (numba, one implementation); this module holds the records.
 
 Defined behaviour at the edges (documented in the README):
 - y is the CIE Y luminance of the linear Rec.709 radiance (colour-science, native.image_io).
@@ -11,7 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .image_io import luminance
+from .kernels import remap as _kernels
+from .kernels.sched import run as _run
 from .kernels.state import Ramps
 
 
@@ -52,18 +55,18 @@ class RemapTable:
 
     def u_of_y(self, y: np.ndarray, obj: np.ndarray) -> np.ndarray:
         """Eq. 2: u = clamp((y − y_min) / (y_max − y_min), 0, 1); a step where y_min == y_max."""
-        lo, hi = self.y_min[obj], self.y_max[obj]
-        span = hi - lo
-        with np.errstate(divide="ignore", invalid="ignore"):
-            u = np.where(span > 0, (y - lo) / np.where(span > 0, span, 1.0), (y >= lo).astype(np.float64))
-        return np.clip(u, 0.0, 1.0)
+        y, obj = _rows(y, obj)
+        out = np.empty(len(y))
+        if len(y):
+            _run(_kernels.u_rows, len(y), np.ascontiguousarray(y, np.float64), obj, self.record, out)
+        return out
 
     def texture(self, u: np.ndarray, obj: np.ndarray) -> np.ndarray:
         """t(u) (N, 3) from each object's table."""
-        out = np.zeros((len(u), 3))
-        for o in np.unique(obj):
-            m = obj == o
-            out[m] = ramp_lookup(self.ramps[o], self.lookup[o], u[m])
+        u, obj = _rows(u, obj)
+        out = np.empty((len(u), 3))
+        if len(u):
+            _run(_kernels.texture_rows, len(u), np.ascontiguousarray(u, np.float64), obj, self.record, out)
         return out
 
     def convert_where(self, L: np.ndarray, obj: np.ndarray) -> np.ndarray:
@@ -75,26 +78,32 @@ class RemapTable:
         return L
 
     def convert(self, L: np.ndarray, obj: np.ndarray) -> np.ndarray:
-        """Eq. 1, 2, 5: radiance estimates L (N, 3) on objects obj (N,) → w · t(u) (N, 3)."""
-        L = np.where(np.isfinite(L), L, 0.0)
-        y = np.maximum(luminance(L), 0.0)
-        w = np.maximum(y, self.w_min[obj])                            # Eq. 1
-        u = self.u_of_y(y, obj)                                       # Eq. 2
-        return w[:, None] * self.texture(u, obj)                      # Eq. 5 (one sample)
+        """Eq. 1, 2, 5: radiance estimates L (N, 3) on objects obj (N,) → w · t(u) (N, 3)
+        (kernels/remap.py's convert, the one implementation)."""
+        L = np.ascontiguousarray(L, np.float64).reshape(-1, 3)
+        _, obj = _rows(L[:, 0], obj)
+        out = np.empty((len(L), 3))
+        if len(L):
+            _run(_kernels.convert_rows, len(L), L, obj, self.record, out)
+        return out
+
+
+def _rows(x, obj):
+    x = np.asarray(x).reshape(-1)
+    return x, np.ascontiguousarray(np.broadcast_to(np.asarray(obj, np.int64), x.shape))
 
 
 def ramp_lookup(table: np.ndarray, lookup: str, u: np.ndarray) -> np.ndarray:
     """Sample a (K, 3) ramp table at u (N,) in [0, 1]: entry k sits at u = k / (K − 1).
 
     LINEAR interpolates; CONSTANT takes the entry at or below u, so a table sampled from a
-    constant-interpolation ColorRamp returns exactly the ramp's colours.
+    constant-interpolation ColorRamp returns exactly the ramp's colours (kernels/remap.ramp_at).
     """
-    K = len(table)
-    x = np.clip(u, 0.0, 1.0) * (K - 1)
-    if lookup == "CONSTANT":
-        return table[np.minimum(np.floor(x + 1e-9).astype(np.int64), K - 1)]
-    i0 = np.minimum(np.floor(x).astype(np.int64), K - 2) if K > 1 else np.zeros(len(u), np.int64)
-    if K == 1:
-        return np.repeat(table, len(u), axis=0)
-    f = (x - i0)[:, None]
-    return table[i0] * (1.0 - f) + table[i0 + 1] * f
+    table = np.ascontiguousarray(table, np.float64).reshape(-1, 3)
+    one = Ramps(np.ones(1, np.bool_), np.zeros(1), np.ones(1), np.zeros(1), table, np.zeros(1, np.int64),
+                np.array([len(table)], np.int64), np.array([lookup == "CONSTANT"], np.bool_))
+    u = np.ascontiguousarray(u, np.float64).reshape(-1)
+    out = np.empty((len(u), 3))
+    if len(u):
+        _run(_kernels.texture_rows, len(u), u, np.zeros(len(u), np.int64), one, out)
+    return out

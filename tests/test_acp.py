@@ -77,6 +77,31 @@ def _table(**kw):
     return RemapTable([Object("o", r)])
 
 
+@pytest.mark.parametrize("lookup", ["LINEAR", "CONSTANT"])
+def test_conversion_equals_the_plain_python_oracle(lookup):
+    """RemapTable.convert, texture and u_of_y (kernels/remap.py) equal tests/remap_reference.py on
+    random estimates and the edges: y below y_min, above y_max, exactly on table entries, w_min,
+    y_min == y_max, a one-stop ramp, non-finite and negative estimates."""
+    from tests import remap_reference as ref
+    rng = np.random.default_rng(4)
+    for ramp, y_min, y_max, w_min in ((rng.random((5, 3)), 0.1, 0.9, 0.0), (rng.random((5, 3)), 0.2, 0.6, 0.5),
+                                      (rng.random((4, 3)), 0.4, 0.4, 0.1), (rng.random((1, 3)), 0.0, 1.0, 0.0)):
+        r = Remap(enabled=True, ramp=ramp.astype(np.float32), lookup=lookup, y_min=y_min, y_max=y_max, w_min=w_min)
+        table = RemapTable([Object("A", r)])
+        L = rng.random((400, 3)) * 1.2
+        L[:50] = (y_min + (y_max - y_min) * np.arange(50)[:, None] / 49.0 * np.ones(3))   # on/near steps
+        L[50:55] = [[np.nan, 0, 0], [np.inf, 1, 1], [-1, -1, -1], [0, 0, 0], [-np.inf, 0, 0]]
+        obj = np.zeros(len(L), np.int64)
+        want = np.array([ref.convert(row, r) for row in L])
+        np.testing.assert_allclose(table.convert(L, obj), want, rtol=1e-12, atol=1e-15)
+        u = np.linspace(-0.1, 1.1, 97)
+        t = np.asarray(r.ramp, np.float64).reshape(-1, 3)
+        np.testing.assert_allclose(table.texture(u, obj[:97]), [ref.ramp_at(t, lookup, x) for x in u], rtol=1e-12,
+                                   atol=1e-15)
+        y = np.linspace(-0.5, 1.5, 41)
+        np.testing.assert_array_equal(table.u_of_y(y, obj[:41]), [ref.u_of_y(x, y_min, y_max) for x in y])
+
+
 def test_eq2_u_and_eq1_w():
     t = _table(y_min=0.2, y_max=0.6, w_min=0.1)
     y = np.array([-1.0, 0.0, 0.2, 0.4, 0.6, 5.0])
@@ -122,10 +147,12 @@ def test_y_min_equals_y_max_renders(method):
     Remap(enabled=True, ramp=np.array([[0.3, 0.6, 0.9]], np.float32)),                        # one stop
     Remap(enabled=True, ramp=np.array(HUE, np.float32), lookup="CONSTANT", y_min=0.2, y_max=0.2),  # a step
 ], ids=["linear", "constant", "one_stop", "ymin_eq_ymax"])
-def test_numba_sweep_equals_the_numpy_conversion(remap):
-    """ACP's sweep with Eq. 1, 2, 5 in the numba kernel equals RemapTable.convert applied vertex by
-    vertex in numpy, on the same recorded paths (sphere and glossy floor both remapping)."""
+def test_numba_sweep_equals_the_plain_python_conversion(remap):
+    """ACP's sweep with Eq. 1, 2, 5 in the numba kernel equals the plain-Python oracle
+    (tests/remap_reference.py) applied vertex by vertex, on the same recorded paths (sphere and
+    glossy floor both remapping)."""
     from native.integrators import path
+    from tests import remap_reference
     s = sphere_on_floor(remap=True, ramp=HUE, res=16, floor_glossy=0.3)
     s.objects[1].remap = remap
     s.objects[0].remap = dataclasses.replace(remap, ramp=np.array(remap.ramp[::-1]))
@@ -135,7 +162,7 @@ def test_numba_sweep_equals_the_numpy_conversion(remap):
         for k in range(3):
             rec = path.trace(ctx, np.arange(n), np.full(n, k, np.uint32))
             fast = rec.sweep(ctx.remap)
-            ref = rec.sweep(lambda kk, L, obj: ctx.remap.convert_where(L, obj))
+            ref = rec.sweep(lambda kk, L, obj: remap_reference.convert_rows(L, obj, s.objects))
             np.testing.assert_allclose(fast, ref, rtol=1e-12, atol=1e-12)
     finally:
         ctx.close()

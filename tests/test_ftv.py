@@ -540,6 +540,34 @@ def test_kernel_drivers_equal_the_reference_loops(monkeypatch, emitting):
     np.testing.assert_allclose(ca, cb, rtol=1e-9, atol=1e-12)
 
 
+@pytest.mark.parametrize("lookup", ["LINEAR", "CONSTANT"])
+def test_accumulation_equals_the_plain_python_conversion(lookup):
+    """FTV's per-pixel sum Σ atten · w · t(u(y)) (ftv.state.retexture on kernels/remap.py) equals
+    the plain-Python oracle tests/remap_reference.py, in one block and in several."""
+    from native.integrators.ftv import state as ftv_state
+    from native.remap import RemapTable
+    from tests import remap_reference as ref
+    rng = np.random.default_rng(4)
+    ramp = rng.random((5, 3)).astype(np.float32)
+    for V, (y_min, y_max, w_min) in ((5000, (0.1, 0.9, 0.0)), (5000, (0.4, 0.4, 0.1)),
+                                     (3 * ftv_state.RETEXTURE_BLOCK + 7, (0.2, 0.6, 0.5))):
+        r = Remap(enabled=True, ramp=ramp, lookup=lookup, y_min=y_min, y_max=y_max, w_min=w_min)
+        n = 97
+        y = rng.random(V) * 1.2
+        y[:50] = y_min + (y_max - y_min) * np.arange(50) / 49.0                            # on/near steps
+        pix = rng.integers(0, n, V).astype(np.int32)
+        atten = rng.random((V, 3)).astype(np.float32)
+        got = ftv_state.retexture(pix, y, atten, 0, RemapTable([Object("A", r)]), n)
+        conv = np.array([ref.convert_y(v, r) for v in y[:2000]])
+        part = atten[:2000].astype(np.float64) * conv
+        want = np.stack([np.bincount(pix[:2000], weights=part[:, c], minlength=n) for c in range(3)], 1)
+        sub = ftv_state.retexture(pix[:2000], y[:2000], atten[:2000], 0, RemapTable([Object("A", r)]), n)
+        np.testing.assert_allclose(sub, want, rtol=1e-10, atol=1e-12)
+        full = atten.astype(np.float64) * np.array([ref.convert_y(v, r) for v in y])
+        np.testing.assert_allclose(got, np.stack([np.bincount(pix, weights=full[:, c], minlength=n)
+                                                  for c in range(3)], 1), rtol=1e-10, atol=1e-12)
+
+
 # -- comparison methods ---------------------------------------------------------------------------
 
 def test_cel_is_pt_without_remapping_objects_and_t_of_n_dot_l_on_them():
@@ -561,6 +589,7 @@ def test_cel_is_pt_without_remapping_objects_and_t_of_n_dot_l_on_them():
 
 
 def test_image_method_weights_and_selection():
+    from tests import remap_reference
     s = fig12_scene(16, lookup="LINEAR")
     res = render(s, Settings(method="IMAGE", samples=8, filter_type="BOX", seed=2))
     assert np.isfinite(res.image).all()
@@ -572,11 +601,10 @@ def test_image_method_weights_and_selection():
     assert none.any()
     np.testing.assert_allclose(out[none], C[none], atol=1e-6)
     # A pixel showing object o with weight 1 is its converted PT value w · t_o(u(y(C))).
-    from native.remap import RemapTable
-    table = RemapTable(s.objects)
     for o, name in ((1, "Left"), (2, "Right")):
         f = res.passes[f"Weight {name}"][..., 0].ravel().astype(np.float64)
         m = sel == o
         assert m.sum() > 5 and (f[m] > 0.9).sum() > 3
-        want = f[m, None] * table.convert(C[m], np.full(m.sum(), o)) + (1 - f[m, None]) * C[m]   # Fig. 9
+        want = f[m, None] * remap_reference.convert_rows(C[m], np.full(m.sum(), o), s.objects) \
+            + (1 - f[m, None]) * C[m]                                                                   # Fig. 9
         np.testing.assert_allclose(out[m], want, rtol=1e-4, atol=1e-5)

@@ -146,28 +146,6 @@ def test_density_converges_and_radius_shrinks():
     assert np.median(hp.R2) < 0.5 * 0.05 ** 2
 
 
-@pytest.mark.parametrize("lookup", ["LINEAR", "CONSTANT"])
-def test_retexture_kernel_equals_remap_convert(lookup):
-    """The fused kernel gives RemapTable.convert's w · t(u) (Eq. 1, 2, 5), including edges:
-    y below y_min, above y_max, exactly on table entries, w_min, and y_min == y_max."""
-    rng = np.random.default_rng(4)
-    ramp = rng.random((5, 3)).astype(np.float32)
-    for y_min, y_max, w_min in ((0.1, 0.9, 0.0), (0.2, 0.6, 0.5), (0.4, 0.4, 0.1)):
-        objs = [Object("A", Remap(enabled=True, ramp=ramp, lookup=lookup, y_min=y_min, y_max=y_max, w_min=w_min))]
-        table = RemapTable(objs)
-        V, n = 5000, 97
-        L = rng.random((V, 3)) * 1.2
-        L[:50] = (y_min + (y_max - y_min) * np.arange(50)[:, None] / 49.0 * np.ones(3))   # on/near steps
-        from native.image_io import luminance
-        y = np.maximum(luminance(L), 0.0)
-        pix = rng.integers(0, n, V).astype(np.int32)
-        atten = rng.random((V, 3)).astype(np.float32)
-        ref_v = atten.astype(np.float64) * table.convert(L, np.zeros(V, np.int64))
-        ref = np.stack([np.bincount(pix, weights=ref_v[:, c], minlength=n) for c in range(3)], 1)
-        got = ppm.retexture(pix, y, atten, table.ramps[0], lookup, y_min, y_max, w_min, n)
-        np.testing.assert_allclose(got, ref, rtol=1e-6, atol=1e-9)
-
-
 def test_probabilistic_radius_schedule_is_knaus_zwicker():
     """r_i² / r_0² = Π_{k=1..i} (k + α)/(k + 1) (Knaus & Zwicker 2011, Eq. 15)."""
     for alpha in (0.3, 0.6, 1.0):

@@ -89,6 +89,12 @@ def run() -> None:
         f._build_vertices(*cols)
         for j in (0, 1):
             glossy.subpath_round(ctx, f.pt_v, j, 2, scene, 1)
+        # The conversion's row-wise forms and FTV's per-pixel sum (kernels/remap.py).
+        from .ftv.state import retexture
+        obj0 = np.zeros(16, np.int64)
+        ctx.remap.convert(np.ones((16, 3)), obj0)
+        ctx.remap.texture(ctx.remap.u_of_y(np.ones(16), obj0), obj0)
+        retexture(np.zeros(16, np.int32), np.ones(16), np.ones((16, 3), np.float32), 0, ctx.remap, 1)
         # The vectorised APIs (Closure, LightSet, Sampler, SurfaceHit, BSDF helpers).
         N = 8
         rng = np.random.default_rng(0)

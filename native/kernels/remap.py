@@ -1,10 +1,15 @@
-"""The conversion of paper §4 (Eq. 1, 2, 5) in numba, and the two backward sums that apply it.
+"""The conversion of paper §4 (Eq. 1, 2, 5) in numba: its one implementation, and the sums that apply it.
 
-    convert(r, g, b, o, ramps)   one one-sample estimate at a vertex on remapping object o -> w · t(u)
-    sweep                        PathRecord.sweep: L_k = E_k + D_k + W_k L_{k+1}, converted at remapping vertices
-    unwind                       ACP's per-path stacks of shade's `stack` mode folded back to L_0
+    u_of_y(y, o, ramps)          Eq. 2: u = clamp((y − y_min) / (y_max − y_min), 0, 1), a step at y_min when equal
+    ramp_at(u, o, ramps)         t(u): the object's table, LINEAR or CONSTANT
+    convert_y(y, o, ramps)       w · t(u(y)) with w = max(y, w_min) (Eq. 1, 5)
+    convert(r, g, b, o, ramps)   the same for one one-sample estimate: non-finite -> 0, y = max(Y, 0)
+    sweep, unwind                the backward sums of ACP (PathRecord.sweep, path.radiance_acp)
+    retexture                    FTV's accumulation Σ atten · w · t(u(y)) per pixel (ftv/state.py)
+    convert_rows, texture_rows, u_rows   the row-wise forms behind remap.RemapTable
 
-ramps: a state.Ramps record (remap.RemapTable.record).
+Edge behaviour (README): y is the CIE Y luminance of linear Rec.709; negative y counts as 0;
+w_min = 0 and y = 0 give black. ramps: a state.Ramps record (remap.RemapTable.record).
 """
 from __future__ import annotations
 
@@ -15,39 +20,58 @@ from numba import njit
 from .geom import luminance
 from .sched import claim, done
 
+_I = dict(cache=True, nogil=True, error_model="numpy", inline="always")
+_K = dict(cache=True, nogil=True, error_model="numpy")
 
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def convert(r, g, b, o, ramps):
-    """w · t(u) of the estimate (r, g, b) on object o (Eq. 1, 2, 5, as remap.RemapTable.convert):
-    non-finite -> 0, y = max(Y, 0), w = max(y, w_min), u = clamp((y - y_min) / (y_max - y_min),
-    0, 1), a step at y_min when y_min == y_max; t from the object's table, LINEAR or CONSTANT as
-    remap.ramp_lookup."""
-    y_min, y_max, w_min, table = ramps.y_min, ramps.y_max, ramps.w_min, ramps.table
-    if not (math.isfinite(r) and math.isfinite(g) and math.isfinite(b)):
-        r = g = b = 0.0
-    y = max(luminance((r, g, b)), 0.0)
-    w = max(y, w_min[o])                                                # Eq. 1
-    span = y_max[o] - y_min[o]
+
+@njit(**_I)
+def u_of_y(y, o, ramps):
+    """Eq. 2 for luminance y on object o."""
+    lo = ramps.y_min[o]
+    span = ramps.y_max[o] - lo
     if span > 0:
-        u = min(max((y - y_min[o]) / span, 0.0), 1.0)                   # Eq. 2
-    else:
-        u = 1.0 if y >= y_min[o] else 0.0
+        return min(max((y - lo) / span, 0.0), 1.0)
+    return 1.0 if y >= lo else 0.0
+
+
+@njit(**_I)
+def ramp_at(u, o, ramps):
+    """t(u) of object o's table (entry k at u = k / (K − 1)): LINEAR interpolates, CONSTANT takes
+    the entry at or below u (so a constant ColorRamp gives exactly its colours)."""
+    table = ramps.table
     n = ramps.length[o]
     base = ramps.offset[o]
-    x = u * (n - 1)
+    x = min(max(u, 0.0), 1.0) * (n - 1)
     if ramps.constant[o]:
-        j = min(int(math.floor(x + 1e-9)), n - 1)
-        return (w * table[base + j, 0], w * table[base + j, 1], w * table[base + j, 2])     # Eq. 5
+        j = base + min(int(math.floor(x + 1e-9)), n - 1)
+        return (table[j, 0], table[j, 1], table[j, 2])
     if n == 1:
-        return (w * table[base, 0], w * table[base, 1], w * table[base, 2])
+        return (table[base, 0], table[base, 1], table[base, 2])
     j = min(int(math.floor(x)), n - 2)
     f = x - j
-    return (w * (table[base + j, 0] * (1.0 - f) + table[base + j + 1, 0] * f),
-            w * (table[base + j, 1] * (1.0 - f) + table[base + j + 1, 1] * f),
-            w * (table[base + j, 2] * (1.0 - f) + table[base + j + 1, 2] * f))
+    j += base
+    return (table[j, 0] * (1.0 - f) + table[j + 1, 0] * f,
+            table[j, 1] * (1.0 - f) + table[j + 1, 1] * f,
+            table[j, 2] * (1.0 - f) + table[j + 1, 2] * f)
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(**_I)
+def convert_y(y, o, ramps):
+    """w · t(u(y)) (Eq. 1, 2, 5) for luminance y ≥ 0 on object o."""
+    w = max(y, ramps.w_min[o])                                          # Eq. 1
+    t = ramp_at(u_of_y(y, o, ramps), o, ramps)                          # Eq. 2
+    return (w * t[0], w * t[1], w * t[2])                               # Eq. 5
+
+
+@njit(**_I)
+def convert(r, g, b, o, ramps):
+    """w · t(u) of the one-sample estimate (r, g, b) on object o (non-finite -> 0, y = max(Y, 0))."""
+    if not (math.isfinite(r) and math.isfinite(g) and math.isfinite(b)):
+        r = g = b = 0.0
+    return convert_y(max(luminance((r, g, b)), 0.0), o, ramps)
+
+
+@njit(**_K)
 def unwind(ctr, chunk, nrows, terms, ramps, out):
     """ACP's estimate L_0 (N, 3) from the stacks of shade's `stack` mode (a state.Terms),
     innermost level first: L = P_l + T_l ⊙ L, converted (Eq. 1, 2, 5) at every level but the
@@ -74,7 +98,7 @@ def unwind(ctr, chunk, nrows, terms, ramps, out):
         done(ctr, b_ - a_)
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(**_K)
 def sweep(ctr, chunk, nrows, buf, K, do_convert, objs, ramps, out):
     """PathRecord.sweep: L_k = E_k + D_k + W_k L_{k+1} for vertices k < K of buf (K', 3, N, 3) =
     (E, D, W) per vertex, the same operation order as the numpy form; L_0 into out (N, 3). A
@@ -104,4 +128,71 @@ def sweep(ctr, chunk, nrows, buf, K, do_convert, objs, ramps, out):
                 out[i, 0] = r
                 out[i, 1] = g
                 out[i, 2] = b
+        done(ctr, b_ - a_)
+
+
+@njit(**_K)
+def retexture(ctr, chunk, nblocks, pixel, y, atten, o, ramps, out):
+    """out[b, pixel] += atten · w · t(u(y)) over the vertices of object o (V,), in nblocks
+    contiguous blocks of vertices: block b sums its vertices in order into its own out[b]
+    ((nblocks, n, 3) float64), so the sum does not depend on which thread ran which block.
+    pixel (V,) int32, y (V,) float64 luminance, atten (V, 3) float32."""
+    V = len(pixel)
+    while True:
+        a_ = claim(ctr, chunk, nblocks)
+        if a_ < 0:
+            break
+        b_ = min(nblocks, a_ + chunk)
+        for tb in range(a_, b_):
+            for i in range(V * tb // nblocks, V * (tb + 1) // nblocks):
+                c = convert_y(y[i], o, ramps)
+                p = pixel[i]
+                out[tb, p, 0] += atten[i, 0] * c[0]                      # Eq. 5
+                out[tb, p, 1] += atten[i, 1] * c[1]
+                out[tb, p, 2] += atten[i, 2] * c[2]
+        done(ctr, b_ - a_)
+
+
+@njit(**_K)
+def convert_rows(ctr, chunk, nrows, L, obj, ramps, out):
+    """out[i] = convert(L[i]) on object obj[i] (remap.RemapTable.convert)."""
+    while True:
+        a_ = claim(ctr, chunk, nrows)
+        if a_ < 0:
+            break
+        b_ = min(nrows, a_ + chunk)
+        for i in range(a_, b_):
+            c = convert(L[i, 0], L[i, 1], L[i, 2], obj[i], ramps)
+            out[i, 0] = c[0]
+            out[i, 1] = c[1]
+            out[i, 2] = c[2]
+        done(ctr, b_ - a_)
+
+
+@njit(**_K)
+def texture_rows(ctr, chunk, nrows, u, obj, ramps, out):
+    """out[i] = t(u[i]) of object obj[i] (remap.RemapTable.texture)."""
+    while True:
+        a_ = claim(ctr, chunk, nrows)
+        if a_ < 0:
+            break
+        b_ = min(nrows, a_ + chunk)
+        for i in range(a_, b_):
+            t = ramp_at(u[i], obj[i], ramps)
+            out[i, 0] = t[0]
+            out[i, 1] = t[1]
+            out[i, 2] = t[2]
+        done(ctr, b_ - a_)
+
+
+@njit(**_K)
+def u_rows(ctr, chunk, nrows, y, obj, ramps, out):
+    """out[i] = u(y[i]) on object obj[i] (remap.RemapTable.u_of_y)."""
+    while True:
+        a_ = claim(ctr, chunk, nrows)
+        if a_ < 0:
+            break
+        b_ = min(nrows, a_ + chunk)
+        for i in range(a_, b_):
+            out[i] = u_of_y(y[i], obj[i], ramps)
         done(ctr, b_ - a_)

@@ -11,8 +11,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ... import ppm
 from ...image_io import luminance
+from ...kernels import remap as remap_kernels
+from ...kernels.sched import run as _run
 from ...remap import RemapTable
 from ...result import Result
 
@@ -78,13 +79,31 @@ def _frozen(a: np.ndarray) -> np.ndarray:
     return a
 
 
+# Vertices per block of the per-pixel sum (retexture); at most RETEXTURE_BLOCKS blocks, so the
+# sum's order, hence its bits, depends on the vertices alone, not on the thread count.
+RETEXTURE_BLOCK = 1 << 16
+RETEXTURE_BLOCKS = 4
+
+
+def retexture(pixel, y, atten, o, remap: RemapTable, n_pixels: int) -> np.ndarray:
+    """(n_pixels, 3) float64: Σ atten · w · t(u(y)) per pixel over the vertices of object o.
+    pixel (V,) int32, y (V,) float64 luminance, atten (V, 3) float32."""
+    blocks = max(1, min(RETEXTURE_BLOCKS, len(pixel) // RETEXTURE_BLOCK))
+    out = np.zeros((blocks, n_pixels, 3))
+    if len(pixel):
+        _run(remap_kernels.retexture, blocks, np.ascontiguousarray(pixel, np.int32),
+             np.ascontiguousarray(y, np.float64), np.ascontiguousarray(atten, np.float32), int(o), remap.record, out,
+             chunk=1)
+    return out.sum(axis=0) if blocks > 1 else out[0]
+
+
 def accumulate(state: FTVState, remap: RemapTable, timings=None, stopped=False, warnings=None,
                nan_count=0) -> Result:
     """Phase 3: pixel = non-target + Σ attenuation · w · t(u) over the pixel's vertices / rays.
 
-    The conversion is RemapTable's (Eq. 1, 2, 5: u_of_y, ramp_lookup, w = max(y, w_min)), fused
-    into one numba kernel per object (native.ppm.retexture; tests check it against
-    RemapTable.convert). Each object's sum and pass are kept in state.contributions by its remap
+    The conversion is kernels/remap.py's (Eq. 1, 2, 5), summed per pixel by its retexture kernel
+    (`retexture`; tests check it against the plain-Python oracle tests/remap_reference.py). Each
+    object's sum and pass are kept in state.contributions by its remap
     record, so only objects whose record changed are re-textured; the passes are read-only
     arrays shared with earlier Results of the same state.
     """
@@ -109,8 +128,7 @@ def accumulate(state: FTVState, remap: RemapTable, timings=None, stopped=False, 
         hit = cache.get(o)
         if hit is None or hit[0] != key:
             if remap.enabled[o]:
-                v = ppm.retexture(state.pixel[a:b], state.y[a:b], state.atten[a:b], remap.ramps[o], remap.lookup[o],
-                                  remap.y_min[o], remap.y_max[o], remap.w_min[o], n)
+                v = retexture(state.pixel[a:b], state.y[a:b], state.atten[a:b], o, remap, n)
             else:
                 # The object is no longer remapped: its vertices show their radiance unconverted.
                 val = state.atten[a:b].astype(np.float64) * state.radiance[a:b]
