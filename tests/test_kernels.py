@@ -122,3 +122,18 @@ def test_radiance_equals_the_record_sweep():
         ctx.close()
     assert a.any()
     assert np.allclose(a, b, rtol=1e-12, atol=0.0)
+
+
+def test_path_kernels_take_at_most_twelve_arguments():
+    """The path kernels take named records (kernels/state.py), not argument lists: no function in
+    the path, camera, remap, FTV, state and scheduling kernels has more than 12 parameters."""
+    import ast
+    import os
+    root = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "native", "kernels")
+    wide = []
+    for name in ("path.py", "camera.py", "remap.py", "ftv.py", "state.py", "sched.py"):
+        with open(os.path.join(root, name)) as f:
+            tree = ast.parse(f.read())
+        wide += [f"{name}:{n.name}" for n in ast.walk(tree) if isinstance(n, ast.FunctionDef) and len(n.args.args) > 12]
+    assert not wide, wide
+

@@ -27,10 +27,10 @@ paths through object o, assigned at the path's first vertex on o):
         o* = argmax_o d_o among objects with f_o > F_MIN (ties: the larger f_o); pixels where
         no remapping object carries that share show C. F_MIN = 0.25: an object is a candidate
         where it carries at least a quarter of the pixel's light (its reflection is visible).
-        A threshold near 0 (it was 1e-3) let faint indirect light through the other sphere win
-        nearly every pixel — floor and walls included — so the spheres showed the other's barely
-        converted image: on fig12 (bench/evaluate.py --full, docs/results.md) 0.09 of the
-        remapping pixels were ramp colours, 0.92 with 0.25. With two objects this is the paper's
+        A threshold near 0 lets faint indirect light through the other sphere win nearly every
+        pixel — floor and walls included — so the spheres show the other's barely converted
+        image: on fig12 (bench/evaluate.py --full, docs/results.md) a threshold of 1e-3 leaves
+        0.09 of the remapping pixels in ramp colours, 0.25 leaves 0.92. With two objects this is the paper's
         output = cl · fd + cr · (1 − fd) with a binary fd = [o* = second object].
 Passes: "PT", "Weight <o>" (f_o, grey), "Converted <o>" (c_o), "Select" (index of o* + 1 as
 grey, 0 where none; for two objects its value 2 is the paper's fd = 1).
@@ -42,7 +42,7 @@ import numpy as np
 from ..image_io import luminance
 from ..kernels import state
 from ..lights import SUN
-from . import path, progressive
+from . import driver, path, progressive
 from .comparisons_acp import object_sweep
 
 F_MIN = 0.25        # share of the pixel's light an object needs to be chosen by fd (see above)
@@ -91,11 +91,11 @@ def _cel_hook(ctx):
 
 def estimate_cel(ctx, pixel, index):
     """PT whose paths end, while every bounce so far is delta (the camera ray included), at the
-    first remapping surface they reach, with β · t(u) there (path.drive with STOP_AT_REMAP kept
+    first remapping surface they reach, with β · t(u) there (driver.drive with STOP_AT_REMAP kept
     on delta continuations only)."""
     if not hasattr(ctx, "_cel_hook"):
         ctx._cel_hook = _cel_hook(ctx)
-    sink = path.ForwardSink(len(pixel))
+    sink = driver.ForwardSink(len(pixel))
 
     def on_bounce(k, rays, hits, out):
         c = np.flatnonzero(out.event == state.REMAPPING)
@@ -106,7 +106,7 @@ def estimate_cel(ctx, pixel, index):
     def on_next(k, rays):
         rays.flags[rays.prev_pdf != 0] = 0
 
-    path.drive(ctx, path.camera_wavefront(ctx, pixel, index, flags=state.STOP_AT_REMAP), sink, on_bounce=on_bounce,
+    driver.drive(ctx, driver.camera_wavefront(ctx, pixel, index, flags=state.STOP_AT_REMAP), sink, on_bounce=on_bounce,
                on_next=on_next)
     return sink.L, {}
 

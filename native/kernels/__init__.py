@@ -22,8 +22,8 @@ import sys
 import numba
 
 _DIR = os.path.dirname(os.path.abspath(__file__))
-_SOURCES = ("sched.py", "geom.py", "sampler.py", "bsdf.py", "lights.py", "state.py", "path.py", "remap.py", "ftv.py",
-            "albedo.py")
+_SOURCES = ("sched.py", "geom.py", "sampler.py", "bsdf.py", "lights.py", "state.py", "camera.py", "path.py",
+            "remap.py", "ftv.py", "albedo.py")
 
 
 def _check_cache() -> None:

@@ -20,7 +20,7 @@ from . import bsdf as B
 from . import lights as LK
 from . import sampler as S
 from .geom import luminance
-from .path import (_put3, _r3, bounce_limits, hit_attributes, light_sample, put_continuation, put_shadow,
+from .path import (_put3, _r3, bounce_limits, hit_attributes, light_sample, put_counts, put_ray, put_shadow,
                    specular_part, surface_closure, surface_emission, valid_weight)
 from .sched import claim, done
 from .state import DIRECTION, LIGHT_POSITION, LIGHT_SELECT, LOBE, bounce_dim
@@ -118,8 +118,8 @@ def classify(ctr, chunk, nrows, k, seed, rows, scene, ray, hits, res, out):
             if valid_weight(kind, weight):
                 alive[j] = True
                 _put3(nx_beta, j, (at[0] * weight[0], at[1] * weight[1], at[2] * weight[2]))
-                put_continuation(nx_o, nx_d, nx_pdf, nx_p, nx_cnt, nx_term, j, p, ng, wi, bpdf, delta, nd, ngl, ntr,
-                                 term)
+                put_ray(nx_o, nx_d, nx_pdf, nx_p, j, p, ng, wi, bpdf, delta)
+                put_counts(nx_cnt, nx_term, j, nd, ngl, ntr, term)
         done(ctr, b_ - a_)
 
 
@@ -157,8 +157,8 @@ def vertex_scatter(ctr, chunk, nrows, k, seed, first, scene, verts, out):
             P = pix[i]
             I = index[i]
             if has_lights:
-                on, c, org, tmax, lwi = light_sample(lt, tri_obj, remap, skip_remap, key_sel, key_pos, P, I, p, lb,
-                                                     cn, ct, cb, cng, wo_l)
+                on, c, org, tmax, lwi = light_sample(lt, tri_obj, remap, skip_remap, (key_sel, key_pos), P, I, p, lb,
+                                                     (cn, ct, cb, cng, wo_l))
                 put_shadow(sh_on, sh_o, sh_d, sh_t, sh_c, i, on, c, org, lwi, tmax)
             if first:
                 wi = _r3(wi0, i)
@@ -176,5 +176,6 @@ def vertex_scatter(ctr, chunk, nrows, k, seed, first, scene, verts, out):
             nd, ngl, ntr, term = bounce_limits(lim, k, kind, cnt, i)
             alive[i] = True
             _put3(nx_beta, i, weight)
-            put_continuation(nx_o, nx_d, nx_pdf, nx_p, nx_cnt, nx_term, i, p, cng, wi, bpdf, delta, nd, ngl, ntr, term)
+            put_ray(nx_o, nx_d, nx_pdf, nx_p, i, p, cng, wi, bpdf, delta)
+            put_counts(nx_cnt, nx_term, i, nd, ngl, ntr, term)
         done(ctr, b_ - a_)

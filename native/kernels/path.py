@@ -133,12 +133,14 @@ def specular_part(lb):
 # -- scattering at a surface point --------------------------------------------------------------
 
 @njit(**_I)
-def light_sample(lights, tri_obj, remap, skip_remap, key_sel, key_pos, P, I, p, lb, cn, ct, cb, cng, wo_l):
-    """Next-event estimation at p: one light sample, MIS against the BSDF (Eq. 4's D_k before
-    visibility). skip_remap: emissive triangles of remapping objects give nothing.
-    Returns (on, contribution (3), shadow origin, tmax, direction wi)."""
-    u_sel = np.float64(S.get1k(key_sel, P, I))
-    ua, ub = S.get2k(key_pos, P, I)
+def light_sample(lights, tri_obj, remap, skip_remap, keys, P, I, p, lb, fr):
+    """Next-event estimation at p: one light sample (sampler keys = light selection, light
+    position; path pixel P, index I), MIS against the BSDF lb in frame fr = (n, t, b, ng, wo
+    local) (Eq. 4's D_k before visibility). skip_remap: emissive triangles of remapping objects
+    give nothing. Returns (on, contribution (3), shadow origin, tmax, direction wi)."""
+    cn, ct, cb, cng, wo_l = fr
+    u_sel = np.float64(S.get1k(keys[0], P, I))
+    ua, ub = S.get2k(keys[1], P, I)
     lwi, ldist, Li, lpdf, ldelta = LK.sample(lights, p, u_sel, np.float64(ua), np.float64(ub))
     f, pdf_b = B.eval_world(lb, cn, ct, cb, cng, wo_l, lwi)
     zero = (0.0, 0.0, 0.0)
@@ -184,11 +186,17 @@ def put_shadow(out_on, out_o, out_d, out_t, out_c, i, on, c, org, lwi, tmax):
 
 
 @njit(**_J)
-def put_continuation(o, d, pdf, pp, cnt, term, i, p, cng, wi, bpdf, delta, nd, ngl, ntr, terminal):
+def put_ray(o, d, pdf, pp, i, p, cng, wi, bpdf, delta):
+    """Continuation ray i: from p (offset off the surface along cng) toward wi, its BSDF pdf
+    (0 for delta) and origin."""
     _put3(o, i, offset_origin(p, cng, wi))
     _put3(d, i, wi)
     pdf[i] = 0.0 if delta else bpdf
     _put3(pp, i, p)
+
+
+@njit(**_J)
+def put_counts(cnt, term, i, nd, ngl, ntr, terminal):
     cnt[i, 0] = nd
     cnt[i, 1] = ngl
     cnt[i, 2] = ntr
@@ -318,8 +326,8 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
             I = idx[i]
             # Next-event estimation: one light sample, one shadow ray, MIS against the BSDF.
             if has_lights:
-                on, c, org, tmax, lwi = light_sample(lt, tri_obj, remap, skip_remap, key_sel, key_pos, P, I, p,
-                                                          lb, cn, ct, cb, cng, wo_l)
+                on, c, org, tmax, lwi = light_sample(lt, tri_obj, remap, skip_remap, (key_sel, key_pos), P, I, p,
+                                                     lb, (cn, ct, cb, cng, wo_l))
                 if want[2]:
                     _put3(ex_lwi, R, lwi)
                 if on and stack:
@@ -358,8 +366,8 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
                 Wk[top, 2] *= weight[2]
             alive[i] = True
             _put3(nx_beta, i, (bt[0] * weight[0], bt[1] * weight[1], bt[2] * weight[2]))
-            put_continuation(nx_o, nx_d, nx_pdf, nx_p, nx_cnt, nx_term, i, p, cng, wi, bpdf, delta, nd, ngl, ntr,
-                             term)
+            put_ray(nx_o, nx_d, nx_pdf, nx_p, i, p, cng, wi, bpdf, delta)
+            put_counts(nx_cnt, nx_term, i, nd, ngl, ntr, term)
         done(ctr, b_ - a_)
 
 
@@ -379,67 +387,6 @@ def surface_hits(ctr, chunk, nrows, rows, hits, scene, p_out, n_out, ng_out):
             _put3(p_out, j, p)
             _put3(n_out, j, n)
             _put3(ng_out, j, ng)
-        done(ctr, b_ - a_)
-
-
-@njit(**_J)
-def _filter_offset(table, u):
-    """film.filter_offsets for one coordinate: Cycles' lookup_table_read of the inverse-CDF table
-    at clamp(u, 0, 1)·(size − 1), minus the pixel centre."""
-    size = len(table)
-    s = min(max(u, 0.0), 1.0) * (size - 1)
-    j0 = min(int(s), size - 1)
-    j1 = min(j0 + 1, size - 1)
-    t = s - j0
-    return (1.0 - t) * table[j0] + t * table[j1] - 0.5
-
-
-@njit(cache=True, nogil=True, error_model="numpy")
-def camera_rays(ctr, chunk, nrows, seed, pixel, index, size, table, view, o_out, d_out):
-    """path.camera_rays. pixel (N,) int64 flat ids (row 0 = top), index (N,) int64; size (2,)
-    int64 width, height; view (8, 3) float64 (path.Context.camera_setup): rows 0-2 the top-left
-    corner, right and down edges of the view frame in camera space, rows 3-5 the camera-to-world
-    rotation, row 6 its position, row 7 (perspective, clip start, 0).
-
-    Position in the pixel: film.filter_offsets (Cycles' inverse-CDF table `table` at the sampler's
-    dimensions 0-1); ray: camera.generate_rays. Outputs (N, 3) float64 holding float32-rounded
-    values, as camera.generate_rays returns float32."""
-    width, height = size[0], size[1]
-    pos = (view[6, 0], view[6, 1], view[6, 2])
-    persp = view[7, 0] != 0.0
-    clip_start = view[7, 1]
-    key = S.dim_key(seed, 0)
-    while True:
-        a_ = claim(ctr, chunk, nrows)
-        if a_ < 0:
-            break
-        b_ = min(nrows, a_ + chunk)
-        for i in range(a_, b_):
-            ux, uy = S.get2k(key, pixel[i], index[i])
-            px = (pixel[i] % width) + 0.5 + _filter_offset(table, np.float64(ux))
-            py = (pixel[i] // width) + 0.5 + _filter_offset(table, np.float64(uy))
-            u = px / width
-            v = py / height
-            p = (view[0, 0] + u * view[1, 0] + v * view[2, 0],
-                 view[0, 1] + u * view[1, 1] + v * view[2, 1],
-                 view[0, 2] + u * view[1, 2] + v * view[2, 2])
-            if persp:
-                ln = math.sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2])
-                dc = (p[0] / ln, p[1] / ln, p[2] / ln)
-                kk = clip_start / -dc[2]
-                oc = (dc[0] * kk, dc[1] * kk, dc[2] * kk)
-            else:
-                oc = (p[0], p[1], -clip_start)
-                dc = (0.0, 0.0, -1.0)
-            for c in range(3):
-                w = oc[0] * view[3 + c, 0] + oc[1] * view[3 + c, 1] + oc[2] * view[3 + c, 2] + pos[c]
-                o_out[i, c] = np.float64(np.float32(w))
-            dw = (dc[0] * view[3, 0] + dc[1] * view[3, 1] + dc[2] * view[3, 2],
-                  dc[0] * view[4, 0] + dc[1] * view[4, 1] + dc[2] * view[4, 2],
-                  dc[0] * view[5, 0] + dc[1] * view[5, 1] + dc[2] * view[5, 2])
-            ln = math.sqrt(dw[0] * dw[0] + dw[1] * dw[1] + dw[2] * dw[2])
-            for c in range(3):
-                d_out[i, c] = np.float64(np.float32(dw[c] / ln))
         done(ctr, b_ - a_)
 
 

@@ -18,7 +18,7 @@ Sampler dimensions (one table; every estimator and test reads these names):
                   + LOBE          the BSDF lobe, + DIRECTION (2) the sampled direction,
                   + ROULETTE      Russian roulette        (PER_BOUNCE dimensions per vertex)
 FTV's next-event samples at photon-mapping vertices use dimensions LIGHT_SELECT, LIGHT_POSITION of
-their own sampler pixel (integrators/ftv.py, DIRECT_PIXEL_BASE).
+their own sampler pixel (integrators/ftv/direct.py, DIRECT_PIXEL_BASE).
 """
 from __future__ import annotations
 

@@ -2,7 +2,7 @@
 
 Each round j takes one sub-path from every vertex: next-event estimation through the vertex's
 specular lobes and a specular sample (the eye path's own sample for j = 0), kernels/ftv.py's
-vertex_scatter; then path.drive from the continuation, which stops a sub-path whose first hit is
+vertex_scatter; then driver.drive from the continuation, which stops a sub-path whose first hit is
 a remapping object (that direction belongs to case 3a, not to this vertex).
 """
 from __future__ import annotations
@@ -12,15 +12,15 @@ import numpy as np
 from ...kernels import ftv as ftv_kernels
 from ...kernels import state
 from ...kernels.sched import run as _run
-from .. import path
+from .. import driver
 
 
 def trace_stopping_at_remap(ctx, rays, k0):
-    """path.drive from rays leaving vertex k0 − 1: radiance (N, 3) they bring back, and (N,) bool
+    """driver.drive from rays leaving vertex k0 − 1: radiance (N, 3) they bring back, and (N,) bool
     whether the first hit was not a remapping object (those rays return 0)."""
     N = len(rays.row)
     first_nt = np.ones(N, bool)
-    sink = path.ForwardSink(N)
+    sink = driver.ForwardSink(N)
 
     def on_bounce(k, rays, hits, out):
         if k == k0:
@@ -29,7 +29,7 @@ def trace_stopping_at_remap(ctx, rays, k0):
     def on_next(k, rays):
         rays.flags[:] = 0
 
-    path.drive(ctx, rays, sink, k0=k0, on_bounce=on_bounce, on_next=on_next)
+    driver.drive(ctx, rays, sink, k0=k0, on_bounce=on_bounce, on_next=on_next)
     return sink.L, first_nt
 
 
@@ -58,7 +58,7 @@ def subpath_round(ctx, verts, j, M, scene, index_base):
                                  np.ascontiguousarray(verts["mat"][m], np.int64), cnt[m], P[m], I[m],
                                  f64(verts["wi0"][m]), f64(verts["w0"][m]), f64(verts["pdf0"][m]),
                                  verts["delta0"][m] > 0.5, np.ascontiguousarray(verts["kind0"][m], np.int64))
-        out = path.bounce_outputs(len(m))
+        out = driver.bounce_outputs(len(m))
         _run(ftv_kernels.vertex_scatter, len(m), int(kv), ctx.sampler.seed, j == 0, scene, v, out)
         s = np.flatnonzero(out.sh_on)
         if len(s):
@@ -66,7 +66,7 @@ def subpath_round(ctx, verts, j, M, scene, index_base):
             c[m[vis]] = out.sh_c[vis]
         a = np.flatnonzero(out.alive)
         if len(a):
-            rays = path.start_rays(out.o[a], out.d[a], P[m[a]], I[m[a]], prev_pdf=out.pdf[a], prev_p=out.p[a],
+            rays = driver.start_rays(out.o[a], out.d[a], P[m[a]], I[m[a]], prev_pdf=out.pdf[a], prev_p=out.p[a],
                                    cnt=out.cnt[a], terminal=out.terminal[a], flags=state.STOP_AT_REMAP)
             L, first_nt = trace_stopping_at_remap(ctx, rays, int(kv) + 1)
             c[m[a]] += out.beta[a] * L

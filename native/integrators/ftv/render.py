@@ -154,8 +154,8 @@ class _FTV:
 
     # -- phase 2b: path-tracing vertices -----------------------------------------------------------
     def pt_phase(self):
-        V = self.pt_v
-        if len(V["pix"]) == 0 or self.stopped:
+        glossy_v = self.pt_v
+        if len(glossy_v["pix"]) == 0 or self.stopped:
             return
         rpp = self.st.ftv_rays_per_pixel
         M = max(1, int(self.st.ftv_glossy_samples))
@@ -165,11 +165,11 @@ class _FTV:
         self.pt_M = M
         scene = self.scene_arrays()
         t0 = time.perf_counter()
-        K = len(V["pix"])
+        K = len(glossy_v["pix"])
         for j in range(M):
             for a in range(0, K, CHUNK):
                 b = min(K, a + CHUNK)
-                sub = {key: v[a:b] for key, v in V.items()}
+                sub = {key: v[a:b] for key, v in glossy_v.items()}
                 c, nt = glossy.subpath_round(self.ctx, sub, j, M, scene, rpp)
                 fin = np.isfinite(c).all(axis=1)
                 if not fin.all():
@@ -200,8 +200,8 @@ class _FTV:
         the vertex's eye path, index = sample number: a stratified set per vertex that does not
         depend on the order the vertices were found in."""
         M = self.st.ftv_direct_samples
-        Vp = self.ppm_v
-        n1 = len(Vp["pix"])
+        photon_v = self.ppm_v
+        n1 = len(photon_v["pix"])
         if M <= 0 or n1 == 0 or self.stopped:
             return
         ctx = self.ctx
@@ -217,8 +217,8 @@ class _FTV:
         for j in range(M):
             for a in range(0, n1, CHUNK):
                 b = min(n1, a + CHUNK)
-                key = Vp["pix"][a:b].astype(np.int64) * self.st.ftv_rays_per_pixel + Vp["idx"][a:b]
-                self.direct_sum[a:b] += direct.direct_light(ctx, Vp["p"][a:b], Vp["ngs"][a:b], Vp["ns"][a:b],
+                key = photon_v["pix"][a:b].astype(np.int64) * self.st.ftv_rays_per_pixel + photon_v["idx"][a:b]
+                self.direct_sum[a:b] += direct.direct_light(ctx, photon_v["p"][a:b], photon_v["ngs"][a:b], photon_v["ns"][a:b],
                                                             key + direct.DIRECT_PIXEL_BASE, j)
                 self.direct_n[a:b] += 1
                 step += 1
@@ -232,9 +232,9 @@ class _FTV:
     # -- phase 2a: photons -------------------------------------------------------------------------
     def photon_phase(self):
         ctx, st = self.ctx, self.st
-        Vp = self.ppm_v
+        photon_v = self.ppm_v
         self.hp = None
-        if len(Vp["pix"]) == 0 or self.stopped:
+        if len(photon_v["pix"]) == 0 or self.stopped:
             return
         base = self.F_EYE + self.F_PT + self.F_DIRECT
         t0 = time.perf_counter()
@@ -249,6 +249,9 @@ class _FTV:
             return
         deposit = self.deposit()
         n_ph, n_pass = st.ftv_photons, st.ftv_iterations
+        # A stop check after building the hit points (their grid costs up to ~0.3 s at 512²).
+        if self.report(base, "Photon pass", 0, n_pass):
+            return
         # Small passes are traced several at a time (throughput); an interactive caller gets one
         # pass between stop checks (Reporter.interactive).
         interactive = getattr(self.reporter, "interactive", False)
@@ -304,16 +307,16 @@ class _FTV:
 
     def hit_points(self) -> ppm.HitPoints:
         """The photon-mapping vertices as PPM hit points with their initial radii."""
-        ctx, st, Vp = self.ctx, self.st, self.ppm_v
+        ctx, st, photon_v = self.ctx, self.st, self.ppm_v
         diag = _object_diagonals(ctx)
         rel = st.ftv_radius_relative if st.ftv_radius_relative > 0 else SPEC_BY_NAME["ftv_radius_relative"].default
-        r0 = np.full(len(Vp["obj"]), st.ftv_radius) if st.ftv_radius > 0 else rel * diag[Vp["obj"]]
+        r0 = np.full(len(photon_v["obj"]), st.ftv_radius) if st.ftv_radius > 0 else rel * diag[photon_v["obj"]]
         r0 = np.maximum(r0, 1e-9)
         self.r0 = r0                                              # (V,) float64, for a cluster's workers
         self.state.info["initial_radius"] = float(np.median(r0))
         if not ctx.lights.has_lights:
             self.warnings.append("FTV: the scene has no lights, remapping objects receive no photons")
-        return ppm.HitPoints(Vp["p"], Vp["ngs"], Vp["obj"], r0, st.ftv_alpha, st.ftv_radius_schedule)
+        return ppm.HitPoints(photon_v["p"], photon_v["ngs"], photon_v["obj"], r0, st.ftv_alpha, st.ftv_radius_schedule)
 
     def deposit(self) -> np.ndarray:
         """(O,) bool: the objects photons are deposited on (those with photon-mapping vertices)."""
@@ -362,12 +365,13 @@ class _FTV:
         s.set_radiance(rad)
 
     def result(self, check=None) -> Result:
-        """The image of the current estimates; None if check() (a stop check between the
-        radiance and the accumulation, for previews) returns True."""
+        """The image of the current estimates; None if check() (a stop check after the radiance
+        and between the objects' accumulations, for previews) returns True."""
         self.radiance()
         if check is not None and check():
             return None
-        return accumulate(self.state, self.ctx.remap, self.timings, self.stopped, self.warnings, self.nan_count)
+        return accumulate(self.state, self.ctx.remap, self.timings, self.stopped, self.warnings, self.nan_count,
+                          check=check)
 
     def run(self) -> Result:
         self.eye_phase()

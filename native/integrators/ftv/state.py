@@ -98,14 +98,15 @@ def retexture(pixel, y, atten, o, remap: RemapTable, n_pixels: int) -> np.ndarra
 
 
 def accumulate(state: FTVState, remap: RemapTable, timings=None, stopped=False, warnings=None,
-               nan_count=0) -> Result:
+               nan_count=0, check=None) -> Result | None:
     """Phase 3: pixel = non-target + Σ attenuation · w · t(u) over the pixel's vertices / rays.
 
     The conversion is kernels/remap.py's (Eq. 1, 2, 5), summed per pixel by its retexture kernel
     (`retexture`; tests check it against the plain-Python oracle tests/remap_reference.py). Each
     object's sum and pass are kept in state.contributions by its remap
     record, so only objects whose record changed are re-textured; the passes are read-only
-    arrays shared with earlier Results of the same state.
+    arrays shared with earlier Results of the same state. check() -> True (a stop request,
+    asked before each object is re-textured) returns None.
     """
     W, H = state.width, state.height
     n = W * H
@@ -127,6 +128,8 @@ def accumulate(state: FTVState, remap: RemapTable, timings=None, stopped=False, 
                float(remap.y_min[o]), float(remap.y_max[o]), float(remap.w_min[o]))
         hit = cache.get(o)
         if hit is None or hit[0] != key:
+            if check is not None and check():
+                return None
             if remap.enabled[o]:
                 v = retexture(state.pixel[a:b], state.y[a:b], state.atten[a:b], o, remap, n)
             else:

@@ -1,6 +1,6 @@
 """FTV phase 1 (paper §5.2 step 1, §5.3): eye paths with the classification, and the vertex tables.
 
-The eye paths are path.drive's: every ray carries state.STOP_AT_REMAP, so a path ends where it
+The eye paths are driver.drive's: every ray carries state.STOP_AT_REMAP, so a path ends where it
 first reaches a remapping object and the `on_bounce` hook classifies it there (kernels/ftv.py,
 classify): a photon-mapping vertex (case 1), an emission-only vertex, or a chain (case 3) whose
 continuation carries ONLY_REMAP as well. A chain ray that reaches a non-target (event LEFT),
@@ -15,7 +15,7 @@ import numpy as np
 from ...kernels import ftv as ftv_kernels
 from ...kernels import state
 from ...kernels.sched import run as _run
-from .. import path
+from .. import driver
 
 # A chain's vertex (case 3), one row per path: float columns and integer columns.
 CHAIN_FLOATS = {"p": slice(0, 3), "n": slice(3, 6), "ng": slice(6, 9), "wo": slice(9, 12), "atten": slice(12, 15),
@@ -107,7 +107,7 @@ def classify(ctx, scene, k, rays, hits, sel, out: EyeVertices, chain_f, chain_i)
     continuation rays (or None)."""
     K = len(sel)
     res = _classified(K)
-    nxt = path.bounce_outputs(K)
+    nxt = driver.bounce_outputs(K)
     _run(ftv_kernels.classify, K, k, ctx.sampler.seed, np.ascontiguousarray(sel, np.int64), scene, rays, hits, res,
          nxt)
     P, I = rays.pix[sel], rays.idx[sel]
@@ -140,7 +140,7 @@ def classify(ctx, scene, k, rays, hits, sel, out: EyeVertices, chain_f, chain_i)
     cnt = rays.cnt[sel[c3]]
     chain_i[rows, C["nd"]], chain_i[rows, C["ngl"]], chain_i[rows, C["ntr"]] = cnt[:, 0], cnt[:, 1], cnt[:, 2]
     keep = c3[nxt.alive[c3]]
-    return path.continuation(path.select_rays(rays, sel), nxt, keep, flags=state.STOP_AT_REMAP | state.ONLY_REMAP)
+    return driver.continuation(driver.select_rays(rays, sel), nxt, keep, flags=state.STOP_AT_REMAP | state.ONLY_REMAP)
 
 
 def eye_paths(ctx, pixel, index, scene):
@@ -150,7 +150,7 @@ def eye_paths(ctx, pixel, index, scene):
     out = EyeVertices()
     chain_f = np.zeros((N, N_CHAIN_FLOATS))
     chain_i = np.zeros((N, N_CHAIN_INTS), np.int64)
-    sink = path.ForwardSink(N)
+    sink = driver.ForwardSink(N)
 
     def store_glossy(rays, sel):
         """3c: the chain's last specular vertex becomes a path-tracing vertex."""
@@ -167,7 +167,7 @@ def eye_paths(ctx, pixel, index, scene):
         sel = sel[~over]
         return classify(ctx, scene, k, rays, hits, sel, out, chain_f, chain_i) if len(sel) else None
 
-    left = path.drive(ctx, path.camera_wavefront(ctx, pixel, index, flags=state.STOP_AT_REMAP), sink, scene=scene,
+    left = driver.drive(ctx, driver.camera_wavefront(ctx, pixel, index, flags=state.STOP_AT_REMAP), sink, scene=scene,
                       on_bounce=on_bounce)
     if left is not None:
         # Chains still open at the bounce limit end as 3c.

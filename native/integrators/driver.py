@@ -1,0 +1,268 @@
+"""The path-tracing driver: the kernels' records (kernels/state.py), where a bounce's terms go, and
+the loop over bounces (Mitsuba 3's path.cpp loop state, as a wavefront).
+
+    new_rays, start_rays, camera_wavefront, select_rays, concat_rays, continuation   wavefronts
+    bounce_outputs, hits_record, terms_record                                         the other records
+    RecordSink, SumSink, StackSink, ForwardSink                                       where terms go
+    drive(ctx, rays, sink, k0, scene, on_bounce, on_next)                              the one path tracer
+
+A method is a small function on top: PT's radiance is drive with a SumSink; ACP's with a
+StackSink; FTV's eye phase, its sub-paths and CEL are drive with a ForwardSink and an on_bounce
+hook for the rays that ended at a remapping surface (ray flags, kernels/state.py).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..kernels import camera as camera_kernels
+from ..kernels import path as path_kernels
+from ..kernels import remap as remap_kernels
+from ..kernels import state
+from ..kernels.sched import run as _run
+
+
+# -- the records (kernels/state.py), allocated here -----------------------------------------------
+
+def new_rays(n: int) -> state.Rays:
+    """An uninitialised wavefront of n rays (dtypes as state.Rays states)."""
+    return state.Rays(np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3), np.float32), np.empty((n, 3), np.float32),
+                      np.empty((n, 3)), np.empty(n), np.empty((n, 3)), np.empty((n, 3), np.int32),
+                      np.empty(n, np.bool_), np.empty(n, np.int64), np.empty(n, np.int64), np.empty(n, np.int64),
+                      np.empty(n, np.int8))
+
+
+def start_rays(o, d, pix, idx, prev_pdf=None, prev_p=None, cnt=None, terminal=None, flags=0) -> state.Rays:
+    """A wavefront of paths 0..N−1 starting with rays (o, d) (N, 3): throughput 1; prev_pdf (N,)
+    the rays' BSDF pdf (default 0: camera or delta), prev_p (N, 3) their origin (default o),
+    cnt (N, 3) bounce counters (default 0), terminal (N,) (default False), flags (int8)."""
+    N = len(o)
+    r = new_rays(N)
+    r.o[:] = o
+    r.d[:] = d
+    r.o32[:] = o
+    r.d32[:] = d
+    r.beta[:] = 1.0
+    r.prev_pdf[:] = 0.0 if prev_pdf is None else prev_pdf
+    r.prev_p[:] = o if prev_p is None else prev_p
+    r.cnt[:] = 0 if cnt is None else cnt
+    r.terminal[:] = False if terminal is None else terminal
+    r.pix[:] = pix
+    r.idx[:] = idx
+    r.row[:] = np.arange(N)
+    r.flags[:] = flags
+    return r
+
+
+def camera_wavefront(ctx, pixel, index, flags=0) -> state.Rays:
+    """The camera rays of paths (pixel, index) as a wavefront."""
+    o, d = camera_rays(ctx, pixel, index)
+    return start_rays(o, d, pixel, index, flags=flags)
+
+
+def select_rays(rays: state.Rays, rows) -> state.Rays:
+    """The rays `rows` of a wavefront (copies)."""
+    return state.Rays(*(np.ascontiguousarray(f[rows]) for f in rays))
+
+
+def concat_rays(parts) -> state.Rays:
+    parts = [p for p in parts if p is not None]
+    if len(parts) == 1:
+        return parts[0]
+    return state.Rays(*(np.concatenate(f) for f in zip(*parts)))
+
+
+def bounce_outputs(n: int) -> state.Bounce:
+    """Uninitialised outputs of one bounce for n rays (dtypes as state.Bounce states)."""
+    return state.Bounce(np.empty(n, np.bool_), np.empty((n, 3), np.float32), np.empty((n, 3), np.float32),
+                        np.empty(n, np.float32), np.empty((n, 3)), np.empty(n, np.bool_), np.empty((n, 3)),
+                        np.empty((n, 3)), np.empty((n, 3)), np.empty(n), np.empty((n, 3)), np.empty((n, 3), np.int32),
+                        np.empty(n, np.bool_), np.empty(n, np.bool_), np.empty(n, np.int8))
+
+
+def continuation(rays: state.Rays, out: state.Bounce, keep, flags=None) -> state.Rays:
+    """The next wavefront: the continuation rays `out` of rays[keep] (K,) (flags: theirs, or this int8)."""
+    nxt = new_rays(len(keep))
+    path_kernels.gather(np.ascontiguousarray(keep, np.int64), rays, out, nxt, 0)
+    if flags is not None:
+        nxt.flags[:] = flags
+    return nxt
+
+
+def hits_record(h) -> state.Hits:
+    """A tracer.Hits as the kernels' state.Hits (the dtypes it states)."""
+    if isinstance(h, state.Hits):
+        return h
+    return state.Hits(np.ascontiguousarray(h.hit, np.bool_), np.ascontiguousarray(h.t, np.float32),
+                      np.ascontiguousarray(h.prim, np.int64), np.ascontiguousarray(h.b1, np.float32),
+                      np.ascontiguousarray(h.b2, np.float32))
+
+
+_NONE3 = np.zeros((0, 3))
+_NONE_KIND = np.zeros(0, np.int8)
+_NONE_INT = np.zeros(0, np.int64)
+_NONE_BOOL = np.zeros(0, np.bool_)
+
+
+def terms_record(E, W=_NONE3, obj=_NONE_INT, depth=_NONE_INT, stride=0, extras=None, accumulate=False,
+                 stack=False) -> state.Terms:
+    ex = extras or {}
+    want = np.array([w in ex for w in ("n", "wi", "light_wi", "kind")] + [accumulate, stack], np.bool_)
+    return state.Terms(E, W, obj, depth, int(stride), ex.get("n", _NONE3), ex.get("wi", _NONE3),
+                       ex.get("light_wi", _NONE3), ex.get("kind", _NONE_KIND), want)
+
+
+# -- where a bounce's terms go --------------------------------------------------------------------
+
+class RecordSink:
+    """trace(): E_k, D_k, W_k, obj_k and the extras of every vertex into a PathRecord."""
+
+    def __init__(self, rec, want):
+        self.rec, self.want = rec, want
+
+    def vertex(self, k):
+        rec, N = self.rec, self.rec.N
+        E, self.D, W, obj = rec.add_vertex()                 # (N, 3) float64 zeros; (N,) −1
+        self.ex = {w: (np.zeros((N, 3)) if w in ("n", "wi", "light_wi", "direct") else np.zeros(N, np.int8)
+                       if w == "kind" else np.zeros(N, bool)) for w in self.want}
+        for w in self.want:
+            rec.extras[w].append(self.ex[w])
+        self.terms = terms_record(E, W, obj, extras=self.ex)
+        return self.terms
+
+    def visibility(self, rows, occluded, rays, out):
+        # Rows without a counted light sample keep D_k = 0 (and "direct" = 0, "light_vis" False).
+        ex = self.ex
+        path_kernels.apply_visibility(rows, occluded, rays, out.sh_c, self.terms, self.D, "light_vis" in ex,
+                                      ex.get("light_vis", _NONE_BOOL), "direct" in ex, ex.get("direct", _NONE3))
+
+    def bounce_done(self, k, rays, out):
+        pass
+
+
+class SumSink(RecordSink):
+    """radiance(): L (N, 3) += β_k ⊙ (E_k + D_k), in the kernels."""
+
+    def __init__(self, N):
+        self.L = np.zeros((N, 3))                             # (N, 3) float64 radiance so far
+        self.D, self.ex = self.L, {}
+        self.terms = terms_record(self.L, accumulate=True)
+
+    def vertex(self, k):
+        return self.terms
+
+
+class StackSink:
+    """radiance_acp(): ACP's per-path stacks of levels (see radiance_acp), folded by `result`."""
+
+    def __init__(self, ctx, N):
+        # Level l of path R at row l·N + R (level-major: level 0 of all paths is one block, as PT's
+        # L); l = 0 the eye, then one per remapping vertex, and a path has at most max_bounces + 2
+        # vertices. Reused between calls: every row read is written first.
+        n_lv = ctx.settings.max_bounces + 3
+        buf = getattr(ctx, "_stack", None)
+        if buf is None or buf[0].shape[0] < N * n_lv:
+            buf = ctx._stack = (np.empty((N * n_lv, 3)), np.empty((N * n_lv, 3)),  # P, T (L·N, 3) float64
+                                np.empty(N * n_lv, np.int64), np.empty(N, np.int64))  # objects (L·N,), depth (N,)
+        self.terms = terms_record(buf[0][:N * n_lv], buf[1][:N * n_lv], buf[2][:N * n_lv], buf[3][:N], stride=N,
+                                  stack=True)
+        self.ctx, self.N = ctx, N
+
+    def vertex(self, k):
+        return self.terms
+
+    def visibility(self, rows, occluded, rays, out):
+        path_kernels.apply_visibility_stack(rows, occluded, rays, out.sh_c, self.terms)
+
+    def bounce_done(self, k, rays, out):
+        pass
+
+    def result(self):
+        L = np.empty((self.N, 3))
+        if self.N:
+            _run(remap_kernels.unwind, self.N, self.terms, self.ctx.remap.record, L)
+        return L
+
+
+class ForwardSink(RecordSink):
+    """For a caller's own path loop (FTV, CEL, sub-paths): per bounce E_k + D_k of each path,
+    added to L (N, 3) with the path's throughput β: L += β ⊙ (E_k + D_k) for the rays the kernel
+    traced (state.TRACED); rays that ended at an event add nothing."""
+
+    def __init__(self, N):
+        self.N = N
+        self.L = np.zeros((N, 3))
+        self.E, self.D, self.W = np.zeros((3, N, 3))
+        self.obj = np.full(N, -1, np.int64)
+        self.ex = {}
+        self.terms = terms_record(self.E, self.W, self.obj)
+
+    def vertex(self, k):
+        self.E[:] = 0.0
+        self.D[:] = 0.0
+        return self.terms
+
+    def bounce_done(self, k, rays, out):
+        m = np.flatnonzero(out.event == state.TRACED)
+        rows = rays.row[m]
+        self.L[rows] += rays.beta[m] * (self.E[rows] + self.D[rows])
+
+
+# -- the driver -----------------------------------------------------------------------------------
+
+def drive(ctx, rays: state.Rays, sink, k0: int = 0, scene: state.Scene | None = None, on_bounce=None,
+          on_next=None):
+    """The path tracer: bounces k0, k0 + 1, ... of the wavefront `rays` until no ray is left or
+    the bounce limit (max_bounces + 2 vertices) is reached.
+
+    sink: where the terms go (RecordSink, SumSink, StackSink, ForwardSink). scene: the kernels'
+    Scene record (default ctx.arrays()). on_bounce(k, rays, hits, out) -> state.Rays or None: after
+    the kernel and the shadow rays of bounce k, sees the rays that ended at an event
+    (out.event) and may add rays to the next wavefront. on_next(k, rays): may change the next
+    wavefront's flags. Returns the wavefront left when the bounce limit was reached (None when
+    every path ended before)."""
+    scene = scene or ctx.arrays()
+    tracer, seed = ctx.tracer, ctx.sampler.seed
+    for k in range(k0, ctx.settings.max_bounces + 2):
+        terms = sink.vertex(k)
+        A = len(rays.row)
+        if A == 0:
+            return None
+        # The closest surface (embree), then everything up to the next rays in one kernel.
+        hits = hits_record(tracer.intersect(rays.o32, rays.d32))
+        out = bounce_outputs(A)
+        _run(path_kernels.shade, A, k, seed, scene, rays, hits, terms, out)
+        # Shadow rays of the next-event estimates (D_k = contribution × visibility).
+        m = np.flatnonzero(out.sh_on)
+        if len(m):
+            sink.visibility(m, np.ascontiguousarray(tracer.occluded(out.sh_o[m], out.sh_d[m], out.sh_t[m]), np.bool_),
+                            rays, out)
+        sink.bounce_done(k, rays, out)
+        extra = on_bounce(k, rays, hits, out) if on_bounce is not None else None
+        if extra is not None and len(extra.row) == 0:
+            extra = None
+        if extra is None and not out.live.any():
+            return None
+        # Compact to the surviving paths and their continuation rays.
+        rays = concat_rays([continuation(rays, out, np.flatnonzero(out.alive)), extra])
+        if on_next is not None:
+            on_next(k, rays)
+    return rays
+
+
+def camera_rays(ctx, pixel: np.ndarray, index: np.ndarray):
+    """Camera rays for flat pixel ids (N,) (row 0 = top) and sample indices (N,).
+
+    Returns o, d (N, 3) float64 (float32-rounded values, as camera.generate_rays gives): the pixel
+    position from film.filter_offsets of the sampler's dimensions 0-1, the ray from
+    camera.generate_rays (both in one kernel, native/kernels/camera.py)."""
+    s = ctx.scene
+    view, table = ctx.camera_setup()
+    pixel = np.ascontiguousarray(pixel, np.int64).reshape(-1)
+    index = np.ascontiguousarray(index).reshape(-1).astype(np.int64)
+    N = len(pixel)
+    o = np.empty((N, 3))
+    d = np.empty((N, 3))
+    if N:
+        _run(camera_kernels.camera_rays, N, ctx.sampler.seed, pixel, index, np.array([s.width, s.height], np.int64),
+             table, view, o, d)
+    return o, d
