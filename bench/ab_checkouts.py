@@ -1,11 +1,12 @@
 """Before / after: the renderer's time in two checkouts, on the workloads of the other benchmarks.
 
     .venv/bin/python bench/ab_checkouts.py BEFORE_DIR AFTER_DIR [--reps 3] [--ftv-scale 0.5]
-                                           [--only acp,ftv,cycles,kernel]
+                                           [--only acp,ftv,cycles,kernel] [--fresh]
 
 One worker process per checkout (its own `native`, kernels compiled or loaded and every scene
-rendered once before timing), driven in turn: for each repetition and workload, before then
-after, so both see the same drift of the shared machine. Prints per workload the medians and the
+rendered once before timing; --fresh: a new pair of workers for every run, so no run inherits
+another's memory), driven in turn: for each repetition and workload, before then after, so both
+see the same drift of the shared machine. Prints per workload the medians and the
 median of the per-pair ratios after / before (the load average is printed beside each run).
 Workloads (the render() call, as the benchmarks time it):
   acp_pt, acp_acp   bench_acp.py's cost: fig04 at 960×540, 16 spp, white ramp
@@ -83,29 +84,38 @@ def main():
     ap.add_argument("--reps", type=int, default=3)
     ap.add_argument("--ftv-scale", type=float, default=0.5)
     ap.add_argument("--only", default="acp,ftv,cycles,kernel")
+    ap.add_argument("--fresh", action="store_true", help="new worker processes for every run")
     a = ap.parse_args()
     groups = a.only.split(",")
     names = [n for n in ("acp_pt", "acp_acp", "ftv_fig10", "ftv_fig11", "ftv_fig12", "cycles_fig12", "cycles_fig10",
                          "kernel_fig02", "kernel_fig10", "kernel_fig12") if n.split("_")[0] in groups]
-    py = sys.executable
-    workers = {side: subprocess.Popen([py, "-c", WORKER, str(a.ftv_scale)], cwd=os.path.abspath(d), text=True,
-                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE)
-               for side, d in (("before", a.before), ("after", a.after))}
+    dirs = {"before": a.before, "after": a.after}
+
+    def start(side):
+        return subprocess.Popen([sys.executable, "-c", WORKER, str(a.ftv_scale)], cwd=os.path.abspath(dirs[side]),
+                                text=True, stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+
+    def stop(w):
+        w.stdin.close()
+        w.wait()
+
+    workers = {} if a.fresh else {side: start(side) for side in dirs}
     times = {n: {"before": [], "after": []} for n in names}
     try:
         for rep in range(a.reps):
             for n in names:
                 for side in ("before", "after"):
-                    w = workers[side]
+                    w = start(side) if a.fresh else workers[side]
                     w.stdin.write(n + "\n")
                     w.stdin.flush()
                     t = json.loads(w.stdout.readline())["seconds"]
+                    if a.fresh:
+                        stop(w)
                     times[n][side].append(t)
                     print(f"rep {rep} {n:14s} {side:6s} {t:8.2f} s   load {load_average():.1f}", flush=True)
     finally:
         for w in workers.values():
-            w.stdin.close()
-            w.wait()
+            stop(w)
     print("\n| workload | before (median s) | after (median s) | after / before (median of pairs) | pairs |")
     print("|---|---|---|---|---|")
     for n in names:

@@ -27,7 +27,10 @@ HEAVY = ("eye", "pt", "photons", "gather")
 
 @pytest.fixture
 def events(monkeypatch):
-    """Record every unit of work and every progress callback, in order."""
+    """Record every unit of work and every progress callback, in order (after the process's
+    kernel warm-up, which runs FTV's phases on a tiny scene and is not a render's work)."""
+    from native.integrators import warmup
+    warmup.ensure()
     log = []
     quiet = [False]
 

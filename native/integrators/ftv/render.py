@@ -249,9 +249,6 @@ class _FTV:
             return
         deposit = self.deposit()
         n_ph, n_pass = st.ftv_photons, st.ftv_iterations
-        # A stop check after building the hit points (their grid costs up to ~0.3 s at 512²).
-        if self.report(base, "Photon pass", 0, n_pass):
-            return
         # Small passes are traced several at a time (throughput); an interactive caller gets one
         # pass between stop checks (Reporter.interactive).
         interactive = getattr(self.reporter, "interactive", False)
