@@ -220,7 +220,7 @@ def test_fidelity_fig10_constant_ramp_gives_exact_ramp_colours():
     rpp = st.ftv_rays_per_pixel
     cnt = np.bincount(pix, minlength=n)
     band = band_index(y, 0.0, 0.4, len(BANDS))
-    direct = (kind == ftv.V_PPM) & np.all(at == 1.0, axis=1) & (y <= 1.0)
+    direct = (kind == ftv.PHOTON_VERTEX) & np.all(at == 1.0, axis=1) & (y <= 1.0)
     all_direct = np.bincount(pix, weights=direct, minlength=n) == rpp
     bmin = np.full(n, 99)
     bmax = np.full(n, -1)
@@ -425,7 +425,7 @@ def test_path_crossing_two_remapping_objects():
     rows_a = in_b & (S.obj == 1)
     rows_b = in_b & (S.obj == 2)
     assert rows_a.sum() + rows_b.sum() == in_b.sum()
-    assert np.all(S.kind[rows_a] == ftv.V_PPM) and np.all(S.kind[rows_b] == ftv.V_PT)
+    assert np.all(S.kind[rows_a] == ftv.PHOTON_VERTEX) and np.all(S.kind[rows_b] == ftv.GLOSSY_VERTEX)
     np.testing.assert_allclose(S.atten[rows_a], 0.8, rtol=1e-6)
     np.testing.assert_allclose(S.atten[rows_b], 1.0, rtol=1e-6)
 
@@ -501,31 +501,71 @@ def test_progress_phases_stop_and_determinism():
     np.testing.assert_allclose(tot, full.image[..., :3], rtol=1e-5, atol=1e-6)
 
 
-def test_fused_kernel_drivers_equal_the_reference_loops():
-    """The eye phase, the 3c sub-paths and CEL on path.py's fused kernel give the same image as the
-    numpy reference loops (same estimator, same sampler dimensions), on a scene with a glossy-over-
-    diffuse remapping object, a mirror-like chain and glass."""
+def _reference_scene(emitting=False):
+    """A glossy-over-diffuse remapping object, a mirror-like chain and glass; emitting: the
+    mirror-like remapping sphere also emits (NEE then skips its triangles)."""
     s = mirror_pair_scene(16, ramp_a=BANDS, ramp_b=BANDS_G, lookup="CONSTANT", w_min=1.0, alpha=0.05, pd=0.3)
     g = s.add_object("Glass")
     mg = s.add_material(Material("Glass", diffuse=(0, 0, 0), glass=(1, 1, 1), ior=1.5))
     s.add_mesh(*shapes.uv_sphere((0.0, -1.5, 0.6), 0.5, 24, 12), mg, g)
+    if emitting:
+        s.materials = [dataclasses.replace(m, emission=(0.5, 0.5, 0.5)) if m.name == "B" else m for m in s.materials]
+    return s
+
+
+@pytest.mark.parametrize("emitting", [False, True])
+def test_kernel_drivers_equal_the_reference_loops(monkeypatch, emitting):
+    """The eye phase, the 3c sub-paths and CEL on path.drive and the FTV kernels give the same
+    images as the numpy reference loops of tests/ftv_reference.py (same estimator, same sampler
+    dimensions), with and without an emissive remapping object."""
+    from native.integrators import comparisons_ftv, path
+    from native.integrators.ftv import glossy, vertices
+    from tests import ftv_reference as ref
+    s = _reference_scene(emitting)
+    assert emitting == vertices.remap_emitters(path.Context(s, Settings()))
     st = ftv_settings(ftv_photons=1000, ftv_iterations=1)
-    out, calls = [], []
-    try:
-        for fast in (True, False):
-            ftv.FAST = fast
-            c0 = ftv.FAST_CALLS[0]
-            out.append((render(s, st), render(s, dataclasses.replace(st, method="CEL", samples=2))))
-            calls.append(ftv.FAST_CALLS[0] - c0)
-    finally:
-        ftv.FAST = True
-    (a, ca), (b, cb) = out
-    # The fused kernel ran for the first pair and not for the second (else the test compares nothing).
-    assert calls[0] > 0 and calls[1] == 0, calls
-    assert not any("fused kernel" in w for w in a.warnings + ca.warnings), a.warnings
+    a = render(s, st)
+    with monkeypatch.context() as mp:
+        mp.setattr(vertices, "eye_paths", ref.eye_paths)
+        mp.setattr(glossy, "subpath_round", ref.glossy_round)
+        b = render(s, st)
     assert a.state.info["pt_vertices"] > 0 and a.state.info["ppm_vertices"] > 0
+    assert a.state.info == b.state.info
     np.testing.assert_allclose(a.image, b.image, rtol=1e-9, atol=1e-9)
-    np.testing.assert_allclose(ca.image, cb.image, rtol=1e-9, atol=1e-9)
+    ctx = path.Context(s, Settings(samples=2, seed=3))
+    pixel = np.repeat(np.arange(16 * 16), 2)
+    index = np.tile(np.arange(2), 16 * 16).astype(np.uint32)
+    ca, _ = comparisons_ftv.estimate_cel(ctx, pixel, index)
+    cb, _ = ref.estimate_cel(ctx, pixel, index)
+    np.testing.assert_allclose(ca, cb, rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("lookup", ["LINEAR", "CONSTANT"])
+def test_accumulation_equals_the_plain_python_conversion(lookup):
+    """FTV's per-pixel sum Σ atten · w · t(u(y)) (ftv.state.retexture on kernels/remap.py) equals
+    the plain-Python oracle tests/remap_reference.py, in one block and in several."""
+    from native.integrators.ftv import state as ftv_state
+    from native.remap import RemapTable
+    from tests import remap_reference as ref
+    rng = np.random.default_rng(4)
+    ramp = rng.random((5, 3)).astype(np.float32)
+    for V, (y_min, y_max, w_min) in ((5000, (0.1, 0.9, 0.0)), (5000, (0.4, 0.4, 0.1)),
+                                     (3 * ftv_state.RETEXTURE_BLOCK + 7, (0.2, 0.6, 0.5))):
+        r = Remap(enabled=True, ramp=ramp, lookup=lookup, y_min=y_min, y_max=y_max, w_min=w_min)
+        n = 97
+        y = rng.random(V) * 1.2
+        y[:50] = y_min + (y_max - y_min) * np.arange(50) / 49.0                            # on/near steps
+        pix = rng.integers(0, n, V).astype(np.int32)
+        atten = rng.random((V, 3)).astype(np.float32)
+        got = ftv_state.retexture(pix, y, atten, 0, RemapTable([Object("A", r)]), n)
+        conv = np.array([ref.convert_y(v, r) for v in y[:2000]])
+        part = atten[:2000].astype(np.float64) * conv
+        want = np.stack([np.bincount(pix[:2000], weights=part[:, c], minlength=n) for c in range(3)], 1)
+        sub = ftv_state.retexture(pix[:2000], y[:2000], atten[:2000], 0, RemapTable([Object("A", r)]), n)
+        np.testing.assert_allclose(sub, want, rtol=1e-10, atol=1e-12)
+        full = atten.astype(np.float64) * np.array([ref.convert_y(v, r) for v in y])
+        np.testing.assert_allclose(got, np.stack([np.bincount(pix, weights=full[:, c], minlength=n)
+                                                  for c in range(3)], 1), rtol=1e-10, atol=1e-12)
 
 
 # -- comparison methods ---------------------------------------------------------------------------
@@ -549,6 +589,7 @@ def test_cel_is_pt_without_remapping_objects_and_t_of_n_dot_l_on_them():
 
 
 def test_image_method_weights_and_selection():
+    from tests import remap_reference
     s = fig12_scene(16, lookup="LINEAR")
     res = render(s, Settings(method="IMAGE", samples=8, filter_type="BOX", seed=2))
     assert np.isfinite(res.image).all()
@@ -560,11 +601,10 @@ def test_image_method_weights_and_selection():
     assert none.any()
     np.testing.assert_allclose(out[none], C[none], atol=1e-6)
     # A pixel showing object o with weight 1 is its converted PT value w · t_o(u(y(C))).
-    from native.remap import RemapTable
-    table = RemapTable(s.objects)
     for o, name in ((1, "Left"), (2, "Right")):
         f = res.passes[f"Weight {name}"][..., 0].ravel().astype(np.float64)
         m = sel == o
         assert m.sum() > 5 and (f[m] > 0.9).sum() > 3
-        want = f[m, None] * table.convert(C[m], np.full(m.sum(), o)) + (1 - f[m, None]) * C[m]   # Fig. 9
+        want = f[m, None] * remap_reference.convert_rows(C[m], np.full(m.sum(), o), s.objects) \
+            + (1 - f[m, None]) * C[m]                                                                   # Fig. 9
         np.testing.assert_allclose(out[m], want, rtol=1e-4, atol=1e-5)
