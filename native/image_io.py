@@ -20,7 +20,8 @@ Only the "Standard" view is implemented; any other name is an error (no silent f
 
 `luminance` is Y of CIE XYZ for linear Rec.709 RGB: the middle row of colour-science's
 RGB_COLOURSPACES["ITU-R BT.709"].matrix_RGB_to_XYZ (≈ 0.2126, 0.7152, 0.0722), taken once at
-import. NaN in gives NaN out, without an exception.
+import (native/kernels/colour.py: the one definition, which the kernels compile in too). NaN in
+gives NaN out, without an exception.
 """
 from __future__ import annotations
 
@@ -28,6 +29,8 @@ import os
 
 import colour
 import numpy as np
+
+from .kernels.colour import LUMINANCE_COEFFICIENTS  # noqa: F401  (re-exported)
 
 
 def _oiio():
@@ -44,10 +47,6 @@ def _oiio():
 VIEWS = ("Standard",)
 EXTENSIONS = (".exr", ".png")
 
-# Y row of the BT.709 RGB -> XYZ matrix (D65), from colour-science (never hand-written).
-_Y_BT709 = np.array(colour.RGB_COLOURSPACES["ITU-R BT.709"].matrix_RGB_to_XYZ[1], np.float64)
-_Y_BT709.setflags(write=False)
-LUMINANCE_COEFFICIENTS = _Y_BT709
 
 
 def luminance(rgb) -> np.ndarray:
@@ -57,7 +56,7 @@ def luminance(rgb) -> np.ndarray:
         raise ValueError(f"luminance needs (..., 3) RGB, got shape {rgb.shape}")
     out_dtype = np.float64 if rgb.dtype == np.float64 else np.float32
     with np.errstate(invalid="ignore", over="ignore"):
-        y = rgb.astype(np.float64, copy=False) @ _Y_BT709
+        y = rgb.astype(np.float64, copy=False) @ LUMINANCE_COEFFICIENTS
     return np.asarray(y, out_dtype)
 
 

@@ -1,5 +1,7 @@
 """Scene checks: every input of a Scene (native/scene.py), and reading a scene file.
 
+Reads only the records (native/records.py): Scene itself reaches here as an argument.
+
     validate_scene(scene) -> warnings      what Scene.validate runs (render() calls it on a copy)
     read_scene_file(Scene, path) -> Scene  what Scene.load runs
 
@@ -44,9 +46,8 @@ import zlib
 
 import numpy as np
 
-from .scene import (AREA_SHAPES, DISTRIBUTIONS, GLOSSY_FRESNEL, LIGHT_TYPES, RAMP_LOOKUPS, Camera, Light,
-                    Material, Object,
-                    Remap, SceneError)
+from .records import (AREA_SHAPES, DISTRIBUTIONS, GLOSSY_FRESNEL, LIGHT_TYPES, RAMP_LOOKUPS, Camera, Light,
+                      Material, Object, Remap, SceneError)
 
 MAX_RESOLUTION = 65536          # Blender's largest resolution_x / resolution_y
 CAMERA_TYPES = ("PERSP", "ORTHO")

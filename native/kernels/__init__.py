@@ -22,7 +22,7 @@ import sys
 import numba
 
 _DIR = os.path.dirname(os.path.abspath(__file__))
-_SOURCES = ("sched.py", "geom.py", "sampler.py", "bsdf.py", "lights.py", "path.py", "albedo.py")
+_SOURCES = ("colour.py", "sched.py", "geom.py", "sampler.py", "bsdf.py", "lights.py", "path.py", "albedo.py")
 
 
 def _check_cache() -> None:

@@ -10,7 +10,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ..image_io import LUMINANCE_COEFFICIENTS
+from .colour import LUMINANCE_COEFFICIENTS
 
 PI = math.pi
 _Y0, _Y1, _Y2 = (float(v) for v in LUMINANCE_COEFFICIENTS)
@@ -77,7 +77,7 @@ def max3(v):
 
 @njit(**_J)
 def luminance(c):
-    """CIE Y of linear Rec.709 c (image_io.LUMINANCE_COEFFICIENTS, compiled in as constants: an
+    """CIE Y of linear Rec.709 c (colour.LUMINANCE_COEFFICIENTS, compiled in as constants: an
     array argument would cost two atomic reference-count updates per use)."""
     return c[0] * _Y0 + c[1] * _Y1 + c[2] * _Y2
 
