@@ -24,18 +24,20 @@ Gather, two strategies with identical results (up to summation order), chosen pe
 number of grid entries each would visit:
   per hit point: a hash grid of the pass's photons (cell size h = the largest current radius, so
     a hit point visits at most 2×2×2 cells; photons sorted by cell hash, each photon's own cell
-    checked so hash collisions never double-count), then one numba `parallel=True` kernel over
-    hit points that sums its photons and applies the update in place (one thread per hit point);
+    checked so hash collisions never double-count), then one kernel over hit points that sums
+    each one's photons and applies the update in place (threads claim chunks of hit points);
   per photon (few photons over many hit points, e.g. Table 1's Fig. 12 with 1000 per pass): a
     hash grid of the hit points in radius classes (class k holds the hit points with
     R ≤ h_k = h_max / 2^k and has cells of size h_k, so a photon visits the 27 cells around it in
-    each class and never more than 27 h_k³ of space for a hit point of that class), a serial kernel
-    over photons, then the update of the hit points it touched. Radii only shrink, so a grid stays
+    each class and never more than 27 h_k³ of space for a hit point of that class), a kernel
+    over photons per block of grid slots (one block per thread), then the update of the hit
+    points it touched. Radii only shrink, so a grid stays
     valid; it is rebuilt after passes 1, 2, 4, 8, … so that its classes follow the shrinking radii
     (a hit point no photon reaches keeps its initial radius and only its own class stays coarse).
     Per hit point, photons are summed in photon order whatever the grid: rebuilds change no result.
-Kernels are compiled with cache=True; `compile()` triggers compilation (callers report it as the
-progress phase "Compiling").
+The kernels (native/kernels/photon_map.py, retexture.py) run over threads by native/kernels/
+sched.py, the one threading policy of the renderer; they are compiled with cache=True, and
+`compile()` triggers compilation (callers report it as the progress phase "Compiling").
 """
 from __future__ import annotations
 
@@ -44,12 +46,9 @@ import time
 
 import numpy as np
 
-try:
-    import numba
-    from numba import njit, prange
-    HAVE_NUMBA = True
-except ImportError:                                  # pragma: no cover - numba is a requirement
-    HAVE_NUMBA = False
+from .kernels import photon_map as _pm
+from .kernels import sched
+from .kernels.retexture import retexture as _retexture
 
 COS_MIN = 0.5
 GRID_CLASSES = 8            # radius classes of the per-photon gather's hit-point grid (h_max / 2^7 the finest)
@@ -58,228 +57,22 @@ SCHEDULES = ("PROGRESSIVE", "PROBABILISTIC")
 GATHER_SLICE_SECONDS = 0.15
 GATHER_FIRST_SLICE = 1 << 16
 GATHER_MIN_SLICE = 1 << 14
-_H1, _H2, _H3, _H4 = 73856093, 19349663, 83492791, 50331653
-
-if HAVE_NUMBA:
-    @njit(cache=True, nogil=True)
-    def _hash(cx, cy, cz, mask):
-        return ((cx * _H1) ^ (cy * _H2) ^ (cz * _H3)) & mask
-
-    @njit(cache=True, nogil=True)
-    def _bucket_order(hs, count):
-        """Counting sort by bucket: order (N,) int64 of the items by hs (N,) (stable), and
-        start (B,) int64, each bucket's first slot, from count (B,) items per bucket."""
-        start = np.zeros(count.shape[0], np.int64)
-        acc = 0
-        for h in range(count.shape[0]):
-            start[h] = acc
-            acc += count[h]
-        fill = start.copy()
-        order = np.empty(hs.shape[0], np.int64)
-        for i in range(hs.shape[0]):
-            h = hs[i]
-            order[fill[h]] = i
-            fill[h] += 1
-        return order, start
-
-    @njit(cache=True, nogil=True)
-    def _hash_class(cx, cy, cz, k, mask):
-        return ((cx * _H1) ^ (cy * _H2) ^ (cz * _H3) ^ (k * _H4)) & mask
-
-    @njit(cache=True, nogil=True)
-    def _build_classes(vpos, R2, inv_h0, n_classes, mask):
-        """Hit-point grid by radius class: class k = floor(log2(h0 / R)) clipped to
-        [0, n_classes), cells of size h0 / 2^k. Returns cells (V, 3) int64 and klass (V,) int64 in
-        bucket order, order (V,) hit points in bucket order, start/count (mask + 1,) per bucket,
-        and per_class (n_classes,) hit points in each class."""
-        V = vpos.shape[0]
-        cells = np.empty((V, 3), np.int64)
-        klass = np.empty(V, np.int64)
-        hs = np.empty(V, np.int64)
-        count = np.zeros(mask + 1, np.int64)
-        per_class = np.zeros(n_classes, np.int64)
-        for i in range(V):
-            r = math.sqrt(R2[i])
-            k = n_classes - 1
-            if r * inv_h0 > 0.0:
-                k = np.int64(math.floor(-math.log2(r * inv_h0)))
-                k = min(max(k, 0), n_classes - 1)
-            inv_h = inv_h0 * (1 << k)
-            cx = np.int64(math.floor(vpos[i, 0] * inv_h))
-            cy = np.int64(math.floor(vpos[i, 1] * inv_h))
-            cz = np.int64(math.floor(vpos[i, 2] * inv_h))
-            h = _hash_class(cx, cy, cz, k, mask)
-            cells[i, 0] = cx
-            cells[i, 1] = cy
-            cells[i, 2] = cz
-            klass[i] = k
-            hs[i] = h
-            count[h] += 1
-            per_class[k] += 1
-        order, start = _bucket_order(hs, count)
-        return cells[order], klass[order], order, start, count, per_class
-
-    @njit(cache=True, nogil=True)
-    def _build(ppos, inv_h, mask):
-        """Photon cells (K, 3) int64, order (K,) by hash, start/count (mask + 1,) per bucket."""
-        K = ppos.shape[0]
-        cells = np.empty((K, 3), np.int64)
-        hs = np.empty(K, np.int64)
-        count = np.zeros(mask + 1, np.int64)
-        for j in range(K):
-            cx = np.int64(math.floor(ppos[j, 0] * inv_h))
-            cy = np.int64(math.floor(ppos[j, 1] * inv_h))
-            cz = np.int64(math.floor(ppos[j, 2] * inv_h))
-            cells[j, 0] = cx
-            cells[j, 1] = cy
-            cells[j, 2] = cz
-            h = _hash(cx, cy, cz, mask)
-            hs[j] = h
-            count[h] += 1
-        order, start = _bucket_order(hs, count)
-        return cells, order, start, count
-
-    @njit(parallel=True, cache=True, nogil=True)
-    def _gather_update(vpos, vngs, vobj, R2, N, tau, ppos, pngs, ppow, pobj, cells, start, count,
-                       mask, inv_h, alpha, cos_min, found):
-        """One PPM pass over all hit points (in place). found: (V,) int64 out, photons found."""
-        V = vpos.shape[0]
-        for i in prange(V):
-            r2 = R2[i]
-            r = math.sqrt(r2)
-            x = vpos[i, 0]
-            y = vpos[i, 1]
-            z = vpos[i, 2]
-            ix0 = np.int64(math.floor((x - r) * inv_h))
-            ix1 = np.int64(math.floor((x + r) * inv_h))
-            iy0 = np.int64(math.floor((y - r) * inv_h))
-            iy1 = np.int64(math.floor((y + r) * inv_h))
-            iz0 = np.int64(math.floor((z - r) * inv_h))
-            iz1 = np.int64(math.floor((z + r) * inv_h))
-            M = 0
-            f0 = 0.0
-            f1 = 0.0
-            f2 = 0.0
-            o = vobj[i]
-            nx = vngs[i, 0]
-            ny = vngs[i, 1]
-            nz = vngs[i, 2]
-            for cx in range(ix0, ix1 + 1):
-                for cy in range(iy0, iy1 + 1):
-                    for cz in range(iz0, iz1 + 1):
-                        h = _hash(cx, cy, cz, mask)
-                        s = start[h]
-                        for jj in range(s, s + count[h]):
-                            if cells[jj, 0] != cx or cells[jj, 1] != cy or cells[jj, 2] != cz:
-                                continue
-                            if pobj[jj] != o:
-                                continue
-                            dx = ppos[jj, 0] - x
-                            dy = ppos[jj, 1] - y
-                            dz = ppos[jj, 2] - z
-                            if dx * dx + dy * dy + dz * dz > r2:
-                                continue
-                            if pngs[jj, 0] * nx + pngs[jj, 1] * ny + pngs[jj, 2] * nz < cos_min:
-                                continue
-                            M += 1
-                            f0 += ppow[jj, 0]
-                            f1 += ppow[jj, 1]
-                            f2 += ppow[jj, 2]
-            found[i] = M
-            if M > 0:
-                n_new = N[i] + alpha * M
-                ratio = n_new / (N[i] + M)
-                R2[i] = r2 * ratio
-                tau[i, 0] = (tau[i, 0] + f0) * ratio
-                tau[i, 1] = (tau[i, 1] + f1) * ratio
-                tau[i, 2] = (tau[i, 2] + f2) * ratio
-                N[i] = n_new
-
-
-if HAVE_NUMBA:
-    @njit(parallel=True, cache=True, nogil=True)
-    def _gather_photons(gpos, gngs, gobj, gR2, gcells, gclass, vstart, vcount, vmask, inv_h0, per_class,
-                        ppos, pngs, ppow, pobj, cos_min, bounds, M, Phi, touched, n_touched):
-        """Photon-centric gather over the hit points in grid order (g*: position, normal, object,
-        R², cell and class of each, sorted by bucket, so a cell's hit points are adjacent in
-        memory): for each photon, in each radius class k, the hit points of the 27 cells around it
-        (every hit point of class k has R ≤ h0 / 2^k, its cell size).
-
-        Thread block t owns the grid slots bounds[t]:bounds[t + 1] and visits every photon but
-        only its own slots, so each hit point sums its photons in photon order whatever the number
-        of blocks. Adds to M (V,) and Phi (V, 3) in grid order (zero on entry); the slots block t
-        found go to touched[bounds[t]:], in order of first hit, and their count to n_touched[t]."""
-        for t in prange(bounds.shape[0] - 1):
-            a = bounds[t]
-            b = bounds[t + 1]
-            n_t = 0
-            for j in range(ppos.shape[0]):
-                x = ppos[j, 0]
-                y = ppos[j, 1]
-                z = ppos[j, 2]
-                o = pobj[j]
-                for k in range(per_class.shape[0]):
-                    if per_class[k] == 0:
-                        continue
-                    inv_h = inv_h0 * (1 << k)
-                    cx0 = np.int64(math.floor(x * inv_h))
-                    cy0 = np.int64(math.floor(y * inv_h))
-                    cz0 = np.int64(math.floor(z * inv_h))
-                    for cx in range(cx0 - 1, cx0 + 2):
-                        for cy in range(cy0 - 1, cy0 + 2):
-                            for cz in range(cz0 - 1, cz0 + 2):
-                                hh = _hash_class(cx, cy, cz, k, vmask)
-                                s0 = max(vstart[hh], a)
-                                s1 = min(vstart[hh] + vcount[hh], b)
-                                for si in range(s0, s1):
-                                    if gcells[si, 0] != cx or gcells[si, 1] != cy or gcells[si, 2] != cz \
-                                            or gclass[si] != k or gobj[si] != o:
-                                        continue
-                                    dx = x - gpos[si, 0]
-                                    dy = y - gpos[si, 1]
-                                    dz = z - gpos[si, 2]
-                                    if dx * dx + dy * dy + dz * dz > gR2[si]:
-                                        continue
-                                    if pngs[j, 0] * gngs[si, 0] + pngs[j, 1] * gngs[si, 1] \
-                                            + pngs[j, 2] * gngs[si, 2] < cos_min:
-                                        continue
-                                    if M[si] == 0:
-                                        touched[a + n_t] = si
-                                        n_t += 1
-                                    M[si] += 1
-                                    Phi[si, 0] += ppow[j, 0]
-                                    Phi[si, 1] += ppow[j, 1]
-                                    Phi[si, 2] += ppow[j, 2]
-            n_touched[t] = n_t
-
-    @njit(cache=True, nogil=True)
-    def _update_touched(touched, bounds, n_touched, order, M, Phi, gR2, R2, N, tau, alpha, found):
-        """The PPM update of the grid slots each block touched (hit point order[slot]); keeps the
-        grid's copy gR2 equal to R2; resets their M, Phi; fills found."""
-        for t in range(bounds.shape[0] - 1):
-            for q in range(bounds[t], bounds[t] + n_touched[t]):
-                si = touched[q]
-                i = order[si]
-                m = M[si]
-                found[i] = m
-                n_new = N[i] + alpha * m
-                ratio = n_new / (N[i] + m)
-                R2[i] = R2[i] * ratio
-                gR2[si] = R2[i]
-                tau[i, 0] = (tau[i, 0] + Phi[si, 0]) * ratio
-                tau[i, 1] = (tau[i, 1] + Phi[si, 1]) * ratio
-                tau[i, 2] = (tau[i, 2] + Phi[si, 2]) * ratio
-                N[i] = n_new
-                M[si] = 0
-                Phi[si, 0] = 0.0
-                Phi[si, 1] = 0.0
-                Phi[si, 2] = 0.0
 
 
 def radius_scale(i: int, alpha: float) -> float:
     """r_i² / r_0² of the probabilistic schedule: Π_{k=1..i} (k + α) / (k + 1)
     = Γ(i + 1 + α) / (Γ(1 + α) Γ(i + 2)) (Knaus & Zwicker 2011, Eq. 15)."""
     return math.exp(math.lgamma(i + 1 + alpha) - math.lgamma(1 + alpha) - math.lgamma(i + 2))
+
+
+def _gather_update(hits: _pm.HitPointArrays, photons: _pm.Photons, grid: _pm.PhotonGrid, alpha: float) -> None:
+    """One unit of the per-hit-point gather: hits updated in place from photons in grid."""
+    sched.run(_pm.gather_update, len(hits.obj), hits, photons, grid, alpha, COS_MIN)
+
+
+def _gather_photons(grid: _pm.HitPointGrid, photons: _pm.Photons, touched: _pm.Touched) -> None:
+    """One unit of the per-photon gather: photons summed into touched, one block per thread."""
+    sched.run_blocks(_pm.gather_photons, len(grid.n_touched), grid, photons, COS_MIN, touched)
 
 
 def compile() -> None:
@@ -295,10 +88,9 @@ def compile() -> None:
 
 
 def set_threads(threads: int) -> None:
-    """Use `threads` numba threads (0: all)."""
-    if HAVE_NUMBA:
-        n = numba.config.NUMBA_NUM_THREADS
-        numba.set_num_threads(n if threads <= 0 else max(1, min(threads, n)))
+    """Run the gathers and the re-texturing on `threads` threads (0: one per core): the one
+    threading policy of every kernel (native/kernels/sched.py)."""
+    sched.set_threads(threads)
 
 
 class HitPoints:
@@ -322,7 +114,7 @@ class HitPoints:
         self.alpha = float(alpha)
         self.found = np.zeros(len(self.obj), np.int64)
         self.emitted = 0
-        self.strategy = "auto"               # "hit points" (parallel), "photons" (serial), or auto
+        self.strategy = "auto"               # "hit points", "photons", or "auto" (_photon_centric)
         self._vgrid = None                   # per-photon gather's hit-point grid (_build_vgrid)
         self._occupied = None                # buckets of the first such grid (strategy choice)
         self._passes = 0
@@ -390,24 +182,24 @@ class HitPoints:
                 self._build_vgrid()
             g = self._vgrid
             self.found[:] = 0
-            _gather_photons(g["pos"], g["ngs"], g["obj"], g["R2"], g["cells"], g["klass"], g["start"], g["count"],
-                                  g["mask"], g["inv_h0"], g["per_class"], ppos, np.ascontiguousarray(pngs, np.float32),
-                                  np.ascontiguousarray(ppow, np.float32), np.ascontiguousarray(pobj, np.int32),
-                                  COS_MIN, g["bounds"], self._M, self._Phi, self._touched, g["n_touched"])
-            _update_touched(self._touched, g["bounds"], g["n_touched"], g["order"], self._M, self._Phi, g["R2"], self.R2,
-                            self.N, self.tau, self.alpha, self.found)
+            grid = _pm.HitPointGrid(**{name: g[name] for name in _pm.HitPointGrid._fields})
+            photons = _pm.Photons(ppos, np.ascontiguousarray(pngs, np.float32), np.ascontiguousarray(ppow, np.float32),
+                                  np.ascontiguousarray(pobj, np.int32))
+            touched = _pm.Touched(self._M, self._Phi, self._touched)
+            _gather_photons(grid, photons, touched)
+            _pm.update_touched(grid, touched, self._hits(0, len(self)), self.alpha)
             return True
         self._passes += 1
         size = 1 << max(4, int(np.ceil(np.log2(2 * K))))
         mask = size - 1
-        cells, order, start, count = _build(ppos, 1.0 / h, mask)
-        args = (np.ascontiguousarray(ppos[order]), np.ascontiguousarray(np.asarray(pngs, np.float32)[order]),
-                np.ascontiguousarray(np.asarray(ppow, np.float32)[order]),
-                np.ascontiguousarray(np.asarray(pobj, np.int32)[order]), np.ascontiguousarray(cells[order]),
-                start, count, mask, 1.0 / h, self.alpha, COS_MIN)
+        cells, order, start, count = _pm.build(ppos, 1.0 / h, mask)
+        photons = _pm.Photons(np.ascontiguousarray(ppos[order]), np.ascontiguousarray(np.asarray(pngs, np.float32)[order]),
+                              np.ascontiguousarray(np.asarray(ppow, np.float32)[order]),
+                              np.ascontiguousarray(np.asarray(pobj, np.int32)[order]))
+        grid = _pm.PhotonGrid(np.ascontiguousarray(cells[order]), start, count, mask, 1.0 / h)
         V = len(self)
         if should_stop is None:
-            _gather_update(self.pos, self.ngs, self.obj, self.R2, self.N, self.tau, *args, self.found)
+            _gather_update(self._hits(0, V), photons, grid, self.alpha)
             self.emitted += int(n_emitted)
             return True
         # Slices sized from the measured rate (hit points per second) so that each takes about
@@ -420,8 +212,7 @@ class HitPoints:
             if V - b < GATHER_MIN_SLICE // 2:
                 b = V
             t0 = time.perf_counter()
-            _gather_update(self.pos[a:b], self.ngs[a:b], self.obj[a:b], self.R2[a:b], self.N[a:b], self.tau[a:b],
-                           *args, self.found[a:b])
+            _gather_update(self._hits(a, b), photons, grid, self.alpha)
             dt = time.perf_counter() - t0
             if dt > 0:
                 self._rate = (b - a) / dt
@@ -437,9 +228,14 @@ class HitPoints:
         self.emitted += int(n_emitted)
         return True
 
+    def _hits(self, a: int, b: int) -> _pm.HitPointArrays:
+        """Hit points [a, b) as the gather kernels' record (views: updated in place)."""
+        return _pm.HitPointArrays(self.pos[a:b], self.ngs[a:b], self.obj[a:b], self.R2[a:b], self.N[a:b],
+                                  self.tau[a:b], self.found[a:b])
+
     def _photon_centric(self, K) -> bool:
-        """Choose the gather: per hit point (parallel; visits ~8 cells per hit point) or per
-        photon (serial; visits 27 cells of hit points per photon and radius class), whichever
+        """Choose the gather: per hit point (visits ~8 cells per hit point) or per photon
+        (visits 27 cells of hit points per photon and radius class), whichever
         touches fewer entries — few photons per pass over many hit points favour the second
         (Table 1's Fig. 12). The choice is made against the first grid's occupancy, so it does
         not change from pass to pass."""
@@ -472,8 +268,8 @@ class HitPoints:
         V = len(self)
         h0 = float(np.sqrt(self.R2.max()))
         mask = (1 << max(4, int(np.ceil(np.log2(max(V // 4, 1)))))) - 1    # many hit points per cell
-        cells, klass, order, start, count, per_class = _build_classes(self.pos, self.R2, 1.0 / h0, GRID_CLASSES, mask)
-        T = numba.get_num_threads() if HAVE_NUMBA else 1
+        cells, klass, order, start, count, per_class = _pm.build_classes(self.pos, self.R2, 1.0 / h0, GRID_CLASSES, mask)
+        T = sched.threads()
         bounds = (np.arange(T + 1, dtype=np.int64) * V) // T                  # (T + 1,) slots per thread block
         self._vgrid = dict(order=order, cells=cells, klass=klass, start=start, count=count, mask=mask,
                            inv_h0=1.0 / h0, per_class=per_class, built_after=max(self._passes, 1),
@@ -502,67 +298,18 @@ class HitPoints:
         return np.divide(num, (np.pi * r2 * emitted)[:, None], out=out, where=(emitted > 0)[:, None])
 
 
-# -- FTV re-texturing (phase 3), here so that every numba kernel compiles in one "Compiling" phase --
-
-if HAVE_NUMBA:
-    @njit(parallel=True, cache=True, nogil=True)
-    def _retexture(pixel, y, atten, table, constant, lo, hi, wmin, out):
-        """out[t, pixel] += atten · w · t(u(y)) for the vertices of one object (Eq. 1, 2, 5).
-
-        The same arithmetic as native.remap (RemapTable.u_of_y, ramp_lookup, convert), fused;
-        out: (T, n, 3) float64, one private buffer per thread block (no write conflicts).
-        """
-        V = pixel.shape[0]
-        T = out.shape[0]
-        K = table.shape[0]
-        span = hi - lo
-        for tb in prange(T):
-            a = V * tb // T
-            b = V * (tb + 1) // T
-            for i in range(a, b):
-                yi = y[i]
-                w = yi if yi > wmin else wmin                                  # Eq. 1
-                if span > 0:
-                    u = (yi - lo) / span                                       # Eq. 2
-                else:
-                    u = 1.0 if yi >= lo else 0.0
-                if u < 0.0:
-                    u = 0.0
-                elif u > 1.0:
-                    u = 1.0
-                x = u * (K - 1)
-                if constant:
-                    k = np.int64(math.floor(x + 1e-9))
-                    if k > K - 1:
-                        k = K - 1
-                    c0 = table[k, 0]
-                    c1 = table[k, 1]
-                    c2 = table[k, 2]
-                else:
-                    i0 = np.int64(math.floor(x))
-                    if i0 > K - 2:
-                        i0 = K - 2
-                    f = x - i0
-                    c0 = table[i0, 0] * (1.0 - f) + table[i0 + 1, 0] * f
-                    c1 = table[i0, 1] * (1.0 - f) + table[i0 + 1, 1] * f
-                    c2 = table[i0, 2] * (1.0 - f) + table[i0 + 1, 2] * f
-                p = pixel[i]
-                out[tb, p, 0] += atten[i, 0] * (w * c0)                       # Eq. 5
-                out[tb, p, 1] += atten[i, 1] * (w * c1)
-                out[tb, p, 2] += atten[i, 2] * (w * c2)
-
-
 def retexture(pixel, y, atten, table, lookup, y_min, y_max, w_min, n_pixels, threads=None) -> np.ndarray:
     """(n_pixels, 3) float64: Σ atten · w · t(u(y)) per pixel over V vertices of one object.
 
     pixel (V,) int32, y (V,) float64 luminance, atten (V, 3) float32, table (K ≥ 2, 3) float64,
     lookup "LINEAR" / "CONSTANT", y_min, y_max, w_min floats.
     """
-    T = threads or (numba.get_num_threads() if HAVE_NUMBA else 1)
+    T = threads or sched.threads()
     T = max(1, min(T, max(1, len(pixel) // 65536)))
     out = np.zeros((T, n_pixels, 3))
     table = np.ascontiguousarray(table, np.float64)
     if len(table) == 1:
         table = np.repeat(table, 2, axis=0)
-    _retexture(pixel, y, atten, table, lookup == "CONSTANT", float(y_min), float(y_max), float(w_min), out)
+    sched.run_blocks(_retexture, T, pixel, y, atten, table, lookup == "CONSTANT", float(y_min), float(y_max),
+                     float(w_min), out, threads=T)
     return out.sum(axis=0) if T > 1 else out[0]

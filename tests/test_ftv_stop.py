@@ -44,8 +44,8 @@ def events(monkeypatch):
     wrap(ftv, "trace_eye", "eye", lambda a: len(a[1]))
     wrap(ftv, "subpath_round", "pt", lambda a: len(a[1]["pix"]))
     wrap(ftv.photon_mod, "trace", "photons", lambda a: len(a[1]))
-    wrap(ppm, "_gather_update", "gather", lambda a: len(a[0]))
-    wrap(ppm, "_gather_photons", "gather", lambda a: len(a[10]))
+    wrap(ppm, "_gather_update", "gather", lambda a: len(a[0].obj))
+    wrap(ppm, "_gather_photons", "gather", lambda a: len(a[1].obj))
     wrap(ftv._FTV, "result", "result")
     orig_compile = ppm.compile
 

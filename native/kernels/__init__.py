@@ -22,7 +22,8 @@ import sys
 import numba
 
 _DIR = os.path.dirname(os.path.abspath(__file__))
-_SOURCES = ("colour.py", "sched.py", "geom.py", "sampler.py", "bsdf.py", "lights.py", "path.py", "albedo.py")
+# Every kernel source, so that a new kernel file is part of the cache's stamp without being listed.
+_SOURCES = tuple(sorted(os.path.basename(p) for p in glob.glob(os.path.join(_DIR, "*.py"))))
 
 
 def _check_cache() -> None:

@@ -1,13 +1,14 @@
 """Dynamic scheduling of the kernels over threads: chunks claimed with an atomic counter.
 
-Measured here (2 cores shared with other processes, load ≈ 8): a numba `parallel=True` region
-(OpenMP layer, default wait policy) cost ~23 ms per call whatever its size, against 0.014 ms for
-the same 2304-element loop run serially; with OMP_WAIT_POLICY=passive or the workqueue layer a
-1M-element loop took 7-12 ms against 1.6 ms serially. Statically split regions wait for a
-descheduled thread to finish its half. So the kernels here are serial `nogil` numba loops over
-chunks of rows, and `run` starts them on the calling thread and on threads-1 pool threads; every
-participant claims the next chunk from an atomic counter until none is left. A thread that is not
-scheduled simply claims nothing, and the caller waits only for chunks that are in progress.
+Why not numba's `parallel=True`: a parallel region pays a start-up cost on every call (with the
+OpenMP layer's default wait policy, more than a thousand times a small loop's serial time on a
+machine whose cores are shared), and a statically split region waits for a descheduled thread to
+finish its share. So the kernels are serial `nogil` numba loops over chunks of rows, and `run`
+starts them on the calling thread and on threads-1 pool threads; every participant claims the
+next chunk from an atomic counter until none is left. A thread that is not scheduled simply
+claims nothing, and the caller waits only for chunks that are in progress. `run_blocks` does the
+same over blocks the caller sized (one block per claim), for kernels that keep a private output
+per block.
 
 Every row is written by exactly one chunk, so results do not depend on the thread count or on who
 ran which chunk (deterministic).
@@ -98,13 +99,31 @@ def run(kernel, n: int, *args, chunk: int | None = None, threads: int | None = N
     chunk: rows per claim (default: ~32 chunks per thread, at least 128). Returns the caller's
     kernel return value (kernels that return something run on the calling thread only)."""
     k = _threads if threads is None else max(1, threads)
-    ctr = np.zeros(2, np.int64)
     if n <= 0:
         return None
     if k == 1 or n < SERIAL_BELOW:
-        return kernel(ctr, max(n, 1), n, *args)
+        return kernel(np.zeros(2, np.int64), max(n, 1), n, *args)
     if chunk is None:
         chunk = max(128, -(-n // (32 * k)))
+    return _spread(kernel, n, chunk, k, args)
+
+
+def run_blocks(kernel, blocks: int, *args, threads: int | None = None):
+    """kernel(ctr, 1, blocks, *args) over blocks [0, blocks), one block per claim, on up to
+    `threads` threads however few blocks there are: for kernels whose caller sized each block
+    (a block's rows, or a private output buffer per block so that the sum is the same whichever
+    thread ran it)."""
+    k = _threads if threads is None else max(1, threads)
+    if blocks <= 0:
+        return None
+    if k == 1 or blocks == 1:
+        return kernel(np.zeros(2, np.int64), 1, blocks, *args)
+    return _spread(kernel, blocks, 1, min(k, blocks), args)
+
+
+def _spread(kernel, n: int, chunk: int, k: int, args):
+    """The calling thread and k - 1 pool threads claim chunks until none is left."""
+    ctr = np.zeros(2, np.int64)
     pool = _get_pool(k - 1)
     futs = [pool.submit(kernel, ctr, chunk, n, *args) for _ in range(k - 1)]
     out = kernel(ctr, chunk, n, *args)
