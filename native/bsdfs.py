@@ -179,12 +179,6 @@ def fresnel_dielectric(cos_i: np.ndarray, eta: np.ndarray) -> np.ndarray:
     return out.reshape(shape)
 
 
-def schlick(f0: np.ndarray, cos: np.ndarray) -> np.ndarray:
-    """Schlick's Fresnel (N, 3) for conductors, F0 = base colour (f0 (N, 3), cos (N,))."""
-    m = np.clip(1.0 - np.abs(cos), 0.0, 1.0)[:, None]
-    return f0 + (1.0 - f0) * m ** 5
-
-
 def ggx_D(hz: np.ndarray, a2: np.ndarray) -> np.ndarray:
     """GGX normal distribution of local half vectors with cosine hz."""
     (h, a), shape = _bcast(hz, a2)

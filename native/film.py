@@ -169,9 +169,9 @@ class Film:
         """Accumulate rgb (N, 3) into pixels (N,) of pass `pass_name`.
 
         Rows with any NaN/Inf component are dropped (never accumulated) and counted; returns
-        that number (also added to self.nan_count). Sums with np.bincount per channel: measured
-        here with 2^18 samples into 512², 11 ms against 96 ms for np.add.at and 20 ms for one
-        bincount over interleaved channels.
+        that number (also added to self.nan_count). Sums with np.bincount per channel, the fastest
+        of three ways (2^18 samples into 512²: 11 ms, against 96 ms for np.add.at and 20 ms for
+        one bincount over interleaved channels).
         """
         if pass_name not in self.sums:
             raise KeyError(f"unknown pass '{pass_name}' (film has {list(self.sums)})")

@@ -3,12 +3,15 @@
 Every emitter of a scene is one entry of a `LightSet`: each Blender light, one entry for all
 emissive triangles together, and the constant world. All share the same methods:
 
-- `sample(p, u_sel, u2)`: next-event estimation toward one emitter chosen ∝ its power; returns
-  direction, distance, radiance and the solid-angle pdf (including the selection probability).
+- `sample(p, u_sel, u2)`: next-event estimation toward one emitter chosen for p: by a light tree
+  (native/light_tree.py) among the local emitters when there are several, ∝ power otherwise and
+  among the distant ones; returns direction, distance, radiance and the solid-angle pdf
+  (including the selection probability, `pmf_at`).
 - `pdf_*`: the pdf `sample` would have had for a direction found by BSDF sampling (for MIS).
 - `intersect(o, d, tmax)`: rays against the analytic emitters (area lights, point/spot spheres),
   which are not in the triangle BVH.
-- `emitted_power()`: power per emitter (photon emission, native/photons.py).
+- `sample_le(u_sel, u_pos, u_dir, u_side, u_tri)`: photon emission from one emitter chosen ∝
+  its power (`emitted_power()`), for native/photons.py.
 
 Radiance conventions (../shared/notes/cycles-conventions.md): point/spot of power P and radius r
 emit L = P / (4π² r²) (r = 0: intensity P / 4π); spot × smoothstep cone factor; sun of strength S
@@ -20,7 +23,8 @@ default); `intersect` and `escape` called with camera=True (camera rays) skip th
 it off. Reflected and refracted rays (camera=False) always see every light; the world is always
 seen.
 
-Implementation: the formulas live once, as numba scalar functions in native/kernels/lights.py;
+Implementation: the formulas live once, as numba scalar functions: each light type's sample_li,
+pdf_li and sample_le in native/kernels/light_types.py, the choice of light in kernels/lights.py;
 the methods here are thin wrappers over loops of them (run over threads by kernels/sched.py), and
 the path kernel calls the same scalar functions per ray with `packed()`.
 """
@@ -28,8 +32,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import light_tree
 from .image_io import luminance
-from .kernels import lights as _K
+from .kernels import lights as light_kernels
 from .kernels.sched import run as _run
 
 POINT, SPOT, SUN, AREA_RECT, AREA_DISK = 0, 1, 2, 3, 4
@@ -41,12 +46,14 @@ class LightSample:
     wi: (N, 3) unit direction toward the light; dist: (N,) distance (inf for sun and world);
     Li: (N, 3) radiance arriving along wi (for delta lights: the irradiance-equivalent I/d²);
     pdf: (N,) solid-angle pdf × selection probability (delta lights: the selection probability);
-    delta: (N,) bool, the light cannot be hit by BSDF sampling (no MIS).
+    delta: (N,) bool, the light cannot be hit by BSDF sampling (no MIS);
+    light: (N,) int64, the emitter sampled (as in LightSet.power: analytic lights, the mesh group,
+    the world; −1: none).
     """
-    __slots__ = ("wi", "dist", "Li", "pdf", "delta")
+    __slots__ = ("wi", "dist", "Li", "pdf", "delta", "light")
 
-    def __init__(self, wi, dist, Li, pdf, delta):
-        self.wi, self.dist, self.Li, self.pdf, self.delta = wi, dist, Li, pdf, delta
+    def __init__(self, wi, dist, Li, pdf, delta, light):
+        self.wi, self.dist, self.Li, self.pdf, self.delta, self.light = wi, dist, Li, pdf, delta, light
 
 
 class LightSet:
@@ -56,9 +63,8 @@ class LightSet:
     """
 
     def __init__(self, scene, emission: np.ndarray):
-        # Fix (tests/test_lights.py): area lights of zero (or non-finite) size are skipped like
-        # zero-strength ones. They used to stay in the set as unselectable rows whose intersect()
-        # divided 0/0 (q·ax / ax·ax), so nothing in LightSet ever sees a zero-size area light now.
+        # Area lights of zero (or non-finite) size are skipped like zero-strength ones: they emit
+        # nothing, and intersect() would divide 0/0 (q·ax / ax·ax) for them (tests/test_lights.py).
         lights = [lt for lt in scene.lights if np.max(lt.color) > 0 and _has_area(lt)]
         n = len(lights)
         # -- analytic lights: one row each -----------------------------------------------------
@@ -166,26 +172,71 @@ class LightSet:
         indices as floats).
 
         Rebuilt on every call, so edits of the fields are always seen (tests edit lights in place)."""
-        scal = [self.count, self.p_mesh, self.p_world, float(self.has_lights), float(np.max(self.world) > 0)]
+        scal = [self.count, self.p_mesh, self.p_world, float(self.has_lights), float(np.max(self.world) > 0),
+                *self.bounds_centre, self.bounds_radius]
         fields = [np.asarray(f, np.float64).reshape(-1) for f in (
             self.kind, self.pos, self.axis_x, self.axis_y, self.normal, self.radius, self.soft, self.area, self.L,
             self.cos_half, self.spot_smooth, self.pmf, self.cdf, self.visible_camera, self.hittable,
             self.tri_cdf, self.tri_p, self.tri_Le, self.tri_pmf_area, self.emit_tri, self.world, scal,
-            self.escape_lights)]
-        assert len(fields) == _K.NF
-        head = _K.NF + 1
+            self.escape_lights, self._tree())]
+        assert len(fields) == light_kernels.NF
+        head = light_kernels.NF + 1
         offsets = head + np.concatenate([[0], np.cumsum([len(f) for f in fields])])
         return np.concatenate([offsets.astype(np.float64)] + fields)
+
+    def _tree(self) -> np.ndarray:
+        """The light tree's packed field (native/light_tree.py), rebuilt when a field it reads changed."""
+        key = b"".join(np.ascontiguousarray(f, np.float64).tobytes() for f in (
+            self.kind, self.pos, self.axis_x, self.axis_y, self.normal, self.radius, self.cos_half, self.power,
+            self.pmf)) + repr((id(self.tri_p), self.tri_p.shape)).encode()
+        if getattr(self, "_tree_key", None) != key:
+            self._tree_key, self._tree_field = key, light_tree.build(self)
+        return self._tree_field
+
+    def pmf_at(self, p: np.ndarray, entry: np.ndarray) -> np.ndarray:
+        """(N,) probability that next-event estimation at points p (N, 3) picks emitter entry (N,)
+        (entries as in `power`: analytic lights, then the mesh group, then the world)."""
+        p = _f64(p).reshape(-1, 3)
+        entry = np.ascontiguousarray(np.broadcast_to(entry, (len(p),)), np.int64)
+        out = np.empty(len(p))
+        _run(light_kernels.pmf_at_n, len(p), self.packed(), p, entry, out)
+        return out
+
+    def select_at(self, p: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """(N,) emitter that next-event estimation at points p (N, 3) picks with u (N,) (−1: none)."""
+        p = _f64(p).reshape(-1, 3)
+        out = np.empty(len(p), np.int64)
+        _run(light_kernels.select_at_n, len(p), self.packed(), p, _f64(u).reshape(-1), out)
+        return out
 
     def emitted_power(self) -> np.ndarray:
         """(n + 2,) luminance power of each analytic light, the mesh group and the world."""
         return self.power
 
+    def sample_le(self, u_sel, u_pos, u_dir, u_side, u_tri):
+        """Emit N photons: an emitter ∝ power (by u_sel (N,)), then a point (u_pos (N, 2)) and a
+        direction (u_dir (N, 2)) by its type's sample_le (native/kernels/light_types.py); u_side
+        (N,) picks an emissive triangle's side, u_tri (N,) the triangle.
+
+        Returns o, d (N, 3) float64, power (N, 3) float64 β = Le |cos| / (p_sel pdf_pos pdf_dir)
+        (zero where not finite), spot (N,) int64: the spot light whose cone factor applies at
+        the photon's first hit (−1: none)."""
+        N = len(u_sel)
+        o = np.zeros((N, 3))
+        d = np.zeros((N, 3))
+        d[:, 2] = 1.0
+        power = np.zeros((N, 3))
+        spot = np.full(N, -1, np.int64)
+        if N and self.has_lights:
+            _run(light_kernels.sample_le_n, N, self.packed(), _f64(u_sel).reshape(N), _f64(u_pos).reshape(N, 2),
+                 _f64(u_dir).reshape(N, 2), _f64(u_side).reshape(N), _f64(u_tri).reshape(N), o, d, power, spot)
+        return o, d, power, spot
+
     def select(self, u: np.ndarray) -> np.ndarray:
         """(N,) emitter index ∝ power from u (N,) (n = mesh group, n + 1 = world)."""
         u = _f64(u)
         out = np.empty(len(u), np.int64)
-        _run(_K.select_n, len(u), self.packed(), u, out)
+        _run(light_kernels.select_n, len(u), self.packed(), u, out)
         return out
 
     # -- next-event estimation ------------------------------------------------------------------
@@ -204,10 +255,16 @@ class LightSet:
         Li = np.empty((N, 3))
         pdf = np.empty(N)
         delta = np.empty(N, bool)
-        if N:
-            _run(_K.sample_n, N, self.packed(), p, _f64(u_sel).reshape(N), _f64(u2).reshape(N, 2), wi, dist, Li,
+        light = np.full(N, -1, np.int64)
+        if N and self.has_lights:
+            lt = self.packed()
+            _run(light_kernels.sample_n, N, lt, p, _f64(u_sel).reshape(N), _f64(u2).reshape(N, 2), wi, dist, Li,
                  pdf, delta)
-        return LightSample(wi, dist, Li, pdf, delta)
+            _run(light_kernels.select_at_n, N, lt, p, _f64(u_sel).reshape(N), light)
+        elif N:
+            _run(light_kernels.sample_n, N, self.packed(), p, _f64(u_sel).reshape(N), _f64(u2).reshape(N, 2), wi, dist,
+                 Li, pdf, delta)
+        return LightSample(wi, dist, Li, pdf, delta, light)
 
     def _spot_factor(self, i, d_from_light):
         """(N,) Cycles' spot cone of lights i (N,) toward directions d (N, 3) from their centres:
@@ -215,7 +272,7 @@ class LightSet:
         d = _f64(d_from_light).reshape(-1, 3)
         idx = np.ascontiguousarray(np.broadcast_to(i, (len(d),)), np.int64)
         out = np.empty(len(d))
-        _run(_K.spot_factor_n, len(d), self.packed(), idx, d, out)
+        _run(light_kernels.spot_factor_n, len(d), self.packed(), idx, d, out)
         return out
 
     def _area_point(self, i, u2):
@@ -223,7 +280,7 @@ class LightSet:
         u2 = _f64(u2).reshape(-1, 2)
         idx = np.ascontiguousarray(np.broadcast_to(i, (len(u2),)), np.int64)
         out = np.empty((len(u2), 3))
-        _run(_K.area_point_n, len(u2), self.packed(), idx, u2, out)
+        _run(light_kernels.area_point_n, len(u2), self.packed(), idx, u2, out)
         return out
 
     # -- pdfs of directions found by BSDF sampling (for MIS) -------------------------------------
@@ -232,12 +289,9 @@ class LightSet:
         prim = np.ascontiguousarray(prim, np.int64).reshape(-1)
         out = np.empty(len(prim))
         if len(prim):
-            _run(_K.pdf_mesh_n, len(prim), self.packed(), prim, _f64(o).reshape(-1, 3), _f64(x).reshape(-1, 3),
+            _run(light_kernels.pdf_mesh_n, len(prim), self.packed(), prim, _f64(o).reshape(-1, 3), _f64(x).reshape(-1, 3),
                           _f64(ng).reshape(-1, 3), out)
         return out
-
-    def pdf_world(self) -> float:
-        return self.p_world / (4 * np.pi)
 
     def escape(self, d: np.ndarray, camera: bool = False):
         """Radiance of rays d (N, 3) that leave the scene: world plus suns with an angle.
@@ -250,7 +304,7 @@ class LightSet:
         Le = np.zeros((T, len(d), 3))
         pdf = np.zeros((T, len(d)))
         if T and len(d):
-            _run(_K.escape_n, len(d), self.packed(), d, bool(camera), Le, pdf)
+            _run(light_kernels.escape_n, len(d), self.packed(), d, bool(camera), Le, pdf)
         return [(Le[j], pdf[j]) for j in range(T)]
 
     # -- rays against the analytic emitters ------------------------------------------------------
@@ -267,7 +321,7 @@ class LightSet:
         Le = np.empty((N, 3))
         pdf = np.empty(N)
         if N:
-            _run(_K.intersect_n, N, self.packed(), o, _f64(d).reshape(N, 3), tm, bool(camera), t, Le, pdf)
+            _run(light_kernels.intersect_n, N, self.packed(), o, _f64(d).reshape(N, 3), tm, bool(camera), t, Le, pdf)
         return t, Le, pdf
 
 

@@ -3,8 +3,9 @@
 Used by FTV (paper §5.2 phase 2) to estimate the radiance at remapping vertices by progressive
 photon mapping (native/ppm.py). Everything is vectorised over photons.
 
-Emission (`emit`): an emitter is chosen ∝ its power (LightSet.pmf, the same table NEE uses), then
-a position and a direction; the photon's power is β = Le |cos θ| / (p_sel · pdf_pos · pdf_dir)
+Emission (`emit`, an operation of the lights: LightSet.sample_le, each light type's sample_le in
+native/kernels/light_types.py): an emitter is chosen ∝ its power (LightSet.pmf), then a position
+and a direction; the photon's power is β = Le |cos θ| / (p_sel · pdf_pos · pdf_dir)
 (../shared/notes/ppm-and-tests.md), so that Σ β / N_emitted is an unbiased estimate of the flux:
 
   point, r = 0    origin the centre, direction uniform on the sphere: β = 4π I / p_sel (I = P/4π).
@@ -55,10 +56,8 @@ import numpy as np
 
 from . import bsdfs
 from .bsdfs import KIND_NONE
-from .geometry import concentric_disk, cosine_hemisphere, dot, frame, normalize, uniform_cone, uniform_sphere, \
-    uniform_triangle
+from .geometry import dot, normalize
 from .image_io import luminance
-from .lights import AREA_DISK, AREA_RECT, POINT, SPOT, SUN
 from .tracer import offset_origin
 
 MAX_SHADING_FACTOR = 10.0
@@ -101,123 +100,11 @@ class Deposits:
         return len(self.obj)
 
 
-def _cosine_about(nrm: np.ndarray, u: np.ndarray) -> tuple:
-    """Cosine-weighted directions (N, 3) about unit normals nrm (N, 3); returns (d, cos)."""
-    t, b = frame(nrm)
-    loc = cosine_hemisphere(u)
-    d = loc[:, :1] * t + loc[:, 1:2] * b + loc[:, 2:3] * nrm
-    return normalize(d), loc[:, 2]
-
-
 def emit(lights, u_sel: np.ndarray, u_pos: np.ndarray, u_dir: np.ndarray, u_extra: np.ndarray,
          u_tri: np.ndarray) -> PhotonBatch:
-    """Emit N photons from `lights` (a LightSet). u_sel, u_extra, u_tri: (N,); u_pos, u_dir: (N, 2)."""
-    N = len(u_sel)
-    o = np.zeros((N, 3))
-    d = np.zeros((N, 3))
-    d[:, 2] = 1.0
-    power = np.zeros((N, 3))
-    spot = np.full(N, -1, np.int64)
-    if not lights.has_lights or N == 0:
-        return PhotonBatch(o, d, power, spot)
-    idx = lights.select(u_sel.astype(np.float64))                      # (N,) emitter index
-    psel = lights.pmf[idx]                                               # (N,)
-    n = lights.count
-    c, R = lights.bounds_centre, lights.bounds_radius
-    u_pos = u_pos.astype(np.float64)
-    u_dir = u_dir.astype(np.float64)
-
-    for i in range(n):
-        m = np.nonzero(idx == i)[0]
-        if len(m) == 0:
-            continue
-        kind = lights.kind[i]
-        L = lights.L[i]
-        if kind in (POINT, SPOT):
-            r = lights.radius[i]
-            if r <= 0:
-                o[m] = lights.pos[i]
-                if kind == SPOT and lights.cos_half[i] > -1.0:
-                    # Uniform in the cone where the smoothstep factor can be non-zero.
-                    axis = np.broadcast_to(lights.normal[i], (len(m), 3))
-                    t, b = frame(np.ascontiguousarray(axis))
-                    loc = uniform_cone(u_dir[m], np.full(len(m), lights.cos_half[i]))
-                    d[m] = normalize(loc[:, :1] * t + loc[:, 1:2] * b + loc[:, 2:3] * axis)
-                    pdf_dir = 1.0 / (2 * np.pi * (1.0 - lights.cos_half[i]))
-                    f = lights._spot_factor(np.full(len(m), i), d[m])
-                    power[m] = L[None, :] * (f / (pdf_dir * psel[m]))[:, None]    # intensity / pdf
-                else:
-                    d[m] = uniform_sphere(u_dir[m])
-                    power[m] = L[None, :] * (4 * np.pi / psel[m])[:, None]
-            else:
-                nq = uniform_sphere(u_pos[m])                            # (M, 3) outward normal
-                dd, _ = _cosine_about(nq, u_dir[m])
-                o[m] = lights.pos[i] + nq * (r * (1 + 1e-6))
-                d[m] = dd
-                power[m] = L[None, :] * (4 * np.pi * r * r * np.pi / psel[m])[:, None]
-                if kind == SPOT:
-                    spot[m] = i
-        elif kind == SUN:
-            axis = np.ascontiguousarray(np.broadcast_to(lights.normal[i], (len(m), 3)))  # travel direction
-            t, b = frame(axis)
-            cos_max = lights.cos_half[i]
-            if cos_max >= 1.0:
-                Rd = R
-                d[m] = axis
-                cosw = np.ones(len(m))
-                pdf_dir = 1.0
-            else:
-                half = np.arccos(cos_max)
-                Rd = R * (1.0 + 2.02 * np.tan(min(half, 1.2)))
-                loc = uniform_cone(u_dir[m], np.full(len(m), cos_max))
-                d[m] = normalize(loc[:, :1] * t + loc[:, 1:2] * b + loc[:, 2:3] * axis)
-                cosw = loc[:, 2]
-                pdf_dir = 1.0 / (2 * np.pi * (1.0 - cos_max))
-            q = concentric_disk(u_pos[m]) * Rd
-            o[m] = c - axis * (1.01 * R) + q[:, :1] * t + q[:, 1:2] * b
-            power[m] = L[None, :] * (cosw * np.pi * Rd * Rd / (pdf_dir * psel[m]))[:, None]
-        elif kind in (AREA_RECT, AREA_DISK):
-            if kind == AREA_DISK:
-                s = concentric_disk(u_pos[m])
-            else:
-                s = 2.0 * u_pos[m] - 1.0
-            pl = lights.pos[i] + s[:, :1] * lights.axis_x[i] + s[:, 1:2] * lights.axis_y[i]
-            nrm = np.ascontiguousarray(np.broadcast_to(lights.normal[i], (len(m), 3)))
-            dd, _ = _cosine_about(nrm, u_dir[m])
-            o[m] = pl + nrm * 1e-7
-            d[m] = dd
-            power[m] = L[None, :] * (np.pi * lights.area[i] / psel[m])[:, None]
-
-    # Emissive triangles (one emitter entry): triangle ∝ area × luminance, then point and side.
-    m = np.nonzero(idx == n)[0]
-    if len(m) and len(lights.emit_tri):
-        k = np.minimum(np.searchsorted(lights.tri_cdf, u_tri[m].astype(np.float64), side="right"),
-                       len(lights.tri_cdf) - 1)
-        b0, b1, b2 = uniform_triangle(u_pos[m])
-        tp = lights.tri_p[k]
-        pl = b0[:, None] * tp[:, 0] + b1[:, None] * tp[:, 1] + b2[:, None] * tp[:, 2]
-        ng = normalize(np.cross(tp[:, 1] - tp[:, 0], tp[:, 2] - tp[:, 0]))
-        side = np.where(u_extra[m] < 0.5, 1.0, -1.0)
-        nrm = ng * side[:, None]
-        dd, _ = _cosine_about(nrm, u_dir[m])
-        o[m] = offset_origin(pl, nrm, dd).astype(np.float64)
-        d[m] = dd
-        pdf_area = lights.tri_pmf_area[lights.emit_tri[k]]
-        power[m] = lights.tri_Le[k] * (2 * np.pi / (psel[m] * np.maximum(pdf_area, 1e-30)))[:, None]
-
-    # The world: a uniform direction, a disk of the bounding radius facing it.
-    m = np.nonzero(idx == n + 1)[0]
-    if len(m):
-        w = uniform_sphere(u_dir[m])
-        t, b = frame(w)
-        q = concentric_disk(u_pos[m]) * R
-        o[m] = c - w * (1.01 * R) + q[:, :1] * t + q[:, 1:2] * b
-        d[m] = w
-        power[m] = lights.world[None, :] * (4 * np.pi * np.pi * R * R / psel[m])[:, None]
-
-    bad = ~np.isfinite(power).all(axis=1) | ~np.isfinite(o).all(axis=1)
-    power[bad] = 0.0
-    return PhotonBatch(o, d, power, spot)
+    """Emit N photons from `lights` (a LightSet: LightSet.sample_le, each light type's SampleLe).
+    u_sel, u_extra (the side of an emissive triangle), u_tri: (N,); u_pos, u_dir: (N, 2)."""
+    return PhotonBatch(*lights.sample_le(u_sel, u_pos, u_dir, u_extra, u_tri))
 
 
 def emit_pass(ctx, pass_ids: np.ndarray, photon_ids: np.ndarray) -> PhotonBatch:

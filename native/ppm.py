@@ -46,7 +46,7 @@ import time
 
 import numpy as np
 
-from .kernels import photon_map as _pm
+from .kernels import photon_map
 from .kernels import sched
 from .kernels.retexture import retexture as _retexture
 
@@ -65,14 +65,14 @@ def radius_scale(i: int, alpha: float) -> float:
     return math.exp(math.lgamma(i + 1 + alpha) - math.lgamma(1 + alpha) - math.lgamma(i + 2))
 
 
-def _gather_update(hits: _pm.HitPointArrays, photons: _pm.Photons, grid: _pm.PhotonGrid, alpha: float) -> None:
+def _gather_update(hits: photon_map.HitPointArrays, photons: photon_map.Photons, grid: photon_map.PhotonGrid, alpha: float) -> None:
     """One unit of the per-hit-point gather: hits updated in place from photons in grid."""
-    sched.run(_pm.gather_update, len(hits.obj), hits, photons, grid, alpha, COS_MIN)
+    sched.run(photon_map.gather_update, len(hits.obj), hits, photons, grid, alpha, COS_MIN)
 
 
-def _gather_photons(grid: _pm.HitPointGrid, photons: _pm.Photons, touched: _pm.Touched) -> None:
+def _gather_photons(grid: photon_map.HitPointGrid, photons: photon_map.Photons, touched: photon_map.Touched) -> None:
     """One unit of the per-photon gather: photons summed into touched, one block per thread."""
-    sched.run_blocks(_pm.gather_photons, len(grid.n_touched), grid, photons, COS_MIN, touched)
+    sched.run_blocks(photon_map.gather_photons, len(grid.n_touched), grid, photons, COS_MIN, touched)
 
 
 def compile() -> None:
@@ -182,21 +182,21 @@ class HitPoints:
                 self._build_vgrid()
             g = self._vgrid
             self.found[:] = 0
-            grid = _pm.HitPointGrid(**{name: g[name] for name in _pm.HitPointGrid._fields})
-            photons = _pm.Photons(ppos, np.ascontiguousarray(pngs, np.float32), np.ascontiguousarray(ppow, np.float32),
+            grid = photon_map.HitPointGrid(**{name: g[name] for name in photon_map.HitPointGrid._fields})
+            photons = photon_map.Photons(ppos, np.ascontiguousarray(pngs, np.float32), np.ascontiguousarray(ppow, np.float32),
                                   np.ascontiguousarray(pobj, np.int32))
-            touched = _pm.Touched(self._M, self._Phi, self._touched)
+            touched = photon_map.Touched(self._M, self._Phi, self._touched)
             _gather_photons(grid, photons, touched)
-            _pm.update_touched(grid, touched, self._hits(0, len(self)), self.alpha)
+            photon_map.update_touched(grid, touched, self._hits(0, len(self)), self.alpha)
             return True
         self._passes += 1
         size = 1 << max(4, int(np.ceil(np.log2(2 * K))))
         mask = size - 1
-        cells, order, start, count = _pm.build(ppos, 1.0 / h, mask)
-        photons = _pm.Photons(np.ascontiguousarray(ppos[order]), np.ascontiguousarray(np.asarray(pngs, np.float32)[order]),
+        cells, order, start, count = photon_map.build(ppos, 1.0 / h, mask)
+        photons = photon_map.Photons(np.ascontiguousarray(ppos[order]), np.ascontiguousarray(np.asarray(pngs, np.float32)[order]),
                               np.ascontiguousarray(np.asarray(ppow, np.float32)[order]),
                               np.ascontiguousarray(np.asarray(pobj, np.int32)[order]))
-        grid = _pm.PhotonGrid(np.ascontiguousarray(cells[order]), start, count, mask, 1.0 / h)
+        grid = photon_map.PhotonGrid(np.ascontiguousarray(cells[order]), start, count, mask, 1.0 / h)
         V = len(self)
         if should_stop is None:
             _gather_update(self._hits(0, V), photons, grid, self.alpha)
@@ -228,9 +228,9 @@ class HitPoints:
         self.emitted += int(n_emitted)
         return True
 
-    def _hits(self, a: int, b: int) -> _pm.HitPointArrays:
+    def _hits(self, a: int, b: int) -> photon_map.HitPointArrays:
         """Hit points [a, b) as the gather kernels' record (views: updated in place)."""
-        return _pm.HitPointArrays(self.pos[a:b], self.ngs[a:b], self.obj[a:b], self.R2[a:b], self.N[a:b],
+        return photon_map.HitPointArrays(self.pos[a:b], self.ngs[a:b], self.obj[a:b], self.R2[a:b], self.N[a:b],
                                   self.tau[a:b], self.found[a:b])
 
     def _photon_centric(self, K) -> bool:
@@ -268,7 +268,7 @@ class HitPoints:
         V = len(self)
         h0 = float(np.sqrt(self.R2.max()))
         mask = (1 << max(4, int(np.ceil(np.log2(max(V // 4, 1)))))) - 1    # many hit points per cell
-        cells, klass, order, start, count, per_class = _pm.build_classes(self.pos, self.R2, 1.0 / h0, GRID_CLASSES, mask)
+        cells, klass, order, start, count, per_class = photon_map.build_classes(self.pos, self.R2, 1.0 / h0, GRID_CLASSES, mask)
         T = sched.threads()
         bounds = (np.arange(T + 1, dtype=np.int64) * V) // T                  # (T + 1,) slots per thread block
         self._vgrid = dict(order=order, cells=cells, klass=klass, start=start, count=count, mask=mask,

@@ -19,6 +19,7 @@ approximate (the paper gives no scene files); each scene models what its figure 
     fig13  Fig. 13 (§5.4.4): a stylised scene, 512×256: a water surface (a glass plane with a
            gentle wave displacement) reflecting a remapping sphere, and a pillar casting a soft
            shadow onto it (a red/yellow two-colour ramp: "red shadows", "yellow reflections").
+    lights64  not a figure: 64 sphere lights in a hall, the many-lights benchmark (bench_cycles).
 
 Every scene: render engine "CYCLES" (our engine may not be registered when the file is opened),
 512×512 unless stated, every Glossy/Glass node and the Principled BSDF with plain GGX (not
@@ -377,7 +378,30 @@ def fig13():
     return save(scene, "fig13")
 
 
-SCENES = {"fig02": fig02, "fig04": fig04, "fig10": fig10, "fig11": fig11, "fig12": fig12, "fig13": fig13}
+def lights64():
+    """Many lights (issue 15's light-selection benchmark, not a paper figure): a 40 m hall lit by
+    64 small sphere lights in a 16 × 4 grid 1.2 m above the floor, of powers 3–30 W and two
+    colours, with 8 pillars; the camera looks down the hall, so every shading point has a few
+    near lights and dozens of far ones. Selecting lights in proportion to power spends most
+    samples on lights too far to matter; a light tree does not."""
+    scene = new_scene(512, 256)
+    assign(plane("Floor", 40.0), diffuse("Floor", (0.7, 0.7, 0.7)))
+    assign(plane("BackWall", 40.0, (0.0, 6.0, 5.0), rotation=(math.pi / 2, 0, 0)), diffuse("Wall", (0.6, 0.55, 0.5)))
+    pillar = diffuse("Pillar", (0.5, 0.6, 0.7))
+    for k in range(8):
+        assign(cube(f"Pillar{k}", 1.0, (-17.5 + 5.0 * k, 1.8 if k % 2 else -1.8, 1.25), scale=(0.3, 0.3, 1.25)), pillar)
+    for k in range(64):
+        col, row = k % 16, k // 16
+        light = point_light(scene, f"Light{k:02d}", (-18.0 + 2.4 * col, -3.75 + 2.5 * row, 1.2),
+                            power=3.0 + 27.0 * ((37 * k) % 64) / 63.0, radius=0.05, soft_falloff=False)
+        light.data.color = (1.0, 0.8, 0.6) if (col + row) % 2 else (0.6, 0.8, 1.0)
+    camera(scene, (-21.0, -1.0, 2.6), (-6.0, 0.5, 0.4), lens=28.0)
+    gistyle_settings(scene, method="PT")
+    return save(scene, "lights64")
+
+
+SCENES = {"fig02": fig02, "fig04": fig04, "fig10": fig10, "fig11": fig11, "fig12": fig12, "fig13": fig13,
+          "lights64": lights64}
 
 
 def main(names=None, out_dir=None):

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from native.sampler import Sampler
+from tests.sampler_oracle import reference_get1, reference_get2
 
 
 @pytest.mark.parametrize("seed", [0, 12345, 2**31 - 1])
@@ -20,10 +21,10 @@ def test_sampler_kernel_is_bit_identical_to_numpy_reference(seed):
     idx = rng.integers(0, 2**33, 50000)
     s = Sampler(seed)
     for dim in (0, 1, 7, 4096 + 3):
-        assert np.array_equal(s.get1(pix, idx, dim), s.get1_reference(pix, idx, dim))
-        assert np.array_equal(s.get2(pix, idx, dim), s.get2_reference(pix, idx, dim))
+        assert np.array_equal(s.get1(pix, idx, dim), reference_get1(seed, pix, idx, dim))
+        assert np.array_equal(s.get2(pix, idx, dim), reference_get2(seed, pix, idx, dim))
     p32, i32 = pix.astype(np.uint64), idx.astype(np.uint32)
-    assert np.array_equal(s.get2(p32, i32, 2), s.get2_reference(p32, i32, 2))
+    assert np.array_equal(s.get2(p32, i32, 2), reference_get2(seed, p32, i32, 2))
     with pytest.raises(TypeError):
         s.get1(np.zeros(3), idx[:3], 0)
 

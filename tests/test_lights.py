@@ -367,15 +367,90 @@ def test_selection_probability_is_proportional_to_power():
     obs = np.bincount(idx, minlength=len(want))
     chsq, dof, pval = chi2_pvalue(obs, K * ls.pmf)
     assert pval >= 0.001, (obs, K * ls.pmf)
-    # sample().pdf carries the selection probability: the area light alone vs inside the set.
+    # sample().pdf carries next-event estimation's selection probability at P (a light tree
+    # here: several local emitters): the area light alone vs inside the set.
     single, _ = build([lights[3]])
     rng = np.random.default_rng(77)
-    u2 = rng.random((1000, 2))
-    lo = ls.cdf[2]
-    u_sel = lo + (ls.cdf[3] - lo) * rng.random(1000)               # u values that select light 3
-    a = ls.sample(np.broadcast_to(P, (1000, 3)).copy(), u_sel, u2)
-    b = single.sample(np.broadcast_to(P, (1000, 3)).copy(), np.full(1000, 0.5), u2)
-    assert np.allclose(a.pdf, b.pdf * ls.pmf[3], rtol=1e-9) and np.allclose(a.Li, b.Li)
+    u_all = rng.random(20000)
+    u_sel = u_all[ls.select_at(np.broadcast_to(P, (20000, 3)), u_all) == 3][:1000]   # u that select light 3
+    n = len(u_sel)
+    assert n > 100
+    u2 = rng.random((n, 2))
+    a = ls.sample(np.broadcast_to(P, (n, 3)).copy(), u_sel, u2)
+    b = single.sample(np.broadcast_to(P, (n, 3)).copy(), np.full(n, 0.5), u2)
+    p_sel = ls.pmf_at(P[None], np.array([3]))[0]
+    assert np.allclose(a.pdf, b.pdf * p_sel, rtol=1e-9) and np.allclose(a.Li, b.Li)
+
+
+# -- light tree (native/light_tree.py) ------------------------------------------------------------------
+
+def many_lights():
+    """64 local emitters of every kind (points, spheres, spots, rectangles, disks facing several
+    ways), a sun, the emissive triangles and a world: rng seed 90."""
+    rng = np.random.default_rng(90)
+    lights = []
+    for k in range(64):
+        pos = rng.uniform(-6, 6, 3) * (1, 1, 0.4) + (0, 0, 2)
+        colour = tuple(rng.uniform(1, 30, 3))
+        kind = k % 5
+        if kind == 0:
+            lights.append(Light(type="POINT", color=colour, matrix=light_matrix(pos)))
+        elif kind == 1:
+            lights.append(Light(type="POINT", radius=0.1, color=colour, matrix=light_matrix(pos)))
+        elif kind == 2:
+            lights.append(Light(type="SPOT", radius=0.05 * (k % 2), spot_size=0.6, spot_blend=0.2, color=colour,
+                                matrix=light_matrix(pos, rng.normal(size=3))))
+        else:
+            lights.append(Light(type="AREA", shape="RECTANGLE" if kind == 3 else "DISK", size_x=0.4, size_y=0.2,
+                                color=colour, matrix=light_matrix(pos, rng.normal(size=3))))
+    lights.append(Light(type="SUN", angle=0.05, color=(0.3,) * 3, matrix=light_matrix((0, 0, 9), (0.2, 0.1, -1))))
+    return build(lights, scene=tri_mesh_scene((0.01, 0.01, 0.02)))
+
+
+def test_light_tree_selection_sums_to_one_and_matches_its_frequencies():
+    """At shading points around the lights (seed 92): Σ over emitters of pmf_at = 1; select_at's
+    frequencies over 400 000 u (seed 93) pass a multinomial χ² against pmf_at (α = 0.001 per
+    point, Šidák over 4 points); and the pdf of sample() is pmf_at × the light's own pdf."""
+    ls, _ = many_lights()
+    E = ls.count + 2
+    assert len(ls._tree()) > 0                                     # the tree is in use
+    rng = np.random.default_rng(92)
+    x = rng.uniform(-7, 7, (24, 3)) * (1, 1, 0.4) + (0, 0, 1.5)
+    total = sum(ls.pmf_at(x, np.full(len(x), e)) for e in range(E))
+    assert np.allclose(total, 1.0, rtol=1e-12, atol=0)
+    K = 400_000
+    u = np.random.default_rng(93).random(K)
+    for xi in x[:4]:
+        sel = ls.select_at(np.broadcast_to(xi, (K, 3)), u)
+        assert (sel >= 0).all()
+        want = ls.pmf_at(np.broadcast_to(xi, (E, 3)), np.arange(E))
+        obs = np.bincount(sel, minlength=E)
+        assert not obs[want == 0].any()
+        chsq, dof, pval = chi2_pvalue(obs, K * want)
+        assert pval >= sidak(4, 0.001), (obs, K * want)
+        # The tree prefers what is near and bright: it differs from selection ∝ power.
+        assert np.abs(want - ls.pmf).max() > 0.01
+
+
+def test_light_tree_never_drops_a_light_that_reaches_the_point():
+    """Unbiasedness: an emitter the tree gives probability 0 at x contributes nothing at x (its
+    own next-event samples from x carry no radiance): spots seen from outside their cone, area
+    lights from behind. 24 points (seed 94), 64 samples per light (seed 95)."""
+    ls, scene = many_lights()
+    rng = np.random.default_rng(94)
+    x = rng.uniform(-7, 7, (24, 3)) * (1, 1, 0.4) + (0, 0, 1.5)
+    u2 = np.random.default_rng(95).random((64, 2))
+    zero = 0
+    for i, light in enumerate(scene.lights[:ls.count]):
+        if light.type == "SUN":
+            continue
+        single, _ = build([light])
+        p = ls.pmf_at(x, np.full(len(x), i))
+        for xi in x[p == 0]:
+            zero += 1
+            s = single.sample(np.broadcast_to(xi, (64, 3)).copy(), np.full(64, 0.5), u2)
+            assert not (luminance(s.Li) * (s.pdf > 0)).any(), (i, light.type, xi)
+    assert zero > 20                                               # the cone test does cut
 
 
 # -- degenerate lights ------------------------------------------------------------------------------------

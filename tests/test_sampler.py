@@ -1,4 +1,4 @@
-"""Tests of native/sampler.py: range, determinism, uniformity, (0,m,2)-net stratification,
+"""Tests of native/sampler.py (with the oracle tests/sampler_oracle.py): range, determinism, uniformity, (0,m,2)-net stratification,
 decorrelation across dimensions and pixels, and the integration error against white noise.
 
 Statistical tests use fixed sampler seeds (stated in each test) and χ² thresholds at the 1e-4
@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from native import sampler as S
-from native.sampler import Sampler, random_uniform
+from native.sampler import Sampler
+from tests import sampler_oracle as S
+from tests.sampler_oracle import random_uniform
 
 P_FAIL = 1e-4
 

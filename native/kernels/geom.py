@@ -26,29 +26,9 @@ def dot(a, b):
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
-@njit(**_J)
-def add(a, b):
-    return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
 
 
-@njit(**_J)
-def sub(a, b):
-    return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
 
-
-@njit(**_J)
-def scale(a, s):
-    return (a[0] * s, a[1] * s, a[2] * s)
-
-
-@njit(**_J)
-def mul(a, b):
-    return (a[0] * b[0], a[1] * b[1], a[2] * b[2])
-
-
-@njit(**_J)
-def neg(a):
-    return (-a[0], -a[1], -a[2])
 
 
 @njit(**_J)
@@ -69,10 +49,6 @@ def normalize(v):
 def finite3(v):
     return math.isfinite(v[0]) and math.isfinite(v[1]) and math.isfinite(v[2])
 
-
-@njit(**_J)
-def max3(v):
-    return max(v[0], max(v[1], v[2]))
 
 
 @njit(**_J)
@@ -179,19 +155,6 @@ def mis_power(a, b):
         return a2 / (a2 + b2)
     return 1.0
 
-
-@njit(**_J)
-def upper_bound(cdf, u):
-    """np.searchsorted(cdf, u, side="right") for one value: count of entries <= u (cdf sorted)."""
-    lo = 0
-    hi = len(cdf)
-    while lo < hi:
-        mid = (lo + hi) >> 1
-        if cdf[mid] <= u:
-            lo = mid + 1
-        else:
-            hi = mid
-    return lo
 
 
 @njit(**_J)

@@ -1,17 +1,19 @@
-"""numba scalar lights: the one implementation behind native/lights.py's LightSet and the path kernel.
+"""numba lights: the one implementation behind native/lights.py's LightSet and the path kernel.
 
-Radiometry and sampling are native/lights.py's (Cycles' conventions). A LightSet is handed to the
-kernels as ONE flat float64 array `lt` (LightSet.packed()): a header of NF + 1 offsets, then the
-fields KIND ... ESC (indices below) one after the other, (n, 3) fields row-major, kinds, flags and
-indices as floats; field f occupies lt[lt[f]:lt[f + 1]]. One array, because numba passes a tuple
-of arrays by value: a call that LLVM does not inline copied the 23-array tuple (measured: a
-12-or-more-array tuple made every such call cost 200-500 ns; one array costs nothing).
-Per shading point / ray:
+Radiometry and sampling are native/lights.py's (Cycles' conventions); each light type's own
+operations (sample_li, pdf_li, sample_le) are in light_types.py, the packed array `lt`
+(LightSet.packed()) in light_layout.py. Here: which light, and the dispatch to its type.
+Per shading point / ray / photon:
 
-    sample(lt, p, u_sel, u0, u1)         -> wi, dist, Li, pdf (× selection probability), delta
+    select(lt, u)                         -> emitter index ∝ power (photon emission)
+    select_at(lt, x, u)                   -> NEE's emitter for point x (light_tree.py), its
+                                             probability, u's digits left
+    pmf_at(lt, x, entry)                  -> that probability for a given emitter (MIS)
+    sample(lt, p, u_sel, u0, u1)          -> wi, dist, Li, pdf (× selection probability), delta
     intersect(lt, o, d, tmax, camera)     -> t (inf: none), Le, pdf of the closest analytic emitter
     pdf_mesh(lt, prim, o, x, ng)          -> NEE pdf of a point on an emissive triangle
-    escape_term(lt, j, d)                 -> Le, pdf of escape term j (world, then angular suns)
+    escape_term(lt, j, d, camera)         -> Le, pdf of escape term j (world, then angular suns)
+    sample_le(lt, u_sel, u_pos, u_dir, u_side, u_tri) -> photon origin, direction, power, spot
 
 camera=True: the ray is a camera ray, which does not see lights with visible_camera off
 (Blender's Object > Visibility > Camera); every other ray sees every light.
@@ -22,341 +24,183 @@ import math
 
 from numba import njit
 
-from .geom import (PI, concentric_disk, cross, dot, frame, normalize, uniform_cone, uniform_sphere,
-                   uniform_triangle, upper_bound_at)
+from .geom import normalize, row3, upper_bound_at
+from .light_layout import (AREA_DISK, AREA_RECT, CDF, COUNT, ESC, FIELD_COUNT, HAS_LIGHTS, HITTABLE, KIND, LRAD,
+                           P_MESH, P_WORLD, PMF, POINT, POS, RADIUS, SCALARS, SPOT, SUN, VIS_CAM, length, offset, row, value)
+from .light_types import (area_pdf_li, area_point, area_sample_le, area_sample_li, mesh_pdf_li, mesh_sample_le,
+                          mesh_sample_li, point_pdf_li, point_sample_le, point_sample_li, spot_factor, sun_pdf_li,
+                          sun_sample_le, sun_sample_li, world_pdf_li, world_sample_le, world_sample_li)
+from . import light_tree
 from .sched import claim, done
 
-POINT, SPOT, SUN, AREA_RECT, AREA_DISK = 0, 1, 2, 3, 4
-# Indices into the packed tuple (LightSet.packed()).
-KIND, POS, AXIS_X, AXIS_Y, NORMAL, RADIUS, SOFT, AREA, LRAD, COS_HALF, SPOT_SMOOTH, PMF, CDF, VIS_CAM, \
-    HITTABLE, TRI_CDF, TRI_P, TRI_LE, TRI_PMF_AREA, EMIT_TRI, WORLD, SCALARS, ESC = range(23)
-NF = 23                                      # fields; the header is NF + 1 offsets
-# SCALARS: [count (analytic lights), p_mesh, p_world, has_lights, world_on]
+NF = FIELD_COUNT
+# The packed-array readers under the names native/kernels/path.py uses.
+_g, _n = value, length
 INF = math.inf
 
-_J = dict(cache=True, nogil=True, error_model="numpy")
-_F = dict(cache=True, nogil=True, error_model="numpy")
+_JIT = dict(cache=True, nogil=True, error_model="numpy")
 
 
-@njit(**_J)
-def _o(lt, f):
-    """Offset of field f in the packed array."""
-    return int(lt[f])
-
-
-@njit(**_J)
-def _n(lt, f):
-    """Length of field f."""
-    return int(lt[f + 1]) - int(lt[f])
-
-
-@njit(**_J)
-def _g(lt, f, j):
-    """Element j of field f."""
-    return lt[int(lt[f]) + j]
-
-
-@njit(**_J)
-def _r3(lt, f, i):
-    """Row i of the (n, 3) field f."""
-    o = int(lt[f]) + 3 * i
-    return (lt[o], lt[o + 1], lt[o + 2])
-
-
-@njit(**_J)
-def spot_factor(lt, i, d):
-    """Cycles' spot cone for direction d from light i's centre:
-    smoothstep((cos θ − cos(size/2)) / ((1 − cos(size/2))·blend)); blend 0: a hard edge."""
-    cos_t = dot(d, _r3(lt, NORMAL, i))
-    ch = _g(lt, COS_HALF, i)
-    sm = _g(lt, SPOT_SMOOTH, i)
-    if sm > 0:
-        x = (cos_t - ch) / max(sm, 1e-12)
-        x = min(max(x, 0.0), 1.0)
-        return x * x * (3 - 2 * x)
-    return 1.0 if cos_t > ch else 0.0
-
-
-@njit(**_J)
-def area_point(lt, i, u0, u1):
-    """A uniform point on area light i (rectangle or ellipse)."""
-    if int(_g(lt, KIND, i)) == AREA_DISK:
-        s0, s1 = concentric_disk(u0, u1)
-    else:
-        s0 = 2.0 * u0 - 1.0
-        s1 = 2.0 * u1 - 1.0
-    c = _r3(lt, POS, i)
-    ax = _r3(lt, AXIS_X, i)
-    ay = _r3(lt, AXIS_Y, i)
-    return (c[0] + s0 * ax[0] + s1 * ay[0], c[1] + s0 * ax[1] + s1 * ay[1], c[2] + s0 * ax[2] + s1 * ay[2])
-
-
-@njit(**_F)
-def _sample_point(lt, i, p, u0, u1):
-    """Point and spot lights: delta (r = 0), a sphere (soft falloff off: uniform cone of the sphere
-    seen from p), or a disk of radius r facing p (soft falloff on)."""
-    c = _r3(lt, POS, i)
-    r = _g(lt, RADIUS, i)
-    to_c = (c[0] - p[0], c[1] - p[1], c[2] - p[2])
-    d2 = dot(to_c, to_c)
-    d = math.sqrt(d2)
-    inv = 1.0 / max(d, 1e-30)
-    axis = (to_c[0] * inv, to_c[1] * inv, to_c[2] * inv)
-    wi = axis
-    dist = d
-    L = _r3(lt, LRAD, i)
-    pdf = 1.0
-    delta = r <= 0
-    if delta:
-        # Delta point: irradiance-equivalent I / d².
-        k = 1.0 / max(d2, 1e-30)
-        L = (L[0] * k, L[1] * k, L[2] * k)
-    elif _g(lt, SOFT, i) == 0.0:
-        # Sphere: uniform cone; the sampled ray hits the sphere at the near root.
-        inside = d <= r
-        rd = r / max(d, 1e-30)
-        sin2 = min(rd * rd, 1.0)
-        cos_max = math.sqrt(max(0.0, 1.0 - sin2))
-        t, b = frame(axis)
-        loc = uniform_cone(u0, u1, cos_max)
-        w = (loc[0] * t[0] + loc[1] * b[0] + loc[2] * axis[0], loc[0] * t[1] + loc[1] * b[1] + loc[2] * axis[1],
-             loc[0] * t[2] + loc[1] * b[2] + loc[2] * axis[2])
-        bq = dot(w, to_c)
-        disc = max(bq * bq - (d2 - r * r), 0.0)
-        wi = w
-        dist = max(bq - math.sqrt(disc), 0.0)
-        pdf = 0.0 if inside else 1.0 / (2 * PI * max(1.0 - cos_max, 1e-12))
-    else:
-        # Soft falloff: a disk of radius r at c facing p, uniform in area.
-        ax = (-axis[0], -axis[1], -axis[2])
-        t, b = frame(ax)
-        q0, q1 = concentric_disk(u0, u1)
-        q0 *= r
-        q1 *= r
-        pl = (c[0] + q0 * t[0] + q1 * b[0], c[1] + q0 * t[1] + q1 * b[1], c[2] + q0 * t[2] + q1 * b[2])
-        v = (pl[0] - p[0], pl[1] - p[1], pl[2] - p[2])
-        dd2 = dot(v, v)
-        dd = math.sqrt(dd2)
-        k = 1.0 / max(dd, 1e-30)
-        w = (v[0] * k, v[1] * k, v[2] * k)
-        cos_l = abs(dot(w, ax))
-        wi = w
-        dist = dd
-        pdf = dd2 / max(PI * r * r * cos_l, 1e-30)
-    if int(_g(lt, KIND, i)) == SPOT:
-        f = spot_factor(lt, i, (-axis[0], -axis[1], -axis[2]))
-        L = (L[0] * f, L[1] * f, L[2] * f)
-    return wi, dist, L, pdf, delta
-
-
-@njit(**_F)
-def _sample_sun(lt, i, u0, u1):
-    """Sun: a delta direction (angle 0) or a uniform cone of half-angle angle/2."""
-    nr = _r3(lt, NORMAL, i)
-    toward = (-nr[0], -nr[1], -nr[2])
-    cos_max = _g(lt, COS_HALF, i)
-    if cos_max >= 1.0:
-        return toward, INF, _r3(lt, LRAD, i), 1.0, True
-    t, b = frame(toward)
-    loc = uniform_cone(u0, u1, cos_max)
-    w = (loc[0] * t[0] + loc[1] * b[0] + loc[2] * toward[0], loc[0] * t[1] + loc[1] * b[1] + loc[2] * toward[1],
-         loc[0] * t[2] + loc[1] * b[2] + loc[2] * toward[2])
-    return w, INF, _r3(lt, LRAD, i), 1.0 / (2 * PI * max(1.0 - cos_max, 1e-12)), False
-
-
-@njit(**_F)
-def _sample_area(lt, i, p, u0, u1):
-    """Area lights: a uniform point on the shape; one-sided toward local −Z."""
-    pl = area_point(lt, i, u0, u1)
-    v = (pl[0] - p[0], pl[1] - p[1], pl[2] - p[2])
-    d2 = dot(v, v)
-    d = math.sqrt(d2)
-    k = 1.0 / max(d, 1e-30)
-    w = (v[0] * k, v[1] * k, v[2] * k)
-    cos_l = -dot(w, _r3(lt, NORMAL, i))                  # > 0: p is in front
-    L = _r3(lt, LRAD, i)
-    if cos_l > 0:
-        return w, d, L, d2 / max(_g(lt, AREA, i) * cos_l, 1e-30), False
-    return w, d, (L[0] * 0.0, L[1] * 0.0, L[2] * 0.0), 0.0, False
-
-
-@njit(**_F)
-def _sample_mesh(lt, p, u_sel, u0, u1):
-    """Emissive triangles: one ∝ area × luminance (reusing u_sel's remaining digits), a uniform point."""
-    n = int(_g(lt, SCALARS, 0))
-    p_mesh = _g(lt, SCALARS, 1)
-    n_tri = _n(lt, TRI_CDF)
-    if n_tri == 0:
-        return (0.0, 0.0, 0.0), INF, (0.0, 0.0, 0.0), 0.0
-    lo = _g(lt, CDF, n - 1) if n > 0 else 0.0
-    u_tri = min(max((u_sel - lo) / max(p_mesh, 1e-30), 0.0), 1.0 - 1e-7)
-    k = min(upper_bound_at(lt, _o(lt, TRI_CDF), n_tri, u_tri), n_tri - 1)
-    b0, b1, b2 = uniform_triangle(u0, u1)
-    t0 = _o(lt, TRI_P) + 9 * k
-    a = (lt[t0], lt[t0 + 1], lt[t0 + 2])
-    bb = (lt[t0 + 3], lt[t0 + 4], lt[t0 + 5])
-    cc = (lt[t0 + 6], lt[t0 + 7], lt[t0 + 8])
-    pl = (b0 * a[0] + b1 * bb[0] + b2 * cc[0], b0 * a[1] + b1 * bb[1] + b2 * cc[1], b0 * a[2] + b1 * bb[2] + b2 * cc[2])
-    ng = normalize(cross((bb[0] - a[0], bb[1] - a[1], bb[2] - a[2]), (cc[0] - a[0], cc[1] - a[1], cc[2] - a[2])))
-    v = (pl[0] - p[0], pl[1] - p[1], pl[2] - p[2])
-    d2 = dot(v, v)
-    d = math.sqrt(d2)
-    kk = 1.0 / max(d, 1e-30)
-    w = (v[0] * kk, v[1] * kk, v[2] * kk)
-    cos_l = abs(dot(w, ng))
-    pdf_area = _g(lt, TRI_PMF_AREA, int(_g(lt, EMIT_TRI, k)))
-    return w, d, _r3(lt, TRI_LE, k), pdf_area * d2 / max(cos_l, 1e-30)
-
-
-@njit(**_F)
+@njit(**_JIT)
 def select(lt, u):
     """Emitter index ∝ power (n = the mesh group, n + 1 = the world)."""
-    m = _n(lt, CDF)
-    return min(upper_bound_at(lt, _o(lt, CDF), m, u), m - 1)
+    m = length(lt, CDF)
+    return min(upper_bound_at(lt, offset(lt, CDF), m, u), m - 1)
 
 
-@njit(**_F)
+@njit(**_JIT)
+def select_at(lt, x, u):
+    """Next-event estimation's emitter for shading point x: (entry, its probability, u's digits
+    left for choosing a triangle of the mesh group in [0, 1)). With a light tree (light_tree.py)
+    a local emitter is chosen by importance at x and a distant one ∝ power; without, every
+    emitter ∝ power (select). Entry −1 (probability 0): nothing can light x."""
+    if light_tree.node_count(lt) == 0:
+        idx = select(lt, u)
+        n = int(value(lt, SCALARS, COUNT))
+        p_mesh = value(lt, SCALARS, P_MESH)
+        lo = value(lt, CDF, n - 1) if n > 0 else 0.0
+        return idx, value(lt, PMF, idx), min(max((u - lo) / max(p_mesh, 1e-30), 0.0), 1.0 - 1e-7)
+    p_local = light_tree.p_local(lt)
+    if u < p_local:
+        entry, p, rest = light_tree.sample(lt, x, u / p_local)
+        return entry, p_local * p, min(rest, 1.0 - 1e-7)
+    entry = light_tree.sample_distant(lt, min((u - p_local) / (1.0 - p_local), 1.0 - 1e-16))
+    if entry < 0:
+        return -1, 0.0, 0.0
+    return entry, value(lt, PMF, entry), 0.0
+
+
+@njit(**_JIT)
+def pmf_at(lt, x, entry):
+    """The probability that select_at(lt, x, ·) returns entry (MIS of emitters hit by BSDF
+    sampling from x)."""
+    if light_tree.node_count(lt) == 0 or light_tree.leaf_of(lt, entry) < 0:
+        return value(lt, PMF, entry)
+    return light_tree.p_local(lt) * light_tree.pmf(lt, x, entry)
+
+
+@njit(**_JIT)
 def sample(lt, p, u_sel, u0, u1):
-    """Next-event sample toward one emitter chosen ∝ power (LightSet.sample for one point).
+    """Next-event sample toward one emitter chosen for p (select_at; LightSet.sample for one
+    point).
 
     Returns wi (unit), dist (inf: sun, world), Li (delta point: I / d²), pdf (solid angle ×
     selection probability; 0 and Li 0 where invalid), delta."""
-    if _g(lt, SCALARS, 3) == 0.0:
+    if value(lt, SCALARS, HAS_LIGHTS) == 0.0:
         return (0.0, 0.0, 0.0), INF, (0.0, 0.0, 0.0), 0.0, False
-    n = int(_g(lt, SCALARS, 0))
-    idx = select(lt, u_sel)
-    psel = _g(lt, PMF, idx)
+    n = int(value(lt, SCALARS, COUNT))
+    idx, p_select, u_tri = select_at(lt, p, u_sel)
     delta = False
+    if idx < 0:
+        return (0.0, 0.0, 1.0), INF, (0.0, 0.0, 0.0), 0.0, False
     if idx < n:
-        k = int(_g(lt, KIND, idx))
-        if k == POINT or k == SPOT:
-            wi, dist, Li, pdf, delta = _sample_point(lt, idx, p, u0, u1)
-        elif k == SUN:
-            wi, dist, Li, pdf, delta = _sample_sun(lt, idx, u0, u1)
+        kind = int(value(lt, KIND, idx))
+        if kind == POINT or kind == SPOT:
+            wi, dist, Li, pdf, delta = point_sample_li(lt, idx, p_select, p, u0, u1)
+        elif kind == SUN:
+            wi, dist, Li, pdf, delta = sun_sample_li(lt, idx, p_select, u0, u1)
         else:
-            wi, dist, Li, pdf, delta = _sample_area(lt, idx, p, u0, u1)
+            wi, dist, Li, pdf, delta = area_sample_li(lt, idx, p_select, p, u0, u1)
     elif idx == n:
-        wi, dist, Li, pdf = _sample_mesh(lt, p, u_sel, u0, u1)
+        # The triangle reuses u_sel's digits left over by the choice of the mesh group.
+        wi, dist, Li, pdf = mesh_sample_li(lt, p_select, p, u_tri, u0, u1)
     else:
-        wi = uniform_sphere(u0, u1)
-        dist = INF
-        Li = (_g(lt, WORLD, 0), _g(lt, WORLD, 1), _g(lt, WORLD, 2))
-        pdf = 1.0 / (4 * PI)
-    pdf *= psel
+        wi, dist, Li, pdf = world_sample_li(lt, p_select, u0, u1)
     if not (pdf > 0 and math.isfinite(pdf)):
         return wi, dist, (0.0, 0.0, 0.0), 0.0, delta
     return wi, dist, Li, pdf, delta
 
 
-@njit(**_F)
+@njit(**_JIT)
 def pdf_mesh(lt, prim, o, x, ng):
     """NEE pdf (× selection) that sampling from o picks point x on emissive triangle prim."""
-    v = (x[0] - o[0], x[1] - o[1], x[2] - o[2])
-    d2 = dot(v, v)
-    cos_l = abs(dot(v, ng)) / max(math.sqrt(d2), 1e-30)
-    return _g(lt, SCALARS, 1) * _g(lt, TRI_PMF_AREA, prim) * d2 / max(cos_l, 1e-30)
+    return mesh_pdf_li(lt, pmf_at(lt, o, int(value(lt, SCALARS, COUNT))), prim, o, x, ng)
 
 
-@njit(**_F)
+@njit(**_JIT)
 def intersect(lt, o, d, tmax, camera):
     """Closest analytic emitter (area lights, point/spot spheres or facing disks) on o + t d,
     0 < t < tmax (d unit). Returns t (inf: none), Le toward o, pdf (NEE pdf × selection)."""
     t_best = tmax
     Le = (0.0, 0.0, 0.0)
     pdf = 0.0
-    hit_any = False
-    n = int(_g(lt, SCALARS, 0))
+    best = -1
+    n = int(value(lt, SCALARS, COUNT))
     for i in range(n):
-        if _g(lt, HITTABLE, i) == 0.0:
+        if value(lt, HITTABLE, i) == 0.0:
             continue
-        if camera and _g(lt, VIS_CAM, i) == 0.0:
+        if camera and value(lt, VIS_CAM, i) == 0.0:
             continue
-        k = int(_g(lt, KIND, i))
-        c = _r3(lt, POS, i)
-        if k == AREA_RECT or k == AREA_DISK:
-            nrm = _r3(lt, NORMAL, i)
-            denom = dot(d, nrm)
-            t = ((c[0] - o[0]) * nrm[0] + (c[1] - o[1]) * nrm[1] + (c[2] - o[2]) * nrm[2]) / denom
-            q = (o[0] + t * d[0] - c[0], o[1] + t * d[1] - c[1], o[2] + t * d[2] - c[2])
-            ax = _r3(lt, AXIS_X, i)
-            ay = _r3(lt, AXIS_Y, i)
-            s = dot(q, ax) / dot(ax, ax)
-            r = dot(q, ay) / dot(ay, ay)
-            if k == AREA_DISK:
-                inside = s * s + r * r <= 1
-            else:
-                inside = abs(s) <= 1 and abs(r) <= 1
-            ok = denom < 0 and t > 0 and t < t_best and inside      # front face only
-            pd = t * t / max(_g(lt, AREA, i) * -denom, 1e-30)
-        elif _g(lt, SOFT, i) != 0.0:
-            # A disk facing the ray origin.
-            to_c = (c[0] - o[0], c[1] - o[1], c[2] - o[2])
-            dc = math.sqrt(dot(to_c, to_c))
-            kk = -1.0 / max(dc, 1e-30)
-            nrm = (to_c[0] * kk, to_c[1] * kk, to_c[2] * kk)
-            denom = dot(d, nrm)
-            t = dc / -denom
-            q = (o[0] + t * d[0] - c[0], o[1] + t * d[1] - c[1], o[2] + t * d[2] - c[2])
-            rr = _g(lt, RADIUS, i)
-            inside = dot(q, q) <= rr * rr
-            ok = denom < 0 and t > 0 and t < t_best and inside
-            pd = t * t / max(PI * rr * rr * -denom, 1e-30)
+        kind = int(value(lt, KIND, i))
+        if kind == AREA_RECT or kind == AREA_DISK:
+            ok, t, pd = area_pdf_li(lt, i, 1.0, o, d, t_best)
         else:
-            # A sphere.
-            oc = (o[0] - c[0], o[1] - c[1], o[2] - c[2])
-            bq = dot(oc, d)
-            rr = _g(lt, RADIUS, i)
-            cq = dot(oc, oc) - rr * rr
-            disc = bq * bq - cq
-            t = -bq - math.sqrt(disc) if disc >= 0 else math.nan
-            ok = disc > 0 and cq > 0 and t > 0 and t < t_best
-            sin2 = min(rr * rr / max(dot(oc, oc), 1e-30), 1.0)
-            cos_max = math.sqrt(1 - sin2)
-            pd = 1.0 / (2 * PI * max(1 - cos_max, 1e-12))
-        ok = ok and math.isfinite(t)
-        if ok:
-            L = _r3(lt, LRAD, i)
-            if k == SPOT:
+            ok, t, pd = point_pdf_li(lt, i, 1.0, o, d, t_best)
+        if ok and math.isfinite(t):
+            L = row(lt, LRAD, i)
+            if kind == SPOT:
+                c = row(lt, POS, i)
                 dl = normalize((o[0] - c[0], o[1] - c[1], o[2] - c[2]))   # −normalize(pos − o)
                 f = spot_factor(lt, i, dl)
                 L = (L[0] * f, L[1] * f, L[2] * f)
             t_best = t
             Le = L
-            pdf = pd * _g(lt, PMF, i)
-            hit_any = True
-    return (t_best if hit_any else INF), Le, pdf
+            pdf = pd
+            best = i
+    if best < 0:
+        return INF, Le, pdf
+    # The selection probability of the emitter hit, from the ray's origin (the shading point).
+    return t_best, Le, pdf * pmf_at(lt, o, best)
 
 
-@njit(**_F)
-def escape_count(lt):
-    """Number of escape terms: the world (if it emits), then each sun with an angle."""
-    return _n(lt, ESC)
-
-
-@njit(**_F)
+@njit(**_JIT)
 def escape_term(lt, j, d, camera):
-    """Escape term j for a ray leaving along d: (Le, pdf). _g(lt, ESC, j) = −1 is the world, else a
-    sun's index; camera rays do not see suns with visible_camera off (Le = 0, pdf = 0)."""
-    i = int(_g(lt, ESC, j))
+    """Escape term j for a ray leaving along d: (Le, pdf). value(lt, ESC, j) = −1 is the world,
+    else a sun's index; camera rays do not see suns with visible_camera off (Le = 0, pdf = 0)."""
+    i = int(value(lt, ESC, j))
     if i < 0:
-        return (_g(lt, WORLD, 0), _g(lt, WORLD, 1), _g(lt, WORLD, 2)), _g(lt, SCALARS, 2) / (4 * PI)
-    if camera and _g(lt, VIS_CAM, i) == 0.0:
+        return world_pdf_li(lt, value(lt, SCALARS, P_WORLD))
+    if camera and value(lt, VIS_CAM, i) == 0.0:
         return (0.0, 0.0, 0.0), 0.0
-    nr = _r3(lt, NORMAL, i)
-    ch = _g(lt, COS_HALF, i)
-    inside = -(d[0] * nr[0] + d[1] * nr[1] + d[2] * nr[2]) >= ch
-    if inside:
-        return _r3(lt, LRAD, i), _g(lt, PMF, i) / (2 * PI * (1.0 - ch))
-    return (0.0, 0.0, 0.0), 0.0
+    return sun_pdf_li(lt, i, value(lt, PMF, i), d)
+
+
+@njit(**_JIT)
+def sample_le(lt, u_sel, up0, up1, ud0, ud1, u_side, u_tri):
+    """One photon: an emitter chosen ∝ power (select), then its type's sample_le. Returns origin,
+    direction, power (zero where not finite) and the spot light whose cone factor applies at
+    the first hit (−1: none; spots of radius > 0, native/photons.py)."""
+    o = (0.0, 0.0, 0.0)
+    d = (0.0, 0.0, 1.0)
+    power = (0.0, 0.0, 0.0)
+    spot = -1
+    if value(lt, SCALARS, HAS_LIGHTS) == 0.0:
+        return o, d, power, spot
+    n = int(value(lt, SCALARS, COUNT))
+    idx = select(lt, u_sel)
+    p_select = value(lt, PMF, idx)
+    if idx < n:
+        kind = int(value(lt, KIND, idx))
+        if kind == POINT or kind == SPOT:
+            o, d, power = point_sample_le(lt, idx, p_select, up0, up1, ud0, ud1)
+            if kind == SPOT and value(lt, RADIUS, idx) > 0:
+                spot = idx
+        elif kind == SUN:
+            o, d, power = sun_sample_le(lt, idx, p_select, up0, up1, ud0, ud1)
+        else:
+            o, d, power = area_sample_le(lt, idx, p_select, up0, up1, ud0, ud1)
+    elif idx == n:
+        o, d, power = mesh_sample_le(lt, p_select, u_tri, u_side, up0, up1, ud0, ud1)
+    else:
+        o, d, power = world_sample_le(lt, p_select, up0, up1, ud0, ud1)
+    finite = math.isfinite(power[0]) and math.isfinite(power[1]) and math.isfinite(power[2]) and \
+        math.isfinite(o[0]) and math.isfinite(o[1]) and math.isfinite(o[2])
+    if not finite:
+        power = (0.0, 0.0, 0.0)
+    return o, d, power, spot
 
 
 # -- loops behind LightSet (sched.run kernels; inputs (N, 3) arrays) ------------------------------
-
-@njit(**_J)
-def _row(a, i):
-    return (a[i, 0], a[i, 1], a[i, 2])
-
-
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def sample_n(ctr, chunk, nrows, lt, p, u_sel, u2, wi, dist, Li, pdf, delta):
@@ -366,7 +210,7 @@ def sample_n(ctr, chunk, nrows, lt, p, u_sel, u2, wi, dist, Li, pdf, delta):
             break
         b_ = min(nrows, a_ + chunk)
         for i in range(a_, b_):
-            w, ds, L, pd, dl = sample(lt, _row(p, i), u_sel[i], u2[i, 0], u2[i, 1])
+            w, ds, L, pd, dl = sample(lt, row3(p, i), u_sel[i], u2[i, 0], u2[i, 1])
             for c in range(3):
                 wi[i, c] = w[c]
                 Li[i, c] = L[c]
@@ -384,7 +228,7 @@ def intersect_n(ctr, chunk, nrows, lt, o, d, tmax, camera, t_out, Le, pdf):
             break
         b_ = min(nrows, a_ + chunk)
         for i in range(a_, b_):
-            t, L, pd = intersect(lt, _row(o, i), _row(d, i), tmax[i], camera)
+            t, L, pd = intersect(lt, row3(o, i), row3(d, i), tmax[i], camera)
             t_out[i] = t
             Le[i, 0] = L[0]
             Le[i, 1] = L[1]
@@ -401,7 +245,7 @@ def pdf_mesh_n(ctr, chunk, nrows, lt, prim, o, x, ng, out):
             break
         b_ = min(nrows, a_ + chunk)
         for i in range(a_, b_):
-            out[i] = pdf_mesh(lt, prim[i], _row(o, i), _row(x, i), _row(ng, i))
+            out[i] = pdf_mesh(lt, prim[i], row3(o, i), row3(x, i), row3(ng, i))
         done(ctr, b_ - a_)
 
 
@@ -415,7 +259,7 @@ def escape_n(ctr, chunk, nrows, lt, d, camera, Le, pdf):
         b_ = min(nrows, a_ + chunk)
         for i in range(a_, b_):
             for j in range(_n(lt, ESC)):
-                L, pd = escape_term(lt, j, _row(d, i), camera)
+                L, pd = escape_term(lt, j, row3(d, i), camera)
                 Le[j, i, 0] = L[0]
                 Le[j, i, 1] = L[1]
                 Le[j, i, 2] = L[2]
@@ -443,7 +287,7 @@ def spot_factor_n(ctr, chunk, nrows, lt, idx, d, out):
             break
         b_ = min(nrows, a_ + chunk)
         for i in range(a_, b_):
-            out[i] = spot_factor(lt, idx[i], _row(d, i))
+            out[i] = spot_factor(lt, idx[i], row3(d, i))
         done(ctr, b_ - a_)
 
 
@@ -459,4 +303,47 @@ def area_point_n(ctr, chunk, nrows, lt, idx, u, out):
             out[i, 0] = q[0]
             out[i, 1] = q[1]
             out[i, 2] = q[2]
+        done(ctr, b_ - a_)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def sample_le_n(ctr, chunk, nrows, lt, u_sel, u_pos, u_dir, u_side, u_tri, o_out, d_out, power_out, spot_out):
+    """sample_le for photons (N,) of u_sel, u_side, u_tri (N,) and u_pos, u_dir (N, 2) float64."""
+    while True:
+        a_ = claim(ctr, chunk, nrows)
+        if a_ < 0:
+            break
+        b_ = min(nrows, a_ + chunk)
+        for i in range(a_, b_):
+            o, d, power, spot = sample_le(lt, u_sel[i], u_pos[i, 0], u_pos[i, 1], u_dir[i, 0], u_dir[i, 1],
+                                          u_side[i], u_tri[i])
+            for c in range(3):
+                o_out[i, c] = o[c]
+                d_out[i, c] = d[c]
+                power_out[i, c] = power[c]
+            spot_out[i] = spot
+        done(ctr, b_ - a_)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def pmf_at_n(ctr, chunk, nrows, lt, x, entry, out):
+    while True:
+        a_ = claim(ctr, chunk, nrows)
+        if a_ < 0:
+            break
+        b_ = min(nrows, a_ + chunk)
+        for i in range(a_, b_):
+            out[i] = pmf_at(lt, row3(x, i), entry[i])
+        done(ctr, b_ - a_)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def select_at_n(ctr, chunk, nrows, lt, x, u, out):
+    while True:
+        a_ = claim(ctr, chunk, nrows)
+        if a_ < 0:
+            break
+        b_ = min(nrows, a_ + chunk)
+        for i in range(a_, b_):
+            out[i] = select_at(lt, row3(x, i), u[i])[0]
         done(ctr, b_ - a_)
