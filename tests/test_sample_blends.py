@@ -31,6 +31,8 @@ EXPECTED = {
               {"Floor", "Ceiling", "BackWall", "LeftWall", "RightWall"}, {"CeilingLight": "AREA"}, "FTV"),
     "fig13": ((512, 256), {"RemapSphere": ("CONSTANT", (0.75, 0.08, 0.06), (1.0, 0.85, 0.2))},
               {"Water", "Pillar"}, {"Sun": "AREA"}, "FTV"),
+    "lights64": ((512, 256), {}, {"Floor", "BackWall"} | {f"Pillar{k}" for k in range(8)},
+                 {f"Light{k:02d}": "POINT" for k in range(64)}, "PT"),
 }
 
 
@@ -77,6 +79,10 @@ def test_blend_contents(gistyle_props, name):
         assert objs[light_name].data.type == kind
     if name == "fig10":
         assert objs["SphereLight"].data.shadow_soft_size > 0 and not objs["SphereLight"].data.use_soft_falloff
+    if name == "lights64":
+        sizes = {objs[n].data.shadow_soft_size for n in lights}
+        assert sizes == {0.05} or np.allclose(sorted(sizes), 0.05), sizes
+        assert not any(objs[n].data.use_soft_falloff for n in lights)
     if name in ("fig04", "fig13"):
         mods = {m.type for o in objs for m in o.modifiers}
         assert "DISPLACE" in mods

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from native import Material, Remap, shapes
+from native.image_io import luminance
 
 RED, BLUE = (1.0, 0.05, 0.05), (0.05, 0.05, 1.0)   # bench_acp.py's Fig. 5 ramp
 
@@ -81,7 +82,7 @@ def _key_light_only(scene):
     inter-reflection alone, a genuinely dark region with few photons."""
     s = _copy(scene)
     if s.lights:
-        power = [float(np.dot(lt.color, (0.2126, 0.7152, 0.0722))) for lt in s.lights]
+        power = [float(luminance(np.asarray(lt.color, np.float64))) for lt in s.lights]
         s.lights = [s.lights[int(np.argmax(power))]]
     return s
 
