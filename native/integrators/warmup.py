@@ -102,6 +102,8 @@ def run() -> None:
         lights.escape(ls.wi)
         lights.pdf_mesh(np.zeros(N, np.int64), p, p, nrm)
         lights.select(a)
+        lights.pmf_at(p, np.zeros(N, np.int64))
+        lights.sample_le(a, rng.random((N, 2)), rng.random((N, 2)), a, a)
         lights._spot_factor(np.ones(N, np.int64), wo)
         lights._area_point(np.full(N, 3), rng.random((N, 2)))
         ctx.sampler.get1(pixel, index, 3)

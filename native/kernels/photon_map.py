@@ -125,73 +125,70 @@ def build(ppos, inv_h, mask):
 def gather_update(ctr, chunk, V, hits, photons, grid, alpha, cos_min):
     """One PPM pass over hit points [0, V) of hits (a HitPointArrays, updated in place) from
     photons (a Photons in grid order) in grid (a PhotonGrid): a sched.run kernel over hit points,
-    each updated from its own photons alone, so any split over threads gives the same result."""
+    each updated from its own photons alone, so any split over threads gives the same result.
+
+    Hit point i: the photons of its object within R_i whose normals agree (dot ≥ cos_min), then
+    N' = N + α M, R'² = R² (N + α M) / (N + M), τ' = (τ + Φ) R'² / R². The records are unpacked
+    once here: a call taking them would copy their arrays' descriptors at every hit point."""
+    vpos, vngs, vobj, R2, N, tau, found = hits.pos, hits.ngs, hits.obj, hits.R2, hits.N, hits.tau, hits.found
+    ppos, pngs, ppow, pobj = photons.pos, photons.ngs, photons.power, photons.obj
+    cells, start, count, mask, inv_h = grid.cells, grid.start, grid.count, grid.mask, grid.inv_h
     while True:
         a = claim(ctr, chunk, V)
         if a < 0:
             break
         b = min(V, a + chunk)
         for i in range(a, b):
-            _gather_one(i, hits, photons, grid, alpha, cos_min)
+            r2 = R2[i]
+            r = math.sqrt(r2)
+            x = vpos[i, 0]
+            y = vpos[i, 1]
+            z = vpos[i, 2]
+            ix0 = np.int64(math.floor((x - r) * inv_h))
+            ix1 = np.int64(math.floor((x + r) * inv_h))
+            iy0 = np.int64(math.floor((y - r) * inv_h))
+            iy1 = np.int64(math.floor((y + r) * inv_h))
+            iz0 = np.int64(math.floor((z - r) * inv_h))
+            iz1 = np.int64(math.floor((z + r) * inv_h))
+            M = 0
+            f0 = 0.0
+            f1 = 0.0
+            f2 = 0.0
+            o = vobj[i]
+            nx = vngs[i, 0]
+            ny = vngs[i, 1]
+            nz = vngs[i, 2]
+            for cx in range(ix0, ix1 + 1):
+                for cy in range(iy0, iy1 + 1):
+                    for cz in range(iz0, iz1 + 1):
+                        h = _hash(cx, cy, cz, mask)
+                        s = start[h]
+                        for jj in range(s, s + count[h]):
+                            if cells[jj, 0] != cx or cells[jj, 1] != cy or cells[jj, 2] != cz:
+                                continue
+                            if pobj[jj] != o:
+                                continue
+                            dx = ppos[jj, 0] - x
+                            dy = ppos[jj, 1] - y
+                            dz = ppos[jj, 2] - z
+                            if dx * dx + dy * dy + dz * dz > r2:
+                                continue
+                            if pngs[jj, 0] * nx + pngs[jj, 1] * ny + pngs[jj, 2] * nz < cos_min:
+                                continue
+                            M += 1
+                            f0 += ppow[jj, 0]
+                            f1 += ppow[jj, 1]
+                            f2 += ppow[jj, 2]
+            found[i] = M
+            if M > 0:
+                n_new = N[i] + alpha * M
+                ratio = n_new / (N[i] + M)
+                R2[i] = r2 * ratio
+                tau[i, 0] = (tau[i, 0] + f0) * ratio
+                tau[i, 1] = (tau[i, 1] + f1) * ratio
+                tau[i, 2] = (tau[i, 2] + f2) * ratio
+                N[i] = n_new
         done(ctr, b - a)
-
-
-@njit(cache=True, nogil=True)
-def _gather_one(i, hits, photons, grid, alpha, cos_min):
-    """Hit point i: the photons of its object within R_i whose normals agree (dot ≥ cos_min),
-    then N' = N + α M, R'² = R² (N + α M) / (N + M), τ' = (τ + Φ) R'² / R²."""
-    r2 = hits.R2[i]
-    r = math.sqrt(r2)
-    x = hits.pos[i, 0]
-    y = hits.pos[i, 1]
-    z = hits.pos[i, 2]
-    inv_h = grid.inv_h
-    ix0 = np.int64(math.floor((x - r) * inv_h))
-    ix1 = np.int64(math.floor((x + r) * inv_h))
-    iy0 = np.int64(math.floor((y - r) * inv_h))
-    iy1 = np.int64(math.floor((y + r) * inv_h))
-    iz0 = np.int64(math.floor((z - r) * inv_h))
-    iz1 = np.int64(math.floor((z + r) * inv_h))
-    M = 0
-    f0 = 0.0
-    f1 = 0.0
-    f2 = 0.0
-    o = hits.obj[i]
-    nx = hits.ngs[i, 0]
-    ny = hits.ngs[i, 1]
-    nz = hits.ngs[i, 2]
-    cells, ppos, pngs, ppow, pobj = grid.cells, photons.pos, photons.ngs, photons.power, photons.obj
-    for cx in range(ix0, ix1 + 1):
-        for cy in range(iy0, iy1 + 1):
-            for cz in range(iz0, iz1 + 1):
-                h = _hash(cx, cy, cz, grid.mask)
-                s = grid.start[h]
-                for jj in range(s, s + grid.count[h]):
-                    if cells[jj, 0] != cx or cells[jj, 1] != cy or cells[jj, 2] != cz:
-                        continue
-                    if pobj[jj] != o:
-                        continue
-                    dx = ppos[jj, 0] - x
-                    dy = ppos[jj, 1] - y
-                    dz = ppos[jj, 2] - z
-                    if dx * dx + dy * dy + dz * dz > r2:
-                        continue
-                    if pngs[jj, 0] * nx + pngs[jj, 1] * ny + pngs[jj, 2] * nz < cos_min:
-                        continue
-                    M += 1
-                    f0 += ppow[jj, 0]
-                    f1 += ppow[jj, 1]
-                    f2 += ppow[jj, 2]
-    hits.found[i] = M
-    if M > 0:
-        N, tau = hits.N, hits.tau
-        n_new = N[i] + alpha * M
-        ratio = n_new / (N[i] + M)
-        hits.R2[i] = r2 * ratio
-        tau[i, 0] = (tau[i, 0] + f0) * ratio
-        tau[i, 1] = (tau[i, 1] + f1) * ratio
-        tau[i, 2] = (tau[i, 2] + f2) * ratio
-        N[i] = n_new
 
 
 @njit(cache=True, nogil=True)
@@ -207,14 +204,16 @@ def gather_photons(ctr, one, blocks, grid, photons, cos_min, touched):
     entry); the slots block t found go to touched.slots[bounds[t]:], in order of first hit, and
     their count to grid.n_touched[t]."""
     ppos, pngs, ppow, pobj = photons.pos, photons.ngs, photons.power, photons.obj
-    M, Phi = touched.M, touched.Phi
-    per_class = grid.per_class
+    M, Phi, slots = touched.M, touched.Phi, touched.slots
+    per_class, bounds, n_touched, inv_h0, vmask = grid.per_class, grid.bounds, grid.n_touched, grid.inv_h0, grid.mask
+    gpos, gngs, gobj, gR2, gcells, gclass = grid.pos, grid.ngs, grid.obj, grid.R2, grid.cells, grid.klass
+    vstart, vcount = grid.start, grid.count
     while True:
         t = claim(ctr, 1, blocks)
         if t < 0:
             break
-        a = grid.bounds[t]
-        b = grid.bounds[t + 1]
+        a = bounds[t]
+        b = bounds[t + 1]
         n_t = 0
         for j in range(ppos.shape[0]):
             x = ppos[j, 0]
@@ -224,36 +223,36 @@ def gather_photons(ctr, one, blocks, grid, photons, cos_min, touched):
             for k in range(per_class.shape[0]):
                 if per_class[k] == 0:
                     continue
-                inv_h = grid.inv_h0 * (1 << k)
+                inv_h = inv_h0 * (1 << k)
                 cx0 = np.int64(math.floor(x * inv_h))
                 cy0 = np.int64(math.floor(y * inv_h))
                 cz0 = np.int64(math.floor(z * inv_h))
                 for cx in range(cx0 - 1, cx0 + 2):
                     for cy in range(cy0 - 1, cy0 + 2):
                         for cz in range(cz0 - 1, cz0 + 2):
-                            hh = _hash_class(cx, cy, cz, k, grid.mask)
-                            s0 = max(grid.start[hh], a)
-                            s1 = min(grid.start[hh] + grid.count[hh], b)
+                            hh = _hash_class(cx, cy, cz, k, vmask)
+                            s0 = max(vstart[hh], a)
+                            s1 = min(vstart[hh] + vcount[hh], b)
                             for si in range(s0, s1):
-                                if grid.cells[si, 0] != cx or grid.cells[si, 1] != cy or grid.cells[si, 2] != cz \
-                                        or grid.klass[si] != k or grid.obj[si] != o:
+                                if gcells[si, 0] != cx or gcells[si, 1] != cy or gcells[si, 2] != cz \
+                                        or gclass[si] != k or gobj[si] != o:
                                     continue
-                                dx = x - grid.pos[si, 0]
-                                dy = y - grid.pos[si, 1]
-                                dz = z - grid.pos[si, 2]
-                                if dx * dx + dy * dy + dz * dz > grid.R2[si]:
+                                dx = x - gpos[si, 0]
+                                dy = y - gpos[si, 1]
+                                dz = z - gpos[si, 2]
+                                if dx * dx + dy * dy + dz * dz > gR2[si]:
                                     continue
-                                if pngs[j, 0] * grid.ngs[si, 0] + pngs[j, 1] * grid.ngs[si, 1] \
-                                        + pngs[j, 2] * grid.ngs[si, 2] < cos_min:
+                                if pngs[j, 0] * gngs[si, 0] + pngs[j, 1] * gngs[si, 1] \
+                                        + pngs[j, 2] * gngs[si, 2] < cos_min:
                                     continue
                                 if M[si] == 0:
-                                    touched.slots[a + n_t] = si
+                                    slots[a + n_t] = si
                                     n_t += 1
                                 M[si] += 1
                                 Phi[si, 0] += ppow[j, 0]
                                 Phi[si, 1] += ppow[j, 1]
                                 Phi[si, 2] += ppow[j, 2]
-        grid.n_touched[t] = n_t
+        n_touched[t] = n_t
         done(ctr, 1)
 
 
