@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from native.sampler import _MASK32, _ints
+from native.sampler import _MASK32
 
 U32 = np.uint32
 
