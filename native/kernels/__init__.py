@@ -23,7 +23,7 @@ import sys
 import numba
 
 _DIR = os.path.dirname(os.path.abspath(__file__))
-# Every kernel source in this directory (a function inlines from any of them).
+# Every kernel source, so that a new kernel file is part of the cache's stamp without being listed.
 _SOURCES = tuple(sorted(os.path.basename(p) for p in glob.glob(os.path.join(_DIR, "*.py"))))
 
 

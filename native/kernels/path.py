@@ -148,7 +148,7 @@ def light_sample(lights, tri_obj, remap, skip_remap, keys, P, I, p, lb, fr):
     if not (lpdf > 0 and luminance(f) > 0):
         return False, zero, zero, 0.0, lwi
     if skip_remap:
-        tri = LK.sampled_triangle(lights, u_sel)
+        tri = LK.sampled_triangle(lights, p, u_sel)
         if tri >= 0 and tri_obj[tri] >= 0 and tri_obj[tri] < len(remap) and remap[tri_obj[tri]]:
             return False, zero, zero, 0.0, lwi
     cos = abs(dot(lwi, cn))
