@@ -70,7 +70,7 @@ def _nee(ctx, cl, p, P, I, dim, block_remap_emitters=False) -> np.ndarray:
     m = np.nonzero(ok)[0]
     org, vis = _shadow_test(ctx, p, cl.ng, ls, m)
     if block_remap_emitters:
-        mesh = np.nonzero(vis & (lights.select(u_sel[m]) == lights.count))[0]
+        mesh = np.nonzero(vis & (ls.light[m] == lights.count))[0]
         if len(mesh):
             # The first surface a little beyond the sampled point: is it a remapping object?
             far = (ls.dist[m][mesh] * (1 + 1e-3) + 1e-4).astype(np.float32)

@@ -52,6 +52,12 @@ def finite3(v):
 
 
 @njit(**_J)
+def max3(v):
+    """The largest of a 3-tuple's components."""
+    return max(v[0], max(v[1], v[2]))
+
+
+@njit(**_J)
 def luminance(c):
     """CIE Y of linear Rec.709 c (colour.LUMINANCE_COEFFICIENTS, compiled in as constants: an
     array argument would cost two atomic reference-count updates per use)."""

@@ -17,7 +17,7 @@ import numpy as np
 from ... import photons as photon_mod
 from ... import ppm
 from ...settings import SPEC_BY_NAME
-from .. import path, warmup
+from .. import path
 from . import direct, glossy, vertices
 from .state import EMISSION_VERTEX, GLOSSY_VERTEX, PHOTON_VERTEX, FTVState, accumulate
 
@@ -384,11 +384,12 @@ class _FTV:
         return res
 
 
-def render_ftv(scene, settings, reporter):
-    seconds = warmup.ensure(reporter)
+def render_ftv(scene, settings, reporter, compile_seconds=0.0):
+    """FTV's render; compile_seconds: the kernels' warm-up before it (integrators/registry.py
+    runs warmup.ensure, which itself runs FTV's kernels, so this module cannot import it)."""
     ctx = path.Context(scene, settings, reporter=reporter)
     try:
-        return _FTV(ctx, reporter, seconds).run()
+        return _FTV(ctx, reporter, compile_seconds).run()
     finally:
         ctx.close()
 
