@@ -1,0 +1,10 @@
+"""Shader programs: node trees compiled (by the add-on's export/shader_graph.py) into small
+programs over a hit's attributes, and their interpreter (after Cycles' SVM).
+
+    program.py   the format: opcodes, attribute layout, output slots, packing
+    builder.py   building a program with constant folding
+    eval.py      the numba interpreter (one material, one hit)
+    textures.py  the image store (8-bit as uint8, float as half where exact) and filtered lookup
+
+No bpy here: the add-on turns Blender's node trees and images into these arrays.
+"""
