@@ -167,6 +167,8 @@ class Scene:
     width, height: output resolution in pixels (after the render percentage).
     pixel_aspect: pixel aspect x / y.
     world:       RGB radiance of a constant world background.
+    shading:     native.shading.hit.ShadingData: per-hit shader programs, images and per-corner
+                 attributes (None: every material is constant).
     """
     positions: np.ndarray = field(default_factory=lambda: np.zeros((0, 3, 3), np.float32))
     normals: np.ndarray = field(default_factory=lambda: np.zeros((0, 3, 3), np.float32))
@@ -180,6 +182,7 @@ class Scene:
     width: int = 64
     height: int = 64
     pixel_aspect: float = 1.0
+    shading: object = None
 
     # -- construction helpers ------------------------------------------------------------------
     def add_mesh(self, positions, normals, material: int, obj: int) -> None:
@@ -238,6 +241,10 @@ class Scene:
         for i, light in enumerate(self.lights):
             arrays[f"light_matrix_{i}"] = np.asarray(light.matrix, np.float64)
             header["lights"].append({k: v for k, v in dataclasses.asdict(light).items() if k != "matrix"})
+        if self.shading is not None:
+            from .shading.hit import to_arrays
+            sh_arrays, header["shading"] = to_arrays(self.shading)
+            arrays.update(sh_arrays)
         arrays["header"] = np.frombuffer(json.dumps(header, default=_json_default).encode(), np.uint8)
         np.savez_compressed(path, **arrays)
 

@@ -266,6 +266,9 @@ def _check_triangles(s, warnings) -> None:
                              f"{object_id.min()} to {object_id.max()}, {len(s.objects)} objects)")
     material_id = material_id.astype(np.int32)
     object_id = object_id.astype(np.int32)
+    sh = getattr(s, "shading", None)
+    if sh is not None and sh.corner.size and sh.corner.shape[0] != T:
+        raise SceneError(f"the shading attributes have {sh.corner.shape[0]} triangles, the scene {T}")
     p = positions.astype(np.float64)                                   # (T, 3, 3)
     with np.errstate(invalid="ignore", over="ignore"):
         finite = np.isfinite(p).all(axis=(1, 2))
@@ -281,6 +284,9 @@ def _check_triangles(s, warnings) -> None:
             warnings.append(f"{bad} degenerate or non-finite triangles were skipped (objects {who})")
         p, normals = p[keep], normals[keep]
         material_id, object_id = material_id[keep], object_id[keep]
+        if getattr(s, "shading", None) is not None:
+            from .shading.hit import masked
+            s.shading = masked(s.shading, keep)
     # Missing or non-finite shading normals become the geometric normal.
     n = normals.astype(np.float64)                                     # (T', 3, 3)
     with np.errstate(invalid="ignore", over="ignore"):
@@ -430,6 +436,12 @@ def _parse(cls, z):
     cm = _entry(z, "camera_matrix", "fiu", (4, 4), "real numbers")
     scene.camera = Camera(matrix=cm.astype(np.float64), **_record(Camera, header["camera"], "the camera",
                                                                   skip=("matrix",)))
+    if "shading" in header:
+        from .shading.hit import from_arrays
+        try:
+            scene.shading = from_arrays(z, header["shading"])
+        except (KeyError, ValueError, TypeError) as e:
+            raise SceneError(f"its shader programs are damaged ({e})") from None
     return scene
 
 

@@ -12,6 +12,9 @@ collection instances, geometry-node instances — each with its matrix_world):
                             triangles with corner normals. Geometry is read once per mesh and
                             placed per instance.
     materials  material.py  each material used, converted once (warnings name material and node)
+               shader_graph.py  and compiled into a shader program (native/shading) evaluated
+                            per hit; images.py reads its images once, attributes.py the UV maps,
+                            colour attributes and tangents its programs read
     lights     light.py     POINT / SPOT / SUN / AREA with Cycles' radiometry
     world      world.py     a constant background (Background Color × Strength)
     camera     camera.py    scene.camera (none: ExportError); resolution × percentage / 100
@@ -34,7 +37,12 @@ from native import scene as native_scene
 
 from .camera import convert_camera, render_resolution
 from .light import convert_light
+from native.shading.hit import ShadingData, needs_hit
+
+from .attributes import assemble, place_corners, read_corners
+from .images import ImageCache
 from .material import convert_material, default_material
+from .shader_graph import Attributes, compile_material, constant_material
 from .mesh import GEOMETRY_TYPES, BadMesh, place, read_mesh
 from .world import convert_world
 
@@ -70,15 +78,48 @@ class _Materials:
         self.warnings = warnings
         self.list = []
         self.index = {}
+        self.images = ImageCache()
+        self.attrs = Attributes()
+        self.programs = []
+        self.kinds = []
 
     def id_of(self, material) -> int:
         key = None if material is None else (material.original.name_full if material.is_evaluated
                                              else material.name_full)
         if key not in self.index:
-            nm = convert_material(material, self.warnings) if material is not None else default_material()
+            prog, kind = None, None
+            if material is None:
+                nm = default_material()
+            else:
+                nm, prog, kind = self._convert(material)
             self.index[key] = len(self.list)
             self.list.append(nm)
+            self.programs.append(prog)
+            self.kinds.append(kind)
         return self.index[key]
+
+    def _convert(self, material):
+        """(native Material, Program or None, shader kind): the shader program when the
+        compiler understands the surface (shader_graph.py), its constant reduction as the
+        native Material; otherwise material.py's conversion alone."""
+        own: list = []
+        try:
+            compiled = compile_material(material, self.images, self.attrs, own)
+        except Exception as e:                       # a node tree this compiler trips over
+            self.warnings.append(f"material '{material.name}': its node tree could not be compiled "
+                                 f"({type(e).__name__}: {e}): its inputs render as constants")
+            return convert_material(material, self.warnings), None, None
+        if compiled.kind is None:
+            nm = convert_material(material, self.warnings)
+            self.warnings.extend(own)
+            return nm, None, None
+        mat_warnings: list = []
+        nm = constant_material(compiled, material, mat_warnings)
+        self.warnings.extend(own + mat_warnings)
+        return nm, compiled.program, compiled.kind
+
+    def varying(self, ids) -> bool:
+        return any(needs_hit(self.programs[i]) for i in ids)
 
     def lut(self, obj) -> np.ndarray:
         """(S,) int32: material slot index -> scene material index (at least one entry)."""
@@ -103,6 +144,17 @@ def _read_local(obj, warnings: list):
     mesh = obj.to_mesh()
     try:
         return _checked_read(obj, mesh, warnings) if mesh is not None else None
+    finally:
+        obj.to_mesh_clear()
+
+
+def _read_corners(obj, attrs, warnings: list) -> dict:
+    """attributes.read_corners of an evaluated geometry object ({} without a mesh)."""
+    if obj.type == "MESH":
+        return read_corners(obj, obj.data, attrs, warnings)
+    mesh = obj.to_mesh()
+    try:
+        return read_corners(obj, mesh, attrs, warnings) if mesh is not None else {}
     finally:
         obj.to_mesh_clear()
 
@@ -277,8 +329,18 @@ def _export(depsgraph, sync: SceneSync, need_camera: bool = True):
         objects.append(native_scene.Object(obj.name, remap_cache[obj_key]))
         if local.triangle_count == 0:
             continue
-        pos, nrm = sync._place(obj.name, local, np.array(inst.matrix_world, np.float64), persistent)
-        items.append((pos, nrm, local.mat_index, lut_cache[lut_key], len(objects) - 1))
+        matrix = np.array(inst.matrix_world, np.float64)
+        pos, nrm = sync._place(obj.name, local, matrix, persistent)
+        cols = {}
+        if materials.varying(lut_cache[lut_key]):
+            # The attributes its shader programs read (attributes.py), per mesh once per export.
+            at = materials.attrs
+            ckey = ("corners", obj.data.as_pointer() if obj.type == "MESH" else obj.as_pointer(), len(at.uv),
+                    len(at.color), tuple(sorted(at.tangents)), at.needs_generated, at.needs_object)
+            if ckey not in frame_cache:
+                frame_cache[ckey] = _read_corners(obj, materials.attrs, warnings)
+            cols = place_corners(frame_cache[ckey], matrix)
+        items.append((pos, nrm, local.mat_index, lut_cache[lut_key], len(objects) - 1, cols))
     for gone in set(sync.meshes) - seen:
         sync.meshes.pop(gone, None)
         sync.placed.pop(gone, None)
@@ -292,7 +354,7 @@ def _export(depsgraph, sync: SceneSync, need_camera: bool = True):
     material_id = np.empty(total, np.int32)  # (T,)
     object_id = np.empty(total, np.int32)  # (T,)
     start = 0
-    for pos, nrm, mat_index, lut, oi in items:
+    for pos, nrm, mat_index, lut, oi, _cols in items:
         sl = slice(start, start + len(pos))
         positions[sl] = pos
         normals[sl] = nrm
@@ -302,7 +364,11 @@ def _export(depsgraph, sync: SceneSync, need_camera: bool = True):
 
     if not materials.list:
         materials.id_of(None)
-    nscene = native_scene.Scene(
+    shading = None
+    if any(needs_hit(p) for p in materials.programs):
+        corner, layout = assemble([(it[5], len(it[0])) for it in items], materials.attrs, total)
+        shading = ShadingData(materials.programs, materials.kinds, materials.images.store, corner, layout)
+    nscene = native_scene.Scene(shading=shading,
         positions=positions, normals=normals, material_id=material_id, object_id=object_id,
         materials=materials.list, objects=objects, lights=lights, camera=camera,
         world=convert_world(scene.world, warnings), width=width, height=height, pixel_aspect=pixel_aspect)

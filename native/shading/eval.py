@@ -535,8 +535,7 @@ def execute(code, c0, n, regs, attrs, meta, u8, f16, f32, curves):
                 ln = math.sqrt(_dot(va, va))
                 _put(regs, d, (va[0] / ln, va[1] / ln, va[2] / ln) if ln != 0.0 else (0.0, 0.0, 0.0))
         elif op == P.OP_MIX:
-            t = min(max(regs[a], 0.0), 1.0)
-            _put(regs, d, blend(p, t, _v(regs, b), _v(regs, c)))
+            _put(regs, d, blend(p, regs[a], _v(regs, b), _v(regs, c)))
         elif op == P.OP_TEX:
             r, g, bl, al = lookup(meta, u8, f16, f32, p, regs[a], regs[a + 1], b, c)
             regs[d] = r

@@ -54,7 +54,7 @@ O_TRANSMISSION = 6
 O_EMISSION = 7        # Emission Color (3)
 O_EMISSION_STRENGTH = 10
 O_ALPHA = 11
-O_NORMAL = 12         # shading normal, world space (3)
+O_NORMAL = 12         # shading normal, world space (3); (0, 0, 0): the hit's own normal
 O_MIX = 15            # MAX_MIX Mix Shader factors
 MAX_MIX = 4
 O_N = O_MIX + MAX_MIX
@@ -68,7 +68,7 @@ OP_ATTR = 0        # regs[dst : dst+b] = attrs[a : a+b]
 OP_COPY = 1        # regs[dst : dst+b] = regs[a : a+b]
 OP_MATH = 2        # regs[dst] = math(p, regs[a], regs[b], regs[c])            (Math node)
 OP_VMATH = 3       # dst = vmath(p, vec a, vec b, vec or scalar c)             (Vector Math)
-OP_MIX = 4         # regs[dst:+3] = blend(p, fac regs[a], colour a b, colour c)  (Mix, colour)
+OP_MIX = 4         # regs[dst:+3] = blend(p, fac regs[a] (not clamped), colour b, colour c)
 OP_TEX = 5         # regs[dst:+4] = image p at (regs[a], regs[a+1]); b interpolation, c extension
 OP_ENV = 6         # regs[dst:+4] = image p, equirectangular, at direction regs[a:+3]; b, c as OP_TEX
 OP_COLOR = 7       # regs[dst:+3] = colour-space conversion p (COL_*) of regs[a:+3]
@@ -182,3 +182,49 @@ def pack(programs: list) -> Packed:
     init = np.concatenate(inits).astype(np.float64) if inits else np.zeros(1, np.float64)
     cv = np.concatenate(curves).astype(np.float64) if curves else np.zeros((CURVE_N, 4), np.float64)
     return Packed(code.reshape(-1, 6), init, table, outs, varying, cv.reshape(-1, 4))
+
+
+# Register widths read through operands a, b, c (0: not a register; "n": b registers) and
+# written at dst, per opcode: what `check` bounds.
+_READS = {OP_ATTR: (0, 0, 0), OP_COPY: ("n", 0, 0), OP_MATH: (1, 1, 1), OP_VMATH: (3, 3, 1), OP_MIX: (1, 3, 3),
+          OP_TEX: (2, 0, 0), OP_ENV: (3, 0, 0), OP_COLOR: (3, 0, 0), OP_HSV: (3, 4, 0), OP_BRICON: (3, 1, 1),
+          OP_MAPPING: (3, 9, 0), OP_NORMALMAP: (1, 3, 0), OP_CHECKER: (3, 7, 0), OP_CURVE: (1, 3, 0),
+          OP_FRESNEL: (1, 3, 0), OP_LAYER: (1, 3, 0), OP_MAPRANGE: (1, 5, 0), OP_INVERT: (1, 3, 0), OP_BW: (3, 0, 0),
+          OP_SELECT: (1, 1, 1)}
+_WRITES = {OP_ATTR: "n", OP_COPY: "n", OP_MATH: 1, OP_VMATH: 3, OP_MIX: 3, OP_TEX: 4, OP_ENV: 4, OP_COLOR: 3,
+           OP_HSV: 3, OP_BRICON: 3, OP_MAPPING: 3, OP_NORMALMAP: 3, OP_CHECKER: 4, OP_CURVE: 4, OP_FRESNEL: 1,
+           OP_LAYER: 2, OP_MAPRANGE: 1, OP_INVERT: 3, OP_BW: 1, OP_SELECT: 1}
+
+
+def check(code, init, outs, n_curves: int, n_images: int | None = None) -> None:
+    """Raise ValueError unless every instruction of a program reads and writes only its own
+    registers, attributes, curve tables and images (a program read from a file is checked
+    before the interpreter, which trusts it, runs it)."""
+    R = len(init)
+    if code.ndim != 2 or code.shape[1] != 6 or outs.shape != (O_N,):
+        raise ValueError("a program's code must be (I, 6) and its outputs (O_N,)")
+    if len(outs) and (outs.min() < 0 or outs.max() >= R) or (R == 0 and len(outs)):
+        raise ValueError("a program's output refers to a register it does not have")
+    for k, (op, d, a, b, c, p) in enumerate(code.tolist()):
+        if op not in _READS:
+            raise ValueError(f"instruction {k}: unknown opcode {op}")
+        w = _WRITES[op]
+        w = b if w == "n" else w
+        if op == OP_ATTR and not (0 <= a and 0 <= b and a + b <= ATTR_N):
+            raise ValueError(f"instruction {k}: attributes {a}..{a + b} out of range")
+        if not (0 <= d and d + w <= R and w >= 0):
+            raise ValueError(f"instruction {k}: writes past its registers")
+        for v, need in zip((a, b, c), _READS[op]):
+            need = b if need == "n" else need
+            if op == OP_CURVE and v == b and b == -1:
+                continue
+            if need and not (0 <= v and v + need <= R):
+                raise ValueError(f"instruction {k}: reads past its registers")
+        if op == OP_MATH and not 0 <= p < len(MATH_OPS) or op == OP_MIX and not 0 <= p < len(BLEND_OPS):
+            raise ValueError(f"instruction {k}: unknown operation {p}")
+        if op == OP_CURVE and not 0 <= p < n_curves:
+            raise ValueError(f"instruction {k}: curve table {p} does not exist")
+        if op in (OP_TEX, OP_ENV) and n_images is not None and not 0 <= p < n_images:
+            raise ValueError(f"instruction {k}: image {p} does not exist")
+        if op == OP_NORMALMAP and not 0 <= c < MAX_UV:
+            raise ValueError(f"instruction {k}: UV set {c} does not exist")

@@ -97,6 +97,25 @@ class ImageStore:
         self._packed = None
         return len(self.names) - 1
 
+    @classmethod
+    def from_arrays(cls, names, meta, u8, u16, f32) -> "ImageStore":
+        """A store of arrays written by `arrays()`; ValueError when they do not fit together."""
+        st = cls()
+        meta = np.asarray(meta, np.int64).reshape(-1, META_N)
+        if len(names) != len(meta):
+            raise ValueError("image names and image table differ in length")
+        sizes = {KIND_U8: len(u8), KIND_U8_SRGB: len(u8), KIND_F16: len(u16), KIND_F32: len(f32)}
+        for off, w, h, kind in meta.tolist():
+            if kind not in sizes or w <= 0 or h <= 0 or off < 0 or off + w * h * 4 > sizes[kind]:
+                raise ValueError("an image's pixels lie outside the stored arrays")
+        st.names = list(names)
+        st._meta = [tuple(r) for r in meta.tolist()]
+        st._packed = (meta, np.asarray(u8, np.uint8) if len(u8) else np.zeros(4, np.uint8),
+                      np.asarray(u16, np.uint16) if len(u16) else np.zeros(4, np.uint16),
+                      np.asarray(f32, np.float32) if len(f32) else np.zeros(4, np.float32))
+        st._size = {KIND_U8: len(u8), KIND_F16: len(u16), KIND_F32: len(f32)}
+        return st
+
     def _pack(self):
         if self._packed is None:
             meta = np.array(self._meta, np.int64).reshape(-1, META_N)

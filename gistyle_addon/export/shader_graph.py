@@ -1,0 +1,888 @@
+"""Blender node trees -> shader programs (native/shading), after Cycles' ShaderGraph + SVMCompiler.
+
+    compiled = compile_material(material, images, attributes, warnings)
+    compiled.program   native.shading.program.Program (outputs: the lobe inputs program.O_*)
+    compiled.kind      the surface's shader: "PRINCIPLED", "DIFFUSE", "EMISSION", "TRANSPARENT", None
+    compiled.constants {Principled input name: folded constant} for the constant reduction
+
+The surface shader is found through reroutes and node groups; the shaders understood at this
+level are Principled BSDF, Diffuse BSDF, Emission, Transparent BSDF and a Mix Shader with a
+Transparent BSDF on one side (its factor becomes Alpha). Every input those shaders read is
+compiled demand-driven from the output back: each node an expression over the hit's attributes
+(Builder folds whatever is constant), so a material whose inputs are all constant compiles to
+constants (`Program.varying` False) and costs nothing at a hit.
+
+Value nodes compiled (Blender's identifiers): Image Texture (TEX_IMAGE: interpolation,
+extension, colour space, Alpha output, packed and external images), Environment Texture
+(TEX_ENVIRONMENT, equirectangular, worlds), Texture Coordinate (UV, Generated, Object, Normal,
+Reflection), UV Map, Geometry (Position, Normal, True Normal, Incoming), Mapping, Mix (float,
+vector, colour with every blend type) and the legacy MixRGB, Math, Vector Math, Separate /
+Combine Color (RGB, HSV, HSL) / RGB / HSV / XYZ, Color Attribute and Attribute (colour
+attributes and UV maps by name), Normal Map (tangent space with Blender's MikkTSpace tangents,
+world space), Map Range (float), Clamp, Invert, Gamma, Hue/Saturation/Value, Bright/Contrast,
+RGB to BW, RGB Curves, Color Ramp, Checker, Fresnel, Layer Weight, Light Path (ray type flags),
+Value, RGB, Reroute, node groups (nested; an unconnected group input reads the group node's
+own value). Implicit socket conversions as Cycles': colour -> float by luminance, vector ->
+float by the mean of its components, float -> colour / vector by replication.
+
+Anything else (a Noise Texture, Bump with a Height input, ...) makes the shader input it feeds
+fall back to that input's own value, and the material gets one message saying what the user
+sees: "material 'Wood': its Noise Texture is not supported: Base Color renders as the constant
+(0.8, 0.8, 0.8)". A node cycle or a group without a Group Output is reported the same way.
+A missing or empty image renders magenta (Cycles' missing-texture colour) with its file named.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from native.shading import program as P
+from native.shading.builder import Builder, Value
+from native.shading.textures import EXTENSIONS, INTERPOLATIONS
+
+MAGENTA = (1.0, 0.0, 1.0)
+PRINCIPLED_INPUTS = ("Base Color", "Metallic", "Roughness", "IOR", "Transmission Weight", "Emission Color",
+                     "Emission Strength", "Alpha", "Normal")
+# The slot defaults when a shader has no such input (a Diffuse BSDF's metallic, ...).
+SLOT_DEFAULTS = np.zeros(P.O_N)
+SLOT_DEFAULTS[P.O_BASE:P.O_BASE + 3] = 0.8
+SLOT_DEFAULTS[P.O_ROUGHNESS] = 0.5
+SLOT_DEFAULTS[P.O_IOR] = 1.5
+SLOT_DEFAULTS[P.O_EMISSION:P.O_EMISSION + 3] = 1.0
+SLOT_DEFAULTS[P.O_ALPHA] = 1.0
+
+
+class Unsupported(Exception):
+    """Compiling an input met something it cannot evaluate; `what` says what (for the message)."""
+
+    def __init__(self, what: str):
+        super().__init__(what)
+        self.what = what
+
+
+class Attributes:
+    """The per-corner attributes the scene's programs read, by name, each with its set index in
+    the hit's attribute array (program.A_UV / A_COLOR / A_TANGENT): "" is the mesh's active
+    render UV map / the default colour attribute. tangents: the UV set indices whose MikkTSpace
+    tangents are read. needs_generated / needs_object: Generated / Object coordinates are read."""
+
+    def __init__(self):
+        self.uv: list = []
+        self.color: list = []
+        self.tangents: set = set()
+        self.needs_generated = False
+        self.needs_object = False
+
+    def _index(self, names: list, name: str, limit: int, what: str) -> int:
+        if name not in names:
+            if len(names) >= limit:
+                raise Unsupported(f"{what} '{name}' (more than {limit} {what}s in one scene)")
+            names.append(name)
+        return names.index(name)
+
+    def uv_set(self, name: str) -> int:
+        return self._index(self.uv, name, P.MAX_UV, "UV map")
+
+    def color_set(self, name: str) -> int:
+        return self._index(self.color, name, P.MAX_COLOR, "colour attribute")
+
+
+def _active_link(sock):
+    if not sock.is_linked:
+        return None
+    for link in sock.links:
+        if not link.is_muted and link.is_valid:
+            return link
+    return None
+
+
+def _label(node) -> str:
+    """How the user knows a node: its type name (e.g. 'Noise Texture'), and its label if set."""
+    kind = node.bl_rna.name if hasattr(node, "bl_rna") else node.bl_idname
+    for suffix in (" Node",):
+        kind = kind[:-len(suffix)] if kind.endswith(suffix) else kind
+    if node.type == "GROUP" and getattr(node, "node_tree", None) is not None:
+        return f"node group '{node.node_tree.name}'"
+    return f"{kind} '{node.label}'" if node.label and node.label != kind else kind
+
+
+def _fmt(v) -> str:
+    v = np.atleast_1d(np.asarray(v, np.float64))
+    if len(v) == 1:
+        return f"{v[0]:.4g}"
+    return "(" + ", ".join(f"{x:.4g}" for x in v) + ")"
+
+
+def _sock_width(sock) -> int:
+    return {"VALUE": 1, "INT": 1, "BOOLEAN": 1, "RGBA": 3, "VECTOR": 3}.get(sock.type, 0)
+
+
+class _Compiler:
+    def __init__(self, material, images, attrs: Attributes, warnings: list, world: bool = False):
+        self.mat = material
+        self.images = images
+        self.attrs = attrs
+        self.warnings = warnings
+        self.world = world
+        self.b = Builder()
+        self.memo: dict = {}
+        self.active: set = set()
+        self.problems: list = []     # (what, shader input, fallback)
+        self.notes: list = []        # other messages (missing images, ...)
+
+    # -- sockets and links --------------------------------------------------------------------------
+    def socket_default(self, sock, width: int) -> Value:
+        dv = getattr(sock, "default_value", None)
+        if dv is None:
+            vals = np.zeros(width)
+        elif hasattr(dv, "__len__"):
+            vals = np.asarray(tuple(dv), np.float64)[:3]
+        else:
+            vals = np.array([float(dv)])
+        return self.b.const(self.convert(vals, sock.type, width))
+
+    @staticmethod
+    def convert(vals, from_type: str, width: int):
+        """Numbers of a socket of type from_type as `width` numbers (Cycles' implicit conversions)."""
+        vals = np.atleast_1d(vals)
+        if len(vals) == width:
+            return vals
+        if width == 1:
+            if from_type == "RGBA":
+                return np.array([0.2126 * vals[0] + 0.7152 * vals[1] + 0.0722 * vals[2]])
+            return np.array([vals[:3].mean()])
+        return np.full(width, vals[0])
+
+    def conv_value(self, v: Value, from_type: str, width: int) -> Value:
+        if v.width == width:
+            return v
+        if width == 1:
+            if from_type == "RGBA":
+                return self.b.op(P.OP_BW, 1, a=v)
+            s = self.math("ADD", self.b.part(v, 0), self.b.part(v, 1))
+            s = self.math("ADD", s, self.b.part(v, 2))
+            return self.math("MULTIPLY", s, self.b.const(1.0 / 3.0))
+        if v.width == 1:
+            return self.b.join([v, v, v])
+        return self.b.part(v, 0, width)
+
+    def input(self, ctx, node, key, width: int) -> Value:
+        """The value at input `key` (name, identifier or index) of node, as `width` numbers."""
+        sock = self._in_sock(node, key)
+        return self.sock_value(ctx, sock, width)
+
+    @staticmethod
+    def _in_sock(node, key):
+        if isinstance(key, int):
+            return node.inputs[key]
+        for s in node.inputs:
+            if s.identifier == key and s.enabled:
+                return s
+        for s in node.inputs:
+            if s.name == key and s.enabled:
+                return s
+        sock = node.inputs.get(key)
+        if sock is None:
+            raise KeyError(f"{node.name} has no input {key}")
+        return sock
+
+    def sock_value(self, ctx, sock, width: int, default_sock=None) -> Value:
+        link = _active_link(sock)
+        if link is None:
+            if sock.node.type == "GROUP_OUTPUT" or default_sock is not None:
+                pass
+            return self.socket_default(default_sock or sock, width)
+        src, out, ctx2 = link.from_node, link.from_socket, ctx
+        v, typ = self.output(ctx2, src, out, sock)
+        return self.conv_value(v, typ, width)
+
+    # -- node outputs -------------------------------------------------------------------------------
+    def output(self, ctx, node, out, into):
+        """(Value, socket type) of output socket `out` of node in group context ctx."""
+        key = (ctx, node.as_pointer(), out.identifier)
+        if key in self.memo:
+            return self.memo[key]
+        if key in self.active:
+            raise Unsupported(f"node tree has a cycle through '{node.name}'")
+        self.active.add(key)
+        try:
+            if node.mute:
+                res = self.muted(ctx, node, out, into)
+            else:
+                res = self.node_output(ctx, node, out, into)
+        finally:
+            self.active.discard(key)
+        self.memo[key] = res
+        return res
+
+    def muted(self, ctx, node, out, into):
+        """A muted node passes its first input of the output's type through (Blender's internal
+        links); without one its output is the output's default."""
+        for link in getattr(node, "internal_links", ()):
+            if link.to_socket.identifier == out.identifier:
+                w = _sock_width(out) or 3
+                return self.sock_value(ctx, link.from_socket, w), out.type
+        w = _sock_width(out) or 3
+        return self.b.const(np.zeros(w)), out.type
+
+    def node_output(self, ctx, node, out, into):
+        t = node.type
+        if t == "REROUTE":
+            w = _sock_width(out) or 3
+            link = _active_link(node.inputs[0])
+            if link is None:
+                return self.socket_default(into, _sock_width(into) or 3), into.type
+            v, typ = self.output(ctx, link.from_node, link.from_socket, into)
+            return v, typ
+        if t == "GROUP":
+            return self.group_output(ctx, node, out, into)
+        if t == "GROUP_INPUT":
+            if not ctx:
+                raise Unsupported("Group Input node outside a group")
+            group_node, outer = ctx[-1], ctx[:-1]
+            sock = next((s for s in group_node.inputs if s.identifier == out.identifier), None)
+            if sock is None:
+                return self.socket_default(into, _sock_width(into) or 3), into.type
+            w = _sock_width(sock) or 3
+            return self.sock_value(outer, sock, w), sock.type
+        handler = _NODES.get(t)
+        if handler is None:
+            raise Unsupported(f"its {_label(node)} is not supported")
+        res = handler(self, ctx, node, out)
+        if isinstance(res, dict):
+            v = res.get(out.identifier, res.get(out.name))
+            if v is None:
+                raise Unsupported(f"output '{out.name}' of its {_label(node)} is not supported")
+        else:
+            v = res
+        return v, out.type
+
+    def group_output(self, ctx, node, out, into):
+        tree = getattr(node, "node_tree", None)
+        if tree is None:
+            raise Unsupported(f"its group node '{node.name}' has no node group")
+        outs = [n for n in tree.nodes if n.type == "GROUP_OUTPUT"]
+        gout = next((n for n in outs if n.is_active_output), outs[0] if outs else None)
+        if gout is None:
+            raise Unsupported(f"its node group '{tree.name}' has no Group Output")
+        if len(ctx) > 32:
+            raise Unsupported(f"its node group '{tree.name}' nests more than 32 deep")
+        sock = next((s for s in gout.inputs if s.identifier == out.identifier), None)
+        if sock is None:
+            return self.socket_default(into, _sock_width(into) or 3), into.type
+        w = _sock_width(sock) or _sock_width(out) or 3
+        return self.sock_value(ctx + (node,), sock, w), sock.type
+
+    # -- helpers for handlers -----------------------------------------------------------------------
+    def math(self, name, a, b=None, c=None) -> Value:
+        z = self.b.const(0.0)
+        return self.b.op(P.OP_MATH, 1, a=a, b=b or z, c=c or z, p=P.MATH[name])
+
+    def per_channel(self, name, v: Value, b=None, c=None) -> Value:
+        parts = []
+        for i in range(v.width):
+            bi = b if b is None or b.width == 1 else self.b.part(b, i)
+            ci = c if c is None or c.width == 1 else self.b.part(c, i)
+            parts.append(self.math(name, self.b.part(v, i), bi, ci))
+        return self.b.join(parts)
+
+    def clamp01(self, v: Value) -> Value:
+        return self.per_channel("CLAMP01", v)
+
+    def uv(self, name: str = "") -> Value:
+        if self.world:
+            return self.b.const((0.0, 0.0, 0.0))
+        return self.b.attr(P.A_UV + 3 * self.attrs.uv_set(name), 3)
+
+    def generated(self) -> Value:
+        self.attrs.needs_generated = True
+        return self.b.attr(P.A_GEN, 3)
+
+    def normal(self) -> Value:
+        return self.b.attr(P.A_N, 3)
+
+    def vector_or(self, ctx, node, key, default) -> Value:
+        sock = self._in_sock(node, key)
+        if _active_link(sock) is None:
+            return default()
+        return self.sock_value(ctx, sock, 3)
+
+
+# -- node handlers ------------------------------------------------------------------------------------
+# Each returns the node's outputs: one Value, or {output identifier or name: Value}.
+
+def _value(c, ctx, node, out):
+    return c.b.const(float(node.outputs[0].default_value))
+
+
+def _rgb(c, ctx, node, out):
+    return c.b.const(tuple(node.outputs[0].default_value)[:3])
+
+
+def _tex_image(c, ctx, node, out):
+    image = node.image
+    alpha_used = any(_active_link_out(s) for s in node.outputs if s.name == "Alpha")
+    k, srgb_note = c.images.index_of(image, c) if image is not None else (None, None)
+    if k is None:
+        what = f"its Image Texture '{node.name}' has no image" if image is None else \
+            f"image '{image.name}' ({image.filepath or 'packed'}) is missing or empty"
+        c.notes.append(f"{what}: it renders magenta")
+        return {"Color": c.b.const(MAGENTA), "Alpha": c.b.const(1.0)}
+    if node.projection != "FLAT":
+        raise Unsupported(f"its Image Texture '{node.name}' uses {node.projection.title()} projection, "
+                          "which is not supported")
+    vec = c.vector_or(ctx, node, "Vector", c.uv)
+    rgba = c.b.op(P.OP_TEX, 4, a=vec, b=INTERPOLATIONS.get(node.interpolation, 0),
+                  c=EXTENSIONS.get(node.extension, 0), p=k, ints=("b", "c"))
+    col, alpha = c.b.part(rgba, 0, 3), c.b.part(rgba, 3)
+    mode = getattr(image, "alpha_mode", "STRAIGHT")
+    data = image.colorspace_settings.is_data if hasattr(image.colorspace_settings, "is_data") else False
+    if mode in ("NONE", "CHANNEL_PACKED") or data:
+        if mode == "NONE":
+            alpha = c.b.const(1.0)
+    elif not alpha_used:
+        # Cycles keeps images with associated alpha: the Color output alone is premultiplied.
+        col = c.per_channel("MULTIPLY", col, alpha)
+    return {"Color": col, "Alpha": alpha}
+
+
+def _active_link_out(sock):
+    return any(not lk.is_muted and lk.is_valid for lk in sock.links) if sock.is_linked else False
+
+
+def _tex_environment(c, ctx, node, out):
+    image = node.image
+    k = c.images.index_of(image, c)[0] if image is not None else None
+    if k is None:
+        c.notes.append(f"its Environment Texture '{node.name}' has no readable image: it renders magenta")
+        return {"Color": c.b.const(MAGENTA), "Alpha": c.b.const(1.0)}
+    if node.projection != "EQUIRECTANGULAR":
+        raise Unsupported(f"its Environment Texture's {node.projection.title()} projection is not supported")
+    vec = c.vector_or(ctx, node, "Vector", lambda: c.b.attr(P.A_GEN, 3))
+    rgba = c.b.op(P.OP_ENV, 4, a=vec, b=INTERPOLATIONS.get(node.interpolation, 0), c=EXTENSIONS["REPEAT"],
+                  p=k, ints=("b", "c"))
+    return {"Color": c.b.part(rgba, 0, 3), "Alpha": c.b.part(rgba, 3)}
+
+
+def _tex_coord(c, ctx, node, out):
+    name = out.name
+    if name == "UV":
+        return c.uv()
+    if name == "Generated":
+        return c.generated()
+    if name == "Normal":
+        return c.normal()
+    if name == "Object":
+        if getattr(node, "object", None) is not None:
+            raise Unsupported("its Texture Coordinate's Object output relative to another object is not supported")
+        c.attrs.needs_object = True
+        return c.b.attr(P.A_OBJ, 3)
+    if name == "Reflection":
+        inc = c.b.attr(P.A_I, 3)
+        neg = c.per_channel("MULTIPLY", inc, c.b.const(-1.0))
+        return c.b.op(P.OP_VMATH, 3, a=neg, b=c.normal(), c=c.b.const(0.0), p=P.VMATH["REFLECT"])
+    raise Unsupported(f"its Texture Coordinate's {name} output is not supported")
+
+
+def _uvmap(c, ctx, node, out):
+    return c.uv(node.uv_map)
+
+
+def _geometry(c, ctx, node, out):
+    offsets = {"Position": P.A_P, "Normal": P.A_N, "True Normal": P.A_NG, "Incoming": P.A_I}
+    if out.name not in offsets:
+        raise Unsupported(f"its Geometry node's {out.name} output is not supported")
+    return c.b.attr(offsets[out.name], 3)
+
+
+def _mapping(c, ctx, node, out):
+    kind = node.vector_type
+    v = c.input(ctx, node, "Vector", 3)
+    loc = c.input(ctx, node, "Location", 3) if kind in ("POINT", "TEXTURE") else c.b.const((0.0, 0.0, 0.0))
+    lrs = c.b.join([c.b.part(loc, i) for i in range(3)] +
+                   [c.b.part(c.input(ctx, node, "Rotation", 3), i) for i in range(3)] +
+                   [c.b.part(c.input(ctx, node, "Scale", 3), i) for i in range(3)])
+    return c.b.op(P.OP_MAPPING, 3, a=v, b=lrs, p=P.MAPPING_TYPES[kind])
+
+
+def _mix(c, ctx, node, out):
+    """ShaderNodeMix (Blender 3.4+): float, vector or colour."""
+    dt = node.data_type
+    if dt == "FLOAT":
+        t = c.input(ctx, node, "Factor_Float", 1)
+        if node.clamp_factor:
+            t = c.clamp01(t)
+        a, b = c.input(ctx, node, "A_Float", 1), c.input(ctx, node, "B_Float", 1)
+        return {"Result_Float": c.math("MULTIPLY_ADD", c.math("SUBTRACT", b, a), t, a)}
+    if dt == "VECTOR":
+        uniform = getattr(node, "factor_mode", "UNIFORM") == "UNIFORM"
+        t = c.input(ctx, node, "Factor_Float" if uniform else "Factor_Vector", 1 if uniform else 3)
+        if node.clamp_factor:
+            t = c.clamp01(t)
+        a, b = c.input(ctx, node, "A_Vector", 3), c.input(ctx, node, "B_Vector", 3)
+        d = c.per_channel("SUBTRACT", b, a)
+        return {"Result_Vector": c.per_channel("MULTIPLY_ADD", d, t, a)}
+    if dt != "RGBA":
+        raise Unsupported(f"its Mix node's {dt.title()} mode is not supported")
+    t = c.input(ctx, node, "Factor_Float", 1)
+    if node.clamp_factor:
+        t = c.clamp01(t)
+    res = c.b.op(P.OP_MIX, 3, a=t, b=c.input(ctx, node, "A_Color", 3), c=c.input(ctx, node, "B_Color", 3),
+                 p=P.BLEND[node.blend_type])
+    if node.clamp_result:
+        res = c.clamp01(res)
+    return {"Result_Color": res}
+
+
+def _mix_rgb(c, ctx, node, out):
+    t = c.clamp01(c.input(ctx, node, "Fac", 1))
+    res = c.b.op(P.OP_MIX, 3, a=t, b=c.input(ctx, node, 1, 3), c=c.input(ctx, node, 2, 3),
+                 p=P.BLEND[node.blend_type])
+    return c.clamp01(res) if node.use_clamp else res
+
+
+def _math(c, ctx, node, out):
+    op = node.operation
+    if op not in P.MATH:
+        raise Unsupported(f"its Math node's {op.title()} operation is not supported")
+    r = c.math(op, c.input(ctx, node, 0, 1), c.input(ctx, node, 1, 1), c.input(ctx, node, 2, 1))
+    return c.clamp01(r) if node.use_clamp else r
+
+
+_VM_COMPONENTWISE = {"ADD": "ADD", "SUBTRACT": "SUBTRACT", "MULTIPLY": "MULTIPLY", "DIVIDE": "DIVIDE",
+                     "MULTIPLY_ADD": "MULTIPLY_ADD", "ABSOLUTE": "ABSOLUTE", "POWER": "POWER", "SIGN": "SIGN",
+                     "MINIMUM": "MINIMUM", "MAXIMUM": "MAXIMUM", "FLOOR": "FLOOR", "CEIL": "CEIL",
+                     "FRACTION": "FRACT", "MODULO": "MODULO", "WRAP": "WRAP", "SNAP": "SNAP", "SINE": "SINE",
+                     "COSINE": "COSINE", "TANGENT": "TANGENT"}
+
+
+def _vector_math(c, ctx, node, out):
+    op = node.operation
+    a = c.input(ctx, node, 0, 3)
+    b = c.input(ctx, node, 1, 3)
+    if op == "SCALE":
+        v = c.per_channel("MULTIPLY", a, c.input(ctx, node, "Scale", 1))
+    elif op in _VM_COMPONENTWISE:
+        third = c.input(ctx, node, 2, 3) if op in ("MULTIPLY_ADD", "WRAP") else None
+        v = c.per_channel(_VM_COMPONENTWISE[op], a, b, third)
+    elif op in P.VMATH:
+        k = P.VMATH[op]
+        if op == "REFRACT":
+            third = c.input(ctx, node, "Scale", 1)
+        elif op == "FACEFORWARD":
+            third = c.input(ctx, node, 2, 3)
+        else:
+            third = c.b.const(0.0)
+        width = 1 if k in P.VMATH_SCALAR else 3
+        v = c.b.op(P.OP_VMATH, width, a=a, b=b, c=third, p=k)
+        if width == 1:
+            return {"Value": v, "Vector": c.b.join([v, v, v])}
+    else:
+        raise Unsupported(f"its Vector Math node's {op.title()} operation is not supported")
+    return {"Vector": v, "Value": c.b.const(0.0)}
+
+
+def _separate_color(c, ctx, node, out):
+    col = c.input(ctx, node, 0, 3)
+    mode = getattr(node, "mode", "RGB")
+    if node.type == "SEPHSV":
+        mode = "HSV"
+    if mode == "HSV":
+        col = c.b.op(P.OP_COLOR, 3, a=col, p=P.COL_RGB2HSV)
+    elif mode == "HSL":
+        col = c.b.op(P.OP_COLOR, 3, a=col, p=P.COL_RGB2HSL)
+    outs = [s.identifier for s in node.outputs]
+    return {outs[i]: c.b.part(col, i) for i in range(3)}
+
+
+def _combine_color(c, ctx, node, out):
+    col = c.b.join([c.input(ctx, node, i, 1) for i in range(3)])
+    mode = getattr(node, "mode", "RGB")
+    if node.type == "COMBHSV":
+        mode = "HSV"
+    if mode == "HSV":
+        return c.b.op(P.OP_COLOR, 3, a=col, p=P.COL_HSV2RGB)
+    if mode == "HSL":
+        return c.b.op(P.OP_COLOR, 3, a=col, p=P.COL_HSL2RGB)
+    return col
+
+
+def _separate_xyz(c, ctx, node, out):
+    v = c.input(ctx, node, 0, 3)
+    return {"X": c.b.part(v, 0), "Y": c.b.part(v, 1), "Z": c.b.part(v, 2)}
+
+
+def _combine_xyz(c, ctx, node, out):
+    return c.b.join([c.input(ctx, node, i, 1) for i in range(3)])
+
+
+def _colour_attr(c, ctx, name):
+    if c.world:
+        return {"Color": c.b.const((0.0, 0.0, 0.0)), "Alpha": c.b.const(0.0)}
+    rgba = c.b.attr(P.A_COLOR + 4 * c.attrs.color_set(name), 4)
+    return {"Color": c.b.part(rgba, 0, 3), "Alpha": c.b.part(rgba, 3)}
+
+
+def _vertex_color(c, ctx, node, out):
+    return _colour_attr(c, ctx, node.layer_name)
+
+
+def _attribute(c, ctx, node, out):
+    if node.attribute_type != "GEOMETRY":
+        raise Unsupported(f"its Attribute node of type {node.attribute_type.title()} is not supported")
+    name = node.attribute_name
+    mesh_uvs, mesh_colors = c.attrs.known_names if hasattr(c.attrs, "known_names") else ((), ())
+    if name in mesh_uvs and name not in mesh_colors:
+        v = c.uv(name)
+        return {"Vector": v, "Color": v, "Fac": c.conv_value(v, "VECTOR", 1), "Alpha": c.b.const(1.0)}
+    res = _colour_attr(c, ctx, name)
+    col = res["Color"]
+    return {"Color": col, "Vector": col, "Fac": c.b.op(P.OP_BW, 1, a=col), "Alpha": res["Alpha"]}
+
+
+def _normal_map(c, ctx, node, out):
+    space = node.space
+    if space not in ("TANGENT", "WORLD", "BLENDER_WORLD"):
+        raise Unsupported(f"its Normal Map in {space.replace('_', ' ').title()} space is not supported")
+    strength = c.input(ctx, node, "Strength", 1)
+    col = c.input(ctx, node, "Color", 3)
+    uvset = 0
+    if space == "TANGENT":
+        if c.world:
+            return c.normal()
+        uvset = c.attrs.uv_set(node.uv_map)
+        c.attrs.tangents.add(uvset)
+    return c.b.op(P.OP_NORMALMAP, 3, a=strength, b=col, c=uvset, p=P.NORMALMAP_SPACES[space], ints=("c",))
+
+
+def _bump(c, ctx, node, out):
+    h = node.inputs.get("Height")
+    if h is not None and _active_link(h) is not None:
+        raise Unsupported("its Bump node is not supported")
+    return c.vector_or(ctx, node, "Normal", c.normal)
+
+
+def _checker(c, ctx, node, out):
+    vec = c.vector_or(ctx, node, "Vector", c.generated)
+    args = c.b.join([c.b.part(c.input(ctx, node, "Color1", 3), i) for i in range(3)] +
+                    [c.b.part(c.input(ctx, node, "Color2", 3), i) for i in range(3)] +
+                    [c.input(ctx, node, "Scale", 1)])
+    r = c.b.op(P.OP_CHECKER, 4, a=vec, b=args)
+    return {"Color": c.b.part(r, 0, 3), "Fac": c.b.part(r, 3)}
+
+
+def _color_ramp(c, ctx, node, out):
+    ramp = node.color_ramp
+    xs = np.linspace(0.0, 1.0, P.CURVE_N)
+    table = np.array([tuple(ramp.evaluate(float(x))) for x in xs], np.float64)
+    k = c.b.curve_table(table)
+    flags = 1 if ramp.interpolation == "CONSTANT" else 0
+    r = c.b.op(P.OP_CURVE, 4, a=c.input(ctx, node, "Fac", 1), b=-1, c=flags, p=k, ints=("b", "c"))
+    return {"Color": c.b.part(r, 0, 3), "Alpha": c.b.part(r, 3)}
+
+
+def _rgb_curves(c, ctx, node, out):
+    m = node.mapping
+    m.initialize()
+    xs = np.linspace(0.0, 1.0, P.CURVE_N)
+    cv = m.curves
+    table = np.array([[m.evaluate(cv[i], m.evaluate(cv[3], float(x))) for i in range(3)] + [1.0] for x in xs])
+    k = c.b.curve_table(table)
+    r = c.b.op(P.OP_CURVE, 4, a=c.input(ctx, node, "Fac", 1), b=c.input(ctx, node, "Color", 3), c=2, p=k)
+    return c.b.part(r, 0, 3)
+
+
+def _fresnel(c, ctx, node, out):
+    return c.b.op(P.OP_FRESNEL, 1, a=c.input(ctx, node, "IOR", 1), b=c.vector_or(ctx, node, "Normal", c.normal))
+
+
+def _layer_weight(c, ctx, node, out):
+    r = c.b.op(P.OP_LAYER, 2, a=c.input(ctx, node, "Blend", 1), b=c.vector_or(ctx, node, "Normal", c.normal))
+    return {"Fresnel": c.b.part(r, 0), "Facing": c.b.part(r, 1)}
+
+
+def _light_path(c, ctx, node, out):
+    if out.name not in P.RAY_FLAGS:
+        raise Unsupported(f"its Light Path's {out.name} output is not supported")
+    return c.b.attr(P.A_RAY + P.RAY_FLAGS.index(out.name), 1)
+
+
+def _map_range(c, ctx, node, out):
+    if node.data_type != "FLOAT":
+        raise Unsupported("its Map Range in Vector mode is not supported")
+    args = c.b.join([c.input(ctx, node, i, 1) for i in range(1, 6)])
+    return {"Result": c.b.op(P.OP_MAPRANGE, 1, a=c.input(ctx, node, 0, 1), b=args, c=1 if node.clamp else 0,
+                             p=P.MAPRANGE_TYPES[node.interpolation_type], ints=("c",))}
+
+
+def _clamp(c, ctx, node, out):
+    v, lo, hi = (c.input(ctx, node, k, 1) for k in ("Value", "Min", "Max"))
+    if node.clamp_type == "RANGE":
+        lo, hi = c.math("MINIMUM", lo, hi), c.math("MAXIMUM", lo, hi)
+    return c.math("CLAMP", v, lo, hi)
+
+
+def _invert(c, ctx, node, out):
+    return c.b.op(P.OP_INVERT, 3, a=c.input(ctx, node, "Fac", 1), b=c.input(ctx, node, "Color", 3))
+
+
+def _gamma(c, ctx, node, out):
+    return c.per_channel("GAMMA", c.input(ctx, node, "Color", 3), c.input(ctx, node, "Gamma", 1))
+
+
+def _hue_sat(c, ctx, node, out):
+    args = c.b.join([c.input(ctx, node, k, 1) for k in ("Hue", "Saturation", "Value", "Fac")])
+    return c.b.op(P.OP_HSV, 3, a=c.input(ctx, node, "Color", 3), b=args)
+
+
+def _bright_contrast(c, ctx, node, out):
+    return c.b.op(P.OP_BRICON, 3, a=c.input(ctx, node, "Color", 3), b=c.input(ctx, node, "Bright", 1),
+                  c=c.input(ctx, node, "Contrast", 1))
+
+
+def _rgb_to_bw(c, ctx, node, out):
+    return c.b.op(P.OP_BW, 1, a=c.input(ctx, node, "Color", 3))
+
+
+_NODES = {
+    "VALUE": _value, "RGB": _rgb, "TEX_IMAGE": _tex_image, "TEX_ENVIRONMENT": _tex_environment,
+    "TEX_COORD": _tex_coord, "UVMAP": _uvmap, "NEW_GEOMETRY": _geometry, "MAPPING": _mapping, "MIX": _mix,
+    "MIX_RGB": _mix_rgb, "MATH": _math, "VECT_MATH": _vector_math, "SEPARATE_COLOR": _separate_color,
+    "SEPRGB": _separate_color, "SEPHSV": _separate_color, "COMBINE_COLOR": _combine_color,
+    "COMBRGB": _combine_color, "COMBHSV": _combine_color, "SEPXYZ": _separate_xyz, "COMBXYZ": _combine_xyz,
+    "VERTEX_COLOR": _vertex_color, "ATTRIBUTE": _attribute, "NORMAL_MAP": _normal_map, "BUMP": _bump,
+    "TEX_CHECKER": _checker, "VALTORGB": _color_ramp, "CURVE_RGB": _rgb_curves, "FRESNEL": _fresnel,
+    "LAYER_WEIGHT": _layer_weight, "LIGHT_PATH": _light_path, "MAP_RANGE": _map_range, "CLAMP": _clamp,
+    "INVERT": _invert, "GAMMA": _gamma, "HUE_SAT": _hue_sat, "BRIGHTCONTRAST": _bright_contrast,
+    "RGBTOBW": _rgb_to_bw,
+}
+SUPPORTED_NODES = frozenset(_NODES) | {"REROUTE", "GROUP", "GROUP_INPUT"}
+
+
+# -- shaders ------------------------------------------------------------------------------------------
+
+class Compiled:
+    """The result of compile_material (see the module docstring)."""
+
+    def __init__(self, program, kind, constants, node=None):
+        self.program = program
+        self.kind = kind
+        self.constants = constants
+        self.node = node          # the shader node the inputs were read from (None: none)
+
+
+def _shader_source(c, ctx, sock):
+    """(node, ctx) of the shader node feeding shader input sock, through reroutes and groups."""
+    for _ in range(256):
+        link = _active_link(sock)
+        if link is None:
+            return None, ctx
+        node, out = link.from_node, link.from_socket
+        if node.type == "REROUTE":
+            sock = node.inputs[0]
+            continue
+        if node.type == "GROUP" and not node.mute:
+            tree = node.node_tree
+            outs = [n for n in tree.nodes if n.type == "GROUP_OUTPUT"] if tree is not None else []
+            gout = next((n for n in outs if n.is_active_output), outs[0] if outs else None)
+            if gout is None:
+                raise Unsupported(f"its node group '{tree.name if tree else node.name}' has no Group Output")
+            sock = next(s for s in gout.inputs if s.identifier == out.identifier)
+            ctx = ctx + (node,)
+            continue
+        if node.type == "GROUP_INPUT" and ctx:
+            group_node = ctx[-1]
+            sock = next(s for s in group_node.inputs if s.identifier == out.identifier)
+            ctx = ctx[:-1]
+            continue
+        return node, ctx
+    raise Unsupported("its shader links loop through reroutes or groups")
+
+
+def _slot_inputs(kind):
+    if kind == "PRINCIPLED":
+        return {name: (P.OUTPUT_NAMES[name], name) for name in PRINCIPLED_INPUTS}
+    if kind == "DIFFUSE":
+        return {"Color": (P.O_BASE, "Base Color"), "Normal": (P.O_NORMAL, "Normal")}
+    if kind == "EMISSION":
+        return {"Color": (P.O_EMISSION, "Emission Color"), "Strength": (P.O_EMISSION_STRENGTH, "Emission Strength")}
+    return {}
+
+
+_KINDS = {"BSDF_PRINCIPLED": "PRINCIPLED", "BSDF_DIFFUSE": "DIFFUSE", "EMISSION": "EMISSION",
+          "BSDF_TRANSPARENT": "TRANSPARENT"}
+
+
+def compile_material(material, images, attrs: Attributes, warnings: list) -> Compiled:
+    """The program of one Blender material (see the module docstring); messages to warnings."""
+    c = _Compiler(material, images, attrs, warnings)
+    tree = material.node_tree if material is not None and material.use_nodes else None
+    out = tree.get_output_node("CYCLES") if tree is not None else None
+    surface = out.inputs.get("Surface") if out is not None else None
+    outputs, constants, kind, shader = {}, {}, None, None
+    alpha = None
+    try:
+        node, ctx = _shader_source(c, (), surface) if surface is not None else (None, ())
+        # A Mix Shader with a Transparent BSDF on one side: its factor is the opacity.
+        for _ in range(8):
+            if node is None or node.type != "MIX_SHADER" or node.mute:
+                break
+            n1, ctx1 = _shader_source(c, ctx, node.inputs[1])
+            n2, ctx2 = _shader_source(c, ctx, node.inputs[2])
+            t1 = n1 is not None and n1.type == "BSDF_TRANSPARENT"
+            t2 = n2 is not None and n2.type == "BSDF_TRANSPARENT"
+            if not (t1 or t2) or (t1 and t2):
+                break
+            fac = c.clamp01(c.input(ctx, node, "Fac", 1))
+            keep = c.math("SUBTRACT", c.b.const(1.0), fac) if t2 else fac
+            alpha = keep if alpha is None else c.math("MULTIPLY", alpha, keep)
+            node, ctx = (n2, ctx2) if t1 else (n1, ctx1)
+    except Unsupported as e:
+        c.problems.append((e.what, "Surface", None))
+        node, ctx = None, ()
+    if node is not None:
+        kind = _KINDS.get(node.type)
+        shader = node
+    if kind is not None:
+        for sock_name, (slot, label) in _slot_inputs(kind).items():
+            sock = node.inputs.get(sock_name)
+            if sock is None:
+                continue
+            w = P.OUTPUT_WIDTH.get(slot, 1)
+            try:
+                if slot == P.O_NORMAL and _active_link(sock) is None:
+                    continue                      # the hit's own normal
+                v = c.sock_value(ctx, sock, w)
+            except Unsupported as e:
+                v = c.socket_default(sock, w)
+                c.problems.append((e.what, label, v.const))
+            outputs[slot] = v
+            if v.known:
+                constants[sock_name] = v.const if w > 1 else v.const[0]
+        # The shader's other inputs (Coat Weight, Specular Tint, ...): constants only.
+        slots = _slot_inputs(kind)
+        for sock in node.inputs:
+            if sock.name in slots or sock.type == "SHADER" or not sock.enabled or _active_link(sock) is None:
+                continue
+            w = _sock_width(sock)
+            if not w:
+                continue
+            try:
+                v = c.sock_value(ctx, sock, w)
+            except Unsupported as e:
+                v = c.socket_default(sock, w)
+                c.problems.append((e.what, sock.name, v.const))
+                continue
+            if v.known:
+                constants[sock.name] = v.const if w > 1 else v.const[0]
+            else:
+                v = c.socket_default(sock, w)
+                c.problems.append((f"its {sock.name} input varies over the surface, which is only supported "
+                                   "for Base Color, Metallic, Roughness, Emission, Alpha and Normal",
+                                   sock.name, v.const))
+        if kind == "TRANSPARENT":
+            outputs[P.O_ALPHA] = c.b.const(0.0)
+    if alpha is not None:
+        outputs[P.O_ALPHA] = alpha if P.O_ALPHA not in outputs else c.math("MULTIPLY", alpha, outputs[P.O_ALPHA])
+    if P.O_ALPHA in outputs and outputs[P.O_ALPHA].known:
+        constants["Alpha"] = outputs[P.O_ALPHA].const[0]
+    if P.O_NORMAL not in outputs:
+        outputs[P.O_NORMAL] = c.b.const((0.0, 0.0, 0.0))     # the hit's own normal
+    prog = c.b.finish(outputs, SLOT_DEFAULTS)
+    name = material.name if material is not None else "Default"
+    parts = [f"{what}: {label} renders as the constant {_fmt(fb)}" if fb is not None else what
+             for what, label, fb in c.problems] + c.notes
+    if parts:
+        warnings.append(f"material '{name}': " + "; ".join(dict.fromkeys(parts)))
+    return Compiled(prog, kind, constants, shader)
+
+
+def compile_world(world, images, warnings: list):
+    """(Program or None, strength-free constant colour or None) of a world whose Background
+    Color is driven by nodes (an Environment Texture, ...); the program's O_EMISSION is the
+    background colour and O_EMISSION_STRENGTH its strength. None when the world is constant."""
+    if world is None or not world.use_nodes or world.node_tree is None:
+        return None
+    out = world.node_tree.get_output_node("CYCLES")
+    surface = out.inputs.get("Surface") if out is not None else None
+    c = _Compiler(world, images, Attributes(), warnings, world=True)
+    try:
+        node, ctx = _shader_source(c, (), surface) if surface is not None else (None, ())
+        if node is None or node.type != "BACKGROUND":
+            return None
+        col = c.input(ctx, node, "Color", 3)
+        strength = c.input(ctx, node, "Strength", 1)
+    except Unsupported as e:
+        warnings.append(f"world '{world.name}': {e.what}: the world renders as a constant")
+        return None
+    for n in c.notes:
+        warnings.append(f"world '{world.name}': {n}")
+    prog = c.b.finish({P.O_EMISSION: col, P.O_EMISSION_STRENGTH: strength}, SLOT_DEFAULTS)
+    return prog if prog.varying else None
+
+
+# -- the constant reduction of a compiled shader --------------------------------------------------------
+
+class _Sock:
+    """A socket with a folded constant, for material.py's converter (never linked)."""
+    is_linked = False
+    links = ()
+
+    def __init__(self, sock, value):
+        self.name = sock.name
+        self.type = sock.type
+        self.enabled = sock.enabled
+        dv = sock.default_value if hasattr(sock, "default_value") else 0.0
+        if value is None:
+            self.default_value = dv
+        elif hasattr(dv, "__len__"):
+            v = list(value) if hasattr(value, "__len__") else [value] * 3
+            self.default_value = tuple(v[:3]) + tuple(dv)[3:] if len(dv) > 3 else tuple(v[:len(dv)])
+        else:
+            self.default_value = float(value if not hasattr(value, "__len__") else value[0])
+
+
+class _Inputs(list):
+    def get(self, name, default=None):
+        return next((s for s in self if s.name == name), default)
+
+    def __getitem__(self, key):
+        if isinstance(key, str):
+            s = self.get(key)
+            if s is None:
+                raise KeyError(key)
+            return s
+        return list.__getitem__(self, key)
+
+    def __contains__(self, name):
+        return self.get(name) is not None
+
+
+class _Node:
+    """The compiled shader node as material.py's converter reads it: every input a constant
+    (folded through groups and value nodes; a varying one its own socket value, which the
+    per-hit program replaces)."""
+
+    def __init__(self, node, constants):
+        self._node = node
+        self.type = node.type
+        self.name = node.name
+        self.bl_idname = node.bl_idname
+        self.mute = False
+        self.distribution = getattr(node, "distribution", "MULTI_GGX")
+        self.inputs = _Inputs(_Sock(s, constants.get(s.name)) for s in node.inputs if s.enabled)
+
+    def as_pointer(self):
+        return self._node.as_pointer()
+
+
+def constant_material(compiled: Compiled, material, warnings: list):
+    """native.scene.Material of a compiled shader (its constant reduction: material.py's
+    mapping of the shader node with every input at its folded constant)."""
+    from native import scene as native_scene
+    from .material import _Converter
+    name = material.name if material is not None else "Default"
+    if compiled.kind == "TRANSPARENT":
+        return native_scene.Material(name=name, diffuse=(0.0, 0.0, 0.0))
+    conv = _Converter(material, warnings)
+    node = _Node(compiled.node, compiled.constants)
+    return conv.reduce(conv.shader(node), node)

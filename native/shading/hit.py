@@ -1,0 +1,376 @@
+"""A material's program at a path vertex: the closure inputs of one hit (numba), and the scene-
+side data it reads (`ShadingData`, bpy-free; the add-on's exporter fills it).
+
+The lobes stay native/kernels/bsdf.py's fixed set. For a material with a varying program the
+exporter's material (the constant reduction, native.scene.Material) is the template, and
+`variants` adds rows to the material table: white-coloured copies of it at ROUGH_BINS
+roughnesses, dielectric and (when Metallic varies) metallic. At a hit (`closure_inputs`):
+
+  1. the program runs on the hit's attributes (position, normals, incoming, UV sets, colour
+     attributes, MikkTSpace tangents, Generated / Object coordinates, ray type);
+  2. Alpha: with probability 1 − α the ray passes through (stochastic transparency, as Cycles'
+     transparent BSDF; the caller continues it unchanged);
+  3. Metallic m: the metallic row with probability m, else the dielectric one (the mixture
+     (1 − m)·dielectric + m·metal of Principled v2, one component per sample);
+     Roughness r: one of the two bins around r, the upper with probability frac(r·(BINS − 1))
+     (linear interpolation of the closure in roughness, one bin per sample);
+  4. the colours: diffuse × Base Color, glass × √Base Color (Principled's transmission tint),
+     metallic F0 = Base Color (clamped to 1), emission = Emission Color × Strength; the normal
+     the program's Normal when it gives one.
+
+One uniform number decides 2-3 (it is rescaled after each decision, so each decision sees a
+uniform number). Non-finite program outputs take the material's constant values (`fallback`).
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numba import njit
+
+from ..kernels.bsdf import Lobes
+from . import program as P
+from .eval import run
+from .textures import ImageStore
+
+ROUGH_BINS = 17
+KIND_NONE, KIND_PRINCIPLED, KIND_DIFFUSE, KIND_EMISSION, KIND_TRANSPARENT = 0, 1, 2, 3, 4
+KINDS = {None: KIND_NONE, "PRINCIPLED": KIND_PRINCIPLED, "DIFFUSE": KIND_DIFFUSE, "EMISSION": KIND_EMISSION,
+         "TRANSPARENT": KIND_TRANSPARENT}
+# Corner attribute layout (ShadingData.layout): column of UV set j, colour set j, tangent set j
+# (−1: absent), then Generated and Object coordinates.
+L_UV = 0
+L_COLOR = L_UV + P.MAX_UV
+L_TANGENT = L_COLOR + P.MAX_COLOR
+L_GEN = L_TANGENT + P.MAX_UV
+L_OBJ = L_GEN + 1
+L_N = L_OBJ + 1
+
+_J = dict(cache=True, nogil=True, error_model="numpy")
+
+
+@dataclass
+class ShadingData:
+    """Per-hit shading of a scene (native.scene.Scene.shading; None: every material constant).
+
+    programs: per material a program.Program or None (constant).
+    kinds:    per material the shader its program feeds (KINDS key).
+    images:   textures.ImageStore.
+    corner:   (T, 3, C) float32 per-triangle-corner attributes, columns per `layout`:
+              UV (u, v), colour (r, g, b, a), tangent (world xyz, bitangent sign), Generated (3),
+              Object (3); C may be 0.
+    layout:   (L_N,) int64 column of each attribute set, −1 when absent.
+    world:    a program for the world's background (O_EMISSION × O_EMISSION_STRENGTH at the
+              escaped direction), or None.
+    """
+    programs: list = field(default_factory=list)
+    kinds: list = field(default_factory=list)
+    images: ImageStore = field(default_factory=ImageStore)
+    corner: np.ndarray = field(default_factory=lambda: np.zeros((0, 3, 0), np.float32))
+    layout: np.ndarray = field(default_factory=lambda: np.full(L_N, -1, np.int64))
+    world: object = None
+
+    def any_varying(self) -> bool:
+        return any(needs_hit(p) for p in self.programs)
+
+
+def needs_hit(prog) -> bool:
+    """Does material's program run at hits: it varies, or its constant Alpha is below 1."""
+    return prog is not None and (prog.varying or prog.constant_outputs()[P.O_ALPHA] < 1.0)
+
+
+def variants(materials: list, shading: ShadingData | None):
+    """(materials', rows (M, 2, ROUGH_BINS) int64, emission_varies (M,) bool): the scene's
+    materials followed by the white rows of each varying material (see the module docstring;
+    rows[m, metal, bin], −1 where unused) and which materials' emission is per hit (their
+    template's emission is 0 in materials', so they are not sampled as lights)."""
+    from ..scene import Material
+    M = len(materials)
+    rows = np.full((M, 2, ROUGH_BINS), -1, np.int64)
+    em_var = np.zeros(M, bool)
+    out = list(materials)
+    if shading is None:
+        return out, rows, em_var
+    for m, prog in enumerate(shading.programs[:M]):
+        if not needs_hit(prog):
+            continue
+        kind = KINDS.get(shading.kinds[m] if m < len(shading.kinds) else None, KIND_NONE)
+        const = prog.constant_outputs()
+        varies = _varying_slots(prog)
+        base = materials[m]
+        if varies[P.O_EMISSION] or varies[P.O_EMISSION_STRENGTH]:
+            em_var[m] = True
+            out[m] = dataclasses.replace(base, emission=(0.0, 0.0, 0.0))
+        if kind not in (KIND_PRINCIPLED, KIND_DIFFUSE):
+            continue
+        white = (1.0, 1.0, 1.0)
+        t = min(max(float(const[P.O_TRANSMISSION]), 0.0), 1.0)
+        metals = (0, 1) if (kind == KIND_PRINCIPLED and varies[P.O_METALLIC]) else \
+            ((1,) if kind == KIND_PRINCIPLED and const[P.O_METALLIC] >= 0.5 else (0,))
+        bins = range(ROUGH_BINS) if (kind == KIND_PRINCIPLED and varies[P.O_ROUGHNESS]) else (None,)
+        for metal in metals:
+            for j in bins:
+                kw = {"emission": (0.0, 0.0, 0.0), "name": f"{base.name} (per hit)"}
+                if kind == KIND_DIFFUSE:
+                    kw["diffuse"] = white
+                else:
+                    if j is not None:
+                        a = (j / (ROUGH_BINS - 1)) ** 2
+                        kw.update(glossy_alpha=a, glass_alpha=a)
+                    if metal:
+                        kw.update(diffuse=(0.0, 0.0, 0.0), glass=(0.0, 0.0, 0.0), glossy=white,
+                                  glossy_fresnel="CONDUCTOR", glossy_ms_color=None, ior=base.ior or 1.5)
+                    else:
+                        kw.update(diffuse=(1.0 - t,) * 3, glass=(t,) * 3 if t > 0 else (0.0, 0.0, 0.0))
+                        if base.glossy_fresnel == "CONDUCTOR":   # the template rounded Metallic to 1
+                            kw.update(glossy=(1.0 - t,) * 3, glossy_fresnel="DIELECTRIC", glossy_f82_tint=white)
+                row = len(out)
+                out.append(dataclasses.replace(base, **kw))
+                for jj in (range(ROUGH_BINS) if j is None else (j,)):
+                    rows[m, metal, jj] = row
+        if len(metals) == 1:
+            rows[m, 1 - metals[0]] = rows[m, metals[0]]
+    return out, rows, em_var
+
+
+def _varying_slots(prog) -> np.ndarray:
+    """(O_N,) bool: output slots whose register is written by an instruction."""
+    written = np.zeros(len(prog.init), bool)
+    widths = {P.OP_ATTR: None, P.OP_COPY: None, P.OP_TEX: 4, P.OP_ENV: 4, P.OP_CHECKER: 4, P.OP_CURVE: 4,
+              P.OP_LAYER: 2, P.OP_MATH: 1, P.OP_FRESNEL: 1, P.OP_MAPRANGE: 1, P.OP_BW: 1, P.OP_SELECT: 1}
+    for row in prog.code:
+        w = widths.get(int(row[0]), 3)
+        if w is None:
+            w = int(row[3])
+        if int(row[0]) == P.OP_VMATH and int(row[5]) in P.VMATH_SCALAR:
+            w = 1
+        written[row[1]:row[1] + w] = True
+    return written[prog.outs]
+
+
+def pack(shading: ShadingData | None, rows: np.ndarray, em_var: np.ndarray, materials: list,
+         n_triangles: int) -> tuple:
+    """The tuple the path kernel reads (`closure_inputs`' sh): program arrays (program.pack),
+    per material varying (M,) bool, fallback (M, O_N), kinds (M,), variant rows, the image
+    store's arrays, corner (T, 3, C) float32, layout (L_N,) int64, emission per hit (M,) bool, Ē
+    per material-table row (M',). materials: the table's rows (variants included)."""
+    n_materials = len(materials)
+    progs = list(shading.programs[:n_materials]) if shading is not None else []
+    progs += [None] * (n_materials - len(progs))
+    pk = P.pack(progs)
+    pk.varying[:] = [needs_hit(p) for p in progs]
+    kinds = np.zeros(n_materials, np.int64)
+    fallback = np.zeros((n_materials, P.O_N), np.float64)
+    for m, prog in enumerate(progs):
+        if prog is not None:
+            fallback[m] = prog.constant_outputs()
+            kinds[m] = KINDS.get(shading.kinds[m] if m < len(shading.kinds) else None, KIND_NONE)
+    images = shading.images if shading is not None else ImageStore()
+    if not images.names:
+        images = ImageStore()
+        images.add(np.zeros((1, 1, 4), np.uint8), "none")
+    meta, u8, u16, f32 = images.arrays()
+    corner = shading.corner if shading is not None and shading.corner.size else np.zeros((max(n_triangles, 1), 3, 1),
+                                                                                          np.float32)
+    layout = shading.layout if shading is not None else np.full(L_N, -1, np.int64)
+    # Ē of each material-table row's glossy lobe (Multiscatter GGX; 1 otherwise), for tint_lobes.
+    from .. import albedo
+    e_avg = np.ones(len(materials))
+    for r, mat in enumerate(materials):
+        if mat.glossy_distribution == "MULTI_GGX" and mat.glossy_fresnel == "CONDUCTOR":
+            e_avg[r] = albedo.ggx_E_row(float(mat.glossy_alpha))[1]
+    return (pk.code, pk.init, pk.table, pk.outs, pk.curves, np.ascontiguousarray(pk.varying, np.bool_), fallback,
+            kinds, np.ascontiguousarray(rows, np.int64), meta, u8, u16, f32,
+            np.ascontiguousarray(corner, np.float32), np.ascontiguousarray(layout, np.int64),
+            np.ascontiguousarray(np.concatenate([em_var, np.zeros(n_materials - len(em_var), bool)]), np.bool_),
+            e_avg)
+
+
+@njit(**_J)
+def _corner(corner, prim, w, u, v, col, n, attrs, off):
+    for j in range(n):
+        attrs[off + j] = (w * corner[prim, 0, col + j] + u * corner[prim, 1, col + j]
+                          + v * corner[prim, 2, col + j])
+
+
+@njit(**_J)
+def hit_attributes(sh, prim, b1, b2, p, n, ng, wo, camera):
+    """The hit's attribute array (program.ATTR_N,) float64 (program.A_* layout)."""
+    corner = sh[13]
+    layout = sh[14]
+    attrs = np.zeros(P.ATTR_N)
+    for j in range(3):
+        attrs[P.A_P + j] = p[j]
+        attrs[P.A_N + j] = n[j]
+        attrs[P.A_NG + j] = ng[j]
+        attrs[P.A_I + j] = wo[j]
+    attrs[P.A_RAY] = 1.0 if camera else 0.0
+    attrs[P.A_RAY + 5] = 0.0 if camera else 1.0
+    u = np.float64(b1)
+    v = np.float64(b2)
+    w = 1.0 - u - v
+    for s in range(P.MAX_UV):
+        c = layout[L_UV + s]
+        if c >= 0:
+            _corner(corner, prim, w, u, v, c, 2, attrs, P.A_UV + 3 * s)
+        c = layout[L_TANGENT + s]
+        if c >= 0:
+            _corner(corner, prim, w, u, v, c, 4, attrs, P.A_TANGENT + 4 * s)
+            o = P.A_TANGENT + 4 * s
+            # Cycles: the tangent orthogonalised against the interpolated normal, the sign kept
+            tn = attrs[o] * n[0] + attrs[o + 1] * n[1] + attrs[o + 2] * n[2]
+            t0 = attrs[o] - tn * n[0]
+            t1 = attrs[o + 1] - tn * n[1]
+            t2 = attrs[o + 2] - tn * n[2]
+            ln = math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
+            if ln > 0.0:
+                attrs[o] = t0 / ln
+                attrs[o + 1] = t1 / ln
+                attrs[o + 2] = t2 / ln
+            attrs[o + 3] = -1.0 if attrs[o + 3] < 0.0 else 1.0
+    for s in range(P.MAX_COLOR):
+        c = layout[L_COLOR + s]
+        if c >= 0:
+            _corner(corner, prim, w, u, v, c, 4, attrs, P.A_COLOR + 4 * s)
+    if layout[L_GEN] >= 0:
+        _corner(corner, prim, w, u, v, layout[L_GEN], 3, attrs, P.A_GEN)
+    if layout[L_OBJ] >= 0:
+        _corner(corner, prim, w, u, v, layout[L_OBJ], 3, attrs, P.A_OBJ)
+    return attrs
+
+
+@njit(**_J)
+def closure_inputs(sh, m, prim, b1, b2, p, n, ng, wo, camera, u):
+    """The closure of material m (varying: sh[5][m]) at one hit; see the module docstring.
+
+    Returns (through, row, normal, diffuse_tint (3), glass_tint (3), f0 (3; −1: keep the row's),
+    emission (3)): through: the ray passes on (nothing else is meaningful then); row: the
+    material-table row whose lobes to set up."""
+    code, init, table, outs, curves, varying, fallback, kinds, rows = sh[0], sh[1], sh[2], sh[3], sh[4], sh[5], \
+        sh[6], sh[7], sh[8]
+    meta, u8, u16, f32 = sh[9], sh[10], sh[11], sh[12]
+    attrs = hit_attributes(sh, prim, b1, b2, p, n, ng, wo, camera)
+    out = np.empty(P.O_N)
+    run(code, init, table, outs, curves, m, attrs, meta, u8, u16, f32, out)
+    for j in range(P.O_N):
+        if not math.isfinite(out[j]):
+            out[j] = fallback[m, j]
+    one = (1.0, 1.0, 1.0)
+    alpha = min(max(out[P.O_ALPHA], 0.0), 1.0)
+    if u >= alpha:
+        return True, m, n, one, one, (-1.0, -1.0, -1.0), (0.0, 0.0, 0.0)
+    u = u / alpha if alpha > 0 else 0.0
+    kind = kinds[m]
+    s = max(out[P.O_EMISSION_STRENGTH], 0.0)
+    em = (max(out[P.O_EMISSION] * s, 0.0), max(out[P.O_EMISSION + 1] * s, 0.0), max(out[P.O_EMISSION + 2] * s, 0.0))
+    nn = (out[P.O_NORMAL], out[P.O_NORMAL + 1], out[P.O_NORMAL + 2])
+    ln = math.sqrt(nn[0] * nn[0] + nn[1] * nn[1] + nn[2] * nn[2])
+    normal = (nn[0] / ln, nn[1] / ln, nn[2] / ln) if ln > 0.5 else n
+    row = m
+    dt = one
+    gt = one
+    f0 = (-1.0, -1.0, -1.0)
+    if kind == KIND_PRINCIPLED or kind == KIND_DIFFUSE:
+        base = (max(out[P.O_BASE], 0.0), max(out[P.O_BASE + 1], 0.0), max(out[P.O_BASE + 2], 0.0))
+        metal = 0
+        if kind == KIND_PRINCIPLED:
+            mt = min(max(out[P.O_METALLIC], 0.0), 1.0)
+            if u < mt:
+                metal = 1
+                u = u / mt
+            else:
+                u = (u - mt) / (1.0 - mt) if mt < 1.0 else 0.0
+        r = min(max(out[P.O_ROUGHNESS], 0.0), 1.0) * (ROUGH_BINS - 1)
+        j = min(int(r), ROUGH_BINS - 1)
+        if j < ROUGH_BINS - 1 and u < r - j:
+            j += 1
+        row = rows[m, metal, j]
+        if row < 0:
+            row = m
+        if metal == 1:
+            f0 = (min(base[0], 1.0), min(base[1], 1.0), min(base[2], 1.0))
+        else:
+            dt = base
+            gt = (math.sqrt(min(base[0], 1.0)), math.sqrt(min(base[1], 1.0)), math.sqrt(min(base[2], 1.0)))
+    return False, row, normal, dt, gt, f0, em
+
+
+@njit(**_J)
+def tint_lobes(lb, dt, gt, f0, e_avg):
+    """bsdf.Lobes lb (set up from a white row) with the hit's colours: diffuse × dt, glass × gt,
+    glossy F0 = f0 unless f0[0] < 0, and then the Multiscatter GGX factor of that F0: with
+    F_ss = F0 + (1 − F0)/21 (∫ 2μ Schlick dμ) and the row's Ē = e_avg, F_ms = F_ss Ē / (1 − F_ss (1 − Ē))
+    (albedo.multiscatter_fms), factor 1 + F_ms (1 − E)/E = 1 + F_ms (g_ms_white − 1). Lobe selection
+    probabilities stay the white row's (any positive choice keeps the estimator unbiased: sample
+    and eval use the same ones)."""
+    g = lb.glossy
+    g_ms = lb.g_ms
+    if f0[0] >= 0:
+        g = f0
+        ms = [0.0, 0.0, 0.0]
+        for c in range(3):
+            fss = min(max(f0[c] + (1.0 - f0[c]) / 21.0, 0.0), 1.0)
+            fms = 1.0 if fss == 1.0 else fss * e_avg / max(1.0 - fss * (1.0 - e_avg), 1e-12)
+            ms[c] = 1.0 + fms * (lb.g_ms[c] - 1.0)
+        g_ms = (ms[0], ms[1], ms[2])
+    return Lobes((lb.diffuse[0] * dt[0], lb.diffuse[1] * dt[1], lb.diffuse[2] * dt[2]), g, lb.g_a2, lb.g_fres,
+                 (lb.glass[0] * gt[0], lb.glass[1] * gt[1], lb.glass[2] * gt[2]), lb.s_a2, lb.ior, lb.eta,
+                 lb.g_mirror, lb.s_smooth, lb.p_d, lb.p_g, lb.p_s, lb.g_b, g_ms, lb.s_ms, lb.d_a, lb.d_b,
+                 lb.d_ms, lb.c_w, lb.c_a2, lb.c_ior, lb.c_mirror, lb.p_c, lb.base_w)
+
+
+def masked(shading: ShadingData | None, keep: np.ndarray):
+    """shading with the per-triangle arrays of the triangles `keep` (T,) bool only (validation
+    drops degenerate triangles)."""
+    if shading is None or shading.corner.shape[0] != len(keep):
+        return shading
+    return dataclasses.replace(shading, corner=shading.corner[keep])
+
+
+def to_arrays(shading: ShadingData) -> tuple:
+    """(arrays {name: ndarray}, header dict) for Scene.save."""
+    arrays = {"sh_corner": shading.corner, "sh_layout": shading.layout}
+    meta, u8, u16, f32 = shading.images.arrays() if shading.images.names else (np.zeros((0, 4), np.int64),) + \
+        (np.zeros(0, np.uint8), np.zeros(0, np.uint16), np.zeros(0, np.float32))
+    arrays.update(sh_img_meta=meta, sh_img_u8=u8, sh_img_u16=u16, sh_img_f32=f32)
+    has = []
+    for m, prog in enumerate(shading.programs):
+        has.append(prog is not None)
+        if prog is not None:
+            arrays[f"sh_code_{m}"] = prog.code
+            arrays[f"sh_init_{m}"] = prog.init
+            arrays[f"sh_outs_{m}"] = prog.outs
+            arrays[f"sh_curves_{m}"] = np.asarray(prog.curves, np.float64).reshape(-1, 4)
+    header = {"kinds": [k for k in shading.kinds], "programs": has,
+              "varying": [bool(p.varying) if p is not None else False for p in shading.programs],
+              "images": list(shading.images.names)}
+    return arrays, header
+
+
+def from_arrays(z, header: dict) -> ShadingData:
+    """The inverse of to_arrays (z: the open .npz); raises ValueError / KeyError when damaged."""
+    def arr(name, dtype, ndim):
+        a = z[name]
+        if a.dtype != dtype or a.ndim != ndim:
+            raise ValueError(f"'{name}' must be a {ndim}-d {np.dtype(dtype).name} array")
+        return a
+    progs = []
+    for m, has in enumerate(header["programs"]):
+        if not has:
+            progs.append(None)
+            continue
+        code = arr(f"sh_code_{m}", np.int32, 2)
+        init = arr(f"sh_init_{m}", np.float64, 1)
+        outs = arr(f"sh_outs_{m}", np.int32, 1)
+        curves = arr(f"sh_curves_{m}", np.float64, 2).reshape(-1, P.CURVE_N, 4)
+        P.check(code, init, outs, len(curves), len(header["images"]))
+        progs.append(P.Program(code, init, outs, bool(header["varying"][m]), list(curves)))
+    store = ImageStore.from_arrays(header["images"], arr("sh_img_meta", np.int64, 2), arr("sh_img_u8", np.uint8, 1),
+                                   arr("sh_img_u16", np.uint16, 1), arr("sh_img_f32", np.float32, 1))
+    corner = arr("sh_corner", np.float32, 3)
+    layout = arr("sh_layout", np.int64, 1)
+    if len(layout) != L_N or layout.max(initial=-1) >= max(corner.shape[2], 0) + 1:
+        raise ValueError("'sh_layout' does not fit 'sh_corner'")
+    return ShadingData(progs, list(header["kinds"]), store, corner, layout)

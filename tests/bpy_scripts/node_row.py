@@ -1,0 +1,327 @@
+"""Write a .blend of a row of textured planes, one node setup each, for PT against Cycles.
+
+    python node_row.py OUT.blend SPEC_JSON
+
+SPEC_JSON: {"world": [r, g, b], "sun": strength (optional; a sun from the camera's upper left),
+"planes": [recipe name, ...]}. Plane k (2 × 2, UVs 0..1, facing the camera) sits at
+x = 2.2 (k − (K − 1)/2); an orthographic camera looks down +y with ortho scale 2.2 K, so plane k
+covers the middle 2/2.2 of the k-th square of a K : 1 image. Images are made here from a fixed
+seed and packed into the file (both renderers read the same pixels). The recipes (RECIPES) each
+build one material from the nodes named in their docstring.
+"""
+import json
+import math
+import os
+import random
+import sys
+
+import bpy
+
+
+def _image(name, w, h, seed, alpha=False, noncolor=False, normal=False, float_buffer=False):
+    rnd = random.Random(seed)
+    img = bpy.data.images.new(name, w, h, alpha=alpha, float_buffer=float_buffer)
+    if noncolor or normal:      # before the pixels: a colour-space change reloads a generated image
+        img.colorspace_settings.name = "Non-Color"
+    px = []
+    for _ in range(w * h):
+        if normal:
+            x, y = rnd.uniform(-0.5, 0.5), rnd.uniform(-0.5, 0.5)
+            z = math.sqrt(max(0.0, 1 - x * x - y * y))
+            px += [0.5 + 0.5 * x, 0.5 + 0.5 * y, 0.5 + 0.5 * z, 1.0]
+        else:
+            px += [rnd.random(), rnd.random(), rnd.random(), rnd.uniform(0.2, 1.0) if alpha else 1.0]
+    img.pixels = px
+    img.file_format = "OPEN_EXR" if float_buffer else "PNG"
+    img.pack()
+    return img
+
+
+def _new(name):
+    m = bpy.data.materials.new(name)
+    m.use_nodes = True
+    nt = m.node_tree
+    bsdf = nt.nodes["Principled BSDF"]
+    return m, nt, bsdf
+
+
+def _tex(nt, img, interp="Linear", ext="REPEAT", vector=None):
+    t = nt.nodes.new("ShaderNodeTexImage")
+    t.image, t.interpolation, t.extension = img, interp, ext
+    if vector is not None:
+        nt.links.new(vector, t.inputs["Vector"])
+    return t
+
+
+def _mapping(nt, scale=(1, 1, 1), loc=(0, 0, 0), rot=(0, 0, 0)):
+    tc = nt.nodes.new("ShaderNodeTexCoord")
+    mp = nt.nodes.new("ShaderNodeMapping")
+    mp.inputs["Scale"].default_value = scale
+    mp.inputs["Location"].default_value = loc
+    mp.inputs["Rotation"].default_value = rot
+    nt.links.new(tc.outputs["UV"], mp.inputs["Vector"])
+    return mp.outputs["Vector"]
+
+
+def image_linear_repeat():
+    """Image Texture (Linear, Repeat), Texture Coordinate UV, Mapping (scale 2, rotation)."""
+    m, nt, b = _new("image_linear_repeat")
+    t = _tex(nt, _image("lin", 6, 5, 1), "Linear", "REPEAT", _mapping(nt, (2, 1.5, 1), (0.1, 0.2, 0), (0, 0, 0.3)))
+    nt.links.new(t.outputs["Color"], b.inputs["Base Color"])
+    return m
+
+
+def image_closest_extend():
+    """Image Texture (Closest, Extend) through a Mapping that overshoots the image; UV Map node."""
+    m, nt, b = _new("image_closest_extend")
+    uv = nt.nodes.new("ShaderNodeUVMap")
+    mp = nt.nodes.new("ShaderNodeMapping")
+    mp.inputs["Scale"].default_value = (1.6, 1.6, 1)
+    mp.inputs["Location"].default_value = (-0.3, -0.3, 0)
+    nt.links.new(uv.outputs["UV"], mp.inputs["Vector"])
+    t = _tex(nt, _image("clo", 5, 4, 2), "Closest", "EXTEND", mp.outputs["Vector"])
+    nt.links.new(t.outputs["Color"], b.inputs["Base Color"])
+    return m
+
+
+def image_cubic_mirror():
+    """Image Texture (Cubic, Mirror), float image (half storage)."""
+    m, nt, b = _new("image_cubic_mirror")
+    t = _tex(nt, _image("cub", 5, 5, 3, float_buffer=True), "Cubic", "MIRROR", _mapping(nt, (2.5, 2.5, 1)))
+    nt.links.new(t.outputs["Color"], b.inputs["Base Color"])
+    return m
+
+
+def image_clip_alpha():
+    """Image Texture (Linear, Clip) with its Alpha into Principled Alpha (stochastic transparency)."""
+    m, nt, b = _new("image_clip_alpha")
+    t = _tex(nt, _image("alp", 4, 4, 4, alpha=True), "Linear", "CLIP", _mapping(nt, (1.3, 1.3, 1), (-0.15, -0.15, 0)))
+    nt.links.new(t.outputs["Color"], b.inputs["Base Color"])
+    nt.links.new(t.outputs["Alpha"], b.inputs["Alpha"])
+    return m
+
+
+def checker_mix_math():
+    """Checker (Generated), Mix (colour, Multiply), Math (Multiply Add), Separate Color, Value."""
+    m, nt, b = _new("checker_mix_math")
+    ch = nt.nodes.new("ShaderNodeTexChecker")
+    ch.inputs["Scale"].default_value = 3.0
+    ch.inputs["Color1"].default_value = (0.9, 0.3, 0.1, 1)
+    ch.inputs["Color2"].default_value = (0.1, 0.4, 0.8, 1)
+    t = _tex(nt, _image("mm", 4, 4, 5), "Linear", "REPEAT")
+    sep = nt.nodes.new("ShaderNodeSeparateColor")
+    nt.links.new(t.outputs["Color"], sep.inputs["Color"])
+    ma = nt.nodes.new("ShaderNodeMath")
+    ma.operation = "MULTIPLY_ADD"
+    ma.use_clamp = True
+    nt.links.new(sep.outputs[0], ma.inputs[0])
+    ma.inputs[1].default_value = 1.5
+    ma.inputs[2].default_value = -0.2
+    mix = nt.nodes.new("ShaderNodeMix")
+    mix.data_type, mix.blend_type = "RGBA", "MULTIPLY"
+    nt.links.new(ma.outputs[0], mix.inputs["Factor"])
+    nt.links.new(ch.outputs["Color"], mix.inputs["A"])
+    nt.links.new(t.outputs["Color"], mix.inputs["B"])
+    nt.links.new(mix.outputs["Result"], b.inputs["Base Color"])
+    return m
+
+
+def colour_ops():
+    """Hue/Saturation/Value, Bright/Contrast, Invert, Gamma, Color Ramp, RGB Curves, Combine Color (HSV)."""
+    m, nt, b = _new("colour_ops")
+    t = _tex(nt, _image("co", 4, 4, 6), "Linear", "REPEAT")
+    hsv = nt.nodes.new("ShaderNodeHueSaturation")
+    hsv.inputs["Hue"].default_value, hsv.inputs["Saturation"].default_value = 0.6, 1.3
+    nt.links.new(t.outputs["Color"], hsv.inputs["Color"])
+    bc = nt.nodes.new("ShaderNodeBrightContrast")
+    bc.inputs["Bright"].default_value, bc.inputs["Contrast"].default_value = 0.05, 0.3
+    nt.links.new(hsv.outputs["Color"], bc.inputs["Color"])
+    inv = nt.nodes.new("ShaderNodeInvert")
+    inv.inputs["Fac"].default_value = 0.3
+    nt.links.new(bc.outputs["Color"], inv.inputs["Color"])
+    gam = nt.nodes.new("ShaderNodeGamma")
+    gam.inputs["Gamma"].default_value = 1.7
+    nt.links.new(inv.outputs["Color"], gam.inputs["Color"])
+    cur = nt.nodes.new("ShaderNodeRGBCurve")
+    pt = cur.mapping.curves[3].points
+    pt[0].location, pt[1].location = (0.0, 0.1), (1.0, 0.9)
+    cur.mapping.curves[3].points.new(0.5, 0.7)
+    cur.mapping.update()
+    nt.links.new(gam.outputs["Color"], cur.inputs["Color"])
+    ramp = nt.nodes.new("ShaderNodeValToRGB")
+    ramp.color_ramp.elements[0].color = (0.2, 0.0, 0.4, 1)
+    ramp.color_ramp.elements[1].color = (1.0, 0.9, 0.3, 1)
+    bw = nt.nodes.new("ShaderNodeRGBToBW")
+    nt.links.new(t.outputs["Color"], bw.inputs["Color"])
+    nt.links.new(bw.outputs["Val"], ramp.inputs["Fac"])
+    mix = nt.nodes.new("ShaderNodeMix")
+    mix.data_type = "RGBA"
+    mix.inputs["Factor"].default_value = 0.5
+    nt.links.new(cur.outputs["Color"], mix.inputs["A"])
+    nt.links.new(ramp.outputs["Color"], mix.inputs["B"])
+    nt.links.new(mix.outputs["Result"], b.inputs["Base Color"])
+    return m
+
+
+def vertex_colour_group():
+    """Color Attribute (corner domain) through a node group (nested, with a default) and Reroute."""
+    m, nt, b = _new("vertex_colour_group")
+    inner = bpy.data.node_groups.new("Inner", "ShaderNodeTree")
+    inner.interface.new_socket("Col", in_out="INPUT", socket_type="NodeSocketColor")
+    s = inner.interface.new_socket("Gain", in_out="INPUT", socket_type="NodeSocketFloat")
+    s.default_value = 0.7
+    inner.interface.new_socket("Out", in_out="OUTPUT", socket_type="NodeSocketColor")
+    gi, go = inner.nodes.new("NodeGroupInput"), inner.nodes.new("NodeGroupOutput")
+    mx = inner.nodes.new("ShaderNodeMix")
+    mx.data_type, mx.blend_type = "RGBA", "SCREEN"
+    inner.links.new(gi.outputs["Gain"], mx.inputs["Factor"])
+    inner.links.new(gi.outputs["Col"], mx.inputs["A"])
+    mx.inputs["B"].default_value = (0.2, 0.3, 0.1, 1)
+    inner.links.new(mx.outputs["Result"], go.inputs["Out"])
+    outer = bpy.data.node_groups.new("Outer", "ShaderNodeTree")
+    outer.interface.new_socket("Col", in_out="INPUT", socket_type="NodeSocketColor")
+    outer.interface.new_socket("Out", in_out="OUTPUT", socket_type="NodeSocketColor")
+    gi2, go2 = outer.nodes.new("NodeGroupInput"), outer.nodes.new("NodeGroupOutput")
+    g = outer.nodes.new("ShaderNodeGroup")
+    g.node_tree = inner
+    outer.links.new(gi2.outputs["Col"], g.inputs["Col"])
+    outer.links.new(g.outputs["Out"], go2.inputs["Out"])
+    ca = nt.nodes.new("ShaderNodeVertexColor")
+    ca.layer_name = "Col"
+    rr = nt.nodes.new("NodeReroute")
+    nt.links.new(ca.outputs["Color"], rr.inputs[0])
+    go_ = nt.nodes.new("ShaderNodeGroup")
+    go_.node_tree = outer
+    nt.links.new(rr.outputs[0], go_.inputs["Col"])
+    nt.links.new(go_.outputs["Out"], b.inputs["Base Color"])
+    return m
+
+
+def normal_map_metal_rough():
+    """Normal Map (tangent space, MikkTSpace) and glTF metallic/roughness (Separate Color of an
+    image into Metallic and Roughness)."""
+    m, nt, b = _new("normal_map_metal_rough")
+    nm_img = _image("nrm", 4, 4, 7, normal=True)
+    t = _tex(nt, nm_img, "Linear", "REPEAT")
+    nm = nt.nodes.new("ShaderNodeNormalMap")
+    nm.inputs["Strength"].default_value = 0.8
+    nt.links.new(t.outputs["Color"], nm.inputs["Color"])
+    nt.links.new(nm.outputs["Normal"], b.inputs["Normal"])
+    mr = _tex(nt, _image("mr", 3, 3, 8, noncolor=True), "Closest", "REPEAT")
+    sep = nt.nodes.new("ShaderNodeSeparateColor")
+    nt.links.new(mr.outputs["Color"], sep.inputs["Color"])
+    nt.links.new(sep.outputs["Blue"], b.inputs["Metallic"])
+    nt.links.new(sep.outputs["Green"], b.inputs["Roughness"])
+    b.inputs["Base Color"].default_value = (0.8, 0.5, 0.3, 1)
+    return m
+
+
+def emission_transparent():
+    """Emission Color from an image (Principled, strength 2), inside a Mix Shader with a
+    Transparent BSDF whose factor is a Map Range of a Layer Weight... of the UV's x (Separate XYZ)."""
+    m, nt, b = _new("emission_transparent")
+    t = _tex(nt, _image("em", 4, 4, 9), "Linear", "REPEAT")
+    nt.links.new(t.outputs["Color"], b.inputs["Emission Color"])
+    b.inputs["Emission Strength"].default_value = 2.0
+    b.inputs["Base Color"].default_value = (0.3, 0.3, 0.3, 1)
+    tc = nt.nodes.new("ShaderNodeTexCoord")
+    sx = nt.nodes.new("ShaderNodeSeparateXYZ")
+    nt.links.new(tc.outputs["UV"], sx.inputs["Vector"])
+    mr = nt.nodes.new("ShaderNodeMapRange")
+    mr.inputs["From Min"].default_value, mr.inputs["From Max"].default_value = 0.2, 0.8
+    nt.links.new(sx.outputs["X"], mr.inputs["Value"])
+    tr = nt.nodes.new("ShaderNodeBsdfTransparent")
+    mix = nt.nodes.new("ShaderNodeMixShader")
+    nt.links.new(mr.outputs["Result"], mix.inputs["Fac"])
+    nt.links.new(tr.outputs[0], mix.inputs[1])
+    nt.links.new(b.outputs[0], mix.inputs[2])
+    out = nt.nodes["Material Output"]
+    nt.links.new(mix.outputs[0], out.inputs["Surface"])
+    return m
+
+
+def vector_math_clamp():
+    """Vector Math (Scale, Absolute, Dot Product), Clamp (Range), Combine XYZ, Fresnel as a Mix factor."""
+    m, nt, b = _new("vector_math_clamp")
+    tc = nt.nodes.new("ShaderNodeTexCoord")
+    vm = nt.nodes.new("ShaderNodeVectorMath")
+    vm.operation = "SCALE"
+    vm.inputs["Scale"].default_value = 2.0
+    nt.links.new(tc.outputs["UV"], vm.inputs[0])
+    vs = nt.nodes.new("ShaderNodeVectorMath")
+    vs.operation = "SUBTRACT"
+    vs.inputs[1].default_value = (1.0, 1.0, 0.0)
+    nt.links.new(vm.outputs["Vector"], vs.inputs[0])
+    va = nt.nodes.new("ShaderNodeVectorMath")
+    va.operation = "ABSOLUTE"
+    nt.links.new(vs.outputs["Vector"], va.inputs[0])
+    cl = nt.nodes.new("ShaderNodeClamp")
+    cl.clamp_type = "RANGE"
+    cl.inputs["Min"].default_value, cl.inputs["Max"].default_value = 0.9, 0.1
+    dot = nt.nodes.new("ShaderNodeVectorMath")
+    dot.operation = "DOT_PRODUCT"
+    dot.inputs[1].default_value = (0.5, 0.5, 0.0)
+    nt.links.new(va.outputs["Vector"], dot.inputs[0])
+    nt.links.new(dot.outputs["Value"], cl.inputs["Value"])
+    comb = nt.nodes.new("ShaderNodeCombineXYZ")
+    nt.links.new(cl.outputs["Result"], comb.inputs["X"])
+    comb.inputs["Y"].default_value = 0.4
+    nt.links.new(va.outputs["Vector"], comb.inputs["Z"])
+    fr = nt.nodes.new("ShaderNodeFresnel")
+    mix = nt.nodes.new("ShaderNodeMix")
+    mix.data_type = "RGBA"
+    nt.links.new(fr.outputs["Fac"], mix.inputs["Factor"])
+    nt.links.new(comb.outputs["Vector"], mix.inputs["A"])
+    mix.inputs["B"].default_value = (1, 1, 1, 1)
+    nt.links.new(mix.outputs["Result"], b.inputs["Base Color"])
+    return m
+
+
+RECIPES = {f.__name__: f for f in (image_linear_repeat, image_closest_extend, image_cubic_mirror, image_clip_alpha,
+                                   checker_mix_math, colour_ops, vertex_colour_group, normal_map_metal_rough,
+                                   emission_transparent, vector_math_clamp)}
+
+
+def _plane(k, K):
+    bpy.ops.mesh.primitive_plane_add(size=2.0, location=(2.2 * (k - (K - 1) / 2), 0.0, 0.0),
+                                     rotation=(math.pi / 2, 0.0, 0.0))
+    ob = bpy.context.object
+    me = ob.data
+    ca = me.color_attributes.new("Col", "FLOAT_COLOR", "CORNER")
+    cols = [(0.9, 0.1, 0.2, 1), (0.1, 0.8, 0.3, 1), (0.2, 0.3, 0.9, 1), (0.9, 0.9, 0.1, 1)]
+    for i, d in enumerate(ca.data):
+        d.color = cols[i % 4]
+    return ob
+
+
+def main(out, spec):
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    sc = bpy.context.scene
+    w = bpy.data.worlds.new("World")
+    sc.world = w
+    w.use_nodes = True
+    w.node_tree.nodes["Background"].inputs["Color"].default_value = (*spec.get("world", (1, 1, 1)), 1.0)
+    if spec.get("sun"):
+        sun = bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", "SUN"))
+        sun.data.energy = spec["sun"]
+        sun.data.angle = 0.0
+        sun.rotation_euler = (1.2, -0.5, 0.3)
+        sc.collection.objects.link(sun)
+    K = len(spec["planes"])
+    for k, name in enumerate(spec["planes"]):
+        ob = _plane(k, K)
+        ob.data.materials.append(RECIPES[name]())
+    cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+    sc.collection.objects.link(cam)
+    sc.camera = cam
+    cam.data.type = "ORTHO"
+    cam.data.ortho_scale = 2.2 * K
+    cam.location = (0.0, -10.0, 0.0)
+    cam.rotation_euler = (math.pi / 2, 0.0, 0.0)
+    sc.render.resolution_x, sc.render.resolution_y = 32 * K, 32
+    bpy.ops.wm.save_as_mainfile(filepath=os.path.abspath(out))
+
+
+main(sys.argv[1], json.loads(sys.argv[2]))
+sys.stdout.flush()
+os._exit(0)
