@@ -718,7 +718,7 @@ def _shade(ctx, k, S, hits, sel):
     try:
         _run(path._K.shade, K, k, ctx.sampler.seed, ctx._limits, o, d, np.arange(K, dtype=np.int64), beta,
              prev_pdf, prev_p, cnt, terminal, pix, idx, hit, t, prim, b1, b2, ctx.tri_p, ctx.tri_n, ctx.tri_ng,
-             ctx.tri_mat, ctx.tri_obj, ctx._emissive, ctx._emission, ctx._mt, ctx._lt, Ek, Wk, objk, want,
+             ctx.tri_mat, ctx.tri_obj, ctx._emissive, ctx._emission, ctx._mt, ctx._lt, ctx._sh, Ek, Wk, objk, want,
              _E3, _E3, _E3, _E1K, _E1I, 0, _E1B, sh_on, sh_o, sh_d, sh_t, sh_c, alive, live, nx_o, nx_d,
              nx_beta, nx_pdf, nx_p, nx_cnt, nx_term)
         FAST_CALLS[0] += 1

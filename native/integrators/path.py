@@ -28,6 +28,7 @@ import numpy as np
 from .. import bsdfs, camera as cameras, film as films, kernels
 from ..bsdfs import KIND_DIFFUSE, KIND_GLOSSY, KIND_NONE, KIND_TRANSMISSION  # noqa: F401 (re-exported)
 from ..geometry import normalize
+from ..shading import hit as shading_hit
 from ..image_io import luminance
 from ..kernels import path as _K
 from ..kernels.sched import run as _run
@@ -56,8 +57,11 @@ class Context:
         self.scene = scene
         self.settings = settings
         self.tracer = tracer or Tracer(scene.positions, settings.threads)
-        self.materials = bsdfs.MaterialTable(scene.materials)
+        # Materials with per-hit shader programs add white variant rows (native/shading/hit.py).
+        mats, rows, em_var = shading_hit.variants(scene.materials, scene.shading)
+        self.materials = bsdfs.MaterialTable(mats)
         self.lights = LightSet(scene, self.materials.emission)
+        self._sh = shading_hit.pack(scene.shading, rows, em_var, mats, len(scene.positions))
         self.remap = RemapTable(scene.objects)
         self.sampler = Sampler(settings.seed)
         p = np.ascontiguousarray(scene.positions, np.float64).reshape(-1, 3, 3)
@@ -365,7 +369,7 @@ def _trace(ctx: Context, pixel, index, want, accumulate, scratch=False, stack=Fa
              np.ascontiguousarray(hits.prim, np.int64), np.ascontiguousarray(hits.b1, np.float32),
              np.ascontiguousarray(hits.b2, np.float32),
              ctx.tri_p, ctx.tri_n, ctx.tri_ng, ctx.tri_mat, ctx.tri_obj, ctx._emissive, ctx._emission,
-             ctx._mt, lt, Ek, Wk, objk, want_flags,
+             ctx._mt, lt, ctx._sh, Ek, Wk, objk, want_flags,
              extras_k.get("n", _E3), extras_k.get("wi", _E3), extras_k.get("light_wi", _E3),
              extras_k.get("kind", _E1K), depth, stride, remap_on,
              sh_on, sh_o, sh_d, sh_t, sh_c, alive, live, nx_o, nx_d, nx_beta, nx_pdf, nx_p, nx_cnt, nx_term)

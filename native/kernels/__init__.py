@@ -23,6 +23,9 @@ import numba
 
 _DIR = os.path.dirname(os.path.abspath(__file__))
 _SOURCES = ("sched.py", "geom.py", "sampler.py", "bsdf.py", "lights.py", "path.py", "albedo.py")
+# Sources the kernels call into from outside this package (their code is compiled into the
+# callers' cache entries): a change drops the cache too.
+_CALLED = ("../shading/program.py", "../shading/eval.py", "../shading/textures.py", "../shading/hit.py")
 
 
 def _check_cache() -> None:
@@ -33,7 +36,7 @@ def _check_cache() -> None:
     try:
         tag = f"py{sys.version_info[0]}{sys.version_info[1]}"
         h = hashlib.sha256(numba.__version__.encode())
-        for name in _SOURCES:
+        for name in _SOURCES + _CALLED:
             with open(os.path.join(_DIR, name), "rb") as f:
                 h.update(f.read())
         digest = h.hexdigest()

@@ -16,7 +16,12 @@ The kernels are serial loops over chunks of rays claimed from an atomic counter 
 runs them on the calling thread and the pool threads). Each ray writes only its own record row
 and its own output slot, so the result does not depend on the number of threads.
 Sampler dimensions: 2 + DIMS_PER_BOUNCE·k + (0 light selection, 1-2 light position, 3 lobe,
-4-5 direction, 6 roulette), as path.py.
+4-5 direction, 6 roulette, 7 the closure of a per-hit material: native/shading/hit.py), as path.py.
+
+Materials with a varying shader program (sh, native/shading/hit.pack) get their closure at each
+hit from shading.hit.closure_inputs: a material-table row, colours, normal and emission; with
+probability 1 − Alpha the ray passes through the surface unchanged (stochastic transparency;
+it counts as a bounce of the wavefront). Constant materials read the table as before.
 """
 from __future__ import annotations
 
@@ -28,11 +33,12 @@ from numba import njit
 from . import bsdf as B
 from . import lights as LK
 from . import sampler as S
+from ..shading import hit as SH
 from .geom import dot, finite3, luminance, mis_power, normalize, offset_origin
 from .sched import claim, done
 
 DIMS_PER_BOUNCE = 8
-D_LIGHT_SEL, D_LIGHT_POS, D_LOBE, D_BSDF, D_RR = 0, 1, 3, 4, 6
+D_LIGHT_SEL, D_LIGHT_POS, D_LOBE, D_BSDF, D_RR, D_HIT = 0, 1, 3, 4, 6, 7
 INF = math.inf
 
 _J = dict(cache=True, nogil=True, error_model="numpy")
@@ -208,7 +214,7 @@ def camera_rays(ctr, chunk, nrows, seed, pixel, index, width, height, table, fra
 @njit(**_S)
 def shade(ctr, chunk, nrows, k, seed, lim, o, d, act, beta, prev_pdf, prev_p, cnt, terminal, pix, idx,
           hit, t_hit, prim, b1, b2,
-          tri_p, tri_n, tri_ng, tri_mat, tri_obj, emissive, emission, mt, lt,
+          tri_p, tri_n, tri_ng, tri_mat, tri_obj, emissive, emission, mt, lt, sh,
           Ek, Wk, objk, want, ex_n, ex_wi, ex_lwi, ex_kind,
           depth, stride, remap_on,
           sh_on, sh_o, sh_d, sh_t, sh_c,
@@ -221,7 +227,8 @@ def shade(ctr, chunk, nrows, k, seed, lim, o, d, act, beta, prev_pdf, prev_p, cn
     its origin; cnt (A, 3) int32 diffuse/glossy/transmission bounce counters; terminal (A,) bool;
     pix, idx (A,) int64 sampler pixel and index. Hits (A): hit bool, t_hit float32, prim int64,
     b1, b2 float32. Scene: triangle arrays (T, ...), emissive (M,) bool, emission (M, 3),
-    mt = MaterialTable.packed(), lt = LightSet.packed() (one flat array each).
+    mt = MaterialTable.packed(), lt = LightSet.packed() (one flat array each), sh the shader
+    programs (shading.hit.pack: a tuple of arrays).
     Record rows (N): Ek, Wk (N, 3) (zeros on entry), objk (N,) (−1 on entry); want (6,) bool: the
     extras n, wi, light_wi, kind (arrays (N, ...) when wanted, else empty), `accumulate`: then
     Ek is the radiance L (N, 3) += β ⊙ (E_k + D_k) and Wk, objk are not written (path.radiance),
@@ -246,6 +253,9 @@ def shade(ctr, chunk, nrows, k, seed, lim, o, d, act, beta, prev_pdf, prev_p, cn
     key_lobe = S.dim_key(seed, dim + D_LOBE)
     key_bsdf = S.dim_key(seed, dim + D_BSDF)
     key_rr = S.dim_key(seed, dim + D_RR)
+    key_hit = S.dim_key(seed, dim + D_HIT)
+    per_hit = sh[5]
+    em_var = sh[15]
     while True:
         a_ = claim(ctr, chunk, nrows)
         if a_ < 0:
@@ -293,6 +303,30 @@ def shade(ctr, chunk, nrows, k, seed, lim, o, d, act, beta, prev_pdf, prev_p, cn
             pr = prim[i]
             p, n, ng = hit_attributes(tri_p, tri_n, tri_ng, pr, b1[i], b2[i])
             m = tri_mat[pr]
+            row = m
+            if per_hit[m]:
+                # The material's program at this hit (native/shading/hit.py).
+                u_h = np.float64(S.get1k(key_hit, pix[i], idx[i]))
+                through, row, n, tint_d, tint_s, f0, em = SH.closure_inputs(
+                    sh, m, pr, b1[i], b2[i], p, n, ng, (-di[0], -di[1], -di[2]), camera, u_h)
+                if through:
+                    # Transparent here: the ray goes on unchanged (its MIS state too).
+                    live[i] = True
+                    alive[i] = k + 1 <= lim[0]
+                    _put3(nx_beta, i, _r3(beta, i))
+                    _put3(nx_o, i, offset_origin(p, ng, di))
+                    _put3(nx_d, i, di)
+                    nx_pdf[i] = prev_pdf[i]
+                    _put3(nx_p, i, _r3(prev_p, i))
+                    nx_cnt[i, 0] = cnt[i, 0]
+                    nx_cnt[i, 1] = cnt[i, 1]
+                    nx_cnt[i, 2] = cnt[i, 2]
+                    nx_term[i] = terminal[i]
+                    continue
+                if em_var[m]:
+                    e0 += em[0]
+                    e1 += em[1]
+                    e2 += em[2]
             if emissive[m]:
                 pe = LK.pdf_mesh(lt, pr, _r3(prev_p, i), p, ng)
                 w = mis_power(prev_pdf[i], pe) if bsdf_ray else 1.0
@@ -315,7 +349,9 @@ def shade(ctr, chunk, nrows, k, seed, lim, o, d, act, beta, prev_pdf, prev_p, cn
                 continue
             live[i] = True
             wo = (-di[0], -di[1], -di[2])
-            lb, cn, cng, ct, cb, wo_l, _ent, _FL = B.setup(m, n, ng, wo, mt)
+            lb, cn, cng, ct, cb, wo_l, _ent, _FL = B.setup(row, n, ng, wo, mt)
+            if per_hit[m]:
+                lb = SH.tint_lobes(lb, tint_d, tint_s, f0, sh[16][row])
             if want[0]:
                 _put3(ex_n, R, cn)
             P = pix[i]
