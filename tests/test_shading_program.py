@@ -229,8 +229,6 @@ def oracle_lookup(img, x, y, interp, ext):
         elif not (0 <= i < W and 0 <= j < H):
             return np.zeros(4)
         return img[j, i]
-    if ext == "CLIP" and not (0 <= x <= 1 and 0 <= y <= 1):
-        return np.zeros(4)
     if interp == "Closest":
         return texel(math.floor(x * W), math.floor(y * H))
     px, py = x * W - 0.5, y * H - 0.5
@@ -293,3 +291,27 @@ def test_image_storage_is_compact_and_exact_enough():
     assert math.isnan(_half(int(np.array(np.nan, np.float16).view(np.uint16))))
     with pytest.raises(ValueError, match="zero"):
         st.add(np.zeros((0, 4, 4), np.uint8), "zero")
+
+
+@pytest.mark.parametrize("interp", ["Closest", "Linear"])
+def test_associated_alpha(interp):
+    """Straight alpha associated at load (in the stored 8-bit sRGB codes, as Cycles' Blender image
+    loader), the colour unassociated after filtering and before the sRGB decode when asked (the
+    Alpha output used)."""
+    img = RNG.integers(0, 256, (4, 5, 4)).astype(np.uint8)
+    st = T.ImageStore()
+    k = st.add(img, "rgba", srgb=True, associate=True)
+    assoc = img.astype(np.float64)
+    assoc[..., :3] = np.floor(assoc[..., :3] * assoc[..., 3:] / 255.0 + 1e-9)
+    assoc /= 255.0
+    for x, y in RNG.uniform(0, 1, (10, 2)):
+        attrs = np.zeros(P.ATTR_N)
+        attrs[P.A_UV:P.A_UV + 2] = (x, y)
+        f = oracle_lookup(assoc, x, y, interp, "REPEAT")
+        for unassoc in (False, True):
+            b = builder.Builder()
+            t = b.op(P.OP_TEX, 4, a=b.attr(P.A_UV, 3), b=T.INTERPOLATIONS[interp],
+                     c=T.EXT_REPEAT | (T.UNASSOCIATE if unassoc else 0), p=k, ints=("b", "c"))
+            out = evaluate(b.finish({P.O_BASE: b.part(t, 0, 3)}, np.zeros(P.O_N)), attrs, st)
+            rgb = f[:3] / f[3] if unassoc and 0 < f[3] < 1 else f[:3]
+            np.testing.assert_allclose(out[P.O_BASE:P.O_BASE + 3], T.srgb_to_linear(rgb), rtol=1e-9, atol=1e-12)

@@ -79,8 +79,9 @@ class ImageCache:
                 compiler.notes.append(f"image '{image.name}' is in colour space "
                                       f"'{image.colorspace_settings.name}': read as sRGB")
                 srgb = True
+            assoc = image.alpha_mode == "STRAIGHT" and not image.colorspace_settings.is_data
             try:
-                k = self.store.add(px, image.name, srgb=srgb)
+                k = self.store.add(px, image.name, srgb=srgb, associate=assoc)
             except ValueError:
                 k = None
         self.index[key] = k

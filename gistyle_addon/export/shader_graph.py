@@ -37,7 +37,7 @@ import numpy as np
 
 from native.shading import program as P
 from native.shading.builder import Builder, Value
-from native.shading.textures import EXTENSIONS, INTERPOLATIONS
+from native.shading.textures import EXTENSIONS, INTERPOLATIONS, UNASSOCIATE
 
 MAGENTA = (1.0, 0.0, 1.0)
 PRINCIPLED_INPUTS = ("Base Color", "Metallic", "Roughness", "IOR", "Transmission Weight", "Emission Color",
@@ -125,6 +125,7 @@ class _Compiler:
         self.world = world
         self.b = Builder()
         self.memo: dict = {}
+        self.node_memo: dict = {}
         self.active: set = set()
         self.problems: list = []     # (what, shader input, fallback)
         self.notes: list = []        # other messages (missing images, ...)
@@ -247,7 +248,12 @@ class _Compiler:
         handler = _NODES.get(t)
         if handler is None:
             raise Unsupported(f"its {_label(node)} is not supported")
-        res = handler(self, ctx, node, out)
+        nkey = (ctx, node.as_pointer())
+        res = self.node_memo.get(nkey)
+        if res is None or not isinstance(res, dict):
+            res = handler(self, ctx, node, out)
+            if isinstance(res, dict):
+                self.node_memo[nkey] = res          # every output of a node from one evaluation
         if isinstance(res, dict):
             v = res.get(out.identifier, res.get(out.name))
             if v is None:
@@ -331,17 +337,17 @@ def _tex_image(c, ctx, node, out):
         raise Unsupported(f"its Image Texture '{node.name}' uses {node.projection.title()} projection, "
                           "which is not supported")
     vec = c.vector_or(ctx, node, "Vector", c.uv)
-    rgba = c.b.op(P.OP_TEX, 4, a=vec, b=INTERPOLATIONS.get(node.interpolation, 0),
-                  c=EXTENSIONS.get(node.extension, 0), p=k, ints=("b", "c"))
-    col, alpha = c.b.part(rgba, 0, 3), c.b.part(rgba, 3)
     mode = getattr(image, "alpha_mode", "STRAIGHT")
-    data = image.colorspace_settings.is_data if hasattr(image.colorspace_settings, "is_data") else False
-    if mode in ("NONE", "CHANNEL_PACKED") or data:
-        if mode == "NONE":
-            alpha = c.b.const(1.0)
-    elif not alpha_used:
-        # Cycles keeps images with associated alpha: the Color output alone is premultiplied.
-        col = c.per_channel("MULTIPLY", col, alpha)
+    data = image.colorspace_settings.is_data
+    # Cycles keeps images with associated alpha (images.py associates straight alpha): the
+    # Color output alone stays associated; with the Alpha output used it is unassociated.
+    ext = EXTENSIONS.get(node.extension, 0)
+    if alpha_used and mode in ("STRAIGHT", "PREMUL") and not data:
+        ext |= UNASSOCIATE
+    rgba = c.b.op(P.OP_TEX, 4, a=vec, b=INTERPOLATIONS.get(node.interpolation, 0), c=ext, p=k, ints=("b", "c"))
+    col, alpha = c.b.part(rgba, 0, 3), c.b.part(rgba, 3)
+    if mode == "NONE":
+        alpha = c.b.const(1.0)
     return {"Color": col, "Alpha": alpha}
 
 

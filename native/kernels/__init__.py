@@ -28,27 +28,27 @@ _SOURCES = ("sched.py", "geom.py", "sampler.py", "bsdf.py", "lights.py", "path.p
 _CALLED = ("../shading/program.py", "../shading/eval.py", "../shading/textures.py", "../shading/hit.py")
 
 
-def _check_cache() -> None:
-    """Drop this Python's in-tree numba cache of these modules when any kernel source (or numba)
-    changed. numba names its cache files per Python (`name-line.py311.nbi`, `.py313.1.nbc`): each
-    Python keeps its own stamp and its own files, so two interpreters sharing the checkout (the
-    bpy 4.5 and 5.2 venvs) do not drop each other's cache."""
+def check_cache(folder: str, stems, sources, name: str) -> None:
+    """Drop this Python's in-tree numba cache of the modules `stems` of `folder` when any file of
+    `sources` (paths relative to folder) or numba changed. numba names its cache files per Python
+    (`name-line.py311.nbi`, `.py313.1.nbc`): each Python keeps its own stamp and its own files, so
+    two interpreters sharing the checkout (the bpy 4.5 and 5.2 venvs) do not drop each other's
+    cache."""
     try:
         tag = f"py{sys.version_info[0]}{sys.version_info[1]}"
         h = hashlib.sha256(numba.__version__.encode())
-        for name in _SOURCES + _CALLED:
-            with open(os.path.join(_DIR, name), "rb") as f:
+        for src in sources:
+            with open(os.path.join(folder, src), "rb") as f:
                 h.update(f.read())
         digest = h.hexdigest()
-        cache = os.path.join(_DIR, "__pycache__")
-        stamp = os.path.join(cache, f"kernels.{tag}.sha256")
+        cache = os.path.join(folder, "__pycache__")
+        stamp = os.path.join(cache, f"{name}.{tag}.sha256")
         old = None
         if os.path.exists(stamp):
             with open(stamp) as f:
                 old = f.read().strip()
         if old != digest:
-            for mod in _SOURCES:
-                stem = mod[:-3]
+            for stem in stems:
                 for p in glob.glob(os.path.join(cache, f"{stem}.*.{tag}.nbi")) + \
                         glob.glob(os.path.join(cache, f"{stem}.*.{tag}.*.nbc")):
                     try:
@@ -60,6 +60,10 @@ def _check_cache() -> None:
                 f.write(digest + "\n")
     except OSError:                                   # read-only install: numba's own checks only
         pass
+
+
+def _check_cache() -> None:
+    check_cache(_DIR, [m[:-3] for m in _SOURCES], _SOURCES + _CALLED, "kernels")
 
 
 _check_cache()

@@ -8,7 +8,10 @@ Storage (as Cycles keeps them, intern/cycles/scene/image.cpp): 8-bit images stay
 float images become half (float16) unless that loses more than HALF_REL_TOL relative to the
 float32 values (measured per image by `ImageStore.add`; then float32). An 8-bit image in the
 sRGB colour space is filtered in its encoded values and decoded after filtering, as Cycles'
-"compress as sRGB" byte textures are; any other 8-bit image is read as value / 255.
+"compress as sRGB" byte textures are; any other 8-bit image is read as value / 255. Straight
+alpha is associated in the stored values (8-bit: c·a // 255 in the 8-bit codes, as Cycles'
+Blender image loader does), and unassociated after filtering, before the sRGB decode, where the Alpha output
+is used (Cycles' svm_image_texture).
 Channels are always stored as 4 (RGBA; a missing alpha is 1, a grey image is replicated).
 
 `meta` (K, META_N) int64 per image: offset into its pixel array, width, height, kind
@@ -19,7 +22,8 @@ all images, each image W·H·4 contiguous values, row-major from the bottom row.
 Lookup (Cycles' kernel/device/cpu/image.h): texel coordinates px = x·W − 0.5 (Linear, Cubic) or
 floor(x·W) (Closest); Linear is bilinear, Cubic the uniform cubic B-spline (Cycles' "Cubic"),
 extension REPEAT (wrap), EXTEND (clamp to the edge texel), CLIP (texels outside the image are
-transparent black, and a coordinate outside [0, 1] is black), MIRROR (reflect at each edge).
+transparent black, so Linear and Cubic fade out over the texels around the edge), MIRROR
+(reflect at each edge).
 Non-finite coordinates read transparent black.
 """
 from __future__ import annotations
@@ -31,6 +35,7 @@ from numba import njit
 
 INTERP_LINEAR, INTERP_CLOSEST, INTERP_CUBIC = 0, 1, 2
 EXT_REPEAT, EXT_EXTEND, EXT_CLIP, EXT_MIRROR = 0, 1, 2, 3
+UNASSOCIATE = 16
 INTERPOLATIONS = {"Linear": INTERP_LINEAR, "Closest": INTERP_CLOSEST, "Cubic": INTERP_CUBIC,
                   "Smart": INTERP_CUBIC}
 EXTENSIONS = {"REPEAT": EXT_REPEAT, "EXTEND": EXT_EXTEND, "CLIP": EXT_CLIP, "MIRROR": EXT_MIRROR}
@@ -61,12 +66,14 @@ class ImageStore:
         self._size = {KIND_U8: 0, KIND_F16: 0, KIND_F32: 0}
         self._packed = None
 
-    def add(self, pixels, name: str, srgb: bool = False) -> int:
+    def add(self, pixels, name: str, srgb: bool = False, associate: bool = False) -> int:
         """Add an (H, W, C) image (C = 1..4), row 0 at the bottom (Blender's Image.pixels order).
 
         uint8 pixels are stored as they are (srgb: decoded after filtering); float pixels are
         linear values, stored as float16 when exact enough (HALF_REL_TOL), else float32. Non-finite
-        values are kept (the program's consumer decides). Raises ValueError for an empty image."""
+        values are kept (the program's consumer decides). associate: straight alpha is
+        associated (colour × alpha, in the stored values, as Cycles does when it loads an image;
+        `lookup`'s unassociate undoes it after filtering). Raises ValueError for an empty image."""
         a = np.asarray(pixels)
         if a.ndim == 2:
             a = a[:, :, None]
@@ -88,6 +95,11 @@ class ImageStore:
         else:
             rgba[..., :3] = a[..., :3]
         rgba[..., 3] = a[..., c - 1] if c in (2, 4) else one
+        if associate and c in (2, 4):
+            if rgba.dtype == np.uint8:
+                rgba[..., :3] = (rgba[..., :3].astype(np.int32) * rgba[..., 3:] // 255).astype(np.uint8)
+            else:
+                rgba[..., :3] *= rgba[..., 3:]
         if store == KIND_F16:
             rgba = rgba.astype(np.float16).view(np.uint16)
         self._meta.append((self._size[store], w, h, kind))
@@ -240,10 +252,12 @@ def _bspline(t):
 @njit(**_J)
 def lookup(meta, u8, f16, f32, k, x, y, interp, ext):
     """Filtered RGBA (4-tuple, linear) of image k at texture coordinates (x, y) ∈ [0, 1]²
-    (y = 0 the bottom row); see the module docstring."""
+    (y = 0 the bottom row); see the module docstring. ext: EXT_* | UNASSOCIATE (the colour
+    divided by alpha after filtering, where 0 < alpha < 1, before an sRGB decode: Cycles'
+    svm_image_texture)."""
+    unassoc = (ext & UNASSOCIATE) != 0
+    ext = ext & 15
     if not (math.isfinite(x) and math.isfinite(y)):
-        return 0.0, 0.0, 0.0, 0.0
-    if ext == EXT_CLIP and (x < 0.0 or y < 0.0 or x > 1.0 or y > 1.0):
         return 0.0, 0.0, 0.0, 0.0
     w = meta[k, META_W]
     h = meta[k, META_H]
@@ -286,6 +300,10 @@ def lookup(meta, u8, f16, f32, k, x, y, interp, ext):
                     g += wgt * t1
                     b += wgt * t2
                     a += wgt * t3
+    if unassoc and a != 0.0 and a != 1.0:
+        r /= a
+        g /= a
+        b /= a
     if meta[k, META_KIND] == KIND_U8_SRGB:
         r = _srgb(r)
         g = _srgb(g)

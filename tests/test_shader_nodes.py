@@ -1,0 +1,303 @@
+"""Shader nodes evaluated per hit (gistyle_addon/export/shader_graph.py -> native/shading) against
+Cycles, the real files of ../shared/realworld, and bad input.
+
+Rows of textured planes (tests/bpy_scripts/node_row.py: one node setup per plane, its docstring
+names the nodes) are rendered by Cycles (tests/cycles_ref.py) and by PT after
+gistyle_addon.export.to_file, REPS replicates each (seeds 0..REPS−1), box filter. Per plane the
+mean over its inner 24 × 24 pixels must agree within 1 % per channel (the standard error of the
+difference, from the replicates, below 0.3 % so the noise cannot decide); per pixel, Welch's t of
+the two replicate sets must stay below T_CRIT at ≥ 99 % of the inner pixels (T_CRIT: two-sided
+p = 0.001 at the smallest Welch df, REPS − 1 = 5; under equal means about 0.6 % of the pixels
+exceed it).
+"""
+import dataclasses
+import json
+import math
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from native import Scene, Settings, render
+from tests.cycles_ref import render_cycles
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+REPO = os.path.dirname(HERE)
+REALWORLD = os.path.join(os.path.dirname(REPO), "shared", "realworld")
+REPS, SPP, PX = 6, 32, 32
+T_CRIT = 6.869            # Student t, 5 df, two-sided p = 0.001
+BOUNCES = dict(max_bounces=8, diffuse=4, glossy=4, transmission=8)
+ROWS = {
+    # a furnace-like row: uniform grey world and a sun; every plane a diffuse-over-specular Principled
+    "textures": ["image_linear_repeat", "image_closest_extend", "image_cubic_mirror", "checker_mix_math",
+                 "colour_ops", "vertex_colour_group", "vector_math_clamp"],
+    "shading": ["image_clip_alpha", "normal_map_metal_rough", "emission_transparent"],
+}
+
+
+def node_row(tmp_path, planes, world=(0.4, 0.4, 0.4), sun=3.0):
+    blend = str(tmp_path / "row.blend")
+    spec = {"world": list(world), "sun": sun, "planes": planes}
+    subprocess.run([sys.executable, os.path.join(HERE, "bpy_scripts", "node_row.py"), blend, json.dumps(spec)],
+                   check=True, capture_output=True, timeout=600)
+    out = str(tmp_path / "row.npz")
+    proc = subprocess.run([sys.executable, "-m", "gistyle_addon.export.to_file", blend, out], cwd=REPO,
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "warning" not in proc.stderr, proc.stderr     # every node of these rows is supported
+    return blend, Scene.load(out)
+
+
+def settings(spp, seed=0):
+    return Settings(method="PT", samples=spp, seed=seed, filter_type="BOX", max_bounces=BOUNCES["max_bounces"],
+                    diffuse_bounces=BOUNCES["diffuse"], glossy_bounces=BOUNCES["glossy"],
+                    transmission_bounces=BOUNCES["transmission"])
+
+
+@pytest.mark.parametrize("row", sorted(ROWS))
+def test_nodes_match_cycles(tmp_path, row):
+    planes = ROWS[row]
+    K = len(planes)
+    blend, scene = node_row(tmp_path, planes)
+    ours = np.stack([render(scene, settings(SPP, r)).rgb.astype(np.float64) for r in range(REPS)])
+    cyc = np.stack([render_cycles(blend, PX * K, PX, SPP, seed=r, **BOUNCES).astype(np.float64)
+                    for r in range(REPS)])
+    y, x = np.mgrid[0:PX, 0:PX] + 0.5
+    inner = (abs(x - PX / 2) < 12) & (abs(y - PX / 2) < 12)
+    fails = []
+    for k, name in enumerate(planes):
+        o = ours[:, :, k * PX:(k + 1) * PX][:, inner]           # (REPS, n, 3)
+        c = cyc[:, :, k * PX:(k + 1) * PX][:, inner]
+        mo, mc = o.mean(axis=(0, 1)), c.mean(axis=(0, 1))
+        se = np.sqrt(o.mean(axis=1).var(axis=0, ddof=1) / REPS + c.mean(axis=1).var(axis=0, ddof=1) / REPS)
+        rel = np.abs(mo - mc) / mc
+        var = o.var(axis=0, ddof=1) / REPS + c.var(axis=0, ddof=1) / REPS + (1e-4 * mc) ** 2
+        t = np.abs(o.mean(axis=0) - c.mean(axis=0)) / np.sqrt(var)
+        ok_px = float((t < T_CRIT).all(axis=1).mean())
+        line = (f"{name}: ours {np.round(mo, 4).tolist()} Cycles {np.round(mc, 4).tolist()} "
+                f"se {np.round(se / mc, 4).tolist()} pixels within t: {ok_px:.3f}")
+        if not (np.all(se < 0.003 * mc) and np.all(rel < 0.01) and ok_px >= 0.99):
+            fails.append(line)
+    assert not fails, "\n".join(fails)
+
+
+def _block_rrmse(a, b):
+    H, W = a.shape[:2]
+    blocks = lambda x: x[:H // 4 * 4, :W // 4 * 4].reshape(H // 4, 4, W // 4, 4, 3).mean(axis=(1, 3))  # noqa
+    return float(np.sqrt(((blocks(a) - blocks(b)) ** 2).mean()) / blocks(b).mean())
+
+
+@pytest.mark.parametrize("name", ["node_groups", "damaged_helmet"])
+def test_realworld_matches_cycles(tmp_path, name):
+    """64 spp at 96 × 96: channel means within 2 %; the relative RMSE of 4 × 4 block means at most
+    0.1, or, where Cycles' own noise is larger (damaged_helmet's highlights of a 1000 W point
+    light on metal), at most 1.25 × that of two Cycles renders (seeds 0 and 1), 1.25 allowing
+    for our noise differing from Cycles'."""
+    blend = os.path.join(REALWORLD, f"{name}.blend")
+    if not os.path.exists(blend):
+        pytest.skip(f"{blend} is not here")
+    out = str(tmp_path / "s.npz")
+    proc = subprocess.run([sys.executable, "-m", "gistyle_addon.export.to_file", blend, out, "--width", "96",
+                           "--height", "96"], cwd=REPO, capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    ours = render(Scene.load(out), settings(64)).rgb.astype(np.float64)
+    c0 = render_cycles(blend, 96, 96, 64, seed=0, **BOUNCES).astype(np.float64)
+    c1 = render_cycles(blend, 96, 96, 64, seed=1, **BOUNCES).astype(np.float64)
+    mo, mc = ours.mean(axis=(0, 1)), c0.mean(axis=(0, 1))
+    assert np.all(np.abs(mo - mc) < 0.02 * mc), f"{name}: ours {mo} Cycles {mc}"
+    floor = _block_rrmse(c1, c0)
+    err = _block_rrmse(ours, c0)
+    assert err <= max(0.1, 1.25 * floor), f"{name}: block rRMSE {err:.3f}, Cycles against Cycles {floor:.3f}"
+
+
+# -- bad input -----------------------------------------------------------------------------------------
+
+def _plane_with(bpy, build):
+    """A scene with a camera and a UV'd plane whose Principled Base Color is build(nodes, links)."""
+    sc = bpy.context.scene
+    cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+    cam.location, cam.rotation_euler = (0, -5, 0), (math.pi / 2, 0, 0)
+    sc.collection.objects.link(cam)
+    sc.camera = cam
+    sc.render.resolution_x = sc.render.resolution_y = 8
+    bpy.ops.mesh.primitive_plane_add(size=2, rotation=(math.pi / 2, 0, 0))
+    ob = bpy.context.object
+    mat = bpy.data.materials.new("Bad")
+    mat.use_nodes = True
+    nt = mat.node_tree
+    bsdf = nt.nodes["Principled BSDF"]
+    sock = build(nt.nodes, nt.links)
+    if sock is not None:
+        nt.links.new(sock, bsdf.inputs["Base Color"])
+    ob.data.materials.append(mat)
+    return sc
+
+
+def _export_and_render(bpy):
+    from gistyle_addon.export import export_scene
+    scene, warnings = export_scene(bpy.context.evaluated_depsgraph_get())
+    img = render(scene, settings(2)).rgb
+    assert np.isfinite(img).all()
+    return scene, warnings, img
+
+
+def test_texture_nan_reads_zero(bpy_factory):
+    bpy = bpy_factory
+
+    def build(nodes, links):
+        img = bpy.data.images.new("nan", 2, 2, float_buffer=True)
+        img.pixels = [float("nan"), 0.5, 0.5, 1.0] * 4
+        t = nodes.new("ShaderNodeTexImage")
+        t.image = img
+        return t.outputs["Color"]
+    _plane_with(bpy, build)
+    scene, warnings, img = _export_and_render(bpy)
+    assert any("image 'nan' has 4 non-finite values: they read as 0" in w for w in warnings), warnings
+    assert np.isfinite(scene.shading.images.f32).all() and np.isfinite(
+        scene.shading.images.f16.view(np.float16)).all()
+
+
+def test_missing_image_renders_magenta(bpy_factory):
+    bpy = bpy_factory
+
+    def build(nodes, links):
+        img = bpy.data.images.new("wood.png", 4, 4)
+        img.source, img.filepath = "FILE", "/nonexistent/wood.png"       # the file is gone
+        t = nodes.new("ShaderNodeTexImage")
+        t.image = img
+        return t.outputs["Color"]
+    _plane_with(bpy, build)
+    scene, warnings, img = _export_and_render(bpy)
+    msg = [w for w in warnings if "wood.png" in w]
+    assert msg and "is missing or empty: it renders magenta" in msg[0], warnings
+    assert scene.shading is None                          # magenta is a constant
+    np.testing.assert_allclose(scene.materials[0].diffuse, (1.0, 0.0, 1.0))
+
+
+def test_missing_uv_map_reads_zero(bpy_factory):
+    bpy = bpy_factory
+
+    def build(nodes, links):
+        uv = nodes.new("ShaderNodeUVMap")
+        uv.uv_map = "nope"
+        sep = nodes.new("ShaderNodeSeparateXYZ")
+        links.new(uv.outputs["UV"], sep.inputs["Vector"])
+        comb = nodes.new("ShaderNodeCombineColor")
+        links.new(sep.outputs["X"], comb.inputs[0])
+        return comb.outputs["Color"]
+    _plane_with(bpy, build)
+    scene, warnings, img = _export_and_render(bpy)
+    assert any("has no UV map 'nope': these read as 0" in w for w in warnings), warnings
+    assert np.all(scene.shading.corner == 0)
+
+
+def test_node_cycle_and_group_without_output(bpy_factory):
+    bpy = bpy_factory
+
+    def build(nodes, links):
+        a = nodes.new("ShaderNodeMath")
+        b = nodes.new("ShaderNodeMath")
+        links.new(a.outputs[0], b.inputs[0])
+        links.new(b.outputs[0], a.inputs[0])       # Blender marks one of them invalid
+        g = bpy.data.node_groups.new("NoOut", "ShaderNodeTree")
+        g.interface.new_socket("Out", in_out="OUTPUT", socket_type="NodeSocketColor")
+        gn = nodes.new("ShaderNodeGroup")
+        gn.node_tree = g
+        mix = nodes.new("ShaderNodeMix")
+        mix.data_type = "RGBA"
+        links.new(b.outputs[0], mix.inputs["Factor"])
+        links.new(gn.outputs[0], mix.inputs["A"])
+        return mix.outputs["Result"]
+    _plane_with(bpy, build)
+    scene, warnings, img = _export_and_render(bpy)
+    msg = [w for w in warnings if w.startswith("material 'Bad'")]
+    assert len(msg) == 1, warnings
+    assert "its node group 'NoOut' has no Group Output: Base Color renders as the constant (0.8, 0.8, 0.8)" \
+        in msg[0], msg
+
+
+def test_unsupported_node_one_message_saying_what_renders(bpy_factory):
+    bpy = bpy_factory
+
+    def build(nodes, links):
+        return nodes.new("ShaderNodeTexNoise").outputs["Color"]
+    _plane_with(bpy, build)
+    scene, warnings, img = _export_and_render(bpy)
+    assert [w for w in warnings if "Bad" in w] == [
+        "material 'Bad': its Noise Texture is not supported: Base Color renders as the constant (0.8, 0.8, 0.8)"]
+
+
+def test_constant_material_compiles_to_constants(bpy_factory):
+    """Value, RGB and Math nodes fold: no program runs, the scene has no per-hit shading."""
+    bpy = bpy_factory
+
+    def build(nodes, links):
+        rgb = nodes.new("ShaderNodeRGB")
+        rgb.outputs[0].default_value = (0.2, 0.4, 0.6, 1)
+        mix = nodes.new("ShaderNodeMix")
+        mix.data_type, mix.blend_type = "RGBA", "MULTIPLY"
+        mix.inputs["Factor"].default_value = 1.0
+        links.new(rgb.outputs[0], mix.inputs["A"])
+        mix.inputs["B"].default_value = (0.5, 0.5, 0.5, 1)
+        return mix.outputs["Result"]
+    _plane_with(bpy, build)
+    scene, warnings, img = _export_and_render(bpy)
+    assert scene.shading is None and not warnings
+    np.testing.assert_allclose(scene.materials[0].diffuse, (0.1, 0.2, 0.3), rtol=1e-6)
+
+
+def test_images_read_once_between_exports(bpy_factory):
+    bpy = bpy_factory
+    from gistyle_addon.export import images
+
+    def build(nodes, links):
+        img = bpy.data.images.new("once", 4, 4)
+        img.pixels = [0.5] * 64
+        img.pack()
+        t = nodes.new("ShaderNodeTexImage")
+        t.image = img
+        return t.outputs["Color"]
+    _plane_with(bpy, build)
+    images._PIXELS.clear()
+    a, _, _ = _export_and_render(bpy)
+    first = dict(images._PIXELS)
+    b, _, _ = _export_and_render(bpy)
+    assert len(first) == 1 and all(images._PIXELS[k] is v for k, v in first.items())
+    assert a.shading.images.nbytes == 4 * 4 * 4          # 8-bit RGBA stays 8-bit
+
+
+# -- remapping objects with textured materials (ACP, FTV) ----------------------------------------------
+
+def _checker_sphere_scene(greys=(0.2, 0.8)):
+    """tests.scenes.sphere_on_floor with the remapping sphere's diffuse colour a Checker of world
+    position (scale 3) between two greys: a per-hit program (no per-corner attributes needed)."""
+    from native.shading import builder, hit as H, program as P
+    from tests.scenes import sphere_on_floor
+    s = sphere_on_floor(remap=True, ramp=[[1, 1, 1], [1, 1, 1]], res=24, floor_glossy=0.3)
+    s.objects[0].remap = dataclasses.replace(s.objects[0].remap, enabled=True,
+                                             ramp=np.ones((2, 3), np.float32))
+    b = builder.Builder()
+    args = b.const((greys[0],) * 3 + (greys[1],) * 3 + (3.0,))
+    ch = b.op(P.OP_CHECKER, 4, a=b.attr(P.A_P, 3), b=args)
+    from gistyle_addon.export.shader_graph import SLOT_DEFAULTS
+    prog = b.finish({P.O_BASE: b.part(ch, 0, 3), P.O_ROUGHNESS: b.const(0.5)}, SLOT_DEFAULTS)
+    s.shading = H.ShadingData([None, prog], [None, "DIFFUSE"])
+    return s
+
+
+def test_acp_and_ftv_on_a_textured_remapping_object():
+    """ACP with white ramps and w_min 0 is the luminance of PT, textured sphere included (same
+    seed: the same paths); FTV renders the scene finite, the checker visible on the sphere."""
+    s = _checker_sphere_scene()
+    st = Settings(samples=4, seed=3, max_bounces=6)
+    pt = render(s, dataclasses.replace(st, method="PT")).rgb
+    acp = render(s, dataclasses.replace(st, method="ACP")).rgb
+    from native.image_io import luminance
+    y = luminance(pt)
+    np.testing.assert_allclose(acp, np.repeat(y[..., None], 3, axis=2), rtol=1e-4, atol=1e-5)
+    flat = render(_checker_sphere_scene((0.5, 0.5)), dataclasses.replace(st, method="PT")).rgb
+    assert np.abs(pt - flat).max() > 0.05                  # the checker shows
+    ftv = render(s, dataclasses.replace(st, method="FTV", samples=2))
+    assert np.isfinite(ftv.image).all() and ftv.rgb.max() > 0
