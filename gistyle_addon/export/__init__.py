@@ -82,20 +82,22 @@ class _Materials:
         self.attrs = Attributes()
         self.programs = []
         self.kinds = []
+        self.uses = []
 
     def id_of(self, material) -> int:
         key = None if material is None else (material.original.name_full if material.is_evaluated
                                              else material.name_full)
         if key not in self.index:
-            prog, kind = None, None
+            prog, kind, uses = None, None, (frozenset(), frozenset())
             if material is None:
                 nm = default_material()
             else:
-                nm, prog, kind = self._convert(material)
+                nm, prog, kind, uses = self._convert(material)
             self.index[key] = len(self.list)
             self.list.append(nm)
             self.programs.append(prog)
             self.kinds.append(kind)
+            self.uses.append(uses)
         return self.index[key]
 
     def _convert(self, material):
@@ -108,15 +110,20 @@ class _Materials:
         except Exception as e:                       # a node tree this compiler trips over
             self.warnings.append(f"material '{material.name}': its node tree could not be compiled "
                                  f"({type(e).__name__}: {e}): its inputs render as constants")
-            return convert_material(material, self.warnings), None, None
+            return convert_material(material, self.warnings), None, None, (frozenset(), frozenset())
         if compiled.kind is None:
             nm = convert_material(material, self.warnings)
             self.warnings.extend(own)
-            return nm, None, None
+            return nm, None, None, (frozenset(), frozenset())
         mat_warnings: list = []
         nm = constant_material(compiled, material, mat_warnings)
         self.warnings.extend(own + mat_warnings)
-        return nm, compiled.program, compiled.kind
+        return nm, compiled.program, compiled.kind, compiled.uses
+
+    def uses_of(self, ids) -> tuple:
+        """(UV map names, colour attribute names) the materials `ids` read."""
+        return (frozenset().union(*(self.uses[i][0] for i in ids)),
+                frozenset().union(*(self.uses[i][1] for i in ids)))
 
     def varying(self, ids) -> bool:
         return any(needs_hit(self.programs[i]) for i in ids)
@@ -148,13 +155,13 @@ def _read_local(obj, warnings: list):
         obj.to_mesh_clear()
 
 
-def _read_corners(obj, attrs, warnings: list) -> dict:
+def _read_corners(obj, attrs, warnings: list, uses) -> dict:
     """attributes.read_corners of an evaluated geometry object ({} without a mesh)."""
     if obj.type == "MESH":
-        return read_corners(obj, obj.data, attrs, warnings)
+        return read_corners(obj, obj.data, attrs, warnings, uses)
     mesh = obj.to_mesh()
     try:
-        return read_corners(obj, mesh, attrs, warnings) if mesh is not None else {}
+        return read_corners(obj, mesh, attrs, warnings, uses) if mesh is not None else {}
     finally:
         obj.to_mesh_clear()
 
@@ -335,10 +342,11 @@ def _export(depsgraph, sync: SceneSync, need_camera: bool = True):
         if materials.varying(lut_cache[lut_key]):
             # The attributes its shader programs read (attributes.py), per mesh once per export.
             at = materials.attrs
-            ckey = ("corners", obj.data.as_pointer() if obj.type == "MESH" else obj.as_pointer(), len(at.uv),
-                    len(at.color), tuple(sorted(at.tangents)), at.needs_generated, at.needs_object)
+            uses = materials.uses_of(lut_cache[lut_key])
+            ckey = ("corners", obj.data.as_pointer() if obj.type == "MESH" else obj.as_pointer(), uses,
+                    tuple(sorted(at.tangents)), at.needs_generated, at.needs_object)
             if ckey not in frame_cache:
-                frame_cache[ckey] = _read_corners(obj, materials.attrs, warnings)
+                frame_cache[ckey] = _read_corners(obj, materials.attrs, warnings, uses)
             cols = place_corners(frame_cache[ckey], matrix)
         items.append((pos, nrm, local.mat_index, lut_cache[lut_key], len(objects) - 1, cols))
     for gone in set(sync.meshes) - seen:

@@ -45,9 +45,11 @@ def _color_attribute(mesh, name: str):
     return ca.get(name)
 
 
-def read_corners(obj, mesh, attrs, warnings: list) -> dict:
+def read_corners(obj, mesh, attrs, warnings: list, uses=None) -> dict:
     """The attributes `attrs` (shader_graph.Attributes) names, for the triangles of an evaluated
-    mesh (the order of mesh.loop_triangles, as mesh.read_mesh)."""
+    mesh (the order of mesh.loop_triangles, as mesh.read_mesh). uses: (UV map names, colour
+    attribute names) the object's materials read (None: all); only those are read, and only
+    their absence is reported."""
     out = {}
     tl = _tri_loops(mesh)
     T, L = len(tl) // 3, len(mesh.loops)
@@ -55,6 +57,8 @@ def read_corners(obj, mesh, attrs, warnings: list) -> dict:
         return out
     missing = []
     for j, name in enumerate(attrs.uv):
+        if uses is not None and name not in uses[0]:
+            continue
         layer = _uv_layer(mesh, name)
         if layer is None:
             missing.append(f"UV map '{name}'" if name else "a UV map")
@@ -64,6 +68,8 @@ def read_corners(obj, mesh, attrs, warnings: list) -> dict:
         out[("uv", j)] = uv.reshape(L, 2)[tl].reshape(T, 3, 2)
     corner_v = None
     for j, name in enumerate(attrs.color):
+        if uses is not None and name not in uses[1]:
+            continue
         att = _color_attribute(mesh, name)
         if att is None or att.data_type not in ("FLOAT_COLOR", "BYTE_COLOR"):
             missing.append(f"colour attribute '{name}'" if name else "a colour attribute")
@@ -82,6 +88,8 @@ def read_corners(obj, mesh, attrs, warnings: list) -> dict:
             continue
         out[("color", j)] = col[tl].reshape(T, 3, 4)
     for j in sorted(attrs.tangents):
+        if uses is not None and attrs.uv[j] not in uses[0]:
+            continue
         layer = _uv_layer(mesh, attrs.uv[j])
         if layer is None:
             continue

@@ -128,6 +128,7 @@ class _Compiler:
         self.node_memo: dict = {}
         self.active: set = set()
         self.problems: list = []     # (what, shader input, fallback)
+        self.uses = (set(), set())   # the UV map and colour attribute names this material reads
         self.notes: list = []        # other messages (missing images, ...)
 
     # -- sockets and links --------------------------------------------------------------------------
@@ -186,14 +187,12 @@ class _Compiler:
             raise KeyError(f"{node.name} has no input {key}")
         return sock
 
-    def sock_value(self, ctx, sock, width: int, default_sock=None) -> Value:
+    def sock_value(self, ctx, sock, width: int) -> Value:
+        """The value reaching input socket `sock` (in group context ctx) as `width` numbers."""
         link = _active_link(sock)
         if link is None:
-            if sock.node.type == "GROUP_OUTPUT" or default_sock is not None:
-                pass
-            return self.socket_default(default_sock or sock, width)
-        src, out, ctx2 = link.from_node, link.from_socket, ctx
-        v, typ = self.output(ctx2, src, out, sock)
+            return self.socket_default(sock, width)
+        v, typ = self.output(ctx, link.from_node, link.from_socket, sock)
         return self.conv_value(v, typ, width)
 
     # -- node outputs -------------------------------------------------------------------------------
@@ -297,6 +296,7 @@ class _Compiler:
     def uv(self, name: str = "") -> Value:
         if self.world:
             return self.b.const((0.0, 0.0, 0.0))
+        self.uses[0].add(name)
         return self.b.attr(P.A_UV + 3 * self.attrs.uv_set(name), 3)
 
     def generated(self) -> Value:
@@ -524,6 +524,7 @@ def _combine_xyz(c, ctx, node, out):
 def _colour_attr(c, ctx, name):
     if c.world:
         return {"Color": c.b.const((0.0, 0.0, 0.0)), "Alpha": c.b.const(0.0)}
+    c.uses[1].add(name)
     rgba = c.b.attr(P.A_COLOR + 4 * c.attrs.color_set(name), 4)
     return {"Color": c.b.part(rgba, 0, 3), "Alpha": c.b.part(rgba, 3)}
 
@@ -536,13 +537,13 @@ def _attribute(c, ctx, node, out):
     if node.attribute_type != "GEOMETRY":
         raise Unsupported(f"its Attribute node of type {node.attribute_type.title()} is not supported")
     name = node.attribute_name
-    mesh_uvs, mesh_colors = c.attrs.known_names if hasattr(c.attrs, "known_names") else ((), ())
-    if name in mesh_uvs and name not in mesh_colors:
-        v = c.uv(name)
-        return {"Vector": v, "Color": v, "Fac": c.conv_value(v, "VECTOR", 1), "Alpha": c.b.const(1.0)}
-    res = _colour_attr(c, ctx, name)
+    import bpy
+    is_uv = any(name in me.uv_layers for me in bpy.data.meshes) and \
+        not any(name in getattr(me, "color_attributes", ()) for me in bpy.data.meshes)
+    res = {"Color": c.uv(name), "Alpha": c.b.const(1.0)} if is_uv else _colour_attr(c, ctx, name)
     col = res["Color"]
-    return {"Color": col, "Vector": col, "Fac": c.b.op(P.OP_BW, 1, a=col), "Alpha": res["Alpha"]}
+    # Cycles: the Fac output is the average of the attribute's components
+    return {"Color": col, "Vector": col, "Fac": c.conv_value(col, "VECTOR", 1), "Alpha": res["Alpha"]}
 
 
 def _normal_map(c, ctx, node, out):
@@ -556,6 +557,7 @@ def _normal_map(c, ctx, node, out):
         if c.world:
             return c.normal()
         uvset = c.attrs.uv_set(node.uv_map)
+        c.uses[0].add(node.uv_map)
         c.attrs.tangents.add(uvset)
     return c.b.op(P.OP_NORMALMAP, 3, a=strength, b=col, c=uvset, p=P.NORMALMAP_SPACES[space], ints=("c",))
 
@@ -669,11 +671,12 @@ SUPPORTED_NODES = frozenset(_NODES) | {"REROUTE", "GROUP", "GROUP_INPUT"}
 class Compiled:
     """The result of compile_material (see the module docstring)."""
 
-    def __init__(self, program, kind, constants, node=None):
+    def __init__(self, program, kind, constants, node=None, uses=(frozenset(), frozenset())):
         self.program = program
         self.kind = kind
         self.constants = constants
         self.node = node          # the shader node the inputs were read from (None: none)
+        self.uses = uses          # (UV map names, colour attribute names) its program reads
 
 
 def _shader_source(c, ctx, sock):
@@ -799,7 +802,7 @@ def compile_material(material, images, attrs: Attributes, warnings: list) -> Com
              for what, label, fb in c.problems] + c.notes
     if parts:
         warnings.append(f"material '{name}': " + "; ".join(dict.fromkeys(parts)))
-    return Compiled(prog, kind, constants, shader)
+    return Compiled(prog, kind, constants, shader, c.uses)
 
 
 def compile_world(world, images, warnings: list):

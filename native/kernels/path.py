@@ -33,6 +33,7 @@ from numba import njit
 from . import bsdf as B
 from . import lights as LK
 from . import sampler as S
+from . import shaded
 from ..shading import hit as SH
 from .geom import dot, finite3, luminance, mis_power, normalize, offset_origin
 from .sched import claim, done
@@ -351,7 +352,7 @@ def shade(ctr, chunk, nrows, k, seed, lim, o, d, act, beta, prev_pdf, prev_p, cn
             wo = (-di[0], -di[1], -di[2])
             lb, cn, cng, ct, cb, wo_l, _ent, _FL = B.setup(row, n, ng, wo, mt)
             if per_hit[m]:
-                lb = SH.tint_lobes(lb, tint_d, tint_s, f0, sh[16][row])
+                lb = shaded.tint_lobes(lb, tint_d, tint_s, f0, sh[16][row])
             if want[0]:
                 _put3(ex_n, R, cn)
             P = pix[i]

@@ -11,10 +11,9 @@ No bpy here: the add-on turns Blender's node trees and images into these arrays.
 
 import os as _os
 
-from ..kernels import check_cache as _check_cache
+from ..numba_cache import check_cache as _check_cache
 
 _SOURCES = ("program.py", "eval.py", "textures.py", "hit.py", "builder.py")
-# numba compiles callees into their callers' cache entries: a change of any of these (or of the
-# BSDF code hit.py calls) drops the package's cache.
-_check_cache(_os.path.dirname(_os.path.abspath(__file__)), [s[:-3] for s in _SOURCES],
-             _SOURCES + ("../kernels/bsdf.py", "../kernels/geom.py"), "shading")
+# numba compiles callees into their callers' cache entries: a change of any of these drops the
+# package's cache.
+_check_cache(_os.path.dirname(_os.path.abspath(__file__)), [s[:-3] for s in _SOURCES], _SOURCES, "shading")

@@ -12,11 +12,11 @@ roughnesses, dielectric and (when Metallic varies) metallic. At a hit (`closure_
      transparent BSDF; the caller continues it unchanged);
   3. Metallic m: the metallic row with probability m, else the dielectric one (the mixture
      (1 − m)·dielectric + m·metal of Principled v2, one component per sample);
-     Roughness r: one of the two bins around r, the upper with probability frac(r·(BINS − 1))
-     (linear interpolation of the closure in roughness, one bin per sample);
+     Roughness r: one of the two ROUGH_VALUES around r, the upper with probability
+     (r − r_j)/(r_j+1 − r_j) (linear interpolation of the closure in roughness, one row per sample);
   4. the colours: diffuse × Base Color, glass × √Base Color (Principled's transmission tint),
      metallic F0 = Base Color (clamped to 1), emission = Emission Color × Strength; the normal
-     the program's Normal when it gives one.
+     the program's Normal when it gives one (native/kernels/shaded.py puts them on the lobes).
 
 One uniform number decides 2-3 (it is rescaled after each decision, so each decision sees a
 uniform number). Non-finite program outputs take the material's constant values (`fallback`).
@@ -30,12 +30,15 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
-from ..kernels.bsdf import Lobes
 from . import program as P
 from .eval import run
 from .textures import ImageStore
 
-ROUGH_BINS = 17
+# The roughnesses of the variant rows: dense where a small change of roughness changes a
+# highlight most (the lobe's peak grows as 1/α²), 0.1 apart above 0.2.
+ROUGH_VALUES = np.array([0.0, 0.01, 0.02, 0.035, 0.05, 0.075, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9,
+                         1.0])
+ROUGH_BINS = len(ROUGH_VALUES)
 KIND_NONE, KIND_PRINCIPLED, KIND_DIFFUSE, KIND_EMISSION, KIND_TRANSPARENT = 0, 1, 2, 3, 4
 KINDS = {None: KIND_NONE, "PRINCIPLED": KIND_PRINCIPLED, "DIFFUSE": KIND_DIFFUSE, "EMISSION": KIND_EMISSION,
          "TRANSPARENT": KIND_TRANSPARENT}
@@ -86,7 +89,6 @@ def variants(materials: list, shading: ShadingData | None):
     materials followed by the white rows of each varying material (see the module docstring;
     rows[m, metal, bin], −1 where unused) and which materials' emission is per hit (their
     template's emission is 0 in materials', so they are not sampled as lights)."""
-    from ..scene import Material
     M = len(materials)
     rows = np.full((M, 2, ROUGH_BINS), -1, np.int64)
     em_var = np.zeros(M, bool)
@@ -117,7 +119,7 @@ def variants(materials: list, shading: ShadingData | None):
                     kw["diffuse"] = white
                 else:
                     if j is not None:
-                        a = (j / (ROUGH_BINS - 1)) ** 2
+                        a = float(ROUGH_VALUES[j]) ** 2
                         kw.update(glossy_alpha=a, glass_alpha=a)
                     if metal:
                         kw.update(diffuse=(0.0, 0.0, 0.0), glass=(0.0, 0.0, 0.0), glossy=white,
@@ -282,9 +284,11 @@ def closure_inputs(sh, m, prim, b1, b2, p, n, ng, wo, camera, u):
                 u = u / mt
             else:
                 u = (u - mt) / (1.0 - mt) if mt < 1.0 else 0.0
-        r = min(max(out[P.O_ROUGHNESS], 0.0), 1.0) * (ROUGH_BINS - 1)
-        j = min(int(r), ROUGH_BINS - 1)
-        if j < ROUGH_BINS - 1 and u < r - j:
+        r = min(max(out[P.O_ROUGHNESS], 0.0), 1.0)
+        j = 0
+        while j < ROUGH_BINS - 2 and r >= ROUGH_VALUES[j + 1]:
+            j += 1
+        if u < (r - ROUGH_VALUES[j]) / (ROUGH_VALUES[j + 1] - ROUGH_VALUES[j]):
             j += 1
         row = rows[m, metal, j]
         if row < 0:
@@ -295,30 +299,6 @@ def closure_inputs(sh, m, prim, b1, b2, p, n, ng, wo, camera, u):
             dt = base
             gt = (math.sqrt(min(base[0], 1.0)), math.sqrt(min(base[1], 1.0)), math.sqrt(min(base[2], 1.0)))
     return False, row, normal, dt, gt, f0, em
-
-
-@njit(**_J)
-def tint_lobes(lb, dt, gt, f0, e_avg):
-    """bsdf.Lobes lb (set up from a white row) with the hit's colours: diffuse × dt, glass × gt,
-    glossy F0 = f0 unless f0[0] < 0, and then the Multiscatter GGX factor of that F0: with
-    F_ss = F0 + (1 − F0)/21 (∫ 2μ Schlick dμ) and the row's Ē = e_avg, F_ms = F_ss Ē / (1 − F_ss (1 − Ē))
-    (albedo.multiscatter_fms), factor 1 + F_ms (1 − E)/E = 1 + F_ms (g_ms_white − 1). Lobe selection
-    probabilities stay the white row's (any positive choice keeps the estimator unbiased: sample
-    and eval use the same ones)."""
-    g = lb.glossy
-    g_ms = lb.g_ms
-    if f0[0] >= 0:
-        g = f0
-        ms = [0.0, 0.0, 0.0]
-        for c in range(3):
-            fss = min(max(f0[c] + (1.0 - f0[c]) / 21.0, 0.0), 1.0)
-            fms = 1.0 if fss == 1.0 else fss * e_avg / max(1.0 - fss * (1.0 - e_avg), 1e-12)
-            ms[c] = 1.0 + fms * (lb.g_ms[c] - 1.0)
-        g_ms = (ms[0], ms[1], ms[2])
-    return Lobes((lb.diffuse[0] * dt[0], lb.diffuse[1] * dt[1], lb.diffuse[2] * dt[2]), g, lb.g_a2, lb.g_fres,
-                 (lb.glass[0] * gt[0], lb.glass[1] * gt[1], lb.glass[2] * gt[2]), lb.s_a2, lb.ior, lb.eta,
-                 lb.g_mirror, lb.s_smooth, lb.p_d, lb.p_g, lb.p_s, lb.g_b, g_ms, lb.s_ms, lb.d_a, lb.d_b,
-                 lb.d_ms, lb.c_w, lb.c_a2, lb.c_ior, lb.c_mirror, lb.p_c, lb.base_w)
 
 
 def masked(shading: ShadingData | None, keep: np.ndarray):
