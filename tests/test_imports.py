@@ -1,4 +1,5 @@
-"""native/ imports point down: no import circles, and kernels/ imports nothing above it.
+"""native/ imports point down: no import circles, and the kernel layer (kernels/, shading/,
+numba_cache.py) imports nothing above it.
 
 Reads every module of native/ with ast, imports inside functions included (a lazy import is still
 a dependency), and resolves relative and absolute `native.` imports to module files:
@@ -133,9 +134,14 @@ def _loop(component: list, edges: dict) -> str:
     raise AssertionError(f"no loop in component {component}")
 
 
-def upward_from_kernels(edges: dict, package: str = "native") -> list:
-    kernels = f"{package}.kernels"
-    inside = lambda m: m == kernels or m.startswith(kernels + ".")  # noqa: E731
+# The kernel layer: the numba kernels, the shader programs they run per hit (Cycles keeps its SVM
+# under kernel/ too) and the numba cache check they share. It imports nothing above itself.
+KERNEL_LAYER = ("kernels", "shading", "numba_cache")
+
+
+def upward_from_kernels(edges: dict, package: str = "native", layer=KERNEL_LAYER) -> list:
+    roots = [f"{package}.{name}" for name in layer]
+    inside = lambda m: any(m == r or m.startswith(r + ".") for r in roots)  # noqa: E731
     return sorted(f"{m} imports {n}" for m, deps in edges.items() if inside(m) for n in deps if not inside(n))
 
 
@@ -165,7 +171,8 @@ def test_the_analyser_finds_known_circles_and_upward_imports(tmp_path):
     assert edges["pkg.kernels.k"] == {"pkg.kernels.j", "pkg.b"}
     assert edges["pkg"] == {"pkg.a"}
     assert circles(edges) == ["pkg.a -> pkg.b -> pkg.a", "pkg.c -> pkg.sub.d -> pkg.c"]
-    assert upward_from_kernels(edges, "pkg") == ["pkg.kernels.k imports pkg.b"]
+    assert upward_from_kernels(edges, "pkg", ("kernels",)) == ["pkg.kernels.k imports pkg.b"]
+    assert upward_from_kernels(edges, "pkg", ("kernels", "b")) == []
     assert by_string == [os.path.join(str(tmp_path), "pkg", "kernels", "j.py") + ":3"]
 
 
@@ -180,7 +187,7 @@ def test_native_has_no_import_circles():
 def test_kernels_import_nothing_above_them():
     edges, _ = graph()
     bad = upward_from_kernels(edges)
-    assert not bad, "native/kernels/ imports modules above it:\n" + "\n".join(bad)
+    assert not bad, "the kernel layer imports modules above it:\n" + "\n".join(bad)
 
 
 def test_native_imports_no_module_by_string():

@@ -26,9 +26,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import bsdfs, camera as cameras, film as films, kernels
+from .. import albedo, bsdfs, camera as cameras, film as films, kernels
 from ..bsdfs import KIND_DIFFUSE, KIND_GLOSSY, KIND_NONE, KIND_TRANSMISSION  # noqa: F401 (re-exported)
 from ..geometry import normalize
+from ..shading import hit as shading_hit
 from ..image_io import luminance
 from ..kernels import path as path_kernels
 from ..kernels import remap as remap_kernels
@@ -56,8 +57,17 @@ class Context:
         self.scene = scene
         self.settings = settings
         self.tracer = tracer or Tracer(scene.positions, settings.threads)
-        self.materials = bsdfs.MaterialTable(scene.materials)
+        # Materials with per-hit shader programs add white variant rows (native/shading/hit.py).
+        mats, rows, em_var = shading_hit.variants(scene.materials, scene.shading)
+        self.materials = bsdfs.MaterialTable(mats)
         self.lights = LightSet(scene, self.materials.emission)
+        # Ē of each material-table row's glossy lobe (Multiscatter GGX conductors; 1 otherwise),
+        # with which a per-hit base colour re-weights the lobe (kernels/shaded.tint_lobes).
+        e_avg = np.ones(len(mats))
+        for r, mat in enumerate(mats):
+            if mat.glossy_distribution == "MULTI_GGX" and mat.glossy_fresnel == "CONDUCTOR":
+                e_avg[r] = albedo.ggx_E_row(float(mat.glossy_alpha))[1]
+        self._shaders = shading_hit.pack(scene.shading, rows, em_var, mats, len(scene.positions), e_avg)
         self.remap = RemapTable(scene.objects)
         self.sampler = Sampler(settings.seed)
         p = np.ascontiguousarray(scene.positions, np.float64).reshape(-1, 3, 3)
@@ -86,7 +96,7 @@ class Context:
         emissive, emission, mt, lt = self._packed
         return state.Scene(self.tri_p, self.tri_n, self.tri_ng, self.tri_mat, self.tri_obj, emissive, emission, mt,
                            lt, np.ascontiguousarray(self.remap.enabled, np.bool_), bool(skip_remap_emitters),
-                           self.limits)
+                           self.limits, self._shaders)
 
     def camera_setup(self):
         """(view (8, 3) float64: the view frame's top-left corner, right and down edges, the

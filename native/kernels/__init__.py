@@ -16,49 +16,20 @@ integrators' own entry points, which live above these kernels).
 from __future__ import annotations
 
 import glob
-import hashlib
 import os
-import sys
 
-import numba
+from ..numba_cache import check_cache
 
 _DIR = os.path.dirname(os.path.abspath(__file__))
 # Every kernel source, so that a new kernel file is part of the cache's stamp without being listed.
 _SOURCES = tuple(sorted(os.path.basename(p) for p in glob.glob(os.path.join(_DIR, "*.py"))))
+# Sources the kernels call into from outside this package (their code is compiled into the
+# callers' cache entries): a change drops the cache too.
+_CALLED = ("../shading/program.py", "../shading/eval.py", "../shading/textures.py", "../shading/hit.py")
 
 
 def _check_cache() -> None:
-    """Drop this Python's in-tree numba cache of these modules when any kernel source (or numba)
-    changed. numba names its cache files per Python (`name-line.py311.nbi`, `.py313.1.nbc`): each
-    Python keeps its own stamp and its own files, so two interpreters sharing the checkout (the
-    bpy 4.5 and 5.2 venvs) do not drop each other's cache."""
-    try:
-        tag = f"py{sys.version_info[0]}{sys.version_info[1]}"
-        h = hashlib.sha256(numba.__version__.encode())
-        for name in _SOURCES:
-            with open(os.path.join(_DIR, name), "rb") as f:
-                h.update(f.read())
-        digest = h.hexdigest()
-        cache = os.path.join(_DIR, "__pycache__")
-        stamp = os.path.join(cache, f"kernels.{tag}.sha256")
-        old = None
-        if os.path.exists(stamp):
-            with open(stamp) as f:
-                old = f.read().strip()
-        if old != digest:
-            for mod in _SOURCES:
-                stem = mod[:-3]
-                for p in glob.glob(os.path.join(cache, f"{stem}.*.{tag}.nbi")) + \
-                        glob.glob(os.path.join(cache, f"{stem}.*.{tag}.*.nbc")):
-                    try:
-                        os.remove(p)
-                    except OSError:
-                        pass
-            os.makedirs(cache, exist_ok=True)
-            with open(stamp, "w") as f:
-                f.write(digest + "\n")
-    except OSError:                                   # read-only install: numba's own checks only
-        pass
+    check_cache(_DIR, [m[:-3] for m in _SOURCES], _SOURCES + _CALLED, "kernels")
 
 
 _check_cache()

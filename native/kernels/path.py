@@ -7,7 +7,10 @@ Eq. 4 terms, as integrators/path.py's docstring defines them):
      hidden from the camera), emission found by the ray with its MIS weight against NEE from the
      previous vertex (E_k), or the world and angular suns for rays that escape;
   2. at surface hits: position, shading normal (barycentric interpolation), geometric normal,
-     the material (`surface_emission`, `surface_closure`) and object; mesh emission with MIS;
+     the material (`surface_emission`, `surface_closure`; a material with a varying shader
+     program gets its closure inputs from shading.hit.closure_inputs, and with probability
+     1 − Alpha the ray passes through unchanged, counted as a bounce) and object; mesh emission
+     with MIS;
   3. for rays that may scatter: one light sample (lights.sample) and its unoccluded MIS-weighted
      contribution with a shadow ray (`light_sample`: D_k before visibility), one BSDF sample,
      Russian roulette, Cycles' bounce limits (`bounce_limits`), W_k, and the continuation ray.
@@ -30,9 +33,11 @@ from numba import njit
 from . import bsdf as B
 from . import lights as LK
 from . import sampler as S
+from . import shaded
+from ..shading import hit as SH
 from .geom import dot, finite3, luminance, mis_power, normalize, offset_origin
 from .sched import claim, done
-from .state import (DIRECTION, LEFT, LIGHT_POSITION, LIGHT_SELECT, LOBE, ONLY_REMAP, REMAPPING, ROULETTE,
+from .state import (DIRECTION, LEFT, LIGHT_POSITION, LIGHT_SELECT, LOBE, ONLY_REMAP, REMAPPING, ROULETTE, SHADER,
                     STOP_AT_REMAP, TRACED, bounce_dim)
 
 INF = math.inf
@@ -223,7 +228,8 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
     hit, t_hit, prim, b1, b2 = hits.hit, hits.t, hits.prim, hits.b1, hits.b2
     tri_p, tri_n, tri_ng, tri_mat, tri_obj = scene.tri_p, scene.tri_n, scene.tri_ng, scene.tri_mat, scene.tri_obj
     emissive, emission, mt, lt, remap = scene.emissive, scene.emission, scene.materials, scene.lights, scene.remap
-    skip_remap, lim = scene.skip_remap_emitters, scene.limits
+    skip_remap, lim, shaders = scene.skip_remap_emitters, scene.limits, scene.shaders
+    per_hit, em_var = shaders[5], shaders[15]
     Ek, Wk, objk, depth, stride = terms.E, terms.W, terms.obj, terms.depth, terms.stride
     ex_n, ex_wi, ex_lwi, ex_kind, want = terms.n, terms.wi, terms.light_wi, terms.kind, terms.want
     sh_on, sh_o, sh_d, sh_t, sh_c = out.sh_on, out.sh_o, out.sh_d, out.sh_t, out.sh_c
@@ -241,6 +247,7 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
     key_lobe = S.dim_key(seed, dim + LOBE)
     key_bsdf = S.dim_key(seed, dim + DIRECTION)
     key_rr = S.dim_key(seed, dim + ROULETTE)
+    key_shader = S.dim_key(seed, dim + SHADER)
     while True:
         a_ = claim(ctr, chunk, nrows)
         if a_ < 0:
@@ -297,6 +304,28 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
             # A surface: hit attributes, mesh emission with MIS.
             pr = prim[i]
             p, n, ng = hit_attributes(tri_p, tri_n, tri_ng, pr, b1[i], b2[i])
+            m = tri_mat[pr]
+            row = m
+            if per_hit[m]:
+                # The material's program at this hit (native/shading/hit.py).
+                u_h = np.float64(S.get1k(key_shader, pix[i], idx[i]))
+                through, row, n, tint_d, tint_s, f0, em = SH.closure_inputs(
+                    shaders, m, pr, b1[i], b2[i], p, n, ng, (-di[0], -di[1], -di[2]), camera, u_h)
+                if through:
+                    # Transparent here: the ray goes on unchanged (its MIS state too).
+                    live[i] = True
+                    alive[i] = k + 1 <= lim[0]
+                    _put3(nx_beta, i, _r3(beta, i))
+                    _put3(nx_o, i, offset_origin(p, ng, di))
+                    _put3(nx_d, i, di)
+                    nx_pdf[i] = prev_pdf[i]
+                    _put3(nx_p, i, _r3(prev_p, i))
+                    put_counts(nx_cnt, nx_term, i, cnt[i, 0], cnt[i, 1], cnt[i, 2], terminal[i])
+                    continue
+                if em_var[m]:
+                    e0 += em[0]
+                    e1 += em[1]
+                    e2 += em[2]
             emits, Le_s = surface_emission(tri_mat, emissive, emission, pr)
             if emits:
                 pe = LK.pdf_mesh(lt, pr, _r3(prev_p, i), p, ng)
@@ -320,7 +349,9 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
                 continue
             live[i] = True
             wo = (-di[0], -di[1], -di[2])
-            lb, cn, cng, ct, cb, wo_l, _ent, _fl = surface_closure(tri_mat, mt, pr, n, ng, wo)
+            lb, cn, cng, ct, cb, wo_l, _ent, _fl = B.setup(row, n, ng, wo, mt)
+            if per_hit[m]:
+                lb = shaded.tint_lobes(lb, tint_d, tint_s, f0, shaders[16][row])
             if want[0]:
                 _put3(ex_n, R, cn)
             P = pix[i]

@@ -16,7 +16,9 @@ Sampler dimensions (one table; every estimator and test reads these names):
     0-1                          the pixel filter of the camera ray
     bounce_dim(k) + LIGHT_SELECT  light selection at vertex k, + LIGHT_POSITION (2) the point on it,
                   + LOBE          the BSDF lobe, + DIRECTION (2) the sampled direction,
-                  + ROULETTE      Russian roulette        (PER_BOUNCE dimensions per vertex)
+                  + ROULETTE      Russian roulette,
+                  + SHADER        a per-hit material's stochastic choices (alpha, variant rows:
+                                  native/shading/hit.py)  (PER_BOUNCE dimensions per vertex)
 FTV's next-event samples at photon-mapping vertices use dimensions LIGHT_SELECT, LIGHT_POSITION of
 their own sampler pixel (integrators/ftv/direct.py, DIRECT_PIXEL_BASE).
 """
@@ -29,7 +31,7 @@ from numba import njit
 FILTER = 0
 FIRST_BOUNCE = 2
 PER_BOUNCE = 8
-LIGHT_SELECT, LIGHT_POSITION, LOBE, DIRECTION, ROULETTE = 0, 1, 3, 4, 6
+LIGHT_SELECT, LIGHT_POSITION, LOBE, DIRECTION, ROULETTE, SHADER = 0, 1, 3, 4, 6, 7
 
 
 @njit(cache=True, nogil=True)
@@ -75,9 +77,10 @@ Terms = namedtuple("Terms", ["E", "W", "obj", "depth", "stride", "n", "wi", "lig
 # LightSet.packed() (flat float64); remap (O,) bool: the remapping objects; skip_remap_emitters:
 # next-event estimation ignores emissive triangles of remapping objects (FTV: their light is part
 # of the object's own radiance); limits (5,) int64 max_bounces, diffuse, glossy, transmission,
-# rr_depth.
+# rr_depth; shaders: the per-hit shader programs (native/shading/hit.pack: a tuple of arrays;
+# materials without a varying program read `materials` as they are).
 Scene = namedtuple("Scene", ["tri_p", "tri_n", "tri_ng", "tri_mat", "tri_obj", "emissive", "emission", "materials",
-                             "lights", "remap", "skip_remap_emitters", "limits"])
+                             "lights", "remap", "skip_remap_emitters", "limits", "shaders"])
 
 # Per object o (O,): enabled bool, y_min, y_max, w_min float64, its ramp table
 # table[offset[o]:offset[o] + length[o]] ((Σ K_o, 3) float64, offsets and lengths int64) and
