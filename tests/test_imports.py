@@ -172,7 +172,7 @@ def test_the_analyser_finds_known_circles_and_upward_imports(tmp_path):
     assert edges["pkg"] == {"pkg.a"}
     assert circles(edges) == ["pkg.a -> pkg.b -> pkg.a", "pkg.c -> pkg.sub.d -> pkg.c"]
     assert upward_from_kernels(edges, "pkg", ("kernels",)) == ["pkg.kernels.k imports pkg.b"]
-    assert upward_from_kernels(edges, "pkg", ("kernels", "b")) == []
+    assert upward_from_kernels(edges, "pkg", ("kernels", "b")) == ["pkg.b imports pkg.a"]
     assert by_string == [os.path.join(str(tmp_path), "pkg", "kernels", "j.py") + ":3"]
 
 

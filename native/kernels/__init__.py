@@ -25,7 +25,8 @@ _DIR = os.path.dirname(os.path.abspath(__file__))
 _SOURCES = tuple(sorted(os.path.basename(p) for p in glob.glob(os.path.join(_DIR, "*.py"))))
 # Sources the kernels call into from outside this package (their code is compiled into the
 # callers' cache entries): a change drops the cache too.
-_CALLED = ("../shading/program.py", "../shading/eval.py", "../shading/textures.py", "../shading/hit.py")
+_CALLED = ("../shading/program.py", "../shading/eval.py", "../shading/nodes_math.py", "../shading/textures.py",
+           "../shading/hit.py")
 
 
 def _check_cache() -> None:
