@@ -25,7 +25,9 @@ from tests.cycles_ref import render_cycles
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.dirname(HERE)
-REALWORLD = os.path.join(os.path.dirname(REPO), "shared", "realworld")
+# Third-party files with their own licences, kept beside the checkout (../shared/realworld, or
+# $GISTYLE_REALWORLD), not in it.
+REALWORLD = os.environ.get("GISTYLE_REALWORLD") or os.path.join(os.path.dirname(REPO), "shared", "realworld")
 REPS, SPP, PX = 6, 32, 32
 RW_REPS, RW_SPP = 4, 256
 T_CRIT = 6.869            # Student t, 5 df, two-sided p = 0.001
@@ -101,7 +103,7 @@ def test_realworld_matches_cycles(tmp_path, name):
     expected error of ours against Cycles is 0.71 of it)."""
     blend = os.path.join(REALWORLD, f"{name}.blend")
     if not os.path.exists(blend):
-        pytest.skip(f"{blend} is not here")
+        pytest.skip("the real-world files are not beside this checkout: " + blend)
     out = str(tmp_path / "s.npz")
     proc = subprocess.run([sys.executable, "-m", "gistyle_addon.export.to_file", blend, out, "--width", "96",
                            "--height", "96"], cwd=REPO, capture_output=True, text=True, timeout=900)
@@ -121,7 +123,7 @@ def test_realworld_matches_cycles(tmp_path, name):
     if name == "damaged_helmet" and err > max(0.1, floor):
         # Measured 0.42 against Cycles' own 0.28 (4 × 256 spp): the metal's highlights differ
         # locally (docs/shader-nodes.md, "Not done"). Decided per run: once it is within, it passes.
-        pytest.xfail(f"{name}: block rRMSE {err:.3f}, Cycles against Cycles {floor:.3f}")
+        pytest.xfail("known failure, damaged_helmet's block error: " + f"{err:.3f} against Cycles' own {floor:.3f}")
     assert err <= max(0.1, floor), f"{name}: block rRMSE {err:.3f}, Cycles against Cycles {floor:.3f}"
 
 
