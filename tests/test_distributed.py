@@ -162,9 +162,11 @@ def test_cluster_pt_equals_the_one_process_image(cluster):
     after = _tiles_per_worker(cluster)
     done = {w: after[w]["tiles"] - before.get(w, {"tiles": 0})["tiles"] for w in after}
     assert sum(done.values()) == 8 and all(n > 0 for n in done.values()), done
-    # Progress: every tile reported, the image so far shown while tiles remain.
+    # Progress: every tile reported; an image so far only while tiles remain. Whether one is shown
+    # at all depends on the order the tiles land (a preview follows a merge that extends the image;
+    # tiles this small can all land between two polls), so it is not asserted here.
     assert [p.step for p in reports if p.steps == 8][-1] == 8
-    assert any(p.result is not None for p in reports)
+    assert all(p.step < 8 for p in reports if p.result is not None and p.steps == 8)
     for k in ("Connecting", "Shipping scene", "Path tracing", "Worker tracing", "Merging"):
         assert r.timings[k] >= 0.0
 
