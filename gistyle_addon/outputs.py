@@ -115,6 +115,10 @@ class Outputs:
         for d in reversed(missing):
             try:
                 os.mkdir(d)
+            except FileExistsError:
+                if os.path.isdir(d):
+                    continue                    # another process sharing the folder made it first
+                raise CommandError(f"cannot write {shown}: {d} is a file, not a folder") from None
             except OSError as e:
                 raise CommandError(f"cannot write {shown}: cannot create the folder {d}: "
                                    f"{e.strerror}") from None
