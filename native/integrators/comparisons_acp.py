@@ -14,99 +14,95 @@ Where the paper leaves a detail open the choice is written here and in the READM
 - B: the PT image C is blended with its texture-converted copy: out = Σ_o f_o · T_o(C) +
   (1 − Σ_o f_o) · C, where T_o(C) = w · t_o(u(y(C))) per pixel (Eq. 1, 2, 5 on pixel values) and
   f_o, the weight image of object o, is the share of the pixel's luminance carried by paths
-  through o (its direct diffuse and inter-reflection components): accumulated per sample by the
-  backward sweep as the part of L_0 that passed a vertex on o.
+  through o (its direct diffuse and inter-reflection components): accumulated per path as the
+  part of L_0 from its first vertex on o on (driver.PathSink).
+
+Each method sums per path as PT does (integrators/driver.py: FirstVertexSink for A1, A2; PathSink
+for A3, B), with no record of every vertex.
 """
 from __future__ import annotations
 
 import numpy as np
 
 from ..image_io import luminance
-from . import path, progressive
+from . import driver, path, progressive
 
 
-def _remap_first(ctx, rec):
-    """(N,) bool: the camera ray's first hit is a remapping object; and its object ids."""
-    obj0 = rec.obj[0]
-    return ctx.remap.is_remap(obj0), obj0
+def _first_vertex(ctx, pixel, index, extras=(), direct=False):
+    pixel, index = path._paths(pixel, index)
+    sink = driver.FirstVertexSink(len(pixel), extras, direct)
+    driver.drive(ctx, driver.camera_wavefront(ctx, pixel, index), sink)
+    return sink
 
 
 def estimate_a1(ctx, pixel, index):
-    rec = path.trace(ctx, pixel, index, want=("n", "light_wi"))
-    L = rec.sweep()
-    m, obj0 = _remap_first(ctx, rec)
+    sink = _first_vertex(ctx, pixel, index, extras=("n", "light_wi"))
+    L = sink.L
+    m = ctx.remap.is_remap(sink.obj0)
     if m.any():
-        n = rec.extras["n"][0][m]
-        wl = rec.extras["light_wi"][0][m]
-        u = np.maximum(np.einsum("ij,ij->i", n, wl), 0.0)
-        L[m] = ctx.remap.texture(u, obj0[m])
+        u = np.maximum(np.einsum("ij,ij->i", sink.ex0["n"][m], sink.ex0["light_wi"][m]), 0.0)
+        L[m] = ctx.remap.texture(u, sink.obj0[m])
     return L, {}
 
 
 def estimate_a2(ctx, pixel, index):
-    rec = path.trace(ctx, pixel, index)
-    L = rec.sweep()
-    m, obj0 = _remap_first(ctx, rec)
+    sink = _first_vertex(ctx, pixel, index, direct=True)
+    L = sink.L
+    m = ctx.remap.is_remap(sink.obj0)
     if m.any():
-        direct = rec.D[0][m] + (rec.W[0][m] * rec.E[1][m] if len(rec.E) > 1 else 0.0)
-        y = np.maximum(luminance(direct), 0.0)
-        u = ctx.remap.u_of_y(y, obj0[m])                              # Eq. 2 with y = I
-        L[m] = ctx.remap.texture(u, obj0[m])
+        y = np.maximum(luminance(sink.direct[m]), 0.0)
+        u = ctx.remap.u_of_y(y, sink.obj0[m])                         # Eq. 2 with y = I
+        L[m] = ctx.remap.texture(u, sink.obj0[m])
     return L, {}
 
 
 def estimate_a3(ctx, pixel, index):
-    rec = path.trace(ctx, pixel, index, want=("n", "wi"))
-    tri_obj_mat = _object_diffuse(ctx)
-    for k in range(len(rec.E)):
-        obj = rec.obj[k]
-        m = ctx.remap.is_remap(obj)
-        if not m.any():
-            continue
-        n, wi = rec.extras["n"][k][m], rec.extras["wi"][k][m]
-        u = np.maximum(np.einsum("ij,ij->i", n, wi), 0.0)
-        t = ctx.remap.texture(u, obj[m])
-        rho = tri_obj_mat[obj[m]]
-        scale = np.divide(t, rho, out=np.zeros_like(t), where=rho > 1e-6)
-        rec.D[k][m] *= scale
-        rec.W[k][m] *= scale
-    return rec.sweep(), {}
+    rho = _object_diffuse(ctx)
+
+    def scale(R, obj, ex):
+        # t(u) / ρ per channel at the vertices on remapping objects, u = max(n·ωi, 0).
+        u = np.maximum(np.einsum("ij,ij->i", ex["n"][R], ex["wi"][R]), 0.0)
+        t = ctx.remap.texture(u, obj)
+        r = rho[obj]
+        return np.divide(t, r, out=np.zeros_like(t), where=r > 1e-6)
+    return _per_path(ctx, pixel, index, extras=("n", "wi"), scale=scale).L, {}
+
+
+def _per_path(ctx, pixel, index, extras=(), scale=None, ids=()):
+    pixel, index = path._paths(pixel, index)
+    sink = driver.PathSink(ctx, len(pixel), extras, scale, ids)
+    driver.drive(ctx, driver.camera_wavefront(ctx, pixel, index), sink)
+    return sink
 
 
 def _object_diffuse(ctx):
     """(O, 3) diffuse colour of each object's first material (A3 replaces it by t(u))."""
-    O = len(ctx.scene.objects)
-    out = np.ones((O, 3))
-    for o in range(O):
-        tris = np.nonzero(ctx.tri_obj == o)[0]
-        if len(tris):
-            out[o] = ctx.materials.diffuse[ctx.tri_mat[tris[0]]]
-    return out
+    if getattr(ctx, "_object_diffuse", None) is None:
+        O = len(ctx.scene.objects)
+        out = np.ones((O, 3))
+        for o in range(O):
+            tris = np.nonzero(ctx.tri_obj == o)[0]
+            if len(tris):
+                out[o] = ctx.materials.diffuse[ctx.tri_mat[tris[0]]]
+        ctx._object_diffuse = out
+    return ctx._object_diffuse
 
 
-def object_sweep(rec, ids, N):
-    """Backward sweep of a PathRecord that also splits off, per object o in `ids`, the part of L_0
-    carried by paths through o (the first vertex on o wins), and that vertex's index; N paths.
+def object_parts(ctx, pixel, index):
+    """PT's L (N, 3) of N camera paths and, per remapping object o, the part of it carried by
+    paths through o (the first vertex on o and everything after it) and that vertex's index.
 
-    Returns L (N, 3) float64, {o: L_o (N, 3)}, {o: k_o (N,) float64; 0 where no vertex is on o}."""
-    L = np.zeros((N, 3))
-    Lr = {o: np.zeros((N, 3)) for o in ids}
-    Kr = {o: np.zeros(N) for o in ids}
-    for k in range(len(rec.E) - 1, -1, -1):
-        L = rec.E[k] + rec.D[k] + rec.W[k] * L
-        for o in ids:
-            on = rec.obj[k] == o
-            Lr[o] = np.where(on[:, None], L, rec.W[k] * Lr[o])
-            Kr[o] = np.where(on, float(k), Kr[o])
-    return L, Lr, Kr
+    Returns L, ids (J,) the remapping objects, Lo (J, N, 3), depth (J, N) float64 (0 where no
+    vertex is on o)."""
+    ids = np.nonzero(ctx.remap.enabled)[0]
+    sink = _per_path(ctx, pixel, index, ids=ids)
+    return sink.L, ids, sink.Lo, sink.depth
 
 
 def estimate_b(ctx, pixel, index):
     """PT plus, per remapping object o, the part of L_0 carried by paths through o."""
-    rec = path.trace(ctx, pixel, index)
-    remap_ids = np.nonzero(ctx.remap.enabled)[0]
-    L, Lr, _ = object_sweep(rec, remap_ids, len(pixel))
-    return L, {_weight_pass(ctx, o): Lr[o] for o in remap_ids}
+    L, ids, Lo, _ = object_parts(ctx, pixel, index)
+    return L, {_weight_pass(ctx, o): Lo[j] for j, o in enumerate(ids)}
 
 
 def _weight_pass(ctx, o):

@@ -14,8 +14,8 @@ photorealistic).
 
 IMAGE — the image-processing method of §5.4 / Fig. 9, generalised to N remapping objects.
 From one PT render (settings.samples) with per-object weight passes accumulated in the backward
-sweep (method B's approach, native/integrators/comparisons_acp.py: the part of L_0 carried by
-paths through object o, assigned at the path's first vertex on o):
+sum (method B's approach, native/integrators/comparisons_acp.py: the part of L_0 carried by
+paths through object o, from the path's first vertex on o on):
   f_o   weight image (Fig. 9 fr, fl): lum(part of C through o) / lum(C), clamped to [0, 1] —
         the sum of o's direct reflection and inter-reflection components in the pixel;
   c_o   converted image (Fig. 9 cr, cl): f_o · T_o(C) + (1 − f_o) · C, with T_o(C) = w · t_o(u(y(C)))
@@ -43,7 +43,7 @@ from ..image_io import luminance
 from ..kernels import state
 from ..lights import SUN
 from . import driver, path, progressive
-from .comparisons_acp import object_sweep
+from .comparisons_acp import object_parts
 
 F_MIN = 0.25        # share of the pixel's light an object needs to be chosen by fd (see above)
 
@@ -95,7 +95,7 @@ def estimate_cel(ctx, pixel, index):
     on delta continuations only)."""
     if not hasattr(ctx, "_cel_hook"):
         ctx._cel_hook = _cel_hook(ctx)
-    sink = driver.ForwardSink(len(pixel))
+    sink = driver.SumSink(len(pixel))
 
     def on_bounce(k, rays, hits, out):
         c = np.flatnonzero(out.event == state.REMAPPING)
@@ -107,7 +107,7 @@ def estimate_cel(ctx, pixel, index):
         rays.flags[rays.prev_pdf != 0] = 0
 
     driver.drive(ctx, driver.camera_wavefront(ctx, pixel, index, flags=state.STOP_AT_REMAP), sink, on_bounce=on_bounce,
-               on_next=on_next)
+                 on_next=on_next)
     return sink.L, {}
 
 
@@ -126,15 +126,12 @@ def _depth_pass(ctx, o):
 
 def estimate_image(ctx, pixel, index):
     """PT plus, per remapping object o, the part of L_0 through o and its first-vertex depth."""
-    rec = path.trace(ctx, pixel, index)
-    N = len(pixel)
-    ids = np.nonzero(ctx.remap.enabled)[0]
-    L, Lr, Kr = object_sweep(rec, ids, N)             # method B's sweep, first vertex wins
+    L, ids, Lo, depth = object_parts(ctx, pixel, index)   # method B's parts, first vertex wins
     extra = {}
-    for o in ids:
-        extra[_weight_pass(ctx, o)] = Lr[o]
-        dep = np.zeros((N, 3))
-        dep[:, 0] = np.maximum(luminance(Lr[o]), 0.0) * Kr[o]
+    for j, o in enumerate(ids):
+        extra[_weight_pass(ctx, o)] = Lo[j]
+        dep = np.zeros((len(L), 3))
+        dep[:, 0] = np.maximum(luminance(Lo[j]), 0.0) * depth[j]
         extra[_depth_pass(ctx, o)] = dep
     return L, extra
 

@@ -3,11 +3,12 @@ the loop over bounces (Mitsuba 3's path.cpp loop state, as a wavefront).
 
     new_rays, start_rays, camera_wavefront, select_rays, concat_rays, continuation   wavefronts
     bounce_outputs, hits_record, terms_record                                         the other records
-    RecordSink, SumSink, StackSink, ForwardSink                                       where terms go
+    RecordSink, SumSink, FirstVertexSink, PathSink, StackSink, ForwardSink            where terms go
     drive(ctx, rays, sink, k0, scene, on_bounce, on_next)                              the one path tracer
 
 A method is a small function on top: PT's radiance is drive with a SumSink; ACP's with a
-StackSink; FTV's eye phase, its sub-paths and CEL are drive with a ForwardSink and an on_bounce
+StackSink; A1, A2 with a FirstVertexSink, A3, B and IMAGE with a PathSink (per-path sums, no
+vertex records); FTV's eye phase and its sub-paths are drive with a ForwardSink, CEL with a SumSink, and an on_bounce
 hook for the rays that ended at a remapping surface (ray flags, kernels/state.py).
 """
 from __future__ import annotations
@@ -16,6 +17,7 @@ import numpy as np
 
 from ..kernels import camera as camera_kernels
 from ..kernels import path as path_kernels
+from ..kernels import per_path as per_path_kernels
 from ..kernels import remap as remap_kernels
 from ..kernels import state
 from ..kernels.sched import run as _run
@@ -149,6 +151,96 @@ class SumSink(RecordSink):
 
     def vertex(self, k):
         return self.terms
+
+
+class FirstVertexSink(SumSink):
+    """PT's sum (SumSink) plus what methods A1 and A2 read at vertex 0, the camera ray's first
+    hit: its object obj0 (N,) (−1: none), the extras asked for (N, 3), and with `direct` its direct
+    light D_0 + W_0 ⊙ E_1 (the next-event estimate and the emission its BSDF ray finds)."""
+
+    def __init__(self, N, extras=(), direct=False):
+        super().__init__(N)
+        self.obj0 = np.full(N, -1, np.int64)
+        self.ex0 = {w: np.zeros((N, 3)) for w in extras}
+        self.first = terms_record(self.L, obj=self.obj0, extras=self.ex0, accumulate=True)
+        self.direct = np.zeros((N, 3)) if direct else None       # D_0, then + β_1 ⊙ E_1 (β_1 = W_0)
+        self._E1 = np.zeros((N, 3)) if direct else None
+        self.k = 0
+
+    def vertex(self, k):
+        self.k = k
+        if k == 0:
+            return self.first
+        if k == 1 and self.direct is not None:
+            return terms_record(self._E1, accumulate=True)
+        return self.terms
+
+    def visibility(self, rows, occluded, rays, out):
+        # β_0 = 1: D_0 alone goes to `direct` (it joins L in bounce_done).
+        D = self.direct if self.k == 0 and self.direct is not None else self.L
+        path_kernels.apply_visibility(rows, occluded, rays, out.sh_c, self.terms, D, False, _NONE_BOOL, False, _NONE3)
+
+    def bounce_done(self, k, rays, out):
+        if self.direct is None:
+            return
+        if k == 0:
+            self.L += self.direct
+        elif k == 1:
+            self.direct += self._E1
+            self.L += self._E1
+
+
+class PathSink:
+    """Per-path accumulation for methods A3, B and IMAGE (kernels/per_path.py): each bounce's
+    β_k ⊙ (E_k + D_k) into a buffer, folded into L (N, 3), with
+
+    scale(k, R (M,), obj (M,), extras) -> (M, 3): a factor s_k at the vertices on remapping
+    objects (R their paths), applied to D_k and to the throughput of everything after vertex k
+    (A3: PathRecord's D_k, W_k scaled alike; the kernels' β and so Russian roulette are unchanged);
+    ids (J,): objects whose part of L is kept, Lo (J, N, 3) (the first vertex on o and everything
+    after it) and depth (J, N) float64 that vertex's index (0 where the path never reached o)."""
+
+    def __init__(self, ctx, N, extras=(), scale=None, ids=()):
+        self.ctx, self.N, self.scale = ctx, N, scale
+        self.L = np.zeros((N, 3))
+        self._C = np.zeros((N, 3))                           # this bounce's β ⊙ (E + D) per path
+        self._obj = np.full(N, -1, np.int64)                 # this bounce's vertex object per path
+        self.ex = {w: np.zeros((N, 3)) for w in extras}
+        self.terms = terms_record(self._C, obj=self._obj, extras=self.ex, accumulate=True)
+        self._S = np.ones((N, 3)) if scale is not None else _NONE3
+        self.ids = np.ascontiguousarray(ids, np.int64)
+        J = len(self.ids)
+        self._reached = np.zeros((J, N), np.bool_)
+        self.depth = np.zeros((J, N))
+        self.Lo = np.zeros((J, N, 3))
+        self._s = None
+
+    def vertex(self, k):
+        self._s = None
+        return self.terms
+
+    def _scales(self, rays):
+        """(rays i on remapping objects (M,), their paths R (M,), s (M, 3)), once per bounce."""
+        if self._s is None:
+            R = rays.row
+            i = np.flatnonzero(self.ctx.remap.is_remap(self._obj[R]))
+            self._s = (i, R[i], self.scale(R[i], self._obj[R[i]], self.ex))
+        return self._s
+
+    def visibility(self, rows, occluded, rays, out):
+        if self.scale is not None:
+            i, _, s = self._scales(rays)
+            on = out.sh_on[i]                                 # (sh_c is unset where no light was sampled)
+            out.sh_c[i[on]] *= s[on]
+        path_kernels.apply_visibility(rows, occluded, rays, out.sh_c, self.terms, self._C, False, _NONE_BOOL, False,
+                                      _NONE3)
+
+    def bounce_done(self, k, rays, out):
+        s = self._scales(rays) if self.scale is not None else None
+        per_path_kernels.fold(rays.row, k, self._C, self.L, self._obj, s is not None, self._S, self.ids,
+                              self._reached, self.depth, self.Lo)
+        if s is not None:
+            self._S[s[1]] *= s[2]
 
 
 class StackSink:

@@ -214,7 +214,8 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
     """Bounce k for the rays `ray` (state.Rays) with their hits; a sched.run kernel.
 
     terms (state.Terms): want = n, wi, light_wi, kind extras wanted; accumulate: E is the
-    radiance L (N, 3) += β ⊙ (E_k + D_k) and W, obj are not written (path.radiance); stack (ACP
+    radiance L (N, 3) += β ⊙ (E_k + D_k) and W is not written, obj_k only if given (path.radiance,
+    the comparison methods' sinks in integrators/driver.py); stack (ACP
     fused, path.radiance_acp): per path R a stack of open levels, level 0 the eye and one more per
     remapping vertex reached, rows level·stride + R of E = P the level's partial sum, W = T its
     throughput from its vertex, obj its object; depth (N,) the innermost level. A vertex on a
@@ -238,6 +239,7 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
     acc = want[4]
     stack = want[5]
     write_rec = not acc and not stack          # E_k, W_k, obj_k rows of a PathRecord
+    write_obj = not stack and len(objk) > 0    # obj_k: a PathRecord's, or a per-path sink's (accumulate)
     n_obj = len(remap)
     has_lights = LK._g(lt, LK.SCALARS, 3) != 0.0
     dim = bounce_dim(k)
@@ -342,7 +344,7 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
                 _stack_add(Ek, Wk, depth, stride, R, (e0, e1, e2))
             else:
                 _add_E(Ek, R, beta, i, acc, (e0, e1, e2))
-            if write_rec:
+            if write_obj:
                 objk[R] = tri_obj[pr]
             # A ray past a bounce limit only collects emission: the path ends here.
             if terminal[i]:

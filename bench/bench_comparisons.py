@@ -1,0 +1,53 @@
+"""Cost of the comparison methods (§4.2 A1, A2, A3, B; §5.4 CEL, IMAGE) against PT.
+
+    .venv/bin/python bench/bench_comparisons.py [--scene fig12] [--size 256] [--spp 16] [--reps 5]
+                                                [--methods A1 A2 A3 B CEL IMAGE]
+
+Each rep renders PT and every method once, in that order (interleaved, one process, kernels
+compiled by a 1-spp warm-up), so all see the same drift of the machine. Prints each method's
+median time and the median of its per-rep ratio to that rep's PT (target ≤ 1.15, issue 15).
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+import sys
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from common import load, machine, median, timed  # noqa: E402
+
+from native import Settings, render  # noqa: E402
+
+METHODS = ("A1", "A2", "A3", "B", "CEL", "IMAGE")
+
+
+def main():
+    p = argparse.ArgumentParser()
+    p.add_argument("--scene", default="fig12")
+    p.add_argument("--size", type=int, default=256)
+    p.add_argument("--spp", type=int, default=16)
+    p.add_argument("--reps", type=int, default=5)
+    p.add_argument("--methods", nargs="+", default=list(METHODS))
+    a = p.parse_args()
+    print(f"machine: {machine()}; load {os.getloadavg()[0]:.1f}")
+    scene = load(a.scene, a.size, a.size)
+    st = Settings(samples=a.spp, seed=0)
+    order = ["PT"] + list(a.methods)
+    for m in order:
+        render(scene, dataclasses.replace(st, method=m, samples=1))   # warm-up (JIT, BVH)
+    times = {m: [] for m in order}
+    for _ in range(a.reps):
+        for m in order:
+            _, dt = timed(render, scene, dataclasses.replace(st, method=m))
+            times[m].append(dt)
+    print(f"\n## Comparison methods against PT ({a.scene}, {a.size}², {a.spp} spp, {a.reps} interleaved reps; "
+          f"load at the end {os.getloadavg()[0]:.1f})\n")
+    print("| method | median s | / PT (median of per-rep ratios) | runs |\n|---|---|---|---|")
+    for m in order:
+        r = median([t / p for t, p in zip(times[m], times["PT"])])
+        print(f"| {m} | {median(times[m]):.2f} | {r:.3f} | {', '.join(f'{t:.2f}' for t in times[m])} |")
+
+
+if __name__ == "__main__":
+    main()

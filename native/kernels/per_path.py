@@ -1,0 +1,44 @@
+"""Per-path accumulation for the comparison methods' sinks (integrators/driver.py's PathSink).
+
+A bounce's terms β_k ⊙ (E_k + D_k) of each path go into a per-bounce buffer C (the shade kernel in
+accumulate mode, kernels/path.py), and `fold` moves them on: into the radiance L, times a per-path
+scale S (method A3's t(u) / ρ of the remapping vertices so far), and into the part L_o of each
+tracked object o once the path has reached o (methods B and IMAGE: the first vertex on o and
+everything after it, as PathRecord's backward sweep assigns it).
+"""
+from __future__ import annotations
+
+from numba import njit
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def fold(act, k, C, L, obj, use_scale, S, ids, reached, depth, Lo):
+    """For the rays of bounce k, whose paths are act (A,) int64: c = C[R] (⊙ S[R] if use_scale),
+    L[R] += c; per tracked object j (ids (J,) int64): if obj[R] == ids[j] the path reaches it here
+    (reached (J, N) bool, depth (J, N) float64 = k, first time only), and a path that has reached
+    it adds c to Lo (J, N, 3). C[R] is cleared and obj[R] set to −1 for the next bounce.
+    C, L, S (N, 3) float64; obj (N,) int64."""
+    J = len(ids)
+    for i in range(len(act)):
+        R = act[i]
+        c0, c1, c2 = C[R, 0], C[R, 1], C[R, 2]
+        if use_scale:
+            c0 *= S[R, 0]
+            c1 *= S[R, 1]
+            c2 *= S[R, 2]
+        L[R, 0] += c0
+        L[R, 1] += c1
+        L[R, 2] += c2
+        ob = obj[R]
+        for j in range(J):
+            if not reached[j, R] and ob == ids[j]:
+                reached[j, R] = True
+                depth[j, R] = k
+            if reached[j, R]:
+                Lo[j, R, 0] += c0
+                Lo[j, R, 1] += c1
+                Lo[j, R, 2] += c2
+        C[R, 0] = 0.0
+        C[R, 1] = 0.0
+        C[R, 2] = 0.0
+        obj[R] = -1
