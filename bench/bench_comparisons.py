@@ -5,7 +5,9 @@
 
 Each rep renders PT and every method once, in that order (interleaved, one process, kernels
 compiled by a 1-spp warm-up), so all see the same drift of the machine. Prints each method's
-median time and the median of its per-rep ratio to that rep's PT (target ≤ 1.15, issue 15).
+median time and the median of its per-rep ratio to that rep's PT (target ≤ 1.15, issue 15), in
+wall-clock seconds and in the process's CPU seconds (time.process_time, all threads): on a machine
+shared by many jobs the wall clock mostly measures the others, the CPU time the work done.
 """
 from __future__ import annotations
 
@@ -15,7 +17,9 @@ import os
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from common import load, machine, median, timed  # noqa: E402
+import time  # noqa: E402
+
+from common import load, machine, median  # noqa: E402
 
 from native import Settings, render  # noqa: E402
 
@@ -37,16 +41,22 @@ def main():
     for m in order:
         render(scene, dataclasses.replace(st, method=m, samples=1))   # warm-up (JIT, BVH)
     times = {m: [] for m in order}
+    cpu = {m: [] for m in order}
     for _ in range(a.reps):
         for m in order:
-            _, dt = timed(render, scene, dataclasses.replace(st, method=m))
-            times[m].append(dt)
+            t0, c0 = time.perf_counter(), time.process_time()
+            render(scene, dataclasses.replace(st, method=m))
+            times[m].append(time.perf_counter() - t0)
+            cpu[m].append(time.process_time() - c0)
     print(f"\n## Comparison methods against PT ({a.scene}, {a.size}², {a.spp} spp, {a.reps} interleaved reps; "
           f"load at the end {os.getloadavg()[0]:.1f})\n")
-    print("| method | median s | / PT (median of per-rep ratios) | runs |\n|---|---|---|---|")
+    print("| method | wall s (median) | wall / PT | CPU s (median) | CPU / PT (median of per-rep ratios) | CPU runs |\n"
+          "|---|---|---|---|---|---|")
     for m in order:
         r = median([t / p for t, p in zip(times[m], times["PT"])])
-        print(f"| {m} | {median(times[m]):.2f} | {r:.3f} | {', '.join(f'{t:.2f}' for t in times[m])} |")
+        rc = median([t / p for t, p in zip(cpu[m], cpu["PT"])])
+        print(f"| {m} | {median(times[m]):.2f} | {r:.3f} | {median(cpu[m]):.2f} | **{rc:.3f}** | "
+              f"{', '.join(f'{t:.2f}' for t in cpu[m])} |")
 
 
 if __name__ == "__main__":
