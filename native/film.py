@@ -47,6 +47,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .kernels import film as film_kernels
+
 FILTER_TYPES = ("BOX", "GAUSSIAN", "BLACKMAN_HARRIS")
 FILTER_TABLE_SIZE = 1024                        # Cycles' kernel/types.h
 
@@ -169,9 +171,8 @@ class Film:
         """Accumulate rgb (N, 3) into pixels (N,) of pass `pass_name`.
 
         Rows with any NaN/Inf component are dropped (never accumulated) and counted; returns
-        that number (also added to self.nan_count). Sums with np.bincount per channel, the fastest
-        of three ways (2^18 samples into 512²: 11 ms, against 96 ms for np.add.at and 20 ms for
-        one bincount over interleaved channels).
+        that number (also added to self.nan_count). Sums in one numba pass (kernels/film.py: the
+        same bits as np.bincount per channel, which costs a film-sized array per channel and call).
         """
         if pass_name not in self.sums:
             raise KeyError(f"unknown pass '{pass_name}' (film has {list(self.sums)})")
@@ -179,24 +180,26 @@ class Film:
         rgb = np.asarray(rgb)
         if rgb.shape != (len(pixel), 3):
             raise ValueError(f"rgb must be ({len(pixel)}, 3), got {rgb.shape}")
-        finite = np.isfinite(rgb).all(axis=1)             # (N,) bool
-        bad = int(len(finite) - np.count_nonzero(finite))
-        if bad:
-            pixel, rgb = pixel[finite], rgb[finite]
-            self.nan_count += bad
-        if len(pixel):
-            if pixel.min() < 0 or pixel.max() >= self.n:
-                raise IndexError("pixel index outside the film")
-            s = self.sums[pass_name]
-            for c in range(3):
-                s[:, c] += np.bincount(pixel, weights=rgb[:, c], minlength=self.n)
+        if not len(pixel):
+            return 0
+        if getattr(self, "_tmp", None) is None:
+            self._tmp = np.zeros((self.n, 3))                 # (n, 3) float64 per-call bins, kept zeroed
+        if rgb.dtype not in (np.float32, np.float64):
+            rgb = rgb.astype(np.float64)
+        bad = film_kernels.add(self.sums[pass_name], self._tmp, np.ascontiguousarray(pixel),
+                               np.ascontiguousarray(rgb))
+        if bad < 0:
+            raise IndexError("pixel index outside the film")
+        self.nan_count += bad
         return bad
 
     def add_count(self, pixel) -> None:
         """Count one camera sample for each entry of pixel (N,) (repeats count repeatedly)."""
-        pixel = np.asarray(pixel, np.int64)
+        pixel = np.ascontiguousarray(pixel, np.int64)
         if len(pixel):
-            self.counts += np.bincount(pixel, minlength=self.n)
+            if pixel.min() < 0 or pixel.max() >= self.n:
+                raise IndexError("pixel index outside the film")
+            film_kernels.count(self.counts, pixel)
 
     def image(self, pass_name: str = "Combined") -> np.ndarray:
         """(H, W, 3) float32: sum / count per pixel, 0 where no sample was counted."""
