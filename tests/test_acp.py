@@ -15,7 +15,7 @@ HUE = [[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]]          # blue → gr
 
 def test_acp_with_white_ramp_equals_pt_luminance():
     """All-grey scene, white ramp, w_min = 0: w·t(u) = y at every remap vertex, so ACP = PT (same seed)."""
-    s = sphere_on_floor(remap=True, ramp=[[1, 1, 1], [1, 1, 1]], res=24, floor_glossy=0.3)
+    s = sphere_on_floor(remap=True, ramp=[[1, 1, 1], [1, 1, 1]], res=16, floor_glossy=0.3)
     s.objects[0].remap = Remap(enabled=True, ramp=np.ones((2, 3), np.float32))      # the floor too
     st = Settings(samples=4, seed=3, max_bounces=6)
     pt = render(s, dataclasses.replace(st, method="PT")).rgb
@@ -198,5 +198,72 @@ def test_stack_form_equals_the_record_sweep(remap, limits):
             levels = max(levels, int(ctx._stack[3][:n].max()))
             np.testing.assert_allclose(fused, ref, rtol=1e-10, atol=1e-12)
         assert levels >= 2                      # some path converted at two or more vertices
+    finally:
+        ctx.close()
+
+
+def _record_comparisons(ctx, pixel, index):
+    """A1, A2, A3 and B's parts from the full per-vertex record and its backward sweep (the form
+    the per-path sinks replace): {method: L (N, 3)}, plus B's {o: (L_o, k_o)}."""
+    from native.integrators import comparisons_acp as ca
+    from native.integrators import path
+    from native.image_io import luminance
+    out = {}
+    rec = path.trace(ctx, pixel, index, want=("n", "light_wi", "wi"))
+    obj0 = rec.obj[0]
+    m = ctx.remap.is_remap(obj0)
+    L = rec.sweep()
+    a1 = L.copy()
+    u = np.maximum(np.einsum("ij,ij->i", rec.extras["n"][0][m], rec.extras["light_wi"][0][m]), 0.0)
+    a1[m] = ctx.remap.texture(u, obj0[m])
+    a2 = L.copy()
+    direct = rec.D[0][m] + rec.W[0][m] * rec.E[1][m]
+    a2[m] = ctx.remap.texture(ctx.remap.u_of_y(np.maximum(luminance(direct), 0.0), obj0[m]), obj0[m])
+    out["A1"], out["A2"] = a1, a2
+    parts = {}
+    for o in np.nonzero(ctx.remap.enabled)[0]:
+        Lk, Lo, Ko = np.zeros_like(L), np.zeros_like(L), np.zeros(len(L))
+        for k in range(len(rec.E) - 1, -1, -1):
+            Lk = rec.E[k] + rec.D[k] + rec.W[k] * Lk
+            on = rec.obj[k] == o
+            Lo = np.where(on[:, None], Lk, rec.W[k] * Lo)
+            Ko = np.where(on, float(k), Ko)
+        parts[o] = (Lo, Ko)
+    rho = ca._object_diffuse(ctx)
+    for k in range(len(rec.E)):
+        mk = ctx.remap.is_remap(rec.obj[k])
+        u = np.maximum(np.einsum("ij,ij->i", rec.extras["n"][k][mk], rec.extras["wi"][k][mk]), 0.0)
+        t, r = ctx.remap.texture(u, rec.obj[k][mk]), rho[rec.obj[k][mk]]
+        s = np.divide(t, r, out=np.zeros_like(t), where=r > 1e-6)
+        rec.D[k][mk] *= s
+        rec.W[k][mk] *= s
+    out["A3"] = rec.sweep()
+    return out, L, parts
+
+
+def test_per_path_comparisons_equal_the_record_sweep():
+    """A1, A2, A3, B and IMAGE sum per path (driver.FirstVertexSink, PathSink); on the same paths
+    they equal the backward sweep of the full vertex record up to float rounding: sphere and
+    glossy floor both remapping (paths cross them many times, B's parts start at the first vertex
+    on each), Russian roulette from the first bounce."""
+    from native.integrators import comparisons_acp as ca
+    from native.integrators import path
+    s = sphere_on_floor(remap=True, ramp=HUE, res=16, floor_glossy=0.3)
+    s.objects[0].remap = dataclasses.replace(s.objects[1].remap, ramp=np.array(HUE[::-1], np.float32))
+    ctx = path.Context(s, Settings(samples=1, max_bounces=5, rr_depth=0).validated())
+    try:
+        n = s.width * s.height
+        pixel, index = np.arange(n), np.full(n, 1, np.uint32)
+        ref, L, parts = _record_comparisons(ctx, pixel, index)
+        for m, est in (("A1", ca.estimate_a1), ("A2", ca.estimate_a2), ("A3", ca.estimate_a3)):
+            np.testing.assert_allclose(est(ctx, pixel, index)[0], ref[m], rtol=1e-10, atol=1e-12, err_msg=m)
+        Lb, ids, Lo, depth = ca.object_parts(ctx, pixel, index)
+        np.testing.assert_allclose(Lb, L, rtol=1e-10, atol=1e-12)
+        assert len(ids) == 2
+        for j, o in enumerate(ids):
+            np.testing.assert_allclose(Lo[j], parts[o][0], rtol=1e-10, atol=1e-12)
+            np.testing.assert_array_equal(depth[j], parts[o][1])
+            assert (depth[j] > 0).any() and (Lo[j] > 0).any()
+        assert not np.allclose(ref["A3"], L)                # A3 changes light beyond the first vertex
     finally:
         ctx.close()
