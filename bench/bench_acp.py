@@ -4,7 +4,7 @@
 
 1. Cost: PT and ACP (white ramp, the paper's Fig. 4 test) on sample_blends/fig04.blend at
    960×540 (--quick: 480×270), interleaved runs in one process; prints the median times and
-   their ratio ACP / PT (target ≤ 1.05; the paper: 37.04 s / 38.67 s = 0.96).
+   their ratio ACP / PT in wall and process CPU seconds (target ≤ 1.02; the paper: 37.04 s / 38.67 s = 0.96).
 2. Blur (§4.3, Fig. 5): ACP with a two-colour constant ramp on fig02's sphere at increasing spp;
    the boundary's 10–90 % width in pixels (area of the 10–90 % band / length of the boundary),
    against FTV's where available. Writes docs/acp_blur.png (matplotlib) and prints a table.
@@ -15,6 +15,7 @@ import argparse
 import dataclasses
 import os
 import sys
+import time
 
 import numpy as np
 
@@ -34,19 +35,26 @@ def cost(quick: bool, reps: int):
             o.remap = Remap(enabled=True, ramp=np.ones((2, 3), np.float32), y_min=0, y_max=1, w_min=0)
     st = Settings(samples=4 if quick else 16, seed=0)
     times = {"PT": [], "ACP": []}
+    cpu = {"PT": [], "ACP": []}                                   # process CPU seconds (all threads)
     render(scene, dataclasses.replace(st, samples=1))             # warm-up (imports, JIT, BVH)
     for _ in range(reps):
         for m in ("PT", "ACP"):
+            c0 = time.process_time()
             _, dt = timed(render, scene, dataclasses.replace(st, method=m))
             times[m].append(dt)
+            cpu[m].append(time.process_time() - c0)
     pt, acp = median(times["PT"]), median(times["ACP"])
     ratios = [a / p for a, p in zip(times["ACP"], times["PT"])]
-    print(f"\n## ACP cost (fig04, {w}×{h}, {st.samples} spp, white ramp, {reps} interleaved runs)\n")
-    print("| method | median s | runs |\n|---|---|---|")
+    cratios = [a / p for a, p in zip(cpu["ACP"], cpu["PT"])]
+    print(f"\n## ACP cost (fig04, {w}×{h}, {st.samples} spp, white ramp, {reps} interleaved runs; "
+          f"load {os.getloadavg()[0]:.1f} at the end)\n")
+    print("| method | median wall s | wall runs | median CPU s | CPU runs |\n|---|---|---|---|---|")
     for m in ("PT", "ACP"):
-        print(f"| {m} | {median(times[m]):.2f} | {', '.join(f'{t:.2f}' for t in times[m])} |")
-    print(f"\nACP / PT: median of per-pair ratios {median(ratios):.3f} (ratio of medians {acp / pt:.3f}); "
-          f"target ≤ 1.05, paper 0.958.")
+        print(f"| {m} | {median(times[m]):.2f} | {', '.join(f'{t:.2f}' for t in times[m])} | {median(cpu[m]):.2f} | "
+              f"{', '.join(f'{t:.2f}' for t in cpu[m])} |")
+    print(f"\nACP / PT: median of per-pair ratios {median(ratios):.3f} wall, {median(cratios):.3f} CPU "
+          f"(per pair, CPU: {', '.join(f'{r:.3f}' for r in cratios)}; ratio of wall medians {acp / pt:.3f}); "
+          f"target ≤ 1.02, paper 0.958.")
     return median(ratios)
 
 
@@ -128,10 +136,12 @@ def main():
     p = argparse.ArgumentParser()
     p.add_argument("--quick", action="store_true")
     p.add_argument("--reps", type=int, default=5)
+    p.add_argument("--cost-only", action="store_true")
     a = p.parse_args()
-    print(f"machine: {machine()}")
+    print(f"machine: {machine()}; load {os.getloadavg()[0]:.1f}")
     cost(a.quick, a.reps)
-    blur(a.quick)
+    if not a.cost_only:
+        blur(a.quick)
 
 
 if __name__ == "__main__":
