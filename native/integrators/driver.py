@@ -20,6 +20,7 @@ from ..kernels import path as path_kernels
 from ..kernels import per_path as per_path_kernels
 from ..kernels import remap as remap_kernels
 from ..kernels import state
+from ..kernels import wavefront as wavefront_kernels
 from ..kernels.sched import run as _run
 
 
@@ -84,7 +85,8 @@ def bounce_outputs(n: int) -> state.Bounce:
 def continuation(rays: state.Rays, out: state.Bounce, keep, flags=None) -> state.Rays:
     """The next wavefront: the continuation rays `out` of rays[keep] (K,) (flags: theirs, or this int8)."""
     nxt = new_rays(len(keep))
-    path_kernels.gather(np.ascontiguousarray(keep, np.int64), rays, out, nxt, 0)
+    if len(keep):
+        _run(wavefront_kernels.gather, len(keep), np.ascontiguousarray(keep, np.int64), rays, out, nxt, 0)
     if flags is not None:
         nxt.flags[:] = flags
     return nxt

@@ -463,30 +463,3 @@ def apply_visibility_stack(rows, occluded, ray, sh_c, terms):
             P[top, 0] += sh_c[i, 0]
             P[top, 1] += sh_c[i, 1]
             P[top, 2] += sh_c[i, 2]
-
-
-@njit(cache=True, nogil=True, error_model="numpy")
-def gather(keep, ray, out, nxt, start):
-    """Rows start.. of the next wavefront nxt (state.Rays) = the continuations out (state.Bounce)
-    of the surviving rays keep (K,) of `ray`; flags carry over."""
-    row, pix, idx, flags = ray.row, ray.pix, ray.idx, ray.flags
-    o, d, beta, p, cnt, pdf, term = out.o, out.d, out.beta, out.p, out.cnt, out.pdf, out.terminal
-    row2, pix2, idx2, flags2, o2, d2, o32, d32 = nxt.row, nxt.pix, nxt.idx, nxt.flags, nxt.o, nxt.d, nxt.o32, nxt.d32
-    beta2, p2, cnt2, pdf2, term2 = nxt.beta, nxt.prev_p, nxt.cnt, nxt.prev_pdf, nxt.terminal
-    for j in range(len(keep)):
-        i = keep[j]
-        q = start + j
-        row2[q] = row[i]
-        pix2[q] = pix[i]
-        idx2[q] = idx[i]
-        flags2[q] = flags[i]
-        for c in range(3):
-            o2[q, c] = o[i, c]
-            d2[q, c] = d[i, c]
-            o32[q, c] = o[i, c]
-            d32[q, c] = d[i, c]
-            beta2[q, c] = beta[i, c]
-            p2[q, c] = p[i, c]
-            cnt2[q, c] = cnt[i, c]
-        pdf2[q] = pdf[i]
-        term2[q] = term[i]
