@@ -76,6 +76,15 @@ def run() -> None:
         ctx.remap = RemapTable([Object("warmup", Remap(enabled=True))])
         path.trace(ctx, pixel, index).sweep(ctx.remap)
         path.radiance_acp(ctx, pixel, index)
+        # The comparison methods' per-path sinks (driver.FirstVertexSink, PathSink) and the film.
+        from . import comparisons_acp
+        for est in (comparisons_acp.estimate_a1, comparisons_acp.estimate_a2, comparisons_acp.estimate_a3,
+                    comparisons_acp.estimate_b):
+            est(ctx, pixel, index)
+        from .. import film as films
+        fm = films.Film(4, 4)
+        fm.add(pixel, np.zeros((16, 3), np.float32))
+        fm.add_count(pixel)
         # FTV's kernels: the classification at remapping hits and the sub-paths' first bounce.
         from .ftv import glossy, render as ftv_render, vertices
         scene = ctx.arrays(skip_remap_emitters=True)
