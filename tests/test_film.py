@@ -155,6 +155,14 @@ def test_image_is_the_mean():
         assert np.allclose(img[row, col], expect, rtol=1e-6, atol=1e-7)
     assert np.allclose(film.image("Extra"), 2 * img, rtol=1e-6)
     assert (img[-1, -3:] == 0).all()
+    # The same bits as a per-call, per-channel np.bincount (each call's samples of a pixel summed
+    # in order, then added to the pass's sum).
+    ref = np.zeros((w * h, 3))
+    for part in (slice(0, 1000), slice(1000, None)):
+        for c in range(3):
+            ref[:, c] += np.bincount(pixel[part], weights=rgb[part, c], minlength=w * h)
+    assert np.array_equal(film.sums["Combined"], ref)
+    assert np.array_equal(film.counts, counts)
     rgba = film.rgba()
     assert rgba.shape == (h, w, 4) and rgba.dtype == np.float32
     assert (rgba[..., 3] == 1).all() and np.array_equal(rgba[..., :3], img)
