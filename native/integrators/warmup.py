@@ -77,10 +77,12 @@ def run() -> None:
         path.trace(ctx, pixel, index).sweep(ctx.remap)
         path.radiance_acp(ctx, pixel, index)
         # The comparison methods' per-path sinks (driver.FirstVertexSink, PathSink) and the film.
-        from . import comparisons_acp
-        for est in (comparisons_acp.estimate_a1, comparisons_acp.estimate_a2, comparisons_acp.estimate_a3,
-                    comparisons_acp.estimate_b):
-            est(ctx, pixel, index)
+        from . import driver
+        for sink in (driver.FirstVertexSink(16, ("n", "light_wi"), False),
+                     driver.FirstVertexSink(16, (), True),
+                     driver.PathSink(ctx, 16, ("n", "wi"), lambda R, obj, ex: np.ones((len(R), 3)), ()),
+                     driver.PathSink(ctx, 16, (), None, np.zeros(1, np.int64))):
+            driver.drive(ctx, driver.camera_wavefront(ctx, pixel, index), sink)
         from .. import film as films
         fm = films.Film(4, 4)
         fm.add(pixel, np.zeros((16, 3), np.float32))
