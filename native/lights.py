@@ -228,8 +228,9 @@ class LightSet:
         power = np.zeros((N, 3))
         spot = np.full(N, -1, np.int64)
         if N and self.has_lights:
-            _run(light_kernels.sample_le_n, N, self.packed(), _f64(u_sel).reshape(N), _f64(u_pos).reshape(N, 2),
-                 _f64(u_dir).reshape(N, 2), _f64(u_side).reshape(N), _f64(u_tri).reshape(N), o, d, power, spot)
+            u = np.column_stack([_f64(u_sel).reshape(N), _f64(u_pos).reshape(N, 2), _f64(u_dir).reshape(N, 2),
+                                 _f64(u_side).reshape(N), _f64(u_tri).reshape(N)])           # (N, 7) float64
+            _run(light_kernels.sample_le_n, N, self.packed(), np.ascontiguousarray(u), o, d, power, spot)
         return o, d, power, spot
 
     def select(self, u: np.ndarray) -> np.ndarray:

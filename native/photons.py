@@ -1,7 +1,9 @@
 """Photon emission from every emitter of a LightSet, and photon tracing through the scene.
 
 Used by FTV (paper §5.2 phase 2) to estimate the radiance at remapping vertices by progressive
-photon mapping (native/ppm.py). Everything is vectorised over photons.
+photon mapping (native/ppm.py). The per-photon work is numba kernels (native/kernels/photons.py,
+run under kernels/sched.py); this module allocates their records and traces each bounce's rays
+with embree between two kernel calls, as integrators/driver.py does for camera paths.
 
 Emission (`emit`, an operation of the lights: LightSet.sample_le, each light type's sample_le in
 native/kernels/light_types.py): an emitter is chosen ∝ its power (LightSet.pmf), then a position
@@ -27,7 +29,7 @@ and a direction; the photon's power is β = Le |cos θ| / (p_sel · pdf_pos · p
   world           direction ω uniform on the sphere, origin on the disk of radius R facing ω
                   outside the bounding sphere: β = L · 4π · π R² / p_sel.
 
-Tracing (`trace`): photons travel through the whole scene. Analytic emitters (area lights,
+Tracing (`trace`, kernels/photons.py's `scatter` per bounce): photons travel through the whole scene. Analytic emitters (area lights,
 sphere lights) absorb a photon that hits them, as they end a camera path in the path tracer. At
 every surface hit on a deposit object with a diffuse lobe the photon is recorded (position,
 oriented geometric normal, power, object); then the BSDF is sampled with ωo = the direction the
@@ -54,20 +56,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import bsdfs
-from .bsdfs import KIND_NONE
-from .geometry import dot, normalize
-from .image_io import luminance
-from .tracer import offset_origin
-
-MAX_SHADING_FACTOR = 10.0
-# Sampler dimensions of a photon: emission uses 0..5, bounce b uses EMIT_DIMS + DIMS_PER_BOUNCE·b.
-EMIT_DIMS = 8
-DIMS_PER_BOUNCE = 4
-_D_SEL, _D_POS, _D_DIR, _D_EXTRA, _D_TRI = 0, 1, 3, 5, 6
-_D_LOBE, _D_BSDF, _D_RR = 0, 1, 3
-# The sampler's "pixel" of photon pass k (far from any image pixel index).
-PASS_PIXEL_BASE = 1 << 30
+from .integrators.driver import hits_record
+from .kernels import photons as photon_kernels
+from .kernels.photons import MAX_SHADING_FACTOR, PASS_PIXEL_BASE, Photons, PhotonBounce, PhotonTargets  # noqa: F401
+from .kernels.sched import run as _run
 
 
 class PhotonBatch:
@@ -100,20 +92,46 @@ class Deposits:
         return len(self.obj)
 
 
-def emit(lights, u_sel: np.ndarray, u_pos: np.ndarray, u_dir: np.ndarray, u_extra: np.ndarray,
-         u_tri: np.ndarray) -> PhotonBatch:
-    """Emit N photons from `lights` (a LightSet: LightSet.sample_le, each light type's SampleLe).
-    u_sel, u_extra (the side of an emissive triangle), u_tri: (N,); u_pos, u_dir: (N, 2)."""
-    return PhotonBatch(*lights.sample_le(u_sel, u_pos, u_dir, u_extra, u_tri))
+def new_photons(n: int) -> Photons:
+    """An uninitialised wavefront of n photons (dtypes as kernels/photons.Photons states)."""
+    return Photons(np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3), np.float32), np.empty((n, 3), np.float32),
+                   np.empty((n, 3)), np.empty(n, np.int64), np.empty(n, np.int64), np.empty(n, np.int32),
+                   np.empty(n, np.int64))
+
+
+def bounce_outputs(n: int) -> PhotonBounce:
+    """Uninitialised outputs of one photon bounce for n photons."""
+    return PhotonBounce(np.empty(n, np.bool_), np.empty((n, 3), np.float32), np.empty((n, 3), np.float32),
+                        np.empty((n, 3), np.float32), np.empty(n, np.int32), np.empty(n, np.bool_))
+
+
+def emitted(ctx, pass_ids: np.ndarray, photon_ids: np.ndarray):
+    """The photons numbered photon_ids (N,) of passes pass_ids (N,), emitted by ctx's lights with
+    ctx's sampler (kernels/photons.emit): (Photons, alive (N,) bool: the photon carries power)."""
+    pass_ids = np.asarray(pass_ids).reshape(-1)
+    N = len(pass_ids)
+    ph = new_photons(N)
+    ph.pix[:] = PASS_PIXEL_BASE + pass_ids.astype(np.int64)
+    ph.idx[:] = np.asarray(photon_ids).reshape(-1).astype(np.uint32)
+    ph.pass_id[:] = pass_ids
+    alive = np.zeros(N, np.bool_)
+    if N and ctx.lights.has_lights:
+        _run(photon_kernels.emit, N, ctx.sampler.seed, ctx.lights.packed(), ph, alive)
+    else:
+        for f in (ph.o, ph.o32, ph.beta):
+            f[:] = 0.0
+        ph.d[:], ph.d32[:], ph.spot[:] = (0.0, 0.0, 1.0), (0.0, 0.0, 1.0), -1
+    return ph, alive
 
 
 def emit_pass(ctx, pass_ids: np.ndarray, photon_ids: np.ndarray) -> PhotonBatch:
     """Emit photons numbered photon_ids (N,) of passes pass_ids (N,) with ctx's sampler."""
-    P = PASS_PIXEL_BASE + pass_ids.astype(np.int64)
-    I = photon_ids.astype(np.uint32)
-    s = ctx.sampler
-    return emit(ctx.lights, s.get1(P, I, _D_SEL), s.get2(P, I, _D_POS), s.get2(P, I, _D_DIR),
-                s.get1(P, I, _D_EXTRA), s.get1(P, I, _D_TRI))
+    ph, _ = emitted(ctx, pass_ids, photon_ids)
+    return PhotonBatch(ph.o, ph.d, ph.beta, ph.spot)
+
+
+def _select(ph: Photons, rows) -> Photons:
+    return Photons(*(np.ascontiguousarray(f[rows]) for f in ph))
 
 
 def trace(ctx, pass_ids: np.ndarray, photon_ids: np.ndarray, deposit_obj: np.ndarray,
@@ -123,85 +141,26 @@ def trace(ctx, pass_ids: np.ndarray, photon_ids: np.ndarray, deposit_obj: np.nda
     a photon's first hit (the direct light, which the caller estimates by next-event estimation).
 
     ctx: a native.integrators.path.Context (tracer, materials, lights, sampler, triangle arrays).
-    """
-    batch = emit_pass(ctx, pass_ids, photon_ids)
-    live = np.nonzero(luminance(batch.power) > 0)[0]
-    o, d, beta = batch.o[live], batch.d[live], batch.power[live]
-    spot = batch.spot[live]
-    P = PASS_PIXEL_BASE + pass_ids[live].astype(np.int64)
-    I = photon_ids[live].astype(np.uint32)
-    pid = pass_ids[live].astype(np.int32)
-    out = []
-    has_diffuse = ctx.materials.has_diffuse
-    deposit_obj = np.asarray(deposit_obj, bool)
+    Deposits come bounce by bounce, in photon order within a bounce."""
+    ph, alive = emitted(ctx, pass_ids, photon_ids)
+    ph = _select(ph, np.flatnonzero(alive))
+    scene = ctx.arrays()
+    targets = PhotonTargets(np.ascontiguousarray(deposit_obj, np.bool_),
+                            np.ascontiguousarray(ctx.materials.has_diffuse, np.bool_), bool(skip_direct))
+    seed = ctx.sampler.seed
+    out_parts = []
     for bounce in range(max_bounces + 1):
-        if len(o) == 0:
+        A = len(ph.idx)
+        if A == 0:
             break
-        hits = ctx.tracer.intersect(o.astype(np.float32), d.astype(np.float32))
-        t_surf = np.where(hits.hit, hits.t.astype(np.float64), np.inf)                 # (N,) float64
-        t_light, _, _ = ctx.lights.intersect(o, d, t_surf)
-        surf = hits.hit & ~np.isfinite(t_light)                       # light hit first: absorbed
-        rows = np.nonzero(surf)[0]
-        if len(rows) == 0:
-            break
-        prim = hits.prim[rows]
-        b1 = hits.b1[rows].astype(np.float64)[:, None]
-        b2 = hits.b2[rows].astype(np.float64)[:, None]
-        tp = ctx.tri_p[prim]
-        p = (1.0 - b1 - b2) * tp[:, 0] + b1 * tp[:, 1] + b2 * tp[:, 2]
-        tn = ctx.tri_n[prim]
-        ns = normalize((1.0 - b1 - b2) * tn[:, 0] + b1 * tn[:, 1] + b2 * tn[:, 2])
-        ng = ctx.tri_ng[prim]
-        mat = ctx.tri_mat[prim]
-        obj = ctx.tri_obj[prim]
-        wo = -d[rows]                                                    # toward where it came from
-        b = beta[rows]
-        if bounce == 0 and (spot[rows] >= 0).any():
-            sm = np.nonzero(spot[rows] >= 0)[0]
-            i = spot[rows][sm]
-            f = ctx.lights._spot_factor(i, normalize(p[sm] - ctx.lights.pos[i]))
-            b = b.copy()
-            b[sm] *= f[:, None]
-
-        # Deposit (position, arrival side, power × shading-normal factor).
-        gn = dot(wo, ng)
-        ngs = ng * np.where(gn >= 0, 1.0, -1.0)[:, None]
-        dep = deposit_obj[obj] & has_diffuse[mat] if len(deposit_obj) else np.zeros(len(rows), bool)
-        if dep.any() and not (skip_direct and bounce == 0):
-            m = np.nonzero(dep)[0]
-            nso = ns[m] * np.where(dot(ns[m], ngs[m]) >= 0, 1.0, -1.0)[:, None]
-            fac = np.minimum(np.maximum(dot(wo[m], nso), 0.0) / np.maximum(np.abs(gn[m]), 1e-12),
-                             MAX_SHADING_FACTOR)
-            out.append(Deposits(p[m].astype(np.float32), ngs[m].astype(np.float32),
-                                (b[m] * fac[:, None]).astype(np.float32), obj[m].astype(np.int32),
-                                pid[rows[m]]))
-        if bounce == max_bounces:
-            break
-
-        # Scatter: sample the closure seen from where the photon came (see the module docstring).
-        cl = bsdfs.Closure(ctx.materials, mat, ns, ng, wo)
-        dim = EMIT_DIMS + DIMS_PER_BOUNCE * bounce
-        Pr, Ir = P[rows], I[rows]
-        bs = cl.sample(ctx.sampler.get1(Pr, Ir, dim + _D_LOBE).astype(np.float64),
-                       ctx.sampler.get2(Pr, Ir, dim + _D_BSDF).astype(np.float64))
-        # Veach's shading-normal correction for the adjoint: |ωo·ns| |ωi·ng| / (|ωo·ng| |ωi·ns|);
-        # bs.weight already holds f |ωi·ns| / pdf.
-        wi = bs.wi
-        num = np.abs(dot(wo, cl.n)) * np.abs(dot(wi, cl.ng))
-        den = np.abs(dot(wo, cl.ng)) * np.abs(dot(wi, cl.n))
-        corr = np.minimum(np.divide(num, den, out=np.ones_like(num), where=den > 1e-12), MAX_SHADING_FACTOR)
-        bnew = b * bs.weight * corr[:, None]
-        # Russian roulette on the power ratio.
-        mb = np.max(b, axis=1)
-        q = np.minimum(1.0, np.divide(np.max(bnew, axis=1), mb, out=np.zeros_like(mb), where=mb > 0))
-        u_rr = ctx.sampler.get1(Pr, Ir, dim + _D_RR).astype(np.float64)
-        alive = (bs.kind != KIND_NONE) & (u_rr < q) & np.isfinite(bnew).all(axis=1) & (q > 0)
-        keep = np.nonzero(alive)[0]
-        beta = bnew[keep] / q[keep, None]
-        o = offset_origin(p[keep], cl.ng[keep], wi[keep]).astype(np.float64)
-        d = wi[keep]
-        P, I, pid = Pr[keep], Ir[keep], pid[rows[keep]]
-        spot = np.full(len(keep), -1, np.int64)
-    if not out:
+        hits = hits_record(ctx.tracer.intersect(ph.o32, ph.d32))
+        out, nxt = bounce_outputs(A), new_photons(A)
+        nxt.pix[:], nxt.idx[:], nxt.pass_id[:] = ph.pix, ph.idx, ph.pass_id
+        _run(photon_kernels.scatter, A, bounce, bounce == max_bounces, seed, scene, targets, ph, hits, out, nxt)
+        m = np.flatnonzero(out.on)
+        if len(m):
+            out_parts.append(Deposits(out.pos[m], out.ngs[m], out.power[m], out.obj[m], ph.pass_id[m]))
+        ph = _select(nxt, np.flatnonzero(out.alive))
+    if not out_parts:
         return Deposits.empty()
-    return Deposits(*(np.concatenate([getattr(x, f) for x in out]) for f in Deposits.__slots__))
+    return Deposits(*(np.concatenate([getattr(x, f) for x in out_parts]) for f in Deposits.__slots__))

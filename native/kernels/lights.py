@@ -321,16 +321,16 @@ def area_point_n(ctr, chunk, nrows, lt, idx, u, out):
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def sample_le_n(ctr, chunk, nrows, lt, u_sel, u_pos, u_dir, u_side, u_tri, o_out, d_out, power_out, spot_out):
-    """sample_le for photons (N,) of u_sel, u_side, u_tri (N,) and u_pos, u_dir (N, 2) float64."""
+def sample_le_n(ctr, chunk, nrows, lt, u, o_out, d_out, power_out, spot_out):
+    """sample_le for photons (N,) of uniforms u (N, 7) float64: columns u_sel, u_pos (2), u_dir (2),
+    u_side, u_tri."""
     while True:
         a_ = claim(ctr, chunk, nrows)
         if a_ < 0:
             break
         b_ = min(nrows, a_ + chunk)
         for i in range(a_, b_):
-            o, d, power, spot = sample_le(lt, u_sel[i], u_pos[i, 0], u_pos[i, 1], u_dir[i, 0], u_dir[i, 1],
-                                          u_side[i], u_tri[i])
+            o, d, power, spot = sample_le(lt, u[i, 0], u[i, 1], u[i, 2], u[i, 3], u[i, 4], u[i, 5], u[i, 6])
             for c in range(3):
                 o_out[i, c] = o[c]
                 d_out[i, c] = d[c]

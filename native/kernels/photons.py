@@ -1,0 +1,202 @@
+"""Photon emission and one bounce of photon tracing, as sched.run kernels (native/photons.py drives them).
+
+The radiometry is native/photons.py's module docstring: emission through the lights' own
+sample_le (light_types.py, chosen ∝ power by lights.sample_le), the adjoint BSDF with Veach's
+shading-normal factor, deposits weighted by max(ωi·ns, 0) / |ωi·ng|, Russian roulette on the
+power ratio. Between two bounces the caller traces the photons' rays with embree, as the path
+tracer's driver does between two `shade` calls (integrators/driver.py).
+
+Records (arrays C-contiguous, dtypes as stated, as in state.py):
+
+    Photons        a wavefront of photons
+    PhotonTargets  where photons are recorded
+    PhotonBounce   what one bounce writes per photon: its deposit and whether it goes on
+
+Sampler dimensions of a photon, in its own sampler pixel PASS_PIXEL_BASE + pass (index = the
+photon's number): emission uses EMIT_SELECT.. EMIT_TRIANGLE, bounce b the PER_BOUNCE dimensions
+from photon_dim(b): + SCATTER_LOBE, + SCATTER_DIRECTION (2), + SCATTER_ROULETTE.
+
+Every photon writes only its own rows, so the result does not depend on the thread count.
+"""
+from __future__ import annotations
+
+import math
+from collections import namedtuple
+
+import numpy as np
+from numba import njit
+
+from . import bsdf as B
+from . import lights as LK
+from . import sampler as S
+from .geom import dot, finite3, luminance, normalize, offset_origin
+from .light_layout import POS, row
+from .light_types import spot_factor
+from .path import hit_attributes
+from .sched import claim, done
+
+MAX_SHADING_FACTOR = 10.0
+# The sampler's "pixel" of photon pass k (far from any image pixel index).
+PASS_PIXEL_BASE = 1 << 30
+EMIT_SELECT, EMIT_POSITION, EMIT_DIRECTION, EMIT_SIDE, EMIT_TRIANGLE = 0, 1, 3, 5, 6
+EMIT_DIMS = 8
+SCATTER_LOBE, SCATTER_DIRECTION, SCATTER_ROULETTE = 0, 1, 3
+PER_BOUNCE = 4
+
+# o, d (A, 3) float64 origin and unit direction; o32, d32 (A, 3) float32 (embree's copy); beta
+# (A, 3) float64 the photon's power; pix, idx (A,) int64 sampler pixel and index; pass_id (A,)
+# int32; spot (A,) int64 the spot light whose cone factor applies at the first hit (−1: none).
+Photons = namedtuple("Photons", ["o", "d", "o32", "d32", "beta", "pix", "idx", "pass_id", "spot"])
+
+# objects (O,) bool: record on these objects; diffuse (M,) bool: materials with a diffuse lobe
+# (the only ones recorded on); skip_first: no record at a photon's first hit (the direct light,
+# which the caller estimates by next-event estimation).
+PhotonTargets = namedtuple("PhotonTargets", ["objects", "diffuse", "skip_first"])
+
+# Per photon (A): on bool a record at this hit, pos, ngs (A, 3) float32 its position and the
+# geometric normal turned toward the side the photon arrived from, power (A, 3) float32, obj (A,)
+# int32; alive bool: the photon goes on (its next ray and power in the next wavefront, same row).
+PhotonBounce = namedtuple("PhotonBounce", ["on", "pos", "ngs", "power", "obj", "alive"])
+
+_J = dict(cache=True, nogil=True, error_model="numpy")
+
+
+@njit(**_J)
+def photon_dim(b):
+    """First sampler dimension of bounce b of a photon."""
+    return EMIT_DIMS + PER_BOUNCE * b
+
+
+@njit(**_J)
+def _put3(a, i, v):
+    a[i, 0] = v[0]
+    a[i, 1] = v[1]
+    a[i, 2] = v[2]
+
+
+@njit(**_J)
+def put_photon(ph, i, o, d, beta, spot):
+    """Row i of the wavefront ph: a photon at o (float32-rounded by the caller) toward d."""
+    for c in range(3):
+        ph.o[i, c] = o[c]
+        ph.d[i, c] = d[c]
+        ph.o32[i, c] = o[c]
+        ph.d32[i, c] = d[c]
+        ph.beta[i, c] = beta[c]
+    ph.spot[i] = spot
+
+
+@njit(**_J)
+def emit(ctr, chunk, nrows, seed, lt, ph, alive):
+    """Emit the photons of ph (pix, idx, pass_id set): o, d, beta, spot from lights.sample_le;
+    alive (A,) bool: the photon carries power."""
+    k_sel = S.dim_key(seed, EMIT_SELECT)
+    k_pos = S.dim_key(seed, EMIT_POSITION)
+    k_dir = S.dim_key(seed, EMIT_DIRECTION)
+    k_side = S.dim_key(seed, EMIT_SIDE)
+    k_tri = S.dim_key(seed, EMIT_TRIANGLE)
+    pix, idx = ph.pix, ph.idx
+    while True:
+        a_ = claim(ctr, chunk, nrows)
+        if a_ < 0:
+            break
+        b_ = min(nrows, a_ + chunk)
+        for i in range(a_, b_):
+            P = pix[i]
+            I = idx[i]
+            up0, up1 = S.get2k(k_pos, P, I)
+            ud0, ud1 = S.get2k(k_dir, P, I)
+            o, d, power, spot = LK.sample_le(lt, np.float64(S.get1k(k_sel, P, I)), np.float64(up0), np.float64(up1),
+                                             np.float64(ud0), np.float64(ud1), np.float64(S.get1k(k_side, P, I)),
+                                             np.float64(S.get1k(k_tri, P, I)))
+            put_photon(ph, i, o, d, power, spot)
+            alive[i] = luminance(power) > 0
+        done(ctr, b_ - a_)
+
+
+@njit(**_J)
+def _shading_factor(wo, wi, n, ng):
+    """Veach's adjoint correction |ωo·ns| |ωi·ng| / (|ωo·ng| |ωi·ns|), clamped (1 where degenerate)."""
+    num = abs(dot(wo, n)) * abs(dot(wi, ng))
+    den = abs(dot(wo, ng)) * abs(dot(wi, n))
+    return min(num / den, MAX_SHADING_FACTOR) if den > 1e-12 else 1.0
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def scatter(ctr, chunk, nrows, bounce, last, seed, scene, targets, ph, hits, out, nxt):
+    """Bounce `bounce` of the photons ph (Photons) with their embree hits (state.Hits): the
+    analytic emitters absorb, surfaces record (targets) and, unless `last`, scatter by the
+    closure seen from where the photon came, with Russian roulette. Writes out (PhotonBounce)
+    and row i of nxt (Photons) for every photon i that goes on."""
+    tri_p, tri_n, tri_ng, tri_mat, tri_obj = scene.tri_p, scene.tri_n, scene.tri_ng, scene.tri_mat, scene.tri_obj
+    mt, lt = scene.materials, scene.lights
+    dep_obj, dep_mat, skip_first = targets.objects, targets.diffuse, targets.skip_first
+    o, d, beta, spot = ph.o, ph.d, ph.beta, ph.spot
+    hit, t_hit, prim, b1, b2 = hits.hit, hits.t, hits.prim, hits.b1, hits.b2
+    on, pos, ngs_out, power, obj_out, alive = out.on, out.pos, out.ngs, out.power, out.obj, out.alive
+    n_obj = len(dep_obj)
+    record = not (skip_first and bounce == 0)
+    dim = photon_dim(bounce)
+    k_lobe = S.dim_key(seed, dim + SCATTER_LOBE)
+    k_dir = S.dim_key(seed, dim + SCATTER_DIRECTION)
+    k_rr = S.dim_key(seed, dim + SCATTER_ROULETTE)
+    while True:
+        a_ = claim(ctr, chunk, nrows)
+        if a_ < 0:
+            break
+        b_ = min(nrows, a_ + chunk)
+        for i in range(a_, b_):
+            on[i] = False
+            alive[i] = False
+            if not hit[i]:
+                continue
+            oi = (o[i, 0], o[i, 1], o[i, 2])
+            di = (d[i, 0], d[i, 1], d[i, 2])
+            t_l, _, _ = LK.intersect(lt, oi, di, np.float64(t_hit[i]), False)
+            if math.isfinite(t_l):
+                continue                                    # an analytic emitter absorbs it
+            pr = prim[i]
+            p, ns, ng = hit_attributes(tri_p, tri_n, tri_ng, pr, b1[i], b2[i])
+            m = tri_mat[pr]
+            ob = tri_obj[pr]
+            wo = (-di[0], -di[1], -di[2])
+            bt = (beta[i, 0], beta[i, 1], beta[i, 2])
+            if spot[i] >= 0:
+                c = row(lt, POS, spot[i])
+                f = spot_factor(lt, spot[i], normalize((p[0] - c[0], p[1] - c[1], p[2] - c[2])))
+                bt = (bt[0] * f, bt[1] * f, bt[2] * f)
+            # A record: position, arrival side, power × max(ωi·ns, 0) / |ωi·ng|.
+            gn = dot(wo, ng)
+            sg = 1.0 if gn >= 0 else -1.0
+            ngs = (ng[0] * sg, ng[1] * sg, ng[2] * sg)
+            if record and ob >= 0 and ob < n_obj and dep_obj[ob] and dep_mat[m]:
+                sn = 1.0 if dot(ns, ngs) >= 0 else -1.0
+                fac = min(max(dot(wo, (ns[0] * sn, ns[1] * sn, ns[2] * sn)), 0.0) / max(abs(gn), 1e-12),
+                          MAX_SHADING_FACTOR)
+                on[i] = True
+                for c in range(3):
+                    pos[i, c] = p[c]
+                    ngs_out[i, c] = ngs[c]
+                    power[i, c] = bt[c] * fac
+                obj_out[i] = ob
+            if last:
+                continue
+            # Scatter: the closure as it is is the flux-transport kernel (native/photons.py).
+            lb, cn, cng, ct, cb, wo_l, _ent, _fl = B.setup(m, ns, ng, wo, mt)
+            P = ph.pix[i]
+            I = ph.idx[i]
+            u_lobe = np.float64(S.get1k(k_lobe, P, I))
+            ua, ub = S.get2k(k_dir, P, I)
+            wi, weight, _pdf, kind, _delta = B.sample(lb, cn, ct, cb, cng, wo_l, u_lobe, np.float64(ua), np.float64(ub))
+            corr = _shading_factor(wo, wi, cn, cng)
+            bn = (bt[0] * weight[0] * corr, bt[1] * weight[1] * corr, bt[2] * weight[2] * corr)
+            if kind == B.KIND_NONE or not finite3(bn):
+                continue
+            # Russian roulette on the power ratio (pbrt's SPPM): survivors keep their power's scale.
+            mb = max(bt[0], max(bt[1], bt[2]))
+            q = min(1.0, max(bn[0], max(bn[1], bn[2])) / mb) if mb > 0 else 0.0
+            if not (q > 0 and np.float64(S.get1k(k_rr, P, I)) < q):
+                continue
+            alive[i] = True
+            put_photon(nxt, i, offset_origin(p, cng, wi), wi, (bn[0] / q, bn[1] / q, bn[2] / q), -1)
+        done(ctr, b_ - a_)
