@@ -29,11 +29,11 @@ and a direction; the photon's power is β = Le |cos θ| / (p_sel · pdf_pos · p
   world           direction ω uniform on the sphere, origin on the disk of radius R facing ω
                   outside the bounding sphere: β = L · 4π · π R² / p_sel.
 
-Tracing (`trace`, kernels/photons.py's `scatter` per bounce): photons travel through the whole scene. Analytic emitters (area lights,
-sphere lights) absorb a photon that hits them, as they end a camera path in the path tracer. At
-every surface hit on a deposit object with a diffuse lobe the photon is recorded (position,
-oriented geometric normal, power, object); then the BSDF is sampled with ωo = the direction the
-photon came from.
+Tracing (`trace`, kernels/photons.py's `scatter` per bounce): photons travel through the whole
+scene. Analytic emitters (area lights, sphere lights) absorb a photon that hits them, as they
+end a camera path in the path tracer. At every surface hit on a deposit object with a diffuse
+lobe the photon is recorded (position, oriented geometric normal, power, object); then the BSDF
+is sampled with ωo = the direction the photon came from.
 
 The adjoint. Our BSDFs follow Cycles: refraction has no 1/η² radiance scaling, i.e. f(ωo, ωi) is
 the BSDF of *basic* radiance L/η² (f_basic = f_phys · η_i² / η_o²). Evaluated with ωo toward the

@@ -119,7 +119,7 @@ def _write(root, files: dict) -> None:
 def test_the_analyser_counts_direct_scheduled_and_imported_calls(tmp_path):
     """A package whose kernels are called directly, through an imported module, by an imported
     name, through the scheduler and with a starred argument; plain functions are not counted."""
-    sched = "from numba import njit\ndef run(kernel, n, *args):\n    pass\ndef run_blocks(kernel, n, *args):\n    pass\n"
+    sched = "def run(kernel, n, *args):\n    pass\ndef run_blocks(kernel, n, *args):\n    pass\n"
     _write(tmp_path, {
         "pkg/__init__.py": "",
         "pkg/kernels/__init__.py": "",

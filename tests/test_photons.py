@@ -242,3 +242,52 @@ def test_photons_through_glass_match_the_path_tracer(glass_alpha):
     # closer through the slab (apparent depth), which here raises E by ~18%.
     E_free = polygon_E([(-0.5, -0.5, h), (0.5, -0.5, h), (0.5, 0.5, h), (-0.5, 0.5, h)], 40.0 / np.pi)(np.zeros((1, 3)))
     assert np.all(np.abs(m / E_free - 1) > 0.05), (m, E_free)
+
+
+def test_kernels_trace_the_photons_of_the_numpy_oracle():
+    """native/photons.py's kernels against the numpy tracer tests/photons_reference.py (seed 2):
+    the same deposits in the same order (last-bit differences of float64 arithmetic aside), for
+    glossy, glass and diffuse surfaces, a spot with a radius (its cone factor at the first hit),
+    an area light that absorbs photons and an emissive triangle, with and without the first hit;
+    the same deposits, bit for bit, on one thread as on all."""
+    from native.kernels import sched
+    from tests import photons_reference
+
+    def add(s):
+        o = s.add_object("Things")
+        g = s.add_material(Material("Glossy", diffuse=(0.3, 0.2, 0.1), glossy=(0.8, 0.8, 0.8), glossy_alpha=0.2,
+                                    glossy_fresnel="DIELECTRIC"))
+        s.add_mesh(*shapes.box((0.5, 0, 0.3), (0.4, 0.4, 0.6)), g, o)
+        m = s.add_material(Material("Glass", diffuse=(0, 0, 0), glass=(1, 1, 1), glass_alpha=0.04, ior=1.5))
+        s.add_mesh(*shapes.box((-0.5, 0, 0.3), (0.4, 0.4, 0.6)), m, o)
+        e = s.add_material(Material("Emit", diffuse=(0, 0, 0), emission=(3.0, 2.0, 1.0)))
+        s.add_mesh(*shapes.quad((0, 1, 1), (0.3, 0, 0), (0, 0.3, 0)), e, o)
+    s = plane(add)
+    s.lights = [Light(type="SPOT", radius=0.1, color=(50.0,) * 3, spot_size=np.radians(60), spot_blend=0.2,
+                      matrix=light_matrix((0, 0, 2))),
+                Light(type="AREA", shape="SQUARE", size_x=0.5, color=(20.0,) * 3, matrix=light_matrix((0.4, 0.4, 1.5)))]
+    ctx = path.Context(s, Settings(seed=2))
+    ids = np.arange(1 << 12)
+    try:
+        for skip in (False, True):
+            args = (ctx, ids // 1024, ids % 1024, np.array([True, True]), 6, skip)
+            a, b = photons.trace(*args), photons_reference.trace(*args)
+            assert len(a) > (200 if skip else 2000) and set(np.unique(a.obj)) == {0, 1}
+            assert len(a) == len(b)
+            for f in ("pos", "ngs", "power"):
+                np.testing.assert_allclose(getattr(a, f), getattr(b, f), rtol=1e-5, atol=1e-6)
+            np.testing.assert_array_equal(a.obj, b.obj)
+            np.testing.assert_array_equal(a.pass_id, b.pass_id)
+        before = sched.threads()
+        sched.set_threads(1)
+        try:
+            c = photons.trace(*args)
+        finally:
+            sched.set_threads(before)
+        for f in Deposits_fields:
+            np.testing.assert_array_equal(getattr(a, f), getattr(c, f))
+    finally:
+        ctx.close()
+
+
+Deposits_fields = photons.Deposits.__slots__

@@ -3,8 +3,9 @@ the renderer uses: `ensure(reporter)`, which the integrators call before their f
 
 A tiny scene with one material of each lobe kind, every light type and an emissive triangle goes
 through the public entry points: path.trace (with and without the extras), ACP's stacks, FTV's
-eye paths and sub-paths, Closure, LightSet, Sampler, SurfaceHit and the vectorised BSDF helpers. numba compiles per argument-type signature,
-so the calls mirror the wrappers exactly (C-contiguous float64/int64 arrays, tuples of arrays).
+eye paths and sub-paths, photon tracing, Closure, LightSet, Sampler, SurfaceHit and the
+vectorised BSDF helpers. numba compiles per argument-type signature, so the calls mirror the
+wrappers exactly (C-contiguous float64/int64 arrays, tuples of arrays).
 """
 from __future__ import annotations
 
@@ -123,6 +124,8 @@ def run() -> None:
         lights.select(a)
         lights.pmf_at(p, np.zeros(N, np.int64))
         lights.sample_le(a, rng.random((N, 2)), rng.random((N, 2)), a, a)
+        from .. import photons
+        photons.trace(ctx, np.zeros(N, np.int64), np.arange(N), np.ones(1, np.bool_), 1)
         lights._spot_factor(np.ones(N, np.int64), wo)
         lights._area_point(np.full(N, 3), rng.random((N, 2)))
         ctx.sampler.get1(pixel, index, 3)
