@@ -88,6 +88,16 @@ def polygon_E(verts, L):
     return E
 
 
+def parallel_disk_E(centre, R, h, L):
+    """Irradiance at points p (K, 3) on z = 0 (normal +z) from a disk of radius R and radiance L
+    at height h facing down, centred above `centre` (the point-to-parallel-disk view factor):
+    E = π L / 2 · (1 − (h² + ρ² − R²) / √((h² + ρ² + R²)² − 4 R² ρ²)), ρ the horizontal offset."""
+    def E(p):
+        rho2 = (p[:, 0] - centre[0]) ** 2 + (p[:, 1] - centre[1]) ** 2
+        return np.pi * L / 2 * (1 - (h * h + rho2 - R * R) / np.sqrt((h * h + rho2 + R * R) ** 2 - 4 * R * R * rho2))
+    return E
+
+
 def check(est, exact):
     mean = est.mean(axis=0)
     se = est.std(axis=0, ddof=1) / np.sqrt(len(est))
@@ -158,13 +168,13 @@ def test_area_light(shape):
     s.lights = [Light(type="AREA", shape=shape, size_x=a, size_y=b, color=(P,) * 3, matrix=light_matrix((0.2, 0, h)))]
     if shape == "RECTANGLE":
         L = P / (np.pi * a * b)
-        verts = [(0.2 - a / 2, -b / 2, h), (0.2 + a / 2, -b / 2, h), (0.2 + a / 2, b / 2, h), (0.2 - a / 2, b / 2, h)]
+        E = polygon_E([(0.2 - a / 2, -b / 2, h), (0.2 + a / 2, -b / 2, h), (0.2 + a / 2, b / 2, h),
+                       (0.2 - a / 2, b / 2, h)], L)
     else:
         L = P / (np.pi * a * a * np.pi / 4)                           # DISK: size_y ignored
-        ph = np.linspace(0, 2 * np.pi, 513)[:-1]
-        verts = np.stack([0.2 + a / 2 * np.cos(ph), a / 2 * np.sin(ph), np.full_like(ph, h)], 1)
+        E = parallel_disk_E((0.2, 0.0), a / 2, h, L)
     for c in ((0.2, 0), (-0.5, 0.3)):
-        check(disk_irradiance(s, c, 0.25), disk_average(polygon_E(verts, L), c, 0.25))
+        check(disk_irradiance(s, c, 0.25), disk_average(E, c, 0.25))
 
 
 def test_emissive_triangle_two_sided():
