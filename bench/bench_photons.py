@@ -8,19 +8,20 @@ photon batch (PHOTON_BATCH photons of one pass, max_bounces 8, deposits on the r
 objects, seed 0) traced by each tracer once untimed (compilation, caches), then --reps times in
 turn, numpy then kernels, so both see the same drift of the shared machine. Prints each side's
 median seconds, the median of the per-pair ratios kernels / numpy, and the load average. Both
-give the same deposits (checked on the first run: count and total power).
+give the same deposits (checked on the first run: count and total power; the share of deposits
+that are bit-identical is printed).
 """
 from __future__ import annotations
 
 import argparse
 import os
+import sys
 import time
 
 import numpy as np
 
 from common import ROOT, load
 
-import sys
 sys.path.insert(0, ROOT)
 from native import Settings, photons  # noqa: E402
 from native.integrators import path  # noqa: E402
@@ -44,6 +45,9 @@ def main():
             assert len(new) == len(old), (len(new), len(old))
             np.testing.assert_allclose(new.power.sum(axis=0, dtype=np.float64), old.power.sum(axis=0, dtype=np.float64),
                                        rtol=1e-4)
+            rows = np.all([np.all(getattr(new, f) == getattr(old, f), axis=-1) if getattr(new, f).ndim == 2 else
+                           getattr(new, f) == getattr(old, f) for f in photons.Deposits.__slots__], axis=0)
+            same = bool(rows.all())
             t_old, t_new = [], []
             for _ in range(a.reps):
                 for fn, out in ((photons_reference.trace, t_old), (photons.trace, t_new)):
@@ -51,8 +55,9 @@ def main():
                     fn(*args)
                     out.append(time.perf_counter() - t0)
             ratio = np.median(np.array(t_new) / np.array(t_old))
-            print(f"{name}: {len(new)} deposits; numpy {np.median(t_old):.3f} s, kernels {np.median(t_new):.3f} s, "
-                  f"median ratio kernels/numpy {ratio:.3f} (load {os.getloadavg()[0]:.1f})", flush=True)
+            ident = "all" if same else f"{rows.mean():.2%}"
+            print(f"{name}: {len(new)} deposits ({ident} bit-identical); numpy {np.median(t_old):.3f} s, "
+                  f"kernels {np.median(t_new):.3f} s, median ratio kernels/numpy {ratio:.3f} (load {os.getloadavg()[0]:.1f})", flush=True)
         finally:
             ctx.close()
 
