@@ -60,6 +60,10 @@ SPECS = (
          "FTV: light samples per photon-mapping vertex for its direct light (next-event estimation; "
          "photons then carry the indirect light only). 0: all light from photons, as the paper", 0, 4096,
          group="FTV"),
+    Spec("ftv_photon_guiding", int, 1,
+         "FTV: photon candidates per photon; those headed for a remapping object are all traced at 1/k "
+         "of the power, the others one in k (unbiased). 1: uniform emission, as the paper", 1, 256,
+         group="FTV"),
     Spec("ftv_radius_schedule", str, "PROGRESSIVE",
          "FTV: photon gather radius per pass. PROGRESSIVE: the paper's PPM, each pass shrinks a vertex's "
          "radius by the photons it found; PROBABILISTIC: Knaus & Zwicker 2011, pass i's radius depends "
