@@ -61,8 +61,8 @@ SPECS = (
          "photons then carry the indirect light only). 0: all light from photons, as the paper", 0, 4096,
          group="FTV"),
     Spec("ftv_photon_guiding", int, 1,
-         "FTV: photon candidates per photon; those headed for a remapping object are all traced at 1/k "
-         "of the power, the others one in k (unbiased). 1: uniform emission, as the paper", 1, 256,
+         "FTV: k candidates per photon; those aimed at a remapping object go at 1/k power, 1 in k of the "
+         "rest (unbiased). 1: uniform, as the paper", 1, 256,
          group="FTV"),
     Spec("ftv_radius_schedule", str, "PROGRESSIVE",
          "FTV: photon gather radius per pass. PROGRESSIVE: the paper's PPM, each pass shrinks a vertex's "
