@@ -115,13 +115,15 @@ def bounce_outputs(n: int) -> PhotonBounce:
 
 
 def target_spheres(ctx, deposit_obj) -> np.ndarray:
-    """(S, 4) float64 bounding spheres (centre, radius) of the objects where deposit_obj (O,) is set."""
+    """(S, 4) float64 bounding spheres (centre, radius) of the objects where deposit_obj (O,) is set:
+    about the centre of each object's bounding box, through its farthest vertex (a UV sphere's own
+    sphere, where the box's half diagonal would be √3 times its radius)."""
     out = []
     for o in np.flatnonzero(np.asarray(deposit_obj, bool)):
         q = ctx.tri_p[ctx.tri_obj == o].reshape(-1, 3)
         if len(q):
-            lo, hi = q.min(axis=0), q.max(axis=0)
-            out.append(np.append((lo + hi) / 2, np.linalg.norm(hi - lo) / 2 * (1 + 1e-6) + 1e-9))
+            c = (q.min(axis=0) + q.max(axis=0)) / 2
+            out.append(np.append(c, np.sqrt(np.max(np.sum((q - c) ** 2, axis=1))) * (1 + 1e-6) + 1e-9))
     return np.array(out, np.float64).reshape(-1, 4)
 
 
