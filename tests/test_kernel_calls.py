@@ -40,17 +40,17 @@ def kernels_of(trees: dict) -> dict:
             for m, t in trees.items()}
 
 
-def _bindings(name: str, path: str, tree, known: set) -> tuple:
+def _bindings(name: str, path: str, imports: list, known: set) -> tuple:
     """({local name: (module, attribute)}, {local name: module}) of module `name`'s imports."""
     package = name if path.endswith("__init__.py") else name.rsplit(".", 1)[0]
     attrs, mods = {}, {}
-    for node in ast.walk(tree):
+    for node in imports:
         if isinstance(node, ast.Import):
             for a in node.names:
                 target = _resolve(a.name, known)
                 if target and a.asname:
                     mods[a.asname] = target
-        elif isinstance(node, ast.ImportFrom):
+        else:
             if node.level:
                 base = package.split(".")
                 base = base[:len(base) - (node.level - 1)]
@@ -88,8 +88,9 @@ def long_calls(root: str = ROOT, package: str = "native", limit: int = MAX_POSIT
 
     bad, count = [], 0
     for m, tree in trees.items():
-        attrs, mods = _bindings(m, files[m], tree, known)
-        for node in ast.walk(tree):
+        nodes = [n for n in ast.walk(tree) if isinstance(n, (ast.Call, ast.Import, ast.ImportFrom))]
+        attrs, mods = _bindings(m, files[m], [n for n in nodes if not isinstance(n, ast.Call)], known)
+        for node in nodes:
             if not isinstance(node, ast.Call):
                 continue
             t = _target(node.func, m, attrs, mods)
