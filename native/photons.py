@@ -67,7 +67,7 @@ import numpy as np
 
 from .integrators.driver import hits_record
 from .kernels import photons as photon_kernels
-from .kernels.photons import MAX_SHADING_FACTOR, PASS_PIXEL_BASE, Photons, PhotonBounce, PhotonTargets  # noqa: F401
+from .kernels.photons import PASS_PIXEL_BASE, PhotonBounce, Photons, PhotonTargets
 from .kernels.sched import run as _run
 
 
