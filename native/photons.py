@@ -48,15 +48,6 @@ Approximation: the Principled dielectric layer's diffuse weight (1 − F(ωo)) i
 photons apply it at their arrival direction instead of their departure direction (a few percent
 at most, away from grazing angles).
 
-Guided emission (`ftv_photon_guiding` = k > 1; issue 15's "photons where they count"): only
-photons that reach a deposit object count for FTV, and in an open scene most never do. Each
-photon of a pass becomes k candidates (k times the sampler's points); a candidate whose emitted
-ray heads for a deposit object's bounding sphere is traced with power β / k, any other with
-probability 1 / k at power β (Russian roulette). Every candidate's expected power is β / k, so the
-k candidates of a photon carry on average what the photon did: the density estimate, normalised
-by the photons of the pass, stays unbiased. The photons headed for the targets are k times as many
-at 1/k of the power; the others are as many as before. k = 1 is the paper's uniform emission.
-
 Russian roulette at every scatter keeps photon powers near constant: survival
 q = min(1, max(β_new) / max(β_old)), survivors divided by q (as pbrt's SPPM does).
 Paths are cut after `max_bounces` scatterings.
@@ -114,51 +105,18 @@ def bounce_outputs(n: int) -> PhotonBounce:
                         np.empty((n, 3), np.float32), np.empty(n, np.int32), np.empty(n, np.bool_))
 
 
-def target_spheres(ctx, deposit_obj) -> np.ndarray:
-    """(S, 4) float64 bounding spheres (centre, radius) of the objects where deposit_obj (O,) is set:
-    about the centre of each object's bounding box, through its farthest vertex (a UV sphere's own
-    sphere, where the box's half diagonal would be √3 times its radius)."""
-    out = []
-    for o in np.flatnonzero(np.asarray(deposit_obj, bool)):
-        q = ctx.tri_p[ctx.tri_obj == o].reshape(-1, 3)
-        if len(q):
-            c = (q.min(axis=0) + q.max(axis=0)) / 2
-            out.append(np.append(c, np.sqrt(np.max(np.sum((q - c) ** 2, axis=1))) * (1 + 1e-6) + 1e-9))
-    return np.array(out, np.float64).reshape(-1, 4)
-
-
-def emitted(ctx, pass_ids: np.ndarray, photon_ids: np.ndarray, guiding: int = 1, spheres=None):
+def emitted(ctx, pass_ids: np.ndarray, photon_ids: np.ndarray):
     """The photons numbered photon_ids (N,) of passes pass_ids (N,), emitted by ctx's lights with
-    ctx's sampler (kernels/photons.emit): (Photons, alive (N',) bool: the photon carries power).
-
-    guiding k > 1 with target spheres (S, 4): each photon is k candidates (sampler indices
-    photon_id · k + j), kept as kernels/photons.guide decides, so N' is about N (1 − f) + k N f
-    for a share f of candidates headed for the targets (see the module docstring)."""
-    pass_ids = np.asarray(pass_ids).reshape(-1).astype(np.int64)
-    photon_ids = np.asarray(photon_ids).reshape(-1).astype(np.int64)
-    pix = PASS_PIXEL_BASE + pass_ids
-    idx = photon_ids.astype(np.uint32).astype(np.int64)
-    weight = None
-    lights = ctx.lights
-    if guiding > 1 and spheres is not None and len(spheres) and len(pix) and lights.has_lights:
-        k = int(guiding)
-        pix = np.repeat(pix, k)
-        idx = ((np.repeat(photon_ids, k) * k + np.tile(np.arange(k), len(photon_ids))).astype(np.uint32)
-               .astype(np.int64))
-        pass_ids = np.repeat(pass_ids, k)
-        w = np.empty(len(pix))                                    # (N k,) float64 each candidate's weight
-        _run(photon_kernels.guide, len(pix), ctx.sampler.seed, lights.packed(),
-             np.ascontiguousarray(spheres, np.float64), k, pix, idx, w)
-        keep = np.flatnonzero(w > 0)
-        pix, idx, pass_ids, weight = pix[keep], idx[keep], pass_ids[keep], w[keep]
-    N = len(pix)
+    ctx's sampler (kernels/photons.emit): (Photons, alive (N,) bool: the photon carries power)."""
+    pass_ids = np.asarray(pass_ids).reshape(-1)
+    N = len(pass_ids)
     ph = new_photons(N)
-    ph.pix[:], ph.idx[:], ph.pass_id[:] = pix, idx, pass_ids
+    ph.pix[:] = PASS_PIXEL_BASE + pass_ids.astype(np.int64)
+    ph.idx[:] = np.asarray(photon_ids).reshape(-1).astype(np.uint32)
+    ph.pass_id[:] = pass_ids
     alive = np.zeros(N, np.bool_)
-    if N and lights.has_lights:
-        _run(photon_kernels.emit, N, ctx.sampler.seed, lights.packed(), ph, alive)
-        if weight is not None:
-            ph.beta[:] *= weight[:, None]
+    if N and ctx.lights.has_lights:
+        _run(photon_kernels.emit, N, ctx.sampler.seed, ctx.lights.packed(), ph, alive)
     else:
         for f in (ph.o, ph.o32, ph.beta):
             f[:] = 0.0
@@ -177,19 +135,14 @@ def _select(ph: Photons, rows) -> Photons:
 
 
 def trace(ctx, pass_ids: np.ndarray, photon_ids: np.ndarray, deposit_obj: np.ndarray,
-          max_bounces: int, skip_direct: bool = False, guiding: int | None = None) -> Deposits:
+          max_bounces: int, skip_direct: bool = False) -> Deposits:
     """Emit and trace photons (pass_ids, photon_ids: (N,) int); record them on objects where
     deposit_obj (O,) bool is set and the material has a diffuse lobe. skip_direct: no records at
     a photon's first hit (the direct light, which the caller estimates by next-event estimation).
-    guiding: emission guided toward the deposit objects with k candidates per photon (module
-    docstring; default ctx.settings.ftv_photon_guiding; 1: uniform emission).
 
     ctx: a native.integrators.path.Context (tracer, materials, lights, sampler, triangle arrays).
     Deposits come bounce by bounce, in photon order within a bounce."""
-    if guiding is None:
-        guiding = getattr(ctx.settings, "ftv_photon_guiding", 1)
-    spheres = target_spheres(ctx, deposit_obj) if guiding > 1 else None
-    ph, alive = emitted(ctx, pass_ids, photon_ids, guiding, spheres)
+    ph, alive = emitted(ctx, pass_ids, photon_ids)
     ph = _select(ph, np.flatnonzero(alive))
     scene = ctx.arrays()
     targets = PhotonTargets(np.ascontiguousarray(deposit_obj, np.bool_),

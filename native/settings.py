@@ -60,10 +60,6 @@ SPECS = (
          "FTV: light samples per photon-mapping vertex for its direct light (next-event estimation; "
          "photons then carry the indirect light only). 0: all light from photons, as the paper", 0, 4096,
          group="FTV"),
-    Spec("ftv_photon_guiding", int, 1,
-         "FTV: k candidates per photon; those aimed at a remapping object go at 1/k power, 1 in k of the "
-         "rest (unbiased). 1: uniform, as the paper", 1, 256,
-         group="FTV"),
     Spec("ftv_radius_schedule", str, "PROGRESSIVE",
          "FTV: photon gather radius per pass. PROGRESSIVE: the paper's PPM, each pass shrinks a vertex's "
          "radius by the photons it found; PROBABILISTIC: Knaus & Zwicker 2011, pass i's radius depends "

@@ -41,15 +41,13 @@ def plane(extra=None, world=(0.0, 0.0, 0.0)):
     return s
 
 
-def disk_irradiance(scene, centre, r, per_pass=PER_PASS, passes=P_PASSES, bounces=0, target=0, guiding=1):
-    """Per-pass estimates (passes, 3) of the disk-average irradiance around centre (z = 0) on
-    object `target` (the only deposit object), photon emission guided toward it by `guiding`."""
+def disk_irradiance(scene, centre, r, per_pass=PER_PASS, passes=P_PASSES, bounces=0):
+    """Per-pass estimates (passes, 3) of the disk-average irradiance around centre (z = 0)."""
     ctx = path.Context(scene, Settings(seed=11))
     try:
         pass_ids = np.repeat(np.arange(passes), per_pass)
         photon_ids = np.tile(np.arange(per_pass), passes)
-        dep = photons.trace(ctx, pass_ids, photon_ids, np.arange(len(scene.objects)) == target, bounces,
-                            guiding=guiding)
+        dep = photons.trace(ctx, pass_ids, photon_ids, np.array([True] + [False] * (len(scene.objects) - 1)), bounces)
     finally:
         ctx.close()
     c = np.asarray(centre, float)
@@ -116,29 +114,6 @@ def test_delta_point_light():
     for c, r in (((0, 0), 0.25), ((0.9, 0.4), 0.25)):
         exact = disk_average(lambda p: I * h / np.sum((p - [0.3, 0, h]) ** 2, axis=1) ** 1.5, c, r)
         check(disk_irradiance(s, c, r), exact)
-
-
-def test_guided_emission_is_unbiased_and_puts_photons_on_the_target():
-    """Emission guided toward a small deposit patch (0.4 m on the 100 m plane) with k = 8
-    candidates per photon estimates the point light's irradiance as uniform emission does (the
-    same tolerance, check), with a standard error about √(1/8) ≈ 0.35 of uniform emission's (the
-    photons that reach the patch are 8 times as many at 1/8 of the power); < 0.7 allows for the
-    spread of two 16-pass standard errors (≈ 26 % of their ratio)."""
-    P, h = 100.0, 1.0
-
-    def add(s):
-        o = s.add_object("Patch")
-        m = s.add_material(Material("White", diffuse=(1.0, 1.0, 1.0)))
-        s.add_mesh(*shapes.quad((-0.2, -0.2, 1e-3), (0.4, 0, 0), (0, 0.4, 0)), m, o)
-    s = plane(add)
-    s.lights = [Light(type="POINT", radius=0.0, color=(P,) * 3, matrix=light_matrix((0.3, 0, h)))]
-    exact = disk_average(lambda p: P / (4 * np.pi) * h / np.sum((p - [0.3, 0, h]) ** 2, axis=1) ** 1.5, (0, 0), 0.15)
-    uniform = disk_irradiance(s, (0, 0), 0.15, target=1)
-    guided = disk_irradiance(s, (0, 0), 0.15, target=1, guiding=8)
-    check(uniform, exact)
-    check(guided, exact)
-    se = [e.std(axis=0, ddof=1) / np.sqrt(len(e)) for e in (uniform, guided)]
-    assert np.all(se[1] < 0.7 * se[0]), se
 
 
 def test_sphere_light():

@@ -13,7 +13,7 @@ Records (arrays C-contiguous, dtypes as stated, as in state.py):
     PhotonBounce   what one bounce writes per photon: its deposit and whether it goes on
 
 Sampler dimensions of a photon, in its own sampler pixel PASS_PIXEL_BASE + pass (index = the
-photon's number): emission uses EMIT_SELECT.. EMIT_GUIDE, bounce b the PER_BOUNCE dimensions
+photon's number): emission uses EMIT_SELECT.. EMIT_TRIANGLE, bounce b the PER_BOUNCE dimensions
 from photon_dim(b): + SCATTER_LOBE, + SCATTER_DIRECTION (2), + SCATTER_ROULETTE.
 
 Every photon writes only its own rows, so the result does not depend on the thread count.
@@ -38,7 +38,7 @@ from .sched import claim, done
 MAX_SHADING_FACTOR = 10.0
 # The sampler's "pixel" of photon pass k (far from any image pixel index).
 PASS_PIXEL_BASE = 1 << 30
-EMIT_SELECT, EMIT_POSITION, EMIT_DIRECTION, EMIT_SIDE, EMIT_TRIANGLE, EMIT_GUIDE = 0, 1, 3, 5, 6, 7
+EMIT_SELECT, EMIT_POSITION, EMIT_DIRECTION, EMIT_SIDE, EMIT_TRIANGLE = 0, 1, 3, 5, 6
 EMIT_DIMS = 8
 SCATTER_LOBE, SCATTER_DIRECTION, SCATTER_ROULETTE = 0, 1, 3
 PER_BOUNCE = 4
@@ -87,26 +87,14 @@ def put_photon(ph, i, o, d, beta, spot):
 
 
 @njit(**_J)
-def emission_keys(seed):
-    """Sampler keys of the emission dimensions (select, position, direction, side, triangle)."""
-    return (S.dim_key(seed, EMIT_SELECT), S.dim_key(seed, EMIT_POSITION), S.dim_key(seed, EMIT_DIRECTION),
-            S.dim_key(seed, EMIT_SIDE), S.dim_key(seed, EMIT_TRIANGLE))
-
-
-@njit(**_J)
-def sample_le_at(lt, keys, P, I):
-    """lights.sample_le with the uniforms of photon (pixel P, index I): origin, direction, power, spot."""
-    up0, up1 = S.get2k(keys[1], P, I)
-    ud0, ud1 = S.get2k(keys[2], P, I)
-    return LK.sample_le(lt, np.float64(S.get1k(keys[0], P, I)), np.float64(up0), np.float64(up1), np.float64(ud0),
-                        np.float64(ud1), np.float64(S.get1k(keys[3], P, I)), np.float64(S.get1k(keys[4], P, I)))
-
-
-@njit(**_J)
 def emit(ctr, chunk, nrows, seed, lt, ph, alive):
     """Emit the photons of ph (pix, idx, pass_id set): o, d, beta, spot from lights.sample_le;
     alive (A,) bool: the photon carries power."""
-    keys = emission_keys(seed)
+    k_sel = S.dim_key(seed, EMIT_SELECT)
+    k_pos = S.dim_key(seed, EMIT_POSITION)
+    k_dir = S.dim_key(seed, EMIT_DIRECTION)
+    k_side = S.dim_key(seed, EMIT_SIDE)
+    k_tri = S.dim_key(seed, EMIT_TRIANGLE)
     pix, idx = ph.pix, ph.idx
     while True:
         a_ = claim(ctr, chunk, nrows)
@@ -116,49 +104,13 @@ def emit(ctr, chunk, nrows, seed, lt, ph, alive):
         for i in range(a_, b_):
             P = pix[i]
             I = idx[i]
-            o, d, power, spot = sample_le_at(lt, keys, P, I)
+            up0, up1 = S.get2k(k_pos, P, I)
+            ud0, ud1 = S.get2k(k_dir, P, I)
+            o, d, power, spot = LK.sample_le(lt, np.float64(S.get1k(k_sel, P, I)), np.float64(up0), np.float64(up1),
+                                             np.float64(ud0), np.float64(ud1), np.float64(S.get1k(k_side, P, I)),
+                                             np.float64(S.get1k(k_tri, P, I)))
             put_photon(ph, i, o, d, power, spot)
             alive[i] = luminance(power) > 0
-        done(ctr, b_ - a_)
-
-
-@njit(**_J)
-def heads_for(spheres, o, d):
-    """Does the ray o + t d (t > 0, d unit) meet one of the spheres (S, 4) float64 (centre, radius)?"""
-    for j in range(spheres.shape[0]):
-        v = (spheres[j, 0] - o[0], spheres[j, 1] - o[1], spheres[j, 2] - o[2])
-        r = spheres[j, 3]
-        c = dot(v, v) - r * r
-        if c <= 0.0:
-            return True                                     # o inside the sphere
-        b = dot(v, d)
-        if b > 0.0 and b * b >= c:
-            return True
-    return False
-
-
-@njit(**_J)
-def guide(ctr, chunk, nrows, seed, lt, spheres, k, pix, idx, weight):
-    """Emission guided toward the targets (native/photons.py, "Guided emission"): candidate i
-    (sampler pixel pix[i], index idx[i]) is emitted by lights.sample_le; weight[i] = 1 / k when its
-    ray heads for one of the spheres (S, 4), else 1 with probability 1 / k (sampler dimension
-    EMIT_GUIDE) and 0 otherwise (the candidate is dropped)."""
-    keys = emission_keys(seed)
-    k_guide = S.dim_key(seed, EMIT_GUIDE)
-    inv = 1.0 / k
-    while True:
-        a_ = claim(ctr, chunk, nrows)
-        if a_ < 0:
-            break
-        b_ = min(nrows, a_ + chunk)
-        for i in range(a_, b_):
-            P = pix[i]
-            I = idx[i]
-            o, d, _, _ = sample_le_at(lt, keys, P, I)
-            if heads_for(spheres, o, d):
-                weight[i] = inv
-            else:
-                weight[i] = 1.0 if np.float64(S.get1k(k_guide, P, I)) < inv else 0.0
         done(ctr, b_ - a_)
 
 
