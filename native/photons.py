@@ -5,8 +5,8 @@ photon mapping (native/ppm.py). The per-photon work is numba kernels (native/ker
 run under kernels/sched.py); this module allocates their records and traces each bounce's rays
 with embree between two kernel calls, as integrators/driver.py does for camera paths.
 
-Emission (`emit`, an operation of the lights: LightSet.sample_le, each light type's sample_le in
-native/kernels/light_types.py): an emitter is chosen ∝ its power (LightSet.pmf), then a position
+Emission (`emit_pass`; kernels/photons.emit, an operation of the lights: kernels/lights.sample_le,
+each light type's sample_le in native/kernels/light_types.py): an emitter is chosen ∝ its power (LightSet.pmf), then a position
 and a direction; the photon's power is β = Le |cos θ| / (p_sel · pdf_pos · pdf_dir)
 (../shared/notes/ppm-and-tests.md), so that Σ β / N_emitted is an unbiased estimate of the flux:
 
