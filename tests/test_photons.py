@@ -254,14 +254,16 @@ def test_photons_through_glass_match_the_path_tracer(glass_alpha):
     assert np.all(np.abs(m / E_free - 1) > 0.05), (m, E_free)
 
 
-def test_kernels_trace_the_photons_of_the_numpy_oracle():
+def test_kernels_trace_the_photons_of_the_numpy_oracle(monkeypatch):
     """native/photons.py's kernels against the numpy tracer tests/photons_reference.py (seed 2):
     the same deposits in the same order (last-bit differences of float64 arithmetic aside), for
     glossy, glass and diffuse surfaces, a spot with a radius (its cone factor at the first hit),
     an area light that absorbs photons and an emissive triangle, with and without the first hit;
-    the same deposits, bit for bit, on one thread as on all."""
+    the same deposits, bit for bit, on one thread as on all (every kernel call split into chunks
+    over the threads, however few rows)."""
     from native.kernels import sched
     from tests import photons_reference
+    monkeypatch.setattr(sched, "SERIAL_BELOW", 1)
 
     def add(s):
         o = s.add_object("Things")
@@ -294,10 +296,7 @@ def test_kernels_trace_the_photons_of_the_numpy_oracle():
             c = photons.trace(*args)
         finally:
             sched.set_threads(before)
-        for f in Deposits_fields:
+        for f in photons.Deposits.__slots__:
             np.testing.assert_array_equal(getattr(a, f), getattr(c, f))
     finally:
         ctx.close()
-
-
-Deposits_fields = photons.Deposits.__slots__
