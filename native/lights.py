@@ -1,7 +1,8 @@
 """Lights with Cycles' radiometry, vectorised over shading points.
 
 Every emitter of a scene is one entry of a `LightSet`: each Blender light, one entry for all
-emissive triangles together, and the constant world. All share the same methods:
+emissive triangles together, and the world (constant, or an equirectangular map sampled ∝ its
+pixels, native/envmap.py). All share the same methods:
 
 - `sample(p, u_sel, u2)`: next-event estimation toward one emitter chosen for p: by a light tree
   (native/light_tree.py) among the local emitters when there are several, ∝ power otherwise and
@@ -32,7 +33,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import light_tree
+from . import envmap, light_tree
 from .image_io import luminance
 from .kernels import lights as light_kernels
 from .kernels.sched import run as _run
@@ -143,9 +144,17 @@ class LightSet:
                 self.tri_Le = Le_tri[emit_tri].astype(np.float64)
         self.emit_tri = emit_tri
         # -- the world ---------------------------------------------------------------------------
+        # A map (Scene.world_map, native/envmap.py) when the world is textured: Φ = π R² ∫ L dω.
         self.world = np.asarray(scene.world, np.float64)
-        world_power = float(luminance(self.world)) * np.pi * 4 * np.pi * bounds_r ** 2 \
-            if np.max(self.world) > 0 else 0.0
+        wmap = getattr(scene, "world_map", None)
+        self.envmap = envmap.pack(wmap, getattr(scene, "world_filter", "LINEAR") == "CLOSEST") \
+            if wmap is not None else np.zeros(0)
+        if wmap is not None and not len(self.envmap):
+            self.world = np.zeros(3)                                  # a black map
+        world_power = float(luminance(self.world)) * 4 * np.pi if np.max(self.world) > 0 else 0.0
+        if len(self.envmap):
+            world_power = envmap.power_integral(wmap)
+        world_power *= np.pi * bounds_r ** 2
         # -- selection ∝ power: entries [analytic..., mesh, world] -------------------------------
         self.count = n
         self.power = np.concatenate([power, [mesh_power, world_power]])
@@ -179,10 +188,16 @@ class LightSet:
             self.cos_half, self.spot_smooth, self.pmf, self.cdf, self.visible_camera, self.hittable,
             self.tri_cdf, self.tri_p, self.tri_Le, self.tri_pmf_area, self.emit_tri, self.world, scal,
             self.escape_lights, self._tree())]
+        fields.append(self.envmap)
         assert len(fields) == light_kernels.NF
+        # The map is large and never edited: the array is rebuilt only when another field changed.
+        key = b"".join(f.tobytes() for f in fields[:-1])
+        if getattr(self, "_packed_key", None) == key:
+            return self._packed
         head = light_kernels.NF + 1
         offsets = head + np.concatenate([[0], np.cumsum([len(f) for f in fields])])
-        return np.concatenate([offsets.astype(np.float64)] + fields)
+        self._packed_key, self._packed = key, np.concatenate([offsets.astype(np.float64)] + fields)
+        return self._packed
 
     def _tree(self) -> np.ndarray:
         """The light tree's packed field (native/light_tree.py), rebuilt when a field it reads changed."""
@@ -247,7 +262,8 @@ class LightSet:
         Point/spot: delta (r = 0; Li = I/d²), a uniform cone toward the sphere (soft falloff off),
         or a uniform point on a disk of radius r facing p (soft falloff on); sun: delta or a uniform
         cone; area: a uniform point on the shape (one-sided); emissive triangles: one ∝ area ×
-        luminance (u_sel's remaining digits), a uniform point on it; world: uniform directions."""
+        luminance (u_sel's remaining digits), a uniform point on it; world: ∝ its map (uniform
+        directions for a constant world)."""
         p = _f64(p).reshape(-1, 3)
         N = len(p)
         wi = np.empty((N, 3))

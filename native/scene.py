@@ -30,7 +30,10 @@ class Scene:
     object_id:   (T,) int32, index into `objects`.
     width, height: output resolution in pixels (after the render percentage).
     pixel_aspect: pixel aspect x / y.
-    world:       RGB radiance of a constant world background.
+    world:       RGB radiance of a constant world background (with a world_map: the map's mean).
+    world_map:   (H, W, 3) float32 equirectangular radiance of a textured world, row 0 at the
+                 bottom (native/envmap.py), or None; world_filter: "LINEAR" or "CLOSEST" between
+                 its pixels.
     shading:     native.shading.hit.ShadingData: per-hit shader programs, images and per-corner
                  attributes (None: every material is constant).
     """
@@ -43,6 +46,8 @@ class Scene:
     lights: list = field(default_factory=list)
     camera: Camera = field(default_factory=Camera)
     world: tuple = (0.0, 0.0, 0.0)
+    world_map: np.ndarray = None
+    world_filter: str = "LINEAR"
     width: int = 64
     height: int = 64
     pixel_aspect: float = 1.0
@@ -104,6 +109,9 @@ class Scene:
         for i, light in enumerate(self.lights):
             arrays[f"light_matrix_{i}"] = np.asarray(light.matrix, np.float64)
             header["lights"].append({k: v for k, v in dataclasses.asdict(light).items() if k != "matrix"})
+        if self.world_map is not None:
+            arrays["world_map"] = np.asarray(self.world_map, np.float32)
+            header["world_filter"] = self.world_filter
         if self.shading is not None:
             from .shading.hit import to_arrays
             sh_arrays, header["shading"] = to_arrays(self.shading)

@@ -14,7 +14,8 @@ through silently:
     camera          type, sensor fit; matrix (4, 4) finite with no zero-length axis (a zero
                     scale has no view direction); lens, sensor sizes, ortho scale finite > 0;
                     shift finite; clip start finite >= 0; clip end not NaN
-    world           RGB finite >= 0
+    world           RGB finite >= 0; a world map (H, W, 3) real numbers, H, W >= 1, filter LINEAR
+                    or CLOSEST. Repaired: its non-finite or negative values become 0 (warning)
     triangles       positions, normals (T, 3, 3) real numbers; material_id, object_id (T,)
                     integers indexing existing materials / objects (checked before any cast, so
                     an int64 id cannot wrap to a valid int32 one). Repaired: triangles with a
@@ -88,6 +89,25 @@ def _rgb(value, what: str) -> tuple:
     return tuple(a.tolist())
 
 
+def _check_world_map(s, warnings: list) -> None:
+    wm = getattr(s, "world_map", None)
+    if wm is None:
+        return
+    try:
+        a = np.asarray(wm, np.float32)
+    except (TypeError, ValueError):
+        raise SceneError("the world map must be an (H, W, 3) array of numbers") from None
+    if a.ndim != 3 or a.shape[2] != 3 or a.shape[0] < 1 or a.shape[1] < 1:
+        raise SceneError(f"the world map must have shape (H, W, 3) with H, W >= 1, got {a.shape}")
+    if s.world_filter not in ("LINEAR", "CLOSEST"):
+        raise SceneError(f"the world map's filter must be LINEAR or CLOSEST, got {s.world_filter!r}")
+    bad = ~np.isfinite(a) | (a < 0)
+    if bad.any():
+        warnings.append(f"the world map has {int(bad.sum())} non-finite or negative values: they read as 0")
+        a = np.where(bad, np.float32(0), a)
+    s.world_map = np.ascontiguousarray(a)
+
+
 def _matrix(value, what: str) -> np.ndarray:
     """(4, 4) float64 with finite entries; else SceneError."""
     try:
@@ -145,6 +165,7 @@ def validate_scene(s) -> list:
     s.pixel_aspect = _number(s.pixel_aspect, "the pixel aspect", lo=0.0, lo_open=True)
     _check_camera(s.camera)
     s.world = _rgb(s.world, "the world colour")
+    _check_world_map(s, warnings)
     _check_materials(s.materials)
     s.objects = _checked_objects(s.objects, warnings)
     _check_triangles(s, warnings)
@@ -438,6 +459,9 @@ def _parse(cls, z):
     cm = _entry(z, "camera_matrix", "fiu", (4, 4), "real numbers")
     scene.camera = Camera(matrix=cm.astype(np.float64), **_record(Camera, header["camera"], "the camera",
                                                                   skip=("matrix",)))
+    if "world_map" in z.files:
+        scene.world_map = _entry(z, "world_map", "f", (None, None, 3), "real numbers").astype(np.float32)
+        scene.world_filter = str(header.get("world_filter", "LINEAR"))
     if "shading" in header:
         from .shading.hit import from_arrays
         try:

@@ -22,7 +22,8 @@ from numba import njit
 
 from .geom import (PI, concentric_disk, cosine_hemisphere, cross, dot, frame, normalize, offset_origin, to_world,
                    uniform_cone, uniform_sphere, uniform_triangle, upper_bound_at)
-from .light_layout import (AREA, AREA_DISK, AXIS_X, AXIS_Y, BOUNDS_CENTRE, BOUNDS_RADIUS, COS_HALF, EMIT_TRI, KIND,
+from . import envmap
+from .light_layout import (AREA, AREA_DISK, AXIS_X, AXIS_Y, BOUNDS_CENTRE, BOUNDS_RADIUS, COS_HALF, EMIT_TRI, ENVMAP, KIND,
                            LRAD, NORMAL, POS, RADIUS, SCALARS, SOFT, SPOT, SPOT_SMOOTH, TRI_CDF, TRI_LE, TRI_P,
                            TRI_PMF_AREA, WORLD, length, offset, row, value)
 
@@ -356,33 +357,59 @@ def mesh_sample_le(lt, p_select, u_tri, u_side, up0, up1, ud0, ud1):
 
 
 # -- the world ------------------------------------------------------------------------------------
+# A constant world (WORLD), or an equirectangular map (ENVMAP, kernels/envmap.py) sampled ∝ its
+# pixels as Cycles samples a world map.
+
+@njit(**_JIT)
+def world_radiance(lt, d):
+    """The world's radiance along unit direction d (toward the world)."""
+    if length(lt, ENVMAP) > 0:
+        return envmap.radiance(lt, offset(lt, ENVMAP), d)
+    return (value(lt, WORLD, 0), value(lt, WORLD, 1), value(lt, WORLD, 2))
+
+
+@njit(**_JIT)
+def _world_direction(lt, u0, u1):
+    """A direction toward the world and its solid-angle pdf: ∝ the map, else uniform."""
+    if length(lt, ENVMAP) > 0:
+        return envmap.sample(lt, offset(lt, ENVMAP), u0, u1)
+    return uniform_sphere(u0, u1), 1.0 / (4 * PI)
+
 
 @njit(**_JIT)
 def world_sample_li(lt, p_select, u0, u1):
-    """A uniform direction: (wi, dist = inf, Li, pdf = p_select / 4π)."""
-    return uniform_sphere(u0, u1), INF, (value(lt, WORLD, 0), value(lt, WORLD, 1), value(lt, WORLD, 2)), \
-        1.0 / (4 * PI) * p_select
+    """A direction ∝ the map (uniform for a constant world): (wi, dist = inf, Li, pdf × p_select)."""
+    w, pdf = _world_direction(lt, u0, u1)
+    if not pdf > 0:
+        return w, INF, (0.0, 0.0, 0.0), 0.0
+    return w, INF, world_radiance(lt, w), pdf * p_select
 
 
 @njit(**_JIT)
-def world_pdf_li(lt, p_select):
-    """(Le, solid-angle pdf) of the constant world, whatever the direction."""
+def world_pdf_li(lt, p_select, d):
+    """(Le, solid-angle pdf × p_select) of the world for a ray leaving along unit d."""
+    if length(lt, ENVMAP) > 0:
+        o = offset(lt, ENVMAP)
+        return envmap.radiance(lt, o, d), envmap.pdf(lt, o, d) * p_select
     return (value(lt, WORLD, 0), value(lt, WORLD, 1), value(lt, WORLD, 2)), p_select / (4 * PI)
 
 
 @njit(**_JIT)
 def world_sample_le(lt, p_select, up0, up1, ud0, ud1):
-    """A uniform direction ω, an origin on the disk of the bounding radius R facing ω outside the
-    bounding sphere: β = L · 4π · π R²."""
+    """A direction ω toward the world (∝ the map, uniform for a constant world), a photon
+    travelling along −ω from the disk of the bounding radius R facing it outside the bounding
+    sphere: β = L(ω) π R² / (p_select pdf(ω)) (constant world: L · 4π · π R² / p_select)."""
     R = value(lt, SCALARS, BOUNDS_RADIUS)
     c = (value(lt, SCALARS, BOUNDS_CENTRE), value(lt, SCALARS, BOUNDS_CENTRE + 1), value(lt, SCALARS, BOUNDS_CENTRE + 2))
-    w = uniform_sphere(ud0, ud1)
+    w, pdf = _world_direction(lt, ud0, ud1)
+    d = (-w[0], -w[1], -w[2])
+    if not pdf > 0:
+        return c, d, (0.0, 0.0, 0.0)
     t, b = frame(w)
     q0, q1 = concentric_disk(up0, up1)
     q0 *= R
     q1 *= R
     k = 1.01 * R
-    o = (c[0] - w[0] * k + q0 * t[0] + q1 * b[0], c[1] - w[1] * k + q0 * t[1] + q1 * b[1],
-         c[2] - w[2] * k + q0 * t[2] + q1 * b[2])
-    L = (value(lt, WORLD, 0), value(lt, WORLD, 1), value(lt, WORLD, 2))
-    return o, w, _scaled(L, 4 * PI * PI * R * R / p_select)
+    o = (c[0] + w[0] * k + q0 * t[0] + q1 * b[0], c[1] + w[1] * k + q0 * t[1] + q1 * b[1],
+         c[2] + w[2] * k + q0 * t[2] + q1 * b[2])
+    return o, d, _scaled(world_radiance(lt, w), PI * R * R / (pdf * p_select))

@@ -173,7 +173,7 @@ def escape_term(lt, j, d, camera):
     else a sun's index; camera rays do not see suns with visible_camera off (Le = 0, pdf = 0)."""
     i = int(value(lt, ESC, j))
     if i < 0:
-        return world_pdf_li(lt, value(lt, SCALARS, P_WORLD))
+        return world_pdf_li(lt, value(lt, SCALARS, P_WORLD), d)
     if camera and value(lt, VIS_CAM, i) == 0.0:
         return (0.0, 0.0, 0.0), 0.0
     return sun_pdf_li(lt, i, value(lt, PMF, i), d)

@@ -1,0 +1,129 @@
+"""The world as an equirectangular radiance map, and the map's sampling distribution (Cycles:
+scene/light.cpp, LightManager::device_update_background; kernel/light/background.h).
+
+    L = bake(program, images)            # (H, W, 3) float32 radiance, row 0 at the bottom
+    field = pack(L, closest)             # the ENVMAP field of LightSet.packed()
+    power_integral(L)                    # ∫ luminance(L) dω over the sphere
+
+A world whose Background is driven by nodes (an Environment Texture, Mix / Math over it, ...)
+is compiled by the exporter into a shader program (native/shading/program.py) whose
+O_EMISSION × O_EMISSION_STRENGTH is the background radiance. `bake` evaluates it once per map
+pixel, at the resolution Cycles' automatic World MIS resolution takes (the largest Environment
+Texture's image size; 1024 × 512 without one), capped at MAX_WIDTH × MAX_WIDTH/2: a larger image
+is baked at that size with s × s points per pixel, so that a small bright sun is averaged, not
+missed. Rays that escape read the map (native/kernels/envmap.py: bilinear between pixel centres,
+which reproduces a Linear image at its own resolution exactly through linear nodes; nearest for
+a Closest image), next-event estimation samples it ∝ mean(L) sin θ per pixel as Cycles does, and
+photons leave from it (light_types.world_sample_le).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .image_io import luminance
+from .kernels import envmap as K
+from .kernels.sched import run as _run
+from .shading import program as P
+from .shading.textures import INTERP_CLOSEST, META_H, META_W
+
+DEFAULT_RESOLUTION = (1024, 512)          # Cycles' World MIS resolution without an image
+MAX_WIDTH = 2048
+
+
+def resolution(program, images) -> tuple:
+    """(W, H, s): Cycles' automatic map resolution for `program` (the largest Environment
+    Texture image it reads, W × H), capped at MAX_WIDTH wide with s × s evaluation points per
+    map pixel."""
+    meta = images.meta() if images.names else np.zeros((0, 4), np.int64)
+    W, H = 0, 0
+    for row in program.code:
+        if int(row[0]) == P.OP_ENV and 0 <= int(row[5]) < len(meta):
+            w, h = int(meta[row[5], META_W]), int(meta[row[5], META_H])
+            if w * h > W * H:
+                W, H = w, h
+    if W <= 0 or H <= 0:
+        W, H = DEFAULT_RESOLUTION
+    s = 1
+    while W > MAX_WIDTH:
+        W, H, s = (W + 1) // 2, max((H + 1) // 2, 1), s * 2
+    return W, max(H, 1), s
+
+
+def closest(program) -> bool:
+    """Every Environment Texture of the program uses Closest interpolation."""
+    env = [row for row in program.code if int(row[0]) == P.OP_ENV]
+    return bool(env) and all(int(row[3]) == INTERP_CLOSEST for row in env)
+
+
+def bake(program, images, threads: int | None = None) -> np.ndarray:
+    """(H, W, 3) float32 radiance of the world program (see the module docstring)."""
+    W, H, s = resolution(program, images)
+    pk = P.pack([program])
+    meta, u8, u16, f32 = images.arrays() if images.names else (
+        np.zeros((1, 4), np.int64), np.zeros(4, np.uint8), np.zeros(1, np.uint16), np.zeros(1, np.float32))
+    out = np.zeros((H, W, 3), np.float64)
+    _run(K.bake_rows, H, (pk.code, pk.init, pk.table, pk.outs, pk.curves), meta, u8, u16, f32, W, H, s, out,
+         threads=threads, chunk=1)
+    out = np.where(np.isfinite(out), np.maximum(out, 0.0), 0.0)
+    return out.astype(np.float32)
+
+
+def solid_angles(H: int, W: int) -> np.ndarray:
+    """(H,) solid angle of one pixel of each row: (2π / W)(cos θ_top − cos θ_bottom)."""
+    z = -np.cos(np.pi * np.arange(H + 1) / H)
+    return 2 * np.pi / W * np.diff(z)
+
+
+def power_integral(L: np.ndarray) -> float:
+    """∫ luminance(L) dω over the sphere (L (H, W, 3))."""
+    H, W = L.shape[:2]
+    return float((luminance(L.astype(np.float64)).sum(axis=1) * solid_angles(H, W)).sum())
+
+
+def mean_radiance(L: np.ndarray) -> tuple:
+    """The map's RGB radiance averaged over the sphere (its constant equivalent)."""
+    H, W = L.shape[:2]
+    sums = (L.astype(np.float64).sum(axis=1) * solid_angles(H, W)[:, None]).sum(axis=0) / (4 * np.pi)
+    return tuple(float(c) for c in sums)
+
+
+def _neighbourhood_max(a: np.ndarray) -> np.ndarray:
+    """(H, W): the largest of each pixel and its 8 neighbours (wrapping as the lookup does)."""
+    if a.shape[0] < 2 and a.shape[1] < 2:
+        return a
+    out = a.copy()
+    for di in (-1, 0, 1):
+        for dj in (-1, 0, 1):
+            out = np.maximum(out, np.roll(np.roll(a, di, axis=0), dj, axis=1))
+    return out
+
+
+def pack(L: np.ndarray, closest_filter: bool = False) -> np.ndarray:
+    """The ENVMAP field (native/kernels/envmap.py's layout) of radiance L (H, W, 3): marginal and
+    conditional CDFs over f_ij = mean(L) sin θ_i (Cycles averages the channels), each row's
+    conditional uniform where the row is black. Empty (0,) when L is black everywhere.
+
+    Bilinear lookup (closest_filter False) spreads a pixel over its neighbours, so mean(L) is the
+    largest of the pixel's 3 × 3 neighbourhood: L / pdf then stays bounded next to a bright
+    pixel (Cycles uses the pixel alone; on a one-pixel sun that made NEE's standard error 4×
+    larger than uniform sampling's, /tmp-free check in tests/test_envmap.py)."""
+    L = np.ascontiguousarray(L, np.float64)
+    H, W = L.shape[:2]
+    sin_t = np.sin(np.pi * (np.arange(H) + 0.5) / H)
+    mean = L.mean(axis=2)
+    f = (mean if closest_filter else _neighbourhood_max(mean)) * sin_t[:, None]     # (H, W)
+    rows = f.sum(axis=1)                                                  # (H,)
+    total = rows.sum()
+    if not (total > 0 and np.isfinite(total)):
+        return np.zeros(0)
+    cond = np.zeros((H, W + 1))
+    cond[:, 1:] = np.cumsum(f, axis=1)
+    nz = rows > 0
+    cond[nz] /= rows[nz, None]
+    cond[~nz] = np.linspace(0.0, 1.0, W + 1)
+    cond[:, -1] = 1.0
+    marg = np.zeros(H + 1)
+    marg[1:] = np.cumsum(rows) / total
+    marg[-1] = 1.0
+    head = np.array([W, H, 1.0 if closest_filter else 0.0, 0.0])
+    return np.concatenate([head, marg, cond.ravel(), L.ravel()])
