@@ -120,7 +120,8 @@ class Viewport:
     def _same_but_remaps(a, b) -> bool:
         return ([o.name for o in a.objects] == [o.name for o in b.objects] and a.materials == b.materials
                 and [_light_key(x) for x in a.lights] == [_light_key(x) for x in b.lights]
-                and tuple(a.world) == tuple(b.world))
+                and tuple(a.world) == tuple(b.world) and _same_map(a.world_map, b.world_map)
+                and a.world_filter == b.world_filter)
 
     # -- view_draw ----------------------------------------------------------------------------------
     def set_view(self, width: int, height: int, view_matrix, window_matrix) -> bool:
@@ -203,3 +204,10 @@ class GPUImage:
             self.texture = gpu.types.GPUTexture((w, h), format="RGBA16F", data=buf)
             self.frame = frame
         draw_texture_2d(self.texture, (0, 0), width, height)
+
+
+def _same_map(a, b) -> bool:
+    """Two world maps (None or (H, W, 3) arrays) are equal."""
+    if a is None or b is None:
+        return a is b
+    return a.shape == b.shape and bool(np.array_equal(a, b))

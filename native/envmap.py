@@ -34,7 +34,7 @@ def resolution(program, images) -> tuple:
     """(W, H, s): Cycles' automatic map resolution for `program` (the largest Environment
     Texture image it reads, W × H), capped at MAX_WIDTH wide with s × s evaluation points per
     map pixel."""
-    meta = images.meta() if images.names else np.zeros((0, 4), np.int64)
+    meta = images.meta if images.names else np.zeros((0, 4), np.int64)
     W, H = 0, 0
     for row in program.code:
         if int(row[0]) == P.OP_ENV and 0 <= int(row[5]) < len(meta):

@@ -16,7 +16,8 @@ collection instances, geometry-node instances — each with its matrix_world):
                             per hit; images.py reads its images once, attributes.py the UV maps,
                             colour attributes and tangents its programs read
     lights     light.py     POINT / SPOT / SUN / AREA with Cycles' radiometry
-    world      world.py     a constant background (Background Color × Strength)
+    world      world.py     the background: a constant, or its node tree baked into an
+                            equirectangular map (native/envmap.py) that is sampled as a light
     camera     camera.py    scene.camera (none: ExportError); resolution × percentage / 100
 
 A mesh whose topology is damaged (indices past the end of its arrays, mesh.check_topology) is
@@ -409,8 +410,10 @@ def _export(depsgraph, sync: SceneSync, need_camera: bool = True):
     if any(needs_hit(p) for p in materials.programs):
         corner, layout = assemble([(it[5], len(it[0])) for it in items], materials.attrs, total)
         shading = ShadingData(materials.programs, materials.kinds, materials.images.store, corner, layout)
+    world, world_map, world_filter = convert_world(scene.world, warnings)
     nscene = native_scene.Scene(shading=shading,
         positions=positions, normals=normals, material_id=material_id, object_id=object_id,
         materials=materials.list, objects=objects, lights=lights, camera=camera,
-        world=convert_world(scene.world, warnings), width=width, height=height, pixel_aspect=pixel_aspect)
+        world=world, world_map=world_map, world_filter=world_filter, width=width, height=height,
+        pixel_aspect=pixel_aspect)
     return nscene, warnings

@@ -359,7 +359,9 @@ def _tex_environment(c, ctx, node, out):
     image = node.image
     k = c.images.index_of(image, c)[0] if image is not None else None
     if k is None:
-        c.notes.append(f"its Environment Texture '{node.name}' has no readable image: it renders magenta")
+        what = f"its Environment Texture '{node.name}' has no image" if image is None else \
+            f"image '{image.name}' ({image.filepath or 'packed'}) is missing or empty"
+        c.notes.append(f"{what}: it renders magenta")
         return {"Color": c.b.const(MAGENTA), "Alpha": c.b.const(1.0)}
     if node.projection != "EQUIRECTANGULAR":
         raise Unsupported(f"its Environment Texture's {node.projection.title()} projection is not supported")
@@ -806,14 +808,16 @@ def compile_material(material, images, attrs: Attributes, warnings: list) -> Com
 
 
 def compile_world(world, images, warnings: list):
-    """(Program or None, strength-free constant colour or None) of a world whose Background
-    Color is driven by nodes (an Environment Texture, ...); the program's O_EMISSION is the
-    background colour and O_EMISSION_STRENGTH its strength. None when the world is constant."""
+    """The Program of a world whose Surface is a Background node (export/world.py bakes it):
+    O_EMISSION is the background colour, O_EMISSION_STRENGTH its strength (constants folded:
+    `varying` False when nothing depends on the direction). None when the Surface is not a
+    Background, or a node is not supported (warned)."""
     if world is None or not world.use_nodes or world.node_tree is None:
         return None
     out = world.node_tree.get_output_node("CYCLES")
     surface = out.inputs.get("Surface") if out is not None else None
     c = _Compiler(world, images, Attributes(), warnings, world=True)
+    node = None
     try:
         node, ctx = _shader_source(c, (), surface) if surface is not None else (None, ())
         if node is None or node.type != "BACKGROUND":
@@ -821,12 +825,16 @@ def compile_world(world, images, warnings: list):
         col = c.input(ctx, node, "Color", 3)
         strength = c.input(ctx, node, "Strength", 1)
     except Unsupported as e:
-        warnings.append(f"world '{world.name}': {e.what}: the world renders as a constant")
+        what = "the world renders as a constant"
+        if node is not None and node.type == "BACKGROUND":
+            rgb = np.maximum(np.asarray(node.inputs["Color"].default_value[:3], np.float64)
+                             * max(float(node.inputs["Strength"].default_value), 0.0), 0.0)
+            what = f"the world renders as the constant {_fmt(tuple(rgb))} (its Background's own Color × Strength)"
+        warnings.append(f"world '{world.name}': {e.what}: {what}")
         return None
     for n in c.notes:
         warnings.append(f"world '{world.name}': {n}")
-    prog = c.b.finish({P.O_EMISSION: col, P.O_EMISSION_STRENGTH: strength}, SLOT_DEFAULTS)
-    return prog if prog.varying else None
+    return c.b.finish({P.O_EMISSION: col, P.O_EMISSION_STRENGTH: strength}, SLOT_DEFAULTS)
 
 
 # -- the constant reduction of a compiled shader --------------------------------------------------------

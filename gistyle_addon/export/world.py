@@ -1,38 +1,65 @@
-"""The world -> a constant background radiance (RGB): Background Color × Strength.
+"""The world -> its background radiance: a constant RGB, or an equirectangular map.
 
-No world: black. A world without nodes: world.color (what Cycles uses then). A Background whose
-Color or Strength is linked (a sky or environment texture, ...): a warning and the socket's own
-value. A Surface fed by anything but a Background node: a warning and black.
+    rgb, world_map, world_filter = convert_world(world, warnings)
+
+No world: black. A world without nodes: world.color (what Cycles uses then). A Surface fed by
+anything but a Background node: a warning and black. A Background node: its Color and Strength
+compiled by shader_graph.compile_world (Environment Texture, Mapping, Texture Coordinate, Mix,
+Math, ... as in materials; images read once through images.py); when they depend on the
+direction the program is baked into an equirectangular map (native/envmap.py, at the resolution
+Cycles' automatic World MIS would take), which the render samples as a light; otherwise the
+folded constant. An unsupported node: a warning and the Background's own Color × Strength.
+A missing image renders magenta (as Cycles), and the message names it.
 """
 from __future__ import annotations
 
 import numpy as np
 
+from native import envmap
+from native.shading import program as P
+
+from .images import ImageCache
+from .shader_graph import compile_world
+
 
 def convert_world(world, warnings: list) -> tuple:
+    """(rgb (3-tuple; a map's mean radiance), world_map (H, W, 3) float32 or None, filter)."""
     if world is None:
-        return (0.0, 0.0, 0.0)
+        return (0.0, 0.0, 0.0), None, "LINEAR"
     tree = world.node_tree if world.use_nodes else None
     if tree is None:
-        return tuple(float(c) for c in world.color[:3])
+        return tuple(float(c) for c in world.color[:3]), None, "LINEAR"
     out = tree.get_output_node("CYCLES")
     surface = out.inputs.get("Surface") if out is not None else None
     link = next((lk for lk in surface.links if not lk.is_muted), None) if surface is not None else None
     if link is None:
-        return (0.0, 0.0, 0.0)
+        return (0.0, 0.0, 0.0), None, "LINEAR"
     node = link.from_node
     while node.type == "REROUTE" and node.inputs and node.inputs[0].is_linked:
         node = node.inputs[0].links[0].from_node
     if node.type != "BACKGROUND" or node.mute:
         warnings.append(f"world '{world.name}': node '{node.name}' ({node.bl_idname}) is not a Background "
                         "node: the world is rendered black")
-        return (0.0, 0.0, 0.0)
-    color_sock, strength_sock = node.inputs["Color"], node.inputs["Strength"]
-    for sock in (color_sock, strength_sock):
-        if sock.is_linked:
-            src = sock.links[0].from_node
-            warnings.append(f"world '{world.name}', node '{node.name}': input '{sock.name}' is linked to "
-                            f"'{src.name}' ({src.bl_idname}), which is not supported: using the socket's "
-                            "own value (a constant background)")
-    rgb = np.asarray(color_sock.default_value[:3], np.float64) * max(float(strength_sock.default_value), 0.0)
-    return tuple(float(c) for c in np.maximum(rgb, 0.0))
+        return (0.0, 0.0, 0.0), None, "LINEAR"
+    images = ImageCache()
+    prog = compile_world(world, images, warnings)
+    if prog is None:
+        rgb = np.asarray(node.inputs["Color"].default_value[:3], np.float64) * \
+            max(float(node.inputs["Strength"].default_value), 0.0)
+        return tuple(float(c) for c in np.maximum(rgb, 0.0)), None, "LINEAR"
+    if not prog.varying:
+        c = prog.constant_outputs()
+        rgb = np.asarray(c[P.O_EMISSION:P.O_EMISSION + 3]) * c[P.O_EMISSION_STRENGTH]
+        rgb = np.where(np.isfinite(rgb), np.maximum(rgb, 0.0), 0.0)
+        return tuple(float(v) for v in rgb), None, "LINEAR"
+    if _reads_ray_type(prog):
+        warnings.append(f"world '{world.name}': its Light Path output is not supported in the world: "
+                        "every ray sees the world as reflected rays do")
+    wmap = envmap.bake(prog, images.store)
+    return envmap.mean_radiance(wmap), wmap, "CLOSEST" if envmap.closest(prog) else "LINEAR"
+
+
+def _reads_ray_type(prog) -> bool:
+    """Does the program read the Light Path flags (which a baked map cannot tell apart)."""
+    return any(int(r[0]) == P.OP_ATTR and int(r[2]) < P.A_RAY + len(P.RAY_FLAGS) and int(r[2]) + int(r[3]) > P.A_RAY
+               for r in prog.code)
