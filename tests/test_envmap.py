@@ -1,0 +1,191 @@
+"""The world as an importance-sampled equirectangular map (native/envmap.py, native/kernels/envmap.py,
+the world entry of native/kernels/light_types.py) and its export (gistyle_addon/export/world.py).
+
+- PT against Cycles on a scene lit only by a synthetic HDR sky with a small sun
+  (tests/bpy_scripts/env_world.py: Texture Coordinate → Mapping → Environment Texture → Mix →
+  Background), REPS replicates (seeds 0..REPS−1) each renderer: image means within 1 % per
+  channel (the standard error of the difference, from the replicates, below 0.3 %), and per pixel
+  Welch's t below T_CRIT (two-sided p = 0.001 at REPS − 1 = 5 df) at ≥ 99 % of the pixels, as
+  tests/test_shader_nodes.py.
+- χ² (tests/chi2.py, α = 0.01) of next-event directions against the pdf MIS gives the same
+  direction (LightSet.escape), binned on the map's own pixels (the pdf's
+  edges are the bins' edges); pointwise, sample's pdf and radiance equal escape's.
+- Photon emission (sample_le): the mean power equals π R² ∫ L dω, within 5 standard errors.
+- Baking: a program reading an image at its own resolution bakes to the image itself.
+- Bad input: non-finite map values, a zero-size or black map, a missing image (magenta, named).
+Seeds are fixed (numpy default_rng); every test is deterministic.
+"""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from native import Scene, Settings, envmap, render
+from native.lights import LightSet
+from native.records import SceneError
+from native.shading import program as P
+from native.shading.builder import Builder
+from native.shading.textures import INTERP_CLOSEST, ImageStore
+from tests.chi2 import chi2_directions, make_frame, sidak
+from tests.cycles_ref import render_cycles
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+REPO = os.path.dirname(HERE)
+REPS, SPP, W, H = 6, 48, 40, 30
+T_CRIT = 6.869
+BOUNCES = dict(max_bounces=8, diffuse=4, glossy=4, transmission=8)
+
+
+def sky(Hm=16, Wm=32):
+    """(Hm, Wm, 3) float32: a gradient and a one-pixel sun (the hardest case for bilinear lookup)."""
+    v = (np.arange(Hm) + 0.5) / Hm
+    L = np.zeros((Hm, Wm, 3), np.float32)
+    L[:] = (0.2 + 0.5 * v)[:, None, None] * np.array([0.5, 0.7, 1.0])
+    L[Hm * 3 // 4, Wm // 6] = (200.0, 180.0, 150.0)
+    return L
+
+
+def map_lights(L):
+    s = Scene(world=envmap.mean_radiance(L), world_map=L)
+    s.validate()
+    return LightSet(s, np.zeros((0, 3)))
+
+
+def test_world_map_matches_cycles(tmp_path):
+    blend = str(tmp_path / "env.blend")
+    subprocess.run([sys.executable, os.path.join(HERE, "bpy_scripts", "env_world.py"), blend, str(W), str(H)],
+                   check=True, capture_output=True, timeout=600)
+    out = str(tmp_path / "env.npz")
+    proc = subprocess.run([sys.executable, "-m", "gistyle_addon.export.to_file", blend, out], cwd=REPO,
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "warning" not in proc.stderr, proc.stderr
+    scene = Scene.load(out)
+    assert scene.world_map is not None and scene.world_map.shape == (32, 64, 3)
+    settings = lambda r: Settings(method="PT", samples=SPP, seed=r, filter_type="BOX",  # noqa: E731
+                                  max_bounces=8, diffuse_bounces=4, glossy_bounces=4, transmission_bounces=8)
+    ours = np.stack([render(scene, settings(r)).rgb.astype(np.float64) for r in range(REPS)])
+    cyc = np.stack([render_cycles(blend, W, H, SPP, seed=r, **BOUNCES).astype(np.float64) for r in range(REPS)])
+    mo, mc = ours.mean(axis=(0, 1, 2)), cyc.mean(axis=(0, 1, 2))
+    se = np.sqrt(ours.mean(axis=(1, 2)).var(axis=0, ddof=1) / REPS + cyc.mean(axis=(1, 2)).var(axis=0, ddof=1) / REPS)
+    var = ours.var(axis=0, ddof=1) / REPS + cyc.var(axis=0, ddof=1) / REPS + (1e-4 * cyc.mean(axis=0)) ** 2
+    ok_px = float((np.abs(ours.mean(axis=0) - cyc.mean(axis=0)) / np.sqrt(var) < T_CRIT).all(axis=2).mean())
+    report = f"ours {mo.round(4).tolist()} Cycles {mc.round(4).tolist()} se {(se / mc).round(4).tolist()} " \
+             f"pixels within t: {ok_px:.3f}"
+    assert np.all(se < 0.003 * mc), "too noisy to decide: " + report
+    assert np.all(np.abs(mo - mc) < 0.01 * mc), report
+    assert ok_px >= 0.99, report
+
+
+def test_map_sampling_matches_its_pdf():
+    L = sky()
+    Hm, Wm = L.shape[:2]
+    ls = map_lights(L)
+    N = 1 << 18
+    rng = np.random.default_rng(71)
+    s = ls.sample(np.zeros((N, 3)), rng.random(N), rng.random((N, 2)))
+    (Le, pe), = ls.escape(s.wi)
+    ok = s.pdf > 0
+    assert ok.all() and np.isfinite(s.Li).all() and not s.delta.any()
+    np.testing.assert_allclose(s.pdf, pe, rtol=1e-9)
+    np.testing.assert_allclose(s.Li, Le, rtol=1e-12)
+    edges = -np.cos(np.pi * np.arange(Hm + 1) / Hm)          # the map's rows in cos θ about +Z
+    edges[0], edges[-1] = -1.0, 1.0
+    res = chi2_directions(s.wi, N, lambda d: ls.escape(d)[0][1], make_frame([0.0, 0.0, 1.0]), edges, Wm)
+    assert res.quadrature_ok(), res.describe()
+    assert res.pvalue >= sidak(1), res.describe()
+    # ∫ pdf dω = 1 (the midpoint rule in cos θ of the pdf's 1 / sin θ leaves ~1e-4 at the poles).
+    assert abs(res.integral - 1.0) < 1e-3, res.describe()
+
+
+def test_photons_carry_the_map_power():
+    L = sky()
+    ls = map_lights(L)
+    N = 1 << 18
+    rng = np.random.default_rng(72)
+    o, d, power, spot = ls.sample_le(rng.random(N), rng.random((N, 2)), rng.random((N, 2)), rng.random(N),
+                                     rng.random(N))
+    R = ls.bounds_radius
+    assert (spot == -1).all() and np.isfinite(power).all() and (power >= 0).all()
+    assert (np.linalg.norm(o - ls.bounds_centre, axis=1) > R).all()
+    # Photons travel inward: the world radiance they carry arrives from −d.
+    (Le, _), = ls.escape(-d)
+    assert (Le.sum(axis=1) > 0).all()
+    # ∫ L dω of the map's own (bilinear) radiance: a midpoint rule on 16× the map's grid.
+    K = 16
+    Hm, Wm = L.shape[:2]
+    v = (np.arange(Hm * K) + 0.5) / (Hm * K)
+    u = (np.arange(Wm * K) + 0.5) / (Wm * K)
+    uu, vv = np.meshgrid(u, v)
+    phi, z = np.pi - 2 * np.pi * uu, -np.cos(np.pi * vv)
+    r = np.sqrt(1 - z * z)
+    dirs = np.stack([r * np.cos(phi), r * np.sin(phi), z], -1).reshape(-1, 3)
+    (Lq, _), = ls.escape(dirs)
+    dw = (2 * np.pi / (Wm * K)) * (np.pi / (Hm * K)) * np.sin(np.pi * vv).reshape(-1)
+    expect = np.pi * R * R * (Lq * dw[:, None]).sum(axis=0)
+    se = power.std(axis=0, ddof=1) / np.sqrt(N)
+    assert np.all(np.abs(power.mean(axis=0) - expect) < 5 * se), (power.mean(axis=0), expect, se)
+
+
+def _env_program(store, k, interp=0):
+    b = Builder()
+    rgba = b.op(P.OP_ENV, 4, a=b.attr(P.A_GEN, 3), b=interp, c=0, p=k, ints=("b", "c"))
+    return b.finish({P.O_EMISSION: b.part(rgba, 0, 3), P.O_EMISSION_STRENGTH: b.const(2.0)}, np.ones(P.O_N))
+
+
+def test_bake_reads_the_image_at_its_own_resolution():
+    rng = np.random.default_rng(73)
+    img = rng.random((8, 16, 3)).astype(np.float16).astype(np.float32)       # half-exact: stored as is
+    store = ImageStore()
+    k = store.add(np.concatenate([img, np.ones((8, 16, 1), np.float32)], axis=2), "sky")
+    prog = _env_program(store, k)
+    assert prog.varying and envmap.resolution(prog, store) == (16, 8, 1)
+    np.testing.assert_allclose(envmap.bake(prog, store), 2.0 * img, rtol=1e-6)
+    assert not envmap.closest(prog) and envmap.closest(_env_program(store, k, INTERP_CLOSEST))
+
+
+def test_bad_world_maps(tmp_path):
+    L = sky(4, 8)
+    L[0, 0, 1] = np.nan
+    L[1, 1, 0] = -3.0
+    s = Scene(world_map=L)
+    warnings = s.validate()
+    assert any("world map has 2 non-finite or negative values" in w for w in warnings), warnings
+    assert np.isfinite(s.world_map).all() and (s.world_map >= 0).all()
+    assert np.isnan(L[0, 0, 1])                                  # the caller's array is not changed
+    path = str(tmp_path / "s.npz")
+    s.world_filter = "CLOSEST"
+    s.save(path)
+    back = Scene.load(path)
+    np.testing.assert_array_equal(back.world_map, s.world_map)
+    assert back.world_filter == "CLOSEST"
+    with pytest.raises(SceneError, match="world map must have shape"):
+        Scene(world_map=np.zeros((0, 8, 3), np.float32)).validate()
+    black = Scene(world_map=np.zeros((4, 8, 3), np.float32), width=4, height=4)
+    black.validate()
+    ls = LightSet(black, np.zeros((0, 3)))
+    assert not ls.has_lights and len(ls.escape_lights) == 0
+    img = render(black, Settings(method="PT", samples=2)).rgb
+    assert np.isfinite(img).all() and img.max() == 0.0
+
+
+def test_missing_environment_image_renders_magenta(bpy_factory):
+    bpy = bpy_factory
+    from gistyle_addon.export.world import convert_world
+    w = bpy.data.worlds.new("World")
+    w.use_nodes = True
+    env = w.node_tree.nodes.new("ShaderNodeTexEnvironment")
+    img = bpy.data.images.new("sky.hdr", 4, 2, float_buffer=True)
+    img.source, img.filepath = "FILE", "/nonexistent/sky.hdr"           # the file is gone
+    env.image = img
+    bg = w.node_tree.nodes["Background"]
+    w.node_tree.links.new(env.outputs["Color"], bg.inputs["Color"])
+    bg.inputs["Strength"].default_value = 0.5
+    warnings = []
+    rgb, wmap, _ = convert_world(w, warnings)
+    assert wmap is None and rgb == pytest.approx((0.5, 0.0, 0.5))
+    assert any("sky.hdr" in m and "/nonexistent/sky.hdr" in m and "renders magenta" in m for m in warnings), warnings
