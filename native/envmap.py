@@ -98,7 +98,7 @@ def _neighbourhood_max(a: np.ndarray) -> np.ndarray:
     return out
 
 
-def pack(L: np.ndarray, closest_filter: bool = False) -> np.ndarray:
+def pack(L: np.ndarray, closest_filter: bool = False, uniform: bool = False) -> np.ndarray:
     """The ENVMAP field (native/kernels/envmap.py's layout) of radiance L (H, W, 3): marginal and
     conditional CDFs over f_ij = mean(L) sin θ_i (Cycles averages the channels), each row's
     conditional uniform where the row is black. Empty (0,) when L is black everywhere.
@@ -106,12 +106,17 @@ def pack(L: np.ndarray, closest_filter: bool = False) -> np.ndarray:
     Bilinear lookup (closest_filter False) spreads a pixel over its neighbours, so mean(L) is the
     largest of the pixel's 3 × 3 neighbourhood: L / pdf then stays bounded next to a bright
     pixel (Cycles uses the pixel alone; on a one-pixel sun that made NEE's standard error 4×
-    larger than uniform sampling's, /tmp-free check in tests/test_envmap.py)."""
+    larger than uniform sampling's).
+
+    uniform: sample directions uniformly on the sphere instead (for bench/bench_envmap.py's
+    comparison)."""
     L = np.ascontiguousarray(L, np.float64)
     H, W = L.shape[:2]
     sin_t = np.sin(np.pi * (np.arange(H) + 0.5) / H)
     mean = L.mean(axis=2)
     f = (mean if closest_filter else _neighbourhood_max(mean)) * sin_t[:, None]     # (H, W)
+    if uniform:                       # uniform directions on the sphere (bench/bench_envmap.py)
+        f = np.where(mean.sum() > 0, np.broadcast_to(sin_t[:, None], f.shape), 0.0)
     rows = f.sum(axis=1)                                                  # (H,)
     total = rows.sum()
     if not (total > 0 and np.isfinite(total)):

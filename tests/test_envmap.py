@@ -31,7 +31,7 @@ from native.shading import program as P
 from native.shading.builder import Builder
 from native.shading.textures import INTERP_CLOSEST, ImageStore
 from tests.chi2 import chi2_directions, make_frame, sidak
-from tests.cycles_ref import render_cycles
+from tests.cycles_ref import render_cycles_seeds
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.dirname(HERE)
@@ -69,7 +69,7 @@ def test_world_map_matches_cycles(tmp_path):
     settings = lambda r: Settings(method="PT", samples=SPP, seed=r, filter_type="BOX",  # noqa: E731
                                   max_bounces=8, diffuse_bounces=4, glossy_bounces=4, transmission_bounces=8)
     ours = np.stack([render(scene, settings(r)).rgb.astype(np.float64) for r in range(REPS)])
-    cyc = np.stack([render_cycles(blend, W, H, SPP, seed=r, **BOUNCES).astype(np.float64) for r in range(REPS)])
+    cyc = np.stack([img.astype(np.float64) for img, _ in render_cycles_seeds(blend, W, H, SPP, range(REPS), **BOUNCES)])
     mo, mc = ours.mean(axis=(0, 1, 2)), cyc.mean(axis=(0, 1, 2))
     se = np.sqrt(ours.mean(axis=(1, 2)).var(axis=0, ddof=1) / REPS + cyc.mean(axis=(1, 2)).var(axis=0, ddof=1) / REPS)
     var = ours.var(axis=0, ddof=1) / REPS + cyc.var(axis=0, ddof=1) / REPS + (1e-4 * cyc.mean(axis=0)) ** 2

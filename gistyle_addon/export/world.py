@@ -13,6 +13,8 @@ A missing image renders magenta (as Cycles), and the message names it.
 """
 from __future__ import annotations
 
+import hashlib
+
 import numpy as np
 
 from native import envmap
@@ -55,8 +57,25 @@ def convert_world(world, warnings: list) -> tuple:
     if _reads_ray_type(prog):
         warnings.append(f"world '{world.name}': its Light Path output is not supported in the world: "
                         "every ray sees the world as reflected rays do")
-    wmap = envmap.bake(prog, images.store)
+    wmap = _baked(prog, images.store)
     return envmap.mean_radiance(wmap), wmap, "CLOSEST" if envmap.closest(prog) else "LINEAR"
+
+
+_BAKED: dict = {}     # program and pixels digest -> map: a re-export (viewport edits) does not bake again
+_MAX_BAKED = 4
+
+
+def _baked(prog, store) -> np.ndarray:
+    h = hashlib.sha1()
+    for a in (prog.code, prog.init, prog.outs, *prog.curves, *store.arrays()):
+        h.update(np.ascontiguousarray(a).tobytes())
+    key = h.hexdigest()
+    if key not in _BAKED:
+        if len(_BAKED) >= _MAX_BAKED:
+            _BAKED.pop(next(iter(_BAKED)))
+        _BAKED[key] = envmap.bake(prog, store)
+        _BAKED[key].setflags(write=False)
+    return _BAKED[key]
 
 
 def _reads_ray_type(prog) -> bool:

@@ -46,6 +46,7 @@ def main(out, width, height):
     o.close()
     img = bpy.data.images.load(path)
     img.pack()
+    img.filepath = "//sky.exr"       # packed: the temporary path would change the file's bytes (Cycles' cache key)
     w = bpy.data.worlds.new("World")
     sc.world = w
     w.use_nodes = True
