@@ -105,8 +105,8 @@ def pack(L: np.ndarray, closest_filter: bool = False, uniform: bool = False) -> 
 
     Bilinear lookup (closest_filter False) spreads a pixel over its neighbours, so mean(L) is the
     largest of the pixel's 3 × 3 neighbourhood: L / pdf then stays bounded next to a bright
-    pixel (Cycles uses the pixel alone; on a one-pixel sun that made NEE's standard error 4×
-    larger than uniform sampling's).
+    pixel (Cycles uses the pixel alone; on a one-pixel sun that left NEE's standard error 4×
+    larger, docs/world.md).
 
     uniform: sample directions uniformly on the sphere instead (for bench/bench_envmap.py's
     comparison)."""

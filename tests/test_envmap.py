@@ -17,6 +17,7 @@ Seeds are fixed (numpy default_rng); every test is deterministic.
 """
 from __future__ import annotations
 
+import hashlib
 import os
 import subprocess
 import sys
@@ -55,10 +56,24 @@ def map_lights(L):
     return LightSet(s, np.zeros((0, 3)))
 
 
+def env_blend() -> str:
+    """env_world.py's .blend, made once per version of the script (a .blend's bytes differ between
+    two saves, and Cycles' renders are cached by them: tests/cycles_ref.py)."""
+    script = os.path.join(HERE, "bpy_scripts", "env_world.py")
+    with open(script, "rb") as f:
+        key = hashlib.sha256(f.read() + f"{W}x{H}".encode()).hexdigest()[:16]
+    folder = os.path.join(REPO, ".cache", "test_scenes")
+    blend = os.path.join(folder, f"env_world_{key}.blend")
+    if not os.path.exists(blend):
+        os.makedirs(folder, exist_ok=True)
+        tmp = blend + f".{os.getpid()}.blend"
+        subprocess.run([sys.executable, script, tmp, str(W), str(H)], check=True, capture_output=True, timeout=600)
+        os.replace(tmp, blend)
+    return blend
+
+
 def test_world_map_matches_cycles(tmp_path):
-    blend = str(tmp_path / "env.blend")
-    subprocess.run([sys.executable, os.path.join(HERE, "bpy_scripts", "env_world.py"), blend, str(W), str(H)],
-                   check=True, capture_output=True, timeout=600)
+    blend = env_blend()
     out = str(tmp_path / "env.npz")
     proc = subprocess.run([sys.executable, "-m", "gistyle_addon.export.to_file", blend, out], cwd=REPO,
                           capture_output=True, text=True, timeout=600)
