@@ -149,8 +149,8 @@ class LightSet:
         wmap = getattr(scene, "world_map", None)
         self.envmap = envmap.pack(wmap, getattr(scene, "world_filter", "LINEAR") == "CLOSEST") \
             if wmap is not None else np.zeros(0)
-        if wmap is not None and not len(self.envmap):
-            self.world = np.zeros(3)                                  # a black map
+        if wmap is not None:                      # the map decides, whatever Scene.world says
+            self.world = np.asarray(envmap.mean_radiance(wmap), np.float64) if len(self.envmap) else np.zeros(3)
         world_power = float(luminance(self.world)) * 4 * np.pi if np.max(self.world) > 0 else 0.0
         if len(self.envmap):
             world_power = envmap.power_integral(wmap)

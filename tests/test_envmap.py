@@ -146,6 +146,28 @@ def test_photons_carry_the_map_power():
     assert np.all(np.abs(power.mean(axis=0) - expect) < 5 * se), (power.mean(axis=0), expect, se)
 
 
+def test_photons_light_a_plane_as_the_map_does():
+    """Photons of the map (photons.trace, as FTV's photon passes) on the large plane of
+    tests/test_photons.py: the disk-average irradiance against E = ∫ L(ω) max(cos θ, 0) dω of
+    the map's own radiance (the same check and tolerance as test_photons)."""
+    from tests.test_photons import check, disk_irradiance, plane
+    L = sky()
+    s = plane(lambda sc: setattr(sc, "world_map", L))
+    ls = LightSet(s, np.zeros((len(s.materials), 3)))
+    K = 8
+    Hm, Wm = L.shape[:2]
+    v = (np.arange(Hm * K) + 0.5) / (Hm * K)
+    u = (np.arange(Wm * K) + 0.5) / (Wm * K)
+    uu, vv = np.meshgrid(u, v)
+    phi, z = np.pi - 2 * np.pi * uu, -np.cos(np.pi * vv)
+    r = np.sqrt(1 - z * z)
+    dirs = np.stack([r * np.cos(phi), r * np.sin(phi), z], -1).reshape(-1, 3)
+    (Lq, _), = ls.escape(dirs)
+    dw = (2 * np.pi / (Wm * K)) * (np.pi / (Hm * K)) * np.sin(np.pi * vv).reshape(-1)
+    E = (Lq * (dw * np.maximum(dirs[:, 2], 0.0))[:, None]).sum(axis=0)
+    check(disk_irradiance(s, (0, 0), 6.0, per_pass=1 << 14), E)
+
+
 def _env_program(store, k, interp=0):
     b = Builder()
     rgba = b.op(P.OP_ENV, 4, a=b.attr(P.A_GEN, 3), b=interp, c=0, p=k, ints=("b", "c"))
