@@ -10,7 +10,8 @@ the world entry of native/kernels/light_types.py) and its export (gistyle_addon/
 - χ² (tests/chi2.py, α = 0.01) of next-event directions against the pdf MIS gives the same
   direction (LightSet.escape), binned on the map's own pixels (the pdf's
   edges are the bins' edges); pointwise, sample's pdf and radiance equal escape's.
-- Photon emission (sample_le): the mean power equals π R² ∫ L dω, within 5 standard errors.
+- Photon emission (sample_le): the mean power equals π R² ∫ L dω, within 5 standard errors; the
+  photons traced onto a plane (photons.trace) give the irradiance of the map.
 - Baking: a program reading an image at its own resolution bakes to the image itself.
 - Bad input: non-finite map values, a zero-size or black map, a missing image (magenta, named).
 Seeds are fixed (numpy default_rng); every test is deterministic.
@@ -72,6 +73,20 @@ def env_blend() -> str:
     return blend
 
 
+def quadrature(ls, L, K):
+    """A midpoint rule on K × K points per pixel of map L (H, W, 3): directions (N, 3), the
+    LightSet's world radiance there (N, 3) and each point's solid angle (N,)."""
+    Hm, Wm = L.shape[:2]
+    v = (np.arange(Hm * K) + 0.5) / (Hm * K)
+    u = (np.arange(Wm * K) + 0.5) / (Wm * K)
+    uu, vv = np.meshgrid(u, v)
+    phi, z = np.pi - 2 * np.pi * uu, -np.cos(np.pi * vv)
+    r = np.sqrt(1 - z * z)
+    dirs = np.stack([r * np.cos(phi), r * np.sin(phi), z], -1).reshape(-1, 3)
+    (Lq, _), = ls.escape(dirs)
+    return dirs, Lq, (2 * np.pi / (Wm * K)) * (np.pi / (Hm * K)) * np.sin(np.pi * vv).reshape(-1)
+
+
 def test_world_map_matches_cycles(tmp_path):
     blend = env_blend()
     out = str(tmp_path / "env.npz")
@@ -130,17 +145,8 @@ def test_photons_carry_the_map_power():
     # Photons travel inward: the world radiance they carry arrives from −d.
     (Le, _), = ls.escape(-d)
     assert (Le.sum(axis=1) > 0).all()
-    # ∫ L dω of the map's own (bilinear) radiance: a midpoint rule on 16× the map's grid.
-    K = 16
-    Hm, Wm = L.shape[:2]
-    v = (np.arange(Hm * K) + 0.5) / (Hm * K)
-    u = (np.arange(Wm * K) + 0.5) / (Wm * K)
-    uu, vv = np.meshgrid(u, v)
-    phi, z = np.pi - 2 * np.pi * uu, -np.cos(np.pi * vv)
-    r = np.sqrt(1 - z * z)
-    dirs = np.stack([r * np.cos(phi), r * np.sin(phi), z], -1).reshape(-1, 3)
-    (Lq, _), = ls.escape(dirs)
-    dw = (2 * np.pi / (Wm * K)) * (np.pi / (Hm * K)) * np.sin(np.pi * vv).reshape(-1)
+    # ∫ L dω of the map's own (bilinear) radiance.
+    dirs, Lq, dw = quadrature(ls, L, 16)
     expect = np.pi * R * R * (Lq * dw[:, None]).sum(axis=0)
     se = power.std(axis=0, ddof=1) / np.sqrt(N)
     assert np.all(np.abs(power.mean(axis=0) - expect) < 5 * se), (power.mean(axis=0), expect, se)
@@ -154,16 +160,7 @@ def test_photons_light_a_plane_as_the_map_does():
     L = sky()
     s = plane(lambda sc: setattr(sc, "world_map", L))
     ls = LightSet(s, np.zeros((len(s.materials), 3)))
-    K = 8
-    Hm, Wm = L.shape[:2]
-    v = (np.arange(Hm * K) + 0.5) / (Hm * K)
-    u = (np.arange(Wm * K) + 0.5) / (Wm * K)
-    uu, vv = np.meshgrid(u, v)
-    phi, z = np.pi - 2 * np.pi * uu, -np.cos(np.pi * vv)
-    r = np.sqrt(1 - z * z)
-    dirs = np.stack([r * np.cos(phi), r * np.sin(phi), z], -1).reshape(-1, 3)
-    (Lq, _), = ls.escape(dirs)
-    dw = (2 * np.pi / (Wm * K)) * (np.pi / (Hm * K)) * np.sin(np.pi * vv).reshape(-1)
+    dirs, Lq, dw = quadrature(ls, L, 8)
     E = (Lq * (dw * np.maximum(dirs[:, 2], 0.0))[:, None]).sum(axis=0)
     check(disk_irradiance(s, (0, 0), 6.0, per_pass=1 << 14), E)
 
