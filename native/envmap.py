@@ -1,7 +1,7 @@
 """The world as an equirectangular radiance map, and the map's sampling distribution (Cycles:
 scene/light.cpp, LightManager::device_update_background; kernel/light/background.h).
 
-    L = bake(program, images)            # (H, W, 3) float32 radiance, row 0 at the bottom
+    L, n_bad = bake(program, images)     # (H, W, 3) float32 radiance, row 0 at the bottom
     field = pack(L, closest)             # the ENVMAP field of LightSet.packed()
     power_integral(L)                    # ∫ luminance(L) dω over the sphere
 
@@ -55,8 +55,9 @@ def closest(program) -> bool:
     return bool(env) and all(int(row[3]) == INTERP_CLOSEST for row in env)
 
 
-def bake(program, images, threads: int | None = None) -> np.ndarray:
-    """(H, W, 3) float32 radiance of the world program (see the module docstring)."""
+def bake(program, images, threads: int | None = None) -> tuple:
+    """((H, W, 3) float32 radiance of the world program (see the module docstring), the number of
+    its pixels that were not finite or negative: they read as 0)."""
     W, H, s = resolution(program, images)
     pk = P.pack([program])
     meta, u8, u16, f32 = images.arrays() if images.names else (
@@ -64,8 +65,9 @@ def bake(program, images, threads: int | None = None) -> np.ndarray:
     out = np.zeros((H, W, 3), np.float64)
     _run(K.bake_rows, H, (pk.code, pk.init, pk.table, pk.outs, pk.curves), meta, u8, u16, f32, W, H, s, out,
          threads=threads, chunk=1)
+    bad = int((~np.isfinite(out) | (out < 0)).any(axis=2).sum())
     out = np.where(np.isfinite(out), np.maximum(out, 0.0), 0.0)
-    return out.astype(np.float32)
+    return out.astype(np.float32), bad
 
 
 def solid_angles(H: int, W: int) -> np.ndarray:

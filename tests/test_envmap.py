@@ -165,10 +165,10 @@ def test_photons_light_a_plane_as_the_map_does():
     check(disk_irradiance(s, (0, 0), 6.0, per_pass=1 << 14), E)
 
 
-def _env_program(store, k, interp=0):
+def _env_program(store, k, interp=0, strength=2.0):
     b = Builder()
     rgba = b.op(P.OP_ENV, 4, a=b.attr(P.A_GEN, 3), b=interp, c=0, p=k, ints=("b", "c"))
-    return b.finish({P.O_EMISSION: b.part(rgba, 0, 3), P.O_EMISSION_STRENGTH: b.const(2.0)}, np.ones(P.O_N))
+    return b.finish({P.O_EMISSION: b.part(rgba, 0, 3), P.O_EMISSION_STRENGTH: b.const(strength)}, np.ones(P.O_N))
 
 
 def test_bake_reads_the_image_at_its_own_resolution():
@@ -178,7 +178,11 @@ def test_bake_reads_the_image_at_its_own_resolution():
     k = store.add(np.concatenate([img, np.ones((8, 16, 1), np.float32)], axis=2), "sky")
     prog = _env_program(store, k)
     assert prog.varying and envmap.resolution(prog, store) == (16, 8, 1)
-    np.testing.assert_allclose(envmap.bake(prog, store), 2.0 * img, rtol=1e-6)
+    baked, bad = envmap.bake(prog, store)
+    np.testing.assert_allclose(baked, 2.0 * img, rtol=1e-6)
+    assert bad == 0
+    negative, bad = envmap.bake(_env_program(store, k, strength=-1.0), store)     # counted, and black
+    assert bad == 16 * 8 and not negative.any()
     assert not envmap.closest(prog) and envmap.closest(_env_program(store, k, INTERP_CLOSEST))
 
 

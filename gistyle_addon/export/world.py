@@ -51,13 +51,15 @@ def convert_world(world, warnings: list) -> tuple:
         return tuple(float(c) for c in np.maximum(rgb, 0.0)), None, "LINEAR"
     if not prog.varying:
         c = prog.constant_outputs()
-        rgb = np.asarray(c[P.O_EMISSION:P.O_EMISSION + 3]) * c[P.O_EMISSION_STRENGTH]
-        rgb = np.where(np.isfinite(rgb), np.maximum(rgb, 0.0), 0.0)
-        return tuple(float(v) for v in rgb), None, "LINEAR"
+        rgb = np.maximum(np.asarray(c[P.O_EMISSION:P.O_EMISSION + 3]) * c[P.O_EMISSION_STRENGTH], 0.0)
+        return tuple(float(v) for v in rgb), None, "LINEAR"      # non-finite: validation names it
     if _reads_ray_type(prog):
         warnings.append(f"world '{world.name}': its Light Path output is not supported in the world: "
                         "every ray sees the world as reflected rays do")
-    wmap = _baked(prog, images.store)
+    wmap, bad = _baked(prog, images.store)
+    if bad:
+        warnings.append(f"world '{world.name}': its node tree gives a non-finite or negative colour in {bad} of "
+                        f"the {wmap.shape[0] * wmap.shape[1]} directions of its map: they render black")
     return envmap.mean_radiance(wmap), wmap, "CLOSEST" if envmap.closest(prog) else "LINEAR"
 
 
@@ -65,7 +67,7 @@ _BAKED: dict = {}     # program and pixels digest -> map: a re-export (viewport 
 _MAX_BAKED = 4
 
 
-def _baked(prog, store) -> np.ndarray:
+def _baked(prog, store) -> tuple:
     h = hashlib.sha1()
     for a in (prog.code, prog.init, prog.outs, *prog.curves, *store.arrays()):
         h.update(np.ascontiguousarray(a).tobytes())
@@ -73,8 +75,9 @@ def _baked(prog, store) -> np.ndarray:
     if key not in _BAKED:
         if len(_BAKED) >= _MAX_BAKED:
             _BAKED.pop(next(iter(_BAKED)))
-        _BAKED[key] = envmap.bake(prog, store)
-        _BAKED[key].setflags(write=False)
+        wmap, bad = envmap.bake(prog, store)
+        wmap.setflags(write=False)
+        _BAKED[key] = wmap, bad
     return _BAKED[key]
 
 
