@@ -17,7 +17,8 @@ pixels, native/envmap.py). All share the same methods:
 Radiance conventions (../shared/notes/cycles-conventions.md): point/spot of power P and radius r
 emit L = P / (4π² r²) (r = 0: intensity P / 4π); spot × smoothstep cone factor; sun of strength S
 and angle a: L = S / (π sin²(a/2)) in a cone (a = 0: irradiance S); area of power P and area A:
-L = P / (π A), one-sided toward local −Z; emissive meshes: L = emission, two-sided; world: L.
+L = P / (π A), one-sided toward local −Z; emissive meshes: L = emission, two-sided; world: L
+(a map: L(ω), Scene.world_map).
 
 Camera visibility: every light keeps Blender's Visibility > Camera (`visible_camera`, off by
 default); `intersect` and `escape` called with camera=True (camera rays) skip the lights that have

@@ -10,7 +10,8 @@ PDF_Li and SampleLe), with the same names on every type:
 p_select is the probability with which the light was chosen (native/kernels/lights.py); every
 pdf returned includes it (solid angle × selection; delta lights: the selection probability alone)
 for the types point (point and spot lights), sun, area, mesh (the emissive triangles, one group)
-and world. Radiometry is Cycles' (native/lights.py's docstring); the photon weights are
+and world (constant, or an equirectangular map sampled ∝ its pixels: kernels/envmap.py).
+Radiometry is Cycles' (native/lights.py's docstring); the photon weights are
 native/photons.py's. `lt` is the packed LightSet (light_layout.py); native/kernels/lights.py
 chooses the light and dispatches here.
 """
@@ -396,20 +397,25 @@ def world_pdf_li(lt, p_select, d):
 
 @njit(**_JIT)
 def world_sample_le(lt, p_select, up0, up1, ud0, ud1):
-    """A direction ω toward the world (∝ the map, uniform for a constant world), a photon
-    travelling along −ω from the disk of the bounding radius R facing it outside the bounding
+    """A photon direction w (the map: −ω for ω ∝ the map, toward the world; a constant world:
+    uniform), an origin on the disk of the bounding radius R facing w outside the bounding
     sphere: β = L(ω) π R² / (p_select pdf(ω)) (constant world: L · 4π · π R² / p_select)."""
     R = value(lt, SCALARS, BOUNDS_RADIUS)
     c = (value(lt, SCALARS, BOUNDS_CENTRE), value(lt, SCALARS, BOUNDS_CENTRE + 1), value(lt, SCALARS, BOUNDS_CENTRE + 2))
-    w, pdf = _world_direction(lt, ud0, ud1)
-    d = (-w[0], -w[1], -w[2])
-    if not pdf > 0:
-        return c, d, (0.0, 0.0, 0.0)
+    if length(lt, ENVMAP) > 0:
+        om, pdf = envmap.sample(lt, offset(lt, ENVMAP), ud0, ud1)
+        w = (-om[0], -om[1], -om[2])
+        scale = PI * R * R / (pdf * p_select) if pdf > 0 else 0.0
+        L = envmap.radiance(lt, offset(lt, ENVMAP), om)
+    else:
+        w = uniform_sphere(ud0, ud1)
+        scale = 4 * PI * PI * R * R / p_select
+        L = (value(lt, WORLD, 0), value(lt, WORLD, 1), value(lt, WORLD, 2))
     t, b = frame(w)
     q0, q1 = concentric_disk(up0, up1)
     q0 *= R
     q1 *= R
     k = 1.01 * R
-    o = (c[0] + w[0] * k + q0 * t[0] + q1 * b[0], c[1] + w[1] * k + q0 * t[1] + q1 * b[1],
-         c[2] + w[2] * k + q0 * t[2] + q1 * b[2])
-    return o, d, _scaled(world_radiance(lt, w), PI * R * R / (pdf * p_select))
+    o = (c[0] - w[0] * k + q0 * t[0] + q1 * b[0], c[1] - w[1] * k + q0 * t[1] + q1 * b[1],
+         c[2] - w[2] * k + q0 * t[2] + q1 * b[2])
+    return o, w, _scaled(L, scale)
