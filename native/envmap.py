@@ -55,16 +55,17 @@ def closest(program) -> bool:
     return bool(env) and all(int(row[3]) == INTERP_CLOSEST for row in env)
 
 
-def bake(program, images, threads: int | None = None) -> tuple:
+def bake(program, images, threads: int | None = None, camera: bool = False) -> tuple:
     """((H, W, 3) float32 radiance of the world program (see the module docstring), the number of
-    its pixels that were not finite or negative: they read as 0)."""
+    its pixels that were not finite or negative: they read as 0). camera: as camera rays see it
+    (Light Path's Is Camera Ray 1), else as every other ray."""
     W, H, s = resolution(program, images)
     pk = P.pack([program])
     meta, u8, u16, f32 = images.arrays() if images.names else (
         np.zeros((1, 4), np.int64), np.zeros(4, np.uint8), np.zeros(1, np.uint16), np.zeros(1, np.float32))
     out = np.zeros((H, W, 3), np.float64)
-    _run(K.bake_rows, H, (pk.code, pk.init, pk.table, pk.outs, pk.curves), meta, u8, u16, f32, W, H, s, out,
-         threads=threads, chunk=1)
+    _run(K.bake_rows, H, (pk.code, pk.init, pk.table, pk.outs, pk.curves), meta, u8, u16, f32, W, H, s, camera,
+         out, threads=threads, chunk=1)
     bad = int((~np.isfinite(out) | (out < 0)).any(axis=2).sum())
     out = np.where(np.isfinite(out), np.maximum(out, 0.0), 0.0)
     return out.astype(np.float32), bad
@@ -100,7 +101,7 @@ def _neighbourhood_max(a: np.ndarray) -> np.ndarray:
     return out
 
 
-def pack(L: np.ndarray, closest_filter: bool = False, uniform: bool = False) -> np.ndarray:
+def pack(L: np.ndarray, closest_filter: bool = False, uniform: bool = False, radiance_only: bool = False) -> np.ndarray:
     """The ENVMAP field (native/kernels/envmap.py's layout) of radiance L (H, W, 3): marginal and
     conditional CDFs over f_ij = mean(L) sin θ_i (Cycles averages the channels), each row's
     conditional uniform where the row is black. Empty (0,) when L is black everywhere.
@@ -111,9 +112,12 @@ def pack(L: np.ndarray, closest_filter: bool = False, uniform: bool = False) -> 
     larger, docs/world.md).
 
     uniform: sample directions uniformly on the sphere instead (for bench/bench_envmap.py's
-    comparison)."""
+    comparison). radiance_only: the same layout with zero CDFs, even for a black map (the map
+    camera rays see, ENVMAP_CAM: never sampled)."""
     L = np.ascontiguousarray(L, np.float64)
     H, W = L.shape[:2]
+    if radiance_only:
+        return np.concatenate([[W, H, 1.0 if closest_filter else 0.0, 0.0], np.zeros(H + 1 + H * (W + 1)), L.ravel()])
     sin_t = np.sin(np.pi * (np.arange(H) + 0.5) / H)
     mean = L.mean(axis=2)
     f = (mean if closest_filter else _neighbourhood_max(mean)) * sin_t[:, None]     # (H, W)

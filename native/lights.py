@@ -150,6 +150,9 @@ class LightSet:
         wmap = getattr(scene, "world_map", None)
         self.envmap = envmap.pack(wmap, getattr(scene, "world_filter", "LINEAR") == "CLOSEST") \
             if wmap is not None else np.zeros(0)
+        cam = getattr(scene, "world_map_camera", None)
+        self.envmap_camera = envmap.pack(cam, getattr(scene, "world_filter", "LINEAR") == "CLOSEST",
+                                         radiance_only=True) if cam is not None and wmap is not None else np.zeros(0)
         if wmap is not None:                      # the map decides, whatever Scene.world says
             self.world = np.asarray(envmap.mean_radiance(wmap), np.float64) if len(self.envmap) else np.zeros(3)
         world_power = float(luminance(self.world)) * 4 * np.pi if np.max(self.world) > 0 else 0.0
@@ -171,7 +174,8 @@ class LightSet:
             self.tri_area = np.zeros(0)
             self.tri_Le = np.zeros((0, 3))
         # Escape terms: the world (−1) when it emits, then every sun with an angle.
-        esc = ([-1] if np.max(self.world) > 0 else []) + \
+        world_seen = np.max(self.world) > 0 or (len(self.envmap_camera) and np.max(cam) > 0)
+        esc = ([-1] if world_seen else []) + \
             [int(i) for i in np.nonzero((self.kind == SUN) & (self.cos_half < 1.0))[0]]
         self.escape_lights = np.array(esc, np.int64)
 
@@ -189,10 +193,10 @@ class LightSet:
             self.cos_half, self.spot_smooth, self.pmf, self.cdf, self.visible_camera, self.hittable,
             self.tri_cdf, self.tri_p, self.tri_Le, self.tri_pmf_area, self.emit_tri, self.world, scal,
             self.escape_lights, self._tree())]
-        fields.append(self.envmap)
+        fields += [self.envmap, self.envmap_camera]
         assert len(fields) == light_kernels.NF
-        # The map is large and never edited: the array is rebuilt only when another field changed.
-        key = b"".join(f.tobytes() for f in fields[:-1])
+        # The maps are large and never edited: the array is rebuilt only when another field changed.
+        key = b"".join(f.tobytes() for f in fields[:-2])
         if getattr(self, "_packed_key", None) == key:
             return self._packed
         head = light_kernels.NF + 1

@@ -33,7 +33,8 @@ class Scene:
     world:       RGB radiance of a constant world background (with a world_map: the map's mean).
     world_map:   (H, W, 3) float32 equirectangular radiance of a textured world, row 0 at the
                  bottom (native/envmap.py), or None; world_filter: "LINEAR" or "CLOSEST" between
-                 its pixels.
+                 its pixels; world_map_camera: the same shape, what camera rays see when that
+                 differs (the world's Light Path), or None.
     shading:     native.shading.hit.ShadingData: per-hit shader programs, images and per-corner
                  attributes (None: every material is constant).
     """
@@ -48,6 +49,7 @@ class Scene:
     world: tuple = (0.0, 0.0, 0.0)
     world_map: np.ndarray = None
     world_filter: str = "LINEAR"
+    world_map_camera: np.ndarray = None
     width: int = 64
     height: int = 64
     pixel_aspect: float = 1.0
@@ -112,6 +114,8 @@ class Scene:
         if self.world_map is not None:
             arrays["world_map"] = np.asarray(self.world_map, np.float32)
             header["world_filter"] = self.world_filter
+            if self.world_map_camera is not None:
+                arrays["world_map_camera"] = np.asarray(self.world_map_camera, np.float32)
         if self.shading is not None:
             from .shading.hit import to_arrays
             sh_arrays, header["shading"] = to_arrays(self.shading)

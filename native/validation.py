@@ -90,22 +90,29 @@ def _rgb(value, what: str) -> tuple:
 
 
 def _check_world_map(s, warnings: list) -> None:
-    wm = getattr(s, "world_map", None)
-    if wm is None:
+    if getattr(s, "world_map", None) is None:
+        if getattr(s, "world_map_camera", None) is not None:
+            raise SceneError("the world has a camera map but no world map")
         return
-    try:
-        a = np.asarray(wm, np.float32)
-    except (TypeError, ValueError):
-        raise SceneError("the world map must be an (H, W, 3) array of numbers") from None
-    if a.ndim != 3 or a.shape[2] != 3 or a.shape[0] < 1 or a.shape[1] < 1:
-        raise SceneError(f"the world map must have shape (H, W, 3) with H, W >= 1, got {a.shape}")
     if s.world_filter not in ("LINEAR", "CLOSEST"):
         raise SceneError(f"the world map's filter must be LINEAR or CLOSEST, got {s.world_filter!r}")
-    bad = ~np.isfinite(a) | (a < 0)
-    if bad.any():
-        warnings.append(f"the world map has {int(bad.sum())} non-finite or negative values: they read as 0")
-        a = np.where(bad, np.float32(0), a)
-    s.world_map = np.ascontiguousarray(a)
+    for attr, what in (("world_map", "the world map"), ("world_map_camera", "the world's camera map")):
+        wm = getattr(s, attr, None)
+        if wm is None:
+            continue
+        try:
+            a = np.asarray(wm, np.float32)
+        except (TypeError, ValueError):
+            raise SceneError(f"{what} must be an (H, W, 3) array of numbers") from None
+        if a.ndim != 3 or a.shape[2] != 3 or a.shape[0] < 1 or a.shape[1] < 1:
+            raise SceneError(f"{what} must have shape (H, W, 3) with H, W >= 1, got {a.shape}")
+        if attr == "world_map_camera" and a.shape != s.world_map.shape:
+            raise SceneError(f"{what} must have the world map's shape {s.world_map.shape}, got {a.shape}")
+        bad = ~np.isfinite(a) | (a < 0)
+        if bad.any():
+            warnings.append(f"{what} has {int(bad.sum())} non-finite or negative values: they read as 0")
+            a = np.where(bad, np.float32(0), a)
+        setattr(s, attr, np.ascontiguousarray(a))
 
 
 def _matrix(value, what: str) -> np.ndarray:
@@ -462,6 +469,9 @@ def _parse(cls, z):
     if "world_map" in z.files:
         scene.world_map = _entry(z, "world_map", "f", (None, None, 3), "real numbers").astype(np.float32)
         scene.world_filter = str(header.get("world_filter", "LINEAR"))
+        if "world_map_camera" in z.files:
+            scene.world_map_camera = _entry(z, "world_map_camera", "f", (None, None, 3), "real numbers").astype(
+                np.float32)
     if "shading" in header:
         from .shading.hit import from_arrays
         try:

@@ -13,6 +13,7 @@ the world entry of native/kernels/light_types.py) and its export (gistyle_addon/
 - Photon emission (sample_le): the mean power equals π R² ∫ L dω, within 5 standard errors; the
   photons traced onto a plane (photons.trace) give the irradiance of the map.
 - Baking: a program reading an image at its own resolution bakes to the image itself.
+- A world reading Is Camera Ray: camera rays see its camera map, other rays the lighting map.
 - Bad input: non-finite map values, a zero-size or black map, a missing image (magenta, named).
 Seeds are fixed (numpy default_rng); every test is deterministic.
 """
@@ -186,6 +187,25 @@ def test_bake_reads_the_image_at_its_own_resolution():
     assert not envmap.closest(prog) and envmap.closest(_env_program(store, k, INTERP_CLOSEST))
 
 
+def test_camera_rays_see_the_camera_map():
+    """A world that reads Light Path's Is Camera Ray has two maps: camera rays see
+    world_map_camera, every other ray (and next-event estimation) world_map."""
+    L = sky(4, 8)
+    cam = np.zeros_like(L)
+    cam[..., 1] = 0.25                                        # the camera sees plain green
+    s = Scene(world_map=L, world_map_camera=cam, width=6, height=4)
+    s.validate()
+    img = render(s, Settings(method="PT", samples=2)).rgb
+    np.testing.assert_allclose(img, np.broadcast_to([0.0, 0.25, 0.0], img.shape), atol=1e-6)
+    ls = LightSet(s, np.zeros((0, 3)))
+    d = np.array([[0.0, 0.6, 0.8]])
+    (Le, _), = ls.escape(d)
+    (Lc, _), = ls.escape(d, camera=True)
+    assert Le[0, 2] > 0 and Lc[0].tolist() == [0.0, 0.25, 0.0]
+    with pytest.raises(SceneError, match="camera map must have the world map's shape"):
+        Scene(world_map=L, world_map_camera=cam[:2]).validate()
+
+
 def test_bad_world_maps(tmp_path):
     L = sky(4, 8)
     L[0, 0, 1] = np.nan
@@ -224,6 +244,30 @@ def test_missing_environment_image_renders_magenta(bpy_factory):
     w.node_tree.links.new(env.outputs["Color"], bg.inputs["Color"])
     bg.inputs["Strength"].default_value = 0.5
     warnings = []
-    rgb, wmap, _ = convert_world(w, warnings)
+    rgb, wmap, _, _ = convert_world(w, warnings)
     assert wmap is None and rgb == pytest.approx((0.5, 0.0, 0.5))
     assert any("sky.hdr" in m and "/nonexistent/sky.hdr" in m and "renders magenta" in m for m in warnings), warnings
+
+
+def test_light_path_in_the_world_bakes_a_camera_map(bpy_factory):
+    bpy = bpy_factory
+    from gistyle_addon.export.world import convert_world
+    w = bpy.data.worlds.new("World")
+    w.use_nodes = True
+    nt = w.node_tree
+    img = bpy.data.images.new("sky", 8, 4, float_buffer=True)
+    img.pixels = [0.5, 0.5, 1.0, 1.0] * 32
+    env = nt.nodes.new("ShaderNodeTexEnvironment")
+    env.image = img
+    lp = nt.nodes.new("ShaderNodeLightPath")
+    mix = nt.nodes.new("ShaderNodeMix")
+    mix.data_type = "RGBA"
+    mix.inputs["B"].default_value = (0.0, 0.25, 0.0, 1.0)
+    nt.links.new(lp.outputs["Is Camera Ray"], mix.inputs["Factor"])
+    nt.links.new(env.outputs["Color"], mix.inputs["A"])
+    nt.links.new(mix.outputs["Result"], nt.nodes["Background"].inputs["Color"])
+    warnings = []
+    rgb, wmap, filt, wcam = convert_world(w, warnings)
+    assert warnings == [] and filt == "LINEAR" and wmap.shape == wcam.shape == (4, 8, 3)
+    np.testing.assert_allclose(wmap, np.broadcast_to([0.5, 0.5, 1.0], wmap.shape), rtol=1e-3)
+    np.testing.assert_allclose(wcam, np.broadcast_to([0.0, 0.25, 0.0], wcam.shape), atol=1e-7)

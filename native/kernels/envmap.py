@@ -145,12 +145,13 @@ def sample(lt, o, u0, u1):
 
 
 @njit(**_J)
-def bake_rows(ctr, chunk, nrows, pk, meta, u8, f16, f32, W, H, s, out):
+def bake_rows(ctr, chunk, nrows, pk, meta, u8, f16, f32, W, H, s, camera, out):
     """out (H, W, 3) float64: the world program (program 0 of pk = (code, init, table, outs,
     curves)) at s × s points of each pixel, averaged with weight sin θ (the solid angle each
     point stands for); its radiance is O_EMISSION × O_EMISSION_STRENGTH. The program sees
     the direction d as a background shader does in Cycles (shader_setup_from_background):
-    Position, Generated and Object = d, Normal, True Normal and Incoming = −d, not a camera ray."""
+    Position, Generated and Object = d, Normal, True Normal and Incoming = −d; Light Path: a
+    camera ray (camera) or a reflection ray."""
     code, init, table, outs, curves = pk
     attrs = np.zeros(P.ATTR_N)
     res = np.empty(P.O_N)
@@ -176,7 +177,8 @@ def bake_rows(ctr, chunk, nrows, pk, meta, u8, f16, f32, W, H, s, out):
                             attrs[P.A_N + k] = -d[k]
                             attrs[P.A_NG + k] = -d[k]
                             attrs[P.A_I + k] = -d[k]
-                        attrs[P.A_RAY + 5] = 1.0
+                        attrs[P.A_RAY] = 1.0 if camera else 0.0
+                        attrs[P.A_RAY + 5] = 0.0 if camera else 1.0
                         run(code, init, table, outs, curves, 0, attrs, meta, u8, f16, f32, res)
                         st = res[P.O_EMISSION_STRENGTH]
                         acc0 += wt * res[P.O_EMISSION] * st

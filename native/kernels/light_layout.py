@@ -15,10 +15,11 @@ POINT, SPOT, SUN, AREA_RECT, AREA_DISK = 0, 1, 2, 3, 4
 # Field indices into the packed array.
 KIND, POS, AXIS_X, AXIS_Y, NORMAL, RADIUS, SOFT, AREA, LRAD, COS_HALF, SPOT_SMOOTH, PMF, CDF, VIS_CAM, \
     HITTABLE, TRI_CDF, TRI_P, TRI_LE, TRI_PMF_AREA, EMIT_TRI, WORLD, SCALARS, ESC, \
-    TREE, ENVMAP = range(25)
-FIELD_COUNT = 25                              # fields; the header is FIELD_COUNT + 1 offsets
+    TREE, ENVMAP, ENVMAP_CAM = range(26)
+FIELD_COUNT = 26                              # fields; the header is FIELD_COUNT + 1 offsets
 # ENVMAP: the world's equirectangular map (native/envmap.py, kernels/envmap.py); empty: the
-# world is the constant WORLD.
+# world is the constant WORLD. ENVMAP_CAM: the map camera rays see, when it differs (the world's
+# Light Path Is Camera Ray), in ENVMAP's layout (its CDFs unused); empty: camera rays see ENVMAP.
 # SCALARS: [count (analytic lights), p_mesh, p_world, has_lights, world_on, bounds centre (3), bounds radius]
 COUNT, P_MESH, P_WORLD, HAS_LIGHTS, WORLD_ON, BOUNDS_CENTRE, BOUNDS_RADIUS = 0, 1, 2, 3, 4, 5, 8
 

@@ -25,7 +25,8 @@ import math
 from numba import njit
 
 from .geom import normalize, row3, upper_bound_at
-from .light_layout import (AREA_DISK, AREA_RECT, CDF, COUNT, EMIT_TRI, ESC, FIELD_COUNT, HAS_LIGHTS, HITTABLE, KIND, LRAD,
+from . import envmap
+from .light_layout import (AREA_DISK, AREA_RECT, CDF, COUNT, EMIT_TRI, ENVMAP_CAM, ESC, FIELD_COUNT, HAS_LIGHTS, HITTABLE, KIND, LRAD,
                            P_MESH, P_WORLD, PMF, POINT, POS, RADIUS, SCALARS, SPOT, SUN, TRI_CDF, VIS_CAM, length, offset, row, value)
 from .light_types import (area_pdf_li, area_point, area_sample_le, area_sample_li, mesh_pdf_li, mesh_sample_le,
                           mesh_sample_li, point_pdf_li, point_sample_le, point_sample_li, spot_factor, sun_pdf_li,
@@ -169,11 +170,15 @@ def intersect(lt, o, d, tmax, camera):
 
 @njit(**_JIT)
 def escape_term(lt, j, d, camera):
-    """Escape term j for a ray leaving along d: (Le, pdf). value(lt, ESC, j) = −1 is the world,
-    else a sun's index; camera rays do not see suns with visible_camera off (Le = 0, pdf = 0)."""
+    """Escape term j for a ray leaving along d: (Le, pdf). value(lt, ESC, j) = −1 is the world
+    (camera rays see its camera map when it has one), else a sun's index; camera rays do not see
+    suns with visible_camera off (Le = 0, pdf = 0)."""
     i = int(value(lt, ESC, j))
     if i < 0:
-        return world_pdf_li(lt, value(lt, SCALARS, P_WORLD), d)
+        Le, pdf = world_pdf_li(lt, value(lt, SCALARS, P_WORLD), d)
+        if camera and length(lt, ENVMAP_CAM) > 0:
+            Le = envmap.radiance(lt, offset(lt, ENVMAP_CAM), d)
+        return Le, pdf
     if camera and value(lt, VIS_CAM, i) == 0.0:
         return (0.0, 0.0, 0.0), 0.0
     return sun_pdf_li(lt, i, value(lt, PMF, i), d)
