@@ -155,10 +155,10 @@ class LightSet:
                                          radiance_only=True) if cam is not None and wmap is not None else np.zeros(0)
         if wmap is not None:                      # the map decides, whatever Scene.world says
             self.world = np.asarray(envmap.mean_radiance(wmap), np.float64) if len(self.envmap) else np.zeros(3)
-        world_power = float(luminance(self.world)) * 4 * np.pi if np.max(self.world) > 0 else 0.0
+        world_power = float(luminance(self.world)) * np.pi * 4 * np.pi * bounds_r ** 2 \
+            if np.max(self.world) > 0 else 0.0
         if len(self.envmap):
-            world_power = envmap.power_integral(wmap)
-        world_power *= np.pi * bounds_r ** 2
+            world_power = envmap.power_integral(wmap) * np.pi * bounds_r ** 2
         # -- selection ∝ power: entries [analytic..., mesh, world] -------------------------------
         self.count = n
         self.power = np.concatenate([power, [mesh_power, world_power]])
