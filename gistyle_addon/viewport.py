@@ -121,7 +121,8 @@ class Viewport:
         return ([o.name for o in a.objects] == [o.name for o in b.objects] and a.materials == b.materials
                 and [_light_key(x) for x in a.lights] == [_light_key(x) for x in b.lights]
                 and tuple(a.world) == tuple(b.world) and _same_map(a.world_map, b.world_map)
-                and _same_map(a.world_map_camera, b.world_map_camera) and a.world_filter == b.world_filter)
+                and _same_map(a.world_map_camera, b.world_map_camera) and a.world_filter == b.world_filter
+                and _same_map(a.world_map_frame, b.world_map_frame))
 
     # -- view_draw ----------------------------------------------------------------------------------
     def set_view(self, width: int, height: int, view_matrix, window_matrix) -> bool:
@@ -207,7 +208,7 @@ class GPUImage:
 
 
 def _same_map(a, b) -> bool:
-    """Two world maps (None or (H, W, 3) arrays) are equal."""
+    """Two world maps (None or arrays) are equal."""
     if a is None or b is None:
         return a is b
     return a.shape == b.shape and bool(np.array_equal(a, b))

@@ -2,7 +2,8 @@
 scene/light.cpp, LightManager::device_update_background; kernel/light/background.h).
 
     L, n_bad = bake(program, images)     # (H, W, 3) float32 radiance, row 0 at the bottom
-    field = pack(L, closest)             # the ENVMAP field of LightSet.packed()
+    R = frame_of(program)                # the map's rotation (a Mapping in front of the texture)
+    field = pack(L, closest, frame=R)    # the ENVMAP field of LightSet.packed()
     power_integral(L)                    # ∫ luminance(L) dω over the sphere
 
 A world whose Background is driven by nodes (an Environment Texture, Mix / Math over it, ...)
@@ -24,6 +25,7 @@ from .image_io import luminance
 from .kernels import envmap as K
 from .kernels.sched import run as _run
 from .shading import program as P
+from .shading.eval import _mapping
 from .shading.textures import INTERP_CLOSEST, META_H, META_W
 
 DEFAULT_RESOLUTION = (1024, 512)          # Cycles' World MIS resolution without an image
@@ -55,17 +57,63 @@ def closest(program) -> bool:
     return bool(env) and all(int(row[3]) == INTERP_CLOSEST for row in env)
 
 
-def bake(program, images, threads: int | None = None, camera: bool = False) -> tuple:
+def frame_of(program) -> np.ndarray:
+    """(3, 3) rotation R such that every Environment Texture of the program reads the image at
+    R·d: each one's Vector is the direction itself (Position, Generated, Object) or a Mapping of
+    it with constant Location, Rotation and Scale that is a rotation (the usual way to turn an
+    HDRI). The identity when they differ or anything else comes between."""
+    code = [tuple(int(x) for x in r) for r in program.code]
+    writer = {}
+    for k, r in enumerate(code):
+        w = P._WRITES[r[0]]
+        w = r[3] if w == "n" else w
+        for reg in range(r[1], r[1] + w):
+            writer[reg] = k
+    direction = {P.A_P, P.A_GEN, P.A_OBJ}
+
+    def is_direction(reg):
+        k = writer.get(reg)
+        return k is not None and code[k][0] == P.OP_ATTR and code[k][1] == reg and code[k][2] in direction \
+            and code[k][3] == 3
+
+    frames = []
+    for r in code:
+        if r[0] != P.OP_ENV:
+            continue
+        if is_direction(r[2]):
+            frames.append(np.eye(3))
+            continue
+        k = writer.get(r[2])
+        m = code[k] if k is not None else None
+        if m is None or m[0] != P.OP_MAPPING or m[1] != r[2] or not is_direction(m[2]) or \
+                any(reg in writer for reg in range(m[3], m[3] + 9)):
+            return np.eye(3)
+        prm = program.init[m[3]:m[3] + 9]
+        loc, rot, sc = (tuple(float(x) for x in prm[i:i + 3]) for i in (0, 3, 6))
+        o = np.array(_mapping(m[5], (0.0, 0.0, 0.0), loc, rot, sc))
+        R = np.array([_mapping(m[5], tuple(e), loc, rot, sc) for e in np.eye(3)]).T - o[:, None]
+        if not (np.allclose(o, 0.0, atol=1e-12) and np.allclose(R @ R.T, np.eye(3), atol=1e-9)
+                and np.linalg.det(R) > 0):
+            return np.eye(3)
+        frames.append(R)
+    if not frames or any(not np.allclose(f, frames[0], atol=1e-12) for f in frames):
+        return np.eye(3)
+    return frames[0]
+
+
+def bake(program, images, threads: int | None = None, camera: bool = False, frame=None) -> tuple:
     """((H, W, 3) float32 radiance of the world program (see the module docstring), the number of
     its pixels that were not finite or negative: they read as 0). camera: as camera rays see it
-    (Light Path's Is Camera Ray 1), else as every other ray."""
+    (Light Path's Is Camera Ray 1), else as every other ray. frame: the map's rotation R (3, 3)
+    (frame_of; default identity): pixel direction e holds the world's radiance along Rᵀ e."""
+    R = np.ascontiguousarray(np.eye(3) if frame is None else frame, np.float64)
     W, H, s = resolution(program, images)
     pk = P.pack([program])
     meta, u8, u16, f32 = images.arrays() if images.names else (
         np.zeros((1, 4), np.int64), np.zeros(4, np.uint8), np.zeros(1, np.uint16), np.zeros(1, np.float32))
     out = np.zeros((H, W, 3), np.float64)
     _run(K.bake_rows, H, (pk.code, pk.init, pk.table, pk.outs, pk.curves), meta, u8, u16, f32, W, H, s, camera,
-         out, threads=threads, chunk=1)
+         R, out, threads=threads, chunk=1)
     bad = int((~np.isfinite(out) | (out < 0)).any(axis=2).sum())
     out = np.where(np.isfinite(out), np.maximum(out, 0.0), 0.0)
     return out.astype(np.float32), bad
@@ -101,7 +149,8 @@ def _neighbourhood_max(a: np.ndarray) -> np.ndarray:
     return out
 
 
-def pack(L: np.ndarray, closest_filter: bool = False, uniform: bool = False, radiance_only: bool = False) -> np.ndarray:
+def pack(L: np.ndarray, closest_filter: bool = False, uniform: bool = False, radiance_only: bool = False,
+         frame=None) -> np.ndarray:
     """The ENVMAP field (native/kernels/envmap.py's layout) of radiance L (H, W, 3): marginal and
     conditional CDFs over f_ij = mean(L) sin θ_i (Cycles averages the channels), each row's
     conditional uniform where the row is black. Empty (0,) when L is black everywhere.
@@ -116,8 +165,10 @@ def pack(L: np.ndarray, closest_filter: bool = False, uniform: bool = False, rad
     camera rays see, ENVMAP_CAM: never sampled)."""
     L = np.ascontiguousarray(L, np.float64)
     H, W = L.shape[:2]
+    head = np.concatenate([[W, H, 1.0 if closest_filter else 0.0, 0.0],
+                           np.asarray(np.eye(3) if frame is None else frame, np.float64).reshape(9)])
     if radiance_only:
-        return np.concatenate([[W, H, 1.0 if closest_filter else 0.0, 0.0], np.zeros(H + 1 + H * (W + 1)), L.ravel()])
+        return np.concatenate([head, np.zeros(H + 1 + H * (W + 1)), L.ravel()])
     sin_t = np.sin(np.pi * (np.arange(H) + 0.5) / H)
     mean = L.mean(axis=2)
     f = (mean if closest_filter else _neighbourhood_max(mean)) * sin_t[:, None]     # (H, W)
@@ -136,5 +187,4 @@ def pack(L: np.ndarray, closest_filter: bool = False, uniform: bool = False, rad
     marg = np.zeros(H + 1)
     marg[1:] = np.cumsum(rows) / total
     marg[-1] = 1.0
-    head = np.array([W, H, 1.0 if closest_filter else 0.0, 0.0])
     return np.concatenate([head, marg, cond.ravel(), L.ravel()])

@@ -148,11 +148,12 @@ class LightSet:
         # A map (Scene.world_map, native/envmap.py) when the world is textured: Φ = π R² ∫ L dω.
         self.world = np.asarray(scene.world, np.float64)
         wmap = getattr(scene, "world_map", None)
-        self.envmap = envmap.pack(wmap, getattr(scene, "world_filter", "LINEAR") == "CLOSEST") \
-            if wmap is not None else np.zeros(0)
+        closest = getattr(scene, "world_filter", "LINEAR") == "CLOSEST"
+        frame = getattr(scene, "world_map_frame", None)
+        self.envmap = envmap.pack(wmap, closest, frame=frame) if wmap is not None else np.zeros(0)
         cam = getattr(scene, "world_map_camera", None)
-        self.envmap_camera = envmap.pack(cam, getattr(scene, "world_filter", "LINEAR") == "CLOSEST",
-                                         radiance_only=True) if cam is not None and wmap is not None else np.zeros(0)
+        self.envmap_camera = envmap.pack(cam, closest, radiance_only=True, frame=frame) \
+            if cam is not None and wmap is not None else np.zeros(0)
         if wmap is not None:                      # the map decides, whatever Scene.world says
             self.world = np.asarray(envmap.mean_radiance(wmap), np.float64) if len(self.envmap) else np.zeros(3)
         world_power = float(luminance(self.world)) * np.pi * 4 * np.pi * bounds_r ** 2 \

@@ -34,7 +34,9 @@ class Scene:
     world_map:   (H, W, 3) float32 equirectangular radiance of a textured world, row 0 at the
                  bottom (native/envmap.py), or None; world_filter: "LINEAR" or "CLOSEST" between
                  its pixels; world_map_camera: the same shape, what camera rays see when that
-                 differs (the world's Light Path), or None.
+                 differs (the world's Light Path), or None; world_map_frame: (3, 3) float64
+                 rotation R, the maps' pixels hold the radiance along Rᵀ e for their direction e
+                 (None: the identity).
     shading:     native.shading.hit.ShadingData: per-hit shader programs, images and per-corner
                  attributes (None: every material is constant).
     """
@@ -50,6 +52,7 @@ class Scene:
     world_map: np.ndarray = None
     world_filter: str = "LINEAR"
     world_map_camera: np.ndarray = None
+    world_map_frame: np.ndarray = None
     width: int = 64
     height: int = 64
     pixel_aspect: float = 1.0
@@ -114,6 +117,8 @@ class Scene:
         if self.world_map is not None:
             arrays["world_map"] = np.asarray(self.world_map, np.float32)
             header["world_filter"] = self.world_filter
+            if self.world_map_frame is not None:
+                arrays["world_map_frame"] = np.asarray(self.world_map_frame, np.float64)
             if self.world_map_camera is not None:
                 arrays["world_map_camera"] = np.asarray(self.world_map_camera, np.float32)
         if self.shading is not None:

@@ -113,6 +113,16 @@ def _check_world_map(s, warnings: list) -> None:
             warnings.append(f"{what} has {int(bad.sum())} non-finite or negative values: they read as 0")
             a = np.where(bad, np.float32(0), a)
         setattr(s, attr, np.ascontiguousarray(a))
+    fr = getattr(s, "world_map_frame", None)
+    if fr is not None:
+        try:
+            R = np.asarray(fr, np.float64)
+        except (TypeError, ValueError):
+            raise SceneError("the world map's frame must be a (3, 3) rotation") from None
+        if R.shape != (3, 3) or not np.isfinite(R).all() or not np.allclose(R @ R.T, np.eye(3), atol=1e-6) \
+                or np.linalg.det(R) <= 0:
+            raise SceneError("the world map's frame must be a (3, 3) rotation")
+        s.world_map_frame = np.ascontiguousarray(R)
 
 
 def _matrix(value, what: str) -> np.ndarray:
@@ -469,6 +479,8 @@ def _parse(cls, z):
     if "world_map" in z.files:
         scene.world_map = _entry(z, "world_map", "f", (None, None, 3), "real numbers").astype(np.float32)
         scene.world_filter = str(header.get("world_filter", "LINEAR"))
+        if "world_map_frame" in z.files:
+            scene.world_map_frame = _entry(z, "world_map_frame", "f", (3, 3), "real numbers").astype(np.float64)
         if "world_map_camera" in z.files:
             scene.world_map_camera = _entry(z, "world_map_camera", "f", (None, None, 3), "real numbers").astype(
                 np.float32)

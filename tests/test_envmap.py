@@ -12,7 +12,8 @@ the world entry of native/kernels/light_types.py) and its export (gistyle_addon/
   edges are the bins' edges); pointwise, sample's pdf and radiance equal escape's.
 - Photon emission (sample_le): the mean power equals π R² ∫ L dω, within 5 standard errors; the
   photons traced onto a plane (photons.trace) give the irradiance of the map.
-- Baking: a program reading an image at its own resolution bakes to the image itself.
+- Baking: a program reading an image at its own resolution bakes to the image itself; through a
+  Mapping that turns it off the pixel grid, the map reads as the node tree does.
 - A world reading Is Camera Ray: camera rays see its camera map, other rays the lighting map.
 - Bad input: non-finite map values, a zero-size or black map, a missing image (magenta, named).
 Seeds are fixed (numpy default_rng); every test is deterministic.
@@ -206,6 +207,46 @@ def test_camera_rays_see_the_camera_map():
         Scene(world_map=L, world_map_camera=cam[:2]).validate()
 
 
+def test_a_turned_map_reads_as_the_node_tree():
+    """Mapping (a rotation off the pixel grid) → Environment Texture: the map stays on the
+    image's grid (envmap.frame_of), so its radiance along any direction is the program's own
+    (eval.run, what Cycles evaluates per ray), to float precision."""
+    from native.shading.eval import run
+    rng = np.random.default_rng(74)
+    img = rng.random((8, 16, 3)).astype(np.float16).astype(np.float32)
+    store = ImageStore()
+    k = store.add(np.concatenate([img, np.ones((8, 16, 1), np.float32)], axis=2), "sky")
+    b = Builder()
+    lrs = b.const((0.0, 0.0, 0.0, 0.3, -0.2, 0.645, 1.0, 1.0, 1.0))     # Location, Rotation, Scale
+    vec = b.op(P.OP_MAPPING, 3, a=b.attr(P.A_GEN, 3), b=lrs, p=P.MAPPING_TYPES["POINT"])
+    rgba = b.op(P.OP_ENV, 4, a=vec, b=0, c=0, p=k, ints=("b", "c"))
+    prog = b.finish({P.O_EMISSION: b.part(rgba, 0, 3), P.O_EMISSION_STRENGTH: b.const(2.0)}, np.ones(P.O_N))
+    R = envmap.frame_of(prog)
+    assert not np.allclose(R, np.eye(3)) and np.allclose(R @ R.T, np.eye(3))
+    L, bad = envmap.bake(prog, store, frame=R)
+    np.testing.assert_allclose(L, 2.0 * img, rtol=1e-6)
+    s = Scene(world_map=L, world_map_frame=R)
+    s.validate()
+    ls = LightSet(s, np.zeros((0, 3)))
+    d = rng.normal(size=(500, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    (Le, pdf), = ls.escape(d)
+    pk = P.pack([prog])
+    meta, u8, f16, f32 = store.arrays()
+    want = np.empty((len(d), 3))
+    out = np.empty(P.O_N)
+    for i, di in enumerate(d):
+        attrs = np.zeros(P.ATTR_N)
+        attrs[P.A_GEN:P.A_GEN + 3] = di
+        run(pk.code, pk.init, pk.table, pk.outs, pk.curves, 0, attrs, meta, u8, f16, f32, out)
+        want[i] = out[P.O_EMISSION:P.O_EMISSION + 3] * out[P.O_EMISSION_STRENGTH]
+    np.testing.assert_allclose(Le, want, rtol=1e-5, atol=1e-6)
+    smp = ls.sample(np.zeros((4000, 3)), rng.random(4000), rng.random((4000, 2)))
+    (Ls, ps), = ls.escape(smp.wi)
+    np.testing.assert_allclose(smp.pdf, ps, rtol=1e-9)
+    np.testing.assert_allclose(smp.Li, Ls, rtol=1e-12)
+
+
 def test_bad_world_maps(tmp_path):
     L = sky(4, 8)
     L[0, 0, 1] = np.nan
@@ -244,7 +285,7 @@ def test_missing_environment_image_renders_magenta(bpy_factory):
     w.node_tree.links.new(env.outputs["Color"], bg.inputs["Color"])
     bg.inputs["Strength"].default_value = 0.5
     warnings = []
-    rgb, wmap, _, _ = convert_world(w, warnings)
+    rgb, wmap, _, _, _ = convert_world(w, warnings)
     assert wmap is None and rgb == pytest.approx((0.5, 0.0, 0.5))
     assert any("sky.hdr" in m and "/nonexistent/sky.hdr" in m and "renders magenta" in m for m in warnings), warnings
 
@@ -267,7 +308,8 @@ def test_light_path_in_the_world_bakes_a_camera_map(bpy_factory):
     nt.links.new(env.outputs["Color"], mix.inputs["A"])
     nt.links.new(mix.outputs["Result"], nt.nodes["Background"].inputs["Color"])
     warnings = []
-    rgb, wmap, filt, wcam = convert_world(w, warnings)
+    rgb, wmap, filt, wcam, frame = convert_world(w, warnings)
     assert warnings == [] and filt == "LINEAR" and wmap.shape == wcam.shape == (4, 8, 3)
+    np.testing.assert_array_equal(frame, np.eye(3))
     np.testing.assert_allclose(wmap, np.broadcast_to([0.5, 0.5, 1.0], wmap.shape), rtol=1e-3)
     np.testing.assert_allclose(wcam, np.broadcast_to([0.0, 0.25, 0.0], wcam.shape), atol=1e-7)

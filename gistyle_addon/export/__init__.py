@@ -410,11 +410,11 @@ def _export(depsgraph, sync: SceneSync, need_camera: bool = True):
     if any(needs_hit(p) for p in materials.programs):
         corner, layout = assemble([(it[5], len(it[0])) for it in items], materials.attrs, total)
         shading = ShadingData(materials.programs, materials.kinds, materials.images.store, corner, layout)
-    world, world_map, world_filter, world_map_camera = convert_world(scene.world, warnings)
+    world, world_map, world_filter, world_map_camera, world_map_frame = convert_world(scene.world, warnings)
     nscene = native_scene.Scene(shading=shading,
         positions=positions, normals=normals, material_id=material_id, object_id=object_id,
         materials=materials.list, objects=objects, lights=lights, camera=camera,
         world=world, world_map=world_map, world_filter=world_filter, world_map_camera=world_map_camera,
-        width=width, height=height,
+        world_map_frame=world_map_frame, width=width, height=height,
         pixel_aspect=pixel_aspect)
     return nscene, warnings

@@ -12,8 +12,10 @@ uniform point within the pixel, so
 
     pdf_uv(u, v) = f_ij / f̄          pdf_ω = pdf_uv / (2π² sin θ)       (dω = 2π² sin θ du dv)
 
-Field layout (flat float64): [W, H, closest, 0, marginal CDF (H + 1), conditional CDFs
-(H × (W + 1)), radiance (H × W × 3)]. Radiance between pixel centres is bilinear (closest = 0,
+The map may be turned: its pixels are indexed by R·d for a rotation R (the world's Mapping in
+front of its Environment Texture, native/envmap.frame_of), so that they stay on the image's own
+grid. Field layout (flat float64): [W, H, closest, 0, R (9, row-major), marginal CDF (H + 1),
+conditional CDFs (H × (W + 1)), radiance (H × W × 3)]. Radiance between pixel centres is bilinear (closest = 0,
 wrapping around in both u and v, as an image's REPEAT extension) or the pixel's own (closest = 1).
 """
 from __future__ import annotations
@@ -29,7 +31,7 @@ from .geom import PI
 from .sched import claim, done
 
 _J = dict(cache=True, nogil=True, error_model="numpy")
-HEAD = 4
+HEAD = 13
 
 
 @njit(**_J)
@@ -55,6 +57,22 @@ def to_direction(u, v):
 
 
 @njit(**_J)
+def _turn(lt, o, d):
+    """R·d (into the map's frame)."""
+    r = o + 4
+    return (lt[r] * d[0] + lt[r + 1] * d[1] + lt[r + 2] * d[2], lt[r + 3] * d[0] + lt[r + 4] * d[1] + lt[r + 5] * d[2],
+            lt[r + 6] * d[0] + lt[r + 7] * d[1] + lt[r + 8] * d[2])
+
+
+@njit(**_J)
+def _back(lt, o, d):
+    """Rᵀ·d (out of the map's frame)."""
+    r = o + 4
+    return (lt[r] * d[0] + lt[r + 3] * d[1] + lt[r + 6] * d[2], lt[r + 1] * d[0] + lt[r + 4] * d[1] + lt[r + 7] * d[2],
+            lt[r + 2] * d[0] + lt[r + 5] * d[1] + lt[r + 8] * d[2])
+
+
+@njit(**_J)
 def _pixel(lt, o, W, H, i, j):
     i = i % H
     j = j % W
@@ -66,7 +84,7 @@ def _pixel(lt, o, W, H, i, j):
 def radiance(lt, o, d):
     """The map's radiance (3-tuple) along unit direction d; o: the field's offset."""
     W, H = _dims(lt, o)
-    u, v = to_uv(d)
+    u, v = to_uv(_turn(lt, o, d))
     if lt[o + 2] != 0.0:
         return _pixel(lt, o, W, H, min(int(v * H), H - 1), min(int(u * W), W - 1))
     px = u * W - 0.5
@@ -108,7 +126,7 @@ def _find(lt, start, n, x):
 def pdf(lt, o, d):
     """Solid-angle pdf of `sample` for unit direction d."""
     W, H = _dims(lt, o)
-    u, v = to_uv(d)
+    u, v = to_uv(_turn(lt, o, d))
     i = min(int(v * H), H - 1)
     j = min(int(u * W), W - 1)
     m = o + HEAD
@@ -138,17 +156,18 @@ def sample(lt, o, u0, u1):
     u = (j + min(max(fu, 0.0), 1.0)) / W
     p_uv = w * H * w2 * W
     s = math.sin(PI * v)
-    d = to_direction(u, v)
+    d = _back(lt, o, to_direction(u, v))
     if s <= 0.0 or p_uv <= 0.0:
         return d, 0.0
     return d, p_uv / (2.0 * PI * PI * s)
 
 
 @njit(**_J)
-def bake_rows(ctr, chunk, nrows, pk, meta, u8, f16, f32, W, H, s, camera, out):
+def bake_rows(ctr, chunk, nrows, pk, meta, u8, f16, f32, W, H, s, camera, R, out):
     """out (H, W, 3) float64: the world program (program 0 of pk = (code, init, table, outs,
     curves)) at s × s points of each pixel, averaged with weight sin θ (the solid angle each
-    point stands for); its radiance is O_EMISSION × O_EMISSION_STRENGTH. The program sees
+    point stands for) of the map turned by R (3, 3) (the point of map direction e is d = Rᵀ e);
+    its radiance is O_EMISSION × O_EMISSION_STRENGTH. The program sees
     the direction d as a background shader does in Cycles (shader_setup_from_background):
     Position, Generated and Object = d, Normal, True Normal and Incoming = −d; Light Path: a
     camera ray (camera) or a reflection ray."""
@@ -169,7 +188,10 @@ def bake_rows(ctr, chunk, nrows, pk, meta, u8, f16, f32, W, H, s, camera, out):
                     wt = math.sin(PI * v)
                     for sj in range(s):
                         u = (j + (sj + 0.5) / s) / W
-                        d = to_direction(u, v)
+                        e = to_direction(u, v)
+                        d = (R[0, 0] * e[0] + R[1, 0] * e[1] + R[2, 0] * e[2],
+                             R[0, 1] * e[0] + R[1, 1] * e[1] + R[2, 1] * e[2],
+                             R[0, 2] * e[0] + R[1, 2] * e[1] + R[2, 2] * e[2])
                         for k in range(3):
                             attrs[P.A_P + k] = d[k]
                             attrs[P.A_GEN + k] = d[k]
