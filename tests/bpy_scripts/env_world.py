@@ -5,9 +5,8 @@
 The environment is a synthetic W_ENV × H_ENV equirectangular float image written with
 OpenImageIO (a sky gradient, a dim ground and a small bright sun, values rounded to half floats
 so that both renderers read exactly the same numbers), loaded and packed into the file. The
-world: Texture Coordinate Generated → Mapping (rotation 90° about Z: whole pixels, so the map
-stays on the image's grid) → Environment Texture (Linear) → Mix (0.25 toward a warm grey) →
-Background (Strength 1.5). The scene: a grey diffuse floor, a diffuse sphere and a rough
+world: Texture Coordinate Generated → Mapping (rotation 37° about Z, off the image's pixel
+grid) → Environment Texture (Linear) → Mix (0.25 toward a warm grey) → Background (Strength 1.5). The scene: a grey diffuse floor, a diffuse sphere and a rough
 metallic sphere, a perspective camera that sees the sky above the horizon.
 """
 import math
@@ -54,7 +53,7 @@ def main(out, width, height):
     bg = nt.nodes["Background"]
     tc = nt.nodes.new("ShaderNodeTexCoord")
     mp = nt.nodes.new("ShaderNodeMapping")
-    mp.inputs["Rotation"].default_value = (0.0, 0.0, math.pi / 2)
+    mp.inputs["Rotation"].default_value = (0.0, 0.0, math.radians(37.0))
     env = nt.nodes.new("ShaderNodeTexEnvironment")
     env.image, env.interpolation = img, "Linear"
     mix = nt.nodes.new("ShaderNodeMix")
