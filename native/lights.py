@@ -1,7 +1,8 @@
 """Lights with Cycles' radiometry, vectorised over shading points.
 
 Every emitter of a scene is one entry of a `LightSet`: each Blender light, one entry for all
-emissive triangles together, and the constant world. All share the same methods:
+emissive triangles together, and the world (constant, or an equirectangular map sampled ∝ its
+pixels, native/envmap.py). All share the same methods:
 
 - `sample(p, u_sel, u2)`: next-event estimation toward one emitter chosen for p: by a light tree
   (native/light_tree.py) among the local emitters when there are several, ∝ power otherwise and
@@ -16,7 +17,8 @@ emissive triangles together, and the constant world. All share the same methods:
 Radiance conventions (../shared/notes/cycles-conventions.md): point/spot of power P and radius r
 emit L = P / (4π² r²) (r = 0: intensity P / 4π); spot × smoothstep cone factor; sun of strength S
 and angle a: L = S / (π sin²(a/2)) in a cone (a = 0: irradiance S); area of power P and area A:
-L = P / (π A), one-sided toward local −Z; emissive meshes: L = emission, two-sided; world: L.
+L = P / (π A), one-sided toward local −Z; emissive meshes: L = emission, two-sided; world: L
+(a map: L(ω), Scene.world_map).
 
 Camera visibility: every light keeps Blender's Visibility > Camera (`visible_camera`, off by
 default); `intersect` and `escape` called with camera=True (camera rays) skip the lights that have
@@ -32,7 +34,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import light_tree
+from . import envmap, light_tree
 from .image_io import luminance
 from .kernels import lights as light_kernels
 from .kernels.sched import run as _run
@@ -143,9 +145,21 @@ class LightSet:
                 self.tri_Le = Le_tri[emit_tri].astype(np.float64)
         self.emit_tri = emit_tri
         # -- the world ---------------------------------------------------------------------------
+        # A map (Scene.world_map, native/envmap.py) when the world is textured: Φ = π R² ∫ L dω.
         self.world = np.asarray(scene.world, np.float64)
+        wmap = getattr(scene, "world_map", None)
+        closest = getattr(scene, "world_filter", "LINEAR") == "CLOSEST"
+        frame = getattr(scene, "world_map_frame", None)
+        self.envmap = envmap.pack(wmap, closest, frame=frame) if wmap is not None else np.zeros(0)
+        cam = getattr(scene, "world_map_camera", None)
+        self.envmap_camera = envmap.pack(cam, closest, radiance_only=True, frame=frame) \
+            if cam is not None and wmap is not None else np.zeros(0)
+        if wmap is not None:                      # the map decides, whatever Scene.world says
+            self.world = np.asarray(envmap.mean_radiance(wmap), np.float64) if len(self.envmap) else np.zeros(3)
         world_power = float(luminance(self.world)) * np.pi * 4 * np.pi * bounds_r ** 2 \
             if np.max(self.world) > 0 else 0.0
+        if len(self.envmap):
+            world_power = envmap.power_integral(wmap) * np.pi * bounds_r ** 2
         # -- selection ∝ power: entries [analytic..., mesh, world] -------------------------------
         self.count = n
         self.power = np.concatenate([power, [mesh_power, world_power]])
@@ -161,7 +175,8 @@ class LightSet:
             self.tri_area = np.zeros(0)
             self.tri_Le = np.zeros((0, 3))
         # Escape terms: the world (−1) when it emits, then every sun with an angle.
-        esc = ([-1] if np.max(self.world) > 0 else []) + \
+        world_seen = np.max(self.world) > 0 or (len(self.envmap_camera) and np.max(cam) > 0)
+        esc = ([-1] if world_seen else []) + \
             [int(i) for i in np.nonzero((self.kind == SUN) & (self.cos_half < 1.0))[0]]
         self.escape_lights = np.array(esc, np.int64)
 
@@ -179,10 +194,16 @@ class LightSet:
             self.cos_half, self.spot_smooth, self.pmf, self.cdf, self.visible_camera, self.hittable,
             self.tri_cdf, self.tri_p, self.tri_Le, self.tri_pmf_area, self.emit_tri, self.world, scal,
             self.escape_lights, self._tree())]
+        fields += [self.envmap, self.envmap_camera]
         assert len(fields) == light_kernels.NF
+        # The maps are large and never edited: the array is rebuilt only when another field changed.
+        key = b"".join(f.tobytes() for f in fields[:-2])
+        if getattr(self, "_packed_key", None) == key:
+            return self._packed
         head = light_kernels.NF + 1
         offsets = head + np.concatenate([[0], np.cumsum([len(f) for f in fields])])
-        return np.concatenate([offsets.astype(np.float64)] + fields)
+        self._packed_key, self._packed = key, np.concatenate([offsets.astype(np.float64)] + fields)
+        return self._packed
 
     def _tree(self) -> np.ndarray:
         """The light tree's packed field (native/light_tree.py), rebuilt when a field it reads changed."""
@@ -248,7 +269,8 @@ class LightSet:
         Point/spot: delta (r = 0; Li = I/d²), a uniform cone toward the sphere (soft falloff off),
         or a uniform point on a disk of radius r facing p (soft falloff on); sun: delta or a uniform
         cone; area: a uniform point on the shape (one-sided); emissive triangles: one ∝ area ×
-        luminance (u_sel's remaining digits), a uniform point on it; world: uniform directions."""
+        luminance (u_sel's remaining digits), a uniform point on it; world: ∝ its map (uniform
+        directions for a constant world)."""
         p = _f64(p).reshape(-1, 3)
         N = len(p)
         wi = np.empty((N, 3))
