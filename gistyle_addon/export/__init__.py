@@ -72,6 +72,13 @@ def _remap_for(obj):
     return remap_record(src)
 
 
+def _transparent_max(scene) -> int:
+    """Cycles' Transparent bounce limit of the scene (Light Paths > Max Bounces > Transparent;
+    Cycles' default 8 when the Cycles add-on's properties are not there)."""
+    cyc = getattr(scene, "cycles", None)
+    return int(getattr(cyc, "transparent_max_bounces", 8)) if cyc is not None else 8
+
+
 class _Materials:
     """Materials converted once each; index 0.. in the order first used."""
 
@@ -408,7 +415,8 @@ def _export(depsgraph, sync: SceneSync, need_camera: bool = True):
     shading = None
     if any(needs_hit(p) for p in materials.programs):
         corner, layout = assemble([(it[5], len(it[0])) for it in items], materials.attrs, total)
-        shading = ShadingData(materials.programs, materials.kinds, materials.images.store, corner, layout)
+        shading = ShadingData(materials.programs, materials.kinds, materials.images.store, corner, layout,
+                              transparent_max=_transparent_max(scene))
     nscene = native_scene.Scene(shading=shading,
         positions=positions, normals=normals, material_id=material_id, object_id=object_id,
         materials=materials.list, objects=objects, lights=lights, camera=camera,

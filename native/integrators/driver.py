@@ -19,6 +19,7 @@ from ..kernels import path as path_kernels
 from ..kernels import remap as remap_kernels
 from ..kernels import state
 from ..kernels.sched import run as _run
+from . import shadows
 
 
 # -- the records (kernels/state.py), allocated here -----------------------------------------------
@@ -26,7 +27,7 @@ from ..kernels.sched import run as _run
 def new_rays(n: int) -> state.Rays:
     """An uninitialised wavefront of n rays (dtypes as state.Rays states)."""
     return state.Rays(np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3), np.float32), np.empty((n, 3), np.float32),
-                      np.empty((n, 3)), np.empty(n), np.empty((n, 3)), np.empty((n, 3), np.int32),
+                      np.empty((n, 3)), np.empty(n), np.empty((n, 3)), np.empty((n, 4), np.int32),
                       np.empty(n, np.bool_), np.empty(n, np.int64), np.empty(n, np.int64), np.empty(n, np.int64),
                       np.empty(n, np.int8))
 
@@ -34,7 +35,7 @@ def new_rays(n: int) -> state.Rays:
 def start_rays(o, d, pix, idx, prev_pdf=None, prev_p=None, cnt=None, terminal=None, flags=0) -> state.Rays:
     """A wavefront of paths 0..N−1 starting with rays (o, d) (N, 3): throughput 1; prev_pdf (N,)
     the rays' BSDF pdf (default 0: camera or delta), prev_p (N, 3) their origin (default o),
-    cnt (N, 3) bounce counters (default 0), terminal (N,) (default False), flags (int8)."""
+    cnt (N, 3 or 4) bounce counters (default 0; state.Rays), terminal (N,) (default False), flags (int8)."""
     N = len(o)
     r = new_rays(N)
     r.o[:] = o
@@ -44,7 +45,9 @@ def start_rays(o, d, pix, idx, prev_pdf=None, prev_p=None, cnt=None, terminal=No
     r.beta[:] = 1.0
     r.prev_pdf[:] = 0.0 if prev_pdf is None else prev_pdf
     r.prev_p[:] = o if prev_p is None else prev_p
-    r.cnt[:] = 0 if cnt is None else cnt
+    r.cnt[:] = 0
+    if cnt is not None:
+        r.cnt[:, :np.shape(cnt)[1]] = cnt
     r.terminal[:] = False if terminal is None else terminal
     r.pix[:] = pix
     r.idx[:] = idx
@@ -75,7 +78,7 @@ def bounce_outputs(n: int) -> state.Bounce:
     """Uninitialised outputs of one bounce for n rays (dtypes as state.Bounce states)."""
     return state.Bounce(np.empty(n, np.bool_), np.empty((n, 3), np.float32), np.empty((n, 3), np.float32),
                         np.empty(n, np.float32), np.empty((n, 3)), np.empty(n, np.bool_), np.empty((n, 3)),
-                        np.empty((n, 3)), np.empty((n, 3)), np.empty(n), np.empty((n, 3)), np.empty((n, 3), np.int32),
+                        np.empty((n, 3)), np.empty((n, 3)), np.empty(n), np.empty((n, 3)), np.empty((n, 4), np.int32),
                         np.empty(n, np.bool_), np.empty(n, np.bool_), np.empty(n, np.int8))
 
 
@@ -212,7 +215,8 @@ class ForwardSink(RecordSink):
 def drive(ctx, rays: state.Rays, sink, k0: int = 0, scene: state.Scene | None = None, on_bounce=None,
           on_next=None):
     """The path tracer: bounces k0, k0 + 1, ... of the wavefront `rays` until no ray is left or
-    the bounce limit (max_bounces + 2 vertices) is reached.
+    the bounce limit (max_bounces + 2 vertices, and the Transparent limit more where surfaces let
+    rays through) is reached.
 
     sink: where the terms go (RecordSink, SumSink, StackSink, ForwardSink). scene: the kernels'
     Scene record (default ctx.arrays()). on_bounce(k, rays, hits, out) -> state.Rays or None: after
@@ -222,7 +226,9 @@ def drive(ctx, rays: state.Rays, sink, k0: int = 0, scene: state.Scene | None = 
     every path ended before)."""
     scene = scene or ctx.arrays()
     tracer, seed = ctx.tracer, ctx.sampler.seed
-    for k in range(k0, ctx.settings.max_bounces + 2):
+    # Surfaces passed through are vertices of the wavefront but not bounces (state.Rays.cnt).
+    k_end = ctx.settings.max_bounces + 2 + (int(scene.limits[5]) if getattr(ctx, "transparent", False) else 0)
+    for k in range(k0, k_end):
         terms = sink.vertex(k)
         A = len(rays.row)
         if A == 0:
@@ -234,8 +240,7 @@ def drive(ctx, rays: state.Rays, sink, k0: int = 0, scene: state.Scene | None = 
         # Shadow rays of the next-event estimates (D_k = contribution × visibility).
         m = np.flatnonzero(out.sh_on)
         if len(m):
-            sink.visibility(m, np.ascontiguousarray(tracer.occluded(out.sh_o[m], out.sh_d[m], out.sh_t[m]), np.bool_),
-                            rays, out)
+            sink.visibility(m, shadows.visibility(ctx, scene, rays, out, m), rays, out)
         sink.bounce_done(k, rays, out)
         extra = on_bounce(k, rays, hits, out) if on_bounce is not None else None
         if extra is not None and len(extra.row) == 0:

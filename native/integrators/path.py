@@ -84,8 +84,14 @@ class Context:
         self.emissive_mat = luminance(self.materials.emission) > 0 if len(self.materials.emission) \
             else np.zeros(0, bool)
         st = settings
+        # Surfaces rays may pass through (Alpha, Transparent BSDF) and Cycles' Transparent limit.
+        sh = scene.shading
+        self.pass_through = np.array([shading_hit.can_pass(p, k) for p, k in zip(sh.programs, sh.kinds)]
+                                     + [False] * (len(mats) - len(sh.programs)), np.bool_)[:len(mats)] \
+            if sh is not None else np.zeros(len(mats), np.bool_)                  # (M',) per table row
+        self.transparent = bool(self.pass_through.any())
         self.limits = np.array([st.max_bounces, st.diffuse_bounces, st.glossy_bounces, st.transmission_bounces,
-                                st.rr_depth], np.int64)
+                                st.rr_depth, sh.transparent_max if sh is not None else 8], np.int64)
         self._packed = (np.ascontiguousarray(self.emissive_mat, np.bool_),
                         np.ascontiguousarray(self.materials.emission, np.float64).reshape(-1, 3),
                         self.materials.packed(), self.lights.packed())

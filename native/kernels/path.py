@@ -9,8 +9,8 @@ Eq. 4 terms, as integrators/path.py's docstring defines them):
   2. at surface hits: position, shading normal (barycentric interpolation), geometric normal,
      the material (`surface_emission`, `surface_closure`; a material with a varying shader
      program gets its closure inputs from shading.hit.closure_inputs, and with probability
-     1 − Alpha the ray passes through unchanged, counted as a bounce) and object; mesh emission
-     with MIS;
+     1 − Alpha the ray passes through unchanged: a transparent vertex, counted against Cycles'
+     Transparent limit (limits[5]), not as a bounce) and object; mesh emission with MIS;
   3. for rays that may scatter: one light sample (lights.sample) and its unoccluded MIS-weighted
      contribution with a shadow ray (`light_sample`: D_k before visibility), one BSDF sample,
      Russian roulette, Cycles' bounce limits (`bounce_limits`), W_k, and the continuation ray.
@@ -203,9 +203,13 @@ def put_ray(o, d, pdf, pp, i, p, cng, wi, bpdf, delta):
 
 @njit(**_J)
 def put_counts(cnt, term, i, nd, ngl, ntr, terminal):
+    """Counters of continuation i (the transparent count, column 3, set to 0: the caller that
+    passes surfaces through sets it)."""
     cnt[i, 0] = nd
     cnt[i, 1] = ngl
     cnt[i, 2] = ntr
+    if cnt.shape[1] > 3:
+        cnt[i, 3] = 0
     term[i] = terminal
 
 
@@ -265,8 +269,12 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
                 _open_level(Ek, Wk, objk, R, -1)
             oi = _r3(o, i)
             di = _r3(d, i)
+            # The path's bounce: vertices passed through (transparent) do not count (Cycles).
+            n_tr = cnt[i, 3]
+            kb = k - n_tr
+            cam = kb == 0
             t_surf = np.float64(t_hit[i]) if hit[i] else INF
-            t_l, Le_l, pdf_l = LK.intersect(lt, oi, di, t_surf, camera)
+            t_l, Le_l, pdf_l = LK.intersect(lt, oi, di, t_surf, cam)
             light_first = math.isfinite(t_l)
             if flags[i] != 0:
                 ob = tri_obj[prim[i]] if hit[i] else -1
@@ -290,7 +298,7 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
             elif not hit[i]:
                 # Escaped: the world and suns with an angle.
                 for j in range(LK._n(lt, LK.ESC)):
-                    Le, pe = LK.escape_term(lt, j, di, camera)
+                    Le, pe = LK.escape_term(lt, j, di, cam)
                     w = mis_power(prev_pdf[i], pe) if bsdf_ray else 1.0
                     e0 += Le[0] * w
                     e1 += Le[1] * w
@@ -310,17 +318,21 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
                 # The material's program at this hit (native/shading/hit.py).
                 u_h = np.float64(S.get1k(key_shader, pix[i], idx[i]))
                 through, row, n, tint_d, tint_s, f0, em = SH.closure_inputs(
-                    shaders, m, pr, b1[i], b2[i], p, n, ng, (-di[0], -di[1], -di[2]), camera, u_h)
+                    shaders, m, pr, b1[i], b2[i], p, n, ng, (-di[0], -di[1], -di[2]), cam, u_h)
                 if through:
-                    # Transparent here: the ray goes on unchanged (its MIS state too).
+                    if n_tr > 0 and n_tr >= lim[5]:
+                        continue                   # past the Transparent limit: the path ends
+                    # Transparent here: the ray goes on unchanged (its MIS state too), one more
+                    # transparent vertex (the next sampler dimensions), not one more bounce.
                     live[i] = True
-                    alive[i] = k + 1 <= lim[0]
+                    alive[i] = True
                     _put3(nx_beta, i, _r3(beta, i))
                     _put3(nx_o, i, offset_origin(p, ng, di))
                     _put3(nx_d, i, di)
                     nx_pdf[i] = prev_pdf[i]
                     _put3(nx_p, i, _r3(prev_p, i))
                     put_counts(nx_cnt, nx_term, i, cnt[i, 0], cnt[i, 1], cnt[i, 2], terminal[i])
+                    nx_cnt[i, 3] = n_tr + 1
                     continue
                 if em_var[m]:
                     e0 += em[0]
@@ -367,6 +379,10 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
                     top = depth[R] * stride + R
                     c = (c[0] * Wk[top, 0], c[1] * Wk[top, 1], c[2] * Wk[top, 2])
                 put_shadow(sh_on, sh_o, sh_d, sh_t, sh_c, i, on, c, org, lwi, tmax)
+            # Past the Transparent limit the path ends at this surface, after its emission and
+            # direct light (Cycles' PATH_RAY_TERMINATE_ON_NEXT_SURFACE, integrate_surface_terminate).
+            if n_tr > 0 and n_tr >= lim[5]:
+                continue
             # Sample the BSDF for the continuation.
             u_lobe = np.float64(S.get1k(key_lobe, P, I))
             ua, ub = S.get2k(key_bsdf, P, I)
@@ -376,10 +392,10 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
             if want[3]:
                 ex_kind[R] = kind
             # Bounce limits (Cycles): past a limit the next ray only collects emission.
-            nd, ngl, ntr, term = bounce_limits(lim, k, kind, cnt, i)
+            nd, ngl, ntr, term = bounce_limits(lim, kb, kind, cnt, i)
             # Russian roulette after rr_depth bounces, on the throughput.
             bt = _r3(beta, i)
-            if k >= lim[4]:
+            if kb >= lim[4]:
                 q = min(max(bt[0] * weight[0], max(bt[1] * weight[1], bt[2] * weight[2])), 1.0)
                 u_rr = np.float64(S.get1k(key_rr, P, I))
                 if u_rr < q:
@@ -400,6 +416,7 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
             _put3(nx_beta, i, (bt[0] * weight[0], bt[1] * weight[1], bt[2] * weight[2]))
             put_ray(nx_o, nx_d, nx_pdf, nx_p, i, p, cng, wi, bpdf, delta)
             put_counts(nx_cnt, nx_term, i, nd, ngl, ntr, term)
+            nx_cnt[i, 3] = n_tr
         done(ctr, b_ - a_)
 
 
@@ -485,6 +502,7 @@ def gather(keep, ray, out, nxt, start):
             d32[q, c] = d[i, c]
             beta2[q, c] = beta[i, c]
             p2[q, c] = p[i, c]
+        for c in range(4):
             cnt2[q, c] = cnt[i, c]
         pdf2[q] = pdf[i]
         term2[q] = term[i]

@@ -49,7 +49,9 @@ TRACED, REMAPPING, LEFT = 0, 1, 2
 
 # o, d (A, 3) float64; o32, d32 (A, 3) float32 (embree's copy); beta (A, 3) throughput up to this
 # vertex; prev_pdf (A,) BSDF pdf of the ray (0: camera or delta); prev_p (A, 3) its origin;
-# cnt (A, 3) int32 diffuse / glossy / transmission bounces so far; terminal (A,) bool: the ray only
+# cnt (A, 4) int32 diffuse / glossy / transmission bounces and transparent surfaces passed so far
+# (a pass-through is a vertex of the wavefront but not a bounce: the path's bounce is k − cnt[3]);
+# terminal (A,) bool: the ray only
 # collects emission; pix, idx (A,) int64 sampler pixel and index; row (A,) int64 the path's row in
 # the Terms; flags (A,) int8.
 Rays = namedtuple("Rays", ["o", "d", "o32", "d32", "beta", "prev_pdf", "prev_p", "cnt", "terminal", "pix", "idx",
@@ -60,7 +62,7 @@ Hits = namedtuple("Hits", ["hit", "t", "prim", "b1", "b2"])
 
 # Per ray (A): sh_on bool, sh_o, sh_d (A, 3) float32, sh_t float32: the shadow ray of the light
 # sample and sh_c (A, 3) float64 its unoccluded contribution; alive bool: a continuation exists,
-# o, d, beta, p (A, 3) float64, pdf (A,), cnt (A, 3) int32, terminal (A,) bool: the continuation
+# o, d, beta, p (A, 3) float64, pdf (A,), cnt (A, 4) int32, terminal (A,) bool: the continuation
 # ray; live bool: the ray reached a surface and may scatter; event int8 (TRACED, REMAPPING, LEFT).
 Bounce = namedtuple("Bounce", ["sh_on", "sh_o", "sh_d", "sh_t", "sh_c", "alive", "o", "d", "beta", "pdf", "p", "cnt",
                                "terminal", "live", "event"])
@@ -76,8 +78,8 @@ Terms = namedtuple("Terms", ["E", "W", "obj", "depth", "stride", "n", "wi", "lig
 # emissive (M,) bool, emission (M, 3) float64; materials: MaterialTable.packed(), lights:
 # LightSet.packed() (flat float64); remap (O,) bool: the remapping objects; skip_remap_emitters:
 # next-event estimation ignores emissive triangles of remapping objects (FTV: their light is part
-# of the object's own radiance); limits (5,) int64 max_bounces, diffuse, glossy, transmission,
-# rr_depth; shaders: the per-hit shader programs (native/shading/hit.pack: a tuple of arrays;
+# of the object's own radiance); limits (6,) int64 max_bounces, diffuse, glossy, transmission,
+# rr_depth, transparent (Cycles' Transparent bounce limit); shaders: the per-hit shader programs (native/shading/hit.pack: a tuple of arrays;
 # materials without a varying program read `materials` as they are).
 Scene = namedtuple("Scene", ["tri_p", "tri_n", "tri_ng", "tri_mat", "tri_obj", "emissive", "emission", "materials",
                              "lights", "remap", "skip_remap_emitters", "limits", "shaders"])

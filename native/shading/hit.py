@@ -67,6 +67,8 @@ class ShadingData:
     layout:   (L_N,) int64 column of each attribute set, −1 when absent.
     world:    a program for the world's background (O_EMISSION × O_EMISSION_STRENGTH at the
               escaped direction), or None.
+    transparent_max: Cycles' Transparent bounce limit (scene.cycles.transparent_max_bounces):
+              surfaces a path passes through, and transparent surfaces a shadow ray crosses.
     """
     programs: list = field(default_factory=list)
     kinds: list = field(default_factory=list)
@@ -74,14 +76,27 @@ class ShadingData:
     corner: np.ndarray = field(default_factory=lambda: np.zeros((0, 3, 0), np.float32))
     layout: np.ndarray = field(default_factory=lambda: np.full(L_N, -1, np.int64))
     world: object = None
+    transparent_max: int = 8
 
     def any_varying(self) -> bool:
         return any(needs_hit(p) for p in self.programs)
+
+    def any_transparent(self) -> bool:
+        """Can any surface let a ray through (Alpha below 1 somewhere, a Transparent BSDF)?"""
+        return any(can_pass(p, k) for p, k in zip(self.programs, self.kinds))
 
 
 def needs_hit(prog) -> bool:
     """Does material's program run at hits: it varies, or its constant Alpha is below 1."""
     return prog is not None and (prog.varying or prog.constant_outputs()[P.O_ALPHA] < 1.0)
+
+
+def can_pass(prog, kind) -> bool:
+    """Can material's surface let rays through: a Transparent BSDF, or an Alpha that varies or is
+    below 1 (program.O_ALPHA)."""
+    if prog is None:
+        return False
+    return kind == "TRANSPARENT" or bool(_varying_slots(prog)[P.O_ALPHA]) or prog.constant_outputs()[P.O_ALPHA] < 1.0
 
 
 def variants(materials: list, shading: ShadingData | None):
@@ -297,6 +312,24 @@ def closure_inputs(sh, m, prim, b1, b2, p, n, ng, wo, camera, u):
     return False, row, normal, dt, gt, f0, em
 
 
+@njit(**_J)
+def shadow_transmittance(sh, m, prim, b1, b2, p, n, ng, wo):
+    """The fraction of light a shadow ray keeps crossing material m (varying: sh[5][m]) at one
+    hit: 1 − Alpha, as Cycles' transparent shadows (shade_shadow.h: the shadow throughput times
+    the transparent closures' weight), with the Light Path flags of a shadow ray."""
+    code, init, table, outs, curves, fallback = sh[0], sh[1], sh[2], sh[3], sh[4], sh[6]
+    meta, u8, u16, f32 = sh[9], sh[10], sh[11], sh[12]
+    attrs = hit_attributes(sh, prim, b1, b2, p, n, ng, wo, False)
+    attrs[P.A_RAY + 1] = 1.0          # Is Shadow Ray
+    attrs[P.A_RAY + 5] = 0.0          # not a reflection ray
+    out = np.empty(P.O_N)
+    run(code, init, table, outs, curves, m, attrs, meta, u8, u16, f32, out)
+    a = out[P.O_ALPHA]
+    if not math.isfinite(a):
+        a = fallback[m, P.O_ALPHA]
+    return 1.0 - min(max(a, 0.0), 1.0)
+
+
 def masked(shading: ShadingData | None, keep: np.ndarray):
     """shading with the per-triangle arrays of the triangles `keep` (T,) bool only (validation
     drops degenerate triangles)."""
@@ -319,7 +352,7 @@ def to_arrays(shading: ShadingData) -> tuple:
             arrays[f"sh_init_{m}"] = prog.init
             arrays[f"sh_outs_{m}"] = prog.outs
             arrays[f"sh_curves_{m}"] = np.asarray(prog.curves, np.float64).reshape(-1, 4)
-    header = {"kinds": [k for k in shading.kinds], "programs": has,
+    header = {"kinds": [k for k in shading.kinds], "programs": has, "transparent_max": int(shading.transparent_max),
               "varying": [bool(p.varying) if p is not None else False for p in shading.programs],
               "images": list(shading.images.names)}
     return arrays, header
@@ -349,4 +382,7 @@ def from_arrays(z, header: dict) -> ShadingData:
     layout = arr("sh_layout", np.int64, 1)
     if len(layout) != L_N or layout.max(initial=-1) >= max(corner.shape[2], 0) + 1:
         raise ValueError("'sh_layout' does not fit 'sh_corner'")
-    return ShadingData(progs, list(header["kinds"]), store, corner, layout)
+    tmax = int(header.get("transparent_max", 8))
+    if not 0 <= tmax <= 1024:
+        raise ValueError("'transparent_max' must be within 0..1024")
+    return ShadingData(progs, list(header["kinds"]), store, corner, layout, transparent_max=tmax)

@@ -7,7 +7,8 @@ SPEC_JSON: {"world": [r, g, b], "sun": strength (optional; a sun from the camera
 x = 2.2 (k − (K − 1)/2); an orthographic camera looks down +y with ortho scale 2.2 K, so plane k
 covers the middle 2/2.2 of the k-th square of a K : 1 image. Images are made here from a fixed
 seed and packed into the file (both renderers read the same pixels). The recipes (RECIPES) each
-build one material from the nodes named in their docstring.
+build one material from the nodes named in their docstring (and some, objects in front of the
+plane: occluders of transparent shadows).
 """
 import json
 import math
@@ -277,9 +278,61 @@ def vector_math_clamp():
     return m
 
 
+def _quad(name, plane, mat, y, x0, x1, z0=-0.85, z1=0.85):
+    """A quad parallel to `plane`, y in front of it (toward the camera), over x0..x1, z0..z1 of it."""
+    px = plane.location.x
+    verts = [(px + x0, y, z0), (px + x1, y, z0), (px + x1, y, z1), (px + x0, y, z1)]
+    me = bpy.data.meshes.new(name)
+    me.from_pydata(verts, [], [(0, 1, 2, 3)])
+    me.uv_layers.new(name="UVMap")
+    me.materials.append(mat)
+    ob = bpy.data.objects.new(name, me)
+    bpy.context.scene.collection.objects.link(ob)
+    return ob
+
+
+def _textured(name, seed):
+    m, nt, b = _new(name)
+    t = _tex(nt, _image(name, 4, 4, seed), "Linear", "REPEAT")
+    nt.links.new(t.outputs["Color"], b.inputs["Base Color"])
+    return m
+
+
+def alpha_shadow():
+    """Transparent shadows and camera pass-through: a quad in front of the plane whose Principled
+    Alpha is a Checker's Fac mapped to 0.25 / 0.75 (Map Range), casting a partial shadow."""
+    occ, nt, b = _new("alpha_occluder")
+    b.inputs["Base Color"].default_value = (0.9, 0.6, 0.2, 1)
+    ch = nt.nodes.new("ShaderNodeTexChecker")
+    ch.inputs["Scale"].default_value = 2.0
+    mr = nt.nodes.new("ShaderNodeMapRange")
+    mr.inputs["To Min"].default_value, mr.inputs["To Max"].default_value = 0.25, 0.75
+    nt.links.new(ch.outputs["Fac"], mr.inputs["Value"])
+    nt.links.new(mr.outputs["Result"], b.inputs["Alpha"])
+    return _textured("alpha_shadow", 10), lambda ob: _quad("alpha_occ", ob, occ, -0.35, -0.9, 0.3)
+
+
+def transparent_bsdf_shadow():
+    """A Mix Shader of a Transparent BSDF (factor 0.6) and a Diffuse BSDF on a quad in front of
+    the plane: its shadow lets 60 % of the sun through."""
+    occ = bpy.data.materials.new("transparent_occluder")
+    occ.use_nodes = True
+    nt = occ.node_tree
+    nt.nodes.remove(nt.nodes["Principled BSDF"])
+    tr, df, mix = (nt.nodes.new(t) for t in ("ShaderNodeBsdfTransparent", "ShaderNodeBsdfDiffuse",
+                                             "ShaderNodeMixShader"))
+    df.inputs["Color"].default_value = (0.2, 0.5, 0.9, 1)
+    mix.inputs["Fac"].default_value = 0.4
+    nt.links.new(tr.outputs[0], mix.inputs[1])
+    nt.links.new(df.outputs[0], mix.inputs[2])
+    nt.links.new(mix.outputs[0], nt.nodes["Material Output"].inputs["Surface"])
+    return _textured("transparent_bsdf_shadow", 11), lambda ob: _quad("tr_occ", ob, occ, -0.35, -0.3, 0.9)
+
+
 RECIPES = {f.__name__: f for f in (image_linear_repeat, image_closest_extend, image_cubic_mirror, image_clip_alpha,
                                    checker_mix_math, colour_ops, vertex_colour_group, normal_map_metal_rough,
-                                   emission_transparent, vector_math_clamp)}
+                                   emission_transparent, vector_math_clamp, alpha_shadow,
+                                   transparent_bsdf_shadow)}
 
 
 def _plane(k, K):
@@ -310,7 +363,11 @@ def main(out, spec):
     K = len(spec["planes"])
     for k, name in enumerate(spec["planes"]):
         ob = _plane(k, K)
-        ob.data.materials.append(RECIPES[name]())
+        made = RECIPES[name]()
+        mat, extra = made if isinstance(made, tuple) else (made, None)    # extra(plane): more objects
+        ob.data.materials.append(mat)
+        if extra is not None:
+            extra(ob)
     cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
     sc.collection.objects.link(cam)
     sc.camera = cam
