@@ -333,6 +333,7 @@ def _export(depsgraph, sync: SceneSync, need_camera: bool = True):
     pixel_aspect = float(scene.render.pixel_aspect_x) / float(scene.render.pixel_aspect_y)
 
     materials = _Materials(warnings)
+    materials.images.frame = scene.frame_current         # image sequences' current frame
     frame_cache: dict = {}
     remap_cache: dict = {}
     lut_cache: dict = {}
@@ -386,7 +387,7 @@ def _export(depsgraph, sync: SceneSync, need_camera: bool = True):
             at = materials.attrs
             uses = materials.uses_of(lut_cache[lut_key])
             ckey = ("corners", obj.data.as_pointer() if obj.type == "MESH" else obj.as_pointer(), uses,
-                    tuple(sorted(at.tangents)), at.needs_generated, at.needs_object)
+                    tuple(sorted(at.tangents)), at.needs_generated, at.needs_object, at.needs_object_normal)
             if ckey not in frame_cache:
                 frame_cache[ckey] = _read_corners(obj, materials.attrs, warnings, uses)
             cols = place_corners(frame_cache[ckey], matrix)

@@ -120,6 +120,8 @@ def read_corners(obj, mesh, attrs, warnings: list, uses=None) -> dict:
             size = np.array(getattr(mesh, "texspace_size", (1, 1, 1)), np.float32)
             size = np.where(np.abs(size) > 1e-12, size, 1.0)
             out[("gen",)] = (pc - (loc - size)) / (2.0 * size)
+    if getattr(attrs, "needs_object_normal", False):
+        out[("objn",)] = np.zeros((T, 3, 9), np.float32)        # filled per instance (place_corners)
     if missing:
         warnings.append(f"object '{obj.name}': its mesh has no {', no '.join(dict.fromkeys(missing))}: "
                         "these read as 0 in its materials")
@@ -134,6 +136,14 @@ def place_corners(cols: dict, matrix) -> dict:
     flip = np.linalg.det(m3) < 0
     out = {k: (a[:, [0, 2, 1]] if flip else a) for k, a in cols.items()}
     for key, a in list(out.items()):
+        if key[0] == "objn":
+            # the normal matrix M₃⁻ᵀ of this instance (object-space normal maps)
+            try:
+                mn = np.linalg.inv(m3).T
+            except np.linalg.LinAlgError:
+                mn = np.zeros((3, 3))
+            out[key] = np.broadcast_to(mn.reshape(1, 1, 9), a.shape).astype(np.float32)
+            continue
         if key[0] != "tangent":
             continue
         t = a[..., :3].astype(np.float64) @ m3.T
@@ -148,14 +158,16 @@ def assemble(items: list, attrs, T: int):
     """((T, 3, C) float32, (L_N,) int64) from per-item ({key: (t, 3, w)}, t) in triangle order."""
     keys = [("uv", j) for j in range(len(attrs.uv))] + [("color", j) for j in range(len(attrs.color))] + \
         [("tangent", j) for j in sorted(attrs.tangents)] + ([("gen",)] if attrs.needs_generated else []) + \
-        ([("obj",)] if attrs.needs_object else [])
-    width = {"uv": 2, "color": 4, "tangent": 4, "gen": 3, "obj": 3}
+        ([("obj",)] if attrs.needs_object else []) + \
+        ([("objn",)] if getattr(attrs, "needs_object_normal", False) else [])
+    width = {"uv": 2, "color": 4, "tangent": 4, "gen": 3, "obj": 3, "objn": 9}
     layout = np.full(H.L_N, -1, np.int64)
     col = 0
     offsets = {}
     for key in keys:
         offsets[key] = col
-        base = {"uv": H.L_UV, "color": H.L_COLOR, "tangent": H.L_TANGENT, "gen": H.L_GEN, "obj": H.L_OBJ}[key[0]]
+        base = {"uv": H.L_UV, "color": H.L_COLOR, "tangent": H.L_TANGENT, "gen": H.L_GEN, "obj": H.L_OBJ,
+                "objn": H.L_OBJN}[key[0]]
         layout[base + (key[1] if len(key) > 1 else 0)] = col
         col += width[key[0]]
     corner = np.zeros((T, 3, col), np.float32)                 # (T, 3, C) float32

@@ -13,13 +13,14 @@ compiled demand-driven from the output back: each node an expression over the hi
 constants (`Program.varying` False) and costs nothing at a hit.
 
 Value nodes compiled (Blender's identifiers): Image Texture (TEX_IMAGE: interpolation,
-extension, colour space, Alpha output, packed and external images), Environment Texture
+extension, colour space, Alpha output, packed and external images, image sequences at the
+scene's frame), Environment Texture
 (TEX_ENVIRONMENT, equirectangular, worlds), Texture Coordinate (UV, Generated, Object, Normal,
 Reflection), UV Map, Geometry (Position, Normal, True Normal, Incoming), Mapping, Mix (float,
 vector, colour with every blend type) and the legacy MixRGB, Math, Vector Math, Separate /
 Combine Color (RGB, HSV, HSL) / RGB / HSV / XYZ, Color Attribute and Attribute (colour
 attributes and UV maps by name), Normal Map (tangent space with Blender's MikkTSpace tangents,
-world space), Map Range (float), Clamp, Invert, Gamma, Hue/Saturation/Value, Bright/Contrast,
+object and world space), Map Range (float), Clamp, Invert, Gamma, Hue/Saturation/Value, Bright/Contrast,
 RGB to BW, RGB Curves, Color Ramp, Checker, Fresnel, Layer Weight, Light Path (ray type flags),
 Value, RGB, Reroute, node groups (nested; an unconnected group input reads the group node's
 own value). Implicit socket conversions as Cycles': colour -> float by luminance, vector ->
@@ -71,6 +72,7 @@ class Attributes:
         self.tangents: set = set()
         self.needs_generated = False
         self.needs_object = False
+        self.needs_object_normal = False      # object-space Normal Maps: the object's normal matrix
 
     def _index(self, names: list, name: str, limit: int, what: str) -> int:
         if name not in names:
@@ -327,10 +329,14 @@ def _rgb(c, ctx, node, out):
 def _tex_image(c, ctx, node, out):
     image = node.image
     alpha_used = any(_active_link_out(s) for s in node.outputs if s.name == "Alpha")
-    k, srgb_note = c.images.index_of(image, c) if image is not None else (None, None)
+    k, srgb_note = c.images.index_of(image, c, node.image_user) if image is not None else (None, None)
     if k is None:
         what = f"its Image Texture '{node.name}' has no image" if image is None else \
             f"image '{image.name}' ({image.filepath or 'packed'}) is missing or empty"
+        if image is not None and image.source == "SEQUENCE":
+            from .images import sequence_frame, sequence_path
+            what = (f"frame {sequence_frame(node.image_user, c.images.frame)} of image sequence '{image.name}' "
+                    f"({sequence_path(image, sequence_frame(node.image_user, c.images.frame))}) is missing")
         c.notes.append(f"{what}: it renders magenta")
         return {"Color": c.b.const(MAGENTA), "Alpha": c.b.const(1.0)}
     if node.projection != "FLAT":
@@ -548,8 +554,10 @@ def _attribute(c, ctx, node, out):
 
 def _normal_map(c, ctx, node, out):
     space = node.space
-    if space not in ("TANGENT", "WORLD", "BLENDER_WORLD"):
+    if space not in P.NORMALMAP_SPACES:
         raise Unsupported(f"its Normal Map in {space.replace('_', ' ').title()} space is not supported")
+    if space in ("OBJECT", "BLENDER_OBJECT") and not c.world:
+        c.attrs.needs_object_normal = True
     strength = c.input(ctx, node, "Strength", 1)
     col = c.input(ctx, node, "Color", 3)
     uvset = 0

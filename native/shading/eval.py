@@ -271,6 +271,13 @@ def execute(code, c0, n, regs, attrs, meta, u8, f16, f32, curves):
                                       col[0] * T[1] + col[1] * sg * B[1] + col[2] * N[1],
                                       col[0] * T[2] + col[1] * sg * B[2] + col[2] * N[2]))
             else:
+                if p >= 3:                                 # Blender's convention: y, z negated
+                    col = (col[0], -col[1], -col[2])
+                if p == 1 or p == 3:                       # object space: N' = M₃⁻ᵀ N (object_normal_transform)
+                    o = P.A_OBJN
+                    col = (attrs[o] * col[0] + attrs[o + 1] * col[1] + attrs[o + 2] * col[2],
+                           attrs[o + 3] * col[0] + attrs[o + 4] * col[1] + attrs[o + 5] * col[2],
+                           attrs[o + 6] * col[0] + attrs[o + 7] * col[1] + attrs[o + 8] * col[2])
                 nm = _safe_normalize(col)
             st = regs[a]
             if st != 1.0:

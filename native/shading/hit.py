@@ -43,13 +43,14 @@ KIND_NONE, KIND_PRINCIPLED, KIND_DIFFUSE, KIND_EMISSION, KIND_TRANSPARENT = 0, 1
 KINDS = {None: KIND_NONE, "PRINCIPLED": KIND_PRINCIPLED, "DIFFUSE": KIND_DIFFUSE, "EMISSION": KIND_EMISSION,
          "TRANSPARENT": KIND_TRANSPARENT}
 # Corner attribute layout (ShadingData.layout): column of UV set j, colour set j, tangent set j
-# (−1: absent), then Generated and Object coordinates.
+# (−1: absent), then Generated and Object coordinates and the object's normal matrix.
 L_UV = 0
 L_COLOR = L_UV + P.MAX_UV
 L_TANGENT = L_COLOR + P.MAX_COLOR
 L_GEN = L_TANGENT + P.MAX_UV
 L_OBJ = L_GEN + 1
-L_N = L_OBJ + 1
+L_OBJN = L_OBJ + 1
+L_N = L_OBJN + 1
 
 _J = dict(cache=True, nogil=True, error_model="numpy")
 
@@ -63,7 +64,7 @@ class ShadingData:
     images:   textures.ImageStore.
     corner:   (T, 3, C) float32 per-triangle-corner attributes, columns per `layout`:
               UV (u, v), colour (r, g, b, a), tangent (world xyz, bitangent sign), Generated (3),
-              Object (3); C may be 0.
+              Object (3), object normal matrix (9, M₃⁻ᵀ row-major, equal at the 3 corners); C may be 0.
     layout:   (L_N,) int64 column of each attribute set, −1 when absent.
     world:    a program for the world's background (O_EMISSION × O_EMISSION_STRENGTH at the
               escaped direction), or None.
@@ -251,6 +252,9 @@ def hit_attributes(sh, prim, b1, b2, p, n, ng, wo, camera):
         _corner(corner, prim, w, u, v, layout[L_GEN], 3, attrs, P.A_GEN)
     if layout[L_OBJ] >= 0:
         _corner(corner, prim, w, u, v, layout[L_OBJ], 3, attrs, P.A_OBJ)
+    if layout[L_OBJN] >= 0:
+        for j in range(9):
+            attrs[P.A_OBJN + j] = corner[prim, 0, layout[L_OBJN] + j]
     return attrs
 
 
@@ -380,6 +384,8 @@ def from_arrays(z, header: dict) -> ShadingData:
                                    arr("sh_img_u16", np.uint16, 1), arr("sh_img_f32", np.float32, 1))
     corner = arr("sh_corner", np.float32, 3)
     layout = arr("sh_layout", np.int64, 1)
+    if len(layout) < L_N:                      # a scene saved before later attribute sets existed
+        layout = np.concatenate([layout, np.full(L_N - len(layout), -1, np.int64)])
     if len(layout) != L_N or layout.max(initial=-1) >= max(corner.shape[2], 0) + 1:
         raise ValueError("'sh_layout' does not fit 'sh_corner'")
     tmax = int(header.get("transparent_max", 8))

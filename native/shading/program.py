@@ -41,7 +41,8 @@ A_RAY = 18        # Light Path: camera, shadow, diffuse, glossy, singular, refle
 A_UV = 26         # MAX_UV sets of (u, v, 0)
 A_COLOR = A_UV + 3 * MAX_UV          # MAX_COLOR sets of RGBA
 A_TANGENT = A_COLOR + 4 * MAX_COLOR  # MAX_UV sets of (tangent xyz, bitangent sign), world space
-ATTR_N = A_TANGENT + 4 * MAX_UV
+A_OBJN = A_TANGENT + 4 * MAX_UV      # the object's normal matrix (M₃⁻ᵀ, 3 × 3 row-major): object -> world
+ATTR_N = A_OBJN + 9
 RAY_FLAGS = ("Is Camera Ray", "Is Shadow Ray", "Is Diffuse Ray", "Is Glossy Ray", "Is Singular Ray",
              "Is Reflection Ray", "Is Transmission Ray", "Ray Depth")
 
@@ -111,7 +112,8 @@ BLEND = {name: i for i, name in enumerate(BLEND_OPS)}
 COL_RGB2HSV, COL_HSV2RGB, COL_RGB2HSL, COL_HSL2RGB = 0, 1, 2, 3
 MAPPING_TYPES = {"POINT": 0, "TEXTURE": 1, "VECTOR": 2, "NORMAL": 3}
 MAPRANGE_TYPES = {"LINEAR": 0, "STEPPED": 1, "SMOOTHSTEP": 2, "SMOOTHERSTEP": 3}
-NORMALMAP_SPACES = {"TANGENT": 0, "OBJECT": 1, "WORLD": 2, "BLENDER_OBJECT": 1, "BLENDER_WORLD": 2}
+# Normal Map spaces (Cycles' NodeNormalMapSpace); the BLENDER_ ones negate y and z first.
+NORMALMAP_SPACES = {"TANGENT": 0, "OBJECT": 1, "WORLD": 2, "BLENDER_OBJECT": 3, "BLENDER_WORLD": 4}
 CURVE_N = 256      # entries of a sampled Color Ramp / RGB Curves table (Cycles' RAMP_TABLE_SIZE)
 
 

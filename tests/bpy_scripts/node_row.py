@@ -19,7 +19,7 @@ import sys
 import bpy
 
 
-def _image(name, w, h, seed, alpha=False, noncolor=False, normal=False, float_buffer=False):
+def _image(name, w, h, seed, alpha=False, noncolor=False, normal=False, float_buffer=False, save_to=None):
     rnd = random.Random(seed)
     img = bpy.data.images.new(name, w, h, alpha=alpha, float_buffer=float_buffer)
     if noncolor or normal:      # before the pixels: a colour-space change reloads a generated image
@@ -34,7 +34,11 @@ def _image(name, w, h, seed, alpha=False, noncolor=False, normal=False, float_bu
             px += [rnd.random(), rnd.random(), rnd.random(), rnd.uniform(0.2, 1.0) if alpha else 1.0]
     img.pixels = px
     img.file_format = "OPEN_EXR" if float_buffer else "PNG"
-    img.pack()
+    if save_to:                 # an external file instead of packed pixels
+        img.filepath_raw = save_to
+        img.save()
+    else:
+        img.pack()
     return img
 
 
@@ -217,6 +221,46 @@ def normal_map_metal_rough():
     return m
 
 
+def normal_map_object():
+    """Normal Map in Object space (the plane's object frame is rotated from the world's) and in
+    Blender World space mixed by a Mix (vector) node."""
+    m, nt, b = _new("normal_map_object")
+    t = _tex(nt, _image("nrm_obj", 4, 4, 13, normal=True), "Linear", "REPEAT")
+    no = nt.nodes.new("ShaderNodeNormalMap")
+    no.space = "OBJECT"
+    nt.links.new(t.outputs["Color"], no.inputs["Color"])
+    nw = nt.nodes.new("ShaderNodeNormalMap")
+    nw.space = "BLENDER_WORLD"
+    nw.inputs["Color"].default_value = (0.6, 0.1, 0.5, 1)     # world (0.2, 0.8, 0) after Blender's flip of y, z
+    mx = nt.nodes.new("ShaderNodeMix")
+    mx.data_type = "VECTOR"
+    mx.inputs["Factor"].default_value = 0.3
+    nt.links.new(no.outputs["Normal"], mx.inputs["A"])
+    nt.links.new(nw.outputs["Normal"], mx.inputs["B"])
+    nt.links.new(mx.outputs["Result"], b.inputs["Normal"])
+    b.inputs["Base Color"].default_value = (0.7, 0.6, 0.4, 1)
+    b.inputs["Roughness"].default_value = 0.3
+    return m
+
+
+def image_sequence():
+    """Image Texture of an image sequence (files seq_001..004.png beside the .blend; Frames 3,
+    Start Frame 1, Offset 1, Cyclic) at scene frame 6: it shows file 4 ((6 − 1 + 1) mod 3 = 0,
+    which is frame 3, + Offset 1); the other files differ, so a wrong choice shows."""
+    m, nt, b = _new("image_sequence")
+    folder = os.path.dirname(OUT)
+    for j in range(1, 5):
+        _image(f"seq_{j:03d}", 3, 3, 20 + j, save_to=os.path.join(folder, f"seq_{j:03d}.png"))
+    seq = bpy.data.images.load(os.path.join(folder, "seq_001.png"))
+    seq.source = "SEQUENCE"
+    t = _tex(nt, seq, "Closest", "REPEAT")
+    u = t.image_user
+    u.frame_duration, u.frame_start, u.frame_offset, u.use_cyclic = 3, 1, 1, True
+    bpy.context.scene.frame_current = 6
+    nt.links.new(t.outputs["Color"], b.inputs["Base Color"])
+    return m
+
+
 def emission_transparent():
     """Emission Color from an image (Principled, strength 2), inside a Mix Shader with a
     Transparent BSDF whose factor is a Map Range of a Layer Weight... of the UV's x (Separate XYZ)."""
@@ -332,7 +376,7 @@ def transparent_bsdf_shadow():
 RECIPES = {f.__name__: f for f in (image_linear_repeat, image_closest_extend, image_cubic_mirror, image_clip_alpha,
                                    checker_mix_math, colour_ops, vertex_colour_group, normal_map_metal_rough,
                                    emission_transparent, vector_math_clamp, alpha_shadow,
-                                   transparent_bsdf_shadow)}
+                                   transparent_bsdf_shadow, normal_map_object, image_sequence)}
 
 
 def _plane(k, K):
@@ -347,7 +391,12 @@ def _plane(k, K):
     return ob
 
 
+OUT = ""
+
+
 def main(out, spec):
+    global OUT
+    OUT = os.path.abspath(out)
     bpy.ops.wm.read_factory_settings(use_empty=True)
     sc = bpy.context.scene
     w = bpy.data.worlds.new("World")
