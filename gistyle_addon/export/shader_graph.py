@@ -20,7 +20,7 @@ Reflection), UV Map, Geometry (Position, Normal, True Normal, Incoming), Mapping
 vector, colour with every blend type) and the legacy MixRGB, Math, Vector Math, Separate /
 Combine Color (RGB, HSV, HSL) / RGB / HSV / XYZ, Color Attribute and Attribute (colour
 attributes and UV maps by name), Normal Map (tangent space with Blender's MikkTSpace tangents,
-world space), Map Range (float), Clamp, Invert, Gamma, Hue/Saturation/Value, Bright/Contrast,
+object and world space), Map Range (float), Clamp, Invert, Gamma, Hue/Saturation/Value, Bright/Contrast,
 RGB to BW, RGB Curves, Color Ramp, Checker, Fresnel, Layer Weight, Light Path (ray type flags),
 Value, RGB, Reroute, node groups (nested; an unconnected group input reads the group node's
 own value). Implicit socket conversions as Cycles': colour -> float by luminance, vector ->
@@ -554,10 +554,10 @@ def _attribute(c, ctx, node, out):
 
 def _normal_map(c, ctx, node, out):
     space = node.space
-    if space not in ("TANGENT", "WORLD", "BLENDER_WORLD"):
-        # The object's normal matrix reaches the program (attributes.place_corners, eval's
-        # OP_NORMALMAP), but the result does not match Cycles yet (docs/shader-nodes.md).
+    if space not in P.NORMALMAP_SPACES:
         raise Unsupported(f"its Normal Map in {space.replace('_', ' ').title()} space is not supported")
+    if space in ("OBJECT", "BLENDER_OBJECT") and not c.world:
+        c.attrs.needs_object_normal = True
     strength = c.input(ctx, node, "Strength", 1)
     col = c.input(ctx, node, "Color", 3)
     uvset = 0

@@ -231,7 +231,7 @@ def normal_map_object():
     nt.links.new(t.outputs["Color"], no.inputs["Color"])
     nw = nt.nodes.new("ShaderNodeNormalMap")
     nw.space = "BLENDER_WORLD"
-    nw.inputs["Color"].default_value = (0.6, 0.1, 0.5, 1)     # world (0.2, 0.8, 0) after Blender's flip of y, z
+    nw.inputs["Color"].default_value = (0.65, 0.95, 0.35, 1)  # world (0.3, −0.9, 0.3) after Blender's y, z flip
     mx = nt.nodes.new("ShaderNodeMix")
     mx.data_type = "VECTOR"
     mx.inputs["Factor"].default_value = 0.3
