@@ -37,8 +37,10 @@ ROWS = {
     "textures": ["image_linear_repeat", "image_closest_extend", "image_cubic_mirror", "checker_mix_math",
                  "colour_ops", "vertex_colour_group", "vector_math_clamp"],
     "shading": ["image_clip_alpha", "normal_map_metal_rough", "emission_transparent"],
-    # transparent shadows (occluders in front of their planes), object-space normal maps, sequences
-    "transparency": ["alpha_shadow", "transparent_bsdf_shadow", "normal_map_object", "image_sequence"],
+    # transparent shadows (occluders in front of their planes), object-space normal maps, an image
+    # sequence, a Mix Shader of two shaders with a varying factor
+    "transparency": ["alpha_shadow", "transparent_bsdf_shadow", "normal_map_object", "image_sequence",
+                     "mix_shader_varying"],
 }
 
 

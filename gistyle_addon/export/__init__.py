@@ -31,6 +31,8 @@ those that do not (no camera, a panoramic camera) raise ExportError.
 """
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from native import scene as native_scene
@@ -91,22 +93,31 @@ class _Materials:
         self.programs = []
         self.kinds = []
         self.uses = []
+        self.mixes = []            # per material: its two sides' indices (a "MIX" program), or (−1, −1)
 
     def id_of(self, material) -> int:
         key = None if material is None else (material.original.name_full if material.is_evaluated
                                              else material.name_full)
         if key not in self.index:
-            prog, kind, uses = None, None, (frozenset(), frozenset())
+            prog, kind, uses, subs = None, None, (frozenset(), frozenset()), ()
             if material is None:
                 nm = default_material()
             else:
-                nm, prog, kind, uses = self._convert(material)
-            self.index[key] = len(self.list)
-            self.list.append(nm)
-            self.programs.append(prog)
-            self.kinds.append(kind)
-            self.uses.append(uses)
+                nm, prog, kind, uses, subs = self._convert(material)
+            self.index[key] = self._append(nm, prog, kind, uses, subs)
         return self.index[key]
+
+    def _append(self, nm, prog, kind, uses, subs) -> int:
+        """Add a material (and, for a Mix Shader of two shaders, its sides after it); its index."""
+        i = len(self.list)
+        self.list.append(nm)
+        self.programs.append(prog)
+        self.kinds.append(kind)
+        self.uses.append(uses)
+        self.mixes.append((-1, -1))
+        if subs:
+            self.mixes[i] = tuple(self._append(*sub) for sub in subs)
+        return i
 
     def _convert(self, material):
         """(native Material, Program or None, shader kind): the shader program when the
@@ -122,11 +133,25 @@ class _Materials:
         if compiled.kind is None:
             nm = convert_material(material, self.warnings)
             self.warnings.extend(own)
-            return nm, None, None, (frozenset(), frozenset())
+            return nm, None, None, (frozenset(), frozenset()), ()
         mat_warnings: list = []
-        nm = constant_material(compiled, material, mat_warnings)
+        nm, subs = self._reduce(compiled, material, mat_warnings)
         self.warnings.extend(own + mat_warnings)
-        return nm, compiled.program, compiled.kind, compiled.uses
+        return nm, compiled.program, compiled.kind, compiled.uses, subs
+
+    def _reduce(self, compiled, material, warnings: list):
+        """(native Material, sides): the constant reduction of a compiled material; for a Mix
+        Shader of two shaders (kind "MIX") material.py's mixture (what the integrators without
+        per-hit shading render), and its sides as (Material, Program, kind, uses, sides)."""
+        if compiled.kind != "MIX":
+            return constant_material(compiled, material, warnings), ()
+        nm = convert_material(material, [])      # the factor at its socket value: messages are for the sides
+        subs = []
+        for j, sub in enumerate(compiled.subs):
+            snm, ssubs = self._reduce(sub, material, warnings)
+            snm = dataclasses.replace(snm, name=f"{snm.name} (Mix Shader side {j + 1})")
+            subs.append((snm, sub.program, sub.kind, sub.uses, ssubs))
+        return nm, tuple(subs)
 
     def uses_of(self, ids) -> tuple:
         """(UV map names, colour attribute names) the materials `ids` read."""
@@ -417,7 +442,8 @@ def _export(depsgraph, sync: SceneSync, need_camera: bool = True):
     if any(needs_hit(p) for p in materials.programs):
         corner, layout = assemble([(it[5], len(it[0])) for it in items], materials.attrs, total)
         shading = ShadingData(materials.programs, materials.kinds, materials.images.store, corner, layout,
-                              transparent_max=_transparent_max(scene))
+                              transparent_max=_transparent_max(scene),
+                              mixes=np.array(materials.mixes, np.int64).reshape(-1, 2))
     nscene = native_scene.Scene(shading=shading,
         positions=positions, normals=normals, material_id=material_id, object_id=object_id,
         materials=materials.list, objects=objects, lights=lights, camera=camera,

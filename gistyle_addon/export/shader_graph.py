@@ -679,12 +679,13 @@ SUPPORTED_NODES = frozenset(_NODES) | {"REROUTE", "GROUP", "GROUP_INPUT"}
 class Compiled:
     """The result of compile_material (see the module docstring)."""
 
-    def __init__(self, program, kind, constants, node=None, uses=(frozenset(), frozenset())):
+    def __init__(self, program, kind, constants, node=None, uses=(frozenset(), frozenset()), subs=()):
         self.program = program
         self.kind = kind
         self.constants = constants
         self.node = node          # the shader node the inputs were read from (None: none)
         self.uses = uses          # (UV map names, colour attribute names) its program reads
+        self.subs = subs          # kind "MIX": the two shaders' Compiled (program.O_MIX picks one per hit)
 
 
 def _shader_source(c, ctx, sock):
@@ -729,8 +730,52 @@ _KINDS = {"BSDF_PRINCIPLED": "PRINCIPLED", "BSDF_DIFFUSE": "DIFFUSE", "EMISSION"
           "BSDF_TRANSPARENT": "TRANSPARENT"}
 
 
-def compile_material(material, images, attrs: Attributes, warnings: list) -> Compiled:
-    """The program of one Blender material (see the module docstring); messages to warnings."""
+MAX_MIX_DEPTH = 3        # nested Mix Shaders between opaque shaders compiled as per-hit choices
+
+
+def _mix_of_shaders(c, node, ctx, alpha, material, images, attrs, warnings, depth):
+    """A Mix Shader between two shaders that are not Transparent BSDFs, whose factor varies over
+    the surface or whose sides have per-hit inputs: a Compiled of kind "MIX" whose program gives
+    the factor (program.O_MIX) and the opacity, and the two sides compiled on their own (the
+    kernel picks one side per hit with probability 1 − factor / factor, as Cycles samples a
+    closure in proportion to its weight). None when the constant reduction is exact (material.py
+    mixes the two sides' lobes) or a side is something else."""
+    if depth >= MAX_MIX_DEPTH:
+        return None
+    n1, ctx1 = _shader_source(c, ctx, node.inputs[1])
+    n2, ctx2 = _shader_source(c, ctx, node.inputs[2])
+    if n1 is None or n2 is None:
+        return None
+    fac = c.clamp01(c.input(ctx, node, "Fac", 1))
+    subs = [compile_material(material, images, attrs, warnings, start=(n, cx), depth=depth + 1)
+            for n, cx in ((n1, ctx1), (n2, ctx2))]
+    if not all(s.kind in ("PRINCIPLED", "DIFFUSE", "MIX") for s in subs):
+        return None
+    if any(s.kind != "MIX" and (s.program.constant_outputs()[P.O_EMISSION_STRENGTH] != 0.0
+                                 or P.O_EMISSION_STRENGTH in _varying_outputs(s.program)) for s in subs):
+        return None                      # emission stays with the constant reduction (light sampling)
+    if fac.known and not any(s.program.varying for s in subs):
+        return None
+    outputs = {P.O_MIX: fac}
+    if alpha is not None:
+        outputs[P.O_ALPHA] = alpha
+    prog = c.b.finish(outputs, SLOT_DEFAULTS)
+    prog.varying = True                  # it runs at every hit: it picks the side
+    uses = (frozenset(c.uses[0]).union(*(s.uses[0] for s in subs)),
+            frozenset(c.uses[1]).union(*(s.uses[1] for s in subs)))
+    return Compiled(prog, "MIX", {}, None, uses, subs)
+
+
+def _varying_outputs(prog) -> set:
+    """The output slots a program writes by an instruction (per hit)."""
+    written = {int(r[1]) for r in prog.code} if len(prog.code) else set()
+    return {slot for slot in range(P.O_N) if int(prog.outs[slot]) in written}
+
+
+def compile_material(material, images, attrs: Attributes, warnings: list, start=None, depth=0) -> Compiled:
+    """The program of one Blender material (see the module docstring); messages to warnings.
+    start: (shader node, group context) to compile from instead of the output's Surface (one
+    side of a Mix Shader); depth: Mix Shaders above it."""
     c = _Compiler(material, images, attrs, warnings)
     tree = material.node_tree if material is not None and material.use_nodes else None
     out = tree.get_output_node("CYCLES") if tree is not None else None
@@ -738,7 +783,10 @@ def compile_material(material, images, attrs: Attributes, warnings: list) -> Com
     outputs, constants, kind, shader = {}, {}, None, None
     alpha = None
     try:
-        node, ctx = _shader_source(c, (), surface) if surface is not None else (None, ())
+        if start is not None:
+            node, ctx = start
+        else:
+            node, ctx = _shader_source(c, (), surface) if surface is not None else (None, ())
         # A Mix Shader with a Transparent BSDF on one side: its factor is the opacity.
         for _ in range(8):
             if node is None or node.type != "MIX_SHADER" or node.mute:
@@ -753,6 +801,11 @@ def compile_material(material, images, attrs: Attributes, warnings: list) -> Com
             keep = c.math("SUBTRACT", c.b.const(1.0), fac) if t2 else fac
             alpha = keep if alpha is None else c.math("MULTIPLY", alpha, keep)
             node, ctx = (n2, ctx2) if t1 else (n1, ctx1)
+        if node is not None and node.type == "MIX_SHADER" and not node.mute:
+            mixed = _mix_of_shaders(c, node, ctx, alpha, material, images, attrs, warnings, depth)
+            if mixed is not None:
+                _report(c, material, warnings)
+                return mixed
     except Unsupported as e:
         c.problems.append((e.what, "Surface", None))
         node, ctx = None, ()
@@ -805,12 +858,17 @@ def compile_material(material, images, attrs: Attributes, warnings: list) -> Com
     if P.O_NORMAL not in outputs:
         outputs[P.O_NORMAL] = c.b.const((0.0, 0.0, 0.0))     # the hit's own normal
     prog = c.b.finish(outputs, SLOT_DEFAULTS)
+    _report(c, material, warnings)
+    return Compiled(prog, kind, constants, shader, c.uses)
+
+
+def _report(c, material, warnings: list) -> None:
+    """The material's one message (what could not be compiled, and what renders instead)."""
     name = material.name if material is not None else "Default"
     parts = [f"{what}: {label} renders as the constant {_fmt(fb)}" if fb is not None else what
              for what, label, fb in c.problems] + c.notes
     if parts:
         warnings.append(f"material '{name}': " + "; ".join(dict.fromkeys(parts)))
-    return Compiled(prog, kind, constants, shader, c.uses)
 
 
 def compile_world(world, images, warnings: list):

@@ -39,9 +39,10 @@ from .textures import ImageStore
 ROUGH_VALUES = np.array([0.0, 0.01, 0.02, 0.035, 0.05, 0.075, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9,
                          1.0])
 ROUGH_BINS = len(ROUGH_VALUES)
-KIND_NONE, KIND_PRINCIPLED, KIND_DIFFUSE, KIND_EMISSION, KIND_TRANSPARENT = 0, 1, 2, 3, 4
+KIND_NONE, KIND_PRINCIPLED, KIND_DIFFUSE, KIND_EMISSION, KIND_TRANSPARENT, KIND_MIX = 0, 1, 2, 3, 4, 5
 KINDS = {None: KIND_NONE, "PRINCIPLED": KIND_PRINCIPLED, "DIFFUSE": KIND_DIFFUSE, "EMISSION": KIND_EMISSION,
-         "TRANSPARENT": KIND_TRANSPARENT}
+         "TRANSPARENT": KIND_TRANSPARENT, "MIX": KIND_MIX}
+MAX_MIX_CHAIN = 4          # Mix Shaders of shaders followed at one hit (the compiler nests at most 3)
 # Corner attribute layout (ShadingData.layout): column of UV set j, colour set j, tangent set j
 # (−1: absent), then Generated and Object coordinates and the object's normal matrix.
 L_UV = 0
@@ -70,6 +71,8 @@ class ShadingData:
               escaped direction), or None.
     transparent_max: Cycles' Transparent bounce limit (scene.cycles.transparent_max_bounces):
               surfaces a path passes through, and transparent surfaces a shadow ray crosses.
+    mixes:    (M, 2) int64: for a material of kind "MIX" (a Mix Shader of two shaders) the
+              material indices of its two sides, −1 elsewhere (None: no such material).
     """
     programs: list = field(default_factory=list)
     kinds: list = field(default_factory=list)
@@ -78,6 +81,7 @@ class ShadingData:
     layout: np.ndarray = field(default_factory=lambda: np.full(L_N, -1, np.int64))
     world: object = None
     transparent_max: int = 8
+    mixes: object = None
 
     def any_varying(self) -> bool:
         return any(needs_hit(p) for p in self.programs)
@@ -175,7 +179,8 @@ def pack(shading: ShadingData | None, rows: np.ndarray, em_var: np.ndarray, mate
     store's arrays, corner (T, 3, C) float32, layout (L_N,) int64, emission per hit (M,) bool, Ē
     per material-table row (M',) float64 (e_avg: the glossy lobe's Multiscatter GGX Ē, 1 without;
     native.albedo, which the caller reads: this package sits beside the kernels and imports
-    nothing above them). materials: the table's rows (variants included)."""
+    nothing above them), mixes (M, 2) int64 (ShadingData.mixes). materials: the table's rows
+    (variants included)."""
     n_materials = len(materials)
     progs = list(shading.programs[:n_materials]) if shading is not None else []
     progs += [None] * (n_materials - len(progs))
@@ -195,11 +200,15 @@ def pack(shading: ShadingData | None, rows: np.ndarray, em_var: np.ndarray, mate
     corner = shading.corner if shading is not None and shading.corner.size else np.zeros((max(n_triangles, 1), 3, 1),
                                                                                           np.float32)
     layout = shading.layout if shading is not None else np.full(L_N, -1, np.int64)
+    mixes = np.full((n_materials, 2), -1, np.int64)
+    if shading is not None and shading.mixes is not None and len(shading.mixes):
+        k = min(len(shading.mixes), n_materials)
+        mixes[:k] = shading.mixes[:k]
     return (pk.code, pk.init, pk.table, pk.outs, pk.curves, np.ascontiguousarray(pk.varying, np.bool_), fallback,
             kinds, np.ascontiguousarray(rows, np.int64), meta, u8, u16, f32,
             np.ascontiguousarray(corner, np.float32), np.ascontiguousarray(layout, np.int64),
             np.ascontiguousarray(np.concatenate([em_var, np.zeros(n_materials - len(em_var), bool)]), np.bool_),
-            np.ascontiguousarray(e_avg, np.float64))
+            np.ascontiguousarray(e_avg, np.float64), mixes)
 
 
 @njit(**_J)
@@ -268,17 +277,30 @@ def closure_inputs(sh, m, prim, b1, b2, p, n, ng, wo, camera, u):
     code, init, table, outs, curves, varying, fallback, kinds, rows = sh[0], sh[1], sh[2], sh[3], sh[4], sh[5], \
         sh[6], sh[7], sh[8]
     meta, u8, u16, f32 = sh[9], sh[10], sh[11], sh[12]
+    mixes = sh[17]
     attrs = hit_attributes(sh, prim, b1, b2, p, n, ng, wo, camera)
     out = np.empty(P.O_N)
-    run(code, init, table, outs, curves, m, attrs, meta, u8, u16, f32, out)
-    for j in range(P.O_N):
-        if not math.isfinite(out[j]):
-            out[j] = fallback[m, j]
     one = (1.0, 1.0, 1.0)
-    alpha = min(max(out[P.O_ALPHA], 0.0), 1.0)
-    if u >= alpha:
-        return True, m, n, one, one, (-1.0, -1.0, -1.0), (0.0, 0.0, 0.0)
-    u = u / alpha if alpha > 0 else 0.0
+    for _ in range(MAX_MIX_CHAIN):
+        run(code, init, table, outs, curves, m, attrs, meta, u8, u16, f32, out)
+        for j in range(P.O_N):
+            if not math.isfinite(out[j]):
+                out[j] = fallback[m, j]
+        alpha = min(max(out[P.O_ALPHA], 0.0), 1.0)
+        if u >= alpha:
+            return True, m, n, one, one, (-1.0, -1.0, -1.0), (0.0, 0.0, 0.0)
+        u = u / alpha if alpha > 0 else 0.0
+        if kinds[m] != KIND_MIX:
+            break
+        # A Mix Shader of two shaders: side 2 with probability Fac (Cycles picks a closure in
+        # proportion to its weight), the number rescaled for the next decision.
+        f = min(max(out[P.O_MIX], 0.0), 1.0)
+        if u < 1.0 - f:
+            u = u / (1.0 - f)
+            m = mixes[m, 0]
+        else:
+            u = (u - (1.0 - f)) / f if f > 0.0 else 0.0
+            m = mixes[m, 1]
     kind = kinds[m]
     s = max(out[P.O_EMISSION_STRENGTH], 0.0)
     em = (max(out[P.O_EMISSION] * s, 0.0), max(out[P.O_EMISSION + 1] * s, 0.0), max(out[P.O_EMISSION + 2] * s, 0.0))
@@ -344,7 +366,9 @@ def masked(shading: ShadingData | None, keep: np.ndarray):
 
 def to_arrays(shading: ShadingData) -> tuple:
     """(arrays {name: ndarray}, header dict) for Scene.save."""
-    arrays = {"sh_corner": shading.corner, "sh_layout": shading.layout}
+    arrays = {"sh_corner": shading.corner, "sh_layout": shading.layout,
+              "sh_mixes": np.asarray(shading.mixes if shading.mixes is not None else np.zeros((0, 2)),
+                                     np.int64).reshape(-1, 2)}
     meta, u8, u16, f32 = shading.images.arrays() if shading.images.names else (np.zeros((0, 4), np.int64),) + \
         (np.zeros(0, np.uint8), np.zeros(0, np.uint16), np.zeros(0, np.float32))
     arrays.update(sh_img_meta=meta, sh_img_u8=u8, sh_img_u16=u16, sh_img_f32=f32)
@@ -391,4 +415,12 @@ def from_arrays(z, header: dict) -> ShadingData:
     tmax = int(header.get("transparent_max", 8))
     if not 0 <= tmax <= 1024:
         raise ValueError("'transparent_max' must be within 0..1024")
-    return ShadingData(progs, list(header["kinds"]), store, corner, layout, transparent_max=tmax)
+    kinds = list(header["kinds"])
+    mixes = arr("sh_mixes", np.int64, 2) if "sh_mixes" in z.files else np.zeros((0, 2), np.int64)
+    for m, (a, b) in enumerate(mixes.tolist()):
+        is_mix = m < len(kinds) and kinds[m] == "MIX"
+        if is_mix != (a >= 0) or is_mix and not (0 <= a < len(kinds) and 0 <= b < len(kinds) and a != m != b):
+            raise ValueError(f"'sh_mixes' row {m} does not name the two sides of a Mix Shader material")
+    if any(k == "MIX" for k in kinds[len(mixes):]):
+        raise ValueError("a Mix Shader material has no 'sh_mixes' row")
+    return ShadingData(progs, kinds, store, corner, layout, transparent_max=tmax, mixes=mixes)

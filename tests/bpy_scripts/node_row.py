@@ -261,6 +261,34 @@ def image_sequence():
     return m
 
 
+def mix_shader_varying():
+    """Mix Shader whose factor varies (a Checker's Fac through a Math Multiply Add: 0.2 / 0.9)
+    between a Diffuse BSDF with an image colour and a metallic Principled BSDF (a per-hit choice
+    of shader)."""
+    m = bpy.data.materials.new("mix_shader_varying")
+    m.use_nodes = True
+    nt = m.node_tree
+    b = nt.nodes["Principled BSDF"]
+    b.inputs["Base Color"].default_value = (0.9, 0.7, 0.3, 1)
+    b.inputs["Metallic"].default_value = 1.0
+    b.inputs["Roughness"].default_value = 0.35
+    df = nt.nodes.new("ShaderNodeBsdfDiffuse")
+    t = _tex(nt, _image("mixd", 4, 4, 14), "Linear", "REPEAT")
+    nt.links.new(t.outputs["Color"], df.inputs["Color"])
+    ch = nt.nodes.new("ShaderNodeTexChecker")
+    ch.inputs["Scale"].default_value = 2.5
+    ma = nt.nodes.new("ShaderNodeMath")
+    ma.operation = "MULTIPLY_ADD"
+    ma.inputs[1].default_value, ma.inputs[2].default_value = 0.7, 0.2
+    nt.links.new(ch.outputs["Fac"], ma.inputs[0])
+    mix = nt.nodes.new("ShaderNodeMixShader")
+    nt.links.new(ma.outputs[0], mix.inputs["Fac"])
+    nt.links.new(df.outputs[0], mix.inputs[1])
+    nt.links.new(b.outputs[0], mix.inputs[2])
+    nt.links.new(mix.outputs[0], nt.nodes["Material Output"].inputs["Surface"])
+    return m
+
+
 def emission_transparent():
     """Emission Color from an image (Principled, strength 2), inside a Mix Shader with a
     Transparent BSDF whose factor is a Map Range of a Layer Weight... of the UV's x (Separate XYZ)."""
@@ -376,7 +404,8 @@ def transparent_bsdf_shadow():
 RECIPES = {f.__name__: f for f in (image_linear_repeat, image_closest_extend, image_cubic_mirror, image_clip_alpha,
                                    checker_mix_math, colour_ops, vertex_colour_group, normal_map_metal_rough,
                                    emission_transparent, vector_math_clamp, alpha_shadow,
-                                   transparent_bsdf_shadow, normal_map_object, image_sequence)}
+                                   transparent_bsdf_shadow, normal_map_object, image_sequence,
+                                   mix_shader_varying)}
 
 
 def _plane(k, K):
