@@ -31,6 +31,9 @@ REALWORLD = os.environ.get("GISTYLE_REALWORLD") or os.path.join(os.path.dirname(
 REPS, SPP, PX = 6, 32, 32
 RW_REPS, RW_SPP = 4, 256
 T_CRIT = 6.869            # Student t, 5 df, two-sided p = 0.001
+# The transparency row's planes are darker or half in shadow (a larger relative noise per sample):
+# twice the samples keep the standard error of the difference below the 0.3 % the check needs.
+ROW_SPP = {"transparency": 64}
 BOUNCES = dict(max_bounces=8, diffuse=4, glossy=4, transmission=8)
 ROWS = {
     # a furnace-like row: uniform grey world and a sun; every plane a diffuse-over-specular Principled
@@ -38,9 +41,9 @@ ROWS = {
                  "colour_ops", "vertex_colour_group", "vector_math_clamp"],
     "shading": ["image_clip_alpha", "normal_map_metal_rough", "emission_transparent"],
     # transparent shadows (occluders in front of their planes), object-space normal maps, an image
-    # sequence, a Mix Shader of two shaders with a varying factor
+    # sequence, a Mix Shader of two shaders with a varying factor, Holdout
     "transparency": ["alpha_shadow", "transparent_bsdf_shadow", "normal_map_object", "image_sequence",
-                     "mix_shader_varying"],
+                     "mix_shader_varying", "holdout_mix"],
 }
 
 
@@ -68,8 +71,9 @@ def test_nodes_match_cycles(tmp_path, row):
     planes = ROWS[row]
     K = len(planes)
     blend, scene = node_row(tmp_path, planes)
-    ours = np.stack([render(scene, settings(SPP, r)).rgb.astype(np.float64) for r in range(REPS)])
-    cyc = np.stack([render_cycles(blend, PX * K, PX, SPP, seed=r, **BOUNCES).astype(np.float64)
+    spp = ROW_SPP.get(row, SPP)
+    ours = np.stack([render(scene, settings(spp, r)).rgb.astype(np.float64) for r in range(REPS)])
+    cyc = np.stack([render_cycles(blend, PX * K, PX, spp, seed=r, **BOUNCES).astype(np.float64)
                     for r in range(REPS)])
     y, x = np.mgrid[0:PX, 0:PX] + 0.5
     inner = (abs(x - PX / 2) < 12) & (abs(y - PX / 2) < 12)

@@ -406,6 +406,9 @@ _HANDLERS = {
     "MIX_SHADER": _Converter.mix,
     "ADD_SHADER": _Converter.add,
     "BSDF_PRINCIPLED": _Converter.principled,
+    # Holdout: no light leaves it (black where the camera sees it, an absorber for other rays;
+    # Cycles' alpha 0 there is not part of the image here).
+    "HOLDOUT": lambda self, node: Lobes(),
 }
 
 

@@ -727,7 +727,7 @@ def _slot_inputs(kind):
 
 
 _KINDS = {"BSDF_PRINCIPLED": "PRINCIPLED", "BSDF_DIFFUSE": "DIFFUSE", "EMISSION": "EMISSION",
-          "BSDF_TRANSPARENT": "TRANSPARENT"}
+          "BSDF_TRANSPARENT": "TRANSPARENT", "HOLDOUT": "HOLDOUT"}
 
 
 MAX_MIX_DEPTH = 3        # nested Mix Shaders between opaque shaders compiled as per-hit choices
@@ -749,7 +749,7 @@ def _mix_of_shaders(c, node, ctx, alpha, material, images, attrs, warnings, dept
     fac = c.clamp01(c.input(ctx, node, "Fac", 1))
     subs = [compile_material(material, images, attrs, warnings, start=(n, cx), depth=depth + 1)
             for n, cx in ((n1, ctx1), (n2, ctx2))]
-    if not all(s.kind in ("PRINCIPLED", "DIFFUSE", "MIX") for s in subs):
+    if not all(s.kind in ("PRINCIPLED", "DIFFUSE", "MIX", "HOLDOUT") for s in subs):
         return None
     if any(s.kind != "MIX" and (s.program.constant_outputs()[P.O_EMISSION_STRENGTH] != 0.0
                                  or P.O_EMISSION_STRENGTH in _varying_outputs(s.program)) for s in subs):
@@ -956,7 +956,8 @@ def constant_material(compiled: Compiled, material, warnings: list):
     from native import scene as native_scene
     from .material import _Converter
     name = material.name if material is not None else "Default"
-    if compiled.kind == "TRANSPARENT":
+    if compiled.kind in ("TRANSPARENT", "HOLDOUT"):
+        # no lobes: a Transparent BSDF's program lets every ray through; a Holdout absorbs
         return native_scene.Material(name=name, diffuse=(0.0, 0.0, 0.0))
     conv = _Converter(material, warnings)
     node = _Node(compiled.node, compiled.constants)

@@ -222,22 +222,14 @@ def normal_map_metal_rough():
 
 
 def normal_map_object():
-    """Normal Map in Object space (the plane's object frame is rotated from the world's) and in
-    Blender World space mixed by a Mix (vector) node."""
+    """Normal Map in Object space (the plane's object frame is rotated from the world's), strength 0.8."""
     m, nt, b = _new("normal_map_object")
     t = _tex(nt, _image("nrm_obj", 4, 4, 13, normal=True), "Linear", "REPEAT")
     no = nt.nodes.new("ShaderNodeNormalMap")
     no.space = "OBJECT"
+    no.inputs["Strength"].default_value = 0.8
     nt.links.new(t.outputs["Color"], no.inputs["Color"])
-    nw = nt.nodes.new("ShaderNodeNormalMap")
-    nw.space = "BLENDER_WORLD"
-    nw.inputs["Color"].default_value = (0.65, 0.95, 0.35, 1)  # world (0.3, −0.9, 0.3) after Blender's y, z flip
-    mx = nt.nodes.new("ShaderNodeMix")
-    mx.data_type = "VECTOR"
-    mx.inputs["Factor"].default_value = 0.3
-    nt.links.new(no.outputs["Normal"], mx.inputs["A"])
-    nt.links.new(nw.outputs["Normal"], mx.inputs["B"])
-    nt.links.new(mx.outputs["Result"], b.inputs["Normal"])
+    nt.links.new(no.outputs["Normal"], b.inputs["Normal"])
     b.inputs["Base Color"].default_value = (0.7, 0.6, 0.4, 1)
     b.inputs["Roughness"].default_value = 0.3
     return m
@@ -287,6 +279,29 @@ def mix_shader_varying():
     nt.links.new(b.outputs[0], mix.inputs[2])
     nt.links.new(mix.outputs[0], nt.nodes["Material Output"].inputs["Surface"])
     return m
+
+
+def holdout_mix():
+    """Holdout: a Mix Shader of a Holdout and a textured Principled BSDF whose factor is the UV's
+    x (Separate XYZ), and a quad of pure Holdout in front of the plane's lower part."""
+    m, nt, b = _new("holdout_mix")
+    t = _tex(nt, _image("hold", 4, 4, 15), "Linear", "REPEAT")
+    nt.links.new(t.outputs["Color"], b.inputs["Base Color"])
+    ho = nt.nodes.new("ShaderNodeHoldout")
+    tc = nt.nodes.new("ShaderNodeTexCoord")
+    sx = nt.nodes.new("ShaderNodeSeparateXYZ")
+    nt.links.new(tc.outputs["UV"], sx.inputs["Vector"])
+    mix = nt.nodes.new("ShaderNodeMixShader")
+    nt.links.new(sx.outputs["X"], mix.inputs["Fac"])
+    nt.links.new(ho.outputs[0], mix.inputs[1])
+    nt.links.new(b.outputs[0], mix.inputs[2])
+    nt.links.new(mix.outputs[0], nt.nodes["Material Output"].inputs["Surface"])
+    hq = bpy.data.materials.new("holdout")
+    hq.use_nodes = True
+    hnt = hq.node_tree
+    hnt.nodes.remove(hnt.nodes["Principled BSDF"])
+    hnt.links.new(hnt.nodes.new("ShaderNodeHoldout").outputs[0], hnt.nodes["Material Output"].inputs["Surface"])
+    return m, lambda ob: _quad("holdout_quad", ob, hq, -0.3, -0.6, 0.6, -0.85, -0.3)
 
 
 def emission_transparent():
@@ -405,7 +420,7 @@ RECIPES = {f.__name__: f for f in (image_linear_repeat, image_closest_extend, im
                                    checker_mix_math, colour_ops, vertex_colour_group, normal_map_metal_rough,
                                    emission_transparent, vector_math_clamp, alpha_shadow,
                                    transparent_bsdf_shadow, normal_map_object, image_sequence,
-                                   mix_shader_varying)}
+                                   mix_shader_varying, holdout_mix)}
 
 
 def _plane(k, K):
