@@ -31,19 +31,20 @@ REALWORLD = os.environ.get("GISTYLE_REALWORLD") or os.path.join(os.path.dirname(
 REPS, SPP, PX = 6, 32, 32
 RW_REPS, RW_SPP = 4, 256
 T_CRIT = 6.869            # Student t, 5 df, two-sided p = 0.001
-# The transparency row's planes are darker or half in shadow (a larger relative noise per sample):
-# twice the samples keep the standard error of the difference below the 0.3 % the check needs.
-ROW_SPP = {"transparency": 64}
+# The transparency row's planes are darker, half in shadow or half held out (a larger relative
+# noise per sample): 3 × the samples keep the standard error of the difference below the 0.3 %
+# the check needs (at 64 spp holdout_mix's was 0.32–0.34 %).
+ROW_SPP = {"transparency": 96}
 BOUNCES = dict(max_bounces=8, diffuse=4, glossy=4, transmission=8)
 ROWS = {
     # a furnace-like row: uniform grey world and a sun; every plane a diffuse-over-specular Principled
     "textures": ["image_linear_repeat", "image_closest_extend", "image_cubic_mirror", "checker_mix_math",
                  "colour_ops", "vertex_colour_group", "vector_math_clamp"],
     "shading": ["image_clip_alpha", "normal_map_metal_rough", "emission_transparent"],
-    # transparent shadows (occluders in front of their planes), object-space normal maps, an image
-    # sequence, a Mix Shader of two shaders with a varying factor, Holdout
-    "transparency": ["alpha_shadow", "transparent_bsdf_shadow", "normal_map_object", "image_sequence",
-                     "mix_shader_varying", "holdout_mix"],
+    # transparent shadows (occluders in front of their planes), an image sequence, a Mix Shader of
+    # two shaders with a varying factor, Holdout (normal_map_object and bump_procedural: docs)
+    "transparency": ["alpha_shadow", "transparent_bsdf_shadow", "image_sequence", "mix_shader_varying",
+                     "holdout_mix"],
 }
 
 

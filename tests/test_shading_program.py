@@ -315,3 +315,49 @@ def test_associated_alpha(interp):
             out = evaluate(b.finish({P.O_BASE: b.part(t, 0, 3)}, np.zeros(P.O_N)), attrs, st)
             rgb = f[:3] / f[3] if unassoc and 0 < f[3] < 1 else f[:3]
             np.testing.assert_allclose(out[P.O_BASE:P.O_BASE + 3], T.srgb_to_linear(rgb), rtol=1e-9, atol=1e-12)
+
+
+def test_bump_tilts_the_normal_by_the_surface_gradient():
+    """OP_BUMP (Cycles' svm_node_set_bump) on a height h = sin(4 x) + 0.5 cos(3 z) of the world
+    position, its banks at offsets along two skew edge directions: the normal is
+    normalize(s · normalize(N − d ∇h) + (1 − s) · N) (Mikkelsen's surface gradient of a plane
+    with normal N = −y), to the accuracy of the finite difference."""
+    b = builder.Builder()
+    hs = []
+    for bank in range(P.BUMP_BANKS):
+        b.bank = bank
+        pos = b.attr(P.A_P, 3)
+        hx = b.op(P.OP_MATH, 1, a=b.op(P.OP_MATH, 1, a=b.part(pos, 0), b=b.const(4.0), c=b.const(0.0),
+                                       p=P.MATH["MULTIPLY"]), b=b.const(0.0), c=b.const(0.0), p=P.MATH["SINE"])
+        hz = b.op(P.OP_MATH, 1, a=b.op(P.OP_MATH, 1, a=b.part(pos, 2), b=b.const(3.0), c=b.const(0.0),
+                                       p=P.MATH["MULTIPLY"]), b=b.const(0.0), c=b.const(0.0), p=P.MATH["COSINE"])
+        hs.append(b.op(P.OP_MATH, 1, a=hz, b=b.const(0.5), c=hx, p=P.MATH["MULTIPLY_ADD"]))
+    b.bank = 1
+    p1 = b.attr(P.A_P, 3)
+    b.bank = 2
+    p2 = b.attr(P.A_P, 3)
+    b.bank = 0
+    p0 = b.attr(P.A_P, 3)
+    sub = lambda u, v: b.join([b.op(P.OP_MATH, 1, a=b.part(u, i), b=b.part(v, i), c=b.const(0.0),  # noqa: E731
+                                    p=P.MATH["SUBTRACT"]) for i in range(3)])
+    dx, dy = sub(p1, p0), sub(p2, p0)
+    strength, dist = 0.9, 0.6
+    args = b.join([b.const(strength), b.const(dist)] + hs)
+    dp = b.join([b.part(dx, i) for i in range(3)] + [b.part(dy, i) for i in range(3)])
+    nrm = b.op(P.OP_BUMP, 3, a=args, b=b.attr(P.A_N, 3), c=dp)
+    prog = b.finish({P.O_NORMAL: nrm}, np.zeros(P.O_N))
+    pk = P.pack([prog])
+    x, z = 0.3, -0.4
+    e1, e2 = np.array([1e-3, 0.0, 4e-4]), np.array([-3e-4, 0.0, 1.2e-3])    # skew offsets in the plane
+    attrs = np.zeros(P.ATTR_N)
+    for k, off in enumerate((np.zeros(3), e1, e2)):
+        attrs[k * P.ATTR_BANK + P.A_P:k * P.ATTR_BANK + P.A_P + 3] = np.array([x, 0.0, z]) + off
+        attrs[k * P.ATTR_BANK + P.A_N:k * P.ATTR_BANK + P.A_N + 3] = (0.0, -1.0, 0.0)
+    out = np.empty(P.O_N)
+    run(pk.code, pk.init, pk.table, pk.outs, pk.curves, 0, attrs, np.zeros((1, 4), np.int64), np.zeros(4, np.uint8),
+        np.zeros(4, np.uint16), np.zeros(4, np.float32), out)
+    grad = np.array([4 * math.cos(4 * x), 0.0, -1.5 * math.sin(3 * z)])
+    n = np.array([0.0, -1.0, 0.0])
+    tilted = (n - dist * grad) / np.linalg.norm(n - dist * grad)
+    want = strength * tilted + (1 - strength) * n
+    np.testing.assert_allclose(out[P.O_NORMAL:P.O_NORMAL + 3], want / np.linalg.norm(want), atol=5e-3)

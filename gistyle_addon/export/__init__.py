@@ -412,7 +412,8 @@ def _export(depsgraph, sync: SceneSync, need_camera: bool = True):
             at = materials.attrs
             uses = materials.uses_of(lut_cache[lut_key])
             ckey = ("corners", obj.data.as_pointer() if obj.type == "MESH" else obj.as_pointer(), uses,
-                    tuple(sorted(at.tangents)), at.needs_generated, at.needs_object, at.needs_object_normal)
+                    tuple(sorted(at.tangents)), at.needs_generated, at.needs_object, at.needs_object_normal,
+                    at.needs_position)
             if ckey not in frame_cache:
                 frame_cache[ckey] = _read_corners(obj, materials.attrs, warnings, uses)
             cols = place_corners(frame_cache[ckey], matrix)

@@ -105,7 +105,7 @@ def read_corners(obj, mesh, attrs, warnings: list, uses=None) -> dict:
         mesh.loops.foreach_get("bitangent_sign", sign)
         mesh.free_tangents()
         out[("tangent", j)] = np.concatenate([tan.reshape(L, 3), sign[:, None]], axis=1)[tl].reshape(T, 3, 4)
-    if attrs.needs_generated or attrs.needs_object:
+    if attrs.needs_generated or attrs.needs_object or getattr(attrs, "needs_position", False):
         V = len(mesh.vertices)
         co = np.empty(V * 3, np.float32)
         mesh.vertices.foreach_get("co", co)
@@ -115,6 +115,8 @@ def read_corners(obj, mesh, attrs, warnings: list, uses=None) -> dict:
         pc = co.reshape(V, 3)[corner_v][tl].reshape(T, 3, 3)
         if attrs.needs_object:
             out[("obj",)] = pc
+        if getattr(attrs, "needs_position", False):
+            out[("pos",)] = pc                                  # to world space per instance
         if attrs.needs_generated:
             loc = np.array(getattr(mesh, "texspace_location", (0, 0, 0)), np.float32)
             size = np.array(getattr(mesh, "texspace_size", (1, 1, 1)), np.float32)
@@ -136,6 +138,10 @@ def place_corners(cols: dict, matrix) -> dict:
     flip = np.linalg.det(m3) < 0
     out = {k: (a[:, [0, 2, 1]] if flip else a) for k, a in cols.items()}
     for key, a in list(out.items()):
+        if key[0] == "pos":
+            m4 = np.asarray(matrix, np.float64)
+            out[key] = (a.astype(np.float64) @ m4[:3, :3].T + m4[:3, 3]).astype(np.float32)
+            continue
         if key[0] == "objn":
             # the normal matrix M₃⁻ᵀ of this instance (object-space normal maps)
             try:
@@ -159,15 +165,16 @@ def assemble(items: list, attrs, T: int):
     keys = [("uv", j) for j in range(len(attrs.uv))] + [("color", j) for j in range(len(attrs.color))] + \
         [("tangent", j) for j in sorted(attrs.tangents)] + ([("gen",)] if attrs.needs_generated else []) + \
         ([("obj",)] if attrs.needs_object else []) + \
-        ([("objn",)] if getattr(attrs, "needs_object_normal", False) else [])
-    width = {"uv": 2, "color": 4, "tangent": 4, "gen": 3, "obj": 3, "objn": 9}
+        ([("objn",)] if getattr(attrs, "needs_object_normal", False) else []) + \
+        ([("pos",)] if getattr(attrs, "needs_position", False) else [])
+    width = {"uv": 2, "color": 4, "tangent": 4, "gen": 3, "obj": 3, "objn": 9, "pos": 3}
     layout = np.full(H.L_N, -1, np.int64)
     col = 0
     offsets = {}
     for key in keys:
         offsets[key] = col
         base = {"uv": H.L_UV, "color": H.L_COLOR, "tangent": H.L_TANGENT, "gen": H.L_GEN, "obj": H.L_OBJ,
-                "objn": H.L_OBJN}[key[0]]
+                "objn": H.L_OBJN, "pos": H.L_POS}[key[0]]
         layout[base + (key[1] if len(key) > 1 else 0)] = col
         col += width[key[0]]
     corner = np.zeros((T, 3, col), np.float32)                 # (T, 3, C) float32

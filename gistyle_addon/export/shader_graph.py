@@ -2,12 +2,14 @@
 
     compiled = compile_material(material, images, attributes, warnings)
     compiled.program   native.shading.program.Program (outputs: the lobe inputs program.O_*)
-    compiled.kind      the surface's shader: "PRINCIPLED", "DIFFUSE", "EMISSION", "TRANSPARENT", None
+    compiled.kind      the surface's shader: "PRINCIPLED", "DIFFUSE", "EMISSION", "TRANSPARENT", "HOLDOUT",
+                       "MIX" (compiled.subs: its two sides), None
     compiled.constants {Principled input name: folded constant} for the constant reduction
 
 The surface shader is found through reroutes and node groups; the shaders understood at this
-level are Principled BSDF, Diffuse BSDF, Emission, Transparent BSDF and a Mix Shader with a
-Transparent BSDF on one side (its factor becomes Alpha). Every input those shaders read is
+level are Principled BSDF, Diffuse BSDF, Emission, Transparent BSDF, Holdout, a Mix Shader with
+a Transparent BSDF on one side (its factor becomes Alpha) and a Mix Shader of two other shaders
+whose factor varies (kind "MIX": both sides compiled, one picked per hit). Every input those shaders read is
 compiled demand-driven from the output back: each node an expression over the hit's attributes
 (Builder folds whatever is constant), so a material whose inputs are all constant compiles to
 constants (`Program.varying` False) and costs nothing at a hit.
@@ -26,7 +28,8 @@ Value, RGB, Reroute, node groups (nested; an unconnected group input reads the g
 own value). Implicit socket conversions as Cycles': colour -> float by luminance, vector ->
 float by the mean of its components, float -> colour / vector by replication.
 
-Anything else (a Noise Texture, Bump with a Height input, ...) makes the shader input it feeds
+Bump (its Height evaluated at three points: program.BUMP_BANKS). Anything else (a Noise
+Texture, ...) makes the shader input it feeds
 fall back to that input's own value, and the material gets one message saying what the user
 sees: "material 'Wood': its Noise Texture is not supported: Base Color renders as the constant
 (0.8, 0.8, 0.8)". A node cycle or a group without a Group Output is reported the same way.
@@ -73,6 +76,7 @@ class Attributes:
         self.needs_generated = False
         self.needs_object = False
         self.needs_object_normal = False      # object-space Normal Maps: the object's normal matrix
+        self.needs_position = False           # Bump: world positions of the corners
 
     def _index(self, names: list, name: str, limit: int, what: str) -> int:
         if name not in names:
@@ -200,7 +204,7 @@ class _Compiler:
     # -- node outputs -------------------------------------------------------------------------------
     def output(self, ctx, node, out, into):
         """(Value, socket type) of output socket `out` of node in group context ctx."""
-        key = (ctx, node.as_pointer(), out.identifier)
+        key = (ctx, node.as_pointer(), out.identifier, self.b.bank)
         if key in self.memo:
             return self.memo[key]
         if key in self.active:
@@ -249,7 +253,7 @@ class _Compiler:
         handler = _NODES.get(t)
         if handler is None:
             raise Unsupported(f"its {_label(node)} is not supported")
-        nkey = (ctx, node.as_pointer())
+        nkey = (ctx, node.as_pointer(), self.b.bank)
         res = self.node_memo.get(nkey)
         if res is None or not isinstance(res, dict):
             res = handler(self, ctx, node, out)
@@ -571,10 +575,33 @@ def _normal_map(c, ctx, node, out):
 
 
 def _bump(c, ctx, node, out):
+    """Cycles' Bump (svm_bump): the Height evaluated at the hit and at two offset points (the
+    program's bump banks), the normal tilted by the surface gradient of their differences."""
+    normal = c.vector_or(ctx, node, "Normal", c.normal)
     h = node.inputs.get("Height")
-    if h is not None and _active_link(h) is not None:
-        raise Unsupported("its Bump node is not supported")
-    return c.vector_or(ctx, node, "Normal", c.normal)
+    if h is None or _active_link(h) is None or c.world:
+        return normal
+    if c.b.bank != 0:
+        raise Unsupported("its Bump node's Height depends on another Bump node, which is not supported")
+    hs = []
+    try:
+        for bank in range(P.BUMP_BANKS):
+            c.b.bank = bank
+            hs.append(c.input(ctx, node, "Height", 1))
+        c.b.bank = 1
+        p1 = c.b.attr(P.A_P, 3)
+        c.b.bank = 2
+        p2 = c.b.attr(P.A_P, 3)
+    finally:
+        c.b.bank = 0
+    if all(v.known for v in hs):
+        return normal
+    c.attrs.needs_position = True
+    p0 = c.b.attr(P.A_P, 3)
+    dx, dy = c.per_channel("SUBTRACT", p1, p0), c.per_channel("SUBTRACT", p2, p0)
+    args = c.b.join([c.input(ctx, node, "Strength", 1), c.input(ctx, node, "Distance", 1)] + hs)
+    dp = c.b.join([c.b.part(dx, i) for i in range(3)] + [c.b.part(dy, i) for i in range(3)])
+    return c.b.op(P.OP_BUMP, 3, a=args, b=normal, c=dp, p=1 if node.invert else 0)
 
 
 def _checker(c, ctx, node, out):

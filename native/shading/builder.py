@@ -40,6 +40,7 @@ class Builder:
         self.init: list = []
         self.curves: list = []
         self._consts: dict = {}
+        self.bank = 0          # attr() reads this bump bank (program.ATTR_BANK)
 
     def _alloc(self, width: int, values=None) -> int:
         reg = len(self.init)
@@ -76,7 +77,7 @@ class Builder:
     def attr(self, offset: int, width: int) -> Value:
         """The hit attribute attrs[offset : offset + width] (never known)."""
         out = self._alloc(width)
-        self.code.append((P.OP_ATTR, out, offset, width, 0, 0))
+        self.code.append((P.OP_ATTR, out, offset + self.bank * P.ATTR_BANK, width, 0, 0))
         return Value(out, width)
 
     def op(self, op: int, width: int, a=None, b=None, c=None, p: int = 0, ints=()) -> Value:

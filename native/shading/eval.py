@@ -332,6 +332,31 @@ def execute(code, c0, n, regs, attrs, meta, u8, f16, f32, curves):
             regs[d] = 0.2126 * regs[a] + 0.7152 * regs[a + 1] + 0.0722 * regs[a + 2]
         elif op == P.OP_SELECT:
             regs[d] = regs[b] if regs[a] > 0.5 else regs[c]
+        elif op == P.OP_BUMP:
+            # Cycles' svm_node_set_bump: the surface gradient of the height from its differences
+            # along dPdx, dPdy (Mikkelsen 2010, "Bump Mapping Unparametrized Surfaces on the GPU")
+            nin = _safe_normalize(_v(regs, b))
+            dx = _v(regs, c)
+            dy = _v(regs, c + 3)
+            rx = _cross(dy, nin)
+            ry = _cross(nin, dx)
+            det = _dot(dx, rx)
+            hc = regs[a + 2]
+            gx = regs[a + 3] - hc
+            gy = regs[a + 4] - hc
+            dist = -regs[a + 1] if p != 0 else regs[a + 1]
+            sd = 1.0 if det > 0.0 else (-1.0 if det < 0.0 else 0.0)
+            ad = abs(det)
+            nout = _safe_normalize((ad * nin[0] - dist * sd * (gx * rx[0] + gy * ry[0]),
+                                    ad * nin[1] - dist * sd * (gx * rx[1] + gy * ry[1]),
+                                    ad * nin[2] - dist * sd * (gx * rx[2] + gy * ry[2])))
+            st = max(regs[a], 0.0)
+            if _dot(nout, nout) == 0.0 or not ad > 0.0:
+                nout = nin
+            else:
+                nout = _safe_normalize((st * nout[0] + (1.0 - st) * nin[0], st * nout[1] + (1.0 - st) * nin[1],
+                                        st * nout[2] + (1.0 - st) * nin[2]))
+            _put(regs, d, nout)
 
 
 @njit(**_J)

@@ -51,7 +51,8 @@ L_TANGENT = L_COLOR + P.MAX_COLOR
 L_GEN = L_TANGENT + P.MAX_UV
 L_OBJ = L_GEN + 1
 L_OBJN = L_OBJ + 1
-L_N = L_OBJN + 1
+L_POS = L_OBJN + 1          # world positions of the corners (Bump: the offset banks' P)
+L_N = L_POS + 1
 
 _J = dict(cache=True, nogil=True, error_model="numpy")
 
@@ -179,8 +180,8 @@ def pack(shading: ShadingData | None, rows: np.ndarray, em_var: np.ndarray, mate
     store's arrays, corner (T, 3, C) float32, layout (L_N,) int64, emission per hit (M,) bool, Ē
     per material-table row (M',) float64 (e_avg: the glossy lobe's Multiscatter GGX Ē, 1 without;
     native.albedo, which the caller reads: this package sits beside the kernels and imports
-    nothing above them), mixes (M, 2) int64 (ShadingData.mixes). materials: the table's rows
-    (variants included)."""
+    nothing above them), mixes (M, 2) int64 (ShadingData.mixes), banks (M,) bool: the program
+    reads the bump banks. materials: the table's rows (variants included)."""
     n_materials = len(materials)
     progs = list(shading.programs[:n_materials]) if shading is not None else []
     progs += [None] * (n_materials - len(progs))
@@ -204,11 +205,20 @@ def pack(shading: ShadingData | None, rows: np.ndarray, em_var: np.ndarray, mate
     if shading is not None and shading.mixes is not None and len(shading.mixes):
         k = min(len(shading.mixes), n_materials)
         mixes[:k] = shading.mixes[:k]
+    # Materials whose program reads the bump banks (or one of whose Mix Shader sides does).
+    banks = np.zeros(n_materials, np.bool_)
+    for m in range(n_materials):
+        c0, n = pk.table[m, 0], pk.table[m, 1]
+        rows_ = pk.code[c0:c0 + n]
+        banks[m] = bool(((rows_[:, 0] == P.OP_ATTR) & (rows_[:, 2] >= P.ATTR_BANK)).any()) if n else False
+    for _ in range(MAX_MIX_CHAIN):
+        for m in np.flatnonzero(mixes[:, 0] >= 0):
+            banks[m] |= banks[mixes[m, 0]] | banks[mixes[m, 1]]
     return (pk.code, pk.init, pk.table, pk.outs, pk.curves, np.ascontiguousarray(pk.varying, np.bool_), fallback,
             kinds, np.ascontiguousarray(rows, np.int64), meta, u8, u16, f32,
             np.ascontiguousarray(corner, np.float32), np.ascontiguousarray(layout, np.int64),
             np.ascontiguousarray(np.concatenate([em_var, np.zeros(n_materials - len(em_var), bool)]), np.bool_),
-            np.ascontiguousarray(e_avg, np.float64), mixes)
+            np.ascontiguousarray(e_avg, np.float64), mixes, banks)
 
 
 @njit(**_J)
@@ -219,29 +229,48 @@ def _corner(corner, prim, w, u, v, col, n, attrs, off):
 
 
 @njit(**_J)
-def hit_attributes(sh, prim, b1, b2, p, n, ng, wo, camera):
-    """The hit's attribute array (program.ATTR_N,) float64 (program.A_* layout)."""
+def hit_attributes(sh, prim, b1, b2, p, n, ng, wo, camera, banks=False):
+    """The hit's attribute array (program.ATTR_N,) float64 (program.A_* layout); with banks,
+    banks 1 and 2 too: the attributes at barycentrics (b1 + δ, b2) and (b1, b2 + δ), δ =
+    program.BUMP_DELTA (the same normals, ray and object). Without banks the array is bank 0's
+    (ATTR_BANK,): the program reads no further (pack's banks flag comes from its code)."""
+    attrs = np.zeros(P.ATTR_N if banks else P.ATTR_BANK)
+    _bank(sh, prim, np.float64(b1), np.float64(b2), p, n, ng, wo, camera, attrs, 0)
+    if banks:
+        for k in range(1, P.BUMP_BANKS):
+            o = k * P.ATTR_BANK
+            for j in range(P.ATTR_BANK):
+                attrs[o + j] = attrs[j]
+            u = np.float64(b1) + (P.BUMP_DELTA if k == 1 else 0.0)
+            v = np.float64(b2) + (P.BUMP_DELTA if k == 2 else 0.0)
+            _bank(sh, prim, u, v, p, n, ng, wo, camera, attrs, o)
+            layout = sh[14]
+            if layout[L_POS] >= 0:
+                _corner(sh[13], prim, 1.0 - u - v, u, v, layout[L_POS], 3, attrs, o + P.A_P)
+    return attrs
+
+
+@njit(**_J)
+def _bank(sh, prim, u, v, p, n, ng, wo, camera, attrs, base):
+    """One bank of hit_attributes at barycentrics (u, v), written from attrs[base]."""
     corner = sh[13]
     layout = sh[14]
-    attrs = np.zeros(P.ATTR_N)
     for j in range(3):
-        attrs[P.A_P + j] = p[j]
-        attrs[P.A_N + j] = n[j]
-        attrs[P.A_NG + j] = ng[j]
-        attrs[P.A_I + j] = wo[j]
-    attrs[P.A_RAY] = 1.0 if camera else 0.0
-    attrs[P.A_RAY + 5] = 0.0 if camera else 1.0
-    u = np.float64(b1)
-    v = np.float64(b2)
+        attrs[base + P.A_P + j] = p[j]
+        attrs[base + P.A_N + j] = n[j]
+        attrs[base + P.A_NG + j] = ng[j]
+        attrs[base + P.A_I + j] = wo[j]
+    attrs[base + P.A_RAY] = 1.0 if camera else 0.0
+    attrs[base + P.A_RAY + 5] = 0.0 if camera else 1.0
     w = 1.0 - u - v
     for s in range(P.MAX_UV):
         c = layout[L_UV + s]
         if c >= 0:
-            _corner(corner, prim, w, u, v, c, 2, attrs, P.A_UV + 3 * s)
+            _corner(corner, prim, w, u, v, c, 2, attrs, base + P.A_UV + 3 * s)
         c = layout[L_TANGENT + s]
         if c >= 0:
-            _corner(corner, prim, w, u, v, c, 4, attrs, P.A_TANGENT + 4 * s)
-            o = P.A_TANGENT + 4 * s
+            _corner(corner, prim, w, u, v, c, 4, attrs, base + P.A_TANGENT + 4 * s)
+            o = base + P.A_TANGENT + 4 * s
             # Cycles: the tangent orthogonalised against the interpolated normal, the sign kept
             tn = attrs[o] * n[0] + attrs[o + 1] * n[1] + attrs[o + 2] * n[2]
             t0 = attrs[o] - tn * n[0]
@@ -256,15 +285,14 @@ def hit_attributes(sh, prim, b1, b2, p, n, ng, wo, camera):
     for s in range(P.MAX_COLOR):
         c = layout[L_COLOR + s]
         if c >= 0:
-            _corner(corner, prim, w, u, v, c, 4, attrs, P.A_COLOR + 4 * s)
+            _corner(corner, prim, w, u, v, c, 4, attrs, base + P.A_COLOR + 4 * s)
     if layout[L_GEN] >= 0:
-        _corner(corner, prim, w, u, v, layout[L_GEN], 3, attrs, P.A_GEN)
+        _corner(corner, prim, w, u, v, layout[L_GEN], 3, attrs, base + P.A_GEN)
     if layout[L_OBJ] >= 0:
-        _corner(corner, prim, w, u, v, layout[L_OBJ], 3, attrs, P.A_OBJ)
+        _corner(corner, prim, w, u, v, layout[L_OBJ], 3, attrs, base + P.A_OBJ)
     if layout[L_OBJN] >= 0:
         for j in range(9):
-            attrs[P.A_OBJN + j] = corner[prim, 0, layout[L_OBJN] + j]
-    return attrs
+            attrs[base + P.A_OBJN + j] = corner[prim, 0, layout[L_OBJN] + j]
 
 
 @njit(**_J)
@@ -278,7 +306,7 @@ def closure_inputs(sh, m, prim, b1, b2, p, n, ng, wo, camera, u):
         sh[6], sh[7], sh[8]
     meta, u8, u16, f32 = sh[9], sh[10], sh[11], sh[12]
     mixes = sh[17]
-    attrs = hit_attributes(sh, prim, b1, b2, p, n, ng, wo, camera)
+    attrs = hit_attributes(sh, prim, b1, b2, p, n, ng, wo, camera, sh[18][m])
     out = np.empty(P.O_N)
     one = (1.0, 1.0, 1.0)
     for _ in range(MAX_MIX_CHAIN):
@@ -345,9 +373,10 @@ def shadow_transmittance(sh, m, prim, b1, b2, p, n, ng, wo):
     the transparent closures' weight), with the Light Path flags of a shadow ray."""
     code, init, table, outs, curves, fallback = sh[0], sh[1], sh[2], sh[3], sh[4], sh[6]
     meta, u8, u16, f32 = sh[9], sh[10], sh[11], sh[12]
-    attrs = hit_attributes(sh, prim, b1, b2, p, n, ng, wo, False)
-    attrs[P.A_RAY + 1] = 1.0          # Is Shadow Ray
-    attrs[P.A_RAY + 5] = 0.0          # not a reflection ray
+    attrs = hit_attributes(sh, prim, b1, b2, p, n, ng, wo, False, sh[18][m])
+    for k in range(len(attrs) // P.ATTR_BANK):
+        attrs[k * P.ATTR_BANK + P.A_RAY + 1] = 1.0          # Is Shadow Ray
+        attrs[k * P.ATTR_BANK + P.A_RAY + 5] = 0.0          # not a reflection ray
     out = np.empty(P.O_N)
     run(code, init, table, outs, curves, m, attrs, meta, u8, u16, f32, out)
     a = out[P.O_ALPHA]

@@ -42,7 +42,14 @@ A_UV = 26         # MAX_UV sets of (u, v, 0)
 A_COLOR = A_UV + 3 * MAX_UV          # MAX_COLOR sets of RGBA
 A_TANGENT = A_COLOR + 4 * MAX_COLOR  # MAX_UV sets of (tangent xyz, bitangent sign), world space
 A_OBJN = A_TANGENT + 4 * MAX_UV      # the object's normal matrix (M₃⁻ᵀ, 3 × 3 row-major): object -> world
-ATTR_N = A_OBJN + 9
+A_POS = A_OBJN + 9       # world position interpolated from the corners (3; the bump banks' P)
+ATTR_BANK = A_POS + 3
+# Bump (Cycles' svm_bump): the Height input is evaluated three times, on the hit's attributes
+# (bank 0) and on those at the barycentrics offset by BUMP_DELTA along each edge (banks 1, 2:
+# attrs[bank · ATTR_BANK + A_*]); the finite differences give the surface gradient.
+BUMP_BANKS = 3
+BUMP_DELTA = 1e-3
+ATTR_N = BUMP_BANKS * ATTR_BANK
 RAY_FLAGS = ("Is Camera Ray", "Is Shadow Ray", "Is Diffuse Ray", "Is Glossy Ray", "Is Singular Ray",
              "Is Reflection Ray", "Is Transmission Ray", "Ray Depth")
 
@@ -85,8 +92,9 @@ OP_MAPRANGE = 16   # regs[dst] = Map Range type p of value regs[a]; from/to min/
 OP_INVERT = 17     # regs[dst:+3] = Invert, fac regs[a], colour b
 OP_BW = 18         # regs[dst] = luminance of colour a (colour into a float socket)
 OP_SELECT = 19     # regs[dst] = regs[a] > 0.5 ? regs[b] : regs[c]   (Mix with Light Path flags)
+OP_BUMP = 20       # regs[dst:+3] = Bump: strength, distance, h_c, h_x, h_y at a (5), normal b, dPdx dPdy at c (6); p invert
 OP_NAMES = ("ATTR", "COPY", "MATH", "VMATH", "MIX", "TEX", "ENV", "COLOR", "HSV", "BRICON", "MAPPING",
-            "NORMALMAP", "CHECKER", "CURVE", "FRESNEL", "LAYER", "MAPRANGE", "INVERT", "BW", "SELECT")
+            "NORMALMAP", "CHECKER", "CURVE", "FRESNEL", "LAYER", "MAPRANGE", "INVERT", "BW", "SELECT", "BUMP")
 FOLDABLE = frozenset(range(1, 20)) - {OP_TEX, OP_ENV, OP_NORMALMAP, OP_FRESNEL, OP_LAYER}
 
 # Math operations (Blender's NodeMathOperation identifiers, Cycles' svm_math).
@@ -192,10 +200,10 @@ _READS = {OP_ATTR: (0, 0, 0), OP_COPY: ("n", 0, 0), OP_MATH: (1, 1, 1), OP_VMATH
           OP_TEX: (2, 0, 0), OP_ENV: (3, 0, 0), OP_COLOR: (3, 0, 0), OP_HSV: (3, 4, 0), OP_BRICON: (3, 1, 1),
           OP_MAPPING: (3, 9, 0), OP_NORMALMAP: (1, 3, 0), OP_CHECKER: (3, 7, 0), OP_CURVE: (1, 3, 0),
           OP_FRESNEL: (1, 3, 0), OP_LAYER: (1, 3, 0), OP_MAPRANGE: (1, 5, 0), OP_INVERT: (1, 3, 0), OP_BW: (3, 0, 0),
-          OP_SELECT: (1, 1, 1)}
+          OP_SELECT: (1, 1, 1), OP_BUMP: (5, 3, 6)}
 _WRITES = {OP_ATTR: "n", OP_COPY: "n", OP_MATH: 1, OP_VMATH: 3, OP_MIX: 3, OP_TEX: 4, OP_ENV: 4, OP_COLOR: 3,
            OP_HSV: 3, OP_BRICON: 3, OP_MAPPING: 3, OP_NORMALMAP: 3, OP_CHECKER: 4, OP_CURVE: 4, OP_FRESNEL: 1,
-           OP_LAYER: 2, OP_MAPRANGE: 1, OP_INVERT: 3, OP_BW: 1, OP_SELECT: 1}
+           OP_LAYER: 2, OP_MAPRANGE: 1, OP_INVERT: 3, OP_BW: 1, OP_SELECT: 1, OP_BUMP: 3}
 
 
 def check(code, init, outs, n_curves: int, n_images: int | None = None) -> None:

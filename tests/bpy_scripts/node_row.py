@@ -283,7 +283,8 @@ def mix_shader_varying():
 
 def holdout_mix():
     """Holdout: a Mix Shader of a Holdout and a textured Principled BSDF whose factor is the UV's
-    x (Separate XYZ), and a quad of pure Holdout in front of the plane's lower part."""
+    x mapped to 0.4..1 (Separate XYZ, Map Range), and a small quad of pure Holdout in front of
+    the plane's lower part."""
     m, nt, b = _new("holdout_mix")
     t = _tex(nt, _image("hold", 4, 4, 15), "Linear", "REPEAT")
     nt.links.new(t.outputs["Color"], b.inputs["Base Color"])
@@ -291,8 +292,11 @@ def holdout_mix():
     tc = nt.nodes.new("ShaderNodeTexCoord")
     sx = nt.nodes.new("ShaderNodeSeparateXYZ")
     nt.links.new(tc.outputs["UV"], sx.inputs["Vector"])
+    mr = nt.nodes.new("ShaderNodeMapRange")
+    mr.inputs["To Min"].default_value = 0.4
+    nt.links.new(sx.outputs["X"], mr.inputs["Value"])
     mix = nt.nodes.new("ShaderNodeMixShader")
-    nt.links.new(sx.outputs["X"], mix.inputs["Fac"])
+    nt.links.new(mr.outputs["Result"], mix.inputs["Fac"])
     nt.links.new(ho.outputs[0], mix.inputs[1])
     nt.links.new(b.outputs[0], mix.inputs[2])
     nt.links.new(mix.outputs[0], nt.nodes["Material Output"].inputs["Surface"])
@@ -301,7 +305,35 @@ def holdout_mix():
     hnt = hq.node_tree
     hnt.nodes.remove(hnt.nodes["Principled BSDF"])
     hnt.links.new(hnt.nodes.new("ShaderNodeHoldout").outputs[0], hnt.nodes["Material Output"].inputs["Surface"])
-    return m, lambda ob: _quad("holdout_quad", ob, hq, -0.3, -0.6, 0.6, -0.85, -0.3)
+    return m, lambda ob: _quad("holdout_quad", ob, hq, -0.3, -0.4, 0.4, -0.85, -0.55)
+
+
+def bump_procedural():
+    """Bump (Strength 0.9, Distance 0.6) of a smooth height: Math Sine of 4 × the Generated x
+    plus 0.5 × Cosine of 3 × its y (Separate XYZ, Math), on a glossy Principled BSDF."""
+    m, nt, b = _new("bump_procedural")
+    b.inputs["Base Color"].default_value = (0.6, 0.5, 0.3, 1)
+    b.inputs["Roughness"].default_value = 0.35
+    tc = nt.nodes.new("ShaderNodeTexCoord")
+    sx = nt.nodes.new("ShaderNodeSeparateXYZ")
+    nt.links.new(tc.outputs["Generated"], sx.inputs["Vector"])
+
+    def math(op, a, k):
+        n = nt.nodes.new("ShaderNodeMath")
+        n.operation = op
+        nt.links.new(a, n.inputs[0])
+        n.inputs[1].default_value = k
+        return n.outputs[0]
+    hx = math("SINE", math("MULTIPLY", sx.outputs["X"], 4.0), 0.0)
+    hy = math("MULTIPLY", math("COSINE", math("MULTIPLY", sx.outputs["Y"], 3.0), 0.0), 0.5)
+    add = nt.nodes.new("ShaderNodeMath")
+    nt.links.new(hx, add.inputs[0])
+    nt.links.new(hy, add.inputs[1])
+    bump = nt.nodes.new("ShaderNodeBump")
+    bump.inputs["Strength"].default_value, bump.inputs["Distance"].default_value = 0.9, 0.6
+    nt.links.new(add.outputs[0], bump.inputs["Height"])
+    nt.links.new(bump.outputs["Normal"], b.inputs["Normal"])
+    return m
 
 
 def emission_transparent():
@@ -420,7 +452,7 @@ RECIPES = {f.__name__: f for f in (image_linear_repeat, image_closest_extend, im
                                    checker_mix_math, colour_ops, vertex_colour_group, normal_map_metal_rough,
                                    emission_transparent, vector_math_clamp, alpha_shadow,
                                    transparent_bsdf_shadow, normal_map_object, image_sequence,
-                                   mix_shader_varying, holdout_mix)}
+                                   mix_shader_varying, holdout_mix, bump_procedural)}
 
 
 def _plane(k, K):
