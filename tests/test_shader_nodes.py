@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 
 from native import Scene, Settings, render
-from tests.cycles_ref import render_cycles
+from tests.cycles_ref import render_cycles, render_cycles_seeds
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.dirname(HERE)
@@ -74,8 +74,9 @@ def test_nodes_match_cycles(tmp_path, row):
     blend, scene = node_row(tmp_path, planes)
     spp = ROW_SPP.get(row, SPP)
     ours = np.stack([render(scene, settings(spp, r)).rgb.astype(np.float64) for r in range(REPS)])
-    cyc = np.stack([render_cycles(blend, PX * K, PX, spp, seed=r, **BOUNCES).astype(np.float64)
-                    for r in range(REPS)])
+    # one Blender process renders every seed (render_cycles_seeds; the cache keys are render_cycles')
+    cyc = np.stack([img.astype(np.float64) for img, _ in render_cycles_seeds(blend, PX * K, PX, spp, range(REPS),
+                                                                             **BOUNCES)])
     y, x = np.mgrid[0:PX, 0:PX] + 0.5
     inner = (abs(x - PX / 2) < 12) & (abs(y - PX / 2) < 12)
     fails = []
