@@ -201,6 +201,29 @@ def test_missing_image_renders_magenta(bpy_factory):
     np.testing.assert_allclose(scene.materials[0].diffuse, (1.0, 0.0, 1.0))
 
 
+def test_missing_sequence_frame_renders_magenta(bpy_factory, tmp_path):
+    """An image sequence whose file for the scene's frame is gone: magenta, the frame and file named."""
+    bpy = bpy_factory
+
+    def build(nodes, links):
+        img = bpy.data.images.new("seq_01.png", 2, 2)
+        img.pixels = [0.5] * 16
+        img.filepath_raw, img.file_format = str(tmp_path / "seq_01.png"), "PNG"
+        img.save()
+        img.source = "SEQUENCE"
+        t = nodes.new("ShaderNodeTexImage")
+        t.image = img
+        t.image_user.frame_duration, t.image_user.frame_start = 5, 1
+        bpy.context.scene.frame_current = 3                      # seq_03.png does not exist
+        return t.outputs["Color"]
+    _plane_with(bpy, build)
+    scene, warnings, img = _export_and_render(bpy)
+    msg = [w for w in warnings if "seq_01.png" in w]
+    assert msg and "frame 3 of image sequence 'seq_01.png'" in msg[0] and "seq_03.png" in msg[0] \
+        and msg[0].endswith("it renders magenta"), warnings
+    np.testing.assert_allclose(scene.materials[0].diffuse, (1.0, 0.0, 1.0))
+
+
 def test_missing_uv_map_reads_zero(bpy_factory):
     bpy = bpy_factory
 
