@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 
 from native import Scene, Settings, render
-from tests.cycles_ref import render_cycles
+from tests.cycles_ref import render_cycles, render_cycles_seeds
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.dirname(HERE)
@@ -31,12 +31,20 @@ REALWORLD = os.environ.get("GISTYLE_REALWORLD") or os.path.join(os.path.dirname(
 REPS, SPP, PX = 6, 32, 32
 RW_REPS, RW_SPP = 4, 256
 T_CRIT = 6.869            # Student t, 5 df, two-sided p = 0.001
+# The transparency row's planes are darker, half in shadow or half held out (a larger relative
+# noise per sample): 3 × the samples keep the standard error of the difference below the 0.3 %
+# the check needs (at 64 spp holdout_mix's was 0.32–0.34 %).
+ROW_SPP = {"transparency": 96}
 BOUNCES = dict(max_bounces=8, diffuse=4, glossy=4, transmission=8)
 ROWS = {
     # a furnace-like row: uniform grey world and a sun; every plane a diffuse-over-specular Principled
     "textures": ["image_linear_repeat", "image_closest_extend", "image_cubic_mirror", "checker_mix_math",
                  "colour_ops", "vertex_colour_group", "vector_math_clamp"],
     "shading": ["image_clip_alpha", "normal_map_metal_rough", "emission_transparent"],
+    # transparent shadows (occluders in front of their planes), an image sequence, a Mix Shader of
+    # two shaders with a varying factor, Holdout (normal_map_object and bump_procedural: docs)
+    "transparency": ["alpha_shadow", "transparent_bsdf_shadow", "image_sequence", "mix_shader_varying",
+                     "holdout_mix"],
 }
 
 
@@ -64,9 +72,11 @@ def test_nodes_match_cycles(tmp_path, row):
     planes = ROWS[row]
     K = len(planes)
     blend, scene = node_row(tmp_path, planes)
-    ours = np.stack([render(scene, settings(SPP, r)).rgb.astype(np.float64) for r in range(REPS)])
-    cyc = np.stack([render_cycles(blend, PX * K, PX, SPP, seed=r, **BOUNCES).astype(np.float64)
-                    for r in range(REPS)])
+    spp = ROW_SPP.get(row, SPP)
+    ours = np.stack([render(scene, settings(spp, r)).rgb.astype(np.float64) for r in range(REPS)])
+    # one Blender process renders every seed (render_cycles_seeds; the cache keys are render_cycles')
+    cyc = np.stack([img.astype(np.float64) for img, _ in render_cycles_seeds(blend, PX * K, PX, spp, range(REPS),
+                                                                             **BOUNCES)])
     y, x = np.mgrid[0:PX, 0:PX] + 0.5
     inner = (abs(x - PX / 2) < 12) & (abs(y - PX / 2) < 12)
     fails = []
@@ -188,6 +198,29 @@ def test_missing_image_renders_magenta(bpy_factory):
     msg = [w for w in warnings if "wood.png" in w]
     assert msg and "is missing or empty: it renders magenta" in msg[0], warnings
     assert scene.shading is None                          # magenta is a constant
+    np.testing.assert_allclose(scene.materials[0].diffuse, (1.0, 0.0, 1.0))
+
+
+def test_missing_sequence_frame_renders_magenta(bpy_factory, tmp_path):
+    """An image sequence whose file for the scene's frame is gone: magenta, the frame and file named."""
+    bpy = bpy_factory
+
+    def build(nodes, links):
+        img = bpy.data.images.new("seq_01.png", 2, 2)
+        img.pixels = [0.5] * 16
+        img.filepath_raw, img.file_format = str(tmp_path / "seq_01.png"), "PNG"
+        img.save()
+        img.source = "SEQUENCE"
+        t = nodes.new("ShaderNodeTexImage")
+        t.image = img
+        t.image_user.frame_duration, t.image_user.frame_start = 5, 1
+        bpy.context.scene.frame_current = 3                      # seq_03.png does not exist
+        return t.outputs["Color"]
+    _plane_with(bpy, build)
+    scene, warnings, img = _export_and_render(bpy)
+    msg = [w for w in warnings if "seq_01.png" in w]
+    assert msg and "frame 3 of image sequence 'seq_01.png'" in msg[0] and "seq_03.png" in msg[0] \
+        and msg[0].endswith("it renders magenta"), warnings
     np.testing.assert_allclose(scene.materials[0].diffuse, (1.0, 0.0, 1.0))
 
 

@@ -2,30 +2,34 @@
 
     compiled = compile_material(material, images, attributes, warnings)
     compiled.program   native.shading.program.Program (outputs: the lobe inputs program.O_*)
-    compiled.kind      the surface's shader: "PRINCIPLED", "DIFFUSE", "EMISSION", "TRANSPARENT", None
+    compiled.kind      the surface's shader: "PRINCIPLED", "DIFFUSE", "EMISSION", "TRANSPARENT", "HOLDOUT",
+                       "MIX" (compiled.subs: its two sides), None
     compiled.constants {Principled input name: folded constant} for the constant reduction
 
 The surface shader is found through reroutes and node groups; the shaders understood at this
-level are Principled BSDF, Diffuse BSDF, Emission, Transparent BSDF and a Mix Shader with a
-Transparent BSDF on one side (its factor becomes Alpha). Every input those shaders read is
+level are Principled BSDF, Diffuse BSDF, Emission, Transparent BSDF, Holdout, a Mix Shader with
+a Transparent BSDF on one side (its factor becomes Alpha) and a Mix Shader of two other shaders
+whose factor varies (kind "MIX": both sides compiled, one picked per hit). Every input those shaders read is
 compiled demand-driven from the output back: each node an expression over the hit's attributes
 (Builder folds whatever is constant), so a material whose inputs are all constant compiles to
 constants (`Program.varying` False) and costs nothing at a hit.
 
 Value nodes compiled (Blender's identifiers): Image Texture (TEX_IMAGE: interpolation,
-extension, colour space, Alpha output, packed and external images), Environment Texture
+extension, colour space, Alpha output, packed and external images, image sequences at the
+scene's frame), Environment Texture
 (TEX_ENVIRONMENT, equirectangular, worlds), Texture Coordinate (UV, Generated, Object, Normal,
 Reflection), UV Map, Geometry (Position, Normal, True Normal, Incoming), Mapping, Mix (float,
 vector, colour with every blend type) and the legacy MixRGB, Math, Vector Math, Separate /
 Combine Color (RGB, HSV, HSL) / RGB / HSV / XYZ, Color Attribute and Attribute (colour
 attributes and UV maps by name), Normal Map (tangent space with Blender's MikkTSpace tangents,
-world space), Map Range (float), Clamp, Invert, Gamma, Hue/Saturation/Value, Bright/Contrast,
+object and world space), Map Range (float), Clamp, Invert, Gamma, Hue/Saturation/Value, Bright/Contrast,
 RGB to BW, RGB Curves, Color Ramp, Checker, Fresnel, Layer Weight, Light Path (ray type flags),
 Value, RGB, Reroute, node groups (nested; an unconnected group input reads the group node's
 own value). Implicit socket conversions as Cycles': colour -> float by luminance, vector ->
 float by the mean of its components, float -> colour / vector by replication.
 
-Anything else (a Noise Texture, Bump with a Height input, ...) makes the shader input it feeds
+Bump (its Height evaluated at three points: program.BUMP_BANKS). Anything else (a Noise
+Texture, ...) makes the shader input it feeds
 fall back to that input's own value, and the material gets one message saying what the user
 sees: "material 'Wood': its Noise Texture is not supported: Base Color renders as the constant
 (0.8, 0.8, 0.8)". A node cycle or a group without a Group Output is reported the same way.
@@ -71,6 +75,8 @@ class Attributes:
         self.tangents: set = set()
         self.needs_generated = False
         self.needs_object = False
+        self.needs_object_normal = False      # object-space Normal Maps: the object's normal matrix
+        self.needs_position = False           # Bump: world positions of the corners
 
     def _index(self, names: list, name: str, limit: int, what: str) -> int:
         if name not in names:
@@ -198,7 +204,7 @@ class _Compiler:
     # -- node outputs -------------------------------------------------------------------------------
     def output(self, ctx, node, out, into):
         """(Value, socket type) of output socket `out` of node in group context ctx."""
-        key = (ctx, node.as_pointer(), out.identifier)
+        key = (ctx, node.as_pointer(), out.identifier, self.b.bank)
         if key in self.memo:
             return self.memo[key]
         if key in self.active:
@@ -247,7 +253,7 @@ class _Compiler:
         handler = _NODES.get(t)
         if handler is None:
             raise Unsupported(f"its {_label(node)} is not supported")
-        nkey = (ctx, node.as_pointer())
+        nkey = (ctx, node.as_pointer(), self.b.bank)
         res = self.node_memo.get(nkey)
         if res is None or not isinstance(res, dict):
             res = handler(self, ctx, node, out)
@@ -327,10 +333,14 @@ def _rgb(c, ctx, node, out):
 def _tex_image(c, ctx, node, out):
     image = node.image
     alpha_used = any(_active_link_out(s) for s in node.outputs if s.name == "Alpha")
-    k, srgb_note = c.images.index_of(image, c) if image is not None else (None, None)
+    k, srgb_note = c.images.index_of(image, c, node.image_user) if image is not None else (None, None)
     if k is None:
         what = f"its Image Texture '{node.name}' has no image" if image is None else \
             f"image '{image.name}' ({image.filepath or 'packed'}) is missing or empty"
+        if image is not None and image.source == "SEQUENCE":
+            from .images import sequence_frame, sequence_path
+            what = (f"frame {sequence_frame(node.image_user, c.images.frame)} of image sequence '{image.name}' "
+                    f"({sequence_path(image, sequence_frame(node.image_user, c.images.frame))}) is missing")
         c.notes.append(f"{what}: it renders magenta")
         return {"Color": c.b.const(MAGENTA), "Alpha": c.b.const(1.0)}
     if node.projection != "FLAT":
@@ -550,8 +560,10 @@ def _attribute(c, ctx, node, out):
 
 def _normal_map(c, ctx, node, out):
     space = node.space
-    if space not in ("TANGENT", "WORLD", "BLENDER_WORLD"):
+    if space not in P.NORMALMAP_SPACES:
         raise Unsupported(f"its Normal Map in {space.replace('_', ' ').title()} space is not supported")
+    if space in ("OBJECT", "BLENDER_OBJECT") and not c.world:
+        c.attrs.needs_object_normal = True
     strength = c.input(ctx, node, "Strength", 1)
     col = c.input(ctx, node, "Color", 3)
     uvset = 0
@@ -565,10 +577,33 @@ def _normal_map(c, ctx, node, out):
 
 
 def _bump(c, ctx, node, out):
+    """Cycles' Bump (svm_bump): the Height evaluated at the hit and at two offset points (the
+    program's bump banks), the normal tilted by the surface gradient of their differences."""
+    normal = c.vector_or(ctx, node, "Normal", c.normal)
     h = node.inputs.get("Height")
-    if h is not None and _active_link(h) is not None:
-        raise Unsupported("its Bump node is not supported")
-    return c.vector_or(ctx, node, "Normal", c.normal)
+    if h is None or _active_link(h) is None or c.world:
+        return normal
+    if c.b.bank != 0:
+        raise Unsupported("its Bump node's Height depends on another Bump node, which is not supported")
+    hs = []
+    try:
+        for bank in range(P.BUMP_BANKS):
+            c.b.bank = bank
+            hs.append(c.input(ctx, node, "Height", 1))
+        c.b.bank = 1
+        p1 = c.b.attr(P.A_P, 3)
+        c.b.bank = 2
+        p2 = c.b.attr(P.A_P, 3)
+    finally:
+        c.b.bank = 0
+    if all(v.known for v in hs):
+        return normal
+    c.attrs.needs_position = True
+    p0 = c.b.attr(P.A_P, 3)
+    dx, dy = c.per_channel("SUBTRACT", p1, p0), c.per_channel("SUBTRACT", p2, p0)
+    args = c.b.join([c.input(ctx, node, "Strength", 1), c.input(ctx, node, "Distance", 1)] + hs)
+    dp = c.b.join([c.b.part(dx, i) for i in range(3)] + [c.b.part(dy, i) for i in range(3)])
+    return c.b.op(P.OP_BUMP, 3, a=args, b=normal, c=dp, p=1 if node.invert else 0)
 
 
 def _checker(c, ctx, node, out):
@@ -673,12 +708,13 @@ SUPPORTED_NODES = frozenset(_NODES) | {"REROUTE", "GROUP", "GROUP_INPUT"}
 class Compiled:
     """The result of compile_material (see the module docstring)."""
 
-    def __init__(self, program, kind, constants, node=None, uses=(frozenset(), frozenset())):
+    def __init__(self, program, kind, constants, node=None, uses=(frozenset(), frozenset()), subs=()):
         self.program = program
         self.kind = kind
         self.constants = constants
         self.node = node          # the shader node the inputs were read from (None: none)
         self.uses = uses          # (UV map names, colour attribute names) its program reads
+        self.subs = subs          # kind "MIX": the two shaders' Compiled (program.O_MIX picks one per hit)
 
 
 def _shader_source(c, ctx, sock):
@@ -720,11 +756,55 @@ def _slot_inputs(kind):
 
 
 _KINDS = {"BSDF_PRINCIPLED": "PRINCIPLED", "BSDF_DIFFUSE": "DIFFUSE", "EMISSION": "EMISSION",
-          "BSDF_TRANSPARENT": "TRANSPARENT"}
+          "BSDF_TRANSPARENT": "TRANSPARENT", "HOLDOUT": "HOLDOUT"}
 
 
-def compile_material(material, images, attrs: Attributes, warnings: list) -> Compiled:
-    """The program of one Blender material (see the module docstring); messages to warnings."""
+MAX_MIX_DEPTH = 3        # nested Mix Shaders between opaque shaders compiled as per-hit choices
+
+
+def _mix_of_shaders(c, node, ctx, alpha, material, images, attrs, warnings, depth):
+    """A Mix Shader between two shaders that are not Transparent BSDFs, whose factor varies over
+    the surface or whose sides have per-hit inputs: a Compiled of kind "MIX" whose program gives
+    the factor (program.O_MIX) and the opacity, and the two sides compiled on their own (the
+    kernel picks one side per hit with probability 1 − factor / factor, as Cycles samples a
+    closure in proportion to its weight). None when the constant reduction is exact (material.py
+    mixes the two sides' lobes) or a side is something else."""
+    if depth >= MAX_MIX_DEPTH:
+        return None
+    n1, ctx1 = _shader_source(c, ctx, node.inputs[1])
+    n2, ctx2 = _shader_source(c, ctx, node.inputs[2])
+    if n1 is None or n2 is None:
+        return None
+    fac = c.clamp01(c.input(ctx, node, "Fac", 1))
+    subs = [compile_material(material, images, attrs, warnings, start=(n, cx), depth=depth + 1)
+            for n, cx in ((n1, ctx1), (n2, ctx2))]
+    if not all(s.kind in ("PRINCIPLED", "DIFFUSE", "MIX", "HOLDOUT") for s in subs):
+        return None
+    if any(s.kind != "MIX" and (s.program.constant_outputs()[P.O_EMISSION_STRENGTH] != 0.0
+                                 or P.O_EMISSION_STRENGTH in _varying_outputs(s.program)) for s in subs):
+        return None                      # emission stays with the constant reduction (light sampling)
+    if fac.known and not any(s.program.varying for s in subs):
+        return None
+    outputs = {P.O_MIX: fac}
+    if alpha is not None:
+        outputs[P.O_ALPHA] = alpha
+    prog = c.b.finish(outputs, SLOT_DEFAULTS)
+    prog.varying = True                  # it runs at every hit: it picks the side
+    uses = (frozenset(c.uses[0]).union(*(s.uses[0] for s in subs)),
+            frozenset(c.uses[1]).union(*(s.uses[1] for s in subs)))
+    return Compiled(prog, "MIX", {}, None, uses, subs)
+
+
+def _varying_outputs(prog) -> set:
+    """The output slots a program writes by an instruction (per hit)."""
+    written = {int(r[1]) for r in prog.code} if len(prog.code) else set()
+    return {slot for slot in range(P.O_N) if int(prog.outs[slot]) in written}
+
+
+def compile_material(material, images, attrs: Attributes, warnings: list, start=None, depth=0) -> Compiled:
+    """The program of one Blender material (see the module docstring); messages to warnings.
+    start: (shader node, group context) to compile from instead of the output's Surface (one
+    side of a Mix Shader); depth: Mix Shaders above it."""
     c = _Compiler(material, images, attrs, warnings)
     tree = material.node_tree if material is not None and material.use_nodes else None
     out = tree.get_output_node("CYCLES") if tree is not None else None
@@ -732,7 +812,10 @@ def compile_material(material, images, attrs: Attributes, warnings: list) -> Com
     outputs, constants, kind, shader = {}, {}, None, None
     alpha = None
     try:
-        node, ctx = _shader_source(c, (), surface) if surface is not None else (None, ())
+        if start is not None:
+            node, ctx = start
+        else:
+            node, ctx = _shader_source(c, (), surface) if surface is not None else (None, ())
         # A Mix Shader with a Transparent BSDF on one side: its factor is the opacity.
         for _ in range(8):
             if node is None or node.type != "MIX_SHADER" or node.mute:
@@ -747,6 +830,11 @@ def compile_material(material, images, attrs: Attributes, warnings: list) -> Com
             keep = c.math("SUBTRACT", c.b.const(1.0), fac) if t2 else fac
             alpha = keep if alpha is None else c.math("MULTIPLY", alpha, keep)
             node, ctx = (n2, ctx2) if t1 else (n1, ctx1)
+        if node is not None and node.type == "MIX_SHADER" and not node.mute:
+            mixed = _mix_of_shaders(c, node, ctx, alpha, material, images, attrs, warnings, depth)
+            if mixed is not None:
+                _report(c, material, warnings)
+                return mixed
     except Unsupported as e:
         c.problems.append((e.what, "Surface", None))
         node, ctx = None, ()
@@ -799,12 +887,17 @@ def compile_material(material, images, attrs: Attributes, warnings: list) -> Com
     if P.O_NORMAL not in outputs:
         outputs[P.O_NORMAL] = c.b.const((0.0, 0.0, 0.0))     # the hit's own normal
     prog = c.b.finish(outputs, SLOT_DEFAULTS)
+    _report(c, material, warnings)
+    return Compiled(prog, kind, constants, shader, c.uses)
+
+
+def _report(c, material, warnings: list) -> None:
+    """The material's one message (what could not be compiled, and what renders instead)."""
     name = material.name if material is not None else "Default"
     parts = [f"{what}: {label} renders as the constant {_fmt(fb)}" if fb is not None else what
              for what, label, fb in c.problems] + c.notes
     if parts:
         warnings.append(f"material '{name}': " + "; ".join(dict.fromkeys(parts)))
-    return Compiled(prog, kind, constants, shader, c.uses)
 
 
 def compile_world(world, images, warnings: list):
@@ -898,7 +991,8 @@ def constant_material(compiled: Compiled, material, warnings: list):
     from native import scene as native_scene
     from .material import _Converter
     name = material.name if material is not None else "Default"
-    if compiled.kind == "TRANSPARENT":
+    if compiled.kind in ("TRANSPARENT", "HOLDOUT"):
+        # no lobes: a Transparent BSDF's program lets every ray through; a Holdout absorbs
         return native_scene.Material(name=name, diffuse=(0.0, 0.0, 0.0))
     conv = _Converter(material, warnings)
     node = _Node(compiled.node, compiled.constants)

@@ -35,6 +35,7 @@ def gather(ctr, chunk, nrows, keep, ray, out, nxt, start):
                 d32[q, c] = d[i, c]
                 beta2[q, c] = beta[i, c]
                 p2[q, c] = p[i, c]
+            for c in range(cnt.shape[1]):
                 cnt2[q, c] = cnt[i, c]
             pdf2[q] = pdf[i]
             term2[q] = term[i]

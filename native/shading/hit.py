@@ -39,17 +39,20 @@ from .textures import ImageStore
 ROUGH_VALUES = np.array([0.0, 0.01, 0.02, 0.035, 0.05, 0.075, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9,
                          1.0])
 ROUGH_BINS = len(ROUGH_VALUES)
-KIND_NONE, KIND_PRINCIPLED, KIND_DIFFUSE, KIND_EMISSION, KIND_TRANSPARENT = 0, 1, 2, 3, 4
+KIND_NONE, KIND_PRINCIPLED, KIND_DIFFUSE, KIND_EMISSION, KIND_TRANSPARENT, KIND_MIX = 0, 1, 2, 3, 4, 5
 KINDS = {None: KIND_NONE, "PRINCIPLED": KIND_PRINCIPLED, "DIFFUSE": KIND_DIFFUSE, "EMISSION": KIND_EMISSION,
-         "TRANSPARENT": KIND_TRANSPARENT}
+         "TRANSPARENT": KIND_TRANSPARENT, "MIX": KIND_MIX}
+MAX_MIX_CHAIN = 4          # Mix Shaders of shaders followed at one hit (the compiler nests at most 3)
 # Corner attribute layout (ShadingData.layout): column of UV set j, colour set j, tangent set j
-# (−1: absent), then Generated and Object coordinates.
+# (−1: absent), then Generated and Object coordinates and the object's normal matrix.
 L_UV = 0
 L_COLOR = L_UV + P.MAX_UV
 L_TANGENT = L_COLOR + P.MAX_COLOR
 L_GEN = L_TANGENT + P.MAX_UV
 L_OBJ = L_GEN + 1
-L_N = L_OBJ + 1
+L_OBJN = L_OBJ + 1
+L_POS = L_OBJN + 1          # world positions of the corners (Bump: the offset banks' P)
+L_N = L_POS + 1
 
 _J = dict(cache=True, nogil=True, error_model="numpy")
 
@@ -63,10 +66,14 @@ class ShadingData:
     images:   textures.ImageStore.
     corner:   (T, 3, C) float32 per-triangle-corner attributes, columns per `layout`:
               UV (u, v), colour (r, g, b, a), tangent (world xyz, bitangent sign), Generated (3),
-              Object (3); C may be 0.
+              Object (3), object normal matrix (9, M₃⁻ᵀ row-major, equal at the 3 corners); C may be 0.
     layout:   (L_N,) int64 column of each attribute set, −1 when absent.
     world:    a program for the world's background (O_EMISSION × O_EMISSION_STRENGTH at the
               escaped direction), or None.
+    transparent_max: Cycles' Transparent bounce limit (scene.cycles.transparent_max_bounces):
+              surfaces a path passes through, and transparent surfaces a shadow ray crosses.
+    mixes:    (M, 2) int64: for a material of kind "MIX" (a Mix Shader of two shaders) the
+              material indices of its two sides, −1 elsewhere (None: no such material).
     """
     programs: list = field(default_factory=list)
     kinds: list = field(default_factory=list)
@@ -74,14 +81,28 @@ class ShadingData:
     corner: np.ndarray = field(default_factory=lambda: np.zeros((0, 3, 0), np.float32))
     layout: np.ndarray = field(default_factory=lambda: np.full(L_N, -1, np.int64))
     world: object = None
+    transparent_max: int = 8
+    mixes: object = None
 
     def any_varying(self) -> bool:
         return any(needs_hit(p) for p in self.programs)
+
+    def any_transparent(self) -> bool:
+        """Can any surface let a ray through (Alpha below 1 somewhere, a Transparent BSDF)?"""
+        return any(can_pass(p, k) for p, k in zip(self.programs, self.kinds))
 
 
 def needs_hit(prog) -> bool:
     """Does material's program run at hits: it varies, or its constant Alpha is below 1."""
     return prog is not None and (prog.varying or prog.constant_outputs()[P.O_ALPHA] < 1.0)
+
+
+def can_pass(prog, kind) -> bool:
+    """Can material's surface let rays through: a Transparent BSDF, or an Alpha that varies or is
+    below 1 (program.O_ALPHA)."""
+    if prog is None:
+        return False
+    return kind == "TRANSPARENT" or bool(_varying_slots(prog)[P.O_ALPHA]) or prog.constant_outputs()[P.O_ALPHA] < 1.0
 
 
 def variants(materials: list, shading: ShadingData | None):
@@ -159,7 +180,8 @@ def pack(shading: ShadingData | None, rows: np.ndarray, em_var: np.ndarray, mate
     store's arrays, corner (T, 3, C) float32, layout (L_N,) int64, emission per hit (M,) bool, Ē
     per material-table row (M',) float64 (e_avg: the glossy lobe's Multiscatter GGX Ē, 1 without;
     native.albedo, which the caller reads: this package sits beside the kernels and imports
-    nothing above them). materials: the table's rows (variants included)."""
+    nothing above them), mixes (M, 2) int64 (ShadingData.mixes), banks (M,) bool: the program
+    reads the bump banks. materials: the table's rows (variants included)."""
     n_materials = len(materials)
     progs = list(shading.programs[:n_materials]) if shading is not None else []
     progs += [None] * (n_materials - len(progs))
@@ -179,11 +201,24 @@ def pack(shading: ShadingData | None, rows: np.ndarray, em_var: np.ndarray, mate
     corner = shading.corner if shading is not None and shading.corner.size else np.zeros((max(n_triangles, 1), 3, 1),
                                                                                           np.float32)
     layout = shading.layout if shading is not None else np.full(L_N, -1, np.int64)
+    mixes = np.full((n_materials, 2), -1, np.int64)
+    if shading is not None and shading.mixes is not None and len(shading.mixes):
+        k = min(len(shading.mixes), n_materials)
+        mixes[:k] = shading.mixes[:k]
+    # Materials whose program reads the bump banks (or one of whose Mix Shader sides does).
+    banks = np.zeros(n_materials, np.bool_)
+    for m in range(n_materials):
+        c0, n = pk.table[m, 0], pk.table[m, 1]
+        rows_ = pk.code[c0:c0 + n]
+        banks[m] = bool(((rows_[:, 0] == P.OP_ATTR) & (rows_[:, 2] >= P.ATTR_BANK)).any()) if n else False
+    for _ in range(MAX_MIX_CHAIN):
+        for m in np.flatnonzero(mixes[:, 0] >= 0):
+            banks[m] |= banks[mixes[m, 0]] | banks[mixes[m, 1]]
     return (pk.code, pk.init, pk.table, pk.outs, pk.curves, np.ascontiguousarray(pk.varying, np.bool_), fallback,
             kinds, np.ascontiguousarray(rows, np.int64), meta, u8, u16, f32,
             np.ascontiguousarray(corner, np.float32), np.ascontiguousarray(layout, np.int64),
             np.ascontiguousarray(np.concatenate([em_var, np.zeros(n_materials - len(em_var), bool)]), np.bool_),
-            np.ascontiguousarray(e_avg, np.float64))
+            np.ascontiguousarray(e_avg, np.float64), mixes, banks)
 
 
 @njit(**_J)
@@ -194,29 +229,48 @@ def _corner(corner, prim, w, u, v, col, n, attrs, off):
 
 
 @njit(**_J)
-def hit_attributes(sh, prim, b1, b2, p, n, ng, wo, camera):
-    """The hit's attribute array (program.ATTR_N,) float64 (program.A_* layout)."""
+def hit_attributes(sh, prim, b1, b2, p, n, ng, wo, camera, banks=False):
+    """The hit's attribute array (program.ATTR_N,) float64 (program.A_* layout); with banks,
+    banks 1 and 2 too: the attributes at barycentrics (b1 + δ, b2) and (b1, b2 + δ), δ =
+    program.BUMP_DELTA (the same normals, ray and object). Without banks the array is bank 0's
+    (ATTR_BANK,): the program reads no further (pack's banks flag comes from its code)."""
+    attrs = np.zeros(P.ATTR_N if banks else P.ATTR_BANK)
+    _bank(sh, prim, np.float64(b1), np.float64(b2), p, n, ng, wo, camera, attrs, 0)
+    if banks:
+        for k in range(1, P.BUMP_BANKS):
+            o = k * P.ATTR_BANK
+            for j in range(P.ATTR_BANK):
+                attrs[o + j] = attrs[j]
+            u = np.float64(b1) + (P.BUMP_DELTA if k == 1 else 0.0)
+            v = np.float64(b2) + (P.BUMP_DELTA if k == 2 else 0.0)
+            _bank(sh, prim, u, v, p, n, ng, wo, camera, attrs, o)
+            layout = sh[14]
+            if layout[L_POS] >= 0:
+                _corner(sh[13], prim, 1.0 - u - v, u, v, layout[L_POS], 3, attrs, o + P.A_P)
+    return attrs
+
+
+@njit(**_J)
+def _bank(sh, prim, u, v, p, n, ng, wo, camera, attrs, base):
+    """One bank of hit_attributes at barycentrics (u, v), written from attrs[base]."""
     corner = sh[13]
     layout = sh[14]
-    attrs = np.zeros(P.ATTR_N)
     for j in range(3):
-        attrs[P.A_P + j] = p[j]
-        attrs[P.A_N + j] = n[j]
-        attrs[P.A_NG + j] = ng[j]
-        attrs[P.A_I + j] = wo[j]
-    attrs[P.A_RAY] = 1.0 if camera else 0.0
-    attrs[P.A_RAY + 5] = 0.0 if camera else 1.0
-    u = np.float64(b1)
-    v = np.float64(b2)
+        attrs[base + P.A_P + j] = p[j]
+        attrs[base + P.A_N + j] = n[j]
+        attrs[base + P.A_NG + j] = ng[j]
+        attrs[base + P.A_I + j] = wo[j]
+    attrs[base + P.A_RAY] = 1.0 if camera else 0.0
+    attrs[base + P.A_RAY + 5] = 0.0 if camera else 1.0
     w = 1.0 - u - v
     for s in range(P.MAX_UV):
         c = layout[L_UV + s]
         if c >= 0:
-            _corner(corner, prim, w, u, v, c, 2, attrs, P.A_UV + 3 * s)
+            _corner(corner, prim, w, u, v, c, 2, attrs, base + P.A_UV + 3 * s)
         c = layout[L_TANGENT + s]
         if c >= 0:
-            _corner(corner, prim, w, u, v, c, 4, attrs, P.A_TANGENT + 4 * s)
-            o = P.A_TANGENT + 4 * s
+            _corner(corner, prim, w, u, v, c, 4, attrs, base + P.A_TANGENT + 4 * s)
+            o = base + P.A_TANGENT + 4 * s
             # Cycles: the tangent orthogonalised against the interpolated normal, the sign kept
             tn = attrs[o] * n[0] + attrs[o + 1] * n[1] + attrs[o + 2] * n[2]
             t0 = attrs[o] - tn * n[0]
@@ -231,12 +285,14 @@ def hit_attributes(sh, prim, b1, b2, p, n, ng, wo, camera):
     for s in range(P.MAX_COLOR):
         c = layout[L_COLOR + s]
         if c >= 0:
-            _corner(corner, prim, w, u, v, c, 4, attrs, P.A_COLOR + 4 * s)
+            _corner(corner, prim, w, u, v, c, 4, attrs, base + P.A_COLOR + 4 * s)
     if layout[L_GEN] >= 0:
-        _corner(corner, prim, w, u, v, layout[L_GEN], 3, attrs, P.A_GEN)
+        _corner(corner, prim, w, u, v, layout[L_GEN], 3, attrs, base + P.A_GEN)
     if layout[L_OBJ] >= 0:
-        _corner(corner, prim, w, u, v, layout[L_OBJ], 3, attrs, P.A_OBJ)
-    return attrs
+        _corner(corner, prim, w, u, v, layout[L_OBJ], 3, attrs, base + P.A_OBJ)
+    if layout[L_OBJN] >= 0:
+        for j in range(9):
+            attrs[base + P.A_OBJN + j] = corner[prim, 0, layout[L_OBJN] + j]
 
 
 @njit(**_J)
@@ -249,17 +305,30 @@ def closure_inputs(sh, m, prim, b1, b2, p, n, ng, wo, camera, u):
     code, init, table, outs, curves, varying, fallback, kinds, rows = sh[0], sh[1], sh[2], sh[3], sh[4], sh[5], \
         sh[6], sh[7], sh[8]
     meta, u8, u16, f32 = sh[9], sh[10], sh[11], sh[12]
-    attrs = hit_attributes(sh, prim, b1, b2, p, n, ng, wo, camera)
+    mixes = sh[17]
+    attrs = hit_attributes(sh, prim, b1, b2, p, n, ng, wo, camera, sh[18][m])
     out = np.empty(P.O_N)
-    run(code, init, table, outs, curves, m, attrs, meta, u8, u16, f32, out)
-    for j in range(P.O_N):
-        if not math.isfinite(out[j]):
-            out[j] = fallback[m, j]
     one = (1.0, 1.0, 1.0)
-    alpha = min(max(out[P.O_ALPHA], 0.0), 1.0)
-    if u >= alpha:
-        return True, m, n, one, one, (-1.0, -1.0, -1.0), (0.0, 0.0, 0.0)
-    u = u / alpha if alpha > 0 else 0.0
+    for _ in range(MAX_MIX_CHAIN):
+        run(code, init, table, outs, curves, m, attrs, meta, u8, u16, f32, out)
+        for j in range(P.O_N):
+            if not math.isfinite(out[j]):
+                out[j] = fallback[m, j]
+        alpha = min(max(out[P.O_ALPHA], 0.0), 1.0)
+        if u >= alpha:
+            return True, m, n, one, one, (-1.0, -1.0, -1.0), (0.0, 0.0, 0.0)
+        u = u / alpha if alpha > 0 else 0.0
+        if kinds[m] != KIND_MIX:
+            break
+        # A Mix Shader of two shaders: side 2 with probability Fac (Cycles picks a closure in
+        # proportion to its weight), the number rescaled for the next decision.
+        f = min(max(out[P.O_MIX], 0.0), 1.0)
+        if u < 1.0 - f:
+            u = u / (1.0 - f)
+            m = mixes[m, 0]
+        else:
+            u = (u - (1.0 - f)) / f if f > 0.0 else 0.0
+            m = mixes[m, 1]
     kind = kinds[m]
     s = max(out[P.O_EMISSION_STRENGTH], 0.0)
     em = (max(out[P.O_EMISSION] * s, 0.0), max(out[P.O_EMISSION + 1] * s, 0.0), max(out[P.O_EMISSION + 2] * s, 0.0))
@@ -297,6 +366,25 @@ def closure_inputs(sh, m, prim, b1, b2, p, n, ng, wo, camera, u):
     return False, row, normal, dt, gt, f0, em
 
 
+@njit(**_J)
+def shadow_transmittance(sh, m, prim, b1, b2, p, n, ng, wo):
+    """The fraction of light a shadow ray keeps crossing material m (varying: sh[5][m]) at one
+    hit: 1 − Alpha, as Cycles' transparent shadows (shade_shadow.h: the shadow throughput times
+    the transparent closures' weight), with the Light Path flags of a shadow ray."""
+    code, init, table, outs, curves, fallback = sh[0], sh[1], sh[2], sh[3], sh[4], sh[6]
+    meta, u8, u16, f32 = sh[9], sh[10], sh[11], sh[12]
+    attrs = hit_attributes(sh, prim, b1, b2, p, n, ng, wo, False, sh[18][m])
+    for k in range(len(attrs) // P.ATTR_BANK):
+        attrs[k * P.ATTR_BANK + P.A_RAY + 1] = 1.0          # Is Shadow Ray
+        attrs[k * P.ATTR_BANK + P.A_RAY + 5] = 0.0          # not a reflection ray
+    out = np.empty(P.O_N)
+    run(code, init, table, outs, curves, m, attrs, meta, u8, u16, f32, out)
+    a = out[P.O_ALPHA]
+    if not math.isfinite(a):
+        a = fallback[m, P.O_ALPHA]
+    return 1.0 - min(max(a, 0.0), 1.0)
+
+
 def masked(shading: ShadingData | None, keep: np.ndarray):
     """shading with the per-triangle arrays of the triangles `keep` (T,) bool only (validation
     drops degenerate triangles)."""
@@ -307,7 +395,9 @@ def masked(shading: ShadingData | None, keep: np.ndarray):
 
 def to_arrays(shading: ShadingData) -> tuple:
     """(arrays {name: ndarray}, header dict) for Scene.save."""
-    arrays = {"sh_corner": shading.corner, "sh_layout": shading.layout}
+    arrays = {"sh_corner": shading.corner, "sh_layout": shading.layout,
+              "sh_mixes": np.asarray(shading.mixes if shading.mixes is not None else np.zeros((0, 2)),
+                                     np.int64).reshape(-1, 2)}
     meta, u8, u16, f32 = shading.images.arrays() if shading.images.names else (np.zeros((0, 4), np.int64),) + \
         (np.zeros(0, np.uint8), np.zeros(0, np.uint16), np.zeros(0, np.float32))
     arrays.update(sh_img_meta=meta, sh_img_u8=u8, sh_img_u16=u16, sh_img_f32=f32)
@@ -319,7 +409,7 @@ def to_arrays(shading: ShadingData) -> tuple:
             arrays[f"sh_init_{m}"] = prog.init
             arrays[f"sh_outs_{m}"] = prog.outs
             arrays[f"sh_curves_{m}"] = np.asarray(prog.curves, np.float64).reshape(-1, 4)
-    header = {"kinds": [k for k in shading.kinds], "programs": has,
+    header = {"kinds": [k for k in shading.kinds], "programs": has, "transparent_max": int(shading.transparent_max),
               "varying": [bool(p.varying) if p is not None else False for p in shading.programs],
               "images": list(shading.images.names)}
     return arrays, header
@@ -347,6 +437,19 @@ def from_arrays(z, header: dict) -> ShadingData:
                                    arr("sh_img_u16", np.uint16, 1), arr("sh_img_f32", np.float32, 1))
     corner = arr("sh_corner", np.float32, 3)
     layout = arr("sh_layout", np.int64, 1)
+    if len(layout) < L_N:                      # a scene saved before later attribute sets existed
+        layout = np.concatenate([layout, np.full(L_N - len(layout), -1, np.int64)])
     if len(layout) != L_N or layout.max(initial=-1) >= max(corner.shape[2], 0) + 1:
         raise ValueError("'sh_layout' does not fit 'sh_corner'")
-    return ShadingData(progs, list(header["kinds"]), store, corner, layout)
+    tmax = int(header.get("transparent_max", 8))
+    if not 0 <= tmax <= 1024:
+        raise ValueError("'transparent_max' must be within 0..1024")
+    kinds = list(header["kinds"])
+    mixes = arr("sh_mixes", np.int64, 2) if "sh_mixes" in z.files else np.zeros((0, 2), np.int64)
+    for m, (a, b) in enumerate(mixes.tolist()):
+        is_mix = m < len(kinds) and kinds[m] == "MIX"
+        if is_mix != (a >= 0) or is_mix and not (0 <= a < len(kinds) and 0 <= b < len(kinds) and a != m != b):
+            raise ValueError(f"'sh_mixes' row {m} does not name the two sides of a Mix Shader material")
+    if any(k == "MIX" for k in kinds[len(mixes):]):
+        raise ValueError("a Mix Shader material has no 'sh_mixes' row")
+    return ShadingData(progs, kinds, store, corner, layout, transparent_max=tmax, mixes=mixes)

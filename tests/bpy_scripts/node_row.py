@@ -7,7 +7,8 @@ SPEC_JSON: {"world": [r, g, b], "sun": strength (optional; a sun from the camera
 x = 2.2 (k − (K − 1)/2); an orthographic camera looks down +y with ortho scale 2.2 K, so plane k
 covers the middle 2/2.2 of the k-th square of a K : 1 image. Images are made here from a fixed
 seed and packed into the file (both renderers read the same pixels). The recipes (RECIPES) each
-build one material from the nodes named in their docstring.
+build one material from the nodes named in their docstring (and some, objects in front of the
+plane: occluders of transparent shadows).
 """
 import json
 import math
@@ -18,7 +19,7 @@ import sys
 import bpy
 
 
-def _image(name, w, h, seed, alpha=False, noncolor=False, normal=False, float_buffer=False):
+def _image(name, w, h, seed, alpha=False, noncolor=False, normal=False, float_buffer=False, save_to=None):
     rnd = random.Random(seed)
     img = bpy.data.images.new(name, w, h, alpha=alpha, float_buffer=float_buffer)
     if noncolor or normal:      # before the pixels: a colour-space change reloads a generated image
@@ -33,7 +34,11 @@ def _image(name, w, h, seed, alpha=False, noncolor=False, normal=False, float_bu
             px += [rnd.random(), rnd.random(), rnd.random(), rnd.uniform(0.2, 1.0) if alpha else 1.0]
     img.pixels = px
     img.file_format = "OPEN_EXR" if float_buffer else "PNG"
-    img.pack()
+    if save_to:                 # an external file instead of packed pixels
+        img.filepath_raw = save_to
+        img.save()
+    else:
+        img.pack()
     return img
 
 
@@ -216,6 +221,121 @@ def normal_map_metal_rough():
     return m
 
 
+def normal_map_object():
+    """Normal Map in Object space (the plane's object frame is rotated from the world's), strength 0.8."""
+    m, nt, b = _new("normal_map_object")
+    t = _tex(nt, _image("nrm_obj", 4, 4, 13, normal=True), "Linear", "REPEAT")
+    no = nt.nodes.new("ShaderNodeNormalMap")
+    no.space = "OBJECT"
+    no.inputs["Strength"].default_value = 0.8
+    nt.links.new(t.outputs["Color"], no.inputs["Color"])
+    nt.links.new(no.outputs["Normal"], b.inputs["Normal"])
+    b.inputs["Base Color"].default_value = (0.7, 0.6, 0.4, 1)
+    b.inputs["Roughness"].default_value = 0.3
+    return m
+
+
+def image_sequence():
+    """Image Texture of an image sequence (files seq_001..004.png beside the .blend; Frames 3,
+    Start Frame 1, Offset 1, Cyclic) at scene frame 6: it shows file 4 ((6 − 1 + 1) mod 3 = 0,
+    which is frame 3, + Offset 1); the other files differ, so a wrong choice shows."""
+    m, nt, b = _new("image_sequence")
+    folder = os.path.dirname(OUT)
+    for j in range(1, 5):
+        _image(f"seq_{j:03d}", 3, 3, 20 + j, save_to=os.path.join(folder, f"seq_{j:03d}.png"))
+    seq = bpy.data.images.load(os.path.join(folder, "seq_001.png"))
+    seq.source = "SEQUENCE"
+    t = _tex(nt, seq, "Closest", "REPEAT")
+    u = t.image_user
+    u.frame_duration, u.frame_start, u.frame_offset, u.use_cyclic = 3, 1, 1, True
+    bpy.context.scene.frame_current = 6
+    nt.links.new(t.outputs["Color"], b.inputs["Base Color"])
+    return m
+
+
+def mix_shader_varying():
+    """Mix Shader whose factor varies (a Checker's Fac through a Math Multiply Add: 0.2 / 0.9)
+    between a Diffuse BSDF with an image colour and a metallic Principled BSDF (a per-hit choice
+    of shader)."""
+    m = bpy.data.materials.new("mix_shader_varying")
+    m.use_nodes = True
+    nt = m.node_tree
+    b = nt.nodes["Principled BSDF"]
+    b.inputs["Base Color"].default_value = (0.9, 0.7, 0.3, 1)
+    b.inputs["Metallic"].default_value = 1.0
+    b.inputs["Roughness"].default_value = 0.35
+    df = nt.nodes.new("ShaderNodeBsdfDiffuse")
+    t = _tex(nt, _image("mixd", 4, 4, 14), "Linear", "REPEAT")
+    nt.links.new(t.outputs["Color"], df.inputs["Color"])
+    ch = nt.nodes.new("ShaderNodeTexChecker")
+    ch.inputs["Scale"].default_value = 2.5
+    ma = nt.nodes.new("ShaderNodeMath")
+    ma.operation = "MULTIPLY_ADD"
+    ma.inputs[1].default_value, ma.inputs[2].default_value = 0.7, 0.2
+    nt.links.new(ch.outputs["Fac"], ma.inputs[0])
+    mix = nt.nodes.new("ShaderNodeMixShader")
+    nt.links.new(ma.outputs[0], mix.inputs["Fac"])
+    nt.links.new(df.outputs[0], mix.inputs[1])
+    nt.links.new(b.outputs[0], mix.inputs[2])
+    nt.links.new(mix.outputs[0], nt.nodes["Material Output"].inputs["Surface"])
+    return m
+
+
+def holdout_mix():
+    """Holdout: a Mix Shader of a Holdout and a textured Principled BSDF whose factor is the UV's
+    x mapped to 0.4..1 (Separate XYZ, Map Range), and a small quad of pure Holdout in front of
+    the plane's lower part."""
+    m, nt, b = _new("holdout_mix")
+    t = _tex(nt, _image("hold", 4, 4, 15), "Linear", "REPEAT")
+    nt.links.new(t.outputs["Color"], b.inputs["Base Color"])
+    ho = nt.nodes.new("ShaderNodeHoldout")
+    tc = nt.nodes.new("ShaderNodeTexCoord")
+    sx = nt.nodes.new("ShaderNodeSeparateXYZ")
+    nt.links.new(tc.outputs["UV"], sx.inputs["Vector"])
+    mr = nt.nodes.new("ShaderNodeMapRange")
+    mr.inputs["To Min"].default_value = 0.4
+    nt.links.new(sx.outputs["X"], mr.inputs["Value"])
+    mix = nt.nodes.new("ShaderNodeMixShader")
+    nt.links.new(mr.outputs["Result"], mix.inputs["Fac"])
+    nt.links.new(ho.outputs[0], mix.inputs[1])
+    nt.links.new(b.outputs[0], mix.inputs[2])
+    nt.links.new(mix.outputs[0], nt.nodes["Material Output"].inputs["Surface"])
+    hq = bpy.data.materials.new("holdout")
+    hq.use_nodes = True
+    hnt = hq.node_tree
+    hnt.nodes.remove(hnt.nodes["Principled BSDF"])
+    hnt.links.new(hnt.nodes.new("ShaderNodeHoldout").outputs[0], hnt.nodes["Material Output"].inputs["Surface"])
+    return m, lambda ob: _quad("holdout_quad", ob, hq, -0.3, -0.4, 0.4, -0.85, -0.55)
+
+
+def bump_procedural():
+    """Bump (Strength 0.9, Distance 0.6) of a smooth height: Math Sine of 4 × the Generated x
+    plus 0.5 × Cosine of 3 × its y (Separate XYZ, Math), on a glossy Principled BSDF."""
+    m, nt, b = _new("bump_procedural")
+    b.inputs["Base Color"].default_value = (0.6, 0.5, 0.3, 1)
+    b.inputs["Roughness"].default_value = 0.35
+    tc = nt.nodes.new("ShaderNodeTexCoord")
+    sx = nt.nodes.new("ShaderNodeSeparateXYZ")
+    nt.links.new(tc.outputs["Generated"], sx.inputs["Vector"])
+
+    def math(op, a, k):
+        n = nt.nodes.new("ShaderNodeMath")
+        n.operation = op
+        nt.links.new(a, n.inputs[0])
+        n.inputs[1].default_value = k
+        return n.outputs[0]
+    hx = math("SINE", math("MULTIPLY", sx.outputs["X"], 4.0), 0.0)
+    hy = math("MULTIPLY", math("COSINE", math("MULTIPLY", sx.outputs["Y"], 3.0), 0.0), 0.5)
+    add = nt.nodes.new("ShaderNodeMath")
+    nt.links.new(hx, add.inputs[0])
+    nt.links.new(hy, add.inputs[1])
+    bump = nt.nodes.new("ShaderNodeBump")
+    bump.inputs["Strength"].default_value, bump.inputs["Distance"].default_value = 0.9, 0.6
+    nt.links.new(add.outputs[0], bump.inputs["Height"])
+    nt.links.new(bump.outputs["Normal"], b.inputs["Normal"])
+    return m
+
+
 def emission_transparent():
     """Emission Color from an image (Principled, strength 2), inside a Mix Shader with a
     Transparent BSDF whose factor is a Map Range of a Layer Weight... of the UV's x (Separate XYZ)."""
@@ -277,9 +397,62 @@ def vector_math_clamp():
     return m
 
 
+def _quad(name, plane, mat, y, x0, x1, z0=-0.85, z1=0.85):
+    """A quad parallel to `plane`, y in front of it (toward the camera), over x0..x1, z0..z1 of it."""
+    px = plane.location.x
+    verts = [(px + x0, y, z0), (px + x1, y, z0), (px + x1, y, z1), (px + x0, y, z1)]
+    me = bpy.data.meshes.new(name)
+    me.from_pydata(verts, [], [(0, 1, 2, 3)])
+    me.uv_layers.new(name="UVMap")
+    me.materials.append(mat)
+    ob = bpy.data.objects.new(name, me)
+    bpy.context.scene.collection.objects.link(ob)
+    return ob
+
+
+def _textured(name, seed):
+    m, nt, b = _new(name)
+    t = _tex(nt, _image(name, 4, 4, seed), "Linear", "REPEAT")
+    nt.links.new(t.outputs["Color"], b.inputs["Base Color"])
+    return m
+
+
+def alpha_shadow():
+    """Transparent shadows and camera pass-through: a quad in front of the plane whose Principled
+    Alpha is a Checker's Fac mapped to 0.25 / 0.75 (Map Range), casting a partial shadow."""
+    occ, nt, b = _new("alpha_occluder")
+    b.inputs["Base Color"].default_value = (0.9, 0.6, 0.2, 1)
+    ch = nt.nodes.new("ShaderNodeTexChecker")
+    ch.inputs["Scale"].default_value = 2.0
+    mr = nt.nodes.new("ShaderNodeMapRange")
+    mr.inputs["To Min"].default_value, mr.inputs["To Max"].default_value = 0.25, 0.75
+    nt.links.new(ch.outputs["Fac"], mr.inputs["Value"])
+    nt.links.new(mr.outputs["Result"], b.inputs["Alpha"])
+    return _textured("alpha_shadow", 10), lambda ob: _quad("alpha_occ", ob, occ, -0.35, -0.9, 0.3)
+
+
+def transparent_bsdf_shadow():
+    """A Mix Shader of a Transparent BSDF (factor 0.6) and a Diffuse BSDF on a quad in front of
+    the plane: its shadow lets 60 % of the sun through."""
+    occ = bpy.data.materials.new("transparent_occluder")
+    occ.use_nodes = True
+    nt = occ.node_tree
+    nt.nodes.remove(nt.nodes["Principled BSDF"])
+    tr, df, mix = (nt.nodes.new(t) for t in ("ShaderNodeBsdfTransparent", "ShaderNodeBsdfDiffuse",
+                                             "ShaderNodeMixShader"))
+    df.inputs["Color"].default_value = (0.2, 0.5, 0.9, 1)
+    mix.inputs["Fac"].default_value = 0.4
+    nt.links.new(tr.outputs[0], mix.inputs[1])
+    nt.links.new(df.outputs[0], mix.inputs[2])
+    nt.links.new(mix.outputs[0], nt.nodes["Material Output"].inputs["Surface"])
+    return _textured("transparent_bsdf_shadow", 11), lambda ob: _quad("tr_occ", ob, occ, -0.35, -0.3, 0.9)
+
+
 RECIPES = {f.__name__: f for f in (image_linear_repeat, image_closest_extend, image_cubic_mirror, image_clip_alpha,
                                    checker_mix_math, colour_ops, vertex_colour_group, normal_map_metal_rough,
-                                   emission_transparent, vector_math_clamp)}
+                                   emission_transparent, vector_math_clamp, alpha_shadow,
+                                   transparent_bsdf_shadow, normal_map_object, image_sequence,
+                                   mix_shader_varying, holdout_mix, bump_procedural)}
 
 
 def _plane(k, K):
@@ -294,7 +467,12 @@ def _plane(k, K):
     return ob
 
 
+OUT = ""
+
+
 def main(out, spec):
+    global OUT
+    OUT = os.path.abspath(out)
     bpy.ops.wm.read_factory_settings(use_empty=True)
     sc = bpy.context.scene
     w = bpy.data.worlds.new("World")
@@ -310,7 +488,11 @@ def main(out, spec):
     K = len(spec["planes"])
     for k, name in enumerate(spec["planes"]):
         ob = _plane(k, K)
-        ob.data.materials.append(RECIPES[name]())
+        made = RECIPES[name]()
+        mat, extra = made if isinstance(made, tuple) else (made, None)    # extra(plane): more objects
+        ob.data.materials.append(mat)
+        if extra is not None:
+            extra(ob)
     cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
     sc.collection.objects.link(cam)
     sc.camera = cam
