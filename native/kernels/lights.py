@@ -11,6 +11,8 @@ Per shading point / ray / photon:
     pmf_at(lt, x, entry)                  -> that probability for a given emitter (MIS)
     sample(lt, p, u_sel, u0, u1)          -> wi, dist, Li, pdf (× selection probability), delta
     intersect(lt, o, d, tmax, camera)     -> t (inf: none), Le, pdf of the closest analytic emitter
+    emission_along(lt, o, d, tmax, camera, bsdf_pdf) -> t of the closest, Σ MIS-weighted Le of all
+                                             (Cycles' rays pass through lights)
     pdf_mesh(lt, prim, o, x, ng)          -> NEE pdf of a point on an emissive triangle
     escape_term(lt, j, d, camera)         -> Le, pdf of escape term j (world, then angular suns)
     sample_le(lt, u_sel, u_pos, u_dir, u_side, u_tri) -> photon origin, direction, power, spot
@@ -24,7 +26,7 @@ import math
 
 from numba import njit
 
-from .geom import normalize, row3, upper_bound_at
+from .geom import mis_power, normalize, row3, upper_bound_at
 from .light_layout import (AREA_DISK, AREA_RECT, CDF, COUNT, EMIT_TRI, ESC, FIELD_COUNT, HAS_LIGHTS, HITTABLE, KIND, LRAD,
                            P_MESH, P_WORLD, PMF, POINT, POS, RADIUS, SCALARS, SPOT, SUN, TRI_CDF, VIS_CAM, length, offset, row, value)
 from .light_types import (area_pdf_li, area_point, area_sample_le, area_sample_li, mesh_pdf_li, mesh_sample_le,
@@ -132,39 +134,66 @@ def pdf_mesh(lt, prim, o, x, ng):
 
 
 @njit(**_JIT)
+def hit_one(lt, i, o, d, tmax, camera):
+    """Emitter i (area light, point/spot sphere or facing disk) on o + t d, 0 < t < tmax (d unit):
+    (hit, t, Le toward o, its NEE pdf without the selection probability)."""
+    zero = (0.0, 0.0, 0.0)
+    if value(lt, HITTABLE, i) == 0.0 or (camera and value(lt, VIS_CAM, i) == 0.0):
+        return False, INF, zero, 0.0
+    kind = int(value(lt, KIND, i))
+    if kind == AREA_RECT or kind == AREA_DISK:
+        ok, t, pd = area_pdf_li(lt, i, 1.0, o, d, tmax)
+    else:
+        ok, t, pd = point_pdf_li(lt, i, 1.0, o, d, tmax)
+    if not (ok and math.isfinite(t)):
+        return False, INF, zero, 0.0
+    L = row(lt, LRAD, i)
+    if kind == SPOT:
+        c = row(lt, POS, i)
+        dl = normalize((o[0] - c[0], o[1] - c[1], o[2] - c[2]))   # −normalize(pos − o)
+        f = spot_factor(lt, i, dl)
+        L = (L[0] * f, L[1] * f, L[2] * f)
+    return True, t, L, pd
+
+
+@njit(**_JIT)
 def intersect(lt, o, d, tmax, camera):
-    """Closest analytic emitter (area lights, point/spot spheres or facing disks) on o + t d,
-    0 < t < tmax (d unit). Returns t (inf: none), Le toward o, pdf (NEE pdf × selection)."""
+    """Closest analytic emitter on o + t d, 0 < t < tmax (d unit). Returns t (inf: none), Le
+    toward o, pdf (NEE pdf × selection)."""
     t_best = tmax
     Le = (0.0, 0.0, 0.0)
     pdf = 0.0
     best = -1
-    n = int(value(lt, SCALARS, COUNT))
-    for i in range(n):
-        if value(lt, HITTABLE, i) == 0.0:
-            continue
-        if camera and value(lt, VIS_CAM, i) == 0.0:
-            continue
-        kind = int(value(lt, KIND, i))
-        if kind == AREA_RECT or kind == AREA_DISK:
-            ok, t, pd = area_pdf_li(lt, i, 1.0, o, d, t_best)
-        else:
-            ok, t, pd = point_pdf_li(lt, i, 1.0, o, d, t_best)
-        if ok and math.isfinite(t):
-            L = row(lt, LRAD, i)
-            if kind == SPOT:
-                c = row(lt, POS, i)
-                dl = normalize((o[0] - c[0], o[1] - c[1], o[2] - c[2]))   # −normalize(pos − o)
-                f = spot_factor(lt, i, dl)
-                L = (L[0] * f, L[1] * f, L[2] * f)
-            t_best = t
-            Le = L
-            pdf = pd
-            best = i
+    for i in range(int(value(lt, SCALARS, COUNT))):
+        ok, t, L, pd = hit_one(lt, i, o, d, t_best, camera)
+        if ok:
+            t_best, Le, pdf, best = t, L, pd, i
     if best < 0:
         return INF, Le, pdf
     # The selection probability of the emitter hit, from the ray's origin (the shading point).
     return t_best, Le, pdf * pmf_at(lt, o, best)
+
+
+@njit(**_JIT)
+def emission_along(lt, o, d, tmax, camera, bsdf_pdf):
+    """Every analytic emitter on o + t d, 0 < t < tmax: Cycles' rays pass through lights
+    (integrator_shade_light adds the light and continues the ray, counting a transparent
+    bounce), so each one in front of the surface adds its Le, MIS-weighted against NEE from o
+    when the ray was BSDF-sampled (bsdf_pdf > 0; else weight 1). Returns (t of the closest, inf:
+    none; Σ weighted Le)."""
+    t_first = INF
+    e0 = 0.0
+    e1 = 0.0
+    e2 = 0.0
+    for i in range(int(value(lt, SCALARS, COUNT))):
+        ok, t, L, pd = hit_one(lt, i, o, d, tmax, camera)
+        if ok:
+            t_first = min(t_first, t)
+            w = mis_power(bsdf_pdf, pd * pmf_at(lt, o, i)) if bsdf_pdf > 0 else 1.0
+            e0 += L[0] * w
+            e1 += L[1] * w
+            e2 += L[2] * w
+    return t_first, (e0, e1, e2)
 
 
 @njit(**_JIT)

@@ -3,9 +3,10 @@
 One `shade` call does, for every ray of bounce k, everything between two embree queries (paper
 Eq. 4 terms, as integrators/path.py's docstring defines them):
 
-  1. the closest analytic emitter before the surface (lights.intersect; camera rays skip lights
-     hidden from the camera), emission found by the ray with its MIS weight against NEE from the
-     previous vertex (E_k), or the world and angular suns for rays that escape;
+  1. the analytic emitters before the surface (lights.emission_along; camera rays skip lights
+     hidden from the camera; the ray goes on through them, as in Cycles), emission found by the
+     ray with its MIS weight against NEE from the previous vertex (E_k), and the world and
+     angular suns for rays that escape;
   2. at surface hits: position, shading normal (barycentric interpolation), geometric normal,
      the material (`surface_emission`, `surface_closure`; a material with a varying shader
      program gets its closure inputs from shading.hit.closure_inputs, and with probability
@@ -266,7 +267,8 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
             oi = _r3(o, i)
             di = _r3(d, i)
             t_surf = np.float64(t_hit[i]) if hit[i] else INF
-            t_l, Le_l, pdf_l = LK.intersect(lt, oi, di, t_surf, camera)
+            bsdf_ray = prev_pdf[i] > 0
+            t_l, Le_l = LK.emission_along(lt, oi, di, t_surf, camera, prev_pdf[i] if bsdf_ray else 0.0)
             light_first = math.isfinite(t_l)
             if flags[i] != 0:
                 ob = tri_obj[prim[i]] if hit[i] else -1
@@ -277,16 +279,17 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
                 if not on_remap and (flags[i] & ONLY_REMAP) != 0:
                     event[i] = LEFT
                     continue
-            bsdf_ray = prev_pdf[i] > 0
-            e0 = 0.0
-            e1 = 0.0
-            e2 = 0.0
-            if light_first:
-                # An analytic emitter in front of the surface (Eq. 4: E_k, MIS against NEE).
-                w = mis_power(prev_pdf[i], pdf_l) if bsdf_ray else 1.0
-                e0 += Le_l[0] * w
-                e1 += Le_l[1] * w
-                e2 += Le_l[2] * w
+            # The analytic emitters in front of the surface (Eq. 4: E_k, MIS against NEE); the ray
+            # goes on through them, as Cycles' (lights are not occluders). Flagged rays (FTV's
+            # sub-paths) end at the first one.
+            e0 = Le_l[0]
+            e1 = Le_l[1]
+            e2 = Le_l[2]
+            ends = not hit[i] or (light_first and flags[i] != 0)
+            if light_first and flags[i] != 0:
+                _t, Le1, pdf1 = LK.intersect(lt, oi, di, t_surf, camera)
+                w = mis_power(prev_pdf[i], pdf1) if bsdf_ray else 1.0
+                e0, e1, e2 = Le1[0] * w, Le1[1] * w, Le1[2] * w
             elif not hit[i]:
                 # Escaped: the world and suns with an angle.
                 for j in range(LK._n(lt, LK.ESC)):
@@ -295,7 +298,7 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
                     e0 += Le[0] * w
                     e1 += Le[1] * w
                     e2 += Le[2] * w
-            if light_first or not hit[i]:
+            if ends:
                 if stack:
                     _stack_add(Ek, Wk, depth, stride, R, (e0, e1, e2))
                 else:
