@@ -76,3 +76,40 @@ def test_pt_matches_cycles(name, tmp_path_factory):
     ok = (t < T_CRIT).all(axis=2)
     assert ok.mean() >= 0.99, f"{name}: {100 * (1 - ok.mean()):.2f}% of pixels differ beyond the noise " \
                               f"(means ours {mo} Cycles {mc}, s.e. {se})"
+
+
+def test_closed_box_at_bounce_limits_8_matches_cycles(tmp_path):
+    """Issue 14's closed box (tests/bpy_scripts/closed_box.py: six diffuse walls of albedo 0.7, a
+    disk area light, a sphere point light with soft falloff off, a GGX glossy sphere, a glass
+    sphere), every bounce limit 8: the image mean within 1 % of Cycles' (4 seeds × 64 spp, 32²;
+    the standard error of the difference, from the replicates, ~0.2 %, below the 0.3 % that lets
+    the bound decide).
+
+    Where the renderers parted: Cycles' rays pass through lights (integrator_shade_light adds the
+    light's emission, counts a transparent bounce and continues the ray), ours ended at the first
+    light they hit. In a closed box a ray that hits the disk light's front (5 cm under the
+    ceiling) or the sphere light goes on in Cycles and collects the wall behind it at every later
+    bounce; ours was 2.5 % dark (light by light: disk alone −1.7 %, sphere light alone −1.05 %,
+    128 spp × 3 seeds). Cycles with transparent_max_bounces = 0 (which ends a ray at the first
+    light) rendered the disk-only box at 1.1423, ours then 1.1426. Not the cause: the bounce
+    limits (Cycles' `>=` is against the limit + 1, scene/integrator.cpp, so it is our `>`), and
+    Russian roulette (unbiased in both)."""
+    blend, out = str(tmp_path / "box.blend"), str(tmp_path / "box.npz")
+    subprocess.run([sys.executable, os.path.join(REPO, "tests", "bpy_scripts", "closed_box.py"), blend],
+                   check=True, capture_output=True, timeout=600)
+    subprocess.run([sys.executable, "-m", "gistyle_addon.export.to_file", blend, out], check=True, cwd=REPO,
+                   capture_output=True, timeout=600)
+    scene = Scene.load(out)
+    reps, spp, b = 4, 64, 8
+    st = Settings(method="PT", samples=spp, filter_type="BOX", max_bounces=b, diffuse_bounces=b, glossy_bounces=b,
+                  transmission_bounces=b)
+    ours = np.stack([render(scene, dataclasses.replace(st, seed=r)).rgb.astype(np.float64).reshape(-1, 3).mean(0)
+                     for r in range(reps)])
+    cyc = np.stack([im.astype(np.float64).reshape(-1, 3).mean(0) for im, _ in
+                    render_cycles_seeds(blend, scene.width, scene.height, spp, range(reps), max_bounces=b,
+                                        diffuse=b, glossy=b, transmission=b)])
+    mo, mc = ours.mean(0), cyc.mean(0)
+    se = np.sqrt(ours.var(0, ddof=1) / reps + cyc.var(0, ddof=1) / reps)
+    report = f"ours {mo} Cycles {mc} (s.e. {se})"
+    assert np.all(se < 0.003 * mc), "too noisy to decide: " + report
+    assert np.all(np.abs(mo - mc) < 0.01 * mc), report
