@@ -20,10 +20,13 @@ approximate (the paper gives no scene files); each scene models what its figure 
            gentle wave displacement) reflecting a remapping sphere, and a pillar casting a soft
            shadow onto it (a red/yellow two-colour ramp: "red shadows", "yellow reflections").
     lights64  not a figure: 64 sphere lights in a hall, the many-lights benchmark (bench_cycles).
+    principled  not a figure: five spheres and a floor with Blender's default Principled BSDF
+           (Multiscatter GGX; only Base Color, Roughness and Metallic set), a grey world and a
+           sun with Blender's default angle: the default-material benchmark (bench_cycles).
 
 Every scene: render engine "CYCLES" (our engine may not be registered when the file is opened),
 512×512 unless stated, every Glossy/Glass node and the Principled BSDF with plain GGX (not
-multiscatter, so Cycles matches a single-scatter tracer), a black world unless stated, and the
+multiscatter, so Cycles matches a single-scatter tracer; but `principled`), a black world unless stated, and the
 camera placed so that it does not see the emitting side of an area light (checked below).
 Remapping objects get obj.gistyle.remap = True and a ramp via properties.set_ramp; the GI
 Stylise settings (scene.gistyle) follow the paper's Table 1 for the FTV figures (rays per
@@ -126,6 +129,17 @@ def diffuse(name, rgb):
 def principled(name, rgb, roughness, metallic=0.0):
     return _shader_material(name, "ShaderNodeBsdfPrincipled", **{
         "Base Color": (*rgb, 1.0), "Roughness": roughness, "Metallic": metallic})
+
+
+def default_principled(name, rgb, roughness, metallic=0.0):
+    """A Principled BSDF as Blender makes it (Multiscatter GGX, every other input at its default)."""
+    mat, nodes, out = _material(name)
+    node = nodes.new("ShaderNodeBsdfPrincipled")
+    node.inputs["Base Color"].default_value = (*rgb, 1.0)
+    node.inputs["Roughness"].default_value = roughness
+    node.inputs["Metallic"].default_value = metallic
+    mat.node_tree.links.new(node.outputs[0], out.inputs["Surface"])
+    return mat
 
 
 def glass(name, ior=1.5, roughness=0.0, rgb=(1.0, 1.0, 1.0)):
@@ -400,8 +414,31 @@ def lights64():
     return save(scene, "lights64")
 
 
+def principled_scene():
+    """Blender's default materials (issue 14's benchmark, not a paper figure): a floor and five
+    spheres with default Principled BSDFs (dielectric at roughness 0.05, 0.5 and 1, a gold metal at
+    0.5 and a white metal at 1), a grey world (0.4) and a sun of strength 3 at Blender's default
+    angle, so both the world's multiple bounces and a sharp key light show."""
+    scene = new_scene(512, 256)
+    set_world(scene, (0.4, 0.4, 0.4))
+    assign(plane("Floor", 30.0), default_principled("Floor", (0.5, 0.5, 0.5), 0.5))
+    spheres = [((0.8, 0.1, 0.1), 0.05, 0.0), ((0.1, 0.3, 0.8), 0.5, 0.0), ((0.9, 0.9, 0.9), 1.0, 0.0),
+               ((1.0, 0.766, 0.336), 0.5, 1.0), ((1.0, 1.0, 1.0), 1.0, 1.0)]
+    for k, (rgb, rough, metal) in enumerate(spheres):
+        assign(uv_sphere(f"Sphere{k}", 0.5, (-2.2 + 1.1 * k, 0.0, 0.5)),
+               default_principled(f"Principled{k}", rgb, rough, metal))
+    data = bpy.data.lights.new("Sun", "SUN")
+    data.energy = 3.0
+    sun = bpy.data.objects.new("Sun", data)
+    sun.rotation_euler = (math.radians(40.0), math.radians(20.0), math.radians(30.0))
+    scene.collection.objects.link(sun)
+    camera(scene, (0.0, -6.5, 2.4), (0.0, 0.0, 0.4), lens=35.0)
+    gistyle_settings(scene, method="PT")
+    return save(scene, "principled")
+
+
 SCENES = {"fig02": fig02, "fig04": fig04, "fig10": fig10, "fig11": fig11, "fig12": fig12, "fig13": fig13,
-          "lights64": lights64}
+          "lights64": lights64, "principled": principled_scene}
 
 
 def main(names=None, out_dir=None):

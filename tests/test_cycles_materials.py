@@ -22,12 +22,13 @@ import pytest
 from native import Scene, Settings, albedo, render
 from native.bsdfs import Closure, MaterialTable
 from native.scene import Material
-from tests.cycles_ref import render_cycles
+from tests.cycles_ref import render_cycles_seeds
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.dirname(HERE)
 ROUGH = (0.1, 0.3, 0.5, 0.75, 1.0)
 REPS, SPP, PX = 4, 32, 32
+GLASS_SPP = 256
 BOUNCES = dict(max_bounces=16, diffuse=4, glossy=16, transmission=16)
 
 
@@ -49,7 +50,8 @@ def sphere_means(img, K):
     return np.stack([img[:, k * PX:(k + 1) * PX][inner].mean(axis=0) for k in range(K)])
 
 
-def compare(tmp_path, spheres, what, spp=SPP, check=slice(None), world=(1, 1, 1), sun=None, reps=REPS):
+def measure(tmp_path, spheres, spp=SPP, world=(1, 1, 1), sun=None, reps=REPS):
+    """(ours, Cycles, standard error of the difference): (K, 3) sphere means over `reps` seeds."""
     spec = {"world": list(world), "spheres": spheres}
     if sun is not None:
         spec["sun"] = list(sun)
@@ -60,22 +62,52 @@ def compare(tmp_path, spheres, what, spp=SPP, check=slice(None), world=(1, 1, 1)
                   transmission_bounces=BOUNCES["transmission"])
     ours = np.stack([sphere_means(render(scene, dataclasses.replace(st, seed=r)).rgb.astype(np.float64), K)
                      for r in range(reps)])
-    cyc = np.stack([sphere_means(render_cycles(blend, PX * K, PX, spp, seed=r, **BOUNCES).astype(np.float64), K)
-                    for r in range(reps)])
-    mo, mc = ours.mean(axis=0), cyc.mean(axis=0)
+    cyc = np.stack([sphere_means(im.astype(np.float64), K) for im, _ in
+                    render_cycles_seeds(blend, PX * K, PX, spp, range(reps), **BOUNCES)])
     se = np.sqrt(ours.var(axis=0, ddof=1) / reps + cyc.var(axis=0, ddof=1) / reps)
+    return ours.mean(axis=0), cyc.mean(axis=0), se
+
+
+def check(row, what, spheres=slice(None), within=slice(None)):
+    """Assert the 1 % bound on row = measure(...)[spheres] at the spheres `within` of those, once
+    the standard error is below 0.3 % of the mean; returns (ours, Cycles) of `spheres`."""
+    mo, mc, se = (x[spheres] for x in row)
     rel = np.abs(mo - mc) / mc
-    report = f"{what}: ours {np.round(mo, 4).tolist()} Cycles {np.round(mc, 4).tolist()}"
+    report = (f"{what}: ours {np.round(mo, 4).tolist()} Cycles {np.round(mc, 4).tolist()} "
+              f"SE/mean per sphere {np.round(np.max(se / mc, axis=1), 4).tolist()}")
     print(report)                                    # (pytest -s shows it; docs/materials.md quotes it)
     assert np.all(se < 0.003 * mc), f"too noisy to decide (largest SE {np.max(se / mc):.2%} of the mean): " + report
-    assert np.all(rel[check] < 0.01), report
+    assert np.all(rel[within] < 0.01), report
     return mo, mc
 
 
-def test_furnace_conductor_matches_cycles(tmp_path):
+def compare(tmp_path, spheres, what, spp=SPP, check_=slice(None), world=(1, 1, 1), sun=None, reps=REPS):
+    """measure + check over the whole row (docs/materials.md's command)."""
+    return check(measure(tmp_path, spheres, spp, world, sun, reps), what, within=check_)
+
+
+# One row under the white world, no lights, shared by the conductor furnace, the single-scattering
+# GGX and the metals (one render of 11 spheres instead of three rows).
+CONDUCTORS = [{"node": "GLOSSY", "distribution": "MULTI_GGX", "color": [1, 1, 1], "roughness": r} for r in ROUGH]
+SINGLE = [{"node": "GLOSSY", "distribution": "GGX", "color": [1, 1, 1], "roughness": r} for r in (0.5, 1.0)]
+GOLD = [1.0, 0.766, 0.336]
+METALS = [{"node": "PRINCIPLED", "metallic": 1.0, "color": GOLD, "roughness": 0.5},
+          {"node": "PRINCIPLED", "metallic": 1.0, "color": GOLD, "roughness": 1.0},
+          {"node": "PRINCIPLED", "metallic": 1.0, "color": [0.9, 0.5, 0.4], "roughness": 0.4,
+           "specular_tint": [0.3, 0.6, 1.0]},
+          {"node": "PRINCIPLED", "metallic": 1.0, "color": [1, 1, 1], "roughness": 1.0}]
+_C, _S = slice(0, 5), slice(5, 7)
+_M = slice(7, 11)
+
+
+@pytest.fixture(scope="module")
+def white_row(tmp_path_factory):
+    return measure(tmp_path_factory.mktemp("white"), CONDUCTORS + SINGLE + METALS)
+
+
+def test_furnace_conductor_matches_cycles(white_row):
     """White Glossy BSDF (Multiscatter GGX) at five roughnesses: ≈ 1 in both."""
-    spheres = [{"node": "GLOSSY", "distribution": "MULTI_GGX", "color": [1, 1, 1], "roughness": r} for r in ROUGH]
-    mo, _ = compare(tmp_path, spheres, "conductor furnace")
+    mo, _ = check(white_row, "conductor furnace", _C)
     assert np.all(np.abs(mo - 1) < 0.02)
 
 
@@ -93,29 +125,22 @@ def test_furnace_dielectric_matches_cycles(tmp_path):
     where both renderers agree, and checks that ours keeps the energy at all five."""
     spheres = [{"node": "GLASS", "distribution": "MULTI_GGX", "color": [1, 1, 1], "roughness": r, "ior": 1.5}
                for r in ROUGH]
-    mo, mc = compare(tmp_path, spheres, "dielectric furnace", spp=256, check=slice(0, 3))
+    mo, mc = compare(tmp_path, spheres, "dielectric furnace", spp=GLASS_SPP, check_=slice(0, 3))
     # Below 1 only by the paths the bounce limit (16) cuts: rays trapped by total internal
     # reflection (most at roughness 0.3: 0.988, and 0.986 in Cycles).
     assert np.all(np.abs(mo - 1) < 0.015), mo
 
 
-def test_single_scatter_ggx_still_loses_energy(tmp_path):
+def test_single_scatter_ggx_still_loses_energy(white_row):
     """Plain GGX stays single-scattering (as Cycles'): a white rough conductor renders below 1."""
-    spheres = [{"node": "GLOSSY", "distribution": "GGX", "color": [1, 1, 1], "roughness": r} for r in (0.5, 1.0)]
-    mo, _ = compare(tmp_path, spheres, "single-scatter furnace")
+    mo, _ = check(white_row, "single-scatter furnace", _S)
     assert np.all(mo[1] < 0.85)
 
 
-def test_colored_metals_match_cycles(tmp_path):
+def test_colored_metals_match_cycles(white_row):
     """Default Principled metals (Multiscatter GGX, F82 tint): gold at roughness 0.5 and 1, a
     Specular Tint that bends the edge colour, and white at roughness 1 (the issue's 0.41)."""
-    gold = [1.0, 0.766, 0.336]
-    spheres = [{"node": "PRINCIPLED", "metallic": 1.0, "color": gold, "roughness": 0.5},
-               {"node": "PRINCIPLED", "metallic": 1.0, "color": gold, "roughness": 1.0},
-               {"node": "PRINCIPLED", "metallic": 1.0, "color": [0.9, 0.5, 0.4], "roughness": 0.4,
-                "specular_tint": [0.3, 0.6, 1.0]},
-               {"node": "PRINCIPLED", "metallic": 1.0, "color": [1, 1, 1], "roughness": 1.0}]
-    compare(tmp_path, spheres, "metals")
+    check(white_row, "metals", _M)
 
 
 def test_white_multiscatter_lobes_keep_energy():
@@ -180,36 +205,45 @@ def test_oren_nayar_matches_cycles(tmp_path):
     assert mo[1, 0] > mo[0, 0] * 1.03
 
 
-def test_coat_matches_cycles(tmp_path):
+# One row (dim world and a sun from the side) shared by the coat and the sheen tests.
+RED, BLUE = [0.8, 0.5, 0.3], [0.2, 0.3, 0.6]
+COATS = [{"node": "PRINCIPLED", "color": RED, "roughness": 0.6},
+         {"node": "PRINCIPLED", "color": RED, "roughness": 0.6, "coat": [1.0, 0.15, 1.5, [1, 1, 1]]},
+         {"node": "PRINCIPLED", "color": RED, "roughness": 0.6, "coat": [0.7, 0.4, 1.8, [0.5, 0.8, 1.0]]},
+         {"node": "PRINCIPLED", "color": [0.9, 0.6, 0.3], "metallic": 1.0, "roughness": 0.5,
+          "coat": [1.0, 0.2, 1.5, [1, 1, 1]]},
+         {"node": "PRINCIPLED", "color": [0.3, 0.5, 0.8], "roughness": 0.4, "diffuse_roughness": 1.0,
+          "coat": [0.5, 0.0, 1.4, [0.9, 0.7, 0.4]]}]
+SHEENS = [{"node": "PRINCIPLED", "color": BLUE, "roughness": 0.5},
+          {"node": "PRINCIPLED", "color": BLUE, "roughness": 0.5, "sheen": [1.0, 0.3, [1, 1, 1]]},
+          {"node": "PRINCIPLED", "color": BLUE, "roughness": 0.5, "sheen": [0.8, 1.0, [1.0, 0.7, 0.3]]},
+          {"node": "PRINCIPLED", "color": [0.9, 0.6, 0.3], "metallic": 1.0, "roughness": 0.4,
+           "sheen": [1.0, 0.5, [1, 1, 1]], "coat": [0.6, 0.2, 1.5, [1, 1, 1]]},
+          {"node": "SHEEN", "color": [0.8, 0.8, 0.8], "roughness": 0.8}]
+LAYERS_SPP = 256
+
+
+@pytest.fixture(scope="module")
+def layers_row(tmp_path_factory):
+    return measure(tmp_path_factory.mktemp("layers"), COATS + SHEENS, spp=LAYERS_SPP, world=(0.3, 0.3, 0.3),
+                   sun=(2.0, 0.8, -0.6))
+
+
+def test_coat_matches_cycles(layers_row):
     """Principled Coat (weight, roughness, IOR, tint) over a dielectric, a metal and a rough
-    diffuse, white world and a sun: the coat's own reflection, what the base loses beneath it and
+    diffuse, dim world and a sun: the coat's own reflection, what the base loses beneath it and
     the tint's absorption along the refracted path."""
-    red = [0.8, 0.5, 0.3]
-    spheres = [{"node": "PRINCIPLED", "color": red, "roughness": 0.6},
-               {"node": "PRINCIPLED", "color": red, "roughness": 0.6, "coat": [1.0, 0.15, 1.5, [1, 1, 1]]},
-               {"node": "PRINCIPLED", "color": red, "roughness": 0.6, "coat": [0.7, 0.4, 1.8, [0.5, 0.8, 1.0]]},
-               {"node": "PRINCIPLED", "color": [0.9, 0.6, 0.3], "metallic": 1.0, "roughness": 0.5,
-                "coat": [1.0, 0.2, 1.5, [1, 1, 1]]},
-               {"node": "PRINCIPLED", "color": [0.3, 0.5, 0.8], "roughness": 0.4, "diffuse_roughness": 1.0,
-                "coat": [0.5, 0.0, 1.4, [0.9, 0.7, 0.4]]}]
-    mo, _ = compare(tmp_path, spheres, "coat", spp=256, world=(0.3, 0.3, 0.3), sun=(2.0, 0.8, -0.6))
+    mo, _ = check(layers_row, "coat", slice(0, 5))
     # The coat is seen: its white reflection lifts the orange base's blue by 5 %, the blue tint
     # takes a third of its red (so ignoring the coat would fail the 1 % comparison).
     assert mo[1, 2] > 1.03 * mo[0, 2] and mo[2, 0] < 0.8 * mo[0, 0]
 
 
-def test_sheen_matches_cycles(tmp_path):
+def test_sheen_matches_cycles(layers_row):
     """Principled Sheen (weight, roughness, tint: Cycles' microfiber sheen, its table measured from
     Cycles' renders by tools/measure_sheen_ltc.py) over a dielectric, over a coated metal, and a
     Sheen BSDF alone; dim world and a sun from the side, where the sheen (a grazing lobe) shows."""
-    base = [0.2, 0.3, 0.6]
-    spheres = [{"node": "PRINCIPLED", "color": base, "roughness": 0.5},
-               {"node": "PRINCIPLED", "color": base, "roughness": 0.5, "sheen": [1.0, 0.3, [1, 1, 1]]},
-               {"node": "PRINCIPLED", "color": base, "roughness": 0.5, "sheen": [0.8, 1.0, [1.0, 0.7, 0.3]]},
-               {"node": "PRINCIPLED", "color": [0.9, 0.6, 0.3], "metallic": 1.0, "roughness": 0.4,
-                "sheen": [1.0, 0.5, [1, 1, 1]], "coat": [0.6, 0.2, 1.5, [1, 1, 1]]},
-               {"node": "SHEEN", "color": [0.8, 0.8, 0.8], "roughness": 0.8}]
-    mo, _ = compare(tmp_path, spheres, "sheen", spp=256, world=(0.3, 0.3, 0.3), sun=(2.0, 0.8, -0.6))
+    mo, _ = check(layers_row, "sheen", slice(5, 10))
     # The sheen is seen: the rough orange sheen doubles the blue base's red (so ignoring it would
     # fail the 1 % comparison).
     assert mo[2, 0] > 1.5 * mo[0, 0], mo

@@ -33,6 +33,7 @@ EXPECTED = {
               {"Water", "Pillar"}, {"Sun": "AREA"}, "FTV"),
     "lights64": ((512, 256), {}, {"Floor", "BackWall"} | {f"Pillar{k}" for k in range(8)},
                  {f"Light{k:02d}": "POINT" for k in range(64)}, "PT"),
+    "principled": ((512, 256), {}, {"Floor"} | {f"Sphere{k}" for k in range(5)}, {"Sun": "SUN"}, "PT"),
 }
 
 
