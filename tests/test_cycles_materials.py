@@ -8,7 +8,9 @@ lobe that keeps its energy renders 1; single-scattering GGX loses up to half of 
 The mean over the inner 90 % (by radius) of each sphere must agree within 1 % per channel (for
 rough glass only up to roughness 0.5: test_furnace_dielectric_matches_cycles says why); the
 standard error of the difference, from the replicates, must be below 0.3 % so that the 1 % bound
-is decided by the renderers and not the noise.
+is decided by the renderers and not the noise. Tests that share a world and lights share one row
+(module fixtures `white_row`, `layers_row`): one export and one Cycles process per row, each
+test asserting on its own spheres.
 """
 import dataclasses
 import json
@@ -68,7 +70,7 @@ def measure(tmp_path, spheres, spp=SPP, world=(1, 1, 1), sun=None, reps=REPS):
     return ours.mean(axis=0), cyc.mean(axis=0), se
 
 
-def check(row, what, spheres=slice(None), within=slice(None)):
+def assert_row(row, what, spheres=slice(None), within=slice(None)):
     """Assert the 1 % bound on row = measure(...)[spheres] at the spheres `within` of those, once
     the standard error is below 0.3 % of the mean; returns (ours, Cycles) of `spheres`."""
     mo, mc, se = (x[spheres] for x in row)
@@ -81,9 +83,9 @@ def check(row, what, spheres=slice(None), within=slice(None)):
     return mo, mc
 
 
-def compare(tmp_path, spheres, what, spp=SPP, check_=slice(None), world=(1, 1, 1), sun=None, reps=REPS):
+def compare(tmp_path, spheres, what, spp=SPP, check=slice(None), world=(1, 1, 1), sun=None, reps=REPS):
     """measure + check over the whole row (docs/materials.md's command)."""
-    return check(measure(tmp_path, spheres, spp, world, sun, reps), what, within=check_)
+    return assert_row(measure(tmp_path, spheres, spp, world, sun, reps), what, within=check)
 
 
 # One row under the white world, no lights, shared by the conductor furnace, the single-scattering
@@ -107,7 +109,7 @@ def white_row(tmp_path_factory):
 
 def test_furnace_conductor_matches_cycles(white_row):
     """White Glossy BSDF (Multiscatter GGX) at five roughnesses: ≈ 1 in both."""
-    mo, _ = check(white_row, "conductor furnace", _C)
+    mo, _ = assert_row(white_row, "conductor furnace", _C)
     assert np.all(np.abs(mo - 1) < 0.02)
 
 
@@ -125,7 +127,7 @@ def test_furnace_dielectric_matches_cycles(tmp_path):
     where both renderers agree, and checks that ours keeps the energy at all five."""
     spheres = [{"node": "GLASS", "distribution": "MULTI_GGX", "color": [1, 1, 1], "roughness": r, "ior": 1.5}
                for r in ROUGH]
-    mo, mc = compare(tmp_path, spheres, "dielectric furnace", spp=GLASS_SPP, check_=slice(0, 3))
+    mo, mc = compare(tmp_path, spheres, "dielectric furnace", spp=GLASS_SPP, check=slice(0, 3))
     # Below 1 only by the paths the bounce limit (16) cuts: rays trapped by total internal
     # reflection (most at roughness 0.3: 0.988, and 0.986 in Cycles).
     assert np.all(np.abs(mo - 1) < 0.015), mo
@@ -133,14 +135,14 @@ def test_furnace_dielectric_matches_cycles(tmp_path):
 
 def test_single_scatter_ggx_still_loses_energy(white_row):
     """Plain GGX stays single-scattering (as Cycles'): a white rough conductor renders below 1."""
-    mo, _ = check(white_row, "single-scatter furnace", _S)
+    mo, _ = assert_row(white_row, "single-scatter furnace", _S)
     assert np.all(mo[1] < 0.85)
 
 
 def test_colored_metals_match_cycles(white_row):
     """Default Principled metals (Multiscatter GGX, F82 tint): gold at roughness 0.5 and 1, a
     Specular Tint that bends the edge colour, and white at roughness 1 (the issue's 0.41)."""
-    check(white_row, "metals", _M)
+    assert_row(white_row, "metals", _M)
 
 
 def test_white_multiscatter_lobes_keep_energy():
@@ -220,7 +222,7 @@ SHEENS = [{"node": "PRINCIPLED", "color": BLUE, "roughness": 0.5},
           {"node": "PRINCIPLED", "color": [0.9, 0.6, 0.3], "metallic": 1.0, "roughness": 0.4,
            "sheen": [1.0, 0.5, [1, 1, 1]], "coat": [0.6, 0.2, 1.5, [1, 1, 1]]},
           {"node": "SHEEN", "color": [0.8, 0.8, 0.8], "roughness": 0.8}]
-LAYERS_SPP = 256
+LAYERS_SPP = 192
 
 
 @pytest.fixture(scope="module")
@@ -233,7 +235,7 @@ def test_coat_matches_cycles(layers_row):
     """Principled Coat (weight, roughness, IOR, tint) over a dielectric, a metal and a rough
     diffuse, dim world and a sun: the coat's own reflection, what the base loses beneath it and
     the tint's absorption along the refracted path."""
-    mo, _ = check(layers_row, "coat", slice(0, 5))
+    mo, _ = assert_row(layers_row, "coat", slice(0, 5))
     # The coat is seen: its white reflection lifts the orange base's blue by 5 %, the blue tint
     # takes a third of its red (so ignoring the coat would fail the 1 % comparison).
     assert mo[1, 2] > 1.03 * mo[0, 2] and mo[2, 0] < 0.8 * mo[0, 0]
@@ -243,7 +245,7 @@ def test_sheen_matches_cycles(layers_row):
     """Principled Sheen (weight, roughness, tint: Cycles' microfiber sheen, its table measured from
     Cycles' renders by tools/measure_sheen_ltc.py) over a dielectric, over a coated metal, and a
     Sheen BSDF alone; dim world and a sun from the side, where the sheen (a grazing lobe) shows."""
-    mo, _ = check(layers_row, "sheen", slice(5, 10))
+    mo, _ = assert_row(layers_row, "sheen", slice(5, 10))
     # The sheen is seen: the rough orange sheen doubles the blue base's red (so ignoring it would
     # fail the 1 % comparison).
     assert mo[2, 0] > 1.5 * mo[0, 0], mo
