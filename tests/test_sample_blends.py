@@ -87,11 +87,13 @@ def test_blend_contents(gistyle_props, name):
     if name in ("fig04", "fig13"):
         mods = {m.type for o in objs for m in o.modifiers}
         assert "DISPLACE" in mods
-    # Plain GGX everywhere (Cycles then matches a single-scatter tracer).
+    # Plain GGX everywhere (Cycles then matches a single-scatter tracer) but in `principled`, which
+    # keeps Blender's default Multiscatter GGX.
     for mat in bpy.data.materials:
         for node in mat.node_tree.nodes:
             if node.type in ("BSDF_GLOSSY", "BSDF_GLASS", "BSDF_PRINCIPLED"):
-                assert node.distribution == "GGX", f"{name}: {mat.name}/{node.name} uses {node.distribution}"
+                want = "MULTI_GGX" if name == "principled" else "GGX"
+                assert node.distribution == want, f"{name}: {mat.name}/{node.name} uses {node.distribution}"
 
 
 @pytest.mark.parametrize("name", sorted(EXPECTED))
