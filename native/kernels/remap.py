@@ -6,6 +6,7 @@
     convert(r, g, b, o, ramps)   the same for one one-sample estimate: non-finite -> 0, y = max(Y, 0)
     sweep, unwind                the backward sums of ACP (PathRecord.sweep, path.radiance_acp)
     retexture                    FTV's accumulation Σ atten · w · t(u(y)) per pixel (ftv/state.py)
+    sum_blocks, compose          its block sums and the image: non-target + Σ objects, per eye path
     convert_rows, texture_rows, u_rows   the row-wise forms behind remap.RemapTable
 
 Edge behaviour (README): y is the CIE Y luminance of linear Rec.709; negative y counts as 0;
@@ -15,6 +16,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
 from .geom import luminance
@@ -131,6 +133,12 @@ def sweep(ctr, chunk, nrows, buf, K, do_convert, objs, ramps, out):
         done(ctr, b_ - a_)
 
 
+# Vertices converted per step of retexture before their products are summed: the step's
+# products (RETEXTURE_STEP, 3) float64 stay in the L1 cache, and the conversion loop, free of the
+# scattered stores, runs without waiting on them.
+RETEXTURE_STEP = 1024
+
+
 @njit(**_K)
 def retexture(ctr, chunk, nblocks, pixel, y, atten, o, ramps, out):
     """out[b, pixel] += atten · w · t(u(y)) over the vertices of object o (V,), in nblocks
@@ -138,18 +146,77 @@ def retexture(ctr, chunk, nblocks, pixel, y, atten, o, ramps, out):
     ((nblocks, n, 3) float64), so the sum does not depend on which thread ran which block.
     pixel (V,) int32, y (V,) float64 luminance, atten (V, 3) float32."""
     V = len(pixel)
+    prod = np.empty((RETEXTURE_STEP, 3))                                # (S, 3) float64
     while True:
         a_ = claim(ctr, chunk, nblocks)
         if a_ < 0:
             break
         b_ = min(nblocks, a_ + chunk)
         for tb in range(a_, b_):
-            for i in range(V * tb // nblocks, V * (tb + 1) // nblocks):
-                c = convert_y(y[i], o, ramps)
-                p = pixel[i]
-                out[tb, p, 0] += atten[i, 0] * c[0]                      # Eq. 5
-                out[tb, p, 1] += atten[i, 1] * c[1]
-                out[tb, p, 2] += atten[i, 2] * c[2]
+            end = V * (tb + 1) // nblocks
+            for s0 in range(V * tb // nblocks, end, RETEXTURE_STEP):
+                s1 = min(s0 + RETEXTURE_STEP, end)
+                for i in range(s0, s1):
+                    c = convert_y(y[i], o, ramps)
+                    k = i - s0
+                    prod[k, 0] = atten[i, 0] * c[0]                          # Eq. 5
+                    prod[k, 1] = atten[i, 1] * c[1]
+                    prod[k, 2] = atten[i, 2] * c[2]
+                for i in range(s0, s1):                                     # in vertex order
+                    p = pixel[i]
+                    k = i - s0
+                    out[tb, p, 0] += prod[k, 0]
+                    out[tb, p, 1] += prod[k, 1]
+                    out[tb, p, 2] += prod[k, 2]
+        done(ctr, b_ - a_)
+
+
+@njit(**_K)
+def sum_blocks(ctr, chunk, n, blocks, cnt, total, mean):
+    """Per pixel p < n: total[p] = Σ_b blocks[b, p] in block order (the order numpy's
+    blocks.sum(axis=0) adds in) and mean[p] = float32(total[p] / cnt[p]).
+    blocks (B, n, 3) float64, cnt (n,) float64 ≥ 1, total (n, 3) float64, mean (n, 3) float32."""
+    B = blocks.shape[0]
+    while True:
+        a_ = claim(ctr, chunk, n)
+        if a_ < 0:
+            break
+        b_ = min(n, a_ + chunk)
+        for p in range(a_, b_):
+            for c in range(3):
+                s = blocks[0, p, c]
+                for b in range(1, B):
+                    s += blocks[b, p, c]
+                total[p, c] = s
+                mean[p, c] = s / cnt[p]
+        done(ctr, b_ - a_)
+
+
+@njit(**_K)
+def compose(ctr, chunk, n, nontarget, parts, cnt, rgba, bad):
+    """FTV's image: rgba[p] = (nontarget[p] + Σ_k parts[k, p]) / cnt[p], summed in k order, with
+    alpha 1; a non-finite channel becomes 0 and its pixel is flagged in bad[p].
+    nontarget (n, 3) float64, parts (K, n, 3) float64, cnt (n,) float64 ≥ 1, rgba (n, 4)
+    float32, bad (n,) bool."""
+    K = parts.shape[0]
+    while True:
+        a_ = claim(ctr, chunk, n)
+        if a_ < 0:
+            break
+        b_ = min(n, a_ + chunk)
+        for p in range(a_, b_):
+            flag = False
+            for c in range(3):
+                s = nontarget[p, c]
+                for k in range(K):
+                    s += parts[k, p, c]
+                v = s / cnt[p]
+                if not math.isfinite(v):
+                    v = 0.0
+                    flag = True
+                rgba[p, c] = v
+            rgba[p, 3] = 1.0
+            bad[p] = flag
         done(ctr, b_ - a_)
 
 

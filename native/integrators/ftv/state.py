@@ -85,16 +85,38 @@ RETEXTURE_BLOCK = 1 << 16
 RETEXTURE_BLOCKS = 4
 
 
-def retexture(pixel, y, atten, o, remap: RemapTable, n_pixels: int) -> np.ndarray:
-    """(n_pixels, 3) float64: Σ atten · w · t(u(y)) per pixel over the vertices of object o.
-    pixel (V,) int32, y (V,) float64 luminance, atten (V, 3) float32."""
+def _blocks(pixel, y, atten, o, remap: RemapTable, n_pixels: int) -> np.ndarray:
+    """(B, n_pixels, 3) float64: block b's Σ atten · w · t(u(y)) per pixel over its vertices
+    (kernels/remap.retexture); B ≤ RETEXTURE_BLOCKS depends on the vertex count alone."""
     blocks = max(1, min(RETEXTURE_BLOCKS, len(pixel) // RETEXTURE_BLOCK))
     out = np.zeros((blocks, n_pixels, 3))
     if len(pixel):
         _run(remap_kernels.retexture, blocks, np.ascontiguousarray(pixel, np.int32),
              np.ascontiguousarray(y, np.float64), np.ascontiguousarray(atten, np.float32), int(o), remap.record, out,
              chunk=1)
-    return out.sum(axis=0) if blocks > 1 else out[0]
+    return out
+
+
+def retexture(pixel, y, atten, o, remap: RemapTable, n_pixels: int) -> np.ndarray:
+    """(n_pixels, 3) float64: Σ atten · w · t(u(y)) per pixel over the vertices of object o.
+    pixel (V,) int32, y (V,) float64 luminance, atten (V, 3) float32."""
+    out = _blocks(pixel, y, atten, o, remap, n_pixels)
+    return out.sum(axis=0) if len(out) > 1 else out[0]
+
+
+def _parts(cache: dict, state: FTVState, n: int):
+    """The per-object sums (K, n, 3) float64, one slot per object with vertices (in object
+    order), kept in the cache with the slots; rebuilt (and every object's entry dropped) when
+    the vertices changed."""
+    key = (id(state.pixel), n)
+    got = cache.get("parts")
+    if got is None or got[0] != key:
+        for k in [k for k in cache if isinstance(k, int)]:
+            del cache[k]
+        with_vertices = [o for o in range(len(state.names)) if state.obj_start[o + 1] > state.obj_start[o]]
+        got = cache["parts"] = (key, {o: k for k, o in enumerate(with_vertices)},
+                                np.zeros((len(with_vertices), n, 3)))
+    return got[1], got[2]
 
 
 def accumulate(state: FTVState, remap: RemapTable, timings=None, stopped=False, warnings=None,
@@ -102,11 +124,11 @@ def accumulate(state: FTVState, remap: RemapTable, timings=None, stopped=False, 
     """Phase 3: pixel = non-target + Σ attenuation · w · t(u) over the pixel's vertices / rays.
 
     The conversion is kernels/remap.py's (Eq. 1, 2, 5), summed per pixel by its retexture kernel
-    (`retexture`; tests check it against the plain-Python oracle tests/remap_reference.py). Each
-    object's sum and pass are kept in state.contributions by its remap
-    record, so only objects whose record changed are re-textured; the passes are read-only
-    arrays shared with earlier Results of the same state. check() -> True (a stop request,
-    asked before each object is re-textured) returns None.
+    (`retexture`; tests check it against the plain-Python oracle tests/remap_reference.py), and
+    the image composed by its compose kernel. Each object's sum (a slot of `_parts`) and pass are
+    kept in state.contributions by its remap record, so only objects whose record changed are
+    re-textured; the passes are read-only arrays shared with earlier Results of the same state.
+    check() -> True (a stop request, asked before each object is re-textured) returns None.
     """
     W, H = state.width, state.height
     n = W * H
@@ -115,10 +137,11 @@ def accumulate(state: FTVState, remap: RemapTable, timings=None, stopped=False, 
     cache = state.contributions
     nt_key = (id(state.nontarget), id(state.counts))
     if cache.get("NonTarget", (None,))[0] != nt_key:
-        cnt = np.maximum(state.counts, 1).astype(np.float64)[:, None]
-        cache["NonTarget"] = (nt_key, cnt, _frozen((state.nontarget / cnt).reshape(H, W, 3).astype(np.float32)))
+        cnt = np.maximum(state.counts, 1).astype(np.float64)                      # (n,)
+        nt_pass = (state.nontarget / cnt[:, None]).reshape(H, W, 3).astype(np.float32)
+        cache["NonTarget"] = (nt_key, cnt, _frozen(nt_pass))
     _, cnt, nt_pass = cache["NonTarget"]
-    total = state.nontarget.copy()
+    slot, parts = _parts(cache, state, n)
     passes = {"NonTarget": nt_pass}
     for o, name in enumerate(state.names):
         a, b = int(state.obj_start[o]), int(state.obj_start[o + 1])
@@ -130,25 +153,25 @@ def accumulate(state: FTVState, remap: RemapTable, timings=None, stopped=False, 
         if hit is None or hit[0] != key:
             if check is not None and check():
                 return None
+            cache.pop(o, None)                         # its slot is rewritten now
+            mean = np.empty((n, 3), np.float32)
             if remap.enabled[o]:
-                v = retexture(state.pixel[a:b], state.y[a:b], state.atten[a:b], o, remap, n)
+                blocks = _blocks(state.pixel[a:b], state.y[a:b], state.atten[a:b], o, remap, n)
             else:
                 # The object is no longer remapped: its vertices show their radiance unconverted.
                 val = state.atten[a:b].astype(np.float64) * state.radiance[a:b]
-                v = np.stack([np.bincount(state.pixel[a:b], weights=val[:, ch], minlength=n) for ch in range(3)],
-                             axis=1)
-            hit = cache[o] = (key, _frozen(v), _frozen((v / cnt).reshape(H, W, 3).astype(np.float32)))
-        total += hit[1]
-        passes[f"Remap {name}"] = hit[2]
-    img = (total / cnt).reshape(H, W, 3)
-    bad = ~np.isfinite(img)
-    if bad.any():
-        nan_count += int(bad.any(axis=2).sum())
-        img[bad] = 0.0
-    rgba = np.ones((H, W, 4), np.float32)
-    rgba[..., :3] = img
-    return Result(image=rgba, passes=passes, samples=int(state.counts.min()) if n else 0, stopped=stopped,
-                  nan_count=nan_count, timings=dict(timings or {}), warnings=list(warnings or []), state=state)
+                blocks = np.stack([np.bincount(state.pixel[a:b], weights=val[:, ch], minlength=n)
+                                   for ch in range(3)], axis=1)[None]
+            _run(remap_kernels.sum_blocks, n, blocks, cnt, parts[slot[o]], mean)
+            hit = cache[o] = (key, _frozen(mean.reshape(H, W, 3)))
+        passes[f"Remap {name}"] = hit[1]
+    rgba = np.empty((n, 4), np.float32)
+    bad = np.empty(n, np.bool_)
+    _run(remap_kernels.compose, n, state.nontarget, parts, cnt, rgba, bad)
+    nan_count += int(np.count_nonzero(bad))
+    return Result(image=rgba.reshape(H, W, 4), passes=passes, samples=int(state.counts.min()) if n else 0,
+                  stopped=stopped, nan_count=nan_count, timings=dict(timings or {}), warnings=list(warnings or []),
+                  state=state)
 
 
 def reapply(state: FTVState, objects) -> Result:
