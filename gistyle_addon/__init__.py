@@ -35,14 +35,11 @@ bl_info = {
     "category": "Render",
 }
 
-# Registration order matters: the panels and operators refer to the property groups, the
-# engine's update_render_passes reads obj.gistyle.
-_MODULE_NAMES = ("properties", "operators", "ui", "engine", "live")
-
-
 def _modules():
-    import importlib
-    return [importlib.import_module(f".{name}", __name__) for name in _MODULE_NAMES]
+    """The modules that register something, in registration order: the panels and operators
+    refer to the property groups, the engine's update_render_passes reads obj.gistyle."""
+    from . import engine, live, operators, properties, ui
+    return [properties, operators, ui, engine, live]
 
 
 def register():

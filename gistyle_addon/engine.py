@@ -4,8 +4,8 @@ The engine only delegates (BlendLuxCore's split): export/ builds the plain-data 
 properties.settings_from_scene the settings, native.render does the work. What lives here is the
 Blender side of a render: the result buffer, progress and stats, the stop request, error
 reports, the render passes (the core's list: native.methods, as Cycles' sync_film takes the film's
-passes from the core), and the last render of each scene (LastRender), which "Re-apply ramps" and
-live ramps (live.py) re-texture through `reapply_ramps`. The viewport's view_update / view_draw
+passes from the core), and the last render of each scene (last_render.py's LastRender, which
+"Re-apply ramps" and live ramps re-texture through `reapply_ramps`). The viewport's view_update / view_draw
 are a thin layer over viewport.Viewport (the depsgraph sync and a native.session); view_draw only
 adds the GPU texture and the status text.
 """
@@ -13,29 +13,24 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass, field
 
 import bpy
 import numpy as np
 
 import native
 
-log = logging.getLogger("gistyle")
+from . import last_render
+from .last_render import LAST_RENDER, LUMINANCE, LastRender, reapply_ramps, remember_luminance  # noqa: F401
+from .properties import ENGINE_ID
 
-ENGINE_ID = "GISTYLE"
+log = logging.getLogger("gistyle")
 
 
 # ---- Panels of Blender's own UI shown for this engine -------------------------------------------
 # Third-party engines add their idname to COMPAT_ENGINES of the built-in panels they support.
-# From these modules we take the engine-independent panels (those declared for the default
-# 'BLENDER_RENDER' engine), plus a few EEVEE panels that draw plain Blender data we export.
-_COMPAT_MODULES = (
-    "bl_ui.properties_output",        # format/resolution (dimensions), frame range, output, ...
-    "bl_ui.properties_data_camera",   # lens, sensor, shift, clipping
-    "bl_ui.properties_data_light",    # light context
-    "bl_ui.properties_world",         # world context
-    "bl_ui.properties_material",      # custom properties
-)
+# From Blender's bl_ui modules (compat_panels) we take the engine-independent panels (those
+# declared for the default 'BLENDER_RENDER' engine), plus a few EEVEE panels that draw plain
+# Blender data we export.
 _COMPAT_EXTRA = (
     "RENDER_PT_color_management",                    # properties_render: colour management
     "RENDER_PT_color_management_display_settings",
@@ -57,10 +52,14 @@ _compat_added: list = []  # panels we added ENGINE_ID to (and only those are cle
 
 def compat_panels() -> list:
     """The built-in Panel classes this engine shows, in a stable order."""
-    import importlib
+    from bl_ui import (properties_data_camera, properties_data_light, properties_material, properties_output,
+                       properties_world)
     out = []
-    for modname in _COMPAT_MODULES:
-        mod = importlib.import_module(modname)
+    for mod in (properties_output,        # format/resolution (dimensions), frame range, output, ...
+                properties_data_camera,   # lens, sensor, shift, clipping
+                properties_data_light,    # light context
+                properties_world,         # world context
+                properties_material):     # custom properties
         for name in sorted(vars(mod)):
             cls = vars(mod)[name]
             if (isinstance(cls, type) and issubclass(cls, bpy.types.Panel)
@@ -111,88 +110,9 @@ def expected_passes(scene) -> list:
     return method.pass_names(o.name for o in remap_objects(scene))
 
 
-# ---- The last render of each scene ----------------------------------------------------------------
-@dataclass
-class LastRender:
-    """What the engine keeps of the last render of a scene.
-
-    state: Result.state (what a method that can re-apply ramps keeps; None otherwise);
-    object_names: the exported objects, in the order `state` indexes them; width, height: the
-    image size; info: method, samples, stopped, timings (and reapplied) for scripts and tests;
-    to_show: a Result made without tracing that the next render job of the scene writes
-    instead of rendering (how `reapply_ramps` puts its image in Render Result).
-    """
-    method: str
-    state: object
-    object_names: list
-    width: int
-    height: int
-    info: dict = field(default_factory=dict)
-    to_show: object = None
-
-    @property
-    def can_reapply(self) -> bool:
-        method = native.methods.get(self.method)
-        return self.state is not None and method is not None and method.can_reapply
-
-    def objects(self, scene) -> list:
-        """The scene's current remap records for the rendered objects (native.Object, in order)."""
-        from .properties import remap_record
-        out = []
-        for name in self.object_names:
-            obj = scene.objects.get(name)
-            out.append(native.Object(name, remap_record(obj) if obj is not None else native.Remap()))
-        return out
-
-
-LAST_RENDER: dict = {}        # scene name -> LastRender of its last finished render
-LUMINANCE: dict = {}          # scene name -> {object name: native.autorange.summary} (remap panel)
-
-
-def reapply_ramps(scene, invoke: bool = False) -> native.Result:
-    """Re-texture the last render of `scene` with its objects' current ramps, y_min, y_max and
-    w_min (native.reapply: no tracing) and show the image in Render Result with its passes.
-
-    The Render Result can only be written by a render job (Blender has no other writer of it), so
-    the finished Result rides on LastRender.to_show into one bpy.ops.render.render, whose
-    render() writes it. invoke: run that job as the UI's F12 does (opens the render view).
-    Raises native.SceneError when the scene has no render to re-apply to; RuntimeError with
-    the engine's report when the job failed (e.g. the resolution changed).
-    """
-    last = LAST_RENDER.get(scene.name)
-    if last is None or not last.can_reapply:
-        raise native.SceneError("there is no render of this scene whose ramps can be re-applied "
-                                "(render it with a method that keeps its state, e.g. FTV)")
-    t0 = time.perf_counter()
-    objects = last.objects(scene)
-    result = native.reapply(last.state, objects)
-    last.info = {"method": last.method, "reapplied": True, "samples": result.samples, "stopped": False,
-                 "timings": {"total": time.perf_counter() - t0}}
-    last.to_show = result
-    try:
-        status = bpy.ops.render.render("INVOKE_DEFAULT" if invoke else "EXEC_DEFAULT", scene=scene.name)
-    except RuntimeError:
-        last.to_show = None
-        raise
-    if "RUNNING_MODAL" not in status:   # an invoked job writes it later; otherwise it is written or dropped
-        last.to_show = None
-    from . import live
-    live.shown(scene.name, objects)
-    return result
-
-
-def remember_luminance(scene_name: str, state, names) -> None:
-    """Keep what the remap panel shows: the luminance each remapping object received."""
-    from native import autorange
-    out = LUMINANCE.setdefault(scene_name, {})
-    for name in names:
-        if name in state.names:
-            out[name] = autorange.summary(autorange.object_luminance(state, name))
-
-
+# ---- The last render of each scene (last_render.py; these names are the engine's face) -------------
 def clear_cache():
-    LAST_RENDER.clear()
-    LUMINANCE.clear()
+    last_render.forget()
     from . import animation, live
     live.forget()
     animation.forget()
@@ -424,8 +344,7 @@ class GISTYLE_RenderEngine(bpy.types.RenderEngine):
         last = LAST_RENDER[scene.name] = LastRender(settings.method, result.state, [o.name for o in nscene.objects],
                                                      nscene.width, nscene.height)
         if last.can_reapply:
-            from . import live
-            live.shown(scene.name, nscene.objects)
+            last_render.shown(scene.name, nscene.objects)
             remember_luminance(scene.name, result.state, [o.name for o in nscene.objects if o.remap.enabled])
         total = time.perf_counter() - t0
         status = "Stopped" if result.stopped else "Done"

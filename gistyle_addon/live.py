@@ -9,8 +9,8 @@ An edit marks its scene; the re-application is coalesced: in the UI a timer fire
 seconds after the first edit of a burst and applies the values current then (a drag re-textures
 at most every DEBOUNCE seconds); in background mode (scripts: no event loop runs timers) the edit
 applies at once. The re-application compares each object's remap record with
-the one last shown and does nothing when they are equal; it calls engine.reapply_ramps (the same
-path as the Re-apply ramps button), so the image lands in Render Result with its passes. Nothing
+the one last shown and does nothing when they are equal; it calls last_render.reapply_ramps (the
+same path as the Re-apply ramps button), so the image lands in Render Result with its passes. Nothing
 of the user's data is written.
 
 The listener also tags the edited object's ramp texture so a viewport in Rendered shading syncs
@@ -22,52 +22,30 @@ import logging
 import time
 
 import bpy
-import numpy as np
+
+from . import last_render
+from .properties import ENGINE_ID, RAMP_OWNER_KEY
 
 log = logging.getLogger("gistyle")
 
 DEBOUNCE = 0.05            # seconds between two re-applications during a drag
 _pending: dict = {}        # scene name -> time of the first edit not yet applied
-_shown: dict = {}          # scene name -> remap keys of the image in Render Result
 EDITED: dict = {}          # object name -> time of its last remap edit (the viewport's sync reads it)
 APPLIED: list = []         # (scene name, seconds) of every live re-application (tests, bench)
 
 
-def remap_key(remap) -> tuple:
-    """What of a native Remap changes the picture (its ramp table, lookup, interval, w_min)."""
-    return (bool(remap.enabled), np.asarray(remap.ramp, np.float32).tobytes(), remap.lookup, float(remap.y_min),
-            float(remap.y_max), float(remap.w_min))
-
-
-def shown(scene_name: str, objects) -> None:
-    """Record the remap records of the image a render just put in Render Result."""
-    _shown[scene_name] = [remap_key(o.remap) for o in objects]
-
-
 def forget() -> None:
     _pending.clear()
-    _shown.clear()
     EDITED.clear()
-
-
-def _current(scene, names) -> list:
-    from .properties import remap_record
-    import native
-    out = []
-    for name in names:
-        obj = scene.objects.get(name)
-        out.append(native.Object(name, remap_record(obj) if obj is not None else native.Remap()))
-    return out
 
 
 _applying = [False]         # a re-application runs (its render's own depsgraph updates are not edits)
 
 
 def _note(scene_name: str) -> None:
-    from . import engine
     if _applying[0]:
         return
-    last = engine.LAST_RENDER.get(scene_name)
+    last = last_render.LAST_RENDER.get(scene_name)
     if last is None or not last.can_reapply:
         return
     _pending.setdefault(scene_name, time.perf_counter())
@@ -111,25 +89,24 @@ def _timer():
 
 def apply_pending() -> int:
     """Re-apply the ramps of every marked scene whose remap records changed. Returns how many."""
-    from . import engine
     done = 0
     for name in list(_pending):
         _pending.pop(name, None)
         scene = bpy.data.scenes.get(name)
-        last = engine.LAST_RENDER.get(name)
-        if scene is None or last is None or not last.can_reapply or scene.render.engine != engine.ENGINE_ID:
+        last = last_render.LAST_RENDER.get(name)
+        if scene is None or last is None or not last.can_reapply or scene.render.engine != ENGINE_ID:
             continue
-        objects = _current(scene, last.object_names)
-        keys = [remap_key(o.remap) for o in objects]
-        if keys == _shown.get(name):
+        objects = last.objects(scene)                 # read once: compared, then re-applied
+        keys = [last_render.remap_key(o.remap) for o in objects]
+        if keys == last_render.shown_keys(name):
             continue
         t0 = time.perf_counter()
         _applying[0] = True
         try:
-            engine.reapply_ramps(scene)
+            last_render.reapply_ramps(scene, objects=objects, keys=keys)
         except RuntimeError as e:  # e.g. the resolution changed: the engine reported it
             log.info("GI Stylise: live ramps: %s", str(e).strip())
-            _shown[name] = keys  # do not retry the same values on every update
+            last_render.shown(name, objects, keys)  # do not retry the same values on every update
             continue
         finally:
             _applying[0] = False
@@ -140,9 +117,7 @@ def apply_pending() -> int:
 
 @bpy.app.handlers.persistent
 def _depsgraph_post(scene, depsgraph=None):
-    from . import engine
-    from .properties import RAMP_OWNER_KEY
-    last = engine.LAST_RENDER.get(scene.name)
+    last = last_render.LAST_RENDER.get(scene.name)
     if last is not None and last.can_reapply and depsgraph is not None:
         names = set(last.object_names)
         for u in depsgraph.updates:

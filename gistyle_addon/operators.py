@@ -105,9 +105,9 @@ class GISTYLE_OT_reapply_ramps(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        from . import engine
+        from . import last_render
         scene = context.scene
-        last = engine.LAST_RENDER.get(scene.name) if scene is not None else None
+        last = last_render.LAST_RENDER.get(scene.name) if scene is not None else None
         if last is None or not last.can_reapply:
             cls.poll_message_set("Needs a finished render of this scene with a method that keeps its state (FTV)")
             return False
@@ -115,9 +115,9 @@ class GISTYLE_OT_reapply_ramps(bpy.types.Operator):
 
     def execute(self, context):
         import native
-        from . import engine
+        from . import last_render
         try:
-            engine.reapply_ramps(context.scene, invoke=not bpy.app.background)
+            last_render.reapply_ramps(context.scene, invoke=not bpy.app.background)
         except (native.SceneError, RuntimeError) as e:
             self.report({"ERROR"}, str(e).strip().removeprefix("Error: "))
             return {"CANCELLED"}
@@ -146,11 +146,11 @@ class GISTYLE_OT_auto_range(bpy.types.Operator):
     def execute(self, context):
         import native
         from native import autorange
-        from . import engine
+        from . import last_render
         from .export import ExportError, export_scene
         from .properties import settings_from_scene
         scene, obj = context.scene, context.object
-        last = engine.LAST_RENDER.get(scene.name)
+        last = last_render.LAST_RENDER.get(scene.name)
         try:
             if last is not None and last.can_reapply and obj.name in last.state.names:
                 state, source = last.state, f"the last {last.method} render"
@@ -163,7 +163,7 @@ class GISTYLE_OT_auto_range(bpy.types.Operator):
         except (ExportError, native.SceneError, native.SettingsError, ValueError) as e:
             self.report({"ERROR"}, f"Auto range: {e}")
             return {"CANCELLED"}
-        engine.LUMINANCE.setdefault(scene.name, {})[obj.name] = autorange.summary(y)
+        last_render.LUMINANCE.setdefault(scene.name, {})[obj.name] = autorange.summary(y)
         props = obj.gistyle
         # y_max first when it rises, so that y_max >= y_min holds at every step (each set re-textures).
         if y_max >= props.y_max:

@@ -49,6 +49,7 @@ from native import methods as native_methods
 from native import scene as native_scene
 from native import settings as native_settings
 
+ENGINE_ID = "GISTYLE"                     # the RenderEngine bl_idname (engine.py)
 RAMP_OWNER_KEY = "gistyle_owner"
 RAMP_TEXTURE_PREFIX = ".GIStyle ramp "  # the leading dot hides it from ID selectors
 RAMP_INTERPOLATIONS = ("EASE", "CARDINAL", "LINEAR", "B_SPLINE", "CONSTANT")

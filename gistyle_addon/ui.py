@@ -12,7 +12,8 @@ import bpy
 from native import methods
 from native.settings import SPECS
 
-ENGINE_ID = "GISTYLE"
+from .properties import ENGINE_ID
+
 # Objects that have surfaces the core renders (and so can be remapping objects).
 REMAP_OBJECT_TYPES = {"MESH", "CURVE", "SURFACE", "META", "FONT"}
 
@@ -183,8 +184,8 @@ class GISTYLE_OBJECT_PT_remap(bpy.types.Panel):
         return lines
 
     def draw_luminance(self, context, obj, owner):
-        from . import engine
-        summ = engine.LUMINANCE.get(context.scene.name, {}).get(obj.name)
+        from . import last_render
+        summ = last_render.LUMINANCE.get(context.scene.name, {}).get(obj.name)
         box = self.layout.box()
         if not summ:
             box.label(text="Luminance: render with FTV or use Auto Range to see it", icon="INFO")

@@ -26,6 +26,8 @@ import numpy as np
 import native
 from native.session import Session
 
+from .last_render import remap_key
+
 log = logging.getLogger("gistyle")
 
 _OPEN: "weakref.WeakSet[Viewport]" = weakref.WeakSet()  # closed all at once by unregister()
@@ -34,11 +36,6 @@ _OPEN: "weakref.WeakSet[Viewport]" = weakref.WeakSet()  # closed all at once by 
 def _light_key(lt):
     return tuple((k, np.asarray(v).tobytes() if isinstance(v, np.ndarray) else v)
                  for k, v in dataclasses.asdict(lt).items())
-
-
-def _remap_key(r):
-    return (bool(r.enabled), np.asarray(r.ramp, np.float32).tobytes(), r.lookup, float(r.y_min), float(r.y_max),
-            float(r.w_min))
 
 
 def ramp_owners(updates) -> set:
@@ -107,7 +104,7 @@ class Viewport:
                 and self._same_but_remaps(old, nscene):
             nscene.positions, nscene.normals = old.positions, old.normals  # same arrays: same BVH input
             nscene.material_id, nscene.object_id = old.material_id, old.object_id
-            if [_remap_key(o.remap) for o in old.objects] == [_remap_key(o.remap) for o in nscene.objects]:
+            if [remap_key(o.remap) for o in old.objects] == [remap_key(o.remap) for o in nscene.objects]:
                 return "none"
             if self.camera is not None:
                 self.session.update_remaps(nscene.objects)

@@ -1,7 +1,7 @@
-"""native/ imports point down: no import circles, and the kernel layer (kernels/, shading/,
-numba_cache.py) imports nothing above it.
+"""native/ and the add-on (gistyle_addon/) import point down: no import circles, and the kernel
+layer (kernels/, shading/, numba_cache.py) imports nothing above it.
 
-Reads every module of native/ with ast, imports inside functions included (a lazy import is still
+Reads every module of a package with ast, imports inside functions included (a lazy import is still
 a dependency), and resolves relative and absolute `native.` imports to module files:
 
     import native.a.b            -> native.a.b
@@ -10,8 +10,8 @@ a dependency), and resolves relative and absolute `native.` imports to module fi
 
 Importing a submodule also runs its parent packages' __init__ files; those are the packages'
 faces, not edges (`native/__init__.py` re-exports from below it, and every module sits under it).
-Imports by string (importlib.import_module, __import__) cannot be read this way, so native/ may
-not use them. The analyser checks itself on a small package with known circles first, so these
+Imports by string (importlib.import_module, __import__) cannot be read this way, so neither
+package may use them. The analyser checks itself on a small package with known circles first, so these
 tests cannot pass by finding nothing.
 """
 from __future__ import annotations
@@ -193,3 +193,16 @@ def test_kernels_import_nothing_above_them():
 def test_native_imports_no_module_by_string():
     _, by_string = graph()
     assert not by_string, "imports by string in native/ (the import test cannot follow them):\n" + "\n".join(by_string)
+
+
+def test_addon_has_no_import_circles():
+    """gistyle_addon/ (engine, live, viewport, last_render, export/, ...): every import points down."""
+    edges, by_string = graph(package="gistyle_addon")
+    assert {"gistyle_addon", "gistyle_addon.engine", "gistyle_addon.live", "gistyle_addon.viewport",
+            "gistyle_addon.export"} <= set(edges)
+    assert "gistyle_addon.properties" in edges["gistyle_addon.live"], "the analyser misses the add-on's imports"
+    assert sum(map(len, edges.values())) > 30, "the add-on seems to import nothing of itself: the analyser is broken"
+    found = circles(edges)
+    assert not found, "import circles in gistyle_addon/:\n" + "\n".join(found)
+    assert not by_string, "imports by string in gistyle_addon/ (the import test cannot follow them):\n" + \
+        "\n".join(by_string)
