@@ -19,15 +19,15 @@ By extension:
 Only the "Standard" view is implemented; any other name is an error (no silent fallback).
 
 `luminance` is Y of CIE XYZ for linear Rec.709 RGB: the middle row of colour-science's
-RGB_COLOURSPACES["ITU-R BT.709"].matrix_RGB_to_XYZ (≈ 0.2126, 0.7152, 0.0722), taken once at
-import (native/kernels/colour.py: the one definition, which the kernels compile in too). NaN in
+RGB_COLOURSPACES["ITU-R BT.709"].matrix_RGB_to_XYZ (≈ 0.2126, 0.7152, 0.0722), taken from it by
+tools/colour_constants.py (native/kernels/colour.py: the one definition, which the kernels
+compile in too). NaN in
 gives NaN out, without an exception.
 """
 from __future__ import annotations
 
 import os
 
-import colour
 import numpy as np
 
 from .kernels.colour import LUMINANCE_COEFFICIENTS  # noqa: F401  (re-exported)
@@ -73,6 +73,7 @@ def encode_png(image: np.ndarray) -> np.ndarray:
     img = np.nan_to_num(np.asarray(image, np.float64), nan=0.0, posinf=1.0, neginf=0.0)
     img = np.clip(img, 0.0, 1.0)
     out = np.empty(img.shape, np.uint8)
+    import colour      # here, not at the top: importing colour-science costs about a second
     enc = colour.cctf_encoding(img[..., :3], function="sRGB")
     out[..., :3] = np.round(np.clip(enc, 0.0, 1.0) * 255.0).astype(np.uint8)
     if img.shape[-1] == 4:

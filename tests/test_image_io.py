@@ -74,6 +74,13 @@ def test_luminance():
         luminance(np.ones(4))
 
 
+def test_the_kept_colour_constants_are_colour_sciences():
+    """native/data/colour.json (tools/colour_constants.py) holds colour-science's numbers, bit for bit."""
+    from native.kernels.colour import LUMINANCE_COEFFICIENTS
+    row = np.asarray(colour.RGB_COLOURSPACES["ITU-R BT.709"].matrix_RGB_to_XYZ[1], np.float64)
+    assert LUMINANCE_COEFFICIENTS.tobytes() == row.tobytes()
+
+
 def test_metrics_match_numpy():
     rng = np.random.default_rng(43)
     a = rng.random((20, 30, 3)).astype(np.float32)
