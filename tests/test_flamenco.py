@@ -26,22 +26,23 @@ MANAGER = os.path.join(ROOT, "tests", "flamenco_manager.js")
 BLENDER = [sys.executable, "-m", "gistyle_addon.render"]      # {blender} on the Worker
 BLENDER_ARGS = "-b -y"                                          # {blenderArgs}: the Manager's default
 
-MAKE_TINY = r"""
-import os, sys, bpy
-import gistyle_addon
-bpy.ops.wm.open_mainfile(filepath=sys.argv[1])
-gistyle_addon.register()
-s = bpy.context.scene
-s.render.engine = "GISTYLE"
-s.render.resolution_x = s.render.resolution_y = 16
-s.render.resolution_percentage = 100
-s.render.image_settings.file_format = "PNG"
-s.gistyle.method, s.gistyle.samples = "PT", 2
-bpy.ops.wm.save_as_mainfile(filepath=sys.argv[2], copy=True)
-gistyle_addon.unregister()
-sys.stdout.flush()
-os._exit(0)
-"""
+def make_tiny(bpy, src, dst):
+    """A copy of src: 16×16 PNG, PT at 2 samples, GI Stylise (made in this process's bpy)."""
+    import gistyle_addon
+    bpy.ops.wm.open_mainfile(filepath=str(src))
+    gistyle_addon.register()
+    try:
+        s = bpy.context.scene
+        s.render.engine = "GISTYLE"
+        s.render.resolution_x = s.render.resolution_y = 16
+        s.render.resolution_percentage = 100
+        s.render.image_settings.file_format = "PNG"
+        s.gistyle.method, s.gistyle.samples = "PT", 2
+        bpy.ops.wm.save_as_mainfile(filepath=str(dst), copy=True)
+    finally:
+        gistyle_addon.unregister()
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+
 
 NO_NODE = shutil.which("node") is None
 pytestmark = pytest.mark.skipif(NO_NODE, reason="node is not installed (it stands for the Flamenco Manager)")
@@ -65,11 +66,10 @@ def worker_argv(cmd) -> list:
     return BLENDER + shlex.split(BLENDER_ARGS) + p["argsBefore"] + [p["blendfile"]] + p["args"]
 
 
-def test_the_job_types_commands_render_every_frame(tmp_path):
+def test_the_job_types_commands_render_every_frame(bpy_factory, tmp_path):
     blend = tmp_path / "shot.blend"
-    r = subprocess.run([sys.executable, "-c", MAKE_TINY, os.path.join(ROOT, "sample_blends", "fig02.blend"),
-                        str(blend)], cwd=ROOT, capture_output=True, text=True, timeout=180, env=_env())
-    assert r.returncode == 0 and blend.exists(), r.stderr[-2000:]
+    make_tiny(bpy_factory, os.path.join(ROOT, "sample_blends", "fig02.blend"), blend)
+    assert blend.exists()
     out = tmp_path / "renders"
     settings = {"frames": "1-3, 7", "chunk_size": 2, "render_output_root": str(out), "add_path_components": 0,
                 "render_output_path": str(out / "shot" / "{timestamp}" / "######"), "blendfile": str(blend),

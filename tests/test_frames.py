@@ -101,12 +101,12 @@ def test_stats_info_reads_like_cycles():
 @pytest.fixture(scope="module")
 def sequence(tmp_path_factory):
     """fig02 frames 2, 4, 6 (-a -s 2 -e 6 -j 2) to //seq/f_### in PNG (-F), beside a copy of the
-    .blend, with an EXR of each frame too (--also)."""
+    .blend, with an EXR of each frame too (--also); seed 5, animated."""
     d = tmp_path_factory.mktemp("seq")
     blend = d / "shot.blend"
     blend.write_bytes(open(FIG02, "rb").read())
     proc = render(blend, "-o", "//seq/f_###", "-F", "PNG", "--also", d / "exr" / "f_###.exr",
-                  "-a", "-s", 2, "-e", 6, "-j", 2, *TINY)
+                  "-a", "-s", 2, "-e", 6, "-j", 2, "--seed", 5, "--animated-seed", "on", *TINY)
     return d, ok(proc)
 
 
@@ -130,18 +130,19 @@ def test_an_animation_writes_blender_names_and_the_lines_managers_read(sequence)
     assert not any(".part." in ln for ln in lines)             # never the temporary file's name
 
 
-def test_fixed_and_animated_seed(tmp_path):
+def test_fixed_and_animated_seed(sequence, tmp_path):
     """A static scene: with a fixed seed every frame is the same image; with the animated seed
-    frame f renders with Cycles' hash_uint2(f, seed) (equal to --seed of that value)."""
+    frame f renders with Cycles' hash_uint2(f, seed) (equal to --seed of that value). The
+    animated frames are the sequence's (seed 5); the fixed ones are rendered with seed
+    hash_uint2(2, 5), so their frame 2 is the explicit render of the animated seed's frame 2."""
     from gistyle_addon.properties import animated_seed
-    ok(render(FIG02, "-o", tmp_path / "fixed_#.exr", "--frames", "1-2", "--seed", 5, *TINY))
-    ok(render(FIG02, "-o", tmp_path / "anim_#.exr", "--frames", "1-2", "--seed", 5, "--animated-seed", "on", *TINY))
-    ok(render(FIG02, "-o", tmp_path / "explicit.exr", "--frame", 2, "--seed", animated_seed(5, 2), *TINY))
+    d, _ = sequence
+    ok(render(FIG02, "-o", tmp_path / "fixed_#.exr", "--frames", "1-2", "--seed", animated_seed(5, 2), *TINY))
     fixed = [read_image(str(tmp_path / f"fixed_{f}.exr")) for f in (1, 2)]
-    anim = [read_image(str(tmp_path / f"anim_{f}.exr")) for f in (1, 2)]
+    anim = [read_image(str(d / "exr" / f"f_00{f}.exr")) for f in (2, 4)]
     np.testing.assert_array_equal(fixed[0], fixed[1])
     assert not np.array_equal(anim[0], anim[1])
-    np.testing.assert_array_equal(anim[1], read_image(str(tmp_path / "explicit.exr")))
+    np.testing.assert_array_equal(anim[0], fixed[1])
     assert animated_seed(5, 1) != animated_seed(5, 2) and 0 <= animated_seed(2**31 - 1, -7) < 2**31
 
 
