@@ -167,7 +167,7 @@ def accumulate(state: FTVState, remap: RemapTable, timings=None, stopped=False, 
         passes[f"Remap {name}"] = hit[1]
     rgba = np.empty((n, 4), np.float32)
     bad = np.empty(n, np.bool_)
-    _run(remap_kernels.compose, n, state.nontarget, parts, cnt, rgba, bad)
+    _run(remap_kernels.compose, n, np.ascontiguousarray(state.nontarget, np.float64), parts, cnt, rgba, bad)
     nan_count += int(np.count_nonzero(bad))
     return Result(image=rgba.reshape(H, W, 4), passes=passes, samples=int(state.counts.min()) if n else 0,
                   stopped=stopped, nan_count=nan_count, timings=dict(timings or {}), warnings=list(warnings or []),
