@@ -253,7 +253,8 @@ class Closure:
     wo: (N, 3) unit direction toward the viewer (minus the incoming ray direction).
 
     Fields (all per point, rows of N): n, ng (N, 3) flipped to wo's side (n bent for specular
-    lobes, bsdfs.valid_specular_normal; ng where n faces away from wo); t, b (N, 3) the frame;
+    lobes, bsdfs.valid_specular_normal; ng where n faces away from wo; the lobes that cannot
+    reflect there black: kernels/shading_normal.closure_normals); t, b (N, 3) the frame;
     wo (the input), wo_l (N, 3) in the frame; entering (N,) bool; diffuse (N, 3) (× (1 − F_layer)),
     glossy, glass (N, 3); g_a2, s_a2 (N,) GGX α²; g_fres (N,) int8 FRESNEL_*; ior, eta (N,);
     g_mirror, s_smooth (N,) bool; F_layer (N,) the Principled layer's albedo at wo; p_d, p_g, p_s

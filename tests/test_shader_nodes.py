@@ -42,9 +42,11 @@ ROWS = {
                  "colour_ops", "vertex_colour_group", "vector_math_clamp"],
     "shading": ["image_clip_alpha", "normal_map_metal_rough", "emission_transparent"],
     # transparent shadows (occluders in front of their planes), an image sequence, a Mix Shader of
-    # two shaders with a varying factor, Holdout (normal_map_object and bump_procedural: docs)
+    # two shaders with a varying factor, Holdout
     "transparency": ["alpha_shadow", "transparent_bsdf_shadow", "image_sequence", "mix_shader_varying",
                      "holdout_mix"],
+    # shading normals Cycles corrects (ensure_valid_specular_reflection, bump_shadowing_term)
+    "normals": ["normal_map_object", "bump_procedural"],
 }
 
 

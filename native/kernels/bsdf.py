@@ -27,7 +27,7 @@ from .materials import (M_CA, M_CE, M_CFMS, M_CIOR, M_CLAYER, M_CTINT, M_CW, M_D
                         M_GB, M_GE, M_GFMS, M_GFRES, M_GLASS, M_GLOSSY, M_IOR, M_LAYER, M_SALPHA, M_SE, M_SFMS, M_SHEEN,
                         M_SHLAYER, M_SHLTC, _m3, _mg, node_lookup)
 from .microfacet import ALPHA2_MIRROR, eval_rough_glass, ggx_D, ggx_lambda, ms_factor, reflect, refract, sample_vndf
-from .shading_normal import valid_specular_normal
+from .shading_normal import closure_normals
 from .sheen import SHEEN_MIN, sheen_D, sheen_frame, sheen_sample
 
 KIND_NONE, KIND_DIFFUSE, KIND_GLOSSY, KIND_TRANSMISSION = 0, 1, 2, 3
@@ -61,7 +61,8 @@ def setup(m, n, ng, wo, mt):
     (M each), layer_albedo (M·S); field f is mt[mt[f]:mt[f + 1]].
 
     Returns (lobes, n', ng', t, b, wo_l, entering, F_layer): normals flipped to wo's side
-    (n' possibly bent: bsdfs.valid_specular_normal), the frame and wo in it."""
+    (n' possibly bent: shading_normal.closure_normals, whose lobes that cannot reflect are black),
+    the frame and wo in it."""
     side = 1.0 if dot(ng, wo) >= 0 else -1.0
     entering = side > 0
     ng = (ng[0] * side, ng[1] * side, ng[2] * side)
@@ -69,12 +70,11 @@ def setup(m, n, ng, wo, mt):
     diffuse = _m3(mt, M_DIFFUSE, m)
     glossy = _m3(mt, M_GLOSSY, m)
     glass = _m3(mt, M_GLASS, m)
-    # Materials with a glossy or glass lobe: the specular-valid normal (bsdfs.Closure).
-    if luminance(glossy) > 0 or luminance(glass) > 0:
-        n = valid_specular_normal(ng, wo, n)
-    # A shading normal facing away from wo falls back to ng.
-    if dot(n, wo) < 1e-4:
-        n = ng
+    # The frame's normal (specular-valid where there are glossy or glass lobes) and which lobes
+    # reflect: shading_normal.closure_normals, as Cycles sets its closures up.
+    n, k_d, k_s = closure_normals(ng, wo, n, luminance(glossy) > 0 or luminance(glass) > 0)
+    if k_d == 0.0:
+        diffuse = (0.0, 0.0, 0.0)
     t, b = frame(n)
     wo_l = to_local(wo, t, b, n)
     wo_l = (wo_l[0], wo_l[1], max(wo_l[2], 1e-7))
@@ -133,6 +133,8 @@ def setup(m, n, ng, wo, mt):
     # Sheen (sheen.py): its colour × A(μo); as the Principled's top layer everything beneath
     # keeps 1 − max over channels of that (Cycles), as a Sheen BSDF node it is added.
     sh = _m3(mt, M_SHEEN, m)
+    if k_d == 0.0:
+        sh = (0.0, 0.0, 0.0)
     sh_w = (0.0, 0.0, 0.0)
     sh_a = 1.0
     sh_b = 0.0
@@ -150,6 +152,11 @@ def setup(m, n, ng, wo, mt):
                 w_c *= k
             w_sh = luminance(sh_w)
     sh_cx, sh_cy = sheen_frame(wo_l)
+    if k_s == 0.0:
+        # No specular lobe reflects (and k_s = 0 implies k_d = 0 for them): the closure is black.
+        base_w = (0.0, 0.0, 0.0)
+        c_w = 0.0
+        w_c = 0.0
     diffuse = (diffuse[0] * base_w[0], diffuse[1] * base_w[1], diffuse[2] * base_w[2])
     glass = (glass[0] * base_w[0], glass[1] * base_w[1], glass[2] * base_w[2])
     # Lobe selection ∝ luminance of each lobe's weight at wo (with Multiscatter GGX, times its

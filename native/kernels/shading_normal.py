@@ -42,3 +42,31 @@ def valid_specular_normal(ng, wo, n):
     c = math.cos(lo)
     return (s * x[0] + c * ng[0], s * x[1] + c * ng[1], s * x[2] + c * ng[2])
 
+
+
+@njit(**_J)
+def closure_normals(ng, wo, n, specular):
+    """The frame normal of a closure and which of its lobes can reflect light, as Cycles sets its
+    closures up (svm closure nodes, bsdf_util.h, bsdf.h). ng is flipped to wo's side; n is the
+    shading normal (interpolated, or a Normal Map's / Bump's output) on the same side flip.
+
+    - Specular lobes (glossy, glass, coat) take n bent by valid_specular_normal (Cycles'
+      maybe_ensure_valid_specular_reflection: unchanged where n == ng or the reflection stays
+      above the surface). A microfacet lobe reflects nothing when its normal faces away from the
+      viewer (its cosine with wo ≤ 0): k_s = 0.
+    - Diffuse-type lobes (diffuse, sheen) keep n. Where n points into the surface (n·ng ≤ 0),
+      every light on the front is on the other side of n (bump_shadowing_term returns 0 and the
+      lobe's own cosine is ≤ 0): k_d = 0. A Normal Map's world normal pointing into the surface
+      renders black, as in Cycles.
+
+    Returns (frame normal, k_d, k_s) with k_d, k_s in {0, 1}; the frame normal is the specular
+    one where specular lobes are present and reflect, else n where it faces wo, else ng."""
+    k_d = 1.0 if dot(n, ng) > 0.0 else 0.0
+    if specular:
+        ns = valid_specular_normal(ng, wo, n)
+        if dot(ns, wo) > 0.0:
+            return ns, k_d, 1.0
+        return ng, k_d, 0.0
+    if dot(n, wo) < 1e-4:
+        return ng, k_d, 1.0
+    return n, k_d, 1.0
