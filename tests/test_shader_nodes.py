@@ -45,8 +45,8 @@ ROWS = {
     # two shaders with a varying factor, Holdout
     "transparency": ["alpha_shadow", "transparent_bsdf_shadow", "image_sequence", "mix_shader_varying",
                      "holdout_mix"],
-    # shading normals Cycles corrects (ensure_valid_specular_reflection, bump_shadowing_term)
-    "normals": ["normal_map_object", "bump_procedural"],
+    # shading normals: Object-space Normal Map, a normal pointing into the surface (black in Cycles)
+    "normals": ["normal_map_object", "normal_inward"],
 }
 
 

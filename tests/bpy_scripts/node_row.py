@@ -235,6 +235,28 @@ def normal_map_object():
     return m
 
 
+def normal_inward():
+    """A Principled BSDF's Normal, world space: on the left half (UV x < 0.5) (0.2, 0.8, 0),
+    pointing into the plane (which faces −y, the camera), on the right half the plane's own
+    (0, −1, 0) (Texture Coordinate, Separate XYZ, Math Greater Than, Mix in vector mode)."""
+    m, nt, b = _new("normal_inward")
+    b.inputs["Base Color"].default_value = (0.7, 0.6, 0.4, 1)
+    tc = nt.nodes.new("ShaderNodeTexCoord")
+    sx = nt.nodes.new("ShaderNodeSeparateXYZ")
+    nt.links.new(tc.outputs["UV"], sx.inputs["Vector"])
+    gt = nt.nodes.new("ShaderNodeMath")
+    gt.operation = "GREATER_THAN"
+    nt.links.new(sx.outputs["X"], gt.inputs[0])
+    gt.inputs[1].default_value = 0.5
+    mx = nt.nodes.new("ShaderNodeMix")
+    mx.data_type = "VECTOR"
+    nt.links.new(gt.outputs[0], mx.inputs["Factor"])
+    mx.inputs[4].default_value = (0.2, 0.8, 0.0)
+    mx.inputs[5].default_value = (0.0, -1.0, 0.0)
+    nt.links.new(mx.outputs[1], b.inputs["Normal"])
+    return m
+
+
 def image_sequence():
     """Image Texture of an image sequence (files seq_001..004.png beside the .blend; Frames 3,
     Start Frame 1, Offset 1, Cyclic) at scene frame 6: it shows file 4 ((6 − 1 + 1) mod 3 = 0,
@@ -452,7 +474,8 @@ RECIPES = {f.__name__: f for f in (image_linear_repeat, image_closest_extend, im
                                    checker_mix_math, colour_ops, vertex_colour_group, normal_map_metal_rough,
                                    emission_transparent, vector_math_clamp, alpha_shadow,
                                    transparent_bsdf_shadow, normal_map_object, image_sequence,
-                                   mix_shader_varying, holdout_mix, bump_procedural)}
+                                   mix_shader_varying, holdout_mix, bump_procedural,
+                                   normal_inward)}
 
 
 def _plane(k, K):
