@@ -712,3 +712,25 @@ def test_sheen_closed_form_table_and_layering():
                           [0, 1], wo)
             assert np.allclose(cl2.diffuse[0], np.array(base) * (1 - col.max() * A), rtol=1e-12)
             assert np.allclose(cl2.diffuse[1], base, rtol=1e-12)
+
+
+def test_shading_normal_into_the_surface_is_black_as_in_cycles():
+    """A shading normal pointing into the surface (n·ng < 0, e.g. a World normal map's) reflects
+    nothing, for a diffuse and a diffuse-over-GGX material: every front direction evaluates to 0
+    and every sample dies (Cycles: its diffuse lobe's cosine / bump_shadowing_term and its
+    microfacet lobes' view cosine are ≤ 0). The same materials with n = ng are not black."""
+    rng = np.random.default_rng(13)
+    N = 512
+    wo = direction(20.0)
+    n_in = -tilted_normal(0.3)                    # n·NG < 0; the viewer wo is in front of NG
+    wi = np.array([direction(th, phi=ph) for th, ph in zip(np.degrees(np.arccos(rng.uniform(0.05, 1.0, N))),
+                                                           rng.uniform(0, 2 * np.pi, N))])
+    u_lobe, u2 = rng.random(N), rng.random((N, 2))
+    mats = [lambert(), ggx(0.4, fresnel="DIELECTRIC", diffuse=(0.6, 0.5, 0.3))]
+    for m in range(2):
+        black = closure(mats, np.full(N, m), wo, n=n_in)
+        f, _ = black.eval(wi)
+        s = black.sample(u_lobe, u2)
+        assert np.all(f == 0.0) and np.all(s.weight == 0.0)
+        lit = closure(mats, np.full(N, m), wo)
+        assert lit.eval(wi)[0].sum() > 0 and lit.sample(u_lobe, u2).weight.sum() > 0
