@@ -52,7 +52,7 @@ from .kernels import sched
 COS_MIN = 0.5
 GRID_CLASSES = 8            # radius classes of the per-photon gather's hit-point grid (h_max / 2^7 the finest)
 SCHEDULES = ("PROGRESSIVE", "PROBABILISTIC")
-# Sliced gathers (add_pass with should_stop): target seconds per slice, first and smallest slice.
+# Sliced gathers (pass_steps, add_pass with should_stop): target seconds per slice, first and smallest slice.
 GATHER_SLICE_SECONDS = 0.15
 GATHER_FIRST_SLICE = 1 << 16
 GATHER_MIN_SLICE = 1 << 14
@@ -128,11 +128,27 @@ class HitPoints:
 
     def add_pass(self, ppos, pngs, ppow, pobj, n_emitted: int = 0, should_stop=None, pass_index=None,
                  slice_seconds: float | None = None) -> bool:
-        """One photon pass (see _progressive_pass for the arguments). PROBABILISTIC: the pass is
-        pass number pass_index (default: the count of passes added so far), gathered within its
-        own radius and added to independent_sum."""
+        """One photon pass (see pass_steps for the arguments). should_stop: optional callable()
+        -> bool, polled between slices of a long per-hit-point gather (pass_steps' stop checks).
+        Returns True for a whole pass."""
+        steps = self.pass_steps(ppos, pngs, ppow, pobj, n_emitted, pass_index, sliced=should_stop is not None,
+                                slice_seconds=slice_seconds)
+        try:
+            next(steps)
+            while True:
+                steps.send(bool(should_stop()))
+        except StopIteration as e:
+            return e.value
+
+    def pass_steps(self, ppos, pngs, ppow, pobj, n_emitted: int = 0, pass_index=None, sliced: bool = True,
+                   slice_seconds: float | None = None):
+        """One photon pass as a generator of the FTV phases' step/stop protocol
+        (integrators/ftv/steps.py): yields None between slices of a long gather and ends the pass
+        when sent True; returns True for a whole pass (see _progressive_steps). PROBABILISTIC: the
+        pass is pass number pass_index (default: the count of passes added so far), gathered within
+        its own radius and added to independent_sum."""
         if self.schedule == "PROGRESSIVE":
-            return self._progressive_pass(ppos, pngs, ppow, pobj, n_emitted, should_stop, slice_seconds)
+            return (yield from self._progressive_steps(ppos, pngs, ppow, pobj, n_emitted, sliced, slice_seconds))
         i = self.passes if pass_index is None else int(pass_index)
         R2 = self.R2_first * radius_scale(i, self.alpha)
         # A PPM pass with α = 1 from N = τ = 0 keeps R² (ratio (N + M)/(N + M) = 1, exactly) and
@@ -141,25 +157,24 @@ class HitPoints:
         self._radii_replaced(radius_scale(i, self.alpha))
         self.alpha = 1.0
         try:
-            whole = self._progressive_pass(ppos, pngs, ppow, pobj, n_emitted, should_stop, slice_seconds)
+            whole = yield from self._progressive_steps(ppos, pngs, ppow, pobj, n_emitted, sliced, slice_seconds)
         finally:
             self.alpha = alpha
         self.independent_sum += self.tau / R2[:, None]
         self.passes += 1
         return whole
 
-    def _progressive_pass(self, ppos, pngs, ppow, pobj, n_emitted: int = 0, should_stop=None,
-                          slice_seconds: float | None = None) -> bool:
+    def _progressive_steps(self, ppos, pngs, ppow, pobj, n_emitted: int = 0, sliced: bool = True,
+                           slice_seconds: float | None = None):
         """Gather one pass's photons (K of them: pos, ngs, power (K, 3) float32, obj (K,) int32)
         and update R, N, τ; n_emitted photons were emitted in that pass.
 
-        should_stop: optional callable() -> bool, polled about every GATHER_SLICE_SECONDS while
-        a long per-hit-point gather runs (it then runs over slices of the hit points: the same
-        results, as every hit point's update is independent and the photon grid is built once
-        per pass). When it returns True the pass ends early and add_pass returns False: the hit
-        points it reached keep the pass, the others do not count its photons as emitted
-        (flux_density stays an estimate for every hit point). Returns True for a whole pass.
-        slice_seconds: the slices' target time (default GATHER_SLICE_SECONDS).
+        sliced: a long per-hit-point gather runs over slices of the hit points of about
+        GATHER_SLICE_SECONDS each (slice_seconds if given), with a stop check (a yield) between
+        two (the same results: every hit point's update is independent and the photon grid is
+        built once per pass). Sent True, the pass ends early and returns False: the hit points it
+        reached keep the pass, the others do not count its photons as emitted (flux_density stays
+        an estimate for every hit point). Returns True for a whole pass.
         """
         K = len(pobj)
         if K == 0 or len(self) == 0:
@@ -195,7 +210,7 @@ class HitPoints:
                               np.ascontiguousarray(np.asarray(pobj, np.int32)[order]))
         grid = photon_map.PhotonGrid(np.ascontiguousarray(cells[order]), start, count, mask, 1.0 / h)
         V = len(self)
-        if should_stop is None:
+        if not sliced:
             _gather_update(self._hits(0, V), photons, grid, self.alpha)
             self.emitted += int(n_emitted)
             return True
@@ -214,7 +229,7 @@ class HitPoints:
             if dt > 0:
                 self._rate = (b - a) / dt
             a = b
-            if a < V and should_stop():
+            if a < V and (yield None):
                 # Hit points a: did not see this pass: their own emitted count leaves it out.
                 if self.missed is None:
                     self.missed = np.zeros(V, np.int64)

@@ -49,6 +49,7 @@ def events(monkeypatch):
     wrap(ppm, "_gather_update", "gather", lambda a: len(a[0].obj))
     wrap(ppm, "_gather_photons", "gather", lambda a: len(a[1].obj))
     wrap(ftv._FTV, "result", "result")
+    wrap(ftv._FTV, "preview_steps", "result")
     orig_compile = ppm.compile
 
     def compile_quietly():  # its tiny warm-up gathers are not work

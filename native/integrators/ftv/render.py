@@ -4,9 +4,10 @@
     pt_phase       §5.6: sub-paths from the path-tracing vertices (glossy.py)
     direct_phase   optional next-event estimation at the photon-mapping vertices (direct.py)
     photon_phase   progressive photon mapping at the photon-mapping vertices (native/ppm.py)
-    result         the radiance of every vertex, then the accumulation (state.py)
+    finish         the radiance of every vertex, then the accumulation (state.py)
 
-Every phase reports progress between bounded units of work and stops when the reporter asks.
+Each phase is a generator of the step/stop protocol (steps.py): it yields after every bounded
+unit of work, and `_FTV.run_phase` reports the progress and sends back the stop request.
 """
 from __future__ import annotations
 
@@ -19,7 +20,8 @@ from ... import ppm
 from ...settings import SPEC_BY_NAME
 from .. import path
 from . import direct, glossy, vertices
-from .state import EMISSION_VERTEX, GLOSSY_VERTEX, PHOTON_VERTEX, FTVState, accumulate
+from .state import EMISSION_VERTEX, GLOSSY_VERTEX, PHOTON_VERTEX, FTVState, accumulate, accumulate_steps
+from .steps import Step, run_phase
 
 CHUNK = 1 << 16                       # glossy-vertex sub-paths per stop check
 # Eye paths per stop check: ~0.13 s at 512² on the shared machine (the image does not depend on it).
@@ -55,16 +57,59 @@ class _FTV:
         self.nan_count = 0
         self.warnings = []
         self.direct_n = None                    # samples per vertex of the NEE direct light, or None
+        self.hp = None                          # the photon phase's ppm.HitPoints
 
     def report(self, frac, phase, step=0, steps=0, result=None) -> bool:
         if self.reporter(frac, phase, step, steps, result=result):
             self.stopped = True
         return self.stopped
 
-    # -- phase 1 ---------------------------------------------------------------------------------
+    def run_phase(self, label, start, share, steps):
+        """Run a phase (a generator of steps.py's protocol) over the progress span [start, start +
+        share]; a phase after a stop request does not start. Returns the phase's return value."""
+        if self.stopped:
+            steps.close()
+            return None
+        return run_phase(self.report, lambda: self.stopped, label, start, share, steps)
+
+    def run(self) -> Result:
+        """The phases in order, then the image (pbrt-v4's SPPMIntegrator::Render)."""
+        self.eye_phase()
+        self.pt_phase()
+        self.direct_phase()
+        self.photon_phase()
+        return self.finish()
+
     def eye_phase(self, p0=0, p1=None):
-        """The eye paths of pixels [p0, p1) (flat; default all): a cluster traces blocks apart,
-        every path depending only on its pixel and number."""
+        """§5.3: the eye paths of pixels [p0, p1) (flat; default all) and the vertex tables."""
+        self.run_phase("FTV ray tracing", 0.0, self.F_EYE, self.eye_steps(p0, p1))
+
+    def pt_phase(self):
+        """§5.6: sub-paths from the path-tracing vertices."""
+        self.run_phase("FTV glossy vertices", self.F_EYE, self.F_PT, self.pt_steps())
+
+    def direct_phase(self):
+        """Optional next-event estimation of the direct light at the photon-mapping vertices."""
+        self.run_phase("FTV direct light", self.F_EYE + self.F_PT, self.F_DIRECT, self.direct_steps())
+
+    def photon_phase(self):
+        """Progressive photon mapping at the photon-mapping vertices."""
+        self.run_phase("Photon pass", self.F_EYE + self.F_PT + self.F_DIRECT, self.F_PHOTON, self.photon_steps())
+
+    def finish(self) -> Result:
+        """The radiance of every vertex and the accumulation, after the phases (or a stop)."""
+        t0 = time.perf_counter()
+        self.report(0.98, "Accumulation")
+        res = self.result()
+        res.timings["Accumulation"] = time.perf_counter() - t0
+        self.report(1.0, "Accumulation", 1, 1, result=res)
+        res.stopped = self.stopped
+        return res
+
+    # -- phase 1 ---------------------------------------------------------------------------------
+    def eye_steps(self, p0=0, p1=None):
+        """The eye paths of pixels [p0, p1) (flat; default all), one chunk per step: a cluster
+        traces blocks apart, every path depending only on its pixel and number."""
         ctx, st = self.ctx, self.st
         s = ctx.scene
         n_img = s.width * s.height
@@ -95,7 +140,7 @@ class _FTV:
             # Rows so far scaled to the whole render (+ a chunk), to size the buffers once.
             for col, parts in zip(cols, (out.photon, out.glossy, out.emission)):
                 col.add(parts, expect=(col.n + sum(len(q[0]) for q in parts)) * total // c1 + EYE_CHUNK)
-            if self.report(self.F_EYE * (c_i + 1) / n_chunks, "FTV ray tracing", c_i + 1, n_chunks):
+            if (yield Step((c_i + 1) / n_chunks, c_i + 1, n_chunks)):
                 break
         self._build_vertices(*cols)
         self.timings["Ray tracing"] = time.perf_counter() - t0
@@ -153,19 +198,20 @@ class _FTV:
         self.state.info.update(ppm_vertices=n1, pt_vertices=n2, emission_vertices=n3)
 
     # -- phase 2b: path-tracing vertices -----------------------------------------------------------
-    def pt_phase(self):
+    def pt_steps(self):
         glossy_v = self.pt_v
-        if len(glossy_v["pix"]) == 0 or self.stopped:
+        if len(glossy_v["pix"]) == 0:
             return
         rpp = self.st.ftv_rays_per_pixel
         M = max(1, int(self.st.ftv_glossy_samples))
         # A stop check after building the vertex tables (up to ~1 s at 512²).
-        if self.report(self.F_EYE, "FTV glossy vertices", 0, M):
+        if (yield Step(0.0, 0, M)):
             return
         self.pt_M = M
         scene = self.scene_arrays()
         t0 = time.perf_counter()
         K = len(glossy_v["pix"])
+        stop = False
         for j in range(M):
             for a in range(0, K, CHUNK):
                 b = min(K, a + CHUNK)
@@ -180,18 +226,19 @@ class _FTV:
                 self.pt_rounds_v[a:b] += 1
                 # A stop check per chunk (a round over every vertex can take seconds); a round
                 # stopped part-way counts for the vertices it reached (pt_rounds_v).
-                if b < K and self.report(self.F_EYE + self.F_PT * (j + b / K) / M, "FTV glossy vertices", j, M):
+                if b < K and (yield Step((j + b / K) / M, j, M)):
+                    stop = True
                     break
-            if self.stopped:
+            if stop:
                 break
             self.pt_rounds = j + 1
-            if self.report(self.F_EYE + self.F_PT * (j + 1) / M, "FTV glossy vertices", j + 1, M):
+            if (yield Step((j + 1) / M, j + 1, M)):
                 break
         self.timings["Glossy vertices (PT)"] = time.perf_counter() - t0
         self.state.info["pt_samples_per_vertex"] = self.pt_rounds
 
     # -- phase 2a': direct light by next-event estimation (optional) ----------------------------
-    def direct_phase(self):
+    def direct_steps(self):
         """ftv_direct_samples > 0: the direct part of each photon-mapping vertex's irradiance by
         light sampling, E_d = mean_j Li max(ωj·ns, 0) V / pdf over ωj on the side of the vertex's
         oriented geometric normal (the quantity the photon deposits estimate, photons.py); the
@@ -202,10 +249,9 @@ class _FTV:
         M = self.st.ftv_direct_samples
         photon_v = self.ppm_v
         n1 = len(photon_v["pix"])
-        if M <= 0 or n1 == 0 or self.stopped:
+        if M <= 0 or n1 == 0:
             return
         ctx = self.ctx
-        base = self.F_EYE + self.F_PT
         self.direct_sum = np.zeros((n1, 3))                      # (V, 3) float64 Σ_j Li cos V / pdf
         self.direct_n = np.zeros(n1, np.int64)                   # (V,) samples taken per vertex
         t0 = time.perf_counter()
@@ -214,6 +260,7 @@ class _FTV:
             return
         steps = M * ((n1 + CHUNK - 1) // CHUNK)
         step = 0
+        stop = False
         for j in range(M):
             for a in range(0, n1, CHUNK):
                 b = min(n1, a + CHUNK)
@@ -222,28 +269,30 @@ class _FTV:
                                                             key + direct.DIRECT_PIXEL_BASE, j)
                 self.direct_n[a:b] += 1
                 step += 1
-                if self.report(base + self.F_DIRECT * step / steps, "FTV direct light", j + 1, M):
+                if (yield Step(step / steps, j + 1, M)):
+                    stop = True
                     break
-            if self.stopped:
+            if stop:
                 break
         self.timings["Direct light (NEE)"] = time.perf_counter() - t0
         self.state.info["direct_samples_per_vertex"] = int(self.direct_n.min())
 
     # -- phase 2a: photons -------------------------------------------------------------------------
-    def photon_phase(self):
+    def photon_steps(self):
+        """Batches of photon passes: trace a batch (a stop then drops it, never gathered), gather
+        each of its passes (stop checks between the slices of a long gather), and a preview image
+        every preview_seconds (stop checks before it and between its objects)."""
         ctx, st = self.ctx, self.st
         photon_v = self.ppm_v
         self.hp = None
-        if len(photon_v["pix"]) == 0 or self.stopped:
+        if len(photon_v["pix"]) == 0:
             return
-        base = self.F_EYE + self.F_PT + self.F_DIRECT
         t0 = time.perf_counter()
-        self.report(base, "Compiling")
+        if (yield Step(0.0, label="Compiling")):
+            return
         ppm.set_threads(st.threads)
         ppm.compile()
         self.timings["Compiling"] = self.timings.get("Compiling", 0.0) + time.perf_counter() - t0
-        if self.stopped:
-            return
         self.hp = self.hit_points()
         if not ctx.lights.has_lights:
             return
@@ -253,54 +302,57 @@ class _FTV:
         # pass between stop checks (Reporter.interactive).
         interactive = getattr(self.reporter, "interactive", False)
         per_batch = 1 if interactive else max(1, PHOTON_BATCH // n_ph)
+        slice_seconds = INTERACTIVE_SLICE_SECONDS if interactive else None
+        preview_seconds = getattr(self.reporter, "preview_seconds", 2.0)
         t_trace = t_gather = t_preview = 0.0
         last_preview = time.perf_counter()
         done = 0
-        while done < n_pass and not self.stopped:
-            passes = np.arange(done, min(n_pass, done + per_batch))
-            ta = time.perf_counter()
-            pass_ids = np.repeat(passes, n_ph)
-            photon_ids = np.tile(np.arange(n_ph, dtype=np.int64), len(passes))
-            dep = photon_mod.trace(ctx, pass_ids, photon_ids, deposit, st.max_bounces,
-                                   skip_direct=self.direct_n is not None)
-            tb = time.perf_counter()
-            t_trace += tb - ta
-            # Stop checks: after tracing a batch (a stopped batch is dropped, never gathered),
-            # between slices of a long gather (add_pass), and before a preview.
-            if self.report(base + self.F_PHOTON * done / n_pass, "Photon pass", done, n_pass):
-                break
-            order = np.argsort(dep.pass_id, kind="stable")
-            dep = dep.select(order)
-            edges = np.searchsorted(dep.pass_id, np.append(passes, passes[-1] + 1))
-            for q, pid in enumerate(passes):
-                a, b = edges[q], edges[q + 1]
-                tg = time.perf_counter()
-                frac = base + self.F_PHOTON * done / n_pass
-                whole = self.hp.add_pass(dep.pos[a:b], dep.ngs[a:b], dep.power[a:b], dep.obj[a:b], n_ph,
-                                         should_stop=lambda: self.report(frac, "Photon pass", done, n_pass),
-                                         slice_seconds=INTERACTIVE_SLICE_SECONDS if interactive else None)
-                t_gather += time.perf_counter() - tg
-                if not whole:
-                    self.state.info["photon_pass_partial"] = True
+        stop = False
+        try:
+            while done < n_pass and not stop:
+                passes = np.arange(done, min(n_pass, done + per_batch))
+                ta = time.perf_counter()
+                pass_ids = np.repeat(passes, n_ph)
+                photon_ids = np.tile(np.arange(n_ph, dtype=np.int64), len(passes))
+                dep = photon_mod.trace(ctx, pass_ids, photon_ids, deposit, st.max_bounces,
+                                       skip_direct=self.direct_n is not None)
+                t_trace += time.perf_counter() - ta
+                if (yield Step(done / n_pass, done, n_pass)):
                     break
-                done = int(pid) + 1
-                frac = base + self.F_PHOTON * done / n_pass
-                preview = None
-                if time.perf_counter() - last_preview >= getattr(self.reporter, "preview_seconds", 2.0) and done < n_pass:
-                    if self.report(frac, "Photon pass", done, n_pass):
+                order = np.argsort(dep.pass_id, kind="stable")
+                dep = dep.select(order)
+                edges = np.searchsorted(dep.pass_id, np.append(passes, passes[-1] + 1))
+                for q, pid in enumerate(passes):
+                    a, b = edges[q], edges[q + 1]
+                    tg = time.perf_counter()
+                    whole = yield from self.hp.pass_steps(dep.pos[a:b], dep.ngs[a:b], dep.power[a:b], dep.obj[a:b],
+                                                          n_ph, slice_seconds=slice_seconds)
+                    t_gather += time.perf_counter() - tg
+                    if not whole:
+                        self.state.info["photon_pass_partial"] = True
+                        stop = True
                         break
-                    tp = time.perf_counter()
-                    preview = self.result(check=lambda: self.report(frac, "Photon pass", done, n_pass))
-                    last_preview = time.perf_counter()
-                    t_preview += last_preview - tp
-                    if preview is None:  # stopped between the radiance and the accumulation
+                    done = int(pid) + 1
+                    preview = None
+                    if time.perf_counter() - last_preview >= preview_seconds and done < n_pass:
+                        if (yield Step(done / n_pass, done, n_pass)):
+                            stop = True
+                            break
+                        tp = time.perf_counter()
+                        preview = yield from self.preview_steps()
+                        last_preview = time.perf_counter()
+                        t_preview += last_preview - tp
+                        if preview is None:  # stopped between the radiance and the accumulation
+                            stop = True
+                            break
+                    if (yield Step(done / n_pass, done, n_pass, result=preview)):
+                        stop = True
                         break
-                if self.report(frac, "Photon pass", done, n_pass, result=preview):
-                    break
-        self.timings["Photon tracing"] = t_trace
-        self.timings["Photon gather"] = t_gather
-        self.timings["Previews"] = t_preview
-        self.state.info.update(photon_passes=done, photons_emitted=self.hp.emitted)
+        finally:
+            self.timings["Photon tracing"] = t_trace
+            self.timings["Photon gather"] = t_gather
+            self.timings["Previews"] = t_preview
+            self.state.info.update(photon_passes=done, photons_emitted=self.hp.emitted)
 
     def hit_points(self) -> ppm.HitPoints:
         """The photon-mapping vertices as PPM hit points with their initial radii."""
@@ -361,27 +413,19 @@ class _FTV:
             rad[bad] = 0.0
         s.set_radiance(rad)
 
-    def result(self, check=None) -> Result:
-        """The image of the current estimates; None if check() (a stop check after the radiance
-        and between the objects' accumulations, for previews) returns True."""
+    def result(self) -> Result:
+        """The image of the current estimates."""
         self.radiance()
-        if check is not None and check():
-            return None
-        return accumulate(self.state, self.ctx.remap, self.timings, self.stopped, self.warnings, self.nan_count,
-                          check=check)
+        return accumulate(self.state, self.ctx.remap, self.timings, self.stopped, self.warnings, self.nan_count)
 
-    def run(self) -> Result:
-        self.eye_phase()
-        self.pt_phase()
-        self.direct_phase()
-        self.photon_phase()
-        t0 = time.perf_counter()
-        self.report(0.98, "Accumulation")
-        res = self.result()
-        res.timings["Accumulation"] = time.perf_counter() - t0
-        self.report(1.0, "Accumulation", 1, 1, result=res)
-        res.stopped = self.stopped
-        return res
+    def preview_steps(self):
+        """A preview image of the current estimates, with stop checks after the radiance and
+        before each object's accumulation; None when stopped."""
+        self.radiance()
+        if (yield None):
+            return None
+        return (yield from accumulate_steps(self.state, self.ctx.remap, self.timings, self.stopped, self.warnings,
+                                            self.nan_count))
 
 
 def render_ftv(scene, settings, reporter, compile_seconds=0.0):

@@ -98,15 +98,26 @@ def retexture(pixel, y, atten, o, remap: RemapTable, n_pixels: int) -> np.ndarra
 
 
 def accumulate(state: FTVState, remap: RemapTable, timings=None, stopped=False, warnings=None,
-               nan_count=0, check=None) -> Result | None:
-    """Phase 3: pixel = non-target + Σ attenuation · w · t(u) over the pixel's vertices / rays.
+               nan_count=0) -> Result:
+    """Phase 3: pixel = non-target + Σ attenuation · w · t(u) over the pixel's vertices / rays
+    (accumulate_steps run to its end)."""
+    steps = accumulate_steps(state, remap, timings, stopped, warnings, nan_count)
+    try:
+        while True:
+            next(steps)
+    except StopIteration as e:
+        return e.value
+
+
+def accumulate_steps(state: FTVState, remap: RemapTable, timings=None, stopped=False, warnings=None, nan_count=0):
+    """Phase 3 as a generator of the phases' step/stop protocol (steps.py): yields before each
+    object it re-textures; sent True (a stop request), returns None, else the Result.
 
     The conversion is kernels/remap.py's (Eq. 1, 2, 5), summed per pixel by its retexture kernel
     (`retexture`; tests check it against the plain-Python oracle tests/remap_reference.py). Each
     object's sum and pass are kept in state.contributions by its remap
     record, so only objects whose record changed are re-textured; the passes are read-only
-    arrays shared with earlier Results of the same state. check() -> True (a stop request,
-    asked before each object is re-textured) returns None.
+    arrays shared with earlier Results of the same state.
     """
     W, H = state.width, state.height
     n = W * H
@@ -128,7 +139,7 @@ def accumulate(state: FTVState, remap: RemapTable, timings=None, stopped=False, 
                float(remap.y_min[o]), float(remap.y_max[o]), float(remap.w_min[o]))
         hit = cache.get(o)
         if hit is None or hit[0] != key:
-            if check is not None and check():
+            if (yield None):
                 return None
             if remap.enabled[o]:
                 v = retexture(state.pixel[a:b], state.y[a:b], state.atten[a:b], o, remap, n)
