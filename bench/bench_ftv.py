@@ -1,6 +1,6 @@
-"""FTV benchmark: the paper's Table 1 settings on the sample scenes of Fig. 10, 11 and 12.
+"""FTV benchmark: the paper's Table 1 settings on the sample scenes of Figs. 10-13.
 
-    .venv/bin/python bench/bench_ftv.py                 # sample_blends/fig1{0,1,2}.blend at 512², Table 1
+    .venv/bin/python bench/bench_ftv.py                 # sample_blends/fig1{0,1,2,3}.blend, Table 1 (fig13 512×256)
     .venv/bin/python bench/bench_ftv.py --scale 0.25    # 128², same rays per pixel / photons
     .venv/bin/python bench/bench_ftv.py --analogue      # the hand-built scenes of tests/test_ftv.py instead
     .venv/bin/python bench/bench_ftv.py --scenes fig10 --npz fig10=path/to/scene.npz
@@ -34,6 +34,7 @@ TABLE1 = {
     "fig10": dict(res=(512, 512), rpp=4, photons=20000, iterations=100, paper=(0.10, 15.64, 1.35)),
     "fig11": dict(res=(512, 512), rpp=16, photons=20000, iterations=100, paper=(1.12, 11.46, 1.12)),
     "fig12": dict(res=(512, 512), rpp=16, photons=1000, iterations=200, paper=(1.79, 103.82, 4.19)),
+    "fig13": dict(res=(512, 256), rpp=16, photons=10000, iterations=1000, paper=(16.64, 3477.12, 27.47)),
 }
 
 
@@ -162,7 +163,7 @@ def table(rows):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--scenes", default="fig10,fig11,fig12")
+    ap.add_argument("--scenes", default="fig10,fig11,fig12,fig13")
     ap.add_argument("--scale", type=float, default=1.0, help="resolution scale (Table 1 is 512²)")
     ap.add_argument("--npz", action="append", default=[], help="name=path of a scene .npz to use instead")
     ap.add_argument("--seed", type=int, default=0)

@@ -56,6 +56,9 @@ SCHEDULES = ("PROGRESSIVE", "PROBABILISTIC")
 GATHER_SLICE_SECONDS = 0.15
 GATHER_FIRST_SLICE = 1 << 16
 GATHER_MIN_SLICE = 1 << 14
+# The per-photon gather's slices (photons): first and smallest.
+GATHER_FIRST_PHOTONS = 1 << 10
+GATHER_MIN_PHOTONS = 1 << 8
 
 
 def radius_scale(i: int, alpha: float) -> float:
@@ -118,6 +121,7 @@ class HitPoints:
         self._radius_scale = 1.0             # PROBABILISTIC: the current pass's r_i² / r_0²
         self.missed = None                   # (V,) int64 photons of stopped passes a hit point missed
         self._rate = None                    # hit points gathered per second (sliced gathers)
+        self._photon_rate = None             # photons gathered per second (sliced per-photon gathers)
         # PROBABILISTIC: first radii² (V,), Σ_i Φ_i / r_i² (V, 3), passes gathered.
         self.R2_first = self.R2.copy()
         self.independent_sum = np.zeros((len(self.obj), 3))
@@ -188,19 +192,7 @@ class HitPoints:
             return True
         ppos = np.ascontiguousarray(ppos, np.float32)
         if self._photon_centric(K):
-            self.emitted += int(n_emitted)
-            self._passes += 1
-            if self._passes >= 2 * self._vgrid["built_after"]:
-                self._build_vgrid()
-            g = self._vgrid
-            self.found[:] = 0
-            grid = photon_map.HitPointGrid(**{name: g[name] for name in photon_map.HitPointGrid._fields})
-            photons = photon_map.Photons(ppos, np.ascontiguousarray(pngs, np.float32), np.ascontiguousarray(ppow, np.float32),
-                                  np.ascontiguousarray(pobj, np.int32))
-            touched = photon_map.Touched(self._M, self._Phi, self._touched)
-            _gather_photons(grid, photons, touched)
-            photon_map.update_touched(grid, touched, self._hits(0, len(self)), self.alpha)
-            return True
+            return (yield from self._photon_centric_steps(ppos, pngs, ppow, pobj, n_emitted, sliced, slice_seconds))
         self._passes += 1
         size = 1 << max(4, int(np.ceil(np.log2(2 * K))))
         mask = size - 1
@@ -237,6 +229,44 @@ class HitPoints:
                 self.found[a:] = 0
                 self.emitted += int(n_emitted)
                 return False
+        self.emitted += int(n_emitted)
+        return True
+
+    def _photon_centric_steps(self, ppos, pngs, ppow, pobj, n_emitted, sliced, slice_seconds):
+        """The per-photon gather of one pass (see _progressive_steps). sliced: over consecutive
+        slices of the photons of about GATHER_SLICE_SECONDS each, with a stop check between two:
+        every hit point still sums its photons in photon order (the same bits as one call). Sent
+        True, the pass is dropped (no hit point counts it) and False returned."""
+        self._passes += 1
+        if self._passes >= 2 * self._vgrid["built_after"]:
+            self._build_vgrid()
+        g = self._vgrid
+        self.found[:] = 0
+        grid = photon_map.HitPointGrid(**{name: g[name] for name in photon_map.HitPointGrid._fields})
+        photons = photon_map.Photons(ppos, np.ascontiguousarray(pngs, np.float32), np.ascontiguousarray(ppow, np.float32),
+                                     np.ascontiguousarray(pobj, np.int32))
+        touched = photon_map.Touched(self._M, self._Phi, self._touched)
+        K = len(photons.obj)
+        a = 0
+        while a < K:
+            if not sliced:
+                b = K
+            else:
+                target = GATHER_SLICE_SECONDS if slice_seconds is None else slice_seconds
+                n = GATHER_FIRST_PHOTONS if self._photon_rate is None else int(self._photon_rate * target)
+                b = min(K, a + max(n, GATHER_MIN_PHOTONS))
+                if K - b < GATHER_MIN_PHOTONS // 2:
+                    b = K
+            t0 = time.perf_counter()
+            _gather_photons(grid, photon_map.Photons(*(f[a:b] for f in photons)), touched)
+            dt = time.perf_counter() - t0
+            if sliced and dt > 0:
+                self._photon_rate = (b - a) / dt
+            a = b
+            if a < K and (yield None):
+                photon_map.clear_touched(grid, touched)
+                return False
+        photon_map.update_touched(grid, touched, self._hits(0, len(self)), self.alpha)
         self.emitted += int(n_emitted)
         return True
 

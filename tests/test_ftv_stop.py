@@ -66,6 +66,8 @@ def events(monkeypatch):
     monkeypatch.setattr(ftv.render, "PHOTON_BATCH", 1000)
     monkeypatch.setattr(ppm, "GATHER_FIRST_SLICE", 64)
     monkeypatch.setattr(ppm, "GATHER_MIN_SLICE", 64)
+    monkeypatch.setattr(ppm, "GATHER_FIRST_PHOTONS", 64)
+    monkeypatch.setattr(ppm, "GATHER_MIN_PHOTONS", 64)
     monkeypatch.setattr(ppm, "GATHER_SLICE_SECONDS", 0.0)
     return log
 
@@ -107,10 +109,17 @@ def test_at_most_one_unit_of_work_between_callbacks(events):
 
 @pytest.mark.parametrize("where", ["eye", "pt", "photons", "gather"])
 def test_stop_ends_after_the_callback_that_asked(events, where):
-    """Stop right after the 2nd unit of `where`: nothing but the final accumulation runs after."""
+    """Stop at the 2nd callback after a unit of `where` began: nothing but the final accumulation
+    runs after. Eye paths and glossy sub-paths are polled between bounces, so there the stop
+    comes inside a unit (the 3rd eye chunk, the 1st glossy chunk), which is dropped."""
     state = {"seen": 0, "at": None}
 
     def stop_when(p, ev):
+        if where == "eye":
+            if sum(e[0] == "eye" for e in ev) == 3:
+                state["at"] = len(ev)
+                return True
+            return False
         if last_work(ev[:-1]) == where:
             state["seen"] += 1
             if state["seen"] == 2:
@@ -126,7 +135,7 @@ def test_stop_ends_after_the_callback_that_asked(events, where):
     assert np.isfinite(img).all() and img.mean() > 0
     info = res.state.info
     if where == "eye":
-        assert res.samples == 0 and res.state.counts.max() == 1   # 2 of 32 chunks of 128 paths
+        assert res.samples == 0 and res.state.counts.max() == 1   # 2 of 32 chunks of 128 paths, the 3rd dropped
     elif where == "pt":
         assert info["pt_samples_per_vertex"] <= 1 and "photon_passes" not in info
     elif where == "photons":
@@ -184,6 +193,26 @@ def test_stop_mid_gather_keeps_estimates_consistent(monkeypatch):
     one.add_pass(ppos, pngs, ppow, pobj, K)
     for a in ("R2", "N", "tau", "found"):
         np.testing.assert_array_equal(getattr(sliced, a), getattr(one, a))
+    # The per-photon gather, sliced over the photons: the same bits as one call; stopped part-way,
+    # the pass is dropped (no hit point counts it), and the next pass is as if it had been the first.
+    monkeypatch.setattr(ppm, "GATHER_FIRST_PHOTONS", 500)
+    monkeypatch.setattr(ppm, "GATHER_MIN_PHOTONS", 500)
+    per = {}
+    for name in ("one", "sliced", "cut"):
+        per[name] = ppm.HitPoints(pos, ngs, obj, np.full(V, 0.2), 0.7)
+        per[name].strategy = "photons"
+    per["one"].add_pass(ppos, pngs, ppow, pobj, K)
+    polls.clear()
+    assert per["sliced"].add_pass(ppos, pngs, ppow, pobj, K, should_stop=lambda: polls.append(1) or False)
+    assert len(polls) == 5                                      # 500 x 6 photons
+    polls.clear()
+    assert not per["cut"].add_pass(ppos, pngs, ppow, pobj, K, should_stop=lambda: polls.append(1) or len(polls) == 3)
+    assert per["cut"].emitted == 0 and (per["cut"].N == 0).all() and (per["cut"].tau == 0).all()
+    per["cut"].add_pass(ppos, pngs, ppow, pobj, K)
+    for a in ("R2", "N", "tau", "found"):
+        np.testing.assert_array_equal(getattr(per["sliced"], a), getattr(per["one"], a))
+        np.testing.assert_array_equal(getattr(per["cut"], a), getattr(per["one"], a))
+    np.testing.assert_allclose(per["one"].tau, one.tau, rtol=1e-12)   # the per-hit-point gather's sums
 
 
 def test_stop_mid_ftv_returns_within_a_second():

@@ -200,9 +200,11 @@ def gather_photons(ctr, one, blocks, grid, photons, cos_min, touched):
 
     Block t owns the grid slots bounds[t]:bounds[t + 1] and visits every photon but only its own
     slots, so each hit point sums its photons in photon order whatever the number of blocks or
-    the thread that ran it. Adds to touched.M (V,) and touched.Phi (V, 3) in grid order (zero on
-    entry); the slots block t found go to touched.slots[bounds[t]:], in order of first hit, and
-    their count to grid.n_touched[t]."""
+    the thread that ran it. Adds to touched.M (V,) and touched.Phi (V, 3) in grid order (zero
+    before a pass's first photons); the slots block t found go to touched.slots[bounds[t]:], in
+    order of first hit, after the grid.n_touched[t] found before (zero before a pass's first
+    photons), and their count to grid.n_touched[t]: a pass's photons can be gathered in
+    consecutive slices, with the same sums in the same order as in one call."""
     ppos, pngs, ppow, pobj = photons.pos, photons.ngs, photons.power, photons.obj
     M, Phi, slots = touched.M, touched.Phi, touched.slots
     per_class, bounds, n_touched, inv_h0, vmask = grid.per_class, grid.bounds, grid.n_touched, grid.inv_h0, grid.mask
@@ -214,7 +216,7 @@ def gather_photons(ctr, one, blocks, grid, photons, cos_min, touched):
             break
         a = bounds[t]
         b = bounds[t + 1]
-        n_t = 0
+        n_t = n_touched[t]
         for j in range(ppos.shape[0]):
             x = ppos[j, 0]
             y = ppos[j, 1]
@@ -257,9 +259,26 @@ def gather_photons(ctr, one, blocks, grid, photons, cos_min, touched):
 
 
 @njit(cache=True, nogil=True)
+def clear_touched(grid, touched):
+    """Forget a pass gathered part-way: zero the M, Phi of the slots each block touched and the
+    blocks' counts."""
+    M, Phi = touched.M, touched.Phi
+    bounds = grid.bounds
+    for t in range(bounds.shape[0] - 1):
+        for q in range(bounds[t], bounds[t] + grid.n_touched[t]):
+            si = touched.slots[q]
+            M[si] = 0
+            Phi[si, 0] = 0.0
+            Phi[si, 1] = 0.0
+            Phi[si, 2] = 0.0
+        grid.n_touched[t] = 0
+
+
+@njit(cache=True, nogil=True)
 def update_touched(grid, touched, hits, alpha):
     """The PPM update of the grid slots each block touched (hit point grid.order[slot]); keeps
-    the grid's copy grid.R2 equal to hits.R2; resets their M, Phi; fills hits.found."""
+    the grid's copy grid.R2 equal to hits.R2; resets their M, Phi and the blocks' counts; fills
+    hits.found."""
     M, Phi, N, tau, R2 = touched.M, touched.Phi, hits.N, hits.tau, hits.R2
     bounds = grid.bounds
     for t in range(bounds.shape[0] - 1):
@@ -280,3 +299,4 @@ def update_touched(grid, touched, hits, alpha):
             Phi[si, 0] = 0.0
             Phi[si, 1] = 0.0
             Phi[si, 2] = 0.0
+        grid.n_touched[t] = 0

@@ -13,16 +13,20 @@ from ...kernels import ftv as ftv_kernels
 from ...kernels import state
 from ...kernels.sched import run as _run
 from .. import driver
+from . import vertices
 
 
-def trace_stopping_at_remap(ctx, rays, k0):
+def trace_stopping_at_remap(ctx, rays, k0, should_stop=None):
     """driver.drive from rays leaving vertex k0 − 1: radiance (N, 3) they bring back, and (N,) bool
-    whether the first hit was not a remapping object (those rays return 0)."""
+    whether the first hit was not a remapping object (those rays return 0). should_stop: as
+    subpath_round's."""
     N = len(rays.row)
     first_nt = np.ones(N, bool)
     sink = driver.ForwardSink(N)
 
     def on_bounce(k, rays, hits, out):
+        if should_stop is not None and should_stop():
+            raise vertices.Dropped
         if k == k0:
             first_nt[rays.row[out.event == state.REMAPPING]] = False
 
@@ -33,14 +37,15 @@ def trace_stopping_at_remap(ctx, rays, k0):
     return sink.L, first_nt
 
 
-def subpath_round(ctx, verts, j, M, scene, index_base):
+def subpath_round(ctx, verts, j, M, scene, index_base, should_stop=None):
     """Sub-path j of every path-tracing vertex. verts: dict of vertex columns (render._FTV.pt_v).
 
     Sampler: the vertex's pixel, index index_base + eye index · M + j (never an eye path's index:
     index_base = rays per pixel), dimensions state.bounce_dim(k) from the vertex's bounce k on.
     scene: the kernels' Scene record of the eye phase (its NEE skip of remapping emitters).
     Returns c (K, 3), the one-sample estimate of the specular radiance from non-target
-    directions, and nt (K,) bool, whether the sub-path left toward a non-target.
+    directions, and nt (K,) bool, whether the sub-path left toward a non-target; None when
+    should_stop() (optional, asked after every bounce) returned True (the round is dropped).
     """
     K = len(verts["pix"])
     if K == 0:
@@ -68,7 +73,10 @@ def subpath_round(ctx, verts, j, M, scene, index_base):
         if len(a):
             rays = driver.start_rays(out.o[a], out.d[a], P[m[a]], I[m[a]], prev_pdf=out.pdf[a], prev_p=out.p[a],
                                    cnt=out.cnt[a], terminal=out.terminal[a], flags=state.STOP_AT_REMAP)
-            L, first_nt = trace_stopping_at_remap(ctx, rays, int(kv) + 1)
+            try:
+                L, first_nt = trace_stopping_at_remap(ctx, rays, int(kv) + 1, should_stop)
+            except vertices.Dropped:
+                return None
             c[m[a]] += out.beta[a] * L
             nt[m[a]] = first_nt
     if j == 0:

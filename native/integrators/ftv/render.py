@@ -17,11 +17,13 @@ import numpy as np
 
 from ... import photons as photon_mod
 from ... import ppm
+from ...kernels import ftv_radiance as radiance_kernels
+from ...kernels.sched import run as _run
 from ...settings import SPEC_BY_NAME
 from .. import path
 from . import direct, glossy, vertices
 from .state import EMISSION_VERTEX, GLOSSY_VERTEX, PHOTON_VERTEX, FTVState, accumulate, accumulate_steps
-from .steps import Step, run_phase
+from .steps import Runner, Step
 
 CHUNK = 1 << 16                       # glossy-vertex sub-paths per stop check
 # Eye paths per stop check: ~0.13 s at 512² on the shared machine (the image does not depend on it).
@@ -58,6 +60,7 @@ class _FTV:
         self.warnings = []
         self.direct_n = None                    # samples per vertex of the NEE direct light, or None
         self.hp = None                          # the photon phase's ppm.HitPoints
+        self.runner = Runner(self.report, lambda: self.stopped)
 
     def report(self, frac, phase, step=0, steps=0, result=None) -> bool:
         if self.reporter(frac, phase, step, steps, result=result):
@@ -70,7 +73,7 @@ class _FTV:
         if self.stopped:
             steps.close()
             return None
-        return run_phase(self.report, lambda: self.stopped, label, start, share, steps)
+        return self.runner.run(label, start, share, steps)
 
     def run(self) -> Result:
         """The phases in order, then the image (pbrt-v4's SPPMIntegrator::Render)."""
@@ -129,14 +132,20 @@ class _FTV:
             j = np.arange(c0, c1, dtype=np.int64)
             pixel = p0 + j % n_pix                                # (N,) flat pixel, row 0 top
             index = (j // n_pix).astype(np.uint32)                # (N,) ray number in the pixel
-            L, out = vertices.eye_paths(ctx, pixel, index, scene)
+            found = vertices.eye_paths(ctx, pixel, index, scene, should_stop=self.runner.poll)
+            if found is None:                                     # stopped part-way: the chunk is dropped
+                break
+            L, out = found
             fin = np.isfinite(L).all(axis=1)
             if not fin.all():
                 self.nan_count += int((~fin).sum())
                 L[~fin] = 0.0
+            # Per pixel sums over the chunk's span of pixels only (a chunk covers consecutive pixels).
+            lo, hi = int(pixel.min()), int(pixel.max()) + 1
+            local = pixel - lo
             for ch in range(3):
-                self.nontarget[:, ch] += np.bincount(pixel, weights=L[:, ch], minlength=n_img)
-            self.counts += np.bincount(pixel, minlength=n_img)
+                self.nontarget[lo:hi, ch] += np.bincount(local, weights=L[:, ch], minlength=hi - lo)
+            self.counts[lo:hi] += np.bincount(local, minlength=hi - lo)
             # Rows so far scaled to the whole render (+ a chunk), to size the buffers once.
             for col, parts in zip(cols, (out.photon, out.glossy, out.emission)):
                 col.add(parts, expect=(col.n + sum(len(q[0]) for q in parts)) * total // c1 + EYE_CHUNK)
@@ -174,6 +183,7 @@ class _FTV:
         self.pt_rounds_v = np.zeros(n2, np.int64)  # per vertex (a stop can end a round part-way)
         self._rad = None                        # radiance buffer, reused by previews
         self._rho_pi = None                     # rho / pi of the PPM vertices, for the same
+        self._bad = None                        # (V,) bool: rows of the radiance that were not finite
         # The state's vertex table: PPM rows, then PT rows, then emission-only rows.
         atten = np.concatenate([self.ppm_v["atten"], self.pt_v["atten"], self.emit_v["atten"]], dtype=np.float32,
                                casting="unsafe")
@@ -216,7 +226,11 @@ class _FTV:
             for a in range(0, K, CHUNK):
                 b = min(K, a + CHUNK)
                 sub = {key: v[a:b] for key, v in glossy_v.items()}
-                c, nt = glossy.subpath_round(self.ctx, sub, j, M, scene, rpp)
+                found = glossy.subpath_round(self.ctx, sub, j, M, scene, rpp, should_stop=self.runner.poll)
+                if found is None:                                 # stopped part-way: the chunk is dropped
+                    stop = True
+                    break
+                c, nt = found
                 fin = np.isfinite(c).all(axis=1)
                 if not fin.all():
                     self.nan_count += int((~fin).sum())
@@ -375,43 +389,31 @@ class _FTV:
 
     # -- phase 3 -----------------------------------------------------------------------------------
     def radiance(self):
-        """Fill state.radiance / state.y from the current estimates."""
+        """Fill state.radiance / state.y from the current estimates (kernels/ftv_radiance.py, in
+        the state's sorted order; a buffer kept between calls, as previews repeat this)."""
         s = self.state
-        n1 = len(self.ppm_v["pix"])
-        n2 = len(self.pt_v["pix"])
-        # In place, into a buffer kept between calls (the final result after a stop and the
-        # previews pay for this; fresh pages are slow here). Same arithmetic as
-        # Le + rho / pi * E and (num + rounds * Le) / den.
-        if self._rad is None or len(self._rad) != len(s.kind):
-            self._rad = np.empty((len(s.kind), 3))
-        rad = self._rad
-        if n1:
-            E = rad[:n1]
-            if self.hp is not None:
-                self.hp.flux_density(out=E)
-            else:
-                E[:] = 0.0
-            if self.direct_n is not None:
-                # E_d (next-event estimation) + the indirect irradiance from photons.
-                E += self.direct_sum / np.maximum(self.direct_n, 1)[:, None]
-            if self._rho_pi is None:
-                self._rho_pi = self.ppm_v["rho"] / np.pi
-            E *= self._rho_pi
-            E += self.ppm_v["Le"]
-        if n2:
-            Le = self.pt_v["Le"]
-            den = self.pt_den
-            num = self.pt_rounds_v[:, None] * Le
-            num += self.pt_num
-            out = rad[n1:n1 + n2]
-            out[:] = Le
-            np.divide(num, den[:, None], out=out, where=den[:, None] > 0)
-        rad[n1 + n2:] = self.emit_v["Le"]
-        bad = ~np.isfinite(rad).all(axis=1)
-        if bad.any():
-            self.nan_count += int(bad.sum())
-            rad[bad] = 0.0
-        s.set_radiance(rad)
+        V = len(s.kind)
+        if self._rad is None or len(self._rad) != V:
+            self._rad = np.empty((V, 3))                          # (V, 3) float64, sorted rows
+            self._bad = np.empty(V, np.bool_)
+        if self._rho_pi is None:
+            self._rho_pi = self.ppm_v["rho"] / np.pi
+        hp, f64, none3, none_i = self.hp, np.float64, np.zeros((0, 3)), np.zeros(0, np.int64)
+        num, r2 = none3, np.zeros(0)
+        if hp is not None:
+            num, r2 = (hp.tau, hp.R2) if hp.schedule == "PROGRESSIVE" else (hp.independent_sum, r2)
+        direct = self.direct_n is not None
+        photon = radiance_kernels.PhotonTerms(
+            num, r2, int(hp.emitted if hp is not None else 0),
+            hp.missed if hp is not None and hp.missed is not None else none_i,
+            self.direct_sum if direct else none3, self.direct_n if direct else none_i, self._rho_pi,
+            np.ascontiguousarray(self.ppm_v["Le"], f64), hp is not None and hp.emitted > 0)
+        glossy = radiance_kernels.GlossyTerms(np.ascontiguousarray(self.pt_v["Le"], f64), self.pt_num,
+                                              self.pt_rounds_v, self.pt_den)
+        _run(radiance_kernels.radiance_rows, V, np.ascontiguousarray(s.order, np.int64), photon, glossy,
+             np.ascontiguousarray(self.emit_v["Le"], f64), self._rad, self._bad)
+        self.nan_count += int(self._bad.sum())
+        s.set_sorted_radiance(self._rad)
 
     def result(self) -> Result:
         """The image of the current estimates."""

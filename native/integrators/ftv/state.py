@@ -62,7 +62,10 @@ class FTVState:
 
     def set_radiance(self, rad_found_order: np.ndarray):
         """Set the radiance (V, 3), given in the order vertices were found in."""
-        rad = np.take(np.asarray(rad_found_order, np.float64), self.order, axis=0)
+        self.set_sorted_radiance(np.take(np.asarray(rad_found_order, np.float64), self.order, axis=0))
+
+    def set_sorted_radiance(self, rad: np.ndarray):
+        """Set the radiance from (V, 3) float64 rows in the state's sorted order."""
         self.radiance = rad.astype(np.float32)
         self.y = np.maximum(luminance(rad), 0.0)
         self.contributions.clear()

@@ -143,9 +143,15 @@ def classify(ctx, scene, k, rays, hits, sel, out: EyeVertices, chain_f, chain_i)
     return driver.continuation(driver.select_rays(rays, sel), nxt, keep, flags=state.STOP_AT_REMAP | state.ONLY_REMAP)
 
 
-def eye_paths(ctx, pixel, index, scene):
+class Dropped(Exception):
+    """Raised from a path driver hook when a stop request ends a unit of work part-way."""
+
+
+def eye_paths(ctx, pixel, index, scene, should_stop=None):
     """Phase 1 for N eye paths (pixel, index (N,)): non-target radiance (N, 3) and the vertices.
-    scene: the kernels' Scene record (ctx.arrays(skip_remap_emitters=remap_emitters(ctx)))."""
+    scene: the kernels' Scene record (ctx.arrays(skip_remap_emitters=remap_emitters(ctx))).
+    should_stop: optional callable() -> bool, asked after every bounce; True drops the paths
+    (returns None)."""
     N = len(pixel)
     out = EyeVertices()
     chain_f = np.zeros((N, N_CHAIN_FLOATS))
@@ -159,6 +165,8 @@ def eye_paths(ctx, pixel, index, scene):
             out.glossy.append((rays.pix[sel], rays.idx[sel], chain_f[r], chain_i[r]))
 
     def on_bounce(k, rays, hits, res):
+        if should_stop is not None and should_stop():
+            raise Dropped
         store_glossy(rays, np.flatnonzero(res.event == state.LEFT))
         sel = np.flatnonzero(res.event == state.REMAPPING)
         # A chain past its glossy limit that reaches a remapping object stops there as 3c too.
@@ -167,8 +175,11 @@ def eye_paths(ctx, pixel, index, scene):
         sel = sel[~over]
         return classify(ctx, scene, k, rays, hits, sel, out, chain_f, chain_i) if len(sel) else None
 
-    left = driver.drive(ctx, driver.camera_wavefront(ctx, pixel, index, flags=state.STOP_AT_REMAP), sink, scene=scene,
-                      on_bounce=on_bounce)
+    try:
+        left = driver.drive(ctx, driver.camera_wavefront(ctx, pixel, index, flags=state.STOP_AT_REMAP), sink,
+                            scene=scene, on_bounce=on_bounce)
+    except Dropped:
+        return None
     if left is not None:
         # Chains still open at the bounce limit end as 3c.
         store_glossy(left, np.flatnonzero((left.flags & state.ONLY_REMAP) != 0))
