@@ -34,7 +34,9 @@ number of grid entries each would visit:
     points it touched. Radii only shrink, so a grid stays
     valid; it is rebuilt after passes 1, 2, 4, 8, … so that its classes follow the shrinking radii
     (a hit point no photon reaches keeps its initial radius and only its own class stays coarse).
-    Per hit point, photons are summed in photon order whatever the grid: rebuilds change no result.
+    Per hit point, photons are summed in photon order whatever the grid: rebuilds change no result,
+    and neither do slices (a long pass runs over consecutive slices of its photons between stop
+    checks, pass_steps; a stop drops the pass).
 The kernels (native/kernels/photon_map.py) run over threads by native/kernels/
 sched.py, the one threading policy of the renderer; they are compiled with cache=True, and
 `compile()` triggers compilation (callers report it as the progress phase "Compiling").
@@ -53,7 +55,7 @@ COS_MIN = 0.5
 GRID_CLASSES = 8            # radius classes of the per-photon gather's hit-point grid (h_max / 2^7 the finest)
 SCHEDULES = ("PROGRESSIVE", "PROBABILISTIC")
 # Sliced gathers (pass_steps, add_pass with should_stop): target seconds per slice, first and smallest slice.
-GATHER_SLICE_SECONDS = 0.15
+GATHER_SLICE_SECONDS = 0.05
 GATHER_FIRST_SLICE = 1 << 16
 GATHER_MIN_SLICE = 1 << 14
 # The per-photon gather's slices (photons): first and smallest.

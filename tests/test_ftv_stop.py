@@ -3,13 +3,14 @@
 The add-on's test_break() is polled in the progress callback (engine.on_progress), so how soon a
 stop request takes effect is set by how much work runs between two callbacks, plus what runs
 after the callback that returned True. These tests count that work instead of timing it (the
-machine is shared, timings are not reproducible): the units are an eye-path chunk, a chunk of
-glossy-vertex sub-paths, a batch of traced photons and a slice of a photon gather. Each unit is
-bounded in size (ftv.render.EYE_CHUNK eye paths, CHUNK sub-paths, PHOTON_BATCH photons, ~ppm.GATHER_SLICE_SECONDS per
-slice), so its time is bounded too: at 512² with the default settings the largest gap between two
-callbacks measured 0.5-0.8 s and the time from a request to render()'s return 0.15-0.5 s
-(bench/ftv_stop_latency.py). Here the chunk sizes are made small so that a 32² scene has many
-units in every phase.
+machine is shared, timings are not reproducible): the units are a bounce of an eye-path chunk or
+of a chunk of glossy-vertex sub-paths (the chunk is dropped when a stop comes inside it), a batch
+of traced photons and a slice of a photon gather (of hit points or of photons). The phases yield
+between units (integrators/ftv/steps.py) and the path driver's hook polls between bounces, so
+each unit is bounded in size (ftv.render.EYE_CHUNK eye paths, CHUNK sub-paths, PHOTON_BATCH
+photons, ~ppm.GATHER_SLICE_SECONDS per slice) and in time (bench/ftv_stop_latency.py measures
+it at 512²). Here the chunk sizes are made small so that a 32² scene has many units in every
+phase.
 """
 from __future__ import annotations
 

@@ -28,8 +28,8 @@ from .steps import Runner, Step
 CHUNK = 1 << 16                       # glossy-vertex sub-paths per stop check
 # Eye paths per stop check: ~0.13 s at 512² on the shared machine (the image does not depend on it).
 EYE_CHUNK = 1 << 15
-INTERACTIVE_SLICE_SECONDS = 0.05      # gather slices between stop checks for an interactive caller
-PHOTON_BATCH = 1 << 16                # photons traced together (several passes when passes are small)
+INTERACTIVE_SLICE_SECONDS = 0.025     # gather slices between stop checks for an interactive caller
+PHOTON_BATCH = 1 << 15                # photons traced together (several passes when passes are small)
 
 
 def _object_diagonals(ctx) -> np.ndarray:
