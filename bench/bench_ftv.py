@@ -6,6 +6,7 @@
     .venv/bin/python bench/bench_ftv.py --scenes fig10 --npz fig10=path/to/scene.npz
     .venv/bin/python bench/bench_ftv.py --scenes fig12 --radius-relative 0.02   # another initial radius
     .venv/bin/python bench/bench_ftv.py --direct-samples 0    # the paper's method: all light from photons
+    .venv/bin/python bench/bench_ftv.py --against ../base --reps 2   # interleaved with another checkout
 
 Each scene runs in its own process (so peak memory is that render's); prints a markdown table
 with our phase times beside the paper's (Table 1, Intel Core i7-8700, 6 cores; this machine has 2),
@@ -171,6 +172,9 @@ def main():
     ap.add_argument("--radius-relative", type=float, help="ftv_radius_relative (default: the setting's default)")
     ap.add_argument("--direct-samples", type=int,
                     help="ftv_direct_samples (default: the setting's default; 0: the paper's photons-only)")
+    ap.add_argument("--against", help="another checkout: each scene's render alternates between the two, in fresh "
+                                      "processes, and the per-pair ratios are printed")
+    ap.add_argument("--reps", type=int, default=1, help="pairs per scene with --against")
     ap.add_argument("--one", help=argparse.SUPPRESS)
     a = ap.parse_args()
     npz = dict(x.split("=", 1) for x in a.npz)
@@ -178,20 +182,47 @@ def main():
         print("JSON " + json.dumps(run_one(a.one, a.scale, npz.get(a.one), a.seed, a.analogue, a.radius_relative,
                                               a.direct_samples)))
         return
-    rows = []
-    for name in a.scenes.split(","):
-        cmd = [sys.executable, os.path.abspath(__file__), "--one", name, "--scale", str(a.scale), "--seed", str(a.seed)]
+    def one(name, repo):
+        """run_one in a fresh process on `repo`'s native/ (this script is copied beside it)."""
+        script = os.path.abspath(__file__)
+        if repo != REPO:
+            script = os.path.join(repo, "bench", "_bench_ftv_against.py")
+            with open(os.path.abspath(__file__)) as f, open(script, "w") as g:
+                g.write(f.read())
+        cmd = [sys.executable, script, "--one", name, "--scale", str(a.scale), "--seed", str(a.seed)]
         cmd += ["--analogue"] if a.analogue else []
         cmd += ["--radius-relative", str(a.radius_relative)] if a.radius_relative is not None else []
         cmd += ["--direct-samples", str(a.direct_samples)] if a.direct_samples is not None else []
         cmd += [f"--npz={k}={v}" for k, v in npz.items()]
-        out = subprocess.run(cmd, capture_output=True, text=True, cwd=REPO)
+        out = subprocess.run(cmd, capture_output=True, text=True, cwd=repo)
         js = [ln for ln in out.stdout.splitlines() if ln.startswith("JSON ")]
         if out.returncode or not js:
             print(out.stdout, out.stderr, file=sys.stderr)
-            raise SystemExit(f"{name} failed")
-        rows.append(json.loads(js[-1][5:]))
-        print(f"{name}: {rows[-1]['total']:.1f} s", file=sys.stderr)
+            raise SystemExit(f"{name} failed in {repo}")
+        r = json.loads(js[-1][5:])
+        r["load"] = os.getloadavg()[0]
+        print(f"{name} ({repo}): {r['total']:.1f} s, load {r['load']:.1f}", file=sys.stderr)
+        return r
+
+    rows = []
+    if a.against:
+        other = os.path.abspath(a.against)
+        print("| scene | rep | this: total − compiling (s) | other (s) | this / other | eye, photon tracing, gather (this / other) | load |")
+        print("|---|---|---|---|---|---|---|")
+        for name in a.scenes.split(","):
+            for rep in range(a.reps):
+                pair = [one(name, REPO), one(name, other)] if rep % 2 == 0 else [None, one(name, other)]
+                if pair[0] is None:
+                    pair[0] = one(name, REPO)
+                t = [r["total"] - r["timings"].get("Compiling", 0.0) for r in pair]
+                ph = ", ".join(f"{pair[0]['timings'].get(k, 0.0) / max(pair[1]['timings'].get(k, 0.0), 1e-9):.2f}"
+                               for k in ("Ray tracing", "Photon tracing", "Photon gather"))
+                print(f"| {name} | {rep + 1} | {t[0]:.2f} | {t[1]:.2f} | {t[0] / t[1]:.3f} | {ph} | "
+                      f"{pair[0]['load']:.1f}, {pair[1]['load']:.1f} |", flush=True)
+                rows.append(pair[0])
+        print()
+    else:
+        rows = [one(name, REPO) for name in a.scenes.split(",")]
     worst, V = reapply_worst_case()
     print(f"FTV on this machine ({os.cpu_count()} cores); paper: Intel Core i7-8700 (6 cores), Table 1.\n")
     print(table(rows))

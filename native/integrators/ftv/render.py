@@ -25,7 +25,7 @@ from . import direct, glossy, vertices
 from .state import EMISSION_VERTEX, GLOSSY_VERTEX, PHOTON_VERTEX, FTVState, accumulate, accumulate_steps
 from .steps import Runner, Step
 
-CHUNK = 1 << 16                       # glossy-vertex sub-paths per stop check
+CHUNK = 1 << 15                       # glossy-vertex sub-paths (and direct-light samples) per step
 # Eye paths per stop check: ~0.13 s at 512² on the shared machine (the image does not depend on it).
 EYE_CHUNK = 1 << 15
 INTERACTIVE_SLICE_SECONDS = 0.025     # gather slices between stop checks for an interactive caller
