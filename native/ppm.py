@@ -193,7 +193,11 @@ class HitPoints:
             self.found[:] = 0
             return True
         ppos = np.ascontiguousarray(ppos, np.float32)
-        if self._photon_centric(K):
+        fresh = self._vgrid is None and self.strategy != "hit points"
+        centric = self._photon_centric(K)
+        if fresh and (yield None):           # a stop check after building the hit-point grid: the pass is dropped
+            return False
+        if centric:
             return (yield from self._photon_centric_steps(ppos, pngs, ppow, pobj, n_emitted, sliced, slice_seconds))
         self._passes += 1
         size = 1 << max(4, int(np.ceil(np.log2(2 * K))))
@@ -242,6 +246,8 @@ class HitPoints:
         self._passes += 1
         if self._passes >= 2 * self._vgrid["built_after"]:
             self._build_vgrid()
+            if (yield None):                 # a stop check after the rebuild: the pass is dropped
+                return False
         g = self._vgrid
         self.found[:] = 0
         grid = photon_map.HitPointGrid(**{name: g[name] for name in photon_map.HitPointGrid._fields})

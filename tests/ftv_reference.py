@@ -509,8 +509,8 @@ def subpath_round(ctx, V, j, M, block_emit, index_base):
 
 # -- adapters to the renderer's interfaces ---------------------------------------------------------
 
-def eye_paths(ctx, pixel, index, scene):
-    """native.integrators.ftv.vertices.eye_paths, by trace_eye."""
+def eye_paths(ctx, pixel, index, scene, should_stop=None):
+    """native.integrators.ftv.vertices.eye_paths, by trace_eye (no stop checks inside)."""
     from native.integrators.ftv import vertices
     L, out = trace_eye(ctx, pixel, index, bool(scene.skip_remap_emitters))
     found = vertices.EyeVertices()
@@ -518,8 +518,8 @@ def eye_paths(ctx, pixel, index, scene):
     return L, found
 
 
-def glossy_round(ctx, verts, j, M, scene, index_base):
-    """native.integrators.ftv.glossy.subpath_round, by subpath_round."""
+def glossy_round(ctx, verts, j, M, scene, index_base, should_stop=None):
+    """native.integrators.ftv.glossy.subpath_round, by subpath_round (no stop checks inside)."""
     return subpath_round(ctx, verts, j, M, bool(scene.skip_remap_emitters), index_base)
 
 

@@ -205,9 +205,9 @@ def test_stop_mid_gather_keeps_estimates_consistent(monkeypatch):
     per["one"].add_pass(ppos, pngs, ppow, pobj, K)
     polls.clear()
     assert per["sliced"].add_pass(ppos, pngs, ppow, pobj, K, should_stop=lambda: polls.append(1) or False)
-    assert len(polls) == 5                                      # 500 x 6 photons
+    assert len(polls) == 1 + 5                                  # after the grid's build, between 500 x 6 photons
     polls.clear()
-    assert not per["cut"].add_pass(ppos, pngs, ppow, pobj, K, should_stop=lambda: polls.append(1) or len(polls) == 3)
+    assert not per["cut"].add_pass(ppos, pngs, ppow, pobj, K, should_stop=lambda: polls.append(1) or len(polls) == 4)
     assert per["cut"].emitted == 0 and (per["cut"].N == 0).all() and (per["cut"].tau == 0).all()
     per["cut"].add_pass(ppos, pngs, ppow, pobj, K)
     for a in ("R2", "N", "tau", "found"):
