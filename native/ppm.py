@@ -139,10 +139,11 @@ class HitPoints:
         Returns True for a whole pass."""
         steps = self.pass_steps(ppos, pngs, ppow, pobj, n_emitted, pass_index, sliced=should_stop is not None,
                                 slice_seconds=slice_seconds)
+        poll = should_stop or (lambda: False)
         try:
             next(steps)
             while True:
-                steps.send(bool(should_stop()))
+                steps.send(bool(poll()))
         except StopIteration as e:
             return e.value
 

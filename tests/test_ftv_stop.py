@@ -49,6 +49,7 @@ def events(monkeypatch):
     wrap(ftv.render.photon_mod, "trace", "photons", lambda a: len(a[1]))
     wrap(ppm, "_gather_update", "gather", lambda a: len(a[0].obj))
     wrap(ppm, "_gather_photons", "gather", lambda a: len(a[1].obj))
+    wrap(ppm.HitPoints, "_build_vgrid", "gather")               # the per-photon gather's hit-point grid
     wrap(ftv._FTV, "result", "result")
     wrap(ftv._FTV, "preview_steps", "result")
     orig_compile = ppm.compile
