@@ -2,6 +2,7 @@
 
     .venv/bin/python bench/ftv_stop_latency.py                      # fig12 at 512², default settings
     .venv/bin/python bench/ftv_stop_latency.py --scene fig10 --size 256 --delay 0.3
+    .venv/bin/python bench/ftv_stop_latency.py --no-full --late 0 --phases "Photon pass"   # one phase
 
 The progress callback is the only place a stop request is seen (the add-on's test_break() runs
 inside it), so the latency of a request made at time t is (next callback after t) - t plus what
@@ -55,6 +56,7 @@ def main(argv=None):
     ap.add_argument("--no-full", action="store_true")
     ap.add_argument("--photons", type=int, default=None)
     ap.add_argument("--iterations", type=int, default=None)
+    ap.add_argument("--phases", default=",".join(PHASES), help="the phases to stop in (comma-separated)")
     args = ap.parse_args(argv)
     from common import load
     import native
@@ -80,7 +82,8 @@ def main(argv=None):
         big = sorted(((tb - ta, pb, sb) for (ta, *_), (tb, pb, sb, _) in zip(calls, calls[1:])), reverse=True)
         print("  largest gaps (s, phase, step): " + ", ".join(f"{g:.2f} {p} {k}" for g, p, k in big[:8]),
               flush=True)
-    for phase, delay in [(p, args.delay) for p in PHASES] + [("FTV ray tracing", args.late)]:
+    stops = [(p, args.delay) for p in args.phases.split(",") if p] + ([("FTV ray tracing", args.late)] if args.late > 0 else [])
+    for phase, delay in stops:
         res, total, calls, gaps, lat = run(scene, st, phase, delay)
         if lat is None:
             print(f"stop in {phase!r}: phase not reached", flush=True)
