@@ -312,8 +312,6 @@ class _FTV:
             return
         deposit = self.deposit()
         n_ph, n_pass = st.ftv_photons, st.ftv_iterations
-        if (yield Step(0.0, 0, n_pass)):
-            return
         # Small passes are traced several at a time (throughput); an interactive caller gets one
         # pass between stop checks (Reporter.interactive).
         interactive = getattr(self.reporter, "interactive", False)
