@@ -69,6 +69,16 @@ def radius_scale(i: int, alpha: float) -> float:
     return math.exp(math.lgamma(i + 1 + alpha) - math.lgamma(1 + alpha) - math.lgamma(i + 2))
 
 
+def _slice_end(a: int, total: int, rate, first: int, least: int, slice_seconds) -> int:
+    """End of the gather slice starting at item a of total: about slice_seconds (default
+    GATHER_SLICE_SECONDS) of work at the measured rate (items per second; `first` items while
+    none is known), at least `least` items, and the rest when fewer than least / 2 would be left."""
+    target = GATHER_SLICE_SECONDS if slice_seconds is None else slice_seconds
+    n = first if rate is None else int(rate * target)
+    b = min(total, a + max(n, least))
+    return total if total - b < least // 2 else b
+
+
 def _gather_update(hits: photon_map.HitPointArrays, photons: photon_map.Photons, grid: photon_map.PhotonGrid, alpha: float) -> None:
     """One unit of the per-hit-point gather: hits updated in place from photons in grid."""
     sched.run(photon_map.gather_update, len(hits.obj), hits, photons, grid, alpha, COS_MIN)
@@ -217,11 +227,7 @@ class HitPoints:
         # GATHER_SLICE_SECONDS; a first slice of GATHER_FIRST_SLICE when no rate is known yet.
         a = 0
         while a < V:
-            target = GATHER_SLICE_SECONDS if slice_seconds is None else slice_seconds
-            n = GATHER_FIRST_SLICE if self._rate is None else int(self._rate * target)
-            b = min(V, a + max(n, GATHER_MIN_SLICE))
-            if V - b < GATHER_MIN_SLICE // 2:
-                b = V
+            b = _slice_end(a, V, self._rate, GATHER_FIRST_SLICE, GATHER_MIN_SLICE, slice_seconds)
             t0 = time.perf_counter()
             _gather_update(self._hits(a, b), photons, grid, self.alpha)
             dt = time.perf_counter() - t0
@@ -258,14 +264,8 @@ class HitPoints:
         K = len(photons.obj)
         a = 0
         while a < K:
-            if not sliced:
-                b = K
-            else:
-                target = GATHER_SLICE_SECONDS if slice_seconds is None else slice_seconds
-                n = GATHER_FIRST_PHOTONS if self._photon_rate is None else int(self._photon_rate * target)
-                b = min(K, a + max(n, GATHER_MIN_PHOTONS))
-                if K - b < GATHER_MIN_PHOTONS // 2:
-                    b = K
+            b = K if not sliced else _slice_end(a, K, self._photon_rate, GATHER_FIRST_PHOTONS, GATHER_MIN_PHOTONS,
+                                                slice_seconds)
             t0 = time.perf_counter()
             _gather_photons(grid, photon_map.Photons(*(f[a:b] for f in photons)), touched)
             dt = time.perf_counter() - t0
