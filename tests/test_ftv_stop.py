@@ -219,12 +219,12 @@ def test_stop_mid_gather_keeps_estimates_consistent(monkeypatch):
 
 def test_stop_mid_ftv_returns_within_a_second():
     """Timing, with a wide margin. A request made 0.2 s into the photon passes (between two
-    callbacks, as Esc would be) at 128² with the default chunk sizes and Table-1-like settings:
-    the next callback comes within one unit of work (a photon batch of ~60k photons or a gather
-    slice, 0.1-0.3 s here) and the final accumulation takes ~0.02 s, so 1 s leaves a margin of
+    callbacks, as Esc would be) at 128² with the default chunk sizes and Table 1's fig10 budget:
+    the next callback comes within one unit of work (a photon pass's trace of 20 000 photons or
+    a gather slice, 0.05-0.3 s here) and the final accumulation takes ~0.02 s, so 1 s leaves a margin of
     3x or more on a loaded 2-core machine (the best of two tries guards against a stall)."""
     s = fig12_scene(128)
-    st = ftv_settings(ftv_rays_per_pixel=16, ftv_photons=20000, ftv_iterations=100)
+    st = ftv_settings(ftv_rays_per_pixel=4, ftv_photons=20000, ftv_iterations=100)     # Table 1's fig10 budget
     render(fig12_scene(16), ftv_settings(ftv_photons=500, ftv_iterations=1))   # kernels compiled
     best = np.inf
     for _ in range(2):
