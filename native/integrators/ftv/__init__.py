@@ -66,8 +66,8 @@ emission and the Principled layer's non-reciprocity are approximated as photons.
 
 Package (one file per phase): vertices.py (phase 1, §5.3: eye paths on path.drive with the
 classification as its hook, the vertex tables), glossy.py (§5.6 sub-paths), direct.py (optional
-NEE at photon-mapping vertices), render.py (the phases in order, the photon phase), state.py
-(FTVState, accumulation, re-apply). The path tracing is kernels/path.py's and kernels/ftv.py's.
+NEE at photon-mapping vertices), render.py (the phases in order, the photon phase), steps.py
+(the phases' common step/stop protocol), state.py (FTVState, accumulation, re-apply). The path tracing is kernels/path.py's and kernels/ftv.py's.
 """
 from __future__ import annotations
 
