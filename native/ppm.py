@@ -58,9 +58,11 @@ SCHEDULES = ("PROGRESSIVE", "PROBABILISTIC")
 GATHER_SLICE_SECONDS = 0.05
 GATHER_FIRST_SLICE = 1 << 16
 GATHER_MIN_SLICE = 1 << 14
-# The per-photon gather's slices (photons): first and smallest.
-GATHER_FIRST_PHOTONS = 1 << 10
-GATHER_MIN_PHOTONS = 1 << 8
+# The per-photon gather's slices (photons): first and smallest. Every slice is a rendezvous of the
+# threads (a descheduled helper costs the caller its wait), so passes of a few thousand photons,
+# as Table 1's fig12, stay whole.
+GATHER_FIRST_PHOTONS = 1 << 13
+GATHER_MIN_PHOTONS = 1 << 12
 
 
 def radius_scale(i: int, alpha: float) -> float:
