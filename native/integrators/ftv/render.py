@@ -29,7 +29,7 @@ CHUNK = 1 << 15                       # glossy-vertex sub-paths (and direct-ligh
 # Eye paths per stop check: ~0.13 s at 512² on the shared machine (the image does not depend on it).
 EYE_CHUNK = 1 << 15
 INTERACTIVE_SLICE_SECONDS = 0.025     # gather slices between stop checks for an interactive caller
-PHOTON_BATCH = 1 << 15                # photons traced together (several passes when passes are small)
+PHOTON_BATCH = 1 << 16                # photons traced together (several passes when passes are small)
 
 
 def _object_diagonals(ctx) -> np.ndarray:
