@@ -34,7 +34,9 @@ number of grid entries each would visit:
     points it touched. Radii only shrink, so a grid stays
     valid; it is rebuilt after passes 1, 2, 4, 8, … so that its classes follow the shrinking radii
     (a hit point no photon reaches keeps its initial radius and only its own class stays coarse).
-    Per hit point, photons are summed in photon order whatever the grid: rebuilds change no result.
+    Per hit point, photons are summed in photon order whatever the grid: rebuilds change no result,
+    and neither do slices (a long pass runs over consecutive slices of its photons between stop
+    checks, pass_steps; a stop drops the pass).
 The kernels (native/kernels/photon_map.py) run over threads by native/kernels/
 sched.py, the one threading policy of the renderer; they are compiled with cache=True, and
 `compile()` triggers compilation (callers report it as the progress phase "Compiling").
@@ -52,16 +54,31 @@ from .kernels import sched
 COS_MIN = 0.5
 GRID_CLASSES = 8            # radius classes of the per-photon gather's hit-point grid (h_max / 2^7 the finest)
 SCHEDULES = ("PROGRESSIVE", "PROBABILISTIC")
-# Sliced gathers (add_pass with should_stop): target seconds per slice, first and smallest slice.
-GATHER_SLICE_SECONDS = 0.15
+# Sliced gathers (pass_steps, add_pass with should_stop): target seconds per slice, first and smallest slice.
+GATHER_SLICE_SECONDS = 0.05
 GATHER_FIRST_SLICE = 1 << 16
 GATHER_MIN_SLICE = 1 << 14
+# The per-photon gather's slices (photons): first and smallest. Every slice is a rendezvous of the
+# threads (a descheduled helper costs the caller its wait), so passes of a few thousand photons,
+# as Table 1's fig12, stay whole.
+GATHER_FIRST_PHOTONS = 1 << 13
+GATHER_MIN_PHOTONS = 1 << 12
 
 
 def radius_scale(i: int, alpha: float) -> float:
     """r_i² / r_0² of the probabilistic schedule: Π_{k=1..i} (k + α) / (k + 1)
     = Γ(i + 1 + α) / (Γ(1 + α) Γ(i + 2)) (Knaus & Zwicker 2011, Eq. 15)."""
     return math.exp(math.lgamma(i + 1 + alpha) - math.lgamma(1 + alpha) - math.lgamma(i + 2))
+
+
+def _slice_end(a: int, total: int, rate, first: int, least: int, slice_seconds) -> int:
+    """End of the gather slice starting at item a of total: about slice_seconds (default
+    GATHER_SLICE_SECONDS) of work at the measured rate (items per second; `first` items while
+    none is known), at least `least` items, and the rest when fewer than least / 2 would be left."""
+    target = GATHER_SLICE_SECONDS if slice_seconds is None else slice_seconds
+    n = first if rate is None else int(rate * target)
+    b = min(total, a + max(n, least))
+    return total if total - b < least // 2 else b
 
 
 def _gather_update(hits: photon_map.HitPointArrays, photons: photon_map.Photons, grid: photon_map.PhotonGrid, alpha: float) -> None:
@@ -118,6 +135,7 @@ class HitPoints:
         self._radius_scale = 1.0             # PROBABILISTIC: the current pass's r_i² / r_0²
         self.missed = None                   # (V,) int64 photons of stopped passes a hit point missed
         self._rate = None                    # hit points gathered per second (sliced gathers)
+        self._photon_rate = None             # photons gathered per second (sliced per-photon gathers)
         # PROBABILISTIC: first radii² (V,), Σ_i Φ_i / r_i² (V, 3), passes gathered.
         self.R2_first = self.R2.copy()
         self.independent_sum = np.zeros((len(self.obj), 3))
@@ -128,11 +146,28 @@ class HitPoints:
 
     def add_pass(self, ppos, pngs, ppow, pobj, n_emitted: int = 0, should_stop=None, pass_index=None,
                  slice_seconds: float | None = None) -> bool:
-        """One photon pass (see _progressive_pass for the arguments). PROBABILISTIC: the pass is
-        pass number pass_index (default: the count of passes added so far), gathered within its
-        own radius and added to independent_sum."""
+        """One photon pass (see pass_steps for the arguments). should_stop: optional callable()
+        -> bool, polled between slices of a long per-hit-point gather (pass_steps' stop checks).
+        Returns True for a whole pass."""
+        steps = self.pass_steps(ppos, pngs, ppow, pobj, n_emitted, pass_index, sliced=should_stop is not None,
+                                slice_seconds=slice_seconds)
+        poll = should_stop or (lambda: False)
+        try:
+            next(steps)
+            while True:
+                steps.send(bool(poll()))
+        except StopIteration as e:
+            return e.value
+
+    def pass_steps(self, ppos, pngs, ppow, pobj, n_emitted: int = 0, pass_index=None, sliced: bool = True,
+                   slice_seconds: float | None = None):
+        """One photon pass as a generator of the FTV phases' step/stop protocol
+        (integrators/ftv/steps.py): yields None between slices of a long gather and ends the pass
+        when sent True; returns True for a whole pass (see _progressive_steps). PROBABILISTIC: the
+        pass is pass number pass_index (default: the count of passes added so far), gathered within
+        its own radius and added to independent_sum."""
         if self.schedule == "PROGRESSIVE":
-            return self._progressive_pass(ppos, pngs, ppow, pobj, n_emitted, should_stop, slice_seconds)
+            return (yield from self._progressive_steps(ppos, pngs, ppow, pobj, n_emitted, sliced, slice_seconds))
         i = self.passes if pass_index is None else int(pass_index)
         R2 = self.R2_first * radius_scale(i, self.alpha)
         # A PPM pass with α = 1 from N = τ = 0 keeps R² (ratio (N + M)/(N + M) = 1, exactly) and
@@ -141,25 +176,24 @@ class HitPoints:
         self._radii_replaced(radius_scale(i, self.alpha))
         self.alpha = 1.0
         try:
-            whole = self._progressive_pass(ppos, pngs, ppow, pobj, n_emitted, should_stop, slice_seconds)
+            whole = yield from self._progressive_steps(ppos, pngs, ppow, pobj, n_emitted, sliced, slice_seconds)
         finally:
             self.alpha = alpha
         self.independent_sum += self.tau / R2[:, None]
         self.passes += 1
         return whole
 
-    def _progressive_pass(self, ppos, pngs, ppow, pobj, n_emitted: int = 0, should_stop=None,
-                          slice_seconds: float | None = None) -> bool:
+    def _progressive_steps(self, ppos, pngs, ppow, pobj, n_emitted: int = 0, sliced: bool = True,
+                           slice_seconds: float | None = None):
         """Gather one pass's photons (K of them: pos, ngs, power (K, 3) float32, obj (K,) int32)
         and update R, N, τ; n_emitted photons were emitted in that pass.
 
-        should_stop: optional callable() -> bool, polled about every GATHER_SLICE_SECONDS while
-        a long per-hit-point gather runs (it then runs over slices of the hit points: the same
-        results, as every hit point's update is independent and the photon grid is built once
-        per pass). When it returns True the pass ends early and add_pass returns False: the hit
-        points it reached keep the pass, the others do not count its photons as emitted
-        (flux_density stays an estimate for every hit point). Returns True for a whole pass.
-        slice_seconds: the slices' target time (default GATHER_SLICE_SECONDS).
+        sliced: a long per-hit-point gather runs over slices of the hit points of about
+        GATHER_SLICE_SECONDS each (slice_seconds if given), with a stop check (a yield) between
+        two (the same results: every hit point's update is independent and the photon grid is
+        built once per pass). Sent True, the pass ends early and returns False: the hit points it
+        reached keep the pass, the others do not count its photons as emitted (flux_density stays
+        an estimate for every hit point). Returns True for a whole pass.
         """
         K = len(pobj)
         if K == 0 or len(self) == 0:
@@ -172,20 +206,12 @@ class HitPoints:
             self.found[:] = 0
             return True
         ppos = np.ascontiguousarray(ppos, np.float32)
-        if self._photon_centric(K):
-            self.emitted += int(n_emitted)
-            self._passes += 1
-            if self._passes >= 2 * self._vgrid["built_after"]:
-                self._build_vgrid()
-            g = self._vgrid
-            self.found[:] = 0
-            grid = photon_map.HitPointGrid(**{name: g[name] for name in photon_map.HitPointGrid._fields})
-            photons = photon_map.Photons(ppos, np.ascontiguousarray(pngs, np.float32), np.ascontiguousarray(ppow, np.float32),
-                                  np.ascontiguousarray(pobj, np.int32))
-            touched = photon_map.Touched(self._M, self._Phi, self._touched)
-            _gather_photons(grid, photons, touched)
-            photon_map.update_touched(grid, touched, self._hits(0, len(self)), self.alpha)
-            return True
+        fresh = self._vgrid is None and self.strategy != "hit points"
+        centric = self._photon_centric(K)
+        if fresh and (yield None):           # a stop check after building the hit-point grid: the pass is dropped
+            return False
+        if centric:
+            return (yield from self._photon_centric_steps(ppos, pngs, ppow, pobj, n_emitted, sliced, slice_seconds))
         self._passes += 1
         size = 1 << max(4, int(np.ceil(np.log2(2 * K))))
         mask = size - 1
@@ -195,7 +221,7 @@ class HitPoints:
                               np.ascontiguousarray(np.asarray(pobj, np.int32)[order]))
         grid = photon_map.PhotonGrid(np.ascontiguousarray(cells[order]), start, count, mask, 1.0 / h)
         V = len(self)
-        if should_stop is None:
+        if not sliced:
             _gather_update(self._hits(0, V), photons, grid, self.alpha)
             self.emitted += int(n_emitted)
             return True
@@ -203,18 +229,14 @@ class HitPoints:
         # GATHER_SLICE_SECONDS; a first slice of GATHER_FIRST_SLICE when no rate is known yet.
         a = 0
         while a < V:
-            target = GATHER_SLICE_SECONDS if slice_seconds is None else slice_seconds
-            n = GATHER_FIRST_SLICE if self._rate is None else int(self._rate * target)
-            b = min(V, a + max(n, GATHER_MIN_SLICE))
-            if V - b < GATHER_MIN_SLICE // 2:
-                b = V
+            b = _slice_end(a, V, self._rate, GATHER_FIRST_SLICE, GATHER_MIN_SLICE, slice_seconds)
             t0 = time.perf_counter()
             _gather_update(self._hits(a, b), photons, grid, self.alpha)
             dt = time.perf_counter() - t0
             if dt > 0:
                 self._rate = (b - a) / dt
             a = b
-            if a < V and should_stop():
+            if a < V and (yield None):
                 # Hit points a: did not see this pass: their own emitted count leaves it out.
                 if self.missed is None:
                     self.missed = np.zeros(V, np.int64)
@@ -222,6 +244,40 @@ class HitPoints:
                 self.found[a:] = 0
                 self.emitted += int(n_emitted)
                 return False
+        self.emitted += int(n_emitted)
+        return True
+
+    def _photon_centric_steps(self, ppos, pngs, ppow, pobj, n_emitted, sliced, slice_seconds):
+        """The per-photon gather of one pass (see _progressive_steps). sliced: over consecutive
+        slices of the photons of about GATHER_SLICE_SECONDS each, with a stop check between two:
+        every hit point still sums its photons in photon order (the same bits as one call). Sent
+        True, the pass is dropped (no hit point counts it) and False returned."""
+        self._passes += 1
+        if self._passes >= 2 * self._vgrid["built_after"]:
+            self._build_vgrid()
+            if (yield None):                 # a stop check after the rebuild: the pass is dropped
+                return False
+        g = self._vgrid
+        self.found[:] = 0
+        grid = photon_map.HitPointGrid(**{name: g[name] for name in photon_map.HitPointGrid._fields})
+        photons = photon_map.Photons(ppos, np.ascontiguousarray(pngs, np.float32), np.ascontiguousarray(ppow, np.float32),
+                                     np.ascontiguousarray(pobj, np.int32))
+        touched = photon_map.Touched(self._M, self._Phi, self._touched)
+        K = len(photons.obj)
+        a = 0
+        while a < K:
+            b = K if not sliced else _slice_end(a, K, self._photon_rate, GATHER_FIRST_PHOTONS, GATHER_MIN_PHOTONS,
+                                                slice_seconds)
+            t0 = time.perf_counter()
+            _gather_photons(grid, photon_map.Photons(*(f[a:b] for f in photons)), touched)
+            dt = time.perf_counter() - t0
+            if sliced and dt > 0:
+                self._photon_rate = (b - a) / dt
+            a = b
+            if a < K and (yield None):
+                photon_map.clear_touched(grid, touched)
+                return False
+        photon_map.update_touched(grid, touched, self._hits(0, len(self)), self.alpha)
         self.emitted += int(n_emitted)
         return True
 

@@ -3,13 +3,14 @@
 The add-on's test_break() is polled in the progress callback (engine.on_progress), so how soon a
 stop request takes effect is set by how much work runs between two callbacks, plus what runs
 after the callback that returned True. These tests count that work instead of timing it (the
-machine is shared, timings are not reproducible): the units are an eye-path chunk, a chunk of
-glossy-vertex sub-paths, a batch of traced photons and a slice of a photon gather. Each unit is
-bounded in size (ftv.render.EYE_CHUNK eye paths, CHUNK sub-paths, PHOTON_BATCH photons, ~ppm.GATHER_SLICE_SECONDS per
-slice), so its time is bounded too: at 512² with the default settings the largest gap between two
-callbacks measured 0.5-0.8 s and the time from a request to render()'s return 0.15-0.5 s
-(bench/ftv_stop_latency.py). Here the chunk sizes are made small so that a 32² scene has many
-units in every phase.
+machine is shared, timings are not reproducible): the units are a bounce of an eye-path chunk or
+of a chunk of glossy-vertex sub-paths (the chunk is dropped when a stop comes inside it), a batch
+of traced photons and a slice of a photon gather (of hit points or of photons). The phases yield
+between units (integrators/ftv/steps.py) and the path driver's hook polls between bounces, so
+each unit is bounded in size (ftv.render.EYE_CHUNK eye paths, CHUNK sub-paths, PHOTON_BATCH
+photons, ~ppm.GATHER_SLICE_SECONDS per slice) and in time (bench/ftv_stop_latency.py measures
+it at 512²). Here the chunk sizes are made small so that a 32² scene has many units in every
+phase.
 """
 from __future__ import annotations
 
@@ -48,7 +49,9 @@ def events(monkeypatch):
     wrap(ftv.render.photon_mod, "trace", "photons", lambda a: len(a[1]))
     wrap(ppm, "_gather_update", "gather", lambda a: len(a[0].obj))
     wrap(ppm, "_gather_photons", "gather", lambda a: len(a[1].obj))
+    wrap(ppm.HitPoints, "_build_vgrid", "gather")               # the per-photon gather's hit-point grid
     wrap(ftv._FTV, "result", "result")
+    wrap(ftv._FTV, "preview_steps", "result")
     orig_compile = ppm.compile
 
     def compile_quietly():  # its tiny warm-up gathers are not work
@@ -65,6 +68,8 @@ def events(monkeypatch):
     monkeypatch.setattr(ftv.render, "PHOTON_BATCH", 1000)
     monkeypatch.setattr(ppm, "GATHER_FIRST_SLICE", 64)
     monkeypatch.setattr(ppm, "GATHER_MIN_SLICE", 64)
+    monkeypatch.setattr(ppm, "GATHER_FIRST_PHOTONS", 64)
+    monkeypatch.setattr(ppm, "GATHER_MIN_PHOTONS", 64)
     monkeypatch.setattr(ppm, "GATHER_SLICE_SECONDS", 0.0)
     return log
 
@@ -106,10 +111,17 @@ def test_at_most_one_unit_of_work_between_callbacks(events):
 
 @pytest.mark.parametrize("where", ["eye", "pt", "photons", "gather"])
 def test_stop_ends_after_the_callback_that_asked(events, where):
-    """Stop right after the 2nd unit of `where`: nothing but the final accumulation runs after."""
+    """Stop at the 2nd callback after a unit of `where` began: nothing but the final accumulation
+    runs after. Eye paths and glossy sub-paths are polled between bounces, so there the stop
+    comes inside a unit (the 3rd eye chunk, the 1st glossy chunk), which is dropped."""
     state = {"seen": 0, "at": None}
 
     def stop_when(p, ev):
+        if where == "eye":
+            if sum(e[0] == "eye" for e in ev) == 3:
+                state["at"] = len(ev)
+                return True
+            return False
         if last_work(ev[:-1]) == where:
             state["seen"] += 1
             if state["seen"] == 2:
@@ -125,7 +137,7 @@ def test_stop_ends_after_the_callback_that_asked(events, where):
     assert np.isfinite(img).all() and img.mean() > 0
     info = res.state.info
     if where == "eye":
-        assert res.samples == 0 and res.state.counts.max() == 1   # 2 of 32 chunks of 128 paths
+        assert res.samples == 0 and res.state.counts.max() == 1   # 2 of 32 chunks of 128 paths, the 3rd dropped
     elif where == "pt":
         assert info["pt_samples_per_vertex"] <= 1 and "photon_passes" not in info
     elif where == "photons":
@@ -183,16 +195,36 @@ def test_stop_mid_gather_keeps_estimates_consistent(monkeypatch):
     one.add_pass(ppos, pngs, ppow, pobj, K)
     for a in ("R2", "N", "tau", "found"):
         np.testing.assert_array_equal(getattr(sliced, a), getattr(one, a))
+    # The per-photon gather, sliced over the photons: the same bits as one call; stopped part-way,
+    # the pass is dropped (no hit point counts it), and the next pass is as if it had been the first.
+    monkeypatch.setattr(ppm, "GATHER_FIRST_PHOTONS", 500)
+    monkeypatch.setattr(ppm, "GATHER_MIN_PHOTONS", 500)
+    per = {}
+    for name in ("one", "sliced", "cut"):
+        per[name] = ppm.HitPoints(pos, ngs, obj, np.full(V, 0.2), 0.7)
+        per[name].strategy = "photons"
+    per["one"].add_pass(ppos, pngs, ppow, pobj, K)
+    polls.clear()
+    assert per["sliced"].add_pass(ppos, pngs, ppow, pobj, K, should_stop=lambda: polls.append(1) or False)
+    assert len(polls) == 1 + 5                                  # after the grid's build, between 500 x 6 photons
+    polls.clear()
+    assert not per["cut"].add_pass(ppos, pngs, ppow, pobj, K, should_stop=lambda: polls.append(1) or len(polls) == 4)
+    assert per["cut"].emitted == 0 and (per["cut"].N == 0).all() and (per["cut"].tau == 0).all()
+    per["cut"].add_pass(ppos, pngs, ppow, pobj, K)
+    for a in ("R2", "N", "tau", "found"):
+        np.testing.assert_array_equal(getattr(per["sliced"], a), getattr(per["one"], a))
+        np.testing.assert_array_equal(getattr(per["cut"], a), getattr(per["one"], a))
+    np.testing.assert_allclose(per["one"].tau, one.tau, rtol=1e-12)   # the per-hit-point gather's sums
 
 
 def test_stop_mid_ftv_returns_within_a_second():
     """Timing, with a wide margin. A request made 0.2 s into the photon passes (between two
-    callbacks, as Esc would be) at 128² with the default chunk sizes and Table-1-like settings:
-    the next callback comes within one unit of work (a photon batch of ~60k photons or a gather
-    slice, 0.1-0.3 s here) and the final accumulation takes ~0.02 s, so 1 s leaves a margin of
+    callbacks, as Esc would be) at 128² with the default chunk sizes and Table 1's fig10 budget:
+    the next callback comes within one unit of work (a photon pass's trace of 20 000 photons or
+    a gather slice, 0.05-0.3 s here) and the final accumulation takes ~0.02 s, so 1 s leaves a margin of
     3x or more on a loaded 2-core machine (the best of two tries guards against a stall)."""
     s = fig12_scene(128)
-    st = ftv_settings(ftv_rays_per_pixel=16, ftv_photons=20000, ftv_iterations=100)
+    st = ftv_settings(ftv_rays_per_pixel=4, ftv_photons=20000, ftv_iterations=100)     # Table 1's fig10 budget
     render(fig12_scene(16), ftv_settings(ftv_photons=500, ftv_iterations=1))   # kernels compiled
     best = np.inf
     for _ in range(2):

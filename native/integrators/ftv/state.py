@@ -62,7 +62,10 @@ class FTVState:
 
     def set_radiance(self, rad_found_order: np.ndarray):
         """Set the radiance (V, 3), given in the order vertices were found in."""
-        rad = np.take(np.asarray(rad_found_order, np.float64), self.order, axis=0)
+        self.set_sorted_radiance(np.take(np.asarray(rad_found_order, np.float64), self.order, axis=0))
+
+    def set_sorted_radiance(self, rad: np.ndarray):
+        """Set the radiance from (V, 3) float64 rows in the state's sorted order."""
         self.radiance = rad.astype(np.float32)
         self.y = np.maximum(luminance(rad), 0.0)
         self.contributions.clear()
@@ -120,15 +123,26 @@ def _parts(cache: dict, state: FTVState, n: int):
 
 
 def accumulate(state: FTVState, remap: RemapTable, timings=None, stopped=False, warnings=None,
-               nan_count=0, check=None) -> Result | None:
-    """Phase 3: pixel = non-target + Σ attenuation · w · t(u) over the pixel's vertices / rays.
+               nan_count=0) -> Result:
+    """Phase 3: pixel = non-target + Σ attenuation · w · t(u) over the pixel's vertices / rays
+    (accumulate_steps run to its end)."""
+    steps = accumulate_steps(state, remap, timings, stopped, warnings, nan_count)
+    try:
+        while True:
+            next(steps)
+    except StopIteration as e:
+        return e.value
+
+
+def accumulate_steps(state: FTVState, remap: RemapTable, timings=None, stopped=False, warnings=None, nan_count=0):
+    """Phase 3 as a generator of the phases' step/stop protocol (steps.py): yields before each
+    object it re-textures; sent True (a stop request), returns None, else the Result.
 
     The conversion is kernels/remap.py's (Eq. 1, 2, 5), summed per pixel by its retexture kernel
     (`retexture`; tests check it against the plain-Python oracle tests/remap_reference.py), and
     the image composed by its compose kernel. Each object's sum (a slot of `_parts`) and pass are
     kept in state.contributions by its remap record, so only objects whose record changed are
     re-textured; the passes are read-only arrays shared with earlier Results of the same state.
-    check() -> True (a stop request, asked before each object is re-textured) returns None.
     """
     W, H = state.width, state.height
     n = W * H
@@ -151,7 +165,7 @@ def accumulate(state: FTVState, remap: RemapTable, timings=None, stopped=False, 
                float(remap.y_min[o]), float(remap.y_max[o]), float(remap.w_min[o]))
         hit = cache.get(o)
         if hit is None or hit[0] != key:
-            if check is not None and check():
+            if (yield None):
                 return None
             cache.pop(o, None)                         # its slot is rewritten now
             mean = np.empty((n, 3), np.float32)
