@@ -46,6 +46,12 @@ Approximation: the Principled dielectric layer's diffuse weight (1 − F(ωo)) i
 photons apply it at their arrival direction instead of their departure direction (a few percent
 at most, away from grazing angles).
 
+Per-hit materials (native/shading/hit.py): at every hit on a material with a varying program
+the program runs (`hit_materials`, kernels/shaded.material_at): its normal is the shading normal,
+its colours tint the closure, and where its Alpha lets light through the photon goes on
+unchanged (after its deposit: the deposit is the flux arriving at the surface, which an eye
+vertex there, made with probability Alpha, gathers whole).
+
 Russian roulette at every scatter keeps photon powers near constant: survival
 q = min(1, max(β_new) / max(β_old)), survivors divided by q (as pbrt's SPPM does).
 Paths are cut after `max_bounces` scatterings.
@@ -58,6 +64,8 @@ from . import bsdfs
 from .bsdfs import KIND_NONE
 from .geometry import dot, normalize
 from .image_io import luminance
+from .kernels import shaded
+from .kernels.sched import run as _run
 from .tracer import offset_origin
 
 MAX_SHADING_FACTOR = 10.0
@@ -68,6 +76,9 @@ _D_SEL, _D_POS, _D_DIR, _D_EXTRA, _D_TRI = 0, 1, 3, 5, 6
 _D_LOBE, _D_BSDF, _D_RR = 0, 1, 3
 # The sampler's "pixel" of photon pass k (far from any image pixel index).
 PASS_PIXEL_BASE = 1 << 30
+# The sampler dimension of a per-hit material's choices (Alpha, variant rows) at bounce b:
+# SHADER_DIM_BASE + b, past any bounce's own dimensions.
+SHADER_DIM_BASE = 1 << 20
 
 
 class PhotonBatch:
@@ -116,6 +127,39 @@ def emit_pass(ctx, pass_ids: np.ndarray, photon_ids: np.ndarray) -> PhotonBatch:
                 s.get1(P, I, _D_EXTRA), s.get1(P, I, _D_TRI))
 
 
+def deposit_materials(ctx) -> np.ndarray:
+    """(M,) bool: materials whose hits may have a diffuse lobe (a varying material's variant rows
+    included), where photons are recorded."""
+    has = ctx.materials.has_diffuse
+    rows = ctx.arrays().shaders[8]                                   # (M, 2, ROUGH_BINS) int64, −1 unused
+    M = len(rows)
+    out = has[:M].copy()
+    for m in range(M):
+        r = rows[m][rows[m] >= 0]
+        out[m] |= bool(has[r].any()) if len(r) else False
+    return out
+
+
+def hit_materials(ctx, prim, b1, b2, p, ns, ng, wo, P, I, bounce):
+    """The materials of photon hits (prim (N,) int64, b1, b2 (N,) barycentrics, p, ns, ng, wo
+    (N, 3) float64; sampler pixel P, index I (N,) at `bounce`): through (N,) bool, row (N,) int64
+    (the material-table row to set up), ns (N, 3) the shading normal, tint (N, 9) float64 or None
+    where every hit's material is constant."""
+    sh = ctx.arrays().shaders
+    mat = ctx.tri_mat[prim]
+    N = len(prim)
+    if not sh[5][mat].any():
+        return np.zeros(N, bool), mat, ns, None
+    u = ctx.sampler.get1(P, I, SHADER_DIM_BASE + bounce).astype(np.float64)
+    through, row = np.empty(N, np.bool_), np.empty(N, np.int64)
+    n_out, tint = np.empty((N, 3)), np.empty((N, 9))
+    f64 = lambda a: np.ascontiguousarray(a, np.float64)  # noqa: E731
+    _run(shaded.photon_materials, N, sh, ctx.tri_mat, np.ascontiguousarray(prim, np.int64),
+         np.ascontiguousarray(b1, np.float32), np.ascontiguousarray(b2, np.float32), f64(p), f64(ns), f64(ng), f64(wo),
+         u, through, row, n_out, tint)
+    return through, row, n_out, tint
+
+
 def trace(ctx, pass_ids: np.ndarray, photon_ids: np.ndarray, deposit_obj: np.ndarray,
           max_bounces: int, skip_direct: bool = False) -> Deposits:
     """Emit and trace photons (pass_ids, photon_ids: (N,) int); record them on objects where
@@ -132,7 +176,7 @@ def trace(ctx, pass_ids: np.ndarray, photon_ids: np.ndarray, deposit_obj: np.nda
     I = photon_ids[live].astype(np.uint32)
     pid = pass_ids[live].astype(np.int32)
     out = []
-    has_diffuse = ctx.materials.has_diffuse
+    has_diffuse = deposit_materials(ctx)
     deposit_obj = np.asarray(deposit_obj, bool)
     for bounce in range(max_bounces + 1):
         if len(o) == 0:
@@ -156,6 +200,8 @@ def trace(ctx, pass_ids: np.ndarray, photon_ids: np.ndarray, deposit_obj: np.nda
         obj = ctx.tri_obj[prim]
         wo = -d[rows]                                                    # toward where it came from
         b = beta[rows]
+        through, row, ns, tint = hit_materials(ctx, prim, hits.b1[rows], hits.b2[rows], p, ns, ng, wo, P[rows],
+                                               I[rows], bounce)
         if bounce == 0 and (spot[rows] >= 0).any():
             sm = np.nonzero(spot[rows] >= 0)[0]
             i = spot[rows][sm]
@@ -179,7 +225,9 @@ def trace(ctx, pass_ids: np.ndarray, photon_ids: np.ndarray, deposit_obj: np.nda
             break
 
         # Scatter: sample the closure seen from where the photon came (see the module docstring).
-        cl = bsdfs.Closure(ctx.materials, mat, ns, ng, wo)
+        cl = bsdfs.Closure(ctx.materials, row, ns, ng, wo)
+        if tint is not None:
+            shaded.tint_closure(cl.diffuse, cl.glossy, cl.glass, cl.g_ms, tint, ctx.arrays().shaders[16][row])
         dim = EMIT_DIMS + DIMS_PER_BOUNCE * bounce
         Pr, Ir = P[rows], I[rows]
         bs = cl.sample(ctx.sampler.get1(Pr, Ir, dim + _D_LOBE).astype(np.float64),
@@ -196,9 +244,14 @@ def trace(ctx, pass_ids: np.ndarray, photon_ids: np.ndarray, deposit_obj: np.nda
         q = np.minimum(1.0, np.divide(np.max(bnew, axis=1), mb, out=np.zeros_like(mb), where=mb > 0))
         u_rr = ctx.sampler.get1(Pr, Ir, dim + _D_RR).astype(np.float64)
         alive = (bs.kind != KIND_NONE) & (u_rr < q) & np.isfinite(bnew).all(axis=1) & (q > 0)
+        # Transparent hits: the photon goes on unchanged.
+        alive |= through
+        bnew[through] = b[through]
+        q[through] = 1.0
+        wi[through] = -wo[through]
         keep = np.nonzero(alive)[0]
         beta = bnew[keep] / q[keep, None]
-        o = offset_origin(p[keep], cl.ng[keep], wi[keep]).astype(np.float64)
+        o = offset_origin(p[keep], np.where(through[keep, None], ng[keep], cl.ng[keep]), wi[keep]).astype(np.float64)
         d = wi[keep]
         P, I, pid = Pr[keep], Ir[keep], pid[rows[keep]]
         spot = np.full(len(keep), -1, np.int64)

@@ -285,26 +285,36 @@ def test_images_read_once_between_exports(bpy_factory):
 
 # -- remapping objects with textured materials (ACP, FTV) ----------------------------------------------
 
-def _checker_sphere_scene(greys=(0.2, 0.8)):
+def _checker(b, P, H, greys, scale=3.0):
+    args = b.const((greys[0],) * 3 + (greys[1],) * 3 + (scale,))
+    return b.op(P.OP_CHECKER, 4, a=b.attr(P.A_P, 3), b=args)
+
+
+def _checker_sphere_scene(greys=(0.2, 0.8), floor=None, res=24):
     """tests.scenes.sphere_on_floor with the remapping sphere's diffuse colour a Checker of world
-    position (scale 3) between two greys: a per-hit program (no per-corner attributes needed)."""
+    position (scale 3) between two greys: a per-hit program (no per-corner attributes needed);
+    floor: the floor's diffuse colour a Checker between these two greys (its constant template
+    keeps 0.8)."""
+    from gistyle_addon.export.shader_graph import SLOT_DEFAULTS
     from native.shading import builder, hit as H, program as P
     from tests.scenes import sphere_on_floor
-    s = sphere_on_floor(remap=True, ramp=[[1, 1, 1], [1, 1, 1]], res=24, floor_glossy=0.3)
+    s = sphere_on_floor(remap=True, ramp=[[1, 1, 1], [1, 1, 1]], res=res, floor_glossy=0.3)
     s.objects[0].remap = dataclasses.replace(s.objects[0].remap, enabled=True,
                                              ramp=np.ones((2, 3), np.float32))
-    b = builder.Builder()
-    args = b.const((greys[0],) * 3 + (greys[1],) * 3 + (3.0,))
-    ch = b.op(P.OP_CHECKER, 4, a=b.attr(P.A_P, 3), b=args)
-    from gistyle_addon.export.shader_graph import SLOT_DEFAULTS
-    prog = b.finish({P.O_BASE: b.part(ch, 0, 3), P.O_ROUGHNESS: b.const(0.5)}, SLOT_DEFAULTS)
-    s.shading = H.ShadingData([None, prog], [None, "DIFFUSE"])
+    progs, kinds = [None, None], [None, "DIFFUSE"]
+    for m, g in ((1, greys), (0, floor)):
+        if g is not None:
+            b = builder.Builder()
+            ch = _checker(b, P, H, g)
+            progs[m] = b.finish({P.O_BASE: b.part(ch, 0, 3), P.O_ROUGHNESS: b.const(0.5)}, SLOT_DEFAULTS)
+            kinds[m] = "DIFFUSE"
+    s.shading = H.ShadingData(progs, kinds)
     return s
 
 
-def test_acp_and_ftv_on_a_textured_remapping_object():
+def test_acp_on_a_textured_remapping_object():
     """ACP with white ramps and w_min 0 is the luminance of PT, textured sphere included (same
-    seed: the same paths); FTV renders the scene finite, the checker visible on the sphere."""
+    seed 3: the same paths), and the checker shows."""
     s = _checker_sphere_scene()
     st = Settings(samples=4, seed=3, max_bounces=6)
     pt = render(s, dataclasses.replace(st, method="PT")).rgb
@@ -314,5 +324,46 @@ def test_acp_and_ftv_on_a_textured_remapping_object():
     np.testing.assert_allclose(acp, np.repeat(y[..., None], 3, axis=2), rtol=1e-4, atol=1e-5)
     flat = render(_checker_sphere_scene((0.5, 0.5)), dataclasses.replace(st, method="PT")).rgb
     assert np.abs(pt - flat).max() > 0.05                  # the checker shows
-    ftv = render(s, dataclasses.replace(st, method="FTV", samples=2))
-    assert np.isfinite(ftv.image).all() and ftv.rgb.max() > 0
+
+
+FTV_REPS = 6
+T_5_999 = 6.869            # two-sided 99.9 % Student t, 5 df (6 replicates)
+
+
+def test_ftv_on_a_textured_remapping_object():
+    """FTV with a white ramp (w · t(u) = y) estimates PT's luminance, here with the remapping
+    sphere's colour a checker (0.2 / 0.8: kernels/ftv.py's classification evaluates it per hit)
+    and the floor's a checker of 0.05 whose constant template is 0.8 (photons scatter off the
+    evaluated floor: the sphere's lower half, lit by the floor, is ~16× darker than with the
+    template). Regions of sphere pixels (every eye ray on the sphere, from an independent PT
+    probe): its darker and brighter halves (dark checker cells and the floor-lit part; lit
+    bright cells). Per region the FTV mean of FTV_REPS seeds (10 + 7 r) matches PT's (seeds
+    500 + 7 r, 64 spp) within t·√(SE_FTV² + SE_PT²) (99.9 %, 5 df), and the test is sharp:
+    the tolerance is below a fifth of the darker region's mean, and a constant-material sphere
+    (0.8) would be ≥ 1.8× brighter there."""
+    from tests.test_ftv import on_object
+    s = _checker_sphere_scene(floor=(0.05, 0.05))
+    st = Settings(method="FTV", ftv_rays_per_pixel=8, ftv_photons=4000, ftv_iterations=4, filter_type="BOX",
+                  max_bounces=6)
+    on = on_object(s, st, [1])
+    probe = render(s, Settings(method="PT", samples=32, filter_type="BOX", seed=8, max_bounces=6)).rgb.mean(-1)
+    med = np.median(probe[on & (probe > 0)])
+    masks = {"darker": on & (probe > 0.05 * med) & (probe < med), "brighter": on & (probe >= med) & (probe < 3 * med)}
+    assert all(m.sum() >= 20 for m in masks.values())
+
+    def reps(settings, seed0):
+        v = []
+        for r in range(FTV_REPS):
+            img = render(s, dataclasses.replace(settings, seed=seed0 + 7 * r)).rgb.astype(np.float64).mean(-1)
+            assert np.isfinite(img).all()
+            v.append([img[m].mean() for m in masks.values()])
+        v = np.array(v)
+        return v.mean(axis=0), v.std(axis=0, ddof=1) / np.sqrt(FTV_REPS)
+
+    m_f, se_f = reps(st, 10)
+    m_p, se_p = reps(Settings(method="PT", samples=64, filter_type="BOX", max_bounces=6), 500)
+    tol = T_5_999 * np.hypot(se_f, se_p)
+    line = f"FTV {np.round(m_f, 4)} ± {np.round(se_f, 4)}, PT {np.round(m_p, 4)} ± {np.round(se_p, 4)}, tol {np.round(tol, 4)}"
+    print(line)
+    assert np.all(np.abs(m_f - m_p) < tol), line
+    assert tol[0] < 0.2 * m_p[0], line

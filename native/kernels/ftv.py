@@ -2,7 +2,9 @@
 
     classify        §5.3 at the hits where eye paths reach a remapping object: a photon-mapping
                     vertex (case 1), an emission-only vertex, or a specular sample that continues
-                    the path as a chain (case 3)
+                    the path as a chain (case 3); a per-hit material's program runs there
+                    (kernels/shaded.material_at), and where its Alpha lets the ray through the
+                    ray goes on unchanged (CASE_THROUGH)
     vertex_scatter  the first bounce of a sub-path from a path-tracing vertex (3c): next-event
                     estimation and a sample of the vertex's specular lobes
 
@@ -19,38 +21,51 @@ from numba import njit
 from . import bsdf as B
 from . import lights as LK
 from . import sampler as S
-from .geom import luminance
+from .geom import luminance, offset_origin
 from .path import (_put3, _r3, bounce_limits, hit_attributes, light_sample, put_counts, put_ray, put_shadow,
-                   specular_part, surface_closure, surface_emission, valid_weight)
+                   specular_part, surface_emission, valid_weight)
 from .sched import claim, done
-from .state import DIRECTION, LIGHT_POSITION, LIGHT_SELECT, LOBE, bounce_dim
+from .shaded import NO_TINT, lobes_at, material_at
+from .state import DIRECTION, LIGHT_POSITION, LIGHT_SELECT, LOBE, SHADER, bounce_dim
 
-CASE_NONE, CASE_PHOTON, CASE_EMIT_TERMINAL, CASE_EMIT, CASE_CHAIN = 0, 1, 2, 3, 4
+CASE_NONE, CASE_PHOTON, CASE_EMIT_TERMINAL, CASE_EMIT, CASE_CHAIN, CASE_THROUGH = 0, 1, 2, 3, 4, 5
 
 # Per classified hit (K rows): case int8; Le, atten, rho (K, 3) float64: emission, attenuation
 # (β / the case's probability), diffuse weight; p, n, ng, wo (K, 3) the hit point, its shading
 # and geometric normals as interpolated and the direction to the viewer; ns, ngs (K, 3) the
 # normals turned to the viewer's side (the closure's); for a chain: wi0, w0 (K, 3) the specular
-# sample and its weight f cos / pdf, pdf0 (K,), delta0 (K,) bool, kind0 (K,) int64.
+# sample and its weight f cos / pdf, pdf0 (K,), delta0 (K,) bool, kind0 (K,) int64; row (K,) int64
+# the material-table row of the hit's closure and tint (K, 9) its colours (kernels/shaded.NO_TINT's
+# layout; n is then the program's normal).
 Classified = namedtuple("Classified", ["case", "Le", "atten", "rho", "p", "n", "ng", "wo", "ns", "ngs", "wi0", "w0",
-                                       "pdf0", "delta0", "kind0"])
+                                       "pdf0", "delta0", "kind0", "row", "tint"])
 
 # Path-tracing vertices (K rows): p, n, ng, wo (K, 3) float64 as Classified; mat (K,) int64;
 # cnt (K, 3) int32 bounce counters before the vertex's sample; pix, index (K,) int64 the sub-path's
-# sampler pixel and index; wi0, w0, pdf0, delta0, kind0: the eye path's own specular sample.
+# sampler pixel and index; wi0, w0, pdf0, delta0, kind0: the eye path's own specular sample; mat
+# and tint (K, 9) float64: the closure's row and colours (Classified's row, tint).
 Vertices = namedtuple("Vertices", ["p", "n", "ng", "wo", "mat", "cnt", "pix", "index", "wi0", "w0", "pdf0", "delta0",
-                                   "kind0"])
+                                   "kind0", "tint"])
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _r9(a, i):
+    return (a[i, 0], a[i, 1], a[i, 2], a[i, 3], a[i, 4], a[i, 5], a[i, 6], a[i, 7], a[i, 8])
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def classify(ctr, chunk, nrows, k, seed, rows, scene, ray, hits, res, out):
     """§5.3 for the rays rows (K,) of `ray` (state.Rays) at bounce k, whose hits (state.Hits)
     are on remapping objects: res (Classified) per row, and in out (state.Bounce) rows the chain's
-    continuation (alive, o, d, beta, pdf, p, cnt, terminal)."""
+    continuation (alive, o, d, beta, pdf, p, cnt, terminal), or for CASE_THROUGH the ray itself
+    continued past the hit."""
     tri_p, tri_n, tri_ng, tri_mat = scene.tri_p, scene.tri_n, scene.tri_ng, scene.tri_mat
     emissive, emission, mt, lim = scene.emissive, scene.emission, scene.materials, scene.limits
     prim, b1, b2 = hits.prim, hits.b1, hits.b2
     d, beta, cnt, terminal, pix, idx = ray.d, ray.beta, ray.cnt, ray.terminal, ray.pix, ray.idx
+    prev_pdf, prev_p, shaders = ray.prev_pdf, ray.prev_p, scene.shaders
+    per_hit, em_var = shaders[5], shaders[15]
+    row_o, tint_o = res.row, res.tint
     case, Le_o, atten, rho, p_o, n_o, ng_o, wo_o = res.case, res.Le, res.atten, res.rho, res.p, res.n, res.ng, res.wo
     ns_o, ngs_o, wi0, w0, pdf0, delta0, kind0 = res.ns, res.ngs, res.wi0, res.w0, res.pdf0, res.delta0, res.kind0
     alive, nx_o, nx_d, nx_beta, nx_pdf, nx_p = out.alive, out.o, out.d, out.beta, out.pdf, out.p
@@ -58,6 +73,7 @@ def classify(ctr, chunk, nrows, k, seed, rows, scene, ray, hits, res, out):
     dim = bounce_dim(k)
     key_lobe = S.dim_key(seed, dim + LOBE)
     key_dir = S.dim_key(seed, dim + DIRECTION)
+    key_shader = S.dim_key(seed, dim + SHADER)
     while True:
         a_ = claim(ctr, chunk, nrows)
         if a_ < 0:
@@ -71,6 +87,30 @@ def classify(ctr, chunk, nrows, k, seed, rows, scene, ray, hits, res, out):
             p, n, ng = hit_attributes(tri_p, tri_n, tri_ng, pr, b1[i], b2[i])
             wo = (-d[i, 0], -d[i, 1], -d[i, 2])
             _e, Le = surface_emission(tri_mat, emissive, emission, pr)
+            m = tri_mat[pr]
+            through = False
+            row = m
+            tint = NO_TINT
+            if per_hit[m]:
+                # The material's program at this hit, as in path.shade (the same SHADER dimension).
+                u_h = np.float64(S.get1k(key_shader, pix[i], idx[i]))
+                through, row, n, tint, em = material_at(shaders, m, pr, b1[i], b2[i], p, n, ng, wo, k == 0, u_h)
+                if em_var[m]:
+                    Le = (Le[0] + em[0], Le[1] + em[1], Le[2] + em[2])
+            row_o[j] = row
+            for c in range(9):
+                tint_o[j, c] = tint[c]
+            if through:
+                # Transparent here: the ray goes on unchanged (its MIS state and counters too).
+                case[j] = CASE_THROUGH
+                alive[j] = k + 1 <= lim[0]
+                _put3(nx_beta, j, _r3(beta, i))
+                _put3(nx_o, j, offset_origin(p, ng, (-wo[0], -wo[1], -wo[2])))
+                _put3(nx_d, j, (-wo[0], -wo[1], -wo[2]))
+                nx_pdf[j] = prev_pdf[i]
+                _put3(nx_p, j, _r3(prev_p, i))
+                put_counts(nx_cnt, nx_term, j, cnt[i, 0], cnt[i, 1], cnt[i, 2], terminal[i])
+                continue
             _put3(Le_o, j, Le)
             _put3(p_o, j, p)
             _put3(n_o, j, n)
@@ -83,7 +123,7 @@ def classify(ctr, chunk, nrows, k, seed, rows, scene, ray, hits, res, out):
                     case[j] = CASE_EMIT_TERMINAL
                     _put3(atten, j, b)
                 continue
-            lb, cn, cng, ct, cb, wo_l, _ent, _fl = surface_closure(tri_mat, mt, pr, n, ng, wo)
+            lb, cn, cng, ct, cb, wo_l, _ent, _fl = lobes_at(shaders, mt, row, n, ng, wo, tint)
             _put3(ns_o, j, cn)
             _put3(ngs_o, j, cng)
             _put3(rho, j, lb.diffuse)
@@ -129,11 +169,11 @@ def vertex_scatter(ctr, chunk, nrows, k, seed, first, scene, verts, out):
     next-event estimation through the vertex's specular lobes (shadow ray into out.sh_*) and the
     continuation (out.alive, o, d, pdf, p, cnt, terminal; out.beta = its weight f cos / pdf):
     first: the eye path's own sample (wi0 ...), else a fresh sample of the specular lobes."""
-    tri_obj, mt, lt, remap = scene.tri_obj, scene.materials, scene.lights, scene.remap
+    tri_obj, mt, lt, remap, shaders = scene.tri_obj, scene.materials, scene.lights, scene.remap, scene.shaders
     skip_remap, lim = scene.skip_remap_emitters, scene.limits
     vp, vn, vng, vwo, mat, cnt, pix, index = verts.p, verts.n, verts.ng, verts.wo, verts.mat, verts.cnt, verts.pix, \
         verts.index
-    wi0, w0, pdf0, delta0, kind0 = verts.wi0, verts.w0, verts.pdf0, verts.delta0, verts.kind0
+    wi0, w0, pdf0, delta0, kind0, tint = verts.wi0, verts.w0, verts.pdf0, verts.delta0, verts.kind0, verts.tint
     sh_on, sh_o, sh_d, sh_t, sh_c = out.sh_on, out.sh_o, out.sh_d, out.sh_t, out.sh_c
     alive, nx_o, nx_d, nx_beta, nx_pdf, nx_p = out.alive, out.o, out.d, out.beta, out.pdf, out.p
     nx_cnt, nx_term = out.cnt, out.terminal
@@ -152,7 +192,8 @@ def vertex_scatter(ctr, chunk, nrows, k, seed, first, scene, verts, out):
             alive[i] = False
             sh_on[i] = False
             p = _r3(vp, i)
-            lb0, cn, cng, ct, cb, wo_l, _ent, _fl = B.setup(mat[i], _r3(vn, i), _r3(vng, i), _r3(vwo, i), mt)
+            lb0, cn, cng, ct, cb, wo_l, _ent, _fl = lobes_at(shaders, mt, mat[i], _r3(vn, i), _r3(vng, i), _r3(vwo, i),
+                                                             _r9(tint, i))
             lb = specular_part(lb0)
             P = pix[i]
             I = index[i]

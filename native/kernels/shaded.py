@@ -1,12 +1,40 @@
 """The lobes of a per-hit material (native/shading/hit.py): a white material-table row's
-bsdf.Lobes with the hit's colours."""
+bsdf.Lobes with the hit's colours, and the material at a hit for the kernels that set up a
+closure outside the path kernel's shade (FTV's classification, photon scattering)."""
 from __future__ import annotations
 
+import numpy as np
 from numba import njit
 
+from . import bsdf as B
 from .bsdf import Lobes
+from .sched import claim, done
+from ..shading import hit as SH
 
 _J = dict(cache=True, nogil=True, error_model="numpy")
+_I = dict(cache=True, nogil=True, error_model="numpy", inline="always")
+
+# A hit's colours (dt, gt, f0) as 9 floats: diffuse tint, glass tint, glossy F0 (−1: the row's).
+# Constant materials carry NO_TINT, which leaves the row's lobes as they are.
+NO_TINT = (1.0, 1.0, 1.0, 1.0, 1.0, 1.0, -1.0, -1.0, -1.0)
+
+
+@njit(**_J)
+def _tinted(diffuse, glossy, glass, g_ms_white, dt, gt, f0, e_avg):
+    """(diffuse × dt, glossy, glass × gt, g_ms) with glossy F0 = f0 unless f0[0] < 0, and then the
+    Multiscatter GGX factor of that F0 (see tint_lobes)."""
+    g = glossy
+    g_ms = g_ms_white
+    if f0[0] >= 0:
+        g = f0
+        ms = [0.0, 0.0, 0.0]
+        for c in range(3):
+            fss = min(max(f0[c] + (1.0 - f0[c]) / 21.0, 0.0), 1.0)
+            fms = 1.0 if fss == 1.0 else fss * e_avg / max(1.0 - fss * (1.0 - e_avg), 1e-12)
+            ms[c] = 1.0 + fms * (g_ms_white[c] - 1.0)
+        g_ms = (ms[0], ms[1], ms[2])
+    return ((diffuse[0] * dt[0], diffuse[1] * dt[1], diffuse[2] * dt[2]), g,
+            (glass[0] * gt[0], glass[1] * gt[1], glass[2] * gt[2]), g_ms)
 
 
 @njit(**_J)
@@ -17,18 +45,72 @@ def tint_lobes(lb, dt, gt, f0, e_avg):
     (albedo.multiscatter_fms), factor 1 + F_ms (1 − E)/E = 1 + F_ms (g_ms_white − 1). Lobe selection
     probabilities stay the white row's (any positive choice keeps the estimator unbiased: sample
     and eval use the same ones)."""
-    g = lb.glossy
-    g_ms = lb.g_ms
-    if f0[0] >= 0:
-        g = f0
-        ms = [0.0, 0.0, 0.0]
-        for c in range(3):
-            fss = min(max(f0[c] + (1.0 - f0[c]) / 21.0, 0.0), 1.0)
-            fms = 1.0 if fss == 1.0 else fss * e_avg / max(1.0 - fss * (1.0 - e_avg), 1e-12)
-            ms[c] = 1.0 + fms * (lb.g_ms[c] - 1.0)
-        g_ms = (ms[0], ms[1], ms[2])
-    return Lobes((lb.diffuse[0] * dt[0], lb.diffuse[1] * dt[1], lb.diffuse[2] * dt[2]), g, lb.g_a2, lb.g_fres,
-                 (lb.glass[0] * gt[0], lb.glass[1] * gt[1], lb.glass[2] * gt[2]), lb.s_a2, lb.ior, lb.eta,
+    d, g, gl, g_ms = _tinted(lb.diffuse, lb.glossy, lb.glass, lb.g_ms, dt, gt, f0, e_avg)
+    return Lobes(d, g, lb.g_a2, lb.g_fres, gl, lb.s_a2, lb.ior, lb.eta,
                  lb.g_mirror, lb.s_smooth, lb.p_d, lb.p_g, lb.p_s, lb.g_b, g_ms, lb.s_ms, lb.d_a, lb.d_b,
                  lb.d_ms, lb.c_w, lb.c_a2, lb.c_ior, lb.c_mirror, lb.p_c, lb.base_w, lb.sh_w, lb.sh_a, lb.sh_b,
                  lb.sh_cx, lb.sh_cy, lb.p_sh)
+
+
+@njit(**_I)
+def material_at(shaders, m, prim, b1, b2, p, n, ng, wo, camera, u):
+    """Material m at a hit (prim, barycentrics b1, b2; position p, normals n, ng, toward the
+    viewer wo; camera: a camera ray; u uniform, the SHADER dimension): (through, row, normal,
+    tint (9: NO_TINT's layout), emission (3)). through: the hit passes the ray on (Alpha); row:
+    the material-table row whose lobes to set up; emission: the program's, to be added where
+    shaders[15][m] (the material's emission varies per hit; its row then emits nothing)."""
+    if shaders[5][m]:
+        through, row, nn, dt, gt, f0, em = SH.closure_inputs(shaders, m, prim, b1, b2, p, n, ng, wo, camera, u)
+        return through, row, nn, (dt[0], dt[1], dt[2], gt[0], gt[1], gt[2], f0[0], f0[1], f0[2]), em
+    return False, m, n, NO_TINT, (0.0, 0.0, 0.0)
+
+
+@njit(**_I)
+def lobes_at(shaders, mt, row, n, ng, wo, tint):
+    """bsdf.setup of material-table row `row` with a hit's tint (material_at)."""
+    lb, cn, cng, ct, cb, wo_l, ent, fl = B.setup(row, n, ng, wo, mt)
+    if tint[6] >= 0 or tint[0] != 1.0 or tint[1] != 1.0 or tint[2] != 1.0 or tint[3] != 1.0 or tint[4] != 1.0 \
+            or tint[5] != 1.0:
+        lb = tint_lobes(lb, (tint[0], tint[1], tint[2]), (tint[3], tint[4], tint[5]), (tint[6], tint[7], tint[8]),
+                        shaders[16][row])
+    return lb, cn, cng, ct, cb, wo_l, ent, fl
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def photon_materials(ctr, chunk, nrows, shaders, tri_mat, prim, b1, b2, p, n, ng, wo, u, through, row, n_out, tint):
+    """material_at for N photon hits (prim (N,) int64, b1, b2 (N,) float32, p, n, ng, wo (N, 3)
+    float64, u (N,) float64): through (N,) bool, row (N,) int64, n_out (N, 3), tint (N, 9)
+    float64. A sched.run kernel."""
+    while True:
+        a_ = claim(ctr, chunk, nrows)
+        if a_ < 0:
+            break
+        b_ = min(nrows, a_ + chunk)
+        for i in range(a_, b_):
+            pr = prim[i]
+            th, r, nn, t, _em = material_at(shaders, tri_mat[pr], pr, b1[i], b2[i], (p[i, 0], p[i, 1], p[i, 2]),
+                                            (n[i, 0], n[i, 1], n[i, 2]), (ng[i, 0], ng[i, 1], ng[i, 2]),
+                                            (wo[i, 0], wo[i, 1], wo[i, 2]), False, u[i])
+            through[i] = th
+            row[i] = r
+            for c in range(3):
+                n_out[i, c] = nn[c]
+            for c in range(9):
+                tint[i, c] = t[c]
+        done(ctr, b_ - a_)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def tint_closure(diffuse, glossy, glass, g_ms, tint, e_avg):
+    """A bsdfs.Closure's colour fields (N, 3) in place with per-point tints (N, 9) (tint_lobes);
+    e_avg (N,) the rows' Ē."""
+    for i in range(len(tint)):
+        t = tint[i]
+        d, g, gl, ms = _tinted((diffuse[i, 0], diffuse[i, 1], diffuse[i, 2]), (glossy[i, 0], glossy[i, 1], glossy[i, 2]),
+                               (glass[i, 0], glass[i, 1], glass[i, 2]), (g_ms[i, 0], g_ms[i, 1], g_ms[i, 2]),
+                               (t[0], t[1], t[2]), (t[3], t[4], t[5]), (t[6], t[7], t[8]), e_avg[i])
+        for c in range(3):
+            diffuse[i, c] = d[c]
+            glossy[i, c] = g[c]
+            glass[i, c] = gl[c]
+            g_ms[i, c] = ms[c]

@@ -57,7 +57,8 @@ def subpath_round(ctx, verts, j, M, scene, index_base):
         v = ftv_kernels.Vertices(f64(verts["p"][m]), f64(verts["n"][m]), f64(verts["ng"][m]), f64(verts["wo"][m]),
                                  np.ascontiguousarray(verts["mat"][m], np.int64), cnt[m], P[m], I[m],
                                  f64(verts["wi0"][m]), f64(verts["w0"][m]), f64(verts["pdf0"][m]),
-                                 verts["delta0"][m] > 0.5, np.ascontiguousarray(verts["kind0"][m], np.int64))
+                                 verts["delta0"][m] > 0.5, np.ascontiguousarray(verts["kind0"][m], np.int64),
+                                 f64(verts["tint"][m]))
         out = driver.bounce_outputs(len(m))
         _run(ftv_kernels.vertex_scatter, len(m), int(kv), ctx.sampler.seed, j == 0, scene, v, out)
         s = np.flatnonzero(out.sh_on)

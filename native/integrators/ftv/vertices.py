@@ -19,8 +19,9 @@ from .. import driver
 
 # A chain's vertex (case 3), one row per path: float columns and integer columns.
 CHAIN_FLOATS = {"p": slice(0, 3), "n": slice(3, 6), "ng": slice(6, 9), "wo": slice(9, 12), "atten": slice(12, 15),
-                "wi0": slice(15, 18), "w0": slice(18, 21), "Le": slice(21, 24), "pdf0": 24, "delta0": 25}
-N_CHAIN_FLOATS = 26
+                "wi0": slice(15, 18), "w0": slice(18, 21), "Le": slice(21, 24), "pdf0": 24, "delta0": 25,
+                "tint": slice(26, 35)}
+N_CHAIN_FLOATS = 35
 CHAIN_INTS = {"mat": 0, "obj": 1, "k": 2, "nd": 3, "ngl": 4, "ntr": 5, "kind0": 6}
 N_CHAIN_INTS = 7
 
@@ -98,13 +99,15 @@ def remap_emitters(ctx) -> bool:
 def _classified(K):
     f3 = lambda: np.empty((K, 3))  # noqa: E731
     return ftv_kernels.Classified(np.empty(K, np.int8), f3(), f3(), f3(), f3(), f3(), f3(), f3(), f3(), f3(), f3(),
-                                  f3(), np.empty(K), np.empty(K, np.bool_), np.empty(K, np.int64))
+                                  f3(), np.empty(K), np.empty(K, np.bool_), np.empty(K, np.int64),
+                                  np.empty(K, np.int64), np.empty((K, 9)))
 
 
 def classify(ctx, scene, k, rays, hits, sel, out: EyeVertices, chain_f, chain_i):
     """§5.3 at the rays sel of `rays` that reached a remapping object at bounce k: vertices into
-    `out`, chains' vertex data into chain_f, chain_i (rows = paths); returns the chains'
-    continuation rays (or None)."""
+    `out`, chains' vertex data into chain_f, chain_i (rows = paths); returns the continuation
+    rays (or None) of the chains and of the rays a transparent hit lets through (these keep
+    their flags)."""
     K = len(sel)
     res = _classified(K)
     nxt = driver.bounce_outputs(K)
@@ -124,23 +127,25 @@ def classify(ctx, scene, k, rays, hits, sel, out: EyeVertices, chain_f, chain_i)
     if len(e):
         out.emission.append((P[e], obj[e], res.atten[e], res.Le[e]))
     c3 = np.flatnonzero(case == ftv_kernels.CASE_CHAIN)
-    if len(c3) == 0:
+    go = np.flatnonzero(((case == ftv_kernels.CASE_CHAIN) | (case == ftv_kernels.CASE_THROUGH)) & nxt.alive)
+    if len(go) == 0:
         return None
     rows = rays.row[sel[c3]]
     F = CHAIN_FLOATS
-    for name in ("p", "n", "ng", "wo", "atten", "wi0", "w0", "Le"):
+    for name in ("p", "n", "ng", "wo", "atten", "wi0", "w0", "Le", "tint"):
         chain_f[rows, F[name]] = getattr(res, name)[c3]
     chain_f[rows, F["pdf0"]] = res.pdf0[c3]
     chain_f[rows, F["delta0"]] = res.delta0[c3]
     C = CHAIN_INTS
-    chain_i[rows, C["mat"]] = ctx.tri_mat[hits.prim[sel[c3]]]
+    chain_i[rows, C["mat"]] = res.row[c3]
     chain_i[rows, C["obj"]] = obj[c3]
     chain_i[rows, C["k"]] = k
     chain_i[rows, C["kind0"]] = res.kind0[c3]
     cnt = rays.cnt[sel[c3]]
     chain_i[rows, C["nd"]], chain_i[rows, C["ngl"]], chain_i[rows, C["ntr"]] = cnt[:, 0], cnt[:, 1], cnt[:, 2]
-    keep = c3[nxt.alive[c3]]
-    return driver.continuation(driver.select_rays(rays, sel), nxt, keep, flags=state.STOP_AT_REMAP | state.ONLY_REMAP)
+    nx = driver.continuation(driver.select_rays(rays, sel), nxt, go)
+    nx.flags[case[go] == ftv_kernels.CASE_CHAIN] = state.STOP_AT_REMAP | state.ONLY_REMAP
+    return nx
 
 
 def eye_paths(ctx, pixel, index, scene):
