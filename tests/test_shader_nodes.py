@@ -285,7 +285,7 @@ def test_images_read_once_between_exports(bpy_factory):
 
 # -- remapping objects with textured materials (ACP, FTV) ----------------------------------------------
 
-def _checker(b, P, H, greys, scale=3.0):
+def _checker(b, P, greys, scale=3.0):
     args = b.const((greys[0],) * 3 + (greys[1],) * 3 + (scale,))
     return b.op(P.OP_CHECKER, 4, a=b.attr(P.A_P, 3), b=args)
 
@@ -305,7 +305,7 @@ def _checker_sphere_scene(greys=(0.2, 0.8), floor=None, res=24):
     for m, g in ((1, greys), (0, floor)):
         if g is not None:
             b = builder.Builder()
-            ch = _checker(b, P, H, g)
+            ch = _checker(b, P, g)
             progs[m] = b.finish({P.O_BASE: b.part(ch, 0, 3), P.O_ROUGHNESS: b.const(0.5)}, SLOT_DEFAULTS)
             kinds[m] = "DIFFUSE"
     s.shading = H.ShadingData(progs, kinds)
@@ -326,8 +326,8 @@ def test_acp_on_a_textured_remapping_object():
     assert np.abs(pt - flat).max() > 0.05                  # the checker shows
 
 
-FTV_REPS = 6
-T_5_999 = 6.869            # two-sided 99.9 % Student t, 5 df (6 replicates)
+FTV_REPS = 8
+T_7_999 = 5.408            # two-sided 99.9 % Student t, 7 df (8 replicates)
 
 
 def test_ftv_on_a_textured_remapping_object():
@@ -338,12 +338,12 @@ def test_ftv_on_a_textured_remapping_object():
     template). Regions of sphere pixels (every eye ray on the sphere, from an independent PT
     probe): its darker and brighter halves (dark checker cells and the floor-lit part; lit
     bright cells). Per region the FTV mean of FTV_REPS seeds (10 + 7 r) matches PT's (seeds
-    500 + 7 r, 64 spp) within t·√(SE_FTV² + SE_PT²) (99.9 %, 5 df), and the test is sharp:
-    the tolerance is below a fifth of the darker region's mean, and a constant-material sphere
-    (0.8) would be ≥ 1.8× brighter there."""
+    500 + 7 r, 128 spp) within t·√(SE_FTV² + SE_PT²) (99.9 %, 7 df), and the test is sharp:
+    the tolerance is below a fifth of the darker region's mean, where the constant templates
+    (0.8, as before per-hit evaluation) give 4.7× PT's mean (measured, seed 10)."""
     from tests.test_ftv import on_object
-    s = _checker_sphere_scene(floor=(0.05, 0.05))
-    st = Settings(method="FTV", ftv_rays_per_pixel=8, ftv_photons=4000, ftv_iterations=4, filter_type="BOX",
+    s = _checker_sphere_scene(floor=(0.05, 0.05), res=32)
+    st = Settings(method="FTV", ftv_rays_per_pixel=8, ftv_photons=8000, ftv_iterations=4, filter_type="BOX",
                   max_bounces=6)
     on = on_object(s, st, [1])
     probe = render(s, Settings(method="PT", samples=32, filter_type="BOX", seed=8, max_bounces=6)).rgb.mean(-1)
@@ -361,9 +361,9 @@ def test_ftv_on_a_textured_remapping_object():
         return v.mean(axis=0), v.std(axis=0, ddof=1) / np.sqrt(FTV_REPS)
 
     m_f, se_f = reps(st, 10)
-    m_p, se_p = reps(Settings(method="PT", samples=64, filter_type="BOX", max_bounces=6), 500)
-    tol = T_5_999 * np.hypot(se_f, se_p)
-    line = f"FTV {np.round(m_f, 4)} ± {np.round(se_f, 4)}, PT {np.round(m_p, 4)} ± {np.round(se_p, 4)}, tol {np.round(tol, 4)}"
-    print(line)
+    m_p, se_p = reps(Settings(method="PT", samples=128, filter_type="BOX", max_bounces=6), 500)
+    tol = T_7_999 * np.hypot(se_f, se_p)
+    line = f"FTV {np.round(m_f, 4)} ± {np.round(se_f, 4)}, PT {np.round(m_p, 4)} ± {np.round(se_p, 4)}, " \
+        f"tolerance {np.round(tol, 4)}"
     assert np.all(np.abs(m_f - m_p) < tol), line
     assert tol[0] < 0.2 * m_p[0], line
