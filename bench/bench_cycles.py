@@ -3,6 +3,8 @@
     .venv/bin/python bench/bench_cycles.py [--scenes fig12,fig10] [--size 256] [--ref-spp 1024]
                                            [--ladder 8,16,32,64,128] [--reps 3]
 
+--scenes: names in sample_blends/ or paths to .blend files (../shared/realworld/damaged_helmet.blend).
+
 Both render each scene at increasing sample counts, interleaved (ours, then Cycles, per run);
 error = RMSE against one shared high-sample reference (Cycles at --ref-spp, cached in
 .cache/cycles). Two estimates of our time / Cycles' time at equal error:
@@ -23,7 +25,7 @@ import tempfile
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from common import ROOT, load, machine, timed  # noqa: E402
+from common import ROOT, blend_path, load, machine, timed  # noqa: E402
 
 sys.path.insert(0, ROOT)
 from native import Settings, render  # noqa: E402
@@ -51,7 +53,8 @@ def time_at(errors, times, target):
 
 def bench_scene(name, size, ref_spp, ladder, reps):
     scene = load(name, size, size)
-    blend = os.path.join(ROOT, "sample_blends", f"{name}.blend")
+    blend = blend_path(name)
+    name = os.path.splitext(os.path.basename(blend))[0]
     ref = render_cycles(blend, scene.width, scene.height, ref_spp, seed=1000, max_bounces=8, diffuse=4,
                         glossy=4, transmission=8)
     render(scene, Settings(samples=1, filter_type="BOX", **BOUNCES))          # warm-up: imports, JIT, BVH

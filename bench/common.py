@@ -14,9 +14,15 @@ CACHE = os.path.join(ROOT, ".cache", "scenes")
 sys.path.insert(0, ROOT)
 
 
+def blend_path(name: str) -> str:
+    """sample_blends/<name>.blend, or `name` itself when it is a path to a .blend."""
+    return name if name.endswith(".blend") else os.path.join(ROOT, "sample_blends", f"{name}.blend")
+
+
 def scene_file(name: str, width: int | None = None, height: int | None = None) -> str:
-    """Export sample_blends/<name>.blend once (cached by its bytes and the size) to a scene .npz."""
-    blend = os.path.join(ROOT, "sample_blends", f"{name}.blend")
+    """Export blend_path(name) once (cached by its bytes and the size) to a scene .npz."""
+    blend = blend_path(name)
+    name = os.path.splitext(os.path.basename(blend))[0]
     with open(blend, "rb") as f:
         key = hashlib.sha256(f.read() + f"{width}x{height}".encode()).hexdigest()[:16]
     os.makedirs(CACHE, exist_ok=True)
