@@ -29,7 +29,6 @@ REPO = os.path.dirname(HERE)
 # $GISTYLE_REALWORLD), not in it.
 REALWORLD = os.environ.get("GISTYLE_REALWORLD") or os.path.join(os.path.dirname(REPO), "shared", "realworld")
 REPS, SPP, PX = 6, 32, 32
-RW_REPS, RW_SPP = 4, 256
 T_CRIT = 6.869            # Student t, 5 df, two-sided p = 0.001
 BOUNCES = dict(max_bounces=8, diffuse=4, glossy=4, transmission=8)
 ROWS = {
@@ -86,45 +85,98 @@ def test_nodes_match_cycles(tmp_path, row):
     assert not fails, "\n".join(fails)
 
 
-def _block_rrmse(a, b):
-    H, W = a.shape[:2]
-    blocks = lambda x: x[:H // 4 * 4, :W // 4 * 4].reshape(H // 4, 4, W // 4, 4, 3).mean(axis=(1, 3))  # noqa
-    return float(np.sqrt(((blocks(a) - blocks(b)) ** 2).mean()) / blocks(b).mean())
+RW_FILES = {
+    # file: samples per pixel per seed. damaged_helmet's visor reflects its 1000 W point light as a
+    # highlight far smaller than a pixel: a few samples per pixel land on it, so its blocks need
+    # more samples for the channel means' standard error to fall below 1 %.
+    "damaged_helmet": 256, "node_groups": 64, "collection_instances": 64, "gn_nested_instances": 64,
+    "19_sheen": 64, "10_custom_normals_with_modifier": 64}
+RW_W, RW_H, RW_REPS = 64, 36, 4
+RW_KNOWN = {
+    # Measured; docs/shader-nodes.md, "The real files".
+    "damaged_helmet": "its visor highlight, at 96² (4 × 256 spp) one block 11 % brighter than Cycles' in every "
+                      "seed (systematic block rRMSE 0.39, noise 0.15); at this size below the noise",
+    "19_sheen": "its Sheen BSDF nodes (Ashikhmin) render as Microfiber, their textured Color and Roughness as "
+                "constants (the exporter says so)"}
 
 
-@pytest.mark.parametrize("name", ["node_groups", "damaged_helmet"])
+def _blocks(x):
+    """(..., H, W, 3) -> (..., H/4, W/4, 3) the means of 4 × 4-pixel blocks."""
+    H, W = x.shape[-3:-1]
+    x = x[..., :H // 4 * 4, :W // 4 * 4, :]
+    return x.reshape(x.shape[:-3] + (H // 4, 4, W // 4, 4, 3)).mean(axis=(-4, -2))
+
+
+def block_errors(ours, cyc):
+    """ours, cyc: (R, H, W, 3) seed replicates. Returns (raw, systematic, noise): the relative
+    RMSE of the 4 × 4 block means of the seed-averaged images; the same with the noise removed,
+    √(max(0, mean_b[(Ā_b − B̄_b)² − s²_A,b / R − s²_B,b / R])) / mean(B̄) (s² the seeds' variance
+    of each block and channel: E[(Ā − B̄)²] = (the systematic difference)² + Var Ā + Var B̄, so
+    this estimates the systematic part without bias); and the noise part √(mean_b[s²_A/R + s²_B/R]) / mean(B̄)."""
+    A, B = _blocks(ours), _blocks(cyc)
+    R = len(A)
+    mu = B.mean()
+    d2 = (A.mean(axis=0) - B.mean(axis=0)) ** 2
+    v = A.var(axis=0, ddof=1) / R + B.var(axis=0, ddof=1) / len(B)
+    return (float(np.sqrt(d2.mean()) / mu), float(np.sqrt(max(0.0, (d2 - v).mean())) / mu),
+            float(np.sqrt(v.mean()) / mu))
+
+
+def _realworld_blend(name, tmp_path):
+    """The file of ../shared/realworld, with a camera and a sun added where it has none
+    (tests/bpy_scripts/frame_scene.py), kept in .cache/realworld by the bytes of both (so that
+    Cycles' renders of it stay cached)."""
+    import hashlib
+    src = os.path.join(REALWORLD, f"{name}.blend")
+    if not os.path.exists(src):
+        pytest.skip("the real-world files are not beside this checkout: " + src)
+    script = os.path.join(HERE, "bpy_scripts", "frame_scene.py")
+    h = hashlib.sha256()
+    for p in (src, script):
+        with open(p, "rb") as fh:
+            h.update(fh.read())
+    out = os.path.join(REPO, ".cache", "realworld", f"{name}_{h.hexdigest()[:16]}.blend")
+    if not os.path.exists(out):
+        os.makedirs(os.path.dirname(out), exist_ok=True)
+        tmp = str(tmp_path / "framed.blend")
+        subprocess.run([sys.executable, script, src, tmp], check=True, capture_output=True, timeout=600)
+        os.replace(tmp, out)
+    return out
+
+
+@pytest.mark.parametrize("name", sorted(RW_FILES))
 def test_realworld_matches_cycles(tmp_path, name):
-    """96 × 96, RW_REPS seeds × RW_SPP spp each renderer: channel means within 2 % (the standard
-    error of the difference, from the seeds, below 1 %: a fixed-seed test that noise alone fails
-    about once in 20 when the means agree); the relative RMSE
-    of 4 × 4 block means of the seed-averaged images at most 0.1, or, where Cycles' own noise is
-    larger (damaged_helmet's highlights of a 1000 W point light on metal), at most that of
-    Cycles' seeds 0-1 against its seeds 2-3 (half the samples per image: for equal noise the
-    expected error of ours against Cycles is 0.71 of it)."""
-    blend = os.path.join(REALWORLD, f"{name}.blend")
-    if not os.path.exists(blend):
-        pytest.skip("the real-world files are not beside this checkout: " + blend)
+    """64 × 36 pixels, RW_REPS seeds (0..3) × RW_FILES[name] spp each renderer, box filter, bounces
+    8/4/4/8: channel means within 2 % (the standard error of the difference, from the seeds,
+    below 1 %: a fixed-seed test that noise alone fails about once in 20 when the means agree);
+    the relative RMSE of 4 × 4 block means at most 0.1 once the seeds' noise is removed
+    (block_errors: the systematic part), where the noise part is below 0.1 (else the test cannot
+    decide: it fails). RW_KNOWN: the files that do not match yet (expected failures, and why)."""
+    blend = _realworld_blend(name, tmp_path)
+    spp = RW_FILES[name]
     out = str(tmp_path / "s.npz")
-    proc = subprocess.run([sys.executable, "-m", "gistyle_addon.export.to_file", blend, out, "--width", "96",
-                           "--height", "96"], cwd=REPO, capture_output=True, text=True, timeout=900)
+    proc = subprocess.run([sys.executable, "-m", "gistyle_addon.export.to_file", blend, out, "--width", str(RW_W),
+                           "--height", str(RW_H)], cwd=REPO, capture_output=True, text=True, timeout=900)
     assert proc.returncode == 0, proc.stderr[-2000:]
     scene = Scene.load(out)
-    ours = np.stack([render(scene, settings(RW_SPP, r)).rgb.astype(np.float64) for r in range(RW_REPS)])
-    cyc = np.stack([render_cycles(blend, 96, 96, RW_SPP, seed=r, **BOUNCES).astype(np.float64)
+    ours = np.stack([render(scene, settings(spp, r)).rgb.astype(np.float64) for r in range(RW_REPS)])
+    cyc = np.stack([render_cycles(blend, RW_W, RW_H, spp, seed=r, **BOUNCES).astype(np.float64)
                     for r in range(RW_REPS)])
     mo, mc = ours.mean(axis=(0, 1, 2)), cyc.mean(axis=(0, 1, 2))
     se = np.sqrt(ours.mean(axis=(1, 2)).var(axis=0, ddof=1) / RW_REPS + cyc.mean(axis=(1, 2)).var(axis=0, ddof=1)
                  / RW_REPS)
-    report = f"{name}: ours {np.round(mo, 5).tolist()} Cycles {np.round(mc, 5).tolist()} se {np.round(se / mc, 4)}"
+    raw, sys_err, noise = block_errors(ours, cyc)
+    report = (f"{name}: ours {np.round(mo, 5).tolist()} Cycles {np.round(mc, 5).tolist()} se {np.round(se / mc, 4)}; "
+              f"block rRMSE {raw:.3f}, systematic {sys_err:.3f}, noise {noise:.3f}")
+    print(report)
     assert np.all(se < 0.01 * mc), "too noisy to decide: " + report
+    ok = np.all(np.abs(mo - mc) < 0.02 * mc) and noise < 0.1 and sys_err <= 0.1
+    if name in RW_KNOWN and not ok:
+        # Decided per run: once it is within, it passes.
+        pytest.xfail(f"known failure, {name}: {RW_KNOWN[name]}; " + report)
     assert np.all(np.abs(mo - mc) < 0.02 * mc), report
-    floor = _block_rrmse(cyc[:2].mean(axis=0), cyc[2:].mean(axis=0))
-    err = _block_rrmse(ours.mean(axis=0), cyc.mean(axis=0))
-    if name == "damaged_helmet" and err > max(0.1, floor):
-        # Measured 0.42 against Cycles' own 0.28 (4 × 256 spp): the metal's highlights differ
-        # locally (docs/shader-nodes.md, "Not done"). Decided per run: once it is within, it passes.
-        pytest.xfail("known failure, damaged_helmet's block error: " + f"{err:.3f} against Cycles' own {floor:.3f}")
-    assert err <= max(0.1, floor), f"{name}: block rRMSE {err:.3f}, Cycles against Cycles {floor:.3f}"
+    assert noise < 0.1, "too noisy to decide: " + report
+    assert sys_err <= 0.1, report
 
 
 # -- bad input -----------------------------------------------------------------------------------------

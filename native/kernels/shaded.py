@@ -106,9 +106,10 @@ def tint_closure(diffuse, glossy, glass, g_ms, tint, e_avg):
     e_avg (N,) the rows' Ē."""
     for i in range(len(tint)):
         t = tint[i]
-        d, g, gl, ms = _tinted((diffuse[i, 0], diffuse[i, 1], diffuse[i, 2]), (glossy[i, 0], glossy[i, 1], glossy[i, 2]),
-                               (glass[i, 0], glass[i, 1], glass[i, 2]), (g_ms[i, 0], g_ms[i, 1], g_ms[i, 2]),
-                               (t[0], t[1], t[2]), (t[3], t[4], t[5]), (t[6], t[7], t[8]), e_avg[i])
+        d, g, gl, ms = _tinted((diffuse[i, 0], diffuse[i, 1], diffuse[i, 2]),
+                               (glossy[i, 0], glossy[i, 1], glossy[i, 2]), (glass[i, 0], glass[i, 1], glass[i, 2]),
+                               (g_ms[i, 0], g_ms[i, 1], g_ms[i, 2]), (t[0], t[1], t[2]), (t[3], t[4], t[5]),
+                               (t[6], t[7], t[8]), e_avg[i])
         for c in range(3):
             diffuse[i, c] = d[c]
             glossy[i, c] = g[c]
