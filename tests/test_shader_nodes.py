@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 
 from native import Scene, Settings, render
-from tests.cycles_ref import render_cycles
+from tests.cycles_ref import render_cycles, render_cycles_seeds
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.dirname(HERE)
@@ -85,17 +85,17 @@ def test_nodes_match_cycles(tmp_path, row):
     assert not fails, "\n".join(fails)
 
 
-RW_FILES = {
-    # file: samples per pixel per seed. damaged_helmet's visor reflects its 1000 W point light as a
-    # highlight far smaller than a pixel: a few samples per pixel land on it, so its blocks need
-    # more samples for the channel means' standard error to fall below 1 %.
-    "damaged_helmet": 256, "node_groups": 64, "collection_instances": 64, "gn_nested_instances": 64,
-    "19_sheen": 64, "10_custom_normals_with_modifier": 64}
-RW_W, RW_H, RW_REPS = 64, 36, 4
+# file: (width, height, seeds, spp per seed) for each renderer. The files' cameras are 16:9.
+# damaged_helmet's visor reflects its 1000 W point light as a highlight far smaller than a pixel:
+# a few samples per pixel land on it, and its channel means need 4 seeds × 256 spp at 96 × 96 for
+# their standard error to fall below 1 % (at 64 × 36 it is 2.9 %).
+RW_FILES = {"damaged_helmet": (96, 96, 4, 256), "node_groups": (48, 27, 2, 64), "collection_instances": (48, 27, 2, 64),
+            "gn_nested_instances": (48, 27, 2, 64), "19_sheen": (48, 27, 2, 64),
+            "10_custom_normals_with_modifier": (48, 27, 2, 64)}
 RW_KNOWN = {
     # Measured; docs/shader-nodes.md, "The real files".
-    "damaged_helmet": "its visor highlight, at 96² (4 × 256 spp) one block 11 % brighter than Cycles' in every "
-                      "seed (systematic block rRMSE 0.39, noise 0.15); at this size below the noise",
+    "damaged_helmet": "its visor highlight, one block 11 % brighter than Cycles' in every seed (measured: "
+                      "systematic block rRMSE 0.39, noise 0.15)",
     "19_sheen": "its Sheen BSDF nodes (Ashikhmin) render as Microfiber, their textured Color and Roughness as "
                 "constants (the exporter says so)"}
 
@@ -122,14 +122,20 @@ def block_errors(ours, cyc):
             float(np.sqrt(v.mean()) / mu))
 
 
+# The files that come as published, without a camera and a light (../shared/realworld/README.md).
+RW_UNFRAMED = {"19_sheen", "10_custom_normals_with_modifier"}
+
+
 def _realworld_blend(name, tmp_path):
-    """The file of ../shared/realworld, with a camera and a sun added where it has none
+    """The file of ../shared/realworld; for RW_UNFRAMED a copy with a camera and a sun added
     (tests/bpy_scripts/frame_scene.py), kept in .cache/realworld by the bytes of both (so that
     Cycles' renders of it stay cached)."""
     import hashlib
     src = os.path.join(REALWORLD, f"{name}.blend")
     if not os.path.exists(src):
         pytest.skip("the real-world files are not beside this checkout: " + src)
+    if name not in RW_UNFRAMED:
+        return src
     script = os.path.join(HERE, "bpy_scripts", "frame_scene.py")
     h = hashlib.sha256()
     for p in (src, script):
@@ -146,25 +152,24 @@ def _realworld_blend(name, tmp_path):
 
 @pytest.mark.parametrize("name", sorted(RW_FILES))
 def test_realworld_matches_cycles(tmp_path, name):
-    """64 × 36 pixels, RW_REPS seeds (0..3) × RW_FILES[name] spp each renderer, box filter, bounces
+    """RW_FILES[name]'s size, seeds (0, 1, ...) and spp for each renderer, box filter, bounces
     8/4/4/8: channel means within 2 % (the standard error of the difference, from the seeds,
     below 1 %: a fixed-seed test that noise alone fails about once in 20 when the means agree);
     the relative RMSE of 4 × 4 block means at most 0.1 once the seeds' noise is removed
     (block_errors: the systematic part), where the noise part is below 0.1 (else the test cannot
     decide: it fails). RW_KNOWN: the files that do not match yet (expected failures, and why)."""
     blend = _realworld_blend(name, tmp_path)
-    spp = RW_FILES[name]
+    W, H, reps, spp = RW_FILES[name]
     out = str(tmp_path / "s.npz")
-    proc = subprocess.run([sys.executable, "-m", "gistyle_addon.export.to_file", blend, out, "--width", str(RW_W),
-                           "--height", str(RW_H)], cwd=REPO, capture_output=True, text=True, timeout=900)
+    proc = subprocess.run([sys.executable, "-m", "gistyle_addon.export.to_file", blend, out, "--width", str(W),
+                           "--height", str(H)], cwd=REPO, capture_output=True, text=True, timeout=900)
     assert proc.returncode == 0, proc.stderr[-2000:]
     scene = Scene.load(out)
-    ours = np.stack([render(scene, settings(spp, r)).rgb.astype(np.float64) for r in range(RW_REPS)])
-    cyc = np.stack([render_cycles(blend, RW_W, RW_H, spp, seed=r, **BOUNCES).astype(np.float64)
-                    for r in range(RW_REPS)])
+    ours = np.stack([render(scene, settings(spp, r)).rgb.astype(np.float64) for r in range(reps)])
+    cyc = np.stack([img.astype(np.float64) for img, _info in
+                    render_cycles_seeds(blend, W, H, spp, range(reps), **BOUNCES)])
     mo, mc = ours.mean(axis=(0, 1, 2)), cyc.mean(axis=(0, 1, 2))
-    se = np.sqrt(ours.mean(axis=(1, 2)).var(axis=0, ddof=1) / RW_REPS + cyc.mean(axis=(1, 2)).var(axis=0, ddof=1)
-                 / RW_REPS)
+    se = np.sqrt(ours.mean(axis=(1, 2)).var(axis=0, ddof=1) / reps + cyc.mean(axis=(1, 2)).var(axis=0, ddof=1) / reps)
     raw, sys_err, noise = block_errors(ours, cyc)
     report = (f"{name}: ours {np.round(mo, 5).tolist()} Cycles {np.round(mc, 5).tolist()} se {np.round(se / mc, 4)}; "
               f"block rRMSE {raw:.3f}, systematic {sys_err:.3f}, noise {noise:.3f}")

@@ -3,7 +3,6 @@ bsdf.Lobes with the hit's colours, and the material at a hit for the kernels tha
 closure outside the path kernel's shade (FTV's classification, photon scattering)."""
 from __future__ import annotations
 
-import numpy as np
 from numba import njit
 
 from . import bsdf as B

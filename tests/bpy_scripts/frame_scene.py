@@ -4,8 +4,8 @@ published, without them), for PT against Cycles.
     python frame_scene.py IN.blend OUT.blend
 
 The camera (perspective, 50 mm, 16:9) looks at the centre of the bounding box of the scene's
-visible meshes from the direction (1, −1.4, 0.8), far enough that the bounding sphere fits the
-shorter side of the view; the sun (strength 3, angle 0.5°) shines from the camera's upper left.
+visible meshes from the direction (1, −1.4, 0.8), at 0.6 of the distance at which the bounding
+sphere fits the shorter side of the view; the sun (strength 3, angle 0.5°) shines from the camera's upper left.
 A file with both is saved unchanged.
 """
 import math
@@ -29,7 +29,7 @@ if sc.camera is None or not any(o.type == "LIGHT" for o in sc.objects):
         cam = bpy.data.objects.new("RW_Camera", bpy.data.cameras.new("RW_Camera"))
         cam.data.lens = 50.0
         half = math.atan(18.0 / cam.data.lens * 9 / 16)        # the shorter side: 36 mm sensor, 16:9
-        cam.location = centre + view * (radius / math.sin(half) * 1.05)
+        cam.location = centre + view * (radius / math.sin(half) * 0.6)   # objects rarely fill their sphere
         cam.rotation_euler = (-view).to_track_quat("-Z", "Y").to_euler()
         sc.collection.objects.link(cam)
         sc.camera = cam
