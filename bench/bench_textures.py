@@ -27,7 +27,10 @@ REALWORLD = os.environ.get("GISTYLE_REALWORLD") or os.path.join(os.path.dirname(
 
 def bench_blend(path):
     import bpy
-    from gistyle_addon.export import export_scene, images
+    from gistyle_addon.export import SceneSync, images
+
+    def export_scene(dg):      # files without a camera export with a default one (as the viewport does)
+        return SceneSync().export(dg, need_camera=False)
     bpy.ops.wm.open_mainfile(filepath=path)
     images._PIXELS.clear()
     dg = bpy.context.evaluated_depsgraph_get()
