@@ -348,8 +348,9 @@ def _checker(b, P, greys, scale=3.0):
 
 
 def _checker_sphere_scene(greys=(0.2, 0.8), floor=None, res=24):
-    """tests.scenes.sphere_on_floor with the remapping sphere's diffuse colour a Checker of world
-    position (scale 3) between two greys: a per-hit program (no per-corner attributes needed);
+    """tests.scenes.sphere_on_floor, floor and sphere remapping objects with white ramps, the
+    sphere's diffuse colour a Checker of world position (scale 3) between two greys: a per-hit
+    program (no per-corner attributes needed);
     floor: the floor's diffuse colour a Checker between these two greys (its constant template
     keeps 0.8)."""
     from gistyle_addon.export.shader_graph import SLOT_DEFAULTS
@@ -381,6 +382,23 @@ def test_acp_on_a_textured_remapping_object():
     np.testing.assert_allclose(acp, np.repeat(y[..., None], 3, axis=2), rtol=1e-4, atol=1e-5)
     flat = render(_checker_sphere_scene((0.5, 0.5)), dataclasses.replace(st, method="PT")).rgb
     assert np.abs(pt - flat).max() > 0.05                  # the checker shows
+
+
+def test_comparison_methods_on_a_textured_remapping_object():
+    """Every comparison method renders the textured sphere finite; A2, whose u comes from the
+    luminance of the vertex's direct light, shows the checker through a black → white ramp
+    (seed 3). A3 still divides by the object's constant colour (docs/shader-nodes.md)."""
+    ramp = np.array([[0, 0, 0], [1, 1, 1]], np.float32)
+    imgs = {}
+    for greys in ((0.2, 0.8), (0.5, 0.5)):
+        s = _checker_sphere_scene(greys)
+        for ob in s.objects:                   # floor and sphere are remapping objects
+            ob.remap = dataclasses.replace(ob.remap, ramp=ramp)
+        for method in ("A1", "A2", "A3", "B", "CEL", "IMAGE"):
+            r = render(s, Settings(method=method, samples=4, seed=3, max_bounces=6))
+            assert np.isfinite(r.image).all(), method
+            imgs[greys, method] = r.rgb
+    assert np.abs(imgs[(0.2, 0.8), "A2"] - imgs[(0.5, 0.5), "A2"]).max() > 0.2
 
 
 FTV_REPS = 8
