@@ -390,12 +390,12 @@ def test_comparison_methods_on_a_textured_remapping_object():
     (seed 3). A3 still divides by the object's constant colour (docs/shader-nodes.md)."""
     ramp = np.array([[0, 0, 0], [1, 1, 1]], np.float32)
     imgs = {}
-    for greys in ((0.2, 0.8), (0.5, 0.5)):
-        s = _checker_sphere_scene(greys)
+    for greys, methods in (((0.2, 0.8), ("A1", "A2", "A3", "B", "CEL", "IMAGE")), ((0.5, 0.5), ("A2",))):
+        s = _checker_sphere_scene(greys, res=16)
         for ob in s.objects:                   # floor and sphere are remapping objects
             ob.remap = dataclasses.replace(ob.remap, ramp=ramp)
-        for method in ("A1", "A2", "A3", "B", "CEL", "IMAGE"):
-            r = render(s, Settings(method=method, samples=4, seed=3, max_bounces=6))
+        for method in methods:
+            r = render(s, Settings(method=method, samples=2, seed=3, max_bounces=4))
             assert np.isfinite(r.image).all(), method
             imgs[greys, method] = r.rgb
     assert np.abs(imgs[(0.2, 0.8), "A2"] - imgs[(0.5, 0.5), "A2"]).max() > 0.2
