@@ -178,7 +178,7 @@ def test_realworld_matches_cycles(tmp_path, name):
     ok = np.all(np.abs(mo - mc) < 0.02 * mc) and noise < 0.1 and sys_err <= 0.1
     if name in RW_KNOWN and not ok:
         # Decided per run: once it is within, it passes.
-        pytest.xfail(f"known failure, {name}: {RW_KNOWN[name]}; " + report)
+        pytest.xfail("known failure, real-world file: " + f"{name}: {RW_KNOWN[name]}; " + report)
     assert np.all(np.abs(mo - mc) < 0.02 * mc), report
     assert noise < 0.1, "too noisy to decide: " + report
     assert sys_err <= 0.1, report
