@@ -95,7 +95,7 @@ RW_FILES = {"damaged_helmet": (96, 96, 4, 256), "node_groups": (48, 27, 2, 64), 
 RW_KNOWN = {
     # Measured; docs/shader-nodes.md, "The real files".
     "damaged_helmet": "its visor highlight, one block 11 % brighter than Cycles' in every seed (measured: "
-                      "systematic block rRMSE 0.39, noise 0.15)",
+                      "systematic block rRMSE 0.39, noise 0.15); with Metallic 0 it agrees: the per-hit metal",
     "19_sheen": "its Sheen BSDF nodes (Ashikhmin) render as Microfiber, their textured Color and Roughness as "
                 "constants (the exporter says so)"}
 
