@@ -112,7 +112,7 @@ def bake(program, images, threads: int | None = None, camera: bool = False, fram
     meta, u8, u16, f32 = images.arrays() if images.names else (
         np.zeros((1, 4), np.int64), np.zeros(4, np.uint8), np.zeros(1, np.uint16), np.zeros(1, np.float32))
     out = np.zeros((H, W, 3), np.float64)
-    _run(K.bake_rows, H, (pk.code, pk.init, pk.table, pk.outs, pk.curves), meta, u8, u16, f32, W, H, s, camera,
+    _run(K.bake_rows, H, (pk.code, pk.init, pk.table, pk.outs, pk.curves), (meta, u8, u16, f32), W, H, s, camera,
          R, out, threads=threads, chunk=1)
     bad = int((~np.isfinite(out) | (out < 0)).any(axis=2).sum())
     out = np.where(np.isfinite(out), np.maximum(out, 0.0), 0.0)

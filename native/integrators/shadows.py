@@ -40,8 +40,8 @@ def visibility(ctx, scene, rays, out, rows) -> np.ndarray:
                        np.ascontiguousarray(t.prim, np.int64), np.ascontiguousarray(t.b1, np.float32),
                        np.ascontiguousarray(t.b2, np.float32))
         sub = [np.ascontiguousarray(a[flying]) for a in (o, tmax, trans, crossed, max_hits, status)]
-        _run(shadow_kernels.cross, len(flying), h, scene, ctx.pass_through, sub[0], np.ascontiguousarray(d[flying]),
-             sub[1], sub[2], sub[3], sub[4], sub[5])
+        _run(shadow_kernels.cross, len(flying), h, scene, ctx.pass_through,
+             (sub[0], np.ascontiguousarray(d[flying]), sub[1]), sub[2], sub[3], sub[4], sub[5])
         o[flying], tmax[flying], trans[flying], crossed[flying], status[flying] = sub[0], sub[1], sub[2], sub[3], \
             sub[5]
         flying = flying[sub[5] == shadow_kernels.FLYING]

@@ -163,15 +163,16 @@ def sample(lt, o, u0, u1):
 
 
 @njit(**_J)
-def bake_rows(ctr, chunk, nrows, pk, meta, u8, f16, f32, W, H, s, camera, R, out):
+def bake_rows(ctr, chunk, nrows, pk, images, W, H, s, camera, R, out):
     """out (H, W, 3) float64: the world program (program 0 of pk = (code, init, table, outs,
     curves)) at s × s points of each pixel, averaged with weight sin θ (the solid angle each
     point stands for) of the map turned by R (3, 3) (the point of map direction e is d = Rᵀ e);
     its radiance is O_EMISSION × O_EMISSION_STRENGTH. The program sees
     the direction d as a background shader does in Cycles (shader_setup_from_background):
     Position, Generated and Object = d, Normal, True Normal and Incoming = −d; Light Path: a
-    camera ray (camera) or a reflection ray."""
+    camera ray (camera) or a reflection ray. images: ImageStore.arrays() (meta, u8, f16, f32)."""
     code, init, table, outs, curves = pk
+    meta, u8, f16, f32 = images
     attrs = np.zeros(P.ATTR_N)
     res = np.empty(P.O_N)
     while True:

@@ -24,13 +24,14 @@ FLYING, CLEAR, BLOCKED = 0, 1, 2
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def cross(ctr, chunk, nrows, hits, scene, passable, o, d, tmax, trans, crossed, max_hits, status):
-    """Rows of status FLYING: their closest hits (state.Hits over the same rows) against o, d
-    (K, 3) float32 and tmax (K,) float32; passable (M',) bool per material-table row; trans (K,)
+def cross(ctr, chunk, nrows, hits, scene, passable, rays, trans, crossed, max_hits, status):
+    """Rows of status FLYING: their closest hits (state.Hits over the same rows) against rays =
+    (o, d (K, 3) float32, tmax (K,) float32); passable (M',) bool per material-table row; trans (K,)
     float64 transmittance so far; crossed (K,) int64 transparent surfaces crossed; max_hits (K,)
     int64. Updates o, tmax, trans, crossed and status in place."""
     tri_p, tri_n, tri_ng, tri_mat, shaders = scene.tri_p, scene.tri_n, scene.tri_ng, scene.tri_mat, scene.shaders
     hit, t_hit, prim, b1, b2 = hits.hit, hits.t, hits.prim, hits.b1, hits.b2
+    o, d, tmax = rays
     while True:
         a_ = claim(ctr, chunk, nrows)
         if a_ < 0:
