@@ -127,6 +127,14 @@ def _shading_factor(wo, wi, n, ng):
     return min(num / den, MAX_SHADING_FACTOR) if den > 1e-12 else 1.0
 
 
+@njit(**_J)
+def _program_at(shaders, m, pr, b1, b2, p, n, ng, wo, u):
+    """shaded.material_at for a photon (no camera ray), out of line: scatter's loop stays as
+    small as without programs."""
+    through, rw, nn, tint, _em = material_at(shaders, m, pr, b1, b2, p, n, ng, wo, False, u)
+    return through, rw, nn, tint
+
+
 @njit(cache=True, nogil=True, error_model="numpy")
 def scatter(ctr, chunk, nrows, bounce, last, seed, scene, targets, ph, hits, out, nxt):
     """Bounce `bounce` of the photons ph (Photons) with their embree hits (state.Hits): the
@@ -176,8 +184,8 @@ def scatter(ctr, chunk, nrows, bounce, last, seed, scene, targets, ph, hits, out
             tint = NO_TINT
             if per_hit[m]:
                 # The material's program at this hit: its row, normal and colours, or Alpha's pass.
-                through, rw, ns, tint, _em = material_at(shaders, m, pr, b1[i], b2[i], p, ns, ng, wo, False,
-                                                         np.float64(S.get1k(k_shader, P, I)))
+                through, rw, ns, tint = _program_at(shaders, m, pr, b1[i], b2[i], p, ns, ng, wo,
+                                                    np.float64(S.get1k(k_shader, P, I)))
             bt = (beta[i, 0], beta[i, 1], beta[i, 2])
             if spot[i] >= 0:
                 c = row(lt, POS, spot[i])
@@ -205,7 +213,10 @@ def scatter(ctr, chunk, nrows, bounce, last, seed, scene, targets, ph, hits, out
                 put_photon(nxt, i, offset_origin(p, ng, di), di, bt, -1)
                 continue
             # Scatter: the closure as it is is the flux-transport kernel (native/photons.py).
-            lb, cn, cng, ct, cb, wo_l, _ent, _fl = lobes_at(shaders, mt, rw, ns, ng, wo, tint)
+            if per_hit[m]:
+                lb, cn, cng, ct, cb, wo_l, _ent, _fl = lobes_at(shaders, mt, rw, ns, ng, wo, tint)
+            else:
+                lb, cn, cng, ct, cb, wo_l, _ent, _fl = B.setup(m, ns, ng, wo, mt)
             u_lobe = np.float64(S.get1k(k_lobe, P, I))
             ua, ub = S.get2k(k_dir, P, I)
             wi, weight, _pdf, kind, _delta = B.sample(lb, cn, ct, cb, cng, wo_l, u_lobe, np.float64(ua), np.float64(ub))
