@@ -48,6 +48,12 @@ Approximation: the Principled dielectric layer's diffuse weight (1 − F(ωo)) i
 photons apply it at their arrival direction instead of their departure direction (a few percent
 at most, away from grazing angles).
 
+Per-hit materials (native/shading/hit.py): at every hit on a material with a varying program
+the program runs (kernels/photons.scatter, kernels/shaded.material_at): its normal is the shading
+normal, its colours tint the closure, and where its Alpha lets light through the photon goes on
+unchanged (after its deposit: the deposit is the flux arriving at the surface, which an eye
+vertex there, made with probability Alpha, gathers whole). Constant materials run no program.
+
 Russian roulette at every scatter keeps photon powers near constant: survival
 q = min(1, max(β_new) / max(β_old)), survivors divided by q (as pbrt's SPPM does).
 Paths are cut after `max_bounces` scatterings.
@@ -134,6 +140,17 @@ def _select(ph: Photons, rows) -> Photons:
     return Photons(*(np.ascontiguousarray(f[rows]) for f in ph))
 
 
+def deposit_materials(has_diffuse: np.ndarray, shaders: tuple) -> np.ndarray:
+    """(R,) bool: material-table rows whose hits may have a diffuse lobe (has_diffuse (R,) bool,
+    or'ed over a varying material's variant rows shaders[8]), where photons are recorded."""
+    out = np.array(has_diffuse, np.bool_)
+    rows = shaders[8]                                                # (M, 2, ROUGH_BINS) int64, −1 unused
+    for m in np.flatnonzero(shaders[5][:len(rows)]):
+        r = rows[m][rows[m] >= 0]
+        out[m] |= bool(has_diffuse[r].any()) if len(r) else False
+    return out
+
+
 def trace(ctx, pass_ids: np.ndarray, photon_ids: np.ndarray, deposit_obj: np.ndarray,
           max_bounces: int, skip_direct: bool = False) -> Deposits:
     """Emit and trace photons (pass_ids, photon_ids: (N,) int); record them on objects where
@@ -146,7 +163,7 @@ def trace(ctx, pass_ids: np.ndarray, photon_ids: np.ndarray, deposit_obj: np.nda
     ph = _select(ph, np.flatnonzero(alive))
     scene = ctx.arrays()
     targets = PhotonTargets(np.ascontiguousarray(deposit_obj, np.bool_),
-                            np.ascontiguousarray(ctx.materials.has_diffuse, np.bool_), bool(skip_direct))
+                            deposit_materials(ctx.materials.has_diffuse, scene.shaders), bool(skip_direct))
     seed = ctx.sampler.seed
     out_parts = []
     for bounce in range(max_bounces + 1):

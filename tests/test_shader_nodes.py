@@ -29,7 +29,6 @@ REPO = os.path.dirname(HERE)
 # $GISTYLE_REALWORLD), not in it.
 REALWORLD = os.environ.get("GISTYLE_REALWORLD") or os.path.join(os.path.dirname(REPO), "shared", "realworld")
 REPS, SPP, PX = 6, 32, 32
-RW_REPS, RW_SPP = 4, 256
 T_CRIT = 6.869            # Student t, 5 df, two-sided p = 0.001
 # The transparency row's planes are darker, half in shadow or half held out (a larger relative
 # noise per sample): 3 × the samples keep the standard error of the difference below the 0.3 %
@@ -98,45 +97,103 @@ def test_nodes_match_cycles(tmp_path, row):
     assert not fails, "\n".join(fails)
 
 
-def _block_rrmse(a, b):
-    H, W = a.shape[:2]
-    blocks = lambda x: x[:H // 4 * 4, :W // 4 * 4].reshape(H // 4, 4, W // 4, 4, 3).mean(axis=(1, 3))  # noqa
-    return float(np.sqrt(((blocks(a) - blocks(b)) ** 2).mean()) / blocks(b).mean())
+# file: (width, height, seeds, spp per seed) for each renderer. The files' cameras are 16:9.
+# damaged_helmet's visor reflects its 1000 W point light as a highlight far smaller than a pixel:
+# a few samples per pixel land on it, and its channel means need 4 seeds × 256 spp at 96 × 96 for
+# their standard error to fall below 1 % (at 64 × 36 it is 2.9 %).
+RW_FILES = {"damaged_helmet": (96, 96, 4, 256), "node_groups": (48, 27, 2, 64), "collection_instances": (48, 27, 2, 64),
+            "gn_nested_instances": (48, 27, 2, 64), "19_sheen": (48, 27, 2, 64),
+            "10_custom_normals_with_modifier": (48, 27, 2, 64)}
+RW_KNOWN = {
+    # Measured; docs/shader-nodes.md, "The real files".
+    "damaged_helmet": "its visor highlight, one block 11 % brighter than Cycles' in every seed (measured: "
+                      "systematic block rRMSE 0.39, noise 0.15); with Metallic 0 it agrees: the per-hit metal",
+    "19_sheen": "its Sheen BSDF nodes (Ashikhmin) render as Microfiber, their textured Color and Roughness as "
+                "constants (the exporter says so)"}
 
 
-@pytest.mark.parametrize("name", ["node_groups", "damaged_helmet"])
+def _blocks(x):
+    """(..., H, W, 3) -> (..., H/4, W/4, 3) the means of 4 × 4-pixel blocks."""
+    H, W = x.shape[-3:-1]
+    x = x[..., :H // 4 * 4, :W // 4 * 4, :]
+    return x.reshape(x.shape[:-3] + (H // 4, 4, W // 4, 4, 3)).mean(axis=(-4, -2))
+
+
+def block_errors(ours, cyc):
+    """ours, cyc: (R, H, W, 3) seed replicates. Returns (raw, systematic, noise): the relative
+    RMSE of the 4 × 4 block means of the seed-averaged images; the same with the noise removed,
+    √(max(0, mean_b[(Ā_b − B̄_b)² − s²_A,b / R − s²_B,b / R])) / mean(B̄) (s² the seeds' variance
+    of each block and channel: E[(Ā − B̄)²] = (the systematic difference)² + Var Ā + Var B̄, so
+    this estimates the systematic part without bias); and the noise part √(mean_b[s²_A/R + s²_B/R]) / mean(B̄)."""
+    A, B = _blocks(ours), _blocks(cyc)
+    R = len(A)
+    mu = B.mean()
+    d2 = (A.mean(axis=0) - B.mean(axis=0)) ** 2
+    v = A.var(axis=0, ddof=1) / R + B.var(axis=0, ddof=1) / len(B)
+    return (float(np.sqrt(d2.mean()) / mu), float(np.sqrt(max(0.0, (d2 - v).mean())) / mu),
+            float(np.sqrt(v.mean()) / mu))
+
+
+# The files that come as published, without a camera and a light (../shared/realworld/README.md).
+RW_UNFRAMED = {"19_sheen", "10_custom_normals_with_modifier"}
+
+
+def _realworld_blend(name, tmp_path):
+    """The file of ../shared/realworld; for RW_UNFRAMED a copy with a camera and a sun added
+    (tests/bpy_scripts/frame_scene.py), kept in .cache/realworld by the bytes of both (so that
+    Cycles' renders of it stay cached)."""
+    import hashlib
+    src = os.path.join(REALWORLD, f"{name}.blend")
+    if not os.path.exists(src):
+        pytest.skip("the real-world files are not beside this checkout: " + src)
+    if name not in RW_UNFRAMED:
+        return src
+    script = os.path.join(HERE, "bpy_scripts", "frame_scene.py")
+    h = hashlib.sha256()
+    for p in (src, script):
+        with open(p, "rb") as fh:
+            h.update(fh.read())
+    out = os.path.join(REPO, ".cache", "realworld", f"{name}_{h.hexdigest()[:16]}.blend")
+    if not os.path.exists(out):
+        os.makedirs(os.path.dirname(out), exist_ok=True)
+        tmp = str(tmp_path / "framed.blend")
+        subprocess.run([sys.executable, script, src, tmp], check=True, capture_output=True, timeout=600)
+        os.replace(tmp, out)
+    return out
+
+
+@pytest.mark.parametrize("name", sorted(RW_FILES))
 def test_realworld_matches_cycles(tmp_path, name):
-    """96 × 96, RW_REPS seeds × RW_SPP spp each renderer: channel means within 2 % (the standard
-    error of the difference, from the seeds, below 1 %: a fixed-seed test that noise alone fails
-    about once in 20 when the means agree); the relative RMSE
-    of 4 × 4 block means of the seed-averaged images at most 0.1, or, where Cycles' own noise is
-    larger (damaged_helmet's highlights of a 1000 W point light on metal), at most that of
-    Cycles' seeds 0-1 against its seeds 2-3 (half the samples per image: for equal noise the
-    expected error of ours against Cycles is 0.71 of it)."""
-    blend = os.path.join(REALWORLD, f"{name}.blend")
-    if not os.path.exists(blend):
-        pytest.skip("the real-world files are not beside this checkout: " + blend)
+    """RW_FILES[name]'s size, seeds (0, 1, ...) and spp for each renderer, box filter, bounces
+    8/4/4/8: channel means within 2 % (the standard error of the difference, from the seeds,
+    below 1 %: a fixed-seed test that noise alone fails about once in 20 when the means agree);
+    the relative RMSE of 4 × 4 block means at most 0.1 once the seeds' noise is removed
+    (block_errors: the systematic part), where the noise part is below 0.1 (else the test cannot
+    decide: it fails). RW_KNOWN: the files that do not match yet (expected failures, and why)."""
+    blend = _realworld_blend(name, tmp_path)
+    W, H, reps, spp = RW_FILES[name]
     out = str(tmp_path / "s.npz")
-    proc = subprocess.run([sys.executable, "-m", "gistyle_addon.export.to_file", blend, out, "--width", "96",
-                           "--height", "96"], cwd=REPO, capture_output=True, text=True, timeout=900)
+    proc = subprocess.run([sys.executable, "-m", "gistyle_addon.export.to_file", blend, out, "--width", str(W),
+                           "--height", str(H)], cwd=REPO, capture_output=True, text=True, timeout=900)
     assert proc.returncode == 0, proc.stderr[-2000:]
     scene = Scene.load(out)
-    ours = np.stack([render(scene, settings(RW_SPP, r)).rgb.astype(np.float64) for r in range(RW_REPS)])
-    cyc = np.stack([render_cycles(blend, 96, 96, RW_SPP, seed=r, **BOUNCES).astype(np.float64)
-                    for r in range(RW_REPS)])
+    ours = np.stack([render(scene, settings(spp, r)).rgb.astype(np.float64) for r in range(reps)])
+    cyc = np.stack([img.astype(np.float64) for img, _info in
+                    render_cycles_seeds(blend, W, H, spp, range(reps), **BOUNCES)])
     mo, mc = ours.mean(axis=(0, 1, 2)), cyc.mean(axis=(0, 1, 2))
-    se = np.sqrt(ours.mean(axis=(1, 2)).var(axis=0, ddof=1) / RW_REPS + cyc.mean(axis=(1, 2)).var(axis=0, ddof=1)
-                 / RW_REPS)
-    report = f"{name}: ours {np.round(mo, 5).tolist()} Cycles {np.round(mc, 5).tolist()} se {np.round(se / mc, 4)}"
+    se = np.sqrt(ours.mean(axis=(1, 2)).var(axis=0, ddof=1) / reps + cyc.mean(axis=(1, 2)).var(axis=0, ddof=1) / reps)
+    raw, sys_err, noise = block_errors(ours, cyc)
+    report = (f"{name}: ours {np.round(mo, 5).tolist()} Cycles {np.round(mc, 5).tolist()} se {np.round(se / mc, 4)}; "
+              f"block rRMSE {raw:.3f}, systematic {sys_err:.3f}, noise {noise:.3f}")
+    print(report)
     assert np.all(se < 0.01 * mc), "too noisy to decide: " + report
+    ok = np.all(np.abs(mo - mc) < 0.02 * mc) and noise < 0.1 and sys_err <= 0.1
+    if name in RW_KNOWN and not ok:
+        # Decided per run: once it is within, it passes.
+        pytest.xfail("known failure, real-world file: " + f"{name}: {RW_KNOWN[name]}; " + report)
     assert np.all(np.abs(mo - mc) < 0.02 * mc), report
-    floor = _block_rrmse(cyc[:2].mean(axis=0), cyc[2:].mean(axis=0))
-    err = _block_rrmse(ours.mean(axis=0), cyc.mean(axis=0))
-    if name == "damaged_helmet" and err > max(0.1, floor):
-        # Measured 0.42 against Cycles' own 0.28 (4 × 256 spp): the metal's highlights differ
-        # locally (docs/shader-nodes.md, "Not done"). Decided per run: once it is within, it passes.
-        pytest.xfail("known failure, damaged_helmet's block error: " + f"{err:.3f} against Cycles' own {floor:.3f}")
-    assert err <= max(0.1, floor), f"{name}: block rRMSE {err:.3f}, Cycles against Cycles {floor:.3f}"
+    assert noise < 0.1, "too noisy to decide: " + report
+    assert sys_err <= 0.1, report
 
 
 # -- bad input -----------------------------------------------------------------------------------------
@@ -320,26 +377,37 @@ def test_images_read_once_between_exports(bpy_factory):
 
 # -- remapping objects with textured materials (ACP, FTV) ----------------------------------------------
 
-def _checker_sphere_scene(greys=(0.2, 0.8)):
-    """tests.scenes.sphere_on_floor with the remapping sphere's diffuse colour a Checker of world
-    position (scale 3) between two greys: a per-hit program (no per-corner attributes needed)."""
+def _checker(b, P, greys, scale=3.0):
+    args = b.const((greys[0],) * 3 + (greys[1],) * 3 + (scale,))
+    return b.op(P.OP_CHECKER, 4, a=b.attr(P.A_P, 3), b=args)
+
+
+def _checker_sphere_scene(greys=(0.2, 0.8), floor=None, res=24):
+    """tests.scenes.sphere_on_floor, floor and sphere remapping objects with white ramps, the
+    sphere's diffuse colour a Checker of world position (scale 3) between two greys: a per-hit
+    program (no per-corner attributes needed);
+    floor: the floor's diffuse colour a Checker between these two greys (its constant template
+    keeps 0.8)."""
+    from gistyle_addon.export.shader_graph import SLOT_DEFAULTS
     from native.shading import builder, hit as H, program as P
     from tests.scenes import sphere_on_floor
-    s = sphere_on_floor(remap=True, ramp=[[1, 1, 1], [1, 1, 1]], res=24, floor_glossy=0.3)
+    s = sphere_on_floor(remap=True, ramp=[[1, 1, 1], [1, 1, 1]], res=res, floor_glossy=0.3)
     s.objects[0].remap = dataclasses.replace(s.objects[0].remap, enabled=True,
                                              ramp=np.ones((2, 3), np.float32))
-    b = builder.Builder()
-    args = b.const((greys[0],) * 3 + (greys[1],) * 3 + (3.0,))
-    ch = b.op(P.OP_CHECKER, 4, a=b.attr(P.A_P, 3), b=args)
-    from gistyle_addon.export.shader_graph import SLOT_DEFAULTS
-    prog = b.finish({P.O_BASE: b.part(ch, 0, 3), P.O_ROUGHNESS: b.const(0.5)}, SLOT_DEFAULTS)
-    s.shading = H.ShadingData([None, prog], [None, "DIFFUSE"])
+    progs, kinds = [None, None], [None, "DIFFUSE"]
+    for m, g in ((1, greys), (0, floor)):
+        if g is not None:
+            b = builder.Builder()
+            ch = _checker(b, P, g)
+            progs[m] = b.finish({P.O_BASE: b.part(ch, 0, 3), P.O_ROUGHNESS: b.const(0.5)}, SLOT_DEFAULTS)
+            kinds[m] = "DIFFUSE"
+    s.shading = H.ShadingData(progs, kinds)
     return s
 
 
-def test_acp_and_ftv_on_a_textured_remapping_object():
+def test_acp_on_a_textured_remapping_object():
     """ACP with white ramps and w_min 0 is the luminance of PT, textured sphere included (same
-    seed: the same paths); FTV renders the scene finite, the checker visible on the sphere."""
+    seed 3: the same paths), and the checker shows."""
     s = _checker_sphere_scene()
     st = Settings(samples=4, seed=3, max_bounces=6)
     pt = render(s, dataclasses.replace(st, method="PT")).rgb
@@ -349,5 +417,63 @@ def test_acp_and_ftv_on_a_textured_remapping_object():
     np.testing.assert_allclose(acp, np.repeat(y[..., None], 3, axis=2), rtol=1e-4, atol=1e-5)
     flat = render(_checker_sphere_scene((0.5, 0.5)), dataclasses.replace(st, method="PT")).rgb
     assert np.abs(pt - flat).max() > 0.05                  # the checker shows
-    ftv = render(s, dataclasses.replace(st, method="FTV", samples=2))
-    assert np.isfinite(ftv.image).all() and ftv.rgb.max() > 0
+
+
+def test_comparison_methods_on_a_textured_remapping_object():
+    """Every comparison method renders the textured sphere finite; A2, whose u comes from the
+    luminance of the vertex's direct light, shows the checker through a black → white ramp
+    (seed 3). A3 still divides by the object's constant colour (docs/shader-nodes.md)."""
+    ramp = np.array([[0, 0, 0], [1, 1, 1]], np.float32)
+    imgs = {}
+    for greys, methods in (((0.2, 0.8), ("A1", "A2", "A3", "B", "CEL", "IMAGE")), ((0.5, 0.5), ("A2",))):
+        s = _checker_sphere_scene(greys, res=16)
+        for ob in s.objects:                   # floor and sphere are remapping objects
+            ob.remap = dataclasses.replace(ob.remap, ramp=ramp)
+        for method in methods:
+            r = render(s, Settings(method=method, samples=2, seed=3, max_bounces=4))
+            assert np.isfinite(r.image).all(), method
+            imgs[greys, method] = r.rgb
+    assert np.abs(imgs[(0.2, 0.8), "A2"] - imgs[(0.5, 0.5), "A2"]).max() > 0.2
+
+
+FTV_REPS = 8
+T_7_999 = 5.408            # two-sided 99.9 % Student t, 7 df (8 replicates)
+
+
+def test_ftv_on_a_textured_remapping_object():
+    """FTV with a white ramp (w · t(u) = y) estimates PT's luminance, here with the remapping
+    sphere's colour a checker (0.2 / 0.8: kernels/ftv.py's classification evaluates it per hit)
+    and the floor's a checker of 0.05 whose constant template is 0.8 (photons scatter off the
+    evaluated floor: the sphere's lower half, lit by the floor, is ~16× darker than with the
+    template). Regions of sphere pixels (every eye ray on the sphere, from an independent PT
+    probe): its darker and brighter halves (dark checker cells and the floor-lit part; lit
+    bright cells). Per region the FTV mean of FTV_REPS seeds (10 + 7 r) matches PT's (seeds
+    500 + 7 r, 128 spp) within t·√(SE_FTV² + SE_PT²) (99.9 %, 7 df), and the test is sharp:
+    the tolerance is below a fifth of the darker region's mean, where the constant templates
+    (0.8, as before per-hit evaluation) give 4.7× PT's mean (measured, seed 10)."""
+    from tests.test_ftv import on_object
+    s = _checker_sphere_scene(floor=(0.05, 0.05), res=32)
+    st = Settings(method="FTV", ftv_rays_per_pixel=8, ftv_photons=8000, ftv_iterations=4, filter_type="BOX",
+                  max_bounces=6)
+    on = on_object(s, st, [1])
+    probe = render(s, Settings(method="PT", samples=32, filter_type="BOX", seed=8, max_bounces=6)).rgb.mean(-1)
+    med = np.median(probe[on & (probe > 0)])
+    masks = {"darker": on & (probe > 0.05 * med) & (probe < med), "brighter": on & (probe >= med) & (probe < 3 * med)}
+    assert all(m.sum() >= 20 for m in masks.values())
+
+    def reps(settings, seed0):
+        v = []
+        for r in range(FTV_REPS):
+            img = render(s, dataclasses.replace(settings, seed=seed0 + 7 * r)).rgb.astype(np.float64).mean(-1)
+            assert np.isfinite(img).all()
+            v.append([img[m].mean() for m in masks.values()])
+        v = np.array(v)
+        return v.mean(axis=0), v.std(axis=0, ddof=1) / np.sqrt(FTV_REPS)
+
+    m_f, se_f = reps(st, 10)
+    m_p, se_p = reps(Settings(method="PT", samples=128, filter_type="BOX", max_bounces=6), 500)
+    tol = T_7_999 * np.hypot(se_f, se_p)
+    line = f"FTV {np.round(m_f, 4)} ± {np.round(se_f, 4)}, PT {np.round(m_p, 4)} ± {np.round(se_p, 4)}, " \
+        f"tolerance {np.round(tol, 4)}"
+    assert np.all(np.abs(m_f - m_p) < tol), line
+    assert tol[0] < 0.2 * m_p[0], line

@@ -170,7 +170,7 @@ def bake_rows(ctr, chunk, nrows, pk, images, W, H, s, camera, R, out):
     its radiance is O_EMISSION × O_EMISSION_STRENGTH. The program sees
     the direction d as a background shader does in Cycles (shader_setup_from_background):
     Position, Generated and Object = d, Normal, True Normal and Incoming = −d; Light Path: a
-    camera ray (camera) or a reflection ray."""
+    camera ray (camera) or a reflection ray. images: ImageStore.arrays() (meta, u8, f16, f32)."""
     code, init, table, outs, curves = pk
     meta, u8, f16, f32 = images
     attrs = np.zeros(P.ATTR_N)

@@ -14,7 +14,8 @@ Records (arrays C-contiguous, dtypes as stated, as in state.py):
 
 Sampler dimensions of a photon, in its own sampler pixel PASS_PIXEL_BASE + pass (index = the
 photon's number): emission uses EMIT_SELECT.. EMIT_TRIANGLE, bounce b the PER_BOUNCE dimensions
-from photon_dim(b): + SCATTER_LOBE, + SCATTER_DIRECTION (2), + SCATTER_ROULETTE.
+from photon_dim(b): + SCATTER_LOBE, + SCATTER_DIRECTION (2), + SCATTER_ROULETTE; a per-hit
+material's program (its Alpha, its variant rows) at bounce b draws SHADER_DIM_BASE + b.
 
 Every photon writes only its own rows, so the result does not depend on the thread count.
 """
@@ -34,6 +35,7 @@ from .light_layout import POS, row
 from .light_types import spot_factor
 from .path import hit_attributes
 from .sched import claim, done
+from .shaded import NO_TINT, lobes_at, material_at
 
 MAX_SHADING_FACTOR = 10.0
 # The sampler's "pixel" of photon pass k (far from any image pixel index).
@@ -42,14 +44,17 @@ EMIT_SELECT, EMIT_POSITION, EMIT_DIRECTION, EMIT_SIDE, EMIT_TRIANGLE = 0, 1, 3, 
 EMIT_DIMS = 8
 SCATTER_LOBE, SCATTER_DIRECTION, SCATTER_ROULETTE = 0, 1, 3
 PER_BOUNCE = 4
+# The sampler dimension of a per-hit material's choices at bounce b: SHADER_DIM_BASE + b, past
+# any bounce's own dimensions.
+SHADER_DIM_BASE = 1 << 20
 
 # o, d (A, 3) float64 origin and unit direction; o32, d32 (A, 3) float32 (embree's copy); beta
 # (A, 3) float64 the photon's power; pix, idx (A,) int64 sampler pixel and index; pass_id (A,)
 # int32; spot (A,) int64 the spot light whose cone factor applies at the first hit (−1: none).
 Photons = namedtuple("Photons", ["o", "d", "o32", "d32", "beta", "pix", "idx", "pass_id", "spot"])
 
-# objects (O,) bool: record on these objects; diffuse (M,) bool: materials with a diffuse lobe
-# (the only ones recorded on); skip_first: no record at a photon's first hit (the direct light,
+# objects (O,) bool: record on these objects; diffuse (M,) bool: materials whose hits may have a
+# diffuse lobe (a per-hit material's variant rows included; the only ones recorded on); skip_first: no record at a photon's first hit (the direct light,
 # which the caller estimates by next-event estimation).
 PhotonTargets = namedtuple("PhotonTargets", ["objects", "diffuse", "skip_first"])
 
@@ -122,14 +127,25 @@ def _shading_factor(wo, wi, n, ng):
     return min(num / den, MAX_SHADING_FACTOR) if den > 1e-12 else 1.0
 
 
+@njit(**_J)
+def _program_at(shaders, m, pr, b1, b2, p, n, ng, wo, u):
+    """shaded.material_at for a photon (no camera ray), out of line: scatter's loop stays as
+    small as without programs."""
+    through, rw, nn, tint, _em = material_at(shaders, m, pr, b1, b2, p, n, ng, wo, False, u)
+    return through, rw, nn, tint
+
+
 @njit(cache=True, nogil=True, error_model="numpy")
 def scatter(ctr, chunk, nrows, bounce, last, seed, scene, targets, ph, hits, out, nxt):
     """Bounce `bounce` of the photons ph (Photons) with their embree hits (state.Hits): the
     analytic emitters absorb, surfaces record (targets) and, unless `last`, scatter by the
-    closure seen from where the photon came, with Russian roulette. Writes out (PhotonBounce)
-    and row i of nxt (Photons) for every photon i that goes on."""
+    closure seen from where the photon came, with Russian roulette. A per-hit material's program
+    (kernels/shaded.material_at) gives the normal and colours of that closure, or lets the photon
+    through (Alpha) after its record. Writes out (PhotonBounce) and row i of nxt (Photons) for
+    every photon i that goes on."""
     tri_p, tri_n, tri_ng, tri_mat, tri_obj = scene.tri_p, scene.tri_n, scene.tri_ng, scene.tri_mat, scene.tri_obj
-    mt, lt = scene.materials, scene.lights
+    mt, lt, shaders = scene.materials, scene.lights, scene.shaders
+    per_hit = shaders[5]
     dep_obj, dep_mat, skip_first = targets.objects, targets.diffuse, targets.skip_first
     o, d, beta, spot = ph.o, ph.d, ph.beta, ph.spot
     hit, t_hit, prim, b1, b2 = hits.hit, hits.t, hits.prim, hits.b1, hits.b2
@@ -140,6 +156,7 @@ def scatter(ctr, chunk, nrows, bounce, last, seed, scene, targets, ph, hits, out
     k_lobe = S.dim_key(seed, dim + SCATTER_LOBE)
     k_dir = S.dim_key(seed, dim + SCATTER_DIRECTION)
     k_rr = S.dim_key(seed, dim + SCATTER_ROULETTE)
+    k_shader = S.dim_key(seed, SHADER_DIM_BASE + bounce)
     while True:
         a_ = claim(ctr, chunk, nrows)
         if a_ < 0:
@@ -160,6 +177,15 @@ def scatter(ctr, chunk, nrows, bounce, last, seed, scene, targets, ph, hits, out
             m = tri_mat[pr]
             ob = tri_obj[pr]
             wo = (-di[0], -di[1], -di[2])
+            P = ph.pix[i]
+            I = ph.idx[i]
+            through = False
+            rw = m
+            tint = NO_TINT
+            if per_hit[m]:
+                # The material's program at this hit: its row, normal and colours, or Alpha's pass.
+                through, rw, ns, tint = _program_at(shaders, m, pr, b1[i], b2[i], p, ns, ng, wo,
+                                                    np.float64(S.get1k(k_shader, P, I)))
             bt = (beta[i, 0], beta[i, 1], beta[i, 2])
             if spot[i] >= 0:
                 c = row(lt, POS, spot[i])
@@ -181,10 +207,16 @@ def scatter(ctr, chunk, nrows, bounce, last, seed, scene, targets, ph, hits, out
                 obj_out[i] = ob
             if last:
                 continue
+            if through:
+                # Transparent here: the photon goes on unchanged (power, direction; no roulette).
+                alive[i] = True
+                put_photon(nxt, i, offset_origin(p, ng, di), di, bt, -1)
+                continue
             # Scatter: the closure as it is is the flux-transport kernel (native/photons.py).
-            lb, cn, cng, ct, cb, wo_l, _ent, _fl = B.setup(m, ns, ng, wo, mt)
-            P = ph.pix[i]
-            I = ph.idx[i]
+            if per_hit[m]:
+                lb, cn, cng, ct, cb, wo_l, _ent, _fl = lobes_at(shaders, mt, rw, ns, ng, wo, tint)
+            else:
+                lb, cn, cng, ct, cb, wo_l, _ent, _fl = B.setup(m, ns, ng, wo, mt)
             u_lobe = np.float64(S.get1k(k_lobe, P, I))
             ua, ub = S.get2k(k_dir, P, I)
             wi, weight, _pdf, kind, _delta = B.sample(lb, cn, ct, cb, cng, wo_l, u_lobe, np.float64(ua), np.float64(ub))

@@ -1,12 +1,38 @@
 """The lobes of a per-hit material (native/shading/hit.py): a white material-table row's
-bsdf.Lobes with the hit's colours."""
+bsdf.Lobes with the hit's colours, and the material at a hit for the kernels that set up a
+closure outside the path kernel's shade (FTV's classification, photon scattering)."""
 from __future__ import annotations
 
 from numba import njit
 
+from . import bsdf as B
 from .bsdf import Lobes
+from ..shading import hit as SH
 
 _J = dict(cache=True, nogil=True, error_model="numpy")
+_I = dict(cache=True, nogil=True, error_model="numpy", inline="always")
+
+# A hit's colours (dt, gt, f0) as 9 floats: diffuse tint, glass tint, glossy F0 (−1: the row's).
+# Constant materials carry NO_TINT, which leaves the row's lobes as they are.
+NO_TINT = (1.0, 1.0, 1.0, 1.0, 1.0, 1.0, -1.0, -1.0, -1.0)
+
+
+@njit(**_J)
+def _tinted(diffuse, glossy, glass, g_ms_white, dt, gt, f0, e_avg):
+    """(diffuse × dt, glossy, glass × gt, g_ms) with glossy F0 = f0 unless f0[0] < 0, and then the
+    Multiscatter GGX factor of that F0 (see tint_lobes)."""
+    g = glossy
+    g_ms = g_ms_white
+    if f0[0] >= 0:
+        g = f0
+        ms = [0.0, 0.0, 0.0]
+        for c in range(3):
+            fss = min(max(f0[c] + (1.0 - f0[c]) / 21.0, 0.0), 1.0)
+            fms = 1.0 if fss == 1.0 else fss * e_avg / max(1.0 - fss * (1.0 - e_avg), 1e-12)
+            ms[c] = 1.0 + fms * (g_ms_white[c] - 1.0)
+        g_ms = (ms[0], ms[1], ms[2])
+    return ((diffuse[0] * dt[0], diffuse[1] * dt[1], diffuse[2] * dt[2]), g,
+            (glass[0] * gt[0], glass[1] * gt[1], glass[2] * gt[2]), g_ms)
 
 
 @njit(**_J)
@@ -17,18 +43,32 @@ def tint_lobes(lb, dt, gt, f0, e_avg):
     (albedo.multiscatter_fms), factor 1 + F_ms (1 − E)/E = 1 + F_ms (g_ms_white − 1). Lobe selection
     probabilities stay the white row's (any positive choice keeps the estimator unbiased: sample
     and eval use the same ones)."""
-    g = lb.glossy
-    g_ms = lb.g_ms
-    if f0[0] >= 0:
-        g = f0
-        ms = [0.0, 0.0, 0.0]
-        for c in range(3):
-            fss = min(max(f0[c] + (1.0 - f0[c]) / 21.0, 0.0), 1.0)
-            fms = 1.0 if fss == 1.0 else fss * e_avg / max(1.0 - fss * (1.0 - e_avg), 1e-12)
-            ms[c] = 1.0 + fms * (lb.g_ms[c] - 1.0)
-        g_ms = (ms[0], ms[1], ms[2])
-    return Lobes((lb.diffuse[0] * dt[0], lb.diffuse[1] * dt[1], lb.diffuse[2] * dt[2]), g, lb.g_a2, lb.g_fres,
-                 (lb.glass[0] * gt[0], lb.glass[1] * gt[1], lb.glass[2] * gt[2]), lb.s_a2, lb.ior, lb.eta,
+    d, g, gl, g_ms = _tinted(lb.diffuse, lb.glossy, lb.glass, lb.g_ms, dt, gt, f0, e_avg)
+    return Lobes(d, g, lb.g_a2, lb.g_fres, gl, lb.s_a2, lb.ior, lb.eta,
                  lb.g_mirror, lb.s_smooth, lb.p_d, lb.p_g, lb.p_s, lb.g_b, g_ms, lb.s_ms, lb.d_a, lb.d_b,
                  lb.d_ms, lb.c_w, lb.c_a2, lb.c_ior, lb.c_mirror, lb.p_c, lb.base_w, lb.sh_w, lb.sh_a, lb.sh_b,
                  lb.sh_cx, lb.sh_cy, lb.p_sh)
+
+
+@njit(**_I)
+def material_at(shaders, m, prim, b1, b2, p, n, ng, wo, camera, u):
+    """Material m at a hit (prim, barycentrics b1, b2; position p, normals n, ng, toward the
+    viewer wo; camera: a camera ray; u uniform, the SHADER dimension): (through, row, normal,
+    tint (9: NO_TINT's layout), emission (3)). through: the hit passes the ray on (Alpha); row:
+    the material-table row whose lobes to set up; emission: the program's, to be added where
+    shaders[15][m] (the material's emission varies per hit; its row then emits nothing)."""
+    if shaders[5][m]:
+        through, row, nn, dt, gt, f0, em = SH.closure_inputs(shaders, m, prim, b1, b2, p, n, ng, wo, camera, u)
+        return through, row, nn, (dt[0], dt[1], dt[2], gt[0], gt[1], gt[2], f0[0], f0[1], f0[2]), em
+    return False, m, n, NO_TINT, (0.0, 0.0, 0.0)
+
+
+@njit(**_I)
+def lobes_at(shaders, mt, row, n, ng, wo, tint):
+    """bsdf.setup of material-table row `row` with a hit's tint (material_at)."""
+    lb, cn, cng, ct, cb, wo_l, ent, fl = B.setup(row, n, ng, wo, mt)
+    if tint[6] >= 0 or tint[0] != 1.0 or tint[1] != 1.0 or tint[2] != 1.0 or tint[3] != 1.0 or tint[4] != 1.0 \
+            or tint[5] != 1.0:
+        lb = tint_lobes(lb, (tint[0], tint[1], tint[2]), (tint[3], tint[4], tint[5]), (tint[6], tint[7], tint[8]),
+                        shaders[16][row])
+    return lb, cn, cng, ct, cb, wo_l, ent, fl
