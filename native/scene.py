@@ -17,7 +17,8 @@ import numpy as np
 
 from .records import (AREA_SHAPES, DISTRIBUTIONS, GLOSSY_FRESNEL, LIGHT_TYPES, RAMP_LOOKUPS,  # noqa: F401
                       Camera, Light, Material, Object, Remap, SceneError)
-from .validation import read_scene_file, validate_scene
+from .scene_file import read_scene_file
+from .validation import validate_scene
 
 
 @dataclass
