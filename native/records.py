@@ -1,8 +1,8 @@
 """The records a Scene holds: camera, lights, materials, objects and their remap records, the
 vocabularies of their string fields, and SceneError.
 
-A leaf below native/scene.py (the container) and native/validation.py (the checks) and native/scene_file.py (the reader), which all
-read these records; native.scene re-exports every name here.
+A leaf below native/scene.py (the container), native/validation.py (the checks) and
+native/scene_file.py (the reader), which all read these records; native.scene re-exports every name here.
 """
 from __future__ import annotations
 
