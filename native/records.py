@@ -2,7 +2,8 @@
 vocabularies of their string fields, and SceneError.
 
 A leaf below native/scene.py (the container), native/validation.py (the checks) and
-native/scene_file.py (the reader), which all read these records; native.scene re-exports every name here.
+native/scene_file.py (the reader), which all read these records; native.scene re-exports every
+name here.
 """
 from __future__ import annotations
 

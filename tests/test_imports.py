@@ -206,3 +206,20 @@ def test_addon_has_no_import_circles():
     assert not found, "import circles in gistyle_addon/:\n" + "\n".join(found)
     assert not by_string, "imports by string in gistyle_addon/ (the import test cannot follow them):\n" + \
         "\n".join(by_string)
+
+
+MAX_LINES = 500
+
+
+def test_no_file_in_native_is_over_500_lines():
+    """One concept per file (pbrt-v4): a native/ module past MAX_LINES holds more than one."""
+    long = []
+    for dirpath, _dirs, files in os.walk(os.path.join(ROOT, "native")):
+        for f in files:
+            if f.endswith(".py"):
+                path = os.path.join(dirpath, f)
+                with open(path, encoding="utf-8") as fh:
+                    n = sum(1 for _ in fh)
+                if n > MAX_LINES:
+                    long.append(f"{os.path.relpath(path, ROOT)}: {n} lines")
+    assert not long, f"files in native/ over {MAX_LINES} lines:\n" + "\n".join(long)
