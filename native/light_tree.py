@@ -3,9 +3,11 @@
     build(lights) -> (F,) float64, the TREE field of LightSet.packed() (empty: no tree)
 
 Leaves are the local emitters: point, spot and area lights and the emissive triangles as one
-group; suns and the world are distant and stay outside. Nodes split their emitters in two at the
+group; suns and the world are distant and stay outside, with their constant share of
+`LightSet.nee_weight` (Cycles puts them in one node beside the local ones, scene/light_tree.cpp).
+A node's Φ is the sum of its emitters' nee_weight (π × on-axis intensity, Cycles' energy). Nodes split their emitters in two at the
 median of the centroids along the box's longest axis (top-down, like a BVH over few, small
-primitives). A scene with fewer than TREE_MIN local emitters keeps selection ∝ power, which the
+primitives). A scene with fewer than TREE_MIN local emitters keeps selection ∝ nee_weight, which the
 tree could only tie (one emitter) and which costs nothing to evaluate.
 
 Orientation cones (axis, θ_o, θ_e): point lights and spheres (axis unused) (·, π, π/2); spots
@@ -26,11 +28,11 @@ TREE_MIN = 2
 
 
 def _emitter_bounds(lights):
-    """Per local emitter: entry, lo (3), hi (3), axis (3), θ_o, θ_e, power."""
+    """Per local emitter: entry, lo (3), hi (3), axis (3), θ_o, θ_e, nee_weight."""
     rows = []
     for i in range(lights.count):
         kind = int(lights.kind[i])
-        if kind == SUN or lights.power[i] <= 0:
+        if kind == SUN or lights.nee_weight[i] <= 0:
             continue
         c = lights.pos[i]
         if kind in (POINT, SPOT):
@@ -44,12 +46,12 @@ def _emitter_bounds(lights):
             ax, ay = np.abs(lights.axis_x[i]), np.abs(lights.axis_y[i])
             lo, hi = c - ax - ay, c + ax + ay
             axis, theta_o, theta_e = lights.normal[i], 0.0, math.pi / 2
-        rows.append((i, lo, hi, np.asarray(axis, np.float64), theta_o, theta_e, float(lights.power[i])))
+        rows.append((i, lo, hi, np.asarray(axis, np.float64), theta_o, theta_e, float(lights.nee_weight[i])))
     n = lights.count
-    if lights.power[n] > 0 and len(lights.tri_p):
+    if lights.nee_weight[n] > 0 and len(lights.tri_p):
         p = lights.tri_p.reshape(-1, 3)
         rows.append((n, p.min(axis=0), p.max(axis=0), np.array([0.0, 0.0, 1.0]), math.pi, math.pi / 2,
-                     float(lights.power[n])))
+                     float(lights.nee_weight[n])))
     return rows
 
 
@@ -108,10 +110,10 @@ def build(lights) -> np.ndarray:
         if nd[9] >= 0:
             leaf_of[nd[9]] = k
     local = [r[0] for r in rows]
-    distant = [j for j in range(E) if j not in local and lights.pmf[j] > 0]
-    p_distant = float(sum(lights.pmf[j] for j in distant))
+    distant = [j for j in range(E) if j not in local and lights.nee_pmf[j] > 0]
+    p_distant = float(sum(lights.nee_pmf[j] for j in distant))
     p_local = 1.0 - p_distant if distant else 1.0
-    distant_cdf = np.cumsum([lights.pmf[j] for j in distant]) / p_distant if distant else np.zeros(0)
+    distant_cdf = np.cumsum([lights.nee_pmf[j] for j in distant]) / p_distant if distant else np.zeros(0)
     flat = [np.array([len(nodes), p_local, len(distant)], np.float64), leaf_of, np.array(distant, np.float64),
             distant_cdf]
     for nd in nodes:

@@ -5,8 +5,8 @@ emissive triangles together, and the world (constant, or an equirectangular map 
 pixels, native/envmap.py). All share the same methods:
 
 - `sample(p, u_sel, u2)`: next-event estimation toward one emitter chosen for p: by a light tree
-  (native/light_tree.py) among the local emitters when there are several, ∝ power otherwise and
-  among the distant ones; returns direction, distance, radiance and the solid-angle pdf
+  (native/light_tree.py) among the local emitters when there are several, otherwise and among
+  the distant ones ∝ `nee_weight` (the irradiance it can give, as Cycles' light tree weighs); returns direction, distance, radiance and the solid-angle pdf
   (including the selection probability, `pmf_at`).
 - `pdf_*`: the pdf `sample` would have had for a direction found by BSDF sampling (for MIS).
 - `intersect(o, d, tmax)`: rays against the analytic emitters (area lights, point/spot spheres),
@@ -166,8 +166,13 @@ class LightSet:
         total = self.power.sum()
         self.pmf = self.power / total if total > 0 else np.zeros_like(self.power)
         self.cdf = np.cumsum(self.pmf)
-        self.p_mesh = float(self.pmf[n])
-        self.p_world = float(self.pmf[n + 1])
+        # -- next-event estimation's choice: ∝ nee_weight (without a light tree) ------------------
+        self.nee_weight = self.power * _nee_factor(self.kind)
+        w_total = self.nee_weight.sum()
+        self.nee_pmf = self.nee_weight / w_total if w_total > 0 else np.zeros_like(self.power)
+        self.nee_cdf = np.cumsum(self.nee_pmf)
+        self.p_mesh = float(self.nee_pmf[n])
+        self.p_world = float(self.nee_pmf[n + 1])
         self.has_lights = total > 0
         self.hittable = np.isin(self.kind, (AREA_RECT, AREA_DISK)) | (self.radius > 0)
         if not len(self.emit_tri):
@@ -193,7 +198,7 @@ class LightSet:
             self.kind, self.pos, self.axis_x, self.axis_y, self.normal, self.radius, self.soft, self.area, self.L,
             self.cos_half, self.spot_smooth, self.pmf, self.cdf, self.visible_camera, self.hittable,
             self.tri_cdf, self.tri_p, self.tri_Le, self.tri_pmf_area, self.emit_tri, self.world, scal,
-            self.escape_lights, self._tree())]
+            self.escape_lights, self.nee_pmf, self.nee_cdf, self._tree())]
         fields += [self.envmap, self.envmap_camera]
         assert len(fields) == light_kernels.NF
         # The maps are large and never edited: the array is rebuilt only when another field changed.
@@ -209,7 +214,7 @@ class LightSet:
         """The light tree's packed field (native/light_tree.py), rebuilt when a field it reads changed."""
         key = b"".join(np.ascontiguousarray(f, np.float64).tobytes() for f in (
             self.kind, self.pos, self.axis_x, self.axis_y, self.normal, self.radius, self.cos_half, self.power,
-            self.pmf)) + repr((id(self.tri_p), self.tri_p.shape)).encode()
+            self.nee_weight)) + repr((id(self.tri_p), self.tri_p.shape)).encode()
         if getattr(self, "_tree_key", None) != key:
             self._tree_key, self._tree_field = key, light_tree.build(self)
         return self._tree_field
@@ -263,7 +268,7 @@ class LightSet:
 
     # -- next-event estimation ------------------------------------------------------------------
     def sample(self, p: np.ndarray, u_sel: np.ndarray, u2: np.ndarray) -> LightSample:
-        """Sample one emitter (∝ power, by u_sel (N,)) and a direction toward it (by u2 (N, 2)) for
+        """Sample one emitter (select_at, by u_sel (N,)) and a direction toward it (by u2 (N, 2)) for
         each point p (N, 3).
 
         Point/spot: delta (r = 0; Li = I/d²), a uniform cone toward the sphere (soft falloff off),
@@ -346,6 +351,24 @@ class LightSet:
         if N:
             _run(light_kernels.intersect_n, N, self.packed(), o, _f64(d).reshape(N, 3), tm, bool(camera), t, Le, pdf)
         return t, Le, pdf
+
+
+def _nee_factor(kind: np.ndarray) -> np.ndarray:
+    """(n + 2,) nee_weight / power per entry [analytic lights (kind (n,)), mesh group, world].
+
+    Next-event estimation weighs an emitter by the irradiance it can give a surface, as Cycles'
+    light tree does (scene/light_tree.cpp: a local emitter's energy is its on-axis intensity I, a
+    sun's its irradiance S, the world's πL̄, "integrated over the cosine-weighted hemisphere";
+    kernel/light/tree.h: a local emitter then weighs I/d², a distant one its energy alone). In
+    one unit with the distant emitters at the scene's bounding radius R, × πR²:
+        point/spot  π I = π P/4π        = P/4   (P: the power, `power`)
+        area        π I = π L A = π P/π = P     (one-sided, L = P/πA)
+        mesh        π Σ L A             = power/2   (power = 2π Σ A L, two-sided)
+        sun         πR² S               = power
+        world       πR² πL̄              = power/4   (power = πR² ∫ L dω = πR² 4π L̄)
+    The photons keep ∝ power (`pmf`): that is the flux each emitter puts into the scene."""
+    f = np.where(np.isin(kind, (POINT, SPOT)), 0.25, 1.0)
+    return np.concatenate([f, [0.5, 0.25]])
 
 
 def _f64(a) -> np.ndarray:

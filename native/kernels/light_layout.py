@@ -15,8 +15,11 @@ POINT, SPOT, SUN, AREA_RECT, AREA_DISK = 0, 1, 2, 3, 4
 # Field indices into the packed array.
 KIND, POS, AXIS_X, AXIS_Y, NORMAL, RADIUS, SOFT, AREA, LRAD, COS_HALF, SPOT_SMOOTH, PMF, CDF, VIS_CAM, \
     HITTABLE, TRI_CDF, TRI_P, TRI_LE, TRI_PMF_AREA, EMIT_TRI, WORLD, SCALARS, ESC, \
-    TREE, ENVMAP, ENVMAP_CAM = range(26)
-FIELD_COUNT = 26                              # fields; the header is FIELD_COUNT + 1 offsets
+    NEE_PMF, NEE_CDF, TREE, ENVMAP, ENVMAP_CAM = range(28)
+FIELD_COUNT = 28                              # fields; the header is FIELD_COUNT + 1 offsets
+# PMF, CDF: every emitter ∝ power (photon emission). NEE_PMF, NEE_CDF: next-event estimation's
+# choice without a light tree, ∝ the importance measure of LightSet.nee_weight (and the distant
+# emitters' share beside a tree, native/light_tree.py).
 # ENVMAP: the world's equirectangular map (native/envmap.py, kernels/envmap.py); empty: the
 # world is the constant WORLD. ENVMAP_CAM: the map camera rays see, when it differs (the world's
 # Light Path Is Camera Ray), in ENVMAP's layout (its CDFs unused); empty: camera rays see ENVMAP.

@@ -19,7 +19,7 @@ with probability I_child / (I_left + I_right) (∝ Φ where both are 0) and resc
 probabilities along the leaf's path back to the root, so sampling and MIS agree exactly.
 
 The distant emitters (suns, the world) are not in the tree: they are chosen with their constant
-share of the power (native/kernels/lights.py).
+share of LightSet.nee_weight (native/lights.py, native/kernels/lights.py).
 
 Layout (field TREE of the packed LightSet, light_layout.py):
     [0]                     node count K (0: no tree, every light ∝ power)

@@ -29,7 +29,7 @@ from numba import njit
 from .geom import mis_power, normalize, row3, upper_bound_at
 from . import envmap
 from .light_layout import (AREA_DISK, AREA_RECT, CDF, COUNT, EMIT_TRI, ENVMAP_CAM, ESC, FIELD_COUNT, HAS_LIGHTS, HITTABLE, KIND, LRAD,
-                           P_MESH, P_WORLD, PMF, POINT, POS, RADIUS, SCALARS, SPOT, SUN, TRI_CDF, VIS_CAM, length, offset, row, value)
+                           NEE_CDF, NEE_PMF, P_MESH, P_WORLD, PMF, POINT, POS, RADIUS, SCALARS, SPOT, SUN, TRI_CDF, VIS_CAM, length, offset, row, value)
 from .light_types import (area_pdf_li, area_point, area_sample_le, area_sample_li, mesh_pdf_li, mesh_sample_le,
                           mesh_sample_li, point_pdf_li, point_sample_le, point_sample_li, spot_factor, sun_pdf_li,
                           sun_sample_le, sun_sample_li, world_pdf_li, world_sample_le, world_sample_li)
@@ -55,14 +55,17 @@ def select(lt, u):
 def select_at(lt, x, u):
     """Next-event estimation's emitter for shading point x: (entry, its probability, u's digits
     left for choosing a triangle of the mesh group in [0, 1)). With a light tree (light_tree.py)
-    a local emitter is chosen by importance at x and a distant one ∝ power; without, every
-    emitter ∝ power (select). Entry −1 (probability 0): nothing can light x."""
+    a local emitter is chosen by importance at x and a distant one ∝ nee_weight; without, every
+    emitter ∝ nee_weight (NEE_CDF; native/lights.py: the irradiance it can give, as Cycles'
+    light tree weighs, not the power the photons follow). Entry −1 (probability 0): nothing
+    can light x."""
     if light_tree.node_count(lt) == 0:
-        idx = select(lt, u)
+        m = length(lt, NEE_CDF)
+        idx = min(upper_bound_at(lt, offset(lt, NEE_CDF), m, u), m - 1)
         n = int(value(lt, SCALARS, COUNT))
         p_mesh = value(lt, SCALARS, P_MESH)
-        lo = value(lt, CDF, n - 1) if n > 0 else 0.0
-        return idx, value(lt, PMF, idx), min(max((u - lo) / max(p_mesh, 1e-30), 0.0), 1.0 - 1e-7)
+        lo = value(lt, NEE_CDF, n - 1) if n > 0 else 0.0
+        return idx, value(lt, NEE_PMF, idx), min(max((u - lo) / max(p_mesh, 1e-30), 0.0), 1.0 - 1e-7)
     p_local = light_tree.p_local(lt)
     if u < p_local:
         entry, p, rest = light_tree.sample(lt, x, u / p_local)
@@ -70,7 +73,7 @@ def select_at(lt, x, u):
     entry = light_tree.sample_distant(lt, min((u - p_local) / (1.0 - p_local), 1.0 - 1e-16))
     if entry < 0:
         return -1, 0.0, 0.0
-    return entry, value(lt, PMF, entry), 0.0
+    return entry, value(lt, NEE_PMF, entry), 0.0
 
 
 @njit(**_JIT)
@@ -78,7 +81,7 @@ def pmf_at(lt, x, entry):
     """The probability that select_at(lt, x, ·) returns entry (MIS of emitters hit by BSDF
     sampling from x)."""
     if light_tree.node_count(lt) == 0 or light_tree.leaf_of(lt, entry) < 0:
-        return value(lt, PMF, entry)
+        return value(lt, NEE_PMF, entry)
     return light_tree.p_local(lt) * light_tree.pmf(lt, x, entry)
 
 
@@ -210,7 +213,7 @@ def escape_term(lt, j, d, camera):
         return Le, pdf
     if camera and value(lt, VIS_CAM, i) == 0.0:
         return (0.0, 0.0, 0.0), 0.0
-    return sun_pdf_li(lt, i, value(lt, PMF, i), d)
+    return sun_pdf_li(lt, i, value(lt, NEE_PMF, i), d)
 
 
 @njit(**_JIT)
