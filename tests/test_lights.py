@@ -361,6 +361,9 @@ def test_selection_probability_is_proportional_to_power():
                     + [2 * np.pi * float((tri_area * luminance(Le)).sum()), lum(world) * 4 * np.pi ** 2 * R * R])
     assert np.allclose(ls.emitted_power(), want, rtol=1e-12)
     assert np.allclose(ls.pmf, want / want.sum(), rtol=1e-12)
+    # Next-event estimation weighs by irradiance (native/lights.py _nee_factor): point/spot P/4,
+    # sun and area their power, the mesh half, the world a quarter.
+    assert np.allclose(ls.nee_weight, want * [0.25, 0.25, 1, 1, 1, 0.5, 0.25], rtol=1e-12)
     # select(u) frequencies: multinomial χ² (seed 76).
     K = 400_000
     idx = ls.select(np.random.default_rng(76).random(K))
@@ -380,6 +383,39 @@ def test_selection_probability_is_proportional_to_power():
     b = single.sample(np.broadcast_to(P, (n, 3)).copy(), np.full(n, 0.5), u2)
     p_sel = ls.pmf_at(P[None], np.array([3]))[0]
     assert np.allclose(a.pdf, b.pdf * p_sel, rtol=1e-9) and np.allclose(a.Li, b.Li)
+
+
+def test_nee_selection_is_what_the_sampler_draws_and_what_mis_sees():
+    """Without a light tree (one local emitter): next-event estimation picks ∝ nee_weight, a sun
+    S·πR² against the world πL̄·πR² (Cycles' light-tree energies S and πL̄); select_at's
+    frequencies over 200 000 u (seed 96) pass a multinomial χ² (α = 0.001) against pmf_at; the
+    pdf sample() returns and the pdf escape() gives MIS for the same direction agree (seed 97);
+    photons keep ∝ power."""
+    lights = [Light(type="SUN", angle=0.2, color=(3.0,) * 3, matrix=light_matrix((0, 0, 9), (0.3, 0.2, -1))),
+              Light(type="POINT", radius=0.3, color=(40.0, 30.0, 20.0), matrix=light_matrix((1, 0, 2)))]
+    world = (0.4, 0.4, 0.4)
+    ls, _ = build(lights, world=world)
+    assert len(ls._tree()) == 0
+    R = ls.bounds_radius
+    lum = lambda c: float(luminance(np.asarray(c, np.float64)))
+    w = np.array([lum(lights[0].color) * np.pi * R * R, lum(lights[1].color) / 4, 0.0, lum(world) * np.pi ** 2 * R * R])
+    K = 200_000
+    x = np.broadcast_to(P, (K, 3)).copy()
+    want = ls.pmf_at(x[:4], np.arange(4))
+    assert np.allclose(want, w / w.sum(), rtol=1e-12)
+    assert np.allclose(ls.pmf, ls.power / ls.power.sum()) and abs(ls.pmf[3] - want[3]) > 0.05
+    rng = np.random.default_rng(96)
+    u = rng.random(K)
+    obs = np.bincount(ls.select_at(x, u), minlength=4)
+    chsq, dof, pval = chi2_pvalue(obs[[0, 1, 3]], K * want[[0, 1, 3]])
+    assert pval >= 0.001, (obs, K * want)
+    s = ls.sample(x, u, np.random.default_rng(97).random((K, 2)))
+    assert np.array_equal(s.light, ls.select_at(x, u))
+    (Le_w, pdf_w), (Le_s, pdf_s) = ls.escape(s.wi)
+    for entry, pdf in ((3, pdf_w), (0, pdf_s)):
+        m = s.light == entry
+        assert m.sum() > 1000 and np.allclose(s.pdf[m], pdf[m], rtol=1e-9)
+    assert np.allclose(pdf_w, want[3] / (4 * np.pi), rtol=1e-12)
 
 
 # -- light tree (native/light_tree.py) ------------------------------------------------------------------
