@@ -1,14 +1,17 @@
-"""Light tree against selection ∝ power: efficiency of next-event estimation per scene.
+"""Next-event estimation's choice of light: efficiency of two choices per scene.
 
-    .venv/bin/python bench/bench_light_choice.py [--scenes fig02 lights64 fig10 fig12] [--size 128]
-                                                 [--spp 8] [--seeds 4] [--reps 3]
+    .venv/bin/python bench/bench_light_choice.py [--compare tree|weight] [--scenes fig02 lights64 fig10 fig12]
+                                                 [--size 128] [--spp 8] [--seeds 4]
 
-For each scene, PT with the light tree (native/light_tree.py) and with every light chosen ∝ power
-(light_tree.TREE_MIN raised past the scene's emitter count), interleaved: per render the process's
-CPU seconds (time.process_time, all threads: the machine is shared) and, over `seeds` renders of
-each, the mean per-pixel variance of the one-render estimate (Σ over seeds of (x − mean)² / (S − 1)).
-Efficiency = 1 / (variance · time); printed: tree / power of time, variance and efficiency
-(> 1: the tree pays).
+--compare tree (default): PT with the light tree (native/light_tree.py) against every light
+chosen flat by LightSet.nee_weight (light_tree.TREE_MIN raised past the scene's emitter count).
+--compare weight: NEE by nee_weight (Cycles' light-tree energies: the irradiance an emitter can
+give, native/lights.py) against NEE by the photons' power (nee_weight patched to `power`).
+Interleaved: per render the process's CPU seconds (time.process_time, all threads: the machine
+is shared) and, over `seeds` renders of each, the mean per-pixel variance of the one-render
+estimate (Σ over seeds of (x − mean)² / (S − 1)). Efficiency = 1 / (variance · time); printed:
+A / B of time, variance and efficiency (> 1: A pays), and the ratio of the two mean images'
+means (both unbiased: 1 within noise).
 """
 from __future__ import annotations
 
@@ -22,49 +25,58 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from common import load, machine, median  # noqa: E402
 
-from native import Settings, light_tree, render  # noqa: E402
+from native import Settings, light_tree, lights, render  # noqa: E402
+
+MODES = {"tree": ("tree", "flat"), "weight": ("nee_weight", "power")}
 
 
-def run(scene, spp, seed, tree):
-    saved = light_tree.TREE_MIN
-    light_tree.TREE_MIN = saved if tree else 1 << 30
+def run(scene, spp, seed, mode):
+    """(CPU s, image (H, W, 3) float64) of PT with NEE's choice `mode` (MODES' names)."""
+    saved_min, saved_factor = light_tree.TREE_MIN, lights._nee_factor
+    if mode == "flat":
+        light_tree.TREE_MIN = 1 << 30
+    if mode == "power":
+        lights._nee_factor = lambda kind: np.ones(len(kind) + 2)
     try:
         c0 = time.process_time()
         img = render(scene, Settings(method="PT", samples=spp, seed=seed, filter_type="BOX")).rgb
         return time.process_time() - c0, img.astype(np.float64)
     finally:
-        light_tree.TREE_MIN = saved
+        light_tree.TREE_MIN, lights._nee_factor = saved_min, saved_factor
 
 
 def main():
     p = argparse.ArgumentParser()
+    p.add_argument("--compare", choices=sorted(MODES), default="tree")
     p.add_argument("--scenes", nargs="+", default=["fig02", "lights64"])
     p.add_argument("--size", type=int, default=128)
     p.add_argument("--spp", type=int, default=8)
     p.add_argument("--seeds", type=int, default=4)
     a = p.parse_args()
+    A, B = MODES[a.compare]
     print(f"machine: {machine()}; load {os.getloadavg()[0]:.1f}")
-    print(f"\n| scene | local emitters | CPU s tree / power | variance tree / power | efficiency tree / power |\n"
-          f"|---|---|---|---|---|")
+    print(f"\n| scene | local emitters | CPU s {A} / {B} | variance {A} / {B} | efficiency {A} / {B} "
+          f"| mean {A} / {B} |\n|---|---|---|---|---|---|")
     for name in a.scenes:
         scene = load(name, a.size, a.size)
-        run(scene, 1, 0, True)
-        run(scene, 1, 0, False)                                       # warm-up
-        t = {True: [], False: []}
-        imgs = {True: [], False: []}
+        run(scene, 1, 0, A)
+        run(scene, 1, 0, B)                                           # warm-up
+        t = {A: [], B: []}
+        imgs = {A: [], B: []}
         for s in range(a.seeds):
-            for tree in (True, False):
-                dt, img = run(scene, a.spp, 100 + s, tree)
-                t[tree].append(dt)
-                imgs[tree].append(img)
+            for mode in (A, B):
+                dt, img = run(scene, a.spp, 100 + s, mode)
+                t[mode].append(dt)
+                imgs[mode].append(img)
         var = {k: float(np.mean(np.var(np.stack(v), axis=0, ddof=1))) for k, v in imgs.items()}
-        rt = median([x / y for x, y in zip(t[True], t[False])])
-        rv = var[True] / max(var[False], 1e-300)
+        rt = median([x / y for x, y in zip(t[A], t[B])])
+        rv = var[A] / max(var[B], 1e-300)
+        rm = float(np.mean(imgs[A])) / max(float(np.mean(imgs[B])), 1e-300)
         from native.integrators import path
         ctx = path.Context(scene, Settings().validated())
         n_local = len(light_tree._emitter_bounds(ctx.lights))
         ctx.close()
-        print(f"| {name} | {n_local} | {rt:.3f} | {rv:.3f} | **{1 / (rt * rv):.3f}** |", flush=True)
+        print(f"| {name} | {n_local} | {rt:.3f} | {rv:.3f} | **{1 / (rt * rv):.3f}** | {rm:.4f} |", flush=True)
     print(f"\nload at the end {os.getloadavg()[0]:.1f}")
 
 
