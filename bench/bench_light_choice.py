@@ -1,7 +1,7 @@
 """Next-event estimation's choice of light: efficiency of two choices per scene.
 
     .venv/bin/python bench/bench_light_choice.py [--compare tree|weight] [--scenes fig02 lights64 fig10 fig12]
-                                                 [--size 128] [--spp 8] [--seeds 4]
+                                                 [--size 128] [--spp 8] [--seeds 4] [--ref-spp 0]
 
 --compare tree (default): PT with the light tree (native/light_tree.py) against every light
 chosen flat by LightSet.nee_weight (light_tree.TREE_MIN raised past the scene's emitter count).
@@ -9,9 +9,11 @@ chosen flat by LightSet.nee_weight (light_tree.TREE_MIN raised past the scene's 
 give, native/lights.py) against NEE by the photons' power (nee_weight patched to `power`).
 Interleaved: per render the process's CPU seconds (time.process_time, all threads: the machine
 is shared) and, over `seeds` renders of each, the mean per-pixel variance of the one-render
-estimate (Σ over seeds of (x − mean)² / (S − 1)). Efficiency = 1 / (variance · time); printed:
-A / B of time, variance and efficiency (> 1: A pays), and the ratio of the two mean images'
-means (both unbiased: 1 within noise).
+estimate (Σ over seeds of (x − mean)² / (S − 1)), and its median over pixels (fireflies move
+the mean). Efficiency = 1 / (variance · time); printed: A / B of time, variance and efficiency
+(> 1: A pays), and the ratio of the two mean images' means (both unbiased: 1 within noise).
+--ref-spp N > 0: also each render's RMSE against a Cycles reference of N spp (tests/cycles_ref.py,
+cached; bench_cycles.py's bounce limits, for both), median over seeds, A / B.
 """
 from __future__ import annotations
 
@@ -26,11 +28,12 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from common import load, machine, median  # noqa: E402
 
 from native import Settings, light_tree, lights, render  # noqa: E402
+from native.metrics import rmse  # noqa: E402
 
 MODES = {"tree": ("tree", "flat"), "weight": ("nee_weight", "power")}
 
 
-def run(scene, spp, seed, mode):
+def run(scene, spp, seed, mode, **bounces):
     """(CPU s, image (H, W, 3) float64) of PT with NEE's choice `mode` (MODES' names)."""
     saved_min, saved_factor = light_tree.TREE_MIN, lights._nee_factor
     if mode == "flat":
@@ -39,7 +42,7 @@ def run(scene, spp, seed, mode):
         lights._nee_factor = lambda kind: np.ones(len(kind) + 2)
     try:
         c0 = time.process_time()
-        img = render(scene, Settings(method="PT", samples=spp, seed=seed, filter_type="BOX")).rgb
+        img = render(scene, Settings(method="PT", samples=spp, seed=seed, filter_type="BOX", **bounces)).rgb
         return time.process_time() - c0, img.astype(np.float64)
     finally:
         light_tree.TREE_MIN, lights._nee_factor = saved_min, saved_factor
@@ -52,23 +55,35 @@ def main():
     p.add_argument("--size", type=int, default=128)
     p.add_argument("--spp", type=int, default=8)
     p.add_argument("--seeds", type=int, default=4)
+    p.add_argument("--ref-spp", type=int, default=0)
     a = p.parse_args()
     A, B = MODES[a.compare]
     print(f"machine: {machine()}; load {os.getloadavg()[0]:.1f}")
     print(f"\n| scene | local emitters | CPU s {A} / {B} | variance {A} / {B} | efficiency {A} / {B} "
-          f"| mean {A} / {B} |\n|---|---|---|---|---|---|")
+          f"| median-pixel variance {A} / {B} | mean {A} / {B} | RMSE vs Cycles {A} / {B} |\n"
+          f"|---|---|---|---|---|---|---|---|")
     for name in a.scenes:
         scene = load(name, a.size, a.size)
-        run(scene, 1, 0, A)
-        run(scene, 1, 0, B)                                           # warm-up
+        ref, bounces = None, {}
+        if a.ref_spp > 0:
+            from bench_cycles import BOUNCES
+            from common import blend_path
+            from tests.cycles_ref import render_cycles
+            bounces = BOUNCES
+            ref = render_cycles(blend_path(name), scene.width, scene.height, a.ref_spp, seed=1000, max_bounces=8,
+                                diffuse=4, glossy=4, transmission=8)
+        run(scene, 1, 0, A, **bounces)
+        run(scene, 1, 0, B, **bounces)                                # warm-up
         t = {A: [], B: []}
         imgs = {A: [], B: []}
         for s in range(a.seeds):
             for mode in (A, B):
-                dt, img = run(scene, a.spp, 100 + s, mode)
+                dt, img = run(scene, a.spp, 100 + s, mode, **bounces)
                 t[mode].append(dt)
                 imgs[mode].append(img)
         var = {k: float(np.mean(np.var(np.stack(v), axis=0, ddof=1))) for k, v in imgs.items()}
+        mvar = {k: float(np.median(np.var(np.stack(v), axis=0, ddof=1).mean(axis=-1))) for k, v in imgs.items()}
+        err = {k: median([rmse(x, ref) for x in v]) for k, v in imgs.items()} if ref is not None else None
         rt = median([x / y for x, y in zip(t[A], t[B])])
         rv = var[A] / max(var[B], 1e-300)
         rm = float(np.mean(imgs[A])) / max(float(np.mean(imgs[B])), 1e-300)
@@ -76,7 +91,9 @@ def main():
         ctx = path.Context(scene, Settings().validated())
         n_local = len(light_tree._emitter_bounds(ctx.lights))
         ctx.close()
-        print(f"| {name} | {n_local} | {rt:.3f} | {rv:.3f} | **{1 / (rt * rv):.3f}** | {rm:.4f} |", flush=True)
+        re = f"{err[A]:.4f} / {err[B]:.4f} = {err[A] / err[B]:.3f}" if err else "—"
+        print(f"| {name} | {n_local} | {rt:.3f} | {rv:.3f} | **{1 / (rt * rv):.3f}** | {mvar[A] / mvar[B]:.3f} "
+              f"| {rm:.4f} | {re} |", flush=True)
     print(f"\nload at the end {os.getloadavg()[0]:.1f}")
 
 
