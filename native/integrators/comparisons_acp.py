@@ -2,7 +2,7 @@
 
 Where the paper leaves a detail open the choice is written here and in the README:
 - A1: at a camera-visible remapping vertex the pixel shows t(u), u = max(n·ωi, 0) with ωi the
-  next-event direction toward a light (chosen ∝ power), shadows ignored as in cel shading. The
+  next-event direction toward a light (PT's choice of light), shadows ignored as in cel shading. The
   object keeps its physical material for every other path vertex (reflections show PT colours).
 - A2: at a camera-visible remapping vertex the pixel shows t(u), u from Eq. 2 with y the
   luminance of that vertex's one-sample direct-illumination estimate (NEE + the MIS-weighted

@@ -22,7 +22,7 @@ The distant emitters (suns, the world) are not in the tree: they are chosen with
 share of LightSet.nee_weight (native/lights.py, native/kernels/lights.py).
 
 Layout (field TREE of the packed LightSet, light_layout.py):
-    [0]                     node count K (0: no tree, every light ∝ power)
+    [0]                     node count K (0: no tree, every light ∝ nee_weight, NEE_CDF)
     [1]                     P_local, the probability of choosing a local emitter at all
     [2]                     D, the number of distant emitters
     [3 : 3 + E]             leaf node of each emitter entry (E = analytic lights + mesh + world;
