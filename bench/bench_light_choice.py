@@ -11,7 +11,9 @@ Interleaved: per render the process's CPU seconds (time.process_time, all thread
 is shared) and, over `seeds` renders of each, the mean per-pixel variance of the one-render
 estimate (Σ over seeds of (x − mean)² / (S − 1)), and its median over pixels (fireflies move
 the mean). Efficiency = 1 / (variance · time); printed: A / B of time, variance and efficiency
-(> 1: A pays), and the ratio of the two mean images' means (both unbiased: 1 within noise).
+(> 1: A pays), the ratio of the two mean images' means (both unbiased: 1 within noise), and
+fireflies: how many renders of each have a pixel (luminance) above FIREFLY × the mean image's
+brightest.
 --ref-spp N > 0: also each render's RMSE against a Cycles reference of N spp (tests/cycles_ref.py,
 cached; bench_cycles.py's bounce limits, for both), median over seeds, A / B.
 """
@@ -31,6 +33,7 @@ from native import Settings, light_tree, lights, render  # noqa: E402
 from native.metrics import rmse  # noqa: E402
 
 MODES = {"tree": ("tree", "flat"), "weight": ("nee_weight", "power")}
+FIREFLY = 1.5
 
 
 def run(scene, spp, seed, mode, **bounces):
@@ -60,8 +63,8 @@ def main():
     A, B = MODES[a.compare]
     print(f"machine: {machine()}; load {os.getloadavg()[0]:.1f}")
     print(f"\n| scene | local emitters | CPU s {A} / {B} | variance {A} / {B} | efficiency {A} / {B} "
-          f"| median-pixel variance {A} / {B} | mean {A} / {B} | RMSE vs Cycles {A} / {B} |\n"
-          f"|---|---|---|---|---|---|---|---|")
+          f"| median-pixel variance {A} / {B} | mean {A} / {B} | RMSE vs Cycles {A} / {B} | fireflies {A} / {B} |\n"
+          f"|---|---|---|---|---|---|---|---|---|")
     for name in a.scenes:
         scene = load(name, a.size, a.size)
         ref, bounces = None, {}
@@ -86,6 +89,8 @@ def main():
         err = {k: median([rmse(x, ref) for x in v]) for k, v in imgs.items()} if ref is not None else None
         rt = median([x / y for x, y in zip(t[A], t[B])])
         rv = var[A] / max(var[B], 1e-300)
+        top = FIREFLY * max(float(np.mean(np.stack(v), axis=0).mean(axis=-1).max()) for v in imgs.values())
+        ff = {k: sum(int(x.mean(axis=-1).max() > top) for x in v) for k, v in imgs.items()}
         rm = float(np.mean(imgs[A])) / max(float(np.mean(imgs[B])), 1e-300)
         from native.integrators import path
         ctx = path.Context(scene, Settings().validated())
@@ -93,7 +98,7 @@ def main():
         ctx.close()
         re = f"{err[A]:.4f} / {err[B]:.4f} = {err[A] / err[B]:.3f}" if err else "—"
         print(f"| {name} | {n_local} | {rt:.3f} | {rv:.3f} | **{1 / (rt * rv):.3f}** | {mvar[A] / mvar[B]:.3f} "
-              f"| {rm:.4f} | {re} |", flush=True)
+              f"| {rm:.4f} | {re} | {ff[A]} / {ff[B]} |", flush=True)
     print(f"\nload at the end {os.getloadavg()[0]:.1f}")
 
 

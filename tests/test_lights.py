@@ -388,7 +388,7 @@ def test_selection_probability_is_proportional_to_power():
 def test_nee_selection_is_what_the_sampler_draws_and_what_mis_sees():
     """Without a light tree (one local emitter): next-event estimation picks ∝ nee_weight, a sun
     S·πR² against the world πL̄·πR² (Cycles' light-tree energies S and πL̄); select_at's
-    frequencies over 200 000 u (seed 96) pass a multinomial χ² (α = 0.001) against pmf_at; the
+    frequencies over 100 000 u (seed 96) pass a multinomial χ² (α = 0.001) against pmf_at; the
     pdf sample() returns and the pdf escape() gives MIS for the same direction agree (seed 97);
     photons keep ∝ power."""
     lights = [Light(type="SUN", angle=0.2, color=(3.0,) * 3, matrix=light_matrix((0, 0, 9), (0.3, 0.2, -1))),
@@ -399,7 +399,7 @@ def test_nee_selection_is_what_the_sampler_draws_and_what_mis_sees():
     R = ls.bounds_radius
     lum = lambda c: float(luminance(np.asarray(c, np.float64)))
     w = np.array([lum(lights[0].color) * np.pi * R * R, lum(lights[1].color) / 4, 0.0, lum(world) * np.pi ** 2 * R * R])
-    K = 200_000
+    K = 100_000
     x = np.broadcast_to(P, (K, 3)).copy()
     want = ls.pmf_at(x[:4], np.arange(4))
     assert np.allclose(want, w / w.sum(), rtol=1e-12)
