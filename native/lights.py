@@ -235,6 +235,14 @@ class LightSet:
         _run(light_kernels.select_at_n, len(p), self.packed(), p, _f64(u).reshape(-1), out)
         return out
 
+    def sampled_triangle(self, p: np.ndarray, u_sel: np.ndarray) -> np.ndarray:
+        """(N,) scene triangle that `sample` at points p (N, 3) with u_sel (N,) picks (−1: another
+        emitter)."""
+        p = _f64(p).reshape(-1, 3)
+        out = np.empty(len(p), np.int64)
+        _run(light_kernels.sampled_triangle_n, len(p), self.packed(), p, _f64(u_sel).reshape(-1), out)
+        return out
+
     def emitted_power(self) -> np.ndarray:
         """(n + 2,) luminance power of each analytic light, the mesh group and the world."""
         return self.power

@@ -55,7 +55,7 @@ def _nee(ctx, cl, p, P, I, dim, block_remap_emitters=False) -> np.ndarray:
     """Next-event estimate (A, 3) at points p through closure cl: one light sample, one shadow
     ray, MIS against the BSDF. block_remap_emitters: emissive triangles of remapping objects
     count as blocked (their light is part of the object's own radiance)."""
-    lights, tracer = ctx.lights, ctx.tracer
+    lights = ctx.lights
     A = len(p)
     D = np.zeros((A, 3))
     if not lights.has_lights or A == 0:
@@ -71,13 +71,10 @@ def _nee(ctx, cl, p, P, I, dim, block_remap_emitters=False) -> np.ndarray:
     m = np.nonzero(ok)[0]
     org, vis = _shadow_test(ctx, p, cl.ng, ls, m)
     if block_remap_emitters:
-        mesh = np.nonzero(vis & (ls.light[m] == lights.count))[0]
-        if len(mesh):
-            # The first surface a little beyond the sampled point: is it a remapping object?
-            far = (ls.dist[m][mesh] * (1 + 1e-3) + 1e-4).astype(np.float32)
-            h = tracer.intersect(org[mesh], ls.wi[m][mesh].astype(np.float32), far)
-            hit_rm = h.hit & ctx.remap.is_remap(ctx.hit_objects(h))
-            vis[mesh[hit_rm]] = False
+        # The sampled emissive triangle: does it belong to a remapping object?
+        tri = lights.sampled_triangle(p[m], u_sel[m])
+        obj = np.where(tri >= 0, ctx.tri_obj[np.maximum(tri, 0)], -1) if len(ctx.tri_obj) else np.full(len(m), -1)
+        vis[ctx.remap.is_remap(obj)] = False
     w = np.where(ls.delta[m], 1.0, mis_power(ls.pdf[m], pdf_b[m]))
     D[m] = f[m] * ls.Li[m] * (cos[m] * w * vis / ls.pdf[m])[:, None]
     return D

@@ -9,6 +9,7 @@ Per shading point / ray / photon:
     select_at(lt, x, u)                   -> NEE's emitter for point x (light_tree.py), its
                                              probability, u's digits left
     pmf_at(lt, x, entry)                  -> that probability for a given emitter (MIS)
+    sampled_triangle(lt, x, u_sel)        -> the scene triangle NEE picks there (−1: another emitter)
     sample(lt, p, u_sel, u0, u1)          -> wi, dist, Li, pdf (× selection probability), delta
     intersect(lt, o, d, tmax, camera)     -> t (inf: none), Le, pdf of the closest analytic emitter
     emission_along(lt, o, d, tmax, camera, bsdf_pdf) -> t of the closest, Σ MIS-weighted Le of all
@@ -397,4 +398,16 @@ def select_at_n(ctr, chunk, nrows, lt, x, u, out):
         b_ = min(nrows, a_ + chunk)
         for i in range(a_, b_):
             out[i] = select_at(lt, row3(x, i), u[i])[0]
+        done(ctr, b_ - a_)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def sampled_triangle_n(ctr, chunk, nrows, lt, x, u, out):
+    while True:
+        a_ = claim(ctr, chunk, nrows)
+        if a_ < 0:
+            break
+        b_ = min(nrows, a_ + chunk)
+        for i in range(a_, b_):
+            out[i] = sampled_triangle(lt, row3(x, i), u[i])
         done(ctr, b_ - a_)
