@@ -166,11 +166,19 @@ class LightSet:
         total = self.power.sum()
         self.pmf = self.power / total if total > 0 else np.zeros_like(self.power)
         self.cdf = np.cumsum(self.pmf)
-        # -- next-event estimation's choice: ∝ nee_weight (without a light tree) ------------------
+        # -- next-event estimation's choice: by nee_weight's two bounds (without a light tree) ----
         self.nee_weight = self.power * _nee_factor(self.kind)
-        w_total = self.nee_weight.sum()
-        self.nee_pmf = self.nee_weight / w_total if w_total > 0 else np.zeros_like(self.power)
+        w = self.nee_weight.copy()
+        if not len(self.envmap):
+            # Cycles samples the world by NEE only when its shader varies over directions (a map)
+            # or there are portals (scene/light.cpp, test_enabled_lights: "Background MIS has been
+            # disabled"): a constant world is reached by BSDF sampling alone (MIS weight 1), and
+            # the light samples go to the other emitters.
+            w[n + 1] = 0.0
+        self.nee_pmf = _two_bound_pmf(w, n + 1)
         self.nee_cdf = np.cumsum(self.nee_pmf)
+        if self.nee_pmf.any():                   # never past the last emitter NEE can pick
+            self.nee_cdf[np.nonzero(self.nee_pmf)[0][-1]:] = 1.0
         self.p_mesh = float(self.nee_pmf[n])
         self.p_world = float(self.nee_pmf[n + 1])
         self.has_lights = total > 0
@@ -377,6 +385,31 @@ def _nee_factor(kind: np.ndarray) -> np.ndarray:
     The photons keep ∝ power (`pmf`): that is the flux each emitter puts into the scene."""
     f = np.where(np.isin(kind, (POINT, SPOT)), 0.25, 1.0)
     return np.concatenate([f, [0.5, 0.25]])
+
+
+def _two_bound_pmf(w: np.ndarray, world: int) -> np.ndarray:
+    """(E,) next-event estimation's selection probabilities from the emitters' nee_weight w (E,).
+
+    Cycles' light tree chooses with the mean of two probabilities, one from an upper and one from
+    a lower bound of each emitter's importance (kernel/light/tree.h, get_left_probability and
+    light_tree_cluster_select_emitter: p_i = ½ (max_i / Σ max + min_i / Σ min)). The world's
+    bounding cone is the whole sphere (cos θ_u < 0), so its lower bound is 0 and it gets half its
+    upper-bound share; the other emitters' two bounds are both nee_weight here (one constant
+    weight per emitter: no shading point's normal or distance). When every lower bound is 0 (the
+    world alone), the lower one is uniform over the emitters with w > 0, as in Cycles.
+
+    Beside the variance this halves where the world is a small part of what NEE adds (MIS gives
+    most of a smooth world to BSDF sampling), it keeps the per-pixel count of each emitter's
+    choices, stratified over a pixel's samples, close to one value: a sun against the world at
+    ½ (S / (S + πL̄) + 1) instead of S / (S + πL̄)."""
+    total = w.sum()
+    if not total > 0:
+        return np.zeros_like(w)
+    lo = w.copy()
+    lo[world] = 0.0
+    if not lo.sum() > 0:
+        lo = (w > 0).astype(np.float64)
+    return 0.5 * (w / total + lo / lo.sum())
 
 
 def _f64(a) -> np.ndarray:

@@ -40,9 +40,22 @@ def aimed(pos, target=P, hint=None):
     return light_matrix(pos, np.asarray(target, float) - np.asarray(pos, float), hint)
 
 
+def world_kw(world):
+    """Scene keywords of a world: an RGB triple (constant), or an (H, W, 3) map."""
+    if np.ndim(world) == 3:
+        return dict(world=tuple(np.asarray(world, np.float64).mean(axis=(0, 1))), world_map=world)
+    return dict(world=world)
+
+
+def world_map(rgb):
+    """A world map of one colour: next-event estimation samples a world only with a map, as
+    Cycles (native/lights.py)."""
+    return np.full((8, 16, 3), rgb, np.float32)
+
+
 def tri_mesh_scene(world=(0.0, 0.0, 0.0)):
     """Three emissive triangles of different radiance around P (two-sided) and one non-emissive."""
-    s = Scene(world=world)
+    s = Scene(**world_kw(world))
     o = s.add_object("Mesh")
     m_dark = s.add_material(Material("dark", diffuse=(0.5,) * 3))
     m_a = s.add_material(Material("a", diffuse=(0.0,) * 3, emission=(4.0, 3.0, 2.0)))
@@ -58,7 +71,7 @@ def tri_mesh_scene(world=(0.0, 0.0, 0.0)):
 
 
 def build(lights=(), scene=None, world=(0.0, 0.0, 0.0)):
-    s = scene if scene is not None else Scene(world=world)
+    s = scene if scene is not None else Scene(**world_kw(world))
     s.lights = list(lights)
     s.validate()
     return LightSet(s, MaterialTable(s.materials).emission), s
@@ -155,11 +168,11 @@ CHI2_CASES = [
     ("area-ellipse", [Light(type="AREA", shape="ELLIPSE", size_x=1.5, size_y=0.4, color=(30.0,) * 3,
                             matrix=light_matrix((0.4, -0.6, 0.9), emit_dir=(0.2, 0.3, -1.0)))], (0, 0, 0), False, 59),
     ("emissive-triangles", [], (0, 0, 0), True, 60),
-    ("world", [], (0.5, 0.6, 0.7), False, 61),
+    ("world", [], world_map((0.5, 0.6, 0.7)), False, 61),
     ("mixture", [SQ, Light(type="POINT", radius=0.3, color=(60.0,) * 3, matrix=light_matrix((-1.5, -1.0, 1.0))),
                  Light(type="SUN", angle=np.radians(20.0), color=(1.0,) * 3,
                        matrix=light_matrix((0, 0, 5), emit_dir=(-0.5, 0.5, -0.4)))],
-     (0.05, 0.05, 0.05), True, 62),
+     world_map((0.05, 0.05, 0.05)), True, 62),
 ]
 ALPHA_CHI2 = sidak(len(CHI2_CASES))
 
@@ -243,7 +256,9 @@ def test_sampled_rays_find_the_light_at_the_sampled_distance(case):
         terms = ls.escape(s.wi)
         Le = sum(L for L, _ in terms)
         pe = sum(p for _, p in terms)
-        assert np.allclose(Le, s.Li, rtol=1e-12) and np.allclose(pe, s.pdf, rtol=1e-9)
+        # (the world's map: its density ∝ 1 / sin θ, which a direction within 1e-4 of the pole
+        # carries to ~1e-8 in double precision)
+        assert np.allclose(Le, s.Li, rtol=1e-12) and np.allclose(pe, s.pdf, rtol=1e-7)
         return
     t, Le, pdf = ls.intersect(o, s.wi, np.full(K, np.inf))
     assert np.isfinite(t).all(), "a sampled ray missed its light"
@@ -386,23 +401,28 @@ def test_selection_probability_is_proportional_to_power():
 
 
 def test_nee_selection_is_what_the_sampler_draws_and_what_mis_sees():
-    """Without a light tree (one local emitter): next-event estimation picks ∝ nee_weight, a sun
-    S·πR² against the world πL̄·πR² (Cycles' light-tree energies S and πL̄); select_at's
+    """Without a light tree (one local emitter): next-event estimation picks by nee_weight, a sun
+    S·πR² against a world map πL̄·πR² (Cycles' light-tree energies S and πL̄), with Cycles' mean of
+    an upper-bound and a lower-bound probability (the world's lower bound 0); select_at's
     frequencies over 100 000 u (seed 96) pass a multinomial χ² (α = 0.001) against pmf_at; the
     pdf sample() returns and the pdf escape() gives MIS for the same direction agree (seed 97);
-    photons keep ∝ power."""
+    photons keep ∝ power. A constant world (no map) is not sampled by NEE, as in Cycles: pmf 0,
+    escape pdf 0 (MIS weight 1 for the rays that reach it)."""
     lights = [Light(type="SUN", angle=0.2, color=(3.0,) * 3, matrix=light_matrix((0, 0, 9), (0.3, 0.2, -1))),
               Light(type="POINT", radius=0.3, color=(40.0, 30.0, 20.0), matrix=light_matrix((1, 0, 2)))]
     world = (0.4, 0.4, 0.4)
-    ls, _ = build(lights, world=world)
+    ls, _ = build(lights, world=world_map(world))
     assert len(ls._tree()) == 0
     R = ls.bounds_radius
     lum = lambda c: float(luminance(np.asarray(c, np.float64)))
-    w = np.array([lum(lights[0].color) * np.pi * R * R, lum(lights[1].color) / 4, 0.0, lum(world) * np.pi ** 2 * R * R])
+    # the map's power: its own integral (test_envmap), ≈ L̄ · 4π · πR²
+    w = np.array([lum(lights[0].color) * np.pi * R * R, lum(lights[1].color) / 4, 0.0, ls.power[3] / 4])
+    assert abs(w[3] / (lum(world) * np.pi ** 2 * R * R) - 1) < 0.01
     K = 100_000
     x = np.broadcast_to(P, (K, 3)).copy()
     want = ls.pmf_at(x[:4], np.arange(4))
-    assert np.allclose(want, w / w.sum(), rtol=1e-12)
+    lower = w * [1, 1, 1, 0]
+    assert np.allclose(want, 0.5 * (w / w.sum() + lower / lower.sum()), rtol=1e-12)
     assert np.allclose(ls.pmf, ls.power / ls.power.sum()) and abs(ls.pmf[3] - want[3]) > 0.05
     rng = np.random.default_rng(96)
     u = rng.random(K)
@@ -414,8 +434,13 @@ def test_nee_selection_is_what_the_sampler_draws_and_what_mis_sees():
     (Le_w, pdf_w), (Le_s, pdf_s) = ls.escape(s.wi)
     for entry, pdf in ((3, pdf_w), (0, pdf_s)):
         m = s.light == entry
-        assert m.sum() > 1000 and np.allclose(s.pdf[m], pdf[m], rtol=1e-9)
-    assert np.allclose(pdf_w, want[3] / (4 * np.pi), rtol=1e-12)
+        assert m.sum() > 1000 and np.allclose(s.pdf[m], pdf[m], rtol=1e-5)
+    # The constant world: no light samples, no NEE pdf; the sun and the point light share them.
+    flat, _ = build(lights, world=world)
+    assert flat.pmf[3] > 0.05 and flat.nee_pmf[3] == 0.0
+    assert np.allclose(flat.nee_pmf[:2], w[:2] / w[:2].sum(), rtol=1e-12)
+    assert not np.any(flat.select_at(x[:1000], u[:1000]) == 3)
+    assert np.all(flat.escape(s.wi[:1000])[0][1] == 0.0)
 
 
 # -- light tree (native/light_tree.py) ------------------------------------------------------------------
