@@ -6,8 +6,9 @@ pixels, native/envmap.py). All share the same methods:
 
 - `sample(p, u_sel, u2)`: next-event estimation toward one emitter chosen for p: by a light tree
   (native/light_tree.py) among the local emitters when there are several, otherwise and among
-  the distant ones ∝ `nee_weight` (the irradiance it can give, as Cycles' light tree weighs); returns direction, distance, radiance and the solid-angle pdf
-  (including the selection probability, `pmf_at`).
+  the distant ones by `nee_weight` (the irradiance it can give, as Cycles' light tree weighs;
+  `_two_bound_pmf`; a constant world not at all, as Cycles); returns direction, distance,
+  radiance and the solid-angle pdf (including the selection probability, `pmf_at`).
 - `pdf_*`: the pdf `sample` would have had for a direction found by BSDF sampling (for MIS).
 - `intersect(o, d, tmax)`: rays against the analytic emitters (area lights, point/spot spheres),
   which are not in the triangle BVH.

@@ -56,10 +56,10 @@ def select(lt, u):
 def select_at(lt, x, u):
     """Next-event estimation's emitter for shading point x: (entry, its probability, u's digits
     left for choosing a triangle of the mesh group in [0, 1)). With a light tree (light_tree.py)
-    a local emitter is chosen by importance at x and a distant one ∝ nee_weight; without, every
-    emitter ∝ nee_weight (NEE_CDF; native/lights.py: the irradiance it can give, as Cycles'
-    light tree weighs, not the power the photons follow). Entry −1 (probability 0): nothing
-    can light x."""
+    a local emitter is chosen by importance at x and a distant one by NEE_PMF; without, every
+    emitter by NEE_PMF (NEE_CDF; native/lights.py: from the irradiance it can give, as Cycles'
+    light tree weighs, not the power the photons follow; 0 for a constant world). Entry −1
+    (probability 0): nothing can light x."""
     if light_tree.node_count(lt) == 0:
         m = length(lt, NEE_CDF)
         idx = min(upper_bound_at(lt, offset(lt, NEE_CDF), m, u), m - 1)
