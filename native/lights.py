@@ -170,6 +170,8 @@ class LightSet:
         # -- next-event estimation's choice: by nee_weight's two bounds (without a light tree) ----
         self.nee_weight = self.power * _nee_factor(self.kind)
         w = self.nee_weight.copy()
+        # world_unsampled: a world that emits but that next-event estimation never picks (below).
+        self.world_unsampled = bool(not len(self.envmap) and np.max(self.world) > 0)
         if not len(self.envmap):
             # Cycles samples the world by NEE only when its shader varies over directions (a map)
             # or there are portals (scene/light.cpp, test_enabled_lights: "Background MIS has been

@@ -328,13 +328,14 @@ def test_white_ramp_converges_to_pt(case):
 
 
 def test_direct_light_by_nee_is_exact_under_a_sun():
-    """ftv_direct_samples: a remapping quad alone under a tilted delta sun, black world: its
-    radiance is ρ/π · S cos θ everywhere and has no indirect part. With next-event estimation the
-    photons skip their first hit (none is recorded: there is nothing else to bounce off) and one
-    light sample per vertex is exact, so every pixel on the quad equals PT's (also exact here: NEE
-    of a delta sun, BSDF rays escape to black) to float32 rounding; photons alone only
-    approach it."""
-    s = Scene(width=8, height=8)
+    """ftv_direct_samples: a remapping quad alone under a tilted delta sun and a constant world L:
+    its radiance is ρ/π · S cos θ + ρ L everywhere and has no indirect part. With next-event
+    estimation the photons skip their first hit (none is recorded: there is nothing else to
+    bounce off) and one light sample per vertex is exact (the sun; the world, which NEE does not
+    pick, by one cosine-weighted direction: L π), so every pixel on the quad equals PT's (also
+    exact here: NEE of a delta sun, cosine-sampled BSDF rays escape to the world with MIS weight
+    1) to float32 rounding; photons alone only approach it."""
+    s = Scene(width=8, height=8, world=(0.5, 0.5, 0.5))
     q = s.add_object("Quad", _remap(WHITE, "LINEAR", 0.0, 1.0, 0.0))
     m = s.add_material(Material("Grey", diffuse=(0.6,) * 3))
     s.add_mesh(*shapes.quad((0, 0, 0), (4, 0, 0), (0, 4, 0)), m, q)
@@ -344,7 +345,7 @@ def test_direct_light_by_nee_is_exact_under_a_sun():
     s.lights.append(Light(type="SUN", color=(2.0, 2.0, 2.0), matrix=sun, name="Sun"))
     s.camera = Camera(matrix=shapes.look_at((0, 0, 3), (0, 0, 0), up=(0, 1, 0)), lens=50.0)
     pt = render(s, Settings(method="PT", samples=4, filter_type="BOX")).image[..., :3]
-    expect = 0.6 / np.pi * 2.0 * np.cos(th)
+    expect = 0.6 / np.pi * 2.0 * np.cos(th) + 0.6 * 0.5
     np.testing.assert_allclose(pt, expect, rtol=1e-5)
     nee = render(s, ftv_settings(ftv_direct_samples=1, ftv_photons=2000, ftv_iterations=2))
     np.testing.assert_allclose(nee.image[..., :3], expect, rtol=1e-5)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...geometry import dot
+from ...geometry import cosine_hemisphere, dot, frame, to_world
 from ...image_io import luminance
 from ...kernels import state
 from ...tracer import offset_origin
@@ -37,4 +37,15 @@ def direct_light(ctx, p, ngs, ns, pixel, j):
         tmax = np.where(np.isfinite(ls.dist[m]), ls.dist[m] * (1 - 1e-4) - 1e-4, 1e30)
         v = m[~ctx.tracer.occluded(org, ls.wi[m].astype(np.float32), tmax.astype(np.float32))]
         out[v] = ls.Li[v] * (cos_s[v] / ls.pdf[v])[:, None]
+    if ctx.lights.world_unsampled:
+        # A constant world, which next-event estimation does not pick (native/lights.py, as
+        # Cycles): one cosine-weighted direction about ns', Li cos / pdf = L π where it leaves
+        # the scene on the side of ngs.
+        t, b = frame(ns)
+        w = to_world(cosine_hemisphere(ctx.sampler.get2(pixel, index, state.DIRECTION).astype(np.float64)), t, b, ns)
+        up = np.flatnonzero(dot(w, ngs) > 0)
+        if len(up):
+            org = offset_origin(p[up], ngs[up], w[up])
+            free = ~ctx.tracer.occluded(org, w[up].astype(np.float32), np.full(len(up), 1e30, np.float32))
+            out[up[free]] += np.pi * np.asarray(ctx.lights.world, np.float64)
     return out
