@@ -6,7 +6,8 @@
 --compare tree (default): PT with the light tree (native/light_tree.py) against every light
 chosen flat by LightSet.nee_weight (light_tree.TREE_MIN raised past the scene's emitter count).
 --compare weight: NEE by nee_weight (Cycles' light-tree energies: the irradiance an emitter can
-give, native/lights.py) against NEE by the photons' power (nee_weight patched to `power`).
+give, native/lights.py) against NEE by the photons' power (nee_weight patched to `power`; a
+constant world is left out of NEE in both, as Cycles).
 Interleaved: per render the process's CPU seconds (time.process_time, all threads: the machine
 is shared) and, over `seeds` renders of each, the mean per-pixel variance of the one-render
 estimate (Σ over seeds of (x − mean)² / (S − 1)), and its median over pixels (fireflies move
