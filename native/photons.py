@@ -158,26 +158,59 @@ def trace(ctx, pass_ids: np.ndarray, photon_ids: np.ndarray, deposit_obj: np.nda
     a photon's first hit (the direct light, which the caller estimates by next-event estimation).
 
     ctx: a native.integrators.path.Context (tracer, materials, lights, sampler, triangle arrays).
-    Deposits come bounce by bounce, in photon order within a bounce."""
-    ph, alive = emitted(ctx, pass_ids, photon_ids)
-    ph = _select(ph, np.flatnonzero(alive))
+    Deposits come bounce by bounce, in photon order within a bounce (trace_steps in one piece)."""
+    steps = trace_steps(ctx, pass_ids, photon_ids, deposit_obj, max_bounces, skip_direct)
+    try:
+        while True:
+            next(steps)
+    except StopIteration as e:
+        return e.value
+
+
+def trace_steps(ctx, pass_ids: np.ndarray, photon_ids: np.ndarray, deposit_obj: np.ndarray,
+                max_bounces: int, skip_direct: bool = False, chunk: int | None = None):
+    """`trace` as a generator of FTV's step/stop protocol (integrators/ftv/steps.py): the photons
+    in consecutive chunks of `chunk` (None: all at once), a stop check (yield None) after each
+    bounce of a chunk; sent True, the photons are dropped and None returned.
+
+    The deposits are those of `trace` in its order, whatever the chunk: a photon's samples depend
+    only on its pass and number (sampler pixel PASS_PIXEL_BASE + pass, index the number), each
+    photon writes only its own rows, and the chunks' records of a bounce are concatenated in
+    chunk order, the bounces in order (bounce by bounce, photon order within a bounce)."""
+    pass_ids = np.asarray(pass_ids).reshape(-1)
+    photon_ids = np.asarray(photon_ids).reshape(-1)
+    N = len(pass_ids)
+    step = N if not chunk else int(chunk)
     scene = ctx.arrays()
     targets = PhotonTargets(np.ascontiguousarray(deposit_obj, np.bool_),
                             deposit_materials(ctx.materials.has_diffuse, scene.shaders), bool(skip_direct))
-    seed = ctx.sampler.seed
-    out_parts = []
-    for bounce in range(max_bounces + 1):
-        A = len(ph.idx)
-        if A == 0:
-            break
-        hits = hits_record(ctx.tracer.intersect(ph.o32, ph.d32))
-        out, nxt = bounce_outputs(A), new_photons(A)
-        nxt.pix[:], nxt.idx[:], nxt.pass_id[:] = ph.pix, ph.idx, ph.pass_id
-        _run(photon_kernels.scatter, A, bounce, bounce == max_bounces, seed, scene, targets, ph, hits, out, nxt)
-        m = np.flatnonzero(out.on)
-        if len(m):
-            out_parts.append(Deposits(out.pos[m], out.ngs[m], out.power[m], out.obj[m], ph.pass_id[m]))
-        ph = _select(nxt, np.flatnonzero(out.alive))
-    if not out_parts:
+    by_bounce = [[] for _ in range(max_bounces + 1)]       # per bounce, the chunks' Deposits in chunk order
+    for a in range(0, N, max(step, 1)):
+        ph, alive = emitted(ctx, pass_ids[a:a + step], photon_ids[a:a + step])
+        ph = _select(ph, np.flatnonzero(alive))
+        for bounce in range(max_bounces + 1):
+            if len(ph.idx) == 0:
+                break
+            ph = bounce_photons(ctx, scene, targets, ph, bounce, max_bounces, by_bounce[bounce])
+            if (yield None):
+                return None
+    parts = [d for per in by_bounce for d in per]
+    if not parts:
         return Deposits.empty()
-    return Deposits(*(np.concatenate([getattr(x, f) for x in out_parts]) for f in Deposits.__slots__))
+    return Deposits(*(np.concatenate([getattr(x, f) for x in parts]) for f in Deposits.__slots__))
+
+
+def bounce_photons(ctx, scene, targets: PhotonTargets, ph: Photons, bounce: int, max_bounces: int,
+                   out_parts: list) -> Photons:
+    """Bounce `bounce` of the photons ph: their rays traced by embree, then kernels/photons.scatter;
+    the records (Deposits, photon order) appended to out_parts. Returns the photons that go on."""
+    A = len(ph.idx)
+    hits = hits_record(ctx.tracer.intersect(ph.o32, ph.d32))
+    out, nxt = bounce_outputs(A), new_photons(A)
+    nxt.pix[:], nxt.idx[:], nxt.pass_id[:] = ph.pix, ph.idx, ph.pass_id
+    _run(photon_kernels.scatter, A, bounce, bounce == max_bounces, ctx.sampler.seed, scene, targets, ph, hits, out,
+         nxt)
+    m = np.flatnonzero(out.on)
+    if len(m):
+        out_parts.append(Deposits(out.pos[m], out.ngs[m], out.power[m], out.obj[m], ph.pass_id[m]))
+    return _select(nxt, np.flatnonzero(out.alive))

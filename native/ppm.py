@@ -206,10 +206,15 @@ class HitPoints:
             self.found[:] = 0
             return True
         ppos = np.ascontiguousarray(ppos, np.float32)
-        fresh = self._vgrid is None and self.strategy != "hit points"
+        if self._vgrid is None and self.strategy != "hit points":
+            # The per-photon gather's first hit-point grid, with stop checks between its parts
+            # and after it: a stop drops the pass.
+            V = len(self)
+            self._M, self._Phi, self._touched = np.zeros(V, np.int64), np.zeros((V, 3)), np.zeros(V, np.int64)
+            if not (yield from self._vgrid_steps()):
+                return False
+            self._occupied = int((self._vgrid["count"] > 0).sum())
         centric = self._photon_centric(K)
-        if fresh and (yield None):           # a stop check after building the hit-point grid: the pass is dropped
-            return False
         if centric:
             return (yield from self._photon_centric_steps(ppos, pngs, ppow, pobj, n_emitted, sliced, slice_seconds))
         self._passes += 1
@@ -254,8 +259,7 @@ class HitPoints:
         True, the pass is dropped (no hit point counts it) and False returned."""
         self._passes += 1
         if self._passes >= 2 * self._vgrid["built_after"]:
-            self._build_vgrid()
-            if (yield None):                 # a stop check after the rebuild: the pass is dropped
+            if not (yield from self._vgrid_steps()):    # stopped during or after the rebuild: the pass is dropped
                 return False
         g = self._vgrid
         self.found[:] = 0
@@ -317,19 +321,37 @@ class HitPoints:
 
     def _build_vgrid(self) -> None:
         """The hit-point grid by radius class at the current radii (h0 = the largest radius), with
-        the hit points' data copied into grid order."""
+        the hit points' data copied into grid order (_vgrid_steps in one piece)."""
+        steps = self._vgrid_steps()
+        try:
+            while True:
+                steps.send(None)
+        except StopIteration:
+            pass
+
+    def _vgrid_steps(self):
+        """_build_vgrid as a generator of the step/stop protocol: a stop check (yield None) after
+        the grid kernel, after the first copies and after the grid is in place. Sent True before
+        that, the grid is not replaced (the old one stays valid: radii only shrink) and False is
+        returned; else True."""
         V = len(self)
         h0 = float(np.sqrt(self.R2.max()))
         mask = (1 << max(4, int(np.ceil(np.log2(max(V // 4, 1)))))) - 1    # many hit points per cell
         cells, klass, order, start, count, per_class = photon_map.build_classes(self.pos, self.R2, 1.0 / h0, GRID_CLASSES, mask)
+        if (yield None):
+            return False
+        pos, ngs = np.ascontiguousarray(self.pos[order]), np.ascontiguousarray(self.ngs[order])
+        if (yield None):
+            return False
         T = sched.threads()
         bounds = (np.arange(T + 1, dtype=np.int64) * V) // T                  # (T + 1,) slots per thread block
         self._vgrid = dict(order=order, cells=cells, klass=klass, start=start, count=count, mask=mask,
                            inv_h0=1.0 / h0, per_class=per_class, built_after=max(self._passes, 1),
-                           pos=np.ascontiguousarray(self.pos[order]), ngs=np.ascontiguousarray(self.ngs[order]),
-                           obj=np.ascontiguousarray(self.obj[order]), R2=np.ascontiguousarray(self.R2[order]),
+                           pos=pos, ngs=ngs, obj=np.ascontiguousarray(self.obj[order]),
+                           R2=np.ascontiguousarray(self.R2[order]),
                            bounds=bounds, n_touched=np.zeros(len(bounds) - 1, np.int64),
                            scale=self._radius_scale)
+        return not (yield None)
 
     def flux_density(self, out=None) -> np.ndarray:
         """(V, 3) float64 irradiance estimate E = τ / (π R² N_emitted) (0 before any pass).

@@ -65,18 +65,21 @@ PREVIEW_SECONDS = 2.0
 class Reporter:
     """Wraps the user's progress callback: timing, phases, and the stop request.
 
-    A callback object may set two attributes of the same names (the viewport's session does):
+    A callback object may set three attributes of the same names (the viewport's session does):
     preview_seconds: least time between two preview images of a method whose previews cost
     (FTV's photon passes; default PREVIEW_SECONDS);
     interactive: finer units of work between two stop checks, for a stop within ~0.1 s rather
     than within a second (per-sample methods: chunks of CHUNK / 4 paths; FTV: one photon pass per
-    trace, gather slices of ~0.05 s). The image is the same.
+    trace, gather slices of ~0.05 s). The image is the same;
+    keep_stopped: False when the caller discards a stopped render (the session restarts): a
+    stopped render may then skip making its image (FTV's final accumulation), which is black.
     """
 
     def __init__(self, callback=None):
         self.callback = callback
         self.preview_seconds = float(getattr(callback, "preview_seconds", PREVIEW_SECONDS))
         self.interactive = bool(getattr(callback, "interactive", False))
+        self.keep_stopped = bool(getattr(callback, "keep_stopped", True))
         self.t0 = time.perf_counter()
         self.stop_requested = False
 

@@ -87,6 +87,7 @@ def scaled_scene(scene, scale: int):
 class _Watch:
     """The progress callback of one rung: publishes pass images, asks to stop on any change."""
     interactive = True     # finer units of work between stop checks (Reporter)
+    keep_stopped = False   # a stopped rung is discarded (_render): no final image after a stop
 
     def __init__(self, session, generation: int, scale: int, last_rung: bool, t0: float):
         self.session, self.generation, self.scale, self.last_rung, self.t0 = session, generation, scale, last_rung, t0

@@ -4,12 +4,12 @@ The add-on's test_break() is polled in the progress callback (engine.on_progress
 stop request takes effect is set by how much work runs between two callbacks, plus what runs
 after the callback that returned True. These tests count that work instead of timing it (the
 machine is shared, timings are not reproducible): the units are a bounce of an eye-path chunk or
-of a chunk of glossy-vertex sub-paths (the chunk is dropped when a stop comes inside it), a batch
-of traced photons and a slice of a photon gather (of hit points or of photons). The phases yield
-between units (integrators/ftv/steps.py) and the path driver's hook polls between bounces, so
-each unit is bounded in size (ftv.render.EYE_CHUNK eye paths, CHUNK sub-paths, PHOTON_BATCH
-photons, ~ppm.GATHER_SLICE_SECONDS per slice) and in time (bench/ftv_stop_latency.py measures
-it at 512²). Here the chunk sizes are made small so that a 32² scene has many units in every
+of a chunk of glossy-vertex sub-paths (the chunk is dropped when a stop comes inside it), a bounce of a
+chunk of traced photons (a stop drops the batch) and a slice of a photon gather (of hit points or
+of photons). The phases yield between units (integrators/ftv/steps.py) and the path driver's hook
+polls between bounces, so each unit is bounded in size (ftv.render.EYE_CHUNK eye paths, CHUNK
+sub-paths, PHOTON_CHUNK photons, ~ppm.GATHER_SLICE_SECONDS per slice) and in time
+(bench/ftv_stop_latency.py measures it at 512²). Here the chunk sizes are made small so that a 32² scene has many units in every
 phase.
 """
 from __future__ import annotations
@@ -23,7 +23,8 @@ from native import ppm, render
 from native.integrators import ftv
 from tests.test_ftv import fig12_scene, ftv_settings
 
-HEAVY = ("eye", "pt", "photons", "gather")
+HEAVY = ("eye", "pt", "direct", "photons", "gather")
+UNITS = {"CHUNK": 128, "EYE_CHUNK": 128, "PHOTON_BATCH": 1000, "PHOTON_CHUNK": 256}
 
 
 @pytest.fixture
@@ -46,10 +47,13 @@ def events(monkeypatch):
 
     wrap(ftv.vertices, "eye_paths", "eye", lambda a: len(a[1]))
     wrap(ftv.glossy, "subpath_round", "pt", lambda a: len(a[1]["pix"]))
-    wrap(ftv.render.photon_mod, "trace", "photons", lambda a: len(a[1]))
+    wrap(ftv.render.photon_mod, "bounce_photons", "photons", lambda a: len(a[3].idx))
+    wrap(ftv.render.photon_mod, "emitted", "emit", lambda a: len(a[1]))
+    wrap(ftv.direct, "direct_light", "direct", lambda a: len(a[1]))
     wrap(ppm, "_gather_update", "gather", lambda a: len(a[0].obj))
     wrap(ppm, "_gather_photons", "gather", lambda a: len(a[1].obj))
-    wrap(ppm.HitPoints, "_build_vgrid", "gather")               # the per-photon gather's hit-point grid
+    wrap(ppm.photon_map, "build_classes", "gather")             # the per-photon gather's hit-point grid
+    wrap(ftv.state.FTVState, "sort", "table")                  # the vertex table's sort by object
     wrap(ftv._FTV, "result", "result")
     wrap(ftv._FTV, "preview_steps", "result")
     orig_compile = ppm.compile
@@ -62,10 +66,9 @@ def events(monkeypatch):
             quiet[0] = False
     monkeypatch.setattr(ppm, "compile", compile_quietly)
     # Many small units at 32²: 32 eye chunks, several glossy-vertex chunks per round, one photon
-    # pass per batch, gather slices of 64 hit points.
-    monkeypatch.setattr(ftv.render, "CHUNK", 128)
-    monkeypatch.setattr(ftv.render, "EYE_CHUNK", 128)
-    monkeypatch.setattr(ftv.render, "PHOTON_BATCH", 1000)
+    # pass per batch traced in chunks of 256, gather slices of 64 hit points.
+    for name, size in UNITS.items():
+        monkeypatch.setattr(ftv.render, name, size)
     monkeypatch.setattr(ppm, "GATHER_FIRST_SLICE", 64)
     monkeypatch.setattr(ppm, "GATHER_MIN_SLICE", 64)
     monkeypatch.setattr(ppm, "GATHER_FIRST_PHOTONS", 64)
@@ -75,14 +78,18 @@ def events(monkeypatch):
 
 
 def scene_and_settings():
-    return fig12_scene(32), ftv_settings(ftv_photons=1000, ftv_iterations=4)
+    return fig12_scene(32), ftv_settings(ftv_photons=1000, ftv_iterations=4, ftv_direct_samples=1)
 
 
-def run(events, stop_when=None):
-    """Render; stop_when(progress, events so far) -> bool decides the stop request."""
-    def cb(p):
-        events.append(("cb", p.phase, p.step))
-        return bool(stop_when and stop_when(p, events))
+def run(events, stop_when=None, keep_stopped=True):
+    """Render; stop_when(progress, events so far) -> bool decides the stop request;
+    keep_stopped: the callback's Reporter.keep_stopped (False: the viewport's session)."""
+    class Callback:
+        def __call__(self, p):
+            events.append(("cb", p.phase, p.step))
+            return bool(stop_when and stop_when(p, events))
+    cb = Callback()
+    cb.keep_stopped = keep_stopped
     s, st = scene_and_settings()
     return render(s, st, progress=cb)
 
@@ -91,25 +98,36 @@ def last_work(events):
     return next((e[0] for e in reversed(events) if e[0] != "cb"), None)
 
 
-def test_at_most_one_unit_of_work_between_callbacks(events):
+def test_at_most_one_unit_of_work_between_callbacks(events, monkeypatch):
     res = run(events)
     assert not res.stopped
     kinds = {e[0] for e in events}
     assert set(HEAVY) <= kinds, kinds        # every phase ran, in several units
     assert sum(e[0] == "eye" for e in events) == 32
-    assert sum(e[0] == "photons" for e in events) == 4
+    # Each unit no larger than its chunk: the bound on the work a stop request waits for.
+    size = {"eye": UNITS["EYE_CHUNK"], "pt": UNITS["CHUNK"], "direct": UNITS["CHUNK"], "photons": UNITS["PHOTON_CHUNK"]}
+    for kind, n, *_ in events:
+        assert kind not in size or 0 < n <= size[kind], (kind, n)
+    # 4 passes of 1000 photons, each emitted in 4 chunks (3 × 256 + 232) traced bounce by bounce.
+    assert [e[1] for e in events if e[0] == "emit"] == [256, 256, 256, 232] * 4
+    assert sum(e[0] == "photons" for e in events) > 2 * 16
     n_slices = sum(e[0] == "gather" for e in events)
     assert n_slices > 4 * 4, "gathers were not sliced"
     between = 0
     for e in events:
         if e[0] == "cb":
             between = 0
-        elif e[0] in HEAVY or e[0] == "result":
+        elif e[0] in HEAVY or e[0] in ("result", "table"):
             between += 1
             assert between <= 1, f"two units of work without a stop check: {events}"
+    # The units' sizes do not change the image (the chunks' deposits, sums and sub-paths are
+    # those of whole passes, bit for bit).
+    monkeypatch.undo()
+    s, st = scene_and_settings()
+    np.testing.assert_array_equal(res.image, render(s, st).image)
 
 
-@pytest.mark.parametrize("where", ["eye", "pt", "photons", "gather"])
+@pytest.mark.parametrize("where", ["eye", "pt", "direct", "photons", "gather"])
 def test_stop_ends_after_the_callback_that_asked(events, where):
     """Stop at the 2nd callback after a unit of `where` began: nothing but the final accumulation
     runs after. Eye paths and glossy sub-paths are polled between bounces, so there the stop
@@ -131,7 +149,8 @@ def test_stop_ends_after_the_callback_that_asked(events, where):
     res = run(events, stop_when)
     assert state["at"] is not None, f"no callback after a unit of {where}"
     after = events[state["at"]:]
-    assert [e[0] for e in after] == ["result"], after     # the final accumulation, once
+    # The final accumulation, once (after an eye-phase stop, the vertex table of the paths traced).
+    assert [e[0] for e in after] == (["table", "result"] if where == "eye" else ["result"]), after
     assert res.stopped
     img = res.image[..., :3]
     assert np.isfinite(img).all() and img.mean() > 0
@@ -140,12 +159,31 @@ def test_stop_ends_after_the_callback_that_asked(events, where):
         assert res.samples == 0 and res.state.counts.max() == 1   # 2 of 32 chunks of 128 paths, the 3rd dropped
     elif where == "pt":
         assert info["pt_samples_per_vertex"] <= 1 and "photon_passes" not in info
+    elif where == "direct":
+        assert info["pt_samples_per_vertex"] == 8 and "direct_samples_per_vertex" in info
+        assert "photon_passes" not in info
     elif where == "photons":
-        assert info["photon_passes"] == 1           # the 2nd batch was traced, never gathered
+        assert info["photon_passes"] == 0           # the 1st batch's trace was dropped part-way
     else:
         # Stopped inside the first pass's gather: the hit points it did not reach leave that
         # pass's photons out of their estimate, the others keep it.
         assert info["photon_passes"] == 0 and info.get("photon_pass_partial")
+
+
+@pytest.mark.parametrize("where", ["eye", "photons"])
+def test_a_discarded_stopped_render_makes_no_image(events, where):
+    """The session discards a stopped render (Reporter.keep_stopped False): after the callback
+    that asked, no unit of work runs, not even the vertex table or the final accumulation."""
+    at = []
+
+    def stop_when(p, ev):
+        if not at and sum(e[0] == where for e in ev) == (3 if where == "eye" else 1):
+            at.append(len(ev))
+            return True
+        return False
+    res = run(events, stop_when, keep_stopped=False)
+    assert at and events[at[0]:] == [] and res.stopped
+    assert res.state is None and not res.image.any()
 
 
 def test_stop_mid_gather_keeps_estimates_consistent(monkeypatch):
@@ -206,7 +244,7 @@ def test_stop_mid_gather_keeps_estimates_consistent(monkeypatch):
     per["one"].add_pass(ppos, pngs, ppow, pobj, K)
     polls.clear()
     assert per["sliced"].add_pass(ppos, pngs, ppow, pobj, K, should_stop=lambda: polls.append(1) or False)
-    assert len(polls) == 1 + 5                                  # after the grid's build, between 500 x 6 photons
+    assert len(polls) == 3 + 5                                  # 3 in the grid's build, 5 between 500 x 6 photons
     polls.clear()
     assert not per["cut"].add_pass(ppos, pngs, ppow, pobj, K, should_stop=lambda: polls.append(1) or len(polls) == 4)
     assert per["cut"].emitted == 0 and (per["cut"].N == 0).all() and (per["cut"].tau == 0).all()

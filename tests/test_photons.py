@@ -260,7 +260,7 @@ def test_kernels_trace_the_photons_of_the_numpy_oracle(monkeypatch):
     glossy, glass and diffuse surfaces, a spot with a radius (its cone factor at the first hit),
     an area light that absorbs photons and an emissive triangle, with and without the first hit;
     the same deposits, bit for bit, on one thread as on all (every kernel call split into chunks
-    over the threads, however few rows)."""
+    over the threads, however few rows) and traced in chunks of photons (photons.trace_steps)."""
     from native.kernels import sched
     from tests import photons_reference
     monkeypatch.setattr(sched, "SERIAL_BELOW", 1)
@@ -298,5 +298,24 @@ def test_kernels_trace_the_photons_of_the_numpy_oracle(monkeypatch):
             sched.set_threads(before)
         for f in photons.Deposits.__slots__:
             np.testing.assert_array_equal(getattr(a, f), getattr(c, f))
+        # Traced in chunks of 1000 photons (across the passes of 1024), a stop check after each
+        # bounce of a chunk: the same deposits in the same order, bit for bit; a stop drops them.
+        steps = photons.trace_steps(*args, chunk=1000)
+        checks = 0
+        try:
+            next(steps)
+            while True:
+                checks += 1
+                steps.send(False)
+        except StopIteration as e:
+            d = e.value
+        assert checks > 5 * 2                               # 5 chunks, more than 2 bounces each
+        for f in photons.Deposits.__slots__:
+            np.testing.assert_array_equal(getattr(a, f), getattr(d, f))
+        steps = photons.trace_steps(*args, chunk=1000)
+        next(steps)
+        with pytest.raises(StopIteration) as stopped:
+            steps.send(True)
+        assert stopped.value.value is None
     finally:
         ctx.close()

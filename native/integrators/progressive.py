@@ -170,6 +170,9 @@ def run(ctx, estimate, reporter, phase="Path tracing", pass_names=(), finish=Non
         bad, stopped = accumulate(ctx, estimate, film, a, b, on_chunk=on_chunk, parts=parts)
         nan_count += bad
         if stopped:
+            if not getattr(reporter, "keep_stopped", True):   # the caller discards it: no image
+                return Result(image=np.zeros((H, W, 4), np.float32), samples=done, stopped=True,
+                              nan_count=nan_count, timings={phase: time.perf_counter() - t0})
             break
         done = b
         reporter((p_i + 1) / len(schedule), phase, p_i + 1, len(schedule), result=result())

@@ -19,17 +19,21 @@ from ... import photons as photon_mod
 from ... import ppm
 from ...kernels import ftv_radiance as radiance_kernels
 from ...kernels.sched import run as _run
+from ...result import Result
 from ...settings import SPEC_BY_NAME
 from .. import path
 from . import direct, glossy, vertices
 from .state import EMISSION_VERTEX, GLOSSY_VERTEX, PHOTON_VERTEX, FTVState, accumulate, accumulate_steps
 from .steps import Runner, Step
 
-CHUNK = 1 << 15                       # glossy-vertex sub-paths (and direct-light samples) per step
+CHUNK = 1 << 13                       # glossy-vertex sub-paths (and direct-light samples) per step
 # Eye paths per stop check: ~0.13 s at 512² on the shared machine (the image does not depend on it).
 EYE_CHUNK = 1 << 15
 INTERACTIVE_SLICE_SECONDS = 0.025     # gather slices between stop checks for an interactive caller
 PHOTON_BATCH = 1 << 16                # photons traced together (several passes when passes are small)
+# Photons per stop check of a batch's trace (one bounce of this many between two checks; the
+# deposits do not depend on it, photons.trace_steps).
+PHOTON_CHUNK = 1 << 13
 
 
 def _object_diagonals(ctx) -> np.ndarray:
@@ -61,6 +65,7 @@ class _FTV:
         self.direct_n = None                    # samples per vertex of the NEE direct light, or None
         self.hp = None                          # the photon phase's ppm.HitPoints
         self.runner = Runner(self.report, lambda: self.stopped)
+        self.keep_stopped = getattr(reporter, "keep_stopped", True)   # False: a stopped render makes no image
 
     def report(self, frac, phase, step=0, steps=0, result=None) -> bool:
         if self.reporter(frac, phase, step, steps, result=result):
@@ -101,6 +106,11 @@ class _FTV:
 
     def finish(self) -> Result:
         """The radiance of every vertex and the accumulation, after the phases (or a stop)."""
+        if self.stopped and not self.keep_stopped:
+            # The caller discards a stopped render (Reporter.keep_stopped): no final image.
+            s = self.ctx.scene
+            return Result(image=np.zeros((s.height, s.width, 4), np.float32), stopped=True,
+                          nan_count=self.nan_count, timings=dict(self.timings), warnings=list(self.warnings))
         t0 = time.perf_counter()
         self.report(0.98, "Accumulation")
         res = self.result()
@@ -151,7 +161,9 @@ class _FTV:
                 col.add(parts, expect=(col.n + sum(len(q[0]) for q in parts)) * total // c1 + EYE_CHUNK)
             if (yield Step((c_i + 1) / n_chunks, c_i + 1, n_chunks)):
                 break
-        self._build_vertices(*cols)
+        if self.stopped and not self.keep_stopped:
+            return
+        yield from self.build_vertex_steps(*cols)       # stop checks between its parts
         self.timings["Ray tracing"] = time.perf_counter() - t0
 
     def scene_arrays(self):
@@ -160,6 +172,16 @@ class _FTV:
         return self.ctx.arrays(skip_remap_emitters=vertices.remap_emitters(self.ctx))
 
     def _build_vertices(self, photon_cols, glossy_cols, emission_cols):
+        """The vertex tables from the eye phase's columns (build_vertex_steps in one piece)."""
+        steps = self.build_vertex_steps(photon_cols, glossy_cols, emission_cols)
+        try:
+            while True:
+                next(steps)
+        except StopIteration:
+            pass
+
+    def build_vertex_steps(self, photon_cols, glossy_cols, emission_cols):
+        """The columns as dicts, then the state's vertex table (vertex_table_steps)."""
         self.ppm_v = {name: photon_cols.column(i) for i, (name, _tail, _dt) in enumerate(vertices.PHOTON_COLUMNS)}
         cf, ci = glossy_cols.column(2), glossy_cols.column(3)
         verts = {"pix": glossy_cols.column(0), "idx": glossy_cols.column(1)}
@@ -169,12 +191,23 @@ class _FTV:
             verts[key] = ci[:, c]
         self.pt_v = verts
         self.emit_v = {name: emission_cols.column(i) for i, (name, _tail, _dt) in enumerate(vertices.EMISSION_COLUMNS)}
-        self.set_vertices(self.ppm_v, self.pt_v, self.emit_v)
+        return (yield from self.vertex_table_steps(self.ppm_v, self.pt_v, self.emit_v))
 
     def set_vertices(self, ppm_v, pt_v, emit_v):
         """Take the remapping vertices (dicts of column arrays: photon-mapping, path-tracing,
         emission-only) and make the state's vertex table (a cluster client passes the blocks'
         vertices concatenated)."""
+        steps = self.vertex_table_steps(ppm_v, pt_v, emit_v)
+        try:
+            while True:
+                next(steps)
+        except StopIteration:
+            pass
+
+    def vertex_table_steps(self, ppm_v, pt_v, emit_v):
+        """set_vertices with a stop check (yield None) between its parts (~1.6 M rows at 512²).
+        After a stop the table is still finished (the stopped render's image needs it), unless
+        the caller discards a stopped render (keep_stopped False): then it returns False."""
         self.ppm_v, self.pt_v, self.emit_v = ppm_v, pt_v, emit_v
         n1, n2, n3 = len(self.ppm_v["pix"]), len(self.pt_v["pix"]), len(self.emit_v["pix"])
         self.pt_num = np.zeros((n2, 3))
@@ -191,6 +224,8 @@ class _FTV:
         if bad.any():
             self.nan_count += int(bad.sum())
             atten[bad] = 0.0
+        if (yield None) and not self.keep_stopped:
+            return False
         V_all = n1 + n2 + n3
         self.state = FTVState(
             width=self.ctx.scene.width, height=self.ctx.scene.height, counts=self.counts,
@@ -202,10 +237,13 @@ class _FTV:
             kind=np.concatenate([np.full(n1, PHOTON_VERTEX, np.int8), np.full(n2, GLOSSY_VERTEX, np.int8),
                                  np.full(n3, EMISSION_VERTEX, np.int8)]),
             atten=atten, radiance=None, y=None, names=list(self.ctx.remap.names))
+        if (yield None) and not self.keep_stopped:
+            return False
         self.state.sort()
         self.state.radiance = np.zeros((V_all, 3), np.float32)
         self.state.y = np.zeros(V_all)
         self.state.info.update(ppm_vertices=n1, pt_vertices=n2, emission_vertices=n3)
+        return True
 
     # -- phase 2b: path-tracing vertices -----------------------------------------------------------
     def pt_steps(self):
@@ -293,7 +331,7 @@ class _FTV:
 
     # -- phase 2a: photons -------------------------------------------------------------------------
     def photon_steps(self):
-        """Batches of photon passes: trace a batch (a stop then drops it, never gathered), gather
+        """Batches of photon passes: trace a batch in chunks (a stop then drops it, never gathered), gather
         each of its passes (stop checks between the slices of a long gather), and a preview image
         every preview_seconds (stop checks before it and between its objects)."""
         ctx, st = self.ctx, self.st
@@ -328,9 +366,11 @@ class _FTV:
                 ta = time.perf_counter()
                 pass_ids = np.repeat(passes, n_ph)
                 photon_ids = np.tile(np.arange(n_ph, dtype=np.int64), len(passes))
-                dep = photon_mod.trace(ctx, pass_ids, photon_ids, deposit, st.max_bounces,
-                                       skip_direct=self.direct_n is not None)
+                dep = yield from photon_mod.trace_steps(ctx, pass_ids, photon_ids, deposit, st.max_bounces,
+                                                        skip_direct=self.direct_n is not None, chunk=PHOTON_CHUNK)
                 t_trace += time.perf_counter() - ta
+                if dep is None:                                   # stopped part-way: the batch is dropped
+                    break
                 if (yield Step(done / n_pass, done, n_pass)):
                     break
                 order = np.argsort(dep.pass_id, kind="stable")

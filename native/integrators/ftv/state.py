@@ -53,7 +53,7 @@ class FTVState:
     def sort(self):
         """Permute the vertex arrays so that each object's vertices are one slice."""
         self.contributions.clear()
-        order = np.argsort(self.obj, kind="stable")
+        order = stable_order(self.obj, len(self.names))
         for name in ("pixel", "obj", "kind", "atten", "radiance", "y"):
             if getattr(self, name) is not None:
                 setattr(self, name, np.ascontiguousarray(getattr(self, name)[order]))
@@ -74,6 +74,14 @@ class FTVState:
     def nbytes(self) -> int:
         return int(sum(getattr(self, n).nbytes for n in ("counts", "nontarget", "pixel", "obj", "kind", "atten",
                                                            "radiance", "y", "order")))
+
+
+def stable_order(obj: np.ndarray, n_objects: int) -> np.ndarray:
+    """(V,) int64: the stable sort of obj (V,) ints in [0, n_objects) — np.argsort(obj,
+    kind="stable"), by numpy's radix sort when the ids fit in 16 bits (one pass over the rows,
+    ~10× faster than the merge sort at a million rows; the same permutation)."""
+    key = obj.astype(np.int16) if n_objects < (1 << 15) else obj
+    return np.argsort(key, kind="stable")
 
 
 def _frozen(a: np.ndarray) -> np.ndarray:
