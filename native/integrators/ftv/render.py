@@ -24,9 +24,9 @@ from ...settings import SPEC_BY_NAME
 from .. import path
 from . import direct, glossy, vertices
 from .state import EMISSION_VERTEX, GLOSSY_VERTEX, PHOTON_VERTEX, FTVState, accumulate, accumulate_steps
-from .steps import Runner, Step
+from .steps import Runner, Step, to_end
 
-CHUNK = 1 << 13                       # glossy-vertex sub-paths (and direct-light samples) per step
+CHUNK = 1 << 15                       # glossy-vertex sub-paths (and direct-light samples) per step
 # Eye paths per stop check: ~0.13 s at 512² on the shared machine (the image does not depend on it).
 EYE_CHUNK = 1 << 15
 INTERACTIVE_SLICE_SECONDS = 0.025     # gather slices between stop checks for an interactive caller
@@ -173,12 +173,7 @@ class _FTV:
 
     def _build_vertices(self, photon_cols, glossy_cols, emission_cols):
         """The vertex tables from the eye phase's columns (build_vertex_steps in one piece)."""
-        steps = self.build_vertex_steps(photon_cols, glossy_cols, emission_cols)
-        try:
-            while True:
-                next(steps)
-        except StopIteration:
-            pass
+        to_end(self.build_vertex_steps(photon_cols, glossy_cols, emission_cols))
 
     def build_vertex_steps(self, photon_cols, glossy_cols, emission_cols):
         """The columns as dicts, then the state's vertex table (vertex_table_steps)."""
@@ -197,12 +192,7 @@ class _FTV:
         """Take the remapping vertices (dicts of column arrays: photon-mapping, path-tracing,
         emission-only) and make the state's vertex table (a cluster client passes the blocks'
         vertices concatenated)."""
-        steps = self.vertex_table_steps(ppm_v, pt_v, emit_v)
-        try:
-            while True:
-                next(steps)
-        except StopIteration:
-            pass
+        to_end(self.vertex_table_steps(ppm_v, pt_v, emit_v))
 
     def vertex_table_steps(self, ppm_v, pt_v, emit_v):
         """set_vertices with a stop check (yield None) between its parts (~1.6 M rows at 512²).

@@ -16,6 +16,7 @@ from ...kernels import remap as remap_kernels
 from ...kernels.sched import run as _run
 from ...remap import RemapTable
 from ...result import Result
+from .steps import to_end
 
 # Vertex kinds.
 PHOTON_VERTEX, GLOSSY_VERTEX, EMISSION_VERTEX = 0, 1, 2
@@ -46,8 +47,9 @@ class FTVState:
     order: np.ndarray = None
     obj_start: np.ndarray = None
     info: dict = field(default_factory=dict)
-    # accumulate's per-object sums (n, 3) float64 and passes by remap record, for the radiance
-    # they were made from: re-texturing after one object's ramp changed recomputes that object alone.
+    # accumulate's per-object sums (n, 3) float64 and passes by remap record (int keys), for the
+    # radiance they were made from: re-texturing after one object's ramp changed recomputes that
+    # object alone; and its non-target pass and buffers (str keys).
     contributions: dict = field(default_factory=dict, repr=False, compare=False)
 
     def sort(self):
@@ -68,7 +70,10 @@ class FTVState:
         """Set the radiance from (V, 3) float64 rows in the state's sorted order."""
         self.radiance = rad.astype(np.float32)
         self.y = np.maximum(luminance(rad), 0.0)
-        self.contributions.clear()
+        # The objects' sums were made from the old radiance; the non-target pass and the buffers
+        # (keys of arrays the state still holds) stay.
+        for k in [k for k in self.contributions if isinstance(k, int)]:
+            del self.contributions[k]
 
     @property
     def nbytes(self) -> int:
@@ -96,11 +101,20 @@ RETEXTURE_BLOCK = 1 << 16
 RETEXTURE_BLOCKS = 4
 
 
-def _blocks(pixel, y, atten, o, remap: RemapTable, n_pixels: int) -> np.ndarray:
+def _blocks(pixel, y, atten, o, remap: RemapTable, n_pixels: int, cache=None) -> np.ndarray:
     """(B, n_pixels, 3) float64: block b's Σ atten · w · t(u(y)) per pixel over its vertices
-    (kernels/remap.retexture); B ≤ RETEXTURE_BLOCKS depends on the vertex count alone."""
+    (kernels/remap.retexture); B ≤ RETEXTURE_BLOCKS depends on the vertex count alone.
+    cache: a dict keeping the buffer between calls (zeroed again, not allocated: ~25 MB at 512²
+    whose fresh pages cost more than the zeroing); the result is valid until the next call."""
     blocks = max(1, min(RETEXTURE_BLOCKS, len(pixel) // RETEXTURE_BLOCK))
-    out = np.zeros((blocks, n_pixels, 3))
+    shape = (blocks, n_pixels, 3)
+    out = None if cache is None else cache.get("blocks")
+    if out is None or out.shape != shape:
+        out = np.zeros(shape)
+        if cache is not None:
+            cache["blocks"] = out
+    else:
+        out.fill(0.0)
     if len(pixel):
         _run(remap_kernels.retexture, blocks, np.ascontiguousarray(pixel, np.int32),
              np.ascontiguousarray(y, np.float64), np.ascontiguousarray(atten, np.float32), int(o), remap.record, out,
@@ -134,12 +148,7 @@ def accumulate(state: FTVState, remap: RemapTable, timings=None, stopped=False, 
                nan_count=0) -> Result:
     """Phase 3: pixel = non-target + Σ attenuation · w · t(u) over the pixel's vertices / rays
     (accumulate_steps run to its end)."""
-    steps = accumulate_steps(state, remap, timings, stopped, warnings, nan_count)
-    try:
-        while True:
-            next(steps)
-    except StopIteration as e:
-        return e.value
+    return to_end(accumulate_steps(state, remap, timings, stopped, warnings, nan_count))
 
 
 def accumulate_steps(state: FTVState, remap: RemapTable, timings=None, stopped=False, warnings=None, nan_count=0):
@@ -178,7 +187,7 @@ def accumulate_steps(state: FTVState, remap: RemapTable, timings=None, stopped=F
             cache.pop(o, None)                         # its slot is rewritten now
             mean = np.empty((n, 3), np.float32)
             if remap.enabled[o]:
-                blocks = _blocks(state.pixel[a:b], state.y[a:b], state.atten[a:b], o, remap, n)
+                blocks = _blocks(state.pixel[a:b], state.y[a:b], state.atten[a:b], o, remap, n, cache)
             else:
                 # The object is no longer remapped: its vertices show their radiance unconverted.
                 val = state.atten[a:b].astype(np.float64) * state.radiance[a:b]

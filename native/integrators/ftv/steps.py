@@ -70,3 +70,13 @@ class Runner:
                 msg = steps.send(self._ask())
         except StopIteration as e:
             return e.value
+
+
+def to_end(steps: Steps) -> Any:
+    """Run a phase (or a part of one) to its end without stop requests; returns its value."""
+    try:
+        next(steps)
+        while True:
+            steps.send(False)
+    except StopIteration as e:
+        return e.value
