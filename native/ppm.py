@@ -209,9 +209,10 @@ class HitPoints:
         if self._vgrid is None and self.strategy != "hit points":
             # The per-photon gather's first hit-point grid, with stop checks between its parts
             # and after it: a stop drops the pass.
+            # The hit points' data is copied into grid order only when the per-photon gather runs.
             V = len(self)
             self._M, self._Phi, self._touched = np.zeros(V, np.int64), np.zeros((V, 3)), np.zeros(V, np.int64)
-            if not (yield from self._vgrid_steps()):
+            if not (yield from self._vgrid_steps(copies=False)):
                 return False
             self._occupied = int((self._vgrid["count"] > 0).sum())
         centric = self._photon_centric(K)
@@ -260,6 +261,9 @@ class HitPoints:
         self._passes += 1
         if self._passes >= 2 * self._vgrid["built_after"]:
             if not (yield from self._vgrid_steps()):    # stopped during or after the rebuild: the pass is dropped
+                return False
+        elif self._vgrid["pos"] is None:
+            if not (yield from self._vgrid_copy_steps()):
                 return False
         g = self._vgrid
         self.found[:] = 0
@@ -329,29 +333,43 @@ class HitPoints:
         except StopIteration:
             pass
 
-    def _vgrid_steps(self):
+    def _vgrid_steps(self, copies: bool = True):
         """_build_vgrid as a generator of the step/stop protocol: a stop check (yield None) after
-        the grid kernel, after the first copies and after the grid is in place. Sent True before
-        that, the grid is not replaced (the old one stays valid: radii only shrink) and False is
-        returned; else True."""
+        the grid kernel and after the grid is in place (and between its copies, _vgrid_copy_steps).
+        Sent True before that, the grid is not replaced (the old one stays valid: radii only
+        shrink) and False is returned; else True. copies False: the hit points' positions,
+        normals and objects are left to _vgrid_copy_steps (pos None until then)."""
         V = len(self)
         h0 = float(np.sqrt(self.R2.max()))
         mask = (1 << max(4, int(np.ceil(np.log2(max(V // 4, 1)))))) - 1    # many hit points per cell
         cells, klass, order, start, count, per_class = photon_map.build_classes(self.pos, self.R2, 1.0 / h0, GRID_CLASSES, mask)
-        if (yield None):
-            return False
-        pos, ngs = np.ascontiguousarray(self.pos[order]), np.ascontiguousarray(self.ngs[order])
+        R2 = np.ascontiguousarray(self.R2[order])
         if (yield None):
             return False
         T = sched.threads()
         bounds = (np.arange(T + 1, dtype=np.int64) * V) // T                  # (T + 1,) slots per thread block
-        self._vgrid = dict(order=order, cells=cells, klass=klass, start=start, count=count, mask=mask,
-                           inv_h0=1.0 / h0, per_class=per_class, built_after=max(self._passes, 1),
-                           pos=pos, ngs=ngs, obj=np.ascontiguousarray(self.obj[order]),
-                           R2=np.ascontiguousarray(self.R2[order]),
-                           bounds=bounds, n_touched=np.zeros(len(bounds) - 1, np.int64),
-                           scale=self._radius_scale)
+        grid = dict(order=order, cells=cells, klass=klass, start=start, count=count, mask=mask,
+                    inv_h0=1.0 / h0, per_class=per_class, built_after=max(self._passes, 1),
+                    pos=None, ngs=None, obj=None, R2=R2,
+                    bounds=bounds, n_touched=np.zeros(len(bounds) - 1, np.int64), scale=self._radius_scale)
+        if copies:
+            old, self._vgrid = self._vgrid, grid
+            if not (yield from self._vgrid_copy_steps(final_check=False)):
+                self._vgrid = old
+                return False
+        self._vgrid = grid
         return not (yield None)
+
+    def _vgrid_copy_steps(self, final_check: bool = True):
+        """The hit points' positions, normals and objects copied into the grid's order, a stop
+        check (yield None) between; stopped, the grid keeps pos None and False is returned."""
+        g = self._vgrid
+        pos = np.ascontiguousarray(self.pos[g["order"]])
+        if (yield None):
+            return False
+        ngs, obj = np.ascontiguousarray(self.ngs[g["order"]]), np.ascontiguousarray(self.obj[g["order"]])
+        g["pos"], g["ngs"], g["obj"] = pos, ngs, obj
+        return not final_check or not (yield None)
 
     def flux_density(self, out=None) -> np.ndarray:
         """(V, 3) float64 irradiance estimate E = τ / (π R² N_emitted) (0 before any pass).

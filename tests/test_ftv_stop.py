@@ -244,7 +244,7 @@ def test_stop_mid_gather_keeps_estimates_consistent(monkeypatch):
     per["one"].add_pass(ppos, pngs, ppow, pobj, K)
     polls.clear()
     assert per["sliced"].add_pass(ppos, pngs, ppow, pobj, K, should_stop=lambda: polls.append(1) or False)
-    assert len(polls) == 3 + 5                                  # 3 in the grid's build, 5 between 500 x 6 photons
+    assert len(polls) == 4 + 5                                  # 4 in the grid's build, 5 between 500 x 6 photons
     polls.clear()
     assert not per["cut"].add_pass(ppos, pngs, ppow, pobj, K, should_stop=lambda: polls.append(1) or len(polls) == 4)
     assert per["cut"].emitted == 0 and (per["cut"].N == 0).all() and (per["cut"].tau == 0).all()

@@ -413,9 +413,8 @@ class _FTV:
 
     def deposit(self) -> np.ndarray:
         """(O,) bool: the objects photons are deposited on (those with photon-mapping vertices)."""
-        deposit = np.zeros(len(self.ctx.scene.objects), bool)
-        deposit[np.unique(self.ppm_v["obj"])] = True
-        return deposit
+        O = len(self.ctx.scene.objects)
+        return np.bincount(self.ppm_v["obj"], minlength=O)[:O] > 0      # (O,) bool, one pass over the vertices
 
     # -- phase 3 -----------------------------------------------------------------------------------
     def radiance(self):
