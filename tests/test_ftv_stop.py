@@ -4,17 +4,16 @@ The add-on's test_break() is polled in the progress callback (engine.on_progress
 stop request takes effect is set by how much work runs between two callbacks, plus what runs
 after the callback that returned True. These tests count that work instead of timing it (the
 machine is shared, timings are not reproducible): the units are a bounce of an eye-path chunk or
-of a chunk of glossy-vertex sub-paths (the chunk is dropped when a stop comes inside it), a bounce of a
-chunk of traced photons (a stop drops the batch) and a slice of a photon gather (of hit points or
-of photons). The phases yield between units (integrators/ftv/steps.py) and the path driver's hook
-polls between bounces, so each unit is bounded in size (ftv.render.EYE_CHUNK eye paths, CHUNK
-sub-paths, PHOTON_CHUNK photons, ~ppm.GATHER_SLICE_SECONDS per slice) and in time
-(bench/ftv_stop_latency.py measures it at 512²). Here the chunk sizes are made small so that a 32² scene has many units in every
-phase.
+of a chunk of glossy-vertex sub-paths or direct-light samples (the chunk is dropped when a stop comes inside
+it), a bounce of a chunk of traced photons (a stop drops the batch), a slice of a photon gather
+(of hit points or of photons), the hit-point grid's kernel and the vertex table's sort. The
+phases yield between units (integrators/ftv/steps.py) and the path driver's hook polls between
+bounces, so each unit is bounded in size (ftv.render.EYE_CHUNK eye paths, CHUNK sub-paths,
+PHOTON_CHUNK photons, ~ppm.GATHER_SLICE_SECONDS per slice); their time at 512² is a benchmark
+(bench/ftv_stop_latency.py, docs/benchmarks.md). Here the chunk sizes are made small so that a
+32² scene has many units in every phase.
 """
 from __future__ import annotations
-
-import time
 
 import numpy as np
 import pytest
@@ -253,30 +252,3 @@ def test_stop_mid_gather_keeps_estimates_consistent(monkeypatch):
         np.testing.assert_array_equal(getattr(per["sliced"], a), getattr(per["one"], a))
         np.testing.assert_array_equal(getattr(per["cut"], a), getattr(per["one"], a))
     np.testing.assert_allclose(per["one"].tau, one.tau, rtol=1e-12)   # the per-hit-point gather's sums
-
-
-def test_stop_mid_ftv_returns_within_a_second():
-    """Timing, with a wide margin. A request made 0.2 s into the photon passes (between two
-    callbacks, as Esc would be) at 128² with the default chunk sizes and Table 1's fig10 budget:
-    the next callback comes within one unit of work (a photon pass's trace of 20 000 photons or
-    a gather slice, 0.05-0.3 s here) and the final accumulation takes ~0.02 s, so 1 s leaves a margin of
-    3x or more on a loaded 2-core machine (the best of two tries guards against a stall)."""
-    s = fig12_scene(128)
-    st = ftv_settings(ftv_rays_per_pixel=4, ftv_photons=20000, ftv_iterations=100)     # Table 1's fig10 budget
-    render(fig12_scene(16), ftv_settings(ftv_photons=500, ftv_iterations=1))   # kernels compiled
-    best = np.inf
-    for _ in range(2):
-        t = {}
-
-        def cb(p):
-            now = time.perf_counter()
-            if p.phase == "Photon pass" and "req" not in t:
-                t["req"] = now + 0.2
-            return "req" in t and now >= t["req"]
-        res = render(s, st, progress=cb)
-        assert res.stopped and res.state.info["photon_passes"] < 100
-        best = min(best, time.perf_counter() - t["req"])
-        if best < 1.0:
-            break
-    print(f"stop request to return: {best:.3f} s")
-    assert best < 1.0, f"a stop request took {best:.2f} s to end the render"
