@@ -126,7 +126,8 @@ def part_stop(args):
     rows = []
     for method in args.methods.split(","):
         st = native.Settings(method=method, samples=1 << 16, ftv_iterations=1 << 16)
-        phase = "Photon pass" if method == "FTV" else "Path tracing"
+        from native.integrators import registry
+        phase = "Photon pass" if method == "FTV" else registry.per_sample(method).phase
         session = Session(scales=(4, 1))
         rng = random.Random(0)
         lat = []

@@ -338,6 +338,8 @@ class _FTV:
         self.hp = self.hit_points()
         if not ctx.lights.has_lights:
             return
+        if (yield None):                        # a stop check after making the hit points (~1.5 M at 512²)
+            return
         deposit = self.deposit()
         n_ph, n_pass = st.ftv_photons, st.ftv_iterations
         # Small passes are traced several at a time (throughput); an interactive caller gets one
