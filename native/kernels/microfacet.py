@@ -1,5 +1,6 @@
 """numba GGX microfacet terms: D, Smith Λ (height-correlated G2 = 1 / (1 + Λo + Λi)), visible-normal
-sampling (Heitz 2018), reflection and refraction about a microfacet normal, rough glass (Walter et
+sampling (Heitz 2018), their anisotropic forms (αx along the tangent, αy along the bitangent of the
+local frame; Heitz 2014 Eqs. 83 and 86), reflection and refraction about a microfacet normal, rough glass (Walter et
 al. 2007 without 1/η² scaling) and the Multiscatter GGX factor (native/albedo.py)."""
 from __future__ import annotations
 
@@ -53,6 +54,68 @@ def sample_vndf(wo, alpha, u0, u1):
     nh = (p1 * t1[0] + p2 * t2[0] + p3 * vh[0], p1 * t1[1] + p2 * t2[1] + p3 * vh[1],
           p1 * t1[2] + p2 * t2[2] + p3 * vh[2])
     return normalize((alpha * nh[0], alpha * nh[1], max(nh[2], 1e-7)))
+
+
+@njit(**_J)
+def ggx_D_aniso(h, ax, ay):
+    """Anisotropic GGX distribution of a local half vector h (Heitz 2014 Eq. 85):
+    D = 1 / (π αx αy (hx²/αx² + hy²/αy² + hz²)²). Equals ggx_D(hz, α²) at αx = αy = α."""
+    if not h[2] > 0:
+        return 0.0
+    sx = h[0] / ax
+    sy = h[1] / ay
+    d = sx * sx + sy * sy + h[2] * h[2]
+    return 1.0 / (PI * ax * ay * d * d)
+
+
+@njit(**_J)
+def ggx_lambda_aniso(w, ax, ay):
+    """Smith Λ of a local direction w for anisotropic GGX (Heitz 2014 Eq. 86): the isotropic Λ
+    with α² tan²θ replaced by (αx² wx² + αy² wy²) / wz²."""
+    c2 = max(w[2] * w[2], 1e-12)
+    s = (ax * ax * w[0] * w[0] + ay * ay * w[1] * w[1]) / c2
+    return 0.5 * (math.sqrt(1.0 + s) - 1.0)
+
+
+@njit(**_J)
+def sample_vndf_aniso(wo, ax, ay, u0, u1):
+    """Visible-normal sample of anisotropic GGX for local wo with wo.z > 0 (Heitz 2018: stretch wo
+    by (αx, αy, 1), sample the hemisphere's visible normals, unstretch)."""
+    vh = normalize((ax * wo[0], ay * wo[1], wo[2]))
+    lensq = vh[0] * vh[0] + vh[1] * vh[1]
+    if lensq > 1e-14:
+        inv = 1.0 / math.sqrt(max(lensq, 1e-30))
+        t1 = (-vh[1] * inv, vh[0] * inv, 0.0)
+    else:
+        t1 = (1.0, 0.0, 0.0)
+    t2 = cross(vh, t1)
+    r = math.sqrt(u0)
+    phi = 2.0 * PI * u1
+    p1 = r * math.cos(phi)
+    p2 = r * math.sin(phi)
+    s = 0.5 * (1.0 + vh[2])
+    p2 = (1.0 - s) * math.sqrt(max(0.0, 1.0 - p1 * p1)) + s * p2
+    p3 = math.sqrt(max(0.0, 1.0 - p1 * p1 - p2 * p2))
+    nh = (p1 * t1[0] + p2 * t2[0] + p3 * vh[0], p1 * t1[1] + p2 * t2[1] + p3 * vh[1],
+          p1 * t1[2] + p2 * t2[2] + p3 * vh[2])
+    return normalize((ax * nh[0], ay * nh[1], max(nh[2], 1e-7)))
+
+
+@njit(**_J)
+def eval_ggx_aniso(wi, wo, ax, ay):
+    """Anisotropic GGX reflection in the local frame, Fresnel left out: (D G2 / (4 cos θi cos θo),
+    pdf of sample_vndf_aniso + reflect = G1(ωo) D / (4 cos θo))."""
+    ci = wi[2]
+    co = wo[2]
+    if not (ci > 0 and co > 0):
+        return 0.0, 0.0
+    h = normalize((wi[0] + wo[0], wi[1] + wo[1], wi[2] + wo[2]))
+    D = ggx_D_aniso(h, ax, ay)
+    lo = ggx_lambda_aniso(wo, ax, ay)
+    li = ggx_lambda_aniso(wi, ax, ay)
+    f = D / (4.0 * ci * co * (1.0 + lo + li))
+    p = D / (4.0 * co * (1.0 + lo))
+    return f, p
 
 
 @njit(**_J)

@@ -1,0 +1,151 @@
+"""Anisotropic GGX (native/kernels/microfacet.py: ggx_D_aniso, ggx_lambda_aniso, sample_vndf_aniso,
+eval_ggx_aniso) in the local frame (x = tangent, y = bitangent, z = normal): its identities, a χ²
+test of visible-normal sampling + reflection against eval's pdf (tests/chi2.py), and a
+white-furnace energy check (E[f cos θi / pdf] against the quadrature of f cos θi, and ≤ 1)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from numba import njit
+from scipy import stats
+
+from native.kernels.microfacet import (eval_ggx_aniso, ggx_D, ggx_D_aniso, ggx_lambda, ggx_lambda_aniso,
+                                       reflect, sample_vndf, sample_vndf_aniso)
+from tests.chi2 import chi2_directions, cos_edges_theta, integrate_bins, make_frame, sidak
+
+LOCAL = make_frame([0, 0, 1.0], hint=[1.0, 0, 0])       # (t, b, n) = (x, y, z)
+
+
+def local_dir(theta_deg, phi_deg):
+    th, ph = np.radians(theta_deg), np.radians(phi_deg)
+    return np.array([np.sin(th) * np.cos(ph), np.sin(th) * np.sin(ph), np.cos(th)])
+
+
+@njit(cache=True)
+def _sample_n(wo, ax, ay, u):
+    """wi (N, 3) and weight f cos θi / pdf (N,) of N VNDF samples (wi·z ≤ 0: weight 0)."""
+    n = u.shape[0]
+    wi = np.zeros((n, 3))
+    w = np.zeros(n)
+    o = (wo[0], wo[1], wo[2])
+    for i in range(n):
+        h = sample_vndf_aniso(o, ax, ay, u[i, 0], u[i, 1])
+        d = reflect(o, h)
+        wi[i, 0], wi[i, 1], wi[i, 2] = d
+        f, p = eval_ggx_aniso(d, o, ax, ay)
+        if p > 0:
+            w[i] = f * d[2] / p
+    return wi, w
+
+
+@njit(cache=True)
+def _eval_n(wo, ax, ay, wi):
+    """f (N,), pdf (N,) of eval_ggx_aniso at directions wi (N, 3)."""
+    n = wi.shape[0]
+    f = np.zeros(n)
+    p = np.zeros(n)
+    o = (wo[0], wo[1], wo[2])
+    for i in range(n):
+        f[i], p[i] = eval_ggx_aniso((wi[i, 0], wi[i, 1], wi[i, 2]), o, ax, ay)
+    return f, p
+
+
+@njit(cache=True)
+def _D_n(h, ax, ay):
+    out = np.zeros(h.shape[0])
+    for i in range(h.shape[0]):
+        out[i] = ggx_D_aniso((h[i, 0], h[i, 1], h[i, 2]), ax, ay)
+    return out
+
+
+@njit(cache=True)
+def _lambda_n(w, ax, ay):
+    out = np.zeros(w.shape[0])
+    for i in range(w.shape[0]):
+        out[i] = ggx_lambda_aniso((w[i, 0], w[i, 1], w[i, 2]), ax, ay)
+    return out
+
+
+def test_isotropic_case_is_bit_identical_to_the_isotropic_functions():
+    """αx = αy = α: the same D, Λ and visible normals as ggx_D, ggx_lambda, sample_vndf, to the bit
+    (the anisotropic code is a drop-in for isotropic lobes)."""
+    rng = np.random.default_rng(140)
+    for a in (0.05, 0.3, 0.8):
+        for _ in range(200):
+            v = rng.normal(size=3)
+            v /= np.linalg.norm(v)
+            v[2] = abs(v[2]) + 1e-3
+            v /= np.linalg.norm(v)
+            t = (v[0], v[1], v[2])
+            assert ggx_D_aniso(t, a, a) == pytest.approx(ggx_D(v[2], a * a), rel=1e-13)
+            assert ggx_lambda_aniso(t, a, a) == pytest.approx(ggx_lambda(v[2], a * a), rel=1e-12, abs=1e-15)
+            u0, u1 = rng.random(2)
+            assert sample_vndf_aniso(t, a, a, u0, u1) == sample_vndf(t, a, u0, u1)
+
+
+ANISO = [(0.1, 0.5), (0.6, 0.15), (0.3, 0.9)]
+
+
+@pytest.mark.parametrize("ax,ay", ANISO)
+def test_aniso_D_normalised_and_visible_normals_identity(ax, ay):
+    """∫ D(h) cos θh dω = 1 (Heitz 2014 Eq. 4) and ∫ G1(ωo) max(0, ωo·h) D(h) dω_h = cos θo
+    (Eq. 14, G1 = 1 / (1 + Λ)) at azimuths off the axes, so Λ's anisotropy is checked with D's."""
+    edges = cos_edges_theta(120, np.pi / 2)
+    p, _ = integrate_bins(lambda h: _D_n(h, ax, ay) * h[:, 2], LOCAL, edges, 120, 1e7, k0=4, k_max=32)
+    assert abs(p.sum() - 1.0) < 2e-4, p.sum()
+    for th, ph in ((40.0, 30.0), (75.0, 110.0)):
+        wo = local_dir(th, ph)
+        G1 = 1.0 / (1.0 + ggx_lambda_aniso(tuple(wo), ax, ay))
+        p, _ = integrate_bins(lambda h: G1 * np.maximum(h @ wo, 0.0) * _D_n(h, ax, ay), LOCAL, edges, 120, 1e7,
+                              k0=4, k_max=32)
+        assert abs(p.sum() - wo[2]) < 2e-4 * max(wo[2], 0.05), (th, ph, p.sum(), wo[2])
+
+
+def test_aniso_lambda_closed_form_and_swap_symmetry():
+    """Λ = (√(1 + (αx² x² + αy² y²)/z²) − 1)/2 (Heitz 2014 Eq. 86), and turning ω by 90° about z
+    while swapping αx, αy leaves D and Λ unchanged."""
+    rng = np.random.default_rng(141)
+    w = rng.normal(size=(500, 3))
+    w /= np.linalg.norm(w, axis=1, keepdims=True)
+    w[:, 2] = np.abs(w[:, 2]) + 0.02
+    w /= np.linalg.norm(w, axis=1, keepdims=True)
+    ax, ay = 0.2, 0.7
+    ref = 0.5 * (np.sqrt(1 + (ax ** 2 * w[:, 0] ** 2 + ay ** 2 * w[:, 1] ** 2) / w[:, 2] ** 2) - 1)
+    assert np.allclose(_lambda_n(w, ax, ay), ref, rtol=1e-12)
+    rot = np.stack([-w[:, 1], w[:, 0], w[:, 2]], axis=1)
+    assert np.allclose(_lambda_n(rot, ay, ax), _lambda_n(w, ax, ay), rtol=1e-12)
+    assert np.allclose(_D_n(rot, ay, ax), _D_n(w, ax, ay), rtol=1e-12)
+
+
+CHI2 = [(0.1, 0.5, 30.0, 20.0, 1400), (0.6, 0.15, 60.0, 70.0, 1401), (0.3, 0.9, 80.0, 135.0, 1402)]
+N = 1 << 19                                          # samples per χ² case
+ALPHA_CHI2 = sidak(len(CHI2))
+
+
+@pytest.mark.parametrize("ax,ay,theta,phi,seed", CHI2)
+def test_aniso_sampling_chi2_and_white_furnace(ax, ay, theta, phi, seed):
+    """χ² of VNDF-sampled reflections against eval's pdf (seeded, Šidák over the cases), weight =
+    f cos θi / pdf, and energy: the mean weight (= E[G2/G1]) agrees with the quadrature of
+    f cos θi within z·SE, and is ≤ 1 (a white lobe without Fresnel only loses energy)."""
+    wo = local_dir(theta, phi)
+    rng = np.random.default_rng(seed)
+    wi, w = _sample_n(wo, ax, ay, rng.random((N, 2)))
+    assert np.isfinite(wi).all() and np.isfinite(w).all() and (w >= 0).all()
+    up = wi[:, 2] > 0
+    edges = cos_edges_theta(90)
+    res = chi2_directions(wi[up], N, lambda d: _eval_n(wo, ax, ay, d)[1], LOCAL, edges, 180, k_edge=16)
+    assert res.quadrature_ok(), res.describe()
+    assert res.pvalue >= ALPHA_CHI2, res.describe()
+    # The pdf integrates to the fraction of reflections that stay above the surface.
+    assert abs(res.binned_fraction - res.integral) < 4.5 * np.sqrt(res.integral * (1 - res.integral) / N) + 1e-4
+
+    f, p = _eval_n(wo, ax, ay, wi[up][:4096])
+    assert np.allclose(w[up][:4096], f * wi[up][:4096, 2] / p, rtol=1e-12)
+
+    albedo, _ = integrate_bins(lambda d: _eval_n(wo, ax, ay, d)[0] * np.maximum(d[:, 2], 0.0), LOCAL,
+                               cos_edges_theta(120, np.pi / 2), 120, 1e7, k0=4, k_max=32)
+    E = albedo.sum()
+    z = stats.norm.isf(sidak(2 * len(CHI2)) / 2)
+    se = w.std() / np.sqrt(N)
+    assert abs(w.mean() - E) < z * se + 2e-4, (w.mean(), se, E)
+    assert E <= 1.0 and w.mean() <= 1.0 + z * se, (E, w.mean())
