@@ -62,6 +62,10 @@ class MaterialTable:
         self.glossy_alpha = np.array([x.glossy_alpha for x in m], np.float64)
         self.glossy_fresnel = np.array([("NONE", "DIELECTRIC", "CONDUCTOR").index(x.glossy_fresnel) for x in m],
                                        np.int8)
+        # Anisotropy (records.Material.glossy_aspect, glossy_rotation): aspect > 0, finite.
+        asp = np.nan_to_num(np.array([float(x.glossy_aspect) for x in m], np.float64), nan=1.0, posinf=1.0)
+        self.glossy_aspect = np.where(asp > 0, asp, 1.0)
+        self.glossy_rotation = np.nan_to_num(np.array([float(x.glossy_rotation) for x in m], np.float64)) % 1.0
         self.glass = np.array([x.glass for x in m], np.float64).reshape(-1, 3)
         self.glass_alpha = np.array([x.glass_alpha for x in m], np.float64)
         self.ior = np.array([max(x.ior, 1e-3) for x in m], np.float64)
@@ -250,7 +254,9 @@ class Closure:
     """The BSDF at N hit points.
 
     mt: MaterialTable; mat: (N,) material indices; n, ng: (N, 3) shading and geometric normals;
-    wo: (N, 3) unit direction toward the viewer (minus the incoming ray direction).
+    wo: (N, 3) unit direction toward the viewer (minus the incoming ray direction); tangent:
+    (N, 3) the hits' tangents for anisotropic glossy lobes (kernels/bsdf.orient_lobes; None: none,
+    every lobe isotropic).
 
     Fields (all per point, rows of N): n, ng (N, 3) flipped to wo's side (n bent for specular
     lobes, bsdfs.valid_specular_normal; ng where n faces away from wo; the lobes that cannot
@@ -264,11 +270,13 @@ class Closure:
     (its weight × Multiscatter factor, α², IOR, perfect mirror, selection probability); base_w
     (N, 3) what the coat and the sheen leave of the lobes beneath them at wo (1 without);
     sh_w (N, 3), sh_a, sh_b, sh_cx, sh_cy, p_sh (N,) the sheen (its colour × albedo at wo, its
-    LTC, its frame's x axis, selection probability). eval/sample read these fields, so a caller may change the
+    LTC, its frame's x axis, selection probability); g_ax, g_ay, g_tc, g_ts (N,) the glossy lobe's
+    α along its tangent and bitangent, the tangent's (cos, sin) in the frame. eval/sample read these fields, so a caller may change the
     selection probabilities (FTV's specular part) or take a subset of rows.
     """
 
-    def __init__(self, mt: MaterialTable, mat: np.ndarray, n: np.ndarray, ng: np.ndarray, wo: np.ndarray):
+    def __init__(self, mt: MaterialTable, mat: np.ndarray, n: np.ndarray, ng: np.ndarray, wo: np.ndarray,
+                 tangent: np.ndarray = None):
         mat = np.asarray(mat).astype(np.int64, copy=True).reshape(-1)
         N = len(mat)
         M = len(mt.ior)
@@ -283,7 +291,8 @@ class Closure:
         self.entering = np.empty(N, bool)                             # wo on the front of the surface
         self.F_layer = np.empty(N)
         if N:
-            _run(_KC.closure_setup, N, mat, _f64(n), _f64(ng), _f64(wo), mt.packed(), S, self.entering,
+            tan = np.zeros((N, 3)) if tangent is None else _f64(np.broadcast_to(tangent, (N, 3)))
+            _run(_KC.closure_setup, N, mat, _f64(n), _f64(ng), _f64(wo), tan, mt.packed(), S, self.entering,
                  self.F_layer)
         o = 0
         for name, w, dt in _STATE:

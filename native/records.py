@@ -65,6 +65,11 @@ class Material:
     glossy_fresnel: "NONE" (Glossy BSDF: weight as given), "DIELECTRIC" (Principled specular
                     layer: weighted by dielectric Fresnel at `ior`, and the diffuse lobe beneath
                     it by 1 - F), or "CONDUCTOR" (metallic: F82-tint Fresnel with F0 = `glossy`).
+    glossy_aspect:  anisotropy of the glossy lobe: α along the tangent α / aspect, along the
+                    bitangent α · aspect (1: isotropic; the product stays α², so the Multiscatter
+                    tables of α hold, as Cycles reads them at √(αx αy)). The tangent comes with the
+                    hit (bsdf.orient_lobes); without one the lobe is isotropic.
+    glossy_rotation: rotation of that tangent about the normal, in turns (Blender's Rotation).
     glossy_f82_tint: RGB F82 tint of the "CONDUCTOR" Fresnel (Principled Specular Tint; white:
                     Schlick's Fresnel).
     glossy_distribution, glass_distribution: "GGX" (single scattering) or "MULTI_GGX" (Blender's
@@ -93,6 +98,8 @@ class Material:
     glossy: tuple = (0.0, 0.0, 0.0)
     glossy_alpha: float = 0.0
     glossy_fresnel: str = "NONE"
+    glossy_aspect: float = 1.0
+    glossy_rotation: float = 0.0
     glossy_f82_tint: tuple = (1.0, 1.0, 1.0)
     glossy_distribution: str = "GGX"
     glossy_ms_color: tuple = None

@@ -149,3 +149,83 @@ def test_aniso_sampling_chi2_and_white_furnace(ax, ay, theta, phi, seed):
     se = w.std() / np.sqrt(N)
     assert abs(w.mean() - E) < z * se + 2e-4, (w.mean(), se, E)
     assert E <= 1.0 and w.mean() <= 1.0 + z * se, (E, w.mean())
+
+
+# -- the anisotropic glossy lobe in bsdfs.Closure (kernels/bsdf.orient_lobes) -----------------------
+NG = np.array([0.3, -0.2, 0.93])
+NG = NG / np.linalg.norm(NG)
+TANGENT = np.cross(NG, [0.0, 0.0, 1.0]) + 0.4 * NG     # not orthogonal to n: orient_lobes projects it
+N_CL = 1 << 18
+
+
+def _closure(mats, wo, tangent, n_rows=N_CL):
+    from native.bsdfs import Closure, MaterialTable
+    return Closure(MaterialTable(mats), np.zeros(n_rows, np.int64), np.tile(NG, (n_rows, 1)),
+                   np.tile(NG, (n_rows, 1)), np.tile(wo, (n_rows, 1)), tangent=tangent)
+
+
+def _world(theta_deg, phi_deg, frame):
+    t, b, n = frame
+    d = local_dir(theta_deg, phi_deg)
+    return d[0] * t + d[1] * b + d[2] * n
+
+
+def test_closure_with_tangent_matches_the_local_lobe_and_isotropic_rows_are_unchanged():
+    """A Principled-like conductor with aspect 2.5, rotation 0.1 turn: Closure.eval equals
+    F · eval_ggx_aniso in the frame of the tangent rotated by 36° about n (F at the half vector),
+    its samples pass χ² against that pdf, and the same material with aspect 1, or without a
+    tangent, gives bit-identical state and f to the isotropic lobe."""
+    from native.records import Material
+    from native.kernels.fresnel import f82
+    base = dict(glossy=(0.9, 0.6, 0.3), glossy_alpha=0.3, glossy_fresnel="CONDUCTOR", diffuse=(0.0, 0.0, 0.0),
+                glossy_distribution="GGX")
+    aniso = Material(glossy_aspect=2.5, glossy_rotation=0.1, **base)
+    frame = make_frame(NG, hint=TANGENT)
+    wo = _world(50.0, 200.0, frame)
+    cl = _closure([aniso], wo, TANGENT)
+    # Reference: the tangent's frame, rotated by 0.1 turn about n.
+    t0, b0, n0 = frame
+    r = 2 * np.pi * 0.1
+    ta = np.cos(r) * t0 + np.sin(r) * b0
+    ba = np.cross(n0, ta)
+    rng = np.random.default_rng(1403)
+    wi = rng.normal(size=(2000, 3))
+    wi /= np.linalg.norm(wi, axis=1, keepdims=True)
+    wi[wi @ NG < 0] *= -1
+    f, pdf = cl.eval(np.ascontiguousarray(np.concatenate([wi, np.tile(wi[:1], (N_CL - 2000, 1))]), np.float64))
+    loc = lambda v: (v @ ta, v @ ba, v @ n0)
+    ax, ay = 0.3 / 2.5, 0.3 * 2.5
+    wo_a = loc(wo)
+    for k in range(0, 2000, 97):
+        w = tuple(float(x) for x in loc(wi[k]))
+        fr, pr = eval_ggx_aniso(w, tuple(float(x) for x in wo_a), ax, ay)
+        h = wi[k] + wo
+        h /= np.linalg.norm(h)
+        F = f82((0.9, 0.6, 0.3), tuple(cl.g_b[0]), float(h @ wo))
+        assert np.allclose(f[k], np.array(F) * fr, rtol=1e-9, atol=1e-14), k
+        assert np.isclose(pdf[k], pr, rtol=1e-9, atol=1e-14), k
+
+    s = cl.sample(rng.random(N_CL), rng.random((N_CL, 2)))
+    alive = s.kind != 0
+    res = chi2_directions(s.wi[alive], N_CL, lambda d: _chunk_pdf(cl, d), make_frame(NG), cos_edges_theta(60), 120,
+                          k_edge=16)
+    assert res.quadrature_ok(), res.describe()
+    assert res.pvalue >= sidak(1), res.describe()
+
+    iso = [Material(**base), Material(glossy_aspect=2.5, glossy_rotation=0.1, **base)]
+    c_iso = _closure(iso[:1], wo, TANGENT, 4096)
+    for other in (_closure(iso[:1], wo, None, 4096), _closure(iso[1:], wo, None, 4096)):
+        assert (other._state() == c_iso._state()).all()
+    d = np.ascontiguousarray(wi[:4096] if len(wi) >= 4096 else np.resize(wi, (4096, 3)))
+    assert (c_iso.eval(d)[0] == _closure(iso[1:], wo, None, 4096).eval(d)[0]).all()
+
+
+def _chunk_pdf(cl, d):
+    out = np.empty(len(d))
+    for s in range(0, len(d), N_CL):
+        part = d[s:s + N_CL]
+        k = len(part)
+        if k < N_CL:
+            part = np.concatenate([part, np.tile(NG, (N_CL - k, 1))])
+        out[s:s + k] = cl.eval(np.ascontiguousarray(part))[1][:k]
+    return out

@@ -24,9 +24,10 @@ from .diffuse import oren_nayar, oren_nayar_G
 from .fresnel import f82, fresnel_dielectric
 from .geom import PI, cosine_hemisphere, dot, finite3, frame, luminance, max3, normalize, to_local, to_world
 from .materials import (M_CA, M_CE, M_CFMS, M_CIOR, M_CLAYER, M_CTINT, M_CW, M_DIFFUSE, M_DMS, M_DROUGH, M_GALPHA,
-                        M_GB, M_GE, M_GFMS, M_GFRES, M_GLASS, M_GLOSSY, M_IOR, M_LAYER, M_SALPHA, M_SE, M_SFMS, M_SHEEN,
+                        M_GASP, M_GB, M_GROT, M_GE, M_GFMS, M_GFRES, M_GLASS, M_GLOSSY, M_IOR, M_LAYER, M_SALPHA, M_SE, M_SFMS, M_SHEEN,
                         M_SHLAYER, M_SHLTC, _m3, _mg, node_lookup)
-from .microfacet import ALPHA2_MIRROR, eval_rough_glass, ggx_D, ggx_lambda, ms_factor, reflect, refract, sample_vndf
+from .microfacet import (ALPHA2_MIRROR, eval_ggx_aniso, eval_rough_glass, ggx_D, ggx_lambda, ms_factor, reflect, refract,
+                         sample_vndf, sample_vndf_aniso)
 from .shading_normal import closure_normals
 from .sheen import SHEEN_MIN, sheen_D, sheen_frame, sheen_sample
 
@@ -44,11 +45,13 @@ _I = dict(cache=True, nogil=True, error_model="numpy", inline="always")
 # Oren–Nayar A, B and E_ms (1 − E(μo)) (oren_nayar; Lambert: 1/π, 0, 0); c_*: the clear coat (its
 # weight × Multiscatter factor, α², IOR, mirror flag), p_c its selection probability, base_w (3)
 # what it and the sheen leave of the lobes beneath at ωo; sh_w (3) the sheen's colour × its albedo
-# A(μo), sh_a, sh_b its LTC (sheen.py), (sh_cx, sh_cy) its frame's x axis, p_sh its probability.
+# A(μo), sh_a, sh_b its LTC (sheen.py), (sh_cx, sh_cy) its frame's x axis, p_sh its probability;
+# g_ax, g_ay the glossy lobe's α along its tangent and bitangent, (g_tc, g_ts) that tangent in the
+# local frame (cos, sin of its angle from t): isotropic (g_ax = g_ay) until orient_lobes.
 Lobes = namedtuple("Lobes", ["diffuse", "glossy", "g_a2", "g_fres", "glass", "s_a2", "ior", "eta", "g_mirror",
                              "s_smooth", "p_d", "p_g", "p_s", "g_b", "g_ms", "s_ms", "d_a", "d_b", "d_ms",
                              "c_w", "c_a2", "c_ior", "c_mirror", "p_c", "base_w", "sh_w", "sh_a", "sh_b", "sh_cx",
-                             "sh_cy", "p_sh"])
+                             "sh_cy", "p_sh", "g_ax", "g_ay", "g_tc", "g_ts"])
 
 
 # -- the closure of one point ------------------------------------------------------------------
@@ -174,8 +177,50 @@ def setup(m, n, ng, wo, mt):
     inv = 1.0 / tot if tot > 0 else 0.0
     lb = Lobes(diffuse, glossy, g_a2, g_fres, glass, s_a2, ior, eta, g_mirror, s_smooth,
                w_d * inv, w_g * inv, w_s * inv, g_b, g_ms, s_ms, d_a, d_b, d_ms, c_w, c_a2, c_ior, c_mirror,
-               w_c * inv, base_w, sh_w, sh_a, sh_b, sh_cx, sh_cy, w_sh * inv)
+               w_c * inv, base_w, sh_w, sh_a, sh_b, sh_cx, sh_cy, w_sh * inv, ga, ga, 1.0, 0.0)
     return lb, n, ng, t, b, wo_l, entering, F_layer
+
+
+ALPHA_ANISO_MIN = 1e-4
+
+
+@njit(**_J)
+def orient_lobes(lb, mt, m, n, t, b, tangent):
+    """Lobes lb of material-table row m (set up in the frame t, b, n) with the hit's tangent
+    (world, any length): the glossy lobe's α becomes α / aspect along the tangent rotated about n
+    by the row's rotation (turns) and α · aspect along n × it (Blender's Anisotropic and Rotation;
+    records.Material.glossy_aspect). A tangent along n, a mirror or aspect 1 leave lb as it is."""
+    asp = _mg(mt, M_GASP, m)
+    x = dot(tangent, t)
+    y = dot(tangent, b)
+    r = math.sqrt(x * x + y * y)
+    if asp == 1.0 or lb.g_mirror or not r > 1e-9:
+        return lb
+    phi = 2.0 * PI * _mg(mt, M_GROT, m)
+    c0 = math.cos(phi)
+    s0 = math.sin(phi)
+    x /= r
+    y /= r
+    tc = x * c0 - y * s0
+    ts = y * c0 + x * s0
+    ga = math.sqrt(lb.g_a2)
+    ax = max(ga / asp, ALPHA_ANISO_MIN)
+    ay = max(ga * asp, ALPHA_ANISO_MIN)
+    return Lobes(lb.diffuse, lb.glossy, lb.g_a2, lb.g_fres, lb.glass, lb.s_a2, lb.ior, lb.eta, lb.g_mirror,
+                 lb.s_smooth, lb.p_d, lb.p_g, lb.p_s, lb.g_b, lb.g_ms, lb.s_ms, lb.d_a, lb.d_b, lb.d_ms, lb.c_w,
+                 lb.c_a2, lb.c_ior, lb.c_mirror, lb.p_c, lb.base_w, lb.sh_w, lb.sh_a, lb.sh_b, lb.sh_cx, lb.sh_cy,
+                 lb.p_sh, ax, ay, tc, ts)
+
+
+@njit(**_J)
+def _to_tangent(v, c, s):
+    """Local v in the frame whose x axis is (c, s, 0) (rotation by −φ about z)."""
+    return (c * v[0] + s * v[1], c * v[1] - s * v[0], v[2])
+
+
+@njit(**_J)
+def _from_tangent(v, c, s):
+    return (c * v[0] - s * v[1], s * v[0] + c * v[1], v[2])
 
 
 @njit(**_J)
@@ -219,8 +264,17 @@ def eval_local(lb, wo_l, wi_l):
             f1 += lb.diffuse[1] / PI
             f2 += lb.diffuse[2] / PI
         pdf += lb.p_d * ci / PI
-    # GGX reflection.
-    if refl and lb.p_g > 0 and not lb.g_mirror:
+    # GGX reflection (anisotropic: microfacet.eval_ggx_aniso in the tangent's frame).
+    if refl and lb.p_g > 0 and not lb.g_mirror and lb.g_ax != lb.g_ay:
+        h = normalize((wi_l[0] + wo_l[0], wi_l[1] + wo_l[1], wi_l[2] + wo_l[2]))
+        s, pg = eval_ggx_aniso(_to_tangent(wi_l, lb.g_tc, lb.g_ts), _to_tangent(wo_l, lb.g_tc, lb.g_ts),
+                               lb.g_ax, lb.g_ay)
+        F = glossy_F(lb, dot(wo_l, h))
+        f0 += F[0] * s
+        f1 += F[1] * s
+        f2 += F[2] * s
+        pdf += lb.p_g * pg
+    elif refl and lb.p_g > 0 and not lb.g_mirror:
         a2 = lb.g_a2
         h = normalize((wi_l[0] + wo_l[0], wi_l[1] + wo_l[1], wi_l[2] + wo_l[2]))
         D = ggx_D(h[2], a2)
@@ -303,6 +357,9 @@ def sample(lb, n, t, b, ng, wo_l, u_lobe, u0, u1):
             delta = True
             F = glossy_F(lb, wo_l[2])
             dweight = (F[0] / p_g, F[1] / p_g, F[2] / p_g)
+        elif lb.g_ax != lb.g_ay:
+            ha = sample_vndf_aniso(_to_tangent(wo_l, lb.g_tc, lb.g_ts), lb.g_ax, lb.g_ay, u0, u1)
+            wi_l = reflect(wo_l, _from_tangent(ha, lb.g_tc, lb.g_ts))
         else:
             h = sample_vndf(wo_l, math.sqrt(lb.g_a2), u0, u1)
             wi_l = reflect(wo_l, h)

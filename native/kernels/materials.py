@@ -15,6 +15,8 @@ COLUMNS = (
     ("glossy", "3", "glossy colour (conductor: F0)"),
     ("glossy_alpha", "1", "glossy GGX α = roughness²"),
     ("glossy_fresnel", "1", "FRESNEL_* code of the glossy lobe"),
+    ("glossy_aspect", "1", "anisotropy: α / aspect along the tangent, α · aspect along the bitangent (1: none)"),
+    ("glossy_rotation", "1", "the tangent's rotation about the normal, in turns"),
     ("glass", "3", "glass tint"),
     ("glass_alpha", "1", "glass GGX α"),
     ("ior", "1", "IOR of glass and the dielectric specular layer"),
@@ -48,6 +50,7 @@ M_DROUGH, M_DMS = _INDEX["diffuse_roughness"], _INDEX["on_ms"]
 M_CW, M_CA, M_CIOR, M_CTINT = _INDEX["coat"], _INDEX["coat_alpha"], _INDEX["coat_ior"], _INDEX["coat_tint"]
 M_CLAYER, M_CE, M_CFMS = _INDEX["coat_layer"], _INDEX["coat_E"], _INDEX["coat_fms"]
 M_SHEEN, M_SHLAYER, M_SHLTC = _INDEX["sheen"], _INDEX["sheen_layer"], _INDEX["sheen_ltc"]
+M_GASP, M_GROT = _INDEX["glossy_aspect"], _INDEX["glossy_rotation"]
 
 # setup reads the material arrays: inlined at numba-IR level (see kernels/lights.py, _I).
 _I = dict(cache=True, nogil=True, error_model="numpy", inline="always")
