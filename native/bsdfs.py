@@ -256,7 +256,8 @@ class Closure:
     mt: MaterialTable; mat: (N,) material indices; n, ng: (N, 3) shading and geometric normals;
     wo: (N, 3) unit direction toward the viewer (minus the incoming ray direction); tangent:
     (N, 3) the hits' tangents for anisotropic glossy lobes (kernels/bsdf.orient_lobes; None: none,
-    every lobe isotropic).
+    every lobe isotropic); coat_normal: (N, 3) the coats' own normals, oriented like n
+    (kernels/bsdf.setup_coat; None: n).
 
     Fields (all per point, rows of N): n, ng (N, 3) flipped to wo's side (n bent for specular
     lobes, bsdfs.valid_specular_normal; ng where n faces away from wo; the lobes that cannot
@@ -271,12 +272,13 @@ class Closure:
     (N, 3) what the coat and the sheen leave of the lobes beneath them at wo (1 without);
     sh_w (N, 3), sh_a, sh_b, sh_cx, sh_cy, p_sh (N,) the sheen (its colour × albedo at wo, its
     LTC, its frame's x axis, selection probability); g_ax, g_ay, g_tc, g_ts (N,) the glossy lobe's
-    α along its tangent and bitangent, the tangent's (cos, sin) in the frame. eval/sample read these fields, so a caller may change the
+    α along its tangent and bitangent, the tangent's (cos, sin) in the frame; c_n (N, 3) the coat's
+    normal in the frame ((0, 0, 1): the closure's). eval/sample read these fields, so a caller may change the
     selection probabilities (FTV's specular part) or take a subset of rows.
     """
 
     def __init__(self, mt: MaterialTable, mat: np.ndarray, n: np.ndarray, ng: np.ndarray, wo: np.ndarray,
-                 tangent: np.ndarray = None):
+                 tangent: np.ndarray = None, coat_normal: np.ndarray = None):
         mat = np.asarray(mat).astype(np.int64, copy=True).reshape(-1)
         N = len(mat)
         M = len(mt.ior)
@@ -291,8 +293,12 @@ class Closure:
         self.entering = np.empty(N, bool)                             # wo on the front of the surface
         self.F_layer = np.empty(N)
         if N:
-            tan = np.zeros((N, 3)) if tangent is None else _f64(np.broadcast_to(tangent, (N, 3)))
-            _run(_KC.closure_setup, N, mat, _f64(n), _f64(ng), _f64(wo), tan, mt.packed(), S, self.entering,
+            extra = np.zeros((N, 6))                                  # tangent, coat normal (0: none)
+            if tangent is not None:
+                extra[:, :3] = tangent
+            if coat_normal is not None:
+                extra[:, 3:] = coat_normal
+            _run(_KC.closure_setup, N, mat, _f64(n), _f64(ng), _f64(wo), extra, mt.packed(), S, self.entering,
                  self.F_layer)
         o = 0
         for name, w, dt in _STATE:

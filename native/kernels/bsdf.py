@@ -28,7 +28,7 @@ from .materials import (M_CA, M_CE, M_CFMS, M_CIOR, M_CLAYER, M_CTINT, M_CW, M_D
                         M_SHLAYER, M_SHLTC, _m3, _mg, node_lookup)
 from .microfacet import (ALPHA2_MIRROR, eval_ggx_aniso, eval_rough_glass, ggx_D, ggx_lambda, ms_factor, reflect, refract,
                          sample_vndf, sample_vndf_aniso)
-from .shading_normal import closure_normals
+from .shading_normal import closure_normals, valid_specular_normal
 from .sheen import SHEEN_MIN, sheen_D, sheen_frame, sheen_sample
 
 KIND_NONE, KIND_DIFFUSE, KIND_GLOSSY, KIND_TRANSMISSION = 0, 1, 2, 3
@@ -47,21 +47,31 @@ _I = dict(cache=True, nogil=True, error_model="numpy", inline="always")
 # what it and the sheen leave of the lobes beneath at ωo; sh_w (3) the sheen's colour × its albedo
 # A(μo), sh_a, sh_b its LTC (sheen.py), (sh_cx, sh_cy) its frame's x axis, p_sh its probability;
 # g_ax, g_ay the glossy lobe's α along its tangent and bitangent, (g_tc, g_ts) that tangent in the
-# local frame (cos, sin of its angle from t): isotropic (g_ax = g_ay) until orient_lobes.
+# local frame (cos, sin of its angle from t): isotropic (g_ax = g_ay) until orient_lobes; c_n the
+# coat's own normal in the local frame ((0, 0, 1): the closure's).
 Lobes = namedtuple("Lobes", ["diffuse", "glossy", "g_a2", "g_fres", "glass", "s_a2", "ior", "eta", "g_mirror",
                              "s_smooth", "p_d", "p_g", "p_s", "g_b", "g_ms", "s_ms", "d_a", "d_b", "d_ms",
                              "c_w", "c_a2", "c_ior", "c_mirror", "p_c", "base_w", "sh_w", "sh_a", "sh_b", "sh_cx",
-                             "sh_cy", "p_sh", "g_ax", "g_ay", "g_tc", "g_ts"])
+                             "sh_cy", "p_sh", "g_ax", "g_ay", "g_tc", "g_ts", "c_n"])
 
 
 # -- the closure of one point ------------------------------------------------------------------
 
 @njit(**_I)
 def setup(m, n, ng, wo, mt):
+    """setup_coat without a coat normal of its own (the coat shares the closure's normal)."""
+    return setup_coat(m, n, ng, wo, mt, (0.0, 0.0, 0.0))
+
+
+@njit(**_I)
+def setup_coat(m, n, ng, wo, mt, n_coat):
     """bsdfs.Closure.__init__ for one point of material m with normals n, ng and viewer wo.
     mt = MaterialTable.packed(): one flat float64 array, a header of M_NF + 1 offsets, then the
     fields diffuse (3M), glossy (3M), glossy_alpha, glossy_fresnel, glass (3M), glass_alpha, ior
     (M each), layer_albedo (M·S); field f is mt[mt[f]:mt[f + 1]].
+
+    n_coat: the Principled's Coat Normal (world, oriented like n; zero: n). As Cycles', it is made
+    specular-valid on its own, and the coat's albedo and tint path are taken at wo·n_coat.
 
     Returns (lobes, n', ng', t, b, wo_l, entering, F_layer): normals flipped to wo's side
     (n' possibly bent: shading_normal.closure_normals, whose lobes that cannot reflect are black),
@@ -113,6 +123,17 @@ def setup(m, n, ng, wo, mt):
     # Clear coat (Cycles' Principled): the lobes beneath lose its albedo A_c (E + F_ms (1 − E)) and
     # are tinted by tint^(1/cos θt) (Beer's law along the refracted view ray), blended by its weight.
     cw = _mg(mt, M_CW, m)
+    c_n = (0.0, 0.0, 1.0)
+    cos_oc = cos_o
+    if cw > 0 and (n_coat[0] != 0.0 or n_coat[1] != 0.0 or n_coat[2] != 0.0):
+        sg = 1.0 if entering else -1.0
+        nc = normalize((n_coat[0] * sg, n_coat[1] * sg, n_coat[2] * sg))
+        if dot(nc, ng) > 0:
+            nc = valid_specular_normal(ng, wo, nc)
+            c_n = normalize(to_local(nc, t, b, n))
+            if c_n[2] == 1.0 and c_n[0] == 0.0 and c_n[1] == 0.0:
+                c_n = (0.0, 0.0, 1.0)
+            cos_oc = max(dot(wo_l, c_n), 1e-7)
     ca = _mg(mt, M_CA, m)
     c_a2 = ca * ca
     c_ior = _mg(mt, M_CIOR, m)
@@ -121,15 +142,15 @@ def setup(m, n, ng, wo, mt):
     c_w = 0.0
     w_c = 0.0
     if cw > 0:
-        A_c = node_lookup(mt, M_CLAYER, m, 1, 0, cos_o)
+        A_c = node_lookup(mt, M_CLAYER, m, 1, 0, cos_oc)
         lay = min(max(1.0 - cw * A_c, 0.0), 1.0)
         tint = _m3(mt, M_CTINT, m)
-        cos_t = math.sqrt(max(1.0 - (1.0 - cos_o * cos_o) / (c_ior * c_ior), 1e-12))
+        cos_t = math.sqrt(max(1.0 - (1.0 - cos_oc * cos_oc) / (c_ior * c_ior), 1e-12))
         tt = (1.0, 1.0, 1.0)
         if not (tint[0] == 1.0 and tint[1] == 1.0 and tint[2] == 1.0):
             tt = (math.pow(tint[0], 1.0 / cos_t), math.pow(tint[1], 1.0 / cos_t), math.pow(tint[2], 1.0 / cos_t))
         base_w = (lay * (1.0 - cw + cw * tt[0]), lay * (1.0 - cw + cw * tt[1]), lay * (1.0 - cw + cw * tt[2]))
-        E_c = node_lookup(mt, M_CE, m, 1, 0, cos_o)
+        E_c = node_lookup(mt, M_CE, m, 1, 0, cos_oc)
         fc = _mg(mt, M_CFMS, m)
         c_w = cw * ms_factor(E_c, (fc, fc, fc))[0]
         w_c = cw * A_c
@@ -177,7 +198,7 @@ def setup(m, n, ng, wo, mt):
     inv = 1.0 / tot if tot > 0 else 0.0
     lb = Lobes(diffuse, glossy, g_a2, g_fres, glass, s_a2, ior, eta, g_mirror, s_smooth,
                w_d * inv, w_g * inv, w_s * inv, g_b, g_ms, s_ms, d_a, d_b, d_ms, c_w, c_a2, c_ior, c_mirror,
-               w_c * inv, base_w, sh_w, sh_a, sh_b, sh_cx, sh_cy, w_sh * inv, ga, ga, 1.0, 0.0)
+               w_c * inv, base_w, sh_w, sh_a, sh_b, sh_cx, sh_cy, w_sh * inv, ga, ga, 1.0, 0.0, c_n)
     return lb, n, ng, t, b, wo_l, entering, F_layer
 
 
@@ -209,7 +230,7 @@ def orient_lobes(lb, mt, m, n, t, b, tangent):
     return Lobes(lb.diffuse, lb.glossy, lb.g_a2, lb.g_fres, lb.glass, lb.s_a2, lb.ior, lb.eta, lb.g_mirror,
                  lb.s_smooth, lb.p_d, lb.p_g, lb.p_s, lb.g_b, lb.g_ms, lb.s_ms, lb.d_a, lb.d_b, lb.d_ms, lb.c_w,
                  lb.c_a2, lb.c_ior, lb.c_mirror, lb.p_c, lb.base_w, lb.sh_w, lb.sh_a, lb.sh_b, lb.sh_cx, lb.sh_cy,
-                 lb.p_sh, ax, ay, tc, ts)
+                 lb.p_sh, ax, ay, tc, ts, lb.c_n)
 
 
 @njit(**_J)
@@ -288,8 +309,24 @@ def eval_local(lb, wo_l, wi_l):
         f1 += F[1] * s
         f2 += F[2] * s
         pdf += lb.p_g * G1o * D / (4.0 * co)
-    # Clear coat: GGX reflection × dielectric Fresnel at its IOR.
-    if refl and lb.p_c > 0 and not lb.c_mirror:
+    # Clear coat: GGX reflection × dielectric Fresnel at its IOR; with its own normal c_n, the
+    # same lobe in c_n's frame (isotropic GGX reads only cosines to its normal).
+    if refl and lb.p_c > 0 and not lb.c_mirror and lb.c_n[2] != 1.0:
+        cc = dot(wi_l, lb.c_n)
+        oc = dot(wo_l, lb.c_n)
+        if cc > 0 and oc > 0:
+            a2 = lb.c_a2
+            h = normalize((wi_l[0] + wo_l[0], wi_l[1] + wo_l[1], wi_l[2] + wo_l[2]))
+            D = ggx_D(dot(h, lb.c_n), a2)
+            lo = ggx_lambda(oc, a2)
+            s = lb.c_w * fresnel_dielectric(dot(wo_l, h), lb.c_ior) * D / (4.0 * cc * oc * (1.0 + lo + ggx_lambda(cc, a2)))
+            # f is per unit cos θi to the closure's normal, as every lobe here: × cc / ci.
+            s *= cc / ci
+            f0 += s
+            f1 += s
+            f2 += s
+            pdf += lb.p_c * D / (4.0 * oc * (1.0 + lo))
+    elif refl and lb.p_c > 0 and not lb.c_mirror:
         a2 = lb.c_a2
         h = normalize((wi_l[0] + wo_l[0], wi_l[1] + wo_l[1], wi_l[2] + wo_l[2]))
         D = ggx_D(h[2], a2)
@@ -385,6 +422,18 @@ def sample(lb, n, t, b, ng, wo_l, u_lobe, u0, u1):
             delta = True
             dweight = (lb.glass[0] * lb.s_ms[0] / p_s, lb.glass[1] * lb.s_ms[1] / p_s,
                        lb.glass[2] * lb.s_ms[2] / p_s)
+    elif lobe_c and lb.c_n[2] != 1.0:
+        # The coat about its own normal: in c_n's frame (geom.frame), as below.
+        kind = KIND_GLOSSY
+        ct, cb = frame(lb.c_n)
+        if lb.c_mirror:
+            wi_l = reflect(wo_l, lb.c_n)
+            delta = True
+            c = lb.c_w * fresnel_dielectric(dot(wo_l, lb.c_n), lb.c_ior) / p_c
+            dweight = (c, c, c)
+        else:
+            hc = sample_vndf(to_local(wo_l, ct, cb, lb.c_n), math.sqrt(lb.c_a2), u0, u1)
+            wi_l = reflect(wo_l, to_world(hc, ct, cb, lb.c_n))
     elif lobe_c:
         kind = KIND_GLOSSY
         if lb.c_mirror:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from numba import njit
 
-from .bsdf import Lobes, eval_local, eval_world, orient_lobes, sample, setup
+from .bsdf import Lobes, eval_local, eval_world, orient_lobes, sample, setup_coat
 from .fresnel import fresnel_dielectric
 from .microfacet import ggx_D, ggx_lambda, reflect, refract, sample_vndf
 from .sched import claim, done
@@ -22,8 +22,8 @@ STATE = (("n", 3), ("ng", 3), ("t", 3), ("b", 3), ("wo_l", 3),
          ("g_mirror", 1), ("s_smooth", 1), ("p_d", 1), ("p_g", 1), ("p_s", 1), ("g_b", 3), ("g_ms", 3), ("s_ms", 3),
          ("d_a", 1), ("d_b", 1), ("d_ms", 3), ("c_w", 1), ("c_a2", 1), ("c_ior", 1), ("c_mirror", 1), ("p_c", 1),
          ("base_w", 3), ("sh_w", 3), ("sh_a", 1), ("sh_b", 1), ("sh_cx", 1), ("sh_cy", 1), ("p_sh", 1),
-         ("g_ax", 1), ("g_ay", 1), ("g_tc", 1), ("g_ts", 1))
-STATE_WIDTH = 68
+         ("g_ax", 1), ("g_ay", 1), ("g_tc", 1), ("g_ts", 1), ("c_n", 3))
+STATE_WIDTH = 71
 # lobes_at and put_lobes spell these columns out: the two lists must stay one.
 assert tuple(name for name, _ in STATE[5:]) == Lobes._fields and sum(w for _, w in STATE) == STATE_WIDTH
 
@@ -54,7 +54,7 @@ def lobes_at(S, i):
                  S[i, 29] != 0.0, S[i, 30] != 0.0, S[i, 31], S[i, 32], S[i, 33], _g3(S, i, 34), _g3(S, i, 37),
                  _g3(S, i, 40), S[i, 43], S[i, 44], _g3(S, i, 45), S[i, 48], S[i, 49], S[i, 50], S[i, 51] != 0.0,
                  S[i, 52], _g3(S, i, 53), _g3(S, i, 56), S[i, 59], S[i, 60], S[i, 61], S[i, 62], S[i, 63],
-                 S[i, 64], S[i, 65], S[i, 66], S[i, 67])
+                 S[i, 64], S[i, 65], S[i, 66], S[i, 67], _g3(S, i, 68))
 
 
 @njit(**_J)
@@ -82,21 +82,24 @@ def put_lobes(S, i, lb, n, ng, t, b, wo_l):
     _p3(S, i, 56, lb.sh_w)
     S[i, 59], S[i, 60], S[i, 61], S[i, 62], S[i, 63] = lb.sh_a, lb.sh_b, lb.sh_cx, lb.sh_cy, lb.p_sh
     S[i, 64], S[i, 65], S[i, 66], S[i, 67] = lb.g_ax, lb.g_ay, lb.g_tc, lb.g_ts
+    _p3(S, i, 68, lb.c_n)
 
 
 @njit(**_F)
-def closure_setup(ctr, chunk, nrows, mat, n_in, ng_in, wo, tan_in, mt, S, entering, F_layer):
+def closure_setup(ctr, chunk, nrows, mat, n_in, ng_in, wo, extra, mt, S, entering, F_layer):
     """bsdfs.Closure.__init__: fill the state S (N, STATE_WIDTH) (and entering, F_layer (N,)) for N
-    points. mat (N,) int64; n_in, ng_in, wo, tan_in (N, 3) float64 (tan_in: the hits' tangents,
-    bsdf.orient_lobes; zero: none); mt = MaterialTable.packed()."""
+    points. mat (N,) int64; n_in, ng_in, wo (N, 3) float64; extra (N, 6) float64: the hits'
+    tangents (bsdf.orient_lobes) and coat normals (bsdf.setup_coat), world, zero: none;
+    mt = MaterialTable.packed()."""
     while True:
         a_ = claim(ctr, chunk, nrows)
         if a_ < 0:
             break
         b_ = min(nrows, a_ + chunk)
         for i in range(a_, b_):
-            lb, n, ng, t, b, wo_l, ent, FL = setup(mat[i], _row(n_in, i), _row(ng_in, i), _row(wo, i), mt)
-            lb = orient_lobes(lb, mt, mat[i], n, t, b, _row(tan_in, i))
+            lb, n, ng, t, b, wo_l, ent, FL = setup_coat(mat[i], _row(n_in, i), _row(ng_in, i), _row(wo, i), mt,
+                                                        _g3(extra, i, 3))
+            lb = orient_lobes(lb, mt, mat[i], n, t, b, _g3(extra, i, 0))
             put_lobes(S, i, lb, n, ng, t, b, wo_l)
             entering[i] = ent
             F_layer[i] = FL
