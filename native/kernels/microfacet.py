@@ -34,29 +34,6 @@ def ggx_lambda(wz, a2):
 
 
 @njit(**_J)
-def sample_vndf(wo, alpha, u0, u1):
-    """Visible-normal sample of isotropic GGX for local wo with wo.z > 0 (Heitz 2018)."""
-    vh = normalize((alpha * wo[0], alpha * wo[1], wo[2]))
-    lensq = vh[0] * vh[0] + vh[1] * vh[1]
-    if lensq > 1e-14:
-        inv = 1.0 / math.sqrt(max(lensq, 1e-30))
-        t1 = (-vh[1] * inv, vh[0] * inv, 0.0)
-    else:
-        t1 = (1.0, 0.0, 0.0)
-    t2 = cross(vh, t1)
-    r = math.sqrt(u0)
-    phi = 2.0 * PI * u1
-    p1 = r * math.cos(phi)
-    p2 = r * math.sin(phi)
-    s = 0.5 * (1.0 + vh[2])
-    p2 = (1.0 - s) * math.sqrt(max(0.0, 1.0 - p1 * p1)) + s * p2
-    p3 = math.sqrt(max(0.0, 1.0 - p1 * p1 - p2 * p2))
-    nh = (p1 * t1[0] + p2 * t2[0] + p3 * vh[0], p1 * t1[1] + p2 * t2[1] + p3 * vh[1],
-          p1 * t1[2] + p2 * t2[2] + p3 * vh[2])
-    return normalize((alpha * nh[0], alpha * nh[1], max(nh[2], 1e-7)))
-
-
-@njit(**_J)
 def ggx_D_aniso(h, ax, ay):
     """Anisotropic GGX distribution of a local half vector h (Heitz 2014 Eq. 85):
     D = 1 / (π αx αy (hx²/αx² + hy²/αy² + hz²)²). Equals ggx_D(hz, α²) at αx = αy = α."""
@@ -116,6 +93,12 @@ def eval_ggx_aniso(wi, wo, ax, ay):
     f = D / (4.0 * ci * co * (1.0 + lo + li))
     p = D / (4.0 * co * (1.0 + lo))
     return f, p
+
+
+@njit(**_J)
+def sample_vndf(wo, alpha, u0, u1):
+    """Visible-normal sample of isotropic GGX for local wo with wo.z > 0 (Heitz 2018)."""
+    return sample_vndf_aniso(wo, alpha, alpha, u0, u1)
 
 
 @njit(**_J)
