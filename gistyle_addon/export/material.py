@@ -7,7 +7,9 @@ and how each maps onto the lobe slots of native.scene.Material:
     Glossy BSDF      glossy = Color, glossy_alpha = Roughness², glossy_fresnel "NONE",
                      glossy_distribution = the node's distribution: "MULTI_GGX" (Blender's
                      default, Cycles' energy compensation) or "GGX"; Beckmann and Ashikhmin–Shirley
-                     are rendered as GGX (warning). Anisotropy is ignored (warning if non-zero).
+                     are rendered as GGX (warning). Anisotropy a (clamped to ±0.99, Cycles):
+                     glossy_aspect 1 / (1 − a) for a > 0, 1 + a below (αx = α / aspect along
+                     the Tangent turned by Rotation, αy = α · aspect), glossy_rotation = Rotation.
     Glass BSDF       glass = Color, glass_alpha = Roughness², ior = IOR, glass_distribution as
                      above (Beckmann: GGX, warning).
     Sheen BSDF       sheen = Color, sheen_roughness = Roughness, added to the other lobes (Cycles'
@@ -25,13 +27,16 @@ and how each maps onto the lobe slots of native.scene.Material:
                                    Level (F0 = F0(IOR) · 2 · level, Cycles' rule), α = Roughness²
                      emission:     Emission Color × Emission Strength
                      coat:         coat = Coat Weight, coat_alpha = Coat Roughness², coat_ior,
-                                   coat_tint (over every other lobe; Coat Normal is not read)
+                                   coat_tint (over every other lobe; its Coat Normal per hit)
+                     anisotropy:   glossy_aspect = √(1 − 0.9 Anisotropic), glossy_rotation =
+                                   Anisotropic Rotation (Cycles' Principled); the Tangent per hit
+                                   (shader_graph.py: unlinked, Cycles' radial tangent about Z)
                      sheen:        sheen = Sheen Weight × Sheen Tint, sheen_roughness = Sheen
                                    Roughness, the top layer (over the coat)
                      Every lobe takes the node's distribution (Multiscatter GGX or GGX).
                      A fractional Metallic is rounded to 0 or 1 (one glossy lobe per material):
-                     warning. Subsurface (treated as diffuse), Thin Film, Alpha < 1 and
-                     Anisotropic are ignored with a warning when active. A coat also covers
+                     warning. Subsurface (treated as diffuse), Thin Film and Alpha < 1 are
+                     ignored with a warning when active; the glass lobe is isotropic. A coat also covers
                      what a Mix Shader adds to its Principled (one closure per material).
     Mix Shader       (1 − Fac) · Shader 1 + Fac · Shader 2: every lobe weight scaled and summed.
     Add Shader       Shader 1 + Shader 2.
@@ -89,7 +94,8 @@ class Lobes:
     """A linear combination of lobes before it is reduced to one native Material.
 
     diffuse, emission: (3,) float64 weights. glossy: list of (weight (3,), alpha, fresnel, ior or
-    None, distribution, Multiscatter colour (3,) or None, F82 tint (3,)); glass: list of (weight
+    None, distribution, Multiscatter colour (3,) or None, F82 tint (3,), anisotropic aspect,
+    rotation (turns)); glass: list of (weight
     (3,), alpha, ior, distribution, Multiscatter colour (3,)); diffuse_sigma: list of (weight (3,),
     Oren–Nayar roughness) of the diffuse components; coat: list of (weight, alpha, IOR, tint (3,));
     sheen: list of (colour (3,), roughness, "LAYER" (Principled) or "ADDED"). A weight scales with Mix Shaders;
@@ -214,11 +220,14 @@ class _Converter:
         return "GGX"
 
     def glossy(self, node) -> Lobes:
-        if "Anisotropy" in node.inputs and abs(self.value(node, "Anisotropy")) > 0.0:
-            self.warn(node, "anisotropy is not supported: rendered isotropic")
+        aspect, rotation = 1.0, 0.0
+        if "Anisotropy" in node.inputs and abs(self.value(node, "Anisotropy")) > 1e-4:  # Cycles' isotropic cut
+            k = min(max(self.value(node, "Anisotropy"), -0.99), 0.99)
+            aspect = 1.0 / (1.0 - k) if k > 0.0 else 1.0 + k
+            rotation = self.value(node, "Rotation") if "Rotation" in node.inputs else 0.0
         a = alpha_from_roughness(self.value(node, "Roughness"))
         c = _clamp0(self.value(node, "Color"))
-        return Lobes(glossy=[(c, a, "NONE", None, self.distribution(node), c, np.ones(3))])
+        return Lobes(glossy=[(c, a, "NONE", None, self.distribution(node), c, np.ones(3), aspect, rotation)])
 
     def glass(self, node) -> Lobes:
         a = alpha_from_roughness(self.value(node, "Roughness"))
@@ -255,16 +264,17 @@ class _Converter:
         alpha = alpha_from_roughness(v("Roughness"))
         ior = max(v("IOR"), 1e-3)
         for name, what in (("Subsurface Weight", "subsurface (rendered as diffuse)"),
-                           ("Thin Film Thickness", "thin film"), ("Anisotropic", "anisotropy")):
+                           ("Thin Film Thickness", "thin film")):
             if name in node.inputs and v(name) > 0.0:
                 self.warn(node, f"{what} is not supported and ignored")
         if v("Alpha") < 1.0:
             self.warn(node, "Alpha < 1 (transparency) is not supported: rendered opaque")
         out = Lobes(emission=_clamp0(v("Emission Color") * max(v("Emission Strength"), 0.0)))
+        aspect, rotation = 1.0, 0.0
+        if "Anisotropic" in node.inputs and v("Anisotropic") > 0.0:
+            aspect = math.sqrt(1.0 - 0.9 * min(v("Anisotropic"), 1.0))
+            rotation = v("Anisotropic Rotation")
         if "Coat Weight" in node.inputs and v("Coat Weight") > 0.0:
-            cn = node.inputs.get("Coat Normal")
-            if cn is not None and _active_link(cn) is not None:
-                self.warn(node, "Coat Normal is not supported: the coat uses the surface's normal")
             out.coat.append((min(v("Coat Weight"), 1.0), alpha_from_roughness(v("Coat Roughness")),
                              max(v("Coat IOR"), 1.0), _clamp0(v("Coat Tint"))))
         if "Sheen Weight" in node.inputs and v("Sheen Weight") > 0.0:
@@ -278,7 +288,7 @@ class _Converter:
         dist = self.distribution(node)
         if metallic == 1.0:  # metallic layer: F82-tint with F0 = base colour, tint = Specular Tint
             tint = np.minimum(_clamp0(v("Specular Tint")), 1.0)
-            out.glossy.append((np.minimum(base, 1.0), alpha, "CONDUCTOR", None, dist, None, tint))
+            out.glossy.append((np.minimum(base, 1.0), alpha, "CONDUCTOR", None, dist, None, tint, aspect, rotation))
             return out
         if t > 0.0:  # transmission layer
             tr = np.sqrt(np.minimum(base, 1.0))
@@ -295,7 +305,7 @@ class _Converter:
             if "Diffuse Roughness" in node.inputs:
                 sigma = min(max(v("Diffuse Roughness"), 0.0), 1.0)
                 out.diffuse_sigma.append((base * (1.0 - t), sigma))
-            out.glossy.append((tint * (1.0 - t), alpha, "DIELECTRIC", eta, dist, None, np.ones(3)))
+            out.glossy.append((tint * (1.0 - t), alpha, "DIELECTRIC", eta, dist, None, np.ones(3), aspect, rotation))
         return out
 
     # -- reduction to one native Material -------------------------------------------------------
@@ -331,6 +341,8 @@ class _Converter:
             iors += [(g[3], wi) for g, wi in zip(lobes.glossy, w) if g[3] is not None]
             m.glossy_distribution = _dominant(self, anchor, [g[4] for g in lobes.glossy], w, "glossy distribution")
             m.glossy_f82_tint = _mean_rgb([g[6] for g in lobes.glossy], w)
+            m.glossy_aspect = _weighted(self, anchor, [g[7] for g in lobes.glossy], w, "anisotropy")
+            m.glossy_rotation = _weighted(self, anchor, [g[8] for g in lobes.glossy], w, "anisotropic rotation")
             plain = [(g[5], wi) for g, wi in zip(lobes.glossy, w) if g[5] is not None]
             if m.glossy_fresnel == "NONE" and plain:  # (the Fresnel modes derive theirs)
                 m.glossy_ms_color = _mean_rgb([c for c, _ in plain], [wi for _, wi in plain])

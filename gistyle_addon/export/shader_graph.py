@@ -45,7 +45,10 @@ from native.shading.textures import EXTENSIONS, INTERPOLATIONS, UNASSOCIATE
 
 MAGENTA = (1.0, 0.0, 1.0)
 PRINCIPLED_INPUTS = ("Base Color", "Metallic", "Roughness", "IOR", "Transmission Weight", "Emission Color",
-                     "Emission Strength", "Alpha", "Normal")
+                     "Emission Strength", "Alpha", "Normal", "Tangent", "Coat Normal")
+# The inputs that orient the closure: unlinked, the hit's own normal (Normal), none (Coat Normal),
+# Cycles' default tangent where the lobe is anisotropic (Tangent: radial_tangent about Z).
+_ORIENTING = (P.O_NORMAL, P.O_TANGENT, P.O_COAT_NORMAL)
 # The slot defaults when a shader has no such input (a Diffuse BSDF's metallic, ...).
 SLOT_DEFAULTS = np.zeros(P.O_N)
 SLOT_DEFAULTS[P.O_BASE:P.O_BASE + 3] = 0.8
@@ -312,6 +315,31 @@ class _Compiler:
     def normal(self) -> Value:
         return self.b.attr(P.A_N, 3)
 
+    def radial_tangent(self, axis: str = "Z") -> Value:
+        """Cycles' radial tangent (svm_node_tangent, and primitive_tangent for an unlinked Tangent
+        input): about the object's `axis` through the centre of its Generated box, (−(g_y − ½),
+        g_x − ½, 0) for Z, turned to world space by the object's normal matrix and made a unit
+        vector orthogonal to the normal (N × normalize(t × N))."""
+        if self.world:
+            return self.b.const((0.0, 0.0, 0.0))
+        g = [self.math("SUBTRACT", self.b.part(self.generated(), i), self.b.const(0.5)) for i in range(3)]
+        zero = self.b.const(0.0)
+        neg = lambda v: self.math("MULTIPLY", v, self.b.const(-1.0))  # noqa: E731
+        t = {"X": (zero, neg(g[2]), g[1]), "Y": (neg(g[2]), zero, g[0]), "Z": (neg(g[1]), g[0], zero)}[axis]
+        self.attrs.needs_object_normal = True
+        mn = self.b.attr(P.A_OBJN, 9)
+        w = []
+        for i in range(3):
+            acc = self.math("MULTIPLY", self.b.part(mn, 3 * i), t[0])
+            for j in (1, 2):
+                acc = self.math("MULTIPLY_ADD", self.b.part(mn, 3 * i + j), t[j], acc)
+            w.append(acc)
+        n = self.normal()
+        cr = lambda a, b: self.b.op(P.OP_VMATH, 3, a=a, b=b, c=zero, p=P.VMATH["CROSS_PRODUCT"])  # noqa: E731
+        unit = self.b.op(P.OP_VMATH, 3, a=cr(self.b.join(w), n), b=self.b.const((0.0, 0.0, 0.0)), c=zero,
+                         p=P.VMATH["NORMALIZE"])
+        return cr(n, unit)
+
     def vector_or(self, ctx, node, key, default) -> Value:
         sock = self._in_sock(node, key)
         if _active_link(sock) is None:
@@ -407,9 +435,24 @@ def _uvmap(c, ctx, node, out):
 
 def _geometry(c, ctx, node, out):
     offsets = {"Position": P.A_P, "Normal": P.A_N, "True Normal": P.A_NG, "Incoming": P.A_I}
+    if out.name == "Tangent":
+        return c.radial_tangent("Z")
     if out.name not in offsets:
         raise Unsupported(f"its Geometry node's {out.name} output is not supported")
     return c.b.attr(offsets[out.name], 3)
+
+
+def _tangent(c, ctx, node, out):
+    """Tangent node: radial about an object axis, or the UV map's MikkTSpace tangent (the hit's
+    interpolated tangent made orthogonal to the normal, native/shading/hit.py)."""
+    if node.direction_type == "RADIAL":
+        return c.radial_tangent(node.axis)
+    if c.world:
+        return c.b.const((0.0, 0.0, 0.0))
+    uvset = c.attrs.uv_set(node.uv_map)
+    c.uses[0].add(node.uv_map)
+    c.attrs.tangents.add(uvset)
+    return c.b.attr(P.A_TANGENT + 4 * uvset, 3)
 
 
 def _mapping(c, ctx, node, out):
@@ -690,7 +733,7 @@ def _rgb_to_bw(c, ctx, node, out):
 
 _NODES = {
     "VALUE": _value, "RGB": _rgb, "TEX_IMAGE": _tex_image, "TEX_ENVIRONMENT": _tex_environment,
-    "TEX_COORD": _tex_coord, "UVMAP": _uvmap, "NEW_GEOMETRY": _geometry, "MAPPING": _mapping, "MIX": _mix,
+    "TEX_COORD": _tex_coord, "UVMAP": _uvmap, "NEW_GEOMETRY": _geometry, "TANGENT": _tangent, "MAPPING": _mapping, "MIX": _mix,
     "MIX_RGB": _mix_rgb, "MATH": _math, "VECT_MATH": _vector_math, "SEPARATE_COLOR": _separate_color,
     "SEPRGB": _separate_color, "SEPHSV": _separate_color, "COMBINE_COLOR": _combine_color,
     "COMBRGB": _combine_color, "COMBHSV": _combine_color, "SEPXYZ": _separate_xyz, "COMBXYZ": _combine_xyz,
@@ -750,13 +793,18 @@ def _slot_inputs(kind):
         return {name: (P.OUTPUT_NAMES[name], name) for name in PRINCIPLED_INPUTS}
     if kind == "DIFFUSE":
         return {"Color": (P.O_BASE, "Base Color"), "Normal": (P.O_NORMAL, "Normal")}
+    if kind == "GLOSSY":
+        return {"Normal": (P.O_NORMAL, "Normal"), "Tangent": (P.O_TANGENT, "Tangent")}
     if kind == "EMISSION":
         return {"Color": (P.O_EMISSION, "Emission Color"), "Strength": (P.O_EMISSION_STRENGTH, "Emission Strength")}
     return {}
 
 
 _KINDS = {"BSDF_PRINCIPLED": "PRINCIPLED", "BSDF_DIFFUSE": "DIFFUSE", "EMISSION": "EMISSION",
-          "BSDF_TRANSPARENT": "TRANSPARENT", "HOLDOUT": "HOLDOUT"}
+          "BSDF_TRANSPARENT": "TRANSPARENT", "HOLDOUT": "HOLDOUT", "BSDF_GLOSSY": "GLOSSY",
+          "BSDF_ANISOTROPIC": "GLOSSY"}
+# The input that makes a kind's glossy lobe anisotropic (its Tangent is read when it is not 0).
+_ANISOTROPY = {"PRINCIPLED": "Anisotropic", "GLOSSY": "Anisotropy"}
 
 
 MAX_MIX_DEPTH = 3        # nested Mix Shaders between opaque shaders compiled as per-hit choices
@@ -848,8 +896,8 @@ def compile_material(material, images, attrs: Attributes, warnings: list, start=
                 continue
             w = P.OUTPUT_WIDTH.get(slot, 1)
             try:
-                if slot == P.O_NORMAL and _active_link(sock) is None:
-                    continue                      # the hit's own normal
+                if slot in _ORIENTING and _active_link(sock) is None:
+                    continue                      # see _ORIENTING
                 v = c.sock_value(ctx, sock, w)
             except Unsupported as e:
                 v = c.socket_default(sock, w)
@@ -876,10 +924,16 @@ def compile_material(material, images, attrs: Attributes, warnings: list, start=
             else:
                 v = c.socket_default(sock, w)
                 c.problems.append((f"its {sock.name} input varies over the surface, which is only supported "
-                                   "for Base Color, Metallic, Roughness, Emission, Alpha and Normal",
-                                   sock.name, v.const))
+                                   "for Base Color, Metallic, Roughness, Emission, Alpha and the normals and "
+                                   "tangent", sock.name, v.const))
         if kind == "TRANSPARENT":
             outputs[P.O_ALPHA] = c.b.const(0.0)
+        aniso = node.inputs.get(_ANISOTROPY.get(kind, ""))
+        amount = constants.get(aniso.name, aniso.default_value) if aniso is not None and aniso.enabled else 0.0
+        if amount == 0.0:
+            outputs.pop(P.O_TANGENT, None)        # isotropic: no tangent is read
+        elif P.O_TANGENT not in outputs:
+            outputs[P.O_TANGENT] = c.radial_tangent("Z")
     if alpha is not None:
         outputs[P.O_ALPHA] = alpha if P.O_ALPHA not in outputs else c.math("MULTIPLY", alpha, outputs[P.O_ALPHA])
     if P.O_ALPHA in outputs and outputs[P.O_ALPHA].known:
@@ -887,6 +941,8 @@ def compile_material(material, images, attrs: Attributes, warnings: list, start=
     if P.O_NORMAL not in outputs:
         outputs[P.O_NORMAL] = c.b.const((0.0, 0.0, 0.0))     # the hit's own normal
     prog = c.b.finish(outputs, SLOT_DEFAULTS)
+    if any(s in outputs and outputs[s].known and np.any(np.asarray(outputs[s].const) != 0.0) for s in (P.O_TANGENT, P.O_COAT_NORMAL)):
+        prog.varying = True      # a constant tangent or coat normal is read at the hits too
     _report(c, material, warnings)
     return Compiled(prog, kind, constants, shader, c.uses)
 

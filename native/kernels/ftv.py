@@ -25,7 +25,7 @@ from .geom import luminance, offset_origin
 from .path import (_put3, _r3, bounce_limits, hit_attributes, light_sample, put_counts, put_ray, put_shadow,
                    specular_part, surface_emission, valid_weight)
 from .sched import claim, done
-from .shaded import NO_TINT, lobes_at, material_at
+from .shaded import NO_TINT, TINT_N, lobes_at, material_at
 from .state import DIRECTION, LIGHT_POSITION, LIGHT_SELECT, LOBE, SHADER, bounce_dim
 
 CASE_NONE, CASE_PHOTON, CASE_EMIT_TERMINAL, CASE_EMIT, CASE_CHAIN, CASE_THROUGH = 0, 1, 2, 3, 4, 5
@@ -35,22 +35,23 @@ CASE_NONE, CASE_PHOTON, CASE_EMIT_TERMINAL, CASE_EMIT, CASE_CHAIN, CASE_THROUGH 
 # and geometric normals as interpolated and the direction to the viewer; ns, ngs (K, 3) the
 # normals turned to the viewer's side (the closure's); for a chain: wi0, w0 (K, 3) the specular
 # sample and its weight f cos / pdf, pdf0 (K,), delta0 (K,) bool, kind0 (K,) int64; row (K,) int64
-# the material-table row of the hit's closure and tint (K, 9) its colours (kernels/shaded.NO_TINT's
-# layout; n is then the program's normal).
+# the material-table row of the hit's closure and tint (K, TINT_N) its colours and orientation
+# (kernels/shaded.NO_TINT's layout; n is then the program's normal).
 Classified = namedtuple("Classified", ["case", "Le", "atten", "rho", "p", "n", "ng", "wo", "ns", "ngs", "wi0", "w0",
                                        "pdf0", "delta0", "kind0", "row", "tint"])
 
 # Path-tracing vertices (K rows): p, n, ng, wo (K, 3) float64 as Classified; mat (K,) int64;
 # cnt (K, 3) int32 bounce counters before the vertex's sample; pix, index (K,) int64 the sub-path's
 # sampler pixel and index; wi0, w0, pdf0, delta0, kind0: the eye path's own specular sample; mat
-# and tint (K, 9) float64: the closure's row and colours (Classified's row, tint).
+# and tint (K, TINT_N) float64: the closure's row and colours (Classified's row, tint).
 Vertices = namedtuple("Vertices", ["p", "n", "ng", "wo", "mat", "cnt", "pix", "index", "wi0", "w0", "pdf0", "delta0",
                                    "kind0", "tint"])
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _r9(a, i):
-    return (a[i, 0], a[i, 1], a[i, 2], a[i, 3], a[i, 4], a[i, 5], a[i, 6], a[i, 7], a[i, 8])
+def _r15(a, i):
+    return (a[i, 0], a[i, 1], a[i, 2], a[i, 3], a[i, 4], a[i, 5], a[i, 6], a[i, 7], a[i, 8], a[i, 9], a[i, 10],
+            a[i, 11], a[i, 12], a[i, 13], a[i, 14])
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -98,7 +99,7 @@ def classify(ctr, chunk, nrows, k, seed, rows, scene, ray, hits, res, out):
                 if em_var[m]:
                     Le = (Le[0] + em[0], Le[1] + em[1], Le[2] + em[2])
             row_o[j] = row
-            for c in range(9):
+            for c in range(TINT_N):
                 tint_o[j, c] = tint[c]
             if through:
                 # Transparent here: the ray goes on unchanged (its MIS state and counters too).
@@ -193,7 +194,7 @@ def vertex_scatter(ctr, chunk, nrows, k, seed, first, scene, verts, out):
             sh_on[i] = False
             p = _r3(vp, i)
             lb0, cn, cng, ct, cb, wo_l, _ent, _fl = lobes_at(shaders, mt, mat[i], _r3(vn, i), _r3(vng, i), _r3(vwo, i),
-                                                             _r9(tint, i))
+                                                             _r15(tint, i))
             lb = specular_part(lb0)
             P = pix[i]
             I = index[i]

@@ -322,7 +322,7 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
             if per_hit[m]:
                 # The material's program at this hit (native/shading/hit.py).
                 u_h = np.float64(S.get1k(key_shader, pix[i], idx[i]))
-                through, row, n, tint_d, tint_s, f0, em = SH.closure_inputs(
+                through, row, n, tint_d, tint_s, f0, em, tangent, coat_n = SH.closure_inputs(
                     shaders, m, pr, b1[i], b2[i], p, n, ng, (-di[0], -di[1], -di[2]), cam, u_h)
                 if through:
                     if n_tr > 0 and n_tr >= lim[5]:
@@ -366,9 +366,12 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
                 continue
             live[i] = True
             wo = (-di[0], -di[1], -di[2])
-            lb, cn, cng, ct, cb, wo_l, _ent, _fl = B.setup(row, n, ng, wo, mt)
             if per_hit[m]:
+                lb, cn, cng, ct, cb, wo_l, _ent, _fl = B.setup_coat(row, n, ng, wo, mt, coat_n)
+                lb = B.orient_lobes(lb, mt, row, cn, ct, cb, tangent)
                 lb = shaded.tint_lobes(lb, tint_d, tint_s, f0, shaders[16][row])
+            else:
+                lb, cn, cng, ct, cb, wo_l, _ent, _fl = B.setup(row, n, ng, wo, mt)
             if want[0]:
                 _put3(ex_n, R, cn)
             P = pix[i]

@@ -12,9 +12,12 @@ from ..shading import hit as SH
 _J = dict(cache=True, nogil=True, error_model="numpy")
 _I = dict(cache=True, nogil=True, error_model="numpy", inline="always")
 
-# A hit's colours (dt, gt, f0) as 9 floats: diffuse tint, glass tint, glossy F0 (−1: the row's).
-# Constant materials carry NO_TINT, which leaves the row's lobes as they are.
-NO_TINT = (1.0, 1.0, 1.0, 1.0, 1.0, 1.0, -1.0, -1.0, -1.0)
+# A hit's colours and orientation (dt, gt, f0, tangent, coat normal) as TINT_N floats: diffuse
+# tint, glass tint, glossy F0 (−1: the row's), the glossy lobe's tangent and the coat's normal
+# (world, zero: none; bsdf.orient_lobes, setup_coat). Constant materials carry NO_TINT, which
+# leaves the row's lobes as they are.
+NO_TINT = (1.0, 1.0, 1.0, 1.0, 1.0, 1.0, -1.0, -1.0, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+TINT_N = 15
 
 
 @njit(**_J)
@@ -54,19 +57,22 @@ def tint_lobes(lb, dt, gt, f0, e_avg):
 def material_at(shaders, m, prim, b1, b2, p, n, ng, wo, camera, u):
     """Material m at a hit (prim, barycentrics b1, b2; position p, normals n, ng, toward the
     viewer wo; camera: a camera ray; u uniform, the SHADER dimension): (through, row, normal,
-    tint (9: NO_TINT's layout), emission (3)). through: the hit passes the ray on (Alpha); row:
+    tint (TINT_N: NO_TINT's layout), emission (3)). through: the hit passes the ray on (Alpha); row:
     the material-table row whose lobes to set up; emission: the program's, to be added where
     shaders[15][m] (the material's emission varies per hit; its row then emits nothing)."""
     if shaders[5][m]:
-        through, row, nn, dt, gt, f0, em = SH.closure_inputs(shaders, m, prim, b1, b2, p, n, ng, wo, camera, u)
-        return through, row, nn, (dt[0], dt[1], dt[2], gt[0], gt[1], gt[2], f0[0], f0[1], f0[2]), em
+        through, row, nn, dt, gt, f0, em, tg, cn = SH.closure_inputs(shaders, m, prim, b1, b2, p, n, ng, wo, camera, u)
+        return through, row, nn, (dt[0], dt[1], dt[2], gt[0], gt[1], gt[2], f0[0], f0[1], f0[2], tg[0], tg[1], tg[2],
+                                  cn[0], cn[1], cn[2]), em
     return False, m, n, NO_TINT, (0.0, 0.0, 0.0)
 
 
 @njit(**_I)
 def lobes_at(shaders, mt, row, n, ng, wo, tint):
-    """bsdf.setup of material-table row `row` with a hit's tint (material_at)."""
-    lb, cn, cng, ct, cb, wo_l, ent, fl = B.setup(row, n, ng, wo, mt)
+    """bsdf.setup of material-table row `row` with a hit's tint (material_at): its coat normal,
+    colours and tangent."""
+    lb, cn, cng, ct, cb, wo_l, ent, fl = B.setup_coat(row, n, ng, wo, mt, (tint[12], tint[13], tint[14]))
+    lb = B.orient_lobes(lb, mt, row, cn, ct, cb, (tint[9], tint[10], tint[11]))
     if tint[6] >= 0 or tint[0] != 1.0 or tint[1] != 1.0 or tint[2] != 1.0 or tint[3] != 1.0 or tint[4] != 1.0 \
             or tint[5] != 1.0:
         lb = tint_lobes(lb, (tint[0], tint[1], tint[2]), (tint[3], tint[4], tint[5]), (tint[6], tint[7], tint[8]),

@@ -16,7 +16,10 @@ roughnesses, dielectric and (when Metallic varies) metallic. At a hit (`closure_
      (r − r_j)/(r_j+1 − r_j) (linear interpolation of the closure in roughness, one row per sample);
   4. the colours: diffuse × Base Color, glass × √Base Color (Principled's transmission tint),
      metallic F0 = Base Color (clamped to 1), emission = Emission Color × Strength; the normal
-     the program's Normal when it gives one (native/kernels/shaded.py puts them on the lobes).
+     the program's Normal when it gives one (native/kernels/shaded.py puts them on the lobes);
+     the glossy lobe's Tangent and the coat's Coat Normal (zero: none). A material of which only
+     these vectors vary (program.GEOMETRIC_OUTPUTS, with a Tangent or Coat Normal among them)
+     keeps its own row and colours (no variants), and so does a Glossy BSDF's.
 
 One uniform number decides 2-3 (it is rescaled after each decision, so each decision sees a
 uniform number). Non-finite program outputs take the material's constant values (`fallback`).
@@ -39,9 +42,9 @@ from .textures import ImageStore
 ROUGH_VALUES = np.array([0.0, 0.01, 0.02, 0.035, 0.05, 0.075, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9,
                          1.0])
 ROUGH_BINS = len(ROUGH_VALUES)
-KIND_NONE, KIND_PRINCIPLED, KIND_DIFFUSE, KIND_EMISSION, KIND_TRANSPARENT, KIND_MIX = 0, 1, 2, 3, 4, 5
+KIND_NONE, KIND_PRINCIPLED, KIND_DIFFUSE, KIND_EMISSION, KIND_TRANSPARENT, KIND_MIX, KIND_GLOSSY = 0, 1, 2, 3, 4, 5, 6
 KINDS = {None: KIND_NONE, "PRINCIPLED": KIND_PRINCIPLED, "DIFFUSE": KIND_DIFFUSE, "EMISSION": KIND_EMISSION,
-         "TRANSPARENT": KIND_TRANSPARENT, "MIX": KIND_MIX}
+         "TRANSPARENT": KIND_TRANSPARENT, "MIX": KIND_MIX, "GLOSSY": KIND_GLOSSY}
 MAX_MIX_CHAIN = 4          # Mix Shaders of shaders followed at one hit (the compiler nests at most 3)
 # Corner attribute layout (ShadingData.layout): column of UV set j, colour set j, tangent set j
 # (−1: absent), then Generated and Object coordinates and the object's normal matrix.
@@ -128,6 +131,9 @@ def variants(materials: list, shading: ShadingData | None):
             out[m] = dataclasses.replace(base, emission=(0.0, 0.0, 0.0))
         if kind not in (KIND_PRINCIPLED, KIND_DIFFUSE):
             continue
+        moving = set(np.flatnonzero(varies).tolist())
+        if moving <= set(P.GEOMETRIC_OUTPUTS) and moving & {P.O_TANGENT, P.O_COAT_NORMAL}:
+            continue                       # only oriented per hit: its own row (rows stay −1)
         white = (1.0, 1.0, 1.0)
         t = min(max(float(const[P.O_TRANSMISSION]), 0.0), 1.0)
         metals = (0, 1) if (kind == KIND_PRINCIPLED and varies[P.O_METALLIC]) else \
@@ -300,8 +306,9 @@ def closure_inputs(sh, m, prim, b1, b2, p, n, ng, wo, camera, u):
     """The closure of material m (varying: sh[5][m]) at one hit; see the module docstring.
 
     Returns (through, row, normal, diffuse_tint (3), glass_tint (3), f0 (3; −1: keep the row's),
-    emission (3)): through: the ray passes on (nothing else is meaningful then); row: the
-    material-table row whose lobes to set up."""
+    emission (3), tangent (3), coat normal (3)): through: the ray passes on (nothing else is
+    meaningful then); row: the material-table row whose lobes to set up; tangent, coat normal:
+    world, not normalised, zero: none (kernels/bsdf.orient_lobes, setup_coat)."""
     code, init, table, outs, curves, varying, fallback, kinds, rows = sh[0], sh[1], sh[2], sh[3], sh[4], sh[5], \
         sh[6], sh[7], sh[8]
     meta, u8, u16, f32 = sh[9], sh[10], sh[11], sh[12]
@@ -316,7 +323,7 @@ def closure_inputs(sh, m, prim, b1, b2, p, n, ng, wo, camera, u):
                 out[j] = fallback[m, j]
         alpha = min(max(out[P.O_ALPHA], 0.0), 1.0)
         if u >= alpha:
-            return True, m, n, one, one, (-1.0, -1.0, -1.0), (0.0, 0.0, 0.0)
+            return True, m, n, one, one, (-1.0, -1.0, -1.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
         u = u / alpha if alpha > 0 else 0.0
         if kinds[m] != KIND_MIX:
             break
@@ -335,11 +342,13 @@ def closure_inputs(sh, m, prim, b1, b2, p, n, ng, wo, camera, u):
     nn = (out[P.O_NORMAL], out[P.O_NORMAL + 1], out[P.O_NORMAL + 2])
     ln = math.sqrt(nn[0] * nn[0] + nn[1] * nn[1] + nn[2] * nn[2])
     normal = (nn[0] / ln, nn[1] / ln, nn[2] / ln) if ln > 0.5 else n
+    tangent = (out[P.O_TANGENT], out[P.O_TANGENT + 1], out[P.O_TANGENT + 2])
+    coat_n = (out[P.O_COAT_NORMAL], out[P.O_COAT_NORMAL + 1], out[P.O_COAT_NORMAL + 2])
     row = m
     dt = one
     gt = one
     f0 = (-1.0, -1.0, -1.0)
-    if kind == KIND_PRINCIPLED or kind == KIND_DIFFUSE:
+    if (kind == KIND_PRINCIPLED or kind == KIND_DIFFUSE) and rows[m, 0, 0] >= 0:
         base = (max(out[P.O_BASE], 0.0), max(out[P.O_BASE + 1], 0.0), max(out[P.O_BASE + 2], 0.0))
         metal = 0
         if kind == KIND_PRINCIPLED:
@@ -356,14 +365,12 @@ def closure_inputs(sh, m, prim, b1, b2, p, n, ng, wo, camera, u):
         if u < (r - ROUGH_VALUES[j]) / (ROUGH_VALUES[j + 1] - ROUGH_VALUES[j]):
             j += 1
         row = rows[m, metal, j]
-        if row < 0:
-            row = m
         if metal == 1:
             f0 = (min(base[0], 1.0), min(base[1], 1.0), min(base[2], 1.0))
         else:
             dt = base
             gt = (math.sqrt(min(base[0], 1.0)), math.sqrt(min(base[1], 1.0)), math.sqrt(min(base[2], 1.0)))
-    return False, row, normal, dt, gt, f0, em
+    return False, row, normal, dt, gt, f0, em, tangent, coat_n
 
 
 @njit(**_J)
@@ -430,6 +437,9 @@ def from_arrays(z, header: dict) -> ShadingData:
         code = arr(f"sh_code_{m}", np.int32, 2)
         init = arr(f"sh_init_{m}", np.float64, 1)
         outs = arr(f"sh_outs_{m}", np.int32, 1)
+        if len(outs) < P.O_N:              # saved before later outputs existed: they read a zero
+            init = np.append(init, 0.0)
+            outs = np.concatenate([outs, np.full(P.O_N - len(outs), len(init) - 1, np.int32)])
         curves = arr(f"sh_curves_{m}", np.float64, 2).reshape(-1, P.CURVE_N, 4)
         P.check(code, init, outs, len(curves), len(header["images"]))
         progs.append(P.Program(code, init, outs, bool(header["varying"][m]), list(curves)))

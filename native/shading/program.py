@@ -65,11 +65,17 @@ O_ALPHA = 11
 O_NORMAL = 12         # shading normal, world space (3); (0, 0, 0): the hit's own normal
 O_MIX = 15            # MAX_MIX Mix Shader factors
 MAX_MIX = 4
-O_N = O_MIX + MAX_MIX
+O_TANGENT = O_MIX + MAX_MIX   # the anisotropic glossy lobe's tangent, world space (3); (0, 0, 0): none
+O_COAT_NORMAL = O_TANGENT + 3  # the coat's own normal, world space (3); (0, 0, 0): the closure's normal
+O_N = O_COAT_NORMAL + 3
 OUTPUT_NAMES = {"Base Color": O_BASE, "Metallic": O_METALLIC, "Roughness": O_ROUGHNESS, "IOR": O_IOR,
                 "Transmission Weight": O_TRANSMISSION, "Emission Color": O_EMISSION,
-                "Emission Strength": O_EMISSION_STRENGTH, "Alpha": O_ALPHA, "Normal": O_NORMAL}
-OUTPUT_WIDTH = {O_BASE: 3, O_EMISSION: 3, O_NORMAL: 3}
+                "Emission Strength": O_EMISSION_STRENGTH, "Alpha": O_ALPHA, "Normal": O_NORMAL,
+                "Tangent": O_TANGENT, "Coat Normal": O_COAT_NORMAL}
+OUTPUT_WIDTH = {O_BASE: 3, O_EMISSION: 3, O_NORMAL: 3, O_TANGENT: 3, O_COAT_NORMAL: 3}
+# Outputs that only orient the closure (a material whose other outputs are constant keeps its
+# own material-table row at a hit: hit.variants).
+GEOMETRIC_OUTPUTS = (O_NORMAL, O_TANGENT, O_COAT_NORMAL)
 
 # -- opcodes --------------------------------------------------------------------------------------
 OP_ATTR = 0        # regs[dst : dst+b] = attrs[a : a+b]

@@ -6,7 +6,10 @@ SPEC_JSON: {"world": [r, g, b], "sun": [strength, angle about x, angle about y] 
 Blender's sun angle 0), "spheres": [material, ...]}, a material being
 {"node": "GLOSSY" | "GLASS" | "PRINCIPLED" | "DIFFUSE" | "SHEEN", "distribution": "MULTI_GGX" | "GGX", "color": [r, g, b],
 "roughness": x, "ior": x, "metallic": x, "specular_tint": [r, g, b], "diffuse_roughness": x,
-"coat": [weight, roughness, IOR, [r, g, b] tint], "sheen": [weight, roughness, [r, g, b] tint]}
+"coat": [weight, roughness, IOR, [r, g, b] tint], "sheen": [weight, roughness, [r, g, b] tint],
+"anisotropic": [amount, rotation] (Principled's Anisotropic, Anisotropic Rotation; Tangent unlinked),
+"coat_normal_map": [strength, [r, g, b]] (a tangent-space Normal Map of that constant colour, UV
+map "", into Coat Normal)}
 (absent keys: Blender's
 defaults; for PRINCIPLED "color" is the Base Color). Sphere k (radius 1, 64 × 32 segments) sits at
 x = 3 (k − (K − 1)/2); an orthographic camera looks down −y with ortho scale 3 K, so sphere k
@@ -52,6 +55,14 @@ def material(spec, i):
         node.inputs["Sheen Weight"].default_value = w
         node.inputs["Sheen Roughness"].default_value = r
         node.inputs["Sheen Tint"].default_value = (*tint, 1.0)
+    if "anisotropic" in spec:
+        node.inputs["Anisotropic"].default_value, node.inputs["Anisotropic Rotation"].default_value = spec["anisotropic"]
+    if "coat_normal_map" in spec:
+        strength, col = spec["coat_normal_map"]
+        nm = nt.nodes.new("ShaderNodeNormalMap")
+        nm.inputs["Strength"].default_value = strength
+        nm.inputs["Color"].default_value = (*col, 1.0)
+        nt.links.new(nm.outputs["Normal"], node.inputs["Coat Normal"])
     if "specular_tint" in spec:
         node.inputs["Specular Tint"].default_value = (*spec["specular_tint"], 1.0)
     nt.links.new(node.outputs[0], out.inputs["Surface"])

@@ -20,8 +20,8 @@ from .. import driver
 # A chain's vertex (case 3), one row per path: float columns and integer columns.
 CHAIN_FLOATS = {"p": slice(0, 3), "n": slice(3, 6), "ng": slice(6, 9), "wo": slice(9, 12), "atten": slice(12, 15),
                 "wi0": slice(15, 18), "w0": slice(18, 21), "Le": slice(21, 24), "pdf0": 24, "delta0": 25,
-                "tint": slice(26, 35)}
-N_CHAIN_FLOATS = 35
+                "tint": slice(26, 26 + ftv_kernels.TINT_N)}
+N_CHAIN_FLOATS = 26 + ftv_kernels.TINT_N
 CHAIN_INTS = {"mat": 0, "obj": 1, "k": 2, "nd": 3, "ngl": 4, "ntr": 5, "kind0": 6}
 N_CHAIN_INTS = 7
 
@@ -100,7 +100,7 @@ def _classified(K):
     f3 = lambda: np.empty((K, 3))  # noqa: E731
     return ftv_kernels.Classified(np.empty(K, np.int8), f3(), f3(), f3(), f3(), f3(), f3(), f3(), f3(), f3(), f3(),
                                   f3(), np.empty(K), np.empty(K, np.bool_), np.empty(K, np.int64),
-                                  np.empty(K, np.int64), np.empty((K, 9)))
+                                  np.empty(K, np.int64), np.empty((K, ftv_kernels.TINT_N)))
 
 
 def classify(ctx, scene, k, rays, hits, sel, out: EyeVertices, chain_f, chain_i):
