@@ -69,8 +69,8 @@ def test_coat_normal_sampling_chi2_and_delta_weight():
     s = cl.sample(rng.random(N_ROWS), rng.random((N_ROWS, 2)))
     dens = (s.kind != 0) & ~s.delta
     assert np.isfinite(s.weight).all()
-    res = chi2_directions(s.wi[dens], N_ROWS, lambda d: _pdf(cl, d), make_frame(NG), cos_edges_theta(60), 120,
-                          k_edge=16)
+    res = chi2_directions(s.wi[dens], N_ROWS, pdf_of(_closure([mat], NG, N_C, N_EQ)), make_frame(NG),
+                          cos_edges_theta(60), 120, k_edge=16)
     assert res.quadrature_ok(), res.describe()
     assert res.pvalue >= sidak(1), res.describe()
 
@@ -85,12 +85,19 @@ def test_coat_normal_sampling_chi2_and_delta_weight():
     assert np.allclose(s.weight[d], smooth.c_w[0] * F / smooth.p_c[0], rtol=1e-9)
 
 
-def _pdf(cl, d):
-    out = np.empty(len(d))
-    for s in range(0, len(d), N_ROWS):
-        part = d[s:s + N_ROWS]
-        k = len(part)
-        if k < N_ROWS:
-            part = np.concatenate([part, np.tile(NG, (N_ROWS - k, 1))])
-        out[s:s + k] = cl.eval(np.ascontiguousarray(part))[1][:k]
-    return out
+def pdf_of(cl):
+    """Closure.eval's pdf, d (M, 3) -> (M,), of closure cl whose rows are all one point, cl.N
+    directions at a time: the kernel Closure.eval runs, over the closure's state built once (a
+    state per call was most of a χ² test's time; a closure of a few rows serves any M)."""
+    from native.kernels import closure as KC
+    from native.kernels.sched import run
+    S = cl._state()
+
+    def pdf(d):
+        out = np.empty(len(d))
+        for s in range(0, len(d), cl.N):
+            part = np.ascontiguousarray(d[s:s + cl.N], np.float64)
+            k = len(part)
+            run(KC.closure_eval, k, S[:k], part, True, np.empty((k, 3)), out[s:s + k])
+        return out
+    return pdf

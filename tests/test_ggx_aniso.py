@@ -12,6 +12,7 @@ from scipy import stats
 from native.kernels.microfacet import (eval_ggx_aniso, ggx_D, ggx_D_aniso, ggx_lambda, ggx_lambda_aniso,
                                        reflect, sample_vndf, sample_vndf_aniso)
 from tests.chi2 import chi2_directions, cos_edges_theta, integrate_bins, make_frame, sidak
+from tests.test_coat_normal import pdf_of
 
 LOCAL = make_frame([0, 0, 1.0], hint=[1.0, 0, 0])       # (t, b, n) = (x, y, z)
 
@@ -207,8 +208,8 @@ def test_closure_with_tangent_matches_the_local_lobe_and_isotropic_rows_are_unch
 
     s = cl.sample(rng.random(N_CL), rng.random((N_CL, 2)))
     alive = s.kind != 0
-    res = chi2_directions(s.wi[alive], N_CL, lambda d: _chunk_pdf(cl, d), make_frame(NG), cos_edges_theta(60), 120,
-                          k_edge=16)
+    res = chi2_directions(s.wi[alive], N_CL, pdf_of(_closure([aniso], wo, TANGENT, 1 << 15)), make_frame(NG),
+                          cos_edges_theta(60), 120, k_edge=16)
     assert res.quadrature_ok(), res.describe()
     assert res.pvalue >= sidak(1), res.describe()
 
@@ -220,12 +221,64 @@ def test_closure_with_tangent_matches_the_local_lobe_and_isotropic_rows_are_unch
     assert (c_iso.eval(d)[0] == _closure(iso[1:], wo, None, 4096).eval(d)[0]).all()
 
 
-def _chunk_pdf(cl, d):
-    out = np.empty(len(d))
-    for s in range(0, len(d), N_CL):
-        part = d[s:s + N_CL]
-        k = len(part)
-        if k < N_CL:
-            part = np.concatenate([part, np.tile(NG, (N_CL - k, 1))])
-        out[s:s + k] = cl.eval(np.ascontiguousarray(part))[1][:k]
-    return out
+# -- against Cycles: the exported anisotropic Principled and a coat with its own normal ---------------
+ROW = {"world": [0.1, 0.1, 0.1], "sun": [3.0, 1.0, -0.5], "spheres": [
+    {"node": "PRINCIPLED", "color": [0.9, 0.6, 0.3], "metallic": 1.0, "roughness": 0.4, "anisotropic": [0.8, 0.0]},
+    {"node": "PRINCIPLED", "color": [0.9, 0.6, 0.3], "metallic": 1.0, "roughness": 0.4, "anisotropic": [0.8, 0.125]},
+    {"node": "PRINCIPLED", "color": [0.8, 0.3, 0.2], "roughness": 0.6, "coat": [1.0, 0.25, 1.5, [1, 1, 1]],
+     "coat_normal_map": [1.0, [0.8, 0.5, 0.8]]}]}
+REPS, SPP, PX = 6, 64, 32
+T_CRIT = 6.869            # Student t, 5 df, two-sided p = 0.001 (tests/test_shader_nodes.py)
+BOUNCES = dict(max_bounces=8, diffuse=4, glossy=4, transmission=8)
+
+
+def test_anisotropic_principled_and_coat_normal_match_cycles(tmp_path):
+    """tests/bpy_scripts/sphere_row.py's spheres exported (gistyle_addon.export.to_file) and rendered
+    by PT and by Cycles, REPS seeds each (0..REPS−1), under a dim world and a sun: a metal with
+    Anisotropic 0.8 at Rotation 0 and 0.125 (the Tangent unlinked: Cycles' radial tangent about the
+    object's Z from its Generated coordinates), and a coated dielectric whose Coat Normal is a
+    tangent-space Normal Map of a constant colour (the coat's highlight moves, the base's does not).
+    As tests/test_shader_nodes.py: per sphere (inner 90 % by radius) the means agree within 1 % with
+    the standard error of the difference below 0.3 %, and per pixel Welch's t stays below T_CRIT at
+    ≥ 99 % of the pixels. Rendered isotropic, or with the coat on the surface's normal, the spheres
+    are 1–5 % off and 11–38 % of the pixels within t (checked by hand)."""
+    import dataclasses
+    import json
+    import os
+    import subprocess
+    import sys
+
+    from native import Scene, Settings, render
+    from tests.cycles_ref import render_cycles_seeds
+
+    here = os.path.dirname(os.path.abspath(__file__))
+    blend, out = str(tmp_path / "row.blend"), str(tmp_path / "row.npz")
+    subprocess.run([sys.executable, os.path.join(here, "bpy_scripts", "sphere_row.py"), blend, json.dumps(ROW)],
+                   check=True, capture_output=True, timeout=600)
+    proc = subprocess.run([sys.executable, "-m", "gistyle_addon.export.to_file", blend, out], cwd=os.path.dirname(here),
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0 and "warning" not in proc.stderr, proc.stderr[-2000:]
+    scene = Scene.load(out)
+    K = len(ROW["spheres"])
+    st = Settings(method="PT", samples=SPP, filter_type="BOX", max_bounces=BOUNCES["max_bounces"],
+                  diffuse_bounces=BOUNCES["diffuse"], glossy_bounces=BOUNCES["glossy"],
+                  transmission_bounces=BOUNCES["transmission"])
+    ours = np.stack([render(scene, dataclasses.replace(st, seed=r)).rgb.astype(np.float64) for r in range(REPS)])
+    cyc = np.stack([im.astype(np.float64) for im, _ in render_cycles_seeds(blend, PX * K, PX, SPP, range(REPS),
+                                                                           **BOUNCES)])
+    y, x = np.mgrid[0:PX, 0:PX] + 0.5
+    inner = (x - PX / 2) ** 2 + (y - PX / 2) ** 2 < (0.9 * PX / 3) ** 2
+    fails = []
+    for k in range(K):
+        o = ours[:, :, k * PX:(k + 1) * PX][:, inner]
+        c = cyc[:, :, k * PX:(k + 1) * PX][:, inner]
+        mo, mc = o.mean(axis=(0, 1)), c.mean(axis=(0, 1))
+        se = np.sqrt(o.mean(axis=1).var(axis=0, ddof=1) / REPS + c.mean(axis=1).var(axis=0, ddof=1) / REPS)
+        var = o.var(axis=0, ddof=1) / REPS + c.var(axis=0, ddof=1) / REPS + (1e-4 * mc) ** 2
+        ok_px = float((np.abs(o.mean(axis=0) - c.mean(axis=0)) / np.sqrt(var) < T_CRIT).all(axis=1).mean())
+        line = (f"sphere {k}: ours {np.round(mo, 4).tolist()} Cycles {np.round(mc, 4).tolist()} "
+                f"se {np.round(se / mc, 4).tolist()} pixels within t: {ok_px:.3f}")
+        print(line)
+        if not (np.all(se < 0.003 * mc) and np.all(np.abs(mo - mc) < 0.01 * mc) and ok_px >= 0.99):
+            fails.append(line)
+    assert not fails, "\n".join(fails)
