@@ -18,7 +18,7 @@ from native.geometry import dot
 from native.image_io import luminance
 from native.integrators import path
 from native.integrators.path import SurfaceHit, mis_power
-from native.kernels.shaded import NO_TINT
+from native.kernels.shaded import NO_TINT, TINT_N
 from native.kernels.state import DIRECTION as _D_BSDF, LIGHT_POSITION as _D_LIGHT_POS, LIGHT_SELECT as _D_LIGHT_SEL
 from native.kernels.state import LOBE as _D_LOBE, PER_BOUNCE as DIMS_PER_BOUNCE, ROULETTE as _D_RR
 from native.tracer import offset_origin
@@ -227,8 +227,8 @@ def pt_rays(ctx, o, d, prev_pdf, prev_p, pix, idx, k0, nd, ngl, ntr, terminal, d
 # Chain (case 3) vertex columns: floats and ints, one row per path in a chain.
 _CF = {"p": slice(0, 3), "n": slice(3, 6), "ng": slice(6, 9), "wo": slice(9, 12), "atten": slice(12, 15),
        "wi0": slice(15, 18), "w0": slice(18, 21), "Le": slice(21, 24), "pdf0": 24, "delta0": 25,
-       "tint": slice(26, 35)}
-_NCF = 35
+       "tint": slice(26, 26 + TINT_N)}
+_NCF = 26 + TINT_N
 _CI = {"mat": 0, "obj": 1, "k": 2, "nd": 3, "ngl": 4, "ntr": 5, "kind0": 6}
 _NCI = 7
 
