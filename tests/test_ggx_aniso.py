@@ -91,13 +91,13 @@ ANISO = [(0.1, 0.5), (0.6, 0.15), (0.3, 0.9)]
 def test_aniso_D_normalised_and_visible_normals_identity(ax, ay):
     """∫ D(h) cos θh dω = 1 (Heitz 2014 Eq. 4) and ∫ G1(ωo) max(0, ωo·h) D(h) dω_h = cos θo
     (Eq. 14, G1 = 1 / (1 + Λ)) at azimuths off the axes, so Λ's anisotropy is checked with D's."""
-    edges = cos_edges_theta(120, np.pi / 2)
-    p, _ = integrate_bins(lambda h: _D_n(h, ax, ay) * h[:, 2], LOCAL, edges, 120, 1e7, k0=4, k_max=32)
+    edges = cos_edges_theta(48, np.pi / 2)       # 48 × 48 bins: quadrature error ~1e-7, far below 2e-4
+    p, _ = integrate_bins(lambda h: _D_n(h, ax, ay) * h[:, 2], LOCAL, edges, 48, 1e7, k0=4, k_max=32)
     assert abs(p.sum() - 1.0) < 2e-4, p.sum()
     for th, ph in ((40.0, 30.0), (75.0, 110.0)):
         wo = local_dir(th, ph)
         G1 = 1.0 / (1.0 + ggx_lambda_aniso(tuple(wo), ax, ay))
-        p, _ = integrate_bins(lambda h: G1 * np.maximum(h @ wo, 0.0) * _D_n(h, ax, ay), LOCAL, edges, 120, 1e7,
+        p, _ = integrate_bins(lambda h: G1 * np.maximum(h @ wo, 0.0) * _D_n(h, ax, ay), LOCAL, edges, 48, 1e7,
                               k0=4, k_max=32)
         assert abs(p.sum() - wo[2]) < 2e-4 * max(wo[2], 0.05), (th, ph, p.sum(), wo[2])
 
@@ -144,7 +144,7 @@ def test_aniso_sampling_chi2_and_white_furnace(ax, ay, theta, phi, seed):
     assert np.allclose(w[up][:4096], f * wi[up][:4096, 2] / p, rtol=1e-12)
 
     albedo, _ = integrate_bins(lambda d: _eval_n(wo, ax, ay, d)[0] * np.maximum(d[:, 2], 0.0), LOCAL,
-                               cos_edges_theta(120, np.pi / 2), 120, 1e7, k0=4, k_max=32)
+                               cos_edges_theta(48, np.pi / 2), 48, 1e7, k0=4, k_max=32)
     E = albedo.sum()
     z = stats.norm.isf(sidak(2 * len(CHI2)) / 2)
     se = w.std() / np.sqrt(N)
