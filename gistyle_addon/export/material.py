@@ -54,6 +54,7 @@ the default grey diffuse.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -447,4 +448,8 @@ def convert_material(material, warnings: list) -> "native_scene.Material":
         sock = out.inputs.get(name)
         if sock is not None and _active_link(sock) is not None:
             conv.warn(out, f"the {name.lower()} input is not supported and ignored")
-    return conv.reduce(lobes, out)
+    m = conv.reduce(lobes, out)
+    if m.glossy_aspect != 1.0:          # (shader_graph.py gives a lone Principled or Glossy its tangent)
+        conv.warn(out, "anisotropy under a Mix or Add Shader is not supported: rendered isotropic")
+        m = dataclasses.replace(m, glossy_aspect=1.0, glossy_rotation=0.0)
+    return m
