@@ -244,6 +244,9 @@ def valid_specular_normal(ng: np.ndarray, wo: np.ndarray, n: np.ndarray) -> np.n
 # and codes among them here (the kernels keep every column as float64).
 _DTYPES = {"g_fres": np.int8, "g_mirror": np.bool_, "s_smooth": np.bool_, "c_mirror": np.bool_}
 _STATE = tuple((name, w if w > 1 else 0, _DTYPES.get(name, np.float64)) for name, w in _KC.STATE)
+_FLOAT_FIELDS = tuple(name for name, _, dt in _STATE if dt == np.float64)
+_CONVERTED = tuple((name, int(sum(max(w, 1) for _, w in _KC.STATE[:i])))
+                   for i, (name, w) in enumerate(_KC.STATE) if name in _DTYPES)   # (name, column), width 1
 
 
 class Closure:
@@ -290,10 +293,19 @@ class Closure:
             a = S[:, o:o + w] if w else S[:, o]
             setattr(self, name, a if dt == np.float64 else a.astype(dt))
             o += max(w, 1)
+        # S itself serves as the state while every float64 field is still its own column (edits in
+        # place included); only the converted fields are written back (_state).
+        self._S = S
+        self._views = tuple(getattr(self, name) for name, _, dt in _STATE if dt == np.float64)
 
     def _state(self) -> np.ndarray:
         """The per-point fields as the kernels' state: one C-contiguous (N, STATE_WIDTH) float64
         array, columns in the order of _STATE (built from the fields, which a caller may replace)."""
+        if all(getattr(self, name) is v for name, v in zip(_FLOAT_FIELDS, self._views)):
+            S = self._S
+            for name, o in _CONVERTED:
+                S[:, o] = getattr(self, name)
+            return S
         S = np.empty((self.N, _KC.STATE_WIDTH))
         o = 0
         for name, w, _ in _STATE:
