@@ -3,10 +3,12 @@
     img = render_cycles("sample_blends/fig02.blend", 64, 64, samples=256)      # (H, W, 3) float32
     img, info = render_cycles(..., return_info=True)   # info: render_seconds, cached, path, key
     [(img, info), ...] = render_cycles_seeds(blend, 64, 64, 256, seeds=range(8), python=other_bpy_python)
+    [[(img, info), ...], ...] = render_cycles_batch([dict(blend_path=blend, width=64, height=64, samples=256,
+                                                          seeds=range(8)), ...])
 
 Each call renders in a fresh `python` subprocess (bpy loaded there; `python=` picks another venv's
-bpy; render_cycles_seeds renders all its seeds in one), so the caller's bpy session is untouched
-and nothing stays registered. Cycles is configured as
+bpy; render_cycles_seeds renders all its seeds in one, render_cycles_batch every .blend's seeds),
+so the caller's bpy session is untouched and nothing stays registered. Cycles is configured as
 ../shared/notes/cycles-conventions.md asks: box pixel filter (1 px), Filter Glossy 0, clamps 0,
 adaptive sampling and denoising off, reflective and refractive caustics on, the given bounce
 limits (transparent bounces 8, volume 0), fixed seed (not animated), 2 threads, no compositor or
@@ -71,50 +73,69 @@ def render_cycles(blend_path, width, height, samples, seed=0, max_bounces=8, dif
 def render_cycles_seeds(blend_path, width, height, samples, seeds, max_bounces=8, diffuse=4, glossy=4,
                         transmission=8, cache_dir=None, timeout=3600, python=None) -> list:
     """render_cycles for each seed: [(image, info)], the renders not in the cache made in one process."""
-    blend_path = os.path.abspath(os.fspath(blend_path))
-    with open(blend_path, "rb") as f:
-        blend_bytes = f.read()
+    return render_cycles_batch([dict(blend_path=blend_path, width=width, height=height, samples=samples, seeds=seeds,
+                                     max_bounces=max_bounces, diffuse=diffuse, glossy=glossy,
+                                     transmission=transmission)], cache_dir, timeout, python)[0]
+
+
+def render_cycles_batch(jobs, cache_dir=None, timeout=3600, python=None) -> list:
+    """render_cycles_seeds for each of `jobs` (dicts of its arguments blend_path … transmission):
+    [[(image, info), ...] per job], the renders not in the cache, of every job, made in one process."""
     cache_dir = os.fspath(cache_dir) if cache_dir is not None else DEFAULT_CACHE
     os.makedirs(cache_dir, exist_ok=True)
     bpy_version = _bpy_version(python)
-    items = []
-    for seed in seeds:
-        params = {"width": int(width), "height": int(height), "samples": int(samples), "seed": int(seed),
-                  "max_bounces": int(max_bounces), "diffuse": int(diffuse), "glossy": int(glossy),
-                  "transmission": int(transmission), "threads": THREADS}
-        h = hashlib.sha256(blend_bytes)
-        h.update(json.dumps({"params": params, "bpy": bpy_version, "v": CACHE_VERSION}, sort_keys=True).encode())
-        key = h.hexdigest()[:32]
-        exr, meta = os.path.join(cache_dir, key + ".exr"), os.path.join(cache_dir, key + ".json")
-        items.append({"params": params, "key": key, "exr": exr, "meta": meta,
-                      "cached": os.path.exists(exr) and os.path.exists(meta),
-                      "tmp": os.path.join(cache_dir, f"{key}.{os.getpid()}.tmp.exr")})
-    todo = [it for it in items if not it["cached"]]
-    if todo:
-        job = dict(todo[0]["params"], blend=blend_path,
-                   renders=[{"seed": it["params"]["seed"], "out": it["tmp"]} for it in todo])
-        proc = subprocess.run([python or sys.executable, os.path.abspath(__file__), json.dumps(job)],
+    plans, work = [], []
+    for j in jobs:
+        blend_path = os.path.abspath(os.fspath(j["blend_path"]))
+        with open(blend_path, "rb") as f:
+            blend_bytes = f.read()
+        items = []
+        for seed in j["seeds"]:
+            params = {"width": int(j["width"]), "height": int(j["height"]), "samples": int(j["samples"]),
+                      "seed": int(seed), "max_bounces": int(j.get("max_bounces", 8)),
+                      "diffuse": int(j.get("diffuse", 4)), "glossy": int(j.get("glossy", 4)),
+                      "transmission": int(j.get("transmission", 8)), "threads": THREADS}
+            h = hashlib.sha256(blend_bytes)
+            h.update(json.dumps({"params": params, "bpy": bpy_version, "v": CACHE_VERSION}, sort_keys=True).encode())
+            key = h.hexdigest()[:32]
+            exr, meta = os.path.join(cache_dir, key + ".exr"), os.path.join(cache_dir, key + ".json")
+            items.append({"params": params, "key": key, "exr": exr, "meta": meta, "blend": blend_path,
+                          "cached": os.path.exists(exr) and os.path.exists(meta),
+                          "tmp": os.path.join(cache_dir, f"{key}.{os.getpid()}.tmp.exr")})
+        todo = [it for it in items if not it["cached"]]
+        if todo:
+            work.append((todo, dict(todo[0]["params"], blend=blend_path,
+                                    renders=[{"seed": it["params"]["seed"], "out": it["tmp"]} for it in todo])))
+        plans.append((j, items))
+    if work:
+        todo = [it for t, _ in work for it in t]
+        proc = subprocess.run([python or sys.executable, os.path.abspath(__file__), json.dumps([w for _, w in work])],
                               capture_output=True, text=True, timeout=timeout)
         lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("CYCLES_REF ")]
         if proc.returncode != 0 or len(lines) != len(todo) or not all(os.path.exists(it["tmp"]) for it in todo):
-            raise RuntimeError(f"Cycles render of {blend_path} failed (exit {proc.returncode}):\n"
+            blends = sorted({it["blend"] for it in todo})
+            raise RuntimeError(f"Cycles render of {', '.join(blends)} failed (exit {proc.returncode}):\n"
                                f"{proc.stdout[-2000:]}\n{proc.stderr[-4000:]}")
         for it, line in zip(todo, lines):
             result = json.loads(line[len("CYCLES_REF "):])
-            record = {"blend": blend_path, "params": it["params"], "render_seconds": result["render_seconds"],
+            record = {"blend": it["blend"], "params": it["params"], "render_seconds": result["render_seconds"],
                       "bpy": bpy_version, "made": time.strftime("%Y-%m-%d %H:%M:%S")}
             os.replace(it["tmp"], it["exr"])
             with open(it["meta"], "w") as f:
                 json.dump(record, f, indent=1)
     out = []
-    for it in items:
-        with open(it["meta"]) as f:
-            record = json.load(f)
-        image = _read_exr(it["exr"])
-        if image.shape[:2] != (int(height), int(width)):
-            raise RuntimeError(f"{it['exr']}: expected {width}×{height}, got {image.shape[1]}×{image.shape[0]}")
-        out.append((image, {"render_seconds": float(record["render_seconds"]), "cached": it["cached"],
-                            "path": it["exr"], "key": it["key"]}))
+    for j, items in plans:
+        res = []
+        for it in items:
+            with open(it["meta"]) as f:
+                record = json.load(f)
+            image = _read_exr(it["exr"])
+            if image.shape[:2] != (int(j["height"]), int(j["width"])):
+                raise RuntimeError(f"{it['exr']}: expected {j['width']}×{j['height']}, "
+                                   f"got {image.shape[1]}×{image.shape[0]}")
+            res.append((image, {"render_seconds": float(record["render_seconds"]), "cached": it["cached"],
+                                "path": it["exr"], "key": it["key"]}))
+        out.append(res)
     return out
 
 
@@ -186,10 +207,11 @@ def _worker(job) -> None:
 
 
 if __name__ == "__main__":
-    _job = json.loads(sys.argv[1])
+    _jobs = json.loads(sys.argv[1])          # one job (a dict) or a list of jobs, one .blend each
     _code = 0
     try:
-        _worker(_job)
+        for _job in (_jobs if isinstance(_jobs, list) else [_jobs]):
+            _worker(_job)
     except BaseException as e:  # report, then leave without running bpy's exit handlers
         import traceback
         traceback.print_exc()
