@@ -9,8 +9,9 @@ The mean over the inner 90 % (by radius) of each sphere must agree within 1 % pe
 rough glass only up to roughness 0.5: test_furnace_dielectric_matches_cycles says why); the
 standard error of the difference, from the replicates, must be below 0.3 % so that the 1 % bound
 is decided by the renderers and not the noise. Tests that share a world and lights share one row
-(module fixtures `white_row`, `layers_row`): one export and one Cycles process per row, each
-test asserting on its own spheres.
+(module fixtures `white_row`, `layers_row`), each test asserting on its own spheres; the rows of
+the selected tests are made together (fixture `rows`): one bpy process writes every .blend, one
+exports them all, one Cycles process renders every row's seeds.
 """
 import dataclasses
 import json
@@ -24,25 +25,26 @@ import pytest
 from native import Scene, Settings, albedo, render
 from native.bsdfs import Closure, MaterialTable
 from native.scene import Material
-from tests.cycles_ref import render_cycles_seeds
+from tests.cycles_ref import render_cycles_batch
+from tests.export_batch import export_files
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-REPO = os.path.dirname(HERE)
 ROUGH = (0.1, 0.3, 0.5, 0.75, 1.0)
 REPS, SPP, PX = 4, 32, 32
 GLASS_SPP = 256
 BOUNCES = dict(max_bounces=16, diffuse=4, glossy=16, transmission=16)
 
 
-def sphere_row(tmp_path, spec):
-    """(blend path, exported native Scene) of tests/bpy_scripts/sphere_row.py with `spec`."""
-    blend = str(tmp_path / "row.blend")
-    subprocess.run([sys.executable, os.path.join(HERE, "bpy_scripts", "sphere_row.py"), blend, json.dumps(spec)],
+def sphere_rows(tmp_path, specs):
+    """{name: (blend path, exported native Scene)} of tests/bpy_scripts/sphere_row.py with each of
+    `specs` ({name: spec}): one bpy process writes every .blend, one exports them all."""
+    blends = {name: str(tmp_path / f"{name}.blend") for name in specs}
+    outs = {name: str(tmp_path / f"{name}.npz") for name in specs}
+    subprocess.run([sys.executable, os.path.join(HERE, "bpy_scripts", "sphere_row.py")]
+                   + [a for name in specs for a in (blends[name], json.dumps(specs[name]))],
                    check=True, capture_output=True, timeout=600)
-    out = str(tmp_path / "row.npz")
-    subprocess.run([sys.executable, "-m", "gistyle_addon.export.to_file", blend, out], check=True, cwd=REPO,
-                   capture_output=True, timeout=600)
-    return blend, Scene.load(out)
+    export_files([(blends[name], outs[name]) for name in specs])
+    return {name: (blends[name], Scene.load(outs[name])) for name in specs}
 
 
 def sphere_means(img, K):
@@ -54,20 +56,32 @@ def sphere_means(img, K):
 
 def measure(tmp_path, spheres, spp=SPP, world=(1, 1, 1), sun=None, reps=REPS):
     """(ours, Cycles, standard error of the difference): (K, 3) sphere means over `reps` seeds."""
-    spec = {"world": list(world), "spheres": spheres}
-    if sun is not None:
-        spec["sun"] = list(sun)
-    blend, scene = sphere_row(tmp_path, spec)
-    K = len(spheres)
-    st = Settings(method="PT", samples=spp, filter_type="BOX", max_bounces=BOUNCES["max_bounces"],
-                  diffuse_bounces=BOUNCES["diffuse"], glossy_bounces=BOUNCES["glossy"],
-                  transmission_bounces=BOUNCES["transmission"])
-    ours = np.stack([sphere_means(render(scene, dataclasses.replace(st, seed=r)).rgb.astype(np.float64), K)
-                     for r in range(reps)])
-    cyc = np.stack([sphere_means(im.astype(np.float64), K) for im, _ in
-                    render_cycles_seeds(blend, PX * K, PX, spp, range(reps), **BOUNCES)])
-    se = np.sqrt(ours.var(axis=0, ddof=1) / reps + cyc.var(axis=0, ddof=1) / reps)
-    return ours.mean(axis=0), cyc.mean(axis=0), se
+    return measure_rows(tmp_path, {"row": (spheres, spp, world, sun, reps)})["row"]
+
+
+def measure_rows(tmp_path, rows):
+    """measure(tmp_path, *args) for each {name: args} of `rows`, the Cycles renders of all in one process."""
+    specs = {}
+    for name, (spheres, spp, world, sun, reps) in rows.items():
+        specs[name] = {"world": list(world), "spheres": spheres}
+        if sun is not None:
+            specs[name]["sun"] = list(sun)
+    made = sphere_rows(tmp_path, specs)
+    cycles = render_cycles_batch([dict(blend_path=made[name][0], width=PX * len(spheres), height=PX, samples=spp,
+                                       seeds=range(reps), **BOUNCES)
+                                  for name, (spheres, spp, world, sun, reps) in rows.items()])
+    out = {}
+    for (name, (spheres, spp, world, sun, reps)), cyc_row in zip(rows.items(), cycles):
+        scene, K = made[name][1], len(spheres)
+        st = Settings(method="PT", samples=spp, filter_type="BOX", max_bounces=BOUNCES["max_bounces"],
+                      diffuse_bounces=BOUNCES["diffuse"], glossy_bounces=BOUNCES["glossy"],
+                      transmission_bounces=BOUNCES["transmission"])
+        ours = np.stack([sphere_means(render(scene, dataclasses.replace(st, seed=r)).rgb.astype(np.float64), K)
+                         for r in range(reps)])
+        cyc = np.stack([sphere_means(im.astype(np.float64), K) for im, _ in cyc_row])
+        se = np.sqrt(ours.var(axis=0, ddof=1) / reps + cyc.var(axis=0, ddof=1) / reps)
+        out[name] = ours.mean(axis=0), cyc.mean(axis=0), se
+    return out
 
 
 def assert_row(row, what, spheres=slice(None), within=slice(None)):
@@ -102,9 +116,8 @@ _C, _S = slice(0, 5), slice(5, 7)
 _M = slice(7, 11)
 
 
-@pytest.fixture(scope="module")
-def white_row(tmp_path_factory):
-    return measure(tmp_path_factory.mktemp("white"), CONDUCTORS + SINGLE + METALS)
+GLASSES = [{"node": "GLASS", "distribution": "MULTI_GGX", "color": [1, 1, 1], "roughness": r, "ior": 1.5}
+           for r in ROUGH]
 
 
 def test_furnace_conductor_matches_cycles(white_row):
@@ -113,7 +126,7 @@ def test_furnace_conductor_matches_cycles(white_row):
     assert np.all(np.abs(mo - 1) < 0.02)
 
 
-def test_furnace_dielectric_matches_cycles(tmp_path):
+def test_furnace_dielectric_matches_cycles(glass_row):
     """White Glass BSDF (Multiscatter GGX, IOR 1.5) at five roughnesses: ours ≈ 1 at all five,
     Cycles' within 1 % of ours up to roughness 0.5.
 
@@ -125,9 +138,7 @@ def test_furnace_dielectric_matches_cycles(tmp_path):
     where the integral of the same BSDF (and our render, and Cycles' own table) is 0.949, so
     Cycles' white Multiscatter glass plane renders 0.962, not 1. This test keeps the roughnesses
     where both renderers agree, and checks that ours keeps the energy at all five."""
-    spheres = [{"node": "GLASS", "distribution": "MULTI_GGX", "color": [1, 1, 1], "roughness": r, "ior": 1.5}
-               for r in ROUGH]
-    mo, mc = compare(tmp_path, spheres, "dielectric furnace", spp=GLASS_SPP, check=slice(0, 3))
+    mo, mc = assert_row(glass_row, "dielectric furnace", within=slice(0, 3))
     # Below 1 only by the paths the bounce limit (16) cuts: rays trapped by total internal
     # reflection (most at roughness 0.3: 0.988, and 0.986 in Cycles).
     assert np.all(np.abs(mo - 1) < 0.015), mo
@@ -192,16 +203,18 @@ def test_tables_match_a_finer_integration():
     assert np.allclose(np.trapz(2 * mu[:, None] * t["ggx_E"], mu, axis=0), t["ggx_Eavg"], atol=1e-2)
 
 
-def test_oren_nayar_matches_cycles(tmp_path):
+OREN_NAYAR = [{"node": "PRINCIPLED", "color": [0.8, 0.8, 0.8], "roughness": 0.5, "diffuse_roughness": 0.0},
+              {"node": "PRINCIPLED", "color": [0.8, 0.8, 0.8], "roughness": 0.5, "diffuse_roughness": 0.5},
+              {"node": "PRINCIPLED", "color": [0.8, 0.4, 0.2], "roughness": 0.5, "diffuse_roughness": 1.0},
+              {"node": "DIFFUSE", "color": [0.5, 0.5, 0.5], "roughness": 1.0},
+              {"node": "DIFFUSE", "color": [0.9, 0.6, 0.3], "roughness": 0.3}]
+
+
+def test_oren_nayar_matches_cycles(oren_nayar_row):
     """Diffuse Roughness (Principled, Blender 4.3+) and the Diffuse BSDF's Roughness: Cycles'
     energy-preserving Oren–Nayar, lit by a sun from near the view direction and a dim world: the
     back-scattering of rough diffuse and its multiple-scattering colour."""
-    spheres = [{"node": "PRINCIPLED", "color": [0.8, 0.8, 0.8], "roughness": 0.5, "diffuse_roughness": 0.0},
-               {"node": "PRINCIPLED", "color": [0.8, 0.8, 0.8], "roughness": 0.5, "diffuse_roughness": 0.5},
-               {"node": "PRINCIPLED", "color": [0.8, 0.4, 0.2], "roughness": 0.5, "diffuse_roughness": 1.0},
-               {"node": "DIFFUSE", "color": [0.5, 0.5, 0.5], "roughness": 1.0},
-               {"node": "DIFFUSE", "color": [0.9, 0.6, 0.3], "roughness": 0.3}]
-    mo, _ = compare(tmp_path, spheres, "Oren-Nayar", world=(0.05, 0.05, 0.05), sun=(3.0, 1.0, -0.5))
+    mo, _ = assert_row(oren_nayar_row, "Oren-Nayar")
     # Lit from near the view direction, rough diffuse back-scatters: 7 % brighter than Lambert here
     # (so a Lambert stand-in would fail the 1 % comparison).
     assert mo[1, 0] > mo[0, 0] * 1.03
@@ -225,12 +238,6 @@ SHEENS = [{"node": "PRINCIPLED", "color": BLUE, "roughness": 0.5},
 LAYERS_SPP = 192
 
 
-@pytest.fixture(scope="module")
-def layers_row(tmp_path_factory):
-    return measure(tmp_path_factory.mktemp("layers"), COATS + SHEENS, spp=LAYERS_SPP, world=(0.3, 0.3, 0.3),
-                   sun=(2.0, 0.8, -0.6))
-
-
 def test_coat_matches_cycles(layers_row):
     """Principled Coat (weight, roughness, IOR, tint) over a dielectric, a metal and a rough
     diffuse, dim world and a sun: the coat's own reflection, what the base loses beneath it and
@@ -251,24 +258,51 @@ def test_sheen_matches_cycles(layers_row):
     assert mo[2, 0] > 1.5 * mo[0, 0], mo
 
 
-def test_default_principled_grid_matches_cycles(tmp_path):
+def test_default_principled_grid_matches_cycles(grid_row):
     """The issue's grid: default Principled BSDFs (Blender's Multiscatter GGX, every input as Blender
     makes it but Base Color, Roughness and Metallic) at roughness 0, 0.25, 0.5, 0.75, 1 × metallic
     0 and 1, under a white world and a sun; 8 seeds (4 leave one sphere's standard error above the
     0.3 % that lets the 1 % bound decide)."""
-    spheres = [{"node": "PRINCIPLED", "color": c, "roughness": r, "metallic": m}
-               for m, c in ((0.0, [0.8, 0.3, 0.2]), (1.0, [1.0, 0.766, 0.336])) for r in (0.0, 0.25, 0.5, 0.75, 1.0)]
-    compare(tmp_path, spheres, "default Principled grid", spp=256, sun=(1.0, 0.9, -0.5), reps=8)
+    assert_row(grid_row, "default Principled grid")
 
 
-def test_default_principled_coat_and_sheen_variants_match_cycles(tmp_path):
+def test_default_principled_coat_and_sheen_variants_match_cycles(variants_row):
     """The grid's coat and sheen variants: Blender's default Coat (IOR 1.5, roughness 0.03, white
     tint) and Sheen (roughness 0.5, white tint) at weight 1 over a dielectric and a metal; a dimmer
     sun than the grid's, whose highlight in the near-mirror coat is a firefly source in both."""
-    spheres = [{"node": "PRINCIPLED", "color": [0.8, 0.3, 0.2], "roughness": 0.5, "coat": [1.0, 0.03, 1.5, [1, 1, 1]]},
-               {"node": "PRINCIPLED", "color": [1.0, 0.766, 0.336], "metallic": 1.0, "roughness": 0.5,
-                "coat": [1.0, 0.03, 1.5, [1, 1, 1]]},
-               {"node": "PRINCIPLED", "color": [0.8, 0.3, 0.2], "roughness": 0.5, "sheen": [1.0, 0.5, [1, 1, 1]]},
-               {"node": "PRINCIPLED", "color": [1.0, 0.766, 0.336], "metallic": 1.0, "roughness": 1.0,
-                "sheen": [1.0, 0.5, [1, 1, 1]]}]
-    compare(tmp_path, spheres, "default Principled coat and sheen", spp=256, sun=(1.0, 0.9, -0.5))
+    assert_row(variants_row, "default Principled coat and sheen")
+
+
+GRID = [{"node": "PRINCIPLED", "color": c, "roughness": r, "metallic": m}
+        for m, c in ((0.0, [0.8, 0.3, 0.2]), (1.0, [1.0, 0.766, 0.336])) for r in (0.0, 0.25, 0.5, 0.75, 1.0)]
+VARIANTS = [{"node": "PRINCIPLED", "color": [0.8, 0.3, 0.2], "roughness": 0.5, "coat": [1.0, 0.03, 1.5, [1, 1, 1]]},
+            {"node": "PRINCIPLED", "color": [1.0, 0.766, 0.336], "metallic": 1.0, "roughness": 0.5,
+             "coat": [1.0, 0.03, 1.5, [1, 1, 1]]},
+            {"node": "PRINCIPLED", "color": [0.8, 0.3, 0.2], "roughness": 0.5, "sheen": [1.0, 0.5, [1, 1, 1]]},
+            {"node": "PRINCIPLED", "color": [1.0, 0.766, 0.336], "metallic": 1.0, "roughness": 1.0,
+             "sheen": [1.0, 0.5, [1, 1, 1]]}]
+# The rows: measure()'s (spheres, spp, world, sun, replicates), each a module fixture of its name.
+ROWS = {"white_row": (CONDUCTORS + SINGLE + METALS, SPP, (1, 1, 1), None, REPS),
+        "glass_row": (GLASSES, GLASS_SPP, (1, 1, 1), None, REPS),
+        "oren_nayar_row": (OREN_NAYAR, SPP, (0.05, 0.05, 0.05), (3.0, 1.0, -0.5), REPS),
+        "layers_row": (COATS + SHEENS, LAYERS_SPP, (0.3, 0.3, 0.3), (2.0, 0.8, -0.6), REPS),
+        "grid_row": (GRID, 256, (1, 1, 1), (1.0, 0.9, -0.5), 8),
+        "variants_row": (VARIANTS, 256, (1, 1, 1), (1.0, 0.9, -0.5), REPS)}
+
+
+@pytest.fixture(scope="module")
+def rows(request, tmp_path_factory):
+    """measure_rows of the rows the selected tests of this module use."""
+    wanted = [name for name in ROWS if any(getattr(it, "module", None) is request.module and name in it.fixturenames
+                                           for it in request.session.items)]
+    return measure_rows(tmp_path_factory.mktemp("rows"), {name: ROWS[name] for name in wanted})
+
+
+def _row_fixture(name):
+    @pytest.fixture(scope="module", name=name)
+    def row(rows):
+        return rows[name]
+    return row
+
+
+white_row, glass_row, oren_nayar_row, layers_row, grid_row, variants_row = map(_row_fixture, ROWS)

@@ -1,6 +1,6 @@
 """Write a .blend of a row of smooth spheres, one material each, under a uniform world (no lights).
 
-    python sphere_row.py OUT.blend SPEC_JSON
+    python sphere_row.py OUT.blend SPEC_JSON [OUT2.blend SPEC2_JSON ...]   (one file per pair)
 
 SPEC_JSON: {"world": [r, g, b], "sun": [strength, angle about x, angle about y] (optional, radians,
 Blender's sun angle 0), "spheres": [material, ...]}, a material being
@@ -91,6 +91,7 @@ def main(out, spec):
     bpy.ops.wm.save_as_mainfile(filepath=os.path.abspath(out))
 
 
-main(sys.argv[1], json.loads(sys.argv[2]))
+for _out, _spec in zip(sys.argv[1::2], sys.argv[2::2]):
+    main(_out, json.loads(_spec))
 sys.stdout.flush()
 os._exit(0)
