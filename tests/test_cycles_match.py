@@ -30,7 +30,8 @@ import numpy as np
 import pytest
 
 from native import Scene, Settings, render
-from tests.cycles_ref import render_cycles_seeds
+from tests.cycles_ref import render_cycles_batch, render_cycles_seeds
+from tests.export_batch import export_files
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 REPS, SPP, RES = 8, 32, 48
@@ -39,13 +40,21 @@ BOUNCES = dict(max_bounces=8, diffuse_bounces=4, glossy_bounces=4, transmission_
 SCENES = ["fig02", "fig04", "fig10", "fig11", "fig12", "fig13"]
 
 
-def export(name, tmp_path_factory):
-    blend = os.path.join(REPO, "sample_blends", f"{name}.blend")
-    assert os.path.isfile(blend), f"the committed sample scene {blend} is missing"
-    out = str(tmp_path_factory.mktemp("scenes") / f"{name}.npz")
-    subprocess.run([sys.executable, "-m", "gistyle_addon.export.to_file", blend, out, "--width", str(RES),
-                    "--height", str(RES)], check=True, cwd=REPO, capture_output=True)
-    return blend, Scene.load(out)
+@pytest.fixture(scope="module")
+def scenes(request, tmp_path_factory):
+    """{name: (blend, exported Scene, Cycles' [(image, info)] of seeds 0..REPS-1)} of the scenes the
+    selected test_pt_matches_cycles cases name: one export process and one Cycles process for all."""
+    names = [n for n in SCENES if any(getattr(it, "module", None) is request.module and
+                                      getattr(getattr(it, "callspec", None), "params", {}).get("name") == n
+                                      for it in request.session.items)]
+    blends = {n: os.path.join(REPO, "sample_blends", f"{n}.blend") for n in names}
+    for blend in blends.values():
+        assert os.path.isfile(blend), f"the committed sample scene {blend} is missing"
+    d = tmp_path_factory.mktemp("scenes")
+    export_files([(blends[n], d / f"{n}.npz") for n in names], "--width", RES, "--height", RES)
+    cycles = render_cycles_batch([dict(blend_path=blends[n], width=RES, height=RES, samples=SPP, seeds=range(REPS),
+                                       max_bounces=8, diffuse=4, glossy=4, transmission=8) for n in names])
+    return {n: (blends[n], Scene.load(str(d / f"{n}.npz")), c) for n, c in zip(names, cycles)}
 
 
 def replicates(fn):
@@ -54,12 +63,11 @@ def replicates(fn):
 
 
 @pytest.mark.parametrize("name", SCENES)
-def test_pt_matches_cycles(name, tmp_path_factory):
-    blend, scene = export(name, tmp_path_factory)
+def test_pt_matches_cycles(name, scenes):
+    blend, scene, cycles = scenes[name]
+    assert (scene.width, scene.height) == (RES, RES)
     st = Settings(method="PT", samples=SPP, filter_type="BOX", **BOUNCES)
     m_o, v_o = replicates(lambda r: render(scene, dataclasses.replace(st, seed=r)).rgb)
-    cycles = render_cycles_seeds(blend, scene.width, scene.height, SPP, range(REPS), max_bounces=8, diffuse=4,
-                                 glossy=4, transmission=8)
     m_c, v_c = replicates(lambda r: cycles[r][0])
     # The image mean per channel: within 1%, and within 4 standard errors of the difference.
     n_pix = m_o.shape[0] * m_o.shape[1]
