@@ -303,9 +303,9 @@ PT_GISTYLE = dict(method="PT", samples=PT_SPP, filter_type="BOX", max_bounces=8,
                   glossy_bounces=4, transmission_bounces=8)
 
 
-def install_and_render(zip_path, tmp_path, blender) -> dict:
-    """Install the zip into a fresh user folder of `blender`, render every method and PT on the
-    sample scene; checks what holds for every Blender version and returns the report."""
+def start_install(zip_path, tmp_path, blender) -> tuple:
+    """Start a subprocess that installs the zip into a fresh user folder of `blender`, renders
+    every method and PT on the sample scene: (process, blender, user folder, out folder)."""
     user = tmp_path / "blender_user"
     user.mkdir()
     out = tmp_path / "out"
@@ -317,8 +317,22 @@ def install_and_render(zip_path, tmp_path, blender) -> dict:
     env = blenders.clean_env(BLENDER_USER_RESOURCES=str(user), PYTHONPATH=blender_like_path(tmp_path, blender))
     # cwd outside the repository: the extension must not find the repository's `native`; -S: no
     # venv site-packages, the extension's wheels must provide every third-party module.
-    proc = subprocess.run([blender.python, "-S", str(script), json.dumps(job)], cwd=str(tmp_path),
-                          capture_output=True, text=True, timeout=1200, env=env)
+    proc = subprocess.Popen([blender.python, "-S", str(script), json.dumps(job)], cwd=str(tmp_path),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    return proc, blender, user, out
+
+
+def finish_install(started) -> dict:
+    """Wait for start_install's process; checks what holds for every Blender version and returns
+    the report."""
+    proc, blender, user, out = started
+    try:
+        stdout, stderr = proc.communicate(timeout=1200)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    proc = subprocess.CompletedProcess(proc.args, proc.returncode, stdout, stderr)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     report = json.loads((out / "report.json").read_text())
     assert report["enabled"] and report["engine"] and report["unregistered"], (report, proc.stderr[-3000:])
@@ -349,12 +363,36 @@ def blender(request):
     return blenders.get(request.param)
 
 
-def test_install_and_render_every_method(blender, zip_path, tmp_path):
+@pytest.fixture(scope="module")
+def installs(request, zip_path, tmp_path_factory):
+    """start_install for every Blender the selected cases of test_install_and_render_every_method
+    name, all started at once (each compiles the installed core's numba kernels on one core: the
+    two run side by side); {name: started, or the error blenders.get raised}."""
+    started = {}
+    for name in blenders.NAMES:
+        if not any(getattr(it, "module", None) is request.module and
+                   getattr(getattr(it, "callspec", None), "params", {}).get("blender") == name
+                   for it in request.session.items):
+            continue
+        try:
+            started[name] = start_install(zip_path, tmp_path_factory.mktemp(f"install-{name}"), blenders.get(name))
+        except (Exception, pytest.fail.Exception) as e:  # that Blender's case reports it
+            started[name] = e
+    yield started
+    for job in started.values():
+        if isinstance(job, tuple) and job[0].poll() is None:
+            job[0].kill()
+            job[0].wait()
+
+
+def test_install_and_render_every_method(blender, installs):
     """The zip in bpy 4.5 (Python 3.11, numpy 1.26) and bpy 5.2.3 (Python 3.13, numpy 2): every
     method renders through the engine, finite and lit; PT's image mean on fig02 is within 1 % of
     that Blender's own Cycles (8 replicates, seeds 0..7, each side; the same set-up as
     test_cycles_match, which bounds the per-pixel differences too)."""
-    report = install_and_render(zip_path, tmp_path, blender)
+    if isinstance(installs[blender.name], BaseException):
+        raise installs[blender.name]
+    report = finish_install(installs[blender.name])
     assert set(report["methods"]) >= {"PT", "ACP", "FTV", "CEL", "IMAGE", "B"}, sorted(report["methods"])
     ours = np.stack([_read_exr(p) for p in report["pt_sample"]]).astype(np.float64)          # (R, H, W, 3)
     cycles = np.stack([img for img, _ in render_cycles_seeds(
