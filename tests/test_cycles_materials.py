@@ -13,6 +13,7 @@ is decided by the renderers and not the noise. Tests that share a world and ligh
 the selected tests are made together (fixture `rows`): one bpy process writes every .blend, one
 exports them all, one Cycles process renders every row's seeds.
 """
+import concurrent.futures
 import dataclasses
 import json
 import os
@@ -67,20 +68,23 @@ def measure_rows(tmp_path, rows):
         if sun is not None:
             specs[name]["sun"] = list(sun)
     made = sphere_rows(tmp_path, specs)
-    cycles = render_cycles_batch([dict(blend_path=made[name][0], width=PX * len(spheres), height=PX, samples=spp,
-                                       seeds=range(reps), **BOUNCES)
-                                  for name, (spheres, spp, world, sun, reps) in rows.items()])
+    with concurrent.futures.ThreadPoolExecutor(1) as pool:      # Cycles' process renders while PT does
+        cycles = pool.submit(render_cycles_batch, [dict(blend_path=made[name][0], width=PX * len(spheres), height=PX,
+                                                        samples=spp, seeds=range(reps), **BOUNCES)
+                                                   for name, (spheres, spp, world, sun, reps) in rows.items()])
+        ours = {}
+        for name, (spheres, spp, world, sun, reps) in rows.items():
+            st = Settings(method="PT", samples=spp, filter_type="BOX", max_bounces=BOUNCES["max_bounces"],
+                          diffuse_bounces=BOUNCES["diffuse"], glossy_bounces=BOUNCES["glossy"],
+                          transmission_bounces=BOUNCES["transmission"])
+            ours[name] = np.stack([sphere_means(render(made[name][1], dataclasses.replace(st, seed=r)).rgb
+                                                .astype(np.float64), len(spheres)) for r in range(reps)])
+        cycles = cycles.result()
     out = {}
     for (name, (spheres, spp, world, sun, reps)), cyc_row in zip(rows.items(), cycles):
-        scene, K = made[name][1], len(spheres)
-        st = Settings(method="PT", samples=spp, filter_type="BOX", max_bounces=BOUNCES["max_bounces"],
-                      diffuse_bounces=BOUNCES["diffuse"], glossy_bounces=BOUNCES["glossy"],
-                      transmission_bounces=BOUNCES["transmission"])
-        ours = np.stack([sphere_means(render(scene, dataclasses.replace(st, seed=r)).rgb.astype(np.float64), K)
-                         for r in range(reps)])
-        cyc = np.stack([sphere_means(im.astype(np.float64), K) for im, _ in cyc_row])
-        se = np.sqrt(ours.var(axis=0, ddof=1) / reps + cyc.var(axis=0, ddof=1) / reps)
-        out[name] = ours.mean(axis=0), cyc.mean(axis=0), se
+        cyc = np.stack([sphere_means(im.astype(np.float64), len(spheres)) for im, _ in cyc_row])
+        se = np.sqrt(ours[name].var(axis=0, ddof=1) / reps + cyc.var(axis=0, ddof=1) / reps)
+        out[name] = ours[name].mean(axis=0), cyc.mean(axis=0), se
     return out
 
 
