@@ -3,6 +3,8 @@
     get("4.5")    the development venv's bpy (Python 3.11, numpy 1.26): this interpreter
     get("5.2")    bpy 5.2.3 LTS (Python 3.13, numpy 2) in a venv of its own, made on first use
     NAMES         ("4.5", "5.2"): what tests parametrize over
+    prepare_in_background()   start making the 5.2 venv and compiling its numba kernels now
+    stop_background()         end that (tests/conftest.py calls both)
 
 A Blender is (name, python, site, bpy_version): `python` runs scripts with that bpy, `site` is the
 site-packages that holds it. The 5.2 venv is .cache/bpy-venvs/bpy-5.2.3 (gitignored) with exactly
@@ -10,6 +12,11 @@ requirements-blender52.txt, made by `python3.13 -m venv` + `pip install -r` unde
 marked complete (with the requirements' hash) only once pip succeeded: an unfinished or outdated
 one is remade. It needs Python 3.13 (python3.13 on PATH, or pyenv's versions/3.13.*) and, once, the
 package index; without either the test fails, never skips: CI must not pass untested.
+
+prepare_in_background (tests/conftest.py calls it when a selected test uses this module) makes the
+venv and runs `warmup.ensure()` under its Python on a thread, from the start of the run: single-
+threaded work that then runs beside the tests before the first 5.2 case; get("5.2") waits for it,
+so a case never compiles the kernels alongside it.
 """
 from __future__ import annotations
 
@@ -20,6 +27,7 @@ import os
 import shutil
 import subprocess
 import sys
+import threading
 import time
 
 import pytest
@@ -107,11 +115,48 @@ def _venv_52() -> tuple[str, str]:
     return python, site
 
 
+_background = {}   # prepare_in_background's thread, its subprocess, and "stop"
+_lock = threading.Lock()
+
+
+def _prepare_52() -> None:
+    try:
+        python, _ = _venv_52()
+    except BaseException:  # pytest.fail: the 5.2 cases report it themselves
+        return
+    with _lock:
+        if _background.get("stop"):
+            return
+        _background["proc"] = proc = subprocess.Popen(
+            [python, "-c", "from native.integrators import warmup; warmup.ensure()"], cwd=ROOT, env=clean_env(),
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc.wait()
+
+
+def prepare_in_background() -> None:
+    """Make the 5.2 venv and compile its numba kernels on a background thread (once)."""
+    if "thread" not in _background:
+        _background["thread"] = threading.Thread(target=_prepare_52, daemon=True)
+        _background["thread"].start()
+
+
+def stop_background() -> None:
+    """End prepare_in_background's work (its kernel compile is killed; pip, if still running, finishes)."""
+    if "thread" in _background:
+        with _lock:
+            _background["stop"] = True
+            if "proc" in _background and _background["proc"].poll() is None:
+                _background["proc"].kill()
+        _background["thread"].join()
+
+
 def get(name: str) -> Blender:
     if name == "4.5":
         from importlib.metadata import version
         return Blender(name, sys.executable, _this_site(), version("bpy"))
     if name == "5.2":
+        if "thread" in _background and not _background.get("stop"):
+            _background["thread"].join()        # the venv and its kernels are ready (or it failed)
         python, site = _venv_52()
         return Blender(name, python, site, BPY_52)
     raise ValueError(f"unknown Blender {name!r}; known: {NAMES}")

@@ -9,17 +9,13 @@
 `unregister_gistyle()` does the same sweep by hand; it also runs when pytest finishes.
 bpy is imported lazily so tests that do not need it never pay for it.
 
-When a selected test uses tests/blenders.py, the Blender 5.2 venv is made (if it is not there yet)
-and its numba kernels compiled (warmup.ensure) by a background thread from the start of the run:
-single-threaded work that then overlaps the tests before the first 5.2 case instead of adding to
-them (blenders.get waits on the venv's file lock; the kernels' cache files are numba's own).
+When a selected test uses tests/blenders.py, blenders.prepare_in_background() starts making the
+Blender 5.2 venv and compiling its numba kernels at the start of the run (see there).
 """
 from __future__ import annotations
 
 import os
-import subprocess
 import sys
-import threading
 
 import pytest
 
@@ -100,37 +96,18 @@ def gistyle_props(bpy_factory):
     yield properties
 
 
-_prepare = {}   # the background thread of pytest_collection_finish and its subprocess
-_lock = threading.Lock()
-
-
-def _prepare_blender_52(blenders) -> None:
-    try:
-        python = blenders.get("5.2").python
-    except BaseException:  # pytest.fail: the 5.2 cases report it themselves
-        return
-    with _lock:
-        if _prepare.get("stop"):
-            return
-        _prepare["proc"] = proc = subprocess.Popen(
-            [python, "-c", "from native.integrators import warmup; warmup.ensure()"], cwd=REPO,
-            env=blenders.clean_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    proc.wait()
+_background_users = []   # the tests/blenders.py module whose background work pytest_collection_finish started
 
 
 def pytest_collection_finish(session):
-    mods = {getattr(it, "module", None) for it in session.items}
-    users = [m.blenders for m in mods if m is not None and hasattr(getattr(m, "blenders", None), "get")]
-    if users:
-        _prepare["thread"] = t = threading.Thread(target=_prepare_blender_52, args=(users[0],), daemon=True)
-        t.start()
+    for mod in {getattr(it, "module", None) for it in session.items}:
+        b = getattr(mod, "blenders", None)
+        if hasattr(b, "prepare_in_background") and not _background_users:
+            b.prepare_in_background()
+            _background_users.append(b)
 
 
 def pytest_unconfigure(config):
     unregister_gistyle()
-    if "thread" in _prepare:
-        with _lock:
-            _prepare["stop"] = True
-            if "proc" in _prepare and _prepare["proc"].poll() is None:   # the run ended first
-                _prepare["proc"].kill()
-        _prepare["thread"].join()
+    for b in _background_users:
+        b.stop_background()
