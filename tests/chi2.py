@@ -82,9 +82,13 @@ def chunked(fn, size: int):
 
 
 def _directions(frame, cos_t, phi):
-    t, b, n = frame
+    """(M, 3) world directions of local (cos θ, φ) (each (M,)): (sin θ cos φ, sin θ sin φ, cos θ) @ (t, b, n)."""
     s = np.sqrt(np.maximum(0.0, 1.0 - cos_t * cos_t))
-    return (s * np.cos(phi))[:, None] * t + (s * np.sin(phi))[:, None] * b + cos_t[:, None] * n
+    local = np.empty((len(cos_t), 3))
+    np.multiply(s, np.cos(phi), out=local[:, 0])
+    np.multiply(s, np.sin(phi), out=local[:, 1])
+    local[:, 2] = cos_t
+    return local @ np.stack(frame)
 
 
 def _bin_integrals(pdf, frame, c_lo, c_hi, p_lo, p_hi, k, max_points=1 << 20):
