@@ -8,6 +8,9 @@
 
 `unregister_gistyle()` does the same sweep by hand; it also runs when pytest finishes.
 bpy is imported lazily so tests that do not need it never pay for it.
+
+When a selected test uses tests/blenders.py, blenders.prepare_in_background() starts making the
+Blender 5.2 venv and compiling its numba kernels at the start of the run (see there).
 """
 from __future__ import annotations
 
@@ -93,5 +96,18 @@ def gistyle_props(bpy_factory):
     yield properties
 
 
+_background_users = []   # the tests/blenders.py module whose background work pytest_collection_finish started
+
+
+def pytest_collection_finish(session):
+    for mod in {getattr(it, "module", None) for it in session.items}:
+        b = getattr(mod, "blenders", None)
+        if hasattr(b, "prepare_in_background") and not _background_users:
+            b.prepare_in_background()
+            _background_users.append(b)
+
+
 def pytest_unconfigure(config):
     unregister_gistyle()
+    for b in _background_users:
+        b.stop_background()
