@@ -2,6 +2,7 @@
 the loop over bounces (Mitsuba 3's path.cpp loop state, as a wavefront).
 
     new_rays, start_rays, camera_wavefront, select_rays, concat_rays, continuation   wavefronts
+    Wavefronts                                                                        drive's reused records
     bounce_outputs, hits_record, terms_record                                         the other records
     RecordSink, SumSink, FirstVertexSink, PathSink, StackSink, ForwardSink            where terms go
     drive(ctx, rays, sink, k0, scene, on_bounce, on_next)                              the one path tracer
@@ -85,14 +86,43 @@ def bounce_outputs(n: int) -> state.Bounce:
                         np.empty(n, np.bool_), np.empty(n, np.bool_), np.empty(n, np.int8))
 
 
-def continuation(rays: state.Rays, out: state.Bounce, keep, flags=None) -> state.Rays:
-    """The next wavefront: the continuation rays `out` of rays[keep] (K,) (flags: theirs, or this int8)."""
-    nxt = new_rays(len(keep))
+def continuation(rays: state.Rays, out: state.Bounce, keep, flags=None, nxt: state.Rays | None = None) -> state.Rays:
+    """The next wavefront: the continuation rays `out` of rays[keep] (K,) (flags: theirs, or this int8).
+    nxt: K rows to write them into (default: new arrays); must not share memory with `rays`."""
+    if nxt is None:
+        nxt = new_rays(len(keep))
     if len(keep):
         _run(wavefront_kernels.gather, len(keep), np.ascontiguousarray(keep, np.int64), rays, out, nxt, 0)
     if flags is not None:
         nxt.flags[:] = flags
     return nxt
+
+
+class Wavefronts:
+    """The drive loop's records, allocated once per drive call and reused by its bounces: the
+    bounce outputs (state.Bounce) and two wavefronts (state.Rays) that the continuations
+    alternate between. rows(n) are the first n rows of each array (a C-contiguous prefix, so the
+    kernels see the dtypes and layout new_rays / bounce_outputs state); a larger wavefront than
+    any before (rays a hook added) gets new arrays. Fresh arrays per bounce cost their page
+    faults on first write, every bounce of every chunk."""
+
+    def __init__(self):
+        self._out = None
+        self._rays = [None, None]
+        self._turn = 0
+
+    def outputs(self, n: int) -> state.Bounce:
+        if self._out is None or len(self._out.sh_on) < n:
+            self._out = bounce_outputs(n)
+        return state.Bounce(*(f[:n] for f in self._out))
+
+    def next_rays(self, n: int) -> state.Rays:
+        """n rows of the wavefront not returned last time (the current one stays intact)."""
+        self._turn ^= 1
+        r = self._rays[self._turn]
+        if r is None or len(r.row) < n:
+            r = self._rays[self._turn] = new_rays(n)
+        return state.Rays(*(f[:n] for f in r))
 
 
 def hits_record(h) -> state.Hits:
@@ -322,6 +352,7 @@ def drive(ctx, rays: state.Rays, sink, k0: int = 0, scene: state.Scene | None = 
     tracer, seed = ctx.tracer, ctx.sampler.seed
     # Surfaces passed through are vertices of the wavefront but not bounces (state.Rays.cnt).
     k_end = ctx.settings.max_bounces + 2 + (int(scene.limits[5]) if getattr(ctx, "transparent", False) else 0)
+    buffers = Wavefronts()
     for k in range(k0, k_end):
         terms = sink.vertex(k)
         A = len(rays.row)
@@ -329,7 +360,7 @@ def drive(ctx, rays: state.Rays, sink, k0: int = 0, scene: state.Scene | None = 
             return None
         # The closest surface (embree), then everything up to the next rays in one kernel.
         hits = hits_record(tracer.intersect(rays.o32, rays.d32))
-        out = bounce_outputs(A)
+        out = buffers.outputs(A)
         _run(path_kernels.shade, A, k, seed, scene, rays, hits, terms, out)
         # Shadow rays of the next-event estimates (D_k = contribution × visibility).
         m = np.flatnonzero(out.sh_on)
@@ -342,7 +373,8 @@ def drive(ctx, rays: state.Rays, sink, k0: int = 0, scene: state.Scene | None = 
         if extra is None and not out.live.any():
             return None
         # Compact to the surviving paths and their continuation rays.
-        rays = concat_rays([continuation(rays, out, np.flatnonzero(out.alive)), extra])
+        keep = np.flatnonzero(out.alive)
+        rays = concat_rays([continuation(rays, out, keep, nxt=buffers.next_rays(len(keep))), extra])
         if on_next is not None:
             on_next(k, rays)
     return rays

@@ -177,6 +177,16 @@ def bounce_limits(limits, k, kind, cnt, i):
 
 
 @njit(**_J)
+def any_hittable(lt):
+    """Can a ray hit any analytic emitter (area lights, point/spot spheres, facing disks)? Decided
+    once per bounce call: scenes without one skip lights.emission_along for every ray."""
+    for j in range(int(LK._g(lt, LK.SCALARS, LK.COUNT))):
+        if LK._g(lt, LK.HITTABLE, j) != 0.0:
+            return True
+    return False
+
+
+@njit(**_J)
 def valid_weight(kind, weight):
     return kind != B.KIND_NONE and max(weight[0], max(weight[1], weight[2])) > 0 and finite3(weight)
 
@@ -247,6 +257,7 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
     write_obj = not stack and len(objk) > 0    # obj_k: a PathRecord's, or a per-path sink's (accumulate)
     n_obj = len(remap)
     has_lights = LK._g(lt, LK.SCALARS, 3) != 0.0
+    hittable = any_hittable(lt)
     dim = bounce_dim(k)
     # Sampler keys of this bounce's dimensions (constant over the wavefront).
     key_sel = S.dim_key(seed, dim + LIGHT_SELECT)
@@ -278,7 +289,9 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
             cam = kb == 0
             t_surf = np.float64(t_hit[i]) if hit[i] else INF
             bsdf_ray = prev_pdf[i] > 0
-            t_l, Le_l = LK.emission_along(lt, oi, di, t_surf, cam, prev_pdf[i] if bsdf_ray else 0.0)
+            t_l, Le_l = INF, (0.0, 0.0, 0.0)
+            if hittable:
+                t_l, Le_l = LK.emission_along(lt, oi, di, t_surf, cam, prev_pdf[i] if bsdf_ray else 0.0)
             light_first = math.isfinite(t_l)
             if flags[i] != 0:
                 ob = tri_obj[prim[i]] if hit[i] else -1
