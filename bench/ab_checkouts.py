@@ -7,7 +7,9 @@ One worker process per checkout (its own `native`, kernels compiled or loaded an
 rendered once before timing; --fresh: a new pair of workers for every run, so no run inherits
 another's memory), driven in turn: for each repetition and workload, before then after, so both
 see the same drift of the shared machine. Prints per workload the medians and the
-median of the per-pair ratios after / before (the load average is printed beside each run).
+median of the per-pair ratios after / before, of wall time and of the worker's CPU time (all its
+threads; less disturbed by the other processes of a shared machine than wall time). The load
+average is printed beside each run.
 Workloads (the render() call, as the benchmarks time it):
   acp_pt, acp_acp   bench_acp.py's cost: fig04 at 960×540, 16 spp, white ramp
   ftv_<scene>       bench_ftv.py's Table 1 settings (fig10, fig11, fig12) at --ftv-scale × 512²
@@ -66,9 +68,9 @@ for line in sys.stdin:
     if name not in scenes:
         scenes[name] = make()
         render(scenes[name], dataclasses.replace(st, samples=1, ftv_iterations=1))     # compile / load, BVH
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     render(scenes[name], st)
-    print(json.dumps({"name": name, "seconds": time.perf_counter() - t0}), flush=True)
+    print(json.dumps({"name": name, "seconds": time.perf_counter() - t0, "cpu": time.process_time() - c0}), flush=True)
 '''
 
 
@@ -101,6 +103,7 @@ def main():
 
     workers = {} if a.fresh else {side: start(side) for side in dirs}
     times = {n: {"before": [], "after": []} for n in names}
+    cpu = {n: {"before": [], "after": []} for n in names}
     try:
         for rep in range(a.reps):
             for n in names:
@@ -108,21 +111,26 @@ def main():
                     w = start(side) if a.fresh else workers[side]
                     w.stdin.write(n + "\n")
                     w.stdin.flush()
-                    t = json.loads(w.stdout.readline())["seconds"]
+                    r = json.loads(w.stdout.readline())
+                    t = r["seconds"]
                     if a.fresh:
                         stop(w)
                     times[n][side].append(t)
-                    print(f"rep {rep} {n:14s} {side:6s} {t:8.2f} s   load {load_average():.1f}", flush=True)
+                    cpu[n][side].append(r["cpu"])
+                    print(f"rep {rep} {n:14s} {side:6s} {t:8.2f} s  cpu {r['cpu']:8.2f} s   load {load_average():.1f}",
+                          flush=True)
     finally:
         for w in workers.values():
             stop(w)
-    print("\n| workload | before (median s) | after (median s) | after / before (median of pairs) | pairs |")
-    print("|---|---|---|---|---|")
+    print("\n| workload | before (median s) | after (median s) | after / before (median of pairs) | pairs "
+          "| CPU after / before (median of pairs) |")
+    print("|---|---|---|---|---|---|")
     for n in names:
         b, f = np.array(times[n]["before"]), np.array(times[n]["after"])
+        cb, cf = np.array(cpu[n]["before"]), np.array(cpu[n]["after"])
         print(f"| {n} | {np.median(b):.2f} | {np.median(f):.2f} | {np.median(f / b):.3f} | "
-              f"{', '.join(f'{x:.2f}' for x in f / b)} |")
-    print(json.dumps(times))
+              f"{', '.join(f'{x:.2f}' for x in f / b)} | {np.median(cf / cb):.3f} |")
+    print(json.dumps({"seconds": times, "cpu": cpu}))
 
 
 if __name__ == "__main__":
