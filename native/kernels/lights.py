@@ -176,6 +176,16 @@ def intersect(lt, o, d, tmax, camera):
 
 
 @njit(**_JIT)
+def any_hittable(lt):
+    """Can a ray hit any analytic emitter (area lights, point/spot spheres, facing disks)? Decided
+    once per bounce call: scenes without one skip emission_along for every ray."""
+    for j in range(int(value(lt, SCALARS, COUNT))):
+        if value(lt, HITTABLE, j) != 0.0:
+            return True
+    return False
+
+
+@njit(**_JIT)
 def emission_along(lt, o, d, tmax, camera, bsdf_pdf):
     """Every analytic emitter on o + t d, 0 < t < tmax: Cycles' rays pass through lights
     (integrator_shade_light adds the light and continues the ray, counting a transparent

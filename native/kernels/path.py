@@ -177,16 +177,6 @@ def bounce_limits(limits, k, kind, cnt, i):
 
 
 @njit(**_J)
-def any_hittable(lt):
-    """Can a ray hit any analytic emitter (area lights, point/spot spheres, facing disks)? Decided
-    once per bounce call: scenes without one skip lights.emission_along for every ray."""
-    for j in range(int(LK._g(lt, LK.SCALARS, LK.COUNT))):
-        if LK._g(lt, LK.HITTABLE, j) != 0.0:
-            return True
-    return False
-
-
-@njit(**_J)
 def valid_weight(kind, weight):
     return kind != B.KIND_NONE and max(weight[0], max(weight[1], weight[2])) > 0 and finite3(weight)
 
@@ -257,7 +247,7 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
     write_obj = not stack and len(objk) > 0    # obj_k: a PathRecord's, or a per-path sink's (accumulate)
     n_obj = len(remap)
     has_lights = LK._g(lt, LK.SCALARS, 3) != 0.0
-    hittable = any_hittable(lt)
+    hittable = LK.any_hittable(lt)
     dim = bounce_dim(k)
     # Sampler keys of this bounce's dimensions (constant over the wavefront).
     key_sel = S.dim_key(seed, dim + LIGHT_SELECT)
