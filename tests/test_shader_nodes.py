@@ -36,16 +36,17 @@ T_CRIT = 6.869            # Student t, 5 df, two-sided p = 0.001
 ROW_SPP = {"transparency": 96}
 BOUNCES = dict(max_bounces=8, diffuse=4, glossy=4, transmission=8)
 ROWS = {
-    # a furnace-like row: uniform grey world and a sun; every plane a diffuse-over-specular Principled
+    # a furnace-like row: uniform grey world and a sun; every plane a diffuse-over-specular Principled;
+    # then shading normals: an Object-space Normal Map, a normal pointing into the surface (black in
+    # Cycles), a Bump (its diffuse lobe × Cycles' bump shadowing term)
     "textures": ["image_linear_repeat", "image_closest_extend", "image_cubic_mirror", "checker_mix_math",
-                 "colour_ops", "vertex_colour_group", "vector_math_clamp"],
+                 "colour_ops", "vertex_colour_group", "vector_math_clamp", "normal_map_object", "normal_inward",
+                 "bump_procedural"],
     "shading": ["image_clip_alpha", "normal_map_metal_rough", "emission_transparent"],
     # transparent shadows (occluders in front of their planes), an image sequence, a Mix Shader of
     # two shaders with a varying factor, Holdout
     "transparency": ["alpha_shadow", "transparent_bsdf_shadow", "image_sequence", "mix_shader_varying",
                      "holdout_mix"],
-    # shading normals: Object-space Normal Map, a normal pointing into the surface (black in Cycles)
-    "normals": ["normal_map_object", "normal_inward"],
 }
 
 

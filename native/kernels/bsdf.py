@@ -27,7 +27,7 @@ from .materials import (M_CA, M_CE, M_CFMS, M_CIOR, M_CLAYER, M_CTINT, M_CW, M_D
                         M_GB, M_GE, M_GFMS, M_GFRES, M_GLASS, M_GLOSSY, M_IOR, M_LAYER, M_SALPHA, M_SE, M_SFMS, M_SHEEN,
                         M_SHLAYER, M_SHLTC, _m3, _mg, node_lookup)
 from .microfacet import ALPHA2_MIRROR, eval_rough_glass, ggx_D, ggx_lambda, ms_factor, reflect, refract, sample_vndf
-from .shading_normal import closure_normals
+from .shading_normal import bump_shadowing, closure_normals
 from .sheen import SHEEN_MIN, sheen_D, sheen_frame, sheen_sample
 
 KIND_NONE, KIND_DIFFUSE, KIND_GLOSSY, KIND_TRANSMISSION = 0, 1, 2, 3
@@ -44,11 +44,14 @@ _I = dict(cache=True, nogil=True, error_model="numpy", inline="always")
 # Oren–Nayar A, B and E_ms (1 − E(μo)) (oren_nayar; Lambert: 1/π, 0, 0); c_*: the clear coat (its
 # weight × Multiscatter factor, α², IOR, mirror flag), p_c its selection probability, base_w (3)
 # what it and the sheen leave of the lobes beneath at ωo; sh_w (3) the sheen's colour × its albedo
-# A(μo), sh_a, sh_b its LTC (sheen.py), (sh_cx, sh_cy) its frame's x axis, p_sh its probability.
+# A(μo), sh_a, sh_b its LTC (sheen.py), (sh_cx, sh_cy) its frame's x axis, p_sh its probability;
+# d_ba2, d_ns: the bump shadowing term of the diffuse-type lobes (shading_normal.bump_shadowing:
+# its GGX α², −1 for none, and the smooth normal in the frame).
 Lobes = namedtuple("Lobes", ["diffuse", "glossy", "g_a2", "g_fres", "glass", "s_a2", "ior", "eta", "g_mirror",
                              "s_smooth", "p_d", "p_g", "p_s", "g_b", "g_ms", "s_ms", "d_a", "d_b", "d_ms",
                              "c_w", "c_a2", "c_ior", "c_mirror", "p_c", "base_w", "sh_w", "sh_a", "sh_b", "sh_cx",
-                             "sh_cy", "p_sh"])
+                             "sh_cy", "p_sh", "d_ba2", "d_ns"])
+NO_BUMP = (-1.0, (0.0, 0.0, 1.0))
 
 
 # -- the closure of one point ------------------------------------------------------------------
@@ -174,7 +177,7 @@ def setup(m, n, ng, wo, mt):
     inv = 1.0 / tot if tot > 0 else 0.0
     lb = Lobes(diffuse, glossy, g_a2, g_fres, glass, s_a2, ior, eta, g_mirror, s_smooth,
                w_d * inv, w_g * inv, w_s * inv, g_b, g_ms, s_ms, d_a, d_b, d_ms, c_w, c_a2, c_ior, c_mirror,
-               w_c * inv, base_w, sh_w, sh_a, sh_b, sh_cx, sh_cy, w_sh * inv)
+               w_c * inv, base_w, sh_w, sh_a, sh_b, sh_cx, sh_cy, w_sh * inv, NO_BUMP[0], NO_BUMP[1])
     return lb, n, ng, t, b, wo_l, entering, F_layer
 
 
@@ -204,6 +207,8 @@ def eval_local(lb, wo_l, wi_l):
     f2 = 0.0
     pdf = 0.0
     # Lambert (f = ρ/π) or Oren–Nayar (oren_nayar); pdf = cos/π.
+    # Diffuse-type lobes (diffuse, sheen) × Cycles' bump shadowing term (1 without a bump).
+    bt = bump_shadowing(lb.d_ba2, lb.d_ns, wi_l) if refl else 1.0
     if refl and lb.p_d > 0:
         if lb.d_b > 0:
             s = dot(wi_l, wo_l) - ci * co
@@ -211,13 +216,13 @@ def eval_local(lb, wo_l, wi_l):
                 s /= max(ci, co)
             k = lb.d_a + lb.d_b * s
             km = 1.0 - (lb.d_a * PI + lb.d_b * oren_nayar_G(ci))
-            f0 += lb.diffuse[0] * (k + lb.d_ms[0] * km)
-            f1 += lb.diffuse[1] * (k + lb.d_ms[1] * km)
-            f2 += lb.diffuse[2] * (k + lb.d_ms[2] * km)
+            f0 += lb.diffuse[0] * (k + lb.d_ms[0] * km) * bt
+            f1 += lb.diffuse[1] * (k + lb.d_ms[1] * km) * bt
+            f2 += lb.diffuse[2] * (k + lb.d_ms[2] * km) * bt
         else:
-            f0 += lb.diffuse[0] / PI
-            f1 += lb.diffuse[1] / PI
-            f2 += lb.diffuse[2] / PI
+            f0 += lb.diffuse[0] / PI * bt
+            f1 += lb.diffuse[1] / PI * bt
+            f2 += lb.diffuse[2] / PI * bt
         pdf += lb.p_d * ci / PI
     # GGX reflection.
     if refl and lb.p_g > 0 and not lb.g_mirror:
@@ -248,7 +253,7 @@ def eval_local(lb, wo_l, wi_l):
     # Sheen: f = A D(ωi) / cos θi, pdf D(ωi).
     if refl and lb.p_sh > 0:
         D = sheen_D(lb.sh_a, lb.sh_b, lb.sh_cx, lb.sh_cy, wi_l)
-        k = D / ci
+        k = D / ci * bt
         f0 += lb.sh_w[0] * k
         f1 += lb.sh_w[1] * k
         f2 += lb.sh_w[2] * k

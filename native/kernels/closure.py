@@ -21,8 +21,9 @@ STATE = (("n", 3), ("ng", 3), ("t", 3), ("b", 3), ("wo_l", 3),
          ("diffuse", 3), ("glossy", 3), ("g_a2", 1), ("g_fres", 1), ("glass", 3), ("s_a2", 1), ("ior", 1), ("eta", 1),
          ("g_mirror", 1), ("s_smooth", 1), ("p_d", 1), ("p_g", 1), ("p_s", 1), ("g_b", 3), ("g_ms", 3), ("s_ms", 3),
          ("d_a", 1), ("d_b", 1), ("d_ms", 3), ("c_w", 1), ("c_a2", 1), ("c_ior", 1), ("c_mirror", 1), ("p_c", 1),
-         ("base_w", 3), ("sh_w", 3), ("sh_a", 1), ("sh_b", 1), ("sh_cx", 1), ("sh_cy", 1), ("p_sh", 1))
-STATE_WIDTH = 64
+         ("base_w", 3), ("sh_w", 3), ("sh_a", 1), ("sh_b", 1), ("sh_cx", 1), ("sh_cy", 1), ("p_sh", 1),
+         ("d_ba2", 1), ("d_ns", 3))
+STATE_WIDTH = 68
 # lobes_at and put_lobes spell these columns out: the two lists must stay one.
 assert tuple(name for name, _ in STATE[5:]) == Lobes._fields and sum(w for _, w in STATE) == STATE_WIDTH
 
@@ -52,7 +53,8 @@ def lobes_at(S, i):
     return Lobes(_g3(S, i, 15), _g3(S, i, 18), S[i, 21], int(S[i, 22]), _g3(S, i, 23), S[i, 26], S[i, 27], S[i, 28],
                  S[i, 29] != 0.0, S[i, 30] != 0.0, S[i, 31], S[i, 32], S[i, 33], _g3(S, i, 34), _g3(S, i, 37),
                  _g3(S, i, 40), S[i, 43], S[i, 44], _g3(S, i, 45), S[i, 48], S[i, 49], S[i, 50], S[i, 51] != 0.0,
-                 S[i, 52], _g3(S, i, 53), _g3(S, i, 56), S[i, 59], S[i, 60], S[i, 61], S[i, 62], S[i, 63])
+                 S[i, 52], _g3(S, i, 53), _g3(S, i, 56), S[i, 59], S[i, 60], S[i, 61], S[i, 62], S[i, 63],
+                 S[i, 64], _g3(S, i, 65))
 
 
 @njit(**_J)
@@ -79,6 +81,8 @@ def put_lobes(S, i, lb, n, ng, t, b, wo_l):
     _p3(S, i, 53, lb.base_w)
     _p3(S, i, 56, lb.sh_w)
     S[i, 59], S[i, 60], S[i, 61], S[i, 62], S[i, 63] = lb.sh_a, lb.sh_b, lb.sh_cx, lb.sh_cy, lb.p_sh
+    S[i, 64] = lb.d_ba2
+    _p3(S, i, 65, lb.d_ns)
 
 
 @njit(**_F)

@@ -85,6 +85,7 @@ def classify(ctr, chunk, nrows, k, seed, rows, scene, ray, hits, res, out):
             case[j] = CASE_NONE
             pr = prim[i]
             p, n, ng = hit_attributes(tri_p, tri_n, tri_ng, pr, b1[i], b2[i])
+            n_s = n
             wo = (-d[i, 0], -d[i, 1], -d[i, 2])
             _e, Le = surface_emission(tri_mat, emissive, emission, pr)
             m = tri_mat[pr]
@@ -123,7 +124,7 @@ def classify(ctr, chunk, nrows, k, seed, rows, scene, ray, hits, res, out):
                     case[j] = CASE_EMIT_TERMINAL
                     _put3(atten, j, b)
                 continue
-            lb, cn, cng, ct, cb, wo_l, _ent, _fl = lobes_at(shaders, mt, row, n, ng, wo, tint)
+            lb, cn, cng, ct, cb, wo_l, _ent, _fl = lobes_at(shaders, mt, row, n, ng, wo, tint, n_s)
             _put3(ns_o, j, cn)
             _put3(ngs_o, j, cng)
             _put3(rho, j, lb.diffuse)
@@ -192,8 +193,10 @@ def vertex_scatter(ctr, chunk, nrows, k, seed, first, scene, verts, out):
             alive[i] = False
             sh_on[i] = False
             p = _r3(vp, i)
-            lb0, cn, cng, ct, cb, wo_l, _ent, _fl = lobes_at(shaders, mt, mat[i], _r3(vn, i), _r3(vng, i), _r3(vwo, i),
-                                                             _r9(tint, i))
+            # (the vertex keeps its shading normal only: its sheen goes without the bump term)
+            vn_i = _r3(vn, i)
+            lb0, cn, cng, ct, cb, wo_l, _ent, _fl = lobes_at(shaders, mt, mat[i], vn_i, _r3(vng, i), _r3(vwo, i),
+                                                             _r9(tint, i), vn_i)
             lb = specular_part(lb0)
             P = pix[i]
             I = index[i]

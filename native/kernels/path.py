@@ -134,7 +134,7 @@ def specular_part(lb):
     return B.Lobes(lb.diffuse, lb.glossy, lb.g_a2, lb.g_fres, lb.glass, lb.s_a2, lb.ior, lb.eta, lb.g_mirror,
                    lb.s_smooth, 0.0, lb.p_g * inv, lb.p_s * inv, lb.g_b, lb.g_ms, lb.s_ms, lb.d_a, lb.d_b, lb.d_ms,
                    lb.c_w, lb.c_a2, lb.c_ior, lb.c_mirror, lb.p_c * inv, lb.base_w, lb.sh_w, lb.sh_a, lb.sh_b,
-                   lb.sh_cx, lb.sh_cy, lb.p_sh * inv)
+                   lb.sh_cx, lb.sh_cy, lb.p_sh * inv, lb.d_ba2, lb.d_ns)
 
 
 # -- scattering at a surface point --------------------------------------------------------------
@@ -317,6 +317,7 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
             # A surface: hit attributes, mesh emission with MIS.
             pr = prim[i]
             p, n, ng = hit_attributes(tri_p, tri_n, tri_ng, pr, b1[i], b2[i])
+            n_s = n
             m = tri_mat[pr]
             row = m
             if per_hit[m]:
@@ -368,7 +369,8 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
             wo = (-di[0], -di[1], -di[2])
             lb, cn, cng, ct, cb, wo_l, _ent, _fl = B.setup(row, n, ng, wo, mt)
             if per_hit[m]:
-                lb = shaded.tint_lobes(lb, tint_d, tint_s, f0, shaders[16][row])
+                lb = shaded.tint_lobes(lb, tint_d, tint_s, f0, shaders[16][row],
+                                       shaded.bump_at(n_s, n, ng, wo, cn, ct, cb))
             if want[0]:
                 _put3(ex_n, R, cn)
             P = pix[i]

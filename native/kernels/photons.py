@@ -174,6 +174,7 @@ def scatter(ctr, chunk, nrows, bounce, last, seed, scene, targets, ph, hits, out
                 continue                                    # an analytic emitter absorbs it
             pr = prim[i]
             p, ns, ng = hit_attributes(tri_p, tri_n, tri_ng, pr, b1[i], b2[i])
+            n_s = ns
             m = tri_mat[pr]
             ob = tri_obj[pr]
             wo = (-di[0], -di[1], -di[2])
@@ -214,7 +215,7 @@ def scatter(ctr, chunk, nrows, bounce, last, seed, scene, targets, ph, hits, out
                 continue
             # Scatter: the closure as it is is the flux-transport kernel (native/photons.py).
             if per_hit[m]:
-                lb, cn, cng, ct, cb, wo_l, _ent, _fl = lobes_at(shaders, mt, rw, ns, ng, wo, tint)
+                lb, cn, cng, ct, cb, wo_l, _ent, _fl = lobes_at(shaders, mt, rw, ns, ng, wo, tint, n_s)
             else:
                 lb, cn, cng, ct, cb, wo_l, _ent, _fl = B.setup(m, ns, ng, wo, mt)
             u_lobe = np.float64(S.get1k(k_lobe, P, I))

@@ -7,6 +7,8 @@ from numba import njit
 
 from . import bsdf as B
 from .bsdf import Lobes
+from .geom import dot
+from .shading_normal import bump_params
 from ..shading import hit as SH
 
 _J = dict(cache=True, nogil=True, error_model="numpy")
@@ -36,8 +38,9 @@ def _tinted(diffuse, glossy, glass, g_ms_white, dt, gt, f0, e_avg):
 
 
 @njit(**_J)
-def tint_lobes(lb, dt, gt, f0, e_avg):
-    """bsdf.Lobes lb (set up from a white row) with the hit's colours: diffuse × dt, glass × gt,
+def tint_lobes(lb, dt, gt, f0, e_avg, bump):
+    """bsdf.Lobes lb (set up from a white row) with the hit's colours and its bump shadowing term
+    bump = (α², smooth normal in the frame) (shading_normal.bump_params): diffuse × dt, glass × gt,
     glossy F0 = f0 unless f0[0] < 0, and then the Multiscatter GGX factor of that F0: with
     F_ss = F0 + (1 − F0)/21 (∫ 2μ Schlick dμ) and the row's Ē = e_avg, F_ms = F_ss Ē / (1 − F_ss (1 − Ē))
     (albedo.multiscatter_fms), factor 1 + F_ms (1 − E)/E = 1 + F_ms (g_ms_white − 1). Lobe selection
@@ -47,7 +50,7 @@ def tint_lobes(lb, dt, gt, f0, e_avg):
     return Lobes(d, g, lb.g_a2, lb.g_fres, gl, lb.s_a2, lb.ior, lb.eta,
                  lb.g_mirror, lb.s_smooth, lb.p_d, lb.p_g, lb.p_s, lb.g_b, g_ms, lb.s_ms, lb.d_a, lb.d_b,
                  lb.d_ms, lb.c_w, lb.c_a2, lb.c_ior, lb.c_mirror, lb.p_c, lb.base_w, lb.sh_w, lb.sh_a, lb.sh_b,
-                 lb.sh_cx, lb.sh_cy, lb.p_sh)
+                 lb.sh_cx, lb.sh_cy, lb.p_sh, bump[0], bump[1])
 
 
 @njit(**_I)
@@ -64,11 +67,20 @@ def material_at(shaders, m, prim, b1, b2, p, n, ng, wo, camera, u):
 
 
 @njit(**_I)
-def lobes_at(shaders, mt, row, n, ng, wo, tint):
-    """bsdf.setup of material-table row `row` with a hit's tint (material_at)."""
+def lobes_at(shaders, mt, row, n, ng, wo, tint, ns):
+    """bsdf.setup of material-table row `row` with a hit's tint and shading normal n
+    (material_at); ns: the hit's smooth normal (n where there is no bump)."""
     lb, cn, cng, ct, cb, wo_l, ent, fl = B.setup(row, n, ng, wo, mt)
+    bump = bump_at(ns, n, ng, wo, cn, ct, cb)
     if tint[6] >= 0 or tint[0] != 1.0 or tint[1] != 1.0 or tint[2] != 1.0 or tint[3] != 1.0 or tint[4] != 1.0 \
-            or tint[5] != 1.0:
+            or tint[5] != 1.0 or bump[0] >= 0.0:
         lb = tint_lobes(lb, (tint[0], tint[1], tint[2]), (tint[3], tint[4], tint[5]), (tint[6], tint[7], tint[8]),
-                        shaders[16][row])
+                        shaders[16][row], bump)
     return lb, cn, cng, ct, cb, wo_l, ent, fl
+
+
+@njit(**_I)
+def bump_at(ns, n, ng, wo, cn, ct, cb):
+    """shading_normal.bump_params of a closure set up (bsdf.setup) with shading normal n at a hit
+    of smooth normal ns, geometric normal ng, seen from wo; (cn, ct, cb) its frame."""
+    return bump_params(ns, n, 1.0 if dot(ng, wo) >= 0 else -1.0, cn, ct, cb)

@@ -70,3 +70,39 @@ def closure_normals(ng, wo, n, specular):
     if dot(n, wo) < 1e-4:
         return ng, k_d, 1.0
     return n, k_d, 1.0
+
+
+@njit(**_J)
+def bump_params(ns, n_raw, side, n, t, b):
+    """(α², the smooth normal in the frame) of the bump shadowing term for a closure whose
+    shading normal n_raw (a Normal Map's or Bump's output) is not the smooth normal ns (the
+    interpolated one); side: ±1, the flip to the viewer's side; (t, b, n) the closure's frame.
+    Cycles (closure/bsdf_util.h, bump_shadowing_term; Conty Estevez et al. 2019, "A
+    Microfacet-Based Shadowing Function to Solve the Bump Terminator Problem"): α² =
+    min(0.125 tan² θd, 1) with cos θd = |ns·n_raw|. (−1, ·): no term (n_raw is ns)."""
+    if n_raw[0] == ns[0] and n_raw[1] == ns[1] and n_raw[2] == ns[2]:
+        return -1.0, (0.0, 0.0, 1.0)
+    cd = min(abs(dot(ns, n_raw)), 1.0)
+    a2 = min(max(0.125 * (1.0 / max(cd * cd, 1e-12) - 1.0), 0.0), 1.0)
+    s = (ns[0] * side, ns[1] * side, ns[2] * side)
+    return a2, (dot(s, t), dot(s, b), dot(s, n))
+
+
+@njit(**_J)
+def bump_shadowing(a2, ns_l, wi_l):
+    """Cycles' bump shadowing term of a diffuse-type lobe for local wi (bump_params: a2, ns_l the
+    smooth normal Ns in the frame, whose z is the closure normal N): 0 where wi and N lie on
+    opposite sides of Ns, else the GGX G1 = 1 / (1 + Λ(|Ns·wi|)) of α² a2 (1 where |Ns·N| or
+    |Ns·wi| is 1, 0 below |Ns·wi| = 10⁻⁶). a2 < 0: 1 (no bump)."""
+    if a2 < 0.0:
+        return 1.0
+    c_si = dot(ns_l, wi_l)
+    if c_si * ns_l[2] * wi_l[2] < 0.0:
+        return 0.0
+    ci = abs(c_si)
+    if abs(ns_l[2]) >= 1.0 or ci >= 1.0:
+        return 1.0
+    if ci < 1e-6:
+        return 0.0
+    c2 = ci * ci
+    return 2.0 / (1.0 + math.sqrt(1.0 + a2 * (1.0 - c2) / c2))
