@@ -53,6 +53,7 @@ SLOT_DEFAULTS[P.O_ROUGHNESS] = 0.5
 SLOT_DEFAULTS[P.O_IOR] = 1.5
 SLOT_DEFAULTS[P.O_EMISSION:P.O_EMISSION + 3] = 1.0
 SLOT_DEFAULTS[P.O_ALPHA] = 1.0
+SLOT_DEFAULTS[P.O_TRANSP:P.O_TRANSP + 3] = -1.0      # white transparent closures: 1 − Alpha
 
 
 class Unsupported(Exception):
@@ -762,7 +763,7 @@ _KINDS = {"BSDF_PRINCIPLED": "PRINCIPLED", "BSDF_DIFFUSE": "DIFFUSE", "EMISSION"
 MAX_MIX_DEPTH = 3        # nested Mix Shaders between opaque shaders compiled as per-hit choices
 
 
-def _mix_of_shaders(c, node, ctx, alpha, material, images, attrs, warnings, depth):
+def _mix_of_shaders(c, node, ctx, alpha, transp, material, images, attrs, warnings, depth):
     """A Mix Shader between two shaders that are not Transparent BSDFs, whose factor varies over
     the surface or whose sides have per-hit inputs: a Compiled of kind "MIX" whose program gives
     the factor (program.O_MIX) and the opacity, and the two sides compiled on their own (the
@@ -788,11 +789,28 @@ def _mix_of_shaders(c, node, ctx, alpha, material, images, attrs, warnings, dept
     outputs = {P.O_MIX: fac}
     if alpha is not None:
         outputs[P.O_ALPHA] = alpha
+    if transp is not None:
+        outputs[P.O_TRANSP] = transp
     prog = c.b.finish(outputs, SLOT_DEFAULTS)
     prog.varying = True                  # it runs at every hit: it picks the side
     uses = (frozenset(c.uses[0]).union(*(s.uses[0] for s in subs)),
             frozenset(c.uses[1]).union(*(s.uses[1] for s in subs)))
     return Compiled(prog, "MIX", {}, None, uses, subs)
+
+
+def _add_transparent(c, transp, above, weight, source) -> None:
+    """transp (compile_material's [weight, tinted]) plus a transparent closure of weight `weight`
+    under the opaque weight `above` (None: 1) of the Mix Shaders above it; source: its Transparent
+    BSDF (node, group context), None for a white one (Principled's Alpha)."""
+    w = weight if above is None else c.math("MULTIPLY", above, weight)
+    col = c.b.const((1.0, 1.0, 1.0))
+    if source is not None:
+        node, ctx = source
+        col = c.per_channel("MAXIMUM", c.input(ctx, node, "Color", 3), c.b.const(0.0))
+    if not (col.known and tuple(col.const) == (1.0, 1.0, 1.0)):
+        transp[1] = True
+    transp[0] = c.b.join([c.math("ADD", c.b.part(transp[0], i), c.math("MULTIPLY", c.b.part(col, i), w))
+                          for i in range(3)])
 
 
 def _varying_outputs(prog) -> set:
@@ -811,6 +829,9 @@ def compile_material(material, images, attrs: Attributes, warnings: list, start=
     surface = out.inputs.get("Surface") if out is not None else None
     outputs, constants, kind, shader = {}, {}, None, None
     alpha = None
+    # The transparent closures' weight (program.O_TRANSP): kept as [weight, tinted] while every
+    # Transparent BSDF met is white (then 1 − Alpha in the kernels).
+    transp = [c.b.const((0.0, 0.0, 0.0)), False]
     try:
         if start is not None:
             node, ctx = start
@@ -828,10 +849,13 @@ def compile_material(material, images, attrs: Attributes, warnings: list, start=
                 break
             fac = c.clamp01(c.input(ctx, node, "Fac", 1))
             keep = c.math("SUBTRACT", c.b.const(1.0), fac) if t2 else fac
+            _add_transparent(c, transp, alpha, c.math("SUBTRACT", c.b.const(1.0), keep),
+                             (n1, ctx1) if t1 else (n2, ctx2))
             alpha = keep if alpha is None else c.math("MULTIPLY", alpha, keep)
             node, ctx = (n2, ctx2) if t1 else (n1, ctx1)
         if node is not None and node.type == "MIX_SHADER" and not node.mute:
-            mixed = _mix_of_shaders(c, node, ctx, alpha, material, images, attrs, warnings, depth)
+            mixed = _mix_of_shaders(c, node, ctx, alpha, transp[0] if transp[1] else None, material, images,
+                                    attrs, warnings, depth)
             if mixed is not None:
                 _report(c, material, warnings)
                 return mixed
@@ -879,9 +903,15 @@ def compile_material(material, images, attrs: Attributes, warnings: list, start=
                                    "for Base Color, Metallic, Roughness, Emission, Alpha and Normal",
                                    sock.name, v.const))
         if kind == "TRANSPARENT":
+            _add_transparent(c, transp, alpha, c.b.const(1.0), (node, ctx))
             outputs[P.O_ALPHA] = c.b.const(0.0)
+        elif transp[1] and P.O_ALPHA in outputs:
+            # Principled's Alpha: a white transparent closure of weight 1 − Alpha beneath the rest
+            _add_transparent(c, transp, alpha, c.math("SUBTRACT", c.b.const(1.0), outputs[P.O_ALPHA]), None)
     if alpha is not None:
         outputs[P.O_ALPHA] = alpha if P.O_ALPHA not in outputs else c.math("MULTIPLY", alpha, outputs[P.O_ALPHA])
+    if transp[1]:
+        outputs[P.O_TRANSP] = transp[0]
     if P.O_ALPHA in outputs and outputs[P.O_ALPHA].known:
         constants["Alpha"] = outputs[P.O_ALPHA].const[0]
     if P.O_NORMAL not in outputs:

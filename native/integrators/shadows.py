@@ -1,12 +1,13 @@
-"""Shadow rays of a bounce: occlusion, and Cycles' transparent shadows where a surface can let
-light through (kernels/shadow.py: the crossing of one layer of hits; here the embree queries
-between them).
+"""Shadow rays: occlusion, and Cycles' transparent shadows where a surface can let light through
+(kernels/shadow.py: the crossing of one layer of hits; here the embree queries between them).
 
-    occluded = visibility(ctx, scene, rays, out, rows)
+    occluded = visibility(ctx, scene, rays, out, rows)          # a bounce's shadow rays (PT, ACP)
+    occluded, through = transmit(ctx, scene, o, d, tmax, n_tr)   # any shadow rays (FTV's too)
 
-rows (K,): the rays of `rays` whose shadow ray is on (out.sh_on). Returns (K,) bool; the
-unoccluded contribution out.sh_c of each shadow ray that crossed transparent surfaces is scaled
-by its transmittance in place, so the sinks add contribution × visibility as for opaque scenes.
+visibility: rows (K,) the rays of `rays` whose shadow ray is on (out.sh_on). Returns (K,) bool;
+the unoccluded contribution out.sh_c of each shadow ray that crossed transparent surfaces is
+scaled by its transmittance in place, so the sinks add contribution × visibility as for opaque
+scenes.
 """
 from __future__ import annotations
 
@@ -18,20 +19,32 @@ from ..kernels.sched import run as _run
 
 
 def visibility(ctx, scene, rays, out, rows) -> np.ndarray:
+    occluded, (sel, trans) = transmit(ctx, scene, out.sh_o[rows], out.sh_d[rows], out.sh_t[rows],
+                                      lambda k: rays.cnt[rows[k], 3])
+    out.sh_c[rows[sel]] *= trans
+    return occluded
+
+
+def transmit(ctx, scene, o, d, tmax, n_tr):
+    """Shadow rays o, d (K, 3), tmax (K,) from path vertices that passed n_tr(k) transparent
+    surfaces (n_tr: rows k (J,) -> (J,) int; Cycles allows max(transparent_max − n_tr − 1, 0)
+    crossings, intersect_shadow.h). Returns occluded (K,) bool and (sel (J,) int64, trans (J, 3)
+    float64): the rays that reach their light through transparent surfaces and their
+    transmittance (the others' is 1)."""
     tracer = ctx.tracer
-    occluded = np.ascontiguousarray(tracer.occluded(out.sh_o[rows], out.sh_d[rows], out.sh_t[rows]), np.bool_)
+    occluded = np.ascontiguousarray(tracer.occluded(o, d, tmax), np.bool_)
+    none = (np.zeros(0, np.int64), np.ones((0, 3)))
     if not getattr(ctx, "transparent", False) or not occluded.any():
-        return occluded
+        return occluded, none
     # The blocked ones again, hit by hit, while they cross surfaces that let light through.
-    sel = rows[occluded]
+    sel = np.flatnonzero(occluded)
     K = len(sel)
-    o = np.ascontiguousarray(out.sh_o[sel], np.float32)                  # (K, 3) float32
-    d = np.ascontiguousarray(out.sh_d[sel], np.float32)                  # (K, 3) float32
-    tmax = np.ascontiguousarray(out.sh_t[sel], np.float32)               # (K,) float32
-    trans = np.ones(K)                                                   # (K,) float64
+    o = np.ascontiguousarray(o[sel], np.float32)                         # (K, 3) float32
+    d = np.ascontiguousarray(d[sel], np.float32)                         # (K, 3) float32
+    tmax = np.ascontiguousarray(tmax[sel], np.float32)                   # (K,) float32
+    trans = np.ones((K, 3))                                              # (K, 3) float64
     crossed = np.zeros(K, np.int64)
-    # Cycles: at most transparent_max − (transparent bounces of the path) − 1 crossings.
-    max_hits = np.maximum(int(scene.limits[5]) - rays.cnt[sel, 3].astype(np.int64) - 1, 0)
+    max_hits = np.maximum(int(scene.limits[5]) - np.asarray(n_tr(sel)).astype(np.int64) - 1, 0)
     status = np.zeros(K, np.int8)
     flying = np.arange(K)
     while len(flying):
@@ -46,6 +59,5 @@ def visibility(ctx, scene, rays, out, rows) -> np.ndarray:
             sub[5]
         flying = flying[sub[5] == shadow_kernels.FLYING]
     clear = status == shadow_kernels.CLEAR
-    out.sh_c[sel[clear]] *= trans[clear, None]
-    occluded[np.flatnonzero(occluded)[clear]] = False
-    return occluded
+    occluded[sel[clear]] = False
+    return occluded, (sel[clear], trans[clear])

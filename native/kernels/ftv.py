@@ -102,10 +102,11 @@ def classify(ctr, chunk, nrows, k, seed, rows, scene, ray, hits, res, out):
             for c in range(9):
                 tint_o[j, c] = tint[c]
             if through:
-                # Transparent here: the ray goes on unchanged (its MIS state and counters too).
+                # Transparent here: the ray goes on times the Transparent BSDF's colour (its MIS
+                # state and counters unchanged).
                 case[j] = CASE_THROUGH
                 alive[j] = k + 1 <= lim[0]
-                _put3(nx_beta, j, _r3(beta, i))
+                _put3(nx_beta, j, (beta[i, 0] * tint[0], beta[i, 1] * tint[1], beta[i, 2] * tint[2]))
                 _put3(nx_o, j, offset_origin(p, ng, (-wo[0], -wo[1], -wo[2])))
                 _put3(nx_d, j, (-wo[0], -wo[1], -wo[2]))
                 nx_pdf[j] = prev_pdf[i]

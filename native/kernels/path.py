@@ -328,11 +328,12 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
                 if through:
                     if n_tr > 0 and n_tr >= lim[5]:
                         continue                   # past the Transparent limit: the path ends
-                    # Transparent here: the ray goes on unchanged (its MIS state too), one more
-                    # transparent vertex (the next sampler dimensions), not one more bounce.
+                    # Transparent here: the ray goes on times the Transparent BSDF's colour (its
+                    # MIS state unchanged), one more transparent vertex (the next sampler
+                    # dimensions), not one more bounce.
                     live[i] = True
                     alive[i] = True
-                    _put3(nx_beta, i, _r3(beta, i))
+                    _put3(nx_beta, i, (beta[i, 0] * tint_d[0], beta[i, 1] * tint_d[1], beta[i, 2] * tint_d[2]))
                     _put3(nx_o, i, offset_origin(p, ng, di))
                     _put3(nx_d, i, di)
                     nx_pdf[i] = prev_pdf[i]

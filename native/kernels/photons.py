@@ -50,7 +50,9 @@ SHADER_DIM_BASE = 1 << 20
 
 # o, d (A, 3) float64 origin and unit direction; o32, d32 (A, 3) float32 (embree's copy); beta
 # (A, 3) float64 the photon's power; pix, idx (A,) int64 sampler pixel and index; pass_id (A,)
-# int32; spot (A,) int64 the spot light whose cone factor applies at the first hit (−1: none).
+# int32; spot (A,) int64 the spot light whose cone factor applies at the first hit (−1: none;
+# SCATTERED: the photon has scattered, its light is no longer direct).
+SCATTERED = -2
 Photons = namedtuple("Photons", ["o", "d", "o32", "d32", "beta", "pix", "idx", "pass_id", "spot"])
 
 # objects (O,) bool: record on these objects; diffuse (M,) bool: materials whose hits may have a
@@ -151,7 +153,6 @@ def scatter(ctr, chunk, nrows, bounce, last, seed, scene, targets, ph, hits, out
     hit, t_hit, prim, b1, b2 = hits.hit, hits.t, hits.prim, hits.b1, hits.b2
     on, pos, ngs_out, power, obj_out, alive = out.on, out.pos, out.ngs, out.power, out.obj, out.alive
     n_obj = len(dep_obj)
-    record = not (skip_first and bounce == 0)
     dim = photon_dim(bounce)
     k_lobe = S.dim_key(seed, dim + SCATTER_LOBE)
     k_dir = S.dim_key(seed, dim + SCATTER_DIRECTION)
@@ -196,7 +197,9 @@ def scatter(ctr, chunk, nrows, bounce, last, seed, scene, targets, ph, hits, out
             gn = dot(wo, ng)
             sg = 1.0 if gn >= 0 else -1.0
             ngs = (ng[0] * sg, ng[1] * sg, ng[2] * sg)
-            if record and ob >= 0 and ob < n_obj and dep_obj[ob] and dep_mat[m]:
+            # (skip_first: not while the light is direct, transparent surfaces crossed included)
+            direct = spot[i] != SCATTERED
+            if not (skip_first and direct) and ob >= 0 and ob < n_obj and dep_obj[ob] and dep_mat[m]:
                 sn = 1.0 if dot(ns, ngs) >= 0 else -1.0
                 fac = min(max(dot(wo, (ns[0] * sn, ns[1] * sn, ns[2] * sn)), 0.0) / max(abs(gn), 1e-12),
                           MAX_SHADING_FACTOR)
@@ -209,9 +212,11 @@ def scatter(ctr, chunk, nrows, bounce, last, seed, scene, targets, ph, hits, out
             if last:
                 continue
             if through:
-                # Transparent here: the photon goes on unchanged (power, direction; no roulette).
+                # Transparent here: the photon goes on times the Transparent BSDF's colour (its
+                # direction; no roulette).
                 alive[i] = True
-                put_photon(nxt, i, offset_origin(p, ng, di), di, bt, -1)
+                put_photon(nxt, i, offset_origin(p, ng, di), di, (bt[0] * tint[0], bt[1] * tint[1], bt[2] * tint[2]),
+                           -1 if direct else SCATTERED)
                 continue
             # Scatter: the closure as it is is the flux-transport kernel (native/photons.py).
             if per_hit[m]:
@@ -231,5 +236,5 @@ def scatter(ctr, chunk, nrows, bounce, last, seed, scene, targets, ph, hits, out
             if not (q > 0 and np.float64(S.get1k(k_rr, P, I)) < q):
                 continue
             alive[i] = True
-            put_photon(nxt, i, offset_origin(p, cng, wi), wi, (bn[0] / q, bn[1] / q, bn[2] / q), -1)
+            put_photon(nxt, i, offset_origin(p, cng, wi), wi, (bn[0] / q, bn[1] / q, bn[2] / q), SCATTERED)
         done(ctr, b_ - a_)

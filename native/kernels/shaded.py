@@ -57,7 +57,8 @@ def tint_lobes(lb, dt, gt, f0, e_avg, bump):
 def material_at(shaders, m, prim, b1, b2, p, n, ng, wo, camera, u):
     """Material m at a hit (prim, barycentrics b1, b2; position p, normals n, ng, toward the
     viewer wo; camera: a camera ray; u uniform, the SHADER dimension): (through, row, normal,
-    tint (9: NO_TINT's layout), emission (3)). through: the hit passes the ray on (Alpha); row:
+    tint (9: NO_TINT's layout), emission (3)). through: the hit passes the ray on (Alpha), times
+    tint[0:3] (the Transparent BSDF's colour); row:
     the material-table row whose lobes to set up; emission: the program's, to be added where
     shaders[15][m] (the material's emission varies per hit; its row then emits nothing)."""
     if shaders[5][m]:

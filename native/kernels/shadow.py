@@ -1,7 +1,8 @@
 """Transparent shadows (Cycles' __TRANSPARENT_SHADOWS__, integrator/intersect_shadow.h and
 shade_shadow.h): a shadow ray blocked by a surface that can let light through (Alpha below 1, a
 Transparent BSDF) continues past it, its contribution times 1 − Alpha of every such surface it
-crosses (evaluated per hit by the material's program, shading/hit.shadow_transmittance).
+crosses (evaluated per hit by the material's program, shading/hit.shadow_transmittance; a
+Transparent BSDF's colour per channel).
 
 One `cross` call handles the closest hits of the shadow rays still in flight: an opaque surface
 or more transparent crossings than Cycles allows (max(transparent_max − transparent bounces of
@@ -27,7 +28,7 @@ FLYING, CLEAR, BLOCKED = 0, 1, 2
 def cross(ctr, chunk, nrows, hits, scene, passable, ray, walk):
     """Rows of status FLYING: their closest hits (state.Hits over the same rows) against
     ray = (o, d (K, 3) float32, tmax (K,) float32); passable (M',) bool per material-table row;
-    walk = (trans (K,) float64 transmittance so far, crossed (K,) int64 transparent surfaces
+    walk = (trans (K, 3) float64 transmittance so far, crossed (K,) int64 transparent surfaces
     crossed, max_hits (K,) int64, status (K,) int8). Updates o, tmax, trans, crossed and status
     in place."""
     o, d, tmax = ray
@@ -53,8 +54,10 @@ def cross(ctr, chunk, nrows, hits, scene, passable, ray, walk):
                 continue
             p, n, ng = hit_attributes(tri_p, tri_n, tri_ng, pr, b1[j], b2[j])
             dj = (np.float64(d[j, 0]), np.float64(d[j, 1]), np.float64(d[j, 2]))
-            trans[j] *= SH.shadow_transmittance(shaders, m, pr, b1[j], b2[j], p, n, ng, (-dj[0], -dj[1], -dj[2]))
-            if not trans[j] > 0.0:
+            tr = SH.shadow_transmittance(shaders, m, pr, b1[j], b2[j], p, n, ng, (-dj[0], -dj[1], -dj[2]))
+            for c in range(3):
+                trans[j, c] *= tr[c]
+            if not (trans[j, 0] > 0.0 or trans[j, 1] > 0.0 or trans[j, 2] > 0.0):
                 status[j] = BLOCKED
                 continue
             q = offset_origin(p, ng, dj)

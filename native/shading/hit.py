@@ -9,7 +9,8 @@ roughnesses, dielectric and (when Metallic varies) metallic. At a hit (`closure_
   1. the program runs on the hit's attributes (position, normals, incoming, UV sets, colour
      attributes, MikkTSpace tangents, Generated / Object coordinates, ray type);
   2. Alpha: with probability 1 − α the ray passes through (stochastic transparency, as Cycles'
-     transparent BSDF; the caller continues it unchanged);
+     transparent BSDF; the caller continues it times the pass-through tint: the transparent
+     closures' weight program.O_TRANSP / (1 − α), white without a tinted Transparent BSDF);
   3. Metallic m: the metallic row with probability m, else the dielectric one (the mixture
      (1 − m)·dielectric + m·metal of Principled v2, one component per sample);
      Roughness r: one of the two ROUGH_VALUES around r, the upper with probability
@@ -300,8 +301,8 @@ def closure_inputs(sh, m, prim, b1, b2, p, n, ng, wo, camera, u):
     """The closure of material m (varying: sh[5][m]) at one hit; see the module docstring.
 
     Returns (through, row, normal, diffuse_tint (3), glass_tint (3), f0 (3; −1: keep the row's),
-    emission (3)): through: the ray passes on (nothing else is meaningful then); row: the
-    material-table row whose lobes to set up."""
+    emission (3)): through: the ray passes on, its throughput times diffuse_tint (nothing else
+    is meaningful then); row: the material-table row whose lobes to set up."""
     code, init, table, outs, curves, varying, fallback, kinds, rows = sh[0], sh[1], sh[2], sh[3], sh[4], sh[5], \
         sh[6], sh[7], sh[8]
     meta, u8, u16, f32 = sh[9], sh[10], sh[11], sh[12]
@@ -316,7 +317,7 @@ def closure_inputs(sh, m, prim, b1, b2, p, n, ng, wo, camera, u):
                 out[j] = fallback[m, j]
         alpha = min(max(out[P.O_ALPHA], 0.0), 1.0)
         if u >= alpha:
-            return True, m, n, one, one, (-1.0, -1.0, -1.0), (0.0, 0.0, 0.0)
+            return True, m, n, _through_tint(out, alpha), one, (-1.0, -1.0, -1.0), (0.0, 0.0, 0.0)
         u = u / alpha if alpha > 0 else 0.0
         if kinds[m] != KIND_MIX:
             break
@@ -367,10 +368,31 @@ def closure_inputs(sh, m, prim, b1, b2, p, n, ng, wo, camera, u):
 
 
 @njit(**_J)
+def _transparent_weight(out, alpha):
+    """The transparent closures' weight (3) of program outputs out at opacity alpha: O_TRANSP,
+    or 1 − alpha (white) where the program leaves it unset (< 0)."""
+    if out[P.O_TRANSP] < 0.0:
+        return (1.0 - alpha, 1.0 - alpha, 1.0 - alpha)
+    return (max(out[P.O_TRANSP], 0.0), max(out[P.O_TRANSP + 1], 0.0), max(out[P.O_TRANSP + 2], 0.0))
+
+
+@njit(**_J)
+def _through_tint(out, alpha):
+    """What a ray that passes through (probability 1 − alpha) is multiplied by: the transparent
+    closures' weight / (1 − alpha) (white for a white Transparent BSDF or Alpha)."""
+    if out[P.O_TRANSP] < 0.0 or not alpha < 1.0:
+        return (1.0, 1.0, 1.0)
+    w = _transparent_weight(out, alpha)
+    k = 1.0 / (1.0 - alpha)
+    return (w[0] * k, w[1] * k, w[2] * k)
+
+
+@njit(**_J)
 def shadow_transmittance(sh, m, prim, b1, b2, p, n, ng, wo):
-    """The fraction of light a shadow ray keeps crossing material m (varying: sh[5][m]) at one
-    hit: 1 − Alpha, as Cycles' transparent shadows (shade_shadow.h: the shadow throughput times
-    the transparent closures' weight), with the Light Path flags of a shadow ray."""
+    """The fraction of light (3) a shadow ray keeps crossing material m (varying: sh[5][m]) at
+    one hit: the transparent closures' weight (1 − Alpha for white ones), as Cycles' transparent
+    shadows (shade_shadow.h: the shadow throughput times the transparent closures' weight), with
+    the Light Path flags of a shadow ray."""
     code, init, table, outs, curves, fallback = sh[0], sh[1], sh[2], sh[3], sh[4], sh[6]
     meta, u8, u16, f32 = sh[9], sh[10], sh[11], sh[12]
     attrs = hit_attributes(sh, prim, b1, b2, p, n, ng, wo, False, sh[18][m])
@@ -379,10 +401,10 @@ def shadow_transmittance(sh, m, prim, b1, b2, p, n, ng, wo):
         attrs[k * P.ATTR_BANK + P.A_RAY + 5] = 0.0          # not a reflection ray
     out = np.empty(P.O_N)
     run(code, init, table, outs, curves, m, attrs, meta, u8, u16, f32, out)
-    a = out[P.O_ALPHA]
-    if not math.isfinite(a):
-        a = fallback[m, P.O_ALPHA]
-    return 1.0 - min(max(a, 0.0), 1.0)
+    for j in range(P.O_N):
+        if not math.isfinite(out[j]):
+            out[j] = fallback[m, j]
+    return _transparent_weight(out, min(max(out[P.O_ALPHA], 0.0), 1.0))
 
 
 def masked(shading: ShadingData | None, keep: np.ndarray):

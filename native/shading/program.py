@@ -65,11 +65,12 @@ O_ALPHA = 11
 O_NORMAL = 12         # shading normal, world space (3); (0, 0, 0): the hit's own normal
 O_MIX = 15            # MAX_MIX Mix Shader factors
 MAX_MIX = 4
-O_N = O_MIX + MAX_MIX
+O_TRANSP = O_MIX + MAX_MIX   # the transparent closures' weight (3); < 0: white, 1 − Alpha
+O_N = O_TRANSP + 3
 OUTPUT_NAMES = {"Base Color": O_BASE, "Metallic": O_METALLIC, "Roughness": O_ROUGHNESS, "IOR": O_IOR,
                 "Transmission Weight": O_TRANSMISSION, "Emission Color": O_EMISSION,
                 "Emission Strength": O_EMISSION_STRENGTH, "Alpha": O_ALPHA, "Normal": O_NORMAL}
-OUTPUT_WIDTH = {O_BASE: 3, O_EMISSION: 3, O_NORMAL: 3}
+OUTPUT_WIDTH = {O_BASE: 3, O_EMISSION: 3, O_NORMAL: 3, O_TRANSP: 3}
 
 # -- opcodes --------------------------------------------------------------------------------------
 OP_ATTR = 0        # regs[dst : dst+b] = attrs[a : a+b]

@@ -454,8 +454,9 @@ def alpha_shadow():
 
 
 def transparent_bsdf_shadow():
-    """A Mix Shader of a Transparent BSDF (factor 0.6) and a Diffuse BSDF on a quad in front of
-    the plane: its shadow lets 60 % of the sun through."""
+    """A Mix Shader of a coloured Transparent BSDF (factor 0.6) and a Diffuse BSDF on a quad in
+    front of the plane: camera rays through it and its shadow keep 60 % of the light, times the
+    Transparent BSDF's colour."""
     occ = bpy.data.materials.new("transparent_occluder")
     occ.use_nodes = True
     nt = occ.node_tree
@@ -463,6 +464,7 @@ def transparent_bsdf_shadow():
     tr, df, mix = (nt.nodes.new(t) for t in ("ShaderNodeBsdfTransparent", "ShaderNodeBsdfDiffuse",
                                              "ShaderNodeMixShader"))
     df.inputs["Color"].default_value = (0.2, 0.5, 0.9, 1)
+    tr.inputs["Color"].default_value = (0.9, 0.5, 0.2, 1)
     mix.inputs["Fac"].default_value = 0.4
     nt.links.new(tr.outputs[0], mix.inputs[1])
     nt.links.new(df.outputs[0], mix.inputs[2])

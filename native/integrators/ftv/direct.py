@@ -8,6 +8,7 @@ from ...geometry import dot
 from ...image_io import luminance
 from ...kernels import state
 from ...tracer import offset_origin
+from .. import shadows
 
 # The sampler's "pixel" of photon-mapping vertex v's light samples: above the image pixels and
 # photon passes (photons.PASS_PIXEL_BASE = 2^30); the sampler keeps 32 bits.
@@ -15,7 +16,8 @@ DIRECT_PIXEL_BASE = 1 << 31
 
 
 def direct_light(ctx, p, ngs, ns, pixel, j):
-    """One light sample per point (K,): Li max(ω·ns', 0) V / pdf, ω toward the light, zero unless
+    """One light sample per point (K,): Li max(ω·ns', 0) V / pdf, ω toward the light (V: its
+    transmittance through transparent surfaces, integrators/shadows.transmit), zero unless
     ω is on the side of the oriented geometric normal ngs; ns' = ns turned to that side.
     p, ngs, ns: (K, 3) float32; pixel (K,) int64 the sampler's pixel, j the sample number.
     Returns (K, 3) float64."""
@@ -35,6 +37,11 @@ def direct_light(ctx, p, ngs, ns, pixel, j):
     if len(m):
         org = offset_origin(p[m], ngs[m], ls.wi[m])
         tmax = np.where(np.isfinite(ls.dist[m]), ls.dist[m] * (1 - 1e-4) - 1e-4, 1e30)
-        v = m[~ctx.tracer.occluded(org, ls.wi[m].astype(np.float32), tmax.astype(np.float32))]
-        out[v] = ls.Li[v] * (cos_s[v] / ls.pdf[v])[:, None]
+        # through transparent surfaces as PT's shadow rays (the limit counts from the vertex)
+        scene = ctx.arrays() if getattr(ctx, "transparent", False) else None
+        occ, (th, tr) = shadows.transmit(ctx, scene, org, ls.wi[m].astype(np.float32), tmax.astype(np.float32),
+                                         np.zeros_like)
+        out[m] = ls.Li[m] * (cos_s[m] / ls.pdf[m])[:, None]
+        out[m[th]] *= tr
+        out[m[occ]] = 0.0
     return out

@@ -12,7 +12,7 @@ import numpy as np
 from ...kernels import ftv as ftv_kernels
 from ...kernels import state
 from ...kernels.sched import run as _run
-from .. import driver
+from .. import driver, shadows
 from . import vertices
 
 
@@ -68,7 +68,11 @@ def subpath_round(ctx, verts, j, M, scene, index_base, should_stop=None):
         _run(ftv_kernels.vertex_scatter, len(m), int(kv), ctx.sampler.seed, j == 0, scene, v, out)
         s = np.flatnonzero(out.sh_on)
         if len(s):
-            vis = s[~ctx.tracer.occluded(out.sh_o[s], out.sh_d[s], out.sh_t[s])]
+            # through transparent surfaces as PT's shadow rays (the vertex's own transparent
+            # crossings are not kept: the limit counts from 0)
+            occ, (th, tr) = shadows.transmit(ctx, scene, out.sh_o[s], out.sh_d[s], out.sh_t[s], np.zeros_like)
+            out.sh_c[s[th]] *= tr
+            vis = s[~occ]
             c[m[vis]] = out.sh_c[vis]
         a = np.flatnonzero(out.alive)
         if len(a):
