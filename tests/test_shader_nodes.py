@@ -108,7 +108,8 @@ RW_FILES = {"damaged_helmet": (96, 96, 4, 256), "node_groups": (48, 27, 2, 64), 
 RW_KNOWN = {
     # Measured; docs/shader-nodes.md, "The real files".
     "damaged_helmet": "its visor highlight, one block 11 % brighter than Cycles' in every seed (measured: "
-                      "systematic block rRMSE 0.39, noise 0.15); with Metallic 0 it agrees: the per-hit metal",
+                      "systematic block rRMSE 0.39, noise 0.15); with Metallic 0 it agrees; not the roughness "
+                      "bins (137 instead of 17: the block unchanged, docs/shader-nodes.md)",
     "19_sheen": "its Sheen BSDF nodes (Ashikhmin) render as Microfiber, their textured Color and Roughness as "
                 "constants (the exporter says so)"}
 
