@@ -134,7 +134,7 @@ def specular_part(lb):
     return B.Lobes(lb.diffuse, lb.glossy, lb.g_a2, lb.g_fres, lb.glass, lb.s_a2, lb.ior, lb.eta, lb.g_mirror,
                    lb.s_smooth, 0.0, lb.p_g * inv, lb.p_s * inv, lb.g_b, lb.g_ms, lb.s_ms, lb.d_a, lb.d_b, lb.d_ms,
                    lb.c_w, lb.c_a2, lb.c_ior, lb.c_mirror, lb.p_c * inv, lb.base_w, lb.sh_w, lb.sh_a, lb.sh_b,
-                   lb.sh_cx, lb.sh_cy, lb.p_sh * inv, lb.g_ax, lb.g_ay, lb.g_tc, lb.g_ts, lb.c_n)
+                   lb.sh_cx, lb.sh_cy, lb.p_sh * inv, lb.g_ax, lb.g_ay, lb.g_tc, lb.g_ts, lb.c_n, lb.d_ba2, lb.d_ns)
 
 
 # -- scattering at a surface point --------------------------------------------------------------
@@ -320,6 +320,7 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
             # A surface: hit attributes, mesh emission with MIS.
             pr = prim[i]
             p, n, ng = hit_attributes(tri_p, tri_n, tri_ng, pr, b1[i], b2[i])
+            n_s = n
             m = tri_mat[pr]
             row = m
             if per_hit[m]:
@@ -330,11 +331,12 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
                 if through:
                     if n_tr > 0 and n_tr >= lim[5]:
                         continue                   # past the Transparent limit: the path ends
-                    # Transparent here: the ray goes on unchanged (its MIS state too), one more
-                    # transparent vertex (the next sampler dimensions), not one more bounce.
+                    # Transparent here: the ray goes on times the Transparent BSDF's colour (its
+                    # MIS state unchanged), one more transparent vertex (the next sampler
+                    # dimensions), not one more bounce.
                     live[i] = True
                     alive[i] = True
-                    _put3(nx_beta, i, _r3(beta, i))
+                    _put3(nx_beta, i, (beta[i, 0] * tint_d[0], beta[i, 1] * tint_d[1], beta[i, 2] * tint_d[2]))
                     _put3(nx_o, i, offset_origin(p, ng, di))
                     _put3(nx_d, i, di)
                     nx_pdf[i] = prev_pdf[i]
@@ -372,7 +374,8 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
             if per_hit[m]:
                 lb, cn, cng, ct, cb, wo_l, _ent, _fl = B.setup_coat(row, n, ng, wo, mt, coat_n)
                 lb = B.orient_lobes(lb, mt, row, cn, ct, cb, tangent)
-                lb = shaded.tint_lobes(lb, tint_d, tint_s, f0, shaders[16][row])
+                lb = shaded.tint_lobes(lb, tint_d, tint_s, f0, shaders[16][row],
+                                       shaded.bump_at(n_s, n, ng, wo, cn, ct, cb))
             else:
                 lb, cn, cng, ct, cb, wo_l, _ent, _fl = B.setup(row, n, ng, wo, mt)
             if want[0]:
