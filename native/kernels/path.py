@@ -372,8 +372,10 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
             live[i] = True
             wo = (-di[0], -di[1], -di[2])
             if per_hit[m]:
-                lb, cn, cng, ct, cb, wo_l = shaded.hit_closure(mt, shaders, row, n_s, n, ng, wo, tint_d, tint_s, f0,
-                                                               tangent, coat_n)
+                lb, cn, cng, ct, cb, wo_l, _ent, _fl = B.setup_coat(row, n, ng, wo, mt, coat_n)
+                lb = B.orient_lobes(lb, mt, row, cn, ct, cb, tangent)
+                lb = shaded.tint_lobes(lb, tint_d, tint_s, f0, shaders[16][row],
+                                       shaded.bump_at(n_s, n, ng, wo, cn, ct, cb))
             else:
                 lb, cn, cng, ct, cb, wo_l, _ent, _fl = B.setup(row, n, ng, wo, mt)
             if want[0]:

@@ -56,17 +56,6 @@ def tint_lobes(lb, dt, gt, f0, e_avg, bump):
                  lb.sh_cx, lb.sh_cy, lb.p_sh, lb.g_ax, lb.g_ay, lb.g_tc, lb.g_ts, lb.c_n, bump[0], bump[1])
 
 
-@njit(**_J)
-def hit_closure(mt, shaders, row, ns, n, ng, wo, dt, gt, f0, tangent, coat_n):
-    """The path kernel's closure of a per-hit material (SH.closure_inputs' row, normal n, tints,
-    tangent, coat normal; ns the smooth normal): (lobes, n', ng', t, b, wo_l) as bsdf.setup's.
-    Not inlined, so that shade's constant-material path does not carry its code."""
-    lb, cn, cng, ct, cb, wo_l, _ent, _fl = B.setup_coat(row, n, ng, wo, mt, coat_n)
-    lb = B.orient_lobes(lb, mt, row, cn, ct, cb, tangent)
-    lb = tint_lobes(lb, dt, gt, f0, shaders[16][row], bump_at(ns, n, ng, wo, cn, ct, cb))
-    return lb, cn, cng, ct, cb, wo_l
-
-
 @njit(**_I)
 def material_at(shaders, m, prim, b1, b2, p, n, ng, wo, camera, u):
     """Material m at a hit (prim, barycentrics b1, b2; position p, normals n, ng, toward the
