@@ -237,7 +237,7 @@ class _EyeOut:
     """Vertices found by one chunk of eye paths (lists of arrays, appended to _Columns)."""
 
     def __init__(self):
-        self.ppm = []      # tuples (pix, idx, obj, p, ngs, ns, rho, Le, atten)
+        self.ppm = []      # tuples (pix, idx, obj, p, ngs, ns, rho / pi, Le, atten)
         self.pt = []       # tuples (pix, idx, cf (K, _NCF), ci (K, _NCI))
         self.emit = []     # tuples (pix, obj, atten, Le)
 
@@ -281,7 +281,7 @@ def _classify(ctx, out, k, sh, wo, beta, P, I, terminal):
         if has_d.any():
             h = np.nonzero(has_d)[0]
             out.ppm.append((Pl[c1[h]], Il[c1[h]], sh.obj[r[h]], sh.p[r[h]],
-                            cl.ng[c1[h]], cl.n[c1[h]], rho[h], Le[r[h]], atten[h]))
+                            cl.ng[c1[h]], cl.n[c1[h]], rho[h] / np.pi, Le[r[h]], atten[h]))
         nh = np.nonzero(~has_d & (luminance(Le[r]) > 0))[0]
         if len(nh):
             out.emit.append((Pl[c1[nh]], sh.obj[r[nh]], atten[nh], Le[r[nh]]))

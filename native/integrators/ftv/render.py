@@ -205,7 +205,6 @@ class _FTV:
         self.pt_rounds = 0                      # rounds every PT vertex has had
         self.pt_rounds_v = np.zeros(n2, np.int64)  # per vertex (a stop can end a round part-way)
         self._rad = None                        # radiance buffer, reused by previews
-        self._rho_pi = None                     # rho / pi of the PPM vertices, for the same
         self._bad = None                        # (V,) bool: rows of the radiance that were not finite
         # The state's vertex table: PPM rows, then PT rows, then emission-only rows.
         atten = np.concatenate([self.ppm_v["atten"], self.pt_v["atten"], self.emit_v["atten"]], dtype=np.float32,
@@ -427,8 +426,6 @@ class _FTV:
         if self._rad is None or len(self._rad) != V:
             self._rad = np.empty((V, 3))                          # (V, 3) float64, sorted rows
             self._bad = np.empty(V, np.bool_)
-        if self._rho_pi is None:
-            self._rho_pi = self.ppm_v["rho"] / np.pi
         hp, f64, none3, none_i = self.hp, np.float64, np.zeros((0, 3)), np.zeros(0, np.int64)
         num, r2 = none3, np.zeros(0)
         if hp is not None:
@@ -437,7 +434,7 @@ class _FTV:
         photon = radiance_kernels.PhotonTerms(
             num, r2, int(hp.emitted if hp is not None else 0),
             hp.missed if hp is not None and hp.missed is not None else none_i,
-            self.direct_sum if direct else none3, self.direct_n if direct else none_i, self._rho_pi,
+            self.direct_sum if direct else none3, self.direct_n if direct else none_i, self.ppm_v["rho_pi"],
             np.ascontiguousarray(self.ppm_v["Le"], f64), hp is not None and hp.emitted > 0)
         glossy = radiance_kernels.GlossyTerms(np.ascontiguousarray(self.pt_v["Le"], f64), self.pt_num,
                                               self.pt_rounds_v, self.pt_den)

@@ -27,9 +27,9 @@ N_CHAIN_INTS = 7
 
 # Photon-mapping vertex columns, in the dtypes they are used in (HitPoints keeps float32 positions
 # and normals, the state int32 pixels and float32 attenuations); the eye index keys the vertex's
-# light samples (direct.py).
+# light samples (direct.py); rho_pi: ρ_d / π, the factor of the irradiance in the radiance.
 PHOTON_COLUMNS = (("pix", (), np.int32), ("idx", (), np.int32), ("obj", (), np.int32), ("p", (3,), np.float32),
-                  ("ngs", (3,), np.float32), ("ns", (3,), np.float32), ("rho", (3,), np.float64),
+                  ("ngs", (3,), np.float32), ("ns", (3,), np.float32), ("rho_pi", (3,), np.float64),
                   ("Le", (3,), np.float64), ("atten", (3,), np.float32))
 GLOSSY_COLUMNS = (("pix", (), np.int64), ("idx", (), np.int64), ("cf", (N_CHAIN_FLOATS,), np.float64),
                   ("ci", (N_CHAIN_INTS,), np.int64))
@@ -121,7 +121,7 @@ def classify(ctx, scene, k, rays, hits, sel, out: EyeVertices, chain_f, chain_i)
         out.emission.append((P[e], obj[e], res.atten[e], res.Le[e]))
     c1 = np.flatnonzero(case == ftv_kernels.CASE_PHOTON)
     if len(c1):
-        out.photon.append((P[c1], I[c1], obj[c1], res.p[c1], res.ngs[c1], res.ns[c1], res.rho[c1], res.Le[c1],
+        out.photon.append((P[c1], I[c1], obj[c1], res.p[c1], res.ngs[c1], res.ns[c1], res.rho[c1] / np.pi, res.Le[c1],
                            res.atten[c1]))
     e = np.flatnonzero(case == ftv_kernels.CASE_EMIT)
     if len(e):
