@@ -31,9 +31,11 @@ N_CHAIN_INTS = 7
 PHOTON_COLUMNS = (("pix", (), np.int32), ("idx", (), np.int32), ("obj", (), np.int32), ("p", (3,), np.float32),
                   ("ngs", (3,), np.float32), ("ns", (3,), np.float32), ("rho_pi", (3,), np.float64),
                   ("Le", (3,), np.float64), ("atten", (3,), np.float32))
-GLOSSY_COLUMNS = (("pix", (), np.int64), ("idx", (), np.int64), ("cf", (N_CHAIN_FLOATS,), np.float64),
-                  ("ci", (N_CHAIN_INTS,), np.int64))
-EMISSION_COLUMNS = (("pix", (), np.int64), ("obj", (), np.int32), ("atten", (3,), np.float64),
+# Integers are kept in int32 (pixels, eye indices, material rows, bounce counts; widened where used)
+# and the emission-only vertices' attenuation in float32, the dtype of the state's table.
+GLOSSY_COLUMNS = (("pix", (), np.int32), ("idx", (), np.int32), ("cf", (N_CHAIN_FLOATS,), np.float64),
+                  ("ci", (N_CHAIN_INTS,), np.int32))
+EMISSION_COLUMNS = (("pix", (), np.int32), ("obj", (), np.int32), ("atten", (3,), np.float32),
                     ("Le", (3,), np.float64))
 
 
