@@ -136,8 +136,9 @@ class HitPoints:
         self.missed = None                   # (V,) int64 photons of stopped passes a hit point missed
         self._rate = None                    # hit points gathered per second (sliced gathers)
         self._photon_rate = None             # photons gathered per second (sliced per-photon gathers)
-        # PROBABILISTIC: first radii² (V,), Σ_i Φ_i / r_i² (V, 3), passes gathered.
-        self.R2_first = self.R2.copy()
+        # PROBABILISTIC: first radii² (V,) (None for PROGRESSIVE, which updates R2 in place and
+        # never reads them), Σ_i Φ_i / r_i² (V, 3), passes gathered.
+        self.R2_first = self.R2.copy() if schedule == "PROBABILISTIC" else None
         self.independent_sum = np.zeros((len(self.obj), 3))
         self.passes = 0
 
