@@ -95,6 +95,11 @@ class _FTV:
     def pt_phase(self):
         """§5.6: sub-paths from the path-tracing vertices."""
         self.run_phase("FTV glossy vertices", self.F_EYE, self.F_PT, self.pt_steps())
+        # Later phases read the path-tracing vertices' count and emission alone: the chains'
+        # columns (~360 bytes a vertex) are freed before the photon phase.
+        v = getattr(self, "pt_v", None)           # None: a discarded stopped render made no tables
+        if v is not None:
+            self.pt_v = {"pix": v["pix"], "Le": np.ascontiguousarray(v["Le"], np.float64)}
 
     def direct_phase(self):
         """Optional next-event estimation of the direct light at the photon-mapping vertices."""
