@@ -104,6 +104,12 @@ class _FTV:
     def direct_phase(self):
         """Optional next-event estimation of the direct light at the photon-mapping vertices."""
         self.run_phase("FTV direct light", self.F_EYE + self.F_PT, self.F_DIRECT, self.direct_steps())
+        # The photon phase and the radiance read the photon-mapping vertices' count, objects,
+        # positions, normals ngs, ρ/π and emission: the shading normals and eye indices (the light
+        # samples' keys) and the attenuations (copied into the state's table) are freed.
+        v = getattr(self, "ppm_v", None)
+        if v is not None:
+            self.ppm_v = {k: v[k] for k in ("pix", "obj", "p", "ngs", "rho_pi", "Le")}
 
     def photon_phase(self):
         """Progressive photon mapping at the photon-mapping vertices."""
