@@ -355,6 +355,10 @@ class HitPoints:
                     bounds=bounds, n_touched=np.zeros(len(bounds) - 1, np.int64), scale=self._radius_scale)
         if copies:
             old, self._vgrid = self._vgrid, grid
+            if old is not None:
+                # The old grid's copies go before the new ones are made (~40 MB at 1.45 M hit
+                # points); restored after a stop, it has them remade (_vgrid_copy_steps).
+                old["pos"] = old["ngs"] = old["obj"] = None
             if not (yield from self._vgrid_copy_steps(final_check=False)):
                 self._vgrid = old
                 return False
