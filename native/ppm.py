@@ -335,14 +335,17 @@ class HitPoints:
 
     def _vgrid_steps(self, copies: bool = True):
         """_build_vgrid as a generator of the step/stop protocol: a stop check (yield None) after
-        the grid kernel and after the grid is in place (and between its copies, _vgrid_copy_steps).
-        Sent True before that, the grid is not replaced (the old one stays valid: radii only
+        each of the grid's two parts (photon_map.classify, bucket_classes) and after the grid is
+        in place (and between its copies, _vgrid_copy_steps). Sent True before that, the grid is not replaced (the old one stays valid: radii only
         shrink) and False is returned; else True. copies False: the hit points' positions,
         normals and objects are left to _vgrid_copy_steps (pos None until then)."""
         V = len(self)
         h0 = float(np.sqrt(self.R2.max()))
         mask = (1 << max(4, int(np.ceil(np.log2(max(V // 4, 1)))))) - 1    # many hit points per cell
-        cells, klass, order, start, count, per_class = photon_map.build_classes(self.pos, self.R2, 1.0 / h0, GRID_CLASSES, mask)
+        parts = photon_map.classify(self.pos, self.R2, 1.0 / h0, GRID_CLASSES, mask)     # over threads
+        if (yield None):
+            return False
+        cells, klass, order, start, count, per_class = photon_map.bucket_classes(*parts, GRID_CLASSES, mask)
         R2 = np.ascontiguousarray(self.R2[order])
         if (yield None):
             return False

@@ -6,7 +6,7 @@ after the callback that returned True. These tests count that work instead of ti
 machine is shared, timings are not reproducible): the units are a bounce of an eye-path chunk or
 of a chunk of glossy-vertex sub-paths or direct-light samples (the chunk is dropped when a stop comes inside
 it), a bounce of a chunk of traced photons (a stop drops the batch), a slice of a photon gather
-(of hit points or of photons), the hit-point grid's kernel and the vertex table's sort. The
+(of hit points or of photons), the hit-point grid's two kernels and the vertex table's sort. The
 phases yield between units (integrators/ftv/steps.py) and the path driver's hook polls between
 bounces, so each unit is bounded in size (ftv.render.EYE_CHUNK eye paths, CHUNK sub-paths,
 PHOTON_CHUNK photons, ~ppm.GATHER_SLICE_SECONDS per slice); their time at 512² is a benchmark
@@ -51,7 +51,8 @@ def events(monkeypatch):
     wrap(ftv.direct, "direct_light", "direct", lambda a: len(a[1]))
     wrap(ppm, "_gather_update", "gather", lambda a: len(a[0].obj))
     wrap(ppm, "_gather_photons", "gather", lambda a: len(a[1].obj))
-    wrap(ppm.photon_map, "build_classes", "gather")             # the per-photon gather's hit-point grid
+    wrap(ppm.photon_map, "classify", "gather")                  # the per-photon gather's hit-point grid,
+    wrap(ppm.photon_map, "bucket_classes", "gather")            # in two parts
     wrap(ftv.state.FTVState, "sort", "table")                  # the vertex table's sort by object
     wrap(ftv._FTV, "result", "result")
     wrap(ftv._FTV, "preview_steps", "result")
@@ -243,7 +244,7 @@ def test_stop_mid_gather_keeps_estimates_consistent(monkeypatch):
     per["one"].add_pass(ppos, pngs, ppow, pobj, K)
     polls.clear()
     assert per["sliced"].add_pass(ppos, pngs, ppow, pobj, K, should_stop=lambda: polls.append(1) or False)
-    assert len(polls) == 4 + 5                                  # 4 in the grid's build, 5 between 500 x 6 photons
+    assert len(polls) == 5 + 5                                  # 5 in the grid's build, 5 between 500 x 6 photons
     polls.clear()
     assert not per["cut"].add_pass(ppos, pngs, ppow, pobj, K, should_stop=lambda: polls.append(1) or len(polls) == 4)
     assert per["cut"].emitted == 0 and (per["cut"].N == 0).all() and (per["cut"].tau == 0).all()

@@ -108,6 +108,41 @@ def test_photon_gather_over_radius_classes_and_rebuilds():
     np.testing.assert_allclose(a.tau, c.tau, rtol=1e-12, atol=1e-15)
 
 
+def test_hit_point_grid_over_threads_is_the_serial_counting_sort():
+    """photon_map.build_classes (classify over threads, then the counting sort): the classes,
+    cells and stable bucket order of a numpy oracle, the same bits on 1 or 2 threads; 20 000 hit
+    points (above sched.SERIAL_BELOW, so 2 threads split them). Seed 8."""
+    from native.kernels import photon_map, sched
+    rng = np.random.default_rng(8)
+    V, n_classes, mask = 20000, ppm.GRID_CLASSES, (1 << 12) - 1
+    pos = rng.uniform(-3, 3, (V, 3)).astype(np.float32)
+    R2 = (0.3 * 2.0 ** -rng.uniform(0, 9, V)) ** 2
+    R2[:5] = 0.0                                                 # radius 0: the finest class
+    inv_h0 = 1.0 / np.sqrt(R2.max())
+    got = {}
+    for t in (1, 2):
+        sched.set_threads(t)
+        try:
+            got[t] = photon_map.build_classes(pos, R2, inv_h0, n_classes, mask)
+        finally:
+            sched.set_threads(0)
+    for x, y in zip(got[1], got[2]):
+        np.testing.assert_array_equal(x, y)
+    r = np.sqrt(R2) * inv_h0
+    with np.errstate(divide="ignore"):
+        k = np.where(r > 0, np.clip(np.floor(-np.log2(r)), 0, n_classes - 1), n_classes - 1).astype(np.int64)
+    cells = np.floor(pos * (inv_h0 * (1 << k))[:, None]).astype(np.int64)
+    h = ((cells[:, 0] * 73856093) ^ (cells[:, 1] * 19349663) ^ (cells[:, 2] * 83492791) ^ (k * 50331653)) & mask
+    order = np.argsort(h, kind="stable")
+    g_cells, g_klass, g_order, start, count, per_class = got[2]
+    np.testing.assert_array_equal(g_order, order)
+    np.testing.assert_array_equal(g_cells, cells[order])
+    np.testing.assert_array_equal(g_klass, k[order])
+    np.testing.assert_array_equal(count, np.bincount(h, minlength=mask + 1))
+    np.testing.assert_array_equal(start, np.concatenate([[0], np.cumsum(count)[:-1]]))
+    np.testing.assert_array_equal(per_class, np.bincount(k, minlength=n_classes))
+
+
 def test_filters_object_and_side():
     vpos = np.zeros((1, 3), np.float32)
     vngs = np.array([[0, 0, 1]], np.float32)

@@ -26,7 +26,7 @@ from collections import namedtuple
 import numpy as np
 from numba import njit
 
-from .sched import claim, done
+from .sched import claim, done, run as _run
 
 HitPointArrays = namedtuple("HitPointArrays", "pos ngs obj R2 N tau found")
 Photons = namedtuple("Photons", "pos ngs power obj")
@@ -67,37 +67,58 @@ def _bucket_order(hs, count):
 
 
 @njit(cache=True, nogil=True)
-def build_classes(vpos, R2, inv_h0, n_classes, mask):
-    """Hit-point grid by radius class: class k = floor(log2(h0 / R)) clipped to
-    [0, n_classes), cells of size h0 / 2^k. Returns cells (V, 3) int64 and klass (V,) int64 in
-    bucket order, order (V,) hit points in bucket order, start/count (mask + 1,) per bucket,
-    and per_class (n_classes,) hit points in each class."""
+def classify_rows(ctr, chunk, V, vpos, R2, inv_h0, n_classes, mask, cells, klass, hs):
+    """A sched.run kernel over hit points: class k = floor(log2(h0 / R)) clipped to
+    [0, n_classes), cell (3,) of size h0 / 2^k and bucket hash of each (rows written by one chunk
+    each, so the result does not depend on the split)."""
+    while True:
+        a = claim(ctr, chunk, V)
+        if a < 0:
+            break
+        b = min(V, a + chunk)
+        for i in range(a, b):
+            r = math.sqrt(R2[i])
+            k = n_classes - 1
+            if r * inv_h0 > 0.0:
+                k = np.int64(math.floor(-math.log2(r * inv_h0)))
+                k = min(max(k, 0), n_classes - 1)
+            inv_h = inv_h0 * (1 << k)
+            cx = np.int64(math.floor(vpos[i, 0] * inv_h))
+            cy = np.int64(math.floor(vpos[i, 1] * inv_h))
+            cz = np.int64(math.floor(vpos[i, 2] * inv_h))
+            cells[i, 0] = cx
+            cells[i, 1] = cy
+            cells[i, 2] = cz
+            klass[i] = k
+            hs[i] = _hash_class(cx, cy, cz, k, mask)
+        done(ctr, b - a)
+
+
+def classify(vpos, R2, inv_h0, n_classes, mask):
+    """The first part of the hit-point grid by radius class, over threads (classify_rows):
+    cells (V, 3) int64, klass (V,) int64 and hs (V,) int64 bucket of each hit point, in input order."""
     V = vpos.shape[0]
     cells = np.empty((V, 3), np.int64)
     klass = np.empty(V, np.int64)
     hs = np.empty(V, np.int64)
-    count = np.zeros(mask + 1, np.int64)
-    per_class = np.zeros(n_classes, np.int64)
-    for i in range(V):
-        r = math.sqrt(R2[i])
-        k = n_classes - 1
-        if r * inv_h0 > 0.0:
-            k = np.int64(math.floor(-math.log2(r * inv_h0)))
-            k = min(max(k, 0), n_classes - 1)
-        inv_h = inv_h0 * (1 << k)
-        cx = np.int64(math.floor(vpos[i, 0] * inv_h))
-        cy = np.int64(math.floor(vpos[i, 1] * inv_h))
-        cz = np.int64(math.floor(vpos[i, 2] * inv_h))
-        h = _hash_class(cx, cy, cz, k, mask)
-        cells[i, 0] = cx
-        cells[i, 1] = cy
-        cells[i, 2] = cz
-        klass[i] = k
-        hs[i] = h
-        count[h] += 1
-        per_class[k] += 1
+    _run(classify_rows, V, vpos, R2, float(inv_h0), int(n_classes), int(mask), cells, klass, hs)
+    return cells, klass, hs
+
+
+def bucket_classes(cells, klass, hs, n_classes, mask):
+    """The second part: the hit points in bucket order (counting sort, _bucket_order). Returns
+    cells (V, 3) int64 and klass (V,) int64 in bucket order, order (V,) hit points in bucket
+    order, start/count (mask + 1,) per bucket, and per_class (n_classes,) hit points per class."""
+    count = np.bincount(hs, minlength=mask + 1).astype(np.int64)
+    per_class = np.bincount(klass, minlength=n_classes).astype(np.int64)
     order, start = _bucket_order(hs, count)
     return cells[order], klass[order], order, start, count, per_class
+
+
+def build_classes(vpos, R2, inv_h0, n_classes, mask):
+    """Hit-point grid by radius class: class k = floor(log2(h0 / R)) clipped to
+    [0, n_classes), cells of size h0 / 2^k (classify, then bucket_classes)."""
+    return bucket_classes(*classify(vpos, R2, inv_h0, n_classes, mask), n_classes, mask)
 
 
 @njit(cache=True, nogil=True)
