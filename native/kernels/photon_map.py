@@ -112,7 +112,27 @@ def bucket_classes(cells, klass, hs, n_classes, mask):
     count = np.bincount(hs, minlength=mask + 1).astype(np.int64)
     per_class = np.bincount(klass, minlength=n_classes).astype(np.int64)
     order, start = _bucket_order(hs, count)
-    return cells[order], klass[order], order, start, count, per_class
+    cells_b, klass_b = np.empty_like(cells), np.empty_like(klass)
+    _run(permute_rows, len(order), order, cells, klass, cells_b, klass_b)
+    return cells_b, klass_b, order, start, count, per_class
+
+
+@njit(cache=True, nogil=True)
+def permute_rows(ctr, chunk, V, order, cells, klass, cells_out, klass_out):
+    """A sched.run kernel: cells_out[i] = cells[order[i]], klass_out[i] = klass[order[i]] (numpy's
+    fancy indexing of the (V, 3) rows is single-threaded and ~5× slower)."""
+    while True:
+        a = claim(ctr, chunk, V)
+        if a < 0:
+            break
+        b = min(V, a + chunk)
+        for i in range(a, b):
+            j = order[i]
+            cells_out[i, 0] = cells[j, 0]
+            cells_out[i, 1] = cells[j, 1]
+            cells_out[i, 2] = cells[j, 2]
+            klass_out[i] = klass[j]
+        done(ctr, b - a)
 
 
 def build_classes(vpos, R2, inv_h0, n_classes, mask):
