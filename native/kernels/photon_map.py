@@ -66,6 +66,18 @@ def _bucket_order(hs, count):
     return order, start
 
 
+@njit(cache=True, nogil=True, inline="always")
+def put_cell(cells, i, pos, inv_h):
+    """cells[i] = the grid cell (3,) int64 of size 1 / inv_h holding pos[i]; returns it."""
+    cx = np.int64(math.floor(pos[i, 0] * inv_h))
+    cy = np.int64(math.floor(pos[i, 1] * inv_h))
+    cz = np.int64(math.floor(pos[i, 2] * inv_h))
+    cells[i, 0] = cx
+    cells[i, 1] = cy
+    cells[i, 2] = cz
+    return cx, cy, cz
+
+
 @njit(cache=True, nogil=True)
 def classify_rows(ctr, chunk, V, vpos, R2, inv_h0, n_classes, mask, cells, klass, hs):
     """A sched.run kernel over hit points: class k = floor(log2(h0 / R)) clipped to
@@ -82,13 +94,7 @@ def classify_rows(ctr, chunk, V, vpos, R2, inv_h0, n_classes, mask, cells, klass
             if r * inv_h0 > 0.0:
                 k = np.int64(math.floor(-math.log2(r * inv_h0)))
                 k = min(max(k, 0), n_classes - 1)
-            inv_h = inv_h0 * (1 << k)
-            cx = np.int64(math.floor(vpos[i, 0] * inv_h))
-            cy = np.int64(math.floor(vpos[i, 1] * inv_h))
-            cz = np.int64(math.floor(vpos[i, 2] * inv_h))
-            cells[i, 0] = cx
-            cells[i, 1] = cy
-            cells[i, 2] = cz
+            cx, cy, cz = put_cell(cells, i, vpos, inv_h0 * (1 << k))
             klass[i] = k
             hs[i] = _hash_class(cx, cy, cz, k, mask)
         done(ctr, b - a)
@@ -149,12 +155,7 @@ def build(ppos, inv_h, mask):
     hs = np.empty(K, np.int64)
     count = np.zeros(mask + 1, np.int64)
     for j in range(K):
-        cx = np.int64(math.floor(ppos[j, 0] * inv_h))
-        cy = np.int64(math.floor(ppos[j, 1] * inv_h))
-        cz = np.int64(math.floor(ppos[j, 2] * inv_h))
-        cells[j, 0] = cx
-        cells[j, 1] = cy
-        cells[j, 2] = cz
+        cx, cy, cz = put_cell(cells, j, ppos, inv_h)
         h = _hash(cx, cy, cz, mask)
         hs[j] = h
         count[h] += 1
