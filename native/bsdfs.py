@@ -62,6 +62,10 @@ class MaterialTable:
         self.glossy_alpha = np.array([x.glossy_alpha for x in m], np.float64)
         self.glossy_fresnel = np.array([("NONE", "DIELECTRIC", "CONDUCTOR").index(x.glossy_fresnel) for x in m],
                                        np.int8)
+        # Anisotropy (records.Material.glossy_aspect, glossy_rotation): aspect > 0, finite.
+        asp = np.nan_to_num(np.array([float(x.glossy_aspect) for x in m], np.float64), nan=1.0, posinf=1.0)
+        self.glossy_aspect = np.where(asp > 0, asp, 1.0)
+        self.glossy_rotation = np.nan_to_num(np.array([float(x.glossy_rotation) for x in m], np.float64)) % 1.0
         self.glass = np.array([x.glass for x in m], np.float64).reshape(-1, 3)
         self.glass_alpha = np.array([x.glass_alpha for x in m], np.float64)
         self.ior = np.array([max(x.ior, 1e-3) for x in m], np.float64)
@@ -244,13 +248,19 @@ def valid_specular_normal(ng: np.ndarray, wo: np.ndarray, n: np.ndarray) -> np.n
 # and codes among them here (the kernels keep every column as float64).
 _DTYPES = {"g_fres": np.int8, "g_mirror": np.bool_, "s_smooth": np.bool_, "c_mirror": np.bool_}
 _STATE = tuple((name, w if w > 1 else 0, _DTYPES.get(name, np.float64)) for name, w in _KC.STATE)
+_FLOAT_FIELDS = tuple(name for name, _, dt in _STATE if dt == np.float64)
+_CONVERTED = tuple((name, int(sum(max(w, 1) for _, w in _KC.STATE[:i])))
+                   for i, (name, w) in enumerate(_KC.STATE) if name in _DTYPES)   # (name, column), width 1
 
 
 class Closure:
     """The BSDF at N hit points.
 
     mt: MaterialTable; mat: (N,) material indices; n, ng: (N, 3) shading and geometric normals;
-    wo: (N, 3) unit direction toward the viewer (minus the incoming ray direction).
+    wo: (N, 3) unit direction toward the viewer (minus the incoming ray direction); tangent:
+    (N, 3) the hits' tangents for anisotropic glossy lobes (kernels/bsdf.orient_lobes; None: none,
+    every lobe isotropic); coat_normal: (N, 3) the coats' own normals, oriented like n
+    (kernels/bsdf.setup_coat; None: n).
 
     Fields (all per point, rows of N): n, ng (N, 3) flipped to wo's side (n bent for specular
     lobes, bsdfs.valid_specular_normal; ng where n faces away from wo; the lobes that cannot
@@ -264,11 +274,16 @@ class Closure:
     (its weight × Multiscatter factor, α², IOR, perfect mirror, selection probability); base_w
     (N, 3) what the coat and the sheen leave of the lobes beneath them at wo (1 without);
     sh_w (N, 3), sh_a, sh_b, sh_cx, sh_cy, p_sh (N,) the sheen (its colour × albedo at wo, its
-    LTC, its frame's x axis, selection probability). eval/sample read these fields, so a caller may change the
-    selection probabilities (FTV's specular part) or take a subset of rows.
+    LTC, its frame's x axis, selection probability); g_ax, g_ay, g_tc, g_ts (N,) the glossy lobe's
+    α along its tangent and bitangent, the tangent's (cos, sin) in the frame; c_n (N, 3) the coat's
+    normal in the frame ((0, 0, 1): the closure's); d_ba2 (N,), d_ns (N, 3) the bump shadowing term
+    of the diffuse-type lobes (kernels/shading_normal.bump_shadowing; −1: none, as here). eval/sample
+    read these fields, so a caller may change the selection probabilities (FTV's specular part) or
+    take a subset of rows.
     """
 
-    def __init__(self, mt: MaterialTable, mat: np.ndarray, n: np.ndarray, ng: np.ndarray, wo: np.ndarray):
+    def __init__(self, mt: MaterialTable, mat: np.ndarray, n: np.ndarray, ng: np.ndarray, wo: np.ndarray,
+                 tangent: np.ndarray = None, coat_normal: np.ndarray = None):
         mat = np.asarray(mat).astype(np.int64, copy=True).reshape(-1)
         N = len(mat)
         M = len(mt.ior)
@@ -283,17 +298,31 @@ class Closure:
         self.entering = np.empty(N, bool)                             # wo on the front of the surface
         self.F_layer = np.empty(N)
         if N:
-            _run(_KC.closure_setup, N, mat, _f64(n), _f64(ng), _f64(wo), mt.packed(), S, self.entering,
+            extra = np.zeros((N, 6))                                  # tangent, coat normal (0: none)
+            if tangent is not None:
+                extra[:, :3] = tangent
+            if coat_normal is not None:
+                extra[:, 3:] = coat_normal
+            _run(_KC.closure_setup, N, mat, _f64(n), _f64(ng), _f64(wo), extra, mt.packed(), S, self.entering,
                  self.F_layer)
         o = 0
         for name, w, dt in _STATE:
             a = S[:, o:o + w] if w else S[:, o]
             setattr(self, name, a if dt == np.float64 else a.astype(dt))
             o += max(w, 1)
+        # S itself serves as the state while every float64 field is still its own column (edits in
+        # place included); only the converted fields are written back (_state).
+        self._S = S
+        self._views = tuple(getattr(self, name) for name, _, dt in _STATE if dt == np.float64)
 
     def _state(self) -> np.ndarray:
         """The per-point fields as the kernels' state: one C-contiguous (N, STATE_WIDTH) float64
         array, columns in the order of _STATE (built from the fields, which a caller may replace)."""
+        if all(getattr(self, name) is v for name, v in zip(_FLOAT_FIELDS, self._views)):
+            S = self._S
+            for name, o in _CONVERTED:
+                S[:, o] = getattr(self, name)
+            return S
         S = np.empty((self.N, _KC.STATE_WIDTH))
         o = 0
         for name, w, _ in _STATE:

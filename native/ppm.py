@@ -136,8 +136,9 @@ class HitPoints:
         self.missed = None                   # (V,) int64 photons of stopped passes a hit point missed
         self._rate = None                    # hit points gathered per second (sliced gathers)
         self._photon_rate = None             # photons gathered per second (sliced per-photon gathers)
-        # PROBABILISTIC: first radii² (V,), Σ_i Φ_i / r_i² (V, 3), passes gathered.
-        self.R2_first = self.R2.copy()
+        # PROBABILISTIC: first radii² (V,) (None for PROGRESSIVE, which updates R2 in place and
+        # never reads them), Σ_i Φ_i / r_i² (V, 3), passes gathered.
+        self.R2_first = self.R2.copy() if schedule == "PROBABILISTIC" else None
         self.independent_sum = np.zeros((len(self.obj), 3))
         self.passes = 0
 
@@ -206,10 +207,16 @@ class HitPoints:
             self.found[:] = 0
             return True
         ppos = np.ascontiguousarray(ppos, np.float32)
-        fresh = self._vgrid is None and self.strategy != "hit points"
+        if self._vgrid is None and self.strategy != "hit points":
+            # The per-photon gather's first hit-point grid, with stop checks between its parts
+            # and after it: a stop drops the pass.
+            # The hit points' data is copied into grid order only when the per-photon gather runs.
+            V = len(self)
+            self._M, self._Phi, self._touched = np.zeros(V, np.int64), np.zeros((V, 3)), np.zeros(V, np.int64)
+            if not (yield from self._vgrid_steps(copies=False)):
+                return False
+            self._occupied = int((self._vgrid["count"] > 0).sum())
         centric = self._photon_centric(K)
-        if fresh and (yield None):           # a stop check after building the hit-point grid: the pass is dropped
-            return False
         if centric:
             return (yield from self._photon_centric_steps(ppos, pngs, ppow, pobj, n_emitted, sliced, slice_seconds))
         self._passes += 1
@@ -254,8 +261,10 @@ class HitPoints:
         True, the pass is dropped (no hit point counts it) and False returned."""
         self._passes += 1
         if self._passes >= 2 * self._vgrid["built_after"]:
-            self._build_vgrid()
-            if (yield None):                 # a stop check after the rebuild: the pass is dropped
+            if not (yield from self._vgrid_steps()):    # stopped during or after the rebuild: the pass is dropped
+                return False
+        elif self._vgrid["pos"] is None:
+            if not (yield from self._vgrid_copy_steps()):
                 return False
         g = self._vgrid
         self.found[:] = 0
@@ -317,19 +326,58 @@ class HitPoints:
 
     def _build_vgrid(self) -> None:
         """The hit-point grid by radius class at the current radii (h0 = the largest radius), with
-        the hit points' data copied into grid order."""
+        the hit points' data copied into grid order (_vgrid_steps in one piece)."""
+        steps = self._vgrid_steps()
+        try:
+            while True:
+                steps.send(None)
+        except StopIteration:
+            pass
+
+    def _vgrid_steps(self, copies: bool = True):
+        """_build_vgrid as a generator of the step/stop protocol: a stop check (yield None) after
+        each of the grid's two parts (photon_map.classify, bucket_classes) and after the grid is
+        in place (and between its copies, _vgrid_copy_steps). Sent True before that, the grid is not replaced (the old one stays valid: radii only
+        shrink) and False is returned; else True. copies False: the hit points' positions,
+        normals and objects are left to _vgrid_copy_steps (pos None until then)."""
         V = len(self)
         h0 = float(np.sqrt(self.R2.max()))
         mask = (1 << max(4, int(np.ceil(np.log2(max(V // 4, 1)))))) - 1    # many hit points per cell
-        cells, klass, order, start, count, per_class = photon_map.build_classes(self.pos, self.R2, 1.0 / h0, GRID_CLASSES, mask)
+        parts = photon_map.classify(self.pos, self.R2, 1.0 / h0, GRID_CLASSES, mask)     # over threads
+        if (yield None):
+            return False
+        cells, klass, order, start, count, per_class = photon_map.bucket_classes(*parts, GRID_CLASSES, mask)
+        R2 = np.ascontiguousarray(self.R2[order])
+        if (yield None):
+            return False
         T = sched.threads()
         bounds = (np.arange(T + 1, dtype=np.int64) * V) // T                  # (T + 1,) slots per thread block
-        self._vgrid = dict(order=order, cells=cells, klass=klass, start=start, count=count, mask=mask,
-                           inv_h0=1.0 / h0, per_class=per_class, built_after=max(self._passes, 1),
-                           pos=np.ascontiguousarray(self.pos[order]), ngs=np.ascontiguousarray(self.ngs[order]),
-                           obj=np.ascontiguousarray(self.obj[order]), R2=np.ascontiguousarray(self.R2[order]),
-                           bounds=bounds, n_touched=np.zeros(len(bounds) - 1, np.int64),
-                           scale=self._radius_scale)
+        grid = dict(order=order, cells=cells, klass=klass, start=start, count=count, mask=mask,
+                    inv_h0=1.0 / h0, per_class=per_class, built_after=max(self._passes, 1),
+                    pos=None, ngs=None, obj=None, R2=R2,
+                    bounds=bounds, n_touched=np.zeros(len(bounds) - 1, np.int64), scale=self._radius_scale)
+        if copies:
+            old, self._vgrid = self._vgrid, grid
+            if old is not None:
+                # The old grid's copies go before the new ones are made (~40 MB at 1.45 M hit
+                # points); restored after a stop, it has them remade (_vgrid_copy_steps).
+                old["pos"] = old["ngs"] = old["obj"] = None
+            if not (yield from self._vgrid_copy_steps(final_check=False)):
+                self._vgrid = old
+                return False
+        self._vgrid = grid
+        return not (yield None)
+
+    def _vgrid_copy_steps(self, final_check: bool = True):
+        """The hit points' positions, normals and objects copied into the grid's order, a stop
+        check (yield None) between; stopped, the grid keeps pos None and False is returned."""
+        g = self._vgrid
+        pos = np.ascontiguousarray(self.pos[g["order"]])
+        if (yield None):
+            return False
+        ngs, obj = np.ascontiguousarray(self.ngs[g["order"]]), np.ascontiguousarray(self.obj[g["order"]])
+        g["pos"], g["ngs"], g["obj"] = pos, ngs, obj
+        return not final_check or not (yield None)
 
     def flux_density(self, out=None) -> np.ndarray:
         """(V, 3) float64 irradiance estimate E = τ / (π R² N_emitted) (0 before any pass).

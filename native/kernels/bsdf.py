@@ -24,10 +24,11 @@ from .diffuse import oren_nayar, oren_nayar_G
 from .fresnel import f82, fresnel_dielectric
 from .geom import PI, cosine_hemisphere, dot, finite3, frame, luminance, max3, normalize, to_local, to_world
 from .materials import (M_CA, M_CE, M_CFMS, M_CIOR, M_CLAYER, M_CTINT, M_CW, M_DIFFUSE, M_DMS, M_DROUGH, M_GALPHA,
-                        M_GB, M_GE, M_GFMS, M_GFRES, M_GLASS, M_GLOSSY, M_IOR, M_LAYER, M_SALPHA, M_SE, M_SFMS, M_SHEEN,
+                        M_GASP, M_GB, M_GROT, M_GE, M_GFMS, M_GFRES, M_GLASS, M_GLOSSY, M_IOR, M_LAYER, M_SALPHA, M_SE, M_SFMS, M_SHEEN,
                         M_SHLAYER, M_SHLTC, _m3, _mg, node_lookup)
-from .microfacet import ALPHA2_MIRROR, eval_rough_glass, ggx_D, ggx_lambda, ms_factor, reflect, refract, sample_vndf
-from .shading_normal import closure_normals
+from .microfacet import (ALPHA2_MIRROR, eval_ggx_aniso, eval_rough_glass, ggx_D, ggx_lambda, ms_factor, reflect, refract,
+                         sample_vndf, sample_vndf_aniso)
+from .shading_normal import bump_shadowing, closure_normals, valid_specular_normal
 from .sheen import SHEEN_MIN, sheen_D, sheen_frame, sheen_sample
 
 KIND_NONE, KIND_DIFFUSE, KIND_GLOSSY, KIND_TRANSMISSION = 0, 1, 2, 3
@@ -44,21 +45,36 @@ _I = dict(cache=True, nogil=True, error_model="numpy", inline="always")
 # Oren–Nayar A, B and E_ms (1 − E(μo)) (oren_nayar; Lambert: 1/π, 0, 0); c_*: the clear coat (its
 # weight × Multiscatter factor, α², IOR, mirror flag), p_c its selection probability, base_w (3)
 # what it and the sheen leave of the lobes beneath at ωo; sh_w (3) the sheen's colour × its albedo
-# A(μo), sh_a, sh_b its LTC (sheen.py), (sh_cx, sh_cy) its frame's x axis, p_sh its probability.
+# A(μo), sh_a, sh_b its LTC (sheen.py), (sh_cx, sh_cy) its frame's x axis, p_sh its probability;
+# g_ax, g_ay the glossy lobe's α along its tangent and bitangent, (g_tc, g_ts) that tangent in the
+# local frame (cos, sin of its angle from t): isotropic (g_ax = g_ay) until orient_lobes; c_n the
+# coat's own normal in the local frame ((0, 0, 1): the closure's); d_ba2, d_ns: the bump shadowing
+# term of the diffuse-type lobes (shading_normal.bump_shadowing: its GGX α², −1 for none, and the
+# smooth normal in the frame).
 Lobes = namedtuple("Lobes", ["diffuse", "glossy", "g_a2", "g_fres", "glass", "s_a2", "ior", "eta", "g_mirror",
                              "s_smooth", "p_d", "p_g", "p_s", "g_b", "g_ms", "s_ms", "d_a", "d_b", "d_ms",
                              "c_w", "c_a2", "c_ior", "c_mirror", "p_c", "base_w", "sh_w", "sh_a", "sh_b", "sh_cx",
-                             "sh_cy", "p_sh"])
+                             "sh_cy", "p_sh", "g_ax", "g_ay", "g_tc", "g_ts", "c_n", "d_ba2", "d_ns"])
+NO_BUMP = (-1.0, (0.0, 0.0, 1.0))
 
 
 # -- the closure of one point ------------------------------------------------------------------
 
 @njit(**_I)
 def setup(m, n, ng, wo, mt):
+    """setup_coat without a coat normal of its own (the coat shares the closure's normal)."""
+    return setup_coat(m, n, ng, wo, mt, (0.0, 0.0, 0.0))
+
+
+@njit(**_I)
+def setup_coat(m, n, ng, wo, mt, n_coat):
     """bsdfs.Closure.__init__ for one point of material m with normals n, ng and viewer wo.
     mt = MaterialTable.packed(): one flat float64 array, a header of M_NF + 1 offsets, then the
     fields diffuse (3M), glossy (3M), glossy_alpha, glossy_fresnel, glass (3M), glass_alpha, ior
     (M each), layer_albedo (M·S); field f is mt[mt[f]:mt[f + 1]].
+
+    n_coat: the Principled's Coat Normal (world, oriented like n; zero: n). As Cycles', it is made
+    specular-valid on its own, and the coat's albedo and tint path are taken at wo·n_coat.
 
     Returns (lobes, n', ng', t, b, wo_l, entering, F_layer): normals flipped to wo's side
     (n' possibly bent: shading_normal.closure_normals, whose lobes that cannot reflect are black),
@@ -110,6 +126,17 @@ def setup(m, n, ng, wo, mt):
     # Clear coat (Cycles' Principled): the lobes beneath lose its albedo A_c (E + F_ms (1 − E)) and
     # are tinted by tint^(1/cos θt) (Beer's law along the refracted view ray), blended by its weight.
     cw = _mg(mt, M_CW, m)
+    c_n = (0.0, 0.0, 1.0)
+    cos_oc = cos_o
+    if cw > 0 and (n_coat[0] != 0.0 or n_coat[1] != 0.0 or n_coat[2] != 0.0):
+        sg = 1.0 if entering else -1.0
+        nc = normalize((n_coat[0] * sg, n_coat[1] * sg, n_coat[2] * sg))
+        if dot(nc, ng) > 0:
+            nc = valid_specular_normal(ng, wo, nc)
+            c_n = normalize(to_local(nc, t, b, n))
+            if c_n[2] == 1.0 and c_n[0] == 0.0 and c_n[1] == 0.0:
+                c_n = (0.0, 0.0, 1.0)
+            cos_oc = max(dot(wo_l, c_n), 1e-7)
     ca = _mg(mt, M_CA, m)
     c_a2 = ca * ca
     c_ior = _mg(mt, M_CIOR, m)
@@ -118,15 +145,15 @@ def setup(m, n, ng, wo, mt):
     c_w = 0.0
     w_c = 0.0
     if cw > 0:
-        A_c = node_lookup(mt, M_CLAYER, m, 1, 0, cos_o)
+        A_c = node_lookup(mt, M_CLAYER, m, 1, 0, cos_oc)
         lay = min(max(1.0 - cw * A_c, 0.0), 1.0)
         tint = _m3(mt, M_CTINT, m)
-        cos_t = math.sqrt(max(1.0 - (1.0 - cos_o * cos_o) / (c_ior * c_ior), 1e-12))
+        cos_t = math.sqrt(max(1.0 - (1.0 - cos_oc * cos_oc) / (c_ior * c_ior), 1e-12))
         tt = (1.0, 1.0, 1.0)
         if not (tint[0] == 1.0 and tint[1] == 1.0 and tint[2] == 1.0):
             tt = (math.pow(tint[0], 1.0 / cos_t), math.pow(tint[1], 1.0 / cos_t), math.pow(tint[2], 1.0 / cos_t))
         base_w = (lay * (1.0 - cw + cw * tt[0]), lay * (1.0 - cw + cw * tt[1]), lay * (1.0 - cw + cw * tt[2]))
-        E_c = node_lookup(mt, M_CE, m, 1, 0, cos_o)
+        E_c = node_lookup(mt, M_CE, m, 1, 0, cos_oc)
         fc = _mg(mt, M_CFMS, m)
         c_w = cw * ms_factor(E_c, (fc, fc, fc))[0]
         w_c = cw * A_c
@@ -174,8 +201,51 @@ def setup(m, n, ng, wo, mt):
     inv = 1.0 / tot if tot > 0 else 0.0
     lb = Lobes(diffuse, glossy, g_a2, g_fres, glass, s_a2, ior, eta, g_mirror, s_smooth,
                w_d * inv, w_g * inv, w_s * inv, g_b, g_ms, s_ms, d_a, d_b, d_ms, c_w, c_a2, c_ior, c_mirror,
-               w_c * inv, base_w, sh_w, sh_a, sh_b, sh_cx, sh_cy, w_sh * inv)
+               w_c * inv, base_w, sh_w, sh_a, sh_b, sh_cx, sh_cy, w_sh * inv, ga, ga, 1.0, 0.0, c_n, NO_BUMP[0],
+               NO_BUMP[1])
     return lb, n, ng, t, b, wo_l, entering, F_layer
+
+
+ALPHA_ANISO_MIN = 1e-4
+
+
+@njit(**_J)
+def orient_lobes(lb, mt, m, n, t, b, tangent):
+    """Lobes lb of material-table row m (set up in the frame t, b, n) with the hit's tangent
+    (world, any length): the glossy lobe's α becomes α / aspect along the tangent rotated about n
+    by the row's rotation (turns) and α · aspect along n × it (Blender's Anisotropic and Rotation;
+    records.Material.glossy_aspect). A tangent along n, a mirror or aspect 1 leave lb as it is."""
+    asp = _mg(mt, M_GASP, m)
+    x = dot(tangent, t)
+    y = dot(tangent, b)
+    r = math.sqrt(x * x + y * y)
+    if asp == 1.0 or lb.g_mirror or not r > 1e-9:
+        return lb
+    phi = 2.0 * PI * _mg(mt, M_GROT, m)
+    c0 = math.cos(phi)
+    s0 = math.sin(phi)
+    x /= r
+    y /= r
+    tc = x * c0 - y * s0
+    ts = y * c0 + x * s0
+    ga = math.sqrt(lb.g_a2)
+    ax = max(ga / asp, ALPHA_ANISO_MIN)
+    ay = max(ga * asp, ALPHA_ANISO_MIN)
+    return Lobes(lb.diffuse, lb.glossy, lb.g_a2, lb.g_fres, lb.glass, lb.s_a2, lb.ior, lb.eta, lb.g_mirror,
+                 lb.s_smooth, lb.p_d, lb.p_g, lb.p_s, lb.g_b, lb.g_ms, lb.s_ms, lb.d_a, lb.d_b, lb.d_ms, lb.c_w,
+                 lb.c_a2, lb.c_ior, lb.c_mirror, lb.p_c, lb.base_w, lb.sh_w, lb.sh_a, lb.sh_b, lb.sh_cx, lb.sh_cy,
+                 lb.p_sh, ax, ay, tc, ts, lb.c_n, lb.d_ba2, lb.d_ns)
+
+
+@njit(**_J)
+def _to_tangent(v, c, s):
+    """Local v in the frame whose x axis is (c, s, 0) (rotation by −φ about z)."""
+    return (c * v[0] + s * v[1], c * v[1] - s * v[0], v[2])
+
+
+@njit(**_J)
+def _from_tangent(v, c, s):
+    return (c * v[0] - s * v[1], s * v[0] + c * v[1], v[2])
 
 
 @njit(**_J)
@@ -204,6 +274,8 @@ def eval_local(lb, wo_l, wi_l):
     f2 = 0.0
     pdf = 0.0
     # Lambert (f = ρ/π) or Oren–Nayar (oren_nayar); pdf = cos/π.
+    # Diffuse-type lobes (diffuse, sheen) × Cycles' bump shadowing term (1 without a bump).
+    bt = bump_shadowing(lb.d_ba2, lb.d_ns, wi_l) if refl else 1.0
     if refl and lb.p_d > 0:
         if lb.d_b > 0:
             s = dot(wi_l, wo_l) - ci * co
@@ -211,16 +283,25 @@ def eval_local(lb, wo_l, wi_l):
                 s /= max(ci, co)
             k = lb.d_a + lb.d_b * s
             km = 1.0 - (lb.d_a * PI + lb.d_b * oren_nayar_G(ci))
-            f0 += lb.diffuse[0] * (k + lb.d_ms[0] * km)
-            f1 += lb.diffuse[1] * (k + lb.d_ms[1] * km)
-            f2 += lb.diffuse[2] * (k + lb.d_ms[2] * km)
+            f0 += lb.diffuse[0] * (k + lb.d_ms[0] * km) * bt
+            f1 += lb.diffuse[1] * (k + lb.d_ms[1] * km) * bt
+            f2 += lb.diffuse[2] * (k + lb.d_ms[2] * km) * bt
         else:
-            f0 += lb.diffuse[0] / PI
-            f1 += lb.diffuse[1] / PI
-            f2 += lb.diffuse[2] / PI
+            f0 += lb.diffuse[0] / PI * bt
+            f1 += lb.diffuse[1] / PI * bt
+            f2 += lb.diffuse[2] / PI * bt
         pdf += lb.p_d * ci / PI
-    # GGX reflection.
-    if refl and lb.p_g > 0 and not lb.g_mirror:
+    # GGX reflection (anisotropic: microfacet.eval_ggx_aniso in the tangent's frame).
+    if refl and lb.p_g > 0 and not lb.g_mirror and lb.g_ax != lb.g_ay:
+        h = normalize((wi_l[0] + wo_l[0], wi_l[1] + wo_l[1], wi_l[2] + wo_l[2]))
+        s, pg = eval_ggx_aniso(_to_tangent(wi_l, lb.g_tc, lb.g_ts), _to_tangent(wo_l, lb.g_tc, lb.g_ts),
+                               lb.g_ax, lb.g_ay)
+        F = glossy_F(lb, dot(wo_l, h))
+        f0 += F[0] * s
+        f1 += F[1] * s
+        f2 += F[2] * s
+        pdf += lb.p_g * pg
+    elif refl and lb.p_g > 0 and not lb.g_mirror:
         a2 = lb.g_a2
         h = normalize((wi_l[0] + wo_l[0], wi_l[1] + wo_l[1], wi_l[2] + wo_l[2]))
         D = ggx_D(h[2], a2)
@@ -234,8 +315,24 @@ def eval_local(lb, wo_l, wi_l):
         f1 += F[1] * s
         f2 += F[2] * s
         pdf += lb.p_g * G1o * D / (4.0 * co)
-    # Clear coat: GGX reflection × dielectric Fresnel at its IOR.
-    if refl and lb.p_c > 0 and not lb.c_mirror:
+    # Clear coat: GGX reflection × dielectric Fresnel at its IOR; with its own normal c_n, the
+    # same lobe in c_n's frame (isotropic GGX reads only cosines to its normal).
+    if refl and lb.p_c > 0 and not lb.c_mirror and lb.c_n[2] != 1.0:
+        cc = dot(wi_l, lb.c_n)
+        oc = dot(wo_l, lb.c_n)
+        if cc > 0 and oc > 0:
+            a2 = lb.c_a2
+            h = normalize((wi_l[0] + wo_l[0], wi_l[1] + wo_l[1], wi_l[2] + wo_l[2]))
+            D = ggx_D(dot(h, lb.c_n), a2)
+            lo = ggx_lambda(oc, a2)
+            s = lb.c_w * fresnel_dielectric(dot(wo_l, h), lb.c_ior) * D / (4.0 * cc * oc * (1.0 + lo + ggx_lambda(cc, a2)))
+            # f is per unit cos θi to the closure's normal, as every lobe here: × cc / ci.
+            s *= cc / ci
+            f0 += s
+            f1 += s
+            f2 += s
+            pdf += lb.p_c * D / (4.0 * oc * (1.0 + lo))
+    elif refl and lb.p_c > 0 and not lb.c_mirror:
         a2 = lb.c_a2
         h = normalize((wi_l[0] + wo_l[0], wi_l[1] + wo_l[1], wi_l[2] + wo_l[2]))
         D = ggx_D(h[2], a2)
@@ -248,7 +345,7 @@ def eval_local(lb, wo_l, wi_l):
     # Sheen: f = A D(ωi) / cos θi, pdf D(ωi).
     if refl and lb.p_sh > 0:
         D = sheen_D(lb.sh_a, lb.sh_b, lb.sh_cx, lb.sh_cy, wi_l)
-        k = D / ci
+        k = D / ci * bt
         f0 += lb.sh_w[0] * k
         f1 += lb.sh_w[1] * k
         f2 += lb.sh_w[2] * k
@@ -303,6 +400,9 @@ def sample(lb, n, t, b, ng, wo_l, u_lobe, u0, u1):
             delta = True
             F = glossy_F(lb, wo_l[2])
             dweight = (F[0] / p_g, F[1] / p_g, F[2] / p_g)
+        elif lb.g_ax != lb.g_ay:
+            ha = sample_vndf_aniso(_to_tangent(wo_l, lb.g_tc, lb.g_ts), lb.g_ax, lb.g_ay, u0, u1)
+            wi_l = reflect(wo_l, _from_tangent(ha, lb.g_tc, lb.g_ts))
         else:
             h = sample_vndf(wo_l, math.sqrt(lb.g_a2), u0, u1)
             wi_l = reflect(wo_l, h)
@@ -328,6 +428,18 @@ def sample(lb, n, t, b, ng, wo_l, u_lobe, u0, u1):
             delta = True
             dweight = (lb.glass[0] * lb.s_ms[0] / p_s, lb.glass[1] * lb.s_ms[1] / p_s,
                        lb.glass[2] * lb.s_ms[2] / p_s)
+    elif lobe_c and lb.c_n[2] != 1.0:
+        # The coat about its own normal: in c_n's frame (geom.frame), as below.
+        kind = KIND_GLOSSY
+        ct, cb = frame(lb.c_n)
+        if lb.c_mirror:
+            wi_l = reflect(wo_l, lb.c_n)
+            delta = True
+            c = lb.c_w * fresnel_dielectric(dot(wo_l, lb.c_n), lb.c_ior) / p_c
+            dweight = (c, c, c)
+        else:
+            hc = sample_vndf(to_local(wo_l, ct, cb, lb.c_n), math.sqrt(lb.c_a2), u0, u1)
+            wi_l = reflect(wo_l, to_world(hc, ct, cb, lb.c_n))
     elif lobe_c:
         kind = KIND_GLOSSY
         if lb.c_mirror:

@@ -134,7 +134,7 @@ def specular_part(lb):
     return B.Lobes(lb.diffuse, lb.glossy, lb.g_a2, lb.g_fres, lb.glass, lb.s_a2, lb.ior, lb.eta, lb.g_mirror,
                    lb.s_smooth, 0.0, lb.p_g * inv, lb.p_s * inv, lb.g_b, lb.g_ms, lb.s_ms, lb.d_a, lb.d_b, lb.d_ms,
                    lb.c_w, lb.c_a2, lb.c_ior, lb.c_mirror, lb.p_c * inv, lb.base_w, lb.sh_w, lb.sh_a, lb.sh_b,
-                   lb.sh_cx, lb.sh_cy, lb.p_sh * inv)
+                   lb.sh_cx, lb.sh_cy, lb.p_sh * inv, lb.g_ax, lb.g_ay, lb.g_tc, lb.g_ts, lb.c_n, lb.d_ba2, lb.d_ns)
 
 
 # -- scattering at a surface point --------------------------------------------------------------
@@ -247,6 +247,7 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
     write_obj = not stack and len(objk) > 0    # obj_k: a PathRecord's, or a per-path sink's (accumulate)
     n_obj = len(remap)
     has_lights = LK._g(lt, LK.SCALARS, 3) != 0.0
+    hittable = LK.any_hittable(lt)
     dim = bounce_dim(k)
     # Sampler keys of this bounce's dimensions (constant over the wavefront).
     key_sel = S.dim_key(seed, dim + LIGHT_SELECT)
@@ -278,7 +279,9 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
             cam = kb == 0
             t_surf = np.float64(t_hit[i]) if hit[i] else INF
             bsdf_ray = prev_pdf[i] > 0
-            t_l, Le_l = LK.emission_along(lt, oi, di, t_surf, cam, prev_pdf[i] if bsdf_ray else 0.0)
+            t_l, Le_l = INF, (0.0, 0.0, 0.0)
+            if hittable:
+                t_l, Le_l = LK.emission_along(lt, oi, di, t_surf, cam, prev_pdf[i] if bsdf_ray else 0.0)
             light_first = math.isfinite(t_l)
             if flags[i] != 0:
                 ob = tri_obj[prim[i]] if hit[i] else -1
@@ -317,21 +320,23 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
             # A surface: hit attributes, mesh emission with MIS.
             pr = prim[i]
             p, n, ng = hit_attributes(tri_p, tri_n, tri_ng, pr, b1[i], b2[i])
+            n_s = n
             m = tri_mat[pr]
             row = m
             if per_hit[m]:
                 # The material's program at this hit (native/shading/hit.py).
                 u_h = np.float64(S.get1k(key_shader, pix[i], idx[i]))
-                through, row, n, tint_d, tint_s, f0, em = SH.closure_inputs(
+                through, row, n, tint_d, tint_s, f0, em, tangent, coat_n = SH.closure_inputs(
                     shaders, m, pr, b1[i], b2[i], p, n, ng, (-di[0], -di[1], -di[2]), cam, u_h)
                 if through:
                     if n_tr > 0 and n_tr >= lim[5]:
                         continue                   # past the Transparent limit: the path ends
-                    # Transparent here: the ray goes on unchanged (its MIS state too), one more
-                    # transparent vertex (the next sampler dimensions), not one more bounce.
+                    # Transparent here: the ray goes on times the Transparent BSDF's colour (its
+                    # MIS state unchanged), one more transparent vertex (the next sampler
+                    # dimensions), not one more bounce.
                     live[i] = True
                     alive[i] = True
-                    _put3(nx_beta, i, _r3(beta, i))
+                    _put3(nx_beta, i, (beta[i, 0] * tint_d[0], beta[i, 1] * tint_d[1], beta[i, 2] * tint_d[2]))
                     _put3(nx_o, i, offset_origin(p, ng, di))
                     _put3(nx_d, i, di)
                     nx_pdf[i] = prev_pdf[i]
@@ -366,9 +371,13 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
                 continue
             live[i] = True
             wo = (-di[0], -di[1], -di[2])
-            lb, cn, cng, ct, cb, wo_l, _ent, _fl = B.setup(row, n, ng, wo, mt)
             if per_hit[m]:
-                lb = shaded.tint_lobes(lb, tint_d, tint_s, f0, shaders[16][row])
+                lb, cn, cng, ct, cb, wo_l, _ent, _fl = B.setup_coat(row, n, ng, wo, mt, coat_n)
+                lb = B.orient_lobes(lb, mt, row, cn, ct, cb, tangent)
+                lb = shaded.tint_lobes(lb, tint_d, tint_s, f0, shaders[16][row],
+                                       shaded.bump_at(n_s, n, ng, wo, cn, ct, cb))
+            else:
+                lb, cn, cng, ct, cb, wo_l, _ent, _fl = B.setup(row, n, ng, wo, mt)
             if want[0]:
                 _put3(ex_n, R, cn)
             P = pix[i]

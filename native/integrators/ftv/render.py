@@ -19,17 +19,21 @@ from ... import photons as photon_mod
 from ... import ppm
 from ...kernels import ftv_radiance as radiance_kernels
 from ...kernels.sched import run as _run
+from ...result import Result
 from ...settings import SPEC_BY_NAME
 from .. import path
 from . import direct, glossy, vertices
 from .state import EMISSION_VERTEX, GLOSSY_VERTEX, PHOTON_VERTEX, FTVState, accumulate, accumulate_steps
-from .steps import Runner, Step
+from .steps import Runner, Step, to_end
 
 CHUNK = 1 << 15                       # glossy-vertex sub-paths (and direct-light samples) per step
 # Eye paths per stop check: ~0.13 s at 512² on the shared machine (the image does not depend on it).
 EYE_CHUNK = 1 << 15
 INTERACTIVE_SLICE_SECONDS = 0.025     # gather slices between stop checks for an interactive caller
 PHOTON_BATCH = 1 << 16                # photons traced together (several passes when passes are small)
+# Photons per stop check of a batch's trace (one bounce of this many between two checks; the
+# deposits do not depend on it, photons.trace_steps).
+PHOTON_CHUNK = 1 << 13
 
 
 def _object_diagonals(ctx) -> np.ndarray:
@@ -61,6 +65,7 @@ class _FTV:
         self.direct_n = None                    # samples per vertex of the NEE direct light, or None
         self.hp = None                          # the photon phase's ppm.HitPoints
         self.runner = Runner(self.report, lambda: self.stopped)
+        self.keep_stopped = getattr(reporter, "keep_stopped", True)   # False: a stopped render makes no image
 
     def report(self, frac, phase, step=0, steps=0, result=None) -> bool:
         if self.reporter(frac, phase, step, steps, result=result):
@@ -90,10 +95,21 @@ class _FTV:
     def pt_phase(self):
         """§5.6: sub-paths from the path-tracing vertices."""
         self.run_phase("FTV glossy vertices", self.F_EYE, self.F_PT, self.pt_steps())
+        # Later phases read the path-tracing vertices' count and emission alone: the chains'
+        # columns (~360 bytes a vertex) are freed before the photon phase.
+        v = getattr(self, "pt_v", None)           # None: a discarded stopped render made no tables
+        if v is not None:
+            self.pt_v = {"pix": v["pix"], "Le": np.ascontiguousarray(v["Le"], np.float64)}
 
     def direct_phase(self):
         """Optional next-event estimation of the direct light at the photon-mapping vertices."""
         self.run_phase("FTV direct light", self.F_EYE + self.F_PT, self.F_DIRECT, self.direct_steps())
+        # The photon phase and the radiance read the photon-mapping vertices' count, objects,
+        # positions, normals ngs, ρ/π and emission: the shading normals and eye indices (the light
+        # samples' keys) and the attenuations (copied into the state's table) are freed.
+        v = getattr(self, "ppm_v", None)
+        if v is not None:
+            self.ppm_v = {k: v[k] for k in ("pix", "obj", "p", "ngs", "rho_pi", "Le")}
 
     def photon_phase(self):
         """Progressive photon mapping at the photon-mapping vertices."""
@@ -101,6 +117,11 @@ class _FTV:
 
     def finish(self) -> Result:
         """The radiance of every vertex and the accumulation, after the phases (or a stop)."""
+        if self.stopped and not self.keep_stopped:
+            # The caller discards a stopped render (Reporter.keep_stopped): no final image.
+            s = self.ctx.scene
+            return Result(image=np.zeros((s.height, s.width, 4), np.float32), stopped=True,
+                          nan_count=self.nan_count, timings=dict(self.timings), warnings=list(self.warnings))
         t0 = time.perf_counter()
         self.report(0.98, "Accumulation")
         res = self.result()
@@ -151,7 +172,9 @@ class _FTV:
                 col.add(parts, expect=(col.n + sum(len(q[0]) for q in parts)) * total // c1 + EYE_CHUNK)
             if (yield Step((c_i + 1) / n_chunks, c_i + 1, n_chunks)):
                 break
-        self._build_vertices(*cols)
+        if self.stopped and not self.keep_stopped:
+            return
+        yield from self.build_vertex_steps(*cols)       # stop checks between its parts
         self.timings["Ray tracing"] = time.perf_counter() - t0
 
     def scene_arrays(self):
@@ -160,6 +183,11 @@ class _FTV:
         return self.ctx.arrays(skip_remap_emitters=vertices.remap_emitters(self.ctx))
 
     def _build_vertices(self, photon_cols, glossy_cols, emission_cols):
+        """The vertex tables from the eye phase's columns (build_vertex_steps in one piece)."""
+        to_end(self.build_vertex_steps(photon_cols, glossy_cols, emission_cols))
+
+    def build_vertex_steps(self, photon_cols, glossy_cols, emission_cols):
+        """The columns as dicts, then the state's vertex table (vertex_table_steps)."""
         self.ppm_v = {name: photon_cols.column(i) for i, (name, _tail, _dt) in enumerate(vertices.PHOTON_COLUMNS)}
         cf, ci = glossy_cols.column(2), glossy_cols.column(3)
         verts = {"pix": glossy_cols.column(0), "idx": glossy_cols.column(1)}
@@ -169,12 +197,18 @@ class _FTV:
             verts[key] = ci[:, c]
         self.pt_v = verts
         self.emit_v = {name: emission_cols.column(i) for i, (name, _tail, _dt) in enumerate(vertices.EMISSION_COLUMNS)}
-        self.set_vertices(self.ppm_v, self.pt_v, self.emit_v)
+        return (yield from self.vertex_table_steps(self.ppm_v, self.pt_v, self.emit_v))
 
     def set_vertices(self, ppm_v, pt_v, emit_v):
         """Take the remapping vertices (dicts of column arrays: photon-mapping, path-tracing,
         emission-only) and make the state's vertex table (a cluster client passes the blocks'
         vertices concatenated)."""
+        to_end(self.vertex_table_steps(ppm_v, pt_v, emit_v))
+
+    def vertex_table_steps(self, ppm_v, pt_v, emit_v):
+        """set_vertices with a stop check (yield None) between its parts (~1.6 M rows at 512²).
+        After a stop the table is still finished (the stopped render's image needs it), unless
+        the caller discards a stopped render (keep_stopped False): then it returns False."""
         self.ppm_v, self.pt_v, self.emit_v = ppm_v, pt_v, emit_v
         n1, n2, n3 = len(self.ppm_v["pix"]), len(self.pt_v["pix"]), len(self.emit_v["pix"])
         self.pt_num = np.zeros((n2, 3))
@@ -182,7 +216,6 @@ class _FTV:
         self.pt_rounds = 0                      # rounds every PT vertex has had
         self.pt_rounds_v = np.zeros(n2, np.int64)  # per vertex (a stop can end a round part-way)
         self._rad = None                        # radiance buffer, reused by previews
-        self._rho_pi = None                     # rho / pi of the PPM vertices, for the same
         self._bad = None                        # (V,) bool: rows of the radiance that were not finite
         # The state's vertex table: PPM rows, then PT rows, then emission-only rows.
         atten = np.concatenate([self.ppm_v["atten"], self.pt_v["atten"], self.emit_v["atten"]], dtype=np.float32,
@@ -191,6 +224,8 @@ class _FTV:
         if bad.any():
             self.nan_count += int(bad.sum())
             atten[bad] = 0.0
+        if (yield None) and not self.keep_stopped:
+            return False
         V_all = n1 + n2 + n3
         self.state = FTVState(
             width=self.ctx.scene.width, height=self.ctx.scene.height, counts=self.counts,
@@ -202,10 +237,13 @@ class _FTV:
             kind=np.concatenate([np.full(n1, PHOTON_VERTEX, np.int8), np.full(n2, GLOSSY_VERTEX, np.int8),
                                  np.full(n3, EMISSION_VERTEX, np.int8)]),
             atten=atten, radiance=None, y=None, names=list(self.ctx.remap.names))
+        if (yield None) and not self.keep_stopped:
+            return False
         self.state.sort()
         self.state.radiance = np.zeros((V_all, 3), np.float32)
         self.state.y = np.zeros(V_all)
         self.state.info.update(ppm_vertices=n1, pt_vertices=n2, emission_vertices=n3)
+        return True
 
     # -- phase 2b: path-tracing vertices -----------------------------------------------------------
     def pt_steps(self):
@@ -293,7 +331,7 @@ class _FTV:
 
     # -- phase 2a: photons -------------------------------------------------------------------------
     def photon_steps(self):
-        """Batches of photon passes: trace a batch (a stop then drops it, never gathered), gather
+        """Batches of photon passes: trace a batch in chunks (a stop then drops it, never gathered), gather
         each of its passes (stop checks between the slices of a long gather), and a preview image
         every preview_seconds (stop checks before it and between its objects)."""
         ctx, st = self.ctx, self.st
@@ -309,6 +347,8 @@ class _FTV:
         self.timings["Compiling"] = self.timings.get("Compiling", 0.0) + time.perf_counter() - t0
         self.hp = self.hit_points()
         if not ctx.lights.has_lights:
+            return
+        if (yield None):                        # a stop check after making the hit points (~1.5 M at 512²)
             return
         deposit = self.deposit()
         n_ph, n_pass = st.ftv_photons, st.ftv_iterations
@@ -328,9 +368,11 @@ class _FTV:
                 ta = time.perf_counter()
                 pass_ids = np.repeat(passes, n_ph)
                 photon_ids = np.tile(np.arange(n_ph, dtype=np.int64), len(passes))
-                dep = photon_mod.trace(ctx, pass_ids, photon_ids, deposit, st.max_bounces,
-                                       skip_direct=self.direct_n is not None)
+                dep = yield from photon_mod.trace_steps(ctx, pass_ids, photon_ids, deposit, st.max_bounces,
+                                                        skip_direct=self.direct_n is not None, chunk=PHOTON_CHUNK)
                 t_trace += time.perf_counter() - ta
+                if dep is None:                                   # stopped part-way: the batch is dropped
+                    break
                 if (yield Step(done / n_pass, done, n_pass)):
                     break
                 order = np.argsort(dep.pass_id, kind="stable")
@@ -383,9 +425,8 @@ class _FTV:
 
     def deposit(self) -> np.ndarray:
         """(O,) bool: the objects photons are deposited on (those with photon-mapping vertices)."""
-        deposit = np.zeros(len(self.ctx.scene.objects), bool)
-        deposit[np.unique(self.ppm_v["obj"])] = True
-        return deposit
+        O = len(self.ctx.scene.objects)
+        return np.bincount(self.ppm_v["obj"], minlength=O)[:O] > 0      # (O,) bool, one pass over the vertices
 
     # -- phase 3 -----------------------------------------------------------------------------------
     def radiance(self):
@@ -396,8 +437,6 @@ class _FTV:
         if self._rad is None or len(self._rad) != V:
             self._rad = np.empty((V, 3))                          # (V, 3) float64, sorted rows
             self._bad = np.empty(V, np.bool_)
-        if self._rho_pi is None:
-            self._rho_pi = self.ppm_v["rho"] / np.pi
         hp, f64, none3, none_i = self.hp, np.float64, np.zeros((0, 3)), np.zeros(0, np.int64)
         num, r2 = none3, np.zeros(0)
         if hp is not None:
@@ -406,7 +445,7 @@ class _FTV:
         photon = radiance_kernels.PhotonTerms(
             num, r2, int(hp.emitted if hp is not None else 0),
             hp.missed if hp is not None and hp.missed is not None else none_i,
-            self.direct_sum if direct else none3, self.direct_n if direct else none_i, self._rho_pi,
+            self.direct_sum if direct else none3, self.direct_n if direct else none_i, self.ppm_v["rho_pi"],
             np.ascontiguousarray(self.ppm_v["Le"], f64), hp is not None and hp.emitted > 0)
         glossy = radiance_kernels.GlossyTerms(np.ascontiguousarray(self.pt_v["Le"], f64), self.pt_num,
                                               self.pt_rounds_v, self.pt_den)

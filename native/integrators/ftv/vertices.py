@@ -20,20 +20,22 @@ from .. import driver
 # A chain's vertex (case 3), one row per path: float columns and integer columns.
 CHAIN_FLOATS = {"p": slice(0, 3), "n": slice(3, 6), "ng": slice(6, 9), "wo": slice(9, 12), "atten": slice(12, 15),
                 "wi0": slice(15, 18), "w0": slice(18, 21), "Le": slice(21, 24), "pdf0": 24, "delta0": 25,
-                "tint": slice(26, 35)}
-N_CHAIN_FLOATS = 35
+                "tint": slice(26, 26 + ftv_kernels.TINT_N)}
+N_CHAIN_FLOATS = 26 + ftv_kernels.TINT_N
 CHAIN_INTS = {"mat": 0, "obj": 1, "k": 2, "nd": 3, "ngl": 4, "ntr": 5, "kind0": 6}
 N_CHAIN_INTS = 7
 
 # Photon-mapping vertex columns, in the dtypes they are used in (HitPoints keeps float32 positions
 # and normals, the state int32 pixels and float32 attenuations); the eye index keys the vertex's
-# light samples (direct.py).
+# light samples (direct.py); rho_pi: ρ_d / π, the factor of the irradiance in the radiance.
 PHOTON_COLUMNS = (("pix", (), np.int32), ("idx", (), np.int32), ("obj", (), np.int32), ("p", (3,), np.float32),
-                  ("ngs", (3,), np.float32), ("ns", (3,), np.float32), ("rho", (3,), np.float64),
+                  ("ngs", (3,), np.float32), ("ns", (3,), np.float32), ("rho_pi", (3,), np.float64),
                   ("Le", (3,), np.float64), ("atten", (3,), np.float32))
-GLOSSY_COLUMNS = (("pix", (), np.int64), ("idx", (), np.int64), ("cf", (N_CHAIN_FLOATS,), np.float64),
-                  ("ci", (N_CHAIN_INTS,), np.int64))
-EMISSION_COLUMNS = (("pix", (), np.int64), ("obj", (), np.int32), ("atten", (3,), np.float64),
+# Integers are kept in int32 (pixels, eye indices, material rows, bounce counts; widened where used)
+# and the emission-only vertices' attenuation in float32, the dtype of the state's table.
+GLOSSY_COLUMNS = (("pix", (), np.int32), ("idx", (), np.int32), ("cf", (N_CHAIN_FLOATS,), np.float64),
+                  ("ci", (N_CHAIN_INTS,), np.int32))
+EMISSION_COLUMNS = (("pix", (), np.int32), ("obj", (), np.int32), ("atten", (3,), np.float32),
                     ("Le", (3,), np.float64))
 
 
@@ -100,7 +102,7 @@ def _classified(K):
     f3 = lambda: np.empty((K, 3))  # noqa: E731
     return ftv_kernels.Classified(np.empty(K, np.int8), f3(), f3(), f3(), f3(), f3(), f3(), f3(), f3(), f3(), f3(),
                                   f3(), np.empty(K), np.empty(K, np.bool_), np.empty(K, np.int64),
-                                  np.empty(K, np.int64), np.empty((K, 9)))
+                                  np.empty(K, np.int64), np.empty((K, ftv_kernels.TINT_N)))
 
 
 def classify(ctx, scene, k, rays, hits, sel, out: EyeVertices, chain_f, chain_i):
@@ -121,7 +123,7 @@ def classify(ctx, scene, k, rays, hits, sel, out: EyeVertices, chain_f, chain_i)
         out.emission.append((P[e], obj[e], res.atten[e], res.Le[e]))
     c1 = np.flatnonzero(case == ftv_kernels.CASE_PHOTON)
     if len(c1):
-        out.photon.append((P[c1], I[c1], obj[c1], res.p[c1], res.ngs[c1], res.ns[c1], res.rho[c1], res.Le[c1],
+        out.photon.append((P[c1], I[c1], obj[c1], res.p[c1], res.ngs[c1], res.ns[c1], res.rho[c1] / np.pi, res.Le[c1],
                            res.atten[c1]))
     e = np.flatnonzero(case == ftv_kernels.CASE_EMIT)
     if len(e):
