@@ -1,14 +1,16 @@
-"""The coat-and-sheen Cycles test's row over many seeds: how often its "too noisy to decide" gate
-(tests/test_cycles_materials.py, assert_row: SE of the difference over 4 seeds < 0.3 % of the
+"""The coat-and-sheen Cycles test's spheres under a sun, over many seeds: how often its "too noisy
+to decide" gate (tests/test_cycles_materials.py, assert_row: SE of the difference over 4 seeds < 0.3 % of the
 mean) fails for a renderer whose estimator is fixed, and for Cycles against itself.
 
-    .venv/bin/python bench/coat_highlight_seeds.py [--seeds 32] [--spp 256] [--cache-dir DIR]
+    .venv/bin/python bench/coat_highlight_seeds.py [--seeds 32] [--spp 256] [--sun-angle RAD] [--cache-dir DIR]
 
-Renders the row of test_default_principled_coat_and_sheen_variants_match_cycles (same spheres,
-white world, delta sun) with PT and with Cycles for seeds 0..S−1, and prints per sphere: the
-per-seed standard deviation of the inner-sphere mean (% of the mean), the mean of ours / Cycles'
-over all seeds, the brightest pixel per seed of each coat sphere, and the fraction of random draws
-of 4 of our seeds and 4 of Cycles' that the gate calls too noisy (seed 0 of the draws: fixed).
+Renders the spheres of test_default_principled_coat_and_sheen_variants_match_cycles under the
+white world and the grid's sun (strength 1; its Angle --sun-angle, radians: 0, a delta light, by
+default; the test's row has no sun, for the reason this measures) with PT and with Cycles for
+seeds 0..S−1, and prints per sphere: the per-seed standard deviation of the inner-sphere mean
+(% of the mean), the mean of ours / Cycles' over all seeds, the brightest pixel per seed of each
+coat sphere, and the fraction of random draws of 4 of our seeds and 4 of Cycles' that the gate
+calls too noisy (seed 0 of the draws: fixed).
 """
 from __future__ import annotations
 
@@ -39,13 +41,14 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--seeds", type=int, default=32)
     ap.add_argument("--spp", type=int, default=256)
+    ap.add_argument("--sun-angle", type=float, default=0.0)
     ap.add_argument("--cache-dir", default=None)
     a = ap.parse_args()
     K, PX = len(SPHERES), T.PX
     with tempfile.TemporaryDirectory() as tmp:
         import pathlib
-        blend, scene = T.sphere_row(pathlib.Path(tmp), {"world": [1, 1, 1], "sun": [1.0, 0.9, -0.5],
-                                                        "spheres": SPHERES})
+        blend, scene = T.sphere_rows(pathlib.Path(tmp), {"row": {"world": [1, 1, 1], "sun": [1.0, 0.9, -0.5, a.sun_angle],
+                                                                 "spheres": SPHERES}})["row"]
         st = Settings(method="PT", samples=a.spp, filter_type="BOX", max_bounces=T.BOUNCES["max_bounces"],
                       diffuse_bounces=T.BOUNCES["diffuse"], glossy_bounces=T.BOUNCES["glossy"],
                       transmission_bounces=T.BOUNCES["transmission"])

@@ -2,8 +2,8 @@
 
     python sphere_row.py OUT.blend SPEC_JSON [OUT2.blend SPEC2_JSON ...]   (one file per pair)
 
-SPEC_JSON: {"world": [r, g, b], "sun": [strength, angle about x, angle about y] (optional, radians,
-Blender's sun angle 0), "spheres": [material, ...]}, a material being
+SPEC_JSON: {"world": [r, g, b], "sun": [strength, angle about x, angle about y, (angle)] (optional,
+radians; the sun's Angle, its angular diameter, 0 when absent: a delta light), "spheres": [material, ...]}, a material being
 {"node": "GLOSSY" | "GLASS" | "PRINCIPLED" | "DIFFUSE" | "SHEEN", "distribution": "MULTI_GGX" | "GGX", "color": [r, g, b],
 "roughness": x, "ior": x, "metallic": x, "specular_tint": [r, g, b], "diffuse_roughness": x,
 "coat": [weight, roughness, IOR, [r, g, b] tint], "sheen": [weight, roughness, [r, g, b] tint],
@@ -78,10 +78,10 @@ def main(out, spec):
     w.node_tree.nodes["Background"].inputs["Color"].default_value = (*spec.get("world", (1, 1, 1)), 1.0)
     w.node_tree.nodes["Background"].inputs["Strength"].default_value = 1.0
     if "sun" in spec:
-        strength, ax, ay = spec["sun"]
+        strength, ax, ay, angle = (list(spec["sun"]) + [0.0])[:4]
         sun = bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", "SUN"))
         sun.data.energy = strength
-        sun.data.angle = 0.0
+        sun.data.angle = angle
         sun.rotation_euler = (ax, ay, 0.0)
         sc.collection.objects.link(sun)
     K = len(spec["spheres"])
