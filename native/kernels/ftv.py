@@ -93,6 +93,7 @@ def classify(ctr, chunk, nrows, k, seed, rows, scene, ray, hits, res, out):
             through = False
             row = m
             tint = NO_TINT
+            em = (0.0, 0.0, 0.0)
             if per_hit[m]:
                 # The material's program at this hit, as in path.shade (the same SHADER dimension).
                 u_h = np.float64(S.get1k(key_shader, pix[i], idx[i]))
@@ -104,8 +105,11 @@ def classify(ctr, chunk, nrows, k, seed, rows, scene, ray, hits, res, out):
                 tint_o[j, c] = tint[c]
             if through:
                 # Transparent here: the ray goes on times the Transparent BSDF's colour (its MIS
-                # state and counters unchanged).
+                # state and counters unchanged); its per-hit emission (closure_inputs: α × the
+                # program's on either side) is added as an emission vertex's.
                 case[j] = CASE_THROUGH
+                _put3(Le_o, j, em if em_var[m] else (0.0, 0.0, 0.0))
+                _put3(atten, j, _r3(beta, i))
                 alive[j] = k + 1 <= lim[0]
                 _put3(nx_beta, j, (beta[i, 0] * tint[0], beta[i, 1] * tint[1], beta[i, 2] * tint[2]))
                 _put3(nx_o, j, offset_origin(p, ng, (-wo[0], -wo[1], -wo[2])))

@@ -328,7 +328,17 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
                 u_h = np.float64(S.get1k(key_shader, pix[i], idx[i]))
                 through, row, n, tint_d, tint_s, f0, em, tangent, coat_n = SH.closure_inputs(
                     shaders, m, pr, b1[i], b2[i], p, n, ng, (-di[0], -di[1], -di[2]), cam, u_h)
+                if em_var[m]:
+                    e0 += em[0]
+                    e1 += em[1]
+                    e2 += em[2]
                 if through:
+                    # What this vertex adds, though the ray goes on: the emitters in front of it
+                    # and its emission (closure_inputs: α × the program's on either side).
+                    if stack:
+                        _stack_add(Ek, Wk, depth, stride, R, (e0, e1, e2))
+                    else:
+                        _add_E(Ek, R, beta, i, acc, (e0, e1, e2))
                     if n_tr > 0 and n_tr >= lim[5]:
                         continue                   # past the Transparent limit: the path ends
                     # Transparent here: the ray goes on times the Transparent BSDF's colour (its
@@ -344,10 +354,6 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
                     put_counts(nx_cnt, nx_term, i, cnt[i, 0], cnt[i, 1], cnt[i, 2], terminal[i])
                     nx_cnt[i, 3] = n_tr + 1
                     continue
-                if em_var[m]:
-                    e0 += em[0]
-                    e1 += em[1]
-                    e2 += em[2]
             emits, Le_s = surface_emission(tri_mat, emissive, emission, pr)
             if emits:
                 pe = LK.pdf_mesh(lt, pr, _r3(prev_p, i), p, ng)

@@ -62,8 +62,8 @@ def material_at(shaders, m, prim, b1, b2, p, n, ng, wo, camera, u):
     viewer wo; camera: a camera ray; u uniform, the SHADER dimension): (through, row, normal,
     tint (TINT_N: NO_TINT's layout), emission (3)). through: the hit passes the ray on (Alpha),
     times tint[0:3] (the Transparent BSDF's colour); row: the material-table row whose lobes to
-    set up; emission: the program's, to be added where shaders[15][m] (the material's emission
-    varies per hit; its row then emits nothing)."""
+    set up; emission: the program's (also when through), to be added where shaders[15][m] (the
+    material's emission varies per hit; its row then emits nothing)."""
     if shaders[5][m]:
         through, row, nn, dt, gt, f0, em, tg, cn = SH.closure_inputs(shaders, m, prim, b1, b2, p, n, ng, wo, camera, u)
         return through, row, nn, (dt[0], dt[1], dt[2], gt[0], gt[1], gt[2], f0[0], f0[1], f0[2], tg[0], tg[1], tg[2],

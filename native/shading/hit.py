@@ -10,7 +10,9 @@ roughnesses, dielectric and (when Metallic varies) metallic. At a hit (`closure_
      attributes, MikkTSpace tangents, Generated / Object coordinates, ray type);
   2. Alpha: with probability 1 − α the ray passes through (stochastic transparency, as Cycles'
      transparent BSDF; the caller continues it times the pass-through tint: the transparent
-     closures' weight program.O_TRANSP / (1 − α), white without a tinted Transparent BSDF);
+     closures' weight program.O_TRANSP / (1 − α), white without a tinted Transparent BSDF); the
+     emission is α × the program's whichever way the ray goes (as Cycles, which adds the
+     emission closure at every hit and picks only the continuation);
   3. Metallic m: the metallic row with probability m, else the dielectric one (the mixture
      (1 − m)·dielectric + m·metal of Principled v2, one component per sample);
      Roughness r: one of the two ROUGH_VALUES around r, the upper with probability
@@ -308,7 +310,7 @@ def closure_inputs(sh, m, prim, b1, b2, p, n, ng, wo, camera, u):
 
     Returns (through, row, normal, diffuse_tint (3), glass_tint (3), f0 (3; −1: keep the row's),
     emission (3), tangent (3), coat normal (3)): through: the ray passes on, its throughput times
-    diffuse_tint (nothing else is meaningful then); row: the material-table row whose lobes to set
+    diffuse_tint (nothing but the emission is meaningful then); row: the material-table row whose lobes to set
     up; tangent, coat normal: world, not normalised, zero: none (kernels/bsdf.orient_lobes,
     setup_coat)."""
     code, init, table, outs, curves, varying, fallback, kinds, rows = sh[0], sh[1], sh[2], sh[3], sh[4], sh[5], \
@@ -324,8 +326,17 @@ def closure_inputs(sh, m, prim, b1, b2, p, n, ng, wo, camera, u):
             if not math.isfinite(out[j]):
                 out[j] = fallback[m, j]
         alpha = min(max(out[P.O_ALPHA], 0.0), 1.0)
+        if kinds[m] != KIND_MIX:
+            # The emission, α × the program's on either side of the Alpha choice (Cycles adds the
+            # emission closure, whose weight the Mix with the Transparent BSDF scales, at every
+            # hit; only the continuation is chosen).
+            s = max(out[P.O_EMISSION_STRENGTH], 0.0) * alpha
+            em = (max(out[P.O_EMISSION] * s, 0.0), max(out[P.O_EMISSION + 1] * s, 0.0),
+                  max(out[P.O_EMISSION + 2] * s, 0.0))
+        else:
+            em = (0.0, 0.0, 0.0)
         if u >= alpha:
-            return True, m, n, _through_tint(out, alpha), one, (-1.0, -1.0, -1.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), \
+            return True, m, n, _through_tint(out, alpha), one, (-1.0, -1.0, -1.0), em, (0.0, 0.0, 0.0), \
                 (0.0, 0.0, 0.0)
         u = u / alpha if alpha > 0 else 0.0
         if kinds[m] != KIND_MIX:
@@ -340,8 +351,6 @@ def closure_inputs(sh, m, prim, b1, b2, p, n, ng, wo, camera, u):
             u = (u - (1.0 - f)) / f if f > 0.0 else 0.0
             m = mixes[m, 1]
     kind = kinds[m]
-    s = max(out[P.O_EMISSION_STRENGTH], 0.0)
-    em = (max(out[P.O_EMISSION] * s, 0.0), max(out[P.O_EMISSION + 1] * s, 0.0), max(out[P.O_EMISSION + 2] * s, 0.0))
     nn = (out[P.O_NORMAL], out[P.O_NORMAL + 1], out[P.O_NORMAL + 2])
     ln = math.sqrt(nn[0] * nn[0] + nn[1] * nn[1] + nn[2] * nn[2])
     normal = (nn[0] / ln, nn[1] / ln, nn[2] / ln) if ln > 0.5 else n

@@ -125,7 +125,8 @@ def classify(ctx, scene, k, rays, hits, sel, out: EyeVertices, chain_f, chain_i)
     if len(c1):
         out.photon.append((P[c1], I[c1], obj[c1], res.p[c1], res.ngs[c1], res.ns[c1], res.rho[c1] / np.pi, res.Le[c1],
                            res.atten[c1]))
-    e = np.flatnonzero(case == ftv_kernels.CASE_EMIT)
+    e = np.flatnonzero((case == ftv_kernels.CASE_EMIT)
+                       | ((case == ftv_kernels.CASE_THROUGH) & (np.abs(res.Le).sum(axis=1) > 0)))
     if len(e):
         out.emission.append((P[e], obj[e], res.atten[e], res.Le[e]))
     c3 = np.flatnonzero(case == ftv_kernels.CASE_CHAIN)
