@@ -107,8 +107,7 @@ def compare(tmp_path, spheres, what, spp=SPP, check=slice(None), world=(1, 1, 1)
 
 
 # One row under the white world, no lights, shared by the conductor furnace, the single-scattering
-# GGX, the metals and the default coat and sheen variants (VARIANTS, NO_LAYER below; one render of
-# 17 spheres instead of four rows).
+# GGX and the metals (one render of 11 spheres instead of three rows).
 CONDUCTORS = [{"node": "GLOSSY", "distribution": "MULTI_GGX", "color": [1, 1, 1], "roughness": r} for r in ROUGH]
 SINGLE = [{"node": "GLOSSY", "distribution": "GGX", "color": [1, 1, 1], "roughness": r} for r in (0.5, 1.0)]
 GOLD = [1.0, 0.766, 0.336]
@@ -271,10 +270,10 @@ def test_default_principled_grid_matches_cycles(grid_row):
     assert_row(grid_row, "default Principled grid")
 
 
-def test_default_principled_coat_and_sheen_variants_match_cycles(white_row):
+def test_default_principled_coat_and_sheen_variants_match_cycles(variants_row):
     """The grid's coat and sheen variants: Blender's default Coat (IOR 1.5, roughness 0.03, white
-    tint) and Sheen (roughness 0.5, white tint) at weight 1 over a dielectric and a metal, under
-    the white world alone (the furnace row): the layering's energy (what the coat reflects, what
+    tint) and Sheen (roughness 0.5, white tint) at weight 1 over a dielectric and a metal, and the
+    two bases without them, under the white world alone: the layering's energy (what the coat reflects, what
     the base keeps beneath it; the sheen's albedo), where leaving out the coat or the sheen moves
     a channel by 5–30 %.
 
@@ -285,12 +284,15 @@ def test_default_principled_coat_and_sheen_variants_match_cycles(white_row):
     the per-seed s.d. of a coat sphere's mean is 1.2–1.9 % in ours and 0.55–3.7 % in Cycles, and
     the 0.3 % gate on the standard error over 4 + 4 seeds calls Cycles against Cycles too noisy in
     95 % of draws (67 % with angle 0): no seed count this suite can afford lets the 1 % bound
-    decide there. Under a uniform world every estimate is bounded, and 4 seeds × 32 spp decide.
-    The coat's highlight from a light is test_coat_matches_cycles' (rougher coats)."""
-    mo, _ = assert_row(white_row, "default Principled coat and sheen", _V)
+    decide there. Under a uniform world every estimate is bounded: at 32 spp × 4 seeds the largest
+    standard error was 0.35 % (the coat over the dielectric in blue, the sheen over the metal in
+    red); SE ∝ spp^−1/2 puts it at 0.18 % at 128 spp, under the 0.3 % with a 1.7× margin for the
+    scatter of a standard error estimated from 4 + 4 seeds. The coat's highlight from a light is
+    test_coat_matches_cycles' (rougher coats)."""
+    mo, _ = assert_row(variants_row, "default Principled coat and sheen", _V)
     # The layers are seen: the coat lifts the dielectric's blue and the sheen the rough metal's
     # (so a material without them would fail the 1 % comparison).
-    no_layer = assert_row(white_row, "default Principled without coat or sheen", _V0)[0]
+    no_layer = assert_row(variants_row, "default Principled without coat or sheen", _V0)[0]
     assert mo[0, 2] > 1.05 * no_layer[0, 2] and mo[3, 2] > 1.05 * no_layer[1, 2], (mo, no_layer)
 
 
@@ -302,16 +304,17 @@ VARIANTS = [{"node": "PRINCIPLED", "color": [0.8, 0.3, 0.2], "roughness": 0.5, "
             {"node": "PRINCIPLED", "color": [0.8, 0.3, 0.2], "roughness": 0.5, "sheen": [1.0, 0.5, [1, 1, 1]]},
             {"node": "PRINCIPLED", "color": [1.0, 0.766, 0.336], "metallic": 1.0, "roughness": 1.0,
              "sheen": [1.0, 0.5, [1, 1, 1]]}]
-# The coat and sheen variants' bases without the layers (under the white world).
+# The coat and sheen variants' bases without the layers (the variants' row, under the white world).
 NO_LAYER = [{"node": "PRINCIPLED", "color": [0.8, 0.3, 0.2], "roughness": 0.5},
             {"node": "PRINCIPLED", "color": [1.0, 0.766, 0.336], "metallic": 1.0, "roughness": 1.0}]
-_V, _V0 = slice(11, 15), slice(15, 17)
+_V, _V0 = slice(0, 4), slice(4, 6)
 # The rows: measure()'s (spheres, spp, world, sun, replicates), each a module fixture of its name.
-ROWS = {"white_row": (CONDUCTORS + SINGLE + METALS + VARIANTS + NO_LAYER, SPP, (1, 1, 1), None, REPS),
+ROWS = {"white_row": (CONDUCTORS + SINGLE + METALS, SPP, (1, 1, 1), None, REPS),
         "glass_row": (GLASSES, GLASS_SPP, (1, 1, 1), None, REPS),
         "oren_nayar_row": (OREN_NAYAR, SPP, (0.05, 0.05, 0.05), (3.0, 1.0, -0.5), REPS),
         "layers_row": (COATS + SHEENS, LAYERS_SPP, (0.3, 0.3, 0.3), (2.0, 0.8, -0.6), REPS),
-        "grid_row": (GRID, 256, (1, 1, 1), (1.0, 0.9, -0.5), 8)}
+        "grid_row": (GRID, 256, (1, 1, 1), (1.0, 0.9, -0.5), 8),
+        "variants_row": (VARIANTS + NO_LAYER, 128, (1, 1, 1), None, REPS)}
 
 
 @pytest.fixture(scope="module")
@@ -329,4 +332,4 @@ def _row_fixture(name):
     return row
 
 
-white_row, glass_row, oren_nayar_row, layers_row, grid_row = map(_row_fixture, ROWS)
+white_row, glass_row, oren_nayar_row, layers_row, grid_row, variants_row = map(_row_fixture, ROWS)
