@@ -226,22 +226,32 @@ ROW = {"world": [0.1, 0.1, 0.1], "sun": [3.0, 1.0, -0.5], "spheres": [
     {"node": "PRINCIPLED", "color": [0.9, 0.6, 0.3], "metallic": 1.0, "roughness": 0.4, "anisotropic": [0.8, 0.0]},
     {"node": "PRINCIPLED", "color": [0.9, 0.6, 0.3], "metallic": 1.0, "roughness": 0.4, "anisotropic": [0.8, 0.125]},
     {"node": "PRINCIPLED", "color": [0.8, 0.3, 0.2], "roughness": 0.6, "coat": [1.0, 0.25, 1.5, [1, 1, 1]],
-     "coat_normal_map": [1.0, [0.8, 0.5, 0.8]]}]}
+     "coat_normal_map": [1.0, [0.8, 0.5, 0.8]]},
+    {"node": "PRINCIPLED", "color": [0.9, 0.6, 0.3], "metallic": 1.0, "roughness": 0.4,
+     "anisotropic_generated": [0.0, 0.5]},
+    {"node": "PRINCIPLED", "color": [0.9, 0.6, 0.3], "metallic": 1.0, "roughness": 0.4, "anisotropic": [0.9, 0.0],
+     "tangent_uv": True, "scale": [1.25, 0.5, 1.0]}]}
 REPS, SPP, PX = 6, 64, 32
 T_CRIT = 6.869            # Student t, 5 df, two-sided p = 0.001 (tests/test_shader_nodes.py)
 BOUNCES = dict(max_bounces=8, diffuse=4, glossy=4, transmission=8)
 
 
-def test_anisotropic_principled_and_coat_normal_match_cycles(tmp_path):
-    """tests/bpy_scripts/sphere_row.py's spheres exported (gistyle_addon.export.to_file) and rendered
-    by PT and by Cycles, REPS seeds each (0..REPS−1), under a dim world and a sun: a metal with
-    Anisotropic 0.8 at Rotation 0 and 0.125 (the Tangent unlinked: Cycles' radial tangent about the
-    object's Z from its Generated coordinates), and a coated dielectric whose Coat Normal is a
-    tangent-space Normal Map of a constant colour (the coat's highlight moves, the base's does not).
-    As tests/test_shader_nodes.py: per sphere (inner 90 % by radius) the means agree within 1 % with
-    the standard error of the difference below 0.3 %, and per pixel Welch's t stays below T_CRIT at
-    ≥ 99 % of the pixels. Rendered isotropic, or with the coat on the surface's normal, the spheres
-    are 1–5 % off and 11–38 % of the pixels within t (checked by hand)."""
+def _transmission_row(amount):
+    base = {"node": "PRINCIPLED", "color": [0.9, 0.9, 0.9], "roughness": 0.4}
+    return {"world": [0.1, 0.1, 0.1], "sun": [3.0, 1.0, -0.5],
+            "spheres": [dict(base, transmission=1.0, anisotropic=[amount, 0.0]),
+                        dict(base, transmission=0.5, anisotropic=[amount, 0.0])]}
+
+
+TRANSMISSION_SPP = 16
+
+
+@pytest.fixture(scope="module")
+def cycles_rows(tmp_path_factory):
+    """{name: (our images, Cycles' images, exporter's output)}: ROW at REPS seeds × SPP and the two
+    transmission rows (Anisotropic 0, 0.9) at seed 0 × TRANSMISSION_SPP, written by one
+    tests/bpy_scripts/sphere_row.py process, exported by one (tests/export_batch.py) and rendered
+    by one Cycles process."""
     import dataclasses
     import json
     import os
@@ -249,23 +259,51 @@ def test_anisotropic_principled_and_coat_normal_match_cycles(tmp_path):
     import sys
 
     from native import Scene, Settings, render
-    from tests.cycles_ref import render_cycles_seeds
+    from tests.cycles_ref import render_cycles_batch
+    from tests.export_batch import export_files
 
+    d = tmp_path_factory.mktemp("aniso_rows")
     here = os.path.dirname(os.path.abspath(__file__))
-    blend, out = str(tmp_path / "row.blend"), str(tmp_path / "row.npz")
-    subprocess.run([sys.executable, os.path.join(here, "bpy_scripts", "sphere_row.py"), blend, json.dumps(ROW)],
+    specs = {"row": (ROW, range(REPS), SPP), "t0": (_transmission_row(0.0), [0], TRANSMISSION_SPP),
+             "t9": (_transmission_row(0.9), [0], TRANSMISSION_SPP)}
+    blends = {k: str(d / f"{k}.blend") for k in specs}
+    outs = {k: str(d / f"{k}.npz") for k in specs}
+    subprocess.run([sys.executable, os.path.join(here, "bpy_scripts", "sphere_row.py")]
+                   + [a for k, (spec, _, _) in specs.items() for a in (blends[k], json.dumps(spec))],
                    check=True, capture_output=True, timeout=600)
-    proc = subprocess.run([sys.executable, "-m", "gistyle_addon.export.to_file", blend, out], cwd=os.path.dirname(here),
-                          capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0 and "warning" not in proc.stderr, proc.stderr[-2000:]
-    scene = Scene.load(out)
-    K = len(ROW["spheres"])
-    st = Settings(method="PT", samples=SPP, filter_type="BOX", max_bounces=BOUNCES["max_bounces"],
+    log = export_files([(blends[k], outs[k]) for k in specs])
+    cyc = render_cycles_batch([dict(blend_path=blends[k], width=PX * len(spec["spheres"]), height=PX, samples=spp,
+                                    seeds=seeds, **BOUNCES) for k, (spec, seeds, spp) in specs.items()])
+    st = Settings(method="PT", filter_type="BOX", max_bounces=BOUNCES["max_bounces"],
                   diffuse_bounces=BOUNCES["diffuse"], glossy_bounces=BOUNCES["glossy"],
                   transmission_bounces=BOUNCES["transmission"])
-    ours = np.stack([render(scene, dataclasses.replace(st, seed=r)).rgb.astype(np.float64) for r in range(REPS)])
-    cyc = np.stack([im.astype(np.float64) for im, _ in render_cycles_seeds(blend, PX * K, PX, SPP, range(REPS),
-                                                                           **BOUNCES)])
+    out = {}
+    for (k, (spec, seeds, spp)), c in zip(specs.items(), cyc):
+        scene = Scene.load(outs[k])
+        ours = np.stack([render(scene, dataclasses.replace(st, samples=spp, seed=r)).rgb.astype(np.float64)
+                         for r in seeds])
+        out[k] = ours, np.stack([im.astype(np.float64) for im, _ in c]), log
+    return out
+
+
+def test_anisotropic_principled_and_coat_normal_match_cycles(cycles_rows):
+    """tests/bpy_scripts/sphere_row.py's spheres exported (gistyle_addon.export) and rendered
+    by PT and by Cycles, REPS seeds each (0..REPS−1), under a dim world and a sun: a metal with
+    Anisotropic 0.8 at Rotation 0 and 0.125 (the Tangent unlinked: Cycles' radial tangent about the
+    object's Z from its Generated coordinates), a coated dielectric whose Coat Normal is a
+    tangent-space Normal Map of a constant colour (the coat's highlight moves, the base's does not),
+    the metal with Anisotropic and Rotation driven per hit (Generated z, and 0.5 × Generated x:
+    program.O_ANISO, O_ANISO_ROT), and an anisotropic metal on the UV map's tangent (Tangent node)
+    of a sphere scaled (1.25, 0.5, 1): Cycles turns the UV tangent to world space by the normal
+    matrix (svm_node_tangent: object_normal_transform), as export/attributes.place_corners.
+    As tests/test_shader_nodes.py: per sphere (inner 90 % by radius) the means agree within 1 % with
+    the standard error of the difference below 0.3 %, and per pixel Welch's t stays below T_CRIT at
+    ≥ 99 % of the pixels. Rendered isotropic, or with the coat on the surface's normal, spheres 0–2
+    are 1–5 % off and 11–38 % of the pixels within t; the scaled one with its tangent turned by M₃
+    was 2.9 % off with 79 % of the pixels within t (checked by hand, docs/materials.md)."""
+    ours, cyc, log = cycles_rows["row"]
+    assert "gistyle: warning" not in log, log[-2000:]
+    K = len(ROW["spheres"])
     y, x = np.mgrid[0:PX, 0:PX] + 0.5
     inner = (x - PX / 2) ** 2 + (y - PX / 2) ** 2 < (0.9 * PX / 3) ** 2
     fails = []
@@ -282,3 +320,21 @@ def test_anisotropic_principled_and_coat_normal_match_cycles(tmp_path):
         if not (np.all(se < 0.003 * mc) and np.all(np.abs(mo - mc) < 0.01 * mc) and ok_px >= 0.99):
             fails.append(line)
     assert not fails, "\n".join(fails)
+
+
+# -- the Principled's transmission stays isotropic, as in Cycles -----------------------------------
+def test_principled_transmission_ignores_anisotropic_as_cycles(cycles_rows):
+    """Cycles 4.5 (and 5.x) sets the Principled's transmission closure up isotropic (svm
+    closure.h: T = 0, αx = αy = roughness²) and its Glass BSDF has no Anisotropic input: only the
+    specular layer above the base is anisotropic. Two rows, Anisotropic 0 and 0.9, the same seed:
+    at Transmission 1 (no specular layer) both renderers' images agree to float rounding (measured
+    max 7.1e-3 Cycles, 6.2e-3 ours at 16 spp: the anisotropic row takes the per-hit path; a path
+    that samples another lobe or direction moves its pixel by its radiance / 16, ≥ 0.1 under this
+    sun); at Transmission 0.5 the anisotropic specular layer changes both renderers' images (the
+    control: measured 10.3 Cycles, 2.7 ours)."""
+    (o0, c0, _), (o9, c9, _) = cycles_rows["t0"], cycles_rows["t9"]
+    t1, t05 = slice(0, PX), slice(PX, 2 * PX)
+    assert np.abs(c9[..., t1, :] - c0[..., t1, :]).max() < 1e-2
+    assert np.abs(o9[..., t1, :] - o0[..., t1, :]).max() < 1e-2
+    assert np.abs(c9[..., t05, :] - c0[..., t05, :]).max() > 0.1
+    assert np.abs(o9[..., t05, :] - o0[..., t05, :]).max() > 0.1

@@ -131,11 +131,17 @@ def read_corners(obj, mesh, attrs, warnings: list, uses=None) -> dict:
 
 
 def place_corners(cols: dict, matrix) -> dict:
-    """cols for an instance placed with matrix (4, 4): tangents to world space (t' = M₃ t
-    normalised, the bitangent sign flipped when M mirrors, det M₃ < 0), and corners 1 and 2
-    swapped when it mirrors (as mesh.place swaps them to keep the winding)."""
+    """cols for an instance placed with matrix (4, 4): tangents to world space by the normal
+    matrix (t' = M₃⁻ᵀ t normalised, as Cycles' svm_node_tangent and normal map turn them with
+    object_normal_transform; M₃ t differs where the object is scaled non-uniformly), the
+    bitangent sign flipped when M mirrors (det M₃ < 0), and corners 1 and 2 swapped when it
+    mirrors (as mesh.place swaps them to keep the winding)."""
     m3 = np.asarray(matrix, np.float64)[:3, :3]
     flip = np.linalg.det(m3) < 0
+    try:
+        mn = np.linalg.inv(m3).T
+    except np.linalg.LinAlgError:
+        mn = np.zeros((3, 3))
     out = {k: (a[:, [0, 2, 1]] if flip else a) for k, a in cols.items()}
     for key, a in list(out.items()):
         if key[0] == "pos":
@@ -144,15 +150,11 @@ def place_corners(cols: dict, matrix) -> dict:
             continue
         if key[0] == "objn":
             # the normal matrix M₃⁻ᵀ of this instance (object-space normal maps)
-            try:
-                mn = np.linalg.inv(m3).T
-            except np.linalg.LinAlgError:
-                mn = np.zeros((3, 3))
             out[key] = np.broadcast_to(mn.reshape(1, 1, 9), a.shape).astype(np.float32)
             continue
         if key[0] != "tangent":
             continue
-        t = a[..., :3].astype(np.float64) @ m3.T
+        t = a[..., :3].astype(np.float64) @ mn.T
         ln = np.linalg.norm(t, axis=-1, keepdims=True)
         t = np.where(ln > 0, t / np.maximum(ln, 1e-30), 0.0)
         s = -a[..., 3:] if flip else a[..., 3:]

@@ -45,7 +45,11 @@ from native.shading.textures import EXTENSIONS, INTERPOLATIONS, UNASSOCIATE
 
 MAGENTA = (1.0, 0.0, 1.0)
 PRINCIPLED_INPUTS = ("Base Color", "Metallic", "Roughness", "IOR", "Transmission Weight", "Emission Color",
-                     "Emission Strength", "Alpha", "Normal", "Tangent", "Coat Normal")
+                     "Emission Strength", "Alpha", "Normal", "Tangent", "Coat Normal", "Anisotropic",
+                     "Anisotropic Rotation")
+# The anisotropy's inputs: compiled only where they vary (program.O_ANISO: then both are read per
+# hit); constant, they stay the material's (export/material.py, records.Material.glossy_aspect).
+_ANISO_SLOTS = (P.O_ANISO, P.O_ANISO_ROT)
 # The inputs that orient the closure: unlinked, the hit's own normal (Normal), none (Coat Normal),
 # Cycles' default tangent where the lobe is anisotropic (Tangent: radial_tangent about Z).
 _ORIENTING = (P.O_NORMAL, P.O_TANGENT, P.O_COAT_NORMAL)
@@ -794,7 +798,8 @@ def _slot_inputs(kind):
     if kind == "DIFFUSE":
         return {"Color": (P.O_BASE, "Base Color"), "Normal": (P.O_NORMAL, "Normal")}
     if kind == "GLOSSY":
-        return {"Normal": (P.O_NORMAL, "Normal"), "Tangent": (P.O_TANGENT, "Tangent")}
+        return {"Normal": (P.O_NORMAL, "Normal"), "Tangent": (P.O_TANGENT, "Tangent"),
+                "Anisotropy": (P.O_ANISO, "Anisotropy"), "Rotation": (P.O_ANISO_ROT, "Rotation")}
     if kind == "EMISSION":
         return {"Color": (P.O_EMISSION, "Emission Color"), "Strength": (P.O_EMISSION_STRENGTH, "Emission Strength")}
     return {}
@@ -925,9 +930,19 @@ def compile_material(material, images, attrs: Attributes, warnings: list, start=
             except Unsupported as e:
                 v = c.socket_default(sock, w)
                 c.problems.append((e.what, label, v.const))
-            outputs[slot] = v
             if v.known:
                 constants[sock_name] = v.const if w > 1 else v.const[0]
+                if slot in _ANISO_SLOTS:
+                    continue
+            elif slot == P.O_ANISO:               # clamped as Cycles' closures: ANISO_ABSENT stays out of reach
+                v = c.clamp01(v) if kind == "PRINCIPLED" else c.math(
+                    "MINIMUM", c.math("MAXIMUM", v, c.b.const(-0.99)), c.b.const(0.99))
+            outputs[slot] = v
+        if any(s in outputs for s in _ANISO_SLOTS):
+            for sock_name, (slot, label) in _slot_inputs(kind).items():
+                if slot in _ANISO_SLOTS and slot not in outputs:
+                    sock = node.inputs.get(sock_name)
+                    outputs[slot] = c.b.const(float(constants.get(sock_name, sock.default_value if sock else 0.0)))
         # The shader's other inputs (Coat Weight, Specular Tint, ...): constants only.
         slots = _slot_inputs(kind)
         for sock in node.inputs:
@@ -947,8 +962,8 @@ def compile_material(material, images, attrs: Attributes, warnings: list, start=
             else:
                 v = c.socket_default(sock, w)
                 c.problems.append((f"its {sock.name} input varies over the surface, which is only supported "
-                                   "for Base Color, Metallic, Roughness, Emission, Alpha and the normals and "
-                                   "tangent", sock.name, v.const))
+                                   "for Base Color, Metallic, Roughness, Emission, Alpha, the anisotropy and "
+                                   "the normals and tangent", sock.name, v.const))
         if kind == "TRANSPARENT":
             _add_transparent(c, transp, alpha, c.b.const(1.0), (node, ctx))
             outputs[P.O_ALPHA] = c.b.const(0.0)
@@ -957,7 +972,7 @@ def compile_material(material, images, attrs: Attributes, warnings: list, start=
             _add_transparent(c, transp, alpha, c.math("SUBTRACT", c.b.const(1.0), outputs[P.O_ALPHA]), None)
         aniso = node.inputs.get(_ANISOTROPY.get(kind, ""))
         amount = constants.get(aniso.name, aniso.default_value) if aniso is not None and aniso.enabled else 0.0
-        if amount == 0.0:
+        if amount == 0.0 and P.O_ANISO not in outputs:
             outputs.pop(P.O_TANGENT, None)        # isotropic: no tangent is read
         elif P.O_TANGENT not in outputs:
             outputs[P.O_TANGENT] = c.radial_tangent("Z")

@@ -211,17 +211,29 @@ ALPHA_ANISO_MIN = 1e-4
 
 @njit(**_J)
 def orient_lobes(lb, mt, m, n, t, b, tangent):
+    """orient_lobes_at with the row's aspect and rotation."""
+    return orient_lobes_at(lb, mt, m, n, t, b, tangent, (-1.0, 0.0))
+
+
+@njit(**_J)
+def orient_lobes_at(lb, mt, m, n, t, b, tangent, aniso):
     """Lobes lb of material-table row m (set up in the frame t, b, n) with the hit's tangent
     (world, any length): the glossy lobe's α becomes α / aspect along the tangent rotated about n
-    by the row's rotation (turns) and α · aspect along n × it (Blender's Anisotropic and Rotation;
-    records.Material.glossy_aspect). A tangent along n, a mirror or aspect 1 leave lb as it is."""
+    by the rotation (turns) and α · aspect along n × it (Blender's Anisotropic and Rotation;
+    records.Material.glossy_aspect). aniso = (aspect, rotation) of this hit (a textured
+    anisotropy, shading/hit.closure_inputs); aspect < 0: the row's. A tangent along n, a mirror
+    or aspect 1 leave lb as it is."""
     asp = _mg(mt, M_GASP, m)
+    rot = _mg(mt, M_GROT, m)
+    if aniso[0] >= 0.0:
+        asp = aniso[0]
+        rot = aniso[1]
     x = dot(tangent, t)
     y = dot(tangent, b)
     r = math.sqrt(x * x + y * y)
     if asp == 1.0 or lb.g_mirror or not r > 1e-9:
         return lb
-    phi = 2.0 * PI * _mg(mt, M_GROT, m)
+    phi = 2.0 * PI * rot
     c0 = math.cos(phi)
     s0 = math.sin(phi)
     x /= r

@@ -326,7 +326,7 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
             if per_hit[m]:
                 # The material's program at this hit (native/shading/hit.py).
                 u_h = np.float64(S.get1k(key_shader, pix[i], idx[i]))
-                through, row, n, tint_d, tint_s, f0, em, tangent, coat_n = SH.closure_inputs(
+                through, row, n, tint_d, tint_s, f0, em, tangent, coat_n, aniso = SH.closure_inputs(
                     shaders, m, pr, b1[i], b2[i], p, n, ng, (-di[0], -di[1], -di[2]), cam, u_h)
                 if through:
                     if n_tr > 0 and n_tr >= lim[5]:
@@ -373,7 +373,7 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
             wo = (-di[0], -di[1], -di[2])
             if per_hit[m]:
                 lb, cn, cng, ct, cb, wo_l, _ent, _fl = B.setup_coat(row, n, ng, wo, mt, coat_n)
-                lb = B.orient_lobes(lb, mt, row, cn, ct, cb, tangent)
+                lb = B.orient_lobes_at(lb, mt, row, cn, ct, cb, tangent, aniso)
                 lb = shaded.tint_lobes(lb, tint_d, tint_s, f0, shaders[16][row],
                                        shaded.bump_at(n_s, n, ng, wo, cn, ct, cb))
             else:

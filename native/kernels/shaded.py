@@ -14,12 +14,13 @@ from ..shading import hit as SH
 _J = dict(cache=True, nogil=True, error_model="numpy")
 _I = dict(cache=True, nogil=True, error_model="numpy", inline="always")
 
-# A hit's colours and orientation (dt, gt, f0, tangent, coat normal) as TINT_N floats: diffuse
-# tint, glass tint, glossy F0 (−1: the row's), the glossy lobe's tangent and the coat's normal
-# (world, zero: none; bsdf.orient_lobes, setup_coat). Constant materials carry NO_TINT, which
-# leaves the row's lobes as they are.
-NO_TINT = (1.0, 1.0, 1.0, 1.0, 1.0, 1.0, -1.0, -1.0, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-TINT_N = 15
+# A hit's colours and orientation (dt, gt, f0, tangent, coat normal, anisotropy) as TINT_N floats:
+# diffuse tint, glass tint, glossy F0 (−1: the row's), the glossy lobe's tangent and the coat's
+# normal (world, zero: none; bsdf.orient_lobes, setup_coat), the glossy lobe's aspect (−1: the
+# row's) and rotation (hit.closure_inputs). Constant materials carry NO_TINT, which leaves the
+# row's lobes as they are.
+NO_TINT = (1.0, 1.0, 1.0, 1.0, 1.0, 1.0, -1.0, -1.0, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0)
+TINT_N = 17
 
 
 @njit(**_J)
@@ -65,9 +66,10 @@ def material_at(shaders, m, prim, b1, b2, p, n, ng, wo, camera, u):
     set up; emission: the program's, to be added where shaders[15][m] (the material's emission
     varies per hit; its row then emits nothing)."""
     if shaders[5][m]:
-        through, row, nn, dt, gt, f0, em, tg, cn = SH.closure_inputs(shaders, m, prim, b1, b2, p, n, ng, wo, camera, u)
+        through, row, nn, dt, gt, f0, em, tg, cn, an = SH.closure_inputs(shaders, m, prim, b1, b2, p, n, ng, wo,
+                                                                         camera, u)
         return through, row, nn, (dt[0], dt[1], dt[2], gt[0], gt[1], gt[2], f0[0], f0[1], f0[2], tg[0], tg[1], tg[2],
-                                  cn[0], cn[1], cn[2]), em
+                                  cn[0], cn[1], cn[2], an[0], an[1]), em
     return False, m, n, NO_TINT, (0.0, 0.0, 0.0)
 
 
@@ -77,7 +79,7 @@ def lobes_at(shaders, mt, row, n, ng, wo, tint, ns):
     colours and tangent, and shading normal n; ns: the hit's smooth normal (n where there is no
     bump)."""
     lb, cn, cng, ct, cb, wo_l, ent, fl = B.setup_coat(row, n, ng, wo, mt, (tint[12], tint[13], tint[14]))
-    lb = B.orient_lobes(lb, mt, row, cn, ct, cb, (tint[9], tint[10], tint[11]))
+    lb = B.orient_lobes_at(lb, mt, row, cn, ct, cb, (tint[9], tint[10], tint[11]), (tint[15], tint[16]))
     bump = bump_at(ns, n, ng, wo, cn, ct, cb)
     if tint[6] >= 0 or tint[0] != 1.0 or tint[1] != 1.0 or tint[2] != 1.0 or tint[3] != 1.0 or tint[4] != 1.0 \
             or tint[5] != 1.0 or bump[0] >= 0.0:

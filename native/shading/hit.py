@@ -133,7 +133,7 @@ def variants(materials: list, shading: ShadingData | None):
         if kind not in (KIND_PRINCIPLED, KIND_DIFFUSE):
             continue
         moving = set(np.flatnonzero(varies).tolist())
-        if moving <= set(P.GEOMETRIC_OUTPUTS) and moving & {P.O_TANGENT, P.O_COAT_NORMAL}:
+        if moving <= set(P.GEOMETRIC_OUTPUTS) and moving & {P.O_TANGENT, P.O_COAT_NORMAL, P.O_ANISO, P.O_ANISO_ROT}:
             continue                       # only oriented per hit: its own row (rows stay −1)
         white = (1.0, 1.0, 1.0)
         t = min(max(float(const[P.O_TRANSMISSION]), 0.0), 1.0)
@@ -307,10 +307,11 @@ def closure_inputs(sh, m, prim, b1, b2, p, n, ng, wo, camera, u):
     """The closure of material m (varying: sh[5][m]) at one hit; see the module docstring.
 
     Returns (through, row, normal, diffuse_tint (3), glass_tint (3), f0 (3; −1: keep the row's),
-    emission (3), tangent (3), coat normal (3)): through: the ray passes on, its throughput times
-    diffuse_tint (nothing else is meaningful then); row: the material-table row whose lobes to set
-    up; tangent, coat normal: world, not normalised, zero: none (kernels/bsdf.orient_lobes,
-    setup_coat)."""
+    emission (3), tangent (3), coat normal (3), anisotropy (aspect, rotation)): through: the ray
+    passes on, its throughput times diffuse_tint (nothing else is meaningful then); row: the
+    material-table row whose lobes to set up; tangent, coat normal: world, not normalised, zero:
+    none (kernels/bsdf.orient_lobes, setup_coat); anisotropy: the glossy lobe's aspect and
+    rotation at this hit (`aniso_aspect`), aspect −1: the row's."""
     code, init, table, outs, curves, varying, fallback, kinds, rows = sh[0], sh[1], sh[2], sh[3], sh[4], sh[5], \
         sh[6], sh[7], sh[8]
     meta, u8, u16, f32 = sh[9], sh[10], sh[11], sh[12]
@@ -326,7 +327,7 @@ def closure_inputs(sh, m, prim, b1, b2, p, n, ng, wo, camera, u):
         alpha = min(max(out[P.O_ALPHA], 0.0), 1.0)
         if u >= alpha:
             return True, m, n, _through_tint(out, alpha), one, (-1.0, -1.0, -1.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), \
-                (0.0, 0.0, 0.0)
+                (0.0, 0.0, 0.0), (-1.0, 0.0)
         u = u / alpha if alpha > 0 else 0.0
         if kinds[m] != KIND_MIX:
             break
@@ -347,6 +348,9 @@ def closure_inputs(sh, m, prim, b1, b2, p, n, ng, wo, camera, u):
     normal = (nn[0] / ln, nn[1] / ln, nn[2] / ln) if ln > 0.5 else n
     tangent = (out[P.O_TANGENT], out[P.O_TANGENT + 1], out[P.O_TANGENT + 2])
     coat_n = (out[P.O_COAT_NORMAL], out[P.O_COAT_NORMAL + 1], out[P.O_COAT_NORMAL + 2])
+    aniso = (-1.0, 0.0)
+    if out[P.O_ANISO] > P.ANISO_ABSENT:
+        aniso = (aniso_aspect(kind, out[P.O_ANISO]), out[P.O_ANISO_ROT])
     row = m
     dt = one
     gt = one
@@ -373,7 +377,21 @@ def closure_inputs(sh, m, prim, b1, b2, p, n, ng, wo, camera, u):
         else:
             dt = base
             gt = (math.sqrt(min(base[0], 1.0)), math.sqrt(min(base[1], 1.0)), math.sqrt(min(base[2], 1.0)))
-    return False, row, normal, dt, gt, f0, em, tangent, coat_n
+    return False, row, normal, dt, gt, f0, em, tangent, coat_n, aniso
+
+
+@njit(**_J)
+def aniso_aspect(kind, a):
+    """The glossy lobe's aspect (records.Material.glossy_aspect) of Blender's anisotropy a, as
+    the exporter maps a constant one (gistyle_addon/export/material.py): Principled Anisotropic
+    √(1 − 0.9 a), a in [0, 1]; Glossy Anisotropy (clamped to ±0.99, |a| ≤ 1e-4 isotropic as
+    Cycles' svm closure) 1 / (1 − a) for a > 0, 1 + a below."""
+    if kind == KIND_GLOSSY:
+        a = min(max(a, -0.99), 0.99)
+        if abs(a) <= 1e-4:
+            return 1.0
+        return 1.0 / (1.0 - a) if a > 0.0 else 1.0 + a
+    return math.sqrt(1.0 - 0.9 * min(max(a, 0.0), 1.0))
 
 
 @njit(**_J)

@@ -5,9 +5,13 @@
 SPEC_JSON: {"world": [r, g, b], "sun": [strength, angle about x, angle about y] (optional, radians,
 Blender's sun angle 0), "spheres": [material, ...]}, a material being
 {"node": "GLOSSY" | "GLASS" | "PRINCIPLED" | "DIFFUSE" | "SHEEN", "distribution": "MULTI_GGX" | "GGX", "color": [r, g, b],
-"roughness": x, "ior": x, "metallic": x, "specular_tint": [r, g, b], "diffuse_roughness": x,
+"roughness": x, "ior": x, "metallic": x, "transmission": x, "specular_tint": [r, g, b], "diffuse_roughness": x,
 "coat": [weight, roughness, IOR, [r, g, b] tint], "sheen": [weight, roughness, [r, g, b] tint],
 "anisotropic": [amount, rotation] (Principled's Anisotropic, Anisotropic Rotation; Tangent unlinked),
+"anisotropic_generated": [k0, k1] (Anisotropic = Generated z, Anisotropic Rotation = k0 + k1 ·
+Generated x: a Texture Coordinate and a Separate XYZ drive them per hit),
+"tangent_uv": true (a Tangent node, UV Map of the default UV map, into the Principled's Tangent),
+"scale": [sx, sy, sz] (the sphere object's scale),
 "coat_normal_map": [strength, [r, g, b]] (a tangent-space Normal Map of that constant colour, UV
 map "", into Coat Normal)}
 (absent keys: Blender's
@@ -41,7 +45,7 @@ def material(spec, i):
     if "color" in spec:
         node.inputs[col].default_value = (*spec["color"], 1.0)
     for key, name in (("roughness", "Roughness"), ("ior", "IOR"), ("metallic", "Metallic"),
-                      ("diffuse_roughness", "Diffuse Roughness")):
+                      ("diffuse_roughness", "Diffuse Roughness"), ("transmission", "Transmission Weight")):
         if key in spec:
             node.inputs[name].default_value = spec[key]
     if "coat" in spec:
@@ -57,6 +61,22 @@ def material(spec, i):
         node.inputs["Sheen Tint"].default_value = (*tint, 1.0)
     if "anisotropic" in spec:
         node.inputs["Anisotropic"].default_value, node.inputs["Anisotropic Rotation"].default_value = spec["anisotropic"]
+    if "anisotropic_generated" in spec:
+        k0, k1 = spec["anisotropic_generated"]
+        tc = nt.nodes.new("ShaderNodeTexCoord")
+        sep = nt.nodes.new("ShaderNodeSeparateXYZ")
+        nt.links.new(tc.outputs["Generated"], sep.inputs["Vector"])
+        nt.links.new(sep.outputs["Z"], node.inputs["Anisotropic"])
+        rot = nt.nodes.new("ShaderNodeMath")
+        rot.operation = "MULTIPLY_ADD"
+        nt.links.new(sep.outputs["X"], rot.inputs[0])
+        rot.inputs[1].default_value, rot.inputs[2].default_value = k1, k0
+        nt.links.new(rot.outputs["Value"], node.inputs["Anisotropic Rotation"])
+    if spec.get("tangent_uv"):
+        tn = nt.nodes.new("ShaderNodeTangent")
+        tn.direction_type = "UV_MAP"
+        tn.uv_map = "UVMap"
+        nt.links.new(tn.outputs["Tangent"], node.inputs["Tangent"])
     if "coat_normal_map" in spec:
         strength, col = spec["coat_normal_map"]
         nm = nt.nodes.new("ShaderNodeNormalMap")
@@ -89,6 +109,8 @@ def main(out, spec):
         bpy.ops.mesh.primitive_uv_sphere_add(segments=64, ring_count=32, radius=1.0,
                                              location=(3.0 * (i - (K - 1) / 2), 0.0, 0.0))
         ob = bpy.context.object
+        if "scale" in s:
+            ob.scale = s["scale"]
         bpy.ops.object.shade_smooth()
         ob.data.materials.append(material(s, i))
     cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
