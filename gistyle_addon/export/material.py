@@ -30,7 +30,9 @@ and how each maps onto the lobe slots of native.scene.Material:
                                    coat_tint (over every other lobe; its Coat Normal per hit)
                      anisotropy:   glossy_aspect = √(1 − 0.9 Anisotropic), glossy_rotation =
                                    Anisotropic Rotation (Cycles' Principled); the Tangent per hit
-                                   (shader_graph.py: unlinked, Cycles' radial tangent about Z)
+                                   (shader_graph.py: unlinked, Cycles' radial tangent about Z);
+                                   textured, both per hit (program.O_ANISO); the transmission
+                                   stays isotropic (Cycles' closure.h)
                      sheen:        sheen = Sheen Weight × Sheen Tint, sheen_roughness = Sheen
                                    Roughness, the top layer (over the coat)
                      Every lobe takes the node's distribution (Multiscatter GGX or GGX).
