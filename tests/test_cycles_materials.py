@@ -140,8 +140,11 @@ def test_furnace_dielectric_matches_cycles(glass_row):
     render), and that E matches ours to 1e-4 at roughness 0.75 (μ = 0.1, 0.3, 0.6, 0.9). What
     differs is Cycles' single-scattering rough glass render near normal incidence: 0.912 at μ = 0.9
     where the integral of the same BSDF (and our render, and Cycles' own table) is 0.949, so
-    Cycles' white Multiscatter glass plane renders 0.962, not 1. This test keeps the roughnesses
-    where both renderers agree, and checks that ours keeps the energy at all five."""
+    Cycles' white Multiscatter glass plane renders 0.962, not 1; seen from inside (IOR 1/1.5)
+    Cycles also divides by a larger E than its table holds below μ ≈ 0.6 (0.78 against 0.66 at
+    μ = 0.1), so it loses 3–16 % per grazing internal interaction (docs/materials.md,
+    tools/glass_plane_albedo.py). Not the bounce limit: at 64 the gap is the same. This test keeps
+    the roughnesses where both renderers agree, and checks that ours keeps the energy at all five."""
     mo, mc = assert_row(glass_row, "dielectric furnace", within=slice(0, 3))
     # Below 1 only by the paths the bounce limit (16) cuts: rays trapped by total internal
     # reflection (most at roughness 0.3: 0.988, and 0.986 in Cycles).
