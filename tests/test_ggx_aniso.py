@@ -252,13 +252,12 @@ def cycles_rows(tmp_path_factory):
     transmission rows (Anisotropic 0, 0.9) at seed 0 × TRANSMISSION_SPP, written by one
     tests/bpy_scripts/sphere_row.py process, exported by one (tests/export_batch.py) and rendered
     by one Cycles process."""
-    import dataclasses
+    import concurrent.futures
     import json
     import os
     import subprocess
     import sys
 
-    from native import Scene, Settings, render
     from tests.cycles_ref import render_cycles_batch
     from tests.export_batch import export_files
 
@@ -272,18 +271,25 @@ def cycles_rows(tmp_path_factory):
                    + [a for k, (spec, _, _) in specs.items() for a in (blends[k], json.dumps(spec))],
                    check=True, capture_output=True, timeout=600)
     log = export_files([(blends[k], outs[k]) for k in specs])
-    cyc = render_cycles_batch([dict(blend_path=blends[k], width=PX * len(spec["spheres"]), height=PX, samples=spp,
-                                    seeds=seeds, **BOUNCES) for k, (spec, seeds, spp) in specs.items()])
-    st = Settings(method="PT", filter_type="BOX", max_bounces=BOUNCES["max_bounces"],
+    with concurrent.futures.ThreadPoolExecutor(1) as pool:      # Cycles' process renders while PT does
+        cyc = pool.submit(render_cycles_batch, [dict(blend_path=blends[k], width=PX * len(spec["spheres"]), height=PX,
+                                                     samples=spp, seeds=seeds, **BOUNCES)
+                                                for k, (spec, seeds, spp) in specs.items()])
+        ours = {k: _render_ours(outs[k], seeds, spp) for k, (spec, seeds, spp) in specs.items()}
+        cyc = cyc.result()
+    return {k: (ours[k], np.stack([im.astype(np.float64) for im, _ in c]), log) for k, c in zip(specs, cyc)}
+
+
+def _render_ours(path, seeds, spp):
+    """(len(seeds), H, W, 3) float64 PT images of the scene file at `path`, BOUNCES, box filter."""
+    import dataclasses
+
+    from native import Scene, Settings, render
+    scene = Scene.load(path)
+    st = Settings(method="PT", samples=spp, filter_type="BOX", max_bounces=BOUNCES["max_bounces"],
                   diffuse_bounces=BOUNCES["diffuse"], glossy_bounces=BOUNCES["glossy"],
                   transmission_bounces=BOUNCES["transmission"])
-    out = {}
-    for (k, (spec, seeds, spp)), c in zip(specs.items(), cyc):
-        scene = Scene.load(outs[k])
-        ours = np.stack([render(scene, dataclasses.replace(st, samples=spp, seed=r)).rgb.astype(np.float64)
-                         for r in seeds])
-        out[k] = ours, np.stack([im.astype(np.float64) for im, _ in c]), log
-    return out
+    return np.stack([render(scene, dataclasses.replace(st, seed=r)).rgb.astype(np.float64) for r in seeds])
 
 
 def test_anisotropic_principled_and_coat_normal_match_cycles(cycles_rows):
