@@ -4,7 +4,8 @@
 
 Each pair is what `python -m gistyle_addon.export.to_file BLEND OUT [flags]` makes (its `main`
 per pair, the flags shared), in one subprocess: one start of bpy instead of one per file.
-Raises RuntimeError with the exporter's messages when any export fails.
+Returns the exporter's messages (its stderr: warnings name their material); raises RuntimeError
+with them when any export fails.
 """
 from __future__ import annotations
 
@@ -20,14 +21,15 @@ _CODE = ("import sys\nfrom gistyle_addon.command import run\nfrom gistyle_addon.
          "run(body, sys.argv[1:])\n")
 
 
-def export_files(pairs, *flags, timeout=600) -> None:
-    """Export every (blend, out) of `pairs` with to_file's `flags`, in one process."""
+def export_files(pairs, *flags, timeout=600) -> str:
+    """Export every (blend, out) of `pairs` with to_file's `flags`, in one process; its stderr."""
     pairs = [(os.fspath(b), os.fspath(o)) for b, o in pairs]
     if not pairs:
-        return
+        return ""
     proc = subprocess.run([sys.executable, "-c", _CODE, str(len(flags)), *map(str, flags)]
                           + [a for pair in pairs for a in pair], cwd=REPO, capture_output=True, text=True,
                           timeout=timeout)
     if proc.returncode != 0:
         raise RuntimeError(f"export of {[b for b, _ in pairs]} failed (exit {proc.returncode}):\n"
                            f"{proc.stdout[-2000:]}\n{proc.stderr[-2000:]}")
+    return proc.stderr

@@ -10,6 +10,7 @@ the two replicate sets must stay below T_CRIT at ≥ 99 % of the inner pixels (T
 p = 0.001 at the smallest Welch df, REPS − 1 = 5; under equal means about 0.6 % of the pixels
 exceed it).
 """
+import concurrent.futures
 import dataclasses
 import json
 import math
@@ -21,7 +22,8 @@ import numpy as np
 import pytest
 
 from native import Scene, Settings, render
-from tests.cycles_ref import render_cycles, render_cycles_seeds
+from tests.cycles_ref import render_cycles_batch
+from tests.export_batch import export_files
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.dirname(HERE)
@@ -42,7 +44,8 @@ ROWS = {
     "textures": ["image_linear_repeat", "image_closest_extend", "image_cubic_mirror", "checker_mix_math",
                  "colour_ops", "vertex_colour_group", "vector_math_clamp", "normal_map_object", "normal_inward",
                  "bump_procedural"],
-    "shading": ["image_clip_alpha", "normal_map_metal_rough", "emission_transparent"],
+    # image alpha, a tangent-space normal map on metal, an emission texture, a Sheen BSDF node (Microfiber)
+    "shading": ["image_clip_alpha", "normal_map_metal_rough", "emission_transparent", "sheen_bsdf"],
     # transparent shadows (occluders in front of their planes), an image sequence, a Mix Shader of
     # two shaders with a varying factor, Holdout
     "transparency": ["alpha_shadow", "transparent_bsdf_shadow", "image_sequence", "mix_shader_varying",
@@ -50,17 +53,10 @@ ROWS = {
 }
 
 
-def node_row(tmp_path, planes, world=(0.4, 0.4, 0.4), sun=3.0):
-    blend = str(tmp_path / "row.blend")
-    spec = {"world": list(world), "sun": sun, "planes": planes}
-    subprocess.run([sys.executable, os.path.join(HERE, "bpy_scripts", "node_row.py"), blend, json.dumps(spec)],
-                   check=True, capture_output=True, timeout=600)
-    out = str(tmp_path / "row.npz")
-    proc = subprocess.run([sys.executable, "-m", "gistyle_addon.export.to_file", blend, out], cwd=REPO,
-                          capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    assert "warning" not in proc.stderr, proc.stderr     # every node of these rows is supported
-    return blend, Scene.load(out)
+def _selected(request, test, param):
+    """The values of `param` of this module's selected `test` items (the fixtures below make only those)."""
+    return sorted({it.callspec.params[param] for it in request.session.items
+                   if getattr(it, "module", None) is request.module and getattr(it, "originalname", None) == test})
 
 
 def settings(spp, seed=0):
@@ -69,16 +65,46 @@ def settings(spp, seed=0):
                     transmission_bounces=BOUNCES["transmission"])
 
 
+def _ours_and_cycles(jobs):
+    """{name: (ours, Cycles)}: (R, H, W, 3) float64 replicates of each job {name: (blend, scene file,
+    W, H, spp, our seeds, Cycles' seeds)}; Cycles renders every job in one process (a thread) while
+    PT renders."""
+    with concurrent.futures.ThreadPoolExecutor(1) as pool:
+        cycles = pool.submit(render_cycles_batch, [dict(blend_path=blend, width=W, height=H, samples=spp,
+                                                        seeds=cseeds, **BOUNCES)
+                                                   for blend, _, W, H, spp, _, cseeds in jobs.values()])
+        ours = {}
+        for name, (_, npz, W, H, spp, seeds, _) in jobs.items():
+            scene = Scene.load(npz)
+            ours[name] = np.stack([render(scene, settings(spp, r)).rgb.astype(np.float64) for r in seeds])
+        cycles = cycles.result()
+    return {name: (ours[name], np.stack([im.astype(np.float64) for im, _ in cyc]))
+            for name, cyc in zip(jobs, cycles)}
+
+
+@pytest.fixture(scope="module")
+def node_rows(request, tmp_path_factory):
+    """{row: (ours, Cycles, the exporter's messages)} for the selected rows of ROWS: one bpy process
+    writes every row's .blend (tests/bpy_scripts/node_row.py), one exports them all, one renders them
+    with Cycles (REPS seeds each)."""
+    rows = _selected(request, "test_nodes_match_cycles", "row")
+    tmp = tmp_path_factory.mktemp("rows")
+    blends = {row: str(tmp / f"{row}.blend") for row in rows}
+    spec = lambda row: {"world": [0.4, 0.4, 0.4], "sun": 3.0, "planes": ROWS[row]}  # noqa: E731
+    subprocess.run([sys.executable, os.path.join(HERE, "bpy_scripts", "node_row.py")]
+                   + [a for row in rows for a in (blends[row], json.dumps(spec(row)))],
+                   check=True, capture_output=True, timeout=600)
+    log = export_files([(blends[row], blends[row][:-6] + ".npz") for row in rows])
+    renders = _ours_and_cycles({row: (blends[row], blends[row][:-6] + ".npz", PX * len(ROWS[row]), PX,
+                                      ROW_SPP.get(row, SPP), range(REPS), range(REPS)) for row in rows})
+    return {row: renders[row] + (log,) for row in rows}
+
+
 @pytest.mark.parametrize("row", sorted(ROWS))
-def test_nodes_match_cycles(tmp_path, row):
+def test_nodes_match_cycles(node_rows, row):
     planes = ROWS[row]
-    K = len(planes)
-    blend, scene = node_row(tmp_path, planes)
-    spp = ROW_SPP.get(row, SPP)
-    ours = np.stack([render(scene, settings(spp, r)).rgb.astype(np.float64) for r in range(REPS)])
-    # one Blender process renders every seed (render_cycles_seeds; the cache keys are render_cycles')
-    cyc = np.stack([img.astype(np.float64) for img, _ in render_cycles_seeds(blend, PX * K, PX, spp, range(REPS),
-                                                                             **BOUNCES)])
+    ours, cyc, log = node_rows[row]
+    assert "warning" not in log, log     # every node of these rows is supported
     y, x = np.mgrid[0:PX, 0:PX] + 0.5
     inner = (abs(x - PX / 2) < 12) & (abs(y - PX / 2) < 12)
     fails = []
@@ -101,15 +127,20 @@ def test_nodes_match_cycles(tmp_path, row):
 # file: (width, height, seeds, spp per seed) for each renderer. The files' cameras are 16:9.
 # damaged_helmet's visor reflects its 1000 W point light as a highlight far smaller than a pixel:
 # a few samples per pixel land on it, and its channel means need 4 seeds × 256 spp at 96 × 96 for
-# their standard error to fall below 1 % (at 64 × 36 it is 2.9 %).
-RW_FILES = {"damaged_helmet": (96, 96, 4, 256), "node_groups": (48, 27, 2, 64), "collection_instances": (48, 27, 2, 64),
+# their standard error to fall below 1 % (at 64 × 36 it is 2.9 %); its block noise (block_errors)
+# needs more: RW_CYCLES_SEEDS.
+RW_FILES = {"damaged_helmet": (96, 96, 8, 256), "node_groups": (48, 27, 2, 64), "collection_instances": (48, 27, 2, 64),
             "gn_nested_instances": (48, 27, 2, 64), "19_sheen": (48, 27, 2, 64),
             "10_custom_normals_with_modifier": (48, 27, 2, 64)}
+# Cycles' seeds where they differ from ours. damaged_helmet: Cycles' estimate of the block of the
+# visor's highlight (block (8, 16)) spreads 3.7 × as much as ours between seeds (s.d. 0.40 over 24
+# seeds of 256 spp, ours 0.11), and over all blocks its per-seed variance is 3.4 × ours: with 4 + 4
+# seeds that block's +11 % was Cycles' noise (its seeds 0-3 average 5.40 there, 24 seeds 5.83, 2 ×
+# 4096 spp 6.11; ours 5.98), the noise part 0.15. 8 + 48 seeds bring the noise part to ≈ 0.08
+# (docs/shader-nodes.md). Cycles' 48 × ≈ 10 s are made once (cached).
+RW_CYCLES_SEEDS = {"damaged_helmet": 48}
 RW_KNOWN = {
     # Measured; docs/shader-nodes.md, "The real files".
-    "damaged_helmet": "its visor highlight, one block 11 % brighter than Cycles' in every seed (measured: "
-                      "systematic block rRMSE 0.39, noise 0.15); with Metallic 0 it agrees; not the roughness "
-                      "bins (137 instead of 17: the block unchanged, docs/shader-nodes.md)",
     "19_sheen": "its Sheen BSDF nodes (Ashikhmin) render as Microfiber, their textured Color and Roughness as "
                 "constants (the exporter says so)"}
 
@@ -122,16 +153,15 @@ def _blocks(x):
 
 
 def block_errors(ours, cyc):
-    """ours, cyc: (R, H, W, 3) seed replicates. Returns (raw, systematic, noise): the relative
+    """ours, cyc: (R_A, H, W, 3), (R_B, H, W, 3) seed replicates. Returns (raw, systematic, noise): the relative
     RMSE of the 4 × 4 block means of the seed-averaged images; the same with the noise removed,
     √(max(0, mean_b[(Ā_b − B̄_b)² − s²_A,b / R − s²_B,b / R])) / mean(B̄) (s² the seeds' variance
     of each block and channel: E[(Ā − B̄)²] = (the systematic difference)² + Var Ā + Var B̄, so
     this estimates the systematic part without bias); and the noise part √(mean_b[s²_A/R + s²_B/R]) / mean(B̄)."""
     A, B = _blocks(ours), _blocks(cyc)
-    R = len(A)
     mu = B.mean()
     d2 = (A.mean(axis=0) - B.mean(axis=0)) ** 2
-    v = A.var(axis=0, ddof=1) / R + B.var(axis=0, ddof=1) / len(B)
+    v = A.var(axis=0, ddof=1) / len(A) + B.var(axis=0, ddof=1) / len(B)
     return (float(np.sqrt(d2.mean()) / mu), float(np.sqrt(max(0.0, (d2 - v).mean())) / mu),
             float(np.sqrt(v.mean()) / mu))
 
@@ -164,26 +194,40 @@ def _realworld_blend(name, tmp_path):
     return out
 
 
+@pytest.fixture(scope="module")
+def realworld(request, tmp_path_factory):
+    """{file: (ours, Cycles)} for the selected files of RW_FILES that are beside this checkout: one
+    export process per image size (to_file --width --height), one Cycles process for all."""
+    tmp = tmp_path_factory.mktemp("realworld")
+    blends = {}
+    for name in _selected(request, "test_realworld_matches_cycles", "name"):
+        try:
+            blends[name] = _realworld_blend(name, tmp)
+        except pytest.skip.Exception:
+            pass
+    npz = {name: str(tmp / f"{name}.npz") for name in blends}
+    for W, H in sorted({RW_FILES[name][:2] for name in blends}):
+        export_files([(blends[n], npz[n]) for n in blends if RW_FILES[n][:2] == (W, H)], "--width", str(W),
+                     "--height", str(H), timeout=900)
+    return _ours_and_cycles({name: (blends[name], npz[name], *RW_FILES[name][:2], RW_FILES[name][3],
+                                    range(RW_FILES[name][2]), range(RW_CYCLES_SEEDS.get(name, RW_FILES[name][2])))
+                             for name in blends})
+
+
 @pytest.mark.parametrize("name", sorted(RW_FILES))
-def test_realworld_matches_cycles(tmp_path, name):
-    """RW_FILES[name]'s size, seeds (0, 1, ...) and spp for each renderer, box filter, bounces
-    8/4/4/8: channel means within 2 % (the standard error of the difference, from the seeds,
+def test_realworld_matches_cycles(realworld, tmp_path, name):
+    """RW_FILES[name]'s size, seeds (0, 1, ...) and spp for each renderer (RW_CYCLES_SEEDS: more
+    seeds of Cycles), box filter, bounces 8/4/4/8: channel means within 2 % (the standard error of the difference, from the seeds,
     below 1 %: a fixed-seed test that noise alone fails about once in 20 when the means agree);
     the relative RMSE of 4 × 4 block means at most 0.1 once the seeds' noise is removed
     (block_errors: the systematic part), where the noise part is below 0.1 (else the test cannot
     decide: it fails). RW_KNOWN: the files that do not match yet (expected failures, and why)."""
-    blend = _realworld_blend(name, tmp_path)
-    W, H, reps, spp = RW_FILES[name]
-    out = str(tmp_path / "s.npz")
-    proc = subprocess.run([sys.executable, "-m", "gistyle_addon.export.to_file", blend, out, "--width", str(W),
-                           "--height", str(H)], cwd=REPO, capture_output=True, text=True, timeout=900)
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    scene = Scene.load(out)
-    ours = np.stack([render(scene, settings(spp, r)).rgb.astype(np.float64) for r in range(reps)])
-    cyc = np.stack([img.astype(np.float64) for img, _info in
-                    render_cycles_seeds(blend, W, H, spp, range(reps), **BOUNCES)])
+    if name not in realworld:
+        _realworld_blend(name, tmp_path)            # skips, saying which file is not there
+    ours, cyc = realworld[name]
     mo, mc = ours.mean(axis=(0, 1, 2)), cyc.mean(axis=(0, 1, 2))
-    se = np.sqrt(ours.mean(axis=(1, 2)).var(axis=0, ddof=1) / reps + cyc.mean(axis=(1, 2)).var(axis=0, ddof=1) / reps)
+    se = np.sqrt(ours.mean(axis=(1, 2)).var(axis=0, ddof=1) / len(ours)
+                 + cyc.mean(axis=(1, 2)).var(axis=0, ddof=1) / len(cyc))
     raw, sys_err, noise = block_errors(ours, cyc)
     report = (f"{name}: ours {np.round(mo, 5).tolist()} Cycles {np.round(mc, 5).tolist()} se {np.round(se / mc, 4)}; "
               f"block rRMSE {raw:.3f}, systematic {sys_err:.3f}, noise {noise:.3f}")

@@ -1,8 +1,8 @@
 """Write a .blend of a row of textured planes, one node setup each, for PT against Cycles.
 
-    python node_row.py OUT.blend SPEC_JSON
+    python node_row.py OUT.blend SPEC_JSON [OUT2.blend SPEC2_JSON ...]
 
-SPEC_JSON: {"world": [r, g, b], "sun": strength (optional; a sun from the camera's upper left),
+(several rows in one process: one start of bpy.) SPEC_JSON: {"world": [r, g, b], "sun": strength (optional; a sun from the camera's upper left),
 "planes": [recipe name, ...]}. Plane k (2 × 2, UVs 0..1, facing the camera) sits at
 x = 2.2 (k − (K − 1)/2); an orthographic camera looks down +y with ortho scale 2.2 K, so plane k
 covers the middle 2/2.2 of the k-th square of a K : 1 image. Images are made here from a fixed
@@ -472,12 +472,27 @@ def transparent_bsdf_shadow():
     return _textured("transparent_bsdf_shadow", 11), lambda ob: _quad("tr_occ", ob, occ, -0.35, -0.3, 0.9)
 
 
+def sheen_bsdf():
+    """Sheen BSDF alone (Microfiber, constant Color and Roughness): the plane is lit by the world and the
+    sun at an angle (a Sheen BSDF facing the camera shows its off-specular part)."""
+    m = bpy.data.materials.new("sheen_bsdf")
+    m.use_nodes = True
+    nt = m.node_tree
+    nt.nodes.remove(nt.nodes["Principled BSDF"])
+    sh = nt.nodes.new("ShaderNodeBsdfSheen")
+    sh.distribution = "MICROFIBER"
+    sh.inputs["Color"].default_value = (0.9, 0.6, 0.3, 1)
+    sh.inputs["Roughness"].default_value = 0.5
+    nt.links.new(sh.outputs[0], nt.nodes["Material Output"].inputs["Surface"])
+    return m
+
+
 RECIPES = {f.__name__: f for f in (image_linear_repeat, image_closest_extend, image_cubic_mirror, image_clip_alpha,
                                    checker_mix_math, colour_ops, vertex_colour_group, normal_map_metal_rough,
                                    emission_transparent, vector_math_clamp, alpha_shadow,
                                    transparent_bsdf_shadow, normal_map_object, image_sequence,
                                    mix_shader_varying, holdout_mix, bump_procedural,
-                                   normal_inward)}
+                                   normal_inward, sheen_bsdf)}
 
 
 def _plane(k, K):
@@ -529,6 +544,7 @@ def main(out, spec):
     bpy.ops.wm.save_as_mainfile(filepath=os.path.abspath(out))
 
 
-main(sys.argv[1], json.loads(sys.argv[2]))
+for _out, _spec in zip(sys.argv[1::2], sys.argv[2::2]):
+    main(_out, json.loads(_spec))
 sys.stdout.flush()
 os._exit(0)
