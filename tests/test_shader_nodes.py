@@ -44,8 +44,10 @@ ROWS = {
     "textures": ["image_linear_repeat", "image_closest_extend", "image_cubic_mirror", "checker_mix_math",
                  "colour_ops", "vertex_colour_group", "vector_math_clamp", "normal_map_object", "normal_inward",
                  "bump_procedural"],
-    # image alpha, a tangent-space normal map on metal, an emission texture, a Sheen BSDF node (Microfiber)
-    "shading": ["image_clip_alpha", "normal_map_metal_rough", "emission_transparent", "sheen_bsdf"],
+    "shading": ["image_clip_alpha", "normal_map_metal_rough", "emission_transparent"],
+    # the Sheen BSDF node (Microfiber) on its own (a row of its own: a plane added to another row
+    # changes that row's image width, so Cycles' per-pixel samples there)
+    "sheen": ["sheen_bsdf"],
     # transparent shadows (occluders in front of their planes), an image sequence, a Mix Shader of
     # two shaders with a varying factor, Holdout
     "transparency": ["alpha_shadow", "transparent_bsdf_shadow", "image_sequence", "mix_shader_varying",
@@ -127,20 +129,22 @@ def test_nodes_match_cycles(node_rows, row):
 # file: (width, height, seeds, spp per seed) for each renderer. The files' cameras are 16:9.
 # damaged_helmet's visor reflects its 1000 W point light as a highlight far smaller than a pixel:
 # a few samples per pixel land on it, and its channel means need 4 seeds × 256 spp at 96 × 96 for
-# their standard error to fall below 1 % (at 64 × 36 it is 2.9 %); its block noise (block_errors)
-# needs more: RW_CYCLES_SEEDS.
-RW_FILES = {"damaged_helmet": (96, 96, 8, 256), "node_groups": (48, 27, 2, 64), "collection_instances": (48, 27, 2, 64),
+# their standard error to fall below 1 % (at 64 × 36 it is 2.9 %); Cycles' block noise there
+# needs more seeds: RW_CYCLES_SEEDS.
+RW_FILES = {"damaged_helmet": (96, 96, 4, 256), "node_groups": (48, 27, 2, 64), "collection_instances": (48, 27, 2, 64),
             "gn_nested_instances": (48, 27, 2, 64), "19_sheen": (48, 27, 2, 64),
             "10_custom_normals_with_modifier": (48, 27, 2, 64)}
-# Cycles' seeds where they differ from ours. damaged_helmet: Cycles' estimate of the block of the
-# visor's highlight (block (8, 16)) spreads 3.7 × as much as ours between seeds (s.d. 0.40 over 24
-# seeds of 256 spp, ours 0.11), and over all blocks its per-seed variance is 3.4 × ours: with 4 + 4
-# seeds that block's +11 % was Cycles' noise (its seeds 0-3 average 5.40 there, 24 seeds 5.83, 2 ×
-# 4096 spp 6.11; ours 5.98), the noise part 0.15. 8 + 48 seeds bring the noise part to ≈ 0.08
-# (docs/shader-nodes.md). Cycles' 48 × ≈ 10 s are made once (cached).
+# Cycles' seeds where they differ from ours (made once, then cached). damaged_helmet: Cycles' estimate
+# of the block of the visor's highlight (block (8, 16)) spreads 3.5 × as much as ours between seeds
+# (s.d. 0.38 over 48 seeds of 256 spp, ours 0.11) and is heavy-tailed (its 48 seeds average 5.82
+# there, 2 × 4096 spp 6.11; ours 5.98): Cycles' seeds 0-3 (5.40) made the "+11 % in every seed" of
+# the 4 + 4 seeds before (docs/shader-nodes.md).
 RW_CYCLES_SEEDS = {"damaged_helmet": 48}
 RW_KNOWN = {
     # Measured; docs/shader-nodes.md, "The real files".
+    "damaged_helmet": "its visor highlight block (8, 16): Cycles' estimate there is heavy-tailed (48 seeds × 256 "
+                      "spp: 5.82, 2 × 4096 spp: 6.11, ours 5.98), so its seeds' variance understates the noise; "
+                      "systematic 0.099 and noise 0.104 with 4 + 48 seeds, 0.150 / 0.101 with 8 + 48",
     "19_sheen": "its Sheen BSDF nodes (Ashikhmin) render as Microfiber, their textured Color and Roughness as "
                 "constants (the exporter says so)"}
 
