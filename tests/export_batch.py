@@ -4,7 +4,8 @@
 
 Each pair is what `python -m gistyle_addon.export.to_file BLEND OUT [flags]` makes (its `main`
 per pair, the flags shared), in one subprocess: one start of bpy instead of one per file.
-Raises RuntimeError with the exporter's messages when any export fails.
+Returns the exporter's messages (its stderr: warnings name their material); raises RuntimeError
+with them when any export fails.
 """
 from __future__ import annotations
 
