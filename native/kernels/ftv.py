@@ -49,9 +49,13 @@ Vertices = namedtuple("Vertices", ["p", "n", "ng", "wo", "mat", "cnt", "pix", "i
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _r15(a, i):
+def _tint_at(a, i):
+    """Row i of a (K, TINT_N) tint array as the tuple lobes_at takes (NO_TINT's layout)."""
     return (a[i, 0], a[i, 1], a[i, 2], a[i, 3], a[i, 4], a[i, 5], a[i, 6], a[i, 7], a[i, 8], a[i, 9], a[i, 10],
-            a[i, 11], a[i, 12], a[i, 13], a[i, 14])
+            a[i, 11], a[i, 12], a[i, 13], a[i, 14], a[i, 15], a[i, 16])
+
+
+assert TINT_N == 17, "_tint_at spells out TINT_N values"
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -198,7 +202,7 @@ def vertex_scatter(ctr, chunk, nrows, k, seed, first, scene, verts, out):
             # (the vertex keeps its shading normal only: its sheen goes without the bump term)
             vn_i = _r3(vn, i)
             lb0, cn, cng, ct, cb, wo_l, _ent, _fl = lobes_at(shaders, mt, mat[i], vn_i, _r3(vng, i), _r3(vwo, i),
-                                                             _r15(tint, i), vn_i)
+                                                             _tint_at(tint, i), vn_i)
             lb = specular_part(lb0)
             P = pix[i]
             I = index[i]
