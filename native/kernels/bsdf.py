@@ -248,7 +248,7 @@ def _from_tangent(v, c, s):
     return (c * v[0] - s * v[1], s * v[0] + c * v[1], v[2])
 
 
-@njit(**_J)
+@njit(**_I)
 def glossy_F(lb, cos_h):
     """Glossy lobe colour × Fresnel at a microfacet cosine cos_h, × the Multiscatter factor."""
     if lb.g_fres == FRESNEL_CONDUCTOR:
@@ -261,11 +261,15 @@ def glossy_F(lb, cos_h):
     return (F[0] * lb.g_ms[0] * lb.base_w[0], F[1] * lb.g_ms[1] * lb.base_w[1], F[2] * lb.g_ms[2] * lb.base_w[2])
 
 
-
-
 @njit(**_F)
 def eval_local(lb, wo_l, wi_l):
     """f (3-tuple, no cosine) and pdf of the non-delta lobes for local wi (bsdfs.Closure.eval_local)."""
+    return _eval_local(lb, wo_l, wi_l)
+
+
+# eval_world and sample inline the lobes' evaluation: numba passes Lobes (~60 scalars) by value.
+@njit(**_I)
+def _eval_local(lb, wo_l, wi_l):
     ci = wi_l[2]
     co = wo_l[2]
     refl = ci > 0
@@ -360,11 +364,11 @@ def eval_local(lb, wo_l, wi_l):
     return (f0, f1, f2), pdf
 
 
-@njit(**_F)
+@njit(**_I)
 def eval_world(lb, n, t, b, ng, wo_l, wi):
     """bsdfs.Closure.eval for one world direction wi: f, pdf (0 for leaks through ng, non-finite)."""
     wi_l = to_local(wi, t, b, n)
-    f, pdf = eval_local(lb, wo_l, wi_l)
+    f, pdf = _eval_local(lb, wo_l, wi_l)
     g = dot(wi, ng)
     bad = (wi_l[2] > 0) != (g > 0)
     if bad or not (finite3(f) and math.isfinite(pdf)):
@@ -372,7 +376,7 @@ def eval_world(lb, n, t, b, ng, wo_l, wi):
     return f, pdf
 
 
-@njit(**_F)
+@njit(**_I)
 def sample(lb, n, t, b, ng, wo_l, u_lobe, u0, u1):
     """bsdfs.Closure.sample for one point: choose a lobe by u_lobe, a direction by (u0, u1).
 
@@ -461,7 +465,7 @@ def sample(lb, n, t, b, ng, wo_l, u_lobe, u0, u1):
     weight = dweight
     pdf = 0.0
     if not delta and not absorbed:
-        f, p = eval_local(lb, wo_l, wi_l)
+        f, p = _eval_local(lb, wo_l, wi_l)
         if p > 0:
             c = abs(wi_l[2]) / p
             weight = (f[0] * c, f[1] * c, f[2] * c)
