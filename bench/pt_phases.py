@@ -1,6 +1,6 @@
 """Where PT's time goes, per phase, in several checkouts: single-thread CPU seconds of one radiance call.
 
-    .venv/bin/python bench/pt_phases.py [--scenes fig12,fig10] [--reps 9] DIR0 DIR1 [DIR2 ...]
+    .venv/bin/python bench/pt_phases.py [--scenes fig12,fig10,fig12:acp] [--reps 9] DIR0 DIR1 [DIR2 ...]
 
 One worker process per checkout (its own `native`), each rendering the same 131 072 camera paths
 (two of PT's 65 536-path chunks, pixels of the 128² export, sample indices 7..) of each scene with
@@ -10,7 +10,8 @@ machine change it far less than wall time). Every kernel call through kernels.sc
 embree query is timed by name; "python" is the rest (the driver, allocations, numpy glue). The
 workers take turns per repetition, the order rotated. Prints per phase the minimum over the
 repetitions and the median of the per-repetition ratios to DIR0, and whether each radiance equals
-the worker's first one (determinism).
+the worker's first one (determinism). A scene named `fig12:acp` times ACP's estimate
+(path.radiance_acp, the scene's own remapping objects) instead of PT's.
 """
 from __future__ import annotations
 
@@ -58,16 +59,18 @@ for query in ("intersect", "occluded"):
 contexts = {}
 for line in sys.stdin:
     name = line.strip()
+    scene, _, method = name.partition(":")
+    estimate = path.radiance_acp if method == "acp" else path.radiance
     if name not in contexts:
-        ctx = path.Context(load(name, 128, 128), Settings(samples=64, filter_type="BOX", threads=1, seed=0, **BOUNCES))
+        ctx = path.Context(load(scene, 128, 128), Settings(samples=64, filter_type="BOX", threads=1, seed=0, **BOUNCES))
         j = np.arange(2 * 65536)
         pixel, index = j % (128 * 128), j // (128 * 128) + 7
-        contexts[name] = (ctx, pixel, index, path.radiance(ctx, pixel, index))
+        contexts[name] = (ctx, pixel, index, estimate(ctx, pixel, index))
     ctx, pixel, index, first = contexts[name]
     kernels.set_threads(1)
     T.clear()
     t0 = time.thread_time()
-    L = path.radiance(ctx, pixel, index)
+    L = estimate(ctx, pixel, index)
     T["total"] = time.thread_time() - t0
     T["python"] = T["total"] - sum(v for k, v in T.items() if k.startswith(("k:", "embree:")))
     T["same"] = float(np.array_equal(L, first))
