@@ -258,7 +258,7 @@ class Closure:
 
     mt: MaterialTable; mat: (N,) material indices; n, ng: (N, 3) shading and geometric normals;
     wo: (N, 3) unit direction toward the viewer (minus the incoming ray direction); tangent:
-    (N, 3) the hits' tangents for anisotropic glossy lobes (kernels/bsdf.orient_lobes; None: none,
+    (N, 3) the hits' tangents for anisotropic glossy lobes (kernels/bsdf.orient_lobes_at; None: none,
     every lobe isotropic); coat_normal: (N, 3) the coats' own normals, oriented like n
     (kernels/bsdf.setup_coat; None: n).
 

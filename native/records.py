@@ -68,7 +68,7 @@ class Material:
     glossy_aspect:  anisotropy of the glossy lobe: α along the tangent α / aspect, along the
                     bitangent α · aspect (1: isotropic; the product stays α², so the Multiscatter
                     tables of α hold, as Cycles reads them at √(αx αy)). The tangent comes with the
-                    hit (bsdf.orient_lobes); without one the lobe is isotropic.
+                    hit (bsdf.orient_lobes_at); without one the lobe is isotropic.
     glossy_rotation: rotation of that tangent about the normal, in turns (Blender's Rotation).
     glossy_f82_tint: RGB F82 tint of the "CONDUCTOR" Fresnel (Principled Specular Tint; white:
                     Schlick's Fresnel).

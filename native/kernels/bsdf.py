@@ -47,7 +47,7 @@ _I = dict(cache=True, nogil=True, error_model="numpy", inline="always")
 # what it and the sheen leave of the lobes beneath at ωo; sh_w (3) the sheen's colour × its albedo
 # A(μo), sh_a, sh_b its LTC (sheen.py), (sh_cx, sh_cy) its frame's x axis, p_sh its probability;
 # g_ax, g_ay the glossy lobe's α along its tangent and bitangent, (g_tc, g_ts) that tangent in the
-# local frame (cos, sin of its angle from t): isotropic (g_ax = g_ay) until orient_lobes; c_n the
+# local frame (cos, sin of its angle from t): isotropic (g_ax = g_ay) until orient_lobes_at; c_n the
 # coat's own normal in the local frame ((0, 0, 1): the closure's); d_ba2, d_ns: the bump shadowing
 # term of the diffuse-type lobes (shading_normal.bump_shadowing: its GGX α², −1 for none, and the
 # smooth normal in the frame).
@@ -207,12 +207,6 @@ def setup_coat(m, n, ng, wo, mt, n_coat):
 
 
 ALPHA_ANISO_MIN = 1e-4
-
-
-@njit(**_J)
-def orient_lobes(lb, mt, m, n, t, b, tangent):
-    """orient_lobes_at with the row's aspect and rotation."""
-    return orient_lobes_at(lb, mt, m, n, t, b, tangent, (-1.0, 0.0))
 
 
 @njit(**_J)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from numba import njit
 
-from .bsdf import Lobes, eval_local, eval_world, orient_lobes, sample, setup_coat
+from .bsdf import Lobes, eval_local, eval_world, orient_lobes_at, sample, setup_coat
 from .fresnel import fresnel_dielectric
 from .microfacet import ggx_D, ggx_lambda, reflect, refract, sample_vndf
 from .sched import claim, done
@@ -91,7 +91,7 @@ def put_lobes(S, i, lb, n, ng, t, b, wo_l):
 def closure_setup(ctr, chunk, nrows, mat, n_in, ng_in, wo, extra, mt, S, entering, F_layer):
     """bsdfs.Closure.__init__: fill the state S (N, STATE_WIDTH) (and entering, F_layer (N,)) for N
     points. mat (N,) int64; n_in, ng_in, wo (N, 3) float64; extra (N, 6) float64: the hits'
-    tangents (bsdf.orient_lobes) and coat normals (bsdf.setup_coat), world, zero: none;
+    tangents (bsdf.orient_lobes_at) and coat normals (bsdf.setup_coat), world, zero: none;
     mt = MaterialTable.packed()."""
     while True:
         a_ = claim(ctr, chunk, nrows)
@@ -101,7 +101,7 @@ def closure_setup(ctr, chunk, nrows, mat, n_in, ng_in, wo, extra, mt, S, enterin
         for i in range(a_, b_):
             lb, n, ng, t, b, wo_l, ent, FL = setup_coat(mat[i], _row(n_in, i), _row(ng_in, i), _row(wo, i), mt,
                                                         _g3(extra, i, 3))
-            lb = orient_lobes(lb, mt, mat[i], n, t, b, _g3(extra, i, 0))
+            lb = orient_lobes_at(lb, mt, mat[i], n, t, b, _g3(extra, i, 0), (-1.0, 0.0))
             put_lobes(S, i, lb, n, ng, t, b, wo_l)
             entering[i] = ent
             F_layer[i] = FL

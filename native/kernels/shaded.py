@@ -16,7 +16,7 @@ _I = dict(cache=True, nogil=True, error_model="numpy", inline="always")
 
 # A hit's colours and orientation (dt, gt, f0, tangent, coat normal, anisotropy) as TINT_N floats:
 # diffuse tint, glass tint, glossy F0 (−1: the row's), the glossy lobe's tangent and the coat's
-# normal (world, zero: none; bsdf.orient_lobes, setup_coat), the glossy lobe's aspect (−1: the
+# normal (world, zero: none; bsdf.orient_lobes_at, setup_coat), the glossy lobe's aspect (−1: the
 # row's) and rotation (hit.closure_inputs). Constant materials carry NO_TINT, which leaves the
 # row's lobes as they are.
 NO_TINT = (1.0, 1.0, 1.0, 1.0, 1.0, 1.0, -1.0, -1.0, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0)

@@ -310,7 +310,7 @@ def closure_inputs(sh, m, prim, b1, b2, p, n, ng, wo, camera, u):
     emission (3), tangent (3), coat normal (3), anisotropy (aspect, rotation)): through: the ray
     passes on, its throughput times diffuse_tint (nothing else is meaningful then); row: the
     material-table row whose lobes to set up; tangent, coat normal: world, not normalised, zero:
-    none (kernels/bsdf.orient_lobes, setup_coat); anisotropy: the glossy lobe's aspect and
+    none (kernels/bsdf.orient_lobes_at, setup_coat); anisotropy: the glossy lobe's aspect and
     rotation at this hit (`aniso_aspect`), aspect −1: the row's."""
     code, init, table, outs, curves, varying, fallback, kinds, rows = sh[0], sh[1], sh[2], sh[3], sh[4], sh[5], \
         sh[6], sh[7], sh[8]
