@@ -313,7 +313,8 @@ class StackSink:
 class ForwardSink(RecordSink):
     """For a caller's own path loop (FTV, CEL, sub-paths): per bounce E_k + D_k of each path,
     added to L (N, 3) with the path's throughput β: L += β ⊙ (E_k + D_k) for the rays the kernel
-    traced (state.TRACED); rays that ended at an event add nothing."""
+    traced (state.TRACED); rays that ended at an event add nothing (kernels/per_path.fold_forward,
+    which also clears the wavefront's rows of E and D for the next bounce)."""
 
     def __init__(self, N):
         self.N = N
@@ -324,14 +325,10 @@ class ForwardSink(RecordSink):
         self.terms = terms_record(self.E, self.W, self.obj)
 
     def vertex(self, k):
-        self.E[:] = 0.0
-        self.D[:] = 0.0
         return self.terms
 
     def bounce_done(self, k, rays, out):
-        m = np.flatnonzero(out.event == state.TRACED)
-        rows = rays.row[m]
-        self.L[rows] += rays.beta[m] * (self.E[rows] + self.D[rows])
+        _run(per_path_kernels.fold_forward, len(rays.row), rays.row, out.event, rays.beta, self.E, self.D, self.L)
 
 
 # -- the driver -----------------------------------------------------------------------------------

@@ -5,6 +5,7 @@
                     the path as a chain (case 3); a per-hit material's program runs there
                     (kernels/shaded.material_at), and where its Alpha lets the ray through the
                     ray goes on unchanged (CASE_THROUGH)
+    put_chains      the chains' vertex data (case 3) into the eye paths' chain rows
     vertex_scatter  the first bounce of a sub-path from a path-tracing vertex (3c): next-event
                     estimation and a sample of the vertex's specular lobes
 
@@ -163,6 +164,41 @@ def classify(ctr, chunk, nrows, k, seed, rows, scene, ray, hits, res, out):
                 _put3(nx_beta, j, (at[0] * weight[0], at[1] * weight[1], at[2] * weight[2]))
                 put_ray(nx_o, nx_d, nx_pdf, nx_p, j, p, ng, wi, bpdf, delta)
                 put_counts(nx_cnt, nx_term, j, nd, ngl, ntr, term)
+        done(ctr, b_ - a_)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def put_chains(ctr, chunk, nrows, c3, rows, k, res, obj, cnt, f_off, chain_f, chain_i):
+    """The chain vertices c3 (C,) of a classify call (rows of `res`, Classified) into rows
+    rows (C,) of the paths' chain columns: chain_f (N, F) float64 at column offsets f_off (11,)
+    int64 (p, n, ng, wo, atten, wi0, w0, Le, then pdf0, delta0, tint: ftv/vertices.CHAIN_FLOATS),
+    chain_i (N, 7) int64: material row, object obj (K,), bounce k, counters cnt (C, 3), kind0."""
+    vec = (res.p, res.n, res.ng, res.wo, res.atten, res.wi0, res.w0, res.Le)
+    pdf0, delta0, kind0, row, tint = res.pdf0, res.delta0, res.kind0, res.row, res.tint
+    o_pdf, o_delta, o_tint = f_off[8], f_off[9], f_off[10]
+    while True:
+        a_ = claim(ctr, chunk, nrows)
+        if a_ < 0:
+            break
+        b_ = min(nrows, a_ + chunk)
+        for q in range(a_, b_):
+            j = c3[q]
+            R = rows[q]
+            for v in range(8):
+                a = vec[v]
+                for c in range(3):
+                    chain_f[R, f_off[v] + c] = a[j, c]
+            chain_f[R, o_pdf] = pdf0[j]
+            chain_f[R, o_delta] = 1.0 if delta0[j] else 0.0
+            for c in range(TINT_N):
+                chain_f[R, o_tint + c] = tint[j, c]
+            chain_i[R, 0] = row[j]
+            chain_i[R, 1] = obj[j]
+            chain_i[R, 2] = k
+            chain_i[R, 3] = cnt[q, 0]
+            chain_i[R, 4] = cnt[q, 1]
+            chain_i[R, 5] = cnt[q, 2]
+            chain_i[R, 6] = kind0[j]
         done(ctr, b_ - a_)
 
 

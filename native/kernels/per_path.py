@@ -4,11 +4,16 @@ A bounce's terms β_k ⊙ (E_k + D_k) of each path go into a per-bounce buffer C
 accumulate mode, kernels/path.py), and `fold` moves them on: into the radiance L, times a per-path
 scale S (method A3's t(u) / ρ of the remapping vertices so far), and into the part L_o of each
 tracked object o once the path has reached o (methods B and IMAGE: the first vertex on o and
-everything after it, as PathRecord's backward sweep assigns it).
+everything after it, as PathRecord's backward sweep assigns it). `fold_forward` is the same step
+for a caller's own path loop (driver.ForwardSink: FTV's eye paths and sub-paths), whose E_k, D_k
+are kept apart and summed only for the rays the kernel traced on.
 """
 from __future__ import annotations
 
 from numba import njit
+
+from .sched import claim, done
+from .state import TRACED
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -42,3 +47,25 @@ def fold(act, k, C, L, obj, use_scale, S, ids, reached, depth, Lo):
         C[R, 1] = 0.0
         C[R, 2] = 0.0
         obj[R] = -1
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def fold_forward(ctr, chunk, nrows, act, event, beta, E, D, L):
+    """For the rays i < nrows of one bounce, whose paths are act (A,) int64: L[R] += β_i ⊙ (E[R] +
+    D[R]) where event[i] == TRACED (rays that ended at an event add nothing), then E[R] = D[R] = 0
+    for the next bounce (the shade kernel and the shadow rays write only rows of the wavefront).
+    beta (A, 3), E, D, L (N, 3) float64; event (A,) int8. A sched.run kernel: a path is one ray."""
+    while True:
+        a_ = claim(ctr, chunk, nrows)
+        if a_ < 0:
+            break
+        b_ = min(nrows, a_ + chunk)
+        for i in range(a_, b_):
+            R = act[i]
+            if event[i] == TRACED:
+                for c in range(3):
+                    L[R, c] += beta[i, c] * (E[R, c] + D[R, c])
+            for c in range(3):
+                E[R, c] = 0.0
+                D[R, c] = 0.0
+        done(ctr, b_ - a_)

@@ -22,8 +22,11 @@ CHAIN_FLOATS = {"p": slice(0, 3), "n": slice(3, 6), "ng": slice(6, 9), "wo": sli
                 "wi0": slice(15, 18), "w0": slice(18, 21), "Le": slice(21, 24), "pdf0": 24, "delta0": 25,
                 "tint": slice(26, 26 + ftv_kernels.TINT_N)}
 N_CHAIN_FLOATS = 26 + ftv_kernels.TINT_N
-CHAIN_INTS = {"mat": 0, "obj": 1, "k": 2, "nd": 3, "ngl": 4, "ntr": 5, "kind0": 6}
+CHAIN_INTS = {"mat": 0, "obj": 1, "k": 2, "nd": 3, "ngl": 4, "ntr": 5, "kind0": 6}    # kernels/ftv.put_chains' order
 N_CHAIN_INTS = 7
+# (11,) int64: the float columns' offsets in kernels/ftv.put_chains' order.
+_CHAIN_OFFSETS = np.array([CHAIN_FLOATS[k].start for k in ("p", "n", "ng", "wo", "atten", "wi0", "w0", "Le")]
+                          + [CHAIN_FLOATS["pdf0"], CHAIN_FLOATS["delta0"], CHAIN_FLOATS["tint"].start], np.int64)
 
 # Photon-mapping vertex columns, in the dtypes they are used in (HitPoints keeps float32 positions
 # and normals, the state int32 pixels and float32 attenuations); the eye index keys the vertex's
@@ -132,20 +135,14 @@ def classify(ctx, scene, k, rays, hits, sel, out: EyeVertices, chain_f, chain_i)
     go = np.flatnonzero(((case == ftv_kernels.CASE_CHAIN) | (case == ftv_kernels.CASE_THROUGH)) & nxt.alive)
     if len(go) == 0:
         return None
-    rows = rays.row[sel[c3]]
-    F = CHAIN_FLOATS
-    for name in ("p", "n", "ng", "wo", "atten", "wi0", "w0", "Le", "tint"):
-        chain_f[rows, F[name]] = getattr(res, name)[c3]
-    chain_f[rows, F["pdf0"]] = res.pdf0[c3]
-    chain_f[rows, F["delta0"]] = res.delta0[c3]
-    C = CHAIN_INTS
-    chain_i[rows, C["mat"]] = res.row[c3]
-    chain_i[rows, C["obj"]] = obj[c3]
-    chain_i[rows, C["k"]] = k
-    chain_i[rows, C["kind0"]] = res.kind0[c3]
-    cnt = rays.cnt[sel[c3]]
-    chain_i[rows, C["nd"]], chain_i[rows, C["ngl"]], chain_i[rows, C["ntr"]] = cnt[:, 0], cnt[:, 1], cnt[:, 2]
-    nx = driver.continuation(driver.select_rays(rays, sel), nxt, go)
+    if len(c3):
+        sc = sel[c3]
+        _run(ftv_kernels.put_chains, len(c3), c3, rays.row[sc], k, res, np.ascontiguousarray(obj, np.int64),
+             rays.cnt[sc], _CHAIN_OFFSETS, chain_f, chain_i)
+    # The continuation reads the rays' path, pixel, index and flags alone (kernels/wavefront.gather):
+    # those of the rays sel, row for row with nxt.
+    nx = driver.continuation(rays._replace(row=rays.row[sel], pix=P, idx=I,
+                                           flags=rays.flags[sel]), nxt, go)
     nx.flags[case[go] == ftv_kernels.CASE_CHAIN] = state.STOP_AT_REMAP | state.ONLY_REMAP
     return nx
 
