@@ -92,6 +92,7 @@ def run() -> None:
         from .ftv import glossy, render as ftv_render, vertices
         scene = ctx.arrays(skip_remap_emitters=True)
         _L, found = vertices.eye_paths(ctx, pixel, index, scene)
+        vertices.warm_put_chains()
         f = ftv_render._FTV(ctx, lambda *a, **k: False)
         cols = [vertices.Columns(spec) for spec in (vertices.PHOTON_COLUMNS, vertices.GLOSSY_COLUMNS,
                                                      vertices.EMISSION_COLUMNS)]

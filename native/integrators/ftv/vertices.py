@@ -108,6 +108,20 @@ def _classified(K):
                                   np.empty(K, np.int64), np.empty((K, ftv_kernels.TINT_N)))
 
 
+def put_chains(c3, rows, k, res, obj, cnt, chain_f, chain_i, run=_run):
+    """The chains c3 (C,) of a classification res (Classified) into the chain rows `rows` (C,):
+    kernels/ftv.put_chains; obj (K,) the hits' objects, cnt (C, 4) int32 the rays' counters."""
+    run(ftv_kernels.put_chains, len(c3), c3, rows, int(k), res, np.ascontiguousarray(obj, np.int64), cnt,
+        _CHAIN_OFFSETS, chain_f, chain_i)
+
+
+def warm_put_chains():
+    """Compile or load put_chains' kernel (integrators/warmup.py: its scene may make no chain)."""
+    none = np.zeros(0, np.int64)
+    put_chains(none, none, 0, _classified(0), none, np.zeros((0, 4), np.int32), np.zeros((0, N_CHAIN_FLOATS)),
+               np.zeros((0, N_CHAIN_INTS), np.int64), run=lambda kernel, n, *a: kernel(np.zeros(2, np.int64), 1, n, *a))
+
+
 def classify(ctx, scene, k, rays, hits, sel, out: EyeVertices, chain_f, chain_i):
     """§5.3 at the rays sel of `rays` that reached a remapping object at bounce k: vertices into
     `out`, chains' vertex data into chain_f, chain_i (rows = paths); returns the continuation
@@ -137,8 +151,7 @@ def classify(ctx, scene, k, rays, hits, sel, out: EyeVertices, chain_f, chain_i)
         return None
     if len(c3):
         sc = sel[c3]
-        _run(ftv_kernels.put_chains, len(c3), c3, rays.row[sc], k, res, np.ascontiguousarray(obj, np.int64),
-             rays.cnt[sc], _CHAIN_OFFSETS, chain_f, chain_i)
+        put_chains(c3, rays.row[sc], k, res, obj, rays.cnt[sc], chain_f, chain_i)
     # The continuation reads the rays' path, pixel, index and flags alone (kernels/wavefront.gather):
     # those of the rays sel, row for row with nxt.
     nx = driver.continuation(rays._replace(row=rays.row[sel], pix=P, idx=I,
