@@ -4,6 +4,7 @@ interleaved with another checkout.
     .venv/bin/python bench/ftv_eye_phases.py --size 256                    # fig12, Table 1's 16 rays per pixel
     .venv/bin/python bench/ftv_eye_phases.py --size 256 --against ../base --pairs 5
     .venv/bin/python bench/ftv_eye_phases.py --size 256 --profile          # cProfile of each phase, threads=1
+    .venv/bin/python bench/ftv_eye_phases.py --parts --reps 21             # the kernels against their numpy forms
 
 Each run is a fresh process in its checkout (kernels loaded from their cache, then warmed up by
 integrators/warmup.ensure before timing): the Table 1 settings of the scene, the eye phase
@@ -12,6 +13,13 @@ integrators/warmup.ensure before timing): the Table 1 settings of the scene, the
 machine disturbs less than wall time. With --against the checkouts alternate (this first in even
 pairs, the other first in odd ones) and the per-pair ratios this / other are printed with their
 median, beside the load average.
+
+--parts times, interleaved in one process on arrays of an eye chunk's shape (32 768 paths, a
+bounce's wavefront in random order, 70 % traced; seed 0), the eye phase's per-bounce pieces that
+moved from numpy into kernels against the numpy they replaced (the same results, checked), in
+CPU seconds of the process (all threads; a descheduled thread's wait does not count):
+the ForwardSink's sum (kernels/per_path.fold_forward), the chains' vertex rows
+(kernels/ftv.put_chains) and the continuation's ray selection.
 """
 from __future__ import annotations
 
@@ -68,6 +76,89 @@ def one(repo, args, profile=False):
     return json.loads(p.stdout.strip().splitlines()[-1])
 
 
+def parts(reps: int) -> None:
+    """--parts: each piece's numpy form and its kernel, interleaved, median of reps."""
+    import time
+    sys.path.insert(0, REPO)
+    from native.integrators import driver
+    from native.integrators.ftv import vertices
+    from native.kernels import ftv as ftv_kernels
+    from native.kernels import per_path, state
+    from native.kernels.sched import run, set_threads
+    set_threads(int(os.environ.get("GISTYLE_BENCH_THREADS", "0")))
+    rng = np.random.default_rng(0)
+    N = 1 << 15
+    act = rng.permutation(N).astype(np.int64)
+    event = np.where(rng.random(N) < 0.7, state.TRACED, state.REMAPPING).astype(np.int8)
+    beta, E0, D0 = rng.random((N, 3)), rng.random((N, 3)), rng.random((N, 3))
+
+    def sum_numpy():
+        E, D, L = E0.copy(), D0.copy(), np.zeros((N, 3))
+        t0 = time.process_time()
+        m = np.flatnonzero(event == state.TRACED)
+        rows = act[m]
+        L[rows] += beta[m] * (E[rows] + D[rows])
+        E[:] = 0.0
+        D[:] = 0.0
+        return time.process_time() - t0, L
+
+    def sum_kernel():
+        E, D, L = E0.copy(), D0.copy(), np.zeros((N, 3))
+        t0 = time.process_time()
+        run(per_path.fold_forward, N, act, event, beta, E, D, L)
+        return time.process_time() - t0, L
+
+    # A classification of K hits, a third of them chains, written into the paths' chain rows.
+    K = N // 2
+    res = vertices._classified(K)
+    for f in res:
+        f[...] = rng.random(f.shape) * 4 if f.dtype.kind == "f" else rng.integers(0, 4, f.shape).astype(f.dtype)
+    sel = np.sort(rng.choice(N, K, replace=False)).astype(np.int64)
+    c3 = np.flatnonzero(rng.random(K) < 1 / 3)
+    obj = rng.integers(0, 5, K).astype(np.int64)
+    rays = driver.start_rays(rng.random((N, 3)), rng.random((N, 3)), np.arange(N), np.zeros(N, np.int64))
+    rays.row[:] = act
+    F, C = vertices.CHAIN_FLOATS, vertices.CHAIN_INTS
+
+    def chains_numpy():
+        cf, ci = np.zeros((N, vertices.N_CHAIN_FLOATS)), np.zeros((N, vertices.N_CHAIN_INTS), np.int64)
+        t0 = time.process_time()
+        rows = rays.row[sel[c3]]
+        for name in ("p", "n", "ng", "wo", "atten", "wi0", "w0", "Le", "tint"):
+            cf[rows, F[name]] = getattr(res, name)[c3]
+        cf[rows, F["pdf0"]] = res.pdf0[c3]
+        cf[rows, F["delta0"]] = res.delta0[c3]
+        ci[rows, C["mat"]] = res.row[c3]
+        ci[rows, C["obj"]] = obj[c3]
+        ci[rows, C["k"]] = 2
+        ci[rows, C["kind0"]] = res.kind0[c3]
+        cnt = rays.cnt[sel[c3]]
+        ci[rows, C["nd"]], ci[rows, C["ngl"]], ci[rows, C["ntr"]] = cnt[:, 0], cnt[:, 1], cnt[:, 2]
+        sub = driver.select_rays(rays, sel)
+        return time.process_time() - t0, (cf, ci, sub.row, sub.pix, sub.idx, sub.flags)
+
+    def chains_kernel():
+        cf, ci = np.zeros((N, vertices.N_CHAIN_FLOATS)), np.zeros((N, vertices.N_CHAIN_INTS), np.int64)
+        t0 = time.process_time()
+        sc = sel[c3]
+        vertices.put_chains(c3, rays.row[sc], 2, res, obj, rays.cnt[sc], cf, ci)
+        sub = (rays.row[sel], rays.pix[sel], rays.idx[sel], rays.flags[sel])
+        return time.process_time() - t0, (cf, ci) + sub
+
+    for name, old, new in (("ForwardSink sum", sum_numpy, sum_kernel), ("chain rows + ray selection",
+                                                                         chains_numpy, chains_kernel)):
+        a, b = old()[1], new()[1]                      # warm, and the same results
+        same = all(np.array_equal(x, y) for x, y in zip(a if isinstance(a, tuple) else (a,),
+                                                        b if isinstance(b, tuple) else (b,)))
+        t_old, t_new = [], []
+        for _ in range(reps):
+            t_old.append(old()[0])
+            t_new.append(new()[0])
+        r = np.array(t_new) / np.array(t_old)
+        print(f"{name}: numpy {np.median(t_old) * 1e3:.2f} ms, kernel {np.median(t_new) * 1e3:.2f} ms CPU, "
+              f"median ratio {np.median(r):.3f} ({reps} pairs, same result: {same}, load {os.getloadavg()[0]:.1f})")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--scene", default="fig12")
@@ -77,7 +168,12 @@ def main():
     ap.add_argument("--against", help="another checkout (with its own .venv link)")
     ap.add_argument("--pairs", type=int, default=5)
     ap.add_argument("--profile", action="store_true", help="cProfile each phase on one thread")
+    ap.add_argument("--parts", action="store_true", help="the per-bounce kernels against their numpy forms")
+    ap.add_argument("--reps", type=int, default=21)
     args = ap.parse_args()
+    if args.parts:
+        parts(args.reps)
+        return
     if args.profile:
         print(one(REPO, args, profile=True))
         return
