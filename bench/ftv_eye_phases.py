@@ -5,6 +5,7 @@ interleaved with another checkout.
     .venv/bin/python bench/ftv_eye_phases.py --size 256 --against ../base --pairs 5
     .venv/bin/python bench/ftv_eye_phases.py --size 256 --profile          # cProfile of each phase, threads=1
     .venv/bin/python bench/ftv_eye_phases.py --parts --reps 21             # the kernels against their numpy forms
+    .venv/bin/python bench/ftv_eye_phases.py --size 128 --breakdown        # CPU seconds per kernel / embree / the rest
 
 Each run is a fresh process in its checkout (kernels loaded from their cache, then warmed up by
 integrators/warmup.ensure before timing): the Table 1 settings of the scene, the eye phase
@@ -13,6 +14,11 @@ integrators/warmup.ensure before timing): the Table 1 settings of the scene, the
 machine disturbs less than wall time. With --against the checkouts alternate (this first in even
 pairs, the other first in odd ones) and the per-pair ratios this / other are printed with their
 median, beside the load average.
+
+--breakdown: the eye phase's CPU seconds (all threads) inside each sched.run kernel, inside
+embree's queries and inside the classification's Python (which holds the classify and put_chains
+kernels); the rest is numpy and Python between the kernels (the driver's compaction, the vertex
+tables, the per-pixel sums).
 
 --parts times, interleaved in one process on arrays of an eye chunk's shape (32 768 paths, a
 bounce's wavefront in random order, 70 % traced; seed 0), the eye phase's per-bounce pieces that
@@ -74,6 +80,50 @@ def one(repo, args, profile=False):
     if profile:
         print(p.stderr)
     return json.loads(p.stdout.strip().splitlines()[-1])
+
+
+BREAKDOWN = r'''
+import collections, os, sys, time
+sys.path.insert(0, os.getcwd()); sys.path.insert(0, os.path.join(os.getcwd(), "bench"))
+from common import load
+from native import Settings
+from native.integrators import driver, path, warmup
+from native.integrators.ftv import render as R, vertices
+from native.kernels import sched
+scene = load(sys.argv[1], int(sys.argv[2]), int(sys.argv[2]))
+st = Settings(method="FTV", ftv_rays_per_pixel=int(sys.argv[3]), ftv_photons=1000, ftv_iterations=1, seed=0,
+              threads=int(sys.argv[4]))
+warmup.ensure()
+acc = collections.defaultdict(float)
+
+
+def timed(label, f):
+    def w(*a, **k):
+        c0 = time.process_time()
+        try:
+            return f(*a, **k)
+        finally:
+            acc[label(*a) if callable(label) else label] += time.process_time() - c0
+    return w
+
+
+run = timed(lambda kernel, *a: "kernel " + kernel.__name__, sched.run)
+for mod in (driver, vertices, R):
+    mod._run = run
+vertices.classify = timed("classification (Python + its kernels)", vertices.classify)
+rep = lambda *a, **k: False
+ctx = path.Context(scene, st, reporter=rep)
+ctx.tracer.intersect = timed("embree intersect", ctx.tracer.intersect)
+ctx.tracer.occluded = timed("embree occluded", ctx.tracer.occluded)
+f = R._FTV(ctx, rep)
+c0 = time.process_time()
+f.eye_phase()
+tot = time.process_time() - c0
+print(f"eye phase CPU {tot:.3f} s (load {os.getloadavg()[0]:.1f})")
+for k, v in sorted(acc.items(), key=lambda x: -x[1]):
+    print(f"  {k:42s} {v:7.3f}  {v / tot:5.1%}")
+ctx.close()
+'''
 
 
 def parts(reps: int) -> None:
@@ -170,9 +220,14 @@ def main():
     ap.add_argument("--profile", action="store_true", help="cProfile each phase on one thread")
     ap.add_argument("--parts", action="store_true", help="the per-bounce kernels against their numpy forms")
     ap.add_argument("--reps", type=int, default=21)
+    ap.add_argument("--breakdown", action="store_true", help="the eye phase's CPU per kernel (in --against if given)")
     args = ap.parse_args()
     if args.parts:
         parts(args.reps)
+        return
+    if args.breakdown:
+        subprocess.run([sys.executable, "-c", BREAKDOWN, args.scene, str(args.size), str(args.rpp), str(args.threads)],
+                       cwd=os.path.abspath(args.against or REPO), check=True)
         return
     if args.profile:
         print(one(REPO, args, profile=True))

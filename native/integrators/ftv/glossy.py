@@ -37,6 +37,31 @@ def trace_stopping_at_remap(ctx, rays, k0, should_stop=None):
     return sink.L, first_nt
 
 
+def kernel_rows(verts, M, index_base):
+    """The vertices as the kernels' records, one per bounce k: [(k, m (Kk,) their rows in verts,
+    ftv_kernels.Vertices with index = index_base + eye index · M, round 0's)]. Made once and kept
+    in verts under "_kernel_rows" (the rounds of one vertex chunk share them: ~300 bytes a vertex
+    while the glossy phase runs)."""
+    got = verts.get("_kernel_rows")
+    if got is not None and got[0] == (M, index_base):
+        return got[1]
+    P = verts["pix"].astype(np.int64)
+    I = index_base + verts["idx"].astype(np.int64) * M
+    k = verts["k"]
+    cnt = np.stack([verts["nd"], verts["ngl"], verts["ntr"]], axis=1).astype(np.int32)
+    f64 = lambda a: np.ascontiguousarray(a, np.float64)  # noqa: E731
+    rows = []
+    for kv in np.unique(k):
+        m = np.flatnonzero(k == kv)
+        rows.append((kv, m, ftv_kernels.Vertices(
+            f64(verts["p"][m]), f64(verts["n"][m]), f64(verts["ng"][m]), f64(verts["wo"][m]),
+            np.ascontiguousarray(verts["mat"][m], np.int64), cnt[m], P[m], I[m], f64(verts["wi0"][m]),
+            f64(verts["w0"][m]), f64(verts["pdf0"][m]), verts["delta0"][m] > 0.5,
+            np.ascontiguousarray(verts["kind0"][m], np.int64), f64(verts["tint"][m]))))
+    verts["_kernel_rows"] = ((M, index_base), rows)
+    return rows
+
+
 def subpath_round(ctx, verts, j, M, scene, index_base, should_stop=None):
     """Sub-path j of every path-tracing vertex. verts: dict of vertex columns (render._FTV.pt_v).
 
@@ -50,20 +75,11 @@ def subpath_round(ctx, verts, j, M, scene, index_base, should_stop=None):
     K = len(verts["pix"])
     if K == 0:
         return np.zeros((0, 3)), np.zeros(0, bool)
-    P = verts["pix"].astype(np.int64)
-    I = index_base + verts["idx"].astype(np.int64) * M + j
-    k = verts["k"]
-    cnt = np.stack([verts["nd"], verts["ngl"], verts["ntr"]], axis=1).astype(np.int32)
     c = np.zeros((K, 3))
     nt = np.zeros(K, bool)
-    f64 = lambda a: np.ascontiguousarray(a, np.float64)  # noqa: E731
-    for kv in np.unique(k):
-        m = np.flatnonzero(k == kv)
-        v = ftv_kernels.Vertices(f64(verts["p"][m]), f64(verts["n"][m]), f64(verts["ng"][m]), f64(verts["wo"][m]),
-                                 np.ascontiguousarray(verts["mat"][m], np.int64), cnt[m], P[m], I[m],
-                                 f64(verts["wi0"][m]), f64(verts["w0"][m]), f64(verts["pdf0"][m]),
-                                 verts["delta0"][m] > 0.5, np.ascontiguousarray(verts["kind0"][m], np.int64),
-                                 f64(verts["tint"][m]))
+    for kv, m, v0 in kernel_rows(verts, M, index_base):
+        P = v0.pix
+        v = v0._replace(index=v0.index + j)
         out = driver.bounce_outputs(len(m))
         _run(ftv_kernels.vertex_scatter, len(m), int(kv), ctx.sampler.seed, j == 0, scene, v, out)
         s = np.flatnonzero(out.sh_on)
@@ -76,7 +92,7 @@ def subpath_round(ctx, verts, j, M, scene, index_base, should_stop=None):
             c[m[vis]] = out.sh_c[vis]
         a = np.flatnonzero(out.alive)
         if len(a):
-            rays = driver.start_rays(out.o[a], out.d[a], P[m[a]], I[m[a]], prev_pdf=out.pdf[a], prev_p=out.p[a],
+            rays = driver.start_rays(out.o[a], out.d[a], P[a], v.index[a], prev_pdf=out.pdf[a], prev_p=out.p[a],
                                    cnt=out.cnt[a], terminal=out.terminal[a], flags=state.STOP_AT_REMAP)
             try:
                 L, first_nt = trace_stopping_at_remap(ctx, rays, int(kv) + 1, should_stop)

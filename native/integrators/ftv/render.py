@@ -259,11 +259,14 @@ class _FTV:
         scene = self.scene_arrays()
         t0 = time.perf_counter()
         K = len(glossy_v["pix"])
+        # One dict of views per chunk, kept over the rounds (glossy.kernel_rows keeps the kernels'
+        # records of its vertices in it); dropped with the phase.
+        subs = [{key: v[a:min(K, a + CHUNK)] for key, v in glossy_v.items()} for a in range(0, K, CHUNK)]
         stop = False
         for j in range(M):
             for a in range(0, K, CHUNK):
                 b = min(K, a + CHUNK)
-                sub = {key: v[a:b] for key, v in glossy_v.items()}
+                sub = subs[a // CHUNK]
                 found = glossy.subpath_round(self.ctx, sub, j, M, scene, rpp, should_stop=self.runner.poll)
                 if found is None:                                 # stopped part-way: the chunk is dropped
                     stop = True
