@@ -15,17 +15,19 @@ machine disturbs less than wall time. With --against the checkouts alternate (th
 pairs, the other first in odd ones) and the per-pair ratios this / other are printed with their
 median, beside the load average.
 
---breakdown: the eye phase's CPU seconds (all threads) inside each sched.run kernel, inside
-embree's queries and inside the classification's Python (which holds the classify and put_chains
-kernels); the rest is numpy and Python between the kernels (the driver's compaction, the vertex
-tables, the per-pixel sums).
+--breakdown: the eye phase's and the glossy phase's CPU seconds (all threads) inside each
+sched.run kernel, inside embree's queries (shadow rays included), inside the classification's
+Python (which holds the classify and put_chains kernels) and in the glossy vertices' kernel
+records (glossy.kernel_rows); the rest is numpy and Python between the kernels (the driver's
+compaction, the vertex tables, the per-pixel sums).
 
 --parts times, interleaved in one process on arrays of an eye chunk's shape (32 768 paths, a
 bounce's wavefront in random order, 70 % traced; seed 0), the eye phase's per-bounce pieces that
 moved from numpy into kernels against the numpy they replaced (the same results, checked), in
 CPU seconds of the process (all threads; a descheduled thread's wait does not count):
 the ForwardSink's sum (kernels/per_path.fold_forward), the chains' vertex rows
-(kernels/ftv.put_chains) and the continuation's ray selection.
+(kernels/ftv.put_chains) and the continuation's ray selection; GISTYLE_BENCH_THREADS=1 runs the
+kernels on one thread (default: one per core).
 """
 from __future__ import annotations
 
@@ -88,7 +90,7 @@ sys.path.insert(0, os.getcwd()); sys.path.insert(0, os.path.join(os.getcwd(), "b
 from common import load
 from native import Settings
 from native.integrators import driver, path, warmup
-from native.integrators.ftv import render as R, vertices
+from native.integrators.ftv import glossy, render as R, vertices
 from native.kernels import sched
 scene = load(sys.argv[1], int(sys.argv[2]), int(sys.argv[2]))
 st = Settings(method="FTV", ftv_rays_per_pixel=int(sys.argv[3]), ftv_photons=1000, ftv_iterations=1, seed=0,
@@ -115,13 +117,18 @@ rep = lambda *a, **k: False
 ctx = path.Context(scene, st, reporter=rep)
 ctx.tracer.intersect = timed("embree intersect", ctx.tracer.intersect)
 ctx.tracer.occluded = timed("embree occluded", ctx.tracer.occluded)
+if hasattr(glossy, "kernel_rows"):
+    glossy.kernel_rows = timed("glossy: the vertices' kernel records", glossy.kernel_rows)
+glossy._run = run
 f = R._FTV(ctx, rep)
-c0 = time.process_time()
-f.eye_phase()
-tot = time.process_time() - c0
-print(f"eye phase CPU {tot:.3f} s (load {os.getloadavg()[0]:.1f})")
-for k, v in sorted(acc.items(), key=lambda x: -x[1]):
-    print(f"  {k:42s} {v:7.3f}  {v / tot:5.1%}")
+for name, phase in (("eye phase", f.eye_phase), ("glossy vertices", f.pt_phase)):
+    acc.clear()
+    c0 = time.process_time()
+    phase()
+    tot = time.process_time() - c0
+    print(f"{name} CPU {tot:.3f} s (load {os.getloadavg()[0]:.1f})")
+    for k, v in sorted(acc.items(), key=lambda x: -x[1]):
+        print(f"  {k:42s} {v:7.3f}  {v / tot:5.1%}")
 ctx.close()
 '''
 
