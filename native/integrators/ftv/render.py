@@ -172,6 +172,7 @@ class _FTV:
                 col.add(parts, expect=(col.n + sum(len(q[0]) for q in parts)) * total // c1 + EYE_CHUNK)
             if (yield Step((c_i + 1) / n_chunks, c_i + 1, n_chunks)):
                 break
+        ctx._ftv_chains = None                          # the chunks' chain rows (vertices.eye_paths)
         if self.stopped and not self.keep_stopped:
             return
         yield from self.build_vertex_steps(*cols)       # stop checks between its parts

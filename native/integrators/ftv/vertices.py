@@ -160,6 +160,16 @@ def classify(ctx, scene, k, rays, hits, sel, out: EyeVertices, chain_f, chain_i)
     return nx
 
 
+def _chain_rows(ctx, N):
+    """The paths' chain rows: chain_f (N, N_CHAIN_FLOATS) float64, chain_i (N, N_CHAIN_INTS)
+    int64, kept on ctx between the eye chunks (fresh pages cost a fault each on first write).
+    Unset: a row is read (store_glossy) only for a path whose chain classify wrote in this call."""
+    buf = getattr(ctx, "_ftv_chains", None)
+    if buf is None or len(buf[0]) < N:
+        buf = ctx._ftv_chains = (np.empty((N, N_CHAIN_FLOATS)), np.empty((N, N_CHAIN_INTS), np.int64))
+    return buf[0][:N], buf[1][:N]
+
+
 class Dropped(Exception):
     """Raised from a path driver hook when a stop request ends a unit of work part-way."""
 
@@ -171,8 +181,7 @@ def eye_paths(ctx, pixel, index, scene, should_stop=None):
     (returns None)."""
     N = len(pixel)
     out = EyeVertices()
-    chain_f = np.zeros((N, N_CHAIN_FLOATS))
-    chain_i = np.zeros((N, N_CHAIN_INTS), np.int64)
+    chain_f, chain_i = _chain_rows(ctx, N)
     sink = driver.ForwardSink(N)
 
     def store_glossy(rays, sel):
