@@ -172,7 +172,8 @@ def put_chains(ctr, chunk, nrows, c3, rows, k, res, obj, cnt, f_off, chain_f, ch
     """The chain vertices c3 (C,) of a classify call (rows of `res`, Classified) into rows
     rows (C,) of the paths' chain columns: chain_f (N, F) float64 at column offsets f_off (11,)
     int64 (p, n, ng, wo, atten, wi0, w0, Le, then pdf0, delta0, tint: ftv/vertices.CHAIN_FLOATS),
-    chain_i (N, 7) int64: material row, object obj (K,), bounce k, counters cnt (C, 3), kind0."""
+    chain_i (N, 7) int64: material row, object obj (K,), bounce k, counters cnt[:, :3] (cnt (C, 4)
+    int32, the rays' state.Rays.cnt), kind0."""
     vec = (res.p, res.n, res.ng, res.wo, res.atten, res.wi0, res.w0, res.Le)
     pdf0, delta0, kind0, row, tint = res.pdf0, res.delta0, res.kind0, res.row, res.tint
     o_pdf, o_delta, o_tint = f_off[8], f_off[9], f_off[10]
