@@ -347,7 +347,7 @@ class HitPoints:
         if (yield None):
             return False
         cells, klass, order, start, count, per_class = photon_map.bucket_classes(*parts, GRID_CLASSES, mask)
-        R2 = np.ascontiguousarray(self.R2[order])
+        R2 = photon_map.take(self.R2, order)
         if (yield None):
             return False
         T = sched.threads()
@@ -372,10 +372,10 @@ class HitPoints:
         """The hit points' positions, normals and objects copied into the grid's order, a stop
         check (yield None) between; stopped, the grid keeps pos None and False is returned."""
         g = self._vgrid
-        pos = np.ascontiguousarray(self.pos[g["order"]])
+        pos = photon_map.take(self.pos, g["order"])
         if (yield None):
             return False
-        ngs, obj = np.ascontiguousarray(self.ngs[g["order"]]), np.ascontiguousarray(self.obj[g["order"]])
+        ngs, obj = photon_map.take(self.ngs, g["order"]), photon_map.take(self.obj, g["order"])
         g["pos"], g["ngs"], g["obj"] = pos, ngs, obj
         return not final_check or not (yield None)
 

@@ -141,6 +141,33 @@ def permute_rows(ctr, chunk, V, order, cells, klass, cells_out, klass_out):
         done(ctr, b - a)
 
 
+@njit(cache=True, nogil=True)
+def take_rows(ctr, chunk, V, order, src, dst):
+    """A sched.run kernel: dst[i] = src[order[i]] for (V, C) arrays (numpy's fancy indexing is
+    single-threaded and slower; a (V,) array goes in as a (V, 1) view)."""
+    C = src.shape[1]
+    while True:
+        a = claim(ctr, chunk, V)
+        if a < 0:
+            break
+        b = min(V, a + chunk)
+        for i in range(a, b):
+            j = order[i]
+            for c in range(C):
+                dst[i, c] = src[j, c]
+        done(ctr, b - a)
+
+
+def take(src, order):
+    """src[order] (a new C-contiguous array of src's dtype; src (V,) or (V, C)) by take_rows."""
+    src = np.ascontiguousarray(src)
+    out = np.empty((len(order),) + src.shape[1:], src.dtype)
+    if len(order):
+        _run(take_rows, len(order), np.ascontiguousarray(order, np.int64), src.reshape(len(src), -1),
+             out.reshape(len(order), -1))
+    return out
+
+
 def build_classes(vpos, R2, inv_h0, n_classes, mask):
     """Hit-point grid by radius class: class k = floor(log2(h0 / R)) clipped to
     [0, n_classes), cells of size h0 / 2^k (classify, then bucket_classes)."""
