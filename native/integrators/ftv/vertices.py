@@ -22,8 +22,11 @@ CHAIN_FLOATS = {"p": slice(0, 3), "n": slice(3, 6), "ng": slice(6, 9), "wo": sli
                 "wi0": slice(15, 18), "w0": slice(18, 21), "Le": slice(21, 24), "pdf0": 24, "delta0": 25,
                 "tint": slice(26, 26 + ftv_kernels.TINT_N)}
 N_CHAIN_FLOATS = 26 + ftv_kernels.TINT_N
-CHAIN_INTS = {"mat": 0, "obj": 1, "k": 2, "nd": 3, "ngl": 4, "ntr": 5, "kind0": 6}
+CHAIN_INTS = {"mat": 0, "obj": 1, "k": 2, "nd": 3, "ngl": 4, "ntr": 5, "kind0": 6}    # kernels/ftv.put_chains' order
 N_CHAIN_INTS = 7
+# (11,) int64: the float columns' offsets in kernels/ftv.put_chains' order.
+_CHAIN_OFFSETS = np.array([CHAIN_FLOATS[k].start for k in ("p", "n", "ng", "wo", "atten", "wi0", "w0", "Le")]
+                          + [CHAIN_FLOATS["pdf0"], CHAIN_FLOATS["delta0"], CHAIN_FLOATS["tint"].start], np.int64)
 
 # Photon-mapping vertex columns, in the dtypes they are used in (HitPoints keeps float32 positions
 # and normals, the state int32 pixels and float32 attenuations); the eye index keys the vertex's
@@ -105,6 +108,20 @@ def _classified(K):
                                   np.empty(K, np.int64), np.empty((K, ftv_kernels.TINT_N)))
 
 
+def put_chains(c3, rows, k, res, obj, cnt, chain_f, chain_i, run=_run):
+    """The chains c3 (C,) of a classification res (Classified) into the chain rows `rows` (C,):
+    kernels/ftv.put_chains; obj (K,) the hits' objects, cnt (C, 4) int32 the rays' counters."""
+    run(ftv_kernels.put_chains, len(c3), c3, rows, int(k), res, np.ascontiguousarray(obj, np.int64), cnt,
+        _CHAIN_OFFSETS, chain_f, chain_i)
+
+
+def warm_put_chains():
+    """Compile or load put_chains' kernel (integrators/warmup.py: its scene may make no chain)."""
+    none = np.zeros(0, np.int64)
+    put_chains(none, none, 0, _classified(0), none, np.zeros((0, 4), np.int32), np.zeros((0, N_CHAIN_FLOATS)),
+               np.zeros((0, N_CHAIN_INTS), np.int64), run=lambda kernel, n, *a: kernel(np.zeros(2, np.int64), 1, n, *a))
+
+
 def classify(ctx, scene, k, rays, hits, sel, out: EyeVertices, chain_f, chain_i):
     """§5.3 at the rays sel of `rays` that reached a remapping object at bounce k: vertices into
     `out`, chains' vertex data into chain_f, chain_i (rows = paths); returns the continuation
@@ -132,22 +149,25 @@ def classify(ctx, scene, k, rays, hits, sel, out: EyeVertices, chain_f, chain_i)
     go = np.flatnonzero(((case == ftv_kernels.CASE_CHAIN) | (case == ftv_kernels.CASE_THROUGH)) & nxt.alive)
     if len(go) == 0:
         return None
-    rows = rays.row[sel[c3]]
-    F = CHAIN_FLOATS
-    for name in ("p", "n", "ng", "wo", "atten", "wi0", "w0", "Le", "tint"):
-        chain_f[rows, F[name]] = getattr(res, name)[c3]
-    chain_f[rows, F["pdf0"]] = res.pdf0[c3]
-    chain_f[rows, F["delta0"]] = res.delta0[c3]
-    C = CHAIN_INTS
-    chain_i[rows, C["mat"]] = res.row[c3]
-    chain_i[rows, C["obj"]] = obj[c3]
-    chain_i[rows, C["k"]] = k
-    chain_i[rows, C["kind0"]] = res.kind0[c3]
-    cnt = rays.cnt[sel[c3]]
-    chain_i[rows, C["nd"]], chain_i[rows, C["ngl"]], chain_i[rows, C["ntr"]] = cnt[:, 0], cnt[:, 1], cnt[:, 2]
-    nx = driver.continuation(driver.select_rays(rays, sel), nxt, go)
+    if len(c3):
+        sc = sel[c3]
+        put_chains(c3, rays.row[sc], k, res, obj, rays.cnt[sc], chain_f, chain_i)
+    # The continuation reads the rays' path, pixel, index and flags alone (kernels/wavefront.gather):
+    # those of the rays sel, row for row with nxt.
+    nx = driver.continuation(rays._replace(row=rays.row[sel], pix=P, idx=I,
+                                           flags=rays.flags[sel]), nxt, go)
     nx.flags[case[go] == ftv_kernels.CASE_CHAIN] = state.STOP_AT_REMAP | state.ONLY_REMAP
     return nx
+
+
+def _chain_rows(ctx, N):
+    """The paths' chain rows: chain_f (N, N_CHAIN_FLOATS) float64, chain_i (N, N_CHAIN_INTS)
+    int64, kept on ctx between the eye chunks (fresh pages cost a fault each on first write).
+    Unset: a row is read (store_glossy) only for a path whose chain classify wrote in this call."""
+    buf = getattr(ctx, "_ftv_chains", None)
+    if buf is None or len(buf[0]) < N:
+        buf = ctx._ftv_chains = (np.empty((N, N_CHAIN_FLOATS)), np.empty((N, N_CHAIN_INTS), np.int64))
+    return buf[0][:N], buf[1][:N]
 
 
 class Dropped(Exception):
@@ -161,8 +181,7 @@ def eye_paths(ctx, pixel, index, scene, should_stop=None):
     (returns None)."""
     N = len(pixel)
     out = EyeVertices()
-    chain_f = np.zeros((N, N_CHAIN_FLOATS))
-    chain_i = np.zeros((N, N_CHAIN_INTS), np.int64)
+    chain_f, chain_i = _chain_rows(ctx, N)
     sink = driver.ForwardSink(N)
 
     def store_glossy(rays, sel):
