@@ -326,8 +326,8 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
             if per_hit[m]:
                 # The material's program at this hit (native/shading/hit.py).
                 u_h = np.float64(S.get1k(key_shader, pix[i], idx[i]))
-                through, row, n, tint_d, tint_s, f0, em, tangent, coat_n = SH.closure_inputs(
-                    shaders, m, pr, b1[i], b2[i], p, n, ng, (-di[0], -di[1], -di[2]), cam, u_h)
+                through, row, n, tint_d, tint_s, f0, em, tangent, coat_n, row2, w2, tint_d2, tint_s2, f02 = \
+                    SH.closure_inputs(shaders, m, pr, b1[i], b2[i], p, n, ng, (-di[0], -di[1], -di[2]), cam, u_h, True)
                 if through:
                     if n_tr > 0 and n_tr >= lim[5]:
                         continue                   # past the Transparent limit: the path ends
@@ -371,7 +371,11 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
                 continue
             live[i] = True
             wo = (-di[0], -di[1], -di[2])
-            if per_hit[m]:
+            if per_hit[m] and row2 >= 0:
+                # A Mix Shader on both sides (kernels/closure_mix.py).
+                lb, cn, cng, ct, cb, wo_l, _ent, _fl = shaded.mix_lobes_at(
+                    shaders, mt, row, row2, w2, tint_d, tint_s, f0, tint_d2, tint_s2, f02, tangent, coat_n, n, ng, wo, n_s)
+            elif per_hit[m]:
                 lb, cn, cng, ct, cb, wo_l, _ent, _fl = B.setup_coat(row, n, ng, wo, mt, coat_n)
                 lb = B.orient_lobes(lb, mt, row, cn, ct, cb, tangent)
                 lb = shaded.tint_lobes(lb, tint_d, tint_s, f0, shaders[16][row],

@@ -6,6 +6,7 @@ from __future__ import annotations
 from numba import njit
 
 from . import bsdf as B
+from . import closure_mix as CM
 from .bsdf import Lobes
 from .geom import dot
 from .shading_normal import bump_params
@@ -65,7 +66,9 @@ def material_at(shaders, m, prim, b1, b2, p, n, ng, wo, camera, u):
     set up; emission: the program's, to be added where shaders[15][m] (the material's emission
     varies per hit; its row then emits nothing)."""
     if shaders[5][m]:
-        through, row, nn, dt, gt, f0, em, tg, cn = SH.closure_inputs(shaders, m, prim, b1, b2, p, n, ng, wo, camera, u)
+        # one side of a Mix Shader per hit here (closure_inputs without pair)
+        ci = SH.closure_inputs(shaders, m, prim, b1, b2, p, n, ng, wo, camera, u)
+        through, row, nn, dt, gt, f0, em, tg, cn = ci[0], ci[1], ci[2], ci[3], ci[4], ci[5], ci[6], ci[7], ci[8]
         return through, row, nn, (dt[0], dt[1], dt[2], gt[0], gt[1], gt[2], f0[0], f0[1], f0[2], tg[0], tg[1], tg[2],
                                   cn[0], cn[1], cn[2]), em
     return False, m, n, NO_TINT, (0.0, 0.0, 0.0)
@@ -91,3 +94,27 @@ def bump_at(ns, n, ng, wo, cn, ct, cb):
     """shading_normal.bump_params of a closure set up (bsdf.setup) with shading normal n at a hit
     of smooth normal ns, geometric normal ng, seen from wo; (cn, ct, cb) its frame."""
     return bump_params(ns, n, 1.0 if dot(ng, wo) >= 0 else -1.0, cn, ct, cb)
+
+
+@njit(**_J)
+def mix_lobes_at(shaders, mt, row, row2, w2, dt, gt, f0, dt2, gt2, f02, tangent, coat_n, n, ng, wo, ns):
+    """lobes_at of a Mix Shader evaluated on both sides (shading/hit.closure_inputs with pair:
+    rows row and row2 with their colours, the weight w2 of row2's side, one normal, tangent and
+    coat normal): closure_mix.mix_lobes of the two in one frame. Where one side bent the normal
+    for its specular lobes (shading_normal.closure_normals) and the other did not, the other is
+    set up again with the bent normal, so both lobes share the frame as in a single Principled."""
+    ta = (dt[0], dt[1], dt[2], gt[0], gt[1], gt[2], f0[0], f0[1], f0[2], tangent[0], tangent[1], tangent[2],
+          coat_n[0], coat_n[1], coat_n[2])
+    tb = (dt2[0], dt2[1], dt2[2], gt2[0], gt2[1], gt2[2], f02[0], f02[1], f02[2], tangent[0], tangent[1], tangent[2],
+          coat_n[0], coat_n[1], coat_n[2])
+    la, cn, cng, ct, cb, wo_l, ent, fl = lobes_at(shaders, mt, row, n, ng, wo, ta, ns)
+    lb, cn2, _g, _t, _b, _w, _e, _f = lobes_at(shaders, mt, row2, n, ng, wo, tb, ns)
+    if cn2 != cn:
+        side = 1.0 if dot(ng, wo) >= 0 else -1.0
+        if (lb.p_g > 0.0 or lb.p_s > 0.0) and not (la.p_g > 0.0 or la.p_s > 0.0):
+            la, cn, cng, ct, cb, wo_l, ent, fl = lobes_at(shaders, mt, row, (cn2[0] * side, cn2[1] * side,
+                                                                             cn2[2] * side), ng, wo, ta, ns)
+        else:
+            lb, cn2, _g, _t, _b, _w, _e, _f = lobes_at(shaders, mt, row2, (cn[0] * side, cn[1] * side, cn[2] * side),
+                                                       ng, wo, tb, ns)
+    return CM.mix_lobes(la, 1.0 - w2, lb, w2), cn, cng, ct, cb, wo_l, ent, fl

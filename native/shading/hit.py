@@ -4,7 +4,7 @@ side data it reads (`ShadingData`, bpy-free; the add-on's exporter fills it).
 The lobes stay native/kernels/bsdf.py's fixed set. For a material with a varying program the
 exporter's material (the constant reduction, native.scene.Material) is the template, and
 `variants` adds rows to the material table: white-coloured copies of it at ROUGH_BINS
-roughnesses, dielectric and (when Metallic varies) metallic. At a hit (`closure_inputs`):
+roughnesses (ROUGH_VALUES), dielectric and (when Metallic varies) metallic. At a hit (`closure_inputs`):
 
   1. the program runs on the hit's attributes (position, normals, incoming, UV sets, colour
      attributes, MikkTSpace tangents, Generated / Object coordinates, ray type);
@@ -21,6 +21,13 @@ roughnesses, dielectric and (when Metallic varies) metallic. At a hit (`closure_
      the glossy lobe's Tangent and the coat's Coat Normal (zero: none). A material of which only
      these vectors vary (program.GEOMETRIC_OUTPUTS, with a Tangent or Coat Normal among them)
      keeps its own row and colours (no variants), and so does a Glossy BSDF's.
+
+A Mix Shader of two shaders (kind MIX, `mixes`: its sides' materials): in the path kernel
+(closure_inputs' pair) both sides are evaluated where their lobes fit one closure
+(`mix_pairs`: no lobe on both sides but a Lambert diffuse one), both are opaque at the hit and
+share its normal: the closure is (1 − Fac) side 1 + Fac side 2 as in Cycles, which evaluates every
+closure (kernels/closure_mix.py). Otherwise, and in FTV's classification and photons, one side per
+hit: side 2 with probability Fac.
 
 One uniform number decides 2-3 (it is rescaled after each decision, so each decision sees a
 uniform number). Non-finite program outputs take the material's constant values (`fallback`).
@@ -39,9 +46,12 @@ from .eval import run
 from .textures import ImageStore
 
 # The roughnesses of the variant rows: dense where a small change of roughness changes a
-# highlight most (the lobe's peak grows as 1/α²), 0.1 apart above 0.2.
-ROUGH_VALUES = np.array([0.0, 0.01, 0.02, 0.035, 0.05, 0.075, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9,
-                         1.0])
+# highlight most (the lobe's peak grows as 1/α²), 0.05 apart above 0.3. Linear interpolation
+# between rows biases the closure by its curvature in roughness × spacing²/8: a Multiscatter GGX
+# gold's directional albedo by at most 0.16 % (B, at μ = 0.3; 0.59 % with rows 0.1 apart above
+# 0.2; bench/rough_rows_bias.py, docs/benchmarks.md). The kernels read them from pack's tuple.
+ROUGH_VALUES = np.array([0.0, 0.01, 0.02, 0.035, 0.05, 0.075, 0.1, 0.125, 0.15, 0.175, 0.2, 0.225, 0.25, 0.275,
+                         0.3, 0.35, 0.4, 0.45, 0.5, 0.55, 0.6, 0.65, 0.7, 0.75, 0.8, 0.85, 0.9, 0.95, 1.0])
 ROUGH_BINS = len(ROUGH_VALUES)
 KIND_NONE, KIND_PRINCIPLED, KIND_DIFFUSE, KIND_EMISSION, KIND_TRANSPARENT, KIND_MIX, KIND_GLOSSY = 0, 1, 2, 3, 4, 5, 6
 KINDS = {None: KIND_NONE, "PRINCIPLED": KIND_PRINCIPLED, "DIFFUSE": KIND_DIFFUSE, "EMISSION": KIND_EMISSION,
@@ -188,7 +198,8 @@ def pack(shading: ShadingData | None, rows: np.ndarray, em_var: np.ndarray, mate
     per material-table row (M',) float64 (e_avg: the glossy lobe's Multiscatter GGX Ē, 1 without;
     native.albedo, which the caller reads: this package sits beside the kernels and imports
     nothing above them), mixes (M, 2) int64 (ShadingData.mixes), banks (M,) bool: the program
-    reads the bump banks. materials: the table's rows (variants included)."""
+    reads the bump banks, pairs (M,) bool: Mix Shaders whose two sides are evaluated together
+    (mix_pairs), ROUGH_VALUES (ROUGH_BINS,) float64. materials: the table's rows (variants included)."""
     n_materials = len(materials)
     progs = list(shading.programs[:n_materials]) if shading is not None else []
     progs += [None] * (n_materials - len(progs))
@@ -221,11 +232,54 @@ def pack(shading: ShadingData | None, rows: np.ndarray, em_var: np.ndarray, mate
     for _ in range(MAX_MIX_CHAIN):
         for m in np.flatnonzero(mixes[:, 0] >= 0):
             banks[m] |= banks[mixes[m, 0]] | banks[mixes[m, 1]]
+    pairs = mix_pairs(kinds, mixes, rows, materials, progs)
     return (pk.code, pk.init, pk.table, pk.outs, pk.curves, np.ascontiguousarray(pk.varying, np.bool_), fallback,
             kinds, np.ascontiguousarray(rows, np.int64), meta, u8, u16, f32,
             np.ascontiguousarray(corner, np.float32), np.ascontiguousarray(layout, np.int64),
             np.ascontiguousarray(np.concatenate([em_var, np.zeros(n_materials - len(em_var), bool)]), np.bool_),
-            np.ascontiguousarray(e_avg, np.float64), mixes, banks)
+            np.ascontiguousarray(e_avg, np.float64), mixes, banks, pairs, ROUGH_VALUES.astype(np.float64))
+
+
+# A material-table row's lobes (records.Material fields) for mix_pairs.
+_LOBES = ("diffuse", "glossy", "glass", "coat", "sheen")
+
+
+def _row_lobes(mat) -> dict:
+    """{lobe: present} of one material-table row."""
+    coat = float(mat.coat) > 0.0
+    return {"diffuse": max(mat.diffuse) > 0.0, "glossy": max(mat.glossy) > 0.0, "glass": max(mat.glass) > 0.0,
+            "coat": coat, "sheen": max(mat.sheen) > 0.0}
+
+
+def mix_pairs(kinds, mixes, rows, materials, progs) -> np.ndarray:
+    """(M,) bool: Mix Shader materials whose two sides can be evaluated together
+    (closure_inputs' pair, kernels/closure_mix.mix_lobes): both sides Principled or Diffuse
+    BSDFs with programs, and over every material-table row a side can use (its own, or its
+    variant rows) no lobe on both sides except a Lambert diffuse (colours add), and one IOR where
+    one side's dielectric glossy lobe meets the other's glass."""
+    M = len(kinds)
+    pairs = np.zeros(M, np.bool_)
+    for m in range(M):
+        if kinds[m] != KIND_MIX or mixes[m, 0] < 0:
+            continue
+        sides = []
+        for s in mixes[m]:
+            if kinds[s] not in (KIND_PRINCIPLED, KIND_DIFFUSE) or progs[s] is None:
+                break
+            rs = rows[s][rows[s] >= 0]
+            sides.append([materials[r] for r in (sorted(set(rs.tolist())) if len(rs) else [s])])
+        if len(sides) != 2:
+            continue
+        have = [{k: any(_row_lobes(r)[k] for r in rs) for k in _LOBES} for rs in sides]
+        ok = not any(have[0][k] and have[1][k] for k in _LOBES if k != "diffuse")
+        if have[0]["diffuse"] and have[1]["diffuse"]:
+            ok &= all(float(r.diffuse_roughness) == 0.0 for rs in sides for r in rs)
+        for a, b in ((0, 1), (1, 0)):
+            diel = [float(r.ior) for r in sides[a] if max(r.glossy) > 0 and r.glossy_fresnel == "DIELECTRIC"]
+            glass = [float(r.ior) for r in sides[b] if max(r.glass) > 0]
+            ok &= all(x == y for x in diel for y in glass)
+        pairs[m] = ok
+    return pairs
 
 
 @njit(**_J)
@@ -303,42 +357,74 @@ def _bank(sh, prim, u, v, p, n, ng, wo, camera, attrs, base):
 
 
 @njit(**_J)
-def closure_inputs(sh, m, prim, b1, b2, p, n, ng, wo, camera, u):
+def closure_inputs(sh, m, prim, b1, b2, p, n, ng, wo, camera, u, pair=False):
     """The closure of material m (varying: sh[5][m]) at one hit; see the module docstring.
 
     Returns (through, row, normal, diffuse_tint (3), glass_tint (3), f0 (3; −1: keep the row's),
-    emission (3), tangent (3), coat normal (3)): through: the ray passes on, its throughput times
-    diffuse_tint (nothing else is meaningful then); row: the material-table row whose lobes to set
-    up; tangent, coat normal: world, not normalised, zero: none (kernels/bsdf.orient_lobes,
-    setup_coat)."""
-    code, init, table, outs, curves, varying, fallback, kinds, rows = sh[0], sh[1], sh[2], sh[3], sh[4], sh[5], \
-        sh[6], sh[7], sh[8]
-    meta, u8, u16, f32 = sh[9], sh[10], sh[11], sh[12]
-    mixes = sh[17]
+    emission (3), tangent (3), coat normal (3), row2, w2, diffuse_tint2, glass_tint2, f0_2): through:
+    the ray passes on, its throughput times diffuse_tint (nothing else is meaningful then); row:
+    the material-table row whose lobes to set up; tangent, coat normal: world, not normalised, zero:
+    none (kernels/bsdf.orient_lobes, setup_coat). row2 ≥ 0 (only with pair): a Mix Shader of two
+    shaders evaluated on both sides, as Cycles evaluates every closure of a shader
+    (kernels/closure_mix.py): the closure is (1 − w2) × row's lobes + w2 × row2's, each with its
+    own tints, in one frame; row2 = −1: one closure (row's)."""
+    kinds, mixes = sh[7], sh[17]
     attrs = hit_attributes(sh, prim, b1, b2, p, n, ng, wo, camera, sh[18][m])
     out = np.empty(P.O_N)
     one = (1.0, 1.0, 1.0)
     for _ in range(MAX_MIX_CHAIN):
-        run(code, init, table, outs, curves, m, attrs, meta, u8, u16, f32, out)
-        for j in range(P.O_N):
-            if not math.isfinite(out[j]):
-                out[j] = fallback[m, j]
+        _run(sh, m, attrs, out)
         alpha = min(max(out[P.O_ALPHA], 0.0), 1.0)
         if u >= alpha:
             return True, m, n, _through_tint(out, alpha), one, (-1.0, -1.0, -1.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), \
-                (0.0, 0.0, 0.0)
+                (0.0, 0.0, 0.0), -1, 0.0, one, one, (-1.0, -1.0, -1.0)
         u = u / alpha if alpha > 0 else 0.0
         if kinds[m] != KIND_MIX:
             break
+        f = min(max(out[P.O_MIX], 0.0), 1.0)
+        if pair and sh[19][m] and 0.0 < f < 1.0:
+            # Both sides (pack's pairs: their lobes fit one closure) when both are opaque here
+            # and share their orientation; else one side, as below.
+            a = mixes[m, 0]
+            b = mixes[m, 1]
+            out2 = np.empty(P.O_N)
+            _run(sh, b, attrs, out2)
+            _run(sh, a, attrs, out)
+            if out[P.O_ALPHA] >= 1.0 and out2[P.O_ALPHA] >= 1.0:
+                row, nrm, dt, gt, f0, em, tg, cn = _leaf(sh, a, out, n, u)
+                row2, nrm2, dt2, gt2, f02, em2, tg2, cn2 = _leaf(sh, b, out2, n, u)
+                if nrm == nrm2 and tg == tg2 and cn == cn2:
+                    g = 1.0 - f
+                    em = (g * em[0] + f * em2[0], g * em[1] + f * em2[1], g * em[2] + f * em2[2])
+                    return False, row, nrm, dt, gt, f0, em, tg, cn, row2, f, dt2, gt2, f02
         # A Mix Shader of two shaders: side 2 with probability Fac (Cycles picks a closure in
         # proportion to its weight), the number rescaled for the next decision.
-        f = min(max(out[P.O_MIX], 0.0), 1.0)
         if u < 1.0 - f:
             u = u / (1.0 - f)
             m = mixes[m, 0]
         else:
             u = (u - (1.0 - f)) / f if f > 0.0 else 0.0
             m = mixes[m, 1]
+    row, normal, dt, gt, f0, em, tangent, coat_n = _leaf(sh, m, out, n, u)
+    return False, row, normal, dt, gt, f0, em, tangent, coat_n, -1, 0.0, one, one, (-1.0, -1.0, -1.0)
+
+
+@njit(**_J)
+def _run(sh, m, attrs, out):
+    """Material m's program on attrs into out (O_N,); non-finite outputs take its constant values."""
+    run(sh[0], sh[1], sh[2], sh[3], sh[4], m, attrs, sh[9], sh[10], sh[11], sh[12], out)
+    for j in range(P.O_N):
+        if not math.isfinite(out[j]):
+            out[j] = sh[6][m, j]
+
+
+@njit(**_J)
+def _leaf(sh, m, out, n, u):
+    """The closure inputs (row, normal, dt, gt, f0, emission, tangent, coat normal) of material m
+    (not a Mix) from its program outputs out; u chooses its metallic and roughness rows (steps
+    3-4 of the module docstring)."""
+    kinds, rows, rv = sh[7], sh[8], sh[20]
+    one = (1.0, 1.0, 1.0)
     kind = kinds[m]
     s = max(out[P.O_EMISSION_STRENGTH], 0.0)
     em = (max(out[P.O_EMISSION] * s, 0.0), max(out[P.O_EMISSION + 1] * s, 0.0), max(out[P.O_EMISSION + 2] * s, 0.0))
@@ -363,9 +449,9 @@ def closure_inputs(sh, m, prim, b1, b2, p, n, ng, wo, camera, u):
                 u = (u - mt) / (1.0 - mt) if mt < 1.0 else 0.0
         r = min(max(out[P.O_ROUGHNESS], 0.0), 1.0)
         j = 0
-        while j < ROUGH_BINS - 2 and r >= ROUGH_VALUES[j + 1]:
+        while j < len(rv) - 2 and r >= rv[j + 1]:
             j += 1
-        if u < (r - ROUGH_VALUES[j]) / (ROUGH_VALUES[j + 1] - ROUGH_VALUES[j]):
+        if u < (r - rv[j]) / (rv[j + 1] - rv[j]):
             j += 1
         row = rows[m, metal, j]
         if metal == 1:
@@ -373,7 +459,7 @@ def closure_inputs(sh, m, prim, b1, b2, p, n, ng, wo, camera, u):
         else:
             dt = base
             gt = (math.sqrt(min(base[0], 1.0)), math.sqrt(min(base[1], 1.0)), math.sqrt(min(base[2], 1.0)))
-    return False, row, normal, dt, gt, f0, em, tangent, coat_n
+    return row, normal, dt, gt, f0, em, tangent, coat_n
 
 
 @njit(**_J)
@@ -402,17 +488,12 @@ def shadow_transmittance(sh, m, prim, b1, b2, p, n, ng, wo):
     one hit: the transparent closures' weight (1 − Alpha for white ones), as Cycles' transparent
     shadows (shade_shadow.h: the shadow throughput times the transparent closures' weight), with
     the Light Path flags of a shadow ray."""
-    code, init, table, outs, curves, fallback = sh[0], sh[1], sh[2], sh[3], sh[4], sh[6]
-    meta, u8, u16, f32 = sh[9], sh[10], sh[11], sh[12]
     attrs = hit_attributes(sh, prim, b1, b2, p, n, ng, wo, False, sh[18][m])
     for k in range(len(attrs) // P.ATTR_BANK):
         attrs[k * P.ATTR_BANK + P.A_RAY + 1] = 1.0          # Is Shadow Ray
         attrs[k * P.ATTR_BANK + P.A_RAY + 5] = 0.0          # not a reflection ray
     out = np.empty(P.O_N)
-    run(code, init, table, outs, curves, m, attrs, meta, u8, u16, f32, out)
-    for j in range(P.O_N):
-        if not math.isfinite(out[j]):
-            out[j] = fallback[m, j]
+    _run(sh, m, attrs, out)
     return _transparent_weight(out, min(max(out[P.O_ALPHA], 0.0), 1.0))
 
 
