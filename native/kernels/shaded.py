@@ -67,7 +67,7 @@ def material_at(shaders, m, prim, b1, b2, p, n, ng, wo, camera, u):
     varies per hit; its row then emits nothing)."""
     if shaders[5][m]:
         # one side of a Mix Shader per hit here (closure_inputs without pair)
-        ci = SH.closure_inputs(shaders, m, prim, b1, b2, p, n, ng, wo, camera, u)
+        ci = SH.closure_inputs(shaders, m, prim, b1, b2, p, n, ng, wo, camera, u, False)
         through, row, nn, dt, gt, f0, em, tg, cn = ci[0], ci[1], ci[2], ci[3], ci[4], ci[5], ci[6], ci[7], ci[8]
         return through, row, nn, (dt[0], dt[1], dt[2], gt[0], gt[1], gt[2], f0[0], f0[1], f0[2], tg[0], tg[1], tg[2],
                                   cn[0], cn[1], cn[2]), em
