@@ -372,7 +372,7 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
             live[i] = True
             wo = (-di[0], -di[1], -di[2])
             if per_hit[m] and row2 >= 0:
-                # A Mix Shader on both sides (kernels/closure_mix.py).
+                # A Mix Shader evaluated on both sides, as Cycles (kernels/closure_mix.py).
                 lb, cn, cng, ct, cb, wo_l, _ent, _fl = shaded.mix_lobes_at(
                     shaders, mt, row, row2, w2, tint_d, tint_s, f0, tint_d2, tint_s2, f02, tangent, coat_n, n, ng, wo, n_s)
             elif per_hit[m]:

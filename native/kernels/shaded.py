@@ -107,14 +107,16 @@ def mix_lobes_at(shaders, mt, row, row2, w2, dt, gt, f0, dt2, gt2, f02, tangent,
           coat_n[0], coat_n[1], coat_n[2])
     tb = (dt2[0], dt2[1], dt2[2], gt2[0], gt2[1], gt2[2], f02[0], f02[1], f02[2], tangent[0], tangent[1], tangent[2],
           coat_n[0], coat_n[1], coat_n[2])
-    la, cn, cng, ct, cb, wo_l, ent, fl = lobes_at(shaders, mt, row, n, ng, wo, ta, ns)
-    lb, cn2, _g, _t, _b, _w, _e, _f = lobes_at(shaders, mt, row2, n, ng, wo, tb, ns)
-    if cn2 != cn:
+    na = n
+    nb = n
+    for _ in range(2):                       # one pass, two where a side bent the normal
+        la, cn, cng, ct, cb, wo_l, ent, fl = lobes_at(shaders, mt, row, na, ng, wo, ta, ns)
+        lb, cn2, _g, _t, _b, _w, _e, _f = lobes_at(shaders, mt, row2, nb, ng, wo, tb, ns)
+        if cn2 == cn:
+            break
         side = 1.0 if dot(ng, wo) >= 0 else -1.0
         if (lb.p_g > 0.0 or lb.p_s > 0.0) and not (la.p_g > 0.0 or la.p_s > 0.0):
-            la, cn, cng, ct, cb, wo_l, ent, fl = lobes_at(shaders, mt, row, (cn2[0] * side, cn2[1] * side,
-                                                                             cn2[2] * side), ng, wo, ta, ns)
+            na = (cn2[0] * side, cn2[1] * side, cn2[2] * side)
         else:
-            lb, cn2, _g, _t, _b, _w, _e, _f = lobes_at(shaders, mt, row2, (cn[0] * side, cn[1] * side, cn[2] * side),
-                                                       ng, wo, tb, ns)
+            nb = (cn[0] * side, cn[1] * side, cn[2] * side)
     return CM.mix_lobes(la, 1.0 - w2, lb, w2), cn, cng, ct, cb, wo_l, ent, fl
