@@ -375,8 +375,8 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
             if per_hit[m] and row2 >= 0:
                 # A Mix Shader evaluated on both sides, as Cycles (kernels/closure_mix.py).
                 lb, cn, cng, ct, cb, wo_l, _ent, _fl = shaded.mix_lobes_at(
-                    shaders, mt, row, row2, w2, tint_d, tint_s, f0, aniso, tint_d2, tint_s2, f02, aniso2, tangent,
-                    coat_n, n, ng, wo, n_s)
+                    shaders, mt, row, shaded.tint_of(tint_d, tint_s, f0, tangent, coat_n, aniso), row2,
+                    shaded.tint_of(tint_d2, tint_s2, f02, tangent, coat_n, aniso2), w2, n, ng, wo, n_s)
             elif per_hit[m]:
                 lb, cn, cng, ct, cb, wo_l, _ent, _fl = B.setup_coat(row, n, ng, wo, mt, coat_n)
                 lb = B.orient_lobes_at(lb, mt, row, cn, ct, cb, tangent, aniso)

@@ -71,9 +71,15 @@ def material_at(shaders, m, prim, b1, b2, p, n, ng, wo, camera, u):
         ci = SH.closure_inputs(shaders, m, prim, b1, b2, p, n, ng, wo, camera, u, False)
         through, row, nn, dt, gt, f0, em, tg, cn, an = ci[0], ci[1], ci[2], ci[3], ci[4], ci[5], ci[6], ci[7], ci[8], \
             ci[9]
-        return through, row, nn, (dt[0], dt[1], dt[2], gt[0], gt[1], gt[2], f0[0], f0[1], f0[2], tg[0], tg[1], tg[2],
-                                  cn[0], cn[1], cn[2], an[0], an[1]), em
+        return through, row, nn, tint_of(dt, gt, f0, tg, cn, an), em
     return False, m, n, NO_TINT, (0.0, 0.0, 0.0)
+
+
+@njit(**_I)
+def tint_of(dt, gt, f0, tangent, coat_n, aniso):
+    """The TINT_N record (NO_TINT's layout) of a hit's closure inputs (shading/hit.closure_inputs)."""
+    return (dt[0], dt[1], dt[2], gt[0], gt[1], gt[2], f0[0], f0[1], f0[2], tangent[0], tangent[1], tangent[2],
+            coat_n[0], coat_n[1], coat_n[2], aniso[0], aniso[1])
 
 
 @njit(**_I)
@@ -99,17 +105,13 @@ def bump_at(ns, n, ng, wo, cn, ct, cb):
 
 
 @njit(**_J)
-def mix_lobes_at(shaders, mt, row, row2, w2, dt, gt, f0, an, dt2, gt2, f02, an2, tangent, coat_n, n, ng, wo, ns):
+def mix_lobes_at(shaders, mt, row, ta, row2, tb, w2, n, ng, wo, ns):
     """lobes_at of a Mix Shader evaluated on both sides (shading/hit.closure_inputs with pair:
-    rows row and row2 with their colours and anisotropy (aspect, rotation; each side's glossy
-    lobe keeps its own), the weight w2 of row2's side, one normal, tangent and coat normal):
-    closure_mix.mix_lobes of the two in one frame. Where one side bent the normal for its
+    rows row and row2 with their tint records ta, tb (tint_of: each side's colours and
+    anisotropy, which only its own glossy lobe reads; one tangent and coat normal), the weight w2
+    of row2's side, one normal): closure_mix.mix_lobes of the two in one frame. Where one side bent the normal for its
     specular lobes (shading_normal.closure_normals) and the other did not, the other is set up
     again with the bent normal, so both lobes share the frame as in a single Principled."""
-    ta = (dt[0], dt[1], dt[2], gt[0], gt[1], gt[2], f0[0], f0[1], f0[2], tangent[0], tangent[1], tangent[2],
-          coat_n[0], coat_n[1], coat_n[2], an[0], an[1])
-    tb = (dt2[0], dt2[1], dt2[2], gt2[0], gt2[1], gt2[2], f02[0], f02[1], f02[2], tangent[0], tangent[1], tangent[2],
-          coat_n[0], coat_n[1], coat_n[2], an2[0], an2[1])
     na = n
     nb = n
     for _ in range(2):                       # one pass, two where a side bent the normal
