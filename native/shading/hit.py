@@ -4,7 +4,8 @@ side data it reads (`ShadingData`, bpy-free; the add-on's exporter fills it).
 The lobes stay native/kernels/bsdf.py's fixed set. For a material with a varying program the
 exporter's material (the constant reduction, native.scene.Material) is the template, and
 `variants` adds rows to the material table: white-coloured copies of it at ROUGH_BINS
-roughnesses (ROUGH_VALUES), dielectric and (when Metallic varies) metallic. At a hit (`closure_inputs`):
+roughnesses (ROUGH_VALUES), dielectric and (when Metallic varies) metallic. At a hit
+(`closure_inputs`):
 
   1. the program runs on the hit's attributes (position, normals, incoming, UV sets, colour
      attributes, MikkTSpace tangents, Generated / Object coordinates, ray type);
@@ -27,8 +28,8 @@ A Mix Shader of two shaders (kind MIX, `mixes`: its sides' materials): in the pa
 (shading/mix_pairs.py: no lobe on both sides but a Lambert diffuse one), both are opaque at the
 hit and share its normal, tangent and coat normal (each side keeps its own anisotropy, which only
 its own glossy lobe reads): the closure is (1 − Fac) side 1 + Fac side 2 as in Cycles, which
-evaluates every closure (kernels/closure_mix.py). Otherwise, and in FTV's classification and photons, one side per
-hit: side 2 with probability Fac.
+evaluates every closure (kernels/closure_mix.py). Otherwise, and in FTV's classification and
+photons, one side per hit: side 2 with probability Fac.
 
 One uniform number decides 2-3 (it is rescaled after each decision, so each decision sees a
 uniform number). Non-finite program outputs take the material's constant values (`fallback`).
