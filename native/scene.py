@@ -123,7 +123,7 @@ class Scene:
             if self.world_map_camera is not None:
                 arrays["world_map_camera"] = np.asarray(self.world_map_camera, np.float32)
         if self.shading is not None:
-            from .shading.hit import to_arrays
+            from .shading.saved import to_arrays
             sh_arrays, header["shading"] = to_arrays(self.shading)
             arrays.update(sh_arrays)
         arrays["header"] = np.frombuffer(json.dumps(header, default=_json_default).encode(), np.uint8)

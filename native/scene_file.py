@@ -129,7 +129,7 @@ def _parse(cls, z):
             scene.world_map_camera = _entry(z, "world_map_camera", "f", (None, None, 3), "real numbers").astype(
                 np.float32)
     if "shading" in header:
-        from .shading.hit import from_arrays
+        from .shading.saved import from_arrays
         try:
             scene.shading = from_arrays(z, header["shading"])
         except (KeyError, ValueError, TypeError) as e:

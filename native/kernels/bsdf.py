@@ -47,7 +47,7 @@ _I = dict(cache=True, nogil=True, error_model="numpy", inline="always")
 # what it and the sheen leave of the lobes beneath at ωo; sh_w (3) the sheen's colour × its albedo
 # A(μo), sh_a, sh_b its LTC (sheen.py), (sh_cx, sh_cy) its frame's x axis, p_sh its probability;
 # g_ax, g_ay the glossy lobe's α along its tangent and bitangent, (g_tc, g_ts) that tangent in the
-# local frame (cos, sin of its angle from t): isotropic (g_ax = g_ay) until orient_lobes; c_n the
+# local frame (cos, sin of its angle from t): isotropic (g_ax = g_ay) until orient_lobes_at; c_n the
 # coat's own normal in the local frame ((0, 0, 1): the closure's); d_ba2, d_ns: the bump shadowing
 # term of the diffuse-type lobes (shading_normal.bump_shadowing: its GGX α², −1 for none, and the
 # smooth normal in the frame).
@@ -210,18 +210,24 @@ ALPHA_ANISO_MIN = 1e-4
 
 
 @njit(**_J)
-def orient_lobes(lb, mt, m, n, t, b, tangent):
+def orient_lobes_at(lb, mt, m, n, t, b, tangent, aniso):
     """Lobes lb of material-table row m (set up in the frame t, b, n) with the hit's tangent
     (world, any length): the glossy lobe's α becomes α / aspect along the tangent rotated about n
-    by the row's rotation (turns) and α · aspect along n × it (Blender's Anisotropic and Rotation;
-    records.Material.glossy_aspect). A tangent along n, a mirror or aspect 1 leave lb as it is."""
+    by the rotation (turns) and α · aspect along n × it (Blender's Anisotropic and Rotation;
+    records.Material.glossy_aspect). aniso = (aspect, rotation) of this hit (a textured
+    anisotropy, shading/hit.closure_inputs); aspect < 0: the row's. A tangent along n, a mirror
+    or aspect 1 leave lb as it is."""
     asp = _mg(mt, M_GASP, m)
+    rot = _mg(mt, M_GROT, m)
+    if aniso[0] >= 0.0:
+        asp = aniso[0]
+        rot = aniso[1]
     x = dot(tangent, t)
     y = dot(tangent, b)
     r = math.sqrt(x * x + y * y)
     if asp == 1.0 or lb.g_mirror or not r > 1e-9:
         return lb
-    phi = 2.0 * PI * _mg(mt, M_GROT, m)
+    phi = 2.0 * PI * rot
     c0 = math.cos(phi)
     s0 = math.sin(phi)
     x /= r
@@ -248,7 +254,7 @@ def _from_tangent(v, c, s):
     return (c * v[0] - s * v[1], s * v[0] + c * v[1], v[2])
 
 
-@njit(**_J)
+@njit(**_I)
 def glossy_F(lb, cos_h):
     """Glossy lobe colour × Fresnel at a microfacet cosine cos_h, × the Multiscatter factor."""
     if lb.g_fres == FRESNEL_CONDUCTOR:
@@ -261,11 +267,15 @@ def glossy_F(lb, cos_h):
     return (F[0] * lb.g_ms[0] * lb.base_w[0], F[1] * lb.g_ms[1] * lb.base_w[1], F[2] * lb.g_ms[2] * lb.base_w[2])
 
 
-
-
 @njit(**_F)
 def eval_local(lb, wo_l, wi_l):
     """f (3-tuple, no cosine) and pdf of the non-delta lobes for local wi (bsdfs.Closure.eval_local)."""
+    return _eval_local(lb, wo_l, wi_l)
+
+
+# eval_world and sample inline the lobes' evaluation: numba passes Lobes (~60 scalars) by value.
+@njit(**_I)
+def _eval_local(lb, wo_l, wi_l):
     ci = wi_l[2]
     co = wo_l[2]
     refl = ci > 0
@@ -360,11 +370,11 @@ def eval_local(lb, wo_l, wi_l):
     return (f0, f1, f2), pdf
 
 
-@njit(**_F)
+@njit(**_I)
 def eval_world(lb, n, t, b, ng, wo_l, wi):
     """bsdfs.Closure.eval for one world direction wi: f, pdf (0 for leaks through ng, non-finite)."""
     wi_l = to_local(wi, t, b, n)
-    f, pdf = eval_local(lb, wo_l, wi_l)
+    f, pdf = _eval_local(lb, wo_l, wi_l)
     g = dot(wi, ng)
     bad = (wi_l[2] > 0) != (g > 0)
     if bad or not (finite3(f) and math.isfinite(pdf)):
@@ -372,7 +382,7 @@ def eval_world(lb, n, t, b, ng, wo_l, wi):
     return f, pdf
 
 
-@njit(**_F)
+@njit(**_I)
 def sample(lb, n, t, b, ng, wo_l, u_lobe, u0, u1):
     """bsdfs.Closure.sample for one point: choose a lobe by u_lobe, a direction by (u0, u1).
 
@@ -461,7 +471,7 @@ def sample(lb, n, t, b, ng, wo_l, u_lobe, u0, u1):
     weight = dweight
     pdf = 0.0
     if not delta and not absorbed:
-        f, p = eval_local(lb, wo_l, wi_l)
+        f, p = _eval_local(lb, wo_l, wi_l)
         if p > 0:
             c = abs(wi_l[2]) / p
             weight = (f[0] * c, f[1] * c, f[2] * c)

@@ -61,10 +61,13 @@ def _put3(a, i, v):
 
 
 @njit(**_J)
-def _add_E(E, R, beta, i, acc, e):
+def _add_E(E, W, depth, stride, R, beta, i, acc, stack, e):
     """E_k into row R; acc: E is the radiance accumulator, which gets β ⊙ E_k (β = the throughput
-    Π W_j up to this vertex, so Σ_k β_k (E_k + D_k) = the backward sweep's L_0)."""
-    if acc:
+    Π W_j up to this vertex, so Σ_k β_k (E_k + D_k) = the backward sweep's L_0); stack: into path
+    R's innermost open level (`_stack_add`)."""
+    if stack:
+        _stack_add(E, W, depth, stride, R, e)
+    elif acc:
         E[R, 0] += beta[i, 0] * e[0]
         E[R, 1] += beta[i, 1] * e[1]
         E[R, 2] += beta[i, 2] * e[2]
@@ -312,10 +315,7 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
                     e1 += Le[1] * w
                     e2 += Le[2] * w
             if ends:
-                if stack:
-                    _stack_add(Ek, Wk, depth, stride, R, (e0, e1, e2))
-                else:
-                    _add_E(Ek, R, beta, i, acc, (e0, e1, e2))
+                _add_E(Ek, Wk, depth, stride, R, beta, i, acc, stack, (e0, e1, e2))
                 continue
             # A surface: hit attributes, mesh emission with MIS.
             pr = prim[i]
@@ -326,19 +326,15 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
             if per_hit[m]:
                 # The material's program at this hit (native/shading/hit.py).
                 u_h = np.float64(S.get1k(key_shader, pix[i], idx[i]))
-                through, row, n, tint_d, tint_s, f0, em, tangent, coat_n = SH.closure_inputs(
-                    shaders, m, pr, b1[i], b2[i], p, n, ng, (-di[0], -di[1], -di[2]), cam, u_h)
+                through, row, n, tint_d, tint_s, f0, em, tangent, coat_n, aniso, row2, w2, tint_d2, tint_s2, f02, \
+                    aniso2 = SH.closure_inputs(shaders, m, pr, b1[i], b2[i], p, n, ng, (-di[0], -di[1], -di[2]), cam,
+                                               u_h, True)
                 if em_var[m]:
-                    e0 += em[0]
-                    e1 += em[1]
-                    e2 += em[2]
+                    e0, e1, e2 = e0 + em[0], e1 + em[1], e2 + em[2]
                 if through:
                     # What this vertex adds, though the ray goes on: the emitters in front of it
                     # and its emission (closure_inputs: α × the program's on either side).
-                    if stack:
-                        _stack_add(Ek, Wk, depth, stride, R, (e0, e1, e2))
-                    else:
-                        _add_E(Ek, R, beta, i, acc, (e0, e1, e2))
+                    _add_E(Ek, Wk, depth, stride, R, beta, i, acc, stack, (e0, e1, e2))
                     if n_tr > 0 and n_tr >= lim[5]:
                         continue                   # past the Transparent limit: the path ends
                     # Transparent here: the ray goes on times the Transparent BSDF's colour (its
@@ -367,9 +363,7 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
                     # A remapping vertex (§4): a new level; everything after it is converted with it.
                     depth[R] += 1
                     _open_level(Ek, Wk, objk, depth[R] * stride + R, ob)
-                _stack_add(Ek, Wk, depth, stride, R, (e0, e1, e2))
-            else:
-                _add_E(Ek, R, beta, i, acc, (e0, e1, e2))
+            _add_E(Ek, Wk, depth, stride, R, beta, i, acc, stack, (e0, e1, e2))
             if write_obj:
                 objk[R] = tri_obj[pr]
             # A ray past a bounce limit only collects emission: the path ends here.
@@ -377,9 +371,14 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
                 continue
             live[i] = True
             wo = (-di[0], -di[1], -di[2])
-            if per_hit[m]:
+            if per_hit[m] and row2 >= 0:
+                # A Mix Shader evaluated on both sides, as Cycles (kernels/closure_mix.py).
+                lb, cn, cng, ct, cb, wo_l, _ent, _fl = shaded.mix_lobes_at(
+                    shaders, mt, row, shaded.tint_of(tint_d, tint_s, f0, tangent, coat_n, aniso), row2,
+                    shaded.tint_of(tint_d2, tint_s2, f02, tangent, coat_n, aniso2), w2, n, ng, wo, n_s)
+            elif per_hit[m]:
                 lb, cn, cng, ct, cb, wo_l, _ent, _fl = B.setup_coat(row, n, ng, wo, mt, coat_n)
-                lb = B.orient_lobes(lb, mt, row, cn, ct, cb, tangent)
+                lb = B.orient_lobes_at(lb, mt, row, cn, ct, cb, tangent, aniso)
                 lb = shaded.tint_lobes(lb, tint_d, tint_s, f0, shaders[16][row],
                                        shaded.bump_at(n_s, n, ng, wo, cn, ct, cb))
             else:

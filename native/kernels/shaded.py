@@ -6,6 +6,7 @@ from __future__ import annotations
 from numba import njit
 
 from . import bsdf as B
+from . import closure_mix as CM
 from .bsdf import Lobes
 from .geom import dot
 from .shading_normal import bump_params
@@ -14,12 +15,13 @@ from ..shading import hit as SH
 _J = dict(cache=True, nogil=True, error_model="numpy")
 _I = dict(cache=True, nogil=True, error_model="numpy", inline="always")
 
-# A hit's colours and orientation (dt, gt, f0, tangent, coat normal) as TINT_N floats: diffuse
-# tint, glass tint, glossy F0 (−1: the row's), the glossy lobe's tangent and the coat's normal
-# (world, zero: none; bsdf.orient_lobes, setup_coat). Constant materials carry NO_TINT, which
-# leaves the row's lobes as they are.
-NO_TINT = (1.0, 1.0, 1.0, 1.0, 1.0, 1.0, -1.0, -1.0, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-TINT_N = 15
+# A hit's colours and orientation (dt, gt, f0, tangent, coat normal, anisotropy) as TINT_N floats:
+# diffuse tint, glass tint, glossy F0 (−1: the row's), the glossy lobe's tangent and the coat's
+# normal (world, zero: none; bsdf.orient_lobes_at, setup_coat), the glossy lobe's aspect (−1: the
+# row's) and rotation (hit.closure_inputs). Constant materials carry NO_TINT, which leaves the
+# row's lobes as they are.
+NO_TINT = (1.0, 1.0, 1.0, 1.0, 1.0, 1.0, -1.0, -1.0, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0)
+TINT_N = 17
 
 
 @njit(**_J)
@@ -65,10 +67,19 @@ def material_at(shaders, m, prim, b1, b2, p, n, ng, wo, camera, u):
     set up; emission: the program's (also when through), to be added where shaders[15][m] (the
     material's emission varies per hit; its row then emits nothing)."""
     if shaders[5][m]:
-        through, row, nn, dt, gt, f0, em, tg, cn = SH.closure_inputs(shaders, m, prim, b1, b2, p, n, ng, wo, camera, u)
-        return through, row, nn, (dt[0], dt[1], dt[2], gt[0], gt[1], gt[2], f0[0], f0[1], f0[2], tg[0], tg[1], tg[2],
-                                  cn[0], cn[1], cn[2]), em
+        # one side of a Mix Shader per hit here (closure_inputs without pair)
+        ci = SH.closure_inputs(shaders, m, prim, b1, b2, p, n, ng, wo, camera, u, False)
+        through, row, nn, dt, gt, f0, em, tg, cn, an = ci[0], ci[1], ci[2], ci[3], ci[4], ci[5], ci[6], ci[7], ci[8], \
+            ci[9]
+        return through, row, nn, tint_of(dt, gt, f0, tg, cn, an), em
     return False, m, n, NO_TINT, (0.0, 0.0, 0.0)
+
+
+@njit(**_I)
+def tint_of(dt, gt, f0, tangent, coat_n, aniso):
+    """The TINT_N record (NO_TINT's layout) of a hit's closure inputs (shading/hit.closure_inputs)."""
+    return (dt[0], dt[1], dt[2], gt[0], gt[1], gt[2], f0[0], f0[1], f0[2], tangent[0], tangent[1], tangent[2],
+            coat_n[0], coat_n[1], coat_n[2], aniso[0], aniso[1])
 
 
 @njit(**_I)
@@ -77,7 +88,7 @@ def lobes_at(shaders, mt, row, n, ng, wo, tint, ns):
     colours and tangent, and shading normal n; ns: the hit's smooth normal (n where there is no
     bump)."""
     lb, cn, cng, ct, cb, wo_l, ent, fl = B.setup_coat(row, n, ng, wo, mt, (tint[12], tint[13], tint[14]))
-    lb = B.orient_lobes(lb, mt, row, cn, ct, cb, (tint[9], tint[10], tint[11]))
+    lb = B.orient_lobes_at(lb, mt, row, cn, ct, cb, (tint[9], tint[10], tint[11]), (tint[15], tint[16]))
     bump = bump_at(ns, n, ng, wo, cn, ct, cb)
     if tint[6] >= 0 or tint[0] != 1.0 or tint[1] != 1.0 or tint[2] != 1.0 or tint[3] != 1.0 or tint[4] != 1.0 \
             or tint[5] != 1.0 or bump[0] >= 0.0:
@@ -91,3 +102,26 @@ def bump_at(ns, n, ng, wo, cn, ct, cb):
     """shading_normal.bump_params of a closure set up (bsdf.setup) with shading normal n at a hit
     of smooth normal ns, geometric normal ng, seen from wo; (cn, ct, cb) its frame."""
     return bump_params(ns, n, 1.0 if dot(ng, wo) >= 0 else -1.0, cn, ct, cb)
+
+
+@njit(**_J)
+def mix_lobes_at(shaders, mt, row, ta, row2, tb, w2, n, ng, wo, ns):
+    """lobes_at of a Mix Shader evaluated on both sides (shading/hit.closure_inputs with pair:
+    rows row and row2 with their tint records ta, tb (tint_of: each side's colours and
+    anisotropy, which only its own glossy lobe reads; one tangent and coat normal), the weight w2
+    of row2's side, one normal): closure_mix.mix_lobes of the two in one frame. Where one side bent the normal for its
+    specular lobes (shading_normal.closure_normals) and the other did not, the other is set up
+    again with the bent normal, so both lobes share the frame as in a single Principled."""
+    na = n
+    nb = n
+    for _ in range(2):                       # one pass, two where a side bent the normal
+        la, cn, cng, ct, cb, wo_l, ent, fl = lobes_at(shaders, mt, row, na, ng, wo, ta, ns)
+        lb, cn2, _g, _t, _b, _w, _e, _f = lobes_at(shaders, mt, row2, nb, ng, wo, tb, ns)
+        if cn2 == cn:
+            break
+        side = 1.0 if dot(ng, wo) >= 0 else -1.0
+        if (lb.p_g > 0.0 or lb.p_s > 0.0) and not (la.p_g > 0.0 or la.p_s > 0.0):
+            na = (cn2[0] * side, cn2[1] * side, cn2[2] * side)
+        else:
+            nb = (cn[0] * side, cn[1] * side, cn[2] * side)
+    return CM.mix_lobes(la, 1.0 - w2, lb, w2), cn, cng, ct, cb, wo_l, ent, fl

@@ -4,7 +4,8 @@ side data it reads (`ShadingData`, bpy-free; the add-on's exporter fills it).
 The lobes stay native/kernels/bsdf.py's fixed set. For a material with a varying program the
 exporter's material (the constant reduction, native.scene.Material) is the template, and
 `variants` adds rows to the material table: white-coloured copies of it at ROUGH_BINS
-roughnesses, dielectric and (when Metallic varies) metallic. At a hit (`closure_inputs`):
+roughnesses (ROUGH_VALUES), dielectric and (when Metallic varies) metallic. At a hit
+(`closure_inputs`):
 
   1. the program runs on the hit's attributes (position, normals, incoming, UV sets, colour
      attributes, MikkTSpace tangents, Generated / Object coordinates, ray type);
@@ -18,11 +19,19 @@ roughnesses, dielectric and (when Metallic varies) metallic. At a hit (`closure_
      Roughness r: one of the two ROUGH_VALUES around r, the upper with probability
      (r − r_j)/(r_j+1 − r_j) (linear interpolation of the closure in roughness, one row per sample);
   4. the colours: diffuse × Base Color, glass × √Base Color (Principled's transmission tint),
-     metallic F0 = Base Color (clamped to 1), emission = Emission Color × Strength; the normal
+     metallic F0 = Base Color (clamped to 1), emission = α × Emission Color × Strength; the normal
      the program's Normal when it gives one (native/kernels/shaded.py puts them on the lobes);
      the glossy lobe's Tangent and the coat's Coat Normal (zero: none). A material of which only
      these vectors vary (program.GEOMETRIC_OUTPUTS, with a Tangent or Coat Normal among them)
      keeps its own row and colours (no variants), and so does a Glossy BSDF's.
+
+A Mix Shader of two shaders (kind MIX, `mixes`: its sides' materials): in the path kernel
+(closure_inputs' pair) both sides are evaluated where their lobes fit one closure
+(shading/mix_pairs.py: no lobe on both sides but a Lambert diffuse one), both are opaque at the
+hit and share its normal, tangent and coat normal (each side keeps its own anisotropy, which only
+its own glossy lobe reads): the closure is (1 − Fac) side 1 + Fac side 2 as in Cycles, which
+evaluates every closure (kernels/closure_mix.py). Otherwise, and in FTV's classification and
+photons, one side per hit: side 2 with probability Fac.
 
 One uniform number decides 2-3 (it is rescaled after each decision, so each decision sees a
 uniform number). Non-finite program outputs take the material's constant values (`fallback`).
@@ -38,16 +47,18 @@ from numba import njit
 
 from . import program as P
 from .eval import run
+from .kinds import KIND_DIFFUSE, KIND_GLOSSY, KIND_MIX, KIND_NONE, KIND_PRINCIPLED, KINDS
+from .mix_pairs import mix_pairs
 from .textures import ImageStore
 
 # The roughnesses of the variant rows: dense where a small change of roughness changes a
-# highlight most (the lobe's peak grows as 1/α²), 0.1 apart above 0.2.
-ROUGH_VALUES = np.array([0.0, 0.01, 0.02, 0.035, 0.05, 0.075, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9,
-                         1.0])
+# highlight most (the lobe's peak grows as 1/α²), 0.05 apart above 0.3. Linear interpolation
+# between rows biases the closure by its curvature in roughness × spacing²/8: a Multiscatter GGX
+# gold's directional albedo by at most 0.16 % (B, at μ = 0.3; 0.59 % with rows 0.1 apart above
+# 0.2; bench/rough_rows_bias.py, docs/benchmarks.md). The kernels read them from pack's tuple.
+ROUGH_VALUES = np.array([0.0, 0.01, 0.02, 0.035, 0.05, 0.075, 0.1, 0.125, 0.15, 0.175, 0.2, 0.225, 0.25, 0.275,
+                         0.3, 0.35, 0.4, 0.45, 0.5, 0.55, 0.6, 0.65, 0.7, 0.75, 0.8, 0.85, 0.9, 0.95, 1.0])
 ROUGH_BINS = len(ROUGH_VALUES)
-KIND_NONE, KIND_PRINCIPLED, KIND_DIFFUSE, KIND_EMISSION, KIND_TRANSPARENT, KIND_MIX, KIND_GLOSSY = 0, 1, 2, 3, 4, 5, 6
-KINDS = {None: KIND_NONE, "PRINCIPLED": KIND_PRINCIPLED, "DIFFUSE": KIND_DIFFUSE, "EMISSION": KIND_EMISSION,
-         "TRANSPARENT": KIND_TRANSPARENT, "MIX": KIND_MIX, "GLOSSY": KIND_GLOSSY}
 MAX_MIX_CHAIN = 4          # Mix Shaders of shaders followed at one hit (the compiler nests at most 3)
 # Corner attribute layout (ShadingData.layout): column of UV set j, colour set j, tangent set j
 # (−1: absent), then Generated and Object coordinates and the object's normal matrix.
@@ -135,7 +146,7 @@ def variants(materials: list, shading: ShadingData | None):
         if kind not in (KIND_PRINCIPLED, KIND_DIFFUSE):
             continue
         moving = set(np.flatnonzero(varies).tolist())
-        if moving <= set(P.GEOMETRIC_OUTPUTS) and moving & {P.O_TANGENT, P.O_COAT_NORMAL}:
+        if moving <= set(P.GEOMETRIC_OUTPUTS) and moving & {P.O_TANGENT, P.O_COAT_NORMAL, P.O_ANISO, P.O_ANISO_ROT}:
             continue                       # only oriented per hit: its own row (rows stay −1)
         white = (1.0, 1.0, 1.0)
         t = min(max(float(const[P.O_TRANSMISSION]), 0.0), 1.0)
@@ -190,7 +201,8 @@ def pack(shading: ShadingData | None, rows: np.ndarray, em_var: np.ndarray, mate
     per material-table row (M',) float64 (e_avg: the glossy lobe's Multiscatter GGX Ē, 1 without;
     native.albedo, which the caller reads: this package sits beside the kernels and imports
     nothing above them), mixes (M, 2) int64 (ShadingData.mixes), banks (M,) bool: the program
-    reads the bump banks. materials: the table's rows (variants included)."""
+    reads the bump banks, pairs (M,) bool: Mix Shaders whose two sides are evaluated together
+    (mix_pairs), ROUGH_VALUES (ROUGH_BINS,) float64. materials: the table's rows (variants included)."""
     n_materials = len(materials)
     progs = list(shading.programs[:n_materials]) if shading is not None else []
     progs += [None] * (n_materials - len(progs))
@@ -223,11 +235,12 @@ def pack(shading: ShadingData | None, rows: np.ndarray, em_var: np.ndarray, mate
     for _ in range(MAX_MIX_CHAIN):
         for m in np.flatnonzero(mixes[:, 0] >= 0):
             banks[m] |= banks[mixes[m, 0]] | banks[mixes[m, 1]]
+    pairs = mix_pairs(kinds, mixes, rows, materials, progs)
     return (pk.code, pk.init, pk.table, pk.outs, pk.curves, np.ascontiguousarray(pk.varying, np.bool_), fallback,
             kinds, np.ascontiguousarray(rows, np.int64), meta, u8, u16, f32,
             np.ascontiguousarray(corner, np.float32), np.ascontiguousarray(layout, np.int64),
             np.ascontiguousarray(np.concatenate([em_var, np.zeros(n_materials - len(em_var), bool)]), np.bool_),
-            np.ascontiguousarray(e_avg, np.float64), mixes, banks)
+            np.ascontiguousarray(e_avg, np.float64), mixes, banks, pairs, ROUGH_VALUES.astype(np.float64))
 
 
 @njit(**_J)
@@ -305,57 +318,98 @@ def _bank(sh, prim, u, v, p, n, ng, wo, camera, attrs, base):
 
 
 @njit(**_J)
-def closure_inputs(sh, m, prim, b1, b2, p, n, ng, wo, camera, u):
+def closure_inputs(sh, m, prim, b1, b2, p, n, ng, wo, camera, u, pair=False):
     """The closure of material m (varying: sh[5][m]) at one hit; see the module docstring.
 
     Returns (through, row, normal, diffuse_tint (3), glass_tint (3), f0 (3; −1: keep the row's),
-    emission (3), tangent (3), coat normal (3)): through: the ray passes on, its throughput times
-    diffuse_tint (nothing but the emission is meaningful then); row: the material-table row whose lobes to set
-    up; tangent, coat normal: world, not normalised, zero: none (kernels/bsdf.orient_lobes,
-    setup_coat)."""
-    code, init, table, outs, curves, varying, fallback, kinds, rows = sh[0], sh[1], sh[2], sh[3], sh[4], sh[5], \
-        sh[6], sh[7], sh[8]
-    meta, u8, u16, f32 = sh[9], sh[10], sh[11], sh[12]
-    mixes = sh[17]
+    emission (3), tangent (3), coat normal (3), anisotropy (aspect, rotation), row2, w2,
+    diffuse_tint2, glass_tint2, f0_2, anisotropy2): through: the ray passes on, its throughput
+    times diffuse_tint (nothing else is meaningful then); row: the material-table row whose lobes
+    to set up; tangent, coat normal: world, not normalised, zero: none (kernels/bsdf.orient_lobes_at,
+    setup_coat); anisotropy: the glossy lobe's aspect and rotation at this hit (`aniso_aspect`),
+    aspect −1: the row's. row2 ≥ 0 (only with pair): a Mix Shader of two shaders evaluated on
+    both sides, as Cycles evaluates every closure of a shader (kernels/closure_mix.py): the
+    closure is (1 − w2) × row's lobes + w2 × row2's, each with its own tints and anisotropy, in
+    one frame; row2 = −1: one closure (row's)."""
+    kinds, mixes = sh[7], sh[17]
     attrs = hit_attributes(sh, prim, b1, b2, p, n, ng, wo, camera, sh[18][m])
     out = np.empty(P.O_N)
     one = (1.0, 1.0, 1.0)
     for _ in range(MAX_MIX_CHAIN):
-        run(code, init, table, outs, curves, m, attrs, meta, u8, u16, f32, out)
-        for j in range(P.O_N):
-            if not math.isfinite(out[j]):
-                out[j] = fallback[m, j]
+        _run(sh, m, attrs, out)
         alpha = min(max(out[P.O_ALPHA], 0.0), 1.0)
-        if kinds[m] != KIND_MIX:
-            # The emission, α × the program's on either side of the Alpha choice (Cycles adds the
-            # emission closure, whose weight the Mix with the Transparent BSDF scales, at every
-            # hit; only the continuation is chosen).
-            s = max(out[P.O_EMISSION_STRENGTH], 0.0) * alpha
-            em = (max(out[P.O_EMISSION] * s, 0.0), max(out[P.O_EMISSION + 1] * s, 0.0),
-                  max(out[P.O_EMISSION + 2] * s, 0.0))
-        else:
-            em = (0.0, 0.0, 0.0)
         if u >= alpha:
+            # The emission on this side of the Alpha choice too (`_emission`).
+            em = _emission(out) if kinds[m] != KIND_MIX else (0.0, 0.0, 0.0)
             return True, m, n, _through_tint(out, alpha), one, (-1.0, -1.0, -1.0), em, (0.0, 0.0, 0.0), \
-                (0.0, 0.0, 0.0)
+                (0.0, 0.0, 0.0), (-1.0, 0.0), -1, 0.0, one, one, (-1.0, -1.0, -1.0), (-1.0, 0.0)
         u = u / alpha if alpha > 0 else 0.0
         if kinds[m] != KIND_MIX:
             break
+        f = min(max(out[P.O_MIX], 0.0), 1.0)
+        if pair and sh[19][m] and 0.0 < f < 1.0:
+            # Both sides (pack's pairs: their lobes fit one closure) when both are opaque here
+            # and share their orientation; else one side, as below.
+            a = mixes[m, 0]
+            b = mixes[m, 1]
+            out2 = np.empty(P.O_N)
+            _run(sh, b, attrs, out2)
+            _run(sh, a, attrs, out)
+            if out[P.O_ALPHA] >= 1.0 and out2[P.O_ALPHA] >= 1.0:
+                row, nrm, dt, gt, f0, em, tg, cn, an = _leaf(sh, a, out, n, u)
+                row2, nrm2, dt2, gt2, f02, em2, tg2, cn2, an2 = _leaf(sh, b, out2, n, u)
+                if nrm == nrm2 and tg == tg2 and cn == cn2:
+                    g = 1.0 - f
+                    em = (g * em[0] + f * em2[0], g * em[1] + f * em2[1], g * em[2] + f * em2[2])
+                    return False, row, nrm, dt, gt, f0, em, tg, cn, an, row2, f, dt2, gt2, f02, an2
         # A Mix Shader of two shaders: side 2 with probability Fac (Cycles picks a closure in
         # proportion to its weight), the number rescaled for the next decision.
-        f = min(max(out[P.O_MIX], 0.0), 1.0)
         if u < 1.0 - f:
             u = u / (1.0 - f)
             m = mixes[m, 0]
         else:
             u = (u - (1.0 - f)) / f if f > 0.0 else 0.0
             m = mixes[m, 1]
+    row, normal, dt, gt, f0, em, tangent, coat_n, aniso = _leaf(sh, m, out, n, u)
+    return False, row, normal, dt, gt, f0, em, tangent, coat_n, aniso, -1, 0.0, one, one, (-1.0, -1.0, -1.0), \
+        (-1.0, 0.0)
+
+
+@njit(**_J)
+def _run(sh, m, attrs, out):
+    """Material m's program on attrs into out (O_N,); non-finite outputs take its constant values."""
+    run(sh[0], sh[1], sh[2], sh[3], sh[4], m, attrs, sh[9], sh[10], sh[11], sh[12], out)
+    for j in range(P.O_N):
+        if not math.isfinite(out[j]):
+            out[j] = sh[6][m, j]
+
+
+@njit(**_J)
+def _emission(out):
+    """The emission (3) of program outputs out: α × Emission Color × Strength on either side of
+    the Alpha choice (Cycles adds the emission closure, whose weight the Mix with the Transparent
+    BSDF scales, at every hit; only the continuation is chosen)."""
+    s = max(out[P.O_EMISSION_STRENGTH], 0.0) * min(max(out[P.O_ALPHA], 0.0), 1.0)
+    return (max(out[P.O_EMISSION] * s, 0.0), max(out[P.O_EMISSION + 1] * s, 0.0), max(out[P.O_EMISSION + 2] * s, 0.0))
+
+
+@njit(**_J)
+def _leaf(sh, m, out, n, u):
+    """The closure inputs (row, normal, dt, gt, f0, emission, tangent, coat normal, anisotropy)
+    of material m (not a Mix) from its program outputs out; u chooses its metallic and roughness rows (steps
+    3-4 of the module docstring)."""
+    kinds, rows, rv = sh[7], sh[8], sh[20]
+    one = (1.0, 1.0, 1.0)
     kind = kinds[m]
+    em = _emission(out)
     nn = (out[P.O_NORMAL], out[P.O_NORMAL + 1], out[P.O_NORMAL + 2])
     ln = math.sqrt(nn[0] * nn[0] + nn[1] * nn[1] + nn[2] * nn[2])
     normal = (nn[0] / ln, nn[1] / ln, nn[2] / ln) if ln > 0.5 else n
     tangent = (out[P.O_TANGENT], out[P.O_TANGENT + 1], out[P.O_TANGENT + 2])
     coat_n = (out[P.O_COAT_NORMAL], out[P.O_COAT_NORMAL + 1], out[P.O_COAT_NORMAL + 2])
+    aniso = (-1.0, 0.0)
+    if out[P.O_ANISO] > P.ANISO_ABSENT:
+        aniso = (aniso_aspect(kind, out[P.O_ANISO]), out[P.O_ANISO_ROT])
     row = m
     dt = one
     gt = one
@@ -372,9 +426,9 @@ def closure_inputs(sh, m, prim, b1, b2, p, n, ng, wo, camera, u):
                 u = (u - mt) / (1.0 - mt) if mt < 1.0 else 0.0
         r = min(max(out[P.O_ROUGHNESS], 0.0), 1.0)
         j = 0
-        while j < ROUGH_BINS - 2 and r >= ROUGH_VALUES[j + 1]:
+        while j < len(rv) - 2 and r >= rv[j + 1]:
             j += 1
-        if u < (r - ROUGH_VALUES[j]) / (ROUGH_VALUES[j + 1] - ROUGH_VALUES[j]):
+        if u < (r - rv[j]) / (rv[j + 1] - rv[j]):
             j += 1
         row = rows[m, metal, j]
         if metal == 1:
@@ -382,7 +436,21 @@ def closure_inputs(sh, m, prim, b1, b2, p, n, ng, wo, camera, u):
         else:
             dt = base
             gt = (math.sqrt(min(base[0], 1.0)), math.sqrt(min(base[1], 1.0)), math.sqrt(min(base[2], 1.0)))
-    return False, row, normal, dt, gt, f0, em, tangent, coat_n
+    return row, normal, dt, gt, f0, em, tangent, coat_n, aniso
+
+
+@njit(**_J)
+def aniso_aspect(kind, a):
+    """The glossy lobe's aspect (records.Material.glossy_aspect) of Blender's anisotropy a, as
+    the exporter maps a constant one (gistyle_addon/export/material.py): Principled Anisotropic
+    √(1 − 0.9 a), a in [0, 1]; Glossy Anisotropy (clamped to ±0.99, |a| ≤ 1e-4 isotropic as
+    Cycles' svm closure) 1 / (1 − a) for a > 0, 1 + a below."""
+    if kind == KIND_GLOSSY:
+        a = min(max(a, -0.99), 0.99)
+        if abs(a) <= 1e-4:
+            return 1.0
+        return 1.0 / (1.0 - a) if a > 0.0 else 1.0 + a
+    return math.sqrt(1.0 - 0.9 * min(max(a, 0.0), 1.0))
 
 
 @njit(**_J)
@@ -411,17 +479,12 @@ def shadow_transmittance(sh, m, prim, b1, b2, p, n, ng, wo):
     one hit: the transparent closures' weight (1 − Alpha for white ones), as Cycles' transparent
     shadows (shade_shadow.h: the shadow throughput times the transparent closures' weight), with
     the Light Path flags of a shadow ray."""
-    code, init, table, outs, curves, fallback = sh[0], sh[1], sh[2], sh[3], sh[4], sh[6]
-    meta, u8, u16, f32 = sh[9], sh[10], sh[11], sh[12]
     attrs = hit_attributes(sh, prim, b1, b2, p, n, ng, wo, False, sh[18][m])
     for k in range(len(attrs) // P.ATTR_BANK):
         attrs[k * P.ATTR_BANK + P.A_RAY + 1] = 1.0          # Is Shadow Ray
         attrs[k * P.ATTR_BANK + P.A_RAY + 5] = 0.0          # not a reflection ray
     out = np.empty(P.O_N)
-    run(code, init, table, outs, curves, m, attrs, meta, u8, u16, f32, out)
-    for j in range(P.O_N):
-        if not math.isfinite(out[j]):
-            out[j] = fallback[m, j]
+    _run(sh, m, attrs, out)
     return _transparent_weight(out, min(max(out[P.O_ALPHA], 0.0), 1.0))
 
 
@@ -431,69 +494,3 @@ def masked(shading: ShadingData | None, keep: np.ndarray):
     if shading is None or shading.corner.shape[0] != len(keep):
         return shading
     return dataclasses.replace(shading, corner=shading.corner[keep])
-
-
-def to_arrays(shading: ShadingData) -> tuple:
-    """(arrays {name: ndarray}, header dict) for Scene.save."""
-    arrays = {"sh_corner": shading.corner, "sh_layout": shading.layout,
-              "sh_mixes": np.asarray(shading.mixes if shading.mixes is not None else np.zeros((0, 2)),
-                                     np.int64).reshape(-1, 2)}
-    meta, u8, u16, f32 = shading.images.arrays() if shading.images.names else (np.zeros((0, 4), np.int64),) + \
-        (np.zeros(0, np.uint8), np.zeros(0, np.uint16), np.zeros(0, np.float32))
-    arrays.update(sh_img_meta=meta, sh_img_u8=u8, sh_img_u16=u16, sh_img_f32=f32)
-    has = []
-    for m, prog in enumerate(shading.programs):
-        has.append(prog is not None)
-        if prog is not None:
-            arrays[f"sh_code_{m}"] = prog.code
-            arrays[f"sh_init_{m}"] = prog.init
-            arrays[f"sh_outs_{m}"] = prog.outs
-            arrays[f"sh_curves_{m}"] = np.asarray(prog.curves, np.float64).reshape(-1, 4)
-    header = {"kinds": [k for k in shading.kinds], "programs": has, "transparent_max": int(shading.transparent_max),
-              "varying": [bool(p.varying) if p is not None else False for p in shading.programs],
-              "images": list(shading.images.names)}
-    return arrays, header
-
-
-def from_arrays(z, header: dict) -> ShadingData:
-    """The inverse of to_arrays (z: the open .npz); raises ValueError / KeyError when damaged."""
-    def arr(name, dtype, ndim):
-        a = z[name]
-        if a.dtype != dtype or a.ndim != ndim:
-            raise ValueError(f"'{name}' must be a {ndim}-d {np.dtype(dtype).name} array")
-        return a
-    progs = []
-    for m, has in enumerate(header["programs"]):
-        if not has:
-            progs.append(None)
-            continue
-        code = arr(f"sh_code_{m}", np.int32, 2)
-        init = arr(f"sh_init_{m}", np.float64, 1)
-        outs = arr(f"sh_outs_{m}", np.int32, 1)
-        if len(outs) < P.O_N:              # saved before later outputs existed: they read P.ABSENT_OUTPUTS
-            k = len(outs)
-            outs = np.concatenate([outs, len(init) + np.arange(P.O_N - k, dtype=np.int32)])
-            init = np.concatenate([init, P.ABSENT_OUTPUTS[k:]])
-        curves = arr(f"sh_curves_{m}", np.float64, 2).reshape(-1, P.CURVE_N, 4)
-        P.check(code, init, outs, len(curves), len(header["images"]))
-        progs.append(P.Program(code, init, outs, bool(header["varying"][m]), list(curves)))
-    store = ImageStore.from_arrays(header["images"], arr("sh_img_meta", np.int64, 2), arr("sh_img_u8", np.uint8, 1),
-                                   arr("sh_img_u16", np.uint16, 1), arr("sh_img_f32", np.float32, 1))
-    corner = arr("sh_corner", np.float32, 3)
-    layout = arr("sh_layout", np.int64, 1)
-    if len(layout) < L_N:                      # a scene saved before later attribute sets existed
-        layout = np.concatenate([layout, np.full(L_N - len(layout), -1, np.int64)])
-    if len(layout) != L_N or layout.max(initial=-1) >= max(corner.shape[2], 0) + 1:
-        raise ValueError("'sh_layout' does not fit 'sh_corner'")
-    tmax = int(header.get("transparent_max", 8))
-    if not 0 <= tmax <= 1024:
-        raise ValueError("'transparent_max' must be within 0..1024")
-    kinds = list(header["kinds"])
-    mixes = arr("sh_mixes", np.int64, 2) if "sh_mixes" in z.files else np.zeros((0, 2), np.int64)
-    for m, (a, b) in enumerate(mixes.tolist()):
-        is_mix = m < len(kinds) and kinds[m] == "MIX"
-        if is_mix != (a >= 0) or is_mix and not (0 <= a < len(kinds) and 0 <= b < len(kinds) and a != m != b):
-            raise ValueError(f"'sh_mixes' row {m} does not name the two sides of a Mix Shader material")
-    if any(k == "MIX" for k in kinds[len(mixes):]):
-        raise ValueError("a Mix Shader material has no 'sh_mixes' row")
-    return ShadingData(progs, kinds, store, corner, layout, transparent_max=tmax, mixes=mixes)

@@ -172,6 +172,7 @@ class _FTV:
                 col.add(parts, expect=(col.n + sum(len(q[0]) for q in parts)) * total // c1 + EYE_CHUNK)
             if (yield Step((c_i + 1) / n_chunks, c_i + 1, n_chunks)):
                 break
+        ctx._ftv_chains = None                          # the chunks' chain rows (vertices.eye_paths)
         if self.stopped and not self.keep_stopped:
             return
         yield from self.build_vertex_steps(*cols)       # stop checks between its parts
@@ -259,11 +260,14 @@ class _FTV:
         scene = self.scene_arrays()
         t0 = time.perf_counter()
         K = len(glossy_v["pix"])
+        # One dict of views per chunk, kept over the rounds (glossy.kernel_rows keeps the kernels'
+        # records of its vertices in it); dropped with the phase.
+        subs = [{key: v[a:min(K, a + CHUNK)] for key, v in glossy_v.items()} for a in range(0, K, CHUNK)]
         stop = False
         for j in range(M):
             for a in range(0, K, CHUNK):
                 b = min(K, a + CHUNK)
-                sub = {key: v[a:b] for key, v in glossy_v.items()}
+                sub = subs[a // CHUNK]
                 found = glossy.subpath_round(self.ctx, sub, j, M, scene, rpp, should_stop=self.runner.poll)
                 if found is None:                                 # stopped part-way: the chunk is dropped
                     stop = True
