@@ -277,7 +277,8 @@ class Closure:
     LTC, its frame's x axis, selection probability); g_ax, g_ay, g_tc, g_ts (N,) the glossy lobe's
     α along its tangent and bitangent, the tangent's (cos, sin) in the frame; c_n (N, 3) the coat's
     normal in the frame ((0, 0, 1): the closure's); d_ba2 (N,), d_ns (N, 3) the bump shadowing term
-    of the diffuse-type lobes (kernels/shading_normal.bump_shadowing; −1: none, as here). eval/sample
+    of the diffuse-type lobes (kernels/shading_normal.bump_shadowing; −1: none, as here); d_n
+    (N, 3) the diffuse lobe's normal in the frame (the unbent n where n is bent; (0, 0, 1)). eval/sample
     read these fields, so a caller may change the selection probabilities (FTV's specular part) or
     take a subset of rows.
     """

@@ -125,6 +125,10 @@ CHI2_CASES = [
     ("sheen-node-r0.6-45-shading-normal", Material(diffuse=(0.3, 0.3, 0.3), sheen=(0.7, 0.7, 0.7),
                                                    sheen_roughness=0.6, sheen_layered=False), 45, 1, 0.25,
      "cos", None, 38),
+    # A shading normal tilted away from the viewer far enough that the specular lobes' normal is
+    # bent (shading_normal.closure_normals): the diffuse lobe keeps the unbent one (bsdf.Lobes.d_n).
+    ("principled-r0.4-45-bent-normal-diffuse", ggx(0.4, fresnel="DIELECTRIC", diffuse=(0.8, 0.8, 0.8)), 45, 1,
+     -0.6, "cos", None, 39),
 ]
 ALPHA_CHI2 = sidak(len(CHI2_CASES))
 

@@ -20,7 +20,7 @@ from collections import namedtuple
 
 from numba import njit
 
-from .diffuse import oren_nayar, oren_nayar_G
+from .diffuse import diffuse_f, oren_nayar, oren_nayar_G
 from .fresnel import f82, fresnel_dielectric
 from .geom import PI, cosine_hemisphere, dot, finite3, frame, luminance, max3, normalize, to_local, to_world
 from .materials import (M_CA, M_CE, M_CFMS, M_CIOR, M_CLAYER, M_CTINT, M_CW, M_DIFFUSE, M_DMS, M_DROUGH, M_GALPHA,
@@ -50,11 +50,12 @@ _I = dict(cache=True, nogil=True, error_model="numpy", inline="always")
 # local frame (cos, sin of its angle from t): isotropic (g_ax = g_ay) until orient_lobes_at; c_n the
 # coat's own normal in the local frame ((0, 0, 1): the closure's); d_ba2, d_ns: the bump shadowing
 # term of the diffuse-type lobes (shading_normal.bump_shadowing: its GGX α², −1 for none, and the
-# smooth normal in the frame).
+# smooth normal in the frame); d_n the diffuse lobe's normal in the frame ((0, 0, 1): the closure's;
+# the shading normal where the specular lobes' frame is bent, as Cycles' diffuse keeps N).
 Lobes = namedtuple("Lobes", ["diffuse", "glossy", "g_a2", "g_fres", "glass", "s_a2", "ior", "eta", "g_mirror",
                              "s_smooth", "p_d", "p_g", "p_s", "g_b", "g_ms", "s_ms", "d_a", "d_b", "d_ms",
                              "c_w", "c_a2", "c_ior", "c_mirror", "p_c", "base_w", "sh_w", "sh_a", "sh_b", "sh_cx",
-                             "sh_cy", "p_sh", "g_ax", "g_ay", "g_tc", "g_ts", "c_n", "d_ba2", "d_ns"])
+                             "sh_cy", "p_sh", "g_ax", "g_ay", "g_tc", "g_ts", "c_n", "d_ba2", "d_ns", "d_n"])
 NO_BUMP = (-1.0, (0.0, 0.0, 1.0))
 
 
@@ -88,6 +89,7 @@ def setup_coat(m, n, ng, wo, mt, n_coat):
     glass = _m3(mt, M_GLASS, m)
     # The frame's normal (specular-valid where there are glossy or glass lobes) and which lobes
     # reflect: shading_normal.closure_normals, as Cycles sets its closures up.
+    n_d = n
     n, k_d, k_s = closure_normals(ng, wo, n, luminance(glossy) > 0 or luminance(glass) > 0)
     if k_d == 0.0:
         diffuse = (0.0, 0.0, 0.0)
@@ -95,6 +97,9 @@ def setup_coat(m, n, ng, wo, mt, n_coat):
     wo_l = to_local(wo, t, b, n)
     wo_l = (wo_l[0], wo_l[1], max(wo_l[2], 1e-7))
     cos_o = wo_l[2]
+    d_n = (0.0, 0.0, 1.0)
+    if n_d != n and k_d != 0.0:
+        d_n = normalize(to_local(n_d, t, b, n))
     ga = _mg(mt, M_GALPHA, m)
     g_a2 = ga * ga
     g_fres = int(_mg(mt, M_GFRES, m))
@@ -107,7 +112,7 @@ def setup_coat(m, n, ng, wo, mt, n_coat):
     # Oren–Nayar diffuse: A, B and the multiple-scattering colour × (1 − E(μo)).
     d_a, d_b = oren_nayar(_mg(mt, M_DROUGH, m))
     ems = _m3(mt, M_DMS, m)
-    kv = 1.0 - (d_a * PI + d_b * oren_nayar_G(cos_o)) if d_b > 0 else 0.0
+    kv = 1.0 - (d_a * PI + d_b * oren_nayar_G(max(dot(wo_l, d_n), 0.0))) if d_b > 0 else 0.0
     d_ms = (ems[0] * kv, ems[1] * kv, ems[2] * kv)
     # Multiscatter GGX: the glossy and glass lobes' factors at wo (E = 1 rows: single scattering).
     E_g = node_lookup(mt, M_GE, m, 1, 0, cos_o)
@@ -202,7 +207,7 @@ def setup_coat(m, n, ng, wo, mt, n_coat):
     lb = Lobes(diffuse, glossy, g_a2, g_fres, glass, s_a2, ior, eta, g_mirror, s_smooth,
                w_d * inv, w_g * inv, w_s * inv, g_b, g_ms, s_ms, d_a, d_b, d_ms, c_w, c_a2, c_ior, c_mirror,
                w_c * inv, base_w, sh_w, sh_a, sh_b, sh_cx, sh_cy, w_sh * inv, ga, ga, 1.0, 0.0, c_n, NO_BUMP[0],
-               NO_BUMP[1])
+               NO_BUMP[1], d_n)
     return lb, n, ng, t, b, wo_l, entering, F_layer
 
 
@@ -240,7 +245,7 @@ def orient_lobes_at(lb, mt, m, n, t, b, tangent, aniso):
     return Lobes(lb.diffuse, lb.glossy, lb.g_a2, lb.g_fres, lb.glass, lb.s_a2, lb.ior, lb.eta, lb.g_mirror,
                  lb.s_smooth, lb.p_d, lb.p_g, lb.p_s, lb.g_b, lb.g_ms, lb.s_ms, lb.d_a, lb.d_b, lb.d_ms, lb.c_w,
                  lb.c_a2, lb.c_ior, lb.c_mirror, lb.p_c, lb.base_w, lb.sh_w, lb.sh_a, lb.sh_b, lb.sh_cx, lb.sh_cy,
-                 lb.p_sh, ax, ay, tc, ts, lb.c_n, lb.d_ba2, lb.d_ns)
+                 lb.p_sh, ax, ay, tc, ts, lb.c_n, lb.d_ba2, lb.d_ns, lb.d_n)
 
 
 @njit(**_J)
@@ -283,24 +288,17 @@ def _eval_local(lb, wo_l, wi_l):
     f1 = 0.0
     f2 = 0.0
     pdf = 0.0
-    # Lambert (f = ρ/π) or Oren–Nayar (oren_nayar); pdf = cos/π.
-    # Diffuse-type lobes (diffuse, sheen) × Cycles' bump shadowing term (1 without a bump).
-    bt = bump_shadowing(lb.d_ba2, lb.d_ns, wi_l) if refl else 1.0
-    if refl and lb.p_d > 0:
-        if lb.d_b > 0:
-            s = dot(wi_l, wo_l) - ci * co
-            if s > 0:
-                s /= max(ci, co)
-            k = lb.d_a + lb.d_b * s
-            km = 1.0 - (lb.d_a * PI + lb.d_b * oren_nayar_G(ci))
-            f0 += lb.diffuse[0] * (k + lb.d_ms[0] * km) * bt
-            f1 += lb.diffuse[1] * (k + lb.d_ms[1] * km) * bt
-            f2 += lb.diffuse[2] * (k + lb.d_ms[2] * km) * bt
-        else:
-            f0 += lb.diffuse[0] / PI * bt
-            f1 += lb.diffuse[1] / PI * bt
-            f2 += lb.diffuse[2] / PI * bt
-        pdf += lb.p_d * ci / PI
+    # Lambert (f = ρ/π) or Oren–Nayar (diffuse.diffuse_f) about the diffuse normal d_n, pdf =
+    # cos/π; f per unit cos θi to the closure's normal, as every lobe here (× cd / ci). Diffuse-type
+    # lobes (diffuse, sheen) × Cycles' bump shadowing term (1 without a bump).
+    cd = dot(wi_l, lb.d_n)
+    if refl and lb.p_d > 0 and cd > 0:
+        fd = diffuse_f(lb.diffuse, lb.d_a, lb.d_b, lb.d_ms, cd, dot(wo_l, lb.d_n), dot(wi_l, wo_l))
+        k = bump_shadowing(lb.d_ba2, lb.d_ns, wi_l, lb.d_n) * cd / ci
+        f0 += fd[0] * k
+        f1 += fd[1] * k
+        f2 += fd[2] * k
+        pdf += lb.p_d * cd / PI
     # GGX reflection (anisotropic: microfacet.eval_ggx_aniso in the tangent's frame).
     if refl and lb.p_g > 0 and not lb.g_mirror and lb.g_ax != lb.g_ay:
         h = normalize((wi_l[0] + wo_l[0], wi_l[1] + wo_l[1], wi_l[2] + wo_l[2]))
@@ -355,7 +353,7 @@ def _eval_local(lb, wo_l, wi_l):
     # Sheen: f = A D(ωi) / cos θi, pdf D(ωi).
     if refl and lb.p_sh > 0:
         D = sheen_D(lb.sh_a, lb.sh_b, lb.sh_cx, lb.sh_cy, wi_l)
-        k = D / ci * bt
+        k = D / ci * bump_shadowing(lb.d_ba2, lb.d_ns, wi_l, (0.0, 0.0, 1.0))
         f0 += lb.sh_w[0] * k
         f1 += lb.sh_w[1] * k
         f2 += lb.sh_w[2] * k
@@ -400,8 +398,11 @@ def sample(lb, n, t, b, ng, wo_l, u_lobe, u0, u1):
     delta = False
     dweight = (0.0, 0.0, 0.0)
     if lobe_d:
-        # Diffuse: cosine-weighted hemisphere.
+        # Diffuse: cosine-weighted hemisphere about d_n.
         wi_l = cosine_hemisphere(u0, u1)
+        if lb.d_n[2] != 1.0:
+            dt, db = frame(lb.d_n)
+            wi_l = to_world(wi_l, dt, db, lb.d_n)
         kind = KIND_DIFFUSE
     elif lobe_g:
         kind = KIND_GLOSSY

@@ -35,3 +35,19 @@ def oren_nayar(sigma):
     a = 1.0 / (PI + sigma * (0.5 * PI - 2.0 / 3.0))
     return a, sigma * a
 
+
+
+@njit(**_J)
+def diffuse_f(rho, d_a, d_b, d_ms, ci, co, cos_io):
+    """f (3, no cosine) of the diffuse lobe of colour rho for cosines ci > 0, co to its normal and
+    cos_io = ωi·ωo: Lambert ρ/π (d_b = 0), else Oren–Nayar ρ (A + B s) + ρ d_ms (1 − E(μi)) with
+    d_ms = E_ms (1 − E(μo)) (oren_nayar; Cycles' bsdf_oren_nayar_get_intensity)."""
+    if d_b > 0:
+        co = max(co, 0.0)
+        s = cos_io - ci * co
+        if s > 0:
+            s /= max(ci, co)
+        k = d_a + d_b * s
+        km = 1.0 - (d_a * PI + d_b * oren_nayar_G(ci))
+        return (rho[0] * (k + d_ms[0] * km), rho[1] * (k + d_ms[1] * km), rho[2] * (k + d_ms[2] * km))
+    return (rho[0] / PI, rho[1] / PI, rho[2] / PI)

@@ -89,18 +89,19 @@ def bump_params(ns, n_raw, side, n, t, b):
 
 
 @njit(**_J)
-def bump_shadowing(a2, ns_l, wi_l):
-    """Cycles' bump shadowing term of a diffuse-type lobe for local wi (bump_params: a2, ns_l the
-    smooth normal Ns in the frame, whose z is the closure normal N): 0 where wi and N lie on
-    opposite sides of Ns, else the GGX G1 = 1 / (1 + Λ(|Ns·wi|)) of α² a2 (1 where |Ns·N| or
-    |Ns·wi| is 1, 0 below |Ns·wi| = 10⁻⁶). a2 < 0: 1 (no bump)."""
+def bump_shadowing(a2, ns_l, wi_l, n_l):
+    """Cycles' bump shadowing term of a diffuse-type lobe of normal n_l for local wi (bump_params:
+    a2, ns_l the smooth normal Ns in the frame): 0 where wi and n_l lie on opposite sides of Ns,
+    else the GGX G1 = 1 / (1 + Λ(|Ns·wi|)) of α² a2 (1 where |Ns·n_l| or |Ns·wi| is 1, 0 below
+    |Ns·wi| = 10⁻⁶). a2 < 0: 1 (no bump)."""
     if a2 < 0.0:
         return 1.0
     c_si = dot(ns_l, wi_l)
-    if c_si * ns_l[2] * wi_l[2] < 0.0:
+    c_sn = dot(ns_l, n_l)
+    if c_si * c_sn * dot(wi_l, n_l) < 0.0:
         return 0.0
     ci = abs(c_si)
-    if abs(ns_l[2]) >= 1.0 or ci >= 1.0:
+    if abs(c_sn) >= 1.0 or ci >= 1.0:
         return 1.0
     if ci < 1e-6:
         return 0.0
