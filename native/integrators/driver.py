@@ -347,8 +347,9 @@ def drive(ctx, rays: state.Rays, sink, k0: int = 0, scene: state.Scene | None = 
     every path ended before)."""
     scene = scene or ctx.arrays()
     tracer, seed = ctx.tracer, ctx.sampler.seed
-    # Surfaces passed through are vertices of the wavefront but not bounces (state.Rays.cnt).
-    k_end = ctx.settings.max_bounces + 2 + (int(scene.limits[5]) if getattr(ctx, "transparent", False) else 0)
+    # Surfaces passed through are vertices of the wavefront but not bounces (state.Rays.cnt):
+    # up to Transparent bounces + 1 of them (kernels/path.py).
+    k_end = ctx.settings.max_bounces + 2 + (int(scene.limits[5]) + 1 if getattr(ctx, "transparent", False) else 0)
     buffers = Wavefronts()
     for k in range(k0, k_end):
         terms = sink.vertex(k)

@@ -27,8 +27,9 @@ def visibility(ctx, scene, rays, out, rows) -> np.ndarray:
 
 def transmit(ctx, scene, o, d, tmax, n_tr):
     """Shadow rays o, d (K, 3), tmax (K,) from path vertices that passed n_tr(k) transparent
-    surfaces (n_tr: rows k (J,) -> (J,) int; Cycles allows max(transparent_max − n_tr − 1, 0)
-    crossings, intersect_shadow.h). Returns occluded (K,) bool and (sel (J,) int64, trans (J, 3)
+    surfaces (n_tr: rows k (J,) -> (J,) int). Cycles allows max(T − n_tr − 1, 0) crossings
+    (intersect_shadow.h, integrate_shadow_max_transparent_hits) with its kernel's limit T = the
+    Transparent bounces setting L + 1 (scene/integrator.cpp): max(L − n_tr, 0). Returns occluded (K,) bool and (sel (J,) int64, trans (J, 3)
     float64): the rays that reach their light through transparent surfaces and their
     transmittance (the others' is 1)."""
     tracer = ctx.tracer
@@ -44,7 +45,7 @@ def transmit(ctx, scene, o, d, tmax, n_tr):
     tmax = np.ascontiguousarray(tmax[sel], np.float32)                   # (K,) float32
     trans = np.ones((K, 3))                                              # (K, 3) float64
     crossed = np.zeros(K, np.int64)
-    max_hits = np.maximum(int(scene.limits[5]) - np.asarray(n_tr(sel)).astype(np.int64) - 1, 0)
+    max_hits = np.maximum(int(scene.limits[5]) - np.asarray(n_tr(sel)).astype(np.int64), 0)
     status = np.zeros(K, np.int8)
     flying = np.arange(K)
     while len(flying):

@@ -10,8 +10,9 @@ Eq. 4 terms, as integrators/path.py's docstring defines them):
   2. at surface hits: position, shading normal (barycentric interpolation), geometric normal,
      the material (`surface_emission`, `surface_closure`; a material with a varying shader
      program gets its closure inputs from shading.hit.closure_inputs, and with probability
-     1 − Alpha the ray passes through unchanged: a transparent vertex, counted against Cycles'
-     Transparent limit (limits[5]), not as a bounce) and object; mesh emission with MIS;
+     1 − Alpha the ray passes through unchanged: a transparent vertex, not a bounce; past
+     Cycles' Transparent limit (more than limits[5] + 1 passed) a surface adds its emission only) and
+     object; mesh emission with MIS;
   3. for rays that may scatter: one light sample (lights.sample) and its unoccluded MIS-weighted
      contribution with a shadow ray (`light_sample`: D_k before visibility), one BSDF sample,
      Russian roulette, Cycles' bounce limits (`bounce_limits`), W_k, and the continuation ray.
@@ -137,7 +138,8 @@ def specular_part(lb):
     return B.Lobes(lb.diffuse, lb.glossy, lb.g_a2, lb.g_fres, lb.glass, lb.s_a2, lb.ior, lb.eta, lb.g_mirror,
                    lb.s_smooth, 0.0, lb.p_g * inv, lb.p_s * inv, lb.g_b, lb.g_ms, lb.s_ms, lb.d_a, lb.d_b, lb.d_ms,
                    lb.c_w, lb.c_a2, lb.c_ior, lb.c_mirror, lb.p_c * inv, lb.base_w, lb.sh_w, lb.sh_a, lb.sh_b,
-                   lb.sh_cx, lb.sh_cy, lb.p_sh * inv, lb.g_ax, lb.g_ay, lb.g_tc, lb.g_ts, lb.c_n, lb.d_ba2, lb.d_ns)
+                   lb.sh_cx, lb.sh_cy, lb.p_sh * inv, lb.g_ax, lb.g_ay, lb.g_tc, lb.g_ts, lb.c_n, lb.d_ba2, lb.d_ns,
+                   lb.d_n)
 
 
 # -- scattering at a surface point --------------------------------------------------------------
@@ -335,7 +337,7 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
                     # What this vertex adds, though the ray goes on: the emitters in front of it
                     # and its emission (closure_inputs: α × the program's on either side).
                     _add_E(Ek, Wk, depth, stride, R, beta, i, acc, stack, (e0, e1, e2))
-                    if n_tr > 0 and n_tr >= lim[5]:
+                    if n_tr > lim[5]:
                         continue                   # past the Transparent limit: the path ends
                     # Transparent here: the ray goes on times the Transparent BSDF's colour (its
                     # MIS state unchanged), one more transparent vertex (the next sampler
@@ -366,8 +368,11 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
             _add_E(Ek, Wk, depth, stride, R, beta, i, acc, stack, (e0, e1, e2))
             if write_obj:
                 objk[R] = tri_obj[pr]
-            # A ray past a bounce limit only collects emission: the path ends here.
-            if terminal[i]:
+            # A ray past a bounce limit only collects emission, and so does one past the Transparent
+            # limit: Cycles' kernel limit is L + 1 (scene/integrator.cpp); after that many pass-
+            # throughs the next surface ends the path after its emission (path_state_next's
+            # PATH_RAY_TERMINATE_ON_NEXT_SURFACE, integrate_surface_terminate before direct light).
+            if terminal[i] or n_tr > lim[5]:
                 continue
             live[i] = True
             wo = (-di[0], -di[1], -di[2])
@@ -398,10 +403,6 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
                     top = depth[R] * stride + R
                     c = (c[0] * Wk[top, 0], c[1] * Wk[top, 1], c[2] * Wk[top, 2])
                 put_shadow(sh_on, sh_o, sh_d, sh_t, sh_c, i, on, c, org, lwi, tmax)
-            # Past the Transparent limit the path ends at this surface, after its emission and
-            # direct light (Cycles' PATH_RAY_TERMINATE_ON_NEXT_SURFACE, integrate_surface_terminate).
-            if n_tr > 0 and n_tr >= lim[5]:
-                continue
             # Sample the BSDF for the continuation.
             u_lobe = np.float64(S.get1k(key_lobe, P, I))
             ua, ub = S.get2k(key_bsdf, P, I)

@@ -5,8 +5,8 @@ crosses (evaluated per hit by the material's program, shading/hit.shadow_transmi
 Transparent BSDF's colour per channel).
 
 One `cross` call handles the closest hits of the shadow rays still in flight: an opaque surface
-or more transparent crossings than Cycles allows (max(transparent_max − transparent bounces of
-the path − 1, 0), intersect_shadow.h's integrate_shadow_max_transparent_hits) blocks the ray; a
+or more transparent crossings than Cycles allows (max(L − transparent bounces of the path, 0),
+L the Transparent bounces setting: integrators/shadows.transmit) blocks the ray; a
 miss lets it through; otherwise the ray's transmittance is scaled and it restarts just past the
 hit with the rest of its length. The caller (integrators/shadows.py) traces and repeats.
 """

@@ -472,6 +472,30 @@ def transparent_bsdf_shadow():
     return _textured("transparent_bsdf_shadow", 11), lambda ob: _quad("tr_occ", ob, occ, -0.35, -0.3, 0.9)
 
 
+def _transparent_stack(n, emission):
+    """A recipe: a textured Principled BSDF (Emission Color `emission`, strength 1) behind n white
+    Transparent BSDF quads (2.1 × 2.1, covering the plane, 0.08 apart): Cycles' Transparent bounce
+    limit (8) decides how much of the plane the camera sees and how many quads its shadow rays
+    cross."""
+    def recipe():
+        tr = bpy.data.materials.get("white_transparent")
+        if tr is None:
+            tr = bpy.data.materials.new("white_transparent")
+            tr.use_nodes = True
+            nt = tr.node_tree
+            nt.nodes.remove(nt.nodes["Principled BSDF"])
+            nt.links.new(nt.nodes.new("ShaderNodeBsdfTransparent").outputs[0],
+                         nt.nodes["Material Output"].inputs["Surface"])
+        m = _textured(f"transparent_stack_{n}", 20 + n)
+        b = m.node_tree.nodes["Principled BSDF"]
+        b.inputs["Emission Color"].default_value = (*emission, 1.0)
+        b.inputs["Emission Strength"].default_value = 1.0
+        return m, lambda ob: [_quad(f"stack_{n}_{j}", ob, tr, -0.05 - 0.08 * j, -1.05, 1.05, -1.05, 1.05)
+                              for j in range(n)]
+    recipe.__name__ = f"transparent_stack_{n}"
+    return recipe
+
+
 def sheen_bsdf():
     """Sheen BSDF alone (Microfiber, constant Color and Roughness): the plane is lit by the world and the
     sun at an angle (a Sheen BSDF facing the camera shows its off-specular part)."""
@@ -493,6 +517,8 @@ RECIPES = {f.__name__: f for f in (image_linear_repeat, image_closest_extend, im
                                    transparent_bsdf_shadow, normal_map_object, image_sequence,
                                    mix_shader_varying, holdout_mix, bump_procedural,
                                    normal_inward, sheen_bsdf)}
+RECIPES.update({f"transparent_stack_{n}": _transparent_stack(n, (0.25, 0.25, 0.25)) for n in (7, 8, 9, 10)})
+RECIPES.update({f"transparent_stack_{n}_dark": _transparent_stack(n, (0.0, 0.0, 0.0)) for n in (6, 7, 8, 9)})
 
 
 def _plane(k, K):
