@@ -35,7 +35,11 @@ T_CRIT = 6.869            # Student t, 5 df, two-sided p = 0.001
 # The transparency row's planes are darker, half in shadow or half held out (a larger relative
 # noise per sample): 3 × the samples keep the standard error of the difference below the 0.3 %
 # the check needs (at 64 spp holdout_mix's was 0.32–0.34 %).
-ROW_SPP = {"transparency": 96}
+ROW_SPP = {"transparency": 96, "shading": 128}
+# The shading row at 128: at 32 spp Cycles' own per-pixel error on emission_transparent (an
+# emission texture, nearly noise-free) exceeds what its seeds' spread shows (its 32-spp replicates
+# against its 1024-spp image: 96.9 % of pixels within t; ours against that image: 100 %; at 128 spp
+# 99.3 %, docs/benchmarks.md): its blue-noise pattern offsets one sequence per pixel.
 BOUNCES = dict(max_bounces=8, diffuse=4, glossy=4, transmission=8)
 ROWS = {
     # a furnace-like row: uniform grey world and a sun; every plane a diffuse-over-specular Principled;
@@ -50,6 +54,10 @@ ROWS = {
     "sheen": ["sheen_bsdf"],
     # transparent shadows (occluders in front of their planes), an image sequence, a Mix Shader of
     # two shaders with a varying factor, Holdout
+    # Cycles' Transparent bounce limit (8: its kernel's 9, scene/integrator.cpp): a textured plane
+    # with emission 0.25 behind 7, 8 and 9 white Transparent BSDF quads. The camera passes up to 9
+    # (behind 9 the plane gives its emission only) and a shadow ray crosses at most 8 − n of them.
+    "transparent_limit": ["transparent_stack_7", "transparent_stack_8", "transparent_stack_9"],
     "transparency": ["alpha_shadow", "transparent_bsdf_shadow", "image_sequence", "mix_shader_varying",
                      "holdout_mix"],
 }
