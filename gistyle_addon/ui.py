@@ -95,6 +95,14 @@ class _PerformancePanelMixin:
         self.layout.prop(context.scene.render, "use_persistent_data")   # keep the export between frames
 
 
+class _FilmPanelMixin:
+    def draw(self, context):
+        self.draw_specs(context, context.scene.gistyle)
+        # Blender's own Film > Transparent (the world seen by the camera gets alpha 0), as Cycles'
+        # Film panel shows it
+        self.layout.prop(context.scene.render, "film_transparent", text="Transparent")
+
+
 def _make_render_panels() -> tuple:
     classes = []
     for group, specs in _groups():
@@ -103,6 +111,8 @@ def _make_render_panels() -> tuple:
             mixins.append(_MethodPanelMixin)
         elif group == "Performance":
             mixins.append(_PerformancePanelMixin)
+        elif group == "Film":
+            mixins.append(_FilmPanelMixin)
         name = f"GISTYLE_RENDER_PT_{_slug(group)}"
         attrs = {"bl_label": group, "bl_idname": name, "group": group, "specs": tuple(specs)}
         if group != "Method":

@@ -143,6 +143,8 @@ class MaterialTable:
         self.sheen_ltc = np.zeros((len(m), 3, albedo.SHEEN_N))
         for i in np.nonzero(self.sheen.max(axis=1, initial=0.0) > 0)[0]:
             self.sheen_ltc[i] = albedo.sheen_rows(float(self.sheen_roughness[i]))
+        # Holdout closure weight (M,) in [0, 1] (records.Material.holdout).
+        self.holdout = np.clip(np.nan_to_num(np.array([float(x.holdout) for x in m], np.float64)), 0.0, 1.0)
         # Per material: does it have a non-specular (photon-gatherable) part, a specular part?
         self.has_diffuse = luminance(self.diffuse) > 0 if len(m) else np.zeros(0, bool)
 

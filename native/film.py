@@ -6,8 +6,9 @@
     Film(width, height, passes=("Combined",))
         .add(pixel: (N,) int64 flat index, rgb: (N, 3) float32, pass_name="Combined") -> int
         .add_count(pixel: (N,) int64)          one call per camera sample
+        .add_transparent(pixel: (N,) int64, t: (N,) float)   the samples' transparency
         .image(pass_name="Combined") -> (H, W, 3) float32 mean
-        .rgba() -> (H, W, 4) float32 Combined with alpha 1
+        .alpha() -> (H, W) float32, .rgba() -> (H, W, 4) float32 Combined with its alpha
 
 Cycles does not weight samples by the filter: it importance-samples it. The camera ray of pixel
 (x, y) goes through raster position (x + T(u_x), y + T(u_y)), with T a 1D inverse-CDF table of
@@ -152,6 +153,8 @@ class Film:
     Samples are counted separately (`add_count`), once per camera sample, because one camera
     sample contributes several times (emission, next-event estimation at each bounce).
     Sums are float64: float32 sums lose digits after ~10^5 samples per pixel.
+    transparent: (H·W,) float64 sums of the samples' transparency t (Cycles' combined pass's fourth
+    channel: a Holdout, Film > Transparent; kernels/holdout.py); alpha = saturate(1 − sum / count).
     """
 
     def __init__(self, width: int, height: int, passes=("Combined",)):
@@ -161,6 +164,7 @@ class Film:
         self.n = self.width * self.height
         self.sums = {name: np.zeros((self.n, 3), np.float64) for name in passes}
         self.counts = np.zeros(self.n, np.int64)
+        self.transparent = np.zeros(self.n, np.float64)
         self.nan_count = 0
 
     def add_pass(self, name: str) -> None:
@@ -201,6 +205,25 @@ class Film:
                 raise IndexError("pixel index outside the film")
             film_kernels.count(self.counts, pixel)
 
+    def add_transparent(self, pixel, t) -> None:
+        """Accumulate the transparency t (N,) of samples in pixels (N,); non-finite values are
+        dropped (and counted in nan_count)."""
+        pixel = np.ascontiguousarray(pixel, np.int64)
+        t = np.ascontiguousarray(t, np.float64)
+        if t.shape != pixel.shape:
+            raise ValueError(f"t must be ({len(pixel)},), got {t.shape}")
+        if len(pixel):
+            if pixel.min() < 0 or pixel.max() >= self.n:
+                raise IndexError("pixel index outside the film")
+            self.nan_count += film_kernels.add1(self.transparent, pixel, t)
+
+    def alpha(self) -> np.ndarray:
+        """(H, W) float32: 1 − mean transparency, clamped to [0, 1] (Cycles'
+        film_transparency_to_alpha); 1 where no sample was counted."""
+        c = self.counts.astype(np.float64)
+        t = np.divide(self.transparent, c, out=np.zeros(self.n), where=c > 0)
+        return np.clip(1.0 - t, 0.0, 1.0).reshape(self.height, self.width).astype(np.float32)
+
     def image(self, pass_name: str = "Combined") -> np.ndarray:
         """(H, W, 3) float32: sum / count per pixel, 0 where no sample was counted."""
         s = self.sums[pass_name]
@@ -208,8 +231,10 @@ class Film:
         mean = np.divide(s, c, out=np.zeros_like(s), where=c > 0)
         return mean.reshape(self.height, self.width, 3).astype(np.float32)
 
-    def rgba(self) -> np.ndarray:
-        """(H, W, 4) float32: the Combined image with alpha 1 (row 0 at the top)."""
-        out = np.ones((self.height, self.width, 4), np.float32)
-        out[..., :3] = self.image("Combined")
+    def rgba(self, rgb=None) -> np.ndarray:
+        """(H, W, 4) float32: the Combined image (or rgb (H, W, 3)) with the film's alpha (row 0
+        at the top)."""
+        out = np.empty((self.height, self.width, 4), np.float32)
+        out[..., :3] = self.image("Combined") if rgb is None else rgb
+        out[..., 3] = self.alpha()
         return out

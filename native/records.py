@@ -91,6 +91,9 @@ class Material:
     sheen_roughness: its roughness ∈ [0, 1].
     sheen_layered:  True: the Principled's layer (what is beneath loses the sheen's albedo); False:
                     a Sheen BSDF node's lobe, added to the others.
+    holdout:        weight ∈ [0, 1] of a Holdout closure (its Mix Shader factor): where a camera
+                    path sees the surface the pixel's alpha falls by holdout × throughput
+                    (kernels/holdout.py); no light leaves that part.
     """
     name: str = "Material"
     diffuse: tuple = (0.8, 0.8, 0.8)
@@ -116,6 +119,7 @@ class Material:
     sheen: tuple = (0.0, 0.0, 0.0)
     sheen_roughness: float = 0.5
     sheen_layered: bool = True
+    holdout: float = 0.0
 
 
 GLOSSY_FRESNEL = ("NONE", "DIELECTRIC", "CONDUCTOR")

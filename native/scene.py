@@ -40,6 +40,8 @@ class Scene:
                  (None: the identity).
     shading:     native.shading.hit.ShadingData: per-hit shader programs, images and per-corner
                  attributes (None: every material is constant).
+    film_transparent: Blender's Film > Transparent: the world seen by camera paths (directly or
+                 through transparent surfaces) is left out of the image and its alpha 0.
     """
     positions: np.ndarray = field(default_factory=lambda: np.zeros((0, 3, 3), np.float32))
     normals: np.ndarray = field(default_factory=lambda: np.zeros((0, 3, 3), np.float32))
@@ -58,6 +60,7 @@ class Scene:
     height: int = 64
     pixel_aspect: float = 1.0
     shading: object = None
+    film_transparent: bool = False
 
     # -- construction helpers ------------------------------------------------------------------
     def add_mesh(self, positions, normals, material: int, obj: int) -> None:
@@ -115,6 +118,8 @@ class Scene:
         for i, light in enumerate(self.lights):
             arrays[f"light_matrix_{i}"] = np.asarray(light.matrix, np.float64)
             header["lights"].append({k: v for k, v in dataclasses.asdict(light).items() if k != "matrix"})
+        if self.film_transparent:
+            header["film_transparent"] = True
         if self.world_map is not None:
             arrays["world_map"] = np.asarray(self.world_map, np.float32)
             header["world_filter"] = self.world_filter

@@ -120,6 +120,10 @@ def _parse(cls, z):
     cm = _entry(z, "camera_matrix", "fiu", (4, 4), "real numbers")
     scene.camera = Camera(matrix=cm.astype(np.float64), **_record(Camera, header["camera"], "the camera",
                                                                   skip=("matrix",)))
+    if "film_transparent" in header:
+        if not isinstance(header["film_transparent"], bool):
+            raise SceneError("its header's 'film_transparent' must be true or false")
+        scene.film_transparent = header["film_transparent"]
     if "world_map" in z.files:
         scene.world_map = _entry(z, "world_map", "f", (None, None, 3), "real numbers").astype(np.float32)
         scene.world_filter = str(header.get("world_filter", "LINEAR"))

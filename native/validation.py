@@ -226,6 +226,7 @@ def _check_materials(materials) -> None:
         _number(m.coat_alpha, f"{what}: coat roughness α", lo=0.0)
         _number(m.coat_ior, f"{what}: coat IOR", lo=0.0, lo_open=True)
         _number(m.sheen_roughness, f"{what}: sheen roughness", lo=0.0)
+        _number(m.holdout, f"{what}: holdout weight", lo=0.0)
         for name in ("glossy_f82_tint", "coat_tint", "sheen") + tuple(
                 n for n in ("glossy_ms_color", "glass_ms_color") if getattr(m, n) is not None):
             _rgb(getattr(m, name), f"{what}: {name}")

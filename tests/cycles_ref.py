@@ -1,7 +1,7 @@
 """Reference renders with Blender Cycles (CPU), set up for a fair comparison with our tracer.
 
     img = render_cycles("sample_blends/fig02.blend", 64, 64, samples=256)      # (H, W, 3) float32
-    img, info = render_cycles(..., return_info=True)   # info: render_seconds, cached, path, key
+    img, info = render_cycles(..., return_info=True)   # info: render_seconds, cached, path, key, alpha (H, W)
     [(img, info), ...] = render_cycles_seeds(blend, 64, 64, 256, seeds=range(8), python=other_bpy_python)
     [[(img, info), ...], ...] = render_cycles_batch([dict(blend_path=blend, width=64, height=64, samples=256,
                                                           seeds=range(8)), ...])
@@ -12,7 +12,7 @@ so the caller's bpy session is untouched and nothing stays registered. Cycles is
 ../shared/notes/cycles-conventions.md asks: box pixel filter (1 px), Filter Glossy 0, clamps 0,
 adaptive sampling and denoising off, reflective and refractive caustics on, the given bounce
 limits (transparent bounces 8, volume 0), fixed seed (not animated), 2 threads, no compositor or
-sequencer. The image is written as a 32-bit linear EXR (the view transform does not apply to it)
+sequencer, Film > Transparent off (on for a job with film_transparent=True). The image is written as a 32-bit linear EXR (the view transform does not apply to it)
 and read back with OpenImageIO: row 0 is the top of the image.
 
 Results are cached on disk keyed by a SHA-256 of (the .blend file's bytes, every parameter, the
@@ -95,6 +95,8 @@ def render_cycles_batch(jobs, cache_dir=None, timeout=3600, python=None) -> list
                       "seed": int(seed), "max_bounces": int(j.get("max_bounces", 8)),
                       "diffuse": int(j.get("diffuse", 4)), "glossy": int(j.get("glossy", 4)),
                       "transmission": int(j.get("transmission", 8)), "threads": THREADS}
+            if j.get("film_transparent"):             # only then: the other renders keep their cache keys
+                params["film_transparent"] = True
             h = hashlib.sha256(blend_bytes)
             h.update(json.dumps({"params": params, "bpy": bpy_version, "v": CACHE_VERSION}, sort_keys=True).encode())
             key = h.hexdigest()[:32]
@@ -129,27 +131,32 @@ def render_cycles_batch(jobs, cache_dir=None, timeout=3600, python=None) -> list
         for it in items:
             with open(it["meta"]) as f:
                 record = json.load(f)
-            image = _read_exr(it["exr"])
-            if image.shape[:2] != (int(j["height"]), int(j["width"])):
+            rgba = _read_exr(it["exr"])
+            if rgba.shape[:2] != (int(j["height"]), int(j["width"])):
                 raise RuntimeError(f"{it['exr']}: expected {j['width']}×{j['height']}, "
-                                   f"got {image.shape[1]}×{image.shape[0]}")
-            res.append((image, {"render_seconds": float(record["render_seconds"]), "cached": it["cached"],
-                                "path": it["exr"], "key": it["key"]}))
+                                   f"got {rgba.shape[1]}×{rgba.shape[0]}")
+            res.append((np.ascontiguousarray(rgba[..., :3]),
+                        {"render_seconds": float(record["render_seconds"]), "cached": it["cached"],
+                         "path": it["exr"], "key": it["key"], "alpha": np.ascontiguousarray(rgba[..., 3])}))
         out.append(res)
     return out
 
 
 def _read_exr(path) -> np.ndarray:
+    """(H, W, 4) float32 RGBA of a render (alpha 1 where the file has none), row 0 = top."""
     import OpenImageIO as oiio
     inp = oiio.ImageInput.open(path)
     if inp is None:
         raise RuntimeError(f"cannot open {path}: {oiio.geterror()}")
     try:
         spec = inp.spec()
-        pixels = inp.read_image(0, 0, 0, min(3, spec.nchannels), "float")  # (H, W, C), row 0 = top
+        pixels = inp.read_image(0, 0, 0, min(4, spec.nchannels), "float")  # (H, W, C), row 0 = top
     finally:
         inp.close()
-    return np.ascontiguousarray(np.asarray(pixels, np.float32).reshape(spec.height, spec.width, -1)[..., :3])
+    px = np.asarray(pixels, np.float32).reshape(spec.height, spec.width, -1)
+    out = np.ones((spec.height, spec.width, 4), np.float32)
+    out[..., :min(4, px.shape[2])] = px[..., :4]
+    return out
 
 
 # ---- the subprocess -----------------------------------------------------------------------------
@@ -159,7 +166,7 @@ def _configure(scene, job) -> None:
     r.engine = "CYCLES"
     r.resolution_x, r.resolution_y, r.resolution_percentage = job["width"], job["height"], 100
     r.use_border = False
-    r.film_transparent = False
+    r.film_transparent = bool(job.get("film_transparent", False))
     r.threads_mode, r.threads = "FIXED", job["threads"]
     r.use_compositing = False
     r.use_sequencer = False

@@ -27,9 +27,10 @@ def run_cli(*args, timeout=300, python=sys.executable):
 
 @pytest.fixture(scope="module")
 def blends(addon, tmp_path_factory):
-    """tiny.blend (16×12, 2 spp, seed 3) with its in-process F12 render, and nocam.blend."""
+    """tiny.blend (16×12, 2 spp, seed 3, Film > Transparent) with its in-process F12 render, and nocam.blend."""
     d = tmp_path_factory.mktemp("cli")
     scene = build_tiny_scene(width=16, height=12, samples=2, seed=3)
+    scene.render.film_transparent = True
     ref, err = f12(scene, str(d / "ref.exr"))
     assert err is None, err
     tiny = d / "tiny.blend"
@@ -54,6 +55,9 @@ def test_cli_renders_exr_equal_to_f12(blends, blender_name):
     assert np.isfinite(img).all()
     # The file saved 16×12 at 2 spp, seed 3: the command renders exactly what F12 rendered.
     np.testing.assert_array_equal(img, blends["ref"])
+    # Film > Transparent: the sky above the floor has alpha 0 and no colour, the floor alpha 1.
+    sky, floor = img[..., 3] == 0.0, img[..., 3] == 1.0
+    assert sky[0].all() and floor[-1].all() and (img[sky, :3] == 0.0).all(), img[..., 3]
 
 
 def test_cli_flags_override_the_file(blends):

@@ -8,7 +8,8 @@ mean over its inner 24 × 24 pixels must agree within 1 % per channel (the stand
 difference, from the replicates, below 0.3 % so the noise cannot decide); per pixel, Welch's t of
 the two replicate sets must stay below T_CRIT at ≥ 99 % of the inner pixels (T_CRIT: two-sided
 p = 0.001 at the smallest Welch df, REPS − 1 = 5; under equal means about 0.6 % of the pixels
-exceed it).
+exceed it). The alpha (a Holdout, Film > Transparent) is held to the same per-pixel test over the
+whole square of each plane and its mean within 0.01 (absolute; standard error below 0.003).
 """
 import concurrent.futures
 import dataclasses
@@ -35,7 +36,9 @@ T_CRIT = 6.869            # Student t, 5 df, two-sided p = 0.001
 # The transparency row's planes are darker, half in shadow or half held out (a larger relative
 # noise per sample): 3 × the samples keep the standard error of the difference below the 0.3 %
 # the check needs (at 64 spp holdout_mix's was 0.32–0.34 %).
-ROW_SPP = {"transparency": 96}
+ROW_SPP = {"transparency": 96, "film_transparent": 96}
+# Rows rendered with Film > Transparent on (the world seen by the camera: alpha 0, no colour).
+FILM_TRANSPARENT = {"film_transparent"}
 BOUNCES = dict(max_bounces=8, diffuse=4, glossy=4, transmission=8)
 ROWS = {
     # a furnace-like row: uniform grey world and a sun; every plane a diffuse-over-specular Principled;
@@ -52,6 +55,8 @@ ROWS = {
     # two shaders with a varying factor, Holdout
     "transparency": ["alpha_shadow", "transparent_bsdf_shadow", "image_sequence", "mix_shader_varying",
                      "holdout_mix"],
+    # Film > Transparent: the world seen directly, through Principled Alpha and through a Transparent BSDF
+    "film_transparent": ["image_clip_alpha", "emission_transparent"],
 }
 
 
@@ -67,21 +72,23 @@ def settings(spp, seed=0):
                     transmission_bounces=BOUNCES["transmission"])
 
 
-def _ours_and_cycles(jobs):
+def _ours_and_cycles(jobs, alpha=False, film_transparent=()):
     """{name: (ours, Cycles)}: (R, H, W, 3) float64 replicates of each job {name: (blend, scene file,
-    W, H, spp, our seeds, Cycles' seeds)}; Cycles renders every job in one process (a thread) while
-    PT renders."""
+    W, H, spp, our seeds, Cycles' seeds)} (alpha: (R, H, W, 4), RGBA); Cycles renders every job in
+    one process (a thread) while PT renders, with Film > Transparent for the jobs film_transparent names."""
     with concurrent.futures.ThreadPoolExecutor(1) as pool:
         cycles = pool.submit(render_cycles_batch, [dict(blend_path=blend, width=W, height=H, samples=spp,
-                                                        seeds=cseeds, **BOUNCES)
-                                                   for blend, _, W, H, spp, _, cseeds in jobs.values()])
+                                                        seeds=cseeds, film_transparent=name in film_transparent,
+                                                        **BOUNCES)
+                                                   for name, (blend, _, W, H, spp, _, cseeds) in jobs.items()])
         ours = {}
         for name, (_, npz, W, H, spp, seeds, _) in jobs.items():
             scene = Scene.load(npz)
-            ours[name] = np.stack([render(scene, settings(spp, r)).rgb.astype(np.float64) for r in seeds])
+            ours[name] = np.stack([render(scene, settings(spp, r)).image[..., :4 if alpha else 3].astype(np.float64)
+                                   for r in seeds])
         cycles = cycles.result()
-    return {name: (ours[name], np.stack([im.astype(np.float64) for im, _ in cyc]))
-            for name, cyc in zip(jobs, cycles)}
+    return {name: (ours[name], np.stack([np.dstack([im, info["alpha"]]) if alpha else im for im, info in cyc])
+                   .astype(np.float64)) for name, cyc in zip(jobs, cycles)}
 
 
 @pytest.fixture(scope="module")
@@ -92,27 +99,38 @@ def node_rows(request, tmp_path_factory):
     rows = _selected(request, "test_nodes_match_cycles", "row")
     tmp = tmp_path_factory.mktemp("rows")
     blends = {row: str(tmp / f"{row}.blend") for row in rows}
-    spec = lambda row: {"world": [0.4, 0.4, 0.4], "sun": 3.0, "planes": ROWS[row]}  # noqa: E731
+    spec = lambda row: {"world": [0.4, 0.4, 0.4], "sun": 3.0, "planes": ROWS[row],  # noqa: E731
+                        "film_transparent": row in FILM_TRANSPARENT}
     subprocess.run([sys.executable, os.path.join(HERE, "bpy_scripts", "node_row.py")]
                    + [a for row in rows for a in (blends[row], json.dumps(spec(row)))],
                    check=True, capture_output=True, timeout=600)
     log = export_files([(blends[row], blends[row][:-6] + ".npz") for row in rows])
     renders = _ours_and_cycles({row: (blends[row], blends[row][:-6] + ".npz", PX * len(ROWS[row]), PX,
-                                      ROW_SPP.get(row, SPP), range(REPS), range(REPS)) for row in rows})
+                                      ROW_SPP.get(row, SPP), range(REPS), range(REPS)) for row in rows},
+                               alpha=True, film_transparent=FILM_TRANSPARENT)
     return {row: renders[row] + (log,) for row in rows}
 
 
 @pytest.mark.parametrize("row", sorted(ROWS))
 def test_nodes_match_cycles(node_rows, row):
     planes = ROWS[row]
-    ours, cyc, log = node_rows[row]
+    ours, cyc, log = node_rows[row]                             # (REPS, H, W, 4) RGBA
     assert "warning" not in log, log     # every node of these rows is supported
     y, x = np.mgrid[0:PX, 0:PX] + 0.5
     inner = (abs(x - PX / 2) < 12) & (abs(y - PX / 2) < 12)
     fails = []
     for k, name in enumerate(planes):
-        o = ours[:, :, k * PX:(k + 1) * PX][:, inner]           # (REPS, n, 3)
-        c = cyc[:, :, k * PX:(k + 1) * PX][:, inner]
+        # Alpha over the plane's whole square (the world around it, Film > Transparent: 0)
+        oa, ca = ours[:, :, k * PX:(k + 1) * PX, 3], cyc[:, :, k * PX:(k + 1) * PX, 3]   # (REPS, PX, PX)
+        se_a = math.sqrt(oa.mean(axis=(1, 2)).var(ddof=1) / REPS + ca.mean(axis=(1, 2)).var(ddof=1) / REPS)
+        t_a = np.abs(oa.mean(axis=0) - ca.mean(axis=0)) / np.sqrt(
+            oa.var(axis=0, ddof=1) / REPS + ca.var(axis=0, ddof=1) / REPS + 1e-8)
+        ok_a = float((t_a < T_CRIT).mean())
+        if not (se_a < 0.003 and abs(oa.mean() - ca.mean()) < 0.01 and ok_a >= 0.99):
+            fails.append(f"{name}: alpha ours {oa.mean():.4f} Cycles {ca.mean():.4f} se {se_a:.4f} "
+                         f"pixels within t: {ok_a:.3f}")
+        o = ours[:, :, k * PX:(k + 1) * PX, :3][:, inner]       # (REPS, n, 3)
+        c = cyc[:, :, k * PX:(k + 1) * PX, :3][:, inner]
         mo, mc = o.mean(axis=(0, 1)), c.mean(axis=(0, 1))
         se = np.sqrt(o.mean(axis=1).var(axis=0, ddof=1) / REPS + c.mean(axis=1).var(axis=0, ddof=1) / REPS)
         rel = np.abs(mo - mc) / mc

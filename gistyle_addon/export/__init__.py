@@ -452,5 +452,5 @@ def _export(depsgraph, sync: SceneSync, need_camera: bool = True):
         materials=materials.list, objects=objects, lights=lights, camera=camera,
         world=world, world_map=world_map, world_filter=world_filter, world_map_camera=world_map_camera,
         world_map_frame=world_map_frame, width=width, height=height,
-        pixel_aspect=pixel_aspect)
+        pixel_aspect=pixel_aspect, film_transparent=bool(scene.render.film_transparent))
     return nscene, warnings

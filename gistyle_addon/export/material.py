@@ -101,7 +101,8 @@ class Lobes:
     rotation (turns)); glass: list of (weight
     (3,), alpha, ior, distribution, Multiscatter colour (3,)); diffuse_sigma: list of (weight (3,),
     Oren–Nayar roughness) of the diffuse components; coat: list of (weight, alpha, IOR, tint (3,));
-    sheen: list of (colour (3,), roughness, "LAYER" (Principled) or "ADDED"). A weight scales with Mix Shaders;
+    sheen: list of (colour (3,), roughness, "LAYER" (Principled) or "ADDED"); holdout: the Holdout
+    closures' weight (Cycles' holdout_weight). A weight scales with Mix Shaders;
     the colours do not (Cycles' F_ss is the closure's colour, not its mix weight).
     """
     diffuse: np.ndarray = field(default_factory=lambda: np.zeros(3))
@@ -111,6 +112,7 @@ class Lobes:
     diffuse_sigma: list = field(default_factory=list)
     coat: list = field(default_factory=list)
     sheen: list = field(default_factory=list)
+    holdout: float = 0.0
 
     def scaled(self, s: float) -> "Lobes":
         return Lobes(self.diffuse * s, self.emission * s,
@@ -118,13 +120,13 @@ class Lobes:
                      [(g[0] * s,) + tuple(g[1:]) for g in self.glass],
                      [(w * s, r) for w, r in self.diffuse_sigma],
                      [(c[0] * s,) + tuple(c[1:]) for c in self.coat],
-                     [(c[0] * s,) + tuple(c[1:]) for c in self.sheen])
+                     [(c[0] * s,) + tuple(c[1:]) for c in self.sheen], self.holdout * s)
 
     def __add__(self, other: "Lobes") -> "Lobes":
         return Lobes(self.diffuse + other.diffuse, self.emission + other.emission,
                      self.glossy + other.glossy, self.glass + other.glass,
                      self.diffuse_sigma + other.diffuse_sigma, self.coat + other.coat,
-                     self.sheen + other.sheen)
+                     self.sheen + other.sheen, self.holdout + other.holdout)
 
 
 def _rgb(value) -> np.ndarray:
@@ -314,7 +316,7 @@ class _Converter:
     # -- reduction to one native Material -------------------------------------------------------
     def reduce(self, lobes: Lobes, anchor) -> "native_scene.Material":
         m = native_scene.Material(name=self.mat.name, diffuse=tuple(map(float, lobes.diffuse)),
-                                  emission=tuple(map(float, lobes.emission)))
+                                  emission=tuple(map(float, lobes.emission)), holdout=min(lobes.holdout, 1.0))
         iors = []  # (ior, weight) of every lobe that uses `ior`
         if lobes.coat:
             w = [c[0] for c in lobes.coat]
@@ -421,9 +423,8 @@ _HANDLERS = {
     "MIX_SHADER": _Converter.mix,
     "ADD_SHADER": _Converter.add,
     "BSDF_PRINCIPLED": _Converter.principled,
-    # Holdout: no light leaves it (black where the camera sees it, an absorber for other rays;
-    # Cycles' alpha 0 there is not part of the image here).
-    "HOLDOUT": lambda self, node: Lobes(),
+    # Holdout: no light leaves it; where a camera path sees it the alpha falls (kernels/holdout.py).
+    "HOLDOUT": lambda self, node: Lobes(holdout=1.0),
 }
 
 

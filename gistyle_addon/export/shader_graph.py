@@ -1092,8 +1092,10 @@ def constant_material(compiled: Compiled, material, warnings: list):
     from .material import _Converter
     name = material.name if material is not None else "Default"
     if compiled.kind in ("TRANSPARENT", "HOLDOUT"):
-        # no lobes: a Transparent BSDF's program lets every ray through; a Holdout absorbs
-        return native_scene.Material(name=name, diffuse=(0.0, 0.0, 0.0))
+        # no lobes: a Transparent BSDF's program lets every ray through; a Holdout absorbs, and
+        # where a camera path sees it the alpha falls (kernels/holdout.py)
+        return native_scene.Material(name=name, diffuse=(0.0, 0.0, 0.0),
+                                     holdout=1.0 if compiled.kind == "HOLDOUT" else 0.0)
     conv = _Converter(material, warnings)
     node = _Node(compiled.node, compiled.constants)
     return conv.reduce(conv.shader(node), node)

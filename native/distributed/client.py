@@ -174,6 +174,7 @@ class _Merge:
         for name, s in r["sums"].items():
             self.film.sums[name][p0:p1] += s
         self.film.counts[p0:p1] += r["counts"]
+        self.film.transparent[p0:p1] += r["transparent"]
         self.nan_count += r["nan_count"]
         self.merge_seconds += time.perf_counter() - t0
 

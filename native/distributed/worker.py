@@ -124,6 +124,7 @@ def release(key) -> None:
 
 def render_tile(settings: Settings, key: str, tile: Tile, scene) -> dict:
     """Render one tile on a worker: {"sums": {pass: (P, 3) float64}, "counts": (P,) int64,
+    "transparent": (P,) float64 (Film.transparent),
     "nan_count", "seconds" (tracing), "setup" (tracer built for this tile, s)}; P = the tile's
     pixels (rows row0..row1, all columns)."""
     global TILES_RENDERED
@@ -137,7 +138,7 @@ def render_tile(settings: Settings, key: str, tile: Tile, scene) -> dict:
     with lock:
         nan_count, _ = progressive.accumulate(ctx, method.estimate, film, tile.a, tile.b, p0=tile.row0 * W)
         TILES_RENDERED += 1
-    return {"sums": film.sums, "counts": film.counts, "nan_count": nan_count,
+    return {"sums": film.sums, "counts": film.counts, "transparent": film.transparent, "nan_count": nan_count,
             "seconds": time.perf_counter() - t0, "setup": setup}
 
 

@@ -15,12 +15,13 @@ def estimate(ctx, pixel, index):
     """ACP estimates (N, 3): Eq. 5 at every remapping vertex of each path, with the converted value
     fed to the vertex before (path.radiance_acp's per-path stacks; beyond its bounce limit, the
     backward sweep of a full path.trace record, the same estimator). No remapping object: PT."""
+    T = path.transparency(ctx, len(pixel))              # (N,) or None (pt.estimate)
     if not ctx.remap.any:
-        return path.radiance(ctx, pixel, index), {}
+        return path.radiance(ctx, pixel, index, T), {}, T
     if ctx.settings.max_bounces <= path.STACK_MAX_BOUNCES:
-        return path.radiance_acp(ctx, pixel, index), {}
-    rec = path.trace(ctx, pixel, index, scratch=True)
-    return rec.sweep(ctx.remap), {}
+        return path.radiance_acp(ctx, pixel, index, T), {}, T
+    rec = path.trace(ctx, pixel, index, scratch=True, T=T)
+    return rec.sweep(ctx.remap), {}, T
 
 
 ACP = progressive.method("ACP", estimate, "ACP path tracing")

@@ -30,7 +30,7 @@ from . import driver, path, progressive
 
 def _first_vertex(ctx, pixel, index, extras=(), direct=False):
     pixel, index = path._paths(pixel, index)
-    sink = driver.FirstVertexSink(len(pixel), extras, direct)
+    sink = driver.FirstVertexSink(len(pixel), extras, direct, driver.transparency(ctx, len(pixel)))
     driver.drive(ctx, driver.camera_wavefront(ctx, pixel, index), sink)
     return sink
 
@@ -42,7 +42,7 @@ def estimate_a1(ctx, pixel, index):
     if m.any():
         u = np.maximum(np.einsum("ij,ij->i", sink.ex0["n"][m], sink.ex0["light_wi"][m]), 0.0)
         L[m] = ctx.remap.texture(u, sink.obj0[m])
-    return L, {}
+    return L, {}, sink.T
 
 
 def estimate_a2(ctx, pixel, index):
@@ -53,7 +53,7 @@ def estimate_a2(ctx, pixel, index):
         y = np.maximum(luminance(sink.direct[m]), 0.0)
         u = ctx.remap.u_of_y(y, sink.obj0[m])                         # Eq. 2 with y = I
         L[m] = ctx.remap.texture(u, sink.obj0[m])
-    return L, {}
+    return L, {}, sink.T
 
 
 def estimate_a3(ctx, pixel, index):
@@ -65,12 +65,13 @@ def estimate_a3(ctx, pixel, index):
         t = ctx.remap.texture(u, obj)
         r = rho[obj]
         return np.divide(t, r, out=np.zeros_like(t), where=r > 1e-6)
-    return _per_path(ctx, pixel, index, extras=("n", "wi"), scale=scale).L, {}
+    sink = _per_path(ctx, pixel, index, extras=("n", "wi"), scale=scale, T=driver.transparency(ctx, len(pixel)))
+    return sink.L, {}, sink.T
 
 
-def _per_path(ctx, pixel, index, extras=(), scale=None, ids=()):
+def _per_path(ctx, pixel, index, extras=(), scale=None, ids=(), T=None):
     pixel, index = path._paths(pixel, index)
-    sink = driver.PathSink(ctx, len(pixel), extras, scale, ids)
+    sink = driver.PathSink(ctx, len(pixel), extras, scale, ids, T)
     driver.drive(ctx, driver.camera_wavefront(ctx, pixel, index), sink)
     return sink
 
@@ -88,21 +89,22 @@ def _object_diffuse(ctx):
     return ctx._object_diffuse
 
 
-def object_parts(ctx, pixel, index):
+def object_parts(ctx, pixel, index, T=None):
     """PT's L (N, 3) of N camera paths and, per remapping object o, the part of it carried by
     paths through o (the first vertex on o and everything after it) and that vertex's index.
 
     Returns L, ids (J,) the remapping objects, Lo (J, N, 3), depth (J, N) float64 (0 where no
-    vertex is on o)."""
+    vertex is on o). T: (N,) the paths' transparency is added to (driver.transparency), or None."""
     ids = np.nonzero(ctx.remap.enabled)[0]
-    sink = _per_path(ctx, pixel, index, ids=ids)
+    sink = _per_path(ctx, pixel, index, ids=ids, T=T)
     return sink.L, ids, sink.Lo, sink.depth
 
 
 def estimate_b(ctx, pixel, index):
     """PT plus, per remapping object o, the part of L_0 carried by paths through o."""
-    L, ids, Lo, _ = object_parts(ctx, pixel, index)
-    return L, {_weight_pass(ctx, o): Lo[j] for j, o in enumerate(ids)}
+    T = driver.transparency(ctx, len(pixel))
+    L, ids, Lo, _ = object_parts(ctx, pixel, index, T)
+    return L, {_weight_pass(ctx, o): Lo[j] for j, o in enumerate(ids)}, T
 
 
 def _weight_pass(ctx, o):

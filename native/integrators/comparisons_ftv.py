@@ -95,7 +95,7 @@ def estimate_cel(ctx, pixel, index):
     on delta continuations only)."""
     if not hasattr(ctx, "_cel_hook"):
         ctx._cel_hook = _cel_hook(ctx)
-    sink = driver.SumSink(len(pixel))
+    sink = driver.SumSink(len(pixel), driver.transparency(ctx, len(pixel)))
 
     def on_bounce(k, rays, hits, out):
         c = np.flatnonzero(out.event == state.REMAPPING)
@@ -108,7 +108,7 @@ def estimate_cel(ctx, pixel, index):
 
     driver.drive(ctx, driver.camera_wavefront(ctx, pixel, index, flags=state.STOP_AT_REMAP), sink, on_bounce=on_bounce,
                  on_next=on_next)
-    return sink.L, {}
+    return sink.L, {}, sink.T
 
 
 CEL = progressive.method("CEL", estimate_cel, "CEL path tracing")
@@ -126,14 +126,15 @@ def _depth_pass(ctx, o):
 
 def estimate_image(ctx, pixel, index):
     """PT plus, per remapping object o, the part of L_0 through o and its first-vertex depth."""
-    L, ids, Lo, depth = object_parts(ctx, pixel, index)   # method B's parts, first vertex wins
+    T = driver.transparency(ctx, len(pixel))
+    L, ids, Lo, depth = object_parts(ctx, pixel, index, T)   # method B's parts, first vertex wins
     extra = {}
     for j, o in enumerate(ids):
         extra[_weight_pass(ctx, o)] = Lo[j]
         dep = np.zeros((len(L), 3))
         dep[:, 0] = np.maximum(luminance(Lo[j]), 0.0) * depth[j]
         extra[_depth_pass(ctx, o)] = dep
-    return L, extra
+    return L, extra, T
 
 
 def finish_image(ctx):

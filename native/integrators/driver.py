@@ -138,23 +138,32 @@ _NONE3 = np.zeros((0, 3))
 _NONE_KIND = np.zeros(0, np.int8)
 _NONE_INT = np.zeros(0, np.int64)
 _NONE_BOOL = np.zeros(0, np.bool_)
+_NONE1 = np.zeros(0)
+
+
+def transparency(ctx, N: int):
+    """(N,) float64 zeros for the camera paths' transparency (kernels/holdout.py) when the image
+    has an alpha to lower (a Holdout, Film > Transparent: path.Context.alpha), else None."""
+    return np.zeros(N) if getattr(ctx, "alpha", False) else None
 
 
 def terms_record(E, W=_NONE3, obj=_NONE_INT, depth=_NONE_INT, stride=0, extras=None, accumulate=False,
-                 stack=False) -> state.Terms:
+                 stack=False, T=None) -> state.Terms:
+    """T: (N,) float64 the paths' transparency (`transparency`), None: not kept."""
     ex = extras or {}
     want = np.array([w in ex for w in ("n", "wi", "light_wi", "kind")] + [accumulate, stack], np.bool_)
     return state.Terms(E, W, obj, depth, int(stride), ex.get("n", _NONE3), ex.get("wi", _NONE3),
-                       ex.get("light_wi", _NONE3), ex.get("kind", _NONE_KIND), want)
+                       ex.get("light_wi", _NONE3), ex.get("kind", _NONE_KIND), want, _NONE1 if T is None else T)
 
 
 # -- where a bounce's terms go --------------------------------------------------------------------
 
 class RecordSink:
-    """trace(): E_k, D_k, W_k, obj_k and the extras of every vertex into a PathRecord."""
+    """trace(): E_k, D_k, W_k, obj_k and the extras of every vertex into a PathRecord. Every sink
+    takes T: (N,) float64 the paths' transparency to add to (`transparency`), or None."""
 
-    def __init__(self, rec, want):
-        self.rec, self.want = rec, want
+    def __init__(self, rec, want, T=None):
+        self.rec, self.want, self.T = rec, want, T
 
     def vertex(self, k):
         rec, N = self.rec, self.rec.N
@@ -163,7 +172,7 @@ class RecordSink:
                        if w == "kind" else np.zeros(N, bool)) for w in self.want}
         for w in self.want:
             rec.extras[w].append(self.ex[w])
-        self.terms = terms_record(E, W, obj, extras=self.ex)
+        self.terms = terms_record(E, W, obj, extras=self.ex, T=self.T)
         return self.terms
 
     def visibility(self, rows, occluded, rays, out):
@@ -179,10 +188,10 @@ class RecordSink:
 class SumSink(RecordSink):
     """radiance(): L (N, 3) += β_k ⊙ (E_k + D_k), in the kernels."""
 
-    def __init__(self, N):
+    def __init__(self, N, T=None):
         self.L = np.zeros((N, 3))                             # (N, 3) float64 radiance so far
-        self.D, self.ex = self.L, {}
-        self.terms = terms_record(self.L, accumulate=True)
+        self.D, self.ex, self.T = self.L, {}, T
+        self.terms = terms_record(self.L, accumulate=True, T=T)
 
     def vertex(self, k):
         return self.terms
@@ -193,11 +202,11 @@ class FirstVertexSink(SumSink):
     hit: its object obj0 (N,) (−1: none), the extras asked for (N, 3), and with `direct` its direct
     light D_0 + W_0 ⊙ E_1 (the next-event estimate and the emission its BSDF ray finds)."""
 
-    def __init__(self, N, extras=(), direct=False):
-        super().__init__(N)
+    def __init__(self, N, extras=(), direct=False, T=None):
+        super().__init__(N, T)
         self.obj0 = np.full(N, -1, np.int64)
         self.ex0 = {w: np.zeros((N, 3)) for w in extras}
-        self.first = terms_record(self.L, obj=self.obj0, extras=self.ex0, accumulate=True)
+        self.first = terms_record(self.L, obj=self.obj0, extras=self.ex0, accumulate=True, T=T)
         self.direct = np.zeros((N, 3)) if direct else None       # D_0, then + β_1 ⊙ E_1 (β_1 = W_0)
         self._E1 = np.zeros((N, 3)) if direct else None
         self.k = 0
@@ -207,7 +216,7 @@ class FirstVertexSink(SumSink):
         if k == 0:
             return self.first
         if k == 1 and self.direct is not None:
-            return terms_record(self._E1, accumulate=True)
+            return terms_record(self._E1, accumulate=True, T=self.T)
         return self.terms
 
     def visibility(self, rows, occluded, rays, out):
@@ -235,13 +244,13 @@ class PathSink:
     ids (J,): objects whose part of L is kept, Lo (J, N, 3) (the first vertex on o and everything
     after it) and depth (J, N) float64 that vertex's index (0 where the path never reached o)."""
 
-    def __init__(self, ctx, N, extras=(), scale=None, ids=()):
-        self.ctx, self.N, self.scale = ctx, N, scale
+    def __init__(self, ctx, N, extras=(), scale=None, ids=(), T=None):
+        self.ctx, self.N, self.scale, self.T = ctx, N, scale, T
         self.L = np.zeros((N, 3))
         self._C = np.zeros((N, 3))                           # this bounce's β ⊙ (E + D) per path
         self._obj = np.full(N, -1, np.int64)                 # this bounce's vertex object per path
         self.ex = {w: np.zeros((N, 3)) for w in extras}
-        self.terms = terms_record(self._C, obj=self._obj, extras=self.ex, accumulate=True)
+        self.terms = terms_record(self._C, obj=self._obj, extras=self.ex, accumulate=True, T=T)
         self._S = np.ones((N, 3)) if scale is not None else _NONE3
         self.ids = np.ascontiguousarray(ids, np.int64)
         J = len(self.ids)
@@ -281,7 +290,7 @@ class PathSink:
 class StackSink:
     """radiance_acp(): ACP's per-path stacks of levels (see radiance_acp), folded by `result`."""
 
-    def __init__(self, ctx, N):
+    def __init__(self, ctx, N, T=None):
         # Level l of path R at row l·N + R (level-major: level 0 of all paths is one block, as PT's
         # L); l = 0 the eye, then one per remapping vertex, and a path has at most max_bounces + 2
         # vertices. Reused between calls: every row read is written first.
@@ -291,8 +300,8 @@ class StackSink:
             buf = ctx._stack = (np.empty((N * n_lv, 3)), np.empty((N * n_lv, 3)),  # P, T (L·N, 3) float64
                                 np.empty(N * n_lv, np.int64), np.empty(N, np.int64))  # objects (L·N,), depth (N,)
         self.terms = terms_record(buf[0][:N * n_lv], buf[1][:N * n_lv], buf[2][:N * n_lv], buf[3][:N], stride=N,
-                                  stack=True)
-        self.ctx, self.N = ctx, N
+                                  stack=True, T=T)
+        self.ctx, self.N, self.T = ctx, N, T
 
     def vertex(self, k):
         return self.terms

@@ -35,7 +35,8 @@ from ..kernels import path as path_kernels
 from ..kernels import remap as remap_kernels
 from ..kernels import state
 from ..kernels.sched import run as _run
-from .driver import RecordSink, StackSink, SumSink, camera_rays, camera_wavefront, drive, hits_record  # noqa: F401
+from .driver import (RecordSink, StackSink, SumSink, camera_rays, camera_wavefront, drive, hits_record,  # noqa: F401
+                     transparency)
 from ..lights import LightSet
 from ..remap import RemapTable
 from ..sampler import Sampler
@@ -91,7 +92,10 @@ class Context:
             if sh is not None else np.zeros(len(mats), np.bool_)                  # (M',) per table row
         self.transparent = bool(self.pass_through.any())
         self.limits = np.array([st.max_bounces, st.diffuse_bounces, st.glossy_bounces, st.transmission_bounces,
-                                st.rr_depth, sh.transparent_max if sh is not None else 8], np.int64)
+                                st.rr_depth, sh.transparent_max if sh is not None else 8,
+                                int(bool(scene.film_transparent))], np.int64)
+        # Does a camera path's transparency (kernels/holdout.py) reach the image's alpha?
+        self.alpha = bool(scene.film_transparent) or bool((self.materials.holdout > 0).any())
         self._packed = (np.ascontiguousarray(self.emissive_mat, np.bool_),
                         np.ascontiguousarray(self.materials.emission, np.float64).reshape(-1, 3),
                         self.materials.packed(), self.lights.packed())
@@ -233,7 +237,7 @@ def mis_power(a, b):
     return np.divide(a2, a2 + b2, out=np.ones_like(a), where=(a2 + b2) > 0)
 
 
-def trace(ctx: Context, pixel: np.ndarray, index: np.ndarray, want=(), scratch=False) -> PathRecord:
+def trace(ctx: Context, pixel: np.ndarray, index: np.ndarray, want=(), scratch=False, T=None) -> PathRecord:
     """Trace N camera paths; return their per-vertex terms.
 
     scratch: keep E, D, W in the Context's reusable buffer instead of a fresh one (a fresh 47 MB
@@ -246,6 +250,8 @@ def trace(ctx: Context, pixel: np.ndarray, index: np.ndarray, want=(), scratch=F
       "light_wi" — (N, 3) the NEE direction at vertex k and "light_vis" (N,) its visibility,
       "direct" — (N, 3) the NEE estimate D_k alone (direct light at k),
       "kind"   — (N,) int8 lobe kind sampled at k.
+    T: (N,) float64 the paths' transparency is added to (driver.transparency), or None; so in
+    radiance and radiance_acp.
     """
     want = tuple(want)
     for w in want:
@@ -262,11 +268,11 @@ def trace(ctx: Context, pixel: np.ndarray, index: np.ndarray, want=(), scratch=F
     rec = PathRecord(N, capacity=cap, buf=buf)
     for w in want:
         rec.extras[w] = []
-    drive(ctx, camera_wavefront(ctx, pixel, index), RecordSink(rec, want))
+    drive(ctx, camera_wavefront(ctx, pixel, index), RecordSink(rec, want, T))
     return rec
 
 
-def radiance(ctx: Context, pixel: np.ndarray, index: np.ndarray) -> np.ndarray:
+def radiance(ctx: Context, pixel: np.ndarray, index: np.ndarray, T=None) -> np.ndarray:
     """L_0 (N, 3) of N camera paths: trace(...).sweep() without the record.
 
     The same paths, samples and terms; the kernel adds β_k ⊙ (E_k + D_k) as it goes (β_k = Π_{j<k}
@@ -275,7 +281,7 @@ def radiance(ctx: Context, pixel: np.ndarray, index: np.ndarray) -> np.ndarray:
     with no per-vertex (N, 3) arrays to clear, fill and read back.
     """
     pixel, index = _paths(pixel, index)
-    sink = SumSink(len(pixel))
+    sink = SumSink(len(pixel), T)
     drive(ctx, camera_wavefront(ctx, pixel, index), sink)
     return sink.L
 
@@ -283,7 +289,7 @@ def radiance(ctx: Context, pixel: np.ndarray, index: np.ndarray) -> np.ndarray:
 STACK_MAX_BOUNCES = RECORD_CAPACITY     # radiance_acp's stacks up to here; beyond, ACP sweeps a PathRecord
 
 
-def radiance_acp(ctx: Context, pixel: np.ndarray, index: np.ndarray) -> np.ndarray:
+def radiance_acp(ctx: Context, pixel: np.ndarray, index: np.ndarray, T=None) -> np.ndarray:
     """ACP's estimates L_0 (N, 3) of N camera paths: trace(...).sweep(ctx.remap) without the record.
 
     The same paths, samples and terms (the same Russian roulette on the path's whole throughput);
@@ -295,7 +301,7 @@ def radiance_acp(ctx: Context, pixel: np.ndarray, index: np.ndarray) -> np.ndarr
     equal up to float rounding, with PT's memory traffic (path.radiance) instead of the record's.
     Needs max_bounces ≤ STACK_MAX_BOUNCES (acp.estimate falls back to the record beyond)."""
     pixel, index = _paths(pixel, index)
-    sink = StackSink(ctx, len(pixel))
+    sink = StackSink(ctx, len(pixel), T)
     drive(ctx, camera_wavefront(ctx, pixel, index), sink)
     return sink.result()
 

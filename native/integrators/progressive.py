@@ -59,7 +59,8 @@ class FilmContext:
 
 @dataclass(frozen=True)
 class Method:
-    """A per-sample method: estimate(ctx, pixel, index) -> (L (N, 3), {pass: (N, 3)});
+    """A per-sample method: estimate(ctx, pixel, index) -> (L (N, 3), {pass: (N, 3)}[, T]), T (N,)
+    the samples' transparency (kernels/holdout.py) or None: opaque;
     pass_names(FilmContext) -> names of its extra passes; finish(FilmContext) -> finish(film) ->
     (image (H, W, 3), passes) post-processing the accumulated film (None: the plain mean)."""
     name: str
@@ -111,18 +112,22 @@ def accumulate(ctx, estimate, film, a, b, p0=0, on_chunk=None, parts=1) -> tuple
             j = np.arange(s0, s1, dtype=np.int64)
             local = j % n_pix                                         # (N,) film pixel
             index = (a + j // n_pix).astype(np.uint32)                # (N,) sample index
-            pieces.append((local,) + tuple(estimate(ctx, local + p0, index)))
+            est = tuple(estimate(ctx, local + p0, index))
+            pieces.append((local,) + est[:2] + (est[2] if len(est) > 2 else None,))
             if s1 < c1 and on_chunk is not None and on_chunk(s1 / total):
                 stopped = True
                 break
         if len(pieces) == 1:
-            local, L, extra = pieces[0]
+            local, L, extra, T = pieces[0]
         else:
             local = np.concatenate([q[0] for q in pieces])
             L = np.concatenate([q[1] for q in pieces])
             extra = {name: np.concatenate([q[2][name] for q in pieces]) for name in pieces[0][2]}
+            T = None if pieces[0][3] is None else np.concatenate([q[3] for q in pieces])
         nan_count += film.add(local, L.astype(np.float32))
         film.add_count(local)
+        if T is not None:
+            film.add_transparent(local, T)
         for name, v in extra.items():
             film.add(local, v.astype(np.float32), name)
         if stopped or (on_chunk is not None and on_chunk(c1 / total)):
@@ -131,14 +136,13 @@ def accumulate(ctx, estimate, film, a, b, p0=0, on_chunk=None, parts=1) -> tuple
 
 
 def film_image(film, pass_names=(), finish=None) -> tuple:
-    """(rgba (H, W, 4) float32, passes) of an accumulated film."""
+    """(rgba (H, W, 4) float32, passes) of an accumulated film (alpha: Film.alpha)."""
     if finish is not None:
         img, passes = finish(film)
     else:
         img = film.image("Combined")
         passes = {name: film.image(name) for name in pass_names}
-    rgba = np.concatenate([img, np.ones(img.shape[:2] + (1,), np.float32)], axis=2).astype(np.float32)
-    return rgba, passes
+    return film.rgba(img), passes
 
 
 def run(ctx, estimate, reporter, phase="Path tracing", pass_names=(), finish=None) -> Result:

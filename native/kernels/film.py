@@ -42,6 +42,19 @@ def add(sums, tmp, pixel, rgb):
 
 
 @njit(cache=True, nogil=True)
+def add1(sums, pixel, t):
+    """sums (n,) float64 += t (N,) per pixel (N,) int64 (all inside [0, n)), in order; non-finite
+    values dropped. Returns their count."""
+    bad = 0
+    for i in range(len(pixel)):
+        if math.isfinite(t[i]):
+            sums[pixel[i]] += t[i]
+        else:
+            bad += 1
+    return bad
+
+
+@njit(cache=True, nogil=True)
 def count(counts, pixel):
     """counts (n,) int64 += 1 per entry of pixel (N,) int64 (all inside [0, n))."""
     for i in range(len(pixel)):

@@ -38,6 +38,7 @@ COLUMNS = (
     ("sheen", "3", "sheen colour: Sheen Weight × Sheen Tint"),
     ("sheen_layer", "1", "1: the sheen is a layer over the other lobes (Principled), 0: added"),
     ("sheen_ltc", "3·SHEEN_N", "the sheen's A, a, b at μ nodes, at its roughness (native/albedo.py)"),
+    ("holdout", "1", "Holdout closure weight (kernels/holdout.py)"),
 )
 _INDEX = {name: i for i, (name, _, _) in enumerate(COLUMNS)}
 M_NF = len(COLUMNS)
@@ -51,6 +52,7 @@ M_CW, M_CA, M_CIOR, M_CTINT = _INDEX["coat"], _INDEX["coat_alpha"], _INDEX["coat
 M_CLAYER, M_CE, M_CFMS = _INDEX["coat_layer"], _INDEX["coat_E"], _INDEX["coat_fms"]
 M_SHEEN, M_SHLAYER, M_SHLTC = _INDEX["sheen"], _INDEX["sheen_layer"], _INDEX["sheen_ltc"]
 M_GASP, M_GROT = _INDEX["glossy_aspect"], _INDEX["glossy_rotation"]
+M_HOLDOUT = _INDEX["holdout"]
 
 # setup reads the material arrays: inlined at numba-IR level (see kernels/lights.py, _I).
 _I = dict(cache=True, nogil=True, error_model="numpy", inline="always")

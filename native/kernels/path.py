@@ -32,12 +32,14 @@ import numpy as np
 from numba import njit
 
 from . import bsdf as B
+from . import holdout as HK
 from . import lights as LK
 from . import sampler as S
 from . import shaded
 from ..shading import hit as SH
-from .geom import dot, finite3, luminance, mis_power, normalize, offset_origin
+from .geom import dot, finite3, luminance, mis_power, offset_origin
 from .sched import claim, done
+from .surface_hit import _put3, hit_attributes, surface_hits  # noqa: F401 (kernels/ftv, photons, shadow import them here)
 from .state import (DIRECTION, LEFT, LIGHT_POSITION, LIGHT_SELECT, LOBE, ONLY_REMAP, REMAPPING, ROULETTE, SHADER,
                     STOP_AT_REMAP, TRACED, bounce_dim)
 
@@ -51,13 +53,6 @@ _I = dict(cache=True, nogil=True, error_model="numpy", inline="always")
 @njit(**_J)
 def _r3(a, i):
     return (a[i, 0], a[i, 1], a[i, 2])
-
-
-@njit(**_J)
-def _put3(a, i, v):
-    a[i, 0] = v[0]
-    a[i, 1] = v[1]
-    a[i, 2] = v[2]
 
 
 @njit(**_J)
@@ -91,22 +86,6 @@ def _open_level(P, T, objs, q, ob):
     _put3(P, q, (0.0, 0.0, 0.0))
     _put3(T, q, (1.0, 1.0, 1.0))
     objs[q] = ob
-
-
-@njit(**_J)
-def hit_attributes(tri_p, tri_n, tri_ng, prim, b1, b2):
-    """Position, interpolated shading normal and geometric normal of a hit (path.SurfaceHit).
-    b1, b2: float32 barycentrics of corners 1 and 2 (taken as float64)."""
-    u = np.float64(b1)
-    v = np.float64(b2)
-    w = 1.0 - u - v
-    p = (w * tri_p[prim, 0, 0] + u * tri_p[prim, 1, 0] + v * tri_p[prim, 2, 0],
-         w * tri_p[prim, 0, 1] + u * tri_p[prim, 1, 1] + v * tri_p[prim, 2, 1],
-         w * tri_p[prim, 0, 2] + u * tri_p[prim, 1, 2] + v * tri_p[prim, 2, 2])
-    n = normalize((w * tri_n[prim, 0, 0] + u * tri_n[prim, 1, 0] + v * tri_n[prim, 2, 0],
-                   w * tri_n[prim, 0, 1] + u * tri_n[prim, 1, 1] + v * tri_n[prim, 2, 1],
-                   w * tri_n[prim, 0, 2] + u * tri_n[prim, 1, 2] + v * tri_n[prim, 2, 2]))
-    return p, n, (tri_ng[prim, 0], tri_ng[prim, 1], tri_ng[prim, 2])
 
 
 # -- the material at a hit: the two places that read material parameters ------------------------
@@ -243,6 +222,8 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
     nx_cnt, nx_term, live, event = out.cnt, out.terminal, out.live, out.event
     acc = want[4]
     stack = want[5]
+    T_cam = terms.T                            # camera paths' transparency (kernels/holdout.py; empty: none)
+    cut_world = len(T_cam) > 0 and lim[6] != 0  # Film > Transparent
     write_rec = not acc and not stack          # E_k, W_k, obj_k rows of a PathRecord
     write_obj = not stack and len(objk) > 0    # obj_k: a PathRecord's, or a per-path sink's (accumulate)
     n_obj = len(remap)
@@ -304,8 +285,13 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
                 w = mis_power(prev_pdf[i], pdf1) if bsdf_ray else 1.0
                 e0, e1, e2 = Le1[0] * w, Le1[1] * w, Le1[2] * w
             elif not hit[i]:
-                # Escaped: the world and suns with an angle.
+                # Escaped: the world and suns with an angle (Film > Transparent: not the world a
+                # camera path sees, which is transparent there instead).
+                if cut_world and cam:
+                    HK.add(T_cam, R, beta, i, 1.0)
                 for j in range(LK._n(lt, LK.ESC)):
+                    if cut_world and cam and LK.value(lt, LK.ESC, j) < 0:
+                        continue
                     Le, pe = LK.escape_term(lt, j, di, cam)
                     w = mis_power(prev_pdf[i], pe) if bsdf_ray else 1.0
                     e0 += Le[0] * w
@@ -349,6 +335,8 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
                     e0 += em[0]
                     e1 += em[1]
                     e2 += em[2]
+            if cam and len(T_cam) > 0:
+                HK.add_holdout(T_cam, R, beta, i, mt, row, row2 if per_hit[m] else -1, w2 if per_hit[m] else 0.0)
             emits, Le_s = surface_emission(tri_mat, emissive, emission, pr)
             if emits:
                 pe = LK.pdf_mesh(lt, pr, _r3(prev_p, i), p, ng)
@@ -437,25 +425,6 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
             put_ray(nx_o, nx_d, nx_pdf, nx_p, i, p, cng, wi, bpdf, delta)
             put_counts(nx_cnt, nx_term, i, nd, ngl, ntr, term)
             nx_cnt[i, 3] = n_tr
-        done(ctr, b_ - a_)
-
-
-@njit(cache=True, nogil=True, error_model="numpy")
-def surface_hits(ctr, chunk, nrows, rows, hits, scene, p_out, n_out, ng_out):
-    """path.SurfaceHit: attributes of the hits rows (K,) of a Hits record."""
-    prim, b1, b2 = hits.prim, hits.b1, hits.b2
-    tri_p, tri_n, tri_ng = scene.tri_p, scene.tri_n, scene.tri_ng
-    while True:
-        a_ = claim(ctr, chunk, nrows)
-        if a_ < 0:
-            break
-        b_ = min(nrows, a_ + chunk)
-        for j in range(a_, b_):
-            r = rows[j]
-            p, n, ng = hit_attributes(tri_p, tri_n, tri_ng, prim[r], b1[r], b2[r])
-            _put3(p_out, j, p)
-            _put3(n_out, j, n)
-            _put3(ng_out, j, ng)
         done(ctr, b_ - a_)
 
 

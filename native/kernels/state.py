@@ -71,15 +71,17 @@ Bounce = namedtuple("Bounce", ["sh_on", "sh_o", "sh_d", "sh_t", "sh_c", "alive",
 # PT's radiance E (W, obj unused), or ACP's stacks (E = partial sums P, W = throughputs T, obj the
 # levels' objects, rows level · stride + path; depth (R,) int64 the innermost level);
 # n, wi, light_wi (R, 3) and kind (R,) int8: the extras a PathRecord asked for (else empty);
-# want (6,) bool: n, wi, light_wi, kind wanted, accumulate (PT's sum), stack (ACP's form).
-Terms = namedtuple("Terms", ["E", "W", "obj", "depth", "stride", "n", "wi", "light_wi", "kind", "want"])
+# want (6,) bool: n, wi, light_wi, kind wanted, accumulate (PT's sum), stack (ACP's form);
+# T (N,) float64 per path: the camera path's transparency, Σ holdout weight × average throughput
+# (+ the world's under Film > Transparent; kernels/holdout.py), empty when not kept.
+Terms = namedtuple("Terms", ["E", "W", "obj", "depth", "stride", "n", "wi", "light_wi", "kind", "want", "T"])
 
 # tri_p (T, 3, 3), tri_n (T, 3, 3), tri_ng (T, 3) float64; tri_mat, tri_obj (T,) int64;
 # emissive (M,) bool, emission (M, 3) float64; materials: MaterialTable.packed(), lights:
 # LightSet.packed() (flat float64); remap (O,) bool: the remapping objects; skip_remap_emitters:
 # next-event estimation ignores emissive triangles of remapping objects (FTV: their light is part
-# of the object's own radiance); limits (6,) int64 max_bounces, diffuse, glossy, transmission,
-# rr_depth, transparent (Cycles' Transparent bounce limit); shaders: the per-hit shader programs (native/shading/hit.pack: a tuple of arrays;
+# of the object's own radiance); limits (7,) int64 max_bounces, diffuse, glossy, transmission,
+# rr_depth, transparent (Cycles' Transparent bounce limit), film transparent (1: Film > Transparent); shaders: the per-hit shader programs (native/shading/hit.pack: a tuple of arrays;
 # materials without a varying program read `materials` as they are).
 Scene = namedtuple("Scene", ["tri_p", "tri_n", "tri_ng", "tri_mat", "tri_obj", "emissive", "emission", "materials",
                              "lights", "remap", "skip_remap_emitters", "limits", "shaders"])

@@ -3,7 +3,7 @@
     python node_row.py OUT.blend SPEC_JSON [OUT2.blend SPEC2_JSON ...]
 
 (several rows in one process: one start of bpy.) SPEC_JSON: {"world": [r, g, b], "sun": strength (optional; a sun from the camera's upper left),
-"planes": [recipe name, ...]}. Plane k (2 × 2, UVs 0..1, facing the camera) sits at
+"planes": [recipe name, ...], "film_transparent": Film > Transparent (optional)}. Plane k (2 × 2, UVs 0..1, facing the camera) sits at
 x = 2.2 (k − (K − 1)/2); an orthographic camera looks down +y with ortho scale 2.2 K, so plane k
 covers the middle 2/2.2 of the k-th square of a K : 1 image. Images are made here from a fixed
 seed and packed into the file (both renderers read the same pixels). The recipes (RECIPES) each
@@ -541,6 +541,7 @@ def main(out, spec):
     cam.location = (0.0, -10.0, 0.0)
     cam.rotation_euler = (math.pi / 2, 0.0, 0.0)
     sc.render.resolution_x, sc.render.resolution_y = 32 * K, 32
+    sc.render.film_transparent = bool(spec.get("film_transparent"))
     bpy.ops.wm.save_as_mainfile(filepath=os.path.abspath(out))
 
 
