@@ -203,3 +203,49 @@ def test_bad_input():
         Film(0, 3)
     with pytest.raises(ValueError):
         filter_offsets("BOX", 1.0, np.zeros(4))
+
+
+def test_alpha_is_one_minus_the_mean_transparency():
+    """Film.alpha: saturate(1 − Σ t / count) per pixel (Cycles' film_transparency_to_alpha), 1
+    without samples; non-finite t dropped and counted."""
+    film = Film(3, 1)
+    film.add_count(np.array([0, 0, 1, 1]))
+    film.add_transparent(np.array([0, 0, 1, 1, 1]), np.array([0.25, 0.5, 1.0, 1.5, np.nan]))
+    assert film.nan_count == 1
+    np.testing.assert_allclose(film.alpha()[0], [1 - 0.375, 0.0, 1.0], rtol=0, atol=1e-7)
+    assert film.rgba()[0, :, 3].tolist() == film.alpha()[0].tolist()
+    with pytest.raises(IndexError):
+        film.add_transparent(np.array([3]), np.zeros(1))
+
+
+@pytest.fixture(scope="module")
+def holdout_renders():
+    """The furnace sphere (tests/scenes.py, 12², world 1) with a constant Holdout of weight 0.4
+    (its diffuse scaled by 0.6, as a Mix Shader reduces it), Film > Transparent on: {method: image}
+    for PT, ACP (the sphere a remapping object) and B, 4 spp, seed 2, and PT again."""
+    import dataclasses
+    from native import Settings, render
+    from tests.scenes import furnace_scene
+    s = furnace_scene(albedo=0.5, res=12)
+    s.film_transparent = True
+    s.materials[0] = dataclasses.replace(s.materials[0], diffuse=(0.3, 0.3, 0.3), holdout=0.4)
+    out = {"PT": render(s, Settings(method="PT", samples=4, seed=2)).image,
+           "PT again": render(s, Settings(method="PT", samples=4, seed=2)).image}
+    s.objects[0].remap.enabled = True
+    for m in ("ACP", "B"):
+        out[m] = render(s, Settings(method=m, samples=4, seed=2)).image
+    return out
+
+
+@pytest.mark.parametrize("method", ["PT", "ACP", "B"])
+def test_holdout_and_film_transparent_alpha(holdout_renders, method):
+    """kernels/holdout.py: a camera path on the sphere (throughput 1 there) takes 0.4 off the
+    alpha, one that escapes takes all of it and adds no colour (the world is left out); the same
+    seed gives the same image."""
+    img = holdout_renders[method]
+    a = img[..., 3]
+    np.testing.assert_allclose(a[5:7, 5:7], 0.6, rtol=0, atol=1e-6)          # the sphere's centre
+    assert (a[0, 0] == 0.0) and (img[0, 0, :3] == 0.0).all()                 # the world
+    assert img[5:7, 5:7, :3].mean() > 0.02                                    # the sphere stays lit
+    if method == "PT":
+        assert np.array_equal(img, holdout_renders["PT again"])
