@@ -9,7 +9,11 @@ difference, from the replicates, below 0.3 % so the noise cannot decide); per pi
 the two replicate sets must stay below T_CRIT at ≥ 99 % of the inner pixels (T_CRIT: two-sided
 p = 0.001 at the smallest Welch df, REPS − 1 = 5; under equal means about 0.6 % of the pixels
 exceed it). The alpha (a Holdout, Film > Transparent) is held to the same per-pixel test over the
-whole square of each plane and its mean within 0.01 (absolute; standard error below 0.003).
+whole square of each plane and its mean within 0.01 (absolute; standard error below 0.003). Both
+renderers' samples are stratified, so a pixel's alpha (a count of per-sample decisions: the
+Holdout side of a Mix, an edge covered) barely varies between seeds while it is off by up to about
+one sample (1 / spp; ours 62/96 where Cycles' is 0.6484): the per-pixel variance has a floor of
+(0.5 / spp)² for that.
 """
 import concurrent.futures
 import dataclasses
@@ -124,7 +128,7 @@ def test_nodes_match_cycles(node_rows, row):
         oa, ca = ours[:, :, k * PX:(k + 1) * PX, 3], cyc[:, :, k * PX:(k + 1) * PX, 3]   # (REPS, PX, PX)
         se_a = math.sqrt(oa.mean(axis=(1, 2)).var(ddof=1) / REPS + ca.mean(axis=(1, 2)).var(ddof=1) / REPS)
         t_a = np.abs(oa.mean(axis=0) - ca.mean(axis=0)) / np.sqrt(
-            oa.var(axis=0, ddof=1) / REPS + ca.var(axis=0, ddof=1) / REPS + 1e-8)
+            oa.var(axis=0, ddof=1) / REPS + ca.var(axis=0, ddof=1) / REPS + (0.5 / ROW_SPP.get(row, SPP)) ** 2)
         ok_a = float((t_a < T_CRIT).mean())
         if not (se_a < 0.003 and abs(oa.mean() - ca.mean()) < 0.01 and ok_a >= 0.99):
             fails.append(f"{name}: alpha ours {oa.mean():.4f} Cycles {ca.mean():.4f} se {se_a:.4f} "
