@@ -633,8 +633,9 @@ def test_panels_draw(scene):
         assert cls.poll(ctx), cls.__name__
         log = _draw(cls, ctx)
         drawn = [name for kind, name in log if kind == "prop"]
-        # Not core settings: where and how frames render, how the seed follows the frame.
-        extra = ["cluster", "use_persistent_data"] if cls.group == "Performance" else []
+        # Not core settings: where and how frames render, how the seed follows the frame; Blender's
+        # own Film > Transparent.
+        extra = {"Performance": ["cluster", "use_persistent_data"], "Film": ["film_transparent"]}.get(cls.group, [])
         names = [n for s in cls.specs for n in ((s.name, "use_animated_seed") if s.name == "seed" else (s.name,))]
         assert drawn == names + extra, cls.__name__
     scene.gistyle.method = "PT"
