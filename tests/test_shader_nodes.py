@@ -130,9 +130,10 @@ def test_nodes_match_cycles(node_rows, row):
         t_a = np.abs(oa.mean(axis=0) - ca.mean(axis=0)) / np.sqrt(
             oa.var(axis=0, ddof=1) / REPS + ca.var(axis=0, ddof=1) / REPS + (0.5 / ROW_SPP.get(row, SPP)) ** 2)
         ok_a = float((t_a < T_CRIT).mean())
+        line_a = f"{name}: alpha ours {oa.mean():.4f} Cycles {ca.mean():.4f} se {se_a:.4f} pixels within t: {ok_a:.3f}"
+        print(line_a)
         if not (se_a < 0.003 and abs(oa.mean() - ca.mean()) < 0.01 and ok_a >= 0.99):
-            fails.append(f"{name}: alpha ours {oa.mean():.4f} Cycles {ca.mean():.4f} se {se_a:.4f} "
-                         f"pixels within t: {ok_a:.3f}")
+            fails.append(line_a)
         o = ours[:, :, k * PX:(k + 1) * PX, :3][:, inner]       # (REPS, n, 3)
         c = cyc[:, :, k * PX:(k + 1) * PX, :3][:, inner]
         mo, mc = o.mean(axis=(0, 1)), c.mean(axis=(0, 1))
@@ -143,6 +144,7 @@ def test_nodes_match_cycles(node_rows, row):
         ok_px = float((t < T_CRIT).all(axis=1).mean())
         line = (f"{name}: ours {np.round(mo, 4).tolist()} Cycles {np.round(mc, 4).tolist()} "
                 f"se {np.round(se / mc, 4).tolist()} pixels within t: {ok_px:.3f}")
+        print(line)
         if not (np.all(se < 0.003 * mc) and np.all(rel < 0.01) and ok_px >= 0.99):
             fails.append(line)
     assert not fails, "\n".join(fails)
