@@ -79,7 +79,7 @@ def test_offsets_follow_the_cycles_table(filter_type, width):
     edges = np.linspace(-max(half, 0.5), max(half, 0.5), 65)
     probs = table_bin_probabilities(table, edges)
     for axis in (0, 1):
-        counts = np.histogram(off[:, axis], edges)[0]
+        counts = np.histogram(off[:, axis], len(edges) - 1, (edges[0], edges[-1]))[0]   # uniform bins: fast
         keep = probs * len(u) >= 5
         chi2, thr = chi2_test(counts[keep], probs[keep] / probs[keep].sum())
         assert chi2 < thr, (axis, chi2, thr)
@@ -109,7 +109,7 @@ def test_offsets_follow_the_filter(filter_type, width):
     inner = np.linspace(-c, c, 41)
     for w_check, should_pass in ((width, True), (width * 1.05, False)):
         off = filter_offsets(filter_type, w_check, u)[:, 0]
-        counts = np.histogram(off, inner)[0]
+        counts = np.histogram(off, len(inner) - 1, (inner[0], inner[-1]))[0]          # uniform bins: fast
         probs = filter_bin_probabilities(filter_type, width, inner)
         chi2, thr = chi2_test(counts, probs / probs.sum())
         assert (chi2 < thr) == should_pass, (w_check, chi2, thr)

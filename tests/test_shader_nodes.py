@@ -37,11 +37,10 @@ REPO = os.path.dirname(HERE)
 REALWORLD = os.environ.get("GISTYLE_REALWORLD") or os.path.join(os.path.dirname(REPO), "shared", "realworld")
 REPS, SPP, PX = 6, 32, 32
 T_CRIT = 6.869            # Student t, 5 df, two-sided p = 0.001
-# The transparency row's planes are darker, half in shadow or half held out, and the film row's
-# half passed through to a world left out (a larger relative noise per sample): 3 × the samples
-# keep the standard error of the difference below the 0.3 % the check needs (at 64 spp
-# holdout_mix's was 0.32–0.34 %; at 96 spp image_clip_alpha's under Film > Transparent 0.16–0.23 %).
-ROW_SPP = {"transparency": 96, "film_transparent": 96}
+# The transparency row's planes are darker, half in shadow or half held out (a larger relative
+# noise per sample): 3 × the samples keep the standard error of the difference below the 0.3 %
+# the check needs (at 64 spp holdout_mix's was 0.32–0.34 %).
+ROW_SPP = {"transparency": 96}
 # Rows rendered with Film > Transparent on (the world seen by the camera: alpha 0, no colour).
 FILM_TRANSPARENT = {"film_transparent"}
 BOUNCES = dict(max_bounces=8, diffuse=4, glossy=4, transmission=8)
@@ -52,15 +51,17 @@ ROWS = {
     "textures": ["image_linear_repeat", "image_closest_extend", "image_cubic_mirror", "checker_mix_math",
                  "colour_ops", "vertex_colour_group", "vector_math_clamp", "normal_map_object", "normal_inward",
                  "bump_procedural"],
-    # (and an image sequence, a Mix Shader of two shaders with a varying factor)
-    "shading": ["normal_map_metal_rough", "emission_transparent", "image_sequence", "mix_shader_varying"],
+    "shading": ["image_clip_alpha", "normal_map_metal_rough", "emission_transparent"],
     # the Sheen BSDF node (Microfiber) on its own (a row of its own: a plane added to another row
     # changes that row's image width, so Cycles' per-pixel samples there)
     "sheen": ["sheen_bsdf"],
-    # transparent shadows (occluders in front of their planes), Holdout (its alpha)
-    "transparency": ["alpha_shadow", "transparent_bsdf_shadow", "holdout_mix"],
-    # Film > Transparent: the world seen directly and through Principled Alpha (alpha 0, no colour)
-    "film_transparent": ["image_clip_alpha"],
+    # transparent shadows (occluders in front of their planes), an image sequence, a Mix Shader of
+    # two shaders with a varying factor, Holdout (its alpha too)
+    "transparency": ["alpha_shadow", "transparent_bsdf_shadow", "image_sequence", "mix_shader_varying",
+                     "holdout_mix"],
+    # Film > Transparent: the world seen directly and through a Transparent BSDF (alpha 0, no colour;
+    # at 96 spp image_clip_alpha's standard error, its half passed through, was 0.16–0.35 %)
+    "film_transparent": ["emission_transparent"],
 }
 
 
