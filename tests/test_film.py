@@ -219,18 +219,21 @@ def test_alpha_is_one_minus_the_mean_transparency():
 
 
 @pytest.fixture(scope="module")
-def holdout_renders():
+def holdout_renders(tmp_path_factory):
     """The furnace sphere (tests/scenes.py, 12², world 1) with a constant Holdout of weight 0.4
     (its diffuse scaled by 0.6, as a Mix Shader reduces it), Film > Transparent on: {method: image}
-    for PT, ACP (the sphere a remapping object) and B, 4 spp, seed 2, and PT again."""
+    for PT, ACP (the sphere a remapping object) and B, 4 spp, seed 2, and PT again of the scene
+    saved and loaded (Scene.save keeps both)."""
     import dataclasses
-    from native import Settings, render
+    from native import Scene, Settings, render
     from tests.scenes import furnace_scene
     s = furnace_scene(albedo=0.5, res=12)
     s.film_transparent = True
     s.materials[0] = dataclasses.replace(s.materials[0], diffuse=(0.3, 0.3, 0.3), holdout=0.4)
+    path = str(tmp_path_factory.mktemp("holdout") / "s.npz")
+    s.save(path)
     out = {"PT": render(s, Settings(method="PT", samples=4, seed=2)).image,
-           "PT again": render(s, Settings(method="PT", samples=4, seed=2)).image}
+           "PT again": render(Scene.load(path), Settings(method="PT", samples=4, seed=2)).image}
     s.objects[0].remap.enabled = True
     for m in ("ACP", "B"):
         out[m] = render(s, Settings(method=m, samples=4, seed=2)).image
