@@ -1,4 +1,4 @@
-"""The fused per-bounce kernel of native/integrators/path.py (and camera rays, hit attributes).
+"""The fused per-bounce kernel of native/integrators/path.py (and camera rays).
 
 One `shade` call does, for every ray of bounce k, everything between two embree queries (paper
 Eq. 4 terms, as integrators/path.py's docstring defines them):
@@ -6,7 +6,8 @@ Eq. 4 terms, as integrators/path.py's docstring defines them):
   1. the analytic emitters before the surface (lights.emission_along; camera rays skip lights
      hidden from the camera; the ray goes on through them, as in Cycles), emission found by the
      ray with its MIS weight against NEE from the previous vertex (E_k), and the world and
-     angular suns for rays that escape;
+     angular suns for rays that escape (with Terms.T, a camera path's Holdout weight and, under
+     Film > Transparent, the world it sees go to its transparency instead: kernels/holdout.py);
   2. at surface hits: position, shading normal (barycentric interpolation), geometric normal,
      the material (`surface_emission`, `surface_closure`; a material with a varying shader
      program gets its closure inputs from shading.hit.closure_inputs, and with probability
