@@ -31,9 +31,10 @@ number of grid entries each would visit:
     R ≤ h_k = h_max / 2^k and has cells of size h_k, so a photon visits the 27 cells around it in
     each class and never more than 27 h_k³ of space for a hit point of that class), a kernel
     over photons per block of grid slots (one block per thread), then the update of the hit
-    points it touched. Radii only shrink, so a grid stays
-    valid; it is rebuilt after passes 1, 2, 4, 8, … so that its classes follow the shrinking radii
-    (a hit point no photon reaches keeps its initial radius and only its own class stays coarse).
+    points it touched (over the blocks). Radii only shrink, so a grid stays valid; it is rebuilt
+    so that its classes follow the shrinking radii, at the earliest after passes 2, 4, 8, … and
+    only once the candidates it would save pay for it (REBUILD_GAIN; a hit point no photon
+    reaches keeps its initial radius and only its own class stays coarse).
     Per hit point, photons are summed in photon order whatever the grid: rebuilds change no result,
     and neither do slices (a long pass runs over consecutive slices of its photons between stop
     checks, pass_steps; a stop drops the pass).
@@ -53,6 +54,10 @@ from .kernels import sched
 
 COS_MIN = 0.5
 GRID_CLASSES = 8            # radius classes of the per-photon gather's hit-point grid (h_max / 2^7 the finest)
+# The per-photon gather's grid is rebuilt (after passes 2, 4, 8, … at the earliest) once the hit
+# points the photons reach have shrunk below their classes enough that a new grid would visit this
+# many times fewer candidates (HitPoints._rebuild_pays).
+REBUILD_GAIN = 1.3
 SCHEDULES = ("PROGRESSIVE", "PROBABILISTIC")
 # Sliced gathers (pass_steps, add_pass with should_stop): target seconds per slice, first and smallest slice.
 GATHER_SLICE_SECONDS = 0.05
@@ -260,7 +265,7 @@ class HitPoints:
         every hit point still sums its photons in photon order (the same bits as one call). Sent
         True, the pass is dropped (no hit point counts it) and False returned."""
         self._passes += 1
-        if self._passes >= 2 * self._vgrid["built_after"]:
+        if self._passes >= 2 * self._vgrid["built_after"] and self._rebuild_pays():
             if not (yield from self._vgrid_steps()):    # stopped during or after the rebuild: the pass is dropped
                 return False
         elif self._vgrid["pos"] is None:
@@ -286,9 +291,18 @@ class HitPoints:
             if a < K and (yield None):
                 photon_map.clear_touched(grid, touched)
                 return False
-        photon_map.update_touched(grid, touched, self._hits(0, len(self)), self.alpha)
+        sched.run_blocks(photon_map.update_touched, len(grid.n_touched), grid, touched, self._hits(0, len(self)),
+                         self.alpha)
         self.emitted += int(n_emitted)
         return True
+
+    def _rebuild_pays(self) -> bool:
+        """Whether a rebuilt grid would visit REBUILD_GAIN times fewer candidates than this one,
+        estimated from the last pass's update (photon_map.update_touched's gain: the touched hit
+        points weighted by the photons they found). A grid stays valid whatever its age, so the
+        answer changes the time of a pass, never its result."""
+        cur, fit = self._vgrid["gain"].sum(axis=0)
+        return cur > REBUILD_GAIN * fit
 
     def _hits(self, a: int, b: int) -> photon_map.HitPointArrays:
         """Hit points [a, b) as the gather kernels' record (views: updated in place)."""
@@ -355,7 +369,8 @@ class HitPoints:
         grid = dict(order=order, cells=cells, klass=klass, start=start, count=count, mask=mask,
                     inv_h0=1.0 / h0, per_class=per_class, built_after=max(self._passes, 1),
                     pos=None, ngs=None, obj=None, R2=R2,
-                    bounds=bounds, n_touched=np.zeros(len(bounds) - 1, np.int64), scale=self._radius_scale)
+                    bounds=bounds, n_touched=np.zeros(len(bounds) - 1, np.int64), gain=np.zeros((len(bounds) - 1, 2)),
+                    scale=self._radius_scale)
         if copies:
             old, self._vgrid = self._vgrid, grid
             if old is not None:

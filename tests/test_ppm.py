@@ -69,23 +69,25 @@ def test_hash_collisions_do_not_double_count(strategy):
     assert hp.found[0] == 8
 
 
-def test_photon_gather_over_radius_classes_and_rebuilds():
+def test_photon_gather_over_radius_classes_and_rebuilds(monkeypatch):
     """The per-photon gather's grid sorts hit points into radius classes and is rebuilt as the
-    radii shrink (after passes 1, 2, 4, 8): against brute force over 9 passes with radii spread
-    over a factor 300 (most classes occupied), and independent of the number of thread blocks,
-    and equal to the per-hit-point gather (counts exactly, flux to summation order). Seed 5."""
+    radii shrink (after passes 2, 4, 8 at the earliest): against brute force over 9 passes with radii spread
+    over a factor 300 (most classes occupied), and independent of the number of thread blocks
+    and of the rebuilds (a grid never rebuilt gives the same bits), and equal to the
+    per-hit-point gather (counts exactly, flux to summation order). Seed 5."""
     rng = np.random.default_rng(5)
     V, K = 600, 2500
     vpos, vngs, vobj = random_points(rng, V, objects=2)
     r0 = 0.3 * 2.0 ** -rng.uniform(0, 8.2, V)                  # 0.3 down to ~0.001
-    runs = {}
+    runs, gain = {}, ppm.REBUILD_GAIN
     for name, strategy, threads in (("photons", "photons", None), ("photons, 1 block", "photons", 1),
-                                    ("hit points", "hit points", None)):
+                                    ("photons, never rebuilt", "photons", None), ("hit points", "hit points", None)):
+        monkeypatch.setattr(ppm, "REBUILD_GAIN", np.inf if name == "photons, never rebuilt" else gain)
         hp = ppm.HitPoints(vpos, vngs, vobj, r0, alpha=0.5)
         hp.strategy = strategy
         if threads:
             ppm.set_threads(threads)
-        R2, found, classes = r0 ** 2, [], []
+        R2, found, classes, builds = r0 ** 2, [], [], set()
         prng = np.random.default_rng(6)
         try:
             for k in range(9):
@@ -97,13 +99,17 @@ def test_photon_gather_over_radius_classes_and_rebuilds():
                 found.append(hp.found.copy())
                 if strategy == "photons":
                     classes.append(int((hp._vgrid["per_class"] > 0).sum()))
+                    builds.add(hp._vgrid["built_after"])
         finally:
             ppm.set_threads(0)
-        runs[name] = (hp, classes)
+        runs[name] = (hp, classes, sorted(builds))
     assert min(runs["photons"][1]) >= 5, runs["photons"][1]                   # several classes in use
-    assert runs["photons"][0]._vgrid["built_after"] == 8                     # rebuilt after 1, 2, 4, 8
+    builds = runs["photons"][2]                          # rebuilt after 2, 4, 8, … at the earliest
+    assert len(builds) >= 4 and all(b >= 2 * a for a, b in zip(builds, builds[1:])), builds
+    assert runs["photons, never rebuilt"][2] == [1]
     a, b, c = runs["photons"][0], runs["photons, 1 block"][0], runs["hit points"][0]
-    assert np.array_equal(a.R2, b.R2) and np.array_equal(a.tau, b.tau) and np.array_equal(a.N, b.N)
+    for d in (b, runs["photons, never rebuilt"][0]):
+        assert np.array_equal(a.R2, d.R2) and np.array_equal(a.tau, d.tau) and np.array_equal(a.N, d.N)
     np.testing.assert_array_equal(a.N, c.N)
     np.testing.assert_allclose(a.tau, c.tau, rtol=1e-12, atol=1e-15)
 

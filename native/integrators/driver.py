@@ -1,7 +1,7 @@
 """The path-tracing driver: the kernels' records (kernels/state.py), where a bounce's terms go, and
 the loop over bounces (Mitsuba 3's path.cpp loop state, as a wavefront).
 
-    new_rays, start_rays, camera_wavefront, select_rays, concat_rays, continuation   wavefronts
+    new_rays, start_rays, camera_wavefront, select_rays, continuation                 wavefronts
     Wavefronts                                                                        drive's reused records
     bounce_outputs, hits_record, terms_record                                         the other records
     RecordSink, SumSink, FirstVertexSink, PathSink, StackSink, ForwardSink            where terms go
@@ -69,13 +69,6 @@ def camera_wavefront(ctx, pixel, index, flags=0) -> state.Rays:
 def select_rays(rays: state.Rays, rows) -> state.Rays:
     """The rays `rows` of a wavefront (copies)."""
     return state.Rays(*(np.ascontiguousarray(f[rows]) for f in rays))
-
-
-def concat_rays(parts) -> state.Rays:
-    parts = [p for p in parts if p is not None]
-    if len(parts) == 1:
-        return parts[0]
-    return state.Rays(*(np.concatenate(f) for f in zip(*parts)))
 
 
 def bounce_outputs(n: int) -> state.Bounce:
@@ -369,9 +362,16 @@ def drive(ctx, rays: state.Rays, sink, k0: int = 0, scene: state.Scene | None = 
             extra = None
         if extra is None and not out.live.any():
             return None
-        # Compact to the surviving paths and their continuation rays.
+        # Compact to the surviving paths and their continuation rays, the hook's rays after them
+        # in the same reused wavefront.
         keep = np.flatnonzero(out.alive)
-        rays = concat_rays([continuation(rays, out, keep, nxt=buffers.next_rays(len(keep))), extra])
+        K = len(keep)
+        nxt = buffers.next_rays(K + (0 if extra is None else len(extra.row)))
+        continuation(rays, out, keep, nxt=state.Rays(*(f[:K] for f in nxt)))
+        if extra is not None:
+            for f, e in zip(nxt, extra):
+                f[K:] = e
+        rays = nxt
         if on_next is not None:
             on_next(k, rays)
     return rays

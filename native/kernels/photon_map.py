@@ -12,7 +12,7 @@ The arrays travel in named records (numba accepts namedtuples of arrays and scal
     HitPointGrid     the hit points' pos, ngs, obj, R2, cells, klass in bucket order; start, count
                      (mask + 1,) per bucket; mask; inv_h0; per_class (n_classes,); order (V,) the
                      hit point of each slot; bounds (B + 1,) int64 the slots of each thread block;
-                     n_touched (B,) int64
+                     n_touched (B,) int64; gain (B, 2) float64 the last update's candidate estimates
     Touched          M (V,) int64, Phi (V, 3) float64 per slot (zero between passes), slots (V,)
                      int64 touched per block (from bounds[t])
 
@@ -32,7 +32,7 @@ HitPointArrays = namedtuple("HitPointArrays", "pos ngs obj R2 N tau found")
 Photons = namedtuple("Photons", "pos ngs power obj")
 PhotonGrid = namedtuple("PhotonGrid", "cells start count mask inv_h")
 HitPointGrid = namedtuple("HitPointGrid", "pos ngs obj R2 cells klass start count mask inv_h0 per_class order "
-                                          "bounds n_touched")
+                                          "bounds n_touched gain")
 Touched = namedtuple("Touched", "M Phi slots")
 
 _H1, _H2, _H3, _H4 = 73856093, 19349663, 83492791, 50331653
@@ -118,27 +118,7 @@ def bucket_classes(cells, klass, hs, n_classes, mask):
     count = np.bincount(hs, minlength=mask + 1).astype(np.int64)
     per_class = np.bincount(klass, minlength=n_classes).astype(np.int64)
     order, start = _bucket_order(hs, count)
-    cells_b, klass_b = np.empty_like(cells), np.empty_like(klass)
-    _run(permute_rows, len(order), order, cells, klass, cells_b, klass_b)
-    return cells_b, klass_b, order, start, count, per_class
-
-
-@njit(cache=True, nogil=True)
-def permute_rows(ctr, chunk, V, order, cells, klass, cells_out, klass_out):
-    """A sched.run kernel: cells_out[i] = cells[order[i]], klass_out[i] = klass[order[i]] (numpy's
-    fancy indexing of the (V, 3) rows is single-threaded and ~5× slower)."""
-    while True:
-        a = claim(ctr, chunk, V)
-        if a < 0:
-            break
-        b = min(V, a + chunk)
-        for i in range(a, b):
-            j = order[i]
-            cells_out[i, 0] = cells[j, 0]
-            cells_out[i, 1] = cells[j, 1]
-            cells_out[i, 2] = cells[j, 2]
-            klass_out[i] = klass[j]
-        done(ctr, b - a)
+    return take(cells, order), take(klass, order), order, start, count, per_class
 
 
 @njit(cache=True, nogil=True)
@@ -344,13 +324,25 @@ def clear_touched(grid, touched):
 
 
 @njit(cache=True, nogil=True)
-def update_touched(grid, touched, hits, alpha):
-    """The PPM update of the grid slots each block touched (hit point grid.order[slot]); keeps
-    the grid's copy grid.R2 equal to hits.R2; resets their M, Phi and the blocks' counts; fills
-    hits.found."""
+def update_touched(ctr, one, blocks, grid, touched, hits, alpha):
+    """The PPM update of the grid slots each block touched (hit point grid.order[slot]): a
+    sched.run_blocks kernel over the blocks of grid.bounds (a hit point has one slot, so the blocks
+    write disjoint rows). Keeps the grid's copy grid.R2 equal to hits.R2; resets their M, Phi and
+    the blocks' counts; fills hits.found.
+
+    grid.gain[t] = (Σ m 4^-k / x, Σ m 4^-k' / x) over block t's touched slots (m photons found,
+    x = R'² / h0², k its grid class, k' the class its new radius R' falls in): a hit point of class
+    k is a candidate for the photons within ~3 h0 / 2^k of it and finds those within R', so the
+    first sum estimates this grid's candidates per pass, the second a rebuilt grid's (ppm.py)."""
     M, Phi, N, tau, R2 = touched.M, touched.Phi, hits.N, hits.tau, hits.R2
-    bounds = grid.bounds
-    for t in range(bounds.shape[0] - 1):
+    bounds, klass, inv_h0 = grid.bounds, grid.klass, grid.inv_h0
+    last = grid.per_class.shape[0] - 1
+    while True:
+        t = claim(ctr, 1, blocks)
+        if t < 0:
+            break
+        cur = 0.0
+        fit = 0.0
         for q in range(bounds[t], bounds[t] + grid.n_touched[t]):
             si = touched.slots[q]
             i = grid.order[si]
@@ -358,8 +350,9 @@ def update_touched(grid, touched, hits, alpha):
             hits.found[i] = m
             n_new = N[i] + alpha * m
             ratio = n_new / (N[i] + m)
-            R2[i] = R2[i] * ratio
-            grid.R2[si] = R2[i]
+            r2 = R2[i] * ratio
+            R2[i] = r2
+            grid.R2[si] = r2
             tau[i, 0] = (tau[i, 0] + Phi[si, 0]) * ratio
             tau[i, 1] = (tau[i, 1] + Phi[si, 1]) * ratio
             tau[i, 2] = (tau[i, 2] + Phi[si, 2]) * ratio
@@ -368,4 +361,13 @@ def update_touched(grid, touched, hits, alpha):
             Phi[si, 0] = 0.0
             Phi[si, 1] = 0.0
             Phi[si, 2] = 0.0
+            x = r2 * inv_h0 * inv_h0
+            if x > 0.0:
+                k = klass[si]
+                kn = min(max(np.int64(math.floor(-0.5 * math.log2(x))), k), last)
+                cur += m / (x * 4.0 ** k)
+                fit += m / (x * 4.0 ** kn)
+        grid.gain[t, 0] = cur
+        grid.gain[t, 1] = fit
         grid.n_touched[t] = 0
+        done(ctr, 1)
