@@ -12,9 +12,9 @@ passes through HitPoints in fresh processes. Without --scene, V hit points cover
 box's diagonal, as `ftv_radius_relative`); each pass emits K photons onto the part of the sphere
 above z = -0.5, so the hit points below are never reached and keep their initial radius, as the
 shadowed remapping vertices of a real scene do. Prints the seconds of all passes' gathers per
-strategy ("photons": per-photon, "hit points": per-hit-point); with --against, the same run of
-another checkout's native/ alternates with this one's in fresh processes and the per-pair ratios
-(this / other) and their median are printed. Seeds fixed (numpy default_rng(1)).
+strategy ("photons": per-photon, "hit points": per-hit-point), wall and CPU (the process's, all
+threads); with --against, the same run of another checkout's native/ alternates with this one's in
+fresh processes and the per-pair ratios (this / other) and their median are printed. Seeds fixed (numpy default_rng(1)).
 """
 from __future__ import annotations
 
@@ -101,12 +101,13 @@ def run(data, strategy) -> dict:
     hp = ppm.HitPoints(pos, ngs, obj, r0, alpha)
     hp.strategy = strategy
     ppm.compile()
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for pp, pn, pw, po, ne in passes:
         hp.add_pass(pp, pn, pw, po, ne)
-    seconds = time.perf_counter() - t0
+    seconds, cpu = time.perf_counter() - t0, time.process_time() - c0
     E = hp.flux_density()
-    return {"seconds": seconds, "E_sum": float(E.sum()), "found_last": int(hp.found.sum())}
+    return {"seconds": seconds, "cpu": cpu, "E_sum": float(E.sum()), "found_last": int(hp.found.sum()),
+            "load": os.getloadavg()[0]}
 
 
 def child(args):
@@ -149,8 +150,8 @@ def main():
     for rep in range(args.reps):
         for repo in repos:
             rows[repo].append(spawn(repo, args))
-            print(f"rep {rep} {repo}: " + ", ".join(f"{s} {v['seconds']:.2f} s" for s, v in rows[repo][-1].items()),
-                  flush=True)
+            print(f"rep {rep} {repo}: " + ", ".join(f"{s} {v['seconds']:.2f} s ({v['cpu']:.2f} s CPU, load "
+                                                    f"{v['load']:.1f})" for s, v in rows[repo][-1].items()), flush=True)
     what = (f"{args.scene} (recorded)" if args.scene else f"synthetic, {args.hit_points} hit points, "
             f"{args.photons} photons")
     print(f"\n{what}, {args.passes} passes, {args.reps} reps")
@@ -160,8 +161,10 @@ def main():
             other = rows[repos[1]]
             ratios = [a[s]["seconds"] / b[s]["seconds"] for a, b in zip(rows[ROOT], other)]
             same = all(abs(a[s]["E_sum"] - b[s]["E_sum"]) <= 1e-9 * abs(b[s]["E_sum"]) for a, b in zip(rows[ROOT], other))
+            cpu = [a[s]["cpu"] / b[s]["cpu"] for a, b in zip(rows[ROOT], other)]
             line += (f"; other: median {np.median([r[s]['seconds'] for r in other]):.2f} s; this/other per pair "
-                     f"{', '.join(f'{x:.2f}' for x in ratios)} (median {np.median(ratios):.2f}); same estimate: {same}")
+                     f"{', '.join(f'{x:.2f}' for x in ratios)} (median {np.median(ratios):.2f}); CPU this/other "
+                     f"{', '.join(f'{x:.2f}' for x in cpu)} (median {np.median(cpu):.2f}); same estimate: {same}")
         print(line)
 
 

@@ -54,7 +54,9 @@ def compare(a_path, b_path):
 
 
 if __name__ == "__main__":
-    if sys.argv[1] == "render":
+    if len(sys.argv) == 3 and sys.argv[1] == "render":
         render_all(sys.argv[2])
-    else:
+    elif len(sys.argv) == 4 and sys.argv[1] == "compare":
         compare(sys.argv[2], sys.argv[3])
+    else:
+        raise SystemExit(__doc__)
