@@ -79,9 +79,9 @@ def run_one(name, scale, npz, seed, analogue=False, radius_relative=None, direct
         st = dataclasses.replace(st, ftv_radius_relative=radius_relative)
     if direct_samples is not None:
         st = dataclasses.replace(st, ftv_direct_samples=direct_samples)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     result = render(scene, st)
-    total = time.perf_counter() - t0
+    total, cpu = time.perf_counter() - t0, time.process_time() - c0
     assert np.isfinite(result.image).all()
     # Re-texturing: every remapping object gets a reversed ramp.
     objs = [dataclasses.replace(o, remap=dataclasses.replace(o.remap)) for o in scene.objects]
@@ -93,7 +93,7 @@ def run_one(name, scale, npz, seed, analogue=False, radius_relative=None, direct
         t = time.perf_counter()
         ftv.reapply(result.state, objs)
         times.append(time.perf_counter() - t)
-    out = dict(name=name, res=res, timings=result.timings, total=total, retexture=float(np.median(times)),
+    out = dict(name=name, res=res, timings=result.timings, total=total, cpu=cpu, retexture=float(np.median(times)),
                direct_samples=st.ftv_direct_samples,
                peak_mb=_peak_rss_mb(),
                state_mb=result.state.nbytes / 2 ** 20, info=result.state.info, cfg=cfg)
@@ -148,6 +148,7 @@ def table(rows):
                 ("Progress previews (every 2 s)", g(r, "Previews"), "—"),
                 ("Accumulation", g(r, "Accumulation"), f"{p[2]:.2f}"),
                 ("**Total**", r["total"], f"{sum(p):.2f}"),
+                ("Total CPU (all threads; compiling included)", r.get("cpu", 0.0), "—"),
                 ("Re-texturing (`reapply`)", r["retexture"], "—")]
         for i, (ph, v, pp) in enumerate(ours):
             lines.append((head if i == 0 else "| | | | ") + f"| {ph} | {v:.2f} | {pp} |")
@@ -207,8 +208,9 @@ def main():
     rows = []
     if a.against:
         other = os.path.abspath(a.against)
-        print("| scene | rep | this: total − compiling (s) | other (s) | this / other | eye, photon tracing, gather (this / other) | load |")
-        print("|---|---|---|---|---|---|---|")
+        print("| scene | rep | this: total − compiling (s) | other (s) | this / other | CPU this / other | "
+              "eye, photon tracing, gather (this / other) | load |")
+        print("|---|---|---|---|---|---|---|---|")
         for name in a.scenes.split(","):
             for rep in range(a.reps):
                 pair = [one(name, REPO), one(name, other)] if rep % 2 == 0 else [None, one(name, other)]
@@ -217,7 +219,8 @@ def main():
                 t = [r["total"] - r["timings"].get("Compiling", 0.0) for r in pair]
                 ph = ", ".join(f"{pair[0]['timings'].get(k, 0.0) / max(pair[1]['timings'].get(k, 0.0), 1e-9):.2f}"
                                for k in ("Ray tracing", "Photon tracing", "Photon gather"))
-                print(f"| {name} | {rep + 1} | {t[0]:.2f} | {t[1]:.2f} | {t[0] / t[1]:.3f} | {ph} | "
+                cpu = pair[0].get("cpu", 0.0) / max(pair[1].get("cpu", 0.0), 1e-9)
+                print(f"| {name} | {rep + 1} | {t[0]:.2f} | {t[1]:.2f} | {t[0] / t[1]:.3f} | {cpu:.3f} | {ph} | "
                       f"{pair[0]['load']:.1f}, {pair[1]['load']:.1f} |", flush=True)
                 rows.append(pair[0])
         print()

@@ -291,8 +291,10 @@ class HitPoints:
             if a < K and (yield None):
                 photon_map.clear_touched(grid, touched)
                 return False
+        # The rebuild's estimate only for the update before a pass that may rebuild (_rebuild_pays).
+        want_gain = self._passes + 1 >= 2 * g["built_after"]
         sched.run_blocks(photon_map.update_touched, len(grid.n_touched), grid, touched, self._hits(0, len(self)),
-                         self.alpha)
+                         self.alpha, want_gain)
         self.emitted += int(n_emitted)
         return True
 

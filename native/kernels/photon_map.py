@@ -324,16 +324,17 @@ def clear_touched(grid, touched):
 
 
 @njit(cache=True, nogil=True)
-def update_touched(ctr, one, blocks, grid, touched, hits, alpha):
+def update_touched(ctr, one, blocks, grid, touched, hits, alpha, want_gain):
     """The PPM update of the grid slots each block touched (hit point grid.order[slot]): a
     sched.run_blocks kernel over the blocks of grid.bounds (a hit point has one slot, so the blocks
     write disjoint rows). Keeps the grid's copy grid.R2 equal to hits.R2; resets their M, Phi and
     the blocks' counts; fills hits.found.
 
-    grid.gain[t] = (Σ m 4^-k / x, Σ m 4^-k' / x) over block t's touched slots (m photons found,
-    x = R'² / h0², k its grid class, k' the class its new radius R' falls in): a hit point of class
-    k is a candidate for the photons within ~3 h0 / 2^k of it and finds those within R', so the
-    first sum estimates this grid's candidates per pass, the second a rebuilt grid's (ppm.py)."""
+    want_gain: grid.gain[t] = (Σ m / y, Σ m / y') over block t's touched slots (m photons found,
+    y = R'² / h_k² with h_k = h0 / 2^k the cell size of its grid class k, y' the same in the class
+    its new radius R' falls in): a hit point of class k is a candidate for the photons within
+    ~3 h_k of it and finds those within R', so the first sum estimates this grid's candidates per
+    pass, the second a rebuilt grid's (ppm.py)."""
     M, Phi, N, tau, R2 = touched.M, touched.Phi, hits.N, hits.tau, hits.R2
     bounds, klass, inv_h0 = grid.bounds, grid.klass, grid.inv_h0
     last = grid.per_class.shape[0] - 1
@@ -361,13 +362,18 @@ def update_touched(ctr, one, blocks, grid, touched, hits, alpha):
             Phi[si, 0] = 0.0
             Phi[si, 1] = 0.0
             Phi[si, 2] = 0.0
-            x = r2 * inv_h0 * inv_h0
-            if x > 0.0:
+            if want_gain and r2 > 0.0:
                 k = klass[si]
-                kn = min(max(np.int64(math.floor(-0.5 * math.log2(x))), k), last)
-                cur += m / (x * 4.0 ** k)
-                fit += m / (x * 4.0 ** kn)
-        grid.gain[t, 0] = cur
-        grid.gain[t, 1] = fit
+                h = inv_h0 * (1 << k)
+                y = r2 * h * h
+                yn = y
+                while k < last and 4.0 * yn <= 1.0:         # R' ≤ h_k / 2: a finer class
+                    yn *= 4.0
+                    k += 1
+                cur += m / y
+                fit += m / yn
+        if want_gain:
+            grid.gain[t, 0] = cur
+            grid.gain[t, 1] = fit
         grid.n_touched[t] = 0
         done(ctr, 1)
