@@ -79,7 +79,7 @@ def test_photon_gather_over_radius_classes_and_rebuilds(monkeypatch):
     V, K = 600, 2500
     vpos, vngs, vobj = random_points(rng, V, objects=2)
     r0 = 0.3 * 2.0 ** -rng.uniform(0, 8.2, V)                  # 0.3 down to ~0.001
-    runs, gain = {}, ppm.REBUILD_GAIN
+    runs, gain, oracle = {}, ppm.REBUILD_GAIN, {}
     for name, strategy, threads in (("photons", "photons", None), ("photons, 1 block", "photons", 1),
                                     ("photons, never rebuilt", "photons", None), ("hit points", "hit points", None)):
         monkeypatch.setattr(ppm, "REBUILD_GAIN", np.inf if name == "photons, never rebuilt" else gain)
@@ -93,7 +93,10 @@ def test_photon_gather_over_radius_classes_and_rebuilds(monkeypatch):
             for k in range(9):
                 ppos, pngs, pobj = random_points(prng, K, objects=2)
                 ppow = prng.random((K, 3)).astype(np.float32)
-                M, _ = brute_force(vpos, vngs, vobj, hp.R2.copy(), ppos, pngs, ppow, pobj)
+                if k not in oracle:             # every run has the same radii before pass k (checked)
+                    oracle[k] = hp.R2.copy(), brute_force(vpos, vngs, vobj, hp.R2.copy(), ppos, pngs, ppow, pobj)[0]
+                assert np.array_equal(hp.R2, oracle[k][0]), (name, k)
+                M = oracle[k][1]
                 hp.add_pass(ppos, pngs, ppow, pobj, K)
                 assert np.array_equal(hp.found, M), (name, k)
                 found.append(hp.found.copy())
