@@ -68,6 +68,9 @@ GATHER_MIN_SLICE = 1 << 14
 # as Table 1's fig12, stay whole.
 GATHER_FIRST_PHOTONS = 1 << 13
 GATHER_MIN_PHOTONS = 1 << 12
+# Touched hit points below which the per-photon gather's update runs on the calling thread alone
+# (a rendezvous with a helper costs more than ~2 ms of updates when the machine is loaded).
+UPDATE_MIN_PARALLEL = 1 << 15
 
 
 def radius_scale(i: int, alpha: float) -> float:
@@ -293,8 +296,9 @@ class HitPoints:
                 return False
         # The rebuild's estimate only for the update before a pass that may rebuild (_rebuild_pays).
         want_gain = self._passes + 1 >= 2 * g["built_after"]
+        one = int(grid.n_touched.sum()) < UPDATE_MIN_PARALLEL
         sched.run_blocks(photon_map.update_touched, len(grid.n_touched), grid, touched, self._hits(0, len(self)),
-                         self.alpha, want_gain)
+                         self.alpha, want_gain, threads=1 if one else None)
         self.emitted += int(n_emitted)
         return True
 

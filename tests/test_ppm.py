@@ -80,6 +80,7 @@ def test_photon_gather_over_radius_classes_and_rebuilds(monkeypatch):
     vpos, vngs, vobj = random_points(rng, V, objects=2)
     r0 = 0.3 * 2.0 ** -rng.uniform(0, 8.2, V)                  # 0.3 down to ~0.001
     runs, gain, oracle = {}, ppm.REBUILD_GAIN, {}
+    monkeypatch.setattr(ppm, "UPDATE_MIN_PARALLEL", 0)          # the update over threads however few it touches
     for name, strategy, threads in (("photons", "photons", None), ("photons, 1 block", "photons", 1),
                                     ("photons, never rebuilt", "photons", None), ("hit points", "hit points", None)):
         monkeypatch.setattr(ppm, "REBUILD_GAIN", np.inf if name == "photons, never rebuilt" else gain)
