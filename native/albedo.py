@@ -219,3 +219,34 @@ def sheen_rows(roughness: float) -> np.ndarray:
     """(3, SHEEN_N): (A, a, b) at the μo nodes for one roughness (linear in roughness, as Cycles)."""
     r = min(max(float(roughness), 1e-3), 1.0) if roughness == roughness else 1e-3
     return _lerp_axis(sheen_table(), r, 1)
+
+
+# Cycles' Ashikhmin velvet (native/kernels/sheen.py): its directional albedo E on the same grid
+# (roughness node i/(SHEEN_N − 1), σ = max(r, 0.01), × μo node), by tools/measure_velvet_albedo.py;
+# a material row holds (E, 1, 0) where a microfiber holds (A, a, b).
+VELVET_PATH = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data", "velvet_albedo.npz")
+_velvet = None
+
+
+def velvet_table() -> np.ndarray:
+    """(SHEEN_N, SHEEN_N) float64: the velvet's E × roughness node × μo node."""
+    global _velvet
+    if _velvet is None:
+        with np.load(VELVET_PATH) as z:
+            _velvet = np.asarray(z["velvet_E"], np.float64)
+    return _velvet
+
+
+def velvet_rows(roughness: float) -> np.ndarray:
+    """(3, SHEEN_N): the velvet's (E, 1, 0) at the μo nodes for one roughness (linear in it)."""
+    r = min(max(float(roughness), 0.0), 1.0) if roughness == roughness else 0.0
+    out = np.zeros((3, SHEEN_N))
+    out[0] = _lerp_axis(velvet_table(), r, 0)
+    out[1] = 1.0
+    return out
+
+
+def sheen_hit_tables() -> np.ndarray:
+    """(4, SHEEN_N, SHEEN_N) float64: the microfiber's A, a, b and the velvet's E over (roughness,
+    μo) nodes, for a sheen whose roughness is per hit (kernels/sheen.sheen_table_at)."""
+    return np.ascontiguousarray(np.concatenate([sheen_table(), velvet_table()[None]]), np.float64)

@@ -38,6 +38,7 @@ from .kernels import closure as _KC
 from .kernels import diffuse as _KD
 from .kernels import materials as _KM
 from .kernels.sched import run as _run
+from .kernels.sheen import VELVET_SIGMA_MIN
 
 ALPHA2_MIRROR = 5e-7
 ON_MIN_ROUGHNESS = _KD.ON_MIN_ROUGHNESS
@@ -140,9 +141,15 @@ class MaterialTable:
         self.sheen_roughness = np.clip(np.nan_to_num(np.array([float(x.sheen_roughness) for x in m], np.float64),
                                                      nan=0.5), 0.0, 1.0)
         self.sheen_layer = np.array([1.0 if x.sheen_layered else 0.0 for x in m], np.float64)
+        # An Ashikhmin velvet's σ (M,) (0: microfiber) and its rows: its albedo E, then 1, 0.
+        self.sheen_sigma = np.array([max(float(self.sheen_roughness[i]), VELVET_SIGMA_MIN)
+                                     if x.sheen_distribution == "ASHIKHMIN" else 0.0 for i, x in enumerate(m)])
         self.sheen_ltc = np.zeros((len(m), 3, albedo.SHEEN_N))
         for i in np.nonzero(self.sheen.max(axis=1, initial=0.0) > 0)[0]:
-            self.sheen_ltc[i] = albedo.sheen_rows(float(self.sheen_roughness[i]))
+            if self.sheen_sigma[i] > 0:
+                self.sheen_ltc[i] = albedo.velvet_rows(float(self.sheen_roughness[i]))
+            else:
+                self.sheen_ltc[i] = albedo.sheen_rows(float(self.sheen_roughness[i]))
         # Per material: does it have a non-specular (photon-gatherable) part, a specular part?
         self.has_diffuse = luminance(self.diffuse) > 0 if len(m) else np.zeros(0, bool)
 

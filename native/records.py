@@ -91,6 +91,8 @@ class Material:
     sheen_roughness: its roughness ∈ [0, 1].
     sheen_layered:  True: the Principled's layer (what is beneath loses the sheen's albedo); False:
                     a Sheen BSDF node's lobe, added to the others.
+    sheen_distribution: "MICROFIBER" (Cycles' microfiber LTC) or "ASHIKHMIN" (the Sheen BSDF's
+                    Ashikhmin velvet, σ = sheen_roughness; native/kernels/sheen.py).
     """
     name: str = "Material"
     diffuse: tuple = (0.8, 0.8, 0.8)
@@ -116,10 +118,12 @@ class Material:
     sheen: tuple = (0.0, 0.0, 0.0)
     sheen_roughness: float = 0.5
     sheen_layered: bool = True
+    sheen_distribution: str = "MICROFIBER"
 
 
 GLOSSY_FRESNEL = ("NONE", "DIELECTRIC", "CONDUCTOR")
 DISTRIBUTIONS = ("GGX", "MULTI_GGX")
+SHEEN_DISTRIBUTIONS = ("MICROFIBER", "ASHIKHMIN")
 
 
 @dataclass

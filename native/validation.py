@@ -38,8 +38,8 @@ import numbers
 
 import numpy as np
 
-from .records import (AREA_SHAPES, DISTRIBUTIONS, GLOSSY_FRESNEL, LIGHT_TYPES, RAMP_LOOKUPS, Camera, Light,
-                      Material, Object, Remap, SceneError)
+from .records import (AREA_SHAPES, DISTRIBUTIONS, GLOSSY_FRESNEL, LIGHT_TYPES, RAMP_LOOKUPS, SHEEN_DISTRIBUTIONS,
+                      Camera, Light, Material, Object, Remap, SceneError)
 
 MAX_RESOLUTION = 65536          # Blender's largest resolution_x / resolution_y
 CAMERA_TYPES = ("PERSP", "ORTHO")
@@ -221,6 +221,8 @@ def _check_materials(materials) -> None:
         for d in (m.glossy_distribution, m.glass_distribution):
             if d not in DISTRIBUTIONS:
                 raise SceneError(f"{what}: unknown microfacet distribution '{d}'")
+        if m.sheen_distribution not in SHEEN_DISTRIBUTIONS:
+            raise SceneError(f"{what}: unknown sheen distribution '{m.sheen_distribution}'")
         _number(m.diffuse_roughness, f"{what}: diffuse roughness", lo=0.0)
         _number(m.coat, f"{what}: coat weight", lo=0.0)
         _number(m.coat_alpha, f"{what}: coat roughness α", lo=0.0)

@@ -125,6 +125,13 @@ CHI2_CASES = [
     ("sheen-node-r0.6-45-shading-normal", Material(diffuse=(0.3, 0.3, 0.3), sheen=(0.7, 0.7, 0.7),
                                                    sheen_roughness=0.6, sheen_layered=False), 45, 1, 0.25,
      "cos", None, 38),
+    # The Sheen BSDF's Ashikhmin velvet: h sampled from its D (sheen.velvet_sample), reflections
+    # below the horizon die (∫ pdf < 1); alone near grazing, and added to a diffuse base.
+    ("velvet-s0.3-75", Material(diffuse=BLACK, sheen=WHITE, sheen_roughness=0.3, sheen_layered=False,
+                                sheen_distribution="ASHIKHMIN"), 75, 1, 0.0, "theta", None, 39),
+    ("velvet-s0.8-over-diffuse-35", Material(diffuse=(0.5, 0.5, 0.5), sheen=(0.9, 0.6, 0.3), sheen_roughness=0.8,
+                                             sheen_layered=False, sheen_distribution="ASHIKHMIN"), 35, 1, 0.0,
+     "cos", None, 40),
 ]
 ALPHA_CHI2 = sidak(len(CHI2_CASES))
 

@@ -25,11 +25,11 @@ from .fresnel import f82, fresnel_dielectric
 from .geom import PI, cosine_hemisphere, dot, finite3, frame, luminance, max3, normalize, to_local, to_world
 from .materials import (M_CA, M_CE, M_CFMS, M_CIOR, M_CLAYER, M_CTINT, M_CW, M_DIFFUSE, M_DMS, M_DROUGH, M_GALPHA,
                         M_GASP, M_GB, M_GROT, M_GE, M_GFMS, M_GFRES, M_GLASS, M_GLOSSY, M_IOR, M_LAYER, M_SALPHA, M_SE, M_SFMS, M_SHEEN,
-                        M_SHLAYER, M_SHLTC, _m3, _mg, node_lookup)
+                        M_SHLAYER, M_SHLTC, M_SHSIG, _m3, _mg, node_lookup)
 from .microfacet import (ALPHA2_MIRROR, eval_ggx_aniso, eval_rough_glass, ggx_D, ggx_lambda, ms_factor, reflect, refract,
                          sample_vndf, sample_vndf_aniso)
 from .shading_normal import bump_shadowing, closure_normals, valid_specular_normal
-from .sheen import SHEEN_MIN, sheen_D, sheen_frame, sheen_sample
+from .sheen import sheen_eval, sheen_frame, sheen_lobe, sheen_sample_any
 
 KIND_NONE, KIND_DIFFUSE, KIND_GLOSSY, KIND_TRANSMISSION = 0, 1, 2, 3
 FRESNEL_NONE, FRESNEL_DIELECTRIC, FRESNEL_CONDUCTOR = 0, 1, 2
@@ -50,11 +50,11 @@ _I = dict(cache=True, nogil=True, error_model="numpy", inline="always")
 # local frame (cos, sin of its angle from t): isotropic (g_ax = g_ay) until orient_lobes_at; c_n the
 # coat's own normal in the local frame ((0, 0, 1): the closure's); d_ba2, d_ns: the bump shadowing
 # term of the diffuse-type lobes (shading_normal.bump_shadowing: its GGX α², −1 for none, and the
-# smooth normal in the frame).
+# smooth normal in the frame); sh_v: 1/σ² of an Ashikhmin velvet sheen (0: the microfiber LTC).
 Lobes = namedtuple("Lobes", ["diffuse", "glossy", "g_a2", "g_fres", "glass", "s_a2", "ior", "eta", "g_mirror",
                              "s_smooth", "p_d", "p_g", "p_s", "g_b", "g_ms", "s_ms", "d_a", "d_b", "d_ms",
                              "c_w", "c_a2", "c_ior", "c_mirror", "p_c", "base_w", "sh_w", "sh_a", "sh_b", "sh_cx",
-                             "sh_cy", "p_sh", "g_ax", "g_ay", "g_tc", "g_ts", "c_n", "d_ba2", "d_ns"])
+                             "sh_cy", "p_sh", "g_ax", "g_ay", "g_tc", "g_ts", "c_n", "d_ba2", "d_ns", "sh_v"])
 NO_BUMP = (-1.0, (0.0, 0.0, 1.0))
 
 
@@ -157,27 +157,19 @@ def setup_coat(m, n, ng, wo, mt, n_coat):
         fc = _mg(mt, M_CFMS, m)
         c_w = cw * ms_factor(E_c, (fc, fc, fc))[0]
         w_c = cw * A_c
-    # Sheen (sheen.py): its colour × A(μo); as the Principled's top layer everything beneath
-    # keeps 1 − max over channels of that (Cycles), as a Sheen BSDF node it is added.
-    sh = _m3(mt, M_SHEEN, m)
-    if k_d == 0.0:
-        sh = (0.0, 0.0, 0.0)
-    sh_w = (0.0, 0.0, 0.0)
-    sh_a = 1.0
-    sh_b = 0.0
-    w_sh = 0.0
+    # Sheen (sheen.py): as the Principled's top layer everything beneath keeps 1 − the largest
+    # channel of its albedo (Cycles), as a Sheen BSDF node it is added.
+    sh = _m3(mt, M_SHEEN, m) if k_d != 0.0 else (0.0, 0.0, 0.0)
+    sh_w, sh_a, sh_b, sh_v, sh_layer, w_sh = (0.0, 0.0, 0.0), 1.0, 0.0, 0.0, 0.0, 0.0
     if sh[0] > 0 or sh[1] > 0 or sh[2] > 0:
-        A = node_lookup(mt, M_SHLTC, m, 3, 0, cos_o)
-        sh_a = node_lookup(mt, M_SHLTC, m, 3, 1, cos_o)
-        sh_b = node_lookup(mt, M_SHLTC, m, 3, 2, cos_o)
-        if A >= SHEEN_MIN and abs(sh_a) >= SHEEN_MIN:
-            sh_w = (sh[0] * A, sh[1] * A, sh[2] * A)
-            if _mg(mt, M_SHLAYER, m) != 0.0:
-                k = 1.0 - min(max(max3(sh_w), 0.0), 1.0)
-                base_w = (base_w[0] * k, base_w[1] * k, base_w[2] * k)
-                c_w *= k
-                w_c *= k
-            w_sh = luminance(sh_w)
+        sh_w, sh_a, sh_b, sh_v, sh_layer, w_sh = sheen_lobe(
+            sh, node_lookup(mt, M_SHLTC, m, 3, 0, cos_o), node_lookup(mt, M_SHLTC, m, 3, 1, cos_o),
+            node_lookup(mt, M_SHLTC, m, 3, 2, cos_o), _mg(mt, M_SHSIG, m))
+    if w_sh > 0.0 and _mg(mt, M_SHLAYER, m) != 0.0:
+        k = 1.0 - min(max(sh_layer, 0.0), 1.0)
+        base_w = (base_w[0] * k, base_w[1] * k, base_w[2] * k)
+        c_w *= k
+        w_c *= k
     sh_cx, sh_cy = sheen_frame(wo_l)
     if k_s == 0.0:
         # No specular lobe reflects (and k_s = 0 implies k_d = 0 for them): the closure is black.
@@ -202,7 +194,7 @@ def setup_coat(m, n, ng, wo, mt, n_coat):
     lb = Lobes(diffuse, glossy, g_a2, g_fres, glass, s_a2, ior, eta, g_mirror, s_smooth,
                w_d * inv, w_g * inv, w_s * inv, g_b, g_ms, s_ms, d_a, d_b, d_ms, c_w, c_a2, c_ior, c_mirror,
                w_c * inv, base_w, sh_w, sh_a, sh_b, sh_cx, sh_cy, w_sh * inv, ga, ga, 1.0, 0.0, c_n, NO_BUMP[0],
-               NO_BUMP[1])
+               NO_BUMP[1], sh_v)
     return lb, n, ng, t, b, wo_l, entering, F_layer
 
 
@@ -240,7 +232,7 @@ def orient_lobes_at(lb, mt, m, n, t, b, tangent, aniso):
     return Lobes(lb.diffuse, lb.glossy, lb.g_a2, lb.g_fres, lb.glass, lb.s_a2, lb.ior, lb.eta, lb.g_mirror,
                  lb.s_smooth, lb.p_d, lb.p_g, lb.p_s, lb.g_b, lb.g_ms, lb.s_ms, lb.d_a, lb.d_b, lb.d_ms, lb.c_w,
                  lb.c_a2, lb.c_ior, lb.c_mirror, lb.p_c, lb.base_w, lb.sh_w, lb.sh_a, lb.sh_b, lb.sh_cx, lb.sh_cy,
-                 lb.p_sh, ax, ay, tc, ts, lb.c_n, lb.d_ba2, lb.d_ns)
+                 lb.p_sh, ax, ay, tc, ts, lb.c_n, lb.d_ba2, lb.d_ns, lb.sh_v)
 
 
 @njit(**_J)
@@ -352,14 +344,14 @@ def _eval_local(lb, wo_l, wi_l):
         f1 += s
         f2 += s
         pdf += lb.p_c * D / (4.0 * co * (1.0 + lo))
-    # Sheen: f = A D(ωi) / cos θi, pdf D(ωi).
+    # Sheen: f = sh_w × (f cos θi / sh_w) / cos θi (microfiber: A D(ωi) / cos θi, pdf D(ωi)).
     if refl and lb.p_sh > 0:
-        D = sheen_D(lb.sh_a, lb.sh_b, lb.sh_cx, lb.sh_cy, wi_l)
-        k = D / ci * bt
+        fc, ps = sheen_eval(lb.sh_a, lb.sh_b, lb.sh_cx, lb.sh_cy, lb.sh_v, wo_l, wi_l)
+        k = fc / ci * bt
         f0 += lb.sh_w[0] * k
         f1 += lb.sh_w[1] * k
         f2 += lb.sh_w[2] * k
-        pdf += lb.p_sh * D
+        pdf += lb.p_sh * ps
     # Rough glass: reflection and refraction.
     if lb.p_s > 0 and not lb.s_smooth and ci != 0:
         fs, ps = eval_rough_glass(wi_l, wo_l, lb.s_a2, lb.eta)
@@ -461,8 +453,8 @@ def sample(lb, n, t, b, ng, wo_l, u_lobe, u0, u1):
             h = sample_vndf(wo_l, math.sqrt(lb.c_a2), u0, u1)
             wi_l = reflect(wo_l, h)
     elif lobe_sh:
-        # Sheen: its LTC (a diffuse event, as Cycles labels it).
-        wi_l = sheen_sample(lb.sh_a, lb.sh_b, lb.sh_cx, lb.sh_cy, u0, u1)
+        # Sheen: its LTC or velvet (a diffuse event, as Cycles labels both).
+        wi_l = sheen_sample_any(lb.sh_a, lb.sh_b, lb.sh_cx, lb.sh_cy, lb.sh_v, wo_l, u0, u1)
         kind = KIND_DIFFUSE
     absorbed = not (lobe_d or lobe_g or lobe_s or lobe_c or lobe_sh)
     wi = normalize(to_world(wi_l, t, b, n))

@@ -22,8 +22,8 @@ STATE = (("n", 3), ("ng", 3), ("t", 3), ("b", 3), ("wo_l", 3),
          ("g_mirror", 1), ("s_smooth", 1), ("p_d", 1), ("p_g", 1), ("p_s", 1), ("g_b", 3), ("g_ms", 3), ("s_ms", 3),
          ("d_a", 1), ("d_b", 1), ("d_ms", 3), ("c_w", 1), ("c_a2", 1), ("c_ior", 1), ("c_mirror", 1), ("p_c", 1),
          ("base_w", 3), ("sh_w", 3), ("sh_a", 1), ("sh_b", 1), ("sh_cx", 1), ("sh_cy", 1), ("p_sh", 1),
-         ("g_ax", 1), ("g_ay", 1), ("g_tc", 1), ("g_ts", 1), ("c_n", 3), ("d_ba2", 1), ("d_ns", 3))
-STATE_WIDTH = 75
+         ("g_ax", 1), ("g_ay", 1), ("g_tc", 1), ("g_ts", 1), ("c_n", 3), ("d_ba2", 1), ("d_ns", 3), ("sh_v", 1))
+STATE_WIDTH = 76
 # lobes_at and put_lobes spell these columns out: the two lists must stay one.
 assert tuple(name for name, _ in STATE[5:]) == Lobes._fields and sum(w for _, w in STATE) == STATE_WIDTH
 
@@ -54,7 +54,7 @@ def lobes_at(S, i):
                  S[i, 29] != 0.0, S[i, 30] != 0.0, S[i, 31], S[i, 32], S[i, 33], _g3(S, i, 34), _g3(S, i, 37),
                  _g3(S, i, 40), S[i, 43], S[i, 44], _g3(S, i, 45), S[i, 48], S[i, 49], S[i, 50], S[i, 51] != 0.0,
                  S[i, 52], _g3(S, i, 53), _g3(S, i, 56), S[i, 59], S[i, 60], S[i, 61], S[i, 62], S[i, 63],
-                 S[i, 64], S[i, 65], S[i, 66], S[i, 67], _g3(S, i, 68), S[i, 71], _g3(S, i, 72))
+                 S[i, 64], S[i, 65], S[i, 66], S[i, 67], _g3(S, i, 68), S[i, 71], _g3(S, i, 72), S[i, 75])
 
 
 @njit(**_J)
@@ -85,6 +85,7 @@ def put_lobes(S, i, lb, n, ng, t, b, wo_l):
     _p3(S, i, 68, lb.c_n)
     S[i, 71] = lb.d_ba2
     _p3(S, i, 72, lb.d_ns)
+    S[i, 75] = lb.sh_v
 
 
 @njit(**_F)

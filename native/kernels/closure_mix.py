@@ -54,4 +54,5 @@ def mix_lobes(a, wa, b, wb):
                  (ka * a.p_d + kb * b.p_d) * inv, (ka * a.p_g + kb * b.p_g) * inv, (ka * a.p_s + kb * b.p_s) * inv,
                  g.g_b, g.g_ms, s.s_ms, d.d_a, d.d_b, d.d_ms, c.c_w * wc, c.c_a2, c.c_ior, c.c_mirror,
                  (ka * a.p_c + kb * b.p_c) * inv, _scale(g.base_w, wg), _scale(h.sh_w, wh), h.sh_a, h.sh_b, h.sh_cx,
-                 h.sh_cy, (ka * a.p_sh + kb * b.p_sh) * inv, g.g_ax, g.g_ay, g.g_tc, g.g_ts, c.c_n, d.d_ba2, d.d_ns)
+                 h.sh_cy, (ka * a.p_sh + kb * b.p_sh) * inv, g.g_ax, g.g_ay, g.g_tc, g.g_ts, c.c_n, d.d_ba2, d.d_ns,
+                 h.sh_v)

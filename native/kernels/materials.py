@@ -37,7 +37,8 @@ COLUMNS = (
     ("coat_fms", "1", "coat Multiscatter F_ms"),
     ("sheen", "3", "sheen colour: Sheen Weight × Sheen Tint"),
     ("sheen_layer", "1", "1: the sheen is a layer over the other lobes (Principled), 0: added"),
-    ("sheen_ltc", "3·SHEEN_N", "the sheen's A, a, b at μ nodes, at its roughness (native/albedo.py)"),
+    ("sheen_ltc", "3·SHEEN_N", "the sheen's A, a, b at μ nodes, at its roughness (native/albedo.py); velvet: E, 1, 0"),
+    ("sheen_sigma", "1", "σ of an Ashikhmin velvet sheen (sheen.py); 0: the microfiber"),
 )
 _INDEX = {name: i for i, (name, _, _) in enumerate(COLUMNS)}
 M_NF = len(COLUMNS)
@@ -49,7 +50,8 @@ M_SE, M_SFMS = _INDEX["glass_E"], _INDEX["glass_fms"]
 M_DROUGH, M_DMS = _INDEX["diffuse_roughness"], _INDEX["on_ms"]
 M_CW, M_CA, M_CIOR, M_CTINT = _INDEX["coat"], _INDEX["coat_alpha"], _INDEX["coat_ior"], _INDEX["coat_tint"]
 M_CLAYER, M_CE, M_CFMS = _INDEX["coat_layer"], _INDEX["coat_E"], _INDEX["coat_fms"]
-M_SHEEN, M_SHLAYER, M_SHLTC = _INDEX["sheen"], _INDEX["sheen_layer"], _INDEX["sheen_ltc"]
+M_SHEEN, M_SHLAYER, M_SHLTC, M_SHSIG = _INDEX["sheen"], _INDEX["sheen_layer"], _INDEX["sheen_ltc"], \
+    _INDEX["sheen_sigma"]
 M_GASP, M_GROT = _INDEX["glossy_aspect"], _INDEX["glossy_rotation"]
 
 # setup reads the material arrays: inlined at numba-IR level (see kernels/lights.py, _I).

@@ -55,7 +55,8 @@ def tint_lobes(lb, dt, gt, f0, e_avg, bump):
     return Lobes(d, g, lb.g_a2, lb.g_fres, gl, lb.s_a2, lb.ior, lb.eta,
                  lb.g_mirror, lb.s_smooth, lb.p_d, lb.p_g, lb.p_s, lb.g_b, g_ms, lb.s_ms, lb.d_a, lb.d_b,
                  lb.d_ms, lb.c_w, lb.c_a2, lb.c_ior, lb.c_mirror, lb.p_c, lb.base_w, lb.sh_w, lb.sh_a, lb.sh_b,
-                 lb.sh_cx, lb.sh_cy, lb.p_sh, lb.g_ax, lb.g_ay, lb.g_tc, lb.g_ts, lb.c_n, bump[0], bump[1])
+                 lb.sh_cx, lb.sh_cy, lb.p_sh, lb.g_ax, lb.g_ay, lb.g_tc, lb.g_ts, lb.c_n, bump[0], bump[1],
+                 lb.sh_v)
 
 
 @njit(**_I)
