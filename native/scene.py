@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .records import (AREA_SHAPES, DISTRIBUTIONS, GLOSSY_FRESNEL, LIGHT_TYPES, RAMP_LOOKUPS,  # noqa: F401
+from .records import (AREA_SHAPES, DISTRIBUTIONS, GLOSSY_FRESNEL, LIGHT_TYPES, RAMP_LOOKUPS, SHEEN_DISTRIBUTIONS,  # noqa: F401
                       Camera, Light, Material, Object, Remap, SceneError)
 from .scene_file import read_scene_file
 from .validation import validate_scene

@@ -142,9 +142,7 @@ RW_KNOWN = {
     # Measured; docs/shader-nodes.md, "The real files".
     "damaged_helmet": "its visor highlight block (8, 16): Cycles' estimate there is heavy-tailed (48 seeds × 256 "
                       "spp: 5.82, 2 × 4096 spp: 6.11, ours 5.98; Cycles' seeds 0-3 average 5.40), so 4 + 4 seeds "
-                      "cannot decide it",
-    "19_sheen": "its Sheen BSDF nodes (Ashikhmin) render as Microfiber, their textured Color and Roughness as "
-                "constants (the exporter says so)"}
+                      "cannot decide it"}
 
 
 def _blocks(x):

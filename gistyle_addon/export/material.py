@@ -12,8 +12,8 @@ and how each maps onto the lobe slots of native.scene.Material:
                      the Tangent turned by Rotation, αy = α · aspect), glossy_rotation = Rotation.
     Glass BSDF       glass = Color, glass_alpha = Roughness², ior = IOR, glass_distribution as
                      above (Beckmann: GGX, warning).
-    Sheen BSDF       sheen = Color, sheen_roughness = Roughness, added to the other lobes (Cycles'
-                     microfiber sheen; the Ashikhmin velvet is rendered as it, warning).
+    Sheen BSDF       sheen = Color, sheen_roughness = Roughness, added to the other lobes,
+                     sheen_distribution = the node's: Cycles' microfiber sheen or Ashikhmin velvet.
     Emission         emission = Color × Strength.
     Principled BSDF  (Cycles' v2 layering, top to bottom; m = Metallic, t = Transmission Weight)
                      metallic:     glossy = Base Color (clamped to 1), fresnel "CONDUCTOR" (F82-tint,
@@ -101,7 +101,8 @@ class Lobes:
     rotation (turns)); glass: list of (weight
     (3,), alpha, ior, distribution, Multiscatter colour (3,)); diffuse_sigma: list of (weight (3,),
     Oren–Nayar roughness) of the diffuse components; coat: list of (weight, alpha, IOR, tint (3,));
-    sheen: list of (colour (3,), roughness, "LAYER" (Principled) or "ADDED"). A weight scales with Mix Shaders;
+    sheen: list of (colour (3,), roughness, "LAYER" (Principled) or "ADDED", distribution). A weight scales with
+    Mix Shaders;
     the colours do not (Cycles' F_ss is the closure's colour, not its mix weight).
     """
     diffuse: np.ndarray = field(default_factory=lambda: np.zeros(3))
@@ -238,10 +239,10 @@ class _Converter:
         return Lobes(glass=[(c, a, max(self.value(node, "IOR"), 1e-3), self.distribution(node), c)])
 
     def sheen(self, node) -> Lobes:
-        if getattr(node, "distribution", "MICROFIBER") != "MICROFIBER":
-            self.warn(node, "the Ashikhmin velvet distribution is not supported: rendered as Microfiber")
+        d = getattr(node, "distribution", "MICROFIBER")
         r = min(max(self.value(node, "Roughness"), 0.0), 1.0)
-        return Lobes(sheen=[(_clamp0(self.value(node, "Color")), r, "ADDED")])
+        return Lobes(sheen=[(_clamp0(self.value(node, "Color")), r, "ADDED",
+                             d if d in native_scene.SHEEN_DISTRIBUTIONS else "MICROFIBER")])
 
     def emission(self, node) -> Lobes:
         return Lobes(emission=_clamp0(self.value(node, "Color") * max(self.value(node, "Strength"), 0.0)))
@@ -282,7 +283,7 @@ class _Converter:
                              max(v("Coat IOR"), 1.0), _clamp0(v("Coat Tint"))))
         if "Sheen Weight" in node.inputs and v("Sheen Weight") > 0.0:
             out.sheen.append((v("Sheen Weight") * _clamp0(v("Sheen Tint")),
-                              min(max(v("Sheen Roughness"), 0.0), 1.0), "LAYER"))
+                              min(max(v("Sheen Roughness"), 0.0), 1.0), "LAYER", "MICROFIBER"))
         if 0.0 < metallic < 1.0:
             rounded = 1.0 if metallic >= 0.5 else 0.0
             self.warn(node, f"Metallic {metallic:.3g} is rounded to {rounded:.0f} "
@@ -327,6 +328,7 @@ class _Converter:
             m.sheen = tuple(map(float, sum(c[0] for c in lobes.sheen)))
             m.sheen_roughness = _weighted(self, anchor, [c[1] for c in lobes.sheen], w, "sheen roughness")
             m.sheen_layered = _dominant(self, anchor, [c[2] for c in lobes.sheen], w, "sheen layering") == "LAYER"
+            m.sheen_distribution = _dominant(self, anchor, [c[3] for c in lobes.sheen], w, "sheen distribution")
         if lobes.diffuse_sigma:
             m.diffuse_roughness = _weighted(self, anchor, [r for _, r in lobes.diffuse_sigma],
                                             [_lum(w) for w, _ in lobes.diffuse_sigma], "diffuse roughness")

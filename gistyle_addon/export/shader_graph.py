@@ -755,13 +755,14 @@ SUPPORTED_NODES = frozenset(_NODES) | {"REROUTE", "GROUP", "GROUP_INPUT"}
 class Compiled:
     """The result of compile_material (see the module docstring)."""
 
-    def __init__(self, program, kind, constants, node=None, uses=(frozenset(), frozenset()), subs=()):
+    def __init__(self, program, kind, constants, node=None, uses=(frozenset(), frozenset()), subs=(), added=None):
         self.program = program
         self.kind = kind
         self.constants = constants
         self.node = node          # the shader node the inputs were read from (None: none)
         self.uses = uses          # (UV map names, colour attribute names) its program reads
         self.subs = subs          # kind "MIX": the two shaders' Compiled (program.O_MIX picks one per hit)
+        self.added = added        # (Sheen BSDF node, its constants) added to node's lobes (_added_sheen), or None
 
 
 def _shader_source(c, ctx, sock):
@@ -802,12 +803,63 @@ def _slot_inputs(kind):
                 "Anisotropy": (P.O_ANISO, "Anisotropy"), "Rotation": (P.O_ANISO_ROT, "Rotation")}
     if kind == "EMISSION":
         return {"Color": (P.O_EMISSION, "Emission Color"), "Strength": (P.O_EMISSION_STRENGTH, "Emission Strength")}
+    if kind == "SHEEN":
+        return {"Normal": (P.O_NORMAL, "Normal")}
     return {}
+
+
+def _sheen_outputs(c, node, ctx, names, constants) -> dict:
+    """{O_SHEEN: max(weight, 0) × max(colour, 0), O_SHEEN_ROUGHNESS: clamp01(roughness)} of a
+    shader's sheen inputs `names` (_SHEEN_INPUTS) where one varies over the surface, {} where all
+    are constant (they stay the material's); the constant ones go to constants (the reduction's)."""
+    vals = []
+    for name, w in zip(names, (1, 3, 1)):
+        sock = node.inputs.get(name) if name is not None else None
+        if sock is None:
+            if name is not None:
+                return {}
+            vals.append(c.b.const(1.0))
+            continue
+        try:
+            v = c.sock_value(ctx, sock, w)
+        except Unsupported as e:
+            v = c.socket_default(sock, w)
+            c.problems.append((e.what, sock.name, v.const))
+        if v.known:
+            constants[name] = v.const if w > 1 else v.const[0]
+        vals.append(v)
+    if all(v.known for v in vals):
+        return {}
+    weight = c.math("MAXIMUM", vals[0], c.b.const(0.0))
+    col = c.per_channel("MAXIMUM", vals[1], c.b.const(0.0))
+    return {P.O_SHEEN: c.b.join([c.math("MULTIPLY", c.b.part(col, i), weight) for i in range(3)]),
+            P.O_SHEEN_ROUGHNESS: c.clamp01(vals[2])}
+
+
+def _added_sheen(c, node, ctx):
+    """(base node, its ctx, Sheen BSDF node, its ctx) of an Add Shader of a Principled or Diffuse
+    BSDF and a Sheen BSDF (one closure: the sheen added to the base's lobes, as material.py
+    reduces it), or None: another Add Shader, a Principled with a sheen of its own (one sheen lobe
+    per closure), or a Sheen BSDF with a Normal of its own (one normal)."""
+    n1, c1 = _shader_source(c, ctx, node.inputs[0])
+    n2, c2 = _shader_source(c, ctx, node.inputs[1])
+    for b, bc, s, sc in ((n1, c1, n2, c2), (n2, c2, n1, c1)):
+        if b is None or s is None or b.mute or s.mute or s.type != "BSDF_SHEEN" or \
+                b.type not in ("BSDF_PRINCIPLED", "BSDF_DIFFUSE") or _active_link(s.inputs["Normal"]) is not None:
+            continue
+        w = b.inputs.get("Sheen Weight")
+        if w is not None and (_active_link(w) is not None or w.default_value != 0.0):
+            continue
+        return b, bc, s, sc
+    return None
 
 
 _KINDS = {"BSDF_PRINCIPLED": "PRINCIPLED", "BSDF_DIFFUSE": "DIFFUSE", "EMISSION": "EMISSION",
           "BSDF_TRANSPARENT": "TRANSPARENT", "HOLDOUT": "HOLDOUT", "BSDF_GLOSSY": "GLOSSY",
-          "BSDF_ANISOTROPIC": "GLOSSY"}
+          "BSDF_ANISOTROPIC": "GLOSSY", "BSDF_SHEEN": "SHEEN"}
+# A shader's sheen inputs (weight, colour, roughness; None: weight 1): compiled only where one
+# varies (program.O_SHEEN = weight × colour, O_SHEEN_ROUGHNESS); constant, they stay the material's.
+_SHEEN_INPUTS = {"PRINCIPLED": ("Sheen Weight", "Sheen Tint", "Sheen Roughness"), "SHEEN": (None, "Color", "Roughness")}
 # The input that makes a kind's glossy lobe anisotropic (its Tangent is read when it is not 0).
 _ANISOTROPY = {"PRINCIPLED": "Anisotropic", "GLOSSY": "Anisotropy"}
 
@@ -880,7 +932,7 @@ def compile_material(material, images, attrs: Attributes, warnings: list, start=
     out = tree.get_output_node("CYCLES") if tree is not None else None
     surface = out.inputs.get("Surface") if out is not None else None
     outputs, constants, kind, shader = {}, {}, None, None
-    alpha = None
+    alpha = added = None
     # The transparent closures' weight (program.O_TRANSP): kept as [weight, tinted] while every
     # Transparent BSDF met is white (then 1 − Alpha in the kernels).
     transp = [c.b.const((0.0, 0.0, 0.0)), False]
@@ -911,12 +963,20 @@ def compile_material(material, images, attrs: Attributes, warnings: list, start=
             if mixed is not None:
                 _report(c, material, warnings)
                 return mixed
+        if node is not None and node.type == "ADD_SHADER" and not node.mute:
+            added = _added_sheen(c, node, ctx)
+            if added is not None:
+                node, ctx = added[0], added[1]
     except Unsupported as e:
         c.problems.append((e.what, "Surface", None))
         node, ctx = None, ()
     if node is not None:
         kind = _KINDS.get(node.type)
         shader = node
+    if added is not None and kind is not None:
+        added_consts = {}
+        outputs.update(_sheen_outputs(c, added[2], added[3], _SHEEN_INPUTS["SHEEN"], added_consts))
+        added = (added[2], added_consts)
     if kind is not None:
         for sock_name, (slot, label) in _slot_inputs(kind).items():
             sock = node.inputs.get(sock_name)
@@ -943,8 +1003,10 @@ def compile_material(material, images, attrs: Attributes, warnings: list, start=
                 if slot in _ANISO_SLOTS and slot not in outputs:
                     sock = node.inputs.get(sock_name)
                     outputs[slot] = c.b.const(float(constants.get(sock_name, sock.default_value if sock else 0.0)))
+        if kind in _SHEEN_INPUTS:
+            outputs.update(_sheen_outputs(c, node, ctx, _SHEEN_INPUTS[kind], constants))
         # The shader's other inputs (Coat Weight, Specular Tint, ...): constants only.
-        slots = _slot_inputs(kind)
+        slots = dict(_slot_inputs(kind), **dict.fromkeys(_SHEEN_INPUTS.get(kind, ())))
         for sock in node.inputs:
             if sock.name in slots or sock.type == "SHADER" or not sock.enabled or _active_link(sock) is None:
                 continue
@@ -962,8 +1024,8 @@ def compile_material(material, images, attrs: Attributes, warnings: list, start=
             else:
                 v = c.socket_default(sock, w)
                 c.problems.append((f"its {sock.name} input varies over the surface, which is only supported "
-                                   "for Base Color, Metallic, Roughness, Emission, Alpha, the anisotropy and "
-                                   "the normals and tangent", sock.name, v.const))
+                                   "for Base Color, Metallic, Roughness, Emission, Alpha, the anisotropy, the "
+                                   "sheen and the normals and tangent", sock.name, v.const))
         if kind == "TRANSPARENT":
             _add_transparent(c, transp, alpha, c.b.const(1.0), (node, ctx))
             outputs[P.O_ALPHA] = c.b.const(0.0)
@@ -988,7 +1050,7 @@ def compile_material(material, images, attrs: Attributes, warnings: list, start=
     if any(s in outputs and outputs[s].known and np.any(np.asarray(outputs[s].const) != 0.0) for s in (P.O_TANGENT, P.O_COAT_NORMAL)):
         prog.varying = True      # a constant tangent or coat normal is read at the hits too
     _report(c, material, warnings)
-    return Compiled(prog, kind, constants, shader, c.uses)
+    return Compiled(prog, kind, constants, shader, c.uses, added=added if kind is not None else None)
 
 
 def _report(c, material, warnings: list) -> None:
@@ -1096,4 +1158,7 @@ def constant_material(compiled: Compiled, material, warnings: list):
         return native_scene.Material(name=name, diffuse=(0.0, 0.0, 0.0))
     conv = _Converter(material, warnings)
     node = _Node(compiled.node, compiled.constants)
-    return conv.reduce(conv.shader(node), node)
+    lobes = conv.shader(node)
+    if compiled.added is not None:                    # an Add Shader's Sheen BSDF (_added_sheen)
+        lobes = lobes + conv.shader(_Node(*compiled.added))
+    return conv.reduce(lobes, node)

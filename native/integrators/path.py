@@ -67,7 +67,8 @@ class Context:
         for r, mat in enumerate(mats):
             if mat.glossy_distribution == "MULTI_GGX" and mat.glossy_fresnel == "CONDUCTOR":
                 e_avg[r] = albedo.ggx_E_row(float(mat.glossy_alpha))[1]
-        self._shaders = shading_hit.pack(scene.shading, rows, em_var, mats, len(scene.positions), e_avg)
+        self._shaders = shading_hit.pack(scene.shading, rows, em_var, mats, len(scene.positions), e_avg,
+                                         albedo.sheen_hit_tables())
         self.remap = RemapTable(scene.objects)
         self.sampler = Sampler(settings.seed)
         p = np.ascontiguousarray(scene.positions, np.float64).reshape(-1, 3, 3)

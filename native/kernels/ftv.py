@@ -53,10 +53,10 @@ Vertices = namedtuple("Vertices", ["p", "n", "ng", "wo", "mat", "cnt", "pix", "i
 def _tint_at(a, i):
     """Row i of a (K, TINT_N) tint array as the tuple lobes_at takes (NO_TINT's layout)."""
     return (a[i, 0], a[i, 1], a[i, 2], a[i, 3], a[i, 4], a[i, 5], a[i, 6], a[i, 7], a[i, 8], a[i, 9], a[i, 10],
-            a[i, 11], a[i, 12], a[i, 13], a[i, 14], a[i, 15], a[i, 16])
+            a[i, 11], a[i, 12], a[i, 13], a[i, 14], a[i, 15], a[i, 16], a[i, 17], a[i, 18], a[i, 19], a[i, 20])
 
 
-assert TINT_N == 17, "_tint_at spells out TINT_N values"
+assert TINT_N == 21, "_tint_at spells out TINT_N values"
 
 
 @njit(cache=True, nogil=True, error_model="numpy")

@@ -378,10 +378,8 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
                     shaders, mt, row, shaded.tint_of(tint_d, tint_s, f0, tangent, coat_n, aniso), row2,
                     shaded.tint_of(tint_d2, tint_s2, f02, tangent, coat_n, aniso2), w2, n, ng, wo, n_s)
             elif per_hit[m]:
-                lb, cn, cng, ct, cb, wo_l, _ent, _fl = B.setup_coat(row, n, ng, wo, mt, coat_n)
-                lb = B.orient_lobes_at(lb, mt, row, cn, ct, cb, tangent, aniso)
-                lb = shaded.tint_lobes(lb, tint_d, tint_s, f0, shaders[16][row],
-                                       shaded.bump_at(n_s, n, ng, wo, cn, ct, cb))
+                lb, cn, cng, ct, cb, wo_l, _ent, _fl = shaded.lobes_at(
+                    shaders, mt, row, n, ng, wo, shaded.tint_of(tint_d, tint_s, f0, tangent, coat_n, aniso), n_s)
             else:
                 lb, cn, cng, ct, cb, wo_l, _ent, _fl = B.setup(row, n, ng, wo, mt)
             if want[0]:

@@ -9,19 +9,21 @@ from . import bsdf as B
 from . import closure_mix as CM
 from .bsdf import Lobes
 from .geom import dot
+from .materials import M_SHLAYER, M_SHSIG, _mg
+from .sheen import VELVET_SIGMA_MIN, sheen_lobe, sheen_table_at
 from .shading_normal import bump_params
 from ..shading import hit as SH
 
 _J = dict(cache=True, nogil=True, error_model="numpy")
 _I = dict(cache=True, nogil=True, error_model="numpy", inline="always")
 
-# A hit's colours and orientation (dt, gt, f0, tangent, coat normal, anisotropy) as TINT_N floats:
-# diffuse tint, glass tint, glossy F0 (−1: the row's), the glossy lobe's tangent and the coat's
-# normal (world, zero: none; bsdf.orient_lobes_at, setup_coat), the glossy lobe's aspect (−1: the
-# row's) and rotation (hit.closure_inputs). Constant materials carry NO_TINT, which leaves the
-# row's lobes as they are.
-NO_TINT = (1.0, 1.0, 1.0, 1.0, 1.0, 1.0, -1.0, -1.0, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0)
-TINT_N = 17
+# A hit's colours and orientation (dt, gt, f0, tangent, coat normal, lobe parameters) as TINT_N
+# floats: diffuse tint, glass tint, glossy F0 (−1: the row's), the glossy lobe's tangent and the
+# coat's normal (world, zero: none; bsdf.orient_lobes_at, setup_coat), the glossy lobe's aspect
+# (−1: the row's) and rotation, the sheen's colour (−1: the row's) and roughness (hit.NO_LP,
+# sheen_at). Constant materials carry NO_TINT, which leaves the row's lobes as they are.
+NO_TINT = (1.0, 1.0, 1.0, 1.0, 1.0, 1.0, -1.0, -1.0, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0) + SH.NO_LP
+TINT_N = 21
 
 
 @njit(**_J)
@@ -70,17 +72,18 @@ def material_at(shaders, m, prim, b1, b2, p, n, ng, wo, camera, u):
     if shaders[5][m]:
         # one side of a Mix Shader per hit here (closure_inputs without pair)
         ci = SH.closure_inputs(shaders, m, prim, b1, b2, p, n, ng, wo, camera, u, False)
-        through, row, nn, dt, gt, f0, em, tg, cn, an = ci[0], ci[1], ci[2], ci[3], ci[4], ci[5], ci[6], ci[7], ci[8], \
+        through, row, nn, dt, gt, f0, em, tg, cn, lp = ci[0], ci[1], ci[2], ci[3], ci[4], ci[5], ci[6], ci[7], ci[8], \
             ci[9]
-        return through, row, nn, tint_of(dt, gt, f0, tg, cn, an), em
+        return through, row, nn, tint_of(dt, gt, f0, tg, cn, lp), em
     return False, m, n, NO_TINT, (0.0, 0.0, 0.0)
 
 
 @njit(**_I)
-def tint_of(dt, gt, f0, tangent, coat_n, aniso):
-    """The TINT_N record (NO_TINT's layout) of a hit's closure inputs (shading/hit.closure_inputs)."""
+def tint_of(dt, gt, f0, tangent, coat_n, lp):
+    """The TINT_N record (NO_TINT's layout) of a hit's closure inputs (shading/hit.closure_inputs;
+    lp its lobe parameters)."""
     return (dt[0], dt[1], dt[2], gt[0], gt[1], gt[2], f0[0], f0[1], f0[2], tangent[0], tangent[1], tangent[2],
-            coat_n[0], coat_n[1], coat_n[2], aniso[0], aniso[1])
+            coat_n[0], coat_n[1], coat_n[2], lp[0], lp[1], lp[2], lp[3], lp[4], lp[5])
 
 
 @njit(**_I)
@@ -95,7 +98,46 @@ def lobes_at(shaders, mt, row, n, ng, wo, tint, ns):
             or tint[5] != 1.0 or bump[0] >= 0.0:
         lb = tint_lobes(lb, (tint[0], tint[1], tint[2]), (tint[3], tint[4], tint[5]), (tint[6], tint[7], tint[8]),
                         shaders[16][row], bump)
+    if tint[17] >= 0.0:
+        lb = sheen_at(lb, mt, row, wo_l, (tint[17], tint[18], tint[19]), tint[20], shaders[21], dot(n, ng) > 0.0)
     return lb, cn, cng, ct, cb, wo_l, ent, fl
+
+
+@njit(**_J)
+def sheen_at(lb, mt, row, wo_l, col, r, tabs, reflects):
+    """Lobes lb (set up from material-table row `row`) with the hit's sheen of colour col and
+    roughness r, in the row's distribution and layering (tabs: native.albedo.sheen_hit_tables;
+    reflects: the diffuse-type lobes can reflect, shading_normal.closure_normals' k_d). It
+    replaces the row's sheen (a Sheen BSDF's, added); a Principled's rows have none
+    (shading/hit.variants), so as the top layer it takes 1 − the largest channel of its albedo
+    from every lobe beneath here (bsdf.setup_coat's rule). Its selection probability is
+    w / (w + k), w its albedo's luminance, k what it leaves of the (white-row) lobes beneath; the
+    others keep their ratios (any positive choice is unbiased: sample and eval share them)."""
+    sig = _mg(mt, M_SHSIG, row)
+    mu = wo_l[2]
+    if sig > 0.0:
+        sh = sheen_lobe(col, sheen_table_at(tabs, 3, r, mu), 1.0, 0.0, max(r, VELVET_SIGMA_MIN))
+    else:
+        sh = sheen_lobe(col, sheen_table_at(tabs, 0, r, mu), sheen_table_at(tabs, 1, r, mu),
+                        sheen_table_at(tabs, 2, r, mu), 0.0)
+    sh_w, sh_a, sh_b, sh_v, layer, w = sh
+    if not reflects:
+        w = 0.0
+        sh_w = (0.0, 0.0, 0.0)
+    k = 1.0 - min(max(layer, 0.0), 1.0) if w > 0.0 and _mg(mt, M_SHLAYER, row) != 0.0 else 1.0
+    rest = lb.p_d + lb.p_g + lb.p_s + lb.p_c
+    q = w / (w + k) if rest > 1e-12 else (1.0 if w > 0.0 else 0.0)
+    f = (1.0 - q) / rest if rest > 1e-12 else 0.0
+    return Lobes(_s3(lb.diffuse, k), lb.glossy, lb.g_a2, lb.g_fres, _s3(lb.glass, k), lb.s_a2, lb.ior, lb.eta,
+                 lb.g_mirror, lb.s_smooth, lb.p_d * f, lb.p_g * f, lb.p_s * f, lb.g_b, lb.g_ms, lb.s_ms, lb.d_a,
+                 lb.d_b, lb.d_ms, lb.c_w * k, lb.c_a2, lb.c_ior, lb.c_mirror, lb.p_c * f, _s3(lb.base_w, k), sh_w,
+                 sh_a, sh_b, lb.sh_cx, lb.sh_cy, q, lb.g_ax, lb.g_ay, lb.g_tc, lb.g_ts, lb.c_n, lb.d_ba2, lb.d_ns,
+                 sh_v)
+
+
+@njit(**_J)
+def _s3(v, k):
+    return (v[0] * k, v[1] * k, v[2] * k)
 
 
 @njit(**_I)

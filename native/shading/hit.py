@@ -58,6 +58,9 @@ ROUGH_VALUES = np.array([0.0, 0.01, 0.02, 0.035, 0.05, 0.075, 0.1, 0.125, 0.15, 
                          0.3, 0.35, 0.4, 0.45, 0.5, 0.55, 0.6, 0.65, 0.7, 0.75, 0.8, 0.85, 0.9, 0.95, 1.0])
 ROUGH_BINS = len(ROUGH_VALUES)
 MAX_MIX_CHAIN = 4          # Mix Shaders of shaders followed at one hit (the compiler nests at most 3)
+# A side's lobe parameters per hit (closure_inputs): the glossy lobe's aspect (−1: the row's) and
+# rotation, the sheen's colour (3; −1: the row's) and roughness.
+NO_LP = (-1.0, 0.0, -1.0, -1.0, -1.0, -1.0)
 # Corner attribute layout (ShadingData.layout): column of UV set j, colour set j, tangent set j
 # (−1: absent), then Generated and Object coordinates and the object's normal matrix.
 L_UV = 0
@@ -154,6 +157,8 @@ def variants(materials: list, shading: ShadingData | None):
         for metal in metals:
             for j in bins:
                 kw = {"emission": (0.0, 0.0, 0.0), "name": f"{base.name} (per hit)"}
+                if varies[P.O_SHEEN] or varies[P.O_SHEEN_ROUGHNESS]:
+                    kw["sheen"] = (0.0, 0.0, 0.0)        # the hit's (kernels/shaded.sheen_at)
                 if kind == KIND_DIFFUSE:
                     kw["diffuse"] = white
                 else:
@@ -192,7 +197,7 @@ def _varying_slots(prog) -> np.ndarray:
 
 
 def pack(shading: ShadingData | None, rows: np.ndarray, em_var: np.ndarray, materials: list,
-         n_triangles: int, e_avg: np.ndarray) -> tuple:
+         n_triangles: int, e_avg: np.ndarray, sheen_tabs: np.ndarray) -> tuple:
     """The tuple the path kernel reads (`closure_inputs`' sh): program arrays (program.pack),
     per material varying (M,) bool, fallback (M, O_N), kinds (M,), variant rows, the image
     store's arrays, corner (T, 3, C) float32, layout (L_N,) int64, emission per hit (M,) bool, Ē
@@ -200,7 +205,8 @@ def pack(shading: ShadingData | None, rows: np.ndarray, em_var: np.ndarray, mate
     native.albedo, which the caller reads: this package sits beside the kernels and imports
     nothing above them), mixes (M, 2) int64 (ShadingData.mixes), banks (M,) bool: the program
     reads the bump banks, pairs (M,) bool: Mix Shaders whose two sides are evaluated together
-    (mix_pairs), ROUGH_VALUES (ROUGH_BINS,) float64. materials: the table's rows (variants included)."""
+    (mix_pairs), ROUGH_VALUES (ROUGH_BINS,) float64, sheen_tabs (4, N, N) float64 (a per-hit sheen's
+    tables, native.albedo.sheen_hit_tables). materials: the table's rows (variants included)."""
     n_materials = len(materials)
     progs = list(shading.programs[:n_materials]) if shading is not None else []
     progs += [None] * (n_materials - len(progs))
@@ -233,12 +239,15 @@ def pack(shading: ShadingData | None, rows: np.ndarray, em_var: np.ndarray, mate
     for _ in range(MAX_MIX_CHAIN):
         for m in np.flatnonzero(mixes[:, 0] >= 0):
             banks[m] |= banks[mixes[m, 0]] | banks[mixes[m, 1]]
-    pairs = mix_pairs(kinds, mixes, rows, materials, progs)
+    sheen_hit = [p is not None and p.varying and bool(_varying_slots(p)[P.O_SHEEN:P.O_SHEEN_ROUGHNESS + 1].any())
+                 for p in progs]
+    pairs = mix_pairs(kinds, mixes, rows, materials, progs, sheen_hit)
     return (pk.code, pk.init, pk.table, pk.outs, pk.curves, np.ascontiguousarray(pk.varying, np.bool_), fallback,
             kinds, np.ascontiguousarray(rows, np.int64), meta, u8, u16, f32,
             np.ascontiguousarray(corner, np.float32), np.ascontiguousarray(layout, np.int64),
             np.ascontiguousarray(np.concatenate([em_var, np.zeros(n_materials - len(em_var), bool)]), np.bool_),
-            np.ascontiguousarray(e_avg, np.float64), mixes, banks, pairs, ROUGH_VALUES.astype(np.float64))
+            np.ascontiguousarray(e_avg, np.float64), mixes, banks, pairs, ROUGH_VALUES.astype(np.float64),
+            np.ascontiguousarray(sheen_tabs, np.float64))
 
 
 @njit(**_J)
@@ -320,15 +329,16 @@ def closure_inputs(sh, m, prim, b1, b2, p, n, ng, wo, camera, u, pair=False):
     """The closure of material m (varying: sh[5][m]) at one hit; see the module docstring.
 
     Returns (through, row, normal, diffuse_tint (3), glass_tint (3), f0 (3; −1: keep the row's),
-    emission (3), tangent (3), coat normal (3), anisotropy (aspect, rotation), row2, w2,
-    diffuse_tint2, glass_tint2, f0_2, anisotropy2): through: the ray passes on, its throughput
-    times diffuse_tint (nothing else is meaningful then); row: the material-table row whose lobes
-    to set up; tangent, coat normal: world, not normalised, zero: none (kernels/bsdf.orient_lobes_at,
-    setup_coat); anisotropy: the glossy lobe's aspect and rotation at this hit (`aniso_aspect`),
-    aspect −1: the row's. row2 ≥ 0 (only with pair): a Mix Shader of two shaders evaluated on
-    both sides, as Cycles evaluates every closure of a shader (kernels/closure_mix.py): the
-    closure is (1 − w2) × row's lobes + w2 × row2's, each with its own tints and anisotropy, in
-    one frame; row2 = −1: one closure (row's)."""
+    emission (3), tangent (3), coat normal (3), lobe parameters, row2, w2, diffuse_tint2,
+    glass_tint2, f0_2, lobe parameters2): through: the ray passes on, its throughput times
+    diffuse_tint (nothing else is meaningful then); row: the material-table row whose lobes to set
+    up; tangent, coat normal: world, not normalised, zero: none (kernels/bsdf.orient_lobes_at,
+    setup_coat); lobe parameters (NO_LP's layout): the glossy lobe's aspect and rotation at this
+    hit (`aniso_aspect`), aspect −1: the row's; the sheen's colour and roughness (colour −1: the
+    row's; kernels/shaded.sheen_at). row2 ≥ 0 (only with pair): a Mix Shader of two shaders
+    evaluated on both sides, as Cycles evaluates every closure of a shader (kernels/closure_mix.py):
+    the closure is (1 − w2) × row's lobes + w2 × row2's, each with its own tints and lobe
+    parameters, in one frame; row2 = −1: one closure (row's)."""
     kinds, mixes = sh[7], sh[17]
     attrs = hit_attributes(sh, prim, b1, b2, p, n, ng, wo, camera, sh[18][m])
     out = np.empty(P.O_N)
@@ -338,7 +348,7 @@ def closure_inputs(sh, m, prim, b1, b2, p, n, ng, wo, camera, u, pair=False):
         alpha = min(max(out[P.O_ALPHA], 0.0), 1.0)
         if u >= alpha:
             return True, m, n, _through_tint(out, alpha), one, (-1.0, -1.0, -1.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), \
-                (0.0, 0.0, 0.0), (-1.0, 0.0), -1, 0.0, one, one, (-1.0, -1.0, -1.0), (-1.0, 0.0)
+                (0.0, 0.0, 0.0), NO_LP, -1, 0.0, one, one, (-1.0, -1.0, -1.0), NO_LP
         u = u / alpha if alpha > 0 else 0.0
         if kinds[m] != KIND_MIX:
             break
@@ -367,8 +377,7 @@ def closure_inputs(sh, m, prim, b1, b2, p, n, ng, wo, camera, u, pair=False):
             u = (u - (1.0 - f)) / f if f > 0.0 else 0.0
             m = mixes[m, 1]
     row, normal, dt, gt, f0, em, tangent, coat_n, aniso = _leaf(sh, m, out, n, u)
-    return False, row, normal, dt, gt, f0, em, tangent, coat_n, aniso, -1, 0.0, one, one, (-1.0, -1.0, -1.0), \
-        (-1.0, 0.0)
+    return False, row, normal, dt, gt, f0, em, tangent, coat_n, aniso, -1, 0.0, one, one, (-1.0, -1.0, -1.0), NO_LP
 
 
 @njit(**_J)
@@ -382,9 +391,9 @@ def _run(sh, m, attrs, out):
 
 @njit(**_J)
 def _leaf(sh, m, out, n, u):
-    """The closure inputs (row, normal, dt, gt, f0, emission, tangent, coat normal, anisotropy)
-    of material m (not a Mix) from its program outputs out; u chooses its metallic and roughness rows (steps
-    3-4 of the module docstring)."""
+    """The closure inputs (row, normal, dt, gt, f0, emission, tangent, coat normal, lobe
+    parameters: NO_LP's layout) of material m (not a Mix) from its program outputs out; u chooses
+    its metallic and roughness rows (steps 3-4 of the module docstring)."""
     kinds, rows, rv = sh[7], sh[8], sh[20]
     one = (1.0, 1.0, 1.0)
     kind = kinds[m]
@@ -395,9 +404,13 @@ def _leaf(sh, m, out, n, u):
     normal = (nn[0] / ln, nn[1] / ln, nn[2] / ln) if ln > 0.5 else n
     tangent = (out[P.O_TANGENT], out[P.O_TANGENT + 1], out[P.O_TANGENT + 2])
     coat_n = (out[P.O_COAT_NORMAL], out[P.O_COAT_NORMAL + 1], out[P.O_COAT_NORMAL + 2])
-    aniso = (-1.0, 0.0)
+    asp, rot = -1.0, 0.0
     if out[P.O_ANISO] > P.ANISO_ABSENT:
-        aniso = (aniso_aspect(kind, out[P.O_ANISO]), out[P.O_ANISO_ROT])
+        asp, rot = aniso_aspect(kind, out[P.O_ANISO]), out[P.O_ANISO_ROT]
+    sr, sg, sb = out[P.O_SHEEN], out[P.O_SHEEN + 1], out[P.O_SHEEN + 2]
+    if sr >= 0.0:           # per hit (the row's when absent, −1: its compiled value is clamped to ≥ 0)
+        sr, sg, sb = max(sr, 0.0), max(sg, 0.0), max(sb, 0.0)
+    aniso = (asp, rot, sr, sg, sb, min(max(out[P.O_SHEEN_ROUGHNESS], 0.0), 1.0))
     row = m
     dt = one
     gt = one

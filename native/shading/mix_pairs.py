@@ -18,18 +18,19 @@ def _row_lobes(mat) -> dict:
             "coat": coat, "sheen": max(mat.sheen) > 0.0}
 
 
-def mix_pairs(kinds, mixes, rows, materials, progs) -> np.ndarray:
+def mix_pairs(kinds, mixes, rows, materials, progs, sheen_hit) -> np.ndarray:
     """(M,) bool: Mix Shader materials whose two sides can be evaluated together
     (closure_inputs' pair, kernels/closure_mix.mix_lobes): both sides Principled or Diffuse
     BSDFs with programs, and over every material-table row a side can use (its own, or its
     variant rows) no lobe on both sides except a Lambert diffuse (colours add), and one IOR where
-    one side's dielectric glossy lobe meets the other's glass."""
+    one side's dielectric glossy lobe meets the other's glass. sheen_hit (M,) bool: materials
+    with a per-hit sheen (their rows have none: kernels/shaded.sheen_at gives it)."""
     M = len(kinds)
     pairs = np.zeros(M, np.bool_)
     for m in range(M):
         if kinds[m] != KIND_MIX or mixes[m, 0] < 0:
             continue
-        sides = []
+        sides, sheens = [], [bool(sheen_hit[s]) for s in mixes[m]]
         for s in mixes[m]:
             if kinds[s] not in (KIND_PRINCIPLED, KIND_DIFFUSE) or progs[s] is None:
                 break
@@ -38,6 +39,8 @@ def mix_pairs(kinds, mixes, rows, materials, progs) -> np.ndarray:
         if len(sides) != 2:
             continue
         have = [{k: any(_row_lobes(r)[k] for r in rs) for k in _LOBES} for rs in sides]
+        for h, sh in zip(have, sheens):
+            h["sheen"] |= sh
         ok = not any(have[0][k] and have[1][k] for k in _LOBES if k != "diffuse")
         if have[0]["diffuse"] and have[1]["diffuse"]:
             ok &= all(float(r.diffuse_roughness) == 0.0 for rs in sides for r in rs)

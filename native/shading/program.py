@@ -70,23 +70,27 @@ O_COAT_NORMAL = O_TANGENT + 3  # the coat's own normal, world space (3); (0, 0, 
 O_TRANSP = O_COAT_NORMAL + 3   # the transparent closures' weight (3); < 0: white, 1 − Alpha
 O_ANISO = O_TRANSP + 3         # the glossy lobe's Anisotropic (Principled) / Anisotropy (Glossy) per hit
 O_ANISO_ROT = O_ANISO + 1      # its Rotation (turns) per hit, read with O_ANISO
-O_N = O_ANISO_ROT + 1
+O_SHEEN = O_ANISO_ROT + 1      # the sheen's colour (3: Principled Sheen Weight × Tint, Sheen BSDF Color); < 0: the row's
+O_SHEEN_ROUGHNESS = O_SHEEN + 3  # its roughness per hit, read with O_SHEEN
+O_N = O_SHEEN_ROUGHNESS + 1
 OUTPUT_NAMES = {"Base Color": O_BASE, "Metallic": O_METALLIC, "Roughness": O_ROUGHNESS, "IOR": O_IOR,
                 "Transmission Weight": O_TRANSMISSION, "Emission Color": O_EMISSION,
                 "Emission Strength": O_EMISSION_STRENGTH, "Alpha": O_ALPHA, "Normal": O_NORMAL,
                 "Tangent": O_TANGENT, "Coat Normal": O_COAT_NORMAL, "Anisotropic": O_ANISO,
                 "Anisotropic Rotation": O_ANISO_ROT}
-OUTPUT_WIDTH = {O_BASE: 3, O_EMISSION: 3, O_NORMAL: 3, O_TANGENT: 3, O_COAT_NORMAL: 3, O_TRANSP: 3}
+OUTPUT_WIDTH = {O_BASE: 3, O_EMISSION: 3, O_NORMAL: 3, O_TANGENT: 3, O_COAT_NORMAL: 3, O_TRANSP: 3, O_SHEEN: 3}
 # Outputs that only orient the closure (a material whose other outputs are constant keeps its
 # own material-table row at a hit: hit.variants).
 GEOMETRIC_OUTPUTS = (O_NORMAL, O_TANGENT, O_COAT_NORMAL, O_ANISO, O_ANISO_ROT)
 # What an output reads in a program that does not set it (one saved before the output existed):
 # zero, the transparent closures' weight −1 (white: 1 − Alpha), the anisotropy ANISO_ABSENT (the
-# row's: a compiled Anisotropic is clamped to [0, 1], an Anisotropy to [−0.99, 0.99]).
+# row's: a compiled Anisotropic is clamped to [0, 1], an Anisotropy to [−0.99, 0.99]), the sheen
+# colour −1 (the row's: a compiled one is clamped to ≥ 0).
 ANISO_ABSENT = -2.0
 ABSENT_OUTPUTS = np.zeros(O_N)
 ABSENT_OUTPUTS[O_TRANSP:O_TRANSP + 3] = -1.0
 ABSENT_OUTPUTS[O_ANISO] = ANISO_ABSENT
+ABSENT_OUTPUTS[O_SHEEN:O_SHEEN + 3] = -1.0
 
 # -- opcodes --------------------------------------------------------------------------------------
 OP_ATTR = 0        # regs[dst : dst+b] = attrs[a : a+b]
