@@ -45,9 +45,11 @@ ROWS = {
                  "colour_ops", "vertex_colour_group", "vector_math_clamp", "normal_map_object", "normal_inward",
                  "bump_procedural"],
     "shading": ["image_clip_alpha", "normal_map_metal_rough", "emission_transparent"],
-    # the Sheen BSDF node (Microfiber) on its own (a row of its own: a plane added to another row
-    # changes that row's image width, so Cycles' per-pixel samples there)
-    "sheen": ["sheen_bsdf"],
+    # the Sheen BSDF node (Microfiber) on its own, then per-hit sheens: a textured Sheen BSDF, a
+    # textured Ashikhmin one added to a Principled, a Principled's textured Sheen Tint and Roughness
+    # (a row of its own: a plane added to another row changes that row's image width, so Cycles'
+    # per-pixel samples there)
+    "sheen": ["sheen_bsdf", "sheen_textured", "velvet_added", "principled_sheen_textured"],
     # transparent shadows (occluders in front of their planes), an image sequence, a Mix Shader of
     # two shaders with a varying factor, Holdout
     "transparency": ["alpha_shadow", "transparent_bsdf_shadow", "image_sequence", "mix_shader_varying",
@@ -119,7 +121,7 @@ def test_nodes_match_cycles(node_rows, row):
         var = o.var(axis=0, ddof=1) / REPS + c.var(axis=0, ddof=1) / REPS + (1e-4 * mc) ** 2
         t = np.abs(o.mean(axis=0) - c.mean(axis=0)) / np.sqrt(var)
         ok_px = float((t < T_CRIT).all(axis=1).mean())
-        line = (f"{name}: ours {np.round(mo, 4).tolist()} Cycles {np.round(mc, 4).tolist()} "
+        line = (f"{name}: ours {np.round(mo, 5).tolist()} Cycles {np.round(mc, 5).tolist()} "
                 f"se {np.round(se / mc, 4).tolist()} pixels within t: {ok_px:.3f}")
         if not (np.all(se < 0.003 * mc) and np.all(rel < 0.01) and ok_px >= 0.99):
             fails.append(line)

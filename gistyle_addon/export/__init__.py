@@ -130,7 +130,7 @@ class _Materials:
         except Exception as e:                       # a node tree this compiler trips over
             self.warnings.append(f"material '{material.name}': its node tree could not be compiled "
                                  f"({type(e).__name__}: {e}): its inputs render as constants")
-            return convert_material(material, self.warnings), None, None, (frozenset(), frozenset())
+            return convert_material(material, self.warnings), None, None, (frozenset(), frozenset()), ()
         if compiled.kind is None:
             nm = convert_material(material, self.warnings)
             self.warnings.extend(own)

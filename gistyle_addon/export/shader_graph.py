@@ -1006,7 +1006,7 @@ def compile_material(material, images, attrs: Attributes, warnings: list, start=
         if kind in _SHEEN_INPUTS:
             outputs.update(_sheen_outputs(c, node, ctx, _SHEEN_INPUTS[kind], constants))
         # The shader's other inputs (Coat Weight, Specular Tint, ...): constants only.
-        slots = dict(_slot_inputs(kind), **dict.fromkeys(_SHEEN_INPUTS.get(kind, ())))
+        slots = set(_slot_inputs(kind)) | set(_SHEEN_INPUTS.get(kind, ()))
         for sock in node.inputs:
             if sock.name in slots or sock.type == "SHADER" or not sock.enabled or _active_link(sock) is None:
                 continue

@@ -487,12 +487,71 @@ def sheen_bsdf():
     return m
 
 
+def _sheen_node(nt, distribution, img_seed, lo):
+    """A Sheen BSDF whose Color is an image and Roughness that image's red channel mapped to
+    [lo, 1] (Separate Color, Map Range)."""
+    sh = nt.nodes.new("ShaderNodeBsdfSheen")
+    sh.distribution = distribution
+    t = _tex(nt, _image(f"sh{img_seed}", 4, 3, img_seed), "Linear", "REPEAT", _mapping(nt, (1.5, 1.5, 1)))
+    sep = nt.nodes.new("ShaderNodeSeparateColor")
+    nt.links.new(t.outputs["Color"], sep.inputs["Color"])
+    mr = nt.nodes.new("ShaderNodeMapRange")
+    mr.inputs["To Min"].default_value, mr.inputs["To Max"].default_value = lo, 1.0
+    nt.links.new(sep.outputs[0], mr.inputs["Value"])
+    nt.links.new(t.outputs["Color"], sh.inputs["Color"])
+    nt.links.new(mr.outputs["Result"], sh.inputs["Roughness"])
+    return sh
+
+
+def sheen_textured():
+    """Sheen BSDF alone (Microfiber) with a textured Color and Roughness (per hit: program.O_SHEEN)."""
+    m = bpy.data.materials.new("sheen_textured")
+    m.use_nodes = True
+    nt = m.node_tree
+    nt.nodes.remove(nt.nodes["Principled BSDF"])
+    sh = _sheen_node(nt, "MICROFIBER", 21, 0.5)
+    nt.links.new(sh.outputs[0], nt.nodes["Material Output"].inputs["Surface"])
+    return m
+
+
+def velvet_added():
+    """A Principled (textured Base Color) + Add Shader + Sheen BSDF (Ashikhmin, textured Color and
+    Roughness): one closure, the velvet added to the Principled's lobes."""
+    m, nt, b = _new("velvet_added")
+    t = _tex(nt, _image("vb", 3, 3, 22), "Linear", "REPEAT")
+    nt.links.new(t.outputs["Color"], b.inputs["Base Color"])
+    b.inputs["Roughness"].default_value = 0.6
+    sh = _sheen_node(nt, "ASHIKHMIN", 23, 0.2)
+    add = nt.nodes.new("ShaderNodeAddShader")
+    nt.links.new(b.outputs[0], add.inputs[0])
+    nt.links.new(sh.outputs[0], add.inputs[1])
+    nt.links.new(add.outputs[0], nt.nodes["Material Output"].inputs["Surface"])
+    return m
+
+
+def principled_sheen_textured():
+    """Principled Sheen (weight 1) with a textured Sheen Tint and a Checker Sheen Roughness, over a
+    blue dielectric."""
+    m, nt, b = _new("principled_sheen_textured")
+    b.inputs["Base Color"].default_value = (0.1, 0.2, 0.6, 1)
+    b.inputs["Sheen Weight"].default_value = 1.0
+    t = _tex(nt, _image("pst", 4, 4, 24), "Linear", "REPEAT")
+    nt.links.new(t.outputs["Color"], b.inputs["Sheen Tint"])
+    ch = nt.nodes.new("ShaderNodeTexChecker")
+    ch.inputs["Scale"].default_value = 3.0
+    ch.inputs["Color1"].default_value = (0.2, 0.2, 0.2, 1)
+    ch.inputs["Color2"].default_value = (0.9, 0.9, 0.9, 1)
+    nt.links.new(ch.outputs["Fac"], b.inputs["Sheen Roughness"])
+    return m
+
+
 RECIPES = {f.__name__: f for f in (image_linear_repeat, image_closest_extend, image_cubic_mirror, image_clip_alpha,
                                    checker_mix_math, colour_ops, vertex_colour_group, normal_map_metal_rough,
                                    emission_transparent, vector_math_clamp, alpha_shadow,
                                    transparent_bsdf_shadow, normal_map_object, image_sequence,
                                    mix_shader_varying, holdout_mix, bump_procedural,
-                                   normal_inward, sheen_bsdf)}
+                                   normal_inward, sheen_bsdf, sheen_textured, velvet_added,
+                                   principled_sheen_textured)}
 
 
 def _plane(k, K):
