@@ -721,6 +721,48 @@ def test_sheen_closed_form_table_and_layering():
             assert np.allclose(cl2.diffuse[1], base, rtol=1e-12)
 
 
+def test_velvet_closed_form_and_albedo_table():
+    """The Ashikhmin velvet (Cycles' bsdf_ashikhmin_velvet.h) against its formula written out here,
+    f cos θi = colour D G / (4 cos θo) with D = exp(−cot²θh/σ²) / (π σ² sin⁴θh), G = min(1,
+    2 cosθh cosθi / (ωo·h), 2 cosθh cosθo / (ωo·h)), σ = max(roughness, 0.01); the albedo table
+    (albedo.velvet_table, tools/measure_velvet_albedo.py, used for the lobe choice only) against
+    a uniform-hemisphere estimate of ∫ f cos θi dω, within 4.5 SE + 1 % (the table's
+    bilinear read between nodes); and every sample weighs at most 2 × colour. Seed 53."""
+    rng = np.random.default_rng(53)
+    col = np.array([0.9, 0.6, 0.3])
+    for r in (0.0, 0.35, 1.0):
+        sig = max(r, 0.01)
+        for th in (20.0, 60.0, 85.0):
+            wo = direction(th)
+            K = 1 << 16
+            z = rng.random(K)
+            ph = 2 * np.pi * rng.random(K)
+            t, bt, n = FRAME
+            wi = (np.sqrt(1 - z * z) * np.cos(ph))[:, None] * t + (np.sqrt(1 - z * z) * np.sin(ph))[:, None] * bt \
+                + z[:, None] * n
+            h = wi + wo
+            h /= np.linalg.norm(h, axis=1)[:, None]
+            ch, ho, co = h @ n, h @ wo, wo @ n
+            s2 = 1 - ch * ch
+            D = np.exp(-ch * ch / s2 / sig ** 2) / (np.pi * sig ** 2 * s2 * s2)
+            G = np.minimum(1, np.minimum(2 * ch * z / ho, 2 * ch * co / ho))
+            fc = D * G / (4 * co)
+            mat = Material(diffuse=BLACK, sheen=tuple(col), sheen_roughness=r, sheen_layered=False,
+                           sheen_distribution="ASHIKHMIN")
+            cl = closure([mat], np.zeros(K), wo)
+            f, pdf = cl.eval(wi)
+            E = float(np.interp(r, np.linspace(0, 1, albedo.SHEEN_N), [np.interp(
+                np.cos(np.radians(th)), np.linspace(0, 1, albedo.SHEEN_N), row) for row in albedo.velvet_table()]))
+            est = fc * 2 * np.pi
+            if E < 1e-5:                         # no lobe (as the microfiber's where its albedo vanishes)
+                assert (f == 0).all() and cl.p_sh[0] == 0 and est.mean() < 1e-4, (r, th, E, est.mean())
+                continue
+            assert np.allclose(f * z[:, None], col * fc[:, None], rtol=1e-9, atol=1e-14), (r, th)
+            assert abs(est.mean() - E) < 4.5 * est.std() / np.sqrt(K) + 0.01, (r, th, est.mean(), E)
+            smp = cl.sample(rng.random(K), rng.random((K, 2)))
+            assert (smp.weight <= 2 * col * (1 + 1e-9)).all() and (smp.kind[smp.pdf > 0] == KIND_DIFFUSE).all()
+
+
 def test_shading_normal_into_the_surface_is_black_as_in_cycles():
     """A shading normal pointing into the surface (n·ng < 0, e.g. a World normal map's) reflects
     nothing, for a diffuse and a diffuse-over-GGX material: every front direction evaluates to 0
