@@ -52,7 +52,11 @@ Per-hit materials (native/shading/hit.py): at every hit on a material with a var
 the program runs (kernels/photons.scatter, kernels/shaded.material_at): its normal is the shading
 normal, its colours tint the closure, and where its Alpha lets light through the photon goes on
 unchanged (after its deposit: the deposit is the flux arriving at the surface, which an eye
-vertex there, made with probability Alpha, gathers whole). Constant materials run no program.
+vertex there, made with probability Alpha, gathers whole). A Mix Shader of two shaders scatters
+by the closure the path tracer sets up there (both sides merged where shading/mix_pairs allows:
+each photon's weight is then f / pdf of the whole mixture, where one side per hit would give the
+chosen side's alone; both are unbiased, the merged one has no variance from the side choice).
+Constant materials run no program.
 
 Russian roulette at every scatter keeps photon powers near constant: survival
 q = min(1, max(β_new) / max(β_old)), survivors divided by q (as pbrt's SPPM does).
@@ -66,6 +70,7 @@ from .integrators.driver import hits_record
 from .kernels import photons as photon_kernels
 from .kernels.photons import PASS_PIXEL_BASE, PhotonBounce, Photons, PhotonTargets
 from .kernels.sched import run as _run
+from .shading.hit import MAX_MIX_CHAIN
 
 
 class PhotonBatch:
@@ -141,13 +146,19 @@ def _select(ph: Photons, rows) -> Photons:
 
 
 def deposit_materials(has_diffuse: np.ndarray, shaders: tuple) -> np.ndarray:
-    """(R,) bool: material-table rows whose hits may have a diffuse lobe (has_diffuse (R,) bool,
-    or'ed over a varying material's variant rows shaders[8]), where photons are recorded."""
+    """(R,) bool: material-table rows whose hits may have a diffuse lobe, where photons are
+    recorded: has_diffuse (R,) bool, or'ed over a varying material's variant rows shaders[8] and,
+    for a Mix Shader of two shaders (shaders[17]: its sides' materials), over its sides' (which
+    its hits set up, kernels/shaded.material_at; its own row is only the constant reduction, whose
+    factor is the socket's value: a side it drops may be the diffuse one)."""
     out = np.array(has_diffuse, np.bool_)
-    rows = shaders[8]                                                # (M, 2, ROUGH_BINS) int64, −1 unused
+    rows, mixes = shaders[8], shaders[17]           # (M, 2, ROUGH_BINS), (M, 2) int64, −1 unused
     for m in np.flatnonzero(shaders[5][:len(rows)]):
         r = rows[m][rows[m] >= 0]
         out[m] |= bool(has_diffuse[r].any()) if len(r) else False
+    for _ in range(MAX_MIX_CHAIN):                  # nested Mix Shaders: their sides' sides
+        for m in np.flatnonzero(mixes[:, 0] >= 0):
+            out[m] |= out[mixes[m, 0]] | out[mixes[m, 1]]
     return out
 
 

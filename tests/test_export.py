@@ -323,7 +323,9 @@ def test_distribution_f82_tint_and_diffuse_roughness(bpy_factory):
     m, w = _convert(node_material("SheenNode", with_dist("ShaderNodeBsdfSheen", None, Color=(0.7, 0.6, 0.5, 1),
                                                          Roughness=0.8)))
     assert w == [] and m.sheen == pytest.approx((0.7, 0.6, 0.5)) and m.sheen_roughness == pytest.approx(0.8)
-    assert not m.sheen_layered and m.diffuse == (0, 0, 0)
+    assert not m.sheen_layered and m.diffuse == (0, 0, 0) and m.sheen_distribution == "MICROFIBER"
+    m, w = _convert(node_material("Velvet", with_dist("ShaderNodeBsdfSheen", "ASHIKHMIN", Roughness=0.4)))
+    assert w == [] and m.sheen_distribution == "ASHIKHMIN" and m.sheen_roughness == pytest.approx(0.4)
 
 
 def test_basic_bsdfs(bpy_factory):

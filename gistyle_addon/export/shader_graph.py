@@ -7,9 +7,11 @@
     compiled.constants {Principled input name: folded constant} for the constant reduction
 
 The surface shader is found through reroutes and node groups; the shaders understood at this
-level are Principled BSDF, Diffuse BSDF, Emission, Transparent BSDF, Holdout, a Mix Shader with
-a Transparent BSDF on one side (its factor becomes Alpha) and a Mix Shader of two other shaders
-whose factor varies (kind "MIX": both sides compiled, one picked per hit). Every input those shaders read is
+level are Principled BSDF, Diffuse BSDF, Sheen BSDF, Emission, Transparent BSDF, Holdout, a Mix
+Shader with a Transparent BSDF on one side (its factor becomes Alpha), a Mix Shader of two other
+shaders whose factor varies (kind "MIX": both sides compiled, evaluated together or one picked per
+hit) and an Add Shader of a Principled or Diffuse BSDF and a Sheen BSDF (the sheen added to its
+lobes). Every input those shaders read is
 compiled demand-driven from the output back: each node an expression over the hit's attributes
 (Builder folds whatever is constant), so a material whose inputs are all constant compiles to
 constants (`Program.varying` False) and costs nothing at a hit.
@@ -871,9 +873,10 @@ def _mix_of_shaders(c, node, ctx, alpha, transp, material, images, attrs, warnin
     """A Mix Shader between two shaders that are not Transparent BSDFs, whose factor varies over
     the surface or whose sides have per-hit inputs: a Compiled of kind "MIX" whose program gives
     the factor (program.O_MIX) and the opacity, and the two sides compiled on their own (the
-    kernel picks one side per hit with probability 1 − factor / factor, as Cycles samples a
-    closure in proportion to its weight). None when the constant reduction is exact (material.py
-    mixes the two sides' lobes) or a side is something else."""
+    kernels evaluate both sides as one closure, (1 − factor) side 1 + factor side 2, as Cycles
+    evaluates every closure, where their lobes fit one closure (native/shading/mix_pairs.py);
+    otherwise one side per hit with probability 1 − factor / factor). None when the constant
+    reduction is exact (material.py mixes the two sides' lobes) or a side is something else."""
     if depth >= MAX_MIX_DEPTH:
         return None
     n1, ctx1 = _shader_source(c, ctx, node.inputs[1])

@@ -26,7 +26,7 @@ from .geom import luminance, offset_origin
 from .path import (_put3, _r3, bounce_limits, hit_attributes, light_sample, put_counts, put_ray, put_shadow,
                    specular_part, surface_emission, valid_weight)
 from .sched import claim, done
-from .shaded import NO_TINT, TINT_N, lobes_at, material_at
+from .shaded import NO_TINT, TINT_N, closure_at, material_at
 from .state import DIRECTION, LIGHT_POSITION, LIGHT_SELECT, LOBE, SHADER, bounce_dim
 
 CASE_NONE, CASE_PHOTON, CASE_EMIT_TERMINAL, CASE_EMIT, CASE_CHAIN, CASE_THROUGH = 0, 1, 2, 3, 4, 5
@@ -50,13 +50,18 @@ Vertices = namedtuple("Vertices", ["p", "n", "ng", "wo", "mat", "cnt", "pix", "i
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
+def _r11(a, i, o):
+    return (a[i, o], a[i, o + 1], a[i, o + 2], a[i, o + 3], a[i, o + 4], a[i, o + 5], a[i, o + 6], a[i, o + 7],
+            a[i, o + 8], a[i, o + 9], a[i, o + 10])
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
 def _tint_at(a, i):
-    """Row i of a (K, TINT_N) tint array as the tuple lobes_at takes (NO_TINT's layout)."""
-    return (a[i, 0], a[i, 1], a[i, 2], a[i, 3], a[i, 4], a[i, 5], a[i, 6], a[i, 7], a[i, 8], a[i, 9], a[i, 10],
-            a[i, 11], a[i, 12], a[i, 13], a[i, 14], a[i, 15], a[i, 16], a[i, 17], a[i, 18], a[i, 19], a[i, 20])
+    """Row i of a (K, TINT_N) tint array as the tuple closure_at takes (NO_TINT's layout)."""
+    return _r11(a, i, 0) + _r11(a, i, 11) + _r11(a, i, 22) + _r11(a, i, 33)
 
 
-assert TINT_N == 21, "_tint_at spells out TINT_N values"
+assert TINT_N == 44, "_tint_at spells out TINT_N values"
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -131,7 +136,7 @@ def classify(ctr, chunk, nrows, k, seed, rows, scene, ray, hits, res, out):
                     case[j] = CASE_EMIT_TERMINAL
                     _put3(atten, j, b)
                 continue
-            lb, cn, cng, ct, cb, wo_l, _ent, _fl = lobes_at(shaders, mt, row, n, ng, wo, tint, n_s)
+            lb, cn, cng, ct, cb, wo_l, _ent, _fl = closure_at(shaders, mt, row, n, ng, wo, tint, n_s)
             _put3(ns_o, j, cn)
             _put3(ngs_o, j, cng)
             _put3(rho, j, lb.diffuse)
@@ -238,8 +243,8 @@ def vertex_scatter(ctr, chunk, nrows, k, seed, first, scene, verts, out):
             p = _r3(vp, i)
             # (the vertex keeps its shading normal only: its sheen goes without the bump term)
             vn_i = _r3(vn, i)
-            lb0, cn, cng, ct, cb, wo_l, _ent, _fl = lobes_at(shaders, mt, mat[i], vn_i, _r3(vng, i), _r3(vwo, i),
-                                                             _tint_at(tint, i), vn_i)
+            lb0, cn, cng, ct, cb, wo_l, _ent, _fl = closure_at(shaders, mt, mat[i], vn_i, _r3(vng, i), _r3(vwo, i),
+                                                               _tint_at(tint, i), vn_i)
             lb = specular_part(lb0)
             P = pix[i]
             I = index[i]

@@ -35,7 +35,7 @@ from .light_layout import POS, row
 from .light_types import spot_factor
 from .path import hit_attributes
 from .sched import claim, done
-from .shaded import NO_TINT, lobes_at, material_at
+from .shaded import NO_TINT, closure_at, material_at
 
 MAX_SHADING_FACTOR = 10.0
 # The sampler's "pixel" of photon pass k (far from any image pixel index).
@@ -220,7 +220,7 @@ def scatter(ctr, chunk, nrows, bounce, last, seed, scene, targets, ph, hits, out
                 continue
             # Scatter: the closure as it is is the flux-transport kernel (native/photons.py).
             if per_hit[m]:
-                lb, cn, cng, ct, cb, wo_l, _ent, _fl = lobes_at(shaders, mt, rw, ns, ng, wo, tint, n_s)
+                lb, cn, cng, ct, cb, wo_l, _ent, _fl = closure_at(shaders, mt, rw, ns, ng, wo, tint, n_s)
             else:
                 lb, cn, cng, ct, cb, wo_l, _ent, _fl = B.setup(m, ns, ng, wo, mt)
             u_lobe = np.float64(S.get1k(k_lobe, P, I))

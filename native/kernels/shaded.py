@@ -1,6 +1,7 @@
 """The lobes of a per-hit material (native/shading/hit.py): a white material-table row's
 bsdf.Lobes with the hit's colours, and the material at a hit for the kernels that set up a
-closure outside the path kernel's shade (FTV's classification, photon scattering)."""
+closure outside the path kernel's shade (FTV's classification, photon scattering: material_at,
+closure_at), as the path kernel sets it up."""
 from __future__ import annotations
 
 from numba import njit
@@ -17,13 +18,17 @@ from ..shading import hit as SH
 _J = dict(cache=True, nogil=True, error_model="numpy")
 _I = dict(cache=True, nogil=True, error_model="numpy", inline="always")
 
-# A hit's colours and orientation (dt, gt, f0, tangent, coat normal, lobe parameters) as TINT_N
-# floats: diffuse tint, glass tint, glossy F0 (−1: the row's), the glossy lobe's tangent and the
-# coat's normal (world, zero: none; bsdf.orient_lobes_at, setup_coat), the glossy lobe's aspect
-# (−1: the row's) and rotation, the sheen's colour (−1: the row's) and roughness (hit.NO_LP,
-# sheen_at). Constant materials carry NO_TINT, which leaves the row's lobes as they are.
-NO_TINT = (1.0, 1.0, 1.0, 1.0, 1.0, 1.0, -1.0, -1.0, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0) + SH.NO_LP
-TINT_N = 21
+# One side's colours and orientation (dt, gt, f0, tangent, coat normal, lobe parameters) as SIDE_N
+# floats (tint_of): diffuse tint, glass tint, glossy F0 (−1: the row's), the glossy lobe's tangent
+# and the coat's normal (world, zero: none; bsdf.orient_lobes_at, setup_coat), the glossy lobe's
+# aspect (−1: the row's) and rotation, the sheen's colour (−1: the row's) and roughness (hit.NO_LP,
+# sheen_at); NO_SIDE leaves the row's lobes as they are. A hit's record (material_at, TINT_N
+# floats): side 1's, then row2 (−1: one closure) and w2, then side 2's (a Mix Shader evaluated on
+# both sides, shading/hit.closure_inputs' pair). Constant materials carry NO_TINT.
+NO_SIDE = (1.0, 1.0, 1.0, 1.0, 1.0, 1.0, -1.0, -1.0, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0) + SH.NO_LP
+SIDE_N = 21
+NO_TINT = NO_SIDE + (-1.0, 0.0) + NO_SIDE
+TINT_N = 2 * SIDE_N + 2
 
 
 @njit(**_J)
@@ -65,32 +70,45 @@ def tint_lobes(lb, dt, gt, f0, e_avg, bump):
 def material_at(shaders, m, prim, b1, b2, p, n, ng, wo, camera, u):
     """Material m at a hit (prim, barycentrics b1, b2; position p, normals n, ng, toward the
     viewer wo; camera: a camera ray; u uniform, the SHADER dimension): (through, row, normal,
-    tint (TINT_N: NO_TINT's layout), emission (3)). through: the hit passes the ray on (Alpha),
-    times tint[0:3] (the Transparent BSDF's colour); row: the material-table row whose lobes to
-    set up; emission: the program's, to be added where shaders[15][m] (the material's emission
-    varies per hit; its row then emits nothing)."""
+    tint (TINT_N: NO_TINT's layout), emission (3)) for closure_at, as the path kernel sets the
+    closure up (a Mix Shader on both sides where shading/mix_pairs allows, the same decisions
+    from u). through: the hit passes the ray on (Alpha), times tint[0:3] (the Transparent BSDF's
+    colour); row: the material-table row whose lobes to set up; emission: the program's, to be
+    added where shaders[15][m] (the material's emission varies per hit; its row then emits
+    nothing)."""
     if shaders[5][m]:
-        # one side of a Mix Shader per hit here (closure_inputs without pair)
-        ci = SH.closure_inputs(shaders, m, prim, b1, b2, p, n, ng, wo, camera, u, False)
-        through, row, nn, dt, gt, f0, em, tg, cn, lp = ci[0], ci[1], ci[2], ci[3], ci[4], ci[5], ci[6], ci[7], ci[8], \
-            ci[9]
-        return through, row, nn, tint_of(dt, gt, f0, tg, cn, lp), em
+        through, row, nn, dt, gt, f0, em, tg, cn, lp, row2, w2, dt2, gt2, f02, lp2 = SH.closure_inputs(
+            shaders, m, prim, b1, b2, p, n, ng, wo, camera, u, True)
+        return through, row, nn, tint_of(dt, gt, f0, tg, cn, lp) + (float(row2), w2) + \
+            tint_of(dt2, gt2, f02, tg, cn, lp2), em
     return False, m, n, NO_TINT, (0.0, 0.0, 0.0)
 
 
 @njit(**_I)
+def closure_at(shaders, mt, row, n, ng, wo, tint, ns):
+    """The closure of a hit's record (material_at): lobes_at of row, or where the record names a
+    second side (row2 ≥ 0), mix_lobes_at of both, as the path kernel sets it up."""
+    if tint[21] >= 0.0:                      # (literal slices: numba types them statically)
+        return mix_lobes_at(shaders, mt, row, tint[0:21], int(tint[21]), tint[23:44], tint[22], n, ng, wo, ns)
+    return lobes_at(shaders, mt, row, n, ng, wo, tint[0:21], ns)
+
+
+assert SIDE_N == 21 and TINT_N == 44, "closure_at spells out the record's layout"
+
+
+@njit(**_I)
 def tint_of(dt, gt, f0, tangent, coat_n, lp):
-    """The TINT_N record (NO_TINT's layout) of a hit's closure inputs (shading/hit.closure_inputs;
-    lp its lobe parameters)."""
+    """One side's SIDE_N record (NO_SIDE's layout) of a hit's closure inputs
+    (shading/hit.closure_inputs; lp its lobe parameters)."""
     return (dt[0], dt[1], dt[2], gt[0], gt[1], gt[2], f0[0], f0[1], f0[2], tangent[0], tangent[1], tangent[2],
             coat_n[0], coat_n[1], coat_n[2], lp[0], lp[1], lp[2], lp[3], lp[4], lp[5])
 
 
 @njit(**_I)
 def lobes_at(shaders, mt, row, n, ng, wo, tint, ns):
-    """bsdf.setup of material-table row `row` with a hit's tint (material_at): its coat normal,
-    colours and tangent, and shading normal n; ns: the hit's smooth normal (n where there is no
-    bump)."""
+    """bsdf.setup of material-table row `row` with one side's tint record (tint_of): its coat
+    normal, colours and tangent, and shading normal n; ns: the hit's smooth normal (n where there
+    is no bump)."""
     lb, cn, cng, ct, cb, wo_l, ent, fl = B.setup_coat(row, n, ng, wo, mt, (tint[12], tint[13], tint[14]))
     lb = B.orient_lobes_at(lb, mt, row, cn, ct, cb, (tint[9], tint[10], tint[11]), (tint[15], tint[16]))
     bump = bump_at(ns, n, ng, wo, cn, ct, cb)

@@ -28,8 +28,9 @@ A Mix Shader of two shaders (kind MIX, `mixes`: its sides' materials): in the pa
 (shading/mix_pairs.py: no lobe on both sides but a Lambert diffuse one), both are opaque at the
 hit and share its normal, tangent and coat normal (each side keeps its own anisotropy, which only
 its own glossy lobe reads): the closure is (1 − Fac) side 1 + Fac side 2 as in Cycles, which
-evaluates every closure (kernels/closure_mix.py). Otherwise, and in FTV's classification and
-photons, one side per hit: side 2 with probability Fac.
+evaluates every closure (kernels/closure_mix.py); FTV's classification and photons set up the same
+closure (kernels/shaded.material_at, closure_at). Otherwise one side per hit: side 2 with
+probability Fac.
 
 One uniform number decides 2-3 (it is rescaled after each decision, so each decision sees a
 uniform number). Non-finite program outputs take the material's constant values (`fallback`).
