@@ -203,16 +203,20 @@ def layer_albedo_table(alpha: float, ior: float, multiscatter: bool) -> np.ndarr
 # clamped to [1e-3, 1] (as Cycles). Measured from Cycles' renders by tools/measure_sheen_ltc.py.
 SHEEN_N = 32
 SHEEN_PATH = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data", "sheen_ltc.npz")
-_sheen = None
+_npz_tables = {}
+
+
+def _npz_table(path: str, key: str) -> np.ndarray:
+    """Array `key` of the .npz at path as float64, read once per process."""
+    if key not in _npz_tables:
+        with np.load(path) as z:
+            _npz_tables[key] = np.asarray(z[key], np.float64)
+    return _npz_tables[key]
 
 
 def sheen_table() -> np.ndarray:
     """(3, SHEEN_N, SHEEN_N) float64: (A, a, b) × roughness node × μo node."""
-    global _sheen
-    if _sheen is None:
-        with np.load(SHEEN_PATH) as z:
-            _sheen = np.asarray(z["sheen_ltc"], np.float64)
-    return _sheen
+    return _npz_table(SHEEN_PATH, "sheen_ltc")
 
 
 def sheen_rows(roughness: float) -> np.ndarray:
@@ -225,16 +229,11 @@ def sheen_rows(roughness: float) -> np.ndarray:
 # (roughness node i/(SHEEN_N − 1), σ = max(r, 0.01), × μo node), by tools/measure_velvet_albedo.py;
 # a material row holds (E, 1, 0) where a microfiber holds (A, a, b).
 VELVET_PATH = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data", "velvet_albedo.npz")
-_velvet = None
 
 
 def velvet_table() -> np.ndarray:
     """(SHEEN_N, SHEEN_N) float64: the velvet's E × roughness node × μo node."""
-    global _velvet
-    if _velvet is None:
-        with np.load(VELVET_PATH) as z:
-            _velvet = np.asarray(z["velvet_E"], np.float64)
-    return _velvet
+    return _npz_table(VELVET_PATH, "velvet_E")
 
 
 def velvet_rows(roughness: float) -> np.ndarray:

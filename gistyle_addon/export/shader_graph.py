@@ -202,6 +202,16 @@ class _Compiler:
             raise KeyError(f"{node.name} has no input {key}")
         return sock
 
+    def sock_value_or_default(self, ctx, sock, width: int):
+        """(sock_value, True), or where compiling it meets something unsupported (its own value,
+        False) with the problem noted for the material's message."""
+        try:
+            return self.sock_value(ctx, sock, width), True
+        except Unsupported as e:
+            v = self.socket_default(sock, width)
+            self.problems.append((e.what, sock.name, v.const))
+            return v, False
+
     def sock_value(self, ctx, sock, width: int) -> Value:
         """The value reaching input socket `sock` (in group context ctx) as `width` numbers."""
         link = _active_link(sock)
@@ -822,11 +832,7 @@ def _sheen_outputs(c, node, ctx, names, constants) -> dict:
                 return {}
             vals.append(c.b.const(1.0))
             continue
-        try:
-            v = c.sock_value(ctx, sock, w)
-        except Unsupported as e:
-            v = c.socket_default(sock, w)
-            c.problems.append((e.what, sock.name, v.const))
+        v, _ = c.sock_value_or_default(ctx, sock, w)
         if v.known:
             constants[name] = v.const if w > 1 else v.const[0]
         vals.append(v)
@@ -1016,11 +1022,8 @@ def compile_material(material, images, attrs: Attributes, warnings: list, start=
             w = _sock_width(sock)
             if not w:
                 continue
-            try:
-                v = c.sock_value(ctx, sock, w)
-            except Unsupported as e:
-                v = c.socket_default(sock, w)
-                c.problems.append((e.what, sock.name, v.const))
+            v, ok = c.sock_value_or_default(ctx, sock, w)
+            if not ok:
                 continue
             if v.known:
                 constants[sock.name] = v.const if w > 1 else v.const[0]
