@@ -114,7 +114,7 @@ def specular_part(lb):
     return B.Lobes(lb.diffuse, lb.glossy, lb.g_a2, lb.g_fres, lb.glass, lb.s_a2, lb.ior, lb.eta, lb.g_mirror,
                    lb.s_smooth, 0.0, lb.p_g * inv, lb.p_s * inv, lb.g_b, lb.g_ms, lb.s_ms, lb.d_a, lb.d_b, lb.d_ms,
                    lb.c_w, lb.c_a2, lb.c_ior, lb.c_mirror, lb.p_c * inv, lb.base_w, lb.sh_w, lb.sh_a, lb.sh_b,
-                   lb.sh_cx, lb.sh_cy, lb.p_sh * inv, lb.g_ax, lb.g_ay, lb.g_tc, lb.g_ts, lb.c_n, lb.d_ba2, lb.d_ns)
+                   lb.sh_cx, lb.sh_cy, lb.p_sh * inv, lb.g_ax, lb.g_ay, lb.g_tc, lb.g_ts, lb.c_n, lb.d_ba2, lb.d_ns, lb.sh_v)
 
 
 # -- scattering at a surface point --------------------------------------------------------------
@@ -367,10 +367,8 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
                     shaders, mt, row, shaded.tint_of(tint_d, tint_s, f0, tangent, coat_n, aniso), row2,
                     shaded.tint_of(tint_d2, tint_s2, f02, tangent, coat_n, aniso2), w2, n, ng, wo, n_s)
             elif per_hit[m]:
-                lb, cn, cng, ct, cb, wo_l, _ent, _fl = B.setup_coat(row, n, ng, wo, mt, coat_n)
-                lb = B.orient_lobes_at(lb, mt, row, cn, ct, cb, tangent, aniso)
-                lb = shaded.tint_lobes(lb, tint_d, tint_s, f0, shaders[16][row],
-                                       shaded.bump_at(n_s, n, ng, wo, cn, ct, cb))
+                lb, cn, cng, ct, cb, wo_l, _ent, _fl = shaded.lobes_at(
+                    shaders, mt, row, n, ng, wo, shaded.tint_of(tint_d, tint_s, f0, tangent, coat_n, aniso), n_s)
             else:
                 lb, cn, cng, ct, cb, wo_l, _ent, _fl = B.setup(row, n, ng, wo, mt)
             if want[0]:
