@@ -609,8 +609,8 @@ def _normal_map(c, ctx, node, out):
     space = node.space
     if space not in P.NORMALMAP_SPACES:
         raise Unsupported(f"its Normal Map in {space.replace('_', ' ').title()} space is not supported")
-    if space in ("OBJECT", "BLENDER_OBJECT") and not c.world:
-        c.attrs.needs_object_normal = True
+    if space in ("OBJECT", "BLENDER_OBJECT", "TANGENT") and not c.world:
+        c.attrs.needs_object_normal = True          # tangent space too: combined in object space
     strength = c.input(ctx, node, "Strength", 1)
     col = c.input(ctx, node, "Color", 3)
     uvset = 0

@@ -57,6 +57,49 @@ def _cross(a, b):
 
 
 @njit(**_J)
+def _mat3(attrs, o, v):
+    """The row-major 3 × 3 matrix attrs[o:o + 9] times v."""
+    return (attrs[o] * v[0] + attrs[o + 1] * v[1] + attrs[o + 2] * v[2],
+            attrs[o + 3] * v[0] + attrs[o + 4] * v[1] + attrs[o + 5] * v[2],
+            attrs[o + 6] * v[0] + attrs[o + 7] * v[1] + attrs[o + 8] * v[2])
+
+
+@njit(**_J)
+def _tangent_normal(col, N, T, sg, attrs):
+    """Cycles' tangent-space Normal Map (svm_node_normal_map): N' = normalise(A (c_x t + c_y σ n × t
+    + c_z n)) with t, n, σ the hit's tangent, normal and bitangent sign in object space and A = M₃⁻ᵀ
+    the object's normal matrix (attrs[A_OBJN]). N, T: the world normal and tangent (unit, T ⊥ N,
+    hit.py), which are A n and A t normalised; so n = normalise(A⁻¹ N) and t is A⁻¹ T made
+    orthogonal to n (A⁻¹ T = t − k n) and normalised; σ carries the world sign, which
+    attributes.place_corners flips where det A < 0. Without A (zero) the same in world space
+    (exact for a rotation and uniform scale)."""
+    o = P.A_OBJN
+    a = attrs
+    c0 = (a[o + 4] * a[o + 8] - a[o + 5] * a[o + 7], a[o + 2] * a[o + 7] - a[o + 1] * a[o + 8],
+          a[o + 1] * a[o + 5] - a[o + 2] * a[o + 4])               # adjugate row 0, then rows 1, 2
+    det = a[o] * c0[0] + a[o + 3] * c0[1] + a[o + 6] * c0[2]
+    if det == 0.0 or not math.isfinite(det):
+        B = _cross(N, T)
+        return _safe_normalize((col[0] * T[0] + col[1] * sg * B[0] + col[2] * N[0],
+                                col[0] * T[1] + col[1] * sg * B[1] + col[2] * N[1],
+                                col[0] * T[2] + col[1] * sg * B[2] + col[2] * N[2]))
+    c1 = (a[o + 5] * a[o + 6] - a[o + 3] * a[o + 8], a[o] * a[o + 8] - a[o + 2] * a[o + 6],
+          a[o + 2] * a[o + 3] - a[o] * a[o + 5])
+    c2 = (a[o + 3] * a[o + 7] - a[o + 4] * a[o + 6], a[o + 1] * a[o + 6] - a[o] * a[o + 7],
+          a[o] * a[o + 4] - a[o + 1] * a[o + 3])
+    n = _safe_normalize((_dot(c0, N) / det, _dot(c1, N) / det, _dot(c2, N) / det))   # A⁻¹ = adj A / det A
+    t = (_dot(c0, T) / det, _dot(c1, T) / det, _dot(c2, T) / det)
+    tn = _dot(t, n)
+    t = _safe_normalize((t[0] - tn * n[0], t[1] - tn * n[1], t[2] - tn * n[2]))
+    if det < 0.0:
+        sg = -sg
+    b = _cross(n, t)
+    return _safe_normalize(_mat3(attrs, o, (col[0] * t[0] + col[1] * sg * b[0] + col[2] * n[0],
+                                            col[0] * t[1] + col[1] * sg * b[1] + col[2] * n[1],
+                                            col[0] * t[2] + col[1] * sg * b[2] + col[2] * n[2])))
+
+
+@njit(**_J)
 def _euler_rows(rx, ry, rz):
     """Rows of Blender's XYZ Euler rotation Rz·Ry·Rx (Cycles euler_to_transform)."""
     cx, cy, cz = math.cos(rx), math.cos(ry), math.cos(rz)
@@ -264,20 +307,12 @@ def execute(code, c0, n, regs, attrs, meta, u8, f16, f32, curves):
             N = (attrs[P.A_N], attrs[P.A_N + 1], attrs[P.A_N + 2])
             if p == 0:
                 o = P.A_TANGENT + 4 * c
-                T = (attrs[o], attrs[o + 1], attrs[o + 2])
-                B = _cross(N, T)
-                sg = attrs[o + 3]
-                nm = _safe_normalize((col[0] * T[0] + col[1] * sg * B[0] + col[2] * N[0],
-                                      col[0] * T[1] + col[1] * sg * B[1] + col[2] * N[1],
-                                      col[0] * T[2] + col[1] * sg * B[2] + col[2] * N[2]))
+                nm = _tangent_normal(col, N, (attrs[o], attrs[o + 1], attrs[o + 2]), attrs[o + 3], attrs)
             else:
                 if p >= 3:                                 # Blender's convention: y, z negated
                     col = (col[0], -col[1], -col[2])
                 if p == 1 or p == 3:                       # object space: N' = M₃⁻ᵀ N (object_normal_transform)
-                    o = P.A_OBJN
-                    col = (attrs[o] * col[0] + attrs[o + 1] * col[1] + attrs[o + 2] * col[2],
-                           attrs[o + 3] * col[0] + attrs[o + 4] * col[1] + attrs[o + 5] * col[2],
-                           attrs[o + 6] * col[0] + attrs[o + 7] * col[1] + attrs[o + 8] * col[2])
+                    col = _mat3(attrs, P.A_OBJN, col)
                 nm = _safe_normalize(col)
             st = regs[a]
             if st != 1.0:
