@@ -121,6 +121,7 @@ def test_nodes_match_cycles(node_rows, row):
         ok_px = float((t < T_CRIT).all(axis=1).mean())
         line = (f"{name}: ours {np.round(mo, 4).tolist()} Cycles {np.round(mc, 4).tolist()} "
                 f"se {np.round(se / mc, 4).tolist()} pixels within t: {ok_px:.3f}")
+        print(line)
         if not (np.all(se < 0.003 * mc) and np.all(rel < 0.01) and ok_px >= 0.99):
             fails.append(line)
     assert not fails, "\n".join(fails)

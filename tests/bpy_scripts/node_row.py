@@ -204,7 +204,8 @@ def vertex_colour_group():
 
 def normal_map_metal_rough():
     """Normal Map (tangent space, MikkTSpace) and glTF metallic/roughness (Separate Color of an
-    image into Metallic and Roughness)."""
+    image into Metallic and Roughness), on a plane scaled non-uniformly and mirrored (object scale
+    (−1, 1.6, 0.5): Cycles combines the map in object space, then turns it by the normal matrix)."""
     m, nt, b = _new("normal_map_metal_rough")
     nm_img = _image("nrm", 4, 4, 7, normal=True)
     t = _tex(nt, nm_img, "Linear", "REPEAT")
@@ -218,7 +219,7 @@ def normal_map_metal_rough():
     nt.links.new(sep.outputs["Blue"], b.inputs["Metallic"])
     nt.links.new(sep.outputs["Green"], b.inputs["Roughness"])
     b.inputs["Base Color"].default_value = (0.8, 0.5, 0.3, 1)
-    return m
+    return m, lambda ob: setattr(ob, "scale", (-1.0, 1.6, 0.5))
 
 
 def normal_map_object():
