@@ -15,6 +15,12 @@ limits (transparent bounces 8, volume 0), fixed seed (not animated), 2 threads, 
 sequencer. The image is written as a 32-bit linear EXR (the view transform does not apply to it)
 and read back with OpenImageIO: row 0 is the top of the image.
 
+A job may also give `pattern` (Cycles' sampling pattern, e.g. "TABULATED_SOBOL": Owen-scrambled
+Sobol, whose seeds are independent; the default AUTOMATIC is the blue-noise pattern, which
+correlates neighbouring pixels' samples) and `border` (x0, y0, x1, y1) in pixels, row 0 at the
+top: only that region is rendered (render.use_border, cropped), an (y1 − y0, x1 − x0) image whose
+pixels are those of the full frame at the same seed and samples (measured: bit-identical).
+
 Results are cached on disk keyed by a SHA-256 of (the .blend file's bytes, every parameter, the
 bpy version, CACHE_VERSION), under cache_dir (default: <repo>/.cache/cycles, gitignored). Each
 cached image has a JSON sidecar with the parameters and the measured render time (seconds of
@@ -95,6 +101,10 @@ def render_cycles_batch(jobs, cache_dir=None, timeout=3600, python=None) -> list
                       "seed": int(seed), "max_bounces": int(j.get("max_bounces", 8)),
                       "diffuse": int(j.get("diffuse", 4)), "glossy": int(j.get("glossy", 4)),
                       "transmission": int(j.get("transmission", 8)), "threads": THREADS}
+            if j.get("pattern"):                 # only when given: the other keys stay as they were
+                params["pattern"] = str(j["pattern"])
+            if j.get("border") is not None:
+                params["border"] = [int(b) for b in j["border"]]
             h = hashlib.sha256(blend_bytes)
             h.update(json.dumps({"params": params, "bpy": bpy_version, "v": CACHE_VERSION}, sort_keys=True).encode())
             key = h.hexdigest()[:32]
@@ -130,8 +140,9 @@ def render_cycles_batch(jobs, cache_dir=None, timeout=3600, python=None) -> list
             with open(it["meta"]) as f:
                 record = json.load(f)
             image = _read_exr(it["exr"])
-            if image.shape[:2] != (int(j["height"]), int(j["width"])):
-                raise RuntimeError(f"{it['exr']}: expected {j['width']}×{j['height']}, "
+            x0, y0, x1, y1 = j.get("border") or (0, 0, int(j["width"]), int(j["height"]))
+            if image.shape[:2] != (y1 - y0, x1 - x0):
+                raise RuntimeError(f"{it['exr']}: expected {x1 - x0}×{y1 - y0}, "
                                    f"got {image.shape[1]}×{image.shape[0]}")
             res.append((image, {"render_seconds": float(record["render_seconds"]), "cached": it["cached"],
                                 "path": it["exr"], "key": it["key"]}))
@@ -183,6 +194,14 @@ def _configure(scene, job) -> None:
     c.transmission_bounces = job["transmission"]
     c.transparent_max_bounces = 8
     c.volume_bounces = 0
+    if job.get("pattern"):
+        c.sampling_pattern = job["pattern"]
+    if job.get("border") is not None:
+        x0, y0, x1, y1 = job["border"]
+        W, H = job["width"], job["height"]
+        r.use_border, r.use_crop_to_border = True, True
+        r.border_min_x, r.border_max_x = x0 / W, x1 / W
+        r.border_min_y, r.border_max_y = (H - y1) / H, (H - y0) / H      # Blender's y runs upward
     img = r.image_settings
     img.file_format = "OPEN_EXR"
     img.color_depth = "32"

@@ -1,5 +1,5 @@
 """Shader nodes evaluated per hit (gistyle_addon/export/shader_graph.py -> native/shading) against
-Cycles, the real files of ../shared/realworld, and bad input.
+Cycles, and bad input (the real files of ../shared/realworld: tests/test_realworld.py).
 
 Rows of textured planes (tests/bpy_scripts/node_row.py: one node setup per plane, its docstring
 names the nodes) are rendered by Cycles (tests/cycles_ref.py) and by PT after
@@ -27,9 +27,6 @@ from tests.export_batch import export_files
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.dirname(HERE)
-# Third-party files with their own licences, kept beside the checkout (../shared/realworld, or
-# $GISTYLE_REALWORLD), not in it.
-REALWORLD = os.environ.get("GISTYLE_REALWORLD") or os.path.join(os.path.dirname(REPO), "shared", "realworld")
 REPS, SPP, PX = 6, 32, 32
 T_CRIT = 6.869            # Student t, 5 df, two-sided p = 0.001
 # The transparency row's planes are darker, half in shadow or half held out (a larger relative
@@ -125,124 +122,6 @@ def test_nodes_match_cycles(node_rows, row):
         if not (np.all(se < 0.003 * mc) and np.all(rel < 0.01) and ok_px >= 0.99):
             fails.append(line)
     assert not fails, "\n".join(fails)
-
-
-# file: (width, height, seeds, spp per seed) for each renderer. The files' cameras are 16:9.
-# damaged_helmet's visor reflects its 1000 W point light as a highlight far smaller than a pixel:
-# a few samples per pixel land on it, and its channel means need 4 seeds × 256 spp at 96 × 96 for
-# their standard error to fall below 1 % (at 64 × 36 it is 2.9 %); Cycles' block noise there
-# needs more seeds: RW_CYCLES_SEEDS.
-RW_FILES = {"damaged_helmet": (96, 96, 4, 256), "node_groups": (48, 27, 2, 64), "collection_instances": (48, 27, 2, 64),
-            "gn_nested_instances": (48, 27, 2, 64), "19_sheen": (48, 27, 2, 64),
-            "10_custom_normals_with_modifier": (48, 27, 2, 64)}
-# Cycles' seeds where they differ from ours (made once, then cached). damaged_helmet keeps 4: its
-# 48-seed measurement (Cycles' highlight block is heavy-tailed, docs/shader-nodes.md) cost ~44 Cycles
-# renders on every fresh clone for a file that stays an expected failure either way.
-RW_CYCLES_SEEDS = {}
-RW_KNOWN = {
-    # Measured; docs/shader-nodes.md, "The real files".
-    "damaged_helmet": "its visor highlight block (8, 16): Cycles' estimate there is heavy-tailed (48 seeds × 256 "
-                      "spp: 5.82, 2 × 4096 spp: 6.11, ours 5.98; Cycles' seeds 0-3 average 5.40), so 4 + 4 seeds "
-                      "cannot decide it",
-    "19_sheen": "its Sheen BSDF nodes (Ashikhmin) render as Microfiber, their textured Color and Roughness as "
-                "constants (the exporter says so)"}
-
-
-def _blocks(x):
-    """(..., H, W, 3) -> (..., H/4, W/4, 3) the means of 4 × 4-pixel blocks."""
-    H, W = x.shape[-3:-1]
-    x = x[..., :H // 4 * 4, :W // 4 * 4, :]
-    return x.reshape(x.shape[:-3] + (H // 4, 4, W // 4, 4, 3)).mean(axis=(-4, -2))
-
-
-def block_errors(ours, cyc):
-    """ours, cyc: (R_A, H, W, 3), (R_B, H, W, 3) seed replicates. Returns (raw, systematic, noise): the relative
-    RMSE of the 4 × 4 block means of the seed-averaged images; the same with the noise removed,
-    √(max(0, mean_b[(Ā_b − B̄_b)² − s²_A,b / R − s²_B,b / R])) / mean(B̄) (s² the seeds' variance
-    of each block and channel: E[(Ā − B̄)²] = (the systematic difference)² + Var Ā + Var B̄, so
-    this estimates the systematic part without bias); and the noise part √(mean_b[s²_A/R + s²_B/R]) / mean(B̄)."""
-    A, B = _blocks(ours), _blocks(cyc)
-    mu = B.mean()
-    d2 = (A.mean(axis=0) - B.mean(axis=0)) ** 2
-    v = A.var(axis=0, ddof=1) / len(A) + B.var(axis=0, ddof=1) / len(B)
-    return (float(np.sqrt(d2.mean()) / mu), float(np.sqrt(max(0.0, (d2 - v).mean())) / mu),
-            float(np.sqrt(v.mean()) / mu))
-
-
-# The files that come as published, without a camera and a light (../shared/realworld/README.md).
-RW_UNFRAMED = {"19_sheen", "10_custom_normals_with_modifier"}
-
-
-def _realworld_blend(name, tmp_path):
-    """The file of ../shared/realworld; for RW_UNFRAMED a copy with a camera and a sun added
-    (tests/bpy_scripts/frame_scene.py), kept in .cache/realworld by the bytes of both (so that
-    Cycles' renders of it stay cached)."""
-    import hashlib
-    src = os.path.join(REALWORLD, f"{name}.blend")
-    if not os.path.exists(src):
-        pytest.skip("the real-world files are not beside this checkout: " + src)
-    if name not in RW_UNFRAMED:
-        return src
-    script = os.path.join(HERE, "bpy_scripts", "frame_scene.py")
-    h = hashlib.sha256()
-    for p in (src, script):
-        with open(p, "rb") as fh:
-            h.update(fh.read())
-    out = os.path.join(REPO, ".cache", "realworld", f"{name}_{h.hexdigest()[:16]}.blend")
-    if not os.path.exists(out):
-        os.makedirs(os.path.dirname(out), exist_ok=True)
-        tmp = str(tmp_path / "framed.blend")
-        subprocess.run([sys.executable, script, src, tmp], check=True, capture_output=True, timeout=600)
-        os.replace(tmp, out)
-    return out
-
-
-@pytest.fixture(scope="module")
-def realworld(request, tmp_path_factory):
-    """{file: (ours, Cycles)} for the selected files of RW_FILES that are beside this checkout: one
-    export process per image size (to_file --width --height), one Cycles process for all."""
-    tmp = tmp_path_factory.mktemp("realworld")
-    blends = {}
-    for name in _selected(request, "test_realworld_matches_cycles", "name"):
-        try:
-            blends[name] = _realworld_blend(name, tmp)
-        except pytest.skip.Exception:
-            pass
-    npz = {name: str(tmp / f"{name}.npz") for name in blends}
-    for W, H in sorted({RW_FILES[name][:2] for name in blends}):
-        export_files([(blends[n], npz[n]) for n in blends if RW_FILES[n][:2] == (W, H)], "--width", str(W),
-                     "--height", str(H), timeout=900)
-    return _ours_and_cycles({name: (blends[name], npz[name], *RW_FILES[name][:2], RW_FILES[name][3],
-                                    range(RW_FILES[name][2]), range(RW_CYCLES_SEEDS.get(name, RW_FILES[name][2])))
-                             for name in blends})
-
-
-@pytest.mark.parametrize("name", sorted(RW_FILES))
-def test_realworld_matches_cycles(realworld, tmp_path, name):
-    """RW_FILES[name]'s size, seeds (0, 1, ...) and spp for each renderer (RW_CYCLES_SEEDS: more
-    seeds of Cycles), box filter, bounces 8/4/4/8: channel means within 2 % (the standard error of the difference, from the seeds,
-    below 1 %: a fixed-seed test that noise alone fails about once in 20 when the means agree);
-    the relative RMSE of 4 × 4 block means at most 0.1 once the seeds' noise is removed
-    (block_errors: the systematic part), where the noise part is below 0.1 (else the test cannot
-    decide: it fails). RW_KNOWN: the files that do not match yet (expected failures, and why)."""
-    if name not in realworld:
-        _realworld_blend(name, tmp_path)            # skips, saying which file is not there
-    ours, cyc = realworld[name]
-    mo, mc = ours.mean(axis=(0, 1, 2)), cyc.mean(axis=(0, 1, 2))
-    se = np.sqrt(ours.mean(axis=(1, 2)).var(axis=0, ddof=1) / len(ours)
-                 + cyc.mean(axis=(1, 2)).var(axis=0, ddof=1) / len(cyc))
-    raw, sys_err, noise = block_errors(ours, cyc)
-    report = (f"{name}: ours {np.round(mo, 5).tolist()} Cycles {np.round(mc, 5).tolist()} se {np.round(se / mc, 4)}; "
-              f"block rRMSE {raw:.3f}, systematic {sys_err:.3f}, noise {noise:.3f}")
-    print(report)
-    assert np.all(se < 0.01 * mc), "too noisy to decide: " + report
-    ok = np.all(np.abs(mo - mc) < 0.02 * mc) and noise < 0.1 and sys_err <= 0.1
-    if name in RW_KNOWN and not ok:
-        # Decided per run: once it is within, it passes.
-        pytest.xfail("known failure, real-world file: " + f"{name}: {RW_KNOWN[name]}; " + report)
-    assert np.all(np.abs(mo - mc) < 0.02 * mc), report
-    assert noise < 0.1, "too noisy to decide: " + report
-    assert sys_err <= 0.1, report
 
 
 # -- bad input -----------------------------------------------------------------------------------------
