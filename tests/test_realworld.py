@@ -20,7 +20,7 @@ import sys
 import numpy as np
 import pytest
 
-from native import Scene, Settings, render
+from native import Scene, render
 from native.image_io import luminance
 from tests.cycles_ref import render_cycles_batch
 from tests.export_batch import export_files
@@ -226,3 +226,37 @@ def test_realworld_matches_cycles(realworld, tmp_path, name):
     assert np.all(np.abs(mo - mc) < 0.02 * mc), report
     assert noise < 0.1, "too noisy to decide: " + report
     assert sys_err <= 0.1, report
+
+
+# Measured, not diagnosed (docs/shader-nodes.md, "The real files"): files whose ACP differs from PT's
+# luminance (an expected failure of that assertion alone).
+ACP_KNOWN = {"damaged_helmet": "ACP differs from PT's luminance at 87 of its 27 648 values (max 1.03, 2 spp, "
+                               "seed 3, box filter; 2e-4 with Blackman-Harris)"}
+
+
+@pytest.mark.parametrize("name", sorted(RW_FILES))
+def test_acp_ftv_on_realworld_textures(realworld, tmp_path, name):
+    """Every object of the file a remapping object with a white ramp and w_min 0, so its textured
+    materials (per-hit programs) are on remapping objects: ACP is then the luminance of PT on the
+    same seed 3 (the same paths, 2 spp); FTV (2 seeds, 4 rays per pixel, 2 × 4000 photons) renders
+    finite, not black. FTV's mean is printed beside PT's luminance, not asserted: at these photon
+    counts its density estimate is biased (10_custom_normals_with_modifier: −5.6 %, −3.5 % at
+    16 × 100 000 photons; docs/shader-nodes.md)."""
+    ours, *_, npz = _file(realworld, name, tmp_path)
+    s = Scene.load(npz)
+    textured = s.shading is not None and s.shading.any_varying()
+    for ob in s.objects:
+        ob.remap = dataclasses.replace(ob.remap, enabled=True, ramp=np.ones((2, 3), np.float32), w_min=0.0)
+    st = settings(2, 3)                             # PT, box filter, the bounces of the comparison
+    ftv = np.array([render(s, dataclasses.replace(st, method="FTV", seed=10 + 7 * r, ftv_rays_per_pixel=4,
+                                                  ftv_photons=4000, ftv_iterations=2)).rgb for r in range(2)])
+    y = np.mean([luminance(im).mean() for im in ours])
+    print(f"{name} (textured: {textured}): FTV {ftv.mean():.5f}, PT luminance {y:.5f}")
+    assert np.isfinite(ftv).all() and ftv.mean() > 0.2 * y
+    pt = render(s, dataclasses.replace(st, method="PT")).rgb
+    acp = render(s, dataclasses.replace(st, method="ACP")).rgb
+    bad = ~np.isclose(acp, np.repeat(luminance(pt)[..., None], 3, axis=2), rtol=1e-4, atol=1e-5)
+    if bad.any() and name in ACP_KNOWN:
+        pytest.xfail(f"known failure, {name}: {ACP_KNOWN[name]}; now {bad.sum()} values, "
+                     f"max {np.abs(acp - luminance(pt)[..., None]).max():.3g}")
+    assert not bad.any(), f"{bad.sum()} values differ, max {np.abs(acp - luminance(pt)[..., None]).max():.3g}"
