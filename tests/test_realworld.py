@@ -40,10 +40,12 @@ RW_FILES = {"damaged_helmet": (96, 96, 4, 256), "node_groups": (48, 27, 2, 64), 
 RW_PATTERN = "TABULATED_SOBOL"
 # Where the noise part of block_errors is above REFINE_NOISE, the blocks of largest seed variance
 # (ours and Cycles' summed; at most REFINE_BLOCKS) are rendered again alone by both renderers at
-# REFINE_SPP × the samples, the same seeds, and replace the frames' blocks (Cycles: a border render,
-# the frame's own pixels; ours: the camera zoomed onto the block, _crop): damaged_helmet's sub-pixel
-# highlights cost a few seconds there instead of ≈ 16 × the frame.
-REFINE_NOISE, REFINE_BLOCKS, REFINE_SPP = 0.05, 8, 16
+# REFINE_SPP × the samples (ours REFINE_SPP_OURS ×: its variance per sample there is ≈ 1/10 of
+# Cycles'), the same seeds, and replace the frames' blocks (Cycles: a border render, the frame's own
+# pixels; ours: the camera zoomed onto the block, _crop): damaged_helmet's sub-pixel highlights
+# cost a few seconds there instead of ≈ 16 × the frame (at 4 × 128 spp its image mean's standard
+# error is 1.5 %: the frames stay at 256).
+REFINE_NOISE, REFINE_BLOCKS, REFINE_SPP, REFINE_SPP_OURS = 0.05, 8, 16, 8
 RW_KNOWN = {
     # Measured; docs/shader-nodes.md, "The real files".
     "19_sheen": "its Sheen BSDF nodes (Ashikhmin) render as Microfiber, their textured Color and Roughness as "
@@ -93,8 +95,8 @@ def refine_blocks(a, b):
     return out
 
 
-def _crop(scene, x0, y0, n=4):
-    """scene with an n × n image of the pixels x0 .. x0 + n, y0 .. y0 + n (row 0 at the top) of its
+def _crop(scene, x0, y0, n=4, m=4):
+    """scene with an m × m image of the pixels x0 .. x0 + n, y0 .. y0 + n (row 0 at the top) of its
     frame: the lens × W/n (ortho scale / (W/n)) and the shift moved onto them (native/camera.py's
     frame, horizontally fitted; checked against it to 1e−15). None where the frame is fitted
     vertically or the pixels are not square."""
@@ -106,7 +108,7 @@ def _crop(scene, x0, y0, n=4):
                             shift_y=(H - y0 - n) / n - H / (2 * n) + cam.shift_y * k + 0.5)
     c = dataclasses.replace(c, lens=cam.lens * k) if cam.type == "PERSP" else \
         dataclasses.replace(c, ortho_scale=cam.ortho_scale / k)
-    return dataclasses.replace(scene, camera=c, width=n, height=n)
+    return dataclasses.replace(scene, camera=c, width=m, height=m)
 
 
 def _realworld_blend(name, tmp_path):
@@ -184,10 +186,13 @@ def realworld(request, tmp_path_factory):
                 for n in blends}
         cyc = cyc.result()
         stats = {n: (block_stats(ours[n]), block_stats(cyc[n])) for n in blends}
-        crops = {n: {rc: _crop(scenes[n], 4 * rc[1], 4 * rc[0]) for rc in refine_blocks(*stats[n])} for n in blends}
+        # 16 × 16 pixels per block, 1/16 of the samples each: the same samples, twice as fast as
+        # 4 × 4 (the kernels batch by pixel)
+        crops = {n: {rc: _crop(scenes[n], 4 * rc[1], 4 * rc[0], 4, 16) for rc in refine_blocks(*stats[n])}
+                 for n in blends}
         blocks = {n: [rc for rc, sc in crops[n].items() if sc is not None] for n in blends}
         cref = pool.submit(_cycles, blends, blocks)
-        oref = {n: {rc: np.stack([render(crops[n][rc], settings(RW_FILES[n][3] * REFINE_SPP, r)).rgb
+        oref = {n: {rc: np.stack([render(crops[n][rc], settings(RW_FILES[n][3] * REFINE_SPP_OURS // 16, r)).rgb
                                   .astype(np.float64).mean(axis=(0, 1)) for r in seeds(n)]) for rc in blocks[n]}
                 for n in blends}
         cref = cref.result()
