@@ -262,6 +262,6 @@ def test_acp_ftv_on_realworld_textures(realworld, tmp_path, name):
     acp = render(s, dataclasses.replace(st, method="ACP")).rgb
     bad = ~np.isclose(acp, np.repeat(luminance(pt)[..., None], 3, axis=2), rtol=1e-4, atol=1e-5)
     if bad.any() and name in ACP_KNOWN:
-        pytest.xfail(f"known failure, {name}: {ACP_KNOWN[name]}; now {bad.sum()} values, "
+        pytest.xfail("known failure, real-world file: " + f"{name}: {ACP_KNOWN[name]}; now {bad.sum()} values, "
                      f"max {np.abs(acp - luminance(pt)[..., None]).max():.3g}")
     assert not bad.any(), f"{bad.sum()} values differ, max {np.abs(acp - luminance(pt)[..., None]).max():.3g}"
