@@ -12,6 +12,7 @@ exceed it).
 """
 import concurrent.futures
 import dataclasses
+import hashlib
 import json
 import math
 import os
@@ -81,20 +82,46 @@ def _ours_and_cycles(jobs):
             for name, cyc in zip(jobs, cycles)}
 
 
+NODE_ROW = os.path.join(HERE, "bpy_scripts", "node_row.py")
+
+
+def _spec(row):
+    return {"world": [0.4, 0.4, 0.4], "sun": 3.0, "planes": ROWS[row]}
+
+
+def _row_blend(row):
+    """The row's .blend, kept in .cache/node_rows by the bytes of node_row.py, the row's spec and
+    the bpy version (Blender writes other bytes at every save: a row written anew each run missed
+    Cycles' cache every run)."""
+    from importlib.metadata import version
+    h = hashlib.sha256()
+    with open(NODE_ROW, "rb") as fh:
+        h.update(fh.read())
+    h.update(json.dumps([_spec(row), version("bpy")]).encode())
+    return os.path.join(REPO, ".cache", "node_rows", f"{row}_{h.hexdigest()[:16]}", f"{row}.blend")
+
+
 @pytest.fixture(scope="module")
 def node_rows(request, tmp_path_factory):
     """{row: (ours, Cycles, the exporter's messages)} for the selected rows of ROWS: one bpy process
-    writes every row's .blend (tests/bpy_scripts/node_row.py), one exports them all, one renders them
-    with Cycles (REPS seeds each)."""
+    writes every row's .blend not yet in the cache (_row_blend; tests/bpy_scripts/node_row.py),
+    one exports them all, one renders them with Cycles (REPS seeds each; cached)."""
     rows = _selected(request, "test_nodes_match_cycles", "row")
     tmp = tmp_path_factory.mktemp("rows")
-    blends = {row: str(tmp / f"{row}.blend") for row in rows}
-    spec = lambda row: {"world": [0.4, 0.4, 0.4], "sun": 3.0, "planes": ROWS[row]}  # noqa: E731
-    subprocess.run([sys.executable, os.path.join(HERE, "bpy_scripts", "node_row.py")]
-                   + [a for row in rows for a in (blends[row], json.dumps(spec(row)))],
-                   check=True, capture_output=True, timeout=600)
-    log = export_files([(blends[row], blends[row][:-6] + ".npz") for row in rows])
-    renders = _ours_and_cycles({row: (blends[row], blends[row][:-6] + ".npz", PX * len(ROWS[row]), PX,
+    blends = {row: _row_blend(row) for row in rows}
+    todo = [row for row in rows if not os.path.exists(blends[row])]
+    made = {row: str(tmp / row / f"{row}.blend") for row in todo}
+    for row in todo:
+        os.makedirs(os.path.dirname(made[row]))
+    if todo:
+        subprocess.run([sys.executable, NODE_ROW] + [a for row in todo for a in (made[row], json.dumps(_spec(row)))],
+                       check=True, capture_output=True, timeout=600)
+    for row in todo:                      # the folder holds the row's image-sequence files too
+        os.makedirs(os.path.dirname(os.path.dirname(blends[row])), exist_ok=True)
+        os.replace(os.path.dirname(made[row]), os.path.dirname(blends[row]))
+    npz = {row: str(tmp / f"{row}.npz") for row in rows}
+    log = export_files([(blends[row], npz[row]) for row in rows])
+    renders = _ours_and_cycles({row: (blends[row], npz[row], PX * len(ROWS[row]), PX,
                                       ROW_SPP.get(row, SPP), range(REPS), range(REPS)) for row in rows})
     return {row: renders[row] + (log,) for row in rows}
 
