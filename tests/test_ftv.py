@@ -567,7 +567,7 @@ def test_kernel_drivers_equal_the_reference_loops(monkeypatch, emitting):
     ctx = path.Context(s, Settings(samples=2, seed=3))
     pixel = np.repeat(np.arange(16 * 16), 2)
     index = np.tile(np.arange(2), 16 * 16).astype(np.uint32)
-    ca, _ = comparisons_ftv.estimate_cel(ctx, pixel, index)
+    ca = comparisons_ftv.estimate_cel(ctx, pixel, index)[0]
     cb, _ = ref.estimate_cel(ctx, pixel, index)
     np.testing.assert_allclose(ca, cb, rtol=1e-9, atol=1e-12)
 
