@@ -73,6 +73,8 @@ class Reporter:
     trace, gather slices of ~0.05 s). The image is the same;
     keep_stopped: False when the caller discards a stopped render (the session restarts): a
     stopped render may then skip making its image (FTV's final accumulation), which is black.
+    Without a callback nobody sees the images of the passes (`previews` False): a method then
+    makes only its final one.
     """
 
     def __init__(self, callback=None):
@@ -80,6 +82,7 @@ class Reporter:
         self.preview_seconds = float(getattr(callback, "preview_seconds", PREVIEW_SECONDS))
         self.interactive = bool(getattr(callback, "interactive", False))
         self.keep_stopped = bool(getattr(callback, "keep_stopped", True))
+        self.previews = callback is not None
         self.t0 = time.perf_counter()
         self.stop_requested = False
 

@@ -57,6 +57,32 @@ def sphere_on_floor(remap=False, ramp=None, albedo=0.8, res=32, floor_glossy=0.0
     return s
 
 
+def veiled_quad(C):
+    """A grey quad (ρ = 0.6, remapping, white linear ramp on [0, 1]) under a sun at 30°, seen and
+    lit through a pure Transparent BSDF of colour C (a quad above it, Alpha 0: every ray passes,
+    deterministically). Returns the scene and PT's exact image C² ρ/π S cos θ (camera and shadow
+    rays each take C, Cycles' transparent closure weight) (8, 8, 3)."""
+    from gistyle_addon.export.shader_graph import SLOT_DEFAULTS
+    from native.shading import builder, hit as H, program as P
+    s = Scene(width=8, height=8)
+    q = s.add_object("Quad", Remap(enabled=True, ramp=np.ones((2, 3), np.float32), lookup="LINEAR", y_min=0.0,
+                                   y_max=1.0, w_min=0.0))
+    m = s.add_material(Material("Grey", diffuse=(0.6,) * 3))
+    s.add_mesh(*shapes.quad((0, 0, 0), (4, 0, 0), (0, 4, 0)), m, q)
+    veil = s.add_object("Veil")
+    mv = s.add_material(Material("Veil", diffuse=(0.0,) * 3))
+    s.add_mesh(*shapes.quad((0, 0, 1), (6, 0, 0), (0, 6, 0)), mv, veil)
+    b = builder.Builder()
+    prog = b.finish({P.O_ALPHA: b.const(0.0), P.O_TRANSP: b.const(tuple(C))}, SLOT_DEFAULTS)
+    s.shading = H.ShadingData([None, prog], [None, "TRANSPARENT"])
+    sun = np.eye(4)
+    th = np.radians(30.0)
+    sun[:3, :3] = [[1, 0, 0], [0, np.cos(th), -np.sin(th)], [0, np.sin(th), np.cos(th)]]
+    s.lights.append(Light(type="SUN", color=(2.0, 2.0, 2.0), matrix=sun, name="Sun"))
+    s.camera = Camera(matrix=shapes.look_at((0, 0, 3), (0, 0, 0), up=(0, 1, 0)), lens=50.0)
+    return s, np.broadcast_to(np.asarray(C) ** 2 * 0.6 / np.pi * 2.0 * np.cos(th), (8, 8, 3))
+
+
 def per_sample(scene, settings: Settings, pixels, spp, estimate=None):
     """One-sample estimates (spp, P, 3) for the given flat pixel ids, straight from the kernel."""
     scene = _validated(scene)

@@ -8,7 +8,7 @@ from native import Remap, Settings, render
 from native.image_io import luminance
 from native.remap import RemapTable, ramp_lookup
 from native.scene import Object
-from tests.scenes import sphere_on_floor
+from tests.scenes import sphere_on_floor, veiled_quad
 
 HUE = [[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]]          # blue → green → red, as Fig. 3
 
@@ -198,6 +198,27 @@ def test_stack_form_equals_the_record_sweep(remap, limits):
             levels = max(levels, int(ctx._stack[3][:n].max()))
             np.testing.assert_allclose(fused, ref, rtol=1e-10, atol=1e-12)
         assert levels >= 2                      # some path converted at two or more vertices
+    finally:
+        ctx.close()
+
+
+def test_transparent_tint_reaches_the_levels_and_the_record():
+    """A remapping quad (white ramp) seen and lit through a pure Transparent BSDF of colour C
+    (tests/scenes.veiled_quad; PT is exactly C² ρ/π S cos θ): the converted value at the quad is
+    its luminance y = Y(C ρ/π S cos θ), and the camera ray takes C on its way, so ACP is C · y,
+    exactly, in its stacks (the level's throughput takes the tint as PT's β does) and in the
+    backward sweep of the record (the pass-through vertex's W_k = C)."""
+    from native.integrators import path
+    C = np.array([0.9, 0.5, 0.2])
+    s, expect = veiled_quad(C)
+    want = C * luminance(expect / C)[..., None]
+    np.testing.assert_allclose(render(s, Settings(method="ACP", samples=4, filter_type="BOX")).rgb, want, rtol=1e-5)
+    ctx = path.Context(s, Settings(samples=1, filter_type="BOX").validated())
+    try:
+        n = s.width * s.height
+        rec = path.trace(ctx, np.arange(n), np.zeros(n, np.uint32))
+        np.testing.assert_allclose(rec.sweep(ctx.remap), want.reshape(-1, 3), rtol=1e-5)
+        np.testing.assert_allclose(rec.sweep(), expect.reshape(-1, 3), rtol=1e-5)     # PT's sum too
     finally:
         ctx.close()
 

@@ -17,7 +17,7 @@ import pytest
 from native import Camera, Light, Material, Object, Remap, Scene, Settings, render, shapes
 from native.image_io import luminance
 from native.integrators import ftv
-from tests.scenes import per_sample
+from tests.scenes import per_sample, veiled_quad
 
 # -- scenes ---------------------------------------------------------------------------------------
 
@@ -360,25 +360,8 @@ def test_transparent_tint_in_camera_and_shadow_rays():
     exactly, in PT; in FTV (white ramp: the quad shows the luminance y of its radiance) C y,
     exactly, with next-event estimation: its own shadow rays pass transparent surfaces as PT's
     do, and photons that crossed the veil still carry direct light (not recorded)."""
-    from gistyle_addon.export.shader_graph import SLOT_DEFAULTS
-    from native.shading import builder, hit as H, program as P
-    s = Scene(width=8, height=8)
-    q = s.add_object("Quad", _remap(WHITE, "LINEAR", 0.0, 1.0, 0.0))
-    m = s.add_material(Material("Grey", diffuse=(0.6,) * 3))
-    s.add_mesh(*shapes.quad((0, 0, 0), (4, 0, 0), (0, 4, 0)), m, q)
-    veil = s.add_object("Veil")
-    mv = s.add_material(Material("Veil", diffuse=(0.0,) * 3))
-    s.add_mesh(*shapes.quad((0, 0, 1), (6, 0, 0), (0, 6, 0)), mv, veil)
     C = np.array([0.9, 0.5, 0.2])
-    b = builder.Builder()
-    prog = b.finish({P.O_ALPHA: b.const(0.0), P.O_TRANSP: b.const(tuple(C))}, SLOT_DEFAULTS)
-    s.shading = H.ShadingData([None, prog], [None, "TRANSPARENT"])
-    sun = np.eye(4)
-    th = np.radians(30.0)
-    sun[:3, :3] = [[1, 0, 0], [0, np.cos(th), -np.sin(th)], [0, np.sin(th), np.cos(th)]]
-    s.lights.append(Light(type="SUN", color=(2.0, 2.0, 2.0), matrix=sun, name="Sun"))
-    s.camera = Camera(matrix=shapes.look_at((0, 0, 3), (0, 0, 0), up=(0, 1, 0)), lens=50.0)
-    expect = np.broadcast_to(C * C * 0.6 / np.pi * 2.0 * np.cos(th), (8, 8, 3))
+    s, expect = veiled_quad(C)
     pt = render(s, Settings(method="PT", samples=4, filter_type="BOX")).image[..., :3]
     np.testing.assert_allclose(pt, expect, rtol=1e-5)
     nee = render(s, ftv_settings(ftv_direct_samples=1, ftv_photons=2000, ftv_iterations=2)).image[..., :3]

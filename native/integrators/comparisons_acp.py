@@ -57,20 +57,13 @@ def estimate_a2(ctx, pixel, index):
 
 
 def estimate_a3(ctx, pixel, index):
-    rho = _object_diffuse(ctx)
-
-    def scale(R, obj, ex):
-        # t(u) / ρ per channel at the vertices on remapping objects, u = max(n·ωi, 0).
-        u = np.maximum(np.einsum("ij,ij->i", ex["n"][R], ex["wi"][R]), 0.0)
-        t = ctx.remap.texture(u, obj)
-        r = rho[obj]
-        return np.divide(t, r, out=np.zeros_like(t), where=r > 1e-6)
-    return _per_path(ctx, pixel, index, extras=("n", "wi"), scale=scale).L, {}
+    # t(u) / ρ per channel at the vertices on remapping objects, u = max(n·ωi, 0) (PathSink's rho).
+    return _per_path(ctx, pixel, index, extras=("n", "wi"), rho=_object_diffuse(ctx)).L, {}
 
 
-def _per_path(ctx, pixel, index, extras=(), scale=None, ids=()):
+def _per_path(ctx, pixel, index, extras=(), rho=None, ids=()):
     pixel, index = path._paths(pixel, index)
-    sink = driver.PathSink(ctx, len(pixel), extras, scale, ids)
+    sink = driver.PathSink(ctx, len(pixel), extras, rho, ids)
     driver.drive(ctx, driver.camera_wavefront(ctx, pixel, index), sink)
     return sink
 

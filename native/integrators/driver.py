@@ -16,10 +16,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..kernels import acp_stack as acp_kernels
 from ..kernels import camera as camera_kernels
 from ..kernels import path as path_kernels
 from ..kernels import per_path as per_path_kernels
-from ..kernels import remap as remap_kernels
 from ..kernels import state
 from ..kernels import wavefront as wavefront_kernels
 from ..kernels.sched import run as _run
@@ -229,62 +229,67 @@ class PathSink:
     """Per-path accumulation for methods A3, B and IMAGE (kernels/per_path.py): each bounce's
     β_k ⊙ (E_k + D_k) into a buffer, folded into L (N, 3), with
 
-    scale(k, R (M,), obj (M,), extras) -> (M, 3): a factor s_k at the vertices on remapping
-    objects (R their paths), applied to D_k and to the throughput of everything after vertex k
-    (A3: PathRecord's D_k, W_k scaled alike; the kernels' β and so Russian roulette are unchanged);
-    ids (J,): objects whose part of L is kept, Lo (J, N, 3) (the first vertex on o and everything
-    after it) and depth (J, N) float64 that vertex's index (0 where the path never reached o)."""
+    rho (O, 3): method A3's factor s_k = t(u) / ρ at the vertices on remapping objects
+    (per_path.a3_scales, from the extras n and wi), applied to D_k and to the throughput of
+    everything after vertex k (A3: PathRecord's D_k, W_k scaled alike; the kernels' β and so
+    Russian roulette are unchanged); ids (J,): objects whose part of L is kept, Lo (J, N, 3) (the
+    first vertex on o and everything after it) and depth (J, N) float64 that vertex's index (0
+    where the path never reached o)."""
 
-    def __init__(self, ctx, N, extras=(), scale=None, ids=()):
-        self.ctx, self.N, self.scale = ctx, N, scale
+    def __init__(self, ctx, N, extras=(), rho=None, ids=()):
+        self.ctx, self.N = ctx, N
         self.L = np.zeros((N, 3))
         self._C = np.zeros((N, 3))                           # this bounce's β ⊙ (E + D) per path
         self._obj = np.full(N, -1, np.int64)                 # this bounce's vertex object per path
         self.ex = {w: np.zeros((N, 3)) for w in extras}
         self.terms = terms_record(self._C, obj=self._obj, extras=self.ex, accumulate=True)
-        self._S = np.ones((N, 3)) if scale is not None else _NONE3
+        self.rho = None if rho is None else np.ascontiguousarray(rho, np.float64)
+        if self.rho is not None:
+            self._S = np.ones((N, 3))                        # Π s_j of the vertices so far, per path
+            self._s, self._on = np.empty((N, 3)), np.empty(N, np.bool_)  # this bounce's s_k per ray
+        else:
+            self._S, self._s, self._on = _NONE3, _NONE3, _NONE_BOOL
         self.ids = np.ascontiguousarray(ids, np.int64)
         J = len(self.ids)
         self._reached = np.zeros((J, N), np.bool_)
         self.depth = np.zeros((J, N))
         self.Lo = np.zeros((J, N, 3))
-        self._s = None
+        self._scaled = False
 
     def vertex(self, k):
-        self._s = None
+        self._scaled = False
         return self.terms
 
     def _scales(self, rays):
-        """(rays i on remapping objects (M,), their paths R (M,), s (M, 3)), once per bounce."""
-        if self._s is None:
-            R = rays.row
-            i = np.flatnonzero(self.ctx.remap.is_remap(self._obj[R]))
-            self._s = (i, R[i], self.scale(R[i], self._obj[R[i]], self.ex))
-        return self._s
+        """This bounce's s_k, on_k (A,) of rays `rays`, computed once per bounce."""
+        A = len(rays.row)
+        s, on = self._s[:A], self._on[:A]
+        if not self._scaled:
+            per_path_kernels.a3_scales(rays.row, self._obj, self.ex["n"], self.ex["wi"], self.ctx.remap.record,
+                                       self.rho, s, on)
+            self._scaled = True
+        return s, on
 
     def visibility(self, rows, occluded, rays, out):
-        if self.scale is not None:
-            i, _, s = self._scales(rays)
-            on = out.sh_on[i]                                 # (sh_c is unset where no light was sampled)
-            out.sh_c[i[on]] *= s[on]
+        if self.rho is not None:
+            s, on = self._scales(rays)
+            per_path_kernels.scale_rows(rows, on, s, out.sh_c)
         path_kernels.apply_visibility(rows, occluded, rays, out.sh_c, self.terms, self._C, False, _NONE_BOOL, False,
                                       _NONE3)
 
     def bounce_done(self, k, rays, out):
-        s = self._scales(rays) if self.scale is not None else None
-        per_path_kernels.fold(rays.row, k, self._C, self.L, self._obj, s is not None, self._S, self.ids,
-                              self._reached, self.depth, self.Lo)
-        if s is not None:
-            self._S[s[1]] *= s[2]
+        s, on = self._scales(rays) if self.rho is not None else (self._s, self._on)
+        per_path_kernels.fold(rays.row, k, self._C, self.L, self._obj, self.rho is not None, self._S, s, on,
+                              self.ids, self._reached, self.depth, self.Lo)
 
 
 class StackSink:
-    """radiance_acp(): ACP's per-path stacks of levels (see radiance_acp), folded by `result`."""
+    """radiance_acp(): ACP's per-path stacks of levels (kernels/acp_stack.py), folded by `result`."""
 
     def __init__(self, ctx, N):
-        # Level l of path R at row l·N + R (level-major: level 0 of all paths is one block, as PT's
-        # L); l = 0 the eye, then one per remapping vertex, and a path has at most max_bounces + 2
-        # vertices. Reused between calls: every row read is written first.
+        # The innermost level of path R at row R, level l below it at row (l + 1)·N + R; a path has
+        # at most max_bounces + 2 remapping vertices (levels above the eye's). Reused between
+        # calls: every row read is written first.
         n_lv = ctx.settings.max_bounces + 3
         buf = getattr(ctx, "_stack", None)
         if buf is None or buf[0].shape[0] < N * n_lv:
@@ -298,7 +303,7 @@ class StackSink:
         return self.terms
 
     def visibility(self, rows, occluded, rays, out):
-        path_kernels.apply_visibility_stack(rows, occluded, rays, out.sh_c, self.terms)
+        acp_kernels.apply_visibility(rows, occluded, rays, out.sh_c, self.terms)
 
     def bounce_done(self, k, rays, out):
         pass
@@ -306,7 +311,7 @@ class StackSink:
     def result(self):
         L = np.empty((self.N, 3))
         if self.N:
-            _run(remap_kernels.unwind, self.N, self.terms, self.ctx.remap.record, L)
+            _run(acp_kernels.unwind, self.N, self.terms, self.ctx.remap.record, L)
         return L
 
 

@@ -290,7 +290,7 @@ def radiance_acp(ctx: Context, pixel: np.ndarray, index: np.ndarray) -> np.ndarr
     instead of E_k, D_k, W_k of every vertex, each path keeps a stack of levels, the eye and one
     per remapping vertex it reached: the level's partial sum Σ T_k ⊙ (E_k + D_k) of the vertices
     from its own up to the next remapping vertex, T_k the throughput from the level's vertex. When
-    the paths end, kernels.remap.unwind folds the levels back, innermost first, L = P + T ⊙ L and
+    the paths end, kernels.acp_stack.unwind folds the levels back, innermost first, L = P + T ⊙ L and
     Eq. 1, 2, 5 at each level's vertex: PathRecord.sweep's conversion at every remapping vertex,
     equal up to float rounding, with PT's memory traffic (path.radiance) instead of the record's.
     Needs max_bounces ≤ STACK_MAX_BOUNCES (acp.estimate falls back to the record beyond)."""

@@ -175,5 +175,7 @@ def run(ctx, estimate, reporter, phase="Path tracing", pass_names=(), finish=Non
                               nan_count=nan_count, timings={phase: time.perf_counter() - t0})
             break
         done = b
-        reporter((p_i + 1) / len(schedule), phase, p_i + 1, len(schedule), result=result())
+        # The pass's image, for a caller that shows it (IMAGE's and B's finish costs ~4 % a pass).
+        reporter((p_i + 1) / len(schedule), phase, p_i + 1, len(schedule),
+                 result=result() if getattr(reporter, "previews", True) else None)
     return result()

@@ -81,7 +81,7 @@ def run() -> None:
         from . import driver
         for sink in (driver.FirstVertexSink(16, ("n", "light_wi"), False),
                      driver.FirstVertexSink(16, (), True),
-                     driver.PathSink(ctx, 16, ("n", "wi"), lambda R, obj, ex: np.ones((len(R), 3)), ()),
+                     driver.PathSink(ctx, 16, ("n", "wi"), np.ones((1, 3)), ()),
                      driver.PathSink(ctx, 16, (), None, np.zeros(1, np.int64))):
             driver.drive(ctx, driver.camera_wavefront(ctx, pixel, index), sink)
         from .. import film as films

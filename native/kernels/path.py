@@ -31,6 +31,7 @@ import math
 import numpy as np
 from numba import njit
 
+from . import acp_stack as AS
 from . import bsdf as B
 from . import lights as LK
 from . import sampler as S
@@ -72,25 +73,6 @@ def _add_E(E, R, beta, i, acc, e):
         E[R, 0] += e[0]
         E[R, 1] += e[1]
         E[R, 2] += e[2]
-
-
-@njit(**_J)
-def _stack_add(P, T, depth, stride, R, e):
-    """ACP's fused form: add T ⊙ e to the innermost open level of path R (row level·stride + R of
-    P, T: the level's partial sum and its throughput from the level's remapping vertex; stride = the
-    number of paths, so each level of all paths is contiguous)."""
-    top = depth[R] * stride + R
-    P[top, 0] += T[top, 0] * e[0]
-    P[top, 1] += T[top, 1] * e[1]
-    P[top, 2] += T[top, 2] * e[2]
-
-
-@njit(**_J)
-def _open_level(P, T, objs, q, ob):
-    """ACP's fused form: row q starts a level of object ob (−1: the eye's) with sum 0, throughput 1."""
-    _put3(P, q, (0.0, 0.0, 0.0))
-    _put3(T, q, (1.0, 1.0, 1.0))
-    objs[q] = ob
 
 
 @njit(**_J)
@@ -220,14 +202,11 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
 
     terms (state.Terms): want = n, wi, light_wi, kind extras wanted; accumulate: E is the
     radiance L (N, 3) += β ⊙ (E_k + D_k) and W is not written, obj_k only if given (path.radiance,
-    the comparison methods' sinks in integrators/driver.py); stack (ACP
-    fused, path.radiance_acp): per path R a stack of open levels, level 0 the eye and one more per
-    remapping vertex reached, rows level·stride + R of E = P the level's partial sum, W = T its
-    throughput from its vertex, obj its object; depth (N,) the innermost level. A vertex on a
-    remapping object opens a level; E_k, D_k go to the innermost level times its T, and W_k
-    multiplies that T; `remap.unwind` then sums and converts the levels (Eq. 5 at each).
-    Otherwise E, W, obj are the rows of a PathRecord vertex (zeros / −1 on entry).
-    Writes out (state.Bounce) per ray."""
+    the comparison methods' sinks in integrators/driver.py); stack (ACP fused, path.radiance_acp):
+    E = P, W = T, obj, depth are the per-path stacks of kernels/acp_stack.py, whose innermost
+    level is row R: E_k, D_k go to it times its T, W_k multiplies that T, and a remapping vertex
+    pushes it (acp_stack.push). Otherwise E, W, obj are the rows of a PathRecord vertex (zeros /
+    −1 on entry). Writes out (state.Bounce) per ray."""
     camera = k == 0
     o, d, beta, prev_pdf, prev_p = ray.o, ray.d, ray.beta, ray.prev_pdf, ray.prev_p
     cnt, terminal, pix, idx, act, flags = ray.cnt, ray.terminal, ray.pix, ray.idx, ray.row, ray.flags
@@ -241,9 +220,10 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
     sh_on, sh_o, sh_d, sh_t, sh_c = out.sh_on, out.sh_o, out.sh_d, out.sh_t, out.sh_c
     alive, nx_o, nx_d, nx_beta, nx_pdf, nx_p = out.alive, out.o, out.d, out.beta, out.pdf, out.p
     nx_cnt, nx_term, live, event = out.cnt, out.terminal, out.live, out.event
-    acc = want[4]
     stack = want[5]
-    write_rec = not acc and not stack          # E_k, W_k, obj_k rows of a PathRecord
+    acc = want[4] or stack                     # E gets T ⊙ e: β's (PT's sum) or the innermost level's
+    tb = Wk if stack else beta                 # that T: ACP's row R of the stack, PT's ray i
+    write_rec = not acc                        # E_k, W_k, obj_k rows of a PathRecord
     write_obj = not stack and len(objk) > 0    # obj_k: a PathRecord's, or a per-path sink's (accumulate)
     n_obj = len(remap)
     has_lights = LK._g(lt, LK.SCALARS, 3) != 0.0
@@ -268,9 +248,7 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
             event[i] = TRACED
             R = act[i]
             if stack and camera:
-                # Level 0 of the stack: the eye, throughput 1.
-                depth[R] = 0
-                _open_level(Ek, Wk, objk, R, -1)
+                AS.start(Ek, Wk, objk, depth, R)
             oi = _r3(o, i)
             di = _r3(d, i)
             # The path's bounce: vertices passed through (transparent) do not count (Cycles).
@@ -312,10 +290,7 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
                     e1 += Le[1] * w
                     e2 += Le[2] * w
             if ends:
-                if stack:
-                    _stack_add(Ek, Wk, depth, stride, R, (e0, e1, e2))
-                else:
-                    _add_E(Ek, R, beta, i, acc, (e0, e1, e2))
+                _add_E(Ek, R, tb, R if stack else i, acc, (e0, e1, e2))
                 continue
             # A surface: hit attributes, mesh emission with MIS.
             pr = prim[i]
@@ -338,6 +313,10 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
                     live[i] = True
                     alive[i] = True
                     _put3(nx_beta, i, (beta[i, 0] * tint_d[0], beta[i, 1] * tint_d[1], beta[i, 2] * tint_d[2]))
+                    if stack:                      # ACP's level throughput follows β; a record's W_k
+                        _put3(Wk, R, (Wk[R, 0] * tint_d[0], Wk[R, 1] * tint_d[1], Wk[R, 2] * tint_d[2]))
+                    elif write_rec:
+                        _put3(Wk, R, tint_d)
                     _put3(nx_o, i, offset_origin(p, ng, di))
                     _put3(nx_d, i, di)
                     nx_pdf[i] = prev_pdf[i]
@@ -360,11 +339,8 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
                 ob = tri_obj[pr]
                 if ob >= 0 and ob < n_obj and remap[ob]:
                     # A remapping vertex (§4): a new level; everything after it is converted with it.
-                    depth[R] += 1
-                    _open_level(Ek, Wk, objk, depth[R] * stride + R, ob)
-                _stack_add(Ek, Wk, depth, stride, R, (e0, e1, e2))
-            else:
-                _add_E(Ek, R, beta, i, acc, (e0, e1, e2))
+                    AS.push(Ek, Wk, objk, depth, stride, R, ob)
+            _add_E(Ek, R, tb, R if stack else i, acc, (e0, e1, e2))
             if write_obj:
                 objk[R] = tri_obj[pr]
             # A ray past a bounce limit only collects emission: the path ends here.
@@ -395,9 +371,8 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
                 if want[2]:
                     _put3(ex_lwi, R, lwi)
                 if on and stack:
-                    # D_k enters the innermost level times its throughput (apply_visibility_stack).
-                    top = depth[R] * stride + R
-                    c = (c[0] * Wk[top, 0], c[1] * Wk[top, 1], c[2] * Wk[top, 2])
+                    # D_k enters the innermost level times its throughput (acp_stack.apply_visibility).
+                    c = (c[0] * Wk[R, 0], c[1] * Wk[R, 1], c[2] * Wk[R, 2])
                 put_shadow(sh_on, sh_o, sh_d, sh_t, sh_c, i, on, c, org, lwi, tmax)
             # Past the Transparent limit the path ends at this surface, after its emission and
             # direct light (Cycles' PATH_RAY_TERMINATE_ON_NEXT_SURFACE, integrate_surface_terminate).
@@ -428,10 +403,9 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
             if write_rec:
                 _put3(Wk, R, weight)
             elif stack:
-                top = depth[R] * stride + R
-                Wk[top, 0] *= weight[0]
-                Wk[top, 1] *= weight[1]
-                Wk[top, 2] *= weight[2]
+                Wk[R, 0] *= weight[0]
+                Wk[R, 1] *= weight[1]
+                Wk[R, 2] *= weight[2]
             alive[i] = True
             _put3(nx_beta, i, (bt[0] * weight[0], bt[1] * weight[1], bt[2] * weight[2]))
             put_ray(nx_o, nx_d, nx_pdf, nx_p, i, p, cng, wi, bpdf, delta)
@@ -483,18 +457,3 @@ def apply_visibility(rows, occluded, ray, sh_c, terms, D, want_vis, ex_vis, want
             ex_direct[R, 0] = D[R, 0]
             ex_direct[R, 1] = D[R, 1]
             ex_direct[R, 2] = D[R, 2]
-
-
-@njit(cache=True, nogil=True, error_model="numpy")
-def apply_visibility_stack(rows, occluded, ray, sh_c, terms):
-    """The stack form of apply_visibility: the visible NEE contributions of rays `rows` (already
-    times the innermost level's throughput, in shade) into that level's partial sum."""
-    act, P, depth, stride = ray.row, terms.E, terms.depth, terms.stride
-    for j in range(len(rows)):
-        if not occluded[j]:
-            i = rows[j]
-            R = act[i]
-            top = depth[R] * stride + R
-            P[top, 0] += sh_c[i, 0]
-            P[top, 1] += sh_c[i, 1]
-            P[top, 2] += sh_c[i, 2]

@@ -4,7 +4,8 @@
     ramp_at(u, o, ramps)         t(u): the object's table, LINEAR or CONSTANT
     convert_y(y, o, ramps)       w · t(u(y)) with w = max(y, w_min) (Eq. 1, 5)
     convert(r, g, b, o, ramps)   the same for one one-sample estimate: non-finite -> 0, y = max(Y, 0)
-    sweep, unwind                the backward sums of ACP (PathRecord.sweep, path.radiance_acp)
+    sweep                        the backward sum of ACP over a PathRecord (PathRecord.sweep; the
+                                 per-path stacks' unwind is kernels/acp_stack.py's)
     retexture                    FTV's accumulation Σ atten · w · t(u(y)) per pixel (ftv/state.py)
     sum_blocks, compose          its block sums and the image: non-target + Σ objects, per eye path
     convert_rows, texture_rows, u_rows   the row-wise forms behind remap.RemapTable
@@ -71,33 +72,6 @@ def convert(r, g, b, o, ramps):
     if not (math.isfinite(r) and math.isfinite(g) and math.isfinite(b)):
         r = g = b = 0.0
     return convert_y(max(luminance((r, g, b)), 0.0), o, ramps)
-
-
-@njit(**_K)
-def unwind(ctr, chunk, nrows, terms, ramps, out):
-    """ACP's estimate L_0 (N, 3) from the stacks of shade's `stack` mode (a state.Terms),
-    innermost level first: L = P_l + T_l ⊙ L, converted (Eq. 1, 2, 5) at every level but the
-    eye's (the one-sample estimate at level l's remapping vertex is everything after it:
-    PathRecord.sweep's L_k)."""
-    P, T, objs, depth, stride = terms.E, terms.W, terms.obj, terms.depth, terms.stride
-    while True:
-        a_ = claim(ctr, chunk, nrows)
-        if a_ < 0:
-            break
-        b_ = min(nrows, a_ + chunk)
-        for R in range(a_, b_):
-            r = g = b = 0.0
-            for lv in range(depth[R], -1, -1):
-                q = lv * stride + R
-                r = P[q, 0] + T[q, 0] * r
-                g = P[q, 1] + T[q, 1] * g
-                b = P[q, 2] + T[q, 2] * b
-                if lv > 0:
-                    r, g, b = convert(r, g, b, objs[q], ramps)
-            out[R, 0] = r
-            out[R, 1] = g
-            out[R, 2] = b
-        done(ctr, b_ - a_)
 
 
 @njit(**_K)
