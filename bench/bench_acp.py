@@ -1,6 +1,6 @@
 """ACP benchmarks (issue: ACP must cost no more than PT; §4.3 blur of quantised ramps).
 
-    .venv/bin/python bench/bench_acp.py [--quick]
+    .venv/bin/python bench/bench_acp.py [--quick] [--reps 5] [--cost-only] [--threads 0]
 
 1. Cost: PT and ACP (white ramp, the paper's Fig. 4 test) on sample_blends/fig04.blend at
    960×540 (--quick: 480×270), interleaved runs in one process; prints the median times and
@@ -27,13 +27,13 @@ from native import Remap, Settings, render  # noqa: E402
 RED, BLUE = (1.0, 0.05, 0.05), (0.05, 0.05, 1.0)
 
 
-def cost(quick: bool, reps: int):
+def cost(quick: bool, reps: int, threads: int = 0):
     w, h = (480, 270) if quick else (960, 540)
     scene = load("fig04", w, h)
     for o in scene.objects:
         if o.remap.enabled:
             o.remap = Remap(enabled=True, ramp=np.ones((2, 3), np.float32), y_min=0, y_max=1, w_min=0)
-    st = Settings(samples=4 if quick else 16, seed=0)
+    st = Settings(samples=4 if quick else 16, seed=0, threads=threads)
     times = {"PT": [], "ACP": []}
     cpu = {"PT": [], "ACP": []}                                   # process CPU seconds (all threads)
     render(scene, dataclasses.replace(st, samples=1))             # warm-up (imports, JIT, BVH)
@@ -46,15 +46,15 @@ def cost(quick: bool, reps: int):
     pt, acp = median(times["PT"]), median(times["ACP"])
     ratios = [a / p for a, p in zip(times["ACP"], times["PT"])]
     cratios = [a / p for a, p in zip(cpu["ACP"], cpu["PT"])]
-    print(f"\n## ACP cost (fig04, {w}×{h}, {st.samples} spp, white ramp, {reps} interleaved runs; "
-          f"load {os.getloadavg()[0]:.1f} at the end)\n")
+    print(f"\n## ACP cost (fig04, {w}×{h}, {st.samples} spp, white ramp, {reps} interleaved runs, "
+          f"{threads or 'all'} thread(s); load {os.getloadavg()[0]:.1f} at the end)\n")
     print("| method | median wall s | wall runs | median CPU s | CPU runs |\n|---|---|---|---|---|")
     for m in ("PT", "ACP"):
         print(f"| {m} | {median(times[m]):.2f} | {', '.join(f'{t:.2f}' for t in times[m])} | {median(cpu[m]):.2f} | "
               f"{', '.join(f'{t:.2f}' for t in cpu[m])} |")
     print(f"\nACP / PT: median of per-pair ratios {median(ratios):.3f} wall, {median(cratios):.3f} CPU "
-          f"(per pair, CPU: {', '.join(f'{r:.3f}' for r in cratios)}; ratio of wall medians {acp / pt:.3f}); "
-          f"target ≤ 1.02, paper 0.958.")
+          f"(per pair, CPU: {', '.join(f'{r:.3f}' for r in cratios)}; ratio of wall medians {acp / pt:.3f}; "
+          f"ratio of CPU minima {min(cpu['ACP']) / min(cpu['PT']):.3f}); target ≤ 1.02, paper 0.958.")
     return median(ratios)
 
 
@@ -137,9 +137,12 @@ def main():
     p.add_argument("--quick", action="store_true")
     p.add_argument("--reps", type=int, default=5)
     p.add_argument("--cost-only", action="store_true")
+    p.add_argument("--threads", type=int, default=0,
+                   help="render threads (0: one per core); 1 makes the CPU time the work alone, without the "
+                        "kernel pool's waiting for threads a loaded machine deschedules")
     a = p.parse_args()
     print(f"machine: {machine()}; load {os.getloadavg()[0]:.1f}")
-    cost(a.quick, a.reps)
+    cost(a.quick, a.reps, a.threads)
     if not a.cost_only:
         blur(a.quick)
 

@@ -1,7 +1,7 @@
 """Cost of the comparison methods (§4.2 A1, A2, A3, B; §5.4 CEL, IMAGE) against PT.
 
     .venv/bin/python bench/bench_comparisons.py [--scene fig12] [--size 256] [--spp 16] [--reps 5]
-                                                [--methods A1 A2 A3 B CEL IMAGE]
+                                                [--methods A1 A2 A3 B CEL IMAGE] [--threads 0]
 
 Each rep renders PT and every method once, in that order (interleaved, one process, kernels
 compiled by a 1-spp warm-up), so all see the same drift of the machine. Prints each method's
@@ -33,10 +33,11 @@ def main():
     p.add_argument("--spp", type=int, default=16)
     p.add_argument("--reps", type=int, default=5)
     p.add_argument("--methods", nargs="+", default=list(METHODS))
+    p.add_argument("--threads", type=int, default=0, help="render threads (0: one per core)")
     a = p.parse_args()
     print(f"machine: {machine()}; load {os.getloadavg()[0]:.1f}")
     scene = load(a.scene, a.size, a.size)
-    st = Settings(samples=a.spp, seed=0)
+    st = Settings(samples=a.spp, seed=0, threads=a.threads)
     order = ["PT"] + list(a.methods)
     for m in order:
         render(scene, dataclasses.replace(st, method=m, samples=1))   # warm-up (JIT, BVH)
@@ -48,8 +49,8 @@ def main():
             render(scene, dataclasses.replace(st, method=m))
             times[m].append(time.perf_counter() - t0)
             cpu[m].append(time.process_time() - c0)
-    print(f"\n## Comparison methods against PT ({a.scene}, {a.size}², {a.spp} spp, {a.reps} interleaved reps; "
-          f"load at the end {os.getloadavg()[0]:.1f})\n")
+    print(f"\n## Comparison methods against PT ({a.scene}, {a.size}², {a.spp} spp, {a.reps} interleaved reps, "
+          f"{a.threads or 'all'} thread(s); load at the end {os.getloadavg()[0]:.1f})\n")
     print("| method | wall s (median) | wall / PT | CPU s (median) | CPU / PT (median of per-rep ratios) | CPU runs |\n"
           "|---|---|---|---|---|---|")
     for m in order:

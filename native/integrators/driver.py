@@ -279,8 +279,8 @@ class PathSink:
 
     def bounce_done(self, k, rays, out):
         s, on = self._scales(rays) if self.rho is not None else (self._s, self._on)
-        per_path_kernels.fold(rays.row, k, self._C, self.L, self._obj, self.rho is not None, self._S, s, on,
-                              self.ids, self._reached, self.depth, self.Lo)
+        per_path_kernels.fold(rays.row, k, self._C, self.L, self._obj, self._S, s, on, self.ids, self._reached,
+                              self.depth, self.Lo)
 
 
 class StackSink:

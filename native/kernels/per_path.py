@@ -48,14 +48,15 @@ def scale_rows(rows, on, s, sh_c):
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def fold(act, k, C, L, obj, use_scale, S, s, on, ids, reached, depth, Lo):
-    """For the rays of bounce k, whose paths are act (A,) int64: c = C[R] (⊙ S[R] if use_scale,
-    then S[R] ⊙= s[i] where on[i]: a3_scales' factor of this vertex for everything after it),
+def fold(act, k, C, L, obj, S, s, on, ids, reached, depth, Lo):
+    """For the rays of bounce k, whose paths are act (A,) int64: c = C[R] (⊙ S[R] if S is not
+    empty, then S[R] ⊙= s[i] where on[i]: a3_scales' factor of this vertex for everything after it),
     L[R] += c; per tracked object j (ids (J,) int64): if obj[R] == ids[j] the path reaches it here
     (reached (J, N) bool, depth (J, N) float64 = k, first time only), and a path that has reached
     it adds c to Lo (J, N, 3). C[R] is cleared and obj[R] set to −1 for the next bounce.
     C, L, S (N, 3) float64; s (A, 3) float64, on (A,) bool; obj (N,) int64."""
     J = len(ids)
+    use_scale = len(S) > 0
     for i in range(len(act)):
         R = act[i]
         c0, c1, c2 = C[R, 0], C[R, 1], C[R, 2]
