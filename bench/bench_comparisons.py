@@ -1,7 +1,7 @@
 """Cost of the comparison methods (§4.2 A1, A2, A3, B; §5.4 CEL, IMAGE) against PT.
 
     .venv/bin/python bench/bench_comparisons.py [--scene fig12] [--size 256] [--spp 16] [--reps 5]
-                                                [--methods A1 A2 A3 B CEL IMAGE] [--threads 0]
+                                                [--methods A1 A2 A3 B CEL IMAGE] [--threads 0] [--estimators]
 
 Each rep renders PT and every method once, in that order (interleaved, one process, kernels
 compiled by a 1-spp warm-up), so all see the same drift of the machine. Prints each method's
@@ -26,6 +26,37 @@ from native import Settings, render  # noqa: E402
 METHODS = ("A1", "A2", "A3", "B", "CEL", "IMAGE")
 
 
+def estimators(scene, methods, reps):
+    """--estimators: each method's estimate alone on one 65 536-path chunk (sample 0 onwards of
+    every pixel), one thread, CPU seconds of the calling thread (time.thread_time: embree and the
+    kernels run on it), the methods in turn per rep; the film and the finish are not timed."""
+    import numpy as np
+    from native.integrators import path, registry, warmup
+    warmup.ensure()
+    ctx = path.Context(scene, Settings(samples=16, seed=0, threads=1).validated())
+    j = np.arange(1 << 16)
+    n = scene.width * scene.height
+    pixel, index = j % n, (j // n).astype(np.uint32)
+    order = ["PT"] + list(methods)
+    cpu = {m: [] for m in order}
+    try:
+        for m in order:
+            registry.per_sample(m).estimate(ctx, pixel, index)                   # first call: buffers
+        for _ in range(reps):
+            for m in order:
+                t0 = time.thread_time()
+                registry.per_sample(m).estimate(ctx, pixel, index)
+                cpu[m].append(time.thread_time() - t0)
+    finally:
+        ctx.close()
+    print(f"\n## Estimators alone against PT's (65 536 paths, 1 thread, {reps} interleaved reps; load at the end "
+          f"{os.getloadavg()[0]:.1f})\n")
+    print("| method | CPU s (min) | CPU / PT (ratio of minima) | CPU / PT (median of per-rep ratios) |\n|---|---|---|---|")
+    for m in order:
+        r = median([t / p for t, p in zip(cpu[m], cpu["PT"])])
+        print(f"| {m} | {min(cpu[m]):.4f} | **{min(cpu[m]) / min(cpu['PT']):.3f}** | {r:.3f} |")
+
+
 def main():
     p = argparse.ArgumentParser()
     p.add_argument("--scene", default="fig12")
@@ -34,9 +65,12 @@ def main():
     p.add_argument("--reps", type=int, default=5)
     p.add_argument("--methods", nargs="+", default=list(METHODS))
     p.add_argument("--threads", type=int, default=0, help="render threads (0: one per core)")
+    p.add_argument("--estimators", action="store_true", help="time the estimators alone (see `estimators`)")
     a = p.parse_args()
     print(f"machine: {machine()}; load {os.getloadavg()[0]:.1f}")
     scene = load(a.scene, a.size, a.size)
+    if a.estimators:
+        return estimators(scene, a.methods, a.reps)
     st = Settings(samples=a.spp, seed=0, threads=a.threads)
     order = ["PT"] + list(a.methods)
     for m in order:

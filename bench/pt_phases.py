@@ -1,9 +1,10 @@
 """Where PT's time goes, per phase, in several checkouts: single-thread CPU seconds of one radiance call.
 
-    .venv/bin/python bench/pt_phases.py [--scenes fig12,fig10,fig12:acp] [--reps 9] DIR0 DIR1 [DIR2 ...]
+    .venv/bin/python bench/pt_phases.py [--scenes fig12,fig10,fig12:acp] [--reps 9] [--size 128x128] [--white]
+                                        DIR0 DIR1 [DIR2 ...]
 
 One worker process per checkout (its own `native`), each rendering the same 131 072 camera paths
-(two of PT's 65 536-path chunks, pixels of the 128² export, sample indices 7..) of each scene with
+(two of PT's 65 536-path chunks, pixels of the 128² export or --size's, sample indices 7..) of each scene with
 path.radiance on one thread (threads=1: embree and the kernels run on the calling thread, so
 time.thread_time is the whole CPU cost, page faults included, and the other processes of a shared
 machine change it far less than wall time). Every kernel call through kernels.sched.run and every
@@ -11,7 +12,7 @@ embree query is timed by name; "python" is the rest (the driver, allocations, nu
 workers take turns per repetition, the order rotated. Prints per phase the minimum over the
 repetitions and the median of the per-repetition ratios to DIR0, and whether each radiance equals
 the worker's first one (determinism). A scene named `fig12:acp` times ACP's estimate
-(path.radiance_acp, the scene's own remapping objects) instead of PT's.
+(path.radiance_acp, the scene's own remapping objects, with --white bench_acp's white ramps) instead of PT's.
 """
 from __future__ import annotations
 
@@ -29,7 +30,7 @@ sys.path.insert(0, os.getcwd())
 sys.path.insert(0, os.path.join(os.getcwd(), "bench"))
 import numpy as np
 from common import load
-from native import Settings, kernels, tracer
+from native import Remap, Settings, kernels, tracer
 from native.integrators import path
 from native.kernels import sched
 
@@ -56,15 +57,21 @@ for query in ("intersect", "occluded"):
         T["embree:" + _n] += time.thread_time() - t0
         return r
     setattr(tracer.Tracer, query, timed)
+W, H = (int(v) for v in sys.argv[1].split("x"))
 contexts = {}
 for line in sys.stdin:
     name = line.strip()
     scene, _, method = name.partition(":")
     estimate = path.radiance_acp if method == "acp" else path.radiance
     if name not in contexts:
-        ctx = path.Context(load(scene, 128, 128), Settings(samples=64, filter_type="BOX", threads=1, seed=0, **BOUNCES))
+        sc = load(scene, W, H)
+        if sys.argv[2] == "white":
+            for o in sc.objects:
+                if o.remap.enabled:
+                    o.remap = Remap(enabled=True, ramp=np.ones((2, 3), np.float32), y_min=0, y_max=1, w_min=0)
+        ctx = path.Context(sc, Settings(samples=64, filter_type="BOX", threads=1, seed=0, **BOUNCES))
         j = np.arange(2 * 65536)
-        pixel, index = j % (128 * 128), j // (128 * 128) + 7
+        pixel, index = j % (W * H), j // (W * H) + 7
         contexts[name] = (ctx, pixel, index, estimate(ctx, pixel, index))
     ctx, pixel, index, first = contexts[name]
     kernels.set_threads(1)
@@ -88,9 +95,12 @@ def main():
     ap.add_argument("dirs", nargs="+")
     ap.add_argument("--scenes", default="fig12,fig10")
     ap.add_argument("--reps", type=int, default=9)
+    ap.add_argument("--size", default="128x128", help="the export's WxH (the paths are the first 131 072 of it)")
+    ap.add_argument("--white", action="store_true", help="white ramps on the remapping objects (bench_acp's)")
     a = ap.parse_args()
     names = a.scenes.split(",")
-    workers = [subprocess.Popen([sys.executable, "-c", WORKER], cwd=os.path.abspath(d), text=True,
+    args = [a.size, "white" if a.white else "own"]
+    workers = [subprocess.Popen([sys.executable, "-c", WORKER] + args, cwd=os.path.abspath(d), text=True,
                                 stdin=subprocess.PIPE, stdout=subprocess.PIPE) for d in a.dirs]
     res = {n: [[] for _ in a.dirs] for n in names}
     loads = []

@@ -287,15 +287,15 @@ class StackSink:
     """radiance_acp(): ACP's per-path stacks of levels (kernels/acp_stack.py), folded by `result`."""
 
     def __init__(self, ctx, N):
-        # The innermost level of path R at row R, level l below it at row (l + 1)·N + R; a path has
-        # at most max_bounces + 2 remapping vertices (levels above the eye's). Reused between
+        # The innermost level of path R at row R, the level a push at vertex k saved at row
+        # (k + 1)·N + R (kernels/acp_stack.py), for the vertices drive traces. Reused between
         # calls: every row read is written first.
-        n_lv = ctx.settings.max_bounces + 3
+        n_lv = ctx.settings.max_bounces + 3 + (int(ctx.limits[5]) if getattr(ctx, "transparent", False) else 0)
         buf = getattr(ctx, "_stack", None)
         if buf is None or buf[0].shape[0] < N * n_lv:
             buf = ctx._stack = (np.empty((N * n_lv, 3)), np.empty((N * n_lv, 3)),  # P, T (L·N, 3) float64
-                                np.empty(N * n_lv, np.int64), np.empty(N, np.int64))  # objects (L·N,), depth (N,)
-        self.terms = terms_record(buf[0][:N * n_lv], buf[1][:N * n_lv], buf[2][:N * n_lv], buf[3][:N], stride=N,
+                                np.empty(2 * N * n_lv, np.int64), np.empty(N, np.int64))  # objects, links; depth (N,)
+        self.terms = terms_record(buf[0][:N * n_lv], buf[1][:N * n_lv], buf[2][:2 * N * n_lv], buf[3][:N], stride=N,
                                   stack=True)
         self.ctx, self.N = ctx, N
 

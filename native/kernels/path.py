@@ -339,7 +339,7 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
                 ob = tri_obj[pr]
                 if ob >= 0 and ob < n_obj and remap[ob]:
                     # A remapping vertex (§4): a new level; everything after it is converted with it.
-                    AS.push(Ek, Wk, objk, depth, stride, R, ob)
+                    AS.push(Ek, Wk, objk, depth, stride, R, ob, k)
             _add_E(Ek, R, tb, R if stack else i, acc, (e0, e1, e2))
             if write_obj:
                 objk[R] = tri_obj[pr]
