@@ -71,9 +71,6 @@ def _add_E(E, R, beta, i, acc, e):
         E[R, 2] += e[2]
 
 
-@njit(**_J)
-
-
 # -- the material at a hit: the two places that read material parameters ------------------------
 
 @njit(**_I)
