@@ -394,7 +394,7 @@ def test_install_and_render_every_method(blender, installs):
         raise installs[blender.name]
     report = finish_install(installs[blender.name])
     assert set(report["methods"]) >= {"PT", "ACP", "FTV", "CEL", "IMAGE", "B"}, sorted(report["methods"])
-    ours = np.stack([_read_exr(p) for p in report["pt_sample"]]).astype(np.float64)          # (R, H, W, 3)
+    ours = np.stack([_read_exr(p)[..., :3] for p in report["pt_sample"]]).astype(np.float64)          # (R, H, W, 3)
     cycles = np.stack([img for img, _ in render_cycles_seeds(
         PT_BLEND, PT_RES, PT_RES, PT_SPP, range(PT_REPS), **PT_BOUNCES, python=blender.python)]).astype(np.float64)
     assert ours.shape == cycles.shape == (PT_REPS, PT_RES, PT_RES, 3) and np.isfinite(ours).all()
