@@ -24,6 +24,7 @@ from native import Scene, render
 from native.image_io import luminance
 from tests.cycles_ref import render_cycles_batch
 from tests.export_batch import export_files
+from tests.test_acp import HUE
 from tests.test_shader_nodes import BOUNCES, _selected, settings
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -230,20 +231,19 @@ def test_realworld_matches_cycles(realworld, tmp_path, name):
     assert sys_err <= 0.1, report
 
 
-# Measured, not diagnosed (docs/shader-nodes.md, "The real files"): files whose ACP differs from PT's
-# luminance (an expected failure of that assertion alone).
-ACP_KNOWN = {"damaged_helmet": "ACP differs from PT's luminance at 87 of its 27 648 values (max 1.03, 2 spp, "
-                               "seed 3, box filter; 2e-4 with Blackman-Harris)"}
-
-
 @pytest.mark.parametrize("name", sorted(RW_FILES))
 def test_acp_ftv_on_realworld_textures(realworld, tmp_path, name):
-    """Every object of the file a remapping object with a white ramp and w_min 0, so its textured
-    materials (per-hit programs) are on remapping objects: ACP is then the luminance of PT on the
-    same seed 3 (the same paths, 2 spp); FTV (2 seeds, 4 rays per pixel, 2 × 4000 photons) renders
-    finite, not black. FTV's mean is printed beside PT's luminance, not asserted: at these photon
-    counts its density estimate is biased (10_custom_normals_with_modifier: −5.6 %, −3.5 % at
-    16 × 100 000 photons; docs/shader-nodes.md)."""
+    """Every object of the file a remapping object, so its textured materials (per-hit programs)
+    are on remapping objects. With a white ramp and w_min 0, FTV (2 seeds, 4 rays per pixel,
+    2 × 4000 photons) renders finite, not black; its mean is printed beside PT's luminance, not
+    asserted: at these photon counts its density estimate is biased (10_custom_normals_with_modifier:
+    −5.6 %, −3.5 % at 16 × 100 000 photons; docs/shader-nodes.md). With the blue-green-red ramp
+    over y 0…0.5, ACP's fused per-path stacks (path.radiance_acp) equal Eq. 1, 2, 5 applied vertex
+    by vertex by the plain-Python oracle (tests/remap_reference.py) over the record of the same
+    paths (2 samples per pixel, seed 3). (A white ramp's ACP is not PT's luminance where a path
+    meets two remapping vertices with a coloured throughput between them: Y(T ⊙ (y, y, y)) ≠ Y(T ⊙ L).)"""
+    from native.integrators import path
+    from tests import remap_reference
     ours, *_, npz = _file(realworld, name, tmp_path)
     s = Scene.load(npz)
     textured = s.shading is not None and s.shading.any_varying()
@@ -255,10 +255,19 @@ def test_acp_ftv_on_realworld_textures(realworld, tmp_path, name):
     y = np.mean([luminance(im).mean() for im in ours])
     print(f"{name} (textured: {textured}): FTV {ftv.mean():.5f}, PT luminance {y:.5f}")
     assert np.isfinite(ftv).all() and ftv.mean() > 0.2 * y
-    pt = render(s, dataclasses.replace(st, method="PT")).rgb
-    acp = render(s, dataclasses.replace(st, method="ACP")).rgb
-    bad = ~np.isclose(acp, np.repeat(luminance(pt)[..., None], 3, axis=2), rtol=1e-4, atol=1e-5)
-    if bad.any() and name in ACP_KNOWN:
-        pytest.xfail("known failure, real-world file: " + f"{name}: {ACP_KNOWN[name]}; now {bad.sum()} values, "
-                     f"max {np.abs(acp - luminance(pt)[..., None]).max():.3g}")
-    assert not bad.any(), f"{bad.sum()} values differ, max {np.abs(acp - luminance(pt)[..., None]).max():.3g}"
+    for ob in s.objects:
+        ob.remap = dataclasses.replace(ob.remap, ramp=np.array(HUE, np.float32), y_min=0.0, y_max=0.5)
+    ctx = path.Context(s, dataclasses.replace(st, method="ACP").validated())
+    try:
+        n = s.width * s.height
+        levels = 0
+        for k in range(2):
+            idx = np.full(n, k, np.uint32)
+            fused = path.radiance_acp(ctx, np.arange(n), idx)
+            levels = max(levels, int(ctx._stack[3][:n].max()))
+            rec = path.trace(ctx, np.arange(n), idx)
+            ref = rec.sweep(lambda kk, L, obj: remap_reference.convert_rows(L, obj, s.objects))
+            np.testing.assert_allclose(fused, ref, rtol=1e-9, atol=1e-12)
+        assert levels >= 1
+    finally:
+        ctx.close()
