@@ -203,19 +203,49 @@ def layer_albedo_table(alpha: float, ior: float, multiscatter: bool) -> np.ndarr
 # clamped to [1e-3, 1] (as Cycles). Measured from Cycles' renders by tools/measure_sheen_ltc.py.
 SHEEN_N = 32
 SHEEN_PATH = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data", "sheen_ltc.npz")
-_sheen = None
+_npz_tables = {}
+
+
+def _npz_table(path: str, key: str) -> np.ndarray:
+    """Array `key` of the .npz at path as float64, read once per process."""
+    if key not in _npz_tables:
+        with np.load(path) as z:
+            _npz_tables[key] = np.asarray(z[key], np.float64)
+    return _npz_tables[key]
 
 
 def sheen_table() -> np.ndarray:
     """(3, SHEEN_N, SHEEN_N) float64: (A, a, b) × roughness node × μo node."""
-    global _sheen
-    if _sheen is None:
-        with np.load(SHEEN_PATH) as z:
-            _sheen = np.asarray(z["sheen_ltc"], np.float64)
-    return _sheen
+    return _npz_table(SHEEN_PATH, "sheen_ltc")
 
 
 def sheen_rows(roughness: float) -> np.ndarray:
     """(3, SHEEN_N): (A, a, b) at the μo nodes for one roughness (linear in roughness, as Cycles)."""
     r = min(max(float(roughness), 1e-3), 1.0) if roughness == roughness else 1e-3
     return _lerp_axis(sheen_table(), r, 1)
+
+
+# Cycles' Ashikhmin velvet (native/kernels/sheen.py): its directional albedo E on the same grid
+# (roughness node i/(SHEEN_N − 1), σ = max(r, 0.01), × μo node), by tools/measure_velvet_albedo.py;
+# a material row holds (E, 1, 0) where a microfiber holds (A, a, b).
+VELVET_PATH = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data", "velvet_albedo.npz")
+
+
+def velvet_table() -> np.ndarray:
+    """(SHEEN_N, SHEEN_N) float64: the velvet's E × roughness node × μo node."""
+    return _npz_table(VELVET_PATH, "velvet_E")
+
+
+def velvet_rows(roughness: float) -> np.ndarray:
+    """(3, SHEEN_N): the velvet's (E, 1, 0) at the μo nodes for one roughness (linear in it)."""
+    r = min(max(float(roughness), 0.0), 1.0) if roughness == roughness else 0.0
+    out = np.zeros((3, SHEEN_N))
+    out[0] = _lerp_axis(velvet_table(), r, 0)
+    out[1] = 1.0
+    return out
+
+
+def sheen_hit_tables() -> np.ndarray:
+    """(4, SHEEN_N, SHEEN_N) float64: the microfiber's A, a, b and the velvet's E over (roughness,
+    μo) nodes, for a sheen whose roughness is per hit (kernels/sheen.sheen_table_at)."""
+    return np.ascontiguousarray(np.concatenate([sheen_table(), velvet_table()[None]]), np.float64)

@@ -94,6 +94,8 @@ class Material:
     holdout:        weight ∈ [0, 1] of a Holdout closure (its Mix Shader factor): where a camera
                     path sees the surface the pixel's alpha falls by holdout × throughput
                     (kernels/holdout.py); no light leaves that part.
+    sheen_distribution: "MICROFIBER" (Cycles' microfiber LTC) or "ASHIKHMIN" (the Sheen BSDF's
+                    Ashikhmin velvet, σ = sheen_roughness; native/kernels/sheen.py).
     """
     name: str = "Material"
     diffuse: tuple = (0.8, 0.8, 0.8)
@@ -120,10 +122,12 @@ class Material:
     sheen_roughness: float = 0.5
     sheen_layered: bool = True
     holdout: float = 0.0
+    sheen_distribution: str = "MICROFIBER"
 
 
 GLOSSY_FRESNEL = ("NONE", "DIELECTRIC", "CONDUCTOR")
 DISTRIBUTIONS = ("GGX", "MULTI_GGX")
+SHEEN_DISTRIBUTIONS = ("MICROFIBER", "ASHIKHMIN")
 
 
 @dataclass

@@ -57,21 +57,14 @@ def estimate_a2(ctx, pixel, index):
 
 
 def estimate_a3(ctx, pixel, index):
-    rho = _object_diffuse(ctx)
-
-    def scale(R, obj, ex):
-        # t(u) / ρ per channel at the vertices on remapping objects, u = max(n·ωi, 0).
-        u = np.maximum(np.einsum("ij,ij->i", ex["n"][R], ex["wi"][R]), 0.0)
-        t = ctx.remap.texture(u, obj)
-        r = rho[obj]
-        return np.divide(t, r, out=np.zeros_like(t), where=r > 1e-6)
-    sink = _per_path(ctx, pixel, index, extras=("n", "wi"), scale=scale, T=driver.transparency(ctx, len(pixel)))
+    # t(u) / ρ per channel at the vertices on remapping objects, u = max(n·ωi, 0) (PathSink's rho).
+    sink = _per_path(ctx, pixel, index, extras=("n", "wi"), rho=_object_diffuse(ctx), T=driver.transparency(ctx, len(pixel)))
     return sink.L, {}, sink.T
 
 
-def _per_path(ctx, pixel, index, extras=(), scale=None, ids=(), T=None):
+def _per_path(ctx, pixel, index, extras=(), rho=None, ids=(), T=None):
     pixel, index = path._paths(pixel, index)
-    sink = driver.PathSink(ctx, len(pixel), extras, scale, ids, T)
+    sink = driver.PathSink(ctx, len(pixel), extras, rho, ids, T)
     driver.drive(ctx, driver.camera_wavefront(ctx, pixel, index), sink)
     return sink
 

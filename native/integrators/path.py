@@ -68,7 +68,8 @@ class Context:
         for r, mat in enumerate(mats):
             if mat.glossy_distribution == "MULTI_GGX" and mat.glossy_fresnel == "CONDUCTOR":
                 e_avg[r] = albedo.ggx_E_row(float(mat.glossy_alpha))[1]
-        self._shaders = shading_hit.pack(scene.shading, rows, em_var, mats, len(scene.positions), e_avg)
+        self._shaders = shading_hit.pack(scene.shading, rows, em_var, mats, len(scene.positions), e_avg,
+                                         albedo.sheen_hit_tables())
         self.remap = RemapTable(scene.objects)
         self.sampler = Sampler(settings.seed)
         p = np.ascontiguousarray(scene.positions, np.float64).reshape(-1, 3, 3)
@@ -296,7 +297,7 @@ def radiance_acp(ctx: Context, pixel: np.ndarray, index: np.ndarray, T=None) -> 
     instead of E_k, D_k, W_k of every vertex, each path keeps a stack of levels, the eye and one
     per remapping vertex it reached: the level's partial sum Σ T_k ⊙ (E_k + D_k) of the vertices
     from its own up to the next remapping vertex, T_k the throughput from the level's vertex. When
-    the paths end, kernels.remap.unwind folds the levels back, innermost first, L = P + T ⊙ L and
+    the paths end, kernels.acp_stack.unwind folds the levels back, innermost first, L = P + T ⊙ L and
     Eq. 1, 2, 5 at each level's vertex: PathRecord.sweep's conversion at every remapping vertex,
     equal up to float rounding, with PT's memory traffic (path.radiance) instead of the record's.
     Needs max_bounces ≤ STACK_MAX_BOUNCES (acp.estimate falls back to the record beyond)."""

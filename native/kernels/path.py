@@ -33,6 +33,7 @@ import math
 import numpy as np
 from numba import njit
 
+from . import acp_stack as AS
 from . import bsdf as B
 from . import holdout as HK
 from . import lights as LK
@@ -58,13 +59,10 @@ def _r3(a, i):
 
 
 @njit(**_J)
-def _add_E(E, W, depth, stride, R, beta, i, acc, stack, e):
+def _add_E(E, R, beta, i, acc, e):
     """E_k into row R; acc: E is the radiance accumulator, which gets β ⊙ E_k (β = the throughput
-    Π W_j up to this vertex, so Σ_k β_k (E_k + D_k) = the backward sweep's L_0); stack: into path
-    R's innermost open level (`_stack_add`)."""
-    if stack:
-        _stack_add(E, W, depth, stride, R, e)
-    elif acc:
+    Π W_j up to this vertex, so Σ_k β_k (E_k + D_k) = the backward sweep's L_0)."""
+    if acc:
         E[R, 0] += beta[i, 0] * e[0]
         E[R, 1] += beta[i, 1] * e[1]
         E[R, 2] += beta[i, 2] * e[2]
@@ -72,25 +70,6 @@ def _add_E(E, W, depth, stride, R, beta, i, acc, stack, e):
         E[R, 0] += e[0]
         E[R, 1] += e[1]
         E[R, 2] += e[2]
-
-
-@njit(**_J)
-def _stack_add(P, T, depth, stride, R, e):
-    """ACP's fused form: add T ⊙ e to the innermost open level of path R (row level·stride + R of
-    P, T: the level's partial sum and its throughput from the level's remapping vertex; stride = the
-    number of paths, so each level of all paths is contiguous)."""
-    top = depth[R] * stride + R
-    P[top, 0] += T[top, 0] * e[0]
-    P[top, 1] += T[top, 1] * e[1]
-    P[top, 2] += T[top, 2] * e[2]
-
-
-@njit(**_J)
-def _open_level(P, T, objs, q, ob):
-    """ACP's fused form: row q starts a level of object ob (−1: the eye's) with sum 0, throughput 1."""
-    _put3(P, q, (0.0, 0.0, 0.0))
-    _put3(T, q, (1.0, 1.0, 1.0))
-    objs[q] = ob
 
 
 # -- the material at a hit: the two places that read material parameters ------------------------
@@ -119,7 +98,7 @@ def specular_part(lb):
                    lb.s_smooth, 0.0, lb.p_g * inv, lb.p_s * inv, lb.g_b, lb.g_ms, lb.s_ms, lb.d_a, lb.d_b, lb.d_ms,
                    lb.c_w, lb.c_a2, lb.c_ior, lb.c_mirror, lb.p_c * inv, lb.base_w, lb.sh_w, lb.sh_a, lb.sh_b,
                    lb.sh_cx, lb.sh_cy, lb.p_sh * inv, lb.g_ax, lb.g_ay, lb.g_tc, lb.g_ts, lb.c_n, lb.d_ba2, lb.d_ns,
-                   lb.d_n)
+                   lb.d_n, lb.sh_v)
 
 
 # -- scattering at a surface point --------------------------------------------------------------
@@ -205,14 +184,11 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
 
     terms (state.Terms): want = n, wi, light_wi, kind extras wanted; accumulate: E is the
     radiance L (N, 3) += β ⊙ (E_k + D_k) and W is not written, obj_k only if given (path.radiance,
-    the comparison methods' sinks in integrators/driver.py); stack (ACP
-    fused, path.radiance_acp): per path R a stack of open levels, level 0 the eye and one more per
-    remapping vertex reached, rows level·stride + R of E = P the level's partial sum, W = T its
-    throughput from its vertex, obj its object; depth (N,) the innermost level. A vertex on a
-    remapping object opens a level; E_k, D_k go to the innermost level times its T, and W_k
-    multiplies that T; `remap.unwind` then sums and converts the levels (Eq. 5 at each).
-    Otherwise E, W, obj are the rows of a PathRecord vertex (zeros / −1 on entry).
-    Writes out (state.Bounce) per ray."""
+    the comparison methods' sinks in integrators/driver.py); stack (ACP fused, path.radiance_acp):
+    E = P, W = T, obj, depth are the per-path stacks of kernels/acp_stack.py, whose innermost
+    level is row R: E_k, D_k go to it times its T, W_k multiplies that T, and a remapping vertex
+    pushes it (acp_stack.push). Otherwise E, W, obj are the rows of a PathRecord vertex (zeros /
+    −1 on entry). Writes out (state.Bounce) per ray."""
     camera = k == 0
     o, d, beta, prev_pdf, prev_p = ray.o, ray.d, ray.beta, ray.prev_pdf, ray.prev_p
     cnt, terminal, pix, idx, act, flags = ray.cnt, ray.terminal, ray.pix, ray.idx, ray.row, ray.flags
@@ -226,11 +202,12 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
     sh_on, sh_o, sh_d, sh_t, sh_c = out.sh_on, out.sh_o, out.sh_d, out.sh_t, out.sh_c
     alive, nx_o, nx_d, nx_beta, nx_pdf, nx_p = out.alive, out.o, out.d, out.beta, out.pdf, out.p
     nx_cnt, nx_term, live, event = out.cnt, out.terminal, out.live, out.event
-    acc = want[4]
     stack = want[5]
     T_cam = terms.T                            # camera paths' transparency (kernels/holdout.py; empty: none)
     cut_world = len(T_cam) > 0 and lim[6] != 0  # Film > Transparent
-    write_rec = not acc and not stack          # E_k, W_k, obj_k rows of a PathRecord
+    acc = want[4] or stack                     # E gets T ⊙ e: β's (PT's sum) or the innermost level's
+    tb = Wk if stack else beta                 # that T: ACP's row R of the stack, PT's ray i
+    write_rec = not acc                        # E_k, W_k, obj_k rows of a PathRecord
     write_obj = not stack and len(objk) > 0    # obj_k: a PathRecord's, or a per-path sink's (accumulate)
     n_obj = len(remap)
     has_lights = LK._g(lt, LK.SCALARS, 3) != 0.0
@@ -255,9 +232,7 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
             event[i] = TRACED
             R = act[i]
             if stack and camera:
-                # Level 0 of the stack: the eye, throughput 1.
-                depth[R] = 0
-                _open_level(Ek, Wk, objk, R, -1)
+                AS.start(Ek, Wk, objk, depth, R)
             oi = _r3(o, i)
             di = _r3(d, i)
             # The path's bounce: vertices passed through (transparent) do not count (Cycles).
@@ -304,7 +279,7 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
                     e1 += Le[1] * w
                     e2 += Le[2] * w
             if ends:
-                _add_E(Ek, Wk, depth, stride, R, beta, i, acc, stack, (e0, e1, e2))
+                _add_E(Ek, R, tb, R if stack else i, acc, (e0, e1, e2))
                 continue
             # A surface: hit attributes, mesh emission with MIS.
             pr = prim[i]
@@ -323,7 +298,7 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
                 if through:
                     # What this vertex adds, though the ray goes on: the emitters in front of it
                     # and its emission (closure_inputs: α × the program's on either side).
-                    _add_E(Ek, Wk, depth, stride, R, beta, i, acc, stack, (e0, e1, e2))
+                    _add_E(Ek, R, tb, R if stack else i, acc, (e0, e1, e2))
                     if n_tr > lim[5]:
                         continue                   # past the Transparent limit: the path ends
                     # Transparent here: the ray goes on times the Transparent BSDF's colour (its
@@ -332,6 +307,10 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
                     live[i] = True
                     alive[i] = True
                     _put3(nx_beta, i, (beta[i, 0] * tint_d[0], beta[i, 1] * tint_d[1], beta[i, 2] * tint_d[2]))
+                    if stack:                      # ACP's level throughput follows β; a record's W_k
+                        _put3(Wk, R, (Wk[R, 0] * tint_d[0], Wk[R, 1] * tint_d[1], Wk[R, 2] * tint_d[2]))
+                    elif write_rec:
+                        _put3(Wk, R, tint_d)
                     _put3(nx_o, i, offset_origin(p, ng, di))
                     _put3(nx_d, i, di)
                     nx_pdf[i] = prev_pdf[i]
@@ -352,9 +331,8 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
                 ob = tri_obj[pr]
                 if ob >= 0 and ob < n_obj and remap[ob]:
                     # A remapping vertex (§4): a new level; everything after it is converted with it.
-                    depth[R] += 1
-                    _open_level(Ek, Wk, objk, depth[R] * stride + R, ob)
-            _add_E(Ek, Wk, depth, stride, R, beta, i, acc, stack, (e0, e1, e2))
+                    AS.push(Ek, Wk, objk, depth, stride, R, ob, k)
+            _add_E(Ek, R, tb, R if stack else i, acc, (e0, e1, e2))
             if write_obj:
                 objk[R] = tri_obj[pr]
             # A ray past a bounce limit only collects emission, and so does one past the Transparent
@@ -371,10 +349,8 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
                     shaders, mt, row, shaded.tint_of(tint_d, tint_s, f0, tangent, coat_n, aniso), row2,
                     shaded.tint_of(tint_d2, tint_s2, f02, tangent, coat_n, aniso2), w2, n, ng, wo, n_s)
             elif per_hit[m]:
-                lb, cn, cng, ct, cb, wo_l, _ent, _fl = B.setup_coat(row, n, ng, wo, mt, coat_n)
-                lb = B.orient_lobes_at(lb, mt, row, cn, ct, cb, tangent, aniso)
-                lb = shaded.tint_lobes(lb, tint_d, tint_s, f0, shaders[16][row],
-                                       shaded.bump_at(n_s, n, ng, wo, cn, ct, cb))
+                lb, cn, cng, ct, cb, wo_l, _ent, _fl = shaded.lobes_at(
+                    shaders, mt, row, n, ng, wo, shaded.tint_of(tint_d, tint_s, f0, tangent, coat_n, aniso), n_s)
             else:
                 lb, cn, cng, ct, cb, wo_l, _ent, _fl = B.setup(row, n, ng, wo, mt)
             if want[0]:
@@ -388,9 +364,8 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
                 if want[2]:
                     _put3(ex_lwi, R, lwi)
                 if on and stack:
-                    # D_k enters the innermost level times its throughput (apply_visibility_stack).
-                    top = depth[R] * stride + R
-                    c = (c[0] * Wk[top, 0], c[1] * Wk[top, 1], c[2] * Wk[top, 2])
+                    # D_k enters the innermost level times its throughput (acp_stack.apply_visibility).
+                    c = (c[0] * Wk[R, 0], c[1] * Wk[R, 1], c[2] * Wk[R, 2])
                 put_shadow(sh_on, sh_o, sh_d, sh_t, sh_c, i, on, c, org, lwi, tmax)
             # Sample the BSDF for the continuation.
             u_lobe = np.float64(S.get1k(key_lobe, P, I))
@@ -417,10 +392,9 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
             if write_rec:
                 _put3(Wk, R, weight)
             elif stack:
-                top = depth[R] * stride + R
-                Wk[top, 0] *= weight[0]
-                Wk[top, 1] *= weight[1]
-                Wk[top, 2] *= weight[2]
+                Wk[R, 0] *= weight[0]
+                Wk[R, 1] *= weight[1]
+                Wk[R, 2] *= weight[2]
             alive[i] = True
             _put3(nx_beta, i, (bt[0] * weight[0], bt[1] * weight[1], bt[2] * weight[2]))
             put_ray(nx_o, nx_d, nx_pdf, nx_p, i, p, cng, wi, bpdf, delta)
@@ -453,18 +427,3 @@ def apply_visibility(rows, occluded, ray, sh_c, terms, D, want_vis, ex_vis, want
             ex_direct[R, 0] = D[R, 0]
             ex_direct[R, 1] = D[R, 1]
             ex_direct[R, 2] = D[R, 2]
-
-
-@njit(cache=True, nogil=True, error_model="numpy")
-def apply_visibility_stack(rows, occluded, ray, sh_c, terms):
-    """The stack form of apply_visibility: the visible NEE contributions of rays `rows` (already
-    times the innermost level's throughput, in shade) into that level's partial sum."""
-    act, P, depth, stride = ray.row, terms.E, terms.depth, terms.stride
-    for j in range(len(rows)):
-        if not occluded[j]:
-            i = rows[j]
-            R = act[i]
-            top = depth[R] * stride + R
-            P[top, 0] += sh_c[i, 0]
-            P[top, 1] += sh_c[i, 1]
-            P[top, 2] += sh_c[i, 2]
