@@ -38,11 +38,12 @@ T_CRIT = 6.869            # Student t, 5 df, two-sided p = 0.001
 # The transparency row's planes are darker, half in shadow or half held out (a larger relative
 # noise per sample): 3 × the samples keep the standard error of the difference below the 0.3 %
 # the check needs (at 64 spp holdout_mix's was 0.32–0.34 %).
-ROW_SPP = {"transparency": 96, "shading": 128}
-# The shading row at 128: at 32 spp Cycles' own per-pixel error on emission_transparent (an
-# emission texture, nearly noise-free) exceeds what its seeds' spread shows (its 32-spp replicates
-# against its 1024-spp image: 96.9 % of pixels within t; ours against that image: 100 %; at 128 spp
-# 99.3 %, docs/benchmarks.md): its blue-noise pattern offsets one sequence per pixel.
+ROW_SPP = {"transparency": 96}
+# Cycles renders with the Tabulated Sobol pattern, whose seeds are independent: its default blue
+# noise offsets one sequence per pixel, so its replicates' spread understated its per-pixel error
+# (emission_transparent at 32 spp: 96.9 % of pixels within t of its own 1024-spp image;
+# docs/benchmarks.md).
+PATTERN = "TABULATED_SOBOL"
 # Rows rendered with Film > Transparent on (the world seen by the camera: alpha 0, no colour).
 FILM_TRANSPARENT = {"film_transparent"}
 BOUNCES = dict(max_bounces=8, diffuse=4, glossy=4, transmission=8)
@@ -92,7 +93,7 @@ def _ours_and_cycles(jobs, alpha=False, film_transparent=()):
     with concurrent.futures.ThreadPoolExecutor(1) as pool:
         cycles = pool.submit(render_cycles_batch, [dict(blend_path=blend, width=W, height=H, samples=spp,
                                                         seeds=cseeds, film_transparent=name in film_transparent,
-                                                        **BOUNCES)
+                                                        pattern=PATTERN, **BOUNCES)
                                                    for name, (blend, _, W, H, spp, _, cseeds) in jobs.items()])
         ours = {}
         for name, (_, npz, W, H, spp, seeds, _) in jobs.items():

@@ -15,7 +15,9 @@ Eq. 4 terms, as integrators/path.py's docstring defines them):
      Cycles' Transparent limit (more than limits[5] + 1 passed) a surface adds its emission only) and
      object; mesh emission with MIS;
   3. for rays that may scatter: one light sample (lights.sample) and its unoccluded MIS-weighted
-     contribution with a shadow ray (`light_sample`: D_k before visibility), one BSDF sample,
+     contribution with a shadow ray (`light_sample`: D_k before visibility; at a surface of Alpha
+     α < 1, as Cycles lights a hit before it picks the transparent closure or another: α × D_k
+     of the opaque closure on every sample, drawn anew where the ray passes), one BSDF sample,
      Russian roulette, Cycles' bounce limits (`bounce_limits`), W_k, and the continuation ray.
 
 A ray's flags (state.STOP_AT_REMAP, ONLY_REMAP) end it at remapping surfaces, or anywhere else,
@@ -156,6 +158,35 @@ def put_shadow(out_on, out_o, out_d, out_t, out_c, i, on, c, org, lwi, tmax):
         out_t[i] = tmax
 
 
+@njit(**_I)
+def per_hit_lobes(shaders, mt, ci, ng, wo, n_s):
+    """The closure of a hit's shading.hit.closure_inputs ci (an opaque one), as kernels/shaded.py
+    sets it up: both sides of a Mix Shader (mix_lobes_at) or one row (lobes_at)."""
+    row, n, tint_d, tint_s, f0, tangent, coat_n, aniso, row2, w2 = ci[1], ci[2], ci[3], ci[4], ci[5], ci[7], \
+        ci[8], ci[9], ci[10], ci[11]
+    tint = shaded.tint_of(tint_d, tint_s, f0, tangent, coat_n, aniso)
+    if row2 >= 0:
+        return shaded.mix_lobes_at(shaders, mt, row, tint, row2, shaded.tint_of(ci[12], ci[13], ci[14], tangent,
+                                                                                 coat_n, ci[15]), w2, n, ng, wo, n_s)
+    return shaded.lobes_at(shaders, mt, row, n, ng, wo, tint, n_s)
+
+
+@njit(**_I)
+def next_event(lt, scene, keys, P, I, p, lb, fr, a, i, R, terms, out, stack):
+    """`light_sample` at ray i's hit with the closure lb in frame fr, its contribution × a, into
+    ray i's shadow slot (× the innermost level's throughput: ACP's stack)."""
+    on, c, org, tmax, lwi = light_sample(lt, scene.tri_obj, scene.remap, scene.skip_remap_emitters, keys, P, I, p,
+                                         lb, fr)
+    if terms.want[2]:
+        _put3(terms.light_wi, R, lwi)
+    c = (c[0] * a, c[1] * a, c[2] * a)
+    if on and stack:
+        # D_k enters the innermost level times its throughput (acp_stack.apply_visibility).
+        Wk = terms.W
+        c = (c[0] * Wk[R, 0], c[1] * Wk[R, 1], c[2] * Wk[R, 2])
+    put_shadow(out.sh_on, out.sh_o, out.sh_d, out.sh_t, out.sh_c, i, on, c, org, lwi, tmax)
+
+
 @njit(**_J)
 def put_ray(o, d, pdf, pp, i, p, cng, wi, bpdf, delta):
     """Continuation ray i: from p (offset off the surface along cng) toward wi, its BSDF pdf
@@ -195,11 +226,11 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
     hit, t_hit, prim, b1, b2 = hits.hit, hits.t, hits.prim, hits.b1, hits.b2
     tri_p, tri_n, tri_ng, tri_mat, tri_obj = scene.tri_p, scene.tri_n, scene.tri_ng, scene.tri_mat, scene.tri_obj
     emissive, emission, mt, lt, remap = scene.emissive, scene.emission, scene.materials, scene.lights, scene.remap
-    skip_remap, lim, shaders = scene.skip_remap_emitters, scene.limits, scene.shaders
+    lim, shaders = scene.limits, scene.shaders
     per_hit, em_var = shaders[5], shaders[15]
     Ek, Wk, objk, depth, stride = terms.E, terms.W, terms.obj, terms.depth, terms.stride
-    ex_n, ex_wi, ex_lwi, ex_kind, want = terms.n, terms.wi, terms.light_wi, terms.kind, terms.want
-    sh_on, sh_o, sh_d, sh_t, sh_c = out.sh_on, out.sh_o, out.sh_d, out.sh_t, out.sh_c
+    ex_n, ex_wi, ex_kind, want = terms.n, terms.wi, terms.kind, terms.want
+    sh_on = out.sh_on
     alive, nx_o, nx_d, nx_beta, nx_pdf, nx_p = out.alive, out.o, out.d, out.beta, out.pdf, out.p
     nx_cnt, nx_term, live, event = out.cnt, out.terminal, out.live, out.event
     stack = want[5]
@@ -290,9 +321,8 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
             if per_hit[m]:
                 # The material's program at this hit (native/shading/hit.py).
                 u_h = np.float64(S.get1k(key_shader, pix[i], idx[i]))
-                through, row, n, tint_d, tint_s, f0, em, tangent, coat_n, aniso, row2, w2, tint_d2, tint_s2, f02, \
-                    aniso2 = SH.closure_inputs(shaders, m, pr, b1[i], b2[i], p, n, ng, (-di[0], -di[1], -di[2]), cam,
-                                               u_h, True)
+                ci = SH.closure_inputs(shaders, m, pr, b1[i], b2[i], p, n, ng, (-di[0], -di[1], -di[2]), cam, u_h, True)
+                through, row, n, tint_d, em, row2, w2, a_nee = ci[0], ci[1], ci[2], ci[3], ci[6], ci[10], ci[11], ci[16]
                 if em_var[m]:
                     e0, e1, e2 = e0 + em[0], e1 + em[1], e2 + em[2]
                 if through:
@@ -301,6 +331,16 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
                     _add_E(Ek, R, tb, R if stack else i, acc, (e0, e1, e2))
                     if n_tr > lim[5]:
                         continue                   # past the Transparent limit: the path ends
+                    if has_lights and a_nee > 0.0 and not terminal[i]:
+                        # α × the light an opaque closure of this hit gets (drawn with the LOBE
+                        # dimension, unused here); where the ray passed at a Mix side, a_nee = 0.
+                        wo = (-di[0], -di[1], -di[2])
+                        ci = SH.closure_inputs(shaders, m, pr, b1[i], b2[i], p, n_s, ng, wo, cam,
+                                               a_nee * np.float64(S.get1k(key_lobe, pix[i], idx[i])), True)
+                        if not ci[0]:
+                            lb, cn, cng, ct, cb, wo_l, _ent, _fl = per_hit_lobes(shaders, mt, ci, ng, wo, n_s)
+                            next_event(lt, scene, (key_sel, key_pos), pix[i], idx[i], p, lb, (cn, ct, cb, cng, wo_l),
+                                       a_nee, i, R, terms, out, stack)
                     # Transparent here: the ray goes on times the Transparent BSDF's colour (its
                     # MIS state unchanged), one more transparent vertex (the next sampler
                     # dimensions), not one more bounce.
@@ -343,30 +383,20 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
                 continue
             live[i] = True
             wo = (-di[0], -di[1], -di[2])
-            if per_hit[m] and row2 >= 0:
-                # A Mix Shader evaluated on both sides, as Cycles (kernels/closure_mix.py).
-                lb, cn, cng, ct, cb, wo_l, _ent, _fl = shaded.mix_lobes_at(
-                    shaders, mt, row, shaded.tint_of(tint_d, tint_s, f0, tangent, coat_n, aniso), row2,
-                    shaded.tint_of(tint_d2, tint_s2, f02, tangent, coat_n, aniso2), w2, n, ng, wo, n_s)
-            elif per_hit[m]:
-                lb, cn, cng, ct, cb, wo_l, _ent, _fl = shaded.lobes_at(
-                    shaders, mt, row, n, ng, wo, shaded.tint_of(tint_d, tint_s, f0, tangent, coat_n, aniso), n_s)
+            if per_hit[m]:
+                # (A Mix Shader evaluated on both sides, as Cycles: kernels/closure_mix.py.)
+                lb, cn, cng, ct, cb, wo_l, _ent, _fl = per_hit_lobes(shaders, mt, ci, ng, wo, n_s)
             else:
                 lb, cn, cng, ct, cb, wo_l, _ent, _fl = B.setup(row, n, ng, wo, mt)
+                a_nee = 1.0
             if want[0]:
                 _put3(ex_n, R, cn)
             P = pix[i]
             I = idx[i]
             # Next-event estimation: one light sample, one shadow ray, MIS against the BSDF.
             if has_lights:
-                on, c, org, tmax, lwi = light_sample(lt, tri_obj, remap, skip_remap, (key_sel, key_pos), P, I, p,
-                                                     lb, (cn, ct, cb, cng, wo_l))
-                if want[2]:
-                    _put3(ex_lwi, R, lwi)
-                if on and stack:
-                    # D_k enters the innermost level times its throughput (acp_stack.apply_visibility).
-                    c = (c[0] * Wk[R, 0], c[1] * Wk[R, 1], c[2] * Wk[R, 2])
-                put_shadow(sh_on, sh_o, sh_d, sh_t, sh_c, i, on, c, org, lwi, tmax)
+                next_event(lt, scene, (key_sel, key_pos), P, I, p, lb, (cn, ct, cb, cng, wo_l), a_nee, i, R, terms,
+                           out, stack)
             # Sample the BSDF for the continuation.
             u_lobe = np.float64(S.get1k(key_lobe, P, I))
             ua, ub = S.get2k(key_bsdf, P, I)

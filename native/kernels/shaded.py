@@ -77,7 +77,7 @@ def material_at(shaders, m, prim, b1, b2, p, n, ng, wo, camera, u):
     through), to be added where shaders[15][m] (the material's emission varies per hit; its row then
     emits nothing)."""
     if shaders[5][m]:
-        through, row, nn, dt, gt, f0, em, tg, cn, lp, row2, w2, dt2, gt2, f02, lp2 = SH.closure_inputs(
+        through, row, nn, dt, gt, f0, em, tg, cn, lp, row2, w2, dt2, gt2, f02, lp2, _a1 = SH.closure_inputs(
             shaders, m, prim, b1, b2, p, n, ng, wo, camera, u, True)
         return through, row, nn, tint_of(dt, gt, f0, tg, cn, lp) + (float(row2), w2) + \
             tint_of(dt2, gt2, f02, tg, cn, lp2), em

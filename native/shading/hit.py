@@ -333,8 +333,10 @@ def closure_inputs(sh, m, prim, b1, b2, p, n, ng, wo, camera, u, pair=False):
 
     Returns (through, row, normal, diffuse_tint (3), glass_tint (3), f0 (3; −1: keep the row's),
     emission (3), tangent (3), coat normal (3), lobe parameters, row2, w2, diffuse_tint2,
-    glass_tint2, f0_2, lobe parameters2): through: the ray passes on, its throughput times
-    diffuse_tint (nothing else is meaningful then); row: the material-table row whose lobes to set
+    glass_tint2, f0_2, lobe parameters2, a1): through: the ray passes on, its throughput times
+    diffuse_tint (nothing else is meaningful then); a1: the material's own Alpha (the first
+    choice's), 0 where the ray passed at a Mix side's Alpha (the path kernel's next-event weight:
+    kernels/path.py); row: the material-table row whose lobes to set
     up; tangent, coat normal: world, not normalised, zero: none (kernels/bsdf.orient_lobes_at,
     setup_coat); lobe parameters (NO_LP's layout): the glossy lobe's aspect and rotation at this
     hit (`aniso_aspect`), aspect −1: the row's; the sheen's colour and roughness (colour −1: the
@@ -346,6 +348,7 @@ def closure_inputs(sh, m, prim, b1, b2, p, n, ng, wo, camera, u, pair=False):
     attrs = hit_attributes(sh, prim, b1, b2, p, n, ng, wo, camera, sh[18][m])
     out = np.empty(P.O_N)
     one = (1.0, 1.0, 1.0)
+    a1 = -1.0
     for _ in range(MAX_MIX_CHAIN):
         _run(sh, m, attrs, out)
         alpha = min(max(out[P.O_ALPHA], 0.0), 1.0)
@@ -353,7 +356,9 @@ def closure_inputs(sh, m, prim, b1, b2, p, n, ng, wo, camera, u, pair=False):
             # The emission on this side of the Alpha choice too (`_emission`).
             em = _emission(out) if kinds[m] != KIND_MIX else (0.0, 0.0, 0.0)
             return True, m, n, _through_tint(out, alpha), one, (-1.0, -1.0, -1.0), em, (0.0, 0.0, 0.0), \
-                (0.0, 0.0, 0.0), NO_LP, -1, 0.0, one, one, (-1.0, -1.0, -1.0), NO_LP
+                (0.0, 0.0, 0.0), NO_LP, -1, 0.0, one, one, (-1.0, -1.0, -1.0), NO_LP, alpha if a1 < 0.0 else 0.0
+        if a1 < 0.0:
+            a1 = alpha
         u = u / alpha if alpha > 0 else 0.0
         if kinds[m] != KIND_MIX:
             break
@@ -372,7 +377,7 @@ def closure_inputs(sh, m, prim, b1, b2, p, n, ng, wo, camera, u, pair=False):
                 if nrm == nrm2 and tg == tg2 and cn == cn2:
                     g = 1.0 - f
                     em = (g * em[0] + f * em2[0], g * em[1] + f * em2[1], g * em[2] + f * em2[2])
-                    return False, row, nrm, dt, gt, f0, em, tg, cn, an, row2, f, dt2, gt2, f02, an2
+                    return False, row, nrm, dt, gt, f0, em, tg, cn, an, row2, f, dt2, gt2, f02, an2, a1
         # A Mix Shader of two shaders: side 2 with probability Fac (Cycles picks a closure in
         # proportion to its weight), the number rescaled for the next decision.
         if u < 1.0 - f:
@@ -382,7 +387,7 @@ def closure_inputs(sh, m, prim, b1, b2, p, n, ng, wo, camera, u, pair=False):
             u = (u - (1.0 - f)) / f if f > 0.0 else 0.0
             m = mixes[m, 1]
     row, normal, dt, gt, f0, em, tangent, coat_n, aniso = _leaf(sh, m, out, n, u)
-    return False, row, normal, dt, gt, f0, em, tangent, coat_n, aniso, -1, 0.0, one, one, (-1.0, -1.0, -1.0), NO_LP
+    return False, row, normal, dt, gt, f0, em, tangent, coat_n, aniso, -1, 0.0, one, one, (-1.0, -1.0, -1.0), NO_LP, a1
 
 
 @njit(**_J)
