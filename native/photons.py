@@ -69,6 +69,7 @@ import numpy as np
 from .integrators.driver import hits_record
 from .kernels import photons as photon_kernels
 from .kernels.photons import PASS_PIXEL_BASE, PhotonBounce, Photons, PhotonTargets
+from .photon_guide import UNIFORM_TABLE
 from .kernels.sched import run as _run
 from .shading.hit import MAX_MIX_CHAIN
 
@@ -85,19 +86,20 @@ class PhotonBatch:
 class Deposits:
     """Photons recorded on deposit surfaces. pos, ngs: (K, 3) float32 (ngs: geometric normal
     turned toward the side the photon arrived from); power: (K, 3) float32; obj: (K,) int32
-    object id; pass_id: (K,) int32 the photon pass of each record."""
-    __slots__ = ("pos", "ngs", "power", "obj", "pass_id")
+    object id; pass_id: (K,) int32 the photon pass of each record; photon: (K,) int64 the photon's
+    number in its pass."""
+    __slots__ = ("pos", "ngs", "power", "obj", "pass_id", "photon")
 
-    def __init__(self, pos, ngs, power, obj, pass_id):
-        self.pos, self.ngs, self.power, self.obj, self.pass_id = pos, ngs, power, obj, pass_id
+    def __init__(self, pos, ngs, power, obj, pass_id, photon):
+        self.pos, self.ngs, self.power, self.obj, self.pass_id, self.photon = pos, ngs, power, obj, pass_id, photon
 
     @classmethod
     def empty(cls):
         z3 = np.zeros((0, 3), np.float32)
-        return cls(z3, z3.copy(), z3.copy(), np.zeros(0, np.int32), np.zeros(0, np.int32))
+        return cls(z3, z3.copy(), z3.copy(), np.zeros(0, np.int32), np.zeros(0, np.int32), np.zeros(0, np.int64))
 
     def select(self, mask):
-        return Deposits(self.pos[mask], self.ngs[mask], self.power[mask], self.obj[mask], self.pass_id[mask])
+        return Deposits(*(getattr(self, f)[mask] for f in Deposits.__slots__))
 
     def __len__(self):
         return len(self.obj)
@@ -116,9 +118,11 @@ def bounce_outputs(n: int) -> PhotonBounce:
                         np.empty((n, 3), np.float32), np.empty(n, np.int32), np.empty(n, np.bool_))
 
 
-def emitted(ctx, pass_ids: np.ndarray, photon_ids: np.ndarray):
+def emitted(ctx, pass_ids: np.ndarray, photon_ids: np.ndarray, guide=None):
     """The photons numbered photon_ids (N,) of passes pass_ids (N,), emitted by ctx's lights with
-    ctx's sampler (kernels/photons.emit): (Photons, alive (N,) bool: the photon carries power)."""
+    ctx's sampler (kernels/photons.emit) from guide (a kernels/photons.EmissionGuide; None: the
+    uniform emission): (Photons, alive (N,) bool: the photon carries power, cell (N,) int32 its
+    guide cell)."""
     pass_ids = np.asarray(pass_ids).reshape(-1)
     N = len(pass_ids)
     ph = new_photons(N)
@@ -126,18 +130,20 @@ def emitted(ctx, pass_ids: np.ndarray, photon_ids: np.ndarray):
     ph.idx[:] = np.asarray(photon_ids).reshape(-1).astype(np.uint32)
     ph.pass_id[:] = pass_ids
     alive = np.zeros(N, np.bool_)
+    cell = np.zeros(N, np.int32)
     if N and ctx.lights.has_lights:
-        _run(photon_kernels.emit, N, ctx.sampler.seed, ctx.lights.packed(), ph, alive)
+        _run(photon_kernels.emit, N, ctx.sampler.seed, ctx.lights.packed(), UNIFORM_TABLE if guide is None else guide,
+             ph, alive, cell)
     else:
         for f in (ph.o, ph.o32, ph.beta):
             f[:] = 0.0
         ph.d[:], ph.d32[:], ph.spot[:] = (0.0, 0.0, 1.0), (0.0, 0.0, 1.0), -1
-    return ph, alive
+    return ph, alive, cell
 
 
-def emit_pass(ctx, pass_ids: np.ndarray, photon_ids: np.ndarray) -> PhotonBatch:
+def emit_pass(ctx, pass_ids: np.ndarray, photon_ids: np.ndarray, guide=None) -> PhotonBatch:
     """Emit photons numbered photon_ids (N,) of passes pass_ids (N,) with ctx's sampler."""
-    ph, _ = emitted(ctx, pass_ids, photon_ids)
+    ph, _, _ = emitted(ctx, pass_ids, photon_ids, guide)
     return PhotonBatch(ph.o, ph.d, ph.beta, ph.spot)
 
 
@@ -163,14 +169,18 @@ def deposit_materials(has_diffuse: np.ndarray, shaders: tuple) -> np.ndarray:
 
 
 def trace(ctx, pass_ids: np.ndarray, photon_ids: np.ndarray, deposit_obj: np.ndarray,
-          max_bounces: int, skip_direct: bool = False) -> Deposits:
+          max_bounces: int, skip_direct: bool = False, guide=None, cells_out=None) -> Deposits:
     """Emit and trace photons (pass_ids, photon_ids: (N,) int); record them on objects where
     deposit_obj (O,) bool is set and the material has a diffuse lobe. skip_direct: no records at
     a photon's first hit (the direct light, which the caller estimates by next-event estimation).
 
+    guide: the emission (kernels/photons.EmissionGuide, None: uniform); cells_out: optional (N,)
+    int32 array, filled with each photon's guide cell.
+
     ctx: a native.integrators.path.Context (tracer, materials, lights, sampler, triangle arrays).
     Deposits come bounce by bounce, in photon order within a bounce (trace_steps in one piece)."""
-    steps = trace_steps(ctx, pass_ids, photon_ids, deposit_obj, max_bounces, skip_direct)
+    steps = trace_steps(ctx, pass_ids, photon_ids, deposit_obj, max_bounces, skip_direct, guide=guide,
+                        cells_out=cells_out)
     try:
         while True:
             next(steps)
@@ -179,7 +189,8 @@ def trace(ctx, pass_ids: np.ndarray, photon_ids: np.ndarray, deposit_obj: np.nda
 
 
 def trace_steps(ctx, pass_ids: np.ndarray, photon_ids: np.ndarray, deposit_obj: np.ndarray,
-                max_bounces: int, skip_direct: bool = False, chunk: int | None = None):
+                max_bounces: int, skip_direct: bool = False, chunk: int | None = None, guide=None,
+                cells_out=None):
     """`trace` as a generator of FTV's step/stop protocol (integrators/ftv/steps.py): the photons
     in consecutive chunks of `chunk` (None: all at once), a stop check (yield None) after each
     bounce of a chunk; sent True, the photons are dropped and None returned.
@@ -197,7 +208,9 @@ def trace_steps(ctx, pass_ids: np.ndarray, photon_ids: np.ndarray, deposit_obj: 
                             deposit_materials(ctx.materials.has_diffuse, scene.shaders), bool(skip_direct))
     by_bounce = [[] for _ in range(max_bounces + 1)]       # per bounce, the chunks' Deposits in chunk order
     for a in range(0, N, max(step, 1)):
-        ph, alive = emitted(ctx, pass_ids[a:a + step], photon_ids[a:a + step])
+        ph, alive, cell = emitted(ctx, pass_ids[a:a + step], photon_ids[a:a + step], guide)
+        if cells_out is not None:
+            cells_out[a:a + step] = cell
         ph = _select(ph, np.flatnonzero(alive))
         for bounce in range(max_bounces + 1):
             if len(ph.idx) == 0:
@@ -223,5 +236,6 @@ def bounce_photons(ctx, scene, targets: PhotonTargets, ph: Photons, bounce: int,
          nxt)
     m = np.flatnonzero(out.on)
     if len(m):
-        out_parts.append(Deposits(out.pos[m], out.ngs[m], out.power[m], out.obj[m], ph.pass_id[m]))
+        out_parts.append(Deposits(out.pos[m], out.ngs[m], out.power[m], out.obj[m], ph.pass_id[m],
+                                  ph.idx[m].astype(np.int64)))
     return _select(nxt, np.flatnonzero(out.alive))

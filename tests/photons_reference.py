@@ -86,7 +86,7 @@ def trace(ctx, pass_ids: np.ndarray, photon_ids: np.ndarray, deposit_obj: np.nda
                              MAX_SHADING_FACTOR)
             out.append(Deposits(p[m].astype(np.float32), ngs[m].astype(np.float32),
                                 (b[m] * fac[:, None]).astype(np.float32), obj[m].astype(np.int32),
-                                pid[rows[m]]))
+                                pid[rows[m]], I[rows[m]].astype(np.int64)))
         if bounce == max_bounces:
             break
 

@@ -319,3 +319,63 @@ def test_kernels_trace_the_photons_of_the_numpy_oracle(monkeypatch):
         assert stopped.value.value is None
     finally:
         ctx.close()
+
+
+def test_guided_emission_keeps_the_estimate_and_lowers_its_spread():
+    """Guided emission (native/photon_guide.py), seed 11: a guide learned from one uniform pass of
+    an area light toward four hit points off its axis, then P_PASSES passes emitted uniformly and
+    P_PASSES guided (other pass numbers: independent). At every hit point PPM's estimate with a
+    fixed radius (ppm.HitPoints, α = 1) per pass: the guided mean is the closed form (check: t·SE),
+    the two means agree within t·√(SE_u² + SE_g²), and the guided passes spread less (the point
+    of guiding: its per-pass s.d. under 2/3 of the uniform one's, a margin, not a tolerance). The
+    guided photons are the same, bit for bit, on one thread as on all."""
+    from native import ppm
+    from native.kernels import sched
+    from native.photon_guide import PhotonGuide
+    h, r = 1.5, 0.25
+    s = plane()
+    s.lights = [Light(type="AREA", shape="SQUARE", size_x=1.0, color=(40.0,) * 3, matrix=light_matrix((0, 0, h)))]
+    E = polygon_E([(-0.5, -0.5, h), (0.5, -0.5, h), (0.5, 0.5, h), (-0.5, 0.5, h)], 40.0 / np.pi)
+    centres = np.array([(2.0, 0.0), (2.4, 0.0), (2.0, 0.4), (2.4, 0.4)])
+    pos = np.c_[centres, np.zeros(4)].astype(np.float32)
+    exact = np.array([disk_average(E, c, r) for c in centres])
+    ctx = path.Context(s, Settings(seed=11))
+    deposit = np.array([True])
+
+    def run(passes, guide=None, cells=None):
+        ids = np.tile(np.arange(PER_PASS), len(passes))
+        return photons.trace(ctx, np.repeat(passes, PER_PASS), ids, deposit, 0, guide=guide, cells_out=cells)
+
+    def estimates(dep, passes):
+        out = []
+        for q in passes:
+            m = dep.pass_id == q
+            hp = ppm.HitPoints(pos, np.tile(np.float32([0, 0, 1]), (4, 1)), np.zeros(4, np.int32), np.full(4, r), 1.0)
+            hp.add_pass(dep.pos[m], dep.ngs[m], dep.power[m], dep.obj[m], n_emitted=PER_PASS)
+            out.append(hp.flux_density()[:, 0])
+        return np.array(out)                                     # (passes, 4)
+    try:
+        guide = PhotonGuide(1, pos, r)
+        cells = np.zeros(PER_PASS, np.int32)
+        pilot = run(np.array([0]), guide.table, cells)
+        guide.learn(cells, pilot.photon, pilot.power, pilot.pos)
+        guide.refresh()
+        assert len(guide.table.cdf) == guide.C
+        uni_passes, gui_passes = np.arange(1, 1 + P_PASSES), np.arange(1 + P_PASSES, 1 + 2 * P_PASSES)
+        u = estimates(run(uni_passes), uni_passes)
+        dep = run(gui_passes, guide.table)
+        g = estimates(dep, gui_passes)
+        before = sched.threads()
+        sched.set_threads(1)
+        try:
+            one = run(gui_passes, guide.table)
+        finally:
+            sched.set_threads(before)
+    finally:
+        ctx.close()
+    for f in photons.Deposits.__slots__:
+        np.testing.assert_array_equal(getattr(dep, f), getattr(one, f))
+    check(g, exact)
+    se_u, se_g = u.std(axis=0, ddof=1) / np.sqrt(P_PASSES), g.std(axis=0, ddof=1) / np.sqrt(P_PASSES)
+    assert np.all(np.abs(u.mean(axis=0) - g.mean(axis=0)) < T_15_9995 * np.hypot(se_u, se_g)), (u.mean(0), g.mean(0))
+    assert np.all(se_g < 2 / 3 * se_u), (se_g, se_u)

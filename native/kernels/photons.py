@@ -40,8 +40,11 @@ from .shaded import NO_TINT, closure_at, material_at
 MAX_SHADING_FACTOR = 10.0
 # The sampler's "pixel" of photon pass k (far from any image pixel index).
 PASS_PIXEL_BASE = 1 << 30
-EMIT_SELECT, EMIT_POSITION, EMIT_DIRECTION, EMIT_SIDE, EMIT_TRIANGLE = 0, 1, 3, 5, 6
+EMIT_SELECT, EMIT_POSITION, EMIT_DIRECTION, EMIT_SIDE, EMIT_TRIANGLE, EMIT_GUIDE = 0, 1, 3, 5, 6, 7
 EMIT_DIMS = 8
+# The emission uniforms a guide's cells partition, in cell-index order (most significant first):
+# u_sel, u_pos (2), u_dir (2) (native/photon_guide.py).
+GUIDED_DIMS = 5
 SCATTER_LOBE, SCATTER_DIRECTION, SCATTER_ROULETTE = 0, 1, 3
 PER_BOUNCE = 4
 # The sampler dimension of a per-hit material's choices at bounce b: SHADER_DIM_BASE + b, past
@@ -65,6 +68,12 @@ PhotonTargets = namedtuple("PhotonTargets", ["objects", "diffuse", "skip_first"]
 # int32; alive bool: the photon goes on (its next ray and power in the next wavefront, same row).
 PhotonBounce = namedtuple("PhotonBounce", ["on", "pos", "ngs", "power", "obj", "alive"])
 
+# An emission guide (native/photon_guide.py): bins (GUIDED_DIMS,) int64 cells per guided uniform
+# (C = their product); cdf (C,) float64 the learned cells' cumulative probabilities (empty: the
+# uniform emission, every photon weight 1); density (C,) float64 the mixture's density p(u) in
+# each cell (uniform = 1); eps the defensive uniform share of the mixture.
+EmissionGuide = namedtuple("EmissionGuide", ["bins", "cdf", "density", "eps"])
+
 _J = dict(cache=True, nogil=True, error_model="numpy")
 
 
@@ -72,13 +81,6 @@ _J = dict(cache=True, nogil=True, error_model="numpy")
 def photon_dim(b):
     """First sampler dimension of bounce b of a photon."""
     return EMIT_DIMS + PER_BOUNCE * b
-
-
-@njit(**_J)
-def _put3(a, i, v):
-    a[i, 0] = v[0]
-    a[i, 1] = v[1]
-    a[i, 2] = v[2]
 
 
 @njit(**_J)
@@ -94,15 +96,24 @@ def put_photon(ph, i, o, d, beta, spot):
 
 
 @njit(**_J)
-def emit(ctr, chunk, nrows, seed, lt, ph, alive):
+def emit(ctr, chunk, nrows, seed, lt, guide, ph, alive, cell):
     """Emit the photons of ph (pix, idx, pass_id set): o, d, beta, spot from lights.sample_le;
-    alive (A,) bool: the photon carries power."""
+    alive (A,) bool: the photon carries power; cell (A,) int32: the guide cell of its uniforms.
+
+    Guided (guide.cdf not empty): with probability 1 − eps the uniforms u = (u_sel, u_pos, u_dir)
+    are moved into a cell c drawn from the learned cdf (u_k ← (c_k + u_k) / bins_k), else kept;
+    the density of u is then the mixture p(u) = eps + (1 − eps) C P(c(u)) = guide.density[c(u)],
+    and the power is divided by it: E[β(u) / p(u)] = ∫ β du, the uniform emission's flux."""
     k_sel = S.dim_key(seed, EMIT_SELECT)
     k_pos = S.dim_key(seed, EMIT_POSITION)
     k_dir = S.dim_key(seed, EMIT_DIRECTION)
     k_side = S.dim_key(seed, EMIT_SIDE)
     k_tri = S.dim_key(seed, EMIT_TRIANGLE)
+    k_guide = S.dim_key(seed, EMIT_GUIDE)
     pix, idx = ph.pix, ph.idx
+    bins, cdf, density, eps = guide.bins, guide.cdf, guide.density, guide.eps
+    guided = len(cdf) > 0
+    u = np.empty(GUIDED_DIMS)
     while True:
         a_ = claim(ctr, chunk, nrows)
         if a_ < 0:
@@ -113,9 +124,25 @@ def emit(ctr, chunk, nrows, seed, lt, ph, alive):
             I = idx[i]
             up0, up1 = S.get2k(k_pos, P, I)
             ud0, ud1 = S.get2k(k_dir, P, I)
-            o, d, power, spot = LK.sample_le(lt, np.float64(S.get1k(k_sel, P, I)), np.float64(up0), np.float64(up1),
-                                             np.float64(ud0), np.float64(ud1), np.float64(S.get1k(k_side, P, I)),
+            u[0] = np.float64(S.get1k(k_sel, P, I))
+            u[1], u[2], u[3], u[4] = np.float64(up0), np.float64(up1), np.float64(ud0), np.float64(ud1)
+            if guided:
+                ug = np.float64(S.get1k(k_guide, P, I))
+                if ug >= eps:
+                    c = np.searchsorted(cdf, (ug - eps) / (1.0 - eps), side="right")
+                    c = min(c, len(cdf) - 1)
+                    for k in range(GUIDED_DIMS - 1, -1, -1):
+                        u[k] = min((c % bins[k] + u[k]) / bins[k], 1.0 - 1e-12)
+                        c //= bins[k]
+            ci = 0
+            for k in range(GUIDED_DIMS):
+                ci = ci * bins[k] + min(int(u[k] * bins[k]), bins[k] - 1)
+            cell[i] = ci
+            o, d, power, spot = LK.sample_le(lt, u[0], u[1], u[2], u[3], u[4], np.float64(S.get1k(k_side, P, I)),
                                              np.float64(S.get1k(k_tri, P, I)))
+            if guided:
+                w = 1.0 / density[ci]
+                power = (power[0] * w, power[1] * w, power[2] * w)
             put_photon(ph, i, o, d, power, spot)
             alive[i] = luminance(power) > 0
         done(ctr, b_ - a_)

@@ -15,6 +15,7 @@ import time
 
 import numpy as np
 
+from ... import photon_guide
 from ... import photons as photon_mod
 from ... import ppm
 from ...kernels import ftv_radiance as radiance_kernels
@@ -356,6 +357,7 @@ class _FTV:
             return
         deposit = self.deposit()
         n_ph, n_pass = st.ftv_photons, st.ftv_iterations
+        guide = self.guide()
         # Small passes are traced several at a time (throughput); an interactive caller gets one
         # pass between stop checks (Reporter.interactive).
         interactive = getattr(self.reporter, "interactive", False)
@@ -368,15 +370,28 @@ class _FTV:
         stop = False
         try:
             while done < n_pass and not stop:
-                passes = np.arange(done, min(n_pass, done + per_batch))
+                end = min(n_pass, done + per_batch)
+                if guide is not None:
+                    # The guide changes after passes 1, 2, 4, …: a batch ends there, and the
+                    # next starts from the renewed distribution.
+                    if guide.refresh_due(done):
+                        guide.refresh()
+                    end = min(end, 1 << int(done).bit_length())
+                passes = np.arange(done, end)
                 ta = time.perf_counter()
                 pass_ids = np.repeat(passes, n_ph)
                 photon_ids = np.tile(np.arange(n_ph, dtype=np.int64), len(passes))
+                cells = np.zeros(len(pass_ids), np.int32) if guide is not None else None
                 dep = yield from photon_mod.trace_steps(ctx, pass_ids, photon_ids, deposit, st.max_bounces,
-                                                        skip_direct=self.direct_n is not None, chunk=PHOTON_CHUNK)
+                                                        skip_direct=self.direct_n is not None, chunk=PHOTON_CHUNK,
+                                                        guide=None if guide is None else guide.table,
+                                                        cells_out=cells)
                 t_trace += time.perf_counter() - ta
                 if dep is None:                                   # stopped part-way: the batch is dropped
                     break
+                if guide is not None:
+                    guide.learn(cells, (dep.pass_id - passes[0]).astype(np.int64) * n_ph + dep.photon, dep.power,
+                                dep.pos)
                 if (yield Step(done / n_pass, done, n_pass)):
                     break
                 order = np.argsort(dep.pass_id, kind="stable")
@@ -426,6 +441,15 @@ class _FTV:
         if not ctx.lights.has_lights:
             self.warnings.append("FTV: the scene has no lights, remapping objects receive no photons")
         return ppm.HitPoints(photon_v["p"], photon_v["ngs"], photon_v["obj"], r0, st.ftv_alpha, st.ftv_radius_schedule)
+
+    def guide(self):
+        """The emission guide (photon_guide.py) for ftv_photon_emission GUIDED with the PROGRESSIVE
+        schedule, else None: the paper's uniform emission."""
+        st = self.st
+        if st.ftv_photon_emission != "GUIDED" or st.ftv_radius_schedule != "PROGRESSIVE":
+            return None
+        self.state.info["photon_emission"] = "GUIDED"
+        return photon_guide.PhotonGuide(int((self.ctx.lights.pmf > 0).sum()), self.ppm_v["p"], float(self.r0.max()))
 
     def deposit(self) -> np.ndarray:
         """(O,) bool: the objects photons are deposited on (those with photon-mapping vertices)."""
