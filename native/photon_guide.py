@@ -9,9 +9,12 @@ emitted from it deposited near the remapping vertices,
 
 estimated without bias from every pass so far whatever the emission of those passes was: a
 deposit's power already carries its photon's 1 / p(u) (below), so Σ f / N_emitted per cell is an
-unbiased estimate of I_c. Later passes emit from the mixture (defensive sampling, Hesterberg 1995)
+unbiased estimate of I_c. The learned distribution P(c) is half I_c / Σ I and half the product
+of its five marginals (each uniform's own histogram: far more photons per bin than per cell, so
+it is usable after a pass or two; the joint part is sharper once the passes add up). Later
+passes emit from the mixture (defensive sampling, Hesterberg 1995)
 
-    p(u) = eps + (1 − eps) · C · I_{c(u)} / Σ I,
+    p(u) = eps + (1 − eps) · C · P(c(u)),
 
 drawing a cell from the learned distribution with probability 1 − eps and the point inside it
 from the photon's own (stratified) uniforms, and divide the photon's power by p(u). The flux
@@ -34,8 +37,9 @@ from .kernels.photons import GUIDED_DIMS, EmissionGuide
 
 EMISSIONS = ("UNIFORM", "GUIDED")
 DEFENSIVE = 0.25          # eps: the uniform share of the guided mixture
-BINS = 6                  # cells per position and direction uniform
+BINS = 8                  # cells per position and direction uniform
 SELECT_BINS = 4           # cells of u_sel when there are several lights
+JOINT_SHARE = 0.5         # the learned joint distribution's share; the rest the product of its marginals
 
 # The uniform emission: one cell, no learned distribution (every photon weight 1).
 UNIFORM_TABLE = EmissionGuide(np.ones(GUIDED_DIMS, np.int64), np.zeros(0), np.ones(1), 0.0)
@@ -90,7 +94,11 @@ class PhotonGuide:
         total = float(self.importance.sum())
         if not (total > 0 and np.isfinite(total)):
             return
-        q = self.importance / total                                      # (C,) P(c) of the learned part
+        joint = (self.importance / total).reshape(tuple(self.bins))      # P(c) learned, over the cells
+        prod = np.ones(())
+        for k in range(len(self.bins)):                                  # the product of its marginals
+            prod = np.multiply.outer(prod, joint.sum(axis=tuple(j for j in range(len(self.bins)) if j != k)))
+        q = (JOINT_SHARE * joint + (1.0 - JOINT_SHARE) * prod).reshape(-1)   # (C,)
         cdf = np.cumsum(q)
         cdf[-1] = 1.0
         self.table = EmissionGuide(self.bins, cdf, self.eps + (1.0 - self.eps) * self.C * q, self.eps)
