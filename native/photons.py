@@ -29,6 +29,9 @@ and a direction; the photon's power is β = Le |cos θ| / (p_sel · pdf_pos · p
   world           direction ω uniform on the sphere, origin on the disk of radius R facing ω
                   outside the bounding sphere: β = L · 4π · π R² / p_sel.
 
+Guided emission (`guide`, native/photon_guide.py): the same sample_le of emission uniforms
+drawn from a learned mixture density p(u) over their unit cube, and β divided by p(u).
+
 Tracing (`trace`, kernels/photons.py's `scatter` per bounce): photons travel through the whole
 scene. Analytic emitters (area lights, sphere lights) absorb a photon that hits them, as they
 end a camera path in the path tracer. At every surface hit on a deposit object with a diffuse

@@ -65,8 +65,8 @@ SPECS = (
          "radius by the photons it found; PROBABILISTIC: Knaus & Zwicker 2011, pass i's radius depends "
          "on i and α only, so passes are independent", choices=("PROGRESSIVE", "PROBABILISTIC"), group="FTV"),
     Spec("ftv_photon_emission", str, "GUIDED",
-         "FTV: UNIFORM: photons as the paper; GUIDED: more toward the remapping vertices, power reweighted "
-         "(unbiased; PROGRESSIVE only)", choices=("UNIFORM", "GUIDED"), group="FTV"),
+         "FTV: UNIFORM: photons as the paper; GUIDED: more toward remapping vertices, reweighted (PROGRESSIVE only)",
+         choices=("UNIFORM", "GUIDED"), group="FTV"),
 )
 
 SPEC_BY_NAME = {s.name: s for s in SPECS}

@@ -41,6 +41,11 @@ Phase 2 — radiance at the remapping vertices.
   of the vertex's object. Radius schedule (ftv_radius_schedule): PROGRESSIVE, the paper's PPM
   update; PROBABILISTIC, Knaus & Zwicker 2011 (pass i gathers within r_i, a function of i and α
   alone, and the image averages the passes' estimates: independent passes; native/ppm.py).
+  Emission (ftv_photon_emission): UNIFORM, the paper's (∝ power, then each light's own
+  sampling); GUIDED (PROGRESSIVE only), a defensive mixture of that and a distribution learned
+  from the earlier passes' deposits near the vertices, each photon's power divided by its
+  density (native/photon_guide.py): the same estimate in expectation, more photons where they
+  count.
   Path-tracing vertices (3c, glossy or mirror remapping surfaces, where photon density
   estimation cannot work): M sub-paths of BSDF-sampled path tracing with NEE/MIS through the
   specular lobes, M = ftv_glossy_samples (default 8). A sub-path whose first hit is a remapping
