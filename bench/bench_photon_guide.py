@@ -12,7 +12,9 @@ process (time = total − compiling). The error is the harness's (eval_lib/measu
 RMSE over the remapping objects' pixels against FTV's own reference, the mean of two renders
 (seeds REF_SEEDS) at --ref-rays × the rays per pixel and --ref-passes × the passes, emitted as
 --ref-emission; the reference's own noise on those pixels (its half difference) is printed beside
-it and its square taken out in the "noise-free" column. Two-colour boundary width (measures.
+it. "At equal time" scales the GUIDED RMSE by √(t_G / t_U) (conservative while the error falls
+no faster than t^−½). The eye-path floor: the test's rays per pixel with the reference's photon
+passes (seed 7): the error photons cannot remove; "photons' part" = √(RMSE² − floor²). Two-colour boundary width (measures.
 boundary_width, 10–90 % in pixels) per render, with its reference's. References are cached in
 .cache/photon_guide/ by scene, size and settings.
 """
@@ -89,6 +91,9 @@ def main():
         mask = measures.remap_mask(scene, ids)
         noise = float(np.sqrt(np.mean(half[mask] ** 2)))
         w_ref = measures.boundary_width(ref, scene, ids)
+        # The eye paths' share of the error: the test's rays per pixel with the reference's photons.
+        floor = measures.errors(render(scene, settings(name, a.ref_emission, 7, a.iterations_scale, 1, a.ref_passes)).rgb,
+                                ref, mask)["rmse_mask"]
         for seed in range(a.seeds):
             order = ("UNIFORM", "GUIDED") if seed % 2 == 0 else ("GUIDED", "UNIFORM")
             for em in order:
@@ -99,29 +104,30 @@ def main():
                 e = measures.errors(r.rgb, ref, mask)["rmse_mask"]
                 rows.append(dict(scene=name, emission=em, seed=seed, seconds=t, rmse_mask=e,
                                  width=measures.boundary_width(r.rgb, scene, ids), width_ref=w_ref,
-                                 noise_ref=noise, load=os.getloadavg()[0],
+                                 noise_ref=noise, floor=floor, load=os.getloadavg()[0],
                                  photon_s=r.timings.get("Photon tracing", 0.0), gather_s=r.timings.get("Photon gather", 0.0)))
                 print(f"{name} {em} seed {seed}: {t:.1f} s, RMSE remap px {e:.5f}, width {rows[-1]['width']:.2f} px, "
                       f"load {rows[-1]['load']:.1f}", flush=True)
-        print(f"{name}: reference {ref_s:.0f} s, its noise on remap px {noise:.5f}, its boundary width {w_ref:.2f} px",
-              flush=True)
+        print(f"{name}: reference {ref_s:.0f} s, its noise on remap px {noise:.5f}, its boundary width {w_ref:.2f} px; "
+              f"RMSE with the reference's photons at the test's rays {floor:.5f}", flush=True)
     print()
-    print("| scene | size | RMSE remap px UNIFORM | GUIDED | GUIDED / UNIFORM | noise-free ratio | time G / U "
-          "| boundary width U / G / ref (px) | ref noise |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("| scene | size | RMSE remap px UNIFORM | GUIDED | GUIDED / UNIFORM | time G / U | G / U at equal time "
+          "| eye-path floor | photons' part G / U | boundary width U / G / ref (px) | ref noise |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     summary = {}
     for name in a.scenes.split(","):
         R = {em: [x for x in rows if x["scene"] == name and x["emission"] == em] for em in ("UNIFORM", "GUIDED")}
         e = {em: float(np.sqrt(np.mean([x["rmse_mask"] ** 2 for x in R[em]]))) for em in R}
         tm = {em: float(np.median([x["seconds"] for x in R[em]])) for em in R}
         w = {em: float(np.nanmean([x["width"] for x in R[em]])) for em in R}
-        nz = R["UNIFORM"][0]["noise_ref"]
-        clean = {em: np.sqrt(max(e[em] ** 2 - nz ** 2, 0.0)) for em in e}
+        nz, fl = R["UNIFORM"][0]["noise_ref"], R["UNIFORM"][0]["floor"]
+        part = {em: np.sqrt(max(e[em] ** 2 - fl ** 2, 0.0)) for em in e}
+        ratio, tr = e["GUIDED"] / e["UNIFORM"], tm["GUIDED"] / tm["UNIFORM"]
         res = TABLE1[name]["res"]
         summary[name] = dict(e=e, t=tm, w=w, w_ref=R["UNIFORM"][0]["width_ref"], noise=nz)
         print(f"| {name} | {int(res[0] * a.scale)}×{int(res[1] * a.scale)} | {e['UNIFORM']:.5f} | {e['GUIDED']:.5f} | "
-              f"{e['GUIDED'] / e['UNIFORM']:.2f} | {clean['GUIDED'] / max(clean['UNIFORM'], 1e-12):.2f} | "
-              f"{tm['GUIDED'] / tm['UNIFORM']:.2f} | {w['UNIFORM']:.2f} / {w['GUIDED']:.2f} / "
+              f"{ratio:.2f} | {tr:.2f} | {ratio * np.sqrt(tr):.2f} | {fl:.5f} | "
+              f"{part['GUIDED'] / max(part['UNIFORM'], 1e-12):.2f} | {w['UNIFORM']:.2f} / {w['GUIDED']:.2f} / "
               f"{summary[name]['w_ref']:.2f} | {nz:.5f} |")
     if a.json:
         with open(a.json, "w") as f:

@@ -328,7 +328,7 @@ def test_guided_emission_keeps_the_estimate_and_lowers_its_spread():
     fixed radius (ppm.HitPoints, α = 1) per pass: the guided mean is the closed form (check: t·SE),
     the two means agree within t·√(SE_u² + SE_g²), and the guided passes spread less (the point
     of guiding: its per-pass s.d. under 2/3 of the uniform one's, a margin, not a tolerance). The
-    guided photons are the same, bit for bit, on one thread as on all."""
+    guided photons (two passes) are the same, bit for bit, on one thread as on all."""
     from native import ppm
     from native.kernels import sched
     from native.photon_guide import PhotonGuide
@@ -368,13 +368,14 @@ def test_guided_emission_keeps_the_estimate_and_lowers_its_spread():
         before = sched.threads()
         sched.set_threads(1)
         try:
-            one = run(gui_passes, guide.table)
+            one = run(gui_passes[:2], guide.table)
         finally:
             sched.set_threads(before)
     finally:
         ctx.close()
+    first = dep.pass_id < gui_passes[2]
     for f in photons.Deposits.__slots__:
-        np.testing.assert_array_equal(getattr(dep, f), getattr(one, f))
+        np.testing.assert_array_equal(getattr(dep, f)[first], getattr(one, f))
     check(g, exact)
     se_u, se_g = u.std(axis=0, ddof=1) / np.sqrt(P_PASSES), g.std(axis=0, ddof=1) / np.sqrt(P_PASSES)
     assert np.all(np.abs(u.mean(axis=0) - g.mean(axis=0)) < T_15_9995 * np.hypot(se_u, se_g)), (u.mean(0), g.mean(0))

@@ -366,7 +366,7 @@ class _FTV:
         preview_seconds = getattr(self.reporter, "preview_seconds", 2.0)
         t_trace = t_gather = t_preview = 0.0
         last_preview = time.perf_counter()
-        done = 0
+        done = n_dep = 0
         stop = False
         try:
             while done < n_pass and not stop:
@@ -389,6 +389,7 @@ class _FTV:
                 t_trace += time.perf_counter() - ta
                 if dep is None:                                   # stopped part-way: the batch is dropped
                     break
+                n_dep += len(dep)
                 if guide is not None:
                     guide.learn(cells, (dep.pass_id - passes[0]).astype(np.int64) * n_ph + dep.photon, dep.power,
                                 dep.pos)
@@ -427,7 +428,7 @@ class _FTV:
             self.timings["Photon tracing"] = t_trace
             self.timings["Photon gather"] = t_gather
             self.timings["Previews"] = t_preview
-            self.state.info.update(photon_passes=done, photons_emitted=self.hp.emitted)
+            self.state.info.update(photon_passes=done, photons_emitted=self.hp.emitted, photon_deposits=n_dep)
 
     def hit_points(self) -> ppm.HitPoints:
         """The photon-mapping vertices as PPM hit points with their initial radii."""
