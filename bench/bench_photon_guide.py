@@ -4,6 +4,7 @@
     .venv/bin/python bench/bench_photon_guide.py --scale 0.5 --seeds 5 --scenes fig13
     .venv/bin/python bench/bench_photon_guide.py --iterations-scale 0.25   # fewer photon passes than Table 1
     .venv/bin/python bench/bench_photon_guide.py --chart docs/photon_guide_width.png
+    .venv/bin/python bench/bench_photon_guide.py --guided-passes 0.6   # GUIDED with 60 % of the passes (equal time)
 
 Each scene: Table 1's rays per pixel, photons per pass and passes (bench_ftv.TABLE1; passes
 times --iterations-scale) with the evaluation harness's settings (eval_lib/refcache.make_settings:
@@ -73,13 +74,15 @@ def main():
     ap.add_argument("--scale", type=float, default=0.25, help="resolution scale of Table 1's sizes")
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--iterations-scale", type=float, default=1.0, help="photon passes × this (Table 1: 1)")
+    ap.add_argument("--guided-passes", type=float, default=1.0,
+                    help="GUIDED renders take this share of the passes (equal time: about t_U / t_G)")
     ap.add_argument("--ref-rays", type=int, default=4)
     ap.add_argument("--ref-passes", type=int, default=8)
     ap.add_argument("--ref-emission", default="GUIDED", choices=("UNIFORM", "GUIDED"))
     ap.add_argument("--chart", help="PNG: boundary width and error per scene, both emissions")
     ap.add_argument("--json", help="write the per-render rows here")
     a = ap.parse_args()
-    print(f"{machine()}; scale {a.scale}, {a.seeds} seeds, passes × {a.iterations_scale}, reference "
+    print(f"{machine()}; scale {a.scale}, {a.seeds} seeds, passes × {a.iterations_scale} (GUIDED × {a.guided_passes}), reference "
           f"{a.ref_rays}× rays, {a.ref_passes}× passes, {a.ref_emission}", flush=True)
     rows = []
     for name in a.scenes.split(","):
@@ -97,7 +100,7 @@ def main():
         for seed in range(a.seeds):
             order = ("UNIFORM", "GUIDED") if seed % 2 == 0 else ("GUIDED", "UNIFORM")
             for em in order:
-                st = settings(name, em, seed, a.iterations_scale)
+                st = settings(name, em, seed, a.iterations_scale * (a.guided_passes if em == "GUIDED" else 1.0))
                 t0 = time.perf_counter()
                 r = render(scene, st)
                 t = time.perf_counter() - t0 - r.timings.get("Compiling", 0.0)
