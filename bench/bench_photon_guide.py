@@ -79,6 +79,7 @@ def main():
     ap.add_argument("--ref-rays", type=int, default=4)
     ap.add_argument("--ref-passes", type=int, default=8)
     ap.add_argument("--ref-emission", default="GUIDED", choices=("UNIFORM", "GUIDED"))
+    ap.add_argument("--no-floor", action="store_true", help="skip the eye-path floor's render")
     ap.add_argument("--chart", help="PNG: boundary width and error per scene, both emissions")
     ap.add_argument("--json", help="write the per-render rows here")
     a = ap.parse_args()
@@ -95,8 +96,8 @@ def main():
         noise = float(np.sqrt(np.mean(half[mask] ** 2)))
         w_ref = measures.boundary_width(ref, scene, ids)
         # The eye paths' share of the error: the test's rays per pixel with the reference's photons.
-        floor = measures.errors(render(scene, settings(name, a.ref_emission, 7, a.iterations_scale, 1, a.ref_passes)).rgb,
-                                ref, mask)["rmse_mask"]
+        floor = float("nan") if a.no_floor else measures.errors(
+            render(scene, settings(name, a.ref_emission, 7, a.iterations_scale, 1, a.ref_passes)).rgb, ref, mask)["rmse_mask"]
         for seed in range(a.seeds):
             order = ("UNIFORM", "GUIDED") if seed % 2 == 0 else ("GUIDED", "UNIFORM")
             for em in order:

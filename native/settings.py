@@ -64,7 +64,7 @@ SPECS = (
          "FTV: photon gather radius per pass. PROGRESSIVE: the paper's PPM, each pass shrinks a vertex's "
          "radius by the photons it found; PROBABILISTIC: Knaus & Zwicker 2011, pass i's radius depends "
          "on i and α only, so passes are independent", choices=("PROGRESSIVE", "PROBABILISTIC"), group="FTV"),
-    Spec("ftv_photon_emission", str, "GUIDED",
+    Spec("ftv_photon_emission", str, "UNIFORM",
          "FTV: UNIFORM: photons as the paper; GUIDED: more toward remapping vertices, reweighted (PROGRESSIVE only)",
          choices=("UNIFORM", "GUIDED"), group="FTV"),
 )

@@ -380,3 +380,19 @@ def test_guided_emission_keeps_the_estimate_and_lowers_its_spread():
     se_u, se_g = u.std(axis=0, ddof=1) / np.sqrt(P_PASSES), g.std(axis=0, ddof=1) / np.sqrt(P_PASSES)
     assert np.all(np.abs(u.mean(axis=0) - g.mean(axis=0)) < T_15_9995 * np.hypot(se_u, se_g)), (u.mean(0), g.mean(0))
     assert np.all(se_g < 2 / 3 * se_u), (se_g, se_u)
+
+
+def test_guided_ftv_render_is_deterministic_over_threads():
+    """A GUIDED FTV render (seed 4; the guide renewed after passes 1, 2, 4 of 6): the same image on
+    one thread as on all, and not the UNIFORM one (the guide is used)."""
+    import dataclasses
+    from native import render
+    from tests.scenes import sphere_on_floor
+    s = sphere_on_floor(remap=True, ramp=[[0, 0, 1], [1, 0, 0]], res=16)
+    st = Settings(method="FTV", ftv_rays_per_pixel=2, ftv_photons=2000, ftv_iterations=6, seed=4,
+                  ftv_photon_emission="GUIDED")
+    a = render(s, st)
+    b = render(s, dataclasses.replace(st, threads=1))
+    assert a.state.info["photon_emission"] == "GUIDED" and a.state.info["photon_passes"] == 6
+    np.testing.assert_array_equal(a.image, b.image)
+    assert not np.array_equal(a.image, render(s, dataclasses.replace(st, ftv_photon_emission="UNIFORM")).image)
