@@ -82,11 +82,15 @@ def main():
     ap.add_argument("--no-floor", action="store_true", help="skip the eye-path floor's render")
     ap.add_argument("--chart", help="PNG: boundary width and error per scene, both emissions")
     ap.add_argument("--json", help="write the per-render rows here")
+    ap.add_argument("--replot", help="the table and chart of a --json file's rows, without rendering")
     a = ap.parse_args()
     print(f"{machine()}; scale {a.scale}, {a.seeds} seeds, passes × {a.iterations_scale} (GUIDED × {a.guided_passes}), reference "
           f"{a.ref_rays}× rays, {a.ref_passes}× passes, {a.ref_emission}", flush=True)
     rows = []
-    for name in a.scenes.split(","):
+    if a.replot:
+        with open(a.replot) as f:
+            rows = json.load(f)
+    for name in ([] if a.replot else a.scenes.split(",")):
         res = TABLE1[name]["res"]
         scene = load(name, max(8, int(res[0] * a.scale)), max(8, int(res[1] * a.scale)))
         render(scene, settings(name, "GUIDED", 0, 0.02))               # warm-up: kernels compiled / loaded
@@ -152,7 +156,8 @@ def main():
         for q in ax:
             q.set_xticks(x, names)
             q.legend(fontsize=8)
-        fig.suptitle(f"FTV photon emission at Table 1 budgets ({a.scale:g}× size)", fontsize=10)
+        fig.suptitle(f"FTV photon emission: Table 1 rays and photons per pass, {a.scale:g}× size, "
+                     f"{a.iterations_scale:g}× passes (GUIDED {a.guided_passes:g}× that)", fontsize=10)
         fig.tight_layout()
         fig.savefig(a.chart, dpi=110)
         print(f"\nchart: {a.chart}")
