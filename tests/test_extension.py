@@ -13,6 +13,7 @@ package index is missing). Building needs the bundled wheels: cached under .cach
 from __future__ import annotations
 
 import ast
+import concurrent.futures
 import glob
 import inspect
 import json
@@ -225,7 +226,7 @@ try:
     t0 = time.perf_counter()
     scene = build_tiny_scene(width=32, height=32, samples=4, seed=1)
     scene.objects["Cube"].gistyle.remap = True
-    for method in sorted(registry.INTEGRATORS):
+    for method in sorted(registry.INTEGRATORS) if JOB["methods"] is None else JOB["methods"]:
         scene.gistyle.method = method
         path = os.path.join(OUT, method + ".exr")
         exr_settings(scene, path)
@@ -303,9 +304,17 @@ PT_GISTYLE = dict(method="PT", samples=PT_SPP, filter_type="BOX", max_bounces=8,
                   glossy_bounces=4, transmission_bounces=8)
 
 
+# The Blender that renders every method through the installed zip (a module or data file the zip
+# lacks fails there); the other renders PT. The methods are the same code on every Blender; on
+# numpy 2 and Python 3.13 test_numpy2 renders every method. bpy 4.5 compiles the kernels faster.
+EVERY_METHOD = "4.5"
+
+
 def start_install(zip_path, tmp_path, blender) -> tuple:
     """Start a subprocess that installs the zip into a fresh user folder of `blender`, renders
-    every method and PT on the sample scene: (process, blender, user folder, out folder)."""
+    every method (EVERY_METHOD; PT in the others) and PT on the sample scene, and a thread that
+    renders that Blender's Cycles references (cycles_seeds): (process, blender, user folder, out
+    folder, Cycles future)."""
     user = tmp_path / "blender_user"
     user.mkdir()
     out = tmp_path / "out"
@@ -313,19 +322,29 @@ def start_install(zip_path, tmp_path, blender) -> tuple:
     script = tmp_path / "install_and_render.py"
     script.write_text(INSTALL_SCRIPT % {"scene_source": textwrap.dedent(_scene_source())})
     job = {"zip": zip_path, "out": str(out), "tests": os.path.join(ROOT, "tests"), "blend": PT_BLEND,
-           "pt_seeds": list(range(PT_REPS)), "pt": PT_CYCLES, "gistyle": PT_GISTYLE}
+           "pt_seeds": list(range(PT_REPS)), "pt": PT_CYCLES, "gistyle": PT_GISTYLE,
+           "methods": None if blender.name == EVERY_METHOD else ["PT"]}
     env = blenders.clean_env(BLENDER_USER_RESOURCES=str(user), PYTHONPATH=blender_like_path(tmp_path, blender))
     # cwd outside the repository: the extension must not find the repository's `native`; -S: no
     # venv site-packages, the extension's wheels must provide every third-party module.
     proc = subprocess.Popen([blender.python, "-S", str(script), json.dumps(job)], cwd=str(tmp_path),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
-    return proc, blender, user, out
+    return proc, blender, user, out, _CYCLES_POOL.submit(cycles_seeds, blender)
+
+
+_CYCLES_POOL = concurrent.futures.ThreadPoolExecutor(1)
+
+
+def cycles_seeds(blender) -> np.ndarray:
+    """(PT_REPS, PT_RES, PT_RES, 3) float64: `blender`'s Cycles on PT_BLEND, seeds 0..PT_REPS − 1."""
+    return np.stack([img for img, _ in render_cycles_seeds(
+        PT_BLEND, PT_RES, PT_RES, PT_SPP, range(PT_REPS), **PT_BOUNCES, python=blender.python)]).astype(np.float64)
 
 
 def finish_install(started) -> dict:
     """Wait for start_install's process; checks what holds for every Blender version and returns
     the report."""
-    proc, blender, user, out = started
+    proc, blender, user, out, _cycles = started
     try:
         stdout, stderr = proc.communicate(timeout=1200)
     finally:
@@ -387,16 +406,16 @@ def installs(request, zip_path, tmp_path_factory):
 
 def test_install_and_render_every_method(blender, installs):
     """The zip in bpy 4.5 (Python 3.11, numpy 1.26) and bpy 5.2.3 (Python 3.13, numpy 2): every
-    method renders through the engine, finite and lit; PT's image mean on fig02 is within 1 % of
-    that Blender's own Cycles (8 replicates, seeds 0..7, each side; the same set-up as
-    test_cycles_match, which bounds the per-pixel differences too)."""
+    method (in EVERY_METHOD; PT in the other) renders through the engine, finite and lit; PT's
+    image mean on fig02 is within 1 % of that Blender's own Cycles (8 replicates, seeds 0..7,
+    each side; the same set-up as test_cycles_match, which bounds the per-pixel differences too)."""
     if isinstance(installs[blender.name], BaseException):
         raise installs[blender.name]
     report = finish_install(installs[blender.name])
-    assert set(report["methods"]) >= {"PT", "ACP", "FTV", "CEL", "IMAGE", "B"}, sorted(report["methods"])
+    want = {"PT", "ACP", "FTV", "CEL", "IMAGE", "B"} if blender.name == EVERY_METHOD else {"PT"}
+    assert set(report["methods"]) >= want, sorted(report["methods"])
     ours = np.stack([_read_exr(p)[..., :3] for p in report["pt_sample"]]).astype(np.float64)          # (R, H, W, 3)
-    cycles = np.stack([img for img, _ in render_cycles_seeds(
-        PT_BLEND, PT_RES, PT_RES, PT_SPP, range(PT_REPS), **PT_BOUNCES, python=blender.python)]).astype(np.float64)
+    cycles = installs[blender.name][4].result()
     assert ours.shape == cycles.shape == (PT_REPS, PT_RES, PT_RES, 3) and np.isfinite(ours).all()
     m_o, m_c = ours.mean(axis=(1, 2)), cycles.mean(axis=(1, 2))                               # (R, 3)
     mo, mc = m_o.mean(axis=0), m_c.mean(axis=0)
