@@ -41,6 +41,7 @@ _COMPAT_EXTRA = (
     "EEVEE_WORLD_PT_surface",         # the world's Background node
     "EEVEE_MATERIAL_PT_context_material",  # material slots
     "EEVEE_MATERIAL_PT_surface",      # the material's surface node tree
+    "OBJECT_PT_visibility",           # Show In, and Mask > Holdout (exported: export/__init__._held_out)
 )
 # Never for this engine: a second "Light" panel (duplicates DATA_PT_EEVEE_light), a light
 # preview (needs bl_use_preview), depth of field (not rendered).

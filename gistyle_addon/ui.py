@@ -101,6 +101,14 @@ class _FilmPanelMixin:
         # Blender's own Film > Transparent (the world seen by the camera gets alpha 0), as Cycles'
         # Film panel shows it
         self.layout.prop(context.scene.render, "film_transparent", text="Transparent")
+        cyc = getattr(context.scene, "cycles", None)      # Transparent Glass: the Cycles add-on's properties
+        if cyc is not None and hasattr(cyc, "film_transparent_glass"):
+            col = self.layout.column()
+            col.active = context.scene.render.film_transparent
+            col.prop(cyc, "film_transparent_glass", text="Transparent Glass")
+            sub = col.column()
+            sub.active = context.scene.render.film_transparent and cyc.film_transparent_glass
+            sub.prop(cyc, "film_transparent_roughness", text="Roughness Threshold")
 
 
 def _make_render_panels() -> tuple:

@@ -45,9 +45,12 @@ class Remap:
 
 @dataclass
 class Object:
-    """One object: a name (for messages and per-object passes) and its remap record."""
+    """One object: a name (for messages and per-object passes), its remap record, and holdout:
+    Blender's Object Visibility > Holdout or a Holdout collection of the view layer (a camera path
+    that reaches it ends there, its alpha taken off: kernels/holdout.py)."""
     name: str
     remap: Remap = field(default_factory=Remap)
+    holdout: bool = False
 
 
 @dataclass

@@ -42,6 +42,9 @@ class Scene:
                  attributes (None: every material is constant).
     film_transparent: Blender's Film > Transparent: the world seen by camera paths (directly or
                  through transparent surfaces) is left out of the image and its alpha 0.
+    film_transparent_glass: with film_transparent, Cycles' Film > Transparent Glass: its
+                 Roughness Threshold r ∈ [0, 1] (glass transmission no rougher than r keeps the
+                 camera path's transparent background), or None: off.
     """
     positions: np.ndarray = field(default_factory=lambda: np.zeros((0, 3, 3), np.float32))
     normals: np.ndarray = field(default_factory=lambda: np.zeros((0, 3, 3), np.float32))
@@ -61,6 +64,7 @@ class Scene:
     pixel_aspect: float = 1.0
     shading: object = None
     film_transparent: bool = False
+    film_transparent_glass: float = None
 
     # -- construction helpers ------------------------------------------------------------------
     def add_mesh(self, positions, normals, material: int, obj: int) -> None:
@@ -114,12 +118,14 @@ class Scene:
         for i, o in enumerate(self.objects):
             arrays[f"ramp_{i}"] = np.asarray(o.remap.ramp, np.float32)
             rec = {k: v for k, v in dataclasses.asdict(o.remap).items() if k != "ramp"}
-            header["objects"].append({"name": o.name, "remap": rec})
+            header["objects"].append({"name": o.name, "remap": rec, **({"holdout": True} if o.holdout else {})})
         for i, light in enumerate(self.lights):
             arrays[f"light_matrix_{i}"] = np.asarray(light.matrix, np.float64)
             header["lights"].append({k: v for k, v in dataclasses.asdict(light).items() if k != "matrix"})
         if self.film_transparent:
             header["film_transparent"] = True
+        if self.film_transparent_glass is not None:
+            header["film_transparent_glass"] = float(self.film_transparent_glass)
         if self.world_map is not None:
             arrays["world_map"] = np.asarray(self.world_map, np.float32)
             header["world_filter"] = self.world_filter

@@ -109,11 +109,13 @@ def _parse(cls, z):
                 pixel_aspect=float(header["pixel_aspect"]))
     scene.materials = [Material(**_record(Material, m, f"material {i}")) for i, m in enumerate(header["materials"])]
     for i, o in enumerate(header["objects"]):
-        if not isinstance(o, dict) or not isinstance(o.get("name"), str) or set(o) != {"name", "remap"}:
-            raise SceneError(f"object {i} must be a JSON object with a 'name' and a 'remap'")
+        if not isinstance(o, dict) or not isinstance(o.get("name"), str) or not {"name", "remap"} <= set(o) \
+                or not set(o) <= {"name", "remap", "holdout"} or not isinstance(o.get("holdout", False), bool):
+            raise SceneError(f"object {i} must be a JSON object with a 'name' and a 'remap' (and a boolean "
+                             "'holdout')")
         ramp = _entry(z, f"ramp_{i}", "fiu", (None, 3), "real numbers")
         rec = _record(Remap, o["remap"], f"object '{o['name']}': remap", skip=("ramp",))
-        scene.objects.append(Object(o["name"], Remap(ramp=ramp.astype(np.float32), **rec)))
+        scene.objects.append(Object(o["name"], Remap(ramp=ramp.astype(np.float32), **rec), o.get("holdout", False)))
     for i, lt in enumerate(header["lights"]):
         m = _entry(z, f"light_matrix_{i}", "fiu", (4, 4), "real numbers")
         scene.lights.append(Light(matrix=m.astype(np.float64), **_record(Light, lt, f"light {i}", skip=("matrix",))))
@@ -124,6 +126,8 @@ def _parse(cls, z):
         if not isinstance(header["film_transparent"], bool):
             raise SceneError("its header's 'film_transparent' must be true or false")
         scene.film_transparent = header["film_transparent"]
+    if "film_transparent_glass" in header:        # its value: validation's
+        scene.film_transparent_glass = header["film_transparent_glass"]
     if "world_map" in z.files:
         scene.world_map = _entry(z, "world_map", "f", (None, None, 3), "real numbers").astype(np.float32)
         scene.world_filter = str(header.get("world_filter", "LINEAR"))

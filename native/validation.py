@@ -171,6 +171,9 @@ def validate_scene(s) -> list:
     s.width = _int(s.width, "the resolution width", 1, MAX_RESOLUTION)
     s.height = _int(s.height, "the resolution height", 1, MAX_RESOLUTION)
     s.pixel_aspect = _number(s.pixel_aspect, "the pixel aspect", lo=0.0, lo_open=True)
+    if getattr(s, "film_transparent_glass", None) is not None:
+        s.film_transparent_glass = _number(s.film_transparent_glass, "Film > Transparent Glass's roughness threshold",
+                                           lo=0.0, hi=1.0)
     _check_camera(s.camera)
     s.world = _rgb(s.world, "the world colour")
     _check_world_map(s, warnings)
@@ -277,7 +280,7 @@ def _checked_objects(objects, warnings) -> list:
             except SceneError as e:  # never read: the default record, and say so
                 warnings.append(f"{e} (remapping is off for it: its record was reset)")
                 remap = Remap(enabled=False)
-        out.append(dataclasses.replace(obj, remap=remap))
+        out.append(dataclasses.replace(obj, remap=remap, holdout=bool(obj.holdout)))
     return out
 
 

@@ -223,7 +223,8 @@ def holdout_renders(tmp_path_factory):
     """The furnace sphere (tests/scenes.py, 12², world 1) with a constant Holdout of weight 0.4
     (its diffuse scaled by 0.6, as a Mix Shader reduces it), Film > Transparent on: {method: image}
     for PT, ACP (the sphere a remapping object) and B, 4 spp, seed 2, and PT again of the scene
-    saved and loaded (Scene.save keeps both)."""
+    saved and loaded (Scene.save keeps both); "held": PT of the sphere, plain diffuse, its object a
+    holdout and Film > Transparent off, saved and loaded."""
     import dataclasses
     from native import Scene, Settings, render
     from tests.scenes import furnace_scene
@@ -234,6 +235,10 @@ def holdout_renders(tmp_path_factory):
     s.save(path)
     out = {"PT": render(s, Settings(method="PT", samples=4, seed=2)).image,
            "PT again": render(Scene.load(path), Settings(method="PT", samples=4, seed=2)).image}
+    held = furnace_scene(albedo=0.5, res=12)
+    held.objects[0] = dataclasses.replace(held.objects[0], holdout=True)
+    held.save(path)
+    out["held"] = render(Scene.load(path), Settings(method="PT", samples=4, seed=2)).image
     s.objects[0].remap.enabled = True
     for m in ("ACP", "B"):
         out[m] = render(s, Settings(method=m, samples=4, seed=2)).image
@@ -252,3 +257,11 @@ def test_holdout_and_film_transparent_alpha(holdout_renders, method):
     assert img[5:7, 5:7, :3].mean() > 0.02                                    # the sphere stays lit
     if method == "PT":
         assert np.array_equal(img, holdout_renders["PT again"])
+
+
+def test_object_holdout_alpha(holdout_renders):
+    """An object held out (records.Object.holdout, kept by Scene.save): where the camera sees it
+    alpha 0 and no colour, without Film > Transparent; the world around stays, opaque."""
+    img = holdout_renders["held"]
+    assert (img[5:7, 5:7] == 0.0).all()                                      # the sphere: RGBA 0
+    np.testing.assert_allclose(img[0, 0], 1.0, rtol=0, atol=1e-6)            # the world (radiance 1), alpha 1

@@ -39,8 +39,10 @@ T_CRIT = 6.869            # Student t, 5 df, two-sided p = 0.001
 # noise per sample): 3 × the samples keep the standard error of the difference below the 0.3 %
 # the check needs (at 64 spp holdout_mix's was 0.32–0.34 %).
 ROW_SPP = {"transparency": 96}
-# Rows rendered with Film > Transparent on (the world seen by the camera: alpha 0, no colour).
-FILM_TRANSPARENT = {"film_transparent"}
+# Rows rendered with Film > Transparent on (the world seen by the camera: alpha 0, no colour), and
+# those with its Transparent Glass (the roughness threshold).
+FILM_TRANSPARENT = {"film_transparent", "transparent_glass"}
+TRANSPARENT_GLASS = {"transparent_glass": 0.2}
 BOUNCES = dict(max_bounces=8, diffuse=4, glossy=4, transmission=8)
 ROWS = {
     # a furnace-like row: uniform grey world and a sun; every plane a diffuse-over-specular Principled;
@@ -59,9 +61,14 @@ ROWS = {
     # two shaders with a varying factor, Holdout (its alpha too)
     "transparency": ["alpha_shadow", "transparent_bsdf_shadow", "image_sequence", "mix_shader_varying",
                      "holdout_mix"],
+    # Object Visibility > Holdout and a Holdout collection (a quad with Alpha 0.5 over plane and world)
+    "holdout": ["object_holdout"],
     # Film > Transparent: the world seen directly and through a Transparent BSDF (alpha 0, no colour;
     # at 96 spp image_clip_alpha's standard error, its half passed through, was 0.16–0.35 %)
     "film_transparent": ["emission_transparent"],
+    # Film > Transparent Glass (threshold 0.2): glass of roughness 0.05 (the world behind it
+    # transparent) and 0.4 (opaque)
+    "transparent_glass": ["glass_two_roughness"],
 }
 
 
@@ -103,6 +110,8 @@ def _spec(row):
     spec = {"world": [0.4, 0.4, 0.4], "sun": 3.0, "planes": ROWS[row]}
     if row in FILM_TRANSPARENT:                       # only then: the other rows keep their cache keys
         spec["film_transparent"] = True
+    if row in TRANSPARENT_GLASS:
+        spec["transparent_glass"] = TRANSPARENT_GLASS[row]
     return spec
 
 

@@ -75,11 +75,38 @@ def _remap_for(obj):
     return remap_record(src)
 
 
+def _held_out(inst, view_layer) -> bool:
+    """Does the camera see this instance as a holdout (alpha 0, as Cycles): Object Visibility >
+    Holdout, or a Holdout collection (the view layer's Holdout toggle) holding it, of its object
+    or, for an instance, of the object instancing it?"""
+    for ob in (inst.object, inst.parent if inst.is_instance else None):
+        if ob is None:
+            continue
+        orig = ob.original if ob.is_evaluated else ob
+        if orig.is_holdout:
+            return True
+        try:
+            if orig.holdout_get(view_layer=view_layer):
+                return True
+        except (RuntimeError, ReferenceError):      # not a base of this view layer (made by an instancer)
+            pass
+    return False
+
+
 def _transparent_max(scene) -> int:
     """Cycles' Transparent bounce limit of the scene (Light Paths > Max Bounces > Transparent;
     Cycles' default 8 when the Cycles add-on's properties are not there)."""
     cyc = getattr(scene, "cycles", None)
     return int(getattr(cyc, "transparent_max_bounces", 8)) if cyc is not None else 8
+
+
+def _transparent_glass(scene):
+    """Film > Transparent Glass's Roughness Threshold (Cycles' scene.cycles film_transparent_glass,
+    film_transparent_roughness), None when off or without the Cycles add-on's properties."""
+    cyc = getattr(scene, "cycles", None)
+    if cyc is None or not getattr(cyc, "film_transparent_glass", False):
+        return None
+    return float(getattr(cyc, "film_transparent_roughness", 0.1))
 
 
 class _Materials:
@@ -362,6 +389,7 @@ def _export(depsgraph, sync: SceneSync, need_camera: bool = True):
     materials.images.frame = scene.frame_current         # image sequences' current frame
     frame_cache: dict = {}
     remap_cache: dict = {}
+    held_cache: dict = {}     # (object, instancer) -> _held_out
     lut_cache: dict = {}
     items = []  # (positions (T, 3, 3), normals (T, 3, 3), (T,) slot index, (S,) int32 slot -> material, object)
     objects = []
@@ -401,7 +429,10 @@ def _export(depsgraph, sync: SceneSync, need_camera: bool = True):
         lut_key = (obj.as_pointer(), tuple(s.material.name_full if s.material else "" for s in obj.material_slots))
         if lut_key not in lut_cache:
             lut_cache[lut_key] = materials.lut(obj)
-        objects.append(native_scene.Object(obj.name, remap_cache[obj_key]))
+        held_key = (obj_key, inst.parent.original.as_pointer() if inst.is_instance and inst.parent else 0)
+        if held_key not in held_cache:
+            held_cache[held_key] = _held_out(inst, depsgraph.view_layer)
+        objects.append(native_scene.Object(obj.name, remap_cache[obj_key], held_cache[held_key]))
         if local.triangle_count == 0:
             continue
         placed.add(place_key)
@@ -452,5 +483,6 @@ def _export(depsgraph, sync: SceneSync, need_camera: bool = True):
         materials=materials.list, objects=objects, lights=lights, camera=camera,
         world=world, world_map=world_map, world_filter=world_filter, world_map_camera=world_map_camera,
         world_map_frame=world_map_frame, width=width, height=height,
-        pixel_aspect=pixel_aspect, film_transparent=bool(scene.render.film_transparent))
+        pixel_aspect=pixel_aspect, film_transparent=bool(scene.render.film_transparent),
+        film_transparent_glass=_transparent_glass(scene) if scene.render.film_transparent else None)
     return nscene, warnings

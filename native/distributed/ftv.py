@@ -39,11 +39,14 @@ def render_ftv(client, scene, scene_f, settings, key, reporter, tasks, timings) 
         f = ftv._FTV(ctx, reporter)
         f.counts = np.zeros(scene.width * scene.height, np.int64)
         f.nontarget = np.zeros((scene.width * scene.height, 3))
+        f.transparent = np.zeros(scene.width * scene.height) if ctx.alpha else None
         for t, r in zip(rows, eye.results):
             if r is not None:
                 p0, p1 = t.row0 * scene.width, t.row1 * scene.width
                 f.counts[p0:p1] = r["counts"]
                 f.nontarget[p0:p1] = r["nontarget"]
+                if f.transparent is not None:
+                    f.transparent[p0:p1] = r["transparent"]
                 f.nan_count += r["nan_count"]
         f.set_vertices(*({k: np.concatenate([b[part][k] for b in blocks]) for k in blocks[0][part]}
                          for part in ("ppm", "pt", "emit")))

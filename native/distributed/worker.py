@@ -145,7 +145,8 @@ def render_tile(settings: Settings, key: str, tile: Tile, scene) -> dict:
 def ftv_eye_tile(settings: Settings, key: str, tile: Tile, scene) -> dict:
     """FTV's eye paths of image rows [row0, row1) on a worker: {"ppm", "pt", "emit": the
     remapping vertices found (dicts of column arrays, native.integrators.ftv), "counts" (P,),
-    "nontarget" (P, 3) of the block's pixels, "nan_count", "seconds", "setup"}."""
+    "nontarget" (P, 3), "transparent" (P,) (None: opaque) of the block's pixels, "nan_count",
+    "seconds", "setup"}."""
     from ..integrators import ftv
     ctx, lock, setup = _worker_context(key, scene, settings)
     p0, p1 = tile.row0 * scene.width, tile.row1 * scene.width
@@ -154,7 +155,8 @@ def ftv_eye_tile(settings: Settings, key: str, tile: Tile, scene) -> dict:
         f = ftv._FTV(ctx, Reporter(None))
         f.eye_phase(p0, p1)
     return {"ppm": f.ppm_v, "pt": f.pt_v, "emit": f.emit_v, "counts": f.counts[p0:p1],
-            "nontarget": f.nontarget[p0:p1], "nan_count": f.nan_count, "seconds": time.perf_counter() - t0,
+            "nontarget": f.nontarget[p0:p1],
+            "transparent": None if f.transparent is None else f.transparent[p0:p1], "nan_count": f.nan_count, "seconds": time.perf_counter() - t0,
             "setup": setup}
 
 

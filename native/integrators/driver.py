@@ -31,7 +31,7 @@ from . import shadows
 def new_rays(n: int) -> state.Rays:
     """An uninitialised wavefront of n rays (dtypes as state.Rays states)."""
     return state.Rays(np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3), np.float32), np.empty((n, 3), np.float32),
-                      np.empty((n, 3)), np.empty(n), np.empty((n, 3)), np.empty((n, 4), np.int32),
+                      np.empty((n, 3)), np.empty(n), np.empty((n, 3)), np.empty((n, 5), np.int32),
                       np.empty(n, np.bool_), np.empty(n, np.int64), np.empty(n, np.int64), np.empty(n, np.int64),
                       np.empty(n, np.int8))
 
@@ -75,7 +75,7 @@ def bounce_outputs(n: int) -> state.Bounce:
     """Uninitialised outputs of one bounce for n rays (dtypes as state.Bounce states)."""
     return state.Bounce(np.empty(n, np.bool_), np.empty((n, 3), np.float32), np.empty((n, 3), np.float32),
                         np.empty(n, np.float32), np.empty((n, 3)), np.empty(n, np.bool_), np.empty((n, 3)),
-                        np.empty((n, 3)), np.empty((n, 3)), np.empty(n), np.empty((n, 3)), np.empty((n, 4), np.int32),
+                        np.empty((n, 3)), np.empty((n, 3)), np.empty(n), np.empty((n, 3)), np.empty((n, 5), np.int32),
                         np.empty(n, np.bool_), np.empty(n, np.bool_), np.empty(n, np.int8))
 
 
@@ -323,13 +323,13 @@ class ForwardSink(RecordSink):
     traced (state.TRACED); rays that ended at an event add nothing (kernels/per_path.fold_forward,
     which also clears the wavefront's rows of E and D for the next bounce)."""
 
-    def __init__(self, N):
-        self.N = N
+    def __init__(self, N, T=None):
+        self.N, self.T = N, T
         self.L = np.zeros((N, 3))
         self.E, self.D, self.W = np.zeros((3, N, 3))
         self.obj = np.full(N, -1, np.int64)
         self.ex = {}
-        self.terms = terms_record(self.E, self.W, self.obj)
+        self.terms = terms_record(self.E, self.W, self.obj, T=T)
 
     def vertex(self, k):
         return self.terms

@@ -31,6 +31,7 @@ from ..bsdfs import KIND_DIFFUSE, KIND_GLOSSY, KIND_NONE, KIND_TRANSMISSION  # n
 from ..geometry import normalize
 from ..shading import hit as shading_hit
 from ..image_io import luminance
+from ..kernels import holdout as holdout_kernels
 from ..kernels import path as path_kernels
 from ..kernels import remap as remap_kernels
 from ..kernels import state
@@ -94,9 +95,10 @@ class Context:
         self.transparent = bool(self.pass_through.any())
         self.limits = np.array([st.max_bounces, st.diffuse_bounces, st.glossy_bounces, st.transmission_bounces,
                                 st.rr_depth, sh.transparent_max if sh is not None else 8,
-                                int(bool(scene.film_transparent))], np.int64)
+                                int(bool(scene.film_transparent)), holdout_kernels.glass_limit(scene.film_transparent, scene.film_transparent_glass)], np.int64)
         # Does a camera path's transparency (kernels/holdout.py) reach the image's alpha?
-        self.alpha = bool(scene.film_transparent) or bool((self.materials.holdout > 0).any())
+        self.held = np.array([bool(o.holdout) for o in scene.objects], np.bool_)     # (O,) held-out objects
+        self.alpha = bool(scene.film_transparent) or bool((self.materials.holdout > 0).any()) or bool(self.held.any())
         self._packed = (np.ascontiguousarray(self.emissive_mat, np.bool_),
                         np.ascontiguousarray(self.materials.emission, np.float64).reshape(-1, 3),
                         self.materials.packed(), self.lights.packed())
@@ -107,7 +109,7 @@ class Context:
         emissive, emission, mt, lt = self._packed
         return state.Scene(self.tri_p, self.tri_n, self.tri_ng, self.tri_mat, self.tri_obj, emissive, emission, mt,
                            lt, np.ascontiguousarray(self.remap.enabled, np.bool_), bool(skip_remap_emitters),
-                           self.limits, self._shaders)
+                           self.limits, self._shaders, self.held)
 
     def camera_setup(self):
         """(view (8, 3) float64: the view frame's top-left corner, right and down edges, the

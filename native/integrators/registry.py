@@ -9,17 +9,9 @@ PER_SAMPLE = {m.name: m for m in (pt.PT, acp.ACP, comparisons_acp.A1, comparison
                                   comparisons_acp.B, comparisons_ftv.CEL, comparisons_ftv.IMAGE)}
 
 
-# FTV's image is opaque: its eye paths keep no transparency (kernels/holdout.py).
-FTV_NO_ALPHA = ("FTV renders no alpha: Holdout surfaces render black and Film > Transparent is ignored "
-                "(the world shows); PT, ACP and the comparison methods render both")
-
-
 def _render_ftv(scene, settings, reporter):
     """FTV after the kernels' warm-up (compiled once per process; its time is reported)."""
-    result = ftv.render_ftv(scene, settings, reporter, warmup.ensure(reporter))
-    if scene.film_transparent or any(float(m.holdout) > 0 for m in scene.materials):
-        result.warnings.append(FTV_NO_ALPHA)
-    return result
+    return ftv.render_ftv(scene, settings, reporter, warmup.ensure(reporter))
 
 
 INTEGRATORS = {**{name: m.render for name, m in PER_SAMPLE.items()}, "FTV": _render_ftv}

@@ -166,13 +166,13 @@ def put_ray(o, d, pdf, pp, i, p, cng, wi, bpdf, delta):
 
 @njit(**_J)
 def put_counts(cnt, term, i, nd, ngl, ntr, terminal):
-    """Counters of continuation i (the transparent count, column 3, set to 0: the caller that
-    passes surfaces through sets it)."""
+    """Counters of continuation i (the transparent count, column 3, and the transparent-glass
+    count, column 4, set to 0: the callers that keep them set them)."""
     cnt[i, 0] = nd
     cnt[i, 1] = ngl
     cnt[i, 2] = ntr
-    if cnt.shape[1] > 3:
-        cnt[i, 3] = 0
+    for c in range(3, cnt.shape[1]):
+        cnt[i, c] = 0
     term[i] = terminal
 
 
@@ -193,7 +193,7 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
     hit, t_hit, prim, b1, b2 = hits.hit, hits.t, hits.prim, hits.b1, hits.b2
     tri_p, tri_n, tri_ng, tri_mat, tri_obj = scene.tri_p, scene.tri_n, scene.tri_ng, scene.tri_mat, scene.tri_obj
     emissive, emission, mt, lt, remap = scene.emissive, scene.emission, scene.materials, scene.lights, scene.remap
-    skip_remap, lim, shaders = scene.skip_remap_emitters, scene.limits, scene.shaders
+    skip_remap, lim, shaders, hold_obj = scene.skip_remap_emitters, scene.limits, scene.shaders, scene.holdout
     per_hit, em_var = shaders[5], shaders[15]
     Ek, Wk, objk, depth, stride = terms.E, terms.W, terms.obj, terms.depth, terms.stride
     ex_n, ex_wi, ex_lwi, ex_kind, want = terms.n, terms.wi, terms.light_wi, terms.kind, terms.want
@@ -237,6 +237,7 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
             n_tr = cnt[i, 3]
             kb = k - n_tr
             cam = kb == 0
+            tbg = HK.background_kept(cnt, i, kb)      # the film's transparent background (kernels/holdout.py)
             t_surf = np.float64(t_hit[i]) if hit[i] else INF
             bsdf_ray = prev_pdf[i] > 0
             t_l, Le_l = INF, (0.0, 0.0, 0.0)
@@ -266,10 +267,10 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
             elif not hit[i]:
                 # Escaped: the world and suns with an angle (Film > Transparent: not the world a
                 # camera path sees, which is transparent there instead).
-                if cut_world and cam:
+                if cut_world and tbg:
                     HK.add(T_cam, R, beta, i, 1.0)
                 for j in range(LK._n(lt, LK.ESC)):
-                    if cut_world and cam and LK.value(lt, LK.ESC, j) < 0:
+                    if cut_world and tbg and LK.value(lt, LK.ESC, j) < 0:
                         continue
                     Le, pe = LK.escape_term(lt, j, di, cam)
                     w = mis_power(prev_pdf[i], pe) if bsdf_ray else 1.0
@@ -285,12 +286,15 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
             n_s = n
             m = tri_mat[pr]
             row = m
+            held = tbg and len(T_cam) > 0 and HK.held_out(hold_obj, tri_obj[pr])    # ends there (kernels/holdout)
             if per_hit[m]:
                 # The material's program at this hit (native/shading/hit.py).
                 u_h = np.float64(S.get1k(key_shader, pix[i], idx[i]))
                 through, row, n, tint_d, tint_s, f0, em, tangent, coat_n, aniso, row2, w2, tint_d2, tint_s2, f02, \
                     aniso2 = SH.closure_inputs(shaders, m, pr, b1[i], b2[i], p, n, ng, (-di[0], -di[1], -di[2]), cam,
                                                u_h, True)
+                if tbg and len(T_cam) > 0:
+                    HK.at_hit(T_cam, R, beta, i, mt, through, row, row2, w2, held)
                 if through:
                     if n_tr > 0 and n_tr >= lim[5]:
                         continue                   # past the Transparent limit: the path ends
@@ -310,21 +314,22 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
                     _put3(nx_p, i, _r3(prev_p, i))
                     put_counts(nx_cnt, nx_term, i, cnt[i, 0], cnt[i, 1], cnt[i, 2], terminal[i])
                     nx_cnt[i, 3] = n_tr + 1
+                    HK.carry(nx_cnt, cnt, i, tbg, lim, -1, 0.0)
                     continue
-                if em_var[m]:
+                if em_var[m] and not held:
                     e0 += em[0]
                     e1 += em[1]
                     e2 += em[2]
-            if cam and len(T_cam) > 0:
-                HK.add_holdout(T_cam, R, beta, i, mt, row, row2 if per_hit[m] else -1, w2 if per_hit[m] else 0.0)
+            if tbg and len(T_cam) > 0:
+                HK.at_surface(T_cam, R, beta, i, mt, row, per_hit[m], held)
             emits, Le_s = surface_emission(tri_mat, emissive, emission, pr)
-            if emits:
+            if emits and not held:
                 pe = LK.pdf_mesh(lt, pr, _r3(prev_p, i), p, ng)
                 w = mis_power(prev_pdf[i], pe) if bsdf_ray else 1.0
                 e0 += Le_s[0] * w
                 e1 += Le_s[1] * w
                 e2 += Le_s[2] * w
-            if stack:
+            if stack and not held:
                 ob = tri_obj[pr]
                 if ob >= 0 and ob < n_obj and remap[ob]:
                     # A remapping vertex (§4): a new level; everything after it is converted with it.
@@ -332,8 +337,8 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
             _add_E(Ek, R, tb, R if stack else i, acc, (e0, e1, e2))
             if write_obj:
                 objk[R] = tri_obj[pr]
-            # A ray past a bounce limit only collects emission: the path ends here.
-            if terminal[i]:
+            # A ray past a bounce limit only collects emission: the path ends here (held out: too).
+            if terminal[i] or held:
                 continue
             live[i] = True
             wo = (-di[0], -di[1], -di[2])
@@ -398,6 +403,7 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
             put_ray(nx_o, nx_d, nx_pdf, nx_p, i, p, cng, wi, bpdf, delta)
             put_counts(nx_cnt, nx_term, i, nd, ngl, ntr, term)
             nx_cnt[i, 3] = n_tr
+            HK.carry(nx_cnt, cnt, i, tbg, lim, kind, lb.s_a2)
         done(ctr, b_ - a_)
 
 

@@ -49,8 +49,10 @@ TRACED, REMAPPING, LEFT = 0, 1, 2
 
 # o, d (A, 3) float64; o32, d32 (A, 3) float32 (embree's copy); beta (A, 3) throughput up to this
 # vertex; prev_pdf (A,) BSDF pdf of the ray (0: camera or delta); prev_p (A, 3) its origin;
-# cnt (A, 4) int32 diffuse / glossy / transmission bounces and transparent surfaces passed so far
-# (a pass-through is a vertex of the wavefront but not a bounce: the path's bounce is k − cnt[3]);
+# cnt (A, 5) int32 diffuse / glossy / transmission bounces and transparent surfaces passed so far
+# (a pass-through is a vertex of the wavefront but not a bounce: the path's bounce is k − cnt[3]),
+# and transparent-glass transmissions while the path kept the film's transparent background
+# (kernels/holdout.py; (A, 4) arrays have no such count);
 # terminal (A,) bool: the ray only
 # collects emission; pix, idx (A,) int64 sampler pixel and index; row (A,) int64 the path's row in
 # the Terms; flags (A,) int8.
@@ -80,11 +82,13 @@ Terms = namedtuple("Terms", ["E", "W", "obj", "depth", "stride", "n", "wi", "lig
 # emissive (M,) bool, emission (M, 3) float64; materials: MaterialTable.packed(), lights:
 # LightSet.packed() (flat float64); remap (O,) bool: the remapping objects; skip_remap_emitters:
 # next-event estimation ignores emissive triangles of remapping objects (FTV: their light is part
-# of the object's own radiance); limits (7,) int64 max_bounces, diffuse, glossy, transmission,
-# rr_depth, transparent (Cycles' Transparent bounce limit), film transparent (1: Film > Transparent); shaders: the per-hit shader programs (native/shading/hit.pack: a tuple of arrays;
-# materials without a varying program read `materials` as they are).
+# of the object's own radiance); limits (8,) int64 max_bounces, diffuse, glossy, transmission,
+# rr_depth, transparent (Cycles' Transparent bounce limit), film transparent (1: Film > Transparent),
+# transparent glass (its roughness threshold in kernels/holdout.GLASS_UNIT, −1: off); shaders: the per-hit shader programs (native/shading/hit.pack: a tuple of arrays;
+# materials without a varying program read `materials` as they are); holdout (O,) bool: the
+# objects held out (records.Object.holdout: a camera path ends there, kernels/holdout.py).
 Scene = namedtuple("Scene", ["tri_p", "tri_n", "tri_ng", "tri_mat", "tri_obj", "emissive", "emission", "materials",
-                             "lights", "remap", "skip_remap_emitters", "limits", "shaders"])
+                             "lights", "remap", "skip_remap_emitters", "limits", "shaders", "holdout"])
 
 # Per object o (O,): enabled bool, y_min, y_max, w_min float64, its ramp table
 # table[offset[o]:offset[o] + length[o]] ((Σ K_o, 3) float64, offsets and lengths int64) and

@@ -29,8 +29,9 @@ A Mix Shader of two shaders (kind MIX, `mixes`: its sides' materials): in the pa
 hit and share its normal, tangent and coat normal (each side keeps its own anisotropy, which only
 its own glossy lobe reads): the closure is (1 − Fac) side 1 + Fac side 2 as in Cycles, which
 evaluates every closure (kernels/closure_mix.py); FTV's classification and photons set up the same
-closure (kernels/shaded.material_at, closure_at). Otherwise one side per hit: side 2 with
-probability Fac.
+closure (kernels/shaded.material_at, closure_at). A Holdout side is weighed too: its weight goes
+to the transparency and the other side's closure carries the rest. Otherwise one side per hit:
+side 2 with probability Fac.
 
 One uniform number decides 2-3 (it is rescaled after each decision, so each decision sees a
 uniform number). Non-finite program outputs take the material's constant values (`fallback`).
@@ -46,7 +47,7 @@ from numba import njit
 
 from . import program as P
 from .eval import run
-from .kinds import KIND_DIFFUSE, KIND_GLOSSY, KIND_MIX, KIND_NONE, KIND_PRINCIPLED, KINDS
+from .kinds import KIND_DIFFUSE, KIND_GLOSSY, KIND_HOLDOUT, KIND_MIX, KIND_NONE, KIND_PRINCIPLED, KINDS
 from .mix_pairs import mix_pairs
 from .textures import ImageStore
 
@@ -339,22 +340,37 @@ def closure_inputs(sh, m, prim, b1, b2, p, n, ng, wo, camera, u, pair=False):
     row's; kernels/shaded.sheen_at). row2 ≥ 0 (only with pair): a Mix Shader of two shaders
     evaluated on both sides, as Cycles evaluates every closure of a shader (kernels/closure_mix.py):
     the closure is (1 − w2) × row's lobes + w2 × row2's, each with its own tints and lobe
-    parameters, in one frame; row2 = −1: one closure (row's)."""
+    parameters, in one frame; or row2 a Holdout side's row (no lobes) and w2 its weight, which the
+    caller adds to the camera path's transparency (kernels/holdout.at_hit), also where the ray
+    passes through (its tint then times 1 − w2); row2 = −1: one closure (row's)."""
     kinds, mixes = sh[7], sh[17]
     attrs = hit_attributes(sh, prim, b1, b2, p, n, ng, wo, camera, sh[18][m])
     out = np.empty(P.O_N)
     one = (1.0, 1.0, 1.0)
+    # A Holdout side of a Mix Shader is weighed, not chosen (Cycles sums the holdout closures'
+    # weights, surface_shader_apply_holdout): keep is the weight left to the other side, hrow the
+    # Holdout's row, returned as row2 with w2 = 1 − keep (its lobes are none).
+    keep, hrow = 1.0, -1
     for _ in range(MAX_MIX_CHAIN):
         _run(sh, m, attrs, out)
         alpha = min(max(out[P.O_ALPHA], 0.0), 1.0)
         if u >= alpha:
-            return True, m, n, _through_tint(out, alpha), one, (-1.0, -1.0, -1.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), \
-                (0.0, 0.0, 0.0), NO_LP, -1, 0.0, one, one, (-1.0, -1.0, -1.0), NO_LP
+            tt = _through_tint(out, alpha)
+            return True, m, n, (tt[0] * keep, tt[1] * keep, tt[2] * keep), one, (-1.0, -1.0, -1.0), \
+                (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), NO_LP, hrow, 1.0 - keep, one, one, \
+                (-1.0, -1.0, -1.0), NO_LP
         u = u / alpha if alpha > 0 else 0.0
         if kinds[m] != KIND_MIX:
             break
         f = min(max(out[P.O_MIX], 0.0), 1.0)
-        if pair and sh[19][m] and 0.0 < f < 1.0:
+        ha = kinds[mixes[m, 0]] == KIND_HOLDOUT
+        hb = kinds[mixes[m, 1]] == KIND_HOLDOUT
+        if pair and ha != hb and hrow < 0 and (f < 1.0 if hb else f > 0.0):
+            keep *= (1.0 - f) if hb else f
+            hrow = mixes[m, 1] if hb else mixes[m, 0]
+            m = mixes[m, 0] if hb else mixes[m, 1]
+            continue
+        if pair and sh[19][m] and 0.0 < f < 1.0 and hrow < 0:
             # Both sides (pack's pairs: their lobes fit one closure) when both are opaque here
             # and share their orientation; else one side, as below.
             a = mixes[m, 0]
@@ -378,7 +394,8 @@ def closure_inputs(sh, m, prim, b1, b2, p, n, ng, wo, camera, u, pair=False):
             u = (u - (1.0 - f)) / f if f > 0.0 else 0.0
             m = mixes[m, 1]
     row, normal, dt, gt, f0, em, tangent, coat_n, aniso = _leaf(sh, m, out, n, u)
-    return False, row, normal, dt, gt, f0, em, tangent, coat_n, aniso, -1, 0.0, one, one, (-1.0, -1.0, -1.0), NO_LP
+    return False, row, normal, dt, gt, f0, (em[0] * keep, em[1] * keep, em[2] * keep), tangent, coat_n, aniso, hrow, \
+        1.0 - keep, one, one, (-1.0, -1.0, -1.0), NO_LP
 
 
 @njit(**_J)

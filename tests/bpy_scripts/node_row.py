@@ -3,7 +3,8 @@
     python node_row.py OUT.blend SPEC_JSON [OUT2.blend SPEC2_JSON ...]
 
 (several rows in one process: one start of bpy.) SPEC_JSON: {"world": [r, g, b], "sun": strength (optional; a sun from the camera's upper left),
-"planes": [recipe name, ...], "film_transparent": Film > Transparent (optional)}. Plane k (2 × 2, UVs 0..1, facing the camera) sits at
+"planes": [recipe name, ...], "film_transparent": Film > Transparent (optional), "transparent_glass": its
+Transparent Glass threshold (optional)}. Plane k (2 × 2, UVs 0..1, facing the camera) sits at
 x = 2.2 (k − (K − 1)/2); an orthographic camera looks down +y with ortho scale 2.2 K, so plane k
 covers the middle 2/2.2 of the k-th square of a K : 1 image. Images are made here from a fixed
 seed and packed into the file (both renderers read the same pixels). The recipes (RECIPES) each
@@ -331,6 +332,44 @@ def holdout_mix():
     return m, lambda ob: _quad("holdout_quad", ob, hq, -0.3, -0.4, 0.4, -0.85, -0.55)
 
 
+def object_holdout():
+    """Object Visibility > Holdout and a Holdout collection: a textured plane, an opaque quad in
+    front of its lower part whose object is a holdout, and a quad with Principled Alpha 0.5 in a
+    collection the view layer holds out, across the plane's upper edge (half over the world)."""
+    m = _textured("object_holdout", 16)
+    q = _textured("held_quad", 17)
+    half, nt, b = _new("half_alpha")
+    b.inputs["Base Color"].default_value = (0.2, 0.7, 0.4, 1)
+    b.inputs["Alpha"].default_value = 0.5
+
+    def extra(ob):
+        _quad("held_object", ob, q, -0.3, -0.6, 0.2, -0.85, -0.45).is_holdout = True
+        col = bpy.data.collections.new("held")
+        bpy.context.scene.collection.children.link(col)
+        hq = _quad("held_collection", ob, half, -0.4, -0.3, 0.6, 0.6, 1.4)
+        for c in hq.users_collection:
+            c.objects.unlink(hq)
+        col.objects.link(hq)
+        bpy.context.view_layer.layer_collection.children["held"].holdout = True
+    return m, extra
+
+
+def glass_two_roughness():
+    """Film > Transparent Glass: a Principled glass (Transmission 1, IOR 1.45) whose Roughness is
+    a Checker's Fac mapped to 0.05 / 0.4 (Map Range), on either side of the threshold 0.2."""
+    m, nt, b = _new("glass_two_roughness")
+    b.inputs["Base Color"].default_value = (0.9, 0.8, 0.6, 1)
+    b.inputs["Transmission Weight"].default_value = 1.0
+    b.inputs["IOR"].default_value = 1.45
+    ch = nt.nodes.new("ShaderNodeTexChecker")
+    ch.inputs["Scale"].default_value = 2.0
+    mr = nt.nodes.new("ShaderNodeMapRange")
+    mr.inputs["To Min"].default_value, mr.inputs["To Max"].default_value = 0.05, 0.4
+    nt.links.new(ch.outputs["Fac"], mr.inputs["Value"])
+    nt.links.new(mr.outputs["Result"], b.inputs["Roughness"])
+    return m
+
+
 def bump_procedural():
     """Bump (Strength 0.9, Distance 0.6) of a smooth height: Math Sine of 4 × the Generated x
     plus 0.5 × Cosine of 3 × its y (Separate XYZ, Math), on a glossy Principled BSDF."""
@@ -550,7 +589,8 @@ RECIPES = {f.__name__: f for f in (image_linear_repeat, image_closest_extend, im
                                    checker_mix_math, colour_ops, vertex_colour_group, normal_map_metal_rough,
                                    emission_transparent, vector_math_clamp, alpha_shadow,
                                    transparent_bsdf_shadow, normal_map_object, image_sequence,
-                                   mix_shader_varying, holdout_mix, bump_procedural,
+                                   mix_shader_varying, holdout_mix, object_holdout, glass_two_roughness,
+                                   bump_procedural,
                                    normal_inward, sheen_bsdf, sheen_textured, velvet_added,
                                    principled_sheen_textured)}
 
@@ -602,6 +642,9 @@ def main(out, spec):
     cam.rotation_euler = (math.pi / 2, 0.0, 0.0)
     sc.render.resolution_x, sc.render.resolution_y = 32 * K, 32
     sc.render.film_transparent = bool(spec.get("film_transparent"))
+    if spec.get("transparent_glass") is not None:
+        sc.cycles.film_transparent_glass = True
+        sc.cycles.film_transparent_roughness = spec["transparent_glass"]
     bpy.ops.wm.save_as_mainfile(filepath=os.path.abspath(out))
 
 

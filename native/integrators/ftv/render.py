@@ -143,6 +143,8 @@ class _FTV:
         total = n_pix * rpp
         self.counts = np.zeros(n_img, np.int64)
         self.nontarget = np.zeros((n_img, 3))
+        # Σ of the paths' transparency per pixel (kernels/holdout.py), None: opaque
+        self.transparent = np.zeros(n_img) if ctx.alpha else None
         scene = self.scene_arrays()
         cols = (vertices.Columns(vertices.PHOTON_COLUMNS), vertices.Columns(vertices.GLOSSY_COLUMNS),
                 vertices.Columns(vertices.EMISSION_COLUMNS))
@@ -167,6 +169,10 @@ class _FTV:
             for ch in range(3):
                 self.nontarget[lo:hi, ch] += np.bincount(local, weights=L[:, ch], minlength=hi - lo)
             self.counts[lo:hi] += np.bincount(local, minlength=hi - lo)
+            if self.transparent is not None:
+                t = out.transparent
+                self.transparent[lo:hi] += np.bincount(local, weights=np.where(np.isfinite(t), t, 0.0),
+                                                       minlength=hi - lo)
             # Rows so far scaled to the whole render (+ a chunk), to size the buffers once.
             for col, parts in zip(cols, (out.photon, out.glossy, out.emission)):
                 col.add(parts, expect=(col.n + sum(len(q[0]) for q in parts)) * total // c1 + EYE_CHUNK)
@@ -230,7 +236,7 @@ class _FTV:
         V_all = n1 + n2 + n3
         self.state = FTVState(
             width=self.ctx.scene.width, height=self.ctx.scene.height, counts=self.counts,
-            nontarget=self.nontarget,
+            nontarget=self.nontarget, transparent=self.transparent,
             pixel=np.concatenate([self.ppm_v["pix"], self.pt_v["pix"], self.emit_v["pix"]], dtype=np.int32,
                                  casting="unsafe"),
             obj=np.concatenate([self.ppm_v["obj"], self.pt_v["obj"], self.emit_v["obj"]], dtype=np.int32,

@@ -31,7 +31,8 @@ class FTVState:
     pixel (V,) int32, obj (V,) int32, kind (V,) int8 (PHOTON_VERTEX, GLOSSY_VERTEX, EMISSION_VERTEX), atten (V, 3)
     float32, radiance (V, 3) float32 (the converged estimate), y (V,) float64 its luminance;
     order (V,) int64: row r of the sorted table is row order[r] of the order vertices were found
-    in; names: object names; info: counts of vertices, photons, passes.
+    in; names: object names; info: counts of vertices, photons, passes; transparent (H·W,)
+    float64 the eye paths' transparency summed per pixel (kernels/holdout.py; None: opaque).
     """
     width: int
     height: int
@@ -47,6 +48,7 @@ class FTVState:
     order: np.ndarray = None
     obj_start: np.ndarray = None
     info: dict = field(default_factory=dict)
+    transparent: np.ndarray = None
     # accumulate's per-object sums (n, 3) float64 and passes by remap record (int keys), for the
     # radiance they were made from: re-texturing after one object's ramp changed recomputes that
     # object alone; and its non-target pass and buffers (str keys).
@@ -200,6 +202,8 @@ def accumulate_steps(state: FTVState, remap: RemapTable, timings=None, stopped=F
     bad = np.empty(n, np.bool_)
     _run(remap_kernels.compose, n, np.ascontiguousarray(state.nontarget, np.float64), parts, cnt, rgba, bad)
     nan_count += int(np.count_nonzero(bad))
+    if state.transparent is not None:        # alpha = saturate(1 − mean t), as native/film.py
+        rgba[:, 3] = np.clip(1.0 - state.transparent / cnt, 0.0, 1.0)
     return Result(image=rgba.reshape(H, W, 4), passes=passes, samples=int(state.counts.min()) if n else 0,
                   stopped=stopped, nan_count=nan_count, timings=dict(timings or {}), warnings=list(warnings or []),
                   state=state)

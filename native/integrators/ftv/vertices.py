@@ -7,6 +7,8 @@ continuation carries ONLY_REMAP as well. A chain ray that reaches a non-target (
 that reaches a remapping object past its bounce limit, or that is still open at the bounce
 limit stores the chain's last specular vertex as a path-tracing vertex (3c). Next-event
 estimation skips emissive triangles of remapping objects (their light is the object's own).
+A camera path's transparency (kernels/holdout.py) is the path kernel's up to a remapping object,
+and `holdouts` adds what the remapping object takes (its Holdout, or all where it is held out).
 """
 from __future__ import annotations
 
@@ -43,12 +45,14 @@ EMISSION_COLUMNS = (("pix", (), np.int32), ("obj", (), np.int32), ("atten", (3,)
 
 
 class EyeVertices:
-    """Vertices found by one chunk of eye paths (lists of tuples in the column orders above)."""
+    """Vertices found by one chunk of eye paths (lists of tuples in the column orders above), and
+    transparent: (N,) float64 the paths' transparency (kernels/holdout.py), None: not kept."""
 
-    def __init__(self):
+    def __init__(self, transparent=None):
         self.photon = []
         self.glossy = []
         self.emission = []
+        self.transparent = transparent
 
 
 class Columns:
@@ -134,6 +138,8 @@ def classify(ctx, scene, k, rays, hits, sel, out: EyeVertices, chain_f, chain_i)
          nxt)
     P, I = rays.pix[sel], rays.idx[sel]
     obj = ctx.tri_obj[hits.prim[sel]]
+    if out.transparent is not None:
+        holdouts(ctx, k, rays, sel, obj, res, out.transparent)
     case = res.case
     e = np.flatnonzero(case == ftv_kernels.CASE_EMIT_TERMINAL)
     if len(e):
@@ -160,6 +166,26 @@ def classify(ctx, scene, k, rays, hits, sel, out: EyeVertices, chain_f, chain_i)
     return nx
 
 
+def holdouts(ctx, k, rays, sel, obj, res, T) -> None:
+    """T (N,) += what the remapping surfaces reached by the camera paths among rays sel (at bounce
+    k, objects obj) take off their alpha, as kernels/holdout.py does in the path kernel: the
+    closure's Holdout weight (a per-hit Mix Shader's Holdout side: res.tint's row2, w2; where the
+    ray passes through, that side's weight alone) × average(β); on a held-out object all of it,
+    and the path ends there (no vertex: case CASE_NONE)."""
+    cam = (k - rays.cnt[sel, 3]) == 0
+    if not cam.any():
+        return
+    h_tab = ctx.materials.holdout                                  # (M',) per material-table row
+    row2 = res.tint[:, 21].astype(np.int64)
+    w2 = np.where(row2 >= 0, res.tint[:, 22], 0.0)
+    through = res.case == ftv_kernels.CASE_THROUGH
+    h = np.where(through, w2, (1.0 - w2) * h_tab[res.row] + w2 * h_tab[np.maximum(row2, 0)])
+    held = cam & ~through & ctx.held[obj] if len(ctx.held) else np.zeros(len(sel), bool)
+    h[held] = 1.0
+    res.case[held] = ftv_kernels.CASE_NONE
+    np.add.at(T, rays.row[sel][cam], (h * rays.beta[sel].mean(axis=1))[cam])
+
+
 def _chain_rows(ctx, N):
     """The paths' chain rows: chain_f (N, N_CHAIN_FLOATS) float64, chain_i (N, N_CHAIN_INTS)
     int64, kept on ctx between the eye chunks (fresh pages cost a fault each on first write).
@@ -175,14 +201,15 @@ class Dropped(Exception):
 
 
 def eye_paths(ctx, pixel, index, scene, should_stop=None):
-    """Phase 1 for N eye paths (pixel, index (N,)): non-target radiance (N, 3) and the vertices.
+    """Phase 1 for N eye paths (pixel, index (N,)): non-target radiance (N, 3) and the vertices
+    (EyeVertices, with the paths' transparency).
     scene: the kernels' Scene record (ctx.arrays(skip_remap_emitters=remap_emitters(ctx))).
     should_stop: optional callable() -> bool, asked after every bounce; True drops the paths
     (returns None)."""
     N = len(pixel)
-    out = EyeVertices()
+    out = EyeVertices(driver.transparency(ctx, N))
     chain_f, chain_i = _chain_rows(ctx, N)
-    sink = driver.ForwardSink(N)
+    sink = driver.ForwardSink(N, out.transparent)
 
     def store_glossy(rays, sel):
         """3c: the chain's last specular vertex becomes a path-tracing vertex."""
