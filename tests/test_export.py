@@ -186,6 +186,33 @@ def test_collection_instances(scene):
     assert np.allclose(s.positions[..., 2].mean(), 1.0, atol=1e-5)
 
 
+def test_holdouts_and_transparent_glass(scene):
+    """Object Visibility > Holdout, a collection held out in the view layer (its objects, and the
+    instances of an instancer in it) and Film > Transparent Glass export as native.Object.holdout
+    and Scene.film_transparent_glass (its threshold; None while off or without Film > Transparent)."""
+    add_cube(scene, "Plain")
+    add_cube(scene, "Held", location=(3.0, 0.0, 0.0)).is_holdout = True
+    matte = bpy.data.collections.new("Matte")
+    scene.collection.children.link(matte)
+    src = bpy.data.collections.new("Source")
+    thing = bpy.data.objects.new("Thing", bpy.data.meshes.new("Thing"))
+    thing.data.from_pydata(CUBE_V, [], CUBE_F)
+    src.objects.link(thing)
+    for ob in (add_cube(scene, "InMatte", location=(-3.0, 0.0, 0.0)),
+               instance_collection(scene, src, [(0.0, 0.0, 3.0)])[0]):
+        scene.collection.objects.unlink(ob)
+        matte.objects.link(ob)
+    bpy.context.view_layer.layer_collection.children["Matte"].holdout = True
+    scene.cycles.film_transparent_glass, scene.cycles.film_transparent_roughness = True, 0.25
+    s, _ = export()
+    assert sorted((o.name, o.holdout) for o in s.objects) == [("Held", True), ("InMatte", True), ("Plain", False),
+                                                              ("Thing", True)]
+    assert s.film_transparent_glass is None                       # Film > Transparent is off
+    scene.render.film_transparent = True
+    s, _ = export()
+    assert s.film_transparent and s.film_transparent_glass == pytest.approx(0.25)
+
+
 def test_empty_mesh_exports_with_zero_triangles(scene):
     add_mesh(scene, "Empty", [], [])
     s, warnings = export()

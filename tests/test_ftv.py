@@ -368,6 +368,28 @@ def test_transparent_tint_in_camera_and_shadow_rays():
     np.testing.assert_allclose(nee, C * luminance(expect / C)[..., None], rtol=1e-5)
 
 
+def test_alpha_is_pts():
+    """FTV's eye paths carry the camera paths' transparency (kernels/holdout.py; at remapping
+    objects ftv/vertices.holdouts): the furnace sphere (remapping, a Holdout of weight 0.4) and a
+    held-out remapping quad in front of its left part, Film > Transparent on. The alpha depends on
+    the camera rays' first vertices alone, the same samples in PT at as many samples as FTV's rays
+    per pixel: FTV's equals PT's; the sphere's centre 0.6, the quad 0, the world 0."""
+    from tests.scenes import furnace_scene
+    s = furnace_scene(albedo=0.5, res=12)
+    s.film_transparent = True
+    s.materials[0] = dataclasses.replace(s.materials[0], diffuse=(0.3, 0.3, 0.3), holdout=0.4)
+    s.objects[0] = dataclasses.replace(s.objects[0], remap=_remap(WHITE, "LINEAR", w_min=0.0))
+    q = s.add_object("Held", _remap(WHITE, "LINEAR", w_min=0.0))
+    s.objects[q] = dataclasses.replace(s.objects[q], holdout=True)
+    s.add_mesh(*shapes.quad((-0.65, -1.5, 0.0), (0.35, 0.0, 0.0), (0.0, 0.0, 0.3)), 0, q)
+    pt = render(s, Settings(method="PT", samples=4, seed=1, filter_type="BOX")).image
+    res = render(s, ftv_settings(ftv_photons=500, ftv_iterations=1))
+    assert not res.warnings, res.warnings
+    np.testing.assert_allclose(res.image[..., 3], pt[..., 3], rtol=0, atol=1e-6)
+    np.testing.assert_allclose(res.image[5:7, 5:7, 3], 0.6, rtol=0, atol=1e-6)
+    assert res.image[6, 1, 3] == 0.0 and res.image[0, 0, 3] == 0.0
+
+
 def test_error_falls_as_photons_grow():
     """RMSE of the remapping sphere's pixels against a 1024-spp PT reference (seed 9) falls as
     the photon budget grows (seed 3; 1, 4, 16 passes of 4000 photons; white ramp)."""
