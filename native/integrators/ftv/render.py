@@ -62,6 +62,7 @@ class _FTV:
         self.stopped = False
         self.nan_count = 0
         self.warnings = []
+        self.transparent = None                 # (H·W,) the eye paths' transparency sums (eye_steps), None: opaque
         self.direct_n = None                    # samples per vertex of the NEE direct light, or None
         self.hp = None                          # the photon phase's ppm.HitPoints
         self.runner = Runner(self.report, lambda: self.stopped)
