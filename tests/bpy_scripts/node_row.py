@@ -334,13 +334,19 @@ def holdout_mix():
 
 def object_holdout():
     """Object Visibility > Holdout and a Holdout collection: a textured plane, an opaque quad in
-    front of its lower part whose object is a holdout, and a quad with Principled Alpha 0.5 in a
-    collection the view layer holds out, across the plane's upper edge (half over the world)."""
+    front of its lower part whose object is a holdout, and a quad whose Principled Alpha is a
+    Checker's Fac mapped to 0.3 / 0.7 (Map Range) in a collection the view layer holds out, across
+    the plane's upper edge (part over the world)."""
     m = _textured("object_holdout", 16)
     q = _textured("held_quad", 17)
     half, nt, b = _new("half_alpha")
     b.inputs["Base Color"].default_value = (0.2, 0.7, 0.4, 1)
-    b.inputs["Alpha"].default_value = 0.5
+    ch = nt.nodes.new("ShaderNodeTexChecker")
+    ch.inputs["Scale"].default_value = 3.0
+    mr = nt.nodes.new("ShaderNodeMapRange")
+    mr.inputs["To Min"].default_value, mr.inputs["To Max"].default_value = 0.3, 0.7
+    nt.links.new(ch.outputs["Fac"], mr.inputs["Value"])
+    nt.links.new(mr.outputs["Result"], b.inputs["Alpha"])
 
     def extra(ob):
         _quad("held_object", ob, q, -0.3, -0.6, 0.2, -0.85, -0.45).is_holdout = True
