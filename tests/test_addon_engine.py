@@ -634,8 +634,9 @@ def test_panels_draw(scene):
         log = _draw(cls, ctx)
         drawn = [name for kind, name in log if kind == "prop"]
         # Not core settings: where and how frames render, how the seed follows the frame; Blender's
-        # own Film > Transparent.
-        extra = {"Performance": ["cluster", "use_persistent_data"], "Film": ["film_transparent"]}.get(cls.group, [])
+        # own Film > Transparent and the Cycles add-on's Transparent Glass.
+        extra = {"Performance": ["cluster", "use_persistent_data"],
+                 "Film": ["film_transparent", "film_transparent_glass", "film_transparent_roughness"]}.get(cls.group, [])
         names = [n for s in cls.specs for n in ((s.name, "use_animated_seed") if s.name == "seed" else (s.name,))]
         assert drawn == names + extra, cls.__name__
     scene.gistyle.method = "PT"
