@@ -63,6 +63,7 @@ class _FTV:
         self.stopped = False
         self.nan_count = 0
         self.warnings = []
+        self.transparent = None                 # (H·W,) the eye paths' transparency sums (eye_steps), None: opaque
         self.direct_n = None                    # samples per vertex of the NEE direct light, or None
         self.hp = None                          # the photon phase's ppm.HitPoints
         self.runner = Runner(self.report, lambda: self.stopped)
@@ -144,6 +145,8 @@ class _FTV:
         total = n_pix * rpp
         self.counts = np.zeros(n_img, np.int64)
         self.nontarget = np.zeros((n_img, 3))
+        # Σ of the paths' transparency per pixel (kernels/holdout.py), None: opaque
+        self.transparent = np.zeros(n_img) if ctx.alpha else None
         scene = self.scene_arrays()
         cols = (vertices.Columns(vertices.PHOTON_COLUMNS), vertices.Columns(vertices.GLOSSY_COLUMNS),
                 vertices.Columns(vertices.EMISSION_COLUMNS))
@@ -168,6 +171,10 @@ class _FTV:
             for ch in range(3):
                 self.nontarget[lo:hi, ch] += np.bincount(local, weights=L[:, ch], minlength=hi - lo)
             self.counts[lo:hi] += np.bincount(local, minlength=hi - lo)
+            if self.transparent is not None:
+                t = out.transparent
+                self.transparent[lo:hi] += np.bincount(local, weights=np.where(np.isfinite(t), t, 0.0),
+                                                       minlength=hi - lo)
             # Rows so far scaled to the whole render (+ a chunk), to size the buffers once.
             for col, parts in zip(cols, (out.photon, out.glossy, out.emission)):
                 col.add(parts, expect=(col.n + sum(len(q[0]) for q in parts)) * total // c1 + EYE_CHUNK)
@@ -231,7 +238,7 @@ class _FTV:
         V_all = n1 + n2 + n3
         self.state = FTVState(
             width=self.ctx.scene.width, height=self.ctx.scene.height, counts=self.counts,
-            nontarget=self.nontarget,
+            nontarget=self.nontarget, transparent=self.transparent,
             pixel=np.concatenate([self.ppm_v["pix"], self.pt_v["pix"], self.emit_v["pix"]], dtype=np.int32,
                                  casting="unsafe"),
             obj=np.concatenate([self.ppm_v["obj"], self.pt_v["obj"], self.emit_v["obj"]], dtype=np.int32,
