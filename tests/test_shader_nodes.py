@@ -44,8 +44,10 @@ ROW_SPP = {"transparency": 96}
 # (emission_transparent at 32 spp: 96.9 % of pixels within t of its own 1024-spp image;
 # docs/benchmarks.md).
 PATTERN = "TABULATED_SOBOL"
-# Rows rendered with Film > Transparent on (the world seen by the camera: alpha 0, no colour).
-FILM_TRANSPARENT = {"film_transparent"}
+# Rows rendered with Film > Transparent on (the world seen by the camera: alpha 0, no colour), and
+# those with its Transparent Glass (the roughness threshold).
+FILM_TRANSPARENT = {"film_transparent", "transparent_glass"}
+TRANSPARENT_GLASS = {"transparent_glass": 0.2}
 BOUNCES = dict(max_bounces=8, diffuse=4, glossy=4, transmission=8)
 ROWS = {
     # a furnace-like row: uniform grey world and a sun; every plane a diffuse-over-specular Principled;
@@ -68,9 +70,14 @@ ROWS = {
     "transparent_limit": ["transparent_stack_7", "transparent_stack_8", "transparent_stack_9"],
     "transparency": ["alpha_shadow", "transparent_bsdf_shadow", "image_sequence", "mix_shader_varying",
                      "holdout_mix"],
+    # Object Visibility > Holdout and a Holdout collection (a quad with Alpha 0.5 over plane and world)
+    "holdout": ["object_holdout"],
     # Film > Transparent: the world seen directly and through a Transparent BSDF (alpha 0, no colour;
     # at 96 spp image_clip_alpha's standard error, its half passed through, was 0.16–0.35 %)
     "film_transparent": ["emission_transparent"],
+    # Film > Transparent Glass (threshold 0.2): glass of roughness 0.05 (the world behind it
+    # transparent) and 0.4 (opaque)
+    "transparent_glass": ["glass_two_roughness"],
 }
 
 
@@ -112,6 +119,8 @@ def _spec(row):
     spec = {"world": [0.4, 0.4, 0.4], "sun": 3.0, "planes": ROWS[row]}
     if row in FILM_TRANSPARENT:                       # only then: the other rows keep their cache keys
         spec["film_transparent"] = True
+    if row in TRANSPARENT_GLASS:
+        spec["transparent_glass"] = TRANSPARENT_GLASS[row]
     return spec
 
 
