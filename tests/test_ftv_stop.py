@@ -46,8 +46,8 @@ def events(monkeypatch):
 
     wrap(ftv.vertices, "eye_paths", "eye", lambda a: len(a[1]))
     wrap(ftv.glossy, "subpath_round", "pt", lambda a: len(a[1]["pix"]))
-    wrap(ftv.render.photon_mod, "bounce_photons", "photons", lambda a: len(a[3].idx))
-    wrap(ftv.render.photon_mod, "emitted", "emit", lambda a: len(a[1]))
+    wrap(ftv.photon_phase.photon_mod, "bounce_photons", "photons", lambda a: len(a[3].idx))
+    wrap(ftv.photon_phase.photon_mod, "emitted", "emit", lambda a: len(a[1]))
     wrap(ftv.direct, "direct_light", "direct", lambda a: len(a[1]))
     wrap(ppm, "_gather_update", "gather", lambda a: len(a[0].obj))
     wrap(ppm, "_gather_photons", "gather", lambda a: len(a[1].obj))
@@ -68,7 +68,7 @@ def events(monkeypatch):
     # Many small units at 32²: 32 eye chunks, several glossy-vertex chunks per round, one photon
     # pass per batch traced in chunks of 256, gather slices of 64 hit points.
     for name, size in UNITS.items():
-        monkeypatch.setattr(ftv.render, name, size)
+        monkeypatch.setattr(ftv.photon_phase if name.startswith("PHOTON_") else ftv.render, name, size)
     monkeypatch.setattr(ppm, "GATHER_FIRST_SLICE", 64)
     monkeypatch.setattr(ppm, "GATHER_MIN_SLICE", 64)
     monkeypatch.setattr(ppm, "GATHER_FIRST_PHOTONS", 64)

@@ -47,9 +47,10 @@ from numba import njit
 
 from . import program as P
 from .eval import run
-from .kinds import KIND_DIFFUSE, KIND_GLOSSY, KIND_HOLDOUT, KIND_MIX, KIND_NONE, KIND_PRINCIPLED, KINDS
+from .kinds import KIND_DIFFUSE, KIND_HOLDOUT, KIND_MIX, KIND_NONE, KIND_PRINCIPLED, KINDS
 from .mix_pairs import mix_pairs
 from .textures import ImageStore
+from .weights import aniso_aspect, through_tint, transparent_weight
 
 # The roughnesses of the variant rows: dense where a small change of roughness changes a
 # highlight most (the lobe's peak grows as 1/α²), 0.05 apart above 0.3. Linear interpolation
@@ -355,7 +356,7 @@ def closure_inputs(sh, m, prim, b1, b2, p, n, ng, wo, camera, u, pair=False):
         _run(sh, m, attrs, out)
         alpha = min(max(out[P.O_ALPHA], 0.0), 1.0)
         if u >= alpha:
-            tt = _through_tint(out, alpha)
+            tt = through_tint(out, alpha)
             return True, m, n, (tt[0] * keep, tt[1] * keep, tt[2] * keep), one, (-1.0, -1.0, -1.0), \
                 (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), NO_LP, hrow, 1.0 - keep, one, one, \
                 (-1.0, -1.0, -1.0), NO_LP
@@ -459,52 +460,19 @@ def _leaf(sh, m, out, n, u):
 
 
 @njit(**_J)
-def aniso_aspect(kind, a):
-    """The glossy lobe's aspect (records.Material.glossy_aspect) of Blender's anisotropy a, as
-    the exporter maps a constant one (gistyle_addon/export/material.py): Principled Anisotropic
-    √(1 − 0.9 a), a in [0, 1]; Glossy Anisotropy (clamped to ±0.99, |a| ≤ 1e-4 isotropic as
-    Cycles' svm closure) 1 / (1 − a) for a > 0, 1 + a below."""
-    if kind == KIND_GLOSSY:
-        a = min(max(a, -0.99), 0.99)
-        if abs(a) <= 1e-4:
-            return 1.0
-        return 1.0 / (1.0 - a) if a > 0.0 else 1.0 + a
-    return math.sqrt(1.0 - 0.9 * min(max(a, 0.0), 1.0))
-
-
-@njit(**_J)
-def _transparent_weight(out, alpha):
-    """The transparent closures' weight (3) of program outputs out at opacity alpha: O_TRANSP,
-    or 1 − alpha (white) where the program leaves it unset (< 0)."""
-    if out[P.O_TRANSP] < 0.0:
-        return (1.0 - alpha, 1.0 - alpha, 1.0 - alpha)
-    return (max(out[P.O_TRANSP], 0.0), max(out[P.O_TRANSP + 1], 0.0), max(out[P.O_TRANSP + 2], 0.0))
-
-
-@njit(**_J)
-def _through_tint(out, alpha):
-    """What a ray that passes through (probability 1 − alpha) is multiplied by: the transparent
-    closures' weight / (1 − alpha) (white for a white Transparent BSDF or Alpha)."""
-    if out[P.O_TRANSP] < 0.0 or not alpha < 1.0:
-        return (1.0, 1.0, 1.0)
-    w = _transparent_weight(out, alpha)
-    k = 1.0 / (1.0 - alpha)
-    return (w[0] * k, w[1] * k, w[2] * k)
-
-
-@njit(**_J)
 def shadow_transmittance(sh, m, prim, b1, b2, p, n, ng, wo):
     """The fraction of light (3) a shadow ray keeps crossing material m (varying: sh[5][m]) at
     one hit: the transparent closures' weight (1 − Alpha for white ones), as Cycles' transparent
     shadows (shade_shadow.h: the shadow throughput times the transparent closures' weight), with
     the Light Path flags of a shadow ray."""
-    attrs = hit_attributes(sh, prim, b1, b2, p, n, ng, wo, False, sh[18][m])
+    camera = prim < 0           # False as a runtime bool (a literal would compile hit_attributes twice)
+    attrs = hit_attributes(sh, prim, b1, b2, p, n, ng, wo, camera, sh[18][m])
     for k in range(len(attrs) // P.ATTR_BANK):
         attrs[k * P.ATTR_BANK + P.A_RAY + 1] = 1.0          # Is Shadow Ray
         attrs[k * P.ATTR_BANK + P.A_RAY + 5] = 0.0          # not a reflection ray
     out = np.empty(P.O_N)
     _run(sh, m, attrs, out)
-    return _transparent_weight(out, min(max(out[P.O_ALPHA], 0.0), 1.0))
+    return transparent_weight(out, min(max(out[P.O_ALPHA], 0.0), 1.0))
 
 
 def masked(shading: ShadingData | None, keep: np.ndarray):

@@ -76,6 +76,7 @@ NEE at photon-mapping vertices), render.py (the phases in order, the photon phas
 """
 from __future__ import annotations
 
-from .render import _FTV, independent_photon_passes, render_ftv  # noqa: F401
+from .photon_phase import independent_photon_passes  # noqa: F401
+from .render import _FTV, render_ftv  # noqa: F401
 from .state import (EMISSION_VERTEX, GLOSSY_VERTEX, PHOTON_VERTEX, FTVState, accumulate,  # noqa: F401
                     reapply)
