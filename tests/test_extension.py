@@ -150,6 +150,8 @@ def test_zip_contents(zip_path):
         assert "native/__init__.py" in names and "native/render.py" in names
         assert "engine.py" in names and "ui.py" in names
         assert "render.py" not in names and "_repo_path.py" not in names, "repository-only files"
+        data = sorted(os.path.relpath(f, ROOT) for f in glob.glob(os.path.join(ROOT, "native", "data", "*")))
+        assert data and set(data) <= set(names), sorted(set(data) - set(names))
         wheels = [n for n in names if n.startswith("wheels/")]
         binary = [w for w in wheels if not w.endswith("-none-any.whl")]
         assert binary and all("manylinux" in w for w in binary), "linux wheels only"
@@ -196,6 +198,13 @@ report["engine"] = "GISTYLE" in [getattr(e, "bl_idname", "") for e in bpy.types.
 ext = importlib.import_module(mod_name)
 report["native_file"] = ext.native.__file__
 registry = importlib.import_module(mod_name + ".native.integrators.registry")
+import pkgutil
+report["unimportable"] = []
+for m in pkgutil.walk_packages(ext.native.__path__, mod_name + ".native."):
+    try:
+        importlib.import_module(m.name)
+    except Exception as e:
+        report["unimportable"].append(f"{m.name}: {e}")
 sites = glob.glob(os.path.join(os.environ["BLENDER_USER_RESOURCES"], "extensions", ".local", "lib",
                                "python*", "site-packages"))
 report["wheel_site"] = sorted(os.listdir(sites[0])) if sites else []
@@ -304,15 +313,17 @@ PT_GISTYLE = dict(method="PT", samples=PT_SPP, filter_type="BOX", max_bounces=8,
                   glossy_bounces=4, transmission_bounces=8)
 
 
-# The Blender that renders every method through the installed zip (a module or data file the zip
-# lacks fails there); the other renders PT. The methods are the same code on every Blender; on
-# numpy 2 and Python 3.13 test_numpy2 renders every method. bpy 4.5 compiles the kernels faster.
-EVERY_METHOD = "4.5"
+# The Blenders that render every method through the installed zip (none: each renders PT, on a
+# tiny scene and on fig02 against its Cycles). Every module of the zip's core is imported in each
+# (a module the zip lacks fails there) and test_zip_contents finds native/data's files in it; the
+# methods themselves are the same code on every Blender (test_numpy2 renders every method on
+# numpy 2 and Python 3.13), and each method compiles its own kernels: minutes per Blender.
+EVERY_METHOD = ()
 
 
 def start_install(zip_path, tmp_path, blender) -> tuple:
     """Start a subprocess that installs the zip into a fresh user folder of `blender`, renders
-    every method (EVERY_METHOD; PT in the others) and PT on the sample scene, and a thread that
+    every method (in EVERY_METHOD; else PT) and PT on the sample scene, and a thread that
     renders that Blender's Cycles references (cycles_seeds): (process, blender, user folder, out
     folder, Cycles future)."""
     user = tmp_path / "blender_user"
@@ -323,7 +334,7 @@ def start_install(zip_path, tmp_path, blender) -> tuple:
     script.write_text(INSTALL_SCRIPT % {"scene_source": textwrap.dedent(_scene_source())})
     job = {"zip": zip_path, "out": str(out), "tests": os.path.join(ROOT, "tests"), "blend": PT_BLEND,
            "pt_seeds": list(range(PT_REPS)), "pt": PT_CYCLES, "gistyle": PT_GISTYLE,
-           "methods": None if blender.name == EVERY_METHOD else ["PT"]}
+           "methods": None if blender.name in EVERY_METHOD else ["PT"]}
     env = blenders.clean_env(BLENDER_USER_RESOURCES=str(user), PYTHONPATH=blender_like_path(tmp_path, blender))
     # cwd outside the repository: the extension must not find the repository's `native`; -S: no
     # venv site-packages, the extension's wheels must provide every third-party module.
@@ -369,6 +380,7 @@ def finish_install(started) -> dict:
             if bx.wheel_serves(w, "linux-x64", python)}
     got = {n for n in report["wheel_site"] if n.endswith(".dist-info")}
     assert got == want, (python, sorted(got ^ want))
+    assert not report["unimportable"], report["unimportable"]
     assert report["methods"], "no method available"
     for method, entry in report["methods"].items():
         assert "error" not in entry, f"{method}: {entry.get('error')}"
@@ -384,7 +396,7 @@ def blender(request):
 
 @pytest.fixture(scope="module")
 def installs(request, zip_path, tmp_path_factory):
-    """start_install for every Blender the selected cases of test_install_and_render_every_method
+    """start_install for every Blender the selected cases of test_install_imports_and_renders
     name, all started at once (each compiles the installed core's numba kernels on one core: the
     two run side by side); {name: started, or the error blenders.get raised}."""
     started = {}
@@ -404,15 +416,15 @@ def installs(request, zip_path, tmp_path_factory):
             job[0].wait()
 
 
-def test_install_and_render_every_method(blender, installs):
+def test_install_imports_and_renders(blender, installs):
     """The zip in bpy 4.5 (Python 3.11, numpy 1.26) and bpy 5.2.3 (Python 3.13, numpy 2): every
-    method (in EVERY_METHOD; PT in the other) renders through the engine, finite and lit; PT's
+    module of its core imports, PT (every method in EVERY_METHOD) renders through the engine, finite and lit; PT's
     image mean on fig02 is within 1 % of that Blender's own Cycles (8 replicates, seeds 0..7,
     each side; the same set-up as test_cycles_match, which bounds the per-pixel differences too)."""
     if isinstance(installs[blender.name], BaseException):
         raise installs[blender.name]
     report = finish_install(installs[blender.name])
-    want = {"PT", "ACP", "FTV", "CEL", "IMAGE", "B"} if blender.name == EVERY_METHOD else {"PT"}
+    want = {"PT", "ACP", "FTV", "CEL", "IMAGE", "B"} if blender.name in EVERY_METHOD else {"PT"}
     assert set(report["methods"]) >= want, sorted(report["methods"])
     ours = np.stack([_read_exr(p)[..., :3] for p in report["pt_sample"]]).astype(np.float64)          # (R, H, W, 3)
     cycles = installs[blender.name][4].result()

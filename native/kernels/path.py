@@ -172,15 +172,15 @@ def per_hit_lobes(shaders, mt, ci, ng, wo, n_s):
 
 
 @njit(**_I)
-def next_event(lt, scene, keys, P, I, p, lb, fr, a, i, R, terms, out, stack):
+def next_event(scene, keys, P, I, p, lb, fr, a, i, R, terms, out):
     """`light_sample` at ray i's hit with the closure lb in frame fr, its contribution × a, into
-    ray i's shadow slot (× the innermost level's throughput: ACP's stack)."""
-    on, c, org, tmax, lwi = light_sample(lt, scene.tri_obj, scene.remap, scene.skip_remap_emitters, keys, P, I, p,
+    ray i's shadow slot (× the innermost level's throughput: ACP's stack, terms.want[5])."""
+    on, c, org, tmax, lwi = light_sample(scene.lights, scene.tri_obj, scene.remap, scene.skip_remap_emitters, keys, P, I, p,
                                          lb, fr)
     if terms.want[2]:
         _put3(terms.light_wi, R, lwi)
     c = (c[0] * a, c[1] * a, c[2] * a)
-    if on and stack:
+    if on and terms.want[5]:
         # D_k enters the innermost level times its throughput (acp_stack.apply_visibility).
         Wk = terms.W
         c = (c[0] * Wk[R, 0], c[1] * Wk[R, 1], c[2] * Wk[R, 2])
@@ -343,8 +343,8 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
                                                a_nee * np.float64(S.get1k(key_lobe, pix[i], idx[i])), True)
                         if not ci[0]:
                             lb, cn, cng, ct, cb, wo_l, _ent, _fl = per_hit_lobes(shaders, mt, ci, ng, wo, n_s)
-                            next_event(lt, scene, (key_sel, key_pos), pix[i], idx[i], p, lb, (cn, ct, cb, cng, wo_l),
-                                       a_nee, i, R, terms, out, stack)
+                            next_event(scene, (key_sel, key_pos), pix[i], idx[i], p, lb, (cn, ct, cb, cng, wo_l),
+                                       a_nee, i, R, terms, out)
                     # Transparent here: the ray goes on times the Transparent BSDF's colour (its
                     # MIS state unchanged), one more transparent vertex (the next sampler
                     # dimensions), not one more bounce.
@@ -401,8 +401,7 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
             I = idx[i]
             # Next-event estimation: one light sample, one shadow ray, MIS against the BSDF.
             if has_lights:
-                next_event(lt, scene, (key_sel, key_pos), P, I, p, lb, (cn, ct, cb, cng, wo_l), a_nee, i, R, terms,
-                           out, stack)
+                next_event(scene, (key_sel, key_pos), P, I, p, lb, (cn, ct, cb, cng, wo_l), a_nee, i, R, terms, out)
             # Sample the BSDF for the continuation.
             u_lobe = np.float64(S.get1k(key_lobe, P, I))
             ua, ub = S.get2k(key_bsdf, P, I)
