@@ -332,6 +332,16 @@ def holdout_mix():
     return m, lambda ob: _quad("holdout_quad", ob, hq, -0.3, -0.4, 0.4, -0.85, -0.55)
 
 
+def _checker_range(nt, scale, lo, hi, socket):
+    """A Checker's Fac (Scale `scale`) mapped to lo / hi (Map Range) into `socket`."""
+    ch = nt.nodes.new("ShaderNodeTexChecker")
+    ch.inputs["Scale"].default_value = scale
+    mr = nt.nodes.new("ShaderNodeMapRange")
+    mr.inputs["To Min"].default_value, mr.inputs["To Max"].default_value = lo, hi
+    nt.links.new(ch.outputs["Fac"], mr.inputs["Value"])
+    nt.links.new(mr.outputs["Result"], socket)
+
+
 def object_holdout():
     """Object Visibility > Holdout and a Holdout collection: a textured plane, an opaque quad in
     front of its lower part whose object is a holdout, and a quad whose Principled Alpha is a
@@ -341,12 +351,7 @@ def object_holdout():
     q = _textured("held_quad", 17)
     half, nt, b = _new("half_alpha")
     b.inputs["Base Color"].default_value = (0.2, 0.7, 0.4, 1)
-    ch = nt.nodes.new("ShaderNodeTexChecker")
-    ch.inputs["Scale"].default_value = 3.0
-    mr = nt.nodes.new("ShaderNodeMapRange")
-    mr.inputs["To Min"].default_value, mr.inputs["To Max"].default_value = 0.3, 0.7
-    nt.links.new(ch.outputs["Fac"], mr.inputs["Value"])
-    nt.links.new(mr.outputs["Result"], b.inputs["Alpha"])
+    _checker_range(nt, 3.0, 0.3, 0.7, b.inputs["Alpha"])
 
     def extra(ob):
         _quad("held_object", ob, q, -0.3, -0.6, 0.2, -0.85, -0.45).is_holdout = True
@@ -367,12 +372,7 @@ def glass_two_roughness():
     b.inputs["Base Color"].default_value = (1.0, 1.0, 1.0, 1)
     b.inputs["Transmission Weight"].default_value = 1.0
     b.inputs["IOR"].default_value = 1.45
-    ch = nt.nodes.new("ShaderNodeTexChecker")
-    ch.inputs["Scale"].default_value = 2.0
-    mr = nt.nodes.new("ShaderNodeMapRange")
-    mr.inputs["To Min"].default_value, mr.inputs["To Max"].default_value = 0.05, 0.4
-    nt.links.new(ch.outputs["Fac"], mr.inputs["Value"])
-    nt.links.new(mr.outputs["Result"], b.inputs["Roughness"])
+    _checker_range(nt, 2.0, 0.05, 0.4, b.inputs["Roughness"])
     return m
 
 
@@ -490,12 +490,7 @@ def alpha_shadow():
     Alpha is a Checker's Fac mapped to 0.25 / 0.75 (Map Range), casting a partial shadow."""
     occ, nt, b = _new("alpha_occluder")
     b.inputs["Base Color"].default_value = (0.9, 0.6, 0.2, 1)
-    ch = nt.nodes.new("ShaderNodeTexChecker")
-    ch.inputs["Scale"].default_value = 2.0
-    mr = nt.nodes.new("ShaderNodeMapRange")
-    mr.inputs["To Min"].default_value, mr.inputs["To Max"].default_value = 0.25, 0.75
-    nt.links.new(ch.outputs["Fac"], mr.inputs["Value"])
-    nt.links.new(mr.outputs["Result"], b.inputs["Alpha"])
+    _checker_range(nt, 2.0, 0.25, 0.75, b.inputs["Alpha"])
     return _textured("alpha_shadow", 10), lambda ob: _quad("alpha_occ", ob, occ, -0.35, -0.9, 0.3)
 
 
