@@ -197,7 +197,6 @@ report["enabled"] = mod_name in {m.__name__ for m in addon_utils.modules()} and 
 report["engine"] = "GISTYLE" in [getattr(e, "bl_idname", "") for e in bpy.types.RenderEngine.__subclasses__()]
 ext = importlib.import_module(mod_name)
 report["native_file"] = ext.native.__file__
-registry = importlib.import_module(mod_name + ".native.integrators.registry")
 import pkgutil
 report["unimportable"] = []
 for m in pkgutil.walk_packages(ext.native.__path__, mod_name + ".native."):
@@ -235,7 +234,7 @@ try:
     t0 = time.perf_counter()
     scene = build_tiny_scene(width=32, height=32, samples=4, seed=1)
     scene.objects["Cube"].gistyle.remap = True
-    for method in sorted(registry.INTEGRATORS) if JOB["methods"] is None else JOB["methods"]:
+    for method in JOB["methods"]:
         scene.gistyle.method = method
         path = os.path.join(OUT, method + ".exr")
         exr_settings(scene, path)
@@ -313,17 +312,17 @@ PT_GISTYLE = dict(method="PT", samples=PT_SPP, filter_type="BOX", max_bounces=8,
                   glossy_bounces=4, transmission_bounces=8)
 
 
-# The Blenders that render every method through the installed zip (none: each renders PT, on a
-# tiny scene and on fig02 against its Cycles). Every module of the zip's core is imported in each
-# (a module the zip lacks fails there) and test_zip_contents finds native/data's files in it; the
-# methods themselves are the same code on every Blender (test_numpy2 renders every method on
-# numpy 2 and Python 3.13), and each method compiles its own kernels: minutes per Blender.
-EVERY_METHOD = ()
+# What each Blender renders through the installed zip, on a tiny scene (and PT on fig02 against
+# its Cycles). Every module of the zip's core is imported in each (a module the zip lacks fails
+# there) and test_zip_contents finds native/data's files in it; the methods themselves are the same
+# code on every Blender (test_numpy2 renders every method on numpy 2 and Python 3.13), and each
+# method compiles its own kernels: minutes per Blender.
+INSTALL_METHODS = ["PT"]
 
 
 def start_install(zip_path, tmp_path, blender) -> tuple:
     """Start a subprocess that installs the zip into a fresh user folder of `blender`, renders
-    every method (in EVERY_METHOD; else PT) and PT on the sample scene, and a thread that
+    INSTALL_METHODS on a tiny scene and PT on the sample scene, and a thread that
     renders that Blender's Cycles references (cycles_seeds): (process, blender, user folder, out
     folder, Cycles future)."""
     user = tmp_path / "blender_user"
@@ -334,7 +333,7 @@ def start_install(zip_path, tmp_path, blender) -> tuple:
     script.write_text(INSTALL_SCRIPT % {"scene_source": textwrap.dedent(_scene_source())})
     job = {"zip": zip_path, "out": str(out), "tests": os.path.join(ROOT, "tests"), "blend": PT_BLEND,
            "pt_seeds": list(range(PT_REPS)), "pt": PT_CYCLES, "gistyle": PT_GISTYLE,
-           "methods": None if blender.name in EVERY_METHOD else ["PT"]}
+           "methods": INSTALL_METHODS}
     env = blenders.clean_env(BLENDER_USER_RESOURCES=str(user), PYTHONPATH=blender_like_path(tmp_path, blender))
     # cwd outside the repository: the extension must not find the repository's `native`; -S: no
     # venv site-packages, the extension's wheels must provide every third-party module.
@@ -418,14 +417,13 @@ def installs(request, zip_path, tmp_path_factory):
 
 def test_install_imports_and_renders(blender, installs):
     """The zip in bpy 4.5 (Python 3.11, numpy 1.26) and bpy 5.2.3 (Python 3.13, numpy 2): every
-    module of its core imports, PT (every method in EVERY_METHOD) renders through the engine, finite and lit; PT's
+    module of its core imports, INSTALL_METHODS render through the engine, finite and lit; PT's
     image mean on fig02 is within 1 % of that Blender's own Cycles (8 replicates, seeds 0..7,
     each side; the same set-up as test_cycles_match, which bounds the per-pixel differences too)."""
     if isinstance(installs[blender.name], BaseException):
         raise installs[blender.name]
     report = finish_install(installs[blender.name])
-    want = {"PT", "ACP", "FTV", "CEL", "IMAGE", "B"} if blender.name in EVERY_METHOD else {"PT"}
-    assert set(report["methods"]) >= want, sorted(report["methods"])
+    assert sorted(report["methods"]) == sorted(INSTALL_METHODS), sorted(report["methods"])
     ours = np.stack([_read_exr(p)[..., :3] for p in report["pt_sample"]]).astype(np.float64)          # (R, H, W, 3)
     cycles = installs[blender.name][4].result()
     assert ours.shape == cycles.shape == (PT_REPS, PT_RES, PT_RES, 3) and np.isfinite(ours).all()
