@@ -55,7 +55,7 @@ Per-hit materials (native/shading/hit.py): at every hit on a material with a var
 the program runs (kernels/photons.scatter, kernels/shaded.material_at): its normal is the shading
 normal, its colours tint the closure, and where its Alpha lets light through the photon goes on
 unchanged (after its deposit: the deposit is the flux arriving at the surface, which an eye
-vertex there, made with probability Alpha, gathers whole). A Mix Shader of two shaders scatters
+vertex there gathers whole, weighted by Alpha: kernels/ftv.classify). A Mix Shader of two shaders scatters
 by the closure the path tracer sets up there (both sides merged where shading/mix_pairs allows:
 each photon's weight is then f / pdf of the whole mixture, where one side per hit would give the
 chosen side's alone; both are unbiased, the merged one has no variance from the side choice).

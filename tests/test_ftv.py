@@ -369,6 +369,52 @@ def test_transparent_tint_in_camera_and_shadow_rays():
     np.testing.assert_allclose(nee, C * luminance(expect / C)[..., None], rtol=1e-5)
 
 
+def _alpha_diffuse(b, colour, alpha):
+    """A Diffuse BSDF of `colour` with a constant Alpha below 1 (it runs per hit)."""
+    from gistyle_addon.export.shader_graph import SLOT_DEFAULTS
+    from native.shading import program as P
+    return b.finish({P.O_BASE: b.const(colour), P.O_ALPHA: b.const(alpha)}, SLOT_DEFAULTS)
+
+
+def test_semi_transparent_surfaces_are_lit_as_pts():
+    """At a surface of Alpha α < 1 PT lights every sample with α × an opaque closure (Cycles
+    lights a hit before it picks the transparent closure), and so do FTV's eye paths: a grey
+    remapping quad (ρ 0.6, α 0.3, white linear ramp: it shows its radiance) under a sun at 30°,
+    its right half seen and lit through a non-remapping veil (ρ 0.5, α 0.6), world black, no
+    bounce (max_bounces 0: the photons record nothing, one light sample per vertex is exact).
+    The veil is FTV's non-remapping part: α ρ/π S cos θ on every sample, PT's; the quad, whose
+    eye vertex is now made on every sample with attenuation α (it was made with probability α,
+    the pixel then a multiple of 1/4 of the radiance): α ρ/π S cos θ on the left, every sample,
+    and under the veil, whose pass-through the two draw from the same samples, FTV's image is
+    PT's to float32 rounding."""
+    from native.shading import builder, hit as H
+    s = Scene(width=8, height=8)
+    q = s.add_object("Quad", _remap(WHITE, "LINEAR", 0.0, 1.0, 0.0))
+    mq = s.add_material(Material("Quad", diffuse=(0.6,) * 3))
+    s.add_mesh(*shapes.quad((0, 0, 0), (4, 0, 0), (0, 4, 0)), mq, q)
+    v = s.add_object("Veil")
+    mv = s.add_material(Material("Veil", diffuse=(0.5,) * 3))
+    s.add_mesh(*shapes.quad((3, 0, 1), (3, 0, 0), (0, 6, 0)), mv, v)    # x ≥ 0: the right half
+    b = builder.Builder()
+    s.shading = H.ShadingData([_alpha_diffuse(b, (0.6,) * 3, 0.3), _alpha_diffuse(b, (0.5,) * 3, 0.6)],
+                              ["DIFFUSE", "DIFFUSE"])
+    sun = np.eye(4)
+    th = np.radians(30.0)
+    sun[:3, :3] = [[1, 0, 0], [0, np.cos(th), -np.sin(th)], [0, np.sin(th), np.cos(th)]]
+    s.lights.append(Light(type="SUN", color=(2.0, 2.0, 2.0), matrix=sun, name="Sun"))
+    s.camera = Camera(matrix=shapes.look_at((0, 0, 3), (0, 0, 0), up=(0, 1, 0)), lens=50.0)
+    direct = 2.0 * np.cos(th) / np.pi
+    pt = render(s, Settings(method="PT", samples=4, seed=1, filter_type="BOX", max_bounces=0)).image[..., :3]
+    np.testing.assert_allclose(pt[:, :4], 0.3 * 0.6 * direct, rtol=1e-5)
+    res = render(s, ftv_settings(ftv_direct_samples=1, ftv_photons=500, ftv_iterations=1, max_bounces=0))
+    assert not res.warnings, res.warnings
+    np.testing.assert_allclose(res.passes["NonTarget"][:, :4], 0.0, atol=0)
+    np.testing.assert_allclose(res.passes["NonTarget"][:, 4:], 0.6 * 0.5 * direct, rtol=1e-5)
+    np.testing.assert_allclose(res.image[..., :3], pt, rtol=1e-5)
+    under = pt[:, 4:] - 0.6 * 0.5 * direct                 # the quad through the veil: a pass count
+    assert np.ptp(under) > 0.01 * direct, "the veil's pass-through should vary between pixels here"
+
+
 def test_alpha_is_pts():
     """FTV's eye paths carry the camera paths' transparency (kernels/holdout.py; at remapping
     objects ftv/vertices.holdouts): the furnace sphere (remapping, a Holdout of weight 0.4) and a

@@ -23,13 +23,20 @@ from . import bsdf as B
 from . import lights as LK
 from . import sampler as S
 from .geom import luminance, offset_origin
-from .path import (_put3, _r3, bounce_limits, hit_attributes, light_sample, put_counts, put_ray, put_shadow,
-                   specular_part, surface_emission, valid_weight)
+from .path import (_put3, _r3, bounce_limits, hit_attributes, light_sample, opaque_closure, put_counts, put_ray,
+                   put_shadow, specular_part, surface_emission, valid_weight)
 from .sched import claim, done
 from .shaded import NO_TINT, TINT_N, closure_at, material_at
 from .state import DIRECTION, LIGHT_POSITION, LIGHT_SELECT, LOBE, SHADER, bounce_dim
 
-CASE_NONE, CASE_PHOTON, CASE_EMIT_TERMINAL, CASE_EMIT, CASE_CHAIN, CASE_THROUGH = 0, 1, 2, 3, 4, 5
+CASE_NONE, CASE_PHOTON, CASE_EMIT_TERMINAL, CASE_EMIT, CASE_CHAIN, CASE_THROUGH, CASE_THROUGH_PHOTON = range(7)
+# At a surface of Alpha α < 1 (shading.hit.closure_inputs' a1), as path.shade lights every hit
+# there with α × an opaque closure (Cycles lights a hit before it picks the transparent closure):
+# the case-1 choice is made on every sample, its photon-mapping vertex weighted α (attenuation
+# α β / p_d, emission Le / α: its expectation unchanged); where the ray passes (probability
+# 1 − α) that vertex is of an opaque closure drawn anew (path.opaque_closure) and the ray goes on
+# (CASE_THROUGH_PHOTON: both); a chain (case 3) starts only where the ray did not pass, as PT's
+# BSDF sample. A path can then keep a vertex at each transparent remapping surface it crosses.
 
 # Per classified hit (K rows): case int8; Le, atten, rho (K, 3) float64: emission, attenuation
 # (β / the case's probability), diffuse weight; p, n, ng, wo (K, 3) the hit point, its shading
@@ -65,11 +72,37 @@ assert TINT_N == 44, "_tint_at spells out TINT_N values"
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
+def _photon_vertex(lb, u_lobe, a, b, Le, j, fr, p, ng, wo, res):
+    """Case 1 of closure lb (frame fr = path.light_sample's) at row j of res (Classified) if the
+    lobe number u_lobe picks it (probability p_d, 1 without specular lobes) and lb has a diffuse
+    lobe: attenuation a β / p_d (β = b; a: the surface's Alpha, 1 where opaque), emission Le / a,
+    the hit p, ng, wo and the closure's normals and diffuse weight. Returns whether it did."""
+    p_d = lb.p_d
+    p_sp = lb.p_g + lb.p_s + lb.p_c + lb.p_sh
+    if not ((u_lobe < p_d or p_sp <= 0) and luminance(lb.diffuse) > 0):
+        return False
+    s = p_d if p_sp > 0 else 1.0
+    if a < 1.0:
+        _put3(res.atten, j, (b[0] * a / s, b[1] * a / s, b[2] * a / s))
+        _put3(res.Le, j, (Le[0] / a, Le[1] / a, Le[2] / a))
+    else:
+        _put3(res.atten, j, (b[0] / s, b[1] / s, b[2] / s))
+        _put3(res.Le, j, Le)
+    _put3(res.p, j, p)
+    _put3(res.ng, j, ng)
+    _put3(res.wo, j, wo)
+    _put3(res.ns, j, fr[0])
+    _put3(res.ngs, j, fr[3])
+    _put3(res.rho, j, lb.diffuse)
+    return True
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
 def classify(ctr, chunk, nrows, k, seed, rows, scene, ray, hits, res, out):
     """§5.3 for the rays rows (K,) of `ray` (state.Rays) at bounce k, whose hits (state.Hits)
     are on remapping objects: res (Classified) per row, and in out (state.Bounce) rows the chain's
-    continuation (alive, o, d, beta, pdf, p, cnt, terminal), or for CASE_THROUGH the ray itself
-    continued past the hit."""
+    continuation (alive, o, d, beta, pdf, p, cnt, terminal), or for CASE_THROUGH(_PHOTON) the ray
+    itself continued past the hit."""
     tri_p, tri_n, tri_ng, tri_mat = scene.tri_p, scene.tri_n, scene.tri_ng, scene.tri_mat
     emissive, emission, mt, lim = scene.emissive, scene.emission, scene.materials, scene.limits
     prim, b1, b2 = hits.prim, hits.b1, hits.b2
@@ -104,22 +137,34 @@ def classify(ctr, chunk, nrows, k, seed, rows, scene, ray, hits, res, out):
             row = m
             tint = NO_TINT
             em = (0.0, 0.0, 0.0)
+            a = 1.0
+            u_h = 0.0
             if per_hit[m]:
                 # The material's program at this hit, as in path.shade (the same SHADER dimension).
                 u_h = np.float64(S.get1k(key_shader, pix[i], idx[i]))
-                through, row, n, tint, em = material_at(shaders, m, pr, b1[i], b2[i], p, n, ng, wo, k == 0, u_h)
+                through, row, n, tint, em, a = material_at(shaders, m, pr, b1[i], b2[i], p, n, ng, wo, k == 0, u_h)
                 if em_var[m]:
                     Le = (Le[0] + em[0], Le[1] + em[1], Le[2] + em[2])
             row_o[j] = row
             for c in range(TINT_N):
                 tint_o[j, c] = tint[c]
+            b = _r3(beta, i)
+            u_lobe = np.float64(S.get1k(key_lobe, pix[i], idx[i]))
             if through:
                 # Transparent here: the ray goes on times the Transparent BSDF's colour (its MIS
                 # state and counters unchanged); its per-hit emission (closure_inputs: α × the
-                # program's on either side) is added as an emission vertex's.
+                # program's on either side) is added as an emission vertex's, unless the opaque
+                # closure's photon-mapping vertex (α × its light, see CASE_THROUGH_PHOTON; drawn
+                # with the rest of the SHADER uniform above α) carries it.
                 case[j] = CASE_THROUGH
-                _put3(Le_o, j, em if em_var[m] else (0.0, 0.0, 0.0))
-                _put3(atten, j, _r3(beta, i))
+                Le_t = em if em_var[m] else (0.0, 0.0, 0.0)
+                _put3(Le_o, j, Le_t)
+                _put3(atten, j, b)
+                if a > 0.0 and not terminal[i]:
+                    u_o = min((u_h - a) / (1.0 - a), 1.0 - 1e-12)
+                    ok, lb, fr = opaque_closure(shaders, mt, m, pr, (b1[i], b2[i]), p, n_s, ng, wo, k == 0, a * u_o)
+                    if ok and _photon_vertex(lb, u_lobe, a, b, Le_t, j, fr, p, ng, wo, res):
+                        case[j] = CASE_THROUGH_PHOTON
                 alive[j] = k + 1 <= lim[0]
                 _put3(nx_beta, j, (beta[i, 0] * tint[0], beta[i, 1] * tint[1], beta[i, 2] * tint[2]))
                 _put3(nx_o, j, offset_origin(p, ng, (-wo[0], -wo[1], -wo[2])))
@@ -133,7 +178,6 @@ def classify(ctr, chunk, nrows, k, seed, rows, scene, ray, hits, res, out):
             _put3(n_o, j, n)
             _put3(ng_o, j, ng)
             _put3(wo_o, j, wo)
-            b = _r3(beta, i)
             if terminal[i]:
                 # Past a bounce limit: only the object's emission (as in PT).
                 if luminance(Le) > 0:
@@ -141,21 +185,17 @@ def classify(ctr, chunk, nrows, k, seed, rows, scene, ray, hits, res, out):
                     _put3(atten, j, b)
                 continue
             lb, cn, cng, ct, cb, wo_l, _ent, _fl = closure_at(shaders, mt, row, n, ng, wo, tint, n_s)
-            _put3(ns_o, j, cn)
-            _put3(ngs_o, j, cng)
-            _put3(rho, j, lb.diffuse)
-            u_lobe = np.float64(S.get1k(key_lobe, pix[i], idx[i]))
             ua, ub = S.get2k(key_dir, pix[i], idx[i])
             p_d = lb.p_d
             p_sp = lb.p_g + lb.p_s + lb.p_c + lb.p_sh
             if u_lobe < p_d or p_sp <= 0:
                 # Case 1: a photon-mapping vertex (emission-only without a diffuse lobe).
-                s = p_d if p_sp > 0 else 1.0
-                _put3(atten, j, (b[0] / s, b[1] / s, b[2] / s))
-                if luminance(lb.diffuse) > 0:
+                if _photon_vertex(lb, u_lobe, a, b, Le, j, (cn, ct, cb, cng, wo_l), p, ng, wo, res):
                     case[j] = CASE_PHOTON
                 elif luminance(Le) > 0:
                     case[j] = CASE_EMIT
+                    s = p_d if p_sp > 0 else 1.0
+                    _put3(atten, j, (b[0] / s, b[1] / s, b[2] / s))
                 continue
             # Case 3: sample the specular lobes; the path continues as a chain.
             case[j] = CASE_CHAIN

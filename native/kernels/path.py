@@ -171,6 +171,18 @@ def per_hit_lobes(shaders, mt, ci, ng, wo, n_s):
     return shaded.lobes_at(shaders, mt, row, n, ng, wo, tint, n_s)
 
 
+@njit(**_J)
+def opaque_closure(shaders, mt, m, pr, bary, p, n_s, ng, wo, cam, u):
+    """At a hit of material m that let the ray through (Alpha α = shading.hit.closure_inputs' a1
+    > 0): the opaque closure a hit there sets up, drawn anew with u = α × a uniform (u < α picks
+    the opaque side, u / α the Mix sides), as Cycles lights a hit before it picks the transparent
+    closure or another. Returns (ok: False where the draw passes again, lobes, frame (n, t, b,
+    ng, wo local) for light_sample); bary: the hit's barycentrics, n_s its smooth normal."""
+    ci = SH.closure_inputs(shaders, m, pr, bary[0], bary[1], p, n_s, ng, wo, cam, u, True)
+    lb, cn, cng, ct, cb, wo_l, _ent, _fl = per_hit_lobes(shaders, mt, ci, ng, wo, n_s)
+    return not ci[0], lb, (cn, ct, cb, cng, wo_l)
+
+
 @njit(**_I)
 def next_event(scene, keys, P, I, p, lb, fr, a, i, R, terms, out):
     """`light_sample` at ray i's hit with the closure lb in frame fr, its contribution × a, into
@@ -338,13 +350,11 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
                     if has_lights and a_nee > 0.0 and not terminal[i] and not held:
                         # α × the light an opaque closure of this hit gets (drawn with the LOBE
                         # dimension, unused here); where the ray passed at a Mix side, a_nee = 0.
-                        wo = (-di[0], -di[1], -di[2])
-                        ci = SH.closure_inputs(shaders, m, pr, b1[i], b2[i], p, n_s, ng, wo, cam,
-                                               a_nee * np.float64(S.get1k(key_lobe, pix[i], idx[i])), True)
-                        if not ci[0]:
-                            lb, cn, cng, ct, cb, wo_l, _ent, _fl = per_hit_lobes(shaders, mt, ci, ng, wo, n_s)
-                            next_event(scene, (key_sel, key_pos), pix[i], idx[i], p, lb, (cn, ct, cb, cng, wo_l),
-                                       a_nee, i, R, terms, out)
+                        ok, lb, fr = opaque_closure(shaders, mt, m, pr, (b1[i], b2[i]), p, n_s, ng,
+                                                    (-di[0], -di[1], -di[2]), cam,
+                                                    a_nee * np.float64(S.get1k(key_lobe, pix[i], idx[i])))
+                        if ok:
+                            next_event(scene, (key_sel, key_pos), pix[i], idx[i], p, lb, fr, a_nee, i, R, terms, out)
                     # Transparent here: the ray goes on times the Transparent BSDF's colour (its
                     # MIS state unchanged), one more transparent vertex (the next sampler
                     # dimensions), not one more bounce.

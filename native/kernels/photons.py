@@ -161,7 +161,7 @@ def _program_at(shaders, m, pr, b1, b2, p, n, ng, wo, u):
     """shaded.material_at for a photon (no camera ray), out of line: scatter's loop stays as
     small as without programs."""
     camera = pr < 0             # False as a runtime bool (a literal would compile closure_inputs twice)
-    through, rw, nn, tint, _em = material_at(shaders, m, pr, b1, b2, p, n, ng, wo, camera, u)
+    through, rw, nn, tint, _em, _a1 = material_at(shaders, m, pr, b1, b2, p, n, ng, wo, camera, u)
     return through, rw, nn, tint
 
 

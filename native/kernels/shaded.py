@@ -70,18 +70,19 @@ def tint_lobes(lb, dt, gt, f0, e_avg, bump):
 def material_at(shaders, m, prim, b1, b2, p, n, ng, wo, camera, u):
     """Material m at a hit (prim, barycentrics b1, b2; position p, normals n, ng, toward the
     viewer wo; camera: a camera ray; u uniform, the SHADER dimension): (through, row, normal,
-    tint (TINT_N: NO_TINT's layout), emission (3)) for closure_at, as the path kernel sets the
+    tint (TINT_N: NO_TINT's layout), emission (3), a1) for closure_at, as the path kernel sets the
     closure up (a Mix Shader on both sides where shading/mix_pairs allows, the same decisions
     from u). through: the hit passes the ray on (Alpha), times tint[0:3] (the Transparent BSDF's
     colour); row: the material-table row whose lobes to set up; emission: the program's (also when
     through), to be added where shaders[15][m] (the material's emission varies per hit; its row then
-    emits nothing)."""
+    emits nothing); a1: closure_inputs' (the material's Alpha, 0 where the ray passed at a Mix
+    side's; 1 for a constant material)."""
     if shaders[5][m]:
-        through, row, nn, dt, gt, f0, em, tg, cn, lp, row2, w2, dt2, gt2, f02, lp2, _a1 = SH.closure_inputs(
+        through, row, nn, dt, gt, f0, em, tg, cn, lp, row2, w2, dt2, gt2, f02, lp2, a1 = SH.closure_inputs(
             shaders, m, prim, b1, b2, p, n, ng, wo, camera, u, True)
         return through, row, nn, tint_of(dt, gt, f0, tg, cn, lp) + (float(row2), w2) + \
-            tint_of(dt2, gt2, f02, tg, cn, lp2), em
-    return False, m, n, NO_TINT, (0.0, 0.0, 0.0)
+            tint_of(dt2, gt2, f02, tg, cn, lp2), em, a1
+    return False, m, n, NO_TINT, (0.0, 0.0, 0.0), 1.0
 
 
 @njit(**_I)

@@ -2,8 +2,10 @@
 
 The image is split into the non-target part — paths with no vertex on a remapping object — and,
 per remapping object, the target paths classified to it (§5.1, Fig. 7). Each target path keeps
-exactly one remapping vertex x; the pixel receives attenuation × w · t(u(y(L(x)))) (Eq. 1, 2, 5)
-with L(x) a converged radiance estimate, so a remapping object shows only its ramp's colours.
+exactly one remapping vertex x (and one more, weighted by its Alpha, at each transparent
+remapping surface it passes: kernels/ftv.CASE_THROUGH_PHOTON); the pixel receives attenuation ×
+w · t(u(y(L(x)))) (Eq. 1, 2, 5) with L(x) a converged radiance estimate, so a remapping object
+shows only its ramp's colours.
 
 Phase 1 — ray tracing (§5.2 step 1, §5.3). ftv_rays_per_pixel eye paths per pixel (Sobol
 sampler, the same dimensions and estimator as the path tracer). A path scatters on non-target

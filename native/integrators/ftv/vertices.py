@@ -144,7 +144,7 @@ def classify(ctx, scene, k, rays, hits, sel, out: EyeVertices, chain_f, chain_i)
     e = np.flatnonzero(case == ftv_kernels.CASE_EMIT_TERMINAL)
     if len(e):
         out.emission.append((P[e], obj[e], res.atten[e], res.Le[e]))
-    c1 = np.flatnonzero(case == ftv_kernels.CASE_PHOTON)
+    c1 = np.flatnonzero((case == ftv_kernels.CASE_PHOTON) | (case == ftv_kernels.CASE_THROUGH_PHOTON))
     if len(c1):
         out.photon.append((P[c1], I[c1], obj[c1], res.p[c1], res.ngs[c1], res.ns[c1], res.rho[c1] / np.pi, res.Le[c1],
                            res.atten[c1]))
@@ -153,7 +153,8 @@ def classify(ctx, scene, k, rays, hits, sel, out: EyeVertices, chain_f, chain_i)
     if len(e):
         out.emission.append((P[e], obj[e], res.atten[e], res.Le[e]))
     c3 = np.flatnonzero(case == ftv_kernels.CASE_CHAIN)
-    go = np.flatnonzero(((case == ftv_kernels.CASE_CHAIN) | (case == ftv_kernels.CASE_THROUGH)) & nxt.alive)
+    go = np.flatnonzero(((case == ftv_kernels.CASE_CHAIN) | (case == ftv_kernels.CASE_THROUGH)
+                         | (case == ftv_kernels.CASE_THROUGH_PHOTON)) & nxt.alive)
     if len(go) == 0:
         return None
     if len(c3):
@@ -172,18 +173,22 @@ def holdouts(ctx, k, rays, sel, obj, res, T) -> None:
     k, objects obj) take off their alpha, as kernels/holdout.py does in the path kernel: the
     closure's Holdout weight (a per-hit Mix Shader's Holdout side: res.tint's row2, w2; where the
     ray passes through, that side's weight alone) × average(β); on a held-out object all of it,
-    and the path ends there (no vertex: case CASE_NONE)."""
+    and the path ends there (no vertex: case CASE_NONE; where it passes through, no vertex and no
+    emission, as path.shade adds neither at a held-out surface)."""
     cam = (k - rays.cnt[sel, 3]) == 0
     if not cam.any():
         return
     h_tab = ctx.materials.holdout                                  # (M',) per material-table row
     row2 = res.tint[:, 21].astype(np.int64)
     w2 = np.where(row2 >= 0, res.tint[:, 22], 0.0)
-    through = res.case == ftv_kernels.CASE_THROUGH
+    through = (res.case == ftv_kernels.CASE_THROUGH) | (res.case == ftv_kernels.CASE_THROUGH_PHOTON)
     h = np.where(through, w2, (1.0 - w2) * h_tab[res.row] + w2 * h_tab[np.maximum(row2, 0)])
-    held = cam & ~through & ctx.held[obj] if len(ctx.held) else np.zeros(len(sel), bool)
+    held_obj = cam & ctx.held[obj] if len(ctx.held) else np.zeros(len(sel), bool)
+    held = held_obj & ~through
     h[held] = 1.0
     res.case[held] = ftv_kernels.CASE_NONE
+    res.case[held_obj & through] = ftv_kernels.CASE_THROUGH
+    res.Le[held_obj & through] = 0.0
     np.add.at(T, rays.row[sel][cam], (h * rays.beta[sel].mean(axis=1))[cam])
 
 
