@@ -82,6 +82,7 @@ def test_pt_matches_cycles(name, scenes):
     diff = np.abs(m_o - m_c)
     t = np.where(se_px > 0, diff / np.where(se_px > 0, se_px, 1.0), np.where(diff > 1e-7, np.inf, 0.0))
     ok = (t < T_CRIT).all(axis=2)
+    print(f"{name}: means ours {mo} Cycles {mc} (rel {rel}); pixels within t {ok.mean():.4f}")   # (pytest -rP)
     assert ok.mean() >= 0.99, f"{name}: {100 * (1 - ok.mean()):.2f}% of pixels differ beyond the noise " \
                               f"(means ours {mo} Cycles {mc}, s.e. {se})"
 
@@ -119,5 +120,6 @@ def test_closed_box_at_bounce_limits_8_matches_cycles(tmp_path):
     mo, mc = ours.mean(0), cyc.mean(0)
     se = np.sqrt(ours.var(0, ddof=1) / reps + cyc.var(0, ddof=1) / reps)
     report = f"ours {mo} Cycles {mc} (s.e. {se})"
+    print("closed box:", report)                                              # (pytest -rP)
     assert np.all(se < 0.003 * mc), "too noisy to decide: " + report
     assert np.all(np.abs(mo - mc) < 0.01 * mc), report
