@@ -39,12 +39,12 @@ CASE_NONE, CASE_PHOTON, CASE_EMIT_TERMINAL, CASE_EMIT, CASE_CHAIN, CASE_THROUGH,
 # BSDF sample. A path can then keep a vertex at each transparent remapping surface it crosses.
 
 # Per classified hit (K rows): case int8; Le, atten, rho (K, 3) float64: emission, attenuation
-# (β / the case's probability), diffuse weight; p, n, ng, wo (K, 3) the hit point, its shading
-# and geometric normals as interpolated and the direction to the viewer; ns, ngs (K, 3) the
-# normals turned to the viewer's side (the closure's); for a chain: wi0, w0 (K, 3) the specular
-# sample and its weight f cos / pdf, pdf0 (K,), delta0 (K,) bool, kind0 (K,) int64; row (K,) int64
-# the material-table row of the hit's closure and tint (K, TINT_N) its colours and orientation
-# (kernels/shaded.NO_TINT's layout; n is then the program's normal).
+# (β / the case's probability, × Alpha at case 1), diffuse weight; p, n, ng, wo (K, 3) the hit
+# point, its shading and geometric normals as interpolated and the direction to the viewer; ns,
+# ngs (K, 3) the normals turned to the viewer's side (the closure's); for a chain: wi0, w0 (K, 3)
+# the specular sample and its weight f cos / pdf, pdf0 (K,), delta0 (K,) bool, kind0 (K,) int64;
+# row (K,) int64 the material-table row of the hit's closure and tint (K, TINT_N) its colours and
+# orientation (kernels/shaded.NO_TINT's layout; n is then the program's normal).
 Classified = namedtuple("Classified", ["case", "Le", "atten", "rho", "p", "n", "ng", "wo", "ns", "ngs", "wi0", "w0",
                                        "pdf0", "delta0", "kind0", "row", "tint"])
 
