@@ -492,7 +492,7 @@ def test_stop_while_compiling(monkeypatch):
     """A stop asked during the once-per-process kernel warm-up ends the render at its first check."""
     from native.integrators import warmup
     warmup.ensure()
-    monkeypatch.setattr(warmup, "_warm", False)         # this render warms up again (from the cache)
+    monkeypatch.setattr(warmup, "_warm", set())         # this render warms up again (from the cache)
     calls = []
 
     def stop(p):

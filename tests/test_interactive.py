@@ -250,11 +250,11 @@ def test_viewport_status_says_exporting_compiling_and_the_pass(scene, viewport, 
         seen["export"] = viewport.status()
         return export(*a, **kw)
 
-    def compile_and_look():
+    def compile_and_look(parts):
         seen["compile"] = viewport.status()
 
     monkeypatch.setattr(viewport.sync_cache, "export", export_and_look)
-    monkeypatch.setattr(warmup, "_warm", False)   # as in a fresh Blender: the kernels compile first
+    monkeypatch.setattr(warmup, "_warm", set())   # as in a fresh Blender: the kernels compile first
     monkeypatch.setattr(warmup, "run", compile_and_look)
     scene.gistyle.samples = 8
     scene.gistyle.passes = 4

@@ -24,4 +24,4 @@ def estimate(ctx, pixel, index):
     return rec.sweep(ctx.remap), {}, T
 
 
-ACP = progressive.method("ACP", estimate, "ACP path tracing")
+ACP = progressive.method("ACP", estimate, "ACP path tracing", warm=("path", "acp"))

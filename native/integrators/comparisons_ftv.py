@@ -45,6 +45,8 @@ from ..lights import SUN
 from . import driver, path, progressive
 from .comparisons_acp import object_parts
 
+_WARM = ("path", "records")           # the warm-up parts these renders run (integrators/warmup.PARTS)
+
 F_MIN = 0.25        # share of the pixel's light an object needs to be chosen by fd (see above)
 
 
@@ -111,7 +113,7 @@ def estimate_cel(ctx, pixel, index):
     return sink.L, {}, sink.T
 
 
-CEL = progressive.method("CEL", estimate_cel, "CEL path tracing")
+CEL = progressive.method("CEL", estimate_cel, "CEL path tracing", warm=_WARM)
 
 
 # -- IMAGE ----------------------------------------------------------------------------------------
@@ -185,4 +187,4 @@ def _image_passes(ctx):
 
 
 IMAGE = progressive.method("IMAGE", estimate_image, "IMAGE path tracing", pass_names=_image_passes,
-                                    finish=finish_image)
+                                    finish=finish_image, warm=_WARM)

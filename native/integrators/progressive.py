@@ -62,12 +62,14 @@ class Method:
     """A per-sample method: estimate(ctx, pixel, index) -> (L (N, 3), {pass: (N, 3)}[, T]), T (N,)
     the samples' transparency (kernels/holdout.py) or None: opaque;
     pass_names(FilmContext) -> names of its extra passes; finish(FilmContext) -> finish(film) ->
-    (image (H, W, 3), passes) post-processing the accumulated film (None: the plain mean)."""
+    (image (H, W, 3), passes) post-processing the accumulated film (None: the plain mean);
+    warm: the warm-up parts its render runs (integrators/warmup.PARTS)."""
     name: str
     estimate: object
     phase: str
     pass_names: object = None
     finish: object = None
+    warm: tuple = ("path",)
 
     def passes(self, fctx) -> tuple:
         return tuple(self.pass_names(fctx)) if self.pass_names else ()
@@ -77,7 +79,7 @@ class Method:
 
     def render(self, scene, settings, reporter) -> Result:
         """The integrator: every sample of every pixel, pass by pass (`run`)."""
-        warmup.ensure(reporter)
+        warmup.ensure(reporter, self.warm)
         ctx = path.Context(scene, settings, reporter=reporter)
         try:
             fctx = FilmContext.of(scene, settings)
@@ -87,9 +89,9 @@ class Method:
             ctx.close()
 
 
-def method(name, estimate, phase, pass_names=None, finish=None) -> Method:
+def method(name, estimate, phase, pass_names=None, finish=None, warm=("path",)) -> Method:
     """A per-sample method (its integrator is Method.render; native/integrators/registry.py lists it)."""
-    return Method(name, estimate, phase, pass_names, finish)
+    return Method(name, estimate, phase, pass_names, finish, warm)
 
 
 def accumulate(ctx, estimate, film, a, b, p0=0, on_chunk=None, parts=1) -> tuple:

@@ -9,9 +9,12 @@ PER_SAMPLE = {m.name: m for m in (pt.PT, acp.ACP, comparisons_acp.A1, comparison
                                   comparisons_acp.B, comparisons_ftv.CEL, comparisons_ftv.IMAGE)}
 
 
+FTV_WARM = ("path", "records", "ftv")          # the warm-up parts FTV's render runs (integrators/warmup.PARTS)
+
+
 def _render_ftv(scene, settings, reporter):
     """FTV after the kernels' warm-up (compiled once per process; its time is reported)."""
-    return ftv.render_ftv(scene, settings, reporter, warmup.ensure(reporter))
+    return ftv.render_ftv(scene, settings, reporter, warmup.ensure(reporter, FTV_WARM))
 
 
 INTEGRATORS = {**{name: m.render for name, m in PER_SAMPLE.items()}, "FTV": _render_ftv}
