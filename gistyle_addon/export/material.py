@@ -37,9 +37,10 @@ and how each maps onto the lobe slots of native.scene.Material:
                                    Roughness, the top layer (over the coat)
                      Every lobe takes the node's distribution (Multiscatter GGX or GGX).
                      A fractional Metallic is rounded to 0 or 1 (one glossy lobe per material):
-                     warning. Subsurface (treated as diffuse), Thin Film and Alpha < 1 are
-                     ignored with a warning when active; the glass lobe is isotropic. A coat also covers
-                     what a Mix Shader adds to its Principled (one closure per material).
+                     warning. Subsurface (treated as diffuse) and Thin Film are ignored with a
+                     warning when active; Alpha is the shader program's (shader_graph.py:
+                     a pass-through per hit; without a program, Alpha < 1 renders opaque, with
+                     a warning); the glass lobe is isotropic. A coat also covers what a Mix Shader adds to its Principled (one closure per material).
     Mix Shader       (1 − Fac) · Shader 1 + Fac · Shader 2: every lobe weight scaled and summed.
     Add Shader       Shader 1 + Shader 2.
 
@@ -135,10 +136,14 @@ def _rgb(value) -> np.ndarray:
 
 
 class _Converter:
-    def __init__(self, material, warnings: list):
+    """alpha_per_hit: the material's shader program carries its Alpha (shader_graph.py: a
+    pass-through of probability 1 − Alpha per hit), so an Alpha < 1 is not a loss here."""
+
+    def __init__(self, material, warnings: list, alpha_per_hit: bool = False):
         self.mat = material
         self.warnings = warnings
         self.stack = set()
+        self.alpha_per_hit = alpha_per_hit
 
     def warn(self, node, text: str) -> None:
         self.warnings.append(f"material '{self.mat.name}', node '{node.name}': {text}")
@@ -272,7 +277,7 @@ class _Converter:
                            ("Thin Film Thickness", "thin film")):
             if name in node.inputs and v(name) > 0.0:
                 self.warn(node, f"{what} is not supported and ignored")
-        if v("Alpha") < 1.0:
+        if v("Alpha") < 1.0 and not self.alpha_per_hit:
             self.warn(node, "Alpha < 1 (transparency) is not supported: rendered opaque")
         out = Lobes(emission=_clamp0(v("Emission Color") * max(v("Emission Strength"), 0.0)))
         aspect, rotation = 1.0, 0.0

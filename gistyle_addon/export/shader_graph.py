@@ -43,6 +43,7 @@ import numpy as np
 
 from native.shading import program as P
 from native.shading.builder import Builder, Value
+from native.shading.hit import needs_hit
 from native.shading.textures import EXTENSIONS, INTERPOLATIONS, UNASSOCIATE
 
 MAGENTA = (1.0, 0.0, 1.0)
@@ -897,8 +898,8 @@ def _mix_of_shaders(c, node, ctx, alpha, transp, material, images, attrs, warnin
     if any(s.kind != "MIX" and (s.program.constant_outputs()[P.O_EMISSION_STRENGTH] != 0.0
                                  or P.O_EMISSION_STRENGTH in _varying_outputs(s.program)) for s in subs):
         return None                      # emission stays with the constant reduction (light sampling)
-    if fac.known and not any(s.program.varying for s in subs):
-        return None
+    if fac.known and not any(needs_hit(s.program) for s in subs):
+        return None                      # (a side's constant Alpha < 1 is per hit too)
     outputs = {P.O_MIX: fac}
     if alpha is not None:
         outputs[P.O_ALPHA] = alpha
@@ -1164,7 +1165,7 @@ def constant_material(compiled: Compiled, material, warnings: list):
         # where a camera path sees it the alpha falls (kernels/holdout.py)
         return native_scene.Material(name=name, diffuse=(0.0, 0.0, 0.0),
                                      holdout=1.0 if compiled.kind == "HOLDOUT" else 0.0)
-    conv = _Converter(material, warnings)
+    conv = _Converter(material, warnings, alpha_per_hit=True)
     node = _Node(compiled.node, compiled.constants)
     lobes = conv.shader(node)
     if compiled.added is not None:                    # an Add Shader's Sheen BSDF (_added_sheen)

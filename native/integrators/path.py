@@ -89,7 +89,7 @@ class Context:
         st = settings
         # Surfaces rays may pass through (Alpha, Transparent BSDF) and Cycles' Transparent limit.
         sh = scene.shading
-        self.pass_through = np.array([shading_hit.can_pass(p, k) for p, k in zip(sh.programs, sh.kinds)]
+        self.pass_through = np.array(sh.passable()
                                      + [False] * (len(mats) - len(sh.programs)), np.bool_)[:len(mats)] \
             if sh is not None else np.zeros(len(mats), np.bool_)                  # (M',) per table row
         self.transparent = bool(self.pass_through.any())

@@ -112,7 +112,18 @@ class ShadingData:
 
     def any_transparent(self) -> bool:
         """Can any surface let a ray through (Alpha below 1 somewhere, a Transparent BSDF)?"""
-        return any(can_pass(p, k) for p, k in zip(self.programs, self.kinds))
+        return any(self.passable())
+
+    def passable(self) -> list:
+        """Per material: can its surface let rays through (can_pass), for a Mix Shader of two
+        shaders (`mixes`) also where one of its sides can."""
+        out = [can_pass(p, k) for p, k in zip(self.programs, self.kinds)]
+        mixes = self.mixes if self.mixes is not None else ()
+        for _ in range(MAX_MIX_CHAIN):
+            for m, (a, b) in enumerate(mixes[:len(out)]):
+                if a >= 0 and not out[m]:
+                    out[m] = bool(out[a] or out[b])
+        return out
 
 
 def needs_hit(prog) -> bool:
@@ -488,8 +499,30 @@ def shadow_transmittance(sh, m, prim, b1, b2, p, n, ng, wo):
         attrs[k * P.ATTR_BANK + P.A_RAY + 1] = 1.0          # Is Shadow Ray
         attrs[k * P.ATTR_BANK + P.A_RAY + 5] = 0.0          # not a reflection ray
     out = np.empty(P.O_N)
-    _run(sh, m, attrs, out)
-    return transparent_weight(out, min(max(out[P.O_ALPHA], 0.0), 1.0))
+    # A Mix Shader of two shaders: its own transparent weight (the Transparent BSDF Mixes above it)
+    # plus, of its opacity α, (1 − Fac) × side 1's and Fac × side 2's: Cycles sums the weights of
+    # every transparent closure of the shader. Depth first over at most MAX_MIX_CHAIN levels.
+    ms = np.empty(2 * MAX_MIX_CHAIN + 2, np.int64)
+    ws = np.empty(2 * MAX_MIX_CHAIN + 2)
+    ms[0] = m
+    ws[0] = 1.0
+    top = 1
+    t0 = t1 = t2 = 0.0
+    while top > 0:
+        top -= 1
+        mm, w = ms[top], ws[top]
+        _run(sh, mm, attrs, out)
+        alpha = min(max(out[P.O_ALPHA], 0.0), 1.0)
+        tw = transparent_weight(out, alpha)
+        t0 += w * tw[0]
+        t1 += w * tw[1]
+        t2 += w * tw[2]
+        if sh[7][mm] == KIND_MIX and alpha > 0.0 and top + 2 <= len(ms):
+            f = min(max(out[P.O_MIX], 0.0), 1.0)
+            ms[top], ws[top] = sh[17][mm, 0], w * alpha * (1.0 - f)
+            ms[top + 1], ws[top + 1] = sh[17][mm, 1], w * alpha * f
+            top += 2
+    return (t0, t1, t2)
 
 
 def masked(shading: ShadingData | None, keep: np.ndarray):
