@@ -487,11 +487,22 @@ def _textured(name, seed):
 
 def alpha_shadow():
     """Transparent shadows and camera pass-through: a quad in front of the plane whose Principled
-    Alpha is a Checker's Fac mapped to 0.25 / 0.75 (Map Range), casting a partial shadow."""
+    Alpha is a Checker's Fac mapped to 0.25 / 0.75 (Map Range), and one whose Mix Shader (Fac 0.3)
+    mixes a Principled of constant Alpha 0.4 and a Diffuse BSDF, each casting a partial shadow."""
     occ, nt, b = _new("alpha_occluder")
     b.inputs["Base Color"].default_value = (0.9, 0.6, 0.2, 1)
     _checker_range(nt, 2.0, 0.25, 0.75, b.inputs["Alpha"])
-    return _textured("alpha_shadow", 10), lambda ob: _quad("alpha_occ", ob, occ, -0.35, -0.9, 0.3)
+    occ2, nt, b = _new("alpha_constant_mix")
+    b.inputs["Base Color"].default_value = (0.9, 0.6, 0.2, 1)
+    b.inputs["Alpha"].default_value = 0.4
+    df, mix = nt.nodes.new("ShaderNodeBsdfDiffuse"), nt.nodes.new("ShaderNodeMixShader")
+    df.inputs["Color"].default_value = (0.2, 0.5, 0.9, 1)
+    mix.inputs["Fac"].default_value = 0.3
+    nt.links.new(b.outputs[0], mix.inputs[1])
+    nt.links.new(df.outputs[0], mix.inputs[2])
+    nt.links.new(mix.outputs[0], nt.nodes["Material Output"].inputs["Surface"])
+    return _textured("alpha_shadow", 10), lambda ob: (_quad("alpha_occ", ob, occ, -0.35, -0.9, 0.3),
+                                                       _quad("alpha_occ2", ob, occ2, -0.3, 0.35, 0.9))
 
 
 def transparent_bsdf_shadow():
