@@ -222,9 +222,10 @@ def test_alpha_is_one_minus_the_mean_transparency():
 def holdout_renders(tmp_path_factory):
     """The furnace sphere (tests/scenes.py, 12², world 1) with a constant Holdout of weight 0.4
     (its diffuse scaled by 0.6, as a Mix Shader reduces it), Film > Transparent on: {method: image}
-    for PT, ACP (the sphere a remapping object) and B, 4 spp, seed 2, and PT again of the scene
-    saved and loaded (Scene.save keeps both); "held": PT of the sphere, plain diffuse, its object a
-    holdout and Film > Transparent off, saved and loaded."""
+    for PT, ACP, B and CEL (the sphere a remapping object), 4 spp, seed 2, and PT again of the scene
+    saved and loaded (Scene.save keeps both); "CEL opaque": CEL without the Holdout; "held": PT of
+    the sphere, plain diffuse, its object a holdout and Film > Transparent off, saved and loaded,
+    "held CEL": CEL of it, the sphere a remapping object."""
     import dataclasses
     from native import Scene, Settings, render
     from tests.scenes import furnace_scene
@@ -239,17 +240,21 @@ def holdout_renders(tmp_path_factory):
     held.objects[0] = dataclasses.replace(held.objects[0], holdout=True)
     held.save(path)
     out["held"] = render(Scene.load(path), Settings(method="PT", samples=4, seed=2)).image
+    held.objects[0].remap.enabled = True
+    out["held CEL"] = render(held, Settings(method="CEL", samples=4, seed=2)).image
     s.objects[0].remap.enabled = True
-    for m in ("ACP", "B"):
+    for m in ("ACP", "B", "CEL"):
         out[m] = render(s, Settings(method=m, samples=4, seed=2)).image
+    s.materials[0] = dataclasses.replace(s.materials[0], holdout=0.0)
+    out["CEL opaque"] = render(s, Settings(method="CEL", samples=4, seed=2)).image
     return out
 
 
-@pytest.mark.parametrize("method", ["PT", "ACP", "B"])
+@pytest.mark.parametrize("method", ["PT", "ACP", "B", "CEL"])
 def test_holdout_and_film_transparent_alpha(holdout_renders, method):
     """kernels/holdout.py: a camera path on the sphere (throughput 1 there) takes 0.4 off the
     alpha, one that escapes takes all of it and adds no colour (the world is left out); the same
-    seed gives the same image."""
+    seed gives the same image. CEL's cel colour there is 0.6 of the one without the Holdout."""
     img = holdout_renders[method]
     a = img[..., 3]
     np.testing.assert_allclose(a[5:7, 5:7], 0.6, rtol=0, atol=1e-6)          # the sphere's centre
@@ -257,11 +262,14 @@ def test_holdout_and_film_transparent_alpha(holdout_renders, method):
     assert img[5:7, 5:7, :3].mean() > 0.02                                    # the sphere stays lit
     if method == "PT":
         assert np.array_equal(img, holdout_renders["PT again"])
+    if method == "CEL":
+        np.testing.assert_allclose(img[5:7, 5:7, :3], 0.6 * holdout_renders["CEL opaque"][5:7, 5:7, :3], rtol=1e-5)
 
 
 def test_object_holdout_alpha(holdout_renders):
     """An object held out (records.Object.holdout, kept by Scene.save): where the camera sees it
-    alpha 0 and no colour, without Film > Transparent; the world around stays, opaque."""
-    img = holdout_renders["held"]
-    assert (img[5:7, 5:7] == 0.0).all()                                      # the sphere: RGBA 0
-    np.testing.assert_allclose(img[0, 0], 1.0, rtol=0, atol=1e-6)            # the world (radiance 1), alpha 1
+    alpha 0 and no colour, without Film > Transparent; the world around stays, opaque (PT, and
+    CEL on the sphere as a remapping object)."""
+    for img in (holdout_renders["held"], holdout_renders["held CEL"]):
+        assert (img[5:7, 5:7] == 0.0).all()                                  # the sphere: RGBA 0
+        np.testing.assert_allclose(img[0, 0], 1.0, rtol=0, atol=1e-6)        # the world (radiance 1), alpha 1

@@ -8,7 +8,9 @@ centre"); a scene lit only by emissive meshes uses their power-weighted centroid
 by the world uses u = 1. No shadows, no w (cel shading outputs the texture colour). Where the
 cel colour shows: wherever the camera sees the remapping object directly or through delta
 (mirror / smooth glass) bounces only — what a rasteriser with ray-traced reflections of a toon
-material shows. Everything else is lit and rendered by PT (settings.samples), with the
+material shows. A Holdout there (its weight h) and Object > Holdout take off the pixel's alpha as
+in PT (h of the cel colour and of average(β); all of it on a held-out object); a per-hit Mix
+Shader's Holdout side takes its material's constant weight (the Mix at its Fac's own value). Everything else is lit and rendered by PT (settings.samples), with the
 remapping object's physical material (so diffuse inter-reflections and shadows of it are
 photorealistic).
 
@@ -89,6 +91,25 @@ def _cel_hook(ctx):
     return hook
 
 
+def _cel_holdouts(ctx, k, rays, c, sh, T):
+    """(K,) the share of the cel colour left at the remapping hits of rays c (bounce k), after
+    what they take off the alpha, as the path kernel does (kernels/holdout.py) where the path
+    still has its transparent background: a held-out object all of average(β) (no colour), a
+    Holdout of weight h (records.Material.holdout of the hit's material) h · average(β) and
+    1 − h of the colour. T: the sink's transparency (None: not kept, nothing held out)."""
+    keep = np.ones(len(c))
+    if T is None:
+        return keep
+    kb = k - rays.cnt[c, 3]
+    bg = (kb == 0) | ((kb == rays.cnt[c, 4]) if rays.cnt.shape[1] > 4 else False)
+    h = np.minimum(ctx.materials.holdout[sh.mat], 1.0)
+    if len(ctx.held):
+        h = np.where(ctx.held[sh.obj], 1.0, h)
+    h = np.where(bg, h, 0.0)
+    np.add.at(T, rays.row[c], h * rays.beta[c].mean(axis=1))
+    return 1.0 - h
+
+
 def estimate_cel(ctx, pixel, index):
     """PT whose paths end, while every bounce so far is delta (the camera ray included), at the
     first remapping surface they reach, with β · t(u) there (driver.drive with STOP_AT_REMAP kept
@@ -101,7 +122,8 @@ def estimate_cel(ctx, pixel, index):
         c = np.flatnonzero(out.event == state.REMAPPING)
         if len(c):
             sh = path.SurfaceHit(ctx, hits, c)
-            sink.L[rays.row[c]] += rays.beta[c] * ctx._cel_hook(sh.p, sh.n, sh.ng, -rays.d[c], sh.obj)
+            keep = _cel_holdouts(ctx, k, rays, c, sh, sink.T)
+            sink.L[rays.row[c]] += (rays.beta[c] * keep[:, None]) * ctx._cel_hook(sh.p, sh.n, sh.ng, -rays.d[c], sh.obj)
 
     def on_next(k, rays):
         rays.flags[rays.prev_pdf != 0] = 0
