@@ -1,7 +1,7 @@
 """Transparent shadows (Cycles' __TRANSPARENT_SHADOWS__, integrator/intersect_shadow.h and
 shade_shadow.h): a shadow ray blocked by a surface that can let light through (Alpha below 1, a
 Transparent BSDF) continues past it, its contribution times 1 − Alpha of every such surface it
-crosses (evaluated per hit by the material's program, shading/hit.shadow_transmittance; a
+crosses (evaluated per hit by the material's program, shading/transmittance.py; a
 Transparent BSDF's colour per channel).
 
 One `cross` call handles the closest hits of the shadow rays still in flight: an opaque surface
@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ..shading import hit as SH
+from ..shading.transmittance import shadow_transmittance
 from .geom import offset_origin
 from .path import hit_attributes
 from .sched import claim, done
@@ -54,7 +54,7 @@ def cross(ctr, chunk, nrows, hits, scene, passable, ray, walk):
                 continue
             p, n, ng = hit_attributes(tri_p, tri_n, tri_ng, pr, b1[j], b2[j])
             dj = (np.float64(d[j, 0]), np.float64(d[j, 1]), np.float64(d[j, 2]))
-            tr = SH.shadow_transmittance(shaders, m, pr, b1[j], b2[j], p, n, ng, (-dj[0], -dj[1], -dj[2]))
+            tr = shadow_transmittance(shaders, m, pr, b1[j], b2[j], p, n, ng, (-dj[0], -dj[1], -dj[2]))
             for c in range(3):
                 trans[j, c] *= tr[c]
             if not (trans[j, 0] > 0.0 or trans[j, 1] > 0.0 or trans[j, 2] > 0.0):

@@ -52,7 +52,7 @@ from .eval import run
 from .kinds import KIND_DIFFUSE, KIND_HOLDOUT, KIND_MIX, KIND_NONE, KIND_PRINCIPLED, KINDS
 from .mix_pairs import mix_pairs
 from .textures import ImageStore
-from .weights import aniso_aspect, through_tint, transparent_weight
+from .weights import aniso_aspect, through_tint
 
 # The roughnesses of the variant rows: dense where a small change of roughness changes a
 # highlight most (the lobe's peak grows as 1/α²), 0.05 apart above 0.3. Linear interpolation
@@ -485,44 +485,6 @@ def _leaf(sh, m, out, n, u):
             dt = base
             gt = (math.sqrt(min(base[0], 1.0)), math.sqrt(min(base[1], 1.0)), math.sqrt(min(base[2], 1.0)))
     return row, normal, dt, gt, f0, em, tangent, coat_n, aniso
-
-
-@njit(**_J)
-def shadow_transmittance(sh, m, prim, b1, b2, p, n, ng, wo):
-    """The fraction of light (3) a shadow ray keeps crossing material m (varying: sh[5][m]) at
-    one hit: the transparent closures' weight (1 − Alpha for white ones), as Cycles' transparent
-    shadows (shade_shadow.h: the shadow throughput times the transparent closures' weight), with
-    the Light Path flags of a shadow ray."""
-    camera = prim < 0           # False as a runtime bool (a literal would compile hit_attributes twice)
-    attrs = hit_attributes(sh, prim, b1, b2, p, n, ng, wo, camera, sh[18][m])
-    for k in range(len(attrs) // P.ATTR_BANK):
-        attrs[k * P.ATTR_BANK + P.A_RAY + 1] = 1.0          # Is Shadow Ray
-        attrs[k * P.ATTR_BANK + P.A_RAY + 5] = 0.0          # not a reflection ray
-    out = np.empty(P.O_N)
-    # A Mix Shader of two shaders: its own transparent weight (the Transparent BSDF Mixes above it)
-    # plus, of its opacity α, (1 − Fac) × side 1's and Fac × side 2's: Cycles sums the weights of
-    # every transparent closure of the shader. Depth first over at most MAX_MIX_CHAIN levels.
-    ms = np.empty(2 * MAX_MIX_CHAIN + 2, np.int64)
-    ws = np.empty(2 * MAX_MIX_CHAIN + 2)
-    ms[0] = m
-    ws[0] = 1.0
-    top = 1
-    t0 = t1 = t2 = 0.0
-    while top > 0:
-        top -= 1
-        mm, w = ms[top], ws[top]
-        _run(sh, mm, attrs, out)
-        alpha = min(max(out[P.O_ALPHA], 0.0), 1.0)
-        tw = transparent_weight(out, alpha)
-        t0 += w * tw[0]
-        t1 += w * tw[1]
-        t2 += w * tw[2]
-        if sh[7][mm] == KIND_MIX and alpha > 0.0 and top + 2 <= len(ms):
-            f = min(max(out[P.O_MIX], 0.0), 1.0)
-            ms[top], ws[top] = sh[17][mm, 0], w * alpha * (1.0 - f)
-            ms[top + 1], ws[top + 1] = sh[17][mm, 1], w * alpha * f
-            top += 2
-    return (t0, t1, t2)
 
 
 def masked(shading: ShadingData | None, keep: np.ndarray):
