@@ -68,10 +68,12 @@ class MaterialTable:
         self.glossy_aspect = np.where(asp > 0, asp, 1.0)
         self.glossy_rotation = np.nan_to_num(np.array([float(x.glossy_rotation) for x in m], np.float64)) % 1.0
         self.glass = np.array([x.glass for x in m], np.float64).reshape(-1, 3)
+        self.glass_reflect = np.array([x.glass if x.glass_reflect is None else x.glass_reflect for x in m],
+                                      np.float64).reshape(-1, 3)        # (M, 3) records.Material.glass_reflect
         self.glass_alpha = np.array([x.glass_alpha for x in m], np.float64)
         self.ior = np.array([max(x.ior, 1e-3) for x in m], np.float64)
         self.emission = np.array([x.emission for x in m], np.float64).reshape(-1, 3)
-        for a in (self.diffuse, self.glossy, self.glass, self.emission):
+        for a in (self.diffuse, self.glossy, self.glass, self.glass_reflect, self.emission):
             np.nan_to_num(a, copy=False, nan=0.0, posinf=0.0, neginf=0.0)
             np.maximum(a, 0.0, out=a)
         # Oren–Nayar diffuse (native/kernels/diffuse.py, oren_nayar): roughness σ (M,) and the

@@ -81,6 +81,8 @@ class Material:
                     (Cycles' F_ss: the Glossy or Glass BSDF's Color, the Principled transmission
                     tint), without the lobe's mix weight; None: the lobe's weight (clamped to 1).
     glass:          RGB tint of a dielectric lobe (reflection + refraction by exact Fresnel).
+    glass_reflect:  RGB tint of its reflection alone (None: glass, as Cycles' Glass BSDF; its
+                    Principled transmission reflects white and tints only the refraction).
     glass_alpha:    its GGX α (below ALPHA_MIRROR: smooth glass).
     ior:            index of refraction for glass and the dielectric specular layer.
     emission:       emitted radiance, RGB (colour × strength); two-sided.
@@ -115,6 +117,7 @@ class Material:
     glass_alpha: float = 0.0
     glass_distribution: str = "GGX"
     glass_ms_color: tuple = None
+    glass_reflect: tuple = None
     ior: float = 1.45
     emission: tuple = (0.0, 0.0, 0.0)
     coat: float = 0.0

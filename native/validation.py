@@ -233,7 +233,7 @@ def _check_materials(materials) -> None:
         _number(m.sheen_roughness, f"{what}: sheen roughness", lo=0.0)
         _number(m.holdout, f"{what}: holdout weight", lo=0.0)
         for name in ("glossy_f82_tint", "coat_tint", "sheen") + tuple(
-                n for n in ("glossy_ms_color", "glass_ms_color") if getattr(m, n) is not None):
+                n for n in ("glossy_ms_color", "glass_ms_color", "glass_reflect") if getattr(m, n) is not None):
             _rgb(getattr(m, name), f"{what}: {name}")
 
 

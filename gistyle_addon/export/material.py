@@ -18,9 +18,9 @@ and how each maps onto the lobe slots of native.scene.Material:
     Principled BSDF  (Cycles' v2 layering, top to bottom; m = Metallic, t = Transmission Weight)
                      metallic:     glossy = Base Color (clamped to 1), fresnel "CONDUCTOR" (F82-tint,
                                    F0 = base, tint = Specular Tint clamped to 1, as Cycles)
-                     transmission: glass = sqrt(Base Color) × t (Cycles tints refraction by
-                                   sqrt(base) per interface and leaves reflection white; one
-                                   tint on both is our approximation), glass_alpha = α, ior = IOR
+                     transmission: glass = sqrt(Base Color) × t, glass_reflect = t (Cycles tints
+                                   the refraction by sqrt(base) per interface and reflects
+                                   white), glass_alpha = α, ior = IOR
                      dielectric:   diffuse = Base Color × (1 − t), diffuse_roughness = Diffuse
                                    Roughness (Blender 4.3+), glossy = Specular Tint × (1 − t)
                                    with fresnel "DIELECTRIC" at the IOR adjusted by Specular IOR
@@ -100,7 +100,7 @@ class Lobes:
     diffuse, emission: (3,) float64 weights. glossy: list of (weight (3,), alpha, fresnel, ior or
     None, distribution, Multiscatter colour (3,) or None, F82 tint (3,), anisotropic aspect,
     rotation (turns)); glass: list of (weight
-    (3,), alpha, ior, distribution, Multiscatter colour (3,)); diffuse_sigma: list of (weight (3,),
+    (3,), alpha, ior, distribution, Multiscatter colour (3,), reflection weight (3,)); diffuse_sigma: list of (weight (3,),
     Oren–Nayar roughness) of the diffuse components; coat: list of (weight, alpha, IOR, tint (3,));
     sheen: list of (colour (3,), roughness, "LAYER" (Principled) or "ADDED", distribution); holdout: the
     Holdout closures' weight (Cycles' holdout_weight). A weight scales with Mix Shaders;
@@ -118,7 +118,7 @@ class Lobes:
     def scaled(self, s: float) -> "Lobes":
         return Lobes(self.diffuse * s, self.emission * s,
                      [(g[0] * s,) + tuple(g[1:]) for g in self.glossy],
-                     [(g[0] * s,) + tuple(g[1:]) for g in self.glass],
+                     [(g[0] * s,) + tuple(g[1:5]) + (g[5] * s,) for g in self.glass],
                      [(w * s, r) for w, r in self.diffuse_sigma],
                      [(c[0] * s,) + tuple(c[1:]) for c in self.coat],
                      [(c[0] * s,) + tuple(c[1:]) for c in self.sheen], self.holdout * s)
@@ -242,7 +242,7 @@ class _Converter:
     def glass(self, node) -> Lobes:
         a = alpha_from_roughness(self.value(node, "Roughness"))
         c = _clamp0(self.value(node, "Color"))
-        return Lobes(glass=[(c, a, max(self.value(node, "IOR"), 1e-3), self.distribution(node), c)])
+        return Lobes(glass=[(c, a, max(self.value(node, "IOR"), 1e-3), self.distribution(node), c, c)])
 
     def sheen(self, node) -> Lobes:
         d = getattr(node, "distribution", "MICROFIBER")
@@ -302,7 +302,7 @@ class _Converter:
             return out
         if t > 0.0:  # transmission layer
             tr = np.sqrt(np.minimum(base, 1.0))
-            out.glass.append((tr * t, alpha, ior, dist, tr))
+            out.glass.append((tr * t, alpha, ior, dist, tr, np.full(3, t)))
         if t < 1.0:  # dielectric specular over diffuse
             level = max(v("Specular IOR Level"), 0.0)
             eta = ior
@@ -364,6 +364,8 @@ class _Converter:
             iors = [(g[2], wi) for g, wi in zip(lobes.glass, w)] + iors
             m.glass_distribution = _dominant(self, anchor, [g[3] for g in lobes.glass], w, "glass distribution")
             m.glass_ms_color = _mean_rgb([g[4] for g in lobes.glass], w)
+            refl = tuple(map(float, sum(g[5] for g in lobes.glass)))
+            m.glass_reflect = None if np.allclose(refl, m.glass, rtol=0, atol=1e-12) else refl
         if iors:
             m.ior = _weighted(self, anchor, [i for i, _ in iors], [wi for _, wi in iors], "IOR")
         return m

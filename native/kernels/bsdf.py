@@ -24,7 +24,7 @@ from .diffuse import diffuse_f, oren_nayar, oren_nayar_G
 from .fresnel import f82, fresnel_dielectric
 from .geom import PI, cosine_hemisphere, dot, finite3, frame, luminance, max3, normalize, to_local, to_world
 from .materials import (M_CA, M_CE, M_CFMS, M_CIOR, M_CLAYER, M_CTINT, M_CW, M_DIFFUSE, M_DMS, M_DROUGH, M_GALPHA,
-                        M_GASP, M_GB, M_GROT, M_GE, M_GFMS, M_GFRES, M_GLASS, M_GLOSSY, M_IOR, M_LAYER, M_SALPHA, M_SE, M_SFMS, M_SHEEN,
+                        M_GASP, M_GB, M_GROT, M_GE, M_GFMS, M_GFRES, M_GLASS, M_GLASSR, M_GLOSSY, M_IOR, M_LAYER, M_SALPHA, M_SE, M_SFMS, M_SHEEN,
                         M_SHLAYER, M_SHLTC, M_SHSIG, _m3, _mg, node_lookup)
 from .microfacet import (ALPHA2_MIRROR, eval_ggx_aniso, eval_rough_glass, ggx_D, ggx_lambda, ms_factor, reflect, refract,
                          sample_vndf, sample_vndf_aniso)
@@ -52,12 +52,13 @@ _I = dict(cache=True, nogil=True, error_model="numpy", inline="always")
 # term of the diffuse-type lobes (shading_normal.bump_shadowing: its GGX α², −1 for none, and the
 # smooth normal in the frame); d_n the diffuse lobe's normal in the frame ((0, 0, 1): the closure's;
 # the shading normal where the specular lobes' frame is bent, as Cycles' diffuse keeps N); sh_v: 1/σ² of
-# an Ashikhmin velvet sheen (0: the microfiber LTC).
+# an Ashikhmin velvet sheen (0: the microfiber LTC); s_r (3) the glass lobe's reflection tint (glass: its
+# refraction's; records.Material.glass_reflect: Cycles' Principled reflects white, its Glass BSDF alike).
 Lobes = namedtuple("Lobes", ["diffuse", "glossy", "g_a2", "g_fres", "glass", "s_a2", "ior", "eta", "g_mirror",
                              "s_smooth", "p_d", "p_g", "p_s", "g_b", "g_ms", "s_ms", "d_a", "d_b", "d_ms",
                              "c_w", "c_a2", "c_ior", "c_mirror", "p_c", "base_w", "sh_w", "sh_a", "sh_b", "sh_cx",
                              "sh_cy", "p_sh", "g_ax", "g_ay", "g_tc", "g_ts", "c_n", "d_ba2", "d_ns", "d_n",
-                             "sh_v"])
+                             "sh_v", "s_r"])
 NO_BUMP = (-1.0, (0.0, 0.0, 1.0))
 
 
@@ -89,10 +90,11 @@ def setup_coat(m, n, ng, wo, mt, n_coat):
     diffuse = _m3(mt, M_DIFFUSE, m)
     glossy = _m3(mt, M_GLOSSY, m)
     glass = _m3(mt, M_GLASS, m)
+    s_r = _m3(mt, M_GLASSR, m)
     # The frame's normal (specular-valid where there are glossy or glass lobes) and which lobes
     # reflect: shading_normal.closure_normals, as Cycles sets its closures up.
     n_d = n
-    n, k_d, k_s = closure_normals(ng, wo, n, luminance(glossy) > 0 or luminance(glass) > 0)
+    n, k_d, k_s = closure_normals(ng, wo, n, luminance(glossy) > 0 or luminance(glass) > 0 or luminance(s_r) > 0)
     if k_d == 0.0:
         diffuse = (0.0, 0.0, 0.0)
     t, b = frame(n)
@@ -185,6 +187,7 @@ def setup_coat(m, n, ng, wo, mt, n_coat):
         w_c = 0.0
     diffuse = (diffuse[0] * base_w[0], diffuse[1] * base_w[1], diffuse[2] * base_w[2])
     glass = (glass[0] * base_w[0], glass[1] * base_w[1], glass[2] * base_w[2])
+    s_r = (s_r[0] * base_w[0], s_r[1] * base_w[1], s_r[2] * base_w[2])
     # Lobe selection ∝ luminance of each lobe's weight at wo (with Multiscatter GGX, times its
     # albedo E · factor, which is 1 for a white lobe).
     w_d = luminance(diffuse)
@@ -195,13 +198,14 @@ def setup_coat(m, n, ng, wo, mt, n_coat):
         Fo = f82(glossy, g_b, cos_o) if g_fres == FRESNEL_CONDUCTOR else glossy
         w_g = luminance((Fo[0] * g_ms[0] * E_g * base_w[0], Fo[1] * g_ms[1] * E_g * base_w[1],
                          Fo[2] * g_ms[2] * E_g * base_w[2]))
-    w_s = luminance((glass[0] * s_ms[0] * E_s, glass[1] * s_ms[1] * E_s, glass[2] * s_ms[2] * E_s))
+    w_s = luminance((max(glass[0], s_r[0]) * s_ms[0] * E_s, max(glass[1], s_r[1]) * s_ms[1] * E_s,
+                     max(glass[2], s_r[2]) * s_ms[2] * E_s))
     tot = w_d + w_g + w_s + w_c + w_sh
     inv = 1.0 / tot if tot > 0 else 0.0
     lb = Lobes(diffuse, glossy, g_a2, g_fres, glass, s_a2, ior, eta, g_mirror, s_smooth,
                w_d * inv, w_g * inv, w_s * inv, g_b, g_ms, s_ms, d_a, d_b, d_ms, c_w, c_a2, c_ior, c_mirror,
                w_c * inv, base_w, sh_w, sh_a, sh_b, sh_cx, sh_cy, w_sh * inv, ga, ga, 1.0, 0.0, c_n, NO_BUMP[0],
-               NO_BUMP[1], d_n, sh_v)
+               NO_BUMP[1], d_n, sh_v, s_r)
     return lb, n, ng, t, b, wo_l, entering, F_layer
 
 
@@ -239,7 +243,7 @@ def orient_lobes_at(lb, mt, m, n, t, b, tangent, aniso):
     return Lobes(lb.diffuse, lb.glossy, lb.g_a2, lb.g_fres, lb.glass, lb.s_a2, lb.ior, lb.eta, lb.g_mirror,
                  lb.s_smooth, lb.p_d, lb.p_g, lb.p_s, lb.g_b, lb.g_ms, lb.s_ms, lb.d_a, lb.d_b, lb.d_ms, lb.c_w,
                  lb.c_a2, lb.c_ior, lb.c_mirror, lb.p_c, lb.base_w, lb.sh_w, lb.sh_a, lb.sh_b, lb.sh_cx, lb.sh_cy,
-                 lb.p_sh, ax, ay, tc, ts, lb.c_n, lb.d_ba2, lb.d_ns, lb.d_n, lb.sh_v)
+                 lb.p_sh, ax, ay, tc, ts, lb.c_n, lb.d_ba2, lb.d_ns, lb.d_n, lb.sh_v, lb.s_r)
 
 
 @njit(**_J)
@@ -352,12 +356,13 @@ def _eval_local(lb, wo_l, wi_l):
         f1 += lb.sh_w[1] * k
         f2 += lb.sh_w[2] * k
         pdf += lb.p_sh * ps
-    # Rough glass: reflection and refraction.
+    # Rough glass: reflection (tint s_r) and refraction (glass).
     if lb.p_s > 0 and not lb.s_smooth and ci != 0:
         fs, ps = eval_rough_glass(wi_l, wo_l, lb.s_a2, lb.eta)
-        f0 += lb.glass[0] * lb.s_ms[0] * fs
-        f1 += lb.glass[1] * lb.s_ms[1] * fs
-        f2 += lb.glass[2] * lb.s_ms[2] * fs
+        tc = lb.s_r if refl else lb.glass
+        f0 += tc[0] * lb.s_ms[0] * fs
+        f1 += tc[1] * lb.s_ms[1] * fs
+        f2 += tc[2] * lb.s_ms[2] * fs
         pdf += lb.p_s * ps
     return (f0, f1, f2), pdf
 
@@ -431,8 +436,8 @@ def sample(lb, n, t, b, ng, wo_l, u_lobe, u0, u1):
             kind = KIND_TRANSMISSION
         if lb.s_smooth:
             delta = True
-            dweight = (lb.glass[0] * lb.s_ms[0] / p_s, lb.glass[1] * lb.s_ms[1] / p_s,
-                       lb.glass[2] * lb.s_ms[2] / p_s)
+            tc = lb.s_r if do_refl else lb.glass
+            dweight = (tc[0] * lb.s_ms[0] / p_s, tc[1] * lb.s_ms[1] / p_s, tc[2] * lb.s_ms[2] / p_s)
     elif lobe_c and lb.c_n[2] != 1.0:
         # The coat about its own normal: in c_n's frame (geom.frame), as below.
         kind = KIND_GLOSSY

@@ -23,8 +23,8 @@ STATE = (("n", 3), ("ng", 3), ("t", 3), ("b", 3), ("wo_l", 3),
          ("d_a", 1), ("d_b", 1), ("d_ms", 3), ("c_w", 1), ("c_a2", 1), ("c_ior", 1), ("c_mirror", 1), ("p_c", 1),
          ("base_w", 3), ("sh_w", 3), ("sh_a", 1), ("sh_b", 1), ("sh_cx", 1), ("sh_cy", 1), ("p_sh", 1),
          ("g_ax", 1), ("g_ay", 1), ("g_tc", 1), ("g_ts", 1), ("c_n", 3), ("d_ba2", 1), ("d_ns", 3), ("d_n", 3),
-         ("sh_v", 1))
-STATE_WIDTH = 79
+         ("sh_v", 1), ("s_r", 3))
+STATE_WIDTH = 82
 # lobes_at and put_lobes spell these columns out: the two lists must stay one.
 assert tuple(name for name, _ in STATE[5:]) == Lobes._fields and sum(w for _, w in STATE) == STATE_WIDTH
 
@@ -56,7 +56,7 @@ def lobes_at(S, i):
                  _g3(S, i, 40), S[i, 43], S[i, 44], _g3(S, i, 45), S[i, 48], S[i, 49], S[i, 50], S[i, 51] != 0.0,
                  S[i, 52], _g3(S, i, 53), _g3(S, i, 56), S[i, 59], S[i, 60], S[i, 61], S[i, 62], S[i, 63],
                  S[i, 64], S[i, 65], S[i, 66], S[i, 67], _g3(S, i, 68), S[i, 71], _g3(S, i, 72), _g3(S, i, 75),
-                 S[i, 78])
+                 S[i, 78], _g3(S, i, 79))
 
 
 @njit(**_J)
@@ -89,6 +89,7 @@ def put_lobes(S, i, lb, n, ng, t, b, wo_l):
     _p3(S, i, 72, lb.d_ns)
     _p3(S, i, 75, lb.d_n)
     S[i, 78] = lb.sh_v
+    _p3(S, i, 79, lb.s_r)
 
 
 @njit(**_F)

@@ -55,4 +55,4 @@ def mix_lobes(a, wa, b, wb):
                  g.g_b, g.g_ms, s.s_ms, d.d_a, d.d_b, d.d_ms, c.c_w * wc, c.c_a2, c.c_ior, c.c_mirror,
                  (ka * a.p_c + kb * b.p_c) * inv, _scale(g.base_w, wg), _scale(h.sh_w, wh), h.sh_a, h.sh_b, h.sh_cx,
                  h.sh_cy, (ka * a.p_sh + kb * b.p_sh) * inv, g.g_ax, g.g_ay, g.g_tc, g.g_ts, c.c_n, d.d_ba2, d.d_ns,
-                 d.d_n, h.sh_v)
+                 d.d_n, h.sh_v, _add(_scale(a.s_r, wa), _scale(b.s_r, wb)))

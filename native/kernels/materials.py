@@ -40,6 +40,7 @@ COLUMNS = (
     ("sheen_ltc", "3·SHEEN_N", "the sheen's A, a, b at μ nodes, at its roughness (native/albedo.py); velvet: E, 1, 0"),
     ("sheen_sigma", "1", "σ of an Ashikhmin velvet sheen (sheen.py); 0: the microfiber"),
     ("holdout", "1", "Holdout closure weight (kernels/holdout.py)"),
+    ("glass_reflect", "3", "the glass lobe's reflection tint (glass: its refraction's)"),
 )
 _INDEX = {name: i for i, (name, _, _) in enumerate(COLUMNS)}
 M_NF = len(COLUMNS)
@@ -54,7 +55,7 @@ M_CLAYER, M_CE, M_CFMS = _INDEX["coat_layer"], _INDEX["coat_E"], _INDEX["coat_fm
 M_SHEEN, M_SHLAYER, M_SHLTC, M_SHSIG = _INDEX["sheen"], _INDEX["sheen_layer"], _INDEX["sheen_ltc"], \
     _INDEX["sheen_sigma"]
 M_GASP, M_GROT = _INDEX["glossy_aspect"], _INDEX["glossy_rotation"]
-M_HOLDOUT = _INDEX["holdout"]
+M_HOLDOUT, M_GLASSR = _INDEX["holdout"], _INDEX["glass_reflect"]
 
 # setup reads the material arrays: inlined at numba-IR level (see kernels/lights.py, _I).
 _I = dict(cache=True, nogil=True, error_model="numpy", inline="always")

@@ -100,7 +100,7 @@ def specular_part(lb):
                    lb.s_smooth, 0.0, lb.p_g * inv, lb.p_s * inv, lb.g_b, lb.g_ms, lb.s_ms, lb.d_a, lb.d_b, lb.d_ms,
                    lb.c_w, lb.c_a2, lb.c_ior, lb.c_mirror, lb.p_c * inv, lb.base_w, lb.sh_w, lb.sh_a, lb.sh_b,
                    lb.sh_cx, lb.sh_cy, lb.p_sh * inv, lb.g_ax, lb.g_ay, lb.g_tc, lb.g_ts, lb.c_n, lb.d_ba2, lb.d_ns,
-                   lb.d_n, lb.sh_v)
+                   lb.d_n, lb.sh_v, lb.s_r)
 
 
 # -- scattering at a surface point --------------------------------------------------------------

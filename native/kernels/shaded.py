@@ -63,7 +63,7 @@ def tint_lobes(lb, dt, gt, f0, e_avg, bump):
                  lb.g_mirror, lb.s_smooth, lb.p_d, lb.p_g, lb.p_s, lb.g_b, g_ms, lb.s_ms, lb.d_a, lb.d_b,
                  lb.d_ms, lb.c_w, lb.c_a2, lb.c_ior, lb.c_mirror, lb.p_c, lb.base_w, lb.sh_w, lb.sh_a, lb.sh_b,
                  lb.sh_cx, lb.sh_cy, lb.p_sh, lb.g_ax, lb.g_ay, lb.g_tc, lb.g_ts, lb.c_n, bump[0], bump[1], lb.d_n,
-                 lb.sh_v)
+                 lb.sh_v, lb.s_r)
 
 
 @njit(**_I)
@@ -150,7 +150,7 @@ def sheen_at(lb, mt, row, wo_l, col, r, tabs, reflects):
                  lb.g_mirror, lb.s_smooth, lb.p_d * f, lb.p_g * f, lb.p_s * f, lb.g_b, lb.g_ms, lb.s_ms, lb.d_a,
                  lb.d_b, lb.d_ms, lb.c_w * k, lb.c_a2, lb.c_ior, lb.c_mirror, lb.p_c * f, _s3(lb.base_w, k), sh_w,
                  sh_a, sh_b, lb.sh_cx, lb.sh_cy, q, lb.g_ax, lb.g_ay, lb.g_tc, lb.g_ts, lb.c_n, lb.d_ba2, lb.d_ns,
-                 lb.d_n, sh_v)
+                 lb.d_n, sh_v, _s3(lb.s_r, k))
 
 
 @njit(**_J)

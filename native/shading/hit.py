@@ -182,10 +182,11 @@ def variants(materials: list, shading: ShadingData | None):
                         a = float(ROUGH_VALUES[j]) ** 2
                         kw.update(glossy_alpha=a, glass_alpha=a)
                     if metal:
-                        kw.update(diffuse=(0.0, 0.0, 0.0), glass=(0.0, 0.0, 0.0), glossy=white,
+                        kw.update(diffuse=(0.0, 0.0, 0.0), glass=(0.0, 0.0, 0.0), glass_reflect=None, glossy=white,
                                   glossy_fresnel="CONDUCTOR", glossy_ms_color=None, ior=base.ior or 1.5)
                     else:
-                        kw.update(diffuse=(1.0 - t,) * 3, glass=(t,) * 3 if t > 0 else (0.0, 0.0, 0.0))
+                        kw.update(diffuse=(1.0 - t,) * 3, glass=(t,) * 3 if t > 0 else (0.0, 0.0, 0.0),
+                                  glass_reflect=None)           # white: the hit tints the refraction
                         if base.glossy_fresnel == "CONDUCTOR":   # the template rounded Metallic to 1
                             kw.update(glossy=(1.0 - t,) * 3, glossy_fresnel="DIELECTRIC", glossy_f82_tint=white)
                 row = len(out)
