@@ -12,6 +12,7 @@ Closures are built directly from native.scene.Material rows (no scene, no tracer
 """
 from __future__ import annotations
 
+import dataclasses
 from types import SimpleNamespace
 
 import numpy as np
@@ -96,6 +97,9 @@ CHI2_CASES = [
     ("principled-shading-normal-40", ggx(0.3, fresnel="DIELECTRIC", diffuse=(0.8, 0.8, 0.8)), 40, 1, 0.3,
      "theta", None, 25),
     ("glass-exit-shading-normal-60", glass(0.7), 60, -1, 0.3, "theta", None, 26),
+    # a Principled glass: its refraction tinted, its reflection white (records.Material.glass_reflect)
+    ("glass-tinted-refraction-r0.3-40", dataclasses.replace(glass(0.3, tint=(0.5, 0.7, 0.9)), glass_reflect=(1, 1, 1)),
+     40, 1, 0.0, "theta", None, 63),
     # Multiscatter GGX and F82 tint change weights, not sampling: the pdf must still be eval's.
     ("ms-f82-metal-r0.7-50", ggx(0.7, color=(0.95, 0.7, 0.3), fresnel="CONDUCTOR", dist="MULTI_GGX",
                                  tint=(0.5, 0.8, 1.0)), 50, 1, 0.0, "cos", None, 27),
@@ -149,10 +153,29 @@ def sample_chunked(cl, u_lobe, u2):
                               for k in ("wi", "weight", "pdf", "kind", "delta")})
 
 
+def test_smooth_glass_tints_reflection_and_refraction_apart():
+    """Smooth glass with glass_reflect: a sample's weight is glass_reflect where it reflects
+    (probability F), glass where it refracts, so the mean weight is F · glass_reflect + (1 − F) ·
+    glass per channel (4.5 binomial standard errors, seed 5)."""
+    mat = dataclasses.replace(glass(0.0, tint=(0.5, 0.7, 0.9)), glass_reflect=(1.0, 0.9, 0.8))
+    wo = direction(40.0)
+    n = 1 << 16
+    rng = np.random.default_rng(5)
+    s = sample_chunked(closure([mat], np.zeros(n), wo), rng.random(n), rng.random((n, 2)))
+    F = float(np.ravel(fresnel_dielectric(np.cos(np.radians(40.0)), 1.5))[0])
+    r, t = np.array(mat.glass_reflect), np.array(mat.glass)
+    se = np.sqrt(F * (1 - F) / n) * np.abs(r - t)
+    assert s.delta.all() and np.all(np.abs(s.weight.mean(axis=0) - (F * r + (1 - F) * t)) < 4.5 * se + 1e-12)
+    refl = s.kind == KIND_GLOSSY
+    assert np.allclose(s.weight[refl], r) and np.allclose(s.weight[~refl], t)
+
+
 def albedo_bound(mat):
     """(3,) upper bound of the directional albedo of a material: its lobes add (Lambert ρ, GGX and
     glass weights, a conductor's Schlick ≤ 1), the Principled layer shares 1 − F / F between them."""
     d, g, s = (np.array(x, float) for x in (mat.diffuse, mat.glossy, mat.glass))
+    if mat.glass_reflect is not None:
+        s = np.maximum(s, mat.glass_reflect)
     if mat.glossy_fresnel == "CONDUCTOR":
         g = np.where(g > 0, 1.0, 0.0)                 # Schlick runs from F0 up to 1 at grazing
     lay = np.maximum(d, g) if mat.glossy_fresnel == "DIELECTRIC" else d + g

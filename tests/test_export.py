@@ -307,6 +307,7 @@ def test_principled_metallic_and_transmission(bpy_factory):
                                           "Roughness": 0.0, "IOR": 1.33}).outputs[0])
     m, _ = _convert(glass)
     assert m.glass == pytest.approx((0.9, 1.0, 1.0)) and m.ior == pytest.approx(1.33)
+    assert m.glass_reflect == pytest.approx((1.0, 1.0, 1.0))      # Cycles' Principled reflects white
     assert m.diffuse == (0.0, 0.0, 0.0) and m.glossy == (0.0, 0.0, 0.0) and m.glass_alpha == 0.0
     half = node_material("HalfMetal", lambda n, l: shader(
         n, "ShaderNodeBsdfPrincipled", **{"Metallic": 0.3}).outputs[0])
@@ -366,6 +367,7 @@ def test_basic_bsdfs(bpy_factory):
     m, _ = _convert(node_material("Gl", lambda n, l: shader(
         n, "ShaderNodeBsdfGlass", Color=(1, 1, 1, 1), Roughness=0.1, IOR=1.6).outputs[0]))
     assert m.glass == pytest.approx((1, 1, 1)) and m.glass_alpha == pytest.approx(0.01) and m.ior == pytest.approx(1.6)
+    assert m.glass_reflect is None                                 # the Glass BSDF tints both alike
     m, _ = _convert(node_material("E", lambda n, l: shader(
         n, "ShaderNodeEmission", Color=(1, 0.5, 0.25, 1), Strength=4.0).outputs[0]))
     assert m.emission == pytest.approx((4, 2, 1)) and m.diffuse == (0, 0, 0)

@@ -18,7 +18,8 @@ roughnesses (ROUGH_VALUES), dielectric and (when Metallic varies) metallic. At a
      (1 − m)·dielectric + m·metal of Principled v2, one component per sample);
      Roughness r: one of the two ROUGH_VALUES around r, the upper with probability
      (r − r_j)/(r_j+1 − r_j) (linear interpolation of the closure in roughness, one row per sample);
-  4. the colours: diffuse × Base Color, glass × √Base Color (Principled's transmission tint),
+  4. the colours: diffuse × Base Color, the glass's refraction × √Base Color (Principled's
+     transmission tint; its reflection stays white),
      metallic F0 = Base Color (clamped to 1), emission = α × Emission Color × Strength; the normal
      the program's Normal when it gives one (native/kernels/shaded.py puts them on the lobes);
      the glossy lobe's Tangent and the coat's Coat Normal (zero: none). A material of which only
