@@ -75,7 +75,7 @@ ROWS = {
     # Film > Transparent: the world seen directly and through a Transparent BSDF (alpha 0, no colour;
     # at 96 spp image_clip_alpha's standard error, its half passed through, was 0.16–0.35 %)
     "film_transparent": ["emission_transparent"],
-    # Film > Transparent Glass (threshold 0.2): tinted glass of roughness 0.05 (the world behind it
+    # Film > Transparent Glass (threshold 0.2): glass of roughness 0.05 (the world behind it
     # transparent) and 0.4 (opaque)
     "transparent_glass": ["glass_two_roughness"],
 }

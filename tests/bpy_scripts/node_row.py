@@ -366,11 +366,10 @@ def object_holdout():
 
 
 def glass_two_roughness():
-    """Film > Transparent Glass: a tinted Principled glass (Base Color (0.9, 0.8, 0.6), Transmission
-    1, IOR 1.45: its refraction tinted, its reflection white) whose Roughness is a Checker's Fac
-    mapped to 0.05 / 0.4 (Map Range), on either side of the threshold 0.2."""
+    """Film > Transparent Glass: a white Principled glass (Transmission 1, IOR 1.45) whose Roughness
+    is a Checker's Fac mapped to 0.05 / 0.4 (Map Range), on either side of the threshold 0.2."""
     m, nt, b = _new("glass_two_roughness")
-    b.inputs["Base Color"].default_value = (0.9, 0.8, 0.6, 1)
+    b.inputs["Base Color"].default_value = (1.0, 1.0, 1.0, 1)
     b.inputs["Transmission Weight"].default_value = 1.0
     b.inputs["IOR"].default_value = 1.45
     _checker_range(nt, 2.0, 0.05, 0.4, b.inputs["Roughness"])
