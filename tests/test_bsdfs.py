@@ -154,9 +154,10 @@ def sample_chunked(cl, u_lobe, u2):
 
 
 def test_smooth_glass_tints_reflection_and_refraction_apart():
-    """Smooth glass with glass_reflect: a sample's weight is glass_reflect where it reflects
-    (probability F), glass where it refracts, so the mean weight is F · glass_reflect + (1 − F) ·
-    glass per channel (4.5 binomial standard errors, seed 5)."""
+    """Smooth glass with glass_reflect r and glass t: it reflects with probability
+    P = F lum(r) / (F lum(r) + (1 − F) lum(t)) (Cycles weighs the choice by the tints), weight
+    r F / P, else t (1 − F) / (1 − P): the mean weight is F r + (1 − F) t per channel (4.5 standard
+    errors of that two-valued weight, seed 5; the share reflected within 4.5 binomial ones)."""
     mat = dataclasses.replace(glass(0.0, tint=(0.5, 0.7, 0.9)), glass_reflect=(1.0, 0.9, 0.8))
     wo = direction(40.0)
     n = 1 << 16
@@ -164,10 +165,13 @@ def test_smooth_glass_tints_reflection_and_refraction_apart():
     s = sample_chunked(closure([mat], np.zeros(n), wo), rng.random(n), rng.random((n, 2)))
     F = float(np.ravel(fresnel_dielectric(np.cos(np.radians(40.0)), 1.5))[0])
     r, t = np.array(mat.glass_reflect), np.array(mat.glass)
-    se = np.sqrt(F * (1 - F) / n) * np.abs(r - t)
-    assert s.delta.all() and np.all(np.abs(s.weight.mean(axis=0) - (F * r + (1 - F) * t)) < 4.5 * se + 1e-12)
+    P = F * luminance(r) / (F * luminance(r) + (1 - F) * luminance(t))
+    a, b = r * F / P, t * (1 - F) / (1 - P)
     refl = s.kind == KIND_GLOSSY
-    assert np.allclose(s.weight[refl], r) and np.allclose(s.weight[~refl], t)
+    assert s.delta.all() and np.allclose(s.weight[refl], a) and np.allclose(s.weight[~refl], b)
+    assert abs(refl.mean() - P) < 4.5 * np.sqrt(P * (1 - P) / n)
+    se = np.sqrt(P * (1 - P) / n) * np.abs(a - b)
+    assert np.all(np.abs(s.weight.mean(axis=0) - (F * r + (1 - F) * t)) < 4.5 * se + 1e-12)
 
 
 def albedo_bound(mat):

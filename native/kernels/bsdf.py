@@ -26,7 +26,7 @@ from .geom import PI, cosine_hemisphere, dot, finite3, frame, luminance, max3, n
 from .materials import (M_CA, M_CE, M_CFMS, M_CIOR, M_CLAYER, M_CTINT, M_CW, M_DIFFUSE, M_DMS, M_DROUGH, M_GALPHA,
                         M_GASP, M_GB, M_GROT, M_GE, M_GFMS, M_GFRES, M_GLASS, M_GLASSR, M_GLOSSY, M_IOR, M_LAYER, M_SALPHA, M_SE, M_SFMS, M_SHEEN,
                         M_SHLAYER, M_SHLTC, M_SHSIG, _m3, _mg, node_lookup)
-from .microfacet import (ALPHA2_MIRROR, eval_ggx_aniso, eval_rough_glass, ggx_D, ggx_lambda, ms_factor, reflect, refract,
+from .microfacet import (ALPHA2_MIRROR, eval_ggx_aniso, eval_rough_glass, ggx_D, ggx_lambda, ms_factor, reflect, refl_prob, refract,
                          sample_vndf, sample_vndf_aniso)
 from .shading_normal import bump_shadowing, closure_normals, valid_specular_normal
 from .sheen import sheen_eval, sheen_frame, sheen_lobe, sheen_sample_any
@@ -358,7 +358,7 @@ def _eval_local(lb, wo_l, wi_l):
         pdf += lb.p_sh * ps
     # Rough glass: reflection (tint s_r) and refraction (glass).
     if lb.p_s > 0 and not lb.s_smooth and ci != 0:
-        fs, ps = eval_rough_glass(wi_l, wo_l, lb.s_a2, lb.eta)
+        fs, ps = eval_rough_glass(wi_l, wo_l, lb.s_a2, lb.eta, luminance(lb.s_r), luminance(lb.glass))
         tc = lb.s_r if refl else lb.glass
         f0 += tc[0] * lb.s_ms[0] * fs
         f1 += tc[1] * lb.s_ms[1] * fs
@@ -417,7 +417,7 @@ def sample(lb, n, t, b, ng, wo_l, u_lobe, u0, u1):
             h = sample_vndf(wo_l, math.sqrt(lb.g_a2), u0, u1)
             wi_l = reflect(wo_l, h)
     elif lobe_s:
-        # Glass: reflect or refract ∝ Fresnel (smooth: about n; rough: about a sampled h).
+        # Glass: reflect or refract ∝ Fresnel × the tints (refl_prob; smooth: about n; rough: about a sampled h).
         if lb.s_smooth:
             h = (0.0, 0.0, 1.0)
         else:
@@ -426,7 +426,8 @@ def sample(lb, n, t, b, ng, wo_l, u_lobe, u0, u1):
         F = fresnel_dielectric(dot(wo_l, h), eta)
         # The lobe number's remaining digits choose reflection or refraction.
         u_r = min(max((u_lobe - (p_d + p_g)) / max(p_s, 1e-30), 0.0), 1.0)
-        do_refl = u_r < F
+        P = refl_prob(F, luminance(lb.s_r), luminance(lb.glass))
+        do_refl = u_r < P
         if do_refl:
             wi_l = reflect(wo_l, h)
             kind = KIND_GLOSSY
@@ -437,7 +438,8 @@ def sample(lb, n, t, b, ng, wo_l, u_lobe, u0, u1):
         if lb.s_smooth:
             delta = True
             tc = lb.s_r if do_refl else lb.glass
-            dweight = (tc[0] * lb.s_ms[0] / p_s, tc[1] * lb.s_ms[1] / p_s, tc[2] * lb.s_ms[2] / p_s)
+            k = (F / P if do_refl else (1.0 - F) / max(1.0 - P, 1e-30)) / p_s
+            dweight = (tc[0] * lb.s_ms[0] * k, tc[1] * lb.s_ms[1] * k, tc[2] * lb.s_ms[2] * k)
     elif lobe_c and lb.c_n[2] != 1.0:
         # The coat about its own normal: in c_n's frame (geom.frame), as below.
         kind = KIND_GLOSSY

@@ -127,9 +127,10 @@ def ms_factor(E, fms):
 
 
 @njit(**_J)
-def eval_rough_glass(wi, wo, a2, eta):
+def eval_rough_glass(wi, wo, a2, eta, lr=1.0, lt=1.0):
     """Microfacet dielectric (Walter et al. 2007, pbrt-v4 form without 1/η² scaling): (f, pdf)
-    before the tint and the lobe probability."""
+    before the tint and the lobe probability; the pdf of reflection chosen with probability
+    refl_prob(F, lr, lt) (lr, lt: the luminances of the reflection's and the refraction's tints)."""
     ci = wi[2]
     co = wo[2]
     refl = ci > 0
@@ -148,13 +149,24 @@ def eval_rough_glass(wi, wo, a2, eta):
     G2 = 1.0 / (1.0 + lo + li)
     G1o = 1.0 / (1.0 + lo)
     dvis = G1o * max(doh, 0.0) * D / co
+    P = refl_prob(F, lr, lt)
     if refl:
         f = F * D * G2 / max(4.0 * abs(ci) * co, 1e-30)
-        p = F * dvis / max(4.0 * doh, 1e-30)
+        p = P * dvis / max(4.0 * doh, 1e-30)
     else:
         dd = dih + doh / eta
         denom = dd * dd
         f = (1.0 - F) * D * G2 * abs(dih * doh) / max(abs(ci) * co * denom, 1e-30)
-        p = (1.0 - F) * dvis * abs(dih) / max(denom, 1e-30)
+        p = (1.0 - P) * dvis * abs(dih) / max(denom, 1e-30)
     return f, p
+
+
+@njit(**_J)
+def refl_prob(F, lr, lt):
+    """The probability that a glass sample reflects: F for equal tints, else ∝ F · lr against
+    (1 − F) · lt (Cycles' microfacet glass weighs its choice by the tints' luminances)."""
+    if lr == lt:
+        return F
+    den = F * lr + (1.0 - F) * lt
+    return F * lr / den if den > 0.0 else F
 
