@@ -16,8 +16,10 @@ Conventions follow Cycles (../shared/notes/cycles-conventions.md):
 - GGX: α = roughness², D = α² / (π (1 + (α² − 1) cos²θh)²), height-correlated Smith
   G2 = 1 / (1 + Λ(ωi) + Λ(ωo)), Λ = (√(1 + α² tan²θ) − 1) / 2, f = F·D·G2 / (4 cosθi cosθo);
   below α² = ALPHA2_MIRROR a perfect mirror. Sampling: visible normals (Heitz 2018).
-- Glass: exact unpolarised Fresnel, IOR inverted on back faces, the tint on both reflection and
-  refraction, reflection vs refraction chosen ∝ Fresnel, no 1/η² radiance scaling.
+- Glass: exact unpolarised Fresnel, IOR inverted on back faces, the tint `glass` on the
+  refraction and `glass_reflect` (None: the same) on the reflection, reflection vs refraction
+  chosen ∝ F · lum(reflection tint) against (1 − F) · lum(refraction tint) (Cycles'), no 1/η²
+  radiance scaling.
 - Clear coat: a GGX dielectric reflection over the other lobes, which lose its albedo and take
   its tint along the refracted path (Cycles' Principled layering).
 - Lobe selection ∝ the luminance of each lobe's weight at ωo.
