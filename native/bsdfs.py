@@ -16,8 +16,10 @@ Conventions follow Cycles (../shared/notes/cycles-conventions.md):
 - GGX: α = roughness², D = α² / (π (1 + (α² − 1) cos²θh)²), height-correlated Smith
   G2 = 1 / (1 + Λ(ωi) + Λ(ωo)), Λ = (√(1 + α² tan²θ) − 1) / 2, f = F·D·G2 / (4 cosθi cosθo);
   below α² = ALPHA2_MIRROR a perfect mirror. Sampling: visible normals (Heitz 2018).
-- Glass: exact unpolarised Fresnel, IOR inverted on back faces, the tint on both reflection and
-  refraction, reflection vs refraction chosen ∝ Fresnel, no 1/η² radiance scaling.
+- Glass: exact unpolarised Fresnel, IOR inverted on back faces, the tint `glass` on the
+  refraction and `glass_reflect` (None: the same) on the reflection, reflection vs refraction
+  chosen ∝ F · lum(reflection tint) against (1 − F) · lum(refraction tint) (Cycles'), no 1/η²
+  radiance scaling.
 - Clear coat: a GGX dielectric reflection over the other lobes, which lose its albedo and take
   its tint along the refracted path (Cycles' Principled layering).
 - Lobe selection ∝ the luminance of each lobe's weight at ωo.
@@ -68,10 +70,12 @@ class MaterialTable:
         self.glossy_aspect = np.where(asp > 0, asp, 1.0)
         self.glossy_rotation = np.nan_to_num(np.array([float(x.glossy_rotation) for x in m], np.float64)) % 1.0
         self.glass = np.array([x.glass for x in m], np.float64).reshape(-1, 3)
+        self.glass_reflect = np.array([x.glass if x.glass_reflect is None else x.glass_reflect for x in m],
+                                      np.float64).reshape(-1, 3)        # (M, 3) records.Material.glass_reflect
         self.glass_alpha = np.array([x.glass_alpha for x in m], np.float64)
         self.ior = np.array([max(x.ior, 1e-3) for x in m], np.float64)
         self.emission = np.array([x.emission for x in m], np.float64).reshape(-1, 3)
-        for a in (self.diffuse, self.glossy, self.glass, self.emission):
+        for a in (self.diffuse, self.glossy, self.glass, self.glass_reflect, self.emission):
             np.nan_to_num(a, copy=False, nan=0.0, posinf=0.0, neginf=0.0)
             np.maximum(a, 0.0, out=a)
         # Oren–Nayar diffuse (native/kernels/diffuse.py, oren_nayar): roughness σ (M,) and the

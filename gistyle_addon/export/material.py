@@ -18,9 +18,9 @@ and how each maps onto the lobe slots of native.scene.Material:
     Principled BSDF  (Cycles' v2 layering, top to bottom; m = Metallic, t = Transmission Weight)
                      metallic:     glossy = Base Color (clamped to 1), fresnel "CONDUCTOR" (F82-tint,
                                    F0 = base, tint = Specular Tint clamped to 1, as Cycles)
-                     transmission: glass = sqrt(Base Color) × t (Cycles tints refraction by
-                                   sqrt(base) per interface and leaves reflection white; one
-                                   tint on both is our approximation), glass_alpha = α, ior = IOR
+                     transmission: glass = sqrt(Base Color) × t, glass_reflect = t (Cycles tints
+                                   the refraction by sqrt(base) per interface and reflects
+                                   white), glass_alpha = α, ior = IOR
                      dielectric:   diffuse = Base Color × (1 − t), diffuse_roughness = Diffuse
                                    Roughness (Blender 4.3+), glossy = Specular Tint × (1 − t)
                                    with fresnel "DIELECTRIC" at the IOR adjusted by Specular IOR
@@ -37,9 +37,10 @@ and how each maps onto the lobe slots of native.scene.Material:
                                    Roughness, the top layer (over the coat)
                      Every lobe takes the node's distribution (Multiscatter GGX or GGX).
                      A fractional Metallic is rounded to 0 or 1 (one glossy lobe per material):
-                     warning. Subsurface (treated as diffuse), Thin Film and Alpha < 1 are
-                     ignored with a warning when active; the glass lobe is isotropic. A coat also covers
-                     what a Mix Shader adds to its Principled (one closure per material).
+                     warning. Subsurface (treated as diffuse) and Thin Film are ignored with a
+                     warning when active; Alpha is the shader program's (shader_graph.py:
+                     a pass-through per hit; without a program, Alpha < 1 renders opaque, with
+                     a warning); the glass lobe is isotropic. A coat also covers what a Mix Shader adds to its Principled (one closure per material).
     Mix Shader       (1 − Fac) · Shader 1 + Fac · Shader 2: every lobe weight scaled and summed.
     Add Shader       Shader 1 + Shader 2.
 
@@ -99,7 +100,7 @@ class Lobes:
     diffuse, emission: (3,) float64 weights. glossy: list of (weight (3,), alpha, fresnel, ior or
     None, distribution, Multiscatter colour (3,) or None, F82 tint (3,), anisotropic aspect,
     rotation (turns)); glass: list of (weight
-    (3,), alpha, ior, distribution, Multiscatter colour (3,)); diffuse_sigma: list of (weight (3,),
+    (3,), alpha, ior, distribution, Multiscatter colour (3,), reflection weight (3,)); diffuse_sigma: list of (weight (3,),
     Oren–Nayar roughness) of the diffuse components; coat: list of (weight, alpha, IOR, tint (3,));
     sheen: list of (colour (3,), roughness, "LAYER" (Principled) or "ADDED", distribution); holdout: the
     Holdout closures' weight (Cycles' holdout_weight). A weight scales with Mix Shaders;
@@ -117,7 +118,7 @@ class Lobes:
     def scaled(self, s: float) -> "Lobes":
         return Lobes(self.diffuse * s, self.emission * s,
                      [(g[0] * s,) + tuple(g[1:]) for g in self.glossy],
-                     [(g[0] * s,) + tuple(g[1:]) for g in self.glass],
+                     [(g[0] * s,) + tuple(g[1:5]) + (g[5] * s,) for g in self.glass],
                      [(w * s, r) for w, r in self.diffuse_sigma],
                      [(c[0] * s,) + tuple(c[1:]) for c in self.coat],
                      [(c[0] * s,) + tuple(c[1:]) for c in self.sheen], self.holdout * s)
@@ -135,10 +136,14 @@ def _rgb(value) -> np.ndarray:
 
 
 class _Converter:
-    def __init__(self, material, warnings: list):
+    """alpha_per_hit: the material's shader program carries its Alpha (shader_graph.py: a
+    pass-through of probability 1 − Alpha per hit), so an Alpha < 1 is not a loss here."""
+
+    def __init__(self, material, warnings: list, alpha_per_hit: bool = False):
         self.mat = material
         self.warnings = warnings
         self.stack = set()
+        self.alpha_per_hit = alpha_per_hit
 
     def warn(self, node, text: str) -> None:
         self.warnings.append(f"material '{self.mat.name}', node '{node.name}': {text}")
@@ -237,7 +242,7 @@ class _Converter:
     def glass(self, node) -> Lobes:
         a = alpha_from_roughness(self.value(node, "Roughness"))
         c = _clamp0(self.value(node, "Color"))
-        return Lobes(glass=[(c, a, max(self.value(node, "IOR"), 1e-3), self.distribution(node), c)])
+        return Lobes(glass=[(c, a, max(self.value(node, "IOR"), 1e-3), self.distribution(node), c, c)])
 
     def sheen(self, node) -> Lobes:
         d = getattr(node, "distribution", "MICROFIBER")
@@ -272,7 +277,7 @@ class _Converter:
                            ("Thin Film Thickness", "thin film")):
             if name in node.inputs and v(name) > 0.0:
                 self.warn(node, f"{what} is not supported and ignored")
-        if v("Alpha") < 1.0:
+        if v("Alpha") < 1.0 and not self.alpha_per_hit:
             self.warn(node, "Alpha < 1 (transparency) is not supported: rendered opaque")
         out = Lobes(emission=_clamp0(v("Emission Color") * max(v("Emission Strength"), 0.0)))
         aspect, rotation = 1.0, 0.0
@@ -297,7 +302,7 @@ class _Converter:
             return out
         if t > 0.0:  # transmission layer
             tr = np.sqrt(np.minimum(base, 1.0))
-            out.glass.append((tr * t, alpha, ior, dist, tr))
+            out.glass.append((tr * t, alpha, ior, dist, tr, np.full(3, t)))
         if t < 1.0:  # dielectric specular over diffuse
             level = max(v("Specular IOR Level"), 0.0)
             eta = ior
@@ -359,6 +364,8 @@ class _Converter:
             iors = [(g[2], wi) for g, wi in zip(lobes.glass, w)] + iors
             m.glass_distribution = _dominant(self, anchor, [g[3] for g in lobes.glass], w, "glass distribution")
             m.glass_ms_color = _mean_rgb([g[4] for g in lobes.glass], w)
+            refl = tuple(map(float, sum(g[5] for g in lobes.glass)))
+            m.glass_reflect = None if np.allclose(refl, m.glass, rtol=0, atol=1e-12) else refl
         if iors:
             m.ior = _weighted(self, anchor, [i for i, _ in iors], [wi for _, wi in iors], "IOR")
         return m

@@ -18,7 +18,8 @@ roughnesses (ROUGH_VALUES), dielectric and (when Metallic varies) metallic. At a
      (1 − m)·dielectric + m·metal of Principled v2, one component per sample);
      Roughness r: one of the two ROUGH_VALUES around r, the upper with probability
      (r − r_j)/(r_j+1 − r_j) (linear interpolation of the closure in roughness, one row per sample);
-  4. the colours: diffuse × Base Color, glass × √Base Color (Principled's transmission tint),
+  4. the colours: diffuse × Base Color, the glass's refraction × √Base Color (Principled's
+     transmission tint; its reflection stays white),
      metallic F0 = Base Color (clamped to 1), emission = α × Emission Color × Strength; the normal
      the program's Normal when it gives one (native/kernels/shaded.py puts them on the lobes);
      the glossy lobe's Tangent and the coat's Coat Normal (zero: none). A material of which only
@@ -52,7 +53,7 @@ from .eval import run
 from .kinds import KIND_DIFFUSE, KIND_HOLDOUT, KIND_MIX, KIND_NONE, KIND_PRINCIPLED, KINDS
 from .mix_pairs import mix_pairs
 from .textures import ImageStore
-from .weights import aniso_aspect, through_tint, transparent_weight
+from .weights import aniso_aspect, through_tint
 
 # The roughnesses of the variant rows: dense where a small change of roughness changes a
 # highlight most (the lobe's peak grows as 1/α²), 0.05 apart above 0.3. Linear interpolation
@@ -112,7 +113,18 @@ class ShadingData:
 
     def any_transparent(self) -> bool:
         """Can any surface let a ray through (Alpha below 1 somewhere, a Transparent BSDF)?"""
-        return any(can_pass(p, k) for p, k in zip(self.programs, self.kinds))
+        return any(self.passable())
+
+    def passable(self) -> list:
+        """Per material: can its surface let rays through (can_pass), for a Mix Shader of two
+        shaders (`mixes`) also where one of its sides can."""
+        out = [can_pass(p, k) for p, k in zip(self.programs, self.kinds)]
+        mixes = self.mixes if self.mixes is not None else ()
+        for _ in range(MAX_MIX_CHAIN):
+            for m, (a, b) in enumerate(mixes[:len(out)]):
+                if a >= 0 and not out[m]:
+                    out[m] = bool(out[a] or out[b])
+        return out
 
 
 def needs_hit(prog) -> bool:
@@ -171,10 +183,11 @@ def variants(materials: list, shading: ShadingData | None):
                         a = float(ROUGH_VALUES[j]) ** 2
                         kw.update(glossy_alpha=a, glass_alpha=a)
                     if metal:
-                        kw.update(diffuse=(0.0, 0.0, 0.0), glass=(0.0, 0.0, 0.0), glossy=white,
+                        kw.update(diffuse=(0.0, 0.0, 0.0), glass=(0.0, 0.0, 0.0), glass_reflect=None, glossy=white,
                                   glossy_fresnel="CONDUCTOR", glossy_ms_color=None, ior=base.ior or 1.5)
                     else:
-                        kw.update(diffuse=(1.0 - t,) * 3, glass=(t,) * 3 if t > 0 else (0.0, 0.0, 0.0))
+                        kw.update(diffuse=(1.0 - t,) * 3, glass=(t,) * 3 if t > 0 else (0.0, 0.0, 0.0),
+                                  glass_reflect=None)           # white: the hit tints the refraction
                         if base.glossy_fresnel == "CONDUCTOR":   # the template rounded Metallic to 1
                             kw.update(glossy=(1.0 - t,) * 3, glossy_fresnel="DIELECTRIC", glossy_f82_tint=white)
                 row = len(out)
@@ -474,22 +487,6 @@ def _leaf(sh, m, out, n, u):
             dt = base
             gt = (math.sqrt(min(base[0], 1.0)), math.sqrt(min(base[1], 1.0)), math.sqrt(min(base[2], 1.0)))
     return row, normal, dt, gt, f0, em, tangent, coat_n, aniso
-
-
-@njit(**_J)
-def shadow_transmittance(sh, m, prim, b1, b2, p, n, ng, wo):
-    """The fraction of light (3) a shadow ray keeps crossing material m (varying: sh[5][m]) at
-    one hit: the transparent closures' weight (1 − Alpha for white ones), as Cycles' transparent
-    shadows (shade_shadow.h: the shadow throughput times the transparent closures' weight), with
-    the Light Path flags of a shadow ray."""
-    camera = prim < 0           # False as a runtime bool (a literal would compile hit_attributes twice)
-    attrs = hit_attributes(sh, prim, b1, b2, p, n, ng, wo, camera, sh[18][m])
-    for k in range(len(attrs) // P.ATTR_BANK):
-        attrs[k * P.ATTR_BANK + P.A_RAY + 1] = 1.0          # Is Shadow Ray
-        attrs[k * P.ATTR_BANK + P.A_RAY + 5] = 0.0          # not a reflection ray
-    out = np.empty(P.O_N)
-    _run(sh, m, attrs, out)
-    return transparent_weight(out, min(max(out[P.O_ALPHA], 0.0), 1.0))
 
 
 def masked(shading: ShadingData | None, keep: np.ndarray):
