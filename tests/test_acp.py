@@ -195,7 +195,7 @@ def test_stack_form_equals_the_record_sweep(remap, limits):
             rec = path.trace(ctx, np.arange(n), idx)
             ref = rec.sweep(ctx.remap)
             fused = path.radiance_acp(ctx, np.arange(n), idx)
-            levels = max(levels, int(ctx._stack[3][:n].max()))
+            levels = max(levels, int(ctx._stack[1][:n].max()))
             np.testing.assert_allclose(fused, ref, rtol=1e-10, atol=1e-12)
         assert levels >= 2                      # some path converted at two or more vertices
     finally:

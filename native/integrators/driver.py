@@ -285,6 +285,14 @@ class PathSink:
                               self.depth, self.Lo)
 
 
+def _lines(n: int, width: int) -> np.ndarray:
+    """An uninitialised (n, width) float64 array whose rows start on 64-byte boundaries (width 8:
+    a row is one cache line)."""
+    raw = np.empty(n * width + 8)
+    off = (-raw.ctypes.data % 64) // 8
+    return raw[off:off + n * width].reshape(n, width)
+
+
 class StackSink:
     """radiance_acp(): ACP's per-path stacks of levels (kernels/acp_stack.py), folded by `result`."""
 
@@ -295,10 +303,8 @@ class StackSink:
         n_lv = ctx.settings.max_bounces + 3 + (int(ctx.limits[5]) if getattr(ctx, "transparent", False) else 0)
         buf = getattr(ctx, "_stack", None)
         if buf is None or buf[0].shape[0] < N * n_lv:
-            buf = ctx._stack = (np.empty((N * n_lv, 3)), np.empty((N * n_lv, 3)),  # P, T (L·N, 3) float64
-                                np.empty(2 * N * n_lv, np.int64), np.empty(N, np.int64))  # objects, links; depth (N,)
-        self.terms = terms_record(buf[0][:N * n_lv], buf[1][:N * n_lv], buf[2][:2 * N * n_lv], buf[3][:N], stride=N,
-                                  stack=True, T=T)
+            buf = ctx._stack = (_lines(N * n_lv, acp_kernels.WIDTH), np.empty(N, np.int64))  # S; depth (N,)
+        self.terms = terms_record(buf[0][:N * n_lv], depth=buf[1][:N], stride=N, stack=True, T=T)
         self.ctx, self.N, self.T = ctx, N, T
 
     def vertex(self, k):

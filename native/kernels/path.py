@@ -61,13 +61,14 @@ def _r3(a, i):
 
 
 @njit(**_J)
-def _add_E(E, R, beta, i, acc, e):
+def _add_E(E, R, beta, i, c0, acc, e):
     """E_k into row R; acc: E is the radiance accumulator, which gets β ⊙ E_k (β = the throughput
-    Π W_j up to this vertex, so Σ_k β_k (E_k + D_k) = the backward sweep's L_0)."""
+    Π W_j up to this vertex, columns c0..c0 + 2 of row i of `beta`, so Σ_k β_k (E_k + D_k) = the
+    backward sweep's L_0)."""
     if acc:
-        E[R, 0] += beta[i, 0] * e[0]
-        E[R, 1] += beta[i, 1] * e[1]
-        E[R, 2] += beta[i, 2] * e[2]
+        E[R, 0] += beta[i, c0] * e[0]
+        E[R, 1] += beta[i, c0 + 1] * e[1]
+        E[R, 2] += beta[i, c0 + 2] * e[2]
     else:
         E[R, 0] += e[0]
         E[R, 1] += e[1]
@@ -182,8 +183,8 @@ def next_event(scene, keys, P, I, p, lb, fr, a, i, R, terms, out):
     c = (c[0] * a, c[1] * a, c[2] * a)
     if on and terms.want[5]:
         # D_k enters the innermost level times its throughput (acp_stack.apply_visibility).
-        Wk = terms.W
-        c = (c[0] * Wk[R, 0], c[1] * Wk[R, 1], c[2] * Wk[R, 2])
+        Tl = AS.throughput(terms.E, R)
+        c = (c[0] * Tl[0], c[1] * Tl[1], c[2] * Tl[2])
     put_shadow(out.sh_on, out.sh_o, out.sh_d, out.sh_t, out.sh_c, i, on, c, org, lwi, tmax)
 
 
@@ -216,9 +217,9 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
     terms (state.Terms): want = n, wi, light_wi, kind extras wanted; accumulate: E is the
     radiance L (N, 3) += β ⊙ (E_k + D_k) and W is not written, obj_k only if given (path.radiance,
     the comparison methods' sinks in integrators/driver.py); stack (ACP fused, path.radiance_acp):
-    E = P, W = T, obj, depth are the per-path stacks of kernels/acp_stack.py, whose innermost
-    level is row R: E_k, D_k go to it times its T, W_k multiplies that T, and a remapping vertex
-    pushes it (acp_stack.push). Otherwise E, W, obj are the rows of a PathRecord vertex (zeros /
+    E (rows, 8) and depth are the per-path stacks of kernels/acp_stack.py (a level's P, T, object
+    and link in one row), whose innermost level is row R: E_k, D_k go to it times its T, W_k
+    multiplies that T, and a remapping vertex pushes it (acp_stack.push). Otherwise E, W, obj are the rows of a PathRecord vertex (zeros /
     −1 on entry). Writes out (state.Bounce) per ray."""
     camera = k == 0
     o, d, beta, prev_pdf, prev_p = ray.o, ray.d, ray.beta, ray.prev_pdf, ray.prev_p
@@ -237,7 +238,8 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
     T_cam = terms.T                            # camera paths' transparency (kernels/holdout.py; empty: none)
     cut_world = len(T_cam) > 0 and lim[6] != 0  # Film > Transparent
     acc = want[4] or stack                     # E gets T ⊙ e: β's (PT's sum) or the innermost level's
-    tb = Wk if stack else beta                 # that T: ACP's row R of the stack, PT's ray i
+    tb = Ek if stack else beta                 # that T: ACP's row R of the stack, PT's ray i
+    tc = AS.T0 if stack else 0                 # its first column
     write_rec = not acc                        # E_k, W_k, obj_k rows of a PathRecord
     write_obj = not stack and len(objk) > 0    # obj_k: a PathRecord's, or a per-path sink's (accumulate)
     n_obj = len(remap)
@@ -263,7 +265,7 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
             event[i] = TRACED
             R = act[i]
             if stack and camera:
-                AS.start(Ek, Wk, objk, depth, R)
+                AS.start(Ek, depth, R)
             oi = _r3(o, i)
             di = _r3(d, i)
             # The path's bounce: vertices passed through (transparent) do not count (Cycles).
@@ -311,7 +313,7 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
                     e1 += Le[1] * w
                     e2 += Le[2] * w
             if ends:
-                _add_E(Ek, R, tb, R if stack else i, acc, (e0, e1, e2))
+                _add_E(Ek, R, tb, R if stack else i, tc, acc, (e0, e1, e2))
                 continue
             # A surface: hit attributes, mesh emission with MIS.
             pr = prim[i]
@@ -332,7 +334,7 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
                 if through:
                     # What this vertex adds, though the ray goes on: the emitters in front of it
                     # and its emission (closure_inputs: α × the program's on either side).
-                    _add_E(Ek, R, tb, R if stack else i, acc, (e0, e1, e2))
+                    _add_E(Ek, R, tb, R if stack else i, tc, acc, (e0, e1, e2))
                     if n_tr > lim[5]:
                         continue                   # past the Transparent limit: the path ends
                     if has_lights and a_nee > 0.0 and not terminal[i] and not held:
@@ -352,7 +354,7 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
                     alive[i] = True
                     _put3(nx_beta, i, (beta[i, 0] * tint_d[0], beta[i, 1] * tint_d[1], beta[i, 2] * tint_d[2]))
                     if stack:                      # ACP's level throughput follows β; a record's W_k
-                        _put3(Wk, R, (Wk[R, 0] * tint_d[0], Wk[R, 1] * tint_d[1], Wk[R, 2] * tint_d[2]))
+                        AS.scale(Ek, R, tint_d)
                     elif write_rec:
                         _put3(Wk, R, tint_d)
                     _put3(nx_o, i, offset_origin(p, ng, di))
@@ -376,8 +378,8 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
                 ob = tri_obj[pr]
                 if ob >= 0 and ob < n_obj and remap[ob]:
                     # A remapping vertex (§4): a new level; everything after it is converted with it.
-                    AS.push(Ek, Wk, objk, depth, stride, R, ob, k)
-            _add_E(Ek, R, tb, R if stack else i, acc, (e0, e1, e2))
+                    AS.push(Ek, depth, stride, R, ob, k)
+            _add_E(Ek, R, tb, R if stack else i, tc, acc, (e0, e1, e2))
             if write_obj:
                 objk[R] = tri_obj[pr]
             # A ray past a bounce limit only collects emission, and so does one past the Transparent
@@ -427,9 +429,7 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
             if write_rec:
                 _put3(Wk, R, weight)
             elif stack:
-                Wk[R, 0] *= weight[0]
-                Wk[R, 1] *= weight[1]
-                Wk[R, 2] *= weight[2]
+                AS.scale(Ek, R, weight)
             alive[i] = True
             _put3(nx_beta, i, (bt[0] * weight[0], bt[1] * weight[1], bt[2] * weight[2]))
             put_ray(nx_o, nx_d, nx_pdf, nx_p, i, p, cng, wi, bpdf, delta)
