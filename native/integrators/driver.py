@@ -297,14 +297,16 @@ class StackSink:
     """radiance_acp(): ACP's per-path stacks of levels (kernels/acp_stack.py), folded by `result`."""
 
     def __init__(self, ctx, N, T=None):
-        # The innermost level of path R at row R, the level a push at vertex k saved at row
-        # (k + 1)·N + R (kernels/acp_stack.py), for the vertices drive traces. Reused between
-        # calls: every row read is written first.
-        n_lv = ctx.settings.max_bounces + 3 + (int(ctx.limits[5]) if getattr(ctx, "transparent", False) else 0)
+        # The eye's level (PT's sum) in L; the innermost remapping level of path R at row R of S,
+        # the level a push at vertex k saved at row (k + 1)·N + R (kernels/acp_stack.py), for the
+        # vertices drive traces (k < its k_end). S is reused between calls: every row read is
+        # written first.
+        n_lv = ctx.settings.max_bounces + 3 + (int(ctx.limits[5]) + 1 if getattr(ctx, "transparent", False) else 0)
         buf = getattr(ctx, "_stack", None)
         if buf is None or buf[0].shape[0] < N * n_lv:
             buf = ctx._stack = (_lines(N * n_lv, acp_kernels.WIDTH), np.empty(N, np.int64))  # S; depth (N,)
-        self.terms = terms_record(buf[0][:N * n_lv], depth=buf[1][:N], stride=N, stack=True, T=T)
+        self.L = np.zeros((N, 3))                    # (N, 3) float64: the eye's level, then ACP's L_0
+        self.terms = terms_record(self.L, buf[0][:N * n_lv], depth=buf[1][:N], stride=N, stack=True, T=T)
         self.ctx, self.N, self.T = ctx, N, T
 
     def vertex(self, k):
@@ -317,10 +319,9 @@ class StackSink:
         pass
 
     def result(self):
-        L = np.empty((self.N, 3))
         if self.N:
-            _run(acp_kernels.unwind, self.N, self.terms, self.ctx.remap.record, L)
-        return L
+            _run(acp_kernels.unwind, self.N, self.terms, self.ctx.remap.record)
+        return self.L
 
 
 class ForwardSink(RecordSink):

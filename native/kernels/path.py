@@ -181,9 +181,10 @@ def next_event(scene, keys, P, I, p, lb, fr, a, i, R, terms, out):
     if terms.want[2]:
         _put3(terms.light_wi, R, lwi)
     c = (c[0] * a, c[1] * a, c[2] * a)
-    if on and terms.want[5]:
-        # D_k enters the innermost level times its throughput (acp_stack.apply_visibility).
-        Tl = AS.throughput(terms.E, R)
+    if on and terms.want[5] and terms.depth[R] > 0:
+        # D_k enters the innermost remapping level times its throughput (acp_stack.apply_visibility;
+        # at the eye's level, times β there, as PT's).
+        Tl = AS.throughput(terms.W, R)
         c = (c[0] * Tl[0], c[1] * Tl[1], c[2] * Tl[2])
     put_shadow(out.sh_on, out.sh_o, out.sh_d, out.sh_t, out.sh_c, i, on, c, org, lwi, tmax)
 
@@ -217,9 +218,10 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
     terms (state.Terms): want = n, wi, light_wi, kind extras wanted; accumulate: E is the
     radiance L (N, 3) += β ⊙ (E_k + D_k) and W is not written, obj_k only if given (path.radiance,
     the comparison methods' sinks in integrators/driver.py); stack (ACP fused, path.radiance_acp):
-    E (rows, 8) and depth are the per-path stacks of kernels/acp_stack.py (a level's P, T, object
-    and link in one row), whose innermost level is row R: E_k, D_k go to it times its T, W_k
-    multiplies that T, and a remapping vertex pushes it (acp_stack.push). Otherwise E, W, obj are the rows of a PathRecord vertex (zeros /
+    E (N, 3) is the eye's level's partial sum (PT's L, times β) and W (rows, 8), depth the
+    per-path stacks of kernels/acp_stack.py above it (a level's P, T, object and link in one row),
+    whose innermost remapping level is row R of W: E_k, D_k go to it times its T, W_k multiplies
+    that T, and a remapping vertex pushes it (acp_stack.push). Otherwise E, W, obj are the rows of a PathRecord vertex (zeros /
     −1 on entry). Writes out (state.Bounce) per ray."""
     camera = k == 0
     o, d, beta, prev_pdf, prev_p = ray.o, ray.d, ray.beta, ray.prev_pdf, ray.prev_p
@@ -238,8 +240,6 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
     T_cam = terms.T                            # camera paths' transparency (kernels/holdout.py; empty: none)
     cut_world = len(T_cam) > 0 and lim[6] != 0  # Film > Transparent
     acc = want[4] or stack                     # E gets T ⊙ e: β's (PT's sum) or the innermost level's
-    tb = Ek if stack else beta                 # that T: ACP's row R of the stack, PT's ray i
-    tc = AS.T0 if stack else 0                 # its first column
     write_rec = not acc                        # E_k, W_k, obj_k rows of a PathRecord
     write_obj = not stack and len(objk) > 0    # obj_k: a PathRecord's, or a per-path sink's (accumulate)
     n_obj = len(remap)
@@ -265,7 +265,11 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
             event[i] = TRACED
             R = act[i]
             if stack and camera:
-                AS.start(Ek, depth, R)
+                depth[R] = 0
+            # Where E_k goes, times which T (_add_E): ACP's innermost remapping level (row R of
+            # W = the stacks' rows, its own T), else E (PT's sum, or ACP's eye level) times β.
+            up = stack and depth[R] > 0
+            dst, tb, ti, tc = (Wk, Wk, R, AS.T0) if up else (Ek, beta, i, 0)
             oi = _r3(o, i)
             di = _r3(d, i)
             # The path's bounce: vertices passed through (transparent) do not count (Cycles).
@@ -313,7 +317,7 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
                     e1 += Le[1] * w
                     e2 += Le[2] * w
             if ends:
-                _add_E(Ek, R, tb, R if stack else i, tc, acc, (e0, e1, e2))
+                _add_E(dst, R, tb, ti, tc, acc, (e0, e1, e2))
                 continue
             # A surface: hit attributes, mesh emission with MIS.
             pr = prim[i]
@@ -334,7 +338,7 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
                 if through:
                     # What this vertex adds, though the ray goes on: the emitters in front of it
                     # and its emission (closure_inputs: α × the program's on either side).
-                    _add_E(Ek, R, tb, R if stack else i, tc, acc, (e0, e1, e2))
+                    _add_E(dst, R, tb, ti, tc, acc, (e0, e1, e2))
                     if n_tr > lim[5]:
                         continue                   # past the Transparent limit: the path ends
                     if has_lights and a_nee > 0.0 and not terminal[i] and not held:
@@ -353,8 +357,8 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
                     live[i] = True
                     alive[i] = True
                     _put3(nx_beta, i, (beta[i, 0] * tint_d[0], beta[i, 1] * tint_d[1], beta[i, 2] * tint_d[2]))
-                    if stack:                      # ACP's level throughput follows β; a record's W_k
-                        AS.scale(Ek, R, tint_d)
+                    if up:                         # ACP's level throughput follows β; a record's W_k
+                        AS.scale(Wk, R, tint_d)
                     elif write_rec:
                         _put3(Wk, R, tint_d)
                     _put3(nx_o, i, offset_origin(p, ng, di))
@@ -378,8 +382,10 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
                 ob = tri_obj[pr]
                 if ob >= 0 and ob < n_obj and remap[ob]:
                     # A remapping vertex (§4): a new level; everything after it is converted with it.
-                    AS.push(Ek, depth, stride, R, ob, k)
-            _add_E(Ek, R, tb, R if stack else i, tc, acc, (e0, e1, e2))
+                    AS.push(Wk, depth, stride, R, ob, k, beta, i)
+                    up = True
+                    dst, tb, ti, tc = Wk, Wk, R, AS.T0
+            _add_E(dst, R, tb, ti, tc, acc, (e0, e1, e2))
             if write_obj:
                 objk[R] = tri_obj[pr]
             # A ray past a bounce limit only collects emission, and so does one past the Transparent
@@ -428,8 +434,8 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
                 continue
             if write_rec:
                 _put3(Wk, R, weight)
-            elif stack:
-                AS.scale(Ek, R, weight)
+            elif up:
+                AS.scale(Wk, R, weight)
             alive[i] = True
             _put3(nx_beta, i, (bt[0] * weight[0], bt[1] * weight[1], bt[2] * weight[2]))
             put_ray(nx_o, nx_d, nx_pdf, nx_p, i, p, cng, wi, bpdf, delta)

@@ -70,9 +70,9 @@ Bounce = namedtuple("Bounce", ["sh_on", "sh_o", "sh_d", "sh_t", "sh_c", "alive",
                                "terminal", "live", "event"])
 
 # Rows are paths (Rays.row). E, W (R, 3) float64, obj (R,) int64: a PathRecord vertex's terms, or
-# PT's radiance E (W, obj unused), or ACP's stacks (E (rows, 8): a level's partial sum P,
-# throughput T, object and link per row, rows level · stride + path, kernels/acp_stack.py; W, obj
-# unused; depth (N,) int64 the innermost level);
+# PT's radiance E (W, obj unused), or ACP's stacks (kernels/acp_stack.py: E (N, 3) the eye's
+# level's partial sum, W (rows, 8) the remapping levels' partial sum P, throughput T, object and
+# link per row, rows level · stride + path; obj unused; depth (N,) int64 the innermost level);
 # n, wi, light_wi (R, 3) and kind (R,) int8: the extras a PathRecord asked for (else empty);
 # want (6,) bool: n, wi, light_wi, kind wanted, accumulate (PT's sum), stack (ACP's form);
 # T (N,) float64 per path: the camera path's transparency, Σ holdout weight × average throughput
