@@ -61,14 +61,18 @@ def _r3(a, i):
 
 
 @njit(**_J)
-def _add_E(E, R, beta, i, c0, acc, e):
+def _add_E(E, R, beta, i, acc, e, S, up):
     """E_k into row R; acc: E is the radiance accumulator, which gets β ⊙ E_k (β = the throughput
-    Π W_j up to this vertex, columns c0..c0 + 2 of row i of `beta`, so Σ_k β_k (E_k + D_k) = the
-    backward sweep's L_0)."""
-    if acc:
-        E[R, 0] += beta[i, c0] * e[0]
-        E[R, 1] += beta[i, c0 + 1] * e[1]
-        E[R, 2] += beta[i, c0 + 2] * e[2]
+    Π W_j up to this vertex, so Σ_k β_k (E_k + D_k) = the backward sweep's L_0); up: into ACP's
+    innermost remapping level instead, row R of S (kernels/acp_stack.py), times its own T."""
+    if up:
+        S[R, 0] += S[R, AS.T0] * e[0]
+        S[R, 1] += S[R, AS.T0 + 1] * e[1]
+        S[R, 2] += S[R, AS.T0 + 2] * e[2]
+    elif acc:
+        E[R, 0] += beta[i, 0] * e[0]
+        E[R, 1] += beta[i, 1] * e[1]
+        E[R, 2] += beta[i, 2] * e[2]
     else:
         E[R, 0] += e[0]
         E[R, 1] += e[1]
@@ -266,10 +270,7 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
             R = act[i]
             if stack and camera:
                 depth[R] = 0
-            # Where E_k goes, times which T (_add_E): ACP's innermost remapping level (row R of
-            # W = the stacks' rows, its own T), else E (PT's sum, or ACP's eye level) times β.
-            up = stack and depth[R] > 0
-            dst, tb, ti, tc = (Wk, Wk, R, AS.T0) if up else (Ek, beta, i, 0)
+            up = stack and depth[R] > 0            # ACP: in a remapping level (else E is PT's sum)
             oi = _r3(o, i)
             di = _r3(d, i)
             # The path's bounce: vertices passed through (transparent) do not count (Cycles).
@@ -317,7 +318,7 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
                     e1 += Le[1] * w
                     e2 += Le[2] * w
             if ends:
-                _add_E(dst, R, tb, ti, tc, acc, (e0, e1, e2))
+                _add_E(Ek, R, beta, i, acc, (e0, e1, e2), Wk, up)
                 continue
             # A surface: hit attributes, mesh emission with MIS.
             pr = prim[i]
@@ -338,7 +339,7 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
                 if through:
                     # What this vertex adds, though the ray goes on: the emitters in front of it
                     # and its emission (closure_inputs: α × the program's on either side).
-                    _add_E(dst, R, tb, ti, tc, acc, (e0, e1, e2))
+                    _add_E(Ek, R, beta, i, acc, (e0, e1, e2), Wk, up)
                     if n_tr > lim[5]:
                         continue                   # past the Transparent limit: the path ends
                     if has_lights and a_nee > 0.0 and not terminal[i] and not held:
@@ -384,8 +385,7 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
                     # A remapping vertex (§4): a new level; everything after it is converted with it.
                     AS.push(Wk, depth, stride, R, ob, k, beta, i)
                     up = True
-                    dst, tb, ti, tc = Wk, Wk, R, AS.T0
-            _add_E(dst, R, tb, ti, tc, acc, (e0, e1, e2))
+            _add_E(Ek, R, beta, i, acc, (e0, e1, e2), Wk, up)
             if write_obj:
                 objk[R] = tri_obj[pr]
             # A ray past a bounce limit only collects emission, and so does one past the Transparent
