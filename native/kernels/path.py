@@ -225,8 +225,8 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
     E (N, 3) is the eye's level's partial sum (PT's L, times β) and W (rows, 8), depth the
     per-path stacks of kernels/acp_stack.py above it (a level's P, T, object and link in one row),
     whose innermost remapping level is row R of W: E_k, D_k go to it times its T, W_k multiplies
-    that T, and a remapping vertex pushes it (acp_stack.push). Otherwise E, W, obj are the rows of a PathRecord vertex (zeros /
-    −1 on entry). Writes out (state.Bounce) per ray."""
+    that T, and a remapping vertex pushes it (acp_stack.push). Otherwise E, W, obj are the rows
+    of a PathRecord vertex (zeros / −1 on entry). Writes out (state.Bounce) per ray."""
     camera = k == 0
     o, d, beta, prev_pdf, prev_p = ray.o, ray.d, ray.beta, ray.prev_pdf, ray.prev_p
     cnt, terminal, pix, idx, act, flags = ray.cnt, ray.terminal, ray.pix, ray.idx, ray.row, ray.flags
