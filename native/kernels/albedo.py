@@ -10,7 +10,17 @@ Walter et al. 2007 Jacobian for refraction) the estimators are, for one microfac
     reflection lobe, F = 1:      G2(ωo, ωi) / G1(ωo)                          (ωi = reflect(ωo, h))
     lobe-averaged Fresnel:       F(ωo·h) G2 / G1 and G2 / G1 (the ratio of their sums)
     glass (reflection + refraction, white tint): f |cos θi| / pdf of each event, weighted by
-                                 its Fresnel probability, from bsdf.eval_rough_glass itself
+                                 its Fresnel probability, from bsdf.eval_rough_glass itself,
+                                 plus (1 − F) G2 / G1 for a refraction about h that leaves on
+                                 ωo's side of the surface
+
+That last term is not in the lobe (a renderer rejects such a sample) but it is in Cycles' glass
+tables (scene/shader.tables), whose generator accepted it: with it our tables equal Cycles' (inside,
+z node 1, μ node 1, roughness nodes 1–5: 0.9973, 0.9506, 0.8323, 0.7021, 0.6018 against Cycles'
+0.9973, 0.9506, 0.8322, 0.7021, 0.6018, and z node 5, μ node 1, roughness node 11 0.7458 against 0.7458; without
+it 0.9964 … 0.5754 and 0.5452), so Multiscatter glass
+compensates as Cycles' does (docs/materials.md, "White furnace"). It matters only leaving a denser
+medium at low μ; entering, such refractions are rare.
 
 Local frame: +z the normal, ωo = (√(1 − μ²), 0, μ).
 """
@@ -99,6 +109,11 @@ def ggx_glass_albedo(alpha, mu, eta, N):
                 f, p = eval_rough_glass(wt, wo, a2, eta)
                 if p > 0:
                     s += (1.0 - F) * f * (-wt[2]) / p
+            elif valid:
+                # A refraction about h that leaves on ωo's side: no lobe event, but Cycles'
+                # tables count it with its sampling weight G2 / G1 (module docstring).
+                lo = ggx_lambda(mu, a2)
+                s += (1.0 - F) * (1.0 + lo) / (1.0 + lo + ggx_lambda(wt[2], a2))
     return s / N
 
 
