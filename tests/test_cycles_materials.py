@@ -131,24 +131,15 @@ def test_furnace_conductor_matches_cycles(white_row):
 
 
 def test_furnace_dielectric_matches_cycles(glass_row):
-    """White Glass BSDF (Multiscatter GGX, IOR 1.5) at five roughnesses: ours ≈ 1 at all five,
-    Cycles' within 1 % of ours up to roughness 0.5.
+    """White Glass BSDF (Multiscatter GGX, IOR 1.5) at five roughnesses: within 1 % of Cycles'.
 
-    At roughness 0.75 and 1 Cycles renders 1.0–1.3 % darker (0.982 and 0.985 against our 0.995 at
-    256 spp × 4 seeds, docs/results.md). The compensation itself agrees: a rough glass plane under
-    a white world (max bounces 0) gives Cycles' table E as (its GGX render) / (its Multiscatter
-    render), and that E matches ours to 1e-4 at roughness 0.75 (μ = 0.1, 0.3, 0.6, 0.9). What
-    differs is Cycles' single-scattering rough glass render near normal incidence: 0.912 at μ = 0.9
-    where the integral of the same BSDF (and our render, and Cycles' own table) is 0.949, so
-    Cycles' white Multiscatter glass plane renders 0.962, not 1; seen from inside (IOR 1/1.5)
-    Cycles also divides by a larger E than its table holds below μ ≈ 0.6 (0.78 against 0.66 at
-    μ = 0.1), so it loses 3–16 % per grazing internal interaction (docs/materials.md,
-    tools/glass_plane_albedo.py). Not the bounce limit: at 64 the gap is the same. This test keeps
-    the roughnesses where both renderers agree, and checks that ours keeps the energy at all five."""
-    mo, mc = assert_row(glass_row, "dielectric furnace", within=slice(0, 3))
-    # Below 1 only by the paths the bounce limit (16) cuts: rays trapped by total internal
-    # reflection (most at roughness 0.3: 0.988, and 0.986 in Cycles).
-    assert np.all(np.abs(mo - 1) < 0.015), mo
+    Neither keeps all the energy at roughness ≥ 0.75 (0.98): Cycles' glass tables (and ours,
+    native/kernels/albedo.py) count refractions about the sampled microfacet that leave on the
+    viewer's side, which its renderer rejects, so leaving the glass at low μ the compensation
+    divides by an E up to 0.2 above the lobe's albedo (docs/materials.md, "White furnace").
+    Below 1 also by the paths the bounce limit (16) cuts: rays trapped by total internal
+    reflection (most at roughness 0.3: 0.988, and 0.986 in Cycles)."""
+    assert_row(glass_row, "dielectric furnace")
 
 
 def test_single_scatter_ggx_still_loses_energy(white_row):
@@ -165,9 +156,11 @@ def test_colored_metals_match_cycles(white_row):
 
 def test_white_multiscatter_lobes_keep_energy():
     """Closure-level furnace (no Cycles): the sampled weight's mean is the lobe's albedo; white
-    Multiscatter conductor and glass (both sides) keep 1 within the tables' interpolation error
-    (1 %), single-scattering GGX loses > 20 % at roughness 1. Seed 7, 2^17 samples per case:
-    the weights' standard error is < 2e-3."""
+    Multiscatter conductor and glass entering keep 1 within the tables' interpolation error
+    (1 %), glass leaving (IOR 1/1.5) at μ = 0.9 too and never gains (at low μ it loses, as
+    Cycles' does: 0.84 at roughness 1, μ = 0.15; test_furnace_dielectric_matches_cycles),
+    single-scattering GGX loses > 20 % at roughness 1. Seed 7, 2^17 samples per case: the
+    weights' standard error is < 2e-3."""
     rng = np.random.default_rng(7)
     N = 1 << 17
     for r in (0.3, 0.6, 1.0):
@@ -185,8 +178,10 @@ def test_white_multiscatter_lobes_keep_energy():
                 if mi == 1:
                     if r == 1.0:
                         assert e < 0.8, (r, mu, e)
-                else:
+                elif side == 1 or mu > 0.8:
                     assert abs(e - 1) < 0.01, (r, mu, mi, side, e)
+                else:
+                    assert e < 1.01, (r, mu, mi, side, e)
 
 
 def test_tables_match_a_finer_integration():
@@ -205,6 +200,10 @@ def test_tables_match_a_finer_integration():
         r = max(x / 15, 1e-4)
         e = K.ggx_glass_albedo(r * r, max(y / 15, 1e-4), eta, 28657)
         assert abs(t["glass_E"][k, z, y, x] - e) < 5e-4, (k, z, y, x)
+    # Cycles' table_ggx_glass_inv_E (scene/shader.tables, 09cf492) where the refractions that
+    # leave on the viewer's side matter (native/kernels/albedo.py): leaving, μ node 1.
+    for (z, y, x), c in (((1, 1, 3), 0.832222), ((5, 1, 11), 0.745763), ((2, 1, 6), 0.700137)):
+        assert abs(t["glass_E"][1, z, y, x] - c) < 1e-3, (z, y, x, t["glass_E"][1, z, y, x])
     # E_avg = ∫ 2μ E dμ: the table's rows integrated by the trapezoid rule agree to 1e-2.
     mu = np.linspace(0, 1, 32)
     assert np.allclose(np.trapz(2 * mu[:, None] * t["ggx_E"], mu, axis=0), t["ggx_Eavg"], atol=1e-2)
