@@ -99,11 +99,17 @@ def ior_from_z(z: np.ndarray) -> np.ndarray:
     return (1.0 + s) / (1.0 - s)
 
 
+@functools.lru_cache(maxsize=None)
+def _gauss_legendre01(n: int) -> tuple:
+    """Gauss–Legendre nodes and weights on [0, 1], n of each (as Python floats: computed once per n,
+    since every material's export asks for them)."""
+    x, w = np.polynomial.legendre.leggauss(n)
+    return tuple(zip((0.5 * (x + 1.0)).tolist(), (0.5 * w).tolist()))
+
+
 def _average(e_of_mu, n_mu: int = 32) -> np.ndarray:
     """∫₀¹ 2 μ E(μ) dμ by Gauss–Legendre; e_of_mu(μ) returns an array per μ node."""
-    x, w = np.polynomial.legendre.leggauss(n_mu)
-    mu, w = 0.5 * (x + 1.0), 0.5 * w
-    return sum(wi * 2.0 * m * e_of_mu(m) for m, wi in zip(mu, w))
+    return sum(wi * 2.0 * m * e_of_mu(m) for m, wi in _gauss_legendre01(n_mu))
 
 
 def make_ggx_tables(points: int = TABLE_POINTS, n_ggx: int = GGX_N, n_glass: int = GLASS_N) -> dict:
