@@ -27,7 +27,7 @@ import numpy as np
 from ..image_io import luminance
 from . import driver, path, progressive
 
-_WARM = ("path", "records")           # the warm-up parts these renders run (integrators/warmup.PARTS)
+WARM = ("path", "records")    # the warm-up parts the comparison methods' renders run (integrators/warmup.PARTS)
 
 
 def _first_vertex(ctx, pixel, index, extras=(), direct=False):
@@ -138,8 +138,8 @@ def _weight_passes(ctx):
     return tuple(_weight_pass(ctx, o) for o in np.nonzero(ctx.remap.enabled)[0])
 
 
-A1 = progressive.method("A1", estimate_a1, "A1 path tracing", warm=_WARM)
-A2 = progressive.method("A2", estimate_a2, "A2 path tracing", warm=_WARM)
-A3 = progressive.method("A3", estimate_a3, "A3 path tracing", warm=_WARM)
+A1 = progressive.method("A1", estimate_a1, "A1 path tracing", warm=WARM)
+A2 = progressive.method("A2", estimate_a2, "A2 path tracing", warm=WARM)
+A3 = progressive.method("A3", estimate_a3, "A3 path tracing", warm=WARM)
 B = progressive.method("B", estimate_b, "B path tracing", pass_names=_weight_passes,
-                     finish=finish_b, warm=_WARM)
+                     finish=finish_b, warm=WARM)

@@ -45,9 +45,7 @@ from ..image_io import luminance
 from ..kernels import state
 from ..lights import SUN
 from . import driver, path, progressive
-from .comparisons_acp import object_parts
-
-_WARM = ("path", "records")           # the warm-up parts these renders run (integrators/warmup.PARTS)
+from .comparisons_acp import WARM, object_parts
 
 F_MIN = 0.25        # share of the pixel's light an object needs to be chosen by fd (see above)
 
@@ -135,7 +133,7 @@ def estimate_cel(ctx, pixel, index):
     return sink.L, {}, sink.T
 
 
-CEL = progressive.method("CEL", estimate_cel, "CEL path tracing", warm=_WARM)
+CEL = progressive.method("CEL", estimate_cel, "CEL path tracing", warm=WARM)
 
 
 # -- IMAGE ----------------------------------------------------------------------------------------
@@ -209,4 +207,4 @@ def _image_passes(ctx):
 
 
 IMAGE = progressive.method("IMAGE", estimate_image, "IMAGE path tracing", pass_names=_image_passes,
-                                    finish=finish_image, warm=_WARM)
+                                    finish=finish_image, warm=WARM)

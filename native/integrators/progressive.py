@@ -89,7 +89,7 @@ class Method:
             ctx.close()
 
 
-def method(name, estimate, phase, pass_names=None, finish=None, warm=("path",)) -> Method:
+def method(name, estimate, phase, pass_names=None, finish=None, warm=Method.warm) -> Method:
     """A per-sample method (its integrator is Method.render; native/integrators/registry.py lists it)."""
     return Method(name, estimate, phase, pass_names, finish, warm)
 
