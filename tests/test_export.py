@@ -1,7 +1,10 @@
 """gistyle_addon.export: small bpy scenes in, exported arrays checked against what was built."""
 from __future__ import annotations
 
+import json
 import math
+import os
+import subprocess
 import time
 
 import numpy as np
@@ -11,6 +14,10 @@ import bpy  # noqa: E402
 
 from gistyle_addon.export import ExportError, export_scene  # noqa: E402
 from gistyle_addon.export.material import convert_material  # noqa: E402
+from tests import blenders  # noqa: E402
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
 
 
 # ---- scene building -----------------------------------------------------------------------------
@@ -617,3 +624,26 @@ def test_unregister_removes_everything(gistyle_props):
     assert gistyle_props._unshare_after_duplicate not in bpy.app.handlers.depsgraph_update_post
     gistyle_props.register()  # registering again works (the fixture unregisters at teardown)
     assert hasattr(bpy.types.Object, "gistyle")
+
+
+@pytest.mark.parametrize("blender_name", blenders.NAMES)
+def test_objects_without_material_get_cycles_default_surface(blender_name):
+    """An object without a material renders as Cycles renders it in each Blender line: a grey 0.8
+    diffuse in 4.5, a new Principled BSDF from 5.0 on (material.default_material; measured: a bare
+    plane under a sun in Cycles 5.0.1, 5.1.2 and 5.2.3 gives the image of a new Principled BSDF, in
+    4.5.17 that of a 0.8 Diffuse BSDF). The script exports both surfaces with that Blender."""
+    b = blenders.get(blender_name)
+    proc = subprocess.run([b.python, os.path.join(HERE, "bpy_scripts", "default_surface.py")], cwd=ROOT,
+                          capture_output=True, text=True, timeout=600, env=blenders.clean_env())
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    line = next(s for s in proc.stdout.splitlines() if s.startswith("DEFAULT_SURFACE "))
+    got = json.loads(line[len("DEFAULT_SURFACE "):])
+    mats = got["materials"]
+    bare, principled = mats.pop("Default"), mats.pop("NewPrincipled")
+    assert got["warnings"] == [] and not mats
+    if tuple(got["version"]) < (5, 0, 0):
+        assert bare["diffuse"] == pytest.approx([0.8, 0.8, 0.8]) and bare["glossy"] == [0.0, 0.0, 0.0]
+        assert principled["glossy"] == pytest.approx([1.0, 1.0, 1.0])
+    else:
+        bare.pop("name"), principled.pop("name")
+        assert bare == principled

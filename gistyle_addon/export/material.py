@@ -53,7 +53,8 @@ are constants). Any other link (a texture, a maths node, a node group, ...) give
 the material and the node, and the socket's own default value is used instead. A shader node we
 do not understand gives a warning and a grey diffuse (0.8) in its place. A material without a
 node tree uses its viewport colour as a diffuse colour (as Cycles does); a missing material is
-the default grey diffuse.
+Cycles' default surface (default_material: a grey diffuse before Blender 5.0, a default Principled
+BSDF from 5.0).
 """
 from __future__ import annotations
 
@@ -69,9 +70,49 @@ GREY = (0.8, 0.8, 0.8)
 REC709_Y = np.array([0.2126, 0.7152, 0.0722])  # luminance weights of linear Rec. 709
 
 
-def default_material(name: str = "Default") -> "native_scene.Material":
-    """Cycles' surface for objects without a material: a grey (0.8) diffuse."""
-    return native_scene.Material(name=name, diffuse=GREY)
+# The inputs of a new Principled BSDF node (the same in Blender 4.5 and 5.2), those _Converter
+# .principled reads: the surface Cycles gives objects without a material from Blender 5.0 on.
+PRINCIPLED_DEFAULTS = {
+    "Base Color": (0.8, 0.8, 0.8), "Metallic": 0.0, "Roughness": 0.5, "IOR": 1.5, "Alpha": 1.0,
+    "Diffuse Roughness": 0.0, "Subsurface Weight": 0.0, "Specular IOR Level": 0.5,
+    "Specular Tint": (1.0, 1.0, 1.0), "Anisotropic": 0.0, "Anisotropic Rotation": 0.0,
+    "Transmission Weight": 0.0, "Coat Weight": 0.0, "Coat Roughness": 0.03, "Coat IOR": 1.5,
+    "Coat Tint": (1.0, 1.0, 1.0), "Sheen Weight": 0.0, "Sheen Roughness": 0.5, "Sheen Tint": (1.0, 1.0, 1.0),
+    "Emission Color": (1.0, 1.0, 1.0), "Emission Strength": 0.0, "Thin Film Thickness": 0.0,
+}
+DEFAULT_PRINCIPLED_SINCE = (5, 0, 0)  # the first Blender whose Cycles gives them a Principled BSDF
+
+
+class _Socket:
+    """An unlinked input socket holding `default_value`, as Blender stores it (float32)."""
+    is_linked = False
+
+    def __init__(self, value):
+        f32 = lambda x: float(np.float32(x))  # noqa: E731
+        self.default_value = tuple(map(f32, value)) if isinstance(value, tuple) else f32(value)
+
+
+class _DefaultPrincipled:
+    """A Principled BSDF node as Blender creates it (PRINCIPLED_DEFAULTS, Multiscatter GGX)."""
+    type, name, distribution, subsurface_method = "BSDF_PRINCIPLED", "Principled BSDF", "MULTI_GGX", "RANDOM_WALK"
+
+    def __init__(self):
+        self.inputs = {k: _Socket(v) for k, v in PRINCIPLED_DEFAULTS.items()}
+
+
+def default_material(name: str = "Default", blender=None) -> "native_scene.Material":
+    """Cycles' surface for objects without a material in Blender `blender` (a version tuple;
+    None: the running one): a grey (0.8) diffuse before DEFAULT_PRINCIPLED_SINCE, a default
+    Principled BSDF from then on (measured: a material-less plane under a sun renders in Cycles
+    5.0.1, 5.1.2 and 5.2.3 as a new Principled BSDF does, in 4.5.17 as a 0.8 Diffuse BSDF)."""
+    if blender is None:
+        import bpy
+        blender = tuple(bpy.app.version)
+    if tuple(blender) < DEFAULT_PRINCIPLED_SINCE:
+        return native_scene.Material(name=name, diffuse=GREY)
+    node = _DefaultPrincipled()
+    conv = _Converter(native_scene.Material(name=name), [])
+    return conv.reduce(conv.principled(node), node)
 
 
 def _lum(rgb) -> float:
@@ -439,7 +480,7 @@ _HANDLERS = {
 def convert_material(material, warnings: list) -> "native_scene.Material":
     """One Blender material as a native Material; problems are appended to `warnings`.
 
-    material None -> the default grey diffuse. See the module docstring for the mapping.
+    material None -> Cycles' default surface (default_material). See the module docstring.
     """
     if material is None:
         return default_material()
