@@ -631,7 +631,8 @@ def test_objects_without_material_get_cycles_default_surface(blender_name):
     """An object without a material renders as Cycles renders it in each Blender line: a grey 0.8
     diffuse in 4.5, a new Principled BSDF from 5.0 on (material.default_material; measured: a bare
     plane under a sun in Cycles 5.0.1, 5.1.2 and 5.2.3 gives the image of a new Principled BSDF, in
-    4.5.17 that of a 0.8 Diffuse BSDF). The script exports both surfaces with that Blender."""
+    4.5.17 that of a 0.8 Diffuse BSDF). The script exports both surfaces with that Blender; in 5.2
+    also a Principled with Thin Wall on, which renders without it and says so."""
     b = blenders.get(blender_name)
     proc = subprocess.run([b.python, os.path.join(HERE, "bpy_scripts", "default_surface.py")], cwd=ROOT,
                           capture_output=True, text=True, timeout=600, env=blenders.clean_env())
@@ -640,7 +641,16 @@ def test_objects_without_material_get_cycles_default_surface(blender_name):
     got = json.loads(line[len("DEFAULT_SURFACE "):])
     mats = got["materials"]
     bare, principled = mats.pop("Default"), mats.pop("NewPrincipled")
-    assert got["warnings"] == [] and not mats
+    if tuple(got["version"]) >= (5, 2, 0):      # Principled's Thin Wall (5.2) is not rendered: said
+        thin = mats.pop("ThinWall")
+        assert got["warnings"] == ["material 'ThinWall', node 'Principled BSDF': thin wall (Blender 5.2) "
+                                   "is not supported and ignored"]
+        thin.pop("name"), principled.pop("name")
+        assert thin == principled
+        principled["name"] = "NewPrincipled"
+    else:
+        assert got["warnings"] == []
+    assert not mats
     if tuple(got["version"]) < (5, 0, 0):
         assert bare["diffuse"] == pytest.approx([0.8, 0.8, 0.8]) and bare["glossy"] == [0.0, 0.0, 0.0]
         assert principled["glossy"] == pytest.approx([1.0, 1.0, 1.0])

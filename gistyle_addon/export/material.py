@@ -37,7 +37,7 @@ and how each maps onto the lobe slots of native.scene.Material:
                                    Roughness, the top layer (over the coat)
                      Every lobe takes the node's distribution (Multiscatter GGX or GGX).
                      A fractional Metallic is rounded to 0 or 1 (one glossy lobe per material):
-                     warning. Subsurface (treated as diffuse) and Thin Film are ignored with a
+                     warning. Subsurface (treated as diffuse), Thin Film and Thin Wall (5.2) are ignored with a
                      warning when active; Alpha is the shader program's (shader_graph.py:
                      a pass-through per hit; without a program, Alpha < 1 renders opaque, with
                      a warning); the glass lobe is isotropic. A coat also covers what a Mix Shader adds to its Principled (one closure per material).
@@ -315,7 +315,7 @@ class _Converter:
         alpha = alpha_from_roughness(v("Roughness"))
         ior = max(v("IOR"), 1e-3)
         for name, what in (("Subsurface Weight", "subsurface (rendered as diffuse)"),
-                           ("Thin Film Thickness", "thin film")):
+                           ("Thin Film Thickness", "thin film"), ("Thin Wall", "thin wall (Blender 5.2)")):
             if name in node.inputs and v(name) > 0.0:
                 self.warn(node, f"{what} is not supported and ignored")
         if v("Alpha") < 1.0 and not self.alpha_per_hit:

@@ -1,5 +1,6 @@
 """Export, with this Python's Blender, a plane without a material and a plane with a new Principled
-BSDF node (every input as Blender makes it); print both exported materials as one JSON line.
+BSDF node (every input as Blender makes it), and where the node has Thin Wall (5.2) a third with it
+on; print the exported materials and the warnings as one JSON line.
 
     python default_surface.py        (from the repository root)
 """
@@ -19,18 +20,25 @@ cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
 sc.collection.objects.link(cam)
 sc.camera = cam
 cam.location = (0.0, 0.0, 5.0)
-for name, with_material in (("Bare", False), ("Principled", True)):
+probe = bpy.data.materials.new("probe")
+probe.use_nodes = True
+thin_wall = "Thin Wall" in probe.node_tree.nodes.new("ShaderNodeBsdfPrincipled").inputs
+bpy.data.materials.remove(probe)
+for name, with_material in (("Bare", False), ("Principled", True)) + ((("Thin", True),) if thin_wall else ()):
     me = bpy.data.meshes.new(name)
     me.from_pydata([(-1, -1, 0), (1, -1, 0), (1, 1, 0), (-1, 1, 0)], [], [(0, 1, 2, 3)])
     if with_material:
-        mat = bpy.data.materials.new("NewPrincipled")
+        mat = bpy.data.materials.new("ThinWall" if name == "Thin" else "NewPrincipled")
         mat.use_nodes = True
         nodes = mat.node_tree.nodes
         for n in list(nodes):
             if n.type != "OUTPUT_MATERIAL":
                 nodes.remove(n)
         out = next(n for n in nodes if n.type == "OUTPUT_MATERIAL")
-        mat.node_tree.links.new(nodes.new("ShaderNodeBsdfPrincipled").outputs[0], out.inputs["Surface"])
+        bsdf = nodes.new("ShaderNodeBsdfPrincipled")
+        if name == "Thin":
+            bsdf.inputs["Thin Wall"].default_value = True
+        mat.node_tree.links.new(bsdf.outputs[0], out.inputs["Surface"])
         me.materials.append(mat)
     sc.collection.objects.link(bpy.data.objects.new(name, me))
 scene, warnings = export_scene(bpy.context.evaluated_depsgraph_get())
