@@ -50,6 +50,7 @@ import time
 import numpy as np
 
 from .kernels import photon_map
+from .spatial_order import spatial_order
 from .kernels import sched
 
 COS_MIN = 0.5
@@ -71,6 +72,19 @@ GATHER_MIN_PHOTONS = 1 << 12
 # Touched hit points below which the per-photon gather's update runs on the calling thread alone
 # (a rendezvous with a helper costs more than ~2 ms of updates when the machine is loaded).
 UPDATE_MIN_PARALLEL = 1 << 15
+def _state_property(name: str, doc: str) -> property:
+    """A HitPoints state array in the input order of the hit points: the per-hit-point gather's
+    spatial copies are copied back first when they are newer (HitPoints._publish)."""
+    key = "_" + name
+
+    def get(self):
+        self._publish()
+        return getattr(self, key)
+
+    def put(self, value):
+        self._publish()
+        setattr(self, key, value)
+    return property(get, put, doc=doc)
 
 
 def radius_scale(i: int, alpha: float) -> float:
@@ -122,6 +136,10 @@ class HitPoints:
     obj: (V,) int32; r0: (V,) float64 initial radii; alpha: the fraction of new photons kept.
     R2 (V,) float64, N (V,) float64 and tau (V, 3) float64 are updated by `add_pass`.
     """
+    R2 = _state_property("R2", "(V,) float64 current radii²")
+    N = _state_property("N", "(V,) float64 accumulated photon counts")
+    tau = _state_property("tau", "(V, 3) float64 accumulated flux")
+    found = _state_property("found", "(V,) int64 photons found in the last pass")
 
     def __init__(self, pos, ngs, obj, r0, alpha, schedule="PROGRESSIVE"):
         if schedule not in SCHEDULES:
@@ -130,11 +148,14 @@ class HitPoints:
         self.pos = np.ascontiguousarray(pos, np.float32)
         self.ngs = np.ascontiguousarray(ngs, np.float32)
         self.obj = np.ascontiguousarray(obj, np.int32)
-        self.R2 = np.ascontiguousarray(np.asarray(r0, np.float64) ** 2)
-        self.N = np.zeros(len(self.obj))
-        self.tau = np.zeros((len(self.obj), 3))
+        # The per-hit-point gather's copies in spatial order (_spatial_hits): order (V,) int64 and
+        # a HitPointArrays; current: they, not the input-order arrays, hold R2, N, tau, found.
+        self._sp, self._sp_current = None, False
+        self._R2 = np.ascontiguousarray(np.asarray(r0, np.float64) ** 2)
+        self._N = np.zeros(len(self.obj))
+        self._tau = np.zeros((len(self.obj), 3))
         self.alpha = float(alpha)
-        self.found = np.zeros(len(self.obj), np.int64)
+        self._found = np.zeros(len(self.obj), np.int64)
         self.emitted = 0
         self.strategy = "auto"               # "hit points", "photons", or "auto" (_photon_centric)
         self._vgrid = None                   # per-photon gather's hit-point grid (_build_vgrid)
@@ -209,7 +230,7 @@ class HitPoints:
             self.emitted += int(n_emitted)
             self.found[:] = 0
             return True
-        h = float(np.sqrt(self.R2.max()))
+        h = float(np.sqrt((self._sp[1].R2 if self._sp_current else self._R2).max()))
         if not (h > 0 and np.isfinite(h)):
             self.emitted += int(n_emitted)
             self.found[:] = 0
@@ -236,8 +257,12 @@ class HitPoints:
                               np.ascontiguousarray(np.asarray(pobj, np.int32)[order]))
         grid = photon_map.PhotonGrid(np.ascontiguousarray(cells[order]), start, count, mask, 1.0 / h)
         V = len(self)
+        # PROGRESSIVE: over the spatial copies (the order changes no bit); PROBABILISTIC replaces
+        # the radii every pass, so its passes gather the input-order arrays.
+        spatial = self.schedule == "PROGRESSIVE"
+        hits = self._spatial_hits() if spatial else self._hits(0, V)
         if not sliced:
-            _gather_update(self._hits(0, V), photons, grid, self.alpha)
+            _gather_update(hits, photons, grid, self.alpha)
             self.emitted += int(n_emitted)
             return True
         # Slices sized from the measured rate (hit points per second) so that each takes about
@@ -246,17 +271,18 @@ class HitPoints:
         while a < V:
             b = _slice_end(a, V, self._rate, GATHER_FIRST_SLICE, GATHER_MIN_SLICE, slice_seconds)
             t0 = time.perf_counter()
-            _gather_update(self._hits(a, b), photons, grid, self.alpha)
+            _gather_update(photon_map.HitPointArrays(*(f[a:b] for f in hits)), photons, grid, self.alpha)
             dt = time.perf_counter() - t0
             if dt > 0:
                 self._rate = (b - a) / dt
             a = b
             if a < V and (yield None):
-                # Hit points a: did not see this pass: their own emitted count leaves it out.
+                # The hit points after a in gather order did not see this pass: their own
+                # emitted count leaves it out.
                 if self.missed is None:
                     self.missed = np.zeros(V, np.int64)
-                self.missed[a:] += int(n_emitted)
-                self.found[a:] = 0
+                self.missed[self.gather_order()[a:]] += int(n_emitted)
+                hits.found[a:] = 0
                 self.emitted += int(n_emitted)
                 return False
         self.emitted += int(n_emitted)
@@ -314,6 +340,41 @@ class HitPoints:
         """Hit points [a, b) as the gather kernels' record (views: updated in place)."""
         return photon_map.HitPointArrays(self.pos[a:b], self.ngs[a:b], self.obj[a:b], self.R2[a:b], self.N[a:b],
                                   self.tau[a:b], self.found[a:b])
+
+    def gather_order(self) -> np.ndarray:
+        """(V,) int64: the hit points in the order the per-hit-point gather visits them (its
+        slices: a pass stopped after k hit points reached gather_order()[:k])."""
+        if self.schedule == "PROGRESSIVE":
+            self._spatial_order()
+            return self._sp[0]
+        return np.arange(len(self), dtype=np.int64)
+
+    def _spatial_order(self) -> None:
+        """Make the spatial copies of the positions, normals and objects (once)."""
+        if self._sp is None:
+            order = spatial_order(self.pos, float(np.sqrt(self._R2.max())) if len(self) else 0.0)
+            V = len(self)
+            self._sp = (order, photon_map.HitPointArrays(
+                photon_map.take(self.pos, order), photon_map.take(self.ngs, order), photon_map.take(self.obj, order),
+                np.empty(V), np.empty(V), np.empty((V, 3)), np.empty(V, np.int64)))
+
+    def _spatial_hits(self) -> photon_map.HitPointArrays:
+        """All hit points in spatial order with their current state (updated in place; the
+        input-order arrays are stale until _publish)."""
+        self._spatial_order()
+        order, sp = self._sp
+        if not self._sp_current:
+            for src, dst in ((self._R2, sp.R2), (self._N, sp.N), (self._tau, sp.tau), (self._found, sp.found)):
+                np.take(src, order, axis=0, out=dst)
+            self._sp_current = True
+        return sp
+
+    def _publish(self) -> None:
+        """Copy the spatial copies' state back to the input-order arrays when they are newer."""
+        if self._sp_current:
+            order, sp = self._sp
+            self._R2[order], self._N[order], self._tau[order], self._found[order] = sp.R2, sp.N, sp.tau, sp.found
+            self._sp_current = False
 
     def _photon_centric(self, K) -> bool:
         """Choose the gather: per hit point (visits ~8 cells per hit point) or per photon

@@ -209,7 +209,8 @@ def test_stop_mid_gather_keeps_estimates_consistent(monkeypatch):
     polls = []
     whole = cut.add_pass(ppos, pngs, ppow, pobj, K, should_stop=lambda: polls.append(1) or len(polls) == 2)
     assert not whole and len(polls) == 2
-    reached = np.arange(V) < 2 * 1000
+    reached = np.zeros(V, bool)                                   # the first two slices, in gather order
+    reached[cut.gather_order()[:2 * 1000]] = True
     E_full, E_cut = full.flux_density(), cut.flux_density()
     np.testing.assert_array_equal(E_cut[reached], E_full[reached])
     assert (E_cut[~reached] == 0).all() and (cut.N[~reached] == 0).all()
