@@ -74,6 +74,7 @@ from .kernels import photons as photon_kernels
 from .kernels.photons import PASS_PIXEL_BASE, PhotonBounce, Photons, PhotonTargets
 from .photon_guide import UNIFORM_TABLE
 from .kernels.sched import run as _run
+from .kernels.wavefront import compact_photons
 from .shading.hit import MAX_MIX_CHAIN
 
 
@@ -150,8 +151,11 @@ def emit_pass(ctx, pass_ids: np.ndarray, photon_ids: np.ndarray, guide=None) -> 
     return PhotonBatch(ph.o, ph.d, ph.beta, ph.spot)
 
 
-def _select(ph: Photons, rows) -> Photons:
-    return Photons(*(np.ascontiguousarray(f[rows]) for f in ph))
+def _select(ph: Photons, rows: np.ndarray) -> Photons:
+    """The photons rows (K,) int64 of ph, in a new wavefront (kernels/wavefront.compact_photons)."""
+    out = new_photons(len(rows))
+    _run(compact_photons, len(rows), rows, ph, out)
+    return out
 
 
 def deposit_materials(has_diffuse: np.ndarray, shaders: tuple) -> np.ndarray:

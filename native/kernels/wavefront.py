@@ -40,3 +40,29 @@ def gather(ctr, chunk, nrows, keep, ray, out, nxt, start):
             pdf2[q] = pdf[i]
             term2[q] = term[i]
         done(ctr, b_ - a_)
+
+
+@njit(cache=True, nogil=True)
+def compact_photons(ctr, chunk, nrows, rows, ph, out):
+    """Row j of out (a kernels/photons.Photons of nrows rows) = row rows[j] of ph, every field:
+    the photons that go on to the next bounce (native/photons.bounce_photons)."""
+    o, d, o32, d32, beta, pix, idx, pass_id, spot = ph
+    o2, d2, o322, d322, beta2, pix2, idx2, pass_id2, spot2 = out
+    while True:
+        a_ = claim(ctr, chunk, nrows)
+        if a_ < 0:
+            break
+        b_ = min(nrows, a_ + chunk)
+        for j in range(a_, b_):
+            i = rows[j]
+            for c in range(3):
+                o2[j, c] = o[i, c]
+                d2[j, c] = d[i, c]
+                o322[j, c] = o32[i, c]
+                d322[j, c] = d32[i, c]
+                beta2[j, c] = beta[i, c]
+            pix2[j] = pix[i]
+            idx2[j] = idx[i]
+            pass_id2[j] = pass_id[i]
+            spot2[j] = spot[i]
+        done(ctr, b_ - a_)

@@ -19,8 +19,10 @@ from .steps import Step
 INTERACTIVE_SLICE_SECONDS = 0.025     # gather slices between stop checks for an interactive caller
 PHOTON_BATCH = 1 << 16                # photons traced together (several passes when passes are small)
 # Photons per stop check of a batch's trace (one bounce of this many between two checks; the
-# deposits do not depend on it, photons.trace_steps).
-PHOTON_CHUNK = 1 << 13
+# deposits do not depend on it, photons.trace_steps): a whole batch, whose first bounce is the
+# longest unit (~15 ms on fig13 at 512² on a quiet machine); smaller chunks cost each bounce's
+# fixed cost again (docs/benchmarks.md, "fig11's gather and photon tracing").
+PHOTON_CHUNK = PHOTON_BATCH
 
 
 def _object_diagonals(ctx) -> np.ndarray:
