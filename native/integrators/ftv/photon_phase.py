@@ -72,6 +72,8 @@ class PhotonPhase:
         per_batch = 1 if interactive else max(1, PHOTON_BATCH // n_ph)
         slice_seconds = INTERACTIVE_SLICE_SECONDS if interactive else None
         preview_seconds = getattr(self.reporter, "preview_seconds", 2.0)
+        # Without a callback nobody sees a preview (native.result.Reporter.previews): none is made.
+        previews = getattr(self.reporter, "previews", True)
         t_trace = t_gather = t_preview = 0.0
         last_preview = time.perf_counter()
         done = n_dep = 0
@@ -118,7 +120,7 @@ class PhotonPhase:
                         break
                     done = int(pid) + 1
                     preview = None
-                    if time.perf_counter() - last_preview >= preview_seconds and done < n_pass:
+                    if previews and time.perf_counter() - last_preview >= preview_seconds and done < n_pass:
                         if (yield Step(done / n_pass, done, n_pass)):
                             stop = True
                             break
