@@ -3,6 +3,7 @@ replayed, or a synthetic layout like Table 1's Fig. 12.
 
     .venv/bin/python bench/bench_gather.py --scene fig12 --passes 40     # fig12 at 512², Table 1 budget
     .venv/bin/python bench/bench_gather.py --scene fig12 --against ../other-checkout   # interleaved A/B
+    .venv/bin/python bench/bench_gather.py --scene fig11 --passes 100 --strategies "hit points" --cache /tmp/gather
     .venv/bin/python bench/bench_gather.py --hit-points 1450000 --photons 1000 --passes 200 --reps 3
 
 --scene renders the sample scene with FTV at 512² and Table 1's rays per pixel and photons per
@@ -19,6 +20,7 @@ fresh processes and the per-pair ratios (this / other) and their median are prin
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import os
 import subprocess
@@ -48,10 +50,10 @@ def synthetic(V, K, passes):
     return hit_points, [(p, p, power, np.zeros(K, np.int32), K) for p in photons]
 
 
-def record(scene_name, passes) -> str:
+def record(scene_name, passes, cache=None) -> str:
     """Render scene_name with FTV (Table 1 budget, `passes` photon passes) and save what the
-    gather saw; returns the .npz path (reused when present)."""
-    path = os.path.join(ROOT, ".cache", "gather", f"{scene_name}_{passes}.npz")
+    gather saw (in `cache`, default .cache/gather); returns the .npz path (reused when present)."""
+    path = os.path.join(cache or os.path.join(ROOT, ".cache", "gather"), f"{scene_name}_{passes}.npz")
     if os.path.exists(path):
         return path
     sys.path.insert(0, os.path.join(ROOT, "bench"))
@@ -61,23 +63,24 @@ def record(scene_name, passes) -> str:
     t1 = TABLE1[scene_name]
     scene = load(scene_name, *t1["res"])
     seen = {"passes": []}
-    real_init, real_add = ppm.HitPoints.__init__, ppm.HitPoints.add_pass
+    real_init, real_steps = ppm.HitPoints.__init__, ppm.HitPoints.pass_steps
 
-    def init(self, pos, ngs, obj, r0, alpha):
+    def init(self, pos, ngs, obj, r0, alpha, schedule="PROGRESSIVE"):
+        # The last hit points made are the render's (ppm.compile's come first): their passes alone.
         seen["hit_points"] = [np.array(pos), np.array(ngs), np.array(obj), np.array(r0)]
-        seen["alpha"] = alpha
-        real_init(self, pos, ngs, obj, r0, alpha)
+        seen["alpha"], seen["passes"] = alpha, []
+        real_init(self, pos, ngs, obj, r0, alpha, schedule)
 
-    def add(self, ppos, pngs, ppow, pobj, n_emitted=0, should_stop=None):
+    def steps(self, ppos, pngs, ppow, pobj, n_emitted=0, *rest, **kw):
         seen["passes"].append([np.array(ppos), np.array(pngs), np.array(ppow), np.array(pobj), n_emitted])
-        return real_add(self, ppos, pngs, ppow, pobj, n_emitted, should_stop)
+        return (yield from real_steps(self, ppos, pngs, ppow, pobj, n_emitted, *rest, **kw))
 
-    ppm.HitPoints.__init__, ppm.HitPoints.add_pass = init, add
+    ppm.HitPoints.__init__, ppm.HitPoints.pass_steps = init, steps
     try:
         render(scene, Settings(method="FTV", ftv_rays_per_pixel=t1["rpp"], ftv_photons=t1["photons"],
                                ftv_iterations=passes, seed=1))
     finally:
-        ppm.HitPoints.__init__, ppm.HitPoints.add_pass = real_init, real_add
+        ppm.HitPoints.__init__, ppm.HitPoints.pass_steps = real_init, real_steps
     os.makedirs(os.path.dirname(path), exist_ok=True)
     arrays = {f"hp{k}": a for k, a in enumerate(seen["hit_points"])}
     arrays["alpha"] = np.array(seen["alpha"])
@@ -106,7 +109,8 @@ def run(data, strategy) -> dict:
         hp.add_pass(pp, pn, pw, po, ne)
     seconds, cpu = time.perf_counter() - t0, time.process_time() - c0
     E = hp.flux_density()
-    return {"seconds": seconds, "cpu": cpu, "E_sum": float(E.sum()), "found_last": int(hp.found.sum()),
+    return {"seconds": seconds, "cpu": cpu, "E_sum": float(E.sum()), "E_sha1": hashlib.sha1(E.tobytes()).hexdigest(),
+            "found_last": int(hp.found.sum()),
             "load": os.getloadavg()[0]}
 
 
@@ -134,6 +138,7 @@ def main():
     p.add_argument("--strategies", default="photons,hit points")
     p.add_argument("--reps", type=int, default=3)
     p.add_argument("--scene", help="record a sample scene's FTV gather (Table 1 budget) and replay it")
+    p.add_argument("--cache", help="directory of the --scene recordings (default .cache/gather)")
     p.add_argument("--data", help=argparse.SUPPRESS)
     p.add_argument("--against", help="another checkout whose native/ is compared with this one's")
     p.add_argument("--repo", default=ROOT, help=argparse.SUPPRESS)
@@ -145,7 +150,7 @@ def main():
     for repo in repos:                                                     # warm numba's caches
         spawn(repo, argparse.Namespace(**{**vars(args), "passes": 1, "hit_points": 1000, "data": None}))
     if args.scene:
-        args.data = record(args.scene, args.passes)
+        args.data = record(args.scene, args.passes, args.cache)
     rows = {repo: [] for repo in repos}
     for rep in range(args.reps):
         for repo in repos:
@@ -162,9 +167,11 @@ def main():
             ratios = [a[s]["seconds"] / b[s]["seconds"] for a, b in zip(rows[ROOT], other)]
             same = all(abs(a[s]["E_sum"] - b[s]["E_sum"]) <= 1e-9 * abs(b[s]["E_sum"]) for a, b in zip(rows[ROOT], other))
             cpu = [a[s]["cpu"] / b[s]["cpu"] for a, b in zip(rows[ROOT], other)]
+            bits = all(a[s]["E_sha1"] == b[s]["E_sha1"] for a, b in zip(rows[ROOT], other))
             line += (f"; other: median {np.median([r[s]['seconds'] for r in other]):.2f} s; this/other per pair "
                      f"{', '.join(f'{x:.2f}' for x in ratios)} (median {np.median(ratios):.2f}); CPU this/other "
-                     f"{', '.join(f'{x:.2f}' for x in cpu)} (median {np.median(cpu):.2f}); same estimate: {same}")
+                     f"{', '.join(f'{x:.2f}' for x in cpu)} (median {np.median(cpu):.2f}); same estimate: {same}, "
+                     f"bit for bit: {bits}")
         print(line)
 
 

@@ -25,7 +25,11 @@ number of grid entries each would visit:
   per hit point: a hash grid of the pass's photons (cell size h = the largest current radius, so
     a hit point visits at most 2×2×2 cells; photons sorted by cell hash, each photon's own cell
     checked so hash collisions never double-count), then one kernel over hit points that sums
-    each one's photons and applies the update in place (threads claim chunks of hit points);
+    each one's photons and applies the update in place (threads claim chunks of hit points).
+    PROGRESSIVE, until a per-photon pass runs: over copies of the hit points in Morton order of
+    their positions (native/spatial_order.py: neighbours look up the same photon cells one after
+    the other), copied back to the input order only when R2, N, tau or found are read; a hit
+    point's update reads its own state alone, so the order changes no bit;
   per photon (few photons over many hit points, e.g. Table 1's Fig. 12 with 1000 per pass): a
     hash grid of the hit points in radius classes (class k holds the hit points with
     R ≤ h_k = h_max / 2^k and has cells of size h_k, so a photon visits the 27 cells around it in
@@ -150,7 +154,9 @@ class HitPoints:
         self.obj = np.ascontiguousarray(obj, np.int32)
         # The per-hit-point gather's copies in spatial order (_spatial_hits): order (V,) int64 and
         # a HitPointArrays; current: they, not the input-order arrays, hold R2, N, tau, found.
-        self._sp, self._sp_current = None, False
+        # Off once a per-photon pass ran ("auto" may alternate the gathers: each switch would copy
+        # the state both ways).
+        self._sp, self._sp_current, self._sp_off = None, False, False
         self._R2 = np.ascontiguousarray(np.asarray(r0, np.float64) ** 2)
         self._N = np.zeros(len(self.obj))
         self._tau = np.zeros((len(self.obj), 3))
@@ -259,7 +265,7 @@ class HitPoints:
         V = len(self)
         # PROGRESSIVE: over the spatial copies (the order changes no bit); PROBABILISTIC replaces
         # the radii every pass, so its passes gather the input-order arrays.
-        spatial = self.schedule == "PROGRESSIVE"
+        spatial = self.schedule == "PROGRESSIVE" and not self._sp_off
         hits = self._spatial_hits() if spatial else self._hits(0, V)
         if not sliced:
             _gather_update(hits, photons, grid, self.alpha)
@@ -294,6 +300,9 @@ class HitPoints:
         every hit point still sums its photons in photon order (the same bits as one call). Sent
         True, the pass is dropped (no hit point counts it) and False returned."""
         self._passes += 1
+        if not self._sp_off:
+            self._publish()
+            self._sp, self._sp_off = None, True
         if self._passes >= 2 * self._vgrid["built_after"] and self._rebuild_pays():
             if not (yield from self._vgrid_steps()):    # stopped during or after the rebuild: the pass is dropped
                 return False
@@ -344,7 +353,7 @@ class HitPoints:
     def gather_order(self) -> np.ndarray:
         """(V,) int64: the hit points in the order the per-hit-point gather visits them (its
         slices: a pass stopped after k hit points reached gather_order()[:k])."""
-        if self.schedule == "PROGRESSIVE":
+        if self.schedule == "PROGRESSIVE" and not self._sp_off:
             self._spatial_order()
             return self._sp[0]
         return np.arange(len(self), dtype=np.int64)
