@@ -54,8 +54,8 @@ import time
 import numpy as np
 
 from .kernels import photon_map
-from .spatial_order import spatial_order
 from .kernels import sched
+from .spatial_order import spatial_order
 
 COS_MIN = 0.5
 GRID_CLASSES = 8            # radius classes of the per-photon gather's hit-point grid (h_max / 2^7 the finest)
@@ -76,6 +76,8 @@ GATHER_MIN_PHOTONS = 1 << 12
 # Touched hit points below which the per-photon gather's update runs on the calling thread alone
 # (a rendezvous with a helper costs more than ~2 ms of updates when the machine is loaded).
 UPDATE_MIN_PARALLEL = 1 << 15
+
+
 def _state_property(name: str, doc: str) -> property:
     """A HitPoints state array in the input order of the hit points: the per-hit-point gather's
     spatial copies are copied back first when they are newer (HitPoints._publish)."""
