@@ -19,8 +19,10 @@ from .steps import Step
 INTERACTIVE_SLICE_SECONDS = 0.025     # gather slices between stop checks for an interactive caller
 PHOTON_BATCH = 1 << 16                # photons traced together (several passes when passes are small)
 # Photons per stop check of a batch's trace (one bounce of this many between two checks; the
-# deposits do not depend on it, photons.trace_steps).
-PHOTON_CHUNK = 1 << 13
+# deposits do not depend on it, photons.trace_steps): a whole batch, whose first bounce is the
+# longest unit (~15 ms on fig13 at 512² on a quiet machine); smaller chunks cost each bounce's
+# fixed cost again (docs/benchmarks.md, "fig11's gather and photon tracing").
+PHOTON_CHUNK = PHOTON_BATCH
 
 
 def _object_diagonals(ctx) -> np.ndarray:
@@ -70,6 +72,8 @@ class PhotonPhase:
         per_batch = 1 if interactive else max(1, PHOTON_BATCH // n_ph)
         slice_seconds = INTERACTIVE_SLICE_SECONDS if interactive else None
         preview_seconds = getattr(self.reporter, "preview_seconds", 2.0)
+        # Without a callback nobody sees a preview (native.result.Reporter.previews): none is made.
+        previews = getattr(self.reporter, "previews", True)
         t_trace = t_gather = t_preview = 0.0
         last_preview = time.perf_counter()
         done = n_dep = 0
@@ -116,7 +120,7 @@ class PhotonPhase:
                         break
                     done = int(pid) + 1
                     preview = None
-                    if time.perf_counter() - last_preview >= preview_seconds and done < n_pass:
+                    if previews and time.perf_counter() - last_preview >= preview_seconds and done < n_pass:
                         if (yield Step(done / n_pass, done, n_pass)):
                             stop = True
                             break
