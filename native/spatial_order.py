@@ -7,8 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 
-# Morton cells per largest initial radius of the hit points (docs/benchmarks.md, "The gather in
-# Morton order": 1 to 16 gave fig11's gather 0.79–0.74 of the input order's CPU).
+# Morton cells per largest initial radius of the hit points (docs/benchmarks.md, "fig11's gather
+# and photon tracing": 1 to 16 gave fig11's gather 0.79–0.74 of the input order's CPU).
 SPATIAL_CELLS_PER_RADIUS = 16
 _MORTON_BITS = 21
 
