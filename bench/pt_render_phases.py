@@ -12,7 +12,9 @@ phases inside it:
   Context       path.Context outside the tracer's set-up; tracer:init the tracer's set-up (embree's scene)
   run           progressive.run outside the phases below: the driver, numpy glue, the film
   k:<kernel>    every kernel through kernels.sched.run (split over the threads at threads > 1)
-  embree        embree's ray queries (tracer.Tracer._map where the tracer has it: split over the threads)
+  k1:<kernel>   the calls of it below sched.run's serial_below rows (the calling thread's alone)
+  embree        embree's ray queries where the tracer splits a batch in parts itself (tracer.Tracer._map,
+                embreex's path: from 4096 rays on), embree1 the smaller ones
   other         the rest of Method.render (warm-up check, FilmContext)
 "serial" is every phase but k:* and embree; "2-thread bound" = serial + (k:* + embree) / 2, the wall
 time two free cores could reach with the parallel phases perfectly split. The workers take turns per
@@ -72,7 +74,18 @@ def wrap(fn, name):
 
 
 run = sched.run
-timed_run = wrap(run, lambda a: "k:" + a[0].__name__)
+
+
+def timed_run(kernel, n, *a, **kw):
+    # A call below its serial_below runs on the calling thread alone at any thread count.
+    small = n < kw.get("serial_below", sched.SERIAL_BELOW)
+    enter(("k1:" if small else "k:") + kernel.__name__)
+    try:
+        return run(kernel, n, *a, **kw)
+    finally:
+        leave()
+
+
 for mod in [m for n, m in sys.modules.items() if n.startswith("native") and m is not None]:
     for attr in dir(mod):
         if getattr(mod, attr, None) is run:
@@ -80,7 +93,7 @@ for mod in [m for n, m in sys.modules.items() if n.startswith("native") and m is
 path.Context.__init__ = wrap(path.Context.__init__, "Context")
 tracer.Tracer.__init__ = wrap(tracer.Tracer.__init__, "tracer:init")
 if hasattr(tracer.Tracer, "_map"):
-    tracer.Tracer._map = wrap(tracer.Tracer._map, "embree")
+    tracer.Tracer._map = wrap(tracer.Tracer._map, lambda a: "embree" if a[2] >= 4096 else "embree1")
 progressive.run = wrap(progressive.run, "run")
 native.render = render = wrap(render, "render")
 size, spp = int(sys.argv[1]), int(sys.argv[2])

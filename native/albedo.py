@@ -177,8 +177,10 @@ def glass_E_row(alpha: float, eta: float):
     return _lerp_axis(rows, r, 1), float(_lerp_axis(_lerp_axis(t["glass_Eavg"][k], z, 0), r, 0))
 
 
+@functools.lru_cache(maxsize=1024)
 def fresnel_average(ior: float, n: int = 64) -> float:
-    """F_ss = ∫₀¹ 2 μ F(μ) dμ of the dielectric Fresnel at relative IOR `ior` (Gauss–Legendre)."""
+    """F_ss = ∫₀¹ 2 μ F(μ) dμ of the dielectric Fresnel at relative IOR `ior` (Gauss–Legendre; a
+    pure function of (ior, n), kept per pair as dielectric_albedo_table is)."""
     from .kernels.fresnel import fresnel_dielectric
     return float(_average(lambda m: np.array(fresnel_dielectric(m, ior)), n))
 

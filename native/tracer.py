@@ -175,6 +175,18 @@ class Tracer:
         _run(embree_kernels.occluded, n, self._lib.queries[1], self._handle, o, d, tm, out, threads=self.threads)
         return out
 
+    def occluded_rows(self, rows: np.ndarray, o: np.ndarray, d: np.ndarray, tmax: np.ndarray) -> np.ndarray:
+        """(K,) bool: `occluded` of the rays rows (K,) int64 of o, d (M, 3) and tmax (M,) (float32,
+        as a bounce's shadow rays are: state.Bounce), without gathering them first."""
+        rows = np.ascontiguousarray(rows, np.int64)
+        if self._lib is None or len(rows) == 0:
+            return self.occluded(o[rows], d[rows], tmax[rows])
+        out = np.empty(len(rows), np.bool_)
+        _run(embree_kernels.occluded_rows, len(rows), self._lib.queries[1], self._handle, rows,
+             np.ascontiguousarray(o, np.float32), np.ascontiguousarray(d, np.float32),
+             np.ascontiguousarray(tmax, np.float32), out, threads=self.threads)
+        return out
+
     # -- embreex's queries, where the library is not found ----------------------------------------
     def _map(self, fn, n):
         k = self._parts if (self._pool is not None and n >= 4096) else 1

@@ -61,9 +61,15 @@ def start_rays(o, d, pix, idx, prev_pdf=None, prev_p=None, cnt=None, terminal=No
 
 
 def camera_wavefront(ctx, pixel, index, flags=0) -> state.Rays:
-    """The camera rays of paths (pixel, index) as a wavefront."""
-    o, d = camera_rays(ctx, pixel, index)
-    return start_rays(o, d, pixel, index, flags=flags)
+    """The camera rays of paths (pixel, index) as a wavefront (start_rays' defaults), written by the
+    camera kernel and kernels/wavefront.start."""
+    pixel = np.ascontiguousarray(pixel, np.int64).reshape(-1)
+    index = np.ascontiguousarray(index).reshape(-1).astype(np.int64)
+    r = new_rays(len(pixel))
+    camera_rays(ctx, pixel, index, r.o, r.d)
+    if len(pixel):
+        _run(wavefront_kernels.start, len(pixel), pixel, index, np.int8(flags), r)
+    return r
 
 
 def select_rays(rays: state.Rays, rows) -> state.Rays:
@@ -364,12 +370,15 @@ def drive(ctx, rays: state.Rays, sink, k0: int = 0, scene: state.Scene | None = 
     # Surfaces passed through are vertices of the wavefront but not bounces (state.Rays.cnt):
     # up to Transparent bounces + 1 of them (kernels/path.py).
     k_end = ctx.settings.max_bounces + 2 + (int(scene.limits[5]) + 1 if getattr(ctx, "transparent", False) else 0)
-    buffers = Wavefronts()
+    # ctx.wavefronts: a list where a caller that renders chunk after chunk keeps the records of the
+    # last call that left none of them to its caller (`_done`), reused with no page faults.
+    pool = getattr(ctx, "wavefronts", None)
+    buffers = pool.pop() if pool else Wavefronts()
     for k in range(k0, k_end):
         terms = sink.vertex(k)
         A = len(rays.row)
         if A == 0:
-            return None
+            return _done(pool, buffers)
         # The closest surface (embree), then everything up to the next rays in one kernel.
         hits = hits_record(tracer.intersect(rays.o32, rays.d32))
         out = buffers.outputs(A)
@@ -383,7 +392,7 @@ def drive(ctx, rays: state.Rays, sink, k0: int = 0, scene: state.Scene | None = 
         if extra is not None and len(extra.row) == 0:
             extra = None
         if extra is None and not out.live.any():
-            return None
+            return _done(pool, buffers)
         # Compact to the surviving paths and their continuation rays, the hook's rays after them
         # in the same reused wavefront.
         keep = np.flatnonzero(out.alive)
@@ -399,19 +408,27 @@ def drive(ctx, rays: state.Rays, sink, k0: int = 0, scene: state.Scene | None = 
     return rays
 
 
-def camera_rays(ctx, pixel: np.ndarray, index: np.ndarray):
+def _done(pool, buffers):
+    """None, once the finished drive call's records are kept in `pool` (a list of at most one, or
+    None: not kept)."""
+    if pool is not None and not pool:
+        pool.append(buffers)
+    return None
+
+
+def camera_rays(ctx, pixel: np.ndarray, index: np.ndarray, o=None, d=None):
     """Camera rays for flat pixel ids (N,) (row 0 = top) and sample indices (N,).
 
-    Returns o, d (N, 3) float64 (float32-rounded values, as camera.generate_rays gives): the pixel
-    position from film.filter_offsets of the sampler's dimensions 0-1, the ray from
-    camera.generate_rays (both in one kernel, native/kernels/camera.py)."""
+    Returns o, d (N, 3) float64 (float32-rounded values, as camera.generate_rays gives; written
+    into the given o, d where given): the pixel position from film.filter_offsets of the sampler's
+    dimensions 0-1, the ray from camera.generate_rays (both in one kernel, native/kernels/camera.py)."""
     s = ctx.scene
     view, table = ctx.camera_setup()
     pixel = np.ascontiguousarray(pixel, np.int64).reshape(-1)
     index = np.ascontiguousarray(index).reshape(-1).astype(np.int64)
     N = len(pixel)
-    o = np.empty((N, 3))
-    d = np.empty((N, 3))
+    o = np.empty((N, 3)) if o is None else o
+    d = np.empty((N, 3)) if d is None else d
     if N:
         _run(camera_kernels.camera_rays, N, ctx.sampler.seed, pixel, index, np.array([s.width, s.height], np.int64),
              table, view, o, d)

@@ -81,6 +81,7 @@ class Method:
         """The integrator: every sample of every pixel, pass by pass (`run`)."""
         warmup.ensure(reporter, self.warm)
         ctx = path.Context(scene, settings, reporter=reporter)
+        ctx.wavefronts = []               # driver.drive's records, reused from chunk to chunk
         try:
             fctx = FilmContext.of(scene, settings)
             return run(ctx, self.estimate, reporter, phase=self.phase, pass_names=self.passes(fctx),

@@ -19,21 +19,29 @@ from ..kernels.sched import run as _run
 
 
 def visibility(ctx, scene, rays, out, rows) -> np.ndarray:
-    occluded, (sel, trans) = transmit(ctx, scene, out.sh_o[rows], out.sh_d[rows], out.sh_t[rows],
-                                      lambda k: rays.cnt[rows[k], 3])
-    out.sh_c[rows[sel]] *= trans
+    occluded = np.ascontiguousarray(ctx.tracer.occluded_rows(rows, out.sh_o, out.sh_d, out.sh_t), np.bool_)
+    if not getattr(ctx, "transparent", False) or not occluded.any():
+        return occluded
+    # The blocked ones again through `transmit`, which crosses what lets light through.
+    sel = np.flatnonzero(occluded)
+    r = rows[sel]
+    occluded[sel], (clear, trans) = transmit(ctx, scene, out.sh_o[r], out.sh_d[r], out.sh_t[r],
+                                             lambda k: rays.cnt[r[k], 3], occluded=np.ones(len(r), np.bool_))
+    out.sh_c[r[clear]] *= trans
     return occluded
 
 
-def transmit(ctx, scene, o, d, tmax, n_tr):
+def transmit(ctx, scene, o, d, tmax, n_tr, occluded=None):
     """Shadow rays o, d (K, 3), tmax (K,) from path vertices that passed n_tr(k) transparent
     surfaces (n_tr: rows k (J,) -> (J,) int). Cycles allows max(T − n_tr − 1, 0) crossings
     (intersect_shadow.h, integrate_shadow_max_transparent_hits) with its kernel's limit T = the
     Transparent bounces setting L + 1 (scene/integrator.cpp): max(L − n_tr, 0). Returns occluded (K,) bool and (sel (J,) int64, trans (J, 3)
     float64): the rays that reach their light through transparent surfaces and their
-    transmittance (the others' is 1)."""
+    transmittance (the others' is 1). occluded (K,) bool: the rays' occlusion when known (default:
+    traced here)."""
     tracer = ctx.tracer
-    occluded = np.ascontiguousarray(tracer.occluded(o, d, tmax), np.bool_)
+    if occluded is None:
+        occluded = np.ascontiguousarray(tracer.occluded(o, d, tmax), np.bool_)
     none = (np.zeros(0, np.int64), np.ones((0, 3)))
     if not getattr(ctx, "transparent", False) or not occluded.any():
         return occluded, none

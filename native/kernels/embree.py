@@ -93,3 +93,21 @@ def occluded(ctr, chunk, n, fn, scene, o, d, tmax, out):
             _call(fn, scene, addr)
             out[i] = f[8] < 0.0
         done(ctr, b - a)
+
+
+@njit(cache=True, nogil=True)
+def occluded_rows(ctr, chunk, n, fn, scene, rows, o, d, tmax, out):
+    """`occluded` for the rays rows (K,) int64 of o, d (M, 3) float32 and tmax (M,) float32 (a
+    bounce's shadow rays, state.Bounce): out (K,) bool, without gathering the rows first."""
+    f, u, addr = _ray_buffer()
+    while True:
+        a = claim(ctr, chunk, n)
+        if a < 0:
+            break
+        b = min(n, a + chunk)
+        for j in range(a, b):
+            i = rows[j]
+            _set_ray(f, u, o, d, tmax, i)
+            _call(fn, scene, addr)
+            out[j] = f[8] < 0.0
+        done(ctr, b - a)

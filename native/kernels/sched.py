@@ -70,6 +70,7 @@ _lock = threading.Lock()
 _threads = os.cpu_count() or 1
 # Rows below which a call runs on the calling thread only (starting a helper costs ~0.1 ms).
 SERIAL_BELOW = 4096
+SPIN = 2e-4
 
 
 def set_threads(threads: int) -> None:
@@ -93,15 +94,16 @@ def _get_pool(k):
         return _pool
 
 
-def run(kernel, n: int, *args, chunk: int | None = None, threads: int | None = None):
+def run(kernel, n: int, *args, chunk: int | None = None, threads: int | None = None, serial_below: int = SERIAL_BELOW):
     """kernel(ctr, chunk, n, *args) over rows [0, n) on up to `threads` threads (default: set_threads).
 
-    chunk: rows per claim (default: ~32 chunks per thread, at least 128). Returns the caller's
-    kernel return value (kernels that return something run on the calling thread only)."""
+    chunk: rows per claim (default: ~32 chunks per thread, at least 128). serial_below: rows below
+    which the calling thread runs them alone (lower for a kernel whose rows cost more). Returns the
+    caller's kernel return value (kernels that return something run on the calling thread only)."""
     k = _threads if threads is None else max(1, threads)
     if n <= 0:
         return None
-    if k == 1 or n < SERIAL_BELOW:
+    if k == 1 or n < serial_below:
         return kernel(np.zeros(2, np.int64), max(n, 1), n, *args)
     if chunk is None:
         chunk = max(128, -(-n // (32 * k)))
@@ -127,8 +129,12 @@ def _spread(kernel, n: int, chunk: int, k: int, args):
     pool = _get_pool(k - 1)
     futs = [pool.submit(kernel, ctr, chunk, n, *args) for _ in range(k - 1)]
     out = kernel(ctr, chunk, n, *args)
-    # Wait only for chunks still in progress on helpers (a helper that never started claims none).
+    # Wait only for chunks still in progress on helpers (a helper that never started claims none):
+    # polled without sleeping for SPIN seconds (a sleep lasts ~60 µs or more, a chunk's tail less).
+    spin = time.perf_counter() + SPIN
     while ctr[1] < n:
+        if time.perf_counter() < spin:
+            continue
         if all(f.done() for f in futs):
             for f in futs:
                 f.result()                                  # re-raise a helper's exception

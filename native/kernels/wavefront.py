@@ -1,8 +1,10 @@
-"""Compaction of the wavefront between bounces (integrators/driver.continuation): the surviving
-rays' continuations become the next bounce's rays, as a sched.run kernel (every row is one
-copy, so the threads share it with no effect on the result)."""
+"""The wavefronts' rows as sched.run kernels (every row is one copy, so the threads share them with
+no effect on the result): the camera wavefront (`start`, integrators/driver.camera_wavefront) and
+the compaction between bounces (`gather`, integrators/driver.continuation), where the surviving
+rays' continuations become the next bounce's rays."""
 from __future__ import annotations
 
+import numpy as np
 from numba import njit
 
 from .sched import claim, done
@@ -39,4 +41,33 @@ def gather(ctr, chunk, nrows, keep, ray, out, nxt, start):
                 cnt2[q, c] = cnt[i, c]
             pdf2[q] = pdf[i]
             term2[q] = term[i]
+        done(ctr, b_ - a_)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def start(ctr, chunk, nrows, pix, idx, flags, ray):
+    """The camera wavefront ray (state.Rays) of paths pix, idx (N,) int64 whose o, d (N, 3) the camera
+    kernel wrote: float32 copies, throughput 1, no BSDF pdf, origin o, no bounces, row i, `flags`
+    (driver.start_rays' defaults)."""
+    o, d, o32, d32, beta, pdf, p, cnt = ray.o, ray.d, ray.o32, ray.d32, ray.beta, ray.prev_pdf, ray.prev_p, ray.cnt
+    term, pix2, idx2, row, flags2 = ray.terminal, ray.pix, ray.idx, ray.row, ray.flags
+    while True:
+        a_ = claim(ctr, chunk, nrows)
+        if a_ < 0:
+            break
+        b_ = min(nrows, a_ + chunk)
+        for i in range(a_, b_):
+            for c in range(3):
+                o32[i, c] = np.float32(o[i, c])
+                d32[i, c] = np.float32(d[i, c])
+                beta[i, c] = 1.0
+                p[i, c] = o[i, c]
+            for c in range(cnt.shape[1]):
+                cnt[i, c] = 0
+            pdf[i] = 0.0
+            term[i] = False
+            pix2[i] = pix[i]
+            idx2[i] = idx[i]
+            row[i] = i
+            flags2[i] = flags
         done(ctr, b_ - a_)
