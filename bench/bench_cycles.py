@@ -12,8 +12,17 @@ error = RMSE against one shared high-sample reference (Cycles at --ref-spp, cach
   needs on its log–log curve of mean error against median time per step;
 - per step: (t_ours / t_Cycles) · (e_ours / e_Cycles)² at each spp (the time ratio at equal error
   when error ∝ time^-1/2), median over the ladder — robust to one slow run.
-Target: ≤ 1.5. Charts: docs/pt_vs_cycles_<scene>.png. Cycles' time is its render call alone
-(no start-up, no file load); ours is native.render alone (no export).
+Target: ≤ 1.5. Charts: docs/pt_vs_cycles_<scene>.png.
+
+What each side's time holds: Cycles' is bpy.ops.render.render(write_still=True) in a process that
+has loaded the .blend (no start-up, no file load): its scene sync from Blender's depsgraph, its BVH
+build, the samples, the film and the EXR write. Ours is native.render on the scene exported once
+before (bench/common.scene_file): the scene's validation, path.Context (materials, lights, embree's
+BVH build), the samples and the film, in memory — no export from Blender and no file written, so
+the comparison leaves out work on our side that it counts on Cycles'. Both render on 2 threads, and
+each side's warm-up (ours: a 1-spp render; Cycles: none, each render is a fresh process's first)
+is outside the time. Per side a least-squares line time = fixed + per-sample · spp over the ladder's
+median times splits the time into a cost per render and one per sample.
 """
 from __future__ import annotations
 
@@ -78,7 +87,9 @@ def bench_scene(name, size, ref_spp, ladder, reps):
     # Per step, the time ours needs for Cycles' error at the same spp (error ∝ time^-1/2):
     # (t_ours / t_Cycles) · (e_ours / e_Cycles)²; the median over the ladder is robust to one slow run.
     step = np.asarray(ours["t"]) / np.asarray(cyc["t"]) * (np.asarray(ours["e"]) / np.asarray(cyc["e"])) ** 2
+    fit_o, fit_c = np.polyfit(ladder, ours["t"], 1), np.polyfit(ladder, cyc["t"], 1)   # (per spp, fixed)
     return {"scene": name, "target": target, "ours": t_o, "cycles": t_c, "ratio": t_o / t_c,
+            "fixed": (fit_o[1], fit_c[1]), "per_spp": (fit_o[0], fit_c[0]),
             "step_ratio": float(np.median(step)), "spp": list(ladder),
             "t_ratio": list(np.asarray(ours["t"]) / np.asarray(cyc["t"])),
             "e_ratio": list(np.asarray(ours["e"]) / np.asarray(cyc["e"])),
@@ -132,6 +143,12 @@ def main():
         print(f"| {r['scene']} | {r['target']:.4f} | {r['ours']:.2f} | {r['cycles']:.2f} | {r['ratio']:.2f} | "
               f"{r['step_ratio']:.2f} | "
               f"{r['ours_rate']:.3g} | {r['cycles_rate']:.3g} |")
+    print("\nTime = fixed + per-sample · spp (least squares over the ladder's median times):\n")
+    print("| scene | ours fixed (s) | Cycles fixed (s) | ours per spp (s) | Cycles per spp (s) | per-spp ratio |")
+    print("|---|---|---|---|---|---|")
+    for r in rows:
+        print(f"| {r['scene']} | {r['fixed'][0]:.3f} | {r['fixed'][1]:.3f} | {r['per_spp'][0]:.4f} | "
+              f"{r['per_spp'][1]:.4f} | {r['per_spp'][0] / r['per_spp'][1]:.2f} |")
     print("\nPer step (median time, mean RMSE over the runs), ours / Cycles:\n")
     print("| scene | spp | time ratio | error ratio |")
     print("|---|---|---|---|")
