@@ -54,8 +54,9 @@ _lib_lock = threading.Lock()
 
 
 def _library():
-    """(the embree library embreex loads, as a ctypes.CDLL with the calls used here typed, its
-    device) or None where no file of it is found next to embreex."""
+    """The embree library embreex loads, as a ctypes.CDLL with the calls used here typed (its
+    device: `_device`; its queries' addresses: .queries), or None where no file of it is found next
+    to embreex."""
     global _lib
     with _lib_lock:
         if _lib is None:
@@ -84,13 +85,19 @@ def _open():
                               ("rtcReleaseGeometry", None, [v]), ("rtcCommitScene", None, [v]),
                               ("rtcReleaseScene", None, [v]), ("rtcGetDeviceError", ctypes.c_int, [v])):
             getattr(lib, fn).restype, getattr(lib, fn).argtypes = res, args
-        device = lib.rtcNewDevice(None)
-        if not device:
+        lib.device, lib.pid = None, None
+        if not _device(lib):
             continue
-        lib.device = device
         lib.queries = (ctypes.cast(lib.rtcIntersect1, v).value, ctypes.cast(lib.rtcOccluded1, v).value)
         return lib
     return None
+
+
+def _device(lib):
+    """The process's embree device (default configuration, as embreex's), made anew in a forked child."""
+    if lib.pid != os.getpid():
+        lib.device, lib.pid = lib.rtcNewDevice(None), os.getpid()
+    return lib.device
 
 
 class Tracer:
@@ -116,21 +123,22 @@ class Tracer:
             TriangleMesh(self._scene, np.ascontiguousarray(positions, np.float32))
             return
         lib, T = self._lib, len(positions)
+        device = _device(lib)
         # embree reads the buffers in place for the scene's life: (3T, 4) float32 corners (the
         # fourth word pads each to 16 bytes, as embreex's copy does), (T, 3) uint32 corner indices.
         self._vertices = np.zeros((3 * T, 4), np.float32)
         self._vertices[:, :3] = np.asarray(positions, np.float32).reshape(-1, 3)
         self._indices = np.arange(3 * T, dtype=np.uint32).reshape(T, 3)
-        scene = lib.rtcNewScene(lib.device)
+        scene = lib.rtcNewScene(device)
         lib.rtcSetSceneFlags(scene, _SCENE_FLAG_ROBUST)
-        geom = lib.rtcNewGeometry(lib.device, _GEOMETRY_TRIANGLE)
+        geom = lib.rtcNewGeometry(device, _GEOMETRY_TRIANGLE)
         lib.rtcSetSharedGeometryBuffer(geom, _BUFFER_VERTEX, 0, _FORMAT_FLOAT3, self._vertices.ctypes.data, 0, 16, 3 * T)
         lib.rtcSetSharedGeometryBuffer(geom, _BUFFER_INDEX, 0, _FORMAT_UINT3, self._indices.ctypes.data, 0, 12, T)
         lib.rtcCommitGeometry(geom)
         lib.rtcAttachGeometry(scene, geom)
         lib.rtcReleaseGeometry(geom)
         lib.rtcCommitScene(scene)
-        if lib.rtcGetDeviceError(lib.device):
+        if lib.rtcGetDeviceError(device):
             lib.rtcReleaseScene(scene)
             raise RuntimeError("embree could not build the scene")
         self._handle = scene
