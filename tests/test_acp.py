@@ -6,6 +6,7 @@ import pytest
 
 from native import Remap, Settings, render
 from native.image_io import luminance
+from native.kernels import acp_stack
 from native.remap import RemapTable, ramp_lookup
 from native.scene import Object
 from tests.scenes import sphere_on_floor, veiled_quad
@@ -195,7 +196,7 @@ def test_stack_form_equals_the_record_sweep(remap, limits):
             rec = path.trace(ctx, np.arange(n), idx)
             ref = rec.sweep(ctx.remap)
             fused = path.radiance_acp(ctx, np.arange(n), idx)
-            levels = max(levels, int(ctx._stack[1][:n].max()))
+            levels = max(levels, int(acp_stack.levels(ctx._stack[0], ctx._stack[1][:n]).max()))
             np.testing.assert_allclose(fused, ref, rtol=1e-10, atol=1e-12)
         assert levels >= 2                      # some path converted at two or more vertices
     finally:
@@ -219,6 +220,62 @@ def test_transparent_tint_reaches_the_levels_and_the_record():
         rec = path.trace(ctx, np.arange(n), np.zeros(n, np.uint32))
         np.testing.assert_allclose(rec.sweep(ctx.remap), want.reshape(-1, 3), rtol=1e-5)
         np.testing.assert_allclose(rec.sweep(), expect.reshape(-1, 3), rtol=1e-5)     # PT's sum too
+    finally:
+        ctx.close()
+
+
+def _closed_remapping_sphere(res=64):
+    """The camera inside a closed emitting sphere that remaps (ρ = 0.9, white-ish ramp), behind a
+    quad it sees through (Alpha 0, a tinted Transparent BSDF): every surface vertex of every path
+    is a remapping vertex, and every camera ray first passes a surface."""
+    from gistyle_addon.export.shader_graph import SLOT_DEFAULTS
+    from native import Camera, Material, Scene, shapes
+    from native.shading import builder, hit as H, program as P
+    s = Scene(width=res, height=res)
+    o = s.add_object("Shell", Remap(enabled=True, ramp=np.array([[0.2, 0.4, 0.9], [1.0, 0.9, 0.8]], np.float32),
+                                    y_min=0.0, y_max=2.0, w_min=0.0))
+    m = s.add_material(Material("Shell", diffuse=(0.9,) * 3, emission=(0.2, 0.2, 0.2)))
+    p, n = shapes.uv_sphere((0, 0, 0), 3.0, 32, 16)
+    s.add_mesh(p, n, m, o)
+    veil = s.add_object("Veil")
+    mv = s.add_material(Material("Veil", diffuse=(0.0,) * 3))
+    s.add_mesh(*shapes.quad((0, 0, 1), (2, 0, 0), (0, 2, 0)), mv, veil)
+    b = builder.Builder()
+    prog = b.finish({P.O_ALPHA: b.const(0.0), P.O_TRANSP: b.const((0.9, 0.8, 0.7))}, SLOT_DEFAULTS)
+    s.shading = H.ShadingData([None, prog], [None, "TRANSPARENT"])
+    s.camera = Camera(matrix=shapes.look_at((0, 0, 2), (0, 0, -1), up=(0, 1, 0)), lens=20.0)
+    return s
+
+
+def test_stack_pool_holds_a_push_at_every_vertex():
+    """ACP's level pool (acp_stack, driver.StackSink.pool_rows) at its worst case: inside a closed
+    remapping shell, without Russian roulette, every path pushes a level at each of its
+    max_bounces + 2 surface vertices (the last one only collects emission) after passing a
+    Transparent surface, on two threads claiming blocks; no write past the pool (claim_rows
+    raises), and the stacks equal the record's backward sweep. With a pool too small for them
+    the render raises instead of writing past it."""
+    from native.integrators import driver, path
+    s = _closed_remapping_sphere()
+    st = Settings(samples=1, max_bounces=5, diffuse_bounces=5, rr_depth=64, threads=2).validated()
+    ctx = path.Context(s, st)
+    try:
+        n = s.width * s.height
+        pixel, index = np.arange(n), np.zeros(n, np.uint32)
+        fused = path.radiance_acp(ctx, pixel, index)
+        lv = acp_stack.levels(ctx._stack[0], ctx._stack[1][:n])
+        assert (lv == st.max_bounces + 2).all()           # a push at every surface vertex
+        assert ctx._stack[2][0] <= driver.StackSink.pool_rows(ctx, n) <= len(ctx._stack[0])
+        ref = path.trace(ctx, pixel, index).sweep(ctx.remap)
+        np.testing.assert_allclose(fused, ref, rtol=1e-10, atol=1e-12)
+        assert (fused > 0).all()
+        small = driver.StackSink.pool_rows
+        try:
+            driver.StackSink.pool_rows = staticmethod(lambda ctx, N: N * (st.max_bounces + 2))
+            del ctx._stack
+            with pytest.raises(RuntimeError, match="pool is full"):
+                path.radiance_acp(ctx, pixel, index)
+        finally:
+            driver.StackSink.pool_rows = small
     finally:
         ctx.close()
 

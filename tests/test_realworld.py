@@ -22,6 +22,7 @@ import pytest
 
 from native import Scene, render
 from native.image_io import luminance
+from native.kernels import acp_stack
 from tests.cycles_ref import render_cycles_batch
 from tests.export_batch import export_files
 from tests.test_acp import HUE
@@ -264,7 +265,7 @@ def test_acp_ftv_on_realworld_textures(realworld, tmp_path, name):
         for k in range(2):
             idx = np.full(n, k, np.uint32)
             fused = path.radiance_acp(ctx, np.arange(n), idx)
-            levels = max(levels, int(ctx._stack[1][:n].max()))
+            levels = max(levels, int(acp_stack.levels(ctx._stack[0], ctx._stack[1][:n]).max()))
             rec = path.trace(ctx, np.arange(n), idx)
             ref = rec.sweep(lambda kk, L, obj: remap_reference.convert_rows(L, obj, s.objects))
             np.testing.assert_allclose(fused, ref, rtol=1e-9, atol=1e-12)

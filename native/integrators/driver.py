@@ -14,6 +14,8 @@ hook for the rays that ended at a remapping surface (ray flags, kernels/state.py
 """
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
 from ..kernels import acp_stack as acp_kernels
@@ -22,7 +24,7 @@ from ..kernels import path as path_kernels
 from ..kernels import per_path as per_path_kernels
 from ..kernels import state
 from ..kernels import wavefront as wavefront_kernels
-from ..kernels.sched import run as _run
+from ..kernels.sched import run as _run, threads as _threads
 from . import shadows
 
 
@@ -140,12 +142,12 @@ def transparency(ctx, N: int):
     return np.zeros(N) if getattr(ctx, "alpha", False) else None
 
 
-def terms_record(E, W=_NONE3, obj=_NONE_INT, depth=_NONE_INT, stride=0, extras=None, accumulate=False,
+def terms_record(E, W=_NONE3, obj=_NONE_INT, top=_NONE_INT, free=_NONE_INT, extras=None, accumulate=False,
                  stack=False, T=None) -> state.Terms:
     """T: (N,) float64 the paths' transparency (`transparency`), None: not kept."""
     ex = extras or {}
     want = np.array([w in ex for w in ("n", "wi", "light_wi", "kind")] + [accumulate, stack], np.bool_)
-    return state.Terms(E, W, obj, depth, int(stride), ex.get("n", _NONE3), ex.get("wi", _NONE3),
+    return state.Terms(E, W, obj, top, free, ex.get("n", _NONE3), ex.get("wi", _NONE3),
                        ex.get("light_wi", _NONE3), ex.get("kind", _NONE_KIND), want, _NONE1 if T is None else T)
 
 
@@ -297,17 +299,28 @@ class StackSink:
     """radiance_acp(): ACP's per-path stacks of levels (kernels/acp_stack.py), folded by `result`."""
 
     def __init__(self, ctx, N, T=None):
-        # The eye's level (PT's sum) in L; the innermost remapping level of path R at row R of S,
-        # the level a push at vertex k saved at row (k + 1)·N + R (kernels/acp_stack.py), for the
-        # vertices drive traces (k < its k_end). S is reused between calls: every row read is
-        # written first.
-        n_lv = ctx.settings.max_bounces + 3 + (int(ctx.limits[5]) + 1 if getattr(ctx, "transparent", False) else 0)
+        # The eye's level (PT's sum) in L; the remapping levels in a pool S of rows appended per
+        # push, reused between calls (every row read is written first), top (N,) the innermost
+        # row + 1 of each path, free (1,) the pool's next row.
+        rows = self.pool_rows(ctx, N)
         buf = getattr(ctx, "_stack", None)
-        if buf is None or buf[0].shape[0] < N * n_lv:
-            buf = ctx._stack = (_lines(N * n_lv, acp_kernels.WIDTH), np.empty(N, np.int64))  # S; depth (N,)
+        if buf is None or buf[0].shape[0] < rows or buf[1].shape[0] < N:
+            buf = ctx._stack = (_lines(rows, acp_kernels.WIDTH), np.empty(N, np.int64), np.zeros(1, np.int64))
+        buf[2][0] = 0
         self.L = np.zeros((N, 3))                    # (N, 3) float64: the eye's level, then ACP's L_0
-        self.terms = terms_record(self.L, buf[0][:N * n_lv], depth=buf[1][:N], stride=N, stack=True, T=T)
+        self.terms = terms_record(self.L, buf[0], top=buf[1][:N], free=buf[2], stack=True, T=T)
         self.ctx, self.N, self.T = ctx, N, T
+
+    @staticmethod
+    def pool_rows(ctx, N: int) -> int:
+        """Rows of S that N paths can fill: a path pushes at most once at each of drive's k_end
+        vertices, k_end + 1 rows with the eye's saved T; a block of acp_stack.BLOCK rows is left
+        with at most one row unused when a thread claims the next (a first push takes two rows
+        together), and each thread leaves the tail of its last block at each of the k_end bounces."""
+        k_end = ctx.settings.max_bounces + 2 + (int(ctx.limits[5]) + 1 if getattr(ctx, "transparent", False) else 0)
+        B = acp_kernels.BLOCK
+        threads = max(_threads(), os.cpu_count() or 1)
+        return -(-N * (k_end + 1) * B // (B - 1)) + B * k_end * threads
 
     def vertex(self, k):
         return self.terms

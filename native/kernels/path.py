@@ -61,14 +61,14 @@ def _r3(a, i):
 
 
 @njit(**_J)
-def _add_E(E, R, beta, i, acc, e, S, up):
+def _add_E(E, R, beta, i, acc, e, S, lv):
     """E_k into row R; acc: E is the radiance accumulator, which gets β ⊙ E_k (β = the throughput
-    Π W_j up to this vertex, so Σ_k β_k (E_k + D_k) = the backward sweep's L_0); up: into ACP's
-    innermost remapping level instead, row R of S (kernels/acp_stack.py), times its own T."""
-    if up:
-        S[R, 0] += S[R, AS.T0] * e[0]
-        S[R, 1] += S[R, AS.T0 + 1] * e[1]
-        S[R, 2] += S[R, AS.T0 + 2] * e[2]
+    Π W_j up to this vertex, so Σ_k β_k (E_k + D_k) = the backward sweep's L_0); lv ≥ 0: into ACP's
+    innermost remapping level instead, row lv of S (kernels/acp_stack.py), times its own T."""
+    if lv >= 0:
+        S[lv, 0] += S[lv, AS.T0] * e[0]
+        S[lv, 1] += S[lv, AS.T0 + 1] * e[1]
+        S[lv, 2] += S[lv, AS.T0 + 2] * e[2]
     elif acc:
         E[R, 0] += beta[i, 0] * e[0]
         E[R, 1] += beta[i, 1] * e[1]
@@ -197,10 +197,10 @@ def next_event(scene, keys, P, I, p, lb, fr, a, i, R, terms, out):
     if terms.want[2]:
         _put3(terms.light_wi, R, lwi)
     c = (c[0] * a, c[1] * a, c[2] * a)
-    if on and terms.want[5] and terms.depth[R] > 0:
+    if on and terms.want[5] and terms.top[R] > 0:
         # D_k enters the innermost remapping level times its throughput (acp_stack.apply_visibility;
         # at the eye's level, times β there, as PT's).
-        Tl = AS.throughput(terms.W, R)
+        Tl = AS.throughput(terms.W, terms.top[R] - 1)
         c = (c[0] * Tl[0], c[1] * Tl[1], c[2] * Tl[2])
     put_shadow(out.sh_on, out.sh_o, out.sh_d, out.sh_t, out.sh_c, i, on, c, org, lwi, tmax)
 
@@ -234,10 +234,10 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
     terms (state.Terms): want = n, wi, light_wi, kind extras wanted; accumulate: E is the
     radiance L (N, 3) += β ⊙ (E_k + D_k) and W is not written, obj_k only if given (path.radiance,
     the comparison methods' sinks in integrators/driver.py); stack (ACP fused, path.radiance_acp):
-    E (N, 3) is the eye's level's partial sum (PT's L, times β) and W (rows, 8), depth the
-    per-path stacks of kernels/acp_stack.py above it (a level's P, T, object and link in one row),
-    whose innermost remapping level is row R of W: E_k, D_k go to it times its T, W_k multiplies
-    that T, and a remapping vertex pushes it (acp_stack.push). Otherwise E, W, obj are the rows
+    E (N, 3) is the eye's level's partial sum (PT's L, times β) and W (rows, 8), top, free the
+    per-path stacks of kernels/acp_stack.py above it (a level's P, T, object and link in one row
+    of a pool), whose innermost remapping level is row top[R] − 1 of W: E_k, D_k go to it times its
+    T, W_k multiplies that T, and a remapping vertex pushes a new one (acp_stack.push). Otherwise E, W, obj are the rows
     of a PathRecord vertex (zeros / −1 on entry). Writes out (state.Bounce) per ray."""
     camera = k == 0
     o, d, beta, prev_pdf, prev_p = ray.o, ray.d, ray.beta, ray.prev_pdf, ray.prev_p
@@ -247,7 +247,7 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
     emissive, emission, mt, lt, remap = scene.emissive, scene.emission, scene.materials, scene.lights, scene.remap
     lim, shaders, hold_obj = scene.limits, scene.shaders, scene.holdout
     per_hit, em_var = shaders[5], shaders[15]
-    Ek, Wk, objk, depth, stride = terms.E, terms.W, terms.obj, terms.depth, terms.stride
+    Ek, Wk, objk, top, free = terms.E, terms.W, terms.obj, terms.top, terms.free
     ex_n, ex_wi, ex_kind, want = terms.n, terms.wi, terms.kind, terms.want
     sh_on = out.sh_on
     alive, nx_o, nx_d, nx_beta, nx_pdf, nx_p = out.alive, out.o, out.d, out.beta, out.pdf, out.p
@@ -269,6 +269,7 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
     key_bsdf = S.dim_key(seed, dim + DIRECTION)
     key_rr = S.dim_key(seed, dim + ROULETTE)
     key_shader = S.dim_key(seed, dim + SHADER)
+    cur = end = 0                              # this thread's block of ACP's level pool (acp_stack)
     while True:
         a_ = claim(ctr, chunk, nrows)
         if a_ < 0:
@@ -281,8 +282,8 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
             event[i] = TRACED
             R = act[i]
             if stack and camera:
-                depth[R] = 0
-            up = stack and depth[R] > 0            # ACP: in a remapping level (else E is PT's sum)
+                top[R] = 0
+            lv = top[R] - 1 if stack else -1       # ACP: the row of a remapping level (< 0: E, PT's sum)
             oi = _r3(o, i)
             di = _r3(d, i)
             # The path's bounce: vertices passed through (transparent) do not count (Cycles).
@@ -330,7 +331,7 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
                     e1 += Le[1] * w
                     e2 += Le[2] * w
             if ends:
-                _add_E(Ek, R, beta, i, acc, (e0, e1, e2), Wk, up)
+                _add_E(Ek, R, beta, i, acc, (e0, e1, e2), Wk, lv)
                 continue
             # A surface: hit attributes, mesh emission with MIS.
             pr = prim[i]
@@ -351,7 +352,7 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
                 if through:
                     # What this vertex adds, though the ray goes on: the emitters in front of it
                     # and its emission (closure_inputs: α × the program's on either side).
-                    _add_E(Ek, R, beta, i, acc, (e0, e1, e2), Wk, up)
+                    _add_E(Ek, R, beta, i, acc, (e0, e1, e2), Wk, lv)
                     if n_tr > lim[5]:
                         continue                   # past the Transparent limit: the path ends
                     if has_lights and a_nee > 0.0 and not terminal[i] and not held:
@@ -368,8 +369,8 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
                     live[i] = True
                     alive[i] = True
                     _put3(nx_beta, i, (beta[i, 0] * tint_d[0], beta[i, 1] * tint_d[1], beta[i, 2] * tint_d[2]))
-                    if up:                         # ACP's level throughput follows β; a record's W_k
-                        AS.scale(Wk, R, tint_d)
+                    if lv >= 0:                    # ACP's level throughput follows β; a record's W_k
+                        AS.scale(Wk, lv, tint_d)
                     elif write_rec:
                         _put3(Wk, R, tint_d)
                     _put3(nx_o, i, offset_origin(p, ng, di))
@@ -393,9 +394,8 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
                 ob = tri_obj[pr]
                 if ob >= 0 and ob < n_obj and remap[ob]:
                     # A remapping vertex (§4): a new level; everything after it is converted with it.
-                    AS.push(Wk, depth, stride, R, ob, k, beta, i)
-                    up = True
-            _add_E(Ek, R, beta, i, acc, (e0, e1, e2), Wk, up)
+                    lv, cur, end = AS.push(Wk, top, free, R, ob, beta, i, cur, end)
+            _add_E(Ek, R, beta, i, acc, (e0, e1, e2), Wk, lv)
             if write_obj:
                 objk[R] = tri_obj[pr]
             # A ray past a bounce limit only collects emission, and so does one past the Transparent
@@ -444,8 +444,8 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
                 continue
             if write_rec:
                 _put3(Wk, R, weight)
-            elif up:
-                AS.scale(Wk, R, weight)
+            elif lv >= 0:
+                AS.scale(Wk, lv, weight)
             alive[i] = True
             _put3(nx_beta, i, (bt[0] * weight[0], bt[1] * weight[1], bt[2] * weight[2]))
             put_ray(nx_o, nx_d, nx_pdf, nx_p, i, p, cng, wi, bpdf, delta)

@@ -71,13 +71,14 @@ Bounce = namedtuple("Bounce", ["sh_on", "sh_o", "sh_d", "sh_t", "sh_c", "alive",
 
 # Rows are paths (Rays.row). E, W (R, 3) float64, obj (R,) int64: a PathRecord vertex's terms, or
 # PT's radiance E (W, obj unused), or ACP's stacks (kernels/acp_stack.py: E (N, 3) the eye's
-# level's partial sum, W (rows, 8) the remapping levels' partial sum P, throughput T, object and
-# link per row, rows level · stride + path; obj unused; depth (N,) int64 the innermost level);
+# level's partial sum, W (rows, 8) the pool of remapping levels, partial sum P, throughput T,
+# object and link per row; obj unused; top (N,) int64 1 + the row of each path's innermost level,
+# free (1,) int64 the pool's next free row);
 # n, wi, light_wi (R, 3) and kind (R,) int8: the extras a PathRecord asked for (else empty);
 # want (6,) bool: n, wi, light_wi, kind wanted, accumulate (PT's sum), stack (ACP's form);
 # T (N,) float64 per path: the camera path's transparency, Σ holdout weight × average throughput
 # (+ the world's under Film > Transparent; kernels/holdout.py), empty when not kept.
-Terms = namedtuple("Terms", ["E", "W", "obj", "depth", "stride", "n", "wi", "light_wi", "kind", "want", "T"])
+Terms = namedtuple("Terms", ["E", "W", "obj", "top", "free", "n", "wi", "light_wi", "kind", "want", "T"])
 
 # tri_p (T, 3, 3), tri_n (T, 3, 3), tri_ng (T, 3) float64; tri_mat, tri_obj (T,) int64;
 # emissive (M,) bool, emission (M, 3) float64; materials: MaterialTable.packed(), lights:
