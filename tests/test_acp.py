@@ -225,9 +225,10 @@ def test_transparent_tint_reaches_the_levels_and_the_record():
 
 
 def _closed_remapping_sphere(res=64):
-    """The camera inside a closed emitting sphere that remaps (ρ = 0.9, white-ish ramp), behind a
-    quad it sees through (Alpha 0, a tinted Transparent BSDF): every surface vertex of every path
-    is a remapping vertex, and every camera ray first passes a surface."""
+    """The camera inside a closed emitting sphere that remaps (ρ = 0.9, flat normals: no sampled
+    direction falls below the surface), behind a quad it sees through (Alpha 0, a tinted
+    Transparent BSDF): every surface vertex of every path is a remapping vertex, and every camera
+    ray first passes a surface."""
     from gistyle_addon.export.shader_graph import SLOT_DEFAULTS
     from native import Camera, Material, Scene, shapes
     from native.shading import builder, hit as H, program as P
@@ -235,7 +236,7 @@ def _closed_remapping_sphere(res=64):
     o = s.add_object("Shell", Remap(enabled=True, ramp=np.array([[0.2, 0.4, 0.9], [1.0, 0.9, 0.8]], np.float32),
                                     y_min=0.0, y_max=2.0, w_min=0.0))
     m = s.add_material(Material("Shell", diffuse=(0.9,) * 3, emission=(0.2, 0.2, 0.2)))
-    p, n = shapes.uv_sphere((0, 0, 0), 3.0, 32, 16)
+    p, n = shapes.uv_sphere((0, 0, 0), 3.0, 32, 16, smooth=False)
     s.add_mesh(p, n, m, o)
     veil = s.add_object("Veil")
     mv = s.add_material(Material("Veil", diffuse=(0.0,) * 3))
