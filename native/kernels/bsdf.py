@@ -119,11 +119,18 @@ def setup_coat(m, n, ng, wo, mt, n_coat):
     kv = 1.0 - (d_a * PI + d_b * oren_nayar_G(max(dot(wo_l, d_n), 0.0))) if d_b > 0 else 0.0
     d_ms = (ems[0] * kv, ems[1] * kv, ems[2] * kv)
     # Multiscatter GGX: the glossy and glass lobes' factors at wo (E = 1 rows: single scattering).
-    E_g = node_lookup(mt, M_GE, m, 1, 0, cos_o)
-    g_ms = ms_factor(E_g, _m3(mt, M_GFMS, m))
-    side = 0 if entering else 1
-    E_s = node_lookup(mt, M_SE, m, 2, side, cos_o)
-    s_ms = ms_factor(E_s, _m3(mt, M_SFMS, 2 * m + side))
+    # A lobe whose colours are zero weighs 0 in every term its factor multiplies (a conductor's
+    # F82 is not 0 at F0 = 0): its table is not read.
+    E_g, g_ms = 1.0, (1.0, 1.0, 1.0)
+    if g_fres == FRESNEL_CONDUCTOR or not (glossy[0] == 0.0 and glossy[1] == 0.0 and glossy[2] == 0.0):
+        E_g = node_lookup(mt, M_GE, m, 1, 0, cos_o)
+        g_ms = ms_factor(E_g, _m3(mt, M_GFMS, m))
+    E_s, s_ms = 1.0, (1.0, 1.0, 1.0)
+    if not (glass[0] == 0.0 and glass[1] == 0.0 and glass[2] == 0.0 and s_r[0] == 0.0 and s_r[1] == 0.0
+            and s_r[2] == 0.0):
+        side = 0 if entering else 1
+        E_s = node_lookup(mt, M_SE, m, 2, side, cos_o)
+        s_ms = ms_factor(E_s, _m3(mt, M_SFMS, 2 * m + side))
     g_b = _m3(mt, M_GB, m)
     # Principled dielectric layer: diffuse × (1 − E(μo)), E the layer's lobe-averaged albedo
     # (with Multiscatter GGX times its compensation: native/albedo.layer_albedo_table).
@@ -170,7 +177,9 @@ def setup_coat(m, n, ng, wo, mt, n_coat):
     # channel of its albedo (Cycles), as a Sheen BSDF node it is added.
     sh = _m3(mt, M_SHEEN, m) if k_d != 0.0 else (0.0, 0.0, 0.0)
     sh_w, sh_a, sh_b, sh_v, sh_layer, w_sh = (0.0, 0.0, 0.0), 1.0, 0.0, 0.0, 0.0, 0.0
+    sh_cx, sh_cy = 1.0, 0.0                      # the frame of a sheen (read only where p_sh > 0)
     if sh[0] > 0 or sh[1] > 0 or sh[2] > 0:
+        sh_cx, sh_cy = sheen_frame(wo_l)
         sh_w, sh_a, sh_b, sh_v, sh_layer, w_sh = sheen_lobe(
             sh, node_lookup(mt, M_SHLTC, m, 3, 0, cos_o), node_lookup(mt, M_SHLTC, m, 3, 1, cos_o),
             node_lookup(mt, M_SHLTC, m, 3, 2, cos_o), _mg(mt, M_SHSIG, m))
@@ -179,7 +188,6 @@ def setup_coat(m, n, ng, wo, mt, n_coat):
         base_w = (base_w[0] * k, base_w[1] * k, base_w[2] * k)
         c_w *= k
         w_c *= k
-    sh_cx, sh_cy = sheen_frame(wo_l)
     if k_s == 0.0:
         # No specular lobe reflects (and k_s = 0 implies k_d = 0 for them): the closure is black.
         base_w = (0.0, 0.0, 0.0)

@@ -189,20 +189,22 @@ def opaque_closure(shaders, mt, m, pr, bary, p, n_s, ng, wo, cam, u):
 
 
 @njit(**_I)
-def next_event(scene, keys, P, I, p, lb, fr, a, i, R, terms, out):
-    """`light_sample` at ray i's hit with the closure lb in frame fr, its contribution × a, into
-    ray i's shadow slot (× the innermost level's throughput: ACP's stack, terms.want[5])."""
-    on, c, org, tmax, lwi = light_sample(scene.lights, scene.tri_obj, scene.remap, scene.skip_remap_emitters, keys, P, I, p,
-                                         lb, fr)
-    if terms.want[2]:
-        _put3(terms.light_wi, R, lwi)
+def next_event(nee, keys, P, I, p, lb, fr, a, R, W, depth, stack):
+    """`light_sample` at a hit of path R with the closure lb in frame fr: (on, contribution × a,
+    shadow origin, tmax, wi) for ray i's shadow slot (put_shadow), × the innermost level's
+    throughput in ACP's stacks (stack: terms.want[5]; W, depth: the Terms'). nee = (lights,
+    tri_obj, remap, skip_remap_emitters) of the Scene. It takes the arrays it reads, not the
+    records: an IR-inlined helper's record argument costs two atomic reference-count updates per
+    array of it per call (~60 per ray for Scene, Terms and Bounce)."""
+    lights, tri_obj, remap, skip_remap = nee
+    on, c, org, tmax, lwi = light_sample(lights, tri_obj, remap, skip_remap, keys, P, I, p, lb, fr)
     c = (c[0] * a, c[1] * a, c[2] * a)
-    if on and terms.want[5] and terms.depth[R] > 0:
+    if on and stack and depth[R] > 0:
         # D_k enters the innermost remapping level times its throughput (acp_stack.apply_visibility;
         # at the eye's level, times β there, as PT's).
-        Tl = AS.throughput(terms.W, R)
+        Tl = AS.throughput(W, R)
         c = (c[0] * Tl[0], c[1] * Tl[1], c[2] * Tl[2])
-    put_shadow(out.sh_on, out.sh_o, out.sh_d, out.sh_t, out.sh_c, i, on, c, org, lwi, tmax)
+    return on, c, org, tmax, lwi
 
 
 @njit(**_J)
@@ -247,9 +249,10 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
     emissive, emission, mt, lt, remap = scene.emissive, scene.emission, scene.materials, scene.lights, scene.remap
     lim, shaders, hold_obj = scene.limits, scene.shaders, scene.holdout
     per_hit, em_var = shaders[5], shaders[15]
+    nee = (lt, tri_obj, remap, scene.skip_remap_emitters)
     Ek, Wk, objk, depth, stride = terms.E, terms.W, terms.obj, terms.depth, terms.stride
-    ex_n, ex_wi, ex_kind, want = terms.n, terms.wi, terms.kind, terms.want
-    sh_on = out.sh_on
+    ex_n, ex_wi, ex_lwi, ex_kind, want = terms.n, terms.wi, terms.light_wi, terms.kind, terms.want
+    sh_on, sh_o, sh_d, sh_t, sh_c = out.sh_on, out.sh_o, out.sh_d, out.sh_t, out.sh_c
     alive, nx_o, nx_d, nx_beta, nx_pdf, nx_p = out.alive, out.o, out.d, out.beta, out.pdf, out.p
     nx_cnt, nx_term, live, event = out.cnt, out.terminal, out.live, out.event
     stack = want[5]
@@ -361,7 +364,11 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
                                                     (-di[0], -di[1], -di[2]), cam,
                                                     a_nee * np.float64(S.get1k(key_lobe, pix[i], idx[i])))
                         if ok:
-                            next_event(scene, (key_sel, key_pos), pix[i], idx[i], p, lb, fr, a_nee, i, R, terms, out)
+                            on, c, org, tmax, lwi = next_event(nee, (key_sel, key_pos), pix[i], idx[i], p, lb, fr,
+                                                               a_nee, R, Wk, depth, stack)
+                            if want[2]:
+                                _put3(ex_lwi, R, lwi)
+                            put_shadow(sh_on, sh_o, sh_d, sh_t, sh_c, i, on, c, org, lwi, tmax)
                     # Transparent here: the ray goes on times the Transparent BSDF's colour (its
                     # MIS state unchanged), one more transparent vertex (the next sampler
                     # dimensions), not one more bounce.
@@ -419,7 +426,11 @@ def shade(ctr, chunk, nrows, k, seed, scene, ray, hits, terms, out):
             I = idx[i]
             # Next-event estimation: one light sample, one shadow ray, MIS against the BSDF.
             if has_lights:
-                next_event(scene, (key_sel, key_pos), P, I, p, lb, (cn, ct, cb, cng, wo_l), a_nee, i, R, terms, out)
+                on, c, org, tmax, lwi = next_event(nee, (key_sel, key_pos), P, I, p, lb, (cn, ct, cb, cng, wo_l),
+                                                   a_nee, R, Wk, depth, stack)
+                if want[2]:
+                    _put3(ex_lwi, R, lwi)
+                put_shadow(sh_on, sh_o, sh_d, sh_t, sh_c, i, on, c, org, lwi, tmax)
             # Sample the BSDF for the continuation.
             u_lobe = np.float64(S.get1k(key_lobe, P, I))
             ua, ub = S.get2k(key_bsdf, P, I)
