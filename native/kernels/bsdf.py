@@ -1,10 +1,9 @@
 """numba scalar BSDFs: the one implementation behind native/bsdfs.py's Closure and the path kernel.
 
-The formulas and conventions are native/bsdfs.py's module docstring (Cycles' Lambert, GGX with
-height-correlated Smith G2 and visible-normal sampling (Heitz 2018), exact dielectric Fresnel,
-rough glass after Walter et al. 2007 without 1/η² scaling, lobe selection ∝ luminance at ωo).
-The lobe formulas live in fresnel.py, microfacet.py and diffuse.py, the
-material table in materials.py; this file layers them. Everything is per shading point, in float64:
+The formulas and conventions are native/bsdfs.py's module docstring (Cycles' Lambert, GGX with height-correlated
+Smith G2 and visible-normal sampling (Heitz 2018), exact dielectric Fresnel, rough glass after Walter et al. 2007
+without 1/η² scaling, lobe selection ∝ luminance at ωo). The lobe formulas live in fresnel.py, microfacet.py and
+diffuse.py, the material table in materials.py; this file layers them. Everything is per shading point, in float64:
 
     setup(...)           -> Lobes (the closure of one point) and its frame
     eval_local(lb, wo_l, wi_l)          -> f (3-tuple), pdf     (non-delta lobes; no cosine)
@@ -39,21 +38,19 @@ _F = dict(cache=True, nogil=True, error_model="numpy")
 # setup reads the material arrays: inlined at numba-IR level (see kernels/lights.py, _I).
 _I = dict(cache=True, nogil=True, error_model="numpy", inline="always")
 
-# The lobes of one shading point (bsdfs.Closure's per-row fields).
-# g_b: the F82-tint b (conductors); g_ms, s_ms: the Multiscatter GGX factors (per channel, at ωo;
-# 1 for single scattering) of the glossy and glass lobes (native/albedo.py); d_a, d_b, d_ms: the
-# Oren–Nayar A, B and E_ms (1 − E(μo)) (oren_nayar; Lambert: 1/π, 0, 0); c_*: the clear coat (its
-# weight × Multiscatter factor, α², IOR, mirror flag), p_c its selection probability, base_w (3)
-# what it and the sheen leave of the lobes beneath at ωo; sh_w (3) the sheen's colour × its albedo
-# A(μo), sh_a, sh_b its LTC (sheen.py), (sh_cx, sh_cy) its frame's x axis, p_sh its probability;
-# g_ax, g_ay the glossy lobe's α along its tangent and bitangent, (g_tc, g_ts) that tangent in the
-# local frame (cos, sin of its angle from t): isotropic (g_ax = g_ay) until orient_lobes_at; c_n the
-# coat's own normal in the local frame ((0, 0, 1): the closure's); d_ba2, d_ns: the bump shadowing
-# term of the diffuse-type lobes (shading_normal.bump_shadowing: its GGX α², −1 for none, and the
-# smooth normal in the frame); d_n the diffuse lobe's normal in the frame ((0, 0, 1): the closure's;
-# the shading normal where the specular lobes' frame is bent, as Cycles' diffuse keeps N); sh_v: 1/σ² of
-# an Ashikhmin velvet sheen (0: the microfiber LTC); s_r (3) the glass lobe's reflection tint (glass: its
-# refraction's; records.Material.glass_reflect: Cycles' Principled reflects white, its Glass BSDF alike).
+# The lobes of one shading point (bsdfs.Closure's per-row fields). g_b: the F82-tint b (conductors); g_ms, s_ms: the
+# Multiscatter GGX factors (per channel, at ωo; 1 for single scattering) of the glossy and glass lobes
+# (native/albedo.py); d_a, d_b, d_ms: the Oren–Nayar A, B and E_ms (1 − E(μo)) (oren_nayar; Lambert: 1/π, 0, 0); c_*:
+# the clear coat (its weight × Multiscatter factor, α², IOR, mirror flag), p_c its selection probability, base_w (3)
+# what it and the sheen leave of the lobes beneath at ωo; sh_w (3) the sheen's colour × its albedo A(μo), sh_a, sh_b
+# its LTC (sheen.py), (sh_cx, sh_cy) its frame's x axis, p_sh its probability; g_ax, g_ay the glossy lobe's α along
+# its tangent and bitangent, (g_tc, g_ts) that tangent in the local frame (cos, sin of its angle from t): isotropic
+# (g_ax = g_ay) until orient_lobes_at; c_n the coat's own normal in the local frame ((0, 0, 1): the closure's); d_ba2,
+# d_ns: the bump shadowing term of the diffuse-type lobes (shading_normal.bump_shadowing: its GGX α², −1 for none, and
+# the smooth normal in the frame); d_n the diffuse lobe's normal in the frame ((0, 0, 1): the closure's; the shading
+# normal where the specular lobes' frame is bent, as Cycles' diffuse keeps N); sh_v: 1/σ² of an Ashikhmin velvet sheen
+# (0: the microfiber LTC); s_r (3) the glass lobe's reflection tint (glass: its refraction's;
+# records.Material.glass_reflect: Cycles' Principled reflects white, its Glass BSDF alike).
 Lobes = namedtuple("Lobes", ["diffuse", "glossy", "g_a2", "g_fres", "glass", "s_a2", "ior", "eta", "g_mirror",
                              "s_smooth", "p_d", "p_g", "p_s", "g_b", "g_ms", "s_ms", "d_a", "d_b", "d_ms",
                              "c_w", "c_a2", "c_ior", "c_mirror", "p_c", "base_w", "sh_w", "sh_a", "sh_b", "sh_cx",
@@ -118,16 +115,13 @@ def setup_coat(m, n, ng, wo, mt, n_coat):
     ems = _m3(mt, M_DMS, m)
     kv = 1.0 - (d_a * PI + d_b * oren_nayar_G(max(dot(wo_l, d_n), 0.0))) if d_b > 0 else 0.0
     d_ms = (ems[0] * kv, ems[1] * kv, ems[2] * kv)
-    # Multiscatter GGX: the glossy and glass lobes' factors at wo (E = 1 rows: single scattering).
-    # A lobe whose colours are zero weighs 0 in every term its factor multiplies (a conductor's
-    # F82 is not 0 at F0 = 0): its table is not read.
-    E_g, g_ms = 1.0, (1.0, 1.0, 1.0)
-    if g_fres == FRESNEL_CONDUCTOR or not (glossy[0] == 0.0 and glossy[1] == 0.0 and glossy[2] == 0.0):
+    # Multiscatter GGX: the lobes' factors at wo (E = 1 rows: single scattering); zero colours
+    # weigh 0 wherever the factor multiplies (F82 at F0 = 0 does not): their tables are not read.
+    E_g, g_ms, E_s, s_ms = 1.0, (1.0, 1.0, 1.0), 1.0, (1.0, 1.0, 1.0)
+    if g_fres == FRESNEL_CONDUCTOR or glossy != (0.0, 0.0, 0.0):
         E_g = node_lookup(mt, M_GE, m, 1, 0, cos_o)
         g_ms = ms_factor(E_g, _m3(mt, M_GFMS, m))
-    E_s, s_ms = 1.0, (1.0, 1.0, 1.0)
-    if not (glass[0] == 0.0 and glass[1] == 0.0 and glass[2] == 0.0 and s_r[0] == 0.0 and s_r[1] == 0.0
-            and s_r[2] == 0.0):
+    if glass != (0.0, 0.0, 0.0) or s_r != (0.0, 0.0, 0.0):
         side = 0 if entering else 1
         E_s = node_lookup(mt, M_SE, m, 2, side, cos_o)
         s_ms = ms_factor(E_s, _m3(mt, M_SFMS, 2 * m + side))
@@ -176,8 +170,7 @@ def setup_coat(m, n, ng, wo, mt, n_coat):
     # Sheen (sheen.py): as the Principled's top layer everything beneath keeps 1 − the largest
     # channel of its albedo (Cycles), as a Sheen BSDF node it is added.
     sh = _m3(mt, M_SHEEN, m) if k_d != 0.0 else (0.0, 0.0, 0.0)
-    sh_w, sh_a, sh_b, sh_v, sh_layer, w_sh = (0.0, 0.0, 0.0), 1.0, 0.0, 0.0, 0.0, 0.0
-    sh_cx, sh_cy = 1.0, 0.0                      # the frame of a sheen (read only where p_sh > 0)
+    sh_w, sh_a, sh_b, sh_v, sh_layer, w_sh, sh_cx, sh_cy = (0.0, 0.0, 0.0), 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0
     if sh[0] > 0 or sh[1] > 0 or sh[2] > 0:
         sh_cx, sh_cy = sheen_frame(wo_l)
         sh_w, sh_a, sh_b, sh_v, sh_layer, w_sh = sheen_lobe(
