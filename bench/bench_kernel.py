@@ -86,6 +86,13 @@ class CountingTracer:
         self.n_shadow += len(o)
         return v
 
+    def occluded_rows(self, rows, o, d, tmax):
+        t0 = time.perf_counter()
+        v = self.t.occluded_rows(rows, o, d, tmax)
+        self.s_shadow += time.perf_counter() - t0
+        self.n_shadow += len(rows)
+        return v
+
 
 def ray_stats(scene, spp):
     """Our render with a counting tracer; then the saved rays replayed through embreex directly."""
