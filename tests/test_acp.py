@@ -269,14 +269,14 @@ def test_stack_pool_holds_a_push_at_every_vertex():
         ref = path.trace(ctx, pixel, index).sweep(ctx.remap)
         np.testing.assert_allclose(fused, ref, rtol=1e-10, atol=1e-12)
         assert (fused > 0).all()
-        small = driver.StackSink.pool_rows
+        kept = driver.StackSink.__dict__["pool_rows"]        # the staticmethod itself, to put back
         try:
             driver.StackSink.pool_rows = staticmethod(lambda ctx, N: N * (st.max_bounces + 2))
             del ctx._stack
             with pytest.raises(RuntimeError, match="pool is full"):
                 path.radiance_acp(ctx, pixel, index)
         finally:
-            driver.StackSink.pool_rows = small
+            driver.StackSink.pool_rows = kept
     finally:
         ctx.close()
 
