@@ -26,6 +26,8 @@ import sys
 
 import numpy as np
 
+from common import load_average
+
 WORKER = r'''
 import dataclasses, json, os, sys, time
 sys.path.insert(0, os.getcwd())
@@ -72,11 +74,6 @@ for line in sys.stdin:
     render(scenes[name], st)
     print(json.dumps({"name": name, "seconds": time.perf_counter() - t0, "cpu": time.process_time() - c0}), flush=True)
 '''
-
-
-def load_average() -> float:
-    with open("/proc/loadavg") as f:
-        return float(f.read().split()[0])
 
 
 def main():

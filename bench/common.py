@@ -60,3 +60,9 @@ def machine() -> str:
     except OSError:
         model = platform.processor()
     return f"{model}, {os.cpu_count()} cores, Python {platform.python_version()}"
+
+
+def load_average() -> float:
+    """The machine's one-minute load average (/proc/loadavg), printed beside interleaved timings."""
+    with open("/proc/loadavg") as f:
+        return float(f.read().split()[0])

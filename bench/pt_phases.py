@@ -24,6 +24,8 @@ import sys
 
 import numpy as np
 
+from common import load_average
+
 WORKER = r'''
 import collections, json, os, sys, time
 sys.path.insert(0, os.getcwd())
@@ -83,11 +85,6 @@ for line in sys.stdin:
     T["same"] = float(np.array_equal(L, first))
     print(json.dumps(T), flush=True)
 '''
-
-
-def load_average() -> float:
-    with open("/proc/loadavg") as f:
-        return float(f.read().split()[0])
 
 
 def main():

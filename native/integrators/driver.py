@@ -301,6 +301,13 @@ def _lines(n: int, width: int) -> np.ndarray:
     return raw[off:off + n * width].reshape(n, width)
 
 
+def vertex_end(ctx, limits) -> int:
+    """The wavefront vertices `drive` traces (k < this): max_bounces + 2, and with transparent
+    surfaces (ctx.transparent) up to Transparent bounces (limits[5]) + 1 more, since surfaces
+    passed through are vertices of the wavefront but not bounces (state.Rays.cnt, kernels/path.py)."""
+    return ctx.settings.max_bounces + 2 + (int(limits[5]) + 1 if getattr(ctx, "transparent", False) else 0)
+
+
 class StackSink:
     """radiance_acp(): ACP's per-path stacks of levels (kernels/acp_stack.py), folded by `result`."""
 
@@ -323,7 +330,7 @@ class StackSink:
         vertices, k_end + 1 rows with the eye's saved T; a block of acp_stack.BLOCK rows is left
         with at most one row unused when a thread claims the next (a first push takes two rows
         together), and each thread leaves the tail of its last block at each of the k_end bounces."""
-        k_end = ctx.settings.max_bounces + 2 + (int(ctx.limits[5]) + 1 if getattr(ctx, "transparent", False) else 0)
+        k_end = vertex_end(ctx, ctx.limits)
         B = acp_kernels.BLOCK
         threads = max(_threads(), os.cpu_count() or 1)
         return -(-N * (k_end + 1) * B // (B - 1)) + B * k_end * threads
@@ -380,9 +387,7 @@ def drive(ctx, rays: state.Rays, sink, k0: int = 0, scene: state.Scene | None = 
     every path ended before)."""
     scene = scene or ctx.arrays()
     tracer, seed = ctx.tracer, ctx.sampler.seed
-    # Surfaces passed through are vertices of the wavefront but not bounces (state.Rays.cnt):
-    # up to Transparent bounces + 1 of them (kernels/path.py).
-    k_end = ctx.settings.max_bounces + 2 + (int(scene.limits[5]) + 1 if getattr(ctx, "transparent", False) else 0)
+    k_end = vertex_end(ctx, scene.limits)
     # ctx.wavefronts: a list where a caller that renders chunk after chunk keeps the records of the
     # last call that left none of them to its caller (`_done`), reused with no page faults.
     pool = getattr(ctx, "wavefronts", None)
